@@ -1,0 +1,7 @@
+//! Analysis of fields: convergence points (later basins and design sweeps).
+
+pub mod convergence;
+pub mod plane;
+
+pub use convergence::{find_convergence_points, refine_convergence_point, ConvergencePoint};
+pub use plane::Plane;

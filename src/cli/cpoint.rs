@@ -1,0 +1,137 @@
+//! `magswarm cpoint`: the convergence points (local maxima of |B| within a plane) of a scene.
+
+use std::path::PathBuf;
+
+use anyhow::bail;
+use clap::{Args, ValueEnum};
+use glam::DVec3;
+
+use magswarm::analysis::{find_convergence_points, Plane};
+
+/// A coordinate plane of the actuator frame.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum AxisPlane {
+    /// u = x, v = z, at y = offset (the paper's workspace plane).
+    Xz,
+    /// u = x, v = y, at z = offset.
+    Xy,
+    /// u = y, v = z, at x = offset.
+    Yz,
+}
+
+impl AxisPlane {
+    /// The plane at `offset` along its normal axis.
+    pub fn plane(self, offset: f64) -> Plane {
+        match self {
+            Self::Xz => Plane::xz(offset),
+            Self::Xy => Plane {
+                origin: DVec3::new(0.0, 0.0, offset),
+                u: DVec3::X,
+                v: DVec3::Y,
+            },
+            Self::Yz => Plane {
+                origin: DVec3::new(offset, 0.0, 0.0),
+                u: DVec3::Y,
+                v: DVec3::Z,
+            },
+        }
+    }
+}
+
+/// Arguments of `magswarm cpoint`.
+#[derive(Debug, Args)]
+pub struct CpointArgs {
+    /// Scene file (TOML); the embedded default actuator if omitted.
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// The plane to search in.
+    #[arg(long, value_enum, default_value_t = AxisPlane::Xz)]
+    pub plane: AxisPlane,
+    /// Offset of the plane along its normal axis, m.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub offset: f64,
+    /// Range of the first in-plane coordinate, m: `min,max`.
+    #[arg(long, value_delimiter = ',', num_args = 2, default_values_t = [-0.03, 0.03], allow_negative_numbers = true)]
+    pub u_range: Vec<f64>,
+    /// Range of the second in-plane coordinate, m: `min,max`.
+    #[arg(long, value_delimiter = ',', num_args = 2, default_values_t = [0.02, 0.10], allow_negative_numbers = true)]
+    pub v_range: Vec<f64>,
+    /// Scan grid points per side before refinement.
+    #[arg(long, default_value_t = 121)]
+    pub scan: usize,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn check_range(name: &str, r: &[f64]) -> anyhow::Result<[f64; 2]> {
+    if r.len() != 2 || !r.iter().all(|v| v.is_finite()) || r[0] >= r[1] {
+        bail!("--{name} must be two finite numbers min,max with min < max (metres), got {r:?}");
+    }
+    Ok([r[0], r[1]])
+}
+
+/// Runs `cpoint`.
+pub fn run(args: &CpointArgs) -> anyhow::Result<()> {
+    let scene = super::load_scene(args.scene.as_deref())?;
+    if !args.offset.is_finite() {
+        bail!("--offset must be finite, got {}", args.offset);
+    }
+    if args.scan < 3 || args.scan > 4096 {
+        bail!("--scan must be between 3 and 4096, got {}", args.scan);
+    }
+    let u = check_range("u-range", &args.u_range)?;
+    let v = check_range("v-range", &args.v_range)?;
+    let plane = args.plane.plane(args.offset);
+    let found = find_convergence_points(&scene.actuator, &plane, u, v, args.scan);
+    if args.json {
+        let items: Vec<_> = found
+            .iter()
+            .map(|c| {
+                serde_json::json!({
+                    "position_m": c.position.to_array(),
+                    "b_magnitude_t": c.b_magnitude,
+                    "in_plane_hessian_t_per_m2": c.hessian,
+                    "in_plane_hessian_eigenvalues_t_per_m2": c.hessian_eigenvalues,
+                    "curvature_across_plane_t_per_m2": c.curvature_across,
+                    "gradient_residual_t_per_m": c.gradient_residual,
+                })
+            })
+            .collect();
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({
+                "scene": scene.origin,
+                "plane": format!("{:?}", args.plane).to_lowercase(),
+                "offset_m": args.offset,
+                "convergence_points": items,
+            }))?
+        );
+        return Ok(());
+    }
+    if found.is_empty() {
+        println!("no local maximum of |B| in that region of the plane");
+    }
+    for (k, c) in found.iter().enumerate() {
+        let p = c.position;
+        println!(
+            "convergence point {k}: ({:.6}, {:.6}, {:.6}) m, |B| = {:.6} mT",
+            p.x,
+            p.y,
+            p.z,
+            c.b_magnitude * 1e3
+        );
+        println!(
+            "  in-plane Hessian eigenvalues of |B|: {:.5}, {:.5} T/m^2; across the plane: {:+.5} T/m^2{}",
+            c.hessian_eigenvalues[0],
+            c.hessian_eigenvalues[1],
+            c.curvature_across,
+            if c.curvature_across > 0.0 {
+                " (a saddle in 3D: robots must be held in the plane)"
+            } else {
+                ""
+            }
+        );
+    }
+    Ok(())
+}

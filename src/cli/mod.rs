@@ -1,0 +1,19 @@
+//! The command-line interface: one file per subcommand. Thin: parsing, messages, files.
+
+pub mod cpoint;
+pub mod eval;
+
+use std::path::Path;
+
+use anyhow::Context;
+
+use magswarm::scene::Scene;
+
+/// Loads `--scene` (or the embedded default) and prints its warnings on stderr.
+pub fn load_scene(path: Option<&Path>) -> anyhow::Result<Scene> {
+    let scene = Scene::load(path).context("the scene could not be loaded; fix the key named above")?;
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(scene)
+}

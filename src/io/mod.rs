@@ -1,0 +1,3 @@
+//! Input files other than scenes.
+
+pub mod points_csv;

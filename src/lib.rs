@@ -1,0 +1,17 @@
+//! magswarm: a headless simulator of permanent-magnet actuators and the magnetic microrobot
+//! swarms they steer, after Zarrouk, Belharet & Tahri (2019), *Vision-based magnetic actuator
+//! positioning for wireless control of microrobots*.
+//!
+//! Data flows one way: [`scene`] -> [`physics`] parameters -> field evaluation -> [`analysis`]
+//! -> [`output`]. The physics and scene modules are plain f64 Rust, free of GPU types; they are
+//! the reference that every faster path is tested against. SI units everywhere; magnets follow
+//! magpylib's conventions.
+
+#![warn(missing_docs)]
+
+pub mod analysis;
+pub mod eval;
+pub mod io;
+pub mod output;
+pub mod physics;
+pub mod scene;

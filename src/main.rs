@@ -1,0 +1,36 @@
+//! The `magswarm` command line.
+
+mod cli;
+
+use clap::{Parser, Subcommand};
+
+/// magswarm: permanent-magnet actuators and the microrobot swarms they steer.
+#[derive(Debug, Parser)]
+#[command(name = "magswarm", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Field B and Jacobian dB_i/dx_k of the scene's magnets at points from a CSV file.
+    Eval(cli::eval::EvalArgs),
+    /// Convergence points: local maxima of |B| within a plane, with curvatures.
+    Cpoint(cli::cpoint::CpointArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Eval(a) => cli::eval::run(a),
+        Command::Cpoint(a) => cli::cpoint::run(a),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

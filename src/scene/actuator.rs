@@ -1,0 +1,131 @@
+//! The `[actuator]` section: `[[actuator.magnet]]` entries in magpylib's conventions.
+//!
+//! ```toml
+//! [[actuator.magnet]]
+//! dimension = [0.02, 0.02, 0.01]           # full edge lengths, m
+//! polarization = [0.0, 0.0, 1.3]           # J = mu0 M, tesla, in the magnet's local frame
+//! position = [0.0179, 0.0, 0.0]            # centre, m (optional, default the origin)
+//! orientation = { axis = [0.0, 1.0, 0.0], angle_deg = -74.8 }   # local -> actuator; optional
+//! # or: orientation = { quaternion = [x, y, z, w] }
+//! ```
+
+use glam::{DQuat, DVec3};
+
+use super::error::SceneError;
+use super::reader::{Node, TableNode};
+use crate::physics::{Actuator, CuboidMagnet};
+
+/// Quaternions whose norm differs from 1 by more than this are normalised with a warning.
+const QUATERNION_WARN_TOLERANCE: f64 = 1e-6;
+
+/// Parses `[actuator]`, appending warnings (overlapping magnets, normalised quaternions).
+pub(crate) fn parse_actuator(
+    node: &TableNode,
+    warnings: &mut Vec<String>,
+) -> Result<Actuator, SceneError> {
+    node.deny_unknown(&["magnet"])?;
+    let magnets_node = node.require("magnet", "at least one `[[actuator.magnet]]` entry")?;
+    let tables = magnets_node.tables()?;
+    if tables.is_empty() {
+        return Err(SceneError::invalid(
+            magnets_node.path(),
+            "is empty; expected at least one `[[actuator.magnet]]` entry",
+        ));
+    }
+    let magnets = tables
+        .iter()
+        .map(|t| parse_magnet(t, warnings))
+        .collect::<Result<Vec<_>, _>>()?;
+    let actuator = Actuator { magnets };
+    for (i, j) in actuator.overlapping_pairs() {
+        warnings.push(format!(
+            "actuator.magnet[{i}] and actuator.magnet[{j}] overlap; their fields are superposed \
+             as if each were whole"
+        ));
+    }
+    Ok(actuator)
+}
+
+fn parse_magnet(t: &TableNode, warnings: &mut Vec<String>) -> Result<CuboidMagnet, SceneError> {
+    t.deny_unknown(&["dimension", "polarization", "position", "orientation"])?;
+    let dim_node = t.require("dimension", "[a, b, c], the full edge lengths in metres")?;
+    let dimension = dim_node.vec3()?;
+    for (i, d) in dimension.to_array().iter().enumerate() {
+        if *d <= 0.0 {
+            return Err(SceneError::invalid(
+                format!("{}[{i}]", dim_node.path()),
+                format!("is {d}; a magnet's edge length must be positive (metres)"),
+            ));
+        }
+    }
+    let polarization = t
+        .require("polarization", "[Jx, Jy, Jz] in tesla, in the magnet's frame")?
+        .vec3()?;
+    let position = match t.get("position") {
+        Some(n) => n.vec3()?,
+        None => DVec3::ZERO,
+    };
+    let orientation = match t.get("orientation") {
+        Some(n) => parse_orientation(&n, warnings)?,
+        None => DQuat::IDENTITY,
+    };
+    Ok(CuboidMagnet {
+        dimension,
+        polarization,
+        position,
+        orientation,
+    })
+}
+
+/// `{ axis = [..], angle_deg = .. }` or `{ quaternion = [x, y, z, w] }`, local -> parent.
+pub(crate) fn parse_orientation(
+    node: &Node,
+    warnings: &mut Vec<String>,
+) -> Result<DQuat, SceneError> {
+    let t = node.table()?;
+    t.deny_unknown(&["axis", "angle_deg", "quaternion"])?;
+    let has_axis = t.has("axis") || t.has("angle_deg");
+    match (has_axis, t.get("quaternion")) {
+        (true, Some(_)) => Err(SceneError::invalid(
+            t.path(),
+            "give either `axis` with `angle_deg`, or `quaternion`, not both",
+        )),
+        (false, None) => Err(SceneError::invalid(
+            t.path(),
+            "is empty; expected `{ axis = [x, y, z], angle_deg = a }` or `{ quaternion = [x, y, z, w] }`",
+        )),
+        (false, Some(qn)) => {
+            let q = qn.finite_array(4)?;
+            let quat = DQuat::from_xyzw(q[0], q[1], q[2], q[3]);
+            let norm = quat.length();
+            if !(norm > 1e-9) || !norm.is_finite() {
+                return Err(SceneError::invalid(
+                    qn.path(),
+                    format!("is {q:?} with norm {norm}; a rotation quaternion [x, y, z, w] must have a non-zero norm"),
+                ));
+            }
+            if (norm - 1.0).abs() > QUATERNION_WARN_TOLERANCE {
+                warnings.push(format!(
+                    "{} has norm {norm}; it was normalised to a unit quaternion",
+                    qn.path()
+                ));
+            }
+            Ok(quat / norm)
+        }
+        (true, None) => {
+            let axis_node = t.require("axis", "the rotation axis [x, y, z]")?;
+            let axis = axis_node.vec3()?;
+            let angle = t
+                .require("angle_deg", "the rotation angle in degrees")?
+                .finite_f64()?;
+            let len = axis.length();
+            if !(len > 0.0) {
+                return Err(SceneError::invalid(
+                    axis_node.path(),
+                    format!("is {:?}; a rotation axis must have non-zero length", axis.to_array()),
+                ));
+            }
+            Ok(DQuat::from_axis_angle(axis / len, angle.to_radians()))
+        }
+    }
+}

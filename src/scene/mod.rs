@@ -1,0 +1,86 @@
+//! Scene files: TOML in SI units, parsed into physics parameters with errors that name the key.
+//!
+//! The format grows section by section (robots, medium, workspace and trajectories come with
+//! later features); the `[[actuator.magnet]]` part is fixed so that other tools can write it.
+
+mod actuator;
+mod error;
+mod reader;
+
+pub use error::SceneError;
+
+use crate::physics::Actuator;
+use reader::TableNode;
+
+/// The default scene: the starting four-magnet actuator of DESIGN.md section 7, embedded so
+/// that every command works without `--scene`.
+pub const DEFAULT_SCENE_TOML: &str = include_str!("../../scenes/paper_actuator.toml");
+
+/// The label used for the embedded scene in messages and manifests.
+pub const DEFAULT_SCENE_ORIGIN: &str = "<embedded default: scenes/paper_actuator.toml>";
+
+/// A loaded, validated scene.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    /// Where it came from (a path, or the embedded default's label).
+    pub origin: String,
+    /// Optional human-readable name.
+    pub name: Option<String>,
+    /// The magnets, in the actuator frame.
+    pub actuator: Actuator,
+    /// Non-fatal findings (overlapping magnets, normalised quaternions), for the user.
+    pub warnings: Vec<String>,
+}
+
+impl Scene {
+    /// Parses and validates scene text; `origin` names it in messages.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, SceneError> {
+        let doc: toml::Table = text.parse().map_err(|e: toml::de::Error| SceneError::Syntax {
+            origin: origin.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        let root = TableNode::root(&doc);
+        root.deny_unknown(&["name", "description", "actuator"])?;
+        let name = match root.get("name") {
+            Some(n) => Some(n.string()?.to_string()),
+            None => None,
+        };
+        if let Some(d) = root.get("description") {
+            d.string()?;
+        }
+        let mut warnings = Vec::new();
+        let actuator_node = root
+            .subtable("actuator")?
+            .ok_or_else(|| SceneError::invalid("actuator", "missing; expected an `[actuator]` section with `[[actuator.magnet]]` entries"))?;
+        let actuator = actuator::parse_actuator(&actuator_node, &mut warnings)?;
+        Ok(Self {
+            origin: origin.to_string(),
+            name,
+            actuator,
+            warnings,
+        })
+    }
+
+    /// Reads a scene file.
+    pub fn from_path(path: &std::path::Path) -> Result<Self, SceneError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// The embedded default scene.
+    pub fn default_scene() -> Self {
+        Self::from_toml_str(DEFAULT_SCENE_TOML, DEFAULT_SCENE_ORIGIN)
+            .expect("the embedded default scene is valid (tested)")
+    }
+
+    /// `path` if given, else the embedded default.
+    pub fn load(path: Option<&std::path::Path>) -> Result<Self, SceneError> {
+        match path {
+            Some(p) => Self::from_path(p),
+            None => Ok(Self::default_scene()),
+        }
+    }
+}

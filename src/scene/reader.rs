@@ -1,0 +1,197 @@
+//! A thin, path-tracking reader over parsed TOML, so that every validation error names the
+//! exact key (`actuator.magnet[1].orientation.axis`) and the offending value.
+
+use glam::DVec3;
+use toml::{Table, Value};
+
+use super::error::SceneError;
+
+/// A value at a known key path.
+#[derive(Debug, Clone)]
+pub struct Node<'a> {
+    path: String,
+    value: &'a Value,
+}
+
+/// A table at a known key path.
+#[derive(Debug)]
+pub struct TableNode<'a> {
+    path: String,
+    table: &'a Table,
+}
+
+fn join(path: &str, key: &str) -> String {
+    if path.is_empty() {
+        key.to_string()
+    } else {
+        format!("{path}.{key}")
+    }
+}
+
+fn type_name(v: &Value) -> &'static str {
+    match v {
+        Value::String(_) => "a string",
+        Value::Integer(_) => "an integer",
+        Value::Float(_) => "a float",
+        Value::Boolean(_) => "a boolean",
+        Value::Datetime(_) => "a date",
+        Value::Array(_) => "an array",
+        Value::Table(_) => "a table",
+    }
+}
+
+impl<'a> TableNode<'a> {
+    /// The document root.
+    pub fn root(table: &'a Table) -> Self {
+        Self {
+            path: String::new(),
+            table,
+        }
+    }
+
+    /// This table's key path.
+    pub fn path(&self) -> &str {
+        &self.path
+    }
+
+    /// Fails on the first key not in `allowed`, listing the keys that are.
+    pub fn deny_unknown(&self, allowed: &[&str]) -> Result<(), SceneError> {
+        for key in self.table.keys() {
+            if !allowed.contains(&key.as_str()) {
+                return Err(SceneError::invalid(
+                    join(&self.path, key),
+                    format!("unknown key; expected one of: {}", allowed.join(", ")),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether `key` is present.
+    pub fn has(&self, key: &str) -> bool {
+        self.table.contains_key(key)
+    }
+
+    /// The value at `key`, if present, with its path.
+    pub fn get(&self, key: &str) -> Option<Node<'a>> {
+        self.table.get(key).map(|v| Node::new(join(&self.path, key), v))
+    }
+
+    /// The value at `key`, or a "missing" error that says what was expected.
+    pub fn require(&self, key: &str, what: &str) -> Result<Node<'a>, SceneError> {
+        self.get(key).ok_or_else(|| {
+            SceneError::invalid(join(&self.path, key), format!("missing; expected {what}"))
+        })
+    }
+
+    /// The sub-table at `key`, if present.
+    pub fn subtable(&self, key: &str) -> Result<Option<TableNode<'a>>, SceneError> {
+        match self.get(key) {
+            None => Ok(None),
+            Some(node) => node.table().map(Some),
+        }
+    }
+}
+
+impl<'a> Node<'a> {
+    /// A value at `path`.
+    pub fn new(path: impl Into<String>, value: &'a Value) -> Self {
+        Self {
+            path: path.into(),
+            value,
+        }
+    }
+
+    /// This value's key path.
+    pub fn path(&self) -> &str {
+        &self.path
+    }
+
+    fn wrong_type(&self, expected: &str) -> SceneError {
+        SceneError::invalid(
+            &self.path,
+            format!("expected {expected}, found {}", type_name(self.value)),
+        )
+    }
+
+    /// The value as a table.
+    pub fn table(&self) -> Result<TableNode<'a>, SceneError> {
+        match self.value {
+            Value::Table(t) => Ok(TableNode {
+                path: self.path.clone(),
+                table: t,
+            }),
+            _ => Err(self.wrong_type("a table")),
+        }
+    }
+
+    /// The value as a finite number (integers are accepted).
+    pub fn finite_f64(&self) -> Result<f64, SceneError> {
+        let v = match self.value {
+            Value::Float(f) => *f,
+            Value::Integer(i) => *i as f64,
+            _ => return Err(self.wrong_type("a number")),
+        };
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(SceneError::invalid(
+                &self.path,
+                format!("is {v}; expected a finite number"),
+            ))
+        }
+    }
+
+    /// The value as a string.
+    pub fn string(&self) -> Result<&'a str, SceneError> {
+        match self.value {
+            Value::String(s) => Ok(s),
+            _ => Err(self.wrong_type("a string")),
+        }
+    }
+
+    /// The value as an array of exactly `n` finite numbers.
+    pub fn finite_array(&self, n: usize) -> Result<Vec<f64>, SceneError> {
+        let Value::Array(items) = self.value else {
+            return Err(self.wrong_type(&format!("an array of {n} numbers")));
+        };
+        if items.len() != n {
+            return Err(SceneError::invalid(
+                &self.path,
+                format!("has {} elements; expected {n} numbers", items.len()),
+            ));
+        }
+        items
+            .iter()
+            .enumerate()
+            .map(|(i, v)| Node::new(format!("{}[{i}]", self.path), v).finite_f64())
+            .collect()
+    }
+
+    /// The value as a 3-vector of finite numbers.
+    pub fn vec3(&self) -> Result<DVec3, SceneError> {
+        let v = self.finite_array(3)?;
+        Ok(DVec3::new(v[0], v[1], v[2]))
+    }
+
+    /// The value as an array of tables (TOML's `[[key]]`), each with its indexed path.
+    pub fn tables(&self) -> Result<Vec<TableNode<'a>>, SceneError> {
+        let Value::Array(items) = self.value else {
+            return Err(self.wrong_type("an array of tables (`[[...]]`)"));
+        };
+        items
+            .iter()
+            .enumerate()
+            .map(|(i, v)| match v {
+                Value::Table(t) => Ok(TableNode {
+                    path: format!("{}[{i}]", self.path),
+                    table: t,
+                }),
+                _ => Err(SceneError::invalid(
+                    format!("{}[{i}]", self.path),
+                    format!("expected a table, found {}", type_name(v)),
+                )),
+            })
+            .collect()
+    }
+}

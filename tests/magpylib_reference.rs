@@ -1,0 +1,87 @@
+//! The f64 cuboid field and Jacobian against magpylib 6.3 (tests/fixtures, made by
+//! tools/make_fixtures.py): an independent implementation of the same closed form.
+//!
+//! Tolerances are the foundation issue's: B to 1e-9 relative out to 20 magnet sizes and 1e-7
+//! out to 200 (beyond ~20 sizes both closed forms lose digits to the cancellation of corner
+//! terms, about eps * (distance/size)^3); the Jacobian to 1e-6 of its norm within 3 sizes and
+//! 1e-5 within 10, against Richardson-extrapolated central differences of magpylib's B (whose
+//! own error grows with distance, which is why it is not used farther out).
+
+mod common;
+
+use common::{fro, load_fixtures};
+
+#[test]
+fn b_matches_magpylib_by_distance_band() {
+    let cases = load_fixtures();
+    let mut worst = [0.0f64; 4]; // inside, <=20, <=200, edge_ext
+    let mut count = 0;
+    for case in &cases {
+        for pt in &case.points {
+            let b = case.actuator.field(pt.p).b;
+            let rel = (b - pt.b).length() / pt.b.length();
+            let (band, tol) = if pt.inside {
+                (0, 1e-9)
+            } else if pt.kind == "edge_ext" {
+                (3, 1e-9)
+            } else if pt.distance_sizes <= 20.0 {
+                (1, 1e-9)
+            } else {
+                (2, 1e-7)
+            };
+            worst[band] = worst[band].max(rel);
+            assert!(
+                rel <= tol,
+                "{} {} point {:?} at {:.2} sizes: B = {:?}, magpylib {:?}, relative error {rel:e} > {tol:e}",
+                case.name,
+                pt.kind,
+                pt.p,
+                pt.distance_sizes,
+                b,
+                pt.b
+            );
+            count += 1;
+        }
+    }
+    assert!(count > 400, "fixture too small: {count} points");
+    println!(
+        "max relative error of B vs magpylib: inside {:e}, outside <=20 sizes {:e}, 20-200 sizes {:e}, edge extensions {:e} ({count} points)",
+        worst[0], worst[1], worst[2], worst[3]
+    );
+}
+
+#[test]
+fn jacobian_matches_richardson_differences_of_magpylib() {
+    let cases = load_fixtures();
+    let mut worst = [0.0f64; 2];
+    let mut count = 0;
+    for case in &cases {
+        for pt in &case.points {
+            let Some(j_ref) = pt.jacobian_fd else { continue };
+            let j = case.actuator.field(pt.p).jacobian;
+            let rel = fro(j - j_ref) / fro(j_ref);
+            let (band, tol) = if pt.distance_sizes <= 3.0 {
+                (0, 1e-6)
+            } else if pt.distance_sizes <= 10.0 {
+                (1, 1e-5)
+            } else {
+                continue;
+            };
+            worst[band] = worst[band].max(rel);
+            assert!(
+                rel <= tol,
+                "{} {} point {:?} at {:.2} sizes: Jacobian error {rel:e} > {tol:e} of its norm\nours {j:?}\nref  {j_ref:?}",
+                case.name,
+                pt.kind,
+                pt.p,
+                pt.distance_sizes
+            );
+            count += 1;
+        }
+    }
+    assert!(count > 200, "too few Jacobian references: {count}");
+    println!(
+        "max ||J - J_fd|| / ||J_fd||: <=3 sizes {:e}, 3-10 sizes {:e} ({count} points)",
+        worst[0], worst[1]
+    );
+}
