@@ -85,3 +85,34 @@ fn jacobian_matches_richardson_differences_of_magpylib() {
         worst[0], worst[1]
     );
 }
+
+/// Near edges (1e-9 to 1e-1 sizes away, inside and outside), against the corner sum evaluated
+/// with mpmath at 50 digits (tests/fixtures/mpmath_near_edge.json). The stable rewrite of
+/// `ln(w + R)` keeps full double precision there; the direct formula (and magpylib 6.3) lose
+/// up to ~1e-4 relative. 1e-13 allows eps times the size of the log terms (~40) with margin.
+#[test]
+fn b_near_edges_matches_high_precision_reference() {
+    use glam::DVec3;
+    use magswarm::physics::cuboid::cuboid_field_local;
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/mpmath_near_edge.json");
+    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let v3 = |v: &serde_json::Value| {
+        let a: Vec<f64> = v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+        DVec3::new(a[0], a[1], a[2])
+    };
+    let mut worst = 0.0f64;
+    let points = doc["points"].as_array().unwrap();
+    assert!(points.len() >= 50);
+    for pt in points {
+        let b = cuboid_field_local(v3(&pt["dimension"]), v3(&pt["polarization"]), v3(&pt["p"])).b;
+        let b_ref = v3(&pt["b"]);
+        let rel = (b - b_ref).length() / b_ref.length();
+        worst = worst.max(rel);
+        assert!(
+            rel <= 1e-13,
+            "{:e} sizes from an edge: B = {b:?}, 50-digit reference {b_ref:?}, relative error {rel:e}",
+            pt["edge_distance_sizes"].as_f64().unwrap()
+        );
+    }
+    println!("max relative error of B near edges vs 50-digit reference: {worst:e}");
+}

@@ -12,18 +12,27 @@ plus the Jacobian dB_i/dx_k from Richardson-extrapolated central differences of 
 (step 0.2 % of the distance to the nearest magnet surface), for points within 10 sizes.
 A last case is the default scene (scenes/paper_actuator.toml) on a grid of its xz-plane.
 
-Usage: python3 tools/make_fixtures.py   (needs: pip install magpylib==6.3.0 numpy scipy)
+Also writes tests/fixtures/mpmath_near_edge.json: B in the magnet's own frame at points
+1e-9 .. 1e-1 magnet sizes from an edge (inside and outside), from the textbook corner sum
+evaluated with mpmath at 50 significant digits. Near edges, double-precision evaluations of
+the direct formula lose digits to cancellation (magpylib 6.3 included: about 2e-4 relative
+at 1e-6 sizes from an edge), so these points need a high-precision reference.
+
+Usage: python3 tools/make_fixtures.py   (needs: pip install magpylib==6.3.0 numpy scipy mpmath)
 """
 
 import json
 import pathlib
 
 import magpylib as magpy
+import mpmath as mp
 import numpy as np
 from scipy.spatial.transform import Rotation as R
 
 SEED = 20261212
-OUT = pathlib.Path(__file__).resolve().parent.parent / "tests" / "fixtures" / "magpylib_cuboids.json"
+FIXTURES = pathlib.Path(__file__).resolve().parent.parent / "tests" / "fixtures"
+OUT = FIXTURES / "magpylib_cuboids.json"
+OUT_EDGE = FIXTURES / "mpmath_near_edge.json"
 
 
 def random_set(rng):
@@ -184,6 +193,51 @@ def paper_actuator():
     ]
 
 
+def mp_cuboid_b(dim, pol, p):
+    """B of an axis-aligned cuboid centred at the origin, 50 digits: the corner sum of
+    d_i d_j Phi (-atan(YZ/(XR)) on the diagonal, ln(Z+R) off it) times J / (4 pi), plus J inside."""
+    mp.mp.dps = 50
+    a, b, c = [mp.mpf(float(v)) / 2 for v in dim]
+    x, y, z = [mp.mpf(float(v)) for v in p]
+    J = [mp.mpf(float(v)) for v in pol]
+    P = [[mp.mpf(0)] * 3 for _ in range(3)]
+    for sx, X in ((1, x + a), (-1, x - a)):
+        for sy, Y in ((1, y + b), (-1, y - b)):
+            for sz, Z in ((1, z + c), (-1, z - c)):
+                s = sx * sy * sz
+                R = mp.sqrt(X * X + Y * Y + Z * Z)
+                P[0][0] -= s * mp.atan(Y * Z / (X * R))
+                P[1][1] -= s * mp.atan(X * Z / (Y * R))
+                P[2][2] -= s * mp.atan(X * Y / (Z * R))
+                P[0][1] += s * mp.log(Z + R)
+                P[0][2] += s * mp.log(Y + R)
+                P[1][2] += s * mp.log(X + R)
+    P[1][0], P[2][0], P[2][1] = P[0][1], P[0][2], P[1][2]
+    inside = abs(x) < a and abs(y) < b and abs(z) < c
+    return [float(sum(P[i][j] * J[j] for j in range(3)) / (4 * mp.pi) + (J[i] if inside else 0)) for i in range(3)]
+
+
+def near_edge_cases(rng):
+    out = []
+    for _ in range(60):
+        dim = rng.uniform(0.002, 0.03, 3)
+        pol = rng.normal(size=3)
+        pol = pol / np.linalg.norm(pol) * rng.uniform(0.2, 1.5)
+        h = dim / 2
+        axis = rng.integers(3)  # the edge runs along this axis
+        q = rng.choice([-1.0, 1.0], 3) * h
+        q[axis] = rng.uniform(-0.9, 0.9) * h[axis]
+        eps = np.exp(rng.uniform(np.log(1e-9), np.log(1e-1))) * dim.max()
+        off = rng.normal(size=3)
+        off[axis] = 0.0
+        off = off / np.linalg.norm(off) * eps
+        p = q + off
+        # no coordinate exactly at a face (a face point is a different, documented case)
+        out.append(dict(dimension=dim.tolist(), polarization=pol.tolist(), p=p.tolist(),
+                        edge_distance_sizes=float(eps / dim.max()), b=mp_cuboid_b(dim, pol, p)))
+    return out
+
+
 def main():
     rng = np.random.default_rng(SEED)
     cases = []
@@ -206,6 +260,10 @@ def main():
     OUT.write_text(json.dumps(doc, indent=None, separators=(",", ":")) + "\n")
     n = sum(len(c["points"]) for c in cases)
     print(f"wrote {OUT} ({n} points in {len(cases)} cases)")
+    edge = dict(generator="tools/make_fixtures.py", mpmath_dps=50, seed=SEED,
+                units="SI: m, T; magnet frame, centre at the origin", points=near_edge_cases(rng))
+    OUT_EDGE.write_text(json.dumps(edge, indent=None, separators=(",", ":")) + "\n")
+    print(f"wrote {OUT_EDGE} ({len(edge['points'])} points)")
 
 
 if __name__ == "__main__":

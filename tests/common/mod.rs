@@ -93,3 +93,116 @@ pub fn load_fixtures() -> Vec<FixtureCase> {
 pub fn fro(m: DMat3) -> f64 {
     (m.x_axis.length_squared() + m.y_axis.length_squared() + m.z_axis.length_squared()).sqrt()
 }
+
+/// SplitMix64: a small seeded generator, so that the tests need no RNG crate.
+pub struct Rng(u64);
+
+impl Rng {
+    /// A generator seeded from `MAGSWARM_TEST_SEED`, else from the clock; the seed is printed
+    /// so that any failure can be rerun exactly.
+    pub fn fresh(test: &str) -> Self {
+        let seed = std::env::var("MAGSWARM_TEST_SEED")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or_else(|| {
+                std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map(|d| d.as_nanos() as u64)
+                    .unwrap_or(1)
+            });
+        eprintln!("{test}: MAGSWARM_TEST_SEED={seed}");
+        Self(seed)
+    }
+
+    pub fn seeded(seed: u64) -> Self {
+        Self(seed)
+    }
+
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn unit(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.unit()
+    }
+
+    /// Standard normal (Box-Muller).
+    pub fn normal(&mut self) -> f64 {
+        let u1 = self.unit().max(1e-300);
+        let u2 = self.unit();
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+
+    pub fn unit_vector(&mut self) -> DVec3 {
+        loop {
+            let v = DVec3::new(self.normal(), self.normal(), self.normal());
+            if let Some(u) = v.try_normalize() {
+                return u;
+            }
+        }
+    }
+
+    /// A uniformly random rotation.
+    pub fn rotation(&mut self) -> DQuat {
+        let v = glam::DVec4::new(self.normal(), self.normal(), self.normal(), self.normal());
+        let v = v.normalize();
+        DQuat::from_xyzw(v.x, v.y, v.z, v.w)
+    }
+
+    /// A random magnet of about `size` metres at about `spread` from the origin.
+    pub fn magnet(&mut self, size: f64, spread: f64) -> CuboidMagnet {
+        let dimension = DVec3::new(
+            self.uniform(0.5, 1.5),
+            self.uniform(0.5, 1.5),
+            self.uniform(0.5, 1.5),
+        ) * size;
+        CuboidMagnet {
+            dimension,
+            polarization: self.unit_vector() * self.uniform(0.2, 1.5),
+            position: self.unit_vector() * self.uniform(0.0, spread),
+            orientation: self.rotation(),
+        }
+    }
+}
+
+/// Richardson-extrapolated central differences of `f` at `p` with step `h`:
+/// column k = d f / d x_k, error O(h^4).
+pub fn richardson_jacobian(f: impl Fn(DVec3) -> DVec3, p: DVec3, h: f64) -> DMat3 {
+    let col = |k: usize| {
+        let mut e = DVec3::ZERO;
+        e[k] = 1.0;
+        let d = |s: f64| (f(p + e * s) - f(p - e * s)) / (2.0 * s);
+        (4.0 * d(h / 2.0) - d(h)) / 3.0
+    };
+    DMat3::from_cols(col(0), col(1), col(2))
+}
+
+/// Richardson gradient of a scalar function.
+pub fn richardson_gradient(f: impl Fn(DVec3) -> f64, p: DVec3, h: f64) -> DVec3 {
+    let col = |k: usize| {
+        let mut e = DVec3::ZERO;
+        e[k] = 1.0;
+        let d = |s: f64| (f(p + e * s) - f(p - e * s)) / (2.0 * s);
+        (4.0 * d(h / 2.0) - d(h)) / 3.0
+    };
+    DVec3::new(col(0), col(1), col(2))
+}
+
+/// Distance from `p` to the surface of `m` (positive outside and inside alike).
+pub fn surface_distance(m: &CuboidMagnet, p: DVec3) -> f64 {
+    let q = m.to_local(p).abs() - 0.5 * m.dimension;
+    if q.max_element() < 0.0 {
+        -q.max_element()
+    } else {
+        q.max(DVec3::ZERO).length()
+    }
+}
