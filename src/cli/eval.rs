@@ -38,7 +38,7 @@ pub struct EvalArgs {
 /// Runs `eval`.
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     let scene = super::load_scene(args.scene.as_deref())?;
-    let points = read_points(&args.points).context("nothing was written; fix the points file")?;
+    let points = read_points(&args.points).context("nothing was written")?;
     let t0 = Instant::now();
     let samples = eval_points_cpu(&scene.actuator, &points);
     let elapsed = t0.elapsed();

@@ -11,7 +11,7 @@ use magswarm::scene::Scene;
 
 /// Loads `--scene` (or the embedded default) and prints its warnings on stderr.
 pub fn load_scene(path: Option<&Path>) -> anyhow::Result<Scene> {
-    let scene = Scene::load(path).context("the scene could not be loaded; fix the key named above")?;
+    let scene = Scene::load(path).context("cannot load the scene")?;
     for w in &scene.warnings {
         eprintln!("warning: {w}");
     }

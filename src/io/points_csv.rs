@@ -105,3 +105,40 @@ pub fn read_points(path: &std::path::Path) -> Result<Vec<DVec3>, PointsError> {
     })?;
     parse_points(&text, &path.display().to_string())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_header_rows_blank_lines_and_bom() {
+        let p = parse_points("\u{feff}x, y ,z\n\n0,1e-3,-2.5\n 1 , 2 , 3 \n", "t.csv").unwrap();
+        assert_eq!(p, vec![DVec3::new(0.0, 1e-3, -2.5), DVec3::new(1.0, 2.0, 3.0)]);
+    }
+
+    #[test]
+    fn bad_header_names_line_one() {
+        let e = parse_points("a,b,c\n1,2,3\n", "t.csv").unwrap_err().to_string();
+        assert!(e.contains("t.csv line 1") && e.contains("x,y,z") && e.contains("a,b,c"), "{e}");
+    }
+
+    #[test]
+    fn malformed_rows_name_their_line() {
+        for (text, line, frag) in [
+            ("x,y,z\n1,2,3\n1,2\n", 3, "expected 3 values"),
+            ("x,y,z\n1,2,3\n\n1,2,3,4\n", 4, "found 4"),
+            ("x,y,z\n1,two,3\n", 2, "y = `two`"),
+            ("x,y,z\n1,2,NaN\n", 2, "not finite"),
+            ("x,y,z\ninf,2,3\n", 2, "x = inf"),
+        ] {
+            let e = parse_points(text, "t.csv").unwrap_err().to_string();
+            assert!(e.contains(&format!("t.csv line {line}:")) && e.contains(frag), "{e}");
+        }
+    }
+
+    #[test]
+    fn empty_files_are_errors() {
+        assert!(matches!(parse_points("", "t"), Err(PointsError::Empty { .. })));
+        assert!(matches!(parse_points("x,y,z\n\n", "t"), Err(PointsError::Empty { .. })));
+    }
+}

@@ -1,0 +1,128 @@
+//! The `magswarm` binary end to end: output format, round-tripping, errors and atomicity.
+
+use std::path::Path;
+use std::process::Command;
+
+use glam::DVec3;
+use magswarm::scene::Scene;
+
+fn magswarm(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_magswarm"))
+        .args(args)
+        .output()
+        .expect("run magswarm")
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.display().to_string()
+}
+
+#[test]
+fn eval_writes_round_trippable_field_and_jacobian() {
+    let dir = tempfile::tempdir().unwrap();
+    let points = [
+        DVec3::new(0.0, 0.0, 0.05902),
+        DVec3::new(0.01, -0.002, 0.04),
+        DVec3::new(0.0179, 0.0, 0.0), // inside a magnet
+        DVec3::new(1.0 / 3.0, 0.1, -0.25),
+    ];
+    let mut text = String::from("x,y,z\n");
+    for p in &points {
+        text += &format!("{:?},{:?},{:?}\n", p.x, p.y, p.z);
+    }
+    let pts = write(dir.path(), "p.csv", &text);
+    let out = dir.path().join("o.csv");
+    let o = magswarm(&["eval", "--points", &pts, "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("1 point(s) lie inside a magnet"));
+    let csv = std::fs::read_to_string(&out).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next().unwrap(), "x,y,z,bx,by,bz,jxx,jxy,jxz,jyx,jyy,jyz,jzx,jzy,jzz");
+    let actuator = Scene::default_scene().actuator;
+    for (line, p) in lines.zip(&points) {
+        let v: Vec<f64> = line.split(',').map(|f| f.parse().unwrap()).collect();
+        assert_eq!(v.len(), 15);
+        assert_eq!([v[0], v[1], v[2]], p.to_array(), "points must round-trip exactly");
+        let f = actuator.field(*p);
+        assert_eq!([v[3], v[4], v[5]], f.b.to_array(), "B must round-trip exactly");
+        let rows = f.jacobian_rows();
+        for i in 0..3 {
+            for k in 0..3 {
+                assert_eq!(v[6 + 3 * i + k], rows[i][k], "j{i}{k} = dB_{i}/dx_{k}");
+            }
+        }
+    }
+    // jxy = dBx/dy: check the column order against a central difference.
+    let p = points[1];
+    let h = 1e-6;
+    let dbx_dy = (actuator.b(p + DVec3::Y * h).x - actuator.b(p - DVec3::Y * h).x) / (2.0 * h);
+    let line1: Vec<f64> = csv.lines().nth(2).unwrap().split(',').map(|f| f.parse().unwrap()).collect();
+    assert!((line1[7] - dbx_dy).abs() < 1e-6 * dbx_dy.abs().max(1e-3));
+}
+
+#[test]
+fn malformed_points_name_the_line_and_write_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let pts = write(dir.path(), "p.csv", "x,y,z\n0,0,0.05\n0,0.01\n");
+    let out = dir.path().join("o.csv");
+    std::fs::write(&out, "previous contents").unwrap();
+    let o = magswarm(&["eval", "--points", &pts, "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("p.csv line 3") && err.contains("expected 3 values"), "{err}");
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "previous contents", "output was touched");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2, "stray temporary files");
+}
+
+#[test]
+fn bad_scene_names_the_key_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write(dir.path(), "s.toml", "[[actuator.magnet]]\ndimension = [0.01, 0.01, 0.01]\npolarization = [0, 0, 1]\ncolor = 1\n");
+    let pts = write(dir.path(), "p.csv", "x,y,z\n0,0,0.05\n");
+    let out = dir.path().join("o.csv");
+    let o = magswarm(&["eval", "--scene", &scene, "--points", &pts, "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("actuator.magnet[0].color") && err.contains("unknown key"), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn missing_output_folder_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let pts = write(dir.path(), "p.csv", "x,y,z\n0,0,0.05\n");
+    let out = dir.path().join("no/such/folder/o.csv");
+    let o = magswarm(&["eval", "--points", &pts, "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("does not exist") && err.contains("no/such/folder"), "{err}");
+}
+
+#[test]
+fn points_on_an_edge_are_nan_and_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = write(dir.path(), "s.toml", "[[actuator.magnet]]\ndimension = [0.02, 0.02, 0.02]\npolarization = [0, 0, 1]\n");
+    let pts = write(dir.path(), "p.csv", "x,y,z\n0.01,0.01,0\n0,0,0.05\n");
+    let out = dir.path().join("o.csv");
+    let o = magswarm(&["eval", "--scene", &scene, "--points", &pts, "--out", out.to_str().unwrap()]);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("1 point(s) lie exactly on a magnet edge"));
+    let csv = std::fs::read_to_string(&out).unwrap();
+    let row: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
+    assert!(row[3..].iter().all(|v| *v == "NaN"), "{row:?}");
+}
+
+#[test]
+fn cpoint_finds_the_default_convergence_point() {
+    let o = magswarm(&["cpoint", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let cps = v["convergence_points"].as_array().unwrap();
+    let z: Vec<f64> = cps.iter().map(|c| c["position_m"][2].as_f64().unwrap()).collect();
+    assert!(z.iter().any(|z| (z - 0.05902).abs() < 5e-5), "{z:?}");
+    let bad = magswarm(&["cpoint", "--u-range", "0.02,-0.02"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--u-range"));
+}
