@@ -1,1 +1,40 @@
-fn main(){}
+//! Criterion bench of the f64 CPU field with Jacobian on the default scene's xz-plane, on one
+//! thread and on all cores. Under `CI` or `MAGSWARM_BENCH_QUICK` the grid shrinks so that CI
+//! only smoke-runs it. The same points through magpylib: `tools/bench_vs_magpylib.py`.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+
+use magswarm::analysis::Plane;
+use magswarm::eval::{eval_points_cpu, eval_points_cpu_serial};
+use magswarm::grid::PlaneGrid;
+use magswarm::scene::Scene;
+
+fn bench(c: &mut Criterion) {
+    let quick =
+        std::env::var_os("CI").is_some() || std::env::var_os("MAGSWARM_BENCH_QUICK").is_some();
+    let n = if quick { 16 } else { 256 };
+    let grid = PlaneGrid {
+        plane: Plane::xz(0.0),
+        u_range: [-0.03, 0.03],
+        v_range: [0.02, 0.10],
+        nu: n,
+        nv: n,
+    };
+    let points = grid.points();
+    let actuator = Scene::default_scene().actuator;
+    let mut g = c.benchmark_group("cpu_field_b_jacobian");
+    g.throughput(Throughput::Elements(points.len() as u64));
+    if quick {
+        g.sample_size(10);
+    }
+    g.bench_function(BenchmarkId::new("one_thread", points.len()), |b| {
+        b.iter(|| eval_points_cpu_serial(&actuator, &points))
+    });
+    g.bench_function(BenchmarkId::new("all_threads", points.len()), |b| {
+        b.iter(|| eval_points_cpu(&actuator, &points))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -18,6 +18,9 @@ enum Command {
     Eval(cli::eval::EvalArgs),
     /// Convergence points: local maxima of |B| within a plane, with curvatures.
     Cpoint(cli::cpoint::CpointArgs),
+    /// Benchmarks that print points per second (JSON with --json).
+    #[command(subcommand)]
+    Bench(cli::bench::BenchCommand),
 }
 
 fn main() -> std::process::ExitCode {
@@ -25,6 +28,7 @@ fn main() -> std::process::ExitCode {
     let result = match &cli.command {
         Command::Eval(a) => cli::eval::run(a),
         Command::Cpoint(a) => cli::cpoint::run(a),
+        Command::Bench(c) => cli::bench::run(c),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

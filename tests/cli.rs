@@ -39,14 +39,25 @@ fn eval_writes_round_trippable_field_and_jacobian() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("1 point(s) lie inside a magnet"));
     let csv = std::fs::read_to_string(&out).unwrap();
     let mut lines = csv.lines();
-    assert_eq!(lines.next().unwrap(), "x,y,z,bx,by,bz,jxx,jxy,jxz,jyx,jyy,jyz,jzx,jzy,jzz");
+    assert_eq!(
+        lines.next().unwrap(),
+        "x,y,z,bx,by,bz,jxx,jxy,jxz,jyx,jyy,jyz,jzx,jzy,jzz"
+    );
     let actuator = Scene::default_scene().actuator;
     for (line, p) in lines.zip(&points) {
         let v: Vec<f64> = line.split(',').map(|f| f.parse().unwrap()).collect();
         assert_eq!(v.len(), 15);
-        assert_eq!([v[0], v[1], v[2]], p.to_array(), "points must round-trip exactly");
+        assert_eq!(
+            [v[0], v[1], v[2]],
+            p.to_array(),
+            "points must round-trip exactly"
+        );
         let f = actuator.field(*p);
-        assert_eq!([v[3], v[4], v[5]], f.b.to_array(), "B must round-trip exactly");
+        assert_eq!(
+            [v[3], v[4], v[5]],
+            f.b.to_array(),
+            "B must round-trip exactly"
+        );
         let rows = f.jacobian_rows();
         for i in 0..3 {
             for k in 0..3 {
@@ -58,7 +69,13 @@ fn eval_writes_round_trippable_field_and_jacobian() {
     let p = points[1];
     let h = 1e-6;
     let dbx_dy = (actuator.b(p + DVec3::Y * h).x - actuator.b(p - DVec3::Y * h).x) / (2.0 * h);
-    let line1: Vec<f64> = csv.lines().nth(2).unwrap().split(',').map(|f| f.parse().unwrap()).collect();
+    let line1: Vec<f64> = csv
+        .lines()
+        .nth(2)
+        .unwrap()
+        .split(',')
+        .map(|f| f.parse().unwrap())
+        .collect();
     assert!((line1[7] - dbx_dy).abs() < 1e-6 * dbx_dy.abs().max(1e-3));
 }
 
@@ -71,9 +88,20 @@ fn malformed_points_name_the_line_and_write_nothing() {
     let o = magswarm(&["eval", "--points", &pts, "--out", out.to_str().unwrap()]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("p.csv line 3") && err.contains("expected 3 values"), "{err}");
-    assert_eq!(std::fs::read_to_string(&out).unwrap(), "previous contents", "output was touched");
-    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2, "stray temporary files");
+    assert!(
+        err.contains("p.csv line 3") && err.contains("expected 3 values"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(&out).unwrap(),
+        "previous contents",
+        "output was touched"
+    );
+    assert_eq!(
+        std::fs::read_dir(dir.path()).unwrap().count(),
+        2,
+        "stray temporary files"
+    );
 }
 
 #[test]
@@ -82,10 +110,21 @@ fn bad_scene_names_the_key_and_writes_nothing() {
     let scene = write(dir.path(), "s.toml", "[[actuator.magnet]]\ndimension = [0.01, 0.01, 0.01]\npolarization = [0, 0, 1]\ncolor = 1\n");
     let pts = write(dir.path(), "p.csv", "x,y,z\n0,0,0.05\n");
     let out = dir.path().join("o.csv");
-    let o = magswarm(&["eval", "--scene", &scene, "--points", &pts, "--out", out.to_str().unwrap()]);
+    let o = magswarm(&[
+        "eval",
+        "--scene",
+        &scene,
+        "--points",
+        &pts,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("actuator.magnet[0].color") && err.contains("unknown key"), "{err}");
+    assert!(
+        err.contains("actuator.magnet[0].color") && err.contains("unknown key"),
+        "{err}"
+    );
     assert!(!out.exists());
 }
 
@@ -97,16 +136,31 @@ fn missing_output_folder_is_a_clear_error() {
     let o = magswarm(&["eval", "--points", &pts, "--out", out.to_str().unwrap()]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("does not exist") && err.contains("no/such/folder"), "{err}");
+    assert!(
+        err.contains("does not exist") && err.contains("no/such/folder"),
+        "{err}"
+    );
 }
 
 #[test]
 fn points_on_an_edge_are_nan_and_reported() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write(dir.path(), "s.toml", "[[actuator.magnet]]\ndimension = [0.02, 0.02, 0.02]\npolarization = [0, 0, 1]\n");
+    let scene = write(
+        dir.path(),
+        "s.toml",
+        "[[actuator.magnet]]\ndimension = [0.02, 0.02, 0.02]\npolarization = [0, 0, 1]\n",
+    );
     let pts = write(dir.path(), "p.csv", "x,y,z\n0.01,0.01,0\n0,0,0.05\n");
     let out = dir.path().join("o.csv");
-    let o = magswarm(&["eval", "--scene", &scene, "--points", &pts, "--out", out.to_str().unwrap()]);
+    let o = magswarm(&[
+        "eval",
+        "--scene",
+        &scene,
+        "--points",
+        &pts,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("1 point(s) lie exactly on a magnet edge"));
     let csv = std::fs::read_to_string(&out).unwrap();
@@ -120,7 +174,10 @@ fn cpoint_finds_the_default_convergence_point() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let cps = v["convergence_points"].as_array().unwrap();
-    let z: Vec<f64> = cps.iter().map(|c| c["position_m"][2].as_f64().unwrap()).collect();
+    let z: Vec<f64> = cps
+        .iter()
+        .map(|c| c["position_m"][2].as_f64().unwrap())
+        .collect();
     assert!(z.iter().any(|z| (z - 0.05902).abs() < 5e-5), "{z:?}");
     let bad = magswarm(&["cpoint", "--u-range", "0.02,-0.02"]);
     assert!(!bad.status.success());

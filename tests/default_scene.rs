@@ -9,7 +9,13 @@ use magswarm::scene::Scene;
 #[test]
 fn convergence_point_of_the_default_actuator() {
     let scene = Scene::default_scene();
-    let found = find_convergence_points(&scene.actuator, &Plane::xz(0.0), [-0.03, 0.03], [0.02, 0.10], 61);
+    let found = find_convergence_points(
+        &scene.actuator,
+        &Plane::xz(0.0),
+        [-0.03, 0.03],
+        [0.02, 0.10],
+        61,
+    );
     let cp = found
         .iter()
         .find(|c| (c.position - DVec3::new(0.0, 0.0, 0.059)).length() < 0.005)
@@ -18,14 +24,28 @@ fn convergence_point_of_the_default_actuator() {
     assert!(p.x.abs() < 5e-5, "x = {}", p.x);
     assert!(p.y == 0.0);
     assert!((p.z - 0.05902).abs() < 5e-5, "z = {}", p.z);
-    assert!((cp.b_magnitude - 0.3238e-3).abs() < 1e-3 * 0.3238e-3, "|B| = {}", cp.b_magnitude);
-    assert!(cp.curvature_across > 0.0, "across-plane curvature {}", cp.curvature_across);
+    assert!(
+        (cp.b_magnitude - 0.3238e-3).abs() < 1e-3 * 0.3238e-3,
+        "|B| = {}",
+        cp.b_magnitude
+    );
+    assert!(
+        cp.curvature_across > 0.0,
+        "across-plane curvature {}",
+        cp.curvature_across
+    );
     // The curvatures magpylib gives (section 7), to the 3 digits printed there.
     let [lo, hi] = cp.hessian_eigenvalues;
-    assert!((lo - -0.409).abs() < 0.001 && (hi - -0.0745).abs() < 0.0001, "{lo} {hi}");
+    assert!(
+        (lo - -0.409).abs() < 0.001 && (hi - -0.0745).abs() < 0.0001,
+        "{lo} {hi}"
+    );
     assert!((cp.curvature_across - 0.483).abs() < 0.001);
     assert!(cp.gradient_residual < 1e-9);
-    println!("default convergence point: {p:?}, |B| = {:e} T, eigenvalues {lo} {hi}, across {}", cp.b_magnitude, cp.curvature_across);
+    println!(
+        "default convergence point: {p:?}, |B| = {:e} T, eigenvalues {lo} {hi}, across {}",
+        cp.b_magnitude, cp.curvature_across
+    );
 }
 
 /// In 3D the point is not a maximum: |B| rises off the plane (Earnshaw), checked directly.

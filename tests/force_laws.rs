@@ -36,7 +36,11 @@ fn aligned_force_is_gradient_of_field_magnitude() {
         let model = MagnetizationModel::SaturatedAligned { ms };
         let f = force(&model, VOLUME, &a.field(p));
         let g = richardson_gradient(|x| a.b(x).length(), p, 1e-4);
-        assert!(rel(f, g * VOLUME * ms) < 1e-7, "{f:?} vs {:?}", g * VOLUME * ms);
+        assert!(
+            rel(f, g * VOLUME * ms) < 1e-7,
+            "{f:?} vs {:?}",
+            g * VOLUME * ms
+        );
     }
 }
 
@@ -47,7 +51,11 @@ fn fixed_moment_force_is_gradient_of_energy() {
     for _ in 0..200 {
         let (a, p) = setup(&mut rng);
         let m = rng.unit_vector() * rng.uniform(1e-6, 1e-3);
-        let f = force(&MagnetizationModel::FixedMoment { moment: m }, VOLUME, &a.field(p));
+        let f = force(
+            &MagnetizationModel::FixedMoment { moment: m },
+            VOLUME,
+            &a.field(p),
+        );
         let g = richardson_gradient(|x| m.dot(a.b(x)), p, 1e-4);
         assert!(rel(f, g) < 1e-7);
     }
@@ -65,7 +73,10 @@ fn linear_soft_force_below_and_above_saturation() {
         let field = a.field(p);
         let m_lin = ce * field.b.length() / MU0;
         // Below saturation.
-        let soft = MagnetizationModel::LinearSoft { chi, ms: 2.0 * m_lin };
+        let soft = MagnetizationModel::LinearSoft {
+            chi,
+            ms: 2.0 * m_lin,
+        };
         let f = force(&soft, VOLUME, &field);
         let g = richardson_gradient(|x| a.b(x).length_squared(), p, 1e-4);
         assert!(rel(f, g * VOLUME * ce / (2.0 * MU0)) < 1e-7);
@@ -75,8 +86,22 @@ fn linear_soft_force_below_and_above_saturation() {
         let f_al = force(&MagnetizationModel::SaturatedAligned { ms }, VOLUME, &field);
         assert!(rel(f_sat, f_al) < 1e-14);
         // Continuous at the threshold.
-        let f_lo = force(&MagnetizationModel::LinearSoft { chi, ms: m_lin * (1.0 + 1e-12) }, VOLUME, &field);
-        let f_hi = force(&MagnetizationModel::LinearSoft { chi, ms: m_lin * (1.0 - 1e-12) }, VOLUME, &field);
+        let f_lo = force(
+            &MagnetizationModel::LinearSoft {
+                chi,
+                ms: m_lin * (1.0 + 1e-12),
+            },
+            VOLUME,
+            &field,
+        );
+        let f_hi = force(
+            &MagnetizationModel::LinearSoft {
+                chi,
+                ms: m_lin * (1.0 - 1e-12),
+            },
+            VOLUME,
+            &field,
+        );
         assert!(rel(f_lo, f_hi) < 1e-9);
     }
 }
@@ -90,6 +115,10 @@ fn effective_susceptibility_limits() {
 
 #[test]
 fn aligned_model_has_no_direction_at_zero_field() {
-    let m = magnetization(&MagnetizationModel::SaturatedAligned { ms: 1e6 }, VOLUME, DVec3::ZERO);
+    let m = magnetization(
+        &MagnetizationModel::SaturatedAligned { ms: 1e6 },
+        VOLUME,
+        DVec3::ZERO,
+    );
     assert_eq!(m, DVec3::ZERO);
 }

@@ -57,7 +57,9 @@ fn jacobian_matches_richardson_differences_of_magpylib() {
     let mut count = 0;
     for case in &cases {
         for pt in &case.points {
-            let Some(j_ref) = pt.jacobian_fd else { continue };
+            let Some(j_ref) = pt.jacobian_fd else {
+                continue;
+            };
             let j = case.actuator.field(pt.p).jacobian;
             let rel = fro(j - j_ref) / fro(j_ref);
             let (band, tol) = if pt.distance_sizes <= 3.0 {
@@ -94,10 +96,19 @@ fn jacobian_matches_richardson_differences_of_magpylib() {
 fn b_near_edges_matches_high_precision_reference() {
     use glam::DVec3;
     use magswarm::physics::cuboid::cuboid_field_local;
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/mpmath_near_edge.json");
-    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/mpmath_near_edge.json"
+    );
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     let v3 = |v: &serde_json::Value| {
-        let a: Vec<f64> = v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+        let a: Vec<f64> = v
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
         DVec3::new(a[0], a[1], a[2])
     };
     let mut worst = 0.0f64;

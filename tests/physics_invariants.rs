@@ -19,7 +19,11 @@ fn random_actuator(rng: &mut Rng, size: f64) -> Actuator {
 fn outside_point(rng: &mut Rng, a: &Actuator, size: f64, lo: f64, hi: f64) -> DVec3 {
     loop {
         let p = rng.unit_vector() * size * rng.uniform(lo, hi);
-        if !a.contains(p) && a.magnets.iter().all(|m| surface_distance(m, p) > 1e-3 * size) {
+        if !a.contains(p)
+            && a.magnets
+                .iter()
+                .all(|m| surface_distance(m, p) > 1e-3 * size)
+        {
             return p;
         }
     }
@@ -39,8 +43,14 @@ fn jacobian_is_symmetric_and_traceless_outside_magnets() {
         let j = a.field(p).jacobian;
         let n = fro(j);
         let trace = j.x_axis.x + j.y_axis.y + j.z_axis.z;
-        assert!(trace.abs() <= 1e-9 * n, "trace {trace:e} vs |J| {n:e} at {p:?}");
-        assert!(fro(j - j.transpose()) <= 1e-9 * n, "asymmetric J at {p:?}: {j:?}");
+        assert!(
+            trace.abs() <= 1e-9 * n,
+            "trace {trace:e} vs |J| {n:e} at {p:?}"
+        );
+        assert!(
+            fro(j - j.transpose()) <= 1e-9 * n,
+            "asymmetric J at {p:?}: {j:?}"
+        );
     }
 }
 
@@ -51,8 +61,11 @@ fn jacobian_inside_is_symmetric_and_traceless() {
     let mut rng = Rng::fresh("inside");
     for _ in 0..500 {
         let m = rng.magnet(0.01, 0.0);
-        let q = DVec3::new(rng.uniform(-0.95, 0.95), rng.uniform(-0.95, 0.95), rng.uniform(-0.95, 0.95))
-            * 0.5
+        let q = DVec3::new(
+            rng.uniform(-0.95, 0.95),
+            rng.uniform(-0.95, 0.95),
+            rng.uniform(-0.95, 0.95),
+        ) * 0.5
             * m.dimension;
         let p = m.position + m.orientation * q;
         let f = m.field(p);
@@ -73,11 +86,22 @@ fn jacobian_matches_differences_of_b() {
         let a = random_actuator(&mut rng, size);
         let p = if k % 5 == 0 {
             let m = &a.magnets[0];
-            m.position + m.orientation * (DVec3::new(rng.uniform(-0.9, 0.9), rng.uniform(-0.9, 0.9), rng.uniform(-0.9, 0.9)) * 0.5 * m.dimension)
+            m.position
+                + m.orientation
+                    * (DVec3::new(
+                        rng.uniform(-0.9, 0.9),
+                        rng.uniform(-0.9, 0.9),
+                        rng.uniform(-0.9, 0.9),
+                    ) * 0.5
+                        * m.dimension)
         } else {
             outside_point(&mut rng, &a, size, 0.0, 30.0)
         };
-        let d = a.magnets.iter().map(|m| surface_distance(m, p)).fold(f64::INFINITY, f64::min);
+        let d = a
+            .magnets
+            .iter()
+            .map(|m| surface_distance(m, p))
+            .fold(f64::INFINITY, f64::min);
         if d < 1e-3 * size || a.magnets.iter().filter(|m| m.contains(p)).count() > 1 {
             continue;
         }
@@ -178,11 +202,20 @@ fn field_is_rotation_covariant() {
 fn face_crossing_conditions_and_face_value() {
     let mut rng = Rng::fresh("faces");
     for _ in 0..300 {
-        let dim = DVec3::new(rng.uniform(0.005, 0.02), rng.uniform(0.005, 0.02), rng.uniform(0.005, 0.02));
+        let dim = DVec3::new(
+            rng.uniform(0.005, 0.02),
+            rng.uniform(0.005, 0.02),
+            rng.uniform(0.005, 0.02),
+        );
         let pol = rng.unit_vector() * 1.3;
         let axis = (rng.next_u64() % 3) as usize;
         let side = if rng.unit() < 0.5 { -1.0 } else { 1.0 };
-        let mut q = DVec3::new(rng.uniform(-0.9, 0.9), rng.uniform(-0.9, 0.9), rng.uniform(-0.9, 0.9)) * 0.5 * dim;
+        let mut q = DVec3::new(
+            rng.uniform(-0.9, 0.9),
+            rng.uniform(-0.9, 0.9),
+            rng.uniform(-0.9, 0.9),
+        ) * 0.5
+            * dim;
         q[axis] = side * 0.5 * dim[axis];
         let mut n = DVec3::ZERO;
         n[axis] = side;
@@ -199,7 +232,10 @@ fn face_crossing_conditions_and_face_value() {
         let t_in = h_in - n * h_in.dot(n);
         assert!((t_out - t_in).length() * MU0 < 1e-6 * scale);
         // The face value is the mean of the two sides.
-        assert!((on.b - 0.5 * (out.b + inn.b)).length() < 1e-6 * scale, "face value {on:?}");
+        assert!(
+            (on.b - 0.5 * (out.b + inn.b)).length() < 1e-6 * scale,
+            "face value {on:?}"
+        );
         assert!(on.is_finite());
     }
 }
@@ -238,9 +274,17 @@ fn edges_are_nan_and_edge_extensions_are_smooth() {
 /// Inside a long magnet along its polarization, far from the ends, H -> 0 and B -> J.
 #[test]
 fn long_rod_interior_limit() {
-    let f = cuboid_field_local(DVec3::new(0.001, 0.001, 1.0), DVec3::new(0.0, 0.0, 1.2), DVec3::ZERO);
+    let f = cuboid_field_local(
+        DVec3::new(0.001, 0.001, 1.0),
+        DVec3::new(0.0, 0.0, 1.2),
+        DVec3::ZERO,
+    );
     assert!((f.b - DVec3::new(0.0, 0.0, 1.2)).length() < 1e-5);
     // A thin plate magnetized across its thickness: B -> 0 inside (H = -M).
-    let g = cuboid_field_local(DVec3::new(1.0, 1.0, 0.001), DVec3::new(0.0, 0.0, 1.2), DVec3::ZERO);
+    let g = cuboid_field_local(
+        DVec3::new(1.0, 1.0, 0.001),
+        DVec3::new(0.0, 0.0, 1.2),
+        DVec3::ZERO,
+    );
     assert!(g.b.length() < 1e-2 * 1.2);
 }

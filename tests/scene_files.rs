@@ -43,7 +43,11 @@ fn default_scene_is_the_design_actuator() {
     assert_eq!(r.position.x, -l.position.x);
     assert_eq!(r.polarization.z, -l.polarization.z);
     // The file on disk is the embedded text.
-    let disk = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/paper_actuator.toml")).unwrap();
+    let disk = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/paper_actuator.toml"
+    ))
+    .unwrap();
     assert_eq!(disk, DEFAULT_SCENE_TOML);
 }
 
@@ -56,15 +60,24 @@ fn quaternion_and_axis_angle_agree() {
     );
     let a = parse(&text).unwrap();
     let b = parse(MAGNET).unwrap();
-    assert!(a.actuator.magnets[0].orientation.abs_diff_eq(b.actuator.magnets[0].orientation, 1e-15));
-    assert_eq!(a.actuator.magnets[0].position, DVec3::ZERO, "position defaults to the origin");
+    assert!(a.actuator.magnets[0]
+        .orientation
+        .abs_diff_eq(b.actuator.magnets[0].orientation, 1e-15));
+    assert_eq!(
+        a.actuator.magnets[0].position,
+        DVec3::ZERO,
+        "position defaults to the origin"
+    );
 }
 
 #[test]
 fn non_unit_quaternion_is_normalised_with_a_warning() {
     let s = parse("[[actuator.magnet]]\ndimension = [1, 1, 1]\npolarization = [0, 0, 1]\norientation = { quaternion = [0, 0, 0, 2] }\n").unwrap();
     assert_eq!(s.actuator.magnets[0].orientation, DQuat::IDENTITY);
-    assert!(s.warnings.iter().any(|w| w.contains("actuator.magnet[0].orientation.quaternion")));
+    assert!(s
+        .warnings
+        .iter()
+        .any(|w| w.contains("actuator.magnet[0].orientation.quaternion")));
 }
 
 #[test]
@@ -72,7 +85,10 @@ fn overlapping_magnets_warn_but_load() {
     let text = format!("{MAGNET}{MAGNET}");
     let s = parse(&text).unwrap();
     assert_eq!(s.warnings.len(), 1);
-    assert!(s.warnings[0].contains("actuator.magnet[0]") && s.warnings[0].contains("actuator.magnet[1]"));
+    assert!(
+        s.warnings[0].contains("actuator.magnet[0]")
+            && s.warnings[0].contains("actuator.magnet[1]")
+    );
     // Touching faces are not an overlap.
     let touching = "[[actuator.magnet]]\ndimension = [0.01, 0.01, 0.01]\npolarization = [0, 0, 1]\n[[actuator.magnet]]\ndimension = [0.01, 0.01, 0.01]\npolarization = [0, 0, 1]\nposition = [0.01, 0, 0]\n";
     assert!(parse(touching).unwrap().warnings.is_empty());
@@ -80,53 +96,120 @@ fn overlapping_magnets_warn_but_load() {
 
 #[test]
 fn unknown_keys_are_rejected() {
-    expect_error(&format!("{MAGNET}colour = \"red\"\n"), "actuator.magnet[0].colour", &["unknown key", "dimension"]);
-    expect_error(&format!("magnet_count = 4\n{MAGNET}"), "magnet_count", &["unknown key"]);
-    expect_error(&MAGNET.replace("angle_deg", "angle"), "actuator.magnet[0].orientation.angle", &["unknown key"]);
+    expect_error(
+        &format!("{MAGNET}colour = \"red\"\n"),
+        "actuator.magnet[0].colour",
+        &["unknown key", "dimension"],
+    );
+    expect_error(
+        &format!("magnet_count = 4\n{MAGNET}"),
+        "magnet_count",
+        &["unknown key"],
+    );
+    expect_error(
+        &MAGNET.replace("angle_deg", "angle"),
+        "actuator.magnet[0].orientation.angle",
+        &["unknown key"],
+    );
 }
 
 #[test]
 fn missing_fields_are_named() {
-    expect_error(&MAGNET.replace("dimension = [0.02, 0.02, 0.01]\n", ""), "actuator.magnet[0].dimension", &["missing"]);
-    expect_error(&MAGNET.replace("polarization = [0.0, 0.0, 1.3]\n", ""), "actuator.magnet[0].polarization", &["missing"]);
+    expect_error(
+        &MAGNET.replace("dimension = [0.02, 0.02, 0.01]\n", ""),
+        "actuator.magnet[0].dimension",
+        &["missing"],
+    );
+    expect_error(
+        &MAGNET.replace("polarization = [0.0, 0.0, 1.3]\n", ""),
+        "actuator.magnet[0].polarization",
+        &["missing"],
+    );
     expect_error("name = \"x\"\n", "actuator", &["missing"]);
     expect_error("[actuator]\n", "actuator.magnet", &["missing"]);
-    expect_error(&MAGNET.replace(", angle_deg = -74.8", ""), "actuator.magnet[0].orientation.angle_deg", &["missing"]);
+    expect_error(
+        &MAGNET.replace(", angle_deg = -74.8", ""),
+        "actuator.magnet[0].orientation.angle_deg",
+        &["missing"],
+    );
 }
 
 #[test]
 fn non_finite_numbers_are_rejected() {
-    expect_error(&MAGNET.replace("[0.0, 0.0, 1.3]", "[0.0, nan, 1.3]"), "actuator.magnet[0].polarization[1]", &["NaN", "finite"]);
-    expect_error(&MAGNET.replace("[0.0179, 0.0, 0.0]", "[inf, 0.0, 0.0]"), "actuator.magnet[0].position[0]", &["inf", "finite"]);
-    expect_error(&MAGNET.replace("-74.8", "-inf"), "actuator.magnet[0].orientation.angle_deg", &["finite"]);
+    expect_error(
+        &MAGNET.replace("[0.0, 0.0, 1.3]", "[0.0, nan, 1.3]"),
+        "actuator.magnet[0].polarization[1]",
+        &["NaN", "finite"],
+    );
+    expect_error(
+        &MAGNET.replace("[0.0179, 0.0, 0.0]", "[inf, 0.0, 0.0]"),
+        "actuator.magnet[0].position[0]",
+        &["inf", "finite"],
+    );
+    expect_error(
+        &MAGNET.replace("-74.8", "-inf"),
+        "actuator.magnet[0].orientation.angle_deg",
+        &["finite"],
+    );
 }
 
 #[test]
 fn non_positive_dimensions_are_rejected() {
-    expect_error(&MAGNET.replace("[0.02, 0.02, 0.01]", "[0.02, 0.02, -0.01]"), "actuator.magnet[0].dimension[2]", &["-0.01", "positive"]);
-    expect_error(&MAGNET.replace("[0.02, 0.02, 0.01]", "[0.0, 0.02, 0.01]"), "actuator.magnet[0].dimension[0]", &["positive"]);
+    expect_error(
+        &MAGNET.replace("[0.02, 0.02, 0.01]", "[0.02, 0.02, -0.01]"),
+        "actuator.magnet[0].dimension[2]",
+        &["-0.01", "positive"],
+    );
+    expect_error(
+        &MAGNET.replace("[0.02, 0.02, 0.01]", "[0.0, 0.02, 0.01]"),
+        "actuator.magnet[0].dimension[0]",
+        &["positive"],
+    );
 }
 
 #[test]
 fn degenerate_rotations_are_rejected() {
-    expect_error(&MAGNET.replace("axis = [0.0, 1.0, 0.0]", "axis = [0.0, 0.0, 0.0]"), "actuator.magnet[0].orientation.axis", &["non-zero"]);
+    expect_error(
+        &MAGNET.replace("axis = [0.0, 1.0, 0.0]", "axis = [0.0, 0.0, 0.0]"),
+        "actuator.magnet[0].orientation.axis",
+        &["non-zero"],
+    );
     let zero_q = "[[actuator.magnet]]\ndimension = [1, 1, 1]\npolarization = [0, 0, 1]\norientation = { quaternion = [0, 0, 0, 0] }\n";
-    expect_error(zero_q, "actuator.magnet[0].orientation.quaternion", &["norm"]);
+    expect_error(
+        zero_q,
+        "actuator.magnet[0].orientation.quaternion",
+        &["norm"],
+    );
     let both = "[[actuator.magnet]]\ndimension = [1, 1, 1]\npolarization = [0, 0, 1]\norientation = { quaternion = [0, 0, 0, 1], axis = [0, 0, 1], angle_deg = 3 }\n";
     expect_error(both, "actuator.magnet[0].orientation", &["not both"]);
 }
 
 #[test]
 fn wrong_types_and_lengths_are_rejected() {
-    expect_error(&MAGNET.replace("[0.02, 0.02, 0.01]", "[0.02, 0.02]"), "actuator.magnet[0].dimension", &["2 elements", "3"]);
-    expect_error(&MAGNET.replace("[0.0, 0.0, 1.3]", "[0.0, \"0\", 1.3]"), "actuator.magnet[0].polarization[1]", &["a number", "a string"]);
-    expect_error(&MAGNET.replace("[0.0179, 0.0, 0.0]", "\"origin\""), "actuator.magnet[0].position", &["array"]);
+    expect_error(
+        &MAGNET.replace("[0.02, 0.02, 0.01]", "[0.02, 0.02]"),
+        "actuator.magnet[0].dimension",
+        &["2 elements", "3"],
+    );
+    expect_error(
+        &MAGNET.replace("[0.0, 0.0, 1.3]", "[0.0, \"0\", 1.3]"),
+        "actuator.magnet[0].polarization[1]",
+        &["a number", "a string"],
+    );
+    expect_error(
+        &MAGNET.replace("[0.0179, 0.0, 0.0]", "\"origin\""),
+        "actuator.magnet[0].position",
+        &["array"],
+    );
     expect_error("actuator = 3\n", "actuator", &["a table"]);
 }
 
 #[test]
 fn second_magnet_errors_name_its_index() {
-    let text = format!("{MAGNET}{}", MAGNET.replace("[0.02, 0.02, 0.01]", "[0.02, -1, 0.01]"));
+    let text = format!(
+        "{MAGNET}{}",
+        MAGNET.replace("[0.02, 0.02, 0.01]", "[0.02, -1, 0.01]")
+    );
     expect_error(&text, "actuator.magnet[1].dimension[1]", &["-1"]);
 }
 

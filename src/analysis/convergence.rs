@@ -78,13 +78,19 @@ pub fn refine_convergence_point(
         let det = huu * hvv - huv * huv;
         // Newton step where the Hessian is negative definite, else a gradient-ascent step.
         let (mut ds, mut dt) = if huu < 0.0 && det > 0.0 {
-            (-(hvv * g[0] - huv * g[1]) / det, -(-huv * g[0] + huu * g[1]) / det)
+            (
+                -(hvv * g[0] - huv * g[1]) / det,
+                -(-huv * g[0] + huu * g[1]) / det,
+            )
         } else {
             let gn = (g[0] * g[0] + g[1] * g[1]).sqrt();
             if gn == 0.0 {
                 return None;
             }
-            (0.01 * length_scale * g[0] / gn, 0.01 * length_scale * g[1] / gn)
+            (
+                0.01 * length_scale * g[0] / gn,
+                0.01 * length_scale * g[1] / gn,
+            )
         };
         let len = (ds * ds + dt * dt).sqrt();
         if len > max_step {
@@ -151,7 +157,9 @@ pub fn find_convergence_points(
         })
         .collect();
     let at = |i: usize, j: usize| mags[j * n + i];
-    let scale = (s_range[1] - s_range[0]).abs().max((t_range[1] - t_range[0]).abs());
+    let scale = (s_range[1] - s_range[0])
+        .abs()
+        .max((t_range[1] - t_range[0]).abs());
     let mut found: Vec<ConvergencePoint> = Vec::new();
     for j in 1..n - 1 {
         for i in 1..n - 1 {

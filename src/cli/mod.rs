@@ -1,5 +1,6 @@
 //! The command-line interface: one file per subcommand. Thin: parsing, messages, files.
 
+pub mod bench;
 pub mod cpoint;
 pub mod eval;
 

@@ -113,13 +113,21 @@ mod tests {
     #[test]
     fn parses_header_rows_blank_lines_and_bom() {
         let p = parse_points("\u{feff}x, y ,z\n\n0,1e-3,-2.5\n 1 , 2 , 3 \n", "t.csv").unwrap();
-        assert_eq!(p, vec![DVec3::new(0.0, 1e-3, -2.5), DVec3::new(1.0, 2.0, 3.0)]);
+        assert_eq!(
+            p,
+            vec![DVec3::new(0.0, 1e-3, -2.5), DVec3::new(1.0, 2.0, 3.0)]
+        );
     }
 
     #[test]
     fn bad_header_names_line_one() {
-        let e = parse_points("a,b,c\n1,2,3\n", "t.csv").unwrap_err().to_string();
-        assert!(e.contains("t.csv line 1") && e.contains("x,y,z") && e.contains("a,b,c"), "{e}");
+        let e = parse_points("a,b,c\n1,2,3\n", "t.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("t.csv line 1") && e.contains("x,y,z") && e.contains("a,b,c"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -132,13 +140,22 @@ mod tests {
             ("x,y,z\ninf,2,3\n", 2, "x = inf"),
         ] {
             let e = parse_points(text, "t.csv").unwrap_err().to_string();
-            assert!(e.contains(&format!("t.csv line {line}:")) && e.contains(frag), "{e}");
+            assert!(
+                e.contains(&format!("t.csv line {line}:")) && e.contains(frag),
+                "{e}"
+            );
         }
     }
 
     #[test]
     fn empty_files_are_errors() {
-        assert!(matches!(parse_points("", "t"), Err(PointsError::Empty { .. })));
-        assert!(matches!(parse_points("x,y,z\n\n", "t"), Err(PointsError::Empty { .. })));
+        assert!(matches!(
+            parse_points("", "t"),
+            Err(PointsError::Empty { .. })
+        ));
+        assert!(matches!(
+            parse_points("x,y,z\n\n", "t"),
+            Err(PointsError::Empty { .. })
+        ));
     }
 }

@@ -60,18 +60,47 @@ struct PotentialDerivatives {
     yzz: f64,
 }
 
-/// `ln(w + R)` where `w` is one corner offset and `rho2` the sum of squares of the other two.
-/// For `w < 0` it uses `w + R = rho2 / (R - w)`, exact and free of cancellation.
+/// `w + R` as a fraction `(numerator, denominator)`, where `w` is one corner offset and `rho2`
+/// the sum of squares of the other two. For `w < 0` it is `rho2 / (R - w)`, exact and free of
+/// the cancellation of `w + R`.
 #[inline]
-fn ln_w_plus_r(w: f64, rho2: f64, r: f64) -> f64 {
+fn w_plus_r(w: f64, rho2: f64, r: f64) -> (f64, f64) {
     if w >= 0.0 {
-        (w + r).ln()
+        (w + r, 1.0)
     } else {
-        rho2.ln() - (r - w).ln()
+        (rho2, r - w)
     }
 }
 
-/// `1 / (R (R + w))` by the same stable rewrite as [`ln_w_plus_r`].
+/// Accumulates `sum_corners s ln(w + R)` as one logarithm of a ratio of products: fewer
+/// logarithms, and a rounding error of a few eps instead of eps times each log's magnitude.
+#[derive(Debug, Clone, Copy)]
+struct LogSum {
+    num: f64,
+    den: f64,
+}
+
+impl LogSum {
+    const ONE: Self = Self { num: 1.0, den: 1.0 };
+
+    #[inline]
+    fn add(&mut self, s: f64, (n, d): (f64, f64)) {
+        if s > 0.0 {
+            self.num *= n;
+            self.den *= d;
+        } else {
+            self.num *= d;
+            self.den *= n;
+        }
+    }
+
+    #[inline]
+    fn ln(self) -> f64 {
+        (self.num / self.den).ln()
+    }
+}
+
+/// `1 / (R (R + w))` by the same stable rewrite as [`w_plus_r`].
 #[inline]
 fn inv_r_r_plus_w(w: f64, rho2: f64, r: f64) -> f64 {
     if w >= 0.0 {
@@ -96,6 +125,7 @@ fn atan_term(u: f64, v: f64, w: f64, r: f64) -> f64 {
 /// with half-sizes `h`.
 fn potential_derivatives(q: DVec3, h: DVec3) -> PotentialDerivatives {
     let mut d = PotentialDerivatives::default();
+    let (mut lxy, mut lxz, mut lyz) = (LogSum::ONE, LogSum::ONE, LogSum::ONE);
     let xs = [(q.x + h.x, 1.0), (q.x - h.x, -1.0)];
     let ys = [(q.y + h.y, 1.0), (q.y - h.y, -1.0)];
     let zs = [(q.z + h.z, 1.0), (q.z - h.z, -1.0)];
@@ -110,9 +140,9 @@ fn potential_derivatives(q: DVec3, h: DVec3) -> PotentialDerivatives {
                 d.xx -= s * atan_term(y, z, x, r);
                 d.yy -= s * atan_term(x, z, y, r);
                 d.zz -= s * atan_term(x, y, z, r);
-                d.xy += s * ln_w_plus_r(z, rho_z, r);
-                d.xz += s * ln_w_plus_r(y, rho_y, r);
-                d.yz += s * ln_w_plus_r(x, rho_x, r);
+                lxy.add(s, w_plus_r(z, rho_z, r));
+                lxz.add(s, w_plus_r(y, rho_y, r));
+                lyz.add(s, w_plus_r(x, rho_x, r));
 
                 let qx = inv_r_r_plus_w(x, rho_x, r);
                 let qy = inv_r_r_plus_w(y, rho_y, r);
@@ -127,6 +157,9 @@ fn potential_derivatives(q: DVec3, h: DVec3) -> PotentialDerivatives {
             }
         }
     }
+    d.xy = lxy.ln();
+    d.xz = lxz.ln();
+    d.yz = lyz.ln();
     d
 }
 

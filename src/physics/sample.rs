@@ -39,7 +39,11 @@ impl FieldSample {
     /// The Jacobian as `[[dBx/dx, dBx/dy, dBx/dz], [dBy/dx, ...], [dBz/dx, ...]]` (row i = B_i).
     pub fn jacobian_rows(&self) -> [[f64; 3]; 3] {
         let t = self.jacobian.transpose();
-        [t.x_axis.to_array(), t.y_axis.to_array(), t.z_axis.to_array()]
+        [
+            t.x_axis.to_array(),
+            t.y_axis.to_array(),
+            t.z_axis.to_array(),
+        ]
     }
 
     /// The same field expressed in a parent frame, given the rotation `r` (local -> parent).

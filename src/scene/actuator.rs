@@ -59,7 +59,10 @@ fn parse_magnet(t: &TableNode, warnings: &mut Vec<String>) -> Result<CuboidMagne
         }
     }
     let polarization = t
-        .require("polarization", "[Jx, Jy, Jz] in tesla, in the magnet's frame")?
+        .require(
+            "polarization",
+            "[Jx, Jy, Jz] in tesla, in the magnet's frame",
+        )?
         .vec3()?;
     let position = match t.get("position") {
         Some(n) => n.vec3()?,
@@ -98,7 +101,7 @@ pub(crate) fn parse_orientation(
             let q = qn.finite_array(4)?;
             let quat = DQuat::from_xyzw(q[0], q[1], q[2], q[3]);
             let norm = quat.length();
-            if !(norm > 1e-9) || !norm.is_finite() {
+            if !norm.is_finite() || norm <= 1e-9 {
                 return Err(SceneError::invalid(
                     qn.path(),
                     format!("is {q:?} with norm {norm}; a rotation quaternion [x, y, z, w] must have a non-zero norm"),
@@ -119,7 +122,7 @@ pub(crate) fn parse_orientation(
                 .require("angle_deg", "the rotation angle in degrees")?
                 .finite_f64()?;
             let len = axis.length();
-            if !(len > 0.0) {
+            if len <= 0.0 {
                 return Err(SceneError::invalid(
                     axis_node.path(),
                     format!("is {:?}; a rotation axis must have non-zero length", axis.to_array()),

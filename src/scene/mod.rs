@@ -35,10 +35,12 @@ pub struct Scene {
 impl Scene {
     /// Parses and validates scene text; `origin` names it in messages.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, SceneError> {
-        let doc: toml::Table = text.parse().map_err(|e: toml::de::Error| SceneError::Syntax {
-            origin: origin.to_string(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
+        let doc: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| SceneError::Syntax {
+                origin: origin.to_string(),
+                message: e.to_string().trim_end().to_string(),
+            })?;
         let root = TableNode::root(&doc);
         root.deny_unknown(&["name", "description", "actuator"])?;
         let name = match root.get("name") {
@@ -49,9 +51,12 @@ impl Scene {
             d.string()?;
         }
         let mut warnings = Vec::new();
-        let actuator_node = root
-            .subtable("actuator")?
-            .ok_or_else(|| SceneError::invalid("actuator", "missing; expected an `[actuator]` section with `[[actuator.magnet]]` entries"))?;
+        let actuator_node = root.subtable("actuator")?.ok_or_else(|| {
+            SceneError::invalid(
+                "actuator",
+                "missing; expected an `[actuator]` section with `[[actuator.magnet]]` entries",
+            )
+        })?;
         let actuator = actuator::parse_actuator(&actuator_node, &mut warnings)?;
         Ok(Self {
             origin: origin.to_string(),

@@ -74,7 +74,9 @@ impl<'a> TableNode<'a> {
 
     /// The value at `key`, if present, with its path.
     pub fn get(&self, key: &str) -> Option<Node<'a>> {
-        self.table.get(key).map(|v| Node::new(join(&self.path, key), v))
+        self.table
+            .get(key)
+            .map(|v| Node::new(join(&self.path, key), v))
     }
 
     /// The value at `key`, or a "missing" error that says what was expected.

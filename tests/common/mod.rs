@@ -37,7 +37,10 @@ fn v3(v: &Value) -> DVec3 {
 
 /// Loads `tests/fixtures/magpylib_cuboids.json` (made by `tools/make_fixtures.py`).
 pub fn load_fixtures() -> Vec<FixtureCase> {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/magpylib_cuboids.json");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/magpylib_cuboids.json"
+    );
     let doc: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     doc["cases"]
         .as_array()

@@ -1,0 +1,58 @@
+//! Sampling grids: rectangles of a plane, in physical units.
+
+use glam::DVec3;
+
+use crate::analysis::Plane;
+
+/// A `nu x nv` grid over the rectangle `u_range x v_range` of a plane. Samples sit at pixel
+/// centres, `u = u0 + (i + 1/2) (u1 - u0) / nu`, so that a grid maps one-to-one onto image
+/// pixels and never lands on the rectangle's border.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlaneGrid {
+    /// The plane.
+    pub plane: Plane,
+    /// Range of the first in-plane coordinate, m.
+    pub u_range: [f64; 2],
+    /// Range of the second in-plane coordinate, m.
+    pub v_range: [f64; 2],
+    /// Samples along u.
+    pub nu: usize,
+    /// Samples along v.
+    pub nv: usize,
+}
+
+impl PlaneGrid {
+    /// In-plane coordinates of sample (i, j).
+    pub fn coords(&self, i: usize, j: usize) -> [f64; 2] {
+        let du = (self.u_range[1] - self.u_range[0]) / self.nu as f64;
+        let dv = (self.v_range[1] - self.v_range[0]) / self.nv as f64;
+        [
+            self.u_range[0] + (i as f64 + 0.5) * du,
+            self.v_range[0] + (j as f64 + 0.5) * dv,
+        ]
+    }
+
+    /// Position of sample (i, j) in the actuator frame.
+    pub fn point(&self, i: usize, j: usize) -> DVec3 {
+        let [s, t] = self.coords(i, j);
+        self.plane.point(s, t)
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.nu * self.nv
+    }
+
+    /// Whether the grid has no samples.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// All sample positions, row by row (i fastest).
+    pub fn points(&self) -> Vec<DVec3> {
+        (0..self.nv)
+            .flat_map(|j| (0..self.nu).map(move |i| (i, j)))
+            .map(|(i, j)| self.point(i, j))
+            .collect()
+    }
+}
