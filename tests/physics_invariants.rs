@@ -288,3 +288,28 @@ fn long_rod_interior_limit() {
     );
     assert!(g.b.length() < 1e-2 * 1.2);
 }
+
+/// The f64 twin of the GPU plan: beyond the switch, the Gauss-Legendre dipole sum with the
+/// planned orders meets the GPU targets (B 1e-5, Jacobian 1e-4 of its norm) against the
+/// closed form, at every distance from the switch out to 1000 sizes.
+#[test]
+fn planned_dipole_sum_meets_far_field_targets() {
+    use magswarm::physics::far_field::{field_by_mode, plan_for_ball, FieldMode, NEAR_SWITCH_SIZES};
+    let mut rng = Rng::fresh("gl-plan");
+    let mut worst = (0.0f64, 0.0f64);
+    for _ in 0..3000 {
+        let m = rng.magnet(0.01, 0.02);
+        let d = NEAR_SWITCH_SIZES * (1000.0f64 / NEAR_SWITCH_SIZES).powf(rng.unit().powi(3));
+        let p = m.position + rng.unit_vector() * d * m.size() * 1.000001;
+        let mode = plan_for_ball(&m, p, 0.0);
+        assert!(matches!(mode, FieldMode::Far(_)), "{mode:?} at {d} sizes");
+        let exact = m.field(p);
+        let approx = field_by_mode(&m, p, mode);
+        let eb = (approx.b - exact.b).length() / exact.b.length();
+        let ej = fro(approx.jacobian - exact.jacobian) / fro(exact.jacobian);
+        // Beyond ~50 sizes the f64 closed form itself carries ~1e-10 relative error.
+        assert!(eb < 1e-5 && ej < 1e-4, "at {d:.2} sizes, orders {mode:?}: B {eb:e}, J {ej:e}");
+        worst = (worst.0.max(eb), worst.1.max(ej));
+    }
+    println!("dipole sum vs closed form beyond the switch: max B {:e}, max J {:e}", worst.0, worst.1);
+}

@@ -3,6 +3,7 @@
 pub mod constants;
 pub mod cuboid;
 pub mod dipole;
+pub mod far_field;
 pub mod force;
 pub mod magnet;
 pub mod sample;
