@@ -294,7 +294,9 @@ fn long_rod_interior_limit() {
 /// closed form, at every distance from the switch out to 1000 sizes.
 #[test]
 fn planned_dipole_sum_meets_far_field_targets() {
-    use magswarm::physics::far_field::{field_by_mode, plan_for_ball, FieldMode, NEAR_SWITCH_SIZES};
+    use magswarm::physics::far_field::{
+        field_by_mode, plan_for_ball, FieldMode, NEAR_SWITCH_SIZES,
+    };
     let mut rng = Rng::fresh("gl-plan");
     let mut worst = (0.0f64, 0.0f64);
     for _ in 0..3000 {
@@ -308,8 +310,14 @@ fn planned_dipole_sum_meets_far_field_targets() {
         let eb = (approx.b - exact.b).length() / exact.b.length();
         let ej = fro(approx.jacobian - exact.jacobian) / fro(exact.jacobian);
         // Beyond ~50 sizes the f64 closed form itself carries ~1e-10 relative error.
-        assert!(eb < 1e-5 && ej < 1e-4, "at {d:.2} sizes, orders {mode:?}: B {eb:e}, J {ej:e}");
+        assert!(
+            eb < 1e-5 && ej < 1e-4,
+            "at {d:.2} sizes, orders {mode:?}: B {eb:e}, J {ej:e}"
+        );
         worst = (worst.0.max(eb), worst.1.max(ej));
     }
-    println!("dipole sum vs closed form beyond the switch: max B {:e}, max J {:e}", worst.0, worst.1);
+    println!(
+        "dipole sum vs closed form beyond the switch: max B {:e}, max J {:e}",
+        worst.0, worst.1
+    );
 }

@@ -113,7 +113,12 @@ pub fn gl_orders(magnet: &CuboidMagnet, distance: f64) -> [u32; 3] {
 
 /// The dipole-sum field at local point `q` of a cuboid (local frame), orders `n` per axis.
 /// Valid outside the node cloud only (callers use it beyond [`NEAR_SWITCH_SIZES`]).
-pub fn far_field_local(dimension: DVec3, polarization: DVec3, q: DVec3, n: [u32; 3]) -> FieldSample {
+pub fn far_field_local(
+    dimension: DVec3,
+    polarization: DVec3,
+    q: DVec3,
+    n: [u32; 3],
+) -> FieldSample {
     let h = 0.5 * dimension;
     let scale = dimension.x * dimension.y * dimension.z * INV_4PI / 8.0;
     let start = |o: u32| (o * (o - 1) / 2) as usize;
@@ -203,8 +208,15 @@ mod tests {
                 let q: f64 = (0..n as usize)
                     .map(|i| GL_WEIGHTS[s + i] * GL_NODES[s + i].powi(deg as i32))
                     .sum();
-                let exact = if deg % 2 == 1 { 0.0 } else { 2.0 / (deg as f64 + 1.0) };
-                assert!((q - exact).abs() < 1e-14, "order {n} degree {deg}: {q} vs {exact}");
+                let exact = if deg % 2 == 1 {
+                    0.0
+                } else {
+                    2.0 / (deg as f64 + 1.0)
+                };
+                assert!(
+                    (q - exact).abs() < 1e-14,
+                    "order {n} degree {deg}: {q} vs {exact}"
+                );
             }
         }
     }

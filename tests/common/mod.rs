@@ -209,3 +209,22 @@ pub fn surface_distance(m: &CuboidMagnet, p: DVec3) -> f64 {
         q.max(DVec3::ZERO).length()
     }
 }
+
+/// The GPU selected by the environment, or `None` with a loud note when there is none.
+/// With `MAGSWARM_REQUIRE_GPU=1` (set by .ci/run) a missing adapter fails the test instead.
+pub fn gpu(test: &str) -> Option<magswarm::gpu::GpuContext> {
+    let instance = magswarm::gpu::instance_from_env();
+    match magswarm::gpu::GpuContext::from_env(&instance) {
+        Ok(ctx) => {
+            eprintln!("{test}: running on {}", ctx.summary);
+            Some(ctx)
+        }
+        Err(e) => {
+            if std::env::var("MAGSWARM_REQUIRE_GPU").as_deref() == Ok("1") {
+                panic!("{test}: MAGSWARM_REQUIRE_GPU=1 but {e}");
+            }
+            eprintln!("\n*** {test}: SKIPPED, no GPU adapter: {e} ***\n");
+            None
+        }
+    }
+}

@@ -1,0 +1,139 @@
+//! Device and adapter: chosen from the environment (`WGPU_BACKEND`, `WGPU_ADAPTER_NAME`,
+//! `WGPU_POWER_PREF`), with the adapter's own limits requested (wgpu's defaults are lower:
+//! lavapipe offers 128 MiB storage bindings). Functions take a [`GpuContext`]; nothing in the
+//! library creates one behind the caller's back.
+
+use super::error::GpuError;
+
+/// What the user sees of an adapter.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AdapterSummary {
+    /// Adapter name, e.g. "llvmpipe (LLVM 15.0.6, 256 bits)".
+    pub name: String,
+    /// Backend, e.g. "Vulkan".
+    pub backend: String,
+    /// Device type, e.g. "Cpu", "DiscreteGpu".
+    pub device_type: String,
+    /// Driver and driver info.
+    pub driver: String,
+}
+
+impl AdapterSummary {
+    fn of(a: &wgpu::Adapter) -> Self {
+        let i = a.get_info();
+        Self {
+            name: i.name,
+            backend: format!("{:?}", i.backend),
+            device_type: format!("{:?}", i.device_type),
+            driver: format!("{} {}", i.driver, i.driver_info).trim().to_string(),
+        }
+    }
+}
+
+impl std::fmt::Display for AdapterSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} ({}, {}, {})",
+            self.name, self.backend, self.device_type, self.driver
+        )
+    }
+}
+
+/// An instance over the backends `WGPU_BACKEND` names (all by default).
+pub fn instance_from_env() -> wgpu::Instance {
+    wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+}
+
+fn backends() -> wgpu::Backends {
+    wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all())
+}
+
+/// Every adapter the instance sees.
+pub fn list_adapters(instance: &wgpu::Instance) -> Vec<AdapterSummary> {
+    pollster::block_on(instance.enumerate_adapters(backends()))
+        .iter()
+        .map(AdapterSummary::of)
+        .collect()
+}
+
+/// An open device with its queue and the adapter it came from.
+pub struct GpuContext {
+    /// The adapter.
+    pub adapter: wgpu::Adapter,
+    /// The device, with the adapter's limits.
+    pub device: wgpu::Device,
+    /// Its queue.
+    pub queue: wgpu::Queue,
+    /// Description for manifests and messages.
+    pub summary: AdapterSummary,
+}
+
+impl GpuContext {
+    /// Opens the adapter the environment selects: the first whose name contains
+    /// `WGPU_ADAPTER_NAME` (case-insensitive) if set, else wgpu's choice for the power
+    /// preference `WGPU_POWER_PREF` (default high performance).
+    pub fn from_env(instance: &wgpu::Instance) -> Result<Self, GpuError> {
+        let adapter = match std::env::var("WGPU_ADAPTER_NAME") {
+            Ok(wanted) if !wanted.is_empty() => {
+                let all = pollster::block_on(instance.enumerate_adapters(backends()));
+                let w = wanted.to_lowercase();
+                let names: Vec<String> = all.iter().map(|a| a.get_info().name).collect();
+                all.into_iter()
+                    .find(|a| a.get_info().name.to_lowercase().contains(&w))
+                    .ok_or_else(|| GpuError::NoMatchingAdapter {
+                        wanted,
+                        available: if names.is_empty() {
+                            "none".into()
+                        } else {
+                            names.join(", ")
+                        },
+                    })?
+            }
+            _ => {
+                let power_preference = wgpu::PowerPreference::from_env()
+                    .unwrap_or(wgpu::PowerPreference::HighPerformance);
+                pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+                    power_preference,
+                    force_fallback_adapter: false,
+                    compatible_surface: None,
+                    apply_limit_buckets: false,
+                }))
+                .map_err(|e| GpuError::NoAdapter(e.to_string()))?
+            }
+        };
+        Self::from_adapter(adapter)
+    }
+
+    /// Opens a device on `adapter` with the adapter's own limits.
+    pub fn from_adapter(adapter: wgpu::Adapter) -> Result<Self, GpuError> {
+        let desc = wgpu::DeviceDescriptor {
+            label: Some("magswarm"),
+            required_limits: adapter.limits(),
+            ..Default::default()
+        };
+        let (device, queue) = pollster::block_on(adapter.request_device(&desc))
+            .map_err(|e| GpuError::RequestDevice(e.to_string()))?;
+        let summary = AdapterSummary::of(&adapter);
+        Ok(Self {
+            adapter,
+            device,
+            queue,
+            summary,
+        })
+    }
+
+    /// Bytes a single storage binding may hold on this device.
+    pub fn max_binding_bytes(&self) -> u64 {
+        let l = self.device.limits();
+        (l.max_storage_buffer_binding_size as u64).min(l.max_buffer_size)
+    }
+
+    /// Waits for all submitted work.
+    pub fn wait(&self) -> Result<(), GpuError> {
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map(|_| ())
+            .map_err(|e| GpuError::Readback(e.to_string()))
+    }
+}

@@ -1,0 +1,13 @@
+//! The GPU path: wgpu device, WGSL kernels in `shaders/` and one driver per kernel, named alike.
+//! It knows nothing of files; the CLI moves data in and out.
+
+pub mod device;
+pub mod error;
+pub mod field;
+pub mod layout;
+pub mod readback;
+pub mod shaders;
+
+pub use device::{instance_from_env, list_adapters, AdapterSummary, GpuContext};
+pub use error::GpuError;
+pub use field::{eval_points_gpu, FieldPipeline};

@@ -1,0 +1,66 @@
+//! Every shader parses and validates with naga (no GPU needed), and every struct shared with
+//! WGSL has the size and member offsets naga's layouter gives the WGSL struct of that name.
+
+use magswarm::gpu::layout::{DeriveParams, FieldParams, GpuMagnet};
+use magswarm::gpu::shaders::{all_sources, validate};
+
+#[test]
+fn all_shaders_validate() {
+    for (name, src) in all_sources() {
+        validate(name, &src).unwrap_or_else(|e| panic!("{e}"));
+    }
+}
+
+fn wgsl_layout(module: &naga::Module, name: &str) -> (u32, Vec<(String, u32)>) {
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).unwrap();
+    for (handle, ty) in module.types.iter() {
+        if ty.name.as_deref() == Some(name) {
+            if let naga::TypeInner::Struct { members, span } = &ty.inner {
+                let _ = layouter[handle];
+                return (
+                    *span,
+                    members
+                        .iter()
+                        .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
+                        .collect(),
+                );
+            }
+        }
+    }
+    panic!("struct {name} not found");
+}
+
+macro_rules! check {
+    ($module:expr, $wgsl:literal, $rust:ty, [$($field:ident),*]) => {{
+        let (size, members) = wgsl_layout($module, $wgsl);
+        assert_eq!(size as usize, std::mem::size_of::<$rust>(), "size of {}", $wgsl);
+        let rust: Vec<(String, u32)> = vec![$((stringify!($field).to_string(), std::mem::offset_of!($rust, $field) as u32)),*];
+        assert_eq!(members, rust, "member offsets of {}", $wgsl);
+    }};
+}
+
+#[test]
+fn shared_structs_match_wgsl_layout() {
+    let sources = all_sources();
+    let field = validate("field", &sources[0].1).unwrap();
+    let derive = validate("derive", &sources[1].1).unwrap();
+    check!(
+        &field,
+        "Magnet",
+        GpuMagnet,
+        [rot_x, rot_y, rot_z, center, half, pol]
+    );
+    check!(
+        &field,
+        "FieldParams",
+        FieldParams,
+        [n_points, n_magnets, groups_x, _pad]
+    );
+    check!(
+        &derive,
+        "DeriveParams",
+        DeriveParams,
+        [moment, n_points, model, volume, ms, chi_eff, inv_mu0, groups_x, _pad]
+    );
+}
