@@ -18,6 +18,8 @@ enum Command {
     Eval(cli::eval::EvalArgs),
     /// Convergence points: local maxima of |B| within a plane, with curvatures.
     Cpoint(cli::cpoint::CpointArgs),
+    /// GPU adapters and the one the environment selects.
+    Info,
     /// Benchmarks that print points per second (JSON with --json).
     #[command(subcommand)]
     Bench(cli::bench::BenchCommand),
@@ -29,6 +31,7 @@ fn main() -> std::process::ExitCode {
         Command::Eval(a) => cli::eval::run(a),
         Command::Cpoint(a) => cli::cpoint::run(a),
         Command::Bench(c) => cli::bench::run(c),
+        Command::Info => cli::info::run(),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -8,9 +8,10 @@ use clap::{Args, Subcommand};
 
 use magswarm::analysis::Plane;
 use magswarm::eval::{eval_points_cpu, eval_points_cpu_serial};
+use magswarm::gpu::field::{FieldPipeline, FieldRun};
 use magswarm::grid::PlaneGrid;
 
-use super::eval::Backend;
+use super::backend::{Backend, Engine};
 
 /// `magswarm bench ...`.
 #[derive(Debug, Subcommand)]
@@ -29,9 +30,9 @@ pub struct BenchFieldArgs {
     #[arg(long, default_value = "1024x1024")]
     pub resolution: String,
     /// Evaluation engine.
-    #[arg(long, value_enum, default_value_t = Backend::Cpu)]
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
     pub backend: Backend,
-    /// CPU threads: 0 = all cores, 1 = the calling thread only.
+    /// CPU threads (cpu backend): 0 = all cores, 1 = the calling thread only.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
     /// Minimum measured time, seconds (repeats until reached, at least 3 runs).
@@ -85,6 +86,8 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
         nv,
     };
     let points = grid.points();
+    let engine = Engine::resolve(args.backend)?;
+    let actuator = &scene.actuator;
     let threads = if args.threads == 0 {
         std::thread::available_parallelism()
             .map(|n| n.get())
@@ -92,29 +95,62 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
     } else {
         args.threads
     };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()?;
-    let actuator = &scene.actuator;
-    let run_once = || {
-        let t = Instant::now();
-        let out = if threads == 1 {
-            eval_points_cpu_serial(actuator, &points)
-        } else {
-            pool.install(|| eval_points_cpu(actuator, &points))
-        };
-        std::hint::black_box(&out);
-        t.elapsed().as_secs_f64()
+    let mut run_once: Box<dyn FnMut() -> anyhow::Result<f64>> = match &engine {
+        Engine::Cpu => {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()?;
+            let points = &points;
+            Box::new(move || {
+                let t = Instant::now();
+                let out = if threads == 1 {
+                    eval_points_cpu_serial(actuator, points)
+                } else {
+                    pool.install(|| eval_points_cpu(actuator, points))
+                };
+                std::hint::black_box(&out);
+                Ok(t.elapsed().as_secs_f64())
+            })
+        }
+        Engine::Gpu(ctx) => {
+            let ctx: &magswarm::gpu::GpuContext = ctx;
+            let pipeline = FieldPipeline::new(ctx)?;
+            let run = FieldRun::new(
+                ctx,
+                &pipeline,
+                actuator,
+                magswarm::gpu::field::default_chunk(ctx).min(points.len()),
+            )?;
+            let points = &points;
+            let mut out = Vec::with_capacity(points.len());
+            Box::new(move || {
+                let t = Instant::now();
+                out.clear();
+                for chunk in points.chunks(run.capacity()) {
+                    run.run_chunk(ctx, &pipeline, actuator, chunk, &mut out)?;
+                }
+                std::hint::black_box(&out);
+                Ok(t.elapsed().as_secs_f64())
+            })
+        }
     };
-    run_once(); // warm-up
+    run_once()?; // warm-up (includes the shader compile on the GPU)
     let mut times = Vec::new();
     let start = Instant::now();
     while times.len() < 3 || start.elapsed().as_secs_f64() < args.min_time {
-        times.push(run_once());
+        times.push(run_once()?);
     }
+    drop(run_once);
     times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
     let pps = points.len() as f64 / median;
+    let adapter = match &engine {
+        Engine::Cpu => format!(
+            "cpu ({threads} thread{})",
+            if threads == 1 { "" } else { "s" }
+        ),
+        Engine::Gpu(_) => engine.adapter(),
+    };
     let report = serde_json::json!({
         "benchmark": "field",
         "quantities": "b+jacobian",
@@ -122,21 +158,24 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
         "magnets": actuator.magnets.len(),
         "resolution": [nu, nv],
         "points": points.len(),
-        "backend": "cpu",
-        "adapter": format!("cpu ({threads} thread{})", if threads == 1 { "" } else { "s" }),
-        "threads": threads,
-        "precision": "f64",
+        "backend": engine.backend_name(),
+        "adapter": adapter,
+        "threads": if matches!(engine, Engine::Cpu) { Some(threads) } else { None },
+        "precision": engine.precision(),
         "runs": times.len(),
         "median_seconds": median,
         "min_seconds": times[0],
         "points_per_second": pps,
+        "version": env!("CARGO_PKG_VERSION"),
     });
     if args.json {
         println!("{report}");
     } else {
         println!(
-            "field + Jacobian, {} points, cpu f64 on {threads} thread(s): {:.3} Mpoints/s (median of {} runs)",
+            "field + Jacobian, {} points, {} {} on {adapter}: {:.3} Mpoints/s (median of {} runs)",
             points.len(),
+            engine.backend_name(),
+            engine.precision(),
             pps / 1e6,
             times.len()
         );

@@ -4,19 +4,15 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use clap::{Args, ValueEnum};
+use clap::Args;
 
 use magswarm::eval::{eval_points_cpu, report};
+use magswarm::gpu::{eval_points_gpu, FieldPipeline};
 use magswarm::io::points_csv::read_points;
 use magswarm::output::field_csv::write_field_csv;
 use magswarm::output::write_atomic;
 
-/// Which engine evaluates the field.
-#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
-pub enum Backend {
-    /// The f64 CPU reference, on all cores.
-    Cpu,
-}
+use super::backend::{Backend, Engine};
 
 /// Arguments of `magswarm eval`.
 #[derive(Debug, Args)]
@@ -30,7 +26,8 @@ pub struct EvalArgs {
     /// Output CSV: x,y,z,bx,by,bz,jxx..jzz (tesla, T/m; jik = dB_i/dx_k).
     #[arg(long)]
     pub out: PathBuf,
-    /// Evaluation engine.
+    /// Evaluation engine: the f64 reference by default (eval is the reference tool); `gpu` and
+    /// `auto` use the float32 GPU kernel.
     #[arg(long, value_enum, default_value_t = Backend::Cpu)]
     pub backend: Backend,
 }
@@ -39,8 +36,15 @@ pub struct EvalArgs {
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     let scene = super::load_scene(args.scene.as_deref())?;
     let points = read_points(&args.points).context("nothing was written")?;
+    let engine = Engine::resolve(args.backend)?;
     let t0 = Instant::now();
-    let samples = eval_points_cpu(&scene.actuator, &points);
+    let samples = match &engine {
+        Engine::Cpu => eval_points_cpu(&scene.actuator, &points),
+        Engine::Gpu(ctx) => {
+            let pipeline = FieldPipeline::new(ctx)?;
+            eval_points_gpu(ctx, &pipeline, &scene.actuator, &points)?
+        }
+    };
     let elapsed = t0.elapsed();
     let r = report(&scene.actuator, &points, &samples);
     if r.singular > 0 {
@@ -58,9 +62,11 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     }
     write_atomic(&args.out, |w| write_field_csv(w, &points, &samples))?;
     eprintln!(
-        "evaluated {} point(s) of {} magnet(s) on the cpu (f64) in {:.3} s -> {}",
+        "evaluated {} point(s) of {} magnet(s) on {} ({}) in {:.3} s -> {}",
         points.len(),
         scene.actuator.magnets.len(),
+        engine.adapter(),
+        engine.precision(),
         elapsed.as_secs_f64(),
         args.out.display()
     );

@@ -1,8 +1,10 @@
 //! The command-line interface: one file per subcommand. Thin: parsing, messages, files.
 
+pub mod backend;
 pub mod bench;
 pub mod cpoint;
 pub mod eval;
+pub mod info;
 
 use std::path::Path;
 
