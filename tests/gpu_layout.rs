@@ -1,7 +1,7 @@
 //! Every shader parses and validates with naga (no GPU needed), and every struct shared with
 //! WGSL has the size and member offsets naga's layouter gives the WGSL struct of that name.
 
-use magswarm::gpu::layout::{DeriveParams, FieldParams, GpuMagnet};
+use magswarm::gpu::layout::{DeriveParams, DispatchParams, GpuMagnet};
 use magswarm::gpu::shaders::{all_sources, validate};
 
 #[test]
@@ -53,9 +53,9 @@ fn shared_structs_match_wgsl_layout() {
     );
     check!(
         &field,
-        "FieldParams",
-        FieldParams,
-        [n_points, n_magnets, groups_x, _pad]
+        "DispatchParams",
+        DispatchParams,
+        [n_points, n_items, groups_x, _pad]
     );
     check!(
         &derive,

@@ -8,8 +8,8 @@ use glam::{DMat3, DVec3};
 
 use super::device::GpuContext;
 use super::error::GpuError;
-use super::layout::{FieldParams, GpuMagnet};
-use super::readback::{buffer, dispatch_dims, read_staging, storage_init};
+use super::layout::{DispatchParams, GpuMagnet};
+use super::readback::{buffer, dispatch_dims, read_staging};
 use super::shaders::field_source;
 use crate::physics::far_field::{plan_for_ball, FieldMode};
 use crate::physics::{Actuator, FieldSample};
@@ -37,18 +37,21 @@ pub fn to_sample(v: &GpuFieldValue) -> FieldSample {
     }
 }
 
-/// The compiled field kernel.
+/// The compiled field kernel: one pipeline per mode (near, far, mixed).
 pub struct FieldPipeline {
-    pipeline: wgpu::ComputePipeline,
+    pipelines: [wgpu::ComputePipeline; 3],
     layout: wgpu::BindGroupLayout,
 }
 
-/// Compiles a WGSL compute entry point, reporting validation errors as [`GpuError`].
+/// Compiles a WGSL compute entry point with pipeline constants, reporting validation errors
+/// as [`GpuError`].
 pub fn compile(
     ctx: &GpuContext,
     name: &str,
     source: &str,
     entry: &str,
+    layout: Option<&wgpu::PipelineLayout>,
+    constants: &[(&str, f64)],
 ) -> Result<wgpu::ComputePipeline, GpuError> {
     let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
     let module = ctx
@@ -61,10 +64,13 @@ pub fn compile(
         .device
         .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(name),
-            layout: None,
+            layout,
             module: &module,
             entry_point: Some(entry),
-            compilation_options: Default::default(),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants,
+                ..Default::default()
+            },
             cache: None,
         });
     if let Some(e) = pollster::block_on(scope.pop()) {
@@ -76,28 +82,83 @@ pub fn compile(
     Ok(pipeline)
 }
 
+fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
+fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
 impl FieldPipeline {
-    /// Compiles the kernel on `ctx`'s device.
+    /// Compiles the three specialisations on `ctx`'s device.
     pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
-        let pipeline = compile(ctx, "field", &field_source(), "field_main")?;
-        let layout = pipeline.get_bind_group_layout(0);
-        Ok(Self { pipeline, layout })
+        let layout = ctx
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("field"),
+                entries: &[
+                    uniform_entry(0),
+                    uniform_entry(1),
+                    storage_entry(2, true),
+                    storage_entry(3, true),
+                    storage_entry(4, false),
+                ],
+            });
+        let pl = ctx
+            .device
+            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("field"),
+                bind_group_layouts: &[Some(&layout)],
+                immediate_size: 0,
+            });
+        let src = field_source();
+        let make = |mode: u32| {
+            compile(ctx, "field", &src, "field_main", Some(&pl), &[("MODE", mode as f64)])
+        };
+        Ok(Self {
+            pipelines: [make(0)?, make(1)?, make(2)?],
+            layout,
+        })
     }
 }
 
-/// The plan entry (mode, orders) of one magnet for one workgroup of points.
-pub fn plan_entry(mode: FieldMode) -> [u32; 4] {
+/// The mode index (0 near, 1 far, 2 mixed) and orders of a plan entry.
+pub fn plan_entry(mode: FieldMode) -> (usize, [u32; 3]) {
     match mode {
-        FieldMode::Near => [0, 1, 1, 1],
-        FieldMode::Far([a, b, c]) => [1, a, b, c],
-        FieldMode::Mixed([a, b, c]) => [2, a, b, c],
+        FieldMode::Near => (0, [1, 1, 1]),
+        FieldMode::Far(n) => (1, n),
+        FieldMode::Mixed(n) => (2, n),
     }
 }
 
-/// The plan for consecutive groups of [`GROUP`] points: per group, per magnet.
-pub fn plan_groups(actuator: &Actuator, points: &[DVec3]) -> Vec<[u32; 4]> {
-    let mut plan = Vec::with_capacity(points.len().div_ceil(GROUP) * actuator.magnets.len());
-    for group in points.chunks(GROUP) {
+/// Work items of a chunk: for each magnet and mode, the workgroups (of [`GROUP`] consecutive
+/// points) and their orders.
+pub fn plan_groups(actuator: &Actuator, points: &[DVec3]) -> Vec<[Vec<[u32; 4]>; 3]> {
+    let mut lists: Vec<[Vec<[u32; 4]>; 3]> = actuator
+        .magnets
+        .iter()
+        .map(|_| [Vec::new(), Vec::new(), Vec::new()])
+        .collect();
+    for (g, group) in points.chunks(GROUP).enumerate() {
         let (lo, hi) = group.iter().fold(
             (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
             |(lo, hi), p| (lo.min(*p), hi.max(*p)),
@@ -105,12 +166,24 @@ pub fn plan_groups(actuator: &Actuator, points: &[DVec3]) -> Vec<[u32; 4]> {
         let centre = 0.5 * (lo + hi);
         // Margin for the float32 rounding of the points and of the per-point test.
         let radius = 0.5 * (hi - lo).length() * (1.0 + 1e-6) + 1e-9 * centre.length();
-        for m in &actuator.magnets {
-            plan.push(plan_entry(plan_for_ball(m, centre, radius)));
+        for (m, magnet) in actuator.magnets.iter().enumerate() {
+            let (mode, n) = plan_entry(plan_for_ball(magnet, centre, radius));
+            lists[m][mode].push([g as u32, n[0], n[1], n[2]]);
         }
     }
-    plan
+    lists
 }
+
+fn slice(buf: &wgpu::Buffer, offset: u64, size: u64) -> wgpu::BindingResource<'_> {
+    wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+        buffer: buf,
+        offset,
+        size: std::num::NonZeroU64::new(size),
+    })
+}
+
+/// Uniform and storage offsets must be multiples of this (WebGPU's maximum alignment).
+const ALIGN: u64 = 256;
 
 /// Buffers for one scene and a fixed chunk capacity.
 pub struct FieldRun {
@@ -118,11 +191,10 @@ pub struct FieldRun {
     n_magnets: usize,
     params: wgpu::Buffer,
     magnets: wgpu::Buffer,
-    plan: wgpu::Buffer,
+    items: wgpu::Buffer,
     points: wgpu::Buffer,
     out: wgpu::Buffer,
     staging: wgpu::Buffer,
-    bind: wgpu::BindGroup,
 }
 
 /// Default points per chunk: 1 Mi points (16 MiB of points, 32 MiB of results), bounded by the
@@ -136,7 +208,7 @@ impl FieldRun {
     /// Allocates buffers for `actuator` and chunks of at most `capacity` points.
     pub fn new(
         ctx: &GpuContext,
-        pipeline: &FieldPipeline,
+        _pipeline: &FieldPipeline,
         actuator: &Actuator,
         capacity: usize,
     ) -> Result<Self, GpuError> {
@@ -151,28 +223,39 @@ impl FieldRun {
                 ctx.max_binding_bytes()
             )));
         }
-        let mags: Vec<GpuMagnet> = actuator
-            .magnets
-            .iter()
-            .map(GpuMagnet::from_magnet)
-            .collect();
+        let n_mag = actuator.magnets.len();
+        // Magnets at a 256-byte stride, so that each can be bound alone as a uniform.
+        let mut mag_bytes = vec![0u8; n_mag * ALIGN as usize];
+        for (i, m) in actuator.magnets.iter().enumerate() {
+            let g = GpuMagnet::from_magnet(m);
+            let b = bytemuck::bytes_of(&g);
+            mag_bytes[i * ALIGN as usize..i * ALIGN as usize + b.len()].copy_from_slice(b);
+        }
         let n_groups = capacity / GROUP;
         let usage_s = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
         let params = buffer(
             ctx,
             "field params",
-            std::mem::size_of::<FieldParams>() as u64,
+            3 * n_mag as u64 * ALIGN,
             wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         );
-        let magnets = storage_init(ctx, "magnets", bytemuck::cast_slice(&mags));
-        let plan = buffer(ctx, "plan", (n_groups * mags.len() * 16) as u64, usage_s);
+        let magnets = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("magnets"),
+            size: mag_bytes.len() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        ctx.queue.write_buffer(&magnets, 0, &mag_bytes);
+        // Every group appears once per magnet; each list is padded to the alignment.
+        let items_bytes = (n_groups * n_mag) as u64 * 16 + 3 * n_mag as u64 * ALIGN;
+        let items = buffer(ctx, "work items", items_bytes, usage_s);
         let points = buffer(ctx, "points", capacity as u64 * 16, usage_s);
         let out_bytes = capacity as u64 * OUT_BYTES_PER_POINT;
         let out = buffer(
             ctx,
             "field out",
             out_bytes,
-            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
         );
         let staging = buffer(
             ctx,
@@ -180,42 +263,15 @@ impl FieldRun {
             out_bytes,
             wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         );
-        let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("field"),
-            layout: &pipeline.layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: params.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: magnets.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: plan.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 3,
-                    resource: points.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 4,
-                    resource: out.as_entire_binding(),
-                },
-            ],
-        });
         Ok(Self {
             capacity,
-            n_magnets: mags.len(),
+            n_magnets: n_mag,
             params,
             magnets,
-            plan,
+            items,
             points,
             out,
             staging,
-            bind,
         })
     }
 
@@ -234,42 +290,92 @@ impl FieldRun {
         out: &mut Vec<GpuFieldValue>,
     ) -> Result<(), GpuError> {
         assert!(points.len() <= self.capacity && !points.is_empty());
-        let _ = &self.magnets;
         let n = points.len();
-        let groups = n.div_ceil(GROUP) as u32;
-        let (gx, gy) = dispatch_dims(groups);
-        let params = FieldParams {
-            n_points: n as u32,
-            n_magnets: self.n_magnets as u32,
-            groups_x: gx,
-            _pad: 0,
-        };
         let pts: Vec<[f32; 4]> = points
             .iter()
             .map(|p| [p.x as f32, p.y as f32, p.z as f32, 0.0])
             .collect();
-        let plan = plan_groups(actuator, points);
-        ctx.queue
-            .write_buffer(&self.params, 0, bytemuck::bytes_of(&params));
-        ctx.queue
-            .write_buffer(&self.points, 0, bytemuck::cast_slice(&pts));
-        ctx.queue
-            .write_buffer(&self.plan, 0, bytemuck::cast_slice(&plan));
+        ctx.queue.write_buffer(&self.points, 0, bytemuck::cast_slice(&pts));
+        let lists = plan_groups(actuator, points);
+        // Lay out the item lists and per-dispatch uniforms.
+        let mut item_data: Vec<[u32; 4]> = Vec::new();
+        let mut params = vec![0u8; 3 * self.n_magnets * ALIGN as usize];
+        let mut dispatches = Vec::new(); // (magnet, mode, item offset bytes, n_items, gx, gy)
+        for (m, per_mode) in lists.iter().enumerate() {
+            for (mode, list) in per_mode.iter().enumerate() {
+                if list.is_empty() {
+                    continue;
+                }
+                let offset = item_data.len() as u64 * 16;
+                item_data.extend_from_slice(list);
+                while (item_data.len() as u64 * 16) % ALIGN != 0 {
+                    item_data.push([0; 4]);
+                }
+                let (gx, gy) = dispatch_dims(list.len() as u32);
+                let p = DispatchParams {
+                    n_points: n as u32,
+                    n_items: list.len() as u32,
+                    groups_x: gx,
+                    _pad: 0,
+                };
+                let at = (m * 3 + mode) * ALIGN as usize;
+                params[at..at + 16].copy_from_slice(bytemuck::bytes_of(&p));
+                dispatches.push((m, mode, offset, list.len(), gx, gy));
+            }
+        }
+        ctx.queue.write_buffer(&self.items, 0, bytemuck::cast_slice(&item_data));
+        ctx.queue.write_buffer(&self.params, 0, &params);
+        let binds: Vec<wgpu::BindGroup> = dispatches
+            .iter()
+            .map(|&(m, mode, offset, count, _, _)| {
+                ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("field dispatch"),
+                    layout: &pipeline.layout,
+                    entries: &[
+                        wgpu::BindGroupEntry {
+                            binding: 0,
+                            resource: slice(&self.params, (m * 3 + mode) as u64 * ALIGN, 16),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 1,
+                            resource: slice(
+                                &self.magnets,
+                                m as u64 * ALIGN,
+                                std::mem::size_of::<GpuMagnet>() as u64,
+                            ),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 2,
+                            resource: slice(&self.items, offset, count as u64 * 16),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 3,
+                            resource: self.points.as_entire_binding(),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 4,
+                            resource: self.out.as_entire_binding(),
+                        },
+                    ],
+                })
+            })
+            .collect();
+        let bytes = n as u64 * OUT_BYTES_PER_POINT;
         let mut enc = ctx
             .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("field"),
-            });
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("field") });
+        enc.clear_buffer(&self.out, 0, Some(bytes));
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("field"),
                 timestamp_writes: None,
             });
-            pass.set_pipeline(&pipeline.pipeline);
-            pass.set_bind_group(0, &self.bind, &[]);
-            pass.dispatch_workgroups(gx, gy, 1);
+            for (bind, &(_, mode, _, _, gx, gy)) in binds.iter().zip(&dispatches) {
+                pass.set_pipeline(&pipeline.pipelines[mode]);
+                pass.set_bind_group(0, bind, &[]);
+                pass.dispatch_workgroups(gx, gy, 1);
+            }
         }
-        let bytes = n as u64 * OUT_BYTES_PER_POINT;
         enc.copy_buffer_to_buffer(&self.out, 0, &self.staging, 0, bytes);
         ctx.queue.submit([enc.finish()]);
         let mut flat: Vec<f32> = Vec::new();

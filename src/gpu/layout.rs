@@ -42,14 +42,14 @@ impl GpuMagnet {
     }
 }
 
-/// Uniforms of the field kernel, as `FieldParams` in shaders/field.wgsl.
+/// Uniforms of one field dispatch, as `DispatchParams` in shaders/field.wgsl.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Pod, Zeroable)]
-pub struct FieldParams {
-    /// Points in this dispatch.
+pub struct DispatchParams {
+    /// Points in the chunk.
     pub n_points: u32,
-    /// Magnets.
-    pub n_magnets: u32,
+    /// Work items (workgroups) in this dispatch.
+    pub n_items: u32,
     /// Workgroups along x of the 2D dispatch.
     pub groups_x: u32,
     /// Padding to 16 bytes.
