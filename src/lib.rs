@@ -11,6 +11,7 @@
 
 pub mod analysis;
 pub mod eval;
+pub mod fieldmap;
 pub mod gpu;
 pub mod grid;
 pub mod io;

@@ -16,6 +16,8 @@ struct Cli {
 enum Command {
     /// Field B and Jacobian dB_i/dx_k of the scene's magnets at points from a CSV file.
     Eval(cli::eval::EvalArgs),
+    /// Field maps over a plane: EXR (float32 channels), PNG heat map, manifest.
+    Field(cli::field::FieldArgs),
     /// Convergence points: local maxima of |B| within a plane, with curvatures.
     Cpoint(cli::cpoint::CpointArgs),
     /// GPU adapters and the one the environment selects.
@@ -30,6 +32,7 @@ fn main() -> std::process::ExitCode {
     let result = match &cli.command {
         Command::Eval(a) => cli::eval::run(a),
         Command::Cpoint(a) => cli::cpoint::run(a),
+        Command::Field(a) => cli::field::run(a),
         Command::Bench(c) => cli::bench::run(c),
         Command::Info => cli::info::run(),
     };

@@ -181,5 +181,6 @@ fn cpoint_finds_the_default_convergence_point() {
     assert!(z.iter().any(|z| (z - 0.05902).abs() < 5e-5), "{z:?}");
     let bad = magswarm(&["cpoint", "--u-range", "0.02,-0.02"]);
     assert!(!bad.status.success());
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("--u-range"));
+    assert!(String::from_utf8_lossy(&bad.stderr)
+        .contains("--u-range must be two finite numbers min,max with min < max"));
 }

@@ -4,6 +4,7 @@ pub mod backend;
 pub mod bench;
 pub mod cpoint;
 pub mod eval;
+pub mod field;
 pub mod info;
 
 use std::path::Path;

@@ -126,7 +126,7 @@ impl GpuContext {
     /// Bytes a single storage binding may hold on this device.
     pub fn max_binding_bytes(&self) -> u64 {
         let l = self.device.limits();
-        (l.max_storage_buffer_binding_size as u64).min(l.max_buffer_size)
+        l.max_storage_buffer_binding_size.min(l.max_buffer_size)
     }
 
     /// Waits for all submitted work.

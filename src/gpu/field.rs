@@ -132,7 +132,14 @@ impl FieldPipeline {
             });
         let src = field_source();
         let make = |mode: u32| {
-            compile(ctx, "field", &src, "field_main", Some(&pl), &[("MODE", mode as f64)])
+            compile(
+                ctx,
+                "field",
+                &src,
+                "field_main",
+                Some(&pl),
+                &[("MODE", mode as f64)],
+            )
         };
         Ok(Self {
             pipelines: [make(0)?, make(1)?, make(2)?],
@@ -255,7 +262,9 @@ impl FieldRun {
             ctx,
             "field out",
             out_bytes,
-            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+            wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_SRC
+                | wgpu::BufferUsages::COPY_DST,
         );
         let staging = buffer(
             ctx,
@@ -295,7 +304,8 @@ impl FieldRun {
             .iter()
             .map(|p| [p.x as f32, p.y as f32, p.z as f32, 0.0])
             .collect();
-        ctx.queue.write_buffer(&self.points, 0, bytemuck::cast_slice(&pts));
+        ctx.queue
+            .write_buffer(&self.points, 0, bytemuck::cast_slice(&pts));
         let lists = plan_groups(actuator, points);
         // Lay out the item lists and per-dispatch uniforms.
         let mut item_data: Vec<[u32; 4]> = Vec::new();
@@ -323,7 +333,8 @@ impl FieldRun {
                 dispatches.push((m, mode, offset, list.len(), gx, gy));
             }
         }
-        ctx.queue.write_buffer(&self.items, 0, bytemuck::cast_slice(&item_data));
+        ctx.queue
+            .write_buffer(&self.items, 0, bytemuck::cast_slice(&item_data));
         ctx.queue.write_buffer(&self.params, 0, &params);
         let binds: Vec<wgpu::BindGroup> = dispatches
             .iter()
@@ -363,7 +374,9 @@ impl FieldRun {
         let bytes = n as u64 * OUT_BYTES_PER_POINT;
         let mut enc = ctx
             .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("field") });
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("field"),
+            });
         enc.clear_buffer(&self.out, 0, Some(bytes));
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {

@@ -33,6 +33,7 @@ pub const GL_MAX_ORDER: u32 = 6;
 
 /// Gauss-Legendre nodes on [-1, 1] for orders 1..=6, concatenated (order n starts at
 /// n (n - 1) / 2). Keep in sync with `GL_NODES` in shaders/cuboid.wgsl.
+#[allow(clippy::excessive_precision)] // the tabulated digits, rounded by the compiler
 pub const GL_NODES: [f64; 21] = [
     0.0,
     -0.577_350_269_189_625_8,
@@ -58,6 +59,7 @@ pub const GL_NODES: [f64; 21] = [
 ];
 
 /// Gauss-Legendre weights matching [`GL_NODES`] (each order's weights sum to 2).
+#[allow(clippy::excessive_precision)]
 pub const GL_WEIGHTS: [f64; 21] = [
     2.0,
     1.0,

@@ -1,0 +1,387 @@
+//! `magswarm field`: B, the Jacobian, grad |B| and the force over a plane, written as a float32
+//! EXR (streamed in chunks), a PNG heat map of |B| and a manifest.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use clap::Args;
+use glam::DVec3;
+
+use magswarm::analysis::Plane;
+use magswarm::fieldmap::{Evaluator, PlaneRows, Quantity, RobotModel};
+use magswarm::gpu::field::{default_chunk, FieldPipeline};
+use magswarm::grid::PlaneGrid;
+use magswarm::output::exr_map::write_exr;
+use magswarm::output::heatmap::{render, Arrow, HeatMap, Scale};
+use magswarm::output::staged::StagedDir;
+use magswarm::output::write_atomic;
+use magswarm::physics::{Actuator, MagnetizationModel};
+use magswarm::scene::Scene;
+
+use super::backend::{Backend, Engine};
+use super::bench::parse_resolution;
+use super::cpoint::AxisPlane;
+
+/// Arguments of `magswarm field`.
+#[derive(Debug, Args)]
+pub struct FieldArgs {
+    /// Scene file (TOML); the embedded default actuator if omitted.
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// A coordinate plane of the actuator frame (ignored with --origin).
+    #[arg(long, value_enum, default_value_t = AxisPlane::Xz)]
+    pub plane: AxisPlane,
+    /// Offset of the coordinate plane along its normal, m.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub offset: f64,
+    /// Custom plane: its origin `x,y,z` (m); needs --u-axis and --v-axis.
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub origin: Option<Vec<f64>>,
+    /// Custom plane: first in-plane axis `x,y,z` (normalised).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub u_axis: Option<Vec<f64>>,
+    /// Custom plane: second in-plane axis `x,y,z` (made orthogonal to the first).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub v_axis: Option<Vec<f64>>,
+    /// Range of the first in-plane coordinate, m: `min,max`.
+    #[arg(long, value_delimiter = ',', default_values_t = [-0.03, 0.03], allow_negative_numbers = true)]
+    pub u_range: Vec<f64>,
+    /// Range of the second in-plane coordinate, m: `min,max`.
+    #[arg(long, value_delimiter = ',', default_values_t = [0.02, 0.10], allow_negative_numbers = true)]
+    pub v_range: Vec<f64>,
+    /// Samples `WxH` (pixel centres).
+    #[arg(long, default_value = "512x512")]
+    pub resolution: String,
+    /// Comma list of: b, jacobian, grad, force.
+    #[arg(long, default_value = "b")]
+    pub quantities: String,
+    /// Robot radius for --quantities force, m (the paper's 250 um sphere).
+    #[arg(long, default_value_t = 250e-6)]
+    pub robot_radius: f64,
+    /// Robot saturation magnetisation for the force, A/m (saturated, aligned with B).
+    #[arg(long, default_value_t = 1.0e6)]
+    pub robot_ms: f64,
+    /// Evaluation engine.
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
+    /// Output folder (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+fn vec3_arg(name: &str, v: &Option<Vec<f64>>) -> anyhow::Result<Option<DVec3>> {
+    match v {
+        None => Ok(None),
+        Some(v) if v.len() == 3 && v.iter().all(|x| x.is_finite()) => {
+            Ok(Some(DVec3::new(v[0], v[1], v[2])))
+        }
+        Some(v) => bail!("--{name} must be three finite numbers x,y,z, got {v:?}"),
+    }
+}
+
+fn range_arg(name: &str, r: &[f64]) -> anyhow::Result<[f64; 2]> {
+    if r.len() != 2 || !r.iter().all(|v| v.is_finite()) || r[0] >= r[1] {
+        bail!("--{name} must be two finite numbers min,max with min < max (metres), got {r:?}");
+    }
+    Ok([r[0], r[1]])
+}
+
+/// The plane and a description of it for titles.
+fn plane_of(args: &FieldArgs) -> anyhow::Result<(Plane, String, String, String)> {
+    let origin = vec3_arg("origin", &args.origin)?;
+    let u = vec3_arg("u-axis", &args.u_axis)?;
+    let v = vec3_arg("v-axis", &args.v_axis)?;
+    match (origin, u, v) {
+        (None, None, None) => {
+            if !args.offset.is_finite() {
+                bail!("--offset must be finite, got {}", args.offset);
+            }
+            let (name, normal, ul, vl) = match args.plane {
+                AxisPlane::Xz => ("xz", "y", "x (cm)", "z (cm)"),
+                AxisPlane::Xy => ("xy", "z", "x (cm)", "y (cm)"),
+                AxisPlane::Yz => ("yz", "x", "y (cm)", "z (cm)"),
+            };
+            Ok((
+                args.plane.plane(args.offset),
+                format!("{name}-plane, {normal} = {} cm", args.offset * 100.0),
+                ul.into(),
+                vl.into(),
+            ))
+        }
+        (Some(o), Some(u), Some(v)) => {
+            let plane = Plane::new(o, u, v).with_context(|| {
+                format!(
+                    "--u-axis {:?} and --v-axis {:?} must be non-zero and not parallel",
+                    u.to_array(),
+                    v.to_array()
+                )
+            })?;
+            Ok((
+                plane,
+                "custom plane".into(),
+                "u (cm)".into(),
+                "v (cm)".into(),
+            ))
+        }
+        _ => bail!("a custom plane needs all of --origin, --u-axis and --v-axis"),
+    }
+}
+
+/// Runs `field`.
+pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
+    let t_start = Instant::now();
+    let scene = super::load_scene(args.scene.as_deref())?;
+    let (plane, plane_desc, u_label, v_label) = plane_of(args)?;
+    let u_range = range_arg("u-range", &args.u_range)?;
+    let v_range = range_arg("v-range", &args.v_range)?;
+    let (nu, nv) = parse_resolution(&args.resolution)?;
+    if nu > 65_536 || nv > 65_536 {
+        bail!("--resolution {nu}x{nv}: at most 65536 samples per side");
+    }
+    let mut quantities = Vec::new();
+    for q in args.quantities.split(',') {
+        let q = Quantity::parse(q).with_context(|| {
+            format!("--quantities: unknown quantity `{q}`; choose from b, jacobian, grad, force")
+        })?;
+        if !quantities.contains(&q) {
+            quantities.push(q);
+        }
+    }
+    if !(args.robot_radius.is_finite() && args.robot_radius > 0.0) {
+        bail!(
+            "--robot-radius must be a positive length in metres, got {}",
+            args.robot_radius
+        );
+    }
+    if !(args.robot_ms.is_finite() && args.robot_ms > 0.0) {
+        bail!(
+            "--robot-ms must be a positive magnetisation in A/m, got {}",
+            args.robot_ms
+        );
+    }
+    let robot = RobotModel {
+        volume: 4.0 / 3.0 * std::f64::consts::PI * args.robot_radius.powi(3),
+        model: MagnetizationModel::SaturatedAligned { ms: args.robot_ms },
+    };
+    let grid = PlaneGrid {
+        plane,
+        u_range,
+        v_range,
+        nu,
+        nv,
+    };
+    let engine = Engine::resolve(args.backend)?;
+    let mut staged = StagedDir::create(&args.out).with_context(|| {
+        format!(
+            "--out {}: cannot create the output folder",
+            args.out.display()
+        )
+    })?;
+
+    // Evaluate and stream the EXR.
+    let t_eval = Instant::now();
+    let pipeline;
+    let (evaluator, chunk) = match &engine {
+        Engine::Cpu => (Evaluator::Cpu(&scene.actuator), 1 << 18),
+        Engine::Gpu(ctx) => {
+            pipeline = FieldPipeline::new(ctx)?;
+            let chunk = (default_chunk(ctx) / nu).max(1) * nu;
+            (
+                Evaluator::gpu(ctx, &pipeline, &scene.actuator, chunk.min(grid.len()))?,
+                chunk,
+            )
+        }
+    };
+    let mut rows = PlaneRows::new(grid, evaluator, quantities.clone(), robot, chunk, true);
+    let terminal = std::io::stderr().is_terminal();
+    rows.on_progress(move |done, all| {
+        if terminal {
+            eprint!(
+                "\rfield: {:5.1} % of {all} rows",
+                100.0 * done as f64 / all as f64
+            );
+        }
+    });
+    let channels: Vec<(String, &str)> = quantities.iter().flat_map(|q| q.channels()).collect();
+    let names: Vec<String> = channels.iter().map(|c| c.0.clone()).collect();
+    let units = channels
+        .iter()
+        .map(|(n, u)| format!("{n}: {u}"))
+        .collect::<Vec<_>>()
+        .join("; ");
+    let v3 = |v: DVec3| format!("{:e}, {:e}, {:e}", v.x, v.y, v.z);
+    let attributes = vec![
+        (
+            "magswarm_version".to_string(),
+            env!("CARGO_PKG_VERSION").to_string(),
+        ),
+        ("scene".into(), scene.origin.clone()),
+        ("plane_origin_m".into(), v3(plane.origin)),
+        ("plane_u_axis".into(), v3(plane.u)),
+        ("plane_v_axis".into(), v3(plane.v)),
+        (
+            "u_range_m".into(),
+            format!("{:e}, {:e}", u_range[0], u_range[1]),
+        ),
+        (
+            "v_range_m".into(),
+            format!("{:e}, {:e}", v_range[0], v_range[1]),
+        ),
+        (
+            "sampling".into(),
+            "pixel centres; column x = u index, line 0 = largest v (image reads like a plot)"
+                .into(),
+        ),
+        ("units".into(), units.clone()),
+        ("frame".into(), "actuator frame, SI units".into()),
+        ("precision".into(), engine.precision().into()),
+    ];
+    let exr_path = staged.file("field.exr");
+    let file = std::fs::File::create(&exr_path)
+        .with_context(|| format!("cannot write {}", exr_path.display()))?;
+    write_exr(
+        std::io::BufWriter::new(file),
+        nu,
+        nv,
+        &names,
+        &attributes,
+        &mut rows,
+    )
+    .context("writing field.exr failed")?;
+    if terminal {
+        eprintln!();
+    }
+    let eval_s = t_eval.elapsed().as_secs_f64();
+    let magnitude = std::mem::take(&mut rows.magnitude);
+    drop(rows);
+
+    // Heat map of |B|.
+    let t_png = Instant::now();
+    let png = heat_map(&scene, &grid, &magnitude, &plane_desc, &u_label, &v_label);
+    let png_path = staged.file("bmag.png");
+    write_atomic(&png_path, |w| w.write_all(&png))?;
+    let png_s = t_png.elapsed().as_secs_f64();
+
+    let manifest = serde_json::json!({
+        "magswarm_version": env!("CARGO_PKG_VERSION"),
+        "command": std::env::args().collect::<Vec<_>>(),
+        "scene": scene.origin,
+        "scene_name": scene.name,
+        "backend": engine.backend_name(),
+        "adapter": engine.adapter(),
+        "precision": engine.precision(),
+        "grid": {
+            "kind": "plane",
+            "description": plane_desc,
+            "origin_m": plane.origin.to_array(),
+            "u_axis": plane.u.to_array(),
+            "v_axis": plane.v.to_array(),
+            "u_range_m": u_range,
+            "v_range_m": v_range,
+            "resolution": [nu, nv],
+            "sampling": "pixel centres",
+        },
+        "quantities": args.quantities,
+        "channels": names,
+        "units": units,
+        "robot_for_force": { "radius_m": args.robot_radius, "ms_a_per_m": args.robot_ms, "model": "saturated, aligned" },
+        "files": ["field.exr", "bmag.png", "manifest.json"],
+        "timings_s": { "evaluate_and_write_exr": eval_s, "heat_map": png_s, "total": t_start.elapsed().as_secs_f64() },
+    });
+    let man_path = staged.file("manifest.json");
+    write_atomic(&man_path, |w| {
+        w.write_all(
+            serde_json::to_string_pretty(&manifest)
+                .unwrap_or_default()
+                .as_bytes(),
+        )
+    })?;
+    let files = staged.commit()?;
+    eprintln!(
+        "field: {nu}x{nv} samples of {} on {} ({}) in {:.2} s -> {}",
+        args.quantities,
+        engine.adapter(),
+        engine.precision(),
+        t_start.elapsed().as_secs_f64(),
+        files
+            .iter()
+            .map(|f| f.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    Ok(())
+}
+
+/// The |B| heat map: log colour scale in mT, magnets masked grey, normalised in-plane
+/// direction arrows of B (from the f64 reference), in the style of the paper's Fig. 2.
+fn heat_map(
+    scene: &Scene,
+    grid: &PlaneGrid,
+    magnitude: &[f32],
+    plane_desc: &str,
+    u_label: &str,
+    v_label: &str,
+) -> Vec<u8> {
+    let actuator: &Actuator = &scene.actuator;
+    // Display samples: at most 1024 per side, nearest grid sample, magnets masked.
+    let du = grid.nu.min(1024);
+    let dv = grid.nv.min(1024);
+    let mut values = Vec::with_capacity(du * dv);
+    for j in 0..dv {
+        let gj = (j * grid.nv) / dv;
+        for i in 0..du {
+            let gi = (i * grid.nu) / du;
+            let p = grid.point(gi, gj);
+            let v = magnitude[gj * grid.nu + gi] as f64;
+            values.push(if actuator.contains(p) { f64::NAN } else { v });
+        }
+    }
+    let mut arrows = Vec::new();
+    let (na, nb) = (
+        16usize,
+        ((16.0 * (grid.v_range[1] - grid.v_range[0]) / (grid.u_range[1] - grid.u_range[0])).round()
+            as usize)
+            .clamp(4, 40),
+    );
+    for b in 0..nb {
+        for a in 0..na {
+            let u = grid.u_range[0]
+                + (a as f64 + 0.5) / na as f64 * (grid.u_range[1] - grid.u_range[0]);
+            let v = grid.v_range[0]
+                + (b as f64 + 0.5) / nb as f64 * (grid.v_range[1] - grid.v_range[0]);
+            let p = grid.plane.point(u, v);
+            if actuator.contains(p) {
+                continue;
+            }
+            let bf = actuator.b(p);
+            arrows.push(Arrow {
+                u,
+                v,
+                du: bf.dot(grid.plane.u),
+                dv: bf.dot(grid.plane.v),
+                colour: [255, 255, 255],
+                length: 14.0,
+            });
+        }
+    }
+    let name = scene.name.clone().unwrap_or_else(|| "scene".into());
+    let map = HeatMap {
+        values: &values,
+        nu: du,
+        nv: dv,
+        u_range: grid.u_range,
+        v_range: grid.v_range,
+        u_label: u_label.into(),
+        v_label: v_label.into(),
+        title: format!("|B| of {name}, {plane_desc}"),
+        bar_label: "|B| (mT)".into(),
+        bar_factor: 1e3,
+        scale: Scale::Log10,
+        range: None,
+        arrows,
+        markers: Vec::new(),
+    };
+    render(&map, 640).png_bytes().unwrap_or_default()
+}

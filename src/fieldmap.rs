@@ -1,0 +1,238 @@
+//! Field maps over plane grids: which quantities, their channels and units, and a row source
+//! that evaluates the grid chunk by chunk (GPU or CPU) so that memory stays bounded.
+
+use glam::DVec3;
+
+use crate::gpu::field::{to_sample, FieldPipeline, FieldRun};
+use crate::gpu::{GpuContext, GpuError};
+use crate::grid::PlaneGrid;
+use crate::output::exr_map::RowSource;
+use crate::physics::{force, Actuator, FieldSample, MagnetizationModel};
+
+/// A quantity of a field map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Quantity {
+    /// B (T) and |B| (T).
+    B,
+    /// The Jacobian dB_i/dx_k (T/m), all nine entries.
+    Jacobian,
+    /// grad |B| (T/m).
+    Grad,
+    /// Force on the robot (N), DESIGN.md section 4.
+    Force,
+}
+
+impl Quantity {
+    /// Parses `b`, `jacobian`, `grad` or `force`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "b" => Some(Self::B),
+            "jacobian" | "j" => Some(Self::Jacobian),
+            "grad" => Some(Self::Grad),
+            "force" | "f" => Some(Self::Force),
+            _ => None,
+        }
+    }
+
+    /// Channel names and units.
+    pub fn channels(self) -> Vec<(String, &'static str)> {
+        let xyz = ["x", "y", "z"];
+        match self {
+            Self::B => {
+                let mut v: Vec<_> = xyz.iter().map(|c| (format!("B.{c}"), "T")).collect();
+                v.push(("Bmag".into(), "T"));
+                v
+            }
+            Self::Jacobian => xyz
+                .iter()
+                .flat_map(|i| xyz.iter().map(move |k| (format!("J.{i}{k}"), "T/m")))
+                .collect(),
+            Self::Grad => xyz
+                .iter()
+                .map(|c| (format!("gradBmag.{c}"), "T/m"))
+                .collect(),
+            Self::Force => xyz.iter().map(|c| (format!("F.{c}"), "N")).collect(),
+        }
+    }
+}
+
+/// The robot whose force is mapped.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotModel {
+    /// Volume, m^3.
+    pub volume: f64,
+    /// Magnetisation model.
+    pub model: MagnetizationModel,
+}
+
+/// Appends the channels of `qs` for one sample.
+pub fn push_channels(s: &FieldSample, qs: &[Quantity], robot: &RobotModel, out: &mut Vec<f32>) {
+    for q in qs {
+        match q {
+            Quantity::B => {
+                out.extend(s.b.to_array().map(|v| v as f32));
+                out.push(s.magnitude() as f32);
+            }
+            Quantity::Jacobian => {
+                for row in s.jacobian_rows() {
+                    out.extend(row.map(|v| v as f32));
+                }
+            }
+            Quantity::Grad => out.extend(s.grad_magnitude().to_array().map(|v| v as f32)),
+            Quantity::Force => out.extend(
+                force(&robot.model, robot.volume, s)
+                    .to_array()
+                    .map(|v| v as f32),
+            ),
+        }
+    }
+}
+
+/// Where the field comes from.
+pub enum Evaluator<'a> {
+    /// The f64 CPU reference.
+    Cpu(&'a Actuator),
+    /// The float32 GPU kernel.
+    Gpu {
+        /// Device.
+        ctx: &'a GpuContext,
+        /// Compiled kernel.
+        pipeline: &'a FieldPipeline,
+        /// Buffers.
+        run: Box<FieldRun>,
+        /// The magnets.
+        actuator: &'a Actuator,
+    },
+}
+
+impl<'a> Evaluator<'a> {
+    /// A GPU evaluator with chunks of `capacity` points.
+    pub fn gpu(
+        ctx: &'a GpuContext,
+        pipeline: &'a FieldPipeline,
+        actuator: &'a Actuator,
+        capacity: usize,
+    ) -> Result<Self, GpuError> {
+        let run = Box::new(FieldRun::new(ctx, pipeline, actuator, capacity)?);
+        Ok(Self::Gpu {
+            ctx,
+            pipeline,
+            run,
+            actuator,
+        })
+    }
+
+    /// B and the Jacobian at `points`.
+    pub fn eval(&mut self, points: &[DVec3]) -> Result<Vec<FieldSample>, GpuError> {
+        match self {
+            Self::Cpu(a) => Ok(crate::eval::eval_points_cpu(a, points)),
+            Self::Gpu {
+                ctx,
+                pipeline,
+                run,
+                actuator,
+            } => {
+                let mut raw = Vec::with_capacity(points.len());
+                for c in points.chunks(run.capacity()) {
+                    run.run_chunk(ctx, pipeline, actuator, c, &mut raw)?;
+                }
+                Ok(raw.iter().map(to_sample).collect())
+            }
+        }
+    }
+}
+
+/// Rows of a plane grid for the EXR writer: line y = 0 is the top (v maximal), so the image
+/// reads like a plot. Evaluates `rows_per_chunk` rows at a time and keeps |B| of every sample
+/// (for the heat map) when `keep_magnitude` is set.
+pub struct PlaneRows<'a> {
+    grid: PlaneGrid,
+    evaluator: Evaluator<'a>,
+    quantities: Vec<Quantity>,
+    robot: RobotModel,
+    channels: usize,
+    rows_per_chunk: usize,
+    cached: (usize, usize),
+    data: Vec<f32>,
+    /// |B| per sample (i fastest, j = 0 at v min), if kept.
+    pub magnitude: Vec<f32>,
+    keep_magnitude: bool,
+    progress: Option<Box<dyn FnMut(usize, usize) + 'a>>,
+    done_rows: usize,
+}
+
+impl<'a> PlaneRows<'a> {
+    /// A row source over `grid`.
+    pub fn new(
+        grid: PlaneGrid,
+        evaluator: Evaluator<'a>,
+        quantities: Vec<Quantity>,
+        robot: RobotModel,
+        chunk_points: usize,
+        keep_magnitude: bool,
+    ) -> Self {
+        let channels = quantities.iter().map(|q| q.channels().len()).sum();
+        Self {
+            rows_per_chunk: (chunk_points / grid.nu).max(1),
+            grid,
+            evaluator,
+            quantities,
+            robot,
+            channels,
+            cached: (0, 0),
+            data: Vec::new(),
+            magnitude: if keep_magnitude {
+                vec![0.0; grid.len()]
+            } else {
+                Vec::new()
+            },
+            keep_magnitude,
+            progress: None,
+            done_rows: 0,
+        }
+    }
+
+    /// Called with (rows done, rows in all) after each chunk.
+    pub fn on_progress(&mut self, f: impl FnMut(usize, usize) + 'a) {
+        self.progress = Some(Box::new(f));
+    }
+
+    fn fill(&mut self, j_hi: usize) -> Result<(), GpuError> {
+        let j_lo = (j_hi + 1).saturating_sub(self.rows_per_chunk);
+        let nu = self.grid.nu;
+        let points: Vec<DVec3> = (j_lo..=j_hi)
+            .flat_map(|j| (0..nu).map(move |i| (i, j)))
+            .map(|(i, j)| self.grid.point(i, j))
+            .collect();
+        let samples = self.evaluator.eval(&points)?;
+        self.data.clear();
+        for s in &samples {
+            push_channels(s, &self.quantities, &self.robot, &mut self.data);
+        }
+        if self.keep_magnitude {
+            let at = j_lo * nu;
+            for (k, s) in samples.iter().enumerate() {
+                self.magnitude[at + k] = s.magnitude() as f32;
+            }
+        }
+        self.cached = (j_lo, j_hi + 1);
+        self.done_rows += j_hi + 1 - j_lo;
+        if let Some(p) = self.progress.as_mut() {
+            p(self.done_rows, self.grid.nv);
+        }
+        Ok(())
+    }
+}
+
+impl RowSource for PlaneRows<'_> {
+    fn row(&mut self, y: usize) -> std::io::Result<&[f32]> {
+        let j = self.grid.nv - 1 - y;
+        if j < self.cached.0 || j >= self.cached.1 {
+            self.fill(j)
+                .map_err(|e| std::io::Error::other(e.to_string()))?;
+        }
+        let w = self.grid.nu * self.channels;
+        let at = (j - self.cached.0) * w;
+        Ok(&self.data[at..at + w])
+    }
+}

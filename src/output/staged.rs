@@ -1,0 +1,70 @@
+//! An output folder whose files appear only when the run succeeds: files are written into a
+//! hidden staging folder inside it and moved into place by [`StagedDir::commit`]; a run that
+//! fails (or panics) leaves the folder as it was.
+
+use std::path::{Path, PathBuf};
+
+use super::atomic::OutputError;
+
+/// A staging area for the files of one output folder.
+#[derive(Debug)]
+pub struct StagedDir {
+    dir: PathBuf,
+    tmp: PathBuf,
+    files: Vec<String>,
+    committed: bool,
+}
+
+impl StagedDir {
+    /// Creates `dir` (and its parents) if needed, and a staging folder inside it.
+    pub fn create(dir: &Path) -> Result<Self, OutputError> {
+        let io = |source| OutputError::Io {
+            path: dir.display().to_string(),
+            source,
+        };
+        std::fs::create_dir_all(dir).map_err(io)?;
+        let tmp = dir.join(format!(".magswarm-partial-{}", std::process::id()));
+        std::fs::create_dir_all(&tmp).map_err(io)?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            tmp,
+            files: Vec::new(),
+            committed: false,
+        })
+    }
+
+    /// Where to write the file `name` before commit; the name is recorded.
+    pub fn file(&mut self, name: &str) -> PathBuf {
+        self.files.push(name.to_string());
+        self.tmp.join(name)
+    }
+
+    /// The names of the files so far.
+    pub fn names(&self) -> &[String] {
+        &self.files
+    }
+
+    /// Moves every file into the output folder; returns their final paths.
+    pub fn commit(mut self) -> Result<Vec<PathBuf>, OutputError> {
+        let mut out = Vec::new();
+        for name in &self.files {
+            let target = self.dir.join(name);
+            std::fs::rename(self.tmp.join(name), &target).map_err(|source| OutputError::Io {
+                path: target.display().to_string(),
+                source,
+            })?;
+            out.push(target);
+        }
+        self.committed = true;
+        let _ = std::fs::remove_dir_all(&self.tmp);
+        Ok(out)
+    }
+}
+
+impl Drop for StagedDir {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_dir_all(&self.tmp);
+        }
+    }
+}
