@@ -21,7 +21,7 @@ fn channel<'a>(layer: &'a Layer<AnyChannels<FlatSamples>>, name: &str) -> &'a [f
         .channel_data
         .list
         .iter()
-        .find(|c| c.name == name)
+        .find(|c| c.name == *name)
         .unwrap_or_else(|| panic!("no channel {name}"));
     match &c.sample_data {
         FlatSamples::F32(v) => v,
