@@ -12,6 +12,7 @@
 pub mod analysis;
 pub mod eval;
 pub mod fieldmap;
+pub mod figures;
 pub mod gpu;
 pub mod grid;
 pub mod io;

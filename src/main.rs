@@ -20,6 +20,8 @@ enum Command {
     Field(cli::field::FieldArgs),
     /// Convergence points: local maxima of |B| within a plane, with curvatures.
     Cpoint(cli::cpoint::CpointArgs),
+    /// The paper's field figures (Fig. 2-4) as PNG, from the scenes under scenes/.
+    Demo(cli::demo::DemoArgs),
     /// GPU adapters and the one the environment selects.
     Info,
     /// Benchmarks that print points per second (JSON with --json).
@@ -35,6 +37,7 @@ fn main() -> std::process::ExitCode {
         Command::Field(a) => cli::field::run(a),
         Command::Bench(c) => cli::bench::run(c),
         Command::Info => cli::info::run(),
+        Command::Demo(a) => cli::demo::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,5 +1,7 @@
 //! The `magswarm` binary end to end: output format, round-tripping, errors and atomicity.
 
+mod common;
+
 use std::path::Path;
 use std::process::Command;
 
@@ -183,4 +185,58 @@ fn cpoint_finds_the_default_convergence_point() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr)
         .contains("--u-range must be two finite numbers min,max with min < max"));
+}
+
+/// The GPU engine through the CLI: eval agrees with the f64 path within the float32 tolerance
+/// (2e-4 relative near magnets) and cpoint's GPU scan refines to the same point.
+#[test]
+fn gpu_backend_eval_and_cpoint() {
+    if common::gpu("cli_gpu").is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let mut text = String::from("x,y,z\n");
+    for k in 0..200 {
+        let t = k as f64 / 200.0;
+        text += &format!(
+            "{},{},{}\n",
+            -0.03 + 0.06 * t,
+            0.001 * k as f64 / 200.0,
+            0.02 + 0.08 * t
+        );
+    }
+    let pts = write(dir.path(), "p.csv", &text);
+    let read = |backend: &str| -> Vec<Vec<f64>> {
+        let out = dir.path().join(format!("{backend}.csv"));
+        let o = magswarm(&[
+            "eval",
+            "--backend",
+            backend,
+            "--points",
+            &pts,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read_to_string(out)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect()
+    };
+    let (g, c) = (read("gpu"), read("cpu"));
+    for (a, b) in g.iter().zip(&c) {
+        let db = ((a[3] - b[3]).powi(2) + (a[4] - b[4]).powi(2) + (a[5] - b[5]).powi(2)).sqrt();
+        let nb = (b[3].powi(2) + b[4].powi(2) + b[5].powi(2)).sqrt();
+        assert!(db <= 2e-4 * nb, "gpu {a:?} vs cpu {b:?}");
+    }
+    let o = magswarm(&["cpoint", "--backend", "gpu", "--json"]);
+    assert!(o.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["scan_backend"], "gpu");
+    let z = v["convergence_points"][0]["position_m"][2]
+        .as_f64()
+        .unwrap();
+    assert!((z - 0.05902).abs() < 5e-5, "{z}");
 }

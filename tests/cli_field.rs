@@ -182,3 +182,72 @@ fn no_adapter_with_backend_gpu_is_an_error() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("matches no adapter"));
     assert!(!out.exists() || std::fs::read_dir(&out).unwrap().count() == 0);
 }
+
+#[test]
+fn demo_writes_the_paper_figures_deterministically() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let run = || {
+        let o = magswarm(&["demo", "--backend", "cpu", "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    run();
+    let names = [
+        "fig2a_system1.png",
+        "fig2b_system2.png",
+        "fig2c_actuator.png",
+        "fig2d_convergence_zoom.png",
+        "fig3_system_vectors.png",
+        "fig4_force.png",
+    ];
+    let first: Vec<Vec<u8>> = names
+        .iter()
+        .map(|n| std::fs::read(out.join(n)).unwrap())
+        .collect();
+    for (n, bytes) in names.iter().zip(&first) {
+        let img = image::load_from_memory(bytes).unwrap_or_else(|e| panic!("{n}: {e}"));
+        assert!(
+            img.width() > 400 && img.height() > 300,
+            "{n} is {}x{}",
+            img.width(),
+            img.height()
+        );
+    }
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    let cp = manifest["convergence_point_m"].as_array().unwrap();
+    assert!((cp[2].as_f64().unwrap() - 0.05902).abs() < 5e-5);
+    run();
+    for (n, bytes) in names.iter().zip(&first) {
+        assert_eq!(
+            &std::fs::read(out.join(n)).unwrap(),
+            bytes,
+            "{n} changed between identical runs"
+        );
+    }
+}
+
+#[test]
+fn demo_scenes_on_disk_are_the_embedded_ones() {
+    for (file, _) in [
+        ("fig2a_system1.toml", 2),
+        ("fig2b_system2.toml", 2),
+        ("paper_actuator.toml", 4),
+    ] {
+        let path = format!("{}/scenes/{file}", env!("CARGO_MANIFEST_DIR"));
+        let s = Scene::from_path(Path::new(&path)).unwrap();
+        assert!(s.warnings.is_empty());
+    }
+    // Systems 1 and 2 together are the full actuator.
+    let dir = env!("CARGO_MANIFEST_DIR");
+    let a = Scene::from_path(Path::new(&format!("{dir}/scenes/fig2a_system1.toml")))
+        .unwrap()
+        .actuator;
+    let b = Scene::from_path(Path::new(&format!("{dir}/scenes/fig2b_system2.toml")))
+        .unwrap()
+        .actuator;
+    let full = Scene::default_scene().actuator;
+    let mut both = a.magnets.clone();
+    both.extend(b.magnets);
+    assert_eq!(both, full.magnets);
+}

@@ -131,9 +131,24 @@ pub fn refine_convergence_point(
     })
 }
 
+/// The `n x n` scan nodes of the region (i fastest), corners included.
+pub fn scan_points(plane: &Plane, s_range: [f64; 2], t_range: [f64; 2], n: usize) -> Vec<DVec3> {
+    let n = n.max(3);
+    let ds = (s_range[1] - s_range[0]) / (n - 1) as f64;
+    let dt = (t_range[1] - t_range[0]) / (n - 1) as f64;
+    (0..n * n)
+        .map(|k| {
+            plane.point(
+                s_range[0] + (k % n) as f64 * ds,
+                t_range[0] + (k / n) as f64 * dt,
+            )
+        })
+        .collect()
+}
+
 /// All local maxima of |B| in the region `s_range x t_range` of `plane`: a scan on an
-/// `n x n` grid, then [`refine_convergence_point`] from every grid maximum. Points inside
-/// magnets are skipped; maxima that refine outside the region are dropped.
+/// `n x n` grid (f64, all cores), then [`refine_convergence_point`] from every grid maximum.
+/// Points inside magnets are skipped; maxima that refine outside the region are dropped.
 pub fn find_convergence_points(
     actuator: &Actuator,
     plane: &Plane,
@@ -142,13 +157,9 @@ pub fn find_convergence_points(
     n: usize,
 ) -> Vec<ConvergencePoint> {
     let n = n.max(3);
-    let ds = (s_range[1] - s_range[0]) / (n - 1) as f64;
-    let dt = (t_range[1] - t_range[0]) / (n - 1) as f64;
-    let mags: Vec<f64> = (0..n * n)
+    let mags: Vec<f64> = scan_points(plane, s_range, t_range, n)
         .into_par_iter()
-        .map(|k| {
-            let (i, j) = (k % n, k / n);
-            let p = plane.point(s_range[0] + i as f64 * ds, t_range[0] + j as f64 * dt);
+        .map(|p| {
             if actuator.contains(p) {
                 f64::NAN
             } else {
@@ -156,6 +167,24 @@ pub fn find_convergence_points(
             }
         })
         .collect();
+    refine_scan(actuator, plane, s_range, t_range, n, &mags)
+}
+
+/// The maxima of a scan of |B| at [`scan_points`] (NaN = skipped), each refined in f64 with
+/// [`refine_convergence_point`]; the scan may come from any engine (the GPU's float32 values
+/// only choose the starting points).
+pub fn refine_scan(
+    actuator: &Actuator,
+    plane: &Plane,
+    s_range: [f64; 2],
+    t_range: [f64; 2],
+    n: usize,
+    mags: &[f64],
+) -> Vec<ConvergencePoint> {
+    let n = n.max(3);
+    assert_eq!(mags.len(), n * n, "scan size");
+    let ds = (s_range[1] - s_range[0]) / (n - 1) as f64;
+    let dt = (t_range[1] - t_range[0]) / (n - 1) as f64;
     let at = |i: usize, j: usize| mags[j * n + i];
     let scale = (s_range[1] - s_range[0])
         .abs()

@@ -3,5 +3,7 @@
 pub mod convergence;
 pub mod plane;
 
-pub use convergence::{find_convergence_points, refine_convergence_point, ConvergencePoint};
+pub use convergence::{
+    find_convergence_points, refine_convergence_point, refine_scan, scan_points, ConvergencePoint,
+};
 pub use plane::Plane;

@@ -6,7 +6,10 @@ use anyhow::bail;
 use clap::{Args, ValueEnum};
 use glam::DVec3;
 
-use magswarm::analysis::{find_convergence_points, Plane};
+use magswarm::analysis::{find_convergence_points, refine_scan, scan_points, Plane};
+use magswarm::gpu::{eval_points_gpu, FieldPipeline};
+
+use super::backend::{Backend, Engine};
 
 /// A coordinate plane of the actuator frame.
 #[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
@@ -62,6 +65,9 @@ pub struct CpointArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Engine of the scan (the refinement is always f64 on the CPU).
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
 }
 
 fn check_range(name: &str, r: &[f64]) -> anyhow::Result<[f64; 2]> {
@@ -83,7 +89,27 @@ pub fn run(args: &CpointArgs) -> anyhow::Result<()> {
     let u = check_range("u-range", &args.u_range)?;
     let v = check_range("v-range", &args.v_range)?;
     let plane = args.plane.plane(args.offset);
-    let found = find_convergence_points(&scene.actuator, &plane, u, v, args.scan);
+    let engine = Engine::resolve(args.backend)?;
+    let found = match &engine {
+        Engine::Cpu => find_convergence_points(&scene.actuator, &plane, u, v, args.scan),
+        Engine::Gpu(ctx) => {
+            let pts = scan_points(&plane, u, v, args.scan);
+            let pipeline = FieldPipeline::new(ctx)?;
+            let samples = eval_points_gpu(ctx, &pipeline, &scene.actuator, &pts)?;
+            let mags: Vec<f64> = pts
+                .iter()
+                .zip(&samples)
+                .map(|(p, s)| {
+                    if scene.actuator.contains(*p) {
+                        f64::NAN
+                    } else {
+                        s.magnitude()
+                    }
+                })
+                .collect();
+            refine_scan(&scene.actuator, &plane, u, v, args.scan, &mags)
+        }
+    };
     if args.json {
         let items: Vec<_> = found
             .iter()
@@ -102,6 +128,8 @@ pub fn run(args: &CpointArgs) -> anyhow::Result<()> {
             "{}",
             serde_json::to_string_pretty(&serde_json::json!({
                 "scene": scene.origin,
+                "scan_backend": engine.backend_name(),
+                "scan_adapter": engine.adapter(),
                 "plane": format!("{:?}", args.plane).to_lowercase(),
                 "offset_m": args.offset,
                 "convergence_points": items,

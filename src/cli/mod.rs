@@ -3,6 +3,7 @@
 pub mod backend;
 pub mod bench;
 pub mod cpoint;
+pub mod demo;
 pub mod eval;
 pub mod field;
 pub mod info;

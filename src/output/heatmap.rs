@@ -30,7 +30,8 @@ pub struct Arrow {
 }
 
 /// Everything a heat map shows. `values` is `nu * nv`, i fastest, j = 0 at `v_range[0]`
-/// (the bottom); NaN cells are drawn grey (masked, e.g. inside a magnet).
+/// (the bottom); NaN cells are drawn grey (masked, e.g. inside a magnet). Empty `values` give
+/// a white plot area without a colour bar (a vector plot).
 #[derive(Debug, Clone)]
 pub struct HeatMap<'a> {
     /// Values in SI units.
@@ -150,8 +151,9 @@ pub fn render(h: &HeatMap, width: u32) -> Canvas {
         };
         Some((t - tlo) / (thi - tlo))
     };
+    let has_map = !h.values.is_empty();
     // The map, nearest sample per pixel.
-    for py in 0..ph {
+    for py in (0..ph).filter(|_| has_map) {
         let j = (((ph - 1 - py) as f64 + 0.5) / ph as f64 * h.nv as f64) as usize;
         for px in 0..pw {
             let i = ((px as f64 + 0.5) / pw as f64 * h.nu as f64) as usize;
@@ -269,6 +271,9 @@ pub fn render(h: &HeatMap, width: u32) -> Canvas {
         title_scale,
         BLACK,
     );
+    if !has_map {
+        return c;
+    }
     // Colour bar.
     let bx = LEFT + pw + 24;
     let bw = 22;

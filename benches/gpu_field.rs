@@ -1,0 +1,61 @@
+//! Criterion bench of the float32 GPU field-plus-Jacobian kernel on the default scene's
+//! xz-plane (1024 x 1024; 64 x 64 under `CI` or `MAGSWARM_BENCH_QUICK`), end to end per chunk:
+//! upload, plan, dispatch, readback. Skips, loudly, without an adapter.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+
+use magswarm::analysis::Plane;
+use magswarm::gpu::field::{default_chunk, FieldPipeline, FieldRun};
+use magswarm::gpu::{instance_from_env, GpuContext};
+use magswarm::grid::PlaneGrid;
+use magswarm::scene::Scene;
+
+fn bench(c: &mut Criterion) {
+    let ctx = match GpuContext::from_env(&instance_from_env()) {
+        Ok(ctx) => ctx,
+        Err(e) => {
+            eprintln!("\n*** gpu_field bench SKIPPED: {e} ***\n");
+            return;
+        }
+    };
+    let quick =
+        std::env::var_os("CI").is_some() || std::env::var_os("MAGSWARM_BENCH_QUICK").is_some();
+    let n = if quick { 64 } else { 1024 };
+    let grid = PlaneGrid {
+        plane: Plane::xz(0.0),
+        u_range: [-0.03, 0.03],
+        v_range: [0.02, 0.10],
+        nu: n,
+        nv: n,
+    };
+    let points = grid.points();
+    let actuator = Scene::default_scene().actuator;
+    let pipeline = FieldPipeline::new(&ctx).expect("pipeline");
+    let run = FieldRun::new(
+        &ctx,
+        &pipeline,
+        &actuator,
+        default_chunk(&ctx).min(points.len()),
+    )
+    .expect("buffers");
+    let mut out = Vec::with_capacity(points.len());
+    let mut g = c.benchmark_group("gpu_field_b_jacobian");
+    g.throughput(Throughput::Elements(points.len() as u64));
+    g.sample_size(10);
+    g.bench_function(
+        BenchmarkId::new(ctx.summary.name.clone(), points.len()),
+        |b| {
+            b.iter(|| {
+                out.clear();
+                for chunk in points.chunks(run.capacity()) {
+                    run.run_chunk(&ctx, &pipeline, &actuator, chunk, &mut out)
+                        .expect("run");
+                }
+            })
+        },
+    );
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,178 @@
+//! `magswarm demo`: the paper's field figures (Fig. 2-4) from the scenes under `scenes/`
+//! (embedded), written as PNG with a manifest.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Context;
+use clap::Args;
+
+use magswarm::fieldmap::Evaluator;
+use magswarm::figures::{
+    convergence_point, field_magnitude_figure, force_figure, system_vectors_figure,
+};
+use magswarm::gpu::field::{default_chunk, FieldPipeline};
+use magswarm::output::canvas::Canvas;
+use magswarm::output::heatmap::Scale;
+use magswarm::output::staged::StagedDir;
+use magswarm::output::write_atomic;
+use magswarm::physics::MagnetizationModel;
+use magswarm::scene::{Scene, DEFAULT_SCENE_TOML};
+
+use super::backend::{Backend, Engine};
+
+/// Fig. 2(a): system 1 alone.
+pub const SYSTEM1_TOML: &str = include_str!("../../scenes/fig2a_system1.toml");
+/// Fig. 2(b): system 2 alone.
+pub const SYSTEM2_TOML: &str = include_str!("../../scenes/fig2b_system2.toml");
+
+/// Arguments of `magswarm demo`.
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Output folder (created if missing).
+    #[arg(long, default_value = "demo")]
+    pub out: PathBuf,
+    /// Evaluation engine for the maps.
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
+}
+
+/// Runs `demo`.
+pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    let s1 = Scene::from_toml_str(SYSTEM1_TOML, "scenes/fig2a_system1.toml")?;
+    let s2 = Scene::from_toml_str(SYSTEM2_TOML, "scenes/fig2b_system2.toml")?;
+    let full = Scene::from_toml_str(DEFAULT_SCENE_TOML, "scenes/paper_actuator.toml")?;
+    let engine = Engine::resolve(args.backend)?;
+    let mut staged = StagedDir::create(&args.out).with_context(|| {
+        format!(
+            "--out {}: cannot create the output folder",
+            args.out.display()
+        )
+    })?;
+    let cp = convergence_point(&full.actuator)
+        .context("the default actuator has no convergence point")?;
+    let c = cp.position;
+    let pipeline = match &engine {
+        Engine::Gpu(ctx) => Some(FieldPipeline::new(ctx)?),
+        Engine::Cpu => None,
+    };
+    let make = |actuator| -> anyhow::Result<Evaluator> {
+        Ok(match (&engine, &pipeline) {
+            (Engine::Gpu(ctx), Some(p)) => {
+                Evaluator::gpu(ctx, p, actuator, default_chunk(ctx).min(1 << 18))?
+            }
+            _ => Evaluator::Cpu(actuator),
+        })
+    };
+    let wide = ([-0.06, 0.06], [-0.02, 0.10]);
+    let mut figures: Vec<(&str, Canvas)> = Vec::new();
+    figures.push((
+        "fig2a_system1.png",
+        field_magnitude_figure(
+            &mut make(&s1.actuator)?,
+            &s1.actuator,
+            "Fig. 2(a): |B| of system 1, xz-plane y = 0",
+            wide.0,
+            wide.1,
+            Scale::Log10,
+            None,
+        )?,
+    ));
+    figures.push((
+        "fig2b_system2.png",
+        field_magnitude_figure(
+            &mut make(&s2.actuator)?,
+            &s2.actuator,
+            "Fig. 2(b): |B| of system 2, xz-plane y = 0",
+            wide.0,
+            wide.1,
+            Scale::Log10,
+            None,
+        )?,
+    ));
+    figures.push((
+        "fig2c_actuator.png",
+        field_magnitude_figure(
+            &mut make(&full.actuator)?,
+            &full.actuator,
+            "Fig. 2(c): |B| of the four-magnet actuator, y = 0",
+            wide.0,
+            wide.1,
+            Scale::Log10,
+            Some(c),
+        )?,
+    ));
+    figures.push((
+        "fig2d_convergence_zoom.png",
+        field_magnitude_figure(
+            &mut make(&full.actuator)?,
+            &full.actuator,
+            &format!(
+                "Fig. 2(d): |B| near the convergence point, z = {:.2} cm",
+                c.z * 100.0
+            ),
+            [c.x - 0.015, c.x + 0.015],
+            [c.z - 0.015, c.z + 0.015],
+            Scale::Linear,
+            Some(c),
+        )?,
+    ));
+    figures.push((
+        "fig3_system_vectors.png",
+        system_vectors_figure(&s1.actuator, &s2.actuator, c),
+    ));
+    let radius = 250e-6;
+    let volume = 4.0 / 3.0 * std::f64::consts::PI * radius * radius * radius;
+    let model = MagnetizationModel::SaturatedAligned { ms: 1.0e6 };
+    figures.push((
+        "fig4_force.png",
+        force_figure(
+            &mut make(&full.actuator)?,
+            &full.actuator,
+            volume,
+            model,
+            c,
+            radius,
+        )?,
+    ));
+    let mut names = Vec::new();
+    for (name, canvas) in &figures {
+        let path = staged.file(name);
+        let png = canvas.png_bytes().context("PNG encoding failed")?;
+        write_atomic(&path, |w| w.write_all(&png))?;
+        names.push(name.to_string());
+    }
+    let manifest = serde_json::json!({
+        "magswarm_version": env!("CARGO_PKG_VERSION"),
+        "command": std::env::args().collect::<Vec<_>>(),
+        "scenes": ["scenes/fig2a_system1.toml", "scenes/fig2b_system2.toml", "scenes/paper_actuator.toml"],
+        "backend": engine.backend_name(),
+        "adapter": engine.adapter(),
+        "precision": engine.precision(),
+        "convergence_point_m": c.to_array(),
+        "convergence_point_b_t": cp.b_magnitude,
+        "robot_for_fig4": { "radius_m": radius, "ms_a_per_m": 1.0e6, "model": "saturated, aligned" },
+        "files": names,
+        "timings_s": { "total": t0.elapsed().as_secs_f64() },
+    });
+    let path = staged.file("manifest.json");
+    write_atomic(&path, |w| {
+        w.write_all(
+            serde_json::to_string_pretty(&manifest)
+                .unwrap_or_default()
+                .as_bytes(),
+        )
+    })?;
+    let files = staged.commit()?;
+    eprintln!(
+        "demo: {} figures on {} ({}) in {:.2} s -> {}",
+        figures.len(),
+        engine.adapter(),
+        engine.precision(),
+        t0.elapsed().as_secs_f64(),
+        args.out.display()
+    );
+    let _ = files;
+    Ok(())
+}
