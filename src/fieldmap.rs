@@ -142,9 +142,15 @@ impl<'a> Evaluator<'a> {
     }
 }
 
+/// The grid index shown at display index `k` of `n_display` over `n_grid` samples.
+pub fn display_index(k: usize, n_display: usize, n_grid: usize) -> usize {
+    ((k * n_grid) / n_display).min(n_grid - 1)
+}
+
 /// Rows of a plane grid for the EXR writer: line y = 0 is the top (v maximal), so the image
-/// reads like a plot. Evaluates `rows_per_chunk` rows at a time and keeps |B| of every sample
-/// (for the heat map) when `keep_magnitude` is set.
+/// reads like a plot. Evaluates `rows_per_chunk` rows at a time, and keeps |B| on a display
+/// subgrid (nearest samples, see [`display_index`]) for the heat map, so memory stays bounded
+/// by one chunk whatever the grid's size.
 pub struct PlaneRows<'a> {
     grid: PlaneGrid,
     evaluator: Evaluator<'a>,
@@ -154,9 +160,9 @@ pub struct PlaneRows<'a> {
     rows_per_chunk: usize,
     cached: (usize, usize),
     data: Vec<f32>,
-    /// |B| per sample (i fastest, j = 0 at v min), if kept.
+    /// |B| on the display subgrid (i fastest, j = 0 at v min).
     pub magnitude: Vec<f32>,
-    keep_magnitude: bool,
+    display: (usize, usize),
     progress: Option<Box<dyn FnMut(usize, usize) + 'a>>,
     done_rows: usize,
 }
@@ -169,7 +175,7 @@ impl<'a> PlaneRows<'a> {
         quantities: Vec<Quantity>,
         robot: RobotModel,
         chunk_points: usize,
-        keep_magnitude: bool,
+        display: (usize, usize),
     ) -> Self {
         let channels = quantities.iter().map(|q| q.channels().len()).sum();
         Self {
@@ -181,12 +187,8 @@ impl<'a> PlaneRows<'a> {
             channels,
             cached: (0, 0),
             data: Vec::new(),
-            magnitude: if keep_magnitude {
-                vec![0.0; grid.len()]
-            } else {
-                Vec::new()
-            },
-            keep_magnitude,
+            magnitude: vec![0.0; display.0 * display.1],
+            display,
             progress: None,
             done_rows: 0,
         }
@@ -209,10 +211,15 @@ impl<'a> PlaneRows<'a> {
         for s in &samples {
             push_channels(s, &self.quantities, &self.robot, &mut self.data);
         }
-        if self.keep_magnitude {
-            let at = j_lo * nu;
-            for (k, s) in samples.iter().enumerate() {
-                self.magnitude[at + k] = s.magnitude() as f32;
+        let (du, dv) = self.display;
+        for jj in 0..dv {
+            let gj = display_index(jj, dv, self.grid.nv);
+            if gj < j_lo || gj > j_hi {
+                continue;
+            }
+            for ii in 0..du {
+                let gi = display_index(ii, du, nu);
+                self.magnitude[jj * du + ii] = samples[(gj - j_lo) * nu + gi].magnitude() as f32;
             }
         }
         self.cached = (j_lo, j_hi + 1);

@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
-"""CPU field throughput of magswarm against magpylib, measured side by side in one run.
+"""Field throughput of magswarm against magpylib, measured side by side in one run.
 
-Runs `magswarm bench field` (B + Jacobian, f64) on 1 thread and on all cores, and magpylib's
-getB (B only) on the same points of the default scene's xz-plane, then prints the ratios.
+Runs `magswarm bench field` (B + Jacobian) on the f64 CPU path (1 thread and all cores) and on
+the float32 GPU path (when an adapter exists), and magpylib's getB (B only) on the same points
+of the default scene's xz-plane, then prints the ratios.
 
-Usage: python3 tools/bench_vs_magpylib.py [--resolution 512x512] [--magswarm target/release/magswarm]
+Usage: python3 tools/bench_vs_magpylib.py [--resolution 1024x1024] [--magswarm target/release/magswarm]
 (needs: pip install magpylib==6.3.0; build magswarm with `cargo build --release` first)
 """
 
@@ -50,18 +51,20 @@ def magpylib_pps(points, min_time):
     return len(points) / float(np.median(times))
 
 
-def magswarm_pps(exe, resolution, threads, min_time):
+def magswarm_pps(exe, resolution, threads, min_time, backend="cpu"):
     out = subprocess.run(
-        [exe, "bench", "field", "--backend", "cpu", "--resolution", resolution,
+        [exe, "bench", "field", "--backend", backend, "--resolution", resolution,
          "--threads", str(threads), "--min-time", str(min_time), "--json"],
-        check=True, capture_output=True, text=True,
+        capture_output=True, text=True,
     )
+    if out.returncode != 0:
+        return None
     return json.loads(out.stdout)
 
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--resolution", default="512x512")
+    ap.add_argument("--resolution", default="1024x1024")
     ap.add_argument("--magswarm", default="target/release/magswarm")
     ap.add_argument("--min-time", type=float, default=3.0)
     a = ap.parse_args()
@@ -70,6 +73,7 @@ def main():
     mp = magpylib_pps(pts, a.min_time)
     one = magswarm_pps(a.magswarm, a.resolution, 1, a.min_time)
     allc = magswarm_pps(a.magswarm, a.resolution, 0, a.min_time)
+    gpu = magswarm_pps(a.magswarm, a.resolution, 0, a.min_time, backend="gpu")
     result = dict(
         points=len(pts),
         magpylib_getB_points_per_second=mp,
@@ -80,6 +84,13 @@ def main():
         ratio_1_thread_vs_magpylib=one["points_per_second"] / mp,
         ratio_all_threads_vs_magpylib=allc["points_per_second"] / mp,
     )
+    if gpu is not None:
+        result.update(
+            gpu_adapter=gpu["adapter"],
+            magswarm_gpu_f32_points_per_second=gpu["points_per_second"],
+            ratio_gpu_vs_magpylib=gpu["points_per_second"] / mp,
+            ratio_gpu_vs_cpu_all_threads=gpu["points_per_second"] / allc["points_per_second"],
+        )
     print(json.dumps(result, indent=2))
 
 

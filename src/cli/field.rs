@@ -10,7 +10,7 @@ use clap::Args;
 use glam::DVec3;
 
 use magswarm::analysis::Plane;
-use magswarm::fieldmap::{Evaluator, PlaneRows, Quantity, RobotModel};
+use magswarm::fieldmap::{display_index, Evaluator, PlaneRows, Quantity, RobotModel};
 use magswarm::gpu::field::{default_chunk, FieldPipeline};
 use magswarm::grid::PlaneGrid;
 use magswarm::output::exr_map::write_exr;
@@ -194,7 +194,8 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             )
         }
     };
-    let mut rows = PlaneRows::new(grid, evaluator, quantities.clone(), robot, chunk, true);
+    let display = (nu.min(1024), nv.min(1024));
+    let mut rows = PlaneRows::new(grid, evaluator, quantities.clone(), robot, chunk, display);
     let terminal = std::io::stderr().is_terminal();
     rows.on_progress(move |done, all| {
         if terminal {
@@ -259,7 +260,15 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
 
     // Heat map of |B|.
     let t_png = Instant::now();
-    let png = heat_map(&scene, &grid, &magnitude, &plane_desc, &u_label, &v_label);
+    let png = heat_map(
+        &scene,
+        &grid,
+        display,
+        &magnitude,
+        &plane_desc,
+        &u_label,
+        &v_label,
+    );
     let png_path = staged.file("bmag.png");
     write_atomic(&png_path, |w| w.write_all(&png))?;
     let png_s = t_png.elapsed().as_secs_f64();
@@ -319,22 +328,20 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
 fn heat_map(
     scene: &Scene,
     grid: &PlaneGrid,
+    (du, dv): (usize, usize),
     magnitude: &[f32],
     plane_desc: &str,
     u_label: &str,
     v_label: &str,
 ) -> Vec<u8> {
     let actuator: &Actuator = &scene.actuator;
-    // Display samples: at most 1024 per side, nearest grid sample, magnets masked.
-    let du = grid.nu.min(1024);
-    let dv = grid.nv.min(1024);
+    // Display samples (nearest grid samples, at most 1024 per side), magnets masked.
     let mut values = Vec::with_capacity(du * dv);
     for j in 0..dv {
-        let gj = (j * grid.nv) / dv;
+        let gj = display_index(j, dv, grid.nv);
         for i in 0..du {
-            let gi = (i * grid.nu) / du;
-            let p = grid.point(gi, gj);
-            let v = magnitude[gj * grid.nu + gi] as f64;
+            let p = grid.point(display_index(i, du, grid.nu), gj);
+            let v = magnitude[j * du + i] as f64;
             values.push(if actuator.contains(p) { f64::NAN } else { v });
         }
     }
