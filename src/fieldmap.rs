@@ -163,7 +163,7 @@ pub struct PlaneRows<'a> {
     /// |B| on the display subgrid (i fastest, j = 0 at v min).
     pub magnitude: Vec<f32>,
     display: (usize, usize),
-    progress: Option<Box<dyn FnMut(usize, usize) + 'a>>,
+    progress: Option<Box<dyn FnMut(usize) + 'a>>,
     done_rows: usize,
 }
 
@@ -194,8 +194,8 @@ impl<'a> PlaneRows<'a> {
         }
     }
 
-    /// Called with (rows done, rows in all) after each chunk.
-    pub fn on_progress(&mut self, f: impl FnMut(usize, usize) + 'a) {
+    /// Called with the number of rows done so far (over all retargets) after each chunk.
+    pub fn on_progress(&mut self, f: impl FnMut(usize) + 'a) {
         self.progress = Some(Box::new(f));
     }
 
@@ -225,14 +225,29 @@ impl<'a> PlaneRows<'a> {
         self.cached = (j_lo, j_hi + 1);
         self.done_rows += j_hi + 1 - j_lo;
         if let Some(p) = self.progress.as_mut() {
-            p(self.done_rows, self.grid.nv);
+            p(self.done_rows);
         }
         Ok(())
     }
 }
 
+impl PlaneRows<'_> {
+    /// Points the source at another grid of the same size (the next slice of a box); the
+    /// display magnitude then follows the new grid.
+    pub fn retarget(&mut self, grid: PlaneGrid) {
+        assert_eq!((grid.nu, grid.nv), (self.grid.nu, self.grid.nv));
+        self.grid = grid;
+        self.cached = (0, 0);
+    }
+
+    /// The grid being sampled.
+    pub fn grid(&self) -> &PlaneGrid {
+        &self.grid
+    }
+}
+
 impl RowSource for PlaneRows<'_> {
-    fn row(&mut self, y: usize) -> std::io::Result<&[f32]> {
+    fn row(&mut self, _layer: usize, y: usize) -> std::io::Result<&[f32]> {
         let j = self.grid.nv - 1 - y;
         if j < self.cached.0 || j >= self.cached.1 {
             self.fill(j)
@@ -241,5 +256,61 @@ impl RowSource for PlaneRows<'_> {
         let w = self.grid.nu * self.channels;
         let at = (j - self.cached.0) * w;
         Ok(&self.data[at..at + w])
+    }
+}
+
+/// Rows of a box: one EXR layer per z slice (an xy-plane at the slice's z, pixel centres),
+/// evaluated slice by slice through one [`PlaneRows`]. Keeps |B| of the middle slice on the
+/// display subgrid.
+pub struct BoxRows<'a> {
+    /// The per-slice source.
+    pub rows: PlaneRows<'a>,
+    /// z of every slice, m.
+    pub z: Vec<f64>,
+    current: usize,
+    /// |B| of the middle slice on the display subgrid, once it has been evaluated.
+    pub middle_magnitude: Vec<f32>,
+}
+
+impl<'a> BoxRows<'a> {
+    /// A box source; `rows` must be set up on the grid of slice 0.
+    pub fn new(rows: PlaneRows<'a>, z: Vec<f64>) -> Self {
+        Self {
+            rows,
+            z,
+            current: 0,
+            middle_magnitude: Vec::new(),
+        }
+    }
+
+    fn slice_grid(&self, k: usize) -> PlaneGrid {
+        let mut g = *self.rows.grid();
+        g.plane.origin.z = self.z[k];
+        g
+    }
+}
+
+impl BoxRows<'_> {
+    /// |B| of the middle slice on the display subgrid (call after the EXR is written).
+    pub fn middle_magnitude(&self) -> Vec<f32> {
+        if self.current == self.z.len() / 2 {
+            self.rows.magnitude.clone()
+        } else {
+            self.middle_magnitude.clone()
+        }
+    }
+}
+
+impl RowSource for BoxRows<'_> {
+    fn row(&mut self, layer: usize, y: usize) -> std::io::Result<&[f32]> {
+        if layer != self.current {
+            if self.current == self.z.len() / 2 {
+                self.middle_magnitude = self.rows.magnitude.clone();
+            }
+            let g = self.slice_grid(layer);
+            self.rows.retarget(g);
+            self.current = layer;
+        }
+        self.rows.row(layer, y)
     }
 }

@@ -251,3 +251,53 @@ fn demo_scenes_on_disk_are_the_embedded_ones() {
     both.extend(b.magnets);
     assert_eq!(both, full.magnets);
 }
+
+#[test]
+fn box_maps_have_one_exr_layer_per_z_slice() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("box");
+    let o = magswarm(&[
+        "field",
+        "--backend",
+        "cpu",
+        "--box=-0.02,0.02,-0.01,0.01,0.03,0.07",
+        "--resolution",
+        "8x6x4",
+        "--quantities",
+        "b",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let image = read_all_flat_layers_from_file(out.join("field.exr")).unwrap();
+    assert_eq!(image.layer_data.len(), 4);
+    let a = Scene::default_scene().actuator;
+    for (k, layer) in image.layer_data.iter().enumerate() {
+        assert_eq!(layer.size, Vec2(8, 6));
+        let z = 0.03 + (k as f64 + 0.5) * 0.01;
+        let grid = PlaneGrid {
+            plane: Plane {
+                origin: glam::DVec3::new(0.0, 0.0, z),
+                u: glam::DVec3::X,
+                v: glam::DVec3::Y,
+            },
+            u_range: [-0.02, 0.02],
+            v_range: [-0.01, 0.01],
+            nu: 8,
+            nv: 6,
+        };
+        let bz = channel(layer, "B.z");
+        for y in 0..6 {
+            for x in 0..8 {
+                assert_eq!(
+                    bz[y * 8 + x],
+                    a.b(grid.point(x, 5 - y)).z as f32,
+                    "slice {k} pixel ({x}, {y})"
+                );
+            }
+        }
+    }
+    let bad = magswarm(&["field", "--box=0,1,0,1", "--out", out.to_str().unwrap()]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--box must be six numbers"));
+}

@@ -10,10 +10,10 @@ use clap::Args;
 use glam::DVec3;
 
 use magswarm::analysis::Plane;
-use magswarm::fieldmap::{display_index, Evaluator, PlaneRows, Quantity, RobotModel};
+use magswarm::fieldmap::{display_index, BoxRows, Evaluator, PlaneRows, Quantity, RobotModel};
 use magswarm::gpu::field::{default_chunk, FieldPipeline};
 use magswarm::grid::PlaneGrid;
-use magswarm::output::exr_map::write_exr;
+use magswarm::output::exr_map::{write_exr, ExrLayer};
 use magswarm::output::heatmap::{render, Arrow, HeatMap, Scale};
 use magswarm::output::staged::StagedDir;
 use magswarm::output::write_atomic;
@@ -51,7 +51,10 @@ pub struct FieldArgs {
     /// Range of the second in-plane coordinate, m: `min,max`.
     #[arg(long, value_delimiter = ',', default_values_t = [0.02, 0.10], allow_negative_numbers = true)]
     pub v_range: Vec<f64>,
-    /// Samples `WxH` (pixel centres).
+    /// A box instead of a plane: `x0,x1,y0,y1,z0,z1` (m); written as one EXR layer per z slice.
+    #[arg(long = "box", value_delimiter = ',', allow_negative_numbers = true)]
+    pub box_extent: Option<Vec<f64>>,
+    /// Samples `WxH` for a plane, `NXxNYxNZ` for a box (pixel centres).
     #[arg(long, default_value = "512x512")]
     pub resolution: String,
     /// Comma list of: b, jacobian, grad, force.
@@ -133,10 +136,53 @@ fn plane_of(args: &FieldArgs) -> anyhow::Result<(Plane, String, String, String)>
 pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
     let t_start = Instant::now();
     let scene = super::load_scene(args.scene.as_deref())?;
-    let (plane, plane_desc, u_label, v_label) = plane_of(args)?;
-    let u_range = range_arg("u-range", &args.u_range)?;
-    let v_range = range_arg("v-range", &args.v_range)?;
-    let (nu, nv) = parse_resolution(&args.resolution)?;
+    // A box is a stack of xy-slices at pixel-centre z values.
+    let (box_z, plane, plane_desc, u_label, v_label, u_range, v_range, nu, nv) =
+        match &args.box_extent {
+            None => {
+                let (plane, desc, ul, vl) = plane_of(args)?;
+                let u_range = range_arg("u-range", &args.u_range)?;
+                let v_range = range_arg("v-range", &args.v_range)?;
+                let (nu, nv) = parse_resolution(&args.resolution)?;
+                (None, plane, desc, ul, vl, u_range, v_range, nu, nv)
+            }
+            Some(b) => {
+                if b.len() != 6 {
+                    bail!("--box must be six numbers x0,x1,y0,y1,z0,z1 (metres), got {b:?}");
+                }
+                let xr = range_arg("box x", &b[0..2])?;
+                let yr = range_arg("box y", &b[2..4])?;
+                let zr = range_arg("box z", &b[4..6])?;
+                let dims: Vec<&str> = args.resolution.split(['x', 'X']).collect();
+                if dims.len() != 3 {
+                    bail!(
+                        "--resolution for a box must be NXxNYxNZ, e.g. 512x512x512, got `{}`",
+                        args.resolution
+                    );
+                }
+                let (nx, ny) = parse_resolution(&format!("{}x{}", dims[0], dims[1]))?;
+                let (nz, _) = parse_resolution(&format!("{}x1", dims[2]))?;
+                let z: Vec<f64> = (0..nz)
+                    .map(|k| zr[0] + (k as f64 + 0.5) * (zr[1] - zr[0]) / nz as f64)
+                    .collect();
+                let plane = Plane {
+                    origin: DVec3::new(0.0, 0.0, z[0]),
+                    u: DVec3::X,
+                    v: DVec3::Y,
+                };
+                (
+                    Some(z),
+                    plane,
+                    String::new(),
+                    "x (cm)".to_string(),
+                    "y (cm)".to_string(),
+                    xr,
+                    yr,
+                    nx,
+                    ny,
+                )
+            }
+        };
     if nu > 65_536 || nv > 65_536 {
         bail!("--resolution {nu}x{nv}: at most 65536 samples per side");
     }
@@ -197,7 +243,8 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
     let display = (nu.min(1024), nv.min(1024));
     let mut rows = PlaneRows::new(grid, evaluator, quantities.clone(), robot, chunk, display);
     let terminal = std::io::stderr().is_terminal();
-    rows.on_progress(move |done, all| {
+    let all = nv * box_z.as_ref().map_or(1, |z| z.len());
+    rows.on_progress(move |done| {
         if terminal {
             eprint!(
                 "\rfield: {:5.1} % of {all} rows",
@@ -213,13 +260,12 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         .collect::<Vec<_>>()
         .join("; ");
     let v3 = |v: DVec3| format!("{:e}, {:e}, {:e}", v.x, v.y, v.z);
-    let attributes = vec![
+    let mut attributes = vec![
         (
             "magswarm_version".to_string(),
             env!("CARGO_PKG_VERSION").to_string(),
         ),
         ("scene".into(), scene.origin.clone()),
-        ("plane_origin_m".into(), v3(plane.origin)),
         ("plane_u_axis".into(), v3(plane.u)),
         ("plane_v_axis".into(), v3(plane.v)),
         (
@@ -239,30 +285,62 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         ("frame".into(), "actuator frame, SI units".into()),
         ("precision".into(), engine.precision().into()),
     ];
+    let layers: Vec<ExrLayer> = match &box_z {
+        None => {
+            attributes.push(("plane_origin_m".into(), v3(plane.origin)));
+            vec![ExrLayer {
+                name: "field".into(),
+                attributes,
+            }]
+        }
+        Some(z) => z
+            .iter()
+            .enumerate()
+            .map(|(k, zk)| {
+                let mut a = attributes.clone();
+                a.push(("plane_origin_m".into(), v3(DVec3::new(0.0, 0.0, *zk))));
+                a.push(("slice".into(), format!("{k} of {}, z = {zk:e} m", z.len())));
+                ExrLayer {
+                    name: format!("z{k:05}"),
+                    attributes: a,
+                }
+            })
+            .collect(),
+    };
     let exr_path = staged.file("field.exr");
     let file = std::fs::File::create(&exr_path)
         .with_context(|| format!("cannot write {}", exr_path.display()))?;
-    write_exr(
-        std::io::BufWriter::new(file),
-        nu,
-        nv,
-        &names,
-        &attributes,
-        &mut rows,
-    )
-    .context("writing field.exr failed")?;
+    let writer = std::io::BufWriter::new(file);
+    let (magnitude, shown_grid, plane_desc) = match &box_z {
+        None => {
+            write_exr(writer, nu, nv, &names, &layers, &mut rows)
+                .context("writing field.exr failed")?;
+            (std::mem::take(&mut rows.magnitude), grid, plane_desc)
+        }
+        Some(z) => {
+            let mut boxed = BoxRows::new(rows, z.clone());
+            write_exr(writer, nu, nv, &names, &layers, &mut boxed)
+                .context("writing field.exr failed")?;
+            let mid = z[z.len() / 2];
+            let mut g = grid;
+            g.plane.origin.z = mid;
+            (
+                boxed.middle_magnitude(),
+                g,
+                format!("middle xy-slice, z = {:.3} cm", mid * 100.0),
+            )
+        }
+    };
     if terminal {
         eprintln!();
     }
     let eval_s = t_eval.elapsed().as_secs_f64();
-    let magnitude = std::mem::take(&mut rows.magnitude);
-    drop(rows);
 
     // Heat map of |B|.
     let t_png = Instant::now();
     let png = heat_map(
         &scene,
-        &grid,
+        &shown_grid,
         display,
         &magnitude,
         &plane_desc,
@@ -282,7 +360,8 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         "adapter": engine.adapter(),
         "precision": engine.precision(),
         "grid": {
-            "kind": "plane",
+            "kind": if box_z.is_some() { "box" } else { "plane" },
+            "box_z_slices_m": box_z,
             "description": plane_desc,
             "origin_m": plane.origin.to_array(),
             "u_axis": plane.u.to_array(),
@@ -309,7 +388,11 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
     })?;
     let files = staged.commit()?;
     eprintln!(
-        "field: {nu}x{nv} samples of {} on {} ({}) in {:.2} s -> {}",
+        "field: {} samples of {} on {} ({}) in {:.2} s -> {}",
+        match &box_z {
+            None => format!("{nu}x{nv}"),
+            Some(z) => format!("{nu}x{nv}x{}", z.len()),
+        },
         args.quantities,
         engine.adapter(),
         engine.precision(),

@@ -12,19 +12,30 @@ use exr::prelude::*;
 use smallvec::SmallVec;
 
 /// Supplies the samples of one scan line: `width * channels` values, pixel-major
-/// (`row[x * channels + c]`), channels in the order given to [`write_exr`].
+/// (`row[x * channels + c]`), channels in the order given to [`write_exr`]. Lines are asked for
+/// layer by layer, top to bottom.
 pub trait RowSource {
-    /// Line `y` (0 = the top line of the image).
-    fn row(&mut self, y: usize) -> std::io::Result<&[f32]>;
+    /// Line `y` (0 = the top line of the image) of layer `layer`.
+    fn row(&mut self, layer: usize, y: usize) -> std::io::Result<&[f32]>;
 }
 
-/// Writes an EXR of `width x height` float32 pixels with the named channels.
+/// One layer (EXR part) of a map: its name and text attributes.
+#[derive(Debug, Clone)]
+pub struct ExrLayer {
+    /// Layer name, e.g. "field" or "z0003".
+    pub name: String,
+    /// Text attributes of its header.
+    pub attributes: Vec<(String, String)>,
+}
+
+/// Writes an EXR of one or more layers of `width x height` float32 pixels with the named
+/// channels (a plane map has one layer; a box map one per slice).
 pub fn write_exr<W: Write + Seek>(
     out: W,
     width: usize,
     height: usize,
     channels: &[String],
-    attributes: &[(String, String)],
+    layers: &[ExrLayer],
     source: &mut dyn RowSource,
 ) -> std::io::Result<()> {
     // EXR stores channels sorted by name.
@@ -34,28 +45,38 @@ pub fn write_exr<W: Write + Seek>(
         .iter()
         .map(|&i| ChannelDescription::new(channels[i].as_str(), SampleType::F32, true))
         .collect();
-    let mut header = exr::meta::header::Header::new(Text::from("field"), (width, height), descs)
-        .with_encoding(
-            Compression::ZIP16,
-            exr::meta::BlockDescription::ScanLines,
-            LineOrder::Increasing,
-        );
-    for (k, v) in attributes {
-        header.own_attributes.other.insert(
-            Text::from(k.as_str()),
-            AttributeValue::Text(Text::from(v.as_str())),
-        );
-    }
+    let headers: SmallVec<[exr::meta::header::Header; 3]> = layers
+        .iter()
+        .map(|layer| {
+            let mut header = exr::meta::header::Header::new(
+                Text::from(layer.name.as_str()),
+                (width, height),
+                descs.clone(),
+            )
+            .with_encoding(
+                Compression::ZIP16,
+                exr::meta::BlockDescription::ScanLines,
+                LineOrder::Increasing,
+            );
+            for (k, v) in &layer.attributes {
+                header.own_attributes.other.insert(
+                    Text::from(k.as_str()),
+                    AttributeValue::Text(Text::from(v.as_str())),
+                );
+            }
+            header
+        })
+        .collect();
     let nch = channels.len();
     let mut failure: Option<std::io::Error> = None;
     let to_io = |e: exr::error::Error| std::io::Error::other(e.to_string());
-    exr::block::write(out, smallvec::smallvec![header], true, |meta, writer| {
+    exr::block::write(out, headers, true, |meta, writer| {
         let blocks = meta.collect_ordered_blocks(|index| {
             let chans = &meta.headers[index.layer].channels;
             UncompressedBlock::from_lines(chans, index, |line| {
                 let y = line.location.position.y();
                 let c = order[line.location.channel];
-                match source.row(y) {
+                match source.row(index.layer, y) {
                     Ok(row) => line
                         .write_samples(|x| row[x * nch + c])
                         .expect("line length matches the image width"),
