@@ -3,6 +3,7 @@
 
 use glam::DVec3;
 
+use crate::gpu::derive::{derive_gpu, DerivePipeline, GpuDerivedValue};
 use crate::gpu::field::{to_sample, FieldPipeline, FieldRun};
 use crate::gpu::{GpuContext, GpuError};
 use crate::grid::PlaneGrid;
@@ -65,8 +66,15 @@ pub struct RobotModel {
     pub model: MagnetizationModel,
 }
 
-/// Appends the channels of `qs` for one sample.
-pub fn push_channels(s: &FieldSample, qs: &[Quantity], robot: &RobotModel, out: &mut Vec<f32>) {
+/// Appends the channels of `qs` for one sample. grad |B| and the force come from `derived`
+/// (the GPU's derive kernel) when given, else from the f64 twin.
+pub fn push_channels(
+    s: &FieldSample,
+    derived: Option<&GpuDerivedValue>,
+    qs: &[Quantity],
+    robot: &RobotModel,
+    out: &mut Vec<f32>,
+) {
     for q in qs {
         match q {
             Quantity::B => {
@@ -78,12 +86,18 @@ pub fn push_channels(s: &FieldSample, qs: &[Quantity], robot: &RobotModel, out: 
                     out.extend(row.map(|v| v as f32));
                 }
             }
-            Quantity::Grad => out.extend(s.grad_magnitude().to_array().map(|v| v as f32)),
-            Quantity::Force => out.extend(
-                force(&robot.model, robot.volume, s)
-                    .to_array()
-                    .map(|v| v as f32),
-            ),
+            Quantity::Grad => match derived {
+                Some(d) => out.extend_from_slice(&d[1..4]),
+                None => out.extend(s.grad_magnitude().to_array().map(|v| v as f32)),
+            },
+            Quantity::Force => match derived {
+                Some(d) => out.extend_from_slice(&d[4..7]),
+                None => out.extend(
+                    force(&robot.model, robot.volume, s)
+                        .to_array()
+                        .map(|v| v as f32),
+                ),
+            },
         }
     }
 }
@@ -98,6 +112,8 @@ pub enum Evaluator<'a> {
         ctx: &'a GpuContext,
         /// Compiled kernel.
         pipeline: &'a FieldPipeline,
+        /// The derived-quantities kernel, when grad |B| or the force are wanted.
+        derive: Option<&'a DerivePipeline>,
         /// Buffers.
         run: Box<FieldRun>,
         /// The magnets.
@@ -117,9 +133,44 @@ impl<'a> Evaluator<'a> {
         Ok(Self::Gpu {
             ctx,
             pipeline,
+            derive: None,
             run,
             actuator,
         })
+    }
+
+    /// Computes grad |B| and the force with this derive kernel (GPU evaluators only).
+    pub fn with_derive(mut self, d: &'a DerivePipeline) -> Self {
+        if let Self::Gpu { derive, .. } = &mut self {
+            *derive = Some(d);
+        }
+        self
+    }
+
+    /// B and the Jacobian at `points`, and the GPU's derived quantities for `robot` when this
+    /// evaluator has a derive kernel.
+    pub fn eval_with_derived(
+        &mut self,
+        points: &[DVec3],
+        robot: &RobotModel,
+    ) -> Result<(Vec<FieldSample>, Option<Vec<GpuDerivedValue>>), GpuError> {
+        match self {
+            Self::Gpu {
+                ctx,
+                pipeline,
+                derive: Some(d),
+                run,
+                actuator,
+            } => {
+                let mut raw = Vec::with_capacity(points.len());
+                for c in points.chunks(run.capacity()) {
+                    run.run_chunk(ctx, pipeline, actuator, c, &mut raw)?;
+                }
+                let derived = derive_gpu(ctx, d, &robot.model, robot.volume, &raw)?;
+                Ok((raw.iter().map(to_sample).collect(), Some(derived)))
+            }
+            _ => Ok((self.eval(points)?, None)),
+        }
     }
 
     /// B and the Jacobian at `points`.
@@ -131,6 +182,7 @@ impl<'a> Evaluator<'a> {
                 pipeline,
                 run,
                 actuator,
+                ..
             } => {
                 let mut raw = Vec::with_capacity(points.len());
                 for c in points.chunks(run.capacity()) {
@@ -206,10 +258,11 @@ impl<'a> PlaneRows<'a> {
             .flat_map(|j| (0..nu).map(move |i| (i, j)))
             .map(|(i, j)| self.grid.point(i, j))
             .collect();
-        let samples = self.evaluator.eval(&points)?;
+        let (samples, derived) = self.evaluator.eval_with_derived(&points, &self.robot)?;
         self.data.clear();
-        for s in &samples {
-            push_channels(s, &self.quantities, &self.robot, &mut self.data);
+        for (k, s) in samples.iter().enumerate() {
+            let d = derived.as_ref().map(|d| &d[k]);
+            push_channels(s, d, &self.quantities, &self.robot, &mut self.data);
         }
         let (du, dv) = self.display;
         for jj in 0..dv {

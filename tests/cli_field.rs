@@ -1,6 +1,8 @@
 //! `magswarm field` end to end: the EXR holds exactly the computed samples (read back with the
 //! exr crate), the PNG is deterministic, and bad requests fail with clear errors and no files.
 
+mod common;
+
 use std::path::Path;
 use std::process::Command;
 
@@ -300,4 +302,45 @@ fn box_maps_have_one_exr_layer_per_z_slice() {
     let bad = magswarm(&["field", "--box=0,1,0,1", "--out", out.to_str().unwrap()]);
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--box must be six numbers"));
+}
+
+/// The GPU path end to end (field kernel + derive kernel) against the f64 path: grad |B| and the
+/// force within 2e-3 of their scale (|J|, Vm Ms |J|), the float32 Jacobian tolerance near magnets.
+#[test]
+fn gpu_field_map_matches_cpu_map() {
+    if common::gpu("cli_field_gpu").is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let read = |backend: &str| {
+        let out = dir.path().join(backend);
+        let o = magswarm(&["field", "--backend", backend, "--resolution", "32x24", "--quantities", "b,jacobian,grad,force", "--out", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        read_all_flat_layers_from_file(out.join("field.exr")).unwrap()
+    };
+    let (g, c) = (read("gpu"), read("cpu"));
+    let (lg, lc) = (&g.layer_data[0], &c.layer_data[0]);
+    let jn: Vec<f64> = (0..32 * 24)
+        .map(|k| {
+            ["xx", "xy", "xz", "yx", "yy", "yz", "zx", "zy", "zz"]
+                .iter()
+                .map(|n| (channel(lc, &format!("J.{n}"))[k] as f64).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .collect();
+    let vm_ms = 4.0 / 3.0 * std::f64::consts::PI * 250e-6f64.powi(3) * 1.0e6;
+    for (prefix, scale) in [("gradBmag", 1.0), ("F", vm_ms)] {
+        for k in 0..32 * 24 {
+            let d: f64 = ["x", "y", "z"]
+                .iter()
+                .map(|a| {
+                    let n = format!("{prefix}.{a}");
+                    (channel(lg, &n)[k] as f64 - channel(lc, &n)[k] as f64).powi(2)
+                })
+                .sum::<f64>()
+                .sqrt();
+            assert!(d <= 2e-3 * scale * jn[k], "{prefix} at sample {k}: difference {d:e}, scale {:e}", scale * jn[k]);
+        }
+    }
 }

@@ -1,7 +1,7 @@
 //! Every shader parses and validates with naga (no GPU needed), and every struct shared with
 //! WGSL has the size and member offsets naga's layouter gives the WGSL struct of that name.
 
-use magswarm::gpu::layout::{DispatchParams, GpuMagnet};
+use magswarm::gpu::layout::{DeriveParams, DispatchParams, GpuMagnet};
 use magswarm::gpu::shaders::{all_sources, validate};
 
 #[test]
@@ -44,6 +44,23 @@ macro_rules! check {
 fn shared_structs_match_wgsl_layout() {
     let sources = all_sources();
     let field = validate("field", &sources[0].1).unwrap();
+    let derive = validate("derive", &sources[1].1).unwrap();
+    check!(
+        &derive,
+        "DeriveParams",
+        DeriveParams,
+        [
+            moment,
+            n_points,
+            model,
+            volume,
+            ms,
+            chi_over_mu0,
+            groups_x,
+            _pad0,
+            _pad1
+        ]
+    );
     check!(
         &field,
         "Magnet",

@@ -11,6 +11,7 @@ use glam::DVec3;
 
 use magswarm::analysis::Plane;
 use magswarm::fieldmap::{display_index, BoxRows, Evaluator, PlaneRows, Quantity, RobotModel};
+use magswarm::gpu::derive::DerivePipeline;
 use magswarm::gpu::field::{default_chunk, FieldPipeline};
 use magswarm::grid::PlaneGrid;
 use magswarm::output::exr_map::{write_exr, ExrLayer};
@@ -228,16 +229,21 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
 
     // Evaluate and stream the EXR.
     let t_eval = Instant::now();
-    let pipeline;
+    let (pipeline, derive);
     let (evaluator, chunk) = match &engine {
         Engine::Cpu => (Evaluator::Cpu(&scene.actuator), 1 << 18),
         Engine::Gpu(ctx) => {
             pipeline = FieldPipeline::new(ctx)?;
+            derive = DerivePipeline::new(ctx)?;
             let chunk = (default_chunk(ctx) / nu).max(1) * nu;
-            (
-                Evaluator::gpu(ctx, &pipeline, &scene.actuator, chunk.min(grid.len()))?,
-                chunk,
-            )
+            let mut e = Evaluator::gpu(ctx, &pipeline, &scene.actuator, chunk.min(grid.len()))?;
+            if quantities
+                .iter()
+                .any(|q| matches!(q, Quantity::Grad | Quantity::Force))
+            {
+                e = e.with_derive(&derive);
+            }
+            (e, chunk)
         }
     };
     let display = (nu.min(1024), nv.min(1024));

@@ -55,3 +55,27 @@ pub struct DispatchParams {
     /// Padding to 16 bytes.
     pub _pad: u32,
 }
+
+/// Uniforms of the derived-quantities kernel, as `DeriveParams` in shaders/derive.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct DeriveParams {
+    /// Fixed moment, A m^2 (model 1).
+    pub moment: [f32; 4],
+    /// Points.
+    pub n_points: u32,
+    /// 0 saturated aligned, 1 fixed moment, 2 linear soft.
+    pub model: u32,
+    /// Robot volume, m^3.
+    pub volume: f32,
+    /// Saturation magnetisation, A/m.
+    pub ms: f32,
+    /// chi_eff / mu0 (model 2).
+    pub chi_over_mu0: f32,
+    /// Workgroups along x.
+    pub groups_x: u32,
+    /// Padding.
+    pub _pad0: u32,
+    /// Padding.
+    pub _pad1: u32,
+}

@@ -1,6 +1,7 @@
 //! The GPU path: wgpu device, WGSL kernels in `shaders/` and one driver per kernel, named alike.
 //! It knows nothing of files; the CLI moves data in and out.
 
+pub mod derive;
 pub mod device;
 pub mod error;
 pub mod field;

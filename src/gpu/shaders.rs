@@ -4,15 +4,22 @@
 pub const CUBOID_WGSL: &str = include_str!("../../shaders/cuboid.wgsl");
 /// The field kernel's entry point.
 pub const FIELD_WGSL: &str = include_str!("../../shaders/field.wgsl");
+/// Derived quantities: |B|, grad |B|, force.
+pub const DERIVE_WGSL: &str = include_str!("../../shaders/derive.wgsl");
 
 /// The complete source of the field kernel.
 pub fn field_source() -> String {
     format!("{CUBOID_WGSL}\n{FIELD_WGSL}")
 }
 
+/// The complete source of the derived-quantities kernel.
+pub fn derive_source() -> String {
+    DERIVE_WGSL.to_string()
+}
+
 /// Every assembled shader, with a name for messages.
 pub fn all_sources() -> Vec<(&'static str, String)> {
-    vec![("field", field_source())]
+    vec![("field", field_source()), ("derive", derive_source())]
 }
 
 /// Parses and validates WGSL with naga (the same front end wgpu uses), so that a broken shader
