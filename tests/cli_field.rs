@@ -314,7 +314,17 @@ fn gpu_field_map_matches_cpu_map() {
     let dir = tempfile::tempdir().unwrap();
     let read = |backend: &str| {
         let out = dir.path().join(backend);
-        let o = magswarm(&["field", "--backend", backend, "--resolution", "32x24", "--quantities", "b,jacobian,grad,force", "--out", out.to_str().unwrap()]);
+        let o = magswarm(&[
+            "field",
+            "--backend",
+            backend,
+            "--resolution",
+            "32x24",
+            "--quantities",
+            "b,jacobian,grad,force",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         read_all_flat_layers_from_file(out.join("field.exr")).unwrap()
     };
@@ -331,7 +341,7 @@ fn gpu_field_map_matches_cpu_map() {
         .collect();
     let vm_ms = 4.0 / 3.0 * std::f64::consts::PI * 250e-6f64.powi(3) * 1.0e6;
     for (prefix, scale) in [("gradBmag", 1.0), ("F", vm_ms)] {
-        for k in 0..32 * 24 {
+        for (k, jk) in jn.iter().enumerate() {
             let d: f64 = ["x", "y", "z"]
                 .iter()
                 .map(|a| {
@@ -340,7 +350,11 @@ fn gpu_field_map_matches_cpu_map() {
                 })
                 .sum::<f64>()
                 .sqrt();
-            assert!(d <= 2e-3 * scale * jn[k], "{prefix} at sample {k}: difference {d:e}, scale {:e}", scale * jn[k]);
+            assert!(
+                d <= 2e-3 * scale * jk,
+                "{prefix} at sample {k}: difference {d:e}, scale {:e}",
+                scale * jk
+            );
         }
     }
 }
