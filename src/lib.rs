@@ -19,3 +19,4 @@ pub mod io;
 pub mod output;
 pub mod physics;
 pub mod scene;
+pub mod vision;

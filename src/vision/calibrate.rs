@@ -1,0 +1,322 @@
+//! The calibration of section 3: each sensor from its planar views (Zhang, then nonlinear
+//! refinement), the initial `cam_T_mic` from eq. 6-7 combined over all views (rotations
+//! averaged), then the bundle adjustment of eq. 8-11 over all sensors and views with the
+//! minimal parametrisation (microscope poses relative to the camera, not per view).
+
+use glam::{DAffine3, DVec2, DVec3};
+use thiserror::Error;
+
+use super::camera::{Distortion, Intrinsics, Sensor};
+use super::homography::{
+    focal_from_homographies, homography, intrinsics_from_homographies, pose_from_homography,
+};
+use super::pose::{average_pose, from_pose6, to_pose6};
+use super::rig::{Observations, PlanarGrid, Rig, SensorId};
+use super::solve::{solve, ResidualFn};
+
+/// Why a calibration failed.
+#[derive(Debug, Error)]
+pub enum CalibrationError {
+    /// Too few usable views for a sensor.
+    #[error("{sensor}: only {found} view(s) show the whole pattern; at least 3 are needed")]
+    TooFewViews {
+        /// Sensor name.
+        sensor: &'static str,
+        /// Views with the pattern.
+        found: usize,
+    },
+    /// A view's point count does not match the pattern.
+    #[error("{sensor} view {view}: {found} points, but the pattern has {expected}")]
+    PatternMismatch {
+        /// Sensor name.
+        sensor: &'static str,
+        /// View index.
+        view: usize,
+        /// Points found.
+        found: usize,
+        /// Points in the pattern description.
+        expected: usize,
+    },
+    /// A closed-form step had no solution (degenerate views).
+    #[error("{0}: the planar views are degenerate (all nearly parallel?); add views at other angles")]
+    Degenerate(&'static str),
+    /// No view shows both the camera's and a microscope's pattern.
+    #[error("no view shows the pattern in both the camera and {0}")]
+    NoCommonView(&'static str),
+}
+
+const SENSOR_PARAMS: usize = 9;
+
+fn sensor_to_params(s: &Sensor) -> [f64; SENSOR_PARAMS] {
+    [s.k.fx, s.k.fy, s.k.cx, s.k.cy, s.dist.k1, s.dist.k2, s.dist.p1, s.dist.p2, s.dist.k3]
+}
+
+fn sensor_from_params(p: &[f64], like: &Sensor) -> Sensor {
+    Sensor {
+        k: Intrinsics { fx: p[0], fy: p[1], cx: p[2], cy: p[3] },
+        dist: Distortion { k1: p[4], k2: p[5], p1: p[6], p2: p[7], k3: p[8] },
+        width: like.width,
+        height: like.height,
+    }
+}
+
+fn sensor_steps() -> [f64; SENSOR_PARAMS] {
+    [1e-3, 1e-3, 1e-3, 1e-3, 1e-7, 1e-7, 1e-8, 1e-8, 1e-7]
+}
+
+const POSE_STEPS: [f64; 6] = [1e-8, 1e-8, 1e-8, 1e-9, 1e-9, 1e-9];
+
+/// One sensor calibrated from its own planar views.
+#[derive(Debug, Clone)]
+pub struct SensorCalibration {
+    /// Intrinsics and distortion.
+    pub sensor: Sensor,
+    /// `sensor_T_grid` of every view (None where the pattern was not seen).
+    pub poses: Vec<Option<DAffine3>>,
+    /// RMS reprojection error, px.
+    pub rms_px: f64,
+}
+
+/// Zhang's method then Levenberg-Marquardt over intrinsics, distortion and poses.
+pub fn calibrate_sensor(
+    id: SensorId,
+    grid: &PlanarGrid,
+    views: &[Option<Vec<DVec2>>],
+    size: (u32, u32),
+) -> Result<SensorCalibration, CalibrationError> {
+    let name = id.name();
+    let pts2: Vec<DVec2> = grid.points().iter().map(|p| p.truncate()).collect();
+    let mut used = Vec::new();
+    let mut hs = Vec::new();
+    for (v, obs) in views.iter().enumerate() {
+        let Some(obs) = obs else { continue };
+        if obs.len() != grid.len() {
+            return Err(CalibrationError::PatternMismatch { sensor: name, view: v, found: obs.len(), expected: grid.len() });
+        }
+        if let Some(h) = homography(&pts2, obs) {
+            used.push(v);
+            hs.push(h);
+        }
+    }
+    if used.len() < 3 {
+        return Err(CalibrationError::TooFewViews { sensor: name, found: used.len() });
+    }
+    // Zhang's closed form; where it fails or lands far from the image (near-affine views), the
+    // principal point at the image centre and the focal length alone.
+    let (cx0, cy0) = (0.5 * size.0 as f64, 0.5 * size.1 as f64);
+    let plausible = |k: &Intrinsics| {
+        (k.cx - cx0).abs() < 0.5 * size.0 as f64 && (k.cy - cy0).abs() < 0.5 * size.1 as f64 && (k.fx / k.fy - 1.0).abs() < 0.2
+    };
+    let k0 = intrinsics_from_homographies(&hs)
+        .filter(plausible)
+        .or_else(|| focal_from_homographies(&hs, cx0, cy0))
+        .ok_or(CalibrationError::Degenerate(name))?;
+    let like = Sensor { k: k0, dist: Distortion::default(), width: size.0, height: size.1 };
+    let mut x0: Vec<f64> = sensor_to_params(&like).to_vec();
+    for h in &hs {
+        x0.extend_from_slice(&to_pose6(&pose_from_homography(h, &k0)));
+    }
+    let grid_pts = grid.points();
+    let f = |x: &[f64], r: &mut Vec<f64>| {
+        let s = sensor_from_params(&x[..SENSOR_PARAMS], &like);
+        for (k, &v) in used.iter().enumerate() {
+            let t = from_pose6(&x[SENSOR_PARAMS + 6 * k..SENSOR_PARAMS + 6 * k + 6]);
+            let obs = views[v].as_ref().expect("used views have observations");
+            for (p, o) in grid_pts.iter().zip(obs) {
+                let px = s.project_from(&t, *p).unwrap_or(DVec2::splat(f64::NAN));
+                r.push(px.x - o.x);
+                r.push(px.y - o.y);
+            }
+        }
+    };
+    let mut steps = sensor_steps().to_vec();
+    for _ in &used {
+        steps.extend_from_slice(&POSE_STEPS);
+    }
+    let sol = solve(&f, &x0, &steps);
+    let sensor = sensor_from_params(&sol.params[..SENSOR_PARAMS], &like);
+    let mut poses = vec![None; views.len()];
+    for (k, &v) in used.iter().enumerate() {
+        poses[v] = Some(from_pose6(&sol.params[SENSOR_PARAMS + 6 * k..SENSOR_PARAMS + 6 * k + 6]));
+    }
+    Ok(SensorCalibration { sensor, poses, rms_px: sol.rms })
+}
+
+/// Reprojection statistics of one microscope (the Table 1 analogue): pixels, and micrometres
+/// in the small grid's frame (each observed pixel back-projected onto the grid's plane).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ErrorStats {
+    /// Mean reprojection error, px.
+    pub mean_px: f64,
+    /// Standard deviation, px.
+    pub std_px: f64,
+    /// Mean error in the small grid's frame, m.
+    pub mean_m: f64,
+    /// Standard deviation in the small grid's frame, m.
+    pub std_m: f64,
+    /// Points counted.
+    pub points: usize,
+}
+
+fn mean_std(v: &[f64]) -> (f64, f64) {
+    let n = v.len().max(1) as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let s = (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / n).sqrt();
+    (m, s)
+}
+
+/// Reprojection errors of a microscope through the chain `mic_T_m = cam_T_mic^-1 cam_T_M M_T_m`.
+pub fn microscope_errors(rig: &Rig, id: SensorId, cam_t_big: &[Option<DAffine3>], obs: &Observations) -> ErrorStats {
+    let sensor = rig.sensor(id);
+    let (mut px_err, mut m_err) = (Vec::new(), Vec::new());
+    for (v, o) in obs.of(id).iter().enumerate() {
+        let (Some(o), Some(cam_t_big)) = (o, cam_t_big.get(v).copied().flatten()) else { continue };
+        let t = rig.sensor_t_grid(id, &cam_t_big);
+        let inv = t.inverse();
+        for (k, px) in o.iter().enumerate() {
+            let p = rig.small.point(k);
+            if let Some(pred) = sensor.project_from(&t, p) {
+                px_err.push((pred - *px).length());
+            }
+            // Back-project the observed pixel onto the grid plane z = 0 of frame m.
+            let n = sensor.normalised(*px);
+            let origin = inv.transform_point3(DVec3::ZERO);
+            let dir = inv.transform_vector3(DVec3::new(n.x, n.y, 1.0));
+            if dir.z.abs() > 1e-12 {
+                let s = -origin.z / dir.z;
+                m_err.push((origin + dir * s - p).length());
+            }
+        }
+    }
+    let (mean_px, std_px) = mean_std(&px_err);
+    let (mean_m, std_m) = mean_std(&m_err);
+    ErrorStats { mean_px, std_px, mean_m, std_m, points: px_err.len() }
+}
+
+/// The full calibration result.
+#[derive(Debug, Clone)]
+pub struct Calibration {
+    /// Per-sensor planar calibrations (the starting point).
+    pub sensors: [SensorCalibration; 3],
+    /// The rig after the initial chain estimate (eq. 6-7), before bundle adjustment.
+    pub initial: Rig,
+    /// The rig after bundle adjustment.
+    pub adjusted: Rig,
+    /// `cam_T_M` per view before and after bundle adjustment.
+    pub views_initial: Vec<Option<DAffine3>>,
+    /// After.
+    pub views_adjusted: Vec<Option<DAffine3>>,
+    /// Microscope errors before bundle adjustment: (mic1, mic2).
+    pub before: (ErrorStats, ErrorStats),
+    /// After.
+    pub after: (ErrorStats, ErrorStats),
+    /// RMS of all residuals after bundle adjustment, px.
+    pub rms_px: f64,
+}
+
+/// Calibrates the rig from observations; `pattern` holds the known grids and their link and
+/// the image sizes (its sensors' parameters are not used).
+pub fn calibrate(pattern: &Rig, obs: &Observations) -> Result<Calibration, CalibrationError> {
+    let sizes = |id: SensorId| {
+        let s = pattern.sensor(id);
+        (s.width, s.height)
+    };
+    let cam = calibrate_sensor(SensorId::Camera, &pattern.big, &obs.camera, sizes(SensorId::Camera))?;
+    let m1 = calibrate_sensor(SensorId::Mic1, &pattern.small, &obs.mic1, sizes(SensorId::Mic1))?;
+    let m2 = calibrate_sensor(SensorId::Mic2, &pattern.small, &obs.mic2, sizes(SensorId::Mic2))?;
+    // Eq. 6-7: cam_T_mic = cam_T_M M_T_m (mic_T_m)^-1 in every view both see; averaged.
+    let chain = |mic: &SensorCalibration, name: &'static str| -> Result<DAffine3, CalibrationError> {
+        let est: Vec<DAffine3> = cam
+            .poses
+            .iter()
+            .zip(&mic.poses)
+            .filter_map(|(c, m)| Some(*c.as_ref()? * pattern.big_t_small * m.as_ref()?.inverse()))
+            .collect();
+        if est.is_empty() {
+            return Err(CalibrationError::NoCommonView(name));
+        }
+        Ok(average_pose(&est))
+    };
+    let initial = Rig {
+        camera: cam.sensor,
+        mic1: m1.sensor,
+        mic2: m2.sensor,
+        cam_t_mic1: chain(&m1, "mic1")?,
+        cam_t_mic2: chain(&m2, "mic2")?,
+        ..pattern.clone()
+    };
+    let views_initial = cam.poses.clone();
+    let before = (
+        microscope_errors(&initial, SensorId::Mic1, &views_initial, obs),
+        microscope_errors(&initial, SensorId::Mic2, &views_initial, obs),
+    );
+
+    // Bundle adjustment (eq. 8-11): 3 x 9 sensor parameters, 2 microscope poses relative to
+    // the camera, and cam_T_M of every view the camera saw.
+    let view_ids: Vec<usize> = (0..obs.views).filter(|v| views_initial[*v].is_some()).collect();
+    let mut x0 = Vec::new();
+    for s in [&initial.camera, &initial.mic1, &initial.mic2] {
+        x0.extend_from_slice(&sensor_to_params(s));
+    }
+    x0.extend_from_slice(&to_pose6(&initial.cam_t_mic1));
+    x0.extend_from_slice(&to_pose6(&initial.cam_t_mic2));
+    for v in &view_ids {
+        x0.extend_from_slice(&to_pose6(&views_initial[*v].expect("filtered")));
+    }
+    let base = 3 * SENSOR_PARAMS + 12;
+    let unpack = |x: &[f64]| -> Rig {
+        Rig {
+            camera: sensor_from_params(&x[0..9], &initial.camera),
+            mic1: sensor_from_params(&x[9..18], &initial.mic1),
+            mic2: sensor_from_params(&x[18..27], &initial.mic2),
+            cam_t_mic1: from_pose6(&x[27..33]),
+            cam_t_mic2: from_pose6(&x[33..39]),
+            ..pattern.clone()
+        }
+    };
+    let f = |x: &[f64], r: &mut Vec<f64>| {
+        let rig = unpack(x);
+        for (k, &v) in view_ids.iter().enumerate() {
+            let cam_t_big = from_pose6(&x[base + 6 * k..base + 6 * k + 6]);
+            for id in SensorId::ALL {
+                let Some(o) = &obs.of(id)[v] else { continue };
+                let s = rig.sensor(id);
+                let t = rig.sensor_t_grid(id, &cam_t_big);
+                let grid = rig.grid(id);
+                for (i, px) in o.iter().enumerate() {
+                    let pred = s.project_from(&t, grid.point(i)).unwrap_or(DVec2::splat(f64::NAN));
+                    r.push(pred.x - px.x);
+                    r.push(pred.y - px.y);
+                }
+            }
+        }
+    };
+    let mut steps = Vec::new();
+    for _ in 0..3 {
+        steps.extend_from_slice(&sensor_steps());
+    }
+    for _ in 0..2 + view_ids.len() {
+        steps.extend_from_slice(&POSE_STEPS);
+    }
+    let f_dyn: &ResidualFn = &f;
+    let sol = solve(f_dyn, &x0, &steps);
+    let adjusted = unpack(&sol.params);
+    let mut views_adjusted = vec![None; obs.views];
+    for (k, &v) in view_ids.iter().enumerate() {
+        views_adjusted[v] = Some(from_pose6(&sol.params[base + 6 * k..base + 6 * k + 6]));
+    }
+    let after = (
+        microscope_errors(&adjusted, SensorId::Mic1, &views_adjusted, obs),
+        microscope_errors(&adjusted, SensorId::Mic2, &views_adjusted, obs),
+    );
+    Ok(Calibration {
+        sensors: [cam, m1, m2],
+        initial,
+        adjusted,
+        views_initial,
+        views_adjusted,
+        before,
+        after,
+        rms_px: sol.rms,
+    })
+}

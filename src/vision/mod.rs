@@ -1,0 +1,9 @@
+//! The hybrid vision system of section 3 (Tables 1-2): sensor models, a synthetic rig with
+//! known truth, planar calibration of each sensor and the bundle adjustment of the linked rig.
+
+pub mod calibrate;
+pub mod camera;
+pub mod homography;
+pub mod pose;
+pub mod rig;
+pub mod solve;
