@@ -105,6 +105,8 @@ pub fn field_magnitude_figure(
         markers: mark
             .map(|m| vec![(m.x, m.z, [255, 80, 80])])
             .unwrap_or_default(),
+        dots: Vec::new(),
+        axis_factor: 100.0,
     };
     Ok(render(&map, 560))
 }
@@ -169,6 +171,8 @@ pub fn system_vectors_figure(system1: &Actuator, system2: &Actuator, centre: DVe
         range: None,
         arrows,
         markers: vec![(centre.x, centre.z, [0, 160, 0])],
+        dots: Vec::new(),
+        axis_factor: 100.0,
     };
     render(&map, 560)
 }
@@ -214,6 +218,8 @@ pub fn force_figure(
         range: None,
         arrows: arrows_of(actuator, &g, 14, [255, 255, 255], field_force),
         markers: vec![(centre.x, centre.z, [255, 80, 80])],
+        dots: Vec::new(),
+        axis_factor: 100.0,
     };
     Ok(render(&map, 480))
 }

@@ -22,6 +22,8 @@ enum Command {
     Cpoint(cli::cpoint::CpointArgs),
     /// The paper's field figures (Fig. 2-4) as PNG, from the scenes under scenes/.
     Demo(cli::demo::DemoArgs),
+    /// Hybrid vision calibration (camera + two microscopes, bundle adjustment; Table 1).
+    Calibrate(cli::calibrate::CalibrateArgs),
     /// GPU adapters and the one the environment selects.
     Info,
     /// Benchmarks that print points per second (JSON with --json).
@@ -38,6 +40,7 @@ fn main() -> std::process::ExitCode {
         Command::Bench(c) => cli::bench::run(c),
         Command::Info => cli::info::run(),
         Command::Demo(a) => cli::demo::run(a),
+        Command::Calibrate(a) => cli::calibrate::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

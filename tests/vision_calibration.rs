@@ -2,20 +2,26 @@
 //! truth: exact recovery without noise, and with 0.3 px Gaussian noise a bundle adjustment
 //! that cuts the microscopes' mean reprojection error by at least 90 % and recovers cam_T_mic.
 
-use glam::{DAffine3, DMat3, DQuat, DVec2};
+use glam::{DAffine3, DQuat, DVec2};
 use magswarm::vision::calibrate::{calibrate, CalibrationError};
 use magswarm::vision::camera::Distortion;
 use magswarm::vision::rig::{SensorId, SyntheticRig};
 
 fn rotation_angle_deg(a: &DAffine3, b: &DAffine3) -> f64 {
-    let qa = DQuat::from_mat3(&DMat3::from(a.matrix3));
-    let qb = DQuat::from_mat3(&DMat3::from(b.matrix3));
+    let qa = DQuat::from_mat3(&a.matrix3);
+    let qb = DQuat::from_mat3(&b.matrix3);
     qa.angle_between(qb).to_degrees()
 }
 
 #[test]
 fn distortion_round_trips() {
-    let d = Distortion { k1: -0.12, k2: 0.05, p1: 1e-4, p2: -2e-4, k3: 0.01 };
+    let d = Distortion {
+        k1: -0.12,
+        k2: 0.05,
+        p1: 1e-4,
+        p2: -2e-4,
+        k3: 0.01,
+    };
     for (x, y) in [(0.1, -0.2), (0.3, 0.25), (-0.35, 0.05)] {
         let p = DVec2::new(x, y);
         assert!((d.remove(d.apply(p)) - p).length() < 1e-12);
@@ -26,19 +32,39 @@ fn distortion_round_trips() {
 fn noise_free_rig_is_recovered_to_near_machine_precision() {
     let syn = SyntheticRig::paper(20, 7);
     let obs = syn.observe(0.0, 1);
-    assert!(SensorId::ALL.iter().all(|id| obs.of(*id).iter().all(|v| v.is_some())), "every view should see its pattern");
+    assert!(
+        SensorId::ALL
+            .iter()
+            .all(|id| obs.of(*id).iter().all(|v| v.is_some())),
+        "every view should see its pattern"
+    );
     let cal = calibrate(&syn.truth, &obs).unwrap();
     let (t, a) = (&syn.truth, &cal.adjusted);
     for id in SensorId::ALL {
         let (st, sa) = (t.sensor(id), a.sensor(id));
-        for (x, y) in [(st.k.fx, sa.k.fx), (st.k.fy, sa.k.fy), (st.k.cx, sa.k.cx), (st.k.cy, sa.k.cy)] {
+        for (x, y) in [
+            (st.k.fx, sa.k.fx),
+            (st.k.fy, sa.k.fy),
+            (st.k.cx, sa.k.cx),
+            (st.k.cy, sa.k.cy),
+        ] {
             assert!((x - y).abs() <= 1e-6 * x, "{id:?}: {y} vs truth {x}");
         }
-        assert!((st.dist.k1 - sa.dist.k1).abs() < 1e-6, "{id:?} k1 {} vs {}", sa.dist.k1, st.dist.k1);
+        assert!(
+            (st.dist.k1 - sa.dist.k1).abs() < 1e-6,
+            "{id:?} k1 {} vs {}",
+            sa.dist.k1,
+            st.dist.k1
+        );
     }
     for (tt, aa) in [(t.cam_t_mic1, a.cam_t_mic1), (t.cam_t_mic2, a.cam_t_mic2)] {
         assert!(rotation_angle_deg(&tt, &aa) < 1e-6);
-        assert!((tt.translation - aa.translation).length() < 1e-9, "{:?} vs {:?}", aa.translation, tt.translation);
+        assert!(
+            (tt.translation - aa.translation).length() < 1e-9,
+            "{:?} vs {:?}",
+            aa.translation,
+            tt.translation
+        );
     }
     assert!(cal.rms_px < 1e-6, "rms {}", cal.rms_px);
 }
@@ -48,12 +74,31 @@ fn bundle_adjustment_cuts_microscope_error_by_90_percent() {
     let syn = SyntheticRig::paper(20, 11);
     let obs = syn.observe(0.3, 5);
     let cal = calibrate(&syn.truth, &obs).unwrap();
-    for (b, a, name) in [(cal.before.0, cal.after.0, "mic1"), (cal.before.1, cal.after.1, "mic2")] {
-        println!("{name}: mean {:.3} -> {:.3} px, std {:.3} -> {:.3} px, {:.2} -> {:.2} um", b.mean_px, a.mean_px, b.std_px, a.std_px, b.mean_m * 1e6, a.mean_m * 1e6);
-        assert!(a.mean_px <= 0.1 * b.mean_px, "{name}: {} -> {} px", b.mean_px, a.mean_px);
+    for (b, a, name) in [
+        (cal.before.0, cal.after.0, "mic1"),
+        (cal.before.1, cal.after.1, "mic2"),
+    ] {
+        println!(
+            "{name}: mean {:.3} -> {:.3} px, std {:.3} -> {:.3} px, {:.2} -> {:.2} um",
+            b.mean_px,
+            a.mean_px,
+            b.std_px,
+            a.std_px,
+            b.mean_m * 1e6,
+            a.mean_m * 1e6
+        );
+        assert!(
+            a.mean_px <= 0.1 * b.mean_px,
+            "{name}: {} -> {} px",
+            b.mean_px,
+            a.mean_px
+        );
     }
     let (t, a) = (&syn.truth, &cal.adjusted);
-    for (tt, aa, name) in [(t.cam_t_mic1, a.cam_t_mic1, "mic1"), (t.cam_t_mic2, a.cam_t_mic2, "mic2")] {
+    for (tt, aa, name) in [
+        (t.cam_t_mic1, a.cam_t_mic1, "mic1"),
+        (t.cam_t_mic2, a.cam_t_mic2, "mic2"),
+    ] {
         let ang = rotation_angle_deg(&tt, &aa);
         let dt = (tt.translation - aa.translation).length();
         let d = aa.translation - tt.translation;
@@ -61,10 +106,10 @@ fn bundle_adjustment_cuts_microscope_error_by_90_percent() {
 
         // The rig transform is tied to the camera's own calibration: with 0.3 px noise the
         // camera's distortion and focal length carry errors of a few 1e-2 and 1e-3 (the big grid
-        // covers the image's centre), which bias cam_T_M in every view alike; and a microscope of
-        // 4 mm field at 60 mm is nearly affine, so its tilt relative to the grid is weakly
-        // observed. Measured over seeds 11-14: up to 1.4 degrees and 1.4 mm.
-        assert!(ang < 2.0 && dt < 2e-3, "{name}: {ang} deg, {dt} m");
+        // covers the image's centre), which bias cam_T_M in every view alike, mostly in depth.
+        // Measured (seed 11, and `magswarm calibrate --synthetic` seed 1): 0.05-0.09 degrees,
+        // 0.6-1.1 mm.
+        assert!(ang < 0.5 && dt < 2e-3, "{name}: {ang} deg, {dt} m");
     }
 }
 
@@ -78,19 +123,39 @@ fn missing_views_are_skipped_and_too_few_are_an_error() {
         obs.mic2[v] = None;
     }
     match calibrate(&syn.truth, &obs) {
-        Err(CalibrationError::TooFewViews { sensor: "mic2", found: 2 }) => {}
+        Err(CalibrationError::TooFewViews {
+            sensor: "mic2",
+            found: 2,
+        }) => {}
         other => panic!("{other:?}"),
     }
 }
 
 #[test]
-fn pattern_that_does_not_match_the_points_is_an_error() {
+fn cut_off_views_are_skipped_and_a_wrong_pattern_is_an_error() {
     let syn = SyntheticRig::paper(6, 3);
     let mut obs = syn.observe(0.1, 2);
     if let Some(v) = obs.camera[1].as_mut() {
         v.pop();
     }
-    let err = calibrate(&syn.truth, &obs).unwrap_err();
-    assert!(matches!(err, CalibrationError::PatternMismatch { sensor: "camera", view: 1, .. }), "{err}");
-    assert!(err.to_string().contains("camera view 1"));
+    let cal = calibrate(&syn.truth, &obs).unwrap();
+    assert_eq!(
+        cal.sensors[0].skipped,
+        vec![(1, "62 of 63 points (pattern cut off)".to_string())]
+    );
+    // A description with the wrong number of columns matches no view.
+    let mut wrong = syn.truth.clone();
+    wrong.big.cols = 8;
+    let err = calibrate(&wrong, &obs).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            CalibrationError::PatternMismatch {
+                sensor: "camera",
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert!(err.to_string().contains("check rows and cols"), "{err}");
 }

@@ -478,6 +478,8 @@ fn heat_map(
         range: None,
         arrows,
         markers: Vec::new(),
+        dots: Vec::new(),
+        axis_factor: 100.0,
     };
     render(&map, 640).png_bytes().unwrap_or_default()
 }

@@ -2,6 +2,7 @@
 
 pub mod backend;
 pub mod bench;
+pub mod calibrate;
 pub mod cpoint;
 pub mod demo;
 pub mod eval;

@@ -62,6 +62,10 @@ pub struct HeatMap<'a> {
     pub arrows: Vec<Arrow>,
     /// Markers: (u, v, colour).
     pub markers: Vec<(f64, f64, Rgb)>,
+    /// Dots (2 x 2 px): (u, v, colour), for scatter plots.
+    pub dots: Vec<(f64, f64, Rgb)>,
+    /// Factor from the data's units to the axis labels' (100 for m -> cm).
+    pub axis_factor: f64,
 }
 
 /// "Nice" tick positions covering [lo, hi], about `n` of them.
@@ -182,6 +186,10 @@ pub fn render(h: &HeatMap, width: u32) -> Canvas {
             );
         }
     }
+    for &(u, v, col) in &h.dots {
+        let (x, y) = to_px(u, v);
+        c.fill_rect(x as i64 - 1, y as i64 - 1, 2, 2, col);
+    }
     for &(u, v, col) in &h.markers {
         let (x, y) = to_px(u, v);
         c.line(x - 7.0, y, x + 7.0, y, 3, col);
@@ -220,7 +228,7 @@ pub fn render(h: &HeatMap, width: u32) -> Canvas {
         1,
         BLACK,
     );
-    let cm = 100.0;
+    let cm = h.axis_factor;
     for t in nice_ticks(h.u_range[0] * cm, h.u_range[1] * cm, 6) {
         let (x, _) = to_px(t / cm, h.v_range[0]);
         c.line(x, (TOP + ph) as f64, x, (TOP + ph + 5) as f64, 1, BLACK);

@@ -3,9 +3,9 @@
 //! The format grows section by section (robots, medium, workspace and trajectories come with
 //! later features); the `[[actuator.magnet]]` part is fixed so that other tools can write it.
 
-mod actuator;
+pub(crate) mod actuator;
 mod error;
-mod reader;
+pub(crate) mod reader;
 
 pub use error::SceneError;
 

@@ -26,7 +26,7 @@ pub enum CalibrationError {
         found: usize,
     },
     /// A view's point count does not match the pattern.
-    #[error("{sensor} view {view}: {found} points, but the pattern has {expected}")]
+    #[error("{sensor}: no view matches the pattern description (view {view} has {found} points, the pattern {expected}); check rows and cols")]
     PatternMismatch {
         /// Sensor name.
         sensor: &'static str,
@@ -38,7 +38,9 @@ pub enum CalibrationError {
         expected: usize,
     },
     /// A closed-form step had no solution (degenerate views).
-    #[error("{0}: the planar views are degenerate (all nearly parallel?); add views at other angles")]
+    #[error(
+        "{0}: the planar views are degenerate (all nearly parallel?); add views at other angles"
+    )]
     Degenerate(&'static str),
     /// No view shows both the camera's and a microscope's pattern.
     #[error("no view shows the pattern in both the camera and {0}")]
@@ -48,13 +50,50 @@ pub enum CalibrationError {
 const SENSOR_PARAMS: usize = 9;
 
 fn sensor_to_params(s: &Sensor) -> [f64; SENSOR_PARAMS] {
-    [s.k.fx, s.k.fy, s.k.cx, s.k.cy, s.dist.k1, s.dist.k2, s.dist.p1, s.dist.p2, s.dist.k3]
+    [
+        s.k.fx, s.k.fy, s.k.cx, s.k.cy, s.dist.k1, s.dist.k2, s.dist.p1, s.dist.p2, s.dist.k3,
+    ]
 }
 
-fn sensor_from_params(p: &[f64], like: &Sensor) -> Sensor {
+/// Which distortion terms a sensor estimates (the others are held at zero). A wide-angle
+/// camera: k1, k2, p1, p2 (k3 only matters near the corners of wide lenses). A microscope sees
+/// normalised coordinates of a few 1e-2, where r^4 terms and decentring are unobservable:
+/// k1 alone.
+fn distortion_mask(id: SensorId) -> [f64; 5] {
+    match id {
+        SensorId::Camera => [1.0, 1.0, 1.0, 1.0, 0.0],
+        SensorId::Mic1 | SensorId::Mic2 => [1.0, 0.0, 0.0, 0.0, 0.0],
+    }
+}
+
+/// Whether a sensor's principal point is held at the image centre. For a microscope (near
+/// affine: 4 mm field at 60 mm) it is not identifiable: on the synthetic rig with 0.3 px noise
+/// a free principal point wandered 100-300 px, compensated by a 0.5-1 degree rotation.
+fn centred_principal_point(id: SensorId) -> bool {
+    !matches!(id, SensorId::Camera)
+}
+
+fn sensor_from_params(p: &[f64], like: &Sensor, id: SensorId) -> Sensor {
+    let m = distortion_mask(id);
+    let (cx, cy) = if centred_principal_point(id) {
+        (0.5 * like.width as f64, 0.5 * like.height as f64)
+    } else {
+        (p[2], p[3])
+    };
     Sensor {
-        k: Intrinsics { fx: p[0], fy: p[1], cx: p[2], cy: p[3] },
-        dist: Distortion { k1: p[4], k2: p[5], p1: p[6], p2: p[7], k3: p[8] },
+        k: Intrinsics {
+            fx: p[0],
+            fy: p[1],
+            cx,
+            cy,
+        },
+        dist: Distortion {
+            k1: m[0] * p[4],
+            k2: m[1] * p[5],
+            p1: m[2] * p[6],
+            p2: m[3] * p[7],
+            k3: m[4] * p[8],
+        },
         width: like.width,
         height: like.height,
     }
@@ -75,6 +114,8 @@ pub struct SensorCalibration {
     pub poses: Vec<Option<DAffine3>>,
     /// RMS reprojection error, px.
     pub rms_px: f64,
+    /// Views skipped, with the reason (pattern cut off or not found).
+    pub skipped: Vec<(usize, String)>,
 }
 
 /// Zhang's method then Levenberg-Marquardt over intrinsics, distortion and poses.
@@ -88,37 +129,76 @@ pub fn calibrate_sensor(
     let pts2: Vec<DVec2> = grid.points().iter().map(|p| p.truncate()).collect();
     let mut used = Vec::new();
     let mut hs = Vec::new();
+    let mut skipped = Vec::new();
+    let mut mismatch = None;
     for (v, obs) in views.iter().enumerate() {
-        let Some(obs) = obs else { continue };
+        let Some(obs) = obs else {
+            skipped.push((v, "pattern not found".to_string()));
+            continue;
+        };
         if obs.len() != grid.len() {
-            return Err(CalibrationError::PatternMismatch { sensor: name, view: v, found: obs.len(), expected: grid.len() });
+            skipped.push((
+                v,
+                format!("{} of {} points (pattern cut off)", obs.len(), grid.len()),
+            ));
+            mismatch.get_or_insert(CalibrationError::PatternMismatch {
+                sensor: name,
+                view: v,
+                found: obs.len(),
+                expected: grid.len(),
+            });
+            continue;
         }
-        if let Some(h) = homography(&pts2, obs) {
-            used.push(v);
-            hs.push(h);
+        match homography(&pts2, obs) {
+            Some(h) => {
+                used.push(v);
+                hs.push(h);
+            }
+            None => skipped.push((v, "degenerate point set".to_string())),
+        }
+    }
+    // No view matches the pattern description: the description is wrong, not the views.
+    if used.is_empty() {
+        if let Some(e) = mismatch {
+            return Err(e);
         }
     }
     if used.len() < 3 {
-        return Err(CalibrationError::TooFewViews { sensor: name, found: used.len() });
+        return Err(CalibrationError::TooFewViews {
+            sensor: name,
+            found: used.len(),
+        });
     }
     // Zhang's closed form; where it fails or lands far from the image (near-affine views), the
     // principal point at the image centre and the focal length alone.
     let (cx0, cy0) = (0.5 * size.0 as f64, 0.5 * size.1 as f64);
     let plausible = |k: &Intrinsics| {
-        (k.cx - cx0).abs() < 0.5 * size.0 as f64 && (k.cy - cy0).abs() < 0.5 * size.1 as f64 && (k.fx / k.fy - 1.0).abs() < 0.2
+        (k.cx - cx0).abs() < 0.5 * size.0 as f64
+            && (k.cy - cy0).abs() < 0.5 * size.1 as f64
+            && (k.fx / k.fy - 1.0).abs() < 0.2
     };
-    let k0 = intrinsics_from_homographies(&hs)
+    let closed = if centred_principal_point(id) {
+        None
+    } else {
+        intrinsics_from_homographies(&hs)
+    };
+    let k0 = closed
         .filter(plausible)
         .or_else(|| focal_from_homographies(&hs, cx0, cy0))
         .ok_or(CalibrationError::Degenerate(name))?;
-    let like = Sensor { k: k0, dist: Distortion::default(), width: size.0, height: size.1 };
+    let like = Sensor {
+        k: k0,
+        dist: Distortion::default(),
+        width: size.0,
+        height: size.1,
+    };
     let mut x0: Vec<f64> = sensor_to_params(&like).to_vec();
     for h in &hs {
         x0.extend_from_slice(&to_pose6(&pose_from_homography(h, &k0)));
     }
     let grid_pts = grid.points();
     let f = |x: &[f64], r: &mut Vec<f64>| {
-        let s = sensor_from_params(&x[..SENSOR_PARAMS], &like);
+        let s = sensor_from_params(&x[..SENSOR_PARAMS], &like, id);
         for (k, &v) in used.iter().enumerate() {
             let t = from_pose6(&x[SENSOR_PARAMS + 6 * k..SENSOR_PARAMS + 6 * k + 6]);
             let obs = views[v].as_ref().expect("used views have observations");
@@ -134,12 +214,19 @@ pub fn calibrate_sensor(
         steps.extend_from_slice(&POSE_STEPS);
     }
     let sol = solve(&f, &x0, &steps);
-    let sensor = sensor_from_params(&sol.params[..SENSOR_PARAMS], &like);
+    let sensor = sensor_from_params(&sol.params[..SENSOR_PARAMS], &like, id);
     let mut poses = vec![None; views.len()];
     for (k, &v) in used.iter().enumerate() {
-        poses[v] = Some(from_pose6(&sol.params[SENSOR_PARAMS + 6 * k..SENSOR_PARAMS + 6 * k + 6]));
+        poses[v] = Some(from_pose6(
+            &sol.params[SENSOR_PARAMS + 6 * k..SENSOR_PARAMS + 6 * k + 6],
+        ));
     }
-    Ok(SensorCalibration { sensor, poses, rms_px: sol.rms })
+    Ok(SensorCalibration {
+        sensor,
+        poses,
+        rms_px: sol.rms,
+        skipped,
+    })
 }
 
 /// Reprojection statistics of one microscope (the Table 1 analogue): pixels, and micrometres
@@ -165,12 +252,48 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
     (m, s)
 }
 
+/// Residual vectors (predicted minus observed, px) of a microscope through the chain.
+pub fn microscope_residuals(
+    rig: &Rig,
+    id: SensorId,
+    cam_t_big: &[Option<DAffine3>],
+    obs: &Observations,
+) -> Vec<DVec2> {
+    let sensor = rig.sensor(id);
+    let mut out = Vec::new();
+    for (v, o) in obs.of(id).iter().enumerate() {
+        let (Some(o), Some(cam_t_big)) = (o, cam_t_big.get(v).copied().flatten()) else {
+            continue;
+        };
+        if o.len() != rig.small.len() {
+            continue;
+        }
+        let t = rig.sensor_t_grid(id, &cam_t_big);
+        for (k, px) in o.iter().enumerate() {
+            if let Some(pred) = sensor.project_from(&t, rig.small.point(k)) {
+                out.push(pred - *px);
+            }
+        }
+    }
+    out
+}
+
 /// Reprojection errors of a microscope through the chain `mic_T_m = cam_T_mic^-1 cam_T_M M_T_m`.
-pub fn microscope_errors(rig: &Rig, id: SensorId, cam_t_big: &[Option<DAffine3>], obs: &Observations) -> ErrorStats {
+pub fn microscope_errors(
+    rig: &Rig,
+    id: SensorId,
+    cam_t_big: &[Option<DAffine3>],
+    obs: &Observations,
+) -> ErrorStats {
     let sensor = rig.sensor(id);
     let (mut px_err, mut m_err) = (Vec::new(), Vec::new());
     for (v, o) in obs.of(id).iter().enumerate() {
-        let (Some(o), Some(cam_t_big)) = (o, cam_t_big.get(v).copied().flatten()) else { continue };
+        let (Some(o), Some(cam_t_big)) = (o, cam_t_big.get(v).copied().flatten()) else {
+            continue;
+        };
+        if o.len() != rig.small.len() {
+            continue;
+        }
         let t = rig.sensor_t_grid(id, &cam_t_big);
         let inv = t.inverse();
         for (k, px) in o.iter().enumerate() {
@@ -190,7 +313,13 @@ pub fn microscope_errors(rig: &Rig, id: SensorId, cam_t_big: &[Option<DAffine3>]
     }
     let (mean_px, std_px) = mean_std(&px_err);
     let (mean_m, std_m) = mean_std(&m_err);
-    ErrorStats { mean_px, std_px, mean_m, std_m, points: px_err.len() }
+    ErrorStats {
+        mean_px,
+        std_px,
+        mean_m,
+        std_m,
+        points: px_err.len(),
+    }
 }
 
 /// The full calibration result.
@@ -221,11 +350,28 @@ pub fn calibrate(pattern: &Rig, obs: &Observations) -> Result<Calibration, Calib
         let s = pattern.sensor(id);
         (s.width, s.height)
     };
-    let cam = calibrate_sensor(SensorId::Camera, &pattern.big, &obs.camera, sizes(SensorId::Camera))?;
-    let m1 = calibrate_sensor(SensorId::Mic1, &pattern.small, &obs.mic1, sizes(SensorId::Mic1))?;
-    let m2 = calibrate_sensor(SensorId::Mic2, &pattern.small, &obs.mic2, sizes(SensorId::Mic2))?;
+    let cam = calibrate_sensor(
+        SensorId::Camera,
+        &pattern.big,
+        &obs.camera,
+        sizes(SensorId::Camera),
+    )?;
+    let m1 = calibrate_sensor(
+        SensorId::Mic1,
+        &pattern.small,
+        &obs.mic1,
+        sizes(SensorId::Mic1),
+    )?;
+    let m2 = calibrate_sensor(
+        SensorId::Mic2,
+        &pattern.small,
+        &obs.mic2,
+        sizes(SensorId::Mic2),
+    )?;
     // Eq. 6-7: cam_T_mic = cam_T_M M_T_m (mic_T_m)^-1 in every view both see; averaged.
-    let chain = |mic: &SensorCalibration, name: &'static str| -> Result<DAffine3, CalibrationError> {
+    let chain = |mic: &SensorCalibration,
+                 name: &'static str|
+     -> Result<DAffine3, CalibrationError> {
         let est: Vec<DAffine3> = cam
             .poses
             .iter()
@@ -253,7 +399,9 @@ pub fn calibrate(pattern: &Rig, obs: &Observations) -> Result<Calibration, Calib
 
     // Bundle adjustment (eq. 8-11): 3 x 9 sensor parameters, 2 microscope poses relative to
     // the camera, and cam_T_M of every view the camera saw.
-    let view_ids: Vec<usize> = (0..obs.views).filter(|v| views_initial[*v].is_some()).collect();
+    let view_ids: Vec<usize> = (0..obs.views)
+        .filter(|v| views_initial[*v].is_some())
+        .collect();
     let mut x0 = Vec::new();
     for s in [&initial.camera, &initial.mic1, &initial.mic2] {
         x0.extend_from_slice(&sensor_to_params(s));
@@ -266,9 +414,9 @@ pub fn calibrate(pattern: &Rig, obs: &Observations) -> Result<Calibration, Calib
     let base = 3 * SENSOR_PARAMS + 12;
     let unpack = |x: &[f64]| -> Rig {
         Rig {
-            camera: sensor_from_params(&x[0..9], &initial.camera),
-            mic1: sensor_from_params(&x[9..18], &initial.mic1),
-            mic2: sensor_from_params(&x[18..27], &initial.mic2),
+            camera: sensor_from_params(&x[0..9], &initial.camera, SensorId::Camera),
+            mic1: sensor_from_params(&x[9..18], &initial.mic1, SensorId::Mic1),
+            mic2: sensor_from_params(&x[18..27], &initial.mic2, SensorId::Mic2),
             cam_t_mic1: from_pose6(&x[27..33]),
             cam_t_mic2: from_pose6(&x[33..39]),
             ..pattern.clone()
@@ -280,11 +428,16 @@ pub fn calibrate(pattern: &Rig, obs: &Observations) -> Result<Calibration, Calib
             let cam_t_big = from_pose6(&x[base + 6 * k..base + 6 * k + 6]);
             for id in SensorId::ALL {
                 let Some(o) = &obs.of(id)[v] else { continue };
+                if o.len() != rig.grid(id).len() {
+                    continue; // skipped view (reported by the sensor's calibration)
+                }
                 let s = rig.sensor(id);
                 let t = rig.sensor_t_grid(id, &cam_t_big);
                 let grid = rig.grid(id);
                 for (i, px) in o.iter().enumerate() {
-                    let pred = s.project_from(&t, grid.point(i)).unwrap_or(DVec2::splat(f64::NAN));
+                    let pred = s
+                        .project_from(&t, grid.point(i))
+                        .unwrap_or(DVec2::splat(f64::NAN));
                     r.push(pred.x - px.x);
                     r.push(pred.y - px.y);
                 }

@@ -77,7 +77,10 @@ impl Sensor {
             return None;
         }
         let d = self.dist.apply(DVec2::new(p.x / p.z, p.y / p.z));
-        Some(DVec2::new(self.k.fx * d.x + self.k.cx, self.k.fy * d.y + self.k.cy))
+        Some(DVec2::new(
+            self.k.fx * d.x + self.k.cx,
+            self.k.fy * d.y + self.k.cy,
+        ))
     }
 
     /// Projects a point of frame w with the pose `sensor_T_w`.

@@ -29,8 +29,16 @@ fn null_vector(a: &DMatrix<f64>) -> Option<Vec<f64>> {
 fn normaliser(pts: &[DVec2]) -> DMat3 {
     let c = pts.iter().copied().sum::<DVec2>() / pts.len() as f64;
     let d = pts.iter().map(|p| (*p - c).length()).sum::<f64>() / pts.len() as f64;
-    let s = if d > 0.0 { std::f64::consts::SQRT_2 / d } else { 1.0 };
-    DMat3::from_cols(DVec3::new(s, 0.0, 0.0), DVec3::new(0.0, s, 0.0), DVec3::new(-s * c.x, -s * c.y, 1.0))
+    let s = if d > 0.0 {
+        std::f64::consts::SQRT_2 / d
+    } else {
+        1.0
+    };
+    DMat3::from_cols(
+        DVec3::new(s, 0.0, 0.0),
+        DVec3::new(0.0, s, 0.0),
+        DVec3::new(-s * c.x, -s * c.y, 1.0),
+    )
 }
 
 /// The homography H with `pixel ~ H [X, Y, 1]` from >= 4 correspondences (normalised DLT).
@@ -53,7 +61,11 @@ pub fn homography(pattern: &[DVec2], pixels: &[DVec2]) -> Option<DMat3> {
     }
     let h = null_vector(&a)?;
     // h is row-major.
-    let hn = DMat3::from_cols(DVec3::new(h[0], h[3], h[6]), DVec3::new(h[1], h[4], h[7]), DVec3::new(h[2], h[5], h[8]));
+    let hn = DMat3::from_cols(
+        DVec3::new(h[0], h[3], h[6]),
+        DVec3::new(h[1], h[4], h[7]),
+        DVec3::new(h[2], h[5], h[8]),
+    );
     let h = ti.inverse() * hn * tp;
     Some(h / h.z_axis.z)
 }
@@ -85,7 +97,9 @@ pub fn intrinsics_from_homographies(hs: &[DMat3]) -> Option<Intrinsics> {
         }
     }
     // Zero skew: B12 = 0, weighted like the other rows.
-    let w = (0..a.nrows() - 1).map(|r| a.row(r).norm()).fold(0.0, f64::max);
+    let w = (0..a.nrows() - 1)
+        .map(|r| a.row(r).norm())
+        .fold(0.0, f64::max);
     a[(2 * hs.len(), 1)] = w;
     let mut b = null_vector(&a)?;
     if b[0] < 0.0 {
@@ -99,8 +113,16 @@ pub fn intrinsics_from_homographies(hs: &[DMat3]) -> Option<Intrinsics> {
     let beta = (lambda * b11 / den).sqrt();
     let gamma = -b12 * alpha * alpha * beta / lambda;
     let u0 = gamma * v0 / beta - b13 * alpha * alpha / lambda;
-    let k = Intrinsics { fx: alpha, fy: beta, cx: u0, cy: v0 };
-    [k.fx, k.fy, k.cx, k.cy].iter().all(|v| v.is_finite() && *v > 0.0).then_some(k)
+    let k = Intrinsics {
+        fx: alpha,
+        fy: beta,
+        cx: u0,
+        cy: v0,
+    };
+    [k.fx, k.fy, k.cx, k.cy]
+        .iter()
+        .all(|v| v.is_finite() && *v > 0.0)
+        .then_some(k)
 }
 
 /// The pattern pose `sensor_T_pattern` of a view from its homography and the intrinsics.
@@ -142,7 +164,10 @@ pub fn focal_from_homographies(hs: &[DMat3], cx: f64, cy: f64) -> Option<Intrins
         // h1^T B h2 = 0 and h1^T B h1 - h2^T B h2 = 0 with B = diag(w, w, 1), w = 1/f^2.
         let rows = [
             (a.x * b.x + a.y * b.y, a.z * b.z),
-            (a.x * a.x + a.y * a.y - b.x * b.x - b.y * b.y, a.z * a.z - b.z * b.z),
+            (
+                a.x * a.x + a.y * a.y - b.x * b.x - b.y * b.y,
+                a.z * a.z - b.z * b.z,
+            ),
         ];
         for (ca, cb) in rows {
             saa += ca * ca;
@@ -152,6 +177,11 @@ pub fn focal_from_homographies(hs: &[DMat3], cx: f64, cy: f64) -> Option<Intrins
     let w = -sab / saa;
     (w > 0.0 && w.is_finite()).then(|| {
         let f = 1.0 / w.sqrt();
-        Intrinsics { fx: f, fy: f, cx, cy }
+        Intrinsics {
+            fx: f,
+            fy: f,
+            cx,
+            cy,
+        }
     })
 }

@@ -3,6 +3,7 @@
 
 pub mod calibrate;
 pub mod camera;
+pub mod files;
 pub mod homography;
 pub mod pose;
 pub mod rig;

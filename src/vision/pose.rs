@@ -1,7 +1,7 @@
 //! Rigid poses as 6 parameters (Rodrigues rotation vector, translation) for the solvers, and
 //! rotation averaging for the initial rig estimate (eq. 6-7 combined over all views).
 
-use glam::{DAffine3, DMat3, DQuat, DVec3};
+use glam::{DAffine3, DQuat, DVec3};
 
 /// `[rx, ry, rz, tx, ty, tz]`: rotation vector (axis times angle, rad) and translation (m).
 pub type Pose6 = [f64; 6];
@@ -20,10 +20,17 @@ pub fn from_pose6(p: &[f64]) -> DAffine3 {
 
 /// The 6-vector of a rigid transform.
 pub fn to_pose6(t: &DAffine3) -> Pose6 {
-    let q = DQuat::from_mat3(&DMat3::from(t.matrix3)).normalize();
+    let q = DQuat::from_mat3(&t.matrix3).normalize();
     let (axis, angle) = q.to_axis_angle();
     let r = axis * angle;
-    [r.x, r.y, r.z, t.translation.x, t.translation.y, t.translation.z]
+    [
+        r.x,
+        r.y,
+        r.z,
+        t.translation.x,
+        t.translation.y,
+        t.translation.z,
+    ]
 }
 
 /// The rotation nearest (in the chordal sense) to the mean of rotations: the unit
@@ -38,7 +45,10 @@ pub fn average_rotation(qs: &[DQuat]) -> DQuat {
             }
         }
     }
-    let mut v = qs.first().map(|q| [q.x, q.y, q.z, q.w]).unwrap_or([0.0, 0.0, 0.0, 1.0]);
+    let mut v = qs
+        .first()
+        .map(|q| [q.x, q.y, q.z, q.w])
+        .unwrap_or([0.0, 0.0, 0.0, 1.0]);
     for _ in 0..200 {
         let mut w = [0.0; 4];
         for i in 0..4 {
@@ -59,7 +69,7 @@ pub fn average_rotation(qs: &[DQuat]) -> DQuat {
 pub fn average_pose(ts: &[DAffine3]) -> DAffine3 {
     let qs: Vec<DQuat> = ts
         .iter()
-        .map(|t| DQuat::from_mat3(&DMat3::from(t.matrix3)).normalize())
+        .map(|t| DQuat::from_mat3(&t.matrix3).normalize())
         .collect();
     let mean_t = ts.iter().map(|t| t.translation).sum::<DVec3>() / ts.len().max(1) as f64;
     DAffine3::from_rotation_translation(average_rotation(&qs), mean_t)

@@ -21,7 +21,11 @@ pub struct PlanarGrid {
 impl PlanarGrid {
     /// Point `k` (row-major), in the grid frame.
     pub fn point(&self, k: usize) -> DVec3 {
-        DVec3::new((k % self.cols) as f64 * self.pitch, (k / self.cols) as f64 * self.pitch, 0.0)
+        DVec3::new(
+            (k % self.cols) as f64 * self.pitch,
+            (k / self.cols) as f64 * self.pitch,
+            0.0,
+        )
     }
 
     /// All points.
@@ -205,19 +209,50 @@ impl SyntheticRig {
     /// pattern rotated up to 15 degrees about the small grid's centre.
     pub fn paper(views: usize, seed: u64) -> Self {
         let camera = Sensor {
-            k: Intrinsics { fx: 1500.0, fy: 1490.0, cx: 646.0, cy: 508.0 },
-            dist: Distortion { k1: -0.12, k2: 0.05, p1: 1e-4, p2: -2e-4, k3: 0.0 },
+            k: Intrinsics {
+                fx: 1500.0,
+                fy: 1490.0,
+                cx: 646.0,
+                cy: 508.0,
+            },
+            dist: Distortion {
+                k1: -0.12,
+                k2: 0.05,
+                p1: 1e-4,
+                p2: -2e-4,
+                k3: 0.0,
+            },
             width: 1280,
             height: 1024,
         };
         let mic = |fx: f64, k1: f64| Sensor {
-            k: Intrinsics { fx, fy: fx * 1.001, cx: 640.0 + 3.0, cy: 512.0 - 2.0 },
-            dist: Distortion { k1, k2: 0.0, p1: 0.0, p2: 0.0, k3: 0.0 },
+            // Principal point on the image centre, as the model assumes for microscopes.
+            k: Intrinsics {
+                fx,
+                fy: fx * 1.001,
+                cx: 640.0,
+                cy: 512.0,
+            },
+            dist: Distortion {
+                k1,
+                k2: 0.0,
+                p1: 0.0,
+                p2: 0.0,
+                k3: 0.0,
+            },
             width: 1280,
             height: 1024,
         };
-        let big = PlanarGrid { cols: 9, rows: 7, pitch: 0.020 };
-        let small = PlanarGrid { cols: 7, rows: 6, pitch: 0.0004 };
+        let big = PlanarGrid {
+            cols: 9,
+            rows: 7,
+            pitch: 0.020,
+        };
+        let small = PlanarGrid {
+            cols: 7,
+            rows: 6,
+            pitch: 0.0004,
+        };
         // The small grid beside the big one, in its plane, turned 5 degrees.
         let big_t_small = DAffine3::from_rotation_translation(
             DQuat::from_rotation_z(5f64.to_radians()),
@@ -244,24 +279,32 @@ impl SyntheticRig {
         let mut rng = SeededNormal::new(seed);
         let mut poses = Vec::with_capacity(views);
         for _ in 0..views {
-            let ax = (rng.unit() * 2.0 - 1.0) * 15f64.to_radians();
-            let ay = (rng.unit() * 2.0 - 1.0) * 15f64.to_radians();
+            let ax = (rng.unit() * 2.0 - 1.0) * 30f64.to_radians();
+            let ay = (rng.unit() * 2.0 - 1.0) * 30f64.to_radians();
             let az = (rng.unit() * 2.0 - 1.0) * 10f64.to_radians();
-            let q = DQuat::from_rotation_z(az) * DQuat::from_rotation_y(ay) * DQuat::from_rotation_x(ax);
+            let q = DQuat::from_rotation_z(az)
+                * DQuat::from_rotation_y(ay)
+                * DQuat::from_rotation_x(ax);
             let jitter = DVec3::new(rng.unit() - 0.5, rng.unit() - 0.5, rng.unit() - 0.5) * 2e-4;
             let about_pivot = DAffine3::from_translation(pivot + jitter)
                 * DAffine3::from_quat(q)
                 * DAffine3::from_translation(-pivot);
             poses.push(about_pivot * nominal);
         }
-        Self { truth, views: poses }
+        Self {
+            truth,
+            views: poses,
+        }
     }
 
     /// Observations with Gaussian pixel noise of `sigma_px` on every point; a view is
     /// dropped for a sensor when any point falls outside its image.
     pub fn observe(&self, sigma_px: f64, seed: u64) -> Observations {
         let mut rng = SeededNormal::new(seed ^ 0xA5A5_5A5A_1234_5678);
-        let mut obs = Observations { views: self.views.len(), ..Default::default() };
+        let mut obs = Observations {
+            views: self.views.len(),
+            ..Default::default()
+        };
         for id in SensorId::ALL {
             let sensor = self.truth.sensor(id);
             let grid = self.truth.grid(id);
@@ -270,7 +313,11 @@ impl SyntheticRig {
                 let pts: Option<Vec<DVec2>> = grid
                     .points()
                     .iter()
-                    .map(|p| sensor.project_from(&t, *p).filter(|px| sensor.in_image(*px)))
+                    .map(|p| {
+                        sensor
+                            .project_from(&t, *p)
+                            .filter(|px| sensor.in_image(*px))
+                    })
                     .collect();
                 let noisy = pts.map(|ps| {
                     ps.into_iter()

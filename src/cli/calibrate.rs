@@ -1,0 +1,291 @@
+//! `magswarm calibrate`: the hybrid vision calibration of section 3 from detected point lists
+//! (or a synthetic rig with known truth), with the Table 1 analogue as a report.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use clap::Args;
+use glam::{DAffine3, DQuat};
+
+use magswarm::output::canvas::Canvas;
+use magswarm::output::heatmap::{render, HeatMap, Scale};
+use magswarm::output::staged::StagedDir;
+use magswarm::output::write_atomic;
+use magswarm::vision::calibrate::{calibrate, microscope_residuals, Calibration, ErrorStats};
+use magswarm::vision::files::{
+    calibration_toml, observations_csv, parse_observations, parse_rig, rig_toml,
+};
+use magswarm::vision::rig::{Rig, SensorId, SyntheticRig};
+
+/// Arguments of `magswarm calibrate`.
+#[derive(Debug, Args)]
+pub struct CalibrateArgs {
+    /// A folder with `rig.toml` (patterns, link, image sizes) and `observations.csv`
+    /// (`sensor,view,point,u,v`).
+    #[arg(long, conflicts_with = "synthetic")]
+    pub points: Option<PathBuf>,
+    /// Calibrate a synthetic rig with known truth (the paper's case) and report every
+    /// parameter's error.
+    #[arg(long)]
+    pub synthetic: bool,
+    /// Views of the linked pattern (synthetic).
+    #[arg(long, default_value_t = 20)]
+    pub views: usize,
+    /// Gaussian pixel noise of the detected points, px (synthetic).
+    #[arg(long, default_value_t = 0.3)]
+    pub noise_px: f64,
+    /// Seed of the synthetic poses and noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+fn angle_deg(a: &DAffine3, b: &DAffine3) -> f64 {
+    let qa = DQuat::from_mat3(&a.matrix3);
+    let qb = DQuat::from_mat3(&b.matrix3);
+    qa.angle_between(qb).to_degrees()
+}
+
+fn residual_plot(title: &str, res: &[(glam::DVec2, [u8; 3])]) -> Canvas {
+    let mut r: Vec<f64> = res.iter().map(|(d, _)| d.x.abs().max(d.y.abs())).collect();
+    r.sort_by(f64::total_cmp);
+    let lim = r.get(r.len() * 99 / 100).copied().unwrap_or(1.0).max(1e-6) * 1.1;
+    let map = HeatMap {
+        values: &[],
+        nu: 1,
+        nv: 1,
+        u_range: [-lim, lim],
+        v_range: [-lim, lim],
+        u_label: "du (px)".into(),
+        v_label: "dv (px)".into(),
+        title: title.into(),
+        bar_label: String::new(),
+        bar_factor: 1.0,
+        scale: Scale::Linear,
+        range: None,
+        arrows: Vec::new(),
+        markers: Vec::new(),
+        dots: res.iter().map(|(d, c)| (d.x, d.y, *c)).collect(),
+        axis_factor: 1.0,
+    };
+    render(&map, 420)
+}
+
+fn stats_json(s: &ErrorStats) -> serde_json::Value {
+    serde_json::json!({
+        "mean_px": s.mean_px, "std_px": s.std_px,
+        "mean_um_small_grid": s.mean_m * 1e6, "std_um_small_grid": s.std_m * 1e6, "points": s.points,
+    })
+}
+
+/// Runs `calibrate`.
+pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    let (pattern, obs, truth): (Rig, _, Option<SyntheticRig>) = match (&args.points, args.synthetic)
+    {
+        (Some(dir), false) => {
+            let rp = dir.join("rig.toml");
+            let text = std::fs::read_to_string(&rp)
+                .with_context(|| format!("cannot read {}", rp.display()))?;
+            let rig = parse_rig(&text, &rp.display().to_string())?;
+            let op = dir.join("observations.csv");
+            let text = std::fs::read_to_string(&op)
+                .with_context(|| format!("cannot read {}", op.display()))?;
+            let obs = parse_observations(&text, &op.display().to_string(), &rig)?;
+            (rig, obs, None)
+        }
+        (None, true) => {
+            if args.views < 3 || args.views > 1000 {
+                bail!("--views must be from 3 to 1000, got {}", args.views);
+            }
+            if !(args.noise_px.is_finite() && args.noise_px >= 0.0) {
+                bail!(
+                    "--noise-px must be a non-negative number of pixels, got {}",
+                    args.noise_px
+                );
+            }
+            let syn = SyntheticRig::paper(args.views, args.seed);
+            let obs = syn.observe(args.noise_px, args.seed);
+            (syn.truth.clone(), obs, Some(syn))
+        }
+        _ => bail!("give either --points DIR (rig.toml + observations.csv) or --synthetic"),
+    };
+    let t_cal = Instant::now();
+    let cal: Calibration = calibrate(&pattern, &obs)?;
+    let cal_s = t_cal.elapsed().as_secs_f64();
+    let mut staged = StagedDir::create(&args.out).with_context(|| {
+        format!(
+            "--out {}: cannot create the output folder",
+            args.out.display()
+        )
+    })?;
+    let mut files: Vec<(String, Vec<u8>)> = vec![(
+        "calibration.toml".into(),
+        calibration_toml(&cal.adjusted).into_bytes(),
+    )];
+    if truth.is_some() {
+        files.push(("rig.toml".into(), rig_toml(&pattern).into_bytes()));
+        files.push((
+            "observations.csv".into(),
+            observations_csv(&obs).into_bytes(),
+        ));
+        files.push(("truth.toml".into(), calibration_toml(&pattern).into_bytes()));
+    }
+    // The Table 1 analogue.
+    let mut md = String::from("# Hybrid vision calibration report\n\n");
+    md += &format!(
+        "Views: {}; points per microscope view: {}; camera pattern points: {}.{}\n\n",
+        obs.views,
+        pattern.small.len(),
+        pattern.big.len(),
+        if truth.is_some() {
+            format!(
+                " Synthetic rig, seed {}, Gaussian pixel noise {} px.",
+                args.seed, args.noise_px
+            )
+        } else {
+            String::new()
+        }
+    );
+    md += "| | mean before BA (px) | mean after (px) | std before (px) | std after (px) | mean before (um) | mean after (um) | std before (um) | std after (um) |\n|---|---|---|---|---|---|---|---|---|\n";
+    for (name, b, a) in [
+        ("microscope 1", cal.before.0, cal.after.0),
+        ("microscope 2", cal.before.1, cal.after.1),
+    ] {
+        md += &format!(
+            "| {name} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
+            b.mean_px,
+            a.mean_px,
+            b.std_px,
+            a.std_px,
+            b.mean_m * 1e6,
+            a.mean_m * 1e6,
+            b.std_m * 1e6,
+            a.std_m * 1e6
+        );
+    }
+    md += "\n(um: the error of each observed point back-projected onto the small grid's plane, in that grid's frame.)\n";
+    for (id, s) in SensorId::ALL.iter().zip(&cal.sensors) {
+        if !s.skipped.is_empty() {
+            md += &format!(
+                "\n{} skipped views: {}\n",
+                id.name(),
+                s.skipped
+                    .iter()
+                    .map(|(v, r)| format!("{v} ({r})"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+    }
+    let mut truth_json = serde_json::Value::Null;
+    if let Some(syn) = &truth {
+        let t = &syn.truth;
+        let a = &cal.adjusted;
+        md += "\n## Errors against the truth (synthetic)\n\n| sensor | fx (rel) | fy (rel) | cx (px) | cy (px) | k1 | k2 |\n|---|---|---|---|---|---|---|\n";
+        let mut sensors = serde_json::Map::new();
+        for id in SensorId::ALL {
+            let (st, sa) = (t.sensor(id), a.sensor(id));
+            let row = [
+                sa.k.fx / st.k.fx - 1.0,
+                sa.k.fy / st.k.fy - 1.0,
+                sa.k.cx - st.k.cx,
+                sa.k.cy - st.k.cy,
+                sa.dist.k1 - st.dist.k1,
+                sa.dist.k2 - st.dist.k2,
+            ];
+            md += &format!(
+                "| {} | {:.2e} | {:.2e} | {:.3} | {:.3} | {:.2e} | {:.2e} |\n",
+                id.name(),
+                row[0],
+                row[1],
+                row[2],
+                row[3],
+                row[4],
+                row[5]
+            );
+            sensors.insert(id.name().into(), serde_json::json!({"fx_rel": row[0], "fy_rel": row[1], "cx_px": row[2], "cy_px": row[3], "k1": row[4], "k2": row[5]}));
+        }
+        md += "\n| frame | rotation error (deg) | translation error (um) |\n|---|---|---|\n";
+        let mut frames = serde_json::Map::new();
+        for (name, tt, aa) in [
+            ("cam_T_mic1", t.cam_t_mic1, a.cam_t_mic1),
+            ("cam_T_mic2", t.cam_t_mic2, a.cam_t_mic2),
+        ] {
+            let (ang, dt) = (
+                angle_deg(&tt, &aa),
+                (tt.translation - aa.translation).length(),
+            );
+            md += &format!("| {name} | {ang:.4} | {:.1} |\n", dt * 1e6);
+            frames.insert(
+                name.into(),
+                serde_json::json!({"rotation_deg": ang, "translation_um": dt * 1e6}),
+            );
+        }
+        truth_json = serde_json::json!({"sensors": sensors, "frames": frames});
+    }
+    md += &format!(
+        "\nCalibration time: {cal_s:.2} s (3 planar calibrations and the bundle adjustment).\n"
+    );
+    files.push(("report.md".into(), md.clone().into_bytes()));
+    let report = serde_json::json!({
+        "views": obs.views,
+        "before_ba": {"mic1": stats_json(&cal.before.0), "mic2": stats_json(&cal.before.1)},
+        "after_ba": {"mic1": stats_json(&cal.after.0), "mic2": stats_json(&cal.after.1)},
+        "rms_px_after_ba": cal.rms_px,
+        "errors_vs_truth": truth_json,
+        "calibration_seconds": cal_s,
+    });
+    files.push((
+        "report.json".into(),
+        serde_json::to_string_pretty(&report)?.into_bytes(),
+    ));
+    for (when, rig, views) in [
+        ("before", &cal.initial, &cal.views_initial),
+        ("after", &cal.adjusted, &cal.views_adjusted),
+    ] {
+        let mut pts = Vec::new();
+        for (id, col) in [
+            (SensorId::Mic1, [30, 60, 220]),
+            (SensorId::Mic2, [210, 30, 30]),
+        ] {
+            pts.extend(
+                microscope_residuals(rig, id, views, &obs)
+                    .into_iter()
+                    .map(|d| (d, col)),
+            );
+        }
+        let title = format!("Microscope residuals {when} bundle adjustment (mic1 blue, mic2 red)");
+        files.push((
+            format!("residuals_{when}.png"),
+            residual_plot(&title, &pts).png_bytes()?,
+        ));
+    }
+    let manifest = serde_json::json!({
+        "magswarm_version": env!("CARGO_PKG_VERSION"),
+        "command": std::env::args().collect::<Vec<_>>(),
+        "input": args.points.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| format!("synthetic rig, seed {}", args.seed)),
+        "backend": "cpu", "precision": "f64",
+        "files": files.iter().map(|f| f.0.clone()).chain(["manifest.json".to_string()]).collect::<Vec<_>>(),
+        "timings_s": {"calibration": cal_s, "total": t0.elapsed().as_secs_f64()},
+    });
+    files.push((
+        "manifest.json".into(),
+        serde_json::to_string_pretty(&manifest)?.into_bytes(),
+    ));
+    for (name, bytes) in &files {
+        let path = staged.file(name);
+        write_atomic(&path, |w| w.write_all(bytes))?;
+    }
+    staged.commit()?;
+    print!("{md}");
+    eprintln!(
+        "calibrate: {} views in {cal_s:.2} s -> {}",
+        obs.views,
+        args.out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,322 @@
+//! Files of a calibration: the rig description (`rig.toml`: the two grids, their link
+//! `M_T_m` and the image sizes), detected points (`observations.csv`: `sensor,view,point,u,v`)
+//! and the result (`calibration.toml`: K, distortion and `cam_T_mic1`, `cam_T_mic2`, which
+//! later scenes can include as their frames).
+
+use std::fmt::Write as _;
+
+use glam::{DAffine3, DQuat, DVec2};
+
+use super::camera::{Distortion, Intrinsics, Sensor};
+use super::rig::{Observations, PlanarGrid, Rig, SensorId};
+use crate::scene::actuator::parse_orientation;
+use crate::scene::reader::TableNode;
+use crate::scene::SceneError;
+
+/// Reads `rig.toml`. Sensor parameters other than the image size are not part of it.
+pub fn parse_rig(text: &str, origin: &str) -> Result<Rig, SceneError> {
+    let doc: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| SceneError::Syntax {
+            origin: origin.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+    let root = TableNode::root(&doc);
+    root.deny_unknown(&["pattern", "sensors"])?;
+    let pattern = root.subtable("pattern")?.ok_or_else(|| {
+        SceneError::invalid(
+            "pattern",
+            "missing; expected [pattern.big], [pattern.small], [pattern.link]",
+        )
+    })?;
+    pattern.deny_unknown(&["big", "small", "link"])?;
+    let grid = |key: &str| -> Result<PlanarGrid, SceneError> {
+        let t = pattern.subtable(key)?.ok_or_else(|| {
+            SceneError::invalid(
+                format!("pattern.{key}"),
+                "missing; expected cols, rows, pitch",
+            )
+        })?;
+        t.deny_unknown(&["cols", "rows", "pitch"])?;
+        let count = |k: &str| -> Result<usize, SceneError> {
+            let n = t.require(k, "a whole number of points, at least 2")?;
+            let v = n.finite_f64()?;
+            if v < 2.0 || v.fract() != 0.0 || v > 1000.0 {
+                return Err(SceneError::invalid(
+                    n.path(),
+                    format!("is {v}; expected a whole number of points from 2 to 1000"),
+                ));
+            }
+            Ok(v as usize)
+        };
+        let pn = t.require("pitch", "the point spacing in metres")?;
+        let pitch = pn.finite_f64()?;
+        if pitch <= 0.0 {
+            return Err(SceneError::invalid(
+                pn.path(),
+                format!("is {pitch}; the pitch must be positive (metres)"),
+            ));
+        }
+        Ok(PlanarGrid {
+            cols: count("cols")?,
+            rows: count("rows")?,
+            pitch,
+        })
+    };
+    let big = grid("big")?;
+    let small = grid("small")?;
+    let link = pattern.subtable("link")?.ok_or_else(|| {
+        SceneError::invalid(
+            "pattern.link",
+            "missing; expected position and orientation of the small grid in the big grid's frame",
+        )
+    })?;
+    link.deny_unknown(&["position", "orientation"])?;
+    let pos = link.require("position", "[x, y, z] in metres")?.vec3()?;
+    let mut warnings = Vec::new();
+    let rot = match link.get("orientation") {
+        Some(n) => parse_orientation(&n, &mut warnings)?,
+        None => DQuat::IDENTITY,
+    };
+    let sensors = root.subtable("sensors")?.ok_or_else(|| {
+        SceneError::invalid(
+            "sensors",
+            "missing; expected camera, mic1, mic2 with width and height",
+        )
+    })?;
+    sensors.deny_unknown(&["camera", "mic1", "mic2"])?;
+    let sensor = |id: SensorId| -> Result<Sensor, SceneError> {
+        let t = sensors.subtable(id.name())?.ok_or_else(|| {
+            SceneError::invalid(
+                format!("sensors.{}", id.name()),
+                "missing; expected { width, height } in pixels",
+            )
+        })?;
+        t.deny_unknown(&["width", "height"])?;
+        let px = |k: &str| -> Result<u32, SceneError> {
+            let n = t.require(k, "the image size in pixels")?;
+            let v = n.finite_f64()?;
+            if v < 8.0 || v.fract() != 0.0 || v > 65536.0 {
+                return Err(SceneError::invalid(
+                    n.path(),
+                    format!("is {v}; expected a whole number of pixels from 8 to 65536"),
+                ));
+            }
+            Ok(v as u32)
+        };
+        Ok(Sensor {
+            k: Intrinsics {
+                fx: 1.0,
+                fy: 1.0,
+                cx: 0.0,
+                cy: 0.0,
+            },
+            dist: Distortion::default(),
+            width: px("width")?,
+            height: px("height")?,
+        })
+    };
+    Ok(Rig {
+        camera: sensor(SensorId::Camera)?,
+        mic1: sensor(SensorId::Mic1)?,
+        mic2: sensor(SensorId::Mic2)?,
+        cam_t_mic1: DAffine3::IDENTITY,
+        cam_t_mic2: DAffine3::IDENTITY,
+        big,
+        small,
+        big_t_small: DAffine3::from_rotation_translation(rot, pos),
+    })
+}
+
+fn quat_of(t: &DAffine3) -> DQuat {
+    DQuat::from_mat3(&t.matrix3).normalize()
+}
+
+/// Writes `rig.toml` for a rig (its patterns, link and image sizes).
+pub fn rig_toml(rig: &Rig) -> String {
+    let q = quat_of(&rig.big_t_small);
+    let p = rig.big_t_small.translation;
+    let mut s = String::from(
+        "# The linked calibration pattern and the image sizes (magswarm calibrate). SI units.\n\n",
+    );
+    for (name, g, what) in [
+        ("big", &rig.big, "seen by the camera"),
+        ("small", &rig.small, "seen by the microscopes"),
+    ] {
+        let _ = writeln!(
+            s,
+            "[pattern.{name}]   # {what}\ncols = {}\nrows = {}\npitch = {:?}\n",
+            g.cols, g.rows, g.pitch
+        );
+    }
+    let _ = writeln!(
+        s,
+        "[pattern.link]   # M_T_m: the small grid in the big grid's frame\nposition = [{:?}, {:?}, {:?}]\norientation = {{ quaternion = [{:?}, {:?}, {:?}, {:?}] }}\n",
+        p.x, p.y, p.z, q.x, q.y, q.z, q.w
+    );
+    let _ = writeln!(s, "[sensors]");
+    for id in SensorId::ALL {
+        let se = rig.sensor(id);
+        let _ = writeln!(
+            s,
+            "{} = {{ width = {}, height = {} }}",
+            id.name(),
+            se.width,
+            se.height
+        );
+    }
+    s
+}
+
+/// Why an observations file could not be read.
+#[derive(Debug, thiserror::Error)]
+#[error("{origin} line {line}: {message}")]
+pub struct ObservationsError {
+    /// File name.
+    pub origin: String,
+    /// Line (1-based).
+    pub line: usize,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// Reads `observations.csv` (`sensor,view,point,u,v`; a view's points all present or absent).
+pub fn parse_observations(
+    text: &str,
+    origin: &str,
+    rig: &Rig,
+) -> Result<Observations, ObservationsError> {
+    let err = |line: usize, message: String| ObservationsError {
+        origin: origin.into(),
+        line,
+        message,
+    };
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.trim()))
+        .filter(|(_, l)| !l.is_empty());
+    match lines.next() {
+        Some((_, "sensor,view,point,u,v")) => {}
+        Some((n, other)) => {
+            return Err(err(
+                n,
+                format!("expected the header `sensor,view,point,u,v`, found `{other}`"),
+            ))
+        }
+        None => return Err(err(1, "empty file".into())),
+    }
+    let mut rows: Vec<(SensorId, usize, usize, DVec2, usize)> = Vec::new();
+    for (n, l) in lines {
+        let f: Vec<&str> = l.split(',').map(str::trim).collect();
+        if f.len() != 5 {
+            return Err(err(
+                n,
+                format!("expected 5 values sensor,view,point,u,v, found {}", f.len()),
+            ));
+        }
+        let id = SensorId::parse(f[0]).ok_or_else(|| {
+            err(
+                n,
+                format!("unknown sensor `{}`; expected camera, mic1 or mic2", f[0]),
+            )
+        })?;
+        let view: usize = f[1]
+            .parse()
+            .map_err(|_| err(n, format!("view `{}` is not a whole number", f[1])))?;
+        let point: usize = f[2]
+            .parse()
+            .map_err(|_| err(n, format!("point `{}` is not a whole number", f[2])))?;
+        let u: f64 = f[3]
+            .parse()
+            .map_err(|_| err(n, format!("u `{}` is not a number", f[3])))?;
+        let v: f64 = f[4]
+            .parse()
+            .map_err(|_| err(n, format!("v `{}` is not a number", f[4])))?;
+        if !(u.is_finite() && v.is_finite()) {
+            return Err(err(n, "u and v must be finite".into()));
+        }
+        if view > 100_000 {
+            return Err(err(n, format!("view {view} is implausibly large")));
+        }
+        if point >= rig.grid(id).len() {
+            return Err(err(
+                n,
+                format!(
+                    "point {point} does not exist: the {} pattern has {} points",
+                    id.name(),
+                    rig.grid(id).len()
+                ),
+            ));
+        }
+        rows.push((id, view, point, DVec2::new(u, v), n));
+    }
+    let views = rows.iter().map(|r| r.1 + 1).max().unwrap_or(0);
+    let mut obs = Observations {
+        views,
+        ..Default::default()
+    };
+    for id in SensorId::ALL {
+        let n = rig.grid(id).len();
+        let mut per: Vec<Vec<Option<DVec2>>> = vec![vec![None; n]; views];
+        for r in rows.iter().filter(|r| r.0 == id) {
+            if per[r.1][r.2].replace(r.3).is_some() {
+                return Err(err(
+                    r.4,
+                    format!("{} view {} point {} given twice", id.name(), r.1, r.2),
+                ));
+            }
+        }
+        *obs.of_mut(id) = per
+            .into_iter()
+            .map(|pts| {
+                if pts.iter().all(|p| p.is_none()) {
+                    None
+                } else {
+                    // A partial view keeps its found points; the calibration reports it.
+                    Some(pts.into_iter().flatten().collect())
+                }
+            })
+            .collect();
+    }
+    Ok(obs)
+}
+
+/// Writes observations as `observations.csv`.
+pub fn observations_csv(obs: &Observations) -> String {
+    let mut s = String::from("sensor,view,point,u,v\n");
+    for id in SensorId::ALL {
+        for (v, pts) in obs.of(id).iter().enumerate() {
+            for (k, p) in pts.iter().flatten().enumerate() {
+                let _ = writeln!(s, "{},{v},{k},{:?},{:?}", id.name(), p.x, p.y);
+            }
+        }
+    }
+    s
+}
+
+/// The calibration result as TOML (K matrices, distortion, `cam_T_mic1`, `cam_T_mic2`).
+pub fn calibration_toml(rig: &Rig) -> String {
+    let mut s = String::from("# Hybrid vision calibration (magswarm calibrate): intrinsics in pixels, distortion\n# (k1, k2, p1, p2, k3: OpenCV's radial-tangential model), poses a_T_b mapping frame b to a, SI units.\n\n");
+    for id in SensorId::ALL {
+        let se = rig.sensor(id);
+        let _ = writeln!(
+            s,
+            "[{}]\nwidth = {}\nheight = {}\nfx = {:?}\nfy = {:?}\ncx = {:?}\ncy = {:?}\nk1 = {:?}\nk2 = {:?}\np1 = {:?}\np2 = {:?}\nk3 = {:?}\n",
+            id.name(), se.width, se.height, se.k.fx, se.k.fy, se.k.cx, se.k.cy, se.dist.k1, se.dist.k2, se.dist.p1, se.dist.p2, se.dist.k3
+        );
+    }
+    for (name, t) in [
+        ("cam_T_mic1", &rig.cam_t_mic1),
+        ("cam_T_mic2", &rig.cam_t_mic2),
+    ] {
+        let q = quat_of(t);
+        let p = t.translation;
+        let _ = writeln!(
+            s,
+            "[frames.{name}]\nposition = [{:?}, {:?}, {:?}]\norientation = {{ quaternion = [{:?}, {:?}, {:?}, {:?}] }}\n",
+            p.x, p.y, p.z, q.x, q.y, q.z, q.w
+        );
+    }
+    s
+}

@@ -1,0 +1,154 @@
+//! `magswarm calibrate` end to end: the synthetic rig's files calibrate again from the point
+//! lists to the same result, and bad inputs fail with messages naming the key or line.
+
+use std::process::Command;
+
+fn magswarm(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_magswarm"))
+        .args(args)
+        .output()
+        .expect("run magswarm")
+}
+
+#[test]
+fn synthetic_then_point_lists_give_the_same_calibration() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    let o = magswarm(&[
+        "calibrate",
+        "--synthetic",
+        "--views",
+        "12",
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = std::fs::read_to_string(a.join("report.md")).unwrap();
+    assert!(
+        report.contains("| microscope 1 |") && report.contains("cam_T_mic2"),
+        "{report}"
+    );
+    for f in [
+        "calibration.toml",
+        "report.json",
+        "residuals_before.png",
+        "residuals_after.png",
+        "rig.toml",
+        "observations.csv",
+        "truth.toml",
+        "manifest.json",
+    ] {
+        assert!(a.join(f).exists(), "{f} missing");
+    }
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("report.json")).unwrap()).unwrap();
+    let (b, af) = (
+        j["before_ba"]["mic1"]["mean_px"].as_f64().unwrap(),
+        j["after_ba"]["mic1"]["mean_px"].as_f64().unwrap(),
+    );
+    assert!(af < 0.1 * b, "{b} -> {af}");
+    let b2 = dir.path().join("b");
+    let o = magswarm(&[
+        "calibrate",
+        "--points",
+        a.to_str().unwrap(),
+        "--out",
+        b2.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The same numbers, to the solver's tolerance (the rig file's quaternion is normalised on
+    // reading, which changes the last bits of M_T_m).
+    let read = |p: &std::path::Path| -> toml::Table {
+        std::fs::read_to_string(p).unwrap().parse().unwrap()
+    };
+    let (ta, tb) = (
+        read(&a.join("calibration.toml")),
+        read(&b2.join("calibration.toml")),
+    );
+    for sensor in ["camera", "mic1", "mic2"] {
+        for key in ["fx", "fy", "cx", "cy", "k1"] {
+            let (x, y) = (
+                ta[sensor][key].as_float().unwrap(),
+                tb[sensor][key].as_float().unwrap(),
+            );
+            // k1 of a microscope is barely observable (r^2 ~ 1e-3 over its field): absolute.
+            let tol = if key == "k1" {
+                1e-5
+            } else {
+                1e-6 * x.abs().max(1.0)
+            };
+            assert!((x - y).abs() <= tol, "{sensor}.{key}: {x} vs {y}");
+        }
+    }
+}
+
+#[test]
+fn bad_inputs_name_the_key_or_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    assert!(magswarm(&[
+        "calibrate",
+        "--synthetic",
+        "--views",
+        "6",
+        "--out",
+        a.to_str().unwrap()
+    ])
+    .status
+    .success());
+    let rig = std::fs::read_to_string(a.join("rig.toml")).unwrap();
+    let bad = dir.path().join("bad");
+    std::fs::create_dir_all(&bad).unwrap();
+    std::fs::copy(a.join("observations.csv"), bad.join("observations.csv")).unwrap();
+    let run = |rig_text: &str, fragment: &str| {
+        std::fs::write(bad.join("rig.toml"), rig_text).unwrap();
+        let out = dir.path().join("o");
+        let o = magswarm(&[
+            "calibrate",
+            "--points",
+            bad.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(fragment), "message lacks `{fragment}`: {err}");
+        assert!(!out.exists(), "output written despite the error");
+    };
+    run(
+        &rig.replace("pitch = 0.02\n", "pitch = -0.02\n"),
+        "pattern.big.pitch",
+    );
+    run(&rig.replace("cols = 9", "cols = 9.5"), "pattern.big.cols");
+    run(
+        &rig.replace("[pattern.link]", "[pattern.lnk]"),
+        "pattern.lnk",
+    );
+    // A pattern description that does not match the points.
+    run(
+        &rig.replace("cols = 9", "cols = 8"),
+        "point 56 does not exist: the camera pattern has 56 points",
+    );
+    std::fs::write(bad.join("rig.toml"), &rig).unwrap();
+    std::fs::write(
+        bad.join("observations.csv"),
+        "sensor,view,point,u,v\ncamera,0,0,1.0,2.0\nmic3,0,0,1,2\n",
+    )
+    .unwrap();
+    let o = magswarm(&[
+        "calibrate",
+        "--points",
+        bad.to_str().unwrap(),
+        "--out",
+        dir.path().join("o").to_str().unwrap(),
+    ]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("line 3: unknown sensor `mic3`"));
+    let o = magswarm(&[
+        "calibrate",
+        "--points",
+        dir.path().join("nowhere").to_str().unwrap(),
+        "--out",
+        dir.path().join("o").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("cannot read"));
+}
