@@ -18,5 +18,6 @@ pub mod grid;
 pub mod io;
 pub mod output;
 pub mod physics;
+pub mod rng;
 pub mod scene;
 pub mod vision;

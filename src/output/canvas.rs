@@ -47,6 +47,15 @@ impl Canvas {
         }
     }
 
+    /// The 1 px outline of the rectangle with corner (x, y) and size w x h.
+    pub fn outline(&mut self, x: i64, y: i64, w: i64, h: i64, c: Rgb) {
+        let (x0, y0, x1, y1) = (x as f64, y as f64, (x + w) as f64, (y + h) as f64);
+        self.line(x0, y0, x1, y0, 1, c);
+        self.line(x0, y1, x1, y1, 1, c);
+        self.line(x0, y0, x0, y1, 1, c);
+        self.line(x1, y0, x1, y1, 1, c);
+    }
+
     /// A line of `thickness` px (Bresenham with a square brush).
     pub fn line(&mut self, x0: f64, y0: f64, x1: f64, y1: f64, thickness: i64, c: Rgb) {
         let n = ((x1 - x0).abs().max((y1 - y0).abs()).ceil() as i64).max(1);

@@ -195,39 +195,8 @@ pub fn render(h: &HeatMap, width: u32) -> Canvas {
         c.line(x - 7.0, y, x + 7.0, y, 3, col);
         c.line(x, y - 7.0, x, y + 7.0, 3, col);
     }
-    // Frame and axes in cm.
-    c.line(
-        LEFT as f64,
-        TOP as f64,
-        (LEFT + pw) as f64,
-        TOP as f64,
-        1,
-        BLACK,
-    );
-    c.line(
-        LEFT as f64,
-        (TOP + ph) as f64,
-        (LEFT + pw) as f64,
-        (TOP + ph) as f64,
-        1,
-        BLACK,
-    );
-    c.line(
-        LEFT as f64,
-        TOP as f64,
-        LEFT as f64,
-        (TOP + ph) as f64,
-        1,
-        BLACK,
-    );
-    c.line(
-        (LEFT + pw) as f64,
-        TOP as f64,
-        (LEFT + pw) as f64,
-        (TOP + ph) as f64,
-        1,
-        BLACK,
-    );
+    // Frame and axes (ticks in cm for lengths in m).
+    c.outline(LEFT, TOP, pw, ph, BLACK);
     let cm = h.axis_factor;
     for t in nice_ticks(h.u_range[0] * cm, h.u_range[1] * cm, 6) {
         let (x, _) = to_px(t / cm, h.v_range[0]);
@@ -292,38 +261,7 @@ pub fn render(h: &HeatMap, width: u32) -> Canvas {
             c.put(bx + px, TOP + py, col);
         }
     }
-    c.line(
-        bx as f64,
-        TOP as f64,
-        (bx + bw) as f64,
-        TOP as f64,
-        1,
-        BLACK,
-    );
-    c.line(
-        bx as f64,
-        (TOP + ph) as f64,
-        (bx + bw) as f64,
-        (TOP + ph) as f64,
-        1,
-        BLACK,
-    );
-    c.line(
-        bx as f64,
-        TOP as f64,
-        bx as f64,
-        (TOP + ph) as f64,
-        1,
-        BLACK,
-    );
-    c.line(
-        (bx + bw) as f64,
-        TOP as f64,
-        (bx + bw) as f64,
-        (TOP + ph) as f64,
-        1,
-        BLACK,
-    );
+    c.outline(bx, TOP, bw, ph, BLACK);
     let bar_y = |t: f64| TOP as f64 + (1.0 - (t - tlo) / (thi - tlo)) * ph as f64;
     let ticks: Vec<(f64, f64)> = match h.scale {
         Scale::Linear => nice_ticks(lo * h.bar_factor, hi * h.bar_factor, 6)

@@ -19,6 +19,15 @@ pub const DEFAULT_SCENE_TOML: &str = include_str!("../../scenes/paper_actuator.t
 /// The label used for the embedded scene in messages and manifests.
 pub const DEFAULT_SCENE_ORIGIN: &str = "<embedded default: scenes/paper_actuator.toml>";
 
+/// Parses TOML text into a table; syntax errors carry `origin`, line and column.
+pub(crate) fn parse_toml(text: &str, origin: &str) -> Result<toml::Table, SceneError> {
+    text.parse()
+        .map_err(|e: toml::de::Error| SceneError::Syntax {
+            origin: origin.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })
+}
+
 /// A loaded, validated scene.
 #[derive(Debug, Clone)]
 pub struct Scene {
@@ -35,12 +44,7 @@ pub struct Scene {
 impl Scene {
     /// Parses and validates scene text; `origin` names it in messages.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, SceneError> {
-        let doc: toml::Table = text
-            .parse()
-            .map_err(|e: toml::de::Error| SceneError::Syntax {
-                origin: origin.to_string(),
-                message: e.to_string().trim_end().to_string(),
-            })?;
+        let doc = parse_toml(text, origin)?;
         let root = TableNode::root(&doc);
         root.deny_unknown(&["name", "description", "actuator"])?;
         let name = match root.get("name") {

@@ -252,6 +252,29 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
     (m, s)
 }
 
+/// Calls `f(sensor_T_grid, point index, observed pixel)` for every complete microscope view
+/// that has a camera pose.
+fn each_microscope_point(
+    rig: &Rig,
+    id: SensorId,
+    cam_t_big: &[Option<DAffine3>],
+    obs: &Observations,
+    mut f: impl FnMut(&DAffine3, usize, DVec2),
+) {
+    for (v, o) in obs.of(id).iter().enumerate() {
+        let (Some(o), Some(cam_t_big)) = (o, cam_t_big.get(v).copied().flatten()) else {
+            continue;
+        };
+        if o.len() != rig.small.len() {
+            continue; // a skipped (cut-off) view
+        }
+        let t = rig.sensor_t_grid(id, &cam_t_big);
+        for (k, px) in o.iter().enumerate() {
+            f(&t, k, *px);
+        }
+    }
+}
+
 /// Residual vectors (predicted minus observed, px) of a microscope through the chain.
 pub fn microscope_residuals(
     rig: &Rig,
@@ -261,20 +284,11 @@ pub fn microscope_residuals(
 ) -> Vec<DVec2> {
     let sensor = rig.sensor(id);
     let mut out = Vec::new();
-    for (v, o) in obs.of(id).iter().enumerate() {
-        let (Some(o), Some(cam_t_big)) = (o, cam_t_big.get(v).copied().flatten()) else {
-            continue;
-        };
-        if o.len() != rig.small.len() {
-            continue;
+    each_microscope_point(rig, id, cam_t_big, obs, |t, k, px| {
+        if let Some(pred) = sensor.project_from(t, rig.small.point(k)) {
+            out.push(pred - px);
         }
-        let t = rig.sensor_t_grid(id, &cam_t_big);
-        for (k, px) in o.iter().enumerate() {
-            if let Some(pred) = sensor.project_from(&t, rig.small.point(k)) {
-                out.push(pred - *px);
-            }
-        }
-    }
+    });
     out
 }
 
@@ -286,31 +300,22 @@ pub fn microscope_errors(
     obs: &Observations,
 ) -> ErrorStats {
     let sensor = rig.sensor(id);
-    let (mut px_err, mut m_err) = (Vec::new(), Vec::new());
-    for (v, o) in obs.of(id).iter().enumerate() {
-        let (Some(o), Some(cam_t_big)) = (o, cam_t_big.get(v).copied().flatten()) else {
-            continue;
-        };
-        if o.len() != rig.small.len() {
-            continue;
-        }
-        let t = rig.sensor_t_grid(id, &cam_t_big);
+    let px_err: Vec<f64> = microscope_residuals(rig, id, cam_t_big, obs)
+        .iter()
+        .map(|d| d.length())
+        .collect();
+    let mut m_err = Vec::new();
+    each_microscope_point(rig, id, cam_t_big, obs, |t, k, px| {
+        // Back-project the observed pixel onto the grid plane z = 0 of frame m.
         let inv = t.inverse();
-        for (k, px) in o.iter().enumerate() {
-            let p = rig.small.point(k);
-            if let Some(pred) = sensor.project_from(&t, p) {
-                px_err.push((pred - *px).length());
-            }
-            // Back-project the observed pixel onto the grid plane z = 0 of frame m.
-            let n = sensor.normalised(*px);
-            let origin = inv.transform_point3(DVec3::ZERO);
-            let dir = inv.transform_vector3(DVec3::new(n.x, n.y, 1.0));
-            if dir.z.abs() > 1e-12 {
-                let s = -origin.z / dir.z;
-                m_err.push((origin + dir * s - p).length());
-            }
+        let n = sensor.normalised(px);
+        let origin = inv.transform_point3(DVec3::ZERO);
+        let dir = inv.transform_vector3(DVec3::new(n.x, n.y, 1.0));
+        if dir.z.abs() > 1e-12 {
+            let s = -origin.z / dir.z;
+            m_err.push((origin + dir * s - rig.small.point(k)).length());
         }
-    }
+    });
     let (mean_px, std_px) = mean_std(&px_err);
     let (mean_m, std_m) = mean_std(&m_err);
     ErrorStats {

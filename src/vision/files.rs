@@ -11,16 +11,11 @@ use super::camera::{Distortion, Intrinsics, Sensor};
 use super::rig::{Observations, PlanarGrid, Rig, SensorId};
 use crate::scene::actuator::parse_orientation;
 use crate::scene::reader::TableNode;
-use crate::scene::SceneError;
+use crate::scene::{parse_toml, SceneError};
 
 /// Reads `rig.toml`. Sensor parameters other than the image size are not part of it.
 pub fn parse_rig(text: &str, origin: &str) -> Result<Rig, SceneError> {
-    let doc: toml::Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| SceneError::Syntax {
-            origin: origin.to_string(),
-            message: e.to_string().trim_end().to_string(),
-        })?;
+    let doc = parse_toml(text, origin)?;
     let root = TableNode::root(&doc);
     root.deny_unknown(&["pattern", "sensors"])?;
     let pattern = root.subtable("pattern")?.ok_or_else(|| {

@@ -5,6 +5,7 @@
 use glam::{DAffine3, DQuat, DVec2, DVec3};
 
 use super::camera::{Distortion, Intrinsics, Sensor};
+use crate::rng::SplitMix64;
 
 /// A planar grid of `cols x rows` points (chessboard inner corners or circle centres) with
 /// spacing `pitch` (m), in its own frame: z = 0, first point at the origin.
@@ -172,36 +173,6 @@ pub struct SyntheticRig {
     pub views: Vec<DAffine3>,
 }
 
-/// SplitMix64 + Box-Muller, so that the synthetic data depend on the seed alone.
-#[derive(Debug, Clone)]
-pub struct SeededNormal(u64);
-
-impl SeededNormal {
-    /// A generator.
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    /// Standard normal.
-    pub fn normal(&mut self) -> f64 {
-        let u1 = self.unit().max(1e-300);
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * self.unit()).cos()
-    }
-}
-
 impl SyntheticRig {
     /// The paper-like rig: a 1280 x 1024 camera at 0.4 m from a 9 x 7 grid of 20 mm pitch; two
     /// 1280 x 1024 microscopes with a 4 mm field of view at 60 mm, tilted +-20 degrees, that
@@ -276,7 +247,7 @@ impl SyntheticRig {
             small,
             big_t_small,
         };
-        let mut rng = SeededNormal::new(seed);
+        let mut rng = SplitMix64::new(seed);
         let mut poses = Vec::with_capacity(views);
         for _ in 0..views {
             let ax = (rng.unit() * 2.0 - 1.0) * 30f64.to_radians();
@@ -300,7 +271,7 @@ impl SyntheticRig {
     /// Observations with Gaussian pixel noise of `sigma_px` on every point; a view is
     /// dropped for a sensor when any point falls outside its image.
     pub fn observe(&self, sigma_px: f64, seed: u64) -> Observations {
-        let mut rng = SeededNormal::new(seed ^ 0xA5A5_5A5A_1234_5678);
+        let mut rng = SplitMix64::new(seed ^ 0xA5A5_5A5A_1234_5678);
         let mut obs = Observations {
             views: self.views.len(),
             ..Default::default()

@@ -97,8 +97,8 @@ pub fn fro(m: DMat3) -> f64 {
     (m.x_axis.length_squared() + m.y_axis.length_squared() + m.z_axis.length_squared()).sqrt()
 }
 
-/// SplitMix64: a small seeded generator, so that the tests need no RNG crate.
-pub struct Rng(u64);
+/// The library's seeded generator with the draws the tests need.
+pub struct Rng(magswarm::rng::SplitMix64);
 
 impl Rng {
     /// A generator seeded from `MAGSWARM_TEST_SEED`, else from the clock; the seed is printed
@@ -114,35 +114,29 @@ impl Rng {
                     .unwrap_or(1)
             });
         eprintln!("{test}: MAGSWARM_TEST_SEED={seed}");
-        Self(seed)
+        Self(magswarm::rng::SplitMix64::new(seed))
     }
 
     pub fn seeded(seed: u64) -> Self {
-        Self(seed)
+        Self(magswarm::rng::SplitMix64::new(seed))
     }
 
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
 
     /// Uniform in [0, 1).
     pub fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+        self.0.unit()
+    }
+
+    /// Standard normal.
+    pub fn normal(&mut self) -> f64 {
+        self.0.normal()
     }
 
     pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
         lo + (hi - lo) * self.unit()
-    }
-
-    /// Standard normal (Box-Muller).
-    pub fn normal(&mut self) -> f64 {
-        let u1 = self.unit().max(1e-300);
-        let u2 = self.unit();
-        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
     }
 
     pub fn unit_vector(&mut self) -> DVec3 {
