@@ -127,7 +127,7 @@ fn bad_inputs_name_the_key_or_line() {
     // A pattern description that does not match the points.
     run(
         &rig.replace("cols = 9", "cols = 8"),
-        "point 56 does not exist: the camera pattern has 56 points",
+        "point 48 does not exist: the camera pattern has 48 points",
     );
     std::fs::write(bad.join("rig.toml"), &rig).unwrap();
     std::fs::write(
@@ -151,4 +151,42 @@ fn bad_inputs_name_the_key_or_line() {
         dir.path().join("o").to_str().unwrap(),
     ]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("cannot read"));
+}
+
+#[test]
+fn image_folders_without_images_or_rig_are_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let empty = dir.path().join("imgs");
+    std::fs::create_dir_all(&empty).unwrap();
+    let out = dir.path().join("o");
+    let o = magswarm(&[
+        "calibrate",
+        "--images",
+        empty.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("rig.toml"));
+    let a = dir.path().join("a");
+    assert!(magswarm(&[
+        "calibrate",
+        "--synthetic",
+        "--views",
+        "4",
+        "--out",
+        a.to_str().unwrap()
+    ])
+    .status
+    .success());
+    std::fs::copy(a.join("rig.toml"), empty.join("rig.toml")).unwrap();
+    let o = magswarm(&[
+        "calibrate",
+        "--images",
+        empty.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no images named <sensor>_<view>.png"));
+    assert!(!out.exists());
 }

@@ -107,8 +107,8 @@ fn bundle_adjustment_cuts_microscope_error_by_90_percent() {
         // The rig transform is tied to the camera's own calibration: with 0.3 px noise the
         // camera's distortion and focal length carry errors of a few 1e-2 and 1e-3 (the big grid
         // covers the image's centre), which bias cam_T_M in every view alike, mostly in depth.
-        // Measured (seed 11, and `magswarm calibrate --synthetic` seed 1): 0.05-0.09 degrees,
-        // 0.6-1.1 mm.
+        // Measured (seed 11, and `magswarm calibrate --synthetic` seed 1): 0.05-0.2 degrees,
+        // 0.6-1.3 mm.
         assert!(ang < 0.5 && dt < 2e-3, "{name}: {ang} deg, {dt} m");
     }
 }
@@ -141,7 +141,7 @@ fn cut_off_views_are_skipped_and_a_wrong_pattern_is_an_error() {
     let cal = calibrate(&syn.truth, &obs).unwrap();
     assert_eq!(
         cal.sensors[0].skipped,
-        vec![(1, "62 of 63 points (pattern cut off)".to_string())]
+        vec![(1, "53 of 54 points (pattern cut off)".to_string())]
     );
     // A description with the wrong number of columns matches no view.
     let mut wrong = syn.truth.clone();

@@ -13,10 +13,12 @@ use magswarm::output::heatmap::{render, HeatMap, Scale};
 use magswarm::output::staged::StagedDir;
 use magswarm::output::write_atomic;
 use magswarm::vision::calibrate::{calibrate, microscope_residuals, Calibration, ErrorStats};
+use magswarm::vision::detect::detect_chessboard;
 use magswarm::vision::files::{
     calibration_toml, observations_csv, parse_observations, parse_rig, rig_toml,
 };
-use magswarm::vision::rig::{Rig, SensorId, SyntheticRig};
+use magswarm::vision::render::{render_view, RenderOptions};
+use magswarm::vision::rig::{Observations, Rig, SensorId, SyntheticRig};
 
 /// Arguments of `magswarm calibrate`.
 #[derive(Debug, Args)]
@@ -25,10 +27,18 @@ pub struct CalibrateArgs {
     /// (`sensor,view,point,u,v`).
     #[arg(long, conflicts_with = "synthetic")]
     pub points: Option<PathBuf>,
+    /// A folder with `rig.toml` and images `<sensor>_<view>.png` (sensor camera, mic1, mic2;
+    /// view 000, 001, ...) of the chessboards; corners are detected, failed views skipped.
+    #[arg(long, conflicts_with_all = ["points", "synthetic"])]
+    pub images: Option<PathBuf>,
     /// Calibrate a synthetic rig with known truth (the paper's case) and report every
     /// parameter's error.
     #[arg(long)]
     pub synthetic: bool,
+    /// With --synthetic: render the views as images (blur 0.8 px, noise 2 grey levels) into
+    /// OUT/images and calibrate from the corners detected in them.
+    #[arg(long, requires = "synthetic")]
+    pub render: bool,
     /// Views of the linked pattern (synthetic).
     #[arg(long, default_value_t = 20)]
     pub views: usize,
@@ -74,6 +84,48 @@ fn residual_plot(title: &str, res: &[(glam::DVec2, [u8; 3])]) -> Canvas {
     render(&map, 420)
 }
 
+/// `<sensor>_<view>.png` -> (sensor, view).
+fn image_name(name: &str) -> Option<(SensorId, usize)> {
+    let stem = name.strip_suffix(".png")?;
+    let (sensor, view) = stem.rsplit_once('_')?;
+    Some((SensorId::parse(sensor)?, view.parse().ok()?))
+}
+
+/// Detects the pattern in every image of a folder; failures are noted and the view skipped.
+fn detect_folder(
+    dir: &std::path::Path,
+    rig: &Rig,
+    views: usize,
+    notes: &mut Vec<String>,
+) -> anyhow::Result<Observations> {
+    let mut obs = Observations {
+        views,
+        ..Default::default()
+    };
+    for id in SensorId::ALL {
+        for v in 0..views {
+            let path = dir.join(format!("{}_{v:03}.png", id.name()));
+            let found = if !path.exists() {
+                notes.push(format!("{}: no such image; view skipped", path.display()));
+                None
+            } else {
+                let img = image::open(&path)
+                    .with_context(|| format!("cannot read image {}", path.display()))?
+                    .to_luma8();
+                match detect_chessboard(&img, rig.grid(id)) {
+                    Ok(p) => Some(p),
+                    Err(e) => {
+                        notes.push(format!("{}: {e}; view skipped", path.display()));
+                        None
+                    }
+                }
+            };
+            obs.of_mut(id).push(found);
+        }
+    }
+    Ok(obs)
+}
+
 fn stats_json(s: &ErrorStats) -> serde_json::Value {
     serde_json::json!({
         "mean_px": s.mean_px, "std_px": s.std_px,
@@ -84,8 +136,28 @@ fn stats_json(s: &ErrorStats) -> serde_json::Value {
 /// Runs `calibrate`.
 pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
+    let mut detection_notes: Vec<String> = Vec::new();
+    let mut rendered: Vec<(String, Vec<u8>)> = Vec::new();
     let (pattern, obs, truth): (Rig, _, Option<SyntheticRig>) = match (&args.points, args.synthetic)
     {
+        (None, false) if args.images.is_some() => {
+            let dir = args.images.as_ref().expect("checked");
+            let rp = dir.join("rig.toml");
+            let text = std::fs::read_to_string(&rp).with_context(|| format!("cannot read {}", rp.display()))?;
+            let rig = parse_rig(&text, &rp.display().to_string())?;
+            let mut views = 0;
+            for e in std::fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))? {
+                let name = e?.file_name().to_string_lossy().into_owned();
+                if let Some((_, v)) = image_name(&name) {
+                    views = views.max(v + 1);
+                }
+            }
+            if views == 0 {
+                bail!("{}: no images named <sensor>_<view>.png (e.g. camera_000.png, mic1_000.png)", dir.display());
+            }
+            let obs = detect_folder(dir, &rig, views, &mut detection_notes)?;
+            (rig, obs, None)
+        }
         (Some(dir), false) => {
             let rp = dir.join("rig.toml");
             let text = std::fs::read_to_string(&rp)
@@ -108,10 +180,33 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
                 );
             }
             let syn = SyntheticRig::paper(args.views, args.seed);
-            let obs = syn.observe(args.noise_px, args.seed);
+            let obs = if args.render {
+                let opts = RenderOptions { seed: args.seed, ..Default::default() };
+                let mut obs = Observations { views: syn.views.len(), ..Default::default() };
+                for id in SensorId::ALL {
+                    for (v, view) in syn.views.iter().enumerate() {
+                        let t = syn.truth.sensor_t_grid(id, view);
+                        let img = render_view(syn.truth.sensor(id), &t, syn.truth.grid(id), &RenderOptions { seed: opts.seed ^ (v as u64 * 3 + id as u64), ..opts });
+                        let found = match detect_chessboard(&img, syn.truth.grid(id)) {
+                            Ok(p) => Some(p),
+                            Err(e) => {
+                                detection_notes.push(format!("{}_{v:03}.png: {e}; view skipped", id.name()));
+                                None
+                            }
+                        };
+                        obs.of_mut(id).push(found);
+                        let mut png = std::io::Cursor::new(Vec::new());
+                        img.write_to(&mut png, image::ImageFormat::Png)?;
+                        rendered.push((format!("{}_{v:03}.png", id.name()), png.into_inner()));
+                    }
+                }
+                obs
+            } else {
+                syn.observe(args.noise_px, args.seed)
+            };
             (syn.truth.clone(), obs, Some(syn))
         }
-        _ => bail!("give either --points DIR (rig.toml + observations.csv) or --synthetic"),
+        _ => bail!("give one of --points DIR (rig.toml + observations.csv), --images DIR (rig.toml + PNG) or --synthetic"),
     };
     let t_cal = Instant::now();
     let cal: Calibration = calibrate(&pattern, &obs)?;
@@ -141,13 +236,16 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         obs.views,
         pattern.small.len(),
         pattern.big.len(),
-        if truth.is_some() {
-            format!(
-                " Synthetic rig, seed {}, Gaussian pixel noise {} px.",
+        match (&truth, args.render) {
+            (Some(_), false) => format!(
+                " Synthetic rig, seed {}, Gaussian pixel noise {} px on the points.",
                 args.seed, args.noise_px
-            )
-        } else {
-            String::new()
+            ),
+            (Some(_), true) => format!(
+                " Synthetic rig, seed {}, points detected in rendered images.",
+                args.seed
+            ),
+            (None, _) => String::new(),
         }
     );
     md += "| | mean before BA (px) | mean after (px) | std before (px) | std after (px) | mean before (um) | mean after (um) | std before (um) | std after (um) |\n|---|---|---|---|---|---|---|---|---|\n";
@@ -168,6 +266,12 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         );
     }
     md += "\n(um: the error of each observed point back-projected onto the small grid's plane, in that grid's frame.)\n";
+    if args.render {
+        md += "\nPoints detected in rendered images (blur 0.8 px, noise 2 grey levels), not drawn with --noise-px.\n";
+    }
+    for n in &detection_notes {
+        md += &format!("\n{n}\n");
+    }
     for (id, s) in SensorId::ALL.iter().zip(&cal.sensors) {
         if !s.skipped.is_empty() {
             md += &format!(
@@ -267,7 +371,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     let manifest = serde_json::json!({
         "magswarm_version": env!("CARGO_PKG_VERSION"),
         "command": std::env::args().collect::<Vec<_>>(),
-        "input": args.points.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| format!("synthetic rig, seed {}", args.seed)),
+        "input": args.points.as_ref().or(args.images.as_ref()).map(|p| p.display().to_string()).unwrap_or_else(|| format!("synthetic rig, seed {}", args.seed)),
         "backend": "cpu", "precision": "f64",
         "files": files.iter().map(|f| f.0.clone()).chain(["manifest.json".to_string()]).collect::<Vec<_>>(),
         "timings_s": {"calibration": cal_s, "total": t0.elapsed().as_secs_f64()},
@@ -279,6 +383,13 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     for (name, bytes) in &files {
         let path = staged.file(name);
         write_atomic(&path, |w| w.write_all(bytes))?;
+    }
+    if !rendered.is_empty() {
+        let dir = staged.file("images");
+        std::fs::create_dir_all(&dir)?;
+        for (name, bytes) in &rendered {
+            write_atomic(&dir.join(name), |w| w.write_all(bytes))?;
+        }
     }
     staged.commit()?;
     print!("{md}");

@@ -14,9 +14,17 @@ fn from_na(m: &Matrix3<f64>) -> DMat3 {
     DMat3::from_cols_slice(m.as_slice())
 }
 
-/// The right singular vector of smallest singular value of `a`.
+/// The right singular vector of smallest singular value of `a`. A wide matrix is padded with
+/// zero rows first: the thin SVD would otherwise drop the null space.
 fn null_vector(a: &DMatrix<f64>) -> Option<Vec<f64>> {
-    let svd = SVD::new(a.clone(), false, true);
+    let a = if a.nrows() < a.ncols() {
+        let mut p = DMatrix::zeros(a.ncols(), a.ncols());
+        p.view_mut((0, 0), (a.nrows(), a.ncols())).copy_from(a);
+        p
+    } else {
+        a.clone()
+    };
+    let svd = SVD::new(a, false, true);
     let vt = svd.v_t?;
     let (k, _) = svd
         .singular_values

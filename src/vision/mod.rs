@@ -3,8 +3,10 @@
 
 pub mod calibrate;
 pub mod camera;
+pub mod detect;
 pub mod files;
 pub mod homography;
 pub mod pose;
+pub mod render;
 pub mod rig;
 pub mod solve;

@@ -174,7 +174,7 @@ pub struct SyntheticRig {
 }
 
 impl SyntheticRig {
-    /// The paper-like rig: a 1280 x 1024 camera at 0.4 m from a 9 x 7 grid of 20 mm pitch; two
+    /// The paper-like rig: a 1280 x 1024 camera at 0.4 m from a 9 x 6 grid of 20 mm pitch; two
     /// 1280 x 1024 microscopes with a 4 mm field of view at 60 mm, tilted +-20 degrees, that
     /// see a 7 x 6 (42-point) grid of 0.4 mm pitch beside it; `views` poses of the linked
     /// pattern rotated up to 15 degrees about the small grid's centre.
@@ -216,7 +216,7 @@ impl SyntheticRig {
         };
         let big = PlanarGrid {
             cols: 9,
-            rows: 7,
+            rows: 6,
             pitch: 0.020,
         };
         let small = PlanarGrid {

@@ -1,0 +1,276 @@
+//! Sub-pixel chessboard corner detection: X-junctions found as maxima of the saddle response
+//! `Ixy^2 - Ixx Iyy` of the smoothed image, refined by the gradient-orthogonality condition
+//! (every gradient near a corner is orthogonal to the vector from the corner, as in
+//! OpenCV's cornerSubPix), then ordered into the grid through a homography fitted to the four
+//! outer corners; the 180-degree ambiguity is resolved by the colour of the square beyond the
+//! grid origin (black by construction of the pattern), which needs cols + rows odd (an
+//! asymmetric board, as OpenCV recommends). A view where the pattern is not found whole is
+//! reported, never guessed.
+
+use glam::{DMat3, DVec2, DVec3};
+use thiserror::Error;
+
+use super::homography::homography;
+use super::render::gaussian_blur;
+use super::rig::PlanarGrid;
+
+/// Why a pattern was not found.
+#[derive(Debug, Error, PartialEq)]
+pub enum DetectError {
+    /// Fewer corners than the pattern has.
+    #[error("found {found} chessboard corners, the pattern has {expected}: pattern missing, cut off or too blurred")]
+    TooFewCorners {
+        /// Found.
+        found: usize,
+        /// Expected.
+        expected: usize,
+    },
+    /// The board looks the same turned by half a turn.
+    #[error(
+        "a {cols} x {rows} chessboard is symmetric under a half turn; use one with cols + rows odd"
+    )]
+    Symmetric {
+        /// Columns.
+        cols: usize,
+        /// Rows.
+        rows: usize,
+    },
+    /// The corners do not form the pattern's grid.
+    #[error("the corners found do not form a {cols} x {rows} grid")]
+    NotAGrid {
+        /// Columns.
+        cols: usize,
+        /// Rows.
+        rows: usize,
+    },
+}
+
+struct Field {
+    w: usize,
+    h: usize,
+    v: Vec<f64>,
+}
+
+impl Field {
+    fn at(&self, x: i64, y: i64) -> f64 {
+        let x = x.clamp(0, self.w as i64 - 1) as usize;
+        let y = y.clamp(0, self.h as i64 - 1) as usize;
+        self.v[y * self.w + x]
+    }
+
+    /// Bilinear sample.
+    fn sample(&self, p: DVec2) -> f64 {
+        let (x0, y0) = (p.x.floor(), p.y.floor());
+        let (fx, fy) = (p.x - x0, p.y - y0);
+        let (x0, y0) = (x0 as i64, y0 as i64);
+        let a = self.at(x0, y0) * (1.0 - fx) + self.at(x0 + 1, y0) * fx;
+        let b = self.at(x0, y0 + 1) * (1.0 - fx) + self.at(x0 + 1, y0 + 1) * fx;
+        a * (1.0 - fy) + b * fy
+    }
+}
+
+fn refine(g: &Field, p: DVec2, radius: i64) -> DVec2 {
+    let mut q = p;
+    for _ in 0..20 {
+        let (mut a, mut b) = ([0.0f64; 3], DVec2::ZERO);
+        for dy in -radius..=radius {
+            for dx in -radius..=radius {
+                let s = q + DVec2::new(dx as f64, dy as f64);
+                let gx = 0.5 * (g.sample(s + DVec2::X) - g.sample(s - DVec2::X));
+                let gy = 0.5 * (g.sample(s + DVec2::Y) - g.sample(s - DVec2::Y));
+                let wgt = (-((dx * dx + dy * dy) as f64) / (radius * radius) as f64).exp();
+                let (xx, xy, yy) = (gx * gx * wgt, gx * gy * wgt, gy * gy * wgt);
+                a[0] += xx;
+                a[1] += xy;
+                a[2] += yy;
+                b += DVec2::new(xx * s.x + xy * s.y, xy * s.x + yy * s.y);
+            }
+        }
+        let det = a[0] * a[2] - a[1] * a[1];
+        if det.abs() < 1e-12 {
+            break;
+        }
+        let n = DVec2::new(
+            (a[2] * b.x - a[1] * b.y) / det,
+            (-a[1] * b.x + a[0] * b.y) / det,
+        );
+        let step = (n - q).length();
+        q = n;
+        if step < 1e-4 {
+            break;
+        }
+    }
+    q
+}
+
+fn cross(o: DVec2, a: DVec2, b: DVec2) -> f64 {
+    (a - o).perp_dot(b - o)
+}
+
+/// The corners of the grid in `img`, ordered like [`PlanarGrid::point`] (row-major).
+pub fn detect_chessboard(
+    img: &image::GrayImage,
+    grid: &PlanarGrid,
+) -> Result<Vec<DVec2>, DetectError> {
+    if (grid.cols + grid.rows) % 2 == 0 {
+        return Err(DetectError::Symmetric {
+            cols: grid.cols,
+            rows: grid.rows,
+        });
+    }
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let raw: Vec<f64> = img.as_raw().iter().map(|v| *v as f64).collect();
+    let g = Field {
+        w,
+        h,
+        v: gaussian_blur(&raw, w, h, 1.5),
+    };
+    let n = grid.len();
+    // Saddle response.
+    let mut s = vec![0.0; w * h];
+    let mut smax: f64 = 0.0;
+    for y in 2..h as i64 - 2 {
+        for x in 2..w as i64 - 2 {
+            let c = g.at(x, y);
+            let ixx = g.at(x + 1, y) - 2.0 * c + g.at(x - 1, y);
+            let iyy = g.at(x, y + 1) - 2.0 * c + g.at(x, y - 1);
+            let ixy = 0.25
+                * (g.at(x + 1, y + 1) - g.at(x + 1, y - 1) - g.at(x - 1, y + 1)
+                    + g.at(x - 1, y - 1));
+            let r = ixy * ixy - ixx * iyy;
+            s[y as usize * w + x as usize] = r;
+            smax = smax.max(r);
+        }
+    }
+    let sf = Field { w, h, v: s };
+    // X-junctions of a visible pattern are far stronger than noise: require a saddle of at
+    // least (2 % of the image's contrast)^2 per px^4.
+    let (lo, hi) =
+        g.v.iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(*v), b.max(*v))
+            });
+    let floor = (0.02 * (hi - lo)).powi(2);
+    // An image of less than 20 grey levels of contrast holds no pattern to find.
+    if hi - lo < 20.0 {
+        return Err(DetectError::TooFewCorners {
+            found: 0,
+            expected: n,
+        });
+    }
+    let mut cands: Vec<(f64, DVec2)> = Vec::new();
+    let rad = 5i64;
+    for y in rad..h as i64 - rad {
+        for x in rad..w as i64 - rad {
+            let v = sf.at(x, y);
+            if v < 0.05 * smax || v < floor {
+                continue;
+            }
+            let is_max = (-rad..=rad).all(|dy| {
+                (-rad..=rad).all(|dx| {
+                    (dx == 0 && dy == 0)
+                        || sf.at(x + dx, y + dy) < v
+                        || (sf.at(x + dx, y + dy) == v && (dy, dx) > (0, 0))
+                })
+            });
+            if is_max {
+                cands.push((v, DVec2::new(x as f64, y as f64)));
+            }
+        }
+    }
+    cands.sort_by(|a, b| b.0.total_cmp(&a.0));
+    if cands.len() < n {
+        return Err(DetectError::TooFewCorners {
+            found: cands.len(),
+            expected: n,
+        });
+    }
+    let pts: Vec<DVec2> = cands[..n].iter().map(|c| refine(&g, c.1, 4)).collect();
+    // The four outer corners: extremes along the diagonals.
+    let pick = |f: &dyn Fn(DVec2) -> f64| {
+        pts.iter()
+            .copied()
+            .max_by(|a, b| f(*a).total_cmp(&f(*b)))
+            .expect("non-empty")
+    };
+    let mut quad = [
+        pick(&|p| -p.x - p.y),
+        pick(&|p| p.x - p.y),
+        pick(&|p| p.x + p.y),
+        pick(&|p| -p.x + p.y),
+    ];
+    if cross(quad[0], quad[1], quad[2]) < 0.0 {
+        quad.swap(1, 3); // clockwise in the image (y down)
+    }
+    let not_grid = DetectError::NotAGrid {
+        cols: grid.cols,
+        rows: grid.rows,
+    };
+    let (cols, rows) = (grid.cols as f64 - 1.0, grid.rows as f64 - 1.0);
+    let ideal = [
+        DVec2::ZERO,
+        DVec2::new(cols, 0.0),
+        DVec2::new(cols, rows),
+        DVec2::new(0.0, rows),
+    ];
+    let mut best: Option<(f64, Vec<DVec2>)> = None;
+    for rot in 0..4 {
+        let q: Vec<DVec2> = (0..4).map(|k| quad[(k + rot) % 4]).collect();
+        let Some(hm) = homography(&ideal, &q) else {
+            continue;
+        };
+        let Some(ordered) = assign(&pts, &hm, grid) else {
+            continue;
+        };
+        // The square beyond the origin's outer diagonal is black, its neighbour along x white
+        // (unambiguous under a half turn when cols + rows is odd).
+        let black = project(&hm, DVec2::new(-0.5, -0.5));
+        let white = project(&hm, DVec2::new(0.5, -0.5));
+        let score = g.sample(white) - g.sample(black);
+        if best.as_ref().is_none_or(|b| score > b.0) {
+            best = Some((score, ordered));
+        }
+    }
+    best.map(|b| b.1).ok_or(not_grid)
+}
+
+fn project(hm: &DMat3, p: DVec2) -> DVec2 {
+    let v = *hm * DVec3::new(p.x, p.y, 1.0);
+    DVec2::new(v.x / v.z, v.y / v.z)
+}
+
+/// Each grid node's nearest corner through the homography, if every node gets its own.
+fn assign(pts: &[DVec2], hm: &DMat3, grid: &PlanarGrid) -> Option<Vec<DVec2>> {
+    let mut hm = *hm;
+    let mut out = Vec::new();
+    for _ in 0..2 {
+        out.clear();
+        let mut used = vec![false; pts.len()];
+        for k in 0..grid.len() {
+            let node = project(
+                &hm,
+                DVec2::new((k % grid.cols) as f64, (k / grid.cols) as f64),
+            );
+            let (i, d) = pts
+                .iter()
+                .enumerate()
+                .map(|(i, p)| (i, (*p - node).length()))
+                .min_by(|a, b| a.1.total_cmp(&b.1))?;
+            let next = project(
+                &hm,
+                DVec2::new((k % grid.cols) as f64 + 1.0, (k / grid.cols) as f64),
+            );
+            if used[i] || d > 0.3 * (next - node).length() {
+                return None;
+            }
+            used[i] = true;
+            out.push(pts[i]);
+        }
+        // Refit on all nodes and assign again.
+        let ideal: Vec<DVec2> = (0..grid.len())
+            .map(|k| DVec2::new((k % grid.cols) as f64, (k / grid.cols) as f64))
+            .collect();
+        hm = homography(&ideal, &out)?;
+    }
+    Some(out)
+}

@@ -1,0 +1,70 @@
+//! Synthetic images of the rig's patterns (distortion, blur 0.8 px, noise 2 grey levels of 255)
+//! and sub-pixel corner detection in them, against the true projections of the corners.
+//! Tolerance 0.1 px mean, 0.3 px max: the blur and noise of the rendering and the bias of the
+//! gradient refinement under perspective.
+
+use glam::{DAffine3, DVec3};
+use magswarm::vision::detect::{detect_chessboard, DetectError};
+use magswarm::vision::render::{render_view, RenderOptions};
+use magswarm::vision::rig::{SensorId, SyntheticRig};
+
+fn check(id: SensorId, view: usize) -> (f64, f64) {
+    let syn = SyntheticRig::paper(4, 5);
+    let rig = &syn.truth;
+    let t = rig.sensor_t_grid(id, &syn.views[view]);
+    let grid = rig.grid(id);
+    let img = render_view(
+        rig.sensor(id),
+        &t,
+        grid,
+        &RenderOptions {
+            supersample: 2,
+            ..Default::default()
+        },
+    );
+    let found = detect_chessboard(&img, grid).unwrap_or_else(|e| panic!("{id:?} view {view}: {e}"));
+    let errs: Vec<f64> = found
+        .iter()
+        .enumerate()
+        .map(|(k, p)| (*p - rig.sensor(id).project_from(&t, grid.point(k)).unwrap()).length())
+        .collect();
+    let mean = errs.iter().sum::<f64>() / errs.len() as f64;
+    let max = errs.iter().copied().fold(0.0, f64::max);
+    println!("{id:?} view {view}: corner error mean {mean:.3} px, max {max:.3} px");
+    (mean, max)
+}
+
+#[test]
+fn corners_are_found_to_a_tenth_of_a_pixel_in_camera_and_microscope_images() {
+    for (id, view) in [
+        (SensorId::Camera, 0),
+        (SensorId::Mic1, 1),
+        (SensorId::Mic2, 2),
+    ] {
+        let (mean, max) = check(id, view);
+        assert!(mean < 0.1 && max < 0.3, "{id:?}: mean {mean}, max {max}");
+    }
+}
+
+#[test]
+fn a_cut_off_or_missing_pattern_is_reported() {
+    let syn = SyntheticRig::paper(1, 5);
+    let rig = &syn.truth;
+    let opts = RenderOptions {
+        supersample: 1,
+        ..Default::default()
+    };
+    // Shift the pattern half out of the camera's image.
+    let t = DAffine3::from_translation(DVec3::new(0.3, 0.0, 0.0))
+        * rig.sensor_t_grid(SensorId::Camera, &syn.views[0]);
+    let img = render_view(&rig.camera, &t, &rig.big, &opts);
+    assert!(detect_chessboard(&img, &rig.big).is_err());
+    // No pattern at all.
+    let t = DAffine3::from_translation(DVec3::new(5.0, 0.0, 0.0));
+    let img = render_view(&rig.camera, &t, &rig.big, &opts);
+    let err = detect_chessboard(&img, &rig.big).unwrap_err();
+    assert!(
+        matches!(err, DetectError::TooFewCorners { found: 0, .. }),
+        "{err}"
+    );
+}
