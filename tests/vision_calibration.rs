@@ -159,3 +159,32 @@ fn cut_off_views_are_skipped_and_a_wrong_pattern_is_an_error() {
     );
     assert!(err.to_string().contains("check rows and cols"), "{err}");
 }
+
+/// The laser check of section 5.1.2: with the true calibration every target is hit exactly
+/// (the method itself adds no error); with the calibrated rig the error is that of the chain.
+#[test]
+fn laser_check_hits_with_the_truth_and_measures_the_calibration() {
+    use magswarm::vision::laser::laser_check;
+    let syn = SyntheticRig::paper(20, 11);
+    let exact = laser_check(&syn.truth, &syn.views[0], &syn.truth, &syn.views[0]);
+    assert_eq!(exact.len(), 8);
+    for t in &exact {
+        assert!(
+            t.translation_error_m < 1e-12 && t.rotation_error_m < 1e-12,
+            "{t:?}"
+        );
+    }
+    let obs = syn.observe(0.3, 5);
+    let cal = calibrate(&syn.truth, &obs).unwrap();
+    let est = laser_check(
+        &syn.truth,
+        &syn.views[0],
+        &cal.adjusted,
+        &cal.views_adjusted[0].unwrap(),
+    );
+    let mean = est.iter().map(|t| t.translation_error_m).sum::<f64>() / est.len() as f64;
+    println!("laser check, translation: mean {:.1} um", mean * 1e6);
+    // The targets' relative positions come from the microscope: micrometres, not the
+    // millimetres of cam_T_mic's absolute error.
+    assert!(mean < 50e-6, "{mean}");
+}

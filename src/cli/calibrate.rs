@@ -17,6 +17,7 @@ use magswarm::vision::detect::detect_chessboard;
 use magswarm::vision::files::{
     calibration_toml, observations_csv, parse_observations, parse_rig, rig_toml,
 };
+use magswarm::vision::laser::laser_check;
 use magswarm::vision::render::{render_view, RenderOptions};
 use magswarm::vision::rig::{Observations, Rig, SensorId, SyntheticRig};
 
@@ -329,7 +330,31 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
                 serde_json::json!({"rotation_deg": ang, "translation_um": dt * 1e6}),
             );
         }
-        truth_json = serde_json::json!({"sensors": sensors, "frames": frames});
+        // Table 2 analogue: the laser check of section 5.1.2 in the first view.
+        let mut laser = Vec::new();
+        if let Some(est_view) = cal.views_adjusted.first().copied().flatten() {
+            let check = laser_check(t, &syn.views[0], a, &est_view);
+            md += "\n## Laser check (section 5.1.2, Table 2; view 0, robot motion exact)\n\n| point | translation (px) | translation (um) | rotation (px) | rotation (um) |\n|---|---|---|---|---|\n";
+            for c in &check {
+                md += &format!(
+                    "| {} | {:.3} | {:.2} | {:.3} | {:.2} |\n",
+                    c.point,
+                    c.translation_error_px,
+                    c.translation_error_m * 1e6,
+                    c.rotation_error_px,
+                    c.rotation_error_m * 1e6
+                );
+                laser.push(serde_json::json!({"point": c.point, "translation_px": c.translation_error_px, "translation_um": c.translation_error_m * 1e6, "rotation_px": c.rotation_error_px, "rotation_um": c.rotation_error_m * 1e6}));
+            }
+            let n = check.len().max(1) as f64;
+            md += &format!(
+                "\nMean targeting error: translation {:.2} um, rotation {:.2} um (the paper: 322.04 um with a real robot).\n",
+                check.iter().map(|c| c.translation_error_m).sum::<f64>() / n * 1e6,
+                check.iter().map(|c| c.rotation_error_m).sum::<f64>() / n * 1e6
+            );
+        }
+        truth_json =
+            serde_json::json!({"sensors": sensors, "frames": frames, "laser_check": laser});
     }
     md += &format!(
         "\nCalibration time: {cal_s:.2} s (3 planar calibrations and the bundle adjustment).\n"

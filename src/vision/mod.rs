@@ -6,6 +6,7 @@ pub mod camera;
 pub mod detect;
 pub mod files;
 pub mod homography;
+pub mod laser;
 pub mod pose;
 pub mod render;
 pub mod rig;
