@@ -190,3 +190,51 @@ fn image_folders_without_images_or_rig_are_clear_errors() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("no images named <sensor>_<view>.png"));
     assert!(!out.exists());
 }
+
+/// Rendered images through the image path: detections are reported, a missing image is a
+/// reported skip, and too few views left is a clear error.
+#[test]
+fn rendered_images_calibrate_and_missing_images_are_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    let o = magswarm(&[
+        "calibrate",
+        "--synthetic",
+        "--render",
+        "--views",
+        "4",
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let images = a.join("images");
+    assert_eq!(std::fs::read_dir(&images).unwrap().count(), 12);
+    std::fs::copy(a.join("rig.toml"), images.join("rig.toml")).unwrap();
+    std::fs::remove_file(images.join("mic2_003.png")).unwrap();
+    let b = dir.path().join("b");
+    let o = magswarm(&[
+        "calibrate",
+        "--images",
+        images.to_str().unwrap(),
+        "--out",
+        b.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = std::fs::read_to_string(b.join("report.md")).unwrap();
+    assert!(
+        report.contains("mic2_003.png: no such image; view skipped"),
+        "{report}"
+    );
+    std::fs::remove_file(images.join("mic2_002.png")).unwrap();
+    let o = magswarm(&[
+        "calibrate",
+        "--images",
+        images.to_str().unwrap(),
+        "--out",
+        dir.path().join("c").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("mic2: only 2 view(s) show the whole pattern")
+    );
+}

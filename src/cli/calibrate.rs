@@ -222,7 +222,13 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         "calibration.toml".into(),
         calibration_toml(&cal.adjusted).into_bytes(),
     )];
-    if truth.is_some() {
+    if let Some(syn) = &truth {
+        // The exact projections of every grid point, for checking a detector.
+        let exact = syn.observe(0.0, args.seed);
+        files.push((
+            "true_corners.csv".into(),
+            observations_csv(&exact).into_bytes(),
+        ));
         files.push(("rig.toml".into(), rig_toml(&pattern).into_bytes()));
         files.push((
             "observations.csv".into(),
