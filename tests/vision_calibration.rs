@@ -188,3 +188,35 @@ fn laser_check_hits_with_the_truth_and_measures_the_calibration() {
     // millimetres of cam_T_mic's absolute error.
     assert!(mean < 50e-6, "{mean}");
 }
+
+/// The synthetic rig file under scenes/ describes the built-in paper rig: same truth, same views.
+#[test]
+fn paper_rig_file_matches_the_built_in_rig() {
+    use magswarm::vision::files::parse_synthetic;
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/vision_paper_rig.toml");
+    let text = std::fs::read_to_string(path).unwrap();
+    let file = parse_synthetic(&text, path).unwrap();
+    let built = SyntheticRig::paper(20, 1);
+    assert_eq!(file.truth.camera, built.truth.camera);
+    assert_eq!(file.truth.mic1, built.truth.mic1);
+    assert_eq!(file.views.len(), 20);
+    for (a, b) in file.views.iter().zip(&built.views) {
+        // angle_between goes through acos, good to ~1e-8 rad near zero.
+        assert!(
+            (a.translation - b.translation).length() < 1e-12 && rotation_angle_deg(a, b) < 1e-5,
+            "{:?} {}",
+            a.translation - b.translation,
+            rotation_angle_deg(a, b)
+        );
+    }
+    // Bad values name their key.
+    let bad = text.replace("count = 20", "count = 2");
+    let err = parse_synthetic(&bad, "x.toml").unwrap_err().to_string();
+    assert!(
+        err.contains("views.count") && err.contains("from 3 to 1000"),
+        "{err}"
+    );
+    let bad = text.replace("fx = 1500.0", "fx = -1500.0");
+    let err = parse_synthetic(&bad, "x.toml").unwrap_err().to_string();
+    assert!(err.contains("camera.fx"), "{err}");
+}

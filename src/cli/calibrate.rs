@@ -15,7 +15,8 @@ use magswarm::output::write_atomic;
 use magswarm::vision::calibrate::{calibrate, microscope_residuals, Calibration, ErrorStats};
 use magswarm::vision::detect::detect_chessboard;
 use magswarm::vision::files::{
-    calibration_toml, observations_csv, parse_observations, parse_rig, rig_toml,
+    calibration_toml, observations_csv, parse_observations, parse_rig, parse_synthetic, rig_toml,
+    synthetic_toml,
 };
 use magswarm::vision::laser::laser_check;
 use magswarm::vision::render::{render_view, RenderOptions};
@@ -40,6 +41,10 @@ pub struct CalibrateArgs {
     /// OUT/images and calibrate from the corners detected in them.
     #[arg(long, requires = "synthetic")]
     pub render: bool,
+    /// With --synthetic: the rig's truth and views from this file (as written to
+    /// OUT/synthetic.toml) instead of the built-in paper configuration.
+    #[arg(long, requires = "synthetic")]
+    pub spec: Option<PathBuf>,
     /// Views of the linked pattern (synthetic).
     #[arg(long, default_value_t = 20)]
     pub views: usize,
@@ -180,7 +185,13 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
                     args.noise_px
                 );
             }
-            let syn = SyntheticRig::paper(args.views, args.seed);
+            let syn = match &args.spec {
+                Some(path) => {
+                    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+                    parse_synthetic(&text, &path.display().to_string())?
+                }
+                None => SyntheticRig::paper(args.views, args.seed),
+            };
             let obs = if args.render {
                 let opts = RenderOptions { seed: args.seed, ..Default::default() };
                 let mut obs = Observations { views: syn.views.len(), ..Default::default() };
@@ -229,6 +240,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
             "true_corners.csv".into(),
             observations_csv(&exact).into_bytes(),
         ));
+        files.push(("synthetic.toml".into(), synthetic_toml(syn).into_bytes()));
         files.push(("rig.toml".into(), rig_toml(&pattern).into_bytes()));
         files.push((
             "observations.csv".into(),

@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 use glam::{DAffine3, DQuat, DVec2};
 
 use super::camera::{Distortion, Intrinsics, Sensor};
-use super::rig::{Observations, PlanarGrid, Rig, SensorId};
+use super::rig::{Observations, PlanarGrid, Rig, SensorId, SyntheticRig, ViewSpec};
 use crate::scene::actuator::parse_orientation;
 use crate::scene::reader::TableNode;
 use crate::scene::{parse_toml, SceneError};
@@ -313,5 +313,240 @@ pub fn calibration_toml(rig: &Rig) -> String {
             p.x, p.y, p.z, q.x, q.y, q.z, q.w
         );
     }
+    s
+}
+
+fn parse_frame(node: &TableNode) -> Result<DAffine3, SceneError> {
+    node.deny_unknown(&["position", "orientation"])?;
+    let pos = node.require("position", "[x, y, z] in metres")?.vec3()?;
+    let mut warnings = Vec::new();
+    let rot = match node.get("orientation") {
+        Some(n) => parse_orientation(&n, &mut warnings)?,
+        None => DQuat::IDENTITY,
+    };
+    Ok(DAffine3::from_rotation_translation(rot, pos))
+}
+
+fn parse_sensor(root: &TableNode, id: SensorId) -> Result<Sensor, SceneError> {
+    let t = root.subtable(id.name())?.ok_or_else(|| {
+        SceneError::invalid(
+            id.name(),
+            "missing; expected width, height, fx, fy, cx, cy, k1, k2, p1, p2, k3",
+        )
+    })?;
+    t.deny_unknown(&[
+        "width", "height", "fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3",
+    ])?;
+    let num = |k: &str| -> Result<f64, SceneError> { t.require(k, "a number")?.finite_f64() };
+    let positive = |k: &str| -> Result<f64, SceneError> {
+        let n = t.require(k, "a positive number")?;
+        let v = n.finite_f64()?;
+        if v <= 0.0 {
+            return Err(SceneError::invalid(
+                n.path(),
+                format!("is {v}; expected a positive number"),
+            ));
+        }
+        Ok(v)
+    };
+    let opt = |k: &str| -> Result<f64, SceneError> {
+        t.get(k).map(|n| n.finite_f64()).unwrap_or(Ok(0.0))
+    };
+    let size = |k: &str| -> Result<u32, SceneError> {
+        let v = positive(k)?;
+        if v.fract() != 0.0 || !(8.0..=65536.0).contains(&v) {
+            return Err(SceneError::invalid(
+                format!("{}.{k}", id.name()),
+                format!("is {v}; expected a whole number of pixels from 8 to 65536"),
+            ));
+        }
+        Ok(v as u32)
+    };
+    Ok(Sensor {
+        k: Intrinsics {
+            fx: positive("fx")?,
+            fy: positive("fy")?,
+            cx: num("cx")?,
+            cy: num("cy")?,
+        },
+        dist: Distortion {
+            k1: opt("k1")?,
+            k2: opt("k2")?,
+            p1: opt("p1")?,
+            p2: opt("p2")?,
+            k3: opt("k3")?,
+        },
+        width: size("width")?,
+        height: size("height")?,
+    })
+}
+
+/// Reads a calibration in the format of [`calibration_toml`]: the three sensors and
+/// `[frames.cam_T_mic1]`, `[frames.cam_T_mic2]` (extra top-level keys in `allowed_extra` are
+/// left to the caller).
+pub fn parse_calibration_table(
+    root: &TableNode,
+    allowed_extra: &[&str],
+) -> Result<(Sensor, Sensor, Sensor, DAffine3, DAffine3), SceneError> {
+    let mut allowed = vec!["camera", "mic1", "mic2", "frames"];
+    allowed.extend_from_slice(allowed_extra);
+    root.deny_unknown(&allowed)?;
+    let frames = root.subtable("frames")?.ok_or_else(|| {
+        SceneError::invalid(
+            "frames",
+            "missing; expected [frames.cam_T_mic1] and [frames.cam_T_mic2]",
+        )
+    })?;
+    frames.deny_unknown(&["cam_T_mic1", "cam_T_mic2"])?;
+    let frame = |k: &str| -> Result<DAffine3, SceneError> {
+        let t = frames.subtable(k)?.ok_or_else(|| {
+            SceneError::invalid(
+                format!("frames.{k}"),
+                "missing; expected position and orientation",
+            )
+        })?;
+        parse_frame(&t)
+    };
+    Ok((
+        parse_sensor(root, SensorId::Camera)?,
+        parse_sensor(root, SensorId::Mic1)?,
+        parse_sensor(root, SensorId::Mic2)?,
+        frame("cam_T_mic1")?,
+        frame("cam_T_mic2")?,
+    ))
+}
+
+/// Reads `calibration.toml` (as written by `magswarm calibrate`) into a rig with `patterns`'
+/// grids and link.
+pub fn parse_calibration(text: &str, origin: &str, patterns: &Rig) -> Result<Rig, SceneError> {
+    let doc = parse_toml(text, origin)?;
+    let (camera, mic1, mic2, cam_t_mic1, cam_t_mic2) =
+        parse_calibration_table(&TableNode::root(&doc), &[])?;
+    Ok(Rig {
+        camera,
+        mic1,
+        mic2,
+        cam_t_mic1,
+        cam_t_mic2,
+        ..patterns.clone()
+    })
+}
+
+/// Reads a synthetic rig: the true calibration (sections as in `calibration.toml`), the
+/// patterns (`[pattern.*]` as in `rig.toml`) and `[views]` (count, seed, max_tilt_deg,
+/// max_turn_deg, jitter_m, and `nominal`, the `cam_T_M` about which the views are drawn).
+pub fn parse_synthetic(text: &str, origin: &str) -> Result<SyntheticRig, SceneError> {
+    let doc = parse_toml(text, origin)?;
+    let root = TableNode::root(&doc);
+    let (camera, mic1, mic2, cam_t_mic1, cam_t_mic2) =
+        parse_calibration_table(&root, &["pattern", "views"])?;
+    let patterns = {
+        let mut d = toml::Table::new();
+        if let Some(p) = doc.get("pattern") {
+            d.insert("pattern".into(), p.clone());
+        }
+        let mut sensors = toml::Table::new();
+        for (id, s) in [
+            (SensorId::Camera, &camera),
+            (SensorId::Mic1, &mic1),
+            (SensorId::Mic2, &mic2),
+        ] {
+            let mut t = toml::Table::new();
+            t.insert("width".into(), toml::Value::Integer(s.width as i64));
+            t.insert("height".into(), toml::Value::Integer(s.height as i64));
+            sensors.insert(id.name().into(), toml::Value::Table(t));
+        }
+        d.insert("sensors".into(), toml::Value::Table(sensors));
+        parse_rig(&toml::to_string(&d).unwrap_or_default(), origin)?
+    };
+    let views = root.subtable("views")?.ok_or_else(|| {
+        SceneError::invalid(
+            "views",
+            "missing; expected count, seed, max_tilt_deg, max_turn_deg, jitter_m, nominal",
+        )
+    })?;
+    views.deny_unknown(&[
+        "count",
+        "seed",
+        "max_tilt_deg",
+        "max_turn_deg",
+        "jitter_m",
+        "nominal",
+    ])?;
+    let cn = views.require("count", "the number of views, at least 3")?;
+    let count = cn.finite_f64()?;
+    if count < 3.0 || count.fract() != 0.0 || count > 1000.0 {
+        return Err(SceneError::invalid(
+            cn.path(),
+            format!("is {count}; expected a whole number of views from 3 to 1000"),
+        ));
+    }
+    let seed = views
+        .get("seed")
+        .map(|n| n.finite_f64())
+        .unwrap_or(Ok(1.0))?;
+    let angle = |k: &str, default: f64| -> Result<f64, SceneError> {
+        match views.get(k) {
+            None => Ok(default),
+            Some(n) => {
+                let v = n.finite_f64()?;
+                if !(0.0..=80.0).contains(&v) {
+                    return Err(SceneError::invalid(
+                        n.path(),
+                        format!("is {v}; expected 0 to 80 degrees"),
+                    ));
+                }
+                Ok(v)
+            }
+        }
+    };
+    let jitter = views
+        .get("jitter_m")
+        .map(|n| n.finite_f64())
+        .unwrap_or(Ok(0.0))?
+        .abs();
+    let nominal = parse_frame(&views.subtable("nominal")?.ok_or_else(|| {
+        SceneError::invalid(
+            "views.nominal",
+            "missing; expected { position, orientation }, the nominal cam_T_M",
+        )
+    })?)?;
+    let truth = Rig {
+        camera,
+        mic1,
+        mic2,
+        cam_t_mic1,
+        cam_t_mic2,
+        ..patterns
+    };
+    let spec = ViewSpec {
+        count: count as usize,
+        seed: seed as u64,
+        max_tilt_deg: angle("max_tilt_deg", 30.0)?,
+        max_turn_deg: angle("max_turn_deg", 10.0)?,
+        jitter_m: jitter,
+    };
+    Ok(SyntheticRig::from_truth(truth, nominal, &spec))
+}
+
+/// Writes a synthetic rig in the format [`parse_synthetic`] reads.
+pub fn synthetic_toml(syn: &SyntheticRig) -> String {
+    let mut s = String::from("# A synthetic hybrid vision rig with known truth (magswarm calibrate --synthetic --spec).\n# The true calibration, the linked patterns and how the views are drawn. SI units.\n\n");
+    let cal = calibration_toml(&syn.truth);
+    s += cal.split_once("\n\n").map(|(_, rest)| rest).unwrap_or(&cal);
+    let rig = rig_toml(&syn.truth);
+    let patterns = rig.split("[sensors]").next().unwrap_or("");
+    s += patterns
+        .split_once("\n\n")
+        .map(|(_, rest)| rest)
+        .unwrap_or(patterns);
+    let q = quat_of(&syn.nominal);
+    let p = syn.nominal.translation;
+    let v = &syn.spec;
+    let _ = writeln!(
+        s,
+        "[views]\ncount = {}\nseed = {}\nmax_tilt_deg = {:?}\nmax_turn_deg = {:?}\njitter_m = {:?}\nnominal = {{ position = [{:?}, {:?}, {:?}], orientation = {{ quaternion = [{:?}, {:?}, {:?}, {:?}] }} }}",
+        v.count, v.seed, v.max_tilt_deg, v.max_turn_deg, v.jitter_m, p.x, p.y, p.z, q.x, q.y, q.z, q.w
+    );
     s
 }

@@ -163,6 +163,21 @@ impl Observations {
     }
 }
 
+/// How the views of a synthetic rig are drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewSpec {
+    /// Number of views.
+    pub count: usize,
+    /// Seed of the poses.
+    pub seed: u64,
+    /// Largest tilt about the pattern's x and y axes, degrees.
+    pub max_tilt_deg: f64,
+    /// Largest turn about its normal, degrees.
+    pub max_turn_deg: f64,
+    /// Largest shift along each axis, m.
+    pub jitter_m: f64,
+}
+
 /// A synthetic rig with known truth, in the paper's configuration: 20 poses of the linked
 /// pattern and 42 points per microscope view by default.
 #[derive(Debug, Clone, PartialEq)]
@@ -171,13 +186,18 @@ pub struct SyntheticRig {
     pub truth: Rig,
     /// The true `cam_T_M` of every view.
     pub views: Vec<DAffine3>,
+    /// The nominal `cam_T_M` the views were drawn about.
+    pub nominal: DAffine3,
+    /// How they were drawn.
+    pub spec: ViewSpec,
 }
 
 impl SyntheticRig {
     /// The paper-like rig: a 1280 x 1024 camera at 0.4 m from a 9 x 6 grid of 20 mm pitch; two
     /// 1280 x 1024 microscopes with a 4 mm field of view at 60 mm, tilted +-20 degrees, that
     /// see a 7 x 6 (42-point) grid of 0.4 mm pitch beside it; `views` poses of the linked
-    /// pattern rotated up to 15 degrees about the small grid's centre.
+    /// pattern turned up to 30 degrees (tilt) and 10 degrees (about the normal) about the small
+    /// grid's centre.
     pub fn paper(views: usize, seed: u64) -> Self {
         let camera = Sensor {
             k: Intrinsics {
@@ -247,16 +267,32 @@ impl SyntheticRig {
             small,
             big_t_small,
         };
-        let mut rng = SplitMix64::new(seed);
-        let mut poses = Vec::with_capacity(views);
-        for _ in 0..views {
-            let ax = (rng.unit() * 2.0 - 1.0) * 30f64.to_radians();
-            let ay = (rng.unit() * 2.0 - 1.0) * 30f64.to_radians();
-            let az = (rng.unit() * 2.0 - 1.0) * 10f64.to_radians();
+        let spec = ViewSpec {
+            count: views,
+            seed,
+            max_tilt_deg: 30.0,
+            max_turn_deg: 10.0,
+            jitter_m: 1e-4,
+        };
+        Self::from_truth(truth, nominal, &spec)
+    }
+
+    /// A synthetic rig with the given truth: `spec.count` poses of the linked pattern, each the
+    /// `nominal` `cam_T_M` turned about the small grid's centre by random tilts (about x and y)
+    /// and turns (about z) within the spec's limits, and shifted by up to `jitter_m`.
+    pub fn from_truth(truth: Rig, nominal: DAffine3, spec: &ViewSpec) -> Self {
+        let pivot = (nominal * truth.big_t_small).transform_point3(truth.small.centre());
+        let mut rng = SplitMix64::new(spec.seed);
+        let mut poses = Vec::with_capacity(spec.count);
+        for _ in 0..spec.count {
+            let ax = (rng.unit() * 2.0 - 1.0) * spec.max_tilt_deg.to_radians();
+            let ay = (rng.unit() * 2.0 - 1.0) * spec.max_tilt_deg.to_radians();
+            let az = (rng.unit() * 2.0 - 1.0) * spec.max_turn_deg.to_radians();
             let q = DQuat::from_rotation_z(az)
                 * DQuat::from_rotation_y(ay)
                 * DQuat::from_rotation_x(ax);
-            let jitter = DVec3::new(rng.unit() - 0.5, rng.unit() - 0.5, rng.unit() - 0.5) * 2e-4;
+            let jitter = DVec3::new(rng.unit() - 0.5, rng.unit() - 0.5, rng.unit() - 0.5)
+                * (2.0 * spec.jitter_m);
             let about_pivot = DAffine3::from_translation(pivot + jitter)
                 * DAffine3::from_quat(q)
                 * DAffine3::from_translation(-pivot);
@@ -265,6 +301,8 @@ impl SyntheticRig {
         Self {
             truth,
             views: poses,
+            nominal,
+            spec: *spec,
         }
     }
 
