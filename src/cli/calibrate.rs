@@ -195,8 +195,13 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
             let obs = if args.render {
                 let opts = RenderOptions { seed: args.seed, ..Default::default() };
                 let mut obs = Observations { views: syn.views.len(), ..Default::default() };
+                let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
+                let total = 3 * syn.views.len();
                 for id in SensorId::ALL {
                     for (v, view) in syn.views.iter().enumerate() {
+                        if terminal {
+                            eprint!("\rcalibrate: rendering and detecting image {} of {total}", rendered.len() + 1);
+                        }
                         let t = syn.truth.sensor_t_grid(id, view);
                         let img = render_view(syn.truth.sensor(id), &t, syn.truth.grid(id), &RenderOptions { seed: opts.seed ^ (v as u64 * 3 + id as u64), ..opts });
                         let found = match detect_chessboard(&img, syn.truth.grid(id)) {
@@ -211,6 +216,9 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
                         img.write_to(&mut png, image::ImageFormat::Png)?;
                         rendered.push((format!("{}_{v:03}.png", id.name()), png.into_inner()));
                     }
+                }
+                if terminal {
+                    eprintln!();
                 }
                 obs
             } else {
