@@ -210,9 +210,13 @@ fn rendered_images_calibrate_and_missing_images_are_reported() {
     let images = a.join("images");
     assert_eq!(std::fs::read_dir(&images).unwrap().count(), 12);
     // From detected corners the bundle adjustment still cuts the microscopes' error by 90 %.
-    let j: serde_json::Value = serde_json::from_slice(&std::fs::read(a.join("report.json")).unwrap()).unwrap();
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("report.json")).unwrap()).unwrap();
     for m in ["mic1", "mic2"] {
-        let (b, af) = (j["before_ba"][m]["mean_px"].as_f64().unwrap(), j["after_ba"][m]["mean_px"].as_f64().unwrap());
+        let (b, af) = (
+            j["before_ba"][m]["mean_px"].as_f64().unwrap(),
+            j["after_ba"][m]["mean_px"].as_f64().unwrap(),
+        );
         assert!(af < 0.1 * b, "{m}: {b} -> {af}");
     }
     std::fs::copy(a.join("rig.toml"), images.join("rig.toml")).unwrap();
