@@ -156,14 +156,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         "files": names,
         "timings_s": { "total": t0.elapsed().as_secs_f64() },
     });
-    let path = staged.file("manifest.json");
-    write_atomic(&path, |w| {
-        w.write_all(
-            serde_json::to_string_pretty(&manifest)
-                .unwrap_or_default()
-                .as_bytes(),
-        )
-    })?;
+    staged.write_manifest(&manifest)?;
     let files = staged.commit()?;
     eprintln!(
         "demo: {} figures on {} ({}) in {:.2} s -> {}",

@@ -384,14 +384,7 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         "files": ["field.exr", "bmag.png", "manifest.json"],
         "timings_s": { "evaluate_and_write_exr": eval_s, "heat_map": png_s, "total": t_start.elapsed().as_secs_f64() },
     });
-    let man_path = staged.file("manifest.json");
-    write_atomic(&man_path, |w| {
-        w.write_all(
-            serde_json::to_string_pretty(&manifest)
-                .unwrap_or_default()
-                .as_bytes(),
-        )
-    })?;
+    staged.write_manifest(&manifest)?;
     let files = staged.commit()?;
     eprintln!(
         "field: {} samples of {} on {} ({}) in {:.2} s -> {}",

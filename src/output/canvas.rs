@@ -1,6 +1,16 @@
 //! A small RGB raster with lines, arrows and text in an embedded 8x8 bitmap font (font8x8,
 //! public domain), so figures render identically everywhere and need no system fonts.
 
+/// The 8x8 bitmap of a character (bit `col` of row byte `row`); '?' outside ASCII.
+fn glyph(ch: char) -> [u8; 8] {
+    let code = if (ch as u32) < 128 {
+        ch as usize
+    } else {
+        b'?' as usize
+    };
+    font8x8::legacy::BASIC_LEGACY[code]
+}
+
 /// An RGB image, row 0 at the top.
 #[derive(Debug, Clone)]
 pub struct Canvas {
@@ -89,12 +99,7 @@ impl Canvas {
     pub fn text(&mut self, x: i64, y: i64, s: &str, scale: i64, c: Rgb) {
         let mut cx = x;
         for ch in s.chars() {
-            let code = if (ch as u32) < 128 {
-                ch as usize
-            } else {
-                b'?' as usize
-            };
-            let glyph = font8x8::legacy::BASIC_LEGACY[code];
+            let glyph = glyph(ch);
             for (row, bits) in glyph.iter().enumerate() {
                 for col in 0..8 {
                     if bits & (1 << col) != 0 {
@@ -116,12 +121,7 @@ impl Canvas {
     pub fn text_vertical(&mut self, x: i64, y: i64, s: &str, scale: i64, c: Rgb) {
         let mut cy = y;
         for ch in s.chars() {
-            let code = if (ch as u32) < 128 {
-                ch as usize
-            } else {
-                b'?' as usize
-            };
-            let glyph = font8x8::legacy::BASIC_LEGACY[code];
+            let glyph = glyph(ch);
             for (row, bits) in glyph.iter().enumerate() {
                 for col in 0..8i64 {
                     if bits & (1 << col) != 0 {

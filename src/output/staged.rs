@@ -39,6 +39,13 @@ impl StagedDir {
         self.tmp.join(name)
     }
 
+    /// Writes `manifest.json` (pretty JSON) into the staging folder.
+    pub fn write_manifest(&mut self, manifest: &serde_json::Value) -> Result<(), OutputError> {
+        let path = self.file("manifest.json");
+        let text = serde_json::to_string_pretty(manifest).unwrap_or_default();
+        super::atomic::write_atomic(&path, |w| w.write_all(text.as_bytes()))
+    }
+
     /// The names of the files so far.
     pub fn names(&self) -> &[String] {
         &self.files
