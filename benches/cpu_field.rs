@@ -4,22 +4,15 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
-use magswarm::analysis::Plane;
 use magswarm::eval::{eval_points_cpu, eval_points_cpu_serial};
-use magswarm::grid::PlaneGrid;
+use magswarm::grid::bench_plane;
 use magswarm::scene::Scene;
 
 fn bench(c: &mut Criterion) {
     let quick =
         std::env::var_os("CI").is_some() || std::env::var_os("MAGSWARM_BENCH_QUICK").is_some();
     let n = if quick { 16 } else { 256 };
-    let grid = PlaneGrid {
-        plane: Plane::xz(0.0),
-        u_range: [-0.03, 0.03],
-        v_range: [0.02, 0.10],
-        nu: n,
-        nv: n,
-    };
+    let grid = bench_plane(n, n);
     let points = grid.points();
     let actuator = Scene::default_scene().actuator;
     let mut g = c.benchmark_group("cpu_field_b_jacobian");

@@ -4,10 +4,9 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
-use magswarm::analysis::Plane;
 use magswarm::gpu::field::{default_chunk, FieldPipeline, FieldRun};
 use magswarm::gpu::{instance_from_env, GpuContext};
-use magswarm::grid::PlaneGrid;
+use magswarm::grid::bench_plane;
 use magswarm::scene::Scene;
 
 fn bench(c: &mut Criterion) {
@@ -21,13 +20,7 @@ fn bench(c: &mut Criterion) {
     let quick =
         std::env::var_os("CI").is_some() || std::env::var_os("MAGSWARM_BENCH_QUICK").is_some();
     let n = if quick { 64 } else { 1024 };
-    let grid = PlaneGrid {
-        plane: Plane::xz(0.0),
-        u_range: [-0.03, 0.03],
-        v_range: [0.02, 0.10],
-        nu: n,
-        nv: n,
-    };
+    let grid = bench_plane(n, n);
     let points = grid.points();
     let actuator = Scene::default_scene().actuator;
     let pipeline = FieldPipeline::new(&ctx).expect("pipeline");

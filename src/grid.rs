@@ -56,3 +56,16 @@ impl PlaneGrid {
             .collect()
     }
 }
+
+/// The benchmark grid: the default actuator's workspace plane y = 0, x in [-3, 3] cm,
+/// z in [2, 10] cm, `nu x nv` samples (used by `magswarm bench field` and the criterion benches,
+/// so that their numbers describe the same points).
+pub fn bench_plane(nu: usize, nv: usize) -> PlaneGrid {
+    PlaneGrid {
+        plane: Plane::xz(0.0),
+        u_range: [-0.03, 0.03],
+        v_range: [0.02, 0.10],
+        nu,
+        nv,
+    }
+}

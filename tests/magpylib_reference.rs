@@ -9,7 +9,7 @@
 
 mod common;
 
-use common::{fro, load_fixtures};
+use common::{fro, load_fixtures, v3};
 
 #[test]
 fn b_matches_magpylib_by_distance_band() {
@@ -94,7 +94,6 @@ fn jacobian_matches_richardson_differences_of_magpylib() {
 /// up to ~1e-4 relative. 1e-13 allows eps times the size of the log terms (~40) with margin.
 #[test]
 fn b_near_edges_matches_high_precision_reference() {
-    use glam::DVec3;
     use magswarm::physics::cuboid::cuboid_field_local;
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -102,15 +101,6 @@ fn b_near_edges_matches_high_precision_reference() {
     );
     let doc: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-    let v3 = |v: &serde_json::Value| {
-        let a: Vec<f64> = v
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|x| x.as_f64().unwrap())
-            .collect();
-        DVec3::new(a[0], a[1], a[2])
-    };
     let mut worst = 0.0f64;
     let points = doc["points"].as_array().unwrap();
     assert!(points.len() >= 50);

@@ -6,10 +6,9 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 use clap::{Args, Subcommand};
 
-use magswarm::analysis::Plane;
 use magswarm::eval::{eval_points_cpu, eval_points_cpu_serial};
 use magswarm::gpu::field::{FieldPipeline, FieldRun};
-use magswarm::grid::PlaneGrid;
+use magswarm::grid::bench_plane;
 
 use super::backend::{Backend, Engine};
 
@@ -78,13 +77,7 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
             args.min_time
         );
     }
-    let grid = PlaneGrid {
-        plane: Plane::xz(0.0),
-        u_range: [-0.03, 0.03],
-        v_range: [0.02, 0.10],
-        nu,
-        nv,
-    };
+    let grid = bench_plane(nu, nv);
     let points = grid.points();
     let engine = Engine::resolve(args.backend)?;
     let actuator = &scene.actuator;

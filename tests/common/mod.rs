@@ -25,7 +25,8 @@ pub struct FixtureCase {
     pub points: Vec<FixturePoint>,
 }
 
-fn v3(v: &Value) -> DVec3 {
+/// A JSON array of three numbers.
+pub fn v3(v: &Value) -> DVec3 {
     let a: Vec<f64> = v
         .as_array()
         .unwrap()
