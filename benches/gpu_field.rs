@@ -40,10 +40,8 @@ fn bench(c: &mut Criterion) {
         |b| {
             b.iter(|| {
                 out.clear();
-                for chunk in points.chunks(run.capacity()) {
-                    run.run_chunk(&ctx, &pipeline, &actuator, chunk, &mut out)
-                        .expect("run");
-                }
+                run.run_all(&ctx, &pipeline, &actuator, &points, &mut out)
+                    .expect("run");
             })
         },
     );

@@ -163,9 +163,7 @@ impl<'a> Evaluator<'a> {
                 actuator,
             } => {
                 let mut raw = Vec::with_capacity(points.len());
-                for c in points.chunks(run.capacity()) {
-                    run.run_chunk(ctx, pipeline, actuator, c, &mut raw)?;
-                }
+                run.run_all(ctx, pipeline, actuator, points, &mut raw)?;
                 let derived = derive_gpu(ctx, d, &robot.model, robot.volume, &raw)?;
                 Ok((raw.iter().map(to_sample).collect(), Some(derived)))
             }
@@ -185,9 +183,7 @@ impl<'a> Evaluator<'a> {
                 ..
             } => {
                 let mut raw = Vec::with_capacity(points.len());
-                for c in points.chunks(run.capacity()) {
-                    run.run_chunk(ctx, pipeline, actuator, c, &mut raw)?;
-                }
+                run.run_all(ctx, pipeline, actuator, points, &mut raw)?;
                 Ok(raw.iter().map(to_sample).collect())
             }
         }

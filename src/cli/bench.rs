@@ -119,9 +119,7 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
             Box::new(move || {
                 let t = Instant::now();
                 out.clear();
-                for chunk in points.chunks(run.capacity()) {
-                    run.run_chunk(ctx, &pipeline, actuator, chunk, &mut out)?;
-                }
+                run.run_all(ctx, &pipeline, actuator, points, &mut out)?;
                 std::hint::black_box(&out);
                 Ok(t.elapsed().as_secs_f64())
             })

@@ -10,7 +10,6 @@ use glam::{DAffine3, DQuat};
 
 use magswarm::output::canvas::Canvas;
 use magswarm::output::heatmap::{render, HeatMap, Scale};
-use magswarm::output::staged::StagedDir;
 use magswarm::output::write_atomic;
 use magswarm::vision::calibrate::{calibrate, microscope_residuals, Calibration, ErrorStats};
 use magswarm::vision::detect::detect_chessboard;
@@ -231,12 +230,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     let t_cal = Instant::now();
     let cal: Calibration = calibrate(&pattern, &obs)?;
     let cal_s = t_cal.elapsed().as_secs_f64();
-    let mut staged = StagedDir::create(&args.out).with_context(|| {
-        format!(
-            "--out {}: cannot create the output folder",
-            args.out.display()
-        )
-    })?;
+    let mut staged = super::staged_out(&args.out)?;
     let mut files: Vec<(String, Vec<u8>)> = vec![(
         "calibration.toml".into(),
         calibration_toml(&cal.adjusted).into_bytes(),

@@ -70,13 +70,6 @@ pub struct CpointArgs {
     pub backend: Backend,
 }
 
-fn check_range(name: &str, r: &[f64]) -> anyhow::Result<[f64; 2]> {
-    if r.len() != 2 || !r.iter().all(|v| v.is_finite()) || r[0] >= r[1] {
-        bail!("--{name} must be two finite numbers min,max with min < max (metres), got {r:?}");
-    }
-    Ok([r[0], r[1]])
-}
-
 /// Runs `cpoint`.
 pub fn run(args: &CpointArgs) -> anyhow::Result<()> {
     let scene = super::load_scene(args.scene.as_deref())?;
@@ -86,8 +79,8 @@ pub fn run(args: &CpointArgs) -> anyhow::Result<()> {
     if args.scan < 3 || args.scan > 4096 {
         bail!("--scan must be between 3 and 4096, got {}", args.scan);
     }
-    let u = check_range("u-range", &args.u_range)?;
-    let v = check_range("v-range", &args.v_range)?;
+    let u = super::range_arg("u-range", &args.u_range)?;
+    let v = super::range_arg("v-range", &args.v_range)?;
     let plane = args.plane.plane(args.offset);
     let engine = Engine::resolve(args.backend)?;
     let found = match &engine {

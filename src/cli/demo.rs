@@ -14,7 +14,6 @@ use magswarm::figures::{
 use magswarm::gpu::field::{default_chunk, FieldPipeline};
 use magswarm::output::canvas::Canvas;
 use magswarm::output::heatmap::Scale;
-use magswarm::output::staged::StagedDir;
 use magswarm::output::write_atomic;
 use magswarm::physics::MagnetizationModel;
 use magswarm::scene::{Scene, DEFAULT_SCENE_TOML};
@@ -44,12 +43,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let s2 = Scene::from_toml_str(SYSTEM2_TOML, "scenes/fig2b_system2.toml")?;
     let full = Scene::from_toml_str(DEFAULT_SCENE_TOML, "scenes/paper_actuator.toml")?;
     let engine = Engine::resolve(args.backend)?;
-    let mut staged = StagedDir::create(&args.out).with_context(|| {
-        format!(
-            "--out {}: cannot create the output folder",
-            args.out.display()
-        )
-    })?;
+    let mut staged = super::staged_out(&args.out)?;
     let cp = convergence_point(&full.actuator)
         .context("the default actuator has no convergence point")?;
     let c = cp.position;

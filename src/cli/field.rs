@@ -16,7 +16,6 @@ use magswarm::gpu::field::{default_chunk, FieldPipeline};
 use magswarm::grid::PlaneGrid;
 use magswarm::output::exr_map::{write_exr, ExrLayer};
 use magswarm::output::heatmap::{render, Arrow, HeatMap, Scale};
-use magswarm::output::staged::StagedDir;
 use magswarm::output::write_atomic;
 use magswarm::physics::{Actuator, MagnetizationModel};
 use magswarm::scene::Scene;
@@ -85,13 +84,6 @@ fn vec3_arg(name: &str, v: &Option<Vec<f64>>) -> anyhow::Result<Option<DVec3>> {
     }
 }
 
-fn range_arg(name: &str, r: &[f64]) -> anyhow::Result<[f64; 2]> {
-    if r.len() != 2 || !r.iter().all(|v| v.is_finite()) || r[0] >= r[1] {
-        bail!("--{name} must be two finite numbers min,max with min < max (metres), got {r:?}");
-    }
-    Ok([r[0], r[1]])
-}
-
 /// The plane and a description of it for titles.
 fn plane_of(args: &FieldArgs) -> anyhow::Result<(Plane, String, String, String)> {
     let origin = vec3_arg("origin", &args.origin)?;
@@ -142,8 +134,8 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         match &args.box_extent {
             None => {
                 let (plane, desc, ul, vl) = plane_of(args)?;
-                let u_range = range_arg("u-range", &args.u_range)?;
-                let v_range = range_arg("v-range", &args.v_range)?;
+                let u_range = super::range_arg("u-range", &args.u_range)?;
+                let v_range = super::range_arg("v-range", &args.v_range)?;
                 let (nu, nv) = parse_resolution(&args.resolution)?;
                 (None, plane, desc, ul, vl, u_range, v_range, nu, nv)
             }
@@ -151,9 +143,9 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
                 if b.len() != 6 {
                     bail!("--box must be six numbers x0,x1,y0,y1,z0,z1 (metres), got {b:?}");
                 }
-                let xr = range_arg("box x", &b[0..2])?;
-                let yr = range_arg("box y", &b[2..4])?;
-                let zr = range_arg("box z", &b[4..6])?;
+                let xr = super::range_arg("box x", &b[0..2])?;
+                let yr = super::range_arg("box y", &b[2..4])?;
+                let zr = super::range_arg("box z", &b[4..6])?;
                 let dims: Vec<&str> = args.resolution.split(['x', 'X']).collect();
                 if dims.len() != 3 {
                     bail!(
@@ -220,12 +212,7 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         nv,
     };
     let engine = Engine::resolve(args.backend)?;
-    let mut staged = StagedDir::create(&args.out).with_context(|| {
-        format!(
-            "--out {}: cannot create the output folder",
-            args.out.display()
-        )
-    })?;
+    let mut staged = super::staged_out(&args.out)?;
 
     // Evaluate and stream the EXR.
     let t_eval = Instant::now();

@@ -23,3 +23,19 @@ pub fn load_scene(path: Option<&Path>) -> anyhow::Result<Scene> {
     }
     Ok(scene)
 }
+
+/// A `min,max` range flag, validated: two finite numbers with min < max (metres).
+pub fn range_arg(name: &str, r: &[f64]) -> anyhow::Result<[f64; 2]> {
+    if r.len() != 2 || !r.iter().all(|v| v.is_finite()) || r[0] >= r[1] {
+        anyhow::bail!(
+            "--{name} must be two finite numbers min,max with min < max (metres), got {r:?}"
+        );
+    }
+    Ok([r[0], r[1]])
+}
+
+/// The staged output folder of `--out`, with a message naming the flag when it cannot be made.
+pub fn staged_out(out: &Path) -> anyhow::Result<magswarm::output::staged::StagedDir> {
+    magswarm::output::staged::StagedDir::create(out)
+        .with_context(|| format!("--out {}: cannot create the output folder", out.display()))
+}

@@ -289,6 +289,21 @@ impl FieldRun {
         self.capacity
     }
 
+    /// The field at any number of points, chunk by chunk; results appended to `out` in order.
+    pub fn run_all(
+        &self,
+        ctx: &GpuContext,
+        pipeline: &FieldPipeline,
+        actuator: &Actuator,
+        points: &[DVec3],
+        out: &mut Vec<GpuFieldValue>,
+    ) -> Result<(), GpuError> {
+        for chunk in points.chunks(self.capacity) {
+            self.run_chunk(ctx, pipeline, actuator, chunk, out)?;
+        }
+        Ok(())
+    }
+
     /// The field at up to `capacity` points; results appended to `out` in order.
     pub fn run_chunk(
         &self,
@@ -419,8 +434,6 @@ pub fn eval_points_gpu(
         default_chunk(ctx).min(points.len()),
     )?;
     let mut raw = Vec::with_capacity(points.len());
-    for chunk in points.chunks(run.capacity()) {
-        run.run_chunk(ctx, pipeline, actuator, chunk, &mut raw)?;
-    }
+    run.run_all(ctx, pipeline, actuator, points, &mut raw)?;
     Ok(raw.iter().map(to_sample).collect())
 }
