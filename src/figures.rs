@@ -11,6 +11,7 @@ use crate::grid::PlaneGrid;
 use crate::output::canvas::Canvas;
 use crate::output::heatmap::{render, Arrow, HeatMap, Scale};
 use crate::physics::{force, Actuator, MagnetizationModel};
+use crate::swarm::model::{Boundary, Workspace};
 
 /// Red, for system 1.
 pub const RED: [u8; 3] = [210, 30, 30];
@@ -222,4 +223,148 @@ pub fn force_figure(
         axis_factor: 100.0,
     };
     Ok(render(&map, 480))
+}
+
+/// Points (u, v) along the workspace outline and around its posts, for drawing as dots.
+pub fn workspace_outline(ws: &Workspace) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    match ws.boundary {
+        Boundary::Rectangle { size } => {
+            let (a, b) = (0.5 * size[0], 0.5 * size[1]);
+            for k in 0..=400 {
+                let f = k as f64 / 400.0;
+                let x = -a + 2.0 * a * f;
+                let y = -b + 2.0 * b * f;
+                out.extend([(x, -b), (x, b), (-a, y), (a, y)]);
+            }
+        }
+        Boundary::Circle { radius } => {
+            for k in 0..1200 {
+                let t = k as f64 / 1200.0 * std::f64::consts::TAU;
+                out.push((radius * t.cos(), radius * t.sin()));
+            }
+        }
+    }
+    for o in &ws.obstacles {
+        for k in 0..48 {
+            let t = k as f64 / 48.0 * std::f64::consts::TAU;
+            out.push((
+                o.center[0] + o.radius * t.cos(),
+                o.center[1] + o.radius * t.sin(),
+            ));
+        }
+    }
+    out
+}
+
+/// A grid of `n` samples along the longer side of the workspace's bounding rectangle (plane
+/// coordinates, pixel centres).
+pub fn workspace_grid(ws: &Workspace, n: usize) -> PlaneGrid {
+    let [hu, hv] = ws.boundary.half_extent();
+    let (nu, nv) = if hu >= hv {
+        (n, ((n as f64) * hv / hu).round().max(2.0) as usize)
+    } else {
+        (((n as f64) * hu / hv).round().max(2.0) as usize, n)
+    };
+    PlaneGrid {
+        plane: ws.plane,
+        u_range: [-hu, hu],
+        v_range: [-hv, hv],
+        nu,
+        nv,
+    }
+}
+
+/// Fig. 4 / Fig. 15 style: the in-plane force on a robot over the workspace (colour, log
+/// scale, µN; arrows for direction) with robot paths (white dots, red end points), the
+/// convergence point (green) and the outline (black). `paths` are (u, v) per frame.
+#[allow(clippy::too_many_arguments)]
+pub fn swarm_figure(
+    evaluator: &mut Evaluator,
+    actuator: &Actuator,
+    ws: &Workspace,
+    model: MagnetizationModel,
+    volume: f64,
+    cp: Option<[f64; 2]>,
+    paths: &[Vec<[f64; 2]>],
+    title: &str,
+) -> Result<Canvas, GpuError> {
+    let g = workspace_grid(ws, 360);
+    let pts = g.points();
+    let samples = evaluator.eval(&pts)?;
+    let n = ws.plane.normal();
+    let values: Vec<f64> = samples
+        .iter()
+        .map(|s| {
+            let f = force(&model, volume, s);
+            (f - n * f.dot(n)).length()
+        })
+        .collect();
+    let field_force = |p: DVec3| force(&model, volume, &actuator.field(p));
+    let mut dots: Vec<(f64, f64, [u8; 3])> = workspace_outline(ws)
+        .into_iter()
+        .map(|(u, v)| (u, v, [0, 0, 0]))
+        .collect();
+    for path in paths {
+        dots.extend(path.iter().map(|p| (p[0], p[1], [255, 255, 255])));
+        if let Some(e) = path.last() {
+            dots.push((e[0], e[1], [230, 40, 40]));
+        }
+    }
+    let map = HeatMap {
+        values: &values,
+        nu: g.nu,
+        nv: g.nv,
+        u_range: g.u_range,
+        v_range: g.v_range,
+        u_label: "u (cm)".into(),
+        v_label: "v (cm)".into(),
+        title: title.to_string(),
+        bar_label: "|F| in plane (uN)".into(),
+        bar_factor: 1e6,
+        scale: Scale::Log10,
+        range: None,
+        arrows: arrows_of(actuator, &g, 16, [200, 200, 200], field_force),
+        markers: cp.map(|c| (c[0], c[1], [0, 200, 0])).into_iter().collect(),
+        dots,
+        axis_factor: 100.0,
+    };
+    Ok(render(&map, 560))
+}
+
+/// The convergence basin: time to converge per cell (colour, s), grey where a robot never
+/// converged or the cell is outside the workspace, with the outline and the point.
+pub fn basin_figure(
+    values: &[f64],
+    g: &PlaneGrid,
+    ws: &Workspace,
+    cp: Option<[f64; 2]>,
+    title: &str,
+) -> Canvas {
+    let dots = workspace_outline(ws)
+        .into_iter()
+        .map(|(u, v)| (u, v, [0, 0, 0]))
+        .collect();
+    let map = HeatMap {
+        values,
+        nu: g.nu,
+        nv: g.nv,
+        u_range: g.u_range,
+        v_range: g.v_range,
+        u_label: "u (cm)".into(),
+        v_label: "v (cm)".into(),
+        title: title.to_string(),
+        bar_label: "time to converge (s)".into(),
+        bar_factor: 1.0,
+        scale: Scale::Linear,
+        range: None,
+        arrows: Vec::new(),
+        markers: cp
+            .map(|c| (c[0], c[1], [230, 40, 40]))
+            .into_iter()
+            .collect(),
+        dots,
+        axis_factor: 100.0,
+    };
+    render(&map, 560)
 }

@@ -20,4 +20,6 @@ pub mod output;
 pub mod physics;
 pub mod rng;
 pub mod scene;
+pub mod swarm;
+pub mod swarm_sim;
 pub mod vision;

@@ -22,6 +22,10 @@ enum Command {
     Cpoint(cli::cpoint::CpointArgs),
     /// The paper's field figures (Fig. 2-4) as PNG, from the scenes under scenes/.
     Demo(cli::demo::DemoArgs),
+    /// Robots under eq. 20 in the actuator's field: final states, trajectories, summary, figure.
+    Swarm(cli::swarm::SwarmArgs),
+    /// Convergence basin over the workspace: one robot per cell; PNG, EXR, summary.
+    Basin(cli::basin::BasinArgs),
     /// Hybrid vision calibration (camera + two microscopes, bundle adjustment; Table 1).
     Calibrate(cli::calibrate::CalibrateArgs),
     /// GPU adapters and the one the environment selects.
@@ -41,6 +45,8 @@ fn main() -> std::process::ExitCode {
         Command::Info => cli::info::run(),
         Command::Demo(a) => cli::demo::run(a),
         Command::Calibrate(a) => cli::calibrate::run(a),
+        Command::Swarm(a) => cli::swarm::run(a),
+        Command::Basin(a) => cli::basin::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

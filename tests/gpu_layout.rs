@@ -1,7 +1,7 @@
 //! Every shader parses and validates with naga (no GPU needed), and every struct shared with
 //! WGSL has the size and member offsets naga's layouter gives the WGSL struct of that name.
 
-use magswarm::gpu::layout::{DeriveParams, DispatchParams, GpuMagnet};
+use magswarm::gpu::layout::{DeriveParams, DispatchParams, GpuMagnet, GpuPopulation, SwarmParams};
 use magswarm::gpu::shaders::{all_sources, validate};
 
 #[test]
@@ -72,5 +72,35 @@ fn shared_structs_match_wgsl_layout() {
         "DispatchParams",
         DispatchParams,
         [n_points, n_items, groups_x, _pad]
+    );
+    let swarm = validate("swarm", &sources[2].1).unwrap();
+    check!(
+        &swarm,
+        "SwarmParams",
+        SwarmParams,
+        [
+            origin,
+            eu,
+            ev,
+            en,
+            cp,
+            bound,
+            n_robots,
+            n_obstacles,
+            n_magnets,
+            flags,
+            seed_lo,
+            seed_hi,
+            groups_x,
+            list_stride,
+            dt,
+            _pad
+        ]
+    );
+    check!(
+        &swarm,
+        "Population",
+        GpuPopulation,
+        [moment, weight, mag, motion, noise]
     );
 }

@@ -17,6 +17,36 @@ use super::backend::{Backend, Engine};
 pub enum BenchCommand {
     /// B and Jacobian of the scene on its xz-plane (x in [-3, 3] cm, z in [2, 10] cm).
     Field(BenchFieldArgs),
+    /// Robot steps per second of the swarm integrator (field + force + step per robot).
+    Swarm(BenchSwarmArgs),
+}
+
+/// Arguments of `magswarm bench swarm`.
+#[derive(Debug, Args)]
+pub struct BenchSwarmArgs {
+    /// Scene file with `[workspace]` and `[[robots]]` (the first population's robot is used);
+    /// the embedded default if omitted.
+    #[arg(long)]
+    pub scene: Option<std::path::PathBuf>,
+    /// Robots, placed uniformly at random in the workspace.
+    #[arg(long, default_value_t = 100_000)]
+    pub robots: usize,
+    /// Steps per timed run.
+    #[arg(long, default_value_t = 20)]
+    pub steps: u64,
+    /// Engine.
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
+    /// Minimum measured time, seconds (at least 3 runs).
+    #[arg(long, default_value_t = 2.0)]
+    pub min_time: f64,
+    /// Also run the field bench (this resolution, `WxH`) in the same process and report the
+    /// ratio; `none` to skip.
+    #[arg(long, default_value = "1024x1024")]
+    pub field_resolution: String,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Arguments of `magswarm bench field`.
@@ -65,35 +95,24 @@ pub fn parse_resolution(s: &str) -> anyhow::Result<(usize, usize)> {
 pub fn run(cmd: &BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Field(a) => run_field(a),
+        BenchCommand::Swarm(a) => run_swarm(a),
     }
 }
 
-fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
-    let scene = super::load_scene(args.scene.as_deref())?;
-    let (nu, nv) = parse_resolution(&args.resolution)?;
-    if !(args.min_time.is_finite() && args.min_time >= 0.0) {
-        bail!(
-            "--min-time must be a non-negative number of seconds, got {}",
-            args.min_time
-        );
-    }
-    let grid = bench_plane(nu, nv);
-    let points = grid.points();
-    let engine = Engine::resolve(args.backend)?;
-    let actuator = &scene.actuator;
-    let threads = if args.threads == 0 {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    } else {
-        args.threads
-    };
-    let mut run_once: Box<dyn FnMut() -> anyhow::Result<f64>> = match &engine {
+/// Median seconds of one field-plus-Jacobian evaluation of `points` on `engine` (after a
+/// warm-up; repeated for at least `min_time` s and 3 runs), and the number of runs.
+pub fn measure_field(
+    engine: &Engine,
+    actuator: &magswarm::physics::Actuator,
+    points: &[glam::DVec3],
+    threads: usize,
+    min_time: f64,
+) -> anyhow::Result<(f64, f64, usize)> {
+    let mut run_once: Box<dyn FnMut() -> anyhow::Result<f64>> = match engine {
         Engine::Cpu => {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()?;
-            let points = &points;
             Box::new(move || {
                 let t = Instant::now();
                 let out = if threads == 1 {
@@ -114,7 +133,6 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
                 actuator,
                 magswarm::gpu::field::default_chunk(ctx).min(points.len()),
             )?;
-            let points = &points;
             let mut out = Vec::with_capacity(points.len());
             Box::new(move || {
                 let t = Instant::now();
@@ -128,12 +146,40 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
     run_once()?; // warm-up (includes the shader compile on the GPU)
     let mut times = Vec::new();
     let start = Instant::now();
-    while times.len() < 3 || start.elapsed().as_secs_f64() < args.min_time {
+    while times.len() < 3 || start.elapsed().as_secs_f64() < min_time {
         times.push(run_once()?);
     }
-    drop(run_once);
     times.sort_by(f64::total_cmp);
-    let median = times[times.len() / 2];
+    Ok((times[times.len() / 2], times[0], times.len()))
+}
+
+fn all_threads(threads: usize) -> usize {
+    if threads == 0 {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    } else {
+        threads
+    }
+}
+
+fn check_min_time(t: f64) -> anyhow::Result<()> {
+    if !(t.is_finite() && t >= 0.0) {
+        bail!("--min-time must be a non-negative number of seconds, got {t}");
+    }
+    Ok(())
+}
+
+fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
+    let scene = super::load_scene(args.scene.as_deref())?;
+    let (nu, nv) = parse_resolution(&args.resolution)?;
+    check_min_time(args.min_time)?;
+    let grid = bench_plane(nu, nv);
+    let points = grid.points();
+    let engine = Engine::resolve(args.backend)?;
+    let actuator = &scene.actuator;
+    let threads = all_threads(args.threads);
+    let (median, min, runs) = measure_field(&engine, actuator, &points, threads, args.min_time)?;
     let pps = points.len() as f64 / median;
     let adapter = match &engine {
         Engine::Cpu => format!(
@@ -153,9 +199,9 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
         "adapter": adapter,
         "threads": if matches!(engine, Engine::Cpu) { Some(threads) } else { None },
         "precision": engine.precision(),
-        "runs": times.len(),
+        "runs": runs,
         "median_seconds": median,
-        "min_seconds": times[0],
+        "min_seconds": min,
         "points_per_second": pps,
         "version": env!("CARGO_PKG_VERSION"),
     });
@@ -168,7 +214,113 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
             engine.backend_name(),
             engine.precision(),
             pps / 1e6,
-            times.len()
+            runs
+        );
+    }
+    Ok(())
+}
+
+fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
+    use magswarm::swarm::model::Population;
+    use magswarm::swarm::run::{workspace_convergence_point, SwarmSetup};
+
+    let scene = super::load_scene(args.scene.as_deref())?;
+    check_min_time(args.min_time)?;
+    if args.robots == 0 || args.steps == 0 {
+        bail!("--robots and --steps must be at least 1");
+    }
+    let spec = super::swarm::swarm_spec(&scene)?;
+    let Some(proto) = spec.populations.first() else {
+        bail!(
+            "scene `{}` has no `[[robots]]` entry to take the robot from",
+            scene.origin
+        );
+    };
+    let actuator = &scene.actuator;
+    let ws = &spec.workspace;
+    let [hu, hv] = ws.boundary.half_extent();
+    let mut rng = magswarm::rng::SplitMix64::new(spec.simulation.seed);
+    let mut starts = Vec::with_capacity(args.robots);
+    let mut tries = 0usize;
+    while starts.len() < args.robots {
+        tries += 1;
+        if tries > 1000 * args.robots + 1000 {
+            bail!("cannot place {} robots in the workspace", args.robots);
+        }
+        let q = glam::DVec3::new(
+            hu * (2.0 * rng.unit() - 1.0),
+            hv * (2.0 * rng.unit() - 1.0),
+            0.0,
+        );
+        let p = ws.from_plane(q);
+        if magswarm::scene::start_problem(p, proto.radius, ws, actuator).is_none() {
+            starts.push(p);
+        }
+    }
+    let pop = Population {
+        starts,
+        ..proto.clone()
+    };
+    let cp = workspace_convergence_point(actuator, ws);
+    let setup =
+        SwarmSetup::with_populations(&spec, std::slice::from_ref(&pop), cp.map(|c| c.position));
+    let engines = super::swarm::Engines::new(args.backend)?;
+    let mut engine = engines.swarm_engine(actuator, &setup)?;
+    engine.advance(actuator, &setup, 1)?; // warm-up (shader compile)
+    let mut times = Vec::new();
+    let start = Instant::now();
+    while times.len() < 3 || start.elapsed().as_secs_f64() < args.min_time {
+        let t = Instant::now();
+        engine.advance(actuator, &setup, args.steps)?;
+        times.push(t.elapsed().as_secs_f64());
+    }
+    drop(engine);
+    times.sort_by(f64::total_cmp);
+    let median = times[times.len() / 2];
+    let rsps = args.robots as f64 * args.steps as f64 / median;
+    let field = if args.field_resolution == "none" {
+        None
+    } else {
+        let (nu, nv) = parse_resolution(&args.field_resolution)?;
+        let points = bench_plane(nu, nv).points();
+        let (m, _, _) = measure_field(
+            &engines.engine,
+            actuator,
+            &points,
+            all_threads(0),
+            args.min_time,
+        )?;
+        Some(points.len() as f64 / m)
+    };
+    let report = serde_json::json!({
+        "benchmark": "swarm",
+        "scene": scene.origin,
+        "robots": args.robots,
+        "steps_per_run": args.steps,
+        "backend": engines.engine.backend_name(),
+        "adapter": engines.engine.adapter(),
+        "precision": engines.engine.precision(),
+        "runs": times.len(),
+        "median_seconds": median,
+        "robot_steps_per_second": rsps,
+        "field_points_per_second": field,
+        "ratio_to_field": field.map(|f| rsps / f),
+        "version": env!("CARGO_PKG_VERSION"),
+    });
+    if args.json {
+        println!("{report}");
+    } else {
+        println!(
+            "swarm, {} robots x {} steps on {}: {:.3} M robot steps/s{}",
+            args.robots,
+            args.steps,
+            engines.engine.adapter(),
+            rsps / 1e6,
+            field.map_or(String::new(), |f| format!(
+                "; field bench {:.3} Mpoints/s, ratio {:.2}",
+                f / 1e6,
+                rsps / f
+            ))
         );
     }
     Ok(())

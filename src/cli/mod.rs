@@ -1,6 +1,7 @@
 //! The command-line interface: one file per subcommand. Thin: parsing, messages, files.
 
 pub mod backend;
+pub mod basin;
 pub mod bench;
 pub mod calibrate;
 pub mod cpoint;
@@ -8,6 +9,8 @@ pub mod demo;
 pub mod eval;
 pub mod field;
 pub mod info;
+pub mod progress;
+pub mod swarm;
 
 use std::path::Path;
 

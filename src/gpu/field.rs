@@ -39,8 +39,8 @@ pub fn to_sample(v: &GpuFieldValue) -> FieldSample {
 
 /// The compiled field kernel: one pipeline per mode (near, far, mixed).
 pub struct FieldPipeline {
-    pipelines: [wgpu::ComputePipeline; 3],
-    layout: wgpu::BindGroupLayout,
+    pub(crate) pipelines: [wgpu::ComputePipeline; 3],
+    pub(crate) layout: wgpu::BindGroupLayout,
 }
 
 /// Compiles a WGSL compute entry point with pipeline constants, reporting validation errors
@@ -82,7 +82,7 @@ pub fn compile(
     Ok(pipeline)
 }
 
-fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+pub(crate) fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
         visibility: wgpu::ShaderStages::COMPUTE,
@@ -95,7 +95,7 @@ fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
     }
 }
 
-fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
+pub(crate) fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
         visibility: wgpu::ShaderStages::COMPUTE,
@@ -181,7 +181,7 @@ pub fn plan_groups(actuator: &Actuator, points: &[DVec3]) -> Vec<[Vec<[u32; 4]>;
     lists
 }
 
-fn slice(buf: &wgpu::Buffer, offset: u64, size: u64) -> wgpu::BindingResource<'_> {
+pub(crate) fn slice(buf: &wgpu::Buffer, offset: u64, size: u64) -> wgpu::BindingResource<'_> {
     wgpu::BindingResource::Buffer(wgpu::BufferBinding {
         buffer: buf,
         offset,
@@ -190,7 +190,7 @@ fn slice(buf: &wgpu::Buffer, offset: u64, size: u64) -> wgpu::BindingResource<'_
 }
 
 /// Uniform and storage offsets must be multiples of this (WebGPU's maximum alignment).
-const ALIGN: u64 = 256;
+pub(crate) const ALIGN: u64 = 256;
 
 /// Buffers for one scene and a fixed chunk capacity.
 pub struct FieldRun {

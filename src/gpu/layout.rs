@@ -79,3 +79,57 @@ pub struct DeriveParams {
     /// Padding.
     pub _pad1: u32,
 }
+
+/// Uniforms of the swarm kernels, as `SwarmParams` in shaders/swarm.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct SwarmParams {
+    /// Workspace plane origin, actuator frame, m.
+    pub origin: [f32; 4],
+    /// In-plane axis u.
+    pub eu: [f32; 4],
+    /// In-plane axis v.
+    pub ev: [f32; 4],
+    /// Normal u x v.
+    pub en: [f32; 4],
+    /// Convergence point in plane coordinates; w = tolerance, m.
+    pub cp: [f32; 4],
+    /// Half size u (or circle radius), half size v, friction mu, half gap, m.
+    pub bound: [f32; 4],
+    /// Robots.
+    pub n_robots: u32,
+    /// Posts.
+    pub n_obstacles: u32,
+    /// Magnets.
+    pub n_magnets: u32,
+    /// Bit 0 slab, 1 circle, 2 overdamped, 3 brownian, 4 has a convergence point.
+    pub flags: u32,
+    /// Low 32 bits of the seed.
+    pub seed_lo: u32,
+    /// High 32 bits of the seed.
+    pub seed_hi: u32,
+    /// Workgroups along x of the 2D robot dispatch.
+    pub groups_x: u32,
+    /// Items per (magnet, mode) list.
+    pub list_stride: u32,
+    /// Time step, s.
+    pub dt: f32,
+    /// Padding.
+    pub _pad: [f32; 3],
+}
+
+/// One robot population, as `Population` in shaders/swarm.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct GpuPopulation {
+    /// Fixed moment, A m^2; w = model (0 saturated, 1 fixed moment, 2 linear soft).
+    pub moment: [f32; 4],
+    /// Gravity + buoyancy, N; w = radius, m.
+    pub weight: [f32; 4],
+    /// Volume m^3, ms A/m, chi_eff / mu0, 1 / gamma.
+    pub mag: [f32; 4],
+    /// exp(-dt / tau), tau (1 - exp(-dt / tau)), sigma_v, noise_a.
+    pub motion: [f32; 4],
+    /// noise_b; rest unused.
+    pub noise: [f32; 4],
+}

@@ -8,6 +8,7 @@ pub mod field;
 pub mod layout;
 pub mod readback;
 pub mod shaders;
+pub mod swarm;
 
 pub use device::{instance_from_env, list_adapters, AdapterSummary, GpuContext};
 pub use error::GpuError;

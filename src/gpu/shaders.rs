@@ -7,6 +7,14 @@ pub const FIELD_WGSL: &str = include_str!("../../shaders/field.wgsl");
 /// Derived quantities: |B|, grad |B|, force.
 pub const DERIVE_WGSL: &str = include_str!("../../shaders/derive.wgsl");
 
+/// The swarm kernels (plan, step).
+pub const SWARM_WGSL: &str = include_str!("../../shaders/swarm.wgsl");
+
+/// The complete source of the swarm kernels.
+pub fn swarm_source() -> String {
+    format!("{CUBOID_WGSL}\n{SWARM_WGSL}")
+}
+
 /// The complete source of the field kernel.
 pub fn field_source() -> String {
     format!("{CUBOID_WGSL}\n{FIELD_WGSL}")
@@ -19,7 +27,11 @@ pub fn derive_source() -> String {
 
 /// Every assembled shader, with a name for messages.
 pub fn all_sources() -> Vec<(&'static str, String)> {
-    vec![("field", field_source()), ("derive", derive_source())]
+    vec![
+        ("field", field_source()),
+        ("derive", derive_source()),
+        ("swarm", swarm_source()),
+    ]
 }
 
 /// Parses and validates WGSL with naga (the same front end wgpu uses), so that a broken shader

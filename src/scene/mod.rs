@@ -6,10 +6,13 @@
 pub(crate) mod actuator;
 mod error;
 pub(crate) mod reader;
+pub(crate) mod swarm;
 
 pub use error::SceneError;
+pub use swarm::start_problem;
 
 use crate::physics::Actuator;
+use crate::swarm::model::SwarmSpec;
 use reader::TableNode;
 
 /// The default scene: the starting four-magnet actuator of DESIGN.md section 7, embedded so
@@ -37,6 +40,8 @@ pub struct Scene {
     pub name: Option<String>,
     /// The magnets, in the actuator frame.
     pub actuator: Actuator,
+    /// Robots, fluid, workspace and run settings, when the scene has a `[workspace]`.
+    pub swarm: Option<SwarmSpec>,
     /// Non-fatal findings (overlapping magnets, normalised quaternions), for the user.
     pub warnings: Vec<String>,
 }
@@ -46,7 +51,15 @@ impl Scene {
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, SceneError> {
         let doc = parse_toml(text, origin)?;
         let root = TableNode::root(&doc);
-        root.deny_unknown(&["name", "description", "actuator"])?;
+        root.deny_unknown(&[
+            "name",
+            "description",
+            "actuator",
+            "medium",
+            "robots",
+            "workspace",
+            "simulation",
+        ])?;
         let name = match root.get("name") {
             Some(n) => Some(n.string()?.to_string()),
             None => None,
@@ -62,10 +75,12 @@ impl Scene {
             )
         })?;
         let actuator = actuator::parse_actuator(&actuator_node, &mut warnings)?;
+        let swarm = swarm::parse_swarm(&root, &actuator)?;
         Ok(Self {
             origin: origin.to_string(),
             name,
             actuator,
+            swarm,
             warnings,
         })
     }

@@ -144,6 +144,77 @@ impl<'a> Node<'a> {
         }
     }
 
+    /// The value as a number that must be positive.
+    pub fn positive_f64(&self, what: &str) -> Result<f64, SceneError> {
+        let v = self.finite_f64()?;
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err(SceneError::invalid(
+                &self.path,
+                format!("is {v}; {what} must be positive"),
+            ))
+        }
+    }
+
+    /// The value as a number that must be zero or positive.
+    pub fn non_negative_f64(&self, what: &str) -> Result<f64, SceneError> {
+        let v = self.finite_f64()?;
+        if v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(SceneError::invalid(
+                &self.path,
+                format!("is {v}; {what} must not be negative"),
+            ))
+        }
+    }
+
+    /// The value as a boolean.
+    pub fn boolean(&self) -> Result<bool, SceneError> {
+        match self.value {
+            Value::Boolean(b) => Ok(*b),
+            _ => Err(self.wrong_type("true or false")),
+        }
+    }
+
+    /// The value as a non-negative integer.
+    pub fn count(&self) -> Result<u64, SceneError> {
+        match self.value {
+            Value::Integer(i) if *i >= 0 => Ok(*i as u64),
+            Value::Integer(i) => Err(SceneError::invalid(
+                &self.path,
+                format!("is {i}; expected a non-negative integer"),
+            )),
+            _ => Err(self.wrong_type("an integer")),
+        }
+    }
+
+    /// The value as a `[min, max]` pair with min < max.
+    pub fn range(&self) -> Result<[f64; 2], SceneError> {
+        let r = self.finite_array(2)?;
+        if r[0] < r[1] {
+            Ok([r[0], r[1]])
+        } else {
+            Err(SceneError::invalid(
+                &self.path,
+                format!("is {r:?}; expected [min, max] with min < max"),
+            ))
+        }
+    }
+
+    /// The value as an array of 3-vectors.
+    pub fn vec3_list(&self) -> Result<Vec<DVec3>, SceneError> {
+        let Value::Array(items) = self.value else {
+            return Err(self.wrong_type("an array of [x, y, z] positions"));
+        };
+        items
+            .iter()
+            .enumerate()
+            .map(|(i, v)| Node::new(format!("{}[{i}]", self.path), v).vec3())
+            .collect()
+    }
+
     /// The value as a string.
     pub fn string(&self) -> Result<&'a str, SceneError> {
         match self.value {

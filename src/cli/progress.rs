@@ -1,0 +1,53 @@
+//! A one-line progress display on stderr, shown only when stderr is a terminal.
+
+use std::io::IsTerminal;
+use std::time::Instant;
+
+/// Progress of a long run: percentage, elapsed time and an estimate of the time left.
+pub struct Progress {
+    label: String,
+    terminal: bool,
+    start: Instant,
+    last: Option<Instant>,
+}
+
+impl Progress {
+    /// A display for `label`.
+    pub fn new(label: &str) -> Self {
+        Self {
+            label: label.to_string(),
+            terminal: std::io::stderr().is_terminal(),
+            start: Instant::now(),
+            last: None,
+        }
+    }
+
+    /// Shows `done` of `total` (at most five times a second, and always at the end).
+    pub fn update(&mut self, done: u64, total: u64) {
+        if !self.terminal || total == 0 {
+            return;
+        }
+        let now = Instant::now();
+        if done < total
+            && self
+                .last
+                .is_some_and(|t| now.duration_since(t).as_secs_f64() < 0.2)
+        {
+            return;
+        }
+        self.last = Some(now);
+        let f = done as f64 / total as f64;
+        let el = now.duration_since(self.start).as_secs_f64();
+        let eta = if f > 0.0 { el / f - el } else { 0.0 };
+        eprint!(
+            "\r{}: {:5.1} % ({done}/{total} steps), {:.1} s elapsed, ~{:.0} s left   ",
+            self.label,
+            100.0 * f,
+            el,
+            eta
+        );
+        if done >= total {
+            eprintln!();
+        }
+    }
+}

@@ -1,0 +1,312 @@
+//! `magswarm swarm`: the scene's robots under eq. 20 in the actuator's field, confined to the
+//! workspace; final states, trajectories (binary, all robots; CSV, a subsample), a summary and
+//! a Fig. 4 / Fig. 15 style figure.
+
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use clap::Args;
+
+use magswarm::fieldmap::Evaluator;
+use magswarm::figures::swarm_figure;
+use magswarm::gpu::field::FieldPipeline;
+use magswarm::gpu::swarm::SwarmPipeline;
+use magswarm::output::write_atomic;
+use magswarm::physics::Actuator;
+use magswarm::scene::Scene;
+use magswarm::swarm::model::SwarmSpec;
+use magswarm::swarm::run::{
+    convergence_times, quantile, to_actuator, workspace_convergence_point, SwarmSetup,
+};
+use magswarm::swarm::step::RobotState;
+use magswarm::swarm_sim::{simulate, SwarmEngine};
+
+use super::backend::{Backend, Engine};
+use super::progress::Progress;
+
+/// Arguments of `magswarm swarm`.
+#[derive(Debug, Args)]
+pub struct SwarmArgs {
+    /// Scene file (TOML) with `[workspace]` and `[[robots]]`; the embedded default if omitted.
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Overrides `simulation.duration`, s.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Overrides `simulation.seed` (Brownian kicks; random starts are drawn at load time).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Robots written to trajectories.csv and drawn (evenly spaced indices).
+    #[arg(long, default_value_t = 64)]
+    pub subsample: usize,
+    /// Engine.
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// The scene's swarm sections, or an error that says what to add.
+pub fn swarm_spec(scene: &Scene) -> anyhow::Result<SwarmSpec> {
+    match &scene.swarm {
+        Some(s) => Ok(s.clone()),
+        None => bail!(
+            "scene `{}` has no `[workspace]` section; add `[workspace]` (origin, normal, boundary) \
+             and `[[robots]]` (see scenes/paper_actuator.toml)",
+            scene.origin
+        ),
+    }
+}
+
+/// Applies `--duration` with the same check as the scene key.
+pub fn apply_duration(spec: &mut SwarmSpec, duration: Option<f64>) -> anyhow::Result<()> {
+    if let Some(d) = duration {
+        if !(d.is_finite() && d > 0.0) {
+            bail!("--duration must be a positive number of seconds, got {d}");
+        }
+        spec.simulation.duration = d;
+    }
+    Ok(())
+}
+
+/// The engine of `--backend` for this swarm, with the kernels it needs.
+pub struct Engines {
+    /// The resolved engine.
+    pub engine: Engine,
+    /// Swarm kernels (GPU only).
+    pub swarm: Option<SwarmPipeline>,
+    /// Field kernel for figures (GPU only).
+    pub field: Option<FieldPipeline>,
+}
+
+impl Engines {
+    /// Resolves `--backend` and compiles the kernels.
+    pub fn new(backend: Backend) -> anyhow::Result<Self> {
+        let engine = Engine::resolve(backend).context("--backend")?;
+        let (swarm, field) = match &engine {
+            Engine::Gpu(ctx) => (
+                Some(SwarmPipeline::new(ctx)?),
+                Some(FieldPipeline::new(ctx)?),
+            ),
+            Engine::Cpu => (None, None),
+        };
+        Ok(Self {
+            engine,
+            swarm,
+            field,
+        })
+    }
+
+    /// A swarm engine at `setup`'s initial state.
+    pub fn swarm_engine(
+        &self,
+        actuator: &Actuator,
+        setup: &SwarmSetup,
+    ) -> anyhow::Result<SwarmEngine<'_>> {
+        Ok(match (&self.engine, &self.swarm) {
+            (Engine::Gpu(ctx), Some(p)) => SwarmEngine::gpu(ctx, p, actuator, setup)?,
+            _ => SwarmEngine::cpu(setup),
+        })
+    }
+
+    /// A field evaluator (for figures).
+    pub fn evaluator<'a>(&'a self, actuator: &'a Actuator) -> anyhow::Result<Evaluator<'a>> {
+        Ok(match (&self.engine, &self.field) {
+            (Engine::Gpu(ctx), Some(p)) => Evaluator::gpu(ctx, p, actuator, 1 << 18)?,
+            _ => Evaluator::Cpu(actuator),
+        })
+    }
+}
+
+/// Indices of `k` robots evenly spread over `n`.
+pub fn subsample(n: usize, k: usize) -> Vec<usize> {
+    let k = k.min(n);
+    (0..k).map(|i| i * n / k.max(1)).collect()
+}
+
+/// Runs `magswarm swarm`.
+pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
+    let t_start = Instant::now();
+    let scene = super::load_scene(args.scene.as_deref())?;
+    let mut spec = swarm_spec(&scene)?;
+    apply_duration(&mut spec, args.duration)?;
+    if let Some(s) = args.seed {
+        spec.simulation.seed = s;
+    }
+    if spec.robot_count() == 0 {
+        bail!(
+            "scene `{}` has no robots; add a `[[robots]]` entry with positions, grid or random",
+            scene.origin
+        );
+    }
+    let actuator = &scene.actuator;
+    let ws = spec.workspace.clone();
+    let cp = workspace_convergence_point(actuator, &ws);
+    if cp.is_none() {
+        eprintln!(
+            "warning: no local maximum of |B| inside the workspace; no robot can count as converged"
+        );
+    }
+    let setup = SwarmSetup::new(&spec, cp.map(|c| c.position));
+    let engines = Engines::new(args.backend)?;
+    let mut staged = super::staged_out(&args.out)?;
+    let sim = spec.simulation;
+    let steps = sim.steps();
+    let every = sim.frame_every();
+    let n = setup.initial.len();
+    let picks = subsample(n, args.subsample);
+    let bin_path = staged.file("trajectories.bin");
+    let mut bin = BufWriter::new(
+        std::fs::File::create(&bin_path)
+            .with_context(|| format!("cannot create {}", bin_path.display()))?,
+    );
+    let mut frame_times: Vec<f64> = Vec::new();
+    let mut sub_frames: Vec<Vec<RobotState>> = Vec::new();
+    let mut engine = engines.swarm_engine(actuator, &setup)?;
+    let mut progress = Progress::new("swarm");
+    let t_run = Instant::now();
+    let mut frame = |step: u64, states: &[RobotState]| -> std::io::Result<()> {
+        frame_times.push(step as f64 * sim.dt);
+        let mut buf = Vec::with_capacity(states.len() * 24);
+        for s in states {
+            let (p, v) = to_actuator(&ws, s);
+            for x in [p.x, p.y, p.z, v.x, v.y, v.z] {
+                buf.extend_from_slice(&(x as f32).to_le_bytes());
+            }
+        }
+        bin.write_all(&buf)?;
+        sub_frames.push(picks.iter().map(|&i| states[i]).collect());
+        Ok(())
+    };
+    let last = simulate(
+        &mut engine,
+        actuator,
+        &setup,
+        steps,
+        every,
+        &mut frame,
+        &mut |d, t| progress.update(d, t),
+    )?;
+    bin.flush()?;
+    drop(bin);
+    let run_s = t_run.elapsed().as_secs_f64();
+
+    // final.csv
+    write_atomic(&staged.file("final.csv"), |w| {
+        writeln!(w, "robot,x,y,z,vx,vy,vz,converged,t_converge")?;
+        for (i, s) in last.iter().enumerate() {
+            let (p, v) = to_actuator(&ws, s);
+            let conv = s.t_enter >= 0.0;
+            let t = if conv {
+                format!("{:.6e}", s.t_enter)
+            } else {
+                "nan".into()
+            };
+            writeln!(
+                w,
+                "{i},{:.9e},{:.9e},{:.9e},{:.6e},{:.6e},{:.6e},{},{t}",
+                p.x, p.y, p.z, v.x, v.y, v.z, conv as u8
+            )?;
+        }
+        Ok(())
+    })?;
+    // trajectories.csv (subsample)
+    write_atomic(&staged.file("trajectories.csv"), |w| {
+        writeln!(w, "robot,t,x,y,z,vx,vy,vz")?;
+        for (k, &i) in picks.iter().enumerate() {
+            for (f, t) in sub_frames.iter().zip(&frame_times) {
+                let (p, v) = to_actuator(&ws, &f[k]);
+                writeln!(
+                    w,
+                    "{i},{t:.6e},{:.9e},{:.9e},{:.9e},{:.6e},{:.6e},{:.6e}",
+                    p.x, p.y, p.z, v.x, v.y, v.z
+                )?;
+            }
+        }
+        Ok(())
+    })?;
+    // Figure.
+    let t_fig = Instant::now();
+    let paths: Vec<Vec<[f64; 2]>> = (0..picks.len())
+        .map(|k| sub_frames.iter().map(|f| [f[k].q.x, f[k].q.y]).collect())
+        .collect();
+    let pop0 = &spec.populations[0];
+    let mut evaluator = engines.evaluator(actuator)?;
+    let canvas = swarm_figure(
+        &mut evaluator,
+        actuator,
+        &ws,
+        pop0.model,
+        pop0.volume(),
+        cp.map(|c| c.plane_coords),
+        &paths,
+        &format!(
+            "{} robots, {:.2} s: paths of {} over the in-plane force",
+            n,
+            steps as f64 * sim.dt,
+            picks.len()
+        ),
+    )?;
+    let png = canvas.png_bytes().context("cannot encode the PNG")?;
+    write_atomic(&staged.file("trajectories.png"), |w| w.write_all(&png))?;
+    let fig_s = t_fig.elapsed().as_secs_f64();
+
+    let times = convergence_times(&last);
+    let converged = times.len();
+    let summary = serde_json::json!({
+        "robots": n,
+        "steps": steps,
+        "dt_s": sim.dt,
+        "duration_s": steps as f64 * sim.dt,
+        "tolerance_m": sim.tolerance,
+        "convergence_point_m": cp.map(|c| c.position.to_array()),
+        "convergence_point_plane_m": cp.map(|c| c.plane_coords),
+        "converged": converged,
+        "fraction_converged": converged as f64 / n as f64,
+        "t_converge_median_s": quantile(&times, 0.5),
+        "t_converge_p95_s": quantile(&times, 0.95),
+        "robot_steps_per_second": (n as f64 * steps as f64) / run_s,
+        "populations": spec.populations.iter().map(|p| serde_json::json!({
+            "name": p.name, "robots": p.starts.len(), "radius_m": p.radius,
+            "model": format!("{:?}", p.model),
+        })).collect::<Vec<_>>(),
+    });
+    write_atomic(&staged.file("summary.json"), |w| {
+        w.write_all(
+            serde_json::to_string_pretty(&summary)
+                .unwrap_or_default()
+                .as_bytes(),
+        )
+    })?;
+    let manifest = serde_json::json!({
+        "magswarm_version": env!("CARGO_PKG_VERSION"),
+        "command": std::env::args().collect::<Vec<_>>(),
+        "scene": scene.origin,
+        "scene_name": scene.name,
+        "backend": engines.engine.backend_name(),
+        "adapter": engines.engine.adapter(),
+        "precision": engines.engine.precision(),
+        "seed": sim.seed,
+        "frame": "actuator frame, SI units (m, m/s, s)",
+        "trajectories_bin": {
+            "dtype": "float32, little-endian",
+            "shape": [frame_times.len(), n, 6],
+            "fields": ["x", "y", "z", "vx", "vy", "vz"],
+            "frame_times_s": frame_times,
+        },
+        "files": staged.names().iter().chain(["manifest.json".to_string()].iter()).collect::<Vec<_>>(),
+        "timings_s": { "simulate": run_s, "figure": fig_s, "total": t_start.elapsed().as_secs_f64() },
+    });
+    staged.write_manifest(&manifest)?;
+    staged.commit()?;
+    eprintln!(
+        "swarm: {n} robots, {steps} steps on {} in {run_s:.2} s; {converged} converged ({:.1} %) -> {}",
+        engines.engine.backend_name(),
+        100.0 * converged as f64 / n as f64,
+        args.out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,457 @@
+//! Driver of the swarm kernels (shaders/swarm.wgsl with the field kernel of field.wgsl):
+//! every robot advanced by eq. 20 on the device, many steps per submission, with no readback
+//! between steps. Per step: reset the indirect arguments, plan the field work per group of 64
+//! robots and magnet, one indirect field dispatch per magnet and mode, then the step kernel.
+//!
+//! [`SwarmPipeline`] is compiled once per device; [`SwarmRun`] holds one swarm's buffers.
+
+use glam::DVec3;
+
+use super::device::GpuContext;
+use super::error::GpuError;
+use super::field::{compile, slice, storage_entry, uniform_entry, FieldPipeline, ALIGN, GROUP};
+use super::layout::{DispatchParams, GpuMagnet, GpuPopulation, SwarmParams};
+use super::readback::{buffer, dispatch_dims, read_staging};
+use super::shaders::swarm_source;
+use crate::physics::force::sphere_effective_susceptibility;
+use crate::physics::{Actuator, MagnetizationModel, MU0};
+use crate::swarm::model::{Boundary, Confinement, Dynamics};
+use crate::swarm::run::SwarmSetup;
+use crate::swarm::step::RobotState;
+
+/// The compiled swarm kernels and the field kernel they drive.
+pub struct SwarmPipeline {
+    reset: wgpu::ComputePipeline,
+    plan: wgpu::ComputePipeline,
+    step: wgpu::ComputePipeline,
+    layout: wgpu::BindGroupLayout,
+    field: FieldPipeline,
+}
+
+impl SwarmPipeline {
+    /// Compiles the kernels on `ctx`'s device.
+    pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
+        let read_only = [1u32, 9, 10];
+        let mut entries = vec![uniform_entry(0)];
+        for b in 1..=10u32 {
+            entries.push(storage_entry(b, read_only.contains(&b)));
+        }
+        let layout = ctx
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("swarm"),
+                entries: &entries,
+            });
+        let pl = ctx
+            .device
+            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("swarm"),
+                bind_group_layouts: &[Some(&layout)],
+                immediate_size: 0,
+            });
+        let src = swarm_source();
+        let make = |entry: &str| compile(ctx, "swarm", &src, entry, Some(&pl), &[]);
+        Ok(Self {
+            reset: make("reset_main")?,
+            plan: make("plan_main")?,
+            step: make("step_main")?,
+            layout,
+            field: FieldPipeline::new(ctx)?,
+        })
+    }
+}
+
+/// The float32 constants of one population.
+fn gpu_population(pc: &crate::swarm::step::PopConstants) -> GpuPopulation {
+    let (model, ms, chi, moment) = match pc.model {
+        MagnetizationModel::SaturatedAligned { ms } => (0.0, ms, 0.0, DVec3::ZERO),
+        MagnetizationModel::FixedMoment { moment } => (1.0, 0.0, 0.0, moment),
+        MagnetizationModel::LinearSoft { chi, ms } => (
+            2.0,
+            ms,
+            sphere_effective_susceptibility(chi) / MU0,
+            DVec3::ZERO,
+        ),
+    };
+    let f = |x: f64| x as f32;
+    GpuPopulation {
+        moment: [f(moment.x), f(moment.y), f(moment.z), model],
+        weight: [f(pc.weight.x), f(pc.weight.y), f(pc.weight.z), f(pc.radius)],
+        mag: [f(pc.volume), f(ms), f(chi), f(pc.inv_gamma)],
+        motion: [f(pc.decay), f(pc.relax), f(pc.sigma_v), f(pc.noise_a)],
+        noise: [f(pc.noise_b), 0.0, 0.0, 0.0],
+    }
+}
+
+/// Steps per submission: long enough to amortise a submit, short enough to keep the command
+/// buffer small and the progress bar moving.
+const STEPS_PER_SUBMIT: u32 = 64;
+
+/// One swarm's buffers on the device.
+pub struct SwarmRun {
+    n: usize,
+    n_magnets: usize,
+    steps_done: u64,
+    mag_uniform: wgpu::Buffer,
+    mag_storage: wgpu::Buffer,
+    args: wgpu::Buffer,
+    qpos: wgpu::Buffer,
+    qvel: wgpu::Buffer,
+    staging: wgpu::Buffer,
+    bind: wgpu::BindGroup,
+    field_binds: Vec<wgpu::BindGroup>,
+    robot_dims: (u32, u32),
+    plan_dims: (u32, u32),
+    reset_groups: u32,
+}
+
+fn f4(v: DVec3, w: f64) -> [f32; 4] {
+    [v.x as f32, v.y as f32, v.z as f32, w as f32]
+}
+
+fn magnet_bytes(actuator: &Actuator) -> (Vec<u8>, Vec<u8>) {
+    let mut uniform = vec![0u8; actuator.magnets.len() * ALIGN as usize];
+    let mut storage = Vec::new();
+    for (i, m) in actuator.magnets.iter().enumerate() {
+        let g = GpuMagnet::from_magnet(m);
+        let b = bytemuck::bytes_of(&g);
+        uniform[i * ALIGN as usize..i * ALIGN as usize + b.len()].copy_from_slice(b);
+        storage.extend_from_slice(b);
+    }
+    (uniform, storage)
+}
+
+impl SwarmRun {
+    /// Uploads the swarm of `setup` in the field of `actuator`.
+    pub fn new(
+        ctx: &GpuContext,
+        pipe: &SwarmPipeline,
+        actuator: &Actuator,
+        setup: &SwarmSetup,
+    ) -> Result<Self, GpuError> {
+        let n = setup.initial.len();
+        if n == 0 {
+            return Err(GpuError::Limits("the swarm has no robots".into()));
+        }
+        if actuator.magnets.is_empty() {
+            return Err(GpuError::Limits("the scene has no magnets".into()));
+        }
+        let field_bytes = n as u64 * 32;
+        if field_bytes > ctx.max_binding_bytes() {
+            return Err(GpuError::Limits(format!(
+                "{n} robots need a {field_bytes}-byte field buffer, over the device's {}-byte \
+                 binding limit ({} robots at most)",
+                ctx.max_binding_bytes(),
+                ctx.max_binding_bytes() / 32
+            )));
+        }
+        let n_mag = actuator.magnets.len();
+        let n_groups = n.div_ceil(GROUP);
+        let list_stride = n_groups.div_ceil(16) * 16; // 256-byte aligned lists
+        let ws = &setup.ctx.workspace;
+        let (slab, half_gap) = match ws.confinement {
+            Confinement::Plane => (false, 0.0),
+            Confinement::Slab { gap } => (true, 0.5 * gap),
+        };
+        let (circle, bound_xy) = match ws.boundary {
+            Boundary::Rectangle { size } => (false, [0.5 * size[0], 0.5 * size[1]]),
+            Boundary::Circle { radius } => (true, [radius, radius]),
+        };
+        let flags = slab as u32
+            | (circle as u32) << 1
+            | ((setup.ctx.dynamics == Dynamics::Overdamped) as u32) << 2
+            | (setup.ctx.brownian as u32) << 3
+            | (setup.ctx.cp.is_some() as u32) << 4;
+        let robot_dims = dispatch_dims(n_groups as u32);
+        let plan_dims = dispatch_dims(n_groups.div_ceil(GROUP) as u32);
+        let cp = setup.ctx.cp.unwrap_or(DVec3::ZERO);
+        let params = SwarmParams {
+            origin: f4(ws.plane.origin, 0.0),
+            eu: f4(ws.plane.u, 0.0),
+            ev: f4(ws.plane.v, 0.0),
+            en: f4(ws.plane.normal(), 0.0),
+            cp: f4(cp, setup.ctx.tolerance),
+            bound: [
+                bound_xy[0] as f32,
+                bound_xy[1] as f32,
+                ws.friction as f32,
+                half_gap as f32,
+            ],
+            n_robots: n as u32,
+            n_obstacles: ws.obstacles.len() as u32,
+            n_magnets: n_mag as u32,
+            flags,
+            seed_lo: setup.ctx.seed as u32,
+            seed_hi: (setup.ctx.seed >> 32) as u32,
+            groups_x: robot_dims.0,
+            list_stride: list_stride as u32,
+            dt: setup.ctx.dt as f32,
+            _pad: [0.0; 3],
+        };
+        let uni = wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST;
+        let sto = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
+        let params_buf = buffer(
+            ctx,
+            "swarm params",
+            std::mem::size_of::<SwarmParams>() as u64,
+            uni,
+        );
+        ctx.queue
+            .write_buffer(&params_buf, 0, bytemuck::bytes_of(&params));
+        let fparams = DispatchParams {
+            n_points: n as u32,
+            n_items: u32::MAX,
+            groups_x: 0,
+            _pad: 0,
+        };
+        let fparams_buf = buffer(ctx, "swarm field params", 16, uni);
+        ctx.queue
+            .write_buffer(&fparams_buf, 0, bytemuck::bytes_of(&fparams));
+        let (mu, ms) = magnet_bytes(actuator);
+        let mag_uniform = buffer(ctx, "swarm magnets (uniform)", mu.len() as u64, uni);
+        ctx.queue.write_buffer(&mag_uniform, 0, &mu);
+        let mag_storage = buffer(ctx, "swarm magnets", ms.len() as u64, sto);
+        ctx.queue.write_buffer(&mag_storage, 0, &ms);
+        let clock = buffer(ctx, "swarm clock", 16, sto);
+        ctx.queue
+            .write_buffer(&clock, 0, bytemuck::cast_slice(&[0u32; 4]));
+        let n_lists = 3 * n_mag;
+        let args = buffer(
+            ctx,
+            "swarm dispatch args",
+            n_lists as u64 * 12,
+            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT,
+        );
+        let items = buffer(
+            ctx,
+            "swarm work items",
+            (n_lists * list_stride) as u64 * 16,
+            wgpu::BufferUsages::STORAGE,
+        );
+        let io = sto | wgpu::BufferUsages::COPY_SRC;
+        let points = buffer(ctx, "swarm points", n as u64 * 16, io);
+        let qpos = buffer(ctx, "swarm positions", n as u64 * 16, io);
+        let qvel = buffer(ctx, "swarm velocities", n as u64 * 16, io);
+        let field = buffer(ctx, "swarm field", field_bytes, wgpu::BufferUsages::STORAGE);
+        let pops: Vec<GpuPopulation> = setup.pops.iter().map(gpu_population).collect();
+        let pops_buf = buffer(ctx, "swarm populations", (pops.len() * 80) as u64, sto);
+        ctx.queue
+            .write_buffer(&pops_buf, 0, bytemuck::cast_slice(&pops));
+        let posts: Vec<[f32; 4]> = ws
+            .obstacles
+            .iter()
+            .map(|o| [o.center[0] as f32, o.center[1] as f32, o.radius as f32, 0.0])
+            .collect();
+        let posts_buf = buffer(ctx, "swarm posts", (posts.len().max(1) * 16) as u64, sto);
+        if !posts.is_empty() {
+            ctx.queue
+                .write_buffer(&posts_buf, 0, bytemuck::cast_slice(&posts));
+        }
+        let staging = buffer(
+            ctx,
+            "swarm staging",
+            n as u64 * 32,
+            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        );
+        let bufs: [&wgpu::Buffer; 11] = [
+            &params_buf,
+            &mag_storage,
+            &clock,
+            &args,
+            &items,
+            &points,
+            &qpos,
+            &qvel,
+            &field,
+            &pops_buf,
+            &posts_buf,
+        ];
+        let entries: Vec<wgpu::BindGroupEntry> = bufs
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("swarm"),
+            layout: &pipe.layout,
+            entries: &entries,
+        });
+        let field_binds = (0..n_lists)
+            .map(|list| {
+                let m = list / 3;
+                ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("swarm field"),
+                    layout: &pipe.field.layout,
+                    entries: &[
+                        wgpu::BindGroupEntry {
+                            binding: 0,
+                            resource: fparams_buf.as_entire_binding(),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 1,
+                            resource: slice(
+                                &mag_uniform,
+                                m as u64 * ALIGN,
+                                std::mem::size_of::<GpuMagnet>() as u64,
+                            ),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 2,
+                            resource: slice(
+                                &items,
+                                (list * list_stride) as u64 * 16,
+                                list_stride as u64 * 16,
+                            ),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 3,
+                            resource: points.as_entire_binding(),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 4,
+                            resource: field.as_entire_binding(),
+                        },
+                    ],
+                })
+            })
+            .collect();
+        let run = Self {
+            n,
+            n_magnets: n_mag,
+            steps_done: 0,
+            mag_uniform,
+            mag_storage,
+            args,
+            qpos,
+            qvel,
+            staging,
+            bind,
+            field_binds,
+            robot_dims,
+            plan_dims,
+            reset_groups: (n_lists as u32).div_ceil(GROUP as u32),
+        };
+        run.upload(ctx, setup, &points);
+        Ok(run)
+    }
+
+    fn upload(&self, ctx: &GpuContext, setup: &SwarmSetup, points: &wgpu::Buffer) {
+        let ws = &setup.ctx.workspace;
+        let mut pts = Vec::with_capacity(self.n);
+        let mut qp = Vec::with_capacity(self.n);
+        let mut qv = Vec::with_capacity(self.n);
+        for (s, &pop) in setup.initial.iter().zip(&setup.pop_of) {
+            pts.push(f4(ws.from_plane(s.q), pop as f64));
+            qp.push(f4(s.q, pop as f64));
+            qv.push(f4(s.vel, s.t_enter));
+        }
+        ctx.queue
+            .write_buffer(points, 0, bytemuck::cast_slice(&pts));
+        ctx.queue
+            .write_buffer(&self.qpos, 0, bytemuck::cast_slice(&qp));
+        ctx.queue
+            .write_buffer(&self.qvel, 0, bytemuck::cast_slice(&qv));
+    }
+
+    /// Robots.
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// Whether the swarm is empty (never: `new` refuses that).
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// Steps taken so far.
+    pub fn steps_done(&self) -> u64 {
+        self.steps_done
+    }
+
+    /// Replaces the magnets' poses (same number of magnets); the next step reads them.
+    pub fn set_actuator(&self, ctx: &GpuContext, actuator: &Actuator) -> Result<(), GpuError> {
+        if actuator.magnets.len() != self.n_magnets {
+            return Err(GpuError::Limits(format!(
+                "the swarm was built for {} magnets, not {}",
+                self.n_magnets,
+                actuator.magnets.len()
+            )));
+        }
+        let (mu, ms) = magnet_bytes(actuator);
+        ctx.queue.write_buffer(&self.mag_uniform, 0, &mu);
+        ctx.queue.write_buffer(&self.mag_storage, 0, &ms);
+        Ok(())
+    }
+
+    /// Advances every robot by `steps` steps, submitting in batches; waits for the device.
+    pub fn advance(
+        &mut self,
+        ctx: &GpuContext,
+        pipe: &SwarmPipeline,
+        steps: u64,
+    ) -> Result<(), GpuError> {
+        let mut left = steps;
+        while left > 0 {
+            let batch = left.min(STEPS_PER_SUBMIT as u64) as u32;
+            let mut enc = ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("swarm"),
+                });
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("swarm steps"),
+                    timestamp_writes: None,
+                });
+                for _ in 0..batch {
+                    pass.set_bind_group(0, &self.bind, &[]);
+                    pass.set_pipeline(&pipe.reset);
+                    pass.dispatch_workgroups(self.reset_groups, 1, 1);
+                    pass.set_pipeline(&pipe.plan);
+                    pass.dispatch_workgroups(self.plan_dims.0, self.plan_dims.1, 1);
+                    for (list, bind) in self.field_binds.iter().enumerate() {
+                        pass.set_pipeline(&pipe.field.pipelines[list % 3]);
+                        pass.set_bind_group(0, bind, &[]);
+                        pass.dispatch_workgroups_indirect(&self.args, list as u64 * 12);
+                    }
+                    pass.set_bind_group(0, &self.bind, &[]);
+                    pass.set_pipeline(&pipe.step);
+                    pass.dispatch_workgroups(self.robot_dims.0, self.robot_dims.1, 1);
+                }
+            }
+            ctx.queue.submit([enc.finish()]);
+            ctx.wait()?;
+            left -= batch as u64;
+            self.steps_done += batch as u64;
+        }
+        Ok(())
+    }
+
+    /// The robots' current states (float32 on the device, widened).
+    pub fn read_states(&self, ctx: &GpuContext) -> Result<Vec<RobotState>, GpuError> {
+        let bytes = self.n as u64 * 16;
+        let mut enc = ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("swarm readback"),
+            });
+        enc.copy_buffer_to_buffer(&self.qpos, 0, &self.staging, 0, bytes);
+        enc.copy_buffer_to_buffer(&self.qvel, 0, &self.staging, bytes, bytes);
+        ctx.queue.submit([enc.finish()]);
+        let mut flat: Vec<[f32; 4]> = Vec::new();
+        read_staging(ctx, &self.staging, 2 * bytes, &mut flat)?;
+        let (qp, qv) = flat.split_at(self.n);
+        Ok(qp
+            .iter()
+            .zip(qv)
+            .map(|(p, v)| RobotState {
+                q: DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64),
+                vel: DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64),
+                t_enter: v[3] as f64,
+            })
+            .collect())
+    }
+}

@@ -1,0 +1,345 @@
+//! One time step of eq. 20 for one robot, in f64: the CPU twin of `step_main` in
+//! shaders/swarm.wgsl, step for step.
+//!
+//! State lives in plane coordinates (u, v, w; w along the normal) so that walls are exact.
+//! Over a step the force F is held at its value at the start (one field evaluation per step),
+//! and the drag is integrated exactly (exponential integrator): with vT = F / gamma and
+//! e = exp(-dt / tau),
+//!   v' = vT + (v - vT) e,      x' = x + vT dt + (v - vT) tau (1 - e).
+//! This is exact for a constant force at any dt / tau (the terminal-velocity test) and stable
+//! for all dt; its error for a force that varies along the path is first order in dt.
+//! The overdamped mode is the limit tau -> 0: v = F / gamma, x' = x + v dt.
+//! Brownian motion adds the exact Ornstein-Uhlenbeck increments of (x, v) over the step
+//! (variances below), so the mean-square displacement is right for any dt / tau.
+//!
+//! Contacts are inelastic: a robot that reaches a wall, the boundary or a post keeps only the
+//! velocity along it. Friction: where a wall takes a normal force N (in-plane confinement
+//! takes the whole normal component of F; a slab wall the part pushing into it), the in-plane
+//! driving force is reduced by mu N and vanishes when it is smaller (Coulomb, quasi-static:
+//! the drag makes the robot's velocity follow the net force within tau).
+
+use glam::DVec3;
+
+use super::model::{
+    Boundary, Confinement, Drag, Dynamics, Medium, Obstacle, Population, Simulation, Workspace,
+    BOLTZMANN,
+};
+use super::noise::normal_pair;
+use crate::physics::{force, FieldSample, MagnetizationModel};
+
+/// One robot's state, in plane coordinates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotState {
+    /// Position (u, v, w), m.
+    pub q: DVec3,
+    /// Velocity (du/dt, dv/dt, dw/dt), m/s.
+    pub vel: DVec3,
+    /// Time at which the robot last came within the tolerance of the convergence point and
+    /// has stayed since, s; negative while outside.
+    pub t_enter: f64,
+}
+
+/// Per-population constants for a given time step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PopConstants {
+    /// Magnetisation model.
+    pub model: MagnetizationModel,
+    /// Volume, m^3.
+    pub volume: f64,
+    /// Radius, m.
+    pub radius: f64,
+    /// 1 / gamma, m/(N s).
+    pub inv_gamma: f64,
+    /// exp(-dt / tau).
+    pub decay: f64,
+    /// tau (1 - exp(-dt / tau)), s.
+    pub relax: f64,
+    /// Gravity plus buoyancy, (rho_p - rho_f) V g, actuator frame, N (zero when off).
+    pub weight: DVec3,
+    /// Brownian velocity increment's standard deviation, m/s (inertial).
+    pub sigma_v: f64,
+    /// Position increment = `noise_a` xi1 + `noise_b` xi2, m (inertial: correlated with the
+    /// velocity's xi1; overdamped: `noise_a` = sqrt(2 D dt), `noise_b` = 0).
+    pub noise_a: f64,
+    /// See `noise_a`.
+    pub noise_b: f64,
+}
+
+/// `2x - 3 + 4 e^-x - e^-2x`, with its series below x = 1e-3 (the closed form cancels there).
+fn ou_position_factor(x: f64) -> f64 {
+    if x < 1e-3 {
+        x.powi(3) * (2.0 / 3.0 - 0.5 * x + 7.0 / 30.0 * x * x)
+    } else {
+        2.0 * x - 3.0 + 4.0 * (-x).exp() - (-2.0 * x).exp()
+    }
+}
+
+impl PopConstants {
+    /// Constants of `pop` in `medium` for the settings `sim`.
+    pub fn new(pop: &Population, medium: &Medium, sim: &Simulation) -> Self {
+        let drag = Drag::new(pop, medium);
+        let h = sim.dt;
+        let x = h / drag.tau;
+        let decay = (-x).exp();
+        let one_minus = -(-x).exp_m1();
+        let weight = if sim.gravity {
+            (pop.density - medium.density) * pop.volume() * sim.gravity_vector
+        } else {
+            DVec3::ZERO
+        };
+        let (sigma_v, noise_a, noise_b) = if !sim.brownian {
+            (0.0, 0.0, 0.0)
+        } else if sim.dynamics == Dynamics::Overdamped {
+            (0.0, (2.0 * drag.diffusion * h).sqrt(), 0.0)
+        } else {
+            let kt_m = BOLTZMANN * medium.temperature / pop.mass();
+            let var_v = kt_m * one_minus * (1.0 + decay);
+            let cov = kt_m * drag.tau * one_minus * one_minus;
+            let var_x = kt_m * drag.tau * drag.tau * ou_position_factor(x);
+            let sv = var_v.sqrt();
+            let a = if sv > 0.0 { cov / sv } else { 0.0 };
+            (sv, a, (var_x - a * a).max(0.0).sqrt())
+        };
+        Self {
+            model: pop.model,
+            volume: pop.volume(),
+            radius: pop.radius,
+            inv_gamma: 1.0 / drag.gamma,
+            decay,
+            relax: drag.tau * one_minus,
+            weight,
+            sigma_v,
+            noise_a,
+            noise_b,
+        }
+    }
+}
+
+/// Settings shared by all robots of a step.
+#[derive(Debug, Clone)]
+pub struct StepContext {
+    /// The workspace.
+    pub workspace: Workspace,
+    /// Convergence point in plane coordinates (None: no point in the workspace).
+    pub cp: Option<DVec3>,
+    /// Convergence radius, m.
+    pub tolerance: f64,
+    /// Time step, s.
+    pub dt: f64,
+    /// Equations of motion.
+    pub dynamics: Dynamics,
+    /// Brownian kicks on.
+    pub brownian: bool,
+    /// Seed of the kicks.
+    pub seed: u64,
+}
+
+/// Passes of the push-out loop in [`collide_posts`] (the same in shaders/swarm.wgsl).
+pub const PUSH_OUT_PASSES: usize = 4;
+
+/// Resolves a move from `p0` to `p1` (plane coordinates u, v) against the posts: the first
+/// contact stops the normal part of the rest of the move (it slides along the post), and a
+/// final pass pushes out any centre left inside a post (rounding, or a neighbouring post).
+/// Returns the new position and velocity.
+pub fn collide_posts(
+    p0: [f64; 2],
+    mut p1: [f64; 2],
+    mut vel: [f64; 2],
+    posts: &[Obstacle],
+    r: f64,
+) -> ([f64; 2], [f64; 2]) {
+    let mut start = p0;
+    for o in posts {
+        let rr = o.radius + r;
+        let rel = [start[0] - o.center[0], start[1] - o.center[1]];
+        let d = [p1[0] - start[0], p1[1] - start[1]];
+        let c0 = rel[0] * rel[0] + rel[1] * rel[1] - rr * rr;
+        let a = d[0] * d[0] + d[1] * d[1];
+        let b = rel[0] * d[0] + rel[1] * d[1];
+        let disc = b * b - a * c0;
+        if c0 < 0.0 || a <= 0.0 || b >= 0.0 || disc < 0.0 {
+            continue;
+        }
+        let t = (-b - disc.sqrt()) / a;
+        if t > 1.0 {
+            continue;
+        }
+        let contact = [start[0] + t * d[0], start[1] + t * d[1]];
+        let n = [
+            (contact[0] - o.center[0]) / rr,
+            (contact[1] - o.center[1]) / rr,
+        ];
+        let mut rest = [(1.0 - t) * d[0], (1.0 - t) * d[1]];
+        let rn = rest[0] * n[0] + rest[1] * n[1];
+        if rn < 0.0 {
+            rest = [rest[0] - rn * n[0], rest[1] - rn * n[1]];
+        }
+        p1 = [contact[0] + rest[0], contact[1] + rest[1]];
+        let vn = vel[0] * n[0] + vel[1] * n[1];
+        if vn < 0.0 {
+            vel = [vel[0] - vn * n[0], vel[1] - vn * n[1]];
+        }
+        start = contact;
+    }
+    // Pushing out of one post can push into a neighbour (a notch between two posts): a few
+    // passes settle it.
+    for _ in 0..PUSH_OUT_PASSES {
+        let mut moved = false;
+        for o in posts {
+            let rr = o.radius + r;
+            let rel = [p1[0] - o.center[0], p1[1] - o.center[1]];
+            let dist = (rel[0] * rel[0] + rel[1] * rel[1]).sqrt();
+            if dist < rr && dist > 0.0 {
+                let n = [rel[0] / dist, rel[1] / dist];
+                p1 = [o.center[0] + rr * n[0], o.center[1] + rr * n[1]];
+                let vn = vel[0] * n[0] + vel[1] * n[1];
+                if vn < 0.0 {
+                    vel = [vel[0] - vn * n[0], vel[1] - vn * n[1]];
+                }
+                moved = true;
+            }
+        }
+        if !moved {
+            break;
+        }
+    }
+    (p1, vel)
+}
+
+/// Whether a robot of radius `r` at (u, v) overlaps a post.
+pub fn inside_any_post(p: [f64; 2], posts: &[Obstacle], r: f64) -> bool {
+    posts.iter().any(|o| {
+        let (du, dv) = (p[0] - o.center[0], p[1] - o.center[1]);
+        let rr = o.radius + r;
+        du * du + dv * dv < rr * rr
+    })
+}
+
+/// Clamps (u, v) into the boundary for a robot of radius `r`, removing the outward velocity.
+pub fn clamp_boundary(
+    b: &Boundary,
+    mut p: [f64; 2],
+    mut vel: [f64; 2],
+    r: f64,
+) -> ([f64; 2], [f64; 2]) {
+    match *b {
+        Boundary::Rectangle { size } => {
+            for k in 0..2 {
+                let m = 0.5 * size[k] - r;
+                if p[k] > m {
+                    p[k] = m;
+                    vel[k] = vel[k].min(0.0);
+                } else if p[k] < -m {
+                    p[k] = -m;
+                    vel[k] = vel[k].max(0.0);
+                }
+            }
+        }
+        Boundary::Circle { radius } => {
+            let m = radius - r;
+            let rho = (p[0] * p[0] + p[1] * p[1]).sqrt();
+            if rho > m {
+                let n = [p[0] / rho, p[1] / rho];
+                p = [m * n[0], m * n[1]];
+                let vn = vel[0] * n[0] + vel[1] * n[1];
+                if vn > 0.0 {
+                    vel = [vel[0] - vn * n[0], vel[1] - vn * n[1]];
+                }
+            }
+        }
+    }
+    (p, vel)
+}
+
+/// Advances `s` (robot `robot`) by one step `step` (0-based) in the field `field` at its
+/// position; the time after the step is `(step + 1) dt`.
+pub fn step_robot(
+    ctx: &StepContext,
+    pc: &PopConstants,
+    field: &FieldSample,
+    s: &mut RobotState,
+    robot: u32,
+    step: u32,
+) {
+    let ws = &ctx.workspace;
+    let (eu, ev, en) = (ws.plane.u, ws.plane.v, ws.plane.normal());
+    let f = force(&pc.model, pc.volume, field) + pc.weight;
+    let mut fq = DVec3::new(f.dot(eu), f.dot(ev), f.dot(en));
+    let [lo, hi] = ws.w_limits(pc.radius);
+    let slab = matches!(ws.confinement, Confinement::Slab { .. });
+    // Normal force taken by a wall.
+    let mut normal = 0.0;
+    if !slab {
+        normal = fq.z.abs();
+        fq.z = 0.0;
+    } else if s.q.z <= lo && fq.z < 0.0 {
+        normal = -fq.z;
+        fq.z = 0.0;
+    } else if s.q.z >= hi && fq.z > 0.0 {
+        normal = fq.z;
+        fq.z = 0.0;
+    }
+    if ws.friction > 0.0 && normal > 0.0 {
+        let ft = (fq.x * fq.x + fq.y * fq.y).sqrt();
+        let keep = if ft > 0.0 {
+            (1.0 - ws.friction * normal / ft).max(0.0)
+        } else {
+            0.0
+        };
+        fq.x *= keep;
+        fq.y *= keep;
+    }
+    let vt = fq * pc.inv_gamma;
+    let h = ctx.dt;
+    let (mut q, mut vel) = match ctx.dynamics {
+        Dynamics::Inertial => (
+            s.q + vt * h + (s.vel - vt) * pc.relax,
+            vt + (s.vel - vt) * pc.decay,
+        ),
+        Dynamics::Overdamped => (s.q + vt * h, vt),
+    };
+    if ctx.brownian {
+        let [n0, n1] = normal_pair(ctx.seed, robot, step, 0);
+        let [n2, n3] = normal_pair(ctx.seed, robot, step, 1);
+        let [n4, n5] = normal_pair(ctx.seed, robot, step, 2);
+        let xi1 = DVec3::new(n0, n2, n4);
+        let xi2 = DVec3::new(n1, n3, n5);
+        q += pc.noise_a * xi1 + pc.noise_b * xi2;
+        if ctx.dynamics == Dynamics::Inertial {
+            vel += pc.sigma_v * xi1;
+        }
+    }
+    if !slab {
+        q.z = 0.0;
+        vel.z = 0.0;
+    } else if q.z < lo {
+        q.z = lo;
+        vel.z = vel.z.max(0.0);
+    } else if q.z > hi {
+        q.z = hi;
+        vel.z = vel.z.min(0.0);
+    }
+    let (p2, v2) = collide_posts(
+        [s.q.x, s.q.y],
+        [q.x, q.y],
+        [vel.x, vel.y],
+        &ws.obstacles,
+        pc.radius,
+    );
+    let (mut p2, mut v2) = clamp_boundary(&ws.boundary, p2, v2, pc.radius);
+    // A robot still overlapping a post (a notch the push-out did not settle, or a post at
+    // the boundary) stays where it was, at rest: the previous position was valid.
+    if inside_any_post(p2, &ws.obstacles, pc.radius) {
+        p2 = [s.q.x, s.q.y];
+        v2 = [0.0, 0.0];
+    }
+    s.q = DVec3::new(p2[0], p2[1], q.z);
+    s.vel = DVec3::new(v2[0], v2[1], vel.z);
+    let t_new = (step as f64 + 1.0) * h;
+    let inside = ctx.cp.is_some_and(|cp| (s.q - cp).length() < ctx.tolerance);
+    if !inside {
+        s.t_enter = -1.0;
+    } else if s.t_enter < 0.0 {
+        s.t_enter = t_new;
+    }
+}

@@ -1,0 +1,105 @@
+//! Runs a swarm on either engine (the f64 CPU path or the float32 GPU kernels) and hands the
+//! recorded frames to the caller: the one loop behind `magswarm swarm`, `basin` and
+//! `bench swarm`.
+
+use crate::gpu::swarm::{SwarmPipeline, SwarmRun};
+use crate::gpu::{GpuContext, GpuError};
+use crate::physics::Actuator;
+use crate::swarm::run::{CpuSwarm, SwarmSetup};
+use crate::swarm::step::RobotState;
+
+/// Where the robots are advanced.
+pub enum SwarmEngine<'a> {
+    /// f64 on all CPU cores.
+    Cpu(Box<CpuSwarm>),
+    /// float32 on the device.
+    Gpu {
+        /// Device.
+        ctx: &'a GpuContext,
+        /// Kernels.
+        pipeline: &'a SwarmPipeline,
+        /// Buffers.
+        run: Box<SwarmRun>,
+    },
+}
+
+impl<'a> SwarmEngine<'a> {
+    /// The CPU engine at `setup`'s initial state.
+    pub fn cpu(setup: &SwarmSetup) -> Self {
+        Self::Cpu(Box::new(CpuSwarm::new(setup)))
+    }
+
+    /// The GPU engine at `setup`'s initial state.
+    pub fn gpu(
+        ctx: &'a GpuContext,
+        pipeline: &'a SwarmPipeline,
+        actuator: &Actuator,
+        setup: &SwarmSetup,
+    ) -> Result<Self, GpuError> {
+        Ok(Self::Gpu {
+            ctx,
+            pipeline,
+            run: Box::new(SwarmRun::new(ctx, pipeline, actuator, setup)?),
+        })
+    }
+
+    /// Advances by `steps` steps.
+    pub fn advance(
+        &mut self,
+        actuator: &Actuator,
+        setup: &SwarmSetup,
+        steps: u64,
+    ) -> Result<(), GpuError> {
+        match self {
+            Self::Cpu(c) => {
+                c.advance(actuator, setup, steps);
+                Ok(())
+            }
+            Self::Gpu { ctx, pipeline, run } => run.advance(ctx, pipeline, steps),
+        }
+    }
+
+    /// Current states.
+    pub fn states(&self) -> Result<Vec<RobotState>, GpuError> {
+        match self {
+            Self::Cpu(c) => Ok(c.states.clone()),
+            Self::Gpu { ctx, run, .. } => run.read_states(ctx),
+        }
+    }
+}
+
+/// Runs `total_steps` steps, calling `frame(step, states)` at step 0, every `frame_every`
+/// steps and at the end, and `progress(done, total)` after each batch.
+pub fn simulate(
+    engine: &mut SwarmEngine,
+    actuator: &Actuator,
+    setup: &SwarmSetup,
+    total_steps: u64,
+    frame_every: u64,
+    frame: &mut dyn FnMut(u64, &[RobotState]) -> std::io::Result<()>,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<Vec<RobotState>, SimulateError> {
+    let mut done = 0u64;
+    let mut states = engine.states()?;
+    frame(0, &states)?;
+    while done < total_steps {
+        let n = frame_every.min(total_steps - done);
+        engine.advance(actuator, setup, n)?;
+        done += n;
+        states = engine.states()?;
+        frame(done, &states)?;
+        progress(done, total_steps);
+    }
+    Ok(states)
+}
+
+/// Why a simulation stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum SimulateError {
+    /// The device failed.
+    #[error(transparent)]
+    Gpu(#[from] GpuError),
+    /// A frame could not be written.
+    #[error("cannot write a frame: {0}")]
+    Io(#[from] std::io::Error),
+}

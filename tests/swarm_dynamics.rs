@@ -1,0 +1,465 @@
+//! Swarm dynamics (eq. 20) against closed-form limits and physical invariants, on the f64 CPU
+//! engine and on the GPU kernels (skipped loudly without an adapter; required in CI):
+//! terminal velocity for dt from tau/100 to 100 tau, rest at the convergence point, the
+//! Brownian mean-square displacement, contacts, determinism, and trajectories against an
+//! independent adaptive Dormand-Prince reference.
+
+mod common;
+
+use glam::{DVec2, DVec3};
+
+use magswarm::gpu::swarm::SwarmPipeline;
+use magswarm::gpu::GpuContext;
+use magswarm::scene::Scene;
+use magswarm::swarm::model::{Drag, Dynamics, Population, SwarmSpec};
+use magswarm::swarm::reference::reference_trajectory;
+use magswarm::swarm::run::{workspace_convergence_point, SwarmSetup};
+use magswarm::swarm::step::RobotState;
+use magswarm::swarm_sim::{simulate, SwarmEngine};
+
+/// A scene whose only magnet is a 1 mm cube 10 m away (|B| ~ 1e-13 T at the robots: a
+/// field-free workspace), a 10 km disc in the xz-plane, and `sim` as the [simulation] body.
+fn far_scene(robot: &str, sim: &str) -> Scene {
+    let text = format!(
+        r#"
+[[actuator.magnet]]
+dimension = [0.001, 0.001, 0.001]
+polarization = [0.0, 0.0, 1.0]
+position = [10.0, 0.0, 0.0]
+
+[[robots]]
+{robot}
+positions = [[0.0, 0.0, 0.0]]
+
+[workspace]
+origin = [0.0, 0.0, 0.0]
+normal = [0.0, -1.0, 0.0]
+boundary = {{ shape = "circle", radius = 1.0e4 }}
+
+[simulation]
+{sim}
+"#
+    );
+    Scene::from_toml_str(&text, "test").unwrap_or_else(|e| panic!("{e}"))
+}
+
+const ROBOT_250: &str = r#"radius = 250e-6
+density = 7500.0
+model = "saturated"
+ms = 1.0e6"#;
+
+fn with_starts(spec: &SwarmSpec, starts: Vec<DVec3>) -> Population {
+    Population {
+        starts,
+        ..spec.populations[0].clone()
+    }
+}
+
+fn run(engine: &mut SwarmEngine, scene: &Scene, setup: &SwarmSetup, steps: u64) -> Vec<RobotState> {
+    simulate(
+        engine,
+        &scene.actuator,
+        setup,
+        steps,
+        steps,
+        &mut |_, _| Ok(()),
+        &mut |_, _| {},
+    )
+    .unwrap()
+}
+
+/// Runs on the CPU, and on the GPU when there is one.
+fn engines<'a>(
+    gpu: &'a Option<(GpuContext, SwarmPipeline)>,
+    scene: &Scene,
+    setup: &SwarmSetup,
+) -> Vec<(&'static str, SwarmEngine<'a>)> {
+    let mut v = vec![("cpu", SwarmEngine::cpu(setup))];
+    if let Some((ctx, pipe)) = gpu {
+        v.push((
+            "gpu",
+            SwarmEngine::gpu(ctx, pipe, &scene.actuator, setup).unwrap(),
+        ));
+    }
+    v
+}
+
+fn device(test: &str) -> Option<(GpuContext, SwarmPipeline)> {
+    common::gpu(test).map(|ctx| {
+        let pipe = SwarmPipeline::new(&ctx).unwrap();
+        (ctx, pipe)
+    })
+}
+
+#[test]
+fn constant_force_reaches_terminal_velocity_for_any_step() {
+    let gpu = device("constant_force_reaches_terminal_velocity_for_any_step");
+    // Gravity along +z = the plane's v axis: a constant in-plane force.
+    for dynamics in ["inertial", "overdamped"] {
+        for ratio in [0.01, 0.1, 1.0, 10.0, 100.0] {
+            let probe = far_scene(ROBOT_250, "gravity = true");
+            let spec = probe.swarm.as_ref().unwrap();
+            let drag = Drag::new(&spec.populations[0], &spec.medium);
+            let dt = ratio * drag.tau;
+            let steps = 50u64;
+            let scene = far_scene(
+                ROBOT_250,
+                &format!(
+                    "gravity = true\ndt = {dt:e}\nduration = {:e}\ndynamics = \"{dynamics}\"",
+                    dt * steps as f64
+                ),
+            );
+            let spec = scene.swarm.as_ref().unwrap();
+            let pop = &spec.populations[0];
+            let weight = (pop.density - spec.medium.density) * pop.volume() * 9.80665;
+            let vt = weight / drag.gamma;
+            let t = dt * steps as f64;
+            let (v_exact, x_exact) = if dynamics == "inertial" {
+                let e = (-t / drag.tau).exp();
+                (vt * (1.0 - e), vt * (t - drag.tau * (1.0 - e)))
+            } else {
+                (vt, vt * t)
+            };
+            let setup = SwarmSetup::new(spec, None);
+            for (name, mut engine) in engines(&gpu, &scene, &setup) {
+                let s = run(&mut engine, &scene, &setup, steps)[0];
+                // f64: exact up to rounding (1e-9); float32: rounding of 50 updates (1e-5).
+                let tol = if name == "cpu" { 1e-9 } else { 1e-5 };
+                let ev = (s.vel.y - v_exact).abs() / vt;
+                let ex = (s.q.y - x_exact).abs() / x_exact.abs();
+                assert!(
+                    ev < tol && ex < tol && s.q.x.abs() < 1e-9 * x_exact && s.q.z == 0.0,
+                    "{name} {dynamics} dt/tau = {ratio}: v {} vs {v_exact} ({ev:e}), x {} vs {x_exact} ({ex:e})",
+                    s.vel.y,
+                    s.q.y
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn robot_at_the_convergence_point_stays_there() {
+    let gpu = device("robot_at_the_convergence_point_stays_there");
+    let scene = Scene::default_scene();
+    let spec = scene.swarm.clone().unwrap();
+    let cp = workspace_convergence_point(&scene.actuator, &spec.workspace).unwrap();
+    let pop = with_starts(&spec, vec![cp.position]);
+    let setup = SwarmSetup::with_populations(&spec, &[pop], Some(cp.position));
+    for (name, mut engine) in engines(&gpu, &scene, &setup) {
+        let s = run(&mut engine, &scene, &setup, 5000)[0];
+        let moved = (s.q - setup.initial[0].q).length();
+        // f64: the Newton residual of the point (~1e-12 T/m) moves it by nothing measurable.
+        // float32: the field's relative error (<= 1.4e-5 of |J| at 2-5 sizes, gpu_field)
+        // shifts the equilibrium by at most ~40 um (1.4e-5 * 0.2 T/m / 0.0745 T/m^2); 20 um
+        // keeps it well inside the 100 um tolerance.
+        let tol = if name == "cpu" { 1e-9 } else { 20e-6 };
+        eprintln!("{name}: moved {moved:.3e} m in 5 s");
+        assert!(moved < tol, "{name}: moved {moved:e} m");
+        assert_eq!(s.t_enter, 0.0, "{name}: left the tolerance ball");
+    }
+}
+
+#[test]
+fn brownian_mean_square_displacement_matches_4dt() {
+    let gpu = device("brownian_mean_square_displacement_matches_4dt");
+    // A 1 um robot: tau ~ 1 us, D ~ 1.2e-13 m^2/s.
+    let robot = "radius = 1e-6\ndensity = 7500.0\nmodel = \"saturated\"\nms = 1.0e6";
+    for dynamics in ["inertial", "overdamped"] {
+        for ratio in [0.1, 10.0] {
+            let probe = far_scene(robot, "brownian = true");
+            let spec0 = probe.swarm.as_ref().unwrap();
+            let drag = Drag::new(&spec0.populations[0], &spec0.medium);
+            let dt = ratio * drag.tau;
+            let steps = (200.0 / ratio).round() as u64 + 20;
+            let scene = far_scene(
+                robot,
+                &format!(
+                    "brownian = true\nseed = 11\ndt = {dt:e}\nduration = {:e}\ndynamics = \"{dynamics}\"",
+                    dt * steps as f64
+                ),
+            );
+            let spec = scene.swarm.as_ref().unwrap();
+            let n = 4000;
+            let pop = with_starts(spec, vec![DVec3::ZERO; n]);
+            let setup = SwarmSetup::with_populations(spec, &[pop], None);
+            let t = dt * steps as f64;
+            let d = drag.diffusion;
+            let x = t / drag.tau;
+            // Per axis, from rest: 2 D t - D tau (3 - 4 e^-x + e^-2x); overdamped: 2 D t.
+            let per_axis = if dynamics == "inertial" {
+                2.0 * d * t - d * drag.tau * (3.0 - 4.0 * (-x).exp() + (-2.0 * x).exp())
+            } else {
+                2.0 * d * t
+            };
+            let expected = 2.0 * per_axis;
+            for (name, mut engine) in engines(&gpu, &scene, &setup) {
+                let states = run(&mut engine, &scene, &setup, steps);
+                let msd = states.iter().map(|s| s.q.length_squared()).sum::<f64>() / n as f64;
+                // |dx|^2 of a 2D Gaussian is exponential: standard error = MSD / sqrt(n).
+                let se = expected / (n as f64).sqrt();
+                eprintln!(
+                    "{name} {dynamics} dt/tau = {ratio}: MSD {msd:.4e}, 4Dt-corrected {expected:.4e}, {:.2} SE",
+                    (msd - expected) / se
+                );
+                assert!(
+                    (msd - expected).abs() < 4.0 * se,
+                    "{name} {dynamics} dt/tau = {ratio}: MSD {msd:e} vs {expected:e} (SE {se:e})"
+                );
+                assert!(states.iter().all(|s| s.q.z == 0.0));
+            }
+        }
+    }
+}
+
+fn obstacle_scene(dt: f64) -> Scene {
+    let mut posts = String::new();
+    let mut rng = common::Rng::seeded(5);
+    // 30 posts that do not overlap each other (gaps may be narrower than a robot).
+    let mut placed: Vec<(f64, f64, f64)> = Vec::new();
+    while placed.len() < 30 {
+        let c = (
+            rng.uniform(-0.007, 0.007),
+            rng.uniform(-0.007, 0.007),
+            rng.uniform(2e-4, 8e-4),
+        );
+        if placed
+            .iter()
+            .all(|o| (o.0 - c.0).hypot(o.1 - c.1) > o.2 + c.2)
+        {
+            placed.push(c);
+        }
+    }
+    for (u, v, r) in placed {
+        posts.push_str(&format!(
+            "[[workspace.obstacle]]\ncenter = [{u:.6}, {v:.6}]\nradius = {r:.6e}\n"
+        ));
+    }
+    let mut text = magswarm::scene::DEFAULT_SCENE_TOML.to_string();
+    text = text.replace(
+        "boundary = { shape = \"rectangle\", size = [0.03, 0.02] }",
+        "boundary = { shape = \"circle\", radius = 0.009 }",
+    );
+    text = text.replace(
+        "random = { u = [-0.0145, 0.0145], v = [-0.0095, 0.0095] }",
+        "random = { u = [-0.008, 0.008], v = [-0.008, 0.008] }",
+    );
+    text = text.replace("count = 200", "count = 400");
+    text = text.replace("friction = 0.0", &format!("friction = 0.2\n{posts}"));
+    text = text.replace("dt = 1e-3 ", &format!("dt = {dt:e} "));
+    Scene::from_toml_str(&text, "obstacles").unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn contacts_keep_robots_inside_the_boundary_and_outside_posts() {
+    let gpu = device("contacts_keep_robots_inside_the_boundary_and_outside_posts");
+    for dt in [1e-3, 2e-2] {
+        let scene = obstacle_scene(dt);
+        let spec = scene.swarm.clone().unwrap();
+        let ws = spec.workspace.clone();
+        let cp = workspace_convergence_point(&scene.actuator, &ws).map(|c| c.position);
+        let setup = SwarmSetup::new(&spec, cp);
+        let r = spec.populations[0].radius;
+        for (name, mut engine) in engines(&gpu, &scene, &setup) {
+            // Relative slack: float32 rounding of positions ~1e-2 m (1e-9 m) on the GPU.
+            let slack = if name == "cpu" { 1e-12 } else { 2e-9 };
+            let mut worst_post = f64::INFINITY;
+            let mut check = |step: u64, states: &[RobotState]| -> std::io::Result<()> {
+                for (i, s) in states.iter().enumerate() {
+                    let rho = s.q.x.hypot(s.q.y);
+                    assert!(
+                        rho <= 0.009 - r + slack,
+                        "{name} dt {dt}: robot {i} outside the boundary at step {step} (rho {rho})"
+                    );
+                    for (k, o) in ws.obstacles.iter().enumerate() {
+                        let d = (s.q.x - o.center[0]).hypot(s.q.y - o.center[1]) - (o.radius + r);
+                        worst_post = worst_post.min(d);
+                        assert!(
+                            d >= -slack,
+                            "{name} dt {dt}: robot {i} inside post {k} by {d:e} m at step {step}"
+                        );
+                    }
+                }
+                Ok(())
+            };
+            let steps = (1.0 / dt) as u64;
+            simulate(
+                &mut engine,
+                &scene.actuator,
+                &setup,
+                steps,
+                1,
+                &mut check,
+                &mut |_, _| {},
+            )
+            .unwrap();
+            eprintln!("{name} dt {dt}: closest approach to a post {worst_post:.3e} m");
+        }
+    }
+}
+
+#[test]
+fn same_seed_same_output() {
+    let gpu = device("same_seed_same_output");
+    let mut scene = obstacle_scene(1e-3);
+    let spec = scene.swarm.as_mut().unwrap();
+    spec.simulation.brownian = true;
+    let spec = spec.clone();
+    let setup = SwarmSetup::new(&spec, None);
+    let mut results: Vec<(&str, Vec<RobotState>)> = Vec::new();
+    for _ in 0..2 {
+        for (name, mut engine) in engines(&gpu, &scene, &setup) {
+            results.push((name, run(&mut engine, &scene, &setup, 200)));
+        }
+    }
+    let per = results.len() / 2;
+    for k in 0..per {
+        assert_eq!(results[k].0, results[k + per].0);
+        assert!(
+            results[k].1 == results[k + per].1,
+            "{}: two runs with the same seed differ",
+            results[k].0
+        );
+    }
+    // A different seed changes the kicks.
+    let mut other = spec.clone();
+    other.simulation.seed += 1;
+    let setup2 = SwarmSetup::new(&other, None);
+    let mut e = SwarmEngine::cpu(&setup2);
+    let s2 = run(&mut e, &scene, &setup2, 200);
+    assert!(s2 != results[0].1, "the seed has no effect");
+}
+
+#[test]
+fn trajectories_match_an_adaptive_dormand_prince_reference() {
+    let gpu = device("trajectories_match_an_adaptive_dormand_prince_reference");
+    let scene = Scene::default_scene();
+    let spec = scene.swarm.clone().unwrap();
+    let ws = spec.workspace.clone();
+    let mut rng = common::Rng::fresh("trajectories_match_an_adaptive_dormand_prince_reference");
+    let n = 256;
+    let starts: Vec<DVec3> = (0..n)
+        .map(|_| {
+            ws.from_plane(DVec3::new(
+                rng.uniform(-0.012, 0.012),
+                rng.uniform(-0.004, 0.009),
+                0.0,
+            ))
+        })
+        .collect();
+    let pop = with_starts(&spec, starts);
+    let drag = Drag::new(&pop, &spec.medium);
+    let cp = workspace_convergence_point(&scene.actuator, &ws).map(|c| c.position);
+    let frames = 10u64;
+    let steps = 1000u64; // 1 s at dt = 1 ms
+    let times: Vec<f64> = (1..=frames)
+        .map(|k| (k * steps / frames) as f64 * spec.simulation.dt)
+        .collect();
+    let mut runs: Vec<(String, f64)> = Vec::new();
+    let mut frames_of: Vec<(String, Vec<Vec<DVec2>>)> = Vec::new();
+    for dt_factor in [1.0, 0.5] {
+        let mut sp = spec.clone();
+        sp.simulation.dt *= dt_factor;
+        let setup = SwarmSetup::with_populations(&sp, std::slice::from_ref(&pop), cp);
+        let reference: Vec<Vec<(DVec2, DVec2)>> = setup
+            .initial
+            .iter()
+            .map(|s| {
+                reference_trajectory(
+                    &scene.actuator,
+                    &ws,
+                    &setup.pops[0],
+                    drag.tau,
+                    Dynamics::Inertial,
+                    DVec2::new(s.q.x, s.q.y),
+                    DVec2::ZERO,
+                    &times,
+                    1e-10,
+                )
+            })
+            .collect();
+        // Robots whose reference path stays 0.5 mm inside the boundary (no contacts).
+        let free: Vec<usize> = (0..n)
+            .filter(|&i| {
+                reference[i]
+                    .iter()
+                    .all(|(q, _)| ws.boundary.holds(q.x, q.y, pop.radius + 5e-4))
+            })
+            .collect();
+        assert!(free.len() > n / 2, "only {} free robots", free.len());
+        let every = (steps as f64 / frames as f64 / dt_factor).round() as u64;
+        for (name, mut engine) in engines(&gpu, &scene, &setup) {
+            let mut errs = vec![0.0f64; n];
+            let mut frame_k = 0usize;
+            let mut kept: Vec<Vec<DVec2>> = Vec::new();
+            let mut rec = |step: u64, states: &[RobotState]| -> std::io::Result<()> {
+                if step == 0 {
+                    return Ok(());
+                }
+                kept.push(states.iter().map(|s| DVec2::new(s.q.x, s.q.y)).collect());
+                for &i in &free {
+                    let (q, _) = reference[i][frame_k];
+                    let e = DVec2::new(states[i].q.x - q.x, states[i].q.y - q.y).length();
+                    errs[i] = errs[i].max(e);
+                }
+                frame_k += 1;
+                Ok(())
+            };
+            simulate(
+                &mut engine,
+                &scene.actuator,
+                &setup,
+                (steps as f64 / dt_factor).round() as u64,
+                every,
+                &mut rec,
+                &mut |_, _| {},
+            )
+            .unwrap();
+            let max = errs.iter().cloned().fold(0.0, f64::max);
+            let mean = free.iter().map(|&i| errs[i]).sum::<f64>() / free.len() as f64;
+            eprintln!(
+                "{name}, dt = {:.1e} s: {} free robots, max |x - x_DP45| over 1 s: {max:.3e} m (mean {mean:.3e})",
+                sp.simulation.dt,
+                free.len()
+            );
+            runs.push((format!("{name}@{dt_factor}"), max));
+            frames_of.push((format!("{name}@{dt_factor}"), kept));
+        }
+    }
+    // GPU against its f64 twin on the same starts, every frame, all robots (contacts
+    // included): the float32 field's equilibrium shift bound again (20 um).
+    for tag in ["@1", "@0.5"] {
+        let cpu = frames_of.iter().find(|f| f.0 == format!("cpu{tag}"));
+        let gpu = frames_of.iter().find(|f| f.0 == format!("gpu{tag}"));
+        if let (Some(c), Some(g)) = (cpu, gpu) {
+            let d =
+                c.1.iter()
+                    .zip(&g.1)
+                    .flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| (*x - *y).length()))
+                    .fold(0.0, f64::max);
+            eprintln!("gpu vs cpu twin{tag}: max {d:.3e} m over all robots and frames");
+            assert!(d < 20e-6, "gpu vs cpu{tag}: {d:e} m");
+        }
+    }
+    let get = |k: &str| runs.iter().find(|r| r.0 == k).map(|r| r.1);
+    let cpu1 = get("cpu@1").unwrap();
+    let cpu05 = get("cpu@0.5").unwrap();
+    // The exponential integrator holds the force over a step: first order in dt. Halving dt
+    // must roughly halve the error (0.35-0.65 allows for the max over robots).
+    let order = cpu05 / cpu1;
+    assert!(
+        (0.35..0.65).contains(&order),
+        "error ratio at dt/2: {order} (expected ~0.5, first order)"
+    );
+    // At dt = 1 ms the method's own path error over 1 s (measured: 80 um max, 5 um mean over
+    // ~240 robots) stays within twice the default convergence tolerance (100 um).
+    assert!(cpu1 < 2e-4, "cpu path error {cpu1:e} m at dt = 1 ms");
+    // The GPU follows the same method: its distance to the reference may exceed the f64
+    // method's by the float32 field's equilibrium shift (< 20 um, see
+    // robot_at_the_convergence_point_stays_there) and no more.
+    for (g, c) in [("gpu@1", cpu1), ("gpu@0.5", cpu05)] {
+        if let Some(e) = get(g) {
+            assert!(e <= c + 20e-6, "{g}: {e:e} m vs cpu {c:e} m + 20 um");
+        }
+    }
+}
