@@ -45,7 +45,7 @@ struct Population {
 // (magnet * 3 + mode) lists of dispatch arguments: x = count (atomic), y = z = 1.
 @group(0) @binding(3) var<storage, read_write> args: array<atomic<u32>>;
 @group(0) @binding(4) var<storage, read_write> items: array<vec4<u32>>;
-@group(0) @binding(5) var<storage, read_write> points: array<vec4<f32>>;  // actuator frame; w = population
+@group(0) @binding(5) var<storage, read_write> points: array<vec4<f32>>;  // actuator frame; w = robot index
 @group(0) @binding(6) var<storage, read_write> qpos: array<vec4<f32>>;    // (u, v, w, population)
 @group(0) @binding(7) var<storage, read_write> qvel: array<vec4<f32>>;    // (du, dv, dw, t_enter)
 @group(0) @binding(8) var<storage, read_write> field: array<vec4<f32>>;   // field.wgsl's sums
@@ -188,6 +188,7 @@ fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_ind
     );
     var q = qpos[idx];
     var vel = qvel[idx];
+    let robot = u32(points[idx].w); // the robot's own index: its noise does not depend on the slot
     let pop = pops[u32(q.w)];
     let r = pop.weight.w;
     let f = pop.mag.x * (jac * magnetization(pop, b)) + pop.weight.xyz;
@@ -225,9 +226,9 @@ fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_ind
         nv = vt + (vel.xyz - vt) * pop.motion.x;
     }
     if ((sp.flags & 8u) != 0u) {
-        let p0 = normal_pair(idx, step, 0u);
-        let p1 = normal_pair(idx, step, 1u);
-        let p2 = normal_pair(idx, step, 2u);
+        let p0 = normal_pair(robot, step, 0u);
+        let p1 = normal_pair(robot, step, 1u);
+        let p2 = normal_pair(robot, step, 2u);
         let xi1 = vec3<f32>(p0.x, p1.x, p2.x);
         let xi2 = vec3<f32>(p0.y, p1.y, p2.y);
         nq = nq + pop.motion.w * xi1 + pop.noise.x * xi2;
@@ -356,5 +357,5 @@ fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_ind
     qpos[idx] = vec4<f32>(fq_new, q.w);
     qvel[idx] = vec4<f32>(v2, nv.z, t_enter);
     let p = sp.origin.xyz + sp.eu.xyz * fq_new.x + sp.ev.xyz * fq_new.y + sp.en.xyz * fq_new.z;
-    points[idx] = vec4<f32>(p, q.w);
+    points[idx] = vec4<f32>(p, f32(robot));
 }

@@ -94,7 +94,9 @@ fn shared_structs_match_wgsl_layout() {
             groups_x,
             list_stride,
             dt,
-            _pad
+            _pad0,
+            _pad1,
+            _pad2
         ]
     );
     check!(

@@ -31,10 +31,10 @@ pub struct BasinArgs {
     #[arg(long, default_value = "64x64")]
     pub resolution: String,
     /// Simulated time per robot, s (default: `simulation.duration`).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Convergence radius, m (default: `simulation.tolerance`).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub tolerance: Option<f64>,
     /// Which `[[robots]]` entry gives the robot (0-based).
     #[arg(long, default_value_t = 0)]

@@ -33,7 +33,7 @@ pub struct SwarmArgs {
     #[arg(long)]
     pub scene: Option<PathBuf>,
     /// Overrides `simulation.duration`, s.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Overrides `simulation.seed` (Brownian kicks; random starts are drawn at load time).
     #[arg(long)]

@@ -115,7 +115,11 @@ pub struct SwarmParams {
     /// Time step, s.
     pub dt: f32,
     /// Padding.
-    pub _pad: [f32; 3],
+    pub _pad0: f32,
+    /// Padding.
+    pub _pad1: f32,
+    /// Padding.
+    pub _pad2: f32,
 }
 
 /// One robot population, as `Population` in shaders/swarm.wgsl.

@@ -83,6 +83,33 @@ fn gpu_population(pc: &crate::swarm::step::PopConstants) -> GpuPopulation {
     }
 }
 
+/// Interleaves the low 16 bits of `x` and `y` (Morton code).
+fn morton(x: u32, y: u32) -> u64 {
+    fn spread(v: u32) -> u64 {
+        let mut v = v as u64 & 0xffff;
+        v = (v | (v << 8)) & 0x00ff_00ff;
+        v = (v | (v << 4)) & 0x0f0f_0f0f;
+        v = (v | (v << 2)) & 0x3333_3333;
+        v = (v | (v << 1)) & 0x5555_5555;
+        v
+    }
+    spread(x) | (spread(y) << 1)
+}
+
+/// Robot indices sorted by the Morton code of their start (u, v) over the workspace.
+fn morton_order(setup: &SwarmSetup) -> Vec<u32> {
+    let [hu, hv] = setup.ctx.workspace.boundary.half_extent();
+    let q = |x: f64, h: f64| (((x / h + 1.0) * 0.5).clamp(0.0, 1.0) * 65535.0) as u32;
+    let mut keys: Vec<(u64, u32)> = setup
+        .initial
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (morton(q(s.q.x, hu), q(s.q.y, hv)), i as u32))
+        .collect();
+    keys.sort_unstable();
+    keys.into_iter().map(|(_, i)| i).collect()
+}
+
 /// Steps per submission: long enough to amortise a submit, short enough to keep the command
 /// buffer small and the progress bar moving.
 const STEPS_PER_SUBMIT: u32 = 64;
@@ -90,6 +117,9 @@ const STEPS_PER_SUBMIT: u32 = 64;
 /// One swarm's buffers on the device.
 pub struct SwarmRun {
     n: usize,
+    /// Device slot -> robot index: robots are stored in Morton (Z-curve) order of their start
+    /// positions so that each group of 64 is compact and the plan can pick low orders for it.
+    order: Vec<u32>,
     n_magnets: usize,
     steps_done: u64,
     mag_uniform: wgpu::Buffer,
@@ -132,6 +162,12 @@ impl SwarmRun {
         let n = setup.initial.len();
         if n == 0 {
             return Err(GpuError::Limits("the swarm has no robots".into()));
+        }
+        if n >= 1 << 24 {
+            return Err(GpuError::Limits(format!(
+                "{n} robots; at most {} per GPU run",
+                (1 << 24) - 1
+            )));
         }
         if actuator.magnets.is_empty() {
             return Err(GpuError::Limits("the scene has no magnets".into()));
@@ -186,7 +222,9 @@ impl SwarmRun {
             groups_x: robot_dims.0,
             list_stride: list_stride as u32,
             dt: setup.ctx.dt as f32,
-            _pad: [0.0; 3],
+            _pad0: 0.0,
+            _pad1: 0.0,
+            _pad2: 0.0,
         };
         let uni = wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST;
         let sto = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
@@ -318,8 +356,10 @@ impl SwarmRun {
                 })
             })
             .collect();
+        let order = morton_order(setup);
         let run = Self {
             n,
+            order,
             n_magnets: n_mag,
             steps_done: 0,
             mag_uniform,
@@ -343,8 +383,10 @@ impl SwarmRun {
         let mut pts = Vec::with_capacity(self.n);
         let mut qp = Vec::with_capacity(self.n);
         let mut qv = Vec::with_capacity(self.n);
-        for (s, &pop) in setup.initial.iter().zip(&setup.pop_of) {
-            pts.push(f4(ws.from_plane(s.q), pop as f64));
+        for &i in &self.order {
+            let (s, pop) = (&setup.initial[i as usize], setup.pop_of[i as usize]);
+            // points.w carries the robot's index (exact in f32 below 2^24) for its noise.
+            pts.push(f4(ws.from_plane(s.q), i as f64));
             qp.push(f4(s.q, pop as f64));
             qv.push(f4(s.vel, s.t_enter));
         }
@@ -444,14 +486,21 @@ impl SwarmRun {
         let mut flat: Vec<[f32; 4]> = Vec::new();
         read_staging(ctx, &self.staging, 2 * bytes, &mut flat)?;
         let (qp, qv) = flat.split_at(self.n);
-        Ok(qp
-            .iter()
-            .zip(qv)
-            .map(|(p, v)| RobotState {
+        let mut out = vec![
+            RobotState {
+                q: DVec3::ZERO,
+                vel: DVec3::ZERO,
+                t_enter: -1.0,
+            };
+            self.n
+        ];
+        for ((p, v), &i) in qp.iter().zip(qv).zip(&self.order) {
+            out[i as usize] = RobotState {
                 q: DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64),
                 vel: DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64),
                 t_enter: v[3] as f64,
-            })
-            .collect())
+            };
+        }
+        Ok(out)
     }
 }

@@ -1,0 +1,61 @@
+//! Criterion bench of one swarm step (field + force + integration per robot) on the default
+//! scene's workspace: the f64 CPU engine and the float32 GPU kernels, 100,000 robots placed at
+//! random (2,000 under `CI` or `MAGSWARM_BENCH_QUICK`). The GPU part skips, loudly, without an
+//! adapter. `magswarm bench swarm` reports the same with the field bench beside it.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use glam::DVec3;
+
+use magswarm::gpu::swarm::SwarmPipeline;
+use magswarm::gpu::{instance_from_env, GpuContext};
+use magswarm::rng::SplitMix64;
+use magswarm::scene::Scene;
+use magswarm::swarm::model::Population;
+use magswarm::swarm::run::{workspace_convergence_point, SwarmSetup};
+use magswarm::swarm_sim::SwarmEngine;
+
+fn bench(c: &mut Criterion) {
+    let quick =
+        std::env::var_os("CI").is_some() || std::env::var_os("MAGSWARM_BENCH_QUICK").is_some();
+    let n = if quick { 2_000 } else { 100_000 };
+    let scene = Scene::default_scene();
+    let spec = scene.swarm.clone().expect("default workspace");
+    let ws = &spec.workspace;
+    let mut rng = SplitMix64::new(3);
+    let starts: Vec<DVec3> = (0..n)
+        .map(|_| {
+            ws.from_plane(DVec3::new(
+                0.0145 * (2.0 * rng.unit() - 1.0),
+                0.0095 * (2.0 * rng.unit() - 1.0),
+                0.0,
+            ))
+        })
+        .collect();
+    let pop = Population {
+        starts,
+        ..spec.populations[0].clone()
+    };
+    let cp = workspace_convergence_point(&scene.actuator, ws).map(|c| c.position);
+    let setup = SwarmSetup::with_populations(&spec, &[pop], cp);
+    let mut g = c.benchmark_group("swarm_step");
+    g.throughput(Throughput::Elements(n as u64));
+    g.sample_size(10);
+    let mut cpu = SwarmEngine::cpu(&setup);
+    g.bench_function(BenchmarkId::new("cpu_f64", n), |b| {
+        b.iter(|| cpu.advance(&scene.actuator, &setup, 1).expect("step"))
+    });
+    match GpuContext::from_env(&instance_from_env()) {
+        Ok(ctx) => {
+            let pipe = SwarmPipeline::new(&ctx).expect("pipeline");
+            let mut gpu = SwarmEngine::gpu(&ctx, &pipe, &scene.actuator, &setup).expect("buffers");
+            g.bench_function(BenchmarkId::new(ctx.summary.name.clone(), n), |b| {
+                b.iter(|| gpu.advance(&scene.actuator, &setup, 1).expect("step"))
+            });
+        }
+        Err(e) => eprintln!("\n*** swarm bench (GPU part) SKIPPED: {e} ***\n"),
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
