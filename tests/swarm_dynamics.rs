@@ -463,3 +463,84 @@ fn trajectories_match_an_adaptive_dormand_prince_reference() {
         }
     }
 }
+
+/// Gravity tilted by `theta` from the workspace normal: a normal load N = m' g cos(theta)
+/// on a wall and an in-plane drive F = m' g sin(theta), with m' the buoyancy-corrected mass.
+fn tilted_scene(confinement: &str, friction: f64, theta_deg: f64, dt: f64) -> Scene {
+    let t = theta_deg.to_radians();
+    // The plane's normal is -y, v = z: gravity (0, -g cos, g sin) presses along +normal.
+    let g = 9.80665;
+    let text = format!(
+        r#"
+[[actuator.magnet]]
+dimension = [0.001, 0.001, 0.001]
+polarization = [0.0, 0.0, 1.0]
+position = [10.0, 0.0, 0.0]
+
+[[robots]]
+{ROBOT_250}
+positions = [[0.0, 0.0, 0.0]]
+
+[workspace]
+origin = [0.0, 0.0, 0.0]
+normal = [0.0, -1.0, 0.0]
+boundary = {{ shape = "circle", radius = 1.0e4 }}
+friction = {friction}
+{confinement}
+
+[simulation]
+gravity = true
+gravity_vector = [0.0, {gy:e}, {gz:e}]
+dt = {dt:e}
+duration = {:e}
+"#,
+        dt * 400.0,
+        gy = -g * t.cos(),
+        gz = g * t.sin(),
+    );
+    Scene::from_toml_str(&text, "tilted").unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn coulomb_friction_and_slab_walls() {
+    let gpu = device("coulomb_friction_and_slab_walls");
+    for confinement in ["confinement = \"plane\"", "confinement = \"slab\"\ngap = 2e-3"] {
+        for (mu, theta) in [(0.0, 30.0), (0.3, 30.0), (0.8, 30.0)] {
+            let probe = tilted_scene(confinement, mu, theta, 1e-3);
+            let spec = probe.swarm.as_ref().unwrap();
+            let pop = &spec.populations[0];
+            let drag = Drag::new(pop, &spec.medium);
+            // dt = tau: 400 steps = 400 tau, far past the transient.
+            let scene = tilted_scene(confinement, mu, theta, drag.tau);
+            let spec = scene.swarm.as_ref().unwrap();
+            let weight = (pop.density - spec.medium.density) * pop.volume() * 9.80665;
+            let t = theta.to_radians();
+            let drive = weight * t.sin();
+            let load = weight * t.cos();
+            let v_expected = ((drive - mu * load).max(0.0)) / drag.gamma;
+            let setup = SwarmSetup::new(spec, None);
+            for (name, mut engine) in engines(&gpu, &scene, &setup) {
+                let s = run(&mut engine, &scene, &setup, 400)[0];
+                let tol = if name == "cpu" { 1e-9 } else { 1e-5 };
+                let err = (s.vel.y - v_expected).abs() / (drive / drag.gamma);
+                assert!(
+                    err < tol,
+                    "{name} {confinement} mu {mu}: v {} vs {v_expected} (rel {err:e})",
+                    s.vel.y
+                );
+                // In a slab the load presses the robot onto the wall at +w.
+                let w_expected = if confinement.contains("slab") {
+                    1e-3 - pop.radius
+                } else {
+                    0.0
+                };
+                assert!(
+                    (s.q.z - w_expected).abs() <= 1e-9 && s.vel.z == 0.0,
+                    "{name} {confinement}: w = {}, dw/dt = {}",
+                    s.q.z,
+                    s.vel.z
+                );
+            }
+        }
+    }
+}
