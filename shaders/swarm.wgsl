@@ -39,6 +39,9 @@ struct Population {
     noise: vec4<f32>,    // noise_b m; yzw unused
 };
 
+// Relative contact margin at posts (POST_MARGIN in src/swarm/step.rs).
+const POST_MARGIN: f32 = 4e-6;
+
 @group(0) @binding(0) var<uniform> sp: SwarmParams;
 @group(0) @binding(1) var<storage, read> magnets: array<Magnet>;
 @group(0) @binding(2) var<storage, read_write> clock: array<u32>;      // [0] = steps started
@@ -291,7 +294,7 @@ fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_ind
             let dist = length(rel);
             if (dist < rr && dist > 0.0) {
                 let n = rel / dist;
-                p1 = o.xy + rr * n;
+                p1 = o.xy + (rr * (1.0 + POST_MARGIN)) * n;
                 let vn = dot(v2, n);
                 if (vn < 0.0) {
                     v2 = v2 - vn * n;
@@ -337,7 +340,7 @@ fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_ind
     var stuck = false;
     for (var k = 0u; k < sp.n_obstacles; k = k + 1u) {
         let o = posts[k];
-        let rr = o.z + r;
+        let rr = (o.z + r) * (1.0 - POST_MARGIN);
         let rel = p1 - o.xy;
         stuck = stuck || dot(rel, rel) < rr * rr;
     }

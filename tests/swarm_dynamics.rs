@@ -261,8 +261,11 @@ fn contacts_keep_robots_inside_the_boundary_and_outside_posts() {
         let setup = SwarmSetup::new(&spec, cp);
         let r = spec.populations[0].radius;
         for (name, mut engine) in engines(&gpu, &scene, &setup) {
-            // Relative slack: float32 rounding of positions ~1e-2 m (1e-9 m) on the GPU.
+            // Slack at the boundary: float32 rounding of positions ~1e-2 m (1e-9 m) on the
+            // GPU. At posts a centre may sit up to POST_MARGIN (relative) inside the contact
+            // radius, by design (see swarm::step::POST_MARGIN).
             let slack = if name == "cpu" { 1e-12 } else { 2e-9 };
+            let margin = magswarm::swarm::step::POST_MARGIN;
             let mut worst_post = f64::INFINITY;
             let mut check = |step: u64, states: &[RobotState]| -> std::io::Result<()> {
                 for (i, s) in states.iter().enumerate() {
@@ -272,10 +275,11 @@ fn contacts_keep_robots_inside_the_boundary_and_outside_posts() {
                         "{name} dt {dt}: robot {i} outside the boundary at step {step} (rho {rho})"
                     );
                     for (k, o) in ws.obstacles.iter().enumerate() {
-                        let d = (s.q.x - o.center[0]).hypot(s.q.y - o.center[1]) - (o.radius + r);
+                        let rr = o.radius + r;
+                        let d = (s.q.x - o.center[0]).hypot(s.q.y - o.center[1]) - rr;
                         worst_post = worst_post.min(d);
                         assert!(
-                            d >= -slack,
+                            d >= -margin * rr - slack,
                             "{name} dt {dt}: robot {i} inside post {k} by {d:e} m at step {step}"
                         );
                     }
@@ -504,7 +508,10 @@ duration = {:e}
 #[test]
 fn coulomb_friction_and_slab_walls() {
     let gpu = device("coulomb_friction_and_slab_walls");
-    for confinement in ["confinement = \"plane\"", "confinement = \"slab\"\ngap = 2e-3"] {
+    for confinement in [
+        "confinement = \"plane\"",
+        "confinement = \"slab\"\ngap = 2e-3",
+    ] {
         for (mu, theta) in [(0.0, 30.0), (0.3, 30.0), (0.8, 30.0)] {
             let probe = tilted_scene(confinement, mu, theta, 1e-3);
             let spec = probe.swarm.as_ref().unwrap();
@@ -541,6 +548,68 @@ fn coulomb_friction_and_slab_walls() {
                     s.vel.z
                 );
             }
+        }
+    }
+}
+
+#[test]
+fn robots_slide_along_a_wall_of_posts() {
+    let gpu = device("robots_slide_along_a_wall_of_posts");
+    // A row of bristles (radius 0.12 mm every 0.32 mm, gaps narrower than the robot) along u
+    // at v = 0, as in Fig. 19; gravity in the plane presses the 250 um robot onto it (-v)
+    // and drives it along it (+u) hard enough (1:1) to lift it out of every notch (the notch
+    // needs 0.48:1). A robot that touches two posts must neither stick nor pass through.
+    let g = 9.80665;
+    let text = format!(
+        r#"
+[[actuator.magnet]]
+dimension = [0.001, 0.001, 0.001]
+polarization = [0.0, 0.0, 1.0]
+position = [10.0, 0.0, 0.0]
+
+[[robots]]
+{ROBOT_250}
+positions = [[-0.004, 0.0, 4.0e-4], [-0.003, 0.0, 4.0e-4], [-0.002, 0.0, 4.0e-4]]
+
+[workspace]
+origin = [0.0, 0.0, 0.0]
+normal = [0.0, -1.0, 0.0]
+boundary = {{ shape = "circle", radius = 0.02 }}
+
+[[workspace.bristles]]
+from = [-0.0064, 0.0]
+to = [0.0064, 0.0]
+count = 41
+radius = 1.2e-4
+
+[simulation]
+gravity = true
+gravity_vector = [{gx:e}, 0.0, {gz:e}]
+dt = 1e-3
+duration = 0.1
+"#,
+        gx = 0.1 * g,
+        gz = -0.1 * g,
+    );
+    let scene = Scene::from_toml_str(&text, "wall").unwrap_or_else(|e| panic!("{e}"));
+    let spec = scene.swarm.as_ref().unwrap();
+    let pop = &spec.populations[0];
+    let drag = Drag::new(pop, &spec.medium);
+    let weight = (pop.density - spec.medium.density) * pop.volume();
+    let free = 0.1 * g * weight / drag.gamma * 0.1; // frictionless slide along u in 0.1 s (5 mm)
+    let setup = SwarmSetup::new(spec, None);
+    for (name, mut engine) in engines(&gpu, &scene, &setup) {
+        let states = run(&mut engine, &scene, &setup, 100);
+        for (s, s0) in states.iter().zip(&setup.initial) {
+            let moved = s.q.x - s0.q.x;
+            eprintln!("{name}: slid {moved:.4e} m of a free {free:.4e} m");
+            // Each post is a bump that takes the normal velocity (measured: 34-35 % of the
+            // free slide on both engines); it must not stick.
+            assert!(
+                moved > 0.2 * free && moved < 1.05 * free,
+                "{name}: slid {moved:e} m of a free {free:e} m"
+            );
+            assert!(s.q.y > 0.0, "{name}: went through the wall");
         }
     }
 }

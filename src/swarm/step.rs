@@ -134,6 +134,13 @@ pub struct StepContext {
     pub seed: u64,
 }
 
+/// Relative margin of the post contacts: a centre pushed out of a post is put at
+/// `(1 + margin) (R_post + r)`, and a centre counts as overlapping only inside
+/// `(1 - margin) (R_post + r)`, so that float32 rounding of a pushed-out position (about 2e-6
+/// of the contact radius for positions of a few cm) can neither re-trigger the push-out nor
+/// leave a robot stuck at a post it merely touches. Same value in shaders/swarm.wgsl.
+pub const POST_MARGIN: f64 = 4e-6;
+
 /// Passes of the push-out loop in [`collide_posts`] (the same in shaders/swarm.wgsl).
 pub const PUSH_OUT_PASSES: usize = 4;
 
@@ -191,7 +198,8 @@ pub fn collide_posts(
             let dist = (rel[0] * rel[0] + rel[1] * rel[1]).sqrt();
             if dist < rr && dist > 0.0 {
                 let n = [rel[0] / dist, rel[1] / dist];
-                p1 = [o.center[0] + rr * n[0], o.center[1] + rr * n[1]];
+                let out = rr * (1.0 + POST_MARGIN);
+                p1 = [o.center[0] + out * n[0], o.center[1] + out * n[1]];
                 let vn = vel[0] * n[0] + vel[1] * n[1];
                 if vn < 0.0 {
                     vel = [vel[0] - vn * n[0], vel[1] - vn * n[1]];
@@ -206,11 +214,11 @@ pub fn collide_posts(
     (p1, vel)
 }
 
-/// Whether a robot of radius `r` at (u, v) overlaps a post.
+/// Whether a robot of radius `r` at (u, v) overlaps a post (beyond [`POST_MARGIN`]).
 pub fn inside_any_post(p: [f64; 2], posts: &[Obstacle], r: f64) -> bool {
     posts.iter().any(|o| {
         let (du, dv) = (p[0] - o.center[0], p[1] - o.center[1]);
-        let rr = o.radius + r;
+        let rr = (o.radius + r) * (1.0 - POST_MARGIN);
         du * du + dv * dv < rr * rr
     })
 }
