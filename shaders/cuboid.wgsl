@@ -243,38 +243,53 @@ var<private> GL_WEIGHTS: array<f32, 21> = array<f32, 21>(
 );
 
 // Dipole-sum field at local point q (units of size) with orders n per axis.
+// Per node (weight w, offset r from the node): B += w (3 (J.r) r / r^5 - J / r^3) and
+// dB_i/dx_k += 3 w / r^5 (J_i r_k + J_k r_i + (J.r) d_ik - 5 (J.r) r_i r_k / r^2). Both are
+// accumulated through the node sums s0 = sum w/r^3, a = sum 3w r/r^5, t = sum 3w (J.r)/r^5,
+// v = sum 3w (J.r) r/r^5 and M = sum 15 w (J.r) r r^T / r^7, so that
+// B = v - s0 J and J_ik = J_i a_k + a_i J_k + t d_ik - M_ik (about 45 operations per node
+// instead of 75).
 fn far_field_local(q: vec3<f32>, h: vec3<f32>, pol: vec3<f32>, n: vec3<u32>) -> Field {
     let scale = h.x * h.y * h.z * INV_4PI;
-    let s0 = n * (n - vec3<u32>(1u)) / vec3<u32>(2u);
-    var b = vec3<f32>(0.0);
-    var jd = vec3<f32>(0.0);
-    var jo = vec3<f32>(0.0);
+    let s0i = n * (n - vec3<u32>(1u)) / vec3<u32>(2u);
+    var s0 = 0.0;
+    var a = vec3<f32>(0.0);
+    var t = 0.0;
+    var v = vec3<f32>(0.0);
+    var md = vec3<f32>(0.0);
+    var mo = vec3<f32>(0.0);
     for (var i = 0u; i < n.x; i = i + 1u) {
-        let xi = GL_NODES[s0.x + i] * h.x;
-        let wi = GL_WEIGHTS[s0.x + i] * scale;
+        let xi = GL_NODES[s0i.x + i] * h.x;
+        let wi = GL_WEIGHTS[s0i.x + i] * scale;
         for (var jj = 0u; jj < n.y; jj = jj + 1u) {
-            let yj = GL_NODES[s0.y + jj] * h.y;
-            let wj = GL_WEIGHTS[s0.y + jj] * wi;
+            let yj = GL_NODES[s0i.y + jj] * h.y;
+            let wj = GL_WEIGHTS[s0i.y + jj] * wi;
             for (var k = 0u; k < n.z; k = k + 1u) {
-                let zk = GL_NODES[s0.z + k] * h.z;
-                let w = GL_WEIGHTS[s0.z + k] * wj;
+                let zk = GL_NODES[s0i.z + k] * h.z;
+                let w = GL_WEIGHTS[s0i.z + k] * wj;
                 let r = q - vec3<f32>(xi, yj, zk);
-                let r2 = dot(r, r);
-                let inv_r = inverseSqrt(r2);
+                let inv_r = inverseSqrt(dot(r, r));
                 let inv_r2 = inv_r * inv_r;
-                let inv_r3 = inv_r2 * inv_r;
-                let jr = dot(pol, r);
-                let c3 = 3.0 * jr * inv_r2;
-                b = b + (w * inv_r3) * (c3 * r - pol);
-                // dB_i/dx_k = 3 w / r^5 (J_i x_k + J_k x_i + (J.r) d_ik - 5 (J.r) x_i x_k / r^2)
-                let c = 3.0 * w * inv_r3 * inv_r2;
-                let t = 5.0 * jr * inv_r2;
-                jd = jd + c * (2.0 * pol * r + vec3<f32>(jr) - t * r * r);
-                jo = jo + c * (vec3<f32>(pol.x * r.y + pol.y * r.x, pol.x * r.z + pol.z * r.x,
-                    pol.y * r.z + pol.z * r.y) - t * vec3<f32>(r.x * r.y, r.x * r.z, r.y * r.z));
+                let wr3 = w * inv_r2 * inv_r;
+                let c = 3.0 * wr3 * inv_r2;
+                let cj = c * dot(pol, r);
+                s0 = s0 + wr3;
+                a = a + c * r;
+                t = t + cj;
+                v = v + cj * r;
+                let e = 5.0 * cj * inv_r2;
+                md = md + e * (r * r);
+                mo = mo + e * vec3<f32>(r.x * r.y, r.x * r.z, r.y * r.z);
             }
         }
     }
+    let b = v - s0 * pol;
+    let jd = 2.0 * pol * a + vec3<f32>(t) - md;
+    let jo = vec3<f32>(
+        pol.x * a.y + pol.y * a.x,
+        pol.x * a.z + pol.z * a.x,
+        pol.y * a.z + pol.z * a.y,
+    ) - mo;
     return Field(b, jd, jo);
 }
 

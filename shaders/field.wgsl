@@ -9,6 +9,11 @@
 // successive dispatches see each other's sums.
 
 override MODE: u32 = 0u; // 0 near (closed form), 1 far (dipole sum), 2 mixed (per point)
+// Far pipelines specialised to fixed Gauss-Legendre orders (0: each item's own orders).
+// Constant trip counts let the compiler unroll the node loops and fold the nodes and weights.
+override FAR_NX: u32 = 0u;
+override FAR_NY: u32 = 0u;
+override FAR_NZ: u32 = 0u;
 
 // keep in sync with DispatchParams in src/gpu/layout.rs
 struct DispatchParams {
@@ -26,18 +31,25 @@ struct DispatchParams {
 // Two vec4 per point: (bx, by, bz, jxx), (jxy, jxz, jyy, jyz); jzz = -(jxx + jyy).
 @group(0) @binding(4) var<storage, read_write> out: array<vec4<f32>>;
 
+// Work items per workgroup (consecutive items): more than one spreads the per-workgroup cost
+// of the dispatch over more points.
+override ITEMS_PER_GROUP: u32 = 1u;
+
 @compute @workgroup_size(64)
 fn field_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
-    let item_index = wg.x + wg.y * params.groups_x;
-    if (item_index >= params.n_items) {
-        return;
+    let first = (wg.x + wg.y * params.groups_x) * ITEMS_PER_GROUP;
+    for (var k = 0u; k < ITEMS_PER_GROUP; k = k + 1u) {
+        let item_index = first + k;
+        if (item_index >= params.n_items) {
+            return;
+        }
+        let item = items[item_index];
+        let idx = item.x * 64u + li;
+        if (idx < params.n_points) {
+            let n = select(item.yzw, vec3<u32>(FAR_NX, FAR_NY, FAR_NZ), FAR_NX > 0u);
+            let f = magnet_field(magnet, points[idx].xyz, vec4<u32>(MODE, n));
+            out[2u * idx] = out[2u * idx] + vec4<f32>(f.b, f.jd.x);
+            out[2u * idx + 1u] = out[2u * idx + 1u] + vec4<f32>(f.jo.x, f.jo.y, f.jd.y, f.jo.z);
+        }
     }
-    let item = items[item_index];
-    let idx = item.x * 64u + li;
-    if (idx >= params.n_points) {
-        return;
-    }
-    let f = magnet_field(magnet, points[idx].xyz, vec4<u32>(MODE, item.yzw));
-    out[2u * idx] = out[2u * idx] + vec4<f32>(f.b, f.jd.x);
-    out[2u * idx + 1u] = out[2u * idx + 1u] + vec4<f32>(f.jo.x, f.jo.y, f.jd.y, f.jo.z);
 }

@@ -11,7 +11,7 @@ use super::error::GpuError;
 use super::layout::{DispatchParams, GpuMagnet};
 use super::readback::{buffer, dispatch_dims, read_staging};
 use super::shaders::field_source;
-use crate::physics::far_field::{plan_for_ball, FieldMode};
+use crate::physics::far_field::{plan_for_ball, FieldMode, GL_MAX_ORDER};
 use crate::physics::{Actuator, FieldSample};
 
 /// Points per workgroup (`@workgroup_size` in shaders/field.wgsl).
@@ -37,10 +37,17 @@ pub fn to_sample(v: &GpuFieldValue) -> FieldSample {
     }
 }
 
-/// The compiled field kernel: one pipeline per mode (near, far, mixed).
+/// The compiled field kernel: one pipeline per mode (near, far, mixed), whose far and mixed
+/// versions read the Gauss-Legendre orders of each work item, plus far pipelines specialised
+/// to fixed orders (built on first use): with the orders as pipeline constants the node loops
+/// have fixed trip counts and constant nodes and weights, which measured 1.3-1.6x faster on
+/// lavapipe than run-time orders for the same work.
 pub struct FieldPipeline {
     pub(crate) pipelines: [wgpu::ComputePipeline; 3],
     pub(crate) layout: wgpu::BindGroupLayout,
+    pipeline_layout: wgpu::PipelineLayout,
+    items_per_group: u32,
+    far_fixed: std::sync::Mutex<std::collections::HashMap<[u32; 3], wgpu::ComputePipeline>>,
 }
 
 /// Compiles a WGSL compute entry point with pipeline constants, reporting validation errors
@@ -144,7 +151,45 @@ impl FieldPipeline {
         Ok(Self {
             pipelines: [make(0)?, make(1)?, make(2)?],
             layout,
+            pipeline_layout: pl,
+            items_per_group: if ctx.adapter.get_info().device_type == wgpu::DeviceType::Cpu {
+                CPU_DEVICE_ITEMS_PER_GROUP
+            } else {
+                1
+            },
+            far_fixed: Default::default(),
         })
+    }
+
+    /// The far-field pipeline specialised to Gauss-Legendre orders `n` (compiled on first use).
+    pub fn far_for(
+        &self,
+        ctx: &GpuContext,
+        n: [u32; 3],
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
+        let mut cache = self
+            .far_fixed
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        if let Some(p) = cache.get(&n) {
+            return Ok(p.clone());
+        }
+        let p = compile(
+            ctx,
+            "field far",
+            &field_source(),
+            "field_main",
+            Some(&self.pipeline_layout),
+            &[
+                ("MODE", 1.0),
+                ("FAR_NX", n[0] as f64),
+                ("FAR_NY", n[1] as f64),
+                ("FAR_NZ", n[2] as f64),
+                ("ITEMS_PER_GROUP", self.items_per_group as f64),
+            ],
+        )?;
+        cache.insert(n, p.clone());
+        Ok(p)
     }
 }
 
@@ -192,10 +237,19 @@ pub(crate) fn slice(buf: &wgpu::Buffer, offset: u64, size: u64) -> wgpu::Binding
 /// Uniform and storage offsets must be multiples of this (WebGPU's maximum alignment).
 pub(crate) const ALIGN: u64 = 256;
 
+/// Work items per workgroup of the specialised far pipelines (override `ITEMS_PER_GROUP`) on
+/// a CPU device such as lavapipe, where workgroups run one after another on each core and
+/// their fixed cost matters (measured on lavapipe, 1024^2 bench plane, interleaved runs: 16
+/// items per workgroup 1.3-1.5x faster than 1, slightly ahead of 4). On GPUs one item per
+/// workgroup keeps the occupancy.
+pub const CPU_DEVICE_ITEMS_PER_GROUP: u32 = 16;
+
+/// Dispatches per magnet at most: near, mixed, and one far dispatch per order triple.
+const DISPATCH_SLOTS_PER_MAGNET: usize = 2 + (GL_MAX_ORDER * GL_MAX_ORDER * GL_MAX_ORDER) as usize;
+
 /// Buffers for one scene and a fixed chunk capacity.
 pub struct FieldRun {
     capacity: usize,
-    n_magnets: usize,
     params: wgpu::Buffer,
     magnets: wgpu::Buffer,
     items: wgpu::Buffer,
@@ -243,7 +297,7 @@ impl FieldRun {
         let params = buffer(
             ctx,
             "field params",
-            3 * n_mag as u64 * ALIGN,
+            (DISPATCH_SLOTS_PER_MAGNET * n_mag) as u64 * ALIGN,
             wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         );
         let magnets = ctx.device.create_buffer(&wgpu::BufferDescriptor {
@@ -254,7 +308,8 @@ impl FieldRun {
         });
         ctx.queue.write_buffer(&magnets, 0, &mag_bytes);
         // Every group appears once per magnet; each list is padded to the alignment.
-        let items_bytes = (n_groups * n_mag) as u64 * 16 + 3 * n_mag as u64 * ALIGN;
+        let items_bytes =
+            (n_groups * n_mag) as u64 * 16 + (DISPATCH_SLOTS_PER_MAGNET * n_mag) as u64 * ALIGN;
         let items = buffer(ctx, "work items", items_bytes, usage_s);
         let points = buffer(ctx, "points", capacity as u64 * 16, usage_s);
         let out_bytes = capacity as u64 * OUT_BYTES_PER_POINT;
@@ -274,7 +329,6 @@ impl FieldRun {
         );
         Ok(Self {
             capacity,
-            n_magnets: n_mag,
             params,
             magnets,
             items,
@@ -322,45 +376,61 @@ impl FieldRun {
         ctx.queue
             .write_buffer(&self.points, 0, bytemuck::cast_slice(&pts));
         let lists = plan_groups(actuator, points);
+        // One dispatch per magnet and mode, the far work split by orders so that each far
+        // dispatch runs a pipeline specialised to its orders.
+        let mut plan: Vec<(usize, wgpu::ComputePipeline, Vec<[u32; 4]>, u32)> = Vec::new();
+        for (m, per_mode) in lists.into_iter().enumerate() {
+            let [near, far, mixed] = per_mode;
+            if !near.is_empty() {
+                plan.push((m, pipeline.pipelines[0].clone(), near, 1));
+            }
+            if !mixed.is_empty() {
+                plan.push((m, pipeline.pipelines[2].clone(), mixed, 1));
+            }
+            let mut by_orders: std::collections::BTreeMap<[u32; 3], Vec<[u32; 4]>> =
+                Default::default();
+            for it in far {
+                by_orders.entry([it[1], it[2], it[3]]).or_default().push(it);
+            }
+            for (n, list) in by_orders {
+                plan.push((m, pipeline.far_for(ctx, n)?, list, pipeline.items_per_group));
+            }
+        }
         // Lay out the item lists and per-dispatch uniforms.
         let mut item_data: Vec<[u32; 4]> = Vec::new();
-        let mut params = vec![0u8; 3 * self.n_magnets * ALIGN as usize];
-        let mut dispatches = Vec::new(); // (magnet, mode, item offset bytes, n_items, gx, gy)
-        for (m, per_mode) in lists.iter().enumerate() {
-            for (mode, list) in per_mode.iter().enumerate() {
-                if list.is_empty() {
-                    continue;
-                }
-                let offset = item_data.len() as u64 * 16;
-                item_data.extend_from_slice(list);
-                while (item_data.len() as u64 * 16) % ALIGN != 0 {
-                    item_data.push([0; 4]);
-                }
-                let (gx, gy) = dispatch_dims(list.len() as u32);
-                let p = DispatchParams {
-                    n_points: n as u32,
-                    n_items: list.len() as u32,
-                    groups_x: gx,
-                    _pad: 0,
-                };
-                let at = (m * 3 + mode) * ALIGN as usize;
-                params[at..at + 16].copy_from_slice(bytemuck::bytes_of(&p));
-                dispatches.push((m, mode, offset, list.len(), gx, gy));
+        let mut params = vec![0u8; plan.len() * ALIGN as usize];
+        let mut dispatches = Vec::new(); // (magnet, item offset bytes, n_items, gx, gy)
+        for (slot, (m, _, list, per_group)) in plan.iter().enumerate() {
+            let offset = item_data.len() as u64 * 16;
+            item_data.extend_from_slice(list);
+            while (item_data.len() as u64 * 16) % ALIGN != 0 {
+                item_data.push([0; 4]);
             }
+            let (gx, gy) = dispatch_dims((list.len() as u32).div_ceil(*per_group));
+            let p = DispatchParams {
+                n_points: n as u32,
+                n_items: list.len() as u32,
+                groups_x: gx,
+                _pad: 0,
+            };
+            let at = slot * ALIGN as usize;
+            params[at..at + 16].copy_from_slice(bytemuck::bytes_of(&p));
+            dispatches.push((*m, offset, list.len(), gx, gy));
         }
         ctx.queue
             .write_buffer(&self.items, 0, bytemuck::cast_slice(&item_data));
         ctx.queue.write_buffer(&self.params, 0, &params);
         let binds: Vec<wgpu::BindGroup> = dispatches
             .iter()
-            .map(|&(m, mode, offset, count, _, _)| {
+            .enumerate()
+            .map(|(slot, &(m, offset, count, _, _))| {
                 ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
                     label: Some("field dispatch"),
                     layout: &pipeline.layout,
                     entries: &[
                         wgpu::BindGroupEntry {
                             binding: 0,
-                            resource: slice(&self.params, (m * 3 + mode) as u64 * ALIGN, 16),
+                            resource: slice(&self.params, slot as u64 * ALIGN, 16),
                         },
                         wgpu::BindGroupEntry {
                             binding: 1,
@@ -398,8 +468,10 @@ impl FieldRun {
                 label: Some("field"),
                 timestamp_writes: None,
             });
-            for (bind, &(_, mode, _, _, gx, gy)) in binds.iter().zip(&dispatches) {
-                pass.set_pipeline(&pipeline.pipelines[mode]);
+            for ((bind, &(_, _, _, gx, gy)), (_, pipe, _, _)) in
+                binds.iter().zip(&dispatches).zip(&plan)
+            {
+                pass.set_pipeline(pipe);
                 pass.set_bind_group(0, bind, &[]);
                 pass.dispatch_workgroups(gx, gy, 1);
             }
