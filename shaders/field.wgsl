@@ -9,7 +9,7 @@
 // successive dispatches see each other's sums.
 
 override MODE: u32 = 0u; // 0 near (closed form), 1 far (dipole sum), 2 mixed (per point)
-// Far pipelines specialised to fixed Gauss-Legendre orders (0: each item's own orders).
+// Pipelines specialised to fixed Gauss-Legendre orders (0: each item's own orders).
 // Constant trip counts let the compiler unroll the node loops and fold the nodes and weights.
 override FAR_NX: u32 = 0u;
 override FAR_NY: u32 = 0u;

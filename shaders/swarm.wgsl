@@ -23,11 +23,11 @@ struct SwarmParams {
     seed_lo: u32,
     seed_hi: u32,
     groups_x: u32,
-    list_stride: u32,    // items per (magnet, mode) list
+    list_stride: u32,    // items per work list
     dt: f32,
-    _pad0: f32,
-    _pad1: f32,
-    _pad2: f32,
+    n_lists: u32,        // work lists in all (near, mixed and far classes of every magnet)
+    items_per_group: u32,// items per workgroup of the field pipelines; lists are padded to it
+    dummy_group: u32,    // a group index beyond the last robot, for padding items
 };
 
 // keep in sync with GpuPopulation in src/gpu/layout.rs
@@ -45,7 +45,8 @@ const POST_MARGIN: f32 = 4e-6;
 @group(0) @binding(0) var<uniform> sp: SwarmParams;
 @group(0) @binding(1) var<storage, read> magnets: array<Magnet>;
 @group(0) @binding(2) var<storage, read_write> clock: array<u32>;      // [0] = steps started
-// (magnet * 3 + mode) lists of dispatch arguments: x = count (atomic), y = z = 1.
+// Per work list, dispatch arguments: x = items (atomic, during the plan), then workgroups
+// (after finalize_main); y = z = 1.
 @group(0) @binding(3) var<storage, read_write> args: array<atomic<u32>>;
 @group(0) @binding(4) var<storage, read_write> items: array<vec4<u32>>;
 @group(0) @binding(5) var<storage, read_write> points: array<vec4<f32>>;  // actuator frame; w = robot index
@@ -54,11 +55,15 @@ const POST_MARGIN: f32 = 4e-6;
 @group(0) @binding(8) var<storage, read_write> field: array<vec4<f32>>;   // field.wgsl's sums
 @group(0) @binding(9) var<storage, read> pops: array<Population>;
 @group(0) @binding(10) var<storage, read> posts: array<vec4<f32>>;        // (u, v, radius, 0)
+// Work lists: [m] = (near list, mixed list, first far class, far classes) of magnet m; then
+// far classes [n_magnets + c] = (nx, ny, nz, list), each magnet's in ascending cost. A far
+// group goes to the first class of its magnet whose orders all reach the ones it needs.
+@group(0) @binding(11) var<storage, read> lists: array<vec4<u32>>;
 
 @compute @workgroup_size(64)
 fn reset_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i < 3u * sp.n_magnets) {
+    if (i < sp.n_lists) {
         atomicStore(&args[3u * i], 0u);
         atomicStore(&args[3u * i + 1u], 1u);
         atomicStore(&args[3u * i + 2u], 1u);
@@ -119,15 +124,41 @@ fn plan_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
             mode = 1u;
             dist = d - radius;
         }
-        var n = vec3<u32>(1u);
-        if (mode != 0u) {
+        let head = lists[m];
+        var list = select(head.y, head.x, mode == 0u);
+        if (mode == 1u) {
             let h = mg.half.xyz * size;
-            n = vec3<u32>(gl_order(h.x, dist), gl_order(h.y, dist), gl_order(h.z, dist));
+            let need = vec3<u32>(gl_order(h.x, dist), gl_order(h.y, dist), gl_order(h.z, dist));
+            // The last class (the orders at the switch) reaches every need beyond it.
+            list = lists[sp.n_magnets + head.z + head.w - 1u].w;
+            for (var c = 0u; c < head.w; c = c + 1u) {
+                let cls = lists[sp.n_magnets + head.z + c];
+                if (all(cls.xyz >= need)) {
+                    list = cls.w;
+                    break;
+                }
+            }
         }
-        let list = m * 3u + mode;
         let slot = atomicAdd(&args[3u * list], 1u);
-        items[list * sp.list_stride + slot] = vec4<u32>(g, n);
+        items[list * sp.list_stride + slot] = vec4<u32>(g, 1u, 1u, 1u);
     }
+}
+
+// Pads every list to a whole number of workgroups with items of a group beyond the last
+// robot (their points are skipped) and turns the item count into the workgroup count.
+@compute @workgroup_size(64)
+fn finalize_main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let l = gid.x;
+    if (l >= sp.n_lists) {
+        return;
+    }
+    let count = atomicLoad(&args[3u * l]);
+    let k = sp.items_per_group;
+    let groups = (count + k - 1u) / k;
+    for (var i = count; i < groups * k; i = i + 1u) {
+        items[l * sp.list_stride + i] = vec4<u32>(sp.dummy_group, 1u, 1u, 1u);
+    }
+    atomicStore(&args[3u * l], groups);
 }
 
 fn noise_hash(x_in: u32) -> u32 {

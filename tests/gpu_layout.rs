@@ -94,9 +94,9 @@ fn shared_structs_match_wgsl_layout() {
             groups_x,
             list_stride,
             dt,
-            _pad0,
-            _pad1,
-            _pad2
+            n_lists,
+            items_per_group,
+            dummy_group
         ]
     );
     check!(

@@ -37,17 +37,18 @@ pub fn to_sample(v: &GpuFieldValue) -> FieldSample {
     }
 }
 
-/// The compiled field kernel: one pipeline per mode (near, far, mixed), whose far and mixed
-/// versions read the Gauss-Legendre orders of each work item, plus far pipelines specialised
-/// to fixed orders (built on first use): with the orders as pipeline constants the node loops
-/// have fixed trip counts and constant nodes and weights, which measured 1.3-1.6x faster on
-/// lavapipe than run-time orders for the same work.
+type SpecialisedPipelines = std::collections::HashMap<(usize, [u32; 3]), wgpu::ComputePipeline>;
+
+/// The compiled field kernel: pipelines specialised by pipeline constants to a mode (near,
+/// far, mixed), to Gauss-Legendre orders and to this device's items per workgroup, compiled on
+/// first use and cached. With the orders as constants the node loops have fixed trip counts
+/// and constant nodes and weights (measured 1.3-1.6x faster on lavapipe than run-time orders
+/// for the same work), and no lane pays for a branch it does not take (GPU_NOTES.md).
 pub struct FieldPipeline {
-    pub(crate) pipelines: [wgpu::ComputePipeline; 3],
     pub(crate) layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
-    items_per_group: u32,
-    far_fixed: std::sync::Mutex<std::collections::HashMap<[u32; 3], wgpu::ComputePipeline>>,
+    pub(crate) items_per_group: u32,
+    specialised: std::sync::Mutex<SpecialisedPipelines>,
 }
 
 /// Compiles a WGSL compute entry point with pipeline constants, reporting validation errors
@@ -116,7 +117,7 @@ pub(crate) fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLay
 }
 
 impl FieldPipeline {
-    /// Compiles the three specialisations on `ctx`'s device.
+    /// The layouts on `ctx`'s device, and the near pipeline (compiled to check the shader).
     pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
         let layout = ctx
             .device
@@ -137,19 +138,7 @@ impl FieldPipeline {
                 bind_group_layouts: &[Some(&layout)],
                 immediate_size: 0,
             });
-        let src = field_source();
-        let make = |mode: u32| {
-            compile(
-                ctx,
-                "field",
-                &src,
-                "field_main",
-                Some(&pl),
-                &[("MODE", mode as f64)],
-            )
-        };
-        Ok(Self {
-            pipelines: [make(0)?, make(1)?, make(2)?],
+        let pipeline = Self {
             layout,
             pipeline_layout: pl,
             items_per_group: if ctx.adapter.get_info().device_type == wgpu::DeviceType::Cpu {
@@ -157,38 +146,45 @@ impl FieldPipeline {
             } else {
                 1
             },
-            far_fixed: Default::default(),
-        })
+            specialised: Default::default(),
+        };
+        // Compile one now, so that a shader the device rejects fails here.
+        pipeline.specialised(ctx, 0, [0, 0, 0])?;
+        Ok(pipeline)
     }
 
-    /// The far-field pipeline specialised to Gauss-Legendre orders `n` (compiled on first use).
-    pub fn far_for(
+    /// The pipeline of `mode` (0 near, 1 far, 2 mixed) specialised to Gauss-Legendre orders
+    /// `n` (ignored for near) and to this device's items per workgroup; compiled on first use.
+    pub fn specialised(
         &self,
         ctx: &GpuContext,
+        mode: usize,
         n: [u32; 3],
     ) -> Result<wgpu::ComputePipeline, GpuError> {
+        let n = if mode == 0 { [0, 0, 0] } else { n };
+        let key = (mode, n);
         let mut cache = self
-            .far_fixed
+            .specialised
             .lock()
             .unwrap_or_else(|poisoned| poisoned.into_inner());
-        if let Some(p) = cache.get(&n) {
+        if let Some(p) = cache.get(&key) {
             return Ok(p.clone());
         }
         let p = compile(
             ctx,
-            "field far",
+            "field (specialised)",
             &field_source(),
             "field_main",
             Some(&self.pipeline_layout),
             &[
-                ("MODE", 1.0),
+                ("MODE", mode as f64),
                 ("FAR_NX", n[0] as f64),
                 ("FAR_NY", n[1] as f64),
                 ("FAR_NZ", n[2] as f64),
                 ("ITEMS_PER_GROUP", self.items_per_group as f64),
             ],
         )?;
-        cache.insert(n, p.clone());
+        cache.insert(key, p.clone());
         Ok(p)
     }
 }
@@ -237,15 +233,16 @@ pub(crate) fn slice(buf: &wgpu::Buffer, offset: u64, size: u64) -> wgpu::Binding
 /// Uniform and storage offsets must be multiples of this (WebGPU's maximum alignment).
 pub(crate) const ALIGN: u64 = 256;
 
-/// Work items per workgroup of the specialised far pipelines (override `ITEMS_PER_GROUP`) on
+/// Work items per workgroup of the specialised pipelines (override `ITEMS_PER_GROUP`) on
 /// a CPU device such as lavapipe, where workgroups run one after another on each core and
 /// their fixed cost matters (measured on lavapipe, 1024^2 bench plane, interleaved runs: 16
 /// items per workgroup 1.3-1.5x faster than 1, slightly ahead of 4). On GPUs one item per
 /// workgroup keeps the occupancy.
 pub const CPU_DEVICE_ITEMS_PER_GROUP: u32 = 16;
 
-/// Dispatches per magnet at most: near, mixed, and one far dispatch per order triple.
-const DISPATCH_SLOTS_PER_MAGNET: usize = 2 + (GL_MAX_ORDER * GL_MAX_ORDER * GL_MAX_ORDER) as usize;
+/// Dispatches per magnet at most: near, and one far and one mixed dispatch per order triple.
+const DISPATCH_SLOTS_PER_MAGNET: usize =
+    1 + 2 * (GL_MAX_ORDER * GL_MAX_ORDER * GL_MAX_ORDER) as usize;
 
 /// Buffers for one scene and a fixed chunk capacity.
 pub struct FieldRun {
@@ -376,24 +373,19 @@ impl FieldRun {
         ctx.queue
             .write_buffer(&self.points, 0, bytemuck::cast_slice(&pts));
         let lists = plan_groups(actuator, points);
-        // One dispatch per magnet and mode, the far work split by orders so that each far
-        // dispatch runs a pipeline specialised to its orders.
+        // One dispatch per magnet, mode and orders, each with a pipeline specialised to them.
         let mut plan: Vec<(usize, wgpu::ComputePipeline, Vec<[u32; 4]>, u32)> = Vec::new();
         for (m, per_mode) in lists.into_iter().enumerate() {
-            let [near, far, mixed] = per_mode;
-            if !near.is_empty() {
-                plan.push((m, pipeline.pipelines[0].clone(), near, 1));
-            }
-            if !mixed.is_empty() {
-                plan.push((m, pipeline.pipelines[2].clone(), mixed, 1));
-            }
-            let mut by_orders: std::collections::BTreeMap<[u32; 3], Vec<[u32; 4]>> =
-                Default::default();
-            for it in far {
-                by_orders.entry([it[1], it[2], it[3]]).or_default().push(it);
-            }
-            for (n, list) in by_orders {
-                plan.push((m, pipeline.far_for(ctx, n)?, list, pipeline.items_per_group));
+            for (mode, list) in per_mode.into_iter().enumerate() {
+                let mut by_orders: std::collections::BTreeMap<[u32; 3], Vec<[u32; 4]>> =
+                    Default::default();
+                for it in list {
+                    by_orders.entry([it[1], it[2], it[3]]).or_default().push(it);
+                }
+                for (n, items) in by_orders {
+                    let pipe = pipeline.specialised(ctx, mode, n)?;
+                    plan.push((m, pipe, items, pipeline.items_per_group));
+                }
             }
         }
         // Lay out the item lists and per-dispatch uniforms.

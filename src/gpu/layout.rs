@@ -114,12 +114,12 @@ pub struct SwarmParams {
     pub list_stride: u32,
     /// Time step, s.
     pub dt: f32,
-    /// Padding.
-    pub _pad0: f32,
-    /// Padding.
-    pub _pad1: f32,
-    /// Padding.
-    pub _pad2: f32,
+    /// Field work lists in all.
+    pub n_lists: u32,
+    /// Work items per workgroup of the field pipelines (lists are padded to a multiple).
+    pub items_per_group: u32,
+    /// Index of the dummy group that pads lists (beyond the last robot).
+    pub dummy_group: u32,
 }
 
 /// One robot population, as `Population` in shaders/swarm.wgsl.

@@ -13,6 +13,7 @@ use super::field::{compile, slice, storage_entry, uniform_entry, FieldPipeline, 
 use super::layout::{DispatchParams, GpuMagnet, GpuPopulation, SwarmParams};
 use super::readback::{buffer, dispatch_dims, read_staging};
 use super::shaders::swarm_source;
+use crate::physics::far_field::{gl_orders, NEAR_SWITCH_SIZES};
 use crate::physics::force::sphere_effective_susceptibility;
 use crate::physics::{Actuator, MagnetizationModel, MU0};
 use crate::swarm::model::{Boundary, Confinement, Dynamics};
@@ -23,6 +24,7 @@ use crate::swarm::step::RobotState;
 pub struct SwarmPipeline {
     reset: wgpu::ComputePipeline,
     plan: wgpu::ComputePipeline,
+    finalize: wgpu::ComputePipeline,
     step: wgpu::ComputePipeline,
     layout: wgpu::BindGroupLayout,
     field: FieldPipeline,
@@ -31,9 +33,9 @@ pub struct SwarmPipeline {
 impl SwarmPipeline {
     /// Compiles the kernels on `ctx`'s device.
     pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
-        let read_only = [1u32, 9, 10];
+        let read_only = [1u32, 9, 10, 11];
         let mut entries = vec![uniform_entry(0)];
-        for b in 1..=10u32 {
+        for b in 1..=11u32 {
             entries.push(storage_entry(b, read_only.contains(&b)));
         }
         let layout = ctx
@@ -54,6 +56,7 @@ impl SwarmPipeline {
         Ok(Self {
             reset: make("reset_main")?,
             plan: make("plan_main")?,
+            finalize: make("finalize_main")?,
             step: make("step_main")?,
             layout,
             field: FieldPipeline::new(ctx)?,
@@ -81,6 +84,96 @@ fn gpu_population(pc: &crate::swarm::step::PopConstants) -> GpuPopulation {
         motion: [f(pc.decay), f(pc.relax), f(pc.sigma_v), f(pc.noise_a)],
         noise: [f(pc.noise_b), 0.0, 0.0, 0.0],
     }
+}
+
+/// One field work list: its magnet, mode (0 near, 1 far, 2 mixed) and Gauss-Legendre orders.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ListSpec {
+    /// Magnet index.
+    pub magnet: usize,
+    /// Mode.
+    pub mode: usize,
+    /// Orders (far and mixed).
+    pub orders: [u32; 3],
+}
+
+/// The work lists of a swarm and the table the plan kernel reads (see `lists` in
+/// shaders/swarm.wgsl).
+pub struct WorkLists {
+    /// Lists, in dispatch order.
+    pub specs: Vec<ListSpec>,
+    /// Per magnet (near list, mixed list, first far class, far classes), then the far classes
+    /// (nx, ny, nz, list).
+    pub table: Vec<[u32; 4]>,
+}
+
+/// The work lists for robots confined to `ws`: per magnet a near list, a mixed list (the
+/// orders at the switch) and one far list per distinct order triple that a point of the
+/// workspace beyond the switch can need (the orders fall with distance, so these are the
+/// triples of distances from the switch out to the farthest corner of the workspace), so
+/// that every far dispatch runs a pipeline specialised to its orders.
+pub fn work_lists(actuator: &Actuator, ws: &crate::swarm::model::Workspace) -> WorkLists {
+    let [hu, hv] = ws.boundary.half_extent();
+    let hw = match ws.confinement {
+        Confinement::Plane => 0.0,
+        Confinement::Slab { gap } => 0.5 * gap,
+    };
+    let mut specs = Vec::new();
+    let mut heads = Vec::new();
+    let mut classes = Vec::new();
+    for (m, magnet) in actuator.magnets.iter().enumerate() {
+        let switch = NEAR_SWITCH_SIZES * magnet.size();
+        let mut dmax: f64 = 0.0;
+        for cu in [-hu, hu] {
+            for cv in [-hv, hv] {
+                for cw in [-hw, hw] {
+                    let p = ws.from_plane(DVec3::new(cu, cv, cw));
+                    dmax = dmax.max((p - magnet.position).length());
+                }
+            }
+        }
+        let dmax = dmax * 1.01 + switch;
+        let mut triples: Vec<[u32; 3]> = Vec::new();
+        let samples = 4000;
+        for i in 0..=samples {
+            let d = switch * (dmax / switch).powf(i as f64 / samples as f64);
+            let n = gl_orders(magnet, d);
+            if !triples.contains(&n) {
+                triples.push(n);
+            }
+        }
+        // Ascending cost: the farthest (lowest orders) first; the switch's orders last.
+        triples.reverse();
+        let near = specs.len();
+        specs.push(ListSpec {
+            magnet: m,
+            mode: 0,
+            orders: [1, 1, 1],
+        });
+        let mixed = specs.len();
+        specs.push(ListSpec {
+            magnet: m,
+            mode: 2,
+            orders: gl_orders(magnet, switch),
+        });
+        heads.push([
+            near as u32,
+            mixed as u32,
+            classes.len() as u32,
+            triples.len() as u32,
+        ]);
+        for n in triples {
+            classes.push([n[0], n[1], n[2], specs.len() as u32]);
+            specs.push(ListSpec {
+                magnet: m,
+                mode: 1,
+                orders: n,
+            });
+        }
+    }
+    let mut table = heads;
+    table.extend(classes);
+    WorkLists { specs, table }
 }
 
 /// Interleaves the low 16 bits of `x` and `y` (Morton code).
@@ -129,10 +222,11 @@ pub struct SwarmRun {
     qvel: wgpu::Buffer,
     staging: wgpu::Buffer,
     bind: wgpu::BindGroup,
-    field_binds: Vec<wgpu::BindGroup>,
+    /// Per work list: the specialised field pipeline and its bindings.
+    field_lists: Vec<(wgpu::ComputePipeline, wgpu::BindGroup)>,
     robot_dims: (u32, u32),
     plan_dims: (u32, u32),
-    reset_groups: u32,
+    list_groups: u32,
 }
 
 fn f4(v: DVec3, w: f64) -> [f32; 4] {
@@ -183,8 +277,11 @@ impl SwarmRun {
         }
         let n_mag = actuator.magnets.len();
         let n_groups = n.div_ceil(GROUP);
-        let list_stride = n_groups.div_ceil(16) * 16; // 256-byte aligned lists
+        let k = pipe.field.items_per_group as usize;
+        // Room for every group plus the padding to whole workgroups; 256-byte aligned lists.
+        let list_stride = (n_groups + k).div_ceil(16) * 16;
         let ws = &setup.ctx.workspace;
+        let work = work_lists(actuator, ws);
         let (slab, half_gap) = match ws.confinement {
             Confinement::Plane => (false, 0.0),
             Confinement::Slab { gap } => (true, 0.5 * gap),
@@ -222,9 +319,9 @@ impl SwarmRun {
             groups_x: robot_dims.0,
             list_stride: list_stride as u32,
             dt: setup.ctx.dt as f32,
-            _pad0: 0.0,
-            _pad1: 0.0,
-            _pad2: 0.0,
+            n_lists: work.specs.len() as u32,
+            items_per_group: k as u32,
+            dummy_group: n_groups as u32,
         };
         let uni = wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST;
         let sto = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
@@ -253,7 +350,10 @@ impl SwarmRun {
         let clock = buffer(ctx, "swarm clock", 16, sto);
         ctx.queue
             .write_buffer(&clock, 0, bytemuck::cast_slice(&[0u32; 4]));
-        let n_lists = 3 * n_mag;
+        let n_lists = work.specs.len();
+        let lists_buf = buffer(ctx, "swarm work lists", (work.table.len() * 16) as u64, sto);
+        ctx.queue
+            .write_buffer(&lists_buf, 0, bytemuck::cast_slice(&work.table));
         let args = buffer(
             ctx,
             "swarm dispatch args",
@@ -291,7 +391,7 @@ impl SwarmRun {
             n as u64 * 32,
             wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         );
-        let bufs: [&wgpu::Buffer; 11] = [
+        let bufs: [&wgpu::Buffer; 12] = [
             &params_buf,
             &mag_storage,
             &clock,
@@ -303,6 +403,7 @@ impl SwarmRun {
             &field,
             &pops_buf,
             &posts_buf,
+            &lists_buf,
         ];
         let entries: Vec<wgpu::BindGroupEntry> = bufs
             .iter()
@@ -317,45 +418,45 @@ impl SwarmRun {
             layout: &pipe.layout,
             entries: &entries,
         });
-        let field_binds = (0..n_lists)
-            .map(|list| {
-                let m = list / 3;
-                ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: Some("swarm field"),
-                    layout: &pipe.field.layout,
-                    entries: &[
-                        wgpu::BindGroupEntry {
-                            binding: 0,
-                            resource: fparams_buf.as_entire_binding(),
-                        },
-                        wgpu::BindGroupEntry {
-                            binding: 1,
-                            resource: slice(
-                                &mag_uniform,
-                                m as u64 * ALIGN,
-                                std::mem::size_of::<GpuMagnet>() as u64,
-                            ),
-                        },
-                        wgpu::BindGroupEntry {
-                            binding: 2,
-                            resource: slice(
-                                &items,
-                                (list * list_stride) as u64 * 16,
-                                list_stride as u64 * 16,
-                            ),
-                        },
-                        wgpu::BindGroupEntry {
-                            binding: 3,
-                            resource: points.as_entire_binding(),
-                        },
-                        wgpu::BindGroupEntry {
-                            binding: 4,
-                            resource: field.as_entire_binding(),
-                        },
-                    ],
-                })
-            })
-            .collect();
+        let mut field_lists = Vec::with_capacity(n_lists);
+        for (list, spec) in work.specs.iter().enumerate() {
+            let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("swarm field"),
+                layout: &pipe.field.layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: fparams_buf.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: slice(
+                            &mag_uniform,
+                            spec.magnet as u64 * ALIGN,
+                            std::mem::size_of::<GpuMagnet>() as u64,
+                        ),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: slice(
+                            &items,
+                            (list * list_stride) as u64 * 16,
+                            list_stride as u64 * 16,
+                        ),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: points.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 4,
+                        resource: field.as_entire_binding(),
+                    },
+                ],
+            });
+            let pipeline = pipe.field.specialised(ctx, spec.mode, spec.orders)?;
+            field_lists.push((pipeline, bind));
+        }
         let order = morton_order(setup);
         let run = Self {
             n,
@@ -369,10 +470,10 @@ impl SwarmRun {
             qvel,
             staging,
             bind,
-            field_binds,
+            field_lists,
             robot_dims,
             plan_dims,
-            reset_groups: (n_lists as u32).div_ceil(GROUP as u32),
+            list_groups: (n_lists as u32).div_ceil(GROUP as u32),
         };
         run.upload(ctx, setup, &points);
         Ok(run)
@@ -451,11 +552,13 @@ impl SwarmRun {
                 for _ in 0..batch {
                     pass.set_bind_group(0, &self.bind, &[]);
                     pass.set_pipeline(&pipe.reset);
-                    pass.dispatch_workgroups(self.reset_groups, 1, 1);
+                    pass.dispatch_workgroups(self.list_groups, 1, 1);
                     pass.set_pipeline(&pipe.plan);
                     pass.dispatch_workgroups(self.plan_dims.0, self.plan_dims.1, 1);
-                    for (list, bind) in self.field_binds.iter().enumerate() {
-                        pass.set_pipeline(&pipe.field.pipelines[list % 3]);
+                    pass.set_pipeline(&pipe.finalize);
+                    pass.dispatch_workgroups(self.list_groups, 1, 1);
+                    for (list, (pipeline, bind)) in self.field_lists.iter().enumerate() {
+                        pass.set_pipeline(pipeline);
                         pass.set_bind_group(0, bind, &[]);
                         pass.dispatch_workgroups_indirect(&self.args, list as u64 * 12);
                     }
