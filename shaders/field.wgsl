@@ -8,7 +8,8 @@
 // issues one dispatch per magnet and mode; within a dispatch no two items share a point, and
 // successive dispatches see each other's sums.
 
-override MODE: u32 = 0u; // 0 near (closed form), 1 far (dipole sum), 2 mixed (per point)
+override MODE: u32 = 0u; // 0 near (closed form), 1 far (dipole sum), 2 mixed (per point),
+                         // 3 far interpolated along the group's segment
 // Pipelines specialised to fixed Gauss-Legendre orders (0: each item's own orders).
 // Constant trip counts let the compiler unroll the node loops and fold the nodes and weights.
 override FAR_NX: u32 = 0u;
@@ -20,7 +21,7 @@ struct DispatchParams {
     n_points: u32,
     n_items: u32,
     groups_x: u32,
-    _pad: u32,
+    node_base: u32,     // MODE 3: first node slot of this dispatch's items in `nodes`
 };
 
 @group(0) @binding(0) var<uniform> params: DispatchParams;
@@ -30,6 +31,20 @@ struct DispatchParams {
 @group(0) @binding(3) var<storage, read> points: array<vec4<f32>>;
 // Two vec4 per point: (bx, by, bz, jxx), (jxy, jxz, jyy, jyz); jzz = -(jxx + jyy).
 @group(0) @binding(4) var<storage, read_write> out: array<vec4<f32>>;
+// Interpolated field: per item, the field at its INTERP_NODES Chebyshev nodes (2 vec4 each,
+// as `out`), written by interp_nodes_main in the dispatch before.
+@group(0) @binding(5) var<storage, read_write> nodes: array<vec4<f32>>;
+
+// Interpolated far field: the group's 64 points are evenly spaced on a segment (a row of a
+// grid); the field is evaluated at 8 Chebyshev nodes of the segment (interp_nodes_main,
+// one invocation per node) and interpolated at the 64 points (interp_apply_main, one
+// invocation per group, so that each node value is read once per group). CPU twin:
+// interp_field in src/physics/far_field.rs, which also holds the error bound the plan
+// checks. Two dispatches rather than a workgroup barrier: llvmpipe runs barriers as
+// coroutine switches. Keep in sync with chebyshev_nodes() and chebyshev_inv_denominators().
+const INTERP_NODES: u32 = 8u;
+var<private> CHEB_X: array<f32, 8> = array<f32, 8>(0.9807852804032304, 0.8314696123025452, 0.5555702330196023, 0.19509032201612833, -0.1950903220161282, -0.555570233019602, -0.8314696123025453, -0.9807852804032304);
+var<private> CHEB_INV_DEN: array<f32, 8> = array<f32, 8>(3.121445152258054, -8.889123728313642, 13.30351379684073, -15.69256448645169, 15.692564486451694, -13.303513796840717, 8.889123728313624, -3.1214451522580533);
 
 // Work items per workgroup (consecutive items): more than one spreads the per-workgroup cost
 // of the dispatch over more points.
@@ -51,5 +66,63 @@ fn field_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_in
             out[2u * idx] = out[2u * idx] + vec4<f32>(f.b, f.jd.x);
             out[2u * idx + 1u] = out[2u * idx + 1u] + vec4<f32>(f.jo.x, f.jo.y, f.jd.y, f.jo.z);
         }
+    }
+}
+
+// Interpolated field, first dispatch: the field (MODE 1: dipole sum of orders FAR_NX..Z; MODE
+// 0: closed form) at every item's Chebyshev nodes, one invocation per node.
+@compute @workgroup_size(64)
+fn interp_nodes_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
+    let t = (wg.x + wg.y * params.groups_x) * 64u + li;
+    let item_index = t / INTERP_NODES;
+    let k = t % INTERP_NODES;
+    if (item_index >= params.n_items) {
+        return;
+    }
+    let item = items[item_index];
+    let p0 = points[item.x * 64u].xyz;
+    let p1 = points[item.x * 64u + 63u].xyz;
+    let p = p0 + (p1 - p0) * (0.5 * (CHEB_X[k] + 1.0));
+    // MODE 1: the dipole sum of orders FAR_NX..Z; MODE 0: the closed form.
+    let f = magnet_field(magnet, p, vec4<u32>(MODE, FAR_NX, FAR_NY, FAR_NZ));
+    let base = 2u * INTERP_NODES * (params.node_base + item_index);
+    nodes[base + 2u * k] = vec4<f32>(f.b, f.jd.x);
+    nodes[base + 2u * k + 1u] = vec4<f32>(f.jo.x, f.jo.y, f.jd.y, f.jo.z);
+}
+
+// Interpolated field, second dispatch: one invocation per item adds the interpolant of its
+// node values at its 64 points.
+@compute @workgroup_size(64)
+fn interp_apply_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
+    let item_index = (wg.x + wg.y * params.groups_x) * 64u + li;
+    if (item_index >= params.n_items) {
+        return;
+    }
+    let item = items[item_index];
+    let base = 2u * INTERP_NODES * (params.node_base + item_index);
+    var na: array<vec4<f32>, INTERP_NODES>;
+    var nc: array<vec4<f32>, INTERP_NODES>;
+    for (var k = 0u; k < INTERP_NODES; k = k + 1u) {
+        na[k] = nodes[base + 2u * k];
+        nc[k] = nodes[base + 2u * k + 1u];
+    }
+    for (var i = 0u; i < 64u; i = i + 1u) {
+        // Lagrange weights as l(x) / (x - x_k) / prod_{j != k} (x_k - x_j), l = prod (x - x_j):
+        // x is never a node (the nodes are irrational, the points i/63 rational).
+        let x = 2.0 * f32(i) / 63.0 - 1.0;
+        var l = 1.0;
+        for (var j = 0u; j < INTERP_NODES; j = j + 1u) {
+            l = l * (x - CHEB_X[j]);
+        }
+        var a = vec4<f32>(0.0);
+        var c = vec4<f32>(0.0);
+        for (var k = 0u; k < INTERP_NODES; k = k + 1u) {
+            let w = l * CHEB_INV_DEN[k] / (x - CHEB_X[k]);
+            a = a + w * na[k];
+            c = c + w * nc[k];
+        }
+        let idx = item.x * 64u + i;
+        out[2u * idx] = out[2u * idx] + a;
+        out[2u * idx + 1u] = out[2u * idx + 1u] + c;
     }
 }

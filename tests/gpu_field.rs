@@ -188,3 +188,99 @@ fn gpu_field_is_nan_exactly_on_edges() {
     assert!(got[0].b.is_nan() && got[1].b.is_nan());
     assert!(got[2].is_finite());
 }
+
+/// Field-map grids: rows of 64 evenly spaced points are the groups whose field the plan may
+/// interpolate from Chebyshev nodes. On random magnets and random plane poses at 1.2 to 60
+/// sizes, the GPU must meet the same tolerances, the plan must use interpolation, and (in
+/// f64, independent of the GPU) the interpolant must match the direct evaluation within the
+/// bound the plan relies on (1e-7 of |B| and of |J|).
+#[test]
+fn gpu_field_on_grid_rows_with_interpolation() {
+    use magswarm::gpu::field::plan_groups;
+    use magswarm::physics::far_field::{field_by_mode, FieldMode};
+    use magswarm::physics::interp::interp_field;
+
+    let mut rng = Rng::fresh("gpu_field_on_grid_rows");
+    let ctx = gpu("gpu_field_on_grid_rows");
+    let pipeline = ctx.as_ref().map(|c| FieldPipeline::new(c).unwrap());
+    let (mut interp_groups, mut groups) = (0usize, 0usize);
+    let mut worst_twin: f64 = 0.0;
+    let mut worst = [(0.0f64, 0.0f64); 2];
+    for _ in 0..24 {
+        let size = rng.uniform(0.003, 0.02);
+        let m = rng.magnet(size, 0.05);
+        let a = Actuator { magnets: vec![m] };
+        let dist = size * 1.2 * (50.0f64).powf(rng.unit());
+        let origin = m.position + rng.unit_vector() * dist;
+        let u = rng.unit_vector();
+        let v = (rng.unit_vector() - u * u.dot(rng.unit_vector())).normalize_or_zero();
+        let v = if v.length() < 0.5 {
+            u.any_orthonormal_vector()
+        } else {
+            v
+        };
+        let (nu, nv) = (128usize, 16usize);
+        let width = size * rng.uniform(0.2, 3.0);
+        let pts: Vec<DVec3> = (0..nv)
+            .flat_map(|j| {
+                (0..nu).map(move |i| {
+                    origin
+                        + u * (width * (i as f64 / (nu - 1) as f64 - 0.5))
+                        + v * (width * (j as f64 / (nv - 1) as f64 - 0.5))
+                })
+            })
+            .filter(|p| !m.contains(*p))
+            .collect();
+        if pts.len() != nu * nv {
+            continue; // the plane cuts the magnet: rows are no longer whole
+        }
+        let lists = plan_groups(&a, &pts);
+        groups += pts.len() / 64;
+        for kind in [3usize, 4] {
+            for it in &lists[0][kind] {
+                interp_groups += 1;
+                let g = it[0] as usize;
+                let (p0, p1) = (pts[64 * g], pts[64 * g + 63]);
+                let node_mode = if kind == 3 {
+                    FieldMode::Far([it[1], it[2], it[3]])
+                } else {
+                    FieldMode::Near
+                };
+                for i in [0usize, 17, 40, 63] {
+                    let f = interp_field(&m, p0, p1, node_mode, i);
+                    let direct = field_by_mode(&m, pts[64 * g + i], node_mode);
+                    let eb = (f.b - direct.b).length() / direct.b.length();
+                    let ej = fro(f.jacobian - direct.jacobian) / fro(direct.jacobian);
+                    worst_twin = worst_twin.max(eb).max(ej);
+                }
+            }
+        }
+        if let (Some(ctx), Some(pipeline)) = (&ctx, &pipeline) {
+            let got = eval_points_gpu(ctx, pipeline, &a, &pts).unwrap();
+            for (p, g) in pts.iter().zip(&got) {
+                let exact = a.field(*p);
+                let d = (*p - m.position).length() / m.size();
+                let far = d >= NEAR_SWITCH_SIZES;
+                let (tb, tj) = if far { (1e-5, 1e-4) } else { (2e-4, 1e-3) };
+                let eb = (g.b - exact.b).length() / exact.b.length();
+                let ej = fro(g.jacobian - exact.jacobian) / fro(exact.jacobian);
+                assert!(
+                    eb <= tb && ej <= tj,
+                    "grid point {p:?} at {d:.3} sizes of {m:?}: B {eb:e} (tol {tb:e}), J {ej:e} (tol {tj:e})"
+                );
+                let w = &mut worst[far as usize];
+                *w = (w.0.max(eb), w.1.max(ej));
+            }
+        }
+    }
+    println!(
+        "grid rows: {interp_groups} of {groups} groups interpolated; f64 interpolant vs direct: \
+         max {worst_twin:.1e}; GPU vs f64 inside 2 sizes B {:.1e} J {:.1e}, beyond B {:.1e} J {:.1e}",
+        worst[0].0, worst[0].1, worst[1].0, worst[1].1
+    );
+    assert!(interp_groups > groups / 4, "interpolation hardly used");
+    assert!(
+        worst_twin <= 1e-7,
+        "interpolation error {worst_twin:e} over the 1e-7 bound"
+    );
+}

@@ -71,7 +71,7 @@ fn shared_structs_match_wgsl_layout() {
         &field,
         "DispatchParams",
         DispatchParams,
-        [n_points, n_items, groups_x, _pad]
+        [n_points, n_items, groups_x, node_base]
     );
     let swarm = validate("swarm", &sources[2].1).unwrap();
     check!(
@@ -105,4 +105,36 @@ fn shared_structs_match_wgsl_layout() {
         GpuPopulation,
         [moment, weight, mag, motion, noise]
     );
+}
+
+/// The interpolation constants written into shaders/field.wgsl are the Rust twin's.
+#[test]
+fn interpolation_constants_match_the_cpu_twin() {
+    use magswarm::physics::interp::{chebyshev_inv_denominators, chebyshev_nodes, INTERP_NODES};
+    let src = magswarm::gpu::shaders::FIELD_WGSL;
+    let values = |name: &str| -> Vec<f64> {
+        let line = src
+            .lines()
+            .find(|l| l.starts_with(&format!("var<private> {name}:")))
+            .unwrap_or_else(|| panic!("{name} not found in field.wgsl"));
+        let inner = &line[line.rfind('(').unwrap() + 1..line.rfind(')').unwrap()];
+        inner
+            .split(',')
+            .map(|v| v.trim().parse().unwrap())
+            .collect()
+    };
+    assert!(src.contains(&format!("const INTERP_NODES: u32 = {INTERP_NODES}u;")));
+    for (name, want) in [
+        ("CHEB_X", chebyshev_nodes().to_vec()),
+        ("CHEB_INV_DEN", chebyshev_inv_denominators().to_vec()),
+    ] {
+        let got = values(name);
+        assert_eq!(got.len(), INTERP_NODES, "{name}");
+        for (g, w) in got.iter().zip(&want) {
+            assert!(
+                (g - w).abs() <= 1e-12 * w.abs().max(1.0),
+                "{name}: {g} vs {w}"
+            );
+        }
+    }
 }

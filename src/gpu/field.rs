@@ -12,6 +12,7 @@ use super::layout::{DispatchParams, GpuMagnet};
 use super::readback::{buffer, dispatch_dims, read_staging};
 use super::shaders::field_source;
 use crate::physics::far_field::{plan_for_ball, FieldMode, GL_MAX_ORDER};
+use crate::physics::interp::{evenly_spaced_segment, interp_allowed, INTERP_NODES};
 use crate::physics::{Actuator, FieldSample};
 
 /// Points per workgroup (`@workgroup_size` in shaders/field.wgsl).
@@ -129,6 +130,7 @@ impl FieldPipeline {
                     storage_entry(2, true),
                     storage_entry(3, true),
                     storage_entry(4, false),
+                    storage_entry(5, false),
                 ],
             });
         let pl = ctx
@@ -153,15 +155,32 @@ impl FieldPipeline {
         Ok(pipeline)
     }
 
-    /// The pipeline of `mode` (0 near, 1 far, 2 mixed) specialised to Gauss-Legendre orders
-    /// `n` (ignored for near) and to this device's items per workgroup; compiled on first use.
+    /// The pipeline of `mode` (0 near, 1 far, 2 mixed; 3 interpolation from node values; 4
+    /// far field, 5 closed form at the interpolation nodes) specialised to Gauss-Legendre
+    /// orders `n` (ignored for modes 0, 3 and 5) and to this device's items per workgroup;
+    /// compiled on first use.
     pub fn specialised(
         &self,
         ctx: &GpuContext,
         mode: usize,
         n: [u32; 3],
     ) -> Result<wgpu::ComputePipeline, GpuError> {
-        let n = if mode == 0 { [0, 0, 0] } else { n };
+        let n = if matches!(mode, 0 | 3 | 5) {
+            [0, 0, 0]
+        } else {
+            n
+        };
+        let entry = match mode {
+            3 => "interp_apply_main",
+            4 | 5 => "interp_nodes_main",
+            _ => "field_main",
+        };
+        // The nodes' own evaluation mode: the closed form (0) or the dipole sum (1).
+        let kernel_mode = match mode {
+            4 => 1,
+            5 => 0,
+            other => other,
+        };
         let key = (mode, n);
         let mut cache = self
             .specialised
@@ -174,10 +193,10 @@ impl FieldPipeline {
             ctx,
             "field (specialised)",
             &field_source(),
-            "field_main",
+            entry,
             Some(&self.pipeline_layout),
             &[
-                ("MODE", mode as f64),
+                ("MODE", kernel_mode as f64),
                 ("FAR_NX", n[0] as f64),
                 ("FAR_NY", n[1] as f64),
                 ("FAR_NZ", n[2] as f64),
@@ -189,22 +208,26 @@ impl FieldPipeline {
     }
 }
 
-/// The mode index (0 near, 1 far, 2 mixed) and orders of a plan entry.
+/// The list index (0 near, 1 far, 2 mixed, 3 far interpolated, 4 near interpolated) and
+/// orders of a plan entry.
 pub fn plan_entry(mode: FieldMode) -> (usize, [u32; 3]) {
     match mode {
         FieldMode::Near => (0, [1, 1, 1]),
         FieldMode::Far(n) => (1, n),
         FieldMode::Mixed(n) => (2, n),
+        FieldMode::FarInterp(n) => (3, n),
+        FieldMode::NearInterp => (4, [0, 0, 0]),
     }
 }
 
 /// Work items of a chunk: for each magnet and mode, the workgroups (of [`GROUP`] consecutive
-/// points) and their orders.
-pub fn plan_groups(actuator: &Actuator, points: &[DVec3]) -> Vec<[Vec<[u32; 4]>; 3]> {
-    let mut lists: Vec<[Vec<[u32; 4]>; 3]> = actuator
+/// points) and their orders. Far groups whose points are an evenly spaced segment (grid rows)
+/// are interpolated from Chebyshev nodes where [`interp_allowed`] says so.
+pub fn plan_groups(actuator: &Actuator, points: &[DVec3]) -> Vec<[Vec<[u32; 4]>; 5]> {
+    let mut lists: Vec<[Vec<[u32; 4]>; 5]> = actuator
         .magnets
         .iter()
-        .map(|_| [Vec::new(), Vec::new(), Vec::new()])
+        .map(|_| Default::default())
         .collect();
     for (g, group) in points.chunks(GROUP).enumerate() {
         let (lo, hi) = group.iter().fold(
@@ -214,8 +237,18 @@ pub fn plan_groups(actuator: &Actuator, points: &[DVec3]) -> Vec<[Vec<[u32; 4]>;
         let centre = 0.5 * (lo + hi);
         // Margin for the float32 rounding of the points and of the per-point test.
         let radius = 0.5 * (hi - lo).length() * (1.0 + 1e-6) + 1e-9 * centre.length();
+        let segment = evenly_spaced_segment(group);
+        let half_length = 0.5 * (group[group.len() - 1] - group[0]).length();
         for (m, magnet) in actuator.magnets.iter().enumerate() {
-            let (mode, n) = plan_entry(plan_for_ball(magnet, centre, radius));
+            let mut mode = plan_for_ball(magnet, centre, radius);
+            if segment && interp_allowed(magnet, centre, half_length) {
+                mode = match mode {
+                    FieldMode::Far(n) => FieldMode::FarInterp(n),
+                    FieldMode::Near => FieldMode::NearInterp,
+                    other => other,
+                };
+            }
+            let (mode, n) = plan_entry(mode);
             lists[m][mode].push([g as u32, n[0], n[1], n[2]]);
         }
     }
@@ -252,6 +285,7 @@ pub struct FieldRun {
     items: wgpu::Buffer,
     points: wgpu::Buffer,
     out: wgpu::Buffer,
+    nodes: wgpu::Buffer,
     staging: wgpu::Buffer,
 }
 
@@ -304,9 +338,10 @@ impl FieldRun {
             mapped_at_creation: false,
         });
         ctx.queue.write_buffer(&magnets, 0, &mag_bytes);
-        // Every group appears once per magnet; each list is padded to the alignment.
+        // Every group appears once per magnet (twice when interpolated: nodes, then points);
+        // each list is padded to the alignment.
         let items_bytes =
-            (n_groups * n_mag) as u64 * 16 + (DISPATCH_SLOTS_PER_MAGNET * n_mag) as u64 * ALIGN;
+            2 * (n_groups * n_mag) as u64 * 16 + (DISPATCH_SLOTS_PER_MAGNET * n_mag) as u64 * ALIGN;
         let items = buffer(ctx, "work items", items_bytes, usage_s);
         let points = buffer(ctx, "points", capacity as u64 * 16, usage_s);
         let out_bytes = capacity as u64 * OUT_BYTES_PER_POINT;
@@ -317,6 +352,14 @@ impl FieldRun {
             wgpu::BufferUsages::STORAGE
                 | wgpu::BufferUsages::COPY_SRC
                 | wgpu::BufferUsages::COPY_DST,
+        );
+        // The field at the Chebyshev nodes of interpolated groups: 2 vec4 per node, per group
+        // and magnet at most.
+        let nodes = buffer(
+            ctx,
+            "field interpolation nodes",
+            (n_groups * n_mag * 2 * INTERP_NODES) as u64 * 16,
+            wgpu::BufferUsages::STORAGE,
         );
         let staging = buffer(
             ctx,
@@ -331,6 +374,7 @@ impl FieldRun {
             items,
             points,
             out,
+            nodes,
             staging,
         })
     }
@@ -373,18 +417,59 @@ impl FieldRun {
         ctx.queue
             .write_buffer(&self.points, 0, bytemuck::cast_slice(&pts));
         let lists = plan_groups(actuator, points);
-        // One dispatch per magnet, mode and orders, each with a pipeline specialised to them.
-        let mut plan: Vec<(usize, wgpu::ComputePipeline, Vec<[u32; 4]>, u32)> = Vec::new();
+        // One dispatch per magnet, mode and orders, each with a pipeline specialised to them;
+        // interpolated far work takes two: the nodes, then the interpolation.
+        struct Dispatch {
+            magnet: usize,
+            pipeline: wgpu::ComputePipeline,
+            items: Vec<[u32; 4]>,
+            workgroups: u32,
+            node_base: u32,
+        }
+        let k = pipeline.items_per_group;
+        let mut plan: Vec<Dispatch> = Vec::new();
+        let mut node_slots = 0u32;
         for (m, per_mode) in lists.into_iter().enumerate() {
-            for (mode, list) in per_mode.into_iter().enumerate() {
+            for (list_kind, list) in per_mode.into_iter().enumerate() {
                 let mut by_orders: std::collections::BTreeMap<[u32; 3], Vec<[u32; 4]>> =
                     Default::default();
                 for it in list {
                     by_orders.entry([it[1], it[2], it[3]]).or_default().push(it);
                 }
                 for (n, items) in by_orders {
-                    let pipe = pipeline.specialised(ctx, mode, n)?;
-                    plan.push((m, pipe, items, pipeline.items_per_group));
+                    let len = items.len() as u32;
+                    // Interpolated lists: the nodes (far: kernel mode 4; near: 5), then the
+                    // interpolation (mode 3).
+                    let interp = match list_kind {
+                        3 => Some(4),
+                        4 => Some(5),
+                        _ => None,
+                    };
+                    if let Some(node_mode) = interp {
+                        plan.push(Dispatch {
+                            magnet: m,
+                            pipeline: pipeline.specialised(ctx, node_mode, n)?,
+                            items: items.clone(),
+                            workgroups: (len * INTERP_NODES as u32).div_ceil(GROUP as u32),
+                            node_base: node_slots,
+                        });
+                        plan.push(Dispatch {
+                            magnet: m,
+                            pipeline: pipeline.specialised(ctx, 3, n)?,
+                            items,
+                            workgroups: len.div_ceil(GROUP as u32),
+                            node_base: node_slots,
+                        });
+                        node_slots += len;
+                    } else {
+                        plan.push(Dispatch {
+                            magnet: m,
+                            pipeline: pipeline.specialised(ctx, list_kind, n)?,
+                            items,
+                            workgroups: len.div_ceil(k),
+                            node_base: node_slots,
+                        });
+                    }
                 }
             }
         }
@@ -392,22 +477,22 @@ impl FieldRun {
         let mut item_data: Vec<[u32; 4]> = Vec::new();
         let mut params = vec![0u8; plan.len() * ALIGN as usize];
         let mut dispatches = Vec::new(); // (magnet, item offset bytes, n_items, gx, gy)
-        for (slot, (m, _, list, per_group)) in plan.iter().enumerate() {
+        for (slot, d) in plan.iter().enumerate() {
             let offset = item_data.len() as u64 * 16;
-            item_data.extend_from_slice(list);
+            item_data.extend_from_slice(&d.items);
             while (item_data.len() as u64 * 16) % ALIGN != 0 {
                 item_data.push([0; 4]);
             }
-            let (gx, gy) = dispatch_dims((list.len() as u32).div_ceil(*per_group));
+            let (gx, gy) = dispatch_dims(d.workgroups);
             let p = DispatchParams {
                 n_points: n as u32,
-                n_items: list.len() as u32,
+                n_items: d.items.len() as u32,
                 groups_x: gx,
-                _pad: 0,
+                node_base: d.node_base,
             };
             let at = slot * ALIGN as usize;
             params[at..at + 16].copy_from_slice(bytemuck::bytes_of(&p));
-            dispatches.push((*m, offset, list.len(), gx, gy));
+            dispatches.push((d.magnet, offset, d.items.len(), gx, gy));
         }
         ctx.queue
             .write_buffer(&self.items, 0, bytemuck::cast_slice(&item_data));
@@ -444,6 +529,10 @@ impl FieldRun {
                             binding: 4,
                             resource: self.out.as_entire_binding(),
                         },
+                        wgpu::BindGroupEntry {
+                            binding: 5,
+                            resource: self.nodes.as_entire_binding(),
+                        },
                     ],
                 })
             })
@@ -460,10 +549,8 @@ impl FieldRun {
                 label: Some("field"),
                 timestamp_writes: None,
             });
-            for ((bind, &(_, _, _, gx, gy)), (_, pipe, _, _)) in
-                binds.iter().zip(&dispatches).zip(&plan)
-            {
-                pass.set_pipeline(pipe);
+            for ((bind, &(_, _, _, gx, gy)), d) in binds.iter().zip(&dispatches).zip(&plan) {
+                pass.set_pipeline(&d.pipeline);
                 pass.set_bind_group(0, bind, &[]);
                 pass.dispatch_workgroups(gx, gy, 1);
             }

@@ -337,7 +337,7 @@ impl SwarmRun {
             n_points: n as u32,
             n_items: u32::MAX,
             groups_x: 0,
-            _pad: 0,
+            node_base: 0,
         };
         let fparams_buf = buffer(ctx, "swarm field params", 16, uni);
         ctx.queue
@@ -418,6 +418,8 @@ impl SwarmRun {
             layout: &pipe.layout,
             entries: &entries,
         });
+        // Swarms never interpolate (robots are not grid rows): an empty node buffer.
+        let no_nodes = buffer(ctx, "swarm no nodes", 16, wgpu::BufferUsages::STORAGE);
         let mut field_lists = Vec::with_capacity(n_lists);
         for (list, spec) in work.specs.iter().enumerate() {
             let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -451,6 +453,10 @@ impl SwarmRun {
                     wgpu::BindGroupEntry {
                         binding: 4,
                         resource: field.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 5,
+                        resource: no_nodes.as_entire_binding(),
                     },
                 ],
             });

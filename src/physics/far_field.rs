@@ -164,6 +164,14 @@ pub enum FieldMode {
     Far([u32; 3]),
     /// Both kinds of point: each point picks by its own distance.
     Mixed([u32; 3]),
+    /// Every point is beyond the switch and the group is an evenly spaced segment: the dipole
+    /// sum of these orders at the Chebyshev nodes of the segment, interpolated
+    /// ([`super::interp::interp_field`]; only the GPU plan chooses it, per group).
+    FarInterp([u32; 3]),
+    /// Every point is nearer than the switch, and the group is an evenly spaced segment far
+    /// enough from the magnet ([`super::interp::interp_allowed`]): the closed form at the nodes,
+    /// interpolated.
+    NearInterp,
 }
 
 /// The mode for a group of points inside the ball (`centre`, `radius`), m.
@@ -185,8 +193,8 @@ pub fn field_by_mode(magnet: &CuboidMagnet, p: DVec3, mode: FieldMode) -> FieldS
     let near = |q| cuboid_field_local(magnet.dimension, magnet.polarization, q);
     let far = |q, n| far_field_local(magnet.dimension, magnet.polarization, q, n);
     let local = match mode {
-        FieldMode::Near => near(q),
-        FieldMode::Far(n) => far(q, n),
+        FieldMode::Near | FieldMode::NearInterp => near(q),
+        FieldMode::Far(n) | FieldMode::FarInterp(n) => far(q, n),
         FieldMode::Mixed(n) => {
             if q.length() < NEAR_SWITCH_SIZES * magnet.size() {
                 near(q)

@@ -5,6 +5,7 @@ pub mod cuboid;
 pub mod dipole;
 pub mod far_field;
 pub mod force;
+pub mod interp;
 pub mod magnet;
 pub mod sample;
 

@@ -16,7 +16,7 @@ pub enum SceneError {
     /// The text is not valid TOML (the message carries line and column).
     #[error("scene `{origin}` is not valid TOML: {message}")]
     Syntax {
-        /// File name or "<embedded default>".
+        /// File name or `<embedded default>`.
         origin: String,
         /// The parser's message.
         message: String,
