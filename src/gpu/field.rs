@@ -11,7 +11,7 @@ use super::error::GpuError;
 use super::layout::{DispatchParams, GpuMagnet};
 use super::readback::{buffer, dispatch_dims, read_staging};
 use super::shaders::field_source;
-use crate::physics::far_field::{plan_for_ball, FieldMode, GL_MAX_ORDER};
+use crate::physics::far_field::{gl_orders_within_target, plan_for_ball, FieldMode, GL_MAX_ORDER};
 use crate::physics::interp::{evenly_spaced_segment, interp_allowed, INTERP_NODES};
 use crate::physics::{Actuator, FieldSample};
 
@@ -242,9 +242,16 @@ pub fn plan_groups(actuator: &Actuator, points: &[DVec3]) -> Vec<[Vec<[u32; 4]>;
         for (m, magnet) in actuator.magnets.iter().enumerate() {
             let mut mode = plan_for_ball(magnet, centre, radius);
             if segment && interp_allowed(magnet, centre, half_length) {
+                let closest = (centre - magnet.position).length() - radius;
                 mode = match mode {
                     FieldMode::Far(n) => FieldMode::FarInterp(n),
                     FieldMode::Near => FieldMode::NearInterp,
+                    // A row across the switch: the dipole sum at the nodes, of the orders its
+                    // closest point needs (so that it holds the far tolerance everywhere).
+                    FieldMode::Mixed(n) => match gl_orders_within_target(magnet, closest) {
+                        Some(m) => FieldMode::FarInterp(m),
+                        None => FieldMode::Mixed(n),
+                    },
                     other => other,
                 };
             }

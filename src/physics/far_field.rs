@@ -103,6 +103,14 @@ pub fn gl_order(half: f64, distance: f64) -> u32 {
         .unwrap_or(GL_MAX_ORDER)
 }
 
+/// Orders per local axis for points at least `distance` (m) from the magnet's centre, when
+/// [`GL_MAX_ORDER`] reaches [`GL_TARGET`] on every axis there; None otherwise.
+pub fn gl_orders_within_target(magnet: &CuboidMagnet, distance: f64) -> Option<[u32; 3]> {
+    let h = 0.5 * magnet.dimension;
+    let ok = (0..3).all(|k| gl_error_estimate(GL_MAX_ORDER, h[k] / distance) <= GL_TARGET);
+    ok.then(|| gl_orders(magnet, distance))
+}
+
 /// Orders per local axis for points at least `distance` (m) from the magnet's centre.
 pub fn gl_orders(magnet: &CuboidMagnet, distance: f64) -> [u32; 3] {
     let h = 0.5 * magnet.dimension;
