@@ -190,6 +190,7 @@ fn bench_swarm_prints_robot_steps_per_second() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(v["robot_steps_per_second"].as_f64().unwrap() > 0.0);
     assert!(v["ratio_to_field"].as_f64().unwrap() > 0.0);
+    assert!(v["ratio_to_field_at_robots"].as_f64().unwrap() > 0.0);
     assert_eq!(v["backend"], "cpu");
 }
 

@@ -292,6 +292,26 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
         )?;
         Some(points.len() as f64 / m)
     };
+    // The field alone at the robots' own positions (scattered, in the swarm's Morton order):
+    // the same evaluation a swarm step does, without the interpolation along grid rows that
+    // the field bench's plane allows.
+    let scattered = if args.field_resolution == "none" {
+        None
+    } else {
+        let ws = &setup.ctx.workspace;
+        let points: Vec<glam::DVec3> = magswarm::gpu::swarm::morton_order(&setup)
+            .iter()
+            .map(|&i| ws.from_plane(setup.initial[i as usize].q))
+            .collect();
+        let (m, _, _) = measure_field(
+            &engines.engine,
+            actuator,
+            &points,
+            all_threads(0),
+            args.min_time,
+        )?;
+        Some(points.len() as f64 / m)
+    };
     let report = serde_json::json!({
         "benchmark": "swarm",
         "scene": scene.origin,
@@ -305,6 +325,8 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
         "robot_steps_per_second": rsps,
         "field_points_per_second": field,
         "ratio_to_field": field.map(|f| rsps / f),
+        "field_at_robots_points_per_second": scattered,
+        "ratio_to_field_at_robots": scattered.map(|f| rsps / f),
         "version": env!("CARGO_PKG_VERSION"),
     });
     if args.json {
@@ -316,11 +338,16 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
             args.steps,
             engines.engine.adapter(),
             rsps / 1e6,
-            field.map_or(String::new(), |f| format!(
-                "; field bench {:.3} Mpoints/s, ratio {:.2}",
-                f / 1e6,
-                rsps / f
-            ))
+            match (field, scattered) {
+                (Some(f), Some(g)) => format!(
+                    "; field bench {:.3} Mpoints/s (ratio {:.2}), field at the robots {:.3} Mpoints/s (ratio {:.2})",
+                    f / 1e6,
+                    rsps / f,
+                    g / 1e6,
+                    rsps / g
+                ),
+                _ => String::new(),
+            }
         );
     }
     Ok(())

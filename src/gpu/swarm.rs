@@ -190,7 +190,7 @@ fn morton(x: u32, y: u32) -> u64 {
 }
 
 /// Robot indices sorted by the Morton code of their start (u, v) over the workspace.
-fn morton_order(setup: &SwarmSetup) -> Vec<u32> {
+pub fn morton_order(setup: &SwarmSetup) -> Vec<u32> {
     let [hu, hv] = setup.ctx.workspace.boundary.half_extent();
     let q = |x: f64, h: f64| (((x / h + 1.0) * 0.5).clamp(0.0, 1.0) * 65535.0) as u32;
     let mut keys: Vec<(u64, u32)> = setup
