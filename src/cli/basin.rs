@@ -249,24 +249,14 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
         "dt_s": sim.dt,
         "robot": { "name": pop.name, "radius_m": pop.radius, "density_kg_m3": pop.density, "model": format!("{:?}", pop.model) },
     });
-    write_atomic(&staged.file("summary.json"), |w| {
-        w.write_all(
-            serde_json::to_string_pretty(&summary)
-                .unwrap_or_default()
-                .as_bytes(),
-        )
-    })?;
-    let manifest = serde_json::json!({
-        "magswarm_version": env!("CARGO_PKG_VERSION"),
-        "command": std::env::args().collect::<Vec<_>>(),
-        "scene": scene.origin,
-        "scene_name": scene.name,
-        "backend": engines.engine.backend_name(),
-        "adapter": engines.engine.adapter(),
-        "precision": engines.engine.precision(),
-        "files": staged.names().iter().chain(["manifest.json".to_string()].iter()).collect::<Vec<_>>(),
-        "timings_s": { "simulate": run_s, "total": t_start.elapsed().as_secs_f64() },
-    });
+    super::write_json(&mut staged, "summary.json", &summary)?;
+    let manifest = super::manifest_with(
+        super::manifest_base(&scene, &engines.engine),
+        serde_json::json!({
+            "files": staged.names().iter().chain(["manifest.json".to_string()].iter()).collect::<Vec<_>>(),
+            "timings_s": { "simulate": run_s, "total": t_start.elapsed().as_secs_f64() },
+        }),
+    );
     staged.write_manifest(&manifest)?;
     staged.commit()?;
     eprintln!(

@@ -278,39 +278,32 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
     times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
     let rsps = args.robots as f64 * args.steps as f64 / median;
-    let field = if args.field_resolution == "none" {
-        None
-    } else {
-        let (nu, nv) = parse_resolution(&args.field_resolution)?;
-        let points = bench_plane(nu, nv).points();
+    let field_pps = |points: &[glam::DVec3]| -> anyhow::Result<f64> {
         let (m, _, _) = measure_field(
             &engines.engine,
             actuator,
-            &points,
+            points,
             all_threads(0),
             args.min_time,
         )?;
-        Some(points.len() as f64 / m)
+        Ok(points.len() as f64 / m)
     };
-    // The field alone at the robots' own positions (scattered, in the swarm's Morton order):
-    // the same evaluation a swarm step does, without the interpolation along grid rows that
-    // the field bench's plane allows.
-    let scattered = if args.field_resolution == "none" {
-        None
+    let (field, scattered) = if args.field_resolution == "none" {
+        (None, None)
     } else {
+        let (nu, nv) = parse_resolution(&args.field_resolution)?;
+        // The field alone at the robots' own positions (scattered, in the swarm's Morton
+        // order): the evaluation a swarm step does, without the interpolation along grid rows
+        // that the field bench's plane allows.
         let ws = &setup.ctx.workspace;
-        let points: Vec<glam::DVec3> = magswarm::gpu::swarm::morton_order(&setup)
+        let at_robots: Vec<glam::DVec3> = magswarm::gpu::swarm::morton_order(&setup)
             .iter()
             .map(|&i| ws.from_plane(setup.initial[i as usize].q))
             .collect();
-        let (m, _, _) = measure_field(
-            &engines.engine,
-            actuator,
-            &points,
-            all_threads(0),
-            args.min_time,
-        )?;
-        Some(points.len() as f64 / m)
+        (
+            Some(field_pps(&bench_plane(nu, nv).points())?),
+            Some(field_pps(&at_robots)?),
+        )
     };
     let report = serde_json::json!({
         "benchmark": "swarm",

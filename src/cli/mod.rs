@@ -42,3 +42,45 @@ pub fn staged_out(out: &Path) -> anyhow::Result<magswarm::output::staged::Staged
     magswarm::output::staged::StagedDir::create(out)
         .with_context(|| format!("--out {}: cannot create the output folder", out.display()))
 }
+
+/// Writes `value` as pretty JSON to the staged file `name` (atomically).
+pub fn write_json(
+    staged: &mut magswarm::output::staged::StagedDir,
+    name: &str,
+    value: &serde_json::Value,
+) -> anyhow::Result<()> {
+    let text = serde_json::to_string_pretty(value).unwrap_or_default();
+    magswarm::output::write_atomic(&staged.file(name), |w| w.write_all(text.as_bytes()))?;
+    Ok(())
+}
+
+/// The manifest entries every output folder shares: version, command, scene, engine.
+pub fn manifest_base(
+    scene: &Scene,
+    engine: &backend::Engine,
+) -> serde_json::Map<String, serde_json::Value> {
+    let v = serde_json::json!({
+        "magswarm_version": env!("CARGO_PKG_VERSION"),
+        "command": std::env::args().collect::<Vec<_>>(),
+        "scene": scene.origin,
+        "scene_name": scene.name,
+        "backend": engine.backend_name(),
+        "adapter": engine.adapter(),
+        "precision": engine.precision(),
+    });
+    match v {
+        serde_json::Value::Object(m) => m,
+        _ => unreachable!("a JSON object literal"),
+    }
+}
+
+/// `base` with `extra`'s entries added, as a JSON value.
+pub fn manifest_with(
+    mut base: serde_json::Map<String, serde_json::Value>,
+    extra: serde_json::Value,
+) -> serde_json::Value {
+    if let serde_json::Value::Object(m) = extra {
+        base.extend(m);
+    }
+    serde_json::Value::Object(base)
+}

@@ -274,32 +274,22 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
             "model": format!("{:?}", p.model),
         })).collect::<Vec<_>>(),
     });
-    write_atomic(&staged.file("summary.json"), |w| {
-        w.write_all(
-            serde_json::to_string_pretty(&summary)
-                .unwrap_or_default()
-                .as_bytes(),
-        )
-    })?;
-    let manifest = serde_json::json!({
-        "magswarm_version": env!("CARGO_PKG_VERSION"),
-        "command": std::env::args().collect::<Vec<_>>(),
-        "scene": scene.origin,
-        "scene_name": scene.name,
-        "backend": engines.engine.backend_name(),
-        "adapter": engines.engine.adapter(),
-        "precision": engines.engine.precision(),
-        "seed": sim.seed,
-        "frame": "actuator frame, SI units (m, m/s, s)",
-        "trajectories_bin": {
-            "dtype": "float32, little-endian",
-            "shape": [frame_times.len(), n, 6],
-            "fields": ["x", "y", "z", "vx", "vy", "vz"],
-            "frame_times_s": frame_times,
-        },
-        "files": staged.names().iter().chain(["manifest.json".to_string()].iter()).collect::<Vec<_>>(),
-        "timings_s": { "simulate": run_s, "figure": fig_s, "total": t_start.elapsed().as_secs_f64() },
-    });
+    super::write_json(&mut staged, "summary.json", &summary)?;
+    let manifest = super::manifest_with(
+        super::manifest_base(&scene, &engines.engine),
+        serde_json::json!({
+            "seed": sim.seed,
+            "frame": "actuator frame, SI units (m, m/s, s)",
+            "trajectories_bin": {
+                "dtype": "float32, little-endian",
+                "shape": [frame_times.len(), n, 6],
+                "fields": ["x", "y", "z", "vx", "vy", "vz"],
+                "frame_times_s": frame_times,
+            },
+            "files": staged.names().iter().chain(["manifest.json".to_string()].iter()).collect::<Vec<_>>(),
+            "timings_s": { "simulate": run_s, "figure": fig_s, "total": t_start.elapsed().as_secs_f64() },
+        }),
+    );
     staged.write_manifest(&manifest)?;
     staged.commit()?;
     eprintln!(
