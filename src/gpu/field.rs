@@ -280,9 +280,14 @@ pub(crate) const ALIGN: u64 = 256;
 /// workgroup keeps the occupancy.
 pub const CPU_DEVICE_ITEMS_PER_GROUP: u32 = 16;
 
-/// Dispatches per magnet at most: near, and one far and one mixed dispatch per order triple.
-const DISPATCH_SLOTS_PER_MAGNET: usize =
-    1 + 2 * (GL_MAX_ORDER * GL_MAX_ORDER * GL_MAX_ORDER) as usize;
+/// Distinct Gauss-Legendre order triples one magnet can need: the orders fall monotonically
+/// with distance on each axis, so the triples over all distances form a chain of at most
+/// 3 (GL_MAX_ORDER - 1) + 1.
+const ORDER_TRIPLES_PER_MAGNET: usize = 3 * (GL_MAX_ORDER as usize - 1) + 1;
+
+/// Dispatches per magnet at most: near and interpolated near (two), and per order triple one
+/// far, one mixed and two interpolated far dispatches.
+const DISPATCH_SLOTS_PER_MAGNET: usize = 3 + 4 * ORDER_TRIPLES_PER_MAGNET;
 
 /// Buffers for one scene and a fixed chunk capacity.
 pub struct FieldRun {
@@ -479,6 +484,13 @@ impl FieldRun {
                     }
                 }
             }
+        }
+        if plan.len() > DISPATCH_SLOTS_PER_MAGNET * actuator.magnets.len() {
+            return Err(GpuError::Limits(format!(
+                "{} field dispatches planned, over the {} slots per magnet",
+                plan.len(),
+                DISPATCH_SLOTS_PER_MAGNET
+            )));
         }
         // Lay out the item lists and per-dispatch uniforms.
         let mut item_data: Vec<[u32; 4]> = Vec::new();
