@@ -240,3 +240,29 @@ fn bad_swarm_requests_fail_without_output() {
         assert!(!out.exists(), "{a:?} left an output folder");
     }
 }
+
+#[test]
+fn auto_backend_runs_small_swarms_on_the_cpu_when_the_adapter_is_a_cpu() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = small_scene(dir.path());
+    let out = dir.path().join("auto");
+    let o = magswarm(&["swarm", "--scene", &scene, "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let cpu_adapter = common::gpu("auto_backend_small_swarm")
+        .map(|ctx| ctx.adapter.get_info().device_type == wgpu::DeviceType::Cpu);
+    let expected = match cpu_adapter {
+        Some(false) => "gpu",
+        _ => "cpu", // a CPU adapter (lavapipe), or none at all
+    };
+    assert_eq!(
+        manifest["backend"],
+        expected,
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    if cpu_adapter == Some(true) {
+        assert!(String::from_utf8_lossy(&o.stderr).contains("using the f64 CPU path"));
+    }
+}

@@ -116,7 +116,7 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
     let cp = workspace_convergence_point(actuator, &ws);
     let setup =
         SwarmSetup::with_populations(&spec, std::slice::from_ref(&pop), cp.map(|c| c.position));
-    let engines = Engines::new(args.backend)?;
+    let engines = Engines::new(args.backend, setup.initial.len())?;
     let mut staged = super::staged_out(&args.out)?;
     let sim = spec.simulation;
     let steps = sim.steps();

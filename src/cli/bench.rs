@@ -264,7 +264,8 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
     let cp = workspace_convergence_point(actuator, ws);
     let setup =
         SwarmSetup::with_populations(&spec, std::slice::from_ref(&pop), cp.map(|c| c.position));
-    let engines = super::swarm::Engines::new(args.backend)?;
+    // A benchmark measures the engine asked for: no small-swarm fallback.
+    let engines = super::swarm::Engines::new(args.backend, usize::MAX)?;
     let mut engine = engines.swarm_engine(actuator, &setup)?;
     engine.advance(actuator, &setup, 1)?; // warm-up (shader compile)
     let mut times = Vec::new();

@@ -72,6 +72,11 @@ pub fn apply_duration(spec: &mut SwarmSpec, duration: Option<f64>) -> anyhow::Re
     Ok(())
 }
 
+/// Below this many robots, `--backend auto` prefers the f64 CPU path to a CPU adapter (the
+/// crossover measured on lavapipe, 2 cores: ~2 ms of dispatch overhead per step against
+/// ~1.1 M robot steps/s on the CPU path puts it near 3,000 robots).
+pub const SMALL_SWARM_ON_CPU_DEVICE: usize = 5_000;
+
 /// The engine of `--backend` for this swarm, with the kernels it needs.
 pub struct Engines {
     /// The resolved engine.
@@ -83,9 +88,25 @@ pub struct Engines {
 }
 
 impl Engines {
-    /// Resolves `--backend` and compiles the kernels.
-    pub fn new(backend: Backend) -> anyhow::Result<Self> {
-        let engine = Engine::resolve(backend).context("--backend")?;
+    /// Resolves `--backend` and compiles the kernels. With `auto`, a swarm of fewer than
+    /// [`SMALL_SWARM_ON_CPU_DEVICE`] robots runs on the f64 CPU path when the chosen adapter is
+    /// itself a CPU device (lavapipe), where per-step dispatch overhead dominates (measured:
+    /// the default 200 robots for 10 s take 22.5 s on lavapipe, 2.5 s on the CPU path); said
+    /// once on stderr.
+    pub fn new(backend: Backend, robots: usize) -> anyhow::Result<Self> {
+        let mut engine = Engine::resolve(backend).context("--backend")?;
+        if backend == Backend::Auto && robots < SMALL_SWARM_ON_CPU_DEVICE {
+            if let Engine::Gpu(ctx) = &engine {
+                if ctx.adapter.get_info().device_type == wgpu::DeviceType::Cpu {
+                    eprintln!(
+                        "note: --backend auto: {robots} robots on a CPU adapter ({}); using the \
+                         f64 CPU path, which is faster for swarms this small (--backend gpu to override)",
+                        ctx.summary.name
+                    );
+                    engine = Engine::Cpu;
+                }
+            }
+        }
         let (swarm, field) = match &engine {
             Engine::Gpu(ctx) => (
                 Some(SwarmPipeline::new(ctx)?),
@@ -151,7 +172,7 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
         );
     }
     let setup = SwarmSetup::new(&spec, cp.map(|c| c.position));
-    let engines = Engines::new(args.backend)?;
+    let engines = Engines::new(args.backend, setup.initial.len())?;
     let mut staged = super::staged_out(&args.out)?;
     let sim = spec.simulation;
     let steps = sim.steps();
