@@ -4,12 +4,11 @@
 //! adapter. `magswarm bench swarm` reports the same with the field bench beside it.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use glam::DVec3;
 
 use magswarm::gpu::swarm::SwarmPipeline;
 use magswarm::gpu::{instance_from_env, GpuContext};
 use magswarm::rng::SplitMix64;
-use magswarm::scene::Scene;
+use magswarm::scene::{random_starts, Scene};
 use magswarm::swarm::model::Population;
 use magswarm::swarm::run::{workspace_convergence_point, SwarmSetup};
 use magswarm::swarm_sim::SwarmEngine;
@@ -22,15 +21,18 @@ fn bench(c: &mut Criterion) {
     let spec = scene.swarm.clone().expect("default workspace");
     let ws = &spec.workspace;
     let mut rng = SplitMix64::new(3);
-    let starts: Vec<DVec3> = (0..n)
-        .map(|_| {
-            ws.from_plane(DVec3::new(
-                0.0145 * (2.0 * rng.unit() - 1.0),
-                0.0095 * (2.0 * rng.unit() - 1.0),
-                0.0,
-            ))
-        })
-        .collect();
+    let [hu, hv] = ws.boundary.half_extent();
+    let radius = spec.populations[0].radius;
+    let starts = random_starts(
+        ws,
+        &scene.actuator,
+        radius,
+        [-hu, hu],
+        [-hv, hv],
+        n,
+        &mut rng,
+    )
+    .expect("the default workspace has room");
     let pop = Population {
         starts,
         ..spec.populations[0].clone()

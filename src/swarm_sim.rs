@@ -68,29 +68,44 @@ impl<'a> SwarmEngine<'a> {
     }
 }
 
-/// Runs `total_steps` steps, calling `frame(step, states)` at step 0, every `frame_every`
-/// steps and at the end, and `progress(done, total)` after each batch.
+/// A frame callback: the step and every robot's state after it.
+pub type FrameFn<'f> = dyn FnMut(u64, &[RobotState]) -> std::io::Result<()> + 'f;
+
+/// Runs `total_steps` steps in batches of `frame_every`, calling `progress(done, total)` after
+/// each batch and, when given, `frame(step, states)` at step 0 and after each batch. Without a
+/// frame callback the states are read back only once, at the end.
 pub fn simulate(
     engine: &mut SwarmEngine,
     actuator: &Actuator,
     setup: &SwarmSetup,
     total_steps: u64,
     frame_every: u64,
-    frame: &mut dyn FnMut(u64, &[RobotState]) -> std::io::Result<()>,
+    mut frame: Option<&mut FrameFn>,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<Vec<RobotState>, SimulateError> {
     let mut done = 0u64;
-    let mut states = engine.states()?;
-    frame(0, &states)?;
+    // The states of the latest frame (the final ones once the loop ends, when recorded).
+    let mut latest = None;
+    if let Some(f) = frame.as_mut() {
+        let states = engine.states()?;
+        f(0, &states)?;
+        latest = Some(states);
+    }
     while done < total_steps {
         let n = frame_every.min(total_steps - done);
         engine.advance(actuator, setup, n)?;
         done += n;
-        states = engine.states()?;
-        frame(done, &states)?;
+        if let Some(f) = frame.as_mut() {
+            let states = engine.states()?;
+            f(done, &states)?;
+            latest = Some(states);
+        }
         progress(done, total_steps);
     }
-    Ok(states)
+    match latest {
+        Some(states) => Ok(states),
+        None => Ok(engine.states()?),
+    }
 }
 
 /// Why a simulation stopped.

@@ -62,7 +62,7 @@ fn run(engine: &mut SwarmEngine, scene: &Scene, setup: &SwarmSetup, steps: u64) 
         setup,
         steps,
         steps,
-        &mut |_, _| Ok(()),
+        None,
         &mut |_, _| {},
     )
     .unwrap()
@@ -293,7 +293,7 @@ fn contacts_keep_robots_inside_the_boundary_and_outside_posts() {
                 &setup,
                 steps,
                 1,
-                &mut check,
+                Some(&mut check),
                 &mut |_, _| {},
             )
             .unwrap();
@@ -415,7 +415,7 @@ fn trajectories_match_an_adaptive_dormand_prince_reference() {
                 &setup,
                 (steps as f64 / dt_factor).round() as u64,
                 every,
-                &mut rec,
+                Some(&mut rec),
                 &mut |_, _| {},
             )
             .unwrap();

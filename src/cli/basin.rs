@@ -123,7 +123,7 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
     let mut engine = engines.swarm_engine(actuator, &setup)?;
     let mut progress = Progress::new("basin");
     let t_run = Instant::now();
-    // Frames only for progress: every 1 % of the run.
+    // Batches of 1 % of the run, for progress; no frames are read back.
     let every = (steps / 100).max(1);
     let last = simulate(
         &mut engine,
@@ -131,7 +131,7 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
         &setup,
         steps,
         every,
-        &mut |_, _| Ok(()),
+        None,
         &mut |d, t| progress.update(d, t),
     )?;
     let run_s = t_run.elapsed().as_secs_f64();
@@ -250,8 +250,9 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
         "robot": { "name": pop.name, "radius_m": pop.radius, "density_kg_m3": pop.density, "model": format!("{:?}", pop.model) },
     });
     super::write_json(&mut staged, "summary.json", &summary)?;
-    let manifest = super::manifest_with(
-        super::manifest_base(&scene, &engines.engine),
+    let manifest = super::manifest(
+        &scene,
+        &engines.engine,
         serde_json::json!({
             "files": staged.names().iter().chain(["manifest.json".to_string()].iter()).collect::<Vec<_>>(),
             "timings_s": { "simulate": run_s, "total": t_start.elapsed().as_secs_f64() },

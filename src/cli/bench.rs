@@ -240,23 +240,16 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
     let ws = &spec.workspace;
     let [hu, hv] = ws.boundary.half_extent();
     let mut rng = magswarm::rng::SplitMix64::new(spec.simulation.seed);
-    let mut starts = Vec::with_capacity(args.robots);
-    let mut tries = 0usize;
-    while starts.len() < args.robots {
-        tries += 1;
-        if tries > 1000 * args.robots + 1000 {
-            bail!("cannot place {} robots in the workspace", args.robots);
-        }
-        let q = glam::DVec3::new(
-            hu * (2.0 * rng.unit() - 1.0),
-            hv * (2.0 * rng.unit() - 1.0),
-            0.0,
-        );
-        let p = ws.from_plane(q);
-        if magswarm::scene::start_problem(p, proto.radius, ws, actuator).is_none() {
-            starts.push(p);
-        }
-    }
+    let starts = magswarm::scene::random_starts(
+        ws,
+        actuator,
+        proto.radius,
+        [-hu, hu],
+        [-hv, hv],
+        args.robots,
+        &mut rng,
+    )
+    .map_err(|k| anyhow::anyhow!("cannot place robot {k} of {} in the workspace", args.robots))?;
     let pop = Population {
         starts,
         ..proto.clone()

@@ -344,33 +344,30 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
     write_atomic(&png_path, |w| w.write_all(&png))?;
     let png_s = t_png.elapsed().as_secs_f64();
 
-    let manifest = serde_json::json!({
-        "magswarm_version": env!("CARGO_PKG_VERSION"),
-        "command": std::env::args().collect::<Vec<_>>(),
-        "scene": scene.origin,
-        "scene_name": scene.name,
-        "backend": engine.backend_name(),
-        "adapter": engine.adapter(),
-        "precision": engine.precision(),
-        "grid": {
-            "kind": if box_z.is_some() { "box" } else { "plane" },
-            "box_z_slices_m": box_z,
-            "description": plane_desc,
-            "origin_m": plane.origin.to_array(),
-            "u_axis": plane.u.to_array(),
-            "v_axis": plane.v.to_array(),
-            "u_range_m": u_range,
-            "v_range_m": v_range,
-            "resolution": [nu, nv],
-            "sampling": "pixel centres",
-        },
-        "quantities": args.quantities,
-        "channels": names,
-        "units": units,
-        "robot_for_force": { "radius_m": args.robot_radius, "ms_a_per_m": args.robot_ms, "model": "saturated, aligned" },
-        "files": ["field.exr", "bmag.png", "manifest.json"],
-        "timings_s": { "evaluate_and_write_exr": eval_s, "heat_map": png_s, "total": t_start.elapsed().as_secs_f64() },
-    });
+    let manifest = super::manifest(
+        &scene,
+        &engine,
+        serde_json::json!({
+            "grid": {
+                "kind": if box_z.is_some() { "box" } else { "plane" },
+                "box_z_slices_m": box_z,
+                "description": plane_desc,
+                "origin_m": plane.origin.to_array(),
+                "u_axis": plane.u.to_array(),
+                "v_axis": plane.v.to_array(),
+                "u_range_m": u_range,
+                "v_range_m": v_range,
+                "resolution": [nu, nv],
+                "sampling": "pixel centres",
+            },
+            "quantities": args.quantities,
+            "channels": names,
+            "units": units,
+            "robot_for_force": { "radius_m": args.robot_radius, "ms_a_per_m": args.robot_ms, "model": "saturated, aligned" },
+            "files": ["field.exr", "bmag.png", "manifest.json"],
+            "timings_s": { "evaluate_and_write_exr": eval_s, "heat_map": png_s, "total": t_start.elapsed().as_secs_f64() },
+        }),
+    );
     staged.write_manifest(&manifest)?;
     let files = staged.commit()?;
     eprintln!(

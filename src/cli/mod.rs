@@ -54,12 +54,14 @@ pub fn write_json(
     Ok(())
 }
 
-/// The manifest entries every output folder shares: version, command, scene, engine.
-pub fn manifest_base(
+/// A manifest: the entries every output folder of one scene shares (version, command, scene,
+/// engine), then `extra`'s.
+pub fn manifest(
     scene: &Scene,
     engine: &backend::Engine,
-) -> serde_json::Map<String, serde_json::Value> {
-    let v = serde_json::json!({
+    extra: serde_json::Value,
+) -> serde_json::Value {
+    let mut m = serde_json::json!({
         "magswarm_version": env!("CARGO_PKG_VERSION"),
         "command": std::env::args().collect::<Vec<_>>(),
         "scene": scene.origin,
@@ -68,19 +70,8 @@ pub fn manifest_base(
         "adapter": engine.adapter(),
         "precision": engine.precision(),
     });
-    match v {
-        serde_json::Value::Object(m) => m,
-        _ => unreachable!("a JSON object literal"),
+    if let (Some(base), serde_json::Value::Object(more)) = (m.as_object_mut(), extra) {
+        base.extend(more);
     }
-}
-
-/// `base` with `extra`'s entries added, as a JSON value.
-pub fn manifest_with(
-    mut base: serde_json::Map<String, serde_json::Value>,
-    extra: serde_json::Value,
-) -> serde_json::Value {
-    if let serde_json::Value::Object(m) = extra {
-        base.extend(m);
-    }
-    serde_json::Value::Object(base)
+    m
 }

@@ -208,7 +208,7 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
         &setup,
         steps,
         every,
-        &mut frame,
+        Some(&mut frame),
         &mut |d, t| progress.update(d, t),
     )?;
     bin.flush()?;
@@ -296,8 +296,9 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
         })).collect::<Vec<_>>(),
     });
     super::write_json(&mut staged, "summary.json", &summary)?;
-    let manifest = super::manifest_with(
-        super::manifest_base(&scene, &engines.engine),
+    let manifest = super::manifest(
+        &scene,
+        &engines.engine,
         serde_json::json!({
             "seed": sim.seed,
             "frame": "actuator frame, SI units (m, m/s, s)",

@@ -350,10 +350,9 @@ impl FieldRun {
             mapped_at_creation: false,
         });
         ctx.queue.write_buffer(&magnets, 0, &mag_bytes);
-        // Every group appears once per magnet (twice when interpolated: nodes, then points);
-        // each list is padded to the alignment.
+        // Every group appears once per magnet; each list is padded to the alignment.
         let items_bytes =
-            2 * (n_groups * n_mag) as u64 * 16 + (DISPATCH_SLOTS_PER_MAGNET * n_mag) as u64 * ALIGN;
+            (n_groups * n_mag) as u64 * 16 + (DISPATCH_SLOTS_PER_MAGNET * n_mag) as u64 * ALIGN;
         let items = buffer(ctx, "work items", items_bytes, usage_s);
         let points = buffer(ctx, "points", capacity as u64 * 16, usage_s);
         let out_bytes = capacity as u64 * OUT_BYTES_PER_POINT;
@@ -434,11 +433,12 @@ impl FieldRun {
         struct Dispatch {
             magnet: usize,
             pipeline: wgpu::ComputePipeline,
-            items: Vec<[u32; 4]>,
+            list: usize,
             workgroups: u32,
             node_base: u32,
         }
         let k = pipeline.items_per_group;
+        let mut item_lists: Vec<Vec<[u32; 4]>> = Vec::new();
         let mut plan: Vec<Dispatch> = Vec::new();
         let mut node_slots = 0u32;
         for (m, per_mode) in lists.into_iter().enumerate() {
@@ -450,8 +450,10 @@ impl FieldRun {
                 }
                 for (n, items) in by_orders {
                     let len = items.len() as u32;
+                    let list = item_lists.len();
+                    item_lists.push(items);
                     // Interpolated lists: the nodes (far: kernel mode 4; near: 5), then the
-                    // interpolation (mode 3).
+                    // interpolation (mode 3), both over the same items.
                     let interp = match list_kind {
                         3 => Some(4),
                         4 => Some(5),
@@ -461,14 +463,14 @@ impl FieldRun {
                         plan.push(Dispatch {
                             magnet: m,
                             pipeline: pipeline.specialised(ctx, node_mode, n)?,
-                            items: items.clone(),
+                            list,
                             workgroups: (len * INTERP_NODES as u32).div_ceil(GROUP as u32),
                             node_base: node_slots,
                         });
                         plan.push(Dispatch {
                             magnet: m,
                             pipeline: pipeline.specialised(ctx, 3, n)?,
-                            items,
+                            list,
                             workgroups: len.div_ceil(GROUP as u32),
                             node_base: node_slots,
                         });
@@ -477,7 +479,7 @@ impl FieldRun {
                         plan.push(Dispatch {
                             magnet: m,
                             pipeline: pipeline.specialised(ctx, list_kind, n)?,
-                            items,
+                            list,
                             workgroups: len.div_ceil(k),
                             node_base: node_slots,
                         });
@@ -492,26 +494,30 @@ impl FieldRun {
                 DISPATCH_SLOTS_PER_MAGNET
             )));
         }
-        // Lay out the item lists and per-dispatch uniforms.
+        // Lay out the item lists (each padded to the alignment) and per-dispatch uniforms.
         let mut item_data: Vec<[u32; 4]> = Vec::new();
-        let mut params = vec![0u8; plan.len() * ALIGN as usize];
-        let mut dispatches = Vec::new(); // (magnet, item offset bytes, n_items, gx, gy)
-        for (slot, d) in plan.iter().enumerate() {
-            let offset = item_data.len() as u64 * 16;
-            item_data.extend_from_slice(&d.items);
+        let mut list_offsets = Vec::with_capacity(item_lists.len());
+        for items in &item_lists {
+            list_offsets.push(item_data.len() as u64 * 16);
+            item_data.extend_from_slice(items);
             while (item_data.len() as u64 * 16) % ALIGN != 0 {
                 item_data.push([0; 4]);
             }
+        }
+        let mut params = vec![0u8; plan.len() * ALIGN as usize];
+        let mut dispatches = Vec::new(); // (magnet, item offset bytes, n_items, gx, gy)
+        for (slot, d) in plan.iter().enumerate() {
+            let count = item_lists[d.list].len();
             let (gx, gy) = dispatch_dims(d.workgroups);
             let p = DispatchParams {
                 n_points: n as u32,
-                n_items: d.items.len() as u32,
+                n_items: count as u32,
                 groups_x: gx,
                 node_base: d.node_base,
             };
             let at = slot * ALIGN as usize;
             params[at..at + 16].copy_from_slice(bytemuck::bytes_of(&p));
-            dispatches.push((d.magnet, offset, d.items.len(), gx, gy));
+            dispatches.push((d.magnet, list_offsets[d.list], count, gx, gy));
         }
         ctx.queue
             .write_buffer(&self.items, 0, bytemuck::cast_slice(&item_data));

@@ -422,6 +422,34 @@ pub fn start_problem(p: DVec3, radius: f64, ws: &Workspace, actuator: &Actuator)
     None
 }
 
+/// `count` starts drawn uniformly in the plane-coordinate region `u` x `v` of `ws`, each
+/// redrawn (up to 1000 times) until [`start_problem`] accepts it. Err(k): no place for robot k.
+pub fn random_starts(
+    ws: &Workspace,
+    actuator: &Actuator,
+    radius: f64,
+    u: [f64; 2],
+    v: [f64; 2],
+    count: usize,
+    rng: &mut SplitMix64,
+) -> Result<Vec<DVec3>, usize> {
+    let mut starts = Vec::with_capacity(count);
+    for k in 0..count {
+        let p = (0..1000)
+            .map(|_| {
+                ws.from_plane(DVec3::new(
+                    u[0] + (u[1] - u[0]) * rng.unit(),
+                    v[0] + (v[1] - v[0]) * rng.unit(),
+                    0.0,
+                ))
+            })
+            .find(|p| start_problem(*p, radius, ws, actuator).is_none())
+            .ok_or(k)?;
+        starts.push(p);
+    }
+    Ok(starts)
+}
+
 fn parse_population(
     t: &TableNode,
     index: usize,
@@ -544,31 +572,16 @@ fn parse_population(
                 ));
             }
             let mut rng = SplitMix64::new(sim.seed ^ (0xA5A5_0000 + index as u64));
-            let mut starts = Vec::with_capacity(count as usize);
-            for k in 0..count {
-                let mut placed = None;
-                for _ in 0..1000 {
-                    let p = ws.from_plane(DVec3::new(
-                        u[0] + (u[1] - u[0]) * rng.unit(),
-                        v[0] + (v[1] - v[0]) * rng.unit(),
-                        0.0,
-                    ));
-                    if start_problem(p, radius, ws, actuator).is_none() {
-                        placed = Some(p);
-                        break;
-                    }
-                }
-                let Some(p) = placed else {
-                    return Err(SceneError::invalid(
+            let starts = random_starts(ws, actuator, radius, u, v, count as usize, &mut rng)
+                .map_err(|k| {
+                    SceneError::invalid(
                         node.path(),
                         format!(
                             "found no free place for robot {k} in 1000 draws; the region \
                              u = {u:?}, v = {v:?} m is blocked (boundary, obstacles or magnets)"
                         ),
-                    ));
-                };
-                starts.push(p);
-            }
+                    )
+                })?;
             (starts, node.path().to_string())
         }
     };
