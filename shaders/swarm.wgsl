@@ -4,6 +4,12 @@
 // to that list, (3) the field kernel (field.wgsl) runs once per magnet and mode through
 // dispatch_workgroups_indirect, (4) `step_main` turns the summed B and Jacobian into a force
 // and advances every robot by one step of eq. 20. Nothing goes back to the host between steps.
+// With interpolation on (flags bit 5), the field is evaluated not at the robots but at the
+// Chebyshev nodes of the workspace tiles (points after the robots' groups); the plan lists
+// every (group, tile) pair its robots occupy, and `tile_apply_main` interpolates each pair's
+// tile at its robots, between the field dispatches and the step (CPU twin:
+// FieldTiles::interpolate in src/swarm/field_tiles.rs). A group spread over more than
+// MAX_GROUP_TILES tiles gets its field directly instead.
 // Prepended at load time by cuboid.wgsl (Magnet, ln_f32, NEAR_SWITCH; src/gpu/shaders.rs).
 // CPU twins: plan_for_ball (src/physics/far_field.rs) and step_robot (src/swarm/step.rs).
 // Driver: src/gpu/swarm.rs.
@@ -16,10 +22,13 @@ struct SwarmParams {
     en: vec4<f32>,
     cp: vec4<f32>,       // convergence point in plane coordinates (u, v, w); w = tolerance, m
     bound: vec4<f32>,    // x: half size u or radius, y: half size v, z: friction mu, w: half gap
+    tile_lo: vec4<f32>,  // low corner of the tiled box, plane coordinates, m
+    tile_scale: vec4<f32>, // 1 / tile size per axis, 1/m (0 across a plane)
+    tile_counts: vec4<u32>, // tiles along u, v, w; w: nodes per tile across the slab (1 or 3)
     n_robots: u32,
     n_obstacles: u32,
     n_magnets: u32,
-    flags: u32,          // bit 0 slab, 1 circle, 2 overdamped, 3 brownian, 4 has cp
+    flags: u32,          // bit 0 slab, 1 circle, 2 overdamped, 3 brownian, 4 has cp, 5 tiles
     seed_lo: u32,
     seed_hi: u32,
     groups_x: u32,
@@ -27,7 +36,11 @@ struct SwarmParams {
     dt: f32,
     n_lists: u32,        // work lists in all (near, mixed and far classes of every magnet)
     items_per_group: u32,// items per workgroup of the field pipelines; lists are padded to it
-    dummy_group: u32,    // a group index beyond the last robot, for padding items
+    dummy_group: u32,    // a group index beyond the last point, for padding items
+    node_first: u32,     // first tile node in `points` (a multiple of 64; n_points without tiles)
+    n_points: u32,       // robots, their group's padding and the tile nodes
+    pad0: u32,
+    pad1: u32,
 };
 
 // keep in sync with GpuPopulation in src/gpu/layout.rs
@@ -46,10 +59,11 @@ const POST_MARGIN: f32 = 4e-6;
 @group(0) @binding(1) var<storage, read> magnets: array<Magnet>;
 @group(0) @binding(2) var<storage, read_write> clock: array<u32>;      // [0] = steps started
 // Per work list, dispatch arguments: x = items (atomic, during the plan), then workgroups
-// (after finalize_main); y = z = 1.
+// (after finalize_main); y = z = 1. Entry n_lists: the tile interpolation's (group, tile) list.
 @group(0) @binding(3) var<storage, read_write> args: array<atomic<u32>>;
 @group(0) @binding(4) var<storage, read_write> items: array<vec4<u32>>;
-@group(0) @binding(5) var<storage, read_write> points: array<vec4<f32>>;  // actuator frame; w = robot index
+// Actuator frame; w = robot index. After the robots' groups: the tile nodes (fixed).
+@group(0) @binding(5) var<storage, read_write> points: array<vec4<f32>>;
 @group(0) @binding(6) var<storage, read_write> qpos: array<vec4<f32>>;    // (u, v, w, population)
 @group(0) @binding(7) var<storage, read_write> qvel: array<vec4<f32>>;    // (du, dv, dw, t_enter)
 @group(0) @binding(8) var<storage, read_write> field: array<vec4<f32>>;   // field.wgsl's sums
@@ -59,11 +73,15 @@ const POST_MARGIN: f32 = 4e-6;
 // far classes [n_magnets + c] = (nx, ny, nz, list), each magnet's in ascending cost. A far
 // group goes to the first class of its magnet whose orders all reach the ones it needs.
 @group(0) @binding(11) var<storage, read> lists: array<vec4<u32>>;
+// Interpolating: the (group, tile, 0, 0) pairs for tile_apply_main, padded like the lists.
+@group(0) @binding(12) var<storage, read_write> tile_items: array<vec4<u32>>;
+// Most tiles a group may span and still be interpolated (each costs one item).
+const MAX_GROUP_TILES: u32 = 4u;
 
 @compute @workgroup_size(64)
 fn reset_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i < sp.n_lists) {
+    if (i <= sp.n_lists) {
         atomicStore(&args[3u * i], 0u);
         atomicStore(&args[3u * i + 1u], 1u);
         atomicStore(&args[3u * i + 2u], 1u);
@@ -97,10 +115,52 @@ fn gl_order(half: f32, distance: f32) -> u32 {
 fn plan_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nw: vec3<u32>) {
     let g = gid.x + gid.y * nw.x * 64u;
     let first = g * 64u;
-    if (first >= sp.n_robots) {
+    if (first >= sp.n_points) {
         return;
     }
-    let last = min(first + 64u, sp.n_robots);
+    // The sums at points that are not robots (tile nodes, padding) start from zero each step;
+    // robots' sums are cleared by step_main once read.
+    let end = min(first + 64u, sp.n_points);
+    for (var i = max(first, sp.n_robots); i < end; i = i + 1u) {
+        field[2u * i] = vec4<f32>(0.0);
+        field[2u * i + 1u] = vec4<f32>(0.0);
+    }
+    // Interpolating: only the tile nodes need the field; otherwise only the robots.
+    let is_node = first >= sp.node_first;
+    let interp = (sp.flags & 32u) != 0u;
+    if (is_node && !interp) {
+        return;
+    }
+    if (interp && !is_node) {
+        // The distinct tiles of the group's robots (robots in Morton order: usually one).
+        var tiles = array<u32, 4>(0u, 0u, 0u, 0u);
+        var count = 0u;
+        var spread = false;
+        for (var i = first; i < min(first + 64u, sp.n_robots); i = i + 1u) {
+            let t = tile_of(qpos[i].xyz);
+            var seen = false;
+            for (var k = 0u; k < count; k = k + 1u) {
+                seen = seen || tiles[k] == t;
+            }
+            if (!seen) {
+                if (count == MAX_GROUP_TILES) {
+                    spread = true;
+                    break;
+                }
+                tiles[count] = t;
+                count = count + 1u;
+            }
+        }
+        if (!spread) {
+            let slot = atomicAdd(&args[3u * sp.n_lists], count);
+            for (var k = 0u; k < count; k = k + 1u) {
+                tile_items[slot + k] = vec4<u32>(g, tiles[k], 0u, 0u);
+            }
+            return;
+        }
+        // Spread over many tiles: the field directly, as without interpolation.
+    }
+    let last = select(min(first + 64u, sp.n_robots), end, is_node);
     var lo = points[first].xyz;
     var hi = lo;
     for (var i = first + 1u; i < last; i = i + 1u) {
@@ -145,14 +205,23 @@ fn plan_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
 }
 
 // Pads every list to a whole number of workgroups with items of a group beyond the last
-// robot (their points are skipped) and turns the item count into the workgroup count.
+// point (their points are skipped) and turns the item count into the workgroup count.
 @compute @workgroup_size(64)
 fn finalize_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let l = gid.x;
-    if (l >= sp.n_lists) {
+    if (l > sp.n_lists) {
         return;
     }
     let count = atomicLoad(&args[3u * l]);
+    if (l == sp.n_lists) {
+        // The (group, tile) list: one invocation per item.
+        let groups = (count + 63u) / 64u;
+        for (var i = count; i < groups * 64u; i = i + 1u) {
+            tile_items[i] = vec4<u32>(sp.dummy_group, 0u, 0u, 0u);
+        }
+        atomicStore(&args[3u * l], groups);
+        return;
+    }
     let k = sp.items_per_group;
     let groups = (count + k - 1u) / k;
     for (var i = count; i < groups * k; i = i + 1u) {
@@ -203,6 +272,152 @@ fn magnetization(pop: Population, b: vec3<f32>) -> vec3<f32> {
     return select(vec3<f32>(0.0), b * (pop.mag.y / mag), mag > 0.0);
 }
 
+// Chebyshev points of the tiles (TILE_NODES, SLAB_NODES in src/swarm/field_tiles.rs) and their
+// Lagrange denominators (chebyshev_points / chebyshev_point_denominators in
+// src/physics/interp.rs). Indexed with constants only, and the sums below written out: on
+// llvmpipe a per-lane dynamic index into an array is a scalar loop over the lanes.
+const TILE_NODES: u32 = 6u;
+const TILE_X: array<f32, 6> = array<f32, 6>(0.9659258262890683, 0.7071067811865476, 0.25881904510252074, -0.25881904510252063, -0.7071067811865475, -0.9659258262890682);
+const TILE_INV_DEN: array<f32, 6> = array<f32, 6>(1.3803682405467776, -3.771236166328254, 5.151604406875032, -5.151604406875032, 3.771236166328254, -1.3803682405467776);
+const SLAB_X: array<f32, 4> = array<f32, 4>(0.9238795325112867, 0.38268343236508984, -0.3826834323650897, -0.9238795325112867);
+const SLAB_INV_DEN: array<f32, 4> = array<f32, 4>(0.7653668647301797, -1.8477590650225737, 1.8477590650225735, -0.7653668647301796);
+
+// Lagrange weights at x of the 6 tile points, as products (x may be a node): w_k =
+// inv_k prod_{j != k} (x - x_j) from prefix and suffix products.
+struct Weights6 {
+    w0: f32, w1: f32, w2: f32, w3: f32, w4: f32, w5: f32,
+};
+
+fn tile_weights(x: f32) -> Weights6 {
+    let d0 = x - TILE_X[0];
+    let d1 = x - TILE_X[1];
+    let d2 = x - TILE_X[2];
+    let d3 = x - TILE_X[3];
+    let d4 = x - TILE_X[4];
+    let d5 = x - TILE_X[5];
+    let p1 = d0 * d1;
+    let p2 = p1 * d2;
+    let p3 = p2 * d3;
+    let p4 = p3 * d4;
+    let s4 = d4 * d5;
+    let s3 = d3 * s4;
+    let s2 = d2 * s3;
+    let s1 = d1 * s2;
+    return Weights6(
+        TILE_INV_DEN[0] * s1,
+        TILE_INV_DEN[1] * d0 * s2,
+        TILE_INV_DEN[2] * p1 * s3,
+        TILE_INV_DEN[3] * p2 * s4,
+        TILE_INV_DEN[4] * p3 * d5,
+        TILE_INV_DEN[5] * p4,
+    );
+}
+
+fn slab_weights(x: f32) -> vec4<f32> {
+    let d0 = x - SLAB_X[0];
+    let d1 = x - SLAB_X[1];
+    let d2 = x - SLAB_X[2];
+    let d3 = x - SLAB_X[3];
+    return vec4<f32>(
+        SLAB_INV_DEN[0] * d1 * d2 * d3,
+        SLAB_INV_DEN[1] * d0 * d2 * d3,
+        SLAB_INV_DEN[2] * d0 * d1 * d3,
+        SLAB_INV_DEN[3] * d0 * d1 * d2,
+    );
+}
+
+// The tile (u, v, w indices) holding plane point q, clamped into the tiled box, and q's
+// coordinates in it (each in [-1, 1]). Twin of FieldTiles::locate.
+fn tile_cell(q: vec3<f32>) -> vec3<u32> {
+    let s = (q - sp.tile_lo.xyz) * sp.tile_scale.xyz;
+    return min(vec3<u32>(max(floor(s), vec3<f32>(0.0))), sp.tile_counts.xyz - vec3<u32>(1u));
+}
+
+fn tile_of(q: vec3<f32>) -> u32 {
+    let t = tile_cell(q);
+    let n = sp.tile_counts;
+    return (t.z * n.y + t.y) * n.x + t.x;
+}
+
+// Tile layers across the workspace (1 in a plane, SLAB_NODES = 4 in a slab): the pipeline is
+// specialised to it.
+override TILE_LAYERS: u32 = 1u;
+
+// Running interpolation sums, in the layout of the field sums.
+struct Sums {
+    a: vec4<f32>,
+    c: vec4<f32>,
+};
+
+// `acc` plus `scale` times the interpolant along u of the 6 nodes from node `at` of the
+// private copies of a tile's node values (constant indices once inlined and unrolled).
+fn add_row(na: ptr<function, array<vec4<f32>, 144>>, nc: ptr<function, array<vec4<f32>, 144>>,
+           acc: Sums, at: u32, wu: Weights6, scale: f32) -> Sums {
+    let a = wu.w0 * (*na)[at] + wu.w1 * (*na)[at + 1u] + wu.w2 * (*na)[at + 2u]
+        + wu.w3 * (*na)[at + 3u] + wu.w4 * (*na)[at + 4u] + wu.w5 * (*na)[at + 5u];
+    let c = wu.w0 * (*nc)[at] + wu.w1 * (*nc)[at + 1u] + wu.w2 * (*nc)[at + 2u]
+        + wu.w3 * (*nc)[at + 3u] + wu.w4 * (*nc)[at + 4u] + wu.w5 * (*nc)[at + 5u];
+    return Sums(acc.a + scale * a, acc.c + scale * c);
+}
+
+// One layer (6 x 6 nodes from node `at`) weighted by `scale`.
+fn add_layer(na: ptr<function, array<vec4<f32>, 144>>, nc: ptr<function, array<vec4<f32>, 144>>,
+             acc: Sums, at: u32, wu: Weights6, wv: Weights6, scale: f32) -> Sums {
+    var s = add_row(na, nc, acc, at, wu, scale * wv.w0);
+    s = add_row(na, nc, s, at + 6u, wu, scale * wv.w1);
+    s = add_row(na, nc, s, at + 12u, wu, scale * wv.w2);
+    s = add_row(na, nc, s, at + 18u, wu, scale * wv.w3);
+    s = add_row(na, nc, s, at + 24u, wu, scale * wv.w4);
+    return add_row(na, nc, s, at + 30u, wu, scale * wv.w5);
+}
+
+// Tile interpolation: one invocation per (group, tile) item reads the tile's node sums once
+// and writes the interpolated field into the sums of the group's robots in that tile (they
+// were cleared by the last step). Per robot this is arithmetic on private values only: on
+// llvmpipe a read of node values per robot is a gather, and 72 of them cost more than the
+// field itself. Twin of FieldTiles::interpolate.
+@compute @workgroup_size(64)
+fn tile_apply_main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let item = tile_items[gid.x];
+    let first = item.x * 64u;
+    if (first >= sp.n_robots) {
+        return;
+    }
+    let tile = item.y;
+    let n = sp.tile_counts;
+    var na: array<vec4<f32>, 144>;
+    var nc: array<vec4<f32>, 144>;
+    let base = sp.node_first + tile * 36u * TILE_LAYERS;
+    for (var k = 0u; k < 36u * TILE_LAYERS; k = k + 1u) {
+        na[k] = field[2u * (base + k)];
+        nc[k] = field[2u * (base + k) + 1u];
+    }
+    let t = vec3<f32>(vec3<u32>(tile % n.x, (tile / n.x) % n.y, tile / (n.x * n.y)));
+    let zero = Sums(vec4<f32>(0.0), vec4<f32>(0.0));
+    for (var idx = first; idx < min(first + 64u, sp.n_robots); idx = idx + 1u) {
+        let q = qpos[idx].xyz;
+        if (tile_of(q) != tile) {
+            continue;
+        }
+        let s = (q - sp.tile_lo.xyz) * sp.tile_scale.xyz;
+        let x = clamp(2.0 * (s - t) - 1.0, vec3<f32>(-1.0), vec3<f32>(1.0));
+        let wu = tile_weights(x.x);
+        let wv = tile_weights(x.y);
+        var f: Sums;
+        if (TILE_LAYERS == 1u) {
+            f = add_layer(&na, &nc, zero, 0u, wu, wv, 1.0);
+        } else {
+            let ww = slab_weights(x.z);
+            f = add_layer(&na, &nc, zero, 0u, wu, wv, ww.x);
+            f = add_layer(&na, &nc, f, 36u, wu, wv, ww.y);
+            f = add_layer(&na, &nc, f, 72u, wu, wv, ww.z);
+            f = add_layer(&na, &nc, f, 108u, wu, wv, ww.w);
+        }
+        field[2u * idx] = f.a;
+        field[2u * idx + 1u] = f.c;
+    }
+}
+
 @compute @workgroup_size(64)
 fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     let idx = (wg.x + wg.y * sp.groups_x) * 64u + li;
@@ -210,6 +425,7 @@ fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_ind
         return;
     }
     let step = clock[0] - 1u;
+    var q = qpos[idx];
     let fa = field[2u * idx];
     let fc = field[2u * idx + 1u];
     field[2u * idx] = vec4<f32>(0.0);
@@ -220,7 +436,6 @@ fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_ind
         vec3<f32>(fc.x, fc.z, fc.w),
         vec3<f32>(fc.y, fc.w, -(fa.w + fc.z)),
     );
-    var q = qpos[idx];
     var vel = qvel[idx];
     let robot = u32(points[idx].w); // the robot's own index: its noise does not depend on the slot
     let pop = pops[u32(q.w)];

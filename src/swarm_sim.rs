@@ -59,6 +59,14 @@ impl<'a> SwarmEngine<'a> {
         }
     }
 
+    /// How the field is evaluated at the robots, for manifests and logs.
+    pub fn field_evaluation(&self) -> String {
+        match self {
+            Self::Cpu(_) => "direct at every robot (f64)".into(),
+            Self::Gpu { run, .. } => run.field_evaluation(),
+        }
+    }
+
     /// Current states.
     pub fn states(&self) -> Result<Vec<RobotState>, GpuError> {
         match self {

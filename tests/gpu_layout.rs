@@ -85,6 +85,9 @@ fn shared_structs_match_wgsl_layout() {
             en,
             cp,
             bound,
+            tile_lo,
+            tile_scale,
+            tile_counts,
             n_robots,
             n_obstacles,
             n_magnets,
@@ -96,7 +99,11 @@ fn shared_structs_match_wgsl_layout() {
             dt,
             n_lists,
             items_per_group,
-            dummy_group
+            dummy_group,
+            node_first,
+            n_points,
+            pad0,
+            pad1
         ]
     );
     check!(
@@ -107,22 +114,29 @@ fn shared_structs_match_wgsl_layout() {
     );
 }
 
+/// The values of the `var<private> NAME: array<f32, N> = array<f32, N>(...)` (or `const NAME`)
+/// line of `src`.
+fn private_array(src: &str, name: &str) -> Vec<f64> {
+    let line = src
+        .lines()
+        .find(|l| {
+            l.starts_with(&format!("var<private> {name}:"))
+                || l.starts_with(&format!("const {name}:"))
+        })
+        .unwrap_or_else(|| panic!("{name} not found"));
+    let inner = &line[line.rfind('(').unwrap() + 1..line.rfind(')').unwrap()];
+    inner
+        .split(',')
+        .map(|v| v.trim().parse().unwrap())
+        .collect()
+}
+
 /// The interpolation constants written into shaders/field.wgsl are the Rust twin's.
 #[test]
 fn interpolation_constants_match_the_cpu_twin() {
     use magswarm::physics::interp::{chebyshev_inv_denominators, chebyshev_nodes, INTERP_NODES};
     let src = magswarm::gpu::shaders::FIELD_WGSL;
-    let values = |name: &str| -> Vec<f64> {
-        let line = src
-            .lines()
-            .find(|l| l.starts_with(&format!("var<private> {name}:")))
-            .unwrap_or_else(|| panic!("{name} not found in field.wgsl"));
-        let inner = &line[line.rfind('(').unwrap() + 1..line.rfind(')').unwrap()];
-        inner
-            .split(',')
-            .map(|v| v.trim().parse().unwrap())
-            .collect()
-    };
+    let values = |name: &str| private_array(src, name);
     assert!(src.contains(&format!("const INTERP_NODES: u32 = {INTERP_NODES}u;")));
     for (name, want) in [
         ("CHEB_X", chebyshev_nodes().to_vec()),
@@ -130,6 +144,36 @@ fn interpolation_constants_match_the_cpu_twin() {
     ] {
         let got = values(name);
         assert_eq!(got.len(), INTERP_NODES, "{name}");
+        for (g, w) in got.iter().zip(&want) {
+            assert!(
+                (g - w).abs() <= 1e-12 * w.abs().max(1.0),
+                "{name}: {g} vs {w}"
+            );
+        }
+    }
+}
+
+/// The tile interpolation constants written into shaders/swarm.wgsl are the Rust twin's.
+#[test]
+fn tile_constants_match_the_cpu_twin() {
+    use magswarm::physics::interp::{chebyshev_point_denominators, chebyshev_points};
+    use magswarm::swarm::field_tiles::{SLAB_NODES, TILE_NODES};
+    let src = magswarm::gpu::shaders::SWARM_WGSL;
+    assert!(src.contains(&format!("const TILE_NODES: u32 = {TILE_NODES}u;")));
+    for (name, want) in [
+        ("TILE_X", chebyshev_points::<TILE_NODES>().to_vec()),
+        (
+            "TILE_INV_DEN",
+            chebyshev_point_denominators::<TILE_NODES>().to_vec(),
+        ),
+        ("SLAB_X", chebyshev_points::<SLAB_NODES>().to_vec()),
+        (
+            "SLAB_INV_DEN",
+            chebyshev_point_denominators::<SLAB_NODES>().to_vec(),
+        ),
+    ] {
+        let got = private_array(src, name);
+        assert_eq!(got.len(), want.len(), "{name}");
         for (g, w) in got.iter().zip(&want) {
             assert!(
                 (g - w).abs() <= 1e-12 * w.abs().max(1.0),

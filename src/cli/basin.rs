@@ -121,6 +121,8 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
     let sim = spec.simulation;
     let steps = sim.steps();
     let mut engine = engines.swarm_engine(actuator, &setup)?;
+    let field_evaluation = engine.field_evaluation();
+    eprintln!("basin: field {field_evaluation}");
     let mut progress = Progress::new("basin");
     let t_run = Instant::now();
     // Batches of 1 % of the run, for progress; no frames are read back.
@@ -254,6 +256,7 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
         &scene,
         &engines.engine,
         serde_json::json!({
+            "field_evaluation": field_evaluation,
             "files": staged.names().iter().chain(["manifest.json".to_string()].iter()).collect::<Vec<_>>(),
             "timings_s": { "simulate": run_s, "total": t_start.elapsed().as_secs_f64() },
         }),

@@ -44,6 +44,10 @@ pub struct BenchSwarmArgs {
     /// ratio; `none` to skip.
     #[arg(long, default_value = "1024x1024")]
     pub field_resolution: String,
+    /// How the GPU evaluates the field at the robots (overrides the scene's
+    /// `simulation.field`): `auto`, `interpolated` (over workspace tiles) or `direct`.
+    #[arg(long)]
+    pub field: Option<String>,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -229,7 +233,10 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
     if args.robots == 0 || args.steps == 0 {
         bail!("--robots and --steps must be at least 1");
     }
-    let spec = super::swarm::swarm_spec(&scene)?;
+    let mut spec = super::swarm::swarm_spec(&scene)?;
+    if let Some(f) = &args.field {
+        spec.simulation.field = super::swarm::parse_field_evaluation(f)?;
+    }
     let Some(proto) = spec.populations.first() else {
         bail!(
             "scene `{}` has no `[[robots]]` entry to take the robot from",
@@ -260,6 +267,7 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
     // A benchmark measures the engine asked for: no small-swarm fallback.
     let engines = super::swarm::Engines::new(args.backend, usize::MAX)?;
     let mut engine = engines.swarm_engine(actuator, &setup)?;
+    let field_evaluation = engine.field_evaluation();
     engine.advance(actuator, &setup, 1)?; // warm-up (shader compile)
     let mut times = Vec::new();
     let start = Instant::now();
@@ -310,6 +318,7 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
         "runs": times.len(),
         "median_seconds": median,
         "robot_steps_per_second": rsps,
+        "field_evaluation": field_evaluation,
         "field_points_per_second": field,
         "ratio_to_field": field.map(|f| rsps / f),
         "field_at_robots_points_per_second": scattered,
@@ -320,7 +329,7 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
         println!("{report}");
     } else {
         println!(
-            "swarm, {} robots x {} steps on {}: {:.3} M robot steps/s{}",
+            "swarm, {} robots x {} steps on {} (field {field_evaluation}): {:.3} M robot steps/s{}",
             args.robots,
             args.steps,
             engines.engine.adapter(),

@@ -20,8 +20,10 @@ pub fn run() -> anyhow::Result<()> {
             let l = ctx.device.limits();
             println!("chosen: {}", ctx.summary);
             println!(
-                "  max storage binding {} MiB, max workgroups per dimension {}",
+                "  max storage binding {} MiB, max uniform binding {} KiB, max workgroups per \
+                 dimension {}",
                 l.max_storage_buffer_binding_size / (1 << 20),
+                l.max_uniform_buffer_binding_size / 1024,
                 l.max_compute_workgroups_per_dimension
             );
         }

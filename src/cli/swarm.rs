@@ -2,6 +2,7 @@
 //! workspace; final states, trajectories (binary, all robots; CSV, a subsample), a summary and
 //! a Fig. 4 / Fig. 15 style figure.
 
+use magswarm::swarm::model::FieldEvaluation;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -202,6 +203,8 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
         sub_frames.push(picks.iter().map(|&i| states[i]).collect());
         Ok(())
     };
+    let field_evaluation = engine.field_evaluation();
+    eprintln!("swarm: field {field_evaluation}");
     let last = simulate(
         &mut engine,
         actuator,
@@ -290,6 +293,7 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
         "t_converge_median_s": quantile(&times, 0.5),
         "t_converge_p95_s": quantile(&times, 0.95),
         "robot_steps_per_second": (n as f64 * steps as f64) / run_s,
+        "field_evaluation": field_evaluation,
         "populations": spec.populations.iter().map(|p| serde_json::json!({
             "name": p.name, "robots": p.starts.len(), "radius_m": p.radius,
             "model": format!("{:?}", p.model),
@@ -301,6 +305,7 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
         &engines.engine,
         serde_json::json!({
             "seed": sim.seed,
+            "field_evaluation": field_evaluation,
             "frame": "actuator frame, SI units (m, m/s, s)",
             "trajectories_bin": {
                 "dtype": "float32, little-endian",
@@ -321,4 +326,16 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// The `--field` value: `auto`, `interpolated` or `direct`.
+pub(crate) fn parse_field_evaluation(s: &str) -> anyhow::Result<FieldEvaluation> {
+    match s {
+        "auto" => Ok(FieldEvaluation::Auto),
+        "interpolated" => Ok(FieldEvaluation::Interpolated),
+        "direct" => Ok(FieldEvaluation::Direct),
+        other => anyhow::bail!(
+            "--field is \"{other}\"; expected \"auto\", \"interpolated\" or \"direct\""
+        ),
+    }
 }

@@ -96,13 +96,20 @@ pub struct SwarmParams {
     pub cp: [f32; 4],
     /// Half size u (or circle radius), half size v, friction mu, half gap, m.
     pub bound: [f32; 4],
+    /// Low corner of the tiled box, plane coordinates, m.
+    pub tile_lo: [f32; 4],
+    /// 1 / tile size per axis, 1/m (0 across a plane).
+    pub tile_scale: [f32; 4],
+    /// Tiles along u, v, w; w: nodes per tile across the slab.
+    pub tile_counts: [u32; 4],
     /// Robots.
     pub n_robots: u32,
     /// Posts.
     pub n_obstacles: u32,
     /// Magnets.
     pub n_magnets: u32,
-    /// Bit 0 slab, 1 circle, 2 overdamped, 3 brownian, 4 has a convergence point.
+    /// Bit 0 slab, 1 circle, 2 overdamped, 3 brownian, 4 has a convergence point, 5 field
+    /// interpolated over tiles.
     pub flags: u32,
     /// Low 32 bits of the seed.
     pub seed_lo: u32,
@@ -118,8 +125,16 @@ pub struct SwarmParams {
     pub n_lists: u32,
     /// Work items per workgroup of the field pipelines (lists are padded to a multiple).
     pub items_per_group: u32,
-    /// Index of the dummy group that pads lists (beyond the last robot).
+    /// Index of the dummy group that pads lists (beyond the last point).
     pub dummy_group: u32,
+    /// First tile node in the points buffer (n_points without tiles).
+    pub node_first: u32,
+    /// Points: robots, the padding of their last group, tile nodes.
+    pub n_points: u32,
+    /// Padding.
+    pub pad0: u32,
+    /// Padding.
+    pub pad1: u32,
 }
 
 /// One robot population, as `Population` in shaders/swarm.wgsl.

@@ -16,7 +16,12 @@ use super::shaders::swarm_source;
 use crate::physics::far_field::{gl_orders, NEAR_SWITCH_SIZES};
 use crate::physics::force::sphere_effective_susceptibility;
 use crate::physics::{Actuator, MagnetizationModel, MU0};
-use crate::swarm::model::{Boundary, Confinement, Dynamics};
+use crate::swarm::field_tiles::{FieldTiles, MAX_TILE_NODES, SLAB_NODES};
+
+/// Most tiles a group of robots may span and still be interpolated (MAX_GROUP_TILES in
+/// shaders/swarm.wgsl).
+const MAX_GROUP_TILES: usize = 4;
+use crate::swarm::model::{Boundary, Confinement, Dynamics, FieldEvaluation, Workspace};
 use crate::swarm::run::SwarmSetup;
 use crate::swarm::step::RobotState;
 
@@ -26,6 +31,9 @@ pub struct SwarmPipeline {
     plan: wgpu::ComputePipeline,
     finalize: wgpu::ComputePipeline,
     step: wgpu::ComputePipeline,
+    /// Tile interpolation, for a plane (one layer of nodes) and a slab (SLAB_NODES layers).
+    apply: [wgpu::ComputePipeline; 2],
+    apply_layout: wgpu::BindGroupLayout,
     layout: wgpu::BindGroupLayout,
     field: FieldPipeline,
 }
@@ -35,7 +43,7 @@ impl SwarmPipeline {
     pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
         let read_only = [1u32, 9, 10, 11];
         let mut entries = vec![uniform_entry(0)];
-        for b in 1..=11u32 {
+        for b in 1..=12u32 {
             entries.push(storage_entry(b, read_only.contains(&b)));
         }
         let layout = ctx
@@ -53,11 +61,44 @@ impl SwarmPipeline {
             });
         let src = swarm_source();
         let make = |entry: &str| compile(ctx, "swarm", &src, entry, Some(&pl), &[]);
+        // The tile interpolation runs between indirect dispatches that read `args`, so its
+        // bind group leaves `args` out (a buffer bound for writing cannot be an indirect
+        // argument in the same dispatch): params, positions, field sums, tile items.
+        let apply_layout = ctx
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("swarm tiles"),
+                entries: &[
+                    uniform_entry(0),
+                    storage_entry(6, false),
+                    storage_entry(8, false),
+                    storage_entry(12, false),
+                ],
+            });
+        let apply_pl = ctx
+            .device
+            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("swarm tiles"),
+                bind_group_layouts: &[Some(&apply_layout)],
+                immediate_size: 0,
+            });
+        let apply = |layers: usize| {
+            compile(
+                ctx,
+                "swarm tiles",
+                &src,
+                "tile_apply_main",
+                Some(&apply_pl),
+                &[("TILE_LAYERS", layers as f64)],
+            )
+        };
         Ok(Self {
             reset: make("reset_main")?,
             plan: make("plan_main")?,
             finalize: make("finalize_main")?,
             step: make("step_main")?,
+            apply: [apply(1)?, apply(SLAB_NODES)?],
+            apply_layout,
             layout,
             field: FieldPipeline::new(ctx)?,
         })
@@ -215,15 +256,24 @@ pub struct SwarmRun {
     order: Vec<u32>,
     n_magnets: usize,
     steps_done: u64,
+    /// The workspace tiling when the field is interpolated, and the workspace.
+    tiles: Option<FieldTiles>,
+    workspace: Workspace,
+    params: SwarmParams,
+    params_buf: wgpu::Buffer,
     mag_uniform: wgpu::Buffer,
     mag_storage: wgpu::Buffer,
     args: wgpu::Buffer,
+    clock: wgpu::Buffer,
+    field: wgpu::Buffer,
     qpos: wgpu::Buffer,
     qvel: wgpu::Buffer,
     staging: wgpu::Buffer,
     bind: wgpu::BindGroup,
+    apply_bind: wgpu::BindGroup,
     /// Per work list: the specialised field pipeline and its bindings.
     field_lists: Vec<(wgpu::ComputePipeline, wgpu::BindGroup)>,
+    n_lists: usize,
     robot_dims: (u32, u32),
     plan_dims: (u32, u32),
     list_groups: u32,
@@ -266,7 +316,26 @@ impl SwarmRun {
         if actuator.magnets.is_empty() {
             return Err(GpuError::Limits("the scene has no magnets".into()));
         }
-        let field_bytes = n as u64 * 32;
+        let ws = &setup.ctx.workspace;
+        let min_radius = setup
+            .pops
+            .iter()
+            .map(|p| p.radius)
+            .fold(f64::INFINITY, f64::min);
+        let tiles = FieldTiles::for_run(actuator, ws, setup.ctx.field, n, min_radius);
+        if tiles.is_none() && setup.ctx.field == FieldEvaluation::Interpolated {
+            return Err(GpuError::Limits(format!(
+                "simulation.field = \"interpolated\": no tiling of the workspace with at most \
+                 {MAX_TILE_NODES} nodes meets the interpolation error bound (the workspace comes \
+                 too close to a magnet); set simulation.field to \"auto\" or \"direct\""
+            )));
+        }
+        let n_groups = n.div_ceil(GROUP);
+        // Tile nodes follow the robots' groups, from a group boundary.
+        let node_first = if tiles.is_some() { n_groups * GROUP } else { n };
+        let n_points = node_first + tiles.as_ref().map_or(0, |t| t.n_nodes());
+        let total_groups = n_points.div_ceil(GROUP);
+        let field_bytes = n_points as u64 * 32;
         if field_bytes > ctx.max_binding_bytes() {
             return Err(GpuError::Limits(format!(
                 "{n} robots need a {field_bytes}-byte field buffer, over the device's {}-byte \
@@ -276,11 +345,9 @@ impl SwarmRun {
             )));
         }
         let n_mag = actuator.magnets.len();
-        let n_groups = n.div_ceil(GROUP);
         let k = pipe.field.items_per_group as usize;
         // Room for every group plus the padding to whole workgroups; 256-byte aligned lists.
-        let list_stride = (n_groups + k).div_ceil(16) * 16;
-        let ws = &setup.ctx.workspace;
+        let list_stride = (total_groups + k).div_ceil(16) * 16;
         let work = work_lists(actuator, ws);
         let (slab, half_gap) = match ws.confinement {
             Confinement::Plane => (false, 0.0),
@@ -294,9 +361,10 @@ impl SwarmRun {
             | (circle as u32) << 1
             | ((setup.ctx.dynamics == Dynamics::Overdamped) as u32) << 2
             | (setup.ctx.brownian as u32) << 3
-            | (setup.ctx.cp.is_some() as u32) << 4;
+            | (setup.ctx.cp.is_some() as u32) << 4
+            | (tiles.is_some() as u32) << 5;
         let robot_dims = dispatch_dims(n_groups as u32);
-        let plan_dims = dispatch_dims(n_groups.div_ceil(GROUP) as u32);
+        let plan_dims = dispatch_dims(total_groups.div_ceil(GROUP) as u32);
         let cp = setup.ctx.cp.unwrap_or(DVec3::ZERO);
         let params = SwarmParams {
             origin: f4(ws.plane.origin, 0.0),
@@ -310,6 +378,21 @@ impl SwarmRun {
                 ws.friction as f32,
                 half_gap as f32,
             ],
+            tile_lo: tiles.as_ref().map_or([0.0; 4], |t| {
+                [t.lo[0] as f32, t.lo[1] as f32, t.lo[2] as f32, 0.0]
+            }),
+            tile_scale: tiles.as_ref().map_or([0.0; 4], |t| {
+                let inv = |x: f64| if x > 0.0 { (1.0 / x) as f32 } else { 0.0 };
+                [inv(t.size[0]), inv(t.size[1]), inv(t.size[2]), 0.0]
+            }),
+            tile_counts: tiles.as_ref().map_or([1; 4], |t| {
+                [
+                    t.counts[0] as u32,
+                    t.counts[1] as u32,
+                    t.counts[2] as u32,
+                    t.nodes[2] as u32,
+                ]
+            }),
             n_robots: n as u32,
             n_obstacles: ws.obstacles.len() as u32,
             n_magnets: n_mag as u32,
@@ -321,7 +404,11 @@ impl SwarmRun {
             dt: setup.ctx.dt as f32,
             n_lists: work.specs.len() as u32,
             items_per_group: k as u32,
-            dummy_group: n_groups as u32,
+            dummy_group: total_groups as u32,
+            node_first: node_first as u32,
+            n_points: n_points as u32,
+            pad0: 0,
+            pad1: 0,
         };
         let uni = wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST;
         let sto = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
@@ -334,7 +421,7 @@ impl SwarmRun {
         ctx.queue
             .write_buffer(&params_buf, 0, bytemuck::bytes_of(&params));
         let fparams = DispatchParams {
-            n_points: n as u32,
+            n_points: n_points as u32,
             n_items: u32::MAX,
             groups_x: 0,
             node_base: 0,
@@ -354,10 +441,11 @@ impl SwarmRun {
         let lists_buf = buffer(ctx, "swarm work lists", (work.table.len() * 16) as u64, sto);
         ctx.queue
             .write_buffer(&lists_buf, 0, bytemuck::cast_slice(&work.table));
+        // One more entry: the tile interpolation's (group, tile) items.
         let args = buffer(
             ctx,
             "swarm dispatch args",
-            n_lists as u64 * 12,
+            (n_lists + 1) as u64 * 12,
             wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT,
         );
         let items = buffer(
@@ -367,10 +455,17 @@ impl SwarmRun {
             wgpu::BufferUsages::STORAGE,
         );
         let io = sto | wgpu::BufferUsages::COPY_SRC;
-        let points = buffer(ctx, "swarm points", n as u64 * 16, io);
+        let points = buffer(ctx, "swarm points", n_points as u64 * 16, io);
         let qpos = buffer(ctx, "swarm positions", n as u64 * 16, io);
         let qvel = buffer(ctx, "swarm velocities", n as u64 * 16, io);
-        let field = buffer(ctx, "swarm field", field_bytes, wgpu::BufferUsages::STORAGE);
+        let field = buffer(
+            ctx,
+            "swarm field",
+            field_bytes,
+            wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_SRC
+                | wgpu::BufferUsages::COPY_DST,
+        );
         let pops: Vec<GpuPopulation> = setup.pops.iter().map(gpu_population).collect();
         let pops_buf = buffer(ctx, "swarm populations", (pops.len() * 80) as u64, sto);
         ctx.queue
@@ -391,7 +486,13 @@ impl SwarmRun {
             n as u64 * 32,
             wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         );
-        let bufs: [&wgpu::Buffer; 12] = [
+        let tile_items = buffer(
+            ctx,
+            "swarm tile items",
+            (MAX_GROUP_TILES * n_groups + GROUP) as u64 * 16,
+            wgpu::BufferUsages::STORAGE,
+        );
+        let bufs: [&wgpu::Buffer; 13] = [
             &params_buf,
             &mag_storage,
             &clock,
@@ -404,6 +505,7 @@ impl SwarmRun {
             &pops_buf,
             &posts_buf,
             &lists_buf,
+            &tile_items,
         ];
         let entries: Vec<wgpu::BindGroupEntry> = bufs
             .iter()
@@ -418,7 +520,16 @@ impl SwarmRun {
             layout: &pipe.layout,
             entries: &entries,
         });
-        // Swarms never interpolate (robots are not grid rows): an empty node buffer.
+        let apply_bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("swarm tiles"),
+            layout: &pipe.apply_layout,
+            entries: &[0usize, 6, 8, 12].map(|i| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: bufs[i].as_entire_binding(),
+            }),
+        });
+        // The row interpolation of field maps is not used here (robots are not grid rows):
+        // an empty node buffer.
         let no_nodes = buffer(ctx, "swarm no nodes", 16, wgpu::BufferUsages::STORAGE);
         let mut field_lists = Vec::with_capacity(n_lists);
         for (list, spec) in work.specs.iter().enumerate() {
@@ -469,17 +580,25 @@ impl SwarmRun {
             order,
             n_magnets: n_mag,
             steps_done: 0,
+            tiles,
+            workspace: ws.clone(),
+            params,
+            params_buf,
             mag_uniform,
             mag_storage,
             args,
+            clock,
+            field,
             qpos,
             qvel,
             staging,
             bind,
+            apply_bind,
             field_lists,
+            n_lists,
             robot_dims,
             plan_dims,
-            list_groups: (n_lists as u32).div_ceil(GROUP as u32),
+            list_groups: (n_lists as u32 + 1).div_ceil(GROUP as u32),
         };
         run.upload(ctx, setup, &points);
         Ok(run)
@@ -496,6 +615,13 @@ impl SwarmRun {
             pts.push(f4(ws.from_plane(s.q), i as f64));
             qp.push(f4(s.q, pop as f64));
             qv.push(f4(s.vel, s.t_enter));
+        }
+        if let Some(t) = &self.tiles {
+            let nodes = t.node_points(ws);
+            // The padding of the robots' last group sits at the first node (a harmless,
+            // valid point; its sums are never read).
+            pts.resize(self.params.node_first as usize, f4(nodes[0], 0.0));
+            pts.extend(nodes.iter().map(|p| f4(*p, 0.0)));
         }
         ctx.queue
             .write_buffer(points, 0, bytemuck::cast_slice(&pts));
@@ -521,7 +647,7 @@ impl SwarmRun {
     }
 
     /// Replaces the magnets' poses (same number of magnets); the next step reads them.
-    pub fn set_actuator(&self, ctx: &GpuContext, actuator: &Actuator) -> Result<(), GpuError> {
+    pub fn set_actuator(&mut self, ctx: &GpuContext, actuator: &Actuator) -> Result<(), GpuError> {
         if actuator.magnets.len() != self.n_magnets {
             return Err(GpuError::Limits(format!(
                 "the swarm was built for {} magnets, not {}",
@@ -532,7 +658,110 @@ impl SwarmRun {
         let (mu, ms) = magnet_bytes(actuator);
         ctx.queue.write_buffer(&self.mag_uniform, 0, &mu);
         ctx.queue.write_buffer(&self.mag_storage, 0, &ms);
+        // Interpolate only while the tiling's error bound holds for the new poses.
+        if let Some(t) = &self.tiles {
+            let interp = t.holds(actuator, &self.workspace);
+            let flags = (self.params.flags & !32) | (interp as u32) << 5;
+            if flags != self.params.flags {
+                self.params.flags = flags;
+                ctx.queue
+                    .write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.params));
+            }
+        }
         Ok(())
+    }
+
+    /// Whether the field is interpolated over workspace tiles now (else evaluated at every
+    /// robot).
+    pub fn interpolating(&self) -> bool {
+        self.params.flags & 32 != 0
+    }
+
+    /// How the field is evaluated, for manifests and logs.
+    pub fn field_evaluation(&self) -> String {
+        match &self.tiles {
+            Some(t) if self.interpolating() => t.describe(),
+            Some(_) => "direct at every robot (the tiling's bound no longer holds)".into(),
+            None => "direct at every robot".into(),
+        }
+    }
+
+    /// The workspace tiling, when the run was set up to interpolate.
+    pub fn tiles(&self) -> Option<&FieldTiles> {
+        self.tiles.as_ref()
+    }
+
+    /// Records one step's field work: reset the dispatch arguments, plan, the field
+    /// dispatches, and the tile interpolation; the field sums at the robots are then ready.
+    fn encode_field(&self, pass: &mut wgpu::ComputePass, pipe: &SwarmPipeline) {
+        pass.set_bind_group(0, &self.bind, &[]);
+        pass.set_pipeline(&pipe.reset);
+        pass.dispatch_workgroups(self.list_groups, 1, 1);
+        pass.set_pipeline(&pipe.plan);
+        pass.dispatch_workgroups(self.plan_dims.0, self.plan_dims.1, 1);
+        pass.set_pipeline(&pipe.finalize);
+        pass.dispatch_workgroups(self.list_groups, 1, 1);
+        for (list, (pipeline, bind)) in self.field_lists.iter().enumerate() {
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, bind, &[]);
+            pass.dispatch_workgroups_indirect(&self.args, list as u64 * 12);
+        }
+        if let Some(t) = &self.tiles {
+            // Empty (no workgroups) while the field is evaluated directly.
+            let layers = usize::from(t.nodes[2] > 1);
+            pass.set_pipeline(&pipe.apply[layers]);
+            pass.set_bind_group(0, &self.apply_bind, &[]);
+            pass.dispatch_workgroups_indirect(&self.args, self.n_lists as u64 * 12);
+        }
+    }
+
+    /// The field (float32, widened) that the next step would use at every robot, in robot
+    /// order: directly evaluated or interpolated, as the run does. Leaves the run's state and
+    /// step count as they were. For checks of the field path against its f64 twin.
+    pub fn current_field(
+        &self,
+        ctx: &GpuContext,
+        pipe: &SwarmPipeline,
+    ) -> Result<Vec<crate::physics::FieldSample>, GpuError> {
+        let bytes = self.n as u64 * 32;
+        let mut enc = ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("swarm field readback"),
+            });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("swarm field"),
+                timestamp_writes: None,
+            });
+            self.encode_field(&mut pass, pipe);
+        }
+        enc.copy_buffer_to_buffer(&self.field, 0, &self.staging, 0, bytes);
+        // The step that would have read the sums clears them; so does this.
+        enc.clear_buffer(&self.field, 0, Some(bytes));
+        ctx.queue.submit([enc.finish()]);
+        // reset_main counted a step: put the clock (the noise's step index) back.
+        ctx.queue.write_buffer(
+            &self.clock,
+            0,
+            bytemuck::cast_slice(&[self.steps_done as u32, 0, 0, 0]),
+        );
+        let mut flat: Vec<[f32; 4]> = Vec::new();
+        read_staging(ctx, &self.staging, bytes, &mut flat)?;
+        let mut out = vec![crate::physics::FieldSample::nan(); self.n];
+        for (k, &i) in self.order.iter().enumerate() {
+            let (a, c) = (flat[2 * k], flat[2 * k + 1]);
+            let f = |x: f32| x as f64;
+            out[i as usize] = crate::physics::FieldSample {
+                b: DVec3::new(f(a[0]), f(a[1]), f(a[2])),
+                jacobian: glam::DMat3::from_cols(
+                    DVec3::new(f(a[3]), f(c[0]), f(c[1])),
+                    DVec3::new(f(c[0]), f(c[2]), f(c[3])),
+                    DVec3::new(f(c[1]), f(c[3]), -(f(a[3]) + f(c[2]))),
+                ),
+            };
+        }
+        Ok(out)
     }
 
     /// Advances every robot by `steps` steps, submitting in batches; waits for the device.
@@ -556,18 +785,7 @@ impl SwarmRun {
                     timestamp_writes: None,
                 });
                 for _ in 0..batch {
-                    pass.set_bind_group(0, &self.bind, &[]);
-                    pass.set_pipeline(&pipe.reset);
-                    pass.dispatch_workgroups(self.list_groups, 1, 1);
-                    pass.set_pipeline(&pipe.plan);
-                    pass.dispatch_workgroups(self.plan_dims.0, self.plan_dims.1, 1);
-                    pass.set_pipeline(&pipe.finalize);
-                    pass.dispatch_workgroups(self.list_groups, 1, 1);
-                    for (list, (pipeline, bind)) in self.field_lists.iter().enumerate() {
-                        pass.set_pipeline(pipeline);
-                        pass.set_bind_group(0, bind, &[]);
-                        pass.dispatch_workgroups_indirect(&self.args, list as u64 * 12);
-                    }
+                    self.encode_field(&mut pass, pipe);
                     pass.set_bind_group(0, &self.bind, &[]);
                     pass.set_pipeline(&pipe.step);
                     pass.dispatch_workgroups(self.robot_dims.0, self.robot_dims.1, 1);

@@ -2,7 +2,8 @@
 //! field-map grids) from its values at Chebyshev nodes: the field is smooth on the scale of a
 //! row far from the magnet, so 8 evaluations stand in for 64. This f64 code is the CPU twin of
 //! `interp_nodes_main` and `interp_apply_main` in shaders/field.wgsl, and holds the error
-//! bound by which the plan decides where interpolation is allowed.
+//! bounds by which the plans decide where interpolation is allowed: along a row, and over the
+//! boxes (tiles) of a swarm's workspace (`swarm::field_tiles`).
 
 use glam::{DMat3, DVec3};
 
@@ -20,32 +21,30 @@ pub const GROUP_POINTS: usize = 64;
 /// tolerance of 1e-5.
 pub const INTERP_TARGET: f64 = 1e-7;
 
-/// Chebyshev points of the first kind on [-1, 1], `cos((2k + 1) pi / (2 S))`.
-/// Keep in sync with `CHEB_X` in shaders/field.wgsl.
-pub fn chebyshev_nodes() -> [f64; INTERP_NODES] {
-    std::array::from_fn(|k| {
-        ((2 * k + 1) as f64 * std::f64::consts::PI / (2 * INTERP_NODES) as f64).cos()
-    })
+/// Chebyshev points of the first kind on [-1, 1], `cos((2k + 1) pi / (2 N))`.
+pub fn chebyshev_points<const N: usize>() -> [f64; N] {
+    std::array::from_fn(|k| ((2 * k + 1) as f64 * std::f64::consts::PI / (2 * N) as f64).cos())
 }
 
-/// `1 / prod_{j != k} (x_k - x_j)` for the nodes of [`chebyshev_nodes`] (Lagrange
-/// denominators). Keep in sync with `CHEB_INV_DEN` in shaders/field.wgsl.
-pub fn chebyshev_inv_denominators() -> [f64; INTERP_NODES] {
-    let x = chebyshev_nodes();
+/// `1 / prod_{j != k} (x_k - x_j)` for the points of [`chebyshev_points`] (Lagrange
+/// denominators).
+pub fn chebyshev_point_denominators<const N: usize>() -> [f64; N] {
+    let x = chebyshev_points::<N>();
     std::array::from_fn(|k| {
-        1.0 / (0..INTERP_NODES)
+        1.0 / (0..N)
             .filter(|&j| j != k)
             .map(|j| x[k] - x[j])
             .product::<f64>()
     })
 }
 
-/// Lagrange weights of the Chebyshev nodes at `x` in [-1, 1].
-pub fn lagrange_weights(x: f64) -> [f64; INTERP_NODES] {
-    let nodes = chebyshev_nodes();
-    let inv = chebyshev_inv_denominators();
+/// Lagrange weights of the N Chebyshev points at `x` in [-1, 1], as products (no division
+/// by `x - x_k`, so `x` may be a node).
+pub fn lagrange_weights_of<const N: usize>(x: f64) -> [f64; N] {
+    let nodes = chebyshev_points::<N>();
+    let inv = chebyshev_point_denominators::<N>();
     std::array::from_fn(|k| {
-        (0..INTERP_NODES)
+        (0..N)
             .filter(|&j| j != k)
             .map(|j| x - nodes[j])
             .product::<f64>()
@@ -53,25 +52,106 @@ pub fn lagrange_weights(x: f64) -> [f64; INTERP_NODES] {
     })
 }
 
-/// Whether the field of `magnet` may be interpolated along a segment of half-length
-/// `half_length` (m) centred at `centre`. The field is analytic outside the magnet's
-/// circumscribed sphere; with D the distance from the centre to that sphere, a singularity at
-/// distance D bounds the Bernstein ellipse parameter by `r = D/L + sqrt((D/L)^2 - 1)`. On the
-/// ellipse of half that parameter, rho = r/2, the field is at most ~16 times its size on the
-/// segment (|J| ~ distance^-4 at half the distance), and Chebyshev interpolation in S nodes
-/// errs by at most `4 M rho^-S / (rho - 1)` (Trefethen, Approximation Theory and
-/// Approximation Practice, Thm. 8.2), which must be below [`INTERP_TARGET`].
-pub fn interp_allowed(magnet: &CuboidMagnet, centre: DVec3, half_length: f64) -> bool {
-    let d = (centre - magnet.position).length() - 0.5 * magnet.dimension.length();
-    if half_length <= 0.0 || d <= half_length {
-        return false;
+/// The [`INTERP_NODES`] Chebyshev points of a row. Keep in sync with `CHEB_X` in
+/// shaders/field.wgsl.
+pub fn chebyshev_nodes() -> [f64; INTERP_NODES] {
+    chebyshev_points::<INTERP_NODES>()
+}
+
+/// Lagrange denominators of [`chebyshev_nodes`]. Keep in sync with `CHEB_INV_DEN` in
+/// shaders/field.wgsl.
+pub fn chebyshev_inv_denominators() -> [f64; INTERP_NODES] {
+    chebyshev_point_denominators::<INTERP_NODES>()
+}
+
+/// Lagrange weights of the row's Chebyshev nodes at `x` in [-1, 1].
+pub fn lagrange_weights(x: f64) -> [f64; INTERP_NODES] {
+    lagrange_weights_of::<INTERP_NODES>(x)
+}
+
+/// Growth of a source's field from distance d to distance d/2 (|J| ~ distance^-4): part of
+/// the M of the bound.
+pub const ELLIPSE_GROWTH: f64 = 16.0;
+
+/// How much a source's field can vary with direction at a fixed distance: a dipole's |B| by
+/// 2 (sqrt(1 + 3 cos^2)), its |J| by sqrt(3). The other part of the M of the bound.
+pub const ANGULAR_SPREAD: f64 = 2.0;
+
+/// Error bound (relative) of Chebyshev interpolation in `nodes` points along a segment of
+/// half-length `half` (m) whose centre is `d` (m) from the magnet's circumscribed sphere and
+/// whose points lie at most `far` (m) from the magnet's centre.
+/// The field is analytic outside that sphere; a singularity at distance d bounds the Bernstein
+/// ellipse parameter by `r = d/L + sqrt((d/L)^2 - 1)`. On the ellipse of half that parameter,
+/// rho = r/2, every point is at least d/2 from every source point, so each source's share is
+/// at most [`ELLIPSE_GROWTH`] times its share at distance d, while on the segment the field
+/// falls no lower than at distance `far`, in its weakest direction ([`ANGULAR_SPREAD`]):
+/// `M = 2 x 16 (far / d)^4` bounds the field on the ellipse relative to the field on the
+/// segment, and Chebyshev interpolation in S points (degree S - 1) errs by at most
+/// `4 M rho^-(S-1) / (rho - 1)` (Trefethen, Approximation Theory and Approximation Practice,
+/// Thm. 8.2). Infinite where the segment reaches the sphere.
+pub fn line_error_bound(d: f64, half: f64, far: f64, nodes: usize) -> f64 {
+    if half <= 0.0 || d <= half {
+        return f64::INFINITY;
     }
-    let q = d / half_length;
+    let q = d / half;
     let rho = 0.5 * (q + (q * q - 1.0).sqrt());
     if rho <= 1.0 {
-        return false;
+        return f64::INFINITY;
     }
-    4.0 * 16.0 * rho.powi(-(INTERP_NODES as i32)) / (rho - 1.0) <= INTERP_TARGET
+    let growth = ANGULAR_SPREAD * ELLIPSE_GROWTH * (far / d).powi(4);
+    4.0 * growth * rho.powi(1 - nodes as i32) / (rho - 1.0)
+}
+
+/// Upper bound of the Lebesgue constant of N Chebyshev points of the first kind,
+/// `2/pi ln(N + 1) + 1` (Trefethen, ATAP, Thm. 15.2): how much one interpolation can amplify
+/// the error of the values it is given.
+pub fn lebesgue_bound(n: usize) -> f64 {
+    2.0 / std::f64::consts::PI * ((n + 1) as f64).ln() + 1.0
+}
+
+/// Error bound (relative) of tensor-product Chebyshev interpolation of `magnet`'s field over
+/// a box centred at `centre` with half extents `half` (m, along any three orthogonal axes)
+/// and `nodes` points per axis (1: the box has no extent along that axis, and none is needed).
+/// Interpolating axis by axis, `I_u I_v f - f = (I_u f - f) + I_u (I_v f - f)`: each term is a
+/// 1-D interpolation along a line of the box, whose centre lies within the box's other half
+/// extents `L_perp` of the box's centre, so its distance to the sphere is at least
+/// `d - L_perp` ([`line_error_bound`]); each earlier axis multiplies the later terms by its
+/// Lebesgue constant. Infinite where the bound does not apply.
+pub fn box_error_bound(
+    magnet: &CuboidMagnet,
+    centre: DVec3,
+    half: [f64; 3],
+    nodes: [usize; 3],
+) -> f64 {
+    let r = (centre - magnet.position).length();
+    let d = r - 0.5 * magnet.dimension.length();
+    let far = r + half.iter().map(|h| h * h).sum::<f64>().sqrt();
+    let mut total = 0.0;
+    let mut lebesgue = 1.0;
+    for k in 0..3 {
+        if nodes[k] <= 1 {
+            if half[k] > 0.0 {
+                return f64::INFINITY;
+            }
+            continue;
+        }
+        let perp = (0..3)
+            .filter(|&j| j != k)
+            .map(|j| half[j] * half[j])
+            .sum::<f64>()
+            .sqrt();
+        total += lebesgue * line_error_bound(d - perp, half[k], far, nodes[k]);
+        lebesgue *= lebesgue_bound(nodes[k]);
+    }
+    total
+}
+
+/// Whether the field of `magnet` may be interpolated along a segment of half-length
+/// `half_length` (m) centred at `centre`: [`line_error_bound`] at most [`INTERP_TARGET`].
+pub fn interp_allowed(magnet: &CuboidMagnet, centre: DVec3, half_length: f64) -> bool {
+    let r = (centre - magnet.position).length();
+    let d = r - 0.5 * magnet.dimension.length();
+    line_error_bound(d, half_length, r + half_length, INTERP_NODES) <= INTERP_TARGET
 }
 
 /// The interpolated field at point `i` (0..64) of the evenly spaced segment from `p0` to `p1`

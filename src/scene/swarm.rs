@@ -37,6 +37,7 @@
 //! dynamics = "inertial"      # or "overdamped"
 //! brownian = false
 //! gravity = false
+//! field = "auto"             # GPU: "interpolated" over workspace tiles, "direct", or "auto"
 //! ```
 
 use glam::DVec3;
@@ -47,7 +48,8 @@ use crate::analysis::plane::Plane;
 use crate::physics::{Actuator, MagnetizationModel};
 use crate::rng::SplitMix64;
 use crate::swarm::model::{
-    Boundary, Confinement, Dynamics, Medium, Obstacle, Population, Simulation, SwarmSpec, Workspace,
+    Boundary, Confinement, Dynamics, FieldEvaluation, Medium, Obstacle, Population, Simulation,
+    SwarmSpec, Workspace,
 };
 
 /// Reads the swarm sections. `None` when the scene has no `[workspace]` and no `[[robots]]`.
@@ -126,6 +128,7 @@ fn parse_simulation(t: &TableNode) -> Result<Simulation, SceneError> {
         "brownian",
         "gravity",
         "gravity_vector",
+        "field",
     ])?;
     let mut s = Simulation::default();
     if let Some(n) = t.get("dt") {
@@ -163,6 +166,19 @@ fn parse_simulation(t: &TableNode) -> Result<Simulation, SceneError> {
     }
     if let Some(n) = t.get("gravity_vector") {
         s.gravity_vector = n.vec3()?;
+    }
+    if let Some(n) = t.get("field") {
+        s.field = match n.string()? {
+            "auto" => FieldEvaluation::Auto,
+            "interpolated" => FieldEvaluation::Interpolated,
+            "direct" => FieldEvaluation::Direct,
+            other => {
+                return Err(SceneError::invalid(
+                    n.path(),
+                    format!("is \"{other}\"; expected \"auto\", \"interpolated\" or \"direct\""),
+                ))
+            }
+        };
     }
     if s.steps() > u32::MAX as u64 {
         return Err(SceneError::invalid(

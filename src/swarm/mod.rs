@@ -3,6 +3,7 @@
 //! the model, one step of the integrator (the twin of shaders/swarm.wgsl), the CPU engine, the
 //! Dormand-Prince reference and the counter-based noise.
 
+pub mod field_tiles;
 pub mod model;
 pub mod noise;
 pub mod reference;

@@ -194,6 +194,30 @@ pub enum Dynamics {
     Overdamped,
 }
 
+/// How the GPU engine evaluates the field at the robots (the f64 CPU engine, the reference,
+/// always evaluates it directly).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FieldEvaluation {
+    /// Interpolated over workspace tiles where the error bound holds and the nodes cost less
+    /// than half the robots (`swarm::field_tiles`), directly otherwise.
+    Auto,
+    /// Interpolated over workspace tiles wherever the error bound holds.
+    Interpolated,
+    /// At every robot, every step.
+    Direct,
+}
+
+impl FieldEvaluation {
+    /// The scene's spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Auto => "auto",
+            Self::Interpolated => "interpolated",
+            Self::Direct => "direct",
+        }
+    }
+}
+
 /// Run settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Simulation {
@@ -217,6 +241,8 @@ pub struct Simulation {
     /// Gravitational acceleration in the actuator frame, m/s^2 (default +z: the actuator
     /// looks down its z axis onto the dish).
     pub gravity_vector: DVec3,
+    /// How the GPU engine evaluates the field.
+    pub field: FieldEvaluation,
 }
 
 impl Default for Simulation {
@@ -231,6 +257,7 @@ impl Default for Simulation {
             brownian: false,
             gravity: false,
             gravity_vector: DVec3::new(0.0, 0.0, 9.806_65),
+            field: FieldEvaluation::Auto,
         }
     }
 }

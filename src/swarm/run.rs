@@ -5,10 +5,11 @@
 use glam::DVec3;
 use rayon::prelude::*;
 
+use super::field_tiles::FieldTiles;
 use super::model::{Population, SwarmSpec, Workspace};
 use super::step::{step_robot, PopConstants, RobotState, StepContext};
 use crate::analysis::convergence::{find_convergence_points, ConvergencePoint};
-use crate::physics::Actuator;
+use crate::physics::{Actuator, FieldSample};
 
 /// Everything both engines need: the step context, per-population constants, each robot's
 /// population and its initial state.
@@ -60,6 +61,7 @@ impl SwarmSetup {
             dynamics: sim.dynamics,
             brownian: sim.brownian,
             seed: sim.seed,
+            field: sim.field,
         };
         let mut pop_of = Vec::new();
         let mut initial = Vec::new();
@@ -88,19 +90,31 @@ impl SwarmSetup {
 }
 
 /// The f64 CPU engine: the field from the closed form at every robot, every step, on all
-/// cores.
+/// cores (the reference); or, as the twin of the GPU's interpolated mode, from the closed form
+/// at the nodes of a [`FieldTiles`] tiling, interpolated.
 pub struct CpuSwarm {
     /// Current states.
     pub states: Vec<RobotState>,
     steps_done: u64,
+    tiles: Option<(FieldTiles, Vec<DVec3>)>,
 }
 
 impl CpuSwarm {
-    /// Starts from `setup.initial`.
+    /// Starts from `setup.initial`, evaluating the field at every robot.
     pub fn new(setup: &SwarmSetup) -> Self {
         Self {
             states: setup.initial.clone(),
             steps_done: 0,
+            tiles: None,
+        }
+    }
+
+    /// Starts from `setup.initial`, interpolating the field over `tiles`.
+    pub fn interpolated(setup: &SwarmSetup, tiles: FieldTiles) -> Self {
+        let nodes = tiles.node_points(&setup.ctx.workspace);
+        Self {
+            tiles: Some((tiles, nodes)),
+            ..Self::new(setup)
         }
     }
 
@@ -114,12 +128,19 @@ impl CpuSwarm {
         for _ in 0..steps {
             let step = self.steps_done as u32;
             let ws = &setup.ctx.workspace;
+            let node_values: Option<(&FieldTiles, Vec<FieldSample>)> = self
+                .tiles
+                .as_ref()
+                .map(|(t, nodes)| (t, nodes.par_iter().map(|p| actuator.field(*p)).collect()));
             self.states
                 .par_iter_mut()
                 .zip(setup.pop_of.par_iter())
                 .enumerate()
                 .for_each(|(i, (s, &pop))| {
-                    let field = actuator.field(ws.from_plane(s.q));
+                    let field = match &node_values {
+                        Some((t, values)) => t.interpolate(values, s.q),
+                        None => actuator.field(ws.from_plane(s.q)),
+                    };
                     step_robot(
                         &setup.ctx,
                         &setup.pops[pop as usize],

@@ -21,8 +21,8 @@
 use glam::DVec3;
 
 use super::model::{
-    Boundary, Confinement, Drag, Dynamics, Medium, Obstacle, Population, Simulation, Workspace,
-    BOLTZMANN,
+    Boundary, Confinement, Drag, Dynamics, FieldEvaluation, Medium, Obstacle, Population,
+    Simulation, Workspace, BOLTZMANN,
 };
 use super::noise::normal_pair;
 use crate::physics::{force, FieldSample, MagnetizationModel};
@@ -132,6 +132,8 @@ pub struct StepContext {
     pub brownian: bool,
     /// Seed of the kicks.
     pub seed: u64,
+    /// How the GPU engine evaluates the field.
+    pub field: FieldEvaluation,
 }
 
 /// Relative margin of the post contacts: a centre pushed out of a post is put at
