@@ -200,3 +200,26 @@ fn zero_normal_and_other_workspace_errors() {
         &["ferrofluid"],
     );
 }
+
+#[test]
+fn field_evaluation_setting() {
+    use magswarm::swarm::model::FieldEvaluation;
+    let pos = "positions = [[0.0, 0.0, 0.05]]";
+    let s = scene(pos, WS, "").unwrap().swarm.unwrap();
+    assert_eq!(s.simulation.field, FieldEvaluation::Auto);
+    for (name, want) in [
+        ("auto", FieldEvaluation::Auto),
+        ("interpolated", FieldEvaluation::Interpolated),
+        ("direct", FieldEvaluation::Direct),
+    ] {
+        let extra = format!("[simulation]\nfield = \"{name}\"");
+        let s = scene(pos, WS, &extra).unwrap().swarm.unwrap();
+        assert_eq!(s.simulation.field, want);
+        assert_eq!(want.name(), name);
+    }
+    expect_error(
+        scene(pos, WS, "[simulation]\nfield = \"fast\""),
+        "simulation.field",
+        &["fast", "interpolated", "direct"],
+    );
+}

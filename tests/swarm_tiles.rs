@@ -229,3 +229,31 @@ fn gpu_falls_back_to_direct_evaluation_when_the_actuator_comes_too_close() {
         "back in place, the tiles are used again"
     );
 }
+
+/// `simulation.field = "interpolated"` where no tiling can meet the bound (a workspace 1 mm
+/// from a magnet) is refused with the key named; `auto` evaluates directly there.
+#[test]
+fn interpolation_that_cannot_meet_its_bound_is_refused() {
+    let Some(ctx) = common::gpu("interpolation_that_cannot_meet_its_bound_is_refused") else {
+        return;
+    };
+    let pipe = SwarmPipeline::new(&ctx).unwrap();
+    let (scene, mut spec) = spec(Confinement::Plane);
+    // The first magnet's centre is at x = 17.9 mm, z = 0; its box reaches about z = 10 mm.
+    spec.workspace.plane.origin = DVec3::new(0.0179, 0.0, 0.016);
+    let starts = vec![spec.workspace.from_plane(DVec3::new(0.001, 0.001, 0.0))];
+    let pop = Population {
+        starts,
+        ..spec.populations[0].clone()
+    };
+    let setup = SwarmSetup::with_populations(&spec, std::slice::from_ref(&pop), None);
+    let err = SwarmEngine::gpu(&ctx, &pipe, &scene.actuator, &setup)
+        .err()
+        .expect("refused");
+    let msg = err.to_string();
+    assert!(msg.contains("simulation.field"), "{msg}");
+    spec.simulation.field = FieldEvaluation::Auto;
+    let setup = SwarmSetup::with_populations(&spec, std::slice::from_ref(&pop), None);
+    let engine = SwarmEngine::gpu(&ctx, &pipe, &scene.actuator, &setup).unwrap();
+    assert!(engine.field_evaluation().starts_with("direct"));
+}

@@ -69,36 +69,42 @@ pub fn lagrange_weights(x: f64) -> [f64; INTERP_NODES] {
     lagrange_weights_of::<INTERP_NODES>(x)
 }
 
-/// Growth of a source's field from distance d to distance d/2 (|J| ~ distance^-4): part of
-/// the M of the bound.
-pub const ELLIPSE_GROWTH: f64 = 16.0;
-
 /// How much a source's field can vary with direction at a fixed distance: a dipole's |B| by
-/// 2 (sqrt(1 + 3 cos^2)), its |J| by sqrt(3). The other part of the M of the bound.
+/// 2 (sqrt(1 + 3 cos^2)), its |J| by sqrt(3). Part of the M of the bound.
 pub const ANGULAR_SPREAD: f64 = 2.0;
 
 /// Error bound (relative) of Chebyshev interpolation in `nodes` points along a segment of
-/// half-length `half` (m) whose centre is `d` (m) from the magnet's circumscribed sphere and
-/// whose points lie at most `far` (m) from the magnet's centre.
-/// The field is analytic outside that sphere; a singularity at distance d bounds the Bernstein
-/// ellipse parameter by `r = d/L + sqrt((d/L)^2 - 1)`. On the ellipse of half that parameter,
-/// rho = r/2, every point is at least d/2 from every source point, so each source's share is
-/// at most [`ELLIPSE_GROWTH`] times its share at distance d, while on the segment the field
-/// falls no lower than at distance `far`, in its weakest direction ([`ANGULAR_SPREAD`]):
-/// `M = 2 x 16 (far / d)^4` bounds the field on the ellipse relative to the field on the
-/// segment, and Chebyshev interpolation in S points (degree S - 1) errs by at most
+/// half-length `half` (m) whose centre is `d` (m) from the magnet (its box) and whose points
+/// lie at most `far` (m) from the magnet's centre.
+///
+/// The field is analytic outside the box (its sources, the pole densities of the faces, lie
+/// in it): on the line of the segment, a source at distance s from the centre puts
+/// singularities at complex positions of modulus s >= d, so the field is analytic inside the
+/// Bernstein ellipse of parameter `r = d/L + sqrt((d/L)^2 - 1)` (L = half). On a smaller
+/// ellipse rho = theta r, whose points reach `a = L (rho + 1/rho) / 2` from the centre, every
+/// point is at least `delta = d - a` from every singularity, so the field there (|J| ~
+/// distance^-4) is at most `M = 2 (far / delta)^4` times its value on the segment (which
+/// falls no lower than at distance `far`, in its weakest direction: [`ANGULAR_SPREAD`]).
+/// Chebyshev interpolation in S points (degree S - 1) then errs by at most
 /// `4 M rho^-(S-1) / (rho - 1)` (Trefethen, Approximation Theory and Approximation Practice,
-/// Thm. 8.2). Infinite where the segment reaches the sphere.
+/// Thm. 8.2). The bound is smallest near theta = S / (S + 4) (minimising
+/// (1 - theta)^-4 theta^-S), which is used. Infinite where the segment reaches the magnet.
 pub fn line_error_bound(d: f64, half: f64, far: f64, nodes: usize) -> f64 {
     if half <= 0.0 || d <= half {
         return f64::INFINITY;
     }
     let q = d / half;
-    let rho = 0.5 * (q + (q * q - 1.0).sqrt());
+    let r = q + (q * q - 1.0).sqrt();
+    let theta = nodes as f64 / (nodes as f64 + 4.0);
+    let rho = theta * r;
     if rho <= 1.0 {
         return f64::INFINITY;
     }
-    let growth = ANGULAR_SPREAD * ELLIPSE_GROWTH * (far / d).powi(4);
+    let delta = d - 0.5 * half * (rho + 1.0 / rho);
+    if delta <= 0.0 {
+        return f64::INFINITY;
+    }
+    let growth = ANGULAR_SPREAD * (far / delta).powi(4);
     4.0 * growth * rho.powi(1 - nodes as i32) / (rho - 1.0)
 }
 
@@ -114,7 +120,7 @@ pub fn lebesgue_bound(n: usize) -> f64 {
 /// and `nodes` points per axis (1: the box has no extent along that axis, and none is needed).
 /// Interpolating axis by axis, `I_u I_v f - f = (I_u f - f) + I_u (I_v f - f)`: each term is a
 /// 1-D interpolation along a line of the box, whose centre lies within the box's other half
-/// extents `L_perp` of the box's centre, so its distance to the sphere is at least
+/// extents `L_perp` of the box's centre, so its distance to the magnet is at least
 /// `d - L_perp` ([`line_error_bound`]); each earlier axis multiplies the later terms by its
 /// Lebesgue constant. Infinite where the bound does not apply.
 pub fn box_error_bound(
@@ -124,7 +130,7 @@ pub fn box_error_bound(
     nodes: [usize; 3],
 ) -> f64 {
     let r = (centre - magnet.position).length();
-    let d = r - 0.5 * magnet.dimension.length();
+    let d = magnet.distance(centre);
     let far = r + half.iter().map(|h| h * h).sum::<f64>().sqrt();
     let mut total = 0.0;
     let mut lebesgue = 1.0;
@@ -150,8 +156,12 @@ pub fn box_error_bound(
 /// `half_length` (m) centred at `centre`: [`line_error_bound`] at most [`INTERP_TARGET`].
 pub fn interp_allowed(magnet: &CuboidMagnet, centre: DVec3, half_length: f64) -> bool {
     let r = (centre - magnet.position).length();
-    let d = r - 0.5 * magnet.dimension.length();
-    line_error_bound(d, half_length, r + half_length, INTERP_NODES) <= INTERP_TARGET
+    line_error_bound(
+        magnet.distance(centre),
+        half_length,
+        r + half_length,
+        INTERP_NODES,
+    ) <= INTERP_TARGET
 }
 
 /// The interpolated field at point `i` (0..64) of the evenly spaced segment from `p0` to `p1`

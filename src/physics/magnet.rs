@@ -42,6 +42,13 @@ impl CuboidMagnet {
         local.rotated(DMat3::from_quat(self.orientation))
     }
 
+    /// Distance from parent-frame point `p` to the magnet (0 inside), m.
+    pub fn distance(&self, p: DVec3) -> f64 {
+        (self.to_local(p).abs() - 0.5 * self.dimension)
+            .max(DVec3::ZERO)
+            .length()
+    }
+
     /// Whether `p` lies inside the magnet or on its surface.
     pub fn contains(&self, p: DVec3) -> bool {
         region(self.to_local(p), 0.5 * self.dimension) != Region::Outside
