@@ -1,7 +1,9 @@
 //! Criterion bench of one swarm step (field + force + integration per robot) on the default
 //! scene's workspace: the f64 CPU engine and the float32 GPU kernels, 100,000 robots placed at
-//! random (2,000 under `CI` or `MAGSWARM_BENCH_QUICK`). The GPU part skips, loudly, without an
-//! adapter. `magswarm bench swarm` reports the same with the field bench beside it.
+//! random (2,000 under `CI` or `MAGSWARM_BENCH_QUICK`). On the GPU the field is evaluated at
+//! every robot (`direct`) or interpolated over workspace tiles (`interpolated`), side by side.
+//! The GPU part skips, loudly, without an adapter. `magswarm bench swarm` reports the same
+//! with the field bench beside it.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
@@ -9,7 +11,7 @@ use magswarm::gpu::swarm::SwarmPipeline;
 use magswarm::gpu::{instance_from_env, GpuContext};
 use magswarm::rng::SplitMix64;
 use magswarm::scene::{random_starts, Scene};
-use magswarm::swarm::model::Population;
+use magswarm::swarm::model::{FieldEvaluation, Population};
 use magswarm::swarm::run::{workspace_convergence_point, SwarmSetup};
 use magswarm::swarm_sim::SwarmEngine;
 
@@ -49,10 +51,16 @@ fn bench(c: &mut Criterion) {
     match GpuContext::from_env(&instance_from_env()) {
         Ok(ctx) => {
             let pipe = SwarmPipeline::new(&ctx).expect("pipeline");
-            let mut gpu = SwarmEngine::gpu(&ctx, &pipe, &scene.actuator, &setup).expect("buffers");
-            g.bench_function(BenchmarkId::new(ctx.summary.name.clone(), n), |b| {
-                b.iter(|| gpu.advance(&scene.actuator, &setup, 1).expect("step"))
-            });
+            for mode in [FieldEvaluation::Direct, FieldEvaluation::Interpolated] {
+                let mut setup = setup.clone();
+                setup.ctx.field = mode;
+                let mut gpu =
+                    SwarmEngine::gpu(&ctx, &pipe, &scene.actuator, &setup).expect("buffers");
+                let name = format!("{} {}", ctx.summary.name, mode.name());
+                g.bench_function(BenchmarkId::new(name, n), |b| {
+                    b.iter(|| gpu.advance(&scene.actuator, &setup, 1).expect("step"))
+                });
+            }
         }
         Err(e) => eprintln!("\n*** swarm bench (GPU part) SKIPPED: {e} ***\n"),
     }
