@@ -269,16 +269,16 @@ impl FieldTiles {
         let (tile, x) = self.locate(q);
         let wu = lagrange_weights_of::<TILE_NODES>(x[0]);
         let wv = lagrange_weights_of::<TILE_NODES>(x[1]);
-        let ww: Vec<f64> = match self.nodes[2] {
-            1 => vec![1.0],
-            _ => lagrange_weights_of::<SLAB_NODES>(x[2]).to_vec(),
+        let (ww, layers) = match self.nodes[2] {
+            1 => ([1.0, 0.0, 0.0, 0.0], 1),
+            _ => (lagrange_weights_of::<SLAB_NODES>(x[2]), SLAB_NODES),
         };
         let base = tile * self.nodes_per_tile();
         let mut out = FieldSample {
             b: DVec3::ZERO,
             jacobian: glam::DMat3::ZERO,
         };
-        for (c, wc) in ww.iter().enumerate() {
+        for (c, wc) in ww.iter().enumerate().take(layers) {
             for (b, wb) in wv.iter().enumerate() {
                 for (a, wa) in wu.iter().enumerate() {
                     let w = wa * wb * wc;
