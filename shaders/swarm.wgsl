@@ -8,8 +8,8 @@
 // Chebyshev nodes of the workspace tiles (points after the robots' groups); the plan lists
 // every (group, tile) pair its robots occupy, and `tile_apply_main` interpolates each pair's
 // tile at its robots, between the field dispatches and the step (CPU twin:
-// FieldTiles::interpolate in src/swarm/field_tiles.rs). A group spread over more than
-// MAX_GROUP_TILES tiles gets its field directly instead.
+// FieldTiles::interpolate in src/swarm/field_tiles.rs). A group spread wider than a block of
+// 2 x 2 tiles gets its field directly instead.
 // Prepended at load time by cuboid.wgsl (Magnet, ln_f32, NEAR_SWITCH; src/gpu/shaders.rs).
 // CPU twins: plan_for_ball (src/physics/far_field.rs) and step_robot (src/swarm/step.rs).
 // Driver: src/gpu/swarm.rs.
@@ -75,8 +75,8 @@ const POST_MARGIN: f32 = 4e-6;
 @group(0) @binding(11) var<storage, read> lists: array<vec4<u32>>;
 // Interpolating: the (group, tile, 0, 0) pairs for tile_apply_main, padded like the lists.
 @group(0) @binding(12) var<storage, read_write> tile_items: array<vec4<u32>>;
-// Most tiles a group may span and still be interpolated (each costs one item).
-const MAX_GROUP_TILES: u32 = 4u;
+// A group is interpolated when its robots lie in a block of 2 x 2 tiles (one item per
+// occupied tile: MAX_GROUP_TILES = 4 in src/gpu/swarm.rs sizes the item list).
 
 @compute @workgroup_size(64)
 fn reset_main(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -132,29 +132,30 @@ fn plan_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
         return;
     }
     if (interp && !is_node) {
-        // The distinct tiles of the group's robots (robots in Morton order: usually one).
-        var tiles = array<u32, 4>(0u, 0u, 0u, 0u);
-        var count = 0u;
-        var spread = false;
-        for (var i = first; i < min(first + 64u, sp.n_robots); i = i + 1u) {
-            let t = tile_of(qpos[i].xyz);
-            var seen = false;
-            for (var k = 0u; k < count; k = k + 1u) {
-                seen = seen || tiles[k] == t;
-            }
-            if (!seen) {
-                if (count == MAX_GROUP_TILES) {
-                    spread = true;
-                    break;
-                }
-                tiles[count] = t;
-                count = count + 1u;
-            }
+        // The tiles of the group's robots (robots in Morton order: usually one or two). If
+        // they fit a 2 x 2 block of tiles, one (group, tile) item per occupied tile.
+        let last_robot = min(first + 64u, sp.n_robots);
+        var tmin = tile_cell(qpos[first].xyz);
+        var tmax = tmin;
+        for (var i = first + 1u; i < last_robot; i = i + 1u) {
+            let t = tile_cell(qpos[i].xyz);
+            tmin = min(tmin, t);
+            tmax = max(tmax, t);
         }
-        if (!spread) {
-            let slot = atomicAdd(&args[3u * sp.n_lists], count);
-            for (var k = 0u; k < count; k = k + 1u) {
-                tile_items[slot + k] = vec4<u32>(g, tiles[k], 0u, 0u);
+        if (all(tmax - tmin <= vec3<u32>(1u))) {
+            var mask = 0u;
+            for (var i = first; i < last_robot; i = i + 1u) {
+                let t = tile_cell(qpos[i].xyz) - tmin;
+                mask = mask | (1u << (t.x + 2u * t.y + 4u * t.z));
+            }
+            var slot = atomicAdd(&args[3u * sp.n_lists], countOneBits(mask));
+            let n = sp.tile_counts;
+            for (var b = 0u; b < 8u; b = b + 1u) {
+                if ((mask & (1u << b)) != 0u) {
+                    let t = tmin + vec3<u32>(b & 1u, (b >> 1u) & 1u, b >> 2u);
+                    tile_items[slot] = vec4<u32>(g, (t.z * n.y + t.y) * n.x + t.x, 0u, 0u);
+                    slot = slot + 1u;
+                }
             }
             return;
         }

@@ -193,7 +193,7 @@ fn gpu_field_is_nan_exactly_on_edges() {
 /// interpolate from Chebyshev nodes. On random magnets and random plane poses at 1.2 to 60
 /// sizes, the GPU must meet the same tolerances, the plan must use interpolation, and (in
 /// f64, independent of the GPU) the interpolant must match the direct evaluation within the
-/// bound the plan relies on (1e-7 of |B| and of |J|).
+/// bound the plan relies on (INTERP_TARGET, 1e-6 of |B| and of |J|).
 #[test]
 fn gpu_field_on_grid_rows_with_interpolation() {
     use magswarm::gpu::field::plan_groups;
@@ -280,7 +280,7 @@ fn gpu_field_on_grid_rows_with_interpolation() {
     );
     assert!(interp_groups > groups / 4, "interpolation hardly used");
     assert!(
-        worst_twin <= 1e-7,
-        "interpolation error {worst_twin:e} over the 1e-7 bound"
+        worst_twin <= magswarm::physics::interp::INTERP_TARGET,
+        "interpolation error {worst_twin:e} over the bound"
     );
 }

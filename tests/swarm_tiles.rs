@@ -146,9 +146,10 @@ fn gpu_tile_interpolation_matches_its_f64_twin() {
         let mut direct = SwarmEngine::cpu(&setup);
         let twin_frames = frames(&mut twin, a, &setup);
         let direct_frames = frames(&mut direct, a, &setup);
-        // f64 interpolation against the direct f64 field: the bound (1e-7 of each magnet's
-        // field) moves a robot by at most ~1e-7 of its path (mm) plus the equilibrium shift
-        // 1e-7 |J| / H ~ 0.3 um; measured ~1e-11 relative errors make it far smaller.
+        // f64 interpolation against the direct f64 field over 0.1 s: the bound (1e-6 of each
+        // magnet's field) moves a robot by at most ~1e-6 of its path (a few mm) plus the
+        // equilibrium shift 1e-6 |J| / H ~ 3 um for robots that settled (none do so soon);
+        // measured errors of ~1e-10 make it far smaller.
         let d_interp = frame_distance(&twin_frames, &direct_frames);
         eprintln!("{label}: f64 tiles vs f64 direct, max {d_interp:.3e} m");
         assert!(d_interp < 1e-6, "{label}: {d_interp:e} m");
@@ -167,7 +168,7 @@ fn gpu_tile_interpolation_matches_its_f64_twin() {
             // (float32) positions, relative to the sum of the magnets' |B| and |J| (the bound's
             // scale). Budget: the float32 field at the nodes errs by up to 1.2e-5 of |J| at
             // 2-5 magnet sizes (gpu_field; the robots are at about 3), the interpolation adds
-            // at most its bound, 1e-7, and node errors average out in the weighted sums rather
+            // at most its bound, 1e-6, and node errors average out in the weighted sums rather
             // than add up (measured 3e-7 for B, 7e-7 for J): 2e-5. A shader weight off by 1e-3
             // fails it.
             check_field(&mut engine, &tiles, &setup, a, &label);

@@ -18,8 +18,8 @@ use crate::physics::force::sphere_effective_susceptibility;
 use crate::physics::{Actuator, MagnetizationModel, MU0};
 use crate::swarm::field_tiles::{FieldTiles, MAX_TILE_NODES, SLAB_NODES};
 
-/// Most tiles a group of robots may span and still be interpolated (MAX_GROUP_TILES in
-/// shaders/swarm.wgsl).
+/// Most (group, tile) items a group of robots makes: it is interpolated when its robots lie in
+/// a block of 2 x 2 tiles (plan_main in shaders/swarm.wgsl).
 const MAX_GROUP_TILES: usize = 4;
 use crate::swarm::model::{Boundary, Confinement, Dynamics, FieldEvaluation, Workspace};
 use crate::swarm::run::SwarmSetup;

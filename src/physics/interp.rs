@@ -17,9 +17,11 @@ pub const INTERP_NODES: usize = 8;
 /// Points in a group (the field kernel's workgroup size).
 pub const GROUP_POINTS: usize = 64;
 
-/// The interpolation's error target (relative to |B| and |J|), far below the far field's own
-/// tolerance of 1e-5.
-pub const INTERP_TARGET: f64 = 1e-7;
+/// The interpolation's error target (relative to |B| and |J|): a tenth of the float32 far
+/// field's own tolerance of 1e-5 (`far_field::GL_TARGET`), below the float32 path's measured
+/// errors (1e-6 to 2e-5, gpu_field). The bounds below are conservative: measured
+/// interpolation errors stay below 1e-9 where they allow 1e-6.
+pub const INTERP_TARGET: f64 = 1e-6;
 
 /// Chebyshev points of the first kind on [-1, 1], `cos((2k + 1) pi / (2 N))`.
 pub fn chebyshev_points<const N: usize>() -> [f64; N] {

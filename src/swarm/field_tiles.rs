@@ -8,9 +8,10 @@
 //! (36 weighted sums) is cheap next to a dipole sum.
 //!
 //! The tiling is chosen so that the error bound of [`box_error_bound`] holds for every tile and
-//! magnet at [`INTERP_TARGET`] (1e-7 relative, a hundredth of the float32 far field's own
-//! tolerance; at the convergence point it shifts the equilibrium by 1e-7 |J| / H ~ 0.3 um in
-//! the default scene, H the in-plane Hessian of |B|). The GPU driver re-checks the bound when
+//! magnet at [`INTERP_TARGET`] (1e-6 relative, a tenth of the float32 far field's own
+//! tolerance; at the convergence point it shifts the equilibrium by at most 1e-6 |J| / H ~ 3 um
+//! in the default scene, H the in-plane Hessian of |B|, against the float32 field's ~40 um; the
+//! measured interpolation errors are below 1e-9). The GPU driver re-checks the bound when
 //! the actuator moves and evaluates the field directly where it no longer holds.
 //!
 //! This f64 code is the CPU twin of `tile_field` in shaders/swarm.wgsl.
