@@ -192,6 +192,39 @@ fn bench_swarm_prints_robot_steps_per_second() {
     assert!(v["ratio_to_field"].as_f64().unwrap() > 0.0);
     assert!(v["ratio_to_field_at_robots"].as_f64().unwrap() > 0.0);
     assert_eq!(v["backend"], "cpu");
+    assert!(v["field_evaluation"]
+        .as_str()
+        .unwrap()
+        .starts_with("direct"));
+    // On the GPU, `--field interpolated` is used and reported.
+    if common::gpu("bench_swarm_prints_robot_steps_per_second").is_some() {
+        let o = magswarm(&[
+            "bench",
+            "swarm",
+            "--robots",
+            "500",
+            "--steps",
+            "2",
+            "--backend",
+            "gpu",
+            "--field",
+            "interpolated",
+            "--min-time",
+            "0",
+            "--field-resolution",
+            "none",
+            "--json",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let how = v["field_evaluation"].as_str().unwrap();
+        assert!(how.starts_with("interpolated over"), "{how}");
+    }
+    // A bad --field value names the flag and the value.
+    let o = magswarm(&["bench", "swarm", "--robots", "10", "--field", "fast"]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--field") && err.contains("fast"), "{err}");
 }
 
 #[test]

@@ -258,3 +258,29 @@ fn interpolation_that_cannot_meet_its_bound_is_refused() {
     let engine = SwarmEngine::gpu(&ctx, &pipe, &scene.actuator, &setup).unwrap();
     assert!(engine.field_evaluation().starts_with("direct"));
 }
+
+/// The interpolated GPU path is deterministic: items are appended to the work lists in a
+/// different order from run to run, but each writes its own robots, so two runs of the same
+/// swarm give the same bits.
+#[test]
+fn interpolated_gpu_runs_are_reproducible() {
+    let Some(ctx) = common::gpu("interpolated_gpu_runs_are_reproducible") else {
+        return;
+    };
+    let pipe = SwarmPipeline::new(&ctx).unwrap();
+    let mut rng = common::Rng::fresh("interpolated_gpu_runs_are_reproducible");
+    let (scene, spec) = spec(Confinement::Plane);
+    let pop = Population {
+        starts: starts(&mut rng, &spec, spec.populations[0].radius),
+        ..spec.populations[0].clone()
+    };
+    let setup = SwarmSetup::with_populations(&spec, std::slice::from_ref(&pop), None);
+    let runs: Vec<Vec<Vec<DVec3>>> = (0..2)
+        .map(|_| {
+            let mut engine = SwarmEngine::gpu(&ctx, &pipe, &scene.actuator, &setup).unwrap();
+            assert!(engine.field_evaluation().starts_with("interpolated"));
+            frames(&mut engine, &scene.actuator, &setup)
+        })
+        .collect();
+    assert_eq!(runs[0], runs[1]);
+}
