@@ -388,8 +388,9 @@ fn tile_apply_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let n = sp.tile_counts;
     var na: array<vec4<f32>, 144>;
     var nc: array<vec4<f32>, 144>;
-    let base = sp.node_first + tile * 36u * TILE_LAYERS;
-    for (var k = 0u; k < 36u * TILE_LAYERS; k = k + 1u) {
+    let per_tile = TILE_NODES * TILE_NODES * TILE_LAYERS;
+    let base = sp.node_first + tile * per_tile;
+    for (var k = 0u; k < per_tile; k = k + 1u) {
         na[k] = field[2u * (base + k)];
         nc[k] = field[2u * (base + k) + 1u];
     }

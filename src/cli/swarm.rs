@@ -2,7 +2,6 @@
 //! workspace; final states, trajectories (binary, all robots; CSV, a subsample), a summary and
 //! a Fig. 4 / Fig. 15 style figure.
 
-use magswarm::swarm::model::FieldEvaluation;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -17,7 +16,7 @@ use magswarm::gpu::swarm::SwarmPipeline;
 use magswarm::output::write_atomic;
 use magswarm::physics::Actuator;
 use magswarm::scene::Scene;
-use magswarm::swarm::model::SwarmSpec;
+use magswarm::swarm::model::{FieldEvaluation, SwarmSpec};
 use magswarm::swarm::run::{
     convergence_times, quantile, to_actuator, workspace_convergence_point, SwarmSetup,
 };
@@ -330,12 +329,7 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
 
 /// The `--field` value: `auto`, `interpolated` or `direct`.
 pub(crate) fn parse_field_evaluation(s: &str) -> anyhow::Result<FieldEvaluation> {
-    match s {
-        "auto" => Ok(FieldEvaluation::Auto),
-        "interpolated" => Ok(FieldEvaluation::Interpolated),
-        "direct" => Ok(FieldEvaluation::Direct),
-        other => anyhow::bail!(
-            "--field is \"{other}\"; expected \"auto\", \"interpolated\" or \"direct\""
-        ),
-    }
+    FieldEvaluation::from_name(s).ok_or_else(|| {
+        anyhow::anyhow!("--field is \"{s}\"; expected \"auto\", \"interpolated\" or \"direct\"")
+    })
 }

@@ -9,7 +9,10 @@ use glam::DVec3;
 
 use super::device::GpuContext;
 use super::error::GpuError;
-use super::field::{compile, slice, storage_entry, uniform_entry, FieldPipeline, ALIGN, GROUP};
+use super::field::{
+    compile, slice, storage_entry, to_sample, uniform_entry, FieldPipeline, GpuFieldValue, ALIGN,
+    GROUP,
+};
 use super::layout::{DispatchParams, GpuMagnet, GpuPopulation, SwarmParams};
 use super::readback::{buffer, dispatch_dims, read_staging};
 use super::shaders::swarm_source;
@@ -686,11 +689,6 @@ impl SwarmRun {
         }
     }
 
-    /// The workspace tiling, when the run was set up to interpolate.
-    pub fn tiles(&self) -> Option<&FieldTiles> {
-        self.tiles.as_ref()
-    }
-
     /// Records one step's field work: reset the dispatch arguments, plan, the field
     /// dispatches, and the tile interpolation; the field sums at the robots are then ready.
     fn encode_field(&self, pass: &mut wgpu::ComputePass, pipe: &SwarmPipeline) {
@@ -746,20 +744,11 @@ impl SwarmRun {
             0,
             bytemuck::cast_slice(&[self.steps_done as u32, 0, 0, 0]),
         );
-        let mut flat: Vec<[f32; 4]> = Vec::new();
+        let mut flat: Vec<GpuFieldValue> = Vec::new();
         read_staging(ctx, &self.staging, bytes, &mut flat)?;
         let mut out = vec![crate::physics::FieldSample::nan(); self.n];
-        for (k, &i) in self.order.iter().enumerate() {
-            let (a, c) = (flat[2 * k], flat[2 * k + 1]);
-            let f = |x: f32| x as f64;
-            out[i as usize] = crate::physics::FieldSample {
-                b: DVec3::new(f(a[0]), f(a[1]), f(a[2])),
-                jacobian: glam::DMat3::from_cols(
-                    DVec3::new(f(a[3]), f(c[0]), f(c[1])),
-                    DVec3::new(f(c[0]), f(c[2]), f(c[3])),
-                    DVec3::new(f(c[1]), f(c[3]), -(f(a[3]) + f(c[2]))),
-                ),
-            };
+        for (v, &i) in flat.iter().zip(&self.order) {
+            out[i as usize] = to_sample(v);
         }
         Ok(out)
     }

@@ -168,17 +168,13 @@ fn parse_simulation(t: &TableNode) -> Result<Simulation, SceneError> {
         s.gravity_vector = n.vec3()?;
     }
     if let Some(n) = t.get("field") {
-        s.field = match n.string()? {
-            "auto" => FieldEvaluation::Auto,
-            "interpolated" => FieldEvaluation::Interpolated,
-            "direct" => FieldEvaluation::Direct,
-            other => {
-                return Err(SceneError::invalid(
-                    n.path(),
-                    format!("is \"{other}\"; expected \"auto\", \"interpolated\" or \"direct\""),
-                ))
-            }
-        };
+        let name = n.string()?;
+        s.field = FieldEvaluation::from_name(name).ok_or_else(|| {
+            SceneError::invalid(
+                n.path(),
+                format!("is \"{name}\"; expected \"auto\", \"interpolated\" or \"direct\""),
+            )
+        })?;
     }
     if s.steps() > u32::MAX as u64 {
         return Err(SceneError::invalid(

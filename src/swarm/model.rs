@@ -208,6 +208,9 @@ pub enum FieldEvaluation {
 }
 
 impl FieldEvaluation {
+    /// Every setting, in the order the scene documents them.
+    pub const ALL: [Self; 3] = [Self::Auto, Self::Interpolated, Self::Direct];
+
     /// The scene's spelling.
     pub fn name(self) -> &'static str {
         match self {
@@ -215,6 +218,11 @@ impl FieldEvaluation {
             Self::Interpolated => "interpolated",
             Self::Direct => "direct",
         }
+    }
+
+    /// The setting spelled `name`, if any.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|f| f.name() == name)
     }
 }
 
