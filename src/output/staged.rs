@@ -13,6 +13,8 @@ pub struct StagedDir {
     tmp: PathBuf,
     files: Vec<String>,
     committed: bool,
+    /// The folders `create` made (`dir` first, then parents), removed again if the run fails.
+    created: Vec<PathBuf>,
 }
 
 impl StagedDir {
@@ -22,6 +24,11 @@ impl StagedDir {
             path: dir.display().to_string(),
             source,
         };
+        let created: Vec<PathBuf> = dir
+            .ancestors()
+            .take_while(|a| !a.as_os_str().is_empty() && !a.exists())
+            .map(Path::to_path_buf)
+            .collect();
         std::fs::create_dir_all(dir).map_err(io)?;
         let tmp = dir.join(format!(".magswarm-partial-{}", std::process::id()));
         std::fs::create_dir_all(&tmp).map_err(io)?;
@@ -30,6 +37,7 @@ impl StagedDir {
             tmp,
             files: Vec::new(),
             committed: false,
+            created,
         })
     }
 
@@ -72,6 +80,36 @@ impl Drop for StagedDir {
     fn drop(&mut self) {
         if !self.committed {
             let _ = std::fs::remove_dir_all(&self.tmp);
+            // Folders this run made, innermost first; `remove_dir` keeps any that is not empty.
+            for d in &self.created {
+                let _ = std::fs::remove_dir(d);
+            }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_failed_run_leaves_no_folder_it_made_and_keeps_one_that_was_there() {
+        let root = tempfile::tempdir().unwrap();
+        let fresh = root.path().join("a/b/out");
+        drop(StagedDir::create(&fresh).unwrap());
+        assert!(!root.path().join("a").exists(), "made folders remain");
+        let existing = root.path().join("kept");
+        std::fs::create_dir(&existing).unwrap();
+        std::fs::write(existing.join("old.txt"), "x").unwrap();
+        let mut s = StagedDir::create(&existing).unwrap();
+        std::fs::write(s.file("new.txt"), "y").unwrap();
+        drop(s);
+        assert!(existing.join("old.txt").exists());
+        assert!(!existing.join("new.txt").exists());
+        // A committed run keeps its folder.
+        let mut s = StagedDir::create(&fresh).unwrap();
+        std::fs::write(s.file("f.txt"), "z").unwrap();
+        s.commit().unwrap();
+        assert!(fresh.join("f.txt").exists());
     }
 }
