@@ -28,7 +28,7 @@ fn bench(c: &mut Criterion) {
         &ctx,
         &pipeline,
         &actuator,
-        default_chunk(&ctx).min(points.len()),
+        default_chunk(&ctx, actuator.magnets.len()).min(points.len()),
     )
     .expect("buffers");
     let mut out = Vec::with_capacity(points.len());

@@ -277,9 +277,12 @@ fn far_field_local(q: vec3<f32>, h: vec3<f32>, pol: vec3<f32>, n: vec3<u32>) -> 
                 a = a + c * r;
                 t = t + cj;
                 v = v + cj * r;
-                let e = 5.0 * cj * inv_r2;
-                md = md + e * (r * r);
-                mo = mo + e * vec3<f32>(r.x * r.y, r.x * r.z, r.y * r.z);
+                // With the unit vector u, not r and 1/r^2: 5 cj / r^2 underflows float32 beyond
+                // about 1e6 magnet sizes (docs/physics.md), u u stays of order one.
+                let u = r * inv_r;
+                let e = 5.0 * cj;
+                md = md + e * (u * u);
+                mo = mo + e * vec3<f32>(u.x * u.y, u.x * u.z, u.y * u.z);
             }
         }
     }

@@ -21,6 +21,8 @@ pub fn eval_points_cpu_serial(actuator: &Actuator, points: &[DVec3]) -> Vec<Fiel
 pub struct EvalReport {
     /// Points exactly on an edge or corner of a magnet (returned as NaN).
     pub singular: usize,
+    /// Other points whose result is not finite (an overflow or a non-finite input).
+    pub non_finite: usize,
     /// Points inside a magnet (where B = mu0 H + J).
     pub inside: usize,
 }
@@ -30,7 +32,11 @@ pub fn report(actuator: &Actuator, points: &[DVec3], samples: &[FieldSample]) ->
     let mut r = EvalReport::default();
     for (p, s) in points.iter().zip(samples) {
         if !s.is_finite() {
-            r.singular += 1;
+            if actuator.on_edge(*p) {
+                r.singular += 1;
+            } else {
+                r.non_finite += 1;
+            }
         } else if actuator.contains(*p) {
             r.inside += 1;
         }

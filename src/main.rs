@@ -35,8 +35,35 @@ enum Command {
     Bench(cli::bench::BenchCommand),
 }
 
+/// On SIGINT or SIGTERM: remove the run's partial outputs (staging folders, temporary files,
+/// folders it created) and exit with 128 + the signal's number (130, 143), as shells do.
+fn remove_partial_outputs_on_interrupt() {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) else {
+        return; // no handler: the default action (exit) stays, as before
+    };
+    std::thread::spawn(move || {
+        if let Some(sig) = signals.forever().next() {
+            let removed = magswarm::output::cleanup::remove_registered();
+            let name = if sig == SIGINT { "SIGINT" } else { "SIGTERM" };
+            eprintln!(
+                "\ninterrupted ({name}): removed {removed} partial output(s); nothing was written"
+            );
+            std::process::exit(128 + sig);
+        }
+    });
+}
+
 fn main() -> std::process::ExitCode {
+    // Mesa's implicit Vulkan layer VK_LAYER_MESA_device_select probes for a window system and
+    // prints "error: XDG_RUNTIME_DIR is invalid" twice on a headless machine, which reads like
+    // a failure. magswarm is headless and chooses its adapter itself (WGPU_ADAPTER_NAME), so
+    // the layer is switched off unless the user set the variable. Set before any thread starts.
+    if std::env::var_os("NODEVICE_SELECT").is_none() {
+        std::env::set_var("NODEVICE_SELECT", "1");
+    }
     let cli = Cli::parse();
+    remove_partial_outputs_on_interrupt();
     let result = match &cli.command {
         Command::Eval(a) => cli::eval::run(a),
         Command::Cpoint(a) => cli::cpoint::run(a),

@@ -32,6 +32,8 @@ impl Engine {
                 &instance_from_env(),
             )?))),
             Backend::Auto => match GpuContext::from_env(&instance_from_env()) {
+                // A misspelt variable is the user's to fix, not a reason to fall back.
+                Err(e @ GpuError::BadEnvironment { .. }) => Err(e),
                 Ok(ctx) => Ok(Self::Gpu(Box::new(ctx))),
                 Err(e) => {
                     eprintln!("note: --backend auto found no GPU ({e}); using the f64 CPU path");

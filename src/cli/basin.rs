@@ -117,7 +117,7 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
     let setup =
         SwarmSetup::with_populations(&spec, std::slice::from_ref(&pop), cp.map(|c| c.position));
     let engines = Engines::new(args.backend, setup.initial.len())?;
-    let mut staged = super::staged_out(&args.out)?;
+    let mut staged = super::staged_out(&args.out, &super::scene_inputs(&args.scene))?;
     let sim = spec.simulation;
     let steps = sim.steps();
     let mut engine = engines.swarm_engine(actuator, &setup)?;
@@ -254,7 +254,7 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
     super::write_json(&mut staged, "summary.json", &summary)?;
     let manifest = super::manifest(
         &scene,
-        &engines.engine,
+        engines.effective(),
         serde_json::json!({
             "field_evaluation": field_evaluation,
             "files": staged.names().iter().chain(["manifest.json".to_string()].iter()).collect::<Vec<_>>(),
@@ -262,12 +262,12 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
         }),
     );
     staged.write_manifest(&manifest)?;
-    staged.commit()?;
+    super::commit(staged)?;
     eprintln!(
         "basin: {n_conv} of {n_valid} cells converged ({:.1} %){} in {run_s:.1} s on {} -> {}",
         100.0 * n_conv as f64 / n_valid as f64,
         if whole { ", the whole workspace" } else { "" },
-        engines.engine.backend_name(),
+        engines.effective().backend_name(),
         args.out.display()
     );
     Ok(())

@@ -135,7 +135,7 @@ pub fn measure_field(
                 ctx,
                 &pipeline,
                 actuator,
-                magswarm::gpu::field::default_chunk(ctx).min(points.len()),
+                magswarm::gpu::field::default_chunk(ctx, actuator.magnets.len()).min(points.len()),
             )?;
             let mut out = Vec::with_capacity(points.len());
             Box::new(move || {
@@ -178,6 +178,12 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
     let scene = super::load_scene(args.scene.as_deref())?;
     let (nu, nv) = parse_resolution(&args.resolution)?;
     check_min_time(args.min_time)?;
+    // The points (24 B) and the f64 results (96 B) are held for the whole benchmark.
+    magswarm::output::budget::check_memory(
+        &format!("bench field --resolution {nu}x{nv}"),
+        (nu * nv) as u64 * 120,
+        "choose a smaller --resolution (the benchmark holds every point and result)",
+    )?;
     let grid = bench_plane(nu, nv);
     let points = grid.points();
     let engine = Engine::resolve(args.backend)?;
@@ -233,6 +239,12 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
     if args.robots == 0 || args.steps == 0 {
         bail!("--robots and --steps must be at least 1");
     }
+    // Measured: 10^6 robots peak at 329 MB resident; 400 B a robot bounds it.
+    magswarm::output::budget::check_memory(
+        &format!("bench swarm --robots {}", args.robots),
+        args.robots as u64 * 400,
+        "choose fewer --robots",
+    )?;
     let mut spec = super::swarm::swarm_spec(&scene)?;
     if let Some(f) = &args.field {
         spec.simulation.field = super::swarm::parse_field_evaluation(f)?;
@@ -282,7 +294,7 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
     let rsps = args.robots as f64 * args.steps as f64 / median;
     let field_pps = |points: &[glam::DVec3]| -> anyhow::Result<f64> {
         let (m, _, _) = measure_field(
-            &engines.engine,
+            engines.effective(),
             actuator,
             points,
             all_threads(0),
@@ -312,9 +324,9 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
         "scene": scene.origin,
         "robots": args.robots,
         "steps_per_run": args.steps,
-        "backend": engines.engine.backend_name(),
-        "adapter": engines.engine.adapter(),
-        "precision": engines.engine.precision(),
+        "backend": engines.effective().backend_name(),
+        "adapter": engines.effective().adapter(),
+        "precision": engines.effective().precision(),
         "runs": times.len(),
         "median_seconds": median,
         "robot_steps_per_second": rsps,
@@ -332,7 +344,7 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
             "swarm, {} robots x {} steps on {} (field {field_evaluation}): {:.3} M robot steps/s{}",
             args.robots,
             args.steps,
-            engines.engine.adapter(),
+            engines.effective().adapter(),
             rsps / 1e6,
             match (field, scattered) {
                 (Some(f), Some(g)) => format!(

@@ -230,7 +230,9 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     let t_cal = Instant::now();
     let cal: Calibration = calibrate(&pattern, &obs)?;
     let cal_s = t_cal.elapsed().as_secs_f64();
-    let mut staged = super::staged_out(&args.out)?;
+    let inputs = input_files(args.points.as_ref().or(args.images.as_ref()));
+    let inputs: Vec<&std::path::Path> = inputs.iter().map(PathBuf::as_path).collect();
+    let mut staged = super::staged_out(&args.out, &inputs)?;
     let mut files: Vec<(String, Vec<u8>)> = vec![(
         "calibration.toml".into(),
         calibration_toml(&cal.adjusted).into_bytes(),
@@ -436,7 +438,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
             write_atomic(&dir.join(name), |w| w.write_all(bytes))?;
         }
     }
-    staged.commit()?;
+    super::commit(staged)?;
     print!("{md}");
     eprintln!(
         "calibrate: {} views in {cal_s:.2} s -> {}",
@@ -444,4 +446,11 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// The files of an input folder (`--points`, `--images`), which no output may replace.
+fn input_files(dir: Option<&PathBuf>) -> Vec<PathBuf> {
+    dir.and_then(|d| std::fs::read_dir(d).ok())
+        .map(|entries| entries.flatten().map(|e| e.path()).collect())
+        .unwrap_or_default()
 }

@@ -54,10 +54,20 @@ pub struct CpointArgs {
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub offset: f64,
     /// Range of the first in-plane coordinate, m: `min,max`.
-    #[arg(long, value_delimiter = ',', default_values_t = [-0.03, 0.03], allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "-0.03,0.03",
+        allow_hyphen_values = true
+    )]
     pub u_range: Vec<f64>,
     /// Range of the second in-plane coordinate, m: `min,max`.
-    #[arg(long, value_delimiter = ',', default_values_t = [0.02, 0.10], allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0.02,0.10",
+        allow_hyphen_values = true
+    )]
     pub v_range: Vec<f64>,
     /// Scan grid points per side before refinement.
     #[arg(long, default_value_t = 121)]

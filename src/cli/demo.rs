@@ -43,7 +43,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let s2 = Scene::from_toml_str(SYSTEM2_TOML, "scenes/fig2b_system2.toml")?;
     let full = Scene::from_toml_str(DEFAULT_SCENE_TOML, "scenes/paper_actuator.toml")?;
     let engine = Engine::resolve(args.backend)?;
-    let mut staged = super::staged_out(&args.out)?;
+    let mut staged = super::staged_out(&args.out, &[])?;
     let cp = convergence_point(&full.actuator)
         .context("the default actuator has no convergence point")?;
     let c = cp.position;
@@ -53,9 +53,12 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     };
     let make = |actuator| -> anyhow::Result<Evaluator> {
         Ok(match (&engine, &pipeline) {
-            (Engine::Gpu(ctx), Some(p)) => {
-                Evaluator::gpu(ctx, p, actuator, default_chunk(ctx).min(1 << 18))?
-            }
+            (Engine::Gpu(ctx), Some(p)) => Evaluator::gpu(
+                ctx,
+                p,
+                actuator,
+                default_chunk(ctx, actuator.magnets.len()).min(1 << 18),
+            )?,
             _ => Evaluator::Cpu(actuator),
         })
     };
@@ -151,7 +154,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         "timings_s": { "total": t0.elapsed().as_secs_f64() },
     });
     staged.write_manifest(&manifest)?;
-    let files = staged.commit()?;
+    let files = super::commit(staged)?;
     eprintln!(
         "demo: {} figures on {} ({}) in {:.2} s -> {}",
         figures.len(),

@@ -9,8 +9,9 @@ use clap::Args;
 use magswarm::eval::{eval_points_cpu, report};
 use magswarm::gpu::{eval_points_gpu, FieldPipeline};
 use magswarm::io::points_csv::read_points;
+use magswarm::output::atomic::replaces_a_file;
 use magswarm::output::field_csv::write_field_csv;
-use magswarm::output::write_atomic;
+use magswarm::output::{ensure_not_an_input, write_atomic};
 
 use super::backend::{Backend, Engine};
 
@@ -35,6 +36,9 @@ pub struct EvalArgs {
 /// Runs `eval`.
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     let scene = super::load_scene(args.scene.as_deref())?;
+    let mut inputs = super::scene_inputs(&args.scene);
+    inputs.push(&args.points);
+    ensure_not_an_input(&args.out, &inputs).context("--out")?;
     let points = read_points(&args.points).context("nothing was written")?;
     let engine = Engine::resolve(args.backend)?;
     let t0 = Instant::now();
@@ -54,13 +58,24 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
             r.singular
         );
     }
+    if r.non_finite > 0 {
+        eprintln!(
+            "warning: {} point(s) off the magnets' edges have a non-finite result (an overflow: \
+             check the scene's magnitudes); their values are NaN or infinite",
+            r.non_finite
+        );
+    }
     if r.inside > 0 {
         eprintln!(
             "note: {} point(s) lie inside a magnet; B there includes the polarization J",
             r.inside
         );
     }
-    write_atomic(&args.out, |w| write_field_csv(w, &points, &samples))?;
+    let replacing = replaces_a_file(&args.out);
+    write_atomic(&args.out, |w| write_field_csv(w, &points, &samples)).context("--out")?;
+    if replacing {
+        eprintln!("note: replaced the existing file {}", args.out.display());
+    }
     eprintln!(
         "evaluated {} point(s) of {} magnet(s) on {} ({}) in {:.3} s -> {}",
         points.len(),

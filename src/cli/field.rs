@@ -37,22 +37,32 @@ pub struct FieldArgs {
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub offset: f64,
     /// Custom plane: its origin `x,y,z` (m); needs --u-axis and --v-axis.
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub origin: Option<Vec<f64>>,
     /// Custom plane: first in-plane axis `x,y,z` (normalised).
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub u_axis: Option<Vec<f64>>,
     /// Custom plane: second in-plane axis `x,y,z` (made orthogonal to the first).
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub v_axis: Option<Vec<f64>>,
     /// Range of the first in-plane coordinate, m: `min,max`.
-    #[arg(long, value_delimiter = ',', default_values_t = [-0.03, 0.03], allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "-0.03,0.03",
+        allow_hyphen_values = true
+    )]
     pub u_range: Vec<f64>,
     /// Range of the second in-plane coordinate, m: `min,max`.
-    #[arg(long, value_delimiter = ',', default_values_t = [0.02, 0.10], allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0.02,0.10",
+        allow_hyphen_values = true
+    )]
     pub v_range: Vec<f64>,
     /// A box instead of a plane: `x0,x1,y0,y1,z0,z1` (m); written as one EXR layer per z slice.
-    #[arg(long = "box", value_delimiter = ',', allow_negative_numbers = true)]
+    #[arg(long = "box", value_delimiter = ',', allow_hyphen_values = true)]
     pub box_extent: Option<Vec<f64>>,
     /// Samples `WxH` for a plane, `NXxNYxNZ` for a box (pixel centres).
     #[arg(long, default_value = "512x512")]
@@ -72,6 +82,10 @@ pub struct FieldArgs {
     /// Output folder (created if missing).
     #[arg(long)]
     pub out: PathBuf,
+    /// Skip the check that the estimated output (uncompressed float32 channels) fits the
+    /// free disk space.
+    #[arg(long)]
+    pub no_disk_check: bool,
 }
 
 fn vec3_arg(name: &str, v: &Option<Vec<f64>>) -> anyhow::Result<Option<DVec3>> {
@@ -211,8 +225,26 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         nu,
         nv,
     };
+    if !args.no_disk_check {
+        // Upper bound: every channel as uncompressed float32 (ZIP usually halves it).
+        let channels: usize = quantities.iter().map(|q| q.channels().len()).sum();
+        let layers = box_z.as_ref().map_or(1, Vec::len);
+        let bytes = (nu * nv * layers * channels) as u64 * 4 + (1 << 20);
+        if bytes > 1 << 30 {
+            eprintln!(
+                "note: this map writes up to {} (uncompressed estimate)",
+                magswarm::output::budget::human(bytes)
+            );
+        }
+        magswarm::output::budget::check_disk(
+            &format!("field --resolution {}", args.resolution),
+            &args.out,
+            bytes,
+            "choose a smaller --resolution or fewer --quantities",
+        )?;
+    }
     let engine = Engine::resolve(args.backend)?;
-    let mut staged = super::staged_out(&args.out)?;
+    let mut staged = super::staged_out(&args.out, &super::scene_inputs(&args.scene))?;
 
     // Evaluate and stream the EXR.
     let t_eval = Instant::now();
@@ -222,7 +254,7 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         Engine::Gpu(ctx) => {
             pipeline = FieldPipeline::new(ctx)?;
             derive = DerivePipeline::new(ctx)?;
-            let chunk = (default_chunk(ctx) / nu).max(1) * nu;
+            let chunk = (default_chunk(ctx, scene.actuator.magnets.len()) / nu).max(1) * nu;
             let mut e = Evaluator::gpu(ctx, &pipeline, &scene.actuator, chunk.min(grid.len()))?;
             if quantities
                 .iter()
@@ -369,7 +401,7 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         }),
     );
     staged.write_manifest(&manifest)?;
-    let files = staged.commit()?;
+    let files = super::commit(staged)?;
     eprintln!(
         "field: {} samples of {} on {} ({}) in {:.2} s -> {}",
         match &box_z {

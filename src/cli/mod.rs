@@ -38,9 +38,45 @@ pub fn range_arg(name: &str, r: &[f64]) -> anyhow::Result<[f64; 2]> {
 }
 
 /// The staged output folder of `--out`, with a message naming the flag when it cannot be made.
-pub fn staged_out(out: &Path) -> anyhow::Result<magswarm::output::staged::StagedDir> {
-    magswarm::output::staged::StagedDir::create(out)
-        .with_context(|| format!("--out {}: cannot create the output folder", out.display()))
+/// `inputs` are files the run reads: no output file may replace one of them.
+pub fn staged_out(
+    out: &Path,
+    inputs: &[&Path],
+) -> anyhow::Result<magswarm::output::staged::StagedDir> {
+    let mut staged = magswarm::output::staged::StagedDir::create(out)
+        .with_context(|| format!("--out {}: cannot create the output folder", out.display()))?;
+    for input in inputs {
+        staged.protect(input);
+    }
+    Ok(staged)
+}
+
+/// Moves the staged files into place, saying on stderr which existing files were replaced
+/// (magswarm replaces outputs of earlier runs, as compilers and plotting tools do; docs/output.md).
+pub fn commit(
+    staged: magswarm::output::staged::StagedDir,
+) -> anyhow::Result<Vec<std::path::PathBuf>> {
+    let replaced = staged.existing_targets();
+    let files = staged.commit().context("--out: nothing was written")?;
+    if !replaced.is_empty() {
+        let names: Vec<String> = replaced
+            .iter()
+            .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+            .collect();
+        let dir = replaced[0].parent().unwrap_or(Path::new("."));
+        eprintln!(
+            "note: replaced {} existing file(s) in {}: {}",
+            replaced.len(),
+            dir.display(),
+            names.join(", ")
+        );
+    }
+    Ok(files)
+}
+
+/// The scene file of `--scene`, if any, as the list of inputs an output must not replace.
+pub fn scene_inputs(scene: &Option<std::path::PathBuf>) -> Vec<&Path> {
+    scene.iter().map(std::path::PathBuf::as_path).collect()
 }
 
 /// Writes `value` as pretty JSON to the staged file `name` (atomically).

@@ -47,12 +47,25 @@ pub struct SwarmArgs {
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
+    /// Skip the check that trajectories.bin (24 bytes per robot and frame) fits the free disk
+    /// space.
+    #[arg(long)]
+    pub no_disk_check: bool,
 }
 
 /// The scene's swarm sections, or an error that says what to add.
 pub fn swarm_spec(scene: &Scene) -> anyhow::Result<SwarmSpec> {
     match &scene.swarm {
-        Some(s) => Ok(s.clone()),
+        Some(s) => {
+            let r = s.populations.iter().map(|p| p.radius).fold(0.0, f64::max);
+            for i in s.workspace.magnets_cut(&scene.actuator, r) {
+                eprintln!(
+                    "warning: the workspace intersects actuator.magnet[{i}]: robots there would \
+                     lie inside the magnet; move [workspace] origin or shrink its boundary"
+                );
+            }
+            Ok(s.clone())
+        }
         None => bail!(
             "scene `{}` has no `[workspace]` section; add `[workspace]` (origin, normal, boundary) \
              and `[[robots]]` (see scenes/paper_actuator.toml)",
@@ -85,6 +98,11 @@ pub struct Engines {
     pub swarm: Option<SwarmPipeline>,
     /// Field kernel for figures (GPU only).
     pub field: Option<FieldPipeline>,
+    /// `--backend auto`: a swarm the GPU cannot take runs on the CPU path instead.
+    auto: bool,
+    /// Set when that happened; [`Self::effective`] then reports the CPU path.
+    fell_back: std::cell::Cell<bool>,
+    cpu: Engine,
 }
 
 impl Engines {
@@ -118,7 +136,19 @@ impl Engines {
             engine,
             swarm,
             field,
+            auto: backend == Backend::Auto,
+            fell_back: std::cell::Cell::new(false),
+            cpu: Engine::Cpu,
         })
+    }
+
+    /// The engine the swarm really ran on (for manifests and summaries).
+    pub fn effective(&self) -> &Engine {
+        if self.fell_back.get() {
+            &self.cpu
+        } else {
+            &self.engine
+        }
     }
 
     /// A swarm engine at `setup`'s initial state.
@@ -128,7 +158,19 @@ impl Engines {
         setup: &SwarmSetup,
     ) -> anyhow::Result<SwarmEngine<'_>> {
         Ok(match (&self.engine, &self.swarm) {
-            (Engine::Gpu(ctx), Some(p)) => SwarmEngine::gpu(ctx, p, actuator, setup)?,
+            (Engine::Gpu(ctx), Some(p)) => match SwarmEngine::gpu(ctx, p, actuator, setup) {
+                Ok(e) => e,
+                Err(
+                    e @ (magswarm::gpu::GpuError::Limits(_)
+                    | magswarm::gpu::GpuError::Device { .. }
+                    | magswarm::gpu::GpuError::OutOfMemory { .. }),
+                ) if self.auto => {
+                    eprintln!("note: --backend auto: the GPU cannot take this swarm ({e}); using the f64 CPU path");
+                    self.fell_back.set(true);
+                    SwarmEngine::cpu(setup)
+                }
+                Err(e) => return Err(e.into()),
+            },
             _ => SwarmEngine::cpu(setup),
         })
     }
@@ -136,7 +178,12 @@ impl Engines {
     /// A field evaluator (for figures).
     pub fn evaluator<'a>(&'a self, actuator: &'a Actuator) -> anyhow::Result<Evaluator<'a>> {
         Ok(match (&self.engine, &self.field) {
-            (Engine::Gpu(ctx), Some(p)) => Evaluator::gpu(ctx, p, actuator, 1 << 18)?,
+            (Engine::Gpu(ctx), Some(p)) => Evaluator::gpu(
+                ctx,
+                p,
+                actuator,
+                magswarm::gpu::field::default_chunk(ctx, actuator.magnets.len()).min(1 << 18),
+            )?,
             _ => Evaluator::Cpu(actuator),
         })
     }
@@ -171,14 +218,30 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
             "warning: no local maximum of |B| inside the workspace; no robot can count as converged"
         );
     }
-    let setup = SwarmSetup::new(&spec, cp.map(|c| c.position));
-    let engines = Engines::new(args.backend, setup.initial.len())?;
-    let mut staged = super::staged_out(&args.out)?;
     let sim = spec.simulation;
     let steps = sim.steps();
     let every = sim.frame_every();
-    let n = setup.initial.len();
+    let n = spec.robot_count();
     let picks = subsample(n, args.subsample);
+    let frames = steps / every.max(1) + 1;
+    let hint = "shorten --duration or raise simulation.output_interval";
+    if !args.no_disk_check {
+        magswarm::output::budget::check_disk(
+            &format!("swarm of {n} robots, {frames} frames (trajectories.bin)"),
+            &args.out,
+            frames.saturating_mul(n as u64 * 24),
+            hint,
+        )?;
+    }
+    // The subsampled frames (trajectories.csv and the figure) are held until the end.
+    magswarm::output::budget::check_memory(
+        &format!("swarm of {frames} frames"),
+        frames.saturating_mul(picks.len() as u64 * 48 + 8),
+        hint,
+    )?;
+    let setup = SwarmSetup::new(&spec, cp.map(|c| c.position));
+    let engines = Engines::new(args.backend, setup.initial.len())?;
+    let mut staged = super::staged_out(&args.out, &super::scene_inputs(&args.scene))?;
     let bin_path = staged.file("trajectories.bin");
     let mut bin = BufWriter::new(
         std::fs::File::create(&bin_path)
@@ -301,7 +364,7 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
     super::write_json(&mut staged, "summary.json", &summary)?;
     let manifest = super::manifest(
         &scene,
-        &engines.engine,
+        engines.effective(),
         serde_json::json!({
             "seed": sim.seed,
             "field_evaluation": field_evaluation,
@@ -317,10 +380,10 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
         }),
     );
     staged.write_manifest(&manifest)?;
-    staged.commit()?;
+    super::commit(staged)?;
     eprintln!(
         "swarm: {n} robots, {steps} steps on {} in {run_s:.2} s; {converged} converged ({:.1} %) -> {}",
-        engines.engine.backend_name(),
+        engines.effective().backend_name(),
         100.0 * converged as f64 / n as f64,
         args.out.display()
     );

@@ -49,6 +49,59 @@ fn backends() -> wgpu::Backends {
     wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all())
 }
 
+/// The names `WGPU_BACKEND` may list (comma-separated) in this build, and those
+/// `WGPU_POWER_PREF` may take.
+const BACKEND_NAMES: [&str; 6] = ["vulkan", "vk", "metal", "mtl", "dx12", "d3d12"];
+const POWER_PREFS: [&str; 3] = ["high", "low", "none"];
+
+/// Checks the adapter-selecting variables: wgpu itself ignores a misspelt one silently, which
+/// leaves a user wondering why no adapter (or another one) was chosen.
+pub fn check_environment() -> Result<(), GpuError> {
+    let bad = |var: &'static str, value: String, allowed: &[&str]| GpuError::BadEnvironment {
+        var,
+        value,
+        allowed: allowed.join(", "),
+    };
+    if let Ok(v) = std::env::var("WGPU_BACKEND") {
+        let known = |b: &str| BACKEND_NAMES.contains(&b.trim().to_lowercase().as_str());
+        if v.trim().is_empty() || !v.split(',').all(known) {
+            return Err(bad("WGPU_BACKEND", v, &BACKEND_NAMES));
+        }
+    }
+    if let Ok(v) = std::env::var("WGPU_POWER_PREF") {
+        if !POWER_PREFS.contains(&v.to_lowercase().as_str()) {
+            return Err(bad("WGPU_POWER_PREF", v, &POWER_PREFS));
+        }
+    }
+    Ok(())
+}
+
+/// Why no adapter was found, with what the machine has when `WGPU_BACKEND` filtered it out.
+fn no_adapter(reason: String) -> GpuError {
+    let Ok(filter) = std::env::var("WGPU_BACKEND") else {
+        return GpuError::NoAdapter(reason);
+    };
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+    desc.backends = wgpu::Backends::all();
+    let all =
+        pollster::block_on(wgpu::Instance::new(desc).enumerate_adapters(wgpu::Backends::all()));
+    let available: Vec<String> = all
+        .iter()
+        .map(|a| {
+            let i = a.get_info();
+            format!("{} ({:?})", i.name, i.backend)
+        })
+        .collect();
+    GpuError::FilteredOut {
+        filter,
+        available: if available.is_empty() {
+            "none".into()
+        } else {
+            available.join(", ")
+        },
+    }
+}
+
 /// Every adapter the instance sees.
 pub fn list_adapters(instance: &wgpu::Instance) -> Vec<AdapterSummary> {
     pollster::block_on(instance.enumerate_adapters(backends()))
@@ -74,6 +127,7 @@ impl GpuContext {
     /// `WGPU_ADAPTER_NAME` (case-insensitive) if set, else wgpu's choice for the power
     /// preference `WGPU_POWER_PREF` (default high performance).
     pub fn from_env(instance: &wgpu::Instance) -> Result<Self, GpuError> {
+        check_environment()?;
         let adapter = match std::env::var("WGPU_ADAPTER_NAME") {
             Ok(wanted) if !wanted.is_empty() => {
                 let all = pollster::block_on(instance.enumerate_adapters(backends()));
@@ -99,7 +153,7 @@ impl GpuContext {
                     compatible_surface: None,
                     apply_limit_buckets: false,
                 }))
-                .map_err(|e| GpuError::NoAdapter(e.to_string()))?
+                .map_err(|e| no_adapter(e.to_string()))?
             }
         };
         Self::from_adapter(adapter)
@@ -127,6 +181,34 @@ impl GpuContext {
     pub fn max_binding_bytes(&self) -> u64 {
         let l = self.device.limits();
         l.max_storage_buffer_binding_size.min(l.max_buffer_size)
+    }
+
+    /// Runs `f` with the device's validation and out-of-memory errors captured in error scopes
+    /// and returned as [`GpuError::Device`] / [`GpuError::OutOfMemory`]: outside a scope wgpu's
+    /// default handler panics on them (a buffer over a binding limit, say), and no input may
+    /// make magswarm panic. `what` names the work in the message.
+    pub fn checked<T>(
+        &self,
+        what: &str,
+        f: impl FnOnce() -> Result<T, GpuError>,
+    ) -> Result<T, GpuError> {
+        let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let validation = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let result = f();
+        let v = pollster::block_on(validation.pop());
+        let o = pollster::block_on(oom.pop());
+        if o.is_some() {
+            return Err(GpuError::OutOfMemory {
+                what: what.to_string(),
+            });
+        }
+        if let Some(e) = v {
+            return Err(GpuError::Device {
+                what: what.to_string(),
+                message: e.to_string(),
+            });
+        }
+        result
     }
 
     /// Waits for all submitted work.

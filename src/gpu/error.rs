@@ -8,6 +8,24 @@ pub enum GpuError {
     /// No adapter at all (no Vulkan/Metal/DX12 driver; install mesa-vulkan-drivers for lavapipe).
     #[error("no GPU adapter found ({0}); install a Vulkan driver (e.g. Debian's mesa-vulkan-drivers for lavapipe) or use --backend cpu")]
     NoAdapter(String),
+    /// `WGPU_BACKEND` excluded every adapter the machine has.
+    #[error("no GPU adapter on the backends WGPU_BACKEND=`{filter}` selects; without that filter this machine has: {available}; unset WGPU_BACKEND, change it, or use --backend cpu")]
+    FilteredOut {
+        /// The variable's value.
+        filter: String,
+        /// The adapters on all backends.
+        available: String,
+    },
+    /// An adapter-selecting variable has a value wgpu does not know (wgpu ignores it silently).
+    #[error("{var}=`{value}` is not understood; allowed: {allowed}")]
+    BadEnvironment {
+        /// The variable.
+        var: &'static str,
+        /// Its value.
+        value: String,
+        /// What it may be.
+        allowed: String,
+    },
     /// `WGPU_ADAPTER_NAME` names no adapter.
     #[error("WGPU_ADAPTER_NAME=`{wanted}` matches no adapter; available: {available}")]
     NoMatchingAdapter {
@@ -30,6 +48,29 @@ pub enum GpuError {
     /// Waiting for or reading back results failed.
     #[error("GPU readback failed: {0}")]
     Readback(String),
+    /// The device reported a validation error (wgpu's message); a bug or a limit magswarm did
+    /// not foresee, reported instead of wgpu's panic.
+    #[error(
+        "the GPU device refused {what}: {message}; --backend cpu runs the same job on the f64 path"
+    )]
+    Device {
+        /// The work.
+        what: String,
+        /// wgpu's message.
+        message: String,
+    },
+    /// The device ran out of memory.
+    #[error("the GPU device ran out of memory for {what}; use a smaller job or --backend cpu")]
+    OutOfMemory {
+        /// The work.
+        what: String,
+    },
+    /// The scene has no magnets (a GPU run needs at least one).
+    #[error("the scene has no magnets")]
+    NoMagnets,
+    /// The swarm has no robots.
+    #[error("the swarm has no robots")]
+    NoRobots,
     /// A request exceeds what the device can do.
     #[error("{0}")]
     Limits(String),

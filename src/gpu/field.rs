@@ -301,33 +301,56 @@ pub struct FieldRun {
     staging: wgpu::Buffer,
 }
 
-/// Default points per chunk: 1 Mi points (16 MiB of points, 32 MiB of results), bounded by the
-/// device's binding size.
-pub fn default_chunk(ctx: &GpuContext) -> usize {
-    let by_binding = (ctx.max_binding_bytes() / OUT_BYTES_PER_POINT) as usize;
+/// Bytes per point of the largest buffer a chunk of a scene with `n_magnets` magnets binds:
+/// the results (32), or the interpolation nodes (per group and magnet, 2 vec4 per node), which
+/// grow with the number of magnets (the 36-magnet panic of 1 Mi-point chunks came from them).
+pub fn bytes_per_point(n_magnets: usize) -> u64 {
+    let nodes = (n_magnets * 2 * INTERP_NODES * 16).div_ceil(GROUP) as u64;
+    let items = (n_magnets * 16).div_ceil(GROUP) as u64;
+    OUT_BYTES_PER_POINT.max(nodes).max(items)
+}
+
+/// Default points per chunk: 1 Mi points (16 MiB of points, 32 MiB of results) for small
+/// scenes, fewer where `n_magnets` magnets make any buffer outgrow the device's binding limit.
+pub fn default_chunk(ctx: &GpuContext, n_magnets: usize) -> usize {
+    let by_binding = (ctx.max_binding_bytes() / bytes_per_point(n_magnets)) as usize;
     (1usize << 20).min(by_binding / GROUP * GROUP).max(GROUP)
 }
 
 impl FieldRun {
-    /// Allocates buffers for `actuator` and chunks of at most `capacity` points.
+    /// Allocates buffers for `actuator` and chunks of at most `capacity` points (see
+    /// [`default_chunk`] for a capacity that fits the device).
     pub fn new(
+        ctx: &GpuContext,
+        pipeline: &FieldPipeline,
+        actuator: &Actuator,
+        capacity: usize,
+    ) -> Result<Self, GpuError> {
+        ctx.checked("the field buffers", || {
+            Self::new_unchecked(ctx, pipeline, actuator, capacity)
+        })
+    }
+
+    fn new_unchecked(
         ctx: &GpuContext,
         _pipeline: &FieldPipeline,
         actuator: &Actuator,
         capacity: usize,
     ) -> Result<Self, GpuError> {
         if actuator.magnets.is_empty() {
-            return Err(GpuError::Limits("the scene has no magnets".into()));
+            return Err(GpuError::NoMagnets);
         }
         let capacity = capacity.div_ceil(GROUP) * GROUP;
-        if capacity as u64 * OUT_BYTES_PER_POINT > ctx.max_binding_bytes() {
+        let n_mag = actuator.magnets.len();
+        let need = capacity as u64 * bytes_per_point(n_mag);
+        if need > ctx.max_binding_bytes() {
             return Err(GpuError::Limits(format!(
-                "a chunk of {capacity} points needs {} bytes, over the device's {}-byte binding limit",
-                capacity as u64 * OUT_BYTES_PER_POINT,
-                ctx.max_binding_bytes()
+                "a chunk of {capacity} points of {n_mag} magnets needs a {need}-byte buffer, over \
+                 the device's {}-byte binding limit ({} points at most per chunk)",
+                ctx.max_binding_bytes(),
+                ctx.max_binding_bytes() / bytes_per_point(n_mag) / GROUP as u64 * GROUP as u64
             )));
         }
-        let n_mag = actuator.magnets.len();
         // Magnets at a 256-byte stride, so that each can be bound alone as a uniform.
         let mut mag_bytes = vec![0u8; n_mag * ALIGN as usize];
         for (i, m) in actuator.magnets.iter().enumerate() {
@@ -419,7 +442,29 @@ impl FieldRun {
         points: &[DVec3],
         out: &mut Vec<GpuFieldValue>,
     ) -> Result<(), GpuError> {
-        assert!(points.len() <= self.capacity && !points.is_empty());
+        if points.is_empty() {
+            return Ok(());
+        }
+        if points.len() > self.capacity {
+            return Err(GpuError::Limits(format!(
+                "{} points in a chunk of capacity {}",
+                points.len(),
+                self.capacity
+            )));
+        }
+        ctx.checked("the field evaluation", || {
+            self.run_chunk_unchecked(ctx, pipeline, actuator, points, out)
+        })
+    }
+
+    fn run_chunk_unchecked(
+        &self,
+        ctx: &GpuContext,
+        pipeline: &FieldPipeline,
+        actuator: &Actuator,
+        points: &[DVec3],
+        out: &mut Vec<GpuFieldValue>,
+    ) -> Result<(), GpuError> {
         let n = points.len();
         let pts: Vec<[f32; 4]> = points
             .iter()
@@ -607,7 +652,7 @@ pub fn eval_points_gpu(
         ctx,
         pipeline,
         actuator,
-        default_chunk(ctx).min(points.len()),
+        default_chunk(ctx, actuator.magnets.len()).min(points.len()),
     )?;
     let mut raw = Vec::with_capacity(points.len());
     run.run_all(ctx, pipeline, actuator, points, &mut raw)?;

@@ -299,8 +299,20 @@ fn magnet_bytes(actuator: &Actuator) -> (Vec<u8>, Vec<u8>) {
 }
 
 impl SwarmRun {
-    /// Uploads the swarm of `setup` in the field of `actuator`.
+    /// Uploads the swarm of `setup` in the field of `actuator`. Device errors (a buffer over a
+    /// limit not checked here) come back as [`GpuError`], never as a panic.
     pub fn new(
+        ctx: &GpuContext,
+        pipe: &SwarmPipeline,
+        actuator: &Actuator,
+        setup: &SwarmSetup,
+    ) -> Result<Self, GpuError> {
+        ctx.checked("the swarm's buffers", || {
+            Self::new_unchecked(ctx, pipe, actuator, setup)
+        })
+    }
+
+    fn new_unchecked(
         ctx: &GpuContext,
         pipe: &SwarmPipeline,
         actuator: &Actuator,
@@ -308,7 +320,7 @@ impl SwarmRun {
     ) -> Result<Self, GpuError> {
         let n = setup.initial.len();
         if n == 0 {
-            return Err(GpuError::Limits("the swarm has no robots".into()));
+            return Err(GpuError::NoRobots);
         }
         if n >= 1 << 24 {
             return Err(GpuError::Limits(format!(
@@ -317,7 +329,7 @@ impl SwarmRun {
             )));
         }
         if actuator.magnets.is_empty() {
-            return Err(GpuError::Limits("the scene has no magnets".into()));
+            return Err(GpuError::NoMagnets);
         }
         let ws = &setup.ctx.workspace;
         let min_radius = setup
@@ -451,10 +463,27 @@ impl SwarmRun {
             (n_lists + 1) as u64 * 12,
             wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT,
         );
+        let items_bytes = (n_lists * list_stride) as u64 * 16;
+        if items_bytes > ctx.max_binding_bytes() {
+            return Err(GpuError::Limits(format!(
+                "{n} robots and {n_mag} magnets need a {items_bytes}-byte work list ({n_lists} \
+                 lists of {list_stride} groups), over the device's {}-byte binding limit; use \
+                 fewer robots or magnets per run, or --backend cpu",
+                ctx.max_binding_bytes()
+            )));
+        }
+        let uniform_bytes = (n_mag as u64) * ALIGN;
+        if uniform_bytes > ctx.max_binding_bytes() {
+            return Err(GpuError::Limits(format!(
+                "{n_mag} magnets need {uniform_bytes} bytes of magnet records, over the device's \
+                 {}-byte binding limit",
+                ctx.max_binding_bytes()
+            )));
+        }
         let items = buffer(
             ctx,
             "swarm work items",
-            (n_lists * list_stride) as u64 * 16,
+            items_bytes,
             wgpu::BufferUsages::STORAGE,
         );
         let io = sto | wgpu::BufferUsages::COPY_SRC;
@@ -760,6 +789,17 @@ impl SwarmRun {
         pipe: &SwarmPipeline,
         steps: u64,
     ) -> Result<(), GpuError> {
+        ctx.checked("the swarm steps", || {
+            self.advance_unchecked(ctx, pipe, steps)
+        })
+    }
+
+    fn advance_unchecked(
+        &mut self,
+        ctx: &GpuContext,
+        pipe: &SwarmPipeline,
+        steps: u64,
+    ) -> Result<(), GpuError> {
         let mut left = steps;
         while left > 0 {
             let batch = left.min(STEPS_PER_SUBMIT as u64) as u32;
@@ -790,6 +830,10 @@ impl SwarmRun {
 
     /// The robots' current states (float32 on the device, widened).
     pub fn read_states(&self, ctx: &GpuContext) -> Result<Vec<RobotState>, GpuError> {
+        ctx.checked("the swarm readback", || self.read_states_unchecked(ctx))
+    }
+
+    fn read_states_unchecked(&self, ctx: &GpuContext) -> Result<Vec<RobotState>, GpuError> {
         let bytes = self.n as u64 * 16;
         let mut enc = ctx
             .device

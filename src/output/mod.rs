@@ -1,10 +1,12 @@
 //! Everything that writes files: atomic writes, CSV tables (later EXR, PNG, manifests).
 
 pub mod atomic;
+pub mod budget;
 pub mod canvas;
+pub mod cleanup;
 pub mod exr_map;
 pub mod field_csv;
 pub mod heatmap;
 pub mod staged;
 
-pub use atomic::{write_atomic, OutputError};
+pub use atomic::{destination, ensure_not_an_input, write_atomic, Destination, OutputError};

@@ -1,6 +1,8 @@
 //! An output folder whose files appear only when the run succeeds: files are written into a
 //! hidden staging folder inside it and moved into place by [`StagedDir::commit`]; a run that
-//! fails (or panics) leaves the folder as it was.
+//! fails (or panics) leaves the folder as it was. An interrupted run (SIGINT, SIGTERM) removes
+//! its staging folder through [`super::cleanup`]; one that was killed outright leaves it, and
+//! the next run into the same folder removes it. See docs/output.md.
 
 use std::path::{Path, PathBuf};
 
@@ -15,6 +17,8 @@ pub struct StagedDir {
     committed: bool,
     /// The folders `create` made (`dir` first, then parents), removed again if the run fails.
     created: Vec<PathBuf>,
+    /// Files the run reads: no output may replace one of them.
+    inputs: Vec<PathBuf>,
 }
 
 impl StagedDir {
@@ -30,7 +34,21 @@ impl StagedDir {
             .map(Path::to_path_buf)
             .collect();
         std::fs::create_dir_all(dir).map_err(io)?;
-        let tmp = dir.join(format!(".magswarm-partial-{}", std::process::id()));
+        for d in created.iter().rev() {
+            super::cleanup::register_created_dir(d);
+        }
+        for stale in super::cleanup::remove_stale(dir, super::cleanup::STAGING_PREFIX) {
+            eprintln!(
+                "note: removed `{stale}` in {}, left by a run that was killed",
+                dir.display()
+            );
+        }
+        let tmp = dir.join(format!(
+            "{}{}",
+            super::cleanup::STAGING_PREFIX,
+            std::process::id()
+        ));
+        super::cleanup::register_tree(&tmp);
         std::fs::create_dir_all(&tmp).map_err(io)?;
         Ok(Self {
             dir: dir.to_path_buf(),
@@ -38,7 +56,22 @@ impl StagedDir {
             files: Vec::new(),
             committed: false,
             created,
+            inputs: Vec::new(),
         })
+    }
+
+    /// Records a file the run reads, so that [`Self::commit`] refuses to replace it.
+    pub fn protect(&mut self, input: &Path) {
+        self.inputs.push(input.to_path_buf());
+    }
+
+    /// The final paths of the files so far that already exist (and will be replaced).
+    pub fn existing_targets(&self) -> Vec<PathBuf> {
+        self.files
+            .iter()
+            .map(|n| self.dir.join(n))
+            .filter(|p| super::atomic::replaces_a_file(p))
+            .collect()
     }
 
     /// Where to write the file `name` before commit; the name is recorded.
@@ -62,8 +95,30 @@ impl StagedDir {
     /// Moves every file into the output folder; returns their final paths.
     pub fn commit(mut self) -> Result<Vec<PathBuf>, OutputError> {
         let mut out = Vec::new();
+        let inputs: Vec<&Path> = self.inputs.iter().map(PathBuf::as_path).collect();
         for name in &self.files {
             let target = self.dir.join(name);
+            super::atomic::ensure_not_an_input(&target, &inputs)?;
+            let staged_is_dir = self.tmp.join(name).is_dir();
+            if let Ok(md) = std::fs::symlink_metadata(&target) {
+                if !(md.file_type().is_file() || staged_is_dir && md.is_dir()) {
+                    // A link, device or folder in the output folder is not replaced by rename.
+                    return Err(OutputError::NotAFile {
+                        path: target.display().to_string(),
+                        kind: "not a regular file (a link, device, FIFO or folder)",
+                    });
+                }
+            }
+        }
+        for name in &self.files {
+            let target = self.dir.join(name);
+            if self.tmp.join(name).is_dir() && target.is_dir() {
+                // A folder of outputs (calibrate's `images`) from an earlier run.
+                std::fs::remove_dir_all(&target).map_err(|source| OutputError::Io {
+                    path: target.display().to_string(),
+                    source,
+                })?;
+            }
             std::fs::rename(self.tmp.join(name), &target).map_err(|source| OutputError::Io {
                 path: target.display().to_string(),
                 source,
@@ -72,7 +127,17 @@ impl StagedDir {
         }
         self.committed = true;
         let _ = std::fs::remove_dir_all(&self.tmp);
+        self.forget_registrations();
         Ok(out)
+    }
+}
+
+impl StagedDir {
+    fn forget_registrations(&self) {
+        super::cleanup::unregister(&self.tmp);
+        for d in &self.created {
+            super::cleanup::unregister(d);
+        }
     }
 }
 
@@ -84,6 +149,7 @@ impl Drop for StagedDir {
             for d in &self.created {
                 let _ = std::fs::remove_dir(d);
             }
+            self.forget_registrations();
         }
     }
 }

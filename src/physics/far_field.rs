@@ -129,17 +129,34 @@ pub fn far_field_local(
     q: DVec3,
     n: [u32; 3],
 ) -> FieldSample {
+    let rule = |o: u32| {
+        let s = (o * (o - 1) / 2) as usize;
+        (&GL_NODES[s..s + o as usize], &GL_WEIGHTS[s..s + o as usize])
+    };
+    far_field_local_with(
+        dimension,
+        polarization,
+        q,
+        [rule(n[0]), rule(n[1]), rule(n[2])],
+    )
+}
+
+/// The dipole-sum field at local point `q` of a cuboid, with a Gauss-Legendre rule (nodes on
+/// [-1, 1], weights summing to 2) per local axis.
+pub fn far_field_local_with(
+    dimension: DVec3,
+    polarization: DVec3,
+    q: DVec3,
+    rules: [(&[f64], &[f64]); 3],
+) -> FieldSample {
     let h = 0.5 * dimension;
     let scale = dimension.x * dimension.y * dimension.z * INV_4PI / 8.0;
-    let start = |o: u32| (o * (o - 1) / 2) as usize;
     let mut b = DVec3::ZERO;
     let mut jac = DMat3::ZERO;
-    for i in 0..n[0] as usize {
-        let (xi, wi) = (GL_NODES[start(n[0]) + i], GL_WEIGHTS[start(n[0]) + i]);
-        for j in 0..n[1] as usize {
-            let (yj, wj) = (GL_NODES[start(n[1]) + j], GL_WEIGHTS[start(n[1]) + j]);
-            for k in 0..n[2] as usize {
-                let (zk, wk) = (GL_NODES[start(n[2]) + k], GL_WEIGHTS[start(n[2]) + k]);
+    let [(nx, wx), (ny, wy), (nz, wz)] = rules;
+    for (&xi, &wi) in nx.iter().zip(wx) {
+        for (&yj, &wj) in ny.iter().zip(wy) {
+            for (&zk, &wk) in nz.iter().zip(wz) {
                 let r = q - h * DVec3::new(xi, yj, zk);
                 let w = scale * wi * wj * wk;
                 let r2 = r.length_squared();

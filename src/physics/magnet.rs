@@ -3,7 +3,8 @@
 use glam::{DMat3, DQuat, DVec3};
 
 use super::constants::MU0;
-use super::cuboid::{cuboid_field_local, region, Region};
+use super::cuboid::{region, Region};
+use super::far_field_f64::cuboid_field_reference_local;
 use super::sample::FieldSample;
 
 /// A homogeneously magnetized cuboid, in magpylib's conventions (DESIGN.md section 1).
@@ -35,10 +36,13 @@ impl CuboidMagnet {
         self.orientation.inverse() * (p - self.position)
     }
 
-    /// B and its Jacobian at parent-frame point `p` (see [`cuboid_field_local`] for singular
-    /// points).
+    /// B and its Jacobian at parent-frame point `p`: the closed form near the magnet (see
+    /// [`super::cuboid::cuboid_field_local`] for singular points), a dipole sum far from it
+    /// ([`cuboid_field_reference_local`]: the closed form's cancellation error would grow
+    /// like the cube of the distance).
     pub fn field(&self, p: DVec3) -> FieldSample {
-        let local = cuboid_field_local(self.dimension, self.polarization, self.to_local(p));
+        let local =
+            cuboid_field_reference_local(self.dimension, self.polarization, self.to_local(p));
         local.rotated(DMat3::from_quat(self.orientation))
     }
 
@@ -129,6 +133,13 @@ impl Actuator {
     /// Whether `p` is inside (or on the surface of) any magnet.
     pub fn contains(&self, p: DVec3) -> bool {
         self.magnets.iter().any(|m| m.contains(p))
+    }
+
+    /// Whether `p` lies exactly on an edge or corner of a magnet (where the field is singular).
+    pub fn on_edge(&self, p: DVec3) -> bool {
+        self.magnets
+            .iter()
+            .any(|m| region(m.to_local(p), 0.5 * m.dimension) == Region::Edge)
     }
 
     /// Index pairs of magnets whose volumes intersect.

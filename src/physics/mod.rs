@@ -4,6 +4,7 @@ pub mod constants;
 pub mod cuboid;
 pub mod dipole;
 pub mod far_field;
+pub mod far_field_f64;
 pub mod force;
 pub mod interp;
 pub mod magnet;

@@ -46,6 +46,17 @@ pub(crate) fn parse_actuator(
     Ok(actuator)
 }
 
+/// The largest polarization accepted, T: a hundred times the physical range, far below
+/// where B or the Jacobian could overflow (a 1e300 T magnet was accepted silently before and
+/// every result was reported as an "edge" NaN).
+pub const MAX_POLARIZATION_T: f64 = 100.0;
+
+/// Above this polarization a scene gets a warning, T.
+pub const WARN_POLARIZATION_T: f64 = 2.0;
+
+/// The largest edge length or coordinate accepted, m.
+pub const MAX_LENGTH_M: f64 = 1e6;
+
 fn parse_magnet(t: &TableNode, warnings: &mut Vec<String>) -> Result<CuboidMagnet, SceneError> {
     t.deny_unknown(&["dimension", "polarization", "position", "orientation"])?;
     let dim_node = t.require("dimension", "[a, b, c], the full edge lengths in metres")?;
@@ -58,14 +69,49 @@ fn parse_magnet(t: &TableNode, warnings: &mut Vec<String>) -> Result<CuboidMagne
             ));
         }
     }
-    let polarization = t
-        .require(
-            "polarization",
-            "[Jx, Jy, Jz] in tesla, in the magnet's frame",
-        )?
-        .vec3()?;
+    for (i, d) in dimension.to_array().iter().enumerate() {
+        if *d > MAX_LENGTH_M {
+            return Err(SceneError::invalid(
+                format!("{}[{i}]", dim_node.path()),
+                format!("is {d} m; at most {MAX_LENGTH_M} m (a larger value overflows the field's arithmetic)"),
+            ));
+        }
+    }
+    let pol_node = t.require(
+        "polarization",
+        "[Jx, Jy, Jz] in tesla, in the magnet's frame",
+    )?;
+    let polarization = pol_node.vec3()?;
+    let j = polarization.length();
+    if j > MAX_POLARIZATION_T {
+        return Err(SceneError::invalid(
+            pol_node.path(),
+            format!(
+                "has magnitude {j:e} T; at most {MAX_POLARIZATION_T} T (NdFeB, the strongest \
+                 permanent magnet, reaches about 1.5 T; beyond, the results overflow)"
+            ),
+        ));
+    }
+    if j > WARN_POLARIZATION_T {
+        warnings.push(format!(
+            "{} has magnitude {j} T, above the ~1.5 T of the strongest permanent magnets",
+            pol_node.path()
+        ));
+    }
     let position = match t.get("position") {
-        Some(n) => n.vec3()?,
+        Some(n) => {
+            let p = n.vec3()?;
+            if p.abs().max_element() > MAX_LENGTH_M {
+                return Err(SceneError::invalid(
+                    n.path(),
+                    format!(
+                        "is {:?}; coordinates must lie within {MAX_LENGTH_M} m of the origin",
+                        p.to_array()
+                    ),
+                ));
+            }
+            p
+        }
         None => DVec3::ZERO,
     };
     let orientation = match t.get("orientation") {

@@ -176,6 +176,26 @@ impl Workspace {
         self.plane.origin + self.plane.u * q.x + self.plane.v * q.y + self.plane.normal() * q.z
     }
 
+    /// Indices of the magnets of `actuator` that the workspace's volume (its boundary's bounding
+    /// rectangle, as thick as the slab or a robot of radius `r`) intersects: robots there would
+    /// sit inside a magnet, where the field model and the figures make no sense.
+    pub fn magnets_cut(&self, actuator: &crate::physics::Actuator, r: f64) -> Vec<usize> {
+        let [hu, hv] = self.boundary.half_extent();
+        let [w0, w1] = self.w_limits(r);
+        let (hw, wc) = (0.5 * (w1 - w0) + r, 0.5 * (w0 + w1));
+        let n = self.plane.normal();
+        let rot = glam::DMat3::from_cols(self.plane.u, self.plane.v, n);
+        let slab = crate::physics::CuboidMagnet {
+            dimension: DVec3::new(2.0 * hu, 2.0 * hv, 2.0 * hw),
+            polarization: DVec3::ZERO,
+            position: self.plane.origin + n * wc,
+            orientation: glam::DQuat::from_mat3(&rot),
+        };
+        (0..actuator.magnets.len())
+            .filter(|&i| actuator.magnets[i].overlaps(&slab))
+            .collect()
+    }
+
     /// The range of w a robot of radius `r` may take.
     pub fn w_limits(&self, r: f64) -> [f64; 2] {
         match self.confinement {
