@@ -248,3 +248,103 @@ fn rendered_images_calibrate_and_missing_images_are_reported() {
         String::from_utf8_lossy(&o.stderr).contains("mic2: only 2 view(s) show the whole pattern")
     );
 }
+
+/// Calibration input the reliability issue found accepted or blamed on the wrong thing: an image
+/// of another size than rig.toml declares (an error naming file and sizes), a broken image
+/// (skipped and reported like a view without the pattern), a board with cols + rows even (an
+/// error naming the file and key, not "0 views"), detection notes of a failed run on stderr,
+/// and absurd synthetic noise (named as the cause).
+#[test]
+fn calibration_inputs_are_checked_and_failures_name_their_cause() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    let o = magswarm(&[
+        "calibrate",
+        "--synthetic",
+        "--render",
+        "--views",
+        "4",
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let images = a.join("images");
+    std::fs::copy(a.join("rig.toml"), images.join("rig.toml")).unwrap();
+    let run = |out: &str| {
+        magswarm(&[
+            "calibrate",
+            "--images",
+            images.to_str().unwrap(),
+            "--out",
+            dir.path().join(out).to_str().unwrap(),
+        ])
+    };
+    // A broken image among the others: skipped and reported.
+    let good = std::fs::read(images.join("mic1_001.png")).unwrap();
+    std::fs::write(images.join("mic1_001.png"), b"not a png").unwrap();
+    let o = run("broken");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = std::fs::read_to_string(dir.path().join("broken/report.md")).unwrap();
+    assert!(
+        report.contains("mic1_001.png: cannot be read as an image"),
+        "{report}"
+    );
+    // An image of another size: an error naming the file, its size and the declared one.
+    let img = image::load_from_memory(&good).unwrap();
+    let small = img.resize_exact(
+        img.width() / 2,
+        img.height() / 2,
+        image::imageops::FilterType::Triangle,
+    );
+    small.save(images.join("mic1_001.png")).unwrap();
+    let o = run("resized");
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(
+        e.contains("mic1_001.png") && e.contains("rig.toml declares"),
+        "{e}"
+    );
+    std::fs::write(images.join("mic1_001.png"), &good).unwrap();
+    // A failed run prints its detection notes (report.md is not written).
+    for v in 1..4 {
+        std::fs::remove_file(images.join(format!("mic2_{v:03}.png"))).unwrap();
+    }
+    let o = run("failed");
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(
+        e.contains("note: ") && e.contains("mic2_001.png: no such image"),
+        "{e}"
+    );
+    // A board that detection cannot orient.
+    let rig = std::fs::read_to_string(images.join("rig.toml")).unwrap();
+    let even = rig.replacen("cols = 9", "cols = 8", 1);
+    assert_ne!(even, rig, "rig.toml has no `cols = 9`: {rig}");
+    std::fs::write(images.join("rig.toml"), even).unwrap();
+    let o = run("even");
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(e.contains("rig.toml") && e.contains("cols + rows"), "{e}");
+    // A key error in rig.toml names the file.
+    std::fs::write(
+        images.join("rig.toml"),
+        rig.replacen("cols = 9", "cols = -9", 1),
+    )
+    .unwrap();
+    let o = run("badkey");
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(!o.status.success() && e.contains("rig.toml"), "{e}");
+    // Absurd synthetic noise is named as the cause.
+    let o = magswarm(&[
+        "calibrate",
+        "--synthetic",
+        "--noise-px",
+        "100",
+        "--out",
+        dir.path().join("noisy").to_str().unwrap(),
+    ]);
+    if !o.status.success() {
+        let e = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(e.contains("--noise-px 100"), "{e}");
+    }
+}

@@ -68,3 +68,66 @@ fn a_cut_off_or_missing_pattern_is_reported() {
         "{err}"
     );
 }
+
+/// The same microscope views rolled in the board's plane about its centre, in 5-degree steps
+/// through 90 degrees: every roll whose corners all lie inside the image is detected, with the
+/// right ordering (the reliability issue: 1-3 of 18 views were lost at 15-40 degrees, when a
+/// board edge came within a few degrees of the image diagonal).
+#[test]
+fn rolled_boards_are_found_at_every_angle() {
+    let syn = SyntheticRig::paper(3, 7);
+    let rig = &syn.truth;
+    let opts = RenderOptions {
+        supersample: 1,
+        ..Default::default()
+    };
+    let mut tried = 0;
+    for id in [SensorId::Mic1, SensorId::Mic2] {
+        let grid = rig.grid(id);
+        let sensor = rig.sensor(id);
+        let c = DVec3::new(
+            0.5 * (grid.cols as f64 - 1.0) * grid.pitch,
+            0.5 * (grid.rows as f64 - 1.0) * grid.pitch,
+            0.0,
+        );
+        for view in 0..2 {
+            for step in 0..=18 {
+                let roll = DAffine3::from_translation(c)
+                    * DAffine3::from_rotation_z((5.0 * step as f64).to_radians())
+                    * DAffine3::from_translation(-c);
+                let t = rig.sensor_t_grid(id, &syn.views[view]) * roll;
+                let truth: Vec<_> = (0..grid.len())
+                    .map(|k| sensor.project_from(&t, grid.point(k)).unwrap())
+                    .collect();
+                let margin = 12.0;
+                let inside = truth.iter().all(|p| {
+                    p.x > margin
+                        && p.y > margin
+                        && p.x < sensor.width as f64 - margin
+                        && p.y < sensor.height as f64 - margin
+                });
+                if !inside {
+                    continue;
+                }
+                tried += 1;
+                let img = render_view(sensor, &t, grid, &opts);
+                let found = detect_chessboard(&img, grid)
+                    .unwrap_or_else(|e| panic!("{id:?} view {view} rolled {} deg: {e}", 5 * step));
+                let worst = found
+                    .iter()
+                    .zip(&truth)
+                    .map(|(a, b)| (*a - *b).length())
+                    .fold(0.0, f64::max);
+                // A wrong ordering is off by a whole square (tens of px); sub-pixel accuracy is
+                // the test above's (without supersampling the rendering's aliasing adds up to 0.6 px here).
+                assert!(
+                    worst < 1.0,
+                    "{id:?} view {view} rolled {} deg: corner off by {worst} px",
+                    5 * step
+                );
+            }
+        }
+    }
+    println!("rolled views detected: {tried} of {tried}");
+    assert!(tried >= 40, "only {tried} rolled views fit the image");
+}

@@ -114,9 +114,32 @@ fn detect_folder(
                 notes.push(format!("{}: no such image; view skipped", path.display()));
                 None
             } else {
-                let img = image::open(&path)
-                    .with_context(|| format!("cannot read image {}", path.display()))?
-                    .to_luma8();
+                let img = match image::open(&path) {
+                    Ok(img) => img.to_luma8(),
+                    Err(e) => {
+                        // A broken file is one lost view, like a view without the pattern.
+                        notes.push(format!(
+                            "{}: cannot be read as an image ({e}); view skipped",
+                            path.display()
+                        ));
+                        obs.of_mut(id).push(None);
+                        continue;
+                    }
+                };
+                let sensor = rig.sensor(id);
+                if (img.width(), img.height()) != (sensor.width, sensor.height) {
+                    // A rescaled or cropped image would calibrate "fine" with wrong intrinsics.
+                    bail!(
+                        "{}: the image is {} x {} px, but rig.toml declares {} x {} px for {} \
+                         ([sensors]); give the original, uncropped images or fix rig.toml",
+                        path.display(),
+                        img.width(),
+                        img.height(),
+                        sensor.width,
+                        sensor.height,
+                        id.name()
+                    );
+                }
                 match detect_chessboard(&img, rig.grid(id)) {
                     Ok(p) => Some(p),
                     Err(e) => {
@@ -149,7 +172,20 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
             let dir = args.images.as_ref().expect("checked");
             let rp = dir.join("rig.toml");
             let text = std::fs::read_to_string(&rp).with_context(|| format!("cannot read {}", rp.display()))?;
-            let rig = parse_rig(&text, &rp.display().to_string())?;
+            let rig = parse_rig(&text, &rp.display().to_string())
+                .with_context(|| format!("in {}", rp.display()))?;
+            for (id, key) in [(SensorId::Camera, "pattern.big"), (SensorId::Mic1, "pattern.small")] {
+                let g = rig.grid(id);
+                if (g.cols + g.rows) % 2 == 0 {
+                    bail!(
+                        "{}: {key} has cols = {} and rows = {} (corners); detection needs cols + rows \
+                         odd, so that a half turn of the board is not ambiguous",
+                        rp.display(),
+                        g.cols,
+                        g.rows
+                    );
+                }
+            }
             let mut views = 0;
             for e in std::fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))? {
                 let name = e?.file_name().to_string_lossy().into_owned();
@@ -167,7 +203,8 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
             let rp = dir.join("rig.toml");
             let text = std::fs::read_to_string(&rp)
                 .with_context(|| format!("cannot read {}", rp.display()))?;
-            let rig = parse_rig(&text, &rp.display().to_string())?;
+            let rig = parse_rig(&text, &rp.display().to_string())
+                .with_context(|| format!("in {}", rp.display()))?;
             let op = dir.join("observations.csv");
             let text = std::fs::read_to_string(&op)
                 .with_context(|| format!("cannot read {}", op.display()))?;
@@ -228,7 +265,24 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         _ => bail!("give one of --points DIR (rig.toml + observations.csv), --images DIR (rig.toml + PNG) or --synthetic"),
     };
     let t_cal = Instant::now();
-    let cal: Calibration = calibrate(&pattern, &obs)?;
+    let cal: Calibration = match calibrate(&pattern, &obs) {
+        Ok(c) => c,
+        Err(e) => {
+            // report.md is not written for a failed run: the reasons go to the terminal.
+            for n in &detection_notes {
+                eprintln!("note: {n}");
+            }
+            let mut err = anyhow::Error::from(e);
+            if args.synthetic && args.noise_px > 5.0 {
+                err = err.context(format!(
+                    "--noise-px {} is far above what a corner detector delivers (about 0.1-1 px); \
+                     at that noise the views carry no usable geometry",
+                    args.noise_px
+                ));
+            }
+            return Err(err);
+        }
+    };
     let cal_s = t_cal.elapsed().as_secs_f64();
     let inputs = input_files(args.points.as_ref().or(args.images.as_ref()));
     let inputs: Vec<&std::path::Path> = inputs.iter().map(PathBuf::as_path).collect();

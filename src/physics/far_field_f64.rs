@@ -7,8 +7,8 @@
 //! (`tests/fixtures/mpmath_far_field.json`), about 1e-13 at 20 sizes, 1e-9 at 1e3 and of order
 //! one beyond 1e5 sizes (docs/physics.md has the table). The dipole sum has no cancellation; an
 //! N-point rule per axis errs by about `C_N (h/d)^(2N)` ([`super::far_field::gl_error_estimate`]
-//! generalised to any N here), so a few nodes per axis reach 1e-14 far out: order 7 per axis
-//! at the switch of a cube (4.8 edges), 4 at 20 sizes, 2 beyond about 1e3, 1 (one dipole)
+//! generalised to any N here), so a few nodes per axis reach 1e-14 far out: order 6 per axis
+//! at the switch of a cube (8.2 edges), 4 at 20 sizes, 2 beyond about 1e3, 1 (one dipole)
 //! beyond about 1e7 sizes.
 //!
 //! The GPU path's float32 far field (`super::far_field`) uses the same rule with a coarser
@@ -28,25 +28,41 @@ use super::sample::FieldSample;
 /// sizes against 80-digit values: K <= 3.9). Twice the fitted value, for margin.
 pub const CLOSED_FORM_ERROR_K: f64 = 8.0;
 
-/// The closed form is used while its modelled error stays below this.
-pub const CLOSED_FORM_TARGET: f64 = 2e-13;
+/// The closed form is used while its modelled error stays below this (with the fitted K the
+/// measured error at the switch is below 5e-13).
+pub const CLOSED_FORM_TARGET: f64 = 1e-12;
 
 /// Target of the dipole rule's truncation estimate (relative, per axis).
 pub const F64_TARGET: f64 = 1e-14;
 
+/// Highest Gauss-Legendre order the f64 reference uses.
+pub const F64_MAX_ORDER: usize = 12;
+
 /// The distance from a magnet's centre (m) beyond which the f64 reference uses the dipole
-/// sum: where the closed form's modelled error reaches [`CLOSED_FORM_TARGET`] (4.8 V^(1/3):
-/// 4.8 edges for a cube, 3.8 largest edges for the paper's 20 x 20 x 10 mm magnets), and at
-/// least 2 largest edges (the rule converges only outside the node cloud).
+/// sum: where the closed form's modelled error reaches [`CLOSED_FORM_TARGET`] (8.2 V^(1/3):
+/// 8.2 edges for a cube, 6.5 largest edges (13 cm) for the paper's 20 x 20 x 10 mm magnets, so
+/// that field maps of the default actuator stay on the closed form), and at least 2 largest
+/// edges (the rule converges only outside the node cloud).
 pub fn f64_switch_distance(dimension: DVec3) -> f64 {
-    let volume = dimension.x * dimension.y * dimension.z;
-    (CLOSED_FORM_TARGET / (CLOSED_FORM_ERROR_K * f64::EPSILON) * volume)
+    switch_volume(dimension)
         .cbrt()
         .max(2.0 * dimension.max_element())
 }
 
-/// Highest Gauss-Legendre order the f64 reference uses.
-pub const F64_MAX_ORDER: usize = 12;
+/// `(CLOSED_FORM_TARGET / (K eps)) V`: the cube of the closed form's reach, m^3.
+fn switch_volume(dimension: DVec3) -> f64 {
+    CLOSED_FORM_TARGET / (CLOSED_FORM_ERROR_K * f64::EPSILON)
+        * (dimension.x * dimension.y * dimension.z)
+}
+
+/// Whether local point `q` lies beyond [`f64_switch_distance`], without a square or cube root
+/// (this test runs for every magnet and point).
+fn beyond_switch(dimension: DVec3, q: DVec3) -> bool {
+    let d2 = q.length_squared();
+    let c = switch_volume(dimension);
+    let e = dimension.max_element();
+    d2 * d2 * d2 > c * c && d2 > 4.0 * e * e
+}
 
 /// Gauss-Legendre nodes and weights on [-1, 1] of order `n` (1..=[`F64_MAX_ORDER`]), from
 /// Newton's iteration on the Legendre polynomial (converged to rounding).
@@ -128,12 +144,13 @@ pub fn cuboid_field_reference_local(
     polarization: DVec3,
     q: DVec3,
 ) -> FieldSample {
-    let d = q.length();
     let closed = || cuboid_field_local(dimension, polarization, q);
-    // NaN distances (non-finite input) take the closed form, which reports them as NaN.
-    if d.is_nan() || d <= f64_switch_distance(dimension) {
+    // NaN distances (non-finite input) fail the test and take the closed form, which reports
+    // them as NaN.
+    if !beyond_switch(dimension, q) {
         return closed();
     }
+    let d = q.length();
     let h = 0.5 * dimension;
     let (Some(ox), Some(oy), Some(oz)) = (f64_order(h.x, d), f64_order(h.y, d), f64_order(h.z, d))
     else {

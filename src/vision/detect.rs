@@ -186,26 +186,19 @@ pub fn detect_chessboard(
         });
     }
     let pts: Vec<DVec2> = cands[..n].iter().map(|c| refine(&g, c.1, 4)).collect();
-    // The four outer corners: extremes along the diagonals.
-    let pick = |f: &dyn Fn(DVec2) -> f64| {
-        pts.iter()
-            .copied()
-            .max_by(|a, b| f(*a).total_cmp(&f(*b)))
-            .expect("non-empty")
-    };
-    let mut quad = [
-        pick(&|p| -p.x - p.y),
-        pick(&|p| p.x - p.y),
-        pick(&|p| p.x + p.y),
-        pick(&|p| -p.x + p.y),
-    ];
-    if cross(quad[0], quad[1], quad[2]) < 0.0 {
-        quad.swap(1, 3); // clockwise in the image (y down)
-    }
     let not_grid = DetectError::NotAGrid {
         cols: grid.cols,
         rows: grid.rows,
     };
+    // The four outer corners: the largest quadrilateral on the corners' convex hull, at any
+    // in-plane rotation of the board (extremes along the image diagonals, used before, picked
+    // an edge's corner when a board edge lay near a diagonal).
+    let Some(mut quad) = outer_corners(&pts) else {
+        return Err(not_grid);
+    };
+    if cross(quad[0], quad[1], quad[2]) < 0.0 {
+        quad.swap(1, 3); // clockwise in the image (y down)
+    }
     let (cols, rows) = (grid.cols as f64 - 1.0, grid.rows as f64 - 1.0);
     let ideal = [
         DVec2::ZERO,
@@ -232,6 +225,63 @@ pub fn detect_chessboard(
         }
     }
     best.map(|b| b.1).ok_or(not_grid)
+}
+
+/// The convex hull of `pts`, counter-clockwise (Andrew's monotone chain), without collinear
+/// points.
+fn convex_hull(pts: &[DVec2]) -> Vec<DVec2> {
+    let mut p: Vec<DVec2> = pts.to_vec();
+    p.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    p.dedup();
+    if p.len() < 3 {
+        return p;
+    }
+    let mut hull: Vec<DVec2> = Vec::with_capacity(2 * p.len());
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &DVec2>> = if pass == 0 {
+            Box::new(p.iter())
+        } else {
+            Box::new(p.iter().rev())
+        };
+        for &q in iter {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(q);
+        }
+        hull.pop(); // the last point starts the other chain
+    }
+    hull
+}
+
+/// The four hull vertices spanning the largest area: a board's outer corners (under any
+/// perspective the grid's hull is a quadrilateral; border corners between them lie on its
+/// edges, within the detection noise).
+fn outer_corners(pts: &[DVec2]) -> Option<[DVec2; 4]> {
+    let h = convex_hull(pts);
+    let n = h.len();
+    if n < 4 {
+        return None;
+    }
+    let area = |a: DVec2, b: DVec2, c: DVec2, d: DVec2| 0.5 * ((c - a).perp_dot(d - b)).abs();
+    let mut best = (0.0, [0usize; 4]);
+    for i in 0..n {
+        for j in i + 1..n {
+            for k in j + 1..n {
+                for l in k + 1..n {
+                    let a = area(h[i], h[j], h[k], h[l]);
+                    if a > best.0 {
+                        best = (a, [i, j, k, l]);
+                    }
+                }
+            }
+        }
+    }
+    let [i, j, k, l] = best.1;
+    (best.0 > 0.0).then_some([h[i], h[j], h[k], h[l]])
 }
 
 fn project(hm: &DMat3, p: DVec2) -> DVec2 {
