@@ -28,7 +28,7 @@ struct SwarmParams {
     n_robots: u32,
     n_obstacles: u32,
     n_magnets: u32,
-    flags: u32,          // bit 0 slab, 1 circle, 2 overdamped, 3 brownian, 4 has cp, 5 tiles
+    flags: u32,          // bit 0 slab, 1 circle, 2 overdamped, 3 brownian, 4 has cp, 5 tiles, 6 magnet contacts
     seed_lo: u32,
     seed_hi: u32,
     groups_x: u32,
@@ -54,6 +54,37 @@ struct Population {
 
 // Relative contact margin at posts (POST_MARGIN in src/swarm/step.rs).
 const POST_MARGIN: f32 = 4e-6;
+// Magnet contacts: margin relative to the robot's radius, and the smallest in-plane part of a
+// contact normal (MAGNET_MARGIN, MIN_IN_PLANE_NORMAL in src/swarm/step.rs).
+const MAGNET_MARGIN: f32 = 1e-4;
+const MIN_IN_PLANE_NORMAL: f32 = 0.05;
+
+// Overlap of a robot of radius r at actuator-frame p with magnet mg's box, beyond the margin:
+// x = depth (m, <= 0: none), yzw = outward unit normal in the actuator frame (magnet_overlap
+// in src/swarm/step.rs).
+fn magnet_overlap(mg: Magnet, p: vec3<f32>, r: f32) -> vec4<f32> {
+    let rot = mat3x3<f32>(mg.rot_x.xyz, mg.rot_y.xyz, mg.rot_z.xyz);
+    let l = transpose(rot) * (p - mg.center.xyz);
+    let h = mg.half.xyz * mg.rot_x.w;
+    let d = l - clamp(l, -h, h);
+    let dist = length(d);
+    if (dist > 0.0) {
+        if (dist >= r * (1.0 - MAGNET_MARGIN)) {
+            return vec4<f32>(0.0);
+        }
+        return vec4<f32>(r - dist, rot * (d / dist));
+    }
+    let depth = h - abs(l);
+    var n = vec3<f32>(0.0);
+    var k = 2u;
+    if (depth.x <= depth.y && depth.x <= depth.z) {
+        k = 0u;
+    } else if (depth.y <= depth.z) {
+        k = 1u;
+    }
+    n[k] = select(-1.0, 1.0, l[k] >= 0.0);
+    return vec4<f32>(r + depth[k], rot * n);
+}
 
 @group(0) @binding(0) var<uniform> sp: SwarmParams;
 @group(0) @binding(1) var<storage, read> magnets: array<Magnet>;
@@ -595,6 +626,39 @@ fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_ind
     if (stuck) {
         p1 = q.xy;
         v2 = vec2<f32>(0.0);
+    }
+    // Magnets the workspace cuts are obstacles (flag bit 6; collide_magnets in
+    // src/swarm/step.rs): pushed out within the plane, or back to the previous position.
+    if ((sp.flags & 64u) != 0u) {
+        var blocked = false;
+        for (var m = 0u; m < sp.n_magnets; m = m + 1u) {
+            let mg = magnets[m];
+            let at = sp.origin.xyz + sp.eu.xyz * p1.x + sp.ev.xyz * p1.y + sp.en.xyz * nq.z;
+            let o = magnet_overlap(mg, at, r);
+            if (o.x <= 0.0) {
+                continue;
+            }
+            let nn = vec2<f32>(dot(o.yzw, sp.eu.xyz), dot(o.yzw, sp.ev.xyz));
+            let len = length(nn);
+            if (len < MIN_IN_PLANE_NORMAL) {
+                blocked = true;
+                break;
+            }
+            let e = nn / len;
+            p1 = p1 + ((o.x + MAGNET_MARGIN * r) / len) * e;
+            let vn = dot(v2, e);
+            if (vn < 0.0) {
+                v2 = v2 - vn * e;
+            }
+        }
+        for (var m = 0u; m < sp.n_magnets; m = m + 1u) {
+            let at = sp.origin.xyz + sp.eu.xyz * p1.x + sp.ev.xyz * p1.y + sp.en.xyz * nq.z;
+            blocked = blocked || magnet_overlap(magnets[m], at, r).x > 0.0;
+        }
+        if (blocked) {
+            p1 = q.xy;
+            v2 = vec2<f32>(0.0);
+        }
     }
     let fq_new = vec3<f32>(p1, nq.z);
     let t_new = f32(step + 1u) * h;

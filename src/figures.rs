@@ -277,7 +277,8 @@ pub fn workspace_grid(ws: &Workspace, n: usize) -> PlaneGrid {
 
 /// Fig. 4 / Fig. 15 style: the in-plane force on a robot over the workspace (colour, log
 /// scale, µN; arrows for direction) with robot paths (white dots, red end points), the
-/// convergence point (green) and the outline (black). `paths` are (u, v) per frame.
+/// convergence point (green), the outline (black) and the magnets the plane cuts (grey).
+/// `paths` are (u, v) per frame.
 #[allow(clippy::too_many_arguments)]
 pub fn swarm_figure(
     evaluator: &mut Evaluator,
@@ -293,9 +294,14 @@ pub fn swarm_figure(
     let pts = g.points();
     let samples = evaluator.eval(&pts)?;
     let n = ws.plane.normal();
+    // Cells inside a magnet the plane cuts are drawn grey (NaN), as in the field maps.
     let values: Vec<f64> = samples
         .iter()
-        .map(|s| {
+        .zip(&pts)
+        .map(|(s, p)| {
+            if actuator.contains(*p) {
+                return f64::NAN;
+            }
             let f = force(&model, volume, s);
             (f - n * f.dot(n)).length()
         })

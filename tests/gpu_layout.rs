@@ -182,3 +182,29 @@ fn tile_constants_match_the_cpu_twin() {
         }
     }
 }
+
+/// The contact constants the swarm kernel shares with the f64 step (POST_MARGIN,
+/// MAGNET_MARGIN, MIN_IN_PLANE_NORMAL): a change on one side only would make the twins differ.
+#[test]
+fn contact_constants_match_the_cpu_twin() {
+    use magswarm::swarm::step::{MAGNET_MARGIN, MIN_IN_PLANE_NORMAL, POST_MARGIN};
+    let src = magswarm::gpu::shaders::SWARM_WGSL;
+    for (name, want) in [
+        ("POST_MARGIN", POST_MARGIN),
+        ("MAGNET_MARGIN", MAGNET_MARGIN),
+        ("MIN_IN_PLANE_NORMAL", MIN_IN_PLANE_NORMAL),
+    ] {
+        let line = src
+            .lines()
+            .find(|l| l.starts_with(&format!("const {name}: f32 = ")))
+            .unwrap_or_else(|| panic!("shaders/swarm.wgsl has no `const {name}: f32`"));
+        let got: f64 = line
+            .trim_end_matches(';')
+            .rsplit(' ')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert_eq!(got, want, "{name}");
+    }
+}

@@ -613,3 +613,93 @@ duration = 0.1
         }
     }
 }
+
+/// A workspace that cuts the default actuator's magnets (origin 4 mm above their centres):
+/// robots pulled towards the magnets stop at their boxes, on both engines (before, 34 of 50
+/// robots ended inside magnets at metres per second). Slack: float32 positions near 1e-2 m
+/// round by about 1e-9 m, and the rotation into a magnet's frame adds a few times that.
+#[test]
+fn robots_cannot_enter_a_magnet() {
+    use magswarm::swarm::step::MAGNET_MARGIN;
+    let gpu = device("robots_cannot_enter_a_magnet");
+    let base = Scene::default_scene();
+    let r = 250e-6;
+    let mut starts = Vec::new();
+    for i in 0..12 {
+        for j in 0..6 {
+            let p = DVec3::new(-0.0143 + 0.0026 * i as f64, 0.0, 0.0045 + 0.0017 * j as f64);
+            if base
+                .actuator
+                .magnets
+                .iter()
+                .all(|m| m.distance(p) > 2.0 * r)
+            {
+                starts.push(p);
+            }
+        }
+    }
+    let positions: Vec<String> = starts
+        .iter()
+        .map(|p| format!("[{:?}, 0.0, {:?}]", p.x, p.z))
+        .collect();
+    let text = include_str!("../scenes/paper_actuator.toml")
+        .replace("origin = [0.0, 0.0, 0.059]", "origin = [0.0, 0.0, 0.004]")
+        .replace("count = 200\n", "")
+        .replace(
+            "random = { u = [-0.0145, 0.0145], v = [-0.0095, 0.0095] }",
+            &format!("positions = [{}]", positions.join(", ")),
+        );
+    let scene = Scene::from_toml_str(&text, "cut").unwrap_or_else(|e| panic!("{e}"));
+    let spec = scene.swarm.clone().unwrap();
+    let ws = spec.workspace.clone();
+    assert!(!ws.magnets_cut(&scene.actuator, r).is_empty());
+    let setup = SwarmSetup::new(&spec, None);
+    for (name, mut engine) in engines(&gpu, &scene, &setup) {
+        let slack = if name == "cpu" { 1e-12 } else { 2e-8 };
+        let mut worst = f64::INFINITY;
+        let mut check = |step: u64, states: &[RobotState]| -> std::io::Result<()> {
+            for (i, s) in states.iter().enumerate() {
+                let p = ws.from_plane(s.q);
+                for (k, m) in scene.actuator.magnets.iter().enumerate() {
+                    let d = m.distance(p);
+                    worst = worst.min(d - r);
+                    assert!(
+                        d >= r * (1.0 - 2.0 * MAGNET_MARGIN) - slack,
+                        "{name}: robot {i} inside magnet {k} (distance {d:e} m) at step {step}"
+                    );
+                }
+            }
+            Ok(())
+        };
+        let steps = 300;
+        let last = simulate(
+            &mut engine,
+            &scene.actuator,
+            &setup,
+            steps,
+            1,
+            Some(&mut check),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let touching = last
+            .iter()
+            .filter(|s| {
+                let p = ws.from_plane(s.q);
+                scene
+                    .actuator
+                    .magnets
+                    .iter()
+                    .any(|m| m.distance(p) < 1.05 * r)
+            })
+            .count();
+        eprintln!(
+            "{name}: {touching} of {} robots at a magnet after 0.3 s; closest approach {worst:.3e} m",
+            last.len()
+        );
+        assert!(
+            touching >= 5,
+            "{name}: only {touching} robots reached a magnet"
+        );
+    }
+}

@@ -262,6 +262,8 @@ pub struct SwarmRun {
     /// The workspace tiling when the field is interpolated, and the workspace.
     tiles: Option<FieldTiles>,
     workspace: Workspace,
+    /// The largest robot's radius (for the magnet contacts' check in `set_actuator`).
+    max_radius: f64,
     params: SwarmParams,
     params_buf: wgpu::Buffer,
     mag_uniform: wgpu::Buffer,
@@ -377,7 +379,8 @@ impl SwarmRun {
             | ((setup.ctx.dynamics == Dynamics::Overdamped) as u32) << 2
             | (setup.ctx.brownian as u32) << 3
             | (setup.ctx.cp.is_some() as u32) << 4
-            | (tiles.is_some() as u32) << 5;
+            | (tiles.is_some() as u32) << 5
+            | (!setup.obstacle_magnets(actuator).is_empty() as u32) << 6;
         let robot_dims = dispatch_dims(n_groups as u32);
         let plan_dims = dispatch_dims(total_groups.div_ceil(GROUP) as u32);
         let cp = setup.ctx.cp.unwrap_or(DVec3::ZERO);
@@ -614,6 +617,7 @@ impl SwarmRun {
             steps_done: 0,
             tiles,
             workspace: ws.clone(),
+            max_radius: setup.pops.iter().map(|p| p.radius).fold(0.0, f64::max),
             params,
             params_buf,
             mag_uniform,
@@ -690,6 +694,17 @@ impl SwarmRun {
         let (mu, ms) = magnet_bytes(actuator);
         ctx.queue.write_buffer(&self.mag_uniform, 0, &mu);
         ctx.queue.write_buffer(&self.mag_storage, 0, &ms);
+        // Magnet contacts while the workspace cuts a magnet (bit 6).
+        let cuts = !self
+            .workspace
+            .magnets_cut(actuator, self.max_radius)
+            .is_empty();
+        let flags = (self.params.flags & !64) | (cuts as u32) << 6;
+        if flags != self.params.flags {
+            self.params.flags = flags;
+            ctx.queue
+                .write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.params));
+        }
         // Interpolate only while the tiling's error bound holds for the new poses.
         if let Some(t) = &self.tiles {
             let interp = t.holds(actuator, &self.workspace);

@@ -9,7 +9,7 @@ use super::field_tiles::FieldTiles;
 use super::model::{Population, SwarmSpec, Workspace};
 use super::step::{step_robot, PopConstants, RobotState, StepContext};
 use crate::analysis::convergence::{find_convergence_points, ConvergencePoint};
-use crate::physics::{Actuator, FieldSample};
+use crate::physics::{Actuator, CuboidMagnet, FieldSample};
 
 /// Everything both engines need: the step context, per-population constants, each robot's
 /// population and its initial state.
@@ -23,6 +23,20 @@ pub struct SwarmSetup {
     pub pop_of: Vec<u32>,
     /// Initial states (at rest).
     pub initial: Vec<RobotState>,
+}
+
+impl SwarmSetup {
+    /// The magnets of `actuator` the workspace cuts (for the largest robot): the magnets a
+    /// robot can touch, which the step treats as obstacles.
+    pub fn obstacle_magnets(&self, actuator: &Actuator) -> Vec<CuboidMagnet> {
+        let r = self.pops.iter().map(|p| p.radius).fold(0.0, f64::max);
+        self.ctx
+            .workspace
+            .magnets_cut(actuator, r)
+            .into_iter()
+            .map(|i| actuator.magnets[i])
+            .collect()
+    }
 }
 
 /// The convergence point of the workspace: the local maximum of |B| within the workspace
@@ -125,6 +139,8 @@ impl CpuSwarm {
 
     /// Advances every robot by `steps` steps.
     pub fn advance(&mut self, actuator: &Actuator, setup: &SwarmSetup, steps: u64) {
+        // Magnets the workspace cuts are obstacles (usually none).
+        let cut = setup.obstacle_magnets(actuator);
         for _ in 0..steps {
             let step = self.steps_done as u32;
             let ws = &setup.ctx.workspace;
@@ -145,6 +161,7 @@ impl CpuSwarm {
                         &setup.ctx,
                         &setup.pops[pop as usize],
                         &field,
+                        &cut,
                         s,
                         i as u32,
                         step,

@@ -25,7 +25,7 @@ use super::model::{
     Simulation, Workspace, BOLTZMANN,
 };
 use super::noise::normal_pair;
-use crate::physics::{force, FieldSample, MagnetizationModel};
+use crate::physics::{force, CuboidMagnet, FieldSample, MagnetizationModel};
 
 /// One robot's state, in plane coordinates.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -261,12 +261,97 @@ pub fn clamp_boundary(
     (p, vel)
 }
 
+/// Relative margin (of the robot's radius) of the magnet contacts: a centre counts as
+/// overlapping only inside `(1 - margin) r` of the box and is pushed out to `(1 + margin) r`,
+/// so that float32 rounding of positions in the actuator frame (a few nm at a few cm) neither
+/// re-triggers the contact nor reverts a valid push. 25 nm for the paper's 250 um robot. Same
+/// value in shaders/swarm.wgsl.
+pub const MAGNET_MARGIN: f64 = 1e-4;
+
+/// Whether a robot of radius `r` centred at actuator-frame `p` overlaps magnet `m`'s box
+/// (beyond [`MAGNET_MARGIN`]), with the overlap's depth (m) and outward unit normal (actuator
+/// frame) at the box's nearest point. A centre inside the box takes the face it is nearest to.
+pub fn magnet_overlap(m: &CuboidMagnet, p: DVec3, r: f64) -> Option<(f64, DVec3)> {
+    let l = m.to_local(p);
+    let h = 0.5 * m.dimension;
+    let closest = l.clamp(-h, h);
+    let d = l - closest;
+    let dist = d.length();
+    if dist > 0.0 {
+        if dist >= r * (1.0 - MAGNET_MARGIN) {
+            return None;
+        }
+        return Some((r - dist, m.orientation * (d / dist)));
+    }
+    // Inside: the face of least penetration.
+    let depth = h - l.abs();
+    let k = if depth.x <= depth.y && depth.x <= depth.z {
+        0
+    } else if depth.y <= depth.z {
+        1
+    } else {
+        2
+    };
+    let mut n = DVec3::ZERO;
+    n[k] = if l[k] >= 0.0 { 1.0 } else { -1.0 };
+    Some((r + depth[k], m.orientation * n))
+}
+
+/// Resolves a robot's end-of-step position (u, v at plane offset `w`) against the magnets
+/// the workspace cuts: a robot cannot enter a magnet. An overlapping robot is pushed out
+/// within the workspace plane along the in-plane part of the box's normal, losing its inward
+/// velocity (inelastic, like the walls and posts); where the normal is nearly across the plane
+/// (a face parallel to the workspace) or one push leaves it overlapping (a corner between two
+/// magnets), it stays where it was, at rest. Same logic in shaders/swarm.wgsl (`step_main`).
+pub fn collide_magnets(
+    ws: &Workspace,
+    magnets: &[CuboidMagnet],
+    prev: [f64; 2],
+    mut p: [f64; 2],
+    mut vel: [f64; 2],
+    w: f64,
+    r: f64,
+) -> ([f64; 2], [f64; 2]) {
+    let at = |p: [f64; 2]| ws.from_plane(DVec3::new(p[0], p[1], w));
+    for m in magnets {
+        let Some((depth, n)) = magnet_overlap(m, at(p), r) else {
+            continue;
+        };
+        let nn = [n.dot(ws.plane.u), n.dot(ws.plane.v)];
+        let len = (nn[0] * nn[0] + nn[1] * nn[1]).sqrt();
+        if len < MIN_IN_PLANE_NORMAL {
+            return (prev, [0.0, 0.0]);
+        }
+        let e = [nn[0] / len, nn[1] / len];
+        // Moving s along e changes the distance along n by s len.
+        let push = (depth + MAGNET_MARGIN * r) / len;
+        p = [p[0] + push * e[0], p[1] + push * e[1]];
+        let vn = vel[0] * e[0] + vel[1] * e[1];
+        if vn < 0.0 {
+            vel = [vel[0] - vn * e[0], vel[1] - vn * e[1]];
+        }
+    }
+    if magnets
+        .iter()
+        .any(|m| magnet_overlap(m, at(p), r).is_some())
+    {
+        return (prev, [0.0, 0.0]);
+    }
+    (p, vel)
+}
+
+/// Below this in-plane length of a magnet's contact normal a robot cannot be pushed out
+/// within the plane (the face is nearly parallel to it). Same value in shaders/swarm.wgsl.
+pub const MIN_IN_PLANE_NORMAL: f64 = 0.05;
+
 /// Advances `s` (robot `robot`) by one step `step` (0-based) in the field `field` at its
-/// position; the time after the step is `(step + 1) dt`.
+/// position; the time after the step is `(step + 1) dt`. `magnets` are the magnets the
+/// workspace cuts ([`Workspace::magnets_cut`]): obstacles.
 pub fn step_robot(
     ctx: &StepContext,
     pc: &PopConstants,
     field: &FieldSample,
+    magnets: &[CuboidMagnet],
     s: &mut RobotState,
     robot: u32,
     step: u32,
@@ -342,6 +427,9 @@ pub fn step_robot(
     if inside_any_post(p2, &ws.obstacles, pc.radius) {
         p2 = [s.q.x, s.q.y];
         v2 = [0.0, 0.0];
+    }
+    if !magnets.is_empty() {
+        (p2, v2) = collide_magnets(ws, magnets, [s.q.x, s.q.y], p2, v2, q.z, pc.radius);
     }
     s.q = DVec3::new(p2[0], p2[1], q.z);
     s.vel = DVec3::new(v2[0], v2[1], vel.z);
