@@ -1,11 +1,11 @@
-//! The f64 reference's far field: beyond [`F64_SWITCH_SIZES`] a cuboid's field is the sum of
+//! The f64 reference's far field: beyond [`f64_switch_distance`] a cuboid's field is the sum of
 //! point dipoles on a Gauss-Legendre tensor grid, with orders chosen so that the rule's
 //! truncation stays below [`F64_TARGET`].
 //!
 //! Why: the closed form's corner terms cancel, so in f64 its relative error grows like
-//! eps (distance / size)^3: measured against an 80-digit evaluation
-//! (`tests/fixtures/mpmath_far_field.json`), about 1e-13 at 20 sizes, 1e-9 at 1e3 and of order
-//! one beyond 1e5 sizes (docs/physics.md has the table). The dipole sum has no cancellation; an
+//! eps d^3 / V: measured against an 80-digit evaluation (`tests/fixtures/mpmath_far_field.json`),
+//! up to 3e-11 at 5-20 sizes, 1.5e-9 at 20-100, 8e-6 at 100-1000 and of order one beyond 1e4
+//! sizes (docs/physics.md has the table). The dipole sum has no cancellation; an
 //! N-point rule per axis errs by about `C_N (h/d)^(2N)` ([`super::far_field::gl_error_estimate`]
 //! generalised to any N here), so a few nodes per axis reach 1e-14 far out: order 6 per axis
 //! at the switch of a cube (8.2 edges), 4 at 20 sizes, 2 beyond about 1e3, 1 (one dipole)
