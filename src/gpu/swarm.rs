@@ -617,7 +617,7 @@ impl SwarmRun {
             steps_done: 0,
             tiles,
             workspace: ws.clone(),
-            max_radius: setup.pops.iter().map(|p| p.radius).fold(0.0, f64::max),
+            max_radius: setup.max_radius(),
             params,
             params_buf,
             mag_uniform,

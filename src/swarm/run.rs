@@ -26,13 +26,17 @@ pub struct SwarmSetup {
 }
 
 impl SwarmSetup {
+    /// The largest robot's radius, m.
+    pub fn max_radius(&self) -> f64 {
+        self.pops.iter().map(|p| p.radius).fold(0.0, f64::max)
+    }
+
     /// The magnets of `actuator` the workspace cuts (for the largest robot): the magnets a
     /// robot can touch, which the step treats as obstacles.
     pub fn obstacle_magnets(&self, actuator: &Actuator) -> Vec<CuboidMagnet> {
-        let r = self.pops.iter().map(|p| p.radius).fold(0.0, f64::max);
         self.ctx
             .workspace
-            .magnets_cut(actuator, r)
+            .magnets_cut(actuator, self.max_radius())
             .into_iter()
             .map(|i| actuator.magnets[i])
             .collect()
