@@ -1,5 +1,5 @@
 // Derived quantities from B and the Jacobian (the field kernel's output): |B|,
-// grad |B| = J^T B / |B| and the force on a robot, F = Vm J^T M (eq. 18; DESIGN.md section 4).
+// grad |B| = J^T B / |B| and the force on a robot, F = Vm J^T M (eq. 18; docs/swarm.md).
 // CPU twin: FieldSample::grad_magnitude and physics::force (src/physics/). Driver:
 // src/gpu/derive.rs.
 

@@ -3,7 +3,7 @@
 // src/gpu/field.rs.
 //
 // The mode (near, far, mixed) is a pipeline-overridable constant, so each pipeline carries only
-// its own work and no lane pays for a branch it does not take (GPU_NOTES.md: a run-time mode
+// its own work and no lane pays for a branch it does not take (docs/gpu.md: a run-time mode
 // switch cost 1.45x). The driver sorts the workgroups of every magnet into the three modes and
 // issues one dispatch per magnet and mode; within a dispatch no two items share a point, and
 // successive dispatches see each other's sums.

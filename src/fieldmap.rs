@@ -7,6 +7,7 @@ use crate::gpu::derive::{derive_gpu, DerivePipeline, GpuDerivedValue};
 use crate::gpu::field::{to_sample, FieldPipeline, FieldRun};
 use crate::gpu::{GpuContext, GpuError};
 use crate::grid::PlaneGrid;
+use crate::output::checkpoint::Checkpoint;
 use crate::output::exr_map::RowSource;
 use crate::physics::{force, Actuator, FieldSample, MagnetizationModel};
 
@@ -19,7 +20,7 @@ pub enum Quantity {
     Jacobian,
     /// grad |B| (T/m).
     Grad,
-    /// Force on the robot (N), DESIGN.md section 4.
+    /// Force on the robot (N), docs/swarm.md.
     Force,
 }
 
@@ -213,6 +214,7 @@ pub struct PlaneRows<'a> {
     display: (usize, usize),
     progress: Option<Box<dyn FnMut(usize) + 'a>>,
     done_rows: usize,
+    checkpoint: Option<&'a mut Checkpoint>,
 }
 
 impl<'a> PlaneRows<'a> {
@@ -239,7 +241,21 @@ impl<'a> PlaneRows<'a> {
             display,
             progress: None,
             done_rows: 0,
+            checkpoint: None,
         }
+    }
+
+    /// Reads finished chunks from `checkpoint` and stores every chunk evaluated into it, so an
+    /// interrupted map resumes (`field --resume`, [`crate::output::checkpoint`]).
+    pub fn with_checkpoint(mut self, checkpoint: &'a mut Checkpoint) -> Self {
+        self.checkpoint = Some(checkpoint);
+        self
+    }
+
+    /// The rows of one chunk: `rows_per_chunk` rows, the evaluation's unit (and the unit a
+    /// resumed map reuses).
+    pub fn rows_per_chunk(&self) -> usize {
+        self.rows_per_chunk
     }
 
     /// Called with the number of rows done so far (over all retargets) after each chunk.
@@ -247,19 +263,41 @@ impl<'a> PlaneRows<'a> {
         self.progress = Some(Box::new(f));
     }
 
-    fn fill(&mut self, j_hi: usize) -> Result<(), GpuError> {
+    fn fill(&mut self, layer: usize, j_hi: usize) -> std::io::Result<()> {
         let j_lo = (j_hi + 1).saturating_sub(self.rows_per_chunk);
         let nu = self.grid.nu;
-        let points: Vec<DVec3> = (j_lo..=j_hi)
-            .flat_map(|j| (0..nu).map(move |i| (i, j)))
-            .map(|(i, j)| self.grid.point(i, j))
-            .collect();
-        let (samples, derived) = self.evaluator.eval_with_derived(&points, &self.robot)?;
-        self.data.clear();
-        for (k, s) in samples.iter().enumerate() {
-            let d = derived.as_ref().map(|d| &d[k]);
-            push_channels(s, d, &self.quantities, &self.robot, &mut self.data);
-        }
+        let n_points = (j_hi + 1 - j_lo) * nu;
+        let stored = self
+            .checkpoint
+            .as_mut()
+            .and_then(|c| c.load(layer, j_lo, j_hi, n_points * self.channels, n_points));
+        let mags = match stored {
+            Some((values, mags)) => {
+                self.data = values;
+                mags
+            }
+            None => {
+                let points: Vec<DVec3> = (j_lo..=j_hi)
+                    .flat_map(|j| (0..nu).map(move |i| (i, j)))
+                    .map(|(i, j)| self.grid.point(i, j))
+                    .collect();
+                let (samples, derived) = self
+                    .evaluator
+                    .eval_with_derived(&points, &self.robot)
+                    .map_err(|e| std::io::Error::other(e.to_string()))?;
+                self.data.clear();
+                for (k, s) in samples.iter().enumerate() {
+                    let d = derived.as_ref().map(|d| &d[k]);
+                    push_channels(s, d, &self.quantities, &self.robot, &mut self.data);
+                }
+                let mags: Vec<f32> = samples.iter().map(|s| s.magnitude() as f32).collect();
+                if let Some(c) = self.checkpoint.as_mut() {
+                    c.store(layer, j_lo, j_hi, &self.data, &mags)
+                        .map_err(|e| std::io::Error::other(format!("{e:#}")))?;
+                }
+                mags
+            }
+        };
         let (du, dv) = self.display;
         for jj in 0..dv {
             let gj = display_index(jj, dv, self.grid.nv);
@@ -268,7 +306,7 @@ impl<'a> PlaneRows<'a> {
             }
             for ii in 0..du {
                 let gi = display_index(ii, du, nu);
-                self.magnitude[jj * du + ii] = samples[(gj - j_lo) * nu + gi].magnitude() as f32;
+                self.magnitude[jj * du + ii] = mags[(gj - j_lo) * nu + gi];
             }
         }
         self.cached = (j_lo, j_hi + 1);
@@ -296,11 +334,10 @@ impl PlaneRows<'_> {
 }
 
 impl RowSource for PlaneRows<'_> {
-    fn row(&mut self, _layer: usize, y: usize) -> std::io::Result<&[f32]> {
+    fn row(&mut self, layer: usize, y: usize) -> std::io::Result<&[f32]> {
         let j = self.grid.nv - 1 - y;
         if j < self.cached.0 || j >= self.cached.1 {
-            self.fill(j)
-                .map_err(|e| std::io::Error::other(e.to_string()))?;
+            self.fill(layer, j)?;
         }
         let w = self.grid.nu * self.channels;
         let at = (j - self.cached.0) * w;

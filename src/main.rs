@@ -49,6 +49,9 @@ fn remove_partial_outputs_on_interrupt() {
             eprintln!(
                 "\ninterrupted ({name}): removed {removed} partial output(s); nothing was written"
             );
+            if let Some(note) = magswarm::output::cleanup::interrupt_note() {
+                eprintln!("note: {note}");
+            }
             std::process::exit(128 + sig);
         }
     });

@@ -1,4 +1,4 @@
-//! The default actuator against DESIGN.md section 7 (numbers from magpylib 6.3): a local
+//! The default actuator against docs/conventions.md (numbers from magpylib 6.3): a local
 //! maximum of |B| in the plane y = 0 at x = 0, z = 0.05902 m with |B| = 0.3238 mT, and
 //! positive curvature across the plane (a saddle in 3D, section 3).
 

@@ -1,4 +1,4 @@
-//! The force laws of DESIGN.md section 4 against finite differences of the energy-like
+//! The force laws of docs/swarm.md against finite differences of the energy-like
 //! scalars they are gradients of (independent of the Jacobian code path).
 
 mod common;

@@ -1,4 +1,4 @@
-//! The convergence point: a local maximum of |B| *within* a plane (DESIGN.md section 3).
+//! The convergence point: a local maximum of |B| *within* a plane (docs/conventions.md).
 //!
 //! |B| has no strict local maximum in free 3D space (|B|^2 is subharmonic), so the search is
 //! always restricted to a plane; the curvature across the plane is reported and is expected to

@@ -14,6 +14,7 @@ use magswarm::fieldmap::{display_index, BoxRows, Evaluator, PlaneRows, Quantity,
 use magswarm::gpu::derive::DerivePipeline;
 use magswarm::gpu::field::{default_chunk, FieldPipeline};
 use magswarm::grid::PlaneGrid;
+use magswarm::output::checkpoint::Checkpoint;
 use magswarm::output::exr_map::{write_exr, ExrLayer};
 use magswarm::output::heatmap::{render, Arrow, HeatMap, Scale};
 use magswarm::output::write_atomic;
@@ -86,6 +87,15 @@ pub struct FieldArgs {
     /// free disk space.
     #[arg(long)]
     pub no_disk_check: bool,
+    /// Keep every finished chunk in OUT/.magswarm-resume-field/ so that an interrupted or
+    /// killed run, rerun with the same arguments and --resume, continues where it stopped
+    /// (and writes the same bytes). Needs disk for the raw float32 chunks; docs/output.md.
+    #[arg(long)]
+    pub resume: bool,
+    /// Points evaluated per chunk (whole rows); the unit of progress and of --resume.
+    /// Default: what the device's buffer limits allow (GPU), 262144 (CPU).
+    #[arg(long)]
+    pub chunk_points: Option<usize>,
 }
 
 fn vec3_arg(name: &str, v: &Option<Vec<f64>>) -> anyhow::Result<Option<DVec3>> {
@@ -229,7 +239,9 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         // Upper bound: every channel as uncompressed float32 (ZIP usually halves it).
         let channels: usize = quantities.iter().map(|q| q.channels().len()).sum();
         let layers = box_z.as_ref().map_or(1, Vec::len);
-        let bytes = (nu * nv * layers * channels) as u64 * 4 + (1 << 20);
+        // --resume keeps the raw chunks (channels and |B|) beside the map until it is done.
+        let kept = if args.resume { channels + 1 } else { 0 };
+        let bytes = (nu * nv * layers * (channels + kept)) as u64 * 4 + (1 << 20);
         if bytes > 1 << 30 {
             eprintln!(
                 "note: this map writes up to {} (uncompressed estimate)",
@@ -249,12 +261,25 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
     // Evaluate and stream the EXR.
     let t_eval = Instant::now();
     let (pipeline, derive);
+    if args.chunk_points == Some(0) {
+        bail!("--chunk-points must be at least 1 (it is rounded up to whole rows)");
+    }
     let (evaluator, chunk) = match &engine {
-        Engine::Cpu => (Evaluator::Cpu(&scene.actuator), 1 << 18),
+        Engine::Cpu => (
+            Evaluator::Cpu(&scene.actuator),
+            args.chunk_points.unwrap_or(1 << 18),
+        ),
         Engine::Gpu(ctx) => {
             pipeline = FieldPipeline::new(ctx)?;
             derive = DerivePipeline::new(ctx)?;
-            let chunk = (default_chunk(ctx, scene.actuator.magnets.len()) / nu).max(1) * nu;
+            let limit = default_chunk(ctx, scene.actuator.magnets.len());
+            if args.chunk_points.is_some_and(|c| c > limit) {
+                bail!(
+                    "--chunk-points {}: this device and scene allow at most {limit} points per chunk",
+                    args.chunk_points.unwrap_or(0)
+                );
+            }
+            let chunk = (args.chunk_points.unwrap_or(limit) / nu).max(1) * nu;
             let mut e = Evaluator::gpu(ctx, &pipeline, &scene.actuator, chunk.min(grid.len()))?;
             if quantities
                 .iter()
@@ -266,7 +291,12 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         }
     };
     let display = (nu.min(1024), nv.min(1024));
+    let rows_per_chunk = (chunk / nu).max(1);
+    let mut checkpoint = open_checkpoint(args, &scene, &engine, &grid, &box_z, rows_per_chunk)?;
     let mut rows = PlaneRows::new(grid, evaluator, quantities.clone(), robot, chunk, display);
+    if let Some(c) = checkpoint.as_mut() {
+        rows = rows.with_checkpoint(c);
+    }
     let terminal = std::io::stderr().is_terminal();
     let all = nv * box_z.as_ref().map_or(1, |z| z.len());
     rows.on_progress(move |done| {
@@ -332,34 +362,40 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             })
             .collect(),
     };
-    let exr_path = staged.file("field.exr");
-    let file = std::fs::File::create(&exr_path)
-        .with_context(|| format!("cannot write {}", exr_path.display()))?;
-    let writer = std::io::BufWriter::new(file);
-    let (magnitude, shown_grid, plane_desc) = match &box_z {
-        None => {
-            write_exr(writer, nu, nv, &names, &layers, &mut rows)
-                .context("writing field.exr failed")?;
-            (std::mem::take(&mut rows.magnitude), grid, plane_desc)
-        }
-        Some(z) => {
-            let mut boxed = BoxRows::new(rows, z.clone());
-            write_exr(writer, nu, nv, &names, &layers, &mut boxed)
-                .context("writing field.exr failed")?;
-            let mid = z[z.len() / 2];
-            let mut g = grid;
-            g.plane.origin.z = mid;
-            (
-                boxed.middle_magnitude(),
-                g,
-                format!("middle xy-slice, z = {:.3} cm", mid * 100.0),
-            )
+    let result = write_map(
+        &mut staged,
+        (nu, nv),
+        &names,
+        &layers,
+        rows,
+        &box_z,
+        grid,
+        plane_desc,
+    );
+    let (magnitude, shown_grid, plane_desc) = match result {
+        Ok(r) => r,
+        Err(e) => {
+            if let Some(c) = &checkpoint {
+                eprintln!(
+                    "note: {} finished chunk(s) of this map are kept in {}; rerun the same \
+                     command with --resume to continue",
+                    c.reused() + c.stored(),
+                    c.dir().display()
+                );
+            }
+            return Err(e);
         }
     };
     if terminal {
         eprintln!();
     }
     let eval_s = t_eval.elapsed().as_secs_f64();
+    let resumed = checkpoint.as_ref().map(|c| {
+        serde_json::json!({
+            "chunks_reused": c.reused(),
+            "chunks_evaluated": c.stored(),
+        })
+    });
 
     // Heat map of |B|.
     let t_png = Instant::now();
@@ -397,11 +433,24 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             "units": units,
             "robot_for_force": { "radius_m": args.robot_radius, "ms_a_per_m": args.robot_ms, "model": "saturated, aligned" },
             "files": ["field.exr", "bmag.png", "manifest.json"],
+            "resume": resumed,
             "timings_s": { "evaluate_and_write_exr": eval_s, "heat_map": png_s, "total": t_start.elapsed().as_secs_f64() },
         }),
     );
     staged.write_manifest(&manifest)?;
     let files = super::commit(staged)?;
+    magswarm::output::cleanup::set_interrupt_note(None);
+    if let Some(c) = checkpoint {
+        if c.reused() > 0 {
+            eprintln!(
+                "field: resumed: {} chunk(s) read back, {} evaluated",
+                c.reused(),
+                c.stored()
+            );
+        }
+        c.finish()
+            .context("the map was written, but its --resume folder could not be removed")?;
+    }
     eprintln!(
         "field: {} samples of {} on {} ({}) in {:.2} s -> {}",
         match &box_z {
@@ -419,6 +468,110 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             .join(", ")
     );
     Ok(())
+}
+
+/// Writes `field.exr` into the staging folder from `rows` (a plane, or a box of slices);
+/// returns |B| on the display subgrid of the plane shown in the heat map, that plane and its
+/// description.
+#[allow(clippy::too_many_arguments)]
+fn write_map(
+    staged: &mut magswarm::output::staged::StagedDir,
+    (nu, nv): (usize, usize),
+    names: &[String],
+    layers: &[ExrLayer],
+    mut rows: PlaneRows<'_>,
+    box_z: &Option<Vec<f64>>,
+    grid: PlaneGrid,
+    plane_desc: String,
+) -> anyhow::Result<(Vec<f32>, PlaneGrid, String)> {
+    let exr_path = staged.file("field.exr");
+    let mut file = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create_new(true)
+        .open(&exr_path)
+        .with_context(|| format!("cannot write {}", exr_path.display()))?;
+    Ok(match box_z {
+        None => {
+            write_exr(&mut file, nu, nv, names, layers, &mut rows)
+                .context("writing field.exr failed")?;
+            (std::mem::take(&mut rows.magnitude), grid, plane_desc)
+        }
+        Some(z) => {
+            let mut boxed = BoxRows::new(rows, z.clone());
+            write_exr(&mut file, nu, nv, names, layers, &mut boxed)
+                .context("writing field.exr failed")?;
+            let mid = z[z.len() / 2];
+            let mut g = grid;
+            g.plane.origin.z = mid;
+            (
+                boxed.middle_magnitude(),
+                g,
+                format!("middle xy-slice, z = {:.3} cm", mid * 100.0),
+            )
+        }
+    })
+}
+
+/// The `--resume` checkpoint of this map ([`magswarm::output::checkpoint`]): opened with a key
+/// of every parameter the values depend on, so that only the same map resumes. Without
+/// `--resume`, a checkpoint left in the folder is mentioned and left alone.
+fn open_checkpoint(
+    args: &FieldArgs,
+    scene: &Scene,
+    engine: &Engine,
+    grid: &PlaneGrid,
+    box_z: &Option<Vec<f64>>,
+    rows_per_chunk: usize,
+) -> anyhow::Result<Option<Checkpoint>> {
+    use magswarm::output::checkpoint::{existing, Found};
+    if !args.resume {
+        if let Some(d) = existing(&args.out) {
+            eprintln!(
+                "note: {} holds the finished chunks of an interrupted `field --resume` run; \
+                 this run does not use them (add --resume to continue that map, or delete the folder)",
+                d.display()
+            );
+        }
+        return Ok(None);
+    }
+    // Debug output of f64 is the shortest text that reads back to the same bits, so equal keys
+    // mean equal inputs.
+    let key = format!(
+        "magswarm {}\nactuator {:?}\ngrid {:?}\nbox_z {:?}\nquantities {}\nrobot {} {}\n\
+         engine {} {} {}\nrows_per_chunk {}\n",
+        env!("CARGO_PKG_VERSION"),
+        scene.actuator,
+        grid,
+        box_z,
+        args.quantities,
+        args.robot_radius,
+        args.robot_ms,
+        engine.backend_name(),
+        engine.adapter(),
+        engine.precision(),
+        rows_per_chunk,
+    );
+    let (c, found) =
+        Checkpoint::open(&args.out, &key).context("--resume: cannot use the checkpoint folder")?;
+    match found {
+        Found::Nothing => {}
+        Found::Matching(n) => eprintln!(
+            "field: resuming from {} ({n} finished chunk(s) on disk)",
+            c.dir().display()
+        ),
+        Found::Discarded(n) => eprintln!(
+            "note: --resume: {} held {n} chunk(s) of a map with other parameters (scene, grid, \
+             quantities, engine or chunk size); they were discarded and this map starts afresh",
+            c.dir().display()
+        ),
+    }
+    magswarm::output::cleanup::set_interrupt_note(Some(format!(
+        "the finished chunks of this map are kept in {}; rerun the same command with --resume \
+         to continue",
+        c.dir().display()
+    )));
+    Ok(Some(c))
 }
 
 /// The |B| heat map: log colour scale in mT, magnets masked grey, normalised in-plane

@@ -44,7 +44,7 @@ type SpecialisedPipelines = std::collections::HashMap<(usize, [u32; 3]), wgpu::C
 /// far, mixed), to Gauss-Legendre orders and to this device's items per workgroup, compiled on
 /// first use and cached. With the orders as constants the node loops have fixed trip counts
 /// and constant nodes and weights (measured 1.3-1.6x faster on lavapipe than run-time orders
-/// for the same work), and no lane pays for a branch it does not take (GPU_NOTES.md).
+/// for the same work), and no lane pays for a branch it does not take (docs/gpu.md).
 pub struct FieldPipeline {
     pub(crate) layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,

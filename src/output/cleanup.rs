@@ -79,6 +79,21 @@ pub fn remove_registered() -> usize {
     removed
 }
 
+static INTERRUPT_NOTE: Mutex<Option<String>> = Mutex::new(None);
+
+/// Sets (or clears) what an interrupt must tell the user besides the removal, e.g. where a
+/// resumable run keeps its finished work (`field --resume`).
+pub fn set_interrupt_note(note: Option<String>) {
+    if let Ok(mut n) = INTERRUPT_NOTE.lock() {
+        *n = note;
+    }
+}
+
+/// The note set by [`set_interrupt_note`].
+pub fn interrupt_note() -> Option<String> {
+    INTERRUPT_NOTE.lock().ok().and_then(|n| n.clone())
+}
+
 /// Whether process `pid` exists (Linux: `/proc/PID`). Elsewhere every process counts as
 /// alive, so nothing is removed by mistake.
 fn alive(pid: u32) -> bool {

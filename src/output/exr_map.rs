@@ -3,8 +3,12 @@
 //!
 //! Channels are named (`B.x`, `Bmag`, `J.xy`, ...); the grid's pose, extents, orientation of
 //! the lines and the units of every channel go into text attributes of the header.
+//!
+//! The exr crate keeps custom attributes in a `HashMap`, whose order changes from run to run;
+//! [`write_exr`] rewrites each header's attributes sorted by name after writing (same bytes,
+//! permuted within the header, so no offset moves), so that the same map is the same file.
 
-use std::io::{Seek, Write};
+use std::io::{Read, Seek, SeekFrom, Write};
 
 use exr::block::writer::ChunksWriter;
 use exr::block::UncompressedBlock;
@@ -29,9 +33,9 @@ pub struct ExrLayer {
 }
 
 /// Writes an EXR of one or more layers of `width x height` float32 pixels with the named
-/// channels (a plane map has one layer; a box map one per slice).
-pub fn write_exr<W: Write + Seek>(
-    out: W,
+/// channels (a plane map has one layer; a box map one per slice), attributes in a fixed order.
+pub fn write_exr<F: Read + Write + Seek>(
+    file: &mut F,
     width: usize,
     height: usize,
     channels: &[String],
@@ -70,7 +74,8 @@ pub fn write_exr<W: Write + Seek>(
     let nch = channels.len();
     let mut failure: Option<std::io::Error> = None;
     let to_io = |e: exr::error::Error| std::io::Error::other(e.to_string());
-    exr::block::write(out, headers, true, |meta, writer| {
+    let mut out = std::io::BufWriter::new(&mut *file);
+    exr::block::write(&mut out, headers, true, |meta, writer| {
         let blocks = meta.collect_ordered_blocks(|index| {
             let chans = &meta.headers[index.layer].channels;
             UncompressedBlock::from_lines(chans, index, |line| {
@@ -94,8 +99,138 @@ pub fn write_exr<W: Write + Seek>(
             .compress_all_blocks_sequential(&meta, blocks)
     })
     .map_err(to_io)?;
-    match failure {
-        Some(e) => Err(e),
-        None => Ok(()),
+    out.flush()?;
+    drop(out);
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    canonical_attribute_order(file)
+}
+
+/// Sorts the attributes of every header of the EXR in `file` by name, in place.
+fn canonical_attribute_order<F: Read + Write + Seek>(file: &mut F) -> std::io::Result<()> {
+    let mut head = Vec::new();
+    let mut want: u64 = 1 << 16;
+    loop {
+        file.seek(SeekFrom::Start(0))?;
+        head.clear();
+        Read::by_ref(file).take(want).read_to_end(&mut head)?;
+        if let Some(sorted) = sorted_headers(&head) {
+            file.seek(SeekFrom::Start(0))?;
+            file.write_all(&sorted)?;
+            file.seek(SeekFrom::End(0))?;
+            return file.flush();
+        }
+        if (head.len() as u64) < want || want >= 1 << 28 {
+            // Not a header this function understands: leave the (valid) file as it is.
+            return Ok(());
+        }
+        want *= 4;
+    }
+}
+
+/// The header part of an EXR file (`bytes` must hold all of it) with each header's attributes
+/// sorted by name; `None` if `bytes` ends before the headers do. OpenEXR layout: magic, version
+/// flags (bit 12: multi-part), then per header `name\0 type\0 size:i32 value` attributes and a
+/// 0 byte; a multi-part file ends its list of headers with one more 0 byte.
+fn sorted_headers(bytes: &[u8]) -> Option<Vec<u8>> {
+    if bytes.get(..4)? != [0x76, 0x2f, 0x31, 0x01] {
+        return None;
+    }
+    let flags = u32::from_le_bytes(bytes.get(4..8)?.try_into().ok()?);
+    let multipart = flags & 0x1000 != 0;
+    let zero_after = |from: usize| -> Option<usize> {
+        Some(from + bytes.get(from..)?.iter().position(|&b| b == 0)?)
+    };
+    let mut out = bytes[..8].to_vec();
+    let mut at = 8;
+    loop {
+        let mut attributes: Vec<(&[u8], &[u8])> = Vec::new();
+        loop {
+            let name_end = zero_after(at)?;
+            if name_end == at {
+                at += 1;
+                break;
+            }
+            let type_end = zero_after(name_end + 1)?;
+            let size = i32::from_le_bytes(bytes.get(type_end + 1..type_end + 5)?.try_into().ok()?);
+            let end = type_end + 5 + usize::try_from(size).ok()?;
+            attributes.push((&bytes[at..name_end], bytes.get(at..end)?));
+            at = end;
+        }
+        attributes.sort_by(|a, b| a.0.cmp(b.0));
+        for (_, whole) in attributes {
+            out.extend_from_slice(whole);
+        }
+        out.push(0);
+        if !multipart {
+            break;
+        }
+        if *bytes.get(at)? == 0 {
+            out.push(0);
+            break;
+        }
+    }
+    Some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Ramp(Vec<f32>);
+    impl RowSource for Ramp {
+        fn row(&mut self, layer: usize, y: usize) -> std::io::Result<&[f32]> {
+            for (x, v) in self.0.iter_mut().enumerate() {
+                *v = (layer * 1000 + y * 10 + x) as f32;
+            }
+            Ok(&self.0)
+        }
+    }
+
+    fn write(layers: usize) -> Vec<u8> {
+        let attributes: Vec<(String, String)> = (0..12)
+            .map(|k| (format!("key{k}"), format!("value {k}")))
+            .collect();
+        let layers: Vec<ExrLayer> = (0..layers)
+            .map(|k| ExrLayer {
+                name: format!("z{k}"),
+                attributes: attributes.clone(),
+            })
+            .collect();
+        let mut buf = std::io::Cursor::new(Vec::new());
+        let channels = ["B.x".to_string()];
+        write_exr(&mut buf, 4, 3, &channels, &layers, &mut Ramp(vec![0.0; 4])).unwrap();
+        buf.into_inner()
+    }
+
+    /// Each write makes new hash maps (new random orders of 12 attributes: 12! of them), so
+    /// without the sorting two files would differ in their headers.
+    #[test]
+    fn the_same_map_is_the_same_file_and_still_reads() {
+        for layers in [1, 3] {
+            let a = write(layers);
+            for _ in 0..3 {
+                assert_eq!(a, write(layers), "{layers} layer(s)");
+            }
+            let image = exr::prelude::read()
+                .no_deep_data()
+                .largest_resolution_level()
+                .all_channels()
+                .all_layers()
+                .all_attributes()
+                .from_buffered(std::io::Cursor::new(&a));
+            let image = image.unwrap_or_else(|e| panic!("{layers} layer(s): {e}"));
+            assert_eq!(image.layer_data.len(), layers);
+            let l = &image.layer_data[layers - 1];
+            assert_eq!(
+                l.attributes.other.get(&Text::from("key7")),
+                Some(&AttributeValue::Text(Text::from("value 7")))
+            );
+            let v = l.channel_data.list[0]
+                .sample_data
+                .value_by_flat_index(4 * 2 + 3);
+            assert_eq!(v.to_f32(), ((layers - 1) * 1000 + 2 * 10 + 3) as f32);
+        }
     }
 }

@@ -3,6 +3,7 @@
 pub mod atomic;
 pub mod budget;
 pub mod canvas;
+pub mod checkpoint;
 pub mod cleanup;
 pub mod exr_map;
 pub mod field_csv;

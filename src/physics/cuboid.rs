@@ -2,7 +2,7 @@
 //! frame (centre at the origin, edges along the axes), in f64.
 //!
 //! # Model
-//! The magnet is replaced by its surface charges sigma = M . n (DESIGN.md section 2; Yang 1990,
+//! The magnet is replaced by its surface charges sigma = M . n (docs/physics.md; Yang 1990,
 //! Engel-Herbert & Hesjedal 2005). With `Phi(r) = integral over the box of dV' / |r - r'|`,
 //! the H field is `H_i = 1/(4 pi) sum_j M_j d_i d_j Phi`, so with the polarization J = mu0 M
 //!

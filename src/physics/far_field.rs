@@ -2,7 +2,7 @@
 //! chooses, per magnet and group of points, between it and the closed form.
 //!
 //! Why: in float32 the closed form loses digits like eps * (distance/size)^3 to the cancellation
-//! of its corner terms (GPU_NOTES.md: 1.6e-2 relative at 5-10 sizes), while a sum of dipole
+//! of its corner terms (docs/gpu.md: about 2e-4 at 10 sizes, 0.2 at 100), while a sum of dipole
 //! fields has no such cancellation. The box's field is the volume integral of a dipole density
 //! J/mu0; an N-point Gauss-Legendre rule per axis has a relative error of about
 //! (h_k / d)^(2N) on an axis of half-size h_k at distance d from the centre (the integrand's

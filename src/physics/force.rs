@@ -1,5 +1,5 @@
 //! Magnetic force on a microrobot (eq. 18 of the paper, F = Vm (M . grad) B), for the three
-//! magnetisation models of DESIGN.md section 4. Pure functions of B, its Jacobian and the
+//! magnetisation models of docs/swarm.md. Pure functions of B, its Jacobian and the
 //! robot's parameters; the robot is small against the field's length scale (point model).
 
 use glam::DVec3;

@@ -7,7 +7,7 @@ use super::cuboid::{region, Region};
 use super::far_field_f64::cuboid_field_reference_local;
 use super::sample::FieldSample;
 
-/// A homogeneously magnetized cuboid, in magpylib's conventions (DESIGN.md section 1).
+/// A homogeneously magnetized cuboid, in magpylib's conventions (docs/conventions.md).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CuboidMagnet {
     /// Full edge lengths along the magnet's local x, y, z, m.

@@ -15,7 +15,7 @@ use crate::physics::Actuator;
 use crate::swarm::model::SwarmSpec;
 use reader::TableNode;
 
-/// The default scene: the starting four-magnet actuator of DESIGN.md section 7, embedded so
+/// The default scene: the starting four-magnet actuator of docs/conventions.md, embedded so
 /// that every command works without `--scene`.
 pub const DEFAULT_SCENE_TOML: &str = include_str!("../../scenes/paper_actuator.toml");
 

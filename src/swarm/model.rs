@@ -1,6 +1,6 @@
 //! What a swarm simulation is made of, in SI units: the fluid, the robot populations, the
 //! workspace they are confined to and the run settings (the paper's section 2.2, eq. 17-20;
-//! DESIGN.md sections 4-6). Plain data, validated by `scene::swarm` when read from a scene.
+//! docs/swarm.md). Plain data, validated by `scene::swarm` when read from a scene.
 
 use glam::DVec3;
 
@@ -40,7 +40,7 @@ pub struct Population {
     pub radius: f64,
     /// Material density, kg/m^3 (mass m_p = density * volume).
     pub density: f64,
-    /// How the robot's magnetisation responds to B (DESIGN.md section 4).
+    /// How the robot's magnetisation responds to B (docs/swarm.md).
     pub model: MagnetizationModel,
     /// Initial centres in the actuator frame, m (one per robot).
     pub starts: Vec<DVec3>,

@@ -44,7 +44,7 @@ impl SwarmSetup {
 }
 
 /// The convergence point of the workspace: the local maximum of |B| within the workspace
-/// plane and boundary (f64, DESIGN.md section 3) nearest the workspace origin.
+/// plane and boundary (f64, docs/conventions.md) nearest the workspace origin.
 pub fn workspace_convergence_point(
     actuator: &Actuator,
     ws: &Workspace,

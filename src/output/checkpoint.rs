@@ -1,0 +1,249 @@
+//! Resumable field maps: the finished chunks of a map, kept on disk so that an interrupted or
+//! killed run continues where it stopped.
+//!
+//! `magswarm field --resume` evaluates the grid chunk by chunk (a block of whole rows of one
+//! layer, see [`crate::fieldmap::PlaneRows`]) and stores every finished chunk as raw float32 in
+//! `OUT/.magswarm-resume-field/`, each file written atomically (a killed run never leaves half a
+//! chunk). The folder holds a key: every parameter the values depend on (version, magnets,
+//! grid, quantities, robot, engine and adapter, chunk size). A rerun with `--resume` and the same
+//! key reads the stored chunks instead of evaluating them, so the EXR and PNG it writes are the
+//! same bytes as an uninterrupted run's; a different key discards the folder (and says so).
+//! The folder is removed once the map is committed. Unlike the staging folder, SIGINT and SIGTERM
+//! leave it: it is what the user resumes from. See docs/output.md.
+//!
+//! Chunk file: `L{layer}-{first row}-{last row}.f32`: the magic `MSWCHK1\n`, the number of
+//! values and of magnitudes (u64 little endian each), then the channel values (row-major, as
+//! the EXR writer takes them) and |B| of every point, float32 little endian. A file of the wrong
+//! length or magic is ignored and evaluated again.
+
+use std::path::{Path, PathBuf};
+
+use super::atomic::{write_atomic, OutputError};
+
+/// The name of the checkpoint folder inside an output folder.
+pub const DIR_NAME: &str = ".magswarm-resume-field";
+
+const MAGIC: &[u8; 8] = b"MSWCHK1\n";
+const KEY_FILE: &str = "key.txt";
+const OWNER_FILE: &str = "owner.pid";
+
+/// What [`Checkpoint::open`] found.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Found {
+    /// No checkpoint folder: a fresh one was made.
+    Nothing,
+    /// A checkpoint of these parameters with this many chunk files.
+    Matching(usize),
+    /// A checkpoint of other parameters: its chunks (this many) were discarded.
+    Discarded(usize),
+}
+
+/// The finished chunks of one field map.
+#[derive(Debug)]
+pub struct Checkpoint {
+    dir: PathBuf,
+    reused: usize,
+    stored: usize,
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
+    move |source| OutputError::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+fn chunk_files(dir: &Path) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    entries
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "f32"))
+        .collect()
+}
+
+/// Whether process `pid` runs (Linux `/proc`; elsewhere assumed, so nothing is taken over).
+fn alive(pid: u32) -> bool {
+    if !Path::new("/proc/self").exists() {
+        return true;
+    }
+    Path::new(&format!("/proc/{pid}")).exists()
+}
+
+/// The checkpoint folder of the output folder `out`, if one exists.
+pub fn existing(out: &Path) -> Option<PathBuf> {
+    let d = out.join(DIR_NAME);
+    d.is_dir().then_some(d)
+}
+
+impl Checkpoint {
+    /// Opens (or creates) the checkpoint of `out` for the parameters `key`. A checkpoint of
+    /// another key is emptied; one held by another running process is an error.
+    pub fn open(out: &Path, key: &str) -> Result<(Self, Found), OutputError> {
+        let dir = out.join(DIR_NAME);
+        let key_path = dir.join(KEY_FILE);
+        let owner = dir.join(OWNER_FILE);
+        if let Ok(text) = std::fs::read_to_string(&owner) {
+            if let Ok(pid) = text.trim().parse::<u32>() {
+                if pid != std::process::id() && alive(pid) {
+                    return Err(OutputError::Io {
+                        path: dir.display().to_string(),
+                        source: std::io::Error::other(format!(
+                            "another magswarm (process {pid}) is writing this field map; \
+                             wait for it or choose another --out"
+                        )),
+                    });
+                }
+            }
+        }
+        let found = if dir.is_dir() {
+            let chunks = chunk_files(&dir);
+            match std::fs::read_to_string(&key_path) {
+                Ok(k) if k == key => Found::Matching(chunks.len()),
+                _ => {
+                    for c in &chunks {
+                        std::fs::remove_file(c).map_err(io_err(c))?;
+                    }
+                    Found::Discarded(chunks.len())
+                }
+            }
+        } else {
+            Found::Nothing
+        };
+        std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
+        write_atomic(&owner, |w| write!(w, "{}", std::process::id()))?;
+        write_atomic(&key_path, |w| w.write_all(key.as_bytes()))?;
+        Ok((
+            Self {
+                dir,
+                reused: 0,
+                stored: 0,
+            },
+            found,
+        ))
+    }
+
+    /// The folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Chunks read back so far.
+    pub fn reused(&self) -> usize {
+        self.reused
+    }
+
+    /// Chunks evaluated and stored so far.
+    pub fn stored(&self) -> usize {
+        self.stored
+    }
+
+    fn path(&self, layer: usize, first: usize, last: usize) -> PathBuf {
+        self.dir
+            .join(format!("L{layer:05}-{first:06}-{last:06}.f32"))
+    }
+
+    /// The stored chunk of rows `first..=last` of `layer`, when it exists and has exactly
+    /// `n_values` channel values and `n_mags` magnitudes.
+    pub fn load(
+        &mut self,
+        layer: usize,
+        first: usize,
+        last: usize,
+        n_values: usize,
+        n_mags: usize,
+    ) -> Option<(Vec<f32>, Vec<f32>)> {
+        let bytes = std::fs::read(self.path(layer, first, last)).ok()?;
+        if bytes.len() != 24 + 4 * (n_values + n_mags) || &bytes[..8] != MAGIC {
+            return None;
+        }
+        let u = |at: usize| u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap_or([0; 8]));
+        if u(8) != n_values as u64 || u(16) != n_mags as u64 {
+            return None;
+        }
+        let floats: Vec<f32> = bytes[24..]
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        let (values, mags) = floats.split_at(n_values);
+        self.reused += 1;
+        Some((values.to_vec(), mags.to_vec()))
+    }
+
+    /// Stores the chunk of rows `first..=last` of `layer` (atomically).
+    pub fn store(
+        &mut self,
+        layer: usize,
+        first: usize,
+        last: usize,
+        values: &[f32],
+        mags: &[f32],
+    ) -> Result<(), OutputError> {
+        let mut bytes = Vec::with_capacity(24 + 4 * (values.len() + mags.len()));
+        bytes.extend_from_slice(MAGIC);
+        bytes.extend_from_slice(&(values.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(&(mags.len() as u64).to_le_bytes());
+        for v in values.iter().chain(mags) {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+        write_atomic(&self.path(layer, first, last), |w| w.write_all(&bytes))?;
+        self.stored += 1;
+        Ok(())
+    }
+
+    /// Removes the folder (the map it served has been committed).
+    pub fn finish(self) -> Result<(), OutputError> {
+        std::fs::remove_dir_all(&self.dir).map_err(io_err(&self.dir))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn chunks_round_trip_and_a_new_key_discards_them() {
+        let d = tempfile::tempdir().unwrap();
+        let (mut c, found) = Checkpoint::open(d.path(), "key A").unwrap();
+        assert_eq!(found, Found::Nothing);
+        let values = [1.0f32, -2.5, f32::NAN, 3e-30];
+        c.store(0, 10, 11, &values, &[0.5, 0.25]).unwrap();
+        assert!(c.load(0, 10, 11, 4, 3).is_none(), "wrong length accepted");
+        assert!(c.load(0, 12, 13, 4, 2).is_none(), "absent chunk found");
+        let (v, m) = c.load(0, 10, 11, 4, 2).unwrap();
+        assert_eq!(
+            v.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+            values.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+        );
+        assert_eq!(m, [0.5, 0.25]);
+        drop(c);
+        let (_, found) = Checkpoint::open(d.path(), "key A").unwrap();
+        assert_eq!(found, Found::Matching(1));
+        let (mut c, found) = Checkpoint::open(d.path(), "key B").unwrap();
+        assert_eq!(found, Found::Discarded(1));
+        assert!(c.load(0, 10, 11, 4, 2).is_none());
+        // A truncated chunk (not possible through `store`, which renames) is ignored.
+        c.store(1, 0, 0, &values, &[]).unwrap();
+        let p = c.path(1, 0, 0);
+        let bytes = std::fs::read(&p).unwrap();
+        std::fs::write(&p, &bytes[..bytes.len() - 1]).unwrap();
+        assert!(c.load(1, 0, 0, 4, 0).is_none());
+        c.finish().unwrap();
+        assert!(existing(d.path()).is_none());
+    }
+
+    #[test]
+    fn a_checkpoint_held_by_a_running_process_is_refused() {
+        let d = tempfile::tempdir().unwrap();
+        let dir = d.path().join(DIR_NAME);
+        std::fs::create_dir(&dir).unwrap();
+        // Process 1 (init) always runs; a pid beyond pid_max (2^22) never does.
+        std::fs::write(dir.join(OWNER_FILE), "1").unwrap();
+        let err = Checkpoint::open(d.path(), "k").unwrap_err();
+        assert!(format!("{err:#}").contains("cannot write"), "{err:#}");
+        std::fs::write(dir.join(OWNER_FILE), "4194999").unwrap();
+        assert!(Checkpoint::open(d.path(), "k").is_ok());
+    }
+}
