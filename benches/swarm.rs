@@ -7,13 +7,14 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
+use magswarm::engine::SwarmEngine;
 use magswarm::gpu::swarm::SwarmPipeline;
 use magswarm::gpu::{instance_from_env, GpuContext};
 use magswarm::rng::SplitMix64;
-use magswarm::scene::{random_starts, Scene};
+use magswarm::scene::Scene;
 use magswarm::swarm::model::{FieldEvaluation, Population};
 use magswarm::swarm::run::{workspace_convergence_point, SwarmSetup};
-use magswarm::swarm_sim::SwarmEngine;
+use magswarm::swarm::starts::random_starts;
 
 fn bench(c: &mut Criterion) {
     let quick =

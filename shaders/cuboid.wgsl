@@ -17,7 +17,7 @@ const INV_4PI: f32 = 0.0795774715459476679;
 const PI: f32 = 3.14159265358979323846;
 const HALF_PI: f32 = 1.57079632679489661923;
 const QUARTER_PI: f32 = 0.78539816339744830962;
-const NEAR_SWITCH: f32 = 2.0; // keep in sync with NEAR_SWITCH_SIZES in src/physics/far_field.rs
+// NEAR_SWITCH (sizes) comes from the prelude of src/gpu/shared.rs (NEAR_SWITCH_SIZES).
 
 // keep in sync with GpuMagnet in src/gpu/layout.rs
 struct Magnet {
@@ -307,9 +307,9 @@ fn magnet_field(mg: Magnet, p: vec3<f32>, mode: vec4<u32>) -> Field {
     let rot = mat3x3<f32>(mg.rot_x.xyz, mg.rot_y.xyz, mg.rot_z.xyz);
     let q = (transpose(rot) * (p - mg.center.xyz)) / size;
     var f: Field;
-    if (mode.x == 0u) {
+    if (mode.x == MODE_NEAR) {
         f = near_field_local(q, mg.half.xyz, mg.pol.xyz);
-    } else if (mode.x == 1u) {
+    } else if (mode.x == MODE_FAR) {
         f = far_field_local(q, mg.half.xyz, mg.pol.xyz, mode.yzw);
     } else {
         let fnear = near_field_local(q, mg.half.xyz, mg.pol.xyz);

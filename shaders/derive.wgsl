@@ -7,7 +7,7 @@
 struct DeriveParams {
     moment: vec4<f32>,  // fixed moment m, A m^2 (model 1)
     n_points: u32,
-    model: u32,         // 0 saturated aligned, 1 fixed moment, 2 linear soft
+    model: u32,         // MODEL_* (src/gpu/shared.rs)
     volume: f32,        // robot volume, m^3
     ms: f32,            // saturation magnetisation, A/m
     chi_over_mu0: f32,  // chi_eff / mu0 (model 2), A/(m T)
@@ -40,9 +40,9 @@ fn derive_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_i
     let mag = length(b);
     let bhat = select(vec3<f32>(0.0), b / mag, mag > 0.0);
     var m = dp.ms * bhat;
-    if (dp.model == 1u) {
+    if (dp.model == MODEL_FIXED_MOMENT) {
         m = dp.moment.xyz / dp.volume;
-    } else if (dp.model == 2u) {
+    } else if (dp.model == MODEL_LINEAR_SOFT) {
         let lin = dp.chi_over_mu0 * b;
         let ml = length(lin);
         m = select(lin, lin * (dp.ms / ml), ml > dp.ms);

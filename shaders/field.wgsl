@@ -8,8 +8,8 @@
 // issues one dispatch per magnet and mode; within a dispatch no two items share a point, and
 // successive dispatches see each other's sums.
 
-override MODE: u32 = 0u; // 0 near (closed form), 1 far (dipole sum), 2 mixed (per point),
-                         // 3 far interpolated along the group's segment
+override MODE: u32 = 0u; // MODE_NEAR (closed form), MODE_FAR (dipole sum), MODE_MIXED (per
+                         // point), MODE_INTERP (a row from its nodes); src/gpu/kernel.rs
 // Pipelines specialised to fixed Gauss-Legendre orders (0: each item's own orders).
 // Constant trip counts let the compiler unroll the node loops and fold the nodes and weights.
 override FAR_NX: u32 = 0u;

@@ -4,7 +4,7 @@
 // to that list, (3) the field kernel (field.wgsl) runs once per magnet and mode through
 // dispatch_workgroups_indirect, (4) `step_main` turns the summed B and Jacobian into a force
 // and advances every robot by one step of eq. 20. Nothing goes back to the host between steps.
-// With interpolation on (flags bit 5), the field is evaluated not at the robots but at the
+// With interpolation on (FLAG_TILES), the field is evaluated not at the robots but at the
 // Chebyshev nodes of the workspace tiles (points after the robots' groups); the plan lists
 // every (group, tile) pair its robots occupy, and `tile_apply_main` interpolates each pair's
 // tile at its robots, between the field dispatches and the step (CPU twin:
@@ -28,7 +28,7 @@ struct SwarmParams {
     n_robots: u32,
     n_obstacles: u32,
     n_magnets: u32,
-    flags: u32,          // bit 0 slab, 1 circle, 2 overdamped, 3 brownian, 4 has cp, 5 tiles, 6 magnet contacts
+    flags: u32,          // FLAG_* bits (src/gpu/shared.rs)
     seed_lo: u32,
     seed_hi: u32,
     groups_x: u32,
@@ -45,19 +45,16 @@ struct SwarmParams {
 
 // keep in sync with GpuPopulation in src/gpu/layout.rs
 struct Population {
-    moment: vec4<f32>,   // fixed moment, A m^2 (model 1); w = model (0, 1, 2)
+    moment: vec4<f32>,   // fixed moment, A m^2; w = model (MODEL_*, src/gpu/shared.rs)
     weight: vec4<f32>,   // gravity + buoyancy, N; w = radius, m
     mag: vec4<f32>,      // volume m^3, ms A/m, chi_eff/mu0, inv_gamma m/(N s)
     motion: vec4<f32>,   // decay e, relax tau (1 - e) s, sigma_v m/s, noise_a m
     noise: vec4<f32>,    // noise_b m; yzw unused
 };
 
-// Relative contact margin at posts (POST_MARGIN in src/swarm/step.rs).
-const POST_MARGIN: f32 = 4e-6;
-// Magnet contacts: margin relative to the robot's radius, and the smallest in-plane part of a
-// contact normal (MAGNET_MARGIN, MIN_IN_PLANE_NORMAL in src/swarm/step.rs).
-const MAGNET_MARGIN: f32 = 1e-4;
-const MIN_IN_PLANE_NORMAL: f32 = 0.05;
+// POST_MARGIN (relative contact margin at posts), MAGNET_MARGIN (relative to the robot's
+// radius) and MIN_IN_PLANE_NORMAL (smallest in-plane part of a magnet contact's normal) come
+// from the prelude of src/gpu/shared.rs, which takes them from src/swarm/step.rs.
 
 // Overlap of a robot of radius r at actuator-frame p with magnet mg's box, beyond the margin:
 // x = depth (m, <= 0: none), yzw = outward unit normal in the actuator frame (magnet_overlap
@@ -158,7 +155,7 @@ fn plan_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
     }
     // Interpolating: only the tile nodes need the field; otherwise only the robots.
     let is_node = first >= sp.node_first;
-    let interp = (sp.flags & 32u) != 0u;
+    let interp = (sp.flags & FLAG_TILES) != 0u;
     if (is_node && !interp) {
         return;
     }
@@ -293,10 +290,10 @@ fn normal_pair(robot: u32, step: u32, pair: u32) -> vec2<f32> {
 fn magnetization(pop: Population, b: vec3<f32>) -> vec3<f32> {
     let model = u32(pop.moment.w);
     let mag = length(b);
-    if (model == 1u) {
+    if (model == MODEL_FIXED_MOMENT) {
         return pop.moment.xyz / pop.mag.x;
     }
-    if (model == 2u) {
+    if (model == MODEL_LINEAR_SOFT) {
         let lin = pop.mag.z * b;
         let ml = length(lin);
         return select(lin, lin * (pop.mag.y / ml), ml > pop.mag.y);
@@ -475,7 +472,7 @@ fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_ind
     let r = pop.weight.w;
     let f = pop.mag.x * (jac * magnetization(pop, b)) + pop.weight.xyz;
     var fq = vec3<f32>(dot(f, sp.eu.xyz), dot(f, sp.ev.xyz), dot(f, sp.en.xyz));
-    let slab = (sp.flags & 1u) != 0u;
+    let slab = (sp.flags & FLAG_SLAB) != 0u;
     let w_hi = select(0.0, sp.bound.w - r, slab);
     let w_lo = -w_hi;
     var normal = 0.0;
@@ -497,7 +494,7 @@ fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_ind
     }
     let vt = fq * pop.mag.w;
     let h = sp.dt;
-    let overdamped = (sp.flags & 4u) != 0u;
+    let overdamped = (sp.flags & FLAG_OVERDAMPED) != 0u;
     var nq: vec3<f32>;
     var nv: vec3<f32>;
     if (overdamped) {
@@ -507,7 +504,7 @@ fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_ind
         nq = q.xyz + vt * h + (vel.xyz - vt) * pop.motion.y;
         nv = vt + (vel.xyz - vt) * pop.motion.x;
     }
-    if ((sp.flags & 8u) != 0u) {
+    if ((sp.flags & FLAG_BROWNIAN) != 0u) {
         let p0 = normal_pair(robot, step, 0u);
         let p1 = normal_pair(robot, step, 1u);
         let p2 = normal_pair(robot, step, 2u);
@@ -586,7 +583,7 @@ fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_ind
         }
     }
     // Boundary.
-    if ((sp.flags & 2u) != 0u) {
+    if ((sp.flags & FLAG_CIRCLE) != 0u) {
         let m = sp.bound.x - r;
         let rho = length(p1);
         if (rho > m) {
@@ -629,7 +626,7 @@ fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_ind
     }
     // Magnets the workspace cuts are obstacles (flag bit 6; collide_magnets in
     // src/swarm/step.rs): pushed out within the plane, or back to the previous position.
-    if ((sp.flags & 64u) != 0u) {
+    if ((sp.flags & FLAG_MAGNET_CONTACTS) != 0u) {
         var blocked = false;
         for (var m = 0u; m < sp.n_magnets; m = m + 1u) {
             let mg = magnets[m];
@@ -663,7 +660,7 @@ fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_ind
     let fq_new = vec3<f32>(p1, nq.z);
     let t_new = f32(step + 1u) * h;
     var t_enter = vel.w;
-    let inside = (sp.flags & 16u) != 0u && length(fq_new - sp.cp.xyz) < sp.cp.w;
+    let inside = (sp.flags & FLAG_HAS_CP) != 0u && length(fq_new - sp.cp.xyz) < sp.cp.w;
     if (!inside) {
         t_enter = -1.0;
     } else if (t_enter < 0.0) {

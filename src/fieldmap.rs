@@ -3,13 +3,12 @@
 
 use glam::DVec3;
 
-use crate::gpu::derive::{derive_gpu, DerivePipeline, GpuDerivedValue};
-use crate::gpu::field::{to_sample, FieldPipeline, FieldRun};
-use crate::gpu::{GpuContext, GpuError};
+use crate::engine::Evaluator;
+use crate::gpu::derive::GpuDerivedValue;
 use crate::grid::PlaneGrid;
 use crate::output::checkpoint::Checkpoint;
-use crate::output::exr_map::RowSource;
-use crate::physics::{force, Actuator, FieldSample, MagnetizationModel};
+use crate::output::exr_map::{ExrLayer, RowSource};
+use crate::physics::{force, FieldSample, MagnetizationModel};
 
 /// A quantity of a field map.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -103,94 +102,6 @@ pub fn push_channels(
     }
 }
 
-/// Where the field comes from.
-pub enum Evaluator<'a> {
-    /// The f64 CPU reference.
-    Cpu(&'a Actuator),
-    /// The float32 GPU kernel.
-    Gpu {
-        /// Device.
-        ctx: &'a GpuContext,
-        /// Compiled kernel.
-        pipeline: &'a FieldPipeline,
-        /// The derived-quantities kernel, when grad |B| or the force are wanted.
-        derive: Option<&'a DerivePipeline>,
-        /// Buffers.
-        run: Box<FieldRun>,
-        /// The magnets.
-        actuator: &'a Actuator,
-    },
-}
-
-impl<'a> Evaluator<'a> {
-    /// A GPU evaluator with chunks of `capacity` points.
-    pub fn gpu(
-        ctx: &'a GpuContext,
-        pipeline: &'a FieldPipeline,
-        actuator: &'a Actuator,
-        capacity: usize,
-    ) -> Result<Self, GpuError> {
-        let run = Box::new(FieldRun::new(ctx, pipeline, actuator, capacity)?);
-        Ok(Self::Gpu {
-            ctx,
-            pipeline,
-            derive: None,
-            run,
-            actuator,
-        })
-    }
-
-    /// Computes grad |B| and the force with this derive kernel (GPU evaluators only).
-    pub fn with_derive(mut self, d: &'a DerivePipeline) -> Self {
-        if let Self::Gpu { derive, .. } = &mut self {
-            *derive = Some(d);
-        }
-        self
-    }
-
-    /// B and the Jacobian at `points`, and the GPU's derived quantities for `robot` when this
-    /// evaluator has a derive kernel.
-    pub fn eval_with_derived(
-        &mut self,
-        points: &[DVec3],
-        robot: &RobotModel,
-    ) -> Result<(Vec<FieldSample>, Option<Vec<GpuDerivedValue>>), GpuError> {
-        match self {
-            Self::Gpu {
-                ctx,
-                pipeline,
-                derive: Some(d),
-                run,
-                actuator,
-            } => {
-                let mut raw = Vec::with_capacity(points.len());
-                run.run_all(ctx, pipeline, actuator, points, &mut raw)?;
-                let derived = derive_gpu(ctx, d, &robot.model, robot.volume, &raw)?;
-                Ok((raw.iter().map(to_sample).collect(), Some(derived)))
-            }
-            _ => Ok((self.eval(points)?, None)),
-        }
-    }
-
-    /// B and the Jacobian at `points`.
-    pub fn eval(&mut self, points: &[DVec3]) -> Result<Vec<FieldSample>, GpuError> {
-        match self {
-            Self::Cpu(a) => Ok(crate::eval::eval_points_cpu(a, points)),
-            Self::Gpu {
-                ctx,
-                pipeline,
-                run,
-                actuator,
-                ..
-            } => {
-                let mut raw = Vec::with_capacity(points.len());
-                run.run_all(ctx, pipeline, actuator, points, &mut raw)?;
-                Ok(raw.iter().map(to_sample).collect())
-            }
-        }
-    }
-}
-
 /// The grid index shown at display index `k` of `n_display` over `n_grid` samples.
 pub fn display_index(k: usize, n_display: usize, n_grid: usize) -> usize {
     ((k * n_grid) / n_display).min(n_grid - 1)
@@ -200,6 +111,42 @@ pub fn display_index(k: usize, n_display: usize, n_grid: usize) -> usize {
 /// reads like a plot. Evaluates `rows_per_chunk` rows at a time, and keeps |B| on a display
 /// subgrid (nearest samples, see [`display_index`]) for the heat map, so memory stays bounded
 /// by one chunk whatever the grid's size.
+///
+/// A 32 x 32 map of B over the paper's xz workspace plane, written as a float32 EXR:
+///
+/// ```
+/// use magswarm::analysis::Plane;
+/// use magswarm::engine::{Engine, FieldEngine};
+/// use magswarm::fieldmap::{PlaneRows, Quantity, RobotModel};
+/// use magswarm::grid::PlaneGrid;
+/// use magswarm::output::exr_map::{write_exr, ExrLayer};
+/// use magswarm::physics::MagnetizationModel;
+/// use magswarm::scene::Scene;
+///
+/// let scene = Scene::default_scene();
+/// let grid = PlaneGrid {
+///     plane: Plane::xz(0.0),
+///     u_range: [-0.03, 0.03],
+///     v_range: [0.02, 0.10],
+///     nu: 32,
+///     nv: 32,
+/// };
+/// let engine = Engine::Cpu;
+/// let field = FieldEngine::new(&engine)?;
+/// let evaluator = field.evaluator(&scene.actuator, grid.len())?;
+/// let robot = RobotModel {
+///     volume: 6.5e-11,
+///     model: MagnetizationModel::SaturatedAligned { ms: 1e6 },
+/// };
+/// let mut rows = PlaneRows::new(grid, evaluator, vec![Quantity::B], robot, grid.len(), (32, 32));
+/// let names: Vec<String> = Quantity::B.channels().into_iter().map(|c| c.0).collect();
+/// let layer = ExrLayer { name: "field".into(), attributes: Vec::new() };
+/// let mut exr = std::io::Cursor::new(Vec::new());
+/// write_exr(&mut exr, 32, 32, &names, &[layer], &mut rows)?;
+/// assert!(rows.magnitude.iter().all(|b| *b > 0.0)); // |B| for the heat map, in T
+/// assert!(exr.get_ref().len() > 1000);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub struct PlaneRows<'a> {
     grid: PlaneGrid,
     evaluator: Evaluator<'a>,
@@ -398,5 +345,93 @@ impl RowSource for BoxRows<'_> {
             self.current = layer;
         }
         self.rows.row(layer, y)
+    }
+}
+
+/// The EXR header of a field map: channel names (in the writer's order), the units line and
+/// one layer per plane (a box has one per z slice), each with the text attributes that say
+/// where the samples lie (version, scene, plane pose, ranges, sampling, units, frame,
+/// precision, slice).
+#[derive(Debug, Clone)]
+pub struct MapHeader {
+    /// Channel names.
+    pub names: Vec<String>,
+    /// `name: unit; ...` for every channel.
+    pub units: String,
+    /// The layers.
+    pub layers: Vec<ExrLayer>,
+}
+
+impl MapHeader {
+    /// The header of a map of `quantities` over `grid` (or over the xy-slices of a box at
+    /// heights `box_z`, each the grid moved to that z) from `scene`, computed in `precision`.
+    pub fn new(
+        scene: &str,
+        grid: &PlaneGrid,
+        box_z: Option<&[f64]>,
+        quantities: &[Quantity],
+        precision: &str,
+    ) -> Self {
+        let channels: Vec<(String, &str)> = quantities.iter().flat_map(|q| q.channels()).collect();
+        let names: Vec<String> = channels.iter().map(|c| c.0.clone()).collect();
+        let units = channels
+            .iter()
+            .map(|(n, u)| format!("{n}: {u}"))
+            .collect::<Vec<_>>()
+            .join("; ");
+        let v3 = |v: DVec3| format!("{:e}, {:e}, {:e}", v.x, v.y, v.z);
+        let (plane, u_range, v_range) = (grid.plane, grid.u_range, grid.v_range);
+        let mut attributes = vec![
+            (
+                "magswarm_version".to_string(),
+                env!("CARGO_PKG_VERSION").to_string(),
+            ),
+            ("scene".into(), scene.to_string()),
+            ("plane_u_axis".into(), v3(plane.u)),
+            ("plane_v_axis".into(), v3(plane.v)),
+            (
+                "u_range_m".into(),
+                format!("{:e}, {:e}", u_range[0], u_range[1]),
+            ),
+            (
+                "v_range_m".into(),
+                format!("{:e}, {:e}", v_range[0], v_range[1]),
+            ),
+            (
+                "sampling".into(),
+                "pixel centres; column x = u index, line 0 = largest v (image reads like a plot)"
+                    .into(),
+            ),
+            ("units".into(), units.clone()),
+            ("frame".into(), "actuator frame, SI units".into()),
+            ("precision".into(), precision.into()),
+        ];
+        let layers = match box_z {
+            None => {
+                attributes.push(("plane_origin_m".into(), v3(plane.origin)));
+                vec![ExrLayer {
+                    name: "field".into(),
+                    attributes,
+                }]
+            }
+            Some(z) => z
+                .iter()
+                .enumerate()
+                .map(|(k, zk)| {
+                    let mut a = attributes.clone();
+                    a.push(("plane_origin_m".into(), v3(DVec3::new(0.0, 0.0, *zk))));
+                    a.push(("slice".into(), format!("{k} of {}, z = {zk:e} m", z.len())));
+                    ExrLayer {
+                        name: format!("z{k:05}"),
+                        attributes: a,
+                    }
+                })
+                .collect(),
+        };
+        Self {
+            names,
+            units,
+            layers,
+        }
     }
 }

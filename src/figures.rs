@@ -5,12 +5,15 @@
 use glam::DVec3;
 
 use crate::analysis::{find_convergence_points, ConvergencePoint, Plane};
-use crate::fieldmap::Evaluator;
+use crate::engine::Evaluator;
+use crate::fieldmap::display_index;
 use crate::gpu::GpuError;
 use crate::grid::PlaneGrid;
 use crate::output::canvas::Canvas;
 use crate::output::heatmap::{render, Arrow, HeatMap, Scale};
 use crate::physics::{force, Actuator, MagnetizationModel};
+use crate::scene::Scene;
+pub use crate::swarm::basin::workspace_grid;
 use crate::swarm::model::{Boundary, Workspace};
 
 /// Red, for system 1.
@@ -257,24 +260,6 @@ pub fn workspace_outline(ws: &Workspace) -> Vec<(f64, f64)> {
     out
 }
 
-/// A grid of `n` samples along the longer side of the workspace's bounding rectangle (plane
-/// coordinates, pixel centres).
-pub fn workspace_grid(ws: &Workspace, n: usize) -> PlaneGrid {
-    let [hu, hv] = ws.boundary.half_extent();
-    let (nu, nv) = if hu >= hv {
-        (n, ((n as f64) * hv / hu).round().max(2.0) as usize)
-    } else {
-        (((n as f64) * hu / hv).round().max(2.0) as usize, n)
-    };
-    PlaneGrid {
-        plane: ws.plane,
-        u_range: [-hu, hu],
-        v_range: [-hv, hv],
-        nu,
-        nv,
-    }
-}
-
 /// Fig. 4 / Fig. 15 style: the in-plane force on a robot over the workspace (colour, log
 /// scale, µN; arrows for direction) with robot paths (white dots, red end points), the
 /// convergence point (green), the outline (black) and the magnets the plane cuts (grey).
@@ -373,4 +358,76 @@ pub fn basin_figure(
         axis_factor: 100.0,
     };
     render(&map, 560)
+}
+
+/// The |B| heat map: log colour scale in mT, magnets masked grey, normalised in-plane
+/// direction arrows of B (from the f64 reference), in the style of the paper's Fig. 2.
+pub fn field_map_figure(
+    scene: &Scene,
+    grid: &PlaneGrid,
+    (du, dv): (usize, usize),
+    magnitude: &[f32],
+    plane_desc: &str,
+    u_label: &str,
+    v_label: &str,
+) -> Canvas {
+    let actuator: &Actuator = &scene.actuator;
+    // Display samples (nearest grid samples, at most 1024 per side), magnets masked.
+    let mut values = Vec::with_capacity(du * dv);
+    for j in 0..dv {
+        let gj = display_index(j, dv, grid.nv);
+        for i in 0..du {
+            let p = grid.point(display_index(i, du, grid.nu), gj);
+            let v = magnitude[j * du + i] as f64;
+            values.push(if actuator.contains(p) { f64::NAN } else { v });
+        }
+    }
+    let mut arrows = Vec::new();
+    let (na, nb) = (
+        16usize,
+        ((16.0 * (grid.v_range[1] - grid.v_range[0]) / (grid.u_range[1] - grid.u_range[0])).round()
+            as usize)
+            .clamp(4, 40),
+    );
+    for b in 0..nb {
+        for a in 0..na {
+            let u = grid.u_range[0]
+                + (a as f64 + 0.5) / na as f64 * (grid.u_range[1] - grid.u_range[0]);
+            let v = grid.v_range[0]
+                + (b as f64 + 0.5) / nb as f64 * (grid.v_range[1] - grid.v_range[0]);
+            let p = grid.plane.point(u, v);
+            if actuator.contains(p) {
+                continue;
+            }
+            let bf = actuator.b(p);
+            arrows.push(Arrow {
+                u,
+                v,
+                du: bf.dot(grid.plane.u),
+                dv: bf.dot(grid.plane.v),
+                colour: [255, 255, 255],
+                length: 14.0,
+            });
+        }
+    }
+    let name = scene.name.clone().unwrap_or_else(|| "scene".into());
+    let map = HeatMap {
+        values: &values,
+        nu: du,
+        nv: dv,
+        u_range: grid.u_range,
+        v_range: grid.v_range,
+        u_label: u_label.into(),
+        v_label: v_label.into(),
+        title: format!("|B| of {name}, {plane_desc}"),
+        bar_label: "|B| (mT)".into(),
+        bar_factor: 1e3,
+        scale: Scale::Log10,
+        range: None,
+        arrows,
+        markers: Vec::new(),
+        dots: Vec::new(),
+        axis_factor: 100.0,
+    };
+    render(&map, 640)
 }

@@ -3,13 +3,15 @@
 //! positioning for wireless control of microrobots*.
 //!
 //! Data flows one way: [`scene`] -> [`physics`] parameters -> field evaluation -> [`analysis`]
-//! -> [`output`]. The physics and scene modules are plain f64 Rust, free of GPU types; they are
+//! -> [`output`]. [`engine`] is the one place that chooses between the f64 CPU path and the
+//! float32 GPU kernels ([`gpu`]) for field evaluation and swarm runs. The physics and scene modules are plain f64 Rust, free of GPU types; they are
 //! the reference that every faster path is tested against. SI units everywhere; magnets follow
 //! magpylib's conventions.
 
 #![warn(missing_docs)]
 
 pub mod analysis;
+pub mod engine;
 pub mod eval;
 pub mod fieldmap;
 pub mod figures;
@@ -21,5 +23,12 @@ pub mod physics;
 pub mod rng;
 pub mod scene;
 pub mod swarm;
-pub mod swarm_sim;
 pub mod vision;
+
+// What a user of the crate reaches for first: the scene and its magnets, the field sample,
+// the engines and the swarm run.
+pub use engine::{simulate, Backend, Engine, Evaluator, FieldEngine, SwarmEngine, SwarmEngines};
+pub use gpu::{GpuContext, GpuError};
+pub use physics::{Actuator, CuboidMagnet, FieldSample, MagnetizationModel};
+pub use scene::Scene;
+pub use swarm::run::SwarmSetup;

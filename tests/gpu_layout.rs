@@ -184,21 +184,24 @@ fn tile_constants_match_the_cpu_twin() {
 }
 
 /// The contact constants the swarm kernel shares with the f64 step (POST_MARGIN,
-/// MAGNET_MARGIN, MIN_IN_PLANE_NORMAL): a change on one side only would make the twins differ.
+/// MAGNET_MARGIN, MIN_IN_PLANE_NORMAL) and the near/far switch: the assembled shader declares
+/// each once (the prelude of src/gpu/shared.rs), with the f64 twin's value, and no file in
+/// shaders/ declares its own copy that could drift.
 #[test]
 fn contact_constants_match_the_cpu_twin() {
+    use magswarm::physics::far_field::NEAR_SWITCH_SIZES;
     use magswarm::swarm::step::{MAGNET_MARGIN, MIN_IN_PLANE_NORMAL, POST_MARGIN};
-    let src = magswarm::gpu::shaders::SWARM_WGSL;
+    let src = magswarm::gpu::shaders::swarm_source();
     for (name, want) in [
         ("POST_MARGIN", POST_MARGIN),
         ("MAGNET_MARGIN", MAGNET_MARGIN),
         ("MIN_IN_PLANE_NORMAL", MIN_IN_PLANE_NORMAL),
+        ("NEAR_SWITCH", NEAR_SWITCH_SIZES),
     ] {
-        let line = src
-            .lines()
-            .find(|l| l.starts_with(&format!("const {name}: f32 = ")))
-            .unwrap_or_else(|| panic!("shaders/swarm.wgsl has no `const {name}: f32`"));
-        let got: f64 = line
+        let decl = format!("const {name}: f32 = ");
+        let lines: Vec<&str> = src.lines().filter(|l| l.starts_with(&decl)).collect();
+        assert_eq!(lines.len(), 1, "{name} declared {} times", lines.len());
+        let got: f64 = lines[0]
             .trim_end_matches(';')
             .rsplit(' ')
             .next()
@@ -206,5 +209,60 @@ fn contact_constants_match_the_cpu_twin() {
             .parse()
             .unwrap();
         assert_eq!(got, want, "{name}");
+        for (file, text) in [
+            ("cuboid.wgsl", magswarm::gpu::shaders::CUBOID_WGSL),
+            ("swarm.wgsl", magswarm::gpu::shaders::SWARM_WGSL),
+            ("field.wgsl", magswarm::gpu::shaders::FIELD_WGSL),
+            ("derive.wgsl", magswarm::gpu::shaders::DERIVE_WGSL),
+        ] {
+            assert!(
+                !text.contains(&decl),
+                "shaders/{file} declares its own {name}"
+            );
+        }
+    }
+}
+
+/// Every binding table of `magswarm::gpu::bindings` names the shader's variables with their
+/// `@binding` and access, and every bound variable of the shader is in its table: a binding
+/// renumbered or retyped on one side only fails here, without a GPU.
+#[test]
+fn binding_tables_match_the_shaders() {
+    use magswarm::gpu::bindings::{derive, field, swarm, Access, Binding};
+    use magswarm::gpu::shaders::{derive_source, field_source, swarm_source};
+    let cases: [(&str, String, &[Binding]); 3] = [
+        ("field", field_source(), &field::TABLE),
+        ("derive", derive_source(), &derive::TABLE),
+        ("swarm", swarm_source(), &swarm::TABLE),
+    ];
+    for (name, src, table) in cases {
+        let module = validate(name, &src).unwrap();
+        let mut bound = Vec::new();
+        for (_, var) in module.global_variables.iter() {
+            let Some(rb) = &var.binding else { continue };
+            assert_eq!(rb.group, 0, "{name}: {:?}", var.name);
+            let access = match var.space {
+                naga::AddressSpace::Uniform => Access::Uniform,
+                naga::AddressSpace::Storage { access } => {
+                    if access.contains(naga::StorageAccess::STORE) {
+                        Access::ReadWrite
+                    } else {
+                        Access::Read
+                    }
+                }
+                other => panic!("{name}: {:?} in {other:?}", var.name),
+            };
+            bound.push((var.name.clone().unwrap_or_default(), rb.binding, access));
+        }
+        for b in table {
+            assert!(
+                bound.contains(&(b.name.to_string(), b.index, b.access)),
+                "{name}: table entry {b:?} not in the shader: {bound:?}"
+            );
+        }
+        assert_eq!(bound.len(), table.len(), "{name}: {bound:?}");
+    }
+    for i in swarm::TILE_APPLY {
+        assert!(swarm::TABLE.iter().any(|b| b.index == i));
     }
 }

@@ -8,6 +8,7 @@ mod common;
 
 use glam::{DVec2, DVec3};
 
+use magswarm::engine::{simulate, SwarmEngine};
 use magswarm::gpu::swarm::SwarmPipeline;
 use magswarm::gpu::GpuContext;
 use magswarm::scene::Scene;
@@ -15,7 +16,6 @@ use magswarm::swarm::model::{Drag, Dynamics, Population, SwarmSpec};
 use magswarm::swarm::reference::reference_trajectory;
 use magswarm::swarm::run::{workspace_convergence_point, SwarmSetup};
 use magswarm::swarm::step::RobotState;
-use magswarm::swarm_sim::{simulate, SwarmEngine};
 
 /// A scene whose only magnet is a 1 mm cube 10 m away (|B| ~ 1e-13 T at the robots: a
 /// field-free workspace), a 10 km disc in the xz-plane, and `sim` as the [simulation] body.

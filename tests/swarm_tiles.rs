@@ -8,6 +8,7 @@ mod common;
 
 use glam::DVec3;
 
+use magswarm::engine::{simulate, SwarmEngine};
 use magswarm::gpu::swarm::SwarmPipeline;
 use magswarm::physics::{Actuator, FieldSample};
 use magswarm::scene::Scene;
@@ -15,7 +16,6 @@ use magswarm::swarm::field_tiles::FieldTiles;
 use magswarm::swarm::model::{Boundary, Confinement, FieldEvaluation, Population, SwarmSpec};
 use magswarm::swarm::run::{workspace_convergence_point, CpuSwarm, SwarmSetup};
 use magswarm::swarm::step::RobotState;
-use magswarm::swarm_sim::{simulate, SwarmEngine};
 
 /// The default scene's actuator and robot in a 10 x 8 mm workspace around the convergence
 /// point (plane, or a 0.6 mm slab), interpolation forced on.

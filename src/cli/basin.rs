@@ -8,17 +8,18 @@ use anyhow::{bail, Context};
 use clap::Args;
 use glam::DVec3;
 
-use magswarm::figures::{basin_figure, workspace_grid};
+use magswarm::engine::simulate;
+use magswarm::figures::basin_figure;
 use magswarm::output::exr_map::{write_exr, ExrLayer, RowSource};
 use magswarm::output::write_atomic;
+use magswarm::swarm::basin::{BasinCells, BasinOutcome};
 use magswarm::swarm::model::Population;
-use magswarm::swarm::run::{to_actuator, workspace_convergence_point, SwarmSetup};
-use magswarm::swarm_sim::simulate;
+use magswarm::swarm::run::SwarmSetup;
 
-use super::backend::Backend;
-use super::bench::parse_resolution;
+use super::args::parse_resolution;
+use super::args::{apply_duration, swarm_spec};
 use super::progress::Progress;
-use super::swarm::{apply_duration, swarm_spec, Engines};
+use magswarm::engine::Backend;
 
 /// Arguments of `magswarm basin`.
 #[derive(Debug, Args)]
@@ -90,37 +91,22 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
     };
     let actuator = &scene.actuator;
     let ws = spec.workspace.clone();
-    let mut grid = workspace_grid(&ws, 2);
-    grid.nu = nu;
-    grid.nv = nv;
     // One robot per cell whose centre is a valid start.
-    let mut cells = Vec::new();
-    let mut starts = Vec::new();
-    for j in 0..nv {
-        for i in 0..nu {
-            let [u, v] = grid.coords(i, j);
-            let p = ws.from_plane(DVec3::new(u, v, 0.0));
-            if magswarm::scene::start_problem(p, proto.radius, &ws, actuator).is_none() {
-                cells.push(j * nu + i);
-                starts.push(p);
-            }
-        }
-    }
-    if starts.is_empty() {
+    let cells = BasinCells::new(&ws, actuator, proto.radius, nu, nv);
+    if cells.starts.is_empty() {
         bail!("no cell of the {nu}x{nv} grid is a valid start inside the workspace");
     }
+    let grid = cells.grid;
     let pop = Population {
-        starts,
+        starts: cells.starts.clone(),
         ..proto.clone()
     };
-    let cp = workspace_convergence_point(actuator, &ws);
-    let setup =
-        SwarmSetup::with_populations(&spec, std::slice::from_ref(&pop), cp.map(|c| c.position));
-    let engines = Engines::new(args.backend, setup.initial.len())?;
+    let (setup, cp) = SwarmSetup::prepare(actuator, &spec, Some(std::slice::from_ref(&pop)));
+    let engines = super::swarm_engines(args.backend, setup.initial.len())?;
     let mut staged = super::staged_out(&args.out, &super::scene_inputs(&args.scene))?;
     let sim = spec.simulation;
     let steps = sim.steps();
-    let mut engine = engines.swarm_engine(actuator, &setup)?;
+    let mut engine = super::swarm_engine(&engines, actuator, &setup)?;
     let field_evaluation = engine.field_evaluation();
     eprintln!("basin: field {field_evaluation}");
     let mut progress = Progress::new("basin");
@@ -138,50 +124,15 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
     )?;
     let run_s = t_run.elapsed().as_secs_f64();
 
-    // Per cell: converged, t_converge, final position.
-    let nan = f32::NAN;
-    let mut data = vec![[nan; 5]; nu * nv];
-    let mut tmap = vec![f64::NAN; nu * nv];
-    let mut valid = vec![false; nu * nv];
-    for (k, s) in cells.iter().zip(&last) {
-        let (p, _) = to_actuator(&ws, s);
-        let conv = s.t_enter >= 0.0;
-        data[*k] = [
-            conv as u8 as f32,
-            if conv { s.t_enter as f32 } else { nan },
-            p.x as f32,
-            p.y as f32,
-            p.z as f32,
-        ];
-        valid[*k] = true;
-        if conv {
-            tmap[*k] = s.t_enter;
-        }
-    }
-    let cell_area = (grid.u_range[1] - grid.u_range[0]) / nu as f64
-        * (grid.v_range[1] - grid.v_range[0])
-        / nv as f64;
-    let n_conv = tmap.iter().filter(|t| t.is_finite()).count();
-    let n_valid = cells.len();
-    // Largest disc around the point that converges entirely: the distance to the nearest
-    // valid cell centre that did not converge (None: every cell converged).
     let cp_uv = cp.map(|c| c.plane_coords);
-    let disc = cp_uv.map(|c| {
-        let mut r = f64::INFINITY;
-        for j in 0..nv {
-            for i in 0..nu {
-                let k = j * nu + i;
-                if valid[k] && !tmap[k].is_finite() {
-                    let [u, v] = grid.coords(i, j);
-                    r = r.min((u - c[0]).hypot(v - c[1]));
-                }
-            }
-        }
-        r
-    });
-    let whole = n_conv == n_valid;
+    let outcome = BasinOutcome::of(&cells, &ws, &last, cp_uv);
+    let (data, tmap) = (&outcome.data, &outcome.t_converge);
+    let (n_conv, n_valid) = (outcome.converged, outcome.valid);
+    let cell_area = cells.cell_area();
+    let disc = outcome.disc_radius;
+    let whole = outcome.whole();
     let canvas = basin_figure(
-        &tmap,
+        tmap,
         &grid,
         &ws,
         cp_uv,
@@ -227,7 +178,7 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
         let mut rows = Rows {
             nu,
             nv,
-            data: &data,
+            data,
             row: Vec::new(),
         };
         write_exr(&mut buf, nu, nv, &channels, &[layer], &mut rows)?;

@@ -3,14 +3,15 @@
 
 use std::time::Instant;
 
-use anyhow::{bail, Context};
+use anyhow::bail;
 use clap::{Args, Subcommand};
 
-use magswarm::eval::{eval_points_cpu, eval_points_cpu_serial};
-use magswarm::gpu::field::{FieldPipeline, FieldRun};
+use magswarm::engine::bench::measure_field;
 use magswarm::grid::bench_plane;
 
-use super::backend::{Backend, Engine};
+use magswarm::engine::Backend;
+
+use super::args::parse_resolution;
 
 /// `magswarm bench ...`.
 #[derive(Debug, Subcommand)]
@@ -76,85 +77,12 @@ pub struct BenchFieldArgs {
     pub json: bool,
 }
 
-/// Parses `WxH` into positive sizes, naming the flag in errors.
-pub fn parse_resolution(s: &str) -> anyhow::Result<(usize, usize)> {
-    let (w, h) = s
-        .split_once(['x', 'X'])
-        .with_context(|| format!("--resolution must be WxH, e.g. 1024x1024, got `{s}`"))?;
-    let w: usize = w
-        .trim()
-        .parse()
-        .with_context(|| format!("--resolution width `{w}` is not a whole number"))?;
-    let h: usize = h
-        .trim()
-        .parse()
-        .with_context(|| format!("--resolution height `{h}` is not a whole number"))?;
-    if w == 0 || h == 0 {
-        bail!("--resolution must be at least 1x1, got {s}");
-    }
-    Ok((w, h))
-}
-
 /// Runs `bench`.
 pub fn run(cmd: &BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Field(a) => run_field(a),
         BenchCommand::Swarm(a) => run_swarm(a),
     }
-}
-
-/// Median seconds of one field-plus-Jacobian evaluation of `points` on `engine` (after a
-/// warm-up; repeated for at least `min_time` s and 3 runs), and the number of runs.
-pub fn measure_field(
-    engine: &Engine,
-    actuator: &magswarm::physics::Actuator,
-    points: &[glam::DVec3],
-    threads: usize,
-    min_time: f64,
-) -> anyhow::Result<(f64, f64, usize)> {
-    let mut run_once: Box<dyn FnMut() -> anyhow::Result<f64>> = match engine {
-        Engine::Cpu => {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()?;
-            Box::new(move || {
-                let t = Instant::now();
-                let out = if threads == 1 {
-                    eval_points_cpu_serial(actuator, points)
-                } else {
-                    pool.install(|| eval_points_cpu(actuator, points))
-                };
-                std::hint::black_box(&out);
-                Ok(t.elapsed().as_secs_f64())
-            })
-        }
-        Engine::Gpu(ctx) => {
-            let ctx: &magswarm::gpu::GpuContext = ctx;
-            let pipeline = FieldPipeline::new(ctx)?;
-            let run = FieldRun::new(
-                ctx,
-                &pipeline,
-                actuator,
-                magswarm::gpu::field::default_chunk(ctx, actuator.magnets.len()).min(points.len()),
-            )?;
-            let mut out = Vec::with_capacity(points.len());
-            Box::new(move || {
-                let t = Instant::now();
-                out.clear();
-                run.run_all(ctx, &pipeline, actuator, points, &mut out)?;
-                std::hint::black_box(&out);
-                Ok(t.elapsed().as_secs_f64())
-            })
-        }
-    };
-    run_once()?; // warm-up (includes the shader compile on the GPU)
-    let mut times = Vec::new();
-    let start = Instant::now();
-    while times.len() < 3 || start.elapsed().as_secs_f64() < min_time {
-        times.push(run_once()?);
-    }
-    times.sort_by(f64::total_cmp);
-    Ok((times[times.len() / 2], times[0], times.len()))
 }
 
 fn all_threads(threads: usize) -> usize {
@@ -186,17 +114,17 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
     )?;
     let grid = bench_plane(nu, nv);
     let points = grid.points();
-    let engine = Engine::resolve(args.backend)?;
+    let engine = super::engine(args.backend)?;
     let actuator = &scene.actuator;
     let threads = all_threads(args.threads);
     let (median, min, runs) = measure_field(&engine, actuator, &points, threads, args.min_time)?;
     let pps = points.len() as f64 / median;
-    let adapter = match &engine {
-        Engine::Cpu => format!(
+    let adapter = match engine.gpu() {
+        None => format!(
             "cpu ({threads} thread{})",
             if threads == 1 { "" } else { "s" }
         ),
-        Engine::Gpu(_) => engine.adapter(),
+        Some(_) => engine.adapter(),
     };
     let report = serde_json::json!({
         "benchmark": "field",
@@ -207,7 +135,7 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
         "points": points.len(),
         "backend": engine.backend_name(),
         "adapter": adapter,
-        "threads": if matches!(engine, Engine::Cpu) { Some(threads) } else { None },
+        "threads": if engine.gpu().is_none() { Some(threads) } else { None },
         "precision": engine.precision(),
         "runs": runs,
         "median_seconds": median,
@@ -232,7 +160,7 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
 
 fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
     use magswarm::swarm::model::Population;
-    use magswarm::swarm::run::{workspace_convergence_point, SwarmSetup};
+    use magswarm::swarm::run::SwarmSetup;
 
     let scene = super::load_scene(args.scene.as_deref())?;
     check_min_time(args.min_time)?;
@@ -245,9 +173,9 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
         args.robots as u64 * 400,
         "choose fewer --robots",
     )?;
-    let mut spec = super::swarm::swarm_spec(&scene)?;
+    let mut spec = super::args::swarm_spec(&scene)?;
     if let Some(f) = &args.field {
-        spec.simulation.field = super::swarm::parse_field_evaluation(f)?;
+        spec.simulation.field = super::args::parse_field_evaluation(f)?;
     }
     let Some(proto) = spec.populations.first() else {
         bail!(
@@ -259,7 +187,7 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
     let ws = &spec.workspace;
     let [hu, hv] = ws.boundary.half_extent();
     let mut rng = magswarm::rng::SplitMix64::new(spec.simulation.seed);
-    let starts = magswarm::scene::random_starts(
+    let starts = magswarm::swarm::starts::random_starts(
         ws,
         actuator,
         proto.radius,
@@ -273,12 +201,10 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
         starts,
         ..proto.clone()
     };
-    let cp = workspace_convergence_point(actuator, ws);
-    let setup =
-        SwarmSetup::with_populations(&spec, std::slice::from_ref(&pop), cp.map(|c| c.position));
+    let (setup, _) = SwarmSetup::prepare(actuator, &spec, Some(std::slice::from_ref(&pop)));
     // A benchmark measures the engine asked for: no small-swarm fallback.
-    let engines = super::swarm::Engines::new(args.backend, usize::MAX)?;
-    let mut engine = engines.swarm_engine(actuator, &setup)?;
+    let engines = super::swarm_engines(args.backend, usize::MAX)?;
+    let mut engine = super::swarm_engine(&engines, actuator, &setup)?;
     let field_evaluation = engine.field_evaluation();
     engine.advance(actuator, &setup, 1)?; // warm-up (shader compile)
     let mut times = Vec::new();

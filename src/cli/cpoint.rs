@@ -3,43 +3,13 @@
 use std::path::PathBuf;
 
 use anyhow::bail;
-use clap::{Args, ValueEnum};
-use glam::DVec3;
+use clap::Args;
 
-use magswarm::analysis::{find_convergence_points, refine_scan, scan_points, Plane};
-use magswarm::gpu::{eval_points_gpu, FieldPipeline};
+use magswarm::analysis::{refine_scan, scan_points};
 
-use super::backend::{Backend, Engine};
+use magswarm::engine::{Backend, FieldEngine};
 
-/// A coordinate plane of the actuator frame.
-#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
-pub enum AxisPlane {
-    /// u = x, v = z, at y = offset (the paper's workspace plane).
-    Xz,
-    /// u = x, v = y, at z = offset.
-    Xy,
-    /// u = y, v = z, at x = offset.
-    Yz,
-}
-
-impl AxisPlane {
-    /// The plane at `offset` along its normal axis.
-    pub fn plane(self, offset: f64) -> Plane {
-        match self {
-            Self::Xz => Plane::xz(offset),
-            Self::Xy => Plane {
-                origin: DVec3::new(0.0, 0.0, offset),
-                u: DVec3::X,
-                v: DVec3::Y,
-            },
-            Self::Yz => Plane {
-                origin: DVec3::new(offset, 0.0, 0.0),
-                u: DVec3::Y,
-                v: DVec3::Z,
-            },
-        }
-    }
-}
+use super::args::AxisPlane;
 
 /// Arguments of `magswarm cpoint`.
 #[derive(Debug, Args)]
@@ -89,30 +59,26 @@ pub fn run(args: &CpointArgs) -> anyhow::Result<()> {
     if args.scan < 3 || args.scan > 4096 {
         bail!("--scan must be between 3 and 4096, got {}", args.scan);
     }
-    let u = super::range_arg("u-range", &args.u_range)?;
-    let v = super::range_arg("v-range", &args.v_range)?;
+    let u = super::args::range_arg("u-range", &args.u_range)?;
+    let v = super::args::range_arg("v-range", &args.v_range)?;
     let plane = args.plane.plane(args.offset);
-    let engine = Engine::resolve(args.backend)?;
-    let found = match &engine {
-        Engine::Cpu => find_convergence_points(&scene.actuator, &plane, u, v, args.scan),
-        Engine::Gpu(ctx) => {
-            let pts = scan_points(&plane, u, v, args.scan);
-            let pipeline = FieldPipeline::new(ctx)?;
-            let samples = eval_points_gpu(ctx, &pipeline, &scene.actuator, &pts)?;
-            let mags: Vec<f64> = pts
-                .iter()
-                .zip(&samples)
-                .map(|(p, s)| {
-                    if scene.actuator.contains(*p) {
-                        f64::NAN
-                    } else {
-                        s.magnitude()
-                    }
-                })
-                .collect();
-            refine_scan(&scene.actuator, &plane, u, v, args.scan, &mags)
-        }
-    };
+    let engine = super::engine(args.backend)?;
+    // The scan on either engine (float32 values on a GPU only choose the starting points);
+    // the refinement is always f64.
+    let pts = scan_points(&plane, u, v, args.scan);
+    let samples = FieldEngine::new(&engine)?.eval_points(&scene.actuator, &pts)?;
+    let mags: Vec<f64> = pts
+        .iter()
+        .zip(&samples)
+        .map(|(p, s)| {
+            if scene.actuator.contains(*p) {
+                f64::NAN
+            } else {
+                s.magnitude()
+            }
+        })
+        .collect();
+    let found = refine_scan(&scene.actuator, &plane, u, v, args.scan, &mags);
     if args.json {
         let items: Vec<_> = found
             .iter()

@@ -7,18 +7,16 @@ use std::time::Instant;
 use anyhow::Context;
 use clap::Args;
 
-use magswarm::fieldmap::Evaluator;
 use magswarm::figures::{
     convergence_point, field_magnitude_figure, force_figure, system_vectors_figure,
 };
-use magswarm::gpu::field::{default_chunk, FieldPipeline};
 use magswarm::output::canvas::Canvas;
 use magswarm::output::heatmap::Scale;
 use magswarm::output::write_atomic;
 use magswarm::physics::MagnetizationModel;
 use magswarm::scene::{Scene, DEFAULT_SCENE_TOML};
 
-use super::backend::{Backend, Engine};
+use magswarm::engine::{Backend, FieldEngine};
 
 /// Fig. 2(a): system 1 alone.
 pub const SYSTEM1_TOML: &str = include_str!("../../scenes/fig2a_system1.toml");
@@ -42,32 +40,18 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let s1 = Scene::from_toml_str(SYSTEM1_TOML, "scenes/fig2a_system1.toml")?;
     let s2 = Scene::from_toml_str(SYSTEM2_TOML, "scenes/fig2b_system2.toml")?;
     let full = Scene::from_toml_str(DEFAULT_SCENE_TOML, "scenes/paper_actuator.toml")?;
-    let engine = Engine::resolve(args.backend)?;
+    let engine = super::engine(args.backend)?;
     let mut staged = super::staged_out(&args.out, &[])?;
     let cp = convergence_point(&full.actuator)
         .context("the default actuator has no convergence point")?;
     let c = cp.position;
-    let pipeline = match &engine {
-        Engine::Gpu(ctx) => Some(FieldPipeline::new(ctx)?),
-        Engine::Cpu => None,
-    };
-    let make = |actuator| -> anyhow::Result<Evaluator> {
-        Ok(match (&engine, &pipeline) {
-            (Engine::Gpu(ctx), Some(p)) => Evaluator::gpu(
-                ctx,
-                p,
-                actuator,
-                default_chunk(ctx, actuator.magnets.len()).min(1 << 18),
-            )?,
-            _ => Evaluator::Cpu(actuator),
-        })
-    };
+    let field = FieldEngine::new(&engine)?;
     let wide = ([-0.06, 0.06], [-0.02, 0.10]);
     let mut figures: Vec<(&str, Canvas)> = Vec::new();
     figures.push((
         "fig2a_system1.png",
         field_magnitude_figure(
-            &mut make(&s1.actuator)?,
+            &mut field.small_evaluator(&s1.actuator)?,
             &s1.actuator,
             "Fig. 2(a): |B| of system 1, xz-plane y = 0",
             wide.0,
@@ -79,7 +63,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     figures.push((
         "fig2b_system2.png",
         field_magnitude_figure(
-            &mut make(&s2.actuator)?,
+            &mut field.small_evaluator(&s2.actuator)?,
             &s2.actuator,
             "Fig. 2(b): |B| of system 2, xz-plane y = 0",
             wide.0,
@@ -91,7 +75,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     figures.push((
         "fig2c_actuator.png",
         field_magnitude_figure(
-            &mut make(&full.actuator)?,
+            &mut field.small_evaluator(&full.actuator)?,
             &full.actuator,
             "Fig. 2(c): |B| of the four-magnet actuator, y = 0",
             wide.0,
@@ -103,7 +87,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     figures.push((
         "fig2d_convergence_zoom.png",
         field_magnitude_figure(
-            &mut make(&full.actuator)?,
+            &mut field.small_evaluator(&full.actuator)?,
             &full.actuator,
             &format!(
                 "Fig. 2(d): |B| near the convergence point, z = {:.2} cm",
@@ -125,7 +109,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     figures.push((
         "fig4_force.png",
         force_figure(
-            &mut make(&full.actuator)?,
+            &mut field.small_evaluator(&full.actuator)?,
             &full.actuator,
             volume,
             model,

@@ -6,14 +6,13 @@ use std::time::Instant;
 use anyhow::Context;
 use clap::Args;
 
-use magswarm::eval::{eval_points_cpu, report};
-use magswarm::gpu::{eval_points_gpu, FieldPipeline};
+use magswarm::eval::report;
 use magswarm::io::points_csv::read_points;
 use magswarm::output::atomic::replaces_a_file;
 use magswarm::output::field_csv::write_field_csv;
 use magswarm::output::{ensure_not_an_input, write_atomic};
 
-use super::backend::{Backend, Engine};
+use magswarm::engine::{Backend, FieldEngine};
 
 /// Arguments of `magswarm eval`.
 #[derive(Debug, Args)]
@@ -40,15 +39,9 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     inputs.push(&args.points);
     ensure_not_an_input(&args.out, &inputs).context("--out")?;
     let points = read_points(&args.points).context("nothing was written")?;
-    let engine = Engine::resolve(args.backend)?;
+    let engine = super::engine(args.backend)?;
     let t0 = Instant::now();
-    let samples = match &engine {
-        Engine::Cpu => eval_points_cpu(&scene.actuator, &points),
-        Engine::Gpu(ctx) => {
-            let pipeline = FieldPipeline::new(ctx)?;
-            eval_points_gpu(ctx, &pipeline, &scene.actuator, &points)?
-        }
-    };
+    let samples = FieldEngine::new(&engine)?.eval_points(&scene.actuator, &points)?;
     let elapsed = t0.elapsed();
     let r = report(&scene.actuator, &points, &samples);
     if r.singular > 0 {

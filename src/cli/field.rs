@@ -10,20 +10,18 @@ use clap::Args;
 use glam::DVec3;
 
 use magswarm::analysis::Plane;
-use magswarm::fieldmap::{display_index, BoxRows, Evaluator, PlaneRows, Quantity, RobotModel};
-use magswarm::gpu::derive::DerivePipeline;
-use magswarm::gpu::field::{default_chunk, FieldPipeline};
+use magswarm::fieldmap::{BoxRows, MapHeader, PlaneRows, Quantity, RobotModel};
+use magswarm::figures::field_map_figure;
 use magswarm::grid::PlaneGrid;
 use magswarm::output::checkpoint::Checkpoint;
 use magswarm::output::exr_map::{write_exr, ExrLayer};
-use magswarm::output::heatmap::{render, Arrow, HeatMap, Scale};
 use magswarm::output::write_atomic;
-use magswarm::physics::{Actuator, MagnetizationModel};
+use magswarm::physics::MagnetizationModel;
 use magswarm::scene::Scene;
 
-use super::backend::{Backend, Engine};
-use super::bench::parse_resolution;
-use super::cpoint::AxisPlane;
+use super::args::parse_resolution;
+use super::args::AxisPlane;
+use magswarm::engine::{Backend, Engine, FieldEngine};
 
 /// Arguments of `magswarm field`.
 #[derive(Debug, Args)]
@@ -158,8 +156,8 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         match &args.box_extent {
             None => {
                 let (plane, desc, ul, vl) = plane_of(args)?;
-                let u_range = super::range_arg("u-range", &args.u_range)?;
-                let v_range = super::range_arg("v-range", &args.v_range)?;
+                let u_range = super::args::range_arg("u-range", &args.u_range)?;
+                let v_range = super::args::range_arg("v-range", &args.v_range)?;
                 let (nu, nv) = parse_resolution(&args.resolution)?;
                 (None, plane, desc, ul, vl, u_range, v_range, nu, nv)
             }
@@ -167,9 +165,9 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
                 if b.len() != 6 {
                     bail!("--box must be six numbers x0,x1,y0,y1,z0,z1 (metres), got {b:?}");
                 }
-                let xr = super::range_arg("box x", &b[0..2])?;
-                let yr = super::range_arg("box y", &b[2..4])?;
-                let zr = super::range_arg("box z", &b[4..6])?;
+                let xr = super::args::range_arg("box x", &b[0..2])?;
+                let yr = super::args::range_arg("box y", &b[2..4])?;
+                let zr = super::args::range_arg("box z", &b[4..6])?;
                 let dims: Vec<&str> = args.resolution.split(['x', 'X']).collect();
                 if dims.len() != 3 {
                     bail!(
@@ -255,41 +253,35 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             "choose a smaller --resolution or fewer --quantities",
         )?;
     }
-    let engine = Engine::resolve(args.backend)?;
+    let engine = super::engine(args.backend)?;
     let mut staged = super::staged_out(&args.out, &super::scene_inputs(&args.scene))?;
 
     // Evaluate and stream the EXR.
     let t_eval = Instant::now();
-    let (pipeline, derive);
     if args.chunk_points == Some(0) {
         bail!("--chunk-points must be at least 1 (it is rounded up to whole rows)");
     }
-    let (evaluator, chunk) = match &engine {
-        Engine::Cpu => (
-            Evaluator::Cpu(&scene.actuator),
-            args.chunk_points.unwrap_or(1 << 18),
-        ),
-        Engine::Gpu(ctx) => {
-            pipeline = FieldPipeline::new(ctx)?;
-            derive = DerivePipeline::new(ctx)?;
-            let limit = default_chunk(ctx, scene.actuator.magnets.len());
-            if args.chunk_points.is_some_and(|c| c > limit) {
-                bail!(
-                    "--chunk-points {}: this device and scene allow at most {limit} points per chunk",
-                    args.chunk_points.unwrap_or(0)
-                );
-            }
-            let chunk = (args.chunk_points.unwrap_or(limit) / nu).max(1) * nu;
-            let mut e = Evaluator::gpu(ctx, &pipeline, &scene.actuator, chunk.min(grid.len()))?;
-            if quantities
-                .iter()
-                .any(|q| matches!(q, Quantity::Grad | Quantity::Force))
-            {
-                e = e.with_derive(&derive);
-            }
-            (e, chunk)
+    let mut field = FieldEngine::new(&engine)?;
+    if quantities
+        .iter()
+        .any(|q| matches!(q, Quantity::Grad | Quantity::Force))
+    {
+        field = field.with_derived()?;
+    }
+    let n_magnets = scene.actuator.magnets.len();
+    if let (Some(c), Some(limit)) = (args.chunk_points, field.max_chunk(n_magnets)) {
+        if c > limit {
+            bail!(
+                "--chunk-points {c}: this device and scene allow at most {limit} points per chunk"
+            );
         }
-    };
+    }
+    let requested = args
+        .chunk_points
+        .unwrap_or_else(|| field.default_chunk(n_magnets));
+    // Whole rows; the GPU's buffers are made for one chunk (or the whole grid, if smaller).
+    let chunk = (requested / nu).max(1) * nu;
+    let evaluator = field.evaluator(&scene.actuator, chunk.min(grid.len()))?;
     let display = (nu.min(1024), nv.min(1024));
     let rows_per_chunk = (chunk / nu).max(1);
     let mut checkpoint = open_checkpoint(args, &scene, &engine, &grid, &box_z, rows_per_chunk)?;
@@ -307,61 +299,14 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             );
         }
     });
-    let channels: Vec<(String, &str)> = quantities.iter().flat_map(|q| q.channels()).collect();
-    let names: Vec<String> = channels.iter().map(|c| c.0.clone()).collect();
-    let units = channels
-        .iter()
-        .map(|(n, u)| format!("{n}: {u}"))
-        .collect::<Vec<_>>()
-        .join("; ");
-    let v3 = |v: DVec3| format!("{:e}, {:e}, {:e}", v.x, v.y, v.z);
-    let mut attributes = vec![
-        (
-            "magswarm_version".to_string(),
-            env!("CARGO_PKG_VERSION").to_string(),
-        ),
-        ("scene".into(), scene.origin.clone()),
-        ("plane_u_axis".into(), v3(plane.u)),
-        ("plane_v_axis".into(), v3(plane.v)),
-        (
-            "u_range_m".into(),
-            format!("{:e}, {:e}", u_range[0], u_range[1]),
-        ),
-        (
-            "v_range_m".into(),
-            format!("{:e}, {:e}", v_range[0], v_range[1]),
-        ),
-        (
-            "sampling".into(),
-            "pixel centres; column x = u index, line 0 = largest v (image reads like a plot)"
-                .into(),
-        ),
-        ("units".into(), units.clone()),
-        ("frame".into(), "actuator frame, SI units".into()),
-        ("precision".into(), engine.precision().into()),
-    ];
-    let layers: Vec<ExrLayer> = match &box_z {
-        None => {
-            attributes.push(("plane_origin_m".into(), v3(plane.origin)));
-            vec![ExrLayer {
-                name: "field".into(),
-                attributes,
-            }]
-        }
-        Some(z) => z
-            .iter()
-            .enumerate()
-            .map(|(k, zk)| {
-                let mut a = attributes.clone();
-                a.push(("plane_origin_m".into(), v3(DVec3::new(0.0, 0.0, *zk))));
-                a.push(("slice".into(), format!("{k} of {}, z = {zk:e} m", z.len())));
-                ExrLayer {
-                    name: format!("z{k:05}"),
-                    attributes: a,
-                }
-            })
-            .collect(),
-    };
+    let header = MapHeader::new(
+        &scene.origin,
+        &grid,
+        box_z.as_deref(),
+        &quantities,
+        engine.precision(),
+    );
+    let (names, units, layers) = (header.names, header.units, header.layers);
     let result = write_map(
         &mut staged,
         (nu, nv),
@@ -399,7 +344,7 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
 
     // Heat map of |B|.
     let t_png = Instant::now();
-    let png = heat_map(
+    let png = field_map_figure(
         &scene,
         &shown_grid,
         display,
@@ -407,7 +352,9 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         &plane_desc,
         &u_label,
         &v_label,
-    );
+    )
+    .png_bytes()
+    .context("encoding bmag.png failed")?;
     let png_path = staged.file("bmag.png");
     write_atomic(&png_path, |w| w.write_all(&png))?;
     let png_s = t_png.elapsed().as_secs_f64();
@@ -572,76 +519,4 @@ fn open_checkpoint(
         c.dir().display()
     )));
     Ok(Some(c))
-}
-
-/// The |B| heat map: log colour scale in mT, magnets masked grey, normalised in-plane
-/// direction arrows of B (from the f64 reference), in the style of the paper's Fig. 2.
-fn heat_map(
-    scene: &Scene,
-    grid: &PlaneGrid,
-    (du, dv): (usize, usize),
-    magnitude: &[f32],
-    plane_desc: &str,
-    u_label: &str,
-    v_label: &str,
-) -> Vec<u8> {
-    let actuator: &Actuator = &scene.actuator;
-    // Display samples (nearest grid samples, at most 1024 per side), magnets masked.
-    let mut values = Vec::with_capacity(du * dv);
-    for j in 0..dv {
-        let gj = display_index(j, dv, grid.nv);
-        for i in 0..du {
-            let p = grid.point(display_index(i, du, grid.nu), gj);
-            let v = magnitude[j * du + i] as f64;
-            values.push(if actuator.contains(p) { f64::NAN } else { v });
-        }
-    }
-    let mut arrows = Vec::new();
-    let (na, nb) = (
-        16usize,
-        ((16.0 * (grid.v_range[1] - grid.v_range[0]) / (grid.u_range[1] - grid.u_range[0])).round()
-            as usize)
-            .clamp(4, 40),
-    );
-    for b in 0..nb {
-        for a in 0..na {
-            let u = grid.u_range[0]
-                + (a as f64 + 0.5) / na as f64 * (grid.u_range[1] - grid.u_range[0]);
-            let v = grid.v_range[0]
-                + (b as f64 + 0.5) / nb as f64 * (grid.v_range[1] - grid.v_range[0]);
-            let p = grid.plane.point(u, v);
-            if actuator.contains(p) {
-                continue;
-            }
-            let bf = actuator.b(p);
-            arrows.push(Arrow {
-                u,
-                v,
-                du: bf.dot(grid.plane.u),
-                dv: bf.dot(grid.plane.v),
-                colour: [255, 255, 255],
-                length: 14.0,
-            });
-        }
-    }
-    let name = scene.name.clone().unwrap_or_else(|| "scene".into());
-    let map = HeatMap {
-        values: &values,
-        nu: du,
-        nv: dv,
-        u_range: grid.u_range,
-        v_range: grid.v_range,
-        u_label: u_label.into(),
-        v_label: v_label.into(),
-        title: format!("|B| of {name}, {plane_desc}"),
-        bar_label: "|B| (mT)".into(),
-        bar_factor: 1e3,
-        scale: Scale::Log10,
-        range: None,
-        arrows,
-        markers: Vec::new(),
-        dots: Vec::new(),
-        axis_factor: 100.0,
-    };
-    render(&map, 640).png_bytes().unwrap_or_default()
 }

@@ -1,6 +1,6 @@
 //! The command-line interface: one file per subcommand. Thin: parsing, messages, files.
 
-pub mod backend;
+pub mod args;
 pub mod basin;
 pub mod bench;
 pub mod calibrate;
@@ -16,7 +16,41 @@ use std::path::Path;
 
 use anyhow::Context;
 
+use magswarm::engine::{Backend, Engine, SwarmEngine, SwarmEngines};
+use magswarm::physics::Actuator;
 use magswarm::scene::Scene;
+use magswarm::swarm::run::SwarmSetup;
+
+/// Resolves `--backend` (the engine layer's policy) and prints its note, if any.
+pub fn engine(backend: Backend) -> anyhow::Result<Engine> {
+    let (engine, note) = Engine::resolve(backend).context("--backend")?;
+    if let Some(n) = note {
+        eprintln!("note: {n}");
+    }
+    Ok(engine)
+}
+
+/// The swarm engines of `--backend` for `robots` robots, their notes printed.
+pub fn swarm_engines(backend: Backend, robots: usize) -> anyhow::Result<SwarmEngines> {
+    let (engines, notes) = SwarmEngines::new(backend, robots).context("--backend")?;
+    for n in notes {
+        eprintln!("note: {n}");
+    }
+    Ok(engines)
+}
+
+/// A swarm engine at `setup`'s initial state, a fallback note printed.
+pub fn swarm_engine<'a>(
+    engines: &'a SwarmEngines,
+    actuator: &Actuator,
+    setup: &SwarmSetup,
+) -> anyhow::Result<SwarmEngine<'a>> {
+    let (engine, note) = engines.swarm_engine(actuator, setup)?;
+    if let Some(n) = note {
+        eprintln!("note: {n}");
+    }
+    Ok(engine)
+}
 
 /// Loads `--scene` (or the embedded default) and prints its warnings on stderr.
 pub fn load_scene(path: Option<&Path>) -> anyhow::Result<Scene> {
@@ -25,16 +59,6 @@ pub fn load_scene(path: Option<&Path>) -> anyhow::Result<Scene> {
         eprintln!("warning: {w}");
     }
     Ok(scene)
-}
-
-/// A `min,max` range flag, validated: two finite numbers with min < max (metres).
-pub fn range_arg(name: &str, r: &[f64]) -> anyhow::Result<[f64; 2]> {
-    if r.len() != 2 || !r.iter().all(|v| v.is_finite()) || r[0] >= r[1] {
-        anyhow::bail!(
-            "--{name} must be two finite numbers min,max with min < max (metres), got {r:?}"
-        );
-    }
-    Ok([r[0], r[1]])
 }
 
 /// The staged output folder of `--out`, with a message naming the flag when it cannot be made.
@@ -92,11 +116,7 @@ pub fn write_json(
 
 /// A manifest: the entries every output folder of one scene shares (version, command, scene,
 /// engine), then `extra`'s.
-pub fn manifest(
-    scene: &Scene,
-    engine: &backend::Engine,
-    extra: serde_json::Value,
-) -> serde_json::Value {
+pub fn manifest(scene: &Scene, engine: &Engine, extra: serde_json::Value) -> serde_json::Value {
     let mut m = serde_json::json!({
         "magswarm_version": env!("CARGO_PKG_VERSION"),
         "command": std::env::args().collect::<Vec<_>>(),

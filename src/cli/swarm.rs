@@ -9,21 +9,14 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 use clap::Args;
 
-use magswarm::fieldmap::Evaluator;
+use magswarm::engine::{simulate, Backend};
 use magswarm::figures::swarm_figure;
-use magswarm::gpu::field::FieldPipeline;
-use magswarm::gpu::swarm::SwarmPipeline;
 use magswarm::output::write_atomic;
-use magswarm::physics::Actuator;
-use magswarm::scene::Scene;
-use magswarm::swarm::model::{FieldEvaluation, SwarmSpec};
-use magswarm::swarm::run::{
-    convergence_times, quantile, to_actuator, workspace_convergence_point, SwarmSetup,
-};
-use magswarm::swarm::step::RobotState;
-use magswarm::swarm_sim::{simulate, SwarmEngine};
 
-use super::backend::{Backend, Engine};
+use magswarm::swarm::run::{convergence_times, quantile, to_actuator, SwarmSetup};
+use magswarm::swarm::step::RobotState;
+
+use super::args::{apply_duration, swarm_spec};
 use super::progress::Progress;
 
 /// Arguments of `magswarm swarm`.
@@ -53,142 +46,6 @@ pub struct SwarmArgs {
     pub no_disk_check: bool,
 }
 
-/// The scene's swarm sections, or an error that says what to add.
-pub fn swarm_spec(scene: &Scene) -> anyhow::Result<SwarmSpec> {
-    match &scene.swarm {
-        Some(s) => {
-            let r = s.populations.iter().map(|p| p.radius).fold(0.0, f64::max);
-            for i in s.workspace.magnets_cut(&scene.actuator, r) {
-                eprintln!(
-                    "warning: the workspace intersects actuator.magnet[{i}]: robots there would \
-                     lie inside the magnet; move [workspace] origin or shrink its boundary"
-                );
-            }
-            Ok(s.clone())
-        }
-        None => bail!(
-            "scene `{}` has no `[workspace]` section; add `[workspace]` (origin, normal, boundary) \
-             and `[[robots]]` (see scenes/paper_actuator.toml)",
-            scene.origin
-        ),
-    }
-}
-
-/// Applies `--duration` with the same check as the scene key.
-pub fn apply_duration(spec: &mut SwarmSpec, duration: Option<f64>) -> anyhow::Result<()> {
-    if let Some(d) = duration {
-        if !(d.is_finite() && d > 0.0) {
-            bail!("--duration must be a positive number of seconds, got {d}");
-        }
-        spec.simulation.duration = d;
-    }
-    Ok(())
-}
-
-/// Below this many robots, `--backend auto` prefers the f64 CPU path to a CPU adapter (the
-/// crossover measured on lavapipe, 2 cores: ~2 ms of dispatch overhead per step against
-/// ~1.1 M robot steps/s on the CPU path puts it near 3,000 robots).
-pub const SMALL_SWARM_ON_CPU_DEVICE: usize = 5_000;
-
-/// The engine of `--backend` for this swarm, with the kernels it needs.
-pub struct Engines {
-    /// The resolved engine.
-    pub engine: Engine,
-    /// Swarm kernels (GPU only).
-    pub swarm: Option<SwarmPipeline>,
-    /// Field kernel for figures (GPU only).
-    pub field: Option<FieldPipeline>,
-    /// `--backend auto`: a swarm the GPU cannot take runs on the CPU path instead.
-    auto: bool,
-    /// Set when that happened; [`Self::effective`] then reports the CPU path.
-    fell_back: std::cell::Cell<bool>,
-    cpu: Engine,
-}
-
-impl Engines {
-    /// Resolves `--backend` and compiles the kernels. With `auto`, a swarm of fewer than
-    /// [`SMALL_SWARM_ON_CPU_DEVICE`] robots runs on the f64 CPU path when the chosen adapter is
-    /// itself a CPU device (lavapipe), where per-step dispatch overhead dominates (measured:
-    /// the default 200 robots for 10 s take 22.5 s on lavapipe, 2.5 s on the CPU path); said
-    /// once on stderr.
-    pub fn new(backend: Backend, robots: usize) -> anyhow::Result<Self> {
-        let mut engine = Engine::resolve(backend).context("--backend")?;
-        if backend == Backend::Auto && robots < SMALL_SWARM_ON_CPU_DEVICE {
-            if let Engine::Gpu(ctx) = &engine {
-                if ctx.adapter.get_info().device_type == wgpu::DeviceType::Cpu {
-                    eprintln!(
-                        "note: --backend auto: {robots} robots on a CPU adapter ({}); using the \
-                         f64 CPU path, which is faster for swarms this small (--backend gpu to override)",
-                        ctx.summary.name
-                    );
-                    engine = Engine::Cpu;
-                }
-            }
-        }
-        let (swarm, field) = match &engine {
-            Engine::Gpu(ctx) => (
-                Some(SwarmPipeline::new(ctx)?),
-                Some(FieldPipeline::new(ctx)?),
-            ),
-            Engine::Cpu => (None, None),
-        };
-        Ok(Self {
-            engine,
-            swarm,
-            field,
-            auto: backend == Backend::Auto,
-            fell_back: std::cell::Cell::new(false),
-            cpu: Engine::Cpu,
-        })
-    }
-
-    /// The engine the swarm really ran on (for manifests and summaries).
-    pub fn effective(&self) -> &Engine {
-        if self.fell_back.get() {
-            &self.cpu
-        } else {
-            &self.engine
-        }
-    }
-
-    /// A swarm engine at `setup`'s initial state.
-    pub fn swarm_engine(
-        &self,
-        actuator: &Actuator,
-        setup: &SwarmSetup,
-    ) -> anyhow::Result<SwarmEngine<'_>> {
-        Ok(match (&self.engine, &self.swarm) {
-            (Engine::Gpu(ctx), Some(p)) => match SwarmEngine::gpu(ctx, p, actuator, setup) {
-                Ok(e) => e,
-                Err(
-                    e @ (magswarm::gpu::GpuError::Limits(_)
-                    | magswarm::gpu::GpuError::Device { .. }
-                    | magswarm::gpu::GpuError::OutOfMemory { .. }),
-                ) if self.auto => {
-                    eprintln!("note: --backend auto: the GPU cannot take this swarm ({e}); using the f64 CPU path");
-                    self.fell_back.set(true);
-                    SwarmEngine::cpu(setup)
-                }
-                Err(e) => return Err(e.into()),
-            },
-            _ => SwarmEngine::cpu(setup),
-        })
-    }
-
-    /// A field evaluator (for figures).
-    pub fn evaluator<'a>(&'a self, actuator: &'a Actuator) -> anyhow::Result<Evaluator<'a>> {
-        Ok(match (&self.engine, &self.field) {
-            (Engine::Gpu(ctx), Some(p)) => Evaluator::gpu(
-                ctx,
-                p,
-                actuator,
-                magswarm::gpu::field::default_chunk(ctx, actuator.magnets.len()).min(1 << 18),
-            )?,
-            _ => Evaluator::Cpu(actuator),
-        })
-    }
-}
-
 /// Indices of `k` robots evenly spread over `n`.
 pub fn subsample(n: usize, k: usize) -> Vec<usize> {
     let k = k.min(n);
@@ -212,7 +69,7 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
     }
     let actuator = &scene.actuator;
     let ws = spec.workspace.clone();
-    let cp = workspace_convergence_point(actuator, &ws);
+    let (setup, cp) = SwarmSetup::prepare(actuator, &spec, None);
     if cp.is_none() {
         eprintln!(
             "warning: no local maximum of |B| inside the workspace; no robot can count as converged"
@@ -239,8 +96,7 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
         frames.saturating_mul(picks.len() as u64 * 48 + 8),
         hint,
     )?;
-    let setup = SwarmSetup::new(&spec, cp.map(|c| c.position));
-    let engines = Engines::new(args.backend, setup.initial.len())?;
+    let engines = super::swarm_engines(args.backend, setup.initial.len())?;
     let mut staged = super::staged_out(&args.out, &super::scene_inputs(&args.scene))?;
     let bin_path = staged.file("trajectories.bin");
     let mut bin = BufWriter::new(
@@ -249,7 +105,7 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
     );
     let mut frame_times: Vec<f64> = Vec::new();
     let mut sub_frames: Vec<Vec<RobotState>> = Vec::new();
-    let mut engine = engines.swarm_engine(actuator, &setup)?;
+    let mut engine = super::swarm_engine(&engines, actuator, &setup)?;
     let mut progress = Progress::new("swarm");
     let t_run = Instant::now();
     let mut frame = |step: u64, states: &[RobotState]| -> std::io::Result<()> {
@@ -388,11 +244,4 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
         args.out.display()
     );
     Ok(())
-}
-
-/// The `--field` value: `auto`, `interpolated` or `direct`.
-pub(crate) fn parse_field_evaluation(s: &str) -> anyhow::Result<FieldEvaluation> {
-    FieldEvaluation::from_name(s).ok_or_else(|| {
-        anyhow::anyhow!("--field is \"{s}\"; expected \"auto\", \"interpolated\" or \"direct\"")
-    })
 }

@@ -1,14 +1,15 @@
 //! Driver of shaders/derive.wgsl: |B|, grad |B| and the force on a robot from the field
 //! kernel's B and Jacobian, on the device.
 
+use super::bindings::derive as bind;
 use super::device::GpuContext;
 use super::error::GpuError;
-use super::field::{compile, GpuFieldValue, GROUP};
+use super::field::{GpuFieldValue, GROUP};
 use super::layout::DeriveParams;
+use super::pipeline::{bind_group, compile};
 use super::readback::{buffer, dispatch_dims, read_staging, storage_init};
 use super::shaders::derive_source;
-use crate::physics::force::sphere_effective_susceptibility;
-use crate::physics::{MagnetizationModel, MU0};
+use crate::physics::MagnetizationModel;
 
 /// One point's derived values: (|B|, grad|B| x, y, z), (Fx, Fy, Fz, 0).
 pub type GpuDerivedValue = [f32; 8];
@@ -34,20 +35,14 @@ pub fn derive_params(
     n_points: u32,
     groups_x: u32,
 ) -> DeriveParams {
-    let (model_id, ms, chi, moment) = match *model {
-        MagnetizationModel::SaturatedAligned { ms } => (0, ms, 0.0, [0.0; 3]),
-        MagnetizationModel::FixedMoment { moment } => (1, 0.0, 0.0, moment.to_array()),
-        MagnetizationModel::LinearSoft { chi, ms } => {
-            (2, ms, sphere_effective_susceptibility(chi), [0.0; 3])
-        }
-    };
+    let (model_id, ms, chi_over_mu0, moment) = super::shared::force_model_params(model);
     DeriveParams {
-        moment: [moment[0] as f32, moment[1] as f32, moment[2] as f32, 0.0],
+        moment: [moment.x as f32, moment.y as f32, moment.z as f32, 0.0],
         n_points,
         model: model_id,
         volume: volume as f32,
         ms: ms as f32,
-        chi_over_mu0: (chi / MU0) as f32,
+        chi_over_mu0: chi_over_mu0 as f32,
         groups_x,
         _pad0: 0,
         _pad1: 0,
@@ -95,24 +90,16 @@ pub fn derive_gpu(
         bytes,
         wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
     );
-    let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some("derive"),
-        layout: &pipeline.pipeline.get_bind_group_layout(0),
-        entries: &[
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: ubuf.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: input.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 2,
-                resource: out.as_entire_binding(),
-            },
+    let bind = bind_group(
+        ctx,
+        "derive",
+        &pipeline.pipeline.get_bind_group_layout(0),
+        &[
+            (bind::PARAMS, ubuf.as_entire_binding()),
+            (bind::FIELD, input.as_entire_binding()),
+            (bind::DERIVED, out.as_entire_binding()),
         ],
-    });
+    );
     let mut enc = ctx
         .device
         .create_command_encoder(&wgpu::CommandEncoderDescriptor {

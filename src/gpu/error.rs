@@ -71,6 +71,21 @@ pub enum GpuError {
     /// The swarm has no robots.
     #[error("the swarm has no robots")]
     NoRobots,
+    /// `simulation.field = "interpolated"` was asked for, but no tiling of the workspace
+    /// meets the interpolation error bound (the workspace comes too close to a magnet).
+    #[error(
+        "simulation.field = \"interpolated\": no tiling of the workspace with at most \
+         {max_nodes} nodes meets the interpolation error bound (the workspace comes too close \
+         to a magnet); set simulation.field to \"auto\" or \"direct\""
+    )]
+    NoTiling {
+        /// The most interpolation nodes a tiling may have.
+        max_nodes: usize,
+    },
+    /// A run was used with inputs other than those it was built for (a caller's mistake:
+    /// another number of magnets, more points than its capacity).
+    #[error("{0}")]
+    Mismatch(String),
     /// A request exceeds what the device can do.
     #[error("{0}")]
     Limits(String),

@@ -6,13 +6,17 @@
 
 use glam::{DMat3, DVec3};
 
+use super::bindings::field as bind;
 use super::device::GpuContext;
 use super::error::GpuError;
+pub use super::field_plan::plan_groups;
+use super::kernel::{Kernel, PlanList};
 use super::layout::{DispatchParams, GpuMagnet};
+use super::pipeline::{bind_group, compile, layout_entries, slice, ALIGN};
 use super::readback::{buffer, dispatch_dims, read_staging};
 use super::shaders::field_source;
-use crate::physics::far_field::{gl_orders_within_target, plan_for_ball, FieldMode, GL_MAX_ORDER};
-use crate::physics::interp::{evenly_spaced_segment, interp_allowed, INTERP_NODES};
+use crate::physics::far_field::GL_MAX_ORDER;
+use crate::physics::interp::INTERP_NODES;
 use crate::physics::{Actuator, FieldSample};
 
 /// Points per workgroup (`@workgroup_size` in shaders/field.wgsl).
@@ -38,7 +42,7 @@ pub fn to_sample(v: &GpuFieldValue) -> FieldSample {
     }
 }
 
-type SpecialisedPipelines = std::collections::HashMap<(usize, [u32; 3]), wgpu::ComputePipeline>;
+type SpecialisedPipelines = std::collections::HashMap<Kernel, wgpu::ComputePipeline>;
 
 /// The compiled field kernel: pipelines specialised by pipeline constants to a mode (near,
 /// far, mixed), to Gauss-Legendre orders and to this device's items per workgroup, compiled on
@@ -52,71 +56,6 @@ pub struct FieldPipeline {
     specialised: std::sync::Mutex<SpecialisedPipelines>,
 }
 
-/// Compiles a WGSL compute entry point with pipeline constants, reporting validation errors
-/// as [`GpuError`].
-pub fn compile(
-    ctx: &GpuContext,
-    name: &str,
-    source: &str,
-    entry: &str,
-    layout: Option<&wgpu::PipelineLayout>,
-    constants: &[(&str, f64)],
-) -> Result<wgpu::ComputePipeline, GpuError> {
-    let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
-    let module = ctx
-        .device
-        .create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some(name),
-            source: wgpu::ShaderSource::Wgsl(source.into()),
-        });
-    let pipeline = ctx
-        .device
-        .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some(name),
-            layout,
-            module: &module,
-            entry_point: Some(entry),
-            compilation_options: wgpu::PipelineCompilationOptions {
-                constants,
-                ..Default::default()
-            },
-            cache: None,
-        });
-    if let Some(e) = pollster::block_on(scope.pop()) {
-        return Err(GpuError::Pipeline {
-            name: name.into(),
-            message: e.to_string(),
-        });
-    }
-    Ok(pipeline)
-}
-
-pub(crate) fn uniform_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Uniform,
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
-pub(crate) fn storage_entry(binding: u32, read_only: bool) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage { read_only },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
 impl FieldPipeline {
     /// The layouts on `ctx`'s device, and the near pipeline (compiled to check the shader).
     pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
@@ -124,14 +63,7 @@ impl FieldPipeline {
             .device
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("field"),
-                entries: &[
-                    uniform_entry(0),
-                    uniform_entry(1),
-                    storage_entry(2, true),
-                    storage_entry(3, true),
-                    storage_entry(4, false),
-                    storage_entry(5, false),
-                ],
+                entries: &layout_entries(&bind::TABLE, None),
             });
         let pl = ctx
             .device
@@ -151,37 +83,19 @@ impl FieldPipeline {
             specialised: Default::default(),
         };
         // Compile one now, so that a shader the device rejects fails here.
-        pipeline.specialised(ctx, 0, [0, 0, 0])?;
+        pipeline.specialised(ctx, Kernel::Near)?;
         Ok(pipeline)
     }
 
-    /// The pipeline of `mode` (0 near, 1 far, 2 mixed; 3 interpolation from node values; 4
-    /// far field, 5 closed form at the interpolation nodes) specialised to Gauss-Legendre
-    /// orders `n` (ignored for modes 0, 3 and 5) and to this device's items per workgroup;
-    /// compiled on first use.
+    /// The pipeline of `kernel`, specialised to its orders and to this device's items per
+    /// workgroup; compiled on first use.
     pub fn specialised(
         &self,
         ctx: &GpuContext,
-        mode: usize,
-        n: [u32; 3],
+        kernel: Kernel,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
-        let n = if matches!(mode, 0 | 3 | 5) {
-            [0, 0, 0]
-        } else {
-            n
-        };
-        let entry = match mode {
-            3 => "interp_apply_main",
-            4 | 5 => "interp_nodes_main",
-            _ => "field_main",
-        };
-        // The nodes' own evaluation mode: the closed form (0) or the dipole sum (1).
-        let kernel_mode = match mode {
-            4 => 1,
-            5 => 0,
-            other => other,
-        };
-        let key = (mode, n);
+        let n = kernel.orders();
+        let key = kernel;
         let mut cache = self
             .specialised
             .lock()
@@ -193,10 +107,10 @@ impl FieldPipeline {
             ctx,
             "field (specialised)",
             &field_source(),
-            entry,
+            kernel.entry(),
             Some(&self.pipeline_layout),
             &[
-                ("MODE", kernel_mode as f64),
+                ("MODE", kernel.mode() as f64),
                 ("FAR_NX", n[0] as f64),
                 ("FAR_NY", n[1] as f64),
                 ("FAR_NZ", n[2] as f64),
@@ -207,71 +121,6 @@ impl FieldPipeline {
         Ok(p)
     }
 }
-
-/// The list index (0 near, 1 far, 2 mixed, 3 far interpolated, 4 near interpolated) and
-/// orders of a plan entry.
-pub fn plan_entry(mode: FieldMode) -> (usize, [u32; 3]) {
-    match mode {
-        FieldMode::Near => (0, [1, 1, 1]),
-        FieldMode::Far(n) => (1, n),
-        FieldMode::Mixed(n) => (2, n),
-        FieldMode::FarInterp(n) => (3, n),
-        FieldMode::NearInterp => (4, [0, 0, 0]),
-    }
-}
-
-/// Work items of a chunk: for each magnet and mode, the workgroups (of [`GROUP`] consecutive
-/// points) and their orders. Far groups whose points are an evenly spaced segment (grid rows)
-/// are interpolated from Chebyshev nodes where [`interp_allowed`] says so.
-pub fn plan_groups(actuator: &Actuator, points: &[DVec3]) -> Vec<[Vec<[u32; 4]>; 5]> {
-    let mut lists: Vec<[Vec<[u32; 4]>; 5]> = actuator
-        .magnets
-        .iter()
-        .map(|_| Default::default())
-        .collect();
-    for (g, group) in points.chunks(GROUP).enumerate() {
-        let (lo, hi) = group.iter().fold(
-            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-        );
-        let centre = 0.5 * (lo + hi);
-        // Margin for the float32 rounding of the points and of the per-point test.
-        let radius = 0.5 * (hi - lo).length() * (1.0 + 1e-6) + 1e-9 * centre.length();
-        let segment = evenly_spaced_segment(group);
-        let half_length = 0.5 * (group[group.len() - 1] - group[0]).length();
-        for (m, magnet) in actuator.magnets.iter().enumerate() {
-            let mut mode = plan_for_ball(magnet, centre, radius);
-            if segment && interp_allowed(magnet, centre, half_length) {
-                let closest = (centre - magnet.position).length() - radius;
-                mode = match mode {
-                    FieldMode::Far(n) => FieldMode::FarInterp(n),
-                    FieldMode::Near => FieldMode::NearInterp,
-                    // A row across the switch: the dipole sum at the nodes, of the orders its
-                    // closest point needs (so that it holds the far tolerance everywhere).
-                    FieldMode::Mixed(n) => match gl_orders_within_target(magnet, closest) {
-                        Some(m) => FieldMode::FarInterp(m),
-                        None => FieldMode::Mixed(n),
-                    },
-                    other => other,
-                };
-            }
-            let (mode, n) = plan_entry(mode);
-            lists[m][mode].push([g as u32, n[0], n[1], n[2]]);
-        }
-    }
-    lists
-}
-
-pub(crate) fn slice(buf: &wgpu::Buffer, offset: u64, size: u64) -> wgpu::BindingResource<'_> {
-    wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-        buffer: buf,
-        offset,
-        size: std::num::NonZeroU64::new(size),
-    })
-}
-
-/// Uniform and storage offsets must be multiples of this (WebGPU's maximum alignment).
-pub(crate) const ALIGN: u64 = 256;
 
 /// Work items per workgroup of the specialised pipelines (override `ITEMS_PER_GROUP`) on
 /// a CPU device such as lavapipe, where workgroups run one after another on each core and
@@ -352,12 +201,7 @@ impl FieldRun {
             )));
         }
         // Magnets at a 256-byte stride, so that each can be bound alone as a uniform.
-        let mut mag_bytes = vec![0u8; n_mag * ALIGN as usize];
-        for (i, m) in actuator.magnets.iter().enumerate() {
-            let g = GpuMagnet::from_magnet(m);
-            let b = bytemuck::bytes_of(&g);
-            mag_bytes[i * ALIGN as usize..i * ALIGN as usize + b.len()].copy_from_slice(b);
-        }
+        let mag_bytes = GpuMagnet::aligned_records(actuator, ALIGN as usize);
         let n_groups = capacity / GROUP;
         let usage_s = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
         let params = buffer(
@@ -446,7 +290,7 @@ impl FieldRun {
             return Ok(());
         }
         if points.len() > self.capacity {
-            return Err(GpuError::Limits(format!(
+            return Err(GpuError::Mismatch(format!(
                 "{} points in a chunk of capacity {}",
                 points.len(),
                 self.capacity
@@ -487,7 +331,7 @@ impl FieldRun {
         let mut plan: Vec<Dispatch> = Vec::new();
         let mut node_slots = 0u32;
         for (m, per_mode) in lists.into_iter().enumerate() {
-            for (list_kind, list) in per_mode.into_iter().enumerate() {
+            for (list_kind, list) in PlanList::ALL.into_iter().zip(per_mode) {
                 let mut by_orders: std::collections::BTreeMap<[u32; 3], Vec<[u32; 4]>> =
                     Default::default();
                 for it in list {
@@ -497,37 +341,28 @@ impl FieldRun {
                     let len = items.len() as u32;
                     let list = item_lists.len();
                     item_lists.push(items);
-                    // Interpolated lists: the nodes (far: kernel mode 4; near: 5), then the
-                    // interpolation (mode 3), both over the same items.
-                    let interp = match list_kind {
-                        3 => Some(4),
-                        4 => Some(5),
-                        _ => None,
-                    };
-                    if let Some(node_mode) = interp {
+                    // Interpolated lists: the nodes, then the interpolation, both over the
+                    // same items (so they share the node slots).
+                    let kernels = list_kind.kernels(n);
+                    let interpolated = kernels.len() > 1;
+                    for kernel in kernels {
+                        let workgroups = match kernel {
+                            Kernel::FarNodes(_) | Kernel::NearNodes => {
+                                (len * INTERP_NODES as u32).div_ceil(GROUP as u32)
+                            }
+                            Kernel::InterpApply => len.div_ceil(GROUP as u32),
+                            _ => len.div_ceil(k),
+                        };
                         plan.push(Dispatch {
                             magnet: m,
-                            pipeline: pipeline.specialised(ctx, node_mode, n)?,
+                            pipeline: pipeline.specialised(ctx, kernel)?,
                             list,
-                            workgroups: (len * INTERP_NODES as u32).div_ceil(GROUP as u32),
+                            workgroups,
                             node_base: node_slots,
                         });
-                        plan.push(Dispatch {
-                            magnet: m,
-                            pipeline: pipeline.specialised(ctx, 3, n)?,
-                            list,
-                            workgroups: len.div_ceil(GROUP as u32),
-                            node_base: node_slots,
-                        });
+                    }
+                    if interpolated {
                         node_slots += len;
-                    } else {
-                        plan.push(Dispatch {
-                            magnet: m,
-                            pipeline: pipeline.specialised(ctx, list_kind, n)?,
-                            list,
-                            workgroups: len.div_ceil(k),
-                            node_base: node_slots,
-                        });
                     }
                 }
             }
@@ -571,40 +406,26 @@ impl FieldRun {
             .iter()
             .enumerate()
             .map(|(slot, &(m, offset, count, _, _))| {
-                ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: Some("field dispatch"),
-                    layout: &pipeline.layout,
-                    entries: &[
-                        wgpu::BindGroupEntry {
-                            binding: 0,
-                            resource: slice(&self.params, slot as u64 * ALIGN, 16),
-                        },
-                        wgpu::BindGroupEntry {
-                            binding: 1,
-                            resource: slice(
+                bind_group(
+                    ctx,
+                    "field dispatch",
+                    &pipeline.layout,
+                    &[
+                        (bind::PARAMS, slice(&self.params, slot as u64 * ALIGN, 16)),
+                        (
+                            bind::MAGNET,
+                            slice(
                                 &self.magnets,
                                 m as u64 * ALIGN,
                                 std::mem::size_of::<GpuMagnet>() as u64,
                             ),
-                        },
-                        wgpu::BindGroupEntry {
-                            binding: 2,
-                            resource: slice(&self.items, offset, count as u64 * 16),
-                        },
-                        wgpu::BindGroupEntry {
-                            binding: 3,
-                            resource: self.points.as_entire_binding(),
-                        },
-                        wgpu::BindGroupEntry {
-                            binding: 4,
-                            resource: self.out.as_entire_binding(),
-                        },
-                        wgpu::BindGroupEntry {
-                            binding: 5,
-                            resource: self.nodes.as_entire_binding(),
-                        },
+                        ),
+                        (bind::ITEMS, slice(&self.items, offset, count as u64 * 16)),
+                        (bind::POINTS, self.points.as_entire_binding()),
+                        (bind::OUT, self.out.as_entire_binding()),
+                        (bind::NODES, self.nodes.as_entire_binding()),
                     ],
-                })
+                )
             })
             .collect();
         let bytes = n as u64 * OUT_BYTES_PER_POINT;

@@ -40,6 +40,31 @@ impl GpuMagnet {
             pol: v4(m.polarization, 0.0),
         }
     }
+
+    /// Every magnet of `actuator` at a stride of `stride` bytes (a multiple of the device's
+    /// uniform offset alignment, so that each record can be bound alone as a uniform).
+    pub fn aligned_records(actuator: &crate::physics::Actuator, stride: usize) -> Vec<u8> {
+        assert!(
+            stride >= std::mem::size_of::<Self>(),
+            "stride below the record"
+        );
+        let mut out = vec![0u8; actuator.magnets.len() * stride];
+        for (i, m) in actuator.magnets.iter().enumerate() {
+            let g = Self::from_magnet(m);
+            let b = bytemuck::bytes_of(&g);
+            out[i * stride..i * stride + b.len()].copy_from_slice(b);
+        }
+        out
+    }
+
+    /// Every magnet of `actuator`, packed (a storage array of `Magnet`).
+    pub fn packed_records(actuator: &crate::physics::Actuator) -> Vec<u8> {
+        actuator
+            .magnets
+            .iter()
+            .flat_map(|m| bytemuck::bytes_of(&Self::from_magnet(m)).to_vec())
+            .collect()
+    }
 }
 
 /// Uniforms of one field dispatch, as `DispatchParams` in shaders/field.wgsl.

@@ -1,14 +1,20 @@
 //! The GPU path: wgpu device, WGSL kernels in `shaders/` and one driver per kernel, named alike.
 //! It knows nothing of files; the CLI moves data in and out.
 
+pub mod bindings;
 pub mod derive;
 pub mod device;
 pub mod error;
 pub mod field;
+pub mod field_plan;
+pub mod kernel;
 pub mod layout;
+pub mod pipeline;
 pub mod readback;
 pub mod shaders;
+pub mod shared;
 pub mod swarm;
+pub mod swarm_plan;
 
 pub use device::{instance_from_env, list_adapters, AdapterSummary, GpuContext};
 pub use error::GpuError;

@@ -10,19 +10,20 @@ pub const DERIVE_WGSL: &str = include_str!("../../shaders/derive.wgsl");
 /// The swarm kernels (plan, step).
 pub const SWARM_WGSL: &str = include_str!("../../shaders/swarm.wgsl");
 
-/// The complete source of the swarm kernels.
+/// The complete source of the swarm kernels (the shared constants of
+/// [`super::shared::prelude`] first).
 pub fn swarm_source() -> String {
-    format!("{CUBOID_WGSL}\n{SWARM_WGSL}")
+    format!("{}\n{CUBOID_WGSL}\n{SWARM_WGSL}", super::shared::prelude())
 }
 
 /// The complete source of the field kernel.
 pub fn field_source() -> String {
-    format!("{CUBOID_WGSL}\n{FIELD_WGSL}")
+    format!("{}\n{CUBOID_WGSL}\n{FIELD_WGSL}", super::shared::prelude())
 }
 
 /// The complete source of the derived-quantities kernel.
 pub fn derive_source() -> String {
-    DERIVE_WGSL.to_string()
+    format!("{}\n{DERIVE_WGSL}", super::shared::prelude())
 }
 
 /// Every assembled shader, with a name for messages.

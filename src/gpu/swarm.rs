@@ -7,18 +7,17 @@
 
 use glam::DVec3;
 
+use super::bindings::{field as fbind, swarm as bind};
 use super::device::GpuContext;
 use super::error::GpuError;
-use super::field::{
-    compile, slice, storage_entry, to_sample, uniform_entry, FieldPipeline, GpuFieldValue, ALIGN,
-    GROUP,
-};
+use super::field::{to_sample, FieldPipeline, GpuFieldValue, GROUP};
 use super::layout::{DispatchParams, GpuMagnet, GpuPopulation, SwarmParams};
+use super::pipeline::{bind_group, compile, layout_entries, slice, ALIGN};
 use super::readback::{buffer, dispatch_dims, read_staging};
 use super::shaders::swarm_source;
-use crate::physics::far_field::{gl_orders, NEAR_SWITCH_SIZES};
-use crate::physics::force::sphere_effective_susceptibility;
-use crate::physics::{Actuator, MagnetizationModel, MU0};
+use super::shared::{flags as flag, force_model_params};
+pub use super::swarm_plan::{morton_order, work_lists, ListSpec, WorkLists};
+use crate::physics::Actuator;
 use crate::swarm::field_tiles::{FieldTiles, MAX_TILE_NODES, SLAB_NODES};
 
 /// Most (group, tile) items a group of robots makes: it is interpolated when its robots lie in
@@ -44,11 +43,7 @@ pub struct SwarmPipeline {
 impl SwarmPipeline {
     /// Compiles the kernels on `ctx`'s device.
     pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
-        let read_only = [1u32, 9, 10, 11];
-        let mut entries = vec![uniform_entry(0)];
-        for b in 1..=12u32 {
-            entries.push(storage_entry(b, read_only.contains(&b)));
-        }
+        let entries = layout_entries(&bind::TABLE, None);
         let layout = ctx
             .device
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -64,19 +59,12 @@ impl SwarmPipeline {
             });
         let src = swarm_source();
         let make = |entry: &str| compile(ctx, "swarm", &src, entry, Some(&pl), &[]);
-        // The tile interpolation runs between indirect dispatches that read `args`, so its
-        // bind group leaves `args` out (a buffer bound for writing cannot be an indirect
-        // argument in the same dispatch): params, positions, field sums, tile items.
+        // The tile interpolation leaves `args` out (bind::TILE_APPLY says why).
         let apply_layout = ctx
             .device
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some("swarm tiles"),
-                entries: &[
-                    uniform_entry(0),
-                    storage_entry(6, false),
-                    storage_entry(8, false),
-                    storage_entry(12, false),
-                ],
+                entries: &layout_entries(&bind::TABLE, Some(&bind::TILE_APPLY)),
             });
         let apply_pl = ctx
             .device
@@ -110,141 +98,15 @@ impl SwarmPipeline {
 
 /// The float32 constants of one population.
 fn gpu_population(pc: &crate::swarm::step::PopConstants) -> GpuPopulation {
-    let (model, ms, chi, moment) = match pc.model {
-        MagnetizationModel::SaturatedAligned { ms } => (0.0, ms, 0.0, DVec3::ZERO),
-        MagnetizationModel::FixedMoment { moment } => (1.0, 0.0, 0.0, moment),
-        MagnetizationModel::LinearSoft { chi, ms } => (
-            2.0,
-            ms,
-            sphere_effective_susceptibility(chi) / MU0,
-            DVec3::ZERO,
-        ),
-    };
+    let (model, ms, chi, moment) = force_model_params(&pc.model);
     let f = |x: f64| x as f32;
     GpuPopulation {
-        moment: [f(moment.x), f(moment.y), f(moment.z), model],
+        moment: [f(moment.x), f(moment.y), f(moment.z), model as f32],
         weight: [f(pc.weight.x), f(pc.weight.y), f(pc.weight.z), f(pc.radius)],
         mag: [f(pc.volume), f(ms), f(chi), f(pc.inv_gamma)],
         motion: [f(pc.decay), f(pc.relax), f(pc.sigma_v), f(pc.noise_a)],
         noise: [f(pc.noise_b), 0.0, 0.0, 0.0],
     }
-}
-
-/// One field work list: its magnet, mode (0 near, 1 far, 2 mixed) and Gauss-Legendre orders.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct ListSpec {
-    /// Magnet index.
-    pub magnet: usize,
-    /// Mode.
-    pub mode: usize,
-    /// Orders (far and mixed).
-    pub orders: [u32; 3],
-}
-
-/// The work lists of a swarm and the table the plan kernel reads (see `lists` in
-/// shaders/swarm.wgsl).
-pub struct WorkLists {
-    /// Lists, in dispatch order.
-    pub specs: Vec<ListSpec>,
-    /// Per magnet (near list, mixed list, first far class, far classes), then the far classes
-    /// (nx, ny, nz, list).
-    pub table: Vec<[u32; 4]>,
-}
-
-/// The work lists for robots confined to `ws`: per magnet a near list, a mixed list (the
-/// orders at the switch) and one far list per distinct order triple that a point of the
-/// workspace beyond the switch can need (the orders fall with distance, so these are the
-/// triples of distances from the switch out to the farthest corner of the workspace), so
-/// that every far dispatch runs a pipeline specialised to its orders.
-pub fn work_lists(actuator: &Actuator, ws: &crate::swarm::model::Workspace) -> WorkLists {
-    let [hu, hv] = ws.boundary.half_extent();
-    let hw = match ws.confinement {
-        Confinement::Plane => 0.0,
-        Confinement::Slab { gap } => 0.5 * gap,
-    };
-    let mut specs = Vec::new();
-    let mut heads = Vec::new();
-    let mut classes = Vec::new();
-    for (m, magnet) in actuator.magnets.iter().enumerate() {
-        let switch = NEAR_SWITCH_SIZES * magnet.size();
-        let mut dmax: f64 = 0.0;
-        for cu in [-hu, hu] {
-            for cv in [-hv, hv] {
-                for cw in [-hw, hw] {
-                    let p = ws.from_plane(DVec3::new(cu, cv, cw));
-                    dmax = dmax.max((p - magnet.position).length());
-                }
-            }
-        }
-        let dmax = dmax * 1.01 + switch;
-        let mut triples: Vec<[u32; 3]> = Vec::new();
-        let samples = 4000;
-        for i in 0..=samples {
-            let d = switch * (dmax / switch).powf(i as f64 / samples as f64);
-            let n = gl_orders(magnet, d);
-            if !triples.contains(&n) {
-                triples.push(n);
-            }
-        }
-        // Ascending cost: the farthest (lowest orders) first; the switch's orders last.
-        triples.reverse();
-        let near = specs.len();
-        specs.push(ListSpec {
-            magnet: m,
-            mode: 0,
-            orders: [1, 1, 1],
-        });
-        let mixed = specs.len();
-        specs.push(ListSpec {
-            magnet: m,
-            mode: 2,
-            orders: gl_orders(magnet, switch),
-        });
-        heads.push([
-            near as u32,
-            mixed as u32,
-            classes.len() as u32,
-            triples.len() as u32,
-        ]);
-        for n in triples {
-            classes.push([n[0], n[1], n[2], specs.len() as u32]);
-            specs.push(ListSpec {
-                magnet: m,
-                mode: 1,
-                orders: n,
-            });
-        }
-    }
-    let mut table = heads;
-    table.extend(classes);
-    WorkLists { specs, table }
-}
-
-/// Interleaves the low 16 bits of `x` and `y` (Morton code).
-fn morton(x: u32, y: u32) -> u64 {
-    fn spread(v: u32) -> u64 {
-        let mut v = v as u64 & 0xffff;
-        v = (v | (v << 8)) & 0x00ff_00ff;
-        v = (v | (v << 4)) & 0x0f0f_0f0f;
-        v = (v | (v << 2)) & 0x3333_3333;
-        v = (v | (v << 1)) & 0x5555_5555;
-        v
-    }
-    spread(x) | (spread(y) << 1)
-}
-
-/// Robot indices sorted by the Morton code of their start (u, v) over the workspace.
-pub fn morton_order(setup: &SwarmSetup) -> Vec<u32> {
-    let [hu, hv] = setup.ctx.workspace.boundary.half_extent();
-    let q = |x: f64, h: f64| (((x / h + 1.0) * 0.5).clamp(0.0, 1.0) * 65535.0) as u32;
-    let mut keys: Vec<(u64, u32)> = setup
-        .initial
-        .iter()
-        .enumerate()
-        .map(|(i, s)| (morton(q(s.q.x, hu), q(s.q.y, hv)), i as u32))
-        .collect();
-    keys.sort_unstable();
-    keys.into_iter().map(|(_, i)| i).collect()
 }
 
 /// Steps per submission: long enough to amortise a submit, short enough to keep the command
@@ -288,16 +150,13 @@ fn f4(v: DVec3, w: f64) -> [f32; 4] {
     [v.x as f32, v.y as f32, v.z as f32, w as f32]
 }
 
+/// The magnets as uniform records at a 256-byte stride (each bound alone) and as one packed
+/// storage array.
 fn magnet_bytes(actuator: &Actuator) -> (Vec<u8>, Vec<u8>) {
-    let mut uniform = vec![0u8; actuator.magnets.len() * ALIGN as usize];
-    let mut storage = Vec::new();
-    for (i, m) in actuator.magnets.iter().enumerate() {
-        let g = GpuMagnet::from_magnet(m);
-        let b = bytemuck::bytes_of(&g);
-        uniform[i * ALIGN as usize..i * ALIGN as usize + b.len()].copy_from_slice(b);
-        storage.extend_from_slice(b);
-    }
-    (uniform, storage)
+    (
+        GpuMagnet::aligned_records(actuator, ALIGN as usize),
+        GpuMagnet::packed_records(actuator),
+    )
 }
 
 impl SwarmRun {
@@ -341,11 +200,9 @@ impl SwarmRun {
             .fold(f64::INFINITY, f64::min);
         let tiles = FieldTiles::for_run(actuator, ws, setup.ctx.field, n, min_radius);
         if tiles.is_none() && setup.ctx.field == FieldEvaluation::Interpolated {
-            return Err(GpuError::Limits(format!(
-                "simulation.field = \"interpolated\": no tiling of the workspace with at most \
-                 {MAX_TILE_NODES} nodes meets the interpolation error bound (the workspace comes \
-                 too close to a magnet); set simulation.field to \"auto\" or \"direct\""
-            )));
+            return Err(GpuError::NoTiling {
+                max_nodes: MAX_TILE_NODES,
+            });
         }
         let n_groups = n.div_ceil(GROUP);
         // Tile nodes follow the robots' groups, from a group boundary.
@@ -374,13 +231,17 @@ impl SwarmRun {
             Boundary::Rectangle { size } => (false, [0.5 * size[0], 0.5 * size[1]]),
             Boundary::Circle { radius } => (true, [radius, radius]),
         };
-        let flags = slab as u32
-            | (circle as u32) << 1
-            | ((setup.ctx.dynamics == Dynamics::Overdamped) as u32) << 2
-            | (setup.ctx.brownian as u32) << 3
-            | (setup.ctx.cp.is_some() as u32) << 4
-            | (tiles.is_some() as u32) << 5
-            | (!setup.obstacle_magnets(actuator).is_empty() as u32) << 6;
+        let bit = |on: bool, flag: u32| if on { flag } else { 0 };
+        let flags = bit(slab, flag::SLAB)
+            | bit(circle, flag::CIRCLE)
+            | bit(setup.ctx.dynamics == Dynamics::Overdamped, flag::OVERDAMPED)
+            | bit(setup.ctx.brownian, flag::BROWNIAN)
+            | bit(setup.ctx.cp.is_some(), flag::HAS_CP)
+            | bit(tiles.is_some(), flag::TILES)
+            | bit(
+                !setup.obstacle_magnets(actuator).is_empty(),
+                flag::MAGNET_CONTACTS,
+            );
         let robot_dims = dispatch_dims(n_groups as u32);
         let plan_dims = dispatch_dims(total_groups.div_ceil(GROUP) as u32);
         let cp = setup.ctx.cp.unwrap_or(DVec3::ZERO);
@@ -527,86 +388,67 @@ impl SwarmRun {
             (MAX_GROUP_TILES * n_groups + GROUP) as u64 * 16,
             wgpu::BufferUsages::STORAGE,
         );
-        let bufs: [&wgpu::Buffer; 13] = [
-            &params_buf,
-            &mag_storage,
-            &clock,
-            &args,
-            &items,
-            &points,
-            &qpos,
-            &qvel,
-            &field,
-            &pops_buf,
-            &posts_buf,
-            &lists_buf,
-            &tile_items,
+        let bufs: [(u32, &wgpu::Buffer); 13] = [
+            (bind::PARAMS, &params_buf),
+            (bind::MAGNETS, &mag_storage),
+            (bind::CLOCK, &clock),
+            (bind::ARGS, &args),
+            (bind::ITEMS, &items),
+            (bind::POINTS, &points),
+            (bind::QPOS, &qpos),
+            (bind::QVEL, &qvel),
+            (bind::FIELD, &field),
+            (bind::POPS, &pops_buf),
+            (bind::POSTS, &posts_buf),
+            (bind::LISTS, &lists_buf),
+            (bind::TILE_ITEMS, &tile_items),
         ];
-        let entries: Vec<wgpu::BindGroupEntry> = bufs
-            .iter()
-            .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry {
-                binding: i as u32,
-                resource: b.as_entire_binding(),
-            })
-            .collect();
-        let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("swarm"),
-            layout: &pipe.layout,
-            entries: &entries,
-        });
-        let apply_bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("swarm tiles"),
-            layout: &pipe.apply_layout,
-            entries: &[0usize, 6, 8, 12].map(|i| wgpu::BindGroupEntry {
-                binding: i as u32,
-                resource: bufs[i].as_entire_binding(),
-            }),
-        });
+        let whole = |only: Option<&[u32]>| -> Vec<(u32, wgpu::BindingResource<'_>)> {
+            bufs.iter()
+                .filter(|(i, _)| only.is_none_or(|o| o.contains(i)))
+                .map(|(i, b)| (*i, b.as_entire_binding()))
+                .collect()
+        };
+        let bind = bind_group(ctx, "swarm", &pipe.layout, &whole(None));
+        let apply_bind = bind_group(
+            ctx,
+            "swarm tiles",
+            &pipe.apply_layout,
+            &whole(Some(&bind::TILE_APPLY)),
+        );
         // The row interpolation of field maps is not used here (robots are not grid rows):
         // an empty node buffer.
         let no_nodes = buffer(ctx, "swarm no nodes", 16, wgpu::BufferUsages::STORAGE);
         let mut field_lists = Vec::with_capacity(n_lists);
         for (list, spec) in work.specs.iter().enumerate() {
-            let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("swarm field"),
-                layout: &pipe.field.layout,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: fparams_buf.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: slice(
+            let bind = bind_group(
+                ctx,
+                "swarm field",
+                &pipe.field.layout,
+                &[
+                    (fbind::PARAMS, fparams_buf.as_entire_binding()),
+                    (
+                        fbind::MAGNET,
+                        slice(
                             &mag_uniform,
                             spec.magnet as u64 * ALIGN,
                             std::mem::size_of::<GpuMagnet>() as u64,
                         ),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: slice(
+                    ),
+                    (
+                        fbind::ITEMS,
+                        slice(
                             &items,
                             (list * list_stride) as u64 * 16,
                             list_stride as u64 * 16,
                         ),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 3,
-                        resource: points.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 4,
-                        resource: field.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 5,
-                        resource: no_nodes.as_entire_binding(),
-                    },
+                    ),
+                    (fbind::POINTS, points.as_entire_binding()),
+                    (fbind::OUT, field.as_entire_binding()),
+                    (fbind::NODES, no_nodes.as_entire_binding()),
                 ],
-            });
-            let pipeline = pipe.field.specialised(ctx, spec.mode, spec.orders)?;
+            );
+            let pipeline = pipe.field.specialised(ctx, spec.kernel)?;
             field_lists.push((pipeline, bind));
         }
         let order = morton_order(setup);
@@ -685,7 +527,7 @@ impl SwarmRun {
     /// Replaces the magnets' poses (same number of magnets); the next step reads them.
     pub fn set_actuator(&mut self, ctx: &GpuContext, actuator: &Actuator) -> Result<(), GpuError> {
         if actuator.magnets.len() != self.n_magnets {
-            return Err(GpuError::Limits(format!(
+            return Err(GpuError::Mismatch(format!(
                 "the swarm was built for {} magnets, not {}",
                 self.n_magnets,
                 actuator.magnets.len()
@@ -699,7 +541,8 @@ impl SwarmRun {
             .workspace
             .magnets_cut(actuator, self.max_radius)
             .is_empty();
-        let flags = (self.params.flags & !64) | (cuts as u32) << 6;
+        let flags = (self.params.flags & !flag::MAGNET_CONTACTS)
+            | if cuts { flag::MAGNET_CONTACTS } else { 0 };
         if flags != self.params.flags {
             self.params.flags = flags;
             ctx.queue
@@ -708,7 +551,7 @@ impl SwarmRun {
         // Interpolate only while the tiling's error bound holds for the new poses.
         if let Some(t) = &self.tiles {
             let interp = t.holds(actuator, &self.workspace);
-            let flags = (self.params.flags & !32) | (interp as u32) << 5;
+            let flags = (self.params.flags & !flag::TILES) | if interp { flag::TILES } else { 0 };
             if flags != self.params.flags {
                 self.params.flags = flags;
                 ctx.queue
@@ -721,7 +564,7 @@ impl SwarmRun {
     /// Whether the field is interpolated over workspace tiles now (else evaluated at every
     /// robot).
     pub fn interpolating(&self) -> bool {
-        self.params.flags & 32 != 0
+        self.params.flags & flag::TILES != 0
     }
 
     /// How the field is evaluated, for manifests and logs.

@@ -9,7 +9,6 @@ pub(crate) mod reader;
 pub(crate) mod swarm;
 
 pub use error::SceneError;
-pub use swarm::{random_starts, start_problem};
 
 use crate::physics::Actuator;
 use crate::swarm::model::SwarmSpec;

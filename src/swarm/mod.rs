@@ -3,9 +3,11 @@
 //! the model, one step of the integrator (the twin of shaders/swarm.wgsl), the CPU engine, the
 //! Dormand-Prince reference and the counter-based noise.
 
+pub mod basin;
 pub mod field_tiles;
 pub mod model;
 pub mod noise;
 pub mod reference;
 pub mod run;
+pub mod starts;
 pub mod step;

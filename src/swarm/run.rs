@@ -62,6 +62,21 @@ pub fn workspace_convergence_point(
 }
 
 impl SwarmSetup {
+    /// A run of `spec` in `actuator`'s field: the robots of `populations` (the spec's own
+    /// with `None`) in the spec's medium and workspace, and the workspace's convergence point,
+    /// found here ([`workspace_convergence_point`]; `None` when the workspace holds none, and
+    /// then no robot can count as converged).
+    pub fn prepare(
+        actuator: &Actuator,
+        spec: &SwarmSpec,
+        populations: Option<&[Population]>,
+    ) -> (Self, Option<ConvergencePoint>) {
+        let cp = workspace_convergence_point(actuator, &spec.workspace);
+        let at = cp.as_ref().map(|c| c.position);
+        let setup = Self::with_populations(spec, populations.unwrap_or(&spec.populations), at);
+        (setup, cp)
+    }
+
     /// The set-up of `spec`'s populations, with the convergence point `cp` (actuator frame).
     pub fn new(spec: &SwarmSpec, cp: Option<DVec3>) -> Self {
         Self::with_populations(spec, &spec.populations, cp)

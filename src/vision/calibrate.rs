@@ -348,6 +348,19 @@ pub struct Calibration {
     pub rms_px: f64,
 }
 
+/// A synthetic paper-like rig (8 views, no noise) calibrated back:
+///
+/// ```
+/// use magswarm::vision::calibrate::calibrate;
+/// use magswarm::vision::rig::SyntheticRig;
+///
+/// let syn = SyntheticRig::paper(8, 1);
+/// let observations = syn.observe(0.0, 1);
+/// let cal = calibrate(&syn.truth, &observations)?;
+/// assert!(cal.rms_px < 1e-3, "{} px", cal.rms_px);
+/// # Ok::<(), magswarm::vision::calibrate::CalibrationError>(())
+/// ```
+///
 /// Calibrates the rig from observations; `pattern` holds the known grids and their link and
 /// the image sizes (its sensors' parameters are not used).
 pub fn calibrate(pattern: &Rig, obs: &Observations) -> Result<Calibration, CalibrationError> {

@@ -1,0 +1,109 @@
+//! Flag parsing shared by the subcommands: resolutions, ranges, coordinate planes, the swarm
+//! sections of a scene and the flags that override them. Subcommands import from here, never
+//! from each other.
+
+use anyhow::{bail, Context};
+use clap::ValueEnum;
+use glam::DVec3;
+
+use magswarm::analysis::Plane;
+use magswarm::scene::Scene;
+use magswarm::swarm::model::{FieldEvaluation, SwarmSpec};
+
+/// Parses `WxH` into positive sizes, naming the flag in errors.
+pub fn parse_resolution(s: &str) -> anyhow::Result<(usize, usize)> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .with_context(|| format!("--resolution must be WxH, e.g. 1024x1024, got `{s}`"))?;
+    let w: usize = w
+        .trim()
+        .parse()
+        .with_context(|| format!("--resolution width `{w}` is not a whole number"))?;
+    let h: usize = h
+        .trim()
+        .parse()
+        .with_context(|| format!("--resolution height `{h}` is not a whole number"))?;
+    if w == 0 || h == 0 {
+        bail!("--resolution must be at least 1x1, got {s}");
+    }
+    Ok((w, h))
+}
+
+/// A `min,max` range flag, validated: two finite numbers with min < max (metres).
+pub fn range_arg(name: &str, r: &[f64]) -> anyhow::Result<[f64; 2]> {
+    if r.len() != 2 || !r.iter().all(|v| v.is_finite()) || r[0] >= r[1] {
+        anyhow::bail!(
+            "--{name} must be two finite numbers min,max with min < max (metres), got {r:?}"
+        );
+    }
+    Ok([r[0], r[1]])
+}
+
+/// A coordinate plane of the actuator frame.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum AxisPlane {
+    /// u = x, v = z, at y = offset (the paper's workspace plane).
+    Xz,
+    /// u = x, v = y, at z = offset.
+    Xy,
+    /// u = y, v = z, at x = offset.
+    Yz,
+}
+
+impl AxisPlane {
+    /// The plane at `offset` along its normal axis.
+    pub fn plane(self, offset: f64) -> Plane {
+        match self {
+            Self::Xz => Plane::xz(offset),
+            Self::Xy => Plane {
+                origin: DVec3::new(0.0, 0.0, offset),
+                u: DVec3::X,
+                v: DVec3::Y,
+            },
+            Self::Yz => Plane {
+                origin: DVec3::new(offset, 0.0, 0.0),
+                u: DVec3::Y,
+                v: DVec3::Z,
+            },
+        }
+    }
+}
+
+/// The scene's swarm sections, or an error that says what to add.
+pub fn swarm_spec(scene: &Scene) -> anyhow::Result<SwarmSpec> {
+    match &scene.swarm {
+        Some(s) => {
+            let r = s.populations.iter().map(|p| p.radius).fold(0.0, f64::max);
+            for i in s.workspace.magnets_cut(&scene.actuator, r) {
+                eprintln!(
+                    "warning: the workspace intersects actuator.magnet[{i}]: robots there would \
+                     lie inside the magnet; move [workspace] origin or shrink its boundary"
+                );
+            }
+            Ok(s.clone())
+        }
+        None => bail!(
+            "scene `{}` has no `[workspace]` section; add `[workspace]` (origin, normal, boundary) \
+             and `[[robots]]` (see scenes/paper_actuator.toml)",
+            scene.origin
+        ),
+    }
+}
+
+/// Applies `--duration` with the same check as the scene key.
+pub fn apply_duration(spec: &mut SwarmSpec, duration: Option<f64>) -> anyhow::Result<()> {
+    if let Some(d) = duration {
+        if !(d.is_finite() && d > 0.0) {
+            bail!("--duration must be a positive number of seconds, got {d}");
+        }
+        spec.simulation.duration = d;
+    }
+    Ok(())
+}
+
+/// The `--field` value: `auto`, `interpolated` or `direct`.
+pub fn parse_field_evaluation(s: &str) -> anyhow::Result<FieldEvaluation> {
+    FieldEvaluation::from_name(s).ok_or_else(|| {
+        anyhow::anyhow!("--field is \"{s}\"; expected \"auto\", \"interpolated\" or \"direct\"")
+    })
+}

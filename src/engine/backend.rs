@@ -1,0 +1,92 @@
+//! `--backend auto|gpu|cpu`: which engine a command uses.
+
+use crate::gpu::{instance_from_env, GpuContext, GpuError};
+
+/// The `--backend` choice.
+#[derive(Debug, Clone, Copy, clap::ValueEnum, PartialEq, Eq)]
+pub enum Backend {
+    /// A GPU if one exists (lavapipe counts), else the CPU path, said once on stderr.
+    Auto,
+    /// The GPU (float32); an error if there is no adapter.
+    Gpu,
+    /// The f64 CPU reference, on all cores.
+    Cpu,
+}
+
+/// The engine a command runs on.
+pub enum Engine {
+    /// The f64 CPU path.
+    Cpu,
+    /// An open GPU device.
+    Gpu(Box<GpuContext>),
+}
+
+impl Engine {
+    /// Resolves `--backend`: opens the device the environment selects (`WGPU_BACKEND`,
+    /// `WGPU_ADAPTER_NAME`, `WGPU_POWER_PREF`) for `gpu` and `auto`. With `auto` and no adapter
+    /// the CPU path is chosen and the returned note says why; a misspelt variable is an error
+    /// either way (it is the user's to fix, not a reason to fall back).
+    pub fn resolve(b: Backend) -> Result<(Self, Option<String>), GpuError> {
+        match b {
+            Backend::Cpu => Ok((Self::Cpu, None)),
+            Backend::Gpu => Ok((
+                Self::Gpu(Box::new(GpuContext::from_env(&instance_from_env())?)),
+                None,
+            )),
+            Backend::Auto => match GpuContext::from_env(&instance_from_env()) {
+                Err(e @ GpuError::BadEnvironment { .. }) => Err(e),
+                Ok(ctx) => Ok((Self::Gpu(Box::new(ctx)), None)),
+                Err(e) => Ok((
+                    Self::Cpu,
+                    Some(format!(
+                        "--backend auto found no GPU ({e}); using the f64 CPU path"
+                    )),
+                )),
+            },
+        }
+    }
+
+    /// The device, for the GPU engine.
+    pub fn gpu(&self) -> Option<&GpuContext> {
+        match self {
+            Self::Cpu => None,
+            Self::Gpu(c) => Some(c),
+        }
+    }
+
+    /// Whether the engine is a GPU adapter that is itself a CPU device (lavapipe, llvmpipe,
+    /// SwiftShader): per-dispatch overhead then dominates small jobs.
+    pub fn is_cpu_device(&self) -> bool {
+        self.gpu()
+            .is_some_and(|c| c.adapter.get_info().device_type == wgpu::DeviceType::Cpu)
+    }
+
+    /// "cpu" or "gpu".
+    pub fn backend_name(&self) -> &'static str {
+        match self {
+            Self::Cpu => "cpu",
+            Self::Gpu(_) => "gpu",
+        }
+    }
+
+    /// Adapter description.
+    pub fn adapter(&self) -> String {
+        match self {
+            Self::Cpu => format!(
+                "cpu ({} threads)",
+                std::thread::available_parallelism()
+                    .map(|n| n.get())
+                    .unwrap_or(1)
+            ),
+            Self::Gpu(c) => c.summary.to_string(),
+        }
+    }
+
+    /// "f64" or "f32".
+    pub fn precision(&self) -> &'static str {
+        match self {
+            Self::Cpu => "f64",
+            Self::Gpu(_) => "f32",
+        }
+    }
+}

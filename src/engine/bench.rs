@@ -1,0 +1,76 @@
+//! Timing of the field on either engine, for `magswarm bench` (and its swarm benchmark's
+//! side-by-side field reference): the kernel's own time on a GPU (raw float32 results, no
+//! conversion), the f64 path on a pool of the given number of threads on the CPU.
+
+use std::time::Instant;
+
+use super::Engine;
+use crate::eval::{eval_points_cpu, eval_points_cpu_serial};
+use crate::gpu::field::{FieldPipeline, FieldRun};
+use crate::gpu::GpuError;
+
+/// Why a benchmark could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// The device refused the job.
+    #[error(transparent)]
+    Gpu(#[from] GpuError),
+    /// The thread pool could not be made.
+    #[error("cannot start the benchmark's thread pool: {0}")]
+    Threads(String),
+}
+
+/// Median seconds of one field-plus-Jacobian evaluation of `points` on `engine` (after a
+/// warm-up; repeated for at least `min_time` s and 3 runs), and the number of runs.
+pub fn measure_field(
+    engine: &Engine,
+    actuator: &crate::physics::Actuator,
+    points: &[glam::DVec3],
+    threads: usize,
+    min_time: f64,
+) -> Result<(f64, f64, usize), BenchError> {
+    let mut run_once: Box<dyn FnMut() -> Result<f64, BenchError>> = match engine {
+        Engine::Cpu => {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .map_err(|e| BenchError::Threads(e.to_string()))?;
+            Box::new(move || {
+                let t = Instant::now();
+                let out = if threads == 1 {
+                    eval_points_cpu_serial(actuator, points)
+                } else {
+                    pool.install(|| eval_points_cpu(actuator, points))
+                };
+                std::hint::black_box(&out);
+                Ok(t.elapsed().as_secs_f64())
+            })
+        }
+        Engine::Gpu(ctx) => {
+            let ctx: &crate::gpu::GpuContext = ctx;
+            let pipeline = FieldPipeline::new(ctx)?;
+            let run = FieldRun::new(
+                ctx,
+                &pipeline,
+                actuator,
+                crate::gpu::field::default_chunk(ctx, actuator.magnets.len()).min(points.len()),
+            )?;
+            let mut out = Vec::with_capacity(points.len());
+            Box::new(move || {
+                let t = Instant::now();
+                out.clear();
+                run.run_all(ctx, &pipeline, actuator, points, &mut out)?;
+                std::hint::black_box(&out);
+                Ok(t.elapsed().as_secs_f64())
+            })
+        }
+    };
+    run_once()?; // warm-up (includes the shader compile on the GPU)
+    let mut times = Vec::new();
+    let start = Instant::now();
+    while times.len() < 3 || start.elapsed().as_secs_f64() < min_time {
+        times.push(run_once()?);
+    }
+    times.sort_by(f64::total_cmp);
+    Ok((times[times.len() / 2], times[0], times.len()))
+}

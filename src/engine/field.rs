@@ -1,0 +1,197 @@
+//! Field evaluation on either engine: B and the Jacobian at point sets ([`FieldEngine`]) and
+//! chunk by chunk over grids ([`Evaluator`]), with the GPU's derived quantities (grad |B|, the
+//! force) when asked for. The f64 CPU path is [`crate::eval`]; the float32 kernels are
+//! [`crate::gpu::field`] and [`crate::gpu::derive`].
+
+use glam::DVec3;
+
+use super::Engine;
+use crate::fieldmap::RobotModel;
+use crate::gpu::derive::{derive_gpu, DerivePipeline, GpuDerivedValue};
+use crate::gpu::field::{default_chunk, eval_points_gpu, to_sample, FieldPipeline, FieldRun};
+use crate::gpu::{GpuContext, GpuError};
+use crate::physics::{Actuator, FieldSample};
+
+/// Points per chunk on the CPU path: large enough that the thread pool's overhead vanishes,
+/// small enough that a chunk's samples stay a few tens of MB.
+pub const CPU_CHUNK_POINTS: usize = 1 << 18;
+
+/// Points per chunk of the evaluators that draw figures.
+pub const FIGURE_CHUNK_POINTS: usize = 1 << 18;
+
+/// The field on one engine: the compiled kernels of a device (none for the CPU path).
+///
+/// Evaluate the field of the default actuator at its convergence point on the f64 CPU path
+/// (`Engine::resolve(Backend::Auto)` would open a GPU where there is one):
+///
+/// ```
+/// use glam::DVec3;
+/// use magswarm::engine::{Engine, FieldEngine};
+/// use magswarm::scene::Scene;
+///
+/// let scene = Scene::default_scene();
+/// let engine = Engine::Cpu;
+/// let field = FieldEngine::new(&engine)?;
+/// let samples = field.eval_points(&scene.actuator, &[DVec3::new(0.0, 0.0, 0.05902)])?;
+/// // |B| = 0.3238 mT there (magpylib 6.3 gives the same); the Jacobian is traceless.
+/// assert!((samples[0].magnitude() - 3.238e-4).abs() < 1e-7);
+/// let j = samples[0].jacobian;
+/// assert!((j.x_axis.x + j.y_axis.y + j.z_axis.z).abs() < 1e-12);
+/// # Ok::<(), magswarm::gpu::GpuError>(())
+/// ```
+pub struct FieldEngine<'e> {
+    engine: &'e Engine,
+    pipeline: Option<FieldPipeline>,
+    derive: Option<DerivePipeline>,
+}
+
+impl<'e> FieldEngine<'e> {
+    /// Compiles the field kernel on the engine's device (nothing for the CPU path).
+    pub fn new(engine: &'e Engine) -> Result<Self, GpuError> {
+        let pipeline = match engine.gpu() {
+            Some(ctx) => Some(FieldPipeline::new(ctx)?),
+            None => None,
+        };
+        Ok(Self {
+            engine,
+            pipeline,
+            derive: None,
+        })
+    }
+
+    /// Also compiles the derived-quantities kernel (grad |B| and the force on the GPU; the CPU
+    /// path derives them in f64 from each sample).
+    pub fn with_derived(mut self) -> Result<Self, GpuError> {
+        if let Some(ctx) = self.engine.gpu() {
+            self.derive = Some(DerivePipeline::new(ctx)?);
+        }
+        Ok(self)
+    }
+
+    /// The engine.
+    pub fn engine(&self) -> &Engine {
+        self.engine
+    }
+
+    /// The most points per chunk the device allows for `n_magnets` (binding and dispatch
+    /// limits); `None` on the CPU path, which has no such limit.
+    pub fn max_chunk(&self, n_magnets: usize) -> Option<usize> {
+        self.engine.gpu().map(|ctx| default_chunk(ctx, n_magnets))
+    }
+
+    /// The default points per chunk: the device's limit on a GPU, [`CPU_CHUNK_POINTS`] on the
+    /// CPU path.
+    pub fn default_chunk(&self, n_magnets: usize) -> usize {
+        self.max_chunk(n_magnets).unwrap_or(CPU_CHUNK_POINTS)
+    }
+
+    /// B and the Jacobian of `actuator` at `points`.
+    pub fn eval_points(
+        &self,
+        actuator: &Actuator,
+        points: &[DVec3],
+    ) -> Result<Vec<FieldSample>, GpuError> {
+        match (self.engine.gpu(), &self.pipeline) {
+            (Some(ctx), Some(p)) => eval_points_gpu(ctx, p, actuator, points),
+            _ => Ok(crate::eval::eval_points_cpu(actuator, points)),
+        }
+    }
+
+    /// A chunked evaluator with chunks of at most [`FIGURE_CHUNK_POINTS`] (figures sample a
+    /// few hundred thousand points; larger buffers would only cost memory).
+    pub fn small_evaluator<'a>(
+        &'a self,
+        actuator: &'a Actuator,
+    ) -> Result<Evaluator<'a>, GpuError> {
+        let capacity = self
+            .default_chunk(actuator.magnets.len())
+            .min(FIGURE_CHUNK_POINTS);
+        self.evaluator(actuator, capacity)
+    }
+
+    /// A chunked evaluator of `actuator` with room for `capacity` points per call (GPU
+    /// buffers are made once for it), with the derived kernel if [`Self::with_derived`] was
+    /// called.
+    pub fn evaluator<'a>(
+        &'a self,
+        actuator: &'a Actuator,
+        capacity: usize,
+    ) -> Result<Evaluator<'a>, GpuError> {
+        match (self.engine.gpu(), &self.pipeline) {
+            (Some(ctx), Some(pipeline)) => {
+                let run = Box::new(FieldRun::new(ctx, pipeline, actuator, capacity.max(1))?);
+                Ok(Evaluator::Gpu {
+                    ctx,
+                    pipeline,
+                    derive: self.derive.as_ref(),
+                    run,
+                    actuator,
+                })
+            }
+            _ => Ok(Evaluator::Cpu(actuator)),
+        }
+    }
+}
+
+/// Where the field comes from.
+pub enum Evaluator<'a> {
+    /// The f64 CPU reference.
+    Cpu(&'a Actuator),
+    /// The float32 GPU kernel.
+    Gpu {
+        /// Device.
+        ctx: &'a GpuContext,
+        /// Compiled kernel.
+        pipeline: &'a FieldPipeline,
+        /// The derived-quantities kernel, when grad |B| or the force are wanted.
+        derive: Option<&'a DerivePipeline>,
+        /// Buffers.
+        run: Box<FieldRun>,
+        /// The magnets.
+        actuator: &'a Actuator,
+    },
+}
+
+impl Evaluator<'_> {
+    /// B and the Jacobian at `points`, and the GPU's derived quantities for `robot` when this
+    /// evaluator has a derive kernel.
+    pub fn eval_with_derived(
+        &mut self,
+        points: &[DVec3],
+        robot: &RobotModel,
+    ) -> Result<(Vec<FieldSample>, Option<Vec<GpuDerivedValue>>), GpuError> {
+        match self {
+            Self::Gpu {
+                ctx,
+                pipeline,
+                derive: Some(d),
+                run,
+                actuator,
+            } => {
+                let mut raw = Vec::with_capacity(points.len());
+                run.run_all(ctx, pipeline, actuator, points, &mut raw)?;
+                let derived = derive_gpu(ctx, d, &robot.model, robot.volume, &raw)?;
+                Ok((raw.iter().map(to_sample).collect(), Some(derived)))
+            }
+            _ => Ok((self.eval(points)?, None)),
+        }
+    }
+
+    /// B and the Jacobian at `points`.
+    pub fn eval(&mut self, points: &[DVec3]) -> Result<Vec<FieldSample>, GpuError> {
+        match self {
+            Self::Cpu(a) => Ok(crate::eval::eval_points_cpu(a, points)),
+            Self::Gpu {
+                ctx,
+                pipeline,
+                run,
+                actuator,
+                ..
+            } => {
+                let mut raw = Vec::with_capacity(points.len());
+                run.run_all(ctx, pipeline, actuator, points, &mut raw)?;
+                Ok(raw.iter().map(to_sample).collect())
+            }
+        }
+    }
+}

@@ -1,0 +1,21 @@
+//! The engine layer: the one place that says "CPU or GPU".
+//!
+//! - [`backend`]: the `--backend auto|gpu|cpu` choice and the [`Engine`] it resolves to (an open
+//!   device or the f64 CPU path); the auto policy lives here, and so does every note it makes.
+//! - [`field`]: B and the Jacobian at point sets and over grids on either engine
+//!   ([`FieldEngine`], [`Evaluator`]).
+//! - [`swarm`]: swarm runs on either engine ([`SwarmEngines`], [`SwarmEngine`], [`simulate`]),
+//!   with the small-swarm rule and the fallback to the CPU path when a device refuses a job.
+//!
+//! Functions take an [`Engine`] (or a device inside it); nothing here opens a device behind
+//! the caller's back except [`Engine::resolve`], which is what it is for. Notes for the user
+//! (a fallback, a policy choice) are returned, never printed: the CLI prints them.
+
+pub mod backend;
+pub mod bench;
+pub mod field;
+pub mod swarm;
+
+pub use backend::{Backend, Engine};
+pub use field::{Evaluator, FieldEngine};
+pub use swarm::{simulate, SwarmEngine, SwarmEngines};

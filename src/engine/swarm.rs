@@ -1,0 +1,264 @@
+//! Runs a swarm on either engine (the f64 CPU path or the float32 GPU kernels) and hands the
+//! recorded frames to the caller: the one loop behind `magswarm swarm`, `basin` and
+//! `bench swarm`.
+
+use std::cell::Cell;
+
+use super::{Backend, Engine, Evaluator};
+use crate::gpu::field::{default_chunk, FieldPipeline, FieldRun};
+use crate::gpu::swarm::{SwarmPipeline, SwarmRun};
+use crate::gpu::{GpuContext, GpuError};
+use crate::physics::Actuator;
+use crate::swarm::run::{CpuSwarm, SwarmSetup};
+use crate::swarm::step::RobotState;
+
+/// Where the robots are advanced.
+pub enum SwarmEngine<'a> {
+    /// f64 on all CPU cores.
+    Cpu(Box<CpuSwarm>),
+    /// float32 on the device.
+    Gpu {
+        /// Device.
+        ctx: &'a GpuContext,
+        /// Kernels.
+        pipeline: &'a SwarmPipeline,
+        /// Buffers.
+        run: Box<SwarmRun>,
+    },
+}
+
+impl<'a> SwarmEngine<'a> {
+    /// The CPU engine at `setup`'s initial state.
+    pub fn cpu(setup: &SwarmSetup) -> Self {
+        Self::Cpu(Box::new(CpuSwarm::new(setup)))
+    }
+
+    /// The GPU engine at `setup`'s initial state.
+    pub fn gpu(
+        ctx: &'a GpuContext,
+        pipeline: &'a SwarmPipeline,
+        actuator: &Actuator,
+        setup: &SwarmSetup,
+    ) -> Result<Self, GpuError> {
+        Ok(Self::Gpu {
+            ctx,
+            pipeline,
+            run: Box::new(SwarmRun::new(ctx, pipeline, actuator, setup)?),
+        })
+    }
+
+    /// Advances by `steps` steps.
+    pub fn advance(
+        &mut self,
+        actuator: &Actuator,
+        setup: &SwarmSetup,
+        steps: u64,
+    ) -> Result<(), GpuError> {
+        match self {
+            Self::Cpu(c) => {
+                c.advance(actuator, setup, steps);
+                Ok(())
+            }
+            Self::Gpu { ctx, pipeline, run } => run.advance(ctx, pipeline, steps),
+        }
+    }
+
+    /// How the field is evaluated at the robots, for manifests and logs.
+    pub fn field_evaluation(&self) -> String {
+        match self {
+            Self::Cpu(_) => "direct at every robot (f64)".into(),
+            Self::Gpu { run, .. } => run.field_evaluation(),
+        }
+    }
+
+    /// Current states.
+    pub fn states(&self) -> Result<Vec<RobotState>, GpuError> {
+        match self {
+            Self::Cpu(c) => Ok(c.states.clone()),
+            Self::Gpu { ctx, run, .. } => run.read_states(ctx),
+        }
+    }
+}
+
+/// A frame callback: the step and every robot's state after it.
+pub type FrameFn<'f> = dyn FnMut(u64, &[RobotState]) -> std::io::Result<()> + 'f;
+
+/// The default scene's 200 robots for 50 ms on the f64 CPU path:
+///
+/// ```
+/// use magswarm::engine::{simulate, SwarmEngine};
+/// use magswarm::scene::Scene;
+/// use magswarm::swarm::run::{workspace_convergence_point, SwarmSetup};
+///
+/// let scene = Scene::default_scene();
+/// let mut spec = scene.swarm.clone().expect("the default scene has robots");
+/// spec.simulation.duration = 0.05;
+/// let cp = workspace_convergence_point(&scene.actuator, &spec.workspace).map(|c| c.position);
+/// let setup = SwarmSetup::new(&spec, cp);
+/// let mut engine = SwarmEngine::cpu(&setup);
+/// let steps = spec.simulation.steps();
+/// let states = simulate(&mut engine, &scene.actuator, &setup, steps, steps, None, &mut |_, _| {})?;
+/// assert_eq!(states.len(), spec.robot_count());
+/// # Ok::<(), magswarm::engine::swarm::SimulateError>(())
+/// ```
+///
+/// Runs `total_steps` steps in batches of `frame_every`, calling `progress(done, total)` after
+/// each batch and, when given, `frame(step, states)` at step 0 and after each batch. Without a
+/// frame callback the states are read back only once, at the end.
+pub fn simulate(
+    engine: &mut SwarmEngine,
+    actuator: &Actuator,
+    setup: &SwarmSetup,
+    total_steps: u64,
+    frame_every: u64,
+    mut frame: Option<&mut FrameFn>,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<Vec<RobotState>, SimulateError> {
+    let mut done = 0u64;
+    // The states of the latest frame (the final ones once the loop ends, when recorded).
+    let mut latest = None;
+    if let Some(f) = frame.as_mut() {
+        let states = engine.states()?;
+        f(0, &states)?;
+        latest = Some(states);
+    }
+    while done < total_steps {
+        let n = frame_every.min(total_steps - done);
+        engine.advance(actuator, setup, n)?;
+        done += n;
+        if let Some(f) = frame.as_mut() {
+            let states = engine.states()?;
+            f(done, &states)?;
+            latest = Some(states);
+        }
+        progress(done, total_steps);
+    }
+    match latest {
+        Some(states) => Ok(states),
+        None => Ok(engine.states()?),
+    }
+}
+
+/// Why a simulation stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum SimulateError {
+    /// The device failed.
+    #[error(transparent)]
+    Gpu(#[from] GpuError),
+    /// A frame could not be written.
+    #[error("cannot write a frame: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// Below this many robots, `--backend auto` prefers the f64 CPU path to a CPU adapter (the
+/// crossover measured on lavapipe, 2 cores: ~2 ms of dispatch overhead per step against
+/// ~1.1 M robot steps/s on the CPU path puts it near 3,000 robots).
+pub const SMALL_SWARM_ON_CPU_DEVICE: usize = 5_000;
+
+/// The engine of `--backend` for a swarm, with the kernels it needs, and the policy that picks
+/// it: a small swarm on a CPU adapter runs on the CPU path, and with `auto` a swarm the GPU
+/// refuses (limits, validation, out of memory) runs on the CPU path too.
+pub struct SwarmEngines {
+    engine: Engine,
+    swarm: Option<SwarmPipeline>,
+    field: Option<FieldPipeline>,
+    auto: bool,
+    fell_back: Cell<bool>,
+    cpu: Engine,
+}
+
+impl SwarmEngines {
+    /// Resolves `backend` for a swarm of `robots` and compiles the kernels. With `auto`, a
+    /// swarm of fewer than [`SMALL_SWARM_ON_CPU_DEVICE`] robots runs on the f64 CPU path when
+    /// the adapter is itself a CPU device (lavapipe), where per-step dispatch overhead
+    /// dominates (measured: the default 200 robots for 10 s take 22.5 s on lavapipe, 2.5 s on
+    /// the CPU path). Pass `usize::MAX` robots to measure the engine asked for. Returns the
+    /// notes for the user.
+    pub fn new(backend: Backend, robots: usize) -> Result<(Self, Vec<String>), GpuError> {
+        let (mut engine, note) = Engine::resolve(backend)?;
+        let mut notes: Vec<String> = note.into_iter().collect();
+        if backend == Backend::Auto && robots < SMALL_SWARM_ON_CPU_DEVICE && engine.is_cpu_device()
+        {
+            notes.push(format!(
+                "--backend auto: {robots} robots on a CPU adapter ({}); using the f64 CPU path, \
+                 which is faster for swarms this small (--backend gpu to override)",
+                engine
+                    .gpu()
+                    .map_or(String::new(), |c| c.summary.name.clone())
+            ));
+            engine = Engine::Cpu;
+        }
+        let (swarm, field) = match engine.gpu() {
+            Some(ctx) => (
+                Some(SwarmPipeline::new(ctx)?),
+                Some(FieldPipeline::new(ctx)?),
+            ),
+            None => (None, None),
+        };
+        Ok((
+            Self {
+                engine,
+                swarm,
+                field,
+                auto: backend == Backend::Auto,
+                fell_back: Cell::new(false),
+                cpu: Engine::Cpu,
+            },
+            notes,
+        ))
+    }
+
+    /// The engine the swarm really ran on (for manifests and summaries).
+    pub fn effective(&self) -> &Engine {
+        if self.fell_back.get() {
+            &self.cpu
+        } else {
+            &self.engine
+        }
+    }
+
+    /// A swarm engine at `setup`'s initial state, and a note when `auto` had to fall back to
+    /// the CPU path.
+    pub fn swarm_engine(
+        &self,
+        actuator: &Actuator,
+        setup: &SwarmSetup,
+    ) -> Result<(SwarmEngine<'_>, Option<String>), GpuError> {
+        let (Some(ctx), Some(p)) = (self.engine.gpu(), &self.swarm) else {
+            return Ok((SwarmEngine::cpu(setup), None));
+        };
+        match SwarmEngine::gpu(ctx, p, actuator, setup) {
+            Ok(e) => Ok((e, None)),
+            Err(
+                e @ (GpuError::Limits(_) | GpuError::Device { .. } | GpuError::OutOfMemory { .. }),
+            ) if self.auto => {
+                self.fell_back.set(true);
+                Ok((
+                    SwarmEngine::cpu(setup),
+                    Some(format!(
+                        "--backend auto: the GPU cannot take this swarm ({e}); using the f64 CPU path"
+                    )),
+                ))
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    /// A field evaluator on the same engine (for figures), chunks of at most 2^18 points.
+    pub fn evaluator<'a>(&'a self, actuator: &'a Actuator) -> Result<Evaluator<'a>, GpuError> {
+        match (self.engine.gpu(), &self.field) {
+            (Some(ctx), Some(pipeline)) => {
+                let capacity = default_chunk(ctx, actuator.magnets.len())
+                    .min(super::field::FIGURE_CHUNK_POINTS);
+                Ok(Evaluator::Gpu {
+                    ctx,
+                    pipeline,
+                    derive: None,
+                    run: Box::new(FieldRun::new(ctx, pipeline, actuator, capacity)?),
+                    actuator,
+                })
+            }
+            _ => Ok(Evaluator::Cpu(actuator)),
+        }
+    }
+}

@@ -1,0 +1,141 @@
+//! The field kernel's specialisations, typed: what a dispatch computes ([`Kernel`]) and which
+//! work list of a chunk's plan a group of points goes to ([`PlanList`]). The WGSL `MODE`
+//! override and the entry point follow from a [`Kernel`]; the mode numbers themselves are
+//! shared with WGSL through the prelude of [`super::shared`].
+
+use super::shared::mode;
+use crate::physics::far_field::FieldMode;
+
+/// One specialised pipeline of shaders/field.wgsl.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Kernel {
+    /// The closed form at every point of an item.
+    Near,
+    /// The Gauss-Legendre dipole sum of these orders at every point.
+    Far([u32; 3]),
+    /// Per point: the closed form within the switch, the dipole sum of these orders beyond.
+    Mixed([u32; 3]),
+    /// The interpolation nodes of a row, by the dipole sum of these orders.
+    FarNodes([u32; 3]),
+    /// The interpolation nodes of a row, by the closed form.
+    NearNodes,
+    /// A row interpolated from its node values.
+    InterpApply,
+}
+
+impl Kernel {
+    /// The WGSL entry point.
+    pub fn entry(self) -> &'static str {
+        match self {
+            Self::Near | Self::Far(_) | Self::Mixed(_) => "field_main",
+            Self::FarNodes(_) | Self::NearNodes => "interp_nodes_main",
+            Self::InterpApply => "interp_apply_main",
+        }
+    }
+
+    /// The value of the `MODE` override (`MODE_*` of the prelude).
+    pub fn mode(self) -> u32 {
+        match self {
+            Self::Near | Self::NearNodes => mode::NEAR,
+            Self::Far(_) | Self::FarNodes(_) => mode::FAR,
+            Self::Mixed(_) => mode::MIXED,
+            Self::InterpApply => mode::INTERP,
+        }
+    }
+
+    /// The Gauss-Legendre orders (the `FAR_N*` overrides); zero where the kernel has none.
+    pub fn orders(self) -> [u32; 3] {
+        match self {
+            Self::Far(n) | Self::Mixed(n) | Self::FarNodes(n) => n,
+            Self::Near | Self::NearNodes | Self::InterpApply => [0, 0, 0],
+        }
+    }
+}
+
+/// The work lists of a chunk's plan: each group of 64 points goes, per magnet, to one of them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum PlanList {
+    /// The closed form.
+    Near = 0,
+    /// The dipole sum.
+    Far = 1,
+    /// Across the switch.
+    Mixed = 2,
+    /// A row far from the magnet, interpolated from dipole-sum nodes.
+    FarInterp = 3,
+    /// A row near the magnet, interpolated from closed-form nodes.
+    NearInterp = 4,
+}
+
+impl PlanList {
+    /// How many lists there are.
+    pub const COUNT: usize = 5;
+    /// Every list, in index order.
+    pub const ALL: [Self; Self::COUNT] = [
+        Self::Near,
+        Self::Far,
+        Self::Mixed,
+        Self::FarInterp,
+        Self::NearInterp,
+    ];
+
+    /// The list of a plan entry, and its orders.
+    pub fn of(m: FieldMode) -> (Self, [u32; 3]) {
+        match m {
+            FieldMode::Near => (Self::Near, [1, 1, 1]),
+            FieldMode::Far(n) => (Self::Far, n),
+            FieldMode::Mixed(n) => (Self::Mixed, n),
+            FieldMode::FarInterp(n) => (Self::FarInterp, n),
+            FieldMode::NearInterp => (Self::NearInterp, [0, 0, 0]),
+        }
+    }
+
+    /// The dispatches of a list of these orders: one kernel, or the nodes then the
+    /// interpolation for the interpolated lists.
+    pub fn kernels(self, n: [u32; 3]) -> Vec<Kernel> {
+        match self {
+            Self::Near => vec![Kernel::Near],
+            Self::Far => vec![Kernel::Far(n)],
+            Self::Mixed => vec![Kernel::Mixed(n)],
+            Self::FarInterp => vec![Kernel::FarNodes(n), Kernel::InterpApply],
+            Self::NearInterp => vec![Kernel::NearNodes, Kernel::InterpApply],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kernels_keep_the_modes_and_entries_of_the_shader() {
+        // The numbering of field.wgsl's MODE (0 near, 1 far, 2 mixed, 3 interpolation) and the
+        // node kernels' own evaluation mode (far nodes by the dipole sum, near by the closed
+        // form).
+        assert_eq!(Kernel::Near.mode(), 0);
+        assert_eq!(Kernel::Far([3, 3, 2]).mode(), 1);
+        assert_eq!(Kernel::Mixed([3, 3, 2]).mode(), 2);
+        assert_eq!(Kernel::InterpApply.mode(), 3);
+        assert_eq!(Kernel::FarNodes([2, 2, 2]).mode(), 1);
+        assert_eq!(Kernel::NearNodes.mode(), 0);
+        assert_eq!(Kernel::Near.orders(), [0, 0, 0]);
+        assert_eq!(Kernel::InterpApply.orders(), [0, 0, 0]);
+        assert_eq!(Kernel::FarNodes([4, 3, 2]).orders(), [4, 3, 2]);
+        for k in [
+            Kernel::Near,
+            Kernel::Far([1, 1, 1]),
+            Kernel::Mixed([1, 1, 1]),
+        ] {
+            assert_eq!(k.entry(), "field_main");
+        }
+        assert_eq!(Kernel::NearNodes.entry(), "interp_nodes_main");
+        assert_eq!(Kernel::InterpApply.entry(), "interp_apply_main");
+        for (i, l) in PlanList::ALL.iter().enumerate() {
+            assert_eq!(*l as usize, i);
+        }
+        let source = crate::gpu::shaders::field_source();
+        for k in [Kernel::Near, Kernel::NearNodes, Kernel::InterpApply] {
+            assert!(source.contains(&format!("fn {}(", k.entry())), "{k:?}");
+        }
+    }
+}

@@ -1,0 +1,108 @@
+//! The engine layer (`magswarm::engine`): the CPU path gives the f64 reference exactly, the GPU
+//! path agrees with it within the GPU field's tolerances, and the auto policy for swarms picks
+//! the CPU path for a small swarm on a CPU adapter and the device otherwise.
+
+mod common;
+
+use glam::DVec3;
+use magswarm::engine::{Backend, Engine, FieldEngine, SwarmEngines};
+use magswarm::scene::Scene;
+use magswarm::swarm::run::{workspace_convergence_point, SwarmSetup};
+
+fn random_points(rng: &mut common::Rng, n: usize) -> Vec<DVec3> {
+    (0..n)
+        .map(|_| {
+            DVec3::new(
+                rng.uniform(-0.05, 0.05),
+                rng.uniform(-0.02, 0.02),
+                rng.uniform(0.02, 0.12),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn the_cpu_engine_is_the_f64_reference_bit_for_bit() {
+    let scene = Scene::default_scene();
+    let mut rng = common::Rng::fresh("the_cpu_engine_is_the_f64_reference_bit_for_bit");
+    let points = random_points(&mut rng, 2000);
+    let engine = Engine::Cpu;
+    let field = FieldEngine::new(&engine).unwrap();
+    assert_eq!(field.max_chunk(4), None);
+    let got = field.eval_points(&scene.actuator, &points).unwrap();
+    for (p, s) in points.iter().zip(&got) {
+        let want = scene.actuator.field(*p);
+        assert_eq!(s.b, want.b, "at {p}");
+        assert_eq!(s.jacobian, want.jacobian, "at {p}");
+    }
+}
+
+#[test]
+fn the_gpu_engine_agrees_with_the_reference_and_the_evaluator_with_both() {
+    let Some(ctx) = common::gpu("the_gpu_engine_agrees_with_the_reference") else {
+        return;
+    };
+    let scene = Scene::default_scene();
+    let mut rng = common::Rng::fresh("the_gpu_engine_agrees_with_the_reference");
+    let points = random_points(&mut rng, 3000);
+    let engine = Engine::Gpu(Box::new(ctx));
+    let field = FieldEngine::new(&engine).unwrap();
+    let limit = field.max_chunk(4).expect("a GPU has a chunk limit");
+    assert!(limit >= 64 && field.default_chunk(4) == limit);
+    let got = field.eval_points(&scene.actuator, &points).unwrap();
+    // Chunks smaller than the point set: the evaluator streams them through one buffer.
+    let mut ev = field.evaluator(&scene.actuator, 1000).unwrap();
+    let streamed = ev.eval(&points).unwrap();
+    for ((p, s), t) in points.iter().zip(&got).zip(&streamed) {
+        let want = scene.actuator.field(*p);
+        // The points lie both within and beyond 2 magnet sizes (4 cm) of the centres; the
+        // looser near-field tolerance of tests/gpu_field.rs bounds both: B within 2e-4 and J
+        // within 1e-3 of the sums of the magnets' own magnitudes (justified there; the four
+        // magnets' fields cancel near the axis, which is no error of the kernel's).
+        let parts: Vec<_> = scene.actuator.magnets.iter().map(|m| m.field(*p)).collect();
+        let sum_b: f64 = parts.iter().map(|f| f.b.length()).sum();
+        let sum_j: f64 = parts.iter().map(|f| common::fro(f.jacobian)).sum();
+        let eb = (s.b - want.b).length() / sum_b;
+        let ej = common::fro(s.jacobian - want.jacobian) / sum_j;
+        assert!(eb < 2e-4 && ej < 1e-3, "at {p}: B {eb:e}, J {ej:e}");
+        assert_eq!(s.b, t.b, "chunking changed a value at {p}");
+    }
+}
+
+#[test]
+fn the_swarm_policy_puts_small_swarms_of_a_cpu_adapter_on_the_cpu_path() {
+    let Some(ctx) = common::gpu("the_swarm_policy") else {
+        return;
+    };
+    let cpu_device = Engine::Gpu(Box::new(ctx)).is_cpu_device();
+    let scene = Scene::default_scene();
+    let spec = scene.swarm.clone().expect("the default scene has robots");
+    let cp = workspace_convergence_point(&scene.actuator, &spec.workspace).map(|c| c.position);
+    let setup = SwarmSetup::new(&spec, cp);
+
+    let (small, notes) = SwarmEngines::new(Backend::Auto, 200).unwrap();
+    if cpu_device {
+        assert_eq!(small.effective().backend_name(), "cpu");
+        assert!(
+            notes
+                .iter()
+                .any(|n| n.contains("200 robots on a CPU adapter")),
+            "{notes:?}"
+        );
+    } else {
+        assert_eq!(small.effective().backend_name(), "gpu");
+        assert!(notes.is_empty(), "{notes:?}");
+    }
+    // `gpu` is what was asked for, whatever the size; so is a benchmark's usize::MAX.
+    for (b, n) in [(Backend::Gpu, 200), (Backend::Auto, usize::MAX)] {
+        let (e, notes) = SwarmEngines::new(b, n).unwrap();
+        assert_eq!(e.effective().backend_name(), "gpu", "{b:?} {n}");
+        assert!(notes.is_empty(), "{notes:?}");
+        let (_, fallback) = e.swarm_engine(&scene.actuator, &setup).unwrap();
+        assert!(fallback.is_none());
+        assert_eq!(e.effective().backend_name(), "gpu");
+    }
+    let (e, notes) = SwarmEngines::new(Backend::Cpu, usize::MAX).unwrap();
+    assert!(notes.is_empty());
+    assert_eq!(e.effective().precision(), "f64");
+}
