@@ -11,9 +11,10 @@ use clap::Args;
 
 use magswarm::engine::{simulate, Backend};
 use magswarm::figures::swarm_figure;
+use magswarm::output::swarm_files::{frame_record, write_final_csv, write_trajectories_csv};
 use magswarm::output::write_atomic;
 
-use magswarm::swarm::run::{convergence_times, quantile, to_actuator, SwarmSetup};
+use magswarm::swarm::run::{convergence_times, quantile, SwarmSetup};
 use magswarm::swarm::step::RobotState;
 
 use super::args::{apply_duration, swarm_spec};
@@ -110,14 +111,7 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
     let t_run = Instant::now();
     let mut frame = |step: u64, states: &[RobotState]| -> std::io::Result<()> {
         frame_times.push(step as f64 * sim.dt);
-        let mut buf = Vec::with_capacity(states.len() * 24);
-        for s in states {
-            let (p, v) = to_actuator(&ws, s);
-            for x in [p.x, p.y, p.z, v.x, v.y, v.z] {
-                buf.extend_from_slice(&(x as f32).to_le_bytes());
-            }
-        }
-        bin.write_all(&buf)?;
+        bin.write_all(&frame_record(&ws, states))?;
         sub_frames.push(picks.iter().map(|&i| states[i]).collect());
         Ok(())
     };
@@ -136,39 +130,11 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
     drop(bin);
     let run_s = t_run.elapsed().as_secs_f64();
 
-    // final.csv
     write_atomic(&staged.file("final.csv"), |w| {
-        writeln!(w, "robot,x,y,z,vx,vy,vz,converged,t_converge")?;
-        for (i, s) in last.iter().enumerate() {
-            let (p, v) = to_actuator(&ws, s);
-            let conv = s.t_enter >= 0.0;
-            let t = if conv {
-                format!("{:.6e}", s.t_enter)
-            } else {
-                "nan".into()
-            };
-            writeln!(
-                w,
-                "{i},{:.9e},{:.9e},{:.9e},{:.6e},{:.6e},{:.6e},{},{t}",
-                p.x, p.y, p.z, v.x, v.y, v.z, conv as u8
-            )?;
-        }
-        Ok(())
+        write_final_csv(w, &ws, &last)
     })?;
-    // trajectories.csv (subsample)
     write_atomic(&staged.file("trajectories.csv"), |w| {
-        writeln!(w, "robot,t,x,y,z,vx,vy,vz")?;
-        for (k, &i) in picks.iter().enumerate() {
-            for (f, t) in sub_frames.iter().zip(&frame_times) {
-                let (p, v) = to_actuator(&ws, &f[k]);
-                writeln!(
-                    w,
-                    "{i},{t:.6e},{:.9e},{:.9e},{:.9e},{:.6e},{:.6e},{:.6e}",
-                    p.x, p.y, p.z, v.x, v.y, v.z
-                )?;
-            }
-        }
-        Ok(())
+        write_trajectories_csv(w, &ws, &picks, &sub_frames, &frame_times)
     })?;
     // Figure.
     let t_fig = Instant::now();

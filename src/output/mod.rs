@@ -9,5 +9,6 @@ pub mod exr_map;
 pub mod field_csv;
 pub mod heatmap;
 pub mod staged;
+pub mod swarm_files;
 
 pub use atomic::{destination, ensure_not_an_input, write_atomic, Destination, OutputError};
