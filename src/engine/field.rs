@@ -117,19 +117,32 @@ impl<'e> FieldEngine<'e> {
         actuator: &'a Actuator,
         capacity: usize,
     ) -> Result<Evaluator<'a>, GpuError> {
-        match (self.engine.gpu(), &self.pipeline) {
-            (Some(ctx), Some(pipeline)) => {
-                let run = Box::new(FieldRun::new(ctx, pipeline, actuator, capacity.max(1))?);
-                Ok(Evaluator::Gpu {
-                    ctx,
-                    pipeline,
-                    derive: self.derive.as_ref(),
-                    run,
-                    actuator,
-                })
-            }
-            _ => Ok(Evaluator::Cpu(actuator)),
+        let device = self.engine.gpu().zip(self.pipeline.as_ref());
+        evaluator_on(device, self.derive.as_ref(), actuator, capacity)
+    }
+}
+
+/// The evaluator of `actuator` on a device and its compiled field kernel (the f64 CPU path
+/// without one), with GPU buffers for `capacity` points per call; the one constructor of
+/// [`Evaluator::Gpu`].
+pub(crate) fn evaluator_on<'a>(
+    device: Option<(&'a GpuContext, &'a FieldPipeline)>,
+    derive: Option<&'a DerivePipeline>,
+    actuator: &'a Actuator,
+    capacity: usize,
+) -> Result<Evaluator<'a>, GpuError> {
+    match device {
+        Some((ctx, pipeline)) => {
+            let run = Box::new(FieldRun::new(ctx, pipeline, actuator, capacity.max(1))?);
+            Ok(Evaluator::Gpu {
+                ctx,
+                pipeline,
+                derive,
+                run,
+                actuator,
+            })
         }
+        None => Ok(Evaluator::Cpu(actuator)),
     }
 }
 

@@ -4,8 +4,9 @@
 
 use std::cell::Cell;
 
+use super::field::{evaluator_on, FIGURE_CHUNK_POINTS};
 use super::{Backend, Engine, Evaluator};
-use crate::gpu::field::{default_chunk, FieldPipeline, FieldRun};
+use crate::gpu::field::{default_chunk, FieldPipeline};
 use crate::gpu::swarm::{SwarmPipeline, SwarmRun};
 use crate::gpu::{GpuContext, GpuError};
 use crate::physics::Actuator;
@@ -246,19 +247,10 @@ impl SwarmEngines {
 
     /// A field evaluator on the same engine (for figures), chunks of at most 2^18 points.
     pub fn evaluator<'a>(&'a self, actuator: &'a Actuator) -> Result<Evaluator<'a>, GpuError> {
-        match (self.engine.gpu(), &self.field) {
-            (Some(ctx), Some(pipeline)) => {
-                let capacity = default_chunk(ctx, actuator.magnets.len())
-                    .min(super::field::FIGURE_CHUNK_POINTS);
-                Ok(Evaluator::Gpu {
-                    ctx,
-                    pipeline,
-                    derive: None,
-                    run: Box::new(FieldRun::new(ctx, pipeline, actuator, capacity)?),
-                    actuator,
-                })
-            }
-            _ => Ok(Evaluator::Cpu(actuator)),
-        }
+        let capacity = self.engine.gpu().map_or(FIGURE_CHUNK_POINTS, |ctx| {
+            default_chunk(ctx, actuator.magnets.len()).min(FIGURE_CHUNK_POINTS)
+        });
+        let device = self.engine.gpu().zip(self.field.as_ref());
+        evaluator_on(device, None, actuator, capacity)
     }
 }
