@@ -12,7 +12,7 @@ use magswarm::gpu::swarm::SwarmPipeline;
 use magswarm::gpu::{instance_from_env, GpuContext};
 use magswarm::rng::SplitMix64;
 use magswarm::scene::Scene;
-use magswarm::swarm::model::{FieldEvaluation, Population};
+use magswarm::swarm::model::FieldEvaluation;
 use magswarm::swarm::run::{workspace_convergence_point, SwarmSetup};
 use magswarm::swarm::starts::random_starts;
 
@@ -36,10 +36,7 @@ fn bench(c: &mut Criterion) {
         &mut rng,
     )
     .expect("the default workspace has room");
-    let pop = Population {
-        starts,
-        ..spec.populations[0].clone()
-    };
+    let pop = spec.populations[0].with_starts(starts);
     let cp = workspace_convergence_point(&scene.actuator, ws).map(|c| c.position);
     let setup = SwarmSetup::with_populations(&spec, &[pop], cp);
     let mut g = c.benchmark_group("swarm_step");

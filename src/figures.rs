@@ -34,7 +34,7 @@ fn grid(u: [f64; 2], v: [f64; 2], n: usize) -> PlaneGrid {
     }
 }
 
-fn arrows_of(
+pub(crate) fn arrows_of(
     actuator: &Actuator,
     g: &PlaneGrid,
     na: usize,
@@ -111,6 +111,7 @@ pub fn field_magnitude_figure(
             .unwrap_or_default(),
         dots: Vec::new(),
         axis_factor: 100.0,
+        plot_aspect: None,
     };
     Ok(render(&map, 560))
 }
@@ -177,6 +178,7 @@ pub fn system_vectors_figure(system1: &Actuator, system2: &Actuator, centre: DVe
         markers: vec![(centre.x, centre.z, [0, 160, 0])],
         dots: Vec::new(),
         axis_factor: 100.0,
+        plot_aspect: None,
     };
     render(&map, 560)
 }
@@ -224,6 +226,7 @@ pub fn force_figure(
         markers: vec![(centre.x, centre.z, [255, 80, 80])],
         dots: Vec::new(),
         axis_factor: 100.0,
+        plot_aspect: None,
     };
     Ok(render(&map, 480))
 }
@@ -319,6 +322,7 @@ pub fn swarm_figure(
         markers: cp.map(|c| (c[0], c[1], [0, 200, 0])).into_iter().collect(),
         dots,
         axis_factor: 100.0,
+        plot_aspect: None,
     };
     Ok(render(&map, 560))
 }
@@ -356,6 +360,7 @@ pub fn basin_figure(
             .collect(),
         dots,
         axis_factor: 100.0,
+        plot_aspect: None,
     };
     render(&map, 560)
 }
@@ -428,6 +433,7 @@ pub fn field_map_figure(
         markers: Vec::new(),
         dots: Vec::new(),
         axis_factor: 100.0,
+        plot_aspect: None,
     };
     render(&map, 640)
 }

@@ -22,6 +22,7 @@ pub mod output;
 pub mod physics;
 pub mod rng;
 pub mod scene;
+pub mod steer;
 pub mod swarm;
 pub mod vision;
 

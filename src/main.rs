@@ -26,6 +26,8 @@ enum Command {
     Swarm(cli::swarm::SwarmArgs),
     /// Convergence basin over the workspace: one robot per cell; PNG, EXR, summary.
     Basin(cli::basin::BasinArgs),
+    /// Steering along a path with the moving actuator (section 4, Fig. 15-19), or a replay.
+    Steer(cli::steer::SteerArgs),
     /// Hybrid vision calibration (camera + two microscopes, bundle adjustment; Table 1).
     Calibrate(cli::calibrate::CalibrateArgs),
     /// GPU adapters and the one the environment selects.
@@ -76,6 +78,7 @@ fn main() -> std::process::ExitCode {
         Command::Demo(a) => cli::demo::run(a),
         Command::Calibrate(a) => cli::calibrate::run(a),
         Command::Swarm(a) => cli::swarm::run(a),
+        Command::Steer(a) => cli::steer::run(a),
         Command::Basin(a) => cli::basin::run(a),
     };
     match result {

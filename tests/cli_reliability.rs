@@ -7,7 +7,7 @@ mod common;
 
 use std::os::unix::fs::{symlink, FileTypeExt};
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Output};
 
 fn magswarm(args: &[&str]) -> Output {
     magswarm_env(args, &[])
@@ -282,23 +282,7 @@ fn sigint_and_sigterm_remove_the_partial_output_and_a_later_run_cleans_stale_fol
     let d = tempfile::tempdir().unwrap();
     for (sig, code) in [("-INT", 130), ("-TERM", 143)] {
         let out = d.path().join(format!("map{code}"));
-        let child = Command::new(env!("CARGO_BIN_EXE_magswarm"))
-            .args([
-                "field",
-                "--backend",
-                "cpu",
-                "--resolution",
-                "2048x2048",
-                "--quantities",
-                "b,jacobian",
-                "--out",
-                out.to_str().unwrap(),
-            ])
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        // Wait until the staging folder exists (the run is under way).
-        let t0 = std::time::Instant::now();
+        // Signalled once the staging folder exists (the run is under way) and 300 ms on.
         let staged = |p: &Path| {
             std::fs::read_dir(p).is_ok_and(|mut r| {
                 r.any(|e| {
@@ -309,18 +293,24 @@ fn sigint_and_sigterm_remove_the_partial_output_and_a_later_run_cleans_stale_fol
                 })
             })
         };
-        while !staged(&out) {
-            assert!(t0.elapsed().as_secs() < 60, "the run never started");
-            std::thread::sleep(std::time::Duration::from_millis(20));
-        }
-        std::thread::sleep(std::time::Duration::from_millis(300));
-        let pid = child.id().to_string();
-        assert!(Command::new("kill")
-            .args([sig, &pid])
-            .status()
-            .unwrap()
-            .success());
-        let o = child.wait_with_output().unwrap();
+        let (seen, o) = common::signal_when_ready(
+            &[
+                "field",
+                "--backend",
+                "cpu",
+                "--resolution",
+                "2048x2048",
+                "--quantities",
+                "b,jacobian",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            || staged(&out),
+            std::time::Duration::from_secs(60),
+            std::time::Duration::from_millis(300),
+            sig,
+        );
+        assert!(seen, "the run never started: {}", stderr(&o));
         assert_eq!(o.status.code(), Some(code), "{}", stderr(&o));
         assert!(stderr(&o).contains("interrupted"), "{}", stderr(&o));
         assert!(

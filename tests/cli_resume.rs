@@ -6,8 +6,8 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
-use std::time::{Duration, Instant};
+use std::process::{Command, Output};
+use std::time::Duration;
 
 fn magswarm(args: &[String]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_magswarm"))
@@ -73,23 +73,19 @@ fn chunks(out: &Path) -> Vec<PathBuf> {
 /// Starts the map with --resume and stops it with `signal` once `at_least` chunks are on disk;
 /// returns the run's output.
 fn interrupted(out: &Path, signal: &str, at_least: usize) -> Output {
-    let child = Command::new(env!("CARGO_BIN_EXE_magswarm"))
-        .args(map_args(out, &["--resume"]))
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let t0 = Instant::now();
-    while chunks(out).len() < at_least {
-        assert!(t0.elapsed().as_secs() < 120, "the run never stored a chunk");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    let pid = child.id().to_string();
-    assert!(Command::new("kill")
-        .args([signal, &pid])
-        .status()
-        .unwrap()
-        .success());
-    child.wait_with_output().unwrap()
+    let (seen, o) = common::signal_when_ready(
+        &map_args(out, &["--resume"]),
+        || chunks(out).len() >= at_least,
+        Duration::from_secs(120),
+        Duration::ZERO,
+        signal,
+    );
+    assert!(
+        seen,
+        "the run never stored {at_least} chunks: {}",
+        stderr(&o)
+    );
+    o
 }
 
 fn same_files(a: &Path, b: &Path) {
@@ -265,19 +261,13 @@ fn a_gpu_map_resumes_to_the_same_bytes() {
     let o = magswarm(&args(&fresh, false));
     assert!(o.status.success(), "{}", stderr(&o));
     let out = d.path().join("resumed");
-    let child = Command::new(env!("CARGO_BIN_EXE_magswarm"))
-        .args(args(&out, true))
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let t0 = Instant::now();
-    while chunks(&out).len() < 5 && t0.elapsed().as_secs() < 120 {
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    let _ = Command::new("kill")
-        .args(["-KILL", &child.id().to_string()])
-        .status();
-    let _ = child.wait_with_output();
+    let _ = common::signal_when_ready(
+        &args(&out, true),
+        || chunks(&out).len() >= 5,
+        Duration::from_secs(120),
+        Duration::ZERO,
+        "-KILL",
+    );
     let kept = chunks(&out).len();
     let o = magswarm(&args(&out, true));
     assert!(o.status.success(), "{}", stderr(&o));

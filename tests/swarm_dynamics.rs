@@ -12,7 +12,7 @@ use magswarm::engine::{simulate, SwarmEngine};
 use magswarm::gpu::swarm::SwarmPipeline;
 use magswarm::gpu::GpuContext;
 use magswarm::scene::Scene;
-use magswarm::swarm::model::{Drag, Dynamics, Population, SwarmSpec};
+use magswarm::swarm::model::{Drag, Dynamics};
 use magswarm::swarm::reference::reference_trajectory;
 use magswarm::swarm::run::{workspace_convergence_point, SwarmSetup};
 use magswarm::swarm::step::RobotState;
@@ -47,13 +47,6 @@ const ROBOT_250: &str = r#"radius = 250e-6
 density = 7500.0
 model = "saturated"
 ms = 1.0e6"#;
-
-fn with_starts(spec: &SwarmSpec, starts: Vec<DVec3>) -> Population {
-    Population {
-        starts,
-        ..spec.populations[0].clone()
-    }
-}
 
 fn run(engine: &mut SwarmEngine, scene: &Scene, setup: &SwarmSetup, steps: u64) -> Vec<RobotState> {
     simulate(
@@ -144,7 +137,7 @@ fn robot_at_the_convergence_point_stays_there() {
     let scene = Scene::default_scene();
     let spec = scene.swarm.clone().unwrap();
     let cp = workspace_convergence_point(&scene.actuator, &spec.workspace).unwrap();
-    let pop = with_starts(&spec, vec![cp.position]);
+    let pop = spec.populations[0].with_starts(vec![cp.position]);
     let setup = SwarmSetup::with_populations(&spec, &[pop], Some(cp.position));
     for (name, mut engine) in engines(&gpu, &scene, &setup) {
         let s = run(&mut engine, &scene, &setup, 5000)[0];
@@ -181,7 +174,7 @@ fn brownian_mean_square_displacement_matches_4dt() {
             );
             let spec = scene.swarm.as_ref().unwrap();
             let n = 4000;
-            let pop = with_starts(spec, vec![DVec3::ZERO; n]);
+            let pop = spec.populations[0].with_starts(vec![DVec3::ZERO; n]);
             let setup = SwarmSetup::with_populations(spec, &[pop], None);
             let t = dt * steps as f64;
             let d = drag.diffusion;
@@ -351,7 +344,7 @@ fn trajectories_match_an_adaptive_dormand_prince_reference() {
             ))
         })
         .collect();
-    let pop = with_starts(&spec, starts);
+    let pop = spec.populations[0].with_starts(starts);
     let drag = Drag::new(&pop, &spec.medium);
     let cp = workspace_convergence_point(&scene.actuator, &ws).map(|c| c.position);
     let frames = 10u64;

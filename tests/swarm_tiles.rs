@@ -13,7 +13,7 @@ use magswarm::gpu::swarm::SwarmPipeline;
 use magswarm::physics::{Actuator, FieldSample};
 use magswarm::scene::Scene;
 use magswarm::swarm::field_tiles::FieldTiles;
-use magswarm::swarm::model::{Boundary, Confinement, FieldEvaluation, Population, SwarmSpec};
+use magswarm::swarm::model::{Boundary, Confinement, FieldEvaluation, SwarmSpec};
 use magswarm::swarm::run::{workspace_convergence_point, CpuSwarm, SwarmSetup};
 use magswarm::swarm::step::RobotState;
 
@@ -133,10 +133,7 @@ fn gpu_tile_interpolation_matches_its_f64_twin() {
         let a = &scene.actuator;
         let ws = &spec.workspace;
         let r = spec.populations[0].radius;
-        let pop = Population {
-            starts: starts(&mut rng, &spec, r),
-            ..spec.populations[0].clone()
-        };
+        let pop = spec.populations[0].with_starts(starts(&mut rng, &spec, r));
         let cp = workspace_convergence_point(a, ws).map(|c| c.position);
         let setup = SwarmSetup::with_populations(&spec, std::slice::from_ref(&pop), cp);
         let tiles = FieldTiles::for_run(a, ws, FieldEvaluation::Interpolated, pop.starts.len(), r)
@@ -196,10 +193,7 @@ fn gpu_falls_back_to_direct_evaluation_when_the_actuator_comes_too_close() {
     let mut rng = common::Rng::fresh("gpu_falls_back_to_direct_evaluation");
     let (scene, spec) = spec(Confinement::Plane);
     let a = &scene.actuator;
-    let pop = Population {
-        starts: starts(&mut rng, &spec, spec.populations[0].radius),
-        ..spec.populations[0].clone()
-    };
+    let pop = spec.populations[0].with_starts(starts(&mut rng, &spec, spec.populations[0].radius));
     let setup = SwarmSetup::with_populations(&spec, std::slice::from_ref(&pop), None);
     let mut near = a.clone();
     for m in &mut near.magnets {
@@ -243,10 +237,7 @@ fn interpolation_that_cannot_meet_its_bound_is_refused() {
     // The first magnet's centre is at x = 17.9 mm, z = 0; its box reaches about z = 10 mm.
     spec.workspace.plane.origin = DVec3::new(0.0179, 0.0, 0.016);
     let starts = vec![spec.workspace.from_plane(DVec3::new(0.001, 0.001, 0.0))];
-    let pop = Population {
-        starts,
-        ..spec.populations[0].clone()
-    };
+    let pop = spec.populations[0].with_starts(starts);
     let setup = SwarmSetup::with_populations(&spec, std::slice::from_ref(&pop), None);
     let err = SwarmEngine::gpu(&ctx, &pipe, &scene.actuator, &setup)
         .err()
@@ -270,10 +261,7 @@ fn interpolated_gpu_runs_are_reproducible() {
     let pipe = SwarmPipeline::new(&ctx).unwrap();
     let mut rng = common::Rng::fresh("interpolated_gpu_runs_are_reproducible");
     let (scene, spec) = spec(Confinement::Plane);
-    let pop = Population {
-        starts: starts(&mut rng, &spec, spec.populations[0].radius),
-        ..spec.populations[0].clone()
-    };
+    let pop = spec.populations[0].with_starts(starts(&mut rng, &spec, spec.populations[0].radius));
     let setup = SwarmSetup::with_populations(&spec, std::slice::from_ref(&pop), None);
     let runs: Vec<Vec<Vec<DVec3>>> = (0..2)
         .map(|_| {

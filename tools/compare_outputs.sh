@@ -16,6 +16,7 @@ runs=(
   "swarm --backend $backend --duration 2 --out OUT"
   "swarm --backend $backend --scene $root/scenes/bristles_slab.toml --duration 1 --out OUT"
   "basin --backend $backend --resolution 24x16 --duration 4 --out OUT"
+  "calibrate --synthetic --views 8 --out OUT"
 )
 status=0
 for r in "${runs[@]}"; do
@@ -35,13 +36,16 @@ for r in "${runs[@]}"; do
 import json, sys
 def strip(v):
     if isinstance(v, dict):
-        return {k: strip(x) for k, x in v.items() if 'time' not in k and 'per_second' not in k and k not in ('command', 'wall_s', 'seconds')}
+        return {k: strip(x) for k, x in v.items() if 'time' not in k and 'per_second' not in k and k not in ('command', 'wall_s', 'seconds') and not k.endswith('_seconds')}
     if isinstance(v, list):
         return [strip(x) for x in v]
     return v
 a, b = (strip(json.load(open(p))) for p in sys.argv[1:])
 sys.exit(0 if a == b else 1)
 PY
+      then continue; fi
+      # Reports and stdout name the calibration's wall time: compare without that line.
+      if [[ "$rel" == *.md || "$rel" == *stdout.txt ]] && cmp -s <(grep -v '^Calibration time:' "$f") <(grep -v '^Calibration time:' "$work/new/$rel")
       then continue; fi
       echo "DIFFERS: $rel  ($r)"; diffs=$((diffs + 1)); status=1
     fi

@@ -3,7 +3,7 @@
 //! from each other.
 
 use anyhow::{bail, Context};
-use clap::ValueEnum;
+use clap::{Args, ValueEnum};
 use glam::DVec3;
 
 use magswarm::analysis::Plane;
@@ -37,6 +37,40 @@ pub fn range_arg(name: &str, r: &[f64]) -> anyhow::Result<[f64; 2]> {
         );
     }
     Ok([r[0], r[1]])
+}
+
+/// `--u-range` and `--v-range`: the window of a plane, in its coordinates (m). The defaults
+/// cover the paper's Fig. 2 view of the xz-plane: x in [-3, 3] cm, z in [2, 10] cm.
+#[derive(Debug, Args)]
+pub struct PlaneRanges {
+    /// Range of the first in-plane coordinate, m: `min,max`.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "-0.03,0.03",
+        allow_hyphen_values = true
+    )]
+    pub u_range: Vec<f64>,
+    /// Range of the second in-plane coordinate, m: `min,max`.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0.02,0.10",
+        allow_hyphen_values = true
+    )]
+    pub v_range: Vec<f64>,
+}
+
+impl PlaneRanges {
+    /// The first range, checked.
+    pub fn u(&self) -> anyhow::Result<[f64; 2]> {
+        range_arg("u-range", &self.u_range)
+    }
+
+    /// The second range, checked.
+    pub fn v(&self) -> anyhow::Result<[f64; 2]> {
+        range_arg("v-range", &self.v_range)
+    }
 }
 
 /// A coordinate plane of the actuator frame.

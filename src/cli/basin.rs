@@ -13,7 +13,6 @@ use magswarm::figures::basin_figure;
 use magswarm::output::exr_map::{write_exr, ExrLayer, RowSource};
 use magswarm::output::write_atomic;
 use magswarm::swarm::basin::{BasinCells, BasinOutcome};
-use magswarm::swarm::model::Population;
 use magswarm::swarm::run::SwarmSetup;
 
 use super::args::parse_resolution;
@@ -97,10 +96,7 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
         bail!("no cell of the {nu}x{nv} grid is a valid start inside the workspace");
     }
     let grid = cells.grid;
-    let pop = Population {
-        starts: cells.starts.clone(),
-        ..proto.clone()
-    };
+    let pop = proto.with_starts(cells.starts.clone());
     let (setup, cp) = SwarmSetup::prepare(actuator, &spec, Some(std::slice::from_ref(&pop)));
     let engines = super::swarm_engines(args.backend, setup.initial.len())?;
     let mut staged = super::staged_out(&args.out, &super::scene_inputs(&args.scene))?;

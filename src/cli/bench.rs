@@ -20,7 +20,33 @@ pub enum BenchCommand {
     Field(BenchFieldArgs),
     /// Robot steps per second of the swarm integrator (field + force + step per robot).
     Swarm(BenchSwarmArgs),
+    /// World steps per second of closed-loop steering ensembles, beside the swarm's robot
+    /// steps per second on the same engine in the same run.
+    Steer(BenchSteerArgs),
 }
+
+/// Arguments of `magswarm bench steer`.
+#[derive(Debug, Args)]
+pub struct BenchSteerArgs {
+    /// Scene with `[steering]` (default: the embedded Fig. 18 closed-loop scene).
+    #[arg(long)]
+    pub scene: Option<std::path::PathBuf>,
+    /// Independent worlds.
+    #[arg(long, default_value_t = 1000)]
+    pub worlds: usize,
+    /// Simulated time per world, s.
+    #[arg(long, default_value_t = 2.0)]
+    pub duration: f64,
+    /// Engine: steering ensembles run on the f64 CPU path (cpu or auto).
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The scene of `bench steer` without `--scene`.
+const BENCH_STEER_SCENE: &str = include_str!("../../scenes/steer_fig18_closed_loop.toml");
 
 /// Arguments of `magswarm bench swarm`.
 #[derive(Debug, Args)]
@@ -82,6 +108,7 @@ pub fn run(cmd: &BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Field(a) => run_field(a),
         BenchCommand::Swarm(a) => run_swarm(a),
+        BenchCommand::Steer(a) => run_steer(a),
     }
 }
 
@@ -159,7 +186,6 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
 }
 
 fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
-    use magswarm::swarm::model::Population;
     use magswarm::swarm::run::SwarmSetup;
 
     let scene = super::load_scene(args.scene.as_deref())?;
@@ -197,10 +223,7 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
         &mut rng,
     )
     .map_err(|k| anyhow::anyhow!("cannot place robot {k} of {} in the workspace", args.robots))?;
-    let pop = Population {
-        starts,
-        ..proto.clone()
-    };
+    let pop = proto.with_starts(starts);
     let (setup, _) = SwarmSetup::prepare(actuator, &spec, Some(std::slice::from_ref(&pop)));
     // A benchmark measures the engine asked for: no small-swarm fallback.
     let engines = super::swarm_engines(args.backend, usize::MAX)?;
@@ -282,6 +305,78 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
                 ),
                 _ => String::new(),
             }
+        );
+    }
+    Ok(())
+}
+
+fn run_steer(args: &BenchSteerArgs) -> anyhow::Result<()> {
+    use magswarm::scene::Scene;
+    use magswarm::steer::SteerSetup;
+    use magswarm::swarm::run::{CpuSwarm, SwarmSetup};
+
+    if args.backend == Backend::Gpu {
+        bail!("--backend gpu: steering ensembles run on the f64 CPU path in this version");
+    }
+    if args.worlds == 0 || !(args.duration.is_finite() && args.duration > 0.0) {
+        bail!("--worlds must be at least 1 and --duration a positive number of seconds");
+    }
+    let scene = match &args.scene {
+        Some(p) => super::load_scene(Some(p))?,
+        None => Scene::from_toml_str(BENCH_STEER_SCENE, "scenes/steer_fig18_closed_loop.toml")?,
+    };
+    let swarm = super::args::swarm_spec(&scene)?;
+    let mut spec = scene.steering_spec()?;
+    spec.max_time = args.duration;
+    spec.hold = args.duration;
+    let setup = SteerSetup::new(&spec, &scene.actuator, &swarm)?;
+    let plan = match spec.control {
+        magswarm::steer::spec::Control::OpenLoop { .. } => Some(setup.plan()?),
+        _ => None,
+    };
+    let t = Instant::now();
+    let records = setup.run_worlds(args.worlds, 0, 0, plan.as_ref(), None, &|_| {})?;
+    let steer_s = t.elapsed().as_secs_f64();
+    let dt = swarm.simulation.dt;
+    let world_steps: f64 = records.iter().map(|r| (r.end / dt).round()).sum();
+    let wsps = world_steps / steer_s;
+    // The swarm on the same engine (f64 CPU, field at every robot), as many robots as worlds,
+    // each at its world's start.
+    let mut pop = swarm.populations[0].clone();
+    let ws = &swarm.workspace;
+    pop.starts = (0..args.worlds)
+        .map(|i| ws.from_plane(spec.goals[0] + glam::DVec3::new(1e-4 * (i % 7) as f64, 0.0, 0.0)))
+        .collect();
+    let (sw, _) = SwarmSetup::prepare(&scene.actuator, &swarm, Some(std::slice::from_ref(&pop)));
+    let mut cpu = CpuSwarm::new(&sw);
+    let steps = ((2.0e6 / args.worlds as f64).ceil() as u64).clamp(2, 2000);
+    let t = Instant::now();
+    cpu.advance(&scene.actuator, &sw, steps);
+    let swarm_s = t.elapsed().as_secs_f64();
+    let rsps = (args.worlds as u64 * steps) as f64 / swarm_s;
+    let report = serde_json::json!({
+        "benchmark": "steer",
+        "scene": scene.origin,
+        "worlds": args.worlds,
+        "simulated_seconds_per_world": args.duration,
+        "backend": "cpu",
+        "precision": "f64",
+        "world_steps_per_second": wsps,
+        "swarm_robot_steps_per_second": rsps,
+        "ratio_to_swarm": wsps / rsps,
+        "version": env!("CARGO_PKG_VERSION"),
+    });
+    if args.json {
+        println!("{report}");
+    } else {
+        println!(
+            "steer, {} worlds x {} s on the f64 CPU path: {:.3} M world steps/s; the swarm \
+             on the same engine {:.3} M robot steps/s (ratio {:.2})",
+            args.worlds,
+            args.duration,
+            wsps / 1e6,
+            rsps / 1e6,
+            wsps / rsps
         );
     }
     Ok(())

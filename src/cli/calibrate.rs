@@ -6,19 +6,18 @@ use std::time::Instant;
 
 use anyhow::{bail, Context};
 use clap::Args;
-use glam::{DAffine3, DQuat};
 
 use magswarm::output::canvas::Canvas;
 use magswarm::output::heatmap::{render, HeatMap, Scale};
 use magswarm::output::write_atomic;
-use magswarm::vision::calibrate::{calibrate, microscope_residuals, Calibration, ErrorStats};
+use magswarm::vision::calibrate::{calibrate, microscope_residuals, Calibration};
 use magswarm::vision::detect::detect_chessboard;
 use magswarm::vision::files::{
     calibration_toml, observations_csv, parse_observations, parse_rig, parse_synthetic, rig_toml,
     synthetic_toml,
 };
-use magswarm::vision::laser::laser_check;
 use magswarm::vision::render::{render_view, RenderOptions};
+use magswarm::vision::report::{report, ReportInput};
 use magswarm::vision::rig::{Observations, Rig, SensorId, SyntheticRig};
 
 /// Arguments of `magswarm calibrate`.
@@ -58,12 +57,6 @@ pub struct CalibrateArgs {
     pub out: PathBuf,
 }
 
-fn angle_deg(a: &DAffine3, b: &DAffine3) -> f64 {
-    let qa = DQuat::from_mat3(&a.matrix3);
-    let qb = DQuat::from_mat3(&b.matrix3);
-    qa.angle_between(qb).to_degrees()
-}
-
 fn residual_plot(title: &str, res: &[(glam::DVec2, [u8; 3])]) -> Canvas {
     let mut r: Vec<f64> = res.iter().map(|(d, _)| d.x.abs().max(d.y.abs())).collect();
     r.sort_by(f64::total_cmp);
@@ -85,6 +78,7 @@ fn residual_plot(title: &str, res: &[(glam::DVec2, [u8; 3])]) -> Canvas {
         markers: Vec::new(),
         dots: res.iter().map(|(d, c)| (d.x, d.y, *c)).collect(),
         axis_factor: 1.0,
+        plot_aspect: None,
     };
     render(&map, 420)
 }
@@ -154,122 +148,221 @@ fn detect_folder(
     Ok(obs)
 }
 
-fn stats_json(s: &ErrorStats) -> serde_json::Value {
-    serde_json::json!({
-        "mean_px": s.mean_px, "std_px": s.std_px,
-        "mean_um_small_grid": s.mean_m * 1e6, "std_um_small_grid": s.std_m * 1e6, "points": s.points,
+/// The calibration's inputs, however they were given.
+struct Inputs {
+    /// The pattern geometry.
+    pattern: Rig,
+    /// Observed (or detected) points.
+    obs: Observations,
+    /// The synthetic truth, if any.
+    truth: Option<SyntheticRig>,
+    /// Images rendered for `--synthetic --render`, as (file name, PNG bytes).
+    rendered: Vec<(String, Vec<u8>)>,
+    /// Skipped images and views.
+    notes: Vec<String>,
+}
+
+/// Reads `DIR/rig.toml`.
+fn read_rig(dir: &std::path::Path) -> anyhow::Result<Rig> {
+    let rp = dir.join("rig.toml");
+    let text =
+        std::fs::read_to_string(&rp).with_context(|| format!("cannot read {}", rp.display()))?;
+    parse_rig(&text, &rp.display().to_string()).with_context(|| format!("in {}", rp.display()))
+}
+
+/// `--images DIR`: rig.toml and chessboard images, corners detected.
+fn from_images(dir: &std::path::Path) -> anyhow::Result<Inputs> {
+    let rig = read_rig(dir)?;
+    let rp = dir.join("rig.toml");
+    for (id, key) in [
+        (SensorId::Camera, "pattern.big"),
+        (SensorId::Mic1, "pattern.small"),
+    ] {
+        let g = rig.grid(id);
+        if (g.cols + g.rows) % 2 == 0 {
+            bail!(
+                "{}: {key} has cols = {} and rows = {} (corners); detection needs cols + rows \
+                 odd, so that a half turn of the board is not ambiguous",
+                rp.display(),
+                g.cols,
+                g.rows
+            );
+        }
+    }
+    let mut views = 0;
+    for e in std::fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))? {
+        let name = e?.file_name().to_string_lossy().into_owned();
+        if let Some((_, v)) = image_name(&name) {
+            views = views.max(v + 1);
+        }
+    }
+    if views == 0 {
+        bail!(
+            "{}: no images named <sensor>_<view>.png (e.g. camera_000.png, mic1_000.png)",
+            dir.display()
+        );
+    }
+    let mut notes = Vec::new();
+    let obs = detect_folder(dir, &rig, views, &mut notes)?;
+    Ok(Inputs {
+        pattern: rig,
+        obs,
+        truth: None,
+        rendered: Vec::new(),
+        notes,
     })
+}
+
+/// `--points DIR`: rig.toml and observations.csv.
+fn from_points(dir: &std::path::Path) -> anyhow::Result<Inputs> {
+    let rig = read_rig(dir)?;
+    let op = dir.join("observations.csv");
+    let text =
+        std::fs::read_to_string(&op).with_context(|| format!("cannot read {}", op.display()))?;
+    let obs = parse_observations(&text, &op.display().to_string(), &rig)?;
+    Ok(Inputs {
+        pattern: rig,
+        obs,
+        truth: None,
+        rendered: Vec::new(),
+        notes: Vec::new(),
+    })
+}
+
+/// `--synthetic`: the paper's rig (or `--spec`), observed with noise or rendered and detected.
+fn synthetic(args: &CalibrateArgs) -> anyhow::Result<Inputs> {
+    if args.views < 3 || args.views > 1000 {
+        bail!("--views must be from 3 to 1000, got {}", args.views);
+    }
+    if !(args.noise_px.is_finite() && args.noise_px >= 0.0) {
+        bail!(
+            "--noise-px must be a non-negative number of pixels, got {}",
+            args.noise_px
+        );
+    }
+    let syn = match &args.spec {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            parse_synthetic(&text, &path.display().to_string())?
+        }
+        None => SyntheticRig::paper(args.views, args.seed),
+    };
+    let mut notes = Vec::new();
+    let mut rendered = Vec::new();
+    let obs = if args.render {
+        render_and_detect(&syn, args.seed, &mut rendered, &mut notes)?
+    } else {
+        syn.observe(args.noise_px, args.seed)
+    };
+    Ok(Inputs {
+        pattern: syn.truth.clone(),
+        obs,
+        truth: Some(syn),
+        rendered,
+        notes,
+    })
+}
+
+/// Renders every view of a synthetic rig and detects the corners in the images.
+fn render_and_detect(
+    syn: &SyntheticRig,
+    seed: u64,
+    rendered: &mut Vec<(String, Vec<u8>)>,
+    notes: &mut Vec<String>,
+) -> anyhow::Result<Observations> {
+    let opts = RenderOptions {
+        seed,
+        ..Default::default()
+    };
+    let mut obs = Observations {
+        views: syn.views.len(),
+        ..Default::default()
+    };
+    let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let total = 3 * syn.views.len();
+    for id in SensorId::ALL {
+        for (v, view) in syn.views.iter().enumerate() {
+            if terminal {
+                eprint!(
+                    "\rcalibrate: rendering and detecting image {} of {total}",
+                    rendered.len() + 1
+                );
+            }
+            let t = syn.truth.sensor_t_grid(id, view);
+            let view_opts = RenderOptions {
+                seed: opts.seed ^ (v as u64 * 3 + id as u64),
+                ..opts
+            };
+            let img = render_view(syn.truth.sensor(id), &t, syn.truth.grid(id), &view_opts);
+            let found = match detect_chessboard(&img, syn.truth.grid(id)) {
+                Ok(p) => Some(p),
+                Err(e) => {
+                    notes.push(format!("{}_{v:03}.png: {e}; view skipped", id.name()));
+                    None
+                }
+            };
+            obs.of_mut(id).push(found);
+            let mut png = std::io::Cursor::new(Vec::new());
+            img.write_to(&mut png, image::ImageFormat::Png)?;
+            rendered.push((format!("{}_{v:03}.png", id.name()), png.into_inner()));
+        }
+    }
+    if terminal {
+        eprintln!();
+    }
+    Ok(obs)
+}
+
+/// The residual plots before and after bundle adjustment.
+fn residual_plots(cal: &Calibration, obs: &Observations) -> anyhow::Result<Vec<(String, Vec<u8>)>> {
+    let mut files = Vec::new();
+    for (when, rig, views) in [
+        ("before", &cal.initial, &cal.views_initial),
+        ("after", &cal.adjusted, &cal.views_adjusted),
+    ] {
+        let mut pts = Vec::new();
+        for (id, col) in [
+            (SensorId::Mic1, [30, 60, 220]),
+            (SensorId::Mic2, [210, 30, 30]),
+        ] {
+            pts.extend(
+                microscope_residuals(rig, id, views, obs)
+                    .into_iter()
+                    .map(|d| (d, col)),
+            );
+        }
+        let title = format!("Microscope residuals {when} bundle adjustment (mic1 blue, mic2 red)");
+        files.push((
+            format!("residuals_{when}.png"),
+            residual_plot(&title, &pts).png_bytes()?,
+        ));
+    }
+    Ok(files)
 }
 
 /// Runs `calibrate`.
 pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
-    let mut detection_notes: Vec<String> = Vec::new();
-    let mut rendered: Vec<(String, Vec<u8>)> = Vec::new();
-    let (pattern, obs, truth): (Rig, _, Option<SyntheticRig>) = match (&args.points, args.synthetic)
-    {
-        (None, false) if args.images.is_some() => {
-            let dir = args.images.as_ref().expect("checked");
-            let rp = dir.join("rig.toml");
-            let text = std::fs::read_to_string(&rp).with_context(|| format!("cannot read {}", rp.display()))?;
-            let rig = parse_rig(&text, &rp.display().to_string())
-                .with_context(|| format!("in {}", rp.display()))?;
-            for (id, key) in [(SensorId::Camera, "pattern.big"), (SensorId::Mic1, "pattern.small")] {
-                let g = rig.grid(id);
-                if (g.cols + g.rows) % 2 == 0 {
-                    bail!(
-                        "{}: {key} has cols = {} and rows = {} (corners); detection needs cols + rows \
-                         odd, so that a half turn of the board is not ambiguous",
-                        rp.display(),
-                        g.cols,
-                        g.rows
-                    );
-                }
-            }
-            let mut views = 0;
-            for e in std::fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))? {
-                let name = e?.file_name().to_string_lossy().into_owned();
-                if let Some((_, v)) = image_name(&name) {
-                    views = views.max(v + 1);
-                }
-            }
-            if views == 0 {
-                bail!("{}: no images named <sensor>_<view>.png (e.g. camera_000.png, mic1_000.png)", dir.display());
-            }
-            let obs = detect_folder(dir, &rig, views, &mut detection_notes)?;
-            (rig, obs, None)
-        }
-        (Some(dir), false) => {
-            let rp = dir.join("rig.toml");
-            let text = std::fs::read_to_string(&rp)
-                .with_context(|| format!("cannot read {}", rp.display()))?;
-            let rig = parse_rig(&text, &rp.display().to_string())
-                .with_context(|| format!("in {}", rp.display()))?;
-            let op = dir.join("observations.csv");
-            let text = std::fs::read_to_string(&op)
-                .with_context(|| format!("cannot read {}", op.display()))?;
-            let obs = parse_observations(&text, &op.display().to_string(), &rig)?;
-            (rig, obs, None)
-        }
-        (None, true) => {
-            if args.views < 3 || args.views > 1000 {
-                bail!("--views must be from 3 to 1000, got {}", args.views);
-            }
-            if !(args.noise_px.is_finite() && args.noise_px >= 0.0) {
-                bail!(
-                    "--noise-px must be a non-negative number of pixels, got {}",
-                    args.noise_px
-                );
-            }
-            let syn = match &args.spec {
-                Some(path) => {
-                    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-                    parse_synthetic(&text, &path.display().to_string())?
-                }
-                None => SyntheticRig::paper(args.views, args.seed),
-            };
-            let obs = if args.render {
-                let opts = RenderOptions { seed: args.seed, ..Default::default() };
-                let mut obs = Observations { views: syn.views.len(), ..Default::default() };
-                let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
-                let total = 3 * syn.views.len();
-                for id in SensorId::ALL {
-                    for (v, view) in syn.views.iter().enumerate() {
-                        if terminal {
-                            eprint!("\rcalibrate: rendering and detecting image {} of {total}", rendered.len() + 1);
-                        }
-                        let t = syn.truth.sensor_t_grid(id, view);
-                        let img = render_view(syn.truth.sensor(id), &t, syn.truth.grid(id), &RenderOptions { seed: opts.seed ^ (v as u64 * 3 + id as u64), ..opts });
-                        let found = match detect_chessboard(&img, syn.truth.grid(id)) {
-                            Ok(p) => Some(p),
-                            Err(e) => {
-                                detection_notes.push(format!("{}_{v:03}.png: {e}; view skipped", id.name()));
-                                None
-                            }
-                        };
-                        obs.of_mut(id).push(found);
-                        let mut png = std::io::Cursor::new(Vec::new());
-                        img.write_to(&mut png, image::ImageFormat::Png)?;
-                        rendered.push((format!("{}_{v:03}.png", id.name()), png.into_inner()));
-                    }
-                }
-                if terminal {
-                    eprintln!();
-                }
-                obs
-            } else {
-                syn.observe(args.noise_px, args.seed)
-            };
-            (syn.truth.clone(), obs, Some(syn))
-        }
+    let inputs = match (&args.points, &args.images, args.synthetic) {
+        (None, Some(dir), false) => from_images(dir)?,
+        (Some(dir), None, false) => from_points(dir)?,
+        (None, None, true) => synthetic(args)?,
         _ => bail!("give one of --points DIR (rig.toml + observations.csv), --images DIR (rig.toml + PNG) or --synthetic"),
     };
+    let Inputs {
+        pattern,
+        obs,
+        truth,
+        rendered,
+        mut notes,
+    } = inputs;
     let t_cal = Instant::now();
     let cal: Calibration = match calibrate(&pattern, &obs) {
         Ok(c) => c,
         Err(e) => {
             // report.md is not written for a failed run: the reasons go to the terminal.
-            for n in &detection_notes {
+            for n in &notes {
                 eprintln!("note: {n}");
             }
             let mut err = anyhow::Error::from(e);
@@ -284,9 +377,9 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         }
     };
     let cal_s = t_cal.elapsed().as_secs_f64();
-    let inputs = input_files(args.points.as_ref().or(args.images.as_ref()));
-    let inputs: Vec<&std::path::Path> = inputs.iter().map(PathBuf::as_path).collect();
-    let mut staged = super::staged_out(&args.out, &inputs)?;
+    let input_list = input_files(args.points.as_ref().or(args.images.as_ref()));
+    let input_list: Vec<&std::path::Path> = input_list.iter().map(PathBuf::as_path).collect();
+    let mut staged = super::staged_out(&args.out, &input_list)?;
     let mut files: Vec<(String, Vec<u8>)> = vec![(
         "calibration.toml".into(),
         calibration_toml(&cal.adjusted).into_bytes(),
@@ -306,169 +399,35 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         ));
         files.push(("truth.toml".into(), calibration_toml(&pattern).into_bytes()));
     }
-    // The Table 1 analogue.
-    let mut md = String::from("# Hybrid vision calibration report\n\n");
-    md += &format!(
-        "Views: {}; points per microscope view: {}; camera pattern points: {}.{}\n\n",
-        obs.views,
-        pattern.small.len(),
-        pattern.big.len(),
-        match (&truth, args.render) {
-            (Some(_), false) => format!(
-                " Synthetic rig, seed {}, Gaussian pixel noise {} px on the points.",
-                args.seed, args.noise_px
-            ),
-            (Some(_), true) => format!(
-                " Synthetic rig, seed {}, points detected in rendered images.",
-                args.seed
-            ),
-            (None, _) => String::new(),
-        }
-    );
-    md += "| | mean before BA (px) | mean after (px) | std before (px) | std after (px) | mean before (um) | mean after (um) | std before (um) | std after (um) |\n|---|---|---|---|---|---|---|---|---|\n";
-    for (name, b, a) in [
-        ("microscope 1", cal.before.0, cal.after.0),
-        ("microscope 2", cal.before.1, cal.after.1),
-    ] {
-        md += &format!(
-            "| {name} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {:.2} | {:.2} | {:.2} |\n",
-            b.mean_px,
-            a.mean_px,
-            b.std_px,
-            a.std_px,
-            b.mean_m * 1e6,
-            a.mean_m * 1e6,
-            b.std_m * 1e6,
-            a.std_m * 1e6
-        );
-    }
-    md += "\n(um: the error of each observed point back-projected onto the small grid's plane, in that grid's frame.)\n";
+    let provenance = match (&truth, args.render) {
+        (Some(_), false) => format!(
+            " Synthetic rig, seed {}, Gaussian pixel noise {} px on the points.",
+            args.seed, args.noise_px
+        ),
+        (Some(_), true) => format!(
+            " Synthetic rig, seed {}, points detected in rendered images.",
+            args.seed
+        ),
+        (None, _) => String::new(),
+    };
     if args.render {
-        md += "\nPoints detected in rendered images (blur 0.8 px, noise 2 grey levels), not drawn with --noise-px.\n";
+        notes.insert(0, "Points detected in rendered images (blur 0.8 px, noise 2 grey levels), not drawn with --noise-px.".into());
     }
-    for n in &detection_notes {
-        md += &format!("\n{n}\n");
-    }
-    for (id, s) in SensorId::ALL.iter().zip(&cal.sensors) {
-        if !s.skipped.is_empty() {
-            md += &format!(
-                "\n{} skipped views: {}\n",
-                id.name(),
-                s.skipped
-                    .iter()
-                    .map(|(v, r)| format!("{v} ({r})"))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            );
-        }
-    }
-    let mut truth_json = serde_json::Value::Null;
-    if let Some(syn) = &truth {
-        let t = &syn.truth;
-        let a = &cal.adjusted;
-        md += "\n## Errors against the truth (synthetic)\n\n| sensor | fx (rel) | fy (rel) | cx (px) | cy (px) | k1 | k2 |\n|---|---|---|---|---|---|---|\n";
-        let mut sensors = serde_json::Map::new();
-        for id in SensorId::ALL {
-            let (st, sa) = (t.sensor(id), a.sensor(id));
-            let row = [
-                sa.k.fx / st.k.fx - 1.0,
-                sa.k.fy / st.k.fy - 1.0,
-                sa.k.cx - st.k.cx,
-                sa.k.cy - st.k.cy,
-                sa.dist.k1 - st.dist.k1,
-                sa.dist.k2 - st.dist.k2,
-            ];
-            md += &format!(
-                "| {} | {:.2e} | {:.2e} | {:.3} | {:.3} | {:.2e} | {:.2e} |\n",
-                id.name(),
-                row[0],
-                row[1],
-                row[2],
-                row[3],
-                row[4],
-                row[5]
-            );
-            sensors.insert(id.name().into(), serde_json::json!({"fx_rel": row[0], "fy_rel": row[1], "cx_px": row[2], "cy_px": row[3], "k1": row[4], "k2": row[5]}));
-        }
-        md += "\n| frame | rotation error (deg) | translation error (um) |\n|---|---|---|\n";
-        let mut frames = serde_json::Map::new();
-        for (name, tt, aa) in [
-            ("cam_T_mic1", t.cam_t_mic1, a.cam_t_mic1),
-            ("cam_T_mic2", t.cam_t_mic2, a.cam_t_mic2),
-        ] {
-            let (ang, dt) = (
-                angle_deg(&tt, &aa),
-                (tt.translation - aa.translation).length(),
-            );
-            md += &format!("| {name} | {ang:.4} | {:.1} |\n", dt * 1e6);
-            frames.insert(
-                name.into(),
-                serde_json::json!({"rotation_deg": ang, "translation_um": dt * 1e6}),
-            );
-        }
-        // Table 2 analogue: the laser check of section 5.1.2 in the first view.
-        let mut laser = Vec::new();
-        if let Some(est_view) = cal.views_adjusted.first().copied().flatten() {
-            let check = laser_check(t, &syn.views[0], a, &est_view);
-            md += "\n## Laser check (section 5.1.2, Table 2; view 0, robot motion exact)\n\n| point | translation (px) | translation (um) | rotation (px) | rotation (um) |\n|---|---|---|---|---|\n";
-            for c in &check {
-                md += &format!(
-                    "| {} | {:.3} | {:.2} | {:.3} | {:.2} |\n",
-                    c.point,
-                    c.translation_error_px,
-                    c.translation_error_m * 1e6,
-                    c.rotation_error_px,
-                    c.rotation_error_m * 1e6
-                );
-                laser.push(serde_json::json!({"point": c.point, "translation_px": c.translation_error_px, "translation_um": c.translation_error_m * 1e6, "rotation_px": c.rotation_error_px, "rotation_um": c.rotation_error_m * 1e6}));
-            }
-            let n = check.len().max(1) as f64;
-            md += &format!(
-                "\nMean targeting error: translation {:.2} um, rotation {:.2} um (the paper: 322.04 um with a real robot).\n",
-                check.iter().map(|c| c.translation_error_m).sum::<f64>() / n * 1e6,
-                check.iter().map(|c| c.rotation_error_m).sum::<f64>() / n * 1e6
-            );
-        }
-        truth_json =
-            serde_json::json!({"sensors": sensors, "frames": frames, "laser_check": laser});
-    }
-    md += &format!(
-        "\nCalibration time: {cal_s:.2} s (3 planar calibrations and the bundle adjustment).\n"
-    );
-    files.push(("report.md".into(), md.clone().into_bytes()));
-    let report = serde_json::json!({
-        "views": obs.views,
-        "before_ba": {"mic1": stats_json(&cal.before.0), "mic2": stats_json(&cal.before.1)},
-        "after_ba": {"mic1": stats_json(&cal.after.0), "mic2": stats_json(&cal.after.1)},
-        "rms_px_after_ba": cal.rms_px,
-        "errors_vs_truth": truth_json,
-        "calibration_seconds": cal_s,
+    let report = report(&ReportInput {
+        calibration: &cal,
+        observations: &obs,
+        pattern: &pattern,
+        truth: truth.as_ref(),
+        provenance,
+        notes: &notes,
+        calibration_seconds: cal_s,
     });
+    files.push(("report.md".into(), report.markdown.clone().into_bytes()));
     files.push((
         "report.json".into(),
-        serde_json::to_string_pretty(&report)?.into_bytes(),
+        serde_json::to_string_pretty(&report.json)?.into_bytes(),
     ));
-    for (when, rig, views) in [
-        ("before", &cal.initial, &cal.views_initial),
-        ("after", &cal.adjusted, &cal.views_adjusted),
-    ] {
-        let mut pts = Vec::new();
-        for (id, col) in [
-            (SensorId::Mic1, [30, 60, 220]),
-            (SensorId::Mic2, [210, 30, 30]),
-        ] {
-            pts.extend(
-                microscope_residuals(rig, id, views, &obs)
-                    .into_iter()
-                    .map(|d| (d, col)),
-            );
-        }
-        let title = format!("Microscope residuals {when} bundle adjustment (mic1 blue, mic2 red)");
-        files.push((
-            format!("residuals_{when}.png"),
-            residual_plot(&title, &pts).png_bytes()?,
-        ));
-    }
+    files.extend(residual_plots(&cal, &obs)?);
     let manifest = serde_json::json!({
         "magswarm_version": env!("CARGO_PKG_VERSION"),
         "command": std::env::args().collect::<Vec<_>>(),
@@ -493,7 +452,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         }
     }
     super::commit(staged)?;
-    print!("{md}");
+    print!("{}", report.markdown);
     eprintln!(
         "calibrate: {} views in {cal_s:.2} s -> {}",
         obs.views,

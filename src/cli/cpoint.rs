@@ -9,7 +9,7 @@ use magswarm::analysis::{refine_scan, scan_points};
 
 use magswarm::engine::{Backend, FieldEngine};
 
-use super::args::AxisPlane;
+use super::args::{AxisPlane, PlaneRanges};
 
 /// Arguments of `magswarm cpoint`.
 #[derive(Debug, Args)]
@@ -23,22 +23,9 @@ pub struct CpointArgs {
     /// Offset of the plane along its normal axis, m.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub offset: f64,
-    /// Range of the first in-plane coordinate, m: `min,max`.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "-0.03,0.03",
-        allow_hyphen_values = true
-    )]
-    pub u_range: Vec<f64>,
-    /// Range of the second in-plane coordinate, m: `min,max`.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "0.02,0.10",
-        allow_hyphen_values = true
-    )]
-    pub v_range: Vec<f64>,
+    /// The in-plane ranges.
+    #[command(flatten)]
+    pub ranges: PlaneRanges,
     /// Scan grid points per side before refinement.
     #[arg(long, default_value_t = 121)]
     pub scan: usize,
@@ -59,8 +46,8 @@ pub fn run(args: &CpointArgs) -> anyhow::Result<()> {
     if args.scan < 3 || args.scan > 4096 {
         bail!("--scan must be between 3 and 4096, got {}", args.scan);
     }
-    let u = super::args::range_arg("u-range", &args.u_range)?;
-    let v = super::args::range_arg("v-range", &args.v_range)?;
+    let u = args.ranges.u()?;
+    let v = args.ranges.v()?;
     let plane = args.plane.plane(args.offset);
     let engine = super::engine(args.backend)?;
     // The scan on either engine (float32 values on a GPU only choose the starting points);

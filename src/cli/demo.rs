@@ -32,10 +32,87 @@ pub struct DemoArgs {
     /// Evaluation engine for the maps.
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     pub backend: Backend,
+    /// Instead of the field figures: the steering experiments of Fig. 15-19 (the scenes
+    /// scenes/steer_*.toml, embedded), each into OUT/<scene name>/ as `magswarm steer` writes.
+    #[arg(long)]
+    pub steering: bool,
+}
+
+/// The steering experiments: (scene name, TOML, worlds, no compensation).
+pub const STEERING_SCENES: [(&str, &str, usize, bool); 8] = [
+    (
+        "steer_fig15_release",
+        include_str!("../../scenes/steer_fig15_release.toml"),
+        1,
+        false,
+    ),
+    (
+        "steer_fig16_rectangle",
+        include_str!("../../scenes/steer_fig16_rectangle.toml"),
+        1,
+        false,
+    ),
+    (
+        "steer_fig16_spiral",
+        include_str!("../../scenes/steer_fig16_spiral.toml"),
+        1,
+        false,
+    ),
+    (
+        "steer_fig17_rectangle",
+        include_str!("../../scenes/steer_fig17_rectangle.toml"),
+        1,
+        false,
+    ),
+    (
+        "steer_fig17_rectangle_uncompensated",
+        include_str!("../../scenes/steer_fig17_rectangle.toml"),
+        1,
+        true,
+    ),
+    (
+        "steer_fig17_spiral",
+        include_str!("../../scenes/steer_fig17_spiral.toml"),
+        1,
+        false,
+    ),
+    (
+        "steer_fig18_closed_loop",
+        include_str!("../../scenes/steer_fig18_closed_loop.toml"),
+        3,
+        false,
+    ),
+    (
+        "steer_fig19_bristles",
+        include_str!("../../scenes/steer_fig19_bristles.toml"),
+        1,
+        false,
+    ),
+];
+
+/// `demo --steering`: every steering experiment into its own folder under `out`.
+fn run_steering(out: &std::path::Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    for (name, text, robots, no_compensate) in STEERING_SCENES {
+        let scene = Scene::from_toml_str(text, &format!("scenes/{name}.toml"))?;
+        let opts = super::steer_run::SteerOptions {
+            robots,
+            record: robots,
+            no_compensate,
+            ..Default::default()
+        };
+        let dir = out.join(name);
+        let report = super::steer_run::run_scene(&scene, &[], &opts, &dir)?;
+        eprintln!("demo --steering: {name}: {report} -> {}", dir.display());
+    }
+    Ok(())
 }
 
 /// Runs `demo`.
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
+    if args.steering {
+        return run_steering(&args.out);
+    }
     let t0 = Instant::now();
     let s1 = Scene::from_toml_str(SYSTEM1_TOML, "scenes/fig2a_system1.toml")?;
     let s2 = Scene::from_toml_str(SYSTEM2_TOML, "scenes/fig2b_system2.toml")?;

@@ -20,7 +20,7 @@ use magswarm::physics::MagnetizationModel;
 use magswarm::scene::Scene;
 
 use super::args::parse_resolution;
-use super::args::AxisPlane;
+use super::args::{AxisPlane, PlaneRanges};
 use magswarm::engine::{Backend, Engine, FieldEngine};
 
 /// Arguments of `magswarm field`.
@@ -44,22 +44,9 @@ pub struct FieldArgs {
     /// Custom plane: second in-plane axis `x,y,z` (made orthogonal to the first).
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub v_axis: Option<Vec<f64>>,
-    /// Range of the first in-plane coordinate, m: `min,max`.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "-0.03,0.03",
-        allow_hyphen_values = true
-    )]
-    pub u_range: Vec<f64>,
-    /// Range of the second in-plane coordinate, m: `min,max`.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        default_value = "0.02,0.10",
-        allow_hyphen_values = true
-    )]
-    pub v_range: Vec<f64>,
+    /// The in-plane ranges.
+    #[command(flatten)]
+    pub ranges: PlaneRanges,
     /// A box instead of a plane: `x0,x1,y0,y1,z0,z1` (m); written as one EXR layer per z slice.
     #[arg(long = "box", value_delimiter = ',', allow_hyphen_values = true)]
     pub box_extent: Option<Vec<f64>>,
@@ -147,60 +134,99 @@ fn plane_of(args: &FieldArgs) -> anyhow::Result<(Plane, String, String, String)>
     }
 }
 
-/// Runs `field`.
-pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
-    let t_start = Instant::now();
-    let scene = super::load_scene(args.scene.as_deref())?;
-    // A box is a stack of xy-slices at pixel-centre z values.
-    let (box_z, plane, plane_desc, u_label, v_label, u_range, v_range, nu, nv) =
-        match &args.box_extent {
-            None => {
-                let (plane, desc, ul, vl) = plane_of(args)?;
-                let u_range = super::args::range_arg("u-range", &args.u_range)?;
-                let v_range = super::args::range_arg("v-range", &args.v_range)?;
-                let (nu, nv) = parse_resolution(&args.resolution)?;
-                (None, plane, desc, ul, vl, u_range, v_range, nu, nv)
+/// What the map covers: a plane, or a box as a stack of xy-slices at pixel-centre z values.
+struct MapGrid {
+    /// The z of each slice of a box.
+    box_z: Option<Vec<f64>>,
+    /// The plane (of a box: the first slice).
+    grid: PlaneGrid,
+    /// The plane's description for titles.
+    desc: String,
+    /// Axis labels of the heat map.
+    u_label: String,
+    /// Second axis label.
+    v_label: String,
+}
+
+impl MapGrid {
+    /// Layers of the map (slices of a box, or 1).
+    fn layers(&self) -> usize {
+        self.box_z.as_ref().map_or(1, Vec::len)
+    }
+}
+
+/// The grid from `--plane`/`--origin`/`--box`, `--u-range`, `--v-range` and `--resolution`.
+fn map_grid(args: &FieldArgs) -> anyhow::Result<MapGrid> {
+    let map = match &args.box_extent {
+        None => {
+            let (plane, desc, u_label, v_label) = plane_of(args)?;
+            let u_range = args.ranges.u()?;
+            let v_range = args.ranges.v()?;
+            let (nu, nv) = parse_resolution(&args.resolution)?;
+            let grid = PlaneGrid {
+                plane,
+                u_range,
+                v_range,
+                nu,
+                nv,
+            };
+            MapGrid {
+                box_z: None,
+                grid,
+                desc,
+                u_label,
+                v_label,
             }
-            Some(b) => {
-                if b.len() != 6 {
-                    bail!("--box must be six numbers x0,x1,y0,y1,z0,z1 (metres), got {b:?}");
-                }
-                let xr = super::args::range_arg("box x", &b[0..2])?;
-                let yr = super::args::range_arg("box y", &b[2..4])?;
-                let zr = super::args::range_arg("box z", &b[4..6])?;
-                let dims: Vec<&str> = args.resolution.split(['x', 'X']).collect();
-                if dims.len() != 3 {
-                    bail!(
-                        "--resolution for a box must be NXxNYxNZ, e.g. 512x512x512, got `{}`",
-                        args.resolution
-                    );
-                }
-                let (nx, ny) = parse_resolution(&format!("{}x{}", dims[0], dims[1]))?;
-                let (nz, _) = parse_resolution(&format!("{}x1", dims[2]))?;
-                let z: Vec<f64> = (0..nz)
-                    .map(|k| zr[0] + (k as f64 + 0.5) * (zr[1] - zr[0]) / nz as f64)
-                    .collect();
-                let plane = Plane {
-                    origin: DVec3::new(0.0, 0.0, z[0]),
-                    u: DVec3::X,
-                    v: DVec3::Y,
-                };
-                (
-                    Some(z),
-                    plane,
-                    String::new(),
-                    "x (cm)".to_string(),
-                    "y (cm)".to_string(),
-                    xr,
-                    yr,
-                    nx,
-                    ny,
-                )
+        }
+        Some(b) => {
+            if b.len() != 6 {
+                bail!("--box must be six numbers x0,x1,y0,y1,z0,z1 (metres), got {b:?}");
             }
-        };
+            let u_range = super::args::range_arg("box x", &b[0..2])?;
+            let v_range = super::args::range_arg("box y", &b[2..4])?;
+            let zr = super::args::range_arg("box z", &b[4..6])?;
+            let dims: Vec<&str> = args.resolution.split(['x', 'X']).collect();
+            if dims.len() != 3 {
+                bail!(
+                    "--resolution for a box must be NXxNYxNZ, e.g. 512x512x512, got `{}`",
+                    args.resolution
+                );
+            }
+            let (nu, nv) = parse_resolution(&format!("{}x{}", dims[0], dims[1]))?;
+            let (nz, _) = parse_resolution(&format!("{}x1", dims[2]))?;
+            let z: Vec<f64> = (0..nz)
+                .map(|k| zr[0] + (k as f64 + 0.5) * (zr[1] - zr[0]) / nz as f64)
+                .collect();
+            let plane = Plane {
+                origin: DVec3::new(0.0, 0.0, z[0]),
+                u: DVec3::X,
+                v: DVec3::Y,
+            };
+            let grid = PlaneGrid {
+                plane,
+                u_range,
+                v_range,
+                nu,
+                nv,
+            };
+            MapGrid {
+                box_z: Some(z),
+                grid,
+                desc: String::new(),
+                u_label: "x (cm)".into(),
+                v_label: "y (cm)".into(),
+            }
+        }
+    };
+    let (nu, nv) = (map.grid.nu, map.grid.nv);
     if nu > 65_536 || nv > 65_536 {
         bail!("--resolution {nu}x{nv}: at most 65536 samples per side");
     }
+    Ok(map)
+}
+
+/// `--quantities`, without repeats, in the order given.
+fn quantities_of(args: &FieldArgs) -> anyhow::Result<Vec<Quantity>> {
     let mut quantities = Vec::new();
     for q in args.quantities.split(',') {
         let q = Quantity::parse(q).with_context(|| {
@@ -210,6 +236,11 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             quantities.push(q);
         }
     }
+    Ok(quantities)
+}
+
+/// The robot of `--quantities force` (a saturated sphere aligned with B).
+fn robot_of(args: &FieldArgs) -> anyhow::Result<RobotModel> {
     if !(args.robot_radius.is_finite() && args.robot_radius > 0.0) {
         bail!(
             "--robot-radius must be a positive length in metres, got {}",
@@ -222,53 +253,55 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             args.robot_ms
         );
     }
-    let robot = RobotModel {
+    Ok(RobotModel {
         volume: 4.0 / 3.0 * std::f64::consts::PI * args.robot_radius.powi(3),
         model: MagnetizationModel::SaturatedAligned { ms: args.robot_ms },
-    };
-    let grid = PlaneGrid {
-        plane,
-        u_range,
-        v_range,
-        nu,
-        nv,
-    };
-    if !args.no_disk_check {
-        // Upper bound: every channel as uncompressed float32 (ZIP usually halves it).
-        let channels: usize = quantities.iter().map(|q| q.channels().len()).sum();
-        let layers = box_z.as_ref().map_or(1, Vec::len);
-        // --resume keeps the raw chunks (channels and |B|) beside the map until it is done.
-        let kept = if args.resume { channels + 1 } else { 0 };
-        let bytes = (nu * nv * layers * (channels + kept)) as u64 * 4 + (1 << 20);
-        if bytes > 1 << 30 {
-            eprintln!(
-                "note: this map writes up to {} (uncompressed estimate)",
-                magswarm::output::budget::human(bytes)
-            );
-        }
-        magswarm::output::budget::check_disk(
-            &format!("field --resolution {}", args.resolution),
-            &args.out,
-            bytes,
-            "choose a smaller --resolution or fewer --quantities",
-        )?;
-    }
-    let engine = super::engine(args.backend)?;
-    let mut staged = super::staged_out(&args.out, &super::scene_inputs(&args.scene))?;
+    })
+}
 
-    // Evaluate and stream the EXR.
-    let t_eval = Instant::now();
+/// Refuses a map that cannot fit the free disk space (unless `--no-disk-check`).
+fn check_disk(args: &FieldArgs, quantities: &[Quantity], map: &MapGrid) -> anyhow::Result<()> {
+    if args.no_disk_check {
+        return Ok(());
+    }
+    // Upper bound: every channel as uncompressed float32 (ZIP usually halves it).
+    let channels: usize = quantities.iter().map(|q| q.channels().len()).sum();
+    // --resume keeps the raw chunks (channels and |B|) beside the map until it is done.
+    let kept = if args.resume { channels + 1 } else { 0 };
+    let bytes = (map.grid.len() * map.layers() * (channels + kept)) as u64 * 4 + (1 << 20);
+    if bytes > 1 << 30 {
+        eprintln!(
+            "note: this map writes up to {} (uncompressed estimate)",
+            magswarm::output::budget::human(bytes)
+        );
+    }
+    magswarm::output::budget::check_disk(
+        &format!("field --resolution {}", args.resolution),
+        &args.out,
+        bytes,
+        "choose a smaller --resolution or fewer --quantities",
+    )?;
+    Ok(())
+}
+
+/// The field engine for these quantities and the points per chunk (whole rows).
+fn engine_and_chunk<'e>(
+    args: &FieldArgs,
+    engine: &'e Engine,
+    quantities: &[Quantity],
+    n_magnets: usize,
+    nu: usize,
+) -> anyhow::Result<(FieldEngine<'e>, usize)> {
     if args.chunk_points == Some(0) {
         bail!("--chunk-points must be at least 1 (it is rounded up to whole rows)");
     }
-    let mut field = FieldEngine::new(&engine)?;
+    let mut field = FieldEngine::new(engine)?;
     if quantities
         .iter()
         .any(|q| matches!(q, Quantity::Grad | Quantity::Force))
     {
         field = field.with_derived()?;
     }
-    let n_magnets = scene.actuator.magnets.len();
     if let (Some(c), Some(limit)) = (args.chunk_points, field.max_chunk(n_magnets)) {
         if c > limit {
             bail!(
@@ -279,18 +312,36 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
     let requested = args
         .chunk_points
         .unwrap_or_else(|| field.default_chunk(n_magnets));
-    // Whole rows; the GPU's buffers are made for one chunk (or the whole grid, if smaller).
-    let chunk = (requested / nu).max(1) * nu;
+    Ok((field, (requested / nu).max(1) * nu))
+}
+
+/// Runs `field`.
+pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
+    let t_start = Instant::now();
+    let scene = super::load_scene(args.scene.as_deref())?;
+    let map = map_grid(args)?;
+    let (grid, (nu, nv)) = (map.grid, (map.grid.nu, map.grid.nv));
+    let quantities = quantities_of(args)?;
+    let robot = robot_of(args)?;
+    check_disk(args, &quantities, &map)?;
+    let engine = super::engine(args.backend)?;
+    let mut staged = super::staged_out(&args.out, &super::scene_inputs(&args.scene))?;
+
+    // Evaluate and stream the EXR.
+    let t_eval = Instant::now();
+    let (field, chunk) =
+        engine_and_chunk(args, &engine, &quantities, scene.actuator.magnets.len(), nu)?;
+    // The GPU's buffers are made for one chunk (or the whole grid, if smaller).
     let evaluator = field.evaluator(&scene.actuator, chunk.min(grid.len()))?;
     let display = (nu.min(1024), nv.min(1024));
     let rows_per_chunk = (chunk / nu).max(1);
-    let mut checkpoint = open_checkpoint(args, &scene, &engine, &grid, &box_z, rows_per_chunk)?;
+    let mut checkpoint = open_checkpoint(args, &scene, &engine, &grid, &map.box_z, rows_per_chunk)?;
     let mut rows = PlaneRows::new(grid, evaluator, quantities.clone(), robot, chunk, display);
     if let Some(c) = checkpoint.as_mut() {
         rows = rows.with_checkpoint(c);
     }
     let terminal = std::io::stderr().is_terminal();
-    let all = nv * box_z.as_ref().map_or(1, |z| z.len());
+    let all = nv * map.layers();
     rows.on_progress(move |done| {
         if terminal {
             eprint!(
@@ -302,7 +353,7 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
     let header = MapHeader::new(
         &scene.origin,
         &grid,
-        box_z.as_deref(),
+        map.box_z.as_deref(),
         &quantities,
         engine.precision(),
     );
@@ -313,9 +364,9 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         &names,
         &layers,
         rows,
-        &box_z,
+        &map.box_z,
         grid,
-        plane_desc,
+        map.desc.clone(),
     );
     let (magnitude, shown_grid, plane_desc) = match result {
         Ok(r) => r,
@@ -350,8 +401,8 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         display,
         &magnitude,
         &plane_desc,
-        &u_label,
-        &v_label,
+        &map.u_label,
+        &map.v_label,
     )
     .png_bytes()
     .context("encoding bmag.png failed")?;
@@ -359,19 +410,20 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
     write_atomic(&png_path, |w| w.write_all(&png))?;
     let png_s = t_png.elapsed().as_secs_f64();
 
+    let plane = grid.plane;
     let manifest = super::manifest(
         &scene,
         &engine,
         serde_json::json!({
             "grid": {
-                "kind": if box_z.is_some() { "box" } else { "plane" },
-                "box_z_slices_m": box_z,
+                "kind": if map.box_z.is_some() { "box" } else { "plane" },
+                "box_z_slices_m": map.box_z,
                 "description": plane_desc,
                 "origin_m": plane.origin.to_array(),
                 "u_axis": plane.u.to_array(),
                 "v_axis": plane.v.to_array(),
-                "u_range_m": u_range,
-                "v_range_m": v_range,
+                "u_range_m": grid.u_range,
+                "v_range_m": grid.v_range,
                 "resolution": [nu, nv],
                 "sampling": "pixel centres",
             },
@@ -400,7 +452,7 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
     }
     eprintln!(
         "field: {} samples of {} on {} ({}) in {:.2} s -> {}",
-        match &box_z {
+        match &map.box_z {
             None => format!("{nu}x{nv}"),
             Some(z) => format!("{nu}x{nv}x{}", z.len()),
         },

@@ -10,6 +10,8 @@ pub mod eval;
 pub mod field;
 pub mod info;
 pub mod progress;
+pub mod steer;
+pub mod steer_run;
 pub mod swarm;
 
 use std::path::Path;

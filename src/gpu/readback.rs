@@ -34,6 +34,21 @@ pub fn buffer(ctx: &GpuContext, label: &str, size: u64, usage: wgpu::BufferUsage
     })
 }
 
+/// A buffer of `usage` (which must include `COPY_DST` when `bytes` is not empty) holding
+/// `bytes`, queued for upload; at least 16 bytes, like [`buffer`].
+pub fn filled(
+    ctx: &GpuContext,
+    label: &str,
+    bytes: &[u8],
+    usage: wgpu::BufferUsages,
+) -> wgpu::Buffer {
+    let b = buffer(ctx, label, bytes.len() as u64, usage);
+    if !bytes.is_empty() {
+        ctx.queue.write_buffer(&b, 0, bytes);
+    }
+    b
+}
+
 /// Copies `bytes` bytes of a mappable staging buffer (already filled by a submitted copy)
 /// into `out`, as plain values.
 pub fn read_staging<T: bytemuck::Pod>(

@@ -13,17 +13,18 @@ use super::error::GpuError;
 use super::field::{to_sample, FieldPipeline, GpuFieldValue, GROUP};
 use super::layout::{DispatchParams, GpuMagnet, GpuPopulation, SwarmParams};
 use super::pipeline::{bind_group, compile, layout_entries, slice, ALIGN};
-use super::readback::{buffer, dispatch_dims, read_staging};
+use super::readback::{buffer, dispatch_dims, filled, read_staging};
 use super::shaders::swarm_source;
 use super::shared::{flags as flag, force_model_params};
 pub use super::swarm_plan::{morton_order, work_lists, ListSpec, WorkLists};
+use super::swarm_plan::{swarm_params, RunSizes};
 use crate::physics::Actuator;
 use crate::swarm::field_tiles::{FieldTiles, MAX_TILE_NODES, SLAB_NODES};
 
 /// Most (group, tile) items a group of robots makes: it is interpolated when its robots lie in
 /// a block of 2 x 2 tiles (plan_main in shaders/swarm.wgsl).
 const MAX_GROUP_TILES: usize = 4;
-use crate::swarm::model::{Boundary, Confinement, Dynamics, FieldEvaluation, Workspace};
+use crate::swarm::model::{FieldEvaluation, Workspace};
 use crate::swarm::run::SwarmSetup;
 use crate::swarm::step::RobotState;
 
@@ -159,6 +160,93 @@ fn magnet_bytes(actuator: &Actuator) -> (Vec<u8>, Vec<u8>) {
     )
 }
 
+/// Checks the run's inputs and plans the workspace tiling when the field is interpolated
+/// (`simulation.field`, docs/swarm.md); `interpolated` without a tiling is an error.
+fn tiling(actuator: &Actuator, setup: &SwarmSetup) -> Result<Option<FieldTiles>, GpuError> {
+    let n = setup.initial.len();
+    if n == 0 {
+        return Err(GpuError::NoRobots);
+    }
+    if n >= 1 << 24 {
+        return Err(GpuError::Limits(format!(
+            "{n} robots; at most {} per GPU run",
+            (1 << 24) - 1
+        )));
+    }
+    if actuator.magnets.is_empty() {
+        return Err(GpuError::NoMagnets);
+    }
+    let min_radius = setup
+        .pops
+        .iter()
+        .map(|p| p.radius)
+        .fold(f64::INFINITY, f64::min);
+    let ws = &setup.ctx.workspace;
+    let tiles = FieldTiles::for_run(actuator, ws, setup.ctx.field, n, min_radius);
+    if tiles.is_none() && setup.ctx.field == FieldEvaluation::Interpolated {
+        return Err(GpuError::NoTiling {
+            max_nodes: MAX_TILE_NODES,
+        });
+    }
+    Ok(tiles)
+}
+
+/// The buffers every field work list binds.
+struct FieldListBuffers<'a> {
+    params: &'a wgpu::Buffer,
+    magnets: &'a wgpu::Buffer,
+    items: &'a wgpu::Buffer,
+    points: &'a wgpu::Buffer,
+    field: &'a wgpu::Buffer,
+}
+
+/// Per work list: the field pipeline specialised to its kernel and a bind group of its
+/// magnet's record and its slice of the work items.
+fn field_list_binds(
+    ctx: &GpuContext,
+    pipe: &SwarmPipeline,
+    work: &WorkLists,
+    b: &FieldListBuffers<'_>,
+    list_stride: usize,
+) -> Result<Vec<(wgpu::ComputePipeline, wgpu::BindGroup)>, GpuError> {
+    // The row interpolation of field maps is not used here (robots are not grid rows):
+    // an empty node buffer.
+    let no_nodes = buffer(ctx, "swarm no nodes", 16, wgpu::BufferUsages::STORAGE);
+    let mut field_lists = Vec::with_capacity(work.specs.len());
+    for (list, spec) in work.specs.iter().enumerate() {
+        let bind = bind_group(
+            ctx,
+            "swarm field",
+            &pipe.field.layout,
+            &[
+                (fbind::PARAMS, b.params.as_entire_binding()),
+                (
+                    fbind::MAGNET,
+                    slice(
+                        b.magnets,
+                        spec.magnet as u64 * ALIGN,
+                        std::mem::size_of::<GpuMagnet>() as u64,
+                    ),
+                ),
+                (
+                    fbind::ITEMS,
+                    slice(
+                        b.items,
+                        (list * list_stride) as u64 * 16,
+                        list_stride as u64 * 16,
+                    ),
+                ),
+                (fbind::POINTS, b.points.as_entire_binding()),
+                (fbind::OUT, b.field.as_entire_binding()),
+                (fbind::NODES, no_nodes.as_entire_binding()),
+            ],
+        );
+        let pipeline = pipe.field.specialised(ctx, spec.kernel)?;
+        field_lists.push((pipeline, bind));
+    }
+    Ok(field_lists)
+}
+
 impl SwarmRun {
     /// Uploads the swarm of `setup` in the field of `actuator`. Device errors (a buffer over a
     /// limit not checked here) come back as [`GpuError`], never as a panic.
@@ -180,146 +268,43 @@ impl SwarmRun {
         setup: &SwarmSetup,
     ) -> Result<Self, GpuError> {
         let n = setup.initial.len();
-        if n == 0 {
-            return Err(GpuError::NoRobots);
-        }
-        if n >= 1 << 24 {
-            return Err(GpuError::Limits(format!(
-                "{n} robots; at most {} per GPU run",
-                (1 << 24) - 1
-            )));
-        }
-        if actuator.magnets.is_empty() {
-            return Err(GpuError::NoMagnets);
-        }
         let ws = &setup.ctx.workspace;
-        let min_radius = setup
-            .pops
-            .iter()
-            .map(|p| p.radius)
-            .fold(f64::INFINITY, f64::min);
-        let tiles = FieldTiles::for_run(actuator, ws, setup.ctx.field, n, min_radius);
-        if tiles.is_none() && setup.ctx.field == FieldEvaluation::Interpolated {
-            return Err(GpuError::NoTiling {
-                max_nodes: MAX_TILE_NODES,
-            });
-        }
-        let n_groups = n.div_ceil(GROUP);
-        // Tile nodes follow the robots' groups, from a group boundary.
-        let node_first = if tiles.is_some() { n_groups * GROUP } else { n };
-        let n_points = node_first + tiles.as_ref().map_or(0, |t| t.n_nodes());
-        let total_groups = n_points.div_ceil(GROUP);
-        let field_bytes = n_points as u64 * 32;
-        if field_bytes > ctx.max_binding_bytes() {
-            return Err(GpuError::Limits(format!(
-                "{n} robots need a {field_bytes}-byte field buffer, over the device's {}-byte \
-                 binding limit ({} robots at most)",
-                ctx.max_binding_bytes(),
-                ctx.max_binding_bytes() / 32
-            )));
-        }
+        let tiles = tiling(actuator, setup)?;
         let n_mag = actuator.magnets.len();
         let k = pipe.field.items_per_group as usize;
-        // Room for every group plus the padding to whole workgroups; 256-byte aligned lists.
-        let list_stride = (total_groups + k).div_ceil(16) * 16;
         let work = work_lists(actuator, ws);
-        let (slab, half_gap) = match ws.confinement {
-            Confinement::Plane => (false, 0.0),
-            Confinement::Slab { gap } => (true, 0.5 * gap),
-        };
-        let (circle, bound_xy) = match ws.boundary {
-            Boundary::Rectangle { size } => (false, [0.5 * size[0], 0.5 * size[1]]),
-            Boundary::Circle { radius } => (true, [radius, radius]),
-        };
-        let bit = |on: bool, flag: u32| if on { flag } else { 0 };
-        let flags = bit(slab, flag::SLAB)
-            | bit(circle, flag::CIRCLE)
-            | bit(setup.ctx.dynamics == Dynamics::Overdamped, flag::OVERDAMPED)
-            | bit(setup.ctx.brownian, flag::BROWNIAN)
-            | bit(setup.ctx.cp.is_some(), flag::HAS_CP)
-            | bit(tiles.is_some(), flag::TILES)
-            | bit(
-                !setup.obstacle_magnets(actuator).is_empty(),
-                flag::MAGNET_CONTACTS,
-            );
-        let robot_dims = dispatch_dims(n_groups as u32);
-        let plan_dims = dispatch_dims(total_groups.div_ceil(GROUP) as u32);
-        let cp = setup.ctx.cp.unwrap_or(DVec3::ZERO);
-        let params = SwarmParams {
-            origin: f4(ws.plane.origin, 0.0),
-            eu: f4(ws.plane.u, 0.0),
-            ev: f4(ws.plane.v, 0.0),
-            en: f4(ws.plane.normal(), 0.0),
-            cp: f4(cp, setup.ctx.tolerance),
-            bound: [
-                bound_xy[0] as f32,
-                bound_xy[1] as f32,
-                ws.friction as f32,
-                half_gap as f32,
-            ],
-            tile_lo: tiles.as_ref().map_or([0.0; 4], |t| {
-                [t.lo[0] as f32, t.lo[1] as f32, t.lo[2] as f32, 0.0]
-            }),
-            tile_scale: tiles.as_ref().map_or([0.0; 4], |t| {
-                let inv = |x: f64| if x > 0.0 { (1.0 / x) as f32 } else { 0.0 };
-                [inv(t.size[0]), inv(t.size[1]), inv(t.size[2]), 0.0]
-            }),
-            tile_counts: tiles.as_ref().map_or([1; 4], |t| {
-                [
-                    t.counts[0] as u32,
-                    t.counts[1] as u32,
-                    t.counts[2] as u32,
-                    t.nodes[2] as u32,
-                ]
-            }),
-            n_robots: n as u32,
-            n_obstacles: ws.obstacles.len() as u32,
-            n_magnets: n_mag as u32,
-            flags,
-            seed_lo: setup.ctx.seed as u32,
-            seed_hi: (setup.ctx.seed >> 32) as u32,
-            groups_x: robot_dims.0,
-            list_stride: list_stride as u32,
-            dt: setup.ctx.dt as f32,
-            n_lists: work.specs.len() as u32,
-            items_per_group: k as u32,
-            dummy_group: total_groups as u32,
-            node_first: node_first as u32,
-            n_points: n_points as u32,
-            pad0: 0,
-            pad1: 0,
-        };
+        let sizes = RunSizes::new(
+            n,
+            tiles.as_ref().map(FieldTiles::n_nodes),
+            work.specs.len(),
+            k,
+            n_mag,
+            ctx.max_binding_bytes(),
+        )?;
+        let params = swarm_params(setup, actuator, tiles.as_ref(), &sizes, k);
+        let (n_points, list_stride, n_lists) = (sizes.n_points, sizes.list_stride, sizes.n_lists);
+        let robot_dims = dispatch_dims(sizes.n_groups as u32);
+        let plan_dims = dispatch_dims(sizes.total_groups.div_ceil(GROUP) as u32);
         let uni = wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST;
         let sto = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
-        let params_buf = buffer(
-            ctx,
-            "swarm params",
-            std::mem::size_of::<SwarmParams>() as u64,
-            uni,
-        );
-        ctx.queue
-            .write_buffer(&params_buf, 0, bytemuck::bytes_of(&params));
+        let params_buf = filled(ctx, "swarm params", bytemuck::bytes_of(&params), uni);
         let fparams = DispatchParams {
             n_points: n_points as u32,
             n_items: u32::MAX,
             groups_x: 0,
             node_base: 0,
         };
-        let fparams_buf = buffer(ctx, "swarm field params", 16, uni);
-        ctx.queue
-            .write_buffer(&fparams_buf, 0, bytemuck::bytes_of(&fparams));
+        let fparams_buf = filled(ctx, "swarm field params", bytemuck::bytes_of(&fparams), uni);
         let (mu, ms) = magnet_bytes(actuator);
-        let mag_uniform = buffer(ctx, "swarm magnets (uniform)", mu.len() as u64, uni);
-        ctx.queue.write_buffer(&mag_uniform, 0, &mu);
-        let mag_storage = buffer(ctx, "swarm magnets", ms.len() as u64, sto);
-        ctx.queue.write_buffer(&mag_storage, 0, &ms);
-        let clock = buffer(ctx, "swarm clock", 16, sto);
-        ctx.queue
-            .write_buffer(&clock, 0, bytemuck::cast_slice(&[0u32; 4]));
-        let n_lists = work.specs.len();
-        let lists_buf = buffer(ctx, "swarm work lists", (work.table.len() * 16) as u64, sto);
-        ctx.queue
-            .write_buffer(&lists_buf, 0, bytemuck::cast_slice(&work.table));
+        let mag_uniform = filled(ctx, "swarm magnets (uniform)", &mu, uni);
+        let mag_storage = filled(ctx, "swarm magnets", &ms, sto);
+        let clock = filled(ctx, "swarm clock", bytemuck::cast_slice(&[0u32; 4]), sto);
+        let lists_buf = filled(
+            ctx,
+            "swarm work lists",
+            bytemuck::cast_slice(&work.table),
+            sto,
+        );
         // One more entry: the tile interpolation's (group, tile) items.
         let args = buffer(
             ctx,
@@ -328,22 +313,6 @@ impl SwarmRun {
             wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT,
         );
         let items_bytes = (n_lists * list_stride) as u64 * 16;
-        if items_bytes > ctx.max_binding_bytes() {
-            return Err(GpuError::Limits(format!(
-                "{n} robots and {n_mag} magnets need a {items_bytes}-byte work list ({n_lists} \
-                 lists of {list_stride} groups), over the device's {}-byte binding limit; use \
-                 fewer robots or magnets per run, or --backend cpu",
-                ctx.max_binding_bytes()
-            )));
-        }
-        let uniform_bytes = (n_mag as u64) * ALIGN;
-        if uniform_bytes > ctx.max_binding_bytes() {
-            return Err(GpuError::Limits(format!(
-                "{n_mag} magnets need {uniform_bytes} bytes of magnet records, over the device's \
-                 {}-byte binding limit",
-                ctx.max_binding_bytes()
-            )));
-        }
         let items = buffer(
             ctx,
             "swarm work items",
@@ -357,25 +326,19 @@ impl SwarmRun {
         let field = buffer(
             ctx,
             "swarm field",
-            field_bytes,
+            n_points as u64 * 32,
             wgpu::BufferUsages::STORAGE
                 | wgpu::BufferUsages::COPY_SRC
                 | wgpu::BufferUsages::COPY_DST,
         );
         let pops: Vec<GpuPopulation> = setup.pops.iter().map(gpu_population).collect();
-        let pops_buf = buffer(ctx, "swarm populations", (pops.len() * 80) as u64, sto);
-        ctx.queue
-            .write_buffer(&pops_buf, 0, bytemuck::cast_slice(&pops));
+        let pops_buf = filled(ctx, "swarm populations", bytemuck::cast_slice(&pops), sto);
         let posts: Vec<[f32; 4]> = ws
             .obstacles
             .iter()
             .map(|o| [o.center[0] as f32, o.center[1] as f32, o.radius as f32, 0.0])
             .collect();
-        let posts_buf = buffer(ctx, "swarm posts", (posts.len().max(1) * 16) as u64, sto);
-        if !posts.is_empty() {
-            ctx.queue
-                .write_buffer(&posts_buf, 0, bytemuck::cast_slice(&posts));
-        }
+        let posts_buf = filled(ctx, "swarm posts", bytemuck::cast_slice(&posts), sto);
         let staging = buffer(
             ctx,
             "swarm staging",
@@ -385,7 +348,7 @@ impl SwarmRun {
         let tile_items = buffer(
             ctx,
             "swarm tile items",
-            (MAX_GROUP_TILES * n_groups + GROUP) as u64 * 16,
+            (MAX_GROUP_TILES * sizes.n_groups + GROUP) as u64 * 16,
             wgpu::BufferUsages::STORAGE,
         );
         let bufs: [(u32, &wgpu::Buffer); 13] = [
@@ -416,41 +379,19 @@ impl SwarmRun {
             &pipe.apply_layout,
             &whole(Some(&bind::TILE_APPLY)),
         );
-        // The row interpolation of field maps is not used here (robots are not grid rows):
-        // an empty node buffer.
-        let no_nodes = buffer(ctx, "swarm no nodes", 16, wgpu::BufferUsages::STORAGE);
-        let mut field_lists = Vec::with_capacity(n_lists);
-        for (list, spec) in work.specs.iter().enumerate() {
-            let bind = bind_group(
-                ctx,
-                "swarm field",
-                &pipe.field.layout,
-                &[
-                    (fbind::PARAMS, fparams_buf.as_entire_binding()),
-                    (
-                        fbind::MAGNET,
-                        slice(
-                            &mag_uniform,
-                            spec.magnet as u64 * ALIGN,
-                            std::mem::size_of::<GpuMagnet>() as u64,
-                        ),
-                    ),
-                    (
-                        fbind::ITEMS,
-                        slice(
-                            &items,
-                            (list * list_stride) as u64 * 16,
-                            list_stride as u64 * 16,
-                        ),
-                    ),
-                    (fbind::POINTS, points.as_entire_binding()),
-                    (fbind::OUT, field.as_entire_binding()),
-                    (fbind::NODES, no_nodes.as_entire_binding()),
-                ],
-            );
-            let pipeline = pipe.field.specialised(ctx, spec.kernel)?;
-            field_lists.push((pipeline, bind));
-        }
+        let field_lists = field_list_binds(
+            ctx,
+            pipe,
+            &work,
+            &FieldListBuffers {
+                params: &fparams_buf,
+                magnets: &mag_uniform,
+                items: &items,
+                points: &points,
+                field: &field,
+            },
+            list_stride,
+        )?;
         let order = morton_order(setup);
         let run = Self {
             n,
@@ -541,24 +482,23 @@ impl SwarmRun {
             .workspace
             .magnets_cut(actuator, self.max_radius)
             .is_empty();
-        let flags = (self.params.flags & !flag::MAGNET_CONTACTS)
-            | if cuts { flag::MAGNET_CONTACTS } else { 0 };
+        self.set_flag(ctx, flag::MAGNET_CONTACTS, cuts);
+        // Interpolate only while the tiling's error bound holds for the new poses.
+        if let Some(t) = &self.tiles {
+            let interp = t.holds(actuator, &self.workspace);
+            self.set_flag(ctx, flag::TILES, interp);
+        }
+        Ok(())
+    }
+
+    /// Sets or clears one bit of the run's flags, uploading the parameters if it changed.
+    fn set_flag(&mut self, ctx: &GpuContext, bit: u32, on: bool) {
+        let flags = (self.params.flags & !bit) | if on { bit } else { 0 };
         if flags != self.params.flags {
             self.params.flags = flags;
             ctx.queue
                 .write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.params));
         }
-        // Interpolate only while the tiling's error bound holds for the new poses.
-        if let Some(t) = &self.tiles {
-            let interp = t.holds(actuator, &self.workspace);
-            let flags = (self.params.flags & !flag::TILES) | if interp { flag::TILES } else { 0 };
-            if flags != self.params.flags {
-                self.params.flags = flags;
-                ctx.queue
-                    .write_buffer(&self.params_buf, 0, bytemuck::bytes_of(&self.params));
-            }
-        }
-        Ok(())
     }
 
     /// Whether the field is interpolated over workspace tiles now (else evaluated at every

@@ -64,14 +64,6 @@ fn chunk_files(dir: &Path) -> Vec<PathBuf> {
         .collect()
 }
 
-/// Whether process `pid` runs (Linux `/proc`; elsewhere assumed, so nothing is taken over).
-fn alive(pid: u32) -> bool {
-    if !Path::new("/proc/self").exists() {
-        return true;
-    }
-    Path::new(&format!("/proc/{pid}")).exists()
-}
-
 /// The checkpoint folder of the output folder `out`, if one exists.
 pub fn existing(out: &Path) -> Option<PathBuf> {
     let d = out.join(DIR_NAME);
@@ -87,7 +79,7 @@ impl Checkpoint {
         let owner = dir.join(OWNER_FILE);
         if let Ok(text) = std::fs::read_to_string(&owner) {
             if let Ok(pid) = text.trim().parse::<u32>() {
-                if pid != std::process::id() && alive(pid) {
+                if pid != std::process::id() && super::cleanup::alive(pid) {
                     return Err(OutputError::Io {
                         path: dir.display().to_string(),
                         source: std::io::Error::other(format!(

@@ -96,7 +96,7 @@ pub fn interrupt_note() -> Option<String> {
 
 /// Whether process `pid` exists (Linux: `/proc/PID`). Elsewhere every process counts as
 /// alive, so nothing is removed by mistake.
-fn alive(pid: u32) -> bool {
+pub(crate) fn alive(pid: u32) -> bool {
     if !Path::new("/proc/self").exists() {
         return true;
     }

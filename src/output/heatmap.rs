@@ -66,6 +66,8 @@ pub struct HeatMap<'a> {
     pub dots: Vec<(f64, f64, Rgb)>,
     /// Factor from the data's units to the axis labels' (100 for m -> cm).
     pub axis_factor: f64,
+    /// Height / width of the plot area; `None`: equal scales on both axes (a map).
+    pub plot_aspect: Option<f64>,
 }
 
 /// "Nice" tick positions covering [lo, hi], about `n` of them.
@@ -129,7 +131,8 @@ pub fn render(h: &HeatMap, width: u32) -> Canvas {
     let du = h.u_range[1] - h.u_range[0];
     let dv = h.v_range[1] - h.v_range[0];
     let pw = width as i64;
-    let ph = ((pw as f64 * dv / du).round() as i64).clamp(160, 2 * pw);
+    let aspect = h.plot_aspect.unwrap_or(dv / du);
+    let ph = ((pw as f64 * aspect).round() as i64).clamp(160, 2 * pw);
     let mut c = Canvas::new(
         (LEFT + pw + RIGHT) as u32,
         (TOP + ph + BOTTOM) as u32,

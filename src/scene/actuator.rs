@@ -58,7 +58,19 @@ pub const WARN_POLARIZATION_T: f64 = 2.0;
 pub const MAX_LENGTH_M: f64 = 1e6;
 
 fn parse_magnet(t: &TableNode, warnings: &mut Vec<String>) -> Result<CuboidMagnet, SceneError> {
-    t.deny_unknown(&["dimension", "polarization", "position", "orientation"])?;
+    parse_magnet_with(t, warnings, &[])
+}
+
+/// A magnet table that may hold the keys `extra` besides the magnet's own (read by the
+/// caller).
+pub(crate) fn parse_magnet_with(
+    t: &TableNode,
+    warnings: &mut Vec<String>,
+    extra: &[&str],
+) -> Result<CuboidMagnet, SceneError> {
+    let mut allowed = vec!["dimension", "polarization", "position", "orientation"];
+    allowed.extend_from_slice(extra);
+    t.deny_unknown(&allowed)?;
     let dim_node = t.require("dimension", "[a, b, c], the full edge lengths in metres")?;
     let dimension = dim_node.vec3()?;
     for (i, d) in dimension.to_array().iter().enumerate() {

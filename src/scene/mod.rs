@@ -6,11 +6,13 @@
 pub(crate) mod actuator;
 mod error;
 pub(crate) mod reader;
+pub(crate) mod steering;
 pub(crate) mod swarm;
 
 pub use error::SceneError;
 
 use crate::physics::Actuator;
+use crate::steer::spec::SteerSpec;
 use crate::swarm::model::SwarmSpec;
 use reader::TableNode;
 
@@ -41,6 +43,8 @@ pub struct Scene {
     pub actuator: Actuator,
     /// Robots, fluid, workspace and run settings, when the scene has a `[workspace]`.
     pub swarm: Option<SwarmSpec>,
+    /// The frames and the steering run, when the scene has `[frames]` or `[steering]`.
+    pub steering: Option<SteerSpec>,
     /// Non-fatal findings (overlapping magnets, normalised quaternions), for the user.
     pub warnings: Vec<String>,
 }
@@ -58,6 +62,8 @@ impl Scene {
             "robots",
             "workspace",
             "simulation",
+            "frames",
+            "steering",
         ])?;
         let name = match root.get("name") {
             Some(n) => Some(n.string()?.to_string()),
@@ -75,11 +81,13 @@ impl Scene {
         })?;
         let actuator = actuator::parse_actuator(&actuator_node, &mut warnings)?;
         let swarm = swarm::parse_swarm(&root, &actuator)?;
+        let steering = steering::parse_steering(&root, origin, swarm.as_ref())?;
         Ok(Self {
             origin: origin.to_string(),
             name,
             actuator,
             swarm,
+            steering,
             warnings,
         })
     }
@@ -97,6 +105,19 @@ impl Scene {
     pub fn default_scene() -> Self {
         Self::from_toml_str(DEFAULT_SCENE_TOML, DEFAULT_SCENE_ORIGIN)
             .expect("the embedded default scene is valid (tested)")
+    }
+
+    /// The scene's steering run: its `[frames]` and `[steering]`, or, when it has neither,
+    /// the defaults (every frame the actuator's start frame, one goal at the workspace's
+    /// origin, open loop). Needs a `[workspace]` and a `[[robots]]` population.
+    pub fn steering_spec(&self) -> Result<SteerSpec, SceneError> {
+        if let Some(s) = &self.steering {
+            return Ok(s.clone());
+        }
+        let mut doc = toml::Table::new();
+        doc.insert("steering".into(), toml::Value::Table(toml::Table::new()));
+        steering::parse_steering(&TableNode::root(&doc), &self.origin, self.swarm.as_ref())?
+            .ok_or_else(|| SceneError::invalid("steering", "missing"))
     }
 
     /// `path` if given, else the embedded default.

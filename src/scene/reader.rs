@@ -215,6 +215,21 @@ impl<'a> Node<'a> {
             .collect()
     }
 
+    /// The value as an array of `[u, v]` pairs.
+    pub fn vec2_list(&self) -> Result<Vec<[f64; 2]>, SceneError> {
+        let Value::Array(items) = self.value else {
+            return Err(self.wrong_type("an array of [u, v] points"));
+        };
+        items
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let a = Node::new(format!("{}[{i}]", self.path), v).finite_array(2)?;
+                Ok([a[0], a[1]])
+            })
+            .collect()
+    }
+
     /// The value as a string.
     pub fn string(&self) -> Result<&'a str, SceneError> {
         match self.value {

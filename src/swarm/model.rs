@@ -56,6 +56,14 @@ impl Population {
     pub fn mass(&self) -> f64 {
         self.density * self.volume()
     }
+
+    /// The same robots at other starts (actuator frame, m).
+    pub fn with_starts(&self, starts: Vec<DVec3>) -> Self {
+        Self {
+            starts,
+            ..self.clone()
+        }
+    }
 }
 
 /// The robots' per-population constants derived from the medium (Stokes drag, eq. 19).

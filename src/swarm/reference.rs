@@ -34,9 +34,26 @@ pub fn reference_trajectory(
     times: &[f64],
     rtol: f64,
 ) -> Vec<(DVec2, DVec2)> {
-    let inv_gamma = pc.inv_gamma;
-    let rhs = |y: &State| -> State {
-        let f = plane_force(actuator, ws, pc, y[0]);
+    let force = |_: f64, q: DVec2| plane_force(actuator, ws, pc, q);
+    driven_trajectory(&force, pc.inv_gamma, tau, dynamics, q0, v0, times, rtol)
+}
+
+/// The same integration for any in-plane force `force(t, q)` (N, the u and v components at
+/// time `t` and plane coordinates `q`): a moving actuator (steering's replays) is a force that
+/// depends on time. `inv_gamma` is 1 / (6 pi eta r).
+#[allow(clippy::too_many_arguments)]
+pub fn driven_trajectory(
+    force: &dyn Fn(f64, DVec2) -> DVec2,
+    inv_gamma: f64,
+    tau: f64,
+    dynamics: Dynamics,
+    q0: DVec2,
+    v0: DVec2,
+    times: &[f64],
+    rtol: f64,
+) -> Vec<(DVec2, DVec2)> {
+    let rhs = |t: f64, y: &State| -> State {
+        let f = force(t, y[0]);
         match dynamics {
             Dynamics::Inertial => [y[1], (f * inv_gamma - y[1]) / tau],
             Dynamics::Overdamped => [f * inv_gamma, DVec2::ZERO],
@@ -44,7 +61,7 @@ pub fn reference_trajectory(
     };
     let mut y: State = [q0, v0];
     if dynamics == Dynamics::Overdamped {
-        y[1] = plane_force(actuator, ws, pc, q0) * inv_gamma;
+        y[1] = force(0.0, q0) * inv_gamma;
     }
     let mut t = 0.0;
     let mut h = 1e-4 * times.last().copied().unwrap_or(1.0).max(1e-9);
@@ -98,20 +115,21 @@ pub fn reference_trajectory(
         187.0 / 2100.0,
         1.0 / 40.0,
     ];
+    const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
     // Absolute scales of the tolerance: 1 mm, 1 mm/s.
     let (scale_q, scale_v) = (1e-3, 1e-3);
     for &t_out in times {
         while t < t_out {
             let step = h.min(t_out - t);
             let mut k: [State; 7] = [[DVec2::ZERO; 2]; 7];
-            k[0] = rhs(&y);
+            k[0] = rhs(t, &y);
             for s in 1..7 {
                 let mut ys = y;
                 for (j, kj) in k.iter().enumerate().take(s) {
                     ys[0] += kj[0] * (step * A[s][j]);
                     ys[1] += kj[1] * (step * A[s][j]);
                 }
-                k[s] = rhs(&ys);
+                k[s] = rhs(t + C[s] * step, &ys);
             }
             let mut y5 = y;
             let mut err: f64 = 0.0;
@@ -135,7 +153,7 @@ pub fn reference_trajectory(
                 t += step;
                 y = y5;
                 if dynamics == Dynamics::Overdamped {
-                    y[1] = plane_force(actuator, ws, pc, y[0]) * inv_gamma;
+                    y[1] = force(t, y[0]) * inv_gamma;
                 }
             }
             let fac = if err > 0.0 { 0.9 * err.powf(-0.2) } else { 5.0 };

@@ -86,16 +86,7 @@ impl SwarmSetup {
     pub fn with_populations(spec: &SwarmSpec, pops: &[Population], cp: Option<DVec3>) -> Self {
         let ws = &spec.workspace;
         let sim = &spec.simulation;
-        let ctx = StepContext {
-            workspace: ws.clone(),
-            cp: cp.map(|p| ws.to_plane(p)),
-            tolerance: sim.tolerance,
-            dt: sim.dt,
-            dynamics: sim.dynamics,
-            brownian: sim.brownian,
-            seed: sim.seed,
-            field: sim.field,
-        };
+        let ctx = StepContext::of(spec, cp);
         let mut pop_of = Vec::new();
         let mut initial = Vec::new();
         for (k, p) in pops.iter().enumerate() {

@@ -136,6 +136,25 @@ pub struct StepContext {
     pub field: FieldEvaluation,
 }
 
+impl StepContext {
+    /// The step settings of `spec`'s workspace and simulation, with the convergence point `cp`
+    /// (actuator frame; `None`: no robot counts as converged).
+    pub fn of(spec: &super::model::SwarmSpec, cp: Option<DVec3>) -> Self {
+        let ws = &spec.workspace;
+        let sim = &spec.simulation;
+        Self {
+            workspace: ws.clone(),
+            cp: cp.map(|p| ws.to_plane(p)),
+            tolerance: sim.tolerance,
+            dt: sim.dt,
+            dynamics: sim.dynamics,
+            brownian: sim.brownian,
+            seed: sim.seed,
+            field: sim.field,
+        }
+    }
+}
+
 /// Relative margin of the post contacts: a centre pushed out of a post is put at
 /// `(1 + margin) (R_post + r)`, and a centre counts as overlapping only inside
 /// `(1 - margin) (R_post + r)`, so that float32 rounding of a pushed-out position (about 2e-6

@@ -9,5 +9,6 @@ pub mod homography;
 pub mod laser;
 pub mod pose;
 pub mod render;
+pub mod report;
 pub mod rig;
 pub mod solve;

@@ -223,3 +223,38 @@ pub fn gpu(test: &str) -> Option<magswarm::gpu::GpuContext> {
         }
     }
 }
+
+/// What stderr said.
+pub fn stderr_of(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Starts magswarm with `args`, polls `ready` until it holds (at most `timeout`), waits
+/// `settle`, sends `signal` (`-INT`, `-TERM`, `-KILL`) and returns whether `ready` was seen
+/// and what the process printed and how it ended. A run that finishes first is signalled
+/// anyway (the signal then finds no process and is ignored).
+pub fn signal_when_ready<S: AsRef<std::ffi::OsStr>>(
+    args: &[S],
+    ready: impl Fn() -> bool,
+    timeout: std::time::Duration,
+    settle: std::time::Duration,
+    signal: &str,
+) -> (bool, std::process::Output) {
+    use std::process::{Command, Stdio};
+    let child = Command::new(env!("CARGO_BIN_EXE_magswarm"))
+        .args(args)
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start magswarm");
+    let t0 = std::time::Instant::now();
+    let mut seen = ready();
+    while !seen && t0.elapsed() < timeout {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+        seen = ready();
+    }
+    std::thread::sleep(settle);
+    let _ = Command::new("kill")
+        .args([signal, &child.id().to_string()])
+        .status();
+    (seen, child.wait_with_output().expect("wait for magswarm"))
+}

@@ -1,0 +1,205 @@
+//! The steering run behind `magswarm steer` and `magswarm demo --steering`: set-up, plan,
+//! worlds, files (path.csv, errors.csv, summary.json, steer.png, manifest.json). Shared by
+//! the two subcommands, not one itself.
+
+use std::path::Path;
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use glam::DVec3;
+
+use magswarm::output::write_atomic;
+use magswarm::scene::Scene;
+use magswarm::steer::figure::steer_figure;
+use magswarm::steer::files;
+use magswarm::steer::run::Plan;
+use magswarm::steer::schedule::Schedule;
+use magswarm::steer::spec::{Control, Law};
+use magswarm::steer::stats::RunSummary;
+use magswarm::steer::SteerSetup;
+
+use super::args::swarm_spec;
+use super::progress::Progress;
+
+/// What a run may change of the scene's steering.
+#[derive(Debug, Default)]
+pub struct SteerOptions {
+    /// Replay this schedule instead of the controller.
+    pub schedule: Option<Schedule>,
+    /// Length of a replay, s.
+    pub duration: Option<f64>,
+    /// Independent worlds.
+    pub robots: usize,
+    /// Worlds recorded in path.csv and drawn.
+    pub record: usize,
+    /// Calibrate the convergence point first (section 4.1).
+    pub calibrate_cp: bool,
+    /// No compensation of workspace motion.
+    pub no_compensate: bool,
+    /// Closed-loop law override.
+    pub law: Option<String>,
+}
+
+/// Runs the steering of `scene` into the output folder `out` (which must not replace any of
+/// `inputs`); returns a one-line report.
+pub fn run_scene(
+    scene: &Scene,
+    inputs: &[&Path],
+    args: &SteerOptions,
+    out: &Path,
+) -> anyhow::Result<String> {
+    let t_start = Instant::now();
+    if args.robots == 0 || args.robots > 10_000_000 {
+        bail!(
+            "--robots must be from 1 to 10^7 worlds, got {}",
+            args.robots
+        );
+    }
+    let swarm = swarm_spec(scene)?;
+    let mut spec = scene
+        .steering_spec()
+        .map_err(|e| anyhow::anyhow!("scene `{}`: {e}", scene.origin))?;
+    if args.no_compensate {
+        spec.compensate = false;
+    }
+    if let Some(l) = &args.law {
+        let Control::ClosedLoop { tolerance, law } = spec.control else {
+            bail!("--law applies to closed-loop scenes (steering.control = \"closed_loop\")");
+        };
+        let law = match (l.as_str(), law) {
+            ("paper", _) => Law::Paper,
+            ("lead", l @ Law::Lead { .. }) => l,
+            ("lead", Law::Paper) => Law::Lead {
+                kp: 1.0,
+                ki: 0.0,
+                max_correction: 1e-3,
+            },
+            (other, _) => bail!("--law must be paper or lead, got `{other}`"),
+        };
+        spec.control = Control::ClosedLoop { tolerance, law };
+    }
+    let schedule = &args.schedule;
+    let duration = match (&schedule, args.duration) {
+        (_, Some(d)) if !(d.is_finite() && d > 0.0) => {
+            bail!("--duration must be a positive number of seconds, got {d}")
+        }
+        (Some(s), d) => Some(d.unwrap_or(s.end())),
+        (None, Some(_)) => {
+            bail!("--duration applies to --schedule replays; a steered run ends with its path")
+        }
+        (None, None) => None,
+    };
+    let mut setup = SteerSetup::new(&spec, &scene.actuator, &swarm)?;
+    let mut cp_calibration = None;
+    if args.calibrate_cp {
+        let (measured, truth) =
+            setup.calibrate_convergence_point(DVec3::new(1e-3, 5e-4, 0.0), 20.0);
+        eprintln!(
+            "steer: eff_x_cp measured ({:.3}, {:.3}, {:.3}) cm, true ({:.3}, {:.3}, {:.3}) cm, error {:.1} um",
+            measured.x * 100.0, measured.y * 100.0, measured.z * 100.0,
+            truth.x * 100.0, truth.y * 100.0, truth.z * 100.0,
+            (measured - truth).length() * 1e6
+        );
+        spec.eff_x_cp = Some(measured);
+        setup = SteerSetup::new(&spec, &scene.actuator, &swarm)?;
+        cp_calibration = Some(serde_json::json!({
+            "measured_m": measured.to_array(), "true_m": truth.to_array(),
+            "error_m": (measured - truth).length(),
+        }));
+    }
+    let t_plan = Instant::now();
+    let plan: Option<Plan> = match (&schedule, spec.control) {
+        (None, Control::OpenLoop { .. }) => Some(setup.plan()?),
+        _ => None,
+    };
+    let plan_s = t_plan.elapsed().as_secs_f64();
+    let dt = swarm.simulation.dt;
+    let record_every = (swarm.simulation.output_interval / dt).round().max(1.0) as u64;
+    let recorded = args.record.min(args.robots);
+    let mut staged = super::staged_out(out, inputs)?;
+    let progress = Mutex::new(Progress::new("steer"));
+    let total = args.robots as u64;
+    let t_run = Instant::now();
+    let records = setup.run_worlds(
+        args.robots,
+        recorded,
+        record_every,
+        plan.as_ref(),
+        schedule.as_ref().zip(duration),
+        &|done| {
+            if let Ok(mut p) = progress.lock() {
+                p.update(done as u64, total);
+            }
+        },
+    )?;
+    let run_s = t_run.elapsed().as_secs_f64();
+    let steps: u64 = records.iter().map(|r| (r.end / dt).round() as u64).sum();
+
+    // Statistics over every world: per-goal errors (goal 0 is the initial convergence) and
+    // the distance to the planned path.
+    let stats = RunSummary::of(&records);
+    let control = match &schedule {
+        Some(_) => "replay",
+        None => spec.control.name(),
+    };
+    let summary = serde_json::json!({
+        "control": control,
+        "worlds": args.robots,
+        "goals": spec.goals.len(),
+        "goals_reached": stats.reached,
+        "goal_error": stats.goal.json_um(),
+        "path_error_mean_per_world": stats.path_mean.json_um(),
+        "path_error_max_per_world": stats.path_max.json_um(),
+        "path_error_world0": records[0].path_error.json_um(),
+        "time_s": { "mean": stats.time.mean, "max": stats.time.max, "min": stats.time_min },
+        "plan": plan.as_ref().map(|p| serde_json::json!({"end_s": p.end, "goal_times_s": p.times})),
+        "cp_calibration": cp_calibration,
+        "world_steps_per_second": steps as f64 / run_s,
+    });
+    super::write_json(&mut staged, "summary.json", &summary)?;
+    write_atomic(&staged.file("path.csv"), |w| {
+        w.write_all(&files::path_csv(&records[..recorded]))
+    })?;
+    write_atomic(&staged.file("errors.csv"), |w| {
+        w.write_all(&files::errors_csv(&records))
+    })?;
+    let t_fig = Instant::now();
+    let pop = &swarm.populations[0];
+    let shift = setup.act_x_cp - swarm.workspace.from_plane(spec.goals[0]);
+    let fig = steer_figure(
+        &scene.actuator,
+        &swarm.workspace,
+        shift,
+        pop.model,
+        pop.volume(),
+        &spec.goals,
+        &records[..recorded],
+        &format!("{control}: {} goals", spec.goals.len()),
+    );
+    let png = fig.png_bytes().context("cannot encode steer.png")?;
+    write_atomic(&staged.file("steer.png"), |w| w.write_all(&png))?;
+    let fig_s = t_fig.elapsed().as_secs_f64();
+    let manifest = super::manifest(
+        scene,
+        &magswarm::engine::Engine::Cpu,
+        serde_json::json!({
+            "seed": spec.seed,
+            "frames": "path.csv: base frame (the robot's base; without [frames] the actuator's start frame), m, s",
+            "files": staged.names().iter().chain(["manifest.json".to_string()].iter()).collect::<Vec<_>>(),
+            "timings_s": { "plan": plan_s, "simulate": run_s, "figure": fig_s, "total": t_start.elapsed().as_secs_f64() },
+        }),
+    );
+    staged.write_manifest(&manifest)?;
+    super::commit(staged)?;
+    Ok(format!(
+        "{control}, {} world(s), {} goals: goal error mean {:.1} um, p95 {:.1} um, max {:.1} um; \
+         {:.2} s simulated in {run_s:.2} s",
+        args.robots,
+        spec.goals.len(),
+        stats.goal.mean * 1e6,
+        stats.goal.p95 * 1e6,
+        stats.goal.max * 1e6,
+        stats.time.mean,
+    ))
+}

@@ -1,0 +1,191 @@
+//! A steering run on the f64 CPU path: the set-up from a scene, the open-loop plan (eq. 20
+//! on the planner's model), the convergence-point calibration of section 4.1 (eq. 14), and
+//! ensembles of independent worlds on all cores.
+
+use glam::DVec3;
+use rayon::prelude::*;
+
+use super::schedule::Schedule;
+use super::spec::{Control, SteerSpec};
+use super::world::{Driver, World, WorldError, WorldRecord, WorldSetup};
+use crate::physics::{Actuator, MagnetizationModel};
+use crate::swarm::model::SwarmSpec;
+use crate::swarm::run::workspace_convergence_point;
+use crate::swarm::step::{PopConstants, StepContext};
+
+/// Why a steering run cannot start or finish.
+#[derive(Debug, thiserror::Error)]
+pub enum SteerError {
+    /// The actuator makes no convergence point in the workspace.
+    #[error(
+        "the actuator makes no local maximum of |B| within the workspace plane and boundary \
+         ([workspace]); steering moves a convergence point, so place the workspace where the \
+         actuator has one (magswarm cpoint)"
+    )]
+    NoConvergencePoint,
+    /// The planner cannot reach a goal.
+    #[error(transparent)]
+    World(#[from] WorldError),
+}
+
+/// The plan of an open-loop run: when each goal is commanded, and the end.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// Command time of each goal, s.
+    pub times: Vec<f64>,
+    /// End of the run, s.
+    pub end: f64,
+}
+
+/// Everything the worlds share.
+pub struct SteerSetup {
+    /// The run.
+    pub spec: SteerSpec,
+    /// The actuator.
+    pub actuator: Actuator,
+    /// The step settings (the scene's workspace, dt, dynamics; no convergence test).
+    pub ctx: StepContext,
+    /// The true robot.
+    pub pc: PopConstants,
+    /// The robot the open-loop planner believes in.
+    pub planner_pc: PopConstants,
+    /// The convergence point of the actuator's field, actuator frame.
+    pub act_x_cp: DVec3,
+}
+
+impl SteerSetup {
+    /// The set-up of `spec` with `actuator` and the scene's swarm (its first population is the
+    /// steered robot).
+    pub fn new(
+        spec: &SteerSpec,
+        actuator: &Actuator,
+        swarm: &SwarmSpec,
+    ) -> Result<Self, SteerError> {
+        let cp = workspace_convergence_point(actuator, &swarm.workspace)
+            .ok_or(SteerError::NoConvergencePoint)?;
+        let sim = &swarm.simulation;
+        let ctx = StepContext::of(swarm, None);
+        let pop = &swarm.populations[0];
+        let pc = PopConstants::new(pop, &swarm.medium, sim);
+        let mut ppop = pop.clone();
+        let mut pmedium = swarm.medium;
+        let pl = spec.planner;
+        if let Some(r) = pl.radius {
+            ppop.radius = r;
+        }
+        if let (Some(ms), MagnetizationModel::SaturatedAligned { .. }) = (pl.ms, ppop.model) {
+            ppop.model = MagnetizationModel::SaturatedAligned { ms };
+        }
+        if let Some(v) = pl.viscosity {
+            pmedium.viscosity = v;
+        }
+        Ok(Self {
+            spec: spec.clone(),
+            actuator: actuator.clone(),
+            ctx,
+            pc,
+            planner_pc: PopConstants::new(&ppop, &pmedium, sim),
+            act_x_cp: cp.position,
+        })
+    }
+
+    fn world_setup<'a>(&'a self, spec: &'a SteerSpec, pc: &'a PopConstants) -> WorldSetup<'a> {
+        WorldSetup {
+            spec,
+            actuator: &self.actuator,
+            ctx: &self.ctx,
+            pc,
+            act_x_cp: self.act_x_cp,
+        }
+    }
+
+    /// The open-loop plan (section 4.2): the planner's model of the robot (eq. 20 with the
+    /// planner's viscosity, Ms and radius) in the estimated frames, noise-free and
+    /// undisturbed, commanded goal by goal; each goal is held until that robot is within
+    /// `arrive` of it, plus `margin` of the time it took.
+    pub fn plan(&self) -> Result<Plan, SteerError> {
+        let Control::OpenLoop { arrive, margin } = self.spec.control else {
+            return Ok(Plan {
+                times: Vec::new(),
+                end: 0.0,
+            });
+        };
+        let mut nominal = self.spec.clone();
+        nominal.truth = nominal.estimate;
+        // The planner's actuator makes its convergence point where the controller believes it
+        // is (a calibrated eff_x_cp moves it there).
+        if let Some(x) = nominal.eff_x_cp {
+            let model = nominal.truth.eff_t_act.transform_point3(self.act_x_cp);
+            nominal.truth.eff_t_act.translation += x - model;
+        }
+        nominal.disturbances.clear();
+        nominal.start_spread = 0.0;
+        nominal.hold = 0.0;
+        nominal.motion.repeatability = 0.0;
+        nominal.camera.translation_noise = 0.0;
+        nominal.camera.rotation_noise = 0.0;
+        let mut ctx = self.ctx.clone();
+        ctx.brownian = false;
+        let ws = WorldSetup {
+            ctx: &ctx,
+            ..self.world_setup(&nominal, &self.planner_pc)
+        };
+        let rec = World::new(&ws, 0).run(Driver::Exact { arrive, margin }, 0)?;
+        let mut times = vec![0.0];
+        times.extend(
+            rec.goals
+                .iter()
+                .take(rec.goals.len().saturating_sub(1))
+                .map(|g| g.t),
+        );
+        Ok(Plan {
+            times,
+            end: rec.end + self.spec.hold,
+        })
+    }
+
+    /// Runs `worlds` independent worlds (each its own noise and start), in parallel; the
+    /// first `recorded` keep a frame every `record_every` steps. `plan` drives open loop,
+    /// `schedule` (with its duration) replaces the controller. `progress(done)` is called
+    /// as worlds finish.
+    pub fn run_worlds(
+        &self,
+        worlds: usize,
+        recorded: usize,
+        record_every: u64,
+        plan: Option<&Plan>,
+        schedule: Option<(&Schedule, f64)>,
+        progress: &(dyn Fn(usize) + Sync),
+    ) -> Result<Vec<WorldRecord>, SteerError> {
+        let ws = self.world_setup(&self.spec, &self.pc);
+        let done = std::sync::atomic::AtomicUsize::new(0);
+        (0..worlds)
+            .into_par_iter()
+            .map(|i| {
+                let driver = match (schedule, plan) {
+                    (Some((s, d)), _) => Driver::Schedule(s, d),
+                    (None, Some(p)) => Driver::Timed(&p.times, p.end),
+                    (None, None) => Driver::Observed,
+                };
+                let every = if i < recorded { record_every } else { 0 };
+                let r = World::new(&ws, i as u32).run(driver, every);
+                progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
+                r.map_err(SteerError::from)
+            })
+            .collect()
+    }
+
+    /// Section 4.1 (eq. 14): with the actuator held at its start, a robot released `offset`
+    /// (micro-workspace frame) from the convergence point converges for `settle` seconds; the
+    /// microscopes measure it and the camera the target, and the estimated chain turns the
+    /// measurement into `eff_x_cp`. Returns the measured and the true `eff_x_cp`.
+    pub fn calibrate_convergence_point(&self, offset: DVec3, settle: f64) -> (DVec3, DVec3) {
+        let ws = self.world_setup(&self.spec, &self.pc);
+        let cp_m =
+            crate::steer::frames::rigid_inverse(&self.spec.act_t_m).transform_point3(self.act_x_cp);
+        let world = World::new(&ws, 0).with_start(DVec3::new(cp_m.x, cp_m.y, 0.0) + offset);
+        let measured = world.measure_convergence_point(settle);
+        let truth = self.spec.truth.eff_t_act.transform_point3(self.act_x_cp);
+        (measured, truth)
+    }
+}

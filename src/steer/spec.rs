@@ -1,0 +1,221 @@
+//! What a steering run is made of (the scene's `[frames]` and `[steering]` sections, read by
+//! `scene::steering`): the true and estimated chains of frames, the goal points, the arm, the
+//! controller, the sensors and the disturbances. Plain data in SI units. docs/steering.md.
+
+use glam::{DAffine3, DVec3};
+
+use super::frames::FrameChain;
+use super::motion::MotionLimits;
+use crate::physics::CuboidMagnet;
+
+/// How the next goal point is chosen and where the convergence point is put.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Control {
+    /// Section 4.2: the time on each goal predicted before the run from the planner's model
+    /// (eq. 20), no feedback on the robot.
+    OpenLoop {
+        /// The predicted time is the planner robot's time to come within this distance of the
+        /// goal, m.
+        arrive: f64,
+        /// Extra time on each goal, as a fraction of the predicted time.
+        margin: f64,
+    },
+    /// Fig. 18: the next goal once the robot, seen by a microscope, is within `tolerance`.
+    ClosedLoop {
+        /// The paper's 200 um, m.
+        tolerance: f64,
+        /// Where the convergence point is put.
+        law: Law,
+    },
+}
+
+impl Control {
+    /// A name for summaries: `open_loop`, `closed_loop (paper)`, `closed_loop (lead)`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::OpenLoop { .. } => "open_loop",
+            Self::ClosedLoop {
+                law: Law::Paper, ..
+            } => "closed_loop (paper)",
+            Self::ClosedLoop {
+                law: Law::Lead { .. },
+                ..
+            } => "closed_loop (lead)",
+        }
+    }
+}
+
+/// Where a closed-loop controller puts the convergence point for the current goal `g`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Law {
+    /// The paper's rule: on the goal.
+    Paper,
+    /// On the goal plus a proportional-integral correction of the observed error
+    /// `e = g - x_observed`: `g + kp e + ki integral(e dt)`, the correction clamped to
+    /// `max_correction`. The robot lags behind a moving maximum (it needs a displacement to
+    /// feel a force); the correction cancels the lag.
+    Lead {
+        /// Proportional gain (dimensionless).
+        kp: f64,
+        /// Integral gain, 1/s.
+        ki: f64,
+        /// Largest correction, m.
+        max_correction: f64,
+    },
+}
+
+/// The microscopes as a position sensor of the robot (the calibrated sensor of section 3).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Microscope {
+    /// Frames per second.
+    pub rate: f64,
+    /// Delay from exposure to the controller, s.
+    pub latency: f64,
+    /// Detection noise, px (standard deviation per axis).
+    pub noise_px: f64,
+    /// Size of a pixel on the workspace, m.
+    pub pixel_size: f64,
+    /// Half-width of the square field of view about the microscopes' axis, m.
+    pub fov_half: f64,
+}
+
+impl Default for Microscope {
+    /// 30 frames/s, 20 ms latency, 0.5 px noise, 10 um pixels, a 10 x 10 mm view: a
+    /// microscope camera of the paper's kind (its noise and pixel scale as measured by the
+    /// calibration's reprojection errors, Table 1: about 0.5 px, some tens of um).
+    fn default() -> Self {
+        Self {
+            rate: 30.0,
+            latency: 0.02,
+            noise_px: 0.5,
+            pixel_size: 10e-6,
+            fov_half: 0.01,
+        }
+    }
+}
+
+/// The camera's measurements of the target on the effector and of the workspace markers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Camera {
+    /// Frames per second.
+    pub rate: f64,
+    /// Noise of a measured translation, m per axis.
+    pub translation_noise: f64,
+    /// Noise of a measured rotation, rad per axis.
+    pub rotation_noise: f64,
+}
+
+impl Default for Camera {
+    /// 30 frames/s, exact.
+    fn default() -> Self {
+        Self {
+            rate: 30.0,
+            translation_noise: 0.0,
+            rotation_noise: 0.0,
+        }
+    }
+}
+
+/// Something that happens to the world during a run (Fig. 15-17).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Disturbance {
+    /// A small magnet near the workspace from `on` to `off` (Fig. 15, 16): its field added.
+    Magnet {
+        /// The magnet, in the base frame.
+        magnet: CuboidMagnet,
+        /// When it is brought, s.
+        on: f64,
+        /// When it is taken away, s.
+        off: f64,
+    },
+    /// The workspace and the robot in it moved rigidly by `displacement` (base frame), from
+    /// time `at` over `ramp` seconds (0: a step) (Fig. 17).
+    Workspace {
+        /// Start, s.
+        at: f64,
+        /// Duration of the motion, s.
+        ramp: f64,
+        /// Translation, m.
+        displacement: DVec3,
+    },
+}
+
+impl Disturbance {
+    /// The workspace's displacement at `t` from this disturbance.
+    pub fn workspace_shift(&self, t: f64) -> DVec3 {
+        match self {
+            Self::Workspace {
+                at,
+                ramp,
+                displacement,
+            } => {
+                if t < *at {
+                    DVec3::ZERO
+                } else if *ramp <= 0.0 || t >= at + ramp {
+                    *displacement
+                } else {
+                    *displacement * ((t - at) / ramp)
+                }
+            }
+            Self::Magnet { .. } => DVec3::ZERO,
+        }
+    }
+}
+
+/// Where the planner's model of the robot and actuator differs from the truth (how open loop
+/// fails in practice): `None` keeps the truth's value.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PlannerModel {
+    /// Viscosity the planner assumes, Pa s.
+    pub viscosity: Option<f64>,
+    /// Robot magnetisation the planner assumes, A/m (saturated robots).
+    pub ms: Option<f64>,
+    /// Robot radius the planner assumes, m.
+    pub radius: Option<f64>,
+}
+
+/// A steering run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SteerSpec {
+    /// The frames that move the physics.
+    pub truth: FrameChain,
+    /// The frames the controller believes.
+    pub estimate: FrameChain,
+    /// The micro-workspace in the actuator frame at the start (the scene's `[workspace]`).
+    pub act_t_m: DAffine3,
+    /// Goal points, micro-workspace frame, m.
+    pub goals: Vec<DVec3>,
+    /// The arm.
+    pub motion: MotionLimits,
+    /// The controller.
+    pub control: Control,
+    /// The robot sensor.
+    pub microscope: Microscope,
+    /// The frame sensor.
+    pub camera: Camera,
+    /// Whether the controller re-measures the markers every camera frame (eq. 16) and so
+    /// follows a moving workspace; otherwise it measures them once, at the start.
+    pub compensate: bool,
+    /// Disturbances.
+    pub disturbances: Vec<Disturbance>,
+    /// The robot's start relative to the first goal, micro-workspace frame, m.
+    pub start_offset: DVec3,
+    /// Ensembles: each world's start drawn uniformly from a disc of this radius about
+    /// `start_offset`, m.
+    pub start_spread: f64,
+    /// The convergence point in the effector frame the controller uses (eq. 14); `None`: the
+    /// model's, from the estimated `eff_T_act` and the actuator's field.
+    pub eff_x_cp: Option<DVec3>,
+    /// The planner's model (open loop).
+    pub planner: PlannerModel,
+    /// The longest time on one goal before it counts as missed (closed loop) or the plan is
+    /// refused (open loop), s.
+    pub goal_timeout: f64,
+    /// Time the run goes on after the last goal is reached (or its planned time is over),
+    /// s: long enough to watch a disturbance and the recovery (Fig. 15).
+    pub hold: f64,
+    /// The latest end of a run, s (the path, the plan or the schedule may end it earlier).
+    pub max_time: f64,
+    /// Seed of the sensor, arm and start noise.
+    pub seed: u64,
+}

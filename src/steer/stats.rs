@@ -1,0 +1,104 @@
+//! Summary statistics of tracking errors (the paper reports means and maxima, Fig. 17(c, d)).
+
+/// Mean, standard deviation, maximum and 95th percentile of a set of errors, m.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ErrorStats {
+    /// Values counted.
+    pub n: usize,
+    /// Mean, m.
+    pub mean: f64,
+    /// Population standard deviation, m.
+    pub std: f64,
+    /// Largest, m.
+    pub max: f64,
+    /// 95th percentile (linear interpolation between order statistics), m.
+    pub p95: f64,
+}
+
+impl ErrorStats {
+    /// The statistics of `values` (sorted in place); all zero when empty.
+    pub fn of(values: &mut [f64]) -> Self {
+        if values.is_empty() {
+            return Self::default();
+        }
+        values.sort_by(f64::total_cmp);
+        let n = values.len();
+        let mean = values.iter().sum::<f64>() / n as f64;
+        let var = values.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n as f64;
+        Self {
+            n,
+            mean,
+            std: var.sqrt(),
+            max: values[n - 1],
+            p95: crate::swarm::run::quantile(values, 0.95).unwrap_or(0.0),
+        }
+    }
+
+    /// As JSON, in micrometres.
+    pub fn json_um(&self) -> serde_json::Value {
+        serde_json::json!({
+            "n": self.n,
+            "mean_um": self.mean * 1e6,
+            "std_um": self.std * 1e6,
+            "max_um": self.max * 1e6,
+            "p95_um": self.p95 * 1e6,
+        })
+    }
+}
+
+/// The statistics of a run over all its worlds.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RunSummary {
+    /// Distance to each goal when it was left, every world (goal 0, the release, left out).
+    pub goal: ErrorStats,
+    /// Per world: the mean distance to the planned path.
+    pub path_mean: ErrorStats,
+    /// Per world: the largest distance to the planned path.
+    pub path_max: ErrorStats,
+    /// Per world: the run's length, s.
+    pub time: ErrorStats,
+    /// The shortest run, s.
+    pub time_min: f64,
+    /// Goals whose rule was met, all worlds.
+    pub reached: usize,
+}
+
+impl RunSummary {
+    /// The summary of `records`.
+    pub fn of(records: &[super::world::WorldRecord]) -> Self {
+        let mut goal: Vec<f64> = records
+            .iter()
+            .flat_map(|r| r.goals.iter().filter(|e| e.goal > 0).map(|e| e.error))
+            .collect();
+        let mut path_mean: Vec<f64> = records.iter().map(|r| r.path_error.mean).collect();
+        let mut path_max: Vec<f64> = records.iter().map(|r| r.path_error.max).collect();
+        let mut time: Vec<f64> = records.iter().map(|r| r.end).collect();
+        let time = ErrorStats::of(&mut time);
+        Self {
+            goal: ErrorStats::of(&mut goal),
+            path_mean: ErrorStats::of(&mut path_mean),
+            path_max: ErrorStats::of(&mut path_max),
+            time_min: records.iter().map(|r| r.end).fold(f64::INFINITY, f64::min),
+            time,
+            reached: records
+                .iter()
+                .map(|r| r.goals.iter().filter(|e| e.reached).count())
+                .sum(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn statistics_of_a_known_set() {
+        let mut v: Vec<f64> = (1..=100).rev().map(f64::from).collect();
+        let s = ErrorStats::of(&mut v);
+        assert_eq!((s.n, s.mean, s.max), (100, 50.5, 100.0));
+        assert!((s.std - (9999.0f64 / 12.0).sqrt()).abs() < 1e-12);
+        assert!((s.p95 - 95.05).abs() < 1e-12);
+        assert_eq!(ErrorStats::of(&mut []), ErrorStats::default());
+    }
+}

@@ -1,0 +1,557 @@
+//! One steering world on the f64 CPU path: a robot in the workspace, the actuator on the
+//! arm, the sensors and the controller, advanced by the swarm's step of eq. 20
+//! ([`step_robot`]) with the actuator's pose changing every step.
+//!
+//! The robot's state lives in the micro-workspace's plane coordinates (the frame the fluid
+//! and the dish move with). The actuator and the workspace only translate in the base frame,
+//! so the field at the robot is the actuator's field at
+//! `p_act = act_T_m q + R_act^T (w(t) - e(t))`, with `e` the effector's translation and `w`
+//! the workspace's (docs/steering.md); a perturbation magnet fixed in the base frame is
+//! carried into the actuator frame the same way.
+
+use std::collections::VecDeque;
+
+use glam::{DAffine3, DMat3, DQuat, DVec3};
+
+use super::frames::{effector_translation, rigid_inverse};
+use super::motion::Effector;
+use super::path::distance_to_polyline;
+use super::schedule::Schedule;
+use super::spec::{Control, Disturbance, Law, SteerSpec};
+use super::stats::ErrorStats;
+use crate::physics::{Actuator, CuboidMagnet, FieldSample};
+use crate::swarm::noise::{noise_u32, normal_pair, unit_open};
+use crate::swarm::step::{step_robot, PopConstants, RobotState, StepContext};
+
+/// What moves the effector.
+#[derive(Debug, Clone, Copy)]
+pub enum Driver<'a> {
+    /// Replay: the effector's translation over time; the run lasts `duration`.
+    Schedule(&'a Schedule, f64),
+    /// Open loop: goal `k` from time `times[k]`; the run ends at `end`.
+    Timed(&'a [f64], f64),
+    /// Closed loop on the microscope's observations (the spec's `Control::ClosedLoop`).
+    Observed,
+    /// The planner's own rule: the next goal once the (noise-free) robot is within `arrive`,
+    /// held a further `margin` of the time taken; refused past the goal timeout.
+    Exact {
+        /// m.
+        arrive: f64,
+        /// Fraction of the time taken.
+        margin: f64,
+    },
+}
+
+/// One recorded instant of a world.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathFrame {
+    /// Time, s.
+    pub t: f64,
+    /// The robot, base frame, m.
+    pub robot: DVec3,
+    /// The current goal, base frame, m.
+    pub goal: DVec3,
+    /// The actuator frame's origin, base frame, m.
+    pub actuator: DVec3,
+    /// The convergence point of the actuator's own field, base frame, m.
+    pub cp: DVec3,
+    /// The robot as the controller last saw it, base frame (closed loop).
+    pub observed: Option<DVec3>,
+    /// The robot, micro-workspace frame, m.
+    pub robot_m: DVec3,
+    /// The convergence point, micro-workspace frame, m.
+    pub cp_m: DVec3,
+}
+
+/// A goal point's outcome.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GoalEvent {
+    /// Goal index.
+    pub goal: usize,
+    /// When the controller left it for the next (or the run ended), s.
+    pub t: f64,
+    /// Distance from the robot to the goal then, micro-workspace frame, m.
+    pub error: f64,
+    /// Whether the controller's rule was met (closed loop: seen within the tolerance; open
+    /// loop: always; missed goals timed out).
+    pub reached: bool,
+}
+
+/// Everything a world produced.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct WorldRecord {
+    /// Frames every `record_every` steps (empty if not recorded).
+    pub frames: Vec<PathFrame>,
+    /// One event per goal visited.
+    pub goals: Vec<GoalEvent>,
+    /// Distance from the robot to the planned polyline over every step after the first goal
+    /// was left, m.
+    pub path_error: ErrorStats,
+    /// Time at the end, s.
+    pub end: f64,
+}
+
+/// Why a world could not run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum WorldError {
+    /// The planner's robot did not reach a goal within the timeout.
+    #[error(
+        "goal {goal} at ({u:.6}, {v:.6}) m is not reached within steering.goal_timeout = \
+         {timeout} s by the planner's model (distance left {left:.3e} m); the arm's \
+         steering.motion limits or the robot's force are too small for this path"
+    )]
+    Unreachable {
+        /// Goal index.
+        goal: usize,
+        /// Goal u, m.
+        u: f64,
+        /// Goal v, m.
+        v: f64,
+        /// s.
+        timeout: f64,
+        /// m.
+        left: f64,
+    },
+}
+
+/// The fixed inputs of a world.
+pub struct WorldSetup<'a> {
+    /// The run.
+    pub spec: &'a SteerSpec,
+    /// The actuator's magnets, actuator frame.
+    pub actuator: &'a Actuator,
+    /// The step settings (workspace in the actuator frame at the start, dt, dynamics).
+    pub ctx: &'a StepContext,
+    /// The robot's constants.
+    pub pc: &'a PopConstants,
+    /// The convergence point of the actuator's field, actuator frame.
+    pub act_x_cp: DVec3,
+}
+
+/// Noise streams of a world (event counters keep them independent of the step count).
+const STREAM_START: u32 = 0;
+const STREAM_MICROSCOPE: u32 = 1;
+const STREAM_CAMERA: u32 = 2;
+const STREAM_ARM: u32 = 3;
+
+/// A world in progress.
+pub struct World<'a> {
+    s: &'a WorldSetup<'a>,
+    index: u32,
+    seed: u64,
+    /// Actuator rotation in the base, and the actuator origin at the start (truth).
+    r_act: DMat3,
+    a0: DVec3,
+    /// rob_T_m at the start (truth).
+    rob_t_m0: DAffine3,
+    eff_x_cp: DVec3,
+    state: RobotState,
+    eff: Effector,
+    arm_error: DVec3,
+    step: u64,
+    goal: usize,
+    goal_since: f64,
+    integral: DVec3,
+    /// Observations on their way to the controller: (time available, m frame, base frame).
+    pending: VecDeque<(f64, DVec3, DVec3)>,
+    observed: Option<(DVec3, DVec3)>,
+    markers: DAffine3,
+    events: [u32; 4],
+}
+
+/// A small rotation of `sigma` rad per axis (normals `n`).
+fn small_rotation(n: [f64; 3], sigma: f64) -> DMat3 {
+    let v = DVec3::from_array(n) * sigma;
+    if v.length() == 0.0 {
+        return DMat3::IDENTITY;
+    }
+    DMat3::from_quat(DQuat::from_scaled_axis(v))
+}
+
+impl<'a> World<'a> {
+    /// World `index` of the run, at the start.
+    pub fn new(s: &'a WorldSetup<'a>, index: u32) -> Self {
+        let spec = s.spec;
+        let rob_t_act = spec.truth.rob_t_act(&spec.truth.rob_t_eff);
+        let seed = spec.seed ^ 0x5354_4545_5200_0000;
+        let mut w = Self {
+            s,
+            index,
+            seed,
+            r_act: rob_t_act.matrix3,
+            a0: rob_t_act.translation,
+            rob_t_m0: rob_t_act * spec.act_t_m,
+            eff_x_cp: spec
+                .eff_x_cp
+                .unwrap_or_else(|| spec.estimate.eff_t_act.transform_point3(s.act_x_cp)),
+            state: RobotState {
+                q: DVec3::ZERO,
+                vel: DVec3::ZERO,
+                t_enter: -1.0,
+            },
+            eff: Effector::default(),
+            arm_error: DVec3::ZERO,
+            step: 0,
+            goal: 0,
+            goal_since: 0.0,
+            integral: DVec3::ZERO,
+            pending: VecDeque::new(),
+            observed: None,
+            markers: DAffine3::IDENTITY,
+            events: [0; 4],
+        };
+        let mut start = spec.goals[0] + spec.start_offset;
+        if spec.start_spread > 0.0 {
+            // Uniform in the disc: a direction from a normal pair, the radius from sqrt(U).
+            let [a, b] = w.normals(STREAM_START);
+            let u = unit_open(noise_u32(w.seed, index, u32::MAX, 0));
+            let dir = glam::DVec2::new(a, b).normalize_or_zero();
+            start += DVec3::new(dir.x, dir.y, 0.0) * spec.start_spread * u.sqrt();
+        }
+        w.state.q = DVec3::new(start.x, start.y, 0.0);
+        w.markers = w.measure_markers();
+        w
+    }
+
+    fn normals(&mut self, stream: u32) -> [f64; 2] {
+        let k = self.events[stream as usize];
+        self.events[stream as usize] += 1;
+        normal_pair(self.seed ^ (stream as u64) << 40, self.index, k, 0)
+    }
+
+    fn normal3(&mut self, stream: u32) -> [f64; 3] {
+        let [a, b] = self.normals(stream);
+        let [c, _] = self.normals(stream);
+        [a, b, c]
+    }
+
+    /// Time now, s.
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.s.ctx.dt
+    }
+
+    /// The workspace's displacement at `t` (base frame).
+    fn workspace_shift(&self, t: f64) -> DVec3 {
+        self.s
+            .spec
+            .disturbances
+            .iter()
+            .map(|d| d.workspace_shift(t))
+            .sum()
+    }
+
+    /// The true effector pose now.
+    fn rob_t_eff(&self) -> DAffine3 {
+        DAffine3::from_translation(self.eff.pos) * self.s.spec.truth.rob_t_eff
+    }
+
+    /// A base-frame point of the micro-workspace frame at time `t`.
+    fn m_to_rob(&self, t: f64, p: DVec3) -> DVec3 {
+        self.workspace_shift(t) + self.rob_t_m0.transform_point3(p)
+    }
+
+    /// A noisy camera measurement of a rigid transform.
+    fn measured(&mut self, truth: DAffine3) -> DAffine3 {
+        let cam = self.s.spec.camera;
+        if cam.translation_noise == 0.0 && cam.rotation_noise == 0.0 {
+            return truth;
+        }
+        let nt = self.normal3(STREAM_CAMERA);
+        let nr = self.normal3(STREAM_CAMERA);
+        DAffine3 {
+            matrix3: small_rotation(nr, cam.rotation_noise) * truth.matrix3,
+            translation: truth.translation + DVec3::from_array(nt) * cam.translation_noise,
+        }
+    }
+
+    /// The camera's view of the markers now.
+    fn measure_markers(&mut self) -> DAffine3 {
+        let t = self.time();
+        let rob_t_m = DAffine3::from_translation(self.workspace_shift(t)) * self.rob_t_m0;
+        let truth = self.s.spec.truth.cam_t_markers(&rob_t_m);
+        self.measured(truth)
+    }
+
+    /// Eq. 12-16: the effector's new target that puts the convergence point on `g` (micro-
+    /// workspace frame), from the camera's measurements and the estimated chain. A new goal
+    /// draws the arm's repeatability error for the move.
+    fn command(&mut self, g: DVec3, new_goal: bool) {
+        let spec = self.s.spec;
+        if spec.compensate {
+            self.markers = self.measure_markers();
+        }
+        let target = self.measured(spec.truth.cam_t_target(&self.rob_t_eff()));
+        let eff_t_m = spec.estimate.eff_t_m(&target, &self.markers);
+        let delta = effector_translation(&self.rob_t_eff(), &eff_t_m, g, self.eff_x_cp);
+        let mut err = self.arm_error;
+        if new_goal && spec.motion.repeatability > 0.0 {
+            err = DVec3::from_array(self.normal3(STREAM_ARM)) * spec.motion.repeatability;
+        }
+        self.eff.target = self.eff.pos + delta + (err - self.arm_error);
+        self.arm_error = err;
+    }
+
+    /// A microscope exposure now: queued for the controller after the latency, if the robot
+    /// is in the field of view.
+    fn expose(&mut self) {
+        let spec = self.s.spec;
+        let mic = spec.microscope;
+        let t = self.time();
+        let x_rob = self.m_to_rob(t, self.state.q);
+        let mut seen = spec.truth.rob_to_mic(x_rob);
+        if seen.x.abs() > mic.fov_half || seen.y.abs() > mic.fov_half {
+            return;
+        }
+        let n = self.normal3(STREAM_MICROSCOPE);
+        seen += DVec3::from_array(n) * (mic.noise_px * mic.pixel_size);
+        // The controller's estimate: mic_T_m from the markers (eq. 16), inverted.
+        let mic_t_m = spec.estimate.mic_t_m(&self.markers);
+        let in_m = rigid_inverse(&mic_t_m).transform_point3(seen);
+        let in_rob = spec.truth.mic_to_rob(seen);
+        self.pending.push_back((t + mic.latency, in_m, in_rob));
+    }
+
+    /// The field at the robot now: the actuator's and every active perturbation magnet's,
+    /// in the actuator frame.
+    fn field(&self, t: f64) -> FieldSample {
+        let shift = self.r_act.transpose() * (self.workspace_shift(t) - self.eff.pos);
+        let p = self.s.ctx.workspace.from_plane(self.state.q) + shift;
+        let mut f = self.s.actuator.field(p);
+        let a = self.a0 + self.eff.pos;
+        for d in &self.s.spec.disturbances {
+            if let Disturbance::Magnet { magnet, on, off } = d {
+                if t >= *on && t < *off {
+                    let m = CuboidMagnet {
+                        position: self.r_act.transpose() * (magnet.position - a),
+                        orientation: DQuat::from_mat3(&self.r_act.transpose()) * magnet.orientation,
+                        ..*magnet
+                    };
+                    let g = m.field(p);
+                    f.b += g.b;
+                    f.jacobian += g.jacobian;
+                }
+            }
+        }
+        f
+    }
+
+    /// One step of eq. 20 for the robot in the field at the start of the step (the swarm's
+    /// step, docs/swarm.md).
+    fn step_robot(&mut self) {
+        let field = self.field(self.time());
+        step_robot(
+            self.s.ctx,
+            self.s.pc,
+            &field,
+            &[],
+            &mut self.state,
+            self.index,
+            self.step as u32,
+        );
+    }
+
+    /// Moves on to goal `k`, recording the outcome of the goal left.
+    fn advance_goal(&mut self, rec: &mut WorldRecord, reached: bool) {
+        let t = self.time();
+        rec.goals.push(GoalEvent {
+            goal: self.goal,
+            t,
+            error: (self.state.q - self.s.spec.goals[self.goal]).length(),
+            reached,
+        });
+        self.goal += 1;
+        self.goal_since = t;
+        self.integral = DVec3::ZERO;
+        if self.goal < self.s.spec.goals.len() {
+            self.command(self.s.spec.goals[self.goal], true);
+        }
+    }
+
+    fn frame(&self) -> PathFrame {
+        let t = self.time();
+        let g = self.s.spec.goals[self.goal.min(self.s.spec.goals.len() - 1)];
+        let a = self.a0 + self.eff.pos;
+        let cp = a + self.r_act * self.s.act_x_cp;
+        PathFrame {
+            t,
+            robot: self.m_to_rob(t, self.state.q),
+            goal: self.m_to_rob(t, g),
+            actuator: a,
+            cp,
+            observed: self.observed.map(|o| o.1),
+            robot_m: self.state.q,
+            cp_m: rigid_inverse(&self.rob_t_m0).transform_point3(cp - self.workspace_shift(t)),
+        }
+    }
+
+    /// Runs the world to its end under `driver`, recording a frame every `record_every` steps
+    /// (0: none).
+    pub fn run(mut self, driver: Driver<'_>, record_every: u64) -> Result<WorldRecord, WorldError> {
+        let spec = self.s.spec;
+        let dt = self.s.ctx.dt;
+        let n_goals = spec.goals.len();
+        let mut rec = WorldRecord::default();
+        let mut path_errors = Vec::new();
+        let every = |rate: f64| ((1.0 / (rate * dt)).round() as u64).max(1);
+        let (cam_every, mic_every) = (every(spec.camera.rate), every(spec.microscope.rate));
+        let tol = match spec.control {
+            Control::ClosedLoop { tolerance, .. } => tolerance,
+            Control::OpenLoop { arrive, .. } => arrive,
+        };
+        let mut hold_until: Option<f64> = None;
+        // Closed loop: the end once the last goal is reached and `hold` has passed.
+        let mut end_at: Option<f64> = None;
+        if !matches!(driver, Driver::Schedule(..)) {
+            self.command(spec.goals[0], true);
+        }
+        loop {
+            let t = self.time();
+            if t >= spec.max_time && !matches!(driver, Driver::Exact { .. }) {
+                break;
+            }
+            // Sensors and the controller.
+            match driver {
+                Driver::Schedule(s, duration) => {
+                    if t >= duration {
+                        break;
+                    }
+                    self.eff.pos = s.at(t);
+                }
+                Driver::Timed(times, end) => {
+                    if t >= end {
+                        break;
+                    }
+                    if self.goal + 1 < n_goals && t >= times[self.goal + 1] {
+                        self.advance_goal(&mut rec, true);
+                    } else if self.step % cam_every == 0 && spec.compensate {
+                        self.command(spec.goals[self.goal], false);
+                    }
+                }
+                Driver::Exact { arrive, margin } => {
+                    let g = spec.goals[self.goal];
+                    if let Some(h) = hold_until {
+                        if t >= h {
+                            hold_until = None;
+                            self.advance_goal(&mut rec, true);
+                            if self.goal == n_goals {
+                                break;
+                            }
+                        }
+                    } else if (self.state.q - g).length() < arrive {
+                        hold_until = Some(t + (t - self.goal_since) * margin);
+                    } else if t - self.goal_since > spec.goal_timeout {
+                        return Err(WorldError::Unreachable {
+                            goal: self.goal,
+                            u: g.x,
+                            v: g.y,
+                            timeout: spec.goal_timeout,
+                            left: (self.state.q - g).length(),
+                        });
+                    }
+                }
+                Driver::Observed => {
+                    if end_at.is_some_and(|e| t >= e) {
+                        break;
+                    }
+                    if self.step % mic_every == 0 {
+                        self.expose();
+                    }
+                    if self.step % cam_every == 0 && spec.compensate {
+                        self.markers = self.measure_markers();
+                    }
+                    let mut fresh = false;
+                    while self.pending.front().is_some_and(|o| o.0 <= t) {
+                        let o = self.pending.pop_front().expect("checked");
+                        self.observed = Some((o.1, o.2));
+                        fresh = true;
+                    }
+                    if fresh && self.goal < n_goals {
+                        let g = spec.goals[self.goal];
+                        let obs = self.observed.expect("fresh").0;
+                        if (obs - g).length() < tol {
+                            self.advance_goal(&mut rec, true);
+                        } else if t - self.goal_since > spec.goal_timeout {
+                            self.advance_goal(&mut rec, false);
+                        } else if let Control::ClosedLoop {
+                            law:
+                                Law::Lead {
+                                    kp,
+                                    ki,
+                                    max_correction,
+                                },
+                            ..
+                        } = spec.control
+                        {
+                            let e = g - obs;
+                            self.integral += e / spec.microscope.rate;
+                            let c = (e * kp + self.integral * ki).clamp_length_max(max_correction);
+                            self.command(g + c, false);
+                        } else {
+                            self.command(g, false);
+                        }
+                        if self.goal == n_goals {
+                            end_at = Some(t + spec.hold);
+                        }
+                    }
+                }
+            }
+            if record_every > 0 && self.step % record_every == 0 {
+                rec.frames.push(self.frame());
+            }
+            if self.goal >= 1 && self.goal < n_goals {
+                path_errors.push(distance_to_polyline(&spec.goals, self.state.q));
+            }
+            // Physics: the robot in the field at the start of the step, then the arm.
+            self.step_robot();
+            if !matches!(driver, Driver::Schedule(..)) {
+                self.eff.step(&spec.motion, dt);
+            }
+            self.step += 1;
+        }
+        if self.goal < n_goals {
+            let t = self.time();
+            rec.goals.push(GoalEvent {
+                goal: self.goal,
+                t,
+                error: (self.state.q - spec.goals[self.goal]).length(),
+                reached: matches!(driver, Driver::Timed(..)),
+            });
+        }
+        if record_every > 0 {
+            rec.frames.push(self.frame());
+        }
+        rec.end = self.time();
+        rec.path_error = ErrorStats::of(&mut path_errors);
+        Ok(rec)
+    }
+
+    /// The robot's state now (plane coordinates of the micro-workspace).
+    pub fn state(&self) -> RobotState {
+        self.state
+    }
+
+    /// The same world with the robot starting at `q` (micro-workspace plane coordinates).
+    pub fn with_start(mut self, q: DVec3) -> Self {
+        self.state.q = q;
+        self
+    }
+
+    /// Eq. 14 (section 4.1): the actuator held still, the robot left to converge for
+    /// `settle` seconds, then seen by the microscopes (with their noise) while the camera
+    /// measures the target; the estimated chain gives the convergence point in the
+    /// effector frame.
+    pub fn measure_convergence_point(mut self, settle: f64) -> DVec3 {
+        let steps = (settle / self.s.ctx.dt).ceil() as u64;
+        for _ in 0..steps {
+            self.step_robot();
+            self.step += 1;
+        }
+        let spec = self.s.spec;
+        let x_rob = self.m_to_rob(self.time(), self.state.q);
+        let n = self.normal3(STREAM_MICROSCOPE);
+        let mic = spec.truth.rob_to_mic(x_rob)
+            + DVec3::from_array(n) * (spec.microscope.noise_px * spec.microscope.pixel_size);
+        let target = self.measured(spec.truth.cam_t_target(&self.rob_t_eff()));
+        spec.estimate.eff_x_cp(&target, mic)
+    }
+}

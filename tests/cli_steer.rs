@@ -1,0 +1,245 @@
+//! `magswarm steer` end to end: the files it writes, reproducibility, and bad input (a path
+//! outside the workspace, a goal the planner cannot reach, a bad schedule, a frame that is not
+//! a rotation, a calibration file that does not match): a clear error naming the key or line,
+//! a non-zero exit and no output folder.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn magswarm(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_magswarm"))
+        .args(args)
+        .output()
+        .expect("run magswarm")
+}
+
+/// A scene file: the embedded default with one robot and `extra` appended.
+fn scene_file(dir: &Path, name: &str, extra: &str) -> String {
+    let base = magswarm::scene::DEFAULT_SCENE_TOML.replace(
+        "count = 200\nrandom = { u = [-0.0145, 0.0145], v = [-0.0095, 0.0095] }   # plane coordinates, m",
+        "positions = [[0.0, 0.0, 0.059]]",
+    );
+    assert!(
+        !base.contains("count = 200"),
+        "the default scene's robots changed"
+    );
+    let p = dir.join(name);
+    std::fs::write(&p, format!("{base}\n{extra}")).unwrap();
+    p.to_str().unwrap().to_string()
+}
+
+const SHORT_PATH: &str = "[steering]
+control = \"closed_loop\"
+start_offset = [0.0005, 0.0]
+[steering.path]
+shape = \"polyline\"
+vertices = [[0.0, 0.0], [0.0015, 0.0]]
+spacing = 5e-4
+";
+
+#[test]
+fn steer_writes_its_files_and_repeats_itself_exactly() {
+    let d = tempfile::tempdir().unwrap();
+    let s = scene_file(d.path(), "s.toml", SHORT_PATH);
+    let (a, b) = (d.path().join("a"), d.path().join("b"));
+    for out in [&a, &b] {
+        let o = magswarm(&[
+            "steer",
+            "--scene",
+            &s,
+            "--robots",
+            "3",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", common::stderr_of(&o));
+    }
+    for f in [
+        "path.csv",
+        "errors.csv",
+        "summary.json",
+        "steer.png",
+        "manifest.json",
+    ] {
+        assert!(a.join(f).is_file(), "{f} missing");
+    }
+    for f in ["path.csv", "errors.csv", "steer.png"] {
+        assert_eq!(
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+            "{f} differs between two runs of the same scene and seed"
+        );
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["worlds"], 3);
+    assert_eq!(summary["goals"], 4);
+    assert_eq!(summary["goals_reached"], 12);
+    // Closed loop: each goal is left once the robot is seen within 200 um.
+    assert!(summary["goal_error"]["max_um"].as_f64().unwrap() < 260.0);
+    let path = std::fs::read_to_string(a.join("path.csv")).unwrap();
+    assert!(path.starts_with(
+        "robot,t,x,y,z,goal_x,goal_y,goal_z,act_x,act_y,act_z,cp_x,cp_y,cp_z,obs_x,obs_y,obs_z\n"
+    ));
+}
+
+#[test]
+fn a_replayed_schedule_moves_the_robot_with_the_actuator() {
+    let d = tempfile::tempdir().unwrap();
+    let s = scene_file(d.path(), "s.toml", "");
+    let sched = d.path().join("sched.csv");
+    std::fs::write(&sched, "t,dx,dy,dz\n0,0,0,0\n1,0.001,0,0\n").unwrap();
+    let out = d.path().join("o");
+    let o = magswarm(&[
+        "steer",
+        "--scene",
+        &s,
+        "--schedule",
+        sched.to_str().unwrap(),
+        "--duration",
+        "15",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", common::stderr_of(&o));
+    let path = std::fs::read_to_string(out.join("path.csv")).unwrap();
+    let last: Vec<f64> = path
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    // Robot x (column 2) follows the actuator's x (column 8) plus the convergence point's x.
+    assert!((last[1] - 15.0).abs() < 1e-9);
+    assert!(
+        (last[2] - (last[8] + 0.0)).abs() < 5e-6,
+        "robot x {} vs actuator x {}",
+        last[2],
+        last[8]
+    );
+    assert!((last[8] - 0.001).abs() < 1e-15);
+}
+
+/// Runs `steer` with a bad input and checks the error names `what`, the exit is non-zero and
+/// no output folder was made.
+fn refused(args: &[&str], out: &Path, what: &[&str]) {
+    let mut all = args.to_vec();
+    all.extend(["--out", out.to_str().unwrap()]);
+    let o = magswarm(&all);
+    let err = common::stderr_of(&o);
+    assert!(!o.status.success(), "accepted: {args:?}");
+    for w in what {
+        assert!(err.contains(w), "`{w}` not in: {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!out.exists(), "an output folder was left: {err}");
+}
+
+#[test]
+fn bad_steering_input_names_the_key_or_line_and_writes_nothing() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("never");
+    // A path that leaves the workspace.
+    let s = scene_file(
+        d.path(),
+        "outside.toml",
+        "[steering]\n[steering.path]\nshape = \"rectangle\"\nsize = [0.04, 0.01]\n",
+    );
+    refused(
+        &["steer", "--scene", &s],
+        &out,
+        &["steering.path", "outside the workspace"],
+    );
+    // A goal the arm cannot bring the robot to in time.
+    let s = scene_file(
+        d.path(),
+        "slow.toml",
+        &SHORT_PATH
+            .replace("closed_loop", "open_loop")
+            .replace("[steering]\n", "[steering]\ngoal_timeout = 0.5\n"),
+    );
+    refused(
+        &["steer", "--scene", &s],
+        &out,
+        &["goal 0", "steering.goal_timeout"],
+    );
+    // Schedules: times that do not increase, and NaN.
+    let s = scene_file(d.path(), "plain.toml", "");
+    for (body, what) in [
+        (
+            "t,dx,dy,dz\n0,0,0,0\n1,0,0,0\n1,0.001,0,0\n",
+            "line 4: t = 1 s does not increase",
+        ),
+        ("t,dx,dy,dz\n0,0,0,0\n1,NaN,0,0\n", "line 3: dx is NaN"),
+    ] {
+        let f = d.path().join("bad.csv");
+        std::fs::write(&f, body).unwrap();
+        refused(
+            &["steer", "--scene", &s, "--schedule", f.to_str().unwrap()],
+            &out,
+            &[what],
+        );
+    }
+    // A frame whose rotation is not orthonormal.
+    let s = scene_file(
+        d.path(),
+        "rot.toml",
+        "[frames]\neff_T_act = { position = [0, 0, 0], rotation = [[1.0, 0.1, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] }\n",
+    );
+    refused(
+        &["steer", "--scene", &s],
+        &out,
+        &["frames.eff_T_act.rotation", "is not a rotation"],
+    );
+    // A calibration file that is not one.
+    std::fs::write(d.path().join("calibration.toml"), "[camera]\nwidth = 100\n").unwrap();
+    let s = scene_file(
+        d.path(),
+        "cal.toml",
+        "[frames]\ncalibration = \"calibration.toml\"\n",
+    );
+    refused(
+        &["steer", "--scene", &s],
+        &out,
+        &[
+            "frames.calibration",
+            "not a calibration written by `magswarm calibrate`",
+        ],
+    );
+    // The GPU is not a steering engine yet.
+    let s = scene_file(d.path(), "gpu.toml", SHORT_PATH);
+    refused(
+        &["steer", "--scene", &s, "--backend", "gpu"],
+        &out,
+        &["--backend gpu"],
+    );
+}
+
+#[test]
+fn a_calibration_written_by_calibrate_is_read_as_the_microscopes_frame() {
+    let d = tempfile::tempdir().unwrap();
+    let cal = d.path().join("cal");
+    let o = magswarm(&[
+        "calibrate",
+        "--synthetic",
+        "--views",
+        "6",
+        "--out",
+        cal.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", common::stderr_of(&o));
+    let s = scene_file(
+        d.path(),
+        "s.toml",
+        &format!(
+            "[frames]\ncalibration = \"{}\"\n{SHORT_PATH}[steering.microscope]\nfov = 10.0\n",
+            cal.join("calibration.toml").display()
+        ),
+    );
+    let out = d.path().join("o");
+    let o = magswarm(&["steer", "--scene", &s, "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", common::stderr_of(&o));
+}
