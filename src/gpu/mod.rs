@@ -14,6 +14,7 @@ pub mod readback;
 pub mod shaders;
 pub mod shared;
 pub mod swarm;
+pub mod swarm_pipeline;
 pub mod swarm_plan;
 
 pub use device::{instance_from_env, list_adapters, AdapterSummary, GpuContext};

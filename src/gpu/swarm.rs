@@ -10,16 +10,16 @@ use glam::DVec3;
 use super::bindings::{field as fbind, swarm as bind};
 use super::device::GpuContext;
 use super::error::GpuError;
-use super::field::{to_sample, FieldPipeline, GpuFieldValue, GROUP};
+use super::field::{to_sample, GpuFieldValue, GROUP};
 use super::layout::{DispatchParams, GpuMagnet, GpuPopulation, SwarmParams};
-use super::pipeline::{bind_group, compile, layout_entries, slice, ALIGN};
+use super::pipeline::{bind_group, slice, ALIGN};
 use super::readback::{buffer, dispatch_dims, filled, read_staging};
-use super::shaders::swarm_source;
 use super::shared::{flags as flag, force_model_params};
+pub use super::swarm_pipeline::SwarmPipeline;
 pub use super::swarm_plan::{morton_order, work_lists, ListSpec, WorkLists};
 use super::swarm_plan::{swarm_params, RunSizes};
 use crate::physics::Actuator;
-use crate::swarm::field_tiles::{FieldTiles, MAX_TILE_NODES, SLAB_NODES};
+use crate::swarm::field_tiles::{FieldTiles, MAX_TILE_NODES};
 
 /// Most (group, tile) items a group of robots makes: it is interpolated when its robots lie in
 /// a block of 2 x 2 tiles (plan_main in shaders/swarm.wgsl).
@@ -27,75 +27,6 @@ const MAX_GROUP_TILES: usize = 4;
 use crate::swarm::model::{FieldEvaluation, Workspace};
 use crate::swarm::run::SwarmSetup;
 use crate::swarm::step::RobotState;
-
-/// The compiled swarm kernels and the field kernel they drive.
-pub struct SwarmPipeline {
-    reset: wgpu::ComputePipeline,
-    plan: wgpu::ComputePipeline,
-    finalize: wgpu::ComputePipeline,
-    step: wgpu::ComputePipeline,
-    /// Tile interpolation, for a plane (one layer of nodes) and a slab (SLAB_NODES layers).
-    apply: [wgpu::ComputePipeline; 2],
-    apply_layout: wgpu::BindGroupLayout,
-    layout: wgpu::BindGroupLayout,
-    field: FieldPipeline,
-}
-
-impl SwarmPipeline {
-    /// Compiles the kernels on `ctx`'s device.
-    pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
-        let entries = layout_entries(&bind::TABLE, None);
-        let layout = ctx
-            .device
-            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("swarm"),
-                entries: &entries,
-            });
-        let pl = ctx
-            .device
-            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("swarm"),
-                bind_group_layouts: &[Some(&layout)],
-                immediate_size: 0,
-            });
-        let src = swarm_source();
-        let make = |entry: &str| compile(ctx, "swarm", &src, entry, Some(&pl), &[]);
-        // The tile interpolation leaves `args` out (bind::TILE_APPLY says why).
-        let apply_layout = ctx
-            .device
-            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("swarm tiles"),
-                entries: &layout_entries(&bind::TABLE, Some(&bind::TILE_APPLY)),
-            });
-        let apply_pl = ctx
-            .device
-            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("swarm tiles"),
-                bind_group_layouts: &[Some(&apply_layout)],
-                immediate_size: 0,
-            });
-        let apply = |layers: usize| {
-            compile(
-                ctx,
-                "swarm tiles",
-                &src,
-                "tile_apply_main",
-                Some(&apply_pl),
-                &[("TILE_LAYERS", layers as f64)],
-            )
-        };
-        Ok(Self {
-            reset: make("reset_main")?,
-            plan: make("plan_main")?,
-            finalize: make("finalize_main")?,
-            step: make("step_main")?,
-            apply: [apply(1)?, apply(SLAB_NODES)?],
-            apply_layout,
-            layout,
-            field: FieldPipeline::new(ctx)?,
-        })
-    }
-}
 
 /// The float32 constants of one population.
 fn gpu_population(pc: &crate::swarm::step::PopConstants) -> GpuPopulation {
