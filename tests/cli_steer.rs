@@ -17,14 +17,7 @@ fn magswarm(args: &[&str]) -> Output {
 
 /// A scene file: the embedded default with one robot and `extra` appended.
 fn scene_file(dir: &Path, name: &str, extra: &str) -> String {
-    let base = magswarm::scene::DEFAULT_SCENE_TOML.replace(
-        "count = 200\nrandom = { u = [-0.0145, 0.0145], v = [-0.0095, 0.0095] }   # plane coordinates, m",
-        "positions = [[0.0, 0.0, 0.059]]",
-    );
-    assert!(
-        !base.contains("count = 200"),
-        "the default scene's robots changed"
-    );
+    let base = common::one_robot_scene_toml();
     let p = dir.join(name);
     std::fs::write(&p, format!("{base}\n{extra}")).unwrap();
     p.to_str().unwrap().to_string()

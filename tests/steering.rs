@@ -4,6 +4,8 @@
 //! the choice of frames; a mounting error seen as tracking error and removed by calibration;
 //! workspace motion with and without compensation.
 
+mod common;
+
 use glam::{DVec2, DVec3};
 
 use magswarm::scene::Scene;
@@ -17,21 +19,7 @@ use magswarm::swarm::reference::driven_trajectory;
 /// The default actuator with one robot, the paper's fluid and a 3 x 2 cm workspace, plus
 /// `extra` (frames and steering sections).
 fn scene(extra: &str) -> Scene {
-    let base = magswarm::scene::DEFAULT_SCENE_TOML;
-    let cut = base
-        .find("[[robots]]")
-        .expect("the default scene has robots");
-    let rest = &base[cut..];
-    let rest_end = rest.find("count = 200").unwrap();
-    let after = &rest[rest_end..];
-    let line_end = after.find('\n').unwrap();
-    let random_end = after[line_end + 1..].find('\n').unwrap() + line_end + 1;
-    let text = format!(
-        "{}{}positions = [[0.0, 0.0, 0.059]]\n{}\n{extra}",
-        &base[..cut],
-        &rest[..rest_end],
-        &after[random_end + 1..]
-    );
+    let text = format!("{}\n{extra}", common::one_robot_scene_toml());
     Scene::from_toml_str(&text, "<test scene>").expect("the test scene is valid")
 }
 
