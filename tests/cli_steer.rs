@@ -202,13 +202,67 @@ fn bad_steering_input_names_the_key_or_line_and_writes_nothing() {
             "not a calibration written by `magswarm calibrate`",
         ],
     );
-    // The GPU is not a steering engine yet.
-    let s = scene_file(d.path(), "gpu.toml", SHORT_PATH);
+    // An ensemble of no worlds.
+    let s = scene_file(d.path(), "none.toml", SHORT_PATH);
     refused(
-        &["steer", "--scene", &s, "--backend", "gpu"],
+        &["steer", "--scene", &s, "--robots", "0", "--backend", "gpu"],
         &out,
-        &["--backend gpu"],
+        &["--robots", "got 0"],
     );
+}
+
+/// `--backend gpu`: the ensemble as one swarm on the device. Two runs give the same files, the
+/// manifest and summary name the engine, and the worlds decide as on the f64 CPU path (the
+/// same goals reached; errors within the 5 um of tests/steering.rs's TWIN_TOLERANCE).
+#[test]
+fn steer_on_the_gpu_repeats_itself_and_agrees_with_the_cpu() {
+    if common::gpu("steer_on_the_gpu_repeats_itself_and_agrees_with_the_cpu").is_none() {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let s = scene_file(d.path(), "s.toml", SHORT_PATH);
+    let run = |name: &str, backend: &str| {
+        let out = d.path().join(name);
+        let o = magswarm(&[
+            "steer",
+            "--scene",
+            &s,
+            "--robots",
+            "3",
+            "--backend",
+            backend,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", common::stderr_of(&o));
+        out
+    };
+    let (a, b, c) = (run("a", "gpu"), run("b", "gpu"), run("c", "cpu"));
+    for f in ["path.csv", "errors.csv", "steer.png"] {
+        assert_eq!(
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+            "{f} differs between two GPU runs of the same scene and seed"
+        );
+    }
+    let json = |p: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    let (g, cpu) = (json(&a.join("summary.json")), json(&c.join("summary.json")));
+    assert_eq!(g["backend"], "gpu");
+    assert_eq!(g["precision"], "f32");
+    assert_eq!(json(&a.join("manifest.json"))["backend"], "gpu");
+    assert_eq!(g["goals_reached"], cpu["goals_reached"]);
+    for k in ["mean_um", "max_um"] {
+        let (x, y) = (
+            g["goal_error"][k].as_f64().unwrap(),
+            cpu["goal_error"][k].as_f64().unwrap(),
+        );
+        assert!(
+            (x - y).abs() < 5.0,
+            "goal error {k}: gpu {x} um, cpu {y} um"
+        );
+    }
 }
 
 #[test]

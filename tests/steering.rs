@@ -8,7 +8,10 @@ mod common;
 
 use glam::{DVec2, DVec3};
 
+use magswarm::gpu::swarm::SwarmPipeline;
+use magswarm::gpu::GpuContext;
 use magswarm::scene::Scene;
+use magswarm::steer::gpu::run_worlds_gpu;
 use magswarm::steer::run::Plan;
 use magswarm::steer::schedule::Schedule;
 use magswarm::steer::world::WorldRecord;
@@ -70,8 +73,57 @@ fn dormand_prince(scene: &Scene, sched: &Schedule, q0: DVec2, times: &[f64]) -> 
     .collect()
 }
 
+/// The device and the swarm kernels, or `None` (said loudly) without an adapter.
+fn device(test: &str) -> Option<(GpuContext, SwarmPipeline)> {
+    common::gpu(test).map(|ctx| {
+        let pipe = SwarmPipeline::new(&ctx).unwrap();
+        (ctx, pipe)
+    })
+}
+
+/// `worlds` worlds of `setup` on the f64 CPU path or, with `gpu`, as one swarm on the device;
+/// every world recorded every `every` steps.
+fn worlds_on(
+    setup: &SteerSetup,
+    gpu: Option<&(GpuContext, SwarmPipeline)>,
+    worlds: usize,
+    every: u64,
+    plan: Option<&Plan>,
+    sched: Option<(&Schedule, f64)>,
+) -> Vec<WorldRecord> {
+    match gpu {
+        Some((ctx, pipe)) => run_worlds_gpu(
+            setup,
+            ctx,
+            pipe,
+            worlds,
+            worlds,
+            every,
+            plan,
+            sched,
+            &|_| {},
+        )
+        .unwrap(),
+        None => setup
+            .run_worlds(worlds, worlds, every, plan, sched, &|_| {})
+            .unwrap(),
+    }
+}
+
 /// The robot's path (micro-workspace frame) in world 0 of a replay.
 fn replay(scene: &Scene, sched: &Schedule, q0: DVec2, t_end: f64, dt: Option<f64>) -> WorldRecord {
+    replay_on(scene, sched, q0, t_end, dt, None)
+}
+
+/// [`replay`] on the CPU or, with `gpu`, on the device.
+fn replay_on(
+    scene: &Scene,
+    sched: &Schedule,
+    q0: DVec2,
+    t_end: f64,
+    dt: Option<f64>,
+    gpu: Option<&(GpuContext, SwarmPipeline)>,
+) -> WorldRecord {
     let mut s = scene.clone();
     if let Some(dt) = dt {
         s.swarm.as_mut().unwrap().simulation.dt = dt;
@@ -79,10 +131,7 @@ fn replay(scene: &Scene, sched: &Schedule, q0: DVec2, t_end: f64, dt: Option<f64
     let mut setup = setup_of(&s);
     setup.spec.goals = vec![DVec3::new(q0.x, q0.y, 0.0)];
     let every = (0.05 / setup.ctx.dt).round() as u64;
-    let mut r = setup
-        .run_worlds(1, 1, every, None, Some((sched, t_end)), &|_| {})
-        .unwrap();
-    r.remove(0)
+    worlds_on(&setup, gpu, 1, every, None, Some((sched, t_end))).remove(0)
 }
 
 /// A robot under an explicit schedule (the actuator moves 1.5 mm along u in 1 s, then 1 mm
@@ -300,4 +349,178 @@ displacement = [0.001, 0.0, 0.0006]
         (without - shift).abs() < 0.05 * shift,
         "uncompensated: {without} m vs {shift} m"
     );
+}
+
+/// How far a GPU world may be from its f64 twin, m (the replay test below says why).
+const TWIN_TOLERANCE: f64 = 5e-6;
+
+/// The largest distance between two runs' robots (micro-workspace frame) over every recorded
+/// frame of every world; the runs must have recorded the same frames.
+fn largest_difference(a: &[WorldRecord], b: &[WorldRecord]) -> f64 {
+    let mut worst: f64 = 0.0;
+    assert_eq!(a.len(), b.len());
+    for (ra, rb) in a.iter().zip(b) {
+        assert_eq!(ra.frames.len(), rb.frames.len(), "the same frames");
+        for (fa, fb) in ra.frames.iter().zip(&rb.frames) {
+            assert_eq!(fa.t, fb.t);
+            worst = worst.max((fa.robot_m - fb.robot_m).length());
+        }
+    }
+    worst
+}
+
+/// The GPU ensemble's replay against the same independent Dormand-Prince integration as the
+/// CPU's (the schedule of the test above, 3 s), and against its f64 CPU twin.
+///
+/// Tolerance (shared by the GPU steering tests): the kernels' float32 field is not the f64
+/// field. Near the convergence point the force is the small difference of the magnets'
+/// gradients (each about 0.4 T/m at the workspace, 6 cm from 2 cm magnets), so a relative
+/// error of 1e-6 in one magnet's gradient (the far-field orders are planned for 1e-5,
+/// docs/gpu.md) moves the robot's equilibrium by 0.4e-6 T/m over the plane's soft curvature
+/// of 0.074 T/m^2: 5.4 um. TWIN_TOLERANCE is that, 5 um; measured 0.49 um here (the
+/// Dormand-Prince difference 0.76 um, the CPU's own 0.32 um). A frame or sign error in the
+/// moving points, or the noise or step index of the wrong world, is millimetres.
+#[test]
+fn a_replayed_schedule_on_the_gpu_matches_dormand_prince_and_its_cpu_twin() {
+    let Some(gpu) =
+        device("a_replayed_schedule_on_the_gpu_matches_dormand_prince_and_its_cpu_twin")
+    else {
+        return;
+    };
+    let s = scene("[steering]\n");
+    let sched = Schedule::parse(
+        "t,dx,dy,dz\n0,0,0,0\n1,0.0015,0,0\n2,0.0015,0,0.001\n",
+        "test",
+    )
+    .unwrap();
+    let setup = setup_of(&s);
+    let ws = &s.swarm.as_ref().unwrap().workspace;
+    let cp = ws.to_plane(setup.act_x_cp);
+    let q0 = DVec2::new(cp.x, cp.y);
+    let t_end = 3.0;
+    let on_gpu = replay_on(&s, &sched, q0, t_end, None, Some(&gpu));
+    let on_cpu = replay_on(&s, &sched, q0, t_end, None, None);
+    let times: Vec<f64> = on_gpu.frames.iter().map(|f| f.t).collect();
+    let reference = dormand_prince(&s, &sched, q0, &times);
+    let mut worst: f64 = 0.0;
+    for (f, r) in on_gpu.frames.iter().zip(&reference) {
+        worst = worst.max((DVec2::new(f.robot_m.x, f.robot_m.y) - *r).length());
+    }
+    let twin = largest_difference(std::slice::from_ref(&on_gpu), &[on_cpu]);
+    let end = on_gpu.frames.last().unwrap().robot_m;
+    eprintln!(
+        "gpu replay: {:.3} um from Dormand-Prince, {:.4} um from the CPU twin; moved {:.3} mm",
+        worst * 1e6,
+        twin * 1e6,
+        (DVec2::new(end.x, end.y) - q0).length() * 1e3
+    );
+    assert!(
+        (DVec2::new(end.x, end.y) - q0).length() > 1.2e-3,
+        "the robot followed"
+    );
+    assert!(worst < TWIN_TOLERANCE, "{worst} m from Dormand-Prince");
+    assert!(twin < TWIN_TOLERANCE, "{twin} m from the CPU twin");
+}
+
+/// Four worlds released around the goal (their own start draws) under an open-loop plan, with
+/// a perturbation magnet near for part of the run: on the GPU the magnet's field is evaluated
+/// per world on the host and added to the kernels' sums. The same worlds on both engines stay
+/// within TWIN_TOLERANCE of each other (measured 0.32 um), while the magnet moves them by more
+/// than 100 x that: a GPU run that lost the magnet's field, or mixed up the worlds, fails.
+#[test]
+fn gpu_ensembles_with_a_perturbation_magnet_match_their_cpu_twins() {
+    let Some(gpu) = device("gpu_ensembles_with_a_perturbation_magnet_match_their_cpu_twins") else {
+        return;
+    };
+    let steering = |magnet: bool| {
+        let d = if magnet {
+            "[[steering.disturbance]]
+kind = \"magnet\"
+dimension = [0.001, 0.001, 0.001]
+polarization = [0.0, 0.0, 1.3]
+position = [0.0, 0.0, 0.099]
+on = 0.3
+off = 1.2
+"
+        } else {
+            ""
+        };
+        format!(
+            "[steering]
+control = \"open_loop\"
+start_spread = 3e-4
+arrive = 2e-5
+[steering.path]
+shape = \"polyline\"
+vertices = [[0.0, 0.0], [0.001, 0.0]]
+spacing = 5e-4
+{d}"
+        )
+    };
+    let run = |magnet: bool, gpu: Option<&(GpuContext, SwarmPipeline)>| {
+        let s = scene(&steering(magnet));
+        let mut setup = setup_of(&s);
+        setup.spec.max_time = 1.5;
+        let plan = setup.plan().unwrap();
+        worlds_on(&setup, gpu, 4, 20, Some(&plan), None)
+    };
+    let cpu = run(true, None);
+    let on_gpu = run(true, Some(&gpu));
+    let calm = run(false, None);
+    let twin = largest_difference(&on_gpu, &cpu);
+    let effect = largest_difference(&calm, &cpu);
+    eprintln!(
+        "perturbation magnet: gpu vs cpu {:.4} um; the magnet's effect {:.1} um",
+        twin * 1e6,
+        effect * 1e6
+    );
+    assert!(
+        effect > 100.0 * TWIN_TOLERANCE,
+        "the magnet matters: {effect} m"
+    );
+    assert!(twin < TWIN_TOLERANCE, "{twin} m");
+}
+
+/// A closed-loop ensemble with the microscope's noise on both engines: the controllers see
+/// the same noise (it is the world's, drawn on the host) and robots within float32 of each
+/// other, so every world makes the same decisions (the same goals, left at the same times)
+/// and its errors agree to within TWIN_TOLERANCE (measured 0.02 um).
+#[test]
+fn a_closed_loop_gpu_ensemble_decides_as_its_cpu_twin() {
+    let Some(gpu) = device("a_closed_loop_gpu_ensemble_decides_as_its_cpu_twin") else {
+        return;
+    };
+    let s = scene(
+        "[steering]
+control = \"closed_loop\"
+tolerance = 2e-4
+start_spread = 3e-4
+hold = 0.2
+[steering.microscope]
+noise_px = 0.5
+[steering.path]
+shape = \"polyline\"
+vertices = [[0.0, 0.0], [0.002, 0.001]]
+spacing = 5e-4
+",
+    );
+    let setup = setup_of(&s);
+    let cpu = worlds_on(&setup, None, 6, 50, None, None);
+    let on_gpu = worlds_on(&setup, Some(&gpu), 6, 50, None, None);
+    let mut worst: f64 = 0.0;
+    for (a, b) in cpu.iter().zip(&on_gpu) {
+        assert_eq!(a.goals.len(), b.goals.len());
+        for (ga, gb) in a.goals.iter().zip(&b.goals) {
+            assert_eq!((ga.goal, ga.t, ga.reached), (gb.goal, gb.t, gb.reached));
+            worst = worst.max((ga.error - gb.error).abs());
+        }
+        assert_eq!(a.end, b.end);
+    }
+    eprintln!(
+        "closed loop, 6 worlds: {} goal events each, errors within {:.4} um",
+        cpu[0].goals.len(),
+        worst * 1e6
+    );
+    assert!(cpu[0].goals.len() >= 5);
+    assert!(worst < TWIN_TOLERANCE, "{worst} m");
 }

@@ -18,6 +18,14 @@ runs=(
   "basin --backend $backend --resolution 24x16 --duration 4 --out OUT"
   "calibrate --synthetic --views 8 --out OUT"
 )
+# Steering on the f64 path (GPU ensembles are newer than some revisions compared).
+if [ "$backend" = cpu ]; then
+  runs+=(
+    "steer --backend cpu --scene $root/scenes/steer_fig18_closed_loop.toml --robots 4 --out OUT"
+    "steer --backend cpu --scene $root/scenes/steer_fig16_rectangle.toml --robots 2 --out OUT"
+    "steer --backend cpu --scene $root/scenes/steer_fig17_rectangle.toml --out OUT"
+  )
+fi
 status=0
 for r in "${runs[@]}"; do
   for which in old new; do

@@ -37,7 +37,7 @@ pub struct BenchSteerArgs {
     /// Simulated time per world, s.
     #[arg(long, default_value_t = 2.0)]
     pub duration: f64,
-    /// Engine: steering ensembles run on the f64 CPU path (cpu or auto).
+    /// Engine: `gpu`, `cpu`, or `auto` (a GPU where there is one, at any number of worlds).
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     pub backend: Backend,
     /// Print one JSON object.
@@ -311,13 +311,13 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
 }
 
 fn run_steer(args: &BenchSteerArgs) -> anyhow::Result<()> {
+    use magswarm::gpu::swarm::SwarmRun;
     use magswarm::scene::Scene;
+    use magswarm::steer::gpu::run_worlds_gpu;
     use magswarm::steer::SteerSetup;
+    use magswarm::swarm::model::FieldEvaluation;
     use magswarm::swarm::run::{CpuSwarm, SwarmSetup};
 
-    if args.backend == Backend::Gpu {
-        bail!("--backend gpu: steering ensembles run on the f64 CPU path in this version");
-    }
     if args.worlds == 0 || !(args.duration.is_finite() && args.duration > 0.0) {
         bail!("--worlds must be at least 1 and --duration a positive number of seconds");
     }
@@ -325,7 +325,7 @@ fn run_steer(args: &BenchSteerArgs) -> anyhow::Result<()> {
         Some(p) => super::load_scene(Some(p))?,
         None => Scene::from_toml_str(BENCH_STEER_SCENE, "scenes/steer_fig18_closed_loop.toml")?,
     };
-    let swarm = super::args::swarm_spec(&scene)?;
+    let mut swarm = super::args::swarm_spec(&scene)?;
     let mut spec = scene.steering_spec()?;
     spec.max_time = args.duration;
     spec.hold = args.duration;
@@ -334,33 +334,62 @@ fn run_steer(args: &BenchSteerArgs) -> anyhow::Result<()> {
         magswarm::steer::spec::Control::OpenLoop { .. } => Some(setup.plan()?),
         _ => None,
     };
+    // Any size on the engine asked for (auto: a GPU where there is one).
+    let (engine, pipe) = super::steer_run::steer_engine(args.backend, usize::MAX)?;
+    let gpu = engine.gpu().zip(pipe.as_ref());
     let t = Instant::now();
-    let records = setup.run_worlds(args.worlds, 0, 0, plan.as_ref(), None, &|_| {})?;
+    let records = match gpu {
+        Some((ctx, pipe)) => run_worlds_gpu(
+            &setup,
+            ctx,
+            pipe,
+            args.worlds,
+            0,
+            0,
+            plan.as_ref(),
+            None,
+            &|_| {},
+        )?,
+        None => setup.run_worlds(args.worlds, 0, 0, plan.as_ref(), None, &|_| {})?,
+    };
     let steer_s = t.elapsed().as_secs_f64();
     let dt = swarm.simulation.dt;
     let world_steps: f64 = records.iter().map(|r| (r.end / dt).round()).sum();
     let wsps = world_steps / steer_s;
-    // The swarm on the same engine (f64 CPU, field at every robot), as many robots as worlds,
-    // each at its world's start.
+    // The swarm on the same engine, the field at every robot (as the ensembles evaluate it),
+    // as many robots as worlds, each near its world's start.
+    swarm.simulation.field = FieldEvaluation::Direct;
     let mut pop = swarm.populations[0].clone();
     let ws = &swarm.workspace;
     pop.starts = (0..args.worlds)
         .map(|i| ws.from_plane(spec.goals[0] + glam::DVec3::new(1e-4 * (i % 7) as f64, 0.0, 0.0)))
         .collect();
     let (sw, _) = SwarmSetup::prepare(&scene.actuator, &swarm, Some(std::slice::from_ref(&pop)));
-    let mut cpu = CpuSwarm::new(&sw);
     let steps = ((2.0e6 / args.worlds as f64).ceil() as u64).clamp(2, 2000);
-    let t = Instant::now();
-    cpu.advance(&scene.actuator, &sw, steps);
-    let swarm_s = t.elapsed().as_secs_f64();
+    let swarm_s = match gpu {
+        Some((ctx, pipe)) => {
+            let mut run = SwarmRun::new(ctx, pipe, &scene.actuator, &sw)?;
+            run.advance(ctx, pipe, 1)?;
+            let t = Instant::now();
+            run.advance(ctx, pipe, steps)?;
+            t.elapsed().as_secs_f64()
+        }
+        None => {
+            let mut cpu = CpuSwarm::new(&sw);
+            let t = Instant::now();
+            cpu.advance(&scene.actuator, &sw, steps);
+            t.elapsed().as_secs_f64()
+        }
+    };
     let rsps = (args.worlds as u64 * steps) as f64 / swarm_s;
     let report = serde_json::json!({
         "benchmark": "steer",
         "scene": scene.origin,
         "worlds": args.worlds,
         "simulated_seconds_per_world": args.duration,
-        "backend": "cpu",
-        "precision": "f64",
+        "backend": engine.backend_name(),
+        "adapter": engine.adapter(),
+        "precision": engine.precision(),
         "world_steps_per_second": wsps,
         "swarm_robot_steps_per_second": rsps,
         "ratio_to_swarm": wsps / rsps,
@@ -370,10 +399,12 @@ fn run_steer(args: &BenchSteerArgs) -> anyhow::Result<()> {
         println!("{report}");
     } else {
         println!(
-            "steer, {} worlds x {} s on the f64 CPU path: {:.3} M world steps/s; the swarm \
-             on the same engine {:.3} M robot steps/s (ratio {:.2})",
+            "steer, {} worlds x {} s on {} ({}): {:.3} M world steps/s; the swarm on the same \
+             engine, field at every robot, {:.3} M robot steps/s (ratio {:.2})",
             args.worlds,
             args.duration,
+            engine.backend_name(),
+            engine.precision(),
             wsps / 1e6,
             rsps / 1e6,
             wsps / rsps

@@ -91,7 +91,7 @@ pub const STEERING_SCENES: [(&str, &str, usize, bool); 8] = [
 ];
 
 /// `demo --steering`: every steering experiment into its own folder under `out`.
-fn run_steering(out: &std::path::Path) -> anyhow::Result<()> {
+fn run_steering(out: &std::path::Path, backend: Backend) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     for (name, text, robots, no_compensate) in STEERING_SCENES {
         let scene = Scene::from_toml_str(text, &format!("scenes/{name}.toml"))?;
@@ -99,6 +99,7 @@ fn run_steering(out: &std::path::Path) -> anyhow::Result<()> {
             robots,
             record: robots,
             no_compensate,
+            backend,
             ..Default::default()
         };
         let dir = out.join(name);
@@ -111,7 +112,7 @@ fn run_steering(out: &std::path::Path) -> anyhow::Result<()> {
 /// Runs `demo`.
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     if args.steering {
-        return run_steering(&args.out);
+        return run_steering(&args.out, args.backend);
     }
     let t0 = Instant::now();
     let s1 = Scene::from_toml_str(SYSTEM1_TOML, "scenes/fig2a_system1.toml")?;

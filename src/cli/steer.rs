@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context};
+use anyhow::Context;
 use clap::Args;
 
 use magswarm::engine::Backend;
@@ -43,7 +43,8 @@ pub struct SteerArgs {
     /// point on the goal; `lead`: plus kp times the observed error, kp = 1).
     #[arg(long)]
     pub law: Option<String>,
-    /// Engine: steering runs on the f64 CPU path (cpu or auto).
+    /// Engine of the worlds' physics: `gpu` (float32, one swarm of every world's robot),
+    /// `cpu` (f64, one world per core), or `auto` (a GPU from 5000 worlds on).
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     pub backend: Backend,
     /// Output folder.
@@ -54,12 +55,6 @@ pub struct SteerArgs {
 /// Runs `steer`.
 pub fn run(args: &SteerArgs) -> anyhow::Result<()> {
     let scene = super::load_scene(args.scene.as_deref())?;
-    if args.backend == Backend::Gpu {
-        bail!(
-            "--backend gpu: steering runs on the f64 CPU path in this version (GPU ensembles \
-             are not built yet); use --backend cpu or auto"
-        );
-    }
     let schedule = match &args.schedule {
         Some(p) => {
             let text = std::fs::read_to_string(p)
@@ -76,6 +71,7 @@ pub fn run(args: &SteerArgs) -> anyhow::Result<()> {
         calibrate_cp: args.calibrate_cp,
         no_compensate: args.no_compensate,
         law: args.law.clone(),
+        backend: args.backend,
     };
     let mut inputs = super::scene_inputs(&args.scene);
     if let Some(p) = &args.schedule {

@@ -19,6 +19,10 @@ use magswarm::steer::spec::{Control, Law};
 use magswarm::steer::stats::RunSummary;
 use magswarm::steer::SteerSetup;
 
+use magswarm::engine::{Backend, Engine};
+use magswarm::gpu::swarm::SwarmPipeline;
+use magswarm::steer::gpu::run_worlds_gpu;
+
 use super::args::swarm_spec;
 use super::progress::Progress;
 
@@ -39,6 +43,30 @@ pub struct SteerOptions {
     pub no_compensate: bool,
     /// Closed-loop law override.
     pub law: Option<String>,
+    /// Engine of the worlds' physics.
+    pub backend: Backend,
+}
+
+/// Worlds from which `--backend auto` runs an ensemble on a GPU; fewer run on the f64 CPU
+/// path, one world per core, where a step's round trip to the device costs more than the
+/// step. Measured on lavapipe with `bench steer --duration 0.3` (docs/steering.md): the GPU
+/// gives 0.65x the CPU's world steps/s at 1000 worlds and 1.66x at 10^4.
+pub const STEER_GPU_MIN_WORLDS: usize = 5000;
+
+/// The engine of a run of `worlds` worlds, and the swarm kernels when it is a GPU.
+pub fn steer_engine(
+    backend: Backend,
+    worlds: usize,
+) -> anyhow::Result<(Engine, Option<SwarmPipeline>)> {
+    if backend == Backend::Cpu || (backend == Backend::Auto && worlds < STEER_GPU_MIN_WORLDS) {
+        return Ok((Engine::Cpu, None));
+    }
+    let engine = super::engine(backend)?;
+    let pipe = match engine.gpu() {
+        Some(ctx) => Some(SwarmPipeline::new(ctx).context("--backend: the swarm kernels")?),
+        None => None,
+    };
+    Ok((engine, pipe))
 }
 
 /// Runs the steering of `scene` into the output folder `out` (which must not replace any of
@@ -118,21 +146,37 @@ pub fn run_scene(
     let record_every = (swarm.simulation.output_interval / dt).round().max(1.0) as u64;
     let recorded = args.record.min(args.robots);
     let mut staged = super::staged_out(out, inputs)?;
+    let (engine, pipe) = steer_engine(args.backend, args.robots)?;
     let progress = Mutex::new(Progress::new("steer"));
     let total = args.robots as u64;
+    let report = |done: usize| {
+        if let Ok(mut p) = progress.lock() {
+            p.update(done as u64, total);
+        }
+    };
     let t_run = Instant::now();
-    let records = setup.run_worlds(
-        args.robots,
-        recorded,
-        record_every,
-        plan.as_ref(),
-        schedule.as_ref().zip(duration),
-        &|done| {
-            if let Ok(mut p) = progress.lock() {
-                p.update(done as u64, total);
-            }
-        },
-    )?;
+    let sched = schedule.as_ref().zip(duration);
+    let records = match (engine.gpu(), &pipe) {
+        (Some(ctx), Some(pipe)) => run_worlds_gpu(
+            &setup,
+            ctx,
+            pipe,
+            args.robots,
+            recorded,
+            record_every,
+            plan.as_ref(),
+            sched,
+            &report,
+        )?,
+        _ => setup.run_worlds(
+            args.robots,
+            recorded,
+            record_every,
+            plan.as_ref(),
+            sched,
+            &report,
+        )?,
+    };
     let run_s = t_run.elapsed().as_secs_f64();
     let steps: u64 = records.iter().map(|r| (r.end / dt).round() as u64).sum();
 
@@ -155,6 +199,8 @@ pub fn run_scene(
         "time_s": { "mean": stats.time.mean, "max": stats.time.max, "min": stats.time_min },
         "plan": plan.as_ref().map(|p| serde_json::json!({"end_s": p.end, "goal_times_s": p.times})),
         "cp_calibration": cp_calibration,
+        "backend": engine.backend_name(),
+        "precision": engine.precision(),
         "world_steps_per_second": steps as f64 / run_s,
     });
     super::write_json(&mut staged, "summary.json", &summary)?;
@@ -182,7 +228,7 @@ pub fn run_scene(
     let fig_s = t_fig.elapsed().as_secs_f64();
     let manifest = super::manifest(
         scene,
-        &magswarm::engine::Engine::Cpu,
+        &engine,
         serde_json::json!({
             "seed": spec.seed,
             "frames": "path.csv: base frame (the robot's base; without [frames] the actuator's start frame), m, s",

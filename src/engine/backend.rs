@@ -3,9 +3,10 @@
 use crate::gpu::{instance_from_env, GpuContext, GpuError};
 
 /// The `--backend` choice.
-#[derive(Debug, Clone, Copy, clap::ValueEnum, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, clap::ValueEnum, PartialEq, Eq, Default)]
 pub enum Backend {
     /// A GPU if one exists (lavapipe counts), else the CPU path, said once on stderr.
+    #[default]
     Auto,
     /// The GPU (float32); an error if there is no adapter.
     Gpu,

@@ -28,6 +28,16 @@ pub const OUT_BYTES_PER_POINT: u64 = 32;
 /// One point's result as the kernel writes it: (bx, by, bz, jxx), (jxy, jxz, jyy, jyz).
 pub type GpuFieldValue = [f32; 8];
 
+/// The float32 record of `s`, as the field kernels sum it (the inverse of [`to_sample`];
+/// J_zz is not stored: the field is divergence-free).
+pub fn from_sample(s: &FieldSample) -> GpuFieldValue {
+    let j = s.jacobian;
+    [
+        s.b.x, s.b.y, s.b.z, j.x_axis.x, j.x_axis.y, j.x_axis.z, j.y_axis.y, j.y_axis.z,
+    ]
+    .map(|x| x as f32)
+}
+
 /// Converts a kernel result to an f64 sample (jzz = -(jxx + jyy)).
 pub fn to_sample(v: &GpuFieldValue) -> FieldSample {
     let [bx, by, bz, jxx, jxy, jxz, jyy, jyz] = v.map(f64::from);

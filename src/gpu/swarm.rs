@@ -10,7 +10,7 @@ use glam::DVec3;
 use super::bindings::{field as fbind, swarm as bind};
 use super::device::GpuContext;
 use super::error::GpuError;
-use super::field::{to_sample, GpuFieldValue, GROUP};
+use super::field::{from_sample, to_sample, GpuFieldValue, GROUP};
 use super::layout::{DispatchParams, GpuMagnet, GpuPopulation, SwarmParams};
 use super::pipeline::{bind_group, slice, ALIGN};
 use super::readback::{buffer, dispatch_dims, filled, read_staging};
@@ -67,6 +67,8 @@ pub struct SwarmRun {
     field: wgpu::Buffer,
     qpos: wgpu::Buffer,
     qvel: wgpu::Buffer,
+    /// Where the field is evaluated: the robots, then the tile nodes.
+    points: wgpu::Buffer,
     staging: wgpu::Buffer,
     bind: wgpu::BindGroup,
     apply_bind: wgpu::BindGroup,
@@ -341,6 +343,7 @@ impl SwarmRun {
             field,
             qpos,
             qvel,
+            points,
             staging,
             bind,
             apply_bind,
@@ -350,11 +353,11 @@ impl SwarmRun {
             plan_dims,
             list_groups: (n_lists as u32 + 1).div_ceil(GROUP as u32),
         };
-        run.upload(ctx, setup, &points);
+        run.upload(ctx, setup);
         Ok(run)
     }
 
-    fn upload(&self, ctx: &GpuContext, setup: &SwarmSetup, points: &wgpu::Buffer) {
+    fn upload(&self, ctx: &GpuContext, setup: &SwarmSetup) {
         let ws = &setup.ctx.workspace;
         let mut pts = Vec::with_capacity(self.n);
         let mut qp = Vec::with_capacity(self.n);
@@ -374,7 +377,7 @@ impl SwarmRun {
             pts.extend(nodes.iter().map(|p| f4(*p, 0.0)));
         }
         ctx.queue
-            .write_buffer(points, 0, bytemuck::cast_slice(&pts));
+            .write_buffer(&self.points, 0, bytemuck::cast_slice(&pts));
         ctx.queue
             .write_buffer(&self.qpos, 0, bytemuck::cast_slice(&qp));
         ctx.queue
@@ -557,18 +560,105 @@ impl SwarmRun {
         Ok(())
     }
 
+    /// Steering ensembles (src/steer/gpu.rs): where the next step evaluates the field of
+    /// every robot, in robot order (actuator frame, m), replacing the positions the last step
+    /// wrote, and optionally a field per robot added to the magnets' (perturbation magnets,
+    /// evaluated by the caller). The step still moves each robot in its workspace-plane
+    /// coordinates; only the point its field is taken at moves, as the actuator does.
+    /// Refused while the field is interpolated over tiles (they are fixed in the workspace).
+    pub fn set_field_points(
+        &self,
+        ctx: &GpuContext,
+        points: &[DVec3],
+        extra: Option<&[crate::physics::FieldSample]>,
+    ) -> Result<(), GpuError> {
+        if points.len() != self.n || extra.is_some_and(|e| e.len() != self.n) {
+            return Err(GpuError::Mismatch(format!(
+                "{} field points for a swarm of {} robots",
+                points.len(),
+                self.n
+            )));
+        }
+        if self.tiles.is_some() {
+            return Err(GpuError::Mismatch(
+                "field points move only with the field evaluated directly at every robot".into(),
+            ));
+        }
+        let pts: Vec<[f32; 4]> = self
+            .order
+            .iter()
+            .map(|&i| f4(points[i as usize], i as f64))
+            .collect();
+        ctx.queue
+            .write_buffer(&self.points, 0, bytemuck::cast_slice(&pts));
+        if let Some(extra) = extra {
+            // The field kernels add onto these sums; the step reads and clears them.
+            let sums: Vec<GpuFieldValue> = self
+                .order
+                .iter()
+                .map(|&i| from_sample(&extra[i as usize]))
+                .collect();
+            ctx.queue
+                .write_buffer(&self.field, 0, bytemuck::cast_slice(&sums));
+        }
+        Ok(())
+    }
+
+    /// Turns the robots' contacts with the actuator's magnets on or off (steering worlds
+    /// leave them out, as their f64 twin does).
+    pub fn set_magnet_contacts(&mut self, ctx: &GpuContext, on: bool) {
+        self.set_flag(ctx, flag::MAGNET_CONTACTS, on);
+    }
+
+    /// One step, then the robots' states read back, in one submission (steering ensembles,
+    /// whose controllers act between steps).
+    pub fn step_and_read(
+        &mut self,
+        ctx: &GpuContext,
+        pipe: &SwarmPipeline,
+    ) -> Result<Vec<RobotState>, GpuError> {
+        ctx.checked("the swarm step and readback", || {
+            let mut enc = ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("swarm step"),
+                });
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("swarm step"),
+                    timestamp_writes: None,
+                });
+                self.encode_field(&mut pass, pipe);
+                pass.set_bind_group(0, &self.bind, &[]);
+                pass.set_pipeline(&pipe.step);
+                pass.dispatch_workgroups(self.robot_dims.0, self.robot_dims.1, 1);
+            }
+            self.steps_done += 1;
+            self.read_encoded(ctx, enc)
+        })
+    }
+
     /// The robots' current states (float32 on the device, widened).
     pub fn read_states(&self, ctx: &GpuContext) -> Result<Vec<RobotState>, GpuError> {
         ctx.checked("the swarm readback", || self.read_states_unchecked(ctx))
     }
 
     fn read_states_unchecked(&self, ctx: &GpuContext) -> Result<Vec<RobotState>, GpuError> {
-        let bytes = self.n as u64 * 16;
-        let mut enc = ctx
+        let enc = ctx
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("swarm readback"),
             });
+        self.read_encoded(ctx, enc)
+    }
+
+    /// Appends the copy of the states to `enc`, submits it and reads them back.
+    fn read_encoded(
+        &self,
+        ctx: &GpuContext,
+        mut enc: wgpu::CommandEncoder,
+    ) -> Result<Vec<RobotState>, GpuError> {
+        let bytes = self.n as u64 * 16;
         enc.copy_buffer_to_buffer(&self.qpos, 0, &self.staging, 0, bytes);
         enc.copy_buffer_to_buffer(&self.qvel, 0, &self.staging, bytes, bytes);
         ctx.queue.submit([enc.finish()]);

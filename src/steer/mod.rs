@@ -7,6 +7,7 @@
 pub mod figure;
 pub mod files;
 pub mod frames;
+pub mod gpu;
 pub mod motion;
 pub mod path;
 pub mod run;

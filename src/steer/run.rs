@@ -26,6 +26,9 @@ pub enum SteerError {
     /// The planner cannot reach a goal.
     #[error(transparent)]
     World(#[from] WorldError),
+    /// The device refused or failed the ensemble (`steer::gpu`).
+    #[error(transparent)]
+    Gpu(#[from] crate::gpu::GpuError),
 }
 
 /// The plan of an open-loop run: when each goal is commanded, and the end.
@@ -89,7 +92,11 @@ impl SteerSetup {
         })
     }
 
-    fn world_setup<'a>(&'a self, spec: &'a SteerSpec, pc: &'a PopConstants) -> WorldSetup<'a> {
+    pub(crate) fn world_setup<'a>(
+        &'a self,
+        spec: &'a SteerSpec,
+        pc: &'a PopConstants,
+    ) -> WorldSetup<'a> {
         WorldSetup {
             spec,
             actuator: &self.actuator,

@@ -46,6 +46,43 @@ impl ErrorStats {
     }
 }
 
+/// Mean, standard deviation and maximum of a stream of errors, without keeping it: an
+/// ensemble of 10^4 worlds on the GPU runs every world at once, and 10^5 steps of per-step
+/// path errors each would be gigabytes. Welford's update (numerically stable for the
+/// variance).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RunningStats {
+    n: usize,
+    mean: f64,
+    m2: f64,
+    max: f64,
+}
+
+impl RunningStats {
+    /// Counts `x`.
+    pub fn push(&mut self, x: f64) {
+        self.n += 1;
+        let d = x - self.mean;
+        self.mean += d / self.n as f64;
+        self.m2 += d * (x - self.mean);
+        self.max = if self.n == 1 { x } else { self.max.max(x) };
+    }
+
+    /// The statistics so far, with `p95` given (a stream has none; all zero when empty).
+    pub fn stats(&self, p95: f64) -> ErrorStats {
+        if self.n == 0 {
+            return ErrorStats::default();
+        }
+        ErrorStats {
+            n: self.n,
+            mean: self.mean,
+            std: (self.m2 / self.n as f64).max(0.0).sqrt(),
+            max: self.max,
+            p95,
+        }
+    }
+}
+
 /// The statistics of a run over all its worlds.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RunSummary {
@@ -100,5 +137,18 @@ mod tests {
         assert!((s.std - (9999.0f64 / 12.0).sqrt()).abs() < 1e-12);
         assert!((s.p95 - 95.05).abs() < 1e-12);
         assert_eq!(ErrorStats::of(&mut []), ErrorStats::default());
+    }
+
+    #[test]
+    fn running_statistics_agree_with_the_sorted_ones() {
+        let mut v: Vec<f64> = (0..1000)
+            .map(|i| ((i * 7919) % 1000) as f64 * 1e-6)
+            .collect();
+        let mut r = RunningStats::default();
+        v.iter().for_each(|x| r.push(*x));
+        let (a, b) = (r.stats(0.0), ErrorStats::of(&mut v));
+        assert_eq!((a.n, a.max), (b.n, b.max));
+        assert!((a.mean - b.mean).abs() < 1e-15 && (a.std - b.std).abs() < 1e-15);
+        assert_eq!(RunningStats::default().stats(1.0), ErrorStats::default());
     }
 }

@@ -18,7 +18,7 @@ use super::motion::Effector;
 use super::path::distance_to_polyline;
 use super::schedule::Schedule;
 use super::spec::{Control, Disturbance, Law, SteerSpec};
-use super::stats::ErrorStats;
+use super::stats::{ErrorStats, RunningStats};
 use crate::physics::{Actuator, CuboidMagnet, FieldSample};
 use crate::swarm::noise::{noise_u32, normal_pair, unit_open};
 use crate::swarm::step::{step_robot, PopConstants, RobotState, StepContext};
@@ -85,7 +85,7 @@ pub struct WorldRecord {
     /// One event per goal visited.
     pub goals: Vec<GoalEvent>,
     /// Distance from the robot to the planned polyline over every step after the first goal
-    /// was left, m.
+    /// was left, m (p95 only for recorded worlds, NaN for the others).
     pub path_error: ErrorStats,
     /// Time at the end, s.
     pub end: f64,
@@ -157,6 +157,46 @@ pub struct World<'a> {
     observed: Option<(DVec3, DVec3)>,
     markers: DAffine3,
     events: [u32; 4],
+    /// The run in progress (set by `start`).
+    run: RunState<'a>,
+}
+
+/// The per-run state of the loop: what drives the world, what it has recorded, and the
+/// controller's timers.
+struct RunState<'a> {
+    driver: Option<Driver<'a>>,
+    record_every: u64,
+    rec: WorldRecord,
+    /// Every step's path error, kept only by recorded worlds (for the exact 95th percentile).
+    path_errors: Vec<f64>,
+    path_stats: RunningStats,
+    cam_every: u64,
+    mic_every: u64,
+    /// Closed loop: the tolerance; open loop: the planner's arrival distance, m.
+    tol: f64,
+    /// The planner's rule: the time the current goal is held until.
+    hold_until: Option<f64>,
+    /// Closed loop: the end once the last goal is reached and `hold` has passed.
+    end_at: Option<f64>,
+    ended: bool,
+}
+
+impl Default for RunState<'_> {
+    fn default() -> Self {
+        Self {
+            driver: None,
+            record_every: 0,
+            rec: WorldRecord::default(),
+            path_errors: Vec::new(),
+            path_stats: RunningStats::default(),
+            cam_every: 1,
+            mic_every: 1,
+            tol: 0.0,
+            hold_until: None,
+            end_at: None,
+            ended: false,
+        }
+    }
 }
 
 /// A small rotation of `sigma` rad per axis (normals `n`).
@@ -199,6 +239,7 @@ impl<'a> World<'a> {
             observed: None,
             markers: DAffine3::IDENTITY,
             events: [0; 4],
+            run: RunState::default(),
         };
         let mut start = spec.goals[0] + spec.start_offset;
         if spec.start_spread > 0.0 {
@@ -311,13 +352,21 @@ impl<'a> World<'a> {
         self.pending.push_back((t + mic.latency, in_m, in_rob));
     }
 
-    /// The field at the robot now: the actuator's and every active perturbation magnet's,
-    /// in the actuator frame.
-    fn field(&self, t: f64) -> FieldSample {
-        let shift = self.r_act.transpose() * (self.workspace_shift(t) - self.eff.pos);
-        let p = self.s.ctx.workspace.from_plane(self.state.q) + shift;
-        let mut f = self.s.actuator.field(p);
+    /// Where the actuator's field acts on the robot now, actuator frame:
+    /// `act_T_m q + R_act^T (w(t) - e(t))` (docs/steering.md).
+    pub fn field_point(&self) -> DVec3 {
+        let shift = self.r_act.transpose() * (self.workspace_shift(self.time()) - self.eff.pos);
+        self.s.ctx.workspace.from_plane(self.state.q) + shift
+    }
+
+    /// The field of the perturbation magnets active now at the robot, actuator frame (`None`
+    /// when none is). A magnet fixed in the base frame is carried into the actuator's frame
+    /// at the effector's current position.
+    pub fn disturbance_field(&self) -> Option<FieldSample> {
+        let t = self.time();
+        let p = self.field_point();
         let a = self.a0 + self.eff.pos;
+        let mut sum: Option<FieldSample> = None;
         for d in &self.s.spec.disturbances {
             if let Disturbance::Magnet { magnet, on, off } = d {
                 if t >= *on && t < *off {
@@ -327,18 +376,33 @@ impl<'a> World<'a> {
                         ..*magnet
                     };
                     let g = m.field(p);
-                    f.b += g.b;
-                    f.jacobian += g.jacobian;
+                    let acc = sum.get_or_insert(FieldSample {
+                        b: DVec3::ZERO,
+                        jacobian: DMat3::ZERO,
+                    });
+                    acc.b += g.b;
+                    acc.jacobian += g.jacobian;
                 }
             }
+        }
+        sum
+    }
+
+    /// The field at the robot now: the actuator's and every active perturbation magnet's,
+    /// in the actuator frame.
+    fn field(&self) -> FieldSample {
+        let mut f = self.s.actuator.field(self.field_point());
+        if let Some(g) = self.disturbance_field() {
+            f.b += g.b;
+            f.jacobian += g.jacobian;
         }
         f
     }
 
     /// One step of eq. 20 for the robot in the field at the start of the step (the swarm's
-    /// step, docs/swarm.md).
+    /// step, docs/swarm.md), on the f64 CPU path.
     fn step_robot(&mut self) {
-        let field = self.field(self.time());
+        let field = self.field();
         step_robot(
             self.s.ctx,
             self.s.pc,
@@ -351,9 +415,9 @@ impl<'a> World<'a> {
     }
 
     /// Moves on to goal `k`, recording the outcome of the goal left.
-    fn advance_goal(&mut self, rec: &mut WorldRecord, reached: bool) {
+    fn advance_goal(&mut self, reached: bool) {
         let t = self.time();
-        rec.goals.push(GoalEvent {
+        self.run.rec.goals.push(GoalEvent {
             goal: self.goal,
             t,
             error: (self.state.q - self.s.spec.goals[self.goal]).length(),
@@ -384,145 +448,213 @@ impl<'a> World<'a> {
         }
     }
 
-    /// Runs the world to its end under `driver`, recording a frame every `record_every` steps
-    /// (0: none).
-    pub fn run(mut self, driver: Driver<'_>, record_every: u64) -> Result<WorldRecord, WorldError> {
+    /// Runs the world to its end under `driver` on the f64 CPU path, recording a frame every
+    /// `record_every` steps (0: none).
+    pub fn run(mut self, driver: Driver<'a>, record_every: u64) -> Result<WorldRecord, WorldError> {
+        self.start(driver, record_every);
+        while self.before_step()? {
+            self.step_robot();
+            self.after_step();
+        }
+        Ok(self.finish())
+    }
+
+    /// Starts a run under `driver`, recording a frame every `record_every` steps (0: none).
+    /// An engine then calls, per step, [`Self::before_step`] (sensors and controller), moves
+    /// the robot in the field at [`Self::field_point`] (plus [`Self::disturbance_field`]),
+    /// hands it back with [`Self::set_state`], and calls [`Self::after_step`]; [`Self::run`]
+    /// does so on the CPU, `steer::gpu` for a whole ensemble on the device.
+    pub fn start(&mut self, driver: Driver<'a>, record_every: u64) {
         let spec = self.s.spec;
         let dt = self.s.ctx.dt;
-        let n_goals = spec.goals.len();
-        let mut rec = WorldRecord::default();
-        let mut path_errors = Vec::new();
         let every = |rate: f64| ((1.0 / (rate * dt)).round() as u64).max(1);
-        let (cam_every, mic_every) = (every(spec.camera.rate), every(spec.microscope.rate));
-        let tol = match spec.control {
-            Control::ClosedLoop { tolerance, .. } => tolerance,
-            Control::OpenLoop { arrive, .. } => arrive,
+        self.run = RunState {
+            driver: Some(driver),
+            record_every,
+            cam_every: every(spec.camera.rate),
+            mic_every: every(spec.microscope.rate),
+            tol: match spec.control {
+                Control::ClosedLoop { tolerance, .. } => tolerance,
+                Control::OpenLoop { arrive, .. } => arrive,
+            },
+            ..RunState::default()
         };
-        let mut hold_until: Option<f64> = None;
-        // Closed loop: the end once the last goal is reached and `hold` has passed.
-        let mut end_at: Option<f64> = None;
         if !matches!(driver, Driver::Schedule(..)) {
             self.command(spec.goals[0], true);
         }
-        loop {
-            let t = self.time();
-            if t >= spec.max_time && !matches!(driver, Driver::Exact { .. }) {
-                break;
-            }
-            // Sensors and the controller.
-            match driver {
-                Driver::Schedule(s, duration) => {
-                    if t >= duration {
-                        break;
-                    }
-                    self.eff.pos = s.at(t);
-                }
-                Driver::Timed(times, end) => {
-                    if t >= end {
-                        break;
-                    }
-                    if self.goal + 1 < n_goals && t >= times[self.goal + 1] {
-                        self.advance_goal(&mut rec, true);
-                    } else if self.step % cam_every == 0 && spec.compensate {
-                        self.command(spec.goals[self.goal], false);
-                    }
-                }
-                Driver::Exact { arrive, margin } => {
-                    let g = spec.goals[self.goal];
-                    if let Some(h) = hold_until {
-                        if t >= h {
-                            hold_until = None;
-                            self.advance_goal(&mut rec, true);
-                            if self.goal == n_goals {
-                                break;
-                            }
-                        }
-                    } else if (self.state.q - g).length() < arrive {
-                        hold_until = Some(t + (t - self.goal_since) * margin);
-                    } else if t - self.goal_since > spec.goal_timeout {
-                        return Err(WorldError::Unreachable {
-                            goal: self.goal,
-                            u: g.x,
-                            v: g.y,
-                            timeout: spec.goal_timeout,
-                            left: (self.state.q - g).length(),
-                        });
-                    }
-                }
-                Driver::Observed => {
-                    if end_at.is_some_and(|e| t >= e) {
-                        break;
-                    }
-                    if self.step % mic_every == 0 {
-                        self.expose();
-                    }
-                    if self.step % cam_every == 0 && spec.compensate {
-                        self.markers = self.measure_markers();
-                    }
-                    let mut fresh = false;
-                    while self.pending.front().is_some_and(|o| o.0 <= t) {
-                        let o = self.pending.pop_front().expect("checked");
-                        self.observed = Some((o.1, o.2));
-                        fresh = true;
-                    }
-                    if fresh && self.goal < n_goals {
-                        let g = spec.goals[self.goal];
-                        let obs = self.observed.expect("fresh").0;
-                        if (obs - g).length() < tol {
-                            self.advance_goal(&mut rec, true);
-                        } else if t - self.goal_since > spec.goal_timeout {
-                            self.advance_goal(&mut rec, false);
-                        } else if let Control::ClosedLoop {
-                            law:
-                                Law::Lead {
-                                    kp,
-                                    ki,
-                                    max_correction,
-                                },
-                            ..
-                        } = spec.control
-                        {
-                            let e = g - obs;
-                            self.integral += e / spec.microscope.rate;
-                            let c = (e * kp + self.integral * ki).clamp_length_max(max_correction);
-                            self.command(g + c, false);
-                        } else {
-                            self.command(g, false);
-                        }
-                        if self.goal == n_goals {
-                            end_at = Some(t + spec.hold);
-                        }
-                    }
-                }
-            }
-            if record_every > 0 && self.step % record_every == 0 {
-                rec.frames.push(self.frame());
-            }
-            if self.goal >= 1 && self.goal < n_goals {
-                path_errors.push(distance_to_polyline(&spec.goals, self.state.q));
-            }
-            // Physics: the robot in the field at the start of the step, then the arm.
-            self.step_robot();
-            if !matches!(driver, Driver::Schedule(..)) {
-                self.eff.step(&spec.motion, dt);
-            }
-            self.step += 1;
+    }
+
+    /// Whether the world has ended.
+    pub fn ended(&self) -> bool {
+        self.run.ended
+    }
+
+    /// The sensors, the controller and the records at the start of a step. Returns whether
+    /// the world goes on (false once it has ended; the robot must then not be moved).
+    pub fn before_step(&mut self) -> Result<bool, WorldError> {
+        if self.run.ended {
+            return Ok(false);
         }
+        let go = self.control()?;
+        if !go {
+            self.run.ended = true;
+            return Ok(false);
+        }
+        let r = &self.run;
+        if r.record_every > 0 && self.step % r.record_every == 0 {
+            let f = self.frame();
+            self.run.rec.frames.push(f);
+        }
+        let spec = self.s.spec;
+        if self.goal >= 1 && self.goal < spec.goals.len() {
+            let d = distance_to_polyline(&spec.goals, self.state.q);
+            self.run.path_stats.push(d);
+            if self.run.record_every > 0 {
+                self.run.path_errors.push(d);
+            }
+        }
+        Ok(true)
+    }
+
+    /// The robot's state after the step, from an engine other than this world's own.
+    pub fn set_state(&mut self, state: RobotState) {
+        self.state = state;
+    }
+
+    /// The end of a step: the arm moves, the clock advances.
+    pub fn after_step(&mut self) {
+        if !matches!(self.run.driver, Some(Driver::Schedule(..))) {
+            self.eff.step(&self.s.spec.motion, self.s.ctx.dt);
+        }
+        self.step += 1;
+    }
+
+    /// The sensors and the controller now; false when the run ends.
+    fn control(&mut self) -> Result<bool, WorldError> {
+        let spec = self.s.spec;
+        let n_goals = spec.goals.len();
+        let t = self.time();
+        let driver = self.run.driver.expect("World::start comes first");
+        if t >= spec.max_time && !matches!(driver, Driver::Exact { .. }) {
+            return Ok(false);
+        }
+        let tol = self.run.tol;
+        match driver {
+            Driver::Schedule(s, duration) => {
+                if t >= duration {
+                    return Ok(false);
+                }
+                self.eff.pos = s.at(t);
+            }
+            Driver::Timed(times, end) => {
+                if t >= end {
+                    return Ok(false);
+                }
+                if self.goal + 1 < n_goals && t >= times[self.goal + 1] {
+                    self.advance_goal(true);
+                } else if self.step % self.run.cam_every == 0 && spec.compensate {
+                    self.command(spec.goals[self.goal], false);
+                }
+            }
+            Driver::Exact { arrive, margin } => {
+                let g = spec.goals[self.goal];
+                if let Some(h) = self.run.hold_until {
+                    if t >= h {
+                        self.run.hold_until = None;
+                        self.advance_goal(true);
+                        if self.goal == n_goals {
+                            return Ok(false);
+                        }
+                    }
+                } else if (self.state.q - g).length() < arrive {
+                    self.run.hold_until = Some(t + (t - self.goal_since) * margin);
+                } else if t - self.goal_since > spec.goal_timeout {
+                    return Err(WorldError::Unreachable {
+                        goal: self.goal,
+                        u: g.x,
+                        v: g.y,
+                        timeout: spec.goal_timeout,
+                        left: (self.state.q - g).length(),
+                    });
+                }
+            }
+            Driver::Observed => {
+                if self.run.end_at.is_some_and(|e| t >= e) {
+                    return Ok(false);
+                }
+                if self.step % self.run.mic_every == 0 {
+                    self.expose();
+                }
+                if self.step % self.run.cam_every == 0 && spec.compensate {
+                    self.markers = self.measure_markers();
+                }
+                let mut fresh = false;
+                while self.pending.front().is_some_and(|o| o.0 <= t) {
+                    let o = self.pending.pop_front().expect("checked");
+                    self.observed = Some((o.1, o.2));
+                    fresh = true;
+                }
+                if fresh && self.goal < n_goals {
+                    let g = spec.goals[self.goal];
+                    let obs = self.observed.expect("fresh").0;
+                    if (obs - g).length() < tol {
+                        self.advance_goal(true);
+                    } else if t - self.goal_since > spec.goal_timeout {
+                        self.advance_goal(false);
+                    } else if let Control::ClosedLoop {
+                        law:
+                            Law::Lead {
+                                kp,
+                                ki,
+                                max_correction,
+                            },
+                        ..
+                    } = spec.control
+                    {
+                        let e = g - obs;
+                        self.integral += e / spec.microscope.rate;
+                        let c = (e * kp + self.integral * ki).clamp_length_max(max_correction);
+                        self.command(g + c, false);
+                    } else {
+                        self.command(g, false);
+                    }
+                    if self.goal == n_goals {
+                        self.run.end_at = Some(t + spec.hold);
+                    }
+                }
+            }
+        }
+        Ok(true)
+    }
+
+    /// The record of the run, at its end.
+    pub fn finish(mut self) -> WorldRecord {
+        let spec = self.s.spec;
+        let n_goals = spec.goals.len();
+        let timed = matches!(self.run.driver, Some(Driver::Timed(..)));
         if self.goal < n_goals {
             let t = self.time();
-            rec.goals.push(GoalEvent {
+            self.run.rec.goals.push(GoalEvent {
                 goal: self.goal,
                 t,
                 error: (self.state.q - spec.goals[self.goal]).length(),
-                reached: matches!(driver, Driver::Timed(..)),
+                reached: timed,
             });
         }
-        if record_every > 0 {
-            rec.frames.push(self.frame());
+        if self.run.record_every > 0 {
+            let f = self.frame();
+            self.run.rec.frames.push(f);
         }
+        let mut rec = std::mem::take(&mut self.run.rec);
         rec.end = self.time();
-        rec.path_error = ErrorStats::of(&mut path_errors);
-        Ok(rec)
+        // Recorded worlds: from every value (the mean and std summed in sorted order); the
+        // others from the running sums, with no 95th percentile (NaN).
+        rec.path_error = if self.run.record_every > 0 {
+            ErrorStats::of(&mut self.run.path_errors)
+        } else {
+            self.run.path_stats.stats(f64::NAN)
+        };
+        rec
     }
 
     /// The robot's state now (plane coordinates of the micro-workspace).
