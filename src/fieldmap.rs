@@ -162,6 +162,18 @@ pub struct PlaneRows<'a> {
     progress: Option<Box<dyn FnMut(usize) + 'a>>,
     done_rows: usize,
     checkpoint: Option<&'a mut Checkpoint>,
+    /// Seconds spent so far in the evaluator and in packing its results into channels (the
+    /// writer's time is the rest of its wall time; `field`'s manifest reports both).
+    pub timings: RowTimings,
+}
+
+/// Where a [`PlaneRows`] spent its time, s.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RowTimings {
+    /// In the evaluator (the field, and the derived quantities), s.
+    pub evaluate: f64,
+    /// Turning samples into channels, |B| for the heat map, the checkpoint, s.
+    pub pack: f64,
 }
 
 impl<'a> PlaneRows<'a> {
@@ -189,6 +201,7 @@ impl<'a> PlaneRows<'a> {
             progress: None,
             done_rows: 0,
             checkpoint: None,
+            timings: RowTimings::default(),
         }
     }
 
@@ -228,10 +241,13 @@ impl<'a> PlaneRows<'a> {
                     .flat_map(|j| (0..nu).map(move |i| (i, j)))
                     .map(|(i, j)| self.grid.point(i, j))
                     .collect();
+                let t = std::time::Instant::now();
                 let (samples, derived) = self
                     .evaluator
                     .eval_with_derived(&points, &self.robot)
                     .map_err(|e| std::io::Error::other(e.to_string()))?;
+                self.timings.evaluate += t.elapsed().as_secs_f64();
+                let t = std::time::Instant::now();
                 self.data.clear();
                 for (k, s) in samples.iter().enumerate() {
                     let d = derived.as_ref().map(|d| &d[k]);
@@ -242,6 +258,7 @@ impl<'a> PlaneRows<'a> {
                     c.store(layer, j_lo, j_hi, &self.data, &mags)
                         .map_err(|e| std::io::Error::other(format!("{e:#}")))?;
                 }
+                self.timings.pack += t.elapsed().as_secs_f64();
                 mags
             }
         };

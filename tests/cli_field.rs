@@ -358,3 +358,71 @@ fn gpu_field_map_matches_cpu_map() {
         }
     }
 }
+
+/// `--exr-compression`: every choice writes a map whose channels read back equal to those of
+/// the uncompressed one (all are lossless), the manifest names it and says where the time
+/// went, and zip is smaller than none on a smooth field.
+#[test]
+fn every_exr_compression_reads_back_the_same_map() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |c: &str| {
+        let out = dir.path().join(c);
+        let o = magswarm(&[
+            "field",
+            "--backend",
+            "cpu",
+            "--resolution",
+            "64x48",
+            "--quantities",
+            "b,jacobian",
+            "--exr-compression",
+            c,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(
+            o.status.success(),
+            "{c}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let manifest: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+        assert_eq!(manifest["exr_compression"], c);
+        for k in [
+            "evaluate",
+            "pack_channels",
+            "waiting_for_compression_and_disk",
+        ] {
+            assert!(
+                manifest["timings_s"][k].as_f64().unwrap() >= 0.0,
+                "{c}: {k}"
+            );
+        }
+        out.join("field.exr")
+    };
+    let plain = run("none");
+    let reference = read_all_flat_layers_from_file(&plain).unwrap();
+    let size = |p: &Path| std::fs::metadata(p).unwrap().len();
+    for c in ["rle", "zips", "zip", "piz"] {
+        let p = run(c);
+        let image = read_all_flat_layers_from_file(&p).unwrap();
+        for name in ["B.x", "B.z", "Bmag", "J.xx", "J.yz"] {
+            let (a, b) = (
+                channel(&image.layer_data[0], name),
+                channel(&reference.layer_data[0], name),
+            );
+            assert!(
+                a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()),
+                "{c}: {name}"
+            );
+        }
+        if c == "zip" {
+            assert!(
+                size(&p) < size(&plain),
+                "zip {} vs none {}",
+                size(&p),
+                size(&plain)
+            );
+        }
+    }
+}

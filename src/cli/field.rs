@@ -10,11 +10,12 @@ use clap::Args;
 use glam::DVec3;
 
 use magswarm::analysis::Plane;
+use magswarm::fieldmap::RowTimings;
 use magswarm::fieldmap::{BoxRows, MapHeader, PlaneRows, Quantity, RobotModel};
 use magswarm::figures::field_map_figure;
 use magswarm::grid::PlaneGrid;
 use magswarm::output::checkpoint::Checkpoint;
-use magswarm::output::exr_map::{write_exr, ExrLayer};
+use magswarm::output::exr_map::{write_exr_with, ExrCompression, ExrLayer, ExrOptions};
 use magswarm::output::write_atomic;
 use magswarm::physics::MagnetizationModel;
 use magswarm::scene::Scene;
@@ -77,6 +78,10 @@ pub struct FieldArgs {
     /// (and writes the same bytes). Needs disk for the raw float32 chunks; docs/output.md.
     #[arg(long)]
     pub resume: bool,
+    /// EXR block compression (all lossless): none, rle, zips (zlib per line), zip (zlib per
+    /// 16 lines), piz (wavelet). Sizes and times: docs/output.md.
+    #[arg(long, value_enum, default_value_t = ExrCompression::Zip)]
+    pub exr_compression: ExrCompression,
     /// Points evaluated per chunk (whole rows); the unit of progress and of --resume.
     /// Default: what the device's buffer limits allow (GPU), 262144 (CPU).
     #[arg(long)]
@@ -358,17 +363,21 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         engine.precision(),
     );
     let (names, units, layers) = (header.names, header.units, header.layers);
+    let options = ExrOptions {
+        compression: args.exr_compression,
+        threads: 0,
+    };
     let result = write_map(
         &mut staged,
         (nu, nv),
-        &names,
-        &layers,
+        (&names, &layers),
         rows,
         &map.box_z,
         grid,
         map.desc.clone(),
+        options,
     );
-    let (magnitude, shown_grid, plane_desc) = match result {
+    let (magnitude, shown_grid, plane_desc, stages) = match result {
         Ok(r) => r,
         Err(e) => {
             if let Some(c) = &checkpoint {
@@ -433,7 +442,15 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             "robot_for_force": { "radius_m": args.robot_radius, "ms_a_per_m": args.robot_ms, "model": "saturated, aligned" },
             "files": ["field.exr", "bmag.png", "manifest.json"],
             "resume": resumed,
-            "timings_s": { "evaluate_and_write_exr": eval_s, "heat_map": png_s, "total": t_start.elapsed().as_secs_f64() },
+            "exr_compression": args.exr_compression.name(),
+            "timings_s": {
+                "evaluate_and_write_exr": eval_s,
+                "evaluate": stages.evaluate,
+                "pack_channels": stages.pack,
+                "waiting_for_compression_and_disk": (eval_s - stages.evaluate - stages.pack).max(0.0),
+                "heat_map": png_s,
+                "total": t_start.elapsed().as_secs_f64(),
+            },
         }),
     );
     staged.write_manifest(&manifest)?;
@@ -470,19 +487,19 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
 }
 
 /// Writes `field.exr` into the staging folder from `rows` (a plane, or a box of slices);
-/// returns |B| on the display subgrid of the plane shown in the heat map, that plane and its
-/// description.
+/// returns |B| on the display subgrid of the plane shown in the heat map, that plane, its
+/// description and where the rows spent their time.
 #[allow(clippy::too_many_arguments)]
 fn write_map(
     staged: &mut magswarm::output::staged::StagedDir,
     (nu, nv): (usize, usize),
-    names: &[String],
-    layers: &[ExrLayer],
+    (names, layers): (&[String], &[ExrLayer]),
     mut rows: PlaneRows<'_>,
     box_z: &Option<Vec<f64>>,
     grid: PlaneGrid,
     plane_desc: String,
-) -> anyhow::Result<(Vec<f32>, PlaneGrid, String)> {
+    options: ExrOptions,
+) -> anyhow::Result<(Vec<f32>, PlaneGrid, String, RowTimings)> {
     let exr_path = staged.file("field.exr");
     let mut file = std::fs::OpenOptions::new()
         .read(true)
@@ -492,21 +509,28 @@ fn write_map(
         .with_context(|| format!("cannot write {}", exr_path.display()))?;
     Ok(match box_z {
         None => {
-            write_exr(&mut file, nu, nv, names, layers, &mut rows)
+            write_exr_with(&mut file, nu, nv, names, layers, &mut rows, options)
                 .context("writing field.exr failed")?;
-            (std::mem::take(&mut rows.magnitude), grid, plane_desc)
+            (
+                std::mem::take(&mut rows.magnitude),
+                grid,
+                plane_desc,
+                rows.timings,
+            )
         }
         Some(z) => {
             let mut boxed = BoxRows::new(rows, z.clone());
-            write_exr(&mut file, nu, nv, names, layers, &mut boxed)
+            write_exr_with(&mut file, nu, nv, names, layers, &mut boxed, options)
                 .context("writing field.exr failed")?;
             let mid = z[z.len() / 2];
             let mut g = grid;
             g.plane.origin.z = mid;
+            let timings = boxed.rows.timings;
             (
                 boxed.middle_magnitude(),
                 g,
                 format!("middle xy-slice, z = {:.3} cm", mid * 100.0),
+                timings,
             )
         }
     })

@@ -4,13 +4,18 @@
 //! Channels are named (`B.x`, `Bmag`, `J.xy`, ...); the grid's pose, extents, orientation of
 //! the lines and the units of every channel go into text attributes of the header.
 //!
+//! Blocks are compressed on a pool of threads while the caller's [`RowSource`] evaluates the
+//! next ones on the calling thread, so a GPU evaluation overlaps the compression; the blocks
+//! are written in increasing order whatever thread finishes first, so the file's bytes do not
+//! depend on the number of threads (docs/output.md).
+//!
 //! The exr crate keeps custom attributes in a `HashMap`, whose order changes from run to run;
 //! [`write_exr`] rewrites each header's attributes sorted by name after writing (same bytes,
 //! permuted within the header, so no offset moves), so that the same map is the same file.
 
 use std::io::{Read, Seek, SeekFrom, Write};
 
-use exr::block::writer::ChunksWriter;
+use exr::block::writer::{ChunksWriter, ParallelBlocksCompressor};
 use exr::block::UncompressedBlock;
 use exr::prelude::*;
 use smallvec::SmallVec;
@@ -23,6 +28,59 @@ pub trait RowSource {
     fn row(&mut self, layer: usize, y: usize) -> std::io::Result<&[f32]>;
 }
 
+/// The lossless EXR compressions a float32 map can use (`--exr-compression`). PXR24 (float32
+/// rounded to 24 bits) and B44 (half floats only) are lossy and left out: a map's floats must
+/// read back as evaluated. Measured sizes and times: docs/output.md.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum ExrCompression {
+    /// Uncompressed: the fastest to write, the largest.
+    None,
+    /// Run-length encoding.
+    Rle,
+    /// zlib, one scan line per block.
+    Zips,
+    /// zlib, 16 scan lines per block (the default: the size of `zips` at its speed or
+    /// better, readable everywhere).
+    #[default]
+    Zip,
+    /// Wavelet and Huffman, 32 lines per block.
+    Piz,
+}
+
+impl ExrCompression {
+    /// The exr crate's compression.
+    pub fn to_exr(self) -> Compression {
+        match self {
+            Self::None => Compression::Uncompressed,
+            Self::Rle => Compression::RLE,
+            Self::Zips => Compression::ZIP1,
+            Self::Zip => Compression::ZIP16,
+            Self::Piz => Compression::PIZ,
+        }
+    }
+
+    /// The name, as the flag and the manifest spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Rle => "rle",
+            Self::Zips => "zips",
+            Self::Zip => "zip",
+            Self::Piz => "piz",
+        }
+    }
+}
+
+/// How a map is encoded: the compression, and the threads that compress (0: one per core,
+/// 1: the calling thread only; the bytes are the same either way).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ExrOptions {
+    /// Block compression.
+    pub compression: ExrCompression,
+    /// Compression threads (0: all cores).
+    pub threads: usize,
+}
+
 /// One layer (EXR part) of a map: its name and text attributes.
 #[derive(Debug, Clone)]
 pub struct ExrLayer {
@@ -33,7 +91,8 @@ pub struct ExrLayer {
 }
 
 /// Writes an EXR of one or more layers of `width x height` float32 pixels with the named
-/// channels (a plane map has one layer; a box map one per slice), attributes in a fixed order.
+/// channels (a plane map has one layer; a box map one per slice), attributes in a fixed order,
+/// ZIP-compressed on every core ([`write_exr_with`] chooses).
 pub fn write_exr<F: Read + Write + Seek>(
     file: &mut F,
     width: usize,
@@ -41,6 +100,27 @@ pub fn write_exr<F: Read + Write + Seek>(
     channels: &[String],
     layers: &[ExrLayer],
     source: &mut dyn RowSource,
+) -> std::io::Result<()> {
+    write_exr_with(
+        file,
+        width,
+        height,
+        channels,
+        layers,
+        source,
+        ExrOptions::default(),
+    )
+}
+
+/// [`write_exr`] with a chosen compression and number of compression threads.
+pub fn write_exr_with<F: Read + Write + Seek>(
+    file: &mut F,
+    width: usize,
+    height: usize,
+    channels: &[String],
+    layers: &[ExrLayer],
+    source: &mut dyn RowSource,
+    options: ExrOptions,
 ) -> std::io::Result<()> {
     // EXR stores channels sorted by name.
     let mut order: Vec<usize> = (0..channels.len()).collect();
@@ -58,7 +138,7 @@ pub fn write_exr<F: Read + Write + Seek>(
                 descs.clone(),
             )
             .with_encoding(
-                Compression::ZIP16,
+                options.compression.to_exr(),
                 exr::meta::BlockDescription::ScanLines,
                 LineOrder::Increasing,
             );
@@ -94,9 +174,28 @@ pub fn write_exr<F: Read + Write + Seek>(
                 }
             })
         });
-        writer
-            .on_progress(|_| {})
-            .compress_all_blocks_sequential(&meta, blocks)
+        let mut writer = writer.on_progress(|_| {});
+        let pool = || {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(options.threads)
+                .thread_name(|i| format!("magswarm exr {i}"))
+                .build()
+        };
+        // None when uncompressed (nothing to do in parallel) or one thread asked for.
+        let parallel = if options.threads == 1 {
+            None
+        } else {
+            ParallelBlocksCompressor::new_with_thread_pool(&meta, &mut writer, pool)
+        };
+        match parallel {
+            Some(mut compressor) => {
+                for (index, block) in blocks {
+                    compressor.add_block_to_compression_queue(index, block)?;
+                }
+                Ok(())
+            }
+            None => writer.compress_all_blocks_sequential(&meta, blocks),
+        }
     })
     .map_err(to_io)?;
     out.flush()?;
@@ -185,6 +284,102 @@ mod tests {
                 *v = (layer * 1000 + y * 10 + x) as f32;
             }
             Ok(&self.0)
+        }
+    }
+
+    /// Smooth values with noise in the low bits, like a field map's.
+    struct Wavy(Vec<f32>);
+    impl RowSource for Wavy {
+        fn row(&mut self, layer: usize, y: usize) -> std::io::Result<&[f32]> {
+            for (i, v) in self.0.iter_mut().enumerate() {
+                let k = (i * 2654435761usize + y * 40503 + layer * 7) % 1000;
+                *v = ((i as f32) * 0.01 + y as f32 * 0.02).sin() * 1e-3 + k as f32 * 1e-12;
+            }
+            Ok(&self.0)
+        }
+    }
+
+    fn write_with(options: ExrOptions, width: usize, height: usize, layers: usize) -> Vec<u8> {
+        let layers: Vec<ExrLayer> = (0..layers)
+            .map(|k| ExrLayer {
+                name: format!("z{k}"),
+                attributes: vec![("units".into(), "T".into())],
+            })
+            .collect();
+        let channels = ["B.x".to_string(), "B.y".to_string()];
+        let mut buf = std::io::Cursor::new(Vec::new());
+        let mut source = Wavy(vec![0.0; width * 2]);
+        write_exr_with(
+            &mut buf,
+            width,
+            height,
+            &channels,
+            &layers,
+            &mut source,
+            options,
+        )
+        .unwrap();
+        buf.into_inner()
+    }
+
+    /// Every compression reads back exactly the floats written (all are lossless), and the
+    /// bytes are the same on 1, 2 and 5 compression threads (blocks are written in order).
+    #[test]
+    fn every_compression_reads_back_exactly_and_threads_do_not_change_the_bytes() {
+        use clap::ValueEnum;
+        let (w, h) = (37, 70);
+        for &compression in ExrCompression::value_variants() {
+            let one = write_with(
+                ExrOptions {
+                    compression,
+                    threads: 1,
+                },
+                w,
+                h,
+                2,
+            );
+            for threads in [2, 5] {
+                assert_eq!(
+                    one,
+                    write_with(
+                        ExrOptions {
+                            compression,
+                            threads
+                        },
+                        w,
+                        h,
+                        2
+                    ),
+                    "{} on {threads} threads",
+                    compression.name()
+                );
+            }
+            let image = exr::prelude::read()
+                .no_deep_data()
+                .largest_resolution_level()
+                .all_channels()
+                .all_layers()
+                .all_attributes()
+                .from_buffered(std::io::Cursor::new(&one))
+                .unwrap();
+            let mut expect = Wavy(vec![0.0; w * 2]);
+            for (layer, l) in image.layer_data.iter().enumerate() {
+                assert_eq!(l.encoding.compression, compression.to_exr());
+                for y in 0..h {
+                    let row = expect.row(layer, y).unwrap().to_vec();
+                    for x in 0..w {
+                        for (c, ch) in l.channel_data.list.iter().enumerate() {
+                            let got = ch.sample_data.value_by_flat_index(y * w + x).to_f32();
+                            assert_eq!(
+                                got.to_bits(),
+                                row[x * 2 + c].to_bits(),
+                                "{}",
+                                compression.name()
+                            );
+                        }
+                    }
+                }
+            }
         }
     }
 
