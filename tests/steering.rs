@@ -11,7 +11,7 @@ use glam::{DVec2, DVec3};
 use magswarm::gpu::swarm::SwarmPipeline;
 use magswarm::gpu::GpuContext;
 use magswarm::scene::Scene;
-use magswarm::steer::gpu::run_worlds_gpu;
+use magswarm::steer::gpu::run_worlds_on;
 use magswarm::steer::run::Plan;
 use magswarm::steer::schedule::Schedule;
 use magswarm::steer::world::WorldRecord;
@@ -91,23 +91,8 @@ fn worlds_on(
     plan: Option<&Plan>,
     sched: Option<(&Schedule, f64)>,
 ) -> Vec<WorldRecord> {
-    match gpu {
-        Some((ctx, pipe)) => run_worlds_gpu(
-            setup,
-            ctx,
-            pipe,
-            worlds,
-            worlds,
-            every,
-            plan,
-            sched,
-            &|_| {},
-        )
-        .unwrap(),
-        None => setup
-            .run_worlds(worlds, worlds, every, plan, sched, &|_| {})
-            .unwrap(),
-    }
+    let device = gpu.map(|(ctx, pipe)| (ctx, pipe));
+    run_worlds_on(setup, device, worlds, worlds, every, plan, sched, &|_| {}).unwrap()
 }
 
 /// The robot's path (micro-workspace frame) in world 0 of a replay.
@@ -134,6 +119,37 @@ fn replay_on(
     worlds_on(&setup, gpu, 1, every, None, Some((sched, t_end))).remove(0)
 }
 
+/// The replay tests' case: the default scene, a schedule that moves the actuator 1.5 mm along
+/// u in 1 s, then 1 mm along v in 1 s, then holds, and the robot's start on the convergence
+/// point (its in-plane coordinates), at rest.
+fn replay_case() -> (Scene, Schedule, DVec2) {
+    let s = scene("[steering]\n");
+    let sched = Schedule::parse(
+        "t,dx,dy,dz\n0,0,0,0\n1,0.0015,0,0\n2,0.0015,0,0.001\n",
+        "test",
+    )
+    .unwrap();
+    let cp = s
+        .swarm
+        .as_ref()
+        .unwrap()
+        .workspace
+        .to_plane(setup_of(&s).act_x_cp);
+    (s, sched, DVec2::new(cp.x, cp.y))
+}
+
+/// The largest distance of a replay's recorded robot from the Dormand-Prince reference at the
+/// same times, m.
+fn from_dormand_prince(s: &Scene, sched: &Schedule, q0: DVec2, rec: &WorldRecord) -> f64 {
+    let times: Vec<f64> = rec.frames.iter().map(|f| f.t).collect();
+    let reference = dormand_prince(s, sched, q0, &times);
+    rec.frames
+        .iter()
+        .zip(&reference)
+        .map(|(f, r)| (DVec2::new(f.robot_m.x, f.robot_m.y) - *r).length())
+        .fold(0.0, f64::max)
+}
+
 /// A robot under an explicit schedule (the actuator moves 1.5 mm along u in 1 s, then 1 mm
 /// along v in 1 s, then holds) against the independent Dormand-Prince integration.
 ///
@@ -145,26 +161,11 @@ fn replay_on(
 /// error in the moving actuator would not shrink with dt.
 #[test]
 fn a_replayed_schedule_matches_an_independent_dormand_prince_integration() {
-    let s = scene("[steering]\n");
-    let sched = Schedule::parse(
-        "t,dx,dy,dz\n0,0,0,0\n1,0.0015,0,0\n2,0.0015,0,0.001\n",
-        "test",
-    )
-    .unwrap();
-    // Start on the convergence point (its in-plane coordinates), at rest.
-    let setup = setup_of(&s);
-    let ws = &s.swarm.as_ref().unwrap().workspace;
-    let cp = ws.to_plane(setup.act_x_cp);
-    let q0 = DVec2::new(cp.x, cp.y);
+    let (s, sched, q0) = replay_case();
     let t_end = 14.0;
     let worst = |dt: f64| {
         let rec = replay(&s, &sched, q0, t_end, Some(dt));
-        let times: Vec<f64> = rec.frames.iter().map(|f| f.t).collect();
-        let reference = dormand_prince(&s, &sched, q0, &times);
-        let mut worst: f64 = 0.0;
-        for (f, r) in rec.frames.iter().zip(&reference) {
-            worst = worst.max((DVec2::new(f.robot_m.x, f.robot_m.y) - *r).length());
-        }
+        let worst = from_dormand_prince(&s, &sched, q0, &rec);
         // The robot really moved with the actuator.
         let end = rec.frames.last().unwrap().robot_m;
         assert!(
@@ -387,25 +388,11 @@ fn a_replayed_schedule_on_the_gpu_matches_dormand_prince_and_its_cpu_twin() {
     else {
         return;
     };
-    let s = scene("[steering]\n");
-    let sched = Schedule::parse(
-        "t,dx,dy,dz\n0,0,0,0\n1,0.0015,0,0\n2,0.0015,0,0.001\n",
-        "test",
-    )
-    .unwrap();
-    let setup = setup_of(&s);
-    let ws = &s.swarm.as_ref().unwrap().workspace;
-    let cp = ws.to_plane(setup.act_x_cp);
-    let q0 = DVec2::new(cp.x, cp.y);
+    let (s, sched, q0) = replay_case();
     let t_end = 3.0;
     let on_gpu = replay_on(&s, &sched, q0, t_end, None, Some(&gpu));
     let on_cpu = replay_on(&s, &sched, q0, t_end, None, None);
-    let times: Vec<f64> = on_gpu.frames.iter().map(|f| f.t).collect();
-    let reference = dormand_prince(&s, &sched, q0, &times);
-    let mut worst: f64 = 0.0;
-    for (f, r) in on_gpu.frames.iter().zip(&reference) {
-        worst = worst.max((DVec2::new(f.robot_m.x, f.robot_m.y) - *r).length());
-    }
+    let worst = from_dormand_prince(&s, &sched, q0, &on_gpu);
     let twin = largest_difference(std::slice::from_ref(&on_gpu), &[on_cpu]);
     let end = on_gpu.frames.last().unwrap().robot_m;
     eprintln!(

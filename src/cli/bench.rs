@@ -313,7 +313,7 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
 fn run_steer(args: &BenchSteerArgs) -> anyhow::Result<()> {
     use magswarm::gpu::swarm::SwarmRun;
     use magswarm::scene::Scene;
-    use magswarm::steer::gpu::run_worlds_gpu;
+    use magswarm::steer::gpu::run_worlds_on;
     use magswarm::steer::SteerSetup;
     use magswarm::swarm::model::FieldEvaluation;
     use magswarm::swarm::run::{CpuSwarm, SwarmSetup};
@@ -338,20 +338,7 @@ fn run_steer(args: &BenchSteerArgs) -> anyhow::Result<()> {
     let (engine, pipe) = super::steer_run::steer_engine(args.backend, usize::MAX)?;
     let gpu = engine.gpu().zip(pipe.as_ref());
     let t = Instant::now();
-    let records = match gpu {
-        Some((ctx, pipe)) => run_worlds_gpu(
-            &setup,
-            ctx,
-            pipe,
-            args.worlds,
-            0,
-            0,
-            plan.as_ref(),
-            None,
-            &|_| {},
-        )?,
-        None => setup.run_worlds(args.worlds, 0, 0, plan.as_ref(), None, &|_| {})?,
-    };
+    let records = run_worlds_on(&setup, gpu, args.worlds, 0, 0, plan.as_ref(), None, &|_| {})?;
     let steer_s = t.elapsed().as_secs_f64();
     let dt = swarm.simulation.dt;
     let world_steps: f64 = records.iter().map(|r| (r.end / dt).round()).sum();

@@ -21,7 +21,7 @@ use magswarm::steer::SteerSetup;
 
 use magswarm::engine::{Backend, Engine};
 use magswarm::gpu::swarm::SwarmPipeline;
-use magswarm::steer::gpu::run_worlds_gpu;
+use magswarm::steer::gpu::run_worlds_on;
 
 use super::args::swarm_spec;
 use super::progress::Progress;
@@ -156,27 +156,16 @@ pub fn run_scene(
     };
     let t_run = Instant::now();
     let sched = schedule.as_ref().zip(duration);
-    let records = match (engine.gpu(), &pipe) {
-        (Some(ctx), Some(pipe)) => run_worlds_gpu(
-            &setup,
-            ctx,
-            pipe,
-            args.robots,
-            recorded,
-            record_every,
-            plan.as_ref(),
-            sched,
-            &report,
-        )?,
-        _ => setup.run_worlds(
-            args.robots,
-            recorded,
-            record_every,
-            plan.as_ref(),
-            sched,
-            &report,
-        )?,
-    };
+    let records = run_worlds_on(
+        &setup,
+        engine.gpu().zip(pipe.as_ref()),
+        args.robots,
+        recorded,
+        record_every,
+        plan.as_ref(),
+        sched,
+        &report,
+    )?;
     let run_s = t_run.elapsed().as_secs_f64();
     let steps: u64 = records.iter().map(|r| (r.end / dt).round() as u64).sum();
 

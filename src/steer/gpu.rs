@@ -16,14 +16,43 @@
 
 use rayon::prelude::*;
 
-use super::run::{Plan, SteerError, SteerSetup};
+use super::run::{driver_of, Plan, SteerError, SteerSetup};
 use super::schedule::Schedule;
-use super::world::{Driver, World, WorldRecord};
+use super::world::{World, WorldRecord};
 use crate::gpu::swarm::{SwarmPipeline, SwarmRun};
 use crate::gpu::GpuContext;
 use crate::physics::FieldSample;
 use crate::swarm::model::FieldEvaluation;
 use crate::swarm::run::SwarmSetup;
+
+/// Runs `worlds` worlds of `setup` on `device` (the swarm kernels on it) or, with `None`, on
+/// the f64 CPU path ([`SteerSetup::run_worlds`]); the arguments as there.
+#[allow(clippy::too_many_arguments)]
+pub fn run_worlds_on(
+    setup: &SteerSetup,
+    device: Option<(&GpuContext, &SwarmPipeline)>,
+    worlds: usize,
+    recorded: usize,
+    record_every: u64,
+    plan: Option<&Plan>,
+    schedule: Option<(&Schedule, f64)>,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<Vec<WorldRecord>, SteerError> {
+    match device {
+        Some((ctx, pipe)) => run_worlds_gpu(
+            setup,
+            ctx,
+            pipe,
+            worlds,
+            recorded,
+            record_every,
+            plan,
+            schedule,
+            progress,
+        ),
+        None => setup.run_worlds(worlds, recorded, record_every, plan, schedule, progress),
+    }
+}
 
 /// Runs `worlds` worlds of `setup` as one swarm on the device `ctx`; otherwise as
 /// [`SteerSetup::run_worlds`] (the same worlds, drivers and records). `progress(done)` counts
@@ -41,11 +70,7 @@ pub fn run_worlds_gpu(
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<WorldRecord>, SteerError> {
     let ws = setup.world_setup(&setup.spec, &setup.pc);
-    let driver = match (schedule, plan) {
-        (Some((s, d)), _) => Driver::Schedule(s, d),
-        (None, Some(p)) => Driver::Timed(&p.times, p.end),
-        (None, None) => Driver::Observed,
-    };
+    let driver = driver_of(plan, schedule);
     let mut all: Vec<World<'_>> = (0..worlds)
         .into_par_iter()
         .map(|i| {

@@ -40,6 +40,19 @@ pub struct Plan {
     pub end: f64,
 }
 
+/// What drives the worlds of a run: the schedule of a replay, else the open-loop plan, else
+/// the closed loop.
+pub(crate) fn driver_of<'a>(
+    plan: Option<&'a Plan>,
+    schedule: Option<(&'a Schedule, f64)>,
+) -> Driver<'a> {
+    match (schedule, plan) {
+        (Some((s, d)), _) => Driver::Schedule(s, d),
+        (None, Some(p)) => Driver::Timed(&p.times, p.end),
+        (None, None) => Driver::Observed,
+    }
+}
+
 /// Everything the worlds share.
 pub struct SteerSetup {
     /// The run.
@@ -166,14 +179,10 @@ impl SteerSetup {
     ) -> Result<Vec<WorldRecord>, SteerError> {
         let ws = self.world_setup(&self.spec, &self.pc);
         let done = std::sync::atomic::AtomicUsize::new(0);
+        let driver = driver_of(plan, schedule);
         (0..worlds)
             .into_par_iter()
             .map(|i| {
-                let driver = match (schedule, plan) {
-                    (Some((s, d)), _) => Driver::Schedule(s, d),
-                    (None, Some(p)) => Driver::Timed(&p.times, p.end),
-                    (None, None) => Driver::Observed,
-                };
                 let every = if i < recorded { record_every } else { 0 };
                 let r = World::new(&ws, i as u32).run(driver, every);
                 progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
