@@ -10,7 +10,7 @@
 //! accumulate); one submission evaluates the actuator's field at every robot, steps eq. 20 and
 //! copies the states back. The step, its noise (the robot index is the world index, the step
 //! index the world's) and its contacts are the swarm's, so a world on the GPU is its CPU twin
-//! in float32 (tests/steering_gpu.rs). The field is evaluated directly at every robot: the
+//! in float32 (the GPU tests of tests/steering.rs). The field is evaluated directly at every robot: the
 //! swarm's workspace tiles are fixed in the actuator frame, and the robots' points move with
 //! the arm. docs/steering.md gives the measured cost.
 
