@@ -98,13 +98,10 @@ pub fn run_worlds_gpu(
     let mut extra = vec![zero; worlds];
     // Progress in worlds: the ended ones, and the live ones by the share of their longest
     // possible run done (the worlds advance together, so none would end for a long time).
-    let longest = match (schedule, plan) {
-        (Some((_, d)), _) => d,
-        (None, Some(p)) => p.end,
-        (None, None) => setup.spec.max_time,
-    }
-    .min(setup.spec.max_time)
-    .max(setup.ctx.dt);
+    let longest = all
+        .first()
+        .map_or(setup.ctx.dt, World::latest_end)
+        .max(setup.ctx.dt);
     let mut reported = 0usize;
     let mut step = 0u64;
     loop {
@@ -138,7 +135,7 @@ pub fn run_worlds_gpu(
                     return false;
                 }
                 *p = w.field_point();
-                match w.disturbance_field() {
+                match w.disturbance_field(*p) {
                     Some(f) => {
                         *e = f;
                         true

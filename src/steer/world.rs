@@ -359,12 +359,11 @@ impl<'a> World<'a> {
         self.s.ctx.workspace.from_plane(self.state.q) + shift
     }
 
-    /// The field of the perturbation magnets active now at the robot, actuator frame (`None`
-    /// when none is). A magnet fixed in the base frame is carried into the actuator's frame
-    /// at the effector's current position.
-    pub fn disturbance_field(&self) -> Option<FieldSample> {
+    /// The field of the perturbation magnets active now at `p`, the robot's
+    /// [`Self::field_point`] (actuator frame; `None` when none is on). A magnet fixed in the
+    /// base frame is carried into the actuator's frame at the effector's current position.
+    pub fn disturbance_field(&self, p: DVec3) -> Option<FieldSample> {
         let t = self.time();
-        let p = self.field_point();
         let a = self.a0 + self.eff.pos;
         let mut sum: Option<FieldSample> = None;
         for d in &self.s.spec.disturbances {
@@ -391,8 +390,9 @@ impl<'a> World<'a> {
     /// The field at the robot now: the actuator's and every active perturbation magnet's,
     /// in the actuator frame.
     fn field(&self) -> FieldSample {
-        let mut f = self.s.actuator.field(self.field_point());
-        if let Some(g) = self.disturbance_field() {
+        let p = self.field_point();
+        let mut f = self.s.actuator.field(p);
+        if let Some(g) = self.disturbance_field(p) {
             f.b += g.b;
             f.jacobian += g.jacobian;
         }
@@ -481,6 +481,17 @@ impl<'a> World<'a> {
         };
         if !matches!(driver, Driver::Schedule(..)) {
             self.command(spec.goals[0], true);
+        }
+    }
+
+    /// The end of the longest run its driver allows, s (a replay's duration, the open-loop
+    /// plan's end, else `steering.max_time`; never past `max_time`).
+    pub fn latest_end(&self) -> f64 {
+        let max = self.s.spec.max_time;
+        match self.run.driver {
+            Some(Driver::Schedule(_, d)) => d.min(max),
+            Some(Driver::Timed(_, end)) => end.min(max),
+            _ => max,
         }
     }
 
