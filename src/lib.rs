@@ -24,6 +24,7 @@ pub mod rng;
 pub mod scene;
 pub mod steer;
 pub mod swarm;
+pub mod sweep;
 pub mod vision;
 
 // What a user of the crate reaches for first: the scene and its magnets, the field sample,

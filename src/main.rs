@@ -28,6 +28,10 @@ enum Command {
     Basin(cli::basin::BasinArgs),
     /// Steering along a path with the moving actuator (section 4, Fig. 15-19), or a replay.
     Steer(cli::steer::SteerArgs),
+    /// Design sweeps over a base scene: metrics per design, resumable, sharded; `sweep merge`.
+    Sweep(cli::sweep::SweepArgs),
+    /// Particle-swarm search of a design space for the best objective; restartable.
+    Optimize(cli::optimize::OptimizeArgs),
     /// Hybrid vision calibration (camera + two microscopes, bundle adjustment; Table 1).
     Calibrate(cli::calibrate::CalibrateArgs),
     /// GPU adapters and the one the environment selects.
@@ -78,6 +82,8 @@ fn main() -> std::process::ExitCode {
         Command::Demo(a) => cli::demo::run(a),
         Command::Calibrate(a) => cli::calibrate::run(a),
         Command::Swarm(a) => cli::swarm::run(a),
+        Command::Sweep(a) => cli::sweep::run(a),
+        Command::Optimize(a) => cli::optimize::run(a),
         Command::Steer(a) => cli::steer::run(a),
         Command::Basin(a) => cli::basin::run(a),
     };

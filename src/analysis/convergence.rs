@@ -43,9 +43,10 @@ fn grad2(actuator: &Actuator, plane: &Plane, s: f64, t: f64) -> [f64; 2] {
     [g.dot(plane.u), g.dot(plane.v)]
 }
 
-/// Second derivative of |B| along unit `a` then `b`, by a central difference of the analytic
-/// gradient with step `h`.
-fn second_derivative(actuator: &Actuator, p: DVec3, a: DVec3, b: DVec3, h: f64) -> f64 {
+/// Second derivative of |B| along unit `a` then `b` at `p`, by a central difference of the
+/// analytic gradient (J^T B / |B|) with step `h`, m: truncation O(h^2), round-off
+/// O(eps |J| / h).
+pub fn second_derivative(actuator: &Actuator, p: DVec3, a: DVec3, b: DVec3, h: f64) -> f64 {
     (grad_mag(actuator, p + b * h) - grad_mag(actuator, p - b * h)).dot(a) / (2.0 * h)
 }
 

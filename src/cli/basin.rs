@@ -8,12 +8,11 @@ use anyhow::{bail, Context};
 use clap::Args;
 use glam::DVec3;
 
-use magswarm::engine::simulate;
+use magswarm::engine::run_basin;
 use magswarm::figures::basin_figure;
 use magswarm::output::exr_map::{write_exr, ExrLayer, RowSource};
 use magswarm::output::write_atomic;
-use magswarm::swarm::basin::{BasinCells, BasinOutcome};
-use magswarm::swarm::run::SwarmSetup;
+use magswarm::swarm::basin::BasinCells;
 
 use super::args::parse_resolution;
 use super::args::{apply_duration, swarm_spec};
@@ -96,32 +95,24 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
         bail!("no cell of the {nu}x{nv} grid is a valid start inside the workspace");
     }
     let grid = cells.grid;
-    let pop = proto.with_starts(cells.starts.clone());
-    let (setup, cp) = SwarmSetup::prepare(actuator, &spec, Some(std::slice::from_ref(&pop)));
-    let engines = super::swarm_engines(args.backend, setup.initial.len())?;
+    let engines = super::swarm_engines(args.backend, cells.starts.len())?;
     let mut staged = super::staged_out(&args.out, &super::scene_inputs(&args.scene))?;
     let sim = spec.simulation;
     let steps = sim.steps();
-    let mut engine = super::swarm_engine(&engines, actuator, &setup)?;
-    let field_evaluation = engine.field_evaluation();
-    eprintln!("basin: field {field_evaluation}");
     let mut progress = Progress::new("basin");
     let t_run = Instant::now();
-    // Batches of 1 % of the run, for progress; no frames are read back.
-    let every = (steps / 100).max(1);
-    let last = simulate(
-        &mut engine,
-        actuator,
-        &setup,
-        steps,
-        every,
-        None,
-        &mut |d, t| progress.update(d, t),
-    )?;
+    let run = run_basin(&engines, actuator, &spec, proto, &cells, &mut |d, t| {
+        progress.update(d, t)
+    })?;
     let run_s = t_run.elapsed().as_secs_f64();
-
+    if let Some(n) = &run.note {
+        eprintln!("note: {n}");
+    }
+    let field_evaluation = run.field_evaluation.clone();
+    eprintln!("basin: field {field_evaluation}");
+    let cp = run.cp;
     let cp_uv = cp.map(|c| c.plane_coords);
-    let outcome = BasinOutcome::of(&cells, &ws, &last, cp_uv);
+    let outcome = run.outcome;
     let (data, tmap) = (&outcome.data, &outcome.t_converge);
     let (n_conv, n_valid) = (outcome.converged, outcome.valid);
     let cell_area = cells.cell_area();
@@ -196,7 +187,7 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
         "tolerance_m": sim.tolerance,
         "duration_s": steps as f64 * sim.dt,
         "dt_s": sim.dt,
-        "robot": { "name": pop.name, "radius_m": pop.radius, "density_kg_m3": pop.density, "model": format!("{:?}", pop.model) },
+        "robot": { "name": proto.name, "radius_m": proto.radius, "density_kg_m3": proto.density, "model": format!("{:?}", proto.model) },
     });
     super::write_json(&mut staged, "summary.json", &summary)?;
     let manifest = super::manifest(

@@ -23,7 +23,40 @@ pub enum BenchCommand {
     /// World steps per second of closed-loop steering ensembles, beside the swarm's robot
     /// steps per second on the same engine in the same run.
     Steer(BenchSteerArgs),
+    /// Designs per second of a design sweep: the convergence-point metrics, and the basin
+    /// metric on the chosen engine, one design at a time.
+    Sweep(BenchSweepArgs),
 }
+
+/// Arguments of `magswarm bench sweep`.
+#[derive(Debug, Args)]
+pub struct BenchSweepArgs {
+    /// Base scene; the embedded default if omitted.
+    #[arg(long)]
+    pub scene: Option<std::path::PathBuf>,
+    /// Design space (default: the embedded scenes/designs/paper_symmetric.toml).
+    #[arg(long)]
+    pub design: Option<std::path::PathBuf>,
+    /// Designs for the point metrics (Sobol, seed 1).
+    #[arg(long, default_value_t = 256)]
+    pub designs: usize,
+    /// Designs for the basin metric (the first of the same sequence that have a convergence
+    /// point); 0 to skip.
+    #[arg(long, default_value_t = 3)]
+    pub basin_designs: usize,
+    /// Basin cells `WxH` (default: the design file's, else 16x11).
+    #[arg(long)]
+    pub basin_resolution: Option<String>,
+    /// Engine of the basin metric.
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The design space of `bench sweep` without `--design`.
+const BENCH_SWEEP_DESIGN: &str = include_str!("../../scenes/designs/paper_symmetric.toml");
 
 /// Arguments of `magswarm bench steer`.
 #[derive(Debug, Args)]
@@ -109,6 +142,7 @@ pub fn run(cmd: &BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Field(a) => run_field(a),
         BenchCommand::Swarm(a) => run_swarm(a),
         BenchCommand::Steer(a) => run_steer(a),
+        BenchCommand::Sweep(a) => run_sweep(a),
     }
 }
 
@@ -396,6 +430,116 @@ fn run_steer(args: &BenchSteerArgs) -> anyhow::Result<()> {
             rsps / 1e6,
             wsps / rsps
         );
+    }
+    Ok(())
+}
+
+fn run_sweep(args: &BenchSweepArgs) -> anyhow::Result<()> {
+    use magswarm::engine::SwarmEngines;
+    use magswarm::sweep::metrics::Evaluator;
+    use magswarm::sweep::{DesignSpace, Method, Sampling, Status};
+    let scene = super::load_scene(args.scene.as_deref())?;
+    let scene_text = super::scene_text(args.scene.as_deref())?;
+    let mut space = match &args.design {
+        Some(p) => DesignSpace::from_path(p)?,
+        None => DesignSpace::from_toml_str(
+            BENCH_SWEEP_DESIGN,
+            "<embedded scenes/designs/paper_symmetric.toml>",
+        )?,
+    };
+    if args.designs == 0 {
+        bail!("--designs must be at least 1");
+    }
+    let mut basin = space
+        .metrics
+        .basin
+        .clone()
+        .unwrap_or(magswarm::sweep::design::BasinSpec {
+            cells: (16, 11),
+            duration: None,
+            tolerance: None,
+            population: 0,
+        });
+    if let Some(r) = &args.basin_resolution {
+        basin.cells = parse_resolution(r)?;
+    }
+    let base: toml::Table = scene_text.parse()?;
+    // The point metrics: the design without its basin, on the f64 CPU path.
+    space.metrics.basin = None;
+    space
+        .objective
+        .terms
+        .retain(|t| !t.metric.starts_with("basin"));
+    space.check_against(&base, &scene)?;
+    let (cpu, _) = SwarmEngines::new(Backend::Cpu, 0)?;
+    let sampling = Sampling::new(&space, Method::Sobol, args.designs, 1)?;
+    let eval = Evaluator::new(&space, &base, &cpu);
+    let t0 = Instant::now();
+    let mut with_cp = Vec::new();
+    for i in 0..sampling.count() {
+        let values = sampling.values(&space, i);
+        if eval.evaluate(i, &values)?.status == Status::Ok {
+            with_cp.push(values);
+        }
+    }
+    let point_s = t0.elapsed().as_secs_f64();
+    let points_per_s = sampling.count() as f64 / point_s;
+    // The basin: the first designs with a convergence point, on the chosen engine.
+    let mut basin_json = serde_json::Value::Null;
+    let mut engine_name = String::from("cpu");
+    if args.basin_designs > 0 && !with_cp.is_empty() {
+        let mut bspace = space.clone();
+        bspace.metrics.basin = Some(basin.clone());
+        let robots = basin.cells.0 * basin.cells.1;
+        let engines = super::swarm_engines(args.backend, robots)?;
+        engine_name = engines.effective().backend_name().to_string();
+        let beval = Evaluator::new(&bspace, &base, &engines);
+        let n = args.basin_designs.min(with_cp.len());
+        let t1 = Instant::now();
+        for (i, v) in with_cp.iter().take(n).enumerate() {
+            beval.evaluate(i, v)?;
+        }
+        let bs = t1.elapsed().as_secs_f64();
+        basin_json = serde_json::json!({
+            "designs": n,
+            "cells": [basin.cells.0, basin.cells.1],
+            "seconds": bs,
+            "designs_per_s": n as f64 / bs,
+            "seconds_per_design": bs / n as f64,
+            "engine": engine_name,
+        });
+    }
+    let out = serde_json::json!({
+        "design": space.origin,
+        "point_metrics": {
+            "designs": sampling.count(),
+            "with_convergence_point": with_cp.len(),
+            "seconds": point_s,
+            "designs_per_s": points_per_s,
+            "engine": "cpu (f64)",
+        },
+        "basin": basin_json,
+        "batched": null,
+        "note_batched": "designs run one at a time; batching many designs per GPU dispatch is not built yet",
+    });
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!(
+            "bench sweep: point metrics {:.1} designs/s ({} of {} with a convergence point, f64 CPU)",
+            points_per_s,
+            with_cp.len(),
+            sampling.count()
+        );
+        if let Some(b) = basin_json.as_object() {
+            println!(
+                "bench sweep: basin {}x{} cells: {:.3} s per design on {}",
+                basin.cells.0,
+                basin.cells.1,
+                b["seconds_per_design"].as_f64().unwrap_or(f64::NAN),
+                engine_name
+            );
+        }
     }
     Ok(())
 }

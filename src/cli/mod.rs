@@ -9,10 +9,12 @@ pub mod demo;
 pub mod eval;
 pub mod field;
 pub mod info;
+pub mod optimize;
 pub mod progress;
 pub mod steer;
 pub mod steer_run;
 pub mod swarm;
+pub mod sweep;
 
 use std::path::Path;
 
@@ -52,6 +54,57 @@ pub fn swarm_engine<'a>(
         eprintln!("note: {n}");
     }
     Ok(engine)
+}
+
+/// The text of `--scene` (or of the embedded default): what a design's bindings edit.
+pub fn scene_text(path: Option<&Path>) -> anyhow::Result<String> {
+    match path {
+        Some(p) => std::fs::read_to_string(p)
+            .with_context(|| format!("cannot read scene file `{}`", p.display())),
+        None => Ok(magswarm::scene::DEFAULT_SCENE_TOML.to_string()),
+    }
+}
+
+/// The inputs of `sweep` and `optimize`: the base scene and its text, the design space, and
+/// the swarm engines of its basin metric (a GPU is opened only when the design has a basin;
+/// `auto` chooses by the basin's robot count).
+pub struct StudyInputs {
+    /// The base scene.
+    pub scene: Scene,
+    /// Its text.
+    pub scene_text: String,
+    /// The design space.
+    pub space: magswarm::sweep::DesignSpace,
+    /// The engines of the basin metric.
+    pub engines: SwarmEngines,
+}
+
+impl StudyInputs {
+    /// Loads `--scene` and `--design` and resolves `--backend`, printing notes.
+    pub fn load(scene: Option<&Path>, design: &Path, backend: Backend) -> anyhow::Result<Self> {
+        let loaded = load_scene(scene)?;
+        let text = scene_text(scene)?;
+        let space = magswarm::sweep::DesignSpace::from_path(design)?;
+        let (backend, robots) = match &space.metrics.basin {
+            Some(b) => (backend, b.cells.0 * b.cells.1),
+            None => (Backend::Cpu, 0),
+        };
+        Ok(Self {
+            scene: loaded,
+            scene_text: text,
+            space,
+            engines: swarm_engines(backend, robots)?,
+        })
+    }
+
+    /// The study these inputs make.
+    pub fn study(&self) -> magswarm::sweep::Study<'_> {
+        magswarm::sweep::Study {
+            space: &self.space,
+            scene_text: &self.scene_text,
+            scene: &self.scene,
+        }
+    }
 }
 
 /// Loads `--scene` (or the embedded default) and prints its warnings on stderr.

@@ -6,6 +6,7 @@ use std::time::Instant;
 /// Progress of a long run: percentage, elapsed time and an estimate of the time left.
 pub struct Progress {
     label: String,
+    unit: String,
     terminal: bool,
     start: Instant,
     last: Option<Instant>,
@@ -14,8 +15,14 @@ pub struct Progress {
 impl Progress {
     /// A display for `label`.
     pub fn new(label: &str) -> Self {
+        Self::counting(label, "steps")
+    }
+
+    /// A display for `label` that counts `unit` ("designs") instead of steps.
+    pub fn counting(label: &str, unit: &str) -> Self {
         Self {
             label: label.to_string(),
+            unit: unit.to_string(),
             terminal: std::io::stderr().is_terminal(),
             start: Instant::now(),
             last: None,
@@ -40,9 +47,10 @@ impl Progress {
         let el = now.duration_since(self.start).as_secs_f64();
         let eta = if f > 0.0 { el / f - el } else { 0.0 };
         eprint!(
-            "\r{}: {:5.1} % ({done}/{total} steps), {:.1} s elapsed, ~{:.0} s left   ",
+            "\r{}: {:5.1} % ({done}/{total} {}), {:.1} s elapsed, ~{:.0} s left   ",
             self.label,
             100.0 * f,
+            self.unit,
             el,
             eta
         );

@@ -254,3 +254,49 @@ impl SwarmEngines {
         evaluator_on(device, None, actuator, capacity)
     }
 }
+
+/// What a basin run found: the outcome per cell, the workspace's convergence point, how the
+/// engine evaluated the field, and a note when `auto` fell back to the CPU path.
+pub struct BasinRun {
+    /// Per cell: converged or not, when, where it ended.
+    pub outcome: crate::swarm::basin::BasinOutcome,
+    /// The workspace's convergence point (None: no robot can count as converged).
+    pub cp: Option<crate::analysis::ConvergencePoint>,
+    /// The engine's field evaluation, for messages and manifests.
+    pub field_evaluation: String,
+    /// The fallback note, if any.
+    pub note: Option<String>,
+}
+
+/// The basin of `spec`'s workspace (Fig. 4, 15): a robot like `proto` at every valid cell of
+/// `cells`, run for the spec's duration on `engines`, in batches of 1 % of the steps (for
+/// progress; no frames are read back). `magswarm basin` and the sweep's basin metric both run
+/// this, so that they agree to the bit.
+pub fn run_basin(
+    engines: &SwarmEngines,
+    actuator: &Actuator,
+    spec: &crate::swarm::model::SwarmSpec,
+    proto: &crate::swarm::model::Population,
+    cells: &crate::swarm::basin::BasinCells,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<BasinRun, SimulateError> {
+    let pop = proto.with_starts(cells.starts.clone());
+    let (setup, cp) = SwarmSetup::prepare(actuator, spec, Some(std::slice::from_ref(&pop)));
+    let (mut engine, note) = engines.swarm_engine(actuator, &setup)?;
+    let field_evaluation = engine.field_evaluation();
+    let steps = spec.simulation.steps();
+    let every = (steps / 100).max(1);
+    let last = simulate(&mut engine, actuator, &setup, steps, every, None, progress)?;
+    let outcome = crate::swarm::basin::BasinOutcome::of(
+        cells,
+        &spec.workspace,
+        &last,
+        cp.as_ref().map(|c| c.plane_coords),
+    );
+    Ok(BasinRun {
+        outcome,
+        cp,
+        field_evaluation,
+        note,
+    })
+}

@@ -256,6 +256,18 @@ impl<'a> Node<'a> {
             .collect()
     }
 
+    /// The value as an array of finite numbers of any length.
+    pub fn finite_list(&self) -> Result<Vec<f64>, SceneError> {
+        let Value::Array(items) = self.value else {
+            return Err(self.wrong_type("an array of numbers"));
+        };
+        items
+            .iter()
+            .enumerate()
+            .map(|(i, v)| Node::new(format!("{}[{i}]", self.path), v).finite_f64())
+            .collect()
+    }
+
     /// The value as a 3-vector of finite numbers.
     pub fn vec3(&self) -> Result<DVec3, SceneError> {
         let v = self.finite_array(3)?;

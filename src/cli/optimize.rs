@@ -1,0 +1,66 @@
+//! `magswarm optimize`: particle-swarm search of a design space for the best objective
+//! (docs/sweeps.md); restartable, with its history, a convergence plot and the best scene.
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use magswarm::engine::Backend;
+use magswarm::sweep::optimize::{self, OptimizeConfig};
+
+use super::progress::Progress;
+
+/// Arguments of `magswarm optimize`.
+#[derive(Debug, Args)]
+pub struct OptimizeArgs {
+    /// Base scene (TOML); the embedded default if omitted.
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Design space (TOML) with ranges and an `[objective]`.
+    #[arg(long)]
+    pub design: PathBuf,
+    /// Particles per generation.
+    #[arg(long, default_value_t = 16)]
+    pub particles: usize,
+    /// Generations after the first.
+    #[arg(long, default_value_t = 20)]
+    pub iterations: u64,
+    /// Seed of the search.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Engine of the basin metric (everything else is f64 on the CPU).
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub backend: Backend,
+    /// Output folder (created; a rerun into it resumes).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Runs `magswarm optimize`.
+pub fn run(a: &OptimizeArgs) -> anyhow::Result<()> {
+    let inputs = super::StudyInputs::load(a.scene.as_deref(), &a.design, a.backend)?;
+    let cfg = OptimizeConfig {
+        study: inputs.study(),
+        particles: a.particles,
+        iterations: a.iterations,
+        seed: a.seed,
+        out: &a.out,
+    };
+    let mut progress = Progress::counting("optimize", "evaluations");
+    let r = optimize::run(&cfg, &inputs.engines, &mut |d, t| progress.update(d, t))?;
+    eprintln!(
+        "optimize: {} evaluations ({} from an earlier run) in {:.1} s -> {}",
+        r.evaluations,
+        r.reused,
+        r.seconds,
+        r.root.join("history.csv").display()
+    );
+    match r.best {
+        Some((i, v)) => eprintln!(
+            "optimize: best evaluation {i}, objective {v} -> {}",
+            r.root.join("best.toml").display()
+        ),
+        None => eprintln!("optimize: no evaluated design met the constraints and had every metric of the objective"),
+    }
+    Ok(())
+}

@@ -1,0 +1,225 @@
+//! Design sweeps: a family of actuators described by a design space over a base scene
+//! ([`design`]), placed by a grid, Sobol or random design ([`sampling`]), each design's
+//! metrics from the existing engines ([`metrics`]), one row per design in a folder that a
+//! killed sweep resumes and sharded tasks merge ([`store`]). docs/sweeps.md describes the
+//! format, the metrics and the measured costs.
+
+pub mod design;
+mod error;
+pub mod geometry;
+pub mod keypath;
+pub mod metrics;
+pub mod optimize;
+pub mod sampling;
+pub mod store;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use serde_json::json;
+
+pub use design::DesignSpace;
+pub use error::SweepError;
+pub use metrics::{Row, Status};
+pub use sampling::{Method, Sampling};
+pub use store::Shard;
+
+use crate::engine::SwarmEngines;
+use crate::scene::Scene;
+
+/// A design space over a base scene: what a sweep and the optimiser both start from.
+#[derive(Clone, Copy)]
+pub struct Study<'a> {
+    /// The design space.
+    pub space: &'a DesignSpace,
+    /// The base scene's text (what the bindings edit).
+    pub scene_text: &'a str,
+    /// The scene it parses to.
+    pub scene: &'a Scene,
+}
+
+impl Study<'_> {
+    /// The base scene's document, with every binding checked against it and the scene
+    /// checked for what the metrics need.
+    pub fn base(&self) -> Result<toml::Table, SweepError> {
+        let base = crate::scene::parse_toml(self.scene_text, &self.scene.origin).map_err(|e| {
+            SweepError::Scene {
+                origin: self.scene.origin.clone(),
+                message: e.to_string(),
+            }
+        })?;
+        self.space.check_against(&base, self.scene)?;
+        Ok(base)
+    }
+}
+
+/// What one sweep run is asked to do.
+pub struct SweepConfig<'a> {
+    /// The design space and base scene.
+    pub study: Study<'a>,
+    /// Placement.
+    pub method: Method,
+    /// `--samples`.
+    pub samples: usize,
+    /// `--seed`.
+    pub seed: u64,
+    /// This task's shard, if any.
+    pub shard: Option<Shard>,
+    /// `--out`: the sweep's folder (a shard writes into `shard-i-of-n` inside it).
+    pub out: &'a Path,
+    /// Write every design's scene.
+    pub save_scenes: bool,
+}
+
+/// What a sweep run did.
+#[derive(Debug, Clone)]
+pub struct SweepReport {
+    /// The folder written (the shard's, when sharded).
+    pub root: PathBuf,
+    /// Designs in the whole sweep.
+    pub designs: usize,
+    /// Designs of this task (its shard, or all).
+    pub in_task: usize,
+    /// Of those, finished by an earlier run and kept.
+    pub reused: usize,
+    /// Computed by this run.
+    pub computed: usize,
+    /// The best design of this task by the objective, with its value.
+    pub best: Option<(usize, f64)>,
+    /// Wall time of this run's evaluations, s.
+    pub evaluate_s: f64,
+}
+
+/// The engine name recorded in a sweep's identity: the basin's engine, or the f64 CPU path
+/// when the sweep has no basin (every other metric is f64 on the CPU).
+pub fn engine_label(space: &DesignSpace, engines: &SwarmEngines) -> String {
+    if space.metrics.basin.is_some() {
+        let e = engines.effective();
+        format!("{} ({}, {})", e.backend_name(), e.precision(), e.adapter())
+    } else {
+        "cpu (f64)".to_string()
+    }
+}
+
+/// The identity of a sweep: everything its rows depend on.
+pub fn identity(cfg: &SweepConfig, sampling: &Sampling, engine: &str) -> serde_json::Value {
+    json!({
+        "format": "magswarm sweep 1",
+        "design_text": cfg.study.space.text,
+        "scene_text": cfg.study.scene_text,
+        "method": cfg.method.name(),
+        "samples": cfg.samples,
+        "seed": cfg.seed,
+        "designs": sampling.count(),
+        "engine": engine,
+        "columns": metrics::all_columns(cfg.study.space),
+        "value_columns": metrics::value_columns(cfg.study.space),
+        "shard": cfg.shard.map(|s| json!({ "index": s.index, "count": s.count })),
+    })
+}
+
+/// Runs (or resumes) a sweep: every design of this task not already in the folder is
+/// evaluated and its row written as it finishes; `results.csv` is rewritten at least every
+/// 10 s and at the end. `progress(done, total)` counts this task's designs.
+pub fn run(
+    cfg: &SweepConfig,
+    engines: &SwarmEngines,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<SweepReport, SweepError> {
+    let space = cfg.study.space;
+    let base = cfg.study.base()?;
+    let sampling = Sampling::new(space, cfg.method, cfg.samples, cfg.seed)?;
+    let engine = engine_label(space, engines);
+    let id = identity(cfg, &sampling, &engine);
+    let root = match cfg.shard {
+        Some(s) => cfg.out.join(s.folder()),
+        None => cfg.out.to_path_buf(),
+    };
+    let (dir, mut rows) = store::SweepDir::open(&root, &id, metrics::value_columns(space))?;
+    let mine: Vec<usize> = (0..sampling.count())
+        .filter(|i| cfg.shard.is_none_or(|s| s.holds(*i)))
+        .collect();
+    let reused = mine.iter().filter(|i| rows.contains_key(i)).count();
+    let todo: Vec<usize> = mine
+        .iter()
+        .copied()
+        .filter(|i| !rows.contains_key(i))
+        .collect();
+    let columns = metrics::all_columns(space);
+    let eval = metrics::Evaluator::new(space, &base, engines);
+    let t0 = Instant::now();
+    let mut last_table = Instant::now();
+    let total = mine.len() as u64;
+    progress(reused as u64, total);
+    for (k, &i) in todo.iter().enumerate() {
+        let values = sampling.values(space, i);
+        if cfg.save_scenes {
+            if let Ok(text) = eval.scene_text(&values) {
+                dir.save_scene(i, &text)?;
+            }
+        }
+        let row = eval.evaluate(i, &values)?;
+        dir.save_row(&row)?;
+        rows.insert(i, row);
+        if last_table.elapsed() > Duration::from_secs(10) {
+            dir.write_table(&columns, &only(&rows, &mine))?;
+            last_table = Instant::now();
+        }
+        progress((reused + k + 1) as u64, total);
+    }
+    let evaluate_s = t0.elapsed().as_secs_f64();
+    let mine_rows = only(&rows, &mine);
+    dir.write_table(&columns, &mine_rows)?;
+    let best = best_of(space, mine_rows.values());
+    dir.write_manifest(&json!({
+        "magswarm_version": env!("CARGO_PKG_VERSION"),
+        "command": std::env::args().collect::<Vec<_>>(),
+        "scene": cfg.study.scene.origin,
+        "design": space.origin,
+        "engine": engine,
+        "method": cfg.method.name(),
+        "samples": cfg.samples,
+        "seed": cfg.seed,
+        "designs": sampling.count(),
+        "designs_in_task": mine.len(),
+        "designs_reused": reused,
+        "designs_computed": todo.len(),
+        "best": best.map(|(i, v)| json!({ "design": i, "objective": v })),
+        "files": ["sweep.json", "designs/", "results.csv", "manifest.json"],
+        "timings_s": { "evaluate": evaluate_s,
+                       "per_design": if todo.is_empty() { None } else { Some(evaluate_s / todo.len() as f64) } },
+    }))?;
+    Ok(SweepReport {
+        root,
+        designs: sampling.count(),
+        in_task: mine.len(),
+        reused,
+        computed: todo.len(),
+        best,
+        evaluate_s,
+    })
+}
+
+fn only(rows: &BTreeMap<usize, Row>, mine: &[usize]) -> BTreeMap<usize, Row> {
+    mine.iter()
+        .filter_map(|i| rows.get(i).map(|r| (*i, r.clone())))
+        .collect()
+}
+
+/// The best row by the objective (None without an objective or a finite value).
+pub fn best_of<'a>(
+    space: &DesignSpace,
+    rows: impl Iterator<Item = &'a Row>,
+) -> Option<(usize, f64)> {
+    let mut best: Option<(usize, f64)> = None;
+    for r in rows {
+        let Some(v) = r.objective.filter(|v| v.is_finite()) else {
+            continue;
+        };
+        if best.is_none_or(|(_, b)| metrics::better(space.objective.sense, v, b)) {
+            best = Some((r.design, v));
+        }
+    }
+    best
+}
