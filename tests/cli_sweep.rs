@@ -597,6 +597,29 @@ fn bad_design_files_and_flags_name_the_key_and_write_nothing() {
         assert!(e.contains(want), "{e}");
         assert!(!out.exists());
     }
+    // An output that is a file, or a folder of other things, is not taken over.
+    let file = write(d.path(), "a_file", "x");
+    let e = fails(&magswarm(&[
+        "sweep",
+        "--design",
+        s(&design),
+        "--out",
+        s(&file),
+    ]));
+    assert!(e.contains("not a sweep folder"), "{e}");
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "x");
+    let other = d.path().join("other");
+    std::fs::create_dir(&other).unwrap();
+    write(&other, "notes.txt", "mine");
+    let e = fails(&magswarm(&[
+        "sweep",
+        "--design",
+        s(&design),
+        "--out",
+        s(&other),
+    ]));
+    assert!(e.contains("not a sweep folder"), "{e}");
+    assert_eq!(std::fs::read_dir(&other).unwrap().count(), 1);
     let e = fails(&magswarm(&[
         "sweep",
         "merge",

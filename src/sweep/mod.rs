@@ -92,13 +92,14 @@ pub struct SweepReport {
 }
 
 /// The engine name recorded in a sweep's identity: the basin's engine, or the f64 CPU path
-/// when the sweep has no basin (every other metric is f64 on the CPU).
+/// when the sweep has no basin (every other metric is f64 on the CPU). The CPU path's results
+/// do not depend on its thread count, so it is not part of the name (shards on nodes of
+/// different sizes merge); a GPU's float32 results may depend on the adapter, so its
+/// description is.
 pub fn engine_label(space: &DesignSpace, engines: &SwarmEngines) -> String {
-    if space.metrics.basin.is_some() {
-        let e = engines.effective();
-        format!("{} ({}, {})", e.backend_name(), e.precision(), e.adapter())
-    } else {
-        "cpu (f64)".to_string()
+    match (&space.metrics.basin, engines.effective()) {
+        (Some(_), e) if e.gpu().is_some() => format!("gpu (f32, {})", e.adapter()),
+        _ => "cpu (f64)".to_string(),
     }
 }
 

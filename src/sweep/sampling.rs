@@ -155,8 +155,16 @@ impl Sampling {
                 }
                 u
             }
+            // The 32-bit scrambling seed folds the seed's high half in (seeds below 2^32 are
+            // used as they are); indices stay below MAX_DESIGNS < 2^32.
             Method::Sobol => (0..d)
-                .map(|k| sobol_burley::sample(index as u32, k as u32, self.seed as u32) as f64)
+                .map(|k| {
+                    sobol_burley::sample(
+                        index as u32,
+                        k as u32,
+                        (self.seed ^ (self.seed >> 32)) as u32,
+                    ) as f64
+                })
                 .collect(),
             Method::Random => {
                 // One stream per design, so a shard draws design i without drawing 0..i.
