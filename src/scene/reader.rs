@@ -249,11 +249,7 @@ impl<'a> Node<'a> {
                 format!("has {} elements; expected {n} numbers", items.len()),
             ));
         }
-        items
-            .iter()
-            .enumerate()
-            .map(|(i, v)| Node::new(format!("{}[{i}]", self.path), v).finite_f64())
-            .collect()
+        self.finite_list()
     }
 
     /// The value as an array of finite numbers of any length.

@@ -13,7 +13,6 @@ pub mod optimize;
 pub mod sampling;
 pub mod store;
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -51,6 +50,28 @@ impl Study<'_> {
         })?;
         self.space.check_against(&base, self.scene)?;
         Ok(base)
+    }
+
+    /// The identity of a folder of this study's rows: what its rows depend on (`format`, the
+    /// design and scene text, the engine, the columns), then `extra`'s entries.
+    pub fn identity(
+        &self,
+        format: &str,
+        engine: &str,
+        extra: serde_json::Value,
+    ) -> serde_json::Value {
+        let mut id = json!({
+            "format": format,
+            "design_text": self.space.text,
+            "scene_text": self.scene_text,
+            "engine": engine,
+            "columns": metrics::all_columns(self.space),
+            "value_columns": metrics::value_columns(self.space),
+        });
+        if let (Some(base), serde_json::Value::Object(more)) = (id.as_object_mut(), extra) {
+            base.extend(more);
+        }
+        id
     }
 }
 
@@ -105,19 +126,17 @@ pub fn engine_label(space: &DesignSpace, engines: &SwarmEngines) -> String {
 
 /// The identity of a sweep: everything its rows depend on.
 pub fn identity(cfg: &SweepConfig, sampling: &Sampling, engine: &str) -> serde_json::Value {
-    json!({
-        "format": "magswarm sweep 1",
-        "design_text": cfg.study.space.text,
-        "scene_text": cfg.study.scene_text,
-        "method": cfg.method.name(),
-        "samples": cfg.samples,
-        "seed": cfg.seed,
-        "designs": sampling.count(),
-        "engine": engine,
-        "columns": metrics::all_columns(cfg.study.space),
-        "value_columns": metrics::value_columns(cfg.study.space),
-        "shard": cfg.shard.map(|s| json!({ "index": s.index, "count": s.count })),
-    })
+    cfg.study.identity(
+        "magswarm sweep 1",
+        engine,
+        json!({
+            "method": cfg.method.name(),
+            "samples": cfg.samples,
+            "seed": cfg.seed,
+            "designs": sampling.count(),
+            "shard": cfg.shard.map(|s| json!({ "index": s.index, "count": s.count })),
+        }),
+    )
 }
 
 /// Runs (or resumes) a sweep: every design of this task not already in the folder is
@@ -164,15 +183,15 @@ pub fn run(
         dir.save_row(&row)?;
         rows.insert(i, row);
         if last_table.elapsed() > Duration::from_secs(10) {
-            dir.write_table(&columns, &only(&rows, &mine))?;
+            dir.write_table(&columns, &rows)?;
             last_table = Instant::now();
         }
         progress((reused + k + 1) as u64, total);
     }
     let evaluate_s = t0.elapsed().as_secs_f64();
-    let mine_rows = only(&rows, &mine);
-    dir.write_table(&columns, &mine_rows)?;
-    let best = best_of(space, mine_rows.values());
+    // The folder is this task's: its rows are this task's designs.
+    dir.write_table(&columns, &rows)?;
+    let best = best_of(space, rows.values());
     dir.write_manifest(&json!({
         "magswarm_version": env!("CARGO_PKG_VERSION"),
         "command": std::env::args().collect::<Vec<_>>(),
@@ -200,12 +219,6 @@ pub fn run(
         best,
         evaluate_s,
     })
-}
-
-fn only(rows: &BTreeMap<usize, Row>, mine: &[usize]) -> BTreeMap<usize, Row> {
-    mine.iter()
-        .filter_map(|i| rows.get(i).map(|r| (*i, r.clone())))
-        .collect()
 }
 
 /// The best row by the objective (None without an objective or a finite value).

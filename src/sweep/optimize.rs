@@ -141,18 +141,16 @@ impl Problem<'_> {
 
 /// The identity of an optimisation folder.
 fn identity(cfg: &OptimizeConfig, engine: &str) -> serde_json::Value {
-    json!({
-        "format": "magswarm optimize 1",
-        "design_text": cfg.study.space.text,
-        "scene_text": cfg.study.scene_text,
-        "method": "particle_swarm",
-        "particles": cfg.particles,
-        "seed": cfg.seed,
-        "engine": engine,
-        "columns": metrics::all_columns(cfg.study.space),
-        "value_columns": metrics::value_columns(cfg.study.space),
-        "argmin": "0.11",
-    })
+    cfg.study.identity(
+        "magswarm optimize 1",
+        engine,
+        json!({
+            "method": "particle_swarm",
+            "particles": cfg.particles,
+            "seed": cfg.seed,
+            "argmin": "0.11",
+        }),
+    )
 }
 
 /// Runs (or resumes) an optimisation; writes `history.csv` (every evaluation, its generation
