@@ -39,8 +39,15 @@ struct SwarmParams {
     dummy_group: u32,    // a group index beyond the last point, for padding items
     node_first: u32,     // first tile node in `points` (a multiple of 64; n_points without tiles)
     n_points: u32,       // robots, their group's padding and the tile nodes
-    pad0: u32,
+    groups_per_design: u32, // batched: groups of 64 robots per design; 0: one design
     pad1: u32,
+};
+
+// keep in sync with GpuDesign in src/gpu/layout.rs. One record per design of the run (one
+// unless batched: docs/sweeps.md, "Batched basins").
+struct Design {
+    cp: vec4<f32>,       // convergence point, plane coordinates; w = tolerance, m
+    magnets: vec4<u32>,  // first magnet, magnets, 1 if there is a convergence point, unused
 };
 
 // keep in sync with GpuPopulation in src/gpu/layout.rs
@@ -105,6 +112,16 @@ fn magnet_overlap(mg: Magnet, p: vec3<f32>, r: f32) -> vec4<f32> {
 @group(0) @binding(12) var<storage, read_write> tile_items: array<vec4<u32>>;
 // A group is interpolated when its robots lie in a block of 2 x 2 tiles (one item per
 // occupied tile: MAX_GROUP_TILES = 4 in src/gpu/swarm.rs sizes the item list).
+@group(0) @binding(13) var<storage, read> designs: array<Design>;
+
+// The design of the robots in slot `idx`: a batched run stores design d's robots (padded to
+// whole groups) at slots [d P, (d + 1) P), P = 64 groups_per_design.
+fn design_of(idx: u32) -> Design {
+    if (sp.groups_per_design == 0u) {
+        return designs[0];
+    }
+    return designs[idx / (64u * sp.groups_per_design)];
+}
 
 @compute @workgroup_size(64)
 fn reset_main(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -448,6 +465,44 @@ fn tile_apply_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
 }
 
+// Batched runs: the field of every robot from its own design's magnets, one invocation per
+// robot and one dispatch per step for all designs (instead of a dispatch per magnet and mode:
+// batching exists to spread the per-dispatch cost over many designs). Per point and magnet:
+// the closed form inside NEAR_SWITCH sizes, else the dipole sum of orders BATCH_NX..Z, the
+// pipeline's constants (the orders the nearest workspace point beyond the switch needs, for
+// the most demanding magnet of the run: BatchLayout::far_orders). Constant orders let the
+// compiler unroll the node loops; per-lane orders made every node a gather on llvmpipe. CPU
+// twin: batched_field in src/swarm/batch.rs.
+override BATCH_NX: u32 = 1u;
+override BATCH_NY: u32 = 1u;
+override BATCH_NZ: u32 = 1u;
+
+@compute @workgroup_size(64)
+fn batch_field_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
+    let idx = (wg.x + wg.y * sp.groups_x) * 64u + li;
+    if (idx >= sp.n_robots) {
+        return;
+    }
+    let dr = design_of(idx);
+    let p = points[idx].xyz;
+    var a = vec4<f32>(0.0);
+    var c = vec4<f32>(0.0);
+    for (var m = dr.magnets.x; m < dr.magnets.x + dr.magnets.y; m = m + 1u) {
+        let mg = magnets[m];
+        let size = mg.rot_x.w;
+        let d = length(p - mg.center.xyz);
+        var mode = vec4<u32>(MODE_NEAR, 1u, 1u, 1u);
+        if (d >= NEAR_SWITCH * size) {
+            mode = vec4<u32>(MODE_FAR, BATCH_NX, BATCH_NY, BATCH_NZ);
+        }
+        let f = magnet_field(mg, p, mode);
+        a = a + vec4<f32>(f.b, f.jd.x);
+        c = c + vec4<f32>(f.jo.x, f.jo.y, f.jd.y, f.jo.z);
+    }
+    field[2u * idx] = field[2u * idx] + a;
+    field[2u * idx + 1u] = field[2u * idx + 1u] + c;
+}
+
 @compute @workgroup_size(64)
 fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     let idx = (wg.x + wg.y * sp.groups_x) * 64u + li;
@@ -626,9 +681,11 @@ fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_ind
     }
     // Magnets the workspace cuts are obstacles (flag bit 6; collide_magnets in
     // src/swarm/step.rs): pushed out within the plane, or back to the previous position.
+    let dr = design_of(idx);
+    let m_end = dr.magnets.x + dr.magnets.y;
     if ((sp.flags & FLAG_MAGNET_CONTACTS) != 0u) {
         var blocked = false;
-        for (var m = 0u; m < sp.n_magnets; m = m + 1u) {
+        for (var m = dr.magnets.x; m < m_end; m = m + 1u) {
             let mg = magnets[m];
             let at = sp.origin.xyz + sp.eu.xyz * p1.x + sp.ev.xyz * p1.y + sp.en.xyz * nq.z;
             let o = magnet_overlap(mg, at, r);
@@ -648,7 +705,7 @@ fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_ind
                 v2 = v2 - vn * e;
             }
         }
-        for (var m = 0u; m < sp.n_magnets; m = m + 1u) {
+        for (var m = dr.magnets.x; m < m_end; m = m + 1u) {
             let at = sp.origin.xyz + sp.eu.xyz * p1.x + sp.ev.xyz * p1.y + sp.en.xyz * nq.z;
             blocked = blocked || magnet_overlap(magnets[m], at, r).x > 0.0;
         }
@@ -660,7 +717,7 @@ fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_ind
     let fq_new = vec3<f32>(p1, nq.z);
     let t_new = f32(step + 1u) * h;
     var t_enter = vel.w;
-    let inside = (sp.flags & FLAG_HAS_CP) != 0u && length(fq_new - sp.cp.xyz) < sp.cp.w;
+    let inside = dr.magnets.z != 0u && length(fq_new - dr.cp.xyz) < dr.cp.w;
     if (!inside) {
         t_enter = -1.0;
     } else if (t_enter < 0.0) {

@@ -24,10 +24,11 @@ fn write(dir: &Path, name: &str, text: &str) -> String {
 #[test]
 fn eval_writes_round_trippable_field_and_jacobian() {
     let dir = tempfile::tempdir().unwrap();
+    let actuator = Scene::default_scene().actuator;
     let points = [
         DVec3::new(0.0, 0.0, 0.05902),
         DVec3::new(0.01, -0.002, 0.04),
-        DVec3::new(0.0179, 0.0, 0.0), // inside a magnet
+        actuator.magnets[0].position + DVec3::new(1e-4, 0.0, 0.0), // inside a magnet
         DVec3::new(1.0 / 3.0, 0.1, -0.25),
     ];
     let mut text = String::from("x,y,z\n");
@@ -45,7 +46,6 @@ fn eval_writes_round_trippable_field_and_jacobian() {
         lines.next().unwrap(),
         "x,y,z,bx,by,bz,jxx,jxy,jxz,jyx,jyy,jyz,jzx,jzy,jzz"
     );
-    let actuator = Scene::default_scene().actuator;
     for (line, p) in lines.zip(&points) {
         let v: Vec<f64> = line.split(',').map(|f| f.parse().unwrap()).collect();
         assert_eq!(v.len(), 15);
@@ -170,17 +170,42 @@ fn points_on_an_edge_are_nan_and_reported() {
     assert!(row[3..].iter().all(|v| *v == "NaN"), "{row:?}");
 }
 
-#[test]
-fn cpoint_finds_the_default_convergence_point() {
-    let o = magswarm(&["cpoint", "--json"]);
+/// The paper's starting actuator (a named scene since the optimised one became the default).
+fn paper_scene() -> String {
+    format!("{}/scenes/paper_actuator.toml", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn cpoint_heights(args: &[&str]) -> Vec<f64> {
+    let o = magswarm(args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    let cps = v["convergence_points"].as_array().unwrap();
-    let z: Vec<f64> = cps
+    v["convergence_points"]
+        .as_array()
+        .unwrap()
         .iter()
         .map(|c| c["position_m"][2].as_f64().unwrap())
-        .collect();
+        .collect()
+}
+
+#[test]
+fn cpoint_finds_the_default_and_the_paper_convergence_points() {
+    // The paper's actuator: magpylib's z = 0.05902 m (docs/conventions.md).
+    let paper = paper_scene();
+    let z = cpoint_heights(&["cpoint", "--scene", &paper, "--json"]);
     assert!(z.iter().any(|z| (z - 0.05902).abs() < 5e-5), "{z:?}");
+    // The default (optimised) actuator: within 1 mm of the paper's 5.93 cm, and the CLI's
+    // point is the library's.
+    let z = cpoint_heights(&["cpoint", "--json"]);
+    let scene = Scene::default_scene();
+    let want = magswarm::swarm::run::workspace_convergence_point(
+        &scene.actuator,
+        &scene.swarm.as_ref().unwrap().workspace,
+    )
+    .unwrap()
+    .position
+    .z;
+    assert!((want - 0.0593).abs() < 1e-3, "{want}");
+    assert!(z.iter().any(|z| (z - want).abs() < 1e-9), "{z:?} vs {want}");
     let bad = magswarm(&["cpoint", "--u-range", "0.02,-0.02"]);
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr)
@@ -231,7 +256,8 @@ fn gpu_backend_eval_and_cpoint() {
         let nb = (b[3].powi(2) + b[4].powi(2) + b[5].powi(2)).sqrt();
         assert!(db <= 2e-4 * nb, "gpu {a:?} vs cpu {b:?}");
     }
-    let o = magswarm(&["cpoint", "--backend", "gpu", "--json"]);
+    let paper = paper_scene();
+    let o = magswarm(&["cpoint", "--backend", "gpu", "--scene", &paper, "--json"]);
     assert!(o.status.success());
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["scan_backend"], "gpu");

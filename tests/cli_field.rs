@@ -248,7 +248,8 @@ fn demo_scenes_on_disk_are_the_embedded_ones() {
     let b = Scene::from_path(Path::new(&format!("{dir}/scenes/fig2b_system2.toml")))
         .unwrap()
         .actuator;
-    let full = Scene::default_scene().actuator;
+    // The paper's actuator (demo's Fig. 2(c)), not the optimised default.
+    let full = Scene::paper_scene().actuator;
     let mut both = a.magnets.clone();
     both.extend(b.magnets);
     assert_eq!(both, full.magnets);

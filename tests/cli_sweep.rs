@@ -11,9 +11,24 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
+mod common;
+
+/// The paper's starting actuator: every design here (FOUR, CHEAP, ...) sets keys of it, so
+/// every `sweep` and `optimize` below runs on it unless it names its own `--scene` (the
+/// embedded default is the optimised actuator).
+fn paper_scene() -> String {
+    format!("{}/scenes/paper_actuator.toml", env!("CARGO_MANIFEST_DIR"))
+}
+
 fn magswarm(args: &[&str]) -> Output {
+    let mut args: Vec<String> = args.iter().map(|a| a.to_string()).collect();
+    let runs_designs = matches!(args.first().map(String::as_str), Some("sweep" | "optimize"))
+        && args.get(1).map(String::as_str) != Some("merge");
+    if runs_designs && !args.iter().any(|a| a == "--scene") {
+        args.extend(["--scene".to_string(), paper_scene()]);
+    }
     Command::new(env!("CARGO_BIN_EXE_magswarm"))
-        .args(args)
+        .args(&args)
         .output()
         .expect("run magswarm")
 }
@@ -320,9 +335,12 @@ fn a_killed_sweep_resumes_without_losing_or_redoing_a_design() {
             "[metrics]\nbasin = { resolution = \"6x4\", duration = 4.0 }\n[objective]",
         ),
     );
+    let paper = paper_scene();
     let args = |out: &Path| -> Vec<String> {
         [
             "sweep",
+            "--scene",
+            &paper,
             "--design",
             s(&design),
             "--samples",
@@ -442,9 +460,12 @@ fn shards_merged_equal_one_process_and_slurm_variables_pick_the_shard() {
         ]));
     }
     // The third task as a Slurm array task would see it (array 1-3, this is task 3).
+    let paper = paper_scene();
     let o = Command::new(env!("CARGO_BIN_EXE_magswarm"))
         .args([
             "sweep",
+            "--scene",
+            &paper,
             "--design",
             s(&design),
             "--samples",
@@ -590,6 +611,7 @@ fn bad_design_files_and_flags_name_the_key_and_write_nothing() {
         (vec!["--shard", "3/3"], "--shard"),
         (vec!["--shard", "x"], "--shard"),
         (vec!["--samples", "0"], "--samples"),
+        (vec!["--batch", "0"], "--batch"),
     ] {
         let mut a = vec!["sweep", "--design", s(&design), "--out", s(&out)];
         a.extend(flags);
@@ -733,4 +755,49 @@ fn optimize_finds_a_known_optimum_resumes_and_extends_its_search() {
     ]));
     assert!(e.contains("objective.terms"), "{e}");
     assert!(!d.path().join("x").exists());
+}
+
+/// On the GPU, designs' basins share batched runs; a design's row does not depend on the
+/// batch it was in, so `--batch 3` and `--batch 1` write the same table (and the same as a
+/// resumed sweep would). Skipped loudly without an adapter (required in CI).
+#[test]
+fn gpu_sweeps_write_the_same_rows_whatever_the_batch() {
+    if common::gpu("gpu_sweeps_write_the_same_rows_whatever_the_batch").is_none() {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let short = FOUR.replace("duration = 8.0", "duration = 3.0");
+    let design = write(d.path(), "four.toml", &short);
+    let mut tables = Vec::new();
+    for batch in ["3", "1"] {
+        let out = d.path().join(format!("batch{batch}"));
+        let o = magswarm(&[
+            "sweep",
+            "--design",
+            s(&design),
+            "--method",
+            "grid",
+            "--backend",
+            "gpu",
+            "--batch",
+            batch,
+            "--out",
+            s(&out),
+        ]);
+        ok(&o);
+        let sweep: Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap())
+                .unwrap();
+        assert!(
+            sweep.to_string().contains("batched"),
+            "the engine in sweep.json names the batched basins: {sweep}"
+        );
+        tables.push(std::fs::read(out.join("results.csv")).unwrap());
+    }
+    assert_eq!(tables[0], tables[1]);
+    let rows = table(&d.path().join("batch1").join("results.csv"));
+    assert_eq!(rows.len(), 4);
+    assert!(rows
+        .iter()
+        .any(|r| r["status"] == "ok" && num(r, "basin_converged") > 0.0));
 }

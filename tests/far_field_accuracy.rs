@@ -149,9 +149,9 @@ fn far_field_tends_to_point_dipoles() {
             "{d_sizes:.2e} sizes: {eb:e} {ej:e}"
         );
     }
-    // The case: the default actuator on its axis, 1e3 and 1e4 m away (magpylib 6.3 and
+    // The case: the paper's actuator on its axis, 1e3 and 1e4 m away (magpylib 6.3 and
     // the plain closed form are off by percents at 1e3 m and of the wrong sign at 1e4 m).
-    let act: Actuator = magswarm::scene::Scene::load(None).unwrap().actuator;
+    let act: Actuator = magswarm::scene::Scene::paper_scene().actuator;
     for d in [1e2, 1e3, 1e4] {
         let p = DVec3::new(0.0, 0.0, d);
         let b = act.b(p);

@@ -123,22 +123,23 @@ fn tiled_interpolant_matches_the_direct_field_within_its_bound() {
     );
 }
 
-/// The default scene: the tiling `auto` picks for large swarms, none for the 200 robots of the
-/// scene itself, and the interpolated field against the direct one over the workspace. The
+/// The paper's actuator scene: the tiling `auto` picks for large swarms, none for the 200
+/// robots of the scene itself, and the interpolated field against the direct one over the
+/// workspace. The
 /// bound is per magnet, relative to that magnet's field, so the error of the sum is bounded
 /// relative to the sum of the magnets' |B| and |J| (the four fields partly cancel).
 #[test]
-fn default_scene_tiling() {
-    let scene = Scene::default_scene();
+fn paper_scene_tiling() {
+    let scene = Scene::paper_scene();
     let ws = scene.swarm.as_ref().unwrap().workspace.clone();
     let a = &scene.actuator;
     assert!(FieldTiles::for_run(a, &ws, FieldEvaluation::Auto, 200, 250e-6).is_none());
     assert!(FieldTiles::for_run(a, &ws, FieldEvaluation::Direct, 1_000_000, 250e-6).is_none());
     let tiles = FieldTiles::for_run(a, &ws, FieldEvaluation::Auto, 100_000, 250e-6).unwrap();
-    eprintln!("default scene: {}", tiles.describe());
+    eprintln!("paper scene: {}", tiles.describe());
     assert!(tiles.n_nodes() <= 50_000);
     let values: Vec<FieldSample> = tiles.node_points(&ws).iter().map(|p| a.field(*p)).collect();
-    let mut rng = Rng::fresh("default_scene_tiling");
+    let mut rng = Rng::fresh("paper_scene_tiling");
     let mut worst: f64 = 0.0;
     for _ in 0..4000 {
         let q = random_point(&mut rng, &ws, 0.0);
@@ -151,7 +152,7 @@ fn default_scene_tiling() {
         let ej = fro(f.jacobian - d.jacobian) / scale_j;
         worst = worst.max(eb).max(ej);
     }
-    eprintln!("default scene: worst error of B and J relative to the magnets' sums {worst:.3e}");
+    eprintln!("paper scene: worst error of B and J relative to the magnets' sums {worst:.3e}");
     assert!(worst <= INTERP_TARGET);
     // Moving the actuator 2 cm towards the workspace breaks the bound for this tiling.
     let mut near = a.clone();

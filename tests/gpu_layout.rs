@@ -1,7 +1,9 @@
 //! Every shader parses and validates with naga (no GPU needed), and every struct shared with
 //! WGSL has the size and member offsets naga's layouter gives the WGSL struct of that name.
 
-use magswarm::gpu::layout::{DeriveParams, DispatchParams, GpuMagnet, GpuPopulation, SwarmParams};
+use magswarm::gpu::layout::{
+    DeriveParams, DispatchParams, GpuDesign, GpuMagnet, GpuPopulation, SwarmParams,
+};
 use magswarm::gpu::shaders::{all_sources, validate};
 
 #[test]
@@ -102,10 +104,11 @@ fn shared_structs_match_wgsl_layout() {
             dummy_group,
             node_first,
             n_points,
-            pad0,
+            groups_per_design,
             pad1
         ]
     );
+    check!(&swarm, "Design", GpuDesign, [cp, magnets]);
     check!(
         &swarm,
         "Population",

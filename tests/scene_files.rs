@@ -29,8 +29,8 @@ fn expect_error(text: &str, key: &str, mentions: &[&str]) {
 }
 
 #[test]
-fn default_scene_is_the_design_actuator() {
-    let s = Scene::default_scene();
+fn paper_scene_is_the_design_actuator() {
+    let s = Scene::paper_scene();
     assert!(s.warnings.is_empty(), "{:?}", s.warnings);
     assert_eq!(s.actuator.magnets.len(), 4);
     let m = &s.actuator.magnets[0];
@@ -48,7 +48,29 @@ fn default_scene_is_the_design_actuator() {
         "/scenes/paper_actuator.toml"
     ))
     .unwrap();
+    assert_eq!(disk, magswarm::scene::PAPER_SCENE_TOML);
+}
+
+/// The default scene is the optimised actuator: the file on disk, without warnings, its two
+/// systems mirror images across the yz-plane, its robots and workspace the paper scene's.
+#[test]
+fn default_scene_is_the_optimised_actuator() {
+    let s = Scene::default_scene();
+    assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+    let disk = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenes/optimized_actuator.toml"
+    ))
+    .unwrap();
     assert_eq!(disk, DEFAULT_SCENE_TOML);
+    for (r, l) in [(0, 1), (2, 3)] {
+        let (r, l) = (&s.actuator.magnets[r], &s.actuator.magnets[l]);
+        assert_eq!(r.position.x, -l.position.x);
+        assert_eq!(r.position.z, l.position.z);
+        assert_eq!(r.polarization.z, -l.polarization.z);
+    }
+    let paper = Scene::paper_scene();
+    assert_eq!(s.swarm, paper.swarm);
 }
 
 #[test]

@@ -19,7 +19,7 @@ use magswarm::steer::SteerSetup;
 use magswarm::swarm::model::Dynamics;
 use magswarm::swarm::reference::driven_trajectory;
 
-/// The default actuator with one robot, the paper's fluid and a 3 x 2 cm workspace, plus
+/// The paper's actuator with one robot, the paper's fluid and a 3 x 2 cm workspace, plus
 /// `extra` (frames and steering sections).
 fn scene(extra: &str) -> Scene {
     let text = format!("{}\n{extra}", common::one_robot_scene_toml());

@@ -330,7 +330,7 @@ fn same_seed_same_output() {
 #[test]
 fn trajectories_match_an_adaptive_dormand_prince_reference() {
     let gpu = device("trajectories_match_an_adaptive_dormand_prince_reference");
-    let scene = Scene::default_scene();
+    let scene = Scene::paper_scene();
     let spec = scene.swarm.clone().unwrap();
     let ws = spec.workspace.clone();
     let mut rng = common::Rng::fresh("trajectories_match_an_adaptive_dormand_prince_reference");
@@ -607,7 +607,7 @@ duration = 0.1
     }
 }
 
-/// A workspace that cuts the default actuator's magnets (origin 4 mm above their centres):
+/// A workspace that cuts the paper actuator's magnets (origin 4 mm above their centres):
 /// robots pulled towards the magnets stop at their boxes, on both engines (before, 34 of 50
 /// robots ended inside magnets at metres per second). Slack: float32 positions near 1e-2 m
 /// round by about 1e-9 m, and the rotation into a magnet's frame adds a few times that.
@@ -615,7 +615,7 @@ duration = 0.1
 fn robots_cannot_enter_a_magnet() {
     use magswarm::swarm::step::MAGNET_MARGIN;
     let gpu = device("robots_cannot_enter_a_magnet");
-    let base = Scene::default_scene();
+    let base = Scene::paper_scene();
     let r = 250e-6;
     let mut starts = Vec::new();
     for i in 0..12 {

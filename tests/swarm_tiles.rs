@@ -17,10 +17,10 @@ use magswarm::swarm::model::{Boundary, Confinement, FieldEvaluation, SwarmSpec};
 use magswarm::swarm::run::{workspace_convergence_point, CpuSwarm, SwarmSetup};
 use magswarm::swarm::step::RobotState;
 
-/// The default scene's actuator and robot in a 10 x 8 mm workspace around the convergence
+/// The paper scene's actuator and robot in a 10 x 8 mm workspace around the convergence
 /// point (plane, or a 0.6 mm slab), interpolation forced on.
 fn spec(confinement: Confinement) -> (Scene, SwarmSpec) {
-    let scene = Scene::default_scene();
+    let scene = Scene::paper_scene();
     let mut spec = scene.swarm.clone().unwrap();
     spec.workspace.boundary = Boundary::Rectangle {
         size: [0.010, 0.008],
@@ -137,7 +137,7 @@ fn gpu_tile_interpolation_matches_its_f64_twin() {
         let cp = workspace_convergence_point(a, ws).map(|c| c.position);
         let setup = SwarmSetup::with_populations(&spec, std::slice::from_ref(&pop), cp);
         let tiles = FieldTiles::for_run(a, ws, FieldEvaluation::Interpolated, pop.starts.len(), r)
-            .expect("the default actuator's workspace can be tiled");
+            .expect("the paper actuator's workspace can be tiled");
         let label = format!("{confinement:?}, {}", tiles.describe());
         let mut twin = SwarmEngine::Cpu(Box::new(CpuSwarm::interpolated(&setup, tiles.clone())));
         let mut direct = SwarmEngine::cpu(&setup);

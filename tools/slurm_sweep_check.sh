@@ -35,7 +35,8 @@ basin = { resolution = "6x4", duration = 8.0 }
 [objective]
 terms = [{ metric = "basin_fraction" }]
 TOML
-SWEEP="$BIN sweep --design $W/design.toml --samples 40 --backend cpu"
+# Around the paper's actuator (the design sets its keys; the embedded default is the optimised one).
+SWEEP="$BIN sweep --design $W/design.toml --scene $HERE/../scenes/paper_actuator.toml --samples 40 --backend cpu"
 
 echo "== one process"
 $SWEEP --out "$W/one" 2>"$W/one.log" || { cat "$W/one.log"; fail "the one-process sweep failed"; }

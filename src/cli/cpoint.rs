@@ -96,13 +96,16 @@ pub fn run(args: &CpointArgs) -> anyhow::Result<()> {
     if found.is_empty() {
         println!("no local maximum of |B| in that region of the plane");
     }
+    // A coordinate that prints as zero is printed without the sign of its rounding residue
+    // (-1e-18 m reads "0.000000", not "-0.000000"); --json keeps every digit.
+    let micro = |v: f64| if (v * 1e6).round() == 0.0 { 0.0 } else { v };
     for (k, c) in found.iter().enumerate() {
         let p = c.position;
         println!(
             "convergence point {k}: ({:.6}, {:.6}, {:.6}) m, |B| = {:.6} mT",
-            p.x,
-            p.y,
-            p.z,
+            micro(p.x),
+            micro(p.y),
+            micro(p.z),
             c.b_magnitude * 1e3
         );
         println!(

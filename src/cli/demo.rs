@@ -14,7 +14,7 @@ use magswarm::output::canvas::Canvas;
 use magswarm::output::heatmap::Scale;
 use magswarm::output::write_atomic;
 use magswarm::physics::MagnetizationModel;
-use magswarm::scene::{Scene, DEFAULT_SCENE_TOML};
+use magswarm::scene::{Scene, PAPER_SCENE_TOML};
 
 use magswarm::engine::{Backend, FieldEngine};
 
@@ -117,11 +117,12 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let s1 = Scene::from_toml_str(SYSTEM1_TOML, "scenes/fig2a_system1.toml")?;
     let s2 = Scene::from_toml_str(SYSTEM2_TOML, "scenes/fig2b_system2.toml")?;
-    let full = Scene::from_toml_str(DEFAULT_SCENE_TOML, "scenes/paper_actuator.toml")?;
+    // The paper's figures are of the paper's actuator (not the optimised default).
+    let full = Scene::from_toml_str(PAPER_SCENE_TOML, "scenes/paper_actuator.toml")?;
     let engine = super::engine(args.backend)?;
     let mut staged = super::staged_out(&args.out, &[])?;
-    let cp = convergence_point(&full.actuator)
-        .context("the default actuator has no convergence point")?;
+    let cp =
+        convergence_point(&full.actuator).context("the paper actuator has no convergence point")?;
     let c = cp.position;
     let field = FieldEngine::new(&engine)?;
     let wide = ([-0.06, 0.06], [-0.02, 0.10]);

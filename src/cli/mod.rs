@@ -80,13 +80,19 @@ pub struct StudyInputs {
 }
 
 impl StudyInputs {
-    /// Loads `--scene` and `--design` and resolves `--backend`, printing notes.
-    pub fn load(scene: Option<&Path>, design: &Path, backend: Backend) -> anyhow::Result<Self> {
+    /// Loads `--scene` and `--design` and resolves `--backend` for basins of `batch` designs
+    /// at a time, printing notes.
+    pub fn load(
+        scene: Option<&Path>,
+        design: &Path,
+        backend: Backend,
+        batch: usize,
+    ) -> anyhow::Result<Self> {
         let loaded = load_scene(scene)?;
         let text = scene_text(scene)?;
         let space = magswarm::sweep::DesignSpace::from_path(design)?;
         let (backend, robots) = match &space.metrics.basin {
-            Some(b) => (backend, b.cells.0 * b.cells.1),
+            Some(b) => (backend, b.cells.0 * b.cells.1 * batch.max(1)),
             None => (Backend::Cpu, 0),
         };
         Ok(Self {

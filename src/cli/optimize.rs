@@ -38,7 +38,7 @@ pub struct OptimizeArgs {
 
 /// Runs `magswarm optimize`.
 pub fn run(a: &OptimizeArgs) -> anyhow::Result<()> {
-    let inputs = super::StudyInputs::load(a.scene.as_deref(), &a.design, a.backend)?;
+    let inputs = super::StudyInputs::load(a.scene.as_deref(), &a.design, a.backend, a.particles)?;
     let cfg = OptimizeConfig {
         study: inputs.study(),
         particles: a.particles,

@@ -12,6 +12,10 @@ use magswarm::sweep::{self, DesignSpace, Method, Shard, SweepConfig};
 
 use super::progress::Progress;
 
+/// Designs per batch on the GPU by default: enough robots (64 x a 16 x 11 basin = 11,264) to
+/// spread the per-step dispatch cost, few enough that a killed sweep loses little.
+pub const GPU_BATCH: usize = 64;
+
 /// `--method`.
 #[derive(Debug, Clone, Copy, ValueEnum)]
 pub enum MethodArg {
@@ -69,6 +73,11 @@ pub struct SweepRunArgs {
     /// Engine of the basin metric (everything else is f64 on the CPU).
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     pub backend: Backend,
+    /// Designs evaluated together: on the GPU their basins share one run (one dispatch per
+    /// step for all); a killed sweep loses at most one batch. Default: 64 on the GPU, 1 on
+    /// the CPU.
+    #[arg(long)]
+    pub batch: Option<usize>,
     /// The sweep's folder (created; a rerun into it resumes).
     #[arg(long, required = true)]
     pub out: Option<PathBuf>,
@@ -100,7 +109,20 @@ fn run_sweep(a: &SweepRunArgs) -> anyhow::Result<()> {
     let (Some(design), Some(out)) = (&a.design, &a.out) else {
         bail!("--design and --out are required");
     };
-    let inputs = super::StudyInputs::load(a.scene.as_deref(), design, a.backend)?;
+    if a.batch == Some(0) {
+        bail!("--batch must be at least 1 (designs evaluated together)");
+    }
+    let inputs = super::StudyInputs::load(
+        a.scene.as_deref(),
+        design,
+        a.backend,
+        a.batch.unwrap_or(GPU_BATCH),
+    )?;
+    let batch = a.batch.unwrap_or(if inputs.engines.batches() {
+        GPU_BATCH
+    } else {
+        1
+    });
     let shard = match &a.shard {
         Some(s) => Some(Shard::parse(s)?),
         None => Shard::from_slurm(|k| std::env::var(k).ok())?,
@@ -119,6 +141,7 @@ fn run_sweep(a: &SweepRunArgs) -> anyhow::Result<()> {
         shard,
         out,
         save_scenes: a.save_scenes,
+        batch,
     };
     if let Some(s) = shard {
         eprintln!(

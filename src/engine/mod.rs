@@ -18,4 +18,4 @@ pub mod swarm;
 
 pub use backend::{Backend, Engine};
 pub use field::{Evaluator, FieldEngine};
-pub use swarm::{run_basin, simulate, BasinRun, SwarmEngine, SwarmEngines};
+pub use swarm::{run_basin, run_basins, simulate, BasinJob, BasinRun, SwarmEngine, SwarmEngines};

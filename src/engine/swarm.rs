@@ -209,6 +209,11 @@ impl SwarmEngines {
         ))
     }
 
+    /// Whether basins of many designs run batched ([`run_basins`]): the GPU engine.
+    pub fn batches(&self) -> bool {
+        self.engine.gpu().is_some()
+    }
+
     /// The engine the swarm really ran on (for manifests and summaries).
     pub fn effective(&self) -> &Engine {
         if self.fell_back.get() {
@@ -230,9 +235,7 @@ impl SwarmEngines {
         };
         match SwarmEngine::gpu(ctx, p, actuator, setup) {
             Ok(e) => Ok((e, None)),
-            Err(
-                e @ (GpuError::Limits(_) | GpuError::Device { .. } | GpuError::OutOfMemory { .. }),
-            ) if self.auto => {
+            Err(e) if self.auto && refused(&e) => {
                 self.fell_back.set(true);
                 Ok((
                     SwarmEngine::cpu(setup),
@@ -253,6 +256,15 @@ impl SwarmEngines {
         let device = self.engine.gpu().zip(self.field.as_ref());
         evaluator_on(device, None, actuator, capacity)
     }
+}
+
+/// Whether the GPU refused a run for its size or the device (limits, validation, out of
+/// memory): with `--backend auto` such a run goes to the f64 CPU path instead.
+fn refused(e: &GpuError) -> bool {
+    matches!(
+        e,
+        GpuError::Limits(_) | GpuError::Device { .. } | GpuError::OutOfMemory { .. }
+    )
 }
 
 /// What a basin run found: the outcome per cell, the workspace's convergence point, how the
@@ -287,16 +299,146 @@ pub fn run_basin(
     let steps = spec.simulation.steps();
     let every = (steps / 100).max(1);
     let last = simulate(&mut engine, actuator, &setup, steps, every, None, progress)?;
-    let outcome = crate::swarm::basin::BasinOutcome::of(
+    let job = BasinJob {
+        actuator,
+        spec,
+        proto,
         cells,
-        &spec.workspace,
-        &last,
-        cp.as_ref().map(|c| c.plane_coords),
-    );
-    Ok(BasinRun {
-        outcome,
-        cp,
-        field_evaluation,
-        note,
-    })
+    };
+    Ok(BasinRun::of(&job, &last, cp, field_evaluation, note))
+}
+
+impl BasinRun {
+    /// The run of `job` that ended in `last` (its robots' states, in cell order).
+    fn of(
+        job: &BasinJob<'_>,
+        last: &[RobotState],
+        cp: Option<crate::analysis::ConvergencePoint>,
+        field_evaluation: String,
+        note: Option<String>,
+    ) -> Self {
+        Self {
+            outcome: crate::swarm::basin::BasinOutcome::of(
+                job.cells,
+                &job.spec.workspace,
+                last,
+                cp.as_ref().map(|c| c.plane_coords),
+            ),
+            cp,
+            field_evaluation,
+            note,
+        }
+    }
+}
+
+/// One design's basin in a batch ([`run_basins`]).
+pub struct BasinJob<'a> {
+    /// The design's actuator.
+    pub actuator: &'a Actuator,
+    /// Its swarm spec (workspace, medium, simulation).
+    pub spec: &'a crate::swarm::model::SwarmSpec,
+    /// The robot at every cell.
+    pub proto: &'a crate::swarm::model::Population,
+    /// The cells.
+    pub cells: &'a crate::swarm::basin::BasinCells,
+}
+
+/// The basins of many designs. On the GPU engine the designs that share a workspace, the
+/// simulation settings and the robot run as one batched run (one field dispatch per step for
+/// all of them: docs/sweeps.md, "Batched basins"), so that a design's result does not depend
+/// on the others in its batch or on the batch's size; on the CPU engine each runs as
+/// [`run_basin`] does. `progress(done, total)` counts steps of the batch in flight.
+pub fn run_basins(
+    engines: &SwarmEngines,
+    jobs: &[BasinJob<'_>],
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<Vec<BasinRun>, SimulateError> {
+    let (Some(ctx), Some(pipe)) = (engines.engine.gpu(), &engines.swarm) else {
+        return jobs
+            .iter()
+            .map(|j| run_basin(engines, j.actuator, j.spec, j.proto, j.cells, progress))
+            .collect();
+    };
+    let prepared: Vec<(SwarmSetup, Option<crate::analysis::ConvergencePoint>)> = jobs
+        .iter()
+        .map(|j| {
+            let pop = j.proto.with_starts(j.cells.starts.clone());
+            SwarmSetup::prepare(j.actuator, j.spec, Some(std::slice::from_ref(&pop)))
+        })
+        .collect();
+    // Batches of designs that can share a run, in order of their first design.
+    let mut batches: Vec<Vec<usize>> = Vec::new();
+    for (i, j) in jobs.iter().enumerate() {
+        let fits = |b: &Vec<usize>| {
+            let f = b[0];
+            jobs[f].spec.simulation.steps() == j.spec.simulation.steps()
+                && crate::swarm::batch::difference(&prepared[f].0, &prepared[i].0).is_none()
+        };
+        match batches.iter_mut().find(|b| fits(b)) {
+            Some(b) => b.push(i),
+            None => batches.push(vec![i]),
+        }
+    }
+    let mut out: Vec<Option<BasinRun>> = (0..jobs.len()).map(|_| None).collect();
+    for batch in batches {
+        let pairs: Vec<(&Actuator, &SwarmSetup)> = batch
+            .iter()
+            .map(|&i| (jobs[i].actuator, &prepared[i].0))
+            .collect();
+        let layout = crate::swarm::batch::BatchLayout::new(&pairs)
+            .map_err(|e| SimulateError::Gpu(GpuError::Mismatch(e.to_string())))?;
+        let run = match SwarmRun::new_batch(ctx, pipe, &layout) {
+            Ok(r) => r,
+            Err(e) if engines.auto && refused(&e) => {
+                engines.fell_back.set(true);
+                for &i in &batch {
+                    let j = &jobs[i];
+                    let (setup, cp) = &prepared[i];
+                    let mut engine = SwarmEngine::cpu(setup);
+                    let steps = j.spec.simulation.steps();
+                    let last =
+                        simulate(&mut engine, j.actuator, setup, steps, steps, None, progress)?;
+                    out[i] = Some(BasinRun::of(
+                        j,
+                        &last,
+                        *cp,
+                        engine.field_evaluation(),
+                        Some(format!(
+                            "--backend auto: the GPU cannot take this batch ({e}); using the f64 CPU path"
+                        )),
+                    ));
+                }
+                continue;
+            }
+            Err(e) => return Err(e.into()),
+        };
+        let mut engine = SwarmEngine::Gpu {
+            ctx,
+            pipeline: pipe,
+            run: Box::new(run),
+        };
+        let steps = jobs[batch[0]].spec.simulation.steps();
+        let every = (steps / 100).max(1);
+        let last = simulate(
+            &mut engine,
+            &layout.actuator,
+            &layout.setup,
+            steps,
+            every,
+            None,
+            progress,
+        )?;
+        let field_evaluation = engine.field_evaluation();
+        for (&i, states) in batch.iter().zip(layout.split(&last)) {
+            let j = &jobs[i];
+            out[i] = Some(BasinRun::of(
+                j,
+                &states,
+                prepared[i].1,
+                field_evaluation.clone(),
+                None,
+            ));
+        }
+    }
+    Ok(out.into_iter().map(|r| r.expect("every job ran")).collect())
 }

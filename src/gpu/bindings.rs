@@ -105,8 +105,10 @@ pub mod swarm {
     pub const LISTS: u32 = 11;
     /// (group, tile) items of the tile interpolation.
     pub const TILE_ITEMS: u32 = 12;
+    /// Per design: its magnets and convergence point (one record unless batched).
+    pub const DESIGNS: u32 = 13;
     /// The table.
-    pub const TABLE: [Binding; 13] = [
+    pub const TABLE: [Binding; 14] = [
         b("sp", PARAMS, Uniform),
         b("magnets", MAGNETS, Read),
         b("clock", CLOCK, ReadWrite),
@@ -120,6 +122,7 @@ pub mod swarm {
         b("posts", POSTS, Read),
         b("lists", LISTS, Read),
         b("tile_items", TILE_ITEMS, ReadWrite),
+        b("designs", DESIGNS, Read),
     ];
     /// The bindings of the tile interpolation (`tile_apply_main`): it runs between indirect
     /// dispatches that read `args`, so its bind group leaves `args` out (a buffer bound for

@@ -156,10 +156,22 @@ pub struct SwarmParams {
     pub node_first: u32,
     /// Points: robots, the padding of their last group, tile nodes.
     pub n_points: u32,
-    /// Padding.
-    pub pad0: u32,
+    /// Batched runs (many designs, one dispatch): groups of 64 robots per design; 0: one
+    /// design, every group's (`Design` record 0).
+    pub groups_per_design: u32,
     /// Padding.
     pub pad1: u32,
+}
+
+/// One design of a run, as `Design` in shaders/swarm.wgsl: its magnets and its convergence
+/// point (docs/sweeps.md, "Batched basins"). A run of one design has one record.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct GpuDesign {
+    /// Convergence point in plane coordinates, m; w = tolerance, m.
+    pub cp: [f32; 4],
+    /// First magnet, magnets, 1 if the design has a convergence point, unused.
+    pub magnets: [u32; 4],
 }
 
 /// One robot population, as `Population` in shaders/swarm.wgsl.

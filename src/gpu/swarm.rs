@@ -11,14 +11,15 @@ use super::bindings::{field as fbind, swarm as bind};
 use super::device::GpuContext;
 use super::error::GpuError;
 use super::field::{from_sample, to_sample, GpuFieldValue, GROUP};
-use super::layout::{DispatchParams, GpuMagnet, GpuPopulation, SwarmParams};
+use super::layout::{DispatchParams, GpuDesign, GpuMagnet, GpuPopulation, SwarmParams};
 use super::pipeline::{bind_group, slice, ALIGN};
 use super::readback::{buffer, dispatch_dims, filled, read_staging};
 use super::shared::{flags as flag, force_model_params};
 pub use super::swarm_pipeline::SwarmPipeline;
+use super::swarm_plan::{batched_order, swarm_params, RunSizes};
 pub use super::swarm_plan::{morton_order, work_lists, ListSpec, WorkLists};
-use super::swarm_plan::{swarm_params, RunSizes};
 use crate::physics::Actuator;
+use crate::swarm::batch::BatchLayout;
 use crate::swarm::field_tiles::{FieldTiles, MAX_TILE_NODES};
 
 /// Most (group, tile) items a group of robots makes: it is interpolated when its robots lie in
@@ -51,6 +52,12 @@ pub struct SwarmRun {
     /// Device slot -> robot index: robots are stored in Morton (Z-curve) order of their start
     /// positions so that each group of 64 is compact and the plan can pick low orders for it.
     order: Vec<u32>,
+    /// Batched runs: the designs and the field kernel (one dispatch per step evaluates every
+    /// design's field); None: one design, the field by the planned work lists.
+    designs: Option<(usize, wgpu::ComputePipeline)>,
+    /// Robots per design block: a robot's noise is keyed by its index within its design, so
+    /// that a design's robots draw the same kicks batched or alone.
+    per_design: usize,
     n_magnets: usize,
     steps_done: u64,
     /// The workspace tiling when the field is interpolated, and the workspace.
@@ -190,7 +197,27 @@ impl SwarmRun {
         setup: &SwarmSetup,
     ) -> Result<Self, GpuError> {
         ctx.checked("the swarm's buffers", || {
-            Self::new_unchecked(ctx, pipe, actuator, setup)
+            Self::new_unchecked(ctx, pipe, actuator, setup, None)
+        })
+    }
+
+    /// Uploads many designs' swarms as one run (design sweeps; docs/sweeps.md, "Batched
+    /// basins"): each robot feels only its own design's magnets and converges to its own
+    /// design's point; one field dispatch per step serves every design, the field evaluated
+    /// directly at every robot with the mode chosen per point (`batch_field_main`).
+    pub fn new_batch(
+        ctx: &GpuContext,
+        pipe: &SwarmPipeline,
+        layout: &BatchLayout,
+    ) -> Result<Self, GpuError> {
+        if layout.setup.ctx.field == FieldEvaluation::Interpolated {
+            return Err(GpuError::Mismatch(
+                "a batched run evaluates the field directly at every robot;                  simulation.field = \"interpolated\" needs runs of one design"
+                    .into(),
+            ));
+        }
+        ctx.checked("the batched swarm's buffers", || {
+            Self::new_unchecked(ctx, pipe, &layout.actuator, &layout.setup, Some(layout))
         })
     }
 
@@ -199,13 +226,23 @@ impl SwarmRun {
         pipe: &SwarmPipeline,
         actuator: &Actuator,
         setup: &SwarmSetup,
+        batch: Option<&BatchLayout>,
     ) -> Result<Self, GpuError> {
         let n = setup.initial.len();
         let ws = &setup.ctx.workspace;
-        let tiles = tiling(actuator, setup)?;
+        let mut tiles = tiling(actuator, setup)?;
         let n_mag = actuator.magnets.len();
         let k = pipe.field.items_per_group as usize;
-        let work = work_lists(actuator, ws);
+        // A batched run plans nothing: no work lists (one placeholder entry), no tiles.
+        let work = if batch.is_some() {
+            tiles = None;
+            WorkLists {
+                specs: Vec::new(),
+                table: vec![[0; 4]],
+            }
+        } else {
+            work_lists(actuator, ws)
+        };
         let sizes = RunSizes::new(
             n,
             tiles.as_ref().map(FieldTiles::n_nodes),
@@ -214,7 +251,28 @@ impl SwarmRun {
             n_mag,
             ctx.max_binding_bytes(),
         )?;
-        let params = swarm_params(setup, actuator, tiles.as_ref(), &sizes, k);
+        let mut params = swarm_params(setup, actuator, tiles.as_ref(), &sizes, k);
+        let designs: Vec<GpuDesign> = match batch {
+            Some(b) => {
+                params.groups_per_design = (b.per_design / GROUP) as u32;
+                b.designs
+                    .iter()
+                    .map(|d| GpuDesign {
+                        cp: f4(d.cp.unwrap_or(DVec3::ZERO), setup.ctx.tolerance),
+                        magnets: [
+                            d.first_magnet as u32,
+                            d.magnets as u32,
+                            u32::from(d.cp.is_some()),
+                            0,
+                        ],
+                    })
+                    .collect()
+            }
+            None => vec![GpuDesign {
+                cp: params.cp,
+                magnets: [0, n_mag as u32, u32::from(setup.ctx.cp.is_some()), 0],
+            }],
+        };
         let (n_points, list_stride, n_lists) = (sizes.n_points, sizes.list_stride, sizes.n_lists);
         let robot_dims = dispatch_dims(sizes.n_groups as u32);
         let plan_dims = dispatch_dims(sizes.total_groups.div_ceil(GROUP) as u32);
@@ -284,7 +342,8 @@ impl SwarmRun {
             (MAX_GROUP_TILES * sizes.n_groups + GROUP) as u64 * 16,
             wgpu::BufferUsages::STORAGE,
         );
-        let bufs: [(u32, &wgpu::Buffer); 13] = [
+        let designs_buf = filled(ctx, "swarm designs", bytemuck::cast_slice(&designs), sto);
+        let bufs: [(u32, &wgpu::Buffer); 14] = [
             (bind::PARAMS, &params_buf),
             (bind::MAGNETS, &mag_storage),
             (bind::CLOCK, &clock),
@@ -298,6 +357,7 @@ impl SwarmRun {
             (bind::POSTS, &posts_buf),
             (bind::LISTS, &lists_buf),
             (bind::TILE_ITEMS, &tile_items),
+            (bind::DESIGNS, &designs_buf),
         ];
         let whole = |only: Option<&[u32]>| -> Vec<(u32, wgpu::BindingResource<'_>)> {
             bufs.iter()
@@ -325,10 +385,18 @@ impl SwarmRun {
             },
             list_stride,
         )?;
-        let order = morton_order(setup);
+        let (order, per_design) = match batch {
+            Some(b) => (batched_order(b), b.per_design),
+            None => (morton_order(setup), n),
+        };
         let run = Self {
             n,
             order,
+            designs: match batch {
+                Some(b) => Some((b.designs.len(), pipe.batch_field(ctx, b.far_orders())?)),
+                None => None,
+            },
+            per_design,
             n_magnets: n_mag,
             steps_done: 0,
             tiles,
@@ -364,8 +432,12 @@ impl SwarmRun {
         let mut qv = Vec::with_capacity(self.n);
         for &i in &self.order {
             let (s, pop) = (&setup.initial[i as usize], setup.pop_of[i as usize]);
-            // points.w carries the robot's index (exact in f32 below 2^24) for its noise.
-            pts.push(f4(ws.from_plane(s.q), i as f64));
+            // points.w carries the robot's index in its design (exact in f32 below 2^24) for
+            // its noise.
+            pts.push(f4(
+                ws.from_plane(s.q),
+                (i as usize % self.per_design) as f64,
+            ));
             qp.push(f4(s.q, pop as f64));
             qv.push(f4(s.vel, s.t_enter));
         }
@@ -399,8 +471,14 @@ impl SwarmRun {
         self.steps_done
     }
 
-    /// Replaces the magnets' poses (same number of magnets); the next step reads them.
+    /// Replaces the magnets' poses (same number of magnets); the next step reads them. Not
+    /// for batched runs (their magnets are the designs').
     pub fn set_actuator(&mut self, ctx: &GpuContext, actuator: &Actuator) -> Result<(), GpuError> {
+        if self.designs.is_some() {
+            return Err(GpuError::Mismatch(
+                "a batched run's magnets are its designs'; they do not move".into(),
+            ));
+        }
         if actuator.magnets.len() != self.n_magnets {
             return Err(GpuError::Mismatch(format!(
                 "the swarm was built for {} magnets, not {}",
@@ -443,6 +521,9 @@ impl SwarmRun {
 
     /// How the field is evaluated, for manifests and logs.
     pub fn field_evaluation(&self) -> String {
+        if let Some((d, _)) = &self.designs {
+            return format!("direct at every robot, {d} designs batched per dispatch");
+        }
         match &self.tiles {
             Some(t) if self.interpolating() => t.describe(),
             Some(_) => "direct at every robot (the tiling's bound no longer holds)".into(),
@@ -456,6 +537,12 @@ impl SwarmRun {
         pass.set_bind_group(0, &self.bind, &[]);
         pass.set_pipeline(&pipe.reset);
         pass.dispatch_workgroups(self.list_groups, 1, 1);
+        if let Some((_, batch_field)) = &self.designs {
+            // Batched: every robot's own design, in one dispatch.
+            pass.set_pipeline(batch_field);
+            pass.dispatch_workgroups(self.robot_dims.0, self.robot_dims.1, 1);
+            return;
+        }
         pass.set_pipeline(&pipe.plan);
         pass.dispatch_workgroups(self.plan_dims.0, self.plan_dims.1, 1);
         pass.set_pipeline(&pipe.finalize);

@@ -2,6 +2,9 @@
 //! interpolation for a plane and a slab) with the field kernel they drive: made once per
 //! device and shared by every [`super::swarm::SwarmRun`].
 
+use std::collections::HashMap;
+use std::sync::Mutex;
+
 use super::bindings::swarm as bind;
 use super::device::GpuContext;
 use super::error::GpuError;
@@ -16,6 +19,10 @@ pub struct SwarmPipeline {
     pub(super) plan: wgpu::ComputePipeline,
     pub(super) finalize: wgpu::ComputePipeline,
     pub(super) step: wgpu::ComputePipeline,
+    /// Batched runs' field kernels (every robot's own design in one dispatch), one per far
+    /// order triple, compiled on first use.
+    batch_field: Mutex<HashMap<[u32; 3], wgpu::ComputePipeline>>,
+    pipeline_layout: wgpu::PipelineLayout,
     /// Tile interpolation, for a plane (one layer of nodes) and a slab (SLAB_NODES layers).
     pub(super) apply: [wgpu::ComputePipeline; 2],
     pub(super) apply_layout: wgpu::BindGroupLayout,
@@ -66,15 +73,49 @@ impl SwarmPipeline {
                 &[("TILE_LAYERS", layers as f64)],
             )
         };
+        let (reset, plan) = (make("reset_main")?, make("plan_main")?);
+        let (finalize, step) = (make("finalize_main")?, make("step_main")?);
+        let apply = [apply(1)?, apply(SLAB_NODES)?];
         Ok(Self {
-            reset: make("reset_main")?,
-            plan: make("plan_main")?,
-            finalize: make("finalize_main")?,
-            step: make("step_main")?,
-            apply: [apply(1)?, apply(SLAB_NODES)?],
+            reset,
+            plan,
+            finalize,
+            step,
+            batch_field: Mutex::new(HashMap::new()),
+            pipeline_layout: pl,
+            apply,
             apply_layout,
             layout,
             field: FieldPipeline::new(ctx)?,
         })
+    }
+
+    /// The batched field kernel with far-field orders `orders` (compiled on first use).
+    pub(super) fn batch_field(
+        &self,
+        ctx: &GpuContext,
+        orders: [u32; 3],
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
+        let mut cache = self
+            .batch_field
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        if let Some(p) = cache.get(&orders) {
+            return Ok(p.clone());
+        }
+        let p = compile(
+            ctx,
+            "swarm batched field",
+            &swarm_source(),
+            "batch_field_main",
+            Some(&self.pipeline_layout),
+            &[
+                ("BATCH_NX", orders[0] as f64),
+                ("BATCH_NY", orders[1] as f64),
+                ("BATCH_NZ", orders[2] as f64),
+            ],
+        )?;
+        cache.insert(orders, p.clone());
+        Ok(p)
     }
 }

@@ -117,10 +117,35 @@ fn morton(x: u32, y: u32) -> u64 {
 
 /// Robot indices sorted by the Morton code of their start (u, v) over the workspace.
 pub fn morton_order(setup: &SwarmSetup) -> Vec<u32> {
-    let [hu, hv] = setup.ctx.workspace.boundary.half_extent();
-    let q = |x: f64, h: f64| (((x / h + 1.0) * 0.5).clamp(0.0, 1.0) * 65535.0) as u32;
-    let mut keys: Vec<(u64, u32)> = setup
+    morton_order_of(&setup.initial, &setup.ctx.workspace)
+}
+
+/// A batched run's order: each design's block of `per_design` robots in Morton order, the
+/// blocks in design order (a group of 64 never mixes designs).
+pub fn batched_order(layout: &crate::swarm::batch::BatchLayout) -> Vec<u32> {
+    let p = layout.per_design;
+    let ws = &layout.setup.ctx.workspace;
+    layout
+        .setup
         .initial
+        .chunks(p)
+        .enumerate()
+        .flat_map(|(d, block)| {
+            morton_order_of(block, ws)
+                .into_iter()
+                .map(move |i| (d * p) as u32 + i)
+        })
+        .collect()
+}
+
+/// Indices of `states` sorted by the Morton code of their (u, v) over `ws`.
+fn morton_order_of(
+    states: &[crate::swarm::step::RobotState],
+    ws: &crate::swarm::model::Workspace,
+) -> Vec<u32> {
+    let [hu, hv] = ws.boundary.half_extent();
+    let q = |x: f64, h: f64| (((x / h + 1.0) * 0.5).clamp(0.0, 1.0) * 65535.0) as u32;
+    let mut keys: Vec<(u64, u32)> = states
         .iter()
         .enumerate()
         .map(|(i, s)| (morton(q(s.q.x, hu), q(s.q.y, hv)), i as u32))
@@ -284,7 +309,7 @@ pub fn swarm_params(
         dummy_group: sizes.total_groups as u32,
         node_first: sizes.node_first as u32,
         n_points: sizes.n_points as u32,
-        pad0: 0,
+        groups_per_design: 0,
         pad1: 0,
     }
 }

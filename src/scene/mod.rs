@@ -16,12 +16,21 @@ use crate::steer::spec::SteerSpec;
 use crate::swarm::model::SwarmSpec;
 use reader::TableNode;
 
-/// The default scene: the starting four-magnet actuator of docs/conventions.md, embedded so
-/// that every command works without `--scene`.
-pub const DEFAULT_SCENE_TOML: &str = include_str!("../../scenes/paper_actuator.toml");
+/// The default scene: the optimised four-magnet actuator (scenes/optimized_actuator.toml,
+/// found by `magswarm optimize`, docs/sweeps.md), whose convergence point lies at the paper's
+/// height and whose basin covers the whole workspace; embedded so that every command works
+/// without `--scene`.
+pub const DEFAULT_SCENE_TOML: &str = include_str!("../../scenes/optimized_actuator.toml");
 
 /// The label used for the embedded scene in messages and manifests.
-pub const DEFAULT_SCENE_ORIGIN: &str = "<embedded default: scenes/paper_actuator.toml>";
+pub const DEFAULT_SCENE_ORIGIN: &str = "<embedded default: scenes/optimized_actuator.toml>";
+
+/// The paper's starting actuator (docs/conventions.md; the default scene until 2026-12-17),
+/// embedded for `demo`, which reproduces the paper's Fig. 2-4 with it.
+pub const PAPER_SCENE_TOML: &str = include_str!("../../scenes/paper_actuator.toml");
+
+/// The label of the embedded paper scene.
+pub const PAPER_SCENE_ORIGIN: &str = "<embedded: scenes/paper_actuator.toml>";
 
 /// Parses TOML text into a table; syntax errors carry `origin`, line and column.
 pub(crate) fn parse_toml(text: &str, origin: &str) -> Result<toml::Table, SceneError> {
@@ -101,10 +110,16 @@ impl Scene {
         Self::from_toml_str(&text, &path.display().to_string())
     }
 
-    /// The embedded default scene.
+    /// The embedded default scene (the optimised actuator).
     pub fn default_scene() -> Self {
         Self::from_toml_str(DEFAULT_SCENE_TOML, DEFAULT_SCENE_ORIGIN)
             .expect("the embedded default scene is valid (tested)")
+    }
+
+    /// The embedded paper scene: the paper's starting actuator (Fig. 2-4).
+    pub fn paper_scene() -> Self {
+        Self::from_toml_str(PAPER_SCENE_TOML, PAPER_SCENE_ORIGIN)
+            .expect("the embedded paper scene is valid (tested)")
     }
 
     /// The scene's steering run: its `[frames]` and `[steering]`, or, when it has neither,

@@ -4,6 +4,7 @@
 //! Dormand-Prince reference and the counter-based noise.
 
 pub mod basin;
+pub mod batch;
 pub mod field_tiles;
 pub mod model;
 pub mod noise;

@@ -603,12 +603,13 @@ fn parse_objective(t: &TableNode) -> Result<Objective, SceneError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::{Scene, DEFAULT_SCENE_TOML};
+    use crate::scene::{Scene, PAPER_SCENE_TOML};
 
     #[test]
-    fn the_shipped_design_files_parse_and_bind_the_default_scene() {
-        let base: Table = DEFAULT_SCENE_TOML.parse().unwrap();
-        let scene = Scene::default_scene();
+    fn the_shipped_design_files_parse_and_bind_the_paper_scene() {
+        // Their ranges are around the paper's actuator (the scene their comments name).
+        let base: Table = PAPER_SCENE_TOML.parse().unwrap();
+        let scene = Scene::paper_scene();
         for (name, text) in [
             (
                 "paper_symmetric",
@@ -617,6 +618,10 @@ mod tests {
             (
                 "actuator_search",
                 include_str!("../../scenes/designs/actuator_search.toml"),
+            ),
+            (
+                "paper_neighbourhood",
+                include_str!("../../scenes/designs/paper_neighbourhood.toml"),
             ),
         ] {
             let s = DesignSpace::from_toml_str(text, name).unwrap();

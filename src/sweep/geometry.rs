@@ -61,7 +61,7 @@ mod tests {
 
     #[test]
     fn clearance_matches_closed_forms() {
-        let scene = Scene::default_scene();
+        let scene = Scene::paper_scene();
         let ws = &scene.swarm.as_ref().unwrap().workspace;
         // The workspace: y = 0, x in +-15 mm, z in 49..69 mm.
         // A box straight below it: the gap is the distance from its top face to z = 49 mm.
@@ -95,7 +95,7 @@ mod tests {
         let through =
             CuboidMagnet::axis_aligned(DVec3::splat(0.01), DVec3::Z, DVec3::new(0.0, 0.0, 0.06));
         assert_eq!(clearance(&through, ws), 0.0);
-        // The default actuator's magnets clear the workspace by several mm.
+        // The paper actuator's magnets clear the workspace by several mm.
         for m in &scene.actuator.magnets {
             let c = clearance(m, ws);
             assert!(c > 0.02 && c < 0.05, "{c}");

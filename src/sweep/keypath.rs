@@ -158,7 +158,7 @@ mod tests {
     use super::*;
 
     fn doc() -> Table {
-        crate::scene::DEFAULT_SCENE_TOML.parse().unwrap()
+        crate::scene::PAPER_SCENE_TOML.parse().unwrap()
     }
 
     #[test]

@@ -11,13 +11,14 @@
 //!   the sweep's swarm engine: the fraction that converges, its median and 95th-percentile
 //!   time, and the radius of the disc around the point that converges whole.
 
+use rayon::prelude::*;
 use toml::Table;
 
 use super::design::{DesignSpace, Sense, TermKind};
 use super::geometry;
 use super::keypath;
 use super::SweepError;
-use crate::engine::{run_basin, SwarmEngines};
+use crate::engine::{run_basins, BasinJob, SwarmEngines};
 use crate::scene::Scene;
 use crate::swarm::basin::BasinCells;
 use crate::swarm::run::workspace_convergence_point;
@@ -159,6 +160,83 @@ pub fn designed_doc(space: &DesignSpace, base: &Table, values: &[f64]) -> Result
     Ok(doc)
 }
 
+/// The designed scene's TOML text of `values`.
+fn designed_text(space: &DesignSpace, base: &Table, values: &[f64]) -> Result<String, String> {
+    let doc = designed_doc(space, base, values)?;
+    toml::to_string(&doc).map_err(|e| e.to_string())
+}
+
+/// A design's row before its basin.
+struct Pending {
+    row: Row,
+    basin: Option<PendingBasin>,
+}
+
+/// A basin still to run: the designed scene, its swarm spec with the basin's duration and
+/// tolerance, the cells and the population index of the robot.
+pub struct PendingBasin {
+    /// The designed scene.
+    pub scene: Scene,
+    /// Its swarm spec, with the basin's duration and tolerance.
+    pub spec: crate::swarm::model::SwarmSpec,
+    /// The cells.
+    pub cells: BasinCells,
+    /// The robot's population in `spec`.
+    pub population: usize,
+}
+
+impl PendingBasin {
+    /// The basin as a job of [`run_basins`].
+    pub fn job(&self) -> BasinJob<'_> {
+        BasinJob {
+            actuator: &self.scene.actuator,
+            spec: &self.spec,
+            proto: &self.spec.populations[self.population],
+            cells: &self.cells,
+        }
+    }
+}
+
+/// The basin columns of a row from its outcome: the fraction and count that converged, the
+/// median and 95th-percentile time (nearest rank), the converging disc.
+fn set_basin_columns(
+    columns: &[String],
+    row: &mut Row,
+    outcome: &crate::swarm::basin::BasinOutcome,
+) {
+    let mut set = |name: &str, v: f64| {
+        let k = columns
+            .iter()
+            .position(|c| c == name)
+            .expect("a known column");
+        row.values[k] = Some(v);
+    };
+    let mut times: Vec<f64> = outcome
+        .t_converge
+        .iter()
+        .copied()
+        .filter(|t| t.is_finite())
+        .collect();
+    times.sort_by(f64::total_cmp);
+    set(
+        "basin_fraction",
+        outcome.converged as f64 / outcome.valid as f64,
+    );
+    set("basin_converged", outcome.converged as f64);
+    if !times.is_empty() {
+        let n = times.len();
+        set(
+            "basin_t_median_s",
+            0.5 * (times[(n - 1) / 2] + times[n / 2]),
+        );
+        let rank = ((0.95 * n as f64).ceil() as usize).clamp(1, n);
+        set("basin_t95_s", times[rank - 1]);
+    }
+    if let Some(d) = outcome.disc_radius.filter(|d| d.is_finite()) {
+        set("basin_disc_m", d);
+    }
+}
+
 /// Evaluates designs of one design space against one base scene.
 pub struct Evaluator<'a> {
     space: &'a DesignSpace,
@@ -179,205 +257,72 @@ impl<'a> Evaluator<'a> {
 
     /// The designed scene's TOML text of `values`.
     pub fn scene_text(&self, values: &[f64]) -> Result<String, String> {
-        let doc = designed_doc(self.space, self.base, values)?;
-        toml::to_string(&doc).map_err(|e| e.to_string())
+        designed_text(self.space, self.base, values)
     }
 
     /// Design `index` with parameter `values`: its row. A design that fails a constraint or
     /// validation is a row with that status, not an error; an error is an engine failure.
     pub fn evaluate(&self, index: usize, values: &[f64]) -> Result<Row, SweepError> {
-        let n_metrics = metric_columns(self.space).len();
-        let mut row = Row {
-            design: index,
-            status: Status::Ok,
-            values: values
-                .iter()
-                .map(|v| Some(*v))
-                .chain(std::iter::repeat_n(None, n_metrics))
-                .collect(),
-            objective: None,
-            detail: String::new(),
-        };
-        let fail = |mut row: Row, status: Status, detail: String| {
-            row.status = status;
-            row.detail = detail;
-            Ok(row)
-        };
-        let text = match self.scene_text(values) {
-            Ok(t) => t,
-            Err(e) => return fail(row, Status::InvalidScene, e),
-        };
-        let scene = match Scene::from_toml_str(&text, &format!("design {index}")) {
-            Ok(s) => s,
-            Err(e) => return fail(row, Status::InvalidScene, e.to_string()),
-        };
-        let columns = value_columns(self.space);
-        let set = |row: &mut Row, name: &str, v: f64| {
-            let k = columns
-                .iter()
-                .position(|c| c == name)
-                .expect("a known column");
-            row.values[k] = Some(v);
-        };
-        let actuator = &scene.actuator;
-        let Some(spec) = scene.swarm.as_ref() else {
-            return fail(
-                row,
-                Status::InvalidScene,
-                "the designed scene lost its [workspace]".into(),
-            );
-        };
-        let ws = &spec.workspace;
-        let volume: f64 = actuator.magnets.iter().map(|m| m.volume()).sum();
-        set(&mut row, "magnet_volume_m3", volume);
-        let clearances: Vec<f64> = actuator
-            .magnets
-            .iter()
-            .map(|m| geometry::clearance(m, ws))
+        let mut rows = self.evaluate_batch(&[(index, values.to_vec())])?;
+        Ok(rows.pop().expect("one row per design"))
+    }
+
+    /// Designs `(index, values)`: their rows, in order. Their basins run together
+    /// ([`run_basins`]: one batched run on the GPU engine, one after another on the CPU), so
+    /// a design's row does not depend on the batch it was in.
+    pub fn evaluate_batch(&self, designs: &[(usize, Vec<f64>)]) -> Result<Vec<Row>, SweepError> {
+        // The point metrics (f64) of the batch's designs in parallel, one design per task.
+        let (space, base) = (self.space, self.base);
+        let mut pending = designs
+            .par_iter()
+            .map(|(i, v)| begin(space, base, *i, v))
+            .collect::<Result<Vec<_>, _>>()?;
+        let waiting: Vec<usize> = (0..pending.len())
+            .filter(|&k| pending[k].basin.is_some())
             .collect();
-        let min_clearance = clearances.iter().copied().fold(f64::INFINITY, f64::min);
-        set(&mut row, "min_clearance_m", min_clearance);
-        let c = &self.space.constraints;
-        if c.no_overlap {
-            if let Some((i, j)) = actuator.overlapping_pairs().first() {
-                return fail(row, Status::Overlap, format!("magnets {i} and {j} overlap"));
-            }
-        }
-        if let Some((lo, hi)) = c.envelope {
-            for (k, m) in actuator.magnets.iter().enumerate() {
-                if let Some(p) = geometry::corners(m)
-                    .into_iter()
-                    .find(|p| p.cmplt(lo).any() || p.cmpgt(hi).any())
-                {
-                    return fail(
-                        row,
-                        Status::Envelope,
-                        format!(
-                            "magnet {k} has a corner at {:?} m, outside the envelope",
-                            p.to_array()
-                        ),
-                    );
-                }
-            }
-        }
-        if let Some(min) = c.clearance {
-            if let Some((k, d)) = clearances.iter().enumerate().find(|(_, d)| **d < min) {
-                return fail(
-                    row,
-                    Status::Clearance,
-                    format!("magnet {k} is {d:.6} m from the workspace; the clearance is {min} m"),
-                );
-            }
-        }
-        // grad |B| = J^T B / |B| (undefined where B = 0: left empty); the Hessian by central
-        // differences of it with h = 10 um (truncation ~h^2 |d4|B|| ~ 1e-7 of the curvature
-        // at these distances, round-off ~1e-12 T/m^2).
-        let o = ws.plane.origin;
-        let f0 = actuator.field(o);
-        set(&mut row, "origin_b_t", f0.b.length());
-        if f0.b.length() > 0.0 {
-            let g = f0.grad_magnitude();
-            let (u, v) = (ws.plane.u, ws.plane.v);
-            let d2 =
-                |a, b| crate::analysis::convergence::second_derivative(actuator, o, a, b, 1e-5);
-            set(&mut row, "origin_grad_u_t_per_m", g.dot(u));
-            set(&mut row, "origin_grad_v_t_per_m", g.dot(v));
-            set(&mut row, "origin_hess_uu_t_per_m2", d2(u, u));
-            set(&mut row, "origin_hess_vv_t_per_m2", d2(v, v));
-            set(
-                &mut row,
-                "origin_hess_uv_t_per_m2",
-                0.5 * (d2(u, v) + d2(v, u)),
-            );
-        }
-        let Some(cp) = workspace_convergence_point(actuator, ws) else {
-            if self.space.metrics.basin.is_some() {
-                set(&mut row, "basin_fraction", 0.0);
-                set(&mut row, "basin_converged", 0.0);
-            }
-            row.objective = self.objective(&row);
-            return fail(
-                row,
-                Status::NoConvergencePoint,
-                "no local maximum of |B| within the workspace".into(),
-            );
-        };
-        for (name, v) in CP_COLUMNS.iter().zip([
-            cp.position.x,
-            cp.position.y,
-            cp.position.z,
-            cp.plane_coords[0],
-            cp.plane_coords[1],
-            cp.b_magnitude,
-            cp.hessian_eigenvalues[0],
-            cp.hessian_eigenvalues[1],
-            cp.curvature_across,
-        ]) {
-            set(&mut row, name, v);
-        }
-        if !self.space.metrics.force_offsets.is_empty() {
-            let robot = &spec.populations[0];
-            for (k, off) in self.space.metrics.force_offsets.iter().enumerate() {
-                let q = glam::DVec3::new(
-                    cp.plane_coords[0] + off[0],
-                    cp.plane_coords[1] + off[1],
-                    0.0,
-                );
-                let p = ws.from_plane(q);
-                let f =
-                    crate::physics::force::force(&robot.model, robot.volume(), &actuator.field(p));
-                set(&mut row, &format!("force{k}_u_n"), f.dot(ws.plane.u));
-                set(&mut row, &format!("force{k}_v_n"), f.dot(ws.plane.v));
-            }
-        }
-        if let Some(b) = &self.space.metrics.basin {
-            let mut spec = spec.clone();
-            if let Some(d) = b.duration {
-                spec.simulation.duration = d;
-            }
-            if let Some(t) = b.tolerance {
-                spec.simulation.tolerance = t;
-            }
-            let proto = &spec.populations[b.population];
-            let cells = BasinCells::new(ws, actuator, proto.radius, b.cells.0, b.cells.1);
-            set(&mut row, "basin_cells", cells.starts.len() as f64);
-            if !cells.starts.is_empty() {
-                let run = run_basin(self.engines, actuator, &spec, proto, &cells, &mut |_, _| {})
-                    .map_err(|e| SweepError::Engine {
-                    design: index,
+        if !waiting.is_empty() {
+            let jobs: Vec<BasinJob<'_>> = waiting
+                .iter()
+                .map(|&k| {
+                    pending[k]
+                        .basin
+                        .as_ref()
+                        .expect("waiting for its basin")
+                        .job()
+                })
+                .collect();
+            let runs = run_basins(self.engines, &jobs, &mut |_, _| {}).map_err(|e| {
+                SweepError::Engine {
+                    design: pending[waiting[0]].row.design,
                     message: e.to_string(),
-                })?;
-                let outcome = run.outcome;
-                let mut times: Vec<f64> = outcome
-                    .t_converge
-                    .iter()
-                    .copied()
-                    .filter(|t| t.is_finite())
-                    .collect();
-                times.sort_by(f64::total_cmp);
-                set(
-                    &mut row,
-                    "basin_fraction",
-                    outcome.converged as f64 / outcome.valid as f64,
-                );
-                set(&mut row, "basin_converged", outcome.converged as f64);
-                if !times.is_empty() {
-                    let n = times.len();
-                    set(
-                        &mut row,
-                        "basin_t_median_s",
-                        0.5 * (times[(n - 1) / 2] + times[n / 2]),
-                    );
-                    let rank = ((0.95 * n as f64).ceil() as usize).clamp(1, n);
-                    set(&mut row, "basin_t95_s", times[rank - 1]);
                 }
-                if let Some(d) = outcome.disc_radius.filter(|d| d.is_finite()) {
-                    set(&mut row, "basin_disc_m", d);
-                }
+            })?;
+            drop(jobs);
+            let columns = value_columns(self.space);
+            for (&k, run) in waiting.iter().zip(runs) {
+                set_basin_columns(&columns, &mut pending[k].row, &run.outcome);
             }
         }
-        row.objective = self.objective(&row);
-        Ok(row)
+        Ok(pending
+            .into_iter()
+            .map(|mut p| {
+                if p.row.status == Status::Ok {
+                    p.row.objective = self.objective(&p.row);
+                }
+                p.row
+            })
+            .collect())
+    }
+
+    /// The basin design `index` would run (None: it has none: no basin metric, no
+    /// convergence point, a failed constraint, no valid cell), for benchmarks of the basin
+    /// paths.
+    pub fn basin_input(
+        &self,
+        index: usize,
+        values: &[f64],
+    ) -> Result<Option<PendingBasin>, SweepError> {
+        Ok(begin(self.space, self.base, index, values)?.basin)
     }
 
     /// The objective of a row: the sum of its terms, None if a term's column is missing or
@@ -385,6 +330,182 @@ impl<'a> Evaluator<'a> {
     pub fn objective(&self, row: &Row) -> Option<f64> {
         objective_of(self.space, row)
     }
+}
+
+/// A design's row up to its basin, and the basin still to run (if it needs one).
+fn begin(
+    space: &DesignSpace,
+    base: &Table,
+    index: usize,
+    values: &[f64],
+) -> Result<Pending, SweepError> {
+    let n_metrics = metric_columns(space).len();
+    let mut row = Row {
+        design: index,
+        status: Status::Ok,
+        values: values
+            .iter()
+            .map(|v| Some(*v))
+            .chain(std::iter::repeat_n(None, n_metrics))
+            .collect(),
+        objective: None,
+        detail: String::new(),
+    };
+    let fail = |mut row: Row, status: Status, detail: String| {
+        row.status = status;
+        row.detail = detail;
+        Ok(Pending { row, basin: None })
+    };
+    let text = match designed_text(space, base, values) {
+        Ok(t) => t,
+        Err(e) => return fail(row, Status::InvalidScene, e),
+    };
+    let scene = match Scene::from_toml_str(&text, &format!("design {index}")) {
+        Ok(s) => s,
+        Err(e) => return fail(row, Status::InvalidScene, e.to_string()),
+    };
+    let columns = value_columns(space);
+    let set = |row: &mut Row, name: &str, v: f64| {
+        let k = columns
+            .iter()
+            .position(|c| c == name)
+            .expect("a known column");
+        row.values[k] = Some(v);
+    };
+    let actuator = &scene.actuator;
+    let Some(spec) = scene.swarm.as_ref() else {
+        return fail(
+            row,
+            Status::InvalidScene,
+            "the designed scene lost its [workspace]".into(),
+        );
+    };
+    let ws = &spec.workspace;
+    let volume: f64 = actuator.magnets.iter().map(|m| m.volume()).sum();
+    set(&mut row, "magnet_volume_m3", volume);
+    let clearances: Vec<f64> = actuator
+        .magnets
+        .iter()
+        .map(|m| geometry::clearance(m, ws))
+        .collect();
+    let min_clearance = clearances.iter().copied().fold(f64::INFINITY, f64::min);
+    set(&mut row, "min_clearance_m", min_clearance);
+    let c = &space.constraints;
+    if c.no_overlap {
+        if let Some((i, j)) = actuator.overlapping_pairs().first() {
+            return fail(row, Status::Overlap, format!("magnets {i} and {j} overlap"));
+        }
+    }
+    if let Some((lo, hi)) = c.envelope {
+        for (k, m) in actuator.magnets.iter().enumerate() {
+            if let Some(p) = geometry::corners(m)
+                .into_iter()
+                .find(|p| p.cmplt(lo).any() || p.cmpgt(hi).any())
+            {
+                return fail(
+                    row,
+                    Status::Envelope,
+                    format!(
+                        "magnet {k} has a corner at {:?} m, outside the envelope",
+                        p.to_array()
+                    ),
+                );
+            }
+        }
+    }
+    if let Some(min) = c.clearance {
+        if let Some((k, d)) = clearances.iter().enumerate().find(|(_, d)| **d < min) {
+            return fail(
+                row,
+                Status::Clearance,
+                format!("magnet {k} is {d:.6} m from the workspace; the clearance is {min} m"),
+            );
+        }
+    }
+    // grad |B| = J^T B / |B| (undefined where B = 0: left empty); the Hessian by central
+    // differences of it with h = 10 um (truncation ~h^2 |d4|B|| ~ 1e-7 of the curvature
+    // at these distances, round-off ~1e-12 T/m^2).
+    let o = ws.plane.origin;
+    let f0 = actuator.field(o);
+    set(&mut row, "origin_b_t", f0.b.length());
+    if f0.b.length() > 0.0 {
+        let g = f0.grad_magnitude();
+        let (u, v) = (ws.plane.u, ws.plane.v);
+        let d2 = |a, b| crate::analysis::convergence::second_derivative(actuator, o, a, b, 1e-5);
+        set(&mut row, "origin_grad_u_t_per_m", g.dot(u));
+        set(&mut row, "origin_grad_v_t_per_m", g.dot(v));
+        set(&mut row, "origin_hess_uu_t_per_m2", d2(u, u));
+        set(&mut row, "origin_hess_vv_t_per_m2", d2(v, v));
+        set(
+            &mut row,
+            "origin_hess_uv_t_per_m2",
+            0.5 * (d2(u, v) + d2(v, u)),
+        );
+    }
+    let Some(cp) = workspace_convergence_point(actuator, ws) else {
+        if space.metrics.basin.is_some() {
+            set(&mut row, "basin_fraction", 0.0);
+            set(&mut row, "basin_converged", 0.0);
+        }
+        row.objective = objective_of(space, &row);
+        return fail(
+            row,
+            Status::NoConvergencePoint,
+            "no local maximum of |B| within the workspace".into(),
+        );
+    };
+    for (name, v) in CP_COLUMNS.iter().zip([
+        cp.position.x,
+        cp.position.y,
+        cp.position.z,
+        cp.plane_coords[0],
+        cp.plane_coords[1],
+        cp.b_magnitude,
+        cp.hessian_eigenvalues[0],
+        cp.hessian_eigenvalues[1],
+        cp.curvature_across,
+    ]) {
+        set(&mut row, name, v);
+    }
+    if !space.metrics.force_offsets.is_empty() {
+        let robot = &spec.populations[0];
+        for (k, off) in space.metrics.force_offsets.iter().enumerate() {
+            let q = glam::DVec3::new(
+                cp.plane_coords[0] + off[0],
+                cp.plane_coords[1] + off[1],
+                0.0,
+            );
+            let p = ws.from_plane(q);
+            let f = crate::physics::force::force(&robot.model, robot.volume(), &actuator.field(p));
+            set(&mut row, &format!("force{k}_u_n"), f.dot(ws.plane.u));
+            set(&mut row, &format!("force{k}_v_n"), f.dot(ws.plane.v));
+        }
+    }
+    if let Some(b) = &space.metrics.basin {
+        let mut spec = spec.clone();
+        if let Some(d) = b.duration {
+            spec.simulation.duration = d;
+        }
+        if let Some(t) = b.tolerance {
+            spec.simulation.tolerance = t;
+        }
+        let proto = &spec.populations[b.population];
+        let cells = BasinCells::new(ws, actuator, proto.radius, b.cells.0, b.cells.1);
+        set(&mut row, "basin_cells", cells.starts.len() as f64);
+        if !cells.starts.is_empty() {
+            let population = b.population;
+            return Ok(Pending {
+                row,
+                basin: Some(PendingBasin {
+                    scene: scene.clone(),
+                    spec,
+                    cells,
+                    population,
+                }),
+            });
+        }
+    }
+    Ok(Pending { row, basin: None })
 }
 
 /// The objective of `row` under `space` (see [`Evaluator::objective`]).

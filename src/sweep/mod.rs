@@ -91,6 +91,9 @@ pub struct SweepConfig<'a> {
     pub out: &'a Path,
     /// Write every design's scene.
     pub save_scenes: bool,
+    /// Designs evaluated together (`--batch`): their basins share one GPU run; rows are
+    /// written when the batch finishes, so a killed sweep loses at most one batch.
+    pub batch: usize,
 }
 
 /// What a sweep run did.
@@ -119,7 +122,9 @@ pub struct SweepReport {
 /// description is.
 pub fn engine_label(space: &DesignSpace, engines: &SwarmEngines) -> String {
     match (&space.metrics.basin, engines.effective()) {
-        (Some(_), e) if e.gpu().is_some() => format!("gpu (f32, {})", e.adapter()),
+        // Batched basins (docs/sweeps.md): the GPU's rows differ in rounding from the
+        // single-design runs of earlier versions, so a folder of those is not resumed.
+        (Some(_), e) if e.gpu().is_some() => format!("gpu (f32, {}), batched", e.adapter()),
         _ => "cpu (f64)".to_string(),
     }
 }
@@ -172,21 +177,29 @@ pub fn run(
     let mut last_table = Instant::now();
     let total = mine.len() as u64;
     progress(reused as u64, total);
-    for (k, &i) in todo.iter().enumerate() {
-        let values = sampling.values(space, i);
+    let mut done = reused;
+    for chunk in todo.chunks(cfg.batch.max(1)) {
+        let designs: Vec<(usize, Vec<f64>)> = chunk
+            .iter()
+            .map(|&i| (i, sampling.values(space, i)))
+            .collect();
         if cfg.save_scenes {
-            if let Ok(text) = eval.scene_text(&values) {
-                dir.save_scene(i, &text)?;
+            for (i, values) in &designs {
+                if let Ok(text) = eval.scene_text(values) {
+                    dir.save_scene(*i, &text)?;
+                }
             }
         }
-        let row = eval.evaluate(i, &values)?;
-        dir.save_row(&row)?;
-        rows.insert(i, row);
+        for row in eval.evaluate_batch(&designs)? {
+            dir.save_row(&row)?;
+            rows.insert(row.design, row);
+        }
+        done += chunk.len();
         if last_table.elapsed() > Duration::from_secs(10) {
             dir.write_table(&columns, &rows)?;
             last_table = Instant::now();
         }
-        progress((reused + k + 1) as u64, total);
+        progress(done as u64, total);
     }
     let evaluate_s = t0.elapsed().as_secs_f64();
     // The folder is this task's: its rows are this task's designs.

@@ -76,30 +76,49 @@ struct Problem<'a> {
 }
 
 impl Problem<'_> {
-    fn row(&self, x: &[f64]) -> Result<Row, SweepError> {
-        let i = self.next.get();
-        self.next.set(i + 1);
-        if let Some(r) = self.done.borrow().get(&i) {
-            let np = self.space.parameters.len();
-            let same = r.values[..np]
-                .iter()
-                .zip(x)
-                .all(|(a, b)| a.map(f64::to_bits) == Some(b.to_bits()));
-            if !same {
-                return Err(SweepError::folder(
-                    self.dir.root(),
-                    format!(
-                        "evaluation {i} on disk is of other parameters than this run proposes; the folder is of another search (another build of magswarm?); choose another --out"
-                    ),
-                ));
+    /// The rows of the next evaluations, one per parameter vector of `xs`: taken from disk
+    /// when an earlier run finished them (after checking the parameters bit for bit), the
+    /// rest evaluated together (one batch: on the GPU their basins share one run) and written
+    /// as rows.
+    fn rows(&self, xs: &[&[f64]]) -> Result<Vec<Row>, SweepError> {
+        let first = self.next.get();
+        self.next.set(first + xs.len());
+        let mut out: Vec<Option<Row>> = vec![None; xs.len()];
+        let mut todo = Vec::new();
+        for (k, x) in xs.iter().enumerate() {
+            let i = first + k;
+            if let Some(r) = self.done.borrow().get(&i) {
+                let np = self.space.parameters.len();
+                let same = r.values[..np]
+                    .iter()
+                    .zip(x.iter())
+                    .all(|(a, b)| a.map(f64::to_bits) == Some(b.to_bits()));
+                if !same {
+                    return Err(SweepError::folder(
+                        self.dir.root(),
+                        format!(
+                            "evaluation {i} on disk is of other parameters than this run proposes; the folder is of another search (another build of magswarm?); choose another --out"
+                        ),
+                    ));
+                }
+                self.reused.set(self.reused.get() + 1);
+                out[k] = Some(r.clone());
+            } else {
+                todo.push((i, x.to_vec()));
             }
-            self.reused.set(self.reused.get() + 1);
-            return Ok(r.clone());
         }
-        let row = self.eval.evaluate(i, x)?;
-        self.dir.save_row(&row)?;
-        self.done.borrow_mut().insert(i, row.clone());
-        Ok(row)
+        if !todo.is_empty() {
+            for row in self.eval.evaluate_batch(&todo)? {
+                self.dir.save_row(&row)?;
+                self.done.borrow_mut().insert(row.design, row.clone());
+                let k = row.design - first;
+                out[k] = Some(row);
+            }
+        }
+        Ok(out
+            .into_iter()
+            .map(|r| r.expect("every evaluation has a row"))
+            .collect())
     }
 }
 
@@ -111,29 +130,43 @@ impl CostFunction for Cost<'_, '_> {
     type Output = f64;
 
     fn cost(&self, x: &Vec<f64>) -> Result<f64, argmin::core::Error> {
-        self.0.cost(x)
+        Ok(self.0.costs(&[x.as_slice()])[0])
+    }
+
+    /// A generation at once (argmin's PSO evaluates its particles through this): one batch.
+    fn bulk_cost<P>(&self, params: &[P]) -> Result<Vec<f64>, argmin::core::Error>
+    where
+        P: std::borrow::Borrow<Vec<f64>> + argmin::core::SyncAlias,
+        f64: argmin::core::SendAlias,
+        Self: argmin::core::SyncAlias,
+    {
+        let xs: Vec<&[f64]> = params.iter().map(|p| p.borrow().as_slice()).collect();
+        Ok(self.0.costs(&xs))
     }
 }
 
 impl Problem<'_> {
-    fn cost(&self, x: &[f64]) -> Result<f64, argmin::core::Error> {
+    /// The costs of the next evaluations. An engine failure is kept and every cost after it
+    /// is `INFEASIBLE`; the search is stopped after this generation (argmin's errors are
+    /// untyped).
+    fn costs(&self, xs: &[&[f64]]) -> Vec<f64> {
         if self.failure.borrow().is_some() {
-            return Ok(INFEASIBLE);
+            return vec![INFEASIBLE; xs.len()];
         }
-        match self.row(x) {
-            Ok(r) => {
+        match self.rows(xs) {
+            Ok(rows) => {
                 (self.progress.borrow_mut())(self.next.get() as u64, self.total);
-                Ok(match r.objective.filter(|v| v.is_finite()) {
-                    Some(v) if self.space.objective.sense == Sense::Maximize => -v,
-                    Some(v) => v,
-                    None => INFEASIBLE,
-                })
+                rows.iter()
+                    .map(|r| match r.objective.filter(|v| v.is_finite()) {
+                        Some(v) if self.space.objective.sense == Sense::Maximize => -v,
+                        Some(v) => v,
+                        None => INFEASIBLE,
+                    })
+                    .collect()
             }
             Err(e) => {
-                // Kept, and the search is stopped after this generation: argmin's errors are
-                // untyped.
                 *self.failure.borrow_mut() = Some(e);
-                Ok(INFEASIBLE)
+                vec![INFEASIBLE; xs.len()]
             }
         }
     }

@@ -259,16 +259,16 @@ pub fn signal_when_ready<S: AsRef<std::ffi::OsStr>>(
     (seen, child.wait_with_output().expect("wait for magswarm"))
 }
 
-/// The embedded default scene's text with its 200 random robots replaced by one robot (at
-/// the workspace origin), as the steering tests start from.
+/// The paper scene's text (its actuator, fluid and workspace) with its 200 random robots
+/// replaced by one robot (at the workspace origin), as the steering tests start from.
 pub fn one_robot_scene_toml() -> String {
-    let base = magswarm::scene::DEFAULT_SCENE_TOML.replace(
+    let base = magswarm::scene::PAPER_SCENE_TOML.replace(
         "count = 200\nrandom = { u = [-0.0145, 0.0145], v = [-0.0095, 0.0095] }   # plane coordinates, m",
         "positions = [[0.0, 0.0, 0.059]]",
     );
     assert!(
         !base.contains("count = 200"),
-        "the default scene's robots changed"
+        "the paper scene's robots changed"
     );
     base
 }
