@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The magnet-count table: `bench field` (B and Jacobian) and `bench swarm` (field at every robot)
-# on scenes of 4 .. 1024 magnets (tools/replicated_scene.py: the default actuator repeated in
+# on scenes of 4 .. 1024 magnets (tools/replicated_scene.py: the paper actuator repeated in
 # place, so the cost per magnet-point is the same at every size), GPU and CPU side by side in
 # each row. Prints one line per row: magnets, then points/s and magnet-points/s per engine.
 #   tools/bench_magnets.sh [BINARY] [RESOLUTION] [ROBOTS]

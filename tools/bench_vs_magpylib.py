@@ -3,7 +3,8 @@
 
 Runs `magswarm bench field` (B + Jacobian) on the f64 CPU path (1 thread and all cores) and on
 the float32 GPU path (when an adapter exists), and magpylib's getB (B only) on the same points
-of the default scene's xz-plane, then prints the ratios.
+of the paper actuator's xz-plane (scenes/paper_actuator.toml, built below for magpylib and
+passed to magswarm with --scene), then prints the ratios.
 
 Usage: python3 tools/bench_vs_magpylib.py [--resolution 1024x1024] [--magswarm target/release/magswarm]
 (needs: pip install magpylib==6.3.0; build magswarm with `cargo build --release` first)
@@ -11,6 +12,7 @@ Usage: python3 tools/bench_vs_magpylib.py [--resolution 1024x1024] [--magswarm t
 
 import argparse
 import json
+import pathlib
 import subprocess
 import time
 
@@ -18,6 +20,8 @@ import magpylib as magpy
 import numpy as np
 from scipy.spatial.transform import Rotation as R
 
+# scenes/paper_actuator.toml, which magswarm is given: the same four magnets on both sides.
+PAPER_SCENE = pathlib.Path(__file__).resolve().parent.parent / "scenes" / "paper_actuator.toml"
 ACTUATOR = [
     ([0.0179, 0, 0], [-0.457394, 0, 1.216877], -74.8),
     ([-0.0179, 0, 0], [-0.457394, 0, -1.216877], 74.8),
@@ -53,7 +57,8 @@ def magpylib_pps(points, min_time):
 
 def magswarm_pps(exe, resolution, threads, min_time, backend="cpu"):
     out = subprocess.run(
-        [exe, "bench", "field", "--backend", backend, "--resolution", resolution,
+        [exe, "bench", "field", "--scene", str(PAPER_SCENE), "--backend", backend,
+         "--resolution", resolution,
          "--threads", str(threads), "--min-time", str(min_time), "--json"],
         capture_output=True, text=True,
     )

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Writes a scene of N magnets for the magnet-count benchmark (tools/bench_magnets.sh): the
-default actuator's four cuboids (scenes/paper_actuator.toml) repeated N/4 times in place, each
-copy's polarization scaled by 4/N, so that every scene has the default's field (superposition)
+paper actuator's four cuboids (scenes/paper_actuator.toml) repeated N/4 times in place, each
+copy's polarization scaled by 4/N, so that every scene has the paper actuator's field (superposition)
 and the same near/far mix per magnet: the cost per magnet-point is the same at every N, and
 points/s x magnets must stay flat if the cost is linear in magnets.
 

@@ -21,15 +21,16 @@ pub const FIGURE_CHUNK_POINTS: usize = 1 << 18;
 
 /// The field on one engine: the compiled kernels of a device (none for the CPU path).
 ///
-/// Evaluate the field of the default actuator at its convergence point on the f64 CPU path
-/// (`Engine::resolve(Backend::Auto)` would open a GPU where there is one):
+/// Evaluate the field of the paper's actuator (`scenes/paper_actuator.toml`) at its
+/// convergence point on the f64 CPU path (`Engine::resolve(Backend::Auto)` would open a GPU
+/// where there is one):
 ///
 /// ```
 /// use glam::DVec3;
 /// use magswarm::engine::{Engine, FieldEngine};
 /// use magswarm::scene::Scene;
 ///
-/// let scene = Scene::default_scene();
+/// let scene = Scene::paper_scene();
 /// let engine = Engine::Cpu;
 /// let field = FieldEngine::new(&engine)?;
 /// let samples = field.eval_points(&scene.actuator, &[DVec3::new(0.0, 0.0, 0.05902)])?;
