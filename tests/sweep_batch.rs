@@ -66,6 +66,17 @@ fn batched_field_on_the_gpu_matches_its_f64_twin() {
         .collect();
     let pairs: Vec<(&Actuator, &SwarmSetup)> = designs.iter().zip(&setups).collect();
     let layout = BatchLayout::new(&pairs).unwrap();
+    // The tiles belong to one actuator: a batch asked to interpolate is refused, naming the key.
+    let mut tiled = layout.clone();
+    tiled.setup.ctx.field = magswarm::swarm::model::FieldEvaluation::Interpolated;
+    let e = SwarmRun::new_batch(&ctx, &pipe, &tiled)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        e.contains("simulation.field = \"interpolated\"") && !e.contains("  "),
+        "{e}"
+    );
     let run = SwarmRun::new_batch(&ctx, &pipe, &layout).unwrap();
     let got = run.current_field(&ctx, &pipe).unwrap();
     let want = batched_field(&layout, &layout.setup.initial);

@@ -204,7 +204,8 @@ impl SwarmRun {
     /// Uploads many designs' swarms as one run (design sweeps; docs/sweeps.md, "Batched
     /// basins"): each robot feels only its own design's magnets and converges to its own
     /// design's point; one field dispatch per step serves every design, the field evaluated
-    /// directly at every robot with the mode chosen per point (`batch_field_main`).
+    /// directly at every robot (`batch_field_main`: the closed form or the dipole sum chosen
+    /// per point, the dipole sum's orders fixed for the run by `BatchLayout::far_orders`).
     pub fn new_batch(
         ctx: &GpuContext,
         pipe: &SwarmPipeline,
@@ -212,7 +213,7 @@ impl SwarmRun {
     ) -> Result<Self, GpuError> {
         if layout.setup.ctx.field == FieldEvaluation::Interpolated {
             return Err(GpuError::Mismatch(
-                "a batched run evaluates the field directly at every robot;                  simulation.field = \"interpolated\" needs runs of one design"
+                "a batched run evaluates the field directly at every robot; simulation.field = \"interpolated\" needs runs of one design"
                     .into(),
             ));
         }

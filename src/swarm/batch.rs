@@ -170,8 +170,7 @@ pub fn difference(a: &SwarmSetup, b: &SwarmSetup) -> Option<&'static str> {
     let mut cb = b.ctx.clone();
     ca.cp = None;
     cb.cp = None;
-    // Debug text compares every field, floats to the bit (shortest round trip).
-    if format!("{ca:?}") != format!("{cb:?}") {
+    if ca != cb {
         return Some("the workspace or the simulation settings");
     }
     if a.pops != b.pops {

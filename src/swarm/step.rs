@@ -116,7 +116,7 @@ impl PopConstants {
 }
 
 /// Settings shared by all robots of a step.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct StepContext {
     /// The workspace.
     pub workspace: Workspace,
