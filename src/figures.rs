@@ -1,6 +1,8 @@
-//! The paper's field figures (Fig. 2-4), built from scenes: heat maps of |B| with direction
-//! arrows, the field vectors of the two magnet systems around the convergence point, and the
-//! in-plane force around it. Pure computation; the CLI writes the files.
+//! The paper's field figures (Fig. 2-4) and the swarm and basin figures, built from scenes:
+//! heat maps of |B| with contours that show the convergence point as a maximum within the
+//! plane, the field vectors of the two magnet systems and their sum, and the in-plane force
+//! with the zero-force arc. Pure computation into [`Figure`]s; the CLI writes the files
+//! (`docs/figures.md` says what each shows).
 
 use glam::DVec3;
 
@@ -9,17 +11,98 @@ use crate::engine::Evaluator;
 use crate::fieldmap::display_index;
 use crate::gpu::GpuError;
 use crate::grid::PlaneGrid;
-use crate::output::canvas::Canvas;
-use crate::output::heatmap::{render, Arrow, HeatMap, Scale};
 use crate::physics::{force, Actuator, MagnetizationModel};
+use crate::plot::{
+    contour_lines, Arrow, Figure, Line, Marker, Panel, Rgb, Scale, Shape, Swatch, MASK,
+};
 use crate::scene::Scene;
 pub use crate::swarm::basin::workspace_grid;
 use crate::swarm::model::{Boundary, Workspace};
 
 /// Red, for system 1.
-pub const RED: [u8; 3] = [210, 30, 30];
+pub const RED: Rgb = [210, 30, 30];
 /// Blue, for system 2.
-pub const BLUE: [u8; 3] = [30, 60, 220];
+pub const BLUE: Rgb = [30, 60, 220];
+/// The convergence point's marker.
+pub const CP_COLOUR: Rgb = [255, 60, 60];
+/// The zero-force arc.
+pub const ARC_COLOUR: Rgb = [255, 150, 0];
+/// Contours of |B|.
+pub const CONTOUR_COLOUR: Rgb = [255, 255, 255];
+
+/// The last closed contour of |B| around the point (through its saddle).
+pub const SADDLE_COLOUR: Rgb = [255, 110, 200];
+
+/// Where between the saddle's |B| and the point's Fig. 2 and 3 draw contours: closed rings
+/// around the point are what make it a maximum within the plane.
+pub const CONTOUR_FRACTIONS: [f64; 4] = [0.2, 0.4, 0.6, 0.8];
+
+/// Draws the convergence point as a maximum of `values` (|B| on grid `g`, T) within the
+/// plane: the point (plane coordinates `cp`, |B| `b`), the last closed contour around it
+/// (through the saddle where its hill joins a higher one or leaves the view) and contours
+/// between that and the point; with `zoom`, colours spanning from a little below the saddle
+/// to the point, values above it light grey. Returns the saddle's |B|, if the point is a
+/// maximum on the grid.
+pub fn mark_maximum(
+    panel: &mut Panel,
+    values: &[f64],
+    g: &PlaneGrid,
+    cp: [f64; 2],
+    b: f64,
+    zoom: bool,
+) -> Option<f64> {
+    panel.markers.push(Marker {
+        u: cp[0],
+        v: cp[1],
+        colour: CP_COLOUR,
+        shape: Shape::Plus,
+    });
+    panel.legend(
+        Swatch::Marker(CP_COLOUR, Shape::Plus),
+        format!("convergence point, |B| = {:.4} mT", b * 1e3),
+    );
+    let cell = |x: f64, r: [f64; 2], n: usize| {
+        (((x - r[0]) / (r[1] - r[0]) * n as f64).floor().max(0.0) as usize).min(n - 1)
+    };
+    let seed = (cell(cp[0], g.u_range, g.nu), cell(cp[1], g.v_range, g.nv));
+    // The grid's own maximum near the point (the sample nearest it may sit just off the top).
+    let mut best = seed;
+    for j in seed.1.saturating_sub(2)..(seed.1 + 3).min(g.nv) {
+        for i in seed.0.saturating_sub(2)..(seed.0 + 3).min(g.nu) {
+            if values[j * g.nu + i] > values[best.1 * g.nu + best.0] {
+                best = (i, j);
+            }
+        }
+    }
+    let saddle = crate::plot::last_closed_level(values, g.nu, g.nv, best)?;
+    let top = values[best.1 * g.nu + best.0];
+    for t in CONTOUR_FRACTIONS {
+        panel.lines.extend(contours(
+            values,
+            g,
+            saddle + t * (top - saddle),
+            CONTOUR_COLOUR,
+            1,
+        ));
+    }
+    panel
+        .lines
+        .extend(contours(values, g, saddle, SADDLE_COLOUR, 2));
+    panel.legend(
+        Swatch::Line(CONTOUR_COLOUR),
+        "|B| contours between the saddle and the point",
+    );
+    panel.legend(
+        Swatch::Line(SADDLE_COLOUR),
+        format!("last closed contour (saddle), {:.4} mT", saddle * 1e3),
+    );
+    if zoom {
+        panel.range = Some([saddle - 0.5 * (top - saddle), top]);
+        panel.above = Some([225, 225, 225]);
+        panel.legend(Swatch::Patch([225, 225, 225]), "|B| above the point's");
+    }
+    Some(saddle)
+}
 
 fn grid(u: [f64; 2], v: [f64; 2], n: usize) -> PlaneGrid {
     let nv = ((n as f64) * (v[1] - v[0]) / (u[1] - u[0]))
@@ -34,11 +117,31 @@ fn grid(u: [f64; 2], v: [f64; 2], n: usize) -> PlaneGrid {
     }
 }
 
+/// The range spanned by the first and last samples of a pixel-centre grid (for contours).
+fn sample_span(g: &PlaneGrid) -> ([f64; 2], [f64; 2]) {
+    let a = g.coords(0, 0);
+    let b = g.coords(g.nu - 1, g.nv - 1);
+    ([a[0], b[0]], [a[1], b[1]])
+}
+
+/// Contour lines of `values` on grid `g` at `level`, as lines of one colour.
+pub fn contours(values: &[f64], g: &PlaneGrid, level: f64, colour: Rgb, width: u32) -> Vec<Line> {
+    let (u, v) = sample_span(g);
+    contour_lines(values, g.nu, g.nv, u, v, level)
+        .into_iter()
+        .map(|points| Line {
+            points,
+            colour,
+            width,
+        })
+        .collect()
+}
+
 pub(crate) fn arrows_of(
     actuator: &Actuator,
     g: &PlaneGrid,
     na: usize,
-    colour: [u8; 3],
+    colour: Rgb,
     f: impl Fn(DVec3) -> DVec3,
 ) -> Vec<Arrow> {
     let nb = ((na as f64) * (g.v_range[1] - g.v_range[0]) / (g.u_range[1] - g.u_range[0]))
@@ -67,8 +170,36 @@ pub(crate) fn arrows_of(
     out
 }
 
+/// The in-plane component of the force pulling towards `cp` (plane coordinates), per grid
+/// sample: its zero contour is the zero-force arc, beyond which robots are pushed away.
+fn pull_towards(g: &PlaneGrid, forces: &[DVec3], cp: [f64; 2]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(forces.len());
+    for j in 0..g.nv {
+        for i in 0..g.nu {
+            let f = forces[j * g.nu + i];
+            let [u, v] = g.coords(i, j);
+            let r = glam::DVec2::new(cp[0] - u, cp[1] - v);
+            let fi = glam::DVec2::new(f.dot(g.plane.u), f.dot(g.plane.v));
+            out.push(if f.is_finite() && r.length() > 0.0 {
+                fi.dot(r / r.length())
+            } else {
+                f64::NAN
+            });
+        }
+    }
+    out
+}
+
+fn has_masked(values: &[f64]) -> bool {
+    values.iter().any(|v| v.is_nan())
+}
+
 /// |B| over a region of the xz-plane (y = 0) with normalised in-plane direction arrows of B
-/// (Fig. 2); magnets masked grey; the convergence point, if given, marked.
+/// (Fig. 2); magnets masked grey. With a convergence point `mark` (position, |B| in T) the
+/// point is marked with the closed contours around it ([`mark_maximum`]); `zoom` spans the
+/// colours over the point's hill (values above it in light grey), so that the maximum within
+/// the plane shows on a linear scale (Fig. 2(d)).
+#[allow(clippy::too_many_arguments)]
 pub fn field_magnitude_figure(
     evaluator: &mut Evaluator,
     actuator: &Actuator,
@@ -76,8 +207,9 @@ pub fn field_magnitude_figure(
     u: [f64; 2],
     v: [f64; 2],
     scale: Scale,
-    mark: Option<DVec3>,
-) -> Result<Canvas, GpuError> {
+    mark: Option<(DVec3, f64)>,
+    zoom: bool,
+) -> Result<Figure, GpuError> {
     let g = grid(u, v, 480);
     let pts = g.points();
     let samples = evaluator.eval(&pts)?;
@@ -92,8 +224,7 @@ pub fn field_magnitude_figure(
             }
         })
         .collect();
-    let map = HeatMap {
-        values: &values,
+    let mut panel = Panel {
         nu: g.nu,
         nv: g.nv,
         u_range: u,
@@ -104,16 +235,23 @@ pub fn field_magnitude_figure(
         bar_label: "|B| (mT)".into(),
         bar_factor: 1e3,
         scale,
-        range: None,
         arrows: arrows_of(actuator, &g, 18, [255, 255, 255], |p| actuator.b(p)),
-        markers: mark
-            .map(|m| vec![(m.x, m.z, [255, 80, 80])])
-            .unwrap_or_default(),
-        dots: Vec::new(),
         axis_factor: 100.0,
-        plot_aspect: None,
+        width: 560,
+        ..Panel::default()
     };
-    Ok(render(&map, 560))
+    panel.legend(
+        Swatch::Arrow([255, 255, 255]),
+        "direction of B in the plane",
+    );
+    if let Some((c, b)) = mark {
+        mark_maximum(&mut panel, &values, &g, [c.x, c.z], b, zoom);
+    }
+    if has_masked(&values) {
+        panel.legend(Swatch::Patch(MASK), "magnet (cut by the plane)");
+    }
+    panel.values = values;
+    Ok(panel.into())
 }
 
 /// The convergence point of an actuator in the xz-plane near the z axis (the paper's
@@ -124,9 +262,11 @@ pub fn convergence_point(actuator: &Actuator) -> Option<ConvergencePoint> {
         .min_by(|a, b| a.position.x.abs().total_cmp(&b.position.x.abs()))
 }
 
-/// Fig. 3: B of system 1 (red), system 2 (blue) and their sum (black) on a grid around the
-/// convergence point, arrow lengths proportional to |B| on one shared scale.
-pub fn system_vectors_figure(system1: &Actuator, system2: &Actuator, centre: DVec3) -> Canvas {
+/// Fig. 3 in two panels, because the two systems nearly cancel at the point (their sum is a
+/// small fraction of either there, so on one scale its arrows vanish): (a) B of system 1 (red) and system 2 (blue) on one scale,
+/// (b) their sum, |B| as colour and B as arrows on its own scale, with the convergence point,
+/// where the sum's |B| peaks within the plane. The field is the f64 reference.
+pub fn system_vectors_figure(system1: &Actuator, system2: &Actuator, centre: DVec3) -> Figure {
     let (hu, hv) = (0.012, 0.012);
     let u = [centre.x - hu, centre.x + hu];
     let v = [centre.z - hv, centre.z + hv];
@@ -144,47 +284,86 @@ pub fn system_vectors_figure(system1: &Actuator, system2: &Actuator, centre: DVe
         .iter()
         .map(|s| s.2.length().max(s.3.length()))
         .fold(0.0, f64::max);
-    let px_per_t = 36.0 / max;
-    let mut arrows = Vec::new();
-    for (x, z, b1, b2) in samples {
-        for (b, col) in [(b1, RED), (b2, BLUE), (b1 + b2, [0, 0, 0])] {
-            arrows.push(Arrow {
-                u: x,
-                v: z,
-                du: b.x,
-                dv: b.z,
-                colour: col,
-                length: (b.length() * px_per_t).max(2.0),
-            });
-        }
+    let max_sum = samples
+        .iter()
+        .map(|s| (s.2 + s.3).length())
+        .fold(0.0, f64::max);
+    let arrow = |x: f64, z: f64, b: DVec3, colour: Rgb, scale: f64| Arrow {
+        u: x,
+        v: z,
+        du: b.x,
+        dv: b.z,
+        colour,
+        length: (b.length() * scale).max(2.0),
+    };
+    let mut a_arrows = Vec::new();
+    let mut b_arrows = Vec::new();
+    for &(x, z, b1, b2) in &samples {
+        a_arrows.push(arrow(x, z, b1, RED, 36.0 / max));
+        a_arrows.push(arrow(x, z, b2, BLUE, 36.0 / max));
+        b_arrows.push(arrow(x, z, b1 + b2, [0, 0, 0], 36.0 / max_sum));
     }
-    let map = HeatMap {
-        values: &[],
-        nu: 1,
-        nv: 1,
+    let cp = Marker {
+        u: centre.x,
+        v: centre.z,
+        colour: CP_COLOUR,
+        shape: Shape::Plus,
+    };
+    let mut left = Panel {
         u_range: u,
         v_range: v,
         u_label: "x (cm)".into(),
         v_label: "z (cm)".into(),
-        title: format!(
-            "B of system 1 (red), system 2 (blue), sum (black); max arrow {:.2} mT",
-            max * 1e3
-        ),
-        bar_label: String::new(),
-        bar_factor: 1.0,
-        scale: Scale::Linear,
-        range: None,
-        arrows,
-        markers: vec![(centre.x, centre.z, [0, 160, 0])],
-        dots: Vec::new(),
+        title: "Fig. 3(a): B of the two systems".into(),
+        arrows: a_arrows,
+        markers: vec![cp],
         axis_factor: 100.0,
-        plot_aspect: None,
+        width: 440,
+        ..Panel::default()
     };
-    render(&map, 560)
+    left.legend(Swatch::Arrow(RED), "system 1");
+    left.legend(Swatch::Arrow(BLUE), "system 2");
+    left.legend(Swatch::Marker(CP_COLOUR, Shape::Plus), "convergence point");
+    left.legend(
+        Swatch::Arrow([90, 90, 90]),
+        format!("longest arrow {:.2} mT", max * 1e3),
+    );
+    // The sum's |B| under its arrows, from the same f64 field.
+    let g = grid(u, v, 160);
+    let values: Vec<f64> = g
+        .points()
+        .iter()
+        .map(|p| (system1.b(*p) + system2.b(*p)).length())
+        .collect();
+    let b_cp = (system1.b(centre) + system2.b(centre)).length();
+    let mut right = Panel {
+        nu: g.nu,
+        nv: g.nv,
+        u_range: u,
+        v_range: v,
+        u_label: "x (cm)".into(),
+        v_label: "z (cm)".into(),
+        title: "Fig. 3(b): their sum, the actuator's B".into(),
+        bar_label: "|B| of the sum (mT)".into(),
+        bar_factor: 1e3,
+        arrows: b_arrows,
+        axis_factor: 100.0,
+        width: 440,
+        ..Panel::default()
+    };
+    right.legend(Swatch::Arrow([0, 0, 0]), "system 1 + system 2");
+    right.legend(
+        Swatch::Arrow([90, 90, 90]),
+        format!("longest arrow {:.3} mT", max_sum * 1e3),
+    );
+    mark_maximum(&mut right, &values, &g, [centre.x, centre.z], b_cp, true);
+    right.values = values;
+    Figure::row(vec![left, right])
 }
 
 /// Fig. 4: the in-plane force on the robot (magnitude as colour, µN; direction as arrows)
-/// around the convergence point.
+/// around the convergence point, with the zero-force arc: where the force has no component
+/// towards the point (beyond it robots are pushed away).
 pub fn force_figure(
     evaluator: &mut Evaluator,
     actuator: &Actuator,
@@ -192,22 +371,28 @@ pub fn force_figure(
     model: MagnetizationModel,
     centre: DVec3,
     radius_m: f64,
-) -> Result<Canvas, GpuError> {
+) -> Result<Figure, GpuError> {
     let u = [centre.x - 0.02, centre.x + 0.02];
     let v = [centre.z - 0.025, centre.z + 0.025];
     let g = grid(u, v, 400);
     let pts = g.points();
     let samples = evaluator.eval(&pts)?;
-    let values: Vec<f64> = samples
+    let normal = g.plane.normal();
+    let forces: Vec<DVec3> = samples
         .iter()
-        .map(|s| {
+        .zip(&pts)
+        .map(|(s, p)| {
+            if actuator.contains(*p) {
+                return DVec3::NAN;
+            }
             let f = force(&model, volume, s);
-            (f - g.plane.normal() * f.dot(g.plane.normal())).length()
+            f - normal * f.dot(normal)
         })
         .collect();
+    let values: Vec<f64> = forces.iter().map(|f| f.length()).collect();
     let field_force = |p: DVec3| force(&model, volume, &actuator.field(p));
-    let map = HeatMap {
-        values: &values,
+    let pull = pull_towards(&g, &forces, [centre.x, centre.z]);
+    let mut panel = Panel {
         nu: g.nu,
         nv: g.nv,
         u_range: u,
@@ -215,58 +400,126 @@ pub fn force_figure(
         u_label: "x (cm)".into(),
         v_label: "z (cm)".into(),
         title: format!(
-            "In-plane force on a {:.0} um robot around the convergence point",
+            "Fig. 4: in-plane force on a {:.0} µm robot around the convergence point",
             radius_m * 1e6
         ),
-        bar_label: "|F| in plane (uN)".into(),
+        bar_label: "|F| in the plane (µN)".into(),
         bar_factor: 1e6,
         scale: Scale::Log10,
-        range: None,
         arrows: arrows_of(actuator, &g, 14, [255, 255, 255], field_force),
-        markers: vec![(centre.x, centre.z, [255, 80, 80])],
-        dots: Vec::new(),
+        lines: contours(&pull, &g, 0.0, ARC_COLOUR, 2),
+        markers: vec![Marker {
+            u: centre.x,
+            v: centre.z,
+            colour: CP_COLOUR,
+            shape: Shape::Plus,
+        }],
         axis_factor: 100.0,
-        plot_aspect: None,
+        width: 480,
+        ..Panel::default()
     };
-    Ok(render(&map, 480))
+    panel.legend(Swatch::Arrow([255, 255, 255]), "force direction");
+    panel.legend(Swatch::Marker(CP_COLOUR, Shape::Plus), "convergence point");
+    panel.legend(
+        Swatch::Line(ARC_COLOUR),
+        "zero-force arc: no pull towards the point",
+    );
+    if has_masked(&values) {
+        panel.legend(Swatch::Patch(MASK), "magnet (cut by the plane)");
+    }
+    panel.values = values;
+    Ok(panel.into())
 }
 
-/// Points (u, v) along the workspace outline and around its posts, for drawing as dots.
-pub fn workspace_outline(ws: &Workspace) -> Vec<(f64, f64)> {
+/// The workspace's outline and its posts, as closed lines (plane coordinates).
+pub fn workspace_lines(ws: &Workspace) -> Vec<Vec<[f64; 2]>> {
     let mut out = Vec::new();
     match ws.boundary {
         Boundary::Rectangle { size } => {
             let (a, b) = (0.5 * size[0], 0.5 * size[1]);
-            for k in 0..=400 {
-                let f = k as f64 / 400.0;
-                let x = -a + 2.0 * a * f;
-                let y = -b + 2.0 * b * f;
-                out.extend([(x, -b), (x, b), (-a, y), (a, y)]);
-            }
+            out.push(vec![[-a, -b], [a, -b], [a, b], [-a, b], [-a, -b]]);
         }
         Boundary::Circle { radius } => {
-            for k in 0..1200 {
-                let t = k as f64 / 1200.0 * std::f64::consts::TAU;
-                out.push((radius * t.cos(), radius * t.sin()));
-            }
+            out.push(
+                (0..=360)
+                    .map(|k| {
+                        let t = k as f64 / 360.0 * std::f64::consts::TAU;
+                        [radius * t.cos(), radius * t.sin()]
+                    })
+                    .collect(),
+            );
         }
     }
     for o in &ws.obstacles {
-        for k in 0..48 {
-            let t = k as f64 / 48.0 * std::f64::consts::TAU;
-            out.push((
-                o.center[0] + o.radius * t.cos(),
-                o.center[1] + o.radius * t.sin(),
-            ));
-        }
+        out.push(
+            (0..=48)
+                .map(|k| {
+                    let t = k as f64 / 48.0 * std::f64::consts::TAU;
+                    [
+                        o.center[0] + o.radius * t.cos(),
+                        o.center[1] + o.radius * t.sin(),
+                    ]
+                })
+                .collect(),
+        );
     }
     out
 }
 
+/// Axis labels and offsets for plane coordinates of a workspace: where its axes are the
+/// actuator frame's x, y or z (positive), the figure is drawn in actuator coordinates
+/// ("x (cm)", shifted by the plane's origin); otherwise in the workspace's own u and v.
+pub fn workspace_axes(plane: &Plane) -> ([String; 2], [f64; 2]) {
+    let name = |a: DVec3| -> Option<(usize, &'static str)> {
+        [(0usize, "x"), (1, "y"), (2, "z")]
+            .into_iter()
+            .find(|(k, _)| a[*k] > 1.0 - 1e-12)
+    };
+    match (name(plane.u), name(plane.v)) {
+        (Some((a, an)), Some((b, bn))) => (
+            [format!("{an} (cm)"), format!("{bn} (cm)")],
+            [plane.origin[a], plane.origin[b]],
+        ),
+        _ => (
+            ["workspace u (cm)".into(), "workspace v (cm)".into()],
+            [0.0, 0.0],
+        ),
+    }
+}
+
+/// Shifts every coordinate of a panel drawn in plane coordinates by `offset` (data units).
+pub fn shift_panel(p: &mut Panel, offset: [f64; 2]) {
+    if offset == [0.0, 0.0] {
+        return;
+    }
+    for k in 0..2 {
+        p.u_range[k] += offset[0];
+        p.v_range[k] += offset[1];
+    }
+    for a in &mut p.arrows {
+        a.u += offset[0];
+        a.v += offset[1];
+    }
+    for m in &mut p.markers {
+        m.u += offset[0];
+        m.v += offset[1];
+    }
+    for d in &mut p.dots {
+        d.0 += offset[0];
+        d.1 += offset[1];
+    }
+    for l in &mut p.lines {
+        for q in &mut l.points {
+            q[0] += offset[0];
+            q[1] += offset[1];
+        }
+    }
+}
+
 /// Fig. 4 / Fig. 15 style: the in-plane force on a robot over the workspace (colour, log
 /// scale, µN; arrows for direction) with robot paths (white dots, red end points), the
-/// convergence point (green), the outline (black) and the magnets the plane cuts (grey).
-/// `paths` are (u, v) per frame.
+/// convergence point, the zero-force arc, the outline and the magnets the plane cuts (grey).
+/// `paths` are (u, v) per frame, plane coordinates; the axes are the actuator's.
 #[allow(clippy::too_many_arguments)]
 pub fn swarm_figure(
     evaluator: &mut Evaluator,
@@ -277,96 +530,145 @@ pub fn swarm_figure(
     cp: Option<[f64; 2]>,
     paths: &[Vec<[f64; 2]>],
     title: &str,
-) -> Result<Canvas, GpuError> {
+) -> Result<Figure, GpuError> {
     let g = workspace_grid(ws, 360);
     let pts = g.points();
     let samples = evaluator.eval(&pts)?;
     let n = ws.plane.normal();
     // Cells inside a magnet the plane cuts are drawn grey (NaN), as in the field maps.
-    let values: Vec<f64> = samples
+    let forces: Vec<DVec3> = samples
         .iter()
         .zip(&pts)
         .map(|(s, p)| {
             if actuator.contains(*p) {
-                return f64::NAN;
+                return DVec3::NAN;
             }
             let f = force(&model, volume, s);
-            (f - n * f.dot(n)).length()
+            f - n * f.dot(n)
         })
         .collect();
+    let values: Vec<f64> = forces.iter().map(|f| f.length()).collect();
     let field_force = |p: DVec3| force(&model, volume, &actuator.field(p));
-    let mut dots: Vec<(f64, f64, [u8; 3])> = workspace_outline(ws)
-        .into_iter()
-        .map(|(u, v)| (u, v, [0, 0, 0]))
-        .collect();
+    let mut dots: Vec<(f64, f64, Rgb)> = Vec::new();
     for path in paths {
         dots.extend(path.iter().map(|p| (p[0], p[1], [255, 255, 255])));
+    }
+    for path in paths {
         if let Some(e) = path.last() {
             dots.push((e[0], e[1], [230, 40, 40]));
         }
     }
-    let map = HeatMap {
-        values: &values,
+    let ([ul, vl], offset) = workspace_axes(&ws.plane);
+    let mut panel = Panel {
         nu: g.nu,
         nv: g.nv,
         u_range: g.u_range,
         v_range: g.v_range,
-        u_label: "u (cm)".into(),
-        v_label: "v (cm)".into(),
+        u_label: ul,
+        v_label: vl,
         title: title.to_string(),
-        bar_label: "|F| in plane (uN)".into(),
+        bar_label: "|F| in the plane (µN)".into(),
         bar_factor: 1e6,
         scale: Scale::Log10,
-        range: None,
         arrows: arrows_of(actuator, &g, 16, [200, 200, 200], field_force),
-        markers: cp.map(|c| (c[0], c[1], [0, 200, 0])).into_iter().collect(),
         dots,
         axis_factor: 100.0,
-        plot_aspect: None,
+        width: 560,
+        ..Panel::default()
     };
-    Ok(render(&map, 560))
+    panel.legend(Swatch::Dots([255, 255, 255]), "robot paths");
+    panel.legend(Swatch::Dots([230, 40, 40]), "final positions");
+    panel.legend(Swatch::Arrow([200, 200, 200]), "force direction");
+    if let Some(c) = cp {
+        panel.lines.extend(contours(
+            &pull_towards(&g, &forces, c),
+            &g,
+            0.0,
+            ARC_COLOUR,
+            2,
+        ));
+        panel.markers.push(Marker {
+            u: c[0],
+            v: c[1],
+            colour: CP_COLOUR,
+            shape: Shape::Plus,
+        });
+        panel.legend(Swatch::Marker(CP_COLOUR, Shape::Plus), "convergence point");
+        panel.legend(
+            Swatch::Line(ARC_COLOUR),
+            "zero-force arc: no pull towards the point",
+        );
+    }
+    for l in workspace_lines(ws) {
+        panel.lines.push(Line {
+            points: l,
+            colour: [0, 0, 0],
+            width: 2,
+        });
+    }
+    panel.legend(Swatch::Line([0, 0, 0]), "workspace outline");
+    if has_masked(&values) {
+        panel.legend(Swatch::Patch(MASK), "magnet (cut by the plane)");
+    }
+    panel.values = values;
+    shift_panel(&mut panel, offset);
+    Ok(panel.into())
 }
 
 /// The convergence basin: time to converge per cell (colour, s), grey where a robot never
-/// converged or the cell is outside the workspace, with the outline and the point.
+/// converged or no robot fits, with the outline and the point; actuator coordinates.
 pub fn basin_figure(
     values: &[f64],
     g: &PlaneGrid,
     ws: &Workspace,
     cp: Option<[f64; 2]>,
     title: &str,
-) -> Canvas {
-    let dots = workspace_outline(ws)
-        .into_iter()
-        .map(|(u, v)| (u, v, [0, 0, 0]))
-        .collect();
-    let map = HeatMap {
-        values,
+) -> Figure {
+    let ([ul, vl], offset) = workspace_axes(&ws.plane);
+    let mut panel = Panel {
+        values: values.to_vec(),
         nu: g.nu,
         nv: g.nv,
         u_range: g.u_range,
         v_range: g.v_range,
-        u_label: "u (cm)".into(),
-        v_label: "v (cm)".into(),
+        u_label: ul,
+        v_label: vl,
         title: title.to_string(),
         bar_label: "time to converge (s)".into(),
-        bar_factor: 1.0,
-        scale: Scale::Linear,
-        range: None,
-        arrows: Vec::new(),
+        axis_factor: 100.0,
+        width: 560,
+        lines: workspace_lines(ws)
+            .into_iter()
+            .map(|points| Line {
+                points,
+                colour: [0, 0, 0],
+                width: 2,
+            })
+            .collect(),
         markers: cp
-            .map(|c| (c[0], c[1], [230, 40, 40]))
+            .map(|c| Marker {
+                u: c[0],
+                v: c[1],
+                colour: CP_COLOUR,
+                shape: Shape::Plus,
+            })
             .into_iter()
             .collect(),
-        dots,
-        axis_factor: 100.0,
-        plot_aspect: None,
+        ..Panel::default()
     };
-    render(&map, 560)
+    panel.legend(Swatch::Patch(MASK), "never converged, or no robot fits");
+    if cp.is_some() {
+        panel.legend(Swatch::Marker(CP_COLOUR, Shape::Plus), "convergence point");
+    }
+    panel.legend(Swatch::Line([0, 0, 0]), "workspace outline");
+    shift_panel(&mut panel, offset);
+    panel.into()
 }
 
-/// The |B| heat map: log colour scale in mT, magnets masked grey, normalised in-plane
-/// direction arrows of B (from the f64 reference), in the style of the paper's Fig. 2.
+/// The |B| heat map of `magswarm field`: log colour scale in mT, magnets masked grey,
+/// normalised in-plane direction arrows of B (from the f64 reference), in the style of the
+/// paper's Fig. 2, with the local maxima of |B| in the view (convergence points) marked.
+#[allow(clippy::too_many_arguments)]
 pub fn field_map_figure(
     scene: &Scene,
     grid: &PlaneGrid,
@@ -375,7 +677,8 @@ pub fn field_map_figure(
     plane_desc: &str,
     u_label: &str,
     v_label: &str,
-) -> Canvas {
+    maxima: &[ConvergencePoint],
+) -> Figure {
     let actuator: &Actuator = &scene.actuator;
     // Display samples (nearest grid samples, at most 1024 per side), magnets masked.
     let mut values = Vec::with_capacity(du * dv);
@@ -416,8 +719,7 @@ pub fn field_map_figure(
         }
     }
     let name = scene.name.clone().unwrap_or_else(|| "scene".into());
-    let map = HeatMap {
-        values: &values,
+    let mut panel = Panel {
         nu: du,
         nv: dv,
         u_range: grid.u_range,
@@ -428,12 +730,40 @@ pub fn field_map_figure(
         bar_label: "|B| (mT)".into(),
         bar_factor: 1e3,
         scale: Scale::Log10,
-        range: None,
         arrows,
-        markers: Vec::new(),
-        dots: Vec::new(),
         axis_factor: 100.0,
-        plot_aspect: None,
+        width: 640,
+        ..Panel::default()
     };
-    render(&map, 640)
+    panel.legend(
+        Swatch::Arrow([255, 255, 255]),
+        "direction of B in the plane",
+    );
+    for m in maxima {
+        let q = m.position - grid.plane.origin;
+        panel.markers.push(Marker {
+            u: q.dot(grid.plane.u),
+            v: q.dot(grid.plane.v),
+            colour: CP_COLOUR,
+            shape: Shape::Plus,
+        });
+    }
+    if let Some(m) = maxima.first() {
+        panel.legend(
+            Swatch::Marker(CP_COLOUR, Shape::Plus),
+            if maxima.len() == 1 {
+                format!(
+                    "convergence point (max of |B| in the plane), {:.4} mT",
+                    m.b_magnitude * 1e3
+                )
+            } else {
+                format!("{} local maxima of |B| in the plane", maxima.len())
+            },
+        );
+    }
+    if has_masked(&values) {
+        panel.legend(Swatch::Patch(MASK), "magnet (cut by the plane)");
+    }
+    panel.values = values;
+    panel.into()
 }

@@ -20,6 +20,7 @@ pub mod grid;
 pub mod io;
 pub mod output;
 pub mod physics;
+pub mod plot;
 pub mod rng;
 pub mod scene;
 pub mod steer;

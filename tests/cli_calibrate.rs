@@ -3,6 +3,8 @@
 
 use std::process::Command;
 
+mod common;
+
 fn magswarm(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_magswarm"))
         .args(args)
@@ -19,10 +21,18 @@ fn synthetic_then_point_lists_give_the_same_calibration() {
         "--synthetic",
         "--views",
         "12",
+        "--format",
+        "png,svg",
         "--out",
         a.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for when in ["before", "after"] {
+        common::assert_svg_says(
+            &a.join(format!("residuals_{when}.svg")),
+            &["du (px)", "dv (px)", "microscope 1", "microscope 2", when],
+        );
+    }
     let report = std::fs::read_to_string(a.join("report.md")).unwrap();
     assert!(
         report.contains("| microscope 1 |") && report.contains("cam_T_mic2"),

@@ -190,7 +190,15 @@ fn demo_writes_the_paper_figures_deterministically() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo");
     let run = || {
-        let o = magswarm(&["demo", "--backend", "cpu", "--out", out.to_str().unwrap()]);
+        let o = magswarm(&[
+            "demo",
+            "--backend",
+            "cpu",
+            "--format",
+            "png,svg",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     };
     run();
@@ -202,6 +210,12 @@ fn demo_writes_the_paper_figures_deterministically() {
         "fig3_system_vectors.png",
         "fig4_force.png",
     ];
+    for n in names {
+        let svg = std::fs::read_to_string(out.join(n.replace(".png", ".svg"))).unwrap();
+        let doc = roxmltree::Document::parse(&svg).unwrap_or_else(|e| panic!("{n}: {e}"));
+        let texts = doc.descendants().filter(|d| d.has_tag_name("text")).count();
+        assert!(texts > 10, "{n}: {texts} text elements");
+    }
     let first: Vec<Vec<u8>> = names
         .iter()
         .map(|n| std::fs::read(out.join(n)).unwrap())
@@ -426,4 +440,23 @@ fn every_exr_compression_reads_back_the_same_map() {
             );
         }
     }
+}
+
+#[test]
+fn a_bad_figure_format_names_the_flag_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("f");
+    let o = magswarm(&[
+        "field",
+        "--format",
+        "png,jpg",
+        "--backend",
+        "cpu",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--format") && err.contains("\"jpg\""), "{err}");
+    assert!(!out.exists());
 }

@@ -44,11 +44,24 @@ fn steer_writes_its_files_and_repeats_itself_exactly() {
             &s,
             "--robots",
             "3",
+            "--format",
+            "png,svg",
             "--out",
             out.to_str().unwrap(),
         ]);
         assert!(o.status.success(), "{}", common::stderr_of(&o));
     }
+    common::assert_svg_says(
+        &a.join("steer.svg"),
+        &[
+            "planned path",
+            "robot",
+            "convergence point",
+            "error (µm)",
+            "goal reached",
+            "workspace frame",
+        ],
+    );
     for f in [
         "path.csv",
         "errors.csv",

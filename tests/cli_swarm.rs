@@ -77,11 +77,26 @@ fn swarm_writes_states_trajectories_summary_and_figure() {
         &scene,
         "--backend",
         "cpu",
+        "--format",
+        "png,svg",
         "--out",
         out.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     check_swarm_outputs(&out, 24);
+    common::assert_svg_says(
+        &out.join("trajectories.svg"),
+        &[
+            "x (cm)",
+            "z (cm)",
+            "|F| in the plane (µN)",
+            "robot paths",
+            "final positions",
+            "convergence point",
+            "zero-force arc",
+            "workspace outline",
+        ],
+    );
     // The same run again gives the same bytes (seeded, deterministic).
     let out2 = dir.path().join("cpu2");
     let o = magswarm(&[

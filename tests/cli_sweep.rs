@@ -695,6 +695,8 @@ fn optimize_finds_a_known_optimum_resumes_and_extends_its_search() {
             iters,
             "--seed",
             "3",
+            "--format",
+            "png,svg",
             "--out",
             s(&out),
         ])
@@ -716,6 +718,10 @@ fn optimize_finds_a_known_optimum_resumes_and_extends_its_search() {
     assert_eq!(sc.actuator.magnets[0].position.x, x);
     assert_eq!(sc.actuator.magnets[1].position.x, -x);
     assert!(out.join("convergence.png").is_file());
+    common::assert_svg_says(
+        &out.join("convergence.svg"),
+        &["objective", "8 per generation", "best so far", "a design"],
+    );
     // A rerun takes every evaluation from disk; a longer search replays them and goes on.
     let e = ok(&run("10"));
     assert!(e.contains("88 evaluations (88 from an earlier run)"), "{e}");

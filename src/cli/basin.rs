@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{bail, Context};
+use anyhow::bail;
 use clap::Args;
 use glam::DVec3;
 
@@ -41,6 +41,9 @@ pub struct BasinArgs {
     /// Engine.
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     pub backend: Backend,
+    /// Figure formats, comma-separated: png, svg (text as text, for papers) or png,svg.
+    #[arg(long, default_value = "png")]
+    pub format: super::figure_out::Formats,
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
@@ -118,7 +121,8 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
     let cell_area = cells.cell_area();
     let disc = outcome.disc_radius;
     let whole = outcome.whole();
-    let canvas = basin_figure(
+    let t_fig = Instant::now();
+    let fig = basin_figure(
         tmap,
         &grid,
         &ws,
@@ -131,8 +135,8 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
             steps as f64 * sim.dt
         ),
     );
-    let png = canvas.png_bytes().context("cannot encode the PNG")?;
-    write_atomic(&staged.file("basin.png"), |w| w.write_all(&png))?;
+    super::figure_out::write_figure(&mut staged, "basin", &fig, &args.format)?;
+    let fig_s = t_fig.elapsed().as_secs_f64();
     let channels: Vec<String> = ["converged", "t_converge", "x_final", "y_final", "z_final"]
         .iter()
         .map(|s| s.to_string())
@@ -196,7 +200,7 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
         serde_json::json!({
             "field_evaluation": field_evaluation,
             "files": staged.names().iter().chain(["manifest.json".to_string()].iter()).collect::<Vec<_>>(),
-            "timings_s": { "simulate": run_s, "total": t_start.elapsed().as_secs_f64() },
+            "timings_s": { "simulate": run_s, "figure": fig_s, "total": t_start.elapsed().as_secs_f64() },
         }),
     );
     staged.write_manifest(&manifest)?;

@@ -7,8 +7,11 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 use clap::Args;
 
-use magswarm::output::canvas::Canvas;
-use magswarm::output::heatmap::{render, HeatMap, Scale};
+use magswarm::plot::{Figure, Panel, Swatch};
+
+/// Colours of the two microscopes' residuals.
+const MIC1: [u8; 3] = [30, 60, 220];
+const MIC2: [u8; 3] = [210, 30, 30];
 use magswarm::output::write_atomic;
 use magswarm::vision::calibrate::{calibrate, microscope_residuals, Calibration};
 use magswarm::vision::detect::detect_chessboard;
@@ -52,35 +55,40 @@ pub struct CalibrateArgs {
     /// Seed of the synthetic poses and noise.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Figure formats, comma-separated: png, svg (text as text, for papers) or png,svg.
+    #[arg(long, default_value = "png")]
+    pub format: super::figure_out::Formats,
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
 }
 
-fn residual_plot(title: &str, res: &[(glam::DVec2, [u8; 3])]) -> Canvas {
+fn residual_plot(title: &str, res: &[(glam::DVec2, [u8; 3])]) -> Figure {
     let mut r: Vec<f64> = res.iter().map(|(d, _)| d.x.abs().max(d.y.abs())).collect();
     r.sort_by(f64::total_cmp);
     let lim = r.get(r.len() * 99 / 100).copied().unwrap_or(1.0).max(1e-6) * 1.1;
-    let map = HeatMap {
-        values: &[],
-        nu: 1,
-        nv: 1,
+    let outside = r.iter().filter(|v| **v > lim).count();
+    let mut panel = Panel {
         u_range: [-lim, lim],
         v_range: [-lim, lim],
         u_label: "du (px)".into(),
         v_label: "dv (px)".into(),
         title: title.into(),
-        bar_label: String::new(),
-        bar_factor: 1.0,
-        scale: Scale::Linear,
-        range: None,
-        arrows: Vec::new(),
-        markers: Vec::new(),
         dots: res.iter().map(|(d, c)| (d.x, d.y, *c)).collect(),
+        dot_size: 4,
         axis_factor: 1.0,
-        plot_aspect: None,
+        width: 420,
+        ..Panel::default()
     };
-    render(&map, 420)
+    panel.legend(Swatch::Dots(MIC1), "microscope 1");
+    panel.legend(Swatch::Dots(MIC2), "microscope 2");
+    if outside > 0 {
+        panel.legend(
+            Swatch::Dots([255, 255, 255]),
+            format!("{outside} of {} beyond the axes, not drawn", res.len()),
+        );
+    }
+    panel.into()
 }
 
 /// `<sensor>_<view>.png` -> (sensor, view).
@@ -315,28 +323,32 @@ fn render_and_detect(
 }
 
 /// The residual plots before and after bundle adjustment.
-fn residual_plots(cal: &Calibration, obs: &Observations) -> anyhow::Result<Vec<(String, Vec<u8>)>> {
+fn residual_plots(
+    cal: &Calibration,
+    obs: &Observations,
+    formats: &super::figure_out::Formats,
+) -> anyhow::Result<Vec<(String, Vec<u8>)>> {
     let mut files = Vec::new();
     for (when, rig, views) in [
         ("before", &cal.initial, &cal.views_initial),
         ("after", &cal.adjusted, &cal.views_adjusted),
     ] {
         let mut pts = Vec::new();
-        for (id, col) in [
-            (SensorId::Mic1, [30, 60, 220]),
-            (SensorId::Mic2, [210, 30, 30]),
-        ] {
+        for (id, col) in [(SensorId::Mic1, MIC1), (SensorId::Mic2, MIC2)] {
             pts.extend(
                 microscope_residuals(rig, id, views, obs)
                     .into_iter()
                     .map(|d| (d, col)),
             );
         }
-        let title = format!("Microscope residuals {when} bundle adjustment (mic1 blue, mic2 red)");
-        files.push((
-            format!("residuals_{when}.png"),
-            residual_plot(&title, &pts).png_bytes()?,
-        ));
+        let title = format!("Microscope reprojection residuals {when} bundle adjustment");
+        let fig = residual_plot(&title, &pts);
+        for &f in &formats.0 {
+            files.push((
+                format!("residuals_{when}.{}", f.extension()),
+                fig.encode(f)?,
+            ));
+        }
     }
     Ok(files)
 }
@@ -427,7 +439,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         "report.json".into(),
         serde_json::to_string_pretty(&report.json)?.into_bytes(),
     ));
-    files.extend(residual_plots(&cal, &obs)?);
+    files.extend(residual_plots(&cal, &obs, &args.format)?);
     let manifest = serde_json::json!({
         "magswarm_version": env!("CARGO_PKG_VERSION"),
         "command": std::env::args().collect::<Vec<_>>(),

@@ -1,5 +1,5 @@
 //! `magswarm demo`: the paper's field figures (Fig. 2-4) from the scenes under `scenes/`
-//! (embedded), written as PNG with a manifest.
+//! (embedded), written as PNG and/or SVG (`--format`) with a manifest.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -10,10 +10,8 @@ use clap::Args;
 use magswarm::figures::{
     convergence_point, field_magnitude_figure, force_figure, system_vectors_figure,
 };
-use magswarm::output::canvas::Canvas;
-use magswarm::output::heatmap::Scale;
-use magswarm::output::write_atomic;
 use magswarm::physics::MagnetizationModel;
+use magswarm::plot::{Figure, Scale};
 use magswarm::scene::{Scene, PAPER_SCENE_TOML};
 
 use magswarm::engine::{Backend, FieldEngine};
@@ -36,6 +34,9 @@ pub struct DemoArgs {
     /// scenes/steer_*.toml, embedded), each into OUT/<scene name>/ as `magswarm steer` writes.
     #[arg(long)]
     pub steering: bool,
+    /// Figure formats, comma-separated: png, svg (text as text, for papers) or png,svg.
+    #[arg(long, default_value = "png")]
+    pub format: super::figure_out::Formats,
 }
 
 /// The steering experiments: (scene name, TOML, worlds, no compensation).
@@ -91,7 +92,11 @@ pub const STEERING_SCENES: [(&str, &str, usize, bool); 8] = [
 ];
 
 /// `demo --steering`: every steering experiment into its own folder under `out`.
-fn run_steering(out: &std::path::Path, backend: Backend) -> anyhow::Result<()> {
+fn run_steering(
+    out: &std::path::Path,
+    backend: Backend,
+    format: &super::figure_out::Formats,
+) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     for (name, text, robots, no_compensate) in STEERING_SCENES {
         let scene = Scene::from_toml_str(text, &format!("scenes/{name}.toml"))?;
@@ -100,6 +105,7 @@ fn run_steering(out: &std::path::Path, backend: Backend) -> anyhow::Result<()> {
             record: robots,
             no_compensate,
             backend,
+            format: format.clone(),
             ..Default::default()
         };
         let dir = out.join(name);
@@ -112,7 +118,7 @@ fn run_steering(out: &std::path::Path, backend: Backend) -> anyhow::Result<()> {
 /// Runs `demo`.
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     if args.steering {
-        return run_steering(&args.out, args.backend);
+        return run_steering(&args.out, args.backend, &args.format);
     }
     let t0 = Instant::now();
     let s1 = Scene::from_toml_str(SYSTEM1_TOML, "scenes/fig2a_system1.toml")?;
@@ -126,9 +132,10 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let c = cp.position;
     let field = FieldEngine::new(&engine)?;
     let wide = ([-0.06, 0.06], [-0.02, 0.10]);
-    let mut figures: Vec<(&str, Canvas)> = Vec::new();
+    let mark = Some((c, cp.b_magnitude));
+    let mut figures: Vec<(&str, Figure)> = Vec::new();
     figures.push((
-        "fig2a_system1.png",
+        "fig2a_system1",
         field_magnitude_figure(
             &mut field.small_evaluator(&s1.actuator)?,
             &s1.actuator,
@@ -137,10 +144,11 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
             wide.1,
             Scale::Log10,
             None,
+            false,
         )?,
     ));
     figures.push((
-        "fig2b_system2.png",
+        "fig2b_system2",
         field_magnitude_figure(
             &mut field.small_evaluator(&s2.actuator)?,
             &s2.actuator,
@@ -149,10 +157,11 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
             wide.1,
             Scale::Log10,
             None,
+            false,
         )?,
     ));
     figures.push((
-        "fig2c_actuator.png",
+        "fig2c_actuator",
         field_magnitude_figure(
             &mut field.small_evaluator(&full.actuator)?,
             &full.actuator,
@@ -160,11 +169,12 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
             wide.0,
             wide.1,
             Scale::Log10,
-            Some(c),
+            mark,
+            false,
         )?,
     ));
     figures.push((
-        "fig2d_convergence_zoom.png",
+        "fig2d_convergence_zoom",
         field_magnitude_figure(
             &mut field.small_evaluator(&full.actuator)?,
             &full.actuator,
@@ -175,18 +185,19 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
             [c.x - 0.015, c.x + 0.015],
             [c.z - 0.015, c.z + 0.015],
             Scale::Linear,
-            Some(c),
+            mark,
+            true,
         )?,
     ));
     figures.push((
-        "fig3_system_vectors.png",
+        "fig3_system_vectors",
         system_vectors_figure(&s1.actuator, &s2.actuator, c),
     ));
     let radius = 250e-6;
     let volume = 4.0 / 3.0 * std::f64::consts::PI * radius * radius * radius;
     let model = MagnetizationModel::SaturatedAligned { ms: 1.0e6 };
     figures.push((
-        "fig4_force.png",
+        "fig4_force",
         force_figure(
             &mut field.small_evaluator(&full.actuator)?,
             &full.actuator,
@@ -196,12 +207,13 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
             radius,
         )?,
     ));
+    let t_eval = t0.elapsed().as_secs_f64();
     let mut names = Vec::new();
-    for (name, canvas) in &figures {
-        let path = staged.file(name);
-        let png = canvas.png_bytes().context("PNG encoding failed")?;
-        write_atomic(&path, |w| w.write_all(&png))?;
-        names.push(name.to_string());
+    let mut render = serde_json::Map::new();
+    for (stem, fig) in &figures {
+        let w = super::figure_out::write_figure(&mut staged, stem, fig, &args.format)?;
+        render.insert(stem.to_string(), w.seconds.into());
+        names.extend(w.files);
     }
     let manifest = serde_json::json!({
         "magswarm_version": env!("CARGO_PKG_VERSION"),
@@ -214,7 +226,11 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         "convergence_point_b_t": cp.b_magnitude,
         "robot_for_fig4": { "radius_m": radius, "ms_a_per_m": 1.0e6, "model": "saturated, aligned" },
         "files": names,
-        "timings_s": { "total": t0.elapsed().as_secs_f64() },
+        "timings_s": {
+            "total": t0.elapsed().as_secs_f64(),
+            "evaluation": t_eval,
+            "figures": render,
+        },
     });
     staged.write_manifest(&manifest)?;
     let files = super::commit(staged)?;

@@ -16,7 +16,6 @@ use magswarm::figures::field_map_figure;
 use magswarm::grid::PlaneGrid;
 use magswarm::output::checkpoint::Checkpoint;
 use magswarm::output::exr_map::{write_exr_with, ExrCompression, ExrLayer, ExrOptions};
-use magswarm::output::write_atomic;
 use magswarm::physics::MagnetizationModel;
 use magswarm::scene::Scene;
 
@@ -66,6 +65,9 @@ pub struct FieldArgs {
     /// Evaluation engine.
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     pub backend: Backend,
+    /// Figure formats, comma-separated: png, svg (text as text, for papers) or png,svg.
+    #[arg(long, default_value = "png")]
+    pub format: super::figure_out::Formats,
     /// Output folder (created if missing).
     #[arg(long)]
     pub out: PathBuf,
@@ -403,8 +405,20 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
     });
 
     // Heat map of |B|.
+    // with the local maxima of |B| in the view (the convergence points) marked: found by the
+    // f64 scan and Newton refinement of `cpoint`, outside the magnets.
     let t_png = Instant::now();
-    let png = field_map_figure(
+    let maxima: Vec<_> = magswarm::analysis::find_convergence_points(
+        &scene.actuator,
+        &shown_grid.plane,
+        shown_grid.u_range,
+        shown_grid.v_range,
+        61,
+    )
+    .into_iter()
+    .filter(|m| !scene.actuator.contains(m.position))
+    .collect();
+    let fig = field_map_figure(
         &scene,
         &shown_grid,
         display,
@@ -412,13 +426,15 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         &plane_desc,
         &map.u_label,
         &map.v_label,
-    )
-    .png_bytes()
-    .context("encoding bmag.png failed")?;
-    let png_path = staged.file("bmag.png");
-    write_atomic(&png_path, |w| w.write_all(&png))?;
+        &maxima,
+    );
+    let written = super::figure_out::write_figure(&mut staged, "bmag", &fig, &args.format)?;
     let png_s = t_png.elapsed().as_secs_f64();
 
+    let files_listed: Vec<String> = std::iter::once("field.exr".to_string())
+        .chain(written.files.iter().cloned())
+        .chain(std::iter::once("manifest.json".to_string()))
+        .collect();
     let plane = grid.plane;
     let manifest = super::manifest(
         &scene,
@@ -440,7 +456,7 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             "channels": names,
             "units": units,
             "robot_for_force": { "radius_m": args.robot_radius, "ms_a_per_m": args.robot_ms, "model": "saturated, aligned" },
-            "files": ["field.exr", "bmag.png", "manifest.json"],
+            "files": files_listed,
             "resume": resumed,
             "exr_compression": args.exr_compression.name(),
             "timings_s": {
@@ -449,6 +465,7 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
                 "pack_channels": stages.pack,
                 "waiting_for_compression_and_disk": (eval_s - stages.evaluate - stages.pack).max(0.0),
                 "heat_map": png_s,
+                "heat_map_draw_and_encode": written.seconds,
                 "total": t_start.elapsed().as_secs_f64(),
             },
         }),

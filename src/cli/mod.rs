@@ -8,6 +8,7 @@ pub mod cpoint;
 pub mod demo;
 pub mod eval;
 pub mod field;
+pub mod figure_out;
 pub mod info;
 pub mod optimize;
 pub mod progress;

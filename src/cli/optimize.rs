@@ -31,6 +31,9 @@ pub struct OptimizeArgs {
     /// Engine of the basin metric (everything else is f64 on the CPU).
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     pub backend: Backend,
+    /// Figure formats, comma-separated: png, svg (text as text, for papers) or png,svg.
+    #[arg(long, default_value = "png")]
+    pub format: super::figure_out::Formats,
     /// Output folder (created; a rerun into it resumes).
     #[arg(long)]
     pub out: PathBuf,
@@ -45,6 +48,7 @@ pub fn run(a: &OptimizeArgs) -> anyhow::Result<()> {
         iterations: a.iterations,
         seed: a.seed,
         out: &a.out,
+        formats: &a.format.0,
     };
     let mut progress = Progress::counting("optimize", "evaluations");
     let r = optimize::run(&cfg, &inputs.engines, &mut |d, t| progress.update(d, t))?;

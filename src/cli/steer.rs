@@ -47,6 +47,9 @@ pub struct SteerArgs {
     /// `cpu` (f64, one world per core), or `auto` (a GPU from 5000 worlds on).
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     pub backend: Backend,
+    /// Figure formats, comma-separated: png, svg (text as text, for papers) or png,svg.
+    #[arg(long, default_value = "png")]
+    pub format: super::figure_out::Formats,
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
@@ -72,6 +75,7 @@ pub fn run(args: &SteerArgs) -> anyhow::Result<()> {
         no_compensate: args.no_compensate,
         law: args.law.clone(),
         backend: args.backend,
+        format: args.format.clone(),
     };
     let mut inputs = super::scene_inputs(&args.scene);
     if let Some(p) = &args.schedule {

@@ -45,6 +45,8 @@ pub struct SteerOptions {
     pub law: Option<String>,
     /// Engine of the worlds' physics.
     pub backend: Backend,
+    /// Figure formats of steer.png / steer.svg.
+    pub format: super::figure_out::Formats,
 }
 
 /// Worlds from which `--backend auto` runs an ensemble on a GPU; fewer run on the f64 CPU
@@ -212,8 +214,7 @@ pub fn run_scene(
         &records[..recorded],
         &format!("{control}: {} goals", spec.goals.len()),
     );
-    let png = fig.png_bytes().context("cannot encode steer.png")?;
-    write_atomic(&staged.file("steer.png"), |w| w.write_all(&png))?;
+    super::figure_out::write_figure(&mut staged, "steer", &fig, &args.format)?;
     let fig_s = t_fig.elapsed().as_secs_f64();
     let manifest = super::manifest(
         scene,

@@ -38,6 +38,9 @@ pub struct SwarmArgs {
     /// Engine.
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     pub backend: Backend,
+    /// Figure formats, comma-separated: png, svg (text as text, for papers) or png,svg.
+    #[arg(long, default_value = "png")]
+    pub format: super::figure_out::Formats,
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
@@ -143,7 +146,7 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
         .collect();
     let pop0 = &spec.populations[0];
     let mut evaluator = engines.evaluator(actuator)?;
-    let canvas = swarm_figure(
+    let fig = swarm_figure(
         &mut evaluator,
         actuator,
         &ws,
@@ -158,8 +161,7 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
             picks.len()
         ),
     )?;
-    let png = canvas.png_bytes().context("cannot encode the PNG")?;
-    write_atomic(&staged.file("trajectories.png"), |w| w.write_all(&png))?;
+    super::figure_out::write_figure(&mut staged, "trajectories", &fig, &args.format)?;
     let fig_s = t_fig.elapsed().as_secs_f64();
 
     let times = convergence_times(&last);

@@ -2,12 +2,10 @@
 
 pub mod atomic;
 pub mod budget;
-pub mod canvas;
 pub mod checkpoint;
 pub mod cleanup;
 pub mod exr_map;
 pub mod field_csv;
-pub mod heatmap;
 pub mod staged;
 pub mod swarm_files;
 

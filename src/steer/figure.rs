@@ -5,32 +5,17 @@
 use glam::DVec3;
 
 use super::world::WorldRecord;
-use crate::figures::{arrows_of, workspace_outline};
+use crate::figures::{arrows_of, workspace_lines};
 use crate::grid::PlaneGrid;
-use crate::output::canvas::Canvas;
-use crate::output::heatmap::{render, HeatMap, Scale};
 use crate::physics::{force, Actuator, MagnetizationModel};
+use crate::plot::{Figure, Line, Marker, Panel, Scale, Shape, Swatch, MASK};
 use crate::swarm::model::Workspace;
 
 /// Colours of the figure.
 const PLANNED: [u8; 3] = [255, 255, 255];
 const ROBOT: [u8; 3] = [230, 40, 40];
 const CP: [u8; 3] = [40, 220, 60];
-
-/// The two panels stacked.
-fn stack(top: &Canvas, bottom: &Canvas) -> Canvas {
-    let w = top.width.max(bottom.width);
-    let mut c = Canvas::new(w, top.height + bottom.height, [255, 255, 255]);
-    for (img, y0) in [(top, 0u32), (bottom, top.height)] {
-        for y in 0..img.height {
-            let src = (y * img.width * 3) as usize;
-            let dst = (((y + y0) * w) * 3) as usize;
-            c.rgb[dst..dst + (img.width * 3) as usize]
-                .copy_from_slice(&img.rgb[src..src + (img.width * 3) as usize]);
-        }
-    }
-    c
-}
+const MISSED: [u8; 3] = [120, 120, 120];
 
 /// The figure of a steering run. `records` are the recorded worlds; `goals` the planned
 /// points (micro-workspace frame); the force is that of a robot of `model` and `volume`
@@ -46,7 +31,7 @@ pub fn steer_figure(
     goals: &[DVec3],
     records: &[WorldRecord],
     title: &str,
-) -> Canvas {
+) -> Figure {
     // The view: the planned path and the robots' paths, with a margin.
     let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
     for p in goals.iter().chain(
@@ -91,75 +76,96 @@ pub fn steer_figure(
             }
         })
         .collect();
-    let mut dots: Vec<(f64, f64, [u8; 3])> = workspace_outline(ws)
-        .into_iter()
-        .map(|(u, v)| (u, v, [0, 0, 0]))
-        .collect();
+    let mut dots: Vec<(f64, f64, [u8; 3])> = Vec::new();
     for r in records {
         dots.extend(r.frames.iter().map(|f| (f.cp_m.x, f.cp_m.y, CP)));
     }
     for r in records {
         dots.extend(r.frames.iter().map(|f| (f.robot_m.x, f.robot_m.y, ROBOT)));
     }
-    // The planned path on top, dashed, so that the robot's path shows beside it.
-    for w in goals.windows(2) {
-        for k in (0..8).step_by(2) {
-            let p = w[0] + (w[1] - w[0]) * (k as f64 / 8.0);
-            dots.push((p.x, p.y, PLANNED));
-        }
-    }
-    let map = HeatMap {
-        values: &values,
+    let masked = values.iter().any(|v| v.is_nan());
+    // The micro-workspace frame of the goals (the actuator moves, so its frame would not do).
+    let (ul, vl) = (
+        "u (cm), workspace frame".to_string(),
+        "v (cm), workspace frame".to_string(),
+    );
+    let lines: Vec<Line> = workspace_lines(ws)
+        .into_iter()
+        .map(|points| Line {
+            points,
+            colour: [0, 0, 0],
+            width: 2,
+        })
+        .collect();
+    // The planned path on top, so that the robot's path shows beside it.
+    let overlay = vec![Line {
+        points: goals.iter().map(|g| [g.x, g.y]).collect(),
+        colour: PLANNED,
+        width: 1,
+    }];
+    let mut top = Panel {
+        values,
         nu,
         nv,
         u_range,
         v_range,
-        u_label: "u (cm)".into(),
-        v_label: "v (cm)".into(),
-        title: format!("{title} (white planned, red robot, green CP)"),
-        bar_label: "|F| in plane, CP on goal 0 (uN)".into(),
+        u_label: ul,
+        v_label: vl,
+        title: title.to_string(),
+        bar_label: "|F| in the plane, point on goal 0 (µN)".into(),
         bar_factor: 1e6,
         scale: Scale::Log10,
-        range: None,
         arrows: arrows_of(actuator, &g, 14, [200, 200, 200], in_plane),
         markers: goals
             .first()
-            .map(|g| (g.x, g.y, [255, 200, 0]))
+            .map(|g| Marker {
+                u: g.x,
+                v: g.y,
+                colour: [255, 200, 0],
+                shape: Shape::Disc,
+            })
             .into_iter()
             .collect(),
         dots,
+        lines,
+        overlay,
         axis_factor: 100.0,
-        plot_aspect: None,
+        width: 620,
+        ..Panel::default()
     };
-    let top = render(&map, 620);
+    top.legend(Swatch::Line(PLANNED), "planned path");
+    top.legend(Swatch::Dots(ROBOT), "robot");
+    top.legend(Swatch::Dots(CP), "convergence point");
+    top.legend(Swatch::Marker([255, 200, 0], Shape::Disc), "goal 0");
+    top.legend(Swatch::Arrow([200, 200, 200]), "force direction");
+    top.legend(Swatch::Line([0, 0, 0]), "workspace outline");
+    if masked {
+        top.legend(Swatch::Patch(MASK), "magnet (cut by the plane)");
+    }
     // Error at each goal (red: reached, grey: missed), micrometres.
     let mut err_dots = Vec::new();
     let mut emax: f64 = 1e-6;
     for r in records {
         for e in &r.goals {
             emax = emax.max(e.error);
-            let c = if e.reached { ROBOT } else { [120, 120, 120] };
+            let c = if e.reached { ROBOT } else { MISSED };
             err_dots.push((e.goal as f64, e.error * 1e6, c));
         }
     }
-    let panel = HeatMap {
-        values: &[],
-        nu: 1,
-        nv: 1,
+    let mut bottom = Panel {
         u_range: [-0.5, goals.len() as f64 - 0.5],
         v_range: [0.0, emax * 1e6 * 1.1],
         u_label: "goal point".into(),
-        v_label: "error (um)".into(),
+        v_label: "error (µm)".into(),
         title: "Distance from the robot to each goal when it was left".into(),
-        bar_label: String::new(),
-        bar_factor: 1.0,
-        scale: Scale::Linear,
-        range: None,
-        arrows: Vec::new(),
-        markers: Vec::new(),
         dots: err_dots,
+        dot_size: 5,
         axis_factor: 1.0,
         plot_aspect: Some(0.3),
+        width: 620,
+        ..Panel::default()
     };
-    stack(&top, &render(&panel, 620))
+    bottom.legend(Swatch::Dots(ROBOT), "goal reached");
+    bottom.legend(Swatch::Dots(MISSED), "goal missed");
+    Figure::column(vec![top, bottom])
 }

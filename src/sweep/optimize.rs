@@ -42,6 +42,8 @@ pub struct OptimizeConfig<'a> {
     pub seed: u64,
     /// Output folder (a rerun into it resumes).
     pub out: &'a Path,
+    /// Formats of the convergence figure (`convergence.png`, `convergence.svg`).
+    pub formats: &'a [crate::plot::Format],
 }
 
 /// What an optimisation did.
@@ -277,13 +279,15 @@ pub fn run(
     let rows: BTreeMap<usize, Row> = rows.into_iter().filter(|(i, _)| *i < evaluations).collect();
     let best = super::best_of(space, rows.values());
     write_history(&dir, space, cfg.particles, &rows)?;
-    let png = convergence_figure(space, cfg.particles, &rows)
-        .png_bytes()
-        .map_err(|e| SweepError::Read {
-            path: "convergence.png".into(),
+    let fig = convergence_figure(space, cfg.particles, &rows);
+    for &f in cfg.formats {
+        let name = format!("convergence.{}", f.extension());
+        let bytes = fig.encode(f).map_err(|e| SweepError::Read {
+            path: name.clone(),
             message: e.to_string(),
         })?;
-    crate::output::write_atomic(&dir.root().join("convergence.png"), |w| w.write_all(&png))?;
+        crate::output::write_atomic(&dir.root().join(&name), |w| w.write_all(&bytes))?;
+    }
     if let Some((i, v)) = best {
         let np = space.parameters.len();
         let values: Vec<f64> = rows[&i].values[..np]
@@ -387,8 +391,8 @@ fn convergence_figure(
     space: &DesignSpace,
     particles: usize,
     rows: &BTreeMap<usize, Row>,
-) -> crate::output::canvas::Canvas {
-    use crate::output::heatmap::{render, HeatMap, Scale};
+) -> crate::plot::Figure {
+    use crate::plot::{Panel, Swatch};
     let best = best_so_far(space, rows);
     // The axis spans the best-so-far curve (the first feasible design's objective to the
     // best), so that the progress shows; designs far worse than that sit on the lower edge.
@@ -413,24 +417,23 @@ fn convergence_figure(
             dots.push((r.design as f64, *b, [220, 30, 30]));
         }
     }
-    let map = HeatMap {
-        values: &[],
-        nu: 1,
-        nv: 1,
+    let mut panel = Panel {
         u_range: [-0.5, rows.len().max(1) as f64 - 0.5],
         v_range: [lo, hi],
         u_label: format!("evaluation ({particles} per generation)"),
         v_label: "objective".into(),
-        title: "Particle-swarm search: each design (grey; worse ones on the lower edge), best so far (red)".into(),
-        bar_label: String::new(),
-        bar_factor: 1.0,
-        scale: Scale::Linear,
-        range: None,
-        arrows: Vec::new(),
-        markers: Vec::new(),
+        title: "Particle-swarm search: every design and the best so far".into(),
         dots,
         axis_factor: 1.0,
         plot_aspect: Some(0.5),
+        dot_size: 5,
+        width: 720,
+        ..Panel::default()
     };
-    render(&map, 720)
+    panel.legend(
+        Swatch::Dots([150, 150, 150]),
+        "a design (worse ones on the lower edge)",
+    );
+    panel.legend(Swatch::Dots([220, 30, 30]), "best so far");
+    panel.into()
 }

@@ -272,3 +272,28 @@ pub fn one_robot_scene_toml() -> String {
     );
     base
 }
+
+/// The `<text>` contents of an SVG figure file (panics unless it parses as XML with an
+/// `<svg>` root): what the figure says, as text.
+pub fn svg_texts(path: &std::path::Path) -> Vec<String> {
+    let svg = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let doc = roxmltree::Document::parse(&svg)
+        .unwrap_or_else(|e| panic!("{}: not XML: {e}", path.display()));
+    assert_eq!(doc.root_element().tag_name().name(), "svg");
+    doc.descendants()
+        .filter(|n| n.has_tag_name("text"))
+        .map(|n| n.text().unwrap_or("").trim().to_string())
+        .collect()
+}
+
+/// Asserts that an SVG figure says each of `needles` (substrings of its texts).
+pub fn assert_svg_says(path: &std::path::Path, needles: &[&str]) {
+    let texts = svg_texts(path);
+    for n in needles {
+        assert!(
+            texts.iter().any(|t| t.contains(n)),
+            "{} does not say {n:?}: {texts:?}",
+            path.display()
+        );
+    }
+}
