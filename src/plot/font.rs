@@ -58,6 +58,11 @@ pub fn text_width(size: f64, text: &str) -> f64 {
     w as f64
 }
 
+/// The box plotters lays text out by: its width and its size (ascent - descent), px.
+pub fn text_box(size: f64, text: &str) -> (u32, u32) {
+    (text_width(size, text).ceil() as u32, size.ceil() as u32)
+}
+
 /// Splits `text` at spaces into lines no wider than `max_px` (a word wider than that gets
 /// a line of its own).
 pub fn wrap(size: f64, text: &str, max_px: f64) -> Vec<String> {

@@ -104,10 +104,7 @@ impl DrawingBackend for PngBackend<'_> {
         text: &str,
         style: &T,
     ) -> Result<(u32, u32), DrawingErrorKind<Self::ErrorType>> {
-        Ok((
-            font::text_width(style.size(), text).ceil() as u32,
-            style.size().ceil() as u32,
-        ))
+        Ok(font::text_box(style.size(), text))
     }
     fn draw_text<T: BackendTextStyle>(
         &mut self,

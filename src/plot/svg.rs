@@ -66,6 +66,31 @@ fn opacity(attr: &str, c: BackendColor) -> String {
     }
 }
 
+/// A shape's paint: filled, or outlined `width` px wide.
+fn paint(c: BackendColor, fill: bool, width: u32) -> String {
+    if fill {
+        format!("fill=\"{}\"{}", colour(c), opacity("fill-opacity", c))
+    } else {
+        format!(
+            "fill=\"none\" stroke=\"{}\"{} stroke-width=\"{width}\"",
+            colour(c),
+            opacity("stroke-opacity", c)
+        )
+    }
+}
+
+/// An SVG `points` list.
+fn points(pts: impl IntoIterator<Item = BackendCoord>) -> String {
+    let mut s = String::new();
+    for p in pts {
+        if !s.is_empty() {
+            s.push(' ');
+        }
+        let _ = write!(s, "{},{}", p.0, p.1);
+    }
+    s
+}
+
 fn escape(text: &str) -> String {
     let mut s = String::with_capacity(text.len());
     for ch in text.chars() {
@@ -165,16 +190,7 @@ impl DrawingBackend for SvgBackend<'_> {
         let c = style.color();
         if c.alpha > 0.0 {
             let (x0, y0, x1, y1) = (a.0.min(b.0), a.1.min(b.1), a.0.max(b.0), a.1.max(b.1));
-            let paint = if fill {
-                format!("fill=\"{}\"{}", colour(c), opacity("fill-opacity", c))
-            } else {
-                format!(
-                    "fill=\"none\" stroke=\"{}\"{} stroke-width=\"{}\"",
-                    colour(c),
-                    opacity("stroke-opacity", c),
-                    style.stroke_width()
-                )
-            };
+            let paint = paint(c, fill, style.stroke_width());
             // A filled rectangle covers its corner pixels, as the bitmap backend fills them.
             let extra = i32::from(fill);
             let _ = writeln!(
@@ -194,17 +210,14 @@ impl DrawingBackend for SvgBackend<'_> {
     ) -> Result<(), DrawingErrorKind<SvgError>> {
         let c = style.color();
         if c.alpha > 0.0 {
-            let mut pts = String::new();
-            for p in path {
-                let _ = write!(pts, "{},{} ", p.0, p.1);
-            }
+            let pts = points(path);
             let _ = writeln!(
                 self.body,
                 "<polyline fill=\"none\" stroke=\"{}\"{} stroke-width=\"{}\" stroke-linejoin=\"round\" points=\"{}\"/>",
                 colour(c),
                 opacity("stroke-opacity", c),
                 style.stroke_width(),
-                pts.trim_end()
+                pts
             );
         }
         Ok(())
@@ -219,16 +232,7 @@ impl DrawingBackend for SvgBackend<'_> {
     ) -> Result<(), DrawingErrorKind<SvgError>> {
         let c = style.color();
         if c.alpha > 0.0 {
-            let paint = if fill {
-                format!("fill=\"{}\"{}", colour(c), opacity("fill-opacity", c))
-            } else {
-                format!(
-                    "fill=\"none\" stroke=\"{}\"{} stroke-width=\"{}\"",
-                    colour(c),
-                    opacity("stroke-opacity", c),
-                    style.stroke_width()
-                )
-            };
+            let paint = paint(c, fill, style.stroke_width());
             let _ = writeln!(
                 self.body,
                 "<circle cx=\"{}\" cy=\"{}\" r=\"{radius}\" {paint}/>",
@@ -245,16 +249,13 @@ impl DrawingBackend for SvgBackend<'_> {
     ) -> Result<(), DrawingErrorKind<SvgError>> {
         let c = style.color();
         if c.alpha > 0.0 {
-            let mut pts = String::new();
-            for p in vert {
-                let _ = write!(pts, "{},{} ", p.0, p.1);
-            }
+            let pts = points(vert);
             let _ = writeln!(
                 self.body,
                 "<polygon fill=\"{}\"{} points=\"{}\"/>",
                 colour(c),
                 opacity("fill-opacity", c),
-                pts.trim_end()
+                pts
             );
         }
         Ok(())
@@ -265,10 +266,7 @@ impl DrawingBackend for SvgBackend<'_> {
         text: &str,
         style: &T,
     ) -> Result<(u32, u32), DrawingErrorKind<SvgError>> {
-        Ok((
-            font::text_width(style.size(), text).ceil() as u32,
-            style.size().ceil() as u32,
-        ))
+        Ok(font::text_box(style.size(), text))
     }
 
     fn draw_text<T: BackendTextStyle>(
