@@ -681,15 +681,23 @@ pub fn field_map_figure(
 ) -> Figure {
     let actuator: &Actuator = &scene.actuator;
     // Display samples (nearest grid samples, at most 1024 per side), magnets masked.
-    let mut values = Vec::with_capacity(du * dv);
-    for j in 0..dv {
-        let gj = display_index(j, dv, grid.nv);
-        for i in 0..du {
-            let p = grid.point(display_index(i, du, grid.nu), gj);
-            let v = magnitude[j * du + i] as f64;
-            values.push(if actuator.contains(p) { f64::NAN } else { v });
-        }
-    }
+    // Rows in parallel: the magnet test of up to 10^6 samples is most of building the figure.
+    use rayon::prelude::*;
+    let values: Vec<f64> = (0..dv)
+        .into_par_iter()
+        .flat_map_iter(|j| {
+            let gj = display_index(j, dv, grid.nv);
+            (0..du).map(move |i| {
+                let p = grid.point(display_index(i, du, grid.nu), gj);
+                let v = magnitude[j * du + i] as f64;
+                if actuator.contains(p) {
+                    f64::NAN
+                } else {
+                    v
+                }
+            })
+        })
+        .collect();
     let mut arrows = Vec::new();
     let (na, nb) = (
         16usize,

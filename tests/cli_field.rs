@@ -43,12 +43,25 @@ fn exr_holds_the_cpu_samples_and_png_is_deterministic() {
         "40x30",
         "--quantities",
         "b,jacobian,grad,force",
+        "--format",
+        "png,svg",
         "--out",
         out.to_str().unwrap(),
     ];
     let o = magswarm(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let png1 = std::fs::read(out.join("bmag.png")).unwrap();
+    // The default scene's point (5.90 cm up) is in the view, and marked.
+    common::assert_svg_says(
+        &out.join("bmag.svg"),
+        &[
+            "x (cm)",
+            "z (cm)",
+            "|B| (mT)",
+            "direction of B in the plane",
+            "convergence point (max of |B| in the plane), 0.2",
+        ],
+    );
     let manifest: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest["backend"], "cpu");
@@ -94,7 +107,7 @@ fn exr_holds_the_cpu_samples_and_png_is_deterministic() {
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
-    assert_eq!(names.len(), 3, "stray files: {names:?}");
+    assert_eq!(names.len(), 4, "stray files: {names:?}");
 }
 
 fn fails_with(args: &[&str], fragment: &str, out: &Path) {

@@ -25,7 +25,7 @@ impl std::str::FromStr for Formats {
     }
 }
 
-/// One written figure: its files and the seconds it took to draw and encode them.
+/// One written figure: its files and the wall seconds it took to draw and encode them.
 #[derive(Debug, Clone)]
 pub struct WrittenFigure {
     /// File names, in the output folder.
@@ -41,15 +41,15 @@ pub fn write_figure(
     fig: &Figure,
     formats: &Formats,
 ) -> anyhow::Result<WrittenFigure> {
+    // The formats drawn side by side (each on its own core), then written in order.
+    use rayon::prelude::*;
+    let t = Instant::now();
+    let encoded: Vec<_> = formats.0.par_iter().map(|&f| (f, fig.encode(f))).collect();
+    let seconds = t.elapsed().as_secs_f64();
     let mut files = Vec::new();
-    let mut seconds = 0.0;
-    for &f in &formats.0 {
+    for (f, bytes) in encoded {
         let name = format!("{stem}.{}", f.extension());
-        let t = Instant::now();
-        let bytes = fig
-            .encode(f)
-            .with_context(|| format!("cannot draw {name}"))?;
-        seconds += t.elapsed().as_secs_f64();
+        let bytes = bytes.with_context(|| format!("cannot draw {name}"))?;
         write_atomic(&staged.file(&name), |w| w.write_all(&bytes))?;
         files.push(name);
     }
