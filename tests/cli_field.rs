@@ -224,9 +224,7 @@ fn demo_writes_the_paper_figures_deterministically() {
         "fig4_force.png",
     ];
     for n in names {
-        let svg = std::fs::read_to_string(out.join(n.replace(".png", ".svg"))).unwrap();
-        let doc = roxmltree::Document::parse(&svg).unwrap_or_else(|e| panic!("{n}: {e}"));
-        let texts = doc.descendants().filter(|d| d.has_tag_name("text")).count();
+        let texts = common::svg_texts(&out.join(n.replace(".png", ".svg"))).len();
         assert!(texts > 10, "{n}: {texts} text elements");
     }
     let first: Vec<Vec<u8>> = names

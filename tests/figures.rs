@@ -17,18 +17,10 @@ use magswarm::physics::{force, MagnetizationModel};
 use magswarm::plot::{contour_lines, Figure, Format, Panel, Scale, Swatch};
 use magswarm::scene::Scene;
 
+mod common;
+
 const SYSTEM1: &str = include_str!("../scenes/fig2a_system1.toml");
 const SYSTEM2: &str = include_str!("../scenes/fig2b_system2.toml");
-
-/// The text nodes of an SVG document (panics if it is not XML).
-fn svg_texts(svg: &str) -> Vec<String> {
-    let doc = roxmltree::Document::parse(svg).expect("SVG parses as XML");
-    assert_eq!(doc.root_element().tag_name().name(), "svg");
-    doc.descendants()
-        .filter(|n| n.has_tag_name("text"))
-        .map(|n| n.text().unwrap_or("").trim().to_string())
-        .collect()
-}
 
 /// Renders both formats twice; checks determinism, XML, and that every title, label and
 /// legend text is a `<text>` element; returns the texts.
@@ -44,7 +36,7 @@ fn check_figure(name: &str, fig: &Figure) -> Vec<String> {
     let svg = fig.svg().unwrap();
     assert_eq!(fig.svg().unwrap(), svg, "{name}: SVG not deterministic");
     assert!(!svg.contains("<path"), "{name}: text must not be outlines");
-    let texts = svg_texts(&svg);
+    let texts = common::svg_text_nodes(&svg);
     for t in fig.texts() {
         assert!(
             texts.contains(&t),

@@ -26,14 +26,10 @@ pub fn register() -> bool {
 /// SVG `font-size` (the em) for plotters' text size `size`: ab_glyph scales a font so that
 /// ascent - descent is `size` px, while CSS sizes the em.
 pub fn em_of_size(size: f64) -> f64 {
-    static RATIO: OnceLock<f64> = OnceLock::new();
     // DejaVu Sans: 2048 units per em, ascent - descent 2384 units.
-    let ratio = RATIO.get_or_init(|| {
-        FontRef::try_from_slice(DEJAVU_SANS)
-            .ok()
-            .and_then(|f| Some(f.units_per_em()? as f64 / f.height_unscaled() as f64))
-            .unwrap_or(2048.0 / 2384.0)
-    });
+    let ratio = face()
+        .and_then(|f| Some(f.units_per_em()? as f64 / f.height_unscaled() as f64))
+        .unwrap_or(2048.0 / 2384.0);
     size * ratio
 }
 
@@ -41,7 +37,7 @@ pub fn em_of_size(size: f64) -> f64 {
 /// plus kerning), for laying a figure out before drawing it.
 pub fn text_width(size: f64, text: &str) -> f64 {
     use ab_glyph::ScaleFont;
-    let Ok(f) = FontRef::try_from_slice(DEJAVU_SANS) else {
+    let Some(f) = face() else {
         return 0.6 * size * text.chars().count() as f64;
     };
     let f = f.as_scaled(size as f32);
@@ -87,6 +83,7 @@ pub fn wrap(size: f64, text: &str, max_px: f64) -> Vec<String> {
     lines
 }
 
+/// The parsed font, once per process.
 fn face() -> Option<&'static FontRef<'static>> {
     static FACE: OnceLock<Option<FontRef<'static>>> = OnceLock::new();
     FACE.get_or_init(|| FontRef::try_from_slice(DEJAVU_SANS).ok())

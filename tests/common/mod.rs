@@ -277,8 +277,12 @@ pub fn one_robot_scene_toml() -> String {
 /// `<svg>` root): what the figure says, as text.
 pub fn svg_texts(path: &std::path::Path) -> Vec<String> {
     let svg = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let doc = roxmltree::Document::parse(&svg)
-        .unwrap_or_else(|e| panic!("{}: not XML: {e}", path.display()));
+    svg_text_nodes(&svg)
+}
+
+/// The `<text>` contents of an SVG document (panics unless it is XML with an `<svg>` root).
+pub fn svg_text_nodes(svg: &str) -> Vec<String> {
+    let doc = roxmltree::Document::parse(svg).unwrap_or_else(|e| panic!("not XML: {e}"));
     assert_eq!(doc.root_element().tag_name().name(), "svg");
     doc.descendants()
         .filter(|n| n.has_tag_name("text"))
