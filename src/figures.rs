@@ -190,6 +190,29 @@ fn pull_towards(g: &PlaneGrid, forces: &[DVec3], cp: [f64; 2]) -> Vec<f64> {
     out
 }
 
+/// The in-plane part (normal `n` removed) of the force on a robot at each sample; NaN inside
+/// a magnet the plane cuts, so that it is masked grey like the field maps.
+fn in_plane_forces(
+    actuator: &Actuator,
+    pts: &[DVec3],
+    samples: &[crate::physics::FieldSample],
+    model: MagnetizationModel,
+    volume: f64,
+    n: DVec3,
+) -> Vec<DVec3> {
+    samples
+        .iter()
+        .zip(pts)
+        .map(|(s, p)| {
+            if actuator.contains(*p) {
+                return DVec3::NAN;
+            }
+            let f = force(&model, volume, s);
+            f - n * f.dot(n)
+        })
+        .collect()
+}
+
 fn has_masked(values: &[f64]) -> bool {
     values.iter().any(|v| v.is_nan())
 }
@@ -378,17 +401,7 @@ pub fn force_figure(
     let pts = g.points();
     let samples = evaluator.eval(&pts)?;
     let normal = g.plane.normal();
-    let forces: Vec<DVec3> = samples
-        .iter()
-        .zip(&pts)
-        .map(|(s, p)| {
-            if actuator.contains(*p) {
-                return DVec3::NAN;
-            }
-            let f = force(&model, volume, s);
-            f - normal * f.dot(normal)
-        })
-        .collect();
+    let forces = in_plane_forces(actuator, &pts, &samples, model, volume, normal);
     let values: Vec<f64> = forces.iter().map(|f| f.length()).collect();
     let field_force = |p: DVec3| force(&model, volume, &actuator.field(p));
     let pull = pull_towards(&g, &forces, [centre.x, centre.z]);
@@ -536,17 +549,7 @@ pub fn swarm_figure(
     let samples = evaluator.eval(&pts)?;
     let n = ws.plane.normal();
     // Cells inside a magnet the plane cuts are drawn grey (NaN), as in the field maps.
-    let forces: Vec<DVec3> = samples
-        .iter()
-        .zip(&pts)
-        .map(|(s, p)| {
-            if actuator.contains(*p) {
-                return DVec3::NAN;
-            }
-            let f = force(&model, volume, s);
-            f - n * f.dot(n)
-        })
-        .collect();
+    let forces = in_plane_forces(actuator, &pts, &samples, model, volume, n);
     let values: Vec<f64> = forces.iter().map(|f| f.length()).collect();
     let field_force = |p: DVec3| force(&model, volume, &actuator.field(p));
     let mut dots: Vec<(f64, f64, Rgb)> = Vec::new();

@@ -602,7 +602,6 @@ fn draw_bar<DB: DrawingBackend>(
     ))
     .map_err(err)?;
     let mut last_y = f64::NEG_INFINITY;
-    let mut widest = 0.0f64;
     let ticks = bar_labels(p, b.range);
     // Top to bottom, so that a label that would touch the one above is left out.
     let mut placed: Vec<(f64, &String)> = ticks
@@ -628,7 +627,6 @@ fn draw_bar<DB: DrawingBackend>(
             continue;
         }
         last_y = y;
-        widest = widest.max(text_width(TICK, s));
         root.draw_text(
             s,
             &text_style(TICK).pos(Pos::new(HPos::Left, VPos::Center)),
@@ -636,8 +634,7 @@ fn draw_bar<DB: DrawingBackend>(
         )
         .map_err(err)?;
     }
-    let _ = widest;
-    let label_x = (b.x as u32 + b.width - b.right + b.right - MARGIN - LABEL as u32 / 2) as i32;
+    let label_x = (b.x as u32 + b.width - MARGIN - LABEL as u32 / 2) as i32;
     root.draw_text(
         &p.bar_label,
         &text_style(LABEL)
