@@ -45,7 +45,7 @@ fn the_gpu_engine_agrees_with_the_reference_and_the_evaluator_with_both() {
     let scene = Scene::default_scene();
     let mut rng = common::Rng::fresh("the_gpu_engine_agrees_with_the_reference");
     let points = random_points(&mut rng, 3000);
-    let engine = Engine::Gpu(Box::new(ctx));
+    let engine = Engine::Gpu(std::sync::Arc::new(ctx));
     let field = FieldEngine::new(&engine).unwrap();
     let limit = field.max_chunk(4).expect("a GPU has a chunk limit");
     assert!(limit >= 64 && field.default_chunk(4) == limit);
@@ -74,7 +74,7 @@ fn the_swarm_policy_puts_small_swarms_of_a_cpu_adapter_on_the_cpu_path() {
     let Some(ctx) = common::gpu("the_swarm_policy") else {
         return;
     };
-    let cpu_device = Engine::Gpu(Box::new(ctx)).is_cpu_device();
+    let cpu_device = Engine::Gpu(std::sync::Arc::new(ctx)).is_cpu_device();
     let scene = Scene::default_scene();
     let spec = scene.swarm.clone().expect("the default scene has robots");
     let cp = workspace_convergence_point(&scene.actuator, &spec.workspace).map(|c| c.position);

@@ -1,5 +1,7 @@
 //! `--backend auto|gpu|cpu`: which engine a command uses.
 
+use std::sync::Arc;
+
 use crate::gpu::{instance_from_env, GpuContext, GpuError};
 
 /// The `--backend` choice.
@@ -18,8 +20,9 @@ pub enum Backend {
 pub enum Engine {
     /// The f64 CPU path.
     Cpu,
-    /// An open GPU device.
-    Gpu(Box<GpuContext>),
+    /// An open GPU device, shared: the Python package opens one per process and hands it to
+    /// every call.
+    Gpu(Arc<GpuContext>),
 }
 
 impl Engine {
@@ -31,12 +34,12 @@ impl Engine {
         match b {
             Backend::Cpu => Ok((Self::Cpu, None)),
             Backend::Gpu => Ok((
-                Self::Gpu(Box::new(GpuContext::from_env(&instance_from_env())?)),
+                Self::Gpu(Arc::new(GpuContext::from_env(&instance_from_env())?)),
                 None,
             )),
             Backend::Auto => match GpuContext::from_env(&instance_from_env()) {
                 Err(e @ GpuError::BadEnvironment { .. }) => Err(e),
-                Ok(ctx) => Ok((Self::Gpu(Box::new(ctx)), None)),
+                Ok(ctx) => Ok((Self::Gpu(Arc::new(ctx)), None)),
                 Err(e) => Ok((
                     Self::Cpu,
                     Some(format!(

@@ -176,8 +176,20 @@ impl SwarmEngines {
     /// the CPU path). Pass `usize::MAX` robots to measure the engine asked for. Returns the
     /// notes for the user.
     pub fn new(backend: Backend, robots: usize) -> Result<(Self, Vec<String>), GpuError> {
-        let (mut engine, note) = Engine::resolve(backend)?;
-        let mut notes: Vec<String> = note.into_iter().collect();
+        let (engine, note) = Engine::resolve(backend)?;
+        let (engines, more) = Self::on(engine, backend, robots)?;
+        Ok((engines, note.into_iter().chain(more).collect()))
+    }
+
+    /// The same policy on an engine already resolved for `backend` (the Python package keeps
+    /// one device per process): a small swarm on a CPU adapter moves to the f64 CPU path with
+    /// `auto`; the kernels are compiled on the engine's device.
+    pub fn on(
+        mut engine: Engine,
+        backend: Backend,
+        robots: usize,
+    ) -> Result<(Self, Vec<String>), GpuError> {
+        let mut notes = Vec::new();
         if backend == Backend::Auto && robots < SMALL_SWARM_ON_CPU_DEVICE && engine.is_cpu_device()
         {
             notes.push(format!(

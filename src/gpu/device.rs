@@ -127,16 +127,24 @@ impl GpuContext {
     /// `WGPU_ADAPTER_NAME` (case-insensitive) if set, else wgpu's choice for the power
     /// preference `WGPU_POWER_PREF` (default high performance).
     pub fn from_env(instance: &wgpu::Instance) -> Result<Self, GpuError> {
+        let wanted = std::env::var("WGPU_ADAPTER_NAME").ok();
+        Self::open(instance, wanted.as_deref())
+    }
+
+    /// Opens the first adapter whose name contains `wanted` (case-insensitive), or, without
+    /// a name, wgpu's choice for the power preference `WGPU_POWER_PREF` (default high
+    /// performance). The Python package's `Device(adapter=...)` names one this way.
+    pub fn open(instance: &wgpu::Instance, wanted: Option<&str>) -> Result<Self, GpuError> {
         check_environment()?;
-        let adapter = match std::env::var("WGPU_ADAPTER_NAME") {
-            Ok(wanted) if !wanted.is_empty() => {
+        let adapter = match wanted {
+            Some(wanted) if !wanted.is_empty() => {
                 let all = pollster::block_on(instance.enumerate_adapters(backends()));
                 let w = wanted.to_lowercase();
                 let names: Vec<String> = all.iter().map(|a| a.get_info().name).collect();
                 all.into_iter()
                     .find(|a| a.get_info().name.to_lowercase().contains(&w))
                     .ok_or_else(|| GpuError::NoMatchingAdapter {
-                        wanted,
+                        wanted: wanted.to_string(),
                         available: if names.is_empty() {
                             "none".into()
                         } else {

@@ -57,6 +57,100 @@ pub const WARN_POLARIZATION_T: f64 = 2.0;
 /// The largest edge length or coordinate accepted, m.
 pub const MAX_LENGTH_M: f64 = 1e6;
 
+/// A finding about one value of a magnet: `field` is the value's name within the magnet
+/// (`dimension[1]`, `polarization`, `position`, `quaternion`), `message` says what is wrong and
+/// reads after the value's full name (`is -0.01; a magnet's edge length must be positive ...`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MagnetFinding {
+    /// The value, relative to the magnet.
+    pub field: String,
+    /// What is wrong, to follow the value's name.
+    pub message: String,
+}
+
+impl MagnetFinding {
+    fn new(field: impl Into<String>, message: String) -> Self {
+        Self {
+            field: field.into(),
+            message,
+        }
+    }
+}
+
+/// The limits every magnet obeys wherever it comes from (a scene file, the Python package):
+/// positive edges of at most [`MAX_LENGTH_M`], |J| at most [`MAX_POLARIZATION_T`] (a warning
+/// above [`WARN_POLARIZATION_T`]), a position within [`MAX_LENGTH_M`] of the origin. Returns
+/// the warnings, or the first value that breaks a limit.
+pub fn check_magnet_values(
+    dimension: DVec3,
+    polarization: DVec3,
+    position: DVec3,
+) -> Result<Vec<MagnetFinding>, MagnetFinding> {
+    for (i, d) in dimension.to_array().iter().enumerate() {
+        if d.is_nan() || *d <= 0.0 {
+            return Err(MagnetFinding::new(
+                format!("dimension[{i}]"),
+                format!("is {d}; a magnet's edge length must be positive (metres)"),
+            ));
+        }
+        if *d > MAX_LENGTH_M {
+            return Err(MagnetFinding::new(
+                format!("dimension[{i}]"),
+                format!("is {d} m; at most {MAX_LENGTH_M} m (a larger value overflows the field's arithmetic)"),
+            ));
+        }
+    }
+    let j = polarization.length();
+    if j.is_nan() || j > MAX_POLARIZATION_T {
+        return Err(MagnetFinding::new(
+            "polarization",
+            format!(
+                "has magnitude {j:e} T; at most {MAX_POLARIZATION_T} T (NdFeB, the strongest \
+                 permanent magnet, reaches about 1.5 T; beyond, the results overflow)"
+            ),
+        ));
+    }
+    let mut warnings = Vec::new();
+    if j > WARN_POLARIZATION_T {
+        warnings.push(MagnetFinding::new(
+            "polarization",
+            format!("has magnitude {j} T, above the ~1.5 T of the strongest permanent magnets"),
+        ));
+    }
+    if !position.is_finite() || position.abs().max_element() > MAX_LENGTH_M {
+        return Err(MagnetFinding::new(
+            "position",
+            format!(
+                "is {:?}; coordinates must lie within {MAX_LENGTH_M} m of the origin",
+                position.to_array()
+            ),
+        ));
+    }
+    Ok(warnings)
+}
+
+/// A rotation quaternion `[x, y, z, w]` made unit, with a warning when its norm was off by
+/// more than 1e-6; an error for a zero or non-finite norm.
+pub fn unit_quaternion(q: [f64; 4]) -> Result<(DQuat, Option<MagnetFinding>), MagnetFinding> {
+    let quat = DQuat::from_xyzw(q[0], q[1], q[2], q[3]);
+    let norm = quat.length();
+    if !norm.is_finite() || norm <= 1e-9 {
+        return Err(MagnetFinding::new(
+            "quaternion",
+            format!(
+                "is {q:?} with norm {norm}; a rotation quaternion [x, y, z, w] must have a non-zero norm"
+            ),
+        ));
+    }
+    let warning = ((norm - 1.0).abs() > QUATERNION_WARN_TOLERANCE).then(|| {
+        MagnetFinding::new(
+            "quaternion",
+            format!("has norm {norm}; it was normalised to a unit quaternion"),
+        )
+    });
+    Ok((quat / norm, warning))
+}
+
 fn parse_magnet(t: &TableNode, warnings: &mut Vec<String>) -> Result<CuboidMagnet, SceneError> {
     parse_magnet_with(t, warnings, &[])
 }
@@ -73,59 +167,28 @@ pub(crate) fn parse_magnet_with(
     t.deny_unknown(&allowed)?;
     let dim_node = t.require("dimension", "[a, b, c], the full edge lengths in metres")?;
     let dimension = dim_node.vec3()?;
-    for (i, d) in dimension.to_array().iter().enumerate() {
-        if *d <= 0.0 {
-            return Err(SceneError::invalid(
-                format!("{}[{i}]", dim_node.path()),
-                format!("is {d}; a magnet's edge length must be positive (metres)"),
-            ));
-        }
-    }
-    for (i, d) in dimension.to_array().iter().enumerate() {
-        if *d > MAX_LENGTH_M {
-            return Err(SceneError::invalid(
-                format!("{}[{i}]", dim_node.path()),
-                format!("is {d} m; at most {MAX_LENGTH_M} m (a larger value overflows the field's arithmetic)"),
-            ));
-        }
-    }
     let pol_node = t.require(
         "polarization",
         "[Jx, Jy, Jz] in tesla, in the magnet's frame",
     )?;
     let polarization = pol_node.vec3()?;
-    let j = polarization.length();
-    if j > MAX_POLARIZATION_T {
-        return Err(SceneError::invalid(
-            pol_node.path(),
-            format!(
-                "has magnitude {j:e} T; at most {MAX_POLARIZATION_T} T (NdFeB, the strongest \
-                 permanent magnet, reaches about 1.5 T; beyond, the results overflow)"
-            ),
-        ));
-    }
-    if j > WARN_POLARIZATION_T {
-        warnings.push(format!(
-            "{} has magnitude {j} T, above the ~1.5 T of the strongest permanent magnets",
-            pol_node.path()
-        ));
-    }
-    let position = match t.get("position") {
-        Some(n) => {
-            let p = n.vec3()?;
-            if p.abs().max_element() > MAX_LENGTH_M {
-                return Err(SceneError::invalid(
-                    n.path(),
-                    format!(
-                        "is {:?}; coordinates must lie within {MAX_LENGTH_M} m of the origin",
-                        p.to_array()
-                    ),
-                ));
-            }
-            p
-        }
+    let pos_node = t.get("position");
+    let position = match &pos_node {
+        Some(n) => n.vec3()?,
         None => DVec3::ZERO,
     };
+    // The value a finding names, as a key path of this table.
+    let key = |f: &MagnetFinding| match f.field.strip_prefix("dimension") {
+        Some(index) => format!("{}{index}", dim_node.path()),
+        None if f.field == "polarization" => pol_node.path().to_string(),
+        None => pos_node.as_ref().map_or_else(
+            || format!("{}.position", t.path()),
+            |n| n.path().to_string(),
+        ),
+    };
+    let found = check_magnet_values(dimension, polarization, position)
+        .map_err(|f| SceneError::invalid(key(&f), f.message.clone()))?;
+    warnings.extend(found.iter().map(|f| format!("{} {}", key(f), f.message)));
     let orientation = match t.get("orientation") {
         Some(n) => parse_orientation(&n, warnings)?,
         None => DQuat::IDENTITY,
@@ -157,21 +220,10 @@ pub(crate) fn parse_orientation(
         )),
         (false, Some(qn)) => {
             let q = qn.finite_array(4)?;
-            let quat = DQuat::from_xyzw(q[0], q[1], q[2], q[3]);
-            let norm = quat.length();
-            if !norm.is_finite() || norm <= 1e-9 {
-                return Err(SceneError::invalid(
-                    qn.path(),
-                    format!("is {q:?} with norm {norm}; a rotation quaternion [x, y, z, w] must have a non-zero norm"),
-                ));
-            }
-            if (norm - 1.0).abs() > QUATERNION_WARN_TOLERANCE {
-                warnings.push(format!(
-                    "{} has norm {norm}; it was normalised to a unit quaternion",
-                    qn.path()
-                ));
-            }
-            Ok(quat / norm)
+            let (quat, warning) = unit_quaternion([q[0], q[1], q[2], q[3]])
+                .map_err(|f| SceneError::invalid(qn.path(), f.message))?;
+            warnings.extend(warning.map(|f| format!("{} {}", qn.path(), f.message)));
+            Ok(quat)
         }
         (true, None) => {
             let axis_node = t.require("axis", "the rotation axis [x, y, z]")?;
@@ -188,5 +240,41 @@ pub(crate) fn parse_orientation(
             }
             Ok(DQuat::from_axis_angle(axis / len, angle.to_radians()))
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v(x: f64, y: f64, z: f64) -> DVec3 {
+        DVec3::new(x, y, z)
+    }
+
+    #[test]
+    fn magnet_limits_name_the_first_bad_value() {
+        let ok = check_magnet_values(v(0.02, 0.02, 0.01), v(0.0, 0.0, 1.3), DVec3::ZERO);
+        assert_eq!(ok, Ok(vec![]));
+        let e = check_magnet_values(v(0.02, f64::NAN, 0.01), v(0.0, 0.0, 1.3), DVec3::ZERO);
+        assert_eq!(e.unwrap_err().field, "dimension[1]");
+        let e = check_magnet_values(v(0.02, 0.02, -1.0), v(0.0, 0.0, 1.3), DVec3::ZERO);
+        assert!(e.unwrap_err().message.contains("must be positive"));
+        let e = check_magnet_values(v(0.02, 0.02, 0.01), v(0.0, 0.0, 101.0), DVec3::ZERO);
+        assert_eq!(e.unwrap_err().field, "polarization");
+        let e = check_magnet_values(v(0.02, 0.02, 0.01), v(0.0, 0.0, 1.0), v(0.0, 2e6, 0.0));
+        assert_eq!(e.unwrap_err().field, "position");
+        let w = check_magnet_values(v(0.02, 0.02, 0.01), v(0.0, 0.0, 3.0), DVec3::ZERO).unwrap();
+        assert_eq!(w.len(), 1);
+        assert!(w[0].message.contains("above the ~1.5 T"), "{:?}", w);
+    }
+
+    #[test]
+    fn quaternions_are_made_unit_with_a_warning_when_far_from_it() {
+        let (q, w) = unit_quaternion([0.0, 0.0, 0.0, 1.0]).unwrap();
+        assert_eq!((q, w), (DQuat::IDENTITY, None));
+        let (q, w) = unit_quaternion([0.0, 0.0, 0.0, 2.0]).unwrap();
+        assert!((q.length() - 1.0).abs() < 1e-15 && w.is_some());
+        assert!(unit_quaternion([0.0; 4]).is_err());
+        assert!(unit_quaternion([f64::NAN, 0.0, 0.0, 1.0]).is_err());
     }
 }

@@ -3,7 +3,7 @@
 //! The format grows section by section (robots, medium, workspace and trajectories come with
 //! later features); the `[[actuator.magnet]]` part is fixed so that other tools can write it.
 
-pub(crate) mod actuator;
+pub mod actuator;
 mod error;
 pub(crate) mod reader;
 pub(crate) mod steering;
