@@ -22,6 +22,8 @@ SEED = int(os.environ.get("MAGSWARM_TEST_SEED", secrets.randbits(32)))
 def rng(request):
     # One stream per test, derived from the run's seed and the test's name.
     h = sum(ord(c) * (i + 1) for i, c in enumerate(request.node.name))
+    # Shown with the failure (captured output): rerun with MAGSWARM_TEST_SEED to replay.
+    print(f"random seed {SEED} (MAGSWARM_TEST_SEED={SEED} replays this run)")
     return np.random.default_rng([SEED, h])
 
 

@@ -29,7 +29,9 @@ def test_getB_cpu_matches_magpylib_to_1e9(rng):
 
 def test_getB_gpu_matches_magpylib_to_float32_tolerance(rng, device):
     # float32 kernel: B within 2e-4 of the sum of the magnets' magnitudes in the near field
-    # (the bound tests/engine_layer.rs and tests/gpu_field.rs justify for the kernel).
+    # (the bound tests/engine_layer.rs and tests/gpu_field.rs justify for the kernel). Over 300
+    # random sets drawn as here (seeds 0-299 of numpy.random.default_rng, 100 points each) the
+    # worst was 1.07e-4, the 99th percentile 3.9e-5.
     worst = 0.0
     for _ in range(10):
         cubes = random_magpylib_cuboids(rng, int(rng.integers(1, 5)))
@@ -43,7 +45,7 @@ def test_getB_gpu_matches_magpylib_to_float32_tolerance(rng, device):
     assert worst < 2e-4
 
 
-def central_difference_jacobian(collection, pts, h):
+def central_difference(collection, pts, h):
     cols = []
     for b in range(3):
         e = np.zeros(3)
@@ -52,16 +54,25 @@ def central_difference_jacobian(collection, pts, h):
     return np.stack(cols, axis=-1)  # [..., a, b] = dB_a/dx_b
 
 
+def richardson_jacobian(collection, pts, h):
+    """Central differences at steps h and 2h, extrapolated: (4 D(h) - D(2h)) / 3 cancels the
+    h^2 term, leaving O(h^4), so a step large enough to keep magpylib's rounding noise small
+    (it is divided by h) is also accurate."""
+    return (4 * central_difference(collection, pts, h) - central_difference(collection, pts, 2 * h)) / 3
+
+
 def test_getJ_matches_central_differences_of_magpylib(rng):
-    # h = 1e-4 of the distance scale: truncation (h/d)^2/6 ~ 2e-9 relative, rounding
-    # eps d/h ~ 1e-12; 1e-6 of |J| is a wide margin over both.
+    # h = 1e-3 of the smallest magnet's largest edge. Plain central differences with h = 1e-4
+    # missed by up to 1.2e-6 (one CI run): truncation near a magnet and rounding far from a
+    # small one. Extrapolated, the worst over 300 random sets drawn as here was 1.2e-7 (seeds
+    # 0-299 of numpy.random.default_rng): 1e-6 keeps a margin of 8.
     worst = 0.0
     for _ in range(10):
         cubes = random_magpylib_cuboids(rng, int(rng.integers(1, 4)))
         coll = magpy.Collection(*cubes)
         pts = points_around(rng, cubes, 40)
-        h = 1e-4 * float(min(np.max(c.dimension) for c in cubes))
-        want = central_difference_jacobian(coll, pts, h)
+        h = 1e-3 * float(min(np.max(c.dimension) for c in cubes))
+        want = richardson_jacobian(coll, pts, h)
         got = magswarm.getJ(coll, pts, backend="cpu")
         assert got.shape == (40, 3, 3) and got.dtype == np.float64
         scale = sum(np.linalg.norm(magswarm.getJ(c, pts, backend="cpu"), axis=(1, 2)) for c in cubes)
@@ -70,7 +81,7 @@ def test_getJ_matches_central_differences_of_magpylib(rng):
         # div B = 0 and curl B = 0 outside the magnets: J is symmetric and traceless.
         assert np.allclose(np.trace(got, axis1=1, axis2=2), 0, atol=1e-9 * scale.max())
         assert np.allclose(got, got.transpose(0, 2, 1), atol=1e-9 * scale.max())
-    print(f"worst relative error of J against central differences: {worst:.2e}")
+    print(f"worst relative error of J against extrapolated central differences: {worst:.2e}")
     assert worst < 1e-6
 
 
