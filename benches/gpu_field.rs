@@ -1,10 +1,10 @@
-//! Criterion bench of the float32 GPU field-plus-Jacobian kernel on the default scene's
-//! xz-plane (1024 x 1024; 64 x 64 under `CI` or `MAGSWARM_BENCH_QUICK`), end to end per chunk:
+//! Criterion bench of the float32 GPU field kernel, B and the Jacobian and B alone, on the
+//! default scene's xz-plane (1024 x 1024; 64 x 64 under `CI` or `MAGSWARM_BENCH_QUICK`), end to end per chunk:
 //! upload, plan, dispatch, readback. Skips, loudly, without an adapter.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
-use magswarm::gpu::field::{default_chunk, FieldPipeline, FieldRun};
+use magswarm::gpu::field::{default_chunk, FieldPipeline, FieldRun, GpuBValue, GpuFieldValue};
 use magswarm::gpu::{instance_from_env, GpuContext};
 use magswarm::grid::bench_plane;
 use magswarm::scene::Scene;
@@ -31,7 +31,7 @@ fn bench(c: &mut Criterion) {
         default_chunk(&ctx, actuator.magnets.len()).min(points.len()),
     )
     .expect("buffers");
-    let mut out = Vec::with_capacity(points.len());
+    let mut full: Vec<GpuFieldValue> = Vec::with_capacity(points.len());
     let mut g = c.benchmark_group("gpu_field_b_jacobian");
     g.throughput(Throughput::Elements(points.len() as u64));
     g.sample_size(10);
@@ -39,8 +39,23 @@ fn bench(c: &mut Criterion) {
         BenchmarkId::new(ctx.summary.name.clone(), points.len()),
         |b| {
             b.iter(|| {
-                out.clear();
-                run.run_all(&ctx, &pipeline, &actuator, &points, &mut out)
+                full.clear();
+                run.run_all(&ctx, &pipeline, &actuator, &points, &mut full)
+                    .expect("run");
+            })
+        },
+    );
+    g.finish();
+    let mut b_only: Vec<GpuBValue> = Vec::with_capacity(points.len());
+    let mut g = c.benchmark_group("gpu_field_b_only");
+    g.throughput(Throughput::Elements(points.len() as u64));
+    g.sample_size(10);
+    g.bench_function(
+        BenchmarkId::new(ctx.summary.name.clone(), points.len()),
+        |b| {
+            b.iter(|| {
+                b_only.clear();
+                run.run_all(&ctx, &pipeline, &actuator, &points, &mut b_only)
                     .expect("run");
             })
         },

@@ -29,7 +29,8 @@ struct DispatchParams {
 // One item per workgroup: (group of 64 points, Gauss-Legendre orders nx, ny, nz).
 @group(0) @binding(2) var<storage, read> items: array<vec4<u32>>;
 @group(0) @binding(3) var<storage, read> points: array<vec4<f32>>;
-// Two vec4 per point: (bx, by, bz, jxx), (jxy, jxz, jyy, jyz); jzz = -(jxx + jyy).
+// Two vec4 per point: (bx, by, bz, jxx), (jxy, jxz, jyy, jyz); jzz = -(jxx + jyy). With B_ONLY
+// one: (bx, by, bz, 0).
 @group(0) @binding(4) var<storage, read_write> out: array<vec4<f32>>;
 // Interpolated field: per item, the field at its INTERP_NODES Chebyshev nodes (2 vec4 each,
 // as `out`), written by interp_nodes_main in the dispatch before.
@@ -50,6 +51,12 @@ var<private> CHEB_INV_DEN: array<f32, 8> = array<f32, 8>(3.121445152258054, -8.8
 // of the dispatch over more points.
 override ITEMS_PER_GROUP: u32 = 1u;
 
+// B only: `out` holds one vec4 per point, (bx, by, bz, 0), and the Jacobian is not computed
+// (nothing reads it, so the compiler drops its arithmetic: the third-derivative sums of the
+// closed form, the M sums of the dipole sum and the rotation back; docs/gpu.md, "B only").
+// The node buffer keeps its layout; only the first vec4 of each node is written and read.
+override B_ONLY: bool = false;
+
 @compute @workgroup_size(64)
 fn field_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     let first = (wg.x + wg.y * params.groups_x) * ITEMS_PER_GROUP;
@@ -63,8 +70,12 @@ fn field_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_in
         if (idx < params.n_points) {
             let n = select(item.yzw, vec3<u32>(FAR_NX, FAR_NY, FAR_NZ), FAR_NX > 0u);
             let f = magnet_field(magnet, points[idx].xyz, vec4<u32>(MODE, n));
-            out[2u * idx] = out[2u * idx] + vec4<f32>(f.b, f.jd.x);
-            out[2u * idx + 1u] = out[2u * idx + 1u] + vec4<f32>(f.jo.x, f.jo.y, f.jd.y, f.jo.z);
+            if (B_ONLY) {
+                out[idx] = out[idx] + vec4<f32>(f.b, 0.0);
+            } else {
+                out[2u * idx] = out[2u * idx] + vec4<f32>(f.b, f.jd.x);
+                out[2u * idx + 1u] = out[2u * idx + 1u] + vec4<f32>(f.jo.x, f.jo.y, f.jd.y, f.jo.z);
+            }
         }
     }
 }
@@ -86,8 +97,12 @@ fn interp_nodes_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invoca
     // MODE 1: the dipole sum of orders FAR_NX..Z; MODE 0: the closed form.
     let f = magnet_field(magnet, p, vec4<u32>(MODE, FAR_NX, FAR_NY, FAR_NZ));
     let base = 2u * INTERP_NODES * (params.node_base + item_index);
-    nodes[base + 2u * k] = vec4<f32>(f.b, f.jd.x);
-    nodes[base + 2u * k + 1u] = vec4<f32>(f.jo.x, f.jo.y, f.jd.y, f.jo.z);
+    if (B_ONLY) {
+        nodes[base + 2u * k] = vec4<f32>(f.b, 0.0);
+    } else {
+        nodes[base + 2u * k] = vec4<f32>(f.b, f.jd.x);
+        nodes[base + 2u * k + 1u] = vec4<f32>(f.jo.x, f.jo.y, f.jd.y, f.jo.z);
+    }
 }
 
 // Interpolated field, second dispatch: one invocation per item adds the interpolant of its
@@ -104,7 +119,9 @@ fn interp_apply_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invoca
     var nc: array<vec4<f32>, INTERP_NODES>;
     for (var k = 0u; k < INTERP_NODES; k = k + 1u) {
         na[k] = nodes[base + 2u * k];
-        nc[k] = nodes[base + 2u * k + 1u];
+        if (!B_ONLY) {
+            nc[k] = nodes[base + 2u * k + 1u];
+        }
     }
     for (var i = 0u; i < 64u; i = i + 1u) {
         // Lagrange weights as l(x) / (x - x_k) / prod_{j != k} (x_k - x_j), l = prod (x - x_j):
@@ -122,7 +139,11 @@ fn interp_apply_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invoca
             c = c + w * nc[k];
         }
         let idx = item.x * 64u + i;
-        out[2u * idx] = out[2u * idx] + a;
-        out[2u * idx + 1u] = out[2u * idx + 1u] + c;
+        if (B_ONLY) {
+            out[idx] = out[idx] + a;
+        } else {
+            out[2u * idx] = out[2u * idx] + a;
+            out[2u * idx + 1u] = out[2u * idx + 1u] + c;
+        }
     }
 }

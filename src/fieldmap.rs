@@ -242,10 +242,26 @@ impl<'a> PlaneRows<'a> {
                     .map(|(i, j)| self.grid.point(i, j))
                     .collect();
                 let t = std::time::Instant::now();
-                let (samples, derived) = self
-                    .evaluator
-                    .eval_with_derived(&points, &self.robot)
-                    .map_err(|e| std::io::Error::other(e.to_string()))?;
+                let (samples, derived) = if self.quantities.iter().all(|q| *q == Quantity::B) {
+                    // B alone: the Jacobian is neither computed nor read (push_channels takes
+                    // only B for Quantity::B); NaN marks it as absent.
+                    let b = self
+                        .evaluator
+                        .eval_b(&points)
+                        .map_err(|e| std::io::Error::other(e.to_string()))?;
+                    let samples = b
+                        .into_iter()
+                        .map(|b| FieldSample {
+                            b,
+                            jacobian: glam::DMat3::NAN,
+                        })
+                        .collect::<Vec<_>>();
+                    (samples, None)
+                } else {
+                    self.evaluator
+                        .eval_with_derived(&points, &self.robot)
+                        .map_err(|e| std::io::Error::other(e.to_string()))?
+                };
                 self.timings.evaluate += t.elapsed().as_secs_f64();
                 let t = std::time::Instant::now();
                 self.data.clear();

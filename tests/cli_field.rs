@@ -385,6 +385,94 @@ fn gpu_field_map_matches_cpu_map() {
     }
 }
 
+/// A B-only map (`--quantities b`, the default) runs the GPU's B-only kernel: its channels match
+/// the f64 CPU map within the float32 B tolerance near magnets (2e-4), and the map does not
+/// depend on the Jacobian being computed (the same B as in a `b,jacobian` map within 1e-5; the
+/// kernels' B differ by at most 5e-7 measured, tests/gpu_field.rs). Both relative to the sum of
+/// the magnets' |B| at the pixel, the scale of the float32 rounding, because the magnets' fields
+/// cancel in the plane (to 1.3e-4 T here, against tens of mT each). `bench field --b-only` times
+/// the same kernel and says so.
+#[test]
+fn gpu_b_only_map_matches_cpu_and_full_maps() {
+    if common::gpu("cli_field_gpu_b_only").is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let read = |backend: &str, quantities: &str| {
+        let out = dir.path().join(format!("{backend}-{quantities}"));
+        let o = magswarm(&[
+            "field",
+            "--backend",
+            backend,
+            "--resolution",
+            "40x30",
+            "--quantities",
+            quantities,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        read_all_flat_layers_from_file(out.join("field.exr")).unwrap()
+    };
+    let (b_only, full, cpu) = (
+        read("gpu", "b"),
+        read("gpu", "b,jacobian"),
+        read("cpu", "b"),
+    );
+    let (lb, lf, lc) = (
+        &b_only.layer_data[0],
+        &full.layer_data[0],
+        &cpu.layer_data[0],
+    );
+    let grid = PlaneGrid {
+        plane: Plane::xz(0.0),
+        u_range: [-0.03, 0.03],
+        v_range: [0.02, 0.10],
+        nu: 40,
+        nv: 30,
+    };
+    let magnets = Scene::default_scene().actuator.magnets;
+    for k in 0..40 * 30 {
+        // EXR rows run from the top (largest v) down.
+        let p = grid.point(k % 40, 29 - k / 40);
+        let scale: f64 = magnets.iter().map(|m| m.field(p).b.length()).sum();
+        let diff = |l: &Layer<AnyChannels<FlatSamples>>| {
+            ["B.x", "B.y", "B.z"]
+                .iter()
+                .map(|n| (channel(lb, n)[k] as f64 - channel(l, n)[k] as f64).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        };
+        let (to_cpu, to_full) = (diff(lc), diff(lf));
+        assert!(
+            to_cpu <= 2e-4 * scale && to_full <= 1e-5 * scale,
+            "sample {k}: B-only map {to_cpu:e} from the CPU map, {to_full:e} from the full GPU \
+             map, sum of the magnets' |B| {scale:e}"
+        );
+        let dm = (channel(lb, "Bmag")[k] as f64 - channel(lc, "Bmag")[k] as f64).abs();
+        assert!(
+            dm <= 2e-4 * scale,
+            "sample {k}: Bmag differs by {dm:e}, scale {scale:e}"
+        );
+    }
+    let o = magswarm(&[
+        "bench",
+        "field",
+        "--backend",
+        "gpu",
+        "--b-only",
+        "--resolution",
+        "64x64",
+        "--min-time",
+        "0",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["quantities"], "b");
+    assert!(v["points_per_second"].as_f64().unwrap() > 0.0);
+}
+
 /// `--exr-compression`: every choice writes a map whose channels read back equal to those of
 /// the uncompressed one (all are lossless), the manifest names it and says where the time
 /// went, and zip is smaller than none on a smooth field.

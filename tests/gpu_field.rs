@@ -6,13 +6,16 @@
 //! the near closed form in float32 carries rounding of a few 1e-7 per corner term, amplified by
 //! the cancellation of the corner sums, which grows towards the switch at 2 sizes; beyond it the
 //! dipole sum's truncation is held below 1e-5 (B) by the planned orders and its rounding is
-//! ~1e-7 with no cancellation.
+//! ~1e-7 with no cancellation. The B-only kernel (the same arithmetic with the Jacobian's
+//! compiled out) is held to the same B tolerances on the same points, and to the full kernel's
+//! B within 1e-5 of |B| (measured at most 5e-7: the compiler contracts the same sums into fused
+//! multiply-adds differently once the Jacobian is gone; a wrong index would be of order one).
 
 mod common;
 
 use common::{fro, gpu, Rng};
 use glam::DVec3;
-use magswarm::gpu::field::{eval_points_gpu, FieldPipeline};
+use magswarm::gpu::field::{eval_b_gpu, eval_points_gpu, FieldPipeline};
 use magswarm::physics::far_field::NEAR_SWITCH_SIZES;
 use magswarm::physics::{Actuator, CuboidMagnet};
 use magswarm::scene::Scene;
@@ -45,6 +48,7 @@ fn gpu_field_matches_f64_reference_by_distance_band() {
     let pipeline = FieldPipeline::new(&ctx).unwrap();
     let mut rng = Rng::fresh("gpu_field_by_band");
     let mut stats = [Stat::default(); 8];
+    let mut worst_kernels: f64 = 0.0;
     for _ in 0..40 {
         let size = rng.uniform(0.003, 0.02);
         let m = rng.magnet(size, 0.05);
@@ -82,11 +86,14 @@ fn gpu_field_matches_f64_reference_by_distance_band() {
             pts.push(p);
         }
         let got = eval_points_gpu(&ctx, &pipeline, &a, &pts).unwrap();
-        for (p, g) in pts.iter().zip(&got) {
+        let b_only = eval_b_gpu(&ctx, &pipeline, &a, &pts).unwrap();
+        for ((p, g), bo) in pts.iter().zip(&got).zip(&b_only) {
             let exact = a.field(*p);
             let d = (*p - m.position).length() / m.size();
             let band = BANDS.iter().rposition(|b| d >= *b).unwrap().min(7);
             let eb = (g.b - exact.b).length() / exact.b.length();
+            let eo = (*bo - exact.b).length() / exact.b.length();
+            let e_kernels = (*bo - g.b).length() / exact.b.length();
             let ej = fro(g.jacobian - exact.jacobian) / fro(exact.jacobian);
             let (tb, tj) = if d < NEAR_SWITCH_SIZES {
                 (2e-4, 1e-3)
@@ -98,6 +105,12 @@ fn gpu_field_matches_f64_reference_by_distance_band() {
                 "non-finite GPU field at {p:?} ({d:.3} sizes) of {m:?}"
             );
             assert!(eb <= tb && ej <= tj, "at {d:.4} sizes from {m:?}, point {p:?}: B error {eb:e} (tol {tb:e}), J error {ej:e} (tol {tj:e})");
+            assert!(
+                eo <= tb && e_kernels <= 1e-5,
+                "B-only kernel at {d:.4} sizes from {m:?}, point {p:?}: error {eo:e} (tol \
+                 {tb:e}), {e_kernels:e} of |B| from the full kernel's B"
+            );
+            worst_kernels = worst_kernels.max(e_kernels);
             let s = &mut stats[band];
             s.n += 1;
             s.max_b = s.max_b.max(eb);
@@ -106,6 +119,7 @@ fn gpu_field_matches_f64_reference_by_distance_band() {
             s.sum_j2 += ej * ej;
         }
     }
+    println!("\nB-only kernel against the full kernel's B: max {worst_kernels:.1e} of |B|");
     println!("\n| distance (sizes) | points | B max | B rms | J max | J rms |\n|---|---|---|---|---|---|");
     for (i, s) in stats.iter().enumerate() {
         if s.n > 0 {
@@ -257,11 +271,19 @@ fn gpu_field_on_grid_rows_with_interpolation() {
         }
         if let (Some(ctx), Some(pipeline)) = (&ctx, &pipeline) {
             let got = eval_points_gpu(ctx, pipeline, &a, &pts).unwrap();
-            for (p, g) in pts.iter().zip(&got) {
+            let b_only = eval_b_gpu(ctx, pipeline, &a, &pts).unwrap();
+            for ((p, g), bo) in pts.iter().zip(&got).zip(&b_only) {
                 let exact = a.field(*p);
                 let d = (*p - m.position).length() / m.size();
                 let far = d >= NEAR_SWITCH_SIZES;
                 let (tb, tj) = if far { (1e-5, 1e-4) } else { (2e-4, 1e-3) };
+                let eo = (*bo - exact.b).length() / exact.b.length();
+                let e_kernels = (*bo - g.b).length() / exact.b.length();
+                assert!(
+                    eo <= tb && e_kernels <= 1e-5,
+                    "B-only kernel at grid point {p:?}, {d:.3} sizes of {m:?}: error {eo:e} \
+                     (tol {tb:e}), {e_kernels:e} of |B| from the full kernel's B"
+                );
                 let eb = (g.b - exact.b).length() / exact.b.length();
                 let ej = fro(g.jacobian - exact.jacobian) / fro(exact.jacobian);
                 assert!(

@@ -2,7 +2,8 @@
 """Field throughput of magswarm against magpylib, measured side by side in one run.
 
 Runs `magswarm bench field` (B + Jacobian) on the f64 CPU path (1 thread and all cores) and on
-the float32 GPU path (when an adapter exists), and magpylib's getB (B only) on the same points
+the float32 GPU path (when an adapter exists; also `--b-only`, B alone, the like-for-like
+comparison with getB), and magpylib's getB (B only) on the same points
 of the paper actuator's xz-plane (scenes/paper_actuator.toml, built below for magpylib and
 passed to magswarm with --scene), then prints the ratios.
 
@@ -55,11 +56,12 @@ def magpylib_pps(points, min_time):
     return len(points) / float(np.median(times))
 
 
-def magswarm_pps(exe, resolution, threads, min_time, backend="cpu"):
+def magswarm_pps(exe, resolution, threads, min_time, backend="cpu", b_only=False):
     out = subprocess.run(
         [exe, "bench", "field", "--scene", str(PAPER_SCENE), "--backend", backend,
          "--resolution", resolution,
-         "--threads", str(threads), "--min-time", str(min_time), "--json"],
+         "--threads", str(threads), "--min-time", str(min_time), "--json"]
+        + (["--b-only"] if b_only else []),
         capture_output=True, text=True,
     )
     if out.returncode != 0:
@@ -79,6 +81,7 @@ def main():
     one = magswarm_pps(a.magswarm, a.resolution, 1, a.min_time)
     allc = magswarm_pps(a.magswarm, a.resolution, 0, a.min_time)
     gpu = magswarm_pps(a.magswarm, a.resolution, 0, a.min_time, backend="gpu")
+    gpu_b = magswarm_pps(a.magswarm, a.resolution, 0, a.min_time, backend="gpu", b_only=True)
     result = dict(
         points=len(pts),
         magpylib_getB_points_per_second=mp,
@@ -95,6 +98,8 @@ def main():
             magswarm_gpu_f32_points_per_second=gpu["points_per_second"],
             ratio_gpu_vs_magpylib=gpu["points_per_second"] / mp,
             ratio_gpu_vs_cpu_all_threads=gpu["points_per_second"] / allc["points_per_second"],
+            magswarm_gpu_f32_b_only_points_per_second=gpu_b["points_per_second"],
+            ratio_gpu_b_only_vs_magpylib=gpu_b["points_per_second"] / mp,
         )
     print(json.dumps(result, indent=2))
 

@@ -8,7 +8,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 use glam::DVec3;
 
 use magswarm::engine::{Backend, Engine};
-use magswarm::gpu::field::{default_chunk, FieldPipeline, FieldRun, GpuFieldValue};
+use magswarm::gpu::field::{default_chunk, FieldPipeline, FieldRecord, FieldRun};
 use magswarm::gpu::{instance_from_env, GpuContext, GpuError};
 use magswarm::physics::{Actuator, CuboidMagnet};
 use pyo3::exceptions::PyValueError;
@@ -29,13 +29,13 @@ pub struct Opened {
 }
 
 impl Opened {
-    /// The float32 records of the field of `actuator` at `points`, on buffers reused while
-    /// the magnets stay the same.
-    pub fn eval_raw(
+    /// The float32 records of the field of `actuator` at `points` (B and the Jacobian, or B
+    /// alone, by the record type), on buffers reused while the magnets stay the same.
+    pub fn eval_raw<T: FieldRecord>(
         &self,
         actuator: &Actuator,
         points: &[DVec3],
-    ) -> Result<Vec<GpuFieldValue>, GpuError> {
+    ) -> Result<Vec<T>, GpuError> {
         let mut cache = self.run.lock().unwrap_or_else(|e| e.into_inner());
         let stale = cache.as_ref().is_none_or(|(m, _)| *m != actuator.magnets);
         if stale {

@@ -6,7 +6,7 @@ use magswarm::analysis::Plane;
 use magswarm::engine::Evaluator;
 use magswarm::fieldmap::{Quantity, RobotModel};
 use magswarm::gpu::derive::DerivePipeline;
-use magswarm::gpu::field::{default_chunk, to_sample, FieldRun, GpuFieldValue};
+use magswarm::gpu::field::{default_chunk, to_sample, FieldRun, GpuBValue, GpuFieldValue};
 use magswarm::grid::PlaneGrid;
 use magswarm::physics::{force, Actuator, FieldSample, MagnetizationModel};
 use numpy::PyReadonlyArray2;
@@ -39,7 +39,7 @@ fn evaluate(
         None => Ok(py.detach(|| magswarm::eval::eval_points_cpu(actuator, pts))),
         Some(d) => py
             .detach(|| {
-                d.eval_raw(actuator, pts)
+                d.eval_raw::<GpuFieldValue>(actuator, pts)
                     .map(|raw| raw.iter().map(to_sample).collect())
             })
             .map_err(device_error),
@@ -72,28 +72,27 @@ fn cpu_arrays(actuator: &Actuator, pts: &[DVec3], jacobian: bool) -> (Vec<f64>, 
     (b, j)
 }
 
-/// The GPU's float32 records as B (n x 3) and, when asked, J (n x 3 x 3) float32 arrays,
-/// straight from the kernel's values (J_zz = -(J_xx + J_yy), J symmetric: [`to_sample`]).
-fn pack_raw<'py>(
-    py: Python<'py>,
-    d: &Bound<'py, PyDict>,
-    raw: &[GpuFieldValue],
-    jacobian: bool,
-) -> PyResult<()> {
+/// The GPU's float32 records as B (n x 3) and J (n x 3 x 3) float32 arrays, straight from
+/// the kernel's values (J_zz = -(J_xx + J_yy), J symmetric: [`to_sample`]).
+fn pack_raw<'py>(py: Python<'py>, d: &Bound<'py, PyDict>, raw: &[GpuFieldValue]) -> PyResult<()> {
     let n = raw.len();
     let b: Vec<f32> = raw.iter().flat_map(|v| [v[0], v[1], v[2]]).collect();
     d.set_item("B", array(py, b, &[n, 3])?)?;
-    if jacobian {
-        let j: Vec<f32> = raw
-            .iter()
-            .flat_map(|v| {
-                let [_, _, _, xx, xy, xz, yy, yz] = *v;
-                [xx, xy, xz, xy, yy, yz, xz, yz, -(xx + yy)]
-            })
-            .collect();
-        d.set_item("J", array(py, j, &[n, 3, 3])?)?;
-    }
-    Ok(())
+    let j: Vec<f32> = raw
+        .iter()
+        .flat_map(|v| {
+            let [_, _, _, xx, xy, xz, yy, yz] = *v;
+            [xx, xy, xz, xy, yy, yz, xz, yz, -(xx + yy)]
+        })
+        .collect();
+    d.set_item("J", array(py, j, &[n, 3, 3])?)
+}
+
+/// The B-only kernel's float32 records as a B (n x 3) array.
+fn pack_b<'py>(py: Python<'py>, d: &Bound<'py, PyDict>, raw: &[GpuBValue]) -> PyResult<()> {
+    let n = raw.len();
+    let b: Vec<f32> = raw.iter().flat_map(|v| [v[0], v[1], v[2]]).collect();
+    d.set_item("B", array(py, b, &[n, 3])?)
 }
 
 /// The field of `magnets` (an `(m, 13)` array, see `sources.rs`) at `points` (`(n, 3)`):
@@ -121,11 +120,18 @@ pub fn field<'py>(
                 d.set_item("J", array(py, j, &[n, 3, 3])?)?;
             }
         }
+        // getB runs the B-only kernel (the Jacobian's arithmetic compiled out), getJ the full one.
+        Some(dev) if jacobian => {
+            let raw = py
+                .detach(|| dev.eval_raw::<GpuFieldValue>(&actuator, &pts))
+                .map_err(device_error)?;
+            pack_raw(py, &d, &raw)?;
+        }
         Some(dev) => {
             let raw = py
-                .detach(|| dev.eval_raw(&actuator, &pts))
+                .detach(|| dev.eval_raw::<GpuBValue>(&actuator, &pts))
                 .map_err(device_error)?;
-            pack_raw(py, &d, &raw, jacobian)?;
+            pack_b(py, &d, &raw)?;
         }
     }
     describe(&d, &chosen)?;

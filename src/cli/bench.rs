@@ -7,6 +7,7 @@ use anyhow::bail;
 use clap::{Args, Subcommand};
 
 use magswarm::engine::bench::measure_field;
+use magswarm::gpu::field::Output;
 use magswarm::grid::bench_plane;
 
 use magswarm::engine::Backend;
@@ -136,6 +137,10 @@ pub struct BenchFieldArgs {
     /// Minimum measured time, seconds (repeats until reached, at least 3 runs).
     #[arg(long, default_value_t = 2.0)]
     pub min_time: f64,
+    /// B alone, without the Jacobian: the GPU kernel `field --quantities b` and Python's
+    /// `getB` run (the CPU path computes both either way).
+    #[arg(long)]
+    pub b_only: bool,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -183,7 +188,13 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
     let engine = super::engine(args.backend)?;
     let actuator = &scene.actuator;
     let threads = all_threads(args.threads);
-    let (median, min, runs) = measure_field(&engine, actuator, &points, threads, args.min_time)?;
+    let output = if args.b_only {
+        Output::B
+    } else {
+        Output::BAndJacobian
+    };
+    let (median, min, runs) =
+        measure_field(&engine, actuator, &points, threads, args.min_time, output)?;
     let pps = points.len() as f64 / median;
     let adapter = match engine.gpu() {
         None => format!(
@@ -194,7 +205,7 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
     };
     let report = serde_json::json!({
         "benchmark": "field",
-        "quantities": "b+jacobian",
+        "quantities": if args.b_only { "b" } else { "b+jacobian" },
         "scene": scene.origin,
         "magnets": actuator.magnets.len(),
         "resolution": [nu, nv],
@@ -213,7 +224,8 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
         println!("{report}");
     } else {
         println!(
-            "field + Jacobian, {} points, {} {} on {adapter}: {:.3} Mpoints/s (median of {} runs)",
+            "{}, {} points, {} {} on {adapter}: {:.3} Mpoints/s (median of {} runs)",
+            if args.b_only { "B" } else { "field + Jacobian" },
             points.len(),
             engine.backend_name(),
             engine.precision(),
@@ -287,6 +299,7 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
             points,
             all_threads(0),
             args.min_time,
+            Output::BAndJacobian,
         )?;
         Ok(points.len() as f64 / m)
     };

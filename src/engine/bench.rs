@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use super::Engine;
 use crate::eval::{eval_points_cpu, eval_points_cpu_serial};
-use crate::gpu::field::{FieldPipeline, FieldRun};
+use crate::gpu::field::{FieldPipeline, FieldRun, GpuBValue, GpuFieldValue, Output};
 use crate::gpu::GpuError;
 
 /// Why a benchmark could not run.
@@ -20,14 +20,16 @@ pub enum BenchError {
     Threads(String),
 }
 
-/// Median seconds of one field-plus-Jacobian evaluation of `points` on `engine` (after a
-/// warm-up; repeated for at least `min_time` s and 3 runs), and the number of runs.
+/// Median seconds of one evaluation of `points` on `engine` (after a warm-up; repeated for at
+/// least `min_time` s and 3 runs), and the number of runs: B and the Jacobian, or with
+/// [`Output::B`] B alone (the GPU's B-only kernel; the f64 CPU path computes both either way).
 pub fn measure_field(
     engine: &Engine,
     actuator: &crate::physics::Actuator,
     points: &[glam::DVec3],
     threads: usize,
     min_time: f64,
+    output: Output,
 ) -> Result<(f64, f64, usize), BenchError> {
     let mut run_once: Box<dyn FnMut() -> Result<f64, BenchError>> = match engine {
         Engine::Cpu => {
@@ -55,12 +57,22 @@ pub fn measure_field(
                 actuator,
                 crate::gpu::field::default_chunk(ctx, actuator.magnets.len()).min(points.len()),
             )?;
-            let mut out = Vec::with_capacity(points.len());
+            let mut full: Vec<GpuFieldValue> = Vec::with_capacity(points.len());
+            let mut b_only: Vec<GpuBValue> = Vec::new();
             Box::new(move || {
                 let t = Instant::now();
-                out.clear();
-                run.run_all(ctx, &pipeline, actuator, points, &mut out)?;
-                std::hint::black_box(&out);
+                match output {
+                    Output::BAndJacobian => {
+                        full.clear();
+                        run.run_all(ctx, &pipeline, actuator, points, &mut full)?;
+                        std::hint::black_box(&full);
+                    }
+                    Output::B => {
+                        b_only.clear();
+                        run.run_all(ctx, &pipeline, actuator, points, &mut b_only)?;
+                        std::hint::black_box(&b_only);
+                    }
+                }
                 Ok(t.elapsed().as_secs_f64())
             })
         }

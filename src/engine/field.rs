@@ -8,7 +8,9 @@ use glam::DVec3;
 use super::Engine;
 use crate::fieldmap::RobotModel;
 use crate::gpu::derive::{derive_gpu, DerivePipeline, GpuDerivedValue};
-use crate::gpu::field::{default_chunk, eval_points_gpu, to_sample, FieldPipeline, FieldRun};
+use crate::gpu::field::{
+    b_of, default_chunk, eval_points_gpu, to_sample, FieldPipeline, FieldRun, GpuBValue,
+};
 use crate::gpu::{GpuContext, GpuError};
 use crate::physics::{Actuator, FieldSample};
 
@@ -188,6 +190,29 @@ impl Evaluator<'_> {
                 Ok((raw.iter().map(to_sample).collect(), Some(derived)))
             }
             _ => Ok((self.eval(points)?, None)),
+        }
+    }
+
+    /// B alone at `points`: on the GPU the B-only kernel (about half the arithmetic of B and
+    /// the Jacobian, docs/gpu.md "B only"); on the CPU the f64 path's B, the same numbers as
+    /// [`Self::eval`]'s.
+    pub fn eval_b(&mut self, points: &[DVec3]) -> Result<Vec<DVec3>, GpuError> {
+        match self {
+            Self::Cpu(a) => Ok(crate::eval::eval_points_cpu(a, points)
+                .into_iter()
+                .map(|s| s.b)
+                .collect()),
+            Self::Gpu {
+                ctx,
+                pipeline,
+                run,
+                actuator,
+                ..
+            } => {
+                let mut raw: Vec<GpuBValue> = Vec::with_capacity(points.len());
+                run.run_all(ctx, pipeline, actuator, points, &mut raw)?;
+                Ok(raw.iter().map(b_of).collect())
+            }
         }
     }
 

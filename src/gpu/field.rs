@@ -28,6 +28,44 @@ pub const OUT_BYTES_PER_POINT: u64 = 32;
 /// One point's result as the kernel writes it: (bx, by, bz, jxx), (jxy, jxz, jyy, jyz).
 pub type GpuFieldValue = [f32; 8];
 
+/// One point's result of the B-only kernel: (bx, by, bz, 0).
+pub type GpuBValue = [f32; 4];
+
+/// What the field kernel writes per point (the `B_ONLY` override of shaders/field.wgsl).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Output {
+    /// B and the Jacobian, [`GpuFieldValue`].
+    BAndJacobian,
+    /// B alone, [`GpuBValue`]: the Jacobian's arithmetic is compiled out and half the bytes
+    /// move (measured on lavapipe in docs/gpu.md, "B only").
+    B,
+}
+
+impl Output {
+    /// Bytes per point of the kernel's output and of the readback.
+    pub fn bytes_per_point(self) -> u64 {
+        match self {
+            Self::BAndJacobian => OUT_BYTES_PER_POINT,
+            Self::B => 16,
+        }
+    }
+}
+
+/// A per-point record the field kernel can write: [`GpuFieldValue`] or [`GpuBValue`], each
+/// tied to its [`Output`].
+pub trait FieldRecord: bytemuck::Pod {
+    /// The kernel output of this record.
+    const OUTPUT: Output;
+}
+
+impl FieldRecord for GpuFieldValue {
+    const OUTPUT: Output = Output::BAndJacobian;
+}
+
+impl FieldRecord for GpuBValue {
+    const OUTPUT: Output = Output::B;
+}
+
 /// The float32 record of `s`, as the field kernels sum it (the inverse of [`to_sample`];
 /// J_zz is not stored: the field is divergence-free).
 pub fn from_sample(s: &FieldSample) -> GpuFieldValue {
@@ -52,7 +90,7 @@ pub fn to_sample(v: &GpuFieldValue) -> FieldSample {
     }
 }
 
-type SpecialisedPipelines = std::collections::HashMap<Kernel, wgpu::ComputePipeline>;
+type SpecialisedPipelines = std::collections::HashMap<(Kernel, Output), wgpu::ComputePipeline>;
 
 /// The compiled field kernel: pipelines specialised by pipeline constants to a mode (near,
 /// far, mixed), to Gauss-Legendre orders and to this device's items per workgroup, compiled on
@@ -97,15 +135,25 @@ impl FieldPipeline {
         Ok(pipeline)
     }
 
-    /// The pipeline of `kernel`, specialised to its orders and to this device's items per
-    /// workgroup; compiled on first use.
+    /// The pipeline of `kernel` writing B and the Jacobian, specialised to its orders and to
+    /// this device's items per workgroup; compiled on first use.
     pub fn specialised(
         &self,
         ctx: &GpuContext,
         kernel: Kernel,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
+        self.specialised_for(ctx, kernel, Output::BAndJacobian)
+    }
+
+    /// The pipeline of `kernel` writing `output`; compiled on first use.
+    pub fn specialised_for(
+        &self,
+        ctx: &GpuContext,
+        kernel: Kernel,
+        output: Output,
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
         let n = kernel.orders();
-        let key = kernel;
+        let key = (kernel, output);
         let mut cache = self
             .specialised
             .lock()
@@ -125,6 +173,7 @@ impl FieldPipeline {
                 ("FAR_NY", n[1] as f64),
                 ("FAR_NZ", n[2] as f64),
                 ("ITEMS_PER_GROUP", self.items_per_group as f64),
+                ("B_ONLY", f64::from(u8::from(output == Output::B))),
             ],
         )?;
         cache.insert(key, p.clone());
@@ -272,14 +321,15 @@ impl FieldRun {
         self.capacity
     }
 
-    /// The field at any number of points, chunk by chunk; results appended to `out` in order.
-    pub fn run_all(
+    /// The field at any number of points, chunk by chunk; results appended to `out` in order
+    /// (B and the Jacobian for a `Vec<GpuFieldValue>`, B alone for a `Vec<GpuBValue>`).
+    pub fn run_all<T: FieldRecord>(
         &self,
         ctx: &GpuContext,
         pipeline: &FieldPipeline,
         actuator: &Actuator,
         points: &[DVec3],
-        out: &mut Vec<GpuFieldValue>,
+        out: &mut Vec<T>,
     ) -> Result<(), GpuError> {
         for chunk in points.chunks(self.capacity) {
             self.run_chunk(ctx, pipeline, actuator, chunk, out)?;
@@ -288,13 +338,13 @@ impl FieldRun {
     }
 
     /// The field at up to `capacity` points; results appended to `out` in order.
-    pub fn run_chunk(
+    pub fn run_chunk<T: FieldRecord>(
         &self,
         ctx: &GpuContext,
         pipeline: &FieldPipeline,
         actuator: &Actuator,
         points: &[DVec3],
-        out: &mut Vec<GpuFieldValue>,
+        out: &mut Vec<T>,
     ) -> Result<(), GpuError> {
         if points.is_empty() {
             return Ok(());
@@ -311,14 +361,15 @@ impl FieldRun {
         })
     }
 
-    fn run_chunk_unchecked(
+    fn run_chunk_unchecked<T: FieldRecord>(
         &self,
         ctx: &GpuContext,
         pipeline: &FieldPipeline,
         actuator: &Actuator,
         points: &[DVec3],
-        out: &mut Vec<GpuFieldValue>,
+        out: &mut Vec<T>,
     ) -> Result<(), GpuError> {
+        let output = T::OUTPUT;
         let n = points.len();
         let pts: Vec<[f32; 4]> = points
             .iter()
@@ -365,7 +416,7 @@ impl FieldRun {
                         };
                         plan.push(Dispatch {
                             magnet: m,
-                            pipeline: pipeline.specialised(ctx, kernel)?,
+                            pipeline: pipeline.specialised_for(ctx, kernel, output)?,
                             list,
                             workgroups,
                             node_base: node_slots,
@@ -438,7 +489,7 @@ impl FieldRun {
                 )
             })
             .collect();
-        let bytes = n as u64 * OUT_BYTES_PER_POINT;
+        let bytes = n as u64 * output.bytes_per_point();
         let mut enc = ctx
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
@@ -458,13 +509,13 @@ impl FieldRun {
         }
         enc.copy_buffer_to_buffer(&self.out, 0, &self.staging, 0, bytes);
         ctx.queue.submit([enc.finish()]);
-        let mut flat: Vec<f32> = Vec::new();
-        read_staging(ctx, &self.staging, bytes, &mut flat)?;
-        out.extend(flat.chunks_exact(8).map(|c| {
-            let mut v = [0f32; 8];
-            v.copy_from_slice(c);
-            v
-        }));
+        if out.is_empty() {
+            read_staging(ctx, &self.staging, bytes, out)?;
+        } else {
+            let mut chunk: Vec<T> = Vec::new();
+            read_staging(ctx, &self.staging, bytes, &mut chunk)?;
+            out.extend_from_slice(&chunk);
+        }
         Ok(())
     }
 }
@@ -488,4 +539,30 @@ pub fn eval_points_gpu(
     let mut raw = Vec::with_capacity(points.len());
     run.run_all(ctx, pipeline, actuator, points, &mut raw)?;
     Ok(raw.iter().map(to_sample).collect())
+}
+
+/// B alone at every point on the GPU (the B-only kernel), in chunks, as f64 vectors.
+pub fn eval_b_gpu(
+    ctx: &GpuContext,
+    pipeline: &FieldPipeline,
+    actuator: &Actuator,
+    points: &[DVec3],
+) -> Result<Vec<DVec3>, GpuError> {
+    if points.is_empty() {
+        return Ok(Vec::new());
+    }
+    let run = FieldRun::new(
+        ctx,
+        pipeline,
+        actuator,
+        default_chunk(ctx, actuator.magnets.len()).min(points.len()),
+    )?;
+    let mut raw: Vec<GpuBValue> = Vec::with_capacity(points.len());
+    run.run_all(ctx, pipeline, actuator, points, &mut raw)?;
+    Ok(raw.iter().map(b_of).collect())
+}
+
+/// The f64 B of a B-only record.
+pub fn b_of(v: &GpuBValue) -> DVec3 {
+    DVec3::new(v[0].into(), v[1].into(), v[2].into())
 }
