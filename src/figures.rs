@@ -675,106 +675,134 @@ pub fn basin_figure(
 pub fn field_map_figure(
     scene: &Scene,
     grid: &PlaneGrid,
-    (du, dv): (usize, usize),
+    display: (usize, usize),
     magnitude: &[f32],
     plane_desc: &str,
     u_label: &str,
     v_label: &str,
     maxima: &[ConvergencePoint],
 ) -> Figure {
-    let actuator: &Actuator = &scene.actuator;
-    // Display samples (nearest grid samples, at most 1024 per side), magnets masked.
-    // Rows in parallel: the magnet test of up to 10^6 samples is most of building the figure.
-    use rayon::prelude::*;
-    let values: Vec<f64> = (0..dv)
-        .into_par_iter()
-        .flat_map_iter(|j| {
-            let gj = display_index(j, dv, grid.nv);
-            (0..du).map(move |i| {
-                let p = grid.point(display_index(i, du, grid.nu), gj);
-                let v = magnitude[j * du + i] as f64;
-                if actuator.contains(p) {
-                    f64::NAN
-                } else {
-                    v
-                }
+    FieldMapFrame::new(scene, grid, display, plane_desc, u_label, v_label, maxima)
+        .with_magnitude(magnitude)
+}
+
+/// Everything of the field map's figure but |B| itself: the panel with its arrows, markers and
+/// legend, and which display samples lie inside a magnet. It depends only on the scene and the
+/// grid, so `magswarm field` builds it while the map is evaluated and written (the magnet test
+/// of up to 10^6 display samples and the maxima search are most of the figure's cost).
+pub struct FieldMapFrame {
+    panel: Panel,
+    masked: Vec<bool>,
+}
+
+impl FieldMapFrame {
+    /// The frame of the map of `grid` shown on `du x dv` display samples (nearest grid samples).
+    pub fn new(
+        scene: &Scene,
+        grid: &PlaneGrid,
+        (du, dv): (usize, usize),
+        plane_desc: &str,
+        u_label: &str,
+        v_label: &str,
+        maxima: &[ConvergencePoint],
+    ) -> Self {
+        let actuator: &Actuator = &scene.actuator;
+        // Rows in parallel: the magnet test of up to 10^6 samples is most of building the figure.
+        use rayon::prelude::*;
+        let masked: Vec<bool> = (0..dv)
+            .into_par_iter()
+            .flat_map_iter(|j| {
+                let gj = display_index(j, dv, grid.nv);
+                (0..du)
+                    .map(move |i| actuator.contains(grid.point(display_index(i, du, grid.nu), gj)))
             })
-        })
-        .collect();
-    let mut arrows = Vec::new();
-    let (na, nb) = (
-        16usize,
-        ((16.0 * (grid.v_range[1] - grid.v_range[0]) / (grid.u_range[1] - grid.u_range[0])).round()
-            as usize)
-            .clamp(4, 40),
-    );
-    for b in 0..nb {
-        for a in 0..na {
-            let u = grid.u_range[0]
-                + (a as f64 + 0.5) / na as f64 * (grid.u_range[1] - grid.u_range[0]);
-            let v = grid.v_range[0]
-                + (b as f64 + 0.5) / nb as f64 * (grid.v_range[1] - grid.v_range[0]);
-            let p = grid.plane.point(u, v);
-            if actuator.contains(p) {
-                continue;
+            .collect();
+        let mut arrows = Vec::new();
+        let (na, nb) = (
+            16usize,
+            ((16.0 * (grid.v_range[1] - grid.v_range[0]) / (grid.u_range[1] - grid.u_range[0]))
+                .round() as usize)
+                .clamp(4, 40),
+        );
+        for b in 0..nb {
+            for a in 0..na {
+                let u = grid.u_range[0]
+                    + (a as f64 + 0.5) / na as f64 * (grid.u_range[1] - grid.u_range[0]);
+                let v = grid.v_range[0]
+                    + (b as f64 + 0.5) / nb as f64 * (grid.v_range[1] - grid.v_range[0]);
+                let p = grid.plane.point(u, v);
+                if actuator.contains(p) {
+                    continue;
+                }
+                let bf = actuator.b(p);
+                arrows.push(Arrow {
+                    u,
+                    v,
+                    du: bf.dot(grid.plane.u),
+                    dv: bf.dot(grid.plane.v),
+                    colour: [255, 255, 255],
+                    length: 14.0,
+                });
             }
-            let bf = actuator.b(p);
-            arrows.push(Arrow {
-                u,
-                v,
-                du: bf.dot(grid.plane.u),
-                dv: bf.dot(grid.plane.v),
-                colour: [255, 255, 255],
-                length: 14.0,
+        }
+        let name = scene.name.clone().unwrap_or_else(|| "scene".into());
+        let mut panel = Panel {
+            nu: du,
+            nv: dv,
+            u_range: grid.u_range,
+            v_range: grid.v_range,
+            u_label: u_label.into(),
+            v_label: v_label.into(),
+            title: format!("|B| of {name}, {plane_desc}"),
+            bar_label: "|B| (mT)".into(),
+            bar_factor: 1e3,
+            scale: Scale::Log10,
+            arrows,
+            axis_factor: 100.0,
+            width: 640,
+            ..Panel::default()
+        };
+        panel.legend(
+            Swatch::Arrow([255, 255, 255]),
+            "direction of B in the plane",
+        );
+        for m in maxima {
+            let q = m.position - grid.plane.origin;
+            panel.markers.push(Marker {
+                u: q.dot(grid.plane.u),
+                v: q.dot(grid.plane.v),
+                colour: CP_COLOUR,
+                shape: Shape::Plus,
             });
         }
+        if let Some(m) = maxima.first() {
+            panel.legend(
+                Swatch::Marker(CP_COLOUR, Shape::Plus),
+                if maxima.len() == 1 {
+                    format!(
+                        "convergence point (max of |B| in the plane), {:.4} mT",
+                        m.b_magnitude * 1e3
+                    )
+                } else {
+                    format!("{} local maxima of |B| in the plane", maxima.len())
+                },
+            );
+        }
+        Self { panel, masked }
     }
-    let name = scene.name.clone().unwrap_or_else(|| "scene".into());
-    let mut panel = Panel {
-        nu: du,
-        nv: dv,
-        u_range: grid.u_range,
-        v_range: grid.v_range,
-        u_label: u_label.into(),
-        v_label: v_label.into(),
-        title: format!("|B| of {name}, {plane_desc}"),
-        bar_label: "|B| (mT)".into(),
-        bar_factor: 1e3,
-        scale: Scale::Log10,
-        arrows,
-        axis_factor: 100.0,
-        width: 640,
-        ..Panel::default()
-    };
-    panel.legend(
-        Swatch::Arrow([255, 255, 255]),
-        "direction of B in the plane",
-    );
-    for m in maxima {
-        let q = m.position - grid.plane.origin;
-        panel.markers.push(Marker {
-            u: q.dot(grid.plane.u),
-            v: q.dot(grid.plane.v),
-            colour: CP_COLOUR,
-            shape: Shape::Plus,
-        });
+
+    /// The figure, with `magnitude` (|B| on the display samples, row-major, T) as colour.
+    pub fn with_magnitude(mut self, magnitude: &[f32]) -> Figure {
+        self.panel.values = magnitude
+            .iter()
+            .zip(&self.masked)
+            .map(|(&v, &inside)| if inside { f64::NAN } else { v as f64 })
+            .collect();
+        // Grey is a magnet cut by the plane (or a sample on a magnet's edge, where B is NaN).
+        if has_masked(&self.panel.values) {
+            self.panel
+                .legend(Swatch::Patch(MASK), "magnet (cut by the plane)");
+        }
+        self.panel.into()
     }
-    if let Some(m) = maxima.first() {
-        panel.legend(
-            Swatch::Marker(CP_COLOUR, Shape::Plus),
-            if maxima.len() == 1 {
-                format!(
-                    "convergence point (max of |B| in the plane), {:.4} mT",
-                    m.b_magnitude * 1e3
-                )
-            } else {
-                format!("{} local maxima of |B| in the plane", maxima.len())
-            },
-        );
-    }
-    if has_masked(&values) {
-        panel.legend(Swatch::Patch(MASK), "magnet (cut by the plane)");
-    }
-    panel.values = values;
-    panel.into()
 }

@@ -32,6 +32,15 @@ impl PlaneGrid {
         ]
     }
 
+    /// The pixel-centre coordinates along each axis: `nu` values of u, `nv` of v (the axes of
+    /// a map's arrays and figures).
+    pub fn axes(&self) -> (Vec<f64>, Vec<f64>) {
+        (
+            (0..self.nu).map(|i| self.coords(i, 0)[0]).collect(),
+            (0..self.nv).map(|j| self.coords(0, j)[1]).collect(),
+        )
+    }
+
     /// Position of sample (i, j) in the actuator frame.
     pub fn point(&self, i: usize, j: usize) -> DVec3 {
         let [s, t] = self.coords(i, j);
@@ -67,5 +76,33 @@ pub fn bench_plane(nu: usize, nv: usize) -> PlaneGrid {
         v_range: [0.02, 0.10],
         nu,
         nv,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axes_are_the_pixel_centres() {
+        let g = PlaneGrid {
+            plane: Plane::xz(0.0),
+            u_range: [-0.03, 0.03],
+            v_range: [0.02, 0.10],
+            nu: 4,
+            nv: 2,
+        };
+        let (u, v) = g.axes();
+        // Half a pixel in from each edge: 6 cm / 4 and 8 cm / 2 pixels.
+        let expect_u = [-0.0225, -0.0075, 0.0075, 0.0225];
+        for (a, b) in u.iter().zip(expect_u) {
+            assert!((a - b).abs() < 1e-15, "{u:?}");
+        }
+        assert_eq!(u.len(), 4);
+        assert!(
+            (v[0] - 0.04).abs() < 1e-15 && (v[1] - 0.08).abs() < 1e-15,
+            "{v:?}"
+        );
+        assert_eq!(g.point(3, 1), g.plane.point(u[3], v[1]));
     }
 }

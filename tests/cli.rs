@@ -1,6 +1,6 @@
 //! The `magswarm` binary end to end: output format, round-tripping, errors and atomicity.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

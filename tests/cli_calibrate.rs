@@ -3,7 +3,7 @@
 
 use std::process::Command;
 
-mod common;
+use crate::common;
 
 fn magswarm(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_magswarm"))

@@ -1,7 +1,7 @@
 //! `magswarm field` end to end: the EXR holds exactly the computed samples (read back with the
 //! exr crate), the PNG is deterministic, and bad requests fail with clear errors and no files.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

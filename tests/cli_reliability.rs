@@ -3,7 +3,7 @@
 //! the GPU, negative numbers in flags, impossible sizes, interrupts, workspaces through
 //! magnets, far points, overflowing scenes and misspelt adapter variables.
 
-mod common;
+use crate::common;
 
 use std::os::unix::fs::{symlink, FileTypeExt};
 use std::path::Path;

@@ -3,7 +3,7 @@
 //! checkpoint of other parameters or a damaged chunk is never used. The references are fresh
 //! uninterrupted runs without --resume (EXR and PNG compared byte for byte).
 
-mod common;
+use crate::common;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -3,7 +3,7 @@
 //! a rotation, a calibration file that does not match): a clear error naming the key or line,
 //! a non-zero exit and no output folder.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::{Command, Output};

@@ -1,7 +1,7 @@
 //! `magswarm swarm`, `basin` and `bench swarm` end to end on small scenes: file formats,
 //! manifests, and bad requests (clear error, non-zero exit, no output folder).
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
-mod common;
+use crate::common;
 
 /// The paper's starting actuator: every design here (FOUR, CHEAP, ...) sets keys of it, so
 /// every `sweep` and `optimize` below runs on it unless it names its own `--scene` (the

@@ -2,7 +2,7 @@
 //! path agrees with it within the GPU field's tolerances, and the auto policy for swarms picks
 //! the CPU path for a small swarm on a CPU adapter and the device otherwise.
 
-mod common;
+use crate::common;
 
 use glam::DVec3;
 use magswarm::engine::{Backend, Engine, FieldEngine, SwarmEngines};

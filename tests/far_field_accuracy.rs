@@ -6,8 +6,6 @@
 //! Goal (issue "reliability"): 1e-12 relative at any distance in f64. The plain closed form is
 //! printed beside it, to show why the switch exists (its error grows like eps (d/size)^3).
 
-mod common;
-
 use glam::DVec3;
 use magswarm::physics::cuboid::cuboid_field_local;
 use magswarm::physics::dipole::dipole_field;
@@ -15,7 +13,8 @@ use magswarm::physics::far_field_f64::f64_switch_distance;
 use magswarm::physics::{Actuator, CuboidMagnet};
 use serde_json::Value;
 
-use common::{fro, v3};
+use crate::common;
+use crate::common::{fro, v3};
 
 struct Point {
     dimension: DVec3,

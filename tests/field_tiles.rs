@@ -2,11 +2,9 @@
 //! closed form: on random magnets and random workspaces (plane and slab, rectangle and circle)
 //! the interpolant must match the direct field within the bound the tiling is chosen by.
 
-mod common;
-
 use glam::DVec3;
 
-use common::{fro, Rng};
+use crate::common::{fro, Rng};
 use magswarm::analysis::plane::Plane;
 use magswarm::physics::interp::INTERP_TARGET;
 use magswarm::physics::{Actuator, FieldSample};

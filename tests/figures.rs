@@ -17,7 +17,7 @@ use magswarm::physics::{force, MagnetizationModel};
 use magswarm::plot::{contour_lines, Figure, Format, Panel, Scale, Swatch};
 use magswarm::scene::Scene;
 
-mod common;
+use crate::common;
 
 const SYSTEM1: &str = include_str!("../scenes/fig2a_system1.toml");
 const SYSTEM2: &str = include_str!("../scenes/fig2b_system2.toml");

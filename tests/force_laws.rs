@@ -1,9 +1,7 @@
 //! The force laws of docs/swarm.md against finite differences of the energy-like
 //! scalars they are gradients of (independent of the Jacobian code path).
 
-mod common;
-
-use common::{richardson_gradient, Rng};
+use crate::common::{richardson_gradient, Rng};
 use glam::DVec3;
 use magswarm::physics::force::{magnetization, sphere_effective_susceptibility};
 use magswarm::physics::{force, Actuator, MagnetizationModel, MU0};

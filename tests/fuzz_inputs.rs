@@ -9,7 +9,7 @@
 //! Bounded: `MAGSWARM_FUZZ_CASES` cases (default 20,000) and at most `MAGSWARM_FUZZ_SECONDS`
 //! (default 40) seconds, so CI runs it on every submission.
 
-mod common;
+use crate::common;
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 

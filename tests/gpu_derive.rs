@@ -4,9 +4,7 @@
 //! output (|B|; |J|; Vm |M| |J|): a float32 evaluation of a dozen operations, each rounded to
 //! 6e-8, with no cancellation beyond that of a 3x3 product.
 
-mod common;
-
-use common::{gpu, Rng};
+use crate::common::{gpu, Rng};
 use glam::DVec3;
 use magswarm::gpu::derive::{derive_gpu, DerivePipeline};
 use magswarm::gpu::field::{to_sample, GpuFieldValue};

@@ -11,9 +11,7 @@
 //! B within 1e-5 of |B| (measured at most 5e-7: the compiler contracts the same sums into fused
 //! multiply-adds differently once the Jacobian is gone; a wrong index would be of order one).
 
-mod common;
-
-use common::{fro, gpu, Rng};
+use crate::common::{fro, gpu, Rng};
 use glam::DVec3;
 use magswarm::gpu::field::{eval_b_gpu, eval_points_gpu, FieldPipeline};
 use magswarm::physics::far_field::NEAR_SWITCH_SIZES;

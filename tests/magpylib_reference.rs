@@ -7,9 +7,7 @@
 //! 1e-5 within 10, against Richardson-extrapolated central differences of magpylib's B (whose
 //! own error grows with distance, which is why it is not used farther out).
 
-mod common;
-
-use common::{fro, load_fixtures, v3};
+use crate::common::{fro, load_fixtures, v3};
 
 #[test]
 fn b_matches_magpylib_by_distance_band() {

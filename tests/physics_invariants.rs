@@ -1,9 +1,7 @@
 //! Physical invariants and closed-form limits of the f64 field, on fresh random inputs
 //! (the seed is printed; set MAGSWARM_TEST_SEED to rerun one).
 
-mod common;
-
-use common::{fro, richardson_jacobian, surface_distance, Rng};
+use crate::common::{fro, richardson_jacobian, surface_distance, Rng};
 use glam::{DMat3, DQuat, DVec3};
 use magswarm::physics::cuboid::cuboid_field_local;
 use magswarm::physics::dipole::dipole_field;

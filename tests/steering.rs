@@ -4,7 +4,7 @@
 //! the choice of frames; a mounting error seen as tracking error and removed by calibration;
 //! workspace motion with and without compensation.
 
-mod common;
+use crate::common;
 
 use glam::{DVec2, DVec3};
 

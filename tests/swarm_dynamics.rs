@@ -4,7 +4,7 @@
 //! Brownian mean-square displacement, contacts, determinism, and trajectories against an
 //! independent adaptive Dormand-Prince reference.
 
-mod common;
+use crate::common;
 
 use glam::{DVec2, DVec3};
 

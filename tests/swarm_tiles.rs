@@ -4,7 +4,7 @@
 //! actuator moves too close for the tiling's error bound. GPU parts are skipped loudly without
 //! an adapter (required in CI).
 
-mod common;
+use crate::common;
 
 use glam::DVec3;
 

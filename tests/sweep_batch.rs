@@ -4,7 +4,7 @@
 //! equal to the same designs run alone (to the bit) and to the f64 CPU path within the stated
 //! tolerance. GPU parts are skipped loudly without an adapter (required in CI).
 
-mod common;
+use crate::common;
 
 use glam::DVec3;
 

@@ -8,6 +8,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 use glam::DVec3;
 
 use magswarm::engine::{Backend, Engine};
+use magswarm::gpu::derive::DerivePipeline;
 use magswarm::gpu::field::{default_chunk, FieldPipeline, FieldRecord, FieldRun};
 use magswarm::gpu::{instance_from_env, GpuContext, GpuError};
 use magswarm::physics::{Actuator, CuboidMagnet};
@@ -26,6 +27,8 @@ pub struct Opened {
     pub field: FieldPipeline,
     /// The last magnets and their buffers, at the device's largest chunk.
     pub run: Mutex<Option<(Vec<CuboidMagnet>, FieldRun)>>,
+    /// The derived-quantities kernel (grad |B|, force) of `field_map`, compiled on first use.
+    derive: Mutex<Option<Arc<DerivePipeline>>>,
 }
 
 impl Opened {
@@ -52,6 +55,17 @@ impl Opened {
 }
 
 impl Opened {
+    /// The derived-quantities kernel, compiled on the first call and kept.
+    pub fn derive(&self) -> Result<Arc<DerivePipeline>, GpuError> {
+        let mut cache = self.derive.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(d) = cache.as_ref() {
+            return Ok(d.clone());
+        }
+        let d = Arc::new(DerivePipeline::new(&self.ctx)?);
+        *cache = Some(d.clone());
+        Ok(d)
+    }
+
     fn open(adapter: Option<&str>) -> Result<Self, GpuError> {
         let ctx = GpuContext::open(&instance_from_env(), adapter)?;
         let field = FieldPipeline::new(&ctx)?;
@@ -59,6 +73,7 @@ impl Opened {
             ctx: Arc::new(ctx),
             field,
             run: Mutex::new(None),
+            derive: Mutex::new(None),
         })
     }
 }

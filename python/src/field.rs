@@ -5,8 +5,7 @@ use glam::DVec3;
 use magswarm::analysis::Plane;
 use magswarm::engine::Evaluator;
 use magswarm::fieldmap::{Quantity, RobotModel};
-use magswarm::gpu::derive::DerivePipeline;
-use magswarm::gpu::field::{default_chunk, to_sample, FieldRun, GpuBValue, GpuFieldValue};
+use magswarm::gpu::field::{b_of, default_chunk, to_sample, FieldRun, GpuBValue, GpuFieldValue};
 use magswarm::grid::PlaneGrid;
 use magswarm::physics::{force, Actuator, FieldSample, MagnetizationModel};
 use numpy::PyReadonlyArray2;
@@ -271,7 +270,7 @@ pub fn field_map<'py>(
         ),
         Some(d) if wants_derived => py
             .detach(|| {
-                let derive = DerivePipeline::new(&d.ctx)?;
+                let derive = d.derive()?;
                 let capacity = default_chunk(&d.ctx, actuator.magnets.len()).min(pts.len());
                 let run = FieldRun::new(&d.ctx, &d.field, &actuator, capacity)?;
                 let mut ev = Evaluator::Gpu {
@@ -284,6 +283,20 @@ pub fn field_map<'py>(
                 ev.eval_with_derived(&pts, &r)
             })
             .map_err(device_error)?,
+        // B alone: the B-only kernel, as the CLI's map (the Jacobian, NaN, is never read).
+        Some(d) if qs.iter().all(|q| *q == Quantity::B) => {
+            let raw = py
+                .detach(|| d.eval_raw::<GpuBValue>(&actuator, &pts))
+                .map_err(device_error)?;
+            let samples = raw
+                .iter()
+                .map(|v| FieldSample {
+                    b: b_of(v),
+                    jacobian: glam::DMat3::NAN,
+                })
+                .collect();
+            (samples, None)
+        }
         Some(_) => (evaluate(py, &chosen, &actuator, &pts)?, None),
     };
     let dict = PyDict::new(py);
@@ -313,8 +326,7 @@ pub fn field_map<'py>(
             Quantity::Force => put("F", values, &[nv, nu, 3])?,
         }
     }
-    let us: Vec<f64> = (0..nu).map(|i| grid.coords(i, 0)[0]).collect();
-    let vs: Vec<f64> = (0..nv).map(|j| grid.coords(0, j)[1]).collect();
+    let (us, vs) = grid.axes();
     dict.set_item("u", array(py, us, &[nu])?)?;
     dict.set_item("v", array(py, vs, &[nv])?)?;
     let flat: Vec<f64> = pts.iter().flat_map(|p| p.to_array()).collect();

@@ -323,8 +323,7 @@ pub fn basin<'py>(
         .collect();
     d.set_item("final_positions", array(py, fin, &[nv, nu, 3])?)?;
     let g = cells.grid;
-    let us: Vec<f64> = (0..nu).map(|i| g.coords(i, 0)[0]).collect();
-    let vs: Vec<f64> = (0..nv).map(|j| g.coords(0, j)[1]).collect();
+    let (us, vs) = g.axes();
     d.set_item("u", array(py, us, &[nu])?)?;
     d.set_item("v", array(py, vs, &[nv])?)?;
     d.set_item("cells_in_workspace", o.valid)?;

@@ -37,6 +37,18 @@ def test_field_map_gpu_is_float32_and_close(device):
     assert np.abs(gpu["Bmag"] - cpu["Bmag"]).max() < 2e-4 * cpu["Bmag"].max() * 4
 
 
+def test_field_map_gpu_of_b_alone_matches_getB(device):
+    # quantities="b" runs the B-only kernel; getB on the map's own points runs the same kernel,
+    # so the two agree to the bit, and both hold the float32 tolerance against the CPU map
+    # (2e-4 of the largest |B| of the map: the magnets' fields cancel in the plane).
+    gpu = magswarm.field_map(SCENE, resolution=(16, 12), quantities="b", device=device)
+    cpu = magswarm.field_map(SCENE, resolution=(16, 12), quantities="b", backend="cpu")
+    assert set(gpu) >= {"B", "Bmag", "u", "v", "points"} and "J" not in gpu
+    b = magswarm.getB(SCENE, gpu["points"], device=device)
+    assert np.array_equal(gpu["B"], b)
+    assert np.abs(gpu["B"] - cpu["B"]).max() < 2e-4 * cpu["Bmag"].max()
+
+
 def test_custom_plane_equals_the_coordinate_plane():
     a = magswarm.field_map(SCENE, plane="xy", offset=0.05, resolution=(5, 4), backend="cpu")
     b = magswarm.field_map(SCENE, origin=(0, 0, 0.05), u_axis=(2, 0, 0), v_axis=(0, 3, 0), resolution=(5, 4), backend="cpu")

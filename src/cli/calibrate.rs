@@ -98,60 +98,88 @@ fn image_name(name: &str) -> Option<(SensorId, usize)> {
     Some((SensorId::parse(sensor)?, view.parse().ok()?))
 }
 
-/// Detects the pattern in every image of a folder; failures are noted and the view skipped.
+/// What became of one image of a folder.
+enum ImageResult {
+    /// No file.
+    Missing,
+    /// A file that is not an image: one lost view.
+    Unreadable(String),
+    /// An image of another size than rig.toml declares: an error (a rescaled or cropped image
+    /// would calibrate "fine" with wrong intrinsics).
+    WrongSize(String),
+    /// The pattern's corners, or why they were not found.
+    Detected(Result<Vec<glam::DVec2>, String>),
+}
+
+/// Reads one image and detects the pattern in it.
+fn detect_image(path: &std::path::Path, rig: &Rig, id: SensorId) -> ImageResult {
+    if !path.exists() {
+        return ImageResult::Missing;
+    }
+    let img = match image::open(path) {
+        Ok(img) => img.to_luma8(),
+        Err(e) => return ImageResult::Unreadable(e.to_string()),
+    };
+    let sensor = rig.sensor(id);
+    if (img.width(), img.height()) != (sensor.width, sensor.height) {
+        return ImageResult::WrongSize(format!(
+            "{}: the image is {} x {} px, but rig.toml declares {} x {} px for {} ([sensors]); \
+             give the original, uncropped images or fix rig.toml",
+            path.display(),
+            img.width(),
+            img.height(),
+            sensor.width,
+            sensor.height,
+            id.name()
+        ));
+    }
+    ImageResult::Detected(detect_chessboard(&img, rig.grid(id)).map_err(|e| e.to_string()))
+}
+
+/// Detects the pattern in every image of a folder, the images on all cores (each is read
+/// and searched on its own; the results are gathered in sensor and view order, so the notes and
+/// the observations do not depend on the number of threads); failures are noted and the view
+/// skipped.
 fn detect_folder(
     dir: &std::path::Path,
     rig: &Rig,
     views: usize,
     notes: &mut Vec<String>,
 ) -> anyhow::Result<Observations> {
+    use rayon::prelude::*;
+    let jobs: Vec<(SensorId, std::path::PathBuf)> = SensorId::ALL
+        .into_iter()
+        .flat_map(|id| (0..views).map(move |v| (id, dir.join(format!("{}_{v:03}.png", id.name())))))
+        .collect();
+    let results: Vec<ImageResult> = jobs
+        .par_iter()
+        .map(|(id, path)| detect_image(path, rig, *id))
+        .collect();
     let mut obs = Observations {
         views,
         ..Default::default()
     };
-    for id in SensorId::ALL {
-        for v in 0..views {
-            let path = dir.join(format!("{}_{v:03}.png", id.name()));
-            let found = if !path.exists() {
+    for ((id, path), result) in jobs.iter().zip(results) {
+        let found = match result {
+            ImageResult::Missing => {
                 notes.push(format!("{}: no such image; view skipped", path.display()));
                 None
-            } else {
-                let img = match image::open(&path) {
-                    Ok(img) => img.to_luma8(),
-                    Err(e) => {
-                        // A broken file is one lost view, like a view without the pattern.
-                        notes.push(format!(
-                            "{}: cannot be read as an image ({e}); view skipped",
-                            path.display()
-                        ));
-                        obs.of_mut(id).push(None);
-                        continue;
-                    }
-                };
-                let sensor = rig.sensor(id);
-                if (img.width(), img.height()) != (sensor.width, sensor.height) {
-                    // A rescaled or cropped image would calibrate "fine" with wrong intrinsics.
-                    bail!(
-                        "{}: the image is {} x {} px, but rig.toml declares {} x {} px for {} \
-                         ([sensors]); give the original, uncropped images or fix rig.toml",
-                        path.display(),
-                        img.width(),
-                        img.height(),
-                        sensor.width,
-                        sensor.height,
-                        id.name()
-                    );
-                }
-                match detect_chessboard(&img, rig.grid(id)) {
-                    Ok(p) => Some(p),
-                    Err(e) => {
-                        notes.push(format!("{}: {e}; view skipped", path.display()));
-                        None
-                    }
-                }
-            };
-            obs.of_mut(id).push(found);
-        }
+            }
+            ImageResult::Unreadable(e) => {
+                notes.push(format!(
+                    "{}: cannot be read as an image ({e}); view skipped",
+                    path.display()
+                ));
+                None
+            }
+            ImageResult::WrongSize(message) => bail!(message),
+            ImageResult::Detected(Ok(p)) => Some(p),
+            ImageResult::Detected(Err(e)) => {
+                notes.push(format!("{}: {e}; view skipped", path.display()));
+                None
+            }
+        };
+        obs.of_mut(*id).push(found);
     }
     Ok(obs)
 }

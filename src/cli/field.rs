@@ -12,7 +12,7 @@ use glam::DVec3;
 use magswarm::analysis::Plane;
 use magswarm::fieldmap::RowTimings;
 use magswarm::fieldmap::{BoxRows, MapHeader, PlaneRows, Quantity, RobotModel};
-use magswarm::figures::field_map_figure;
+use magswarm::figures::FieldMapFrame;
 use magswarm::grid::PlaneGrid;
 use magswarm::output::checkpoint::Checkpoint;
 use magswarm::output::exr_map::{write_exr_with, ExrCompression, ExrLayer, ExrOptions};
@@ -369,17 +369,48 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         compression: args.exr_compression,
         threads: 0,
     };
-    let result = write_map(
-        &mut staged,
-        (nu, nv),
-        (&names, &layers),
-        rows,
-        &map.box_z,
-        grid,
-        map.desc.clone(),
-        options,
-    );
-    let (magnitude, shown_grid, plane_desc, stages) = match result {
+    // The heat map's frame (the maxima of |B| in the view, found by the f64 scan and Newton
+    // refinement of `cpoint` outside the magnets; the magnet mask; the arrows) depends only on
+    // the scene and the grid: built on a thread while the map is evaluated and written.
+    let (shown_grid, plane_desc) = shown_plane(grid, &map.box_z, &map.desc);
+    let prepare_frame = || {
+        let t = Instant::now();
+        let maxima: Vec<_> = magswarm::analysis::find_convergence_points(
+            &scene.actuator,
+            &shown_grid.plane,
+            shown_grid.u_range,
+            shown_grid.v_range,
+            61,
+        )
+        .into_iter()
+        .filter(|m| !scene.actuator.contains(m.position))
+        .collect();
+        let frame = FieldMapFrame::new(
+            &scene,
+            &shown_grid,
+            display,
+            &plane_desc,
+            &map.u_label,
+            &map.v_label,
+            &maxima,
+        );
+        (frame, t.elapsed().as_secs_f64())
+    };
+    let (result, frame) = std::thread::scope(|s| {
+        let frame = s.spawn(prepare_frame);
+        let result = write_map(
+            &mut staged,
+            (nu, nv),
+            (&names, &layers),
+            rows,
+            &map.box_z,
+            options,
+        );
+        (result, frame.join())
+    });
+    let (frame, frame_s) =
+        frame.map_err(|_| anyhow::anyhow!("internal error: the heat map's frame panicked"))?;
+    let (magnitude, stages) = match result {
         Ok(r) => r,
         Err(e) => {
             if let Some(c) = &checkpoint {
@@ -404,30 +435,9 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         })
     });
 
-    // Heat map of |B|.
-    // with the local maxima of |B| in the view (the convergence points) marked: found by the
-    // f64 scan and Newton refinement of `cpoint`, outside the magnets.
+    // Heat map of |B|, on the frame built beside the map.
     let t_png = Instant::now();
-    let maxima: Vec<_> = magswarm::analysis::find_convergence_points(
-        &scene.actuator,
-        &shown_grid.plane,
-        shown_grid.u_range,
-        shown_grid.v_range,
-        61,
-    )
-    .into_iter()
-    .filter(|m| !scene.actuator.contains(m.position))
-    .collect();
-    let fig = field_map_figure(
-        &scene,
-        &shown_grid,
-        display,
-        &magnitude,
-        &plane_desc,
-        &map.u_label,
-        &map.v_label,
-        &maxima,
-    );
+    let fig = frame.with_magnitude(&magnitude);
     let written = super::figure_out::write_figure(&mut staged, "bmag", &fig, &args.format)?;
     let png_s = t_png.elapsed().as_secs_f64();
 
@@ -466,6 +476,7 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
                 "waiting_for_compression_and_disk": (eval_s - stages.evaluate - stages.pack).max(0.0),
                 "heat_map": png_s,
                 "heat_map_draw_and_encode": written.seconds,
+                "heat_map_frame_beside_the_map": frame_s,
                 "total": t_start.elapsed().as_secs_f64(),
             },
         }),
@@ -504,19 +515,16 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
 }
 
 /// Writes `field.exr` into the staging folder from `rows` (a plane, or a box of slices);
-/// returns |B| on the display subgrid of the plane shown in the heat map, that plane, its
-/// description and where the rows spent their time.
-#[allow(clippy::too_many_arguments)]
+/// returns |B| on the display subgrid of the plane shown in the heat map ([`shown_plane`])
+/// and where the rows spent their time.
 fn write_map(
     staged: &mut magswarm::output::staged::StagedDir,
     (nu, nv): (usize, usize),
     (names, layers): (&[String], &[ExrLayer]),
     mut rows: PlaneRows<'_>,
     box_z: &Option<Vec<f64>>,
-    grid: PlaneGrid,
-    plane_desc: String,
     options: ExrOptions,
-) -> anyhow::Result<(Vec<f32>, PlaneGrid, String, RowTimings)> {
+) -> anyhow::Result<(Vec<f32>, RowTimings)> {
     let exr_path = staged.file("field.exr");
     let mut file = std::fs::OpenOptions::new()
         .read(true)
@@ -528,29 +536,30 @@ fn write_map(
         None => {
             write_exr_with(&mut file, nu, nv, names, layers, &mut rows, options)
                 .context("writing field.exr failed")?;
-            (
-                std::mem::take(&mut rows.magnitude),
-                grid,
-                plane_desc,
-                rows.timings,
-            )
+            (std::mem::take(&mut rows.magnitude), rows.timings)
         }
         Some(z) => {
             let mut boxed = BoxRows::new(rows, z.clone());
             write_exr_with(&mut file, nu, nv, names, layers, &mut boxed, options)
                 .context("writing field.exr failed")?;
+            let timings = boxed.rows.timings;
+            (boxed.middle_magnitude(), timings)
+        }
+    })
+}
+
+/// The plane the heat map shows and its description: the map's plane, or a box's middle
+/// z slice (the one [`BoxRows::middle_magnitude`] returns).
+fn shown_plane(grid: PlaneGrid, box_z: &Option<Vec<f64>>, plane_desc: &str) -> (PlaneGrid, String) {
+    match box_z {
+        None => (grid, plane_desc.to_string()),
+        Some(z) => {
             let mid = z[z.len() / 2];
             let mut g = grid;
             g.plane.origin.z = mid;
-            let timings = boxed.rows.timings;
-            (
-                boxed.middle_magnitude(),
-                g,
-                format!("middle xy-slice, z = {:.3} cm", mid * 100.0),
-                timings,
-            )
+            (g, format!("middle xy-slice, z = {:.3} cm", mid * 100.0))
         }
-    })
+    }
 }
 
 /// The `--resume` checkpoint of this map ([`magswarm::output::checkpoint`]): opened with a key

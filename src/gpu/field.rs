@@ -152,16 +152,80 @@ impl FieldPipeline {
         kernel: Kernel,
         output: Output,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
-        let n = kernel.orders();
-        let key = (kernel, output);
-        let mut cache = self
-            .specialised
-            .lock()
-            .unwrap_or_else(|poisoned| poisoned.into_inner());
-        if let Some(p) = cache.get(&key) {
-            return Ok(p.clone());
+        if let Some(p) = self.cached(kernel, output) {
+            return Ok(p);
         }
-        let p = compile(
+        // Compiled outside the lock, so that other threads compile theirs meanwhile (two
+        // threads racing for the same pipeline both compile it; the first one stored wins).
+        let p = self.compile_one(ctx, kernel, output)?;
+        let mut cache = self.lock();
+        Ok(cache.entry((kernel, output)).or_insert(p).clone())
+    }
+
+    /// Compiles the missing pipelines of `kernels` side by side, one thread per core (a
+    /// driver such as lavapipe compiles on the calling thread, 20-80 ms per pipeline here, and
+    /// a field map needs about ten: docs/gpu.md, "Compiling side by side").
+    pub fn prepare(
+        &self,
+        ctx: &GpuContext,
+        kernels: &[Kernel],
+        output: Output,
+    ) -> Result<(), GpuError> {
+        let mut missing: Vec<Kernel> = kernels
+            .iter()
+            .copied()
+            .filter(|k| self.cached(*k, output).is_none())
+            .collect();
+        missing.sort();
+        missing.dedup();
+        if missing.len() < 2 {
+            return missing
+                .first()
+                .map_or(Ok(()), |k| self.specialised_for(ctx, *k, output).map(drop));
+        }
+        let threads = std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .min(missing.len());
+        let per_thread = missing.len().div_ceil(threads);
+        std::thread::scope(|s| {
+            let jobs: Vec<_> = missing
+                .chunks(per_thread)
+                .map(|ks| {
+                    s.spawn(move || {
+                        ks.iter()
+                            .try_for_each(|k| self.specialised_for(ctx, *k, output).map(drop))
+                    })
+                })
+                .collect();
+            jobs.into_iter().try_for_each(|j| {
+                j.join().unwrap_or_else(|_| {
+                    Err(GpuError::Pipeline {
+                        name: "field (specialised)".into(),
+                        message: "the compiling thread panicked".into(),
+                    })
+                })
+            })
+        })
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, SpecialisedPipelines> {
+        self.specialised
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
+
+    fn cached(&self, kernel: Kernel, output: Output) -> Option<wgpu::ComputePipeline> {
+        self.lock().get(&(kernel, output)).cloned()
+    }
+
+    fn compile_one(
+        &self,
+        ctx: &GpuContext,
+        kernel: Kernel,
+        output: Output,
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
+        let n = kernel.orders();
+        compile(
             ctx,
             "field (specialised)",
             &field_source(),
@@ -175,9 +239,7 @@ impl FieldPipeline {
                 ("ITEMS_PER_GROUP", self.items_per_group as f64),
                 ("B_ONLY", f64::from(u8::from(output == Output::B))),
             ],
-        )?;
-        cache.insert(key, p.clone());
-        Ok(p)
+        )
     }
 }
 
@@ -382,7 +444,7 @@ impl FieldRun {
         // interpolated far work takes two: the nodes, then the interpolation.
         struct Dispatch {
             magnet: usize,
-            pipeline: wgpu::ComputePipeline,
+            kernel: Kernel,
             list: usize,
             workgroups: u32,
             node_base: u32,
@@ -416,7 +478,7 @@ impl FieldRun {
                         };
                         plan.push(Dispatch {
                             magnet: m,
-                            pipeline: pipeline.specialised_for(ctx, kernel, output)?,
+                            kernel,
                             list,
                             workgroups,
                             node_base: node_slots,
@@ -428,6 +490,13 @@ impl FieldRun {
                 }
             }
         }
+        // Every pipeline of the plan, compiled side by side where missing.
+        let kernels: Vec<Kernel> = plan.iter().map(|d| d.kernel).collect();
+        pipeline.prepare(ctx, &kernels, output)?;
+        let pipelines = kernels
+            .iter()
+            .map(|k| pipeline.specialised_for(ctx, *k, output))
+            .collect::<Result<Vec<_>, _>>()?;
         if plan.len() > DISPATCH_SLOTS_PER_MAGNET * actuator.magnets.len() {
             return Err(GpuError::Limits(format!(
                 "{} field dispatches planned, over the {} slots per magnet",
@@ -501,8 +570,8 @@ impl FieldRun {
                 label: Some("field"),
                 timestamp_writes: None,
             });
-            for ((bind, &(_, _, _, gx, gy)), d) in binds.iter().zip(&dispatches).zip(&plan) {
-                pass.set_pipeline(&d.pipeline);
+            for ((bind, &(_, _, _, gx, gy)), p) in binds.iter().zip(&dispatches).zip(&pipelines) {
+                pass.set_pipeline(p);
                 pass.set_bind_group(0, bind, &[]);
                 pass.dispatch_workgroups(gx, gy, 1);
             }

@@ -1,0 +1,35 @@
+//! The integration tests, one binary: every file beside this one is a module of it, so that
+//! CI builds and links one test executable instead of 28, and the test harness runs all the
+//! tests side by side on every core instead of one file after another (docs/testing.md).
+//! One file's tests: `cargo test --test all cli_field::` (the module's name, then `::`).
+
+mod common;
+
+mod cli;
+mod cli_calibrate;
+mod cli_field;
+mod cli_reliability;
+mod cli_resume;
+mod cli_steer;
+mod cli_swarm;
+mod cli_sweep;
+mod default_scene;
+mod engine_layer;
+mod far_field_accuracy;
+mod field_tiles;
+mod figures;
+mod force_laws;
+mod fuzz_inputs;
+mod gpu_derive;
+mod gpu_field;
+mod gpu_layout;
+mod magpylib_reference;
+mod physics_invariants;
+mod scene_files;
+mod steering;
+mod swarm_dynamics;
+mod swarm_scene;
+mod swarm_tiles;
+mod sweep_batch;
+mod vision_calibration;
+mod vision_images;
