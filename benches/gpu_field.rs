@@ -4,7 +4,9 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
-use magswarm::gpu::field::{default_chunk, FieldPipeline, FieldRun, GpuBValue, GpuFieldValue};
+use magswarm::gpu::field::{
+    default_chunk, FieldPipeline, FieldRecord, FieldRun, GpuBValue, GpuFieldValue,
+};
 use magswarm::gpu::{instance_from_env, GpuContext};
 use magswarm::grid::bench_plane;
 use magswarm::scene::Scene;
@@ -31,31 +33,46 @@ fn bench(c: &mut Criterion) {
         default_chunk(&ctx, actuator.magnets.len()).min(points.len()),
     )
     .expect("buffers");
-    let mut full: Vec<GpuFieldValue> = Vec::with_capacity(points.len());
-    let mut g = c.benchmark_group("gpu_field_b_jacobian");
-    g.throughput(Throughput::Elements(points.len() as u64));
-    g.sample_size(10);
-    g.bench_function(
-        BenchmarkId::new(ctx.summary.name.clone(), points.len()),
-        |b| {
-            b.iter(|| {
-                full.clear();
-                run.run_all(&ctx, &pipeline, &actuator, &points, &mut full)
-                    .expect("run");
-            })
-        },
+    bench_output::<GpuFieldValue>(
+        c,
+        "gpu_field_b_jacobian",
+        &ctx,
+        &pipeline,
+        &run,
+        &actuator,
+        &points,
     );
-    g.finish();
-    let mut b_only: Vec<GpuBValue> = Vec::with_capacity(points.len());
-    let mut g = c.benchmark_group("gpu_field_b_only");
+    bench_output::<GpuBValue>(
+        c,
+        "gpu_field_b_only",
+        &ctx,
+        &pipeline,
+        &run,
+        &actuator,
+        &points,
+    );
+}
+
+/// One benchmark group: the kernel writing records of type `T` (B and the Jacobian, or B).
+fn bench_output<T: FieldRecord>(
+    c: &mut Criterion,
+    group: &str,
+    ctx: &GpuContext,
+    pipeline: &FieldPipeline,
+    run: &FieldRun,
+    actuator: &magswarm::physics::Actuator,
+    points: &[glam::DVec3],
+) {
+    let mut out: Vec<T> = Vec::with_capacity(points.len());
+    let mut g = c.benchmark_group(group);
     g.throughput(Throughput::Elements(points.len() as u64));
     g.sample_size(10);
     g.bench_function(
         BenchmarkId::new(ctx.summary.name.clone(), points.len()),
         |b| {
             b.iter(|| {
-                b_only.clear();
-                run.run_all(&ctx, &pipeline, &actuator, &points, &mut b_only)
+                out.clear();
+                run.run_all(ctx, pipeline, actuator, points, &mut out)
                     .expect("run");
             })
         },

@@ -9,7 +9,8 @@ use super::Engine;
 use crate::fieldmap::RobotModel;
 use crate::gpu::derive::{derive_gpu, DerivePipeline, GpuDerivedValue};
 use crate::gpu::field::{
-    b_of, default_chunk, eval_points_gpu, to_sample, FieldPipeline, FieldRun, GpuBValue,
+    b_of, default_chunk, eval_points_gpu, to_sample, FieldPipeline, FieldRecord, FieldRun,
+    GpuBValue, GpuFieldValue,
 };
 use crate::gpu::{GpuContext, GpuError};
 use crate::physics::{Actuator, FieldSample};
@@ -202,35 +203,40 @@ impl Evaluator<'_> {
                 .into_iter()
                 .map(|s| s.b)
                 .collect()),
-            Self::Gpu {
-                ctx,
-                pipeline,
-                run,
-                actuator,
-                ..
-            } => {
-                let mut raw: Vec<GpuBValue> = Vec::with_capacity(points.len());
-                run.run_all(ctx, pipeline, actuator, points, &mut raw)?;
-                Ok(raw.iter().map(b_of).collect())
-            }
+            Self::Gpu { .. } => Ok(self
+                .records::<GpuBValue>(points)?
+                .iter()
+                .map(b_of)
+                .collect()),
         }
+    }
+
+    /// The GPU kernel's records (of either output) at `points`, on this evaluator's buffers;
+    /// empty on the CPU path (which has none).
+    fn records<T: FieldRecord>(&mut self, points: &[DVec3]) -> Result<Vec<T>, GpuError> {
+        let mut raw = Vec::with_capacity(points.len());
+        if let Self::Gpu {
+            ctx,
+            pipeline,
+            run,
+            actuator,
+            ..
+        } = self
+        {
+            run.run_all(ctx, pipeline, actuator, points, &mut raw)?;
+        }
+        Ok(raw)
     }
 
     /// B and the Jacobian at `points`.
     pub fn eval(&mut self, points: &[DVec3]) -> Result<Vec<FieldSample>, GpuError> {
         match self {
             Self::Cpu(a) => Ok(crate::eval::eval_points_cpu(a, points)),
-            Self::Gpu {
-                ctx,
-                pipeline,
-                run,
-                actuator,
-                ..
-            } => {
-                let mut raw = Vec::with_capacity(points.len());
-                run.run_all(ctx, pipeline, actuator, points, &mut raw)?;
-                Ok(raw.iter().map(to_sample).collect())
-            }
+            Self::Gpu { .. } => Ok(self
+                .records::<GpuFieldValue>(points)?
+                .iter()
+                .map(to_sample)
+                .collect()),
         }
     }
 }

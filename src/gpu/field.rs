@@ -596,6 +596,28 @@ pub fn eval_points_gpu(
     actuator: &Actuator,
     points: &[DVec3],
 ) -> Result<Vec<FieldSample>, GpuError> {
+    let raw: Vec<GpuFieldValue> = eval_records_gpu(ctx, pipeline, actuator, points)?;
+    Ok(raw.iter().map(to_sample).collect())
+}
+
+/// B alone at every point on the GPU (the B-only kernel), in chunks, as f64 vectors.
+pub fn eval_b_gpu(
+    ctx: &GpuContext,
+    pipeline: &FieldPipeline,
+    actuator: &Actuator,
+    points: &[DVec3],
+) -> Result<Vec<DVec3>, GpuError> {
+    let raw: Vec<GpuBValue> = eval_records_gpu(ctx, pipeline, actuator, points)?;
+    Ok(raw.iter().map(b_of).collect())
+}
+
+/// The kernel's records (of either output) at every point, on buffers made for this call.
+fn eval_records_gpu<T: FieldRecord>(
+    ctx: &GpuContext,
+    pipeline: &FieldPipeline,
+    actuator: &Actuator,
+    points: &[DVec3],
+) -> Result<Vec<T>, GpuError> {
     if points.is_empty() {
         return Ok(Vec::new());
     }
@@ -607,28 +629,7 @@ pub fn eval_points_gpu(
     )?;
     let mut raw = Vec::with_capacity(points.len());
     run.run_all(ctx, pipeline, actuator, points, &mut raw)?;
-    Ok(raw.iter().map(to_sample).collect())
-}
-
-/// B alone at every point on the GPU (the B-only kernel), in chunks, as f64 vectors.
-pub fn eval_b_gpu(
-    ctx: &GpuContext,
-    pipeline: &FieldPipeline,
-    actuator: &Actuator,
-    points: &[DVec3],
-) -> Result<Vec<DVec3>, GpuError> {
-    if points.is_empty() {
-        return Ok(Vec::new());
-    }
-    let run = FieldRun::new(
-        ctx,
-        pipeline,
-        actuator,
-        default_chunk(ctx, actuator.magnets.len()).min(points.len()),
-    )?;
-    let mut raw: Vec<GpuBValue> = Vec::with_capacity(points.len());
-    run.run_all(ctx, pipeline, actuator, points, &mut raw)?;
-    Ok(raw.iter().map(b_of).collect())
+    Ok(raw)
 }
 
 /// The f64 B of a B-only record.
