@@ -35,6 +35,12 @@ impl Quantity {
         }
     }
 
+    /// Whether `qs` asks for B alone (no channel needs the Jacobian: the GPU's B-only kernel
+    /// serves such a map).
+    pub fn only_b(qs: &[Quantity]) -> bool {
+        qs.iter().all(|q| *q == Quantity::B)
+    }
+
     /// Channel names and units.
     pub fn channels(self) -> Vec<(String, &'static str)> {
         let xyz = ["x", "y", "z"];
@@ -242,21 +248,14 @@ impl<'a> PlaneRows<'a> {
                     .map(|(i, j)| self.grid.point(i, j))
                     .collect();
                 let t = std::time::Instant::now();
-                let (samples, derived) = if self.quantities.iter().all(|q| *q == Quantity::B) {
+                let (samples, derived) = if Quantity::only_b(&self.quantities) {
                     // B alone: the Jacobian is neither computed nor read (push_channels takes
                     // only B for Quantity::B); NaN marks it as absent.
                     let b = self
                         .evaluator
                         .eval_b(&points)
                         .map_err(|e| std::io::Error::other(e.to_string()))?;
-                    let samples = b
-                        .into_iter()
-                        .map(|b| FieldSample {
-                            b,
-                            jacobian: glam::DMat3::NAN,
-                        })
-                        .collect::<Vec<_>>();
-                    (samples, None)
+                    (b.into_iter().map(FieldSample::b_only).collect(), None)
                 } else {
                     self.evaluator
                         .eval_with_derived(&points, &self.robot)

@@ -85,13 +85,7 @@ mod tests {
 
     #[test]
     fn axes_are_the_pixel_centres() {
-        let g = PlaneGrid {
-            plane: Plane::xz(0.0),
-            u_range: [-0.03, 0.03],
-            v_range: [0.02, 0.10],
-            nu: 4,
-            nv: 2,
-        };
+        let g = bench_plane(4, 2);
         let (u, v) = g.axes();
         // Half a pixel in from each edge: 6 cm / 4 and 8 cm / 2 pixels.
         let expect_u = [-0.0225, -0.0075, 0.0075, 0.0225];

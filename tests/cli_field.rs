@@ -8,7 +8,7 @@ use std::process::Command;
 
 use exr::prelude::*;
 use magswarm::analysis::Plane;
-use magswarm::grid::PlaneGrid;
+use magswarm::grid::{bench_plane, PlaneGrid};
 use magswarm::scene::Scene;
 
 fn magswarm(args: &[&str]) -> std::process::Output {
@@ -16,18 +16,6 @@ fn magswarm(args: &[&str]) -> std::process::Output {
         .args(args)
         .output()
         .expect("run magswarm")
-}
-
-/// The grid of `magswarm field` without --plane, --u-range, --v-range: the xz-plane, x in
-/// [-3, 3] cm, z in [2, 10] cm, pixel centres.
-fn default_view(nu: usize, nv: usize) -> PlaneGrid {
-    PlaneGrid {
-        plane: Plane::xz(0.0),
-        u_range: [-0.03, 0.03],
-        v_range: [0.02, 0.10],
-        nu,
-        nv,
-    }
 }
 
 fn channel<'a>(layer: &'a Layer<AnyChannels<FlatSamples>>, name: &str) -> &'a [f32] {
@@ -89,7 +77,8 @@ fn exr_holds_the_cpu_samples_and_png_is_deterministic() {
     };
     assert!(text("units").contains("Bmag: T") && text("units").contains("F.x: N"));
     assert!(text("u_range_m").starts_with("-3e-2"));
-    let grid = default_view(40, 30);
+    // The grid of `magswarm field` without --plane, --u-range, --v-range.
+    let grid = bench_plane(40, 30);
     let a = Scene::default_scene().actuator;
     let (bx, jxy, bmag) = (
         channel(layer, "B.x"),
@@ -430,7 +419,8 @@ fn gpu_b_only_map_matches_cpu_and_full_maps() {
         &full.layer_data[0],
         &cpu.layer_data[0],
     );
-    let grid = default_view(40, 30);
+    // The grid of `magswarm field` without --plane, --u-range, --v-range.
+    let grid = bench_plane(40, 30);
     let magnets = Scene::default_scene().actuator.magnets;
     for k in 0..40 * 30 {
         // EXR rows run from the top (largest v) down.

@@ -284,17 +284,11 @@ pub fn field_map<'py>(
             })
             .map_err(device_error)?,
         // B alone: the B-only kernel, as the CLI's map (the Jacobian, NaN, is never read).
-        Some(d) if qs.iter().all(|q| *q == Quantity::B) => {
+        Some(d) if Quantity::only_b(&qs) => {
             let raw = py
                 .detach(|| d.eval_raw::<GpuBValue>(&actuator, &pts))
                 .map_err(device_error)?;
-            let samples = raw
-                .iter()
-                .map(|v| FieldSample {
-                    b: b_of(v),
-                    jacobian: glam::DMat3::NAN,
-                })
-                .collect();
+            let samples = raw.iter().map(|v| FieldSample::b_only(b_of(v))).collect();
             (samples, None)
         }
         Some(_) => (evaluate(py, &chosen, &actuator, &pts)?, None),

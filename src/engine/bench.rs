@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use super::Engine;
 use crate::eval::{eval_points_cpu, eval_points_cpu_serial};
-use crate::gpu::field::{FieldPipeline, FieldRun, GpuBValue, GpuFieldValue, Output};
+use crate::gpu::field::{FieldPipeline, FieldRecord, FieldRun, GpuBValue, GpuFieldValue, Output};
 use crate::gpu::GpuError;
 
 /// Why a benchmark could not run.
@@ -57,24 +57,12 @@ pub fn measure_field(
                 actuator,
                 crate::gpu::field::default_chunk(ctx, actuator.magnets.len()).min(points.len()),
             )?;
-            let mut full: Vec<GpuFieldValue> = Vec::with_capacity(points.len());
-            let mut b_only: Vec<GpuBValue> = Vec::new();
-            Box::new(move || {
-                let t = Instant::now();
-                match output {
-                    Output::BAndJacobian => {
-                        full.clear();
-                        run.run_all(ctx, &pipeline, actuator, points, &mut full)?;
-                        std::hint::black_box(&full);
-                    }
-                    Output::B => {
-                        b_only.clear();
-                        run.run_all(ctx, &pipeline, actuator, points, &mut b_only)?;
-                        std::hint::black_box(&b_only);
-                    }
+            match output {
+                Output::BAndJacobian => {
+                    timed_gpu::<GpuFieldValue>(ctx, pipeline, run, actuator, points)
                 }
-                Ok(t.elapsed().as_secs_f64())
-            })
+                Output::B => timed_gpu::<GpuBValue>(ctx, pipeline, run, actuator, points),
+            }
         }
     };
     run_once()?; // warm-up (includes the shader compile on the GPU)
@@ -85,4 +73,23 @@ pub fn measure_field(
     }
     times.sort_by(f64::total_cmp);
     Ok((times[times.len() / 2], times[0], times.len()))
+}
+
+/// One timed GPU evaluation of `points` writing records of type `T` (B and the Jacobian, or
+/// B alone), the output vector reused between runs.
+fn timed_gpu<'a, T: FieldRecord>(
+    ctx: &'a crate::gpu::GpuContext,
+    pipeline: FieldPipeline,
+    run: FieldRun,
+    actuator: &'a crate::physics::Actuator,
+    points: &'a [glam::DVec3],
+) -> Box<dyn FnMut() -> Result<f64, BenchError> + 'a> {
+    let mut out: Vec<T> = Vec::with_capacity(points.len());
+    Box::new(move || {
+        let t = Instant::now();
+        out.clear();
+        run.run_all(ctx, &pipeline, actuator, points, &mut out)?;
+        std::hint::black_box(&out);
+        Ok(t.elapsed().as_secs_f64())
+    })
 }

@@ -23,6 +23,15 @@ impl FieldSample {
         jacobian: DMat3::ZERO,
     };
 
+    /// B alone, from a kernel that does not compute the Jacobian (the GPU's B-only kernel):
+    /// the Jacobian is NaN, so that a reader that should not have used it shows it.
+    pub fn b_only(b: DVec3) -> Self {
+        Self {
+            b,
+            jacobian: DMat3::NAN,
+        }
+    }
+
     /// The value returned at singular points (edges and corners of a magnet).
     pub fn nan() -> Self {
         Self {
