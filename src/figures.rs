@@ -6,7 +6,7 @@
 
 use glam::DVec3;
 
-use crate::analysis::{find_convergence_points, ConvergencePoint, Plane};
+use crate::analysis::{find_convergence_points, refine_grid_maxima, ConvergencePoint, Plane};
 use crate::engine::Evaluator;
 use crate::fieldmap::display_index;
 use crate::gpu::GpuError;
@@ -211,6 +211,118 @@ fn in_plane_forces(
             f - n * f.dot(n)
         })
         .collect()
+}
+
+/// Spacing, in grid samples, of the nodes [`smooth_field_on_grid`] evaluates.
+const NODE_STEP: usize = 4;
+
+/// A smooth vector field `f` (evaluated in f64, on all cores) at every sample of `g`, for a
+/// figure: evaluated at every 4th sample in each direction and interpolated between them
+/// (bicubic Lagrange, per component), so a figure's 10^4-10^5 samples cost about 1/16 of
+/// their f64 evaluations. The interpolation is checked, not assumed: `f` is evaluated exactly at
+/// 256 samples midway between nodes (where the interpolation error is largest), and if any
+/// differs from the interpolant by more than 1e-5 of the largest |f| there, or the view holds a
+/// magnet (`inside` of any sample), or a node's value is not finite, every sample is
+/// evaluated exactly instead. A 12 mm steering view of the default actuator's force, nodes
+/// 0.4 mm apart: at most 2e-6 of the largest |F| at any sample (the unit test; with nodes twice
+/// as far apart the check refuses and every sample is evaluated), under a colour level even
+/// where |F| is 1 % of its largest on a log scale. Returns `f` per sample, row-major, NaN inside.
+pub fn smooth_field_on_grid(
+    g: &PlaneGrid,
+    f: impl Fn(DVec3) -> DVec3 + Sync,
+    inside: &[bool],
+) -> Vec<DVec3> {
+    use rayon::prelude::*;
+    let (nu, nv) = (g.nu, g.nv);
+    let coords = |i: f64, j: f64| {
+        let du = (g.u_range[1] - g.u_range[0]) / nu as f64;
+        let dv = (g.v_range[1] - g.v_range[0]) / nv as f64;
+        g.plane
+            .point(g.u_range[0] + (i + 0.5) * du, g.v_range[0] + (j + 0.5) * dv)
+    };
+    let exact = || -> Vec<DVec3> {
+        (0..nu * nv)
+            .into_par_iter()
+            .with_min_len(256)
+            .map(|k| {
+                if inside[k] {
+                    DVec3::NAN
+                } else {
+                    f(g.point(k % nu, k / nu))
+                }
+            })
+            .collect()
+    };
+    // Nodes at sample indices -S, 0, S, 2S, ... past the last sample by 2S (the bicubic
+    // stencil of the last cell).
+    let s = NODE_STEP;
+    let (mu, mv) = (nu.div_ceil(s) + 3, nv.div_ceil(s) + 3);
+    if inside.iter().any(|&m| m) || nu < 2 * s || nv < 2 * s {
+        return exact();
+    }
+    let node_point =
+        |a: usize, b: usize| coords((a as f64 - 1.0) * s as f64, (b as f64 - 1.0) * s as f64);
+    let nodes: Vec<Option<DVec3>> = (0..mu * mv)
+        .into_par_iter()
+        .with_min_len(64)
+        .map(|k| {
+            let v = f(node_point(k % mu, k / mu));
+            v.is_finite().then_some(v)
+        })
+        .collect();
+    let Some(nodes) = nodes.into_iter().collect::<Option<Vec<DVec3>>>() else {
+        return exact();
+    };
+    // Cubic Lagrange weights of the four nodes at -1, 0, 1, 2 around t in [0, 1) (error of
+    // order h^4; Catmull-Rom's is h^3, measured 8x worse here).
+    let weights = |t: f64| {
+        let (a, b, c, d) = (t + 1.0, t, t - 1.0, t - 2.0);
+        [
+            -b * c * d / 6.0,
+            a * c * d / 2.0,
+            -a * b * d / 2.0,
+            a * b * c / 6.0,
+        ]
+    };
+    let interpolate = |i: f64, j: f64| {
+        // Node a holds sample index (a - 1) S.
+        let (x, y) = (i / s as f64 + 1.0, j / s as f64 + 1.0);
+        let (a, b) = (x.floor() as usize, y.floor() as usize);
+        let (wx, wy) = (weights(x - a as f64), weights(y - b as f64));
+        let mut out = DVec3::ZERO;
+        for (q, wq) in wy.iter().enumerate() {
+            for (p, wp) in wx.iter().enumerate() {
+                out += nodes[(b + q - 1) * mu + (a + p - 1)] * (wp * wq);
+            }
+        }
+        out
+    };
+    let values: Vec<DVec3> = (0..nu * nv)
+        .into_par_iter()
+        .with_min_len(1024)
+        .map(|k| interpolate((k % nu) as f64, (k / nu) as f64))
+        .collect();
+    // The check: 256 samples midway between nodes, spread over the view.
+    let checks: Vec<(usize, usize)> = (0..16)
+        .flat_map(|b| (0..16).map(move |a| (a, b)))
+        .map(|(a, b)| {
+            let pick = |c: usize, n: usize| ((c * n / 16) / s * s + s / 2).min(n - 1);
+            (pick(a, nu), pick(b, nv))
+        })
+        .collect();
+    let errors: Vec<(f64, f64)> = checks
+        .par_iter()
+        .map(|&(i, j)| {
+            let e = f(g.point(i, j));
+            ((e - values[j * nu + i]).length(), e.length())
+        })
+        .collect();
+    let scale = errors.iter().map(|e| e.1).fold(0.0, f64::max);
+    if errors.iter().all(|e| e.0 <= 1e-5 * scale) {
+        values
+    } else {
+        exact()
+    }
 }
 
 fn has_masked(values: &[f64]) -> bool {
@@ -671,28 +783,73 @@ pub fn basin_figure(
 /// The |B| heat map of `magswarm field`: log colour scale in mT, magnets masked grey,
 /// normalised in-plane direction arrows of B (from the f64 reference), in the style of the
 /// paper's Fig. 2, with the local maxima of |B| in the view (convergence points) marked.
-#[allow(clippy::too_many_arguments)]
 pub fn field_map_figure(
     scene: &Scene,
     grid: &PlaneGrid,
     display: (usize, usize),
     magnitude: &[f32],
     plane_desc: &str,
-    u_label: &str,
-    v_label: &str,
-    maxima: &[ConvergencePoint],
+    (u_label, v_label): (&str, &str),
 ) -> Figure {
-    FieldMapFrame::new(scene, grid, display, plane_desc, u_label, v_label, maxima)
-        .with_magnitude(magnitude)
+    FieldMapFrame::new(scene, grid, display, plane_desc, u_label, v_label).with_magnitude(magnitude)
 }
 
-/// Everything of the field map's figure but |B| itself: the panel with its arrows, markers and
-/// legend, and which display samples lie inside a magnet. It depends only on the scene and the
-/// grid, so `magswarm field` builds it while the map is evaluated and written (the magnet test
-/// of up to 10^6 display samples and the maxima search are most of the figure's cost).
+/// Which of the `du x dv` display samples of `grid` (nearest grid samples, row-major) lie
+/// inside or on a magnet: exactly `actuator.contains` of each, tested only where the sample
+/// lies within a magnet's bounding sphere (a magnet covers a small part of a map's view, and
+/// the full test of 10^5-10^6 samples against every magnet was a third of the figure's cost).
+pub fn inside_magnets(
+    actuator: &Actuator,
+    grid: &PlaneGrid,
+    (du, dv): (usize, usize),
+) -> Vec<bool> {
+    let plane = &grid.plane;
+    // Each magnet's bounding sphere cut by the plane: centre (cs, ct) in plane coordinates and
+    // squared radius; padded by 1e-9 of the radius so that rounding never drops a sample that
+    // `contains` would count (the exact test decides).
+    let discs: Vec<(usize, f64, f64, f64)> = actuator
+        .magnets
+        .iter()
+        .enumerate()
+        .filter_map(|(k, m)| {
+            let r = 0.5 * m.dimension.length() * (1.0 + 1e-9) + 1e-15;
+            let q = m.position - plane.origin;
+            let (cs, ct) = (q.dot(plane.u), q.dot(plane.v));
+            let d = q - plane.u * cs - plane.v * ct;
+            let r2 = r * r - d.length_squared();
+            (r2 >= 0.0).then_some((k, cs, ct, r2))
+        })
+        .collect();
+    use rayon::prelude::*;
+    (0..dv)
+        .into_par_iter()
+        .flat_map_iter(|j| {
+            let gj = display_index(j, dv, grid.nv);
+            let t = grid.coords(0, gj)[1];
+            let row: Vec<(usize, f64, f64)> = discs
+                .iter()
+                .filter(|&&(_, _, ct, r2)| (t - ct) * (t - ct) <= r2)
+                .map(|&(k, cs, ct, r2)| (k, cs, r2 - (t - ct) * (t - ct)))
+                .collect();
+            (0..du).map(move |i| {
+                let gi = display_index(i, du, grid.nu);
+                let s = grid.coords(gi, gj)[0];
+                row.iter().any(|&(k, cs, w2)| {
+                    (s - cs) * (s - cs) <= w2 && actuator.magnets[k].contains(grid.point(gi, gj))
+                })
+            })
+        })
+        .collect()
+}
+
+/// Everything of the field map's figure that does not depend on |B|: the panel with its
+/// arrows and legend, and which display samples lie inside a magnet. It depends only on the
+/// scene and the grid, so `magswarm field` builds it while the map is evaluated and written.
 pub struct FieldMapFrame {
     panel: Panel,
     masked: Vec<bool>,
+    actuator: Actuator,
+    grid: PlaneGrid,
 }
 
 impl FieldMapFrame {
@@ -704,19 +861,9 @@ impl FieldMapFrame {
         plane_desc: &str,
         u_label: &str,
         v_label: &str,
-        maxima: &[ConvergencePoint],
     ) -> Self {
         let actuator: &Actuator = &scene.actuator;
-        // Rows in parallel: the magnet test of up to 10^6 samples is most of building the figure.
-        use rayon::prelude::*;
-        let masked: Vec<bool> = (0..dv)
-            .into_par_iter()
-            .flat_map_iter(|j| {
-                let gj = display_index(j, dv, grid.nv);
-                (0..du)
-                    .map(move |i| actuator.contains(grid.point(display_index(i, du, grid.nu), gj)))
-            })
-            .collect();
+        let masked = inside_magnets(actuator, grid, (du, dv));
         let mut arrows = Vec::new();
         let (na, nb) = (
             16usize,
@@ -766,17 +913,53 @@ impl FieldMapFrame {
             Swatch::Arrow([255, 255, 255]),
             "direction of B in the plane",
         );
-        for m in maxima {
-            let q = m.position - grid.plane.origin;
-            panel.markers.push(Marker {
-                u: q.dot(grid.plane.u),
-                v: q.dot(grid.plane.v),
+        Self {
+            panel,
+            masked,
+            actuator: actuator.clone(),
+            grid: *grid,
+        }
+    }
+
+    /// The local maxima of |B| in the view, outside the magnets: every display sample above its
+    /// eight neighbours (of the map's own |B|, magnets masked) refined by Newton's method on the
+    /// f64 field ([`refine_grid_maxima`]), largest first.
+    pub fn maxima(&self, values: &[f64]) -> Vec<ConvergencePoint> {
+        let (du, dv, g) = (self.panel.nu, self.panel.nv, &self.grid);
+        refine_grid_maxima(
+            &self.actuator,
+            &g.plane,
+            (g.u_range, g.v_range),
+            (du, dv),
+            |i, j| g.coords(display_index(i, du, g.nu), display_index(j, dv, g.nv)),
+            values,
+        )
+        .into_iter()
+        .filter(|m| !self.actuator.contains(m.position))
+        .collect()
+    }
+
+    /// The figure, with `magnitude` (|B| on the display samples, row-major, T) as colour and
+    /// its maxima marked.
+    pub fn with_magnitude(mut self, magnitude: &[f32]) -> Figure {
+        self.panel.values = magnitude
+            .iter()
+            .zip(&self.masked)
+            .map(|(&v, &inside)| if inside { f64::NAN } else { v as f64 })
+            .collect();
+        let maxima = self.maxima(&self.panel.values);
+        let plane = &self.grid.plane;
+        for m in &maxima {
+            let q = m.position - plane.origin;
+            self.panel.markers.push(Marker {
+                u: q.dot(plane.u),
+                v: q.dot(plane.v),
                 colour: CP_COLOUR,
                 shape: Shape::Plus,
             });
         }
         if let Some(m) = maxima.first() {
-            panel.legend(
+            self.panel.legend(
                 Swatch::Marker(CP_COLOUR, Shape::Plus),
                 if maxima.len() == 1 {
                     format!(
@@ -788,21 +971,147 @@ impl FieldMapFrame {
                 },
             );
         }
-        Self { panel, masked }
-    }
-
-    /// The figure, with `magnitude` (|B| on the display samples, row-major, T) as colour.
-    pub fn with_magnitude(mut self, magnitude: &[f32]) -> Figure {
-        self.panel.values = magnitude
-            .iter()
-            .zip(&self.masked)
-            .map(|(&v, &inside)| if inside { f64::NAN } else { v as f64 })
-            .collect();
         // Grey is a magnet cut by the plane (or a sample on a magnet's edge, where B is NaN).
         if has_masked(&self.panel.values) {
             self.panel
                 .legend(Swatch::Patch(MASK), "magnet (cut by the plane)");
         }
         self.panel.into()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::physics::magnet::CuboidMagnet;
+    use crate::rng::SplitMix64;
+    use glam::{DQuat, DVec3};
+
+    /// The interpolated force of a steering figure is the f64 force within 1e-5 of the
+    /// largest |F| at every sample (the check inside asks that at 256 samples); a field with a
+    /// kink in the view, and a view with a magnet, are evaluated exactly at every sample.
+    #[test]
+    fn smooth_fields_are_interpolated_within_their_check_and_others_evaluated() {
+        let scene = crate::scene::Scene::default_scene();
+        let actuator = &scene.actuator;
+        let cp = convergence_point(actuator).expect("the default actuator's point");
+        let c = cp.position;
+        let grid = PlaneGrid {
+            plane: Plane::new(DVec3::ZERO, DVec3::X, DVec3::Z).unwrap(),
+            u_range: [c.x - 0.006, c.x + 0.006],
+            v_range: [c.z - 0.004, c.z + 0.008],
+            nu: 120,
+            nv: 130,
+        };
+        let model = MagnetizationModel::SaturatedAligned { ms: 4.8e5 };
+        let f = |p: DVec3| {
+            let f = force(&model, 1e-11, &actuator.field(p));
+            f - DVec3::Y * f.y
+        };
+        let none = vec![false; grid.len()];
+        let smooth = smooth_field_on_grid(&grid, f, &none);
+        let exact: Vec<DVec3> = (0..grid.len())
+            .map(|k| f(grid.point(k % grid.nu, k / grid.nu)))
+            .collect();
+        let top = exact.iter().map(|v| v.length()).fold(0.0, f64::max);
+        let worst = smooth
+            .iter()
+            .zip(&exact)
+            .map(|(a, b)| (*a - *b).length())
+            .fold(0.0, f64::max);
+        println!(
+            "interpolated force: worst error {:.2e} of the largest |F|",
+            worst / top
+        );
+        assert!(worst <= 1e-5 * top, "{worst:e} of {top:e}");
+        assert!(
+            smooth != exact,
+            "the field was not interpolated (the test would mean nothing)"
+        );
+        // A kink (|x| through the middle of the view): the check sees it, all evaluated.
+        let kink = |p: DVec3| DVec3::new((p.x - c.x).abs(), 1.0, 0.0);
+        let got = smooth_field_on_grid(&grid, kink, &none);
+        let want: Vec<DVec3> = (0..grid.len())
+            .map(|k| kink(grid.point(k % grid.nu, k / grid.nu)))
+            .collect();
+        assert_eq!(got, want);
+        // A magnet in the view: evaluated everywhere, NaN inside.
+        let mut inside = none.clone();
+        inside[grid.len() / 2] = true;
+        let got = smooth_field_on_grid(&grid, f, &inside);
+        assert!(got[grid.len() / 2].is_nan());
+        assert_eq!(got[..grid.len() / 2], exact[..grid.len() / 2]);
+    }
+
+    /// The bounding-sphere shortcut of [`inside_magnets`] changes nothing: on random magnets
+    /// (random sizes, centres and orientations) and random planes, many through the magnets,
+    /// it marks exactly the display samples that `Actuator::contains` marks.
+    #[test]
+    fn magnet_mask_is_the_full_containment_test() {
+        let mut rng = SplitMix64::fresh("magnet mask");
+        let mut r = move |lo: f64, hi: f64| lo + (hi - lo) * rng.unit();
+        let mut marked = 0usize;
+        for _ in 0..40 {
+            let magnets = (0..1 + (r(0.0, 6.0) as usize))
+                .map(|_| CuboidMagnet {
+                    dimension: DVec3::new(r(0.002, 0.03), r(0.002, 0.03), r(0.002, 0.03)),
+                    polarization: DVec3::new(0.0, 0.0, 1.2),
+                    position: DVec3::new(r(-0.03, 0.03), r(-0.01, 0.01), r(-0.03, 0.03)),
+                    orientation: DQuat::from_euler(
+                        glam::EulerRot::XYZ,
+                        r(-3.2, 3.2),
+                        r(-3.2, 3.2),
+                        r(-3.2, 3.2),
+                    ),
+                })
+                .collect();
+            let actuator = Actuator { magnets };
+            let plane = Plane::new(
+                DVec3::new(r(-0.01, 0.01), r(-0.01, 0.01), r(-0.01, 0.01)),
+                DVec3::new(r(-1.0, 1.0), r(-1.0, 1.0), r(-1.0, 1.0)),
+                DVec3::new(r(-1.0, 1.0), r(-1.0, 1.0), r(-1.0, 1.0)),
+            )
+            .expect("random axes are not parallel");
+            let (nu, nv) = (r(20.0, 90.0) as usize, r(20.0, 90.0) as usize);
+            let grid = PlaneGrid {
+                plane,
+                u_range: [r(-0.06, -0.01), r(0.01, 0.06)],
+                v_range: [r(-0.06, -0.01), r(0.01, 0.06)],
+                nu,
+                nv,
+            };
+            let display = (r(10.0, nu as f64) as usize, r(10.0, nv as f64) as usize);
+            let fast = inside_magnets(&actuator, &grid, display);
+            let full: Vec<bool> = (0..display.1)
+                .flat_map(|j| (0..display.0).map(move |i| (i, j)))
+                .map(|(i, j)| {
+                    actuator.contains(grid.point(
+                        display_index(i, display.0, grid.nu),
+                        display_index(j, display.1, grid.nv),
+                    ))
+                })
+                .collect();
+            assert_eq!(fast, full);
+            marked += full.iter().filter(|&&m| m).count();
+        }
+        // A plane on a magnet's face: every sample of the face is on the surface, `contains`.
+        let cube = Actuator {
+            magnets: vec![CuboidMagnet {
+                dimension: DVec3::splat(0.01),
+                polarization: DVec3::new(0.0, 0.0, 1.2),
+                position: DVec3::ZERO,
+                orientation: DQuat::IDENTITY,
+            }],
+        };
+        let face = PlaneGrid {
+            plane: Plane::new(DVec3::new(0.0, 0.0, 0.005), DVec3::X, DVec3::Y).unwrap(),
+            u_range: [-0.005, 0.005],
+            v_range: [-0.005, 0.005],
+            nu: 16,
+            nv: 16,
+        };
+        assert!(inside_magnets(&cube, &face, (16, 16)).iter().all(|&m| m));
+        // The test means something only if the planes cut magnets.
+        assert!(marked > 100, "only {marked} samples inside magnets");
     }
 }

@@ -11,6 +11,23 @@ impl SplitMix64 {
         Self(seed)
     }
 
+    /// A generator for a test's fresh random inputs: seeded from `MAGSWARM_TEST_SEED` when set,
+    /// else from the clock; the seed is printed (as `test: MAGSWARM_TEST_SEED=...`) so that a
+    /// failure can be rerun exactly.
+    pub fn fresh(test: &str) -> Self {
+        let seed = std::env::var("MAGSWARM_TEST_SEED")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or_else(|| {
+                std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map(|d| d.as_nanos() as u64)
+                    .unwrap_or(1)
+            });
+        eprintln!("{test}: MAGSWARM_TEST_SEED={seed}");
+        Self(seed)
+    }
+
     /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);

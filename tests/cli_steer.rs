@@ -71,6 +71,32 @@ fn steer_writes_its_files_and_repeats_itself_exactly() {
     ] {
         assert!(a.join(f).is_file(), "{f} missing");
     }
+    // Open loop leaves each goal when its predicted time is over, unobserved: the error plot
+    // says so instead of "reached".
+    let open = scene_file(
+        d.path(),
+        "open.toml",
+        &SHORT_PATH.replace("closed_loop", "open_loop"),
+    );
+    let c = d.path().join("c");
+    let o = magswarm(&[
+        "steer",
+        "--scene",
+        &open,
+        "--format",
+        "svg",
+        "--out",
+        c.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", common::stderr_of(&o));
+    let texts = common::svg_texts(&c.join("steer.svg"));
+    assert!(
+        texts
+            .iter()
+            .any(|t| t == "goal left on schedule (not observed)"),
+        "{texts:?}"
+    );
+    assert!(!texts.iter().any(|t| t.contains("reached")), "{texts:?}");
     for f in ["path.csv", "errors.csv", "steer.png"] {
         assert_eq!(
             std::fs::read(a.join(f)).unwrap(),

@@ -9,8 +9,8 @@ use glam::DVec3;
 use magswarm::analysis::Plane;
 use magswarm::engine::{Engine, FieldEngine};
 use magswarm::figures::{
-    basin_figure, convergence_point, field_magnitude_figure, force_figure, mark_maximum,
-    system_vectors_figure, workspace_axes,
+    basin_figure, convergence_point, field_magnitude_figure, force_figure, inside_magnets,
+    mark_maximum, system_vectors_figure, workspace_axes, FieldMapFrame,
 };
 use magswarm::grid::PlaneGrid;
 use magswarm::physics::{force, MagnetizationModel};
@@ -37,6 +37,7 @@ fn check_figure(name: &str, fig: &Figure) -> Vec<String> {
     assert_eq!(fig.svg().unwrap(), svg, "{name}: SVG not deterministic");
     assert!(!svg.contains("<path"), "{name}: text must not be outlines");
     let texts = common::svg_text_nodes(&svg);
+    common::assert_svg_font_covers(name, &svg, &texts);
     for t in fig.texts() {
         assert!(
             texts.contains(&t),
@@ -319,4 +320,62 @@ fn formats_parse_and_name_the_bad_one() {
     assert_eq!(Format::parse_list("SVG").unwrap(), vec![Format::Svg]);
     let e = Format::parse_list("png,jpg").unwrap_err();
     assert!(e.contains("\"jpg\""), "{e}");
+}
+
+/// `magswarm field` marks the maxima that its map's own |B| shows (display samples above their
+/// neighbours, refined in f64): on the f64 |B| of a 300 x 400 view rounded to float32 (flat to
+/// the last bit within some 20 um of a shallow maximum, so ties must be handled) and with
+/// random relative errors of up to 1e-5 (the GPU kernel's tolerance beyond two magnet sizes;
+/// fresh each run), the marked points are those of the independent 61 x 61 f64 scan of
+/// `find_convergence_points`, for the default actuator and the paper's (whose hill rises
+/// 0.9 uT above its saddle).
+#[test]
+fn field_map_maxima_from_the_map_are_the_f64_points() {
+    use magswarm::analysis::find_convergence_points;
+    let mut rng = magswarm::rng::SplitMix64::fresh("field map maxima");
+    for scene in [Scene::default_scene(), Scene::paper_scene()] {
+        let grid = PlaneGrid {
+            plane: Plane::new(DVec3::ZERO, DVec3::X, DVec3::Z).unwrap(),
+            u_range: [-0.03, 0.03],
+            v_range: [0.02, 0.10],
+            nu: 300,
+            nv: 400,
+        };
+        let reference: Vec<_> =
+            find_convergence_points(&scene.actuator, &grid.plane, grid.u_range, grid.v_range, 61)
+                .into_iter()
+                .filter(|m| !scene.actuator.contains(m.position))
+                .collect();
+        assert_eq!(reference.len(), 1, "{:?}", scene.name);
+        let masked = inside_magnets(&scene.actuator, &grid, (300, 400));
+        let exact: Vec<f64> = (0..400)
+            .flat_map(|j| (0..300).map(move |i| (i, j)))
+            .map(|(i, j)| scene.actuator.field(grid.point(i, j)).b.length())
+            .collect();
+        let frame = FieldMapFrame::new(&scene, &grid, (300, 400), "xz-plane", "x", "z");
+        for noise in [0.0, 1e-5] {
+            let values: Vec<f64> = exact
+                .iter()
+                .zip(&masked)
+                .map(|(&b, &inside)| {
+                    let e = noise * (2.0 * rng.unit() - 1.0);
+                    if inside {
+                        f64::NAN
+                    } else {
+                        (b * (1.0 + e)) as f32 as f64
+                    }
+                })
+                .collect();
+            let found = frame.maxima(&values);
+            assert_eq!(found.len(), reference.len(), "noise {noise}: {found:?}");
+            for (f, r) in found.iter().zip(&reference) {
+                assert!(
+                    (f.position - r.position).length() < 1e-7,
+                    "noise {noise}: {:?} against {:?}",
+                    f.position,
+                    r.position
+                );
+            }
+        }
+    }
 }

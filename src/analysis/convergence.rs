@@ -186,27 +186,55 @@ pub fn refine_scan(
     assert_eq!(mags.len(), n * n, "scan size");
     let ds = (s_range[1] - s_range[0]) / (n - 1) as f64;
     let dt = (t_range[1] - t_range[0]) / (n - 1) as f64;
-    let at = |i: usize, j: usize| mags[j * n + i];
+    refine_grid_maxima(
+        actuator,
+        plane,
+        (s_range, t_range),
+        (n, n),
+        |i, j| [s_range[0] + i as f64 * ds, t_range[0] + j as f64 * dt],
+        mags,
+    )
+}
+
+/// The maxima of |B| sampled on any `nu x nv` grid of the region `s_range x t_range` of
+/// `plane` (`mags[j * nu + i]` at plane coordinates `coords(i, j)`, NaN = skipped, e.g. inside
+/// a magnet): every sample above its eight neighbours starts [`refine_convergence_point`] in
+/// f64; maxima refined outside the region, and duplicates, are dropped; sorted by |B|,
+/// largest first. A field map's own |B| serves (`magswarm field`'s figure): the samples only
+/// choose the starting points, so float32 values give the f64 points.
+pub fn refine_grid_maxima(
+    actuator: &Actuator,
+    plane: &Plane,
+    (s_range, t_range): ([f64; 2], [f64; 2]),
+    (nu, nv): (usize, usize),
+    coords: impl Fn(usize, usize) -> [f64; 2],
+    mags: &[f64],
+) -> Vec<ConvergencePoint> {
+    assert_eq!(mags.len(), nu * nv, "grid size");
+    let at = |i: usize, j: usize| mags[j * nu + i];
     let scale = (s_range[1] - s_range[0])
         .abs()
         .max((t_range[1] - t_range[0]).abs());
     let mut found: Vec<ConvergencePoint> = Vec::new();
-    for j in 1..n - 1 {
-        for i in 1..n - 1 {
+    for j in 1..nv.saturating_sub(1) {
+        for i in 1..nu.saturating_sub(1) {
             let c = at(i, j);
             if !c.is_finite() {
                 continue;
             }
+            // Above every neighbour; a tie (float32 |B| is flat to its last bit within a few
+            // samples of a shallow maximum) counts for the first sample in memory order, so
+            // a plateau still starts a refinement.
             let is_max = (-1i32..=1).all(|dj| {
                 (-1i32..=1).all(|di| {
-                    (di == 0 && dj == 0)
-                        || at((i as i32 + di) as usize, (j as i32 + dj) as usize) < c
+                    let n = at((i as i32 + di) as usize, (j as i32 + dj) as usize);
+                    (di == 0 && dj == 0) || n < c || (n == c && (dj, di) > (0, 0))
                 })
             });
             if !is_max {
                 continue;
             }
-            let start = [s_range[0] + i as f64 * ds, t_range[0] + j as f64 * dt];
+            let start = coords(i, j);
             let Some(cp) = refine_convergence_point(actuator, plane, start, scale) else {
                 continue;
             };

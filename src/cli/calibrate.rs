@@ -467,14 +467,16 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         "report.json".into(),
         serde_json::to_string_pretty(&report.json)?.into_bytes(),
     ));
+    let t_fig = Instant::now();
     files.extend(residual_plots(&cal, &obs, &args.format)?);
+    let fig_s = t_fig.elapsed().as_secs_f64();
     let manifest = serde_json::json!({
         "magswarm_version": env!("CARGO_PKG_VERSION"),
         "command": std::env::args().collect::<Vec<_>>(),
         "input": args.points.as_ref().or(args.images.as_ref()).map(|p| p.display().to_string()).unwrap_or_else(|| format!("synthetic rig, seed {}", args.seed)),
         "backend": "cpu", "precision": "f64",
         "files": files.iter().map(|f| f.0.clone()).chain(["manifest.json".to_string()]).collect::<Vec<_>>(),
-        "timings_s": {"calibration": cal_s, "total": t0.elapsed().as_secs_f64()},
+        "timings_s": {"calibration": cal_s, "figures": fig_s, "total": t0.elapsed().as_secs_f64()},
     });
     files.push((
         "manifest.json".into(),

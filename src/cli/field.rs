@@ -369,22 +369,12 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         compression: args.exr_compression,
         threads: 0,
     };
-    // The heat map's frame (the maxima of |B| in the view, found by the f64 scan and Newton
-    // refinement of `cpoint` outside the magnets; the magnet mask; the arrows) depends only on
-    // the scene and the grid: built on a thread while the map is evaluated and written.
+    // The heat map's frame (the magnet mask, the arrows, the legend) depends only on the scene
+    // and the grid: built on a thread while the map is evaluated and written. The maxima of
+    // |B| are then found from the map's own |B| (`FieldMapFrame::with_magnitude`).
     let (shown_grid, plane_desc) = shown_plane(grid, &map.box_z, &map.desc);
     let prepare_frame = || {
         let t = Instant::now();
-        let maxima: Vec<_> = magswarm::analysis::find_convergence_points(
-            &scene.actuator,
-            &shown_grid.plane,
-            shown_grid.u_range,
-            shown_grid.v_range,
-            61,
-        )
-        .into_iter()
-        .filter(|m| !scene.actuator.contains(m.position))
-        .collect();
         let frame = FieldMapFrame::new(
             &scene,
             &shown_grid,
@@ -392,7 +382,6 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             &plane_desc,
             &map.u_label,
             &map.v_label,
-            &maxima,
         );
         (frame, t.elapsed().as_secs_f64())
     };
@@ -435,7 +424,7 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         })
     });
 
-    // Heat map of |B|, on the frame built beside the map.
+    // Heat map of |B|, on the frame built beside the map, with the maxima its |B| shows.
     let t_png = Instant::now();
     let fig = frame.with_magnitude(&magnitude);
     let written = super::figure_out::write_figure(&mut staged, "bmag", &fig, &args.format)?;

@@ -213,6 +213,7 @@ pub fn run_scene(
         &spec.goals,
         &records[..recorded],
         &format!("{control}: {} goals", spec.goals.len()),
+        schedule.is_some() || matches!(spec.control, Control::OpenLoop { .. }),
     );
     super::figure_out::write_figure(&mut staged, "steer", &fig, &args.format)?;
     let fig_s = t_fig.elapsed().as_secs_f64();

@@ -254,7 +254,7 @@ pub(crate) fn svg(f: &Figure) -> Result<String, FigureError> {
         return Err(FigureError::Font);
     }
     let l = layout(f);
-    let mut body = String::new();
+    let mut body = super::svg::SvgBody::default();
     {
         let root = SvgBackend::new(l.width, l.height, &mut body).into_drawing_area();
         draw_figure(f, &l, &root)?;
@@ -423,14 +423,25 @@ fn draw_panel<DB: DrawingBackend>(
     if has_map {
         let top = b.range[1];
         let (w, h) = (b.plot_w as usize, b.plot_h as usize);
-        let mut buf = vec![0u8; w * h * 3];
-        // Rows in parallel: a map's raster is the largest part of drawing it.
+        // Each sample's colour once (the logarithm and the colour map are most of the raster's
+        // cost, and a sample covers about (w / nu) x (h / nv) pixels), then the nearest sample
+        // of each pixel by index tables; rows in parallel. The same bytes as a colour per pixel.
         use rayon::prelude::*;
+        let colours: Vec<[u8; 3]> = p
+            .values
+            .par_iter()
+            .with_min_len(4096)
+            .map(|&v| colour_of(p, tlo, thi, top, v))
+            .collect();
+        let columns: Vec<usize> = (0..w)
+            .map(|px| (((px as f64 + 0.5) / w as f64 * p.nu as f64) as usize).min(p.nu - 1))
+            .collect();
+        let mut buf = vec![0u8; w * h * 3];
         buf.par_chunks_mut(w * 3).enumerate().for_each(|(py, row)| {
             let j = ((((h - 1 - py) as f64 + 0.5) / h as f64 * p.nv as f64) as usize).min(p.nv - 1);
-            for (px, out) in row.chunks_mut(3).enumerate() {
-                let i = (((px as f64 + 0.5) / w as f64 * p.nu as f64) as usize).min(p.nu - 1);
-                out.copy_from_slice(&colour_of(p, tlo, thi, top, p.values[j * p.nu + i]));
+            let samples = &colours[j * p.nu..(j + 1) * p.nu];
+            for (out, &i) in row.chunks_exact_mut(3).zip(&columns) {
+                out.copy_from_slice(&samples[i]);
             }
         });
         let el = BitMapElement::with_owned_buffer((x0, y0), (b.plot_w, b.plot_h), buf)

@@ -6,7 +6,8 @@ use std::sync::OnceLock;
 
 use ab_glyph::{Font, FontRef};
 
-/// The font file, unmodified (the licence forbids changes under the same name).
+/// The font file, unmodified. (The licence allows modified copies only under names without
+/// "Bitstream" or "Vera"; the SVG subsets of `font_subset` keep "DejaVu Sans", which has neither.)
 pub static DEJAVU_SANS: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
 /// The family name plotters looks the font up by, and SVG files name.
@@ -81,6 +82,17 @@ pub fn wrap(size: f64, text: &str, max_px: f64) -> Vec<String> {
         lines.push(line);
     }
     lines
+}
+
+/// The embedded font cut down to the glyphs of `chars` (TrueType bytes, `font_subset`), for an
+/// SVG's `@font-face`; empty when there is no text or the subset cannot be made (the SVG then
+/// names the family and falls back to the viewer's fonts, as before).
+pub fn subset(chars: &std::collections::BTreeSet<char>) -> Vec<u8> {
+    let Some(f) = face() else { return Vec::new() };
+    if chars.iter().all(|c| c.is_whitespace()) {
+        return Vec::new();
+    }
+    super::font_subset::subset(DEJAVU_SANS, chars, |c| f.glyph_id(c).0).unwrap_or_default()
 }
 
 /// The parsed font, once per process.

@@ -7,6 +7,7 @@
 pub mod contour;
 mod draw;
 pub mod font;
+pub mod font_subset;
 pub mod panel;
 mod png;
 pub mod svg;

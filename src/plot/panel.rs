@@ -310,8 +310,28 @@ fn data_range(values: &[f64], scale: Scale) -> [f64; 2] {
     }
 }
 
-/// The viridis colour map at t in [0, 1] (polynomial fit by M. Zucker, CC0).
+/// Entries of the viridis table: a step of 1/4095 in t moves a channel by at most 0.1 of a
+/// level (the fit's steepest channel changes by about 380 levels over t in [0, 1]), so a
+/// looked-up colour is the fitted one or one level beside it where the fit rounds.
+const VIRIDIS_TABLE: usize = 4096;
+
+/// The viridis colour map at t in [0, 1] (NaN reads as 0), from a table of the polynomial fit
+/// ([`viridis_fit`]): a heat map colours 10^5-10^6 samples, and the table costs a few
+/// nanoseconds a sample where the fit costs about 60 (docs/figures.md, "Cost").
 pub fn viridis(t: f64) -> Rgb {
+    static TABLE: std::sync::OnceLock<Vec<Rgb>> = std::sync::OnceLock::new();
+    let table = TABLE.get_or_init(|| {
+        (0..VIRIDIS_TABLE)
+            .map(|k| viridis_fit(k as f64 / (VIRIDIS_TABLE - 1) as f64))
+            .collect()
+    });
+    // `as usize` saturates: NaN and t < 0 give 0, t > 1 the last entry.
+    let k = (t * (VIRIDIS_TABLE - 1) as f64 + 0.5) as usize;
+    table[k.min(VIRIDIS_TABLE - 1)]
+}
+
+/// The viridis colour map at t in [0, 1] (polynomial fit by M. Zucker, CC0).
+pub fn viridis_fit(t: f64) -> Rgb {
     let t = t.clamp(0.0, 1.0);
     let c: [[f64; 3]; 7] = [
         [
@@ -364,6 +384,28 @@ pub fn viridis(t: f64) -> Rgb {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn viridis_table_is_the_fit_within_one_level() {
+        let mut rng = crate::rng::SplitMix64::fresh("viridis table");
+        let mut off_by_one = 0;
+        for k in 0..100_000 {
+            let t = if k < 3 { k as f64 / 2.0 } else { rng.unit() };
+            let (a, b) = (viridis(t), viridis_fit(t));
+            for c in 0..3 {
+                let d = (a[c] as i32 - b[c] as i32).abs();
+                assert!(d <= 1, "t = {t}: table {a:?}, fit {b:?}");
+                off_by_one += d;
+            }
+        }
+        // The ends are exact, and a one-level step is rare (the fit is near a rounding edge).
+        assert_eq!(viridis(0.0), viridis_fit(0.0));
+        assert_eq!(viridis(1.0), viridis_fit(1.0));
+        assert_eq!(viridis(-3.0), viridis_fit(0.0));
+        assert_eq!(viridis(7.0), viridis_fit(1.0));
+        assert_eq!(viridis(f64::NAN), viridis_fit(0.0));
+        assert!(off_by_one < 30_000, "{off_by_one} channels one level off");
+    }
 
     #[test]
     fn ticks_are_nice_and_cover_the_range() {

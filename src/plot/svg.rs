@@ -3,6 +3,7 @@
 //! `<image>` each (PNG, base64) instead of a rectangle per pixel, and every number is printed
 //! the same way on every run, so the same figure is the same bytes.
 
+use std::collections::BTreeSet;
 use std::fmt::Write as _;
 
 use plotters_backend::{
@@ -17,17 +18,27 @@ use super::font;
 #[error("SVG backend: {0}")]
 pub struct SvgError(pub String);
 
+/// What a drawing has produced so far: its SVG elements, and every character of its text
+/// (the embedded font subset holds their glyphs).
+#[derive(Debug, Default)]
+pub struct SvgBody {
+    /// The elements, one per line.
+    pub elements: String,
+    /// Every character drawn as text.
+    pub chars: BTreeSet<char>,
+}
+
 /// An SVG document being drawn, `width` x `height` px, its elements appended to `body`
 /// (plotters owns the backend while it draws; the caller keeps the body).
 pub struct SvgBackend<'a> {
     width: u32,
     height: u32,
-    body: &'a mut String,
+    body: &'a mut SvgBody,
 }
 
 impl<'a> SvgBackend<'a> {
     /// A drawing that appends to `body`.
-    pub fn new(width: u32, height: u32, body: &'a mut String) -> Self {
+    pub fn new(width: u32, height: u32, body: &'a mut SvgBody) -> Self {
         Self {
             width,
             height,
@@ -35,9 +46,13 @@ impl<'a> SvgBackend<'a> {
         }
     }
 
-    /// The document of a `width` x `height` drawing whose elements are `body`.
-    pub fn document(width: u32, height: u32, body: &str) -> String {
-        let mut s = String::with_capacity(body.len() + 400);
+    /// The document of a `width` x `height` drawing whose elements are `body`, with the font
+    /// subset of its characters embedded (`@font-face`, a base64 TrueType `data:` URL:
+    /// `font_subset`), so that any SVG viewer draws its text in DejaVu Sans at the widths the
+    /// layout measured; `sans-serif` remains the fallback of a viewer without web fonts.
+    pub fn document(width: u32, height: u32, body: &SvgBody) -> String {
+        let font = font::subset(&body.chars);
+        let mut s = String::with_capacity(body.elements.len() + 600 + 4 * font.len() / 3);
         let _ = write!(
             s,
             "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<svg xmlns=\"http://www.w3.org/2000/svg\" xmlns:xlink=\"http://www.w3.org/1999/xlink\" \
@@ -47,7 +62,16 @@ impl<'a> SvgBackend<'a> {
             h = height,
             f = font::FAMILY
         );
-        s.push_str(body);
+        if !font.is_empty() {
+            let _ = writeln!(
+                s,
+                "<defs><style type=\"text/css\">@font-face {{ font-family: \"{f}\"; \
+                 src: url(\"data:font/ttf;base64,{b}\") format(\"truetype\"); }}</style></defs>",
+                f = font::FAMILY,
+                b = base64(&font)
+            );
+        }
+        s.push_str(&body.elements);
         s.push_str("</svg>\n");
         s
     }
@@ -146,7 +170,7 @@ impl DrawingBackend for SvgBackend<'_> {
     ) -> Result<(), DrawingErrorKind<SvgError>> {
         if c.alpha > 0.0 {
             let _ = writeln!(
-                self.body,
+                self.body.elements,
                 "<rect x=\"{}\" y=\"{}\" width=\"1\" height=\"1\" fill=\"{}\"{}/>",
                 p.0,
                 p.1,
@@ -166,7 +190,7 @@ impl DrawingBackend for SvgBackend<'_> {
         let c = style.color();
         if c.alpha > 0.0 {
             let _ = writeln!(
-                self.body,
+                self.body.elements,
                 "<line x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"{}\"{} stroke-width=\"{}\"/>",
                 a.0,
                 a.1,
@@ -194,7 +218,7 @@ impl DrawingBackend for SvgBackend<'_> {
             // A filled rectangle covers its corner pixels, as the bitmap backend fills them.
             let extra = i32::from(fill);
             let _ = writeln!(
-                self.body,
+                self.body.elements,
                 "<rect x=\"{x0}\" y=\"{y0}\" width=\"{}\" height=\"{}\" {paint}/>",
                 x1 - x0 + extra,
                 y1 - y0 + extra
@@ -212,7 +236,7 @@ impl DrawingBackend for SvgBackend<'_> {
         if c.alpha > 0.0 {
             let pts = points(path);
             let _ = writeln!(
-                self.body,
+                self.body.elements,
                 "<polyline fill=\"none\" stroke=\"{}\"{} stroke-width=\"{}\" stroke-linejoin=\"round\" points=\"{}\"/>",
                 colour(c),
                 opacity("stroke-opacity", c),
@@ -234,7 +258,7 @@ impl DrawingBackend for SvgBackend<'_> {
         if c.alpha > 0.0 {
             let paint = paint(c, fill, style.stroke_width());
             let _ = writeln!(
-                self.body,
+                self.body.elements,
                 "<circle cx=\"{}\" cy=\"{}\" r=\"{radius}\" {paint}/>",
                 centre.0, centre.1
             );
@@ -251,7 +275,7 @@ impl DrawingBackend for SvgBackend<'_> {
         if c.alpha > 0.0 {
             let pts = points(vert);
             let _ = writeln!(
-                self.body,
+                self.body.elements,
                 "<polygon fill=\"{}\"{} points=\"{}\"/>",
                 colour(c),
                 opacity("fill-opacity", c),
@@ -281,6 +305,7 @@ impl DrawingBackend for SvgBackend<'_> {
         }
         // The same placement as the PNG text (`png::text_offset`).
         let (dx, baseline) = super::png::text_offset(style, text);
+        self.body.chars.extend(text.chars());
         let rotate = match style.transform() {
             FontTransform::Rotate90 => " rotate(90)",
             FontTransform::Rotate180 => " rotate(180)",
@@ -288,7 +313,7 @@ impl DrawingBackend for SvgBackend<'_> {
             _ => "",
         };
         let _ = writeln!(
-            self.body,
+            self.body.elements,
             "<text transform=\"translate({},{}){rotate}\" x=\"{dx:.2}\" y=\"{baseline:.2}\" font-size=\"{:.2}\" fill=\"{}\"{}>{}</text>",
             pos.0,
             pos.1,
@@ -309,7 +334,7 @@ impl DrawingBackend for SvgBackend<'_> {
         let png = super::png_of_rgb(w, h, src.to_vec())
             .map_err(|e| DrawingErrorKind::DrawingError(SvgError(e.to_string())))?;
         let _ = writeln!(
-            self.body,
+            self.body.elements,
             "<image x=\"{}\" y=\"{}\" width=\"{w}\" height=\"{h}\" preserveAspectRatio=\"none\" \
              style=\"image-rendering:pixelated\" xlink:href=\"data:image/png;base64,{}\"/>",
             pos.0,

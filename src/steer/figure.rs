@@ -21,6 +21,8 @@ const MISSED: [u8; 3] = [120, 120, 120];
 /// points (micro-workspace frame); the force is that of a robot of `model` and `volume`
 /// with the actuator shifted by `shift` (actuator frame) from where the scene puts it
 /// relative to the workspace, so that its convergence point is on the first goal.
+/// `scheduled`: the goals were left when their planned time was over (open loop, replay), not
+/// when the robot was seen at them, so the error plot says so instead of "reached".
 #[allow(clippy::too_many_arguments)]
 pub fn steer_figure(
     actuator: &Actuator,
@@ -31,6 +33,7 @@ pub fn steer_figure(
     goals: &[DVec3],
     records: &[WorldRecord],
     title: &str,
+    scheduled: bool,
 ) -> Figure {
     // The view: the planned path and the robots' paths, with a margin.
     let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
@@ -60,21 +63,17 @@ pub fn steer_figure(
         nu,
         nv,
     };
-    let pts = g.points();
     let n = ws.plane.normal();
     let in_plane = |p: DVec3| {
         let f = force(&model, volume, &actuator.field(p));
         f - n * f.dot(n)
     };
-    let values: Vec<f64> = pts
+    // The f64 force at every 4th sample, interpolated with a checked error
+    // (`smooth_field_on_grid`): the force is most of the figure's cost.
+    let inside = crate::figures::inside_magnets(actuator, &g, (nu, nv));
+    let values: Vec<f64> = crate::figures::smooth_field_on_grid(&g, in_plane, &inside)
         .iter()
-        .map(|p| {
-            if actuator.contains(*p) {
-                f64::NAN
-            } else {
-                in_plane(*p).length()
-            }
-        })
+        .map(|f| f.length())
         .collect();
     let mut dots: Vec<(f64, f64, [u8; 3])> = Vec::new();
     for r in records {
@@ -142,7 +141,7 @@ pub fn steer_figure(
     if masked {
         top.legend(Swatch::Patch(MASK), "magnet (cut by the plane)");
     }
-    // Error at each goal (red: reached, grey: missed), micrometres.
+    // Error at each goal (red: reached or left on schedule, grey: missed), micrometres.
     let mut err_dots = Vec::new();
     let mut emax: f64 = 1e-6;
     for r in records {
@@ -165,7 +164,17 @@ pub fn steer_figure(
         width: 620,
         ..Panel::default()
     };
-    bottom.legend(Swatch::Dots(ROBOT), "goal reached");
-    bottom.legend(Swatch::Dots(MISSED), "goal missed");
+    let any_missed = records.iter().any(|r| r.goals.iter().any(|e| !e.reached));
+    if scheduled {
+        bottom.legend(Swatch::Dots(ROBOT), "goal left on schedule (not observed)");
+    } else {
+        bottom.legend(
+            Swatch::Dots(ROBOT),
+            "goal reached (seen within the tolerance)",
+        );
+    }
+    if !scheduled || any_missed {
+        bottom.legend(Swatch::Dots(MISSED), "goal missed (timed out)");
+    }
     Figure::column(vec![top, bottom])
 }

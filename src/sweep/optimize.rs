@@ -279,6 +279,7 @@ pub fn run(
     let rows: BTreeMap<usize, Row> = rows.into_iter().filter(|(i, _)| *i < evaluations).collect();
     let best = super::best_of(space, rows.values());
     write_history(&dir, space, cfg.particles, &rows)?;
+    let t_fig = Instant::now();
     let fig = convergence_figure(space, cfg.particles, &rows);
     for &f in cfg.formats {
         let name = format!("convergence.{}", f.extension());
@@ -288,6 +289,7 @@ pub fn run(
         })?;
         crate::output::write_atomic(&dir.root().join(&name), |w| w.write_all(&bytes))?;
     }
+    let fig_s = t_fig.elapsed().as_secs_f64();
     if let Some((i, v)) = best {
         let np = space.parameters.len();
         let values: Vec<f64> = rows[&i].values[..np]
@@ -320,6 +322,16 @@ pub fn run(
             w.write_all(text.as_bytes())
         })?;
     }
+    let files: Vec<String> = ["sweep.json", "designs/", "history.csv"]
+        .into_iter()
+        .map(String::from)
+        .chain(
+            cfg.formats
+                .iter()
+                .map(|f| format!("convergence.{}", f.extension())),
+        )
+        .chain(["best.toml", "best.json", "manifest.json"].map(String::from))
+        .collect();
     dir.write_manifest(&json!({
         "magswarm_version": env!("CARGO_PKG_VERSION"),
         "command": std::env::args().collect::<Vec<_>>(),
@@ -334,8 +346,8 @@ pub fn run(
         "evaluations_reused": reused,
         "evaluations_computed": evaluations - reused,
         "best": best.map(|(i, v)| json!({ "evaluation": i, "objective": v })),
-        "files": ["sweep.json", "designs/", "history.csv", "convergence.png", "best.toml", "best.json", "manifest.json"],
-        "timings_s": { "total": seconds },
+        "files": files,
+        "timings_s": { "search": seconds, "figure": fig_s, "total": t0.elapsed().as_secs_f64() },
     }))?;
     Ok(OptimizeReport {
         root: dir.root().to_path_buf(),

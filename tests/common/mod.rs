@@ -105,17 +105,7 @@ impl Rng {
     /// A generator seeded from `MAGSWARM_TEST_SEED`, else from the clock; the seed is printed
     /// so that any failure can be rerun exactly.
     pub fn fresh(test: &str) -> Self {
-        let seed = std::env::var("MAGSWARM_TEST_SEED")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or_else(|| {
-                std::time::SystemTime::now()
-                    .duration_since(std::time::UNIX_EPOCH)
-                    .map(|d| d.as_nanos() as u64)
-                    .unwrap_or(1)
-            });
-        eprintln!("{test}: MAGSWARM_TEST_SEED={seed}");
-        Self(magswarm::rng::SplitMix64::new(seed))
+        Self(magswarm::rng::SplitMix64::fresh(test))
     }
 
     pub fn seeded(seed: u64) -> Self {
@@ -274,10 +264,13 @@ pub fn one_robot_scene_toml() -> String {
 }
 
 /// The `<text>` contents of an SVG figure file (panics unless it parses as XML with an
-/// `<svg>` root): what the figure says, as text.
+/// `<svg>` root and embeds a font with every character of its text): what the figure says,
+/// as text.
 pub fn svg_texts(path: &std::path::Path) -> Vec<String> {
     let svg = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    svg_text_nodes(&svg)
+    let texts = svg_text_nodes(&svg);
+    assert_svg_font_covers(&path.display().to_string(), &svg, &texts);
+    texts
 }
 
 /// The `<text>` contents of an SVG document (panics unless it is XML with an `<svg>` root).
@@ -288,6 +281,56 @@ pub fn svg_text_nodes(svg: &str) -> Vec<String> {
         .filter(|n| n.has_tag_name("text"))
         .map(|n| n.text().unwrap_or("").trim().to_string())
         .collect()
+}
+
+/// Asserts that an SVG embeds its font (`@font-face` with a base64 TrueType `data:` URL) and
+/// that the embedded font, parsed by ab_glyph, has a glyph for every character of `texts` but
+/// spaces, with the advance of the full embedded font's glyph.
+pub fn assert_svg_font_covers(name: &str, svg: &str, texts: &[String]) {
+    use ab_glyph::{Font, FontRef};
+    let start = svg
+        .find("data:font/ttf;base64,")
+        .unwrap_or_else(|| panic!("{name}: the SVG embeds no font"))
+        + "data:font/ttf;base64,".len();
+    let end = start + svg[start..].find('"').expect("end of the data URL");
+    let bytes = base64_decode(&svg[start..end]);
+    let sub = FontRef::try_from_slice(&bytes).unwrap_or_else(|e| panic!("{name}: font: {e}"));
+    let full = FontRef::try_from_slice(magswarm::plot::font::DEJAVU_SANS).unwrap();
+    for c in texts
+        .iter()
+        .flat_map(|t| t.chars())
+        .filter(|c| !c.is_whitespace())
+    {
+        let g = sub.glyph_id(c);
+        assert_ne!(g.0, 0, "{name}: {c:?} is not in the embedded font");
+        assert_eq!(
+            sub.h_advance_unscaled(g),
+            full.h_advance_unscaled(full.glyph_id(c)),
+            "{name}: {c:?}"
+        );
+    }
+}
+
+fn base64_decode(s: &str) -> Vec<u8> {
+    let val = |c: u8| match c {
+        b'A'..=b'Z' => c - b'A',
+        b'a'..=b'z' => c - b'a' + 26,
+        b'0'..=b'9' => c - b'0' + 52,
+        b'+' => 62,
+        b'/' => 63,
+        _ => panic!("not base64: {c}"),
+    } as u32;
+    let mut out = Vec::new();
+    for chunk in s.as_bytes().chunks(4) {
+        let data: Vec<u32> = chunk
+            .iter()
+            .filter(|&&c| c != b'=')
+            .map(|&c| val(c))
+            .collect();
+        let n = data.iter().fold(0u32, |a, &v| a << 6 | v) << (6 * (4 - data.len()));
+        out.extend_from_slice(&n.to_be_bytes()[1..data.len()]);
+    }
+    out
 }
 
 /// Asserts that an SVG figure says each of `needles` (substrings of its texts).
