@@ -234,12 +234,6 @@ pub fn smooth_field_on_grid(
 ) -> Vec<DVec3> {
     use rayon::prelude::*;
     let (nu, nv) = (g.nu, g.nv);
-    let coords = |i: f64, j: f64| {
-        let du = (g.u_range[1] - g.u_range[0]) / nu as f64;
-        let dv = (g.v_range[1] - g.v_range[0]) / nv as f64;
-        g.plane
-            .point(g.u_range[0] + (i + 0.5) * du, g.v_range[0] + (j + 0.5) * dv)
-    };
     let exact = || -> Vec<DVec3> {
         (0..nu * nv)
             .into_par_iter()
@@ -260,8 +254,10 @@ pub fn smooth_field_on_grid(
     if inside.iter().any(|&m| m) || nu < 2 * s || nv < 2 * s {
         return exact();
     }
-    let node_point =
-        |a: usize, b: usize| coords((a as f64 - 1.0) * s as f64, (b as f64 - 1.0) * s as f64);
+    let node_point = |a: usize, b: usize| {
+        let [u, v] = g.coords_at((a as f64 - 1.0) * s as f64, (b as f64 - 1.0) * s as f64);
+        g.plane.point(u, v)
+    };
     let nodes: Vec<Option<DVec3>> = (0..mu * mv)
         .into_par_iter()
         .with_min_len(64)
@@ -997,7 +993,7 @@ mod tests {
         let cp = convergence_point(actuator).expect("the default actuator's point");
         let c = cp.position;
         let grid = PlaneGrid {
-            plane: Plane::new(DVec3::ZERO, DVec3::X, DVec3::Z).unwrap(),
+            plane: Plane::xz(0.0),
             u_range: [c.x - 0.006, c.x + 0.006],
             v_range: [c.z - 0.004, c.z + 0.008],
             nu: 120,

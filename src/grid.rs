@@ -24,11 +24,17 @@ pub struct PlaneGrid {
 impl PlaneGrid {
     /// In-plane coordinates of sample (i, j).
     pub fn coords(&self, i: usize, j: usize) -> [f64; 2] {
+        self.coords_at(i as f64, j as f64)
+    }
+
+    /// In-plane coordinates at fractional (or negative) sample indices: sample (i, j) is
+    /// the centre of pixel (i, j), and the indices go on past the grid in steps of a pixel.
+    pub fn coords_at(&self, i: f64, j: f64) -> [f64; 2] {
         let du = (self.u_range[1] - self.u_range[0]) / self.nu as f64;
         let dv = (self.v_range[1] - self.v_range[0]) / self.nv as f64;
         [
-            self.u_range[0] + (i as f64 + 0.5) * du,
-            self.v_range[0] + (j as f64 + 0.5) * dv,
+            self.u_range[0] + (i + 0.5) * du,
+            self.v_range[0] + (j + 0.5) * dv,
         ]
     }
 

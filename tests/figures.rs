@@ -334,13 +334,8 @@ fn field_map_maxima_from_the_map_are_the_f64_points() {
     use magswarm::analysis::find_convergence_points;
     let mut rng = magswarm::rng::SplitMix64::fresh("field map maxima");
     for scene in [Scene::default_scene(), Scene::paper_scene()] {
-        let grid = PlaneGrid {
-            plane: Plane::new(DVec3::ZERO, DVec3::X, DVec3::Z).unwrap(),
-            u_range: [-0.03, 0.03],
-            v_range: [0.02, 0.10],
-            nu: 300,
-            nv: 400,
-        };
+        // The default view of `magswarm field`.
+        let grid = magswarm::grid::bench_plane(300, 400);
         let reference: Vec<_> =
             find_convergence_points(&scene.actuator, &grid.plane, grid.u_range, grid.v_range, 61)
                 .into_iter()

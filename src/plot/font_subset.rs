@@ -250,19 +250,12 @@ fn cmap_format4(cmap: &[(u16, u16)], new_id: &BTreeMap<u16, u16>) -> Vec<u8> {
     ends.push(0xFFFF);
     starts.push(0xFFFF);
     deltas.push(1);
-    let pow = (seg as u16).checked_next_power_of_two().unwrap_or(0x8000);
-    let pow = if pow as usize > seg { pow / 2 } else { pow };
     let mut sub = Vec::new();
     let len = 16 + 8 * seg;
-    for v in [
-        4u16,
-        len as u16,
-        0,
-        2 * seg as u16,
-        2 * pow,
-        pow.trailing_zeros() as u16,
-        2 * seg as u16 - 2 * pow,
-    ] {
+    for v in [4u16, len as u16, 0, 2 * seg as u16]
+        .into_iter()
+        .chain(search_header(seg, 2))
+    {
         sub.extend_from_slice(&v.to_be_bytes());
     }
     for v in &ends {
@@ -314,20 +307,11 @@ fn kern_subset(kern: &[u8], new_id: &BTreeMap<u16, u16>) -> Result<Vec<u8>, Subs
     pairs.sort_unstable();
     pairs.dedup_by_key(|p| (p.0, p.1));
     let n = pairs.len();
-    let pow = if n == 0 {
-        0
-    } else {
-        1u16 << (usize::BITS - 1 - n.leading_zeros())
-    };
     let mut out = Vec::new();
-    for v in [0u16, 1, 0, (14 + 6 * n) as u16, 0x0001, n as u16] {
-        out.extend_from_slice(&v.to_be_bytes());
-    }
-    for v in [
-        6 * pow,
-        pow.checked_ilog2().unwrap_or(0) as u16,
-        6 * n as u16 - 6 * pow,
-    ] {
+    for v in [0u16, 1, 0, (14 + 6 * n) as u16, 0x0001, n as u16]
+        .into_iter()
+        .chain(search_header(n, 6))
+    {
         out.extend_from_slice(&v.to_be_bytes());
     }
     for (l, r, v) in pairs {
@@ -336,6 +320,18 @@ fn kern_subset(kern: &[u8], new_id: &BTreeMap<u16, u16>) -> Result<Vec<u8>, Subs
         }
     }
     Ok(out)
+}
+
+/// The binary-search header of an OpenType array of `n` records of `unit` bytes (table
+/// directory, `cmap` format 4 segments, `kern` pairs): searchRange (`unit` times the largest
+/// power of two not above `n`), entrySelector (its log2), rangeShift (the rest, in bytes).
+fn search_header(n: usize, unit: usize) -> [u16; 3] {
+    let pow = if n == 0 { 0 } else { 1usize << n.ilog2() };
+    [
+        (unit * pow) as u16,
+        pow.checked_ilog2().unwrap_or(0) as u16,
+        (unit * (n - pow)) as u16,
+    ]
 }
 
 fn checksum(d: &[u8]) -> u32 {
@@ -350,11 +346,10 @@ fn checksum(d: &[u8]) -> u32 {
 /// and `head.checkSumAdjustment`.
 fn assemble(tables: BTreeMap<[u8; 4], Vec<u8>>) -> Vec<u8> {
     let n = tables.len();
-    let pow = 1usize << (usize::BITS - 1 - n.leading_zeros());
     let mut out = Vec::new();
     out.extend_from_slice(&0x0001_0000u32.to_be_bytes());
-    for v in [n, 16 * pow, pow.trailing_zeros() as usize, 16 * (n - pow)] {
-        out.extend_from_slice(&(v as u16).to_be_bytes());
+    for v in std::iter::once(n as u16).chain(search_header(n, 16)) {
+        out.extend_from_slice(&v.to_be_bytes());
     }
     let mut offset = 12 + 16 * n;
     let mut body = Vec::new();

@@ -281,6 +281,7 @@ pub fn run(
     write_history(&dir, space, cfg.particles, &rows)?;
     let t_fig = Instant::now();
     let fig = convergence_figure(space, cfg.particles, &rows);
+    let mut figure_files = Vec::new();
     for &f in cfg.formats {
         let name = format!("convergence.{}", f.extension());
         let bytes = fig.encode(f).map_err(|e| SweepError::Read {
@@ -288,6 +289,7 @@ pub fn run(
             message: e.to_string(),
         })?;
         crate::output::write_atomic(&dir.root().join(&name), |w| w.write_all(&bytes))?;
+        figure_files.push(name);
     }
     let fig_s = t_fig.elapsed().as_secs_f64();
     if let Some((i, v)) = best {
@@ -325,11 +327,7 @@ pub fn run(
     let files: Vec<String> = ["sweep.json", "designs/", "history.csv"]
         .into_iter()
         .map(String::from)
-        .chain(
-            cfg.formats
-                .iter()
-                .map(|f| format!("convergence.{}", f.extension())),
-        )
+        .chain(figure_files)
         .chain(["best.toml", "best.json", "manifest.json"].map(String::from))
         .collect();
     dir.write_manifest(&json!({
