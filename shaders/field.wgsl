@@ -6,7 +6,10 @@
 // its own work and no lane pays for a branch it does not take (docs/gpu.md: a run-time mode
 // switch cost 1.45x). The driver sorts the workgroups of every magnet into the three modes and
 // issues one dispatch per magnet and mode; within a dispatch no two items share a point, and
-// successive dispatches see each other's sums.
+// successive dispatches see each other's sums. Interpolated rows: every magnet's node dispatch
+// adds its field at the row's nodes into the group's node slots, and one apply dispatch per
+// chunk interpolates the sum (the interpolant is linear in the node values), so each point of
+// a row is written once for all magnets instead of once per magnet (docs/gpu.md).
 
 override MODE: u32 = 0u; // MODE_NEAR (closed form), MODE_FAR (dipole sum), MODE_MIXED (per
                          // point), MODE_INTERP (a row from its nodes); src/gpu/kernel.rs
@@ -21,7 +24,7 @@ struct DispatchParams {
     n_points: u32,
     n_items: u32,
     groups_x: u32,
-    node_base: u32,     // MODE 3: first node slot of this dispatch's items in `nodes`
+    pad: u32,
 };
 
 @group(0) @binding(0) var<uniform> params: DispatchParams;
@@ -32,16 +35,18 @@ struct DispatchParams {
 // Two vec4 per point: (bx, by, bz, jxx), (jxy, jxz, jyy, jyz); jzz = -(jxx + jyy). With B_ONLY
 // one: (bx, by, bz, 0).
 @group(0) @binding(4) var<storage, read_write> out: array<vec4<f32>>;
-// Interpolated field: per item, the field at its INTERP_NODES Chebyshev nodes (2 vec4 each,
-// as `out`), written by interp_nodes_main in the dispatch before.
+// Interpolated field: per group of the chunk, the sum over magnets of the field at its
+// INTERP_NODES Chebyshev nodes (2 vec4 each, as `out`), added by interp_nodes_main (one
+// dispatch per magnet and orders, cleared before the first) and read by interp_apply_main.
 @group(0) @binding(5) var<storage, read_write> nodes: array<vec4<f32>>;
 
-// Interpolated far field: the group's 64 points are evenly spaced on a segment (a row of a
-// grid); the field is evaluated at 8 Chebyshev nodes of the segment (interp_nodes_main,
-// one invocation per node) and interpolated at the 64 points (interp_apply_main, one
-// invocation per group, so that each node value is read once per group). CPU twin:
-// interp_field in src/physics/far_field.rs, which also holds the error bound the plan
-// checks. Two dispatches rather than a workgroup barrier: llvmpipe runs barriers as
+// Interpolated field: the group's 64 points are evenly spaced on a segment (a row of a
+// grid); each magnet's field is evaluated at 8 Chebyshev nodes of the segment
+// (interp_nodes_main, one invocation per node) and summed there, and the sum is interpolated
+// at the 64 points (interp_apply_main, one invocation per group, so that each node value is
+// read once per group). CPU twin: interp_field in src/physics/interp.rs, per magnet (the sum
+// of the interpolants is the interpolant of the sum), which also holds the error bound the
+// plan checks. Two dispatches rather than a workgroup barrier: llvmpipe runs barriers as
 // coroutine switches. Keep in sync with chebyshev_nodes() and chebyshev_inv_denominators().
 const INTERP_NODES: u32 = 8u;
 var<private> CHEB_X: array<f32, 8> = array<f32, 8>(0.9807852804032304, 0.8314696123025452, 0.5555702330196023, 0.19509032201612833, -0.1950903220161282, -0.555570233019602, -0.8314696123025453, -0.9807852804032304);
@@ -96,17 +101,19 @@ fn interp_nodes_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invoca
     let p = p0 + (p1 - p0) * (0.5 * (CHEB_X[k] + 1.0));
     // MODE 1: the dipole sum of orders FAR_NX..Z; MODE 0: the closed form.
     let f = magnet_field(magnet, p, vec4<u32>(MODE, FAR_NX, FAR_NY, FAR_NZ));
-    let base = 2u * INTERP_NODES * (params.node_base + item_index);
+    // The group's slots: no two items of a dispatch share a group (one item per group and
+    // magnet), and successive dispatches see each other's sums.
+    let at = 2u * INTERP_NODES * item.x + 2u * k;
     if (B_ONLY) {
-        nodes[base + 2u * k] = vec4<f32>(f.b, 0.0);
+        nodes[at] = nodes[at] + vec4<f32>(f.b, 0.0);
     } else {
-        nodes[base + 2u * k] = vec4<f32>(f.b, f.jd.x);
-        nodes[base + 2u * k + 1u] = vec4<f32>(f.jo.x, f.jo.y, f.jd.y, f.jo.z);
+        nodes[at] = nodes[at] + vec4<f32>(f.b, f.jd.x);
+        nodes[at + 1u] = nodes[at + 1u] + vec4<f32>(f.jo.x, f.jo.y, f.jd.y, f.jo.z);
     }
 }
 
-// Interpolated field, second dispatch: one invocation per item adds the interpolant of its
-// node values at its 64 points.
+// Interpolated field, last dispatch of a chunk: one invocation per group with interpolated
+// magnets adds the interpolant of its summed node values at its 64 points.
 @compute @workgroup_size(64)
 fn interp_apply_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     let item_index = (wg.x + wg.y * params.groups_x) * 64u + li;
@@ -114,7 +121,7 @@ fn interp_apply_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invoca
         return;
     }
     let item = items[item_index];
-    let base = 2u * INTERP_NODES * (params.node_base + item_index);
+    let base = 2u * INTERP_NODES * item.x;
     var na: array<vec4<f32>, INTERP_NODES>;
     var nc: array<vec4<f32>, INTERP_NODES>;
     for (var k = 0u; k < INTERP_NODES; k = k + 1u) {

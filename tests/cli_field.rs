@@ -463,6 +463,77 @@ fn gpu_b_only_map_matches_cpu_and_full_maps() {
     assert!(v["points_per_second"].as_f64().unwrap() > 0.0);
 }
 
+/// `bench field --breakdown`: one more run timed stage by stage and kernel by kernel. The
+/// kernels' seconds add up to the device's, the stages to the total, and the work items
+/// account for the plan: every group of 64 points once per magnet in the field and node
+/// kernels, and at most once in the one interpolation of the summed nodes (used on the paper
+/// actuator's plane, whose rows far from a magnet are interpolated). The CPU backend, which has
+/// no stages, is refused naming the flag.
+#[test]
+fn bench_field_breakdown_accounts_for_the_plan() {
+    if common::gpu("cli_bench_field_breakdown").is_none() {
+        return;
+    }
+    let scene = format!("{}/scenes/paper_actuator.toml", env!("CARGO_MANIFEST_DIR"));
+    let o = magswarm(&[
+        "bench",
+        "field",
+        "--backend",
+        "gpu",
+        "--scene",
+        &scene,
+        "--resolution",
+        "256x64",
+        "--min-time",
+        "0",
+        "--breakdown",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let b = &v["breakdown"];
+    let secs = |k: &str| b[k].as_f64().unwrap();
+    let kernels = b["kernels"].as_array().unwrap();
+    let device: f64 = kernels.iter().map(|k| k["seconds"].as_f64().unwrap()).sum();
+    assert!(
+        (device - secs("device_seconds")).abs() <= 1e-9 * device.max(1.0),
+        "{b}"
+    );
+    let stages: f64 = ["upload", "plan", "encode", "device", "readback"]
+        .iter()
+        .map(|s| secs(&format!("{s}_seconds")))
+        .sum();
+    assert!((stages - secs("total_seconds")).abs() <= 1e-9, "{b}");
+    let groups = 256 * 64 / 64;
+    let items = |interp: bool| -> u64 {
+        kernels
+            .iter()
+            .filter(|k| (k["kernel"] == "row interpolation") == interp)
+            .map(|k| k["items"].as_u64().unwrap())
+            .sum()
+    };
+    assert_eq!(items(false), 4 * groups, "{b}");
+    let interpolated = items(true);
+    assert!(interpolated > 0 && interpolated <= groups, "{b}");
+    let o = magswarm(&[
+        "bench",
+        "field",
+        "--backend",
+        "cpu",
+        "--resolution",
+        "64x64",
+        "--min-time",
+        "0",
+        "--breakdown",
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--breakdown") && err.contains("--backend gpu"),
+        "{err}"
+    );
+}
+
 /// `--exr-compression`: every choice writes a map whose channels read back equal to those of
 /// the uncompressed one (all are lossless), the manifest names it and says where the time
 /// went, and zip is smaller than none on a smooth field.

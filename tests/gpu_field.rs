@@ -201,6 +201,114 @@ fn gpu_field_is_nan_exactly_on_edges() {
     assert!(got[2].is_finite());
 }
 
+/// The points of an `nu` x `nv` grid of side `width` (m) centred at `origin`, along `u` and
+/// `v`, row by row: each row of 128 points is two groups of 64 evenly spaced points.
+fn square_grid(
+    origin: DVec3,
+    u: DVec3,
+    v: DVec3,
+    width: f64,
+    nu: usize,
+    nv: usize,
+) -> impl Iterator<Item = DVec3> {
+    (0..nv).flat_map(move |j| {
+        (0..nu).map(move |i| {
+            origin
+                + u * (width * (i as f64 / (nu - 1) as f64 - 0.5))
+                + v * (width * (j as f64 / (nv - 1) as f64 - 0.5))
+        })
+    })
+}
+
+/// Rows interpolated for several magnets at once: each magnet adds its field at a row's
+/// Chebyshev nodes into the row's node slots and one interpolation of the sums serves them all
+/// (src/gpu/field.rs). On random actuators of 2 to 5 magnets (random overlapping sizes,
+/// distances and poses) and random grid planes, with rows that several magnets interpolate,
+/// the GPU's B and Jacobian (and the B-only kernel's B) must stay within the sum over magnets
+/// of each magnet's own tolerance at its distance times its own |B| (|J|): the bound of a sum
+/// of per-magnet errors, which holds however the magnets' fields cancel. Run in several chunks
+/// and twice on the same buffers, which must give the same bits (the node sums are cleared).
+#[test]
+fn gpu_grid_rows_interpolated_for_several_magnets() {
+    use magswarm::gpu::field::{plan_groups, to_sample, FieldRun, GpuFieldValue};
+
+    let Some(ctx) = gpu("gpu_grid_rows_several_magnets") else {
+        return;
+    };
+    let pipeline = FieldPipeline::new(&ctx).unwrap();
+    let mut rng = Rng::fresh("gpu_grid_rows_several_magnets");
+    let (mut shared_rows, mut rows) = (0usize, 0usize);
+    let mut worst: f64 = 0.0;
+    for _ in 0..16 {
+        let size = rng.uniform(0.003, 0.02);
+        let n_mag = 2 + (rng.unit() * 4.0) as usize;
+        let a = Actuator {
+            magnets: (0..n_mag).map(|_| rng.magnet(size, 3.0 * size)).collect(),
+        };
+        let dist = size * 3.0 * (20.0f64).powf(rng.unit());
+        let origin = rng.unit_vector() * dist;
+        let u = rng.unit_vector();
+        let v = u.any_orthonormal_vector();
+        let (nu, nv) = (128usize, 8usize);
+        let pts: Vec<DVec3> = square_grid(origin, u, v, size * rng.uniform(0.2, 3.0), nu, nv)
+            .filter(|p| !a.contains(*p))
+            .collect();
+        if pts.len() != nu * nv {
+            continue; // the plane cuts a magnet: rows are no longer whole
+        }
+        // Rows that two or more magnets interpolate (lists 3 and 4: far and near nodes).
+        let lists = plan_groups(&a, &pts);
+        let mut per_row = vec![0usize; pts.len() / 64];
+        for per_magnet in &lists {
+            for it in per_magnet[3].iter().chain(&per_magnet[4]) {
+                per_row[it[0] as usize] += 1;
+            }
+        }
+        rows += per_row.len();
+        shared_rows += per_row.iter().filter(|&&c| c >= 2).count();
+        // Chunks of 512 points, run twice on the same buffers: the node sums start from zero
+        // in every chunk and run.
+        let run = FieldRun::new(&ctx, &pipeline, &a, 512).unwrap();
+        let (mut first, mut again): (Vec<GpuFieldValue>, Vec<GpuFieldValue>) = (vec![], vec![]);
+        run.run_all(&ctx, &pipeline, &a, &pts, &mut first).unwrap();
+        run.run_all(&ctx, &pipeline, &a, &pts, &mut again).unwrap();
+        assert!(
+            bytemuck::cast_slice::<_, u32>(&first) == bytemuck::cast_slice::<_, u32>(&again),
+            "a second run on the same buffers differs"
+        );
+        let got: Vec<_> = first.iter().map(to_sample).collect();
+        let b_only = eval_b_gpu(&ctx, &pipeline, &a, &pts).unwrap();
+        for ((p, g), bo) in pts.iter().zip(&got).zip(&b_only) {
+            let exact = a.field(*p);
+            let (mut tol_b, mut tol_j) = (0.0, 0.0);
+            for m in &a.magnets {
+                let f = m.field(*p);
+                let far = (*p - m.position).length() >= NEAR_SWITCH_SIZES * m.size();
+                let (tb, tj) = if far { (1e-5, 1e-4) } else { (2e-4, 1e-3) };
+                tol_b += tb * f.b.length();
+                tol_j += tj * fro(f.jacobian);
+            }
+            let eb = (g.b - exact.b).length();
+            let ebo = (*bo - exact.b).length();
+            let ej = fro(g.jacobian - exact.jacobian);
+            assert!(
+                eb <= tol_b && ebo <= tol_b && ej <= tol_j,
+                "grid point {p:?} of {n_mag} magnets: B error {eb:e} (B-only kernel {ebo:e}), \
+                 allowed {tol_b:e}; J error {ej:e}, allowed {tol_j:e}"
+            );
+            worst = worst.max(eb / tol_b).max(ebo / tol_b).max(ej / tol_j);
+        }
+    }
+    println!(
+        "grid rows of several magnets: {shared_rows} of {rows} rows interpolated for two or more \
+         magnets; worst error {worst:.2} of the allowed"
+    );
+    assert!(
+        shared_rows > rows / 4,
+        "rows shared by interpolated magnets hardly tested"
+    );
+}
+
 /// Field-map grids: rows of 64 evenly spaced points are the groups whose field the plan may
 /// interpolate from Chebyshev nodes. On random magnets and random plane poses at 1.2 to 60
 /// sizes, the GPU must meet the same tolerances, the plan must use interpolation, and (in
@@ -232,15 +340,7 @@ fn gpu_field_on_grid_rows_with_interpolation() {
             v
         };
         let (nu, nv) = (128usize, 16usize);
-        let width = size * rng.uniform(0.2, 3.0);
-        let pts: Vec<DVec3> = (0..nv)
-            .flat_map(|j| {
-                (0..nu).map(move |i| {
-                    origin
-                        + u * (width * (i as f64 / (nu - 1) as f64 - 0.5))
-                        + v * (width * (j as f64 / (nv - 1) as f64 - 0.5))
-                })
-            })
+        let pts: Vec<DVec3> = square_grid(origin, u, v, size * rng.uniform(0.2, 3.0), nu, nv)
             .filter(|p| !m.contains(*p))
             .collect();
         if pts.len() != nu * nv {

@@ -73,7 +73,7 @@ fn shared_structs_match_wgsl_layout() {
         &field,
         "DispatchParams",
         DispatchParams,
-        [n_points, n_items, groups_x, node_base]
+        [n_points, n_items, groups_x, pad]
     );
     let swarm = validate("swarm", &sources[2].1).unwrap();
     check!(

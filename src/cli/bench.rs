@@ -6,8 +6,8 @@ use std::time::Instant;
 use anyhow::bail;
 use clap::{Args, Subcommand};
 
-use magswarm::engine::bench::measure_field;
-use magswarm::gpu::field::Output;
+use magswarm::engine::bench::{measure_field, profile_field};
+use magswarm::gpu::field::{ChunkProfile, Output};
 use magswarm::grid::bench_plane;
 
 use magswarm::engine::Backend;
@@ -141,6 +141,10 @@ pub struct BenchFieldArgs {
     /// `getB` run (the CPU path computes both either way).
     #[arg(long)]
     pub b_only: bool,
+    /// Also time one run stage by stage (upload, plan, encode, device, readback) and kernel by
+    /// kernel, each dispatch submitted alone (GPU backend only).
+    #[arg(long)]
+    pub breakdown: bool,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -193,8 +197,19 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
     } else {
         Output::BAndJacobian
     };
+    if args.breakdown && engine.gpu().is_none() {
+        bail!(
+            "--breakdown times the GPU path's stages and kernels, and the cpu backend has none: \
+             use --backend gpu, or leave out --breakdown"
+        );
+    }
     let (median, min, runs) =
         measure_field(&engine, actuator, &points, threads, args.min_time, output)?;
+    let breakdown = if args.breakdown {
+        profile_field(&engine, actuator, &points, output)?
+    } else {
+        None
+    };
     let pps = points.len() as f64 / median;
     let adapter = match engine.gpu() {
         None => format!(
@@ -220,6 +235,10 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
         "points_per_second": pps,
         "version": env!("CARGO_PKG_VERSION"),
     });
+    let mut report = report;
+    if let Some(p) = &breakdown {
+        report["breakdown"] = breakdown_json(p);
+    }
     if args.json {
         println!("{report}");
     } else {
@@ -232,8 +251,57 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
             pps / 1e6,
             runs
         );
+        if let Some(p) = &breakdown {
+            print_breakdown(p);
+        }
     }
     Ok(())
+}
+
+/// The stages and kernels of one profiled run, as JSON (seconds).
+fn breakdown_json(p: &ChunkProfile) -> serde_json::Value {
+    serde_json::json!({
+        "note": "one run after the timed ones, each dispatch submitted and waited for alone",
+        "upload_seconds": p.upload,
+        "plan_seconds": p.plan,
+        "encode_seconds": p.encode,
+        "device_seconds": p.device,
+        "readback_seconds": p.readback,
+        "total_seconds": p.total(),
+        "kernels": p.kernels.iter().map(|k| serde_json::json!({
+            "kernel": k.kernel.to_string(),
+            "dispatches": k.dispatches,
+            "items": k.items,
+            "seconds": k.seconds,
+        })).collect::<Vec<_>>(),
+    })
+}
+
+fn print_breakdown(p: &ChunkProfile) {
+    println!(
+        "one more run, each dispatch submitted alone: {:.4} s = upload {:.4} + plan {:.4} + \
+         encode {:.4} + device {:.4} + readback {:.4}",
+        p.total(),
+        p.upload,
+        p.plan,
+        p.encode,
+        p.device,
+        p.readback
+    );
+    println!(
+        "  {:<34} {:>10} {:>8} {:>9} {:>8}",
+        "kernel", "dispatches", "items", "seconds", "us/item"
+    );
+    for k in &p.kernels {
+        println!(
+            "  {:<34} {:>10} {:>8} {:>9.4} {:>8.2}",
+            k.kernel.to_string(),
+            k.dispatches,
+            k.items,
+            k.seconds,
+            k.seconds / k.items.max(1) as f64 * 1e6
+        );
+    }
 }
 
 fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {

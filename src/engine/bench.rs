@@ -6,7 +6,9 @@ use std::time::Instant;
 
 use super::Engine;
 use crate::eval::{eval_points_cpu, eval_points_cpu_serial};
-use crate::gpu::field::{FieldPipeline, FieldRecord, FieldRun, GpuBValue, GpuFieldValue, Output};
+use crate::gpu::field::{
+    ChunkProfile, FieldPipeline, FieldRecord, FieldRun, GpuBValue, GpuFieldValue, Output,
+};
 use crate::gpu::GpuError;
 
 /// Why a benchmark could not run.
@@ -50,13 +52,7 @@ pub fn measure_field(
         }
         Engine::Gpu(ctx) => {
             let ctx: &crate::gpu::GpuContext = ctx;
-            let pipeline = FieldPipeline::new(ctx)?;
-            let run = FieldRun::new(
-                ctx,
-                &pipeline,
-                actuator,
-                crate::gpu::field::default_chunk(ctx, actuator.magnets.len()).min(points.len()),
-            )?;
+            let (pipeline, run) = pipeline_and_run(ctx, actuator, points.len())?;
             match output {
                 Output::BAndJacobian => {
                     timed_gpu::<GpuFieldValue>(ctx, pipeline, run, actuator, points)
@@ -92,4 +88,50 @@ fn timed_gpu<'a, T: FieldRecord>(
         std::hint::black_box(&out);
         Ok(t.elapsed().as_secs_f64())
     })
+}
+
+/// Where one evaluation of `points` on the GPU spends its time, after a warm-up run that
+/// compiles the pipelines: its stages and kernels, each dispatch submitted alone
+/// ([`ChunkProfile`]; `bench field --breakdown`). None on the CPU engine, which has no stages.
+pub fn profile_field(
+    engine: &Engine,
+    actuator: &crate::physics::Actuator,
+    points: &[glam::DVec3],
+    output: Output,
+) -> Result<Option<ChunkProfile>, BenchError> {
+    let Engine::Gpu(ctx) = engine else {
+        return Ok(None);
+    };
+    let ctx: &crate::gpu::GpuContext = ctx;
+    let (pipeline, run) = pipeline_and_run(ctx, actuator, points.len())?;
+    fn profiled<T: FieldRecord>(
+        ctx: &crate::gpu::GpuContext,
+        pipeline: &FieldPipeline,
+        run: &FieldRun,
+        actuator: &crate::physics::Actuator,
+        points: &[glam::DVec3],
+    ) -> Result<ChunkProfile, GpuError> {
+        let mut out: Vec<T> = Vec::with_capacity(points.len());
+        run.run_all(ctx, pipeline, actuator, points, &mut out)?;
+        out.clear();
+        run.run_all_profiled(ctx, pipeline, actuator, points, &mut out)
+    }
+    let p = match output {
+        Output::BAndJacobian => profiled::<GpuFieldValue>(ctx, &pipeline, &run, actuator, points)?,
+        Output::B => profiled::<GpuBValue>(ctx, &pipeline, &run, actuator, points)?,
+    };
+    Ok(Some(p))
+}
+
+/// The field pipeline on `ctx` and buffers for `n_points` points of `actuator` (one chunk where
+/// the device allows).
+fn pipeline_and_run(
+    ctx: &crate::gpu::GpuContext,
+    actuator: &crate::physics::Actuator,
+    n_points: usize,
+) -> Result<(FieldPipeline, FieldRun), GpuError> {
+    let pipeline = FieldPipeline::new(ctx)?;
+    let chunk = crate::gpu::field::default_chunk(ctx, actuator.magnets.len()).min(n_points);
+    let run = FieldRun::new(ctx, &pipeline, actuator, chunk)?;
+    Ok((pipeline, run))
 }

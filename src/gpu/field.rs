@@ -5,6 +5,7 @@
 //! ([`FieldRun`]) once per scene and chunk size; points stream through them.
 
 use glam::{DMat3, DVec3};
+use rayon::prelude::*;
 
 use super::bindings::field as bind;
 use super::device::GpuContext;
@@ -255,9 +256,12 @@ pub const CPU_DEVICE_ITEMS_PER_GROUP: u32 = 16;
 /// 3 (GL_MAX_ORDER - 1) + 1.
 const ORDER_TRIPLES_PER_MAGNET: usize = 3 * (GL_MAX_ORDER as usize - 1) + 1;
 
-/// Dispatches per magnet at most: near and interpolated near (two), and per order triple one
-/// far, one mixed and two interpolated far dispatches.
-const DISPATCH_SLOTS_PER_MAGNET: usize = 3 + 4 * ORDER_TRIPLES_PER_MAGNET;
+/// Dispatches of a chunk at most: per magnet near and interpolated near nodes (two), and per
+/// order triple one far, one mixed and one interpolated far nodes dispatch; then one
+/// interpolation of the summed nodes.
+fn dispatch_slots(n_magnets: usize) -> usize {
+    (2 + 3 * ORDER_TRIPLES_PER_MAGNET) * n_magnets + 1
+}
 
 /// Buffers for one scene and a fixed chunk capacity.
 pub struct FieldRun {
@@ -272,12 +276,16 @@ pub struct FieldRun {
 }
 
 /// Bytes per point of the largest buffer a chunk of a scene with `n_magnets` magnets binds:
-/// the results (32), or the interpolation nodes (per group and magnet, 2 vec4 per node), which
-/// grow with the number of magnets (the 36-magnet panic of 1 Mi-point chunks came from them).
+/// the results (32), or the work items (16 bytes per group and magnet), which grow with the
+/// number of magnets (the interpolation nodes are summed over magnets: 4 bytes per point).
 pub fn bytes_per_point(n_magnets: usize) -> u64 {
-    let nodes = (n_magnets * 2 * INTERP_NODES * 16).div_ceil(GROUP) as u64;
-    let items = (n_magnets * 16).div_ceil(GROUP) as u64;
-    OUT_BYTES_PER_POINT.max(nodes).max(items)
+    let items = ((n_magnets + 1) * 16).div_ceil(GROUP) as u64;
+    OUT_BYTES_PER_POINT.max(items)
+}
+
+/// Bytes of the interpolation nodes of `points` points: 2 vec4 per node and group.
+fn nodes_bytes(points: usize) -> u64 {
+    (points.div_ceil(GROUP) * 2 * INTERP_NODES) as u64 * 16
 }
 
 /// Default points per chunk: 1 Mi points (16 MiB of points, 32 MiB of results) for small
@@ -328,7 +336,7 @@ impl FieldRun {
         let params = buffer(
             ctx,
             "field params",
-            (DISPATCH_SLOTS_PER_MAGNET * n_mag) as u64 * ALIGN,
+            dispatch_slots(n_mag) as u64 * ALIGN,
             wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         );
         let magnets = ctx.device.create_buffer(&wgpu::BufferDescriptor {
@@ -338,9 +346,10 @@ impl FieldRun {
             mapped_at_creation: false,
         });
         ctx.queue.write_buffer(&magnets, 0, &mag_bytes);
-        // Every group appears once per magnet; each list is padded to the alignment.
+        // Every group appears once per magnet and once in the interpolation list; each list
+        // is padded to the alignment.
         let items_bytes =
-            (n_groups * n_mag) as u64 * 16 + (DISPATCH_SLOTS_PER_MAGNET * n_mag) as u64 * ALIGN;
+            (n_groups * (n_mag + 1)) as u64 * 16 + dispatch_slots(n_mag) as u64 * ALIGN;
         let items = buffer(ctx, "work items", items_bytes, usage_s);
         let points = buffer(ctx, "points", capacity as u64 * 16, usage_s);
         let out_bytes = capacity as u64 * OUT_BYTES_PER_POINT;
@@ -352,13 +361,13 @@ impl FieldRun {
                 | wgpu::BufferUsages::COPY_SRC
                 | wgpu::BufferUsages::COPY_DST,
         );
-        // The field at the Chebyshev nodes of interpolated groups: 2 vec4 per node, per group
-        // and magnet at most.
+        // The field at the Chebyshev nodes of interpolated groups, summed over magnets: 2
+        // vec4 per node and group.
         let nodes = buffer(
             ctx,
             "field interpolation nodes",
-            (n_groups * n_mag * 2 * INTERP_NODES) as u64 * 16,
-            wgpu::BufferUsages::STORAGE,
+            nodes_bytes(capacity),
+            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
         );
         let staging = buffer(
             ctx,
@@ -393,10 +402,23 @@ impl FieldRun {
         points: &[DVec3],
         out: &mut Vec<T>,
     ) -> Result<(), GpuError> {
-        for chunk in points.chunks(self.capacity) {
-            self.run_chunk(ctx, pipeline, actuator, chunk, out)?;
-        }
-        Ok(())
+        self.run_chunks(ctx, pipeline, actuator, points, out, None)
+    }
+
+    /// As [`Self::run_all`], timing every stage and kernel ([`ChunkProfile`]). Each dispatch
+    /// is submitted and waited for alone, so this is for `bench field --breakdown`, not for
+    /// production runs.
+    pub fn run_all_profiled<T: FieldRecord>(
+        &self,
+        ctx: &GpuContext,
+        pipeline: &FieldPipeline,
+        actuator: &Actuator,
+        points: &[DVec3],
+        out: &mut Vec<T>,
+    ) -> Result<ChunkProfile, GpuError> {
+        let mut profile = ChunkProfile::default();
+        self.run_chunks(ctx, pipeline, actuator, points, out, Some(&mut profile))?;
+        Ok(profile)
     }
 
     /// The field at up to `capacity` points; results appended to `out` in order.
@@ -407,6 +429,33 @@ impl FieldRun {
         actuator: &Actuator,
         points: &[DVec3],
         out: &mut Vec<T>,
+    ) -> Result<(), GpuError> {
+        self.run_chunk_with(ctx, pipeline, actuator, points, out, None)
+    }
+
+    fn run_chunks<T: FieldRecord>(
+        &self,
+        ctx: &GpuContext,
+        pipeline: &FieldPipeline,
+        actuator: &Actuator,
+        points: &[DVec3],
+        out: &mut Vec<T>,
+        mut profile: Option<&mut ChunkProfile>,
+    ) -> Result<(), GpuError> {
+        for chunk in points.chunks(self.capacity) {
+            self.run_chunk_with(ctx, pipeline, actuator, chunk, out, profile.as_deref_mut())?;
+        }
+        Ok(())
+    }
+
+    fn run_chunk_with<T: FieldRecord>(
+        &self,
+        ctx: &GpuContext,
+        pipeline: &FieldPipeline,
+        actuator: &Actuator,
+        points: &[DVec3],
+        out: &mut Vec<T>,
+        profile: Option<&mut ChunkProfile>,
     ) -> Result<(), GpuError> {
         if points.is_empty() {
             return Ok(());
@@ -419,7 +468,7 @@ impl FieldRun {
             )));
         }
         ctx.checked("the field evaluation", || {
-            self.run_chunk_unchecked(ctx, pipeline, actuator, points, out)
+            self.run_chunk_unchecked(ctx, pipeline, actuator, points, out, profile)
         })
     }
 
@@ -430,29 +479,38 @@ impl FieldRun {
         actuator: &Actuator,
         points: &[DVec3],
         out: &mut Vec<T>,
+        mut profile: Option<&mut ChunkProfile>,
     ) -> Result<(), GpuError> {
         let output = T::OUTPUT;
         let n = points.len();
+        let mut clock = std::time::Instant::now();
+        let mut lap = |stage: &mut f64| {
+            *stage += clock.elapsed().as_secs_f64();
+            clock = std::time::Instant::now();
+        };
+        let mut stages = ChunkProfile::default();
         let pts: Vec<[f32; 4]> = points
-            .iter()
+            .par_iter()
             .map(|p| [p.x as f32, p.y as f32, p.z as f32, 0.0])
             .collect();
         ctx.queue
             .write_buffer(&self.points, 0, bytemuck::cast_slice(&pts));
+        lap(&mut stages.upload);
         let lists = plan_groups(actuator, points);
+        lap(&mut stages.plan);
         // One dispatch per magnet, mode and orders, each with a pipeline specialised to them;
-        // interpolated far work takes two: the nodes, then the interpolation.
+        // interpolated groups get their nodes from one dispatch per magnet and orders (summed
+        // in the group's node slots), then one interpolation of the sums for all magnets.
         struct Dispatch {
             magnet: usize,
             kernel: Kernel,
             list: usize,
             workgroups: u32,
-            node_base: u32,
         }
         let k = pipeline.items_per_group;
         let mut item_lists: Vec<Vec<[u32; 4]>> = Vec::new();
         let mut plan: Vec<Dispatch> = Vec::new();
-        let mut node_slots = 0u32;
+        let mut interpolated = vec![false; n.div_ceil(GROUP)];
         for (m, per_mode) in lists.into_iter().enumerate() {
             for (list_kind, list) in PlanList::ALL.into_iter().zip(per_mode) {
                 let mut by_orders: std::collections::BTreeMap<[u32; 3], Vec<[u32; 4]>> =
@@ -460,35 +518,43 @@ impl FieldRun {
                 for it in list {
                     by_orders.entry([it[1], it[2], it[3]]).or_default().push(it);
                 }
-                for (n, items) in by_orders {
+                for (orders, items) in by_orders {
                     let len = items.len() as u32;
-                    let list = item_lists.len();
+                    if list_kind.interpolated() {
+                        for it in &items {
+                            interpolated[it[0] as usize] = true;
+                        }
+                    }
+                    let kernel = list_kind.kernel(orders);
+                    let workgroups = match kernel {
+                        Kernel::FarNodes(_) | Kernel::NearNodes => {
+                            (len * INTERP_NODES as u32).div_ceil(GROUP as u32)
+                        }
+                        _ => len.div_ceil(k),
+                    };
+                    plan.push(Dispatch {
+                        magnet: m,
+                        kernel,
+                        list: item_lists.len(),
+                        workgroups,
+                    });
                     item_lists.push(items);
-                    // Interpolated lists: the nodes, then the interpolation, both over the
-                    // same items (so they share the node slots).
-                    let kernels = list_kind.kernels(n);
-                    let interpolated = kernels.len() > 1;
-                    for kernel in kernels {
-                        let workgroups = match kernel {
-                            Kernel::FarNodes(_) | Kernel::NearNodes => {
-                                (len * INTERP_NODES as u32).div_ceil(GROUP as u32)
-                            }
-                            Kernel::InterpApply => len.div_ceil(GROUP as u32),
-                            _ => len.div_ceil(k),
-                        };
-                        plan.push(Dispatch {
-                            magnet: m,
-                            kernel,
-                            list,
-                            workgroups,
-                            node_base: node_slots,
-                        });
-                    }
-                    if interpolated {
-                        node_slots += len;
-                    }
                 }
             }
+        }
+        let apply: Vec<[u32; 4]> = (0..interpolated.len() as u32)
+            .filter(|&g| interpolated[g as usize])
+            .map(|g| [g, 0, 0, 0])
+            .collect();
+        if !apply.is_empty() {
+            plan.push(Dispatch {
+                // Any magnet: the interpolation reads only the nodes.
+                magnet: 0,
+                kernel: Kernel::InterpApply,
+                list: item_lists.len(),
+                workgroups: (apply.len() as u32).div_ceil(GROUP as u32),
+            });
+            item_lists.push(apply);
         }
         // Every pipeline of the plan, compiled side by side where missing.
         let kernels: Vec<Kernel> = plan.iter().map(|d| d.kernel).collect();
@@ -497,11 +563,12 @@ impl FieldRun {
             .iter()
             .map(|k| pipeline.specialised_for(ctx, *k, output))
             .collect::<Result<Vec<_>, _>>()?;
-        if plan.len() > DISPATCH_SLOTS_PER_MAGNET * actuator.magnets.len() {
+        if plan.len() > dispatch_slots(actuator.magnets.len()) {
             return Err(GpuError::Limits(format!(
-                "{} field dispatches planned, over the {} slots per magnet",
+                "{} field dispatches planned, over the {} slots of {} magnets",
                 plan.len(),
-                DISPATCH_SLOTS_PER_MAGNET
+                dispatch_slots(actuator.magnets.len()),
+                actuator.magnets.len()
             )));
         }
         // Lay out the item lists (each padded to the alignment) and per-dispatch uniforms.
@@ -523,7 +590,7 @@ impl FieldRun {
                 n_points: n as u32,
                 n_items: count as u32,
                 groups_x: gx,
-                node_base: d.node_base,
+                pad: 0,
             };
             let at = slot * ALIGN as usize;
             params[at..at + 16].copy_from_slice(bytemuck::bytes_of(&p));
@@ -559,25 +626,50 @@ impl FieldRun {
             })
             .collect();
         let bytes = n as u64 * output.bytes_per_point();
-        let mut enc = ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("field"),
-            });
-        enc.clear_buffer(&self.out, 0, Some(bytes));
-        {
+        let encoder = || {
+            ctx.device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("field"),
+                })
+        };
+        let record = |enc: &mut wgpu::CommandEncoder, range: std::ops::Range<usize>| {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("field"),
                 timestamp_writes: None,
             });
-            for ((bind, &(_, _, _, gx, gy)), p) in binds.iter().zip(&dispatches).zip(&pipelines) {
-                pass.set_pipeline(p);
-                pass.set_bind_group(0, bind, &[]);
+            for i in range {
+                let (_, _, _, gx, gy) = dispatches[i];
+                pass.set_pipeline(&pipelines[i]);
+                pass.set_bind_group(0, &binds[i], &[]);
                 pass.dispatch_workgroups(gx, gy, 1);
             }
+        };
+        let mut enc = encoder();
+        enc.clear_buffer(&self.out, 0, Some(bytes));
+        enc.clear_buffer(&self.nodes, 0, Some(nodes_bytes(n)));
+        if profile.is_none() {
+            record(&mut enc, 0..plan.len());
+            enc.copy_buffer_to_buffer(&self.out, 0, &self.staging, 0, bytes);
+            ctx.queue.submit([enc.finish()]);
+        } else {
+            // Each dispatch submitted and waited for alone, timed per kernel.
+            ctx.queue.submit([enc.finish()]);
+            ctx.wait()?;
+            lap(&mut stages.encode);
+            for (i, d) in plan.iter().enumerate() {
+                let mut enc = encoder();
+                record(&mut enc, i..i + 1);
+                ctx.queue.submit([enc.finish()]);
+                ctx.wait()?;
+                let mut seconds = 0.0;
+                lap(&mut seconds);
+                stages.device += seconds;
+                stages.add_kernel(d.kernel, item_lists[d.list].len(), seconds);
+            }
+            let mut enc = encoder();
+            enc.copy_buffer_to_buffer(&self.out, 0, &self.staging, 0, bytes);
+            ctx.queue.submit([enc.finish()]);
         }
-        enc.copy_buffer_to_buffer(&self.out, 0, &self.staging, 0, bytes);
-        ctx.queue.submit([enc.finish()]);
         if out.is_empty() {
             read_staging(ctx, &self.staging, bytes, out)?;
         } else {
@@ -585,7 +677,82 @@ impl FieldRun {
             read_staging(ctx, &self.staging, bytes, &mut chunk)?;
             out.extend_from_slice(&chunk);
         }
+        lap(&mut stages.readback);
+        if let Some(p) = profile.as_mut() {
+            p.add(&stages);
+        }
         Ok(())
+    }
+}
+
+/// Where the evaluation of chunks spent its time, s (`magswarm bench field --breakdown`;
+/// [`FieldRun::run_all_profiled`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ChunkProfile {
+    /// The points narrowed to float32 and queued for upload.
+    pub upload: f64,
+    /// The plan: the mode and orders of every group of points and magnet.
+    pub plan: f64,
+    /// Pipelines (compiled where missing), work lists, uniforms, bind groups, clearing the
+    /// sums.
+    pub encode: f64,
+    /// The dispatches on the device, each submitted and waited for alone (so the sum is a
+    /// little over a pipelined run's).
+    pub device: f64,
+    /// Copying the results to the readable buffer, mapping it and copying them out.
+    pub readback: f64,
+    /// Per kernel, in order of first use: its dispatches, work items and seconds.
+    pub kernels: Vec<KernelTime>,
+}
+
+/// One kernel's share of a [`ChunkProfile`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct KernelTime {
+    /// The specialised pipeline.
+    pub kernel: Kernel,
+    /// Dispatches of it (one per magnet and chunk at most, or one per chunk).
+    pub dispatches: usize,
+    /// Work items over those dispatches (groups of 64 points, once per magnet).
+    pub items: usize,
+    /// Seconds on the device.
+    pub seconds: f64,
+}
+
+impl ChunkProfile {
+    fn add_kernel(&mut self, kernel: Kernel, items: usize, seconds: f64) {
+        self.merge(KernelTime {
+            kernel,
+            dispatches: 1,
+            items,
+            seconds,
+        });
+    }
+
+    fn merge(&mut self, t: KernelTime) {
+        match self.kernels.iter_mut().find(|k| k.kernel == t.kernel) {
+            Some(k) => {
+                k.dispatches += t.dispatches;
+                k.items += t.items;
+                k.seconds += t.seconds;
+            }
+            None => self.kernels.push(t),
+        }
+    }
+
+    fn add(&mut self, other: &ChunkProfile) {
+        self.upload += other.upload;
+        self.plan += other.plan;
+        self.encode += other.encode;
+        self.device += other.device;
+        self.readback += other.readback;
+        for k in &other.kernels {
+            self.merge(k.clone());
+        }
+    }
+
+    /// Seconds of all stages.
+    pub fn total(&self) -> f64 {
+        self.upload + self.plan + self.encode + self.device + self.readback
     }
 }
 

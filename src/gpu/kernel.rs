@@ -52,6 +52,21 @@ impl Kernel {
     }
 }
 
+/// A short name for tables (`bench field --breakdown`).
+impl std::fmt::Display for Kernel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let dipoles = |n: &[u32; 3]| format!("dipoles {}x{}x{}", n[0], n[1], n[2]);
+        match self {
+            Self::Near => write!(f, "near (closed form)"),
+            Self::Far(n) => write!(f, "far ({})", dipoles(n)),
+            Self::Mixed(n) => write!(f, "mixed (closed form | {})", dipoles(n)),
+            Self::FarNodes(n) => write!(f, "row nodes ({})", dipoles(n)),
+            Self::NearNodes => write!(f, "row nodes (closed form)"),
+            Self::InterpApply => write!(f, "row interpolation"),
+        }
+    }
+}
+
 /// The work lists of a chunk's plan: each group of 64 points goes, per magnet, to one of them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum PlanList {
@@ -90,16 +105,22 @@ impl PlanList {
         }
     }
 
-    /// The dispatches of a list of these orders: one kernel, or the nodes then the
-    /// interpolation for the interpolated lists.
-    pub fn kernels(self, n: [u32; 3]) -> Vec<Kernel> {
+    /// The dispatch of a list of these orders: the kernel itself, or for the interpolated
+    /// lists the kernel of the nodes (the interpolation of the summed nodes is one
+    /// [`Kernel::InterpApply`] per chunk, after every magnet's nodes).
+    pub fn kernel(self, n: [u32; 3]) -> Kernel {
         match self {
-            Self::Near => vec![Kernel::Near],
-            Self::Far => vec![Kernel::Far(n)],
-            Self::Mixed => vec![Kernel::Mixed(n)],
-            Self::FarInterp => vec![Kernel::FarNodes(n), Kernel::InterpApply],
-            Self::NearInterp => vec![Kernel::NearNodes, Kernel::InterpApply],
+            Self::Near => Kernel::Near,
+            Self::Far => Kernel::Far(n),
+            Self::Mixed => Kernel::Mixed(n),
+            Self::FarInterp => Kernel::FarNodes(n),
+            Self::NearInterp => Kernel::NearNodes,
         }
+    }
+
+    /// Whether the list's groups are interpolated from node values.
+    pub fn interpolated(self) -> bool {
+        matches!(self, Self::FarInterp | Self::NearInterp)
     }
 }
 

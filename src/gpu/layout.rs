@@ -77,8 +77,8 @@ pub struct DispatchParams {
     pub n_items: u32,
     /// Workgroups along x of the 2D dispatch.
     pub groups_x: u32,
-    /// Interpolated far field: the first node slot of this dispatch's items.
-    pub node_base: u32,
+    /// Padding to 16 bytes.
+    pub pad: u32,
 }
 
 /// Uniforms of the derived-quantities kernel, as `DeriveParams` in shaders/derive.wgsl.
