@@ -1006,9 +1006,7 @@ mod tests {
         };
         let none = vec![false; grid.len()];
         let smooth = smooth_field_on_grid(&grid, f, &none);
-        let exact: Vec<DVec3> = (0..grid.len())
-            .map(|k| f(grid.point(k % grid.nu, k / grid.nu)))
-            .collect();
+        let exact: Vec<DVec3> = grid.points().into_iter().map(f).collect();
         let top = exact.iter().map(|v| v.length()).fold(0.0, f64::max);
         let worst = smooth
             .iter()
@@ -1027,9 +1025,7 @@ mod tests {
         // A kink (|x| through the middle of the view): the check sees it, all evaluated.
         let kink = |p: DVec3| DVec3::new((p.x - c.x).abs(), 1.0, 0.0);
         let got = smooth_field_on_grid(&grid, kink, &none);
-        let want: Vec<DVec3> = (0..grid.len())
-            .map(|k| kink(grid.point(k % grid.nu, k / grid.nu)))
-            .collect();
+        let want: Vec<DVec3> = grid.points().into_iter().map(kink).collect();
         assert_eq!(got, want);
         // A magnet in the view: evaluated everywhere, NaN inside.
         let mut inside = none.clone();

@@ -218,7 +218,7 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
         ),
         Some(_) => engine.adapter(),
     };
-    let report = serde_json::json!({
+    let mut report = serde_json::json!({
         "benchmark": "field",
         "quantities": if args.b_only { "b" } else { "b+jacobian" },
         "scene": scene.origin,
@@ -235,7 +235,6 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
         "points_per_second": pps,
         "version": env!("CARGO_PKG_VERSION"),
     });
-    let mut report = report;
     if let Some(p) = &breakdown {
         report["breakdown"] = breakdown_json(p);
     }

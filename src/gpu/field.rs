@@ -479,16 +479,19 @@ impl FieldRun {
         actuator: &Actuator,
         points: &[DVec3],
         out: &mut Vec<T>,
-        mut profile: Option<&mut ChunkProfile>,
+        profile: Option<&mut ChunkProfile>,
     ) -> Result<(), GpuError> {
         let output = T::OUTPUT;
         let n = points.len();
+        let profiled = profile.is_some();
+        // The stages are timed either way (a few clock reads); kept only when profiling.
+        let mut unkept = ChunkProfile::default();
+        let stages = profile.unwrap_or(&mut unkept);
         let mut clock = std::time::Instant::now();
         let mut lap = |stage: &mut f64| {
             *stage += clock.elapsed().as_secs_f64();
             clock = std::time::Instant::now();
         };
-        let mut stages = ChunkProfile::default();
         let pts: Vec<[f32; 4]> = points
             .par_iter()
             .map(|p| [p.x as f32, p.y as f32, p.z as f32, 0.0])
@@ -556,13 +559,6 @@ impl FieldRun {
             });
             item_lists.push(apply);
         }
-        // Every pipeline of the plan, compiled side by side where missing.
-        let kernels: Vec<Kernel> = plan.iter().map(|d| d.kernel).collect();
-        pipeline.prepare(ctx, &kernels, output)?;
-        let pipelines = kernels
-            .iter()
-            .map(|k| pipeline.specialised_for(ctx, *k, output))
-            .collect::<Result<Vec<_>, _>>()?;
         if plan.len() > dispatch_slots(actuator.magnets.len()) {
             return Err(GpuError::Limits(format!(
                 "{} field dispatches planned, over the {} slots of {} magnets",
@@ -571,6 +567,13 @@ impl FieldRun {
                 actuator.magnets.len()
             )));
         }
+        // Every pipeline of the plan, compiled side by side where missing.
+        let kernels: Vec<Kernel> = plan.iter().map(|d| d.kernel).collect();
+        pipeline.prepare(ctx, &kernels, output)?;
+        let pipelines = kernels
+            .iter()
+            .map(|k| pipeline.specialised_for(ctx, *k, output))
+            .collect::<Result<Vec<_>, _>>()?;
         // Lay out the item lists (each padded to the alignment) and per-dispatch uniforms.
         let mut item_data: Vec<[u32; 4]> = Vec::new();
         let mut list_offsets = Vec::with_capacity(item_lists.len());
@@ -647,7 +650,7 @@ impl FieldRun {
         let mut enc = encoder();
         enc.clear_buffer(&self.out, 0, Some(bytes));
         enc.clear_buffer(&self.nodes, 0, Some(nodes_bytes(n)));
-        if profile.is_none() {
+        if !profiled {
             record(&mut enc, 0..plan.len());
             enc.copy_buffer_to_buffer(&self.out, 0, &self.staging, 0, bytes);
             ctx.queue.submit([enc.finish()]);
@@ -678,9 +681,6 @@ impl FieldRun {
             out.extend_from_slice(&chunk);
         }
         lap(&mut stages.readback);
-        if let Some(p) = profile.as_mut() {
-            p.add(&stages);
-        }
         Ok(())
     }
 }
@@ -719,34 +719,20 @@ pub struct KernelTime {
 }
 
 impl ChunkProfile {
+    /// One dispatch of `kernel` over `items` work items took `seconds`.
     fn add_kernel(&mut self, kernel: Kernel, items: usize, seconds: f64) {
-        self.merge(KernelTime {
-            kernel,
-            dispatches: 1,
-            items,
-            seconds,
-        });
-    }
-
-    fn merge(&mut self, t: KernelTime) {
-        match self.kernels.iter_mut().find(|k| k.kernel == t.kernel) {
+        match self.kernels.iter_mut().find(|k| k.kernel == kernel) {
             Some(k) => {
-                k.dispatches += t.dispatches;
-                k.items += t.items;
-                k.seconds += t.seconds;
+                k.dispatches += 1;
+                k.items += items;
+                k.seconds += seconds;
             }
-            None => self.kernels.push(t),
-        }
-    }
-
-    fn add(&mut self, other: &ChunkProfile) {
-        self.upload += other.upload;
-        self.plan += other.plan;
-        self.encode += other.encode;
-        self.device += other.device;
-        self.readback += other.readback;
-        for k in &other.kernels {
-            self.merge(k.clone());
+            None => self.kernels.push(KernelTime {
+                kernel,
+                dispatches: 1,
+                items,
+                seconds,
+            }),
         }
     }
 
