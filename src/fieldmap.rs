@@ -81,28 +81,47 @@ pub fn push_channels(
     robot: &RobotModel,
     out: &mut Vec<f32>,
 ) {
+    let start = out.len();
+    let n: usize = qs.iter().map(|q| q.channels().len()).sum();
+    out.resize(start + n, 0.0);
+    write_channels(s, derived, qs, robot, &mut out[start..]);
+}
+
+/// Writes the channels of `qs` for one sample into `out` (exactly as many values as the
+/// quantities have channels, in their order): [`push_channels`] into a slice, so that a chunk's
+/// points are packed on all cores, each into its own place.
+pub fn write_channels(
+    s: &FieldSample,
+    derived: Option<&GpuDerivedValue>,
+    qs: &[Quantity],
+    robot: &RobotModel,
+    out: &mut [f32],
+) {
+    let mut k = 0;
+    let mut put = |values: &[f32]| {
+        out[k..k + values.len()].copy_from_slice(values);
+        k += values.len();
+    };
     for q in qs {
         match q {
             Quantity::B => {
-                out.extend(s.b.to_array().map(|v| v as f32));
-                out.push(s.magnitude() as f32);
+                put(&s.b.to_array().map(|v| v as f32));
+                put(&[s.magnitude() as f32]);
             }
             Quantity::Jacobian => {
                 for row in s.jacobian_rows() {
-                    out.extend(row.map(|v| v as f32));
+                    put(&row.map(|v| v as f32));
                 }
             }
             Quantity::Grad => match derived {
-                Some(d) => out.extend_from_slice(&d[1..4]),
-                None => out.extend(s.grad_magnitude().to_array().map(|v| v as f32)),
+                Some(d) => put(&d[1..4]),
+                None => put(&s.grad_magnitude().to_array().map(|v| v as f32)),
             },
             Quantity::Force => match derived {
-                Some(d) => out.extend_from_slice(&d[4..7]),
-                None => out.extend(
-                    force(&robot.model, robot.volume, s)
-                        .to_array()
-                        .map(|v| v as f32),
-                ),
+                Some(d) => put(&d[4..7]),
+                None => put(&force(&robot.model, robot.volume, s)
+                    .to_array()
+                    .map(|v| v as f32)),
             },
         }
     }
@@ -263,12 +282,24 @@ impl<'a> PlaneRows<'a> {
                 };
                 self.timings.evaluate += t.elapsed().as_secs_f64();
                 let t = std::time::Instant::now();
+                // Each point into its own place, on all cores: the same values whatever the
+                // number of threads (docs/output.md, "Field maps end to end").
+                use rayon::prelude::*;
+                let ch = self.channels;
+                let (qs, robot) = (&self.quantities, &self.robot);
                 self.data.clear();
-                for (k, s) in samples.iter().enumerate() {
-                    let d = derived.as_ref().map(|d| &d[k]);
-                    push_channels(s, d, &self.quantities, &self.robot, &mut self.data);
-                }
-                let mags: Vec<f32> = samples.iter().map(|s| s.magnitude() as f32).collect();
+                self.data.resize(samples.len() * ch, 0.0);
+                let mut mags = vec![0f32; samples.len()];
+                self.data
+                    .par_chunks_mut(ch)
+                    .zip(mags.par_iter_mut())
+                    .enumerate()
+                    .with_min_len(4096)
+                    .for_each(|(k, (out, m))| {
+                        let d = derived.as_ref().map(|d| &d[k]);
+                        write_channels(&samples[k], d, qs, robot, out);
+                        *m = samples[k].magnitude() as f32;
+                    });
                 if let Some(c) = self.checkpoint.as_mut() {
                     c.store(layer, j_lo, j_hi, &self.data, &mags)
                         .map_err(|e| std::io::Error::other(format!("{e:#}")))?;

@@ -97,6 +97,20 @@ fn steer_writes_its_files_and_repeats_itself_exactly() {
         "{texts:?}"
     );
     assert!(!texts.iter().any(|t| t.contains("reached")), "{texts:?}");
+    // The robot stays in the planned path's view, so the force background computed beside the
+    // run is the figure's.
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(c.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(
+        manifest["figure_background"],
+        "computed beside the run (the planned path's view)"
+    );
+    assert!(
+        manifest["timings_s"]["figure_background_beside_the_run"]
+            .as_f64()
+            .unwrap()
+            > 0.0
+    );
     for f in ["path.csv", "errors.csv", "steer.png"] {
         assert_eq!(
             std::fs::read(a.join(f)).unwrap(),

@@ -11,7 +11,9 @@ use glam::DVec3;
 
 use magswarm::output::write_atomic;
 use magswarm::scene::Scene;
-use magswarm::steer::figure::steer_figure;
+use magswarm::steer::figure::{
+    figure_view, force_background, goals_view, steer_figure, ForceSource,
+};
 use magswarm::steer::files;
 use magswarm::steer::run::Plan;
 use magswarm::steer::schedule::Schedule;
@@ -138,37 +140,66 @@ pub fn run_scene(
             "error_m": (measured - truth).length(),
         }));
     }
-    let t_plan = Instant::now();
-    let plan: Option<Plan> = match (&schedule, spec.control) {
-        (None, Control::OpenLoop { .. }) => Some(setup.plan()?),
-        _ => None,
+    let pop = &swarm.populations[0];
+    let force_src = ForceSource {
+        actuator: &scene.actuator,
+        ws: &swarm.workspace,
+        shift: setup.act_x_cp - swarm.workspace.from_plane(spec.goals[0]),
+        model: pop.model,
+        volume: pop.volume(),
     };
-    let plan_s = t_plan.elapsed().as_secs_f64();
+    // The figure's force background (the f64 force at some 10^4 points) on a thread beside the
+    // planning and the simulation, over the planned path's view; steer_figure recomputes it
+    // only if a robot leaves that view (docs/figures.md, "Cost").
+    let background_job = || {
+        let t = Instant::now();
+        let b = force_background(&force_src, goals_view(&spec.goals));
+        (b, t.elapsed().as_secs_f64())
+    };
     let dt = swarm.simulation.dt;
     let record_every = (swarm.simulation.output_interval / dt).round().max(1.0) as u64;
     let recorded = args.record.min(args.robots);
-    let mut staged = super::staged_out(out, inputs)?;
-    let (engine, pipe) = steer_engine(args.backend, args.robots)?;
-    let progress = Mutex::new(Progress::new("steer"));
-    let total = args.robots as u64;
-    let report = |done: usize| {
-        if let Ok(mut p) = progress.lock() {
-            p.update(done as u64, total);
-        }
-    };
-    let t_run = Instant::now();
-    let sched = schedule.as_ref().zip(duration);
-    let records = run_worlds_on(
-        &setup,
-        engine.gpu().zip(pipe.as_ref()),
-        args.robots,
-        recorded,
-        record_every,
-        plan.as_ref(),
-        sched,
-        &report,
-    )?;
-    let run_s = t_run.elapsed().as_secs_f64();
+    let (plan, plan_s, mut staged, engine, run_s, records, background) =
+        std::thread::scope(|scope| -> anyhow::Result<_> {
+            let job = scope.spawn(background_job);
+            let t_plan = Instant::now();
+            let plan: Option<Plan> = match (&schedule, spec.control) {
+                (None, Control::OpenLoop { .. }) => Some(setup.plan()?),
+                _ => None,
+            };
+            let plan_s = t_plan.elapsed().as_secs_f64();
+            let staged = super::staged_out(out, inputs)?;
+            let (engine, pipe) = steer_engine(args.backend, args.robots)?;
+            let progress = Mutex::new(Progress::new("steer"));
+            let total = args.robots as u64;
+            let report = |done: usize| {
+                if let Ok(mut p) = progress.lock() {
+                    p.update(done as u64, total);
+                }
+            };
+            let t_run = Instant::now();
+            let sched = schedule.as_ref().zip(duration);
+            let records = run_worlds_on(
+                &setup,
+                engine.gpu().zip(pipe.as_ref()),
+                args.robots,
+                recorded,
+                record_every,
+                plan.as_ref(),
+                sched,
+                &report,
+            )?;
+            let run_s = t_run.elapsed().as_secs_f64();
+            Ok((
+                plan,
+                plan_s,
+                staged,
+                engine,
+                run_s,
+                records,
+                job.join().ok(),
+            ))
+        })?;
     let steps: u64 = records.iter().map(|r| (r.end / dt).round() as u64).sum();
 
     // Statistics over every world: per-goal errors (goal 0 is the initial convergence) and
@@ -202,14 +233,13 @@ pub fn run_scene(
         w.write_all(&files::errors_csv(&records))
     })?;
     let t_fig = Instant::now();
-    let pop = &swarm.populations[0];
-    let shift = setup.act_x_cp - swarm.workspace.from_plane(spec.goals[0]);
+    let (background, background_s) = background.unzip();
+    let reused = background
+        .as_ref()
+        .is_some_and(|b| b.view == figure_view(&spec.goals, &records[..recorded]));
     let fig = steer_figure(
-        &scene.actuator,
-        &swarm.workspace,
-        shift,
-        pop.model,
-        pop.volume(),
+        &force_src,
+        background,
         &spec.goals,
         &records[..recorded],
         &format!("{control}: {} goals", spec.goals.len()),
@@ -224,7 +254,12 @@ pub fn run_scene(
             "seed": spec.seed,
             "frames": "path.csv: base frame (the robot's base; without [frames] the actuator's start frame), m, s",
             "files": staged.names().iter().chain(["manifest.json".to_string()].iter()).collect::<Vec<_>>(),
-            "timings_s": { "plan": plan_s, "simulate": run_s, "figure": fig_s, "total": t_start.elapsed().as_secs_f64() },
+            "figure_background": if reused {
+                "computed beside the run (the planned path's view)"
+            } else {
+                "computed after the run (a robot left the planned path's view)"
+            },
+            "timings_s": { "plan": plan_s, "simulate": run_s, "figure": fig_s, "figure_background_beside_the_run": background_s, "total": t_start.elapsed().as_secs_f64() },
         }),
     );
     staged.write_manifest(&manifest)?;

@@ -188,7 +188,7 @@ impl Evaluator<'_> {
                 let mut raw = Vec::with_capacity(points.len());
                 run.run_all(ctx, pipeline, actuator, points, &mut raw)?;
                 let derived = derive_gpu(ctx, d, &robot.model, robot.volume, &raw)?;
-                Ok((raw.iter().map(to_sample).collect(), Some(derived)))
+                Ok((samples_of(&raw), Some(derived)))
             }
             _ => Ok((self.eval(points)?, None)),
         }
@@ -232,11 +232,15 @@ impl Evaluator<'_> {
     pub fn eval(&mut self, points: &[DVec3]) -> Result<Vec<FieldSample>, GpuError> {
         match self {
             Self::Cpu(a) => Ok(crate::eval::eval_points_cpu(a, points)),
-            Self::Gpu { .. } => Ok(self
-                .records::<GpuFieldValue>(points)?
-                .iter()
-                .map(to_sample)
-                .collect()),
+            Self::Gpu { .. } => Ok(samples_of(&self.records::<GpuFieldValue>(points)?)),
         }
     }
+}
+
+/// The kernel's float32 records widened to f64 samples, on all cores (for a 1024 x 1024 map
+/// 0.12-0.14 s on one core here; each record on its own, so the same values on any number of
+/// threads).
+fn samples_of(raw: &[GpuFieldValue]) -> Vec<FieldSample> {
+    use rayon::prelude::*;
+    raw.par_iter().with_min_len(4096).map(to_sample).collect()
 }

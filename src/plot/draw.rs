@@ -57,7 +57,15 @@ pub(crate) struct Layout {
     boxes: Vec<PanelBox>,
 }
 
-fn plot_height(p: &Panel) -> u32 {
+/// The plot area's width and height, px. A map (`plot_aspect` None) keeps equal scales on both
+/// axes: its height is `width` x the view's aspect within 160 px and twice `width`, and where
+/// that bound binds the width gives way instead (a tall view is drawn narrower, a flat one
+/// wider, up to three times `width`), so circles stay circles (bristle posts, Fig. 19). Only
+/// views more than about 60:1 (width 40 px to 4 x `width` tall, or 3 x `width` to 8 px flat)
+/// are drawn off scale. Other plots take `plot_aspect` within the height bounds.
+pub(crate) fn plot_size(p: &Panel) -> (u32, u32) {
+    let w = p.width.max(80);
+    let (lo, hi) = (160.0, 2.0 * w as f64);
     let du = p.u_range[1] - p.u_range[0];
     let dv = p.v_range[1] - p.v_range[0];
     let aspect = p.plot_aspect.unwrap_or(dv / du);
@@ -66,7 +74,18 @@ fn plot_height(p: &Panel) -> u32 {
     } else {
         1.0
     };
-    ((p.width as f64 * aspect).round() as u32).clamp(160, 2 * p.width.max(80))
+    let h = w as f64 * aspect;
+    if p.plot_aspect.is_some() || (lo..=hi).contains(&h) {
+        return (w, h.round().clamp(lo, hi) as u32);
+    }
+    let h = h.clamp(lo, hi);
+    let w = (h / aspect).clamp(40.0, 3.0 * w as f64);
+    (
+        w.round() as u32,
+        (w * aspect)
+            .clamp(8.0, 4.0 * p.width.max(80) as f64)
+            .round() as u32,
+    )
 }
 
 fn bar_labels(p: &Panel, [lo, hi]: [f64; 2]) -> Vec<(f64, String)> {
@@ -146,8 +165,7 @@ fn legend_rows(p: &Panel, avail: f64) -> Vec<Vec<usize>> {
 }
 
 fn panel_box(p: &Panel) -> PanelBox {
-    let plot_w = p.width.max(80);
-    let plot_h = plot_height(p);
+    let (plot_w, plot_h) = plot_size(p);
     let range = if p.values.is_empty() {
         [0.0, 1.0]
     } else {
@@ -755,4 +773,53 @@ fn draw_legend<DB: DrawingBackend>(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn map(du: f64, dv: f64) -> Panel {
+        Panel {
+            u_range: [-0.3 * du, 0.7 * du],
+            v_range: [0.1, 0.1 + dv],
+            width: 620,
+            ..Panel::default()
+        }
+    }
+
+    /// A map's plot area has the view's aspect to the pixel, whatever its shape within 60:1:
+    /// the steering figure of Fig. 19 (a 1.5 x 6.5 mm view) drew its bristle posts as
+    /// ellipses when the height bound squeezed only the height.
+    #[test]
+    fn maps_keep_equal_scales() {
+        let mut rng = crate::rng::SplitMix64::fresh("maps_keep_equal_scales");
+        for _ in 0..500 {
+            let aspect = 10f64.powf(3.5 * rng.unit() - 1.75);
+            let du = 10f64.powf(-4.0 * rng.unit());
+            let (w, h) = plot_size(&map(du, du * aspect));
+            assert!(
+                (40..=3 * 620).contains(&w) && (8..=4 * 620).contains(&h),
+                "{w} x {h}"
+            );
+            // Rounding of w and of h: at most half a pixel each, the first scaled by aspect.
+            let err = (w as f64 * aspect - h as f64).abs();
+            assert!(
+                err <= 0.5 * aspect + 0.5 + 1e-9,
+                "aspect {aspect}: {w} x {h}"
+            );
+        }
+        // Views the height bounds allow keep the panel's width (the figures of before).
+        assert_eq!(plot_size(&map(1.0, 1.0)), (620, 620));
+        assert_eq!(plot_size(&map(1.0, 1.5)), (620, 930));
+        // A tall view is narrower, a flat one wider.
+        assert_eq!(plot_size(&map(1.5, 6.5)), (286, 1240));
+        assert_eq!(plot_size(&map(8.0, 1.0)), (1280, 160));
+        // A plot with its own aspect keeps its width.
+        let p = Panel {
+            plot_aspect: Some(0.3),
+            ..map(1.0, 1.0)
+        };
+        assert_eq!(plot_size(&p), (620, 186));
+    }
 }

@@ -147,9 +147,15 @@ pub fn png_of_rgb(width: u32, height: u32, rgb: Vec<u8>) -> Result<Vec<u8>, Figu
         )));
     }
     // Fast deflate: figures are mostly flat colour, so it costs little in size and keeps a
-    // figure's encoding a small part of any run (docs/figures.md, measured).
+    // figure's encoding a small part of any run. The Paeth filter on every row: as small as
+    // the adaptive choice per row on our figures (a field map 193,157 bytes against 192,809, a
+    // steering figure 220,239 against 227,370) and 1.3-2x faster (docs/figures.md, measured).
     let mut out = Vec::new();
-    PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Adaptive)
-        .write_image(&rgb, width, height, image::ExtendedColorType::Rgb8)?;
+    PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Paeth).write_image(
+        &rgb,
+        width,
+        height,
+        image::ExtendedColorType::Rgb8,
+    )?;
     Ok(out)
 }
