@@ -761,6 +761,47 @@ fn optimize_finds_a_known_optimum_resumes_and_extends_its_search() {
     ]));
     assert!(e.contains("objective.terms"), "{e}");
     assert!(!d.path().join("x").exists());
+    // No design meets the constraints (every magnet lies outside a 1 cm envelope): the run
+    // says so, writes no best design, and its manifest lists only the files it wrote.
+    let boxed = write(
+        d.path(),
+        "boxed.toml",
+        &toy().replace(
+            "[objective]",
+            "[constraints]\nenvelope = { min = [-0.005, -0.005, -0.005], max = [0.005, 0.005, 0.005] }\n[objective]",
+        ),
+    );
+    let nothing = d.path().join("nothing");
+    let e = ok(&magswarm(&[
+        "optimize",
+        "--design",
+        s(&boxed),
+        "--particles",
+        "2",
+        "--iterations",
+        "1",
+        "--out",
+        s(&nothing),
+    ]));
+    assert!(e.contains("no evaluated design met the constraints"), "{e}");
+    assert!(!nothing.join("best.toml").exists() && !nothing.join("best.json").exists());
+    let m: Value =
+        serde_json::from_str(&std::fs::read_to_string(nothing.join("manifest.json")).unwrap())
+            .unwrap();
+    assert!(m["best"].is_null(), "{m}");
+    let listed: Vec<&str> = m["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f.as_str().unwrap())
+        .collect();
+    for f in &listed {
+        assert!(
+            nothing.join(f).exists(),
+            "the manifest lists {f}, not written"
+        );
+    }
+    assert!(!listed.contains(&"best.toml"), "{listed:?}");
 }
 
 /// On the GPU, designs' basins share batched runs; a design's row does not depend on the

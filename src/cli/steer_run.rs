@@ -242,7 +242,11 @@ pub fn run_scene(
         background,
         &spec.goals,
         &records[..recorded],
-        &format!("{control}: {} goals", spec.goals.len()),
+        &format!(
+            "{control}: {} goal{}",
+            spec.goals.len(),
+            if spec.goals.len() == 1 { "" } else { "s" }
+        ),
         schedule.is_some() || matches!(spec.control, Control::OpenLoop { .. }),
     );
     super::figure_out::write_figure(&mut staged, "steer", &fig, &args.format)?;

@@ -484,7 +484,7 @@ fn draw_panel<DB: DrawingBackend>(
     chart
         .configure_mesh()
         .disable_mesh()
-        .x_labels(7)
+        .x_labels(p.u_ticks.max(1))
         .y_labels(7)
         .x_label_formatter(&fmt)
         .y_label_formatter(&fmt)
@@ -821,5 +821,38 @@ mod tests {
             ..map(1.0, 1.0)
         };
         assert_eq!(plot_size(&p), (620, 186));
+    }
+
+    /// A count axis with `u_ticks` set to its count is labelled at whole numbers only: one goal
+    /// was labelled -0.4, -0.2, 0, 0.2, 0.4 (steer's error plot of Fig. 15).
+    #[test]
+    fn a_count_axis_is_labelled_at_whole_numbers() {
+        for n in [1usize, 2, 3, 5, 11, 40] {
+            let p = Panel {
+                u_range: [-0.5, n as f64 - 0.5],
+                // v ticks (1000 to 2000) out of the u range, so the labels in it are u's.
+                v_range: [1000.0, 2000.0],
+                plot_aspect: Some(0.3),
+                u_label: "goal point".into(),
+                u_ticks: n.clamp(1, 7),
+                ..Panel::default()
+            };
+            let svg = crate::plot::Figure::column(vec![p]).svg().unwrap();
+            let texts: Vec<&str> = svg
+                .split("<text")
+                .skip(1)
+                .filter_map(|t| t.split('>').nth(1)?.split('<').next())
+                .collect();
+            let ticks: Vec<f64> = texts
+                .iter()
+                .filter_map(|t| t.parse().ok())
+                .filter(|v: &f64| *v >= -0.5 && *v <= n as f64 - 0.5)
+                .collect();
+            assert!(!ticks.is_empty(), "{n} goals: no tick label in {texts:?}");
+            assert!(
+                ticks.iter().all(|v| v.fract() == 0.0),
+                "{n} goals: {ticks:?}"
+            );
+        }
     }
 }

@@ -145,6 +145,9 @@ pub struct Panel {
     pub plot_aspect: Option<f64>,
     /// Width of the plot area, px.
     pub width: u32,
+    /// At most this many labelled ticks on the u axis (plotters picks round steps): a count
+    /// axis (goal 0, 1, 2, ...) sets it to its count, so that it is labelled at whole numbers.
+    pub u_ticks: usize,
 }
 
 impl Default for Panel {
@@ -173,6 +176,7 @@ impl Default for Panel {
             axis_factor: 1.0,
             plot_aspect: None,
             width: 560,
+            u_ticks: 7,
         }
     }
 }

@@ -229,6 +229,8 @@ pub fn steer_figure(
         u_range: [-0.5, goals.len() as f64 - 0.5],
         v_range: [0.0, emax * 1e6 * 1.1],
         u_label: "goal point".into(),
+        // Goals are counted: whole numbers only (one goal showed ticks at -0.4 .. 0.4).
+        u_ticks: goals.len().clamp(1, 7),
         v_label: "error (µm)".into(),
         title: "Distance from the robot to each goal when it was left".into(),
         dots: err_dots,

@@ -328,7 +328,13 @@ pub fn run(
         .into_iter()
         .map(String::from)
         .chain(figure_files)
-        .chain(["best.toml", "best.json", "manifest.json"].map(String::from))
+        .chain(
+            ["best.toml", "best.json"]
+                .into_iter()
+                .filter(|_| best.is_some())
+                .map(String::from),
+        )
+        .chain(std::iter::once("manifest.json".to_string()))
         .collect();
     dir.write_manifest(&json!({
         "magswarm_version": env!("CARGO_PKG_VERSION"),
