@@ -72,24 +72,10 @@ pub struct RobotModel {
     pub model: MagnetizationModel,
 }
 
-/// Appends the channels of `qs` for one sample. grad |B| and the force come from `derived`
-/// (the GPU's derive kernel) when given, else from the f64 twin.
-pub fn push_channels(
-    s: &FieldSample,
-    derived: Option<&GpuDerivedValue>,
-    qs: &[Quantity],
-    robot: &RobotModel,
-    out: &mut Vec<f32>,
-) {
-    let start = out.len();
-    let n: usize = qs.iter().map(|q| q.channels().len()).sum();
-    out.resize(start + n, 0.0);
-    write_channels(s, derived, qs, robot, &mut out[start..]);
-}
-
 /// Writes the channels of `qs` for one sample into `out` (exactly as many values as the
-/// quantities have channels, in their order): [`push_channels`] into a slice, so that a chunk's
-/// points are packed on all cores, each into its own place.
+/// quantities have channels, in their order), so that a chunk's points are packed on all
+/// cores, each into its own place. grad |B| and the force come from `derived` (the GPU's
+/// derive kernel) when given, else from the f64 twin.
 pub fn write_channels(
     s: &FieldSample,
     derived: Option<&GpuDerivedValue>,
@@ -268,7 +254,7 @@ impl<'a> PlaneRows<'a> {
                     .collect();
                 let t = std::time::Instant::now();
                 let (samples, derived) = if Quantity::only_b(&self.quantities) {
-                    // B alone: the Jacobian is neither computed nor read (push_channels takes
+                    // B alone: the Jacobian is neither computed nor read (write_channels takes
                     // only B for Quantity::B); NaN marks it as absent.
                     let b = self
                         .evaluator

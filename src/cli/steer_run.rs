@@ -11,9 +11,7 @@ use glam::DVec3;
 
 use magswarm::output::write_atomic;
 use magswarm::scene::Scene;
-use magswarm::steer::figure::{
-    figure_view, force_background, goals_view, steer_figure, ForceSource,
-};
+use magswarm::steer::figure::{force_background, goals_view, steer_figure, ForceSource};
 use magswarm::steer::files;
 use magswarm::steer::run::Plan;
 use magswarm::steer::schedule::Schedule;
@@ -234,10 +232,7 @@ pub fn run_scene(
     })?;
     let t_fig = Instant::now();
     let (background, background_s) = background.unzip();
-    let reused = background
-        .as_ref()
-        .is_some_and(|b| b.view == figure_view(&spec.goals, &records[..recorded]));
-    let fig = steer_figure(
+    let (fig, reused) = steer_figure(
         &force_src,
         background,
         &spec.goals,

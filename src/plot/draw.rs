@@ -64,8 +64,8 @@ pub(crate) struct Layout {
 /// views more than about 60:1 (width 40 px to 4 x `width` tall, or 3 x `width` to 8 px flat)
 /// are drawn off scale. Other plots take `plot_aspect` within the height bounds.
 pub(crate) fn plot_size(p: &Panel) -> (u32, u32) {
-    let w = p.width.max(80);
-    let (lo, hi) = (160.0, 2.0 * w as f64);
+    let width = p.width.max(80) as f64;
+    let (lo, hi) = (160.0, 2.0 * width);
     let du = p.u_range[1] - p.u_range[0];
     let dv = p.v_range[1] - p.v_range[0];
     let aspect = p.plot_aspect.unwrap_or(dv / du);
@@ -74,17 +74,14 @@ pub(crate) fn plot_size(p: &Panel) -> (u32, u32) {
     } else {
         1.0
     };
-    let h = w as f64 * aspect;
+    let h = width * aspect;
     if p.plot_aspect.is_some() || (lo..=hi).contains(&h) {
-        return (w, h.round().clamp(lo, hi) as u32);
+        return (width as u32, h.round().clamp(lo, hi) as u32);
     }
-    let h = h.clamp(lo, hi);
-    let w = (h / aspect).clamp(40.0, 3.0 * w as f64);
+    let w = (h.clamp(lo, hi) / aspect).clamp(40.0, 3.0 * width);
     (
         w.round() as u32,
-        (w * aspect)
-            .clamp(8.0, 4.0 * p.width.max(80) as f64)
-            .round() as u32,
+        (w * aspect).clamp(8.0, 4.0 * width).round() as u32,
     )
 }
 

@@ -126,7 +126,7 @@ pub fn force_background(src: &ForceSource, view: View) -> ForceBackground {
 /// The figure of a steering run. `records` are the recorded worlds; `goals` the planned
 /// points (micro-workspace frame); the force background is that of `src` (see
 /// [`ForceSource`]): `background` when it covers the figure's view ([`figure_view`]), else
-/// computed here.
+/// computed here. Returns the figure and whether `background` was used.
 /// `scheduled`: the goals were left when their planned time was over (open loop, replay), not
 /// when the robot was seen at them, so the error plot says so instead of "reached".
 pub fn steer_figure(
@@ -136,15 +136,16 @@ pub fn steer_figure(
     records: &[WorldRecord],
     title: &str,
     scheduled: bool,
-) -> Figure {
+) -> (Figure, bool) {
     let view = figure_view(goals, records);
+    let used = background.as_ref().is_some_and(|b| b.view == view);
     let ForceBackground {
         grid: (nu, nv),
         values,
         arrows,
         ..
     } = match background {
-        Some(b) if b.view == view => b,
+        Some(b) if used => b,
         _ => force_background(src, view),
     };
     let (u_range, v_range) = view;
@@ -252,7 +253,7 @@ pub fn steer_figure(
     if !scheduled || any_missed {
         bottom.legend(Swatch::Dots(MISSED), "goal missed (timed out)");
     }
-    Figure::column(vec![top, bottom])
+    (Figure::column(vec![top, bottom]), used)
 }
 
 #[cfg(test)]
@@ -313,9 +314,8 @@ mod tests {
         assert_eq!(view, ([-1e-3, 3e-3], [-1e-3, 2e-3]));
         let background = force_background(&src, view);
         let png = |bg: Option<ForceBackground>, rec: &[WorldRecord]| {
-            steer_figure(&src, bg, &goals, rec, "test", true)
-                .png()
-                .unwrap()
+            let (fig, _) = steer_figure(&src, bg, &goals, rec, "test", true);
+            fig.png().unwrap()
         };
         // A background with the right view but other values shows whether it was used.
         let mut marked = background.clone();
@@ -343,7 +343,12 @@ mod tests {
         {
             assert!((a - b).abs() < 1e-15, "view {u:?} {v:?}, want {want:?}");
         }
-        assert_eq!(png(Some(marked), &outside), png(None, &outside));
+        assert_eq!(png(Some(marked.clone()), &outside), png(None, &outside));
         assert_ne!(png(None, &outside), png(None, &inside));
+        // And the figure says so.
+        let used = |bg, rec: &[WorldRecord]| steer_figure(&src, bg, &goals, rec, "test", true).1;
+        assert!(used(Some(marked.clone()), &inside));
+        assert!(!used(Some(marked.clone()), &outside));
+        assert!(!used(None, &inside));
     }
 }
