@@ -167,6 +167,9 @@ pub struct PlaneRows<'a> {
     rows_per_chunk: usize,
     cached: (usize, usize),
     data: Vec<f32>,
+    /// The chunk's points and samples, kept so that the next chunk reuses their memory.
+    points: Vec<DVec3>,
+    samples: Vec<FieldSample>,
     /// |B| on the display subgrid (i fastest, j = 0 at v min).
     pub magnitude: Vec<f32>,
     display: (usize, usize),
@@ -207,6 +210,8 @@ impl<'a> PlaneRows<'a> {
             channels,
             cached: (0, 0),
             data: Vec::new(),
+            points: Vec::new(),
+            samples: Vec::new(),
             magnitude: vec![0.0; display.0 * display.1],
             display,
             progress: None,
@@ -248,24 +253,31 @@ impl<'a> PlaneRows<'a> {
                 mags
             }
             None => {
-                let points: Vec<DVec3> = (j_lo..=j_hi)
-                    .flat_map(|j| (0..nu).map(move |i| (i, j)))
-                    .map(|(i, j)| self.grid.point(i, j))
-                    .collect();
+                let grid = &self.grid;
+                self.points.clear();
+                self.points.extend(
+                    (j_lo..=j_hi)
+                        .flat_map(|j| (0..nu).map(move |i| (i, j)))
+                        .map(|(i, j)| grid.point(i, j)),
+                );
                 let t = std::time::Instant::now();
-                let (samples, derived) = if Quantity::only_b(&self.quantities) {
+                let samples = &mut self.samples;
+                let derived = if Quantity::only_b(&self.quantities) {
                     // B alone: the Jacobian is neither computed nor read (write_channels takes
                     // only B for Quantity::B); NaN marks it as absent.
                     let b = self
                         .evaluator
-                        .eval_b(&points)
+                        .eval_b(&self.points)
                         .map_err(|e| std::io::Error::other(e.to_string()))?;
-                    (b.into_iter().map(FieldSample::b_only).collect(), None)
+                    samples.clear();
+                    samples.extend(b.into_iter().map(FieldSample::b_only));
+                    None
                 } else {
                     self.evaluator
-                        .eval_with_derived(&points, &self.robot)
+                        .eval_with_derived_into(&self.points, &self.robot, samples)
                         .map_err(|e| std::io::Error::other(e.to_string()))?
                 };
+                let samples = &self.samples;
                 self.timings.evaluate += t.elapsed().as_secs_f64();
                 let t = std::time::Instant::now();
                 // Each point into its own place, on all cores: the same values whatever the

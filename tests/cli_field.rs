@@ -327,15 +327,17 @@ fn box_maps_have_one_exr_layer_per_z_slice() {
 
 /// The GPU path end to end (field kernel + derive kernel) against the f64 path: grad |B| and the
 /// force within 2e-3 of their scale (|J|, Vm Ms |J|), the float32 Jacobian tolerance near magnets.
+/// Also in chunks of 5 rows, the last of 4 (the evaluator reuses its buffers from chunk to
+/// chunk: a value left over from a longer chunk would land on the wrong pixels).
 #[test]
 fn gpu_field_map_matches_cpu_map() {
     if common::gpu("cli_field_gpu").is_none() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let read = |backend: &str| {
-        let out = dir.path().join(backend);
-        let o = magswarm(&[
+    let read = |backend: &str, chunk: Option<&str>| {
+        let out = dir.path().join(format!("{backend}{}", chunk.unwrap_or("")));
+        let mut args = vec![
             "field",
             "--backend",
             backend,
@@ -345,12 +347,16 @@ fn gpu_field_map_matches_cpu_map() {
             "b,jacobian,grad,force",
             "--out",
             out.to_str().unwrap(),
-        ]);
+        ];
+        if let Some(c) = chunk {
+            args.extend(["--chunk-points", c]);
+        }
+        let o = magswarm(&args);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         read_all_flat_layers_from_file(out.join("field.exr")).unwrap()
     };
-    let (g, c) = (read("gpu"), read("cpu"));
-    let (lg, lc) = (&g.layer_data[0], &c.layer_data[0]);
+    let c = read("cpu", None);
+    let lc = &c.layer_data[0];
     let jn: Vec<f64> = (0..32 * 24)
         .map(|k| {
             ["xx", "xy", "xz", "yx", "yy", "yz", "zx", "zy", "zz"]
@@ -361,21 +367,30 @@ fn gpu_field_map_matches_cpu_map() {
         })
         .collect();
     let vm_ms = 4.0 / 3.0 * std::f64::consts::PI * 250e-6f64.powi(3) * 1.0e6;
-    for (prefix, scale) in [("gradBmag", 1.0), ("F", vm_ms)] {
-        for (k, jk) in jn.iter().enumerate() {
-            let d: f64 = ["x", "y", "z"]
-                .iter()
-                .map(|a| {
-                    let n = format!("{prefix}.{a}");
-                    (channel(lg, &n)[k] as f64 - channel(lc, &n)[k] as f64).powi(2)
-                })
-                .sum::<f64>()
-                .sqrt();
-            assert!(
-                d <= 2e-3 * scale * jk,
-                "{prefix} at sample {k}: difference {d:e}, scale {:e}",
-                scale * jk
-            );
+    for chunk in [None, Some("160")] {
+        let g = read("gpu", chunk);
+        let lg = &g.layer_data[0];
+        for (prefix, scale) in [("gradBmag", 1.0), ("F", vm_ms), ("J", 1.0)] {
+            let axes: &[&str] = if prefix == "J" {
+                &["xx", "xy", "xz", "yx", "yy", "yz", "zx", "zy", "zz"]
+            } else {
+                &["x", "y", "z"]
+            };
+            for (k, jk) in jn.iter().enumerate() {
+                let d: f64 = axes
+                    .iter()
+                    .map(|a| {
+                        let n = format!("{prefix}.{a}");
+                        (channel(lg, &n)[k] as f64 - channel(lc, &n)[k] as f64).powi(2)
+                    })
+                    .sum::<f64>()
+                    .sqrt();
+                assert!(
+                    d <= 2e-3 * scale * jk,
+                    "{prefix} at sample {k} (chunks {chunk:?}): difference {d:e}, scale {:e}",
+                    scale * jk
+                );
+            }
         }
     }
 }

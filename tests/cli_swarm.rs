@@ -228,13 +228,57 @@ fn bench_swarm_prints_robot_steps_per_second() {
             "0",
             "--field-resolution",
             "none",
+            "--breakdown",
             "--json",
         ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
         let how = v["field_evaluation"].as_str().unwrap();
         assert!(how.starts_with("interpolated over"), "{how}");
+        // --breakdown: the two profiled steps stage by stage, adding up to the total.
+        let b = &v["breakdown"];
+        assert_eq!(b["steps"], 2);
+        let stages = b["stages"].as_array().unwrap();
+        let names: Vec<&str> = stages
+            .iter()
+            .map(|s| s["stage"].as_str().unwrap())
+            .collect();
+        for want in [
+            "reset",
+            "plan",
+            "finalize",
+            "field: ",
+            "tile interpolation",
+            "step",
+        ] {
+            assert!(
+                names.iter().any(|n| n.starts_with(want)),
+                "{want}: {names:?}"
+            );
+        }
+        let sum: f64 = stages.iter().map(|s| s["seconds"].as_f64().unwrap()).sum();
+        let total = b["total_seconds"].as_f64().unwrap();
+        assert!(
+            (sum - total).abs() <= 1e-9 * total.max(1.0),
+            "{sum} vs {total}"
+        );
     }
+    // --breakdown times GPU dispatches: refused on the CPU, saying what to change.
+    let o = magswarm(&[
+        "bench",
+        "swarm",
+        "--robots",
+        "10",
+        "--backend",
+        "cpu",
+        "--breakdown",
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--breakdown") && err.contains("--backend gpu"),
+        "{err}"
+    );
     // A bad --field value names the flag and the value.
     let o = magswarm(&["bench", "swarm", "--robots", "10", "--field", "fast"]);
     assert!(!o.status.success());

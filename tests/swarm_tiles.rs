@@ -272,3 +272,80 @@ fn interpolated_gpu_runs_are_reproducible() {
         .collect();
     assert_eq!(runs[0], runs[1]);
 }
+
+/// `bench swarm --breakdown` submits every dispatch of a step alone: the same dispatches in
+/// the same order, so the robots end in the same bits as after the pipelined steps, in both
+/// field paths; each per-step stage is counted once a step, the field kernels once per magnet
+/// list and step, and the last step's workgroups are those the device ran.
+#[test]
+fn profiled_gpu_steps_are_the_pipelined_steps() {
+    use magswarm::gpu::swarm::StepStage;
+    let Some(ctx) = common::gpu("profiled_gpu_steps_are_the_pipelined_steps") else {
+        return;
+    };
+    let pipe = SwarmPipeline::new(&ctx).unwrap();
+    let mut rng = common::Rng::fresh("profiled_gpu_steps_are_the_pipelined_steps");
+    for field in [FieldEvaluation::Interpolated, FieldEvaluation::Direct] {
+        let (scene, mut spec) = spec(Confinement::Plane);
+        spec.simulation.field = field;
+        let pop =
+            spec.populations[0].with_starts(starts(&mut rng, &spec, spec.populations[0].radius));
+        let setup = SwarmSetup::with_populations(&spec, std::slice::from_ref(&pop), None);
+        let a = &scene.actuator;
+        let steps = 7;
+        let mut pipelined = SwarmEngine::gpu(&ctx, &pipe, a, &setup).unwrap();
+        pipelined.advance(a, &setup, steps).unwrap();
+        let mut profiled = SwarmEngine::gpu(&ctx, &pipe, a, &setup).unwrap();
+        let interpolating = profiled.field_evaluation().starts_with("interpolated");
+        assert_eq!(interpolating, field == FieldEvaluation::Interpolated);
+        let p = profiled.advance_profiled(steps).unwrap().unwrap();
+        assert_eq!(
+            pipelined.states().unwrap(),
+            profiled.states().unwrap(),
+            "{field:?}"
+        );
+        assert_eq!((p.steps, p.robots), (steps, setup.initial.len()));
+        let stage = |s: StepStage| p.stages.iter().find(|t| t.stage == s);
+        for s in [
+            StepStage::Reset,
+            StepStage::Plan,
+            StepStage::Finalize,
+            StepStage::Step,
+        ] {
+            let t = stage(s).unwrap_or_else(|| panic!("{s} missing"));
+            assert_eq!(t.dispatches, steps as usize, "{s}");
+            assert!(t.seconds > 0.0, "{s}");
+        }
+        // 64 robots a workgroup.
+        assert_eq!(
+            stage(StepStage::Step).unwrap().workgroups_last_step,
+            setup.initial.len().div_ceil(64) as u64
+        );
+        let field_lists: Vec<_> = p
+            .stages
+            .iter()
+            .filter(|t| matches!(t.stage, StepStage::Field(_)))
+            .collect();
+        assert!(!field_lists.is_empty());
+        for t in &field_lists {
+            assert_eq!(t.dispatches % steps as usize, 0, "{}", t.stage);
+        }
+        // Direct evaluation: no interpolation, or one dispatched with no workgroups.
+        match stage(StepStage::TileInterpolation) {
+            Some(t) => {
+                assert_eq!(t.dispatches, steps as usize);
+                assert_eq!(t.workgroups_last_step > 0, interpolating, "{field:?}");
+            }
+            None => assert!(!interpolating),
+        }
+        assert!(field_lists.iter().any(|t| t.workgroups_last_step > 0));
+        assert!(p.total() >= p.field_seconds() && p.field_seconds() > 0.0);
+    }
+    // The CPU engine has no dispatches to time.
+    let (_, spec) = spec(Confinement::Plane);
+    let setup = SwarmSetup::with_populations(&spec, &spec.populations, None);
+    assert!(SwarmEngine::cpu(&setup)
+        .advance_profiled(3)
+        .unwrap()
+        .is_none());
+}

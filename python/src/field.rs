@@ -279,6 +279,7 @@ pub fn field_map<'py>(
                     derive: Some(&derive),
                     run: Box::new(run),
                     actuator: &actuator,
+                    raw: Vec::new(),
                 };
                 ev.eval_with_derived(&pts, &r)
             })

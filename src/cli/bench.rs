@@ -8,6 +8,7 @@ use clap::{Args, Subcommand};
 
 use magswarm::engine::bench::{measure_field, profile_field};
 use magswarm::gpu::field::{ChunkProfile, Output};
+use magswarm::gpu::swarm::StepProfile;
 use magswarm::grid::bench_plane;
 
 use magswarm::engine::Backend;
@@ -114,6 +115,10 @@ pub struct BenchSwarmArgs {
     /// `simulation.field`): `auto`, `interpolated` (over workspace tiles) or `direct`.
     #[arg(long)]
     pub field: Option<String>,
+    /// Also run `--steps` more steps stage by stage (reset, plan, finalize, each field
+    /// kernel, the tile interpolation, the step), each dispatch submitted alone (GPU only).
+    #[arg(long)]
+    pub breakdown: bool,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -303,6 +308,52 @@ fn print_breakdown(p: &ChunkProfile) {
     }
 }
 
+/// The stages of the profiled steps as JSON (seconds); `pipelined` is the timed runs' median
+/// for the same number of steps.
+fn step_breakdown_json(p: &StepProfile, pipelined: f64) -> serde_json::Value {
+    serde_json::json!({
+        "note": "one more run of the same steps after the timed ones, each dispatch submitted and waited for alone",
+        "robots": p.robots,
+        "steps": p.steps,
+        "total_seconds": p.total(),
+        "pipelined_seconds": pipelined,
+        "field_seconds": p.field_seconds(),
+        "stages": p.stages.iter().map(|s| serde_json::json!({
+            "stage": s.stage.to_string(),
+            "dispatches": s.dispatches,
+            "workgroups_last_step": s.workgroups_last_step,
+            "seconds": s.seconds,
+        })).collect::<Vec<_>>(),
+    })
+}
+
+/// The table of [`step_breakdown_json`].
+fn print_step_breakdown(p: &StepProfile, pipelined: f64) {
+    let total = p.total();
+    println!(
+        "{} more steps, each dispatch submitted alone: {:.4} s (pipelined {:.4} s), of which the field {:.4} s ({:.0} %)",
+        p.steps,
+        total,
+        pipelined,
+        p.field_seconds(),
+        100.0 * p.field_seconds() / total.max(f64::MIN_POSITIVE)
+    );
+    println!(
+        "  {:<44} {:>10} {:>11} {:>9} {:>6}",
+        "stage", "dispatches", "groups/step", "seconds", "share"
+    );
+    for s in &p.stages {
+        println!(
+            "  {:<44} {:>10} {:>11} {:>9.4} {:>5.1}%",
+            s.stage.to_string(),
+            s.dispatches,
+            s.workgroups_last_step,
+            s.seconds,
+            100.0 * s.seconds / total.max(f64::MIN_POSITIVE)
+        );
+    }
+}
+
 fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
     use magswarm::swarm::run::SwarmSetup;
 
@@ -345,6 +396,12 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
     let (setup, _) = SwarmSetup::prepare(actuator, &spec, Some(std::slice::from_ref(&pop)));
     // A benchmark measures the engine asked for: no small-swarm fallback.
     let engines = super::swarm_engines(args.backend, usize::MAX)?;
+    if args.breakdown && engines.effective().gpu().is_none() {
+        bail!(
+            "--breakdown times the GPU path's dispatches, and the cpu backend has none: use \
+             --backend gpu, or leave out --breakdown"
+        );
+    }
     let mut engine = super::swarm_engine(&engines, actuator, &setup)?;
     let field_evaluation = engine.field_evaluation();
     engine.advance(actuator, &setup, 1)?; // warm-up (shader compile)
@@ -355,6 +412,11 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
         engine.advance(actuator, &setup, args.steps)?;
         times.push(t.elapsed().as_secs_f64());
     }
+    let breakdown = if args.breakdown {
+        engine.advance_profiled(args.steps)?
+    } else {
+        None
+    };
     drop(engine);
     times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
@@ -387,7 +449,7 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
             Some(field_pps(&at_robots)?),
         )
     };
-    let report = serde_json::json!({
+    let mut report = serde_json::json!({
         "benchmark": "swarm",
         "scene": scene.origin,
         "robots": args.robots,
@@ -405,6 +467,9 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
         "ratio_to_field_at_robots": scattered.map(|f| rsps / f),
         "version": env!("CARGO_PKG_VERSION"),
     });
+    if let Some(p) = &breakdown {
+        report["breakdown"] = step_breakdown_json(p, median);
+    }
     if args.json {
         println!("{report}");
     } else {
@@ -425,6 +490,9 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
                 _ => String::new(),
             }
         );
+        if let Some(p) = &breakdown {
+            print_step_breakdown(p, median);
+        }
     }
     Ok(())
 }

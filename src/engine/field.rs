@@ -144,6 +144,7 @@ pub(crate) fn evaluator_on<'a>(
                 derive,
                 run,
                 actuator,
+                raw: Vec::new(),
             })
         }
         None => Ok(Evaluator::Cpu(actuator)),
@@ -166,6 +167,9 @@ pub enum Evaluator<'a> {
         run: Box<FieldRun>,
         /// The magnets.
         actuator: &'a Actuator,
+        /// The last chunk's float32 records, kept so that the next chunk reuses the memory
+        /// (fresh pages cost a fault and a clear each: docs/output.md, "Field maps end to end").
+        raw: Vec<GpuFieldValue>,
     },
 }
 
@@ -177,20 +181,42 @@ impl Evaluator<'_> {
         points: &[DVec3],
         robot: &RobotModel,
     ) -> Result<(Vec<FieldSample>, Option<Vec<GpuDerivedValue>>), GpuError> {
+        let mut samples = Vec::new();
+        let derived = self.eval_with_derived_into(points, robot, &mut samples)?;
+        Ok((samples, derived))
+    }
+
+    /// [`Self::eval_with_derived`] into `samples`, replacing what it held and reusing its
+    /// memory (and the evaluator's own for the float32 records): a map's chunks, one after
+    /// another, touch no fresh pages.
+    pub fn eval_with_derived_into(
+        &mut self,
+        points: &[DVec3],
+        robot: &RobotModel,
+        samples: &mut Vec<FieldSample>,
+    ) -> Result<Option<Vec<GpuDerivedValue>>, GpuError> {
         match self {
+            Self::Cpu(a) => {
+                *samples = crate::eval::eval_points_cpu(a, points);
+                Ok(None)
+            }
             Self::Gpu {
                 ctx,
                 pipeline,
-                derive: Some(d),
+                derive,
                 run,
                 actuator,
+                raw,
             } => {
-                let mut raw = Vec::with_capacity(points.len());
-                run.run_all(ctx, pipeline, actuator, points, &mut raw)?;
-                let derived = derive_gpu(ctx, d, &robot.model, robot.volume, &raw)?;
-                Ok((samples_of(&raw), Some(derived)))
+                raw.clear();
+                run.run_all(ctx, pipeline, actuator, points, raw)?;
+                let derived = match derive {
+                    Some(d) => Some(derive_gpu(ctx, d, &robot.model, robot.volume, raw)?),
+                    None => None,
+                };
+                samples_into(raw, samples);
+                Ok(derived)
             }
-            _ => Ok((self.eval(points)?, None)),
         }
     }
 
@@ -241,6 +267,14 @@ impl Evaluator<'_> {
 /// 0.12-0.14 s on one core here; each record on its own, so the same values on any number of
 /// threads).
 fn samples_of(raw: &[GpuFieldValue]) -> Vec<FieldSample> {
+    let mut out = Vec::new();
+    samples_into(raw, &mut out);
+    out
+}
+
+/// [`samples_of`] into `out`, replacing what it held and reusing its memory.
+fn samples_into(raw: &[GpuFieldValue], out: &mut Vec<FieldSample>) {
     use rayon::prelude::*;
-    raw.par_iter().with_min_len(4096).map(to_sample).collect()
+    out.clear();
+    out.par_extend(raw.par_iter().with_min_len(4096).map(to_sample));
 }

@@ -7,7 +7,7 @@ use std::cell::Cell;
 use super::field::{evaluator_on, FIGURE_CHUNK_POINTS};
 use super::{Backend, Engine, Evaluator};
 use crate::gpu::field::{default_chunk, FieldPipeline};
-use crate::gpu::swarm::{SwarmPipeline, SwarmRun};
+use crate::gpu::swarm::{StepProfile, SwarmPipeline, SwarmRun};
 use crate::gpu::{GpuContext, GpuError};
 use crate::physics::Actuator;
 use crate::swarm::run::{CpuSwarm, SwarmSetup};
@@ -61,6 +61,18 @@ impl<'a> SwarmEngine<'a> {
                 Ok(())
             }
             Self::Gpu { ctx, pipeline, run } => run.advance(ctx, pipeline, steps),
+        }
+    }
+
+    /// Advances by `steps` steps with every GPU dispatch submitted alone and timed
+    /// ([`crate::gpu::swarm::StepProfile`], `bench swarm --breakdown`); `None` on the CPU
+    /// engine, which has no dispatches (and does not advance).
+    pub fn advance_profiled(&mut self, steps: u64) -> Result<Option<StepProfile>, GpuError> {
+        match self {
+            Self::Cpu(_) => Ok(None),
+            Self::Gpu { ctx, pipeline, run } => {
+                run.advance_profiled(ctx, pipeline, steps).map(Some)
+            }
         }
     }
 

@@ -16,6 +16,7 @@ pub mod shared;
 pub mod swarm;
 pub mod swarm_pipeline;
 pub mod swarm_plan;
+pub mod swarm_profile;
 
 pub use device::{instance_from_env, list_adapters, AdapterSummary, GpuContext};
 pub use error::GpuError;

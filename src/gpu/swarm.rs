@@ -18,6 +18,7 @@ use super::shared::{flags as flag, force_model_params};
 pub use super::swarm_pipeline::SwarmPipeline;
 use super::swarm_plan::{batched_order, swarm_params, RunSizes};
 pub use super::swarm_plan::{morton_order, work_lists, ListSpec, WorkLists};
+pub use super::swarm_profile::{StageTime, StepProfile, StepStage};
 use crate::physics::Actuator;
 use crate::swarm::batch::BatchLayout;
 use crate::swarm::field_tiles::{FieldTiles, MAX_TILE_NODES};
@@ -80,7 +81,7 @@ pub struct SwarmRun {
     bind: wgpu::BindGroup,
     apply_bind: wgpu::BindGroup,
     /// Per work list: the specialised field pipeline and its bindings.
-    field_lists: Vec<(wgpu::ComputePipeline, wgpu::BindGroup)>,
+    field_lists: Vec<FieldList>,
     n_lists: usize,
     robot_dims: (u32, u32),
     plan_dims: (u32, u32),
@@ -140,6 +141,43 @@ struct FieldListBuffers<'a> {
     field: &'a wgpu::Buffer,
 }
 
+/// One work list's field dispatch: the pipeline specialised to its kernel, and a bind group
+/// of its magnet's record and its slice of the work items.
+struct FieldList {
+    pipeline: wgpu::ComputePipeline,
+    bind: wgpu::BindGroup,
+    kernel: super::kernel::Kernel,
+}
+
+/// How a dispatch of a step gets its workgroups.
+#[derive(Debug, Clone, Copy)]
+enum Groups {
+    /// Known on the host: `x` by `y` workgroups.
+    Direct(u32, u32),
+    /// Written by the finalize kernel: the arguments at this byte offset of `args`.
+    Indirect(u64),
+}
+
+/// One dispatch of a swarm step ([`SwarmRun::step_dispatches`]).
+struct StepDispatch<'r> {
+    stage: StepStage,
+    pipeline: &'r wgpu::ComputePipeline,
+    bind: &'r wgpu::BindGroup,
+    groups: Groups,
+}
+
+impl StepDispatch<'_> {
+    /// Records the dispatch into `pass`; `args` holds the indirect arguments.
+    fn record(&self, pass: &mut wgpu::ComputePass<'_>, args: &wgpu::Buffer) {
+        pass.set_pipeline(self.pipeline);
+        pass.set_bind_group(0, self.bind, &[]);
+        match self.groups {
+            Groups::Direct(x, y) => pass.dispatch_workgroups(x, y, 1),
+            Groups::Indirect(at) => pass.dispatch_workgroups_indirect(args, at),
+        }
+    }
+}
+
 /// Per work list: the field pipeline specialised to its kernel and a bind group of its
 /// magnet's record and its slice of the work items.
 fn field_list_binds(
@@ -148,7 +186,7 @@ fn field_list_binds(
     work: &WorkLists,
     b: &FieldListBuffers<'_>,
     list_stride: usize,
-) -> Result<Vec<(wgpu::ComputePipeline, wgpu::BindGroup)>, GpuError> {
+) -> Result<Vec<FieldList>, GpuError> {
     // The row interpolation of field maps is not used here (robots are not grid rows):
     // an empty node buffer.
     let no_nodes = buffer(ctx, "swarm no nodes", 16, wgpu::BufferUsages::STORAGE);
@@ -182,7 +220,11 @@ fn field_list_binds(
             ],
         );
         let pipeline = pipe.field.specialised(ctx, spec.kernel)?;
-        field_lists.push((pipeline, bind));
+        field_lists.push(FieldList {
+            pipeline,
+            bind,
+            kernel: spec.kernel,
+        });
     }
     Ok(field_lists)
 }
@@ -302,7 +344,9 @@ impl SwarmRun {
             ctx,
             "swarm dispatch args",
             (n_lists + 1) as u64 * 12,
-            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT,
+            wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::INDIRECT
+                | wgpu::BufferUsages::COPY_SRC,
         );
         let items_bytes = (n_lists * list_stride) as u64 * 16;
         let items = buffer(
@@ -532,34 +576,76 @@ impl SwarmRun {
         }
     }
 
-    /// Records one step's field work: reset the dispatch arguments, plan, the field
-    /// dispatches, and the tile interpolation; the field sums at the robots are then ready.
-    fn encode_field(&self, pass: &mut wgpu::ComputePass, pipe: &SwarmPipeline) {
-        pass.set_bind_group(0, &self.bind, &[]);
-        pass.set_pipeline(&pipe.reset);
-        pass.dispatch_workgroups(self.list_groups, 1, 1);
+    /// The dispatches of one step in the order they run: reset the dispatch arguments, plan,
+    /// the field dispatches, the tile interpolation (the field sums at the robots are then
+    /// ready) and, with `with_step`, the step kernel. The one list that the pipelined steps,
+    /// the field readback and the profile ([`Self::advance_profiled`]) all record.
+    fn step_dispatches<'r>(
+        &'r self,
+        pipe: &'r SwarmPipeline,
+        with_step: bool,
+    ) -> Vec<StepDispatch<'r>> {
+        let direct = |stage, pipeline, bind, dims: (u32, u32)| StepDispatch {
+            stage,
+            pipeline,
+            bind,
+            groups: Groups::Direct(dims.0, dims.1),
+        };
+        let mut out = vec![direct(
+            StepStage::Reset,
+            &pipe.reset,
+            &self.bind,
+            (self.list_groups, 1),
+        )];
         if let Some((_, batch_field)) = &self.designs {
             // Batched: every robot's own design, in one dispatch.
-            pass.set_pipeline(batch_field);
-            pass.dispatch_workgroups(self.robot_dims.0, self.robot_dims.1, 1);
-            return;
+            out.push(direct(
+                StepStage::BatchedField,
+                batch_field,
+                &self.bind,
+                self.robot_dims,
+            ));
+        } else {
+            out.push(direct(
+                StepStage::Plan,
+                &pipe.plan,
+                &self.bind,
+                self.plan_dims,
+            ));
+            out.push(direct(
+                StepStage::Finalize,
+                &pipe.finalize,
+                &self.bind,
+                (self.list_groups, 1),
+            ));
+            for (list, l) in self.field_lists.iter().enumerate() {
+                out.push(StepDispatch {
+                    stage: StepStage::Field(l.kernel),
+                    pipeline: &l.pipeline,
+                    bind: &l.bind,
+                    groups: Groups::Indirect(list as u64 * 12),
+                });
+            }
+            if let Some(t) = &self.tiles {
+                // Empty (no workgroups) while the field is evaluated directly.
+                let layers = usize::from(t.nodes[2] > 1);
+                out.push(StepDispatch {
+                    stage: StepStage::TileInterpolation,
+                    pipeline: &pipe.apply[layers],
+                    bind: &self.apply_bind,
+                    groups: Groups::Indirect(self.n_lists as u64 * 12),
+                });
+            }
         }
-        pass.set_pipeline(&pipe.plan);
-        pass.dispatch_workgroups(self.plan_dims.0, self.plan_dims.1, 1);
-        pass.set_pipeline(&pipe.finalize);
-        pass.dispatch_workgroups(self.list_groups, 1, 1);
-        for (list, (pipeline, bind)) in self.field_lists.iter().enumerate() {
-            pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, bind, &[]);
-            pass.dispatch_workgroups_indirect(&self.args, list as u64 * 12);
+        if with_step {
+            out.push(direct(
+                StepStage::Step,
+                &pipe.step,
+                &self.bind,
+                self.robot_dims,
+            ));
         }
-        if let Some(t) = &self.tiles {
-            // Empty (no workgroups) while the field is evaluated directly.
-            let layers = usize::from(t.nodes[2] > 1);
-            pass.set_pipeline(&pipe.apply[layers]);
-            pass.set_bind_group(0, &self.apply_bind, &[]);
-            pass.dispatch_workgroups_indirect(&self.args, self.n_lists as u64 * 12);
-        }
+        out
     }
 
     /// The field (float32, widened) that the next step would use at every robot, in robot
@@ -581,7 +667,9 @@ impl SwarmRun {
                 label: Some("swarm field"),
                 timestamp_writes: None,
             });
-            self.encode_field(&mut pass, pipe);
+            for d in self.step_dispatches(pipe, false) {
+                d.record(&mut pass, &self.args);
+            }
         }
         enc.copy_buffer_to_buffer(&self.field, 0, &self.staging, 0, bytes);
         // The step that would have read the sums clears them; so does this.
@@ -633,11 +721,11 @@ impl SwarmRun {
                     label: Some("swarm steps"),
                     timestamp_writes: None,
                 });
+                let dispatches = self.step_dispatches(pipe, true);
                 for _ in 0..batch {
-                    self.encode_field(&mut pass, pipe);
-                    pass.set_bind_group(0, &self.bind, &[]);
-                    pass.set_pipeline(&pipe.step);
-                    pass.dispatch_workgroups(self.robot_dims.0, self.robot_dims.1, 1);
+                    for d in &dispatches {
+                        d.record(&mut pass, &self.args);
+                    }
                 }
             }
             ctx.queue.submit([enc.finish()]);
@@ -646,6 +734,75 @@ impl SwarmRun {
             self.steps_done += batch as u64;
         }
         Ok(())
+    }
+
+    /// As [`Self::advance`], with every dispatch submitted and waited for alone, its wall
+    /// time added to its stage (`bench swarm --breakdown`): the same steps, the same states.
+    pub fn advance_profiled(
+        &mut self,
+        ctx: &GpuContext,
+        pipe: &SwarmPipeline,
+        steps: u64,
+    ) -> Result<StepProfile, GpuError> {
+        ctx.checked("the profiled swarm steps", || {
+            let mut profile = StepProfile::new(self.n);
+            for _ in 0..steps {
+                for d in self.step_dispatches(pipe, true) {
+                    let t = std::time::Instant::now();
+                    let mut enc =
+                        ctx.device
+                            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                                label: Some("swarm profiled dispatch"),
+                            });
+                    {
+                        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                            label: Some("swarm profiled dispatch"),
+                            timestamp_writes: None,
+                        });
+                        d.record(&mut pass, &self.args);
+                    }
+                    ctx.queue.submit([enc.finish()]);
+                    ctx.wait()?;
+                    profile.add(d.stage, t.elapsed().as_secs_f64());
+                }
+                self.steps_done += 1;
+                profile.steps += 1;
+            }
+            // The last step's workgroups: the indirect counts are still in the arguments.
+            let bytes = (self.n_lists as u64 + 1) * 12;
+            let staging = buffer(
+                ctx,
+                "swarm dispatch args readback",
+                bytes.next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT),
+                wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            );
+            let mut enc = ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("swarm dispatch args readback"),
+                });
+            enc.copy_buffer_to_buffer(&self.args, 0, &staging, 0, bytes);
+            ctx.queue.submit([enc.finish()]);
+            let mut counts: Vec<[u32; 3]> = Vec::new();
+            read_staging(ctx, &staging, bytes, &mut counts)?;
+            let mut last: Vec<(StepStage, u64)> = Vec::new();
+            for d in self.step_dispatches(pipe, true) {
+                let groups = match d.groups {
+                    Groups::Direct(x, y) => x as u64 * y as u64,
+                    Groups::Indirect(at) => {
+                        let c = counts[(at / 12) as usize];
+                        c[0] as u64 * c[1] as u64 * c[2] as u64
+                    }
+                };
+                last.push((d.stage, groups));
+            }
+            for (stage, groups) in last {
+                if let Some(s) = profile.stages.iter_mut().find(|s| s.stage == stage) {
+                    s.workgroups_last_step += groups;
+                }
+            }
+            Ok(profile)
+        })
     }
 
     /// Steering ensembles (src/steer/gpu.rs): where the next step evaluates the field of
@@ -716,10 +873,9 @@ impl SwarmRun {
                     label: Some("swarm step"),
                     timestamp_writes: None,
                 });
-                self.encode_field(&mut pass, pipe);
-                pass.set_bind_group(0, &self.bind, &[]);
-                pass.set_pipeline(&pipe.step);
-                pass.dispatch_workgroups(self.robot_dims.0, self.robot_dims.1, 1);
+                for d in self.step_dispatches(pipe, true) {
+                    d.record(&mut pass, &self.args);
+                }
             }
             self.steps_done += 1;
             self.read_encoded(ctx, enc)

@@ -4,8 +4,9 @@
 //! Channels are named (`B.x`, `Bmag`, `J.xy`, ...); the grid's pose, extents, orientation of
 //! the lines and the units of every channel go into text attributes of the header.
 //!
-//! Blocks are compressed on a pool of threads while the caller's [`RowSource`] evaluates the
-//! next ones on the calling thread, so a GPU evaluation overlaps the compression; the blocks
+//! Blocks are compressed on a pool of threads (uncompressed ones written on a thread of their
+//! own) while the caller's [`RowSource`] evaluates the next ones on the calling thread, so a
+//! GPU evaluation overlaps the compression and the disk; the blocks
 //! are written in increasing order whatever thread finishes first, so the file's bytes do not
 //! depend on the number of threads (docs/output.md).
 //!
@@ -93,7 +94,7 @@ pub struct ExrLayer {
 /// Writes an EXR of one or more layers of `width x height` float32 pixels with the named
 /// channels (a plane map has one layer; a box map one per slice), attributes in a fixed order,
 /// ZIP-compressed on every core ([`write_exr_with`] chooses).
-pub fn write_exr<F: Read + Write + Seek>(
+pub fn write_exr<F: Read + Write + Seek + Send>(
     file: &mut F,
     width: usize,
     height: usize,
@@ -112,8 +113,12 @@ pub fn write_exr<F: Read + Write + Seek>(
     )
 }
 
+/// Most bytes of uncompressed blocks queued for the writer thread: enough to keep it busy
+/// while the next chunk is evaluated, small beside a chunk's own buffers.
+const WRITE_AHEAD_BYTES: usize = 32 << 20;
+
 /// [`write_exr`] with a chosen compression and number of compression threads.
-pub fn write_exr_with<F: Read + Write + Seek>(
+pub fn write_exr_with<F: Read + Write + Seek + Send>(
     file: &mut F,
     width: usize,
     height: usize,
@@ -156,22 +161,37 @@ pub fn write_exr_with<F: Read + Write + Seek>(
     let to_io = |e: exr::error::Error| std::io::Error::other(e.to_string());
     let mut out = std::io::BufWriter::new(&mut *file);
     exr::block::write(&mut out, headers, true, |meta, writer| {
+        // The line being written, channel-planar in the file's channel order: each source
+        // line is transposed once and its channels copied out whole, not sample by sample
+        // (docs/output.md, "Field maps end to end").
+        let mut line_at: Option<(usize, usize)> = None;
+        let mut planar: Vec<f32> = vec![0.0; width * nch];
         let blocks = meta.collect_ordered_blocks(|index| {
             let chans = &meta.headers[index.layer].channels;
             UncompressedBlock::from_lines(chans, index, |line| {
                 let y = line.location.position.y();
-                let c = order[line.location.channel];
-                match source.row(index.layer, y) {
-                    Ok(row) => line
-                        .write_samples(|x| row[x * nch + c])
-                        .expect("line length matches the image width"),
-                    Err(e) => {
-                        if failure.is_none() {
-                            failure = Some(e);
+                if line_at != Some((index.layer, y)) {
+                    line_at = Some((index.layer, y));
+                    match source.row(index.layer, y) {
+                        Ok(row) => {
+                            for (k, &c) in order.iter().enumerate() {
+                                let dst = &mut planar[k * width..(k + 1) * width];
+                                for (x, d) in dst.iter_mut().enumerate() {
+                                    *d = row[x * nch + c];
+                                }
+                            }
                         }
-                        line.write_samples(|_| 0.0f32).expect("line length");
+                        Err(e) => {
+                            if failure.is_none() {
+                                failure = Some(e);
+                            }
+                            planar.fill(0.0);
+                        }
                     }
                 }
+                let k = line.location.channel;
+                line.write_samples_from_slice(&planar[k * width..(k + 1) * width])
+                    .expect("line length matches the image width")
             })
         });
         let mut writer = writer.on_progress(|_| {});
@@ -194,7 +214,35 @@ pub fn write_exr_with<F: Read + Write + Seek>(
                 }
                 Ok(())
             }
-            None => writer.compress_all_blocks_sequential(&meta, blocks),
+            None if options.threads == 1 => writer.compress_all_blocks_sequential(&meta, blocks),
+            None => {
+                // Uncompressed: the blocks are written on a thread of their own while the
+                // calling thread evaluates and lays out the next ones, at most
+                // WRITE_AHEAD_BYTES of blocks in flight (the same blocks in the same order).
+                let block_bytes = (width * nch * 4).max(1);
+                let in_flight = (WRITE_AHEAD_BYTES / block_bytes).max(2);
+                let (tx, rx) = std::sync::mpsc::sync_channel(in_flight);
+                let meta = &meta;
+                std::thread::scope(|s| {
+                    let written = std::thread::Builder::new()
+                        .name("magswarm exr writer".into())
+                        .spawn_scoped(s, move || {
+                            writer.compress_all_blocks_sequential(meta, rx.into_iter())
+                        })
+                        .map_err(exr::error::Error::from)?;
+                    for block in blocks {
+                        if tx.send(block).is_err() {
+                            break; // the writer failed: its error is returned below
+                        }
+                    }
+                    drop(tx);
+                    written.join().unwrap_or_else(|_| {
+                        Err(exr::error::Error::from(std::io::Error::other(
+                            "the EXR writer thread panicked",
+                        )))
+                    })
+                })
+            }
         }
     })
     .map_err(to_io)?;
