@@ -785,7 +785,6 @@ impl SwarmRun {
             ctx.queue.submit([enc.finish()]);
             let mut counts: Vec<[u32; 3]> = Vec::new();
             read_staging(ctx, &staging, bytes, &mut counts)?;
-            let mut last: Vec<(StepStage, u64)> = Vec::new();
             for d in self.step_dispatches(pipe, true) {
                 let groups = match d.groups {
                     Groups::Direct(x, y) => x as u64 * y as u64,
@@ -794,10 +793,7 @@ impl SwarmRun {
                         c[0] as u64 * c[1] as u64 * c[2] as u64
                     }
                 };
-                last.push((d.stage, groups));
-            }
-            for (stage, groups) in last {
-                if let Some(s) = profile.stages.iter_mut().find(|s| s.stage == stage) {
+                if let Some(s) = profile.stages.iter_mut().find(|s| s.stage == d.stage) {
                     s.workgroups_last_step += groups;
                 }
             }

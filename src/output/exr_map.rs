@@ -219,6 +219,7 @@ pub fn write_exr_with<F: Read + Write + Seek + Send>(
                 // Uncompressed: the blocks are written on a thread of their own while the
                 // calling thread evaluates and lays out the next ones, at most
                 // WRITE_AHEAD_BYTES of blocks in flight (the same blocks in the same order).
+                // An uncompressed block is one scan line.
                 let block_bytes = (width * nch * 4).max(1);
                 let in_flight = (WRITE_AHEAD_BYTES / block_bytes).max(2);
                 let (tx, rx) = std::sync::mpsc::sync_channel(in_flight);
