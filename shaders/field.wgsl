@@ -24,7 +24,7 @@ struct DispatchParams {
     n_points: u32,
     n_items: u32,
     groups_x: u32,
-    pad: u32,
+    tile_base: u32,
 };
 
 @group(0) @binding(0) var<uniform> params: DispatchParams;
@@ -103,7 +103,12 @@ fn interp_nodes_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invoca
     let f = magnet_field(magnet, p, vec4<u32>(MODE, FAR_NX, FAR_NY, FAR_NZ));
     // The group's slots: no two items of a dispatch share a group (one item per group and
     // magnet), and successive dispatches see each other's sums.
-    let at = 2u * INTERP_NODES * item.x + 2u * k;
+    add_to_node(2u * INTERP_NODES * item.x + 2u * k, f);
+}
+
+// Adds a magnet's field to the node value at `at` (2 vec4: B and J's diagonal x, then the
+// rest of J; B alone in the first where B_ONLY).
+fn add_to_node(at: u32, f: Field) {
     if (B_ONLY) {
         nodes[at] = nodes[at] + vec4<f32>(f.b, 0.0);
     } else {
@@ -151,6 +156,94 @@ fn interp_apply_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invoca
         } else {
             out[2u * idx] = out[2u * idx] + a;
             out[2u * idx + 1u] = out[2u * idx + 1u] + c;
+        }
+    }
+}
+
+// Tiles of rows (docs/gpu.md, "Tiles of rows"): up to TILE_ROWS rows of a grid stacked at an
+// even step perpendicular to them, whose field a magnet far enough interpolates over the
+// tile's rectangle from INTERP_NODES x INTERP_NODES Chebyshev nodes instead of 8 nodes per
+// row. Items: (first group, group stride between rows, rows, tile slot). tile_nodes_main adds
+// each magnet's field at the tile's nodes into the slot (one dispatch per magnet and orders;
+// no two items of a dispatch share a slot); tile_expand_main, once per chunk after every node
+// dispatch, interpolates the summed slot across the rows at each row's own Chebyshev nodes
+// and adds that into the row's node slots, which interp_apply_main then interpolates along
+// the row. Both steps are linear in the node values, so the sum over magnets commutes with
+// them. CPU twin: interp_tile_field in src/physics/interp.rs. Keep TILE_ROWS in sync with
+// physics::interp::TILE_ROWS.
+const TILE_ROWS: u32 = 32u;
+const TILE_NODES: u32 = 64u; // INTERP_NODES * INTERP_NODES
+
+// The tile's first row runs from p0 to p1; its last row starts at q0.
+fn tile_corners(item: vec4<u32>) -> array<vec3<f32>, 3> {
+    let last = item.x + (item.z - 1u) * item.y;
+    return array<vec3<f32>, 3>(
+        points[item.x * 64u].xyz,
+        points[item.x * 64u + 63u].xyz,
+        points[last * 64u].xyz,
+    );
+}
+
+// Tile nodes: one invocation per node, k along the rows and j across them.
+@compute @workgroup_size(64)
+fn tile_nodes_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
+    let t = (wg.x + wg.y * params.groups_x) * 64u + li;
+    let item_index = t / TILE_NODES;
+    if (item_index >= params.n_items) {
+        return;
+    }
+    let node = t % TILE_NODES;
+    let k = node % INTERP_NODES;
+    let j = node / INTERP_NODES;
+    let item = items[item_index];
+    let c = tile_corners(item);
+    let p = c[0] + (c[1] - c[0]) * (0.5 * (CHEB_X[k] + 1.0)) + (c[2] - c[0]) * (0.5 * (CHEB_X[j] + 1.0));
+    // MODE 1: the dipole sum of orders FAR_NX..Z; MODE 0: the closed form.
+    let f = magnet_field(magnet, p, vec4<u32>(MODE, FAR_NX, FAR_NY, FAR_NZ));
+    add_to_node(params.tile_base + 2u * (TILE_NODES * item.w + node), f);
+}
+
+// Tile expansion: one invocation per tile and row: the tile's nodes interpolated across the
+// rows at the row's position (weights computed once per row), added into the row's 8 nodes.
+@compute @workgroup_size(64)
+fn tile_expand_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
+    let t = (wg.x + wg.y * params.groups_x) * 64u + li;
+    let item_index = t / TILE_ROWS;
+    if (item_index >= params.n_items) {
+        return;
+    }
+    let item = items[item_index];
+    let r = t % TILE_ROWS;
+    if (r >= item.z) {
+        return;
+    }
+    // Lagrange weights as products (no division: y may be a node when the rows are odd).
+    let y = 2.0 * f32(r) / f32(item.z - 1u) - 1.0;
+    var w: array<f32, 8>;
+    for (var j = 0u; j < INTERP_NODES; j = j + 1u) {
+        var wj = CHEB_INV_DEN[j];
+        for (var i = 0u; i < INTERP_NODES; i = i + 1u) {
+            if (i != j) {
+                wj = wj * (y - CHEB_X[i]);
+            }
+        }
+        w[j] = wj;
+    }
+    let base = params.tile_base + 2u * TILE_NODES * item.w;
+    let row = 2u * INTERP_NODES * (item.x + r * item.y);
+    for (var k = 0u; k < INTERP_NODES; k = k + 1u) {
+        var a = vec4<f32>(0.0);
+        var c = vec4<f32>(0.0);
+        for (var j = 0u; j < INTERP_NODES; j = j + 1u) {
+            let at = base + 2u * (j * INTERP_NODES + k);
+            a = a + w[j] * nodes[at];
+            if (!B_ONLY) {
+                c = c + w[j] * nodes[at + 1u];
+            }
+        }
+        nodes[row + 2u * k] = nodes[row + 2u * k] + a;
+        if (!B_ONLY) {
+            nodes[row + 2u * k + 1u] = nodes[row + 2u * k + 1u] + c;
         }
     }
 }

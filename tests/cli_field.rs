@@ -395,6 +395,107 @@ fn gpu_field_map_matches_cpu_map() {
     }
 }
 
+/// Tiles of rows end to end (docs/gpu.md, "Tiles of rows"): a map whose rows are whole groups
+/// of 64 points stacked evenly (128 x 40 over 4 x 3 mm, 1.5-1.9 cm off the axis and 4.5 cm above
+/// the default actuator: the plan interpolates every magnet over the tiles, and the field is
+/// steep there, unlike near the convergence point, so a misplaced row shows; with the tile
+/// expansion's rows one step off it fails) matches the f64 CPU map within the
+/// accuracy tests' far tolerances summed over the magnets (B 1e-5 and J 1e-4 of each magnet's
+/// own |B| and |J|), in one chunk and in chunks of 12 rows (tiles of 12 rows, and a last chunk
+/// of 4 rows too short for one).
+#[test]
+fn gpu_tiled_field_map_matches_cpu_map() {
+    use magswarm::gpu::field::plan_chunk;
+    use magswarm::gpu::kernel::PlanList;
+    if common::gpu("cli_field_gpu_tiles").is_none() {
+        return;
+    }
+    let (nu, nv) = (128usize, 40usize);
+    let grid = PlaneGrid {
+        plane: Plane::xz(0.0),
+        u_range: [0.015, 0.019],
+        v_range: [0.045, 0.048],
+        nu,
+        nv,
+    };
+    // The points in the order the map evaluates them (row j = 0 first): the plan tiles them.
+    let a = Scene::default_scene().actuator;
+    let points: Vec<glam::DVec3> = (0..nv)
+        .flat_map(|j| (0..nu).map(move |i| (i, j)))
+        .map(|(i, j)| grid.point(i, j))
+        .collect();
+    let plan = plan_chunk(&a, &points);
+    assert_eq!(
+        plan.tiles.len(),
+        2,
+        "one band of 32 rows, two blocks of columns"
+    );
+    for per_magnet in &plan.lists {
+        let tiled = per_magnet[PlanList::FarTile as usize].len()
+            + per_magnet[PlanList::NearTile as usize].len();
+        assert_eq!(tiled, 2, "every magnet interpolated over both tiles");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let read = |backend: &str, chunk: Option<&str>| {
+        let out = dir.path().join(format!("{backend}{}", chunk.unwrap_or("")));
+        let mut args = vec![
+            "field",
+            "--backend",
+            backend,
+            "--u-range=0.015,0.019",
+            "--v-range=0.045,0.048",
+            "--resolution",
+            "128x40",
+            "--quantities",
+            "b,jacobian",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if let Some(c) = chunk {
+            args.extend(["--chunk-points", c]);
+        }
+        let o = magswarm(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        read_all_flat_layers_from_file(out.join("field.exr")).unwrap()
+    };
+    let c = read("cpu", None);
+    let lc = &c.layer_data[0];
+    let axes_b = ["x", "y", "z"];
+    let axes_j = ["xx", "xy", "xz", "yx", "yy", "yz", "zx", "zy", "zz"];
+    let diff = |lg: &Layer<AnyChannels<FlatSamples>>, prefix: &str, axes: &[&str], k: usize| {
+        axes.iter()
+            .map(|ax| {
+                let n = format!("{prefix}.{ax}");
+                (channel(lg, &n)[k] as f64 - channel(lc, &n)[k] as f64).powi(2)
+            })
+            .sum::<f64>()
+            .sqrt()
+    };
+    for chunk in [None, Some("1536")] {
+        let g = read("gpu", chunk);
+        let lg = &g.layer_data[0];
+        for y in 0..nv {
+            for x in 0..nu {
+                // EXR row y is grid row nv - 1 - y (v upwards, rows downwards).
+                let p = grid.point(x, nv - 1 - y);
+                let (mut tol_b, mut tol_j) = (0.0, 0.0);
+                for m in &a.magnets {
+                    let f = m.field(p);
+                    tol_b += 1e-5 * f.b.length();
+                    tol_j += 1e-4 * common::fro(f.jacobian);
+                }
+                let k = y * nu + x;
+                let (db, dj) = (diff(lg, "B", &axes_b, k), diff(lg, "J", &axes_j, k));
+                assert!(
+                    db <= tol_b && dj <= tol_j,
+                    "pixel ({x}, {y}), chunks {chunk:?}: B off by {db:e} (allowed {tol_b:e}), \
+                     J by {dj:e} (allowed {tol_j:e})"
+                );
+            }
+        }
+    }
+}
+
 /// A B-only map (`--quantities b`, the default) runs the GPU's B-only kernel: its channels match
 /// the f64 CPU map within the float32 B tolerance near magnets (2e-4), and the map does not
 /// depend on the Jacobian being computed (the same B as in a `b,jacobian` map within 1e-5; the

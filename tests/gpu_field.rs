@@ -220,6 +220,69 @@ fn square_grid(
     })
 }
 
+/// `n_mag` random magnets of edge about `size` within 3 sizes of the origin.
+fn random_actuator(rng: &mut Rng, size: f64, n_mag: usize) -> Actuator {
+    Actuator {
+        magnets: (0..n_mag).map(|_| rng.magnet(size, 3.0 * size)).collect(),
+    }
+}
+
+/// A square grid of `nu` x `nv` points, `width` wide, on a random plane through a random point
+/// at `dist` from the origin, row by row; `None` where the plane cuts a magnet of `a` (rows
+/// are then no longer whole).
+fn random_grid(
+    rng: &mut Rng,
+    a: &Actuator,
+    dist: f64,
+    width: f64,
+    nu: usize,
+    nv: usize,
+) -> Option<Vec<DVec3>> {
+    let origin = rng.unit_vector() * dist;
+    let u = rng.unit_vector();
+    let v = u.any_orthonormal_vector();
+    let pts: Vec<DVec3> = square_grid(origin, u, v, width, nu, nv)
+        .filter(|p| !a.contains(*p))
+        .collect();
+    (pts.len() == nu * nv).then_some(pts)
+}
+
+/// Asserts that the GPU's field `got` (and the B-only kernel's `b_only`) at `pts` stays within
+/// the sum over the magnets of each one's tolerance at its distance times its own |B| (|J|):
+/// the bound of a sum of per-magnet errors, which holds however the magnets' fields cancel.
+/// Returns the worst error as a fraction of its allowance.
+fn assert_within_summed_tolerances(
+    a: &Actuator,
+    pts: &[DVec3],
+    got: &[magswarm::physics::FieldSample],
+    b_only: &[DVec3],
+    what: &str,
+) -> f64 {
+    let mut worst: f64 = 0.0;
+    for ((p, g), bo) in pts.iter().zip(got).zip(b_only) {
+        let exact = a.field(*p);
+        let (mut tol_b, mut tol_j) = (0.0, 0.0);
+        for m in &a.magnets {
+            let f = m.field(*p);
+            let far = (*p - m.position).length() >= NEAR_SWITCH_SIZES * m.size();
+            let (tb, tj) = if far { (1e-5, 1e-4) } else { (2e-4, 1e-3) };
+            tol_b += tb * f.b.length();
+            tol_j += tj * fro(f.jacobian);
+        }
+        let eb = (g.b - exact.b).length();
+        let ebo = (*bo - exact.b).length();
+        let ej = fro(g.jacobian - exact.jacobian);
+        assert!(
+            eb <= tol_b && ebo <= tol_b && ej <= tol_j,
+            "{what} point {p:?} of {} magnets: B error {eb:e} (B-only kernel {ebo:e}), \
+             allowed {tol_b:e}; J error {ej:e}, allowed {tol_j:e}",
+            a.magnets.len()
+        );
+        worst = worst.max(eb / tol_b).max(ebo / tol_b).max(ej / tol_j);
+    }
+    worst
+}
+
 /// Rows interpolated for several magnets at once: each magnet adds its field at a row's
 /// Chebyshev nodes into the row's node slots and one interpolation of the sums serves them all
 /// (src/gpu/field.rs). On random actuators of 2 to 5 magnets (random overlapping sizes,
@@ -242,20 +305,13 @@ fn gpu_grid_rows_interpolated_for_several_magnets() {
     for _ in 0..16 {
         let size = rng.uniform(0.003, 0.02);
         let n_mag = 2 + (rng.unit() * 4.0) as usize;
-        let a = Actuator {
-            magnets: (0..n_mag).map(|_| rng.magnet(size, 3.0 * size)).collect(),
-        };
+        let a = random_actuator(&mut rng, size, n_mag);
         let dist = size * 3.0 * (20.0f64).powf(rng.unit());
-        let origin = rng.unit_vector() * dist;
-        let u = rng.unit_vector();
-        let v = u.any_orthonormal_vector();
-        let (nu, nv) = (128usize, 8usize);
-        let pts: Vec<DVec3> = square_grid(origin, u, v, size * rng.uniform(0.2, 3.0), nu, nv)
-            .filter(|p| !a.contains(*p))
-            .collect();
-        if pts.len() != nu * nv {
-            continue; // the plane cuts a magnet: rows are no longer whole
-        }
+        let width = size * rng.uniform(0.2, 3.0);
+        // 8 rows: fewer than a tile needs, so the rows' own interpolation is what runs.
+        let Some(pts) = random_grid(&mut rng, &a, dist, width, 128, 8) else {
+            continue;
+        };
         // Rows that two or more magnets interpolate (lists 3 and 4: far and near nodes).
         let lists = plan_groups(&a, &pts);
         let mut per_row = vec![0usize; pts.len() / 64];
@@ -278,26 +334,9 @@ fn gpu_grid_rows_interpolated_for_several_magnets() {
         );
         let got: Vec<_> = first.iter().map(to_sample).collect();
         let b_only = eval_b_gpu(&ctx, &pipeline, &a, &pts).unwrap();
-        for ((p, g), bo) in pts.iter().zip(&got).zip(&b_only) {
-            let exact = a.field(*p);
-            let (mut tol_b, mut tol_j) = (0.0, 0.0);
-            for m in &a.magnets {
-                let f = m.field(*p);
-                let far = (*p - m.position).length() >= NEAR_SWITCH_SIZES * m.size();
-                let (tb, tj) = if far { (1e-5, 1e-4) } else { (2e-4, 1e-3) };
-                tol_b += tb * f.b.length();
-                tol_j += tj * fro(f.jacobian);
-            }
-            let eb = (g.b - exact.b).length();
-            let ebo = (*bo - exact.b).length();
-            let ej = fro(g.jacobian - exact.jacobian);
-            assert!(
-                eb <= tol_b && ebo <= tol_b && ej <= tol_j,
-                "grid point {p:?} of {n_mag} magnets: B error {eb:e} (B-only kernel {ebo:e}), \
-                 allowed {tol_b:e}; J error {ej:e}, allowed {tol_j:e}"
-            );
-            worst = worst.max(eb / tol_b).max(ebo / tol_b).max(ej / tol_j);
-        }
+        worst = worst.max(assert_within_summed_tolerances(
+            &a, &pts, &got, &b_only, "grid",
+        ));
     }
     println!(
         "grid rows of several magnets: {shared_rows} of {rows} rows interpolated for two or more \
@@ -402,5 +441,105 @@ fn gpu_field_on_grid_rows_with_interpolation() {
     assert!(
         worst_twin <= magswarm::physics::interp::INTERP_TARGET,
         "interpolation error {worst_twin:e} over the bound"
+    );
+}
+
+/// Tiles of rows (docs/gpu.md, "Tiles of rows"): where grid rows are stacked at an even step,
+/// magnets far enough are interpolated over tiles of up to 32 rows from 8 x 8 Chebyshev nodes
+/// (tile nodes per magnet, summed; one expansion to the rows' nodes; one row interpolation).
+/// On random actuators of 1 to 4 magnets and random grid planes of 48 rows (a tile of 32 rows
+/// and one of 16), at 2 to 60 sizes, (1) in f64, independent of the GPU, the tensor-product
+/// interpolant of every tile a magnet takes must match the direct evaluation within the bound
+/// the plan relies on (INTERP_TARGET, 1e-6 of |B| and of |J|); (2) the GPU's B and Jacobian
+/// (and the B-only kernel's B) must stay within the sum over magnets of each one's tolerance
+/// at its distance times its own |B| (|J|), as for rows, in chunks of whole tiles and of
+/// tiles cut by the chunk, twice on the same buffers with the same bits.
+#[test]
+fn gpu_field_on_grid_tiles_with_interpolation() {
+    use magswarm::gpu::field::{plan_chunk, to_sample, FieldRun, GpuBValue, GpuFieldValue};
+    use magswarm::gpu::kernel::PlanList;
+    use magswarm::physics::far_field::{field_by_mode, FieldMode};
+    use magswarm::physics::interp::{interp_tile_field, INTERP_TARGET};
+
+    let mut rng = Rng::fresh("gpu_field_on_grid_tiles");
+    let ctx = gpu("gpu_field_on_grid_tiles");
+    let pipeline = ctx.as_ref().map(|c| FieldPipeline::new(c).unwrap());
+    let (mut tiled, mut candidates) = (0usize, 0usize);
+    let (mut worst_twin, mut worst): (f64, f64) = (0.0, 0.0);
+    for trial in 0..12 {
+        let size = rng.uniform(0.003, 0.02);
+        let n_mag = 1 + (rng.unit() * 4.0) as usize;
+        let a = random_actuator(&mut rng, size, n_mag);
+        let dist = size * 5.0 * (12.0f64).powf(rng.unit());
+        let width = size * rng.uniform(0.3, 4.0);
+        let nu = 128;
+        let Some(pts) = random_grid(&mut rng, &a, dist, width, nu, 48) else {
+            continue;
+        };
+        let plan = plan_chunk(&a, &pts);
+        assert_eq!(
+            plan.tiles.len(),
+            4,
+            "two tiles of 32 and 16 rows per column of groups"
+        );
+        for (m, per_magnet) in a.magnets.iter().zip(&plan.lists) {
+            candidates += plan.tiles.len();
+            for (kind, node_mode_of) in [
+                (PlanList::FarTile, None),
+                (PlanList::NearTile, Some(FieldMode::Near)),
+            ] {
+                for it in &per_magnet[kind as usize] {
+                    tiled += 1;
+                    let [first, stride, rows, _] = plan.tiles[it[0] as usize].map(|x| x as usize);
+                    let corners = [
+                        pts[64 * first],
+                        pts[64 * first + 63],
+                        pts[64 * (first + (rows - 1) * stride)],
+                    ];
+                    let node_mode = node_mode_of.unwrap_or(FieldMode::Far([it[1], it[2], it[3]]));
+                    for (r, i) in [(0, 0), (rows / 3, 17), (rows - 1, 40), (rows / 2, 63)] {
+                        let f = interp_tile_field(m, corners, rows, node_mode, r, i);
+                        let direct =
+                            field_by_mode(m, pts[64 * (first + r * stride) + i], node_mode);
+                        let eb = (f.b - direct.b).length() / direct.b.length();
+                        let ej = fro(f.jacobian - direct.jacobian) / fro(direct.jacobian);
+                        worst_twin = worst_twin.max(eb).max(ej);
+                    }
+                }
+            }
+        }
+        let (Some(ctx), Some(pipeline)) = (&ctx, &pipeline) else {
+            continue;
+        };
+        // Whole tiles in one chunk, or chunks of 40 rows that cut the second band short.
+        let chunk = if trial % 2 == 0 { pts.len() } else { 40 * nu };
+        let run = FieldRun::new(ctx, pipeline, &a, chunk).unwrap();
+        let (mut first, mut again): (Vec<GpuFieldValue>, Vec<GpuFieldValue>) = (vec![], vec![]);
+        run.run_all(ctx, pipeline, &a, &pts, &mut first).unwrap();
+        run.run_all(ctx, pipeline, &a, &pts, &mut again).unwrap();
+        assert!(
+            bytemuck::cast_slice::<_, u32>(&first) == bytemuck::cast_slice::<_, u32>(&again),
+            "a second run on the same buffers differs"
+        );
+        let mut b_only: Vec<GpuBValue> = Vec::new();
+        run.run_all(ctx, pipeline, &a, &pts, &mut b_only).unwrap();
+        let got: Vec<_> = first.iter().map(to_sample).collect();
+        let b_only: Vec<DVec3> = b_only.iter().map(magswarm::gpu::field::b_of).collect();
+        worst = worst.max(assert_within_summed_tolerances(
+            &a,
+            &pts,
+            &got,
+            &b_only,
+            "tiled grid",
+        ));
+    }
+    println!(
+        "grid tiles: {tiled} of {candidates} (tile, magnet) pairs interpolated over the tile; f64 \
+         interpolant vs direct: max {worst_twin:.1e}; GPU worst error {worst:.2} of the allowed"
+    );
+    assert!(tiled > candidates / 3, "tiles hardly used");
+    assert!(
+        worst_twin <= INTERP_TARGET,
+        "tile interpolation error {worst_twin:e} over the bound"
     );
 }

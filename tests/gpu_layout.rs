@@ -73,7 +73,7 @@ fn shared_structs_match_wgsl_layout() {
         &field,
         "DispatchParams",
         DispatchParams,
-        [n_points, n_items, groups_x, pad]
+        [n_points, n_items, groups_x, tile_base]
     );
     let swarm = validate("swarm", &sources[2].1).unwrap();
     check!(
@@ -137,10 +137,16 @@ fn private_array(src: &str, name: &str) -> Vec<f64> {
 /// The interpolation constants written into shaders/field.wgsl are the Rust twin's.
 #[test]
 fn interpolation_constants_match_the_cpu_twin() {
-    use magswarm::physics::interp::{chebyshev_inv_denominators, chebyshev_nodes, INTERP_NODES};
+    use magswarm::physics::interp::{
+        chebyshev_inv_denominators, chebyshev_nodes, INTERP_NODES, TILE_ROWS,
+    };
     let src = magswarm::gpu::shaders::FIELD_WGSL;
     let values = |name: &str| private_array(src, name);
     assert!(src.contains(&format!("const INTERP_NODES: u32 = {INTERP_NODES}u;")));
+    // Tiles of rows (docs/gpu.md, "Tiles of rows"): rows per tile and nodes per tile.
+    assert!(src.contains(&format!("const TILE_ROWS: u32 = {TILE_ROWS}u;")));
+    let tile_nodes = INTERP_NODES * INTERP_NODES;
+    assert!(src.contains(&format!("const TILE_NODES: u32 = {tile_nodes}u;")));
     for (name, want) in [
         ("CHEB_X", chebyshev_nodes().to_vec()),
         ("CHEB_INV_DEN", chebyshev_inv_denominators().to_vec()),

@@ -10,14 +10,14 @@ use rayon::prelude::*;
 use super::bindings::field as bind;
 use super::device::GpuContext;
 use super::error::GpuError;
-pub use super::field_plan::plan_groups;
+pub use super::field_plan::{plan_chunk, plan_groups, ChunkPlan};
 use super::kernel::{Kernel, PlanList};
 use super::layout::{DispatchParams, GpuMagnet};
 use super::pipeline::{bind_group, compile, layout_entries, slice, ALIGN};
 use super::readback::{buffer, dispatch_dims, read_staging};
 use super::shaders::field_source;
 use crate::physics::far_field::GL_MAX_ORDER;
-use crate::physics::interp::INTERP_NODES;
+use crate::physics::interp::{INTERP_NODES, TILE_MIN_ROWS, TILE_ROWS};
 use crate::physics::{Actuator, FieldSample};
 
 /// Points per workgroup (`@workgroup_size` in shaders/field.wgsl).
@@ -256,11 +256,12 @@ pub const CPU_DEVICE_ITEMS_PER_GROUP: u32 = 16;
 /// 3 (GL_MAX_ORDER - 1) + 1.
 const ORDER_TRIPLES_PER_MAGNET: usize = 3 * (GL_MAX_ORDER as usize - 1) + 1;
 
-/// Dispatches of a chunk at most: per magnet near and interpolated near nodes (two), and per
-/// order triple one far, one mixed and one interpolated far nodes dispatch; then one
-/// interpolation of the summed nodes.
+/// Dispatches of a chunk at most: per magnet near, interpolated near nodes and near tile
+/// nodes (three), and per order triple one far, one mixed, one interpolated far nodes and one
+/// far tile nodes dispatch; then one expansion of the tiles and one interpolation of the
+/// summed nodes.
 fn dispatch_slots(n_magnets: usize) -> usize {
-    (2 + 3 * ORDER_TRIPLES_PER_MAGNET) * n_magnets + 1
+    (3 + 4 * ORDER_TRIPLES_PER_MAGNET) * n_magnets + 2
 }
 
 /// Buffers for one scene and a fixed chunk capacity.
@@ -279,13 +280,24 @@ pub struct FieldRun {
 /// the results (32), or the work items (16 bytes per group and magnet), which grow with the
 /// number of magnets (the interpolation nodes are summed over magnets: 4 bytes per point).
 pub fn bytes_per_point(n_magnets: usize) -> u64 {
-    let items = ((n_magnets + 1) * 16).div_ceil(GROUP) as u64;
+    let items = ((n_magnets + 2) * 16).div_ceil(GROUP) as u64;
     OUT_BYTES_PER_POINT.max(items)
 }
 
 /// Bytes of the interpolation nodes of `points` points: 2 vec4 per node and group.
 fn nodes_bytes(points: usize) -> u64 {
     (points.div_ceil(GROUP) * 2 * INTERP_NODES) as u64 * 16
+}
+
+/// Bytes of the node slots of `tiles` tiles of rows: 2 vec4 per node, INTERP_NODES^2 nodes.
+fn tile_nodes_bytes(tiles: usize) -> u64 {
+    (tiles * 2 * INTERP_NODES * INTERP_NODES) as u64 * 16
+}
+
+/// Tiles of a chunk of `points` points at most: each holds at least [`TILE_MIN_ROWS`] groups
+/// and no two share one.
+fn max_tiles(points: usize) -> usize {
+    (points / GROUP).div_ceil(TILE_MIN_ROWS)
 }
 
 /// Default points per chunk: 1 Mi points (16 MiB of points, 32 MiB of results) for small
@@ -346,10 +358,11 @@ impl FieldRun {
             mapped_at_creation: false,
         });
         ctx.queue.write_buffer(&magnets, 0, &mag_bytes);
-        // Every group appears once per magnet and once in the interpolation list; each list
-        // is padded to the alignment.
+        // Every group appears once per magnet (or within one of its tiles) and once in the
+        // interpolation list, every tile at most once in the expansion; each list is padded
+        // to the alignment.
         let items_bytes =
-            (n_groups * (n_mag + 1)) as u64 * 16 + dispatch_slots(n_mag) as u64 * ALIGN;
+            (n_groups * (n_mag + 2)) as u64 * 16 + dispatch_slots(n_mag) as u64 * ALIGN;
         let items = buffer(ctx, "work items", items_bytes, usage_s);
         let points = buffer(ctx, "points", capacity as u64 * 16, usage_s);
         let out_bytes = capacity as u64 * OUT_BYTES_PER_POINT;
@@ -362,11 +375,11 @@ impl FieldRun {
                 | wgpu::BufferUsages::COPY_DST,
         );
         // The field at the Chebyshev nodes of interpolated groups, summed over magnets: 2
-        // vec4 per node and group.
+        // vec4 per node and group; then the slots of the tiles.
         let nodes = buffer(
             ctx,
             "field interpolation nodes",
-            nodes_bytes(capacity),
+            nodes_bytes(capacity) + tile_nodes_bytes(max_tiles(capacity)),
             wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
         );
         let staging = buffer(
@@ -499,7 +512,7 @@ impl FieldRun {
         ctx.queue
             .write_buffer(&self.points, 0, bytemuck::cast_slice(&pts));
         lap(&mut stages.upload);
-        let lists = plan_groups(actuator, points);
+        let ChunkPlan { lists, tiles } = plan_chunk(actuator, points);
         lap(&mut stages.plan);
         // One dispatch per magnet, mode and orders, each with a pipeline specialised to them;
         // interpolated groups get their nodes from one dispatch per magnet and orders (summed
@@ -514,6 +527,7 @@ impl FieldRun {
         let mut item_lists: Vec<Vec<[u32; 4]>> = Vec::new();
         let mut plan: Vec<Dispatch> = Vec::new();
         let mut interpolated = vec![false; n.div_ceil(GROUP)];
+        let mut tile_used = vec![false; tiles.len()];
         for (m, per_mode) in lists.into_iter().enumerate() {
             for (list_kind, list) in PlanList::ALL.into_iter().zip(per_mode) {
                 let mut by_orders: std::collections::BTreeMap<[u32; 3], Vec<[u32; 4]>> =
@@ -521,11 +535,21 @@ impl FieldRun {
                 for it in list {
                     by_orders.entry([it[1], it[2], it[3]]).or_default().push(it);
                 }
-                for (orders, items) in by_orders {
+                for (orders, mut items) in by_orders {
                     let len = items.len() as u32;
                     if list_kind.interpolated() {
                         for it in &items {
                             interpolated[it[0] as usize] = true;
+                        }
+                    }
+                    if list_kind.tiled() {
+                        // The shader's item: the tile's rows and its slot (the orders are
+                        // the pipeline's constants).
+                        for it in &mut items {
+                            let slot = it[0];
+                            tile_used[slot as usize] = true;
+                            let [first, stride, rows, _] = tiles[slot as usize];
+                            *it = [first, stride, rows, slot];
                         }
                     }
                     let kernel = list_kind.kernel(orders);
@@ -533,6 +557,8 @@ impl FieldRun {
                         Kernel::FarNodes(_) | Kernel::NearNodes => {
                             (len * INTERP_NODES as u32).div_ceil(GROUP as u32)
                         }
+                        // One workgroup per tile: its 64 nodes.
+                        Kernel::FarTileNodes(_) | Kernel::NearTileNodes => len,
                         _ => len.div_ceil(k),
                     };
                     plan.push(Dispatch {
@@ -544,6 +570,27 @@ impl FieldRun {
                     item_lists.push(items);
                 }
             }
+        }
+        // The tiles some magnet interpolated over, expanded to their rows' nodes once for all
+        // magnets, after every node dispatch.
+        let expand: Vec<[u32; 4]> = (0..tiles.len())
+            .filter(|&t| tile_used[t])
+            .map(|t| {
+                let [first, stride, rows, _] = tiles[t];
+                for r in 0..rows {
+                    interpolated[(first + r * stride) as usize] = true;
+                }
+                [first, stride, rows, t as u32]
+            })
+            .collect();
+        if !expand.is_empty() {
+            plan.push(Dispatch {
+                magnet: 0,
+                kernel: Kernel::TileExpand,
+                list: item_lists.len(),
+                workgroups: (expand.len() * TILE_ROWS).div_ceil(GROUP) as u32,
+            });
+            item_lists.push(expand);
         }
         let apply: Vec<[u32; 4]> = (0..interpolated.len() as u32)
             .filter(|&g| interpolated[g as usize])
@@ -585,6 +632,8 @@ impl FieldRun {
             }
         }
         let mut params = vec![0u8; plan.len() * ALIGN as usize];
+        // The tiles' slots follow every group's slots of a full chunk (in vec4).
+        let tile_base = nodes_bytes(self.capacity) / 16;
         let mut dispatches = Vec::new(); // (magnet, item offset bytes, n_items, gx, gy)
         for (slot, d) in plan.iter().enumerate() {
             let count = item_lists[d.list].len();
@@ -593,7 +642,7 @@ impl FieldRun {
                 n_points: n as u32,
                 n_items: count as u32,
                 groups_x: gx,
-                pad: 0,
+                tile_base: tile_base as u32,
             };
             let at = slot * ALIGN as usize;
             params[at..at + 16].copy_from_slice(bytemuck::bytes_of(&p));
@@ -650,6 +699,13 @@ impl FieldRun {
         let mut enc = encoder();
         enc.clear_buffer(&self.out, 0, Some(bytes));
         enc.clear_buffer(&self.nodes, 0, Some(nodes_bytes(n)));
+        if !tiles.is_empty() {
+            enc.clear_buffer(
+                &self.nodes,
+                nodes_bytes(self.capacity),
+                Some(tile_nodes_bytes(tiles.len())),
+            );
+        }
         if !profiled {
             record(&mut enc, 0..plan.len());
             enc.copy_buffer_to_buffer(&self.out, 0, &self.staging, 0, bytes);

@@ -21,6 +21,12 @@ pub enum Kernel {
     NearNodes,
     /// A row interpolated from its node values.
     InterpApply,
+    /// The interpolation nodes of a tile of rows, by the dipole sum of these orders.
+    FarTileNodes([u32; 3]),
+    /// The interpolation nodes of a tile of rows, by the closed form.
+    NearTileNodes,
+    /// Each tile's summed nodes interpolated across its rows to the rows' own nodes.
+    TileExpand,
 }
 
 impl Kernel {
@@ -30,24 +36,30 @@ impl Kernel {
             Self::Near | Self::Far(_) | Self::Mixed(_) => "field_main",
             Self::FarNodes(_) | Self::NearNodes => "interp_nodes_main",
             Self::InterpApply => "interp_apply_main",
+            Self::FarTileNodes(_) | Self::NearTileNodes => "tile_nodes_main",
+            Self::TileExpand => "tile_expand_main",
         }
     }
 
     /// The value of the `MODE` override (`MODE_*` of the prelude).
     pub fn mode(self) -> u32 {
         match self {
-            Self::Near | Self::NearNodes => mode::NEAR,
-            Self::Far(_) | Self::FarNodes(_) => mode::FAR,
+            Self::Near | Self::NearNodes | Self::NearTileNodes => mode::NEAR,
+            Self::Far(_) | Self::FarNodes(_) | Self::FarTileNodes(_) => mode::FAR,
             Self::Mixed(_) => mode::MIXED,
-            Self::InterpApply => mode::INTERP,
+            Self::InterpApply | Self::TileExpand => mode::INTERP,
         }
     }
 
     /// The Gauss-Legendre orders (the `FAR_N*` overrides); zero where the kernel has none.
     pub fn orders(self) -> [u32; 3] {
         match self {
-            Self::Far(n) | Self::Mixed(n) | Self::FarNodes(n) => n,
-            Self::Near | Self::NearNodes | Self::InterpApply => [0, 0, 0],
+            Self::Far(n) | Self::Mixed(n) | Self::FarNodes(n) | Self::FarTileNodes(n) => n,
+            Self::Near
+            | Self::NearNodes
+            | Self::InterpApply
+            | Self::NearTileNodes
+            | Self::TileExpand => [0, 0, 0],
         }
     }
 }
@@ -63,6 +75,9 @@ impl std::fmt::Display for Kernel {
             Self::FarNodes(n) => write!(f, "row nodes ({})", dipoles(n)),
             Self::NearNodes => write!(f, "row nodes (closed form)"),
             Self::InterpApply => write!(f, "row interpolation"),
+            Self::FarTileNodes(n) => write!(f, "tile nodes ({})", dipoles(n)),
+            Self::NearTileNodes => write!(f, "tile nodes (closed form)"),
+            Self::TileExpand => write!(f, "tile expansion (to the rows' nodes)"),
         }
     }
 }
@@ -80,11 +95,16 @@ pub enum PlanList {
     FarInterp = 3,
     /// A row near the magnet, interpolated from closed-form nodes.
     NearInterp = 4,
+    /// A tile of rows far from the magnet, interpolated from dipole-sum nodes (items name a
+    /// tile of the chunk's plan, not a group).
+    FarTile = 5,
+    /// A tile of rows nearer than the switch, interpolated from closed-form nodes.
+    NearTile = 6,
 }
 
 impl PlanList {
     /// How many lists there are.
-    pub const COUNT: usize = 5;
+    pub const COUNT: usize = 7;
     /// Every list, in index order.
     pub const ALL: [Self; Self::COUNT] = [
         Self::Near,
@@ -92,6 +112,8 @@ impl PlanList {
         Self::Mixed,
         Self::FarInterp,
         Self::NearInterp,
+        Self::FarTile,
+        Self::NearTile,
     ];
 
     /// The list of a plan entry, and its orders.
@@ -115,12 +137,19 @@ impl PlanList {
             Self::Mixed => Kernel::Mixed(n),
             Self::FarInterp => Kernel::FarNodes(n),
             Self::NearInterp => Kernel::NearNodes,
+            Self::FarTile => Kernel::FarTileNodes(n),
+            Self::NearTile => Kernel::NearTileNodes,
         }
     }
 
     /// Whether the list's groups are interpolated from node values.
     pub fn interpolated(self) -> bool {
         matches!(self, Self::FarInterp | Self::NearInterp)
+    }
+
+    /// Whether the list's items are tiles of rows (interpolated over the tile).
+    pub fn tiled(self) -> bool {
+        matches!(self, Self::FarTile | Self::NearTile)
     }
 }
 
@@ -151,11 +180,22 @@ mod tests {
         }
         assert_eq!(Kernel::NearNodes.entry(), "interp_nodes_main");
         assert_eq!(Kernel::InterpApply.entry(), "interp_apply_main");
+        assert_eq!(Kernel::FarTileNodes([2, 2, 2]).mode(), 1);
+        assert_eq!(Kernel::NearTileNodes.mode(), 0);
+        assert_eq!(Kernel::TileExpand.mode(), 3);
+        assert_eq!(Kernel::NearTileNodes.entry(), "tile_nodes_main");
+        assert_eq!(Kernel::TileExpand.entry(), "tile_expand_main");
         for (i, l) in PlanList::ALL.iter().enumerate() {
             assert_eq!(*l as usize, i);
         }
         let source = crate::gpu::shaders::field_source();
-        for k in [Kernel::Near, Kernel::NearNodes, Kernel::InterpApply] {
+        for k in [
+            Kernel::Near,
+            Kernel::NearNodes,
+            Kernel::InterpApply,
+            Kernel::NearTileNodes,
+            Kernel::TileExpand,
+        ] {
             assert!(source.contains(&format!("fn {}(", k.entry())), "{k:?}");
         }
     }

@@ -77,8 +77,9 @@ pub struct DispatchParams {
     pub n_items: u32,
     /// Workgroups along x of the 2D dispatch.
     pub groups_x: u32,
-    /// Padding to 16 bytes.
-    pub pad: u32,
+    /// Where the tiles' node slots begin in the node buffer (in vec4), after every group's
+    /// (shaders/field.wgsl, `tile_nodes_main`); 0 where a dispatch has no tiles.
+    pub tile_base: u32,
 }
 
 /// Uniforms of the derived-quantities kernel, as `DeriveParams` in shaders/derive.wgsl.

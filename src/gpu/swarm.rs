@@ -326,7 +326,7 @@ impl SwarmRun {
             n_points: n_points as u32,
             n_items: u32::MAX,
             groups_x: 0,
-            pad: 0,
+            tile_base: 0,
         };
         let fparams_buf = filled(ctx, "swarm field params", bytemuck::bytes_of(&fparams), uni);
         let (mu, ms) = magnet_bytes(actuator);

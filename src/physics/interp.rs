@@ -166,6 +166,61 @@ pub fn interp_allowed(magnet: &CuboidMagnet, centre: DVec3, half_length: f64) ->
     ) <= INTERP_TARGET
 }
 
+/// Rows per tile at most: a tile is up to this many rows of a grid stacked at an even step
+/// perpendicular to them, whose field is interpolated from [`INTERP_NODES`] x
+/// [`INTERP_NODES`] Chebyshev nodes over the tile's rectangle instead of 8 nodes per row (a
+/// 32-row tile: 64 node evaluations instead of 256; docs/gpu.md, "Tiles of rows").
+pub const TILE_ROWS: usize = 32;
+
+/// Rows a tile needs at least: with fewer its 64 nodes cost no less than its rows' own.
+pub const TILE_MIN_ROWS: usize = INTERP_NODES + 1;
+
+/// Whether the field of `magnet` may be interpolated over a tile (a rectangle of half sides
+/// `half_u` along its rows and `half_v` across them, centred at `centre`) from the
+/// [`INTERP_NODES`]-squared tensor-product nodes: [`box_error_bound`] at most
+/// [`INTERP_TARGET`].
+pub fn tile_interp_allowed(magnet: &CuboidMagnet, centre: DVec3, half_u: f64, half_v: f64) -> bool {
+    box_error_bound(
+        magnet,
+        centre,
+        [half_u, half_v, 0.0],
+        [INTERP_NODES, INTERP_NODES, 1],
+    ) <= INTERP_TARGET
+}
+
+/// The field interpolated over a tile at point `i` (0..64) of its row `r` (0..`rows`): the
+/// tile's rows run from `p0` to `p1` (its first row) and are stacked evenly up to the row
+/// that starts at `q0`; the field by `node_mode` at the tensor-product Chebyshev nodes of the
+/// rectangle, interpolated across the rows to the row's own nodes and then along it (the CPU
+/// twin of `tile_nodes_main`, `tile_expand_main` and `interp_apply_main` in
+/// shaders/field.wgsl).
+pub fn interp_tile_field(
+    magnet: &CuboidMagnet,
+    [p0, p1, q0]: [DVec3; 3],
+    rows: usize,
+    node_mode: FieldMode,
+    r: usize,
+    i: usize,
+) -> FieldSample {
+    let nodes = chebyshev_nodes();
+    let wu = lagrange_weights(2.0 * i as f64 / (GROUP_POINTS - 1) as f64 - 1.0);
+    let wv = lagrange_weights(2.0 * r as f64 / (rows - 1) as f64 - 1.0);
+    let mut out = FieldSample {
+        b: DVec3::ZERO,
+        jacobian: DMat3::ZERO,
+    };
+    for (j, yj) in nodes.iter().enumerate() {
+        for (k, xk) in nodes.iter().enumerate() {
+            let p = p0 + (p1 - p0) * (0.5 * (xk + 1.0)) + (q0 - p0) * (0.5 * (yj + 1.0));
+            let f = field_by_mode(magnet, p, node_mode);
+            let w = wu[k] * wv[j];
+            out.b += f.b * w;
+            out.jacobian += f.jacobian * w;
+        }
+    }
+    out
+}
+
 /// The interpolated field at point `i` (0..64) of the evenly spaced segment from `p0` to `p1`
 /// (parent frame): the field by `node_mode` (the closed form, or the dipole sum) at the
 /// Chebyshev nodes of the segment, interpolated (the CPU twin of interp_nodes_main and
