@@ -265,12 +265,9 @@ impl<'a> PlaneRows<'a> {
                 let derived = if Quantity::only_b(&self.quantities) {
                     // B alone: the Jacobian is neither computed nor read (write_channels takes
                     // only B for Quantity::B); NaN marks it as absent.
-                    let b = self
-                        .evaluator
-                        .eval_b(&self.points)
+                    self.evaluator
+                        .eval_b_into(&self.points, samples)
                         .map_err(|e| std::io::Error::other(e.to_string()))?;
-                    samples.clear();
-                    samples.extend(b.into_iter().map(FieldSample::b_only));
                     None
                 } else {
                     self.evaluator

@@ -509,8 +509,8 @@ fn gpu_b_only_map_matches_cpu_and_full_maps() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let read = |backend: &str, quantities: &str| {
-        let out = dir.path().join(format!("{backend}-{quantities}"));
+    let read = |backend: &str, quantities: &str, chunk: &str| {
+        let out = dir.path().join(format!("{backend}-{quantities}-{chunk}"));
         let o = magswarm(&[
             "field",
             "--backend",
@@ -519,6 +519,8 @@ fn gpu_b_only_map_matches_cpu_and_full_maps() {
             "40x30",
             "--quantities",
             quantities,
+            "--chunk-points",
+            chunk,
             "--out",
             out.to_str().unwrap(),
         ]);
@@ -526,14 +528,18 @@ fn gpu_b_only_map_matches_cpu_and_full_maps() {
         read_all_flat_layers_from_file(out.join("field.exr")).unwrap()
     };
     let (b_only, full, cpu) = (
-        read("gpu", "b"),
-        read("gpu", "b,jacobian"),
-        read("cpu", "b"),
+        read("gpu", "b", "1200"),
+        read("gpu", "b,jacobian", "1200"),
+        read("cpu", "b", "1200"),
     );
-    let (lb, lf, lc) = (
+    // In chunks of 4 rows and a last one of 2 (the B records are kept from chunk to chunk:
+    // one left over would land on the wrong pixels).
+    let chunked = read("gpu", "b", "160");
+    let (lb, lf, lc, lk) = (
         &b_only.layer_data[0],
         &full.layer_data[0],
         &cpu.layer_data[0],
+        &chunked.layer_data[0],
     );
     // The grid of `magswarm field` without --plane, --u-range, --v-range.
     let grid = bench_plane(40, 30);
@@ -542,14 +548,19 @@ fn gpu_b_only_map_matches_cpu_and_full_maps() {
         // EXR rows run from the top (largest v) down.
         let p = grid.point(k % 40, 29 - k / 40);
         let scale: f64 = magnets.iter().map(|m| m.field(p).b.length()).sum();
-        let diff = |l: &Layer<AnyChannels<FlatSamples>>| {
+        let diff = |a: &Layer<AnyChannels<FlatSamples>>, l: &Layer<AnyChannels<FlatSamples>>| {
             ["B.x", "B.y", "B.z"]
                 .iter()
-                .map(|n| (channel(lb, n)[k] as f64 - channel(l, n)[k] as f64).powi(2))
+                .map(|n| (channel(a, n)[k] as f64 - channel(l, n)[k] as f64).powi(2))
                 .sum::<f64>()
                 .sqrt()
         };
-        let (to_cpu, to_full) = (diff(lc), diff(lf));
+        let (to_cpu, to_full) = (diff(lb, lc), diff(lb, lf));
+        let chunked_to_cpu = diff(lk, lc);
+        assert!(
+            chunked_to_cpu <= 2e-4 * scale,
+            "sample {k}: the B-only map in chunks of 4 rows is {chunked_to_cpu:e} from the CPU map"
+        );
         assert!(
             to_cpu <= 2e-4 * scale && to_full <= 1e-5 * scale,
             "sample {k}: B-only map {to_cpu:e} from the CPU map, {to_full:e} from the full GPU \

@@ -280,6 +280,7 @@ pub fn field_map<'py>(
                     run: Box::new(run),
                     actuator: &actuator,
                     raw: Vec::new(),
+                    raw_b: Vec::new(),
                 };
                 ev.eval_with_derived(&pts, &r)
             })

@@ -145,6 +145,7 @@ pub(crate) fn evaluator_on<'a>(
                 run,
                 actuator,
                 raw: Vec::new(),
+                raw_b: Vec::new(),
             })
         }
         None => Ok(Evaluator::Cpu(actuator)),
@@ -170,6 +171,8 @@ pub enum Evaluator<'a> {
         /// The last chunk's float32 records, kept so that the next chunk reuses the memory
         /// (fresh pages cost a fault and a clear each: docs/output.md, "Field maps end to end").
         raw: Vec<GpuFieldValue>,
+        /// The same for the B-only kernel's records ([`Evaluator::eval_b_into`]).
+        raw_b: Vec<GpuBValue>,
     },
 }
 
@@ -207,6 +210,7 @@ impl Evaluator<'_> {
                 run,
                 actuator,
                 raw,
+                ..
             } => {
                 raw.clear();
                 run.run_all(ctx, pipeline, actuator, points, raw)?;
@@ -235,6 +239,43 @@ impl Evaluator<'_> {
                 .map(b_of)
                 .collect()),
         }
+    }
+
+    /// B alone at `points` into `samples` as [`FieldSample::b_only`] (the Jacobian NaN), as
+    /// [`Self::eval_b`] gives it, reusing the records' and the samples' memory from chunk to
+    /// chunk (B-only field maps, `field --quantities b`).
+    pub fn eval_b_into(
+        &mut self,
+        points: &[DVec3],
+        samples: &mut Vec<FieldSample>,
+    ) -> Result<(), GpuError> {
+        use rayon::prelude::*;
+        samples.clear();
+        match self {
+            Self::Cpu(a) => samples.extend(
+                crate::eval::eval_points_cpu(a, points)
+                    .into_iter()
+                    .map(|s| FieldSample::b_only(s.b)),
+            ),
+            Self::Gpu {
+                ctx,
+                pipeline,
+                run,
+                actuator,
+                raw_b,
+                ..
+            } => {
+                raw_b.clear();
+                run.run_all(ctx, pipeline, actuator, points, raw_b)?;
+                samples.par_extend(
+                    raw_b
+                        .par_iter()
+                        .with_min_len(4096)
+                        .map(|r| FieldSample::b_only(b_of(r))),
+                );
+            }
+        }
+        Ok(())
     }
 
     /// The GPU kernel's records (of either output) at `points`, on this evaluator's buffers;
