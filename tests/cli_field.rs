@@ -325,6 +325,21 @@ fn box_maps_have_one_exr_layer_per_z_slice() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--box must be six numbers"));
 }
 
+/// Runs `magswarm field` with `args`, `--backend backend` and, where given, `--chunk-points
+/// chunk`, into a folder of `dir` named for them, and reads back its EXR.
+fn field_map(dir: &Path, backend: &str, chunk: Option<&str>, args: &[&str]) -> FlatImage {
+    let out = dir.join(format!("{backend}{}", chunk.unwrap_or("")));
+    let mut all = vec!["field", "--backend", backend];
+    all.extend_from_slice(args);
+    all.extend(["--out", out.to_str().unwrap()]);
+    if let Some(c) = chunk {
+        all.extend(["--chunk-points", c]);
+    }
+    let o = magswarm(&all);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    read_all_flat_layers_from_file(out.join("field.exr")).unwrap()
+}
+
 /// The GPU path end to end (field kernel + derive kernel) against the f64 path: grad |B| and the
 /// force within 2e-3 of their scale (|J|, Vm Ms |J|), the float32 Jacobian tolerance near magnets.
 /// Also in chunks of 5 rows, the last of 4 (the evaluator reuses its buffers from chunk to
@@ -336,24 +351,13 @@ fn gpu_field_map_matches_cpu_map() {
     }
     let dir = tempfile::tempdir().unwrap();
     let read = |backend: &str, chunk: Option<&str>| {
-        let out = dir.path().join(format!("{backend}{}", chunk.unwrap_or("")));
-        let mut args = vec![
-            "field",
-            "--backend",
-            backend,
+        let args = [
             "--resolution",
             "32x24",
             "--quantities",
             "b,jacobian,grad,force",
-            "--out",
-            out.to_str().unwrap(),
         ];
-        if let Some(c) = chunk {
-            args.extend(["--chunk-points", c]);
-        }
-        let o = magswarm(&args);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        read_all_flat_layers_from_file(out.join("field.exr")).unwrap()
+        field_map(dir.path(), backend, chunk, &args)
     };
     let c = read("cpu", None);
     let lc = &c.layer_data[0];
@@ -437,26 +441,15 @@ fn gpu_tiled_field_map_matches_cpu_map() {
     }
     let dir = tempfile::tempdir().unwrap();
     let read = |backend: &str, chunk: Option<&str>| {
-        let out = dir.path().join(format!("{backend}{}", chunk.unwrap_or("")));
-        let mut args = vec![
-            "field",
-            "--backend",
-            backend,
+        let args = [
             "--u-range=0.015,0.019",
             "--v-range=0.045,0.048",
             "--resolution",
             "128x40",
             "--quantities",
             "b,jacobian",
-            "--out",
-            out.to_str().unwrap(),
         ];
-        if let Some(c) = chunk {
-            args.extend(["--chunk-points", c]);
-        }
-        let o = magswarm(&args);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        read_all_flat_layers_from_file(out.join("field.exr")).unwrap()
+        field_map(dir.path(), backend, chunk, &args)
     };
     let c = read("cpu", None);
     let lc = &c.layer_data[0];
