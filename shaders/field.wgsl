@@ -219,7 +219,7 @@ fn tile_expand_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocat
     }
     // Lagrange weights as products (no division: y may be a node when the rows are odd).
     let y = 2.0 * f32(r) / f32(item.z - 1u) - 1.0;
-    var w: array<f32, 8>;
+    var w: array<f32, INTERP_NODES>;
     for (var j = 0u; j < INTERP_NODES; j = j + 1u) {
         var wj = CHEB_INV_DEN[j];
         for (var i = 0u; i < INTERP_NODES; i = i + 1u) {

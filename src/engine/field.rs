@@ -224,26 +224,11 @@ impl Evaluator<'_> {
         }
     }
 
-    /// B alone at `points`: on the GPU the B-only kernel (about half the arithmetic of B and
-    /// the Jacobian, docs/gpu.md "B only"); on the CPU the f64 path's B, the same numbers as
+    /// B alone at `points` into `samples` as [`FieldSample::b_only`] (the Jacobian NaN): on the
+    /// GPU the B-only kernel (about half the arithmetic of B and the Jacobian, docs/gpu.md "B
+    /// only"), its records' and the samples' memory reused from chunk to chunk (B-only field
+    /// maps, `field --quantities b`); on the CPU the f64 path's B, the same numbers as
     /// [`Self::eval`]'s.
-    pub fn eval_b(&mut self, points: &[DVec3]) -> Result<Vec<DVec3>, GpuError> {
-        match self {
-            Self::Cpu(a) => Ok(crate::eval::eval_points_cpu(a, points)
-                .into_iter()
-                .map(|s| s.b)
-                .collect()),
-            Self::Gpu { .. } => Ok(self
-                .records::<GpuBValue>(points)?
-                .iter()
-                .map(b_of)
-                .collect()),
-        }
-    }
-
-    /// B alone at `points` into `samples` as [`FieldSample::b_only`] (the Jacobian NaN), as
-    /// [`Self::eval_b`] gives it, reusing the records' and the samples' memory from chunk to
-    /// chunk (B-only field maps, `field --quantities b`).
     pub fn eval_b_into(
         &mut self,
         points: &[DVec3],

@@ -543,13 +543,11 @@ impl FieldRun {
                         }
                     }
                     if list_kind.tiled() {
-                        // The shader's item: the tile's rows and its slot (the orders are
-                        // the pipeline's constants).
+                        // The shader's item: the tile itself, its rows and its slot (the
+                        // orders are the pipeline's constants).
                         for it in &mut items {
-                            let slot = it[0];
-                            tile_used[slot as usize] = true;
-                            let [first, stride, rows, _] = tiles[slot as usize];
-                            *it = [first, stride, rows, slot];
+                            tile_used[it[0] as usize] = true;
+                            *it = tiles[it[0] as usize];
                         }
                     }
                     let kernel = list_kind.kernel(orders);
@@ -573,16 +571,16 @@ impl FieldRun {
         }
         // The tiles some magnet interpolated over, expanded to their rows' nodes once for all
         // magnets, after every node dispatch.
-        let expand: Vec<[u32; 4]> = (0..tiles.len())
-            .filter(|&t| tile_used[t])
-            .map(|t| {
-                let [first, stride, rows, _] = tiles[t];
-                for r in 0..rows {
-                    interpolated[(first + r * stride) as usize] = true;
-                }
-                [first, stride, rows, t as u32]
-            })
+        let expand: Vec<[u32; 4]> = tiles
+            .iter()
+            .zip(&tile_used)
+            .filter_map(|(tile, &used)| used.then_some(*tile))
             .collect();
+        for &[first, stride, rows, _] in &expand {
+            for r in 0..rows {
+                interpolated[(first + r * stride) as usize] = true;
+            }
+        }
         if !expand.is_empty() {
             plan.push(Dispatch {
                 magnet: 0,

@@ -20,8 +20,9 @@ pub struct ChunkPlan {
     /// ny, nz]` (an index into `tiles`) for the tile lists. A magnet's rows covered by a tile
     /// it interpolates over are in none of its group lists.
     pub lists: Vec<[Vec<[u32; 4]>; PlanList::COUNT]>,
-    /// Every tile of the chunk: `[first group, group stride, rows, 0]`; its rows are the
-    /// groups `first + r * stride`, r < rows.
+    /// Every tile of the chunk: `[first group, group stride, rows, slot]`; its rows are the
+    /// groups `first + r * stride`, r < rows, and its slot is its index here (the shader's
+    /// item as it stands).
     pub tiles: Vec<[u32; 4]>,
 }
 
@@ -137,16 +138,22 @@ pub fn chunk_tiles(points: &[DVec3]) -> Vec<[u32; 4]> {
             let rows = TILE_ROWS.min(grid_rows - band);
             let first = band * stride + col;
             let (p0, u) = row(first)?;
-            let (p1, _) = row(first + stride)?;
+            let (p1, u1) = row(first + stride)?;
             let step = p1 - p0;
+            // Rows 0 and 1 define the step; every further row must be row 0 shifted by it.
             let whole = perpendicular(step)
-                && (0..rows).all(|r| {
+                && (u1 - u).length() <= tol
+                && (2..rows).all(|r| {
                     row(first + r * stride).is_some_and(|(pr, ur)| {
                         (ur - u).length() <= tol && (pr - (p0 + step * r as f64)).length() <= tol
                     })
                 });
             whole.then_some([first as u32, stride as u32, rows as u32, 0])
         })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .enumerate()
+        .map(|(slot, [first, stride, rows, _])| [first, stride, rows, slot as u32])
         .collect()
 }
 
@@ -155,12 +162,17 @@ pub fn chunk_tiles(points: &[DVec3]) -> Vec<[u32; 4]> {
 fn tile_mode(
     actuator: &Actuator,
     points: &[DVec3],
-    [first, stride, rows, _]: [u32; 4],
+    [first, stride, rows, _slot]: [u32; 4],
     out: &mut [Option<(PlanList, [u32; 3])>],
 ) {
-    let first = first as usize * GROUP;
-    let last = (first / GROUP + (rows as usize - 1) * stride as usize) * GROUP;
-    let (p0, p1, q0) = (points[first], points[first + GROUP - 1], points[last]);
+    // The first row runs from p0 to p1; the last row starts at q0.
+    let last_row = first as usize + (rows as usize - 1) * stride as usize;
+    let start = first as usize * GROUP;
+    let (p0, p1, q0) = (
+        points[start],
+        points[start + GROUP - 1],
+        points[last_row * GROUP],
+    );
     let (u, v) = (p1 - p0, q0 - p0);
     let centre = p0 + 0.5 * (u + v);
     let radius = 0.5 * (u + v).length() * (1.0 + 1e-6) + 1e-9 * centre.length();
@@ -269,6 +281,8 @@ mod tests {
                 let rows = (75 - band).min(TILE_ROWS as u32);
                 (0..2).map(move |col| [band * 2 + col, 2, rows, 0])
             })
+            .enumerate()
+            .map(|(slot, [first, stride, rows, _])| [first, stride, rows, slot as u32])
             .collect();
         assert_eq!(tiles, want);
         // A last band of 8 rows is too short; a grid of 100 points per row has groups across
