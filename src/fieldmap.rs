@@ -3,8 +3,9 @@
 
 use glam::DVec3;
 
-use crate::engine::Evaluator;
+use crate::engine::{ChunkField, Evaluator, Wanted};
 use crate::gpu::derive::GpuDerivedValue;
+use crate::gpu::field::{to_sample, GpuFieldValue};
 use crate::grid::PlaneGrid;
 use crate::output::checkpoint::Checkpoint;
 use crate::output::exr_map::{ExrLayer, RowSource};
@@ -113,6 +114,61 @@ pub fn write_channels(
     }
 }
 
+/// [`write_channels`] for one record of the GPU's B and Jacobian kernel, read as float32 as
+/// it is instead of widened to an f64 sample and narrowed back: the same values, bit for bit
+/// (`fieldmap::tests::record_channels_are_the_sample_channels`), at a fraction of the cost
+/// (docs/output.md, "Records packed straight into channels"). |B| and J.zz = -(J.xx + J.yy)
+/// are computed in f64 as the sample computes them. Quantities that need f64 (grad |B| and
+/// the force without the GPU's derived values) fall back to the sample.
+pub fn write_record_channels(
+    r: &GpuFieldValue,
+    derived: Option<&GpuDerivedValue>,
+    qs: &[Quantity],
+    robot: &RobotModel,
+    out: &mut [f32],
+) {
+    let mut k = 0;
+    for q in qs {
+        let n = match (q, derived) {
+            (Quantity::B, _) => {
+                out[k..k + 4].copy_from_slice(&[r[0], r[1], r[2], record_magnitude(r)]);
+                4
+            }
+            (Quantity::Jacobian, _) => {
+                let [_, _, _, jxx, jxy, jxz, jyy, jyz] = *r;
+                let jzz = (-(f64::from(jxx) + f64::from(jyy))) as f32;
+                out[k..k + 9].copy_from_slice(&[jxx, jxy, jxz, jxy, jyy, jyz, jxz, jyz, jzz]);
+                9
+            }
+            (Quantity::Grad, Some(d)) => {
+                out[k..k + 3].copy_from_slice(&d[1..4]);
+                3
+            }
+            (Quantity::Force, Some(d)) => {
+                out[k..k + 3].copy_from_slice(&d[4..7]);
+                3
+            }
+            (Quantity::Grad | Quantity::Force, None) => {
+                let n = 3;
+                write_channels(
+                    &to_sample(r),
+                    None,
+                    std::slice::from_ref(q),
+                    robot,
+                    &mut out[k..k + n],
+                );
+                n
+            }
+        };
+        k += n;
+    }
+}
+
+/// |B| of a record in f64, as [`FieldSample::magnitude`] of its sample computes it.
+fn record_magnitude(r: &[f32]) -> f32 {
+    DVec3::new(r[0].into(), r[1].into(), r[2].into()).length() as f32
+}
+
 /// The grid index shown at display index `k` of `n_display` over `n_grid` samples.
 pub fn display_index(k: usize, n_display: usize, n_grid: usize) -> usize {
     ((k * n_grid) / n_display).min(n_grid - 1)
@@ -167,9 +223,9 @@ pub struct PlaneRows<'a> {
     rows_per_chunk: usize,
     cached: (usize, usize),
     data: Vec<f32>,
-    /// The chunk's points and samples, kept so that the next chunk reuses their memory.
+    /// The chunk's points and |B| (T), kept so that the next chunk reuses their memory.
     points: Vec<DVec3>,
-    samples: Vec<FieldSample>,
+    mags: Vec<f32>,
     /// |B| on the display subgrid (i fastest, j = 0 at v min).
     pub magnitude: Vec<f32>,
     display: (usize, usize),
@@ -211,7 +267,7 @@ impl<'a> PlaneRows<'a> {
             cached: (0, 0),
             data: Vec::new(),
             points: Vec::new(),
-            samples: Vec::new(),
+            mags: Vec::new(),
             magnitude: vec![0.0; display.0 * display.1],
             display,
             progress: None,
@@ -247,62 +303,78 @@ impl<'a> PlaneRows<'a> {
             .checkpoint
             .as_mut()
             .and_then(|c| c.load(layer, j_lo, j_hi, n_points * self.channels, n_points));
-        let mags = match stored {
+        match stored {
             Some((values, mags)) => {
                 self.data = values;
-                mags
+                self.mags = mags;
             }
             None => {
+                // The chunk's points, row after row, on all cores (each from its indices alone).
+                use rayon::prelude::*;
                 let grid = &self.grid;
                 self.points.clear();
-                self.points.extend(
-                    (j_lo..=j_hi)
-                        .flat_map(|j| (0..nu).map(move |i| (i, j)))
-                        .map(|(i, j)| grid.point(i, j)),
+                self.points.par_extend(
+                    (0..n_points)
+                        .into_par_iter()
+                        .with_min_len(4096)
+                        .map(|k| grid.point(k % nu, j_lo + k / nu)),
                 );
                 let t = std::time::Instant::now();
-                let samples = &mut self.samples;
-                let derived = if Quantity::only_b(&self.quantities) {
-                    // B alone: the Jacobian is neither computed nor read (write_channels takes
-                    // only B for Quantity::B); NaN marks it as absent.
-                    self.evaluator
-                        .eval_b_into(&self.points, samples)
-                        .map_err(|e| std::io::Error::other(e.to_string()))?;
-                    None
+                // B alone: the Jacobian is neither computed nor read (write_channels takes
+                // only B for Quantity::B).
+                let wanted = if Quantity::only_b(&self.quantities) {
+                    Wanted::B
                 } else {
-                    self.evaluator
-                        .eval_with_derived_into(&self.points, &self.robot, samples)
-                        .map_err(|e| std::io::Error::other(e.to_string()))?
+                    Wanted::BAndJacobian(&self.robot)
                 };
-                let samples = &self.samples;
+                let (field, derived) = self
+                    .evaluator
+                    .eval_chunk(&self.points, wanted)
+                    .map_err(|e| std::io::Error::other(e.to_string()))?;
                 self.timings.evaluate += t.elapsed().as_secs_f64();
                 let t = std::time::Instant::now();
                 // Each point into its own place, on all cores: the same values whatever the
-                // number of threads (docs/output.md, "Field maps end to end").
-                use rayon::prelude::*;
+                // number of threads (docs/output.md, "Field maps end to end"), widened from
+                // the records one point at a time ("Records packed straight into channels").
+                // Every value of `data` and `mags` is written below, so the kept buffers are
+                // only resized, never cleared.
                 let ch = self.channels;
                 let (qs, robot) = (&self.quantities, &self.robot);
-                self.data.clear();
-                self.data.resize(samples.len() * ch, 0.0);
-                let mut mags = vec![0f32; samples.len()];
-                self.data
+                self.data.resize(field.len() * ch, 0.0);
+                self.mags.resize(field.len(), 0.0);
+                let points = self
+                    .data
                     .par_chunks_mut(ch)
-                    .zip(mags.par_iter_mut())
+                    .zip(self.mags.par_iter_mut())
                     .enumerate()
-                    .with_min_len(4096)
-                    .for_each(|(k, (out, m))| {
+                    .with_min_len(4096);
+                match field {
+                    ChunkField::Records(r) => points.for_each(|(k, (out, m))| {
                         let d = derived.as_ref().map(|d| &d[k]);
-                        write_channels(&samples[k], d, qs, robot, out);
-                        *m = samples[k].magnitude() as f32;
-                    });
+                        write_record_channels(&r[k], d, qs, robot, out);
+                        *m = record_magnitude(&r[k]);
+                    }),
+                    // Quantity::B alone (Wanted::B): B and |B| per quantity.
+                    ChunkField::BRecords(r) => points.for_each(|(k, (out, m))| {
+                        *m = record_magnitude(&r[k]);
+                        for b in out.chunks_exact_mut(4) {
+                            b.copy_from_slice(&[r[k][0], r[k][1], r[k][2], *m]);
+                        }
+                    }),
+                    ChunkField::Samples(_) => points.for_each(|(k, (out, m))| {
+                        let s = field.sample(k);
+                        let d = derived.as_ref().map(|d| &d[k]);
+                        write_channels(&s, d, qs, robot, out);
+                        *m = s.magnitude() as f32;
+                    }),
+                }
                 if let Some(c) = self.checkpoint.as_mut() {
-                    c.store(layer, j_lo, j_hi, &self.data, &mags)
+                    c.store(layer, j_lo, j_hi, &self.data, &self.mags)
                         .map_err(|e| std::io::Error::other(format!("{e:#}")))?;
                 }
                 self.timings.pack += t.elapsed().as_secs_f64();
-                mags
             }
-        };
+        }
         let (du, dv) = self.display;
         for jj in 0..dv {
             let gj = display_index(jj, dv, self.grid.nv);
@@ -311,7 +383,7 @@ impl<'a> PlaneRows<'a> {
             }
             for ii in 0..du {
                 let gi = display_index(ii, du, nu);
-                self.magnitude[jj * du + ii] = mags[(gj - j_lo) * nu + gi];
+                self.magnitude[jj * du + ii] = self.mags[(gj - j_lo) * nu + gi];
             }
         }
         self.cached = (j_lo, j_hi + 1);
@@ -490,6 +562,78 @@ impl MapHeader {
             names,
             units,
             layers,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64;
+
+    /// A float32 of random sign and magnitude over 10^-12..10^1 (T and T/m of a field map),
+    /// now and then an exact zero, a negative zero, a subnormal, an infinity or a NaN.
+    fn value(rng: &mut SplitMix64) -> f32 {
+        match rng.next_u64() % 40 {
+            0 => 0.0,
+            1 => -0.0,
+            2 => f32::from_bits(1 + (rng.next_u64() % 1000) as u32),
+            3 => f32::INFINITY,
+            4 => f32::NAN,
+            _ => {
+                let sign = if rng.unit() < 0.5 { -1.0 } else { 1.0 };
+                (sign * 10f64.powf(-12.0 + 13.0 * rng.unit())) as f32
+            }
+        }
+    }
+
+    /// The record path (float32 as it is) writes the channels of the sample path (widened to
+    /// f64 and narrowed back) bit for bit, for every quantity in any order, with and without
+    /// the GPU's derived values; NaN where the sample path writes NaN.
+    #[test]
+    fn record_channels_are_the_sample_channels() {
+        let mut rng = SplitMix64::fresh("record channels");
+        let robot = RobotModel {
+            volume: 6.5e-11,
+            model: MagnetizationModel::SaturatedAligned { ms: 1e6 },
+        };
+        let sets: [&[Quantity]; 6] = [
+            &[Quantity::B],
+            &[Quantity::Jacobian],
+            &[Quantity::B, Quantity::Jacobian],
+            &[
+                Quantity::B,
+                Quantity::Jacobian,
+                Quantity::Grad,
+                Quantity::Force,
+            ],
+            &[Quantity::Force, Quantity::B, Quantity::Grad],
+            &[Quantity::Grad, Quantity::Jacobian],
+        ];
+        for n in 0..4000 {
+            let r: GpuFieldValue = std::array::from_fn(|_| value(&mut rng));
+            let d: GpuDerivedValue = std::array::from_fn(|_| value(&mut rng));
+            let sample = to_sample(&r);
+            assert!(
+                record_magnitude(&r).to_bits() == (sample.magnitude() as f32).to_bits()
+                    || sample.magnitude().is_nan(),
+                "record {n}: {r:?}"
+            );
+            for qs in sets {
+                let ch: usize = qs.iter().map(|q| q.channels().len()).sum();
+                for derived in [None, Some(&d)] {
+                    let (mut fast, mut slow) = (vec![7f32; ch], vec![7f32; ch]);
+                    write_record_channels(&r, derived, qs, &robot, &mut fast);
+                    write_channels(&sample, derived, qs, &robot, &mut slow);
+                    for (c, (a, b)) in fast.iter().zip(&slow).enumerate() {
+                        assert!(
+                            a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+                            "record {n} {r:?}, {qs:?}, derived {}: channel {c} {a} against {b}",
+                            derived.is_some()
+                        );
+                    }
+                }
+            }
         }
     }
 }

@@ -337,6 +337,17 @@ fn field_map(dir: &Path, backend: &str, chunk: Option<&str>, args: &[&str]) -> F
     }
     let o = magswarm(&all);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The pipelines' compilation is a part of the evaluation, and only the GPU path has any.
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    let t = &manifest["timings_s"];
+    let compile = t["compile_pipelines"].as_f64().unwrap();
+    assert!(compile <= t["evaluate_and_write_exr"].as_f64().unwrap());
+    assert_eq!(
+        compile > 0.0,
+        backend == "gpu",
+        "compile_pipelines {compile} s"
+    );
     read_all_flat_layers_from_file(out.join("field.exr")).unwrap()
 }
 
@@ -684,6 +695,8 @@ fn every_exr_compression_reads_back_the_same_map() {
             serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
         assert_eq!(manifest["exr_compression"], c);
         for k in [
+            "open_device",
+            "compile_pipelines",
             "evaluate",
             "pack_channels",
             "waiting_for_compression_and_disk",

@@ -331,7 +331,9 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
     let quantities = quantities_of(args)?;
     let robot = robot_of(args)?;
     check_disk(args, &quantities, &map)?;
+    let t_device = Instant::now();
     let engine = super::engine(args.backend)?;
+    let device_s = t_device.elapsed().as_secs_f64();
     let mut staged = super::staged_out(&args.out, &super::scene_inputs(&args.scene))?;
 
     // Evaluate and stream the EXR.
@@ -459,6 +461,8 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             "resume": resumed,
             "exr_compression": args.exr_compression.name(),
             "timings_s": {
+                "open_device": device_s,
+                "compile_pipelines": field.compile_seconds(),
                 "evaluate_and_write_exr": eval_s,
                 "evaluate": stages.evaluate,
                 "pack_channels": stages.pack,

@@ -4,6 +4,7 @@
 //! [`crate::gpu::field`] and [`crate::gpu::derive`].
 
 use glam::DVec3;
+use rayon::prelude::*;
 
 use super::Engine;
 use crate::fieldmap::RobotModel;
@@ -70,6 +71,14 @@ impl<'e> FieldEngine<'e> {
             self.derive = Some(DerivePipeline::new(ctx)?);
         }
         Ok(self)
+    }
+
+    /// Wall time spent compiling the field kernel's pipelines so far, s (0 on the CPU path):
+    /// a run's fixed cost, which a field map's manifest reports.
+    pub fn compile_seconds(&self) -> f64 {
+        self.pipeline
+            .as_ref()
+            .map_or(0.0, FieldPipeline::compile_seconds)
     }
 
     /// The engine.
@@ -148,14 +157,22 @@ pub(crate) fn evaluator_on<'a>(
                 raw_b: Vec::new(),
             })
         }
-        None => Ok(Evaluator::Cpu(actuator)),
+        None => Ok(Evaluator::Cpu {
+            actuator,
+            samples: Vec::new(),
+        }),
     }
 }
 
 /// Where the field comes from.
 pub enum Evaluator<'a> {
     /// The f64 CPU reference.
-    Cpu(&'a Actuator),
+    Cpu {
+        /// The magnets.
+        actuator: &'a Actuator,
+        /// The last chunk's samples, kept so that the next chunk reuses the memory.
+        samples: Vec<FieldSample>,
+    },
     /// The float32 GPU kernel.
     Gpu {
         /// Device.
@@ -171,9 +188,62 @@ pub enum Evaluator<'a> {
         /// The last chunk's float32 records, kept so that the next chunk reuses the memory
         /// (fresh pages cost a fault and a clear each: docs/output.md, "Field maps end to end").
         raw: Vec<GpuFieldValue>,
-        /// The same for the B-only kernel's records ([`Evaluator::eval_b_into`]).
+        /// The same for the B-only kernel's records ([`Wanted::B`]).
         raw_b: Vec<GpuBValue>,
     },
+}
+
+/// What [`Evaluator::eval_chunk`] computes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Wanted<'r> {
+    /// B alone: on the GPU the B-only kernel (about half the arithmetic of B and the Jacobian,
+    /// docs/gpu.md "B only"); on the CPU the f64 path's B, the same numbers as with the
+    /// Jacobian.
+    B,
+    /// B and the Jacobian, and the GPU's derived quantities for this robot when the evaluator
+    /// has a derive kernel ([`FieldEngine::with_derived`]).
+    BAndJacobian(&'r RobotModel),
+}
+
+/// One chunk's field as the evaluator left it: the CPU path's f64 samples or the GPU kernel's
+/// float32 records, widened to f64 one point at a time by [`ChunkField::sample`], so that a
+/// field map never holds a chunk's f64 samples beside the records (96 bytes a point, three
+/// times the records: docs/output.md, "Records packed straight into channels").
+#[derive(Debug, Clone, Copy)]
+pub enum ChunkField<'a> {
+    /// The f64 CPU path's samples.
+    Samples(&'a [FieldSample]),
+    /// The GPU kernel's B and Jacobian ([`to_sample`]).
+    Records(&'a [GpuFieldValue]),
+    /// The GPU B-only kernel's B ([`b_of`]; the sample's Jacobian NaN).
+    BRecords(&'a [GpuBValue]),
+}
+
+impl ChunkField<'_> {
+    /// Points in the chunk.
+    pub fn len(&self) -> usize {
+        match self {
+            Self::Samples(s) => s.len(),
+            Self::Records(r) => r.len(),
+            Self::BRecords(r) => r.len(),
+        }
+    }
+
+    /// Whether the chunk has no points.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Point `k`'s sample, widened from float32 on the GPU path exactly as [`to_sample`] and
+    /// [`FieldSample::b_only`] widen it (so the values are those of a whole chunk widened at
+    /// once). Panics if `k` is out of range.
+    pub fn sample(&self, k: usize) -> FieldSample {
+        match self {
+            Self::Samples(s) => s[k],
+            Self::Records(r) => to_sample(&r[k]),
+            Self::BRecords(r) => FieldSample::b_only(b_of(&r[k])),
+        }
+    }
 }
 
 impl Evaluator<'_> {
@@ -184,24 +254,32 @@ impl Evaluator<'_> {
         points: &[DVec3],
         robot: &RobotModel,
     ) -> Result<(Vec<FieldSample>, Option<Vec<GpuDerivedValue>>), GpuError> {
-        let mut samples = Vec::new();
-        let derived = self.eval_with_derived_into(points, robot, &mut samples)?;
+        let (field, derived) = self.eval_chunk(points, Wanted::BAndJacobian(robot))?;
+        let samples = match field {
+            ChunkField::Samples(s) => s.to_vec(),
+            gpu => (0..gpu.len())
+                .into_par_iter()
+                .with_min_len(4096)
+                .map(|k| gpu.sample(k))
+                .collect(),
+        };
         Ok((samples, derived))
     }
 
-    /// [`Self::eval_with_derived`] into `samples`, replacing what it held and reusing its
-    /// memory (and the evaluator's own for the float32 records): a map's chunks, one after
-    /// another, touch no fresh pages.
-    pub fn eval_with_derived_into(
+    /// What `wanted` asks for at `points`, left in this evaluator's kept buffers (the records'
+    /// and the samples' memory reused from chunk to chunk: a map's chunks, one after another,
+    /// touch no fresh pages), with the GPU's derived quantities where asked for and compiled.
+    /// The chunk's values are borrowed until the next call.
+    pub fn eval_chunk(
         &mut self,
         points: &[DVec3],
-        robot: &RobotModel,
-        samples: &mut Vec<FieldSample>,
-    ) -> Result<Option<Vec<GpuDerivedValue>>, GpuError> {
+        wanted: Wanted<'_>,
+    ) -> Result<(ChunkField<'_>, Option<Vec<GpuDerivedValue>>), GpuError> {
         match self {
-            Self::Cpu(a) => {
-                *samples = crate::eval::eval_points_cpu(a, points);
-                Ok(None)
+            Self::Cpu { actuator, samples } => {
+                samples.clear();
+                samples.par_extend(points.par_iter().map(|p| actuator.field(*p)));
+                Ok((ChunkField::Samples(samples), None))
             }
             Self::Gpu {
                 ctx,
@@ -210,57 +288,24 @@ impl Evaluator<'_> {
                 run,
                 actuator,
                 raw,
-                ..
-            } => {
-                raw.clear();
-                run.run_all(ctx, pipeline, actuator, points, raw)?;
-                let derived = match derive {
-                    Some(d) => Some(derive_gpu(ctx, d, &robot.model, robot.volume, raw)?),
-                    None => None,
-                };
-                samples_into(raw, samples);
-                Ok(derived)
-            }
-        }
-    }
-
-    /// B alone at `points` into `samples` as [`FieldSample::b_only`] (the Jacobian NaN): on the
-    /// GPU the B-only kernel (about half the arithmetic of B and the Jacobian, docs/gpu.md "B
-    /// only"), its records' and the samples' memory reused from chunk to chunk (B-only field
-    /// maps, `field --quantities b`); on the CPU the f64 path's B, the same numbers as
-    /// [`Self::eval`]'s.
-    pub fn eval_b_into(
-        &mut self,
-        points: &[DVec3],
-        samples: &mut Vec<FieldSample>,
-    ) -> Result<(), GpuError> {
-        use rayon::prelude::*;
-        samples.clear();
-        match self {
-            Self::Cpu(a) => samples.extend(
-                crate::eval::eval_points_cpu(a, points)
-                    .into_iter()
-                    .map(|s| FieldSample::b_only(s.b)),
-            ),
-            Self::Gpu {
-                ctx,
-                pipeline,
-                run,
-                actuator,
                 raw_b,
-                ..
-            } => {
-                raw_b.clear();
-                run.run_all(ctx, pipeline, actuator, points, raw_b)?;
-                samples.par_extend(
-                    raw_b
-                        .par_iter()
-                        .with_min_len(4096)
-                        .map(|r| FieldSample::b_only(b_of(r))),
-                );
-            }
+            } => match wanted {
+                Wanted::B => {
+                    raw_b.clear();
+                    run.run_all(ctx, pipeline, actuator, points, raw_b)?;
+                    Ok((ChunkField::BRecords(raw_b), None))
+                }
+                Wanted::BAndJacobian(robot) => {
+                    raw.clear();
+                    run.run_all(ctx, pipeline, actuator, points, raw)?;
+                    let derived = match derive {
+                        Some(d) => Some(derive_gpu(ctx, d, &robot.model, robot.volume, raw)?),
+                        None => None,
+                    };
+                    Ok((ChunkField::Records(raw), derived))
+                }
+            },
         }
-        Ok(())
     }
 
     /// The GPU kernel's records (of either output) at `points`, on this evaluator's buffers;
@@ -283,7 +328,7 @@ impl Evaluator<'_> {
     /// B and the Jacobian at `points`.
     pub fn eval(&mut self, points: &[DVec3]) -> Result<Vec<FieldSample>, GpuError> {
         match self {
-            Self::Cpu(a) => Ok(crate::eval::eval_points_cpu(a, points)),
+            Self::Cpu { actuator, .. } => Ok(crate::eval::eval_points_cpu(actuator, points)),
             Self::Gpu { .. } => Ok(samples_of(&self.records::<GpuFieldValue>(points)?)),
         }
     }
@@ -293,14 +338,5 @@ impl Evaluator<'_> {
 /// 0.12-0.14 s on one core here; each record on its own, so the same values on any number of
 /// threads).
 fn samples_of(raw: &[GpuFieldValue]) -> Vec<FieldSample> {
-    let mut out = Vec::new();
-    samples_into(raw, &mut out);
-    out
-}
-
-/// [`samples_of`] into `out`, replacing what it held and reusing its memory.
-fn samples_into(raw: &[GpuFieldValue], out: &mut Vec<FieldSample>) {
-    use rayon::prelude::*;
-    out.clear();
-    out.par_extend(raw.par_iter().with_min_len(4096).map(to_sample));
+    raw.par_iter().with_min_len(4096).map(to_sample).collect()
 }

@@ -17,5 +17,5 @@ pub mod field;
 pub mod swarm;
 
 pub use backend::{Backend, Engine};
-pub use field::{Evaluator, FieldEngine};
+pub use field::{ChunkField, Evaluator, FieldEngine, Wanted};
 pub use swarm::{run_basin, run_basins, simulate, BasinJob, BasinRun, SwarmEngine, SwarmEngines};

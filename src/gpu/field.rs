@@ -13,7 +13,7 @@ use super::error::GpuError;
 pub use super::field_plan::{plan_chunk, plan_groups, ChunkPlan};
 use super::kernel::{Kernel, PlanList};
 use super::layout::{DispatchParams, GpuMagnet};
-use super::pipeline::{bind_group, compile, layout_entries, slice, ALIGN};
+use super::pipeline::{bind_group, compile_module, layout_entries, shader_module, slice, ALIGN};
 use super::readback::{buffer, dispatch_dims, read_staging};
 use super::shaders::field_source;
 use crate::physics::far_field::GL_MAX_ORDER;
@@ -102,12 +102,17 @@ pub struct FieldPipeline {
     pub(crate) layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
     pub(crate) items_per_group: u32,
+    /// The field shader, parsed and validated once for all its specialisations.
+    module: wgpu::ShaderModule,
     specialised: std::sync::Mutex<SpecialisedPipelines>,
+    /// Wall time spent compiling in [`Self::new`] and [`Self::prepare`], ns.
+    compile_ns: std::sync::atomic::AtomicU64,
 }
 
 impl FieldPipeline {
     /// The layouts on `ctx`'s device, and the near pipeline (compiled to check the shader).
     pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
+        let t = std::time::Instant::now();
         let layout = ctx
             .device
             .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -129,10 +134,13 @@ impl FieldPipeline {
             } else {
                 1
             },
+            module: shader_module(ctx, "field", &field_source())?,
             specialised: Default::default(),
+            compile_ns: Default::default(),
         };
         // Compile one now, so that a shader the device rejects fails here.
         pipeline.specialised(ctx, Kernel::Near)?;
+        pipeline.add_compile_time(t);
         Ok(pipeline)
     }
 
@@ -167,6 +175,30 @@ impl FieldPipeline {
     /// driver such as lavapipe compiles on the calling thread, 20-80 ms per pipeline here, and
     /// a field map needs about ten: docs/gpu.md, "Compiling side by side").
     pub fn prepare(
+        &self,
+        ctx: &GpuContext,
+        kernels: &[Kernel],
+        output: Output,
+    ) -> Result<(), GpuError> {
+        let t = std::time::Instant::now();
+        let done = self.prepare_untimed(ctx, kernels, output);
+        self.add_compile_time(t);
+        done
+    }
+
+    /// Wall time this pipeline has spent compiling, in [`Self::new`] and [`Self::prepare`]
+    /// (where field maps and benches compile), s: a map's fixed cost, in its manifest.
+    pub fn compile_seconds(&self) -> f64 {
+        self.compile_ns.load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9
+    }
+
+    fn add_compile_time(&self, since: std::time::Instant) {
+        let ns = since.elapsed().as_nanos().min(u128::from(u64::MAX)) as u64;
+        self.compile_ns
+            .fetch_add(ns, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    fn prepare_untimed(
         &self,
         ctx: &GpuContext,
         kernels: &[Kernel],
@@ -226,10 +258,10 @@ impl FieldPipeline {
         output: Output,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
         let n = kernel.orders();
-        compile(
+        compile_module(
             ctx,
             "field (specialised)",
-            &field_source(),
+            &self.module,
             kernel.entry(),
             Some(&self.pipeline_layout),
             &[

@@ -19,6 +19,19 @@ pub fn compile(
     layout: Option<&wgpu::PipelineLayout>,
     constants: &[(&str, f64)],
 ) -> Result<wgpu::ComputePipeline, GpuError> {
+    let module = shader_module(ctx, name, source)?;
+    compile_module(ctx, name, &module, entry, layout, constants)
+}
+
+/// Parses and validates a WGSL module once, for pipelines that specialise it several ways
+/// ([`compile_module`]): each pipeline made from the source instead parses and validates the
+/// whole module again (about a sixth of the CPU time of a 1024 x 1024 field map's pipeline
+/// creation on lavapipe, `perf record`: docs/gpu.md, "Compiling side by side").
+pub fn shader_module(
+    ctx: &GpuContext,
+    name: &str,
+    source: &str,
+) -> Result<wgpu::ShaderModule, GpuError> {
     let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
     let module = ctx
         .device
@@ -26,12 +39,32 @@ pub fn compile(
             label: Some(name),
             source: wgpu::ShaderSource::Wgsl(source.into()),
         });
+    match pollster::block_on(scope.pop()) {
+        Some(e) => Err(GpuError::Pipeline {
+            name: name.into(),
+            message: e.to_string(),
+        }),
+        None => Ok(module),
+    }
+}
+
+/// Compiles `entry` of a parsed `module` with pipeline constants, reporting validation
+/// errors as [`GpuError`].
+pub fn compile_module(
+    ctx: &GpuContext,
+    name: &str,
+    module: &wgpu::ShaderModule,
+    entry: &str,
+    layout: Option<&wgpu::PipelineLayout>,
+    constants: &[(&str, f64)],
+) -> Result<wgpu::ComputePipeline, GpuError> {
+    let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
     let pipeline = ctx
         .device
         .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(name),
             layout,
-            module: &module,
+            module,
             entry_point: Some(entry),
             compilation_options: wgpu::PipelineCompilationOptions {
                 constants,
