@@ -131,7 +131,7 @@ pub fn write_record_channels(
     for q in qs {
         let n = match (q, derived) {
             (Quantity::B, _) => {
-                out[k..k + 4].copy_from_slice(&[r[0], r[1], r[2], record_magnitude(r)]);
+                out[k..k + 4].copy_from_slice(&b_channels(r));
                 4
             }
             (Quantity::Jacobian, _) => {
@@ -149,24 +149,20 @@ pub fn write_record_channels(
                 3
             }
             (Quantity::Grad | Quantity::Force, None) => {
-                let n = 3;
-                write_channels(
-                    &to_sample(r),
-                    None,
-                    std::slice::from_ref(q),
-                    robot,
-                    &mut out[k..k + n],
-                );
-                n
+                let one = std::slice::from_ref(q);
+                write_channels(&to_sample(r), None, one, robot, &mut out[k..k + 3]);
+                3
             }
         };
         k += n;
     }
 }
 
-/// |B| of a record in f64, as [`FieldSample::magnitude`] of its sample computes it.
-fn record_magnitude(r: &[f32]) -> f32 {
-    DVec3::new(r[0].into(), r[1].into(), r[2].into()).length() as f32
+/// The channels of [`Quantity::B`] for a record of either GPU kernel (B first in both):
+/// B as it is and |B| in f64, as [`FieldSample::magnitude`] of its sample computes it.
+fn b_channels(r: &[f32]) -> [f32; 4] {
+    let b = DVec3::new(r[0].into(), r[1].into(), r[2].into());
+    [r[0], r[1], r[2], b.length() as f32]
 }
 
 /// The grid index shown at display index `k` of `n_display` over `n_grid` samples.
@@ -352,13 +348,14 @@ impl<'a> PlaneRows<'a> {
                     ChunkField::Records(r) => points.for_each(|(k, (out, m))| {
                         let d = derived.as_ref().map(|d| &d[k]);
                         write_record_channels(&r[k], d, qs, robot, out);
-                        *m = record_magnitude(&r[k]);
+                        *m = b_channels(&r[k])[3];
                     }),
-                    // Quantity::B alone (Wanted::B): B and |B| per quantity.
+                    // Quantity::B alone (Wanted::B): its four channels per quantity.
                     ChunkField::BRecords(r) => points.for_each(|(k, (out, m))| {
-                        *m = record_magnitude(&r[k]);
-                        for b in out.chunks_exact_mut(4) {
-                            b.copy_from_slice(&[r[k][0], r[k][1], r[k][2], *m]);
+                        let b = b_channels(&r[k]);
+                        *m = b[3];
+                        for q in out.chunks_exact_mut(4) {
+                            q.copy_from_slice(&b);
                         }
                     }),
                     ChunkField::Samples(_) => points.for_each(|(k, (out, m))| {
@@ -615,7 +612,7 @@ mod tests {
             let d: GpuDerivedValue = std::array::from_fn(|_| value(&mut rng));
             let sample = to_sample(&r);
             assert!(
-                record_magnitude(&r).to_bits() == (sample.magnitude() as f32).to_bits()
+                b_channels(&r)[3].to_bits() == (sample.magnitude() as f32).to_bits()
                     || sample.magnitude().is_nan(),
                 "record {n}: {r:?}"
             );
