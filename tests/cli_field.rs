@@ -62,8 +62,7 @@ fn exr_holds_the_cpu_samples_and_png_is_deterministic() {
             "convergence point (max of |B| in the plane), 0.2",
         ],
     );
-    let manifest: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    let manifest = common::read_manifest(&out);
     assert_eq!(manifest["backend"], "cpu");
     assert_eq!(manifest["precision"], "f64");
     assert!(manifest["timings_s"]["total"].as_f64().unwrap() > 0.0);
@@ -235,8 +234,7 @@ fn demo_writes_the_paper_figures_deterministically() {
             img.height()
         );
     }
-    let manifest: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    let manifest = common::read_manifest(&out);
     let cp = manifest["convergence_point_m"].as_array().unwrap();
     assert!((cp[2].as_f64().unwrap() - 0.05902).abs() < 5e-5);
     run();
@@ -338,8 +336,7 @@ fn field_map(dir: &Path, backend: &str, chunk: Option<&str>, args: &[&str]) -> F
     let o = magswarm(&all);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // The pipelines' compilation is a part of the evaluation, and only the GPU path has any.
-    let manifest: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    let manifest = common::read_manifest(&out);
     let t = &manifest["timings_s"];
     let compile = t["compile_pipelines"].as_f64().unwrap();
     assert!(compile <= t["evaluate_and_write_exr"].as_f64().unwrap());
@@ -691,8 +688,7 @@ fn every_exr_compression_reads_back_the_same_map() {
             "{c}: {}",
             String::from_utf8_lossy(&o.stderr)
         );
-        let manifest: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+        let manifest = common::read_manifest(&out);
         assert_eq!(manifest["exr_compression"], c);
         for k in [
             "open_device",

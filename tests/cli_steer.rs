@@ -99,8 +99,7 @@ fn steer_writes_its_files_and_repeats_itself_exactly() {
     assert!(!texts.iter().any(|t| t.contains("reached")), "{texts:?}");
     // The robot stays in the planned path's view, so the force background computed beside the
     // run is the figure's.
-    let manifest: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(c.join("manifest.json")).unwrap()).unwrap();
+    let manifest = common::read_manifest(&c);
     assert_eq!(
         manifest["figure_background"],
         "computed beside the run (the planned path's view)"

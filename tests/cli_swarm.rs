@@ -33,8 +33,7 @@ fn check_swarm_outputs(out: &Path, robots: usize) {
     assert_eq!(lines.count(), robots);
     let traj = std::fs::read_to_string(out.join("trajectories.csv")).unwrap();
     assert_eq!(traj.lines().next().unwrap(), "robot,t,x,y,z,vx,vy,vz");
-    let manifest: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let manifest = common::read_manifest(out);
     for key in [
         "magswarm_version",
         "scene",
@@ -340,8 +339,7 @@ fn auto_backend_runs_small_swarms_on_the_cpu_when_the_adapter_is_a_cpu() {
     let out = dir.path().join("auto");
     let o = magswarm(&["swarm", "--scene", &scene, "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let manifest: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let manifest = common::read_manifest(&out);
     let cpu_adapter = common::gpu("auto_backend_small_swarm")
         .map(|ctx| ctx.adapter.get_info().device_type == wgpu::DeviceType::Cpu);
     let expected = match cpu_adapter {

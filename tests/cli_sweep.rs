@@ -298,8 +298,7 @@ fn a_sweeps_rows_equal_basin_and_cpoint_on_each_designs_scene() {
         checked >= 2,
         "only {checked} designs had a convergence point"
     );
-    let manifest: Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let manifest = common::read_manifest(&out);
     assert_eq!(manifest["designs_computed"], 4);
     assert_eq!(
         manifest["engine"].as_str().unwrap().split(' ').next(),

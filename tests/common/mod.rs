@@ -344,3 +344,11 @@ pub fn assert_svg_says(path: &std::path::Path, needles: &[&str]) {
         );
     }
 }
+
+/// The `manifest.json` of the output folder `dir`, parsed.
+pub fn read_manifest(dir: &std::path::Path) -> serde_json::Value {
+    let path = dir.join("manifest.json");
+    let text = std::fs::read_to_string(&path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
