@@ -662,15 +662,16 @@ fn bench_field_breakdown_accounts_for_the_plan() {
     );
 }
 
-/// `--exr-compression`: every choice writes a map whose channels read back equal to those of
-/// the uncompressed one (all are lossless), the manifest names it and says where the time
-/// went, and zip is smaller than none on a smooth field.
+/// `--exr-compression`: every choice (zip at its default level 1 and at 9) writes a map whose
+/// channels read back equal to those of the uncompressed one (all are lossless), the manifest
+/// names it (and the deflate level of zip and zips) and says where the time went, zip is
+/// smaller than none on a smooth field, and level 9 no larger than level 1.
 #[test]
 fn every_exr_compression_reads_back_the_same_map() {
     let dir = tempfile::tempdir().unwrap();
-    let run = |c: &str| {
-        let out = dir.path().join(c);
-        let o = magswarm(&[
+    let run = |c: &str, level: Option<&str>| {
+        let out = dir.path().join(format!("{c}{}", level.unwrap_or("")));
+        let mut args = vec![
             "field",
             "--backend",
             "cpu",
@@ -682,7 +683,11 @@ fn every_exr_compression_reads_back_the_same_map() {
             c,
             "--out",
             out.to_str().unwrap(),
-        ]);
+        ];
+        if let Some(level) = level {
+            args.extend(["--exr-zip-level", level]);
+        }
+        let o = magswarm(&args);
         assert!(
             o.status.success(),
             "{c}: {}",
@@ -690,6 +695,12 @@ fn every_exr_compression_reads_back_the_same_map() {
         );
         let manifest = common::read_manifest(&out);
         assert_eq!(manifest["exr_compression"], c);
+        let expect_level = match (c, level) {
+            ("zip" | "zips", Some(l)) => serde_json::json!(l.parse::<u8>().unwrap()),
+            ("zip" | "zips", None) => serde_json::json!(1),
+            _ => serde_json::Value::Null,
+        };
+        assert_eq!(manifest["exr_zip_level"], expect_level, "{c}");
         for k in [
             "open_device",
             "compile_pipelines",
@@ -704,11 +715,19 @@ fn every_exr_compression_reads_back_the_same_map() {
         }
         out.join("field.exr")
     };
-    let plain = run("none");
+    let plain = run("none", None);
     let reference = read_all_flat_layers_from_file(&plain).unwrap();
     let size = |p: &Path| std::fs::metadata(p).unwrap().len();
-    for c in ["rle", "zips", "zip", "piz"] {
-        let p = run(c);
+    let mut zip_sizes = Vec::new();
+    for (c, level) in [
+        ("rle", None),
+        ("zips", None),
+        ("zip", None),
+        ("zip", Some("9")),
+        ("zips", Some("4")),
+        ("piz", None),
+    ] {
+        let p = run(c, level);
         let image = read_all_flat_layers_from_file(&p).unwrap();
         for name in ["B.x", "B.z", "Bmag", "J.xx", "J.yz"] {
             let (a, b) = (
@@ -727,7 +746,45 @@ fn every_exr_compression_reads_back_the_same_map() {
                 size(&p),
                 size(&plain)
             );
+            zip_sizes.push(size(&p));
         }
+    }
+    assert!(
+        zip_sizes[1] <= zip_sizes[0],
+        "zip level 9 vs 1: {zip_sizes:?}"
+    );
+}
+
+/// A deflate level is refused where it cannot apply or is out of range, naming the flag,
+/// and nothing is written.
+#[test]
+fn a_zip_level_without_zip_or_out_of_range_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    for (i, extra) in [
+        &["--exr-compression", "piz", "--exr-zip-level", "9"][..],
+        &["--exr-compression", "none", "--exr-zip-level", "1"][..],
+        &["--exr-zip-level", "0"][..],
+        &["--exr-zip-level", "10"][..],
+    ]
+    .iter()
+    .enumerate()
+    {
+        let out = dir.path().join(format!("f{i}"));
+        let mut args = vec![
+            "field",
+            "--backend",
+            "cpu",
+            "--resolution",
+            "16x16",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend(extra.iter());
+        let o = magswarm(&args);
+        assert!(!o.status.success(), "{extra:?} accepted");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("--exr-zip-level"), "{extra:?}: {err}");
+        assert!(!out.exists(), "{extra:?} wrote {}", out.display());
     }
 }
 

@@ -16,6 +16,7 @@ use magswarm::figures::FieldMapFrame;
 use magswarm::grid::PlaneGrid;
 use magswarm::output::checkpoint::Checkpoint;
 use magswarm::output::exr_map::{write_exr_with, ExrCompression, ExrLayer, ExrOptions};
+use magswarm::output::exr_zip::DEFAULT_ZIP_LEVEL;
 use magswarm::physics::MagnetizationModel;
 use magswarm::scene::Scene;
 
@@ -84,10 +85,30 @@ pub struct FieldArgs {
     /// 16 lines), piz (wavelet). Sizes and times: docs/output.md.
     #[arg(long, value_enum, default_value_t = ExrCompression::Zip)]
     pub exr_compression: ExrCompression,
+    /// Deflate level of zip and zips blocks: 1 (the default, the fastest) to 9 (the
+    /// smallest); any EXR reader reads every level. Sizes and times: docs/output.md.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=9))]
+    pub exr_zip_level: Option<u8>,
     /// Points evaluated per chunk (whole rows); the unit of progress and of --resume.
     /// Default: what the device's buffer limits allow (GPU), 262144 (CPU).
     #[arg(long)]
     pub chunk_points: Option<usize>,
+}
+
+/// The deflate level, where the compression deflates (`None` for the others); a level asked
+/// of a compression that has none is refused rather than ignored.
+fn zip_level_of(args: &FieldArgs) -> anyhow::Result<Option<u8>> {
+    match (args.exr_compression, args.exr_zip_level) {
+        (ExrCompression::Zip | ExrCompression::Zips, level) => {
+            Ok(Some(level.unwrap_or(DEFAULT_ZIP_LEVEL)))
+        }
+        (_, None) => Ok(None),
+        (other, Some(level)) => bail!(
+            "--exr-zip-level {level} applies to --exr-compression zip or zips, not {}: \
+             drop --exr-zip-level or choose zip",
+            other.name()
+        ),
+    }
 }
 
 fn vec3_arg(name: &str, v: &Option<Vec<f64>>) -> anyhow::Result<Option<DVec3>> {
@@ -330,6 +351,7 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
     let (grid, (nu, nv)) = (map.grid, (map.grid.nu, map.grid.nv));
     let quantities = quantities_of(args)?;
     let robot = robot_of(args)?;
+    let zip_level = zip_level_of(args)?;
     check_disk(args, &quantities, &map)?;
     let t_device = Instant::now();
     let engine = super::engine(args.backend)?;
@@ -369,6 +391,7 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
     let (names, units, layers) = (header.names, header.units, header.layers);
     let options = ExrOptions {
         compression: args.exr_compression,
+        zip_level: zip_level.unwrap_or(DEFAULT_ZIP_LEVEL),
         threads: 0,
     };
     // The heat map's frame (the magnet mask, the arrows, the legend) depends only on the scene
@@ -460,6 +483,7 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             "files": files_listed,
             "resume": resumed,
             "exr_compression": args.exr_compression.name(),
+            "exr_zip_level": zip_level,
             "timings_s": {
                 "open_device": device_s,
                 "compile_pipelines": field.compile_seconds(),

@@ -16,10 +16,13 @@
 
 use std::io::{Read, Seek, SeekFrom, Write};
 
-use exr::block::writer::{ChunksWriter, ParallelBlocksCompressor};
+use exr::block::chunk::Chunk;
+use exr::block::writer::ChunksWriter;
 use exr::block::UncompressedBlock;
 use exr::prelude::*;
 use smallvec::SmallVec;
+
+use super::exr_zip::{zip_chunk, DEFAULT_ZIP_LEVEL};
 
 /// Supplies the samples of one scan line: `width * channels` values, pixel-major
 /// (`row[x * channels + c]`), channels in the order given to [`write_exr`]. Lines are asked for
@@ -41,7 +44,7 @@ pub enum ExrCompression {
     /// zlib, one scan line per block.
     Zips,
     /// zlib, 16 scan lines per block (the default: the size of `zips` at its speed or
-    /// better, readable everywhere).
+    /// better, readable everywhere; deflated at [`ExrOptions::zip_level`]).
     #[default]
     Zip,
     /// Wavelet and Huffman, 32 lines per block.
@@ -72,14 +75,27 @@ impl ExrCompression {
     }
 }
 
-/// How a map is encoded: the compression, and the threads that compress (0: one per core,
-/// 1: the calling thread only; the bytes are the same either way).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// How a map is encoded: the compression, the deflate level of `zip` and `zips`, and the
+/// threads that compress (0: one per core, 1: the calling thread only; the bytes are the same
+/// either way).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ExrOptions {
     /// Block compression.
     pub compression: ExrCompression,
+    /// Deflate level of `zip` and `zips` blocks, in [`ZIP_LEVELS`](super::exr_zip::ZIP_LEVELS) (ignored by the others).
+    pub zip_level: u8,
     /// Compression threads (0: all cores).
     pub threads: usize,
+}
+
+impl Default for ExrOptions {
+    fn default() -> Self {
+        Self {
+            compression: ExrCompression::default(),
+            zip_level: DEFAULT_ZIP_LEVEL,
+            threads: 0,
+        }
+    }
 }
 
 /// One layer (EXR part) of a map: its name and text attributes.
@@ -195,56 +211,121 @@ pub fn write_exr_with<F: Read + Write + Seek + Send>(
             })
         });
         let mut writer = writer.on_progress(|_| {});
-        let pool = || {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(options.threads)
-                .thread_name(|i| format!("magswarm exr {i}"))
-                .build()
-        };
-        // None when uncompressed (nothing to do in parallel) or one thread asked for.
-        let parallel = if options.threads == 1 {
-            None
-        } else {
-            ParallelBlocksCompressor::new_with_thread_pool(&meta, &mut writer, pool)
-        };
-        match parallel {
-            Some(mut compressor) => {
-                for (index, block) in blocks {
-                    compressor.add_block_to_compression_queue(index, block)?;
-                }
-                Ok(())
+        let headers = &meta.headers;
+        let code =
+            |(index, block): (usize, UncompressedBlock)| -> exr::error::Result<(usize, Chunk)> {
+                let chunk = match options.compression {
+                    ExrCompression::Zip | ExrCompression::Zips => {
+                        zip_chunk(&headers[block.index.layer], block, options.zip_level)?
+                    }
+                    _ => block.compress_to_chunk(headers)?,
+                };
+                Ok((index, chunk))
+            };
+        if options.compression == ExrCompression::None {
+            if options.threads == 1 {
+                return writer.compress_all_blocks_sequential(&meta, blocks);
             }
-            None if options.threads == 1 => writer.compress_all_blocks_sequential(&meta, blocks),
-            None => {
-                // Uncompressed: the blocks are written on a thread of their own while the
-                // calling thread evaluates and lays out the next ones, at most
-                // WRITE_AHEAD_BYTES of blocks in flight (the same blocks in the same order).
-                // An uncompressed block is one scan line.
-                let block_bytes = (width * nch * 4).max(1);
-                let in_flight = (WRITE_AHEAD_BYTES / block_bytes).max(2);
-                let (tx, rx) = std::sync::mpsc::sync_channel(in_flight);
-                let meta = &meta;
-                std::thread::scope(|s| {
-                    let written = std::thread::Builder::new()
-                        .name("magswarm exr writer".into())
-                        .spawn_scoped(s, move || {
-                            writer.compress_all_blocks_sequential(meta, rx.into_iter())
-                        })
-                        .map_err(exr::error::Error::from)?;
-                    for block in blocks {
-                        if tx.send(block).is_err() {
-                            break; // the writer failed: its error is returned below
+            // Uncompressed: the blocks are written on a thread of their own while the
+            // calling thread evaluates and lays out the next ones, at most
+            // WRITE_AHEAD_BYTES of blocks in flight (the same blocks in the same order).
+            // An uncompressed block is one scan line.
+            let block_bytes = (width * nch * 4).max(1);
+            let in_flight = (WRITE_AHEAD_BYTES / block_bytes).max(2);
+            let (tx, rx) = std::sync::mpsc::sync_channel(in_flight);
+            let meta = &meta;
+            return std::thread::scope(|s| {
+                let written = std::thread::Builder::new()
+                    .name("magswarm exr writer".into())
+                    .spawn_scoped(s, move || {
+                        writer.compress_all_blocks_sequential(meta, rx.into_iter())
+                    })
+                    .map_err(exr::error::Error::from)?;
+                for block in blocks {
+                    if tx.send(block).is_err() {
+                        break; // the writer failed: its error is returned below
+                    }
+                }
+                drop(tx);
+                join(written)
+            });
+        }
+        if options.threads == 1 {
+            for block in blocks {
+                let (index, chunk) = code(block)?;
+                writer.write_chunk(index, chunk)?;
+            }
+            return Ok(());
+        }
+        // Compressed: blocks are coded on a pool (one thread per core) and written in
+        // order by a writer thread, while the calling thread evaluates and lays out the
+        // next ones. At most WRITE_AHEAD_BYTES of blocks (and at least two per thread) are
+        // in flight, so a chunk's blocks are coded while the next chunk is evaluated.
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(options.threads)
+            .thread_name(|i| format!("magswarm exr {i}"))
+            .build()
+            .map_err(|e| exr::error::Error::from(std::io::Error::other(e.to_string())))?;
+        let block_lines = options.compression.to_exr().scan_lines_per_block();
+        let block_bytes = (width * nch * 4 * block_lines).max(1);
+        let in_flight = (WRITE_AHEAD_BYTES / block_bytes).max(2 * pool.current_num_threads());
+        // A slot is taken before a block is handed to the pool and given back once the
+        // writer has written it.
+        let (slot_tx, slot_rx) = std::sync::mpsc::sync_channel::<()>(in_flight);
+        let (done_tx, done_rx) = std::sync::mpsc::channel();
+        let failed = std::sync::atomic::AtomicBool::new(false);
+        std::thread::scope(|s| {
+            let failed = &failed;
+            let written = std::thread::Builder::new()
+                .name("magswarm exr writer".into())
+                .spawn_scoped(s, move || -> exr::error::UnitResult {
+                    let mut pending: std::collections::BTreeMap<
+                        usize,
+                        exr::error::Result<(usize, Chunk)>,
+                    > = std::collections::BTreeMap::new();
+                    let mut next = 0usize;
+                    let mut result = Ok(());
+                    for (seq, coded) in done_rx {
+                        pending.insert(seq, coded);
+                        while let Some(coded) = pending.remove(&next) {
+                            next += 1;
+                            let _ = slot_rx.recv();
+                            if result.is_ok() {
+                                result = coded
+                                    .and_then(|(index, chunk)| writer.write_chunk(index, chunk));
+                                if result.is_err() {
+                                    failed.store(true, std::sync::atomic::Ordering::Relaxed);
+                                }
+                            }
                         }
                     }
-                    drop(tx);
-                    written.join().unwrap_or_else(|_| {
-                        Err(exr::error::Error::from(std::io::Error::other(
-                            "the EXR writer thread panicked",
-                        )))
-                    })
+                    if result.is_ok() && !pending.is_empty() {
+                        // A block's task ended without its result (it panicked): the file
+                        // would lack the block.
+                        result = Err(exr::error::Error::from(std::io::Error::other(
+                            "an EXR block was not compressed",
+                        )));
+                    }
+                    result
                 })
-            }
-        }
+                .map_err(exr::error::Error::from)?;
+            pool.in_place_scope(|scope| {
+                for (seq, block) in blocks.enumerate() {
+                    if failed.load(std::sync::atomic::Ordering::Relaxed)
+                        || slot_tx.send(()).is_err()
+                    {
+                        break; // the writer failed: its error is returned below
+                    }
+                    let done = done_tx.clone();
+                    let code = &code;
+                    scope.spawn(move |_| {
+                        let _ = done.send((seq, code(block)));
+                    });
+                }
+            });
+            drop(done_tx);
+            join(written)
+        })
     })
     .map_err(to_io)?;
     out.flush()?;
@@ -253,6 +334,17 @@ pub fn write_exr_with<F: Read + Write + Seek + Send>(
         return Err(e);
     }
     canonical_attribute_order(file)
+}
+
+/// The result of a writer thread; its panic as an error.
+fn join(
+    thread: std::thread::ScopedJoinHandle<'_, exr::error::UnitResult>,
+) -> exr::error::UnitResult {
+    thread.join().unwrap_or_else(|_| {
+        Err(exr::error::Error::from(std::io::Error::other(
+            "the EXR writer thread panicked",
+        )))
+    })
 }
 
 /// Sorts the attributes of every header of the EXR in `file` by name, in place.
@@ -371,37 +463,38 @@ mod tests {
         buf.into_inner()
     }
 
-    /// Every compression reads back exactly the floats written (all are lossless), and the
-    /// bytes are the same on 1, 2 and 5 compression threads (blocks are written in order).
+    /// Every compression (`zip` and `zips` at three deflate levels) reads back exactly the
+    /// floats written (all are lossless), and the bytes are the same on 1, 2 and 5
+    /// compression threads (blocks are written in order).
     #[test]
     fn every_compression_reads_back_exactly_and_threads_do_not_change_the_bytes() {
         use clap::ValueEnum;
         let (w, h) = (37, 70);
-        for &compression in ExrCompression::value_variants() {
-            let one = write_with(
-                ExrOptions {
-                    compression,
-                    threads: 1,
-                },
-                w,
-                h,
-                2,
-            );
+        let mut cases: Vec<(ExrCompression, u8)> = ExrCompression::value_variants()
+            .iter()
+            .map(|&c| (c, DEFAULT_ZIP_LEVEL))
+            .collect();
+        for level in [4, 9] {
+            cases.extend([(ExrCompression::Zip, level), (ExrCompression::Zips, level)]);
+        }
+        let mut zip_sizes = Vec::new();
+        for (compression, zip_level) in cases {
+            let options = |threads| ExrOptions {
+                compression,
+                zip_level,
+                threads,
+            };
+            let one = write_with(options(1), w, h, 2);
             for threads in [2, 5] {
                 assert_eq!(
                     one,
-                    write_with(
-                        ExrOptions {
-                            compression,
-                            threads
-                        },
-                        w,
-                        h,
-                        2
-                    ),
-                    "{} on {threads} threads",
+                    write_with(options(threads), w, h, 2),
+                    "{} level {zip_level} on {threads} threads",
                     compression.name()
                 );
+            }
+            if compression == ExrCompression::Zip {
+                zip_sizes.push((zip_level, one.len()));
             }
             let image = exr::prelude::read()
                 .no_deep_data()
@@ -422,11 +515,108 @@ mod tests {
                             assert_eq!(
                                 got.to_bits(),
                                 row[x * 2 + c].to_bits(),
-                                "{}",
+                                "{} level {zip_level}",
                                 compression.name()
                             );
                         }
                     }
+                }
+            }
+        }
+        // The levels differ: a level that was not applied would give one size.
+        zip_sizes.sort();
+        assert!(
+            zip_sizes[0].1 > zip_sizes[2].1,
+            "zip sizes by level: {zip_sizes:?}"
+        );
+    }
+
+    /// A file that takes `room` bytes and then fails every write, as a full disk does.
+    struct Full {
+        inner: std::io::Cursor<Vec<u8>>,
+        room: usize,
+    }
+    impl Read for Full {
+        fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+            self.inner.read(buf)
+        }
+    }
+    impl Seek for Full {
+        fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
+            self.inner.seek(pos)
+        }
+    }
+    impl Write for Full {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            let end = self.inner.position() as usize + buf.len();
+            if end > self.room {
+                return Err(std::io::Error::new(
+                    std::io::ErrorKind::StorageFull,
+                    "no space left on device",
+                ));
+            }
+            self.inner.write(buf)
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    /// Fails at one line of one layer.
+    struct FailsAt(Wavy, usize);
+    impl RowSource for FailsAt {
+        fn row(&mut self, layer: usize, y: usize) -> std::io::Result<&[f32]> {
+            if layer * 1000 + y == self.1 {
+                return Err(std::io::Error::other("the evaluation failed"));
+            }
+            self.0.row(layer, y)
+        }
+    }
+
+    /// A full disk or a failed line is an error of the write, on one thread or many, for every
+    /// compression: neither hangs the pool and the writer thread waiting on each other, nor
+    /// passes silently. The disk fills early, in the middle, and at the end (the headers
+    /// rewritten in order).
+    #[test]
+    fn a_full_disk_or_a_failed_line_is_an_error_not_a_hang() {
+        use clap::ValueEnum;
+        let (w, h) = (300, 200);
+        let layers: Vec<ExrLayer> = (0..2)
+            .map(|k| ExrLayer {
+                name: format!("z{k}"),
+                attributes: vec![("units".into(), "T".into())],
+            })
+            .collect();
+        let channels = ["B.x".to_string(), "B.y".to_string()];
+        for &compression in ExrCompression::value_variants() {
+            for threads in [1, 2, 5] {
+                let options = ExrOptions {
+                    compression,
+                    threads,
+                    ..ExrOptions::default()
+                };
+                let whole = write_with(options, w, h, 2).len(); // the same layers and channels
+                for room in [100, whole / 2, whole - 1] {
+                    let mut file = Full {
+                        inner: std::io::Cursor::new(Vec::new()),
+                        room,
+                    };
+                    let mut source = Wavy(vec![0.0; w * 2]);
+                    let e =
+                        write_exr_with(&mut file, w, h, &channels, &layers, &mut source, options);
+                    assert!(
+                        e.is_err(),
+                        "{} on {threads} threads, {room} of {whole} bytes",
+                        compression.name()
+                    );
+                }
+                for line in [0, 117, 1000 + 199] {
+                    let mut buf = std::io::Cursor::new(Vec::new());
+                    let mut source = FailsAt(Wavy(vec![0.0; w * 2]), line);
+                    let e =
+                        write_exr_with(&mut buf, w, h, &channels, &layers, &mut source, options)
+                            .expect_err("a failed line fails the write");
+                    assert!(e.to_string().contains("the evaluation failed"), "{e}");
                 }
             }
         }

@@ -5,6 +5,7 @@ pub mod budget;
 pub mod checkpoint;
 pub mod cleanup;
 pub mod exr_map;
+pub mod exr_zip;
 pub mod field_csv;
 pub mod staged;
 pub mod swarm_files;

@@ -1,0 +1,268 @@
+//! EXR's ZIP block coding (`zip`, 16 scan lines a block, and `zips`, one) at a chosen deflate
+//! level.
+//!
+//! The exr crate deflates ZIP blocks at miniz_oxide's level 4, which on field maps runs at
+//! about 35 MB/s on one core here, 5x slower than level 1 (about 170-190 MB/s) for files 4-5 %
+//! smaller (docs/output.md, "The deflate level"). A map's compression is the bulk of its time
+//! with `zip`, so magswarm codes ZIP blocks itself, at [`DEFAULT_ZIP_LEVEL`] unless asked
+//! otherwise (`field --exr-zip-level`). The coding is OpenEXR's: the block's little-endian
+//! bytes split into even and odd halves, each byte replaced by its difference from the one
+//! before plus 128, the result deflated as a zlib stream; a block that does not shrink is stored
+//! raw (readers tell the two apart by the size). Any EXR reader reads the blocks: a different
+//! level only changes which deflate stream encodes the same bytes. At level 4 the blocks are
+//! byte for byte the exr crate's own (tested below).
+
+use exr::block::chunk::{Chunk, CompressedBlock, CompressedScanLineBlock};
+use exr::block::UncompressedBlock;
+use exr::meta::header::Header;
+
+/// The deflate level of `zip` and `zips` blocks unless `--exr-zip-level` says otherwise: the
+/// fastest (measured in docs/output.md).
+pub const DEFAULT_ZIP_LEVEL: u8 = 1;
+
+/// The deflate levels offered: 1 (fastest) to 9 (smallest). Level 0 would store the bytes
+/// uncompressed inside a zlib stream; `none` does that better.
+pub const ZIP_LEVELS: std::ops::RangeInclusive<u8> = 1..=9;
+
+/// The bytes a ZIP block stores for the block whose samples are `raw_le` (little-endian, in
+/// the file's layout: line by line, each line's channels one after another): the predicted
+/// bytes deflated at `level` as a zlib stream, or `raw_le` itself where that is no smaller.
+/// (Keeping each thread's compressor and buffers from block to block instead made no
+/// measurable difference: 2048 x 2048 maps, three interleaved pairs, docs/output.md.)
+pub fn zip_block_bytes(raw_le: &[u8], level: u8) -> Vec<u8> {
+    let deflated = miniz_oxide::deflate::compress_to_vec_zlib(&predicted(raw_le), level);
+    if deflated.len() < raw_le.len() {
+        deflated
+    } else {
+        raw_le.to_vec()
+    }
+}
+
+/// OpenEXR's ZIP predictor: the even bytes, then the odd ones (the first half takes the extra
+/// byte of an odd length), each byte then replaced by its difference from the one before,
+/// plus 128, modulo 256.
+fn predicted(raw_le: &[u8]) -> Vec<u8> {
+    let n = raw_le.len();
+    let mut predicted = vec![0u8; n];
+    let (first, second) = predicted.split_at_mut(n.div_ceil(2));
+    for ((a, b), pair) in first
+        .iter_mut()
+        .zip(second.iter_mut())
+        .zip(raw_le.chunks_exact(2))
+    {
+        *a = pair[0];
+        *b = pair[1];
+    }
+    if n % 2 == 1 {
+        first[n / 2] = raw_le[n - 1];
+    }
+    if let Some(&head) = predicted.first() {
+        let mut previous = head;
+        for byte in &mut predicted[1..] {
+            let current = *byte;
+            *byte = current.wrapping_sub(previous).wrapping_add(128);
+            previous = current;
+        }
+    }
+    predicted
+}
+
+/// Codes one block of a ZIP or ZIPS scan-line layer whose channels are all float32, as the
+/// exr crate's `UncompressedBlock::compress_to_chunk` would at level 4.
+pub fn zip_chunk(header: &Header, block: UncompressedBlock, level: u8) -> std::io::Result<Chunk> {
+    let UncompressedBlock { index, mut data } = block;
+    let expected = header.channels.bytes_per_pixel * index.pixel_size.area();
+    if data.len() != expected || data.len() % 4 != 0 {
+        return Err(std::io::Error::other(format!(
+            "EXR block of {} bytes, {expected} expected",
+            data.len()
+        )));
+    }
+    // Native float32 to the file's little-endian order (nothing to do on x86 and ARM).
+    if cfg!(target_endian = "big") {
+        for word in data.chunks_exact_mut(4) {
+            word.reverse();
+        }
+    }
+    let y = i32::try_from(index.pixel_position.y())
+        .ok()
+        .and_then(|y| y.checked_add(header.own_attributes.layer_position.y()))
+        .ok_or_else(|| std::io::Error::other("EXR block line beyond i32"))?;
+    Ok(Chunk {
+        layer_index: index.layer,
+        compressed_block: CompressedBlock::ScanLine(CompressedScanLineBlock {
+            y_coordinate: y,
+            compressed_pixels_le: zip_block_bytes(&data, level),
+        }),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use exr::prelude::*;
+
+    /// Blocks of float32 lines in the file's layout, and the header they belong to.
+    fn header(width: usize, height: usize, channels: usize, compression: Compression) -> Header {
+        let descs: smallvec::SmallVec<[ChannelDescription; 5]> = (0..channels)
+            .map(|c| ChannelDescription::new(format!("c{c}").as_str(), SampleType::F32, true))
+            .collect();
+        Header::new(Text::from("field"), (width, height), descs).with_encoding(
+            compression,
+            exr::meta::BlockDescription::ScanLines,
+            LineOrder::Increasing,
+        )
+    }
+
+    fn block(
+        header: &Header,
+        y: usize,
+        lines: usize,
+        values: impl Fn(usize) -> f32,
+    ) -> UncompressedBlock {
+        let width = header.layer_size.width();
+        let n = width * lines * header.channels.list.len();
+        let data: Vec<u8> = (0..n).flat_map(|i| values(i).to_ne_bytes()).collect();
+        UncompressedBlock {
+            index: exr::block::BlockIndex {
+                layer: 0,
+                pixel_position: Vec2(0, y),
+                pixel_size: Vec2(width, lines),
+                level: Vec2(0, 0),
+            },
+            data,
+        }
+    }
+
+    fn pixels(chunk: &Chunk) -> (&[u8], i32) {
+        match &chunk.compressed_block {
+            CompressedBlock::ScanLine(b) => (&b.compressed_pixels_le, b.y_coordinate),
+            _ => panic!("a scan-line block"),
+        }
+    }
+
+    /// At level 4 every block is byte for byte what the exr crate writes (its own predictor
+    /// and miniz_oxide at level 4): smooth field-like values with noisy low bits, random bits
+    /// (which do not shrink and are stored raw), zeros, and blocks of one and of 16 lines.
+    #[test]
+    fn level_4_blocks_are_the_exr_crate_s() {
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut random = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        for (compression, lines) in [(Compression::ZIP16, 16), (Compression::ZIP1, 1)] {
+            let header = header(97, 80, 3, compression);
+            let seeds: [u64; 4] = std::array::from_fn(|_| random());
+            let kinds: [Box<dyn Fn(usize) -> f32>; 4] = [
+                Box::new(move |i| {
+                    let noise = (seeds[0] >> (i % 50)) as f32 * 1e-25;
+                    ((i as f32) * 0.003).sin() * 2e-3 + noise
+                }),
+                Box::new(move |i| {
+                    f32::from_bits((seeds[1].wrapping_mul(i as u64 + 1) >> 17) as u32)
+                }),
+                Box::new(|_| 0.0),
+                Box::new(move |i| {
+                    if i % 7 == 0 {
+                        f32::NAN
+                    } else {
+                        -(i as f32) * seeds[3] as f32
+                    }
+                }),
+            ];
+            for (k, values) in kinds.iter().enumerate() {
+                let y = lines * (k + 1);
+                let ours = zip_chunk(&header, block(&header, y, lines, values), 4).unwrap();
+                let theirs = block(&header, y, lines, values)
+                    .compress_to_chunk(std::slice::from_ref(&header))
+                    .unwrap();
+                assert_eq!(pixels(&ours), pixels(&theirs), "kind {k}, {lines} line(s)");
+                assert_eq!(ours.layer_index, theirs.layer_index);
+            }
+        }
+    }
+
+    /// Every level codes bytes that the exr crate's reader (zune-inflate, not miniz) decodes
+    /// back to the block; higher levels are no larger on field-like data; a block of random
+    /// bits is stored raw; odd lengths split as OpenEXR splits them.
+    #[test]
+    fn every_level_decodes_to_the_block() {
+        let header = header(61, 32, 2, Compression::ZIP16);
+        // A dipole-like fall-off over the block's pixels in the first channel, zeros in the
+        // second (B.y on a plane of symmetry): level 1's greedy matching finds little in the
+        // first alone.
+        let smooth = |i: usize| {
+            let (x, line) = (i % 61, i / 122);
+            let (u, v) = (x as f32 / 61.0, line as f32 / 16.0);
+            if (i / 61) % 2 == 0 {
+                1e-3 / (1.0 + u * u + v * v).powf(1.5)
+            } else {
+                0.0
+            }
+        };
+        let mut sizes = Vec::new();
+        for level in ZIP_LEVELS {
+            let raw = block(&header, 16, 16, smooth);
+            let chunk = zip_chunk(&header, raw, level).unwrap();
+            let (bytes, y) = pixels(&chunk);
+            assert_eq!(y, 16);
+            let back = Compression::ZIP16
+                .decompress_image_section_from_le(
+                    &header,
+                    bytes.to_vec(),
+                    exr::meta::attribute::IntegerBounds::new(Vec2(0, 16), Vec2(61, 16)),
+                    true,
+                )
+                .unwrap();
+            assert_eq!(back, block(&header, 16, 16, smooth).data, "level {level}");
+            assert!(
+                bytes.len() < back.len(),
+                "level {level} shrinks smooth data: {} of {}",
+                bytes.len(),
+                back.len()
+            );
+            sizes.push(bytes.len());
+        }
+        assert!(
+            sizes[8] <= sizes[0],
+            "level 9 ({}) vs 1 ({})",
+            sizes[8],
+            sizes[0]
+        );
+        let mut state = 0x2545_f491_4f6c_dd1d_u64;
+        let bits: Vec<u32> = (0..61 * 16 * 2)
+            .map(|_| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                (state >> 32) as u32
+            })
+            .collect();
+        let noise = |i: usize| f32::from_bits(bits[i]);
+        let raw = block(&header, 0, 16, noise);
+        let expect = raw.data.clone();
+        let chunk = zip_chunk(&header, raw, DEFAULT_ZIP_LEVEL).unwrap();
+        assert_eq!(
+            pixels(&chunk).0,
+            expect.as_slice(),
+            "random bits are stored raw"
+        );
+        // Odd length: the first half takes the extra byte, as OpenEXR's predictor does:
+        // 1 3 5 | 2 4 as differences plus 128.
+        assert_eq!(predicted(&[1, 2, 3, 4, 5]), vec![1, 130, 130, 125, 130]);
+        assert_eq!(predicted(&[200, 7]), vec![200, 191]);
+        assert!(predicted(&[]).is_empty());
+    }
+
+    /// A block whose size does not match its header is refused, not written.
+    #[test]
+    fn a_block_of_the_wrong_size_is_refused() {
+        let header = header(10, 16, 1, Compression::ZIP16);
+        let mut raw = block(&header, 0, 16, |_| 1.0);
+        raw.data.pop();
+        assert!(zip_chunk(&header, raw, 1).is_err());
+    }
+}
