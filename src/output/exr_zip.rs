@@ -1,9 +1,9 @@
 //! EXR's ZIP block coding (`zip`, 16 scan lines a block, and `zips`, one) at a chosen deflate
 //! level.
 //!
-//! The exr crate deflates ZIP blocks at miniz_oxide's level 4, which on field maps runs at
-//! about 35 MB/s on one core here, 5x slower than level 1 (about 170-190 MB/s) for files 4-5 %
-//! smaller (docs/output.md, "The deflate level"). A map's compression is the bulk of its time
+//! The exr crate deflates ZIP blocks at miniz_oxide's level 4, which on a field map's blocks
+//! runs at 40 MiB/s on one core here, 5x slower than level 1 (205 MiB/s, `cargo bench --bench
+//! exr_zip`) for files 5-7 % smaller (docs/output.md, "The deflate level"). A map's compression is the bulk of its time
 //! with `zip`, so magswarm codes ZIP blocks itself, at [`DEFAULT_ZIP_LEVEL`] unless asked
 //! otherwise (`field --exr-zip-level`). The coding is OpenEXR's: the block's little-endian
 //! bytes split into even and odd halves, each byte replaced by its difference from the one
