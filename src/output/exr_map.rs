@@ -222,10 +222,15 @@ pub fn write_exr_with<F: Read + Write + Seek + Send>(
                 };
                 Ok((index, chunk))
             };
-        if options.compression == ExrCompression::None {
-            if options.threads == 1 {
-                return writer.compress_all_blocks_sequential(&meta, blocks);
+        if options.threads == 1 {
+            // Everything on the calling thread, block after block.
+            for block in blocks {
+                let (index, chunk) = code(block)?;
+                writer.write_chunk(index, chunk)?;
             }
+            return Ok(());
+        }
+        if options.compression == ExrCompression::None {
             // Uncompressed: the blocks are written on a thread of their own while the
             // calling thread evaluates and lays out the next ones, at most
             // WRITE_AHEAD_BYTES of blocks in flight (the same blocks in the same order).
@@ -249,13 +254,6 @@ pub fn write_exr_with<F: Read + Write + Seek + Send>(
                 drop(tx);
                 join(written)
             });
-        }
-        if options.threads == 1 {
-            for block in blocks {
-                let (index, chunk) = code(block)?;
-                writer.write_chunk(index, chunk)?;
-            }
-            return Ok(());
         }
         // Compressed: blocks are coded on a pool (one thread per core) and written in
         // order by a writer thread, while the calling thread evaluates and lays out the
