@@ -217,7 +217,8 @@ pub struct PlaneRows<'a> {
     robot: RobotModel,
     channels: usize,
     rows_per_chunk: usize,
-    cached: (usize, usize),
+    /// The rows held in `data`, one segment after another.
+    cached: Vec<Segment>,
     data: Vec<f32>,
     /// The chunk's points and |B| (T), kept so that the next chunk reuses their memory.
     points: Vec<DVec3>,
@@ -225,12 +226,30 @@ pub struct PlaneRows<'a> {
     /// |B| on the display subgrid (i fastest, j = 0 at v min).
     pub magnitude: Vec<f32>,
     display: (usize, usize),
+    /// The only layer whose rows fill `magnitude` (a box's middle slice); every layer if None.
+    display_layer: Option<usize>,
     progress: Option<Box<dyn FnMut(usize) + 'a>>,
     done_rows: usize,
     checkpoint: Option<&'a mut Checkpoint>,
     /// Seconds spent so far in the evaluator and in packing its results into channels (the
     /// writer's time is the rest of its wall time; `field`'s manifest reports both).
     pub timings: RowTimings,
+}
+
+/// Rows `j_lo..j_end` of one layer's grid: a chunk is one segment (rows of a plane), or
+/// several whole slices of a box evaluated together ([`BoxRows`]).
+#[derive(Debug, Clone, Copy)]
+struct Segment {
+    layer: usize,
+    grid: PlaneGrid,
+    j_lo: usize,
+    j_end: usize,
+}
+
+impl Segment {
+    fn points(&self) -> usize {
+        (self.j_end - self.j_lo) * self.grid.nu
+    }
 }
 
 /// Where a [`PlaneRows`] spent its time, s.
@@ -260,12 +279,13 @@ impl<'a> PlaneRows<'a> {
             quantities,
             robot,
             channels,
-            cached: (0, 0),
+            cached: Vec::new(),
             data: Vec::new(),
             points: Vec::new(),
             mags: Vec::new(),
             magnitude: vec![0.0; display.0 * display.1],
             display,
+            display_layer: None,
             progress: None,
             done_rows: 0,
             checkpoint: None,
@@ -291,14 +311,31 @@ impl<'a> PlaneRows<'a> {
         self.progress = Some(Box::new(f));
     }
 
+    /// Evaluates the rows of a plane's chunk that ends at row `j_hi` of the current grid.
     fn fill(&mut self, layer: usize, j_hi: usize) -> std::io::Result<()> {
         let j_lo = (j_hi + 1).saturating_sub(self.rows_per_chunk);
-        let nu = self.grid.nu;
-        let n_points = (j_hi + 1 - j_lo) * nu;
-        let stored = self
-            .checkpoint
-            .as_mut()
-            .and_then(|c| c.load(layer, j_lo, j_hi, n_points * self.channels, n_points));
+        self.fill_segments(vec![Segment {
+            layer,
+            grid: self.grid,
+            j_lo,
+            j_end: j_hi + 1,
+        }])
+    }
+
+    /// Evaluates `segments` as one chunk (their points one after another), or reads them from
+    /// the checkpoint where every one of them is stored there (each segment is stored alone).
+    fn fill_segments(&mut self, segments: Vec<Segment>) -> std::io::Result<()> {
+        let ch = self.channels;
+        let stored = self.checkpoint.as_mut().and_then(|c| {
+            let mut values = Vec::new();
+            let mut mags = Vec::new();
+            for s in &segments {
+                let (v, m) = c.load(s.layer, s.j_lo, s.j_end - 1, s.points() * ch, s.points())?;
+                values.extend(v);
+                mags.extend(m);
+            }
+            Some((values, mags))
+        });
         match stored {
             Some((values, mags)) => {
                 self.data = values;
@@ -307,14 +344,16 @@ impl<'a> PlaneRows<'a> {
             None => {
                 // The chunk's points, row after row, on all cores (each from its indices alone).
                 use rayon::prelude::*;
-                let grid = &self.grid;
                 self.points.clear();
-                self.points.par_extend(
-                    (0..n_points)
-                        .into_par_iter()
-                        .with_min_len(4096)
-                        .map(|k| grid.point(k % nu, j_lo + k / nu)),
-                );
+                for s in &segments {
+                    let (grid, nu, j_lo) = (&s.grid, s.grid.nu, s.j_lo);
+                    self.points.par_extend(
+                        (0..s.points())
+                            .into_par_iter()
+                            .with_min_len(4096)
+                            .map(|k| grid.point(k % nu, j_lo + k / nu)),
+                    );
+                }
                 let t = std::time::Instant::now();
                 // B alone: the Jacobian is neither computed nor read (write_channels takes
                 // only B for Quantity::B).
@@ -334,7 +373,6 @@ impl<'a> PlaneRows<'a> {
                 // the records one point at a time ("Records packed straight into channels").
                 // Every value of `data` and `mags` is written below, so the kept buffers are
                 // only resized, never cleared.
-                let ch = self.channels;
                 let (qs, robot) = (&self.quantities, &self.robot);
                 self.data.resize(field.len() * ch, 0.0);
                 self.mags.resize(field.len(), 0.0);
@@ -366,29 +404,57 @@ impl<'a> PlaneRows<'a> {
                     }),
                 }
                 if let Some(c) = self.checkpoint.as_mut() {
-                    c.store(layer, j_lo, j_hi, &self.data, &self.mags)
-                        .map_err(|e| std::io::Error::other(format!("{e:#}")))?;
+                    let mut at = 0;
+                    for s in &segments {
+                        let n = s.points();
+                        let (values, mags) =
+                            (&self.data[at * ch..(at + n) * ch], &self.mags[at..at + n]);
+                        c.store(s.layer, s.j_lo, s.j_end - 1, values, mags)
+                            .map_err(|e| std::io::Error::other(format!("{e:#}")))?;
+                        at += n;
+                    }
                 }
                 self.timings.pack += t.elapsed().as_secs_f64();
             }
         }
         let (du, dv) = self.display;
-        for jj in 0..dv {
-            let gj = display_index(jj, dv, self.grid.nv);
-            if gj < j_lo || gj > j_hi {
-                continue;
+        let mut at = 0;
+        for s in &segments {
+            let nu = s.grid.nu;
+            if self.display_layer.is_none_or(|l| l == s.layer) {
+                for jj in 0..dv {
+                    let gj = display_index(jj, dv, s.grid.nv);
+                    if gj < s.j_lo || gj >= s.j_end {
+                        continue;
+                    }
+                    for ii in 0..du {
+                        let gi = display_index(ii, du, nu);
+                        self.magnitude[jj * du + ii] = self.mags[at + (gj - s.j_lo) * nu + gi];
+                    }
+                }
             }
-            for ii in 0..du {
-                let gi = display_index(ii, du, nu);
-                self.magnitude[jj * du + ii] = self.mags[(gj - j_lo) * nu + gi];
-            }
+            at += s.points();
+            self.done_rows += s.j_end - s.j_lo;
         }
-        self.cached = (j_lo, j_hi + 1);
-        self.done_rows += j_hi + 1 - j_lo;
+        self.cached = segments;
         if let Some(p) = self.progress.as_mut() {
             p(self.done_rows);
         }
         Ok(())
+    }
+
+    /// Row `j` of `layer` from the chunk held, if it holds it.
+    fn cached_row(&self, layer: usize, j: usize) -> Option<&[f32]> {
+        let mut at = 0;
+        for s in &self.cached {
+            if s.layer == layer && (s.j_lo..s.j_end).contains(&j) {
+                let w = s.grid.nu * self.channels;
+                let from = at * self.channels + (j - s.j_lo) * w;
+                return Some(&self.data[from..from + w]);
+            }
+            at += s.points();
+        }
+        None
     }
 }
 
@@ -398,7 +464,7 @@ impl PlaneRows<'_> {
     pub fn retarget(&mut self, grid: PlaneGrid) {
         assert_eq!((grid.nu, grid.nv), (self.grid.nu, self.grid.nv));
         self.grid = grid;
-        self.cached = (0, 0);
+        self.cached.clear();
     }
 
     /// The grid being sampled.
@@ -410,36 +476,46 @@ impl PlaneRows<'_> {
 impl RowSource for PlaneRows<'_> {
     fn row(&mut self, layer: usize, y: usize) -> std::io::Result<&[f32]> {
         let j = self.grid.nv - 1 - y;
-        if j < self.cached.0 || j >= self.cached.1 {
+        if self.cached_row(layer, j).is_none() {
             self.fill(layer, j)?;
         }
-        let w = self.grid.nu * self.channels;
-        let at = (j - self.cached.0) * w;
-        Ok(&self.data[at..at + w])
+        self.cached_row(layer, j)
+            .ok_or_else(|| std::io::Error::other("a field-map row was not evaluated"))
     }
 }
 
+/// Whole slices of a box each chunk evaluates: as many as `rows_per_chunk` rows hold (a
+/// box's slices are often far smaller than a chunk, and every chunk has a fixed cost), at most
+/// `n_slices`; 1 where a slice needs a chunk of its own or more.
+pub fn slices_per_chunk(rows_per_chunk: usize, nv: usize, n_slices: usize) -> usize {
+    (rows_per_chunk / nv.max(1)).clamp(1, n_slices.max(1))
+}
+
 /// Rows of a box: one EXR layer per z slice (an xy-plane at the slice's z, pixel centres),
-/// evaluated slice by slice through one [`PlaneRows`]. Keeps |B| of the middle slice on the
-/// display subgrid.
+/// evaluated through one [`PlaneRows`]: [`slices_per_chunk`] whole slices in one chunk where a
+/// slice is smaller than a chunk (their points one after another, as `bench field --box`
+/// evaluates them; docs/output.md, "Box maps"), else each slice in chunks of rows. Keeps |B|
+/// of the middle slice on the display subgrid.
 pub struct BoxRows<'a> {
     /// The per-slice source.
     pub rows: PlaneRows<'a>,
     /// z of every slice, m.
     pub z: Vec<f64>,
     current: usize,
-    /// |B| of the middle slice on the display subgrid, once it has been evaluated.
-    pub middle_magnitude: Vec<f32>,
+    slices_per_chunk: usize,
 }
 
 impl<'a> BoxRows<'a> {
-    /// A box source; `rows` must be set up on the grid of slice 0.
-    pub fn new(rows: PlaneRows<'a>, z: Vec<f64>) -> Self {
+    /// A box source; `rows` must be set up on the grid of slice 0, with an evaluator that
+    /// takes [`slices_per_chunk`] slices in one chunk.
+    pub fn new(mut rows: PlaneRows<'a>, z: Vec<f64>) -> Self {
+        rows.display_layer = Some(z.len() / 2);
+        let slices_per_chunk = slices_per_chunk(rows.rows_per_chunk, rows.grid.nv, z.len());
         Self {
             rows,
             z,
             current: 0,
-            middle_magnitude: Vec::new(),
+            slices_per_chunk,
         }
     }
 
@@ -453,25 +529,37 @@ impl<'a> BoxRows<'a> {
 impl BoxRows<'_> {
     /// |B| of the middle slice on the display subgrid (call after the EXR is written).
     pub fn middle_magnitude(&self) -> Vec<f32> {
-        if self.current == self.z.len() / 2 {
-            self.rows.magnitude.clone()
-        } else {
-            self.middle_magnitude.clone()
-        }
+        self.rows.magnitude.clone()
     }
 }
 
 impl RowSource for BoxRows<'_> {
     fn row(&mut self, layer: usize, y: usize) -> std::io::Result<&[f32]> {
-        if layer != self.current {
-            if self.current == self.z.len() / 2 {
-                self.middle_magnitude = self.rows.magnitude.clone();
+        if self.slices_per_chunk == 1 {
+            if layer != self.current {
+                let g = self.slice_grid(layer);
+                self.rows.retarget(g);
+                self.current = layer;
             }
-            let g = self.slice_grid(layer);
-            self.rows.retarget(g);
-            self.current = layer;
+            return self.rows.row(layer, y);
         }
-        self.rows.row(layer, y)
+        let nv = self.rows.grid.nv;
+        let j = nv - 1 - y;
+        if self.rows.cached_row(layer, j).is_none() {
+            let last = (layer + self.slices_per_chunk).min(self.z.len());
+            let segments = (layer..last)
+                .map(|l| Segment {
+                    layer: l,
+                    grid: self.slice_grid(l),
+                    j_lo: 0,
+                    j_end: nv,
+                })
+                .collect();
+            self.rows.fill_segments(segments)?;
+        }
+        self.rows
+            .cached_row(layer, j)
+            .ok_or_else(|| std::io::Error::other("a box-map row was not evaluated"))
     }
 }
 

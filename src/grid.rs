@@ -72,6 +72,67 @@ impl PlaneGrid {
     }
 }
 
+/// A box sampled as a stack of xy-slices (`field --box`, one EXR layer per slice): slice `k`
+/// is the xy-plane at `z[k]` over the box's x and y ranges, and the slices' z values sit at
+/// pixel centres of the z range as the in-plane samples do. Points run slice by slice, each
+/// slice row by row (x fastest): the order a box map evaluates them in.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoxGrid {
+    /// Slice 0 (every slice is this grid at another z).
+    pub slice0: PlaneGrid,
+    /// The z of every slice, m.
+    pub z: Vec<f64>,
+}
+
+impl BoxGrid {
+    /// `nx x ny x nz` samples over `[x0, x1] x [y0, y1] x [z0, z1]` (m), at pixel centres.
+    pub fn new(x_range: [f64; 2], y_range: [f64; 2], z_range: [f64; 2], n: [usize; 3]) -> Self {
+        let z = (0..n[2])
+            .map(|k| z_range[0] + (k as f64 + 0.5) * (z_range[1] - z_range[0]) / n[2] as f64)
+            .collect::<Vec<f64>>();
+        let slice0 = PlaneGrid {
+            plane: Plane {
+                origin: DVec3::new(0.0, 0.0, z.first().copied().unwrap_or(z_range[0])),
+                u: DVec3::X,
+                v: DVec3::Y,
+            },
+            u_range: x_range,
+            v_range: y_range,
+            nu: n[0],
+            nv: n[1],
+        };
+        Self { slice0, z }
+    }
+
+    /// Slice `k`: the xy-plane at `z[k]`.
+    pub fn slice(&self, k: usize) -> PlaneGrid {
+        let mut g = self.slice0;
+        g.plane.origin.z = self.z[k];
+        g
+    }
+
+    /// Number of samples (over all slices).
+    pub fn len(&self) -> usize {
+        self.slice0.len() * self.z.len()
+    }
+
+    /// Whether the box has no samples.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Points `start .. start + n` of the box in its order (slice, then row, then x), into
+    /// `out` (cleared first): a chunk of a box too large to hold at once.
+    pub fn points_into(&self, start: usize, n: usize, out: &mut Vec<DVec3>) {
+        let (nu, per_slice) = (self.slice0.nu, self.slice0.len());
+        out.clear();
+        out.extend((start..(start + n).min(self.len())).map(|p| {
+            let (k, in_slice) = (p / per_slice, p % per_slice);
+            self.slice(k).point(in_slice % nu, in_slice / nu)
+        }));
+    }
+}
+
 /// The benchmark grid: the default actuator's workspace plane y = 0, x in [-3, 3] cm,
 /// z in [2, 10] cm, `nu x nv` samples (used by `magswarm bench field` and the criterion benches,
 /// so that their numbers describe the same points).
@@ -88,6 +149,31 @@ pub fn bench_plane(nu: usize, nv: usize) -> PlaneGrid {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_box_is_its_slices_in_order() {
+        let b = BoxGrid::new([-0.01, 0.01], [0.0, 0.02], [0.03, 0.07], [3, 2, 4]);
+        assert_eq!(b.len(), 24);
+        // Pixel centres of z: 4 slices of 1 cm from 3 cm.
+        for (z, expect) in b.z.iter().zip([0.035, 0.045, 0.055, 0.065]) {
+            assert!((z - expect).abs() < 1e-15, "{:?}", b.z);
+        }
+        let mut all = Vec::new();
+        b.points_into(0, b.len(), &mut all);
+        let by_slice: Vec<DVec3> = (0..4).flat_map(|k| b.slice(k).points()).collect();
+        assert_eq!(all, by_slice);
+        // Any chunk is the same points, and a chunk past the end stops at the last one.
+        let mut part = vec![DVec3::ZERO; 3];
+        b.points_into(5, 7, &mut part);
+        assert_eq!(part, all[5..12]);
+        b.points_into(20, 10, &mut part);
+        assert_eq!(part, all[20..]);
+        assert!(
+            (all[7] - DVec3::new(0.0, 0.005, 0.045)).length() < 1e-15,
+            "{}",
+            all[7]
+        );
+    }
 
     #[test]
     fn axes_are_the_pixel_centres() {

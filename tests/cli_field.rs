@@ -323,6 +323,98 @@ fn box_maps_have_one_exr_layer_per_z_slice() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--box must be six numbers"));
 }
 
+/// Box maps evaluate several whole slices in one chunk where they fit (`fieldmap::BoxRows`). A
+/// box whose slices are whole groups of 64 points and whole bands of 32 rows (64 x 32) gives
+/// the same files in one chunk of 6 slices as in chunks of one slice (`--chunk-points 2048`),
+/// and the manifest says which. A box whose slices are not (50 x 30: groups of points straddle
+/// two slices, and the plan evaluates those as it does any scattered points) matches the f64
+/// CPU map within the float32 tolerances near magnets, summed over the magnets (B 2e-4 and J
+/// 1e-3 of each magnet's |B| and |J|), in chunks of 5 slices and of one. A slice read from
+/// another's place in the chunk would be off by the field's change over a centimetre.
+#[test]
+fn gpu_box_maps_in_chunks_of_whole_slices() {
+    use magswarm::grid::BoxGrid;
+    if common::gpu("cli_field_gpu_box_slices").is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, res: &str, backend: &str, chunk: Option<&str>| {
+        let out = dir.path().join(name);
+        let mut args = vec![
+            "field",
+            "--backend",
+            backend,
+            "--box=-0.02,0.02,-0.015,0.015,0.03,0.07",
+            "--resolution",
+            res,
+            "--quantities",
+            "b,jacobian",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if let Some(c) = chunk {
+            args.extend(["--chunk-points", c]);
+        }
+        let o = magswarm(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let slices = common::read_manifest(&out)["chunk"]["slices"]
+            .as_u64()
+            .unwrap();
+        let image = read_all_flat_layers_from_file(out.join("field.exr")).unwrap();
+        (out, slices, image)
+    };
+    let (together, n, _) = run("together", "64x32x6", "gpu", None);
+    assert_eq!(n, 6);
+    let (apart, n, _) = run("apart", "64x32x6", "gpu", Some("2048"));
+    assert_eq!(n, 1);
+    for f in ["field.exr", "bmag.png"] {
+        assert!(
+            std::fs::read(together.join(f)).unwrap() == std::fs::read(apart.join(f)).unwrap(),
+            "{f}: 6 slices per chunk and 1 differ"
+        );
+    }
+
+    let (_, _, cpu) = run("cpu", "50x30x5", "cpu", None);
+    let a = Scene::default_scene().actuator;
+    let bx = BoxGrid::new([-0.02, 0.02], [-0.015, 0.015], [0.03, 0.07], [50, 30, 5]);
+    let axes_b = ["x", "y", "z"];
+    let axes_j = ["xx", "xy", "xz", "yx", "yy", "yz", "zx", "zy", "zz"];
+    for (name, chunk, slices) in [("gpu5", None, 5), ("gpu1", Some("1500"), 1)] {
+        let (_, n, g) = run(name, "50x30x5", "gpu", chunk);
+        assert_eq!(n, slices);
+        assert_eq!(g.layer_data.len(), 5);
+        for (k, (lg, lc)) in g.layer_data.iter().zip(&cpu.layer_data).enumerate() {
+            let diff = |prefix: &str, axes: &[&str], i: usize| {
+                axes.iter()
+                    .map(|ax| {
+                        let n = format!("{prefix}.{ax}");
+                        (channel(lg, &n)[i] as f64 - channel(lc, &n)[i] as f64).powi(2)
+                    })
+                    .sum::<f64>()
+                    .sqrt()
+            };
+            for y in 0..30 {
+                for x in 0..50 {
+                    let p = bx.slice(k).point(x, 29 - y);
+                    let (mut tol_b, mut tol_j) = (0.0, 0.0);
+                    for m in &a.magnets {
+                        let f = m.field(p);
+                        tol_b += 2e-4 * f.b.length();
+                        tol_j += 1e-3 * common::fro(f.jacobian);
+                    }
+                    let i = y * 50 + x;
+                    let (db, dj) = (diff("B", &axes_b, i), diff("J", &axes_j, i));
+                    assert!(
+                        db <= tol_b && dj <= tol_j,
+                        "slice {k} pixel ({x}, {y}), {name}: B off by {db:e} (allowed \
+                         {tol_b:e}), J by {dj:e} (allowed {tol_j:e})"
+                    );
+                }
+            }
+        }
+    }
+}
+
 /// Runs `magswarm field` with `args`, `--backend backend` and, where given, `--chunk-points
 /// chunk`, into a folder of `dir` named for them, and reads back its EXR.
 fn field_map(dir: &Path, backend: &str, chunk: Option<&str>, args: &[&str]) -> FlatImage {
@@ -589,6 +681,63 @@ fn gpu_b_only_map_matches_cpu_and_full_maps() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["quantities"], "b");
     assert!(v["points_per_second"].as_f64().unwrap() > 0.0);
+}
+
+/// `bench field --box`: the points of `field --box` with the same flags (the grid and count in
+/// the JSON; that they are the map's points in its order is
+/// `engine::bench::tests::a_box_is_timed_in_chunks_of_its_own_points`), on the CPU and, where
+/// there is one, the GPU. A plane's resolution with `--box`, and `--breakdown` with it, are
+/// refused naming the flags.
+#[test]
+fn bench_field_box_times_the_box_map_s_points() {
+    let mut backends = vec!["cpu"];
+    if common::gpu("cli_bench_field_box").is_some() {
+        backends.push("gpu");
+    }
+    let bench = |extra: &[&str]| {
+        let mut args = vec!["bench", "field", "--box=-0.02,0.02,-0.015,0.015,0.03,0.07"];
+        args.extend_from_slice(extra);
+        magswarm(&args)
+    };
+    for backend in backends {
+        let o = bench(&[
+            "--backend",
+            backend,
+            "--resolution",
+            "40x30x5",
+            "--min-time",
+            "0",
+            "--json",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["grid"], "box", "{v}");
+        assert_eq!(v["points"], 6000, "{v}");
+        assert_eq!(v["resolution"], serde_json::json!([40, 30, 5]), "{v}");
+        assert_eq!(
+            v["box_m"],
+            serde_json::json!([-0.02, 0.02, -0.015, 0.015, 0.03, 0.07])
+        );
+        assert!(v["runs"].as_u64().unwrap() >= 1 && v["median_seconds"].as_f64().unwrap() > 0.0);
+    }
+    let o = bench(&[
+        "--backend",
+        "cpu",
+        "--resolution",
+        "40x30",
+        "--min-time",
+        "0",
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("NXxNYxNZ") && err.contains("40x30"), "{err}");
+    let o = bench(&["--resolution", "40x30x5", "--min-time", "0", "--breakdown"]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--breakdown") && err.contains("--box"),
+        "{err}"
+    );
 }
 
 /// `bench field --breakdown`: one more run timed stage by stage and kernel by kernel. The

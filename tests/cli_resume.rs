@@ -278,3 +278,57 @@ fn a_gpu_map_resumes_to_the_same_bytes() {
     }
     same_files(&fresh, &out);
 }
+
+/// A box map whose chunks are two whole slices each (64 x 64 slices in chunks of 8192 points,
+/// 128 chunks on the CPU): each slice is stored on its own. Killed and resumed, and resumed with
+/// the first slice of a finished chunk missing (that chunk is evaluated again, both slices), it
+/// writes the bytes of a run never interrupted.
+#[test]
+fn a_box_map_of_two_slices_per_chunk_resumes_to_the_same_bytes() {
+    let d = tempfile::tempdir().unwrap();
+    let box_args = |out: &Path, resume: bool| {
+        let mut extra = vec![
+            "--box=-0.02,0.02,-0.02,0.02,0.03,0.07",
+            "--resolution",
+            "64x64x256",
+            "--chunk-points",
+            "8192",
+        ];
+        if resume {
+            extra.push("--resume");
+        }
+        map_args(out, &extra)
+    };
+    let fresh = d.path().join("fresh");
+    let o = magswarm(&box_args(&fresh, false));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(common::read_manifest(&fresh)["chunk"]["slices"], 2);
+    for missing_slice in [false, true] {
+        let out = d.path().join(format!("killed{missing_slice}"));
+        let (seen, o) = common::signal_when_ready(
+            &box_args(&out, true),
+            || chunks(&out).len() >= 40,
+            Duration::from_secs(120),
+            Duration::ZERO,
+            "-KILL",
+        );
+        assert!(seen && o.status.code().is_none(), "{}", stderr(&o));
+        let mut files = chunks(&out);
+        files.sort();
+        let kept = files.len();
+        assert!((40..256).contains(&kept), "{kept} slices kept of 256");
+        // One file per slice, named by its layer and its rows (all of them).
+        let name = files[0].file_name().unwrap().to_string_lossy().into_owned();
+        assert_eq!(name, "L00000-000000-000063.f32");
+        if missing_slice {
+            std::fs::remove_file(&files[0]).unwrap();
+        }
+        let o = magswarm(&box_args(&out, true));
+        assert!(o.status.success(), "{}", stderr(&o));
+        let n = reused(&o);
+        // Read back are whole chunks only: without slice 0, slice 1 is evaluated again too.
+        let most = if missing_slice { kept - 2 } else { kept };
+        assert!(n >= 38 && n <= most, "{n} slices read back of {kept} kept");
+        same_files(&fresh, &out);
+    }
+}

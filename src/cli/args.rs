@@ -7,6 +7,7 @@ use clap::{Args, ValueEnum};
 use glam::DVec3;
 
 use magswarm::analysis::Plane;
+use magswarm::grid::BoxGrid;
 use magswarm::scene::Scene;
 use magswarm::swarm::model::{FieldEvaluation, SwarmSpec};
 
@@ -27,6 +28,27 @@ pub fn parse_resolution(s: &str) -> anyhow::Result<(usize, usize)> {
         bail!("--resolution must be at least 1x1, got {s}");
     }
     Ok((w, h))
+}
+
+/// The box of `--box x0,x1,y0,y1,z0,z1` (m) sampled `NXxNYxNZ` (`--resolution`), shared by
+/// `field --box` and `bench field --box` so that both mean the same points.
+pub fn box_arg(extent: &[f64], resolution: &str) -> anyhow::Result<BoxGrid> {
+    if extent.len() != 6 {
+        bail!("--box must be six numbers x0,x1,y0,y1,z0,z1 (metres), got {extent:?}");
+    }
+    let x = range_arg("box x", &extent[0..2])?;
+    let y = range_arg("box y", &extent[2..4])?;
+    let z = range_arg("box z", &extent[4..6])?;
+    let dims: Vec<&str> = resolution.split(['x', 'X']).collect();
+    if dims.len() != 3 {
+        bail!("--resolution for a box must be NXxNYxNZ, e.g. 512x512x512, got `{resolution}`");
+    }
+    let (nx, ny) = parse_resolution(&format!("{}x{}", dims[0], dims[1]))?;
+    let (nz, _) = parse_resolution(&format!("{}x1", dims[2]))?;
+    if [nx, ny, nz].iter().any(|&n| n > 65_536) {
+        bail!("--resolution {resolution}: at most 65536 samples per side");
+    }
+    Ok(BoxGrid::new(x, y, z, [nx, ny, nz]))
 }
 
 /// A `min,max` range flag, validated: two finite numbers with min < max (metres).

@@ -6,14 +6,14 @@ use std::time::Instant;
 use anyhow::bail;
 use clap::{Args, Subcommand};
 
-use magswarm::engine::bench::{measure_field, profile_field};
+use magswarm::engine::bench::{measure_field, profile_field, BenchPoints};
 use magswarm::gpu::field::{ChunkProfile, Output};
 use magswarm::gpu::swarm::StepProfile;
 use magswarm::grid::bench_plane;
 
 use magswarm::engine::Backend;
 
-use super::args::parse_resolution;
+use super::args::{box_arg, parse_resolution};
 
 /// `magswarm bench ...`.
 #[derive(Debug, Subcommand)]
@@ -130,16 +130,22 @@ pub struct BenchFieldArgs {
     /// Scene file (TOML); the embedded default actuator if omitted.
     #[arg(long)]
     pub scene: Option<std::path::PathBuf>,
-    /// Grid size `WxH`.
+    /// Grid size `WxH` of the plane, or `NXxNYxNZ` with `--box`.
     #[arg(long, default_value = "1024x1024")]
     pub resolution: String,
+    /// The points of `field --box` instead of the plane: `x0,x1,y0,y1,z0,z1` (m), sampled
+    /// `--resolution NXxNYxNZ`, slice by slice in the chunks that map evaluates, each chunk's
+    /// points made outside the timing (so that a 512^3 box needs no 3 GB of points). A run
+    /// is the whole box: at least one run, not three.
+    #[arg(long = "box", value_delimiter = ',', allow_hyphen_values = true)]
+    pub box_extent: Option<Vec<f64>>,
     /// Evaluation engine.
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     pub backend: Backend,
     /// CPU threads (cpu backend): 0 = all cores, 1 = the calling thread only.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
-    /// Minimum measured time, seconds (repeats until reached, at least 3 runs).
+    /// Minimum measured time, seconds (repeats until reached, at least 3 runs; 1 of a box).
     #[arg(long, default_value_t = 2.0)]
     pub min_time: f64,
     /// B alone, without the Jacobian: the GPU kernel `field --quantities b` and Python's
@@ -184,16 +190,35 @@ fn check_min_time(t: f64) -> anyhow::Result<()> {
 
 fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
     let scene = super::load_scene(args.scene.as_deref())?;
-    let (nu, nv) = parse_resolution(&args.resolution)?;
     check_min_time(args.min_time)?;
-    // The points (24 B) and the f64 results (96 B) are held for the whole benchmark.
-    magswarm::output::budget::check_memory(
-        &format!("bench field --resolution {nu}x{nv}"),
-        (nu * nv) as u64 * 120,
-        "choose a smaller --resolution (the benchmark holds every point and result)",
-    )?;
-    let grid = bench_plane(nu, nv);
-    let points = grid.points();
+    let boxed = match &args.box_extent {
+        Some(b) => Some(box_arg(b, &args.resolution)?),
+        None => None,
+    };
+    if args.breakdown && boxed.is_some() {
+        bail!(
+            "--breakdown profiles the plane's points (held in memory), not a --box: leave out \
+             --box, or leave out --breakdown"
+        );
+    }
+    let (held, resolution) = match &boxed {
+        // A box is made a chunk at a time: its points are never all held.
+        Some(b) => (Vec::new(), vec![b.slice0.nu, b.slice0.nv, b.z.len()]),
+        None => {
+            let (nu, nv) = parse_resolution(&args.resolution)?;
+            // The points (24 B) and the f64 results (96 B) are held for the whole benchmark.
+            magswarm::output::budget::check_memory(
+                &format!("bench field --resolution {nu}x{nv}"),
+                (nu * nv) as u64 * 120,
+                "choose a smaller --resolution (the benchmark holds every point and result)",
+            )?;
+            (bench_plane(nu, nv).points(), vec![nu, nv])
+        }
+    };
+    let points = match &boxed {
+        Some(b) => BenchPoints::Box(b),
+        None => BenchPoints::Held(&held),
+    };
     let engine = super::engine(args.backend)?;
     let actuator = &scene.actuator;
     let threads = all_threads(args.threads);
@@ -209,9 +234,9 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
         );
     }
     let (median, min, runs) =
-        measure_field(&engine, actuator, &points, threads, args.min_time, output)?;
+        measure_field(&engine, actuator, points, threads, args.min_time, output)?;
     let breakdown = if args.breakdown {
-        profile_field(&engine, actuator, &points, output)?
+        profile_field(&engine, actuator, &held, output)?
     } else {
         None
     };
@@ -228,7 +253,9 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
         "quantities": if args.b_only { "b" } else { "b+jacobian" },
         "scene": scene.origin,
         "magnets": actuator.magnets.len(),
-        "resolution": [nu, nv],
+        "grid": if boxed.is_some() { "box" } else { "plane" },
+        "box_m": args.box_extent,
+        "resolution": resolution,
         "points": points.len(),
         "backend": engine.backend_name(),
         "adapter": adapter,
@@ -247,13 +274,19 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
         println!("{report}");
     } else {
         println!(
-            "{}, {} points, {} {} on {adapter}: {:.3} Mpoints/s (median of {} runs)",
+            "{}, {} points{}, {} {} on {adapter}: {:.3} Mpoints/s (median of {} run{})",
             if args.b_only { "B" } else { "field + Jacobian" },
             points.len(),
+            if boxed.is_some() {
+                format!(" of the box {}", args.resolution)
+            } else {
+                String::new()
+            },
             engine.backend_name(),
             engine.precision(),
             pps / 1e6,
-            runs
+            runs,
+            if runs == 1 { "" } else { "s" }
         );
         if let Some(p) = &breakdown {
             print_breakdown(p);
@@ -425,7 +458,7 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
         let (m, _, _) = measure_field(
             engines.effective(),
             actuator,
-            points,
+            BenchPoints::Held(points),
             all_threads(0),
             args.min_time,
             Output::BAndJacobian,

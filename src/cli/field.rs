@@ -11,9 +11,9 @@ use glam::DVec3;
 
 use magswarm::analysis::Plane;
 use magswarm::fieldmap::RowTimings;
-use magswarm::fieldmap::{BoxRows, MapHeader, PlaneRows, Quantity, RobotModel};
+use magswarm::fieldmap::{slices_per_chunk, BoxRows, MapHeader, PlaneRows, Quantity, RobotModel};
 use magswarm::figures::FieldMapFrame;
-use magswarm::grid::PlaneGrid;
+use magswarm::grid::{BoxGrid, PlaneGrid};
 use magswarm::output::checkpoint::Checkpoint;
 use magswarm::output::exr_map::{write_exr_with, ExrCompression, ExrLayer, ExrOptions};
 use magswarm::output::exr_zip::DEFAULT_ZIP_LEVEL;
@@ -207,36 +207,7 @@ fn map_grid(args: &FieldArgs) -> anyhow::Result<MapGrid> {
             }
         }
         Some(b) => {
-            if b.len() != 6 {
-                bail!("--box must be six numbers x0,x1,y0,y1,z0,z1 (metres), got {b:?}");
-            }
-            let u_range = super::args::range_arg("box x", &b[0..2])?;
-            let v_range = super::args::range_arg("box y", &b[2..4])?;
-            let zr = super::args::range_arg("box z", &b[4..6])?;
-            let dims: Vec<&str> = args.resolution.split(['x', 'X']).collect();
-            if dims.len() != 3 {
-                bail!(
-                    "--resolution for a box must be NXxNYxNZ, e.g. 512x512x512, got `{}`",
-                    args.resolution
-                );
-            }
-            let (nu, nv) = parse_resolution(&format!("{}x{}", dims[0], dims[1]))?;
-            let (nz, _) = parse_resolution(&format!("{}x1", dims[2]))?;
-            let z: Vec<f64> = (0..nz)
-                .map(|k| zr[0] + (k as f64 + 0.5) * (zr[1] - zr[0]) / nz as f64)
-                .collect();
-            let plane = Plane {
-                origin: DVec3::new(0.0, 0.0, z[0]),
-                u: DVec3::X,
-                v: DVec3::Y,
-            };
-            let grid = PlaneGrid {
-                plane,
-                u_range,
-                v_range,
-                nu,
-                nv,
-            };
+            let BoxGrid { slice0: grid, z } = super::args::box_arg(b, &args.resolution)?;
             MapGrid {
                 box_z: Some(z),
                 grid,
@@ -362,11 +333,21 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
     let t_eval = Instant::now();
     let (field, chunk) =
         engine_and_chunk(args, &engine, &quantities, scene.actuator.magnets.len(), nu)?;
-    // The GPU's buffers are made for one chunk (or the whole grid, if smaller).
-    let evaluator = field.evaluator(&scene.actuator, chunk.min(grid.len()))?;
-    let display = (nu.min(1024), nv.min(1024));
     let rows_per_chunk = (chunk / nu).max(1);
-    let mut checkpoint = open_checkpoint(args, &scene, &engine, &grid, &map.box_z, rows_per_chunk)?;
+    // A box evaluates whole slices together where several fit in a chunk (BoxRows).
+    let slices = slices_per_chunk(rows_per_chunk, nv, map.layers());
+    // The GPU's buffers are made for one chunk (or the whole grid, or those slices, if
+    // smaller).
+    let evaluator = field.evaluator(&scene.actuator, chunk.min(grid.len() * slices))?;
+    let display = (nu.min(1024), nv.min(1024));
+    let mut checkpoint = open_checkpoint(
+        args,
+        &scene,
+        &engine,
+        &grid,
+        &map.box_z,
+        (rows_per_chunk, slices),
+    )?;
     let mut rows = PlaneRows::new(grid, evaluator, quantities.clone(), robot, chunk, display);
     if let Some(c) = checkpoint.as_mut() {
         rows = rows.with_checkpoint(c);
@@ -484,6 +465,12 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             "resume": resumed,
             "exr_compression": args.exr_compression.name(),
             "exr_zip_level": zip_level,
+            // What one evaluation covers: whole rows of a slice, or whole slices of a box.
+            "chunk": {
+                "points": rows_per_chunk.min(nv) * nu * slices,
+                "rows": rows_per_chunk.min(nv),
+                "slices": slices,
+            },
             "timings_s": {
                 "open_device": device_s,
                 "compile_pipelines": field.compile_seconds(),
@@ -588,7 +575,7 @@ fn open_checkpoint(
     engine: &Engine,
     grid: &PlaneGrid,
     box_z: &Option<Vec<f64>>,
-    rows_per_chunk: usize,
+    (rows_per_chunk, slices_per_chunk): (usize, usize),
 ) -> anyhow::Result<Option<Checkpoint>> {
     use magswarm::output::checkpoint::{existing, Found};
     if !args.resume {
@@ -605,7 +592,7 @@ fn open_checkpoint(
     // mean equal inputs.
     let key = format!(
         "magswarm {}\nactuator {:?}\ngrid {:?}\nbox_z {:?}\nquantities {}\nrobot {} {}\n\
-         engine {} {} {}\nrows_per_chunk {}\n",
+         engine {} {} {}\nrows_per_chunk {}\nslices_per_chunk {}\n",
         env!("CARGO_PKG_VERSION"),
         scene.actuator,
         grid,
@@ -617,6 +604,7 @@ fn open_checkpoint(
         engine.adapter(),
         engine.precision(),
         rows_per_chunk,
+        slices_per_chunk,
     );
     let (c, found) =
         Checkpoint::open(&args.out, &key).context("--resume: cannot use the checkpoint folder")?;
