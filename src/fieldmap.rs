@@ -7,7 +7,7 @@ use crate::engine::{ChunkField, Evaluator, Wanted};
 use crate::gpu::derive::GpuDerivedValue;
 use crate::gpu::field::{to_sample, GpuFieldValue};
 use crate::grid::PlaneGrid;
-use crate::output::checkpoint::Checkpoint;
+use crate::output::checkpoint::{Checkpoint, Part};
 use crate::output::exr_map::{ExrLayer, RowSource};
 use crate::physics::{force, FieldSample, MagnetizationModel};
 
@@ -327,14 +327,17 @@ impl<'a> PlaneRows<'a> {
     fn fill_segments(&mut self, segments: Vec<Segment>) -> std::io::Result<()> {
         let ch = self.channels;
         let stored = self.checkpoint.as_mut().and_then(|c| {
-            let mut values = Vec::new();
-            let mut mags = Vec::new();
-            for s in &segments {
-                let (v, m) = c.load(s.layer, s.j_lo, s.j_end - 1, s.points() * ch, s.points())?;
-                values.extend(v);
-                mags.extend(m);
-            }
-            Some((values, mags))
+            let parts: Vec<Part> = segments
+                .iter()
+                .map(|s| Part {
+                    layer: s.layer,
+                    first: s.j_lo,
+                    last: s.j_end - 1,
+                    n_values: s.points() * ch,
+                    n_mags: s.points(),
+                })
+                .collect();
+            c.load_all(&parts)
         });
         match stored {
             Some((values, mags)) => {

@@ -281,8 +281,8 @@ fn a_gpu_map_resumes_to_the_same_bytes() {
 
 /// A box map whose chunks are two whole slices each (64 x 64 slices in chunks of 8192 points,
 /// 128 chunks on the CPU): each slice is stored on its own. Killed and resumed, and resumed with
-/// the first slice of a finished chunk missing (that chunk is evaluated again, both slices), it
-/// writes the bytes of a run never interrupted.
+/// the second slice of a finished chunk missing (that chunk is evaluated again, both slices), it
+/// writes the bytes of a run never interrupted, and counts as read back only the whole chunks.
 #[test]
 fn a_box_map_of_two_slices_per_chunk_resumes_to_the_same_bytes() {
     let d = tempfile::tempdir().unwrap();
@@ -318,15 +318,17 @@ fn a_box_map_of_two_slices_per_chunk_resumes_to_the_same_bytes() {
         let kept = files.len();
         assert!((40..256).contains(&kept), "{kept} slices kept of 256");
         // One file per slice, named by its layer and its rows (all of them).
-        let name = files[0].file_name().unwrap().to_string_lossy().into_owned();
-        assert_eq!(name, "L00000-000000-000063.f32");
+        let name = |f: &PathBuf| f.file_name().unwrap().to_string_lossy().into_owned();
+        assert_eq!(name(&files[0]), "L00000-000000-000063.f32");
+        assert_eq!(name(&files[1]), "L00001-000000-000063.f32");
         if missing_slice {
-            std::fs::remove_file(&files[0]).unwrap();
+            std::fs::remove_file(&files[1]).unwrap();
         }
         let o = magswarm(&box_args(&out, true));
         assert!(o.status.success(), "{}", stderr(&o));
         let n = reused(&o);
-        // Read back are whole chunks only: without slice 0, slice 1 is evaluated again too.
+        // Read back are whole chunks only: without slice 1, slice 0 is evaluated again too,
+        // and not counted as read back.
         let most = if missing_slice { kept - 2 } else { kept };
         assert!(n >= 38 && n <= most, "{n} slices read back of {kept} kept");
         same_files(&fresh, &out);

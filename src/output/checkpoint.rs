@@ -70,6 +70,22 @@ pub fn existing(out: &Path) -> Option<PathBuf> {
     d.is_dir().then_some(d)
 }
 
+/// One stored chunk (or one slice of a box's chunk) asked of [`Checkpoint::load_all`]: rows
+/// `first..=last` of `layer`, with `n_values` channel values and `n_mags` magnitudes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Part {
+    /// The EXR layer (a box's slice; 0 for a plane).
+    pub layer: usize,
+    /// First row.
+    pub first: usize,
+    /// Last row (inclusive).
+    pub last: usize,
+    /// Channel values.
+    pub n_values: usize,
+    /// Magnitudes.
+    pub n_mags: usize,
+}
+
 impl Checkpoint {
     /// Opens (or creates) the checkpoint of `out` for the parameters `key`. A checkpoint of
     /// another key is emptied; one held by another running process is an error.
@@ -147,21 +163,38 @@ impl Checkpoint {
         n_values: usize,
         n_mags: usize,
     ) -> Option<(Vec<f32>, Vec<f32>)> {
-        let bytes = std::fs::read(self.path(layer, first, last)).ok()?;
-        if bytes.len() != 24 + 4 * (n_values + n_mags) || &bytes[..8] != MAGIC {
-            return None;
+        self.load_all(&[Part {
+            layer,
+            first,
+            last,
+            n_values,
+            n_mags,
+        }])
+    }
+
+    /// The stored parts one after another (values, then magnitudes), when every one of them is
+    /// stored as asked; counted as read back only then (a box's chunk of several slices,
+    /// each stored alone: `fieldmap::BoxRows`).
+    pub fn load_all(&mut self, parts: &[Part]) -> Option<(Vec<f32>, Vec<f32>)> {
+        let (mut values, mut mags) = (Vec::new(), Vec::new());
+        for p in parts {
+            let bytes = std::fs::read(self.path(p.layer, p.first, p.last)).ok()?;
+            if bytes.len() != 24 + 4 * (p.n_values + p.n_mags) || &bytes[..8] != MAGIC {
+                return None;
+            }
+            let u = |at: usize| u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap_or([0; 8]));
+            if u(8) != p.n_values as u64 || u(16) != p.n_mags as u64 {
+                return None;
+            }
+            let floats = bytes[24..]
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]));
+            let at = values.len();
+            values.extend(floats);
+            mags.extend(values.drain(at + p.n_values..));
         }
-        let u = |at: usize| u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap_or([0; 8]));
-        if u(8) != n_values as u64 || u(16) != n_mags as u64 {
-            return None;
-        }
-        let floats: Vec<f32> = bytes[24..]
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect();
-        let (values, mags) = floats.split_at(n_values);
-        self.reused += 1;
-        Some((values.to_vec(), mags.to_vec()))
+        self.reused += parts.len();
+        Some((values, mags))
     }
 
     /// Stores the chunk of rows `first..=last` of `layer` (atomically).
@@ -224,6 +257,33 @@ mod tests {
         assert!(c.load(1, 0, 0, 4, 0).is_none());
         c.finish().unwrap();
         assert!(existing(d.path()).is_none());
+    }
+
+    #[test]
+    fn parts_load_together_or_not_at_all() {
+        let d = tempfile::tempdir().unwrap();
+        let (mut c, _) = Checkpoint::open(d.path(), "key").unwrap();
+        c.store(3, 0, 1, &[1.0, 2.0, 3.0, 4.0], &[0.1, 0.2])
+            .unwrap();
+        c.store(4, 0, 1, &[5.0, 6.0, 7.0, 8.0], &[0.3, 0.4])
+            .unwrap();
+        let part = |layer| Part {
+            layer,
+            first: 0,
+            last: 1,
+            n_values: 4,
+            n_mags: 2,
+        };
+        let (v, m) = c.load_all(&[part(3), part(4)]).unwrap();
+        assert_eq!(v, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]);
+        assert_eq!(m, [0.1, 0.2, 0.3, 0.4]);
+        assert_eq!(c.reused(), 2);
+        // One part missing (or of another size): nothing is returned, and nothing counted.
+        assert!(c.load_all(&[part(3), part(5)]).is_none());
+        let mut short = part(4);
+        short.n_mags = 1;
+        assert!(c.load_all(&[part(3), short]).is_none());
+        assert_eq!(c.reused(), 2);
     }
 
     #[test]
