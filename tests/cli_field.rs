@@ -686,8 +686,8 @@ fn gpu_b_only_map_matches_cpu_and_full_maps() {
 /// `bench field --box`: the points of `field --box` with the same flags (the grid and count in
 /// the JSON; that they are the map's points in its order is
 /// `engine::bench::tests::a_box_is_timed_in_chunks_of_its_own_points`), on the CPU and, where
-/// there is one, the GPU. A plane's resolution with `--box`, and `--breakdown` with it, are
-/// refused naming the flags.
+/// there is one, the GPU. A plane's resolution with `--box`, a box side of 0 or -3 samples, and
+/// `--breakdown` with `--box` are refused naming the flags.
 #[test]
 fn bench_field_box_times_the_box_map_s_points() {
     let mut backends = vec!["cpu"];
@@ -731,6 +731,12 @@ fn bench_field_box_times_the_box_map_s_points() {
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("NXxNYxNZ") && err.contains("40x30"), "{err}");
+    for (res, says) in [("40x30x0", "NZ must be 1 to 65536"), ("40x-3x5", "NY `-3`")] {
+        let o = bench(&["--backend", "cpu", "--resolution", res, "--min-time", "0"]);
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(says) && err.contains(res), "{err}");
+    }
     let o = bench(&["--resolution", "40x30x5", "--min-time", "0", "--breakdown"]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);

@@ -43,12 +43,16 @@ pub fn box_arg(extent: &[f64], resolution: &str) -> anyhow::Result<BoxGrid> {
     if dims.len() != 3 {
         bail!("--resolution for a box must be NXxNYxNZ, e.g. 512x512x512, got `{resolution}`");
     }
-    let (nx, ny) = parse_resolution(&format!("{}x{}", dims[0], dims[1]))?;
-    let (nz, _) = parse_resolution(&format!("{}x1", dims[2]))?;
-    if [nx, ny, nz].iter().any(|&n| n > 65_536) {
-        bail!("--resolution {resolution}: at most 65536 samples per side");
+    let mut n = [0usize; 3];
+    for ((n, d), name) in n.iter_mut().zip(&dims).zip(["NX", "NY", "NZ"]) {
+        *n = d.trim().parse().with_context(|| {
+            format!("--resolution {resolution}: {name} `{d}` is not a whole number")
+        })?;
+        if *n == 0 || *n > 65_536 {
+            bail!("--resolution {resolution}: {name} must be 1 to 65536 samples, got {n}");
+        }
     }
-    Ok(BoxGrid::new(x, y, z, [nx, ny, nz]))
+    Ok(BoxGrid::new(x, y, z, n))
 }
 
 /// A `min,max` range flag, validated: two finite numbers with min < max (metres).
