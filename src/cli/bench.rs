@@ -18,7 +18,8 @@ use super::args::{box_arg, parse_resolution};
 /// `magswarm bench ...`.
 #[derive(Debug, Subcommand)]
 pub enum BenchCommand {
-    /// B and Jacobian of the scene on its xz-plane (x in [-3, 3] cm, z in [2, 10] cm).
+    /// B and Jacobian of the scene on its xz-plane (x in [-3, 3] cm, z in [2, 10] cm), or at
+    /// the points of a `field --box` map (`--box`).
     Field(BenchFieldArgs),
     /// Robot steps per second of the swarm integrator (field + force + step per robot).
     Swarm(BenchSwarmArgs),
