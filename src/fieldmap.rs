@@ -6,7 +6,7 @@ use glam::DVec3;
 use crate::engine::{ChunkField, Evaluator, Wanted};
 use crate::gpu::derive::GpuDerivedValue;
 use crate::gpu::field::{to_sample, GpuFieldValue};
-use crate::grid::PlaneGrid;
+use crate::grid::{BoxGrid, PlaneGrid};
 use crate::output::checkpoint::{Checkpoint, Part};
 use crate::output::exr_map::{ExrLayer, RowSource};
 use crate::physics::{force, FieldSample, MagnetizationModel};
@@ -306,20 +306,36 @@ impl<'a> PlaneRows<'a> {
         self.rows_per_chunk
     }
 
-    /// Called with the number of rows done so far (over all retargets) after each chunk.
+    /// Called with the number of rows done so far (over all layers of a box) after each chunk.
     pub fn on_progress(&mut self, f: impl FnMut(usize) + 'a) {
         self.progress = Some(Box::new(f));
     }
 
-    /// Evaluates the rows of a plane's chunk that ends at row `j_hi` of the current grid.
-    fn fill(&mut self, layer: usize, j_hi: usize) -> std::io::Result<()> {
-        let j_lo = (j_hi + 1).saturating_sub(self.rows_per_chunk);
-        self.fill_segments(vec![Segment {
+    /// The chunk of [`Self::rows_per_chunk`] rows of `grid` (layer `layer`) that ends at row
+    /// `j_hi`.
+    fn rows_ending_at(&self, layer: usize, grid: PlaneGrid, j_hi: usize) -> Segment {
+        Segment {
             layer,
-            grid: self.grid,
-            j_lo,
+            grid,
+            j_lo: (j_hi + 1).saturating_sub(self.rows_per_chunk),
             j_end: j_hi + 1,
-        }])
+        }
+    }
+
+    /// Row `j` of `layer`, from the chunk held or else from the chunk `chunk` names, which
+    /// is evaluated (or read back) first.
+    fn row_from(
+        &mut self,
+        layer: usize,
+        j: usize,
+        chunk: impl FnOnce(&Self) -> Vec<Segment>,
+    ) -> std::io::Result<&[f32]> {
+        if self.cached_row(layer, j).is_none() {
+            let segments = chunk(self);
+            self.fill_segments(segments)?;
+        }
+        self.cached_row(layer, j)
+            .ok_or_else(|| std::io::Error::other("a field-map row was not evaluated"))
     }
 
     /// Evaluates `segments` as one chunk (their points one after another), or reads them from
@@ -461,29 +477,10 @@ impl<'a> PlaneRows<'a> {
     }
 }
 
-impl PlaneRows<'_> {
-    /// Points the source at another grid of the same size (the next slice of a box); the
-    /// display magnitude then follows the new grid.
-    pub fn retarget(&mut self, grid: PlaneGrid) {
-        assert_eq!((grid.nu, grid.nv), (self.grid.nu, self.grid.nv));
-        self.grid = grid;
-        self.cached.clear();
-    }
-
-    /// The grid being sampled.
-    pub fn grid(&self) -> &PlaneGrid {
-        &self.grid
-    }
-}
-
 impl RowSource for PlaneRows<'_> {
     fn row(&mut self, layer: usize, y: usize) -> std::io::Result<&[f32]> {
-        let j = self.grid.nv - 1 - y;
-        if self.cached_row(layer, j).is_none() {
-            self.fill(layer, j)?;
-        }
-        self.cached_row(layer, j)
-            .ok_or_else(|| std::io::Error::other("a field-map row was not evaluated"))
+        let (grid, j) = (self.grid, self.grid.nv - 1 - y);
+        self.row_from(layer, j, |rows| vec![rows.rows_ending_at(layer, grid, j)])
     }
 }
 
@@ -502,34 +499,28 @@ pub fn slices_per_chunk(rows_per_chunk: usize, nv: usize, n_slices: usize) -> us
 pub struct BoxRows<'a> {
     /// The per-slice source.
     pub rows: PlaneRows<'a>,
-    /// z of every slice, m.
-    pub z: Vec<f64>,
-    current: usize,
+    /// The box: `rows`' grid at the z of every slice.
+    pub grid: BoxGrid,
     slices_per_chunk: usize,
 }
 
 impl<'a> BoxRows<'a> {
-    /// A box source; `rows` must be set up on the grid of slice 0, with an evaluator that
-    /// takes [`slices_per_chunk`] slices in one chunk.
+    /// A box source of slices at heights `z` (m); `rows` must be set up on the grid of slice 0,
+    /// with an evaluator that takes [`slices_per_chunk`] slices in one chunk.
     pub fn new(mut rows: PlaneRows<'a>, z: Vec<f64>) -> Self {
         rows.display_layer = Some(z.len() / 2);
         let slices_per_chunk = slices_per_chunk(rows.rows_per_chunk, rows.grid.nv, z.len());
+        let grid = BoxGrid {
+            slice0: rows.grid,
+            z,
+        };
         Self {
             rows,
-            z,
-            current: 0,
+            grid,
             slices_per_chunk,
         }
     }
 
-    fn slice_grid(&self, k: usize) -> PlaneGrid {
-        let mut g = *self.rows.grid();
-        g.plane.origin.z = self.z[k];
-        g
-    }
-}
-
-impl BoxRows<'_> {
     /// |B| of the middle slice on the display subgrid (call after the EXR is written).
     pub fn middle_magnitude(&self) -> Vec<f32> {
         self.rows.magnitude.clone()
@@ -538,31 +529,26 @@ impl BoxRows<'_> {
 
 impl RowSource for BoxRows<'_> {
     fn row(&mut self, layer: usize, y: usize) -> std::io::Result<&[f32]> {
-        if self.slices_per_chunk == 1 {
-            if layer != self.current {
-                let g = self.slice_grid(layer);
-                self.rows.retarget(g);
-                self.current = layer;
+        let Self {
+            rows,
+            grid,
+            slices_per_chunk,
+        } = self;
+        let (nv, k) = (grid.slice0.nv, *slices_per_chunk);
+        rows.row_from(layer, nv - 1 - y, |rows| {
+            if k == 1 {
+                // A slice alone, in chunks of its rows where it is larger than a chunk.
+                return vec![rows.rows_ending_at(layer, grid.slice(layer), nv - 1 - y)];
             }
-            return self.rows.row(layer, y);
-        }
-        let nv = self.rows.grid.nv;
-        let j = nv - 1 - y;
-        if self.rows.cached_row(layer, j).is_none() {
-            let last = (layer + self.slices_per_chunk).min(self.z.len());
-            let segments = (layer..last)
+            (layer..(layer + k).min(grid.z.len()))
                 .map(|l| Segment {
                     layer: l,
-                    grid: self.slice_grid(l),
+                    grid: grid.slice(l),
                     j_lo: 0,
                     j_end: nv,
                 })
-                .collect();
-            self.rows.fill_segments(segments)?;
-        }
-        self.rows
-            .cached_row(layer, j)
-            .ok_or_else(|| std::io::Error::other("a box-map row was not evaluated"))
+                .collect()
+        })
     }
 }
 
