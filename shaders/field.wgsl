@@ -36,8 +36,9 @@ struct DispatchParams {
 // one: (bx, by, bz, 0).
 @group(0) @binding(4) var<storage, read_write> out: array<vec4<f32>>;
 // Interpolated field: per group of the chunk, the sum over magnets of the field at its
-// INTERP_NODES Chebyshev nodes (2 vec4 each, as `out`), added by interp_nodes_main (one
-// dispatch per magnet and orders, cleared before the first) and read by interp_apply_main.
+// ROW_NODES Chebyshev nodes (2 vec4 each, as `out`; ROW_SLOT nodes' room per group), added by
+// interp_nodes_main (one dispatch per magnet, orders and node count, cleared before the
+// first) and read by interp_apply_main.
 @group(0) @binding(5) var<storage, read_write> nodes: array<vec4<f32>>;
 
 // Interpolated field: the group's 64 points are evenly spaced on a segment (a row of a
@@ -51,6 +52,31 @@ struct DispatchParams {
 const INTERP_NODES: u32 = 8u;
 var<private> CHEB_X: array<f32, 8> = array<f32, 8>(0.9807852804032304, 0.8314696123025452, 0.5555702330196023, 0.19509032201612833, -0.1950903220161282, -0.555570233019602, -0.8314696123025453, -0.9807852804032304);
 var<private> CHEB_INV_DEN: array<f32, 8> = array<f32, 8>(3.121445152258054, -8.889123728313642, 13.30351379684073, -15.69256448645169, 15.692564486451694, -13.303513796840717, 8.889123728313624, -3.1214451522580533);
+
+// Long rows (docs/gpu.md, "Long rows: 16 nodes"): a row too long for 8 nodes at a magnet's
+// distance is interpolated from 16 (the pipelines of ROW_NODES = 16; tiles always expand to
+// rows of 8). Every group's node slot has room for ROW_SLOT nodes. Keep in sync with
+// long_row_nodes() and long_row_inv_denominators() in src/physics/interp.rs, and ROW_SLOT
+// with LONG_ROW_NODES.
+override ROW_NODES: u32 = 8u;
+const ROW_SLOT: u32 = 16u;
+var<private> CHEB16_X: array<f32, 16> = array<f32, 16>(0.9951847266721969, 0.9569403357322088, 0.881921264348355, 0.773010453362737, 0.6343932841636455, 0.4713967368259978, 0.29028467725446233, 0.09801714032956077, -0.09801714032956065, -0.29028467725446216, -0.4713967368259977, -0.6343932841636454, -0.773010453362737, -0.8819212643483549, -0.9569403357322088, -0.9951847266721968);
+var<private> CHEB16_INV_DEN: array<f32, 16> = array<f32, 16>(200.73910339493958, -594.5030190171389, 965.4205170196443, -1299.2374459671466, 1583.1254084868867, -1806.1747493854323, 1959.813807579564, -2038.1383202246593, 2038.1383202246598, -1959.8138075795634, 1806.1747493854307, -1583.1254084868842, 1299.237445967146, -965.4205170196437, 594.5030190171392, -200.73910339494023);
+
+// The k-th Chebyshev node of a row of ROW_NODES nodes, and its Lagrange denominator.
+fn row_node_x(k: u32) -> f32 {
+    if (ROW_NODES == 16u) {
+        return CHEB16_X[k];
+    }
+    return CHEB_X[k];
+}
+
+fn row_node_inv_den(k: u32) -> f32 {
+    if (ROW_NODES == 16u) {
+        return CHEB16_INV_DEN[k];
+    }
+    return CHEB_INV_DEN[k];
+}
 
 // Work items per workgroup (consecutive items): more than one spreads the per-workgroup cost
 // of the dispatch over more points.
@@ -86,24 +112,24 @@ fn field_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_in
 }
 
 // Interpolated field, first dispatch: the field (MODE 1: dipole sum of orders FAR_NX..Z; MODE
-// 0: closed form) at every item's Chebyshev nodes, one invocation per node.
+// 0: closed form) at every item's ROW_NODES Chebyshev nodes, one invocation per node.
 @compute @workgroup_size(64)
 fn interp_nodes_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     let t = (wg.x + wg.y * params.groups_x) * 64u + li;
-    let item_index = t / INTERP_NODES;
-    let k = t % INTERP_NODES;
+    let item_index = t / ROW_NODES;
+    let k = t % ROW_NODES;
     if (item_index >= params.n_items) {
         return;
     }
     let item = items[item_index];
     let p0 = points[item.x * 64u].xyz;
     let p1 = points[item.x * 64u + 63u].xyz;
-    let p = p0 + (p1 - p0) * (0.5 * (CHEB_X[k] + 1.0));
+    let p = p0 + (p1 - p0) * (0.5 * (row_node_x(k) + 1.0));
     // MODE 1: the dipole sum of orders FAR_NX..Z; MODE 0: the closed form.
     let f = magnet_field(magnet, p, vec4<u32>(MODE, FAR_NX, FAR_NY, FAR_NZ));
     // The group's slots: no two items of a dispatch share a group (one item per group and
     // magnet), and successive dispatches see each other's sums.
-    add_to_node(2u * INTERP_NODES * item.x + 2u * k, f);
+    add_to_node(2u * ROW_SLOT * item.x + 2u * k, f);
 }
 
 // Adds a magnet's field to the node value at `at` (2 vec4: B and J's diagonal x, then the
@@ -126,10 +152,10 @@ fn interp_apply_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invoca
         return;
     }
     let item = items[item_index];
-    let base = 2u * INTERP_NODES * item.x;
-    var na: array<vec4<f32>, INTERP_NODES>;
-    var nc: array<vec4<f32>, INTERP_NODES>;
-    for (var k = 0u; k < INTERP_NODES; k = k + 1u) {
+    let base = 2u * ROW_SLOT * item.x;
+    var na: array<vec4<f32>, ROW_SLOT>;
+    var nc: array<vec4<f32>, ROW_SLOT>;
+    for (var k = 0u; k < ROW_NODES; k = k + 1u) {
         na[k] = nodes[base + 2u * k];
         if (!B_ONLY) {
             nc[k] = nodes[base + 2u * k + 1u];
@@ -140,13 +166,13 @@ fn interp_apply_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invoca
         // x is never a node (the nodes are irrational, the points i/63 rational).
         let x = 2.0 * f32(i) / 63.0 - 1.0;
         var l = 1.0;
-        for (var j = 0u; j < INTERP_NODES; j = j + 1u) {
-            l = l * (x - CHEB_X[j]);
+        for (var j = 0u; j < ROW_NODES; j = j + 1u) {
+            l = l * (x - row_node_x(j));
         }
         var a = vec4<f32>(0.0);
         var c = vec4<f32>(0.0);
-        for (var k = 0u; k < INTERP_NODES; k = k + 1u) {
-            let w = l * CHEB_INV_DEN[k] / (x - CHEB_X[k]);
+        for (var k = 0u; k < ROW_NODES; k = k + 1u) {
+            let w = l * row_node_inv_den(k) / (x - row_node_x(k));
             a = a + w * na[k];
             c = c + w * nc[k];
         }
@@ -203,8 +229,27 @@ fn tile_nodes_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocati
     add_to_node(params.tile_base + 2u * (TILE_NODES * item.w + node), f);
 }
 
+// Lagrange weights of the 8 Chebyshev nodes at y in [-1, 1], as products (no division: y may
+// be a node when a tile's rows are odd).
+fn cheb_weights(y: f32) -> array<f32, INTERP_NODES> {
+    var w: array<f32, INTERP_NODES>;
+    for (var j = 0u; j < INTERP_NODES; j = j + 1u) {
+        var wj = CHEB_INV_DEN[j];
+        for (var i = 0u; i < INTERP_NODES; i = i + 1u) {
+            if (i != j) {
+                wj = wj * (y - CHEB_X[i]);
+            }
+        }
+        w[j] = wj;
+    }
+    return w;
+}
+
 // Tile expansion: one invocation per tile and row: the tile's nodes interpolated across the
-// rows at the row's position (weights computed once per row), added into the row's 8 nodes.
+// rows at the row's position (weights computed once per row), added into the row's ROW_NODES
+// nodes. Rows of 8 nodes take the tile's 8 columns as they are; rows of 16 (long rows, docs/
+// gpu.md) take the tile's interpolant along the row (degree 7) at their 16 nodes, which their
+// own interpolation (degree 15) reproduces exactly.
 @compute @workgroup_size(64)
 fn tile_expand_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     let t = (wg.x + wg.y * params.groups_x) * 64u + li;
@@ -217,20 +262,11 @@ fn tile_expand_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocat
     if (r >= item.z) {
         return;
     }
-    // Lagrange weights as products (no division: y may be a node when the rows are odd).
-    let y = 2.0 * f32(r) / f32(item.z - 1u) - 1.0;
-    var w: array<f32, INTERP_NODES>;
-    for (var j = 0u; j < INTERP_NODES; j = j + 1u) {
-        var wj = CHEB_INV_DEN[j];
-        for (var i = 0u; i < INTERP_NODES; i = i + 1u) {
-            if (i != j) {
-                wj = wj * (y - CHEB_X[i]);
-            }
-        }
-        w[j] = wj;
-    }
+    let w = cheb_weights(2.0 * f32(r) / f32(item.z - 1u) - 1.0);
     let base = params.tile_base + 2u * TILE_NODES * item.w;
-    let row = 2u * INTERP_NODES * (item.x + r * item.y);
+    let row = 2u * ROW_SLOT * (item.x + r * item.y);
+    var ca: array<vec4<f32>, INTERP_NODES>;
+    var cc: array<vec4<f32>, INTERP_NODES>;
     for (var k = 0u; k < INTERP_NODES; k = k + 1u) {
         var a = vec4<f32>(0.0);
         var c = vec4<f32>(0.0);
@@ -241,9 +277,25 @@ fn tile_expand_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocat
                 c = c + w[j] * nodes[at + 1u];
             }
         }
-        nodes[row + 2u * k] = nodes[row + 2u * k] + a;
+        ca[k] = a;
+        cc[k] = c;
+    }
+    for (var q = 0u; q < ROW_NODES; q = q + 1u) {
+        var a = vec4<f32>(0.0);
+        var c = vec4<f32>(0.0);
+        if (ROW_NODES == INTERP_NODES) {
+            a = ca[q];
+            c = cc[q];
+        } else {
+            let v = cheb_weights(row_node_x(q));
+            for (var k = 0u; k < INTERP_NODES; k = k + 1u) {
+                a = a + v[k] * ca[k];
+                c = c + v[k] * cc[k];
+            }
+        }
+        nodes[row + 2u * q] = nodes[row + 2u * q] + a;
         if (!B_ONLY) {
-            nodes[row + 2u * k + 1u] = nodes[row + 2u * k + 1u] + c;
+            nodes[row + 2u * q + 1u] = nodes[row + 2u * q + 1u] + c;
         }
     }
 }

@@ -539,16 +539,74 @@ fn gpu_tiled_field_map_matches_cpu_map() {
             + per_magnet[PlanList::NearTile as usize].len();
         assert_eq!(tiled, 2, "every magnet interpolated over both tiles");
     }
+    gpu_map_within_summed_far_tolerances(&grid, &[], "1536");
+}
+
+/// Long rows end to end (docs/gpu.md, "Long rows: 16 nodes"): a coarse map (the xy-plane 4 cm
+/// above the default actuator, 256 x 40 over x in [-2, 2] cm and y in [0, 0.625] cm: rows of
+/// 64 points over 1 cm, as in a slice of a 256^3 map of a 4 cm box), where the near magnets
+/// need rows of 16 nodes and the far ones take the tiles, which expand to rows of 16, matches
+/// the f64 CPU map within the summed far tolerances, whole and in chunks of 12 rows.
+#[test]
+fn gpu_coarse_field_map_with_long_rows_matches_cpu_map() {
+    use magswarm::gpu::field::plan_chunk;
+    use magswarm::gpu::kernel::PlanList;
+    if common::gpu("cli_field_gpu_long_rows").is_none() {
+        return;
+    }
+    let grid = PlaneGrid {
+        plane: Plane {
+            origin: glam::DVec3::new(0.0, 0.0, 0.04),
+            u: glam::DVec3::X,
+            v: glam::DVec3::Y,
+        },
+        u_range: [-0.02, 0.02],
+        v_range: [0.0, 0.00625],
+        nu: 256,
+        nv: 40,
+    };
+    let a = Scene::default_scene().actuator;
+    let points: Vec<glam::DVec3> = (0..grid.nv)
+        .flat_map(|j| (0..grid.nu).map(move |i| (i, j)))
+        .map(|(i, j)| grid.point(i, j))
+        .collect();
+    let plan = plan_chunk(&a, &points);
+    let long_rows = plan.row_nodes.iter().filter(|&&k| k == 16).count();
+    let tiles_taken: usize = plan
+        .lists
+        .iter()
+        .map(|l| l[PlanList::FarTile as usize].len() + l[PlanList::NearTile as usize].len())
+        .sum();
+    assert!(long_rows >= 40, "{:?}", plan.row_nodes);
+    assert!(
+        tiles_taken > 0 && plan.tile_nodes.contains(&16),
+        "{:?}",
+        plan.tile_nodes
+    );
+    gpu_map_within_summed_far_tolerances(&grid, &["--plane", "xy", "--offset", "0.04"], "3072");
+}
+
+/// The GPU map of `grid` (of the default scene, the plane given by `plane_args`; `b,jacobian`)
+/// against the f64 CPU map within the accuracy tests' far tolerances summed over the magnets
+/// (B 1e-5 and J 1e-4 of each magnet's own |B| and |J|), whole and in chunks of
+/// `chunk_points`.
+fn gpu_map_within_summed_far_tolerances(grid: &PlaneGrid, plane_args: &[&str], chunk_points: &str) {
+    let a = Scene::default_scene().actuator;
+    let (nu, nv) = (grid.nu, grid.nv);
+    let u_range = format!("--u-range={},{}", grid.u_range[0], grid.u_range[1]);
+    let v_range = format!("--v-range={},{}", grid.v_range[0], grid.v_range[1]);
+    let resolution = format!("{nu}x{nv}");
     let dir = tempfile::tempdir().unwrap();
     let read = |backend: &str, chunk: Option<&str>| {
-        let args = [
-            "--u-range=0.015,0.019",
-            "--v-range=0.045,0.048",
+        let mut args = vec![
+            u_range.as_str(),
+            v_range.as_str(),
             "--resolution",
-            "128x40",
+            resolution.as_str(),
             "--quantities",
             "b,jacobian",
         ];
+        args.extend_from_slice(plane_args);
         field_map(dir.path(), backend, chunk, &args)
     };
     let c = read("cpu", None);
@@ -564,7 +622,7 @@ fn gpu_tiled_field_map_matches_cpu_map() {
             .sum::<f64>()
             .sqrt()
     };
-    for chunk in [None, Some("1536")] {
+    for chunk in [None, Some(chunk_points)] {
         let g = read("gpu", chunk);
         let lg = &g.layer_data[0];
         for y in 0..nv {
@@ -791,7 +849,10 @@ fn bench_field_breakdown_accounts_for_the_plan() {
     let items = |interp: bool| -> u64 {
         kernels
             .iter()
-            .filter(|k| (k["kernel"] == "row interpolation") == interp)
+            .filter(|k| {
+                let name = k["kernel"].as_str().unwrap();
+                name.starts_with("row interpolation") == interp
+            })
             .map(|k| k["items"].as_u64().unwrap())
             .sum()
     };

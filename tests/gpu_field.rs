@@ -313,7 +313,7 @@ fn gpu_grid_rows_interpolated_for_several_magnets() {
             continue;
         };
         // Rows that two or more magnets interpolate (lists 3 and 4: far and near nodes).
-        let lists = plan_groups(&a, &pts);
+        let lists = plan_groups(&a, &pts).lists;
         let mut per_row = vec![0usize; pts.len() / 64];
         for per_magnet in &lists {
             for it in per_magnet[3].iter().chain(&per_magnet[4]) {
@@ -355,21 +355,47 @@ fn gpu_grid_rows_interpolated_for_several_magnets() {
 /// bound the plan relies on (INTERP_TARGET, 1e-6 of |B| and of |J|).
 #[test]
 fn gpu_field_on_grid_rows_with_interpolation() {
+    let (groups, interpolated, _) = check_grid_rows("gpu_field_on_grid_rows", 0.2, 3.0, 1.2);
+    assert!(interpolated > groups / 4, "interpolation hardly used");
+}
+
+/// Long rows (docs/gpu.md, "Long rows: 16 nodes"): rows of 64 points 3 to 8 magnet sizes long
+/// at 3 to 60 sizes (coarse grids), too long for 8 Chebyshev nodes near the magnet, are
+/// interpolated from 16. The same checks as for rows of 8 nodes (the f64 interpolant within
+/// INTERP_TARGET of the direct field at the nodes' mode; the GPU within the accuracy tests'
+/// tolerances), and the plan must choose 16 nodes for a good share of the rows. With the
+/// shader's 16-node interpolation weights wrong (CHEB16_X or the slot stride) it fails.
+#[test]
+fn gpu_field_on_long_grid_rows_with_16_nodes() {
+    let (groups, _, long) = check_grid_rows("gpu_field_on_long_grid_rows", 6.0, 16.0, 3.0);
+    assert!(
+        long > groups / 10,
+        "16-node rows hardly used: {long} of {groups}"
+    );
+}
+
+/// Random grids of 128 x 16 points, `width` (in magnet sizes, uniform in the range) wide, at
+/// `min_dist` to 50 times that many sizes from one random magnet: the f64 interpolant of every
+/// interpolated row (from its plan's node count) against the direct field at the nodes' mode,
+/// within INTERP_TARGET; the GPU's B, Jacobian and B-only B against the f64 field within the
+/// accuracy tests' tolerances. Returns the groups, the interpolated groups, and those
+/// interpolated from 16 nodes.
+fn check_grid_rows(label: &str, w0: f64, w1: f64, min_dist: f64) -> (usize, usize, usize) {
     use magswarm::gpu::field::plan_groups;
     use magswarm::physics::far_field::{field_by_mode, FieldMode};
     use magswarm::physics::interp::interp_field;
 
-    let mut rng = Rng::fresh("gpu_field_on_grid_rows");
-    let ctx = gpu("gpu_field_on_grid_rows");
+    let mut rng = Rng::fresh(label);
+    let ctx = gpu(label);
     let pipeline = ctx.as_ref().map(|c| FieldPipeline::new(c).unwrap());
-    let (mut interp_groups, mut groups) = (0usize, 0usize);
+    let (mut interp_groups, mut long_groups, mut groups) = (0usize, 0usize, 0usize);
     let mut worst_twin: f64 = 0.0;
     let mut worst = [(0.0f64, 0.0f64); 2];
     for _ in 0..24 {
         let size = rng.uniform(0.003, 0.02);
         let m = rng.magnet(size, 0.05);
         let a = Actuator { magnets: vec![m] };
-        let dist = size * 1.2 * (50.0f64).powf(rng.unit());
+        let dist = size * min_dist * (50.0f64).powf(rng.unit());
         let origin = m.position + rng.unit_vector() * dist;
         let u = rng.unit_vector();
         let v = (rng.unit_vector() - u * u.dot(rng.unit_vector())).normalize_or_zero();
@@ -379,18 +405,20 @@ fn gpu_field_on_grid_rows_with_interpolation() {
             v
         };
         let (nu, nv) = (128usize, 16usize);
-        let pts: Vec<DVec3> = square_grid(origin, u, v, size * rng.uniform(0.2, 3.0), nu, nv)
+        let pts: Vec<DVec3> = square_grid(origin, u, v, size * rng.uniform(w0, w1), nu, nv)
             .filter(|p| !m.contains(*p))
             .collect();
         if pts.len() != nu * nv {
             continue; // the plane cuts the magnet: rows are no longer whole
         }
-        let lists = plan_groups(&a, &pts);
+        let plan = plan_groups(&a, &pts);
         groups += pts.len() / 64;
         for kind in [3usize, 4] {
-            for it in &lists[0][kind] {
+            for it in &plan.lists[0][kind] {
                 interp_groups += 1;
                 let g = it[0] as usize;
+                let nodes = plan.row_nodes[g] as usize;
+                long_groups += usize::from(nodes == 16);
                 let (p0, p1) = (pts[64 * g], pts[64 * g + 63]);
                 let node_mode = if kind == 3 {
                     FieldMode::Far([it[1], it[2], it[3]])
@@ -398,7 +426,7 @@ fn gpu_field_on_grid_rows_with_interpolation() {
                     FieldMode::Near
                 };
                 for i in [0usize, 17, 40, 63] {
-                    let f = interp_field(&m, p0, p1, node_mode, i);
+                    let f = interp_field(&m, p0, p1, node_mode, nodes, i).expect("8 or 16 nodes");
                     let direct = field_by_mode(&m, pts[64 * g + i], node_mode);
                     let eb = (f.b - direct.b).length() / direct.b.length();
                     let ej = fro(f.jacobian - direct.jacobian) / fro(direct.jacobian);
@@ -433,15 +461,16 @@ fn gpu_field_on_grid_rows_with_interpolation() {
         }
     }
     println!(
-        "grid rows: {interp_groups} of {groups} groups interpolated; f64 interpolant vs direct: \
-         max {worst_twin:.1e}; GPU vs f64 inside 2 sizes B {:.1e} J {:.1e}, beyond B {:.1e} J {:.1e}",
+        "{label}: {interp_groups} of {groups} groups interpolated ({long_groups} from 16 nodes); \
+         f64 interpolant vs direct: max {worst_twin:.1e}; GPU vs f64 inside 2 sizes B {:.1e} J \
+         {:.1e}, beyond B {:.1e} J {:.1e}",
         worst[0].0, worst[0].1, worst[1].0, worst[1].1
     );
-    assert!(interp_groups > groups / 4, "interpolation hardly used");
     assert!(
         worst_twin <= magswarm::physics::interp::INTERP_TARGET,
         "interpolation error {worst_twin:e} over the bound"
     );
+    (groups, interp_groups, long_groups)
 }
 
 /// Tiles of rows (docs/gpu.md, "Tiles of rows"): where grid rows are stacked at an even step,
@@ -453,7 +482,9 @@ fn gpu_field_on_grid_rows_with_interpolation() {
 /// the plan relies on (INTERP_TARGET, 1e-6 of |B| and of |J|); (2) the GPU's B and Jacobian
 /// (and the B-only kernel's B) must stay within the sum over magnets of each one's tolerance
 /// at its distance times its own |B| (|J|), as for rows, in chunks of whole tiles and of
-/// tiles cut by the chunk, twice on the same buffers with the same bits.
+/// tiles cut by the chunk, twice on the same buffers with the same bits. A last, fixed coarse
+/// grid has tiles whose rows need 16 nodes: the tile's interpolant at a row's 16 nodes (with
+/// the tile expansion's 16-node weights mirrored it fails).
 #[test]
 fn gpu_field_on_grid_tiles_with_interpolation() {
     use magswarm::gpu::field::{plan_chunk, to_sample, FieldRun, GpuBValue, GpuFieldValue};
@@ -464,17 +495,38 @@ fn gpu_field_on_grid_tiles_with_interpolation() {
     let mut rng = Rng::fresh("gpu_field_on_grid_tiles");
     let ctx = gpu("gpu_field_on_grid_tiles");
     let pipeline = ctx.as_ref().map(|c| FieldPipeline::new(c).unwrap());
-    let (mut tiled, mut candidates) = (0usize, 0usize);
+    let (mut tiled, mut candidates, mut long_tiles) = (0usize, 0usize, 0usize);
     let (mut worst_twin, mut worst): (f64, f64) = (0.0, 0.0);
-    for trial in 0..12 {
-        let size = rng.uniform(0.003, 0.02);
-        let n_mag = 1 + (rng.unit() * 4.0) as usize;
-        let a = random_actuator(&mut rng, size, n_mag);
-        let dist = size * 5.0 * (12.0f64).powf(rng.unit());
-        let width = size * rng.uniform(0.3, 4.0);
-        let nu = 128;
-        let Some(pts) = random_grid(&mut rng, &a, dist, width, nu, 48) else {
-            continue;
+    let nu = 128;
+    for trial in 0..13 {
+        let (a, pts) = if trial < 12 {
+            let size = rng.uniform(0.003, 0.02);
+            let n_mag = 1 + (rng.unit() * 4.0) as usize;
+            let a = random_actuator(&mut rng, size, n_mag);
+            let dist = size * 5.0 * (12.0f64).powf(rng.unit());
+            let width = size * rng.uniform(0.3, 4.0);
+            let Some(pts) = random_grid(&mut rng, &a, dist, width, nu, 48) else {
+                continue;
+            };
+            (a, pts)
+        } else {
+            // A coarse grid (docs/gpu.md, "Long rows: 16 nodes"): rows of 1 cm, as in a
+            // 256-wide slice of a 4 cm box, 4 cm above the default actuator, where the far
+            // magnets take the tiles and the near ones need rows of 16 nodes: the tiles expand
+            // to rows of 16.
+            let a = Scene::default_scene().actuator;
+            let pts: Vec<DVec3> = (0..48)
+                .flat_map(|j| {
+                    (0..nu).map(move |i| {
+                        DVec3::new(
+                            -0.01 + 0.02 * i as f64 / 127.0,
+                            0.02 * j as f64 / 127.0,
+                            0.04,
+                        )
+                    })
+                })
+                .collect();
+            (a, pts)
         };
         let plan = plan_chunk(&a, &pts);
         assert_eq!(
@@ -497,8 +549,11 @@ fn gpu_field_on_grid_tiles_with_interpolation() {
                         pts[64 * (first + (rows - 1) * stride)],
                     ];
                     let node_mode = node_mode_of.unwrap_or(FieldMode::Far([it[1], it[2], it[3]]));
+                    let row_nodes = plan.tile_nodes[it[0] as usize] as usize;
+                    long_tiles += usize::from(row_nodes == 16);
                     for (r, i) in [(0, 0), (rows / 3, 17), (rows - 1, 40), (rows / 2, 63)] {
-                        let f = interp_tile_field(m, corners, rows, node_mode, r, i);
+                        let f = interp_tile_field(m, corners, rows, node_mode, row_nodes, r, i)
+                            .expect("8 or 16 nodes");
                         let direct =
                             field_by_mode(m, pts[64 * (first + r * stride) + i], node_mode);
                         let eb = (f.b - direct.b).length() / direct.b.length();
@@ -534,10 +589,12 @@ fn gpu_field_on_grid_tiles_with_interpolation() {
         ));
     }
     println!(
-        "grid tiles: {tiled} of {candidates} (tile, magnet) pairs interpolated over the tile; f64 \
-         interpolant vs direct: max {worst_twin:.1e}; GPU worst error {worst:.2} of the allowed"
+        "grid tiles: {tiled} of {candidates} (tile, magnet) pairs interpolated over the tile \
+         ({long_tiles} to rows of 16 nodes); f64 interpolant vs direct: max {worst_twin:.1e}; GPU \
+         worst error {worst:.2} of the allowed"
     );
     assert!(tiled > candidates / 3, "tiles hardly used");
+    assert!(long_tiles > 0, "no tile expanded to rows of 16 nodes");
     assert!(
         worst_twin <= INTERP_TARGET,
         "tile interpolation error {worst_twin:e} over the bound"

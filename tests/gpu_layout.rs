@@ -138,7 +138,8 @@ fn private_array(src: &str, name: &str) -> Vec<f64> {
 #[test]
 fn interpolation_constants_match_the_cpu_twin() {
     use magswarm::physics::interp::{
-        chebyshev_inv_denominators, chebyshev_nodes, INTERP_NODES, TILE_ROWS,
+        chebyshev_inv_denominators, chebyshev_nodes, long_row_inv_denominators, long_row_nodes,
+        INTERP_NODES, LONG_ROW_NODES, TILE_ROWS,
     };
     let src = magswarm::gpu::shaders::FIELD_WGSL;
     let values = |name: &str| private_array(src, name);
@@ -147,12 +148,16 @@ fn interpolation_constants_match_the_cpu_twin() {
     assert!(src.contains(&format!("const TILE_ROWS: u32 = {TILE_ROWS}u;")));
     let tile_nodes = INTERP_NODES * INTERP_NODES;
     assert!(src.contains(&format!("const TILE_NODES: u32 = {tile_nodes}u;")));
+    // Long rows (docs/gpu.md, "Long rows: 16 nodes"): every group's node slot holds 16.
+    assert!(src.contains(&format!("const ROW_SLOT: u32 = {LONG_ROW_NODES}u;")));
     for (name, want) in [
         ("CHEB_X", chebyshev_nodes().to_vec()),
         ("CHEB_INV_DEN", chebyshev_inv_denominators().to_vec()),
+        ("CHEB16_X", long_row_nodes().to_vec()),
+        ("CHEB16_INV_DEN", long_row_inv_denominators().to_vec()),
     ] {
         let got = values(name);
-        assert_eq!(got.len(), INTERP_NODES, "{name}");
+        assert_eq!(got.len(), want.len(), "{name}");
         for (g, w) in got.iter().zip(&want) {
             assert!(
                 (g - w).abs() <= 1e-12 * w.abs().max(1.0),

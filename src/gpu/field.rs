@@ -17,7 +17,9 @@ use super::pipeline::{bind_group, compile_module, layout_entries, shader_module,
 use super::readback::{buffer, dispatch_dims, read_staging};
 use super::shaders::field_source;
 use crate::physics::far_field::GL_MAX_ORDER;
-use crate::physics::interp::{INTERP_NODES, TILE_MIN_ROWS, TILE_ROWS};
+use crate::physics::interp::{
+    INTERP_NODES, LONG_ROW_NODES, ROW_NODE_COUNTS, TILE_MIN_ROWS, TILE_ROWS,
+};
 use crate::physics::{Actuator, FieldSample};
 
 /// Points per workgroup (`@workgroup_size` in shaders/field.wgsl).
@@ -271,6 +273,7 @@ impl FieldPipeline {
                 ("FAR_NZ", n[2] as f64),
                 ("ITEMS_PER_GROUP", self.items_per_group as f64),
                 ("B_ONLY", f64::from(u8::from(output == Output::B))),
+                ("ROW_NODES", kernel.row_nodes() as f64),
             ],
         )
     }
@@ -288,12 +291,12 @@ pub const CPU_DEVICE_ITEMS_PER_GROUP: u32 = 16;
 /// 3 (GL_MAX_ORDER - 1) + 1.
 const ORDER_TRIPLES_PER_MAGNET: usize = 3 * (GL_MAX_ORDER as usize - 1) + 1;
 
-/// Dispatches of a chunk at most: per magnet near, interpolated near nodes and near tile
-/// nodes (three), and per order triple one far, one mixed, one interpolated far nodes and one
-/// far tile nodes dispatch; then one expansion of the tiles and one interpolation of the
-/// summed nodes.
+/// Dispatches of a chunk at most: per magnet near, interpolated near nodes of rows of 8 and
+/// of 16 nodes and near tile nodes (four), and per order triple one far, one mixed, two
+/// interpolated far nodes (8 and 16 a row) and one far tile nodes dispatch; then per node
+/// count of the rows one expansion of the tiles and one interpolation of the summed nodes.
 fn dispatch_slots(n_magnets: usize) -> usize {
-    (3 + 4 * ORDER_TRIPLES_PER_MAGNET) * n_magnets + 2
+    (4 + 5 * ORDER_TRIPLES_PER_MAGNET) * n_magnets + 4
 }
 
 /// Buffers for one scene and a fixed chunk capacity.
@@ -310,15 +313,16 @@ pub struct FieldRun {
 
 /// Bytes per point of the largest buffer a chunk of a scene with `n_magnets` magnets binds:
 /// the results (32), or the work items (16 bytes per group and magnet), which grow with the
-/// number of magnets (the interpolation nodes are summed over magnets: 4 bytes per point).
+/// number of magnets (the interpolation nodes are summed over magnets: 8 bytes per point).
 pub fn bytes_per_point(n_magnets: usize) -> u64 {
     let items = ((n_magnets + 2) * 16).div_ceil(GROUP) as u64;
     OUT_BYTES_PER_POINT.max(items)
 }
 
-/// Bytes of the interpolation nodes of `points` points: 2 vec4 per node and group.
+/// Bytes of the interpolation nodes of `points` points: 2 vec4 per node and group, room for
+/// the [`LONG_ROW_NODES`] of a long row in every group (the `ROW_SLOT` of shaders/field.wgsl).
 fn nodes_bytes(points: usize) -> u64 {
-    (points.div_ceil(GROUP) * 2 * INTERP_NODES) as u64 * 16
+    (points.div_ceil(GROUP) * 2 * LONG_ROW_NODES) as u64 * 16
 }
 
 /// Bytes of the node slots of `tiles` tiles of rows: 2 vec4 per node, INTERP_NODES^2 nodes.
@@ -544,7 +548,12 @@ impl FieldRun {
         ctx.queue
             .write_buffer(&self.points, 0, bytemuck::cast_slice(&pts));
         lap(&mut stages.upload);
-        let ChunkPlan { lists, tiles } = plan_chunk(actuator, points);
+        let ChunkPlan {
+            lists,
+            tiles,
+            row_nodes,
+            tile_nodes,
+        } = plan_chunk(actuator, points);
         lap(&mut stages.plan);
         // One dispatch per magnet, mode and orders, each with a pipeline specialised to them;
         // interpolated groups get their nodes from one dispatch per magnet and orders (summed
@@ -558,16 +567,26 @@ impl FieldRun {
         let k = pipeline.items_per_group;
         let mut item_lists: Vec<Vec<[u32; 4]>> = Vec::new();
         let mut plan: Vec<Dispatch> = Vec::new();
+        // Per group, whether some magnet interpolates its row (from its `row_nodes`).
         let mut interpolated = vec![false; n.div_ceil(GROUP)];
         let mut tile_used = vec![false; tiles.len()];
         for (m, per_mode) in lists.into_iter().enumerate() {
             for (list_kind, list) in PlanList::ALL.into_iter().zip(per_mode) {
-                let mut by_orders: std::collections::BTreeMap<[u32; 3], Vec<[u32; 4]>> =
+                // Rows split by their node count as well (one pipeline each).
+                let mut by_orders: std::collections::BTreeMap<([u32; 3], u32), Vec<[u32; 4]>> =
                     Default::default();
                 for it in list {
-                    by_orders.entry([it[1], it[2], it[3]]).or_default().push(it);
+                    let nodes = if list_kind.interpolated() {
+                        row_nodes[it[0] as usize]
+                    } else {
+                        INTERP_NODES as u32
+                    };
+                    by_orders
+                        .entry(([it[1], it[2], it[3]], nodes))
+                        .or_default()
+                        .push(it);
                 }
-                for (orders, mut items) in by_orders {
+                for ((orders, nodes), mut items) in by_orders {
                     let len = items.len() as u32;
                     if list_kind.interpolated() {
                         for it in &items {
@@ -582,10 +601,10 @@ impl FieldRun {
                             *it = tiles[it[0] as usize];
                         }
                     }
-                    let kernel = list_kind.kernel(orders);
+                    let kernel = list_kind.kernel(orders, nodes);
                     let workgroups = match kernel {
-                        Kernel::FarNodes(_) | Kernel::NearNodes => {
-                            (len * INTERP_NODES as u32).div_ceil(GROUP as u32)
+                        Kernel::FarNodes(_, k) | Kernel::NearNodes(k) => {
+                            (len * k).div_ceil(GROUP as u32)
                         }
                         // One workgroup per tile: its 64 nodes.
                         Kernel::FarTileNodes(_) | Kernel::NearTileNodes => len,
@@ -602,39 +621,45 @@ impl FieldRun {
             }
         }
         // The tiles some magnet interpolated over, expanded to their rows' nodes once for all
-        // magnets, after every node dispatch.
-        let expand: Vec<[u32; 4]> = tiles
-            .iter()
-            .zip(&tile_used)
-            .filter_map(|(tile, &used)| used.then_some(*tile))
-            .collect();
-        for &[first, stride, rows, _] in &expand {
-            for r in 0..rows {
-                interpolated[(first + r * stride) as usize] = true;
+        // magnets, after every node dispatch: one expansion per node count of the rows.
+        for nodes in ROW_NODE_COUNTS.map(|k| k as u32) {
+            let expand: Vec<[u32; 4]> = tiles
+                .iter()
+                .zip(&tile_used)
+                .zip(&tile_nodes)
+                .filter_map(|((tile, &used), &k)| (used && k == nodes).then_some(*tile))
+                .collect();
+            for &[first, stride, rows, _] in &expand {
+                for r in 0..rows {
+                    interpolated[(first + r * stride) as usize] = true;
+                }
+            }
+            if !expand.is_empty() {
+                plan.push(Dispatch {
+                    magnet: 0,
+                    kernel: Kernel::TileExpand(nodes),
+                    list: item_lists.len(),
+                    workgroups: (expand.len() * TILE_ROWS).div_ceil(GROUP) as u32,
+                });
+                item_lists.push(expand);
             }
         }
-        if !expand.is_empty() {
-            plan.push(Dispatch {
-                magnet: 0,
-                kernel: Kernel::TileExpand,
-                list: item_lists.len(),
-                workgroups: (expand.len() * TILE_ROWS).div_ceil(GROUP) as u32,
-            });
-            item_lists.push(expand);
-        }
-        let apply: Vec<[u32; 4]> = (0..interpolated.len() as u32)
-            .filter(|&g| interpolated[g as usize])
-            .map(|g| [g, 0, 0, 0])
-            .collect();
-        if !apply.is_empty() {
-            plan.push(Dispatch {
-                // Any magnet: the interpolation reads only the nodes.
-                magnet: 0,
-                kernel: Kernel::InterpApply,
-                list: item_lists.len(),
-                workgroups: (apply.len() as u32).div_ceil(GROUP as u32),
-            });
-            item_lists.push(apply);
+        // One interpolation of the summed nodes per node count, for all magnets.
+        for nodes in ROW_NODE_COUNTS.map(|k| k as u32) {
+            let apply: Vec<[u32; 4]> = (0..interpolated.len() as u32)
+                .filter(|&g| interpolated[g as usize] && row_nodes[g as usize] == nodes)
+                .map(|g| [g, 0, 0, 0])
+                .collect();
+            if !apply.is_empty() {
+                plan.push(Dispatch {
+                    // Any magnet: the interpolation reads only the nodes.
+                    magnet: 0,
+                    kernel: Kernel::InterpApply(nodes),
+                    list: item_lists.len(),
+                    workgroups: (apply.len() as u32).div_ceil(GROUP as u32),
+                });
+                item_lists.push(apply);
+            }
         }
         if plan.len() > dispatch_slots(actuator.magnets.len()) {
             return Err(GpuError::Limits(format!(

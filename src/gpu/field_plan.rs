@@ -8,7 +8,8 @@ use super::field::GROUP;
 use super::kernel::PlanList;
 use crate::physics::far_field::{gl_orders_within_target, plan_for_ball, FieldMode};
 use crate::physics::interp::{
-    evenly_spaced_segment, interp_allowed, tile_interp_allowed, TILE_MIN_ROWS, TILE_ROWS,
+    evenly_spaced_segment, interp_allowed, tile_interp_allowed, INTERP_NODES, ROW_NODE_COUNTS,
+    TILE_MIN_ROWS, TILE_ROWS,
 };
 use crate::physics::Actuator;
 
@@ -24,14 +25,22 @@ pub struct ChunkPlan {
     /// groups `first + r * stride`, r < rows, and its slot is its index here (the shader's
     /// item as it stands).
     pub tiles: Vec<[u32; 4]>,
+    /// Per group, the Chebyshev nodes its row is interpolated from by every magnet that
+    /// interpolates it ([`ROW_NODE_COUNTS`]: 8, or 16 for a row too long for 8; docs/gpu.md,
+    /// "Long rows: 16 nodes"). The rows of a tile some magnet takes share one count.
+    pub row_nodes: Vec<u32>,
+    /// Per tile, the node count of its rows (all alike: the tile expands to each row's
+    /// nodes).
+    pub tile_nodes: Vec<u32>,
 }
 
 /// Work items of a chunk: for each magnet and mode, the workgroups (of [`GROUP`] consecutive
 /// points) and their orders. Far groups whose points are an evenly spaced segment (grid rows)
-/// are interpolated from Chebyshev nodes where [`interp_allowed`] says so. The tiles of
-/// [`plan_chunk`] are not used: every group is in one list of every magnet.
-pub fn plan_groups(actuator: &Actuator, points: &[DVec3]) -> Vec<[Vec<[u32; 4]>; PlanList::COUNT]> {
-    plan_with(actuator, points, false).lists
+/// are interpolated from Chebyshev nodes where [`interp_allowed`] says so, each row from the
+/// node count (`row_nodes`) that evaluates the fewest points. The tiles of [`plan_chunk`] are
+/// not used: every group is in one list of every magnet.
+pub fn plan_groups(actuator: &Actuator, points: &[DVec3]) -> ChunkPlan {
+    plan_with(actuator, points, false)
 }
 
 /// The plan of a chunk as the field kernel runs it: [`plan_groups`]' lists, and where rows of
@@ -44,21 +53,16 @@ pub fn plan_chunk(actuator: &Actuator, points: &[DVec3]) -> ChunkPlan {
 
 fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool) -> ChunkPlan {
     let n_mag = actuator.magnets.len();
+    let n_groups = points.len().div_ceil(GROUP);
     let mut plan = ChunkPlan {
         lists: (0..n_mag).map(|_| Default::default()).collect(),
         tiles: Vec::new(),
+        row_nodes: vec![INTERP_NODES as u32; n_groups],
+        tile_nodes: Vec::new(),
     };
     if n_mag == 0 {
         return plan;
     }
-    // The modes of every group and magnet on all cores (the plan of a 1 Mi-point chunk took
-    // 20-30 ms on one core while the device waited), then gathered into the lists in group
-    // order, so that the lists do not depend on the number of threads.
-    let mut modes = vec![FieldMode::Near; points.len().div_ceil(GROUP) * n_mag];
-    modes
-        .par_chunks_mut(n_mag)
-        .zip(points.par_chunks(GROUP))
-        .for_each(|(out, group)| group_modes(actuator, group, out));
     // Per tile and magnet, the tile list and orders where the magnet interpolates over it.
     let tiles = if tiled {
         chunk_tiles(points)
@@ -71,7 +75,6 @@ fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool) -> ChunkPlan {
         .zip(tiles.par_iter())
         .for_each(|(out, tile)| tile_mode(actuator, points, *tile, out));
     // Which groups each magnet takes from a tile.
-    let n_groups = points.len().div_ceil(GROUP);
     let mut in_tile = vec![false; n_groups * n_mag];
     for (t, tile) in tiles.iter().enumerate() {
         let [first, stride, rows, _] = *tile;
@@ -84,6 +87,54 @@ fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool) -> ChunkPlan {
             }
         }
     }
+    // The modes of every group and magnet on all cores (the plan of a 1 Mi-point chunk took
+    // 20-30 ms on one core while the device waited), then gathered into the lists in group
+    // order, so that the lists do not depend on the number of threads. Each row first takes
+    // the node count that is cheapest for the magnets that do not take it from a tile.
+    let mut modes = vec![FieldMode::Near; n_groups * n_mag];
+    let mut costs = vec![[usize::MAX; 2]; n_groups];
+    modes
+        .par_chunks_mut(n_mag)
+        .zip(plan.row_nodes.par_iter_mut().zip(costs.par_iter_mut()))
+        .zip(points.par_chunks(GROUP).zip(in_tile.par_chunks(n_mag)))
+        .for_each(|((out, (nodes, cost)), (group, tiled))| {
+            (*nodes, *cost) = group_modes(actuator, group, tiled, None, out);
+        });
+    // A tile expands to rows of one node count (`tile_expand_main`): its rows take the count
+    // cheapest summed over them, and rows of another count are planned again with it.
+    let mut tile_nodes = vec![INTERP_NODES as u32; tiles.len()];
+    let mut again: Vec<(usize, usize)> = Vec::new(); // (group, nodes)
+    for (t, tile) in tiles.iter().enumerate() {
+        if tile_modes[t * n_mag..(t + 1) * n_mag]
+            .iter()
+            .all(Option::is_none)
+        {
+            continue;
+        }
+        let [first, stride, rows, _] = *tile;
+        let rows: Vec<usize> = (0..rows).map(|r| (first + r * stride) as usize).collect();
+        let total = |k: usize| -> usize {
+            rows.iter()
+                .map(|&g| costs[g][k])
+                .fold(0usize, usize::saturating_add)
+        };
+        let k = (1..ROW_NODE_COUNTS.len())
+            .fold(0, |best, k| if total(k) < total(best) { k } else { best });
+        tile_nodes[t] = ROW_NODE_COUNTS[k] as u32;
+        again.extend(
+            rows.iter()
+                .filter(|&&g| plan.row_nodes[g] != tile_nodes[t])
+                .map(|&g| (g, ROW_NODE_COUNTS[k])),
+        );
+    }
+    for (g, nodes) in again {
+        let out = &mut modes[g * n_mag..(g + 1) * n_mag];
+        let group = &points[g * GROUP..(points.len()).min((g + 1) * GROUP)];
+        let tiled = &in_tile[g * n_mag..(g + 1) * n_mag];
+        group_modes(actuator, group, tiled, Some(nodes), out);
+        plan.row_nodes[g] = nodes as u32;
+    }
+    plan.tile_nodes = tile_nodes;
     for (g, per_magnet) in modes.chunks(n_mag).enumerate() {
         for (m, mode) in per_magnet.iter().enumerate() {
             if !in_tile[g * n_mag + m] {
@@ -195,8 +246,19 @@ fn tile_mode(
     }
 }
 
-/// The mode of each magnet for one group of points.
-fn group_modes(actuator: &Actuator, group: &[DVec3], out: &mut [FieldMode]) {
+/// The mode of each magnet for one group of points, the Chebyshev nodes of its row
+/// interpolation, and per node count of [`ROW_NODE_COUNTS`] the points evaluated for the
+/// magnets that do not take the row from a tile (`tiled`): 64 per magnet evaluated directly,
+/// the nodes per magnet interpolated (`usize::MAX` where not needed: for more nodes than a
+/// row outside a tile needs). The node count is `force`, else the cheapest (the fewer nodes on
+/// a tie).
+fn group_modes(
+    actuator: &Actuator,
+    group: &[DVec3],
+    tiled: &[bool],
+    force: Option<usize>,
+    out: &mut [FieldMode],
+) -> (u32, [usize; 2]) {
     let (lo, hi) = group.iter().fold(
         (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
         |(lo, hi), p| (lo.min(*p), hi.max(*p)),
@@ -206,24 +268,64 @@ fn group_modes(actuator: &Actuator, group: &[DVec3], out: &mut [FieldMode]) {
     let radius = 0.5 * (hi - lo).length() * (1.0 + 1e-6) + 1e-9 * centre.length();
     let segment = evenly_spaced_segment(group);
     let half_length = 0.5 * (group[group.len() - 1] - group[0]).length();
-    for (magnet, out) in actuator.magnets.iter().zip(out) {
-        let mut mode = plan_for_ball(magnet, centre, radius);
-        if segment && interp_allowed(magnet, centre, half_length) {
-            let closest = (centre - magnet.position).length() - radius;
-            mode = match mode {
-                FieldMode::Far(n) => FieldMode::FarInterp(n),
-                FieldMode::Near => FieldMode::NearInterp,
-                // A row across the switch: the dipole sum at the nodes, of the orders its
-                // closest point needs (so that it holds the far tolerance everywhere).
-                FieldMode::Mixed(n) => match gl_orders_within_target(magnet, closest) {
-                    Some(m) => FieldMode::FarInterp(m),
-                    None => FieldMode::Mixed(n),
-                },
-                other => other,
-            };
+    // The mode of a magnet whose own mode (by distance) is `mode` where its row is
+    // interpolated from `nodes` nodes if allowed.
+    let with_nodes = |magnet, mode: FieldMode, nodes: usize| -> FieldMode {
+        if !(segment && interp_allowed(magnet, centre, half_length, nodes)) {
+            return mode;
         }
-        *out = mode;
+        let closest = (centre - magnet.position).length() - radius;
+        match mode {
+            FieldMode::Far(n) => FieldMode::FarInterp(n),
+            FieldMode::Near => FieldMode::NearInterp,
+            // A row across the switch: the dipole sum at the nodes, of the orders its
+            // closest point needs (so that it holds the far tolerance everywhere).
+            FieldMode::Mixed(n) => match gl_orders_within_target(magnet, closest) {
+                Some(m) => FieldMode::FarInterp(m),
+                None => FieldMode::Mixed(n),
+            },
+            other => other,
+        }
+    };
+    let mode_with =
+        |magnet, nodes| with_nodes(magnet, plan_for_ball(magnet, centre, radius), nodes);
+    let cost = |modes: &[FieldMode], nodes: usize| -> usize {
+        modes
+            .iter()
+            .zip(tiled)
+            .filter(|(_, &t)| !t)
+            .map(|(m, _)| match m {
+                FieldMode::FarInterp(_) | FieldMode::NearInterp => nodes,
+                _ => GROUP,
+            })
+            .sum()
+    };
+    let mut costs = [usize::MAX; 2];
+    let mut nodes = force.unwrap_or(ROW_NODE_COUNTS[0]);
+    for (magnet, out) in actuator.magnets.iter().zip(out.iter_mut()) {
+        *out = mode_with(magnet, nodes);
     }
+    if force.is_some() {
+        return (nodes as u32, costs);
+    }
+    costs[0] = cost(out, nodes);
+    let open = tiled.iter().filter(|&&t| !t).count();
+    // More nodes where some magnet evaluates the row directly with fewer, or for the sums of
+    // a tile's rows.
+    if segment && (costs[0] > nodes * open || open < tiled.len()) {
+        let more = ROW_NODE_COUNTS[1];
+        let modes: Vec<FieldMode> = actuator
+            .magnets
+            .iter()
+            .map(|m| mode_with(m, more))
+            .collect();
+        costs[1] = cost(&modes, more);
+        if costs[1] < costs[0] {
+            nodes = more;
+            out.copy_from_slice(&modes);
+        }
+    }
+    (nodes as u32, costs)
 }
 
 #[cfg(test)]
@@ -242,7 +344,7 @@ mod tests {
                 (0..64).map(move |i| DVec3::new(0.013 + 0.01 * i as f64 / 63.0, 0.0, z))
             })
             .collect();
-        let lists = plan_groups(&scene.actuator, &points);
+        let lists = plan_groups(&scene.actuator, &points).lists;
         assert_eq!(lists.len(), scene.actuator.magnets.len());
         let groups = points.len() / GROUP;
         let mut used = [0usize; PlanList::COUNT];
@@ -259,6 +361,64 @@ mod tests {
         // Both the closed form (near) and the interpolated dipole sum (far) are planned.
         assert!(used[PlanList::Near as usize] + used[PlanList::NearInterp as usize] > 0);
         assert!(used[PlanList::FarInterp as usize] > 0, "{used:?}");
+    }
+
+    #[test]
+    fn long_rows_take_16_nodes_where_8_do_not_serve() {
+        use crate::physics::interp::LONG_ROW_NODES;
+        let scene = Scene::default_scene();
+        let n_mag = scene.actuator.magnets.len();
+        // Rows of 64 points over 1 cm (a 256-wide slice of a 4 cm box), 3 to 7 cm above the
+        // actuator: too long for 8 nodes nearby, not for 16.
+        let long: Vec<DVec3> = (0..40)
+            .flat_map(|row| {
+                let z = 0.03 + 0.001 * row as f64;
+                (0..64).map(move |i| DVec3::new(-0.005 + 0.01 * i as f64 / 63.0, 0.0, z))
+            })
+            .collect();
+        let plan = plan_groups(&scene.actuator, &long);
+        let interpolated = |g: usize| {
+            plan.lists
+                .iter()
+                .filter(|l| {
+                    l[PlanList::FarInterp as usize]
+                        .iter()
+                        .chain(&l[PlanList::NearInterp as usize])
+                        .any(|it| it[0] as usize == g)
+                })
+                .count()
+        };
+        let long_rows = (0..40).filter(|&g| plan.row_nodes[g] == LONG_ROW_NODES as u32);
+        assert!(long_rows.clone().count() >= 20, "{:?}", plan.row_nodes);
+        for g in long_rows {
+            // A row of 16 nodes is cheaper than its rows of 8: more magnets interpolated.
+            let rows_of_8 = (0..n_mag)
+                .filter(|&m| {
+                    let c = 0.5 * (long[64 * g] + long[64 * g + 63]);
+                    interp_allowed(&scene.actuator.magnets[m], c, 0.005, INTERP_NODES)
+                })
+                .count();
+            assert!(interpolated(g) > rows_of_8, "row {g}");
+            assert!(
+                16 * interpolated(g) + 64 * (n_mag - interpolated(g))
+                    < 8 * rows_of_8 + 64 * (n_mag - rows_of_8)
+            );
+        }
+        // Rows of 0.5 mm (the 1024-wide bench plane's pitch is finer still) keep 8 nodes, and
+        // so do points that are no row.
+        let short: Vec<DVec3> = long
+            .iter()
+            .map(|p| DVec3::new(p.x * 0.05, p.y, p.z))
+            .collect();
+        assert!(plan_groups(&scene.actuator, &short)
+            .row_nodes
+            .iter()
+            .all(|&k| k == INTERP_NODES as u32));
+        let mut scattered = long.clone();
+        scattered.swap(5, 70);
+        let plan = plan_groups(&scene.actuator, &scattered);
+        assert_eq!(plan.row_nodes[0], INTERP_NODES as u32);
+        assert_eq!(plan.row_nodes[1], INTERP_NODES as u32);
     }
 
     /// A grid of `nu` x `nv` points of pitch 0.05 mm at height `z` above the default actuator,
@@ -340,7 +500,7 @@ mod tests {
             if z >= 0.06 {
                 assert_eq!(tiled, 8 * scene.actuator.magnets.len(), "z = {z}");
             }
-            let rows_only = plan_groups(&scene.actuator, &points);
+            let rows_only = plan_groups(&scene.actuator, &points).lists;
             assert!(rows_only
                 .iter()
                 .all(|l| l[PlanList::FarTile as usize].is_empty()

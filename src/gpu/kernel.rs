@@ -5,6 +5,7 @@
 
 use super::shared::mode;
 use crate::physics::far_field::FieldMode;
+use crate::physics::interp::INTERP_NODES;
 
 /// One specialised pipeline of shaders/field.wgsl.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -15,18 +16,20 @@ pub enum Kernel {
     Far([u32; 3]),
     /// Per point: the closed form within the switch, the dipole sum of these orders beyond.
     Mixed([u32; 3]),
-    /// The interpolation nodes of a row, by the dipole sum of these orders.
-    FarNodes([u32; 3]),
-    /// The interpolation nodes of a row, by the closed form.
-    NearNodes,
-    /// A row interpolated from its node values.
-    InterpApply,
+    /// The interpolation nodes of a row (this many: 8, or 16 for long rows), by the dipole
+    /// sum of these orders.
+    FarNodes([u32; 3], u32),
+    /// The interpolation nodes of a row (this many), by the closed form.
+    NearNodes(u32),
+    /// A row interpolated from its node values (this many).
+    InterpApply(u32),
     /// The interpolation nodes of a tile of rows, by the dipole sum of these orders.
     FarTileNodes([u32; 3]),
     /// The interpolation nodes of a tile of rows, by the closed form.
     NearTileNodes,
-    /// Each tile's summed nodes interpolated across its rows to the rows' own nodes.
-    TileExpand,
+    /// Each tile's summed nodes interpolated across its rows to the rows' own nodes (this
+    /// many a row).
+    TileExpand(u32),
 }
 
 impl Kernel {
@@ -34,32 +37,44 @@ impl Kernel {
     pub fn entry(self) -> &'static str {
         match self {
             Self::Near | Self::Far(_) | Self::Mixed(_) => "field_main",
-            Self::FarNodes(_) | Self::NearNodes => "interp_nodes_main",
-            Self::InterpApply => "interp_apply_main",
+            Self::FarNodes(..) | Self::NearNodes(_) => "interp_nodes_main",
+            Self::InterpApply(_) => "interp_apply_main",
             Self::FarTileNodes(_) | Self::NearTileNodes => "tile_nodes_main",
-            Self::TileExpand => "tile_expand_main",
+            Self::TileExpand(_) => "tile_expand_main",
         }
     }
 
     /// The value of the `MODE` override (`MODE_*` of the prelude).
     pub fn mode(self) -> u32 {
         match self {
-            Self::Near | Self::NearNodes | Self::NearTileNodes => mode::NEAR,
-            Self::Far(_) | Self::FarNodes(_) | Self::FarTileNodes(_) => mode::FAR,
+            Self::Near | Self::NearNodes(_) | Self::NearTileNodes => mode::NEAR,
+            Self::Far(_) | Self::FarNodes(..) | Self::FarTileNodes(_) => mode::FAR,
             Self::Mixed(_) => mode::MIXED,
-            Self::InterpApply | Self::TileExpand => mode::INTERP,
+            Self::InterpApply(_) | Self::TileExpand(_) => mode::INTERP,
         }
     }
 
     /// The Gauss-Legendre orders (the `FAR_N*` overrides); zero where the kernel has none.
     pub fn orders(self) -> [u32; 3] {
         match self {
-            Self::Far(n) | Self::Mixed(n) | Self::FarNodes(n) | Self::FarTileNodes(n) => n,
+            Self::Far(n) | Self::Mixed(n) | Self::FarNodes(n, _) | Self::FarTileNodes(n) => n,
             Self::Near
-            | Self::NearNodes
-            | Self::InterpApply
+            | Self::NearNodes(_)
+            | Self::InterpApply(_)
             | Self::NearTileNodes
-            | Self::TileExpand => [0, 0, 0],
+            | Self::TileExpand(_) => [0, 0, 0],
+        }
+    }
+
+    /// The Chebyshev nodes of a row (the `ROW_NODES` override): the row kernels' own (and
+    /// the tile expansion's: the rows it expands to), [`INTERP_NODES`] for the others.
+    pub fn row_nodes(self) -> u32 {
+        match self {
+            Self::FarNodes(_, k)
+            | Self::NearNodes(k)
+            | Self::InterpApply(k)
+            | Self::TileExpand(k) => k,
+            _ => INTERP_NODES as u32,
         }
     }
 }
@@ -72,12 +87,12 @@ impl std::fmt::Display for Kernel {
             Self::Near => write!(f, "near (closed form)"),
             Self::Far(n) => write!(f, "far ({})", dipoles(n)),
             Self::Mixed(n) => write!(f, "mixed (closed form | {})", dipoles(n)),
-            Self::FarNodes(n) => write!(f, "row nodes ({})", dipoles(n)),
-            Self::NearNodes => write!(f, "row nodes (closed form)"),
-            Self::InterpApply => write!(f, "row interpolation"),
+            Self::FarNodes(n, k) => write!(f, "row nodes {k} ({})", dipoles(n)),
+            Self::NearNodes(k) => write!(f, "row nodes {k} (closed form)"),
+            Self::InterpApply(k) => write!(f, "row interpolation ({k} nodes)"),
             Self::FarTileNodes(n) => write!(f, "tile nodes ({})", dipoles(n)),
             Self::NearTileNodes => write!(f, "tile nodes (closed form)"),
-            Self::TileExpand => write!(f, "tile expansion (to the rows' nodes)"),
+            Self::TileExpand(k) => write!(f, "tile expansion (to rows of {k} nodes)"),
         }
     }
 }
@@ -127,16 +142,17 @@ impl PlanList {
         }
     }
 
-    /// The dispatch of a list of these orders: the kernel itself, or for the interpolated
-    /// lists the kernel of the nodes (the interpolation of the summed nodes is one
-    /// [`Kernel::InterpApply`] per chunk, after every magnet's nodes).
-    pub fn kernel(self, n: [u32; 3]) -> Kernel {
+    /// The dispatch of a list of these orders (and for rows, `row_nodes` nodes): the kernel
+    /// itself, or for the interpolated lists the kernel of the nodes (the interpolation of
+    /// the summed nodes is one [`Kernel::InterpApply`] per chunk and node count, after every
+    /// magnet's nodes).
+    pub fn kernel(self, n: [u32; 3], row_nodes: u32) -> Kernel {
         match self {
             Self::Near => Kernel::Near,
             Self::Far => Kernel::Far(n),
             Self::Mixed => Kernel::Mixed(n),
-            Self::FarInterp => Kernel::FarNodes(n),
-            Self::NearInterp => Kernel::NearNodes,
+            Self::FarInterp => Kernel::FarNodes(n, row_nodes),
+            Self::NearInterp => Kernel::NearNodes(row_nodes),
             Self::FarTile => Kernel::FarTileNodes(n),
             Self::NearTile => Kernel::NearTileNodes,
         }
@@ -165,12 +181,22 @@ mod tests {
         assert_eq!(Kernel::Near.mode(), 0);
         assert_eq!(Kernel::Far([3, 3, 2]).mode(), 1);
         assert_eq!(Kernel::Mixed([3, 3, 2]).mode(), 2);
-        assert_eq!(Kernel::InterpApply.mode(), 3);
-        assert_eq!(Kernel::FarNodes([2, 2, 2]).mode(), 1);
-        assert_eq!(Kernel::NearNodes.mode(), 0);
+        assert_eq!(Kernel::InterpApply(8).mode(), 3);
+        assert_eq!(Kernel::FarNodes([2, 2, 2], 16).mode(), 1);
+        assert_eq!(Kernel::NearNodes(8).mode(), 0);
         assert_eq!(Kernel::Near.orders(), [0, 0, 0]);
-        assert_eq!(Kernel::InterpApply.orders(), [0, 0, 0]);
-        assert_eq!(Kernel::FarNodes([4, 3, 2]).orders(), [4, 3, 2]);
+        assert_eq!(Kernel::InterpApply(16).orders(), [0, 0, 0]);
+        assert_eq!(Kernel::FarNodes([4, 3, 2], 16).orders(), [4, 3, 2]);
+        // The row kernels carry their node count; the tiles expand to rows of 8.
+        assert_eq!(Kernel::FarNodes([4, 3, 2], 16).row_nodes(), 16);
+        assert_eq!(Kernel::InterpApply(16).row_nodes(), 16);
+        assert_eq!(Kernel::NearNodes(8).row_nodes(), 8);
+        assert_eq!(Kernel::TileExpand(16).row_nodes(), 16);
+        assert_eq!(Kernel::Far([3, 3, 2]).row_nodes(), 8);
+        assert_eq!(
+            PlanList::FarInterp.kernel([3, 3, 2], 16),
+            Kernel::FarNodes([3, 3, 2], 16)
+        );
         for k in [
             Kernel::Near,
             Kernel::Far([1, 1, 1]),
@@ -178,23 +204,23 @@ mod tests {
         ] {
             assert_eq!(k.entry(), "field_main");
         }
-        assert_eq!(Kernel::NearNodes.entry(), "interp_nodes_main");
-        assert_eq!(Kernel::InterpApply.entry(), "interp_apply_main");
+        assert_eq!(Kernel::NearNodes(16).entry(), "interp_nodes_main");
+        assert_eq!(Kernel::InterpApply(8).entry(), "interp_apply_main");
         assert_eq!(Kernel::FarTileNodes([2, 2, 2]).mode(), 1);
         assert_eq!(Kernel::NearTileNodes.mode(), 0);
-        assert_eq!(Kernel::TileExpand.mode(), 3);
+        assert_eq!(Kernel::TileExpand(8).mode(), 3);
         assert_eq!(Kernel::NearTileNodes.entry(), "tile_nodes_main");
-        assert_eq!(Kernel::TileExpand.entry(), "tile_expand_main");
+        assert_eq!(Kernel::TileExpand(16).entry(), "tile_expand_main");
         for (i, l) in PlanList::ALL.iter().enumerate() {
             assert_eq!(*l as usize, i);
         }
         let source = crate::gpu::shaders::field_source();
         for k in [
             Kernel::Near,
-            Kernel::NearNodes,
-            Kernel::InterpApply,
+            Kernel::NearNodes(8),
+            Kernel::InterpApply(16),
             Kernel::NearTileNodes,
-            Kernel::TileExpand,
+            Kernel::TileExpand(8),
         ] {
             assert!(source.contains(&format!("fn {}(", k.entry())), "{k:?}");
         }

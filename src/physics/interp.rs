@@ -11,8 +11,18 @@ use super::far_field::{field_by_mode, FieldMode};
 use super::magnet::CuboidMagnet;
 use super::sample::FieldSample;
 
-/// Chebyshev nodes along a group's segment.
+/// Chebyshev nodes along a group's segment (a row), and over each side of a tile of rows.
 pub const INTERP_NODES: usize = 8;
+
+/// Chebyshev nodes along a long row: where a row of 64 points is too long for
+/// [`INTERP_NODES`] nodes at a magnet's distance (coarse grids: a row of a 256-wide slice of a
+/// 4 cm box spans 1 cm, as long as the magnet is wide), 16 nodes meet the same error target
+/// from about a third of the distance on (`line_error_bound`; docs/gpu.md, "Long rows: 16
+/// nodes"), still a quarter of the 64 direct evaluations.
+pub const LONG_ROW_NODES: usize = 16;
+
+/// The node counts a row may be interpolated with, in the order the plan tries them.
+pub const ROW_NODE_COUNTS: [usize; 2] = [INTERP_NODES, LONG_ROW_NODES];
 
 /// Points in a group (the field kernel's workgroup size).
 pub const GROUP_POINTS: usize = 64;
@@ -69,6 +79,31 @@ pub fn chebyshev_inv_denominators() -> [f64; INTERP_NODES] {
 /// Lagrange weights of the row's Chebyshev nodes at `x` in [-1, 1].
 pub fn lagrange_weights(x: f64) -> [f64; INTERP_NODES] {
     lagrange_weights_of::<INTERP_NODES>(x)
+}
+
+/// The [`LONG_ROW_NODES`] Chebyshev points of a long row. Keep in sync with `CHEB16_X` in
+/// shaders/field.wgsl.
+pub fn long_row_nodes() -> [f64; LONG_ROW_NODES] {
+    chebyshev_points::<LONG_ROW_NODES>()
+}
+
+/// Lagrange denominators of [`long_row_nodes`]. Keep in sync with `CHEB16_INV_DEN` in
+/// shaders/field.wgsl.
+pub fn long_row_inv_denominators() -> [f64; LONG_ROW_NODES] {
+    chebyshev_point_denominators::<LONG_ROW_NODES>()
+}
+
+/// A row's Chebyshev points and their Lagrange weights at `x` in [-1, 1], for `nodes` of
+/// [`ROW_NODE_COUNTS`] (`None` for any other count).
+pub fn row_nodes_and_weights(nodes: usize, x: f64) -> Option<(Vec<f64>, Vec<f64>)> {
+    match nodes {
+        INTERP_NODES => Some((chebyshev_nodes().to_vec(), lagrange_weights(x).to_vec())),
+        LONG_ROW_NODES => Some((
+            long_row_nodes().to_vec(),
+            lagrange_weights_of::<LONG_ROW_NODES>(x).to_vec(),
+        )),
+        _ => None,
+    }
 }
 
 /// How much a source's field can vary with direction at a fixed distance: a dipole's |B| by
@@ -155,15 +190,16 @@ pub fn box_error_bound(
 }
 
 /// Whether the field of `magnet` may be interpolated along a segment of half-length
-/// `half_length` (m) centred at `centre`: [`line_error_bound`] at most [`INTERP_TARGET`].
-pub fn interp_allowed(magnet: &CuboidMagnet, centre: DVec3, half_length: f64) -> bool {
+/// `half_length` (m) centred at `centre` from `nodes` Chebyshev nodes: [`line_error_bound`]
+/// at most [`INTERP_TARGET`].
+pub fn interp_allowed(
+    magnet: &CuboidMagnet,
+    centre: DVec3,
+    half_length: f64,
+    nodes: usize,
+) -> bool {
     let r = (centre - magnet.position).length();
-    line_error_bound(
-        magnet.distance(centre),
-        half_length,
-        r + half_length,
-        INTERP_NODES,
-    ) <= INTERP_TARGET
+    line_error_bound(magnet.distance(centre), half_length, r + half_length, nodes) <= INTERP_TARGET
 }
 
 /// Rows per tile at most: a tile is up to this many rows of a grid stacked at an even step
@@ -191,19 +227,31 @@ pub fn tile_interp_allowed(magnet: &CuboidMagnet, centre: DVec3, half_u: f64, ha
 /// The field interpolated over a tile at point `i` (0..64) of its row `r` (0..`rows`): the
 /// tile's rows run from `p0` to `p1` (its first row) and are stacked evenly up to the row
 /// that starts at `q0`; the field by `node_mode` at the tensor-product Chebyshev nodes of the
-/// rectangle, interpolated across the rows to the row's own nodes and then along it (the CPU
-/// twin of `tile_nodes_main`, `tile_expand_main` and `interp_apply_main` in
-/// shaders/field.wgsl).
+/// rectangle, interpolated across the rows to the row's own `row_nodes` nodes (one of
+/// [`ROW_NODE_COUNTS`]; the tile's interpolant along the row at a long row's 16) and then
+/// along the row: the CPU twin of `tile_nodes_main`, `tile_expand_main` and
+/// `interp_apply_main` in shaders/field.wgsl. `None` for a node count the kernel does not
+/// have.
 pub fn interp_tile_field(
     magnet: &CuboidMagnet,
     [p0, p1, q0]: [DVec3; 3],
     rows: usize,
     node_mode: FieldMode,
+    row_nodes: usize,
     r: usize,
     i: usize,
-) -> FieldSample {
+) -> Option<FieldSample> {
     let nodes = chebyshev_nodes();
-    let wu = lagrange_weights(2.0 * i as f64 / (GROUP_POINTS - 1) as f64 - 1.0);
+    // Along the row: the row's interpolation at point i of the tile's interpolant at the
+    // row's nodes, as weights of the tile's columns.
+    let (xq, wq) =
+        row_nodes_and_weights(row_nodes, 2.0 * i as f64 / (GROUP_POINTS - 1) as f64 - 1.0)?;
+    let mut wu = [0.0; INTERP_NODES];
+    for (x, w) in xq.iter().zip(&wq) {
+        for (u, l) in wu.iter_mut().zip(lagrange_weights(*x)) {
+            *u += w * l;
+        }
+    }
     let wv = lagrange_weights(2.0 * r as f64 / (rows - 1) as f64 - 1.0);
     let mut out = FieldSample {
         b: DVec3::ZERO,
@@ -218,23 +266,24 @@ pub fn interp_tile_field(
             out.jacobian += f.jacobian * w;
         }
     }
-    out
+    Some(out)
 }
 
 /// The interpolated field at point `i` (0..64) of the evenly spaced segment from `p0` to `p1`
 /// (parent frame): the field by `node_mode` (the closed form, or the dipole sum) at the
-/// Chebyshev nodes of the segment, interpolated (the CPU twin of interp_nodes_main and
-/// interp_apply_main in shaders/field.wgsl).
+/// `nodes` Chebyshev nodes of the segment (one of [`ROW_NODE_COUNTS`]), interpolated (the CPU
+/// twin of interp_nodes_main and interp_apply_main in shaders/field.wgsl, whose `ROW_NODES`
+/// is `nodes`). `None` for a node count the kernel does not have.
 pub fn interp_field(
     magnet: &CuboidMagnet,
     p0: DVec3,
     p1: DVec3,
     node_mode: FieldMode,
+    nodes: usize,
     i: usize,
-) -> FieldSample {
-    let nodes = chebyshev_nodes();
+) -> Option<FieldSample> {
     let x = 2.0 * i as f64 / (GROUP_POINTS - 1) as f64 - 1.0;
-    let w = lagrange_weights(x);
+    let (nodes, w) = row_nodes_and_weights(nodes, x)?;
     let mut out = FieldSample {
         b: DVec3::ZERO,
         jacobian: DMat3::ZERO,
@@ -245,7 +294,7 @@ pub fn interp_field(
         out.b += f.b * w[k];
         out.jacobian += f.jacobian * w[k];
     }
-    out
+    Some(out)
 }
 
 /// Whether the points of a group lie evenly spaced on a segment (to 1e-6 of its length):
