@@ -113,6 +113,21 @@ fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool) -> ChunkPlan {
         }
         let [first, stride, rows, _] = *tile;
         let rows: Vec<usize> = (0..rows).map(|r| (first + r * stride) as usize).collect();
+        // Rows whose open magnets all take 8 nodes have no cost of 16 yet: where another row
+        // of the tile wants 16, theirs is found now (on the fine grids of most maps, no row
+        // does, and the plan costs what it did with 8 nodes alone).
+        if rows.iter().any(|&g| costs[g][1] != usize::MAX) {
+            let more = ROW_NODE_COUNTS[1];
+            let mut scratch = vec![FieldMode::Near; n_mag];
+            for &g in &rows {
+                if costs[g][1] == usize::MAX {
+                    let group = &points[g * GROUP..(g + 1) * GROUP];
+                    let tiled = &in_tile[g * n_mag..(g + 1) * n_mag];
+                    group_modes(actuator, group, tiled, Some(more), &mut scratch);
+                    costs[g][1] = points_evaluated(&scratch, tiled, more);
+                }
+            }
+        }
         let total = |k: usize| -> usize {
             rows.iter()
                 .map(|&g| costs[g][k])
@@ -246,12 +261,26 @@ fn tile_mode(
     }
 }
 
+/// The points a row's `modes` evaluate for the magnets that do not take it from a tile
+/// (`tiled`): 64 per magnet evaluated directly, `nodes` per magnet interpolated.
+fn points_evaluated(modes: &[FieldMode], tiled: &[bool], nodes: usize) -> usize {
+    modes
+        .iter()
+        .zip(tiled)
+        .filter(|(_, &t)| !t)
+        .map(|(m, _)| match m {
+            FieldMode::FarInterp(_) | FieldMode::NearInterp => nodes,
+            _ => GROUP,
+        })
+        .sum()
+}
+
 /// The mode of each magnet for one group of points, the Chebyshev nodes of its row
 /// interpolation, and per node count of [`ROW_NODE_COUNTS`] the points evaluated for the
-/// magnets that do not take the row from a tile (`tiled`): 64 per magnet evaluated directly,
-/// the nodes per magnet interpolated (`usize::MAX` where not needed: for more nodes than a
-/// row outside a tile needs). The node count is `force`, else the cheapest (the fewer nodes on
-/// a tie).
+/// magnets that do not take the row from a tile (`tiled`; [`points_evaluated`]), `usize::MAX`
+/// where not found: 16 nodes where every magnet that evaluates the row takes 8 (a tile's
+/// plan finds it where it needs it), and both with `force`. The node count is `force`, else
+/// the cheapest (the fewer nodes on a tie).
 fn group_modes(
     actuator: &Actuator,
     group: &[DVec3],
@@ -289,17 +318,6 @@ fn group_modes(
     };
     let mode_with =
         |magnet, nodes| with_nodes(magnet, plan_for_ball(magnet, centre, radius), nodes);
-    let cost = |modes: &[FieldMode], nodes: usize| -> usize {
-        modes
-            .iter()
-            .zip(tiled)
-            .filter(|(_, &t)| !t)
-            .map(|(m, _)| match m {
-                FieldMode::FarInterp(_) | FieldMode::NearInterp => nodes,
-                _ => GROUP,
-            })
-            .sum()
-    };
     let mut costs = [usize::MAX; 2];
     let mut nodes = force.unwrap_or(ROW_NODE_COUNTS[0]);
     for (magnet, out) in actuator.magnets.iter().zip(out.iter_mut()) {
@@ -308,18 +326,17 @@ fn group_modes(
     if force.is_some() {
         return (nodes as u32, costs);
     }
-    costs[0] = cost(out, nodes);
+    costs[0] = points_evaluated(out, tiled, nodes);
     let open = tiled.iter().filter(|&&t| !t).count();
-    // More nodes where some magnet evaluates the row directly with fewer, or for the sums of
-    // a tile's rows.
-    if segment && (costs[0] > nodes * open || open < tiled.len()) {
+    // More nodes where some magnet evaluates the row directly with fewer.
+    if segment && costs[0] > nodes * open {
         let more = ROW_NODE_COUNTS[1];
         let modes: Vec<FieldMode> = actuator
             .magnets
             .iter()
             .map(|m| mode_with(m, more))
             .collect();
-        costs[1] = cost(&modes, more);
+        costs[1] = points_evaluated(&modes, tiled, more);
         if costs[1] < costs[0] {
             nodes = more;
             out.copy_from_slice(&modes);
