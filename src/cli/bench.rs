@@ -327,12 +327,12 @@ fn print_breakdown(p: &ChunkProfile) {
         p.readback
     );
     println!(
-        "  {:<34} {:>10} {:>8} {:>9} {:>8}",
+        "  {:<38} {:>10} {:>8} {:>9} {:>8}",
         "kernel", "dispatches", "items", "seconds", "us/item"
     );
     for k in &p.kernels {
         println!(
-            "  {:<34} {:>10} {:>8} {:>9.4} {:>8.2}",
+            "  {:<38} {:>10} {:>8} {:>9.4} {:>8.2}",
             k.kernel.to_string(),
             k.dispatches,
             k.items,
