@@ -188,8 +188,8 @@ fn interp_apply_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invoca
 
 // Tiles of rows (docs/gpu.md, "Tiles of rows"): up to TILE_ROWS rows of a grid stacked at an
 // even step perpendicular to them, whose field a magnet far enough interpolates over the
-// tile's rectangle from INTERP_NODES x INTERP_NODES Chebyshev nodes instead of 8 nodes per
-// row. Items: (first group, group stride between rows, rows, tile slot). tile_nodes_main adds
+// tile's rectangle from INTERP_NODES x INTERP_NODES Chebyshev nodes (16 x 8 where the rows
+// are long) instead of 8 nodes per row. Items: (first group, group stride between rows, rows, tile slot). tile_nodes_main adds
 // each magnet's field at the tile's nodes into the slot (one dispatch per magnet and orders;
 // no two items of a dispatch share a slot); tile_expand_main, once per chunk after every node
 // dispatch, interpolates the summed slot across the rows at each row's own Chebyshev nodes
@@ -198,7 +198,11 @@ fn interp_apply_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invoca
 // them. CPU twin: interp_tile_field in src/physics/interp.rs. Keep TILE_ROWS in sync with
 // physics::interp::TILE_ROWS.
 const TILE_ROWS: u32 = 32u;
-const TILE_NODES: u32 = 64u; // INTERP_NODES * INTERP_NODES
+// A tile has ROW_NODES (tile nodes) or TILE_U (expansion) nodes along its rows, 8 or 16 for
+// long rows (docs/gpu.md, "Long rows: 16 nodes"), by INTERP_NODES across; every tile's slot
+// has room for 16 x 8 (TILE_SLOT, LONG_ROW_NODES * INTERP_NODES).
+override TILE_U: u32 = 8u;
+const TILE_SLOT: u32 = 128u;
 
 // The tile's first row runs from p0 to p1; its last row starts at q0.
 fn tile_corners(item: vec4<u32>) -> array<vec3<f32>, 3> {
@@ -210,23 +214,25 @@ fn tile_corners(item: vec4<u32>) -> array<vec3<f32>, 3> {
     );
 }
 
-// Tile nodes: one invocation per node, k along the rows and j across them.
+// Tile nodes: one invocation per node, k along the rows (ROW_NODES of them) and j across
+// them (INTERP_NODES).
 @compute @workgroup_size(64)
 fn tile_nodes_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     let t = (wg.x + wg.y * params.groups_x) * 64u + li;
-    let item_index = t / TILE_NODES;
+    let per_tile = ROW_NODES * INTERP_NODES;
+    let item_index = t / per_tile;
     if (item_index >= params.n_items) {
         return;
     }
-    let node = t % TILE_NODES;
-    let k = node % INTERP_NODES;
-    let j = node / INTERP_NODES;
+    let node = t % per_tile;
+    let k = node % ROW_NODES;
+    let j = node / ROW_NODES;
     let item = items[item_index];
     let c = tile_corners(item);
-    let p = c[0] + (c[1] - c[0]) * (0.5 * (CHEB_X[k] + 1.0)) + (c[2] - c[0]) * (0.5 * (CHEB_X[j] + 1.0));
+    let p = c[0] + (c[1] - c[0]) * (0.5 * (row_node_x(k) + 1.0)) + (c[2] - c[0]) * (0.5 * (CHEB_X[j] + 1.0));
     // MODE 1: the dipole sum of orders FAR_NX..Z; MODE 0: the closed form.
     let f = magnet_field(magnet, p, vec4<u32>(MODE, FAR_NX, FAR_NY, FAR_NZ));
-    add_to_node(params.tile_base + 2u * (TILE_NODES * item.w + node), f);
+    add_to_node(params.tile_base + 2u * (TILE_SLOT * item.w + node), f);
 }
 
 // Lagrange weights of the 8 Chebyshev nodes at y in [-1, 1], as products (no division: y may
@@ -247,9 +253,9 @@ fn cheb_weights(y: f32) -> array<f32, INTERP_NODES> {
 
 // Tile expansion: one invocation per tile and row: the tile's nodes interpolated across the
 // rows at the row's position (weights computed once per row), added into the row's ROW_NODES
-// nodes. Rows of 8 nodes take the tile's 8 columns as they are; rows of 16 (long rows, docs/
-// gpu.md) take the tile's interpolant along the row (degree 7) at their 16 nodes, which their
-// own interpolation (degree 15) reproduces exactly.
+// nodes. Rows of as many nodes as the tile's TILE_U columns take them as they are; rows of 16
+// from a tile of 8 (long rows, docs/gpu.md) take the tile's interpolant along the row (degree
+// 7) at their 16 nodes, which their own interpolation (degree 15) reproduces exactly.
 @compute @workgroup_size(64)
 fn tile_expand_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     let t = (wg.x + wg.y * params.groups_x) * 64u + li;
@@ -263,15 +269,15 @@ fn tile_expand_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocat
         return;
     }
     let w = cheb_weights(2.0 * f32(r) / f32(item.z - 1u) - 1.0);
-    let base = params.tile_base + 2u * TILE_NODES * item.w;
+    let base = params.tile_base + 2u * TILE_SLOT * item.w;
     let row = 2u * ROW_SLOT * (item.x + r * item.y);
-    var ca: array<vec4<f32>, INTERP_NODES>;
-    var cc: array<vec4<f32>, INTERP_NODES>;
-    for (var k = 0u; k < INTERP_NODES; k = k + 1u) {
+    var ca: array<vec4<f32>, ROW_SLOT>;
+    var cc: array<vec4<f32>, ROW_SLOT>;
+    for (var k = 0u; k < TILE_U; k = k + 1u) {
         var a = vec4<f32>(0.0);
         var c = vec4<f32>(0.0);
         for (var j = 0u; j < INTERP_NODES; j = j + 1u) {
-            let at = base + 2u * (j * INTERP_NODES + k);
+            let at = base + 2u * (j * TILE_U + k);
             a = a + w[j] * nodes[at];
             if (!B_ONLY) {
                 c = c + w[j] * nodes[at + 1u];
@@ -283,7 +289,7 @@ fn tile_expand_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocat
     for (var q = 0u; q < ROW_NODES; q = q + 1u) {
         var a = vec4<f32>(0.0);
         var c = vec4<f32>(0.0);
-        if (ROW_NODES == INTERP_NODES) {
+        if (ROW_NODES == TILE_U) {
             a = ca[q];
             c = cc[q];
         } else {

@@ -545,8 +545,9 @@ fn gpu_tiled_field_map_matches_cpu_map() {
 /// Long rows end to end (docs/gpu.md, "Long rows: 16 nodes"): a coarse map (the xy-plane 4 cm
 /// above the default actuator, 256 x 40 over x in [-2, 2] cm and y in [0, 0.625] cm: rows of
 /// 64 points over 1 cm, as in a slice of a 256^3 map of a 4 cm box), where the near magnets
-/// need rows of 16 nodes and the far ones take the tiles, which expand to rows of 16, matches
-/// the f64 CPU map within the summed far tolerances, whole and in chunks of 12 rows.
+/// need rows of 16 nodes and the far ones take the tiles (of 8 x 8 nodes and of 16 x 8), which
+/// expand to rows of 16, matches the f64 CPU map within the summed far tolerances, whole and in
+/// chunks of 12 rows.
 #[test]
 fn gpu_coarse_field_map_with_long_rows_matches_cpu_map() {
     use magswarm::gpu::field::plan_chunk;
@@ -583,6 +584,8 @@ fn gpu_coarse_field_map_with_long_rows_matches_cpu_map() {
         "{:?}",
         plan.tile_nodes
     );
+    // Tiles of 16 x 8 nodes too (their rows are long for the tile's near magnets).
+    assert!(plan.tile_u.contains(&16), "{:?}", plan.tile_u);
     gpu_map_within_summed_far_tolerances(&grid, &["--plane", "xy", "--offset", "0.04"], "3072");
 }
 

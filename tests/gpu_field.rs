@@ -483,8 +483,9 @@ fn check_grid_rows(label: &str, w0: f64, w1: f64, min_dist: f64) -> (usize, usiz
 /// (and the B-only kernel's B) must stay within the sum over magnets of each one's tolerance
 /// at its distance times its own |B| (|J|), as for rows, in chunks of whole tiles and of
 /// tiles cut by the chunk, twice on the same buffers with the same bits. A last, fixed coarse
-/// grid has tiles whose rows need 16 nodes: the tile's interpolant at a row's 16 nodes (with
-/// the tile expansion's 16-node weights mirrored it fails).
+/// grid has tiles whose rows need 16 nodes: tiles of 8 x 8 nodes whose interpolant is taken at
+/// a row's 16 nodes (with the tile expansion's 16-node weights mirrored it fails) and tiles of
+/// 16 x 8 (with their nodes along the rows mirrored it fails).
 #[test]
 fn gpu_field_on_grid_tiles_with_interpolation() {
     use magswarm::gpu::field::{plan_chunk, to_sample, FieldRun, GpuBValue, GpuFieldValue};
@@ -495,7 +496,7 @@ fn gpu_field_on_grid_tiles_with_interpolation() {
     let mut rng = Rng::fresh("gpu_field_on_grid_tiles");
     let ctx = gpu("gpu_field_on_grid_tiles");
     let pipeline = ctx.as_ref().map(|c| FieldPipeline::new(c).unwrap());
-    let (mut tiled, mut candidates, mut long_tiles) = (0usize, 0usize, 0usize);
+    let (mut tiled, mut candidates, mut long_tiles, mut wide_tiles) = (0, 0, 0, 0);
     let (mut worst_twin, mut worst): (f64, f64) = (0.0, 0.0);
     let nu = 128;
     for trial in 0..13 {
@@ -510,19 +511,15 @@ fn gpu_field_on_grid_tiles_with_interpolation() {
             };
             (a, pts)
         } else {
-            // A coarse grid (docs/gpu.md, "Long rows: 16 nodes"): rows of 1 cm, as in a
-            // 256-wide slice of a 4 cm box, 4 cm above the default actuator, where the far
-            // magnets take the tiles and the near ones need rows of 16 nodes: the tiles expand
-            // to rows of 16.
+            // A coarse grid (docs/gpu.md, "Long rows: 16 nodes"): rows of 7.5 mm 2.4 cm
+            // above the default actuator, where the near magnets need rows of 16 nodes: of
+            // its four tiles two have 8 x 8 nodes and expand to rows of 16, two have 16 x 8.
             let a = Scene::default_scene().actuator;
             let pts: Vec<DVec3> = (0..48)
                 .flat_map(|j| {
                     (0..nu).map(move |i| {
-                        DVec3::new(
-                            -0.01 + 0.02 * i as f64 / 127.0,
-                            0.02 * j as f64 / 127.0,
-                            0.04,
-                        )
+                        let (x, y) = (-0.0075 + 0.015 * i as f64 / 127.0, 0.015 * j as f64 / 127.0);
+                        DVec3::new(x, y, 0.024)
                     })
                 })
                 .collect();
@@ -550,10 +547,14 @@ fn gpu_field_on_grid_tiles_with_interpolation() {
                     ];
                     let node_mode = node_mode_of.unwrap_or(FieldMode::Far([it[1], it[2], it[3]]));
                     let row_nodes = plan.tile_nodes[it[0] as usize] as usize;
+                    let u_nodes = plan.tile_u[it[0] as usize] as usize;
                     long_tiles += usize::from(row_nodes == 16);
+                    wide_tiles += usize::from(u_nodes == 16);
                     for (r, i) in [(0, 0), (rows / 3, 17), (rows - 1, 40), (rows / 2, 63)] {
-                        let f = interp_tile_field(m, corners, rows, node_mode, row_nodes, r, i)
-                            .expect("8 or 16 nodes");
+                        let f = interp_tile_field(
+                            m, corners, rows, node_mode, u_nodes, row_nodes, r, i,
+                        )
+                        .expect("8 or 16 nodes");
                         let direct =
                             field_by_mode(m, pts[64 * (first + r * stride) + i], node_mode);
                         let eb = (f.b - direct.b).length() / direct.b.length();
@@ -590,11 +591,15 @@ fn gpu_field_on_grid_tiles_with_interpolation() {
     }
     println!(
         "grid tiles: {tiled} of {candidates} (tile, magnet) pairs interpolated over the tile \
-         ({long_tiles} to rows of 16 nodes); f64 interpolant vs direct: max {worst_twin:.1e}; GPU \
-         worst error {worst:.2} of the allowed"
+         ({long_tiles} to rows of 16 nodes, {wide_tiles} of them from 16 x 8 nodes); f64 \
+         interpolant vs direct: max {worst_twin:.1e}; GPU worst error {worst:.2} of the allowed"
     );
     assert!(tiled > candidates / 3, "tiles hardly used");
-    assert!(long_tiles > 0, "no tile expanded to rows of 16 nodes");
+    assert!(
+        long_tiles > wide_tiles,
+        "no tile of 8 x 8 expanded to rows of 16 nodes"
+    );
+    assert!(wide_tiles > 0, "no tile of 16 x 8 nodes");
     assert!(
         worst_twin <= INTERP_TARGET,
         "tile interpolation error {worst_twin:e} over the bound"

@@ -146,8 +146,9 @@ fn interpolation_constants_match_the_cpu_twin() {
     assert!(src.contains(&format!("const INTERP_NODES: u32 = {INTERP_NODES}u;")));
     // Tiles of rows (docs/gpu.md, "Tiles of rows"): rows per tile and nodes per tile.
     assert!(src.contains(&format!("const TILE_ROWS: u32 = {TILE_ROWS}u;")));
-    let tile_nodes = INTERP_NODES * INTERP_NODES;
-    assert!(src.contains(&format!("const TILE_NODES: u32 = {tile_nodes}u;")));
+    // A tile's slot holds the 16 x 8 nodes of a tile of long rows.
+    let tile_slot = LONG_ROW_NODES * INTERP_NODES;
+    assert!(src.contains(&format!("const TILE_SLOT: u32 = {tile_slot}u;")));
     // Long rows (docs/gpu.md, "Long rows: 16 nodes"): every group's node slot holds 16.
     assert!(src.contains(&format!("const ROW_SLOT: u32 = {LONG_ROW_NODES}u;")));
     for (name, want) in [

@@ -274,6 +274,7 @@ impl FieldPipeline {
                 ("ITEMS_PER_GROUP", self.items_per_group as f64),
                 ("B_ONLY", f64::from(u8::from(output == Output::B))),
                 ("ROW_NODES", kernel.row_nodes() as f64),
+                ("TILE_U", kernel.tile_u() as f64),
             ],
         )
     }
@@ -292,11 +293,12 @@ pub const CPU_DEVICE_ITEMS_PER_GROUP: u32 = 16;
 const ORDER_TRIPLES_PER_MAGNET: usize = 3 * (GL_MAX_ORDER as usize - 1) + 1;
 
 /// Dispatches of a chunk at most: per magnet near, interpolated near nodes of rows of 8 and
-/// of 16 nodes and near tile nodes (four), and per order triple one far, one mixed, two
-/// interpolated far nodes (8 and 16 a row) and one far tile nodes dispatch; then per node
-/// count of the rows one expansion of the tiles and one interpolation of the summed nodes.
+/// of 16 nodes and near tile nodes of tiles of 8 and 16 along the rows (five), and per order
+/// triple one far, one mixed, two interpolated far nodes (8 and 16 a row) and two far tile
+/// nodes dispatches; then three expansions of the tiles (rows of 8 from tiles of 8, of 16 from
+/// 8 and from 16) and per node count of the rows one interpolation of the summed nodes.
 fn dispatch_slots(n_magnets: usize) -> usize {
-    (4 + 5 * ORDER_TRIPLES_PER_MAGNET) * n_magnets + 4
+    (5 + 6 * ORDER_TRIPLES_PER_MAGNET) * n_magnets + 5
 }
 
 /// Buffers for one scene and a fixed chunk capacity.
@@ -325,9 +327,11 @@ fn nodes_bytes(points: usize) -> u64 {
     (points.div_ceil(GROUP) * 2 * LONG_ROW_NODES) as u64 * 16
 }
 
-/// Bytes of the node slots of `tiles` tiles of rows: 2 vec4 per node, INTERP_NODES^2 nodes.
+/// Bytes of the node slots of `tiles` tiles of rows: 2 vec4 per node, room for the
+/// [`LONG_ROW_NODES`] x [`INTERP_NODES`] nodes of a tile of long rows in every slot (the
+/// `TILE_SLOT` of shaders/field.wgsl).
 fn tile_nodes_bytes(tiles: usize) -> u64 {
-    (tiles * 2 * INTERP_NODES * INTERP_NODES) as u64 * 16
+    (tiles * 2 * LONG_ROW_NODES * INTERP_NODES) as u64 * 16
 }
 
 /// Tiles of a chunk of `points` points at most: each holds at least [`TILE_MIN_ROWS`] groups
@@ -553,6 +557,7 @@ impl FieldRun {
             tiles,
             row_nodes,
             tile_nodes,
+            tile_u,
         } = plan_chunk(actuator, points);
         lap(&mut stages.plan);
         // One dispatch per magnet, mode and orders, each with a pipeline specialised to them;
@@ -572,12 +577,15 @@ impl FieldRun {
         let mut tile_used = vec![false; tiles.len()];
         for (m, per_mode) in lists.into_iter().enumerate() {
             for (list_kind, list) in PlanList::ALL.into_iter().zip(per_mode) {
-                // Rows split by their node count as well (one pipeline each).
+                // Rows and tiles split by their nodes along the rows as well (one pipeline
+                // each).
                 let mut by_orders: std::collections::BTreeMap<([u32; 3], u32), Vec<[u32; 4]>> =
                     Default::default();
                 for it in list {
                     let nodes = if list_kind.interpolated() {
                         row_nodes[it[0] as usize]
+                    } else if list_kind.tiled() {
+                        tile_u[it[0] as usize]
                     } else {
                         INTERP_NODES as u32
                     };
@@ -606,8 +614,10 @@ impl FieldRun {
                         Kernel::FarNodes(_, k) | Kernel::NearNodes(k) => {
                             (len * k).div_ceil(GROUP as u32)
                         }
-                        // One workgroup per tile: its 64 nodes.
-                        Kernel::FarTileNodes(_) | Kernel::NearTileNodes => len,
+                        // One invocation per node: 8 x u a tile.
+                        Kernel::FarTileNodes(_, u) | Kernel::NearTileNodes(u) => {
+                            (len * u * INTERP_NODES as u32).div_ceil(GROUP as u32)
+                        }
                         _ => len.div_ceil(k),
                     };
                     plan.push(Dispatch {
@@ -621,13 +631,18 @@ impl FieldRun {
             }
         }
         // The tiles some magnet interpolated over, expanded to their rows' nodes once for all
-        // magnets, after every node dispatch: one expansion per node count of the rows.
-        for nodes in ROW_NODE_COUNTS.map(|k| k as u32) {
+        // magnets, after every node dispatch: one expansion per node count of the rows and
+        // of the tiles along them (rows of 8 from tiles of 8, rows of 16 from tiles of 8 or
+        // 16).
+        let (short, long) = (INTERP_NODES as u32, LONG_ROW_NODES as u32);
+        for (nodes, u) in [(short, short), (long, short), (long, long)] {
             let expand: Vec<[u32; 4]> = tiles
                 .iter()
                 .zip(&tile_used)
-                .zip(&tile_nodes)
-                .filter_map(|((tile, &used), &k)| (used && k == nodes).then_some(*tile))
+                .zip(tile_nodes.iter().zip(&tile_u))
+                .filter_map(|((tile, &used), (&k, &tu))| {
+                    (used && k == nodes && tu == u).then_some(*tile)
+                })
                 .collect();
             for &[first, stride, rows, _] in &expand {
                 for r in 0..rows {
@@ -637,7 +652,7 @@ impl FieldRun {
             if !expand.is_empty() {
                 plan.push(Dispatch {
                     magnet: 0,
-                    kernel: Kernel::TileExpand(nodes),
+                    kernel: Kernel::TileExpand(nodes, u),
                     list: item_lists.len(),
                     workgroups: (expand.len() * TILE_ROWS).div_ceil(GROUP) as u32,
                 });

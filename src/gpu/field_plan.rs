@@ -30,8 +30,11 @@ pub struct ChunkPlan {
     /// "Long rows: 16 nodes"). The rows of a tile some magnet takes share one count.
     pub row_nodes: Vec<u32>,
     /// Per tile, the node count of its rows (all alike: the tile expands to each row's
-    /// nodes).
+    /// nodes), no fewer than its `tile_u`.
     pub tile_nodes: Vec<u32>,
+    /// Per tile, its Chebyshev nodes along the rows (8, or 16 where rows are long; 8 across
+    /// them always): the tile's node slot holds `tile_u` x 8 nodes.
+    pub tile_u: Vec<u32>,
 }
 
 /// Work items of a chunk: for each magnet and mode, the workgroups (of [`GROUP`] consecutive
@@ -59,6 +62,7 @@ fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool) -> ChunkPlan {
         tiles: Vec::new(),
         row_nodes: vec![INTERP_NODES as u32; n_groups],
         tile_nodes: Vec::new(),
+        tile_u: Vec::new(),
     };
     if n_mag == 0 {
         return plan;
@@ -70,10 +74,11 @@ fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool) -> ChunkPlan {
         Vec::new()
     };
     let mut tile_modes: Vec<Option<(PlanList, [u32; 3])>> = vec![None; tiles.len() * n_mag];
+    let mut tile_u = vec![INTERP_NODES as u32; tiles.len()];
     tile_modes
         .par_chunks_mut(n_mag)
-        .zip(tiles.par_iter())
-        .for_each(|(out, tile)| tile_mode(actuator, points, *tile, out));
+        .zip(tiles.par_iter().zip(tile_u.par_iter_mut()))
+        .for_each(|(out, (tile, u))| *u = tile_mode(actuator, points, *tile, out));
     // Which groups each magnet takes from a tile.
     let mut in_tile = vec![false; n_groups * n_mag];
     for (t, tile) in tiles.iter().enumerate() {
@@ -116,7 +121,9 @@ fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool) -> ChunkPlan {
         // Rows whose open magnets all take 8 nodes have no cost of 16 yet: where another row
         // of the tile wants 16, theirs is found now (on the fine grids of most maps, no row
         // does, and the plan costs what it did with 8 nodes alone).
-        if rows.iter().any(|&g| costs[g][1] != usize::MAX) {
+        // A tile of 16 nodes along its rows expands to rows of 16 only.
+        let long_tile = tile_u[t] as usize == ROW_NODE_COUNTS[1];
+        if !long_tile && rows.iter().any(|&g| costs[g][1] != usize::MAX) {
             let more = ROW_NODE_COUNTS[1];
             let mut scratch = vec![FieldMode::Near; n_mag];
             for &g in &rows {
@@ -133,8 +140,12 @@ fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool) -> ChunkPlan {
                 .map(|&g| costs[g][k])
                 .fold(0usize, usize::saturating_add)
         };
-        let k = (1..ROW_NODE_COUNTS.len())
-            .fold(0, |best, k| if total(k) < total(best) { k } else { best });
+        let k = if long_tile {
+            1
+        } else {
+            (1..ROW_NODE_COUNTS.len())
+                .fold(0, |best, k| if total(k) < total(best) { k } else { best })
+        };
         tile_nodes[t] = ROW_NODE_COUNTS[k] as u32;
         again.extend(
             rows.iter()
@@ -150,6 +161,7 @@ fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool) -> ChunkPlan {
         plan.row_nodes[g] = nodes as u32;
     }
     plan.tile_nodes = tile_nodes;
+    plan.tile_u = tile_u;
     for (g, per_magnet) in modes.chunks(n_mag).enumerate() {
         for (m, mode) in per_magnet.iter().enumerate() {
             if !in_tile[g * n_mag + m] {
@@ -224,13 +236,15 @@ pub fn chunk_tiles(points: &[DVec3]) -> Vec<[u32; 4]> {
 }
 
 /// The tile list and orders of each magnet for one tile, `None` where it is not interpolated
-/// over the tile (its rows then follow their own modes).
+/// over the tile (its rows then follow their own modes), and the tile's nodes along its rows:
+/// 16 where they let more magnets take the tile at a lower cost, counting 8 x `u` evaluations
+/// for each magnet that takes it and 16 a row (a long row) for each that does not.
 fn tile_mode(
     actuator: &Actuator,
     points: &[DVec3],
     [first, stride, rows, _slot]: [u32; 4],
     out: &mut [Option<(PlanList, [u32; 3])>],
-) {
+) -> u32 {
     // The first row runs from p0 to p1; the last row starts at q0.
     let last_row = first as usize + (rows as usize - 1) * stride as usize;
     let start = first as usize * GROUP;
@@ -242,13 +256,12 @@ fn tile_mode(
     let (u, v) = (p1 - p0, q0 - p0);
     let centre = p0 + 0.5 * (u + v);
     let radius = 0.5 * (u + v).length() * (1.0 + 1e-6) + 1e-9 * centre.length();
-    for (magnet, out) in actuator.magnets.iter().zip(out) {
-        *out = None;
-        if !tile_interp_allowed(magnet, centre, 0.5 * u.length(), 0.5 * v.length()) {
-            continue;
+    let mode = |magnet, u_nodes| -> Option<(PlanList, [u32; 3])> {
+        if !tile_interp_allowed(magnet, centre, 0.5 * u.length(), 0.5 * v.length(), u_nodes) {
+            return None;
         }
         let closest = (centre - magnet.position).length() - radius;
-        *out = match plan_for_ball(magnet, centre, radius) {
+        match plan_for_ball(magnet, centre, radius) {
             FieldMode::Far(n) => Some((PlanList::FarTile, n)),
             FieldMode::Near => Some((PlanList::NearTile, [0, 0, 0])),
             // Across the switch: the dipole sum at every node, of the orders its closest
@@ -257,8 +270,35 @@ fn tile_mode(
                 gl_orders_within_target(magnet, closest).map(|m| (PlanList::FarTile, m))
             }
             _ => None,
-        };
+        }
+    };
+    let cost = |modes: &[Option<(PlanList, [u32; 3])>], u_nodes: usize| -> usize {
+        modes
+            .iter()
+            .map(|m| {
+                if m.is_some() {
+                    INTERP_NODES * u_nodes
+                } else {
+                    rows as usize * ROW_NODE_COUNTS[1]
+                }
+            })
+            .sum()
+    };
+    let u8 = ROW_NODE_COUNTS[0];
+    for (magnet, out) in actuator.magnets.iter().zip(out.iter_mut()) {
+        *out = mode(magnet, u8);
     }
+    if out.iter().all(Option::is_some) {
+        return u8 as u32;
+    }
+    let u16 = ROW_NODE_COUNTS[1];
+    let long: Vec<_> = actuator.magnets.iter().map(|m| mode(m, u16)).collect();
+    let takers = |modes: &[Option<_>]| modes.iter().filter(|m| m.is_some()).count();
+    if takers(&long) > takers(out) && cost(&long, u16) < cost(out, u8) {
+        out.copy_from_slice(&long);
+        return u16 as u32;
+    }
+    u8 as u32
 }
 
 /// The points a row's `modes` evaluate for the magnets that do not take it from a tile

@@ -23,13 +23,15 @@ pub enum Kernel {
     NearNodes(u32),
     /// A row interpolated from its node values (this many).
     InterpApply(u32),
-    /// The interpolation nodes of a tile of rows, by the dipole sum of these orders.
-    FarTileNodes([u32; 3]),
-    /// The interpolation nodes of a tile of rows, by the closed form.
-    NearTileNodes,
+    /// The interpolation nodes of a tile of rows (this many along the rows, by 8 across),
+    /// by the dipole sum of these orders.
+    FarTileNodes([u32; 3], u32),
+    /// The interpolation nodes of a tile of rows (this many along the rows), by the closed
+    /// form.
+    NearTileNodes(u32),
     /// Each tile's summed nodes interpolated across its rows to the rows' own nodes (this
-    /// many a row).
-    TileExpand(u32),
+    /// many a row, from tiles of that many along the rows).
+    TileExpand(u32, u32),
 }
 
 impl Kernel {
@@ -39,41 +41,53 @@ impl Kernel {
             Self::Near | Self::Far(_) | Self::Mixed(_) => "field_main",
             Self::FarNodes(..) | Self::NearNodes(_) => "interp_nodes_main",
             Self::InterpApply(_) => "interp_apply_main",
-            Self::FarTileNodes(_) | Self::NearTileNodes => "tile_nodes_main",
-            Self::TileExpand(_) => "tile_expand_main",
+            Self::FarTileNodes(..) | Self::NearTileNodes(_) => "tile_nodes_main",
+            Self::TileExpand(..) => "tile_expand_main",
         }
     }
 
     /// The value of the `MODE` override (`MODE_*` of the prelude).
     pub fn mode(self) -> u32 {
         match self {
-            Self::Near | Self::NearNodes(_) | Self::NearTileNodes => mode::NEAR,
-            Self::Far(_) | Self::FarNodes(..) | Self::FarTileNodes(_) => mode::FAR,
+            Self::Near | Self::NearNodes(_) | Self::NearTileNodes(_) => mode::NEAR,
+            Self::Far(_) | Self::FarNodes(..) | Self::FarTileNodes(..) => mode::FAR,
             Self::Mixed(_) => mode::MIXED,
-            Self::InterpApply(_) | Self::TileExpand(_) => mode::INTERP,
+            Self::InterpApply(_) | Self::TileExpand(..) => mode::INTERP,
         }
     }
 
     /// The Gauss-Legendre orders (the `FAR_N*` overrides); zero where the kernel has none.
     pub fn orders(self) -> [u32; 3] {
         match self {
-            Self::Far(n) | Self::Mixed(n) | Self::FarNodes(n, _) | Self::FarTileNodes(n) => n,
+            Self::Far(n) | Self::Mixed(n) | Self::FarNodes(n, _) | Self::FarTileNodes(n, _) => n,
             Self::Near
             | Self::NearNodes(_)
             | Self::InterpApply(_)
-            | Self::NearTileNodes
-            | Self::TileExpand(_) => [0, 0, 0],
+            | Self::NearTileNodes(_)
+            | Self::TileExpand(..) => [0, 0, 0],
         }
     }
 
-    /// The Chebyshev nodes of a row (the `ROW_NODES` override): the row kernels' own (and
-    /// the tile expansion's: the rows it expands to), [`INTERP_NODES`] for the others.
+    /// The Chebyshev nodes along a row (the `ROW_NODES` override): the row kernels' own,
+    /// the tile expansion's rows, and a tile's along its rows for the tile nodes;
+    /// [`INTERP_NODES`] for the others.
     pub fn row_nodes(self) -> u32 {
         match self {
             Self::FarNodes(_, k)
             | Self::NearNodes(k)
             | Self::InterpApply(k)
-            | Self::TileExpand(k) => k,
+            | Self::TileExpand(k, _)
+            | Self::FarTileNodes(_, k)
+            | Self::NearTileNodes(k) => k,
+            _ => INTERP_NODES as u32,
+        }
+    }
+
+    /// A tile's Chebyshev nodes along its rows (the `TILE_U` override of the expansion):
+    /// [`INTERP_NODES`] but for the expansion of tiles of long rows.
+    pub fn tile_u(self) -> u32 {
+        match self {
+            Self::TileExpand(_, u) => u,
             _ => INTERP_NODES as u32,
         }
     }
@@ -90,9 +104,9 @@ impl std::fmt::Display for Kernel {
             Self::FarNodes(n, k) => write!(f, "row nodes {k} ({})", dipoles(n)),
             Self::NearNodes(k) => write!(f, "row nodes {k} (closed form)"),
             Self::InterpApply(k) => write!(f, "row interpolation ({k} nodes)"),
-            Self::FarTileNodes(n) => write!(f, "tile nodes ({})", dipoles(n)),
-            Self::NearTileNodes => write!(f, "tile nodes (closed form)"),
-            Self::TileExpand(k) => write!(f, "tile expansion (to rows of {k} nodes)"),
+            Self::FarTileNodes(n, u) => write!(f, "tile nodes {u}x8 ({})", dipoles(n)),
+            Self::NearTileNodes(u) => write!(f, "tile nodes {u}x8 (closed form)"),
+            Self::TileExpand(k, u) => write!(f, "tile expansion ({u}x8 to rows of {k})"),
         }
     }
 }
@@ -142,10 +156,10 @@ impl PlanList {
         }
     }
 
-    /// The dispatch of a list of these orders (and for rows, `row_nodes` nodes): the kernel
-    /// itself, or for the interpolated lists the kernel of the nodes (the interpolation of
-    /// the summed nodes is one [`Kernel::InterpApply`] per chunk and node count, after every
-    /// magnet's nodes).
+    /// The dispatch of a list of these orders (and `row_nodes` nodes along a row, or along a
+    /// tile's rows): the kernel itself, or for the interpolated lists the kernel of the nodes
+    /// (the interpolation of the summed nodes is one [`Kernel::InterpApply`] per chunk and
+    /// node count, after every magnet's nodes).
     pub fn kernel(self, n: [u32; 3], row_nodes: u32) -> Kernel {
         match self {
             Self::Near => Kernel::Near,
@@ -153,8 +167,8 @@ impl PlanList {
             Self::Mixed => Kernel::Mixed(n),
             Self::FarInterp => Kernel::FarNodes(n, row_nodes),
             Self::NearInterp => Kernel::NearNodes(row_nodes),
-            Self::FarTile => Kernel::FarTileNodes(n),
-            Self::NearTile => Kernel::NearTileNodes,
+            Self::FarTile => Kernel::FarTileNodes(n, row_nodes),
+            Self::NearTile => Kernel::NearTileNodes(row_nodes),
         }
     }
 
@@ -191,7 +205,11 @@ mod tests {
         assert_eq!(Kernel::FarNodes([4, 3, 2], 16).row_nodes(), 16);
         assert_eq!(Kernel::InterpApply(16).row_nodes(), 16);
         assert_eq!(Kernel::NearNodes(8).row_nodes(), 8);
-        assert_eq!(Kernel::TileExpand(16).row_nodes(), 16);
+        assert_eq!(Kernel::TileExpand(16, 8).row_nodes(), 16);
+        assert_eq!(Kernel::TileExpand(16, 8).tile_u(), 8);
+        assert_eq!(Kernel::TileExpand(16, 16).tile_u(), 16);
+        assert_eq!(Kernel::NearTileNodes(16).row_nodes(), 16);
+        assert_eq!(Kernel::NearTileNodes(16).tile_u(), 8);
         assert_eq!(Kernel::Far([3, 3, 2]).row_nodes(), 8);
         assert_eq!(
             PlanList::FarInterp.kernel([3, 3, 2], 16),
@@ -206,11 +224,11 @@ mod tests {
         }
         assert_eq!(Kernel::NearNodes(16).entry(), "interp_nodes_main");
         assert_eq!(Kernel::InterpApply(8).entry(), "interp_apply_main");
-        assert_eq!(Kernel::FarTileNodes([2, 2, 2]).mode(), 1);
-        assert_eq!(Kernel::NearTileNodes.mode(), 0);
-        assert_eq!(Kernel::TileExpand(8).mode(), 3);
-        assert_eq!(Kernel::NearTileNodes.entry(), "tile_nodes_main");
-        assert_eq!(Kernel::TileExpand(16).entry(), "tile_expand_main");
+        assert_eq!(Kernel::FarTileNodes([2, 2, 2], 8).mode(), 1);
+        assert_eq!(Kernel::NearTileNodes(8).mode(), 0);
+        assert_eq!(Kernel::TileExpand(8, 8).mode(), 3);
+        assert_eq!(Kernel::NearTileNodes(16).entry(), "tile_nodes_main");
+        assert_eq!(Kernel::TileExpand(16, 16).entry(), "tile_expand_main");
         for (i, l) in PlanList::ALL.iter().enumerate() {
             assert_eq!(*l as usize, i);
         }
@@ -219,8 +237,8 @@ mod tests {
             Kernel::Near,
             Kernel::NearNodes(8),
             Kernel::InterpApply(16),
-            Kernel::NearTileNodes,
-            Kernel::TileExpand(8),
+            Kernel::NearTileNodes(8),
+            Kernel::TileExpand(8, 8),
         ] {
             assert!(source.contains(&format!("fn {}(", k.entry())), "{k:?}");
         }

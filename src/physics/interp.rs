@@ -205,60 +205,75 @@ pub fn interp_allowed(
 /// Rows per tile at most: a tile is up to this many rows of a grid stacked at an even step
 /// perpendicular to them, whose field is interpolated from [`INTERP_NODES`] x
 /// [`INTERP_NODES`] Chebyshev nodes over the tile's rectangle instead of 8 nodes per row (a
-/// 32-row tile: 64 node evaluations instead of 256; docs/gpu.md, "Tiles of rows").
+/// 32-row tile: 64 node evaluations instead of 256; docs/gpu.md, "Tiles of rows"), or from
+/// 16 x 8 where its rows are long (docs/gpu.md, "Long rows: 16 nodes").
 pub const TILE_ROWS: usize = 32;
 
 /// Rows a tile needs at least: with fewer its 64 nodes cost no less than its rows' own.
 pub const TILE_MIN_ROWS: usize = INTERP_NODES + 1;
 
 /// Whether the field of `magnet` may be interpolated over a tile (a rectangle of half sides
-/// `half_u` along its rows and `half_v` across them, centred at `centre`) from the
-/// [`INTERP_NODES`]-squared tensor-product nodes: [`box_error_bound`] at most
-/// [`INTERP_TARGET`].
-pub fn tile_interp_allowed(magnet: &CuboidMagnet, centre: DVec3, half_u: f64, half_v: f64) -> bool {
+/// `half_u` along its rows and `half_v` across them, centred at `centre`) from tensor-product
+/// Chebyshev nodes, `u_nodes` along the rows (one of [`ROW_NODE_COUNTS`]: 16 for long rows)
+/// by [`INTERP_NODES`] across: [`box_error_bound`] at most [`INTERP_TARGET`].
+pub fn tile_interp_allowed(
+    magnet: &CuboidMagnet,
+    centre: DVec3,
+    half_u: f64,
+    half_v: f64,
+    u_nodes: usize,
+) -> bool {
     box_error_bound(
         magnet,
         centre,
         [half_u, half_v, 0.0],
-        [INTERP_NODES, INTERP_NODES, 1],
+        [u_nodes, INTERP_NODES, 1],
     ) <= INTERP_TARGET
 }
 
 /// The field interpolated over a tile at point `i` (0..64) of its row `r` (0..`rows`): the
 /// tile's rows run from `p0` to `p1` (its first row) and are stacked evenly up to the row
 /// that starts at `q0`; the field by `node_mode` at the tensor-product Chebyshev nodes of the
-/// rectangle, interpolated across the rows to the row's own `row_nodes` nodes (one of
-/// [`ROW_NODE_COUNTS`]; the tile's interpolant along the row at a long row's 16) and then
-/// along the row: the CPU twin of `tile_nodes_main`, `tile_expand_main` and
-/// `interp_apply_main` in shaders/field.wgsl. `None` for a node count the kernel does not
-/// have.
+/// rectangle (`u_nodes` along the rows, [`INTERP_NODES`] across), interpolated across the rows
+/// to the row's own `row_nodes` nodes (the tile's interpolant along the row at them, where
+/// they differ from its `u_nodes`) and then along the row: the CPU twin of `tile_nodes_main`,
+/// `tile_expand_main` and `interp_apply_main` in shaders/field.wgsl. `None` for node counts
+/// the kernel does not have (each one of [`ROW_NODE_COUNTS`], the row's no fewer than the
+/// tile's).
+#[allow(clippy::too_many_arguments)]
 pub fn interp_tile_field(
     magnet: &CuboidMagnet,
     [p0, p1, q0]: [DVec3; 3],
     rows: usize,
     node_mode: FieldMode,
+    u_nodes: usize,
     row_nodes: usize,
     r: usize,
     i: usize,
 ) -> Option<FieldSample> {
-    let nodes = chebyshev_nodes();
+    if row_nodes < u_nodes {
+        return None;
+    }
+    let x = 2.0 * i as f64 / (GROUP_POINTS - 1) as f64 - 1.0;
+    let (xu, _) = row_nodes_and_weights(u_nodes, x)?;
     // Along the row: the row's interpolation at point i of the tile's interpolant at the
     // row's nodes, as weights of the tile's columns.
-    let (xq, wq) =
-        row_nodes_and_weights(row_nodes, 2.0 * i as f64 / (GROUP_POINTS - 1) as f64 - 1.0)?;
-    let mut wu = [0.0; INTERP_NODES];
-    for (x, w) in xq.iter().zip(&wq) {
-        for (u, l) in wu.iter_mut().zip(lagrange_weights(*x)) {
+    let (xq, wq) = row_nodes_and_weights(row_nodes, x)?;
+    let mut wu = vec![0.0; u_nodes];
+    for (xr, w) in xq.iter().zip(&wq) {
+        let (_, l) = row_nodes_and_weights(u_nodes, *xr)?;
+        for (u, l) in wu.iter_mut().zip(l) {
             *u += w * l;
         }
     }
+    let nodes = chebyshev_nodes();
     let wv = lagrange_weights(2.0 * r as f64 / (rows - 1) as f64 - 1.0);
     let mut out = FieldSample {
         b: DVec3::ZERO,
         jacobian: DMat3::ZERO,
     };
     for (j, yj) in nodes.iter().enumerate() {
-        for (k, xk) in nodes.iter().enumerate() {
+        for (k, xk) in xu.iter().enumerate() {
             let p = p0 + (p1 - p0) * (0.5 * (xk + 1.0)) + (q0 - p0) * (0.5 * (yj + 1.0));
             let f = field_by_mode(magnet, p, node_mode);
             let w = wu[k] * wv[j];
