@@ -271,8 +271,11 @@ fn tile_expand_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocat
     let w = cheb_weights(2.0 * f32(r) / f32(item.z - 1u) - 1.0);
     let base = params.tile_base + 2u * TILE_SLOT * item.w;
     let row = 2u * ROW_SLOT * (item.x + r * item.y);
-    var ca: array<vec4<f32>, ROW_SLOT>;
-    var cc: array<vec4<f32>, ROW_SLOT>;
+    // Rows of a tile of 8 along them that take 16: the tile's columns at the row, then the
+    // tile's interpolant along the row at the row's 16 nodes (no arrays nor second loop where
+    // the counts agree: this is the expansion of every fine map).
+    var ca: array<vec4<f32>, INTERP_NODES>;
+    var cc: array<vec4<f32>, INTERP_NODES>;
     for (var k = 0u; k < TILE_U; k = k + 1u) {
         var a = vec4<f32>(0.0);
         var c = vec4<f32>(0.0);
@@ -283,21 +286,26 @@ fn tile_expand_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocat
                 c = c + w[j] * nodes[at + 1u];
             }
         }
-        ca[k] = a;
-        cc[k] = c;
+        if (ROW_NODES == TILE_U) {
+            nodes[row + 2u * k] = nodes[row + 2u * k] + a;
+            if (!B_ONLY) {
+                nodes[row + 2u * k + 1u] = nodes[row + 2u * k + 1u] + c;
+            }
+        } else {
+            ca[k] = a;
+            cc[k] = c;
+        }
+    }
+    if (ROW_NODES == TILE_U) {
+        return;
     }
     for (var q = 0u; q < ROW_NODES; q = q + 1u) {
+        let v = cheb_weights(row_node_x(q));
         var a = vec4<f32>(0.0);
         var c = vec4<f32>(0.0);
-        if (ROW_NODES == TILE_U) {
-            a = ca[q];
-            c = cc[q];
-        } else {
-            let v = cheb_weights(row_node_x(q));
-            for (var k = 0u; k < INTERP_NODES; k = k + 1u) {
-                a = a + v[k] * ca[k];
-                c = c + v[k] * cc[k];
-            }
+        for (var k = 0u; k < INTERP_NODES; k = k + 1u) {
+            a = a + v[k] * ca[k];
+            c = c + v[k] * cc[k];
         }
         nodes[row + 2u * q] = nodes[row + 2u * q] + a;
         if (!B_ONLY) {
