@@ -118,10 +118,10 @@ fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool) -> ChunkPlan {
         }
         let [first, stride, rows, _] = *tile;
         let rows: Vec<usize> = (0..rows).map(|r| (first + r * stride) as usize).collect();
-        // Rows whose open magnets all take 8 nodes have no cost of 16 yet: where another row
-        // of the tile wants 16, theirs is found now (on the fine grids of most maps, no row
-        // does, and the plan costs what it did with 8 nodes alone).
-        // A tile of 16 nodes along its rows expands to rows of 16 only.
+        // A tile of 16 nodes along its rows expands to rows of 16 only. Otherwise, rows whose
+        // open magnets all take 8 nodes have no cost of 16 yet: where another row of the tile
+        // wants 16, theirs is found now (on the fine grids of most maps no row does, and the
+        // plan costs what it did with 8 nodes alone).
         let long_tile = tile_u[t] as usize == ROW_NODE_COUNTS[1];
         if !long_tile && rows.iter().any(|&g| costs[g][1] != usize::MAX) {
             let more = ROW_NODE_COUNTS[1];
