@@ -42,8 +42,8 @@ struct DispatchParams {
 @group(0) @binding(5) var<storage, read_write> nodes: array<vec4<f32>>;
 
 // Interpolated field: the group's 64 points are evenly spaced on a segment (a row of a
-// grid); each magnet's field is evaluated at 8 Chebyshev nodes of the segment
-// (interp_nodes_main, one invocation per node) and summed there, and the sum is interpolated
+// grid); each magnet's field is evaluated at ROW_NODES (8, or 16 for long rows) Chebyshev
+// nodes of the segment (interp_nodes_main, one invocation per node) and summed there, and the sum is interpolated
 // at the 64 points (interp_apply_main, one invocation per group, so that each node value is
 // read once per group). CPU twin: interp_field in src/physics/interp.rs, per magnet (the sum
 // of the interpolants is the interpolant of the sum), which also holds the error bound the
@@ -54,8 +54,9 @@ var<private> CHEB_X: array<f32, 8> = array<f32, 8>(0.9807852804032304, 0.8314696
 var<private> CHEB_INV_DEN: array<f32, 8> = array<f32, 8>(3.121445152258054, -8.889123728313642, 13.30351379684073, -15.69256448645169, 15.692564486451694, -13.303513796840717, 8.889123728313624, -3.1214451522580533);
 
 // Long rows (docs/gpu.md, "Long rows: 16 nodes"): a row too long for 8 nodes at a magnet's
-// distance is interpolated from 16 (the pipelines of ROW_NODES = 16; tiles always expand to
-// rows of 8). Every group's node slot has room for ROW_SLOT nodes. Keep in sync with
+// distance is interpolated from 16 (the pipelines of ROW_NODES = 16; a tile expands to rows
+// of 16 from its 8 x 8 nodes or its 16 x 8). Every group's node slot has room for ROW_SLOT
+// nodes. Keep in sync with
 // long_row_nodes() and long_row_inv_denominators() in src/physics/interp.rs, and ROW_SLOT
 // with LONG_ROW_NODES.
 override ROW_NODES: u32 = 8u;

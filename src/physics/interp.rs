@@ -1,9 +1,9 @@
 //! Interpolation of a magnet's field along a row of 64 evenly spaced points (the rows of
 //! field-map grids) from its values at Chebyshev nodes: the field is smooth on the scale of a
-//! row far from the magnet, so 8 evaluations stand in for 64. This f64 code is the CPU twin of
-//! `interp_nodes_main` and `interp_apply_main` in shaders/field.wgsl, and holds the error
-//! bounds by which the plans decide where interpolation is allowed: along a row, and over the
-//! boxes (tiles) of a swarm's workspace (`swarm::field_tiles`).
+//! row far from the magnet, so 8 evaluations (16 on a long row) stand in for 64. This f64 code
+//! is the CPU twin of `interp_nodes_main` and `interp_apply_main` in shaders/field.wgsl, and
+//! holds the error bounds by which the plans decide where interpolation is allowed: along a
+//! row, and over the boxes (tiles) of a swarm's workspace (`swarm::field_tiles`).
 
 use glam::{DMat3, DVec3};
 
