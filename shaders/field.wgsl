@@ -43,11 +43,11 @@ struct DispatchParams {
 
 // Interpolated field: the group's 64 points are evenly spaced on a segment (a row of a
 // grid); each magnet's field is evaluated at ROW_NODES (8, or 16 for long rows) Chebyshev
-// nodes of the segment (interp_nodes_main, one invocation per node) and summed there, and the sum is interpolated
-// at the 64 points (interp_apply_main, one invocation per group, so that each node value is
-// read once per group). CPU twin: interp_field in src/physics/interp.rs, per magnet (the sum
-// of the interpolants is the interpolant of the sum), which also holds the error bound the
-// plan checks. Two dispatches rather than a workgroup barrier: llvmpipe runs barriers as
+// nodes of the segment (interp_nodes_main, one invocation per node) and summed there, and
+// the sum is interpolated at the 64 points (interp_apply_main, one invocation per group, so
+// that each node value is read once per group). CPU twin: interp_field in
+// src/physics/interp.rs, per magnet (the sum of the interpolants is the interpolant of the
+// sum), which also holds the error bound the plan checks. Two dispatches rather than a workgroup barrier: llvmpipe runs barriers as
 // coroutine switches. Keep in sync with chebyshev_nodes() and chebyshev_inv_denominators().
 const INTERP_NODES: u32 = 8u;
 var<private> CHEB_X: array<f32, 8> = array<f32, 8>(0.9807852804032304, 0.8314696123025452, 0.5555702330196023, 0.19509032201612833, -0.1950903220161282, -0.555570233019602, -0.8314696123025453, -0.9807852804032304);
@@ -56,9 +56,8 @@ var<private> CHEB_INV_DEN: array<f32, 8> = array<f32, 8>(3.121445152258054, -8.8
 // Long rows (docs/gpu.md, "Long rows: 16 nodes"): a row too long for 8 nodes at a magnet's
 // distance is interpolated from 16 (the pipelines of ROW_NODES = 16; a tile expands to rows
 // of 16 from its 8 x 8 nodes or its 16 x 8). Every group's node slot has room for ROW_SLOT
-// nodes. Keep in sync with
-// long_row_nodes() and long_row_inv_denominators() in src/physics/interp.rs, and ROW_SLOT
-// with LONG_ROW_NODES.
+// nodes. Keep in sync with long_row_nodes() and long_row_inv_denominators() in
+// src/physics/interp.rs, and ROW_SLOT with LONG_ROW_NODES.
 override ROW_NODES: u32 = 8u;
 const ROW_SLOT: u32 = 16u;
 var<private> CHEB16_X: array<f32, 16> = array<f32, 16>(0.9951847266721969, 0.9569403357322088, 0.881921264348355, 0.773010453362737, 0.6343932841636455, 0.4713967368259978, 0.29028467725446233, 0.09801714032956077, -0.09801714032956065, -0.29028467725446216, -0.4713967368259977, -0.6343932841636454, -0.773010453362737, -0.8819212643483549, -0.9569403357322088, -0.9951847266721968);
@@ -190,9 +189,10 @@ fn interp_apply_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invoca
 // Tiles of rows (docs/gpu.md, "Tiles of rows"): up to TILE_ROWS rows of a grid stacked at an
 // even step perpendicular to them, whose field a magnet far enough interpolates over the
 // tile's rectangle from INTERP_NODES x INTERP_NODES Chebyshev nodes (16 x 8 where the rows
-// are long) instead of 8 nodes per row. Items: (first group, group stride between rows, rows, tile slot). tile_nodes_main adds
-// each magnet's field at the tile's nodes into the slot (one dispatch per magnet and orders;
-// no two items of a dispatch share a slot); tile_expand_main, once per chunk after every node
+// are long) instead of 8 nodes per row. Items: (first group, group stride between rows,
+// rows, tile slot). tile_nodes_main adds each magnet's field at the tile's nodes into the
+// slot (one dispatch per magnet, orders and nodes along the rows; no two items of a dispatch
+// share a slot); tile_expand_main, once per chunk after every node
 // dispatch, interpolates the summed slot across the rows at each row's own Chebyshev nodes
 // and adds that into the row's node slots, which interp_apply_main then interpolates along
 // the row. Both steps are linear in the node values, so the sum over magnets commutes with

@@ -155,7 +155,7 @@ fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool) -> ChunkPlan {
     }
     for (g, nodes) in again {
         let out = &mut modes[g * n_mag..(g + 1) * n_mag];
-        let group = &points[g * GROUP..(points.len()).min((g + 1) * GROUP)];
+        let group = &points[g * GROUP..(g + 1) * GROUP]; // a tile's row: a whole group
         let tiled = &in_tile[g * n_mag..(g + 1) * n_mag];
         group_modes(actuator, group, tiled, Some(nodes), out);
         plan.row_nodes[g] = nodes as u32;

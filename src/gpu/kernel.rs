@@ -201,7 +201,8 @@ mod tests {
         assert_eq!(Kernel::Near.orders(), [0, 0, 0]);
         assert_eq!(Kernel::InterpApply(16).orders(), [0, 0, 0]);
         assert_eq!(Kernel::FarNodes([4, 3, 2], 16).orders(), [4, 3, 2]);
-        // The row kernels carry their node count; the tiles expand to rows of 8.
+        // The row kernels carry their node count, the tile kernels theirs along the rows
+        // (and the expansion the rows' too); the others keep 8.
         assert_eq!(Kernel::FarNodes([4, 3, 2], 16).row_nodes(), 16);
         assert_eq!(Kernel::InterpApply(16).row_nodes(), 16);
         assert_eq!(Kernel::NearNodes(8).row_nodes(), 8);
