@@ -437,6 +437,17 @@ fn field_map(dir: &Path, backend: &str, chunk: Option<&str>, args: &[&str]) -> F
         backend == "gpu",
         "compile_pipelines {compile} s"
     );
+    // The GPU's plan: single-run unless asked; the CPU path has none.
+    let plan = match args.iter().position(|a| *a == "--plan") {
+        Some(i) => args[i + 1],
+        None => "single-run",
+    };
+    let want = if backend == "gpu" {
+        serde_json::json!(plan)
+    } else {
+        serde_json::Value::Null
+    };
+    assert_eq!(manifest["plan"], want);
     read_all_flat_layers_from_file(out.join("field.exr")).unwrap()
 }
 
@@ -547,7 +558,7 @@ fn gpu_tiled_field_map_matches_cpu_map() {
 /// 64 points over 1 cm, as in a slice of a 256^3 map of a 4 cm box), where the near magnets
 /// need rows of 16 nodes and the far ones take the tiles (of 8 x 8 nodes and of 16 x 8), which
 /// expand to rows of 16, matches the f64 CPU map within the summed far tolerances, whole and in
-/// chunks of 12 rows.
+/// chunks of 12 rows, planned for throughput (`--plan throughput`).
 #[test]
 fn gpu_coarse_field_map_with_long_rows_matches_cpu_map() {
     use magswarm::gpu::field::plan_chunk;
@@ -586,7 +597,11 @@ fn gpu_coarse_field_map_with_long_rows_matches_cpu_map() {
     );
     // Tiles of 16 x 8 nodes too (their rows are long for the tile's near magnets).
     assert!(plan.tile_u.contains(&16), "{:?}", plan.tile_u);
-    gpu_map_within_summed_far_tolerances(&grid, &["--plane", "xy", "--offset", "0.04"], "3072");
+    // The map as `bench field` plans it (a single run's plan takes rows of 8 here: the 10,240
+    // points save fewer evaluations than the long rows' pipelines cost to compile).
+    assert!(!magswarm::gpu::field::plan_chunk_paying(&a, &points).uses_long_rows());
+    let args = ["--plane", "xy", "--offset", "0.04", "--plan", "throughput"];
+    gpu_map_within_summed_far_tolerances(&grid, &args, "3072");
 }
 
 /// The GPU map of `grid` (of the default scene, the plane given by `plane_args`; `b,jacobian`)

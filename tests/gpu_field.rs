@@ -605,3 +605,52 @@ fn gpu_field_on_grid_tiles_with_interpolation() {
         "tile interpolation error {worst_twin:e} over the bound"
     );
 }
+
+/// A field pipeline compiles exactly the kernels of its plans ([`ChunkPlan::kernels`], which
+/// the single-run plan counts to decide on long rows; docs/gpu.md, "Long rows only where they
+/// pay"), for either goal, and both plans are within the summed tolerances of the f64 field:
+/// on the 256 x 256 bench plane, where the throughput plan takes long rows and the single-run
+/// plan rows of 8 alone.
+#[test]
+fn gpu_field_compiles_the_kernels_of_its_plan() {
+    use magswarm::gpu::field::{
+        b_of, to_sample, FieldRun, GpuBValue, GpuFieldValue, Output, PlanGoal,
+    };
+    use magswarm::gpu::kernel::Kernel;
+    let Some(ctx) = gpu("gpu_field_compiles_the_kernels_of_its_plan") else {
+        return;
+    };
+    let a = Scene::default_scene().actuator;
+    let pts = magswarm::grid::bench_plane(256, 256).points();
+    let mut long_rows = Vec::new();
+    for goal in [PlanGoal::Throughput, PlanGoal::SingleRun] {
+        let pipeline = FieldPipeline::new(&ctx).unwrap().with_goal(goal);
+        let plan = pipeline.plan(&a, &pts);
+        long_rows.push(plan.uses_long_rows());
+        let run = FieldRun::new(&ctx, &pipeline, &a, pts.len()).unwrap();
+        let mut out: Vec<GpuFieldValue> = Vec::new();
+        run.run_all(&ctx, &pipeline, &a, &pts, &mut out).unwrap();
+        let mut want = plan.kernels();
+        want.insert(Kernel::Near); // compiled by FieldPipeline::new to check the shader
+        assert_eq!(
+            pipeline.compiled_kernels(Output::BAndJacobian),
+            want,
+            "{goal:?}"
+        );
+        let mut b_only: Vec<GpuBValue> = Vec::new();
+        run.run_all(&ctx, &pipeline, &a, &pts, &mut b_only).unwrap();
+        assert_eq!(
+            pipeline.compiled_kernels(Output::B),
+            plan.kernels(),
+            "{goal:?}"
+        );
+        let got: Vec<_> = out.iter().map(to_sample).collect();
+        let b_only: Vec<DVec3> = b_only.iter().map(b_of).collect();
+        let worst = assert_within_summed_tolerances(&a, &pts, &got, &b_only, "bench plane");
+        println!(
+            "{goal:?}: long rows {}, worst error {worst:.2} of the allowed",
+            plan.uses_long_rows()
+        );
+    }
+    assert_eq!(long_rows, [true, false]);
+}

@@ -11,9 +11,9 @@ use magswarm::gpu::field::{ChunkProfile, Output};
 use magswarm::gpu::swarm::StepProfile;
 use magswarm::grid::bench_plane;
 
-use magswarm::engine::Backend;
+use magswarm::engine::{Backend, PlanGoal};
 
-use super::args::{box_arg, parse_resolution};
+use super::args::{box_arg, parse_resolution, PlanArg};
 
 /// `magswarm bench ...`.
 #[derive(Debug, Subcommand)]
@@ -157,6 +157,11 @@ pub struct BenchFieldArgs {
     /// kernel, each dispatch submitted alone (GPU backend only).
     #[arg(long)]
     pub breakdown: bool,
+    /// What the GPU kernel's plan minimises: throughput (the kernel time; the default) or
+    /// single-run (the plan of a `field` map, which also counts the pipelines it compiles);
+    /// docs/gpu.md, "Long rows only where they pay".
+    #[arg(long, value_enum, default_value_t = PlanArg::Throughput)]
+    pub plan: PlanArg,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -234,10 +239,17 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
              use --backend gpu, or leave out --breakdown"
         );
     }
-    let (median, min, runs) =
-        measure_field(&engine, actuator, points, threads, args.min_time, output)?;
+    let (median, min, runs) = measure_field(
+        &engine,
+        actuator,
+        points,
+        threads,
+        args.min_time,
+        output,
+        args.plan.goal(),
+    )?;
     let breakdown = if args.breakdown {
-        profile_field(&engine, actuator, &held, output)?
+        profile_field(&engine, actuator, &held, output, args.plan.goal())?
     } else {
         None
     };
@@ -262,6 +274,7 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
         "adapter": adapter,
         "threads": if engine.gpu().is_none() { Some(threads) } else { None },
         "precision": engine.precision(),
+        "plan": if engine.gpu().is_some() { Some(args.plan.name()) } else { None },
         "runs": runs,
         "median_seconds": median,
         "min_seconds": min,
@@ -463,6 +476,7 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
             all_threads(0),
             args.min_time,
             Output::BAndJacobian,
+            PlanGoal::Throughput,
         )?;
         Ok(points.len() as f64 / m)
     };

@@ -21,7 +21,7 @@ use magswarm::physics::MagnetizationModel;
 use magswarm::scene::Scene;
 
 use super::args::parse_resolution;
-use super::args::{AxisPlane, PlaneRanges};
+use super::args::{AxisPlane, PlanArg, PlaneRanges};
 use magswarm::engine::{Backend, Engine, FieldEngine};
 
 /// Arguments of `magswarm field`.
@@ -93,6 +93,11 @@ pub struct FieldArgs {
     /// Default: what the device's buffer limits allow (GPU), 262144 (CPU).
     #[arg(long)]
     pub chunk_points: Option<usize>,
+    /// What the GPU kernel's plan minimises: single-run (the map's wall time, compiling
+    /// included) or throughput (the kernel time alone, `bench field`'s plan). Both are within
+    /// the same tolerances of the f64 field; docs/gpu.md, "Long rows only where they pay".
+    #[arg(long, value_enum, default_value_t = PlanArg::SingleRun)]
+    pub plan: PlanArg,
 }
 
 /// The deflate level, where the compression deflates (`None` for the others); a level asked
@@ -294,7 +299,7 @@ fn engine_and_chunk<'e>(
     if args.chunk_points == Some(0) {
         bail!("--chunk-points must be at least 1 (it is rounded up to whole rows)");
     }
-    let mut field = FieldEngine::new(engine)?;
+    let mut field = FieldEngine::new(engine)?.with_goal(args.plan.goal());
     if quantities
         .iter()
         .any(|q| matches!(q, Quantity::Grad | Quantity::Force))
@@ -465,6 +470,7 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             "resume": resumed,
             "exr_compression": args.exr_compression.name(),
             "exr_zip_level": zip_level,
+            "plan": if engine.gpu().is_some() { Some(args.plan.name()) } else { None },
             // What one evaluation covers: whole rows of a slice, or whole slices of a box.
             "chunk": {
                 "points": rows_per_chunk.min(nv) * nu * slices,
@@ -592,7 +598,7 @@ fn open_checkpoint(
     // mean equal inputs.
     let key = format!(
         "magswarm {}\nactuator {:?}\ngrid {:?}\nbox_z {:?}\nquantities {}\nrobot {} {}\n\
-         engine {} {} {}\nrows_per_chunk {}\nslices_per_chunk {}\n",
+         engine {} {} {}\nrows_per_chunk {}\nslices_per_chunk {}\nplan {}\n",
         env!("CARGO_PKG_VERSION"),
         scene.actuator,
         grid,
@@ -605,6 +611,7 @@ fn open_checkpoint(
         engine.precision(),
         rows_per_chunk,
         slices_per_chunk,
+        args.plan.name(),
     );
     let (c, found) =
         Checkpoint::open(&args.out, &key).context("--resume: cannot use the checkpoint folder")?;

@@ -8,7 +8,7 @@ use super::field::CPU_CHUNK_POINTS;
 use super::Engine;
 use crate::eval::{eval_points_cpu, eval_points_cpu_serial};
 use crate::gpu::field::{
-    ChunkProfile, FieldPipeline, FieldRecord, FieldRun, GpuBValue, GpuFieldValue, Output,
+    ChunkProfile, FieldPipeline, FieldRecord, FieldRun, GpuBValue, GpuFieldValue, Output, PlanGoal,
 };
 use crate::gpu::GpuError;
 use crate::grid::BoxGrid;
@@ -81,7 +81,8 @@ impl BenchPoints<'_> {
 /// fastest run, and the number of runs: B and the Jacobian, or with [`Output::B`] B alone (the
 /// GPU's B-only kernel; the f64 CPU path computes both either way). A box runs in the chunks
 /// `field --box` evaluates (the device's default chunk on a GPU, [`CPU_CHUNK_POINTS`] on the
-/// CPU), its warm-up the first chunk alone.
+/// CPU), its warm-up the first chunk alone. The GPU plans its chunks for `goal` (the CPU path
+/// has no plan).
 pub fn measure_field(
     engine: &Engine,
     actuator: &crate::physics::Actuator,
@@ -89,6 +90,7 @@ pub fn measure_field(
     threads: usize,
     min_time: f64,
     output: Output,
+    goal: PlanGoal,
 ) -> Result<(f64, f64, usize), BenchError> {
     let mut run_once: Box<dyn FnMut(bool) -> Result<f64, BenchError>> = match engine {
         Engine::Cpu => {
@@ -112,7 +114,7 @@ pub fn measure_field(
         }
         Engine::Gpu(ctx) => {
             let ctx: &crate::gpu::GpuContext = ctx;
-            let (pipeline, run) = pipeline_and_run(ctx, actuator, points.len())?;
+            let (pipeline, run) = pipeline_and_run(ctx, actuator, points.len(), goal)?;
             match output {
                 Output::BAndJacobian => {
                     timed_gpu::<GpuFieldValue>(ctx, pipeline, run, actuator, points)
@@ -163,18 +165,20 @@ fn timed_gpu<'a, T: FieldRecord>(
 
 /// Where one evaluation of `points` on the GPU spends its time, after a warm-up run that
 /// compiles the pipelines: its stages and kernels, each dispatch submitted alone
-/// ([`ChunkProfile`]; `bench field --breakdown`). None on the CPU engine, which has no stages.
+/// ([`ChunkProfile`]; `bench field --breakdown`), planned for `goal`. None on the CPU engine,
+/// which has no stages.
 pub fn profile_field(
     engine: &Engine,
     actuator: &crate::physics::Actuator,
     points: &[glam::DVec3],
     output: Output,
+    goal: PlanGoal,
 ) -> Result<Option<ChunkProfile>, BenchError> {
     let Engine::Gpu(ctx) = engine else {
         return Ok(None);
     };
     let ctx: &crate::gpu::GpuContext = ctx;
-    let (pipeline, run) = pipeline_and_run(ctx, actuator, points.len())?;
+    let (pipeline, run) = pipeline_and_run(ctx, actuator, points.len(), goal)?;
     fn profiled<T: FieldRecord>(
         ctx: &crate::gpu::GpuContext,
         pipeline: &FieldPipeline,
@@ -194,14 +198,15 @@ pub fn profile_field(
     Ok(Some(p))
 }
 
-/// The field pipeline on `ctx` and buffers for `n_points` points of `actuator` (one chunk where
-/// the device allows).
+/// The field pipeline on `ctx`, planning for `goal`, and buffers for `n_points` points of
+/// `actuator` (one chunk where the device allows).
 fn pipeline_and_run(
     ctx: &crate::gpu::GpuContext,
     actuator: &crate::physics::Actuator,
     n_points: usize,
+    goal: PlanGoal,
 ) -> Result<(FieldPipeline, FieldRun), GpuError> {
-    let pipeline = FieldPipeline::new(ctx)?;
+    let pipeline = FieldPipeline::new(ctx)?.with_goal(goal);
     let chunk = crate::gpu::field::default_chunk(ctx, actuator.magnets.len()).min(n_points);
     let run = FieldRun::new(ctx, &pipeline, actuator, chunk)?;
     Ok((pipeline, run))

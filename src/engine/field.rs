@@ -11,7 +11,7 @@ use crate::fieldmap::RobotModel;
 use crate::gpu::derive::{derive_gpu, DerivePipeline, GpuDerivedValue};
 use crate::gpu::field::{
     b_of, default_chunk, eval_points_gpu, to_sample, FieldPipeline, FieldRecord, FieldRun,
-    GpuBValue, GpuFieldValue,
+    GpuBValue, GpuFieldValue, PlanGoal,
 };
 use crate::gpu::{GpuContext, GpuError};
 use crate::physics::{Actuator, FieldSample};
@@ -62,6 +62,14 @@ impl<'e> FieldEngine<'e> {
             pipeline,
             derive: None,
         })
+    }
+
+    /// The same engine, planning the GPU kernel's chunks for `goal`: [`PlanGoal::SingleRun`]
+    /// for one run in a process (a CLI field map), which pays for every pipeline it compiles;
+    /// [`PlanGoal::Throughput`] (the default) where the same kernels run again and again.
+    pub fn with_goal(mut self, goal: PlanGoal) -> Self {
+        self.pipeline = self.pipeline.map(|p| p.with_goal(goal));
+        self
     }
 
     /// Also compiles the derived-quantities kernel (grad |B| and the force on the GPU; the CPU

@@ -16,6 +16,7 @@ pub mod bench;
 pub mod field;
 pub mod swarm;
 
+pub use crate::gpu::field::PlanGoal;
 pub use backend::{Backend, Engine};
 pub use field::{ChunkField, Evaluator, FieldEngine, Wanted};
 pub use swarm::{run_basin, run_basins, simulate, BasinJob, BasinRun, SwarmEngine, SwarmEngines};

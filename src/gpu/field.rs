@@ -10,7 +10,9 @@ use rayon::prelude::*;
 use super::bindings::field as bind;
 use super::device::GpuContext;
 use super::error::GpuError;
-pub use super::field_plan::{plan_chunk, plan_groups, ChunkPlan};
+pub use super::field_plan::{
+    plan_chunk, plan_chunk_paying, plan_groups, ChunkPlan, PlanGoal, PIPELINE_COST_IN_EVALUATIONS,
+};
 use super::kernel::{Kernel, PlanList};
 use super::layout::{DispatchParams, GpuMagnet};
 use super::pipeline::{bind_group, compile_module, layout_entries, shader_module, slice, ALIGN};
@@ -109,6 +111,8 @@ pub struct FieldPipeline {
     specialised: std::sync::Mutex<SpecialisedPipelines>,
     /// Wall time spent compiling in [`Self::new`] and [`Self::prepare`], ns.
     compile_ns: std::sync::atomic::AtomicU64,
+    /// What the chunks' plans minimise.
+    goal: PlanGoal,
 }
 
 impl FieldPipeline {
@@ -139,11 +143,41 @@ impl FieldPipeline {
             module: shader_module(ctx, "field", &field_source())?,
             specialised: Default::default(),
             compile_ns: Default::default(),
+            goal: PlanGoal::default(),
         };
         // Compile one now, so that a shader the device rejects fails here.
         pipeline.specialised(ctx, Kernel::Near)?;
         pipeline.add_compile_time(t);
         Ok(pipeline)
+    }
+
+    /// The same pipeline, planning its chunks for `goal` ([`PlanGoal::Throughput`] unless set).
+    pub fn with_goal(mut self, goal: PlanGoal) -> Self {
+        self.goal = goal;
+        self
+    }
+
+    /// What its chunks' plans minimise.
+    pub fn goal(&self) -> PlanGoal {
+        self.goal
+    }
+
+    /// The kernels compiled so far for `output`.
+    pub fn compiled_kernels(&self, output: Output) -> std::collections::BTreeSet<Kernel> {
+        self.lock()
+            .keys()
+            .filter(|(_, o)| *o == output)
+            .map(|(k, _)| *k)
+            .collect()
+    }
+
+    /// The plan of a chunk of `points` as [`FieldRun::run_chunk`] runs it, for the
+    /// pipeline's goal.
+    pub fn plan(&self, actuator: &Actuator, points: &[DVec3]) -> ChunkPlan {
+        match self.goal {
+            PlanGoal::Throughput => plan_chunk(actuator, points),
+            PlanGoal::SingleRun => plan_chunk_paying(actuator, points),
+        }
     }
 
     /// The pipeline of `kernel` writing B and the Jacobian, specialised to its orders and to
@@ -558,7 +592,7 @@ impl FieldRun {
             row_nodes,
             tile_nodes,
             tile_u,
-        } = plan_chunk(actuator, points);
+        } = pipeline.plan(actuator, points);
         lap(&mut stages.plan);
         // One dispatch per magnet, mode and orders, each with a pipeline specialised to them;
         // interpolated groups get their nodes from one dispatch per magnet and orders (summed

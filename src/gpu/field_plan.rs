@@ -1,11 +1,13 @@
 //! CPU-side planning of the field kernel, testable without a GPU: for each magnet, which
 //! groups of 64 points go to which work list ([`PlanList`]), with their Gauss-Legendre orders.
 
+use std::collections::BTreeSet;
+
 use glam::DVec3;
 use rayon::prelude::*;
 
 use super::field::GROUP;
-use super::kernel::PlanList;
+use super::kernel::{Kernel, PlanList};
 use crate::physics::far_field::{gl_orders_within_target, plan_for_ball, FieldMode};
 use crate::physics::interp::{
     evenly_spaced_segment, interp_allowed, tile_interp_allowed, INTERP_NODES, ROW_NODE_COUNTS,
@@ -43,18 +45,129 @@ pub struct ChunkPlan {
 /// node count (`row_nodes`) that evaluates the fewest points. The tiles of [`plan_chunk`] are
 /// not used: every group is in one list of every magnet.
 pub fn plan_groups(actuator: &Actuator, points: &[DVec3]) -> ChunkPlan {
-    plan_with(actuator, points, false)
+    plan_with(actuator, points, false, true)
 }
 
-/// The plan of a chunk as the field kernel runs it: [`plan_groups`]' lists, and where rows of
-/// a grid are stacked at an even step perpendicular to them ([`chunk_tiles`]), tiles of up to
-/// [`TILE_ROWS`] rows interpolated over their rectangle for the magnets far enough
-/// ([`tile_interp_allowed`]; docs/gpu.md, "Tiles of rows").
+/// The plan of a chunk as the field kernel runs it for throughput ([`PlanGoal::Throughput`]):
+/// [`plan_groups`]' lists, and where rows of a grid are stacked at an even step perpendicular
+/// to them ([`chunk_tiles`]), tiles of up to [`TILE_ROWS`] rows interpolated over their
+/// rectangle for the magnets far enough ([`tile_interp_allowed`]; docs/gpu.md, "Tiles of
+/// rows").
 pub fn plan_chunk(actuator: &Actuator, points: &[DVec3]) -> ChunkPlan {
-    plan_with(actuator, points, true)
+    plan_with(actuator, points, true, true)
 }
 
-fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool) -> ChunkPlan {
+/// The plan of a chunk of a single run ([`PlanGoal::SingleRun`]): [`plan_chunk`]'s where its
+/// long rows save more evaluations than the pipelines they add to the plan of rows of 8 alone
+/// cost to compile ([`PIPELINE_COST_IN_EVALUATIONS`] each), else that plan. The choice
+/// depends on the chunk's points alone, not on what an earlier chunk compiled, so that a
+/// chunk's values are the same whichever chunks ran before it (a map resumed with `--resume`
+/// writes the same bytes; docs/gpu.md, "Long rows only where they pay").
+pub fn plan_chunk_paying(actuator: &Actuator, points: &[DVec3]) -> ChunkPlan {
+    let long = plan_chunk(actuator, points);
+    if !long.uses_long_rows() {
+        return long;
+    }
+    let short = plan_with(actuator, points, true, false);
+    let extra = long.kernels().difference(&short.kernels()).count();
+    let saved = short
+        .points_evaluated()
+        .saturating_sub(long.points_evaluated());
+    if saved > 0 && saved >= extra * PIPELINE_COST_IN_EVALUATIONS {
+        long
+    } else {
+        short
+    }
+}
+
+/// What a plan minimises (docs/gpu.md, "Long rows only where they pay").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum PlanGoal {
+    /// Every chunk's kernel time: long rows wherever they evaluate fewer points
+    /// ([`plan_chunk`]). For kernels run again and again (benches, the Python package, the
+    /// swarm), where a pipeline is compiled once.
+    #[default]
+    Throughput,
+    /// One run's wall time, compiling included ([`plan_chunk_paying`]): a CLI field map,
+    /// whose process compiles every pipeline it runs.
+    SingleRun,
+}
+
+/// What [`plan_chunk_paying`] charges for each pipeline long rows need, in evaluations of one
+/// magnet's field at one point: about what compiling one pipeline costs. Measured on lavapipe
+/// here (docs/gpu.md, "Long rows only where they pay"): the 17 pipelines of the default
+/// 1024 x 1024 map took 0.29 s on two threads (17 ms each, 14-59 ms of CPU), and the node
+/// kernels evaluate at 0.16-0.25 us a point, so one pipeline costs 70,000-100,000
+/// evaluations. The default 1024 x 1024 and 256 x 256 maps then keep the pipelines of 8 nodes
+/// (their long rows would save 68,000 and 129,000 evaluations with 8 and 11 more pipelines),
+/// while the chunks of a 256^3 box take 16 (2.9-3.2 million saved with 4-5 more).
+pub const PIPELINE_COST_IN_EVALUATIONS: usize = 1 << 16;
+
+impl ChunkPlan {
+    /// Whether any row or tile of the plan takes 16 nodes ([`ROW_NODE_COUNTS`]).
+    pub fn uses_long_rows(&self) -> bool {
+        let long = ROW_NODE_COUNTS[1] as u32;
+        self.row_nodes.contains(&long)
+            || self.tile_u.contains(&long)
+            || self.tile_nodes.contains(&long)
+    }
+
+    /// The points the plan evaluates a magnet's field at, summed over magnets: 64 for a group
+    /// a magnet evaluates directly, its row's nodes for a group it interpolates, `tile_u` x 8
+    /// for a tile.
+    pub fn points_evaluated(&self) -> usize {
+        let mut sum = 0;
+        for lists in &self.lists {
+            for (kind, list) in PlanList::ALL.iter().zip(lists) {
+                sum += match kind {
+                    PlanList::FarTile | PlanList::NearTile => list
+                        .iter()
+                        .map(|it| INTERP_NODES * self.tile_u[it[0] as usize] as usize)
+                        .sum(),
+                    PlanList::FarInterp | PlanList::NearInterp => list
+                        .iter()
+                        .map(|it| self.row_nodes[it[0] as usize] as usize)
+                        .sum(),
+                    _ => GROUP * list.len(),
+                };
+            }
+        }
+        sum
+    }
+
+    /// The pipelines the field kernel runs the plan with (one per kernel: the lists by their
+    /// orders and nodes, the tiles' expansions, the rows' interpolations).
+    pub fn kernels(&self) -> BTreeSet<Kernel> {
+        let mut kernels = BTreeSet::new();
+        let mut apply = BTreeSet::new();
+        let mut tile_used = vec![false; self.tiles.len()];
+        for lists in &self.lists {
+            for (&kind, list) in PlanList::ALL.iter().zip(lists) {
+                for it in list {
+                    let (g, n) = (it[0] as usize, [it[1], it[2], it[3]]);
+                    let nodes = if kind.interpolated() {
+                        apply.insert(self.row_nodes[g]);
+                        self.row_nodes[g]
+                    } else if kind.tiled() {
+                        tile_used[g] = true;
+                        self.tile_u[g]
+                    } else {
+                        INTERP_NODES as u32
+                    };
+                    kernels.insert(kind.kernel(n, nodes));
+                }
+            }
+        }
+        for (t, _) in tile_used.iter().enumerate().filter(|(_, &used)| used) {
+            kernels.insert(Kernel::TileExpand(self.tile_nodes[t], self.tile_u[t]));
+            apply.insert(self.tile_nodes[t]);
+        }
+        kernels.extend(apply.into_iter().map(Kernel::InterpApply));
+        kernels
+    }
+}
+
+fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool, long_rows: bool) -> ChunkPlan {
     let n_mag = actuator.magnets.len();
     let n_groups = points.len().div_ceil(GROUP);
     let mut plan = ChunkPlan {
@@ -78,7 +191,7 @@ fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool) -> ChunkPlan {
     tile_modes
         .par_chunks_mut(n_mag)
         .zip(tiles.par_iter().zip(tile_u.par_iter_mut()))
-        .for_each(|(out, (tile, u))| *u = tile_mode(actuator, points, *tile, out));
+        .for_each(|(out, (tile, u))| *u = tile_mode(actuator, points, *tile, long_rows, out));
     // Which groups each magnet takes from a tile.
     let mut in_tile = vec![false; n_groups * n_mag];
     for (t, tile) in tiles.iter().enumerate() {
@@ -103,7 +216,7 @@ fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool) -> ChunkPlan {
         .zip(plan.row_nodes.par_iter_mut().zip(costs.par_iter_mut()))
         .zip(points.par_chunks(GROUP).zip(in_tile.par_chunks(n_mag)))
         .for_each(|((out, (nodes, cost)), (group, tiled))| {
-            (*nodes, *cost) = group_modes(actuator, group, tiled, None, out);
+            (*nodes, *cost) = group_modes(actuator, group, tiled, None, long_rows, out);
         });
     // A tile expands to rows of one node count (`tile_expand_main`): its rows take the count
     // cheapest summed over them, and rows of another count are planned again with it.
@@ -130,7 +243,7 @@ fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool) -> ChunkPlan {
                 if costs[g][1] == usize::MAX {
                     let group = &points[g * GROUP..(g + 1) * GROUP];
                     let tiled = &in_tile[g * n_mag..(g + 1) * n_mag];
-                    group_modes(actuator, group, tiled, Some(more), &mut scratch);
+                    group_modes(actuator, group, tiled, Some(more), true, &mut scratch);
                     costs[g][1] = points_evaluated(&scratch, tiled, more);
                 }
             }
@@ -157,7 +270,7 @@ fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool) -> ChunkPlan {
         let out = &mut modes[g * n_mag..(g + 1) * n_mag];
         let group = &points[g * GROUP..(g + 1) * GROUP]; // a tile's row: a whole group
         let tiled = &in_tile[g * n_mag..(g + 1) * n_mag];
-        group_modes(actuator, group, tiled, Some(nodes), out);
+        group_modes(actuator, group, tiled, Some(nodes), true, out);
         plan.row_nodes[g] = nodes as u32;
     }
     plan.tile_nodes = tile_nodes;
@@ -243,6 +356,7 @@ fn tile_mode(
     actuator: &Actuator,
     points: &[DVec3],
     [first, stride, rows, _slot]: [u32; 4],
+    long_rows: bool,
     out: &mut [Option<(PlanList, [u32; 3])>],
 ) -> u32 {
     // The first row runs from p0 to p1; the last row starts at q0.
@@ -288,7 +402,7 @@ fn tile_mode(
     for (magnet, out) in actuator.magnets.iter().zip(out.iter_mut()) {
         *out = mode(magnet, u8);
     }
-    if out.iter().all(Option::is_some) {
+    if !long_rows || out.iter().all(Option::is_some) {
         return u8 as u32;
     }
     let u16 = ROW_NODE_COUNTS[1];
@@ -326,6 +440,7 @@ fn group_modes(
     group: &[DVec3],
     tiled: &[bool],
     force: Option<usize>,
+    long_rows: bool,
     out: &mut [FieldMode],
 ) -> (u32, [usize; 2]) {
     let (lo, hi) = group.iter().fold(
@@ -369,7 +484,7 @@ fn group_modes(
     costs[0] = points_evaluated(out, tiled, nodes);
     let open = tiled.iter().filter(|&&t| !t).count();
     // More nodes where some magnet evaluates the row directly with fewer.
-    if segment && costs[0] > nodes * open {
+    if long_rows && segment && costs[0] > nodes * open {
         let more = ROW_NODE_COUNTS[1];
         let modes: Vec<FieldMode> = actuator
             .magnets
@@ -563,5 +678,74 @@ mod tests {
                 .all(|l| l[PlanList::FarTile as usize].is_empty()
                     && l[PlanList::NearTile as usize].is_empty()));
         }
+    }
+
+    /// Scattered points (a grid 1.2 cm above the magnets, jittered off its rows): every
+    /// magnet evaluates all 64 points of every group, so the plan evaluates as many fields as
+    /// there are points times magnets.
+    #[test]
+    fn points_evaluated_counts_the_direct_evaluations_of_scattered_points() {
+        let a = Scene::default_scene().actuator;
+        let mut scattered = grid(128, 40, 0.012);
+        for (k, p) in scattered.iter_mut().enumerate() {
+            p.y += 1e-4 * ((k * 7919) % 13) as f64;
+        }
+        let plan = plan_chunk(&a, &scattered);
+        assert!(plan.tiles.is_empty() && !plan.uses_long_rows());
+        assert_eq!(
+            plan.points_evaluated(),
+            scattered.len() * a.magnets.len(),
+            "{:?}",
+            plan.row_nodes
+        );
+        // The same grid on its rows, 6 cm up: interpolated, far fewer.
+        let rows = plan_chunk(&a, &grid(128, 40, 0.06));
+        assert!(rows.points_evaluated() < scattered.len() * a.magnets.len() / 4);
+    }
+
+    /// A single run's plan (docs/gpu.md, "Long rows only where they pay"): on the 256 x 256
+    /// bench plane long rows save fewer evaluations than their pipelines cost and the plan
+    /// keeps rows of 8 alone; on a coarse slice of a 4 cm box they save more, and it is the
+    /// throughput plan.
+    #[test]
+    fn single_runs_take_long_rows_only_where_they_pay() {
+        let a = Scene::default_scene().actuator;
+        let fine = crate::grid::bench_plane(256, 256).points();
+        let long = plan_chunk(&a, &fine);
+        let short = plan_chunk_paying(&a, &fine);
+        assert!(long.uses_long_rows());
+        assert!(!short.uses_long_rows(), "{:?}", short.row_nodes);
+        let extra = long.kernels().difference(&short.kernels()).count();
+        let saved = short.points_evaluated() - long.points_evaluated();
+        assert!(
+            extra > 0 && saved > 0 && saved < extra * PIPELINE_COST_IN_EVALUATIONS,
+            "saved {saved} with {extra} pipelines"
+        );
+        // The rows of 8 alone are planned as plan_chunk would plan them without long rows:
+        // every group and tile once per magnet, as many tiles.
+        assert_eq!(short.tiles, long.tiles);
+        // An xy-slice 4 cm above the actuator of a 256^3 map of a 4 cm box: rows of 1 cm.
+        let coarse: Vec<DVec3> = (0..512)
+            .flat_map(|j| {
+                (0..256).map(move |i| {
+                    let (x, y) = (
+                        -0.02 + 0.04 * i as f64 / 255.0,
+                        -0.02 + 0.04 * j as f64 / 511.0,
+                    );
+                    DVec3::new(x, y, 0.04)
+                })
+            })
+            .collect();
+        let long = plan_chunk(&a, &coarse);
+        let paying = plan_chunk_paying(&a, &coarse);
+        let short = plan_with(&a, &coarse, true, false);
+        let extra = long.kernels().difference(&short.kernels()).count();
+        let saved = short.points_evaluated() - long.points_evaluated();
+        assert!(
+            saved >= extra * PIPELINE_COST_IN_EVALUATIONS,
+            "saved {saved} with {extra} pipelines"
+        );
+        assert!(paying.uses_long_rows());
+        assert_eq!(paying, long);
     }
 }
