@@ -623,7 +623,8 @@ fn open_checkpoint(
         ),
         Found::Discarded(n) => eprintln!(
             "note: --resume: {} held {n} chunk(s) of a map with other parameters (scene, grid, \
-             quantities, engine or chunk size); they were discarded and this map starts afresh",
+             quantities, engine, chunk size or plan); they were discarded and this map starts \
+             afresh",
             c.dir().display()
         ),
     }
