@@ -288,7 +288,7 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
         println!("{report}");
     } else {
         println!(
-            "{}, {} points{}, {} {} on {adapter}: {:.3} Mpoints/s (median of {} run{})",
+            "{}, {} points{}, {} {}{} on {adapter}: {:.3} Mpoints/s (median of {} run{})",
             if args.b_only { "B" } else { "field + Jacobian" },
             points.len(),
             if boxed.is_some() {
@@ -298,6 +298,11 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
             },
             engine.backend_name(),
             engine.precision(),
+            if engine.gpu().is_some() {
+                format!(" ({} plan)", args.plan.name())
+            } else {
+                String::new()
+            },
             pps / 1e6,
             runs,
             if runs == 1 { "" } else { "s" }
