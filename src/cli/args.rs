@@ -7,7 +7,6 @@ use clap::{Args, ValueEnum};
 use glam::DVec3;
 
 use magswarm::analysis::Plane;
-use magswarm::engine::PlanGoal;
 use magswarm::grid::BoxGrid;
 use magswarm::scene::Scene;
 use magswarm::swarm::model::{FieldEvaluation, SwarmSpec};
@@ -97,35 +96,6 @@ impl PlaneRanges {
     /// The second range, checked.
     pub fn v(&self) -> anyhow::Result<[f64; 2]> {
         range_arg("v-range", &self.v_range)
-    }
-}
-
-/// What the GPU field kernel's plans minimise (docs/gpu.md, "Long rows only where they pay").
-#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
-pub enum PlanArg {
-    /// This run's wall time, compiling included: rows of 16 nodes only where they save more
-    /// evaluations than their pipelines cost to compile.
-    SingleRun,
-    /// The kernel time, as `bench field` measures it: rows of 16 wherever they evaluate fewer
-    /// points.
-    Throughput,
-}
-
-impl PlanArg {
-    /// The engine's goal.
-    pub fn goal(self) -> PlanGoal {
-        match self {
-            Self::SingleRun => PlanGoal::SingleRun,
-            Self::Throughput => PlanGoal::Throughput,
-        }
-    }
-
-    /// The name in manifests, as on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::SingleRun => "single-run",
-            Self::Throughput => "throughput",
-        }
     }
 }
 

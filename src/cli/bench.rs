@@ -13,7 +13,7 @@ use magswarm::grid::bench_plane;
 
 use magswarm::engine::{Backend, PlanGoal};
 
-use super::args::{box_arg, parse_resolution, PlanArg};
+use super::args::{box_arg, parse_resolution};
 
 /// `magswarm bench ...`.
 #[derive(Debug, Subcommand)]
@@ -160,8 +160,8 @@ pub struct BenchFieldArgs {
     /// What the GPU kernel's plan minimises: throughput (the kernel time; the default) or
     /// single-run (the plan of a `field` map, which also counts the pipelines it compiles);
     /// docs/gpu.md, "Long rows only where they pay".
-    #[arg(long, value_enum, default_value_t = PlanArg::Throughput)]
-    pub plan: PlanArg,
+    #[arg(long, value_enum, default_value_t = PlanGoal::Throughput)]
+    pub plan: PlanGoal,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -246,10 +246,10 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
         threads,
         args.min_time,
         output,
-        args.plan.goal(),
+        args.plan,
     )?;
     let breakdown = if args.breakdown {
-        profile_field(&engine, actuator, &held, output, args.plan.goal())?
+        profile_field(&engine, actuator, &held, output, args.plan)?
     } else {
         None
     };

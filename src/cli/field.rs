@@ -21,8 +21,8 @@ use magswarm::physics::MagnetizationModel;
 use magswarm::scene::Scene;
 
 use super::args::parse_resolution;
-use super::args::{AxisPlane, PlanArg, PlaneRanges};
-use magswarm::engine::{Backend, Engine, FieldEngine};
+use super::args::{AxisPlane, PlaneRanges};
+use magswarm::engine::{Backend, Engine, FieldEngine, PlanGoal};
 
 /// Arguments of `magswarm field`.
 #[derive(Debug, Args)]
@@ -96,8 +96,8 @@ pub struct FieldArgs {
     /// What the GPU kernel's plan minimises: single-run (the map's wall time, compiling
     /// included) or throughput (the kernel time alone, `bench field`'s plan). Both are within
     /// the same tolerances of the f64 field; docs/gpu.md, "Long rows only where they pay".
-    #[arg(long, value_enum, default_value_t = PlanArg::SingleRun)]
-    pub plan: PlanArg,
+    #[arg(long, value_enum, default_value_t = PlanGoal::SingleRun)]
+    pub plan: PlanGoal,
 }
 
 /// The deflate level, where the compression deflates (`None` for the others); a level asked
@@ -299,7 +299,7 @@ fn engine_and_chunk<'e>(
     if args.chunk_points == Some(0) {
         bail!("--chunk-points must be at least 1 (it is rounded up to whole rows)");
     }
-    let mut field = FieldEngine::new(engine)?.with_goal(args.plan.goal());
+    let mut field = FieldEngine::new(engine)?.with_goal(args.plan);
     if quantities
         .iter()
         .any(|q| matches!(q, Quantity::Grad | Quantity::Force))

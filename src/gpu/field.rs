@@ -157,11 +157,6 @@ impl FieldPipeline {
         self
     }
 
-    /// What its chunks' plans minimise.
-    pub fn goal(&self) -> PlanGoal {
-        self.goal
-    }
-
     /// The kernels compiled so far for `output`.
     pub fn compiled_kernels(&self, output: Output) -> std::collections::BTreeSet<Kernel> {
         self.lock()
@@ -586,13 +581,14 @@ impl FieldRun {
         ctx.queue
             .write_buffer(&self.points, 0, bytemuck::cast_slice(&pts));
         lap(&mut stages.upload);
+        let chunk = pipeline.plan(actuator, points);
         let ChunkPlan {
             lists,
             tiles,
             row_nodes,
             tile_nodes,
             tile_u,
-        } = pipeline.plan(actuator, points);
+        } = &chunk;
         lap(&mut stages.plan);
         // One dispatch per magnet, mode and orders, each with a pipeline specialised to them;
         // interpolated groups get their nodes from one dispatch per magnet and orders (summed
@@ -609,20 +605,14 @@ impl FieldRun {
         // Per group, whether some magnet interpolates its row (from its `row_nodes`).
         let mut interpolated = vec![false; n.div_ceil(GROUP)];
         let mut tile_used = vec![false; tiles.len()];
-        for (m, per_mode) in lists.into_iter().enumerate() {
+        for (m, per_mode) in lists.iter().enumerate() {
             for (list_kind, list) in PlanList::ALL.into_iter().zip(per_mode) {
                 // Rows and tiles split by their nodes along the rows as well (one pipeline
                 // each).
                 let mut by_orders: std::collections::BTreeMap<([u32; 3], u32), Vec<[u32; 4]>> =
                     Default::default();
-                for it in list {
-                    let nodes = if list_kind.interpolated() {
-                        row_nodes[it[0] as usize]
-                    } else if list_kind.tiled() {
-                        tile_u[it[0] as usize]
-                    } else {
-                        INTERP_NODES as u32
-                    };
+                for &it in list {
+                    let nodes = chunk.item_nodes(list_kind, it);
                     by_orders
                         .entry(([it[1], it[2], it[3]], nodes))
                         .or_default()
@@ -673,7 +663,7 @@ impl FieldRun {
             let expand: Vec<[u32; 4]> = tiles
                 .iter()
                 .zip(&tile_used)
-                .zip(tile_nodes.iter().zip(&tile_u))
+                .zip(tile_nodes.iter().zip(tile_u))
                 .filter_map(|((tile, &used), (&k, &tu))| {
                     (used && k == nodes && tu == u).then_some(*tile)
                 })

@@ -80,25 +80,38 @@ pub fn plan_chunk_paying(actuator: &Actuator, points: &[DVec3]) -> ChunkPlan {
     }
 }
 
-/// What a plan minimises (docs/gpu.md, "Long rows only where they pay").
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+/// What a plan minimises, the `--plan` choice of `field` and `bench field` (docs/gpu.md, "Long
+/// rows only where they pay"). [`Self::Throughput`] plans with [`plan_chunk`], for kernels run
+/// again and again (benches, the Python package, the swarm), where a pipeline is compiled
+/// once; [`Self::SingleRun`] with [`plan_chunk_paying`], for a CLI field map, whose process
+/// compiles every pipeline it runs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum PlanGoal {
-    /// Every chunk's kernel time: long rows wherever they evaluate fewer points
-    /// ([`plan_chunk`]). For kernels run again and again (benches, the Python package, the
-    /// swarm), where a pipeline is compiled once.
+    /// The kernel time, as `bench field` measures it: rows of 16 nodes wherever they evaluate
+    /// fewer points.
     #[default]
     Throughput,
-    /// One run's wall time, compiling included ([`plan_chunk_paying`]): a CLI field map,
-    /// whose process compiles every pipeline it runs.
+    /// This run's wall time, compiling included: rows of 16 nodes only where they save more
+    /// evaluations than their pipelines cost to compile.
     SingleRun,
+}
+
+impl PlanGoal {
+    /// The name in manifests, as on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Throughput => "throughput",
+            Self::SingleRun => "single-run",
+        }
+    }
 }
 
 /// What [`plan_chunk_paying`] charges for each pipeline long rows need, in evaluations of one
 /// magnet's field at one point: about what compiling one pipeline costs. Measured on lavapipe
-/// here (docs/gpu.md, "Long rows only where they pay"): the 17 pipelines of the default
-/// 1024 x 1024 map took 0.29 s on two threads (17 ms each, 14-59 ms of CPU), and the node
-/// kernels evaluate at 0.16-0.25 us a point, so one pipeline costs 70,000-100,000
-/// evaluations. The default 1024 x 1024 and 256 x 256 maps then keep the pipelines of 8 nodes
+/// here (docs/gpu.md, "Long rows only where they pay"): a pipeline takes about 19 ms of wall
+/// time (the 8 of the default 1024 x 1024 map's long rows, 0.15 s on two threads), an
+/// evaluation 0.16-0.25 us in the node kernels and about 0.5 us over the whole kernel, so one
+/// pipeline costs 40,000-120,000 evaluations. The default 1024 x 1024 and 256 x 256 maps then keep the pipelines of 8 nodes
 /// (their long rows would save 68,000 and 129,000 evaluations with 8 and 11 more pipelines),
 /// while the chunks of a 256^3 box take 16 (2.9-3.2 million saved with 4-5 more).
 pub const PIPELINE_COST_IN_EVALUATIONS: usize = 1 << 16;
@@ -135,6 +148,18 @@ impl ChunkPlan {
         sum
     }
 
+    /// The nodes along the rows of an item of list `kind`, which select its pipeline with its
+    /// orders ([`PlanList::kernel`]): its row's for a row, its tile's for a tile, 8 otherwise.
+    pub fn item_nodes(&self, kind: PlanList, item: [u32; 4]) -> u32 {
+        if kind.interpolated() {
+            self.row_nodes[item[0] as usize]
+        } else if kind.tiled() {
+            self.tile_u[item[0] as usize]
+        } else {
+            INTERP_NODES as u32
+        }
+    }
+
     /// The pipelines the field kernel runs the plan with (one per kernel: the lists by their
     /// orders and nodes, the tiles' expansions, the rows' interpolations).
     pub fn kernels(&self) -> BTreeSet<Kernel> {
@@ -143,18 +168,14 @@ impl ChunkPlan {
         let mut tile_used = vec![false; self.tiles.len()];
         for lists in &self.lists {
             for (&kind, list) in PlanList::ALL.iter().zip(lists) {
-                for it in list {
-                    let (g, n) = (it[0] as usize, [it[1], it[2], it[3]]);
-                    let nodes = if kind.interpolated() {
-                        apply.insert(self.row_nodes[g]);
-                        self.row_nodes[g]
+                for &it in list {
+                    let nodes = self.item_nodes(kind, it);
+                    if kind.interpolated() {
+                        apply.insert(nodes);
                     } else if kind.tiled() {
-                        tile_used[g] = true;
-                        self.tile_u[g]
-                    } else {
-                        INTERP_NODES as u32
-                    };
-                    kernels.insert(kind.kernel(n, nodes));
+                        tile_used[it[0] as usize] = true;
+                    }
+                    kernels.insert(kind.kernel([it[1], it[2], it[3]], nodes));
                 }
             }
         }
@@ -721,8 +742,7 @@ mod tests {
             extra > 0 && saved > 0 && saved < extra * PIPELINE_COST_IN_EVALUATIONS,
             "saved {saved} with {extra} pipelines"
         );
-        // The rows of 8 alone are planned as plan_chunk would plan them without long rows:
-        // every group and tile once per magnet, as many tiles.
+        // Rows of 8 alone over the same tiles.
         assert_eq!(short.tiles, long.tiles);
         // An xy-slice 4 cm above the actuator of a 256^3 map of a 4 cm box: rows of 1 cm.
         let coarse: Vec<DVec3> = (0..512)
