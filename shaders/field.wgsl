@@ -143,8 +143,12 @@ fn add_to_node(at: u32, f: Field) {
     }
 }
 
-// Interpolated field, last dispatch of a chunk: one invocation per group with interpolated
-// magnets adds the interpolant of its summed node values at its 64 points.
+// Interpolated field, after every node and expansion dispatch of a chunk and before its
+// direct ones (near, far, mixed): one invocation per group with interpolated magnets writes
+// the interpolant of its summed node values at its 64 points. It is the first to write them
+// (each group is in one interpolation list), so it stores without reading: on llvmpipe every
+// lane's access to a storage buffer is a scalar load or store of its own, and the read was
+// half of this kernel's (docs/gpu.md, "The row interpolation writes first").
 @compute @workgroup_size(64)
 fn interp_apply_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     let item_index = (wg.x + wg.y * params.groups_x) * 64u + li;
@@ -178,10 +182,10 @@ fn interp_apply_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invoca
         }
         let idx = item.x * 64u + i;
         if (B_ONLY) {
-            out[idx] = out[idx] + a;
+            out[idx] = a;
         } else {
-            out[2u * idx] = out[2u * idx] + a;
-            out[2u * idx + 1u] = out[2u * idx + 1u] + c;
+            out[2u * idx] = a;
+            out[2u * idx + 1u] = c;
         }
     }
 }
@@ -192,13 +196,12 @@ fn interp_apply_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invoca
 // are long) instead of 8 nodes per row. Items: (first group, group stride between rows,
 // rows, tile slot). tile_nodes_main adds each magnet's field at the tile's nodes into the
 // slot (one dispatch per magnet, orders and nodes along the rows; no two items of a dispatch
-// share a slot); tile_expand_main, once per chunk after every node
-// dispatch, interpolates the summed slot across the rows at each row's own Chebyshev nodes
-// and adds that into the row's node slots, which interp_apply_main then interpolates along
-// the row. Both steps are linear in the node values, so the sum over magnets commutes with
-// them. CPU twin: interp_tile_field in src/physics/interp.rs. Keep TILE_ROWS in sync with
-// physics::interp::TILE_ROWS.
-const TILE_ROWS: u32 = 32u;
+// share a slot); tile_expand_main, once per chunk after every tile node dispatch and before
+// the row node dispatches, interpolates the summed slot across the rows at each row's own
+// Chebyshev nodes and writes that into the row's node slots, which interp_apply_main then
+// interpolates along the row. Both steps are linear in the node values, so the sum over
+// magnets commutes with them. CPU twin: interp_tile_field in src/physics/interp.rs. A tile
+// has at most physics::interp::TILE_ROWS = 32 rows (its item's third field).
 // A tile has ROW_NODES (tile nodes) or TILE_U (expansion) nodes along its rows, 8 or 16 for
 // long rows (docs/gpu.md, "Long rows: 16 nodes"), by INTERP_NODES across; every tile's slot
 // has room for 16 x 8 (TILE_SLOT, LONG_ROW_NODES * INTERP_NODES).
@@ -252,65 +255,66 @@ fn cheb_weights(y: f32) -> array<f32, INTERP_NODES> {
     return w;
 }
 
-// Tile expansion: one invocation per tile and row: the tile's nodes interpolated across the
-// rows at the row's position (weights computed once per row), added into the row's ROW_NODES
-// nodes. Rows of as many nodes as the tile's TILE_U columns take them as they are; rows of 16
-// from a tile of 8 (long rows, docs/gpu.md) take the tile's interpolant along the row (degree
-// 7) at their 16 nodes, which their own interpolation (degree 15) reproduces exactly.
+// Tile expansion: one invocation per tile and node q of its rows (ROW_NODES of them). It
+// forms the tile's interpolant along the rows at q across its INTERP_NODES node rows (the
+// tile's column q where the rows take the tile's TILE_U nodes as they are; where rows of 16
+// take a tile of 8 (long rows, docs/gpu.md), the tile's interpolant along the row, degree 7,
+// at the row's 16 nodes, which the row's own interpolation, degree 15, reproduces exactly),
+// then interpolates that across the rows at each row's position and writes it into the
+// row's node q. So each tile node is read once per invocation, not once per row (on
+// llvmpipe every lane's storage access is a scalar load or store of its own: docs/gpu.md,
+// "The row interpolation writes first"). The expansion runs after every tile node dispatch
+// and before the row node dispatches, and is the first to write its rows' nodes (a group
+// is in one tile at most), so it stores without reading.
 @compute @workgroup_size(64)
 fn tile_expand_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     let t = (wg.x + wg.y * params.groups_x) * 64u + li;
-    let item_index = t / TILE_ROWS;
+    let item_index = t / ROW_NODES;
     if (item_index >= params.n_items) {
         return;
     }
     let item = items[item_index];
-    let r = t % TILE_ROWS;
-    if (r >= item.z) {
-        return;
-    }
-    let w = cheb_weights(2.0 * f32(r) / f32(item.z - 1u) - 1.0);
+    let q = t % ROW_NODES;
     let base = params.tile_base + 2u * TILE_SLOT * item.w;
-    let row = 2u * ROW_SLOT * (item.x + r * item.y);
-    // Rows of a tile of 8 along them that take 16: the tile's columns at the row, then the
-    // tile's interpolant along the row at the row's 16 nodes (no arrays nor second loop where
-    // the counts agree: this is the expansion of every fine map).
-    var ca: array<vec4<f32>, INTERP_NODES>;
-    var cc: array<vec4<f32>, INTERP_NODES>;
-    for (var k = 0u; k < TILE_U; k = k + 1u) {
+    // The tile's interpolant along its rows at node q, on each of its node rows j.
+    var ua: array<vec4<f32>, INTERP_NODES>;
+    var uc: array<vec4<f32>, INTERP_NODES>;
+    if (ROW_NODES == TILE_U) {
+        for (var j = 0u; j < INTERP_NODES; j = j + 1u) {
+            let at = base + 2u * (j * TILE_U + q);
+            ua[j] = nodes[at];
+            if (!B_ONLY) {
+                uc[j] = nodes[at + 1u];
+            }
+        }
+    } else {
+        let v = cheb_weights(row_node_x(q));
+        for (var j = 0u; j < INTERP_NODES; j = j + 1u) {
+            var a = vec4<f32>(0.0);
+            var c = vec4<f32>(0.0);
+            for (var k = 0u; k < INTERP_NODES; k = k + 1u) {
+                let at = base + 2u * (j * TILE_U + k);
+                a = a + v[k] * nodes[at];
+                if (!B_ONLY) {
+                    c = c + v[k] * nodes[at + 1u];
+                }
+            }
+            ua[j] = a;
+            uc[j] = c;
+        }
+    }
+    for (var r = 0u; r < item.z; r = r + 1u) {
+        let w = cheb_weights(2.0 * f32(r) / f32(item.z - 1u) - 1.0);
         var a = vec4<f32>(0.0);
         var c = vec4<f32>(0.0);
         for (var j = 0u; j < INTERP_NODES; j = j + 1u) {
-            let at = base + 2u * (j * TILE_U + k);
-            a = a + w[j] * nodes[at];
-            if (!B_ONLY) {
-                c = c + w[j] * nodes[at + 1u];
-            }
+            a = a + w[j] * ua[j];
+            c = c + w[j] * uc[j];
         }
-        if (ROW_NODES == TILE_U) {
-            nodes[row + 2u * k] = nodes[row + 2u * k] + a;
-            if (!B_ONLY) {
-                nodes[row + 2u * k + 1u] = nodes[row + 2u * k + 1u] + c;
-            }
-        } else {
-            ca[k] = a;
-            cc[k] = c;
-        }
-    }
-    if (ROW_NODES == TILE_U) {
-        return;
-    }
-    for (var q = 0u; q < ROW_NODES; q = q + 1u) {
-        let v = cheb_weights(row_node_x(q));
-        var a = vec4<f32>(0.0);
-        var c = vec4<f32>(0.0);
-        for (var k = 0u; k < INTERP_NODES; k = k + 1u) {
-            a = a + v[k] * ca[k];
-            c = c + v[k] * cc[k];
-        }
-        nodes[row + 2u * q] = nodes[row + 2u * q] + a;
+        let row = 2u * ROW_SLOT * (item.x + r * item.y) + 2u * q;
+        nodes[row] = a;
         if (!B_ONLY) {
-            nodes[row + 2u * q + 1u] = nodes[row + 2u * q + 1u] + c;
+            nodes[row + 1u] = c;
         }
     }
 }

@@ -139,14 +139,13 @@ fn private_array(src: &str, name: &str) -> Vec<f64> {
 fn interpolation_constants_match_the_cpu_twin() {
     use magswarm::physics::interp::{
         chebyshev_inv_denominators, chebyshev_nodes, long_row_inv_denominators, long_row_nodes,
-        INTERP_NODES, LONG_ROW_NODES, TILE_ROWS,
+        INTERP_NODES, LONG_ROW_NODES,
     };
     let src = magswarm::gpu::shaders::FIELD_WGSL;
     let values = |name: &str| private_array(src, name);
     assert!(src.contains(&format!("const INTERP_NODES: u32 = {INTERP_NODES}u;")));
-    // Tiles of rows (docs/gpu.md, "Tiles of rows"): rows per tile and nodes per tile.
-    assert!(src.contains(&format!("const TILE_ROWS: u32 = {TILE_ROWS}u;")));
-    // A tile's slot holds the 16 x 8 nodes of a tile of long rows.
+    // Tiles of rows (docs/gpu.md, "Tiles of rows"): the shader loops over a tile's own rows
+    // (its item's third field), so it holds no row count; a tile's slot holds the 16 x 8 nodes of a tile of long rows.
     let tile_slot = LONG_ROW_NODES * INTERP_NODES;
     assert!(src.contains(&format!("const TILE_SLOT: u32 = {tile_slot}u;")));
     // Long rows (docs/gpu.md, "Long rows: 16 nodes"): every group's node slot holds 16.

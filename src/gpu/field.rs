@@ -19,9 +19,7 @@ use super::pipeline::{bind_group, compile_module, layout_entries, shader_module,
 use super::readback::{buffer, dispatch_dims, read_staging};
 use super::shaders::field_source;
 use crate::physics::far_field::GL_MAX_ORDER;
-use crate::physics::interp::{
-    INTERP_NODES, LONG_ROW_NODES, ROW_NODE_COUNTS, TILE_MIN_ROWS, TILE_ROWS,
-};
+use crate::physics::interp::{INTERP_NODES, LONG_ROW_NODES, ROW_NODE_COUNTS, TILE_MIN_ROWS};
 use crate::physics::{Actuator, FieldSample};
 
 /// Points per workgroup (`@workgroup_size` in shaders/field.wgsl).
@@ -678,7 +676,7 @@ impl FieldRun {
                     magnet: 0,
                     kernel: Kernel::TileExpand(nodes, u),
                     list: item_lists.len(),
-                    workgroups: (expand.len() * TILE_ROWS).div_ceil(GROUP) as u32,
+                    workgroups: (expand.len() as u32 * nodes).div_ceil(GROUP as u32),
                 });
                 item_lists.push(expand);
             }
@@ -700,6 +698,10 @@ impl FieldRun {
                 item_lists.push(apply);
             }
         }
+        // The tile expansion and the row interpolation write without reading, so each comes
+        // before every dispatch that adds where it writes (stable: each magnet's dispatches
+        // keep their order; docs/gpu.md, "The row interpolation writes first").
+        plan.sort_by_key(|d| d.kernel.stage());
         if plan.len() > dispatch_slots(actuator.magnets.len()) {
             return Err(GpuError::Limits(format!(
                 "{} field dispatches planned, over the {} slots of {} magnets",

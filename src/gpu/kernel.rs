@@ -56,6 +56,21 @@ impl Kernel {
         }
     }
 
+    /// When a chunk runs the kernel: the tiles' nodes (0), their expansion to the rows' nodes
+    /// (1), the rows' own nodes (2), the rows' interpolation (3), then the field added at the
+    /// points themselves (4). The expansion and the interpolation store without reading (the
+    /// first to write their rows' nodes and their points), so each runs before every kernel
+    /// that adds where it writes (docs/gpu.md, "The row interpolation writes first").
+    pub fn stage(self) -> u8 {
+        match self {
+            Self::FarTileNodes(..) | Self::NearTileNodes(_) => 0,
+            Self::TileExpand(..) => 1,
+            Self::FarNodes(..) | Self::NearNodes(_) => 2,
+            Self::InterpApply(_) => 3,
+            Self::Near | Self::Far(_) | Self::Mixed(_) => 4,
+        }
+    }
+
     /// The Gauss-Legendre orders (the `FAR_N*` overrides); zero where the kernel has none.
     pub fn orders(self) -> [u32; 3] {
         match self {
@@ -243,5 +258,29 @@ mod tests {
         ] {
             assert!(source.contains(&format!("fn {}(", k.entry())), "{k:?}");
         }
+    }
+
+    #[test]
+    fn a_kernel_that_stores_without_reading_runs_before_every_kernel_adding_there() {
+        // The tile expansion writes rows' nodes, which the row node kernels then add to; the
+        // row interpolation writes points, which the direct kernels then add to.
+        let tile_nodes = [
+            Kernel::FarTileNodes([2, 2, 2], 8),
+            Kernel::NearTileNodes(16),
+        ];
+        let expand = [Kernel::TileExpand(8, 8), Kernel::TileExpand(16, 8)];
+        let row_nodes = [Kernel::FarNodes([3, 3, 2], 16), Kernel::NearNodes(8)];
+        let apply = [Kernel::InterpApply(8), Kernel::InterpApply(16)];
+        let direct = [
+            Kernel::Near,
+            Kernel::Far([3, 3, 2]),
+            Kernel::Mixed([1, 1, 1]),
+        ];
+        let max = |ks: &[Kernel]| ks.iter().map(|k| k.stage()).max().unwrap();
+        let min = |ks: &[Kernel]| ks.iter().map(|k| k.stage()).min().unwrap();
+        assert!(max(&tile_nodes) < min(&expand));
+        assert!(max(&expand) < min(&row_nodes));
+        assert!(max(&row_nodes) < min(&apply));
+        assert!(max(&apply) < min(&direct));
     }
 }
