@@ -484,6 +484,24 @@ impl RowSource for PlaneRows<'_> {
     }
 }
 
+/// Chunks a field map is split into by default ([`default_map_chunk`]): a map's chunks are
+/// compressed and written while the next ones are evaluated, but the last chunk's are not, so
+/// a map in one chunk is evaluated and then written, one after the other. With a sixteenth of
+/// the map per chunk the part that nothing overlaps is a sixteenth (docs/output.md, "Chunks
+/// of a map").
+pub const MAP_CHUNKS: usize = 16;
+
+/// The smallest default chunk of a map, points: chunks have a fixed cost (a plan, a
+/// submission, a wait), and below this the maps measured were no faster (docs/output.md).
+pub const MIN_MAP_CHUNK_POINTS: usize = 1 << 18;
+
+/// Points per chunk of a field map of `map_points` points where the user names none: a
+/// [`MAP_CHUNKS`]th of the map, at least [`MIN_MAP_CHUNK_POINTS`] and at most `largest` (what
+/// the engine allows: the device's buffer limits on the GPU).
+pub fn default_map_chunk(map_points: usize, largest: usize) -> usize {
+    (map_points / MAP_CHUNKS).clamp(MIN_MAP_CHUNK_POINTS.min(largest), largest.max(1))
+}
+
 /// Whole slices of a box each chunk evaluates: as many as `rows_per_chunk` rows hold (a
 /// box's slices are often far smaller than a chunk, and every chunk has a fixed cost), at most
 /// `n_slices`; 1 where a slice needs a chunk of its own or more.
@@ -644,6 +662,21 @@ impl MapHeader {
 mod tests {
     use super::*;
     use crate::rng::SplitMix64;
+
+    #[test]
+    fn a_map_takes_a_sixteenth_per_chunk_within_the_bounds() {
+        let mi = 1 << 20;
+        // 1024 x 1024: four chunks of the smallest default, not one of 1 Mi points.
+        assert_eq!(default_map_chunk(1024 * 1024, mi), MIN_MAP_CHUNK_POINTS);
+        // 4096 x 4096: sixteen of 1 Mi; 8192 x 8192: the engine's largest.
+        assert_eq!(default_map_chunk(4096 * 4096, mi), mi);
+        assert_eq!(default_map_chunk(8192 * 8192, mi), mi);
+        assert_eq!(default_map_chunk(3000 * 3000, mi), 3000 * 3000 / MAP_CHUNKS);
+        // A small map, or an engine allowing less than the smallest default: the engine's.
+        assert_eq!(default_map_chunk(64 * 64, mi), MIN_MAP_CHUNK_POINTS);
+        assert_eq!(default_map_chunk(1024 * 1024, 65_536), 65_536);
+        assert_eq!(default_map_chunk(0, 0), 0);
+    }
 
     /// A float32 of random sign and magnitude over 10^-12..10^1 (T and T/m of a field map),
     /// now and then an exact zero, a negative zero, a subnormal, an infinity or a NaN.

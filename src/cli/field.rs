@@ -11,7 +11,9 @@ use glam::DVec3;
 
 use magswarm::analysis::Plane;
 use magswarm::fieldmap::RowTimings;
-use magswarm::fieldmap::{slices_per_chunk, BoxRows, MapHeader, PlaneRows, Quantity, RobotModel};
+use magswarm::fieldmap::{
+    default_map_chunk, slices_per_chunk, BoxRows, MapHeader, PlaneRows, Quantity, RobotModel,
+};
 use magswarm::figures::FieldMapFrame;
 use magswarm::grid::{BoxGrid, PlaneGrid};
 use magswarm::output::checkpoint::Checkpoint;
@@ -90,7 +92,8 @@ pub struct FieldArgs {
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=9))]
     pub exr_zip_level: Option<u8>,
     /// Points evaluated per chunk (whole rows); the unit of progress and of --resume.
-    /// Default: what the device's buffer limits allow (GPU), 262144 (CPU).
+    /// Default: a sixteenth of the map, at least 262144 and at most what the engine allows
+    /// (GPU: 1 Mi points or the device's buffer limits; CPU: 262144); docs/output.md.
     #[arg(long)]
     pub chunk_points: Option<usize>,
     /// What the GPU kernel's plan minimises: single-run (the map's wall time, compiling
@@ -294,7 +297,7 @@ fn engine_and_chunk<'e>(
     engine: &'e Engine,
     quantities: &[Quantity],
     n_magnets: usize,
-    nu: usize,
+    (nu, map_points): (usize, usize),
 ) -> anyhow::Result<(FieldEngine<'e>, usize)> {
     if args.chunk_points == Some(0) {
         bail!("--chunk-points must be at least 1 (it is rounded up to whole rows)");
@@ -315,7 +318,7 @@ fn engine_and_chunk<'e>(
     }
     let requested = args
         .chunk_points
-        .unwrap_or_else(|| field.default_chunk(n_magnets));
+        .unwrap_or_else(|| default_map_chunk(map_points, field.default_chunk(n_magnets)));
     Ok((field, (requested / nu).max(1) * nu))
 }
 
@@ -336,8 +339,13 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
 
     // Evaluate and stream the EXR.
     let t_eval = Instant::now();
-    let (field, chunk) =
-        engine_and_chunk(args, &engine, &quantities, scene.actuator.magnets.len(), nu)?;
+    let (field, chunk) = engine_and_chunk(
+        args,
+        &engine,
+        &quantities,
+        scene.actuator.magnets.len(),
+        (nu, grid.len() * map.layers()),
+    )?;
     let rows_per_chunk = (chunk / nu).max(1);
     // A box evaluates whole slices together where several fit in a chunk (BoxRows).
     let slices = slices_per_chunk(rows_per_chunk, nv, map.layers());
