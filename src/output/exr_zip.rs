@@ -40,28 +40,29 @@ pub fn zip_block_bytes(raw_le: &[u8], level: u8) -> Vec<u8> {
 
 /// OpenEXR's ZIP predictor: the even bytes, then the odd ones (the first half takes the extra
 /// byte of an odd length), each byte then replaced by its difference from the one before,
-/// plus 128, modulo 256.
+/// plus 128, modulo 256. Written so that the compiler vectorises both passes: the bytes split
+/// from little-endian u16 pairs, the differences taken from the split copy into a second
+/// buffer (an in-place pass carries a dependency from byte to byte). 15x faster than the byte
+/// loops it replaced on an 852 kB block (docs/output.md, "The predictor, vectorised").
 fn predicted(raw_le: &[u8]) -> Vec<u8> {
     let n = raw_le.len();
-    let mut predicted = vec![0u8; n];
-    let (first, second) = predicted.split_at_mut(n.div_ceil(2));
-    for ((a, b), pair) in first
-        .iter_mut()
-        .zip(second.iter_mut())
-        .zip(raw_le.chunks_exact(2))
-    {
-        *a = pair[0];
-        *b = pair[1];
+    let mut split = vec![0u8; n];
+    let (first, second) = split.split_at_mut(n.div_ceil(2));
+    let pairs = raw_le
+        .chunks_exact(2)
+        .map(|p| u16::from_le_bytes([p[0], p[1]]));
+    for ((a, b), pair) in first.iter_mut().zip(second.iter_mut()).zip(pairs) {
+        *a = pair as u8;
+        *b = (pair >> 8) as u8;
     }
     if n % 2 == 1 {
         first[n / 2] = raw_le[n - 1];
     }
-    if let Some(&head) = predicted.first() {
-        let mut previous = head;
-        for byte in &mut predicted[1..] {
-            let current = *byte;
-            *byte = current.wrapping_sub(previous).wrapping_add(128);
-            previous = current;
+    let mut predicted = vec![0u8; n];
+    if let (Some(head), Some(&s0)) = (predicted.first_mut(), split.first()) {
+        *head = s0;
+        for ((d, current), previous) in predicted[1..].iter_mut().zip(&split[1..]).zip(&split) {
+            *d = current.wrapping_sub(*previous).wrapping_add(128);
         }
     }
     predicted
@@ -258,6 +259,43 @@ mod tests {
     }
 
     /// A block whose size does not match its header is refused, not written.
+    /// The predictor against its definition written index by index, for even and odd
+    /// lengths (a float32 block is always even; the definition covers both).
+    #[test]
+    fn the_predictor_is_openexr_s_at_every_length() {
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        for n in [0usize, 1, 2, 3, 16, 17, 31, 32, 33, 1000, 1001, 65_536] {
+            let raw: Vec<u8> = (0..n)
+                .map(|_| {
+                    x ^= x << 13;
+                    x ^= x >> 7;
+                    x ^= x << 17;
+                    x as u8
+                })
+                .collect();
+            let half = n.div_ceil(2);
+            let split: Vec<u8> = (0..n)
+                .map(|i| {
+                    if i < half {
+                        raw[2 * i]
+                    } else {
+                        raw[2 * (i - half) + 1]
+                    }
+                })
+                .collect();
+            let want: Vec<u8> = (0..n)
+                .map(|i| {
+                    if i == 0 {
+                        split[0]
+                    } else {
+                        split[i].wrapping_sub(split[i - 1]).wrapping_add(128)
+                    }
+                })
+                .collect();
+            assert_eq!(predicted(&raw), want, "length {n}");
+        }
+    }
+
     #[test]
     fn a_block_of_the_wrong_size_is_refused() {
         let header = header(10, 16, 1, Compression::ZIP16);
