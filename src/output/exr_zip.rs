@@ -42,8 +42,8 @@ pub fn zip_block_bytes(raw_le: &[u8], level: u8) -> Vec<u8> {
 /// byte of an odd length), each byte then replaced by its difference from the one before,
 /// plus 128, modulo 256. Written so that the compiler vectorises both passes: the bytes split
 /// from little-endian u16 pairs, the differences taken from the split copy into a second
-/// buffer (an in-place pass carries a dependency from byte to byte). 15x faster than the byte
-/// loops it replaced on an 852 kB block (docs/output.md, "The predictor, vectorised").
+/// buffer (an in-place pass carries a dependency from byte to byte): 98 against 666 us for the
+/// byte loops it replaced on an 852 kB block (docs/output.md, "The predictor, vectorised").
 fn predicted(raw_le: &[u8]) -> Vec<u8> {
     let n = raw_le.len();
     let mut split = vec![0u8; n];
