@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 use super::field::GROUP;
 use super::kernel::{Kernel, PlanList};
-use crate::physics::far_field::{gl_orders_within_target, plan_for_ball, FieldMode};
+use crate::physics::far_field::{gl_node_orders, plan_for_ball, FieldMode};
 use crate::physics::interp::{
     evenly_spaced_segment, interp_allowed, tile_interp_allowed, INTERP_NODES, ROW_NODE_COUNTS,
     TILE_MIN_ROWS, TILE_ROWS,
@@ -397,13 +397,13 @@ fn tile_mode(
         }
         let closest = (centre - magnet.position).length() - radius;
         match plan_for_ball(magnet, centre, radius) {
-            FieldMode::Far(n) => Some((PlanList::FarTile, n)),
-            FieldMode::Near => Some((PlanList::NearTile, [0, 0, 0])),
-            // Across the switch: the dipole sum at every node, of the orders its closest
-            // point needs (so that it holds the far tolerance everywhere), where they exist.
-            FieldMode::Mixed(_) => {
-                gl_orders_within_target(magnet, closest).map(|m| (PlanList::FarTile, m))
+            // Beyond or across the switch: the dipole sum at every node, of the orders its
+            // closest point needs at the nodes' target (far_field::NODE_GL_TARGET), where
+            // they exist.
+            FieldMode::Far(_) | FieldMode::Mixed(_) => {
+                gl_node_orders(magnet, closest).map(|m| (PlanList::FarTile, m))
             }
+            FieldMode::Near => Some((PlanList::NearTile, [0, 0, 0])),
             _ => None,
         }
     };
@@ -481,14 +481,14 @@ fn group_modes(
         }
         let closest = (centre - magnet.position).length() - radius;
         match mode {
-            FieldMode::Far(n) => FieldMode::FarInterp(n),
-            FieldMode::Near => FieldMode::NearInterp,
-            // A row across the switch: the dipole sum at the nodes, of the orders its
-            // closest point needs (so that it holds the far tolerance everywhere).
-            FieldMode::Mixed(n) => match gl_orders_within_target(magnet, closest) {
+            // A row beyond or across the switch: the dipole sum at the nodes, of the orders
+            // its closest point needs at the nodes' target (far_field::NODE_GL_TARGET, so
+            // that the interpolant holds the far tolerance everywhere), where they exist.
+            FieldMode::Far(_) | FieldMode::Mixed(_) => match gl_node_orders(magnet, closest) {
                 Some(m) => FieldMode::FarInterp(m),
-                None => FieldMode::Mixed(n),
+                None => mode,
             },
+            FieldMode::Near => FieldMode::NearInterp,
             other => other,
         }
     };
@@ -744,13 +744,15 @@ mod tests {
         );
         // Rows of 8 alone over the same tiles.
         assert_eq!(short.tiles, long.tiles);
-        // An xy-slice 4 cm above the actuator of a 256^3 map of a 4 cm box: rows of 1 cm.
-        let coarse: Vec<DVec3> = (0..512)
+        // A chunk of the smallest default size (fieldmap::MIN_MAP_CHUNK_POINTS, 1024 rows of
+        // 256) 4 cm above the actuator, rows as long as a 256^3 map's of a 4 cm box: 1 cm.
+        // (A 256^3 map's own chunks are four times larger.)
+        let coarse: Vec<DVec3> = (0..1024)
             .flat_map(|j| {
                 (0..256).map(move |i| {
                     let (x, y) = (
                         -0.02 + 0.04 * i as f64 / 255.0,
-                        -0.02 + 0.04 * j as f64 / 511.0,
+                        -0.02 + 0.04 * j as f64 / 1023.0,
                     );
                     DVec3::new(x, y, 0.04)
                 })

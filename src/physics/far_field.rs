@@ -103,12 +103,26 @@ pub fn gl_order(half: f64, distance: f64) -> u32 {
         .unwrap_or(GL_MAX_ORDER)
 }
 
-/// Orders per local axis for points at least `distance` (m) from the magnet's centre, when
-/// [`GL_MAX_ORDER`] reaches [`GL_TARGET`] on every axis there; None otherwise.
-pub fn gl_orders_within_target(magnet: &CuboidMagnet, distance: f64) -> Option<[u32; 3]> {
+/// Target of the truncation estimate for the dipole sums at interpolation nodes (rows and tiles
+/// of grids): a quarter of [`GL_TARGET`]. A node's truncation error passes into the
+/// interpolant, to which the interpolation ([`super::interp::INTERP_TARGET`]) and the float32
+/// rounding of the nodes and the weights, amplified up to the Lebesgue constant (2.4 for 8
+/// nodes, 2.8 for 16), add; at [`GL_TARGET`] itself B's truncation alone may approach the GPU
+/// path's 1e-5 beyond the switch, and 5 of 40 random seeds of
+/// `gpu_field_on_long_grid_rows_with_16_nodes` exceeded it by 0.7-4.9 % (docs/gpu.md,
+/// "Interpolation nodes take a quarter of the target").
+pub const NODE_GL_TARGET: f64 = GL_TARGET / 4.0;
+
+/// Orders per local axis for interpolation nodes at least `distance` (m) from the magnet's
+/// centre: the smallest meeting [`NODE_GL_TARGET`] on every axis; None where
+/// [`GL_MAX_ORDER`] does not (the points are then evaluated directly).
+pub fn gl_node_orders(magnet: &CuboidMagnet, distance: f64) -> Option<[u32; 3]> {
     let h = 0.5 * magnet.dimension;
-    let ok = (0..3).all(|k| gl_error_estimate(GL_MAX_ORDER, h[k] / distance) <= GL_TARGET);
-    ok.then(|| gl_orders(magnet, distance))
+    let order = |half: f64| {
+        let ratio = half / distance;
+        (1..=GL_MAX_ORDER).find(|&n| gl_error_estimate(n, ratio) <= NODE_GL_TARGET)
+    };
+    Some([order(h.x)?, order(h.y)?, order(h.z)?])
 }
 
 /// Orders per local axis for points at least `distance` (m) from the magnet's centre.
@@ -263,5 +277,35 @@ mod tests {
         assert_eq!(gl_order(0.005, 0.04), 3);
         assert_eq!(gl_order(0.01, 1.0), 2);
         assert_eq!(gl_order(0.01, 10.0), 1);
+    }
+
+    #[test]
+    fn node_orders_meet_a_quarter_of_the_target_and_are_never_below_the_points_orders() {
+        let magnet = CuboidMagnet::axis_aligned(
+            DVec3::new(0.02, 0.02, 0.01),
+            DVec3::new(0.0, 0.0, 1.2),
+            DVec3::ZERO,
+        );
+        let mut raised = 0;
+        for step in 0..400 {
+            let distance = 0.012 * 1.01f64.powi(step);
+            let points = gl_orders(&magnet, distance);
+            let Some(nodes) = gl_node_orders(&magnet, distance) else {
+                // Only where the largest order cannot reach the nodes' target.
+                assert!(gl_error_estimate(GL_MAX_ORDER, 0.01 / distance) > NODE_GL_TARGET);
+                continue;
+            };
+            for k in 0..3 {
+                let half = 0.5 * magnet.dimension[k];
+                assert!(gl_error_estimate(nodes[k], half / distance) <= NODE_GL_TARGET);
+                assert!(nodes[k] >= points[k], "axis {k} at {distance} m");
+                if nodes[k] > 1 {
+                    // The smallest such order: one fewer misses the nodes' target.
+                    assert!(gl_error_estimate(nodes[k] - 1, half / distance) > NODE_GL_TARGET);
+                }
+                raised += (nodes[k] > points[k]) as u32;
+            }
+        }
+        assert!(raised > 0, "a quarter of the target raises some orders");
     }
 }
