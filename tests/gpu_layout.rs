@@ -145,7 +145,8 @@ fn interpolation_constants_match_the_cpu_twin() {
     let values = |name: &str| private_array(src, name);
     assert!(src.contains(&format!("const INTERP_NODES: u32 = {INTERP_NODES}u;")));
     // Tiles of rows (docs/gpu.md, "Tiles of rows"): the shader loops over a tile's own rows
-    // (its item's third field), so it holds no row count; a tile's slot holds the 16 x 8 nodes of a tile of long rows.
+    // (its item's third field), so it holds no row count; a tile's slot holds the 16 x 8
+    // nodes of a tile of long rows.
     let tile_slot = LONG_ROW_NODES * INTERP_NODES;
     assert!(src.contains(&format!("const TILE_SLOT: u32 = {tile_slot}u;")));
     // Long rows (docs/gpu.md, "Long rows: 16 nodes"): every group's node slot holds 16.

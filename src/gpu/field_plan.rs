@@ -111,9 +111,10 @@ impl PlanGoal {
 /// here (docs/gpu.md, "Long rows only where they pay"): a pipeline takes about 19 ms of wall
 /// time (the 8 of the default 1024 x 1024 map's long rows, 0.15 s on two threads), an
 /// evaluation 0.16-0.25 us in the node kernels and about 0.5 us over the whole kernel, so one
-/// pipeline costs 40,000-120,000 evaluations. The default 1024 x 1024 and 256 x 256 maps then keep the pipelines of 8 nodes
-/// (their long rows would save 68,000 and 129,000 evaluations with 8 and 11 more pipelines),
-/// while the chunks of a 256^3 box take 16 (2.9-3.2 million saved with 4-5 more).
+/// pipeline costs 40,000-120,000 evaluations. The default 1024 x 1024 and 256 x 256 maps then
+/// keep the pipelines of 8 nodes (their long rows would save 68,000 and 129,000 evaluations
+/// with 8 and 11 more pipelines), while the chunks of a 256^3 box take 16 (2.9-3.2 million
+/// saved with 4-5 more).
 pub const PIPELINE_COST_IN_EVALUATIONS: usize = 1 << 16;
 
 impl ChunkPlan {

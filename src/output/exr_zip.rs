@@ -258,7 +258,6 @@ mod tests {
         assert!(predicted(&[]).is_empty());
     }
 
-    /// A block whose size does not match its header is refused, not written.
     /// The predictor against its definition written index by index, for even and odd
     /// lengths (a float32 block is always even; the definition covers both).
     #[test]
@@ -296,6 +295,7 @@ mod tests {
         }
     }
 
+    /// A block whose size does not match its header is refused, not written.
     #[test]
     fn a_block_of_the_wrong_size_is_refused() {
         let header = header(10, 16, 1, Compression::ZIP16);

@@ -97,10 +97,14 @@ pub fn gl_error_estimate(n: u32, ratio: f64) -> f64 {
 
 /// The smallest order N (1..=6) whose [`gl_error_estimate`] is at most [`GL_TARGET`].
 pub fn gl_order(half: f64, distance: f64) -> u32 {
+    smallest_order(half, distance, GL_TARGET).unwrap_or(GL_MAX_ORDER)
+}
+
+/// The smallest order N (1..=[`GL_MAX_ORDER`]) whose [`gl_error_estimate`] along an axis of
+/// half-size `half` at `distance` is at most `target`; None where none is.
+fn smallest_order(half: f64, distance: f64, target: f64) -> Option<u32> {
     let ratio = half / distance;
-    (1..=GL_MAX_ORDER)
-        .find(|&n| gl_error_estimate(n, ratio) <= GL_TARGET)
-        .unwrap_or(GL_MAX_ORDER)
+    (1..=GL_MAX_ORDER).find(|&n| gl_error_estimate(n, ratio) <= target)
 }
 
 /// Target of the truncation estimate for the dipole sums at interpolation nodes (rows and tiles
@@ -118,10 +122,7 @@ pub const NODE_GL_TARGET: f64 = GL_TARGET / 4.0;
 /// [`GL_MAX_ORDER`] does not (the points are then evaluated directly).
 pub fn gl_node_orders(magnet: &CuboidMagnet, distance: f64) -> Option<[u32; 3]> {
     let h = 0.5 * magnet.dimension;
-    let order = |half: f64| {
-        let ratio = half / distance;
-        (1..=GL_MAX_ORDER).find(|&n| gl_error_estimate(n, ratio) <= NODE_GL_TARGET)
-    };
+    let order = |half: f64| smallest_order(half, distance, NODE_GL_TARGET);
     Some([order(h.x)?, order(h.y)?, order(h.z)?])
 }
 
