@@ -1,10 +1,11 @@
-//! Criterion bench of the EXR ZIP block coding (`output::exr_zip::zip_block_bytes`) at deflate
-//! levels 1 (magswarm's default), 4 (the exr crate's own) and 9, on one 16-line block of a
+//! Criterion bench of the EXR ZIP block coding (`output::exr_zip::zip_block_bytes`) at levels
+//! 0 (magswarm's coder of repeated channel lines, the default), deflate's 1, 4 (the exr crate's
+//! own) and 9, on one 16-line block of a
 //! real map: B and the Jacobian (13 float32 channels) of the default scene's bench plane, the
 //! 16 rows through its middle, f64 CPU field rounded to float32 and laid out as the file lays
 //! out a block (line by line, each line's channels one after another). It prints each level's
 //! compressed size beside the raw size: the size a level buys, and criterion the time
-//! (docs/output.md, "The deflate level"). Under `CI` or `MAGSWARM_BENCH_QUICK` the block
+//! (docs/output.md, "The deflate level", "Repeated channel lines"). Under `CI` or `MAGSWARM_BENCH_QUICK` the block
 //! narrows so that CI only smoke-runs it.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
@@ -42,21 +43,22 @@ fn block(width: usize) -> Vec<u8> {
 fn bench(c: &mut Criterion) {
     let quick =
         std::env::var_os("CI").is_some() || std::env::var_os("MAGSWARM_BENCH_QUICK").is_some();
-    let raw = block(if quick { 64 } else { 1024 });
+    let width = if quick { 64 } else { 1024 };
+    let raw = block(width);
     let mut g = c.benchmark_group("exr_zip_block");
     g.throughput(Throughput::Bytes(raw.len() as u64));
     if quick {
         g.sample_size(10);
     }
-    for level in [1u8, 4, 9] {
-        let size = zip_block_bytes(&raw, level).len();
+    for level in [0u8, 1, 4, 9] {
+        let size = zip_block_bytes(&raw, level, 4 * width).len();
         println!(
             "level {level}: {size} of {} bytes ({:.4})",
             raw.len(),
             size as f64 / raw.len() as f64
         );
         g.bench_function(BenchmarkId::new("level", level), |b| {
-            b.iter(|| zip_block_bytes(&raw, level))
+            b.iter(|| zip_block_bytes(&raw, level, 4 * width))
         });
     }
     g.finish();

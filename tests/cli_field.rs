@@ -437,6 +437,13 @@ fn field_map(dir: &Path, backend: &str, chunk: Option<&str>, args: &[&str]) -> F
         backend == "gpu",
         "compile_pipelines {compile} s"
     );
+    // And what that time compiled: the GPU path at least the near pipeline its checks compile.
+    let compiled = manifest["pipelines_compiled"].as_u64().unwrap();
+    assert_eq!(
+        compiled >= 1,
+        backend == "gpu",
+        "pipelines_compiled {compiled}"
+    );
     // The GPU's plan: single-run unless asked; the CPU path has none.
     let plan = match args.iter().position(|a| *a == "--plan") {
         Some(i) => args[i + 1],
@@ -877,6 +884,12 @@ fn bench_field_breakdown_accounts_for_the_plan() {
     assert_eq!(items(false), 4 * groups, "{b}");
     let interpolated = items(true);
     assert!(interpolated > 0 && interpolated <= groups, "{b}");
+    // Every kernel's pipeline was compiled by the bench's own pipeline object (its warm-up),
+    // and the compile took time on its thread.
+    for k in kernels {
+        let c = k["compile_seconds"].as_f64();
+        assert!(c.is_some_and(|c| c > 0.0), "{k}");
+    }
     let o = magswarm(&[
         "bench",
         "field",
@@ -896,10 +909,12 @@ fn bench_field_breakdown_accounts_for_the_plan() {
     );
 }
 
-/// `--exr-compression`: every choice (zip at its default level 1 and at 9) writes a map whose
-/// channels read back equal to those of the uncompressed one (all are lossless), the manifest
-/// names it (and the deflate level of zip and zips) and says where the time went, zip is
-/// smaller than none on a smooth field, and level 9 no larger than level 1.
+/// `--exr-compression`: every choice (zip at its default level 0, magswarm's coder of repeated
+/// channel lines, and at deflate's 1 and 9) writes a map whose channels read back equal to
+/// those of the uncompressed one (all are lossless), the manifest names it (and the level of
+/// zip and zips) and says where the time went, zip is smaller than none (level 0 by at least
+/// the three Jacobian channels of 13 that repeat others, less a twentieth), and level 9 no
+/// larger than level 1.
 #[test]
 fn every_exr_compression_reads_back_the_same_map() {
     let dir = tempfile::tempdir().unwrap();
@@ -931,7 +946,7 @@ fn every_exr_compression_reads_back_the_same_map() {
         assert_eq!(manifest["exr_compression"], c);
         let expect_level = match (c, level) {
             ("zip" | "zips", Some(l)) => serde_json::json!(l.parse::<u8>().unwrap()),
-            ("zip" | "zips", None) => serde_json::json!(1),
+            ("zip" | "zips", None) => serde_json::json!(0),
             _ => serde_json::Value::Null,
         };
         assert_eq!(manifest["exr_zip_level"], expect_level, "{c}");
@@ -957,6 +972,7 @@ fn every_exr_compression_reads_back_the_same_map() {
         ("rle", None),
         ("zips", None),
         ("zip", None),
+        ("zip", Some("1")),
         ("zip", Some("9")),
         ("zips", Some("4")),
         ("piz", None),
@@ -984,8 +1000,14 @@ fn every_exr_compression_reads_back_the_same_map() {
         }
     }
     assert!(
-        zip_sizes[1] <= zip_sizes[0],
+        zip_sizes[2] <= zip_sizes[1],
         "zip level 9 vs 1: {zip_sizes:?}"
+    );
+    let saved = 1.0 - zip_sizes[0] as f64 / size(&plain) as f64;
+    assert!(
+        saved >= 3.0 / 13.0 - 0.05,
+        "zip level 0 saved {saved:.3} of none's {} bytes",
+        size(&plain)
     );
 }
 
@@ -997,7 +1019,7 @@ fn a_zip_level_without_zip_or_out_of_range_is_refused() {
     for (i, extra) in [
         &["--exr-compression", "piz", "--exr-zip-level", "9"][..],
         &["--exr-compression", "none", "--exr-zip-level", "1"][..],
-        &["--exr-zip-level", "0"][..],
+        &["--exr-zip-level=-1"][..],
         &["--exr-zip-level", "10"][..],
     ]
     .iter()

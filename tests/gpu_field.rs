@@ -644,6 +644,23 @@ fn gpu_field_compiles_the_kernels_of_its_plan() {
             plan.kernels(),
             "{goal:?}"
         );
+        // Each compiled pipeline's own compile time is kept (`bench field --breakdown`), and
+        // none for a pipeline not compiled; the count covers both outputs.
+        assert_eq!(
+            pipeline.pipelines_compiled(),
+            want.len() + plan.kernels().len(),
+            "{goal:?}"
+        );
+        for k in &want {
+            let t = pipeline.pipeline_compile_seconds(*k, Output::BAndJacobian);
+            assert!(t.is_some_and(|t| t > 0.0), "{k:?}: {t:?}");
+        }
+        let unused = Kernel::Far([8, 8, 8]);
+        assert!(!want.contains(&unused));
+        assert_eq!(
+            pipeline.pipeline_compile_seconds(unused, Output::BAndJacobian),
+            None
+        );
         let got: Vec<_> = out.iter().map(to_sample).collect();
         let b_only: Vec<DVec3> = b_only.iter().map(b_of).collect();
         let worst = assert_within_summed_tolerances(&a, &pts, &got, &b_only, "bench plane");

@@ -129,6 +129,7 @@ CASES = [
     ("rle", [], "RLE_COMPRESSION"),
     ("zips", [], "ZIPS_COMPRESSION"),
     ("zip", [], "ZIP_COMPRESSION"),
+    ("zip", ["--exr-zip-level", "1"], "ZIP_COMPRESSION"),
     ("zip", ["--exr-zip-level", "4"], "ZIP_COMPRESSION"),
     ("zip", ["--exr-zip-level", "9"], "ZIP_COMPRESSION"),
     ("zips", ["--exr-zip-level", "9"], "ZIPS_COMPRESSION"),

@@ -329,6 +329,7 @@ fn breakdown_json(p: &ChunkProfile) -> serde_json::Value {
             "dispatches": k.dispatches,
             "items": k.items,
             "seconds": k.seconds,
+            "compile_seconds": k.compile_seconds,
         })).collect::<Vec<_>>(),
     })
 }
@@ -345,19 +346,27 @@ fn print_breakdown(p: &ChunkProfile) {
         p.readback
     );
     println!(
-        "  {:<38} {:>10} {:>8} {:>9} {:>8}",
-        "kernel", "dispatches", "items", "seconds", "us/item"
+        "  {:<38} {:>10} {:>8} {:>9} {:>8} {:>10}",
+        "kernel", "dispatches", "items", "seconds", "us/item", "compile ms"
     );
     for k in &p.kernels {
         println!(
-            "  {:<38} {:>10} {:>8} {:>9.4} {:>8.2}",
+            "  {:<38} {:>10} {:>8} {:>9.4} {:>8.2} {:>10}",
             k.kernel.to_string(),
             k.dispatches,
             k.items,
             k.seconds,
-            k.seconds / k.items.max(1) as f64 * 1e6
+            k.seconds / k.items.max(1) as f64 * 1e6,
+            k.compile_seconds
+                .map_or("-".to_string(), |s| format!("{:.1}", s * 1e3))
         );
     }
+    let compiled: f64 = p.kernels.iter().filter_map(|k| k.compile_seconds).sum();
+    println!(
+        "  compiling these pipelines took {:.3} s of thread time (side by side on the cores, \
+         once per process: a single run's fixed cost)",
+        compiled
+    );
 }
 
 /// The stages of the profiled steps as JSON (seconds); `pipelined` is the timed runs' median

@@ -87,9 +87,11 @@ pub struct FieldArgs {
     /// 16 lines), piz (wavelet). Sizes and times: docs/output.md.
     #[arg(long, value_enum, default_value_t = ExrCompression::Zip)]
     pub exr_compression: ExrCompression,
-    /// Deflate level of zip and zips blocks: 1 (the default, the fastest) to 9 (the
-    /// smallest); any EXR reader reads every level. Sizes and times: docs/output.md.
-    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=9))]
+    /// Level of zip and zips blocks: 0 (the default, the fastest: the block's channel lines
+    /// that repeat others, such as the Jacobian's symmetric half, are matched and nothing else
+    /// searched) or deflate's 1 (fast) to 9 (the smallest); any EXR reader reads every level.
+    /// Sizes and times: docs/output.md.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=9))]
     pub exr_zip_level: Option<u8>,
     /// Points evaluated per chunk (whole rows); the unit of progress and of --resume.
     /// Default: a sixteenth of the map, at least 262144 and at most what the engine allows
@@ -479,6 +481,7 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             "exr_compression": args.exr_compression.name(),
             "exr_zip_level": zip_level,
             "plan": if engine.gpu().is_some() { Some(args.plan.name()) } else { None },
+            "pipelines_compiled": field.pipelines_compiled(),
             // What one evaluation covers: whole rows of a slice, or whole slices of a box.
             "chunk": {
                 "points": rows_per_chunk.min(nv) * nu * slices,

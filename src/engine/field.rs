@@ -89,6 +89,14 @@ impl<'e> FieldEngine<'e> {
             .map_or(0.0, FieldPipeline::compile_seconds)
     }
 
+    /// Field kernel pipelines compiled so far (0 on the CPU path): with
+    /// [`Self::compile_seconds`], what a map's fixed cost is made of.
+    pub fn pipelines_compiled(&self) -> usize {
+        self.pipeline
+            .as_ref()
+            .map_or(0, FieldPipeline::pipelines_compiled)
+    }
+
     /// The engine.
     pub fn engine(&self) -> &Engine {
         self.engine

@@ -93,7 +93,9 @@ pub fn to_sample(v: &GpuFieldValue) -> FieldSample {
     }
 }
 
-type SpecialisedPipelines = std::collections::HashMap<(Kernel, Output), wgpu::ComputePipeline>;
+/// A compiled specialisation and the wall time its compile took on the compiling thread, s.
+type SpecialisedPipelines =
+    std::collections::HashMap<(Kernel, Output), (wgpu::ComputePipeline, f64)>;
 
 /// The compiled field kernel: pipelines specialised by pipeline constants to a mode (near,
 /// far, mixed), to Gauss-Legendre orders and to this device's items per workgroup, compiled on
@@ -195,9 +197,15 @@ impl FieldPipeline {
         }
         // Compiled outside the lock, so that other threads compile theirs meanwhile (two
         // threads racing for the same pipeline both compile it; the first one stored wins).
+        let t = std::time::Instant::now();
         let p = self.compile_one(ctx, kernel, output)?;
+        let seconds = t.elapsed().as_secs_f64();
         let mut cache = self.lock();
-        Ok(cache.entry((kernel, output)).or_insert(p).clone())
+        Ok(cache
+            .entry((kernel, output))
+            .or_insert((p, seconds))
+            .0
+            .clone())
     }
 
     /// Compiles the missing pipelines of `kernels` side by side, one thread per core (a
@@ -277,7 +285,20 @@ impl FieldPipeline {
     }
 
     fn cached(&self, kernel: Kernel, output: Output) -> Option<wgpu::ComputePipeline> {
-        self.lock().get(&(kernel, output)).cloned()
+        self.lock().get(&(kernel, output)).map(|(p, _)| p.clone())
+    }
+
+    /// Wall time the compile of `kernel`'s pipeline writing `output` took on its thread, s;
+    /// None if this pipeline has not compiled it. Beside [`Self::compile_seconds`], which
+    /// counts pipelines compiled side by side once, this says which pipelines a run's fixed
+    /// cost is made of (`bench field --breakdown`; docs/gpu.md, "Compiling side by side").
+    pub fn pipeline_compile_seconds(&self, kernel: Kernel, output: Output) -> Option<f64> {
+        self.lock().get(&(kernel, output)).map(|(_, s)| *s)
+    }
+
+    /// Pipelines compiled so far, for every output.
+    pub fn pipelines_compiled(&self) -> usize {
+        self.lock().len()
     }
 
     fn compile_one(
@@ -498,6 +519,9 @@ impl FieldRun {
     ) -> Result<ChunkProfile, GpuError> {
         let mut profile = ChunkProfile::default();
         self.run_chunks(ctx, pipeline, actuator, points, out, Some(&mut profile))?;
+        for k in &mut profile.kernels {
+            k.compile_seconds = pipeline.pipeline_compile_seconds(k.kernel, T::OUTPUT);
+        }
         Ok(profile)
     }
 
@@ -868,6 +892,10 @@ pub struct KernelTime {
     pub items: usize,
     /// Seconds on the device.
     pub seconds: f64,
+    /// Wall time its pipeline took to compile on its thread in this process, s
+    /// ([`FieldPipeline::pipeline_compile_seconds`]); None if another pipeline object compiled
+    /// it.
+    pub compile_seconds: Option<f64>,
 }
 
 impl ChunkProfile {
@@ -884,6 +912,7 @@ impl ChunkProfile {
                 dispatches: 1,
                 items,
                 seconds,
+                compile_seconds: None,
             }),
         }
     }

@@ -82,7 +82,8 @@ impl ExrCompression {
 pub struct ExrOptions {
     /// Block compression.
     pub compression: ExrCompression,
-    /// Deflate level of `zip` and `zips` blocks, in [`ZIP_LEVELS`](super::exr_zip::ZIP_LEVELS) (ignored by the others).
+    /// Level of `zip` and `zips` blocks, in [`ZIP_LEVELS`](super::exr_zip::ZIP_LEVELS): 0 is
+    /// magswarm's coder of repeated channel lines, 1-9 deflate's levels (ignored by the others).
     pub zip_level: u8,
     /// Compression threads (0: all cores).
     pub threads: usize,
@@ -461,7 +462,7 @@ mod tests {
         buf.into_inner()
     }
 
-    /// Every compression (`zip` and `zips` at three deflate levels) reads back exactly the
+    /// Every compression (`zip` and `zips` at level 0 and three deflate levels) reads back exactly the
     /// floats written (all are lossless), and the bytes are the same on 1, 2 and 5
     /// compression threads (blocks are written in order).
     #[test]
@@ -472,7 +473,7 @@ mod tests {
             .iter()
             .map(|&c| (c, DEFAULT_ZIP_LEVEL))
             .collect();
-        for level in [4, 9] {
+        for level in [1, 4, 9] {
             cases.extend([(ExrCompression::Zip, level), (ExrCompression::Zips, level)]);
         }
         let mut zip_sizes = Vec::new();
@@ -524,7 +525,7 @@ mod tests {
         // The levels differ: a level that was not applied would give one size.
         zip_sizes.sort();
         assert!(
-            zip_sizes[0].1 > zip_sizes[2].1,
+            zip_sizes[1].1 > zip_sizes[3].1,
             "zip sizes by level: {zip_sizes:?}"
         );
     }

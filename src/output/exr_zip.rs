@@ -1,40 +1,52 @@
-//! EXR's ZIP block coding (`zip`, 16 scan lines a block, and `zips`, one) at a chosen deflate
-//! level.
+//! EXR's ZIP block coding (`zip`, 16 scan lines a block, and `zips`, one) at a chosen level.
 //!
-//! The exr crate deflates ZIP blocks at miniz_oxide's level 4, which on a field map's blocks
-//! runs at 40 MiB/s on one core here, 5x slower than level 1 (205 MiB/s, `cargo bench --bench
-//! exr_zip`) for files 5-7 % smaller (docs/output.md, "The deflate level"). A map's compression is the bulk of its time
-//! with `zip`, so magswarm codes ZIP blocks itself, at [`DEFAULT_ZIP_LEVEL`] unless asked
-//! otherwise (`field --exr-zip-level`). The coding is OpenEXR's: the block's little-endian
-//! bytes split into even and odd halves, each byte replaced by its difference from the one
-//! before plus 128, the result deflated as a zlib stream; a block that does not shrink is stored
-//! raw (readers tell the two apart by the size). Any EXR reader reads the blocks: a different
-//! level only changes which deflate stream encodes the same bytes. At level 4 the blocks are
-//! byte for byte the exr crate's own (tested below).
+//! The coding is OpenEXR's: the block's little-endian bytes split into even and odd halves,
+//! each byte replaced by its difference from the one before plus 128, the result deflated as
+//! a zlib stream; a block that does not shrink is stored raw (readers tell the two apart by the
+//! size). Any EXR reader reads the blocks: the level only changes which deflate stream encodes
+//! the same bytes. Level 0, the default ([`DEFAULT_ZIP_LEVEL`]), is magswarm's own coder
+//! (`output::zip_repeats`): the bytes Huffman-coded, the block's channel lines that repeat
+//! earlier ones (the Jacobian's symmetric half) sent as matches, no other search. Levels 1-9
+//! are miniz_oxide's deflate levels: the exr crate's is 4, which on a field map's blocks runs
+//! at 40 MiB/s on one core here, 5x slower than level 1 for files 5-7 % smaller (docs/output.md,
+//! "The deflate level"); at level 4 the blocks are byte for byte the exr crate's own (tested
+//! below). A map's compression is the bulk of its time with `zip` (docs/output.md, "Repeated
+//! channel lines").
 
 use exr::block::chunk::{Chunk, CompressedBlock, CompressedScanLineBlock};
 use exr::block::UncompressedBlock;
 use exr::meta::header::Header;
 
-/// The deflate level of `zip` and `zips` blocks unless `--exr-zip-level` says otherwise: the
-/// fastest (measured in docs/output.md).
-pub const DEFAULT_ZIP_LEVEL: u8 = 1;
+use super::zip_repeats;
 
-/// The deflate levels offered: 1 (fastest) to 9 (smallest). Level 0 would store the bytes
-/// uncompressed inside a zlib stream; `none` does that better.
-pub const ZIP_LEVELS: std::ops::RangeInclusive<u8> = 1..=9;
+/// The level of `zip` and `zips` blocks unless `--exr-zip-level` says otherwise: magswarm's
+/// coder of repeated channel lines, the fastest (measured in docs/output.md, "Repeated channel
+/// lines").
+pub const DEFAULT_ZIP_LEVEL: u8 = 0;
+
+/// The levels offered: 0 (magswarm's coder of repeated lines), then deflate's 1 (fastest) to
+/// 9 (smallest).
+pub const ZIP_LEVELS: std::ops::RangeInclusive<u8> = 0..=9;
 
 /// The bytes a ZIP block stores for the block whose samples are `raw_le` (little-endian, in
-/// the file's layout: line by line, each line's channels one after another): the predicted
-/// bytes deflated at `level` as a zlib stream, or `raw_le` itself where that is no smaller.
-/// (Keeping each thread's compressor and buffers from block to block instead made no
-/// measurable difference: 2048 x 2048 maps, three interleaved pairs, docs/output.md.)
-pub fn zip_block_bytes(raw_le: &[u8], level: u8) -> Vec<u8> {
-    let deflated = miniz_oxide::deflate::compress_to_vec_zlib(&predicted(raw_le), level);
-    if deflated.len() < raw_le.len() {
-        deflated
+/// the file's layout: line by line, each line's channels one after another, `line_bytes` each):
+/// the predicted bytes as a zlib stream coded at `level` (0: [`zip_repeats`]' coder of the
+/// repeated lines; 1-9: deflate's), or `raw_le` itself where that is no smaller. (Keeping each
+/// thread's compressor and buffers from block to block instead made no measurable difference:
+/// 2048 x 2048 maps, three interleaved pairs, docs/output.md.)
+pub fn zip_block_bytes(raw_le: &[u8], level: u8, line_bytes: usize) -> Vec<u8> {
+    let predicted = predicted(raw_le);
+    let deflated = if level == 0 {
+        let repeats = zip_repeats::line_repeats(raw_le, &predicted, line_bytes);
+        zip_repeats::zlib_with_repeats(&predicted, &repeats, raw_le.len())
     } else {
-        raw_le.to_vec()
+        Some(miniz_oxide::deflate::compress_to_vec_zlib(
+            &predicted, level,
+        ))
+    };
+    match deflated {
+        Some(d) if d.len() < raw_le.len() => d,
+        _ => raw_le.to_vec(),
     }
 }
 
@@ -44,7 +56,7 @@ pub fn zip_block_bytes(raw_le: &[u8], level: u8) -> Vec<u8> {
 /// from little-endian u16 pairs, the differences taken from the split copy into a second
 /// buffer (an in-place pass carries a dependency from byte to byte): 98 against 666 us for the
 /// byte loops it replaced on an 852 kB block (docs/output.md, "The predictor, vectorised").
-fn predicted(raw_le: &[u8]) -> Vec<u8> {
+pub(crate) fn predicted(raw_le: &[u8]) -> Vec<u8> {
     let n = raw_le.len();
     let mut split = vec![0u8; n];
     let (first, second) = split.split_at_mut(n.div_ceil(2));
@@ -93,7 +105,7 @@ pub fn zip_chunk(header: &Header, block: UncompressedBlock, level: u8) -> std::i
         layer_index: index.layer,
         compressed_block: CompressedBlock::ScanLine(CompressedScanLineBlock {
             y_coordinate: y,
-            compressed_pixels_le: zip_block_bytes(&data, level),
+            compressed_pixels_le: zip_block_bytes(&data, level, 4 * index.pixel_size.width()),
         }),
     })
 }

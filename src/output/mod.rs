@@ -9,5 +9,6 @@ pub mod exr_zip;
 pub mod field_csv;
 pub mod staged;
 pub mod swarm_files;
+pub mod zip_repeats;
 
 pub use atomic::{destination, ensure_not_an_input, write_atomic, Destination, OutputError};

@@ -1,0 +1,696 @@
+//! A deflate coder for EXR ZIP blocks whose only matches are the block's repeated channel
+//! lines: magswarm's `--exr-zip-level 0`, the default (docs/output.md, "Repeated channel
+//! lines").
+//!
+//! Why: a field map's float32 samples are, after OpenEXR's predictor, bytes of almost uniform
+//! distribution (Huffman coding alone saves nothing: docs/output.md), and what `zip` saves on
+//! a map with the Jacobian comes from its three channels that repeat others exactly (J.yx =
+//! J.xy, J.zx = J.xz, J.zy = J.yz: the field is curl-free). A general deflate coder searches
+//! every position for such matches: miniz_oxide's fastest level spends about half of a
+//! 4096 x 4096 map's CPU time doing so. Here the repeats are found a whole line at a time (a
+//! hash and a comparison of each channel's line), coded as back-references, and every other
+//! byte as a literal of one dynamic Huffman block (RFC 1951, section 3.2.7) in a zlib stream
+//! (RFC 1950). Any inflater reads it: a ZIP block is any zlib stream of the predicted bytes.
+
+use std::collections::HashMap;
+
+/// The farthest back a deflate match may reach (RFC 1951, 3.2.5).
+pub const MAX_DISTANCE: usize = 32_768;
+const MIN_MATCH: usize = 3;
+const MAX_MATCH: usize = 258;
+
+/// Bytes `at..at + len` of a buffer repeat those `distance` bytes before them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Repeat {
+    /// First repeated byte.
+    pub at: usize,
+    /// Bytes repeated.
+    pub len: usize,
+    /// How far back the source is (1 to [`MAX_DISTANCE`]).
+    pub distance: usize,
+}
+
+/// The repeats within `predicted`, OpenEXR's predicted bytes of the block `raw_le` (its
+/// even bytes then its odd bytes, as differences: `exr_zip::predicted`), that come from
+/// channel lines of `line_bytes` bytes equal to an earlier line of the block: each such line
+/// is a run in both halves of the predicted bytes, half its length, at half its distance (all
+/// but the run's first byte, which follows the byte before the line; it is taken where it
+/// also repeats). A line whose nearest equal line is more than [`MAX_DISTANCE`] predicted
+/// bytes back is not a repeat. In increasing order of `at`, none overlapping; every repeat
+/// is checked byte for byte, so a hash collision only costs a comparison.
+pub fn line_repeats(raw_le: &[u8], predicted: &[u8], line_bytes: usize) -> Vec<Repeat> {
+    let n = raw_le.len();
+    if line_bytes < 2 || line_bytes % 2 != 0 || n % line_bytes != 0 || predicted.len() != n {
+        return Vec::new();
+    }
+    let (half, step) = (n / 2, line_bytes / 2);
+    // For each line, the nearest earlier line with the same bytes.
+    let mut last: HashMap<u64, usize> = HashMap::new();
+    let mut source: Vec<Option<usize>> = Vec::with_capacity(n / line_bytes);
+    for (i, line) in raw_le.chunks_exact(line_bytes).enumerate() {
+        let key = line_hash(line);
+        let earlier = last
+            .get(&key)
+            .copied()
+            .filter(|&j| raw_le[j * line_bytes..(j + 1) * line_bytes] == *line);
+        source.push(earlier);
+        last.insert(key, i);
+    }
+    let mut repeats = Vec::new();
+    for first in [0, half] {
+        for (i, j) in source.iter().enumerate() {
+            let Some(j) = *j else { continue };
+            let distance = (i - j) * step;
+            if distance > MAX_DISTANCE {
+                continue;
+            }
+            let start = first + i * step;
+            let end = start + step;
+            // The first byte repeats only if the bytes before the two lines are equal too.
+            let at = if predicted[start] == predicted[start - distance] {
+                start
+            } else {
+                start + 1
+            };
+            let len = end - at;
+            if len >= MIN_MATCH && predicted[at..end] == predicted[at - distance..end - distance] {
+                repeats.push(Repeat { at, len, distance });
+            }
+        }
+    }
+    repeats
+}
+
+/// A fast 64-bit hash of a line's bytes (FxHash's mixing, eight bytes at a time).
+fn line_hash(bytes: &[u8]) -> u64 {
+    const K: u64 = 0x517c_c1b7_2722_0a95;
+    let mut words = bytes.chunks_exact(8);
+    let mut h = bytes.len() as u64;
+    for w in &mut words {
+        let w = u64::from_le_bytes(w.try_into().expect("eight bytes"));
+        h = (h.rotate_left(5) ^ w).wrapping_mul(K);
+    }
+    for &b in words.remainder() {
+        h = (h.rotate_left(5) ^ u64::from(b)).wrapping_mul(K);
+    }
+    h
+}
+
+/// Base lengths of the length codes 257-285, and their extra bits (RFC 1951, 3.2.5).
+const LENGTH_BASE: [u16; 29] = [
+    3, 4, 5, 6, 7, 8, 9, 10, 11, 13, 15, 17, 19, 23, 27, 31, 35, 43, 51, 59, 67, 83, 99, 115, 131,
+    163, 195, 227, 258,
+];
+const LENGTH_EXTRA: [u8; 29] = [
+    0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3, 4, 4, 4, 4, 5, 5, 5, 5, 0,
+];
+/// Base distances of the distance codes 0-29, and their extra bits.
+const DISTANCE_BASE: [u16; 30] = [
+    1, 2, 3, 4, 5, 7, 9, 13, 17, 25, 33, 49, 65, 97, 129, 193, 257, 385, 513, 769, 1025, 1537,
+    2049, 3073, 4097, 6145, 8193, 12289, 16385, 24577,
+];
+const DISTANCE_EXTRA: [u8; 30] = [
+    0, 0, 0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 5, 5, 6, 6, 7, 7, 8, 8, 9, 9, 10, 10, 11, 11, 12, 12, 13,
+    13,
+];
+/// The order in which the code length code's lengths are sent (RFC 1951, 3.2.7).
+const CODE_LENGTH_ORDER: [usize; 19] = [
+    16, 17, 18, 0, 8, 7, 9, 6, 10, 5, 11, 4, 12, 3, 13, 2, 14, 1, 15,
+];
+const END_OF_BLOCK: usize = 256;
+
+/// The code (index into a base table) of `value`: the last base not above it.
+fn code_of(base: &[u16], value: usize) -> usize {
+    base.partition_point(|&b| usize::from(b) <= value) - 1
+}
+
+/// One match of a repeat as deflate sends it: (length code index, distance code index).
+fn match_codes(len: usize, distance: usize) -> (usize, usize) {
+    (
+        code_of(&LENGTH_BASE, len),
+        code_of(&DISTANCE_BASE, distance),
+    )
+}
+
+/// The lengths (3 to 258) of the matches a repeat of `len` bytes is sent as: as many of 258
+/// as fit, the last two balanced so that none is shorter than 3.
+fn match_lengths(mut len: usize) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        if len < MIN_MATCH {
+            return None;
+        }
+        let piece = if len <= MAX_MATCH {
+            len
+        } else if len - MAX_MATCH < MIN_MATCH {
+            len - MIN_MATCH
+        } else {
+            MAX_MATCH
+        };
+        len -= piece;
+        Some(piece)
+    })
+}
+
+/// Huffman code lengths for symbols of counts `freq`, none longer than `limit` bits, the
+/// code complete (Kraft sum exactly 1: every inflater accepts it). Symbols of count zero get
+/// no code, unless fewer than two are used: then one or two symbols get one bit each, since a
+/// code of a single symbol is incomplete. Deterministic: ties are broken by symbol.
+fn code_lengths(freq: &[u32], limit: u8) -> Vec<u8> {
+    let mut lens = vec![0u8; freq.len()];
+    // Used symbols, least frequent first.
+    let mut used: Vec<(u32, usize)> = freq
+        .iter()
+        .enumerate()
+        .filter(|(_, &f)| f > 0)
+        .map(|(s, &f)| (f, s))
+        .collect();
+    if used.len() < 2 {
+        // One bit each for the used symbol and the first one or two others.
+        let mut given = 0;
+        for s in used.iter().map(|&(_, s)| s).chain(0..freq.len()) {
+            if given < 2 && lens[s] == 0 {
+                lens[s] = 1;
+                given += 1;
+            }
+        }
+        return lens;
+    }
+    used.sort_unstable();
+    // Huffman's tree by two queues (leaves in order of count, then the merged nodes, made in
+    // order of weight): depth of every leaf.
+    let n = used.len();
+    let mut weight: Vec<u64> = used.iter().map(|&(f, _)| u64::from(f)).collect();
+    let mut parent = vec![0usize; 2 * n - 1];
+    let (mut leaf, mut node) = (0usize, n);
+    let take = |weight: &Vec<u64>, leaf: &mut usize, node: &mut usize, made: usize| {
+        if *leaf < n && (*node >= made || weight[*leaf] <= weight[*node]) {
+            *leaf += 1;
+            *leaf - 1
+        } else {
+            *node += 1;
+            *node - 1
+        }
+    };
+    for made in n..2 * n - 1 {
+        let a = take(&weight, &mut leaf, &mut node, made);
+        let b = take(&weight, &mut leaf, &mut node, made);
+        weight.push(weight[a] + weight[b]);
+        parent[a] = made;
+        parent[b] = made;
+    }
+    let root = 2 * n - 2;
+    let mut depth = vec![0u32; 2 * n - 1];
+    for i in (0..root).rev() {
+        depth[i] = depth[parent[i]] + 1;
+    }
+    // Count codes per length, the longest folded into `limit`, then restore the Kraft sum by
+    // lengthening codes (miniz's and zlib's way): the code stays optimal where no code was
+    // too long, and near it otherwise.
+    let limit = usize::from(limit);
+    let mut count = vec![0u64; limit + 1];
+    for &d in &depth[..n] {
+        count[(d as usize).min(limit)] += 1;
+    }
+    let kraft =
+        |count: &[u64]| -> u64 { (1..=limit).map(|l| count[l] << (limit - l)).sum::<u64>() };
+    let full = 1u64 << limit;
+    let mut total = kraft(&count);
+    while total > full {
+        count[limit] -= 1;
+        for l in (1..limit).rev() {
+            if count[l] > 0 {
+                count[l] -= 1;
+                count[l + 1] += 2;
+                break;
+            }
+        }
+        total -= 1;
+    }
+    debug_assert_eq!(kraft(&count), full);
+    // The most frequent symbols take the shortest codes.
+    let mut by_frequency = used.iter().rev();
+    for (l, &c) in count.iter().enumerate().skip(1) {
+        for _ in 0..c {
+            let &(_, s) = by_frequency.next().expect("one symbol per code");
+            lens[s] = l as u8;
+        }
+    }
+    lens
+}
+
+/// The canonical codes of `lens` (RFC 1951, 3.2.2), bit-reversed for sending least
+/// significant bit first.
+fn canonical_codes(lens: &[u8]) -> Vec<u16> {
+    let mut count = [0u16; 16];
+    for &l in lens {
+        count[usize::from(l)] += 1;
+    }
+    count[0] = 0;
+    let mut next = [0u16; 16];
+    let mut code = 0u16;
+    for bits in 1..16 {
+        code = (code + count[bits - 1]) << 1;
+        next[bits] = code;
+    }
+    lens.iter()
+        .map(|&l| {
+            if l == 0 {
+                return 0;
+            }
+            let c = next[usize::from(l)];
+            next[usize::from(l)] += 1;
+            c.reverse_bits() >> (16 - l)
+        })
+        .collect()
+}
+
+/// Bits packed least significant first into a buffer sized for them beforehand (the stream's
+/// exact size is known once the codes are: [`zlib_with_repeats`]), with 8 bytes of room past
+/// the end: each flush stores the whole 64-bit accumulator and advances by its whole bytes, so
+/// the inner loop has no branch on the fill level.
+struct BitWriter<'a> {
+    buf: &'a mut [u8],
+    pos: usize,
+    acc: u64,
+    bits: u32,
+}
+
+impl BitWriter<'_> {
+    /// Adds the low `count` bits of `value`; the caller flushes before 64 bits are held.
+    #[inline(always)]
+    fn push(&mut self, value: u32, count: u32) {
+        self.acc |= u64::from(value) << self.bits;
+        self.bits += count;
+    }
+
+    /// Stores the whole bytes held (fewer than 8 bits stay).
+    #[inline(always)]
+    fn flush(&mut self) {
+        self.buf[self.pos..self.pos + 8].copy_from_slice(&self.acc.to_le_bytes());
+        let whole = self.bits >> 3;
+        self.pos += whole as usize;
+        self.acc = if whole == 8 {
+            0
+        } else {
+            self.acc >> (8 * whole)
+        };
+        self.bits &= 7;
+    }
+
+    /// [`Self::push`] then [`Self::flush`] (`count` at most 32).
+    #[inline(always)]
+    fn put(&mut self, value: u32, count: u32) {
+        self.push(value, count);
+        self.flush();
+    }
+
+    /// Bytes written, the last one padded with zero bits.
+    fn finish(mut self) -> usize {
+        self.flush();
+        if self.bits > 0 {
+            self.buf[self.pos] = self.acc as u8;
+            self.pos += 1;
+        }
+        self.pos
+    }
+}
+
+/// The code length code's symbols for the lengths `lens` (RFC 1951, 3.2.7): each a symbol
+/// 0-18 and its extra bits' value (16: repeat the last length 3-6 times; 17, 18: 3-10 and
+/// 11-138 zeros).
+fn run_length_symbols(lens: &[u8]) -> Vec<(u8, u8)> {
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < lens.len() {
+        let l = lens[i];
+        let run = lens[i..].iter().take_while(|&&x| x == l).count();
+        let mut left = run;
+        if l == 0 {
+            while left >= 11 {
+                let r = left.min(138);
+                out.push((18, (r - 11) as u8));
+                left -= r;
+            }
+            if left >= 3 {
+                out.push((17, (left - 3) as u8));
+                left = 0;
+            }
+        } else {
+            out.push((l, 0));
+            left -= 1;
+            while left >= 3 {
+                let r = left.min(6);
+                out.push((16, (r - 3) as u8));
+                left -= r;
+            }
+        }
+        out.extend(std::iter::repeat_n((l, 0), left));
+        i += run;
+    }
+    out
+}
+
+/// `data` as a zlib stream of one dynamic Huffman block: every byte a literal except the
+/// `repeats` (in increasing order, not overlapping, each within [`MAX_DISTANCE`]), which are
+/// sent as matches; None where the stream would take `at_most` bytes or more (it is then not
+/// coded at all: a ZIP block that does not shrink is stored raw).
+pub fn zlib_with_repeats(data: &[u8], repeats: &[Repeat], at_most: usize) -> Option<Vec<u8>> {
+    // The symbols' counts: literals four histograms at a time (no store waits on the last).
+    let mut lit = [[0u32; 256]; 4];
+    let mut literal_runs = Vec::with_capacity(repeats.len() + 1);
+    let mut at = 0;
+    for r in repeats {
+        debug_assert!(r.at >= at && r.distance <= r.at && r.distance <= MAX_DISTANCE);
+        literal_runs.push(at..r.at);
+        at = r.at + r.len;
+    }
+    literal_runs.push(at..data.len());
+    for run in &literal_runs {
+        let bytes = &data[run.clone()];
+        let mut quads = bytes.chunks_exact(4);
+        for q in &mut quads {
+            lit[0][usize::from(q[0])] += 1;
+            lit[1][usize::from(q[1])] += 1;
+            lit[2][usize::from(q[2])] += 1;
+            lit[3][usize::from(q[3])] += 1;
+        }
+        for &b in quads.remainder() {
+            lit[0][usize::from(b)] += 1;
+        }
+    }
+    let mut lit_freq = [0u32; 286];
+    for (s, f) in lit_freq.iter_mut().take(256).enumerate() {
+        *f = lit.iter().map(|h| h[s]).sum();
+    }
+    lit_freq[END_OF_BLOCK] = 1;
+    let mut dist_freq = [0u32; 30];
+    let mut extra_bits = 0u64;
+    for r in repeats {
+        for len in match_lengths(r.len) {
+            let (lc, dc) = match_codes(len, r.distance);
+            lit_freq[257 + lc] += 1;
+            dist_freq[dc] += 1;
+            extra_bits += u64::from(LENGTH_EXTRA[lc]) + u64::from(DISTANCE_EXTRA[dc]);
+        }
+    }
+    let lit_lens = code_lengths(&lit_freq, 15);
+    let dist_lens = code_lengths(&dist_freq, 15);
+    let lit_codes = canonical_codes(&lit_lens);
+    let dist_codes = canonical_codes(&dist_lens);
+    let hlit = 257.max(lit_lens.iter().rposition(|&l| l > 0).map_or(0, |p| p + 1));
+    let hdist = 1.max(dist_lens.iter().rposition(|&l| l > 0).map_or(0, |p| p + 1));
+    let all_lens: Vec<u8> = lit_lens[..hlit]
+        .iter()
+        .chain(&dist_lens[..hdist])
+        .copied()
+        .collect();
+    let rle = run_length_symbols(&all_lens);
+    let mut cl_freq = [0u32; 19];
+    for &(s, _) in &rle {
+        cl_freq[usize::from(s)] += 1;
+    }
+    let cl_lens = code_lengths(&cl_freq, 7);
+    let cl_codes = canonical_codes(&cl_lens);
+    let hclen = 4.max(
+        CODE_LENGTH_ORDER
+            .iter()
+            .rposition(|&s| cl_lens[s] > 0)
+            .map_or(0, |p| p + 1),
+    );
+    let rle_extra = |s: u8| -> u32 {
+        match s {
+            16 => 2,
+            17 => 3,
+            18 => 7,
+            _ => 0,
+        }
+    };
+
+    // The stream's exact size: the block's header and code lengths, then its symbols.
+    let weighted = |freq: &[u32], lens: &[u8]| -> u64 {
+        freq.iter()
+            .zip(lens)
+            .map(|(&f, &l)| u64::from(f) * u64::from(l))
+            .sum()
+    };
+    let header_bits = 3
+        + 5
+        + 5
+        + 4
+        + 3 * hclen as u64
+        + rle
+            .iter()
+            .map(|&(s, _)| u64::from(cl_lens[usize::from(s)]) + u64::from(rle_extra(s)))
+            .sum::<u64>();
+    let bits = header_bits
+        + weighted(&lit_freq, &lit_lens)
+        + weighted(&dist_freq, &dist_lens)
+        + extra_bits;
+    let size = 2 + bits.div_ceil(8) as usize + 4;
+    if size >= at_most {
+        return None;
+    }
+
+    // 8 bytes of room for the writer's whole-word stores.
+    let mut out = vec![0u8; size + 8];
+    // zlib header: deflate with a 32 KiB window, no dictionary, check bits (RFC 1950).
+    out[..2].copy_from_slice(&[0x78, 0x01]);
+    let mut w = BitWriter {
+        buf: &mut out[2..],
+        pos: 0,
+        acc: 0,
+        bits: 0,
+    };
+    w.put(1, 1); // the final block
+    w.put(2, 2); // dynamic Huffman codes
+    w.put((hlit - 257) as u32, 5);
+    w.put((hdist - 1) as u32, 5);
+    w.put((hclen - 4) as u32, 4);
+    for &s in &CODE_LENGTH_ORDER[..hclen] {
+        w.put(u32::from(cl_lens[s]), 3);
+    }
+    for &(s, extra) in &rle {
+        let c = usize::from(s);
+        w.put(u32::from(cl_codes[c]), u32::from(cl_lens[c]));
+        w.put(u32::from(extra), rle_extra(s));
+    }
+    // Literal codes and lengths in one table: code in the low 16 bits, length above.
+    let mut table = [0u32; 256];
+    for (s, t) in table.iter_mut().enumerate() {
+        *t = u32::from(lit_codes[s]) | u32::from(lit_lens[s]) << 16;
+    }
+    // Three literals of at most 15 bits between flushes (at most 7 + 45 bits held).
+    let send_literals = |w: &mut BitWriter, bytes: &[u8]| {
+        let mut triples = bytes.chunks_exact(3);
+        for t in &mut triples {
+            for &b in t {
+                let e = table[usize::from(b)];
+                w.push(e & 0xffff, e >> 16);
+            }
+            w.flush();
+        }
+        for &b in triples.remainder() {
+            let e = table[usize::from(b)];
+            w.put(e & 0xffff, e >> 16);
+        }
+    };
+    for (run, r) in literal_runs.iter().zip(repeats) {
+        send_literals(&mut w, &data[run.clone()]);
+        let mut sent = 0;
+        for len in match_lengths(r.len) {
+            let (lc, dc) = match_codes(len, r.distance);
+            let s = 257 + lc;
+            w.put(u32::from(lit_codes[s]), u32::from(lit_lens[s]));
+            w.put(
+                (len - usize::from(LENGTH_BASE[lc])) as u32,
+                u32::from(LENGTH_EXTRA[lc]),
+            );
+            w.put(u32::from(dist_codes[dc]), u32::from(dist_lens[dc]));
+            w.put(
+                (r.distance - usize::from(DISTANCE_BASE[dc])) as u32,
+                u32::from(DISTANCE_EXTRA[dc]),
+            );
+            sent += len;
+        }
+        // A repeat under 3 bytes (never made by line_repeats) goes as literals.
+        send_literals(&mut w, &data[r.at + sent..r.at + r.len]);
+    }
+    if let Some(last) = literal_runs.last() {
+        send_literals(&mut w, &data[last.clone()]);
+    }
+    w.put(
+        u32::from(lit_codes[END_OF_BLOCK]),
+        u32::from(lit_lens[END_OF_BLOCK]),
+    );
+    let written = 2 + w.finish();
+    debug_assert_eq!(written + 4, size);
+    out.truncate(written);
+    let mut adler = simd_adler32::Adler32::new();
+    adler.write(data);
+    out.extend_from_slice(&adler.finish().to_be_bytes());
+    Some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn xorshift(seed: u64) -> impl FnMut() -> u64 {
+        let mut s = seed;
+        move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            s
+        }
+    }
+
+    fn inflate(z: &[u8]) -> Vec<u8> {
+        miniz_oxide::inflate::decompress_to_vec_zlib(z).expect("a valid zlib stream")
+    }
+
+    /// Random bytes with random repeats copied in (of every length class, up to the farthest
+    /// distance, some longer than one match, some overlapping their source) inflate back to
+    /// the same bytes with miniz_oxide; so do empty data, one byte, bytes of one value, and
+    /// data without repeats.
+    #[test]
+    fn streams_inflate_to_their_data() {
+        let mut rng = xorshift(0x9e37_79b9_7f4a_7c15);
+        for case in 0..40 {
+            let n = 1 + (rng() % 200_000) as usize;
+            // Skewed bytes, so that the Huffman code has lengths of many sizes.
+            let mut data: Vec<u8> = (0..n)
+                .map(|_| (rng() % 256).min(rng() % 256).min(rng() % 256) as u8)
+                .collect();
+            let mut repeats = Vec::new();
+            let mut at = 1 + (rng() % 100) as usize;
+            while at < n {
+                let distance = 1 + (rng() as usize % MAX_DISTANCE.min(at));
+                let len = (MIN_MATCH + (rng() % 700) as usize).min(n - at);
+                if len < MIN_MATCH {
+                    break;
+                }
+                for k in at..at + len {
+                    data[k] = data[k - distance];
+                }
+                repeats.push(Repeat { at, len, distance });
+                at += len + (rng() % 3000) as usize;
+            }
+            let z = zlib_with_repeats(&data, &repeats, usize::MAX).unwrap();
+            assert_eq!(inflate(&z), data, "case {case}: {} repeats", repeats.len());
+            assert_eq!(
+                inflate(&zlib_with_repeats(&data, &[], usize::MAX).unwrap()),
+                data,
+                "case {case}"
+            );
+        }
+        for data in [vec![], vec![7u8], vec![0u8; 100_000], (0..=255u8).collect()] {
+            assert_eq!(
+                inflate(&zlib_with_repeats(&data, &[], usize::MAX).unwrap()),
+                data
+            );
+        }
+        // The farthest distance and the longest matches, with a tail of 259 bytes (258 + 1
+        // cannot be sent as two matches of 3 or more: sent as 256 + 3).
+        let mut data: Vec<u8> = (0..MAX_DISTANCE + 259).map(|_| rng() as u8).collect();
+        data.copy_within(0..259, MAX_DISTANCE);
+        let r = Repeat {
+            at: MAX_DISTANCE,
+            len: 259,
+            distance: MAX_DISTANCE,
+        };
+        assert_eq!(
+            inflate(&zlib_with_repeats(&data, &[r], usize::MAX).unwrap()),
+            data
+        );
+        assert_eq!(match_lengths(259).collect::<Vec<_>>(), [256, 3]);
+        assert_eq!(match_lengths(516).collect::<Vec<_>>(), [258, 258]);
+        assert_eq!(match_lengths(517).collect::<Vec<_>>(), [258, 256, 3]);
+        assert_eq!(match_lengths(2).count(), 0);
+    }
+
+    /// Code lengths are complete (Kraft sum 1), within the limit, and no longer than
+    /// Huffman's where the limit does not bind; counts of Fibonacci growth force the limit.
+    #[test]
+    fn code_lengths_are_complete_and_limited() {
+        let kraft = |lens: &[u8]| -> f64 {
+            lens.iter()
+                .filter(|&&l| l > 0)
+                .map(|&l| 0.5f64.powi(i32::from(l)))
+                .sum()
+        };
+        let mut fib = vec![1u32, 1];
+        while fib.len() < 30 {
+            let k = fib.len();
+            fib.push(fib[k - 1] + fib[k - 2]);
+        }
+        let lens = code_lengths(&fib, 15);
+        assert_eq!(kraft(&lens), 1.0);
+        assert_eq!(lens.iter().max(), Some(&15));
+        assert!(lens.iter().all(|&l| l > 0));
+        let lens = code_lengths(&fib[..19], 7);
+        assert_eq!(kraft(&lens), 1.0);
+        assert!(lens.iter().all(|&l| (1..=7).contains(&l)));
+        // Without the limit binding: equal counts give equal lengths.
+        let lens = code_lengths(&[5; 8], 15);
+        assert_eq!(lens, vec![3; 8]);
+        // Fewer than two used symbols still make a complete code.
+        for freq in [vec![0u32; 30], vec![0, 0, 9, 0]] {
+            let lens = code_lengths(&freq, 15);
+            assert_eq!(kraft(&lens), 1.0, "{freq:?}");
+            assert!(freq.iter().zip(&lens).all(|(&f, &l)| f == 0 || l > 0));
+        }
+    }
+
+    /// A block whose channel lines repeat earlier ones: each repeated line becomes a run in
+    /// both halves of the predicted bytes, at half its distance; a line farther than the
+    /// window is left; and the stream is smaller than the block by about the repeated bytes.
+    #[test]
+    fn repeated_lines_are_found_and_coded() {
+        let mut rng = xorshift(0x2545_f491_4f6c_dd1d);
+        let (width, lines) = (1000usize, 12usize);
+        let line_bytes = 4 * width;
+        let mut raw: Vec<u8> = (0..line_bytes * lines).map(|_| rng() as u8).collect();
+        // Line 3 repeats line 1, line 7 repeats line 3 (so line 1 too), line 11 repeats line 0.
+        for (to, from) in [(3usize, 1usize), (7, 3), (11, 0)] {
+            raw.copy_within(from * line_bytes..(from + 1) * line_bytes, to * line_bytes);
+        }
+        let predicted = crate::output::exr_zip::predicted(&raw);
+        let repeats = line_repeats(&raw, &predicted, line_bytes);
+        let half = raw.len() / 2;
+        let step = line_bytes / 2;
+        // Distances 2, 4 and 11 lines of half-lines: 4000, 8000 and 22000 bytes.
+        let mut want = Vec::new();
+        for first in [0, half] {
+            for (line, distance) in [(3usize, 2 * step), (7, 4 * step), (11, 11 * step)] {
+                want.push((first + line * step, distance));
+            }
+        }
+        let got: Vec<(usize, usize)> = repeats
+            .iter()
+            .map(|r| (r.at - usize::from(r.at % step != 0), r.distance))
+            .collect();
+        assert_eq!(got, want, "{repeats:?}");
+        assert!(
+            repeats.iter().all(|r| (r.at + r.len) % step == 0),
+            "{repeats:?}"
+        );
+        let z = zlib_with_repeats(&predicted, &repeats, usize::MAX).unwrap();
+        assert_eq!(inflate(&z), predicted);
+        // Random bytes do not shrink; the three repeated lines' bytes are saved.
+        let saved = raw.len() as f64 - z.len() as f64;
+        assert!(
+            saved > 0.97 * 3.0 * line_bytes as f64,
+            "{} of {} bytes",
+            z.len(),
+            raw.len()
+        );
+        // Beyond the window: a line 17 lines of 4000 bytes back (34,000 predicted bytes).
+        let mut far: Vec<u8> = (0..line_bytes * 18).map(|_| rng() as u8).collect();
+        far.copy_within(0..line_bytes, 17 * line_bytes);
+        let predicted = crate::output::exr_zip::predicted(&far);
+        assert!(line_repeats(&far, &predicted, line_bytes).is_empty());
+        // Lines that do not divide the block find nothing.
+        assert!(line_repeats(&raw, &crate::output::exr_zip::predicted(&raw), 2998).is_empty());
+    }
+}
