@@ -913,8 +913,9 @@ fn bench_field_breakdown_accounts_for_the_plan() {
 /// channel lines, and at deflate's 1 and 9) writes a map whose channels read back equal to
 /// those of the uncompressed one (all are lossless), the manifest names it (and the level of
 /// zip and zips) and says where the time went, zip is smaller than none (level 0 by at least
-/// the three Jacobian channels of 13 that repeat others, less a twentieth), and level 9 no
-/// larger than level 1.
+/// what the three Jacobian channels of 13 that repeat others are worth, less a twentieth; that
+/// level 0 matches such channels is checked by `output::exr_map`'s
+/// `level_0_stores_repeated_channels_as_matches`), and level 9 no larger than level 1.
 #[test]
 fn every_exr_compression_reads_back_the_same_map() {
     let dir = tempfile::tempdir().unwrap();

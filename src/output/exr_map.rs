@@ -530,6 +530,73 @@ mod tests {
         );
     }
 
+    /// Level 0 sends the channel lines that repeat others as matches: a map of four channels
+    /// of random bits, two of them copies of the other two (as J.yx is of J.xy), is stored in
+    /// about half its raw size, where random bits alone do not shrink; it reads back exactly.
+    #[test]
+    fn level_0_stores_repeated_channels_as_matches() {
+        struct Copies(Vec<f32>);
+        impl RowSource for Copies {
+            fn row(&mut self, _layer: usize, y: usize) -> std::io::Result<&[f32]> {
+                let width = self.0.len() / 4;
+                for x in 0..width {
+                    // splitmix64 of the pixel: finite floats of random bits (exponent <= 127).
+                    let mut z = ((y * width + x) as u64).wrapping_add(0x9e37_79b9_7f4a_7c15);
+                    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+                    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+                    z ^= z >> 31;
+                    let a = f32::from_bits(z as u32 & 0xbfff_ffff);
+                    let b = f32::from_bits((z >> 32) as u32 & 0xbfff_ffff);
+                    self.0[4 * x..4 * x + 4].copy_from_slice(&[a, b, a, b]);
+                }
+                Ok(&self.0)
+            }
+        }
+        let (w, h) = (500, 40);
+        let channels: Vec<String> = ["a", "b", "c", "d"].map(String::from).to_vec();
+        let layers = [ExrLayer {
+            name: "field".into(),
+            attributes: vec![],
+        }];
+        let write = |compression| {
+            let mut buf = std::io::Cursor::new(Vec::new());
+            let options = ExrOptions {
+                compression,
+                zip_level: 0,
+                threads: 2,
+            };
+            let mut source = Copies(vec![0.0; 4 * w]);
+            write_exr_with(&mut buf, w, h, &channels, &layers, &mut source, options).unwrap();
+            buf.into_inner()
+        };
+        let (plain, zip) = (write(ExrCompression::None), write(ExrCompression::Zip));
+        assert!(
+            (zip.len() as f64) < 0.56 * plain.len() as f64,
+            "level 0: {} of {} bytes",
+            zip.len(),
+            plain.len()
+        );
+        let image = exr::prelude::read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .all_channels()
+            .all_layers()
+            .all_attributes()
+            .from_buffered(std::io::Cursor::new(&zip))
+            .unwrap();
+        let mut expect = Copies(vec![0.0; 4 * w]);
+        let l = &image.layer_data[0];
+        for y in 0..h {
+            let row = expect.row(0, y).unwrap().to_vec();
+            for x in 0..w {
+                for (c, ch) in l.channel_data.list.iter().enumerate() {
+                    let got = ch.sample_data.value_by_flat_index(y * w + x).to_f32();
+                    assert_eq!(got.to_bits(), row[4 * x + c].to_bits(), "({x}, {y}) {c}");
+                }
+            }
+        }
+    }
+
     /// A file that takes `room` bytes and then fails every write, as a full disk does.
     struct Full {
         inner: std::io::Cursor<Vec<u8>>,
