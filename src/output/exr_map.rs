@@ -495,32 +495,12 @@ mod tests {
             if compression == ExrCompression::Zip {
                 zip_sizes.push((zip_level, one.len()));
             }
-            let image = exr::prelude::read()
-                .no_deep_data()
-                .largest_resolution_level()
-                .all_channels()
-                .all_layers()
-                .all_attributes()
-                .from_buffered(std::io::Cursor::new(&one))
-                .unwrap();
-            let mut expect = Wavy(vec![0.0; w * 2]);
-            for (layer, l) in image.layer_data.iter().enumerate() {
-                assert_eq!(l.encoding.compression, compression.to_exr());
-                for y in 0..h {
-                    let row = expect.row(layer, y).unwrap().to_vec();
-                    for x in 0..w {
-                        for (c, ch) in l.channel_data.list.iter().enumerate() {
-                            let got = ch.sample_data.value_by_flat_index(y * w + x).to_f32();
-                            assert_eq!(
-                                got.to_bits(),
-                                row[x * 2 + c].to_bits(),
-                                "{} level {zip_level}",
-                                compression.name()
-                            );
-                        }
-                    }
-                }
-            }
+            assert_reads_back(
+                &one,
+                &mut Wavy(vec![0.0; w * 2]),
+                compression,
+                &format!("{} level {zip_level}", compression.name()),
+            );
         }
         // The levels differ: a level that was not applied would give one size.
         zip_sizes.sort();
@@ -576,22 +556,50 @@ mod tests {
             zip.len(),
             plain.len()
         );
-        let image = exr::prelude::read()
+        assert_reads_back(
+            &zip,
+            &mut Copies(vec![0.0; 4 * w]),
+            ExrCompression::Zip,
+            "level 0",
+        );
+    }
+
+    /// Every layer and channel of an EXR file in memory, as the exr crate reads it.
+    fn read_image(file: &[u8]) -> exr::error::Result<exr::image::FlatImage> {
+        exr::prelude::read()
             .no_deep_data()
             .largest_resolution_level()
             .all_channels()
             .all_layers()
             .all_attributes()
-            .from_buffered(std::io::Cursor::new(&zip))
-            .unwrap();
-        let mut expect = Copies(vec![0.0; 4 * w]);
-        let l = &image.layer_data[0];
-        for y in 0..h {
-            let row = expect.row(0, y).unwrap().to_vec();
-            for x in 0..w {
-                for (c, ch) in l.channel_data.list.iter().enumerate() {
-                    let got = ch.sample_data.value_by_flat_index(y * w + x).to_f32();
-                    assert_eq!(got.to_bits(), row[4 * x + c].to_bits(), "({x}, {y}) {c}");
+            .from_buffered(std::io::Cursor::new(file))
+    }
+
+    /// Reads `file` with the exr crate and checks that every layer is of `compression` and
+    /// holds, bit for bit, the rows `expect` gives (its channels in the file's order, sorted
+    /// by name).
+    fn assert_reads_back(
+        file: &[u8],
+        expect: &mut dyn RowSource,
+        compression: ExrCompression,
+        what: &str,
+    ) {
+        let image = read_image(file).unwrap();
+        for (layer, l) in image.layer_data.iter().enumerate() {
+            assert_eq!(l.encoding.compression, compression.to_exr(), "{what}");
+            let (w, h) = (l.size.width(), l.size.height());
+            let nch = l.channel_data.list.len();
+            for y in 0..h {
+                let row = expect.row(layer, y).unwrap().to_vec();
+                for x in 0..w {
+                    for (c, ch) in l.channel_data.list.iter().enumerate() {
+                        let got = ch.sample_data.value_by_flat_index(y * w + x).to_f32();
+                        assert_eq!(
+                            got.to_bits(),
+                            row[x * nch + c].to_bits(),
+                            "{what}: layer {layer} ({x}, {y}) channel {c}"
+                        );
+                    }
                 }
             }
         }
@@ -713,14 +721,7 @@ mod tests {
             for _ in 0..3 {
                 assert_eq!(a, write(layers), "{layers} layer(s)");
             }
-            let image = exr::prelude::read()
-                .no_deep_data()
-                .largest_resolution_level()
-                .all_channels()
-                .all_layers()
-                .all_attributes()
-                .from_buffered(std::io::Cursor::new(&a));
-            let image = image.unwrap_or_else(|e| panic!("{layers} layer(s): {e}"));
+            let image = read_image(&a).unwrap_or_else(|e| panic!("{layers} layer(s): {e}"));
             assert_eq!(image.layer_data.len(), layers);
             let l = &image.layer_data[layers - 1];
             assert_eq!(

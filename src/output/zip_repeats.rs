@@ -351,7 +351,8 @@ fn run_length_symbols(lens: &[u8]) -> Vec<(u8, u8)> {
 }
 
 /// `data` as a zlib stream of one dynamic Huffman block: every byte a literal except the
-/// `repeats` (in increasing order, not overlapping, each within [`MAX_DISTANCE`]), which are
+/// `repeats` (in increasing order, not overlapping, each of at least 3 bytes and within
+/// [`MAX_DISTANCE`], as [`line_repeats`] makes them), which are
 /// sent as matches; None where the stream would take `at_most` bytes or more (it is then not
 /// coded at all: a ZIP block that does not shrink is stored raw).
 pub fn zlib_with_repeats(data: &[u8], repeats: &[Repeat], at_most: usize) -> Option<Vec<u8>> {
@@ -360,7 +361,8 @@ pub fn zlib_with_repeats(data: &[u8], repeats: &[Repeat], at_most: usize) -> Opt
     let mut literal_runs = Vec::with_capacity(repeats.len() + 1);
     let mut at = 0;
     for r in repeats {
-        debug_assert!(r.at >= at && r.distance <= r.at && r.distance <= MAX_DISTANCE);
+        debug_assert!(r.at >= at && r.len >= MIN_MATCH);
+        debug_assert!(r.distance <= r.at && r.distance <= MAX_DISTANCE);
         literal_runs.push(at..r.at);
         at = r.at + r.len;
     }
@@ -496,7 +498,6 @@ pub fn zlib_with_repeats(data: &[u8], repeats: &[Repeat], at_most: usize) -> Opt
     };
     for (run, r) in literal_runs.iter().zip(repeats) {
         send_literals(&mut w, &data[run.clone()]);
-        let mut sent = 0;
         for len in match_lengths(r.len) {
             let (lc, dc) = match_codes(len, r.distance);
             let s = 257 + lc;
@@ -510,10 +511,7 @@ pub fn zlib_with_repeats(data: &[u8], repeats: &[Repeat], at_most: usize) -> Opt
                 (r.distance - usize::from(DISTANCE_BASE[dc])) as u32,
                 u32::from(DISTANCE_EXTRA[dc]),
             );
-            sent += len;
         }
-        // A repeat under 3 bytes (never made by line_repeats) goes as literals.
-        send_literals(&mut w, &data[r.at + sent..r.at + r.len]);
     }
     if let Some(last) = literal_runs.last() {
         send_literals(&mut w, &data[last.clone()]);
