@@ -52,11 +52,16 @@ fn remove_partial_outputs_on_interrupt() {
         if let Some(sig) = signals.forever().next() {
             let removed = magswarm::output::cleanup::remove_registered();
             let name = if sig == SIGINT { "SIGINT" } else { "SIGTERM" };
-            eprintln!(
-                "\ninterrupted ({name}): removed {removed} partial output(s); nothing was written"
-            );
-            if let Some(note) = magswarm::output::cleanup::interrupt_note() {
-                eprintln!("note: {note}");
+            // A resumable run (sweep, optimize, field --resume) keeps its finished work on
+            // purpose; its note says what and how to resume, so "nothing was written" would
+            // be false there.
+            match magswarm::output::cleanup::interrupt_note() {
+                Some(note) => eprintln!(
+                    "\ninterrupted ({name}): removed {removed} partial output(s); kept for resume: {note}"
+                ),
+                None => eprintln!(
+                    "\ninterrupted ({name}): removed {removed} partial output(s); nothing was written"
+                ),
             }
             std::process::exit(128 + sig);
         }
@@ -90,6 +95,11 @@ fn main() -> std::process::ExitCode {
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
+            // Its outputs are written: a result, but one a script must be able to tell apart.
+            if let Some(g) = e.downcast_ref::<cli::steer_run::GoalsNotReached>() {
+                eprintln!("steer: {g}");
+                return std::process::ExitCode::from(cli::steer_run::GoalsNotReached::EXIT_CODE);
+            }
             eprintln!("error: {e:#}");
             std::process::ExitCode::FAILURE
         }

@@ -6,8 +6,10 @@
 mod common;
 
 mod cli;
+mod cli_bounds;
 mod cli_calibrate;
 mod cli_field;
+mod cli_folder_lock;
 mod cli_reliability;
 mod cli_resume;
 mod cli_steer;

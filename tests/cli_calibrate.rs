@@ -299,6 +299,17 @@ fn calibration_inputs_are_checked_and_failures_name_their_cause() {
         report.contains("mic1_001.png: cannot be read as an image"),
         "{report}"
     );
+    // Said on the terminal too, with the views each sensor used: view 1 is lost for mic1.
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(
+        e.contains("note: ") && e.contains("mic1_001.png: cannot be read as an image"),
+        "{e}"
+    );
+    let counts = "used by camera 4, mic1 3, mic2 4; by every sensor 3";
+    assert!(
+        e.contains(counts) && report.contains(counts),
+        "{e}\n{report}"
+    );
     // An image of another size: an error naming the file, its size and the declared one.
     let img = image::load_from_memory(&good).unwrap();
     let small = img.resize_exact(

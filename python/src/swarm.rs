@@ -148,13 +148,10 @@ pub fn swarm<'py>(
     if let Some(s) = seed {
         spec.simulation.seed = s;
     }
-    let n = spec.robot_count();
-    if n == 0 {
-        return Err(PyValueError::new_err(format!(
-            "scene `{}` has no robots; add a `[[robots]]` entry with positions, grid or random",
-            scene.origin
-        )));
+    if let Some(m) = spec.no_robots_message(&scene.origin) {
+        return Err(PyValueError::new_err(m));
     }
+    let n = spec.robot_count();
     let sim = spec.simulation;
     let steps = sim.steps();
     let every = sim.frame_every().max(1);

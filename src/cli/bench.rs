@@ -577,6 +577,7 @@ fn run_steer(args: &BenchSteerArgs) -> anyhow::Result<()> {
     let mut swarm = super::args::swarm_spec(&scene)?;
     let mut spec = scene.steering_spec()?;
     spec.max_time = args.duration;
+    spec.max_time_is_default = false;
     spec.hold = args.duration;
     let setup = SteerSetup::new(&spec, &scene.actuator, &swarm)?;
     let plan = match spec.control {
@@ -584,7 +585,12 @@ fn run_steer(args: &BenchSteerArgs) -> anyhow::Result<()> {
         _ => None,
     };
     // Any size on the engine asked for (auto: a GPU where there is one).
-    let (engine, pipe) = super::steer_run::steer_engine(args.backend, usize::MAX)?;
+    let (engine, pipe) = super::steer_run::open_steer_engine(
+        args.backend,
+        true,
+        args.worlds,
+        scene.actuator.magnets.len(),
+    )?;
     let gpu = engine.gpu().zip(pipe.as_ref());
     let t = Instant::now();
     let records = run_worlds_on(&setup, gpu, args.worlds, 0, 0, plan.as_ref(), None, &|_| {})?;

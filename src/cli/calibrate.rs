@@ -397,14 +397,15 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         rendered,
         mut notes,
     } = inputs;
+    // Every image or view that was dropped is said on the terminal (and, for a run that
+    // succeeds, in report.md too).
+    for n in &notes {
+        eprintln!("note: {n}");
+    }
     let t_cal = Instant::now();
     let cal: Calibration = match calibrate(&pattern, &obs) {
         Ok(c) => c,
         Err(e) => {
-            // report.md is not written for a failed run: the reasons go to the terminal.
-            for n in &notes {
-                eprintln!("note: {n}");
-            }
             let mut err = anyhow::Error::from(e);
             if args.synthetic && args.noise_px > 5.0 {
                 err = err.context(format!(
@@ -496,8 +497,9 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     super::commit(staged)?;
     print!("{}", report.markdown);
     eprintln!(
-        "calibrate: {} views in {cal_s:.2} s -> {}",
+        "calibrate: {} views ({}) in {cal_s:.2} s -> {}",
         obs.views,
+        magswarm::vision::report::views_used(obs.views, &cal),
         args.out.display()
     );
     Ok(())

@@ -82,16 +82,23 @@ pub struct StudyInputs {
 
 impl StudyInputs {
     /// Loads `--scene` and `--design` and resolves `--backend` for basins of `batch` designs
-    /// at a time, printing notes.
+    /// at a time, printing notes; refuses a study whose `rows` rows and `batch` designs in
+    /// flight would not fit in memory (`hint` says what to lower) before opening any engine.
     pub fn load(
         scene: Option<&Path>,
         design: &Path,
         backend: Backend,
-        batch: usize,
+        (batch, rows): (usize, u64),
+        hint: &str,
     ) -> anyhow::Result<Self> {
         let loaded = load_scene(scene)?;
         let text = scene_text(scene)?;
         let space = magswarm::sweep::DesignSpace::from_path(design)?;
+        magswarm::output::budget::check_memory(
+            &format!("a study of {rows} design(s), {batch} at a time"),
+            magswarm::sweep::memory_estimate(&space, batch, rows),
+            hint,
+        )?;
         let (backend, robots) = match &space.metrics.basin {
             Some(b) => (backend, b.cells.0 * b.cells.1 * batch.max(1)),
             None => (Backend::Cpu, 0),

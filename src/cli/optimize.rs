@@ -41,7 +41,14 @@ pub struct OptimizeArgs {
 
 /// Runs `magswarm optimize`.
 pub fn run(a: &OptimizeArgs) -> anyhow::Result<()> {
-    let inputs = super::StudyInputs::load(a.scene.as_deref(), &a.design, a.backend, a.particles)?;
+    let evaluations = (a.particles as u64).saturating_mul(a.iterations.saturating_add(1));
+    let inputs = super::StudyInputs::load(
+        a.scene.as_deref(),
+        &a.design,
+        a.backend,
+        (a.particles, evaluations),
+        "lower --particles or --iterations",
+    )?;
     let cfg = OptimizeConfig {
         study: inputs.study(),
         particles: a.particles,
@@ -50,8 +57,18 @@ pub fn run(a: &OptimizeArgs) -> anyhow::Result<()> {
         out: &a.out,
         formats: &a.format.0,
     };
+    magswarm::output::cleanup::set_interrupt_note(Some(format!(
+        "the finished evaluations are kept in {} (designs/, sweep.json); rerun the same command \
+         to continue the search from them",
+        a.out.display()
+    )));
     let mut progress = Progress::counting("optimize", "evaluations");
-    let r = optimize::run(&cfg, &inputs.engines, &mut |d, t| progress.update(d, t))?;
+    let r = optimize::run(&cfg, &inputs.engines, &mut |d, t| progress.update(d, t));
+    magswarm::output::cleanup::set_interrupt_note(None);
+    let r = r?;
+    for n in &r.notes {
+        eprintln!("note: {n}");
+    }
     eprintln!(
         "optimize: {} evaluations ({} from an earlier run) in {:.1} s -> {}",
         r.evaluations,

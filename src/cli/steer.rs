@@ -50,6 +50,9 @@ pub struct SteerArgs {
     /// Figure formats, comma-separated: png, svg (text as text, for papers) or png,svg.
     #[arg(long, default_value = "png")]
     pub format: super::figure_out::Formats,
+    /// Skip the check of the outputs' estimated size against the free disk space.
+    #[arg(long)]
+    pub no_disk_check: bool,
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
@@ -76,6 +79,7 @@ pub fn run(args: &SteerArgs) -> anyhow::Result<()> {
         law: args.law.clone(),
         backend: args.backend,
         format: args.format.clone(),
+        no_disk_check: args.no_disk_check,
     };
     let mut inputs = super::scene_inputs(&args.scene);
     if let Some(p) = &args.schedule {

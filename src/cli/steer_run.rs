@@ -47,6 +47,66 @@ pub struct SteerOptions {
     pub backend: Backend,
     /// Figure formats of steer.png / steer.svg.
     pub format: super::figure_out::Formats,
+    /// Skip the check of the outputs' size against the free disk.
+    pub no_disk_check: bool,
+}
+
+/// A run that ended at `steering.max_time` before its path, plan or replay: its outputs are
+/// written, and `magswarm` exits with [`GoalsNotReached::EXIT_CODE`] so that a script sees it.
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "{stopped} of {worlds} world(s) stopped at steering.max_time = {max_time} s before the end \
+     of their path, plan or replay ({reached} of {goals} goal events reached; errors.csv lists \
+     them); the outputs were written to {out}. A closed loop that never sees its robot again (out of \
+     the microscopes' view, held by a magnet) ends this way"
+)]
+pub struct GoalsNotReached {
+    /// Worlds stopped.
+    pub stopped: usize,
+    /// Worlds.
+    pub worlds: usize,
+    /// The limit, s.
+    pub max_time: f64,
+    /// Goal events reached over every world.
+    pub reached: usize,
+    /// Goal events over every world.
+    pub goals: usize,
+    /// The output folder.
+    pub out: String,
+}
+
+impl GoalsNotReached {
+    /// The exit status of such a run (1 is any other error).
+    pub const EXIT_CODE: u8 = 3;
+}
+
+/// Refuses, before anything is simulated, a run whose latest end (the replay, the plan's
+/// longest end, `steering.max_time`) gives too many steps, or whose records would not fit
+/// in memory or on the disk of `out`.
+fn check_budget(
+    spec: &magswarm::steer::spec::SteerSpec,
+    dt: f64,
+    sizes: (usize, usize, u64),
+    replay: Option<(f64, &str)>,
+    (out, disk_check): (&Path, bool),
+) -> anyhow::Result<()> {
+    use magswarm::output::budget::{check_disk, check_memory};
+    let b = magswarm::steer::budget::estimate(spec, dt, sizes, replay);
+    b.check_steps(dt).map_err(anyhow::Error::msg)?;
+    let what = format!(
+        "steering of {} world(s) up to {:e} s ({} steps, {} recorded frames per recorded world)",
+        sizes.0, b.end_s, b.steps, b.frames
+    );
+    let hint = format!(
+        "run fewer worlds (--robots), shorten the run ({} sets its end), record fewer worlds \
+         (--record) or raise simulation.output_interval",
+        b.end_from
+    );
+    if disk_check {
+        check_disk(&what, out, b.disk, &hint)?;
+    }
+    check_memory(&what, b.memory, &hint)?;
+    Ok(())
 }
 
 /// Worlds from which `--backend auto` runs an ensemble on a GPU; fewer run on the f64 CPU
@@ -59,13 +119,29 @@ pub const STEER_GPU_MIN_WORLDS: usize = 5000;
 pub fn steer_engine(
     backend: Backend,
     worlds: usize,
+    magnets: usize,
 ) -> anyhow::Result<(Engine, Option<SwarmPipeline>)> {
-    if backend == Backend::Cpu || (backend == Backend::Auto && worlds < STEER_GPU_MIN_WORLDS) {
+    open_steer_engine(backend, worlds >= STEER_GPU_MIN_WORLDS, worlds, magnets)
+}
+
+/// As [`steer_engine`], `auto_gpu` saying whether `auto` takes a GPU where there is one
+/// (`bench steer` times any size on the GPU).
+pub fn open_steer_engine(
+    backend: Backend,
+    auto_gpu: bool,
+    worlds: usize,
+    magnets: usize,
+) -> anyhow::Result<(Engine, Option<SwarmPipeline>)> {
+    if backend == Backend::Cpu || (backend == Backend::Auto && !auto_gpu) {
         return Ok((Engine::Cpu, None));
     }
     let engine = super::engine(backend)?;
     let pipe = match engine.gpu() {
-        Some(ctx) => Some(SwarmPipeline::new(ctx).context("--backend: the swarm kernels")?),
+        Some(ctx) => {
+            // Before the kernels are compiled and any world exists on the host.
+            magswarm::steer::gpu::check_worlds_fit(ctx, worlds, magnets).context("--robots")?;
+            Some(SwarmPipeline::new(ctx).context("--backend: the swarm kernels")?)
+        }
         None => None,
     };
     Ok((engine, pipe))
@@ -110,6 +186,11 @@ pub fn run_scene(
         spec.control = Control::ClosedLoop { tolerance, law };
     }
     let schedule = &args.schedule;
+    if schedule.is_some() && spec.max_time_is_default {
+        // The default max_time bounds a steered run by its path; a replay is bounded by its
+        // own duration (checked below), and only a max_time the scene sets cuts it shorter.
+        spec.max_time = f64::INFINITY;
+    }
     let duration = match (&schedule, args.duration) {
         (_, Some(d)) if !(d.is_finite() && d > 0.0) => {
             bail!("--duration must be a positive number of seconds, got {d}")
@@ -120,6 +201,24 @@ pub fn run_scene(
         }
         (None, None) => None,
     };
+    let dt = swarm.simulation.dt;
+    let record_every = (swarm.simulation.output_interval / dt).round().max(1.0) as u64;
+    let recorded = args.record.min(args.robots);
+    let replay = duration.map(|d| {
+        let from = if args.duration.is_some() {
+            "--duration"
+        } else {
+            "the --schedule's last time"
+        };
+        (d, from)
+    });
+    check_budget(
+        &spec,
+        dt,
+        (args.robots, recorded, record_every),
+        replay,
+        (out, !args.no_disk_check),
+    )?;
     let mut setup = SteerSetup::new(&spec, &scene.actuator, &swarm)?;
     let mut cp_calibration = None;
     if args.calibrate_cp {
@@ -154,9 +253,6 @@ pub fn run_scene(
         let b = force_background(&force_src, goals_view(&spec.goals));
         (b, t.elapsed().as_secs_f64())
     };
-    let dt = swarm.simulation.dt;
-    let record_every = (swarm.simulation.output_interval / dt).round().max(1.0) as u64;
-    let recorded = args.record.min(args.robots);
     let (plan, plan_s, mut staged, engine, run_s, records, background) =
         std::thread::scope(|scope| -> anyhow::Result<_> {
             let job = scope.spawn(background_job);
@@ -167,7 +263,8 @@ pub fn run_scene(
             };
             let plan_s = t_plan.elapsed().as_secs_f64();
             let staged = super::staged_out(out, inputs)?;
-            let (engine, pipe) = steer_engine(args.backend, args.robots)?;
+            let (engine, pipe) =
+                steer_engine(args.backend, args.robots, scene.actuator.magnets.len())?;
             let progress = Mutex::new(Progress::new("steer"));
             let total = args.robots as u64;
             let report = |done: usize| {
@@ -263,6 +360,21 @@ pub fn run_scene(
     );
     staged.write_manifest(&manifest)?;
     super::commit(staged)?;
+    let stopped = records.iter().filter(|r| r.stopped_at_max_time).count();
+    if stopped > 0 {
+        return Err(GoalsNotReached {
+            stopped,
+            worlds: args.robots,
+            max_time: spec.max_time,
+            reached: records
+                .iter()
+                .map(|r| r.goals.iter().filter(|g| g.reached).count())
+                .sum(),
+            goals: records.iter().map(|r| r.goals.len()).sum(),
+            out: out.display().to_string(),
+        }
+        .into());
+    }
     Ok(format!(
         "{control}, {} world(s), {} goals: goal error mean {:.1} um, p95 {:.1} um, max {:.1} um; \
          {:.2} s simulated in {run_s:.2} s",

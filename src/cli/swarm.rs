@@ -65,11 +65,8 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
     if let Some(s) = args.seed {
         spec.simulation.seed = s;
     }
-    if spec.robot_count() == 0 {
-        bail!(
-            "scene `{}` has no robots; add a `[[robots]]` entry with positions, grid or random",
-            scene.origin
-        );
+    if let Some(m) = spec.no_robots_message(&scene.origin) {
+        bail!("{m}");
     }
     let actuator = &scene.actuator;
     let ws = spec.workspace.clone();

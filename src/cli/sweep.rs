@@ -116,7 +116,8 @@ fn run_sweep(a: &SweepRunArgs) -> anyhow::Result<()> {
         a.scene.as_deref(),
         design,
         a.backend,
-        a.batch.unwrap_or(GPU_BATCH),
+        (a.batch.unwrap_or(GPU_BATCH), a.samples as u64),
+        "lower --samples or --batch",
     )?;
     let batch = a.batch.unwrap_or(if inputs.engines.batches() {
         GPU_BATCH
@@ -149,8 +150,22 @@ fn run_sweep(a: &SweepRunArgs) -> anyhow::Result<()> {
             s.index, s.count, s.count, s.index
         );
     }
+    let folder = match shard {
+        Some(s) => out.join(s.folder()),
+        None => out.clone(),
+    };
+    magswarm::output::cleanup::set_interrupt_note(Some(format!(
+        "the finished designs are kept in {} (designs/, sweep.json, results.csv); rerun the same \
+         command to compute only the missing ones",
+        folder.display()
+    )));
     let mut progress = Progress::counting("sweep", "designs");
-    let report = sweep::run(&cfg, engines, &mut |d, t| progress.update(d, t))?;
+    let report = sweep::run(&cfg, engines, &mut |d, t| progress.update(d, t));
+    magswarm::output::cleanup::set_interrupt_note(None);
+    let report = report?;
+    for n in &report.notes {
+        eprintln!("note: {n}");
+    }
     eprintln!(
         "sweep: {} designs ({} in this task): {} already done, {} computed in {:.1} s on {} -> {}",
         report.designs,
@@ -169,6 +184,8 @@ fn run_sweep(a: &SweepRunArgs) -> anyhow::Result<()> {
 
 fn merge(m: &MergeArgs) -> anyhow::Result<()> {
     let folders = sweep::store::sweep_folders(&m.dirs)?;
+    sweep::store::check_merge_out(&m.out, &m.dirs)?;
+    sweep::store::check_merge_out(&m.out, &folders)?;
     let merged = sweep::store::merge(&folders)?;
     let designs = merged
         .identity

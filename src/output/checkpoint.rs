@@ -19,13 +19,13 @@
 use std::path::{Path, PathBuf};
 
 use super::atomic::{write_atomic, OutputError};
+use super::lock::FolderLock;
 
 /// The name of the checkpoint folder inside an output folder.
 pub const DIR_NAME: &str = ".magswarm-resume-field";
 
 const MAGIC: &[u8; 8] = b"MSWCHK1\n";
 const KEY_FILE: &str = "key.txt";
-const OWNER_FILE: &str = "owner.pid";
 
 /// What [`Checkpoint::open`] found.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -44,6 +44,8 @@ pub struct Checkpoint {
     dir: PathBuf,
     reused: usize,
     stored: usize,
+    /// Held while the map runs (output::lock).
+    _lock: FolderLock,
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
@@ -92,21 +94,14 @@ impl Checkpoint {
     pub fn open(out: &Path, key: &str) -> Result<(Self, Found), OutputError> {
         let dir = out.join(DIR_NAME);
         let key_path = dir.join(KEY_FILE);
-        let owner = dir.join(OWNER_FILE);
-        if let Ok(text) = std::fs::read_to_string(&owner) {
-            if let Ok(pid) = text.trim().parse::<u32>() {
-                if pid != std::process::id() && super::cleanup::alive(pid) {
-                    return Err(OutputError::Io {
-                        path: dir.display().to_string(),
-                        source: std::io::Error::other(format!(
-                            "another magswarm (process {pid}) is writing this field map; \
-                             wait for it or choose another --out"
-                        )),
-                    });
-                }
-            }
-        }
-        let found = if dir.is_dir() {
+        let existed = dir.is_dir();
+        std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
+        // One writer per map: a second run into the same --out with --resume is refused.
+        let lock = FolderLock::acquire(&dir).map_err(|e| OutputError::Io {
+            path: dir.display().to_string(),
+            source: std::io::Error::other(e.to_string()),
+        })?;
+        let found = if existed {
             let chunks = chunk_files(&dir);
             match std::fs::read_to_string(&key_path) {
                 Ok(k) if k == key => Found::Matching(chunks.len()),
@@ -120,14 +115,13 @@ impl Checkpoint {
         } else {
             Found::Nothing
         };
-        std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
-        write_atomic(&owner, |w| write!(w, "{}", std::process::id()))?;
         write_atomic(&key_path, |w| w.write_all(key.as_bytes()))?;
         Ok((
             Self {
                 dir,
                 reused: 0,
                 stored: 0,
+                _lock: lock,
             },
             found,
         ))
@@ -289,13 +283,15 @@ mod tests {
     #[test]
     fn a_checkpoint_held_by_a_running_process_is_refused() {
         let d = tempfile::tempdir().unwrap();
-        let dir = d.path().join(DIR_NAME);
-        std::fs::create_dir(&dir).unwrap();
-        // Process 1 (init) always runs; a pid beyond pid_max (2^22) never does.
-        std::fs::write(dir.join(OWNER_FILE), "1").unwrap();
+        let (held, _) = Checkpoint::open(d.path(), "k").unwrap();
         let err = Checkpoint::open(d.path(), "k").unwrap_err();
-        assert!(format!("{err:#}").contains("cannot write"), "{err:#}");
-        std::fs::write(dir.join(OWNER_FILE), "4194999").unwrap();
+        let text = std::error::Error::source(&err).map_or(String::new(), |s| s.to_string());
+        assert!(text.contains("another magswarm run"), "{text}");
+        assert!(
+            text.contains(&format!("process {}", std::process::id())),
+            "{text}"
+        );
+        drop(held);
         assert!(Checkpoint::open(d.path(), "k").is_ok());
     }
 }

@@ -7,6 +7,7 @@ pub mod cleanup;
 pub mod exr_map;
 pub mod exr_zip;
 pub mod field_csv;
+pub mod lock;
 pub mod staged;
 pub mod swarm_files;
 pub mod zip_repeats;

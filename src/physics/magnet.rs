@@ -36,6 +36,13 @@ impl CuboidMagnet {
         self.orientation.inverse() * (p - self.position)
     }
 
+    /// The distance from the parent-frame point `p` to the magnet's surface, m (0 inside):
+    /// a robot of radius r centred at `p` touches the magnet when it is below r.
+    pub fn distance_to(&self, p: DVec3) -> f64 {
+        let q = self.to_local(p);
+        (q.abs() - 0.5 * self.dimension).max(DVec3::ZERO).length()
+    }
+
     /// B and its Jacobian at parent-frame point `p`: the closed form near the magnet (see
     /// [`super::cuboid::cuboid_field_local`] for singular points), a dipole sum far from it
     /// ([`cuboid_field_reference_local`]: the closed form's cancellation error would grow

@@ -22,7 +22,7 @@
 //! compensate = true              # re-measure the markers every camera frame (eq. 16)
 //! goal_timeout = 10.0            # s
 //! hold = 0.0                     # s on after the last goal
-//! max_time = 600.0               # s, the latest end of a run (default none)
+//! max_time = 600.0               # s, the latest end of a run (default: spec::default_max_time)
 //! start_offset = [0.0, 0.0]      # robot start - first goal, (u, v), m
 //! start_spread = 0.0             # ensembles: disc of starts, m
 //! eff_x_cp = [0.0878, 0.0711, -0.0883]   # optional, effector frame, m
@@ -50,7 +50,9 @@ use super::reader::{Node, TableNode};
 use crate::steer::frames::{check_rotation, workspace_frame, FrameChain};
 use crate::steer::motion::MotionLimits;
 use crate::steer::path::{parse_waypoints, PathShape};
-use crate::steer::spec::{Camera, Control, Disturbance, Law, Microscope, PlannerModel, SteerSpec};
+use crate::steer::spec::{
+    default_max_time, Camera, Control, Disturbance, Law, Microscope, PlannerModel, SteerSpec,
+};
 use crate::swarm::model::SwarmSpec;
 
 const FRAME_KEYS: [&str; 6] = [
@@ -298,16 +300,27 @@ fn parse_path(t: &TableNode, origin: &str, swarm: &SwarmSpec) -> Result<Vec<DVec
             ))
         }
     };
-    let goals = path.goals(spacing);
-    if goals.len() > 1_000_000 {
+    if let PathShape::Spiral { turns, .. } = path {
+        if turns > PathShape::MAX_SPIRAL_TURNS {
+            return Err(SceneError::invalid(
+                format!("{}.turns", t.path()),
+                format!("is {turns}; at most {} turns", PathShape::MAX_SPIRAL_TURNS),
+            ));
+        }
+    }
+    // Bounded from the geometry before any goal is made (a spacing of 1e-15 m would ask for
+    // terabytes).
+    let bound = path.goal_count_bound(spacing);
+    if bound > 1e6 {
         return Err(SceneError::invalid(
             format!("{}.spacing", t.path()),
             format!(
-                "gives {} goal points; at most 10^6 (a larger spacing)",
-                goals.len()
+                "is {spacing} m, which cuts the path into about {bound:.3e} goal points; at \
+                 most 10^6: a larger spacing or a shorter path"
             ),
         ));
     }
+    let goals = path.goals(spacing);
     let r = swarm.populations.first().map_or(0.0, |p| p.radius);
     let b = swarm.workspace.boundary;
     if let Some((i, g)) = goals
@@ -546,6 +559,12 @@ pub(crate) fn parse_steering(
             return Err(SceneError::invalid(name, format!("is {rate} Hz, faster than one frame per simulation.dt = {dt} s; lower it or the time step")));
         }
     }
+    let goal_timeout = opt_f64(&st, "goal_timeout", 10.0, positive)?;
+    let hold = opt_f64(&st, "hold", 0.0, non_negative)?;
+    let max_time = match st.get("max_time") {
+        Some(n) => positive(&n)?,
+        None => default_max_time(&goals, &control, goal_timeout, hold, motion.speed),
+    };
     let start_offset = st
         .get("start_offset")
         .map(|n| vec2(&n))
@@ -569,9 +588,10 @@ pub(crate) fn parse_steering(
         start_spread: opt_f64(&st, "start_spread", 0.0, non_negative)?,
         eff_x_cp: st.get("eff_x_cp").map(|n| n.vec3()).transpose()?,
         planner,
-        goal_timeout: opt_f64(&st, "goal_timeout", 10.0, positive)?,
-        hold: opt_f64(&st, "hold", 0.0, non_negative)?,
-        max_time: opt_f64(&st, "max_time", f64::INFINITY, positive)?,
+        goal_timeout,
+        hold,
+        max_time,
+        max_time_is_default: st.get("max_time").is_none(),
         seed: match st.get("seed") {
             Some(n) => n.count()?,
             None => swarm.simulation.seed,

@@ -264,6 +264,7 @@ mod tests {
     /// A recorded world whose robot passes through `points` (micro-workspace frame).
     fn record(points: &[DVec3]) -> WorldRecord {
         WorldRecord {
+            stopped_at_max_time: false,
             frames: points
                 .iter()
                 .enumerate()

@@ -1,4 +1,4 @@
-//! Steering ensembles on the GPU (issue 15, item 8): every world's robot is one robot of a
+//! Steering ensembles on the GPU: every world's robot is one robot of a
 //! float32 swarm run (shaders/swarm.wgsl), and each world's sensors and controller stay the
 //! f64 code of [`World`] on the CPU, between steps.
 //!
@@ -20,10 +20,20 @@ use super::run::{driver_of, Plan, SteerError, SteerSetup};
 use super::schedule::Schedule;
 use super::world::{World, WorldRecord};
 use crate::gpu::swarm::{SwarmPipeline, SwarmRun};
-use crate::gpu::GpuContext;
+use crate::gpu::swarm_plan::RunSizes;
+use crate::gpu::{GpuContext, GpuError};
 use crate::physics::FieldSample;
 use crate::swarm::model::FieldEvaluation;
 use crate::swarm::run::SwarmSetup;
+
+/// Refuses an ensemble of `worlds` worlds (and `magnets` magnets) whose buffers outgrow the
+/// device's binding limit, before any world or buffer exists (the host's worlds of a run too
+/// large for the device would take gigabytes first).
+pub fn check_worlds_fit(ctx: &GpuContext, worlds: usize, magnets: usize) -> Result<(), GpuError> {
+    // One work list of one item per group: a lower bound of the run's own sizes, which
+    // `SwarmRun::new` checks again in full.
+    RunSizes::new(worlds, None, 1, 1, magnets, ctx.max_binding_bytes()).map(|_| ())
+}
 
 /// Runs `worlds` worlds of `setup` on `device` (the swarm kernels on it) or, with `None`, on
 /// the f64 CPU path ([`SteerSetup::run_worlds`]); the arguments as there.
@@ -69,6 +79,7 @@ pub fn run_worlds_gpu(
     schedule: Option<(&Schedule, f64)>,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<WorldRecord>, SteerError> {
+    check_worlds_fit(ctx, worlds, setup.actuator.magnets.len())?;
     let ws = setup.world_setup(&setup.spec, &setup.pc);
     let driver = driver_of(plan, schedule);
     let mut all: Vec<World<'_>> = (0..worlds)

@@ -4,6 +4,7 @@
 //! the chain of frames of eq. 12-16, with perturbation magnets and a moving workspace.
 //! docs/steering.md.
 
+pub mod budget;
 pub mod figure;
 pub mod files;
 pub mod frames;

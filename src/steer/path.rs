@@ -44,6 +44,35 @@ impl PathShape {
         }
     }
 
+    /// The most goal points [`Self::goals`] makes at `spacing`, from the geometry alone (an
+    /// upper bound, as f64 so that no count overflows): a polyline's vertices plus its length
+    /// over the spacing; a spiral's arc length bounded by integral (r + |b|) dtheta. Checked
+    /// before any goal is made, so a tiny spacing is refused instead of exhausting memory.
+    pub fn goal_count_bound(&self, spacing: f64) -> f64 {
+        match self {
+            Self::Polyline { vertices, closed } => {
+                let mut length: f64 = vertices.windows(2).map(|w| (w[1] - w[0]).length()).sum();
+                if *closed && vertices.len() > 1 {
+                    length += (vertices[0] - vertices[vertices.len() - 1]).length();
+                }
+                vertices.len() as f64 + 1.0 + length / spacing
+            }
+            Self::Spiral {
+                r0, pitch, turns, ..
+            } => 2.0 + self.spiral_length_bound(*r0, *pitch, *turns) / spacing,
+        }
+    }
+
+    fn spiral_length_bound(&self, r0: f64, pitch: f64, turns: f64) -> f64 {
+        let theta = turns * std::f64::consts::TAU;
+        let r1 = r0 + pitch * turns;
+        theta * (0.5 * (r0 + r1) + (pitch / std::f64::consts::TAU).abs())
+    }
+
+    /// The spiral's arc length is integrated on `max(4096, 64 theta)` samples: at most this
+    /// many turns keep that table under 10^7 entries (80 MB).
+    pub const MAX_SPIRAL_TURNS: f64 = 20_000.0;
+
     /// The goal points: every vertex of a polyline, with each segment cut into pieces of at
     /// most `spacing`; a spiral at arc-length steps of at most `spacing` (from its analytic
     /// arc length). The first point is the start.
@@ -219,6 +248,39 @@ mod tests {
             (fine_sum - exact).abs() < 1e-5 * exact,
             "{fine_sum} vs {exact}"
         );
+    }
+
+    /// The bound holds on every shape and is close for fine spacings (it must never be below
+    /// the count, or a run could pass the check and still exhaust memory).
+    #[test]
+    fn the_goal_count_bound_is_never_below_the_count() {
+        let shapes = [
+            PathShape::rectangle(DVec2::ZERO, DVec2::new(0.01, 0.004)),
+            PathShape::Polyline {
+                vertices: vec![
+                    DVec2::ZERO,
+                    DVec2::new(0.003, 0.001),
+                    DVec2::new(0.0, 0.002),
+                ],
+                closed: false,
+            },
+            PathShape::Spiral {
+                centre: DVec2::ZERO,
+                r0: 0.004,
+                pitch: -0.001,
+                turns: 3.5,
+            },
+        ];
+        for shape in &shapes {
+            for spacing in [1e-5, 1e-4, 7e-4, 0.1] {
+                let n = shape.goals(spacing).len() as f64;
+                let bound = shape.goal_count_bound(spacing);
+                assert!(bound >= n, "{shape:?} at {spacing}: {bound} < {n}");
+                if spacing == 1e-5 {
+                    assert!(bound < 1.1 * n, "{shape:?}: {bound} against {n}");
+                }
+            }
+        }
     }
 
     #[test]

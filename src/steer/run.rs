@@ -26,6 +26,18 @@ pub enum SteerError {
     /// The planner cannot reach a goal.
     #[error(transparent)]
     World(#[from] WorldError),
+    /// The robot would start inside or touching a magnet.
+    #[error(
+        "the steered robot's start (goal 0 plus steering.start_offset, within \
+         steering.start_spread; radius {radius} m) lies inside or touches {magnet}; move the \
+         path's start, the offset or the magnet"
+    )]
+    StartInMagnet {
+        /// The magnet's scene key.
+        magnet: String,
+        /// The robot's radius, m.
+        radius: f64,
+    },
     /// The device refused or failed the ensemble (`steer::gpu`).
     #[error(transparent)]
     Gpu(#[from] crate::gpu::GpuError),
@@ -53,6 +65,37 @@ pub(crate) fn driver_of<'a>(
     }
 }
 
+/// The scene key of a magnet that the robot (radius `radius`) would start inside or touching:
+/// an actuator magnet (actuator frame), or a perturbation magnet on at t = 0 (base frame). A
+/// start spread widens the robot by its radius (any start in the disc counts).
+fn start_in_magnet(spec: &SteerSpec, actuator: &Actuator, radius: f64) -> Option<String> {
+    let start_m = spec.goals[0] + spec.start_offset;
+    let reach = radius + spec.start_spread;
+    let p_act = spec.act_t_m.transform_point3(start_m);
+    if let Some(i) = actuator
+        .magnets
+        .iter()
+        .position(|m| m.distance_to(p_act) < reach)
+    {
+        return Some(format!("actuator.magnet[{i}]"));
+    }
+    let rob_t_act = spec.truth.rob_t_act(&spec.truth.rob_t_eff);
+    let p_base = (rob_t_act * spec.act_t_m).transform_point3(start_m);
+    spec.disturbances
+        .iter()
+        .enumerate()
+        .find_map(|(k, d)| match d {
+            super::spec::Disturbance::Magnet { magnet, on, off }
+                if *on <= 0.0 && *off > 0.0 && magnet.distance_to(p_base) < reach =>
+            {
+                Some(format!(
+                    "steering.disturbance[{k}] (a perturbation magnet, on from {on} s to {off} s)"
+                ))
+            }
+            _ => None,
+        })
+}
+
 /// Everything the worlds share.
 pub struct SteerSetup {
     /// The run.
@@ -77,6 +120,10 @@ impl SteerSetup {
         actuator: &Actuator,
         swarm: &SwarmSpec,
     ) -> Result<Self, SteerError> {
+        let radius = swarm.populations[0].radius;
+        if let Some(magnet) = start_in_magnet(spec, actuator, radius) {
+            return Err(SteerError::StartInMagnet { magnet, radius });
+        }
         let cp = workspace_convergence_point(actuator, &swarm.workspace)
             .ok_or(SteerError::NoConvergencePoint)?;
         let sim = &swarm.simulation;

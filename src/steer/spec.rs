@@ -216,6 +216,28 @@ pub struct SteerSpec {
     pub hold: f64,
     /// The latest end of a run, s (the path, the plan or the schedule may end it earlier).
     pub max_time: f64,
+    /// Whether `max_time` is [`default_max_time`]'s (the scene gave none).
+    pub max_time_is_default: bool,
     /// Seed of the sensor, arm and start noise.
     pub seed: u64,
+}
+
+/// The default `steering.max_time`: finite, so that a closed loop whose robot is lost (out of
+/// the microscopes' view, held by a perturbation magnet) still ends. It is longer than any
+/// healthy run: every goal given its whole `goal_timeout` (with the open loop's `margin` on
+/// top), then `hold`, plus ten times the path's length at the arm's `speed`, plus a second
+/// for the last observation's latency.
+pub fn default_max_time(
+    goals: &[DVec3],
+    control: &Control,
+    goal_timeout: f64,
+    hold: f64,
+    speed: f64,
+) -> f64 {
+    let length: f64 = goals.windows(2).map(|w| (w[1] - w[0]).length()).sum();
+    let margin = match control {
+        Control::OpenLoop { margin, .. } => *margin,
+        Control::ClosedLoop { .. } => 0.0,
+    };
+    goals.len() as f64 * goal_timeout * (1.0 + margin) + hold + 10.0 * length / speed + 1.0
 }

@@ -89,6 +89,8 @@ pub struct WorldRecord {
     pub path_error: ErrorStats,
     /// Time at the end, s.
     pub end: f64,
+    /// Whether `steering.max_time` ended the run (before its path, plan or replay did).
+    pub stopped_at_max_time: bool,
 }
 
 /// Why a world could not run.
@@ -547,6 +549,7 @@ impl<'a> World<'a> {
         let t = self.time();
         let driver = self.run.driver.expect("World::start comes first");
         if t >= spec.max_time && !matches!(driver, Driver::Exact { .. }) {
+            self.run.rec.stopped_at_max_time = true;
             return Ok(false);
         }
         let tol = self.run.tol;

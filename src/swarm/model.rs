@@ -328,4 +328,25 @@ impl SwarmSpec {
     pub fn robot_count(&self) -> usize {
         self.populations.iter().map(|p| p.starts.len()).sum()
     }
+
+    /// What to tell the user of a scene (`origin`) that places no robot, or None: a scene
+    /// without `[[robots]]` lacks an entry; one whose entries hold none has a count of 0.
+    pub fn no_robots_message(&self, origin: &str) -> Option<String> {
+        if self.robot_count() > 0 {
+            return None;
+        }
+        let n = self.populations.len();
+        Some(if n == 0 {
+            format!(
+                "scene `{origin}` has no robots; add a `[[robots]]` entry with positions, grid \
+                 or random"
+            )
+        } else {
+            format!(
+                "scene `{origin}`: its {n} `[[robots]]` entr{} place no robot (a `count` of 0 \
+                 or an empty `positions` list); give at least one entry one robot or more",
+                if n == 1 { "y" } else { "ies" }
+            )
+        })
+    }
 }

@@ -13,10 +13,7 @@ use crate::rng::SplitMix64;
 /// plane or slab, outside the boundary, on a post), or None.
 pub fn start_problem(p: DVec3, radius: f64, ws: &Workspace, actuator: &Actuator) -> Option<String> {
     for (i, m) in actuator.magnets.iter().enumerate() {
-        let q = m.to_local(p);
-        let h = 0.5 * m.dimension;
-        let d = (q.abs() - h).max(DVec3::ZERO).length();
-        if d < radius {
+        if m.distance_to(p) < radius {
             return Some(format!("lies inside or touches actuator.magnet[{i}]"));
         }
     }

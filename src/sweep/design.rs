@@ -171,7 +171,7 @@ pub struct DesignSpace {
 fn design_err(origin: &str, source: SceneError) -> SweepError {
     SweepError::Design {
         origin: origin.to_string(),
-        source,
+        error: source,
     }
 }
 
@@ -349,7 +349,7 @@ impl DesignSpace {
             if b.population >= spec.populations.len() {
                 return Err(SweepError::Design {
                     origin: self.origin.clone(),
-                    source: SceneError::invalid(
+                    error: SceneError::invalid(
                         "metrics.basin.population",
                         format!(
                             "is {}; the scene has {} `[[robots]]` entries",

@@ -9,13 +9,15 @@ use crate::scene::SceneError;
 /// Why a sweep (or a merge of sweeps) could not run.
 #[derive(Debug, Error)]
 pub enum SweepError {
-    /// The design file is unreadable, not TOML, or has a bad key or value.
-    #[error("design file `{origin}`: {source}")]
+    /// The design file is unreadable, not TOML, or has a bad key or value. Not an error
+    /// source: its text is part of this message (a chain would print it twice), with the
+    /// design file's keys called design keys.
+    #[error("design file `{origin}`: {}", design_text(.error))]
     Design {
         /// The design file's path.
         origin: String,
-        /// What is wrong, with the design file's key path.
-        source: SceneError,
+        /// What is wrong, with the design file's key path (read by the scene reader).
+        error: SceneError,
     },
     /// A parameter binds a scene key that the base scene lacks or that is not a number.
     #[error("design file `{origin}`: `{key}`: {message}")]
@@ -54,6 +56,9 @@ pub enum SweepError {
     /// A file could not be written.
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// Another run writes the folder.
+    #[error(transparent)]
+    Locked(#[from] crate::output::lock::LockError),
     /// A file could not be read.
     #[error("cannot read `{path}`: {message}")]
     Read {
@@ -70,6 +75,15 @@ pub enum SweepError {
         /// The engine's message.
         message: String,
     },
+}
+
+/// A scene reader's error about a design file, in a design file's words.
+fn design_text(e: &SceneError) -> String {
+    match e {
+        SceneError::Invalid { key, message } => format!("design key `{key}`: {message}"),
+        SceneError::Syntax { message, .. } => format!("not valid TOML: {message}"),
+        SceneError::Io { source, .. } => format!("cannot be read: {source}"),
+    }
 }
 
 impl SweepError {

@@ -75,6 +75,26 @@ impl Study<'_> {
     }
 }
 
+/// The memory a study holds, estimated before it starts: `rows` finished rows (a value per
+/// column, the detail text, the map entry), and `batch` designs in flight, each with its
+/// scene document and the PSO's particle state (8 KiB, generous) and, for a basin metric, its
+/// robots (four copies of a robot's state: start, current, the device's readback, the
+/// result). Checked arithmetic: an absurd request saturates instead of wrapping to a small
+/// number that would pass the check.
+pub fn memory_estimate(space: &DesignSpace, batch: usize, rows: u64) -> u64 {
+    let columns = metrics::all_columns(space).len() as u64;
+    let row = 128 + 24 * columns;
+    let cells = space
+        .metrics
+        .basin
+        .as_ref()
+        .map_or(0, |b| (b.cells.0 as u64).saturating_mul(b.cells.1 as u64));
+    let robot = 4 * std::mem::size_of::<crate::swarm::step::RobotState>() as u64 + 64;
+    let design = cells.saturating_mul(robot).saturating_add(8 << 10);
+    rows.saturating_mul(row)
+        .saturating_add((batch as u64).saturating_mul(design))
+}
+
 /// What one sweep run is asked to do.
 pub struct SweepConfig<'a> {
     /// The design space and base scene.
@@ -113,6 +133,8 @@ pub struct SweepReport {
     pub best: Option<(usize, f64)>,
     /// Wall time of this run's evaluations, s.
     pub evaluate_s: f64,
+    /// What the user should know (a folder taken over from a run that was killed).
+    pub notes: Vec<String>,
 }
 
 /// The engine name recorded in a sweep's identity: the basin's engine, or the f64 CPU path
@@ -132,7 +154,7 @@ pub fn engine_label(space: &DesignSpace, engines: &SwarmEngines) -> String {
 /// The identity of a sweep: everything its rows depend on.
 pub fn identity(cfg: &SweepConfig, sampling: &Sampling, engine: &str) -> serde_json::Value {
     cfg.study.identity(
-        "magswarm sweep 1",
+        "magswarm sweep 2",
         engine,
         json!({
             "method": cfg.method.name(),
@@ -162,6 +184,7 @@ pub fn run(
         None => cfg.out.to_path_buf(),
     };
     let (dir, mut rows) = store::SweepDir::open(&root, &id, metrics::value_columns(space))?;
+    let notes: Vec<String> = dir.takeover_note().into_iter().collect();
     let mine: Vec<usize> = (0..sampling.count())
         .filter(|i| cfg.shard.is_none_or(|s| s.holds(*i)))
         .collect();
@@ -231,6 +254,7 @@ pub fn run(
         computed: todo.len(),
         best,
         evaluate_s,
+        notes,
     })
 }
 

@@ -59,6 +59,8 @@ pub struct OptimizeReport {
     pub best: Option<(usize, f64)>,
     /// Wall time, s.
     pub seconds: f64,
+    /// What the user should know (a folder taken over from a run that was killed).
+    pub notes: Vec<String>,
 }
 
 /// The cost argmin minimises: the objective (negated when maximised); designs without an
@@ -177,7 +179,7 @@ impl Problem<'_> {
 /// The identity of an optimisation folder.
 fn identity(cfg: &OptimizeConfig, engine: &str) -> serde_json::Value {
     cfg.study.identity(
-        "magswarm optimize 1",
+        "magswarm optimize 2",
         engine,
         json!({
             "method": "particle_swarm",
@@ -200,7 +202,7 @@ pub fn run(
     if space.objective.terms.is_empty() {
         return Err(SweepError::Design {
             origin: space.origin.clone(),
-            source: crate::scene::SceneError::invalid(
+            error: crate::scene::SceneError::invalid(
                 "objective.terms",
                 "is empty; optimize needs an objective to maximise or minimise",
             ),
@@ -217,7 +219,7 @@ pub fn run(
             Domain::Values(_) => {
                 return Err(SweepError::Design {
                     origin: space.origin.clone(),
-                    source: crate::scene::SceneError::invalid(
+                    error: crate::scene::SceneError::invalid(
                         format!("parameter[{i}].values"),
                         "optimize searches continuous ranges; give this parameter `range = [min, max]` (or sweep the lists with `magswarm sweep --method grid`)",
                     ),
@@ -359,6 +361,7 @@ pub fn run(
         reused,
         best,
         seconds,
+        notes: dir.takeover_note().into_iter().collect(),
     })
 }
 

@@ -8,7 +8,12 @@
 //! DIR/scenes/000042.toml    its scene (--save-scenes)
 //! DIR/results.csv           every finished row, by design index (rewritten atomically)
 //! DIR/manifest.json         version, engine, timings, designs computed and reused
+//! DIR/.magswarm.lock        held by the one run writing the folder (output::lock)
 //! ```
+//!
+//! Every row carries the hash of its folder's `sweep.json` (`sweep`), so a row of another
+//! sweep found in a folder (copied in, or written by a run that did not hold the lock) is
+//! refused instead of being taken as done.
 //!
 //! A sharded sweep (`--shard i/n`) writes into `DIR/shard-i-of-n/`, so the tasks of one
 //! Slurm array share `--out`; `merge` joins the shards' rows and reports missing designs.
@@ -20,6 +25,7 @@ use serde_json::{json, Value};
 
 use super::metrics::{Row, Status};
 use super::SweepError;
+use crate::output::lock::{FolderLock, LOCK_NAME};
 use crate::output::write_atomic;
 
 /// One task's part of a sweep: the designs `i` with `i % count == index`.
@@ -143,7 +149,19 @@ pub fn csv_text(columns: &[String], rows: &[&Row]) -> String {
     out
 }
 
-fn row_json(row: &Row, value_columns: &[String]) -> Value {
+/// The hash that ties a row to its sweep: 64-bit FNV-1a of the identity's JSON text (its
+/// keys sorted, so the same identity always gives the same text), in hex.
+pub fn identity_hash(identity: &Value) -> String {
+    let text = identity.to_string();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+fn row_json(row: &Row, value_columns: &[String], sweep: &str) -> Value {
     let values: serde_json::Map<String, Value> = value_columns
         .iter()
         .zip(&row.values)
@@ -155,6 +173,7 @@ fn row_json(row: &Row, value_columns: &[String]) -> Value {
         "values": values,
         "objective": row.objective,
         "detail": row.detail,
+        "sweep": sweep,
     })
 }
 
@@ -237,20 +256,47 @@ fn first_difference(a: &Value, b: &Value) -> String {
     "their records differ".into()
 }
 
-/// The folder of one sweep (or shard), open for writing rows.
+/// The folder of one sweep (or shard), open for writing rows: locked for this run.
 pub struct SweepDir {
     root: PathBuf,
     value_columns: Vec<String>,
+    hash: String,
+    lock: FolderLock,
+}
+
+/// Whether `root` exists with entries but is neither a sweep folder nor a locked magswarm
+/// folder (a folder whose lock file exists is one a magswarm run created: its first run may
+/// still be writing `sweep.json`).
+fn foreign_folder(root: &Path) -> bool {
+    if !root.exists() || root.join("sweep.json").exists() || root.join(LOCK_NAME).exists() {
+        return false;
+    }
+    root.read_dir()
+        .map(|mut d| d.next().is_some())
+        .unwrap_or(true)
 }
 
 impl SweepDir {
-    /// Opens (creating) `root` for the sweep `identity`, and reads the rows already finished
-    /// there. A folder that holds another sweep is an error naming what differs.
+    /// Opens (creating) `root` for the sweep `identity`, locks it for this run, and reads the
+    /// rows already finished there. A folder that holds another sweep, or that another run
+    /// is writing, is an error naming what differs or who writes it.
     pub fn open(
         root: &Path,
         identity: &Value,
         value_columns: Vec<String>,
     ) -> Result<(Self, BTreeMap<usize, Row>), SweepError> {
+        if foreign_folder(root) {
+            return Err(SweepError::folder(
+                root,
+                "exists and is not a sweep folder (no sweep.json); choose another --out",
+            ));
+        }
+        std::fs::create_dir_all(root).map_err(|e| SweepError::Read {
+            path: root.display().to_string(),
+            message: format!("cannot create the folder: {e}"),
+        })?;
+        // Everything below happens under the lock: what the folder holds cannot change.
+        let lock = FolderLock::acquire(root)?;
         let id_path = root.join("sweep.json");
         if id_path.exists() {
             let there = read_json(&id_path)?;
@@ -263,16 +309,11 @@ impl SweepDir {
                     ),
                 ));
             }
-        } else if root.exists()
-            && root
-                .read_dir()
-                .map(|mut d| d.next().is_some())
-                .unwrap_or(true)
-        {
-            return Err(SweepError::folder(
-                root,
-                "exists and is not a sweep folder (no sweep.json); choose another --out",
-            ));
+        } else {
+            write_text(
+                &id_path,
+                &serde_json::to_string_pretty(identity).unwrap_or_default(),
+            )?;
         }
         std::fs::create_dir_all(root.join("designs")).map_err(|e| SweepError::Read {
             path: root.display().to_string(),
@@ -281,15 +322,16 @@ impl SweepDir {
         let dir = Self {
             root: root.to_path_buf(),
             value_columns,
+            hash: identity_hash(identity),
+            lock,
         };
-        if !id_path.exists() {
-            write_text(
-                &id_path,
-                &serde_json::to_string_pretty(identity).unwrap_or_default(),
-            )?;
-        }
         let rows = dir.finished()?;
         Ok((dir, rows))
+    }
+
+    /// A note when this run took over the folder of a run that ended without releasing it.
+    pub fn takeover_note(&self) -> Option<String> {
+        self.lock.takeover_note()
     }
 
     /// The folder.
@@ -303,12 +345,13 @@ impl SweepDir {
 
     /// The rows already written here.
     pub fn finished(&self) -> Result<BTreeMap<usize, Row>, SweepError> {
-        read_rows(&self.root, &self.value_columns)
+        read_rows(&self.root, &self.value_columns, &self.hash)
     }
 
     /// Writes a finished design's row (atomically).
     pub fn save_row(&self, row: &Row) -> Result<(), SweepError> {
-        let text = serde_json::to_string(&row_json(row, &self.value_columns)).unwrap_or_default();
+        let text = serde_json::to_string(&row_json(row, &self.value_columns, &self.hash))
+            .unwrap_or_default();
         write_text(&self.design_path(row.design), &text)
     }
 
@@ -341,7 +384,11 @@ impl SweepDir {
     }
 }
 
-fn read_rows(root: &Path, value_columns: &[String]) -> Result<BTreeMap<usize, Row>, SweepError> {
+fn read_rows(
+    root: &Path,
+    value_columns: &[String],
+    hash: &str,
+) -> Result<BTreeMap<usize, Row>, SweepError> {
     let mut rows = BTreeMap::new();
     let dir = root.join("designs");
     let Ok(entries) = std::fs::read_dir(&dir) else {
@@ -357,6 +404,17 @@ fn read_rows(root: &Path, value_columns: &[String]) -> Result<BTreeMap<usize, Ro
             continue;
         }
         let v = read_json(&e.path())?;
+        if v.get("sweep").and_then(Value::as_str) != Some(hash) {
+            return Err(SweepError::folder(
+                root,
+                format!(
+                    "holds {}, a row of another sweep (its `sweep` hash is not {hash}, the hash \
+                     of this folder's sweep.json); the folder mixes the rows of two sweeps: \
+                     remove that row, or start again in another --out",
+                    e.path().display()
+                ),
+            ));
+        }
         let row = row_from_json(&v, value_columns).ok_or_else(|| SweepError::Read {
             path: e.path().display().to_string(),
             message: "not a row of this sweep".into(),
@@ -400,6 +458,60 @@ pub fn sweep_folders(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, SweepError> {
     Ok(out)
 }
 
+/// `p` made absolute with its existing part resolved (links, `..`), so that two spellings of
+/// one folder compare equal; a part that does not exist yet is appended as written.
+fn resolved(p: &Path) -> PathBuf {
+    let abs = if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        std::env::current_dir().unwrap_or_default().join(p)
+    };
+    let mut rest = Vec::new();
+    let mut head = abs.as_path();
+    loop {
+        if let Ok(c) = head.canonicalize() {
+            return rest.iter().rev().fold(c, |acc, n| acc.join(n));
+        }
+        match (head.parent(), head.file_name()) {
+            (Some(parent), Some(name)) => {
+                rest.push(name.to_os_string());
+                head = parent;
+            }
+            _ => return abs,
+        }
+    }
+}
+
+/// Refuses a merge's `--out` that is one of its inputs, lies inside one, or contains one:
+/// writing there would replace a shard's `results.csv` and `sweep.json` (it could no longer
+/// be resumed) or hide the shards from later merges.
+pub fn check_merge_out(out: &Path, inputs: &[PathBuf]) -> Result<(), SweepError> {
+    let o = resolved(out);
+    for d in inputs {
+        let r = resolved(d);
+        let relation = if o == r {
+            "is"
+        } else if o.starts_with(&r) {
+            "is inside"
+        } else if r.starts_with(&o) {
+            "contains"
+        } else {
+            continue;
+        };
+        return Err(SweepError::flag(
+            "--out",
+            format!(
+                "{} {relation} the input folder {}; a merge writes a new folder of its own \
+                 (e.g. {}-merged) and leaves the shards as they are",
+                out.display(),
+                d.display(),
+                d.display()
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// The merge of several folders of one sweep.
 pub struct Merged {
     /// The shared identity (without shard).
@@ -438,7 +550,9 @@ pub fn merge(folders: &[PathBuf]) -> Result<Merged, SweepError> {
     let mut rows: BTreeMap<usize, Row> = BTreeMap::new();
     let mut from: BTreeMap<usize, PathBuf> = BTreeMap::new();
     for f in folders {
-        let id = without_shard(&read_json(&f.join("sweep.json"))?);
+        let full = read_json(&f.join("sweep.json"))?;
+        let hash = identity_hash(&full);
+        let id = without_shard(&full);
         if id != identity {
             return Err(SweepError::folder(
                 f,
@@ -449,7 +563,7 @@ pub fn merge(folders: &[PathBuf]) -> Result<Merged, SweepError> {
                 ),
             ));
         }
-        for (i, r) in read_rows(f, &columns)? {
+        for (i, r) in read_rows(f, &columns, &hash)? {
             if let Some(prev) = rows.get(&i) {
                 if *prev != r {
                     return Err(SweepError::folder(
@@ -518,7 +632,7 @@ mod tests {
             objective: None,
             detail: "magnets 0 and 1 overlap, \"badly\"".into(),
         };
-        let back = row_from_json(&row_json(&row, &cols), &cols).unwrap();
+        let back = row_from_json(&row_json(&row, &cols, "0"), &cols).unwrap();
         assert_eq!(back, row);
         let text = csv_text(
             &["design", "status", "a", "b", "objective", "detail"].map(String::from),

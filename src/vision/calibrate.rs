@@ -133,7 +133,11 @@ pub fn calibrate_sensor(
     let mut mismatch = None;
     for (v, obs) in views.iter().enumerate() {
         let Some(obs) = obs else {
-            skipped.push((v, "pattern not found".to_string()));
+            skipped.push((
+                v,
+                "no points: the image is missing or unreadable, or the pattern was not found"
+                    .to_string(),
+            ));
             continue;
         };
         if obs.len() != grid.len() {

@@ -50,14 +50,33 @@ fn stats_json(s: &ErrorStats) -> Value {
     })
 }
 
+/// How many of `views` each sensor used, and how many every sensor used: a view dropped
+/// for one sensor (an unreadable image, a pattern cut off) is still counted in `views`.
+pub fn views_used(views: usize, cal: &Calibration) -> String {
+    let per: Vec<String> = SensorId::ALL
+        .iter()
+        .zip(&cal.sensors)
+        .map(|(id, s)| format!("{} {}", id.name(), views - s.skipped.len().min(views)))
+        .collect();
+    let all = (0..views)
+        .filter(|v| {
+            cal.sensors
+                .iter()
+                .all(|s| s.skipped.iter().all(|k| k.0 != *v))
+        })
+        .count();
+    format!("used by {}; by every sensor {all}", per.join(", "))
+}
+
 /// Builds the report.
 pub fn report(input: &ReportInput<'_>) -> Report {
     let cal = input.calibration;
     let obs = input.observations;
     let mut md = String::from("# Hybrid vision calibration report\n\n");
     md += &format!(
-        "Views: {}; points per microscope view: {}; camera pattern points: {}.{}\n\n",
+        "Views: {} ({}); points per microscope view: {}; camera pattern points: {}.{}\n\n",
         obs.views,
+        views_used(obs.views, cal),
         input.pattern.small.len(),
         input.pattern.big.len(),
         input.provenance

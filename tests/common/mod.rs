@@ -352,3 +352,62 @@ pub fn read_manifest(dir: &std::path::Path) -> serde_json::Value {
         .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
+
+/// Runs the magswarm binary with `args` (and `env`), its output captured.
+pub fn magswarm_with(args: &[&str], env: &[(&str, &str)]) -> std::process::Output {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_magswarm"));
+    c.args(args).envs(env.iter().copied());
+    c.output().expect("run magswarm")
+}
+
+/// How a measured run of the binary ended: its output, its peak resident memory (the
+/// kernel's ru_maxrss of that one process, from wait4) and its wall time.
+pub struct Measured {
+    /// Exit status and captured streams.
+    pub output: std::process::Output,
+    /// Peak resident memory, bytes.
+    pub peak_rss: u64,
+    /// Wall time, s.
+    pub seconds: f64,
+}
+
+/// Runs the magswarm binary with `args` and measures its peak resident memory and wall time
+/// (wait4 on that child alone: the test binary's other children do not count).
+// The child is reaped by wait4 (which returns its own rusage), not by Child::wait.
+#[allow(clippy::zombie_processes)]
+pub fn magswarm_measured(args: &[&str]) -> Measured {
+    use std::io::Read;
+    use std::os::unix::process::ExitStatusExt;
+    use std::process::{Command, Stdio};
+    let t0 = std::time::Instant::now();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_magswarm"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start magswarm");
+    let mut out = child.stdout.take().unwrap();
+    let mut err = child.stderr.take().unwrap();
+    let reader = std::thread::spawn(move || {
+        let mut o = Vec::new();
+        let _ = out.read_to_end(&mut o);
+        o
+    });
+    let mut stderr = Vec::new();
+    let _ = err.read_to_end(&mut stderr);
+    let stdout = reader.join().unwrap();
+    let mut status = 0;
+    // SAFETY: zeroed rusage is a valid out-parameter; the pid is our own child, not yet reaped.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    let pid = unsafe { libc::wait4(child.id() as i32, &mut status, 0, &mut usage) };
+    assert_eq!(pid, child.id() as i32, "wait4");
+    Measured {
+        output: std::process::Output {
+            status: std::process::ExitStatus::from_raw(status),
+            stdout,
+            stderr,
+        },
+        peak_rss: usage.ru_maxrss as u64 * 1024,
+        seconds: t0.elapsed().as_secs_f64(),
+    }
+}
