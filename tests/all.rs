@@ -30,6 +30,7 @@ mod physics_invariants;
 mod scene_files;
 mod steering;
 mod swarm_dynamics;
+mod swarm_fused;
 mod swarm_scene;
 mod swarm_tiles;
 mod sweep_batch;

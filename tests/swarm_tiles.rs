@@ -306,6 +306,18 @@ fn profiled_gpu_steps_are_the_pipelined_steps() {
         );
         assert_eq!((p.steps, p.robots), (steps, setup.initial.len()));
         let stage = |s: StepStage| p.stages.iter().find(|t| t.stage == s);
+        if field == FieldEvaluation::Direct {
+            // Direct evaluation takes many steps per dispatch (docs/gpu.md): one fused
+            // dispatch of 64 robots a workgroup for these 7 steps, and nothing else.
+            let t = stage(StepStage::Fused).expect("the fused stage");
+            assert_eq!((t.dispatches, p.stages.len()), (1, 1));
+            assert!(t.seconds > 0.0);
+            assert_eq!(
+                t.workgroups_last_step,
+                setup.initial.len().div_ceil(64) as u64
+            );
+            continue;
+        }
         for s in [
             StepStage::Reset,
             StepStage::Plan,

@@ -279,7 +279,57 @@ def _magnets(sources: Sources) -> np.ndarray:
     )
 
 
+_BACKENDS = ("auto", "gpu", "cpu")
+
+# Observers per native call when the input must be copied (strided, broadcast, another
+# dtype): the copy is made a chunk at a time instead of whole (a broadcast of 10^9 points is
+# 24 GB copied for one point's worth of data).
+_CHUNK = 1 << 20
+
+
+def _backend(backend: Any) -> str:
+    if not isinstance(backend, str):
+        raise TypeError(
+            f"backend must be one of 'auto', 'gpu', 'cpu'; got {type(backend).__name__} {backend!r}"
+        )
+    if backend not in _BACKENDS:  # the CLI's words for --backend
+        raise ValueError(f"invalid value {backend!r} for backend [possible values: auto, gpu, cpu]")
+    return backend
+
+
+def _device(device: Any) -> "Device | None":
+    if device is not None and not isinstance(device, Device):
+        raise TypeError(
+            f"device must be a magswarm.Device or None; got {type(device).__name__} "
+            f"{device!r} (backend='gpu' chooses the GPU)"
+        )
+    return device
+
+
+def _count(value: Any, what: str, low: int = 0, high: int = 2**64 - 1) -> int:
+    """A whole number from ``low`` to ``high``: ints and numpy integers only (a float such as
+    2.7 would be truncated, a bool taken as 0 or 1)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{what} must be a whole number; got {type(value).__name__} {value!r}")
+    v = int(value)
+    if not low <= v <= high:
+        raise ValueError(f"{what} must be from {low} to {high}; got {v}")
+    return v
+
+
+def _resolution(resolution: Any) -> "tuple[int, int]":
+    try:
+        parts = tuple(resolution)
+    except TypeError:
+        raise TypeError(f"resolution must be (nu, nv), two whole numbers; got {resolution!r}") from None
+    if len(parts) != 2:
+        raise ValueError(f"resolution must be (nu, nv); got {resolution!r}")
+    return tuple(_count(n, f"resolution[{i}]", 1, 2**32) for i, n in enumerate(parts))
+
+
 def _observers(observers: Any) -> "tuple[np.ndarray, tuple[int, ...]]":
+    """The observers as a float64 array of shape (..., 3), not yet copied where the input is
+    already float64 (a broadcast or strided view stays a view), and its leading shape."""
     try:
         obs = np.asarray(observers, dtype=np.float64)
     except (TypeError, ValueError) as e:
@@ -288,7 +338,21 @@ def _observers(observers: Any) -> "tuple[np.ndarray, tuple[int, ...]]":
         raise ValueError(
             f"observers must have shape (..., 3) (x, y, z in metres); got shape {obs.shape}"
         )
-    return np.ascontiguousarray(obs.reshape(-1, 3)), obs.shape[:-1]
+    return obs, obs.shape[:-1]
+
+
+def _check_memory(observers: Any, jacobian: bool, backend: str) -> None:
+    """MemoryError, with the estimate, before any copy of an array input or any result."""
+    shape = getattr(observers, "shape", None)
+    if shape is None or len(shape) == 0:
+        return  # lists and scalars: converted by numpy first (the caller already holds them)
+    n = 1
+    for k in shape[:-1]:
+        n *= int(k)
+    # A float64 array whose leading dimensions flatten without a copy is read in place; any
+    # other array (another dtype: numpy converts it whole) is counted as copied.
+    copied = getattr(observers, "dtype", None) != np.float64
+    _native.check_field_memory(n, jacobian, backend, copied)
 
 
 def _notes(result: dict, stacklevel: int = 3) -> dict:
@@ -299,13 +363,40 @@ def _notes(result: dict, stacklevel: int = 3) -> dict:
 
 
 def _field(sources, observers, backend, device, jacobian) -> dict:
+    backend, device = _backend(backend), _device(device)
     magnets = _magnets(sources)
-    flat, lead = _observers(observers)
-    r = _notes(_native.field(magnets, flat, backend, device, jacobian), stacklevel=4)
+    _check_memory(observers, jacobian, backend)
+    obs, lead = _observers(observers)
+    flat = obs.reshape(-1, 3)  # a view where the strides allow (a 2-D array always)
+    if flat.flags.c_contiguous:
+        r = _native.field(magnets, flat, backend, device, jacobian)
+    else:
+        r = _field_in_chunks(magnets, flat, backend, device, jacobian)
+    r = _notes(r, stacklevel=4)
     r["B"] = r["B"].reshape(lead + (3,))
     if jacobian:
         r["J"] = r["J"].reshape(lead + (3, 3))
     return r
+
+
+def _field_in_chunks(magnets, flat, backend, device, jacobian) -> dict:
+    """The field at a strided (n, 3) view, copied and evaluated a chunk at a time into
+    results allocated once: the values are those of one call (every point is evaluated on its
+    own, on either engine)."""
+    n = flat.shape[0]
+    first = None
+    for a in range(0, max(n, 1), _CHUNK):
+        part = np.ascontiguousarray(flat[a : a + _CHUNK])
+        r = _native.field(magnets, part, backend, device, jacobian)
+        if first is None:
+            first = dict(r)
+            first["B"] = np.empty((n, 3), dtype=r["B"].dtype)
+            if jacobian:
+                first["J"] = np.empty((n, 3, 3), dtype=r["J"].dtype)
+        first["B"][a : a + part.shape[0]] = r["B"]
+        if jacobian:
+            first["J"][a : a + part.shape[0]] = r["J"]
+    return first
 
 
 def getB(
@@ -387,9 +478,8 @@ def field_map(
             raise ValueError(f"plane must be 'xz', 'xy' or 'yz'; got {plane!r}")
         normal, u, v = _PLANES[plane]
         o = [offset * c for c in normal]
-    res = tuple(int(n) for n in resolution)
-    if len(res) != 2:
-        raise ValueError(f"resolution must be (nu, nv); got {resolution!r}")
+    res = _resolution(resolution)
+    backend, device = _backend(backend), _device(device)
     if isinstance(quantities, str):
         quantities = quantities.split(",")
     r = _native.field_map(
@@ -436,7 +526,9 @@ def swarm(
     engine it really ran on: ``auto`` runs small swarms on the CPU path when the GPU is
     itself a CPU device), "adapter", "precision", "field_evaluation", "dt", "seed".
     """
-    r = _native.swarm(_scene(scene), duration, seed, backend, device)
+    if seed is not None:
+        seed = _count(seed, "seed")
+    r = _native.swarm(_scene(scene), duration, seed, _backend(backend), _device(device))
     return _notes(r)
 
 
@@ -460,8 +552,8 @@ def basin(
     "largest_converging_disc_radius" (m, None when every cell converged),
     "convergence_point"; and "backend", "adapter", "precision".
     """
-    res = tuple(int(n) for n in resolution)
-    if len(res) != 2:
-        raise ValueError(f"resolution must be (nu, nv); got {resolution!r}")
+    res = _resolution(resolution)
+    population = _count(population, "population", 0, 2**32)
+    backend, device = _backend(backend), _device(device)
     r = _native.basin(_scene(scene), res, duration, tolerance, population, backend, device)
     return _notes(r)

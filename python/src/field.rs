@@ -8,7 +8,7 @@ use magswarm::fieldmap::{Quantity, RobotModel};
 use magswarm::gpu::field::{b_of, default_chunk, to_sample, FieldRun, GpuBValue, GpuFieldValue};
 use magswarm::grid::PlaneGrid;
 use magswarm::physics::{force, Actuator, FieldSample, MagnetizationModel};
-use numpy::PyReadonlyArray2;
+use numpy::{PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyMemoryError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -94,6 +94,58 @@ fn pack_b<'py>(py: Python<'py>, d: &Bound<'py, PyDict>, raw: &[GpuBValue]) -> Py
     d.set_item("B", array(py, b, &[n, 3])?)
 }
 
+/// Sends a GPU call whose inputs float32 cannot represent (a tiny magnet, far points:
+/// `magswarm::engine::float32`) to the f64 path with a note, or refuses it when the GPU was
+/// asked for by name: never a NaN from the GPU for inputs the checks accept.
+fn keep_representable(chosen: &mut Chosen, actuator: &Actuator, pts: &[DVec3]) -> PyResult<()> {
+    if chosen.device.is_none() {
+        return Ok(());
+    }
+    let Some(why) = magswarm::engine::float32::float32_problem(actuator, pts) else {
+        return Ok(());
+    };
+    if chosen.backend == magswarm::engine::Backend::Gpu {
+        return Err(PyValueError::new_err(format!(
+            "sources and observers: {why}; use backend='cpu' (f64) or 'auto'"
+        )));
+    }
+    chosen.device = None;
+    chosen
+        .notes
+        .push(format!("{why}; evaluated on the f64 CPU path instead"));
+    Ok(())
+}
+
+/// Bytes a point evaluation holds per point, estimated before anything is allocated: the
+/// points as f64 (24), B (24 in f64) and J (72) when asked, the GPU's float32 records (32)
+/// and their float32 arrays (48); `copied` adds the caller's contiguous copy of a strided
+/// or non-float64 input (24).
+fn point_bytes(jacobian: bool, gpu: bool, copied: bool) -> u64 {
+    let mut b = 24 + 24 + if jacobian { 72 } else { 0 };
+    if gpu {
+        b += 32 + 48;
+    }
+    if copied {
+        b += 24;
+    }
+    b
+}
+
+/// Refuses, with `MemoryError` and the estimate, a point evaluation of `n` points (as the
+/// `(..., 3)` observers' leading size, computed without allocating) that would not fit in
+/// the memory available (MemAvailable, and the process's address-space limit).
+#[pyfunction]
+#[pyo3(signature = (n, jacobian, backend = "auto", copied = false))]
+pub fn check_field_memory(n: u64, jacobian: bool, backend: &str, copied: bool) -> PyResult<()> {
+    let gpu = backend != "cpu";
+    magswarm::output::budget::check_memory(
+        &format!("the field at {n} observers"),
+        n.saturating_mul(point_bytes(jacobian, gpu, copied)),
+        "pass fewer observers per call (the results of a call are held whole)",
+    )
+    .map_err(|e| PyMemoryError::new_err(e.to_string()))
+}
+
 /// The field of `magnets` (an `(m, 13)` array, see `sources.rs`) at `points` (`(n, 3)`):
 /// a dict with `B` (and `J` when `jacobian`), `backend`, `adapter`, `precision`, `notes`.
 #[pyfunction]
@@ -107,8 +159,20 @@ pub fn field<'py>(
     jacobian: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let actuator = crate::sources::actuator(&magnets)?;
+    let mut chosen = choose(py, backend, device.as_deref())?;
+    let n = points_xyz.shape()[0] as u64;
+    check_field_memory(
+        n,
+        jacobian,
+        if chosen.device.is_some() {
+            "gpu"
+        } else {
+            "cpu"
+        },
+        false,
+    )?;
     let pts = points(&points_xyz, "observers")?;
-    let chosen = choose(py, backend, device.as_deref())?;
+    keep_representable(&mut chosen, &actuator, &pts)?;
     let d = PyDict::new(py);
     match &chosen.device {
         None => {
@@ -258,8 +322,9 @@ pub fn field_map<'py>(
         "lower resolution",
     )
     .map_err(|e| PyMemoryError::new_err(e.to_string()))?;
-    let chosen = choose(py, backend, device.as_deref())?;
+    let mut chosen = choose(py, backend, device.as_deref())?;
     let pts = grid.points();
+    keep_representable(&mut chosen, &actuator, &pts)?;
     let wants_derived = qs
         .iter()
         .any(|q| matches!(q, Quantity::Grad | Quantity::Force));

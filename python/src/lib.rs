@@ -28,6 +28,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<swarm::Scene>()?;
     m.add_function(wrap_pyfunction!(sources::check_magnet, m)?)?;
     m.add_function(wrap_pyfunction!(field::field, m)?)?;
+    m.add_function(wrap_pyfunction!(field::check_field_memory, m)?)?;
     m.add_function(wrap_pyfunction!(field::field_map, m)?)?;
     m.add_function(wrap_pyfunction!(swarm::swarm, m)?)?;
     m.add_function(wrap_pyfunction!(swarm::basin, m)?)?;

@@ -121,6 +121,9 @@ fn spec_of(scene: &magswarm::Scene, duration: Option<f64>) -> PyResult<SwarmSpec
             )));
         }
         spec.simulation.duration = d;
+        spec.simulation
+            .check_steps("duration")
+            .map_err(PyValueError::new_err)?;
     }
     Ok(spec)
 }
@@ -155,7 +158,7 @@ pub fn swarm<'py>(
     let sim = spec.simulation;
     let steps = sim.steps();
     let every = sim.frame_every().max(1);
-    let frames = steps / every + 1;
+    let frames = sim.frames();
     magswarm::output::budget::check_memory(
         &format!("swarm of {n} robots, {frames} frames"),
         frames.saturating_mul(n as u64 * 48),

@@ -157,6 +157,9 @@ pub fn apply_duration(spec: &mut SwarmSpec, duration: Option<f64>) -> anyhow::Re
             bail!("--duration must be a positive number of seconds, got {d}");
         }
         spec.simulation.duration = d;
+        spec.simulation
+            .check_steps("--duration")
+            .map_err(anyhow::Error::msg)?;
     }
     Ok(())
 }

@@ -81,7 +81,7 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
     let every = sim.frame_every();
     let n = spec.robot_count();
     let picks = subsample(n, args.subsample);
-    let frames = steps / every.max(1) + 1;
+    let frames = sim.frames();
     let hint = "shorten --duration or raise simulation.output_interval";
     if !args.no_disk_check {
         magswarm::output::budget::check_disk(

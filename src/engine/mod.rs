@@ -14,6 +14,7 @@
 pub mod backend;
 pub mod bench;
 pub mod field;
+pub mod float32;
 pub mod swarm;
 
 pub use crate::gpu::field::PlanGoal;

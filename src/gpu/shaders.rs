@@ -9,11 +9,16 @@ pub const DERIVE_WGSL: &str = include_str!("../../shaders/derive.wgsl");
 
 /// The swarm kernels (plan, step).
 pub const SWARM_WGSL: &str = include_str!("../../shaders/swarm.wgsl");
+/// One step of eq. 20 and the fused many-step kernel (appended to the swarm kernels).
+pub const SWARM_STEP_WGSL: &str = include_str!("../../shaders/swarm_step.wgsl");
 
 /// The complete source of the swarm kernels (the shared constants of
 /// [`super::shared::prelude`] first).
 pub fn swarm_source() -> String {
-    format!("{}\n{CUBOID_WGSL}\n{SWARM_WGSL}", super::shared::prelude())
+    format!(
+        "{}\n{CUBOID_WGSL}\n{SWARM_WGSL}\n{SWARM_STEP_WGSL}",
+        super::shared::prelude()
+    )
 }
 
 /// The complete source of the field kernel.

@@ -43,6 +43,9 @@ fn gpu_population(pc: &crate::swarm::step::PopConstants) -> GpuPopulation {
     }
 }
 
+mod fused;
+pub use fused::{check_steps_per_dispatch, default_steps_per_dispatch, MAX_STEPS_PER_DISPATCH};
+
 /// Steps per submission: long enough to amortise a submit, short enough to keep the command
 /// buffer small and the progress bar moving.
 const STEPS_PER_SUBMIT: u32 = 64;
@@ -86,6 +89,11 @@ pub struct SwarmRun {
     robot_dims: (u32, u32),
     plan_dims: (u32, u32),
     list_groups: u32,
+    /// Where every robot's field is evaluated directly: the far orders of the fused
+    /// many-step kernel (`fused.rs`); None: the per-step dispatches (interpolated tiles).
+    fused_orders: Option<[u32; 3]>,
+    /// Steps per fused dispatch (None: the default for the run's size).
+    steps_per_dispatch: Option<u32>,
 }
 
 fn f4(v: DVec3, w: f64) -> [f32; 4] {
@@ -465,6 +473,14 @@ impl SwarmRun {
             robot_dims,
             plan_dims,
             list_groups: (n_lists as u32 + 1).div_ceil(GROUP as u32),
+            fused_orders: None,
+            steps_per_dispatch: None,
+        };
+        let mut run = run;
+        run.fused_orders = match (batch, &run.tiles) {
+            (Some(b), _) => Some(b.far_orders()),
+            (None, None) => Some(crate::swarm::batch::far_orders(actuator, ws)),
+            (None, Some(_)) => None,
         };
         run.upload(ctx, setup);
         Ok(run)
@@ -540,6 +556,11 @@ impl SwarmRun {
             .magnets_cut(actuator, self.max_radius)
             .is_empty();
         self.set_flag(ctx, flag::MAGNET_CONTACTS, cuts);
+        // The fused kernel's far orders follow the magnets (they depend on the distance to
+        // the workspace).
+        if self.fused_orders.is_some() {
+            self.fused_orders = Some(crate::swarm::batch::far_orders(actuator, &self.workspace));
+        }
         // Interpolate only while the tiling's error bound holds for the new poses.
         if let Some(t) = &self.tiles {
             let interp = t.holds(actuator, &self.workspace);
@@ -708,6 +729,20 @@ impl SwarmRun {
         pipe: &SwarmPipeline,
         steps: u64,
     ) -> Result<(), GpuError> {
+        if self.fused() {
+            return self.advance_fused(ctx, pipe, steps, |_, _| {});
+        }
+        self.advance_per_step(ctx, pipe, steps)
+    }
+
+    /// As [`Self::advance`], every step its own dispatches (reset, plan, field, step),
+    /// however the run's field is evaluated: the path the fused kernel is checked against.
+    pub fn advance_per_step(
+        &mut self,
+        ctx: &GpuContext,
+        pipe: &SwarmPipeline,
+        steps: u64,
+    ) -> Result<(), GpuError> {
         let mut left = steps;
         while left > 0 {
             let batch = left.min(STEPS_PER_SUBMIT as u64) as u32;
@@ -745,6 +780,9 @@ impl SwarmRun {
         steps: u64,
     ) -> Result<StepProfile, GpuError> {
         ctx.checked("the profiled swarm steps", || {
+            if self.fused() {
+                return self.profile_fused(ctx, pipe, steps);
+            }
             let mut profile = StepProfile::new(self.n);
             for _ in 0..steps {
                 for d in self.step_dispatches(pipe, true) {

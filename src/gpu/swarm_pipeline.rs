@@ -19,9 +19,12 @@ pub struct SwarmPipeline {
     pub(super) plan: wgpu::ComputePipeline,
     pub(super) finalize: wgpu::ComputePipeline,
     pub(super) step: wgpu::ComputePipeline,
-    /// Batched runs' field kernels (every robot's own design in one dispatch), one per far
-    /// order triple, compiled on first use.
-    batch_field: Mutex<HashMap<[u32; 3], wgpu::ComputePipeline>>,
+    /// Advances the clock after a fused dispatch.
+    pub(super) clock: wgpu::ComputePipeline,
+    /// Kernels specialised to a far order triple, by entry point: the batched runs' field
+    /// (every robot's own design in one dispatch) and the fused many-step kernel; compiled on
+    /// first use.
+    specialised: Mutex<HashMap<(&'static str, [u32; 3]), wgpu::ComputePipeline>>,
     pipeline_layout: wgpu::PipelineLayout,
     /// Tile interpolation, for a plane (one layer of nodes) and a slab (SLAB_NODES layers).
     pub(super) apply: [wgpu::ComputePipeline; 2],
@@ -75,13 +78,15 @@ impl SwarmPipeline {
         };
         let (reset, plan) = (make("reset_main")?, make("plan_main")?);
         let (finalize, step) = (make("finalize_main")?, make("step_main")?);
+        let clock = make("clock_main")?;
         let apply = [apply(1)?, apply(SLAB_NODES)?];
         Ok(Self {
             reset,
             plan,
             finalize,
             step,
-            batch_field: Mutex::new(HashMap::new()),
+            clock,
+            specialised: Mutex::new(HashMap::new()),
             pipeline_layout: pl,
             apply,
             apply_layout,
@@ -96,18 +101,36 @@ impl SwarmPipeline {
         ctx: &GpuContext,
         orders: [u32; 3],
     ) -> Result<wgpu::ComputePipeline, GpuError> {
+        self.specialised(ctx, "batch_field_main", orders)
+    }
+
+    /// The fused many-step kernel (shaders/swarm_step.wgsl) with far-field orders `orders`.
+    pub(super) fn multi_step(
+        &self,
+        ctx: &GpuContext,
+        orders: [u32; 3],
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
+        self.specialised(ctx, "multi_step_main", orders)
+    }
+
+    fn specialised(
+        &self,
+        ctx: &GpuContext,
+        entry: &'static str,
+        orders: [u32; 3],
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
         let mut cache = self
-            .batch_field
+            .specialised
             .lock()
             .unwrap_or_else(|poisoned| poisoned.into_inner());
-        if let Some(p) = cache.get(&orders) {
+        if let Some(p) = cache.get(&(entry, orders)) {
             return Ok(p.clone());
         }
         let p = compile(
             ctx,
-            "swarm batched field",
+            entry,
             &swarm_source(),
-            "batch_field_main",
+            entry,
             Some(&self.pipeline_layout),
             &[
                 ("BATCH_NX", orders[0] as f64),
@@ -115,7 +138,7 @@ impl SwarmPipeline {
                 ("BATCH_NZ", orders[2] as f64),
             ],
         )?;
-        cache.insert(orders, p.clone());
+        cache.insert((entry, orders), p.clone());
         Ok(p)
     }
 }

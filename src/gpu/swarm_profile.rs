@@ -22,6 +22,8 @@ pub enum StepStage {
     TileInterpolation,
     /// The force, velocity and position of every robot (eq. 20).
     Step,
+    /// Many steps in one dispatch: field and step of every robot, its state in registers.
+    Fused,
 }
 
 impl std::fmt::Display for StepStage {
@@ -34,6 +36,7 @@ impl std::fmt::Display for StepStage {
             Self::BatchedField => write!(f, "field: batched designs"),
             Self::TileInterpolation => write!(f, "tile interpolation"),
             Self::Step => write!(f, "step (force, velocity, position)"),
+            Self::Fused => write!(f, "fused steps (field and step, many per dispatch)"),
         }
     }
 }

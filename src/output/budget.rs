@@ -75,13 +75,36 @@ pub fn free_disk_bytes(path: &Path) -> Option<u64> {
     (rc == 0).then(|| s.f_bavail as u64 * s.f_frsize as u64)
 }
 
-/// Memory available to a new allocation (Linux: `MemAvailable` in /proc/meminfo); None where
-/// it cannot be read.
-pub fn available_memory_bytes() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+/// The `KEY:` line of a /proc file in kB, as bytes.
+fn proc_kib(path: &str, key: &str) -> Option<u64> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let line = text.lines().find(|l| l.starts_with(key))?;
     let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kib * 1024)
+}
+
+/// Address space this process may still map under its `RLIMIT_AS` (`ulimit -v`): the limit
+/// less what it maps now (`VmSize`); None without a limit.
+fn address_space_left() -> Option<u64> {
+    let mut r: libc::rlimit = unsafe { std::mem::zeroed() };
+    // SAFETY: `r` is a writable rlimit.
+    if unsafe { libc::getrlimit(libc::RLIMIT_AS, &mut r) } != 0 || r.rlim_cur == libc::RLIM_INFINITY
+    {
+        return None;
+    }
+    let mapped = proc_kib("/proc/self/status", "VmSize:")?;
+    Some((r.rlim_cur as u64).saturating_sub(mapped))
+}
+
+/// Memory available to a new allocation: Linux's `MemAvailable` (/proc/meminfo), and no
+/// more than the address space left under `ulimit -v`, where an allocation fails (and Rust
+/// aborts) long before the machine runs short; None where neither can be read.
+pub fn available_memory_bytes() -> Option<u64> {
+    let free = proc_kib("/proc/meminfo", "MemAvailable:");
+    match (free, address_space_left()) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    }
 }
 
 /// Refuses `needed` bytes of output under `dir` when the file system has less free.

@@ -177,17 +177,8 @@ fn parse_simulation(t: &TableNode) -> Result<Simulation, SceneError> {
             )
         })?;
     }
-    if s.steps() > u32::MAX as u64 {
-        return Err(SceneError::invalid(
-            "simulation.duration",
-            format!(
-                "gives {} steps of dt = {} s; at most {} steps per run",
-                s.steps(),
-                s.dt,
-                u32::MAX
-            ),
-        ));
-    }
+    s.check_steps("simulation.duration")
+        .map_err(|m| SceneError::invalid("simulation.duration", m))?;
     Ok(s)
 }
 

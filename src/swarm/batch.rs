@@ -129,28 +129,10 @@ impl BatchLayout {
         }
     }
 
-    /// The Gauss-Legendre orders per local axis of the batched kernel's dipole sums: for each
-    /// magnet, the orders its nearest workspace point beyond the switch needs (1e-5 relative,
-    /// `gl_orders`), then the largest per axis over every magnet of the run, so that the
-    /// kernel can be specialised to one triple; farther points get at least the orders they
-    /// need.
+    /// The Gauss-Legendre orders of the batched kernel's dipole sums ([`far_orders`] of the
+    /// run's magnets, every design's together).
     pub fn far_orders(&self) -> [u32; 3] {
-        let ws = &self.setup.ctx.workspace;
-        let [hu, hv] = ws.boundary.half_extent();
-        let hw = match ws.confinement {
-            super::model::Confinement::Plane => 0.0,
-            super::model::Confinement::Slab { gap } => 0.5 * gap,
-        };
-        let mut out = [1u32; 3];
-        for m in &self.actuator.magnets {
-            let q = ws.to_plane(m.position);
-            let nearest = DVec3::new(q.x.clamp(-hu, hu), q.y.clamp(-hv, hv), q.z.clamp(-hw, hw));
-            let d = (q - nearest).length().max(NEAR_SWITCH_SIZES * m.size());
-            for (o, n) in out.iter_mut().zip(gl_orders(m, d)) {
-                *o = (*o).max(n);
-            }
-        }
-        out
+        far_orders(&self.actuator, &self.setup.ctx.workspace)
     }
 
     /// Splits the run's states (in robot order) into each design's own robots.
@@ -161,6 +143,29 @@ impl BatchLayout {
             .map(|(d, s)| states[d * self.per_design..d * self.per_design + s.robots].to_vec())
             .collect()
     }
+}
+
+/// The Gauss-Legendre orders per local axis of a kernel that evaluates every robot's field
+/// directly with one order triple (the batched field, the fused many-step kernel): for each
+/// magnet, the orders its nearest workspace point beyond the switch needs (1e-5 relative,
+/// `gl_orders`), then the largest per axis over the magnets, so that the kernel can be
+/// specialised to one triple; farther points get at least the orders they need.
+pub fn far_orders(actuator: &Actuator, ws: &super::model::Workspace) -> [u32; 3] {
+    let [hu, hv] = ws.boundary.half_extent();
+    let hw = match ws.confinement {
+        super::model::Confinement::Plane => 0.0,
+        super::model::Confinement::Slab { gap } => 0.5 * gap,
+    };
+    let mut out = [1u32; 3];
+    for m in &actuator.magnets {
+        let q = ws.to_plane(m.position);
+        let nearest = DVec3::new(q.x.clamp(-hu, hu), q.y.clamp(-hv, hv), q.z.clamp(-hw, hw));
+        let d = (q - nearest).length().max(NEAR_SWITCH_SIZES * m.size());
+        for (o, n) in out.iter_mut().zip(gl_orders(m, d)) {
+            *o = (*o).max(n);
+        }
+    }
+    out
 }
 
 /// What keeps two set-ups out of one batch (None: they can share it): everything but the

@@ -308,6 +308,28 @@ impl Simulation {
     pub fn frame_every(&self) -> u64 {
         ((self.output_interval / self.dt).round() as u64).max(1)
     }
+
+    /// Frames a run records (the start, then every [`Self::frame_every`] steps), saturating:
+    /// a size estimate that wrapped to 0 would pass every check.
+    pub fn frames(&self) -> u64 {
+        (self.steps() / self.frame_every()).saturating_add(1)
+    }
+
+    /// Refuses more than `u32::MAX` steps (the Brownian noise is keyed by a 32-bit step
+    /// index); `key` names the setting that gave the duration.
+    pub fn check_steps(&self, key: &str) -> Result<(), String> {
+        let steps = self.duration / self.dt;
+        if steps.round() <= u32::MAX as f64 {
+            return Ok(());
+        }
+        Err(format!(
+            "{key} = {} s gives {steps:.3e} steps of simulation.dt = {} s; at most {} steps \
+             per run",
+            self.duration,
+            self.dt,
+            u32::MAX
+        ))
+    }
 }
 
 /// Everything a swarm run needs besides the actuator.

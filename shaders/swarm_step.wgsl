@@ -1,0 +1,365 @@
+// One step of eq. 20 for one robot, and the fused kernel that runs many of them in one
+// dispatch. Module-scope declarations (bindings, SwarmParams, Population, Design, Magnet) come
+// from swarm.wgsl and cuboid.wgsl, which src/gpu/shaders.rs assembles with this file. CPU twins:
+// step_robot (src/swarm/step.rs), batched_field (src/swarm/batch.rs), noise (src/swarm/noise.rs).
+
+fn noise_hash(x_in: u32) -> u32 {
+    var x = x_in;
+    x = x ^ (x >> 16u);
+    x = x * 0x7feb352du;
+    x = x ^ (x >> 15u);
+    x = x * 0x846ca68bu;
+    x = x ^ (x >> 16u);
+    return x;
+}
+
+// Twin of noise_u32 / normal_pair in src/swarm/noise.rs.
+fn noise_unit(robot: u32, step: u32, k: u32) -> f32 {
+    let a = noise_hash(step * 8u + k);
+    let b = noise_hash(robot ^ a);
+    let c = noise_hash(sp.seed_hi ^ b);
+    let bits = noise_hash(sp.seed_lo ^ c);
+    return (f32(bits >> 8u) + 0.5) * (1.0 / 16777216.0);
+}
+
+fn normal_pair(robot: u32, step: u32, pair: u32) -> vec2<f32> {
+    let u1 = noise_unit(robot, step, 2u * pair);
+    let u2 = noise_unit(robot, step, 2u * pair + 1u);
+    let r = sqrt(-2.0 * ln_f32(u1));
+    let a = 6.28318530717958647692 * u2;
+    return r * vec2<f32>(cos(a), sin(a));
+}
+
+// The magnetisation M (A/m) of a robot of population `pop` in field b (force.rs).
+fn magnetization(pop: Population, b: vec3<f32>) -> vec3<f32> {
+    let model = u32(pop.moment.w);
+    let mag = length(b);
+    if (model == MODEL_FIXED_MOMENT) {
+        return pop.moment.xyz / pop.mag.x;
+    }
+    if (model == MODEL_LINEAR_SOFT) {
+        let lin = pop.mag.z * b;
+        let ml = length(lin);
+        return select(lin, lin * (pop.mag.y / ml), ml > pop.mag.y);
+    }
+    return select(vec3<f32>(0.0), b * (pop.mag.y / mag), mag > 0.0);
+}
+
+// POST_MARGIN (relative contact margin at posts), MAGNET_MARGIN (relative to the robot's
+// radius) and MIN_IN_PLANE_NORMAL (smallest in-plane part of a magnet contact's normal) come
+// from the prelude of src/gpu/shared.rs, which takes them from src/swarm/step.rs.
+
+// Overlap of a robot of radius r at actuator-frame p with magnet mg's box, beyond the margin:
+// x = depth (m, <= 0: none), yzw = outward unit normal in the actuator frame (magnet_overlap
+// in src/swarm/step.rs).
+fn magnet_overlap(mg: Magnet, p: vec3<f32>, r: f32) -> vec4<f32> {
+    let rot = mat3x3<f32>(mg.rot_x.xyz, mg.rot_y.xyz, mg.rot_z.xyz);
+    let l = transpose(rot) * (p - mg.center.xyz);
+    let h = mg.half.xyz * mg.rot_x.w;
+    let d = l - clamp(l, -h, h);
+    let dist = length(d);
+    if (dist > 0.0) {
+        if (dist >= r * (1.0 - MAGNET_MARGIN)) {
+            return vec4<f32>(0.0);
+        }
+        return vec4<f32>(r - dist, rot * (d / dist));
+    }
+    let depth = h - abs(l);
+    var n = vec3<f32>(0.0);
+    var k = 2u;
+    if (depth.x <= depth.y && depth.x <= depth.z) {
+        k = 0u;
+    } else if (depth.y <= depth.z) {
+        k = 1u;
+    }
+    n[k] = select(-1.0, 1.0, l[k] >= 0.0);
+    return vec4<f32>(r + depth[k], rot * n);
+}
+
+// A robot's state after a step: (u, v, w, population) and (du, dv, dw, t_enter).
+struct Advanced {
+    q: vec4<f32>,
+    vel: vec4<f32>,
+};
+
+// The actuator-frame point of plane coordinates q.
+fn plane_point(q: vec3<f32>) -> vec3<f32> {
+    return sp.origin.xyz + sp.eu.xyz * q.x + sp.ev.xyz * q.y + sp.en.xyz * q.z;
+}
+
+// One step of the robot in slot `idx` (its own index `robot` keys the noise with `step`)
+// from state (q, vel) in the field whose sums are (fa, fc): B in fa.xyz, the Jacobian's
+// independent entries in fa.w and fc (the layout of field.wgsl's sums).
+fn advance_robot(idx: u32, robot: u32, step: u32, q: vec4<f32>, vel: vec4<f32>,
+                 fa: vec4<f32>, fc: vec4<f32>) -> Advanced {
+    let b = fa.xyz;
+    let jac = mat3x3<f32>(
+        vec3<f32>(fa.w, fc.x, fc.y),
+        vec3<f32>(fc.x, fc.z, fc.w),
+        vec3<f32>(fc.y, fc.w, -(fa.w + fc.z)),
+    );
+    let pop = pops[u32(q.w)];
+    let r = pop.weight.w;
+    let f = pop.mag.x * (jac * magnetization(pop, b)) + pop.weight.xyz;
+    var fq = vec3<f32>(dot(f, sp.eu.xyz), dot(f, sp.ev.xyz), dot(f, sp.en.xyz));
+    let slab = (sp.flags & FLAG_SLAB) != 0u;
+    let w_hi = select(0.0, sp.bound.w - r, slab);
+    let w_lo = -w_hi;
+    var normal = 0.0;
+    if (!slab) {
+        normal = abs(fq.z);
+        fq.z = 0.0;
+    } else if (q.z <= w_lo && fq.z < 0.0) {
+        normal = -fq.z;
+        fq.z = 0.0;
+    } else if (q.z >= w_hi && fq.z > 0.0) {
+        normal = fq.z;
+        fq.z = 0.0;
+    }
+    let mu = sp.bound.z;
+    if (mu > 0.0 && normal > 0.0) {
+        let ft = length(fq.xy);
+        let keep = select(0.0, max(1.0 - mu * normal / ft, 0.0), ft > 0.0);
+        fq = vec3<f32>(fq.xy * keep, fq.z);
+    }
+    let vt = fq * pop.mag.w;
+    let h = sp.dt;
+    let overdamped = (sp.flags & FLAG_OVERDAMPED) != 0u;
+    var nq: vec3<f32>;
+    var nv: vec3<f32>;
+    if (overdamped) {
+        nq = q.xyz + vt * h;
+        nv = vt;
+    } else {
+        nq = q.xyz + vt * h + (vel.xyz - vt) * pop.motion.y;
+        nv = vt + (vel.xyz - vt) * pop.motion.x;
+    }
+    if ((sp.flags & FLAG_BROWNIAN) != 0u) {
+        let p0 = normal_pair(robot, step, 0u);
+        let p1 = normal_pair(robot, step, 1u);
+        let p2 = normal_pair(robot, step, 2u);
+        let xi1 = vec3<f32>(p0.x, p1.x, p2.x);
+        let xi2 = vec3<f32>(p0.y, p1.y, p2.y);
+        nq = nq + pop.motion.w * xi1 + pop.noise.x * xi2;
+        if (!overdamped) {
+            nv = nv + pop.motion.z * xi1;
+        }
+    }
+    if (!slab) {
+        nq.z = 0.0;
+        nv.z = 0.0;
+    } else if (nq.z < w_lo) {
+        nq.z = w_lo;
+        nv.z = max(nv.z, 0.0);
+    } else if (nq.z > w_hi) {
+        nq.z = w_hi;
+        nv.z = min(nv.z, 0.0);
+    }
+    // Posts: the first contact along the move, sliding along the post; then a push-out pass.
+    var start = q.xy;
+    var p1 = nq.xy;
+    var v2 = nv.xy;
+    for (var k = 0u; k < sp.n_obstacles; k = k + 1u) {
+        let o = posts[k];
+        let rr = o.z + r;
+        let rel = start - o.xy;
+        let d = p1 - start;
+        let c0 = dot(rel, rel) - rr * rr;
+        let a = dot(d, d);
+        let bb = dot(rel, d);
+        let disc = bb * bb - a * c0;
+        if (c0 < 0.0 || a <= 0.0 || bb >= 0.0 || disc < 0.0) {
+            continue;
+        }
+        let t = (-bb - sqrt(disc)) / a;
+        if (t > 1.0) {
+            continue;
+        }
+        let contact = start + t * d;
+        let n = (contact - o.xy) / rr;
+        var rest = (1.0 - t) * d;
+        let rn = dot(rest, n);
+        if (rn < 0.0) {
+            rest = rest - rn * n;
+        }
+        p1 = contact + rest;
+        let vn = dot(v2, n);
+        if (vn < 0.0) {
+            v2 = v2 - vn * n;
+        }
+        start = contact;
+    }
+    // A few push-out passes (PUSH_OUT_PASSES in src/swarm/step.rs): pushing out of one post
+    // can push into a neighbour.
+    for (var sweep = 0u; sweep < 4u; sweep = sweep + 1u) {
+        var moved = false;
+        for (var k = 0u; k < sp.n_obstacles; k = k + 1u) {
+            let o = posts[k];
+            let rr = o.z + r;
+            let rel = p1 - o.xy;
+            let dist = length(rel);
+            if (dist < rr && dist > 0.0) {
+                let n = rel / dist;
+                p1 = o.xy + (rr * (1.0 + POST_MARGIN)) * n;
+                let vn = dot(v2, n);
+                if (vn < 0.0) {
+                    v2 = v2 - vn * n;
+                }
+                moved = true;
+            }
+        }
+        if (!moved) {
+            break;
+        }
+    }
+    // Boundary.
+    if ((sp.flags & FLAG_CIRCLE) != 0u) {
+        let m = sp.bound.x - r;
+        let rho = length(p1);
+        if (rho > m) {
+            let n = p1 / rho;
+            p1 = m * n;
+            let vn = dot(v2, n);
+            if (vn > 0.0) {
+                v2 = v2 - vn * n;
+            }
+        }
+    } else {
+        let m = sp.bound.xy - vec2<f32>(r);
+        if (p1.x > m.x) {
+            p1.x = m.x;
+            v2.x = min(v2.x, 0.0);
+        } else if (p1.x < -m.x) {
+            p1.x = -m.x;
+            v2.x = max(v2.x, 0.0);
+        }
+        if (p1.y > m.y) {
+            p1.y = m.y;
+            v2.y = min(v2.y, 0.0);
+        } else if (p1.y < -m.y) {
+            p1.y = -m.y;
+            v2.y = max(v2.y, 0.0);
+        }
+    }
+    // Still overlapping a post (an unsettled notch, or a post at the boundary): stay where
+    // it was, at rest; the previous position was valid.
+    var stuck = false;
+    for (var k = 0u; k < sp.n_obstacles; k = k + 1u) {
+        let o = posts[k];
+        let rr = (o.z + r) * (1.0 - POST_MARGIN);
+        let rel = p1 - o.xy;
+        stuck = stuck || dot(rel, rel) < rr * rr;
+    }
+    if (stuck) {
+        p1 = q.xy;
+        v2 = vec2<f32>(0.0);
+    }
+    // Magnets the workspace cuts are obstacles (flag bit 6; collide_magnets in
+    // src/swarm/step.rs): pushed out within the plane, or back to the previous position.
+    let dr = design_of(idx);
+    let m_end = dr.magnets.x + dr.magnets.y;
+    if ((sp.flags & FLAG_MAGNET_CONTACTS) != 0u) {
+        var blocked = false;
+        for (var m = dr.magnets.x; m < m_end; m = m + 1u) {
+            let mg = magnets[m];
+            let at = sp.origin.xyz + sp.eu.xyz * p1.x + sp.ev.xyz * p1.y + sp.en.xyz * nq.z;
+            let o = magnet_overlap(mg, at, r);
+            if (o.x <= 0.0) {
+                continue;
+            }
+            let nn = vec2<f32>(dot(o.yzw, sp.eu.xyz), dot(o.yzw, sp.ev.xyz));
+            let len = length(nn);
+            if (len < MIN_IN_PLANE_NORMAL) {
+                blocked = true;
+                break;
+            }
+            let e = nn / len;
+            p1 = p1 + ((o.x + MAGNET_MARGIN * r) / len) * e;
+            let vn = dot(v2, e);
+            if (vn < 0.0) {
+                v2 = v2 - vn * e;
+            }
+        }
+        for (var m = dr.magnets.x; m < m_end; m = m + 1u) {
+            let at = sp.origin.xyz + sp.eu.xyz * p1.x + sp.ev.xyz * p1.y + sp.en.xyz * nq.z;
+            blocked = blocked || magnet_overlap(magnets[m], at, r).x > 0.0;
+        }
+        if (blocked) {
+            p1 = q.xy;
+            v2 = vec2<f32>(0.0);
+        }
+    }
+    let fq_new = vec3<f32>(p1, nq.z);
+    let t_new = f32(step + 1u) * h;
+    var t_enter = vel.w;
+    let inside = dr.magnets.z != 0u && length(fq_new - dr.cp.xyz) < dr.cp.w;
+    if (!inside) {
+        t_enter = -1.0;
+    } else if (t_enter < 0.0) {
+        t_enter = t_new;
+    }
+    return Advanced(vec4<f32>(fq_new, q.w), vec4<f32>(v2, nv.z, t_enter));
+}
+
+
+// Field sums of one point, in the layout of the field buffer.
+struct Sums2 {
+    a: vec4<f32>,
+    c: vec4<f32>,
+};
+
+fn direct_field(dr: Design, p: vec3<f32>) -> Sums2 {
+    var a = vec4<f32>(0.0);
+    var c = vec4<f32>(0.0);
+    for (var m = dr.magnets.x; m < dr.magnets.x + dr.magnets.y; m = m + 1u) {
+        let mg = magnets[m];
+        let size = mg.rot_x.w;
+        let d = length(p - mg.center.xyz);
+        var mode = vec4<u32>(MODE_NEAR, 1u, 1u, 1u);
+        if (d >= NEAR_SWITCH * size) {
+            mode = vec4<u32>(MODE_FAR, BATCH_NX, BATCH_NY, BATCH_NZ);
+        }
+        let f = magnet_field(mg, p, mode);
+        a = a + vec4<f32>(f.b, f.jd.x);
+        c = c + vec4<f32>(f.jo.x, f.jo.y, f.jd.y, f.jo.z);
+    }
+    return Sums2(a, c);
+}
+
+
+// Many steps in one dispatch (docs/gpu.md, "Many steps per dispatch"): each invocation keeps
+// its robot's state in registers for clock[1] steps from step clock[0], its field evaluated
+// directly from its design's magnets each step (direct_field, the batched kernel's field), and
+// writes the state back once. The robots do not interact, so nothing else is needed between
+// steps; clock_main then advances the clock. Bit for bit the steps of batch_field_main and
+// step_main, one dispatch each.
+@compute @workgroup_size(64)
+fn multi_step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
+    let idx = (wg.x + wg.y * sp.groups_x) * 64u + li;
+    if (idx >= sp.n_robots) {
+        return;
+    }
+    let first = clock[0];
+    let count = clock[1];
+    let dr = design_of(idx);
+    let robot = u32(points[idx].w);
+    var q = qpos[idx];
+    var vel = qvel[idx];
+    var p = points[idx].xyz;
+    for (var k = 0u; k < count; k = k + 1u) {
+        let f = direct_field(dr, p);
+        let s = advance_robot(idx, robot, first + k, q, vel, f.a, f.c);
+        q = s.q;
+        vel = s.vel;
+        p = plane_point(q.xyz);
+    }
+    qpos[idx] = q;
+    qvel[idx] = vel;
+    points[idx] = vec4<f32>(p, f32(robot));
+}
+
+// The clock after a fused dispatch: clock[1] more steps done.
+@compute @workgroup_size(1)
+fn clock_main() {
+    clock[0] = clock[0] + clock[1];
+}

@@ -1,0 +1,145 @@
+//! Many steps per dispatch (docs/gpu.md, "Many steps per dispatch"): the fused kernel
+//! (`multi_step_main` in shaders/swarm_step.wgsl) gives the per-step kernels' states bit for
+//! bit in a batched run (the same field and step arithmetic, one dispatch instead of two a
+//! step), the same states whatever its steps per dispatch, and, in a run without tiles, the
+//! per-step path's positions within float32 (the two take the far field's Gauss-Legendre
+//! orders per group and per run). Fresh random designs and starts; Brownian kicks on, so that
+//! a step index off by one would show. Skipped loudly without an adapter (required in CI).
+
+use crate::common;
+
+use glam::DVec3;
+
+use magswarm::gpu::swarm::{SwarmPipeline, SwarmRun, MAX_STEPS_PER_DISPATCH};
+use magswarm::physics::Actuator;
+use magswarm::scene::Scene;
+use magswarm::swarm::batch::BatchLayout;
+use magswarm::swarm::run::SwarmSetup;
+use magswarm::swarm::step::RobotState;
+
+fn bits(states: &[RobotState]) -> Vec<u64> {
+    states
+        .iter()
+        .flat_map(|s| [s.q.x, s.q.y, s.q.z, s.vel.x, s.vel.y, s.vel.z, s.t_enter].map(f64::to_bits))
+        .collect()
+}
+
+/// `robots` random starts in the default scene's workspace, with Brownian motion on.
+fn setup(rng: &mut common::Rng, actuator: &Actuator, robots: usize) -> SwarmSetup {
+    let scene = Scene::default_scene();
+    let mut spec = scene.swarm.clone().unwrap();
+    spec.populations.truncate(1);
+    spec.simulation.brownian = true;
+    let ws = spec.workspace.clone();
+    let [hu, hv] = ws.boundary.half_extent();
+    let starts = (0..robots)
+        .map(|_| ws.from_plane(DVec3::new(rng.uniform(-hu, hu), rng.uniform(-hv, hv), 0.0)))
+        .collect();
+    let pop = spec.populations[0].with_starts(starts);
+    SwarmSetup::prepare(actuator, &spec, Some(std::slice::from_ref(&pop))).0
+}
+
+#[test]
+fn fused_steps_are_the_per_step_kernels_bit_for_bit() {
+    let test = "fused_steps_are_the_per_step_kernels_bit_for_bit";
+    let Some(ctx) = common::gpu(test) else {
+        return;
+    };
+    let pipe = SwarmPipeline::new(&ctx).unwrap();
+    let mut rng = common::Rng::fresh(test);
+    let base = Scene::default_scene().actuator;
+    // Three designs: the default actuator and two with system 2 moved by up to 3 mm.
+    let designs: Vec<Actuator> = (0..3)
+        .map(|k| {
+            let mut a = base.clone();
+            if k > 0 {
+                let dz = rng.uniform(-0.003, 0.003);
+                a.magnets[2].position.z += dz;
+                a.magnets[3].position.z += dz;
+            }
+            a
+        })
+        .collect();
+    let setups: Vec<SwarmSetup> = designs
+        .iter()
+        .map(|a| {
+            let n = 1 + (rng.next_u64() % 100) as usize;
+            setup(&mut rng, a, n)
+        })
+        .collect();
+    let pairs: Vec<(&Actuator, &SwarmSetup)> = designs.iter().zip(&setups).collect();
+    let layout = BatchLayout::new(&pairs).unwrap();
+    let steps = 301;
+    let run_with = |k: Option<u32>, per_step: bool| {
+        let mut run = SwarmRun::new_batch(&ctx, &pipe, &layout).unwrap();
+        assert!(run.fused());
+        run.set_steps_per_dispatch(k).unwrap();
+        if per_step {
+            run.advance_per_step(&ctx, &pipe, steps).unwrap();
+        } else {
+            run.advance(&ctx, &pipe, steps).unwrap();
+        }
+        assert_eq!(run.steps_done(), steps);
+        bits(&run.read_states(&ctx).unwrap())
+    };
+    let per_step = run_with(None, true);
+    for k in [None, Some(1), Some(7), Some(4096)] {
+        assert_eq!(run_with(k, false), per_step, "{k:?} steps per dispatch");
+    }
+    // The steps moved the robots (a run that did nothing would pass the comparisons).
+    let start = bits(&layout.setup.initial);
+    assert_ne!(per_step[..3], start[..3]);
+    // A setting of 0 or beyond the device's limit is refused, naming the limit.
+    let mut run = SwarmRun::new_batch(&ctx, &pipe, &layout).unwrap();
+    for bad in [0, MAX_STEPS_PER_DISPATCH + 1] {
+        let e = run
+            .set_steps_per_dispatch(Some(bad))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(&MAX_STEPS_PER_DISPATCH.to_string()), "{e}");
+    }
+}
+
+/// A run without tiles (the field direct at every robot): fused, its positions after 400
+/// steps within 2e-4 of the robots' displacement of the per-step path's (the two evaluate the
+/// far field with different Gauss-Legendre orders, both within the GPU field's float32 bound,
+/// 2e-4 of |B| near a magnet; a relative force difference moves a robot by at most that share
+/// of its displacement), and identical whatever the steps per dispatch.
+#[test]
+fn fused_direct_runs_follow_the_per_step_path() {
+    let test = "fused_direct_runs_follow_the_per_step_path";
+    let Some(ctx) = common::gpu(test) else {
+        return;
+    };
+    let pipe = SwarmPipeline::new(&ctx).unwrap();
+    let mut rng = common::Rng::fresh(test);
+    let actuator = Scene::default_scene().actuator;
+    let mut s = setup(&mut rng, &actuator, 300);
+    s.ctx.field = magswarm::swarm::model::FieldEvaluation::Direct;
+    let steps = 400;
+    let run_with = |k: Option<u32>, per_step: bool| {
+        let mut run = SwarmRun::new(&ctx, &pipe, &actuator, &s).unwrap();
+        assert!(run.fused() && !run.interpolating());
+        run.set_steps_per_dispatch(k).unwrap();
+        if per_step {
+            run.advance_per_step(&ctx, &pipe, steps).unwrap();
+        } else {
+            run.advance(&ctx, &pipe, steps).unwrap();
+        }
+        run.read_states(&ctx).unwrap()
+    };
+    let fused = run_with(None, false);
+    assert_eq!(bits(&run_with(Some(3), false)), bits(&fused));
+    let per_step = run_with(None, true);
+    let mut worst = 0.0f64;
+    let mut moved = 0.0f64;
+    for ((a, b), s0) in fused.iter().zip(&per_step).zip(&s.initial) {
+        worst = worst.max((a.q - b.q).length());
+        moved = moved.max((a.q - s0.q).length());
+    }
+    eprintln!(
+        "{test}: fused vs per-step {worst:.3e} m after {steps} steps (moved up to {moved:.2e} m)"
+    );
+    assert!(moved > 1e-4, "the robots hardly moved: {moved:e} m");
+    assert!(worst < 2e-4 * moved, "{worst:e} m");
+}
