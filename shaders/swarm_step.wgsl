@@ -327,12 +327,17 @@ fn direct_field(dr: Design, p: vec3<f32>) -> Sums2 {
 }
 
 
+// The states of the output frames of a fused dispatch: frame j of the dispatch (after
+// (j + 1) clock[2] of its steps) at [2 (j n_robots + slot)] (position) and the next entry
+// (velocity), so that a run reads its frames back once per dispatch instead of once per frame.
+@group(1) @binding(0) var<storage, read_write> frame_states: array<vec4<f32>>;
+
 // Many steps in one dispatch (docs/gpu.md, "Many steps per dispatch"): each invocation keeps
 // its robot's state in registers for clock[1] steps from step clock[0], its field evaluated
 // directly from its design's magnets each step (direct_field, the batched kernel's field), and
-// writes the state back once. The robots do not interact, so nothing else is needed between
-// steps; clock_main then advances the clock. Bit for bit the steps of batch_field_main and
-// step_main, one dispatch each.
+// writes the state back once, and every clock[2] steps (0: never) into frame_states. The robots
+// do not interact, so nothing else is needed between steps; clock_main then advances the
+// clock. Bit for bit the steps of batch_field_main and step_main, one dispatch each.
 @compute @workgroup_size(64)
 fn multi_step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     let idx = (wg.x + wg.y * sp.groups_x) * 64u + li;
@@ -341,6 +346,7 @@ fn multi_step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocati
     }
     let first = clock[0];
     let count = clock[1];
+    let every = clock[2];
     let dr = design_of(idx);
     let robot = u32(points[idx].w);
     var q = qpos[idx];
@@ -352,6 +358,11 @@ fn multi_step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocati
         q = s.q;
         vel = s.vel;
         p = plane_point(q.xyz);
+        if (every > 0u && (k + 1u) % every == 0u) {
+            let at = 2u * (((k + 1u) / every - 1u) * sp.n_robots + idx);
+            frame_states[at] = q;
+            frame_states[at + 1u] = vel;
+        }
     }
     qpos[idx] = q;
     qvel[idx] = vel;

@@ -69,7 +69,13 @@ fn fused_steps_are_the_per_step_kernels_bit_for_bit() {
         .collect();
     let pairs: Vec<(&Actuator, &SwarmSetup)> = designs.iter().zip(&setups).collect();
     let layout = BatchLayout::new(&pairs).unwrap();
-    let steps = 301;
+    // Long enough for several dispatches at the device's limit of steps per dispatch (on
+    // lavapipe its loop budget: a kernel past it leaves the twins after some 512 steps).
+    let limit = SwarmRun::new_batch(&ctx, &pipe, &layout)
+        .unwrap()
+        .steps_per_dispatch_limit();
+    let steps = (3 * limit as u64 + 5).min(2000);
+    eprintln!("{test}: {steps} steps, at most {limit} per dispatch on this device");
     let run_with = |k: Option<u32>, per_step: bool| {
         let mut run = SwarmRun::new_batch(&ctx, &pipe, &layout).unwrap();
         assert!(run.fused());
@@ -83,7 +89,7 @@ fn fused_steps_are_the_per_step_kernels_bit_for_bit() {
         bits(&run.read_states(&ctx).unwrap())
     };
     let per_step = run_with(None, true);
-    for k in [None, Some(1), Some(7), Some(4096)] {
+    for k in [None, Some(1), Some(7), Some(limit)] {
         assert_eq!(run_with(k, false), per_step, "{k:?} steps per dispatch");
     }
     // The steps moved the robots (a run that did nothing would pass the comparisons).
@@ -97,6 +103,13 @@ fn fused_steps_are_the_per_step_kernels_bit_for_bit() {
             .unwrap_err()
             .to_string();
         assert!(e.contains(&MAX_STEPS_PER_DISPATCH.to_string()), "{e}");
+    }
+    if limit < MAX_STEPS_PER_DISPATCH {
+        let e = run
+            .set_steps_per_dispatch(Some(limit + 1))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(&format!("at most {limit} steps")), "{e}");
     }
 }
 
@@ -142,4 +155,63 @@ fn fused_direct_runs_follow_the_per_step_path() {
     );
     assert!(moved > 1e-4, "the robots hardly moved: {moved:e} m");
     assert!(worst < 2e-4 * moved, "{worst:e} m");
+}
+
+/// Frames recorded on the device (many frames a dispatch, one readback) are the states a
+/// readback after each frame gives, bit for bit, through `simulate` as `magswarm swarm` runs it.
+#[test]
+fn frames_recorded_on_the_device_are_the_states_read_back_frame_by_frame() {
+    use magswarm::engine::{simulate, SwarmEngine};
+    let test = "frames_recorded_on_the_device_are_the_states_read_back_frame_by_frame";
+    let Some(ctx) = common::gpu(test) else {
+        return;
+    };
+    let pipe = SwarmPipeline::new(&ctx).unwrap();
+    let mut rng = common::Rng::fresh(test);
+    let actuator = Scene::default_scene().actuator;
+    let mut s = setup(&mut rng, &actuator, 300);
+    s.ctx.field = magswarm::swarm::model::FieldEvaluation::Direct;
+    let mut engine = SwarmEngine::gpu(&ctx, &pipe, &actuator, &s).unwrap();
+    let SwarmEngine::Gpu { run, .. } = &engine else {
+        unreachable!()
+    };
+    // 10 frames and 3 steps more (the last frame a partial one), four frames a dispatch: a
+    // dispatch holds several frames and reaches the device's limit of steps.
+    let every = (run.steps_per_dispatch() as u64 / 4).max(1);
+    let steps = 10 * every + 3;
+    let mut recorded: Vec<(u64, Vec<u64>)> = Vec::new();
+    assert!(
+        engine.frames_per_batch(every) >= 4,
+        "frames are not batched"
+    );
+    let mut keep = |step: u64, states: &[RobotState]| {
+        recorded.push((step, bits(states)));
+        Ok(())
+    };
+    let last = simulate(
+        &mut engine,
+        &actuator,
+        &s,
+        steps,
+        every,
+        Some(&mut keep),
+        &mut |_, _| {},
+    )
+    .unwrap();
+    let mut one = SwarmEngine::gpu(&ctx, &pipe, &actuator, &s).unwrap();
+    let mut expected = vec![(0, bits(&one.states().unwrap()))];
+    let mut done = 0;
+    while done < steps {
+        let n = every.min(steps - done);
+        one.advance(&actuator, &s, n).unwrap();
+        done += n;
+        expected.push((done, bits(&one.states().unwrap())));
+    }
+    assert_eq!(recorded.len(), 12);
+    for (a, b) in recorded.iter().zip(&expected) {
+        assert_eq!(a.0, b.0);
+        let bad = a.1.iter().zip(&b.1).filter(|(x, y)| x != y).count();
+        assert_eq!(bad, 0, "step {}: {bad} values differ", a.0);
+    }
+    assert_eq!(bits(&last), expected.last().unwrap().1);
 }

@@ -84,6 +84,36 @@ impl<'a> SwarmEngine<'a> {
         }
     }
 
+    /// Output frames of `every` steps that one [`Self::advance_frames`] call takes: many on
+    /// a fused GPU run (one dispatch and one readback for all), else one.
+    pub fn frames_per_batch(&self, every: u64) -> u64 {
+        match self {
+            Self::Gpu { run, .. } if run.fused() => run.frames_per_dispatch(every),
+            _ => 1,
+        }
+    }
+
+    /// Advances by `frames` x `every` steps and returns the states after each `every`.
+    pub fn advance_frames(
+        &mut self,
+        actuator: &Actuator,
+        setup: &SwarmSetup,
+        frames: u64,
+        every: u64,
+    ) -> Result<Vec<Vec<RobotState>>, GpuError> {
+        if let Self::Gpu { ctx, pipeline, run } = self {
+            if run.fused() {
+                return run.advance_frames(ctx, pipeline, frames, every);
+            }
+        }
+        (0..frames)
+            .map(|_| {
+                self.advance(actuator, setup, every)?;
+                self.states()
+            })
+            .collect()
+    }
+
     /// Current states.
     pub fn states(&self) -> Result<Vec<RobotState>, GpuError> {
         match self {
@@ -124,32 +154,42 @@ pub fn simulate(
     setup: &SwarmSetup,
     total_steps: u64,
     frame_every: u64,
-    mut frame: Option<&mut FrameFn>,
+    frame: Option<&mut FrameFn>,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<Vec<RobotState>, SimulateError> {
     let mut done = 0u64;
-    // The states of the latest frame (the final ones once the loop ends, when recorded).
-    let mut latest = None;
-    if let Some(f) = frame.as_mut() {
-        let states = engine.states()?;
-        f(0, &states)?;
-        latest = Some(states);
-    }
+    let every = frame_every.max(1);
+    let Some(f) = frame else {
+        // No frames: as many steps per call as the engine takes in one batch of frames.
+        while done < total_steps {
+            let n = (every * engine.frames_per_batch(every)).min(total_steps - done);
+            engine.advance(actuator, setup, n)?;
+            done += n;
+            progress(done, total_steps);
+        }
+        return Ok(engine.states()?);
+    };
+    // The states of the latest frame (the final ones once the loop ends).
+    let mut latest = engine.states()?;
+    f(0, &latest)?;
     while done < total_steps {
-        let n = frame_every.min(total_steps - done);
-        engine.advance(actuator, setup, n)?;
-        done += n;
-        if let Some(f) = frame.as_mut() {
-            let states = engine.states()?;
-            f(done, &states)?;
-            latest = Some(states);
+        let left = total_steps - done;
+        if left < every {
+            engine.advance(actuator, setup, left)?;
+            done += left;
+            latest = engine.states()?;
+            f(done, &latest)?;
+        } else {
+            let frames = engine.frames_per_batch(every).min(left / every);
+            for states in engine.advance_frames(actuator, setup, frames, every)? {
+                done += every;
+                f(done, &states)?;
+                latest = states;
+            }
         }
         progress(done, total_steps);
     }
-    match latest {
-        Some(states) => Ok(states),
-        None => Ok(engine.states()?),
-    }
+    Ok(latest)
 }
 
 /// Why a simulation stopped.

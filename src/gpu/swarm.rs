@@ -94,6 +94,11 @@ pub struct SwarmRun {
     fused_orders: Option<[u32; 3]>,
     /// Steps per fused dispatch (None: the default for the run's size).
     steps_per_dispatch: Option<u32>,
+    /// The fused kernel's output frames (made on its first dispatch).
+    frames: Option<fused::FrameStore>,
+    /// Whether the device is a CPU adapter (lavapipe), whose loop budget bounds the steps of
+    /// a fused dispatch.
+    cpu_device: bool,
 }
 
 fn f4(v: DVec3, w: f64) -> [f32; 4] {
@@ -475,6 +480,8 @@ impl SwarmRun {
             list_groups: (n_lists as u32 + 1).div_ceil(GROUP as u32),
             fused_orders: None,
             steps_per_dispatch: None,
+            frames: None,
+            cpu_device: ctx.adapter.get_info().device_type == wgpu::DeviceType::Cpu,
         };
         let mut run = run;
         run.fused_orders = match (batch, &run.tiles) {
@@ -943,21 +950,6 @@ impl SwarmRun {
         let mut flat: Vec<[f32; 4]> = Vec::new();
         read_staging(ctx, &self.staging, 2 * bytes, &mut flat)?;
         let (qp, qv) = flat.split_at(self.n);
-        let mut out = vec![
-            RobotState {
-                q: DVec3::ZERO,
-                vel: DVec3::ZERO,
-                t_enter: -1.0,
-            };
-            self.n
-        ];
-        for ((p, v), &i) in qp.iter().zip(qv).zip(&self.order) {
-            out[i as usize] = RobotState {
-                q: DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64),
-                vel: DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64),
-                t_enter: v[3] as f64,
-            };
-        }
-        Ok(out)
+        Ok(self.decode(qp.iter().copied().zip(qv.iter().copied())))
     }
 }

@@ -26,6 +26,10 @@ pub struct SwarmPipeline {
     /// first use.
     specialised: Mutex<HashMap<(&'static str, [u32; 3]), wgpu::ComputePipeline>>,
     pipeline_layout: wgpu::PipelineLayout,
+    /// The fused kernel's: the swarm's bindings, then its output frames (group 1).
+    fused_layout: wgpu::PipelineLayout,
+    /// Group 1 of the fused kernel: the frames' states.
+    pub(super) frames_layout: wgpu::BindGroupLayout,
     /// Tile interpolation, for a plane (one layer of nodes) and a slab (SLAB_NODES layers).
     pub(super) apply: [wgpu::ComputePipeline; 2],
     pub(super) apply_layout: wgpu::BindGroupLayout,
@@ -48,6 +52,28 @@ impl SwarmPipeline {
             .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some("swarm"),
                 bind_group_layouts: &[Some(&layout)],
+                immediate_size: 0,
+            });
+        let frames_layout = ctx
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("swarm frames"),
+                entries: &[wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Storage { read_only: false },
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                }],
+            });
+        let fused_layout = ctx
+            .device
+            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("swarm fused"),
+                bind_group_layouts: &[Some(&layout), Some(&frames_layout)],
                 immediate_size: 0,
             });
         let src = swarm_source();
@@ -88,6 +114,8 @@ impl SwarmPipeline {
             clock,
             specialised: Mutex::new(HashMap::new()),
             pipeline_layout: pl,
+            fused_layout,
+            frames_layout,
             apply,
             apply_layout,
             layout,
@@ -101,7 +129,7 @@ impl SwarmPipeline {
         ctx: &GpuContext,
         orders: [u32; 3],
     ) -> Result<wgpu::ComputePipeline, GpuError> {
-        self.specialised(ctx, "batch_field_main", orders)
+        self.specialised(ctx, "batch_field_main", orders, &self.pipeline_layout)
     }
 
     /// The fused many-step kernel (shaders/swarm_step.wgsl) with far-field orders `orders`.
@@ -110,7 +138,7 @@ impl SwarmPipeline {
         ctx: &GpuContext,
         orders: [u32; 3],
     ) -> Result<wgpu::ComputePipeline, GpuError> {
-        self.specialised(ctx, "multi_step_main", orders)
+        self.specialised(ctx, "multi_step_main", orders, &self.fused_layout)
     }
 
     fn specialised(
@@ -118,6 +146,7 @@ impl SwarmPipeline {
         ctx: &GpuContext,
         entry: &'static str,
         orders: [u32; 3],
+        layout: &wgpu::PipelineLayout,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
         let mut cache = self
             .specialised
@@ -131,7 +160,7 @@ impl SwarmPipeline {
             entry,
             &swarm_source(),
             entry,
-            Some(&self.pipeline_layout),
+            Some(layout),
             &[
                 ("BATCH_NX", orders[0] as f64),
                 ("BATCH_NY", orders[1] as f64),

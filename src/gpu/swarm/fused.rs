@@ -4,7 +4,22 @@
 //! in registers, instead of three to six dispatches per step. The steps are those of the
 //! per-step kernels (`batch_field_main` then `step_main`), bit for bit.
 
+use glam::DVec3;
+
+use super::{buffer, read_staging, RobotState};
 use super::{GpuContext, GpuError, StepProfile, StepStage, SwarmPipeline, SwarmRun};
+
+/// Bytes of output frames one fused dispatch may hold on the device (and read back at once).
+const FRAME_BYTES_PER_DISPATCH: u64 = 64 << 20;
+
+/// The device's copy of the output frames of a fused dispatch, and its readback buffer.
+pub(super) struct FrameStore {
+    buf: wgpu::Buffer,
+    staging: Option<wgpu::Buffer>,
+    bind: wgpu::BindGroup,
+    /// Frames it holds.
+    capacity: u64,
+}
 
 /// Robot-steps one fused dispatch aims at: about 0.2-0.5 s of lavapipe on two cores (4-10 M
 /// robot-steps/s measured by `bench swarm`), milliseconds on a discrete GPU, far below the
@@ -14,6 +29,31 @@ pub const ROBOT_STEPS_PER_DISPATCH: u64 = 1 << 21;
 /// The most steps one dispatch may take (`--steps-per-dispatch`): a single robot's run then
 /// still stays far below a watchdog on a slow device.
 pub const MAX_STEPS_PER_DISPATCH: u32 = 1 << 16;
+
+/// Loop iterations a shader invocation may run on lavapipe: llvmpipe's gallivm ends every loop
+/// of an invocation, silently, once all its loops together have run this many iterations
+/// (`LP_MAX_TGSI_LOOP_ITERATIONS`, "shared between every loop" of a shader). Measured here: on
+/// the default actuator the fused kernel's robots left their twins after 512 steps in one
+/// dispatch (520 steps failed `fused_steps_are_the_per_step_kernels_bit_for_bit`, 500 passed).
+pub const CPU_DEVICE_LOOP_BUDGET: u64 = 65_535;
+
+/// Loop iterations of one fused step, bounded from the kernel's loops (shaders/swarm_step.wgsl
+/// and cuboid.wgsl): per magnet the near closed form's 4 and the dipole sum's nx + nx ny +
+/// nx ny nz (a group of lanes may take both), the magnet loops of the field and the contacts,
+/// the posts' loops (the first contact, four push-out sweeps, the overlap check), the step's.
+pub fn loop_iterations_per_step(orders: [u32; 3], magnets: usize, posts: usize) -> u64 {
+    let [nx, ny, nz] = orders.map(u64::from);
+    let (m, p) = (magnets as u64, posts as u64);
+    1 + m * (1 + 4 + nx + nx * ny + nx * ny * nz) + 2 * (m + 1) + 6 * p + 10
+}
+
+/// The most steps of one fused dispatch on a CPU adapter: the loop budget over the bound of
+/// a step's iterations (which counts the dipole sums' node loops that the compiler unrolls:
+/// 218 steps on the default actuator, where the budget really ran out after 512), at least 1.
+pub fn cpu_device_steps_limit(orders: [u32; 3], magnets: usize, posts: usize) -> u32 {
+    let per_step = loop_iterations_per_step(orders, magnets, posts);
+    (CPU_DEVICE_LOOP_BUDGET / per_step).max(1) as u32
+}
 
 /// The steps per fused dispatch for `n` robots: [`ROBOT_STEPS_PER_DISPATCH`] shared among
 /// them, from 1 to 4096 (more steps per dispatch than that save nothing measurable, and a
@@ -40,11 +80,33 @@ impl SwarmRun {
         self.fused_orders.is_some()
     }
 
-    /// Sets the steps per fused dispatch (None: [`default_steps_per_dispatch`]); the steps'
-    /// results do not depend on it.
+    /// The most steps one fused dispatch may take on this device: on a CPU adapter
+    /// (lavapipe) its loop budget's ([`cpu_device_steps_limit`]), else
+    /// [`MAX_STEPS_PER_DISPATCH`].
+    pub fn steps_per_dispatch_limit(&self) -> u32 {
+        match (self.fused_orders, self.cpu_device) {
+            (Some(o), true) => {
+                cpu_device_steps_limit(o, self.n_magnets, self.workspace.obstacles.len())
+                    .min(MAX_STEPS_PER_DISPATCH)
+            }
+            _ => MAX_STEPS_PER_DISPATCH,
+        }
+    }
+
+    /// Sets the steps per fused dispatch (None: [`default_steps_per_dispatch`] within the
+    /// device's limit); the steps' results do not depend on it. A setting of 0 or beyond
+    /// [`Self::steps_per_dispatch_limit`] is refused.
     pub fn set_steps_per_dispatch(&mut self, k: Option<u32>) -> Result<(), GpuError> {
         if let Some(k) = k {
             check_steps_per_dispatch(k).map_err(GpuError::Limits)?;
+            let limit = self.steps_per_dispatch_limit();
+            if k > limit {
+                return Err(GpuError::Limits(format!(
+                    "is {k}; this device runs at most {limit} steps of this run per dispatch \
+                     (a CPU adapter ends a shader's loops after {CPU_DEVICE_LOOP_BUDGET} \
+                     iterations in all; docs/gpu.md, \"Many steps per dispatch\")"
+                )));
+            }
         }
         self.steps_per_dispatch = k;
         Ok(())
@@ -52,8 +114,83 @@ impl SwarmRun {
 
     /// The steps of one fused dispatch of this run.
     pub fn steps_per_dispatch(&self) -> u32 {
-        self.steps_per_dispatch
-            .unwrap_or_else(|| default_steps_per_dispatch(self.n))
+        self.steps_per_dispatch.unwrap_or_else(|| {
+            default_steps_per_dispatch(self.n).min(self.steps_per_dispatch_limit())
+        })
+    }
+
+    /// Output frames of `every` steps one fused dispatch takes: its steps' worth, within the
+    /// frames' memory (at least one).
+    pub fn frames_per_dispatch(&self, every: u64) -> u64 {
+        let by_steps = self.steps_per_dispatch() as u64 / every.max(1);
+        let by_memory = FRAME_BYTES_PER_DISPATCH / (self.n as u64 * 32).max(1);
+        by_steps.min(by_memory).max(1)
+    }
+
+    /// The frame store, grown to hold `frames` frames (0: a placeholder for dispatches that
+    /// record none).
+    fn frames_for(&mut self, ctx: &GpuContext, pipe: &SwarmPipeline, frames: u64) {
+        if self.frames.as_ref().is_some_and(|f| f.capacity >= frames) {
+            return;
+        }
+        let bytes = (frames * self.n as u64 * 32).max(32);
+        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
+        let buf = buffer(ctx, "swarm frames", bytes, usage);
+        let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("swarm frames"),
+            layout: &pipe.frames_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: buf.as_entire_binding(),
+            }],
+        });
+        let staging = (frames > 0).then(|| {
+            let usage = wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST;
+            buffer(ctx, "swarm frames staging", bytes, usage)
+        });
+        self.frames = Some(FrameStore {
+            buf,
+            staging,
+            bind,
+            capacity: frames,
+        });
+    }
+
+    /// Records and submits one fused dispatch of `count` steps, a frame every `every` (0:
+    /// none), and the clock's; copies its `frames` frames to the staging buffer.
+    fn submit_fused(
+        &self,
+        ctx: &GpuContext,
+        pipe: &SwarmPipeline,
+        kernel: &wgpu::ComputePipeline,
+        (count, every, frames): (u32, u32, u64),
+    ) {
+        let store = self.frames.as_ref().expect("frames_for comes first");
+        // clock[0] (steps done) is the device's own; clock[1] and clock[2] this dispatch's.
+        ctx.queue
+            .write_buffer(&self.clock, 4, bytemuck::cast_slice(&[count, every]));
+        let mut enc = ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("swarm fused steps"),
+            });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("swarm fused steps"),
+                timestamp_writes: None,
+            });
+            pass.set_pipeline(kernel);
+            pass.set_bind_group(0, &self.bind, &[]);
+            pass.set_bind_group(1, &store.bind, &[]);
+            pass.dispatch_workgroups(self.robot_dims.0, self.robot_dims.1, 1);
+            pass.set_pipeline(&pipe.clock);
+            pass.dispatch_workgroups(1, 1, 1);
+        }
+        if let (Some(staging), true) = (&store.staging, frames > 0) {
+            let bytes = frames * self.n as u64 * 32;
+            enc.copy_buffer_to_buffer(&store.buf, 0, staging, 0, bytes);
+        }
+        ctx.queue.submit([enc.finish()]);
     }
 
     /// Advances every robot by `steps` steps, one fused dispatch (and the clock's) per
@@ -67,37 +204,77 @@ impl SwarmRun {
     ) -> Result<(), GpuError> {
         let orders = self.fused_orders.expect("advance_fused is for fused runs");
         let kernel = pipe.multi_step(ctx, orders)?;
+        self.frames_for(ctx, pipe, 0);
         let k = self.steps_per_dispatch() as u64;
         let mut left = steps;
         while left > 0 {
             let count = left.min(k) as u32;
             let t = std::time::Instant::now();
-            // clock[0] (steps done) is the device's own; clock[1] is this dispatch's count.
-            ctx.queue
-                .write_buffer(&self.clock, 4, bytemuck::cast_slice(&[count]));
-            let mut enc = ctx
-                .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some("swarm fused steps"),
-                });
-            {
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("swarm fused steps"),
-                    timestamp_writes: None,
-                });
-                pass.set_pipeline(&kernel);
-                pass.set_bind_group(0, &self.bind, &[]);
-                pass.dispatch_workgroups(self.robot_dims.0, self.robot_dims.1, 1);
-                pass.set_pipeline(&pipe.clock);
-                pass.dispatch_workgroups(1, 1, 1);
-            }
-            ctx.queue.submit([enc.finish()]);
+            self.submit_fused(ctx, pipe, &kernel, (count, 0, 0));
             ctx.wait()?;
             left -= count as u64;
             self.steps_done += count as u64;
             each(count, t.elapsed().as_secs_f64());
         }
         Ok(())
+    }
+
+    /// Advances by `frames` x `every` steps in one fused dispatch (`frames` at most
+    /// [`Self::frames_per_dispatch`]) and returns every robot's state at the end of each
+    /// frame, in robot order: one readback for all of them.
+    pub fn advance_frames(
+        &mut self,
+        ctx: &GpuContext,
+        pipe: &SwarmPipeline,
+        frames: u64,
+        every: u64,
+    ) -> Result<Vec<Vec<RobotState>>, GpuError> {
+        ctx.checked("the swarm's fused frames", || {
+            let orders = self.fused_orders.ok_or_else(|| {
+                GpuError::Mismatch("frames on the device need a fused run".into())
+            })?;
+            let steps = frames.saturating_mul(every);
+            if frames == 0 || steps > u32::MAX as u64 {
+                return Err(GpuError::Limits(format!(
+                    "{frames} frames of {every} steps in one dispatch"
+                )));
+            }
+            let kernel = pipe.multi_step(ctx, orders)?;
+            self.frames_for(ctx, pipe, frames);
+            self.submit_fused(ctx, pipe, &kernel, (steps as u32, every as u32, frames));
+            let store = self.frames.as_ref().expect("frames_for");
+            let staging = store.staging.as_ref().expect("a recording store");
+            let mut flat: Vec<[f32; 4]> = Vec::new();
+            read_staging(ctx, staging, frames * self.n as u64 * 32, &mut flat)?;
+            self.steps_done += steps;
+            Ok(flat
+                .chunks_exact(2 * self.n)
+                .map(|f| self.decode(f.chunks_exact(2).map(|qv| (qv[0], qv[1]))))
+                .collect())
+        })
+    }
+
+    /// Device states (position, velocity per slot, in slot order) as robot-order states.
+    pub(super) fn decode(
+        &self,
+        slots: impl Iterator<Item = ([f32; 4], [f32; 4])>,
+    ) -> Vec<RobotState> {
+        let mut out = vec![
+            RobotState {
+                q: DVec3::ZERO,
+                vel: DVec3::ZERO,
+                t_enter: -1.0,
+            };
+            self.n
+        ];
+        for ((p, v), &i) in slots.zip(&self.order) {
+            out[i as usize] = RobotState {
+                q: DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64),
+                vel: DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64),
+                t_enter: v[3] as f64,
+            };
+        }
+        out
     }
 
     /// As [`Self::advance_fused`], each dispatch timed (`bench swarm --breakdown`).
