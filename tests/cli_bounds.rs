@@ -327,3 +327,50 @@ fn messages_name_design_keys_once_and_empty_populations_rightly() {
         "{e}"
     );
 }
+
+/// `--steps-per-dispatch` of 0, beyond any device's limit, or beyond this device's (on
+/// lavapipe its loop budget) is refused naming the flag, with no output folder.
+#[test]
+fn steps_per_dispatch_settings_beyond_the_limits_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("out");
+    let o = out.to_str().unwrap();
+    for k in ["0", "65537"] {
+        for cmd in ["swarm", "basin"] {
+            let r = magswarm_with(&[cmd, "--steps-per-dispatch", k, "--out", o], &[]);
+            let e = stderr_of(&r);
+            assert!(!r.status.success(), "{cmd} {k}: {e}");
+            assert!(
+                e.contains("--steps-per-dispatch is") && e.contains("65536"),
+                "{e}"
+            );
+            assert!(!out.exists());
+        }
+    }
+    if common::gpu("steps_per_dispatch_settings_beyond_the_limits_are_refused").is_none() {
+        return;
+    }
+    let r = magswarm_with(
+        &[
+            "swarm",
+            "--backend",
+            "gpu",
+            "--steps-per-dispatch",
+            "65536",
+            "--out",
+            o,
+        ],
+        &[],
+    );
+    let e = stderr_of(&r);
+    if r.status.success() {
+        // A discrete GPU takes the largest setting: nothing to refuse.
+        assert!(!e.contains("runs at most"), "{e}");
+        return;
+    }
+    assert!(
+        e.contains("--steps-per-dispatch is 65536; this device runs at most"),
+        "{e}"
+    );
+    assert!(!out.exists());
+}

@@ -170,3 +170,14 @@ pub fn parse_field_evaluation(s: &str) -> anyhow::Result<FieldEvaluation> {
         anyhow::anyhow!("--field is \"{s}\"; expected \"auto\", \"interpolated\" or \"direct\"")
     })
 }
+
+/// `--steps-per-dispatch`, checked against the largest any device takes (the device's own
+/// limit is checked when its run is made).
+pub fn steps_per_dispatch(k: Option<u32>) -> anyhow::Result<Option<u32>> {
+    match k {
+        Some(k) => magswarm::gpu::swarm::check_steps_per_dispatch(k)
+            .map(Some)
+            .map_err(|m| anyhow::anyhow!("--steps-per-dispatch {m}")),
+        None => Ok(None),
+    }
+}

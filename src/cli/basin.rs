@@ -41,6 +41,11 @@ pub struct BasinArgs {
     /// Engine.
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     pub backend: Backend,
+    /// Steps per GPU dispatch where every robot's field is evaluated directly (1 to 65536,
+    /// within the device's limit; default: about 2 M robot steps a dispatch). Results do not
+    /// depend on it (docs/gpu.md, "Many steps per dispatch").
+    #[arg(long)]
+    pub steps_per_dispatch: Option<u32>,
     /// Figure formats, comma-separated: png, svg (text as text, for papers) or png,svg.
     #[arg(long, default_value = "png")]
     pub format: super::figure_out::Formats,
@@ -98,7 +103,8 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
         bail!("no cell of the {nu}x{nv} grid is a valid start inside the workspace");
     }
     let grid = cells.grid;
-    let engines = super::swarm_engines(args.backend, cells.starts.len())?;
+    let engines = super::swarm_engines(args.backend, cells.starts.len())?
+        .with_steps_per_dispatch(super::args::steps_per_dispatch(args.steps_per_dispatch)?);
     let mut staged = super::staged_out(&args.out, &super::scene_inputs(&args.scene))?;
     let sim = spec.simulation;
     let steps = sim.steps();

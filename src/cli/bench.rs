@@ -116,8 +116,13 @@ pub struct BenchSwarmArgs {
     /// `simulation.field`): `auto`, `interpolated` (over workspace tiles) or `direct`.
     #[arg(long)]
     pub field: Option<String>,
+    /// Steps per GPU dispatch where the field is evaluated directly at every robot (1 to
+    /// 65536, within the device's limit; default: about 2 M robot steps a dispatch).
+    #[arg(long)]
+    pub steps_per_dispatch: Option<u32>,
     /// Also run `--steps` more steps stage by stage (reset, plan, finalize, each field
-    /// kernel, the tile interpolation, the step), each dispatch submitted alone (GPU only).
+    /// kernel, the tile interpolation, the step; or each fused dispatch), each submitted
+    /// alone (GPU only).
     #[arg(long)]
     pub breakdown: bool,
     /// Print one JSON object.
@@ -456,7 +461,8 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
     let pop = proto.with_starts(starts);
     let (setup, _) = SwarmSetup::prepare(actuator, &spec, Some(std::slice::from_ref(&pop)));
     // A benchmark measures the engine asked for: no small-swarm fallback.
-    let engines = super::swarm_engines(args.backend, usize::MAX)?;
+    let engines = super::swarm_engines(args.backend, usize::MAX)?
+        .with_steps_per_dispatch(super::args::steps_per_dispatch(args.steps_per_dispatch)?);
     if args.breakdown && engines.effective().gpu().is_none() {
         bail!(
             "--breakdown times the GPU path's dispatches, and the cpu backend has none: use \

@@ -38,6 +38,11 @@ pub struct SwarmArgs {
     /// Engine.
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     pub backend: Backend,
+    /// Steps per GPU dispatch where every robot's field is evaluated directly (1 to 65536,
+    /// within the device's limit; default: about 2 M robot steps a dispatch). Results do not
+    /// depend on it (docs/gpu.md, "Many steps per dispatch").
+    #[arg(long)]
+    pub steps_per_dispatch: Option<u32>,
     /// Figure formats, comma-separated: png, svg (text as text, for papers) or png,svg.
     #[arg(long, default_value = "png")]
     pub format: super::figure_out::Formats,
@@ -97,7 +102,8 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
         frames.saturating_mul(picks.len() as u64 * 48 + 8),
         hint,
     )?;
-    let engines = super::swarm_engines(args.backend, setup.initial.len())?;
+    let engines = super::swarm_engines(args.backend, setup.initial.len())?
+        .with_steps_per_dispatch(super::args::steps_per_dispatch(args.steps_per_dispatch)?);
     let mut staged = super::staged_out(&args.out, &super::scene_inputs(&args.scene))?;
     let bin_path = staged.file("trajectories.bin");
     let mut bin = BufWriter::new(

@@ -203,10 +203,11 @@ pub enum SimulateError {
     Io(#[from] std::io::Error),
 }
 
-/// Below this many robots, `--backend auto` prefers the f64 CPU path to a CPU adapter (the
-/// crossover measured on lavapipe, 2 cores: ~2 ms of dispatch overhead per step against
-/// ~1.1 M robot steps/s on the CPU path puts it near 3,000 robots).
-pub const SMALL_SWARM_ON_CPU_DEVICE: usize = 5_000;
+/// Below this many robots, `--backend auto` prefers the f64 CPU path to a CPU adapter: with
+/// many steps per dispatch (docs/gpu.md) the two are level from 50 to 200 robots on lavapipe
+/// with 2 cores (`bench swarm --steps 2000`: 0.45 / 0.42 M robot steps/s at 50, 0.60 / 0.62 M
+/// at 200, GPU / CPU) and the GPU is ahead from some hundreds (0.89 / 0.59 M at 1000).
+pub const SMALL_SWARM_ON_CPU_DEVICE: usize = 500;
 
 /// The engine of `--backend` for a swarm, with the kernels it needs, and the policy that picks
 /// it: a small swarm on a CPU adapter runs on the CPU path, and with `auto` a swarm the GPU
@@ -218,15 +219,16 @@ pub struct SwarmEngines {
     auto: bool,
     fell_back: Cell<bool>,
     cpu: Engine,
+    /// Steps per fused GPU dispatch for every run these engines make (None: the run's own).
+    steps_per_dispatch: Option<u32>,
 }
 
 impl SwarmEngines {
     /// Resolves `backend` for a swarm of `robots` and compiles the kernels. With `auto`, a
     /// swarm of fewer than [`SMALL_SWARM_ON_CPU_DEVICE`] robots runs on the f64 CPU path when
-    /// the adapter is itself a CPU device (lavapipe), where per-step dispatch overhead
-    /// dominates (measured: the default 200 robots for 10 s take 22.5 s on lavapipe, 2.5 s on
-    /// the CPU path). Pass `usize::MAX` robots to measure the engine asked for. Returns the
-    /// notes for the user.
+    /// the adapter is itself a CPU device (lavapipe), where the f64 path is as fast for a
+    /// swarm this small. Pass `usize::MAX` robots to measure the engine asked for. Returns
+    /// the notes for the user.
     pub fn new(backend: Backend, robots: usize) -> Result<(Self, Vec<String>), GpuError> {
         let (engine, note) = Engine::resolve(backend)?;
         let (engines, more) = Self::on(engine, backend, robots)?;
@@ -268,9 +270,17 @@ impl SwarmEngines {
                 auto: backend == Backend::Auto,
                 fell_back: Cell::new(false),
                 cpu: Engine::Cpu,
+                steps_per_dispatch: None,
             },
             notes,
         ))
+    }
+
+    /// Every GPU run these engines make takes `k` steps per fused dispatch (None: its own
+    /// default); a run whose device cannot take `k` is an error, never a fallback.
+    pub fn with_steps_per_dispatch(mut self, k: Option<u32>) -> Self {
+        self.steps_per_dispatch = k;
+        self
     }
 
     /// Whether basins of many designs run batched ([`run_basins`]): the GPU engine.
@@ -298,7 +308,12 @@ impl SwarmEngines {
             return Ok((SwarmEngine::cpu(setup), None));
         };
         match SwarmEngine::gpu(ctx, p, actuator, setup) {
-            Ok(e) => Ok((e, None)),
+            Ok(mut e) => {
+                if let SwarmEngine::Gpu { run, .. } = &mut e {
+                    run.set_steps_per_dispatch(self.steps_per_dispatch)?;
+                }
+                Ok((e, None))
+            }
             Err(e) if self.auto && refused(&e) => {
                 self.fell_back.set(true);
                 Ok((
@@ -452,7 +467,10 @@ pub fn run_basins(
         let layout = crate::swarm::batch::BatchLayout::new(&pairs)
             .map_err(|e| SimulateError::Gpu(GpuError::Mismatch(e.to_string())))?;
         let run = match SwarmRun::new_batch(ctx, pipe, &layout) {
-            Ok(r) => r,
+            Ok(mut r) => {
+                r.set_steps_per_dispatch(engines.steps_per_dispatch)?;
+                r
+            }
             Err(e) if engines.auto && refused(&e) => {
                 engines.fell_back.set(true);
                 for &i in &batch {

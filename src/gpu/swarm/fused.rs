@@ -102,7 +102,8 @@ impl SwarmRun {
             let limit = self.steps_per_dispatch_limit();
             if k > limit {
                 return Err(GpuError::Limits(format!(
-                    "is {k}; this device runs at most {limit} steps of this run per dispatch \
+                    "--steps-per-dispatch is {k}; this device runs at most {limit} steps of \
+                     this run per dispatch \
                      (a CPU adapter ends a shader's loops after {CPU_DEVICE_LOOP_BUDGET} \
                      iterations in all; docs/gpu.md, \"Many steps per dispatch\")"
                 )));
