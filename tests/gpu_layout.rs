@@ -255,6 +255,20 @@ fn binding_tables_match_the_shaders() {
         let mut bound = Vec::new();
         for (_, var) in module.global_variables.iter() {
             let Some(rb) = &var.binding else { continue };
+            // Group 1: the fused kernel's output frames (SwarmPipeline's frames layout: one
+            // read-write storage buffer at binding 0), nothing else.
+            if name == "swarm" && rb.group == 1 {
+                assert_eq!(
+                    (var.name.as_deref(), rb.binding),
+                    (Some("frame_states"), 0),
+                    "swarm group 1"
+                );
+                assert!(matches!(
+                    var.space,
+                    naga::AddressSpace::Storage { access } if access.contains(naga::StorageAccess::STORE)
+                ));
+                continue;
+            }
             assert_eq!(rb.group, 0, "{name}: {:?}", var.name);
             let access = match var.space {
                 naga::AddressSpace::Uniform => Access::Uniform,

@@ -39,6 +39,27 @@ fn setup(rng: &mut common::Rng, actuator: &Actuator, robots: usize) -> SwarmSetu
     SwarmSetup::prepare(actuator, &spec, Some(std::slice::from_ref(&pop))).0
 }
 
+/// `run` (a fused one) after `steps` steps at `k` steps per dispatch, or through the per-step
+/// dispatches.
+fn advanced(
+    ctx: &magswarm::gpu::GpuContext,
+    pipe: &SwarmPipeline,
+    mut run: SwarmRun,
+    steps: u64,
+    k: Option<u32>,
+    per_step: bool,
+) -> Vec<RobotState> {
+    assert!(run.fused());
+    run.set_steps_per_dispatch(k).unwrap();
+    if per_step {
+        run.advance_per_step(ctx, pipe, steps).unwrap();
+    } else {
+        run.advance(ctx, pipe, steps).unwrap();
+    }
+    assert_eq!(run.steps_done(), steps);
+    run.read_states(ctx).unwrap()
+}
+
 #[test]
 fn fused_steps_are_the_per_step_kernels_bit_for_bit() {
     let test = "fused_steps_are_the_per_step_kernels_bit_for_bit";
@@ -77,16 +98,8 @@ fn fused_steps_are_the_per_step_kernels_bit_for_bit() {
     let steps = (3 * limit as u64 + 5).min(2000);
     eprintln!("{test}: {steps} steps, at most {limit} per dispatch on this device");
     let run_with = |k: Option<u32>, per_step: bool| {
-        let mut run = SwarmRun::new_batch(&ctx, &pipe, &layout).unwrap();
-        assert!(run.fused());
-        run.set_steps_per_dispatch(k).unwrap();
-        if per_step {
-            run.advance_per_step(&ctx, &pipe, steps).unwrap();
-        } else {
-            run.advance(&ctx, &pipe, steps).unwrap();
-        }
-        assert_eq!(run.steps_done(), steps);
-        bits(&run.read_states(&ctx).unwrap())
+        let run = SwarmRun::new_batch(&ctx, &pipe, &layout).unwrap();
+        bits(&advanced(&ctx, &pipe, run, steps, k, per_step))
     };
     let per_step = run_with(None, true);
     for k in [None, Some(1), Some(7), Some(limit)] {
@@ -131,15 +144,9 @@ fn fused_direct_runs_follow_the_per_step_path() {
     s.ctx.field = magswarm::swarm::model::FieldEvaluation::Direct;
     let steps = 400;
     let run_with = |k: Option<u32>, per_step: bool| {
-        let mut run = SwarmRun::new(&ctx, &pipe, &actuator, &s).unwrap();
-        assert!(run.fused() && !run.interpolating());
-        run.set_steps_per_dispatch(k).unwrap();
-        if per_step {
-            run.advance_per_step(&ctx, &pipe, steps).unwrap();
-        } else {
-            run.advance(&ctx, &pipe, steps).unwrap();
-        }
-        run.read_states(&ctx).unwrap()
+        let run = SwarmRun::new(&ctx, &pipe, &actuator, &s).unwrap();
+        assert!(!run.interpolating());
+        advanced(&ctx, &pipe, run, steps, k, per_step)
     };
     let fused = run_with(None, false);
     assert_eq!(bits(&run_with(Some(3), false)), bits(&fused));
