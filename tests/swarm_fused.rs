@@ -178,47 +178,52 @@ fn frames_recorded_on_the_device_are_the_states_read_back_frame_by_frame() {
     let actuator = Scene::default_scene().actuator;
     let mut s = setup(&mut rng, &actuator, 300);
     s.ctx.field = magswarm::swarm::model::FieldEvaluation::Direct;
-    let mut engine = SwarmEngine::gpu(&ctx, &pipe, &actuator, &s).unwrap();
+    let engine = SwarmEngine::gpu(&ctx, &pipe, &actuator, &s).unwrap();
     let SwarmEngine::Gpu { run, .. } = &engine else {
         unreachable!()
     };
-    // 10 frames and 3 steps more (the last frame a partial one), four frames a dispatch: a
-    // dispatch holds several frames and reaches the device's limit of steps.
-    let every = (run.steps_per_dispatch() as u64 / 4).max(1);
-    let steps = 10 * every + 3;
-    let mut recorded: Vec<(u64, Vec<u64>)> = Vec::new();
+    let k = run.steps_per_dispatch() as u64;
+    // Four frames a dispatch, 10 frames and 3 steps more (the last frame a partial one): a
+    // dispatch holds several frames and reaches the device's limit of steps. Then frames
+    // longer than two dispatches: each must still be split (on lavapipe one dispatch of
+    // that many steps would run past the loop budget, some 512 steps, and cut the field).
     assert!(
-        engine.frames_per_batch(every) >= 4,
+        engine.frames_per_batch((k / 4).max(1)) >= 4,
         "frames are not batched"
     );
-    let mut keep = |step: u64, states: &[RobotState]| {
-        recorded.push((step, bits(states)));
-        Ok(())
-    };
-    let last = simulate(
-        &mut engine,
-        &actuator,
-        &s,
-        steps,
-        every,
-        Some(&mut keep),
-        &mut |_, _| {},
-    )
-    .unwrap();
-    let mut one = SwarmEngine::gpu(&ctx, &pipe, &actuator, &s).unwrap();
-    let mut expected = vec![(0, bits(&one.states().unwrap()))];
-    let mut done = 0;
-    while done < steps {
-        let n = every.min(steps - done);
-        one.advance(&actuator, &s, n).unwrap();
-        done += n;
-        expected.push((done, bits(&one.states().unwrap())));
+    for (every, frames) in [((k / 4).max(1), 10), (2 * k + 100, 3)] {
+        let steps = frames * every + 3;
+        let mut recorded: Vec<(u64, Vec<u64>)> = Vec::new();
+        let mut keep = |step: u64, states: &[RobotState]| {
+            recorded.push((step, bits(states)));
+            Ok(())
+        };
+        let mut engine = SwarmEngine::gpu(&ctx, &pipe, &actuator, &s).unwrap();
+        let last = simulate(
+            &mut engine,
+            &actuator,
+            &s,
+            steps,
+            every,
+            Some(&mut keep),
+            &mut |_, _| {},
+        )
+        .unwrap();
+        let mut one = SwarmEngine::gpu(&ctx, &pipe, &actuator, &s).unwrap();
+        let mut expected = vec![(0, bits(&one.states().unwrap()))];
+        let mut done = 0;
+        while done < steps {
+            let n = every.min(steps - done);
+            one.advance(&actuator, &s, n).unwrap();
+            done += n;
+            expected.push((done, bits(&one.states().unwrap())));
+        }
+        assert_eq!(recorded.len() as u64, frames + 2, "every {every}");
+        for (a, b) in recorded.iter().zip(&expected) {
+            assert_eq!(a.0, b.0);
+            let bad = a.1.iter().zip(&b.1).filter(|(x, y)| x != y).count();
+            assert_eq!(bad, 0, "every {every}, step {}: {bad} values differ", a.0);
+        }
+        assert_eq!(bits(&last), expected.last().unwrap().1);
     }
-    assert_eq!(recorded.len(), 12);
-    for (a, b) in recorded.iter().zip(&expected) {
-        assert_eq!(a.0, b.0);
-        let bad = a.1.iter().zip(&b.1).filter(|(x, y)| x != y).count();
-        assert_eq!(bad, 0, "step {}: {bad} values differ", a.0);
-    }
-    assert_eq!(bits(&last), expected.last().unwrap().1);
 }

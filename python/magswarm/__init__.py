@@ -349,9 +349,12 @@ def _check_memory(observers: Any, jacobian: bool, backend: str) -> None:
     n = 1
     for k in shape[:-1]:
         n *= int(k)
-    # A float64 array whose leading dimensions flatten without a copy is read in place; any
-    # other array (another dtype: numpy converts it whole) is counted as copied.
-    copied = getattr(observers, "dtype", None) != np.float64
+    # A float64 array whose leading dimensions flatten without a copy (any 2-D or C-contiguous
+    # one) is read in place; another dtype (numpy converts it whole) or a strided array of more
+    # dimensions (whose flattening may copy it) is counted as copied.
+    flags = getattr(observers, "flags", None)
+    strided = len(shape) > 2 and flags is not None and not flags.c_contiguous
+    copied = getattr(observers, "dtype", None) != np.float64 or strided
     _native.check_field_memory(n, jacobian, backend, copied)
 
 

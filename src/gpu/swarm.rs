@@ -447,6 +447,12 @@ impl SwarmRun {
             Some(b) => (batched_order(b), b.per_design),
             None => (morton_order(setup), n),
         };
+        // Where every robot's field is evaluated directly, the fused kernel takes the steps.
+        let fused_orders = match (batch, &tiles) {
+            (Some(b), _) => Some(b.far_orders()),
+            (None, None) => Some(crate::swarm::batch::far_orders(actuator, ws)),
+            (None, Some(_)) => None,
+        };
         let run = Self {
             n,
             order,
@@ -478,16 +484,10 @@ impl SwarmRun {
             robot_dims,
             plan_dims,
             list_groups: (n_lists as u32 + 1).div_ceil(GROUP as u32),
-            fused_orders: None,
+            fused_orders,
             steps_per_dispatch: None,
             frames: None,
             cpu_device: ctx.adapter.get_info().device_type == wgpu::DeviceType::Cpu,
-        };
-        let mut run = run;
-        run.fused_orders = match (batch, &run.tiles) {
-            (Some(b), _) => Some(b.far_orders()),
-            (None, None) => Some(crate::swarm::batch::far_orders(actuator, ws)),
-            (None, Some(_)) => None,
         };
         run.upload(ctx, setup);
         Ok(run)
@@ -928,7 +928,10 @@ impl SwarmRun {
         ctx.checked("the swarm readback", || self.read_states_unchecked(ctx))
     }
 
-    fn read_states_unchecked(&self, ctx: &GpuContext) -> Result<Vec<RobotState>, GpuError> {
+    pub(super) fn read_states_unchecked(
+        &self,
+        ctx: &GpuContext,
+    ) -> Result<Vec<RobotState>, GpuError> {
         let enc = ctx
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {

@@ -59,11 +59,11 @@ impl PathShape {
             }
             Self::Spiral {
                 r0, pitch, turns, ..
-            } => 2.0 + self.spiral_length_bound(*r0, *pitch, *turns) / spacing,
+            } => 2.0 + Self::spiral_length_bound(*r0, *pitch, *turns) / spacing,
         }
     }
 
-    fn spiral_length_bound(&self, r0: f64, pitch: f64, turns: f64) -> f64 {
+    fn spiral_length_bound(r0: f64, pitch: f64, turns: f64) -> f64 {
         let theta = turns * std::f64::consts::TAU;
         let r1 = r0 + pitch * turns;
         theta * (0.5 * (r0 + r1) + (pitch / std::f64::consts::TAU).abs())

@@ -220,9 +220,12 @@ impl SwarmRun {
         Ok(())
     }
 
-    /// Advances by `frames` x `every` steps in one fused dispatch (`frames` at most
-    /// [`Self::frames_per_dispatch`]) and returns every robot's state at the end of each
-    /// frame, in robot order: one readback for all of them.
+    /// Advances by `frames` x `every` steps and returns every robot's state at the end of each
+    /// frame, in robot order. Frames are recorded on the device, as many a dispatch as
+    /// [`Self::frames_per_dispatch`] allows, and read back once per dispatch; a frame longer
+    /// than a dispatch is advanced in dispatches of [`Self::steps_per_dispatch`] and read back
+    /// alone. No dispatch takes more steps than the device allows (on lavapipe more would cut
+    /// the field's loops: [`CPU_DEVICE_LOOP_BUDGET`]).
     pub fn advance_frames(
         &mut self,
         ctx: &GpuContext,
@@ -234,24 +237,34 @@ impl SwarmRun {
             let orders = self.fused_orders.ok_or_else(|| {
                 GpuError::Mismatch("frames on the device need a fused run".into())
             })?;
-            let steps = frames.saturating_mul(every);
-            if frames == 0 || steps > u32::MAX as u64 {
-                return Err(GpuError::Limits(format!(
-                    "{frames} frames of {every} steps in one dispatch"
-                )));
+            let mut out = Vec::with_capacity(frames as usize);
+            if every > self.steps_per_dispatch() as u64 {
+                for _ in 0..frames {
+                    self.advance_fused(ctx, pipe, every, |_, _| {})?;
+                    out.push(self.read_states_unchecked(ctx)?);
+                }
+                return Ok(out);
             }
             let kernel = pipe.multi_step(ctx, orders)?;
-            self.frames_for(ctx, pipe, frames);
-            self.submit_fused(ctx, pipe, &kernel, (steps as u32, every as u32, frames));
-            let store = self.frames.as_ref().expect("frames_for");
-            let staging = store.staging.as_ref().expect("a recording store");
-            let mut flat: Vec<[f32; 4]> = Vec::new();
-            read_staging(ctx, staging, frames * self.n as u64 * 32, &mut flat)?;
-            self.steps_done += steps;
-            Ok(flat
-                .chunks_exact(2 * self.n)
-                .map(|f| self.decode(f.chunks_exact(2).map(|qv| (qv[0], qv[1]))))
-                .collect())
+            let per_dispatch = self.frames_per_dispatch(every);
+            self.frames_for(ctx, pipe, per_dispatch.min(frames));
+            let mut left = frames;
+            while left > 0 {
+                let f = left.min(per_dispatch);
+                let steps = (f * every) as u32; // at most steps_per_dispatch
+                self.submit_fused(ctx, pipe, &kernel, (steps, every as u32, f));
+                let store = self.frames.as_ref().expect("frames_for");
+                let staging = store.staging.as_ref().expect("a recording store");
+                let mut flat: Vec<[f32; 4]> = Vec::new();
+                read_staging(ctx, staging, f * self.n as u64 * 32, &mut flat)?;
+                self.steps_done += steps as u64;
+                out.extend(
+                    flat.chunks_exact(2 * self.n)
+                        .map(|s| self.decode(s.chunks_exact(2).map(|qv| (qv[0], qv[1])))),
+                );
+                left -= f;
+            }
+            Ok(out)
         })
     }
 
