@@ -78,6 +78,53 @@ pub struct GoalsNotReached {
 impl GoalsNotReached {
     /// The exit status of such a run (1 is any other error).
     pub const EXIT_CODE: u8 = 3;
+
+    /// The worlds of `records` that `max_time` stopped, if any (outputs written to `out`).
+    fn of(
+        records: &[magswarm::steer::world::WorldRecord],
+        max_time: f64,
+        out: &Path,
+    ) -> Option<Self> {
+        let stopped = records.iter().filter(|r| r.stopped_at_max_time).count();
+        (stopped > 0).then(|| Self {
+            stopped,
+            worlds: records.len(),
+            max_time,
+            reached: records
+                .iter()
+                .map(|r| r.goals.iter().filter(|g| g.reached).count())
+                .sum(),
+            goals: records.iter().map(|r| r.goals.len()).sum(),
+            out: out.display().to_string(),
+        })
+    }
+}
+
+/// A replay's length and what sets it (`--duration`, else the schedule's last time), or None
+/// for a steered run; a replay drops the default `max_time`, which bounds a steered run by its
+/// path (only a `max_time` the scene sets cuts a replay shorter).
+fn replay_length(
+    spec: &mut magswarm::steer::spec::SteerSpec,
+    args: &SteerOptions,
+) -> anyhow::Result<Option<(f64, &'static str)>> {
+    match (&args.schedule, args.duration) {
+        (_, Some(d)) if !(d.is_finite() && d > 0.0) => {
+            bail!("--duration must be a positive number of seconds, got {d}")
+        }
+        (None, Some(_)) => {
+            bail!("--duration applies to --schedule replays; a steered run ends with its path")
+        }
+        (None, None) => Ok(None),
+        (Some(s), d) => {
+            if spec.max_time_is_default {
+                spec.max_time = f64::INFINITY;
+            }
+            Ok(Some(match d {
+                Some(d) => (d, "--duration"),
+                None => (s.end(), "the --schedule's last time"),
+            }))
+        }
+    }
 }
 
 /// Refuses, before anything is simulated, a run whose latest end (the replay, the plan's
@@ -186,32 +233,11 @@ pub fn run_scene(
         spec.control = Control::ClosedLoop { tolerance, law };
     }
     let schedule = &args.schedule;
-    if schedule.is_some() && spec.max_time_is_default {
-        // The default max_time bounds a steered run by its path; a replay is bounded by its
-        // own duration (checked below), and only a max_time the scene sets cuts it shorter.
-        spec.max_time = f64::INFINITY;
-    }
-    let duration = match (&schedule, args.duration) {
-        (_, Some(d)) if !(d.is_finite() && d > 0.0) => {
-            bail!("--duration must be a positive number of seconds, got {d}")
-        }
-        (Some(s), d) => Some(d.unwrap_or(s.end())),
-        (None, Some(_)) => {
-            bail!("--duration applies to --schedule replays; a steered run ends with its path")
-        }
-        (None, None) => None,
-    };
+    let replay = replay_length(&mut spec, args)?;
+    let duration = replay.map(|r| r.0);
     let dt = swarm.simulation.dt;
     let record_every = (swarm.simulation.output_interval / dt).round().max(1.0) as u64;
     let recorded = args.record.min(args.robots);
-    let replay = duration.map(|d| {
-        let from = if args.duration.is_some() {
-            "--duration"
-        } else {
-            "the --schedule's last time"
-        };
-        (d, from)
-    });
     check_budget(
         &spec,
         dt,
@@ -360,20 +386,8 @@ pub fn run_scene(
     );
     staged.write_manifest(&manifest)?;
     super::commit(staged)?;
-    let stopped = records.iter().filter(|r| r.stopped_at_max_time).count();
-    if stopped > 0 {
-        return Err(GoalsNotReached {
-            stopped,
-            worlds: args.robots,
-            max_time: spec.max_time,
-            reached: records
-                .iter()
-                .map(|r| r.goals.iter().filter(|g| g.reached).count())
-                .sum(),
-            goals: records.iter().map(|r| r.goals.len()).sum(),
-            out: out.display().to_string(),
-        }
-        .into());
+    if let Some(e) = GoalsNotReached::of(&records, spec.max_time, out) {
+        return Err(e.into());
     }
     Ok(format!(
         "{control}, {} world(s), {} goals: goal error mean {:.1} um, p95 {:.1} um, max {:.1} um; \
