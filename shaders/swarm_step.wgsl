@@ -374,3 +374,46 @@ fn multi_step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocati
 fn clock_main() {
     clock[0] = clock[0] + clock[1];
 }
+
+// Steering ensembles (docs/gpu.md, "Steering between exposures"): where each world's field
+// acts moves with its arm and its workspace, by a shift per world and step that the host
+// plans for the steps up to the next exposure (src/steer/world/segment.rs). Group 2 holds
+// them: [k n_robots + slot] = the plane's origin shifted as at step k (xyz, actuator frame):
+// the host adds origin and shift in f64, so the point is rounded to float32 once at the
+// workspace's scale and again only when the robot's small in-plane offset is added.
+@group(2) @binding(0) var<storage, read> shifts: array<vec4<f32>>;
+
+// Steps clock[1] steps from step clock[0] as multi_step_main, robot `slot`'s field taken at
+// shifts[k n_robots + slot] + q's in-plane offset (the CPU twin's World::field_point), and, when
+// clock[3] is 1, at the first step plus the field sums the host left in `field` (perturbation
+// magnets, which the host evaluates where the robot is: it then plans one step at a time).
+// Every step's state goes to frame_states (the host's records need the robot at every step).
+@compute @workgroup_size(64)
+fn steer_steps_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
+    let idx = (wg.x + wg.y * sp.groups_x) * 64u + li;
+    if (idx >= sp.n_robots) {
+        return;
+    }
+    let first = clock[0];
+    let count = clock[1];
+    let dr = design_of(idx);
+    let robot = u32(points[idx].w);
+    var q = qpos[idx];
+    var vel = qvel[idx];
+    for (var k = 0u; k < count; k = k + 1u) {
+        let p = shifts[k * sp.n_robots + idx].xyz + (sp.eu.xyz * q.x + sp.ev.xyz * q.y + sp.en.xyz * q.z);
+        var f = direct_field(dr, p);
+        if (k == 0u && clock[3] == 1u) {
+            f.a = f.a + field[2u * idx];
+            f.c = f.c + field[2u * idx + 1u];
+        }
+        let s = advance_robot(idx, robot, first + k, q, vel, f.a, f.c);
+        q = s.q;
+        vel = s.vel;
+        let at = 2u * (k * sp.n_robots + idx);
+        frame_states[at] = q;
+        frame_states[at + 1u] = vel;
+    }
+    qpos[idx] = q;
+    qvel[idx] = vel;
+}

@@ -29,6 +29,7 @@ mod magpylib_reference;
 mod physics_invariants;
 mod scene_files;
 mod steering;
+mod steering_segments;
 mod swarm_dynamics;
 mod swarm_fused;
 mod swarm_scene;

@@ -255,7 +255,7 @@ fn binding_tables_match_the_shaders() {
         let mut bound = Vec::new();
         for (_, var) in module.global_variables.iter() {
             let Some(rb) = &var.binding else { continue };
-            // Group 1: the fused kernel's output frames (SwarmPipeline's frames layout: one
+            // Group 1: the fused kernels' output frames (SwarmPipeline's frames layout: one
             // read-write storage buffer at binding 0), nothing else.
             if name == "swarm" && rb.group == 1 {
                 assert_eq!(
@@ -266,6 +266,19 @@ fn binding_tables_match_the_shaders() {
                 assert!(matches!(
                     var.space,
                     naga::AddressSpace::Storage { access } if access.contains(naga::StorageAccess::STORE)
+                ));
+                continue;
+            }
+            // Group 2: the steering kernel's shifts (one read-only storage buffer).
+            if name == "swarm" && rb.group == 2 {
+                assert_eq!(
+                    (var.name.as_deref(), rb.binding),
+                    (Some("shifts"), 0),
+                    "swarm group 2"
+                );
+                assert!(matches!(
+                    var.space,
+                    naga::AddressSpace::Storage { access } if !access.contains(naga::StorageAccess::STORE)
                 ));
                 continue;
             }

@@ -21,12 +21,12 @@ use magswarm::swarm::reference::driven_trajectory;
 
 /// The paper's actuator with one robot, the paper's fluid and a 3 x 2 cm workspace, plus
 /// `extra` (frames and steering sections).
-fn scene(extra: &str) -> Scene {
+pub(crate) fn scene(extra: &str) -> Scene {
     let text = format!("{}\n{extra}", common::one_robot_scene_toml());
     Scene::from_toml_str(&text, "<test scene>").expect("the test scene is valid")
 }
 
-fn setup_of(scene: &Scene) -> SteerSetup {
+pub(crate) fn setup_of(scene: &Scene) -> SteerSetup {
     let swarm = scene.swarm.as_ref().unwrap();
     SteerSetup::new(&scene.steering_spec().unwrap(), &scene.actuator, swarm).unwrap()
 }

@@ -25,7 +25,7 @@ pub enum BenchCommand {
     Swarm(BenchSwarmArgs),
     /// World steps per second of closed-loop steering ensembles, beside the swarm's robot
     /// steps per second on the same engine in the same run.
-    Steer(BenchSteerArgs),
+    Steer(super::bench_steer::BenchSteerArgs),
     /// Designs per second of a design sweep: the convergence-point metrics, and the basin
     /// metric on the chosen engine, one design at a time.
     Sweep(BenchSweepArgs),
@@ -65,29 +65,6 @@ pub struct BenchSweepArgs {
 
 /// The design space of `bench sweep` without `--design`.
 const BENCH_SWEEP_DESIGN: &str = include_str!("../../scenes/designs/paper_symmetric.toml");
-
-/// Arguments of `magswarm bench steer`.
-#[derive(Debug, Args)]
-pub struct BenchSteerArgs {
-    /// Scene with `[steering]` (default: the embedded Fig. 18 closed-loop scene).
-    #[arg(long)]
-    pub scene: Option<std::path::PathBuf>,
-    /// Independent worlds.
-    #[arg(long, default_value_t = 1000)]
-    pub worlds: usize,
-    /// Simulated time per world, s.
-    #[arg(long, default_value_t = 2.0)]
-    pub duration: f64,
-    /// Engine: `gpu`, `cpu`, or `auto` (a GPU where there is one, at any number of worlds).
-    #[arg(long, value_enum, default_value_t = Backend::Auto)]
-    pub backend: Backend,
-    /// Print one JSON object.
-    #[arg(long)]
-    pub json: bool,
-}
-
-/// The scene of `bench steer` without `--scene`.
-const BENCH_STEER_SCENE: &str = include_str!("../../scenes/steer_fig18_closed_loop.toml");
 
 /// Arguments of `magswarm bench swarm`.
 #[derive(Debug, Args)]
@@ -177,7 +154,7 @@ pub fn run(cmd: &BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Field(a) => run_field(a),
         BenchCommand::Swarm(a) => run_swarm(a),
-        BenchCommand::Steer(a) => run_steer(a),
+        BenchCommand::Steer(a) => super::bench_steer::run(a),
         BenchCommand::Sweep(a) => run_sweep(a),
     }
 }
@@ -561,102 +538,6 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
         if let Some(p) = &breakdown {
             print_step_breakdown(p, median);
         }
-    }
-    Ok(())
-}
-
-fn run_steer(args: &BenchSteerArgs) -> anyhow::Result<()> {
-    use magswarm::gpu::swarm::SwarmRun;
-    use magswarm::scene::Scene;
-    use magswarm::steer::gpu::run_worlds_on;
-    use magswarm::steer::SteerSetup;
-    use magswarm::swarm::model::FieldEvaluation;
-    use magswarm::swarm::run::{CpuSwarm, SwarmSetup};
-
-    if args.worlds == 0 || !(args.duration.is_finite() && args.duration > 0.0) {
-        bail!("--worlds must be at least 1 and --duration a positive number of seconds");
-    }
-    let scene = match &args.scene {
-        Some(p) => super::load_scene(Some(p))?,
-        None => Scene::from_toml_str(BENCH_STEER_SCENE, "scenes/steer_fig18_closed_loop.toml")?,
-    };
-    let mut swarm = super::args::swarm_spec(&scene)?;
-    let mut spec = scene.steering_spec()?;
-    spec.max_time = args.duration;
-    spec.max_time_is_default = false;
-    spec.hold = args.duration;
-    let setup = SteerSetup::new(&spec, &scene.actuator, &swarm)?;
-    let plan = match spec.control {
-        magswarm::steer::spec::Control::OpenLoop { .. } => Some(setup.plan()?),
-        _ => None,
-    };
-    // Any size on the engine asked for (auto: a GPU where there is one).
-    let (engine, pipe) = super::steer_run::open_steer_engine(
-        args.backend,
-        true,
-        args.worlds,
-        scene.actuator.magnets.len(),
-    )?;
-    let gpu = engine.gpu().zip(pipe.as_ref());
-    let t = Instant::now();
-    let records = run_worlds_on(&setup, gpu, args.worlds, 0, 0, plan.as_ref(), None, &|_| {})?;
-    let steer_s = t.elapsed().as_secs_f64();
-    let dt = swarm.simulation.dt;
-    let world_steps: f64 = records.iter().map(|r| (r.end / dt).round()).sum();
-    let wsps = world_steps / steer_s;
-    // The swarm on the same engine, the field at every robot (as the ensembles evaluate it),
-    // as many robots as worlds, each near its world's start.
-    swarm.simulation.field = FieldEvaluation::Direct;
-    let mut pop = swarm.populations[0].clone();
-    let ws = &swarm.workspace;
-    pop.starts = (0..args.worlds)
-        .map(|i| ws.from_plane(spec.goals[0] + glam::DVec3::new(1e-4 * (i % 7) as f64, 0.0, 0.0)))
-        .collect();
-    let (sw, _) = SwarmSetup::prepare(&scene.actuator, &swarm, Some(std::slice::from_ref(&pop)));
-    let steps = ((2.0e6 / args.worlds as f64).ceil() as u64).clamp(2, 2000);
-    let swarm_s = match gpu {
-        Some((ctx, pipe)) => {
-            let mut run = SwarmRun::new(ctx, pipe, &scene.actuator, &sw)?;
-            run.advance(ctx, pipe, 1)?;
-            let t = Instant::now();
-            run.advance(ctx, pipe, steps)?;
-            t.elapsed().as_secs_f64()
-        }
-        None => {
-            let mut cpu = CpuSwarm::new(&sw);
-            let t = Instant::now();
-            cpu.advance(&scene.actuator, &sw, steps);
-            t.elapsed().as_secs_f64()
-        }
-    };
-    let rsps = (args.worlds as u64 * steps) as f64 / swarm_s;
-    let report = serde_json::json!({
-        "benchmark": "steer",
-        "scene": scene.origin,
-        "worlds": args.worlds,
-        "simulated_seconds_per_world": args.duration,
-        "backend": engine.backend_name(),
-        "adapter": engine.adapter(),
-        "precision": engine.precision(),
-        "world_steps_per_second": wsps,
-        "swarm_robot_steps_per_second": rsps,
-        "ratio_to_swarm": wsps / rsps,
-        "version": env!("CARGO_PKG_VERSION"),
-    });
-    if args.json {
-        println!("{report}");
-    } else {
-        println!(
-            "steer, {} worlds x {} s on {} ({}): {:.3} M world steps/s; the swarm on the same \
-             engine, field at every robot, {:.3} M robot steps/s (ratio {:.2})",
-            args.worlds,
-            args.duration,
-            engine.backend_name(),
-            engine.precision(),
-            wsps / 1e6,
-            rsps / 1e6,
-            wsps / rsps
-        );
     }
     Ok(())
 }

@@ -3,6 +3,7 @@
 pub mod args;
 pub mod basin;
 pub mod bench;
+pub mod bench_steer;
 pub mod calibrate;
 pub mod cpoint;
 pub mod demo;

@@ -44,7 +44,7 @@ pub struct SteerArgs {
     #[arg(long)]
     pub law: Option<String>,
     /// Engine of the worlds' physics: `gpu` (float32, one swarm of every world's robot),
-    /// `cpu` (f64, one world per core), or `auto` (a GPU from 5000 worlds on).
+    /// `cpu` (f64, one world per core), or `auto` (a GPU from 256 worlds on).
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     pub backend: Backend,
     /// Figure formats, comma-separated: png, svg (text as text, for papers) or png,svg.

@@ -156,19 +156,18 @@ fn check_budget(
     Ok(())
 }
 
-/// Worlds from which `--backend auto` runs an ensemble on a GPU; fewer run on the f64 CPU
-/// path, one world per core, where a step's round trip to the device costs more than the
-/// step. Measured on lavapipe with `bench steer --duration 0.3` (docs/steering.md): the GPU
-/// gives 0.65x the CPU's world steps/s at 1000 worlds and 1.66x at 10^4.
-pub const STEER_GPU_MIN_WORLDS: usize = 5000;
-
 /// The engine of a run of `worlds` worlds, and the swarm kernels when it is a GPU.
 pub fn steer_engine(
     backend: Backend,
     worlds: usize,
     magnets: usize,
 ) -> anyhow::Result<(Engine, Option<SwarmPipeline>)> {
-    open_steer_engine(backend, worlds >= STEER_GPU_MIN_WORLDS, worlds, magnets)
+    open_steer_engine(
+        backend,
+        worlds >= magswarm::engine::swarm::STEER_GPU_MIN_WORLDS,
+        worlds,
+        magnets,
+    )
 }
 
 /// As [`steer_engine`], `auto_gpu` saying whether `auto` takes a GPU where there is one

@@ -209,6 +209,13 @@ pub enum SimulateError {
 /// at 200, GPU / CPU) and the GPU is ahead from some hundreds (0.89 / 0.59 M at 1000).
 pub const SMALL_SWARM_ON_CPU_DEVICE: usize = 500;
 
+/// From this many worlds, `--backend auto` runs a steering ensemble on a GPU; fewer run on the
+/// f64 CPU path, one world per core, where a segment's round trip to the device (one per
+/// microscope exposure, docs/gpu.md "Steering between exposures") costs more than its steps.
+/// Measured on lavapipe with 2 cores (`bench steer`, the Fig. 18 closed loop, 2 s; GPU / CPU
+/// world steps/s): 0.24 / 0.53 M at 64 worlds, 0.48 / 0.45 M at 256, 0.69 / 0.45 M at 1000.
+pub const STEER_GPU_MIN_WORLDS: usize = 256;
+
 /// The engine of `--backend` for a swarm, with the kernels it needs, and the policy that picks
 /// it: a small swarm on a CPU adapter runs on the CPU path, and with `auto` a swarm the GPU
 /// refuses (limits, validation, out of memory) runs on the CPU path too.

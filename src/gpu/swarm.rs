@@ -44,6 +44,7 @@ fn gpu_population(pc: &crate::swarm::step::PopConstants) -> GpuPopulation {
 }
 
 mod fused;
+mod steer_steps;
 pub use fused::{check_steps_per_dispatch, default_steps_per_dispatch, MAX_STEPS_PER_DISPATCH};
 
 /// Steps per submission: long enough to amortise a submit, short enough to keep the command
@@ -96,6 +97,10 @@ pub struct SwarmRun {
     steps_per_dispatch: Option<u32>,
     /// The fused kernel's output frames (made on its first dispatch).
     frames: Option<fused::FrameStore>,
+    /// The magnets (the steering kernel's far orders follow its field points) and the
+    /// steering kernel's planned shifts (made on its first dispatch).
+    actuator: Actuator,
+    shifts: Option<steer_steps::ShiftStore>,
     /// Whether the device is a CPU adapter (lavapipe), whose loop budget bounds the steps of
     /// a fused dispatch.
     cpu_device: bool,
@@ -487,6 +492,8 @@ impl SwarmRun {
             fused_orders,
             steps_per_dispatch: None,
             frames: None,
+            actuator: actuator.clone(),
+            shifts: None,
             cpu_device: ctx.adapter.get_info().device_type == wgpu::DeviceType::Cpu,
         };
         run.upload(ctx, setup);
@@ -555,6 +562,7 @@ impl SwarmRun {
             )));
         }
         let (mu, ms) = magnet_bytes(actuator);
+        self.actuator = actuator.clone();
         ctx.queue.write_buffer(&self.mag_uniform, 0, &mu);
         ctx.queue.write_buffer(&self.mag_storage, 0, &ms);
         // Magnet contacts while the workspace cuts a magnet (bit 6).
@@ -846,81 +854,10 @@ impl SwarmRun {
         })
     }
 
-    /// Steering ensembles (src/steer/gpu.rs): where the next step evaluates the field of
-    /// every robot, in robot order (actuator frame, m), replacing the positions the last step
-    /// wrote, and optionally a field per robot added to the magnets' (perturbation magnets,
-    /// evaluated by the caller). The step still moves each robot in its workspace-plane
-    /// coordinates; only the point its field is taken at moves, as the actuator does.
-    /// Refused while the field is interpolated over tiles (they are fixed in the workspace).
-    pub fn set_field_points(
-        &self,
-        ctx: &GpuContext,
-        points: &[DVec3],
-        extra: Option<&[crate::physics::FieldSample]>,
-    ) -> Result<(), GpuError> {
-        if points.len() != self.n || extra.is_some_and(|e| e.len() != self.n) {
-            return Err(GpuError::Mismatch(format!(
-                "{} field points for a swarm of {} robots",
-                points.len(),
-                self.n
-            )));
-        }
-        if self.tiles.is_some() {
-            return Err(GpuError::Mismatch(
-                "field points move only with the field evaluated directly at every robot".into(),
-            ));
-        }
-        let pts: Vec<[f32; 4]> = self
-            .order
-            .iter()
-            .map(|&i| f4(points[i as usize], i as f64))
-            .collect();
-        ctx.queue
-            .write_buffer(&self.points, 0, bytemuck::cast_slice(&pts));
-        if let Some(extra) = extra {
-            // The field kernels add onto these sums; the step reads and clears them.
-            let sums: Vec<GpuFieldValue> = self
-                .order
-                .iter()
-                .map(|&i| from_sample(&extra[i as usize]))
-                .collect();
-            ctx.queue
-                .write_buffer(&self.field, 0, bytemuck::cast_slice(&sums));
-        }
-        Ok(())
-    }
-
     /// Turns the robots' contacts with the actuator's magnets on or off (steering worlds
     /// leave them out, as their f64 twin does).
     pub fn set_magnet_contacts(&mut self, ctx: &GpuContext, on: bool) {
         self.set_flag(ctx, flag::MAGNET_CONTACTS, on);
-    }
-
-    /// One step, then the robots' states read back, in one submission (steering ensembles,
-    /// whose controllers act between steps).
-    pub fn step_and_read(
-        &mut self,
-        ctx: &GpuContext,
-        pipe: &SwarmPipeline,
-    ) -> Result<Vec<RobotState>, GpuError> {
-        ctx.checked("the swarm step and readback", || {
-            let mut enc = ctx
-                .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some("swarm step"),
-                });
-            {
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("swarm step"),
-                    timestamp_writes: None,
-                });
-                for d in self.step_dispatches(pipe, true) {
-                    d.record(&mut pass, &self.args);
-                }
-            }
-            self.steps_done += 1;
-            self.read_encoded(ctx, enc)
-        })
     }
 
     /// The robots' current states (float32 on the device, widened).

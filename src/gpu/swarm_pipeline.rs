@@ -30,6 +30,10 @@ pub struct SwarmPipeline {
     fused_layout: wgpu::PipelineLayout,
     /// Group 1 of the fused kernel: the frames' states.
     pub(super) frames_layout: wgpu::BindGroupLayout,
+    /// The steering kernel's: the fused kernel's, then the field points' shifts (group 2).
+    steer_layout: wgpu::PipelineLayout,
+    /// Group 2 of the steering kernel: the shifts of every world's field point, per step.
+    pub(super) shifts_layout: wgpu::BindGroupLayout,
     /// Tile interpolation, for a plane (one layer of nodes) and a slab (SLAB_NODES layers).
     pub(super) apply: [wgpu::ComputePipeline; 2],
     pub(super) apply_layout: wgpu::BindGroupLayout,
@@ -54,26 +58,20 @@ impl SwarmPipeline {
                 bind_group_layouts: &[Some(&layout)],
                 immediate_size: 0,
             });
-        let frames_layout = ctx
-            .device
-            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some("swarm frames"),
-                entries: &[wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::COMPUTE,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Storage { read_only: false },
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                }],
-            });
+        let frames_layout = one_storage_buffer(ctx, "swarm frames", false);
+        let shifts_layout = one_storage_buffer(ctx, "swarm steering shifts", true);
         let fused_layout = ctx
             .device
             .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                 label: Some("swarm fused"),
                 bind_group_layouts: &[Some(&layout), Some(&frames_layout)],
+                immediate_size: 0,
+            });
+        let steer_layout = ctx
+            .device
+            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("swarm steering"),
+                bind_group_layouts: &[Some(&layout), Some(&frames_layout), Some(&shifts_layout)],
                 immediate_size: 0,
             });
         let src = swarm_source();
@@ -116,6 +114,8 @@ impl SwarmPipeline {
             pipeline_layout: pl,
             fused_layout,
             frames_layout,
+            steer_layout,
+            shifts_layout,
             apply,
             apply_layout,
             layout,
@@ -139,6 +139,16 @@ impl SwarmPipeline {
         orders: [u32; 3],
     ) -> Result<wgpu::ComputePipeline, GpuError> {
         self.specialised(ctx, "multi_step_main", orders, &self.fused_layout)
+    }
+
+    /// The steering kernel (`steer_steps_main`, shaders/swarm_step.wgsl) with far-field orders
+    /// `orders`.
+    pub(super) fn steer_steps(
+        &self,
+        ctx: &GpuContext,
+        orders: [u32; 3],
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
+        self.specialised(ctx, "steer_steps_main", orders, &self.steer_layout)
     }
 
     fn specialised(
@@ -170,4 +180,22 @@ impl SwarmPipeline {
         cache.insert((entry, orders), p.clone());
         Ok(p)
     }
+}
+
+/// A bind group layout of one storage buffer at binding 0 (the fused kernels' groups 1 and 2).
+fn one_storage_buffer(ctx: &GpuContext, label: &str, read_only: bool) -> wgpu::BindGroupLayout {
+    ctx.device
+        .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some(label),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Storage { read_only },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            }],
+        })
 }

@@ -1,24 +1,31 @@
-//! Steering ensembles on the GPU: every world's robot is one robot of a
-//! float32 swarm run (shaders/swarm.wgsl), and each world's sensors and controller stay the
-//! f64 code of [`World`] on the CPU, between steps.
+//! Steering ensembles on the GPU: every world's robot is one robot of a float32 swarm run
+//! (shaders/swarm_step.wgsl, `steer_steps_main`), and each world's sensors and controller
+//! stay the f64 code of [`World`] on the CPU.
 //!
 //! Why this split: the actuator only translates, so every world's robot sits near the
-//! convergence point of the same four magnets, in its own actuator frame. Per step the host
-//! runs each world's controller ([`World::before_step`]), writes where each robot's field is
-//! taken (`act_T_m q + R_act^T (w - e)`, [`World::field_point`]) and, while a perturbation
-//! magnet is near, that magnet's f64 field at the robot (added to the sums the field kernels
-//! accumulate); one submission evaluates the actuator's field at every robot, steps eq. 20 and
-//! copies the states back. The step, its noise (the robot index is the world index, the step
-//! index the world's) and its contacts are the swarm's, so a world on the GPU is its CPU twin
-//! in float32 (the GPU tests of tests/steering.rs). The field is evaluated directly at every robot: the
-//! swarm's workspace tiles are fixed in the actuator frame, and the robots' points move with
-//! the arm. docs/steering.md gives the measured cost.
+//! convergence point of the same four magnets, in its own actuator frame. The controller needs
+//! the robot only at a microscope exposure, so the host plans each world's steps up to the
+//! next one (where each step's field is taken, `act_T_m q + R_act^T (w - e)`,
+//! [`World::field_point`], with the arm and the workspace moving as they will), one dispatch
+//! steps every robot through them and one readback returns every step's state: one round trip
+//! per exposure (per 33 steps at 30 frames/s and 1 ms), not per step. Open-loop plans and
+//! replays need no exposure: their segments are as long as the device allows. While a
+//! perturbation magnet is on, its f64 field at the robot (evaluated on the host) is added to
+//! the kernel's, one step per segment. The step, its noise (the robot index is the world
+//! index, the step index the world's) and its contacts are the swarm's, so a world on the GPU
+//! is its CPU twin in float32 (the GPU tests of tests/steering.rs). The field is evaluated
+//! directly at every robot (the swarm's workspace tiles are fixed in the actuator frame, the
+//! robots' points move with the arm), with far orders planned for the workspace's box widened
+//! by the segment's shifts (`far_orders_shifted`). docs/gpu.md, "Steering between exposures",
+//! gives the cost.
+
+use std::time::Instant;
 
 use rayon::prelude::*;
 
 use super::run::{driver_of, Plan, SteerError, SteerSetup};
 use super::schedule::Schedule;
-use super::world::{World, WorldRecord};
+use super::world::{Driver, SegmentPlan, World, WorldRecord};
 use crate::gpu::swarm::{SwarmPipeline, SwarmRun};
 use crate::gpu::swarm_plan::RunSizes;
 use crate::gpu::{GpuContext, GpuError};
@@ -64,9 +71,29 @@ pub fn run_worlds_on(
     }
 }
 
+/// Where the time of a GPU ensemble went (`bench steer --breakdown`), s.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SteerProfile {
+    /// Segments (one dispatch and one readback each).
+    pub segments: u64,
+    /// Steps of the device's clock.
+    pub steps: u64,
+    /// The worlds' sensors, controllers and arms, planned ahead (host, all cores).
+    pub plan_s: f64,
+    /// Upload of the shifts, the dispatch, the kernel and the readback of every step's state.
+    pub device_s: f64,
+    /// The records filled in from the states (host, all cores).
+    pub records_s: f64,
+}
+
 /// Runs `worlds` worlds of `setup` as one swarm on the device `ctx`; otherwise as
 /// [`SteerSetup::run_worlds`] (the same worlds, drivers and records). `progress(done)` counts
 /// in worlds: those ended plus the live ones' share of their longest run.
+///
+/// The worlds advance together in segments: each world's controller plans the steps up to its
+/// next need of the robot (`World::plan_segment`: up to the next exposure in closed loop), one
+/// dispatch steps every robot through its world's plan, and one readback brings every step's
+/// state back for the records (`World::finish_segment`).
 #[allow(clippy::too_many_arguments)]
 pub fn run_worlds_gpu(
     setup: &SteerSetup,
@@ -79,34 +106,64 @@ pub fn run_worlds_gpu(
     schedule: Option<(&Schedule, f64)>,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<WorldRecord>, SteerError> {
+    let mut profile = SteerProfile::default();
+    let ensemble = Ensemble {
+        worlds,
+        recorded,
+        record_every,
+        driver: driver_of(plan, schedule),
+    };
+    run_segments(setup, (ctx, pipe), &ensemble, progress, &mut profile)
+}
+
+/// As [`run_worlds_gpu`] with no world recorded and no progress, timed.
+pub fn run_worlds_gpu_profiled(
+    setup: &SteerSetup,
+    (ctx, pipe): (&GpuContext, &SwarmPipeline),
+    worlds: usize,
+    plan: Option<&Plan>,
+    schedule: Option<(&Schedule, f64)>,
+) -> Result<(Vec<WorldRecord>, SteerProfile), SteerError> {
+    let mut profile = SteerProfile::default();
+    let ensemble = Ensemble {
+        worlds,
+        recorded: 0,
+        record_every: 0,
+        driver: driver_of(plan, schedule),
+    };
+    let records = run_segments(setup, (ctx, pipe), &ensemble, &|_| {}, &mut profile)?;
+    Ok((records, profile))
+}
+
+/// The worlds of a GPU ensemble and what drives them.
+struct Ensemble<'a> {
+    worlds: usize,
+    recorded: usize,
+    record_every: u64,
+    driver: Driver<'a>,
+}
+
+fn run_segments(
+    setup: &SteerSetup,
+    (ctx, pipe): (&GpuContext, &SwarmPipeline),
+    e: &Ensemble<'_>,
+    progress: &(dyn Fn(usize) + Sync),
+    profile: &mut SteerProfile,
+) -> Result<Vec<WorldRecord>, SteerError> {
+    let worlds = e.worlds;
     check_worlds_fit(ctx, worlds, setup.actuator.magnets.len())?;
     let ws = setup.world_setup(&setup.spec, &setup.pc);
-    let driver = driver_of(plan, schedule);
     let mut all: Vec<World<'_>> = (0..worlds)
         .into_par_iter()
         .map(|i| {
             let mut w = World::new(&ws, i as u32);
-            w.start(driver, if i < recorded { record_every } else { 0 });
+            w.start(e.driver, if i < e.recorded { e.record_every } else { 0 });
             w
         })
         .collect();
-    let mut ctx_step = setup.ctx.clone();
-    ctx_step.field = FieldEvaluation::Direct;
-    let swarm = SwarmSetup {
-        ctx: ctx_step,
-        pops: vec![setup.pc],
-        pop_of: vec![0; worlds],
-        initial: all.iter().map(World::state).collect(),
-    };
-    let mut run = SwarmRun::new(ctx, pipe, &setup.actuator, &swarm)?;
-    // The worlds' f64 step leaves the actuator's magnets out of the contacts.
-    run.set_magnet_contacts(ctx, false);
-    let mut points = vec![glam::DVec3::ZERO; worlds];
-    let zero = FieldSample {
-        b: glam::DVec3::ZERO,
-        jacobian: glam::DMat3::ZERO,
-    };
-    let mut extra = vec![zero; worlds];
+    let mut run = swarm_of(setup, (ctx, pipe), &all)?;
+    let limit = segment_limit(&run, worlds);
+    let mut shifts = vec![glam::DVec3::ZERO; worlds * limit as usize];
     // Progress in worlds: the ended ones, and the live ones by the share of their longest
     // possible run done (the worlds advance together, so none would end for a long time).
     let longest = all
@@ -114,14 +171,40 @@ pub fn run_worlds_gpu(
         .map_or(setup.ctx.dt, World::latest_end)
         .max(setup.ctx.dt);
     let mut reported = 0usize;
-    let mut step = 0u64;
     loop {
-        let live: Vec<bool> = all
+        let t = Instant::now();
+        let k = all
+            .iter()
+            .map(|w| w.segment_bound(limit))
+            .min()
+            .unwrap_or(1);
+        let plans: Vec<SegmentPlan> = all
             .par_iter_mut()
-            .map(|w| w.before_step())
+            .zip(shifts.par_chunks_mut(k as usize))
+            .map(|(w, s)| w.plan_segment(s))
             .collect::<Result<_, _>>()?;
-        let n_live = live.iter().filter(|l| **l).count();
-        let share = (step as f64 * setup.ctx.dt / longest).min(1.0);
+        let n_live = plans.iter().filter(|p| p.steps > 0).count();
+        profile.plan_s += t.elapsed().as_secs_f64();
+        if n_live > 0 {
+            let t = Instant::now();
+            let extra = extra_fields(&plans);
+            let shifts = &shifts[..worlds * k as usize];
+            let states = run.steer_steps(ctx, pipe, shifts, k as u32, extra.as_deref())?;
+            profile.device_s += t.elapsed().as_secs_f64();
+            profile.segments += 1;
+            profile.steps += k;
+            let t = Instant::now();
+            all.par_iter_mut()
+                .zip(plans.par_iter())
+                .enumerate()
+                .for_each(|(i, (w, p))| w.finish_segment(p, |j| states[j * worlds + i]));
+            profile.records_s += t.elapsed().as_secs_f64();
+        } else {
+            for (w, p) in all.iter_mut().zip(&plans) {
+                w.finish_segment(p, |_| unreachable!("no steps"));
+            }
+        }
+        let share = (run.steps_done() as f64 * setup.ctx.dt / longest).min(1.0);
         let done = if n_live == 0 {
             worlds
         } else {
@@ -134,41 +217,50 @@ pub fn run_worlds_gpu(
         if n_live == 0 {
             break;
         }
-        step += 1;
-        // An ended world keeps its last point (its robot still steps; nothing reads it).
-        let disturbed = points
-            .par_iter_mut()
-            .zip(extra.par_iter_mut())
-            .zip(all.par_iter())
-            .zip(live.par_iter())
-            .map(|(((p, e), w), live)| {
-                if !live {
-                    return false;
-                }
-                *p = w.field_point();
-                match w.disturbance_field(*p) {
-                    Some(f) => {
-                        *e = f;
-                        true
-                    }
-                    None => {
-                        *e = zero;
-                        false
-                    }
-                }
-            })
-            .reduce(|| false, |a, b| a || b);
-        run.set_field_points(ctx, &points, disturbed.then_some(&extra[..]))?;
-        let states = run.step_and_read(ctx, pipe)?;
-        all.par_iter_mut()
-            .zip(states.into_par_iter())
-            .zip(live.par_iter())
-            .for_each(|((w, s), live)| {
-                if *live {
-                    w.set_state(s);
-                    w.after_step();
-                }
-            });
     }
     Ok(all.into_iter().map(World::finish).collect())
+}
+
+/// The swarm of the worlds' robots on the device, the field at every robot.
+fn swarm_of(
+    setup: &SteerSetup,
+    (ctx, pipe): (&GpuContext, &SwarmPipeline),
+    all: &[World<'_>],
+) -> Result<SwarmRun, GpuError> {
+    let mut ctx_step = setup.ctx.clone();
+    ctx_step.field = FieldEvaluation::Direct;
+    let swarm = SwarmSetup {
+        ctx: ctx_step,
+        pops: vec![setup.pc],
+        pop_of: vec![0; all.len()],
+        initial: all.iter().map(World::state).collect(),
+    };
+    let mut run = SwarmRun::new(ctx, pipe, &setup.actuator, &swarm)?;
+    // The worlds' f64 step leaves the actuator's magnets out of the contacts.
+    run.set_magnet_contacts(ctx, false);
+    Ok(run)
+}
+
+/// The most steps of one segment: the device's limit for the steering kernel, within the
+/// default robot-steps of a fused dispatch and 64 MiB of returned states.
+fn segment_limit(run: &SwarmRun, worlds: usize) -> u64 {
+    let by_memory = (64u64 << 20) / (worlds.max(1) as u64 * 32);
+    let by_work = crate::gpu::swarm::default_steps_per_dispatch(worlds) as u64;
+    (run.steer_steps_limit() as u64)
+        .min(by_memory)
+        .min(by_work)
+        .max(1)
+}
+
+/// The perturbation magnets' fields of a segment's first step, per world (zero where none is
+/// on), or None when no world has one.
+fn extra_fields(plans: &[SegmentPlan]) -> Option<Vec<FieldSample>> {
+    if plans.iter().all(|p| p.extra.is_none()) {
+        return None;
+    }
+    let zero = FieldSample {
+        b: glam::DVec3::ZERO,
+        jacobian: glam::DMat3::ZERO,
+    };
+    Some(plans.iter().map(|p| p.extra.unwrap_or(zero)).collect())
 }

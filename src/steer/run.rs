@@ -152,11 +152,8 @@ impl SteerSetup {
         })
     }
 
-    pub(crate) fn world_setup<'a>(
-        &'a self,
-        spec: &'a SteerSpec,
-        pc: &'a PopConstants,
-    ) -> WorldSetup<'a> {
+    /// What the worlds of `spec` share, with the robot `pc` (the truth's or the planner's).
+    pub fn world_setup<'a>(&'a self, spec: &'a SteerSpec, pc: &'a PopConstants) -> WorldSetup<'a> {
         WorldSetup {
             spec,
             actuator: &self.actuator,

@@ -23,6 +23,9 @@ use crate::physics::{Actuator, CuboidMagnet, FieldSample};
 use crate::swarm::noise::{noise_u32, normal_pair, unit_open};
 use crate::swarm::step::{step_robot, PopConstants, RobotState, StepContext};
 
+mod segment;
+pub use segment::SegmentPlan;
+
 /// What moves the effector.
 #[derive(Debug, Clone, Copy)]
 pub enum Driver<'a> {
@@ -181,6 +184,9 @@ struct RunState<'a> {
     /// Closed loop: the end once the last goal is reached and `hold` has passed.
     end_at: Option<f64>,
     ended: bool,
+    /// While a segment is planned without the robot (`segment.rs`): the records that wait for
+    /// the robot's state at their step.
+    deferred: Option<Vec<segment::Deferred>>,
 }
 
 impl Default for RunState<'_> {
@@ -197,6 +203,7 @@ impl Default for RunState<'_> {
             hold_until: None,
             end_at: None,
             ended: false,
+            deferred: None,
         }
     }
 }
@@ -357,8 +364,12 @@ impl<'a> World<'a> {
     /// Where the actuator's field acts on the robot now, actuator frame:
     /// `act_T_m q + R_act^T (w(t) - e(t))` (docs/steering.md).
     pub fn field_point(&self) -> DVec3 {
-        let shift = self.r_act.transpose() * (self.workspace_shift(self.time()) - self.eff.pos);
-        self.s.ctx.workspace.from_plane(self.state.q) + shift
+        self.s.ctx.workspace.from_plane(self.state.q) + self.field_shift()
+    }
+
+    /// [`Self::field_point`] less the robot's plane point: `R_act^T (w(t) - e(t))`.
+    fn field_shift(&self) -> DVec3 {
+        self.r_act.transpose() * (self.workspace_shift(self.time()) - self.eff.pos)
     }
 
     /// The field of the perturbation magnets active now at `p`, the robot's
@@ -425,6 +436,7 @@ impl<'a> World<'a> {
             error: (self.state.q - self.s.spec.goals[self.goal]).length(),
             reached,
         });
+        self.defer(segment::Fill::Goal(self.run.rec.goals.len() - 1));
         self.goal += 1;
         self.goal_since = t;
         self.integral = DVec3::ZERO;
@@ -517,16 +529,22 @@ impl<'a> World<'a> {
         if r.record_every > 0 && self.step % r.record_every == 0 {
             let f = self.frame();
             self.run.rec.frames.push(f);
+            self.defer(segment::Fill::Frame(self.run.rec.frames.len() - 1));
         }
         let spec = self.s.spec;
-        if self.goal >= 1 && self.goal < spec.goals.len() {
-            let d = distance_to_polyline(&spec.goals, self.state.q);
-            self.run.path_stats.push(d);
-            if self.run.record_every > 0 {
-                self.run.path_errors.push(d);
-            }
+        if self.goal >= 1 && self.goal < spec.goals.len() && !self.defer(segment::Fill::Path) {
+            self.count_path_error(self.state.q);
         }
         Ok(true)
+    }
+
+    /// Counts the robot at `q` (at this step) in the path error's statistics.
+    fn count_path_error(&mut self, q: DVec3) {
+        let d = distance_to_polyline(&self.s.spec.goals, q);
+        self.run.path_stats.push(d);
+        if self.run.record_every > 0 {
+            self.run.path_errors.push(d);
+        }
     }
 
     /// The robot's state after the step, from an engine other than this world's own.

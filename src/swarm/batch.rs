@@ -151,15 +151,28 @@ impl BatchLayout {
 /// `gl_orders`), then the largest per axis over the magnets, so that the kernel can be
 /// specialised to one triple; farther points get at least the orders they need.
 pub fn far_orders(actuator: &Actuator, ws: &super::model::Workspace) -> [u32; 3] {
+    far_orders_shifted(actuator, ws, DVec3::ZERO, DVec3::ZERO)
+}
+
+/// [`far_orders`] for field points that are workspace points shifted by any vector whose
+/// plane coordinates lie in the box `lo..=hi` (a steering world's field point moves with its
+/// arm: `World::field_point`): the workspace's box is widened by it.
+pub fn far_orders_shifted(
+    actuator: &Actuator,
+    ws: &super::model::Workspace,
+    lo: DVec3,
+    hi: DVec3,
+) -> [u32; 3] {
     let [hu, hv] = ws.boundary.half_extent();
     let hw = match ws.confinement {
         super::model::Confinement::Plane => 0.0,
         super::model::Confinement::Slab { gap } => 0.5 * gap,
     };
+    let h = DVec3::new(hu, hv, hw);
     let mut out = [1u32; 3];
     for m in &actuator.magnets {
         let q = ws.to_plane(m.position);
-        let nearest = DVec3::new(q.x.clamp(-hu, hu), q.y.clamp(-hv, hv), q.z.clamp(-hw, hw));
+        let nearest = q.clamp(lo - h, hi + h);
         let d = (q - nearest).length().max(NEAR_SWITCH_SIZES * m.size());
         for (o, n) in out.iter_mut().zip(gl_orders(m, d)) {
             *o = (*o).max(n);

@@ -15,7 +15,7 @@ const FRAME_BYTES_PER_DISPATCH: u64 = 64 << 20;
 /// The device's copy of the output frames of a fused dispatch, and its readback buffer.
 pub(super) struct FrameStore {
     buf: wgpu::Buffer,
-    staging: Option<wgpu::Buffer>,
+    pub(super) staging: Option<wgpu::Buffer>,
     bind: wgpu::BindGroup,
     /// Frames it holds.
     capacity: u64,
@@ -84,12 +84,19 @@ impl SwarmRun {
     /// (lavapipe) its loop budget's ([`cpu_device_steps_limit`]), else
     /// [`MAX_STEPS_PER_DISPATCH`].
     pub fn steps_per_dispatch_limit(&self) -> u32 {
-        match (self.fused_orders, self.cpu_device) {
-            (Some(o), true) => {
-                cpu_device_steps_limit(o, self.n_magnets, self.workspace.obstacles.len())
-                    .min(MAX_STEPS_PER_DISPATCH)
-            }
-            _ => MAX_STEPS_PER_DISPATCH,
+        match self.fused_orders {
+            Some(o) => self.steps_per_dispatch_limit_for(o),
+            None => MAX_STEPS_PER_DISPATCH,
+        }
+    }
+
+    /// The most steps of one dispatch of a fused kernel of far orders `orders` on this device.
+    pub(super) fn steps_per_dispatch_limit_for(&self, orders: [u32; 3]) -> u32 {
+        if self.cpu_device {
+            cpu_device_steps_limit(orders, self.n_magnets, self.workspace.obstacles.len())
+                .min(MAX_STEPS_PER_DISPATCH)
+        } else {
+            MAX_STEPS_PER_DISPATCH
         }
     }
 
@@ -130,7 +137,7 @@ impl SwarmRun {
 
     /// The frame store, grown to hold `frames` frames (0: a placeholder for dispatches that
     /// record none).
-    fn frames_for(&mut self, ctx: &GpuContext, pipe: &SwarmPipeline, frames: u64) {
+    pub(super) fn frames_for(&mut self, ctx: &GpuContext, pipe: &SwarmPipeline, frames: u64) {
         if self.frames.as_ref().is_some_and(|f| f.capacity >= frames) {
             return;
         }
@@ -158,18 +165,21 @@ impl SwarmRun {
     }
 
     /// Records and submits one fused dispatch of `count` steps, a frame every `every` (0:
-    /// none), and the clock's; copies its `frames` frames to the staging buffer.
-    fn submit_fused(
+    /// none), and the clock's; copies its `frames` frames to the staging buffer. `steer`: the
+    /// steering kernel's group 2 and whether its first step adds the host's field sums.
+    pub(super) fn submit_fused(
         &self,
         ctx: &GpuContext,
         pipe: &SwarmPipeline,
         kernel: &wgpu::ComputePipeline,
         (count, every, frames): (u32, u32, u64),
+        steer: Option<(&wgpu::BindGroup, bool)>,
     ) {
         let store = self.frames.as_ref().expect("frames_for comes first");
-        // clock[0] (steps done) is the device's own; clock[1] and clock[2] this dispatch's.
+        // clock[0] (steps done) is the device's own; clock[1..4] this dispatch's.
+        let extra = u32::from(steer.is_some_and(|s| s.1));
         ctx.queue
-            .write_buffer(&self.clock, 4, bytemuck::cast_slice(&[count, every]));
+            .write_buffer(&self.clock, 4, bytemuck::cast_slice(&[count, every, extra]));
         let mut enc = ctx
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
@@ -183,6 +193,9 @@ impl SwarmRun {
             pass.set_pipeline(kernel);
             pass.set_bind_group(0, &self.bind, &[]);
             pass.set_bind_group(1, &store.bind, &[]);
+            if let Some((shifts, _)) = steer {
+                pass.set_bind_group(2, shifts, &[]);
+            }
             pass.dispatch_workgroups(self.robot_dims.0, self.robot_dims.1, 1);
             pass.set_pipeline(&pipe.clock);
             pass.dispatch_workgroups(1, 1, 1);
@@ -211,7 +224,7 @@ impl SwarmRun {
         while left > 0 {
             let count = left.min(k) as u32;
             let t = std::time::Instant::now();
-            self.submit_fused(ctx, pipe, &kernel, (count, 0, 0));
+            self.submit_fused(ctx, pipe, &kernel, (count, 0, 0), None);
             ctx.wait()?;
             left -= count as u64;
             self.steps_done += count as u64;
@@ -252,7 +265,7 @@ impl SwarmRun {
             while left > 0 {
                 let f = left.min(per_dispatch);
                 let steps = (f * every) as u32; // at most steps_per_dispatch
-                self.submit_fused(ctx, pipe, &kernel, (steps, every as u32, f));
+                self.submit_fused(ctx, pipe, &kernel, (steps, every as u32, f), None);
                 let store = self.frames.as_ref().expect("frames_for");
                 let staging = store.staging.as_ref().expect("a recording store");
                 let mut flat: Vec<[f32; 4]> = Vec::new();

@@ -1,0 +1,139 @@
+//! Steering ensembles between exposures (docs/gpu.md, "Steering between exposures"): every
+//! world's robot advances by the steps up to its controller's next need of the robot in one
+//! dispatch of `steer_steps_main` (shaders/swarm_step.wgsl), each step's field taken where the
+//! host planned that world's arm and workspace to be, and every step's state comes back in one
+//! readback, instead of one submission and one readback per step.
+
+use glam::DVec3;
+
+use super::{buffer, f4, from_sample, read_staging, RobotState};
+use super::{GpuContext, GpuError, SwarmPipeline, SwarmRun};
+use crate::physics::FieldSample;
+use crate::swarm::batch::far_orders_shifted;
+
+/// The device's copy of the planned shifts of a segment and its bind group (group 2).
+pub(super) struct ShiftStore {
+    buf: wgpu::Buffer,
+    bind: wgpu::BindGroup,
+    /// Shifts it holds (steps x robots).
+    capacity: u64,
+}
+
+impl SwarmRun {
+    /// The most steps [`Self::steer_steps`] takes in one call: the device's limit of a fused
+    /// dispatch (on lavapipe its loop budget, for the steering kernel's orders).
+    pub fn steer_steps_limit(&self) -> u32 {
+        // The orders of the nearest points beyond every magnet's switch: the most any segment
+        // can need.
+        let all = DVec3::splat(f64::INFINITY);
+        let worst = far_orders_shifted(&self.actuator, &self.workspace, -all, all);
+        self.steps_per_dispatch_limit_for(worst)
+    }
+
+    /// The far orders for field points shifted by `shifts` from the workspace (`far_orders`
+    /// over the workspace's box widened by the shifts' bounding box in plane coordinates),
+    /// as the swarm's own where the arm keeps the robots' field points in the workspace.
+    fn steer_orders(&self, shifts: &[DVec3]) -> [u32; 3] {
+        let ws = &self.workspace;
+        let o = ws.to_plane(DVec3::ZERO);
+        let (lo, hi) = shifts.iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), s| {
+                let q = ws.to_plane(*s) - o;
+                (lo.min(q), hi.max(q))
+            },
+        );
+        far_orders_shifted(&self.actuator, ws, lo, hi)
+    }
+
+    /// The shift store, grown to hold `count` shifts.
+    fn shifts_for(&mut self, ctx: &GpuContext, pipe: &SwarmPipeline, count: u64) {
+        if self.shifts.as_ref().is_some_and(|s| s.capacity >= count) {
+            return;
+        }
+        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
+        let buf = buffer(ctx, "swarm steering shifts", count * 16, usage);
+        let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("swarm steering shifts"),
+            layout: &pipe.shifts_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: buf.as_entire_binding(),
+            }],
+        });
+        self.shifts = Some(ShiftStore {
+            buf,
+            bind,
+            capacity: count,
+        });
+    }
+
+    /// Advances every robot by `steps` steps (1 to [`Self::steer_steps_limit`]): robot `i`'s
+    /// field at step `k` is the actuator's at its plane point plus `shifts[i steps + k]`
+    /// (actuator frame, m; the CPU twin's `World::field_point` less the plane point),
+    /// with `extra[i]` added at the first step (perturbation magnets). Returns the state after
+    /// every step, `[k n + i]`, robot order. One submission and one readback.
+    pub fn steer_steps(
+        &mut self,
+        ctx: &GpuContext,
+        pipe: &SwarmPipeline,
+        shifts: &[DVec3],
+        steps: u32,
+        extra: Option<&[FieldSample]>,
+    ) -> Result<Vec<RobotState>, GpuError> {
+        let n = self.n;
+        let limit = self.steer_steps_limit();
+        if steps == 0 || steps > limit || shifts.len() != steps as usize * n {
+            return Err(GpuError::Mismatch(format!(
+                "{} shifts for {steps} steering steps of {n} robots (1 to {limit} steps a call)",
+                shifts.len()
+            )));
+        }
+        if extra.is_some_and(|e| e.len() != n) || self.tiles.is_some() {
+            return Err(GpuError::Mismatch(
+                "steering steps need the field evaluated directly at every robot, and one \
+                 extra field per robot"
+                    .into(),
+            ));
+        }
+        ctx.checked("the steering steps", || {
+            let kernel = pipe.steer_steps(ctx, self.steer_orders(shifts))?;
+            // The shifted origins, added in f64 (shaders/swarm_step.wgsl says why).
+            let (s, origin) = (steps as usize, self.workspace.plane.origin);
+            let per_step: Vec<[f32; 4]> = (0..s)
+                .flat_map(|k| {
+                    self.order
+                        .iter()
+                        .map(move |&i| f4(origin + shifts[i as usize * s + k], 0.0))
+                })
+                .collect();
+            self.shifts_for(ctx, pipe, per_step.len() as u64);
+            let store = self.shifts.as_ref().expect("shifts_for");
+            ctx.queue
+                .write_buffer(&store.buf, 0, bytemuck::cast_slice(&per_step));
+            if let Some(extra) = extra {
+                let sums: Vec<_> = self
+                    .order
+                    .iter()
+                    .map(|&i| from_sample(&extra[i as usize]))
+                    .collect();
+                ctx.queue
+                    .write_buffer(&self.field, 0, bytemuck::cast_slice(&sums));
+            }
+            self.frames_for(ctx, pipe, steps as u64);
+            let bind = &self.shifts.as_ref().expect("shifts_for").bind;
+            let dims = (steps, 1, steps as u64);
+            self.submit_fused(ctx, pipe, &kernel, dims, Some((bind, extra.is_some())));
+            let store = self.frames.as_ref().expect("frames_for");
+            let staging = store.staging.as_ref().expect("a recording store");
+            let mut flat: Vec<[f32; 4]> = Vec::new();
+            read_staging(ctx, staging, steps as u64 * n as u64 * 32, &mut flat)?;
+            self.steps_done += steps as u64;
+            let mut out = Vec::with_capacity(steps as usize * n);
+            for step in flat.chunks_exact(2 * n) {
+                out.extend(self.decode(step.chunks_exact(2).map(|qv| (qv[0], qv[1]))));
+            }
+            Ok(out)
+        })
+    }
+}
