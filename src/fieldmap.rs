@@ -257,6 +257,8 @@ impl Segment {
 pub struct RowTimings {
     /// In the evaluator (the field, and the derived quantities), s.
     pub evaluate: f64,
+    /// Of `evaluate`: the first dispatch of each GPU pipeline, timed alone (0 on the CPU).
+    pub first_dispatch: f64,
     /// Turning samples into channels, |B| for the heat map, the checkpoint, s.
     pub pack: f64,
 }
@@ -434,6 +436,7 @@ impl<'a> PlaneRows<'a> {
                     }
                 }
                 self.timings.pack += t.elapsed().as_secs_f64();
+                self.timings.first_dispatch = self.evaluator.first_dispatch_seconds();
             }
         }
         let (du, dv) = self.display;

@@ -10,6 +10,10 @@ use clap::{Parser, Subcommand};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Compile the GPU kernels afresh, without reading or writing the pipeline cache (under
+    /// the user's cache folder; docs/gpu.md, "Fixed costs of a run").
+    #[arg(long, global = true)]
+    no_pipeline_cache: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -77,6 +81,9 @@ fn main() -> std::process::ExitCode {
         std::env::set_var("NODEVICE_SELECT", "1");
     }
     let cli = Cli::parse();
+    if cli.no_pipeline_cache {
+        magswarm::engine::pipeline_cache::disable();
+    }
     remove_partial_outputs_on_interrupt();
     let result = match &cli.command {
         Command::Eval(a) => cli::eval::run(a),

@@ -10,6 +10,7 @@ mod cli_bounds;
 mod cli_calibrate;
 mod cli_field;
 mod cli_folder_lock;
+mod cli_pipeline_cache;
 mod cli_reliability;
 mod cli_resume;
 mod cli_steer;

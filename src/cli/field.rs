@@ -348,6 +348,9 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
         scene.actuator.magnets.len(),
         (nu, grid.len() * map.layers()),
     )?;
+    // Pipelines a chunk's plan needs are compiled when it first needs them, inside the
+    // evaluation: what was compiled before it is subtracted from the steady time below.
+    let compiled_before = field.compile_seconds();
     let rows_per_chunk = (chunk / nu).max(1);
     // A box evaluates whole slices together where several fit in a chunk (BoxRows).
     let slices = slices_per_chunk(rows_per_chunk, nv, map.layers());
@@ -491,8 +494,16 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             "timings_s": {
                 "open_device": device_s,
                 "compile_pipelines": field.compile_seconds(),
+                // Each pipeline's first dispatch, timed alone (inside "evaluate").
+                "first_dispatch": stages.first_dispatch,
                 "evaluate_and_write_exr": eval_s,
                 "evaluate": stages.evaluate,
+                // The evaluation less the pipelines compiled during it and their first
+                // dispatches: what the map's points cost once the device is warm.
+                "evaluate_steady": (stages.evaluate
+                    - (field.compile_seconds() - compiled_before)
+                    - stages.first_dispatch)
+                    .max(0.0),
                 "pack_channels": stages.pack,
                 "waiting_for_compression_and_disk": (eval_s - stages.evaluate - stages.pack).max(0.0),
                 "heat_map": png_s,

@@ -33,13 +33,12 @@ impl Engine {
     pub fn resolve(b: Backend) -> Result<(Self, Option<String>), GpuError> {
         match b {
             Backend::Cpu => Ok((Self::Cpu, None)),
-            Backend::Gpu => Ok((
-                Self::Gpu(Arc::new(GpuContext::from_env(&instance_from_env())?)),
-                None,
+            Backend::Gpu => Ok(Self::with_cache(
+                GpuContext::from_env(&instance_from_env())?,
             )),
             Backend::Auto => match GpuContext::from_env(&instance_from_env()) {
                 Err(e @ GpuError::BadEnvironment { .. }) => Err(e),
-                Ok(ctx) => Ok((Self::Gpu(Arc::new(ctx)), None)),
+                Ok(ctx) => Ok(Self::with_cache(ctx)),
                 Err(e) => Ok((
                     Self::Cpu,
                     Some(format!(
@@ -48,6 +47,13 @@ impl Engine {
                 )),
             },
         }
+    }
+
+    /// The GPU engine of `ctx` with the pipeline cache attached, and its note (a cache file
+    /// that was refused).
+    fn with_cache(mut ctx: GpuContext) -> (Self, Option<String>) {
+        let note = super::pipeline_cache::attach(&mut ctx);
+        (Self::Gpu(Arc::new(ctx)), note)
     }
 
     /// The device, for the GPU engine.

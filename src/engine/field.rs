@@ -324,6 +324,16 @@ impl Evaluator<'_> {
         }
     }
 
+    /// Seconds the first dispatch of each GPU pipeline took (0 on the CPU path): a fixed cost
+    /// of the device's first use, inside the chunks' evaluation time (`field`'s
+    /// `timings_s.first_dispatch`).
+    pub fn first_dispatch_seconds(&self) -> f64 {
+        match self {
+            Self::Cpu { .. } => 0.0,
+            Self::Gpu { run, .. } => run.first_dispatch_seconds(),
+        }
+    }
+
     /// The GPU kernel's records (of either output) at `points`, on this evaluator's buffers;
     /// empty on the CPU path (which has none).
     fn records<T: FieldRecord>(&mut self, points: &[DVec3]) -> Result<Vec<T>, GpuError> {

@@ -4,6 +4,7 @@
 //!   device or the f64 CPU path); the auto policy lives here, and so does every note it makes.
 //! - [`field`]: B and the Jacobian at point sets and over grids on either engine
 //!   ([`FieldEngine`], [`Evaluator`]).
+//! - [`pipeline_cache`]: the devices' pipeline cache on disk, attached when a device opens.
 //! - [`swarm`]: swarm runs on either engine ([`SwarmEngines`], [`SwarmEngine`], [`simulate`]),
 //!   with the small-swarm rule and the fallback to the CPU path when a device refuses a job.
 //!
@@ -15,6 +16,7 @@ pub mod backend;
 pub mod bench;
 pub mod field;
 pub mod float32;
+pub mod pipeline_cache;
 pub mod swarm;
 
 pub use crate::gpu::field::PlanGoal;

@@ -120,6 +120,26 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     /// Description for manifests and messages.
     pub summary: AdapterSummary,
+    /// The pipeline cache every pipeline of the device is compiled with, if one is attached.
+    cache: Option<AttachedCache>,
+}
+
+/// A pipeline cache attached to a device, and what keeps its data when the device closes.
+struct AttachedCache {
+    cache: wgpu::PipelineCache,
+    keep: Box<dyn Fn(Vec<u8>) + Send + Sync>,
+}
+
+/// What became of the data offered to [`GpuContext::attach_pipeline_cache`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CacheSeed {
+    /// No data was offered: the cache starts empty.
+    Empty,
+    /// The data was accepted.
+    Used,
+    /// The data was refused (another driver's, an older wgpu's, or damaged) and the cache
+    /// starts empty.
+    Ignored,
 }
 
 impl GpuContext {
@@ -172,6 +192,8 @@ impl GpuContext {
         let desc = wgpu::DeviceDescriptor {
             label: Some("magswarm"),
             required_limits: adapter.limits(),
+            // Pipeline caches where the backend has them (Vulkan): attach_pipeline_cache.
+            required_features: adapter.features() & wgpu::Features::PIPELINE_CACHE,
             ..Default::default()
         };
         let (device, queue) = pollster::block_on(adapter.request_device(&desc))
@@ -182,7 +204,61 @@ impl GpuContext {
             device,
             queue,
             summary,
+            cache: None,
         })
+    }
+
+    /// Attaches a pipeline cache, seeded with `data` (from an earlier run's
+    /// [`Self::attach_pipeline_cache`] `keep`), to every pipeline compiled from now on; when
+    /// the device closes, `keep` receives the cache's data. None (nothing attached) where the
+    /// device has no pipeline caches (every backend but Vulkan). Data the driver or wgpu
+    /// refuses is ignored ([`CacheSeed::Ignored`]), never an error.
+    pub fn attach_pipeline_cache(
+        &mut self,
+        data: Option<&[u8]>,
+        keep: Box<dyn Fn(Vec<u8>) + Send + Sync>,
+    ) -> Option<CacheSeed> {
+        if !self
+            .device
+            .features()
+            .contains(wgpu::Features::PIPELINE_CACHE)
+        {
+            return None;
+        }
+        let make = |data: Option<&[u8]>, fallback: bool| {
+            let internal = self.device.push_error_scope(wgpu::ErrorFilter::Internal);
+            let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+            let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+            // SAFETY: wgpu checks the data's header (its version, the adapter's key and a
+            // hash of the contents) before the driver sees it; the driver then checks its own
+            // header (vendor, device, driver UUID). Data that fails either is refused.
+            let cache = unsafe {
+                self.device
+                    .create_pipeline_cache(&wgpu::PipelineCacheDescriptor {
+                        label: Some("magswarm pipelines"),
+                        data,
+                        fallback,
+                    })
+            };
+            let failed = pollster::block_on(oom.pop()).is_some()
+                | pollster::block_on(scope.pop()).is_some()
+                | pollster::block_on(internal.pop()).is_some();
+            (!failed).then_some(cache)
+        };
+        let (cache, seed) = match data {
+            None => (make(None, true)?, CacheSeed::Empty),
+            Some(d) => match make(Some(d), false) {
+                Some(c) => (c, CacheSeed::Used),
+                None => (make(None, true)?, CacheSeed::Ignored),
+            },
+        };
+        self.cache = Some(AttachedCache { cache, keep });
+        Some(seed)
+    }
+
+    /// The attached pipeline cache, for pipeline descriptors.
+    pub fn pipeline_cache(&self) -> Option<&wgpu::PipelineCache> {
+        self.cache.as_ref().map(|c| &c.cache)
     }
 
     /// Bytes a single storage binding may hold on this device.
@@ -225,5 +301,16 @@ impl GpuContext {
             .poll(wgpu::PollType::wait_indefinitely())
             .map(|_| ())
             .map_err(|e| GpuError::Readback(e.to_string()))
+    }
+}
+
+impl Drop for GpuContext {
+    /// Hands the pipeline cache's data to its keeper (the next run's seed).
+    fn drop(&mut self) {
+        if let Some(c) = self.cache.take() {
+            if let Some(data) = c.cache.get_data() {
+                (c.keep)(data);
+            }
+        }
     }
 }

@@ -359,6 +359,17 @@ pub struct FieldRun {
     out: wgpu::Buffer,
     nodes: wgpu::Buffer,
     staging: wgpu::Buffer,
+    /// The pipelines this run has dispatched, and the seconds their first dispatches took.
+    first_use: std::sync::Mutex<FirstUse>,
+}
+
+/// The first dispatch of each pipeline of a run, timed apart (docs/gpu.md, "Fixed costs of a
+/// run"): llvmpipe finishes compiling a pipeline at its first dispatch, a cost of the device's
+/// first use that the steady evaluation does not have.
+#[derive(Debug, Default)]
+struct FirstUse {
+    seen: std::collections::HashSet<wgpu::ComputePipeline>,
+    seconds: f64,
 }
 
 /// Bytes per point of the largest buffer a chunk of a scene with `n_magnets` magnets binds:
@@ -485,7 +496,17 @@ impl FieldRun {
             out,
             nodes,
             staging,
+            first_use: std::sync::Mutex::new(FirstUse::default()),
         })
+    }
+
+    /// Seconds the first dispatch of each pipeline took on this run, each submitted and
+    /// waited for alone (part of the chunks' evaluation time).
+    pub fn first_dispatch_seconds(&self) -> f64 {
+        self.first_use
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .seconds
     }
 
     /// Points per chunk.
@@ -827,7 +848,27 @@ impl FieldRun {
             );
         }
         if !profiled {
-            record(&mut enc, 0..plan.len());
+            // A pipeline's first dispatch alone, timed (FirstUse); the order of the
+            // dispatches, and so every sum, is the same.
+            let mut first = self.first_use.lock().unwrap_or_else(|p| p.into_inner());
+            let mut start = 0;
+            for (i, p) in pipelines.iter().enumerate() {
+                if first.seen.insert(p.clone()) {
+                    record(&mut enc, start..i);
+                    ctx.queue.submit([enc.finish()]);
+                    ctx.wait()?;
+                    let t = std::time::Instant::now();
+                    let mut one = encoder();
+                    record(&mut one, i..i + 1);
+                    ctx.queue.submit([one.finish()]);
+                    ctx.wait()?;
+                    first.seconds += t.elapsed().as_secs_f64();
+                    enc = encoder();
+                    start = i + 1;
+                }
+            }
+            drop(first);
+            record(&mut enc, start..plan.len());
             enc.copy_buffer_to_buffer(&self.out, 0, &self.staging, 0, bytes);
             ctx.queue.submit([enc.finish()]);
         } else {

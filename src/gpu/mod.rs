@@ -18,6 +18,6 @@ pub mod swarm_pipeline;
 pub mod swarm_plan;
 pub mod swarm_profile;
 
-pub use device::{instance_from_env, list_adapters, AdapterSummary, GpuContext};
+pub use device::{instance_from_env, list_adapters, AdapterSummary, CacheSeed, GpuContext};
 pub use error::GpuError;
 pub use field::{eval_points_gpu, FieldPipeline};

@@ -70,7 +70,7 @@ pub fn compile_module(
                 constants,
                 ..Default::default()
             },
-            cache: None,
+            cache: ctx.pipeline_cache(),
         });
     if let Some(e) = pollster::block_on(scope.pop()) {
         return Err(GpuError::Pipeline {
