@@ -88,7 +88,7 @@ fn main() -> std::process::ExitCode {
     let result = match &cli.command {
         Command::Eval(a) => cli::eval::run(a),
         Command::Cpoint(a) => cli::cpoint::run(a),
-        Command::Field(a) => cli::field::run(a),
+        Command::Field(a) => cli::field_batch::run(a),
         Command::Bench(c) => cli::bench::run(c),
         Command::Info => cli::info::run(),
         Command::Demo(a) => cli::demo::run(a),

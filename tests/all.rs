@@ -9,6 +9,7 @@ mod cli;
 mod cli_bounds;
 mod cli_calibrate;
 mod cli_field;
+mod cli_field_batch;
 mod cli_folder_lock;
 mod cli_pipeline_cache;
 mod cli_reliability;

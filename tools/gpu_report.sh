@@ -71,10 +71,29 @@ for be in gpu cpu; do
         --design scenes/designs/paper_neighbourhood.toml --designs 64 --basin-designs 8 \
         --basin-resolution 8x6 --backend "$be"
 done
-bench "bench steer 10^4 worlds (gpu)" "$bin" bench steer --worlds 10000 --backend gpu
+for be in gpu cpu; do
+    bench "bench steer 10^4 worlds ($be)" "$bin" bench steer --worlds 10000 --backend "$be"
+    bench "bench steer 256 worlds ($be)" "$bin" bench steer --worlds 256 --backend "$be"
+done
+bench "bench steer 10^4 worlds, breakdown (gpu)" "$bin" bench steer --worlds 10000 \
+    --backend gpu --breakdown
 bench "bench field 1024^2 B+J (gpu)" "$bin" bench field --backend gpu --resolution 1024x1024
-timed "field 1024^2 b,jacobian (gpu)" "$bin" field --resolution 1024x1024 \
-    --quantities b,jacobian --backend gpu --out "$out/field_1024"
+# Twice: the second run finds the pipeline cache the first one wrote (the first_dispatch and
+# compile_pipelines of each manifest say what it saved).
+for run in first second; do
+    timed "field 1024^2 b,jacobian, $run run (gpu)" "$bin" field --resolution 1024x1024 \
+        --quantities b,jacobian --backend gpu --out "$out/field_1024_$run"
+done
+timed "field 1024^2 b,jacobian, no pipeline cache (gpu)" "$bin" field --resolution 1024x1024 \
+    --quantities b,jacobian --backend gpu --no-pipeline-cache --out "$out/field_1024_nocache"
+bench "bench field 4096^2 B+J (gpu)" "$bin" bench field --backend gpu --resolution 4096x4096
+timed "field 4096^2 b,jacobian (gpu)" "$bin" field --resolution 4096x4096 \
+    --quantities b,jacobian --backend gpu --out "$out/field_4096"
+scenes16="$out/scenes16"
+mkdir -p "$scenes16"
+for i in $(seq -w 1 16); do cp scenes/paper_actuator.toml "$scenes16/s$i.toml"; done
+timed "field 16 scenes of 1024^2 in one run (gpu)" "$bin" field --scene "$scenes16" \
+    --resolution 1024x1024 --quantities b,jacobian --backend gpu --out "$out/field_16"
 
 {
     echo "{\"tests_passed\": $tests_ok, \"adapter\": \"$("$bin" info 2>&1 | grep -m1 -i chosen | sed 's/"/\\"/g')\", \"runs\": ["

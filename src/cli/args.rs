@@ -67,7 +67,7 @@ pub fn range_arg(name: &str, r: &[f64]) -> anyhow::Result<[f64; 2]> {
 
 /// `--u-range` and `--v-range`: the window of a plane, in its coordinates (m). The defaults
 /// cover the paper's Fig. 2 view of the xz-plane: x in [-3, 3] cm, z in [2, 10] cm.
-#[derive(Debug, Args)]
+#[derive(Debug, Clone, Args)]
 pub struct PlaneRanges {
     /// Range of the first in-plane coordinate, m: `min,max`.
     #[arg(

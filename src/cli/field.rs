@@ -27,10 +27,15 @@ use super::args::{AxisPlane, PlaneRanges};
 use magswarm::engine::{Backend, Engine, FieldEngine, PlanGoal};
 
 /// Arguments of `magswarm field`.
-#[derive(Debug, Args)]
+#[derive(Debug, Clone, Args)]
 pub struct FieldArgs {
-    /// Scene file (TOML); the embedded default actuator if omitted.
-    #[arg(long)]
+    /// Scene file (TOML); the embedded default actuator if omitted. Several `--scene` (or a
+    /// folder of `.toml` scenes) map every scene on one device, the fixed costs paid once,
+    /// each into its own folder under `--out` named by its file's stem.
+    #[arg(long = "scene")]
+    pub scenes: Vec<PathBuf>,
+    /// The scene of the map being made (from `scenes`, one map at a time).
+    #[arg(skip)]
     pub scene: Option<PathBuf>,
     /// A coordinate plane of the actuator frame (ignored with --origin).
     #[arg(long, value_enum, default_value_t = AxisPlane::Xz)]
@@ -293,23 +298,31 @@ fn check_disk(args: &FieldArgs, quantities: &[Quantity], map: &MapGrid) -> anyho
     Ok(())
 }
 
-/// The field engine for these quantities and the points per chunk (whole rows).
-fn engine_and_chunk<'e>(
+/// The field engine for these quantities (their pipelines compiled).
+pub fn field_engine<'e>(
     args: &FieldArgs,
     engine: &'e Engine,
     quantities: &[Quantity],
-    n_magnets: usize,
-    (nu, map_points): (usize, usize),
-) -> anyhow::Result<(FieldEngine<'e>, usize)> {
-    if args.chunk_points == Some(0) {
-        bail!("--chunk-points must be at least 1 (it is rounded up to whole rows)");
-    }
+) -> anyhow::Result<FieldEngine<'e>> {
     let mut field = FieldEngine::new(engine)?.with_goal(args.plan);
     if quantities
         .iter()
         .any(|q| matches!(q, Quantity::Grad | Quantity::Force))
     {
         field = field.with_derived()?;
+    }
+    Ok(field)
+}
+
+/// The points per chunk of a map (whole rows) on `field`.
+fn map_chunk(
+    args: &FieldArgs,
+    field: &FieldEngine<'_>,
+    n_magnets: usize,
+    (nu, map_points): (usize, usize),
+) -> anyhow::Result<usize> {
+    if args.chunk_points == Some(0) {
+        bail!("--chunk-points must be at least 1 (it is rounded up to whole rows)");
     }
     if let (Some(c), Some(limit)) = (args.chunk_points, field.max_chunk(n_magnets)) {
         if c > limit {
@@ -321,11 +334,22 @@ fn engine_and_chunk<'e>(
     let requested = args
         .chunk_points
         .unwrap_or_else(|| default_map_chunk(map_points, field.default_chunk(n_magnets)));
-    Ok((field, (requested / nu).max(1) * nu))
+    Ok((requested / nu).max(1) * nu)
 }
 
-/// Runs `field`.
-pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
+/// What the maps of one `field` run share: the device and the compiled field engine.
+pub struct SharedDevice<'e> {
+    /// The engine, opened once.
+    pub engine: &'e Engine,
+    /// Seconds it took to open (reported by the first map).
+    pub open_s: f64,
+    /// The field engine, made by the first map.
+    pub field: Option<FieldEngine<'e>>,
+}
+
+/// Makes the map of `args.scene` into `args.out`, on the device of `shared` (several maps of
+/// one run) or on its own.
+pub fn run_map(args: &FieldArgs, shared: Option<&mut SharedDevice<'_>>) -> anyhow::Result<()> {
     let t_start = Instant::now();
     let scene = super::load_scene(args.scene.as_deref())?;
     let map = map_grid(args)?;
@@ -335,16 +359,37 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
     let zip_level = zip_level_of(args)?;
     check_disk(args, &quantities, &map)?;
     let t_device = Instant::now();
-    let engine = super::engine(args.backend)?;
-    let device_s = t_device.elapsed().as_secs_f64();
+    let own_engine;
+    let (engine, device_s) = match &shared {
+        None => {
+            own_engine = super::engine(args.backend)?;
+            (&own_engine, t_device.elapsed().as_secs_f64())
+        }
+        // The first map of a run reports the device's opening.
+        Some(s) => (s.engine, if s.field.is_none() { s.open_s } else { 0.0 }),
+    };
     let mut staged = super::staged_out(&args.out, &super::scene_inputs(&args.scene))?;
 
-    // Evaluate and stream the EXR.
+    // Evaluate and stream the EXR (the field engine's compilation a part of it).
     let t_eval = Instant::now();
-    let (field, chunk) = engine_and_chunk(
+    let own_field;
+    let (field, compile_base) = match shared {
+        None => {
+            own_field = field_engine(args, engine, &quantities)?;
+            (&own_field, 0.0)
+        }
+        Some(s) => {
+            let first = s.field.is_none();
+            if first {
+                s.field = Some(field_engine(args, s.engine, &quantities)?);
+            }
+            let f = s.field.as_ref().expect("made above");
+            (f, if first { 0.0 } else { f.compile_seconds() })
+        }
+    };
+    let chunk = map_chunk(
         args,
-        &engine,
-        &quantities,
+        field,
         scene.actuator.magnets.len(),
         (nu, grid.len() * map.layers()),
     )?;
@@ -361,7 +406,7 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
     let mut checkpoint = open_checkpoint(
         args,
         &scene,
-        &engine,
+        engine,
         &grid,
         &map.box_z,
         (rows_per_chunk, slices),
@@ -461,7 +506,7 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
     let plane = grid.plane;
     let manifest = super::manifest(
         &scene,
-        &engine,
+        engine,
         serde_json::json!({
             "grid": {
                 "kind": if map.box_z.is_some() { "box" } else { "plane" },
@@ -493,7 +538,8 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             },
             "timings_s": {
                 "open_device": device_s,
-                "compile_pipelines": field.compile_seconds(),
+                // This map's: the engine's own (the first map of a run) and its plans'.
+                "compile_pipelines": field.compile_seconds() - compile_base,
                 // Each pipeline's first dispatch, timed alone (inside "evaluate").
                 "first_dispatch": stages.first_dispatch,
                 "evaluate_and_write_exr": eval_s,

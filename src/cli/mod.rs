@@ -9,6 +9,7 @@ pub mod cpoint;
 pub mod demo;
 pub mod eval;
 pub mod field;
+pub mod field_batch;
 pub mod figure_out;
 pub mod info;
 pub mod optimize;

@@ -9,7 +9,7 @@ use super::bindings::swarm as bind;
 use super::device::GpuContext;
 use super::error::GpuError;
 use super::field::FieldPipeline;
-use super::pipeline::{compile, layout_entries};
+use super::pipeline::{compile, layout_entries, storage_entry};
 use super::shaders::swarm_source;
 use crate::swarm::field_tiles::SLAB_NODES;
 
@@ -187,15 +187,6 @@ fn one_storage_buffer(ctx: &GpuContext, label: &str, read_only: bool) -> wgpu::B
     ctx.device
         .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some(label),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Storage { read_only },
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            }],
+            entries: &[storage_entry(0, read_only)],
         })
 }
