@@ -32,7 +32,7 @@ pub struct FieldArgs {
     /// Scene file (TOML); the embedded default actuator if omitted. Several `--scene` (or a
     /// folder of `.toml` scenes) map every scene on one device, the fixed costs paid once,
     /// each into its own folder under `--out` named by its file's stem.
-    #[arg(long = "scene")]
+    #[arg(long = "scene", value_name = "SCENE")]
     pub scenes: Vec<PathBuf>,
     /// The scene of the map being made (from `scenes`, one map at a time).
     #[arg(skip)]
