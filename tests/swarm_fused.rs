@@ -11,6 +11,7 @@ use crate::common;
 use glam::DVec3;
 
 use magswarm::gpu::swarm::{SwarmPipeline, SwarmRun, MAX_STEPS_PER_DISPATCH};
+use magswarm::gpu::GpuContext;
 use magswarm::physics::Actuator;
 use magswarm::scene::Scene;
 use magswarm::swarm::batch::BatchLayout;
@@ -42,7 +43,7 @@ fn setup(rng: &mut common::Rng, actuator: &Actuator, robots: usize) -> SwarmSetu
 /// `run` (a fused one) after `steps` steps at `k` steps per dispatch, or through the per-step
 /// dispatches.
 fn advanced(
-    ctx: &magswarm::gpu::GpuContext,
+    ctx: &GpuContext,
     pipe: &SwarmPipeline,
     mut run: SwarmRun,
     steps: u64,
@@ -126,6 +127,18 @@ fn fused_steps_are_the_per_step_kernels_bit_for_bit() {
     }
 }
 
+/// The device, its swarm kernels, the default actuator and 300 fresh robots of `test` with
+/// the field direct at every robot (no tiles); None without a GPU.
+fn direct_case(test: &str) -> Option<(GpuContext, SwarmPipeline, Actuator, SwarmSetup)> {
+    let ctx = common::gpu(test)?;
+    let pipe = SwarmPipeline::new(&ctx).unwrap();
+    let mut rng = common::Rng::fresh(test);
+    let actuator = Scene::default_scene().actuator;
+    let mut s = setup(&mut rng, &actuator, 300);
+    s.ctx.field = magswarm::swarm::model::FieldEvaluation::Direct;
+    Some((ctx, pipe, actuator, s))
+}
+
 /// A run without tiles (the field direct at every robot): fused, its positions after 400
 /// steps within 2e-4 of the robots' displacement of the per-step path's (the two evaluate the
 /// far field with different Gauss-Legendre orders, both within the GPU field's float32 bound,
@@ -134,14 +147,9 @@ fn fused_steps_are_the_per_step_kernels_bit_for_bit() {
 #[test]
 fn fused_direct_runs_follow_the_per_step_path() {
     let test = "fused_direct_runs_follow_the_per_step_path";
-    let Some(ctx) = common::gpu(test) else {
+    let Some((ctx, pipe, actuator, s)) = direct_case(test) else {
         return;
     };
-    let pipe = SwarmPipeline::new(&ctx).unwrap();
-    let mut rng = common::Rng::fresh(test);
-    let actuator = Scene::default_scene().actuator;
-    let mut s = setup(&mut rng, &actuator, 300);
-    s.ctx.field = magswarm::swarm::model::FieldEvaluation::Direct;
     let steps = 400;
     let run_with = |k: Option<u32>, per_step: bool| {
         let run = SwarmRun::new(&ctx, &pipe, &actuator, &s).unwrap();
@@ -170,14 +178,9 @@ fn fused_direct_runs_follow_the_per_step_path() {
 fn frames_recorded_on_the_device_are_the_states_read_back_frame_by_frame() {
     use magswarm::engine::{simulate, SwarmEngine};
     let test = "frames_recorded_on_the_device_are_the_states_read_back_frame_by_frame";
-    let Some(ctx) = common::gpu(test) else {
+    let Some((ctx, pipe, actuator, s)) = direct_case(test) else {
         return;
     };
-    let pipe = SwarmPipeline::new(&ctx).unwrap();
-    let mut rng = common::Rng::fresh(test);
-    let actuator = Scene::default_scene().actuator;
-    let mut s = setup(&mut rng, &actuator, 300);
-    s.ctx.field = magswarm::swarm::model::FieldEvaluation::Direct;
     let engine = SwarmEngine::gpu(&ctx, &pipe, &actuator, &s).unwrap();
     let SwarmEngine::Gpu { run, .. } = &engine else {
         unreachable!()

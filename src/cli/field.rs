@@ -337,19 +337,19 @@ fn map_chunk(
     Ok((requested / nu).max(1) * nu)
 }
 
-/// What the maps of one `field` run share: the device and the compiled field engine.
+/// What the maps of one `field` run share: the device, opened by the first map where it would
+/// open for a map of its own (after its scene and grid are checked), and the compiled field
+/// engine.
 pub struct SharedDevice<'e> {
-    /// The engine, opened once.
-    pub engine: &'e Engine,
-    /// Seconds it took to open (reported by the first map).
-    pub open_s: f64,
+    /// The engine, once the first map has opened it.
+    pub engine: &'e std::cell::OnceCell<Engine>,
     /// The field engine, made by the first map.
     pub field: Option<FieldEngine<'e>>,
 }
 
-/// Makes the map of `args.scene` into `args.out`, on the device of `shared` (several maps of
-/// one run) or on its own.
-pub fn run_map(args: &FieldArgs, shared: Option<&mut SharedDevice<'_>>) -> anyhow::Result<()> {
+/// Makes the map of `args.scene` into `args.out`, on the device `shared` holds (opened by the
+/// run's first map).
+pub fn run_map<'e>(args: &FieldArgs, shared: &mut SharedDevice<'e>) -> anyhow::Result<()> {
     let t_start = Instant::now();
     let scene = super::load_scene(args.scene.as_deref())?;
     let map = map_grid(args)?;
@@ -358,35 +358,28 @@ pub fn run_map(args: &FieldArgs, shared: Option<&mut SharedDevice<'_>>) -> anyho
     let robot = robot_of(args)?;
     let zip_level = zip_level_of(args)?;
     check_disk(args, &quantities, &map)?;
+    // The first map of a run opens the device and reports it; the others find it open.
     let t_device = Instant::now();
-    let own_engine;
-    let (engine, device_s) = match &shared {
-        None => {
-            own_engine = super::engine(args.backend)?;
-            (&own_engine, t_device.elapsed().as_secs_f64())
-        }
-        // The first map of a run reports the device's opening.
-        Some(s) => (s.engine, if s.field.is_none() { s.open_s } else { 0.0 }),
+    let first = shared.engine.get().is_none();
+    if first {
+        let _ = shared.engine.set(super::engine(args.backend)?);
+    }
+    let engine: &'e Engine = shared.engine.get().expect("opened above");
+    let device_s = if first {
+        t_device.elapsed().as_secs_f64()
+    } else {
+        0.0
     };
     let mut staged = super::staged_out(&args.out, &super::scene_inputs(&args.scene))?;
 
     // Evaluate and stream the EXR (the field engine's compilation a part of it).
     let t_eval = Instant::now();
-    let own_field;
-    let (field, compile_base) = match shared {
-        None => {
-            own_field = field_engine(args, engine, &quantities)?;
-            (&own_field, 0.0)
-        }
-        Some(s) => {
-            let first = s.field.is_none();
-            if first {
-                s.field = Some(field_engine(args, s.engine, &quantities)?);
-            }
-            let f = s.field.as_ref().expect("made above");
-            (f, if first { 0.0 } else { f.compile_seconds() })
-        }
-    };
+    if shared.field.is_none() {
+        shared.field = Some(field_engine(args, engine, &quantities)?);
+    }
+    let field = shared.field.as_ref().expect("made above");
+    // This map's compilation: all of the engine's for the first map, its plans' after.
+    let compile_base = if first { 0.0 } else { field.compile_seconds() };
     let chunk = map_chunk(
         args,
         field,

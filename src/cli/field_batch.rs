@@ -11,10 +11,15 @@ use super::field::{run_map, FieldArgs, SharedDevice};
 /// Runs `field`: one map, or one per scene of several `--scene` (files or folders of them).
 pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
     let scenes = scene_list(&args.scenes)?;
+    let engine = std::cell::OnceCell::new();
+    let mut shared = SharedDevice {
+        engine: &engine,
+        field: None,
+    };
     if scenes.len() <= 1 {
         let mut one = args.clone();
         one.scene = scenes.into_iter().next();
-        return run_map(&one, None);
+        return run_map(&one, &mut shared);
     }
     if args.resume {
         bail!(
@@ -29,17 +34,11 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             .with_context(|| format!("--scene {}: cannot load the scene", s.display()))?;
     }
     let t = Instant::now();
-    let engine = super::engine(args.backend)?;
-    let mut shared = SharedDevice {
-        engine: &engine,
-        open_s: t.elapsed().as_secs_f64(),
-        field: None,
-    };
     for (scene, out) in scenes.iter().zip(outs) {
         let mut one = args.clone();
         one.scene = Some(scene.clone());
         one.out = out;
-        run_map(&one, Some(&mut shared)).with_context(|| format!("--scene {}", scene.display()))?;
+        run_map(&one, &mut shared).with_context(|| format!("--scene {}", scene.display()))?;
     }
     eprintln!(
         "field: {} maps on one device in {:.2} s -> {}",

@@ -229,9 +229,11 @@ impl GpuContext {
             let internal = self.device.push_error_scope(wgpu::ErrorFilter::Internal);
             let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
             let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-            // SAFETY: wgpu checks the data's header (its version, the adapter's key and a
-            // hash of the contents) before the driver sees it; the driver then checks its own
-            // header (vendor, device, driver UUID). Data that fails either is refused.
+            // SAFETY: wgpu checks the data's header (its magic, version, backend, the
+            // adapter's key and the data's length, not a hash of the body) before the driver
+            // sees it, and the driver checks its own header (vendor, device, driver UUID).
+            // A damaged body is kept from the driver by the caller: the pipeline cache file
+            // carries its own checksum (engine::pipeline_cache).
             let cache = unsafe {
                 self.device
                     .create_pipeline_cache(&wgpu::PipelineCacheDescriptor {

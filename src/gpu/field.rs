@@ -125,13 +125,7 @@ impl FieldPipeline {
                 label: Some("field"),
                 entries: &layout_entries(&bind::TABLE, None),
             });
-        let pl = ctx
-            .device
-            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("field"),
-                bind_group_layouts: &[Some(&layout)],
-                immediate_size: 0,
-            });
+        let pl = super::pipeline::pipeline_layout(ctx, "field", &[&layout]);
         let pipeline = Self {
             layout,
             pipeline_layout: pl,

@@ -9,7 +9,7 @@ use super::bindings::swarm as bind;
 use super::device::GpuContext;
 use super::error::GpuError;
 use super::field::FieldPipeline;
-use super::pipeline::{compile, layout_entries, storage_entry};
+use super::pipeline::{compile, layout_entries, pipeline_layout, storage_entry};
 use super::shaders::swarm_source;
 use crate::swarm::field_tiles::SLAB_NODES;
 
@@ -51,29 +51,15 @@ impl SwarmPipeline {
                 label: Some("swarm"),
                 entries: &entries,
             });
-        let pl = ctx
-            .device
-            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("swarm"),
-                bind_group_layouts: &[Some(&layout)],
-                immediate_size: 0,
-            });
+        let pl = pipeline_layout(ctx, "swarm", &[&layout]);
         let frames_layout = one_storage_buffer(ctx, "swarm frames", false);
         let shifts_layout = one_storage_buffer(ctx, "swarm steering shifts", true);
-        let fused_layout = ctx
-            .device
-            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("swarm fused"),
-                bind_group_layouts: &[Some(&layout), Some(&frames_layout)],
-                immediate_size: 0,
-            });
-        let steer_layout = ctx
-            .device
-            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("swarm steering"),
-                bind_group_layouts: &[Some(&layout), Some(&frames_layout), Some(&shifts_layout)],
-                immediate_size: 0,
-            });
+        let fused_layout = pipeline_layout(ctx, "swarm fused", &[&layout, &frames_layout]);
+        let steer_layout = pipeline_layout(
+            ctx,
+            "swarm steering",
+            &[&layout, &frames_layout, &shifts_layout],
+        );
         let src = swarm_source();
         let make = |entry: &str| compile(ctx, "swarm", &src, entry, Some(&pl), &[]);
         // The tile interpolation leaves `args` out (bind::TILE_APPLY says why).
@@ -83,13 +69,7 @@ impl SwarmPipeline {
                 label: Some("swarm tiles"),
                 entries: &layout_entries(&bind::TABLE, Some(&bind::TILE_APPLY)),
             });
-        let apply_pl = ctx
-            .device
-            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some("swarm tiles"),
-                bind_group_layouts: &[Some(&apply_layout)],
-                immediate_size: 0,
-            });
+        let apply_pl = pipeline_layout(ctx, "swarm tiles", &[&apply_layout]);
         let apply = |layers: usize| {
             compile(
                 ctx,

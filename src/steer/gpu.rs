@@ -258,9 +258,10 @@ fn extra_fields(plans: &[SegmentPlan]) -> Option<Vec<FieldSample>> {
     if plans.iter().all(|p| p.extra.is_none()) {
         return None;
     }
-    let zero = FieldSample {
-        b: glam::DVec3::ZERO,
-        jacobian: glam::DMat3::ZERO,
-    };
-    Some(plans.iter().map(|p| p.extra.unwrap_or(zero)).collect())
+    Some(
+        plans
+            .iter()
+            .map(|p| p.extra.unwrap_or(FieldSample::ZERO))
+            .collect(),
+    )
 }

@@ -388,10 +388,7 @@ impl<'a> World<'a> {
                         ..*magnet
                     };
                     let g = m.field(p);
-                    let acc = sum.get_or_insert(FieldSample {
-                        b: DVec3::ZERO,
-                        jacobian: DMat3::ZERO,
-                    });
+                    let acc = sum.get_or_insert(FieldSample::ZERO);
                     acc.b += g.b;
                     acc.jacobian += g.jacobian;
                 }
