@@ -39,12 +39,9 @@ const BENCH_STEER_SCENE: &str = include_str!("../../scenes/steer_fig18_closed_lo
 
 /// Runs `magswarm bench steer`.
 pub fn run(args: &BenchSteerArgs) -> anyhow::Result<()> {
-    use magswarm::gpu::swarm::SwarmRun;
     use magswarm::scene::Scene;
     use magswarm::steer::gpu::{run_worlds_gpu_profiled, run_worlds_on};
     use magswarm::steer::SteerSetup;
-    use magswarm::swarm::model::FieldEvaluation;
-    use magswarm::swarm::run::{CpuSwarm, SwarmSetup};
 
     if args.worlds == 0 || !(args.duration.is_finite() && args.duration > 0.0) {
         bail!("--worlds must be at least 1 and --duration a positive number of seconds");
@@ -53,7 +50,7 @@ pub fn run(args: &BenchSteerArgs) -> anyhow::Result<()> {
         Some(p) => super::load_scene(Some(p))?,
         None => Scene::from_toml_str(BENCH_STEER_SCENE, "scenes/steer_fig18_closed_loop.toml")?,
     };
-    let mut swarm = super::args::swarm_spec(&scene)?;
+    let swarm = super::args::swarm_spec(&scene)?;
     let mut spec = scene.steering_spec()?;
     spec.max_time = args.duration;
     spec.max_time_is_default = false;
@@ -92,32 +89,7 @@ pub fn run(args: &BenchSteerArgs) -> anyhow::Result<()> {
     let dt = swarm.simulation.dt;
     let world_steps: f64 = records.iter().map(|r| (r.end / dt).round()).sum();
     let wsps = world_steps / steer_s;
-    // The swarm on the same engine, the field at every robot (as the ensembles evaluate it),
-    // as many robots as worlds, each near its world's start.
-    swarm.simulation.field = FieldEvaluation::Direct;
-    let mut pop = swarm.populations[0].clone();
-    let ws = &swarm.workspace;
-    pop.starts = (0..args.worlds)
-        .map(|i| ws.from_plane(spec.goals[0] + glam::DVec3::new(1e-4 * (i % 7) as f64, 0.0, 0.0)))
-        .collect();
-    let (sw, _) = SwarmSetup::prepare(&scene.actuator, &swarm, Some(std::slice::from_ref(&pop)));
-    let steps = ((2.0e6 / args.worlds as f64).ceil() as u64).clamp(2, 2000);
-    let swarm_s = match gpu {
-        Some((ctx, pipe)) => {
-            let mut run = SwarmRun::new(ctx, pipe, &scene.actuator, &sw)?;
-            run.advance(ctx, pipe, 1)?;
-            let t = Instant::now();
-            run.advance(ctx, pipe, steps)?;
-            t.elapsed().as_secs_f64()
-        }
-        None => {
-            let mut cpu = CpuSwarm::new(&sw);
-            let t = Instant::now();
-            cpu.advance(&scene.actuator, &sw, steps);
-            t.elapsed().as_secs_f64()
-        }
-    };
-    let rsps = (args.worlds as u64 * steps) as f64 / swarm_s;
+    let rsps = swarm_rate(&scene, swarm, &spec.goals[0], args.worlds, gpu)?;
     let report = serde_json::json!({
         "benchmark": "steer",
         "scene": scene.origin,
@@ -157,6 +129,43 @@ pub fn run(args: &BenchSteerArgs) -> anyhow::Result<()> {
         print_breakdown(&p, steer_s);
     }
     Ok(())
+}
+
+/// Robot steps per second of the swarm on the same engine, the field at every robot (as the
+/// ensembles evaluate it), as many robots as worlds, each near its world's start (`goal0`).
+fn swarm_rate(
+    scene: &magswarm::scene::Scene,
+    mut swarm: magswarm::swarm::model::SwarmSpec,
+    goal0: &glam::DVec3,
+    worlds: usize,
+    gpu: Option<(&magswarm::GpuContext, &magswarm::gpu::swarm::SwarmPipeline)>,
+) -> anyhow::Result<f64> {
+    use magswarm::gpu::swarm::SwarmRun;
+    use magswarm::swarm::run::{CpuSwarm, SwarmSetup};
+    swarm.simulation.field = magswarm::swarm::model::FieldEvaluation::Direct;
+    let mut pop = swarm.populations[0].clone();
+    let ws = &swarm.workspace;
+    pop.starts = (0..worlds)
+        .map(|i| ws.from_plane(*goal0 + glam::DVec3::new(1e-4 * (i % 7) as f64, 0.0, 0.0)))
+        .collect();
+    let (sw, _) = SwarmSetup::prepare(&scene.actuator, &swarm, Some(std::slice::from_ref(&pop)));
+    let steps = ((2.0e6 / worlds as f64).ceil() as u64).clamp(2, 2000);
+    let swarm_s = match gpu {
+        Some((ctx, pipe)) => {
+            let mut run = SwarmRun::new(ctx, pipe, &scene.actuator, &sw)?;
+            run.advance(ctx, pipe, 1)?;
+            let t = Instant::now();
+            run.advance(ctx, pipe, steps)?;
+            t.elapsed().as_secs_f64()
+        }
+        None => {
+            let mut cpu = CpuSwarm::new(&sw);
+            let t = Instant::now();
+            cpu.advance(&scene.actuator, &sw, steps);
+            t.elapsed().as_secs_f64()
+        }
+    };
+    Ok((worlds as u64 * steps) as f64 / swarm_s)
 }
 
 /// The ensemble's time by stage, and per segment.
