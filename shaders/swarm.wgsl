@@ -344,6 +344,36 @@ fn add_layer(na: ptr<function, array<vec4<f32>, 144>>, nc: ptr<function, array<v
     return add_row(na, nc, s, at + 30u, wu, scale * wv.w5);
 }
 
+// Private copies of tile `tile`'s node sums (a loop of TILE_NODES^2 TILE_LAYERS iterations).
+fn load_tile(na: ptr<function, array<vec4<f32>, 144>>,
+             nc: ptr<function, array<vec4<f32>, 144>>, tile: u32) {
+    let per_tile = TILE_NODES * TILE_NODES * TILE_LAYERS;
+    let base = sp.node_first + tile * per_tile;
+    for (var k = 0u; k < per_tile; k = k + 1u) {
+        (*na)[k] = field[2u * (base + k)];
+        (*nc)[k] = field[2u * (base + k) + 1u];
+    }
+}
+
+// The field at plane point q interpolated from the private copies (na, nc) of the node sums
+// of the tile of indices t (as f32) that holds it. Twin of FieldTiles::interpolate.
+fn interpolate_tile(na: ptr<function, array<vec4<f32>, 144>>,
+                    nc: ptr<function, array<vec4<f32>, 144>>, q: vec3<f32>, t: vec3<f32>) -> Sums {
+    let s = (q - sp.tile_lo.xyz) * sp.tile_scale.xyz;
+    let x = clamp(2.0 * (s - t) - 1.0, vec3<f32>(-1.0), vec3<f32>(1.0));
+    let wu = tile_weights(x.x);
+    let wv = tile_weights(x.y);
+    let zero = Sums(vec4<f32>(0.0), vec4<f32>(0.0));
+    if (TILE_LAYERS == 1u) {
+        return add_layer(na, nc, zero, 0u, wu, wv, 1.0);
+    }
+    let ww = slab_weights(x.z);
+    var f = add_layer(na, nc, zero, 0u, wu, wv, ww.x);
+    f = add_layer(na, nc, f, 36u, wu, wv, ww.y);
+    f = add_layer(na, nc, f, 72u, wu, wv, ww.z);
+    return add_layer(na, nc, f, 108u, wu, wv, ww.w);
+}
+
 // Tile interpolation: one invocation per (group, tile) item reads the tile's node sums once
 // and writes the interpolated field into the sums of the group's robots in that tile (they
 // were cleared by the last step). Per robot this is arithmetic on private values only: on
@@ -360,33 +390,14 @@ fn tile_apply_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let n = sp.tile_counts;
     var na: array<vec4<f32>, 144>;
     var nc: array<vec4<f32>, 144>;
-    let per_tile = TILE_NODES * TILE_NODES * TILE_LAYERS;
-    let base = sp.node_first + tile * per_tile;
-    for (var k = 0u; k < per_tile; k = k + 1u) {
-        na[k] = field[2u * (base + k)];
-        nc[k] = field[2u * (base + k) + 1u];
-    }
+    load_tile(&na, &nc, tile);
     let t = vec3<f32>(vec3<u32>(tile % n.x, (tile / n.x) % n.y, tile / (n.x * n.y)));
-    let zero = Sums(vec4<f32>(0.0), vec4<f32>(0.0));
     for (var idx = first; idx < min(first + 64u, sp.n_robots); idx = idx + 1u) {
         let q = qpos[idx].xyz;
         if (tile_of(q) != tile) {
             continue;
         }
-        let s = (q - sp.tile_lo.xyz) * sp.tile_scale.xyz;
-        let x = clamp(2.0 * (s - t) - 1.0, vec3<f32>(-1.0), vec3<f32>(1.0));
-        let wu = tile_weights(x.x);
-        let wv = tile_weights(x.y);
-        var f: Sums;
-        if (TILE_LAYERS == 1u) {
-            f = add_layer(&na, &nc, zero, 0u, wu, wv, 1.0);
-        } else {
-            let ww = slab_weights(x.z);
-            f = add_layer(&na, &nc, zero, 0u, wu, wv, ww.x);
-            f = add_layer(&na, &nc, f, 36u, wu, wv, ww.y);
-            f = add_layer(&na, &nc, f, 72u, wu, wv, ww.z);
-            f = add_layer(&na, &nc, f, 108u, wu, wv, ww.w);
-        }
+        let f = interpolate_tile(&na, &nc, q, t);
         field[2u * idx] = f.a;
         field[2u * idx + 1u] = f.c;
     }

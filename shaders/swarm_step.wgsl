@@ -369,6 +369,54 @@ fn multi_step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocati
     points[idx] = vec4<f32>(p, f32(robot));
 }
 
+// As multi_step_main, the field interpolated from the workspace tiles' node sums (which the
+// host had the field kernels evaluate for the actuator's pose: they sit after the robots in
+// `field`). Each invocation keeps a private copy of the nodes of the tile its robot is in and
+// reloads it only when the robot enters another tile: on llvmpipe a node read per robot and
+// step is a gather, a private copy read with constant indices is not (tile_apply_main reads a
+// tile once per group for the same reason). The interpolation is tile_apply_main's
+// (interpolate_tile), so where the per-step path interpolates a group's robots the steps are
+// its steps bit for bit; it also interpolates groups spread over many tiles, which the
+// per-step path evaluates directly. CPU twin: CpuSwarm::interpolated (src/swarm/run.rs).
+@compute @workgroup_size(64)
+fn multi_step_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
+                         @builtin(local_invocation_index) li: u32) {
+    let idx = (wg.x + wg.y * sp.groups_x) * 64u + li;
+    if (idx >= sp.n_robots) {
+        return;
+    }
+    let first = clock[0];
+    let count = clock[1];
+    let every = clock[2];
+    let robot = u32(points[idx].w);
+    let n = sp.tile_counts;
+    var q = qpos[idx];
+    var vel = qvel[idx];
+    var na: array<vec4<f32>, 144>;
+    var nc: array<vec4<f32>, 144>;
+    var held = 0xffffffffu;
+    for (var k = 0u; k < count; k = k + 1u) {
+        let cell = tile_cell(q.xyz);
+        let tile = (cell.z * n.y + cell.y) * n.x + cell.x;
+        if (tile != held) {
+            load_tile(&na, &nc, tile);
+            held = tile;
+        }
+        let f = interpolate_tile(&na, &nc, q.xyz, vec3<f32>(cell));
+        let s = advance_robot(idx, robot, first + k, q, vel, f.a, f.c);
+        q = s.q;
+        vel = s.vel;
+        if (every > 0u && (k + 1u) % every == 0u) {
+            let at = 2u * (((k + 1u) / every - 1u) * sp.n_robots + idx);
+            frame_states[at] = q;
+            frame_states[at + 1u] = vel;
+        }
+    }
+    qpos[idx] = q;
+    qvel[idx] = vel;
+    points[idx] = vec4<f32>(plane_point(q.xyz), f32(robot));
+}
+
 // The clock after a fused dispatch: clock[1] more steps done.
 @compute @workgroup_size(1)
 fn clock_main() {

@@ -34,6 +34,7 @@ mod steering;
 mod steering_segments;
 mod swarm_dynamics;
 mod swarm_fused;
+mod swarm_fused_tiles;
 mod swarm_scene;
 mod swarm_tiles;
 mod sweep_batch;

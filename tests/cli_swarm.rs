@@ -234,7 +234,8 @@ fn bench_swarm_prints_robot_steps_per_second() {
         let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
         let how = v["field_evaluation"].as_str().unwrap();
         assert!(how.starts_with("interpolated over"), "{how}");
-        // --breakdown: the two profiled steps stage by stage, adding up to the total.
+        // --breakdown: the two profiled steps stage by stage (the tile nodes' field once, then
+        // the fused steps), adding up to the total.
         let b = &v["breakdown"];
         assert_eq!(b["steps"], 2);
         let stages = b["stages"].as_array().unwrap();
@@ -242,14 +243,7 @@ fn bench_swarm_prints_robot_steps_per_second() {
             .iter()
             .map(|s| s["stage"].as_str().unwrap())
             .collect();
-        for want in [
-            "reset",
-            "plan",
-            "finalize",
-            "field: ",
-            "tile interpolation",
-            "step",
-        ] {
+        for want in ["tile nodes", "fused steps"] {
             assert!(
                 names.iter().any(|n| n.starts_with(want)),
                 "{want}: {names:?}"
@@ -333,18 +327,17 @@ fn bad_swarm_requests_fail_without_output() {
 }
 
 #[test]
-fn auto_backend_runs_small_swarms_on_the_cpu_when_the_adapter_is_a_cpu() {
+fn auto_backend_runs_small_swarms_on_the_gpu_when_there_is_an_adapter() {
     let dir = tempfile::tempdir().unwrap();
     let scene = small_scene(dir.path());
     let out = dir.path().join("auto");
     let o = magswarm(&["swarm", "--scene", &scene, "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let manifest = common::read_manifest(&out);
-    let cpu_adapter = common::gpu("auto_backend_small_swarm")
-        .map(|ctx| ctx.adapter.get_info().device_type == wgpu::DeviceType::Cpu);
-    let expected = match cpu_adapter {
-        Some(false) => "gpu",
-        _ => "cpu", // a CPU adapter (lavapipe), or none at all
+    // A CPU adapter (lavapipe) counts: the interpolated field puts it ahead of the f64 path.
+    let expected = match common::gpu("auto_backend_small_swarm") {
+        Some(_) => "gpu",
+        None => "cpu",
     };
     assert_eq!(
         manifest["backend"],
@@ -352,7 +345,4 @@ fn auto_backend_runs_small_swarms_on_the_cpu_when_the_adapter_is_a_cpu() {
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    if cpu_adapter == Some(true) {
-        assert!(String::from_utf8_lossy(&o.stderr).contains("using the f64 CPU path"));
-    }
 }

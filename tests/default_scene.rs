@@ -119,7 +119,7 @@ fn the_default_basin_covers_the_workspace_within_10_s() {
         10,
         7,
     );
-    let (cpu, _) = SwarmEngines::new(Backend::Cpu, 0).unwrap();
+    let (cpu, _) = SwarmEngines::new(Backend::Cpu).unwrap();
     let run = run_basin(&cpu, &scene.actuator, &spec, proto, &cells, &mut |_, _| {}).unwrap();
     let f = run.outcome.converged as f64 / run.outcome.valid as f64;
     println!(

@@ -1,6 +1,6 @@
 //! The engine layer (`magswarm::engine`): the CPU path gives the f64 reference exactly, the GPU
-//! path agrees with it within the GPU field's tolerances, and the auto policy for swarms picks
-//! the CPU path for a small swarm on a CPU adapter and the device otherwise.
+//! path agrees with it within the GPU field's tolerances, and the auto policy for swarms takes
+//! the device whatever the swarm's size.
 
 use crate::common;
 
@@ -70,39 +70,25 @@ fn the_gpu_engine_agrees_with_the_reference_and_the_evaluator_with_both() {
 }
 
 #[test]
-fn the_swarm_policy_puts_small_swarms_of_a_cpu_adapter_on_the_cpu_path() {
-    let Some(ctx) = common::gpu("the_swarm_policy") else {
+fn the_swarm_policy_takes_the_gpu_whatever_the_swarm_s_size() {
+    let Some(_ctx) = common::gpu("the_swarm_policy") else {
         return;
     };
-    let cpu_device = Engine::Gpu(std::sync::Arc::new(ctx)).is_cpu_device();
     let scene = Scene::default_scene();
     let spec = scene.swarm.clone().expect("the default scene has robots");
     let cp = workspace_convergence_point(&scene.actuator, &spec.workspace).map(|c| c.position);
     let setup = SwarmSetup::new(&spec, cp);
-
-    let (small, notes) = SwarmEngines::new(Backend::Auto, 200).unwrap();
-    if cpu_device {
-        assert_eq!(small.effective().backend_name(), "cpu");
-        assert!(
-            notes
-                .iter()
-                .any(|n| n.contains("200 robots on a CPU adapter")),
-            "{notes:?}"
-        );
-    } else {
-        assert_eq!(small.effective().backend_name(), "gpu");
-        assert!(notes.is_empty(), "{notes:?}");
-    }
-    // `gpu` is what was asked for, whatever the size; so is a benchmark's usize::MAX.
-    for (b, n) in [(Backend::Gpu, 200), (Backend::Auto, usize::MAX)] {
-        let (e, notes) = SwarmEngines::new(b, n).unwrap();
-        assert_eq!(e.effective().backend_name(), "gpu", "{b:?} {n}");
+    // `auto` and `gpu` both take the device, even a CPU adapter: the interpolated field puts
+    // it ahead of the f64 path from a few robots (docs/gpu.md, "Many steps per dispatch").
+    for b in [Backend::Auto, Backend::Gpu] {
+        let (e, notes) = SwarmEngines::new(b).unwrap();
+        assert_eq!(e.effective().backend_name(), "gpu", "{b:?}");
         assert!(notes.is_empty(), "{notes:?}");
         let (_, fallback) = e.swarm_engine(&scene.actuator, &setup).unwrap();
         assert!(fallback.is_none());
         assert_eq!(e.effective().backend_name(), "gpu");
     }
-    let (e, notes) = SwarmEngines::new(Backend::Cpu, usize::MAX).unwrap();
+    let (e, notes) = SwarmEngines::new(Backend::Cpu).unwrap();
     assert!(notes.is_empty());
     assert_eq!(e.effective().precision(), "f64");
 }

@@ -121,9 +121,8 @@ fn tiled_interpolant_matches_the_direct_field_within_its_bound() {
     );
 }
 
-/// The paper's actuator scene: the tiling `auto` picks for large swarms, none for the 200
-/// robots of the scene itself, and the interpolated field against the direct one over the
-/// workspace. The
+/// The paper's actuator scene: the tiling `auto` picks (the one `interpolated` forces), none
+/// under `direct`, and the interpolated field against the direct one over the workspace. The
 /// bound is per magnet, relative to that magnet's field, so the error of the sum is bounded
 /// relative to the sum of the magnets' |B| and |J| (the four fields partly cancel).
 #[test]
@@ -131,9 +130,10 @@ fn paper_scene_tiling() {
     let scene = Scene::paper_scene();
     let ws = scene.swarm.as_ref().unwrap().workspace.clone();
     let a = &scene.actuator;
-    assert!(FieldTiles::for_run(a, &ws, FieldEvaluation::Auto, 200, 250e-6).is_none());
-    assert!(FieldTiles::for_run(a, &ws, FieldEvaluation::Direct, 1_000_000, 250e-6).is_none());
-    let tiles = FieldTiles::for_run(a, &ws, FieldEvaluation::Auto, 100_000, 250e-6).unwrap();
+    assert!(FieldTiles::for_run(a, &ws, FieldEvaluation::Direct, 250e-6).is_none());
+    let tiles = FieldTiles::for_run(a, &ws, FieldEvaluation::Auto, 250e-6).unwrap();
+    let forced = FieldTiles::for_run(a, &ws, FieldEvaluation::Interpolated, 250e-6).unwrap();
+    assert_eq!(tiles, forced);
     eprintln!("paper scene: {}", tiles.describe());
     assert!(tiles.n_nodes() <= 50_000);
     let values: Vec<FieldSample> = tiles.node_points(&ws).iter().map(|p| a.field(*p)).collect();

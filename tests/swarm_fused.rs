@@ -18,7 +18,7 @@ use magswarm::swarm::batch::BatchLayout;
 use magswarm::swarm::run::SwarmSetup;
 use magswarm::swarm::step::RobotState;
 
-fn bits(states: &[RobotState]) -> Vec<u64> {
+pub(crate) fn bits(states: &[RobotState]) -> Vec<u64> {
     states
         .iter()
         .flat_map(|s| [s.q.x, s.q.y, s.q.z, s.vel.x, s.vel.y, s.vel.z, s.t_enter].map(f64::to_bits))
@@ -42,7 +42,7 @@ fn setup(rng: &mut common::Rng, actuator: &Actuator, robots: usize) -> SwarmSetu
 
 /// `run` (a fused one) after `steps` steps at `k` steps per dispatch, or through the per-step
 /// dispatches.
-fn advanced(
+pub(crate) fn advanced(
     ctx: &GpuContext,
     pipe: &SwarmPipeline,
     mut run: SwarmRun,
@@ -50,7 +50,6 @@ fn advanced(
     k: Option<u32>,
     per_step: bool,
 ) -> Vec<RobotState> {
-    assert!(run.fused());
     run.set_steps_per_dispatch(k).unwrap();
     if per_step {
         run.advance_per_step(ctx, pipe, steps).unwrap();

@@ -136,7 +136,7 @@ fn gpu_tile_interpolation_matches_its_f64_twin() {
         let pop = spec.populations[0].with_starts(starts(&mut rng, &spec, r));
         let cp = workspace_convergence_point(a, ws).map(|c| c.position);
         let setup = SwarmSetup::with_populations(&spec, std::slice::from_ref(&pop), cp);
-        let tiles = FieldTiles::for_run(a, ws, FieldEvaluation::Interpolated, pop.starts.len(), r)
+        let tiles = FieldTiles::for_run(a, ws, FieldEvaluation::Interpolated, r)
             .expect("the paper actuator's workspace can be tiled");
         let label = format!("{confinement:?}, {}", tiles.describe());
         let mut twin = SwarmEngine::Cpu(Box::new(CpuSwarm::interpolated(&setup, tiles.clone())));
@@ -273,10 +273,9 @@ fn interpolated_gpu_runs_are_reproducible() {
     assert_eq!(runs[0], runs[1]);
 }
 
-/// `bench swarm --breakdown` submits every dispatch of a step alone: the same dispatches in
-/// the same order, so the robots end in the same bits as after the pipelined steps, in both
-/// field paths; each per-step stage is counted once a step, the field kernels once per magnet
-/// list and step, and the last step's workgroups are those the device ran.
+/// `bench swarm --breakdown` submits every dispatch alone: the same dispatches in the same
+/// order, so the robots end in the same bits as after the pipelined steps, in both field paths:
+/// one fused dispatch for these few steps, after (with tiles) the nodes' field once.
 #[test]
 fn profiled_gpu_steps_are_the_pipelined_steps() {
     use magswarm::gpu::swarm::StepStage;
@@ -306,52 +305,21 @@ fn profiled_gpu_steps_are_the_pipelined_steps() {
         );
         assert_eq!((p.steps, p.robots), (steps, setup.initial.len()));
         let stage = |s: StepStage| p.stages.iter().find(|t| t.stage == s);
-        if field == FieldEvaluation::Direct {
-            // Direct evaluation takes many steps per dispatch (docs/gpu.md): one fused
-            // dispatch of 64 robots a workgroup for these 7 steps, and nothing else.
-            let t = stage(StepStage::Fused).expect("the fused stage");
-            assert_eq!((t.dispatches, p.stages.len()), (1, 1));
-            assert!(t.seconds > 0.0);
-            assert_eq!(
-                t.workgroups_last_step,
-                setup.initial.len().div_ceil(64) as u64
-            );
-            continue;
-        }
-        for s in [
-            StepStage::Reset,
-            StepStage::Plan,
-            StepStage::Finalize,
-            StepStage::Step,
-        ] {
-            let t = stage(s).unwrap_or_else(|| panic!("{s} missing"));
-            assert_eq!(t.dispatches, steps as usize, "{s}");
-            assert!(t.seconds > 0.0, "{s}");
-        }
-        // 64 robots a workgroup.
+        let t = stage(StepStage::Fused).expect("the fused stage");
+        assert_eq!(t.dispatches, 1, "{field:?}");
+        assert!(t.seconds > 0.0);
         assert_eq!(
-            stage(StepStage::Step).unwrap().workgroups_last_step,
+            t.workgroups_last_step,
             setup.initial.len().div_ceil(64) as u64
         );
-        let field_lists: Vec<_> = p
-            .stages
-            .iter()
-            .filter(|t| matches!(t.stage, StepStage::Field(_)))
-            .collect();
-        assert!(!field_lists.is_empty());
-        for t in &field_lists {
-            assert_eq!(t.dispatches % steps as usize, 0, "{}", t.stage);
-        }
-        // Direct evaluation: no interpolation, or one dispatched with no workgroups.
-        match stage(StepStage::TileInterpolation) {
-            Some(t) => {
-                assert_eq!(t.dispatches, steps as usize);
-                assert_eq!(t.workgroups_last_step > 0, interpolating, "{field:?}");
+        match stage(StepStage::TileNodes) {
+            Some(n) => {
+                assert!(interpolating, "{field:?}");
+                assert_eq!((n.dispatches, p.stages.len()), (1, 2));
+                assert_eq!(p.stages[0].stage, StepStage::TileNodes);
             }
-            None => assert!(!interpolating),
+            None => assert!(!interpolating && p.stages.len() == 1, "{field:?}"),
         }
-        assert!(field_lists.iter().any(|t| t.workgroups_last_step > 0));
-        assert!(p.total() >= p.field_seconds() && p.field_seconds() > 0.0);
     }
     // The CPU engine has no dispatches to time.
     let (_, spec) = spec(Confinement::Plane);

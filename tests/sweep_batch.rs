@@ -175,7 +175,7 @@ fn batched_basins_equal_lone_runs_and_the_f64_path() {
     }
     let (scenes, cells) = basin_designs();
     let all = jobs(&scenes, &cells);
-    let (gpu, _) = SwarmEngines::new(Backend::Gpu, usize::MAX).unwrap();
+    let (gpu, _) = SwarmEngines::new(Backend::Gpu).unwrap();
     assert!(gpu.batches());
     let t = std::time::Instant::now();
     let batched = run_basins(&gpu, &all, &mut |_, _| {}).unwrap();
@@ -194,7 +194,7 @@ fn batched_basins_equal_lone_runs_and_the_f64_path() {
     // whose robot ends within that of the convergence radius may flip: at most one cell per
     // design; times of cells converged on both within 1 % + 2 steps (the convergence radius
     // is crossed a step earlier or later).
-    let (cpu, _) = SwarmEngines::new(Backend::Cpu, 0).unwrap();
+    let (cpu, _) = SwarmEngines::new(Backend::Cpu).unwrap();
     let t = std::time::Instant::now();
     let reference = run_basins(&cpu, &all, &mut |_, _| {}).unwrap();
     eprintln!("{test}: f64 cpu runs {:.1} s", t.elapsed().as_secs_f64());

@@ -526,8 +526,8 @@ def swarm(
     "positions" and "velocities" (frames, robots, 3) in the actuator frame (m, m/s, float64;
     the GPU integrates in float32); "converged" (robots,) bool and "t_converge" (robots,) s
     (NaN where not converged) at the end; "convergence_point" (3,) or None; "backend" (the
-    engine it really ran on: ``auto`` runs small swarms on the CPU path when the GPU is
-    itself a CPU device), "adapter", "precision", "field_evaluation", "dt", "seed".
+    engine it really ran on: ``auto`` falls back to the CPU path when the GPU refuses the
+    swarm), "adapter", "precision", "field_evaluation", "dt", "seed".
     """
     if seed is not None:
         seed = _count(seed, "seed")

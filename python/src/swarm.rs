@@ -171,8 +171,8 @@ pub fn swarm<'py>(
     let engine = chosen.engine();
     let run = py.detach(|| -> Result<_, String> {
         let (setup, cp) = SwarmSetup::prepare(actuator, &spec, None);
-        let (engines, mut notes) =
-            SwarmEngines::on(engine, chosen.backend, n).map_err(|e| e.to_string())?;
+        let engines = SwarmEngines::on(engine, chosen.backend).map_err(|e| e.to_string())?;
+        let mut notes = Vec::new();
         let (mut eng, note) = engines
             .swarm_engine(actuator, &setup)
             .map_err(|e| e.to_string())?;
@@ -297,10 +297,9 @@ pub fn basin<'py>(
     }
     let mut chosen = choose(py, backend, device.as_deref())?;
     let engine = chosen.engine();
-    let robots = cells.starts.len();
     let run = py.detach(|| -> Result<_, String> {
-        let (engines, notes) =
-            SwarmEngines::on(engine, chosen.backend, robots).map_err(|e| e.to_string())?;
+        let engines = SwarmEngines::on(engine, chosen.backend).map_err(|e| e.to_string())?;
+        let notes: Vec<String> = Vec::new();
         let run = run_basin(&engines, actuator, &spec, &proto, &cells, &mut |_, _| {})
             .map_err(|e| e.to_string())?;
         Ok((run, notes, engines.effective().backend_name()))

@@ -103,7 +103,7 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
         bail!("no cell of the {nu}x{nv} grid is a valid start inside the workspace");
     }
     let grid = cells.grid;
-    let engines = super::swarm_engines(args.backend, cells.starts.len())?
+    let engines = super::swarm_engines(args.backend)?
         .with_steps_per_dispatch(super::args::steps_per_dispatch(args.steps_per_dispatch)?);
     let mut staged = super::staged_out(&args.out, &super::scene_inputs(&args.scene))?;
     let sim = spec.simulation;

@@ -355,12 +355,11 @@ fn print_breakdown(p: &ChunkProfile) {
 /// for the same number of steps.
 fn step_breakdown_json(p: &StepProfile, pipelined: f64) -> serde_json::Value {
     serde_json::json!({
-        "note": "one more run of the same steps after the timed ones, each dispatch submitted and waited for alone",
+        "note": "a fresh run of the same steps after the timed ones, each dispatch submitted and waited for alone",
         "robots": p.robots,
         "steps": p.steps,
         "total_seconds": p.total(),
         "pipelined_seconds": pipelined,
-        "field_seconds": p.field_seconds(),
         "stages": p.stages.iter().map(|s| serde_json::json!({
             "stage": s.stage.to_string(),
             "dispatches": s.dispatches,
@@ -374,12 +373,8 @@ fn step_breakdown_json(p: &StepProfile, pipelined: f64) -> serde_json::Value {
 fn print_step_breakdown(p: &StepProfile, pipelined: f64) {
     let total = p.total();
     println!(
-        "{} more steps, each dispatch submitted alone: {:.4} s (pipelined {:.4} s), of which the field {:.4} s ({:.0} %)",
-        p.steps,
-        total,
-        pipelined,
-        p.field_seconds(),
-        100.0 * p.field_seconds() / total.max(f64::MIN_POSITIVE)
+        "{} more steps, each dispatch submitted alone: {:.4} s (pipelined {:.4} s)",
+        p.steps, total, pipelined
     );
     println!(
         "  {:<44} {:>10} {:>11} {:>9} {:>6}",
@@ -438,7 +433,7 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
     let pop = proto.with_starts(starts);
     let (setup, _) = SwarmSetup::prepare(actuator, &spec, Some(std::slice::from_ref(&pop)));
     // A benchmark measures the engine asked for: no small-swarm fallback.
-    let engines = super::swarm_engines(args.backend, usize::MAX)?
+    let engines = super::swarm_engines(args.backend)?
         .with_steps_per_dispatch(super::args::steps_per_dispatch(args.steps_per_dispatch)?);
     if args.breakdown && engines.effective().gpu().is_none() {
         bail!(
@@ -456,12 +451,14 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
         engine.advance(actuator, &setup, args.steps)?;
         times.push(t.elapsed().as_secs_f64());
     }
+    drop(engine);
+    // The breakdown on a fresh run, so that it shows the tile nodes' field (the warm-up step
+    // of the timed run evaluated them) as well as the fused steps.
     let breakdown = if args.breakdown {
-        engine.advance_profiled(args.steps)?
+        super::swarm_engine(&engines, actuator, &setup)?.advance_profiled(args.steps)?
     } else {
         None
     };
-    drop(engine);
     times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
     let rsps = args.robots as f64 * args.steps as f64 / median;
@@ -588,7 +585,7 @@ fn run_sweep(args: &BenchSweepArgs) -> anyhow::Result<()> {
         .terms
         .retain(|t| !t.metric.starts_with("basin"));
     space.check_against(&base, &scene)?;
-    let (cpu, _) = SwarmEngines::new(Backend::Cpu, 0)?;
+    let (cpu, _) = SwarmEngines::new(Backend::Cpu)?;
     let sampling = Sampling::new(&space, Method::Sobol, args.designs, 1)?;
     let eval = Evaluator::new(&space, &base, &cpu);
     let designs: Vec<(usize, Vec<f64>)> = (0..sampling.count())
@@ -627,8 +624,7 @@ fn run_sweep(args: &BenchSweepArgs) -> anyhow::Result<()> {
         let mut bspace = space.clone();
         bspace.metrics.basin = Some(basin.clone());
         let n = args.basin_designs.min(with_cp.len());
-        let robots = basin.cells.0 * basin.cells.1;
-        let engines = super::swarm_engines(args.backend, robots * n)?;
+        let engines = super::swarm_engines(args.backend)?;
         let engine_name = engines.effective().backend_name().to_string();
         let beval = Evaluator::new(&bspace, &base, &engines);
         let chosen: Vec<(usize, Vec<f64>)> = with_cp.iter().take(n).cloned().enumerate().collect();

@@ -37,9 +37,9 @@ pub fn engine(backend: Backend) -> anyhow::Result<Engine> {
     Ok(engine)
 }
 
-/// The swarm engines of `--backend` for `robots` robots, their notes printed.
-pub fn swarm_engines(backend: Backend, robots: usize) -> anyhow::Result<SwarmEngines> {
-    let (engines, notes) = SwarmEngines::new(backend, robots).context("--backend")?;
+/// The swarm engines of `--backend`, their notes printed.
+pub fn swarm_engines(backend: Backend) -> anyhow::Result<SwarmEngines> {
+    let (engines, notes) = SwarmEngines::new(backend).context("--backend")?;
     for n in notes {
         eprintln!("note: {n}");
     }
@@ -101,15 +101,15 @@ impl StudyInputs {
             magswarm::sweep::memory_estimate(&space, batch, rows),
             hint,
         )?;
-        let (backend, robots) = match &space.metrics.basin {
-            Some(b) => (backend, b.cells.0 * b.cells.1 * batch.max(1)),
-            None => (Backend::Cpu, 0),
+        let backend = match &space.metrics.basin {
+            Some(_) => backend,
+            None => Backend::Cpu,
         };
         Ok(Self {
             scene: loaded,
             scene_text: text,
             space,
-            engines: swarm_engines(backend, robots)?,
+            engines: swarm_engines(backend)?,
         })
     }
 

@@ -102,7 +102,7 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
         frames.saturating_mul(picks.len() as u64 * 48 + 8),
         hint,
     )?;
-    let engines = super::swarm_engines(args.backend, setup.initial.len())?
+    let engines = super::swarm_engines(args.backend)?
         .with_steps_per_dispatch(super::args::steps_per_dispatch(args.steps_per_dispatch)?);
     let mut staged = super::staged_out(&args.out, &super::scene_inputs(&args.scene))?;
     let bin_path = staged.file("trajectories.bin");

@@ -88,7 +88,7 @@ impl<'a> SwarmEngine<'a> {
     /// a fused GPU run (one dispatch and one readback for all), else one.
     pub fn frames_per_batch(&self, every: u64) -> u64 {
         match self {
-            Self::Gpu { run, .. } if run.fused() => run.frames_per_dispatch(every),
+            Self::Gpu { run, .. } => run.frames_per_dispatch(every),
             _ => 1,
         }
     }
@@ -102,9 +102,7 @@ impl<'a> SwarmEngine<'a> {
         every: u64,
     ) -> Result<Vec<Vec<RobotState>>, GpuError> {
         if let Self::Gpu { ctx, pipeline, run } = self {
-            if run.fused() {
-                return run.advance_frames(ctx, pipeline, frames, every);
-            }
+            return run.advance_frames(ctx, pipeline, frames, every);
         }
         (0..frames)
             .map(|_| {
@@ -203,12 +201,6 @@ pub enum SimulateError {
     Io(#[from] std::io::Error),
 }
 
-/// Below this many robots, `--backend auto` prefers the f64 CPU path to a CPU adapter: with
-/// many steps per dispatch (docs/gpu.md) the two are level from 50 to 200 robots on lavapipe
-/// with 2 cores (`bench swarm --steps 2000`: 0.45 / 0.42 M robot steps/s at 50, 0.60 / 0.62 M
-/// at 200, GPU / CPU) and the GPU is ahead from some hundreds (0.89 / 0.59 M at 1000).
-pub const SMALL_SWARM_ON_CPU_DEVICE: usize = 500;
-
 /// From this many worlds, `--backend auto` runs a steering ensemble on a GPU; fewer run on the
 /// f64 CPU path, one world per core, where a segment's round trip to the device (one per
 /// microscope exposure, docs/gpu.md "Steering between exposures") costs more than its steps.
@@ -217,8 +209,10 @@ pub const SMALL_SWARM_ON_CPU_DEVICE: usize = 500;
 pub const STEER_GPU_MIN_WORLDS: usize = 256;
 
 /// The engine of `--backend` for a swarm, with the kernels it needs, and the policy that picks
-/// it: a small swarm on a CPU adapter runs on the CPU path, and with `auto` a swarm the GPU
-/// refuses (limits, validation, out of memory) runs on the CPU path too.
+/// it: with `auto` a GPU when there is one (lavapipe included: with the field interpolated
+/// over the workspace tiles it is ahead of the f64 path from a few robots, docs/gpu.md "Many
+/// steps per dispatch"), and the CPU path for a swarm the GPU refuses (limits, validation, out
+/// of memory).
 pub struct SwarmEngines {
     engine: Engine,
     swarm: Option<SwarmPipeline>,
@@ -231,37 +225,15 @@ pub struct SwarmEngines {
 }
 
 impl SwarmEngines {
-    /// Resolves `backend` for a swarm of `robots` and compiles the kernels. With `auto`, a
-    /// swarm of fewer than [`SMALL_SWARM_ON_CPU_DEVICE`] robots runs on the f64 CPU path when
-    /// the adapter is itself a CPU device (lavapipe), where the f64 path is as fast for a
-    /// swarm this small. Pass `usize::MAX` robots to measure the engine asked for. Returns
-    /// the notes for the user.
-    pub fn new(backend: Backend, robots: usize) -> Result<(Self, Vec<String>), GpuError> {
+    /// Resolves `backend` and compiles the kernels. Returns the notes for the user.
+    pub fn new(backend: Backend) -> Result<(Self, Vec<String>), GpuError> {
         let (engine, note) = Engine::resolve(backend)?;
-        let (engines, more) = Self::on(engine, backend, robots)?;
-        Ok((engines, note.into_iter().chain(more).collect()))
+        Ok((Self::on(engine, backend)?, note.into_iter().collect()))
     }
 
     /// The same policy on an engine already resolved for `backend` (the Python package keeps
-    /// one device per process): a small swarm on a CPU adapter moves to the f64 CPU path with
-    /// `auto`; the kernels are compiled on the engine's device.
-    pub fn on(
-        mut engine: Engine,
-        backend: Backend,
-        robots: usize,
-    ) -> Result<(Self, Vec<String>), GpuError> {
-        let mut notes = Vec::new();
-        if backend == Backend::Auto && robots < SMALL_SWARM_ON_CPU_DEVICE && engine.is_cpu_device()
-        {
-            notes.push(format!(
-                "--backend auto: {robots} robots on a CPU adapter ({}); using the f64 CPU path, \
-                 which is faster for swarms this small (--backend gpu to override)",
-                engine
-                    .gpu()
-                    .map_or(String::new(), |c| c.summary.name.clone())
-            ));
-            engine = Engine::Cpu;
-        }
+    /// one device per process); the kernels are compiled on the engine's device.
+    pub fn on(engine: Engine, backend: Backend) -> Result<Self, GpuError> {
         let (swarm, field) = match engine.gpu() {
             Some(ctx) => (
                 Some(SwarmPipeline::new(ctx)?),
@@ -269,18 +241,15 @@ impl SwarmEngines {
             ),
             None => (None, None),
         };
-        Ok((
-            Self {
-                engine,
-                swarm,
-                field,
-                auto: backend == Backend::Auto,
-                fell_back: Cell::new(false),
-                cpu: Engine::Cpu,
-                steps_per_dispatch: None,
-            },
-            notes,
-        ))
+        Ok(Self {
+            engine,
+            swarm,
+            field,
+            auto: backend == Backend::Auto,
+            fell_back: Cell::new(false),
+            cpu: Engine::Cpu,
+            steps_per_dispatch: None,
+        })
     }
 
     /// Every GPU run these engines make takes `k` steps per fused dispatch (None: its own

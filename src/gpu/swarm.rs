@@ -92,7 +92,10 @@ pub struct SwarmRun {
     list_groups: u32,
     /// Where every robot's field is evaluated directly: the far orders of the fused
     /// many-step kernel (`fused.rs`); None: the per-step dispatches (interpolated tiles).
-    fused_orders: Option<[u32; 3]>,
+    fused_orders: [u32; 3],
+    /// Whether the tile nodes' field sums in `field` are those of the present magnets (the
+    /// fused kernel with tiles reads them; `set_actuator` makes them stale).
+    nodes_ready: bool,
     /// Steps per fused dispatch (None: the default for the run's size).
     steps_per_dispatch: Option<u32>,
     /// The fused kernel's output frames (made on its first dispatch).
@@ -141,7 +144,7 @@ fn tiling(actuator: &Actuator, setup: &SwarmSetup) -> Result<Option<FieldTiles>,
         .map(|p| p.radius)
         .fold(f64::INFINITY, f64::min);
     let ws = &setup.ctx.workspace;
-    let tiles = FieldTiles::for_run(actuator, ws, setup.ctx.field, n, min_radius);
+    let tiles = FieldTiles::for_run(actuator, ws, setup.ctx.field, min_radius);
     if tiles.is_none() && setup.ctx.field == FieldEvaluation::Interpolated {
         return Err(GpuError::NoTiling {
             max_nodes: MAX_TILE_NODES,
@@ -164,7 +167,6 @@ struct FieldListBuffers<'a> {
 struct FieldList {
     pipeline: wgpu::ComputePipeline,
     bind: wgpu::BindGroup,
-    kernel: super::kernel::Kernel,
 }
 
 /// How a dispatch of a step gets its workgroups.
@@ -178,7 +180,6 @@ enum Groups {
 
 /// One dispatch of a swarm step ([`SwarmRun::step_dispatches`]).
 struct StepDispatch<'r> {
-    stage: StepStage,
     pipeline: &'r wgpu::ComputePipeline,
     bind: &'r wgpu::BindGroup,
     groups: Groups,
@@ -238,11 +239,7 @@ fn field_list_binds(
             ],
         );
         let pipeline = pipe.field.specialised(ctx, spec.kernel)?;
-        field_lists.push(FieldList {
-            pipeline,
-            bind,
-            kernel: spec.kernel,
-        });
+        field_lists.push(FieldList { pipeline, bind });
     }
     Ok(field_lists)
 }
@@ -453,10 +450,9 @@ impl SwarmRun {
             None => (morton_order(setup), n),
         };
         // Where every robot's field is evaluated directly, the fused kernel takes the steps.
-        let fused_orders = match (batch, &tiles) {
-            (Some(b), _) => Some(b.far_orders()),
-            (None, None) => Some(crate::swarm::batch::far_orders(actuator, ws)),
-            (None, Some(_)) => None,
+        let fused_orders = match batch {
+            Some(b) => b.far_orders(),
+            None => crate::swarm::batch::far_orders(actuator, ws),
         };
         let run = Self {
             n,
@@ -490,6 +486,7 @@ impl SwarmRun {
             plan_dims,
             list_groups: (n_lists as u32 + 1).div_ceil(GROUP as u32),
             fused_orders,
+            nodes_ready: false,
             steps_per_dispatch: None,
             frames: None,
             actuator: actuator.clone(),
@@ -563,6 +560,7 @@ impl SwarmRun {
         }
         let (mu, ms) = magnet_bytes(actuator);
         self.actuator = actuator.clone();
+        self.nodes_ready = false;
         ctx.queue.write_buffer(&self.mag_uniform, 0, &mu);
         ctx.queue.write_buffer(&self.mag_storage, 0, &ms);
         // Magnet contacts while the workspace cuts a magnet (bit 6).
@@ -573,9 +571,7 @@ impl SwarmRun {
         self.set_flag(ctx, flag::MAGNET_CONTACTS, cuts);
         // The fused kernel's far orders follow the magnets (they depend on the distance to
         // the workspace).
-        if self.fused_orders.is_some() {
-            self.fused_orders = Some(crate::swarm::batch::far_orders(actuator, &self.workspace));
-        }
+        self.fused_orders = crate::swarm::batch::far_orders(actuator, &self.workspace);
         // Interpolate only while the tiling's error bound holds for the new poses.
         if let Some(t) = &self.tiles {
             let interp = t.holds(actuator, &self.workspace);
@@ -621,42 +617,20 @@ impl SwarmRun {
         pipe: &'r SwarmPipeline,
         with_step: bool,
     ) -> Vec<StepDispatch<'r>> {
-        let direct = |stage, pipeline, bind, dims: (u32, u32)| StepDispatch {
-            stage,
+        let direct = |pipeline, bind, dims: (u32, u32)| StepDispatch {
             pipeline,
             bind,
             groups: Groups::Direct(dims.0, dims.1),
         };
-        let mut out = vec![direct(
-            StepStage::Reset,
-            &pipe.reset,
-            &self.bind,
-            (self.list_groups, 1),
-        )];
+        let mut out = vec![direct(&pipe.reset, &self.bind, (self.list_groups, 1))];
         if let Some((_, batch_field)) = &self.designs {
             // Batched: every robot's own design, in one dispatch.
-            out.push(direct(
-                StepStage::BatchedField,
-                batch_field,
-                &self.bind,
-                self.robot_dims,
-            ));
+            out.push(direct(batch_field, &self.bind, self.robot_dims));
         } else {
-            out.push(direct(
-                StepStage::Plan,
-                &pipe.plan,
-                &self.bind,
-                self.plan_dims,
-            ));
-            out.push(direct(
-                StepStage::Finalize,
-                &pipe.finalize,
-                &self.bind,
-                (self.list_groups, 1),
-            ));
+            out.push(direct(&pipe.plan, &self.bind, self.plan_dims));
+            out.push(direct(&pipe.finalize, &self.bind, (self.list_groups, 1)));
             for (list, l) in self.field_lists.iter().enumerate() {
                 out.push(StepDispatch {
-                    stage: StepStage::Field(l.kernel),
                     pipeline: &l.pipeline,
                     bind: &l.bind,
                     groups: Groups::Indirect(list as u64 * 12),
@@ -666,7 +640,6 @@ impl SwarmRun {
                 // Empty (no workgroups) while the field is evaluated directly.
                 let layers = usize::from(t.nodes[2] > 1);
                 out.push(StepDispatch {
-                    stage: StepStage::TileInterpolation,
                     pipeline: &pipe.apply[layers],
                     bind: &self.apply_bind,
                     groups: Groups::Indirect(self.n_lists as u64 * 12),
@@ -674,12 +647,7 @@ impl SwarmRun {
             }
         }
         if with_step {
-            out.push(direct(
-                StepStage::Step,
-                &pipe.step,
-                &self.bind,
-                self.robot_dims,
-            ));
+            out.push(direct(&pipe.step, &self.bind, self.robot_dims));
         }
         out
     }
@@ -693,10 +661,26 @@ impl SwarmRun {
         pipe: &SwarmPipeline,
     ) -> Result<Vec<crate::physics::FieldSample>, GpuError> {
         let bytes = self.n as u64 * 32;
+        self.evaluate_field_sums(ctx, pipe, true);
+        let mut flat: Vec<GpuFieldValue> = Vec::new();
+        read_staging(ctx, &self.staging, bytes, &mut flat)?;
+        let mut out = vec![crate::physics::FieldSample::nan(); self.n];
+        for (v, &i) in flat.iter().zip(&self.order) {
+            out[i as usize] = to_sample(v);
+        }
+        Ok(out)
+    }
+
+    /// Runs the per-step field dispatches (without the step): the field sums at the robots
+    /// and, while interpolating, at the tile nodes; copies the robots' sums to the staging
+    /// buffer when `copy`, then clears them (the step that would have read them clears them)
+    /// and puts the step clock back (reset_main counted a step). The tile nodes keep theirs.
+    fn evaluate_field_sums(&self, ctx: &GpuContext, pipe: &SwarmPipeline, copy: bool) {
+        let bytes = self.n as u64 * 32;
         let mut enc = ctx
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("swarm field readback"),
+                label: Some("swarm field sums"),
             });
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
@@ -707,23 +691,16 @@ impl SwarmRun {
                 d.record(&mut pass, &self.args);
             }
         }
-        enc.copy_buffer_to_buffer(&self.field, 0, &self.staging, 0, bytes);
-        // The step that would have read the sums clears them; so does this.
+        if copy {
+            enc.copy_buffer_to_buffer(&self.field, 0, &self.staging, 0, bytes);
+        }
         enc.clear_buffer(&self.field, 0, Some(bytes));
         ctx.queue.submit([enc.finish()]);
-        // reset_main counted a step: put the clock (the noise's step index) back.
         ctx.queue.write_buffer(
             &self.clock,
             0,
             bytemuck::cast_slice(&[self.steps_done as u32, 0, 0, 0]),
         );
-        let mut flat: Vec<GpuFieldValue> = Vec::new();
-        read_staging(ctx, &self.staging, bytes, &mut flat)?;
-        let mut out = vec![crate::physics::FieldSample::nan(); self.n];
-        for (v, &i) in flat.iter().zip(&self.order) {
-            out[i as usize] = to_sample(v);
-        }
-        Ok(out)
     }
 
     /// Advances every robot by `steps` steps, submitting in batches; waits for the device.
@@ -744,10 +721,7 @@ impl SwarmRun {
         pipe: &SwarmPipeline,
         steps: u64,
     ) -> Result<(), GpuError> {
-        if self.fused() {
-            return self.advance_fused(ctx, pipe, steps, |_, _| {});
-        }
-        self.advance_per_step(ctx, pipe, steps)
+        self.advance_fused(ctx, pipe, steps, |_, _| {})
     }
 
     /// As [`Self::advance`], every step its own dispatches (reset, plan, field, step),
@@ -795,62 +769,7 @@ impl SwarmRun {
         steps: u64,
     ) -> Result<StepProfile, GpuError> {
         ctx.checked("the profiled swarm steps", || {
-            if self.fused() {
-                return self.profile_fused(ctx, pipe, steps);
-            }
-            let mut profile = StepProfile::new(self.n);
-            for _ in 0..steps {
-                for d in self.step_dispatches(pipe, true) {
-                    let t = std::time::Instant::now();
-                    let mut enc =
-                        ctx.device
-                            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                                label: Some("swarm profiled dispatch"),
-                            });
-                    {
-                        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                            label: Some("swarm profiled dispatch"),
-                            timestamp_writes: None,
-                        });
-                        d.record(&mut pass, &self.args);
-                    }
-                    ctx.queue.submit([enc.finish()]);
-                    ctx.wait()?;
-                    profile.add(d.stage, t.elapsed().as_secs_f64());
-                }
-                self.steps_done += 1;
-                profile.steps += 1;
-            }
-            // The last step's workgroups: the indirect counts are still in the arguments.
-            let bytes = (self.n_lists as u64 + 1) * 12;
-            let staging = buffer(
-                ctx,
-                "swarm dispatch args readback",
-                bytes.next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT),
-                wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            );
-            let mut enc = ctx
-                .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some("swarm dispatch args readback"),
-                });
-            enc.copy_buffer_to_buffer(&self.args, 0, &staging, 0, bytes);
-            ctx.queue.submit([enc.finish()]);
-            let mut counts: Vec<[u32; 3]> = Vec::new();
-            read_staging(ctx, &staging, bytes, &mut counts)?;
-            for d in self.step_dispatches(pipe, true) {
-                let groups = match d.groups {
-                    Groups::Direct(x, y) => x as u64 * y as u64,
-                    Groups::Indirect(at) => {
-                        let c = counts[(at / 12) as usize];
-                        c[0] as u64 * c[1] as u64 * c[2] as u64
-                    }
-                };
-                if let Some(s) = profile.stages.iter_mut().find(|s| s.stage == d.stage) {
-                    s.workgroups_last_step += groups;
-                }
-            }
-            Ok(profile)
+            self.profile_fused(ctx, pipe, steps)
         })
     }
 

@@ -121,6 +121,25 @@ impl SwarmPipeline {
         self.specialised(ctx, "multi_step_main", orders, &self.fused_layout)
     }
 
+    /// The fused many-step kernel that interpolates the field over the workspace tiles
+    /// (`multi_step_tiles_main`), for tiles of `layers` node layers (1: a plane; SLAB_NODES:
+    /// a slab).
+    pub(super) fn multi_step_tiles(
+        &self,
+        ctx: &GpuContext,
+        layers: usize,
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
+        let entry = "multi_step_tiles_main";
+        let consts = [("TILE_LAYERS", layers as f64)];
+        self.specialised_with(
+            ctx,
+            entry,
+            [layers as u32, 0, 0],
+            &consts,
+            &self.fused_layout,
+        )
+    }
+
     /// The steering kernel (`steer_steps_main`, shaders/swarm_step.wgsl) with far-field orders
     /// `orders`.
     pub(super) fn steer_steps(
@@ -138,26 +157,32 @@ impl SwarmPipeline {
         orders: [u32; 3],
         layout: &wgpu::PipelineLayout,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
+        let consts = [
+            ("BATCH_NX", orders[0] as f64),
+            ("BATCH_NY", orders[1] as f64),
+            ("BATCH_NZ", orders[2] as f64),
+        ];
+        self.specialised_with(ctx, entry, orders, &consts, layout)
+    }
+
+    /// Entry `entry` compiled with the override constants `consts`, cached under `key`.
+    fn specialised_with(
+        &self,
+        ctx: &GpuContext,
+        entry: &'static str,
+        key: [u32; 3],
+        consts: &[(&str, f64)],
+        layout: &wgpu::PipelineLayout,
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
         let mut cache = self
             .specialised
             .lock()
             .unwrap_or_else(|poisoned| poisoned.into_inner());
-        if let Some(p) = cache.get(&(entry, orders)) {
+        if let Some(p) = cache.get(&(entry, key)) {
             return Ok(p.clone());
         }
-        let p = compile(
-            ctx,
-            entry,
-            &swarm_source(),
-            entry,
-            Some(layout),
-            &[
-                ("BATCH_NX", orders[0] as f64),
-                ("BATCH_NY", orders[1] as f64),
-                ("BATCH_NZ", orders[2] as f64),
-            ],
-        )?;
-        cache.insert((entry, orders), p.clone());
+        let p = compile(ctx, entry, &swarm_source(), entry, Some(layout), consts)?;
+        cache.insert((entry, key), p.clone());
         Ok(p)
     }
 }

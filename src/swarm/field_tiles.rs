@@ -35,10 +35,6 @@ pub const SLAB_NODES: usize = 4;
 /// Most node points a tiling may have (32 MB of float32 field sums on the device).
 pub const MAX_TILE_NODES: usize = 1 << 20;
 
-/// Nodes per robot below which `auto` interpolates: the nodes must cost at most half of what
-/// evaluating the field at every robot would.
-pub const AUTO_NODES_PER_ROBOT: f64 = 0.5;
-
 /// A tiling of the workspace box in plane coordinates (u, v, w).
 #[derive(Debug, Clone, PartialEq)]
 pub struct FieldTiles {
@@ -193,24 +189,24 @@ impl FieldTiles {
         Some(tiling(hi))
     }
 
-    /// The tiling a run of `n_robots` robots of radius `min_radius` and larger uses under
-    /// `mode`: `Direct` never tiles; `Interpolated` tiles whenever the bound can hold (None
-    /// otherwise); `Auto` tiles when it also pays ([`AUTO_NODES_PER_ROBOT`]).
+    /// The tiling a run of robots of radius `min_radius` and larger uses under `mode`:
+    /// `Direct` never tiles; `Interpolated` and `Auto` tile whenever the bound can hold (None
+    /// otherwise; `Interpolated` is then refused by the caller). The nodes' field is evaluated
+    /// once per pose of the actuator and a robot's interpolation costs a fraction of its
+    /// direct field (docs/gpu.md, "Many steps per dispatch"), so tiles pay for any swarm under
+    /// an actuator that holds still for more than a few steps.
     pub fn for_run(
         actuator: &Actuator,
         ws: &Workspace,
         mode: FieldEvaluation,
-        n_robots: usize,
         min_radius: f64,
     ) -> Option<Self> {
-        let cap = match mode {
-            FieldEvaluation::Direct => return None,
-            FieldEvaluation::Interpolated => MAX_TILE_NODES,
-            FieldEvaluation::Auto => {
-                ((n_robots as f64 * AUTO_NODES_PER_ROBOT) as usize).min(MAX_TILE_NODES)
+        match mode {
+            FieldEvaluation::Direct => None,
+            FieldEvaluation::Interpolated | FieldEvaluation::Auto => {
+                Self::plan(actuator, ws, min_radius, MAX_TILE_NODES)
             }
-        };
-        Self::plan(actuator, ws, min_radius, cap)
+        }
     }
 
     /// The node points in the actuator frame: tile after tile (u fastest, then v, then w),

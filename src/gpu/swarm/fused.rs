@@ -8,6 +8,7 @@ use glam::DVec3;
 
 use super::{buffer, read_staging, RobotState};
 use super::{GpuContext, GpuError, StepProfile, StepStage, SwarmPipeline, SwarmRun};
+use crate::swarm::field_tiles::TILE_NODES;
 
 /// Bytes of output frames one fused dispatch may hold on the device (and read back at once).
 const FRAME_BYTES_PER_DISPATCH: u64 = 64 << 20;
@@ -25,6 +26,14 @@ pub(super) struct FrameStore {
 /// robot-steps/s measured by `bench swarm`), milliseconds on a discrete GPU, far below the
 /// watchdogs that end a long dispatch (two seconds on Windows' TDR).
 pub const ROBOT_STEPS_PER_DISPATCH: u64 = 1 << 21;
+
+/// The fewest steps a fused dispatch with tiles takes by default: each invocation copies its
+/// robot's tile's nodes at the dispatch's first step (a gather of 72 values on llvmpipe, some
+/// 1.3-2 us against 0.2 us for a whole step), so a dispatch of a few steps (10^6 robots share
+/// [`ROBOT_STEPS_PER_DISPATCH`] in 2) would spend most of its time copying. Measured here
+/// (`bench swarm --robots 1000000 --steps 64 --field interpolated --steps-per-dispatch K`):
+/// 2.9 M robot-steps/s at K = 8, 4.0 M at 32.
+pub const MIN_TILE_STEPS_PER_DISPATCH: u32 = 32;
 
 /// The most steps one dispatch may take (`--steps-per-dispatch`): a single robot's run then
 /// still stays far below a watchdog on a slow device.
@@ -55,6 +64,16 @@ pub fn cpu_device_steps_limit(orders: [u32; 3], magnets: usize, posts: usize) ->
     (CPU_DEVICE_LOOP_BUDGET / per_step).max(1) as u32
 }
 
+/// The most steps of one fused dispatch with tiles on a CPU adapter: as
+/// [`cpu_device_steps_limit`], the field's loops replaced by the copy of a tile's
+/// `per_tile` nodes (counted every step, although a robot copies them only on entering a
+/// tile), at least 1.
+pub fn cpu_device_tile_steps_limit(per_tile: usize, magnets: usize, posts: usize) -> u32 {
+    let (m, p) = (magnets as u64, posts as u64);
+    let per_step = 1 + per_tile as u64 + 2 * (m + 1) + 6 * p + 10;
+    (CPU_DEVICE_LOOP_BUDGET / per_step).clamp(1, MAX_STEPS_PER_DISPATCH as u64) as u32
+}
+
 /// The steps per fused dispatch for `n` robots: [`ROBOT_STEPS_PER_DISPATCH`] shared among
 /// them, from 1 to 4096 (more steps per dispatch than that save nothing measurable, and a
 /// frame or a convergence check needs the host anyway).
@@ -75,19 +94,45 @@ pub fn check_steps_per_dispatch(k: u32) -> Result<u32, String> {
 }
 
 impl SwarmRun {
-    /// Whether [`Self::advance`] runs many steps per dispatch.
-    pub fn fused(&self) -> bool {
-        self.fused_orders.is_some()
+    /// Whether the fused steps interpolate the field over the workspace tiles (else they
+    /// evaluate it directly at every robot).
+    fn fused_tiles(&self) -> Option<usize> {
+        match &self.tiles {
+            Some(t) if self.interpolating() => Some(t.nodes_per_tile()),
+            _ => None,
+        }
     }
 
     /// The most steps one fused dispatch may take on this device: on a CPU adapter
-    /// (lavapipe) its loop budget's ([`cpu_device_steps_limit`]), else
-    /// [`MAX_STEPS_PER_DISPATCH`].
+    /// (lavapipe) its loop budget's ([`cpu_device_steps_limit`], or with tiles
+    /// [`cpu_device_tile_steps_limit`]), else [`MAX_STEPS_PER_DISPATCH`].
     pub fn steps_per_dispatch_limit(&self) -> u32 {
-        match self.fused_orders {
-            Some(o) => self.steps_per_dispatch_limit_for(o),
-            None => MAX_STEPS_PER_DISPATCH,
+        match self.fused_tiles() {
+            Some(per_tile) if self.cpu_device => cpu_device_tile_steps_limit(
+                per_tile,
+                self.n_magnets,
+                self.workspace.obstacles.len(),
+            ),
+            Some(_) => MAX_STEPS_PER_DISPATCH,
+            None => self.steps_per_dispatch_limit_for(self.fused_orders),
         }
+    }
+
+    /// The fused kernel for the run's field now: with tiles, the nodes' sums are evaluated
+    /// first when the magnets moved since (or nothing evaluated them yet).
+    fn fused_kernel(
+        &mut self,
+        ctx: &GpuContext,
+        pipe: &SwarmPipeline,
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
+        if let Some(per_tile) = self.fused_tiles() {
+            if !self.nodes_ready {
+                self.evaluate_field_sums(ctx, pipe, false);
+                self.nodes_ready = true;
+            }
+            return pipe.multi_step_tiles(ctx, per_tile / (TILE_NODES * TILE_NODES));
+        }
+        pipe.multi_step(ctx, self.fused_orders)
     }
 
     /// The most steps of one dispatch of a fused kernel of far orders `orders` on this device.
@@ -122,9 +167,18 @@ impl SwarmRun {
 
     /// The steps of one fused dispatch of this run.
     pub fn steps_per_dispatch(&self) -> u32 {
-        self.steps_per_dispatch.unwrap_or_else(|| {
-            default_steps_per_dispatch(self.n).min(self.steps_per_dispatch_limit())
-        })
+        // Within the limit of the field path of now: the magnets may have moved since the
+        // setting was checked (the steps do not depend on it).
+        let limit = self.steps_per_dispatch_limit();
+        self.steps_per_dispatch
+            .unwrap_or_else(|| {
+                let k = default_steps_per_dispatch(self.n);
+                match self.fused_tiles() {
+                    Some(_) => k.max(MIN_TILE_STEPS_PER_DISPATCH),
+                    None => k,
+                }
+            })
+            .min(limit)
     }
 
     /// Output frames of `every` steps one fused dispatch takes: its steps' worth, within the
@@ -216,8 +270,7 @@ impl SwarmRun {
         steps: u64,
         mut each: impl FnMut(u32, f64),
     ) -> Result<(), GpuError> {
-        let orders = self.fused_orders.expect("advance_fused is for fused runs");
-        let kernel = pipe.multi_step(ctx, orders)?;
+        let kernel = self.fused_kernel(ctx, pipe)?;
         self.frames_for(ctx, pipe, 0);
         let k = self.steps_per_dispatch() as u64;
         let mut left = steps;
@@ -247,9 +300,6 @@ impl SwarmRun {
         every: u64,
     ) -> Result<Vec<Vec<RobotState>>, GpuError> {
         ctx.checked("the swarm's fused frames", || {
-            let orders = self.fused_orders.ok_or_else(|| {
-                GpuError::Mismatch("frames on the device need a fused run".into())
-            })?;
             let mut out = Vec::with_capacity(frames as usize);
             if every > self.steps_per_dispatch() as u64 {
                 for _ in 0..frames {
@@ -258,7 +308,7 @@ impl SwarmRun {
                 }
                 return Ok(out);
             }
-            let kernel = pipe.multi_step(ctx, orders)?;
+            let kernel = self.fused_kernel(ctx, pipe)?;
             let per_dispatch = self.frames_per_dispatch(every);
             self.frames_for(ctx, pipe, per_dispatch.min(frames));
             let mut left = frames;
@@ -312,12 +362,23 @@ impl SwarmRun {
         steps: u64,
     ) -> Result<StepProfile, GpuError> {
         let mut profile = StepProfile::new(self.n);
+        if self.fused_tiles().is_some() && !self.nodes_ready {
+            let t = std::time::Instant::now();
+            self.evaluate_field_sums(ctx, pipe, false);
+            ctx.wait()?;
+            self.nodes_ready = true;
+            profile.add(StepStage::TileNodes, t.elapsed().as_secs_f64());
+        }
         let groups = self.robot_dims.0 as u64 * self.robot_dims.1 as u64;
         self.advance_fused(ctx, pipe, steps, |count, seconds| {
             profile.add(StepStage::Fused, seconds);
             profile.steps += count as u64;
         })?;
-        if let Some(s) = profile.stages.first_mut() {
+        if let Some(s) = profile
+            .stages
+            .iter_mut()
+            .find(|s| s.stage == StepStage::Fused)
+        {
             s.workgroups_last_step = groups;
         }
         Ok(profile)
