@@ -48,6 +48,9 @@ struct SwarmParams {
 struct Design {
     cp: vec4<f32>,       // convergence point, plane coordinates; w = tolerance, m
     magnets: vec4<u32>,  // first magnet, magnets, 1 if there is a convergence point, unused
+    tile_scale: vec4<f32>, // its tiling: 1 / tile size per axis, 1/m (0 across a plane)
+    tiles: vec4<u32>,    // tiles along u, v, w; its first node after node_first
+    orders: vec4<u32>,   // batched: far orders of its nodes' field (batch_nodes_main)
 };
 
 // keep in sync with GpuPopulation in src/gpu/layout.rs
@@ -302,8 +305,13 @@ fn slab_weights(x: f32) -> vec4<f32> {
 // The tile (u, v, w indices) holding plane point q, clamped into the tiled box, and q's
 // coordinates in it (each in [-1, 1]). Twin of FieldTiles::locate.
 fn tile_cell(q: vec3<f32>) -> vec3<u32> {
-    let s = (q - sp.tile_lo.xyz) * sp.tile_scale.xyz;
-    return min(vec3<u32>(max(floor(s), vec3<f32>(0.0))), sp.tile_counts.xyz - vec3<u32>(1u));
+    return tile_cell_in(q, sp.tile_scale.xyz, sp.tile_counts.xyz);
+}
+
+// As tile_cell, in a tiling of tile sizes 1 / scale and `counts` tiles (a design's own).
+fn tile_cell_in(q: vec3<f32>, scale: vec3<f32>, counts: vec3<u32>) -> vec3<u32> {
+    let s = (q - sp.tile_lo.xyz) * scale;
+    return min(vec3<u32>(max(floor(s), vec3<f32>(0.0))), counts - vec3<u32>(1u));
 }
 
 fn tile_of(q: vec3<f32>) -> u32 {
@@ -344,11 +352,11 @@ fn add_layer(na: ptr<function, array<vec4<f32>, 144>>, nc: ptr<function, array<v
     return add_row(na, nc, s, at + 30u, wu, scale * wv.w5);
 }
 
-// Private copies of tile `tile`'s node sums (a loop of TILE_NODES^2 TILE_LAYERS iterations).
+// Private copies of the node sums of the tile whose first node is `base` (a loop of
+// TILE_NODES^2 TILE_LAYERS iterations).
 fn load_tile(na: ptr<function, array<vec4<f32>, 144>>,
-             nc: ptr<function, array<vec4<f32>, 144>>, tile: u32) {
+             nc: ptr<function, array<vec4<f32>, 144>>, base: u32) {
     let per_tile = TILE_NODES * TILE_NODES * TILE_LAYERS;
-    let base = sp.node_first + tile * per_tile;
     for (var k = 0u; k < per_tile; k = k + 1u) {
         (*na)[k] = field[2u * (base + k)];
         (*nc)[k] = field[2u * (base + k) + 1u];
@@ -356,10 +364,12 @@ fn load_tile(na: ptr<function, array<vec4<f32>, 144>>,
 }
 
 // The field at plane point q interpolated from the private copies (na, nc) of the node sums
-// of the tile of indices t (as f32) that holds it. Twin of FieldTiles::interpolate.
+// of the tile of indices t (as f32) that holds it, in a tiling of tile sizes 1 / scale. Twin
+// of FieldTiles::interpolate.
 fn interpolate_tile(na: ptr<function, array<vec4<f32>, 144>>,
-                    nc: ptr<function, array<vec4<f32>, 144>>, q: vec3<f32>, t: vec3<f32>) -> Sums {
-    let s = (q - sp.tile_lo.xyz) * sp.tile_scale.xyz;
+                    nc: ptr<function, array<vec4<f32>, 144>>, q: vec3<f32>, t: vec3<f32>,
+                    scale: vec3<f32>) -> Sums {
+    let s = (q - sp.tile_lo.xyz) * scale;
     let x = clamp(2.0 * (s - t) - 1.0, vec3<f32>(-1.0), vec3<f32>(1.0));
     let wu = tile_weights(x.x);
     let wv = tile_weights(x.y);
@@ -390,14 +400,14 @@ fn tile_apply_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let n = sp.tile_counts;
     var na: array<vec4<f32>, 144>;
     var nc: array<vec4<f32>, 144>;
-    load_tile(&na, &nc, tile);
+    load_tile(&na, &nc, sp.node_first + tile * TILE_NODES * TILE_NODES * TILE_LAYERS);
     let t = vec3<f32>(vec3<u32>(tile % n.x, (tile / n.x) % n.y, tile / (n.x * n.y)));
     for (var idx = first; idx < min(first + 64u, sp.n_robots); idx = idx + 1u) {
         let q = qpos[idx].xyz;
         if (tile_of(q) != tile) {
             continue;
         }
-        let f = interpolate_tile(&na, &nc, q, t);
+        let f = interpolate_tile(&na, &nc, q, t, sp.tile_scale.xyz);
         field[2u * idx] = f.a;
         field[2u * idx + 1u] = f.c;
     }

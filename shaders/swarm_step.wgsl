@@ -389,20 +389,25 @@ fn multi_step_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
     let count = clock[1];
     let every = clock[2];
     let robot = u32(points[idx].w);
-    let n = sp.tile_counts;
+    // The robot's design's tiling (a run of one design: the run's).
+    let dr = design_of(idx);
+    let n = dr.tiles.xyz;
+    let scale = dr.tile_scale.xyz;
+    let base = sp.node_first + dr.tiles.w;
+    let per_tile = TILE_NODES * TILE_NODES * TILE_LAYERS;
     var q = qpos[idx];
     var vel = qvel[idx];
     var na: array<vec4<f32>, 144>;
     var nc: array<vec4<f32>, 144>;
     var held = 0xffffffffu;
     for (var k = 0u; k < count; k = k + 1u) {
-        let cell = tile_cell(q.xyz);
+        let cell = tile_cell_in(q.xyz, scale, n);
         let tile = (cell.z * n.y + cell.y) * n.x + cell.x;
         if (tile != held) {
-            load_tile(&na, &nc, tile);
+            load_tile(&na, &nc, base + tile * per_tile);
             held = tile;
         }
-        let f = interpolate_tile(&na, &nc, q.xyz, vec3<f32>(cell));
+        let f = interpolate_tile(&na, &nc, q.xyz, vec3<f32>(cell), scale);
         let s = advance_robot(idx, robot, first + k, q, vel, f.a, f.c);
         q = s.q;
         vel = s.vel;
@@ -415,6 +420,37 @@ fn multi_step_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
     qpos[idx] = q;
     qvel[idx] = vel;
     points[idx] = vec4<f32>(plane_point(q.xyz), f32(robot));
+}
+
+// Batched runs with tiles: the field at every design's tile nodes (points after node_first,
+// w = the design), from that design's magnets: the closed form within NEAR_SWITCH sizes, else
+// the dipole sum of the design's own far orders (the orders of its run alone,
+// swarm::batch::far_orders), so that a design's nodes, and with them its robots, do not depend
+// on the designs batched with it. Runtime orders cost gathers on llvmpipe, but the nodes are
+// evaluated once per run. CPU twin: the f64 field at the nodes (CpuSwarm::interpolated).
+@compute @workgroup_size(64)
+fn batch_nodes_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) nw: vec3<u32>,
+                    @builtin(local_invocation_index) li: u32) {
+    let idx = sp.node_first + (wg.x + wg.y * nw.x) * 64u + li;
+    if (idx >= sp.n_points) {
+        return;
+    }
+    let p = points[idx];
+    let dr = designs[u32(p.w)];
+    var a = vec4<f32>(0.0);
+    var c = vec4<f32>(0.0);
+    for (var m = dr.magnets.x; m < dr.magnets.x + dr.magnets.y; m = m + 1u) {
+        let mg = magnets[m];
+        var mode = vec4<u32>(MODE_NEAR, 1u, 1u, 1u);
+        if (length(p.xyz - mg.center.xyz) >= NEAR_SWITCH * mg.rot_x.w) {
+            mode = vec4<u32>(MODE_FAR, dr.orders.xyz);
+        }
+        let f = magnet_field(mg, p.xyz, mode);
+        a = a + vec4<f32>(f.b, f.jd.x);
+        c = c + vec4<f32>(f.jo.x, f.jo.y, f.jd.y, f.jo.z);
+    }
+    field[2u * idx] = a;
+    field[2u * idx + 1u] = c;
 }
 
 // The clock after a fused dispatch: clock[1] more steps done.

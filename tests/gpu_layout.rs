@@ -108,7 +108,12 @@ fn shared_structs_match_wgsl_layout() {
             pad1
         ]
     );
-    check!(&swarm, "Design", GpuDesign, [cp, magnets]);
+    check!(
+        &swarm,
+        "Design",
+        GpuDesign,
+        [cp, magnets, tile_scale, tiles, orders]
+    );
     check!(
         &swarm,
         "Population",

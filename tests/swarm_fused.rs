@@ -88,6 +88,15 @@ fn fused_steps_are_the_per_step_kernels_bit_for_bit() {
             setup(&mut rng, a, n)
         })
         .collect();
+    // The per-step path evaluates a batch's field directly (batch_field_main): so does this
+    // fused one (the tiles' fused steps are checked in tests/swarm_fused_tiles.rs).
+    let setups: Vec<SwarmSetup> = setups
+        .into_iter()
+        .map(|mut s| {
+            s.ctx.field = magswarm::swarm::model::FieldEvaluation::Direct;
+            s
+        })
+        .collect();
     let pairs: Vec<(&Actuator, &SwarmSetup)> = designs.iter().zip(&setups).collect();
     let layout = BatchLayout::new(&pairs).unwrap();
     // Long enough for several dispatches at the device's limit of steps per dispatch (on

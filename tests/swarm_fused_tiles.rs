@@ -2,9 +2,10 @@
 //! (`multi_step_tiles_main` in shaders/swarm_step.wgsl, docs/gpu.md "Many steps per dispatch"):
 //! where the per-step path interpolates every group (robots packed within a block of 2 x 2
 //! tiles) the fused steps are its steps bit for bit, whatever the steps per dispatch, in a plane
-//! and in a slab; a setting beyond the device's limit is refused. The fused path's agreement
-//! with its f64 twin, robots spread over the whole workspace included, is checked in
-//! tests/swarm_tiles.rs. Fresh random starts, Brownian kicks on. Skipped loudly without an
+//! and in a slab; a setting beyond the device's limit is refused; batched designs follow their
+//! f64 twins on their own tilings, batched or alone. The fused path's agreement with its f64
+//! twin for a run of one design, robots spread over the whole workspace included, is checked
+//! in tests/swarm_tiles.rs. Fresh random starts, Brownian kicks on. Skipped loudly without an
 //! adapter (required in CI).
 
 use crate::common;
@@ -13,9 +14,13 @@ use crate::swarm_fused::{advanced, bits};
 use glam::DVec3;
 
 use magswarm::gpu::swarm::{SwarmPipeline, SwarmRun};
+use magswarm::physics::Actuator;
 use magswarm::scene::Scene;
+use magswarm::swarm::batch::BatchLayout;
+use magswarm::swarm::field_tiles::FieldTiles;
 use magswarm::swarm::model::{Confinement, FieldEvaluation};
-use magswarm::swarm::run::SwarmSetup;
+use magswarm::swarm::run::{CpuSwarm, SwarmSetup};
+use magswarm::swarm::step::RobotState;
 
 /// `robots` starts packed in a 1.5 mm square at a random place of the default scene's
 /// workspace (a tile is 2.5 mm or more: every group of 64 lies within 2 x 2 tiles, where the
@@ -83,5 +88,106 @@ fn fused_tile_steps_are_the_per_step_tile_kernels_bit_for_bit() {
                 .to_string();
             assert!(e.contains(&format!("at most {limit} steps")), "{e}");
         }
+    }
+}
+
+/// `robots` random starts over the whole default workspace under `actuator`, no Brownian
+/// kicks, the field interpolated.
+fn spread(rng: &mut common::Rng, actuator: &Actuator, robots: usize) -> SwarmSetup {
+    let scene = Scene::default_scene();
+    let mut spec = scene.swarm.clone().unwrap();
+    spec.populations.truncate(1);
+    spec.simulation.brownian = false;
+    spec.simulation.field = FieldEvaluation::Interpolated;
+    let ws = spec.workspace.clone();
+    let r = spec.populations[0].radius;
+    let [hu, hv] = ws.boundary.half_extent();
+    let starts = (0..robots)
+        .map(|_| {
+            let q = DVec3::new(
+                rng.uniform(-hu + r, hu - r),
+                rng.uniform(-hv + r, hv - r),
+                0.0,
+            );
+            ws.from_plane(q)
+        })
+        .collect();
+    let pop = spec.populations[0].with_starts(starts);
+    SwarmSetup::prepare(actuator, &spec, Some(std::slice::from_ref(&pop))).0
+}
+
+/// A batched run (design sweeps' basins) interpolates each design's field over its own tiling
+/// (`batch_nodes_main` for its nodes, `multi_step_tiles_main` for its robots): every design
+/// follows its f64 twin (`CpuSwarm::interpolated` on that design's tiling, nodes from the f64
+/// field), and a design's robots end in the same bits batched with others or alone.
+#[test]
+fn batched_designs_with_tiles_follow_their_twins_whatever_their_batch() {
+    let test = "batched_designs_with_tiles_follow_their_twins_whatever_their_batch";
+    let Some(ctx) = common::gpu(test) else {
+        return;
+    };
+    let pipe = SwarmPipeline::new(&ctx).unwrap();
+    let mut rng = common::Rng::fresh(test);
+    let base = Scene::default_scene().actuator;
+    // The default actuator and two with system 2 moved by up to 3 mm: different tilings.
+    let designs: Vec<Actuator> = (0..3)
+        .map(|k| {
+            let mut a = base.clone();
+            if k > 0 {
+                let dz = rng.uniform(-0.003, 0.003);
+                a.magnets[2].position.z += dz;
+                a.magnets[3].position.z += dz;
+            }
+            a
+        })
+        .collect();
+    let setups: Vec<SwarmSetup> = designs
+        .iter()
+        .map(|a| {
+            let n = 50 + (rng.next_u64() % 100) as usize;
+            spread(&mut rng, a, n)
+        })
+        .collect();
+    let steps = 100;
+    let batched = |which: &[usize]| -> Vec<Vec<RobotState>> {
+        let pairs: Vec<(&Actuator, &SwarmSetup)> =
+            which.iter().map(|&d| (&designs[d], &setups[d])).collect();
+        let layout = BatchLayout::new(&pairs).unwrap();
+        let mut run = SwarmRun::new_batch(&ctx, &pipe, &layout).unwrap();
+        let how = run.field_evaluation();
+        assert!(how.starts_with("interpolated over each design"), "{how}");
+        run.advance(&ctx, &pipe, steps).unwrap();
+        layout.split(&run.read_states(&ctx).unwrap())
+    };
+    let all = batched(&[0, 1, 2]);
+    let alone = batched(&[1]);
+    assert_eq!(bits(&all[1]), bits(&alone[0]), "design 1 batched or alone");
+    for (d, got) in all.iter().enumerate() {
+        let ws = &setups[d].ctx.workspace;
+        let r = setups[d].pops[0].radius;
+        let tiles = FieldTiles::for_run(&designs[d], ws, FieldEvaluation::Interpolated, r)
+            .expect("the default workspace can be tiled");
+        let mut twin = CpuSwarm::interpolated(&setups[d], tiles);
+        twin.advance(&designs[d], &setups[d], steps);
+        // The budget of tests/swarm_tiles.rs (gpu_tile_interpolation_matches_its_f64_twin):
+        // over 0.1 s the float32 nodes (1e-5 of the field, here from the batched kernel's
+        // closed form and dipole sums) move a robot by tens of nanometres; 1 um still catches
+        // a node or a weight of the wrong design.
+        let worst = got
+            .iter()
+            .zip(&twin.states)
+            .map(|(g, t)| (g.q - t.q).length())
+            .fold(0.0, f64::max);
+        let moved = got
+            .iter()
+            .zip(&setups[d].initial)
+            .map(|(g, s)| (g.q - s.q).length())
+            .fold(0.0, f64::max);
+        eprintln!("{test}: design {d}: gpu vs f64 twin {worst:.3e} m, moved up to {moved:.3e} m");
+        assert!(worst < 1e-6, "design {d}: {worst:e} m");
+        assert!(
+            moved > 1e-5,
+            "design {d}: the robots moved only {moved:e} m"
+        );
     }
 }

@@ -47,6 +47,8 @@ fn batched_field_on_the_gpu_matches_its_f64_twin() {
     let scene = Scene::default_scene();
     let mut spec = scene.swarm.clone().unwrap();
     spec.populations.truncate(1);
+    // The batched kernel's direct field (batched tiles: tests/swarm_fused_tiles.rs).
+    spec.simulation.field = magswarm::swarm::model::FieldEvaluation::Direct;
     let ws = spec.workspace.clone();
     let [hu, hv] = ws.boundary.half_extent();
     let designs: Vec<Actuator> = (0..5).map(|_| random_design(&mut rng, &scene)).collect();
@@ -66,17 +68,6 @@ fn batched_field_on_the_gpu_matches_its_f64_twin() {
         .collect();
     let pairs: Vec<(&Actuator, &SwarmSetup)> = designs.iter().zip(&setups).collect();
     let layout = BatchLayout::new(&pairs).unwrap();
-    // The tiles belong to one actuator: a batch asked to interpolate is refused, naming the key.
-    let mut tiled = layout.clone();
-    tiled.setup.ctx.field = magswarm::swarm::model::FieldEvaluation::Interpolated;
-    let e = SwarmRun::new_batch(&ctx, &pipe, &tiled)
-        .err()
-        .expect("refused")
-        .to_string();
-    assert!(
-        e.contains("simulation.field = \"interpolated\"") && !e.contains("  "),
-        "{e}"
-    );
     let run = SwarmRun::new_batch(&ctx, &pipe, &layout).unwrap();
     let got = run.current_field(&ctx, &pipe).unwrap();
     let want = batched_field(&layout, &layout.setup.initial);

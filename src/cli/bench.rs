@@ -696,7 +696,7 @@ fn run_sweep(args: &BenchSweepArgs) -> anyhow::Result<()> {
             "designs": n,
             "cells": [basin.cells.0, basin.cells.1],
             "engine": engine_name,
-            "field_evaluation_batched": if engines.batches() { "direct at every robot, one dispatch per step for all designs" } else { "as the basin command (CPU: designs one after another)" },
+            "field_evaluation_batched": if engines.batches() { "interpolated over each design's own workspace tiles (direct at every robot where a design has no tiling), many steps per dispatch for all designs" } else { "as the basin command (CPU: designs one after another)" },
             "basin_command_path": { "seconds": nan_null(command_s), "designs_per_s": nan_null(per_s(command_s)) },
             "batches_of_one": { "seconds": nan_null(one_s), "designs_per_s": nan_null(per_s(one_s)) },
             "batched": { "seconds": batch_s, "designs_per_s": per_s(batch_s) },

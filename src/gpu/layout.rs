@@ -173,6 +173,12 @@ pub struct GpuDesign {
     pub cp: [f32; 4],
     /// First magnet, magnets, 1 if the design has a convergence point, unused.
     pub magnets: [u32; 4],
+    /// Its tiling when interpolating: 1 / tile size per axis, 1/m (0 across a plane); unused.
+    pub tile_scale: [f32; 4],
+    /// Tiles along u, v, w; its first node after the run's `node_first`.
+    pub tiles: [u32; 4],
+    /// Batched runs with tiles: the far orders of its nodes' field; unused.
+    pub orders: [u32; 4],
 }
 
 /// One robot population, as `Population` in shaders/swarm.wgsl.

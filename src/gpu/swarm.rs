@@ -11,7 +11,7 @@ use super::bindings::{field as fbind, swarm as bind};
 use super::device::GpuContext;
 use super::error::GpuError;
 use super::field::{from_sample, to_sample, GpuFieldValue, GROUP};
-use super::layout::{DispatchParams, GpuDesign, GpuMagnet, GpuPopulation, SwarmParams};
+use super::layout::{DispatchParams, GpuMagnet, GpuPopulation, SwarmParams};
 use super::pipeline::{bind_group, slice, ALIGN};
 use super::readback::{buffer, dispatch_dims, filled, read_staging};
 use super::shared::{flags as flag, force_model_params};
@@ -43,8 +43,10 @@ fn gpu_population(pc: &crate::swarm::step::PopConstants) -> GpuPopulation {
     }
 }
 
+mod designs;
 mod fused;
 mod steer_steps;
+use designs::RunTiles;
 pub use fused::{check_steps_per_dispatch, default_steps_per_dispatch, MAX_STEPS_PER_DISPATCH};
 
 /// Steps per submission: long enough to amortise a submit, short enough to keep the command
@@ -123,8 +125,13 @@ fn magnet_bytes(actuator: &Actuator) -> (Vec<u8>, Vec<u8>) {
 }
 
 /// Checks the run's inputs and plans the workspace tiling when the field is interpolated
-/// (`simulation.field`, docs/swarm.md); `interpolated` without a tiling is an error.
-fn tiling(actuator: &Actuator, setup: &SwarmSetup) -> Result<Option<FieldTiles>, GpuError> {
+/// (`simulation.field`, docs/swarm.md): one for the run's magnets, or with `batch` one per
+/// design; `interpolated` without a tiling is an error.
+fn tiling(
+    actuator: &Actuator,
+    setup: &SwarmSetup,
+    batch: Option<&BatchLayout>,
+) -> Result<Option<RunTiles>, GpuError> {
     let n = setup.initial.len();
     if n == 0 {
         return Err(GpuError::NoRobots);
@@ -144,13 +151,16 @@ fn tiling(actuator: &Actuator, setup: &SwarmSetup) -> Result<Option<FieldTiles>,
         .map(|p| p.radius)
         .fold(f64::INFINITY, f64::min);
     let ws = &setup.ctx.workspace;
+    if let Some(b) = batch {
+        return designs::batch_tiles(b, ws, setup.ctx.field, min_radius);
+    }
     let tiles = FieldTiles::for_run(actuator, ws, setup.ctx.field, min_radius);
     if tiles.is_none() && setup.ctx.field == FieldEvaluation::Interpolated {
         return Err(GpuError::NoTiling {
             max_nodes: MAX_TILE_NODES,
         });
     }
-    Ok(tiles)
+    Ok(tiles.map(RunTiles::one))
 }
 
 /// The buffers every field work list binds.
@@ -260,20 +270,16 @@ impl SwarmRun {
 
     /// Uploads many designs' swarms as one run (design sweeps; docs/sweeps.md, "Batched
     /// basins"): each robot feels only its own design's magnets and converges to its own
-    /// design's point; one field dispatch per step serves every design, the field evaluated
-    /// directly at every robot (`batch_field_main`: the closed form or the dipole sum chosen
-    /// per point, the dipole sum's orders fixed for the run by `BatchLayout::far_orders`).
+    /// design's point; every dispatch serves every design. The field is interpolated over each
+    /// design's own workspace tiles (`batch_nodes_main` for its nodes, `multi_step_tiles_main`
+    /// for its robots) where every design has a tiling, else evaluated directly at every robot
+    /// (the closed form or the dipole sum chosen per point, the dipole sum's orders fixed for
+    /// the run by `BatchLayout::far_orders`).
     pub fn new_batch(
         ctx: &GpuContext,
         pipe: &SwarmPipeline,
         layout: &BatchLayout,
     ) -> Result<Self, GpuError> {
-        if layout.setup.ctx.field == FieldEvaluation::Interpolated {
-            return Err(GpuError::Mismatch(
-                "a batched run evaluates the field directly at every robot; simulation.field = \"interpolated\" needs runs of one design"
-                    .into(),
-            ));
-        }
         ctx.checked("the batched swarm's buffers", || {
             Self::new_unchecked(ctx, pipe, &layout.actuator, &layout.setup, Some(layout))
         })
@@ -288,12 +294,14 @@ impl SwarmRun {
     ) -> Result<Self, GpuError> {
         let n = setup.initial.len();
         let ws = &setup.ctx.workspace;
-        let mut tiles = tiling(actuator, setup)?;
+        let run_tiles = tiling(actuator, setup, batch)?;
+        // The run's tiling (a batched run's: its first design's, for the parameters; its
+        // designs' records hold their own).
+        let tiles = run_tiles.as_ref().map(|t| t.tilings[0].clone());
         let n_mag = actuator.magnets.len();
         let k = pipe.field.items_per_group as usize;
-        // A batched run plans nothing: no work lists (one placeholder entry), no tiles.
+        // A batched run plans nothing: no work lists (one placeholder entry).
         let work = if batch.is_some() {
-            tiles = None;
             WorkLists {
                 specs: Vec::new(),
                 table: vec![[0; 4]],
@@ -303,34 +311,17 @@ impl SwarmRun {
         };
         let sizes = RunSizes::new(
             n,
-            tiles.as_ref().map(FieldTiles::n_nodes),
+            run_tiles.as_ref().map(RunTiles::n_nodes),
             work.specs.len(),
             k,
             n_mag,
             ctx.max_binding_bytes(),
         )?;
         let mut params = swarm_params(setup, actuator, tiles.as_ref(), &sizes, k);
-        let designs: Vec<GpuDesign> = match batch {
-            Some(b) => {
-                params.groups_per_design = (b.per_design / GROUP) as u32;
-                b.designs
-                    .iter()
-                    .map(|d| GpuDesign {
-                        cp: f4(d.cp.unwrap_or(DVec3::ZERO), setup.ctx.tolerance),
-                        magnets: [
-                            d.first_magnet as u32,
-                            d.magnets as u32,
-                            u32::from(d.cp.is_some()),
-                            0,
-                        ],
-                    })
-                    .collect()
-            }
-            None => vec![GpuDesign {
-                cp: params.cp,
-                magnets: [0, n_mag as u32, u32::from(setup.ctx.cp.is_some()), 0],
-            }],
-        };
+        if let Some(b) = batch {
+            params.groups_per_design = (b.per_design / GROUP) as u32;
+        }
+        let designs = designs::design_records(batch, run_tiles.as_ref(), setup, n_mag, params.cp);
         let (n_points, list_stride, n_lists) = (sizes.n_points, sizes.list_stride, sizes.n_lists);
         let robot_dims = dispatch_dims(sizes.n_groups as u32);
         let plan_dims = dispatch_dims(sizes.total_groups.div_ceil(GROUP) as u32);
@@ -493,11 +484,14 @@ impl SwarmRun {
             shifts: None,
             cpu_device: ctx.adapter.get_info().device_type == wgpu::DeviceType::Cpu,
         };
-        run.upload(ctx, setup);
+        let nodes = run_tiles.map_or(Vec::new(), |t| t.node_points(ws));
+        run.upload(ctx, setup, &nodes);
         Ok(run)
     }
 
-    fn upload(&self, ctx: &GpuContext, setup: &SwarmSetup) {
+    /// Uploads the robots' states and field points, and the tile nodes `nodes` (every
+    /// design's, w = its design) after them.
+    fn upload(&self, ctx: &GpuContext, setup: &SwarmSetup, nodes: &[[f32; 4]]) {
         let ws = &setup.ctx.workspace;
         let mut pts = Vec::with_capacity(self.n);
         let mut qp = Vec::with_capacity(self.n);
@@ -513,12 +507,11 @@ impl SwarmRun {
             qp.push(f4(s.q, pop as f64));
             qv.push(f4(s.vel, s.t_enter));
         }
-        if let Some(t) = &self.tiles {
-            let nodes = t.node_points(ws);
+        if let Some(first) = nodes.first() {
             // The padding of the robots' last group sits at the first node (a harmless,
             // valid point; its sums are never read).
-            pts.resize(self.params.node_first as usize, f4(nodes[0], 0.0));
-            pts.extend(nodes.iter().map(|p| f4(*p, 0.0)));
+            pts.resize(self.params.node_first as usize, *first);
+            pts.extend_from_slice(nodes);
         }
         ctx.queue
             .write_buffer(&self.points, 0, bytemuck::cast_slice(&pts));
@@ -599,7 +592,12 @@ impl SwarmRun {
     /// How the field is evaluated, for manifests and logs.
     pub fn field_evaluation(&self) -> String {
         if let Some((d, _)) = &self.designs {
-            return format!("direct at every robot, {d} designs batched per dispatch");
+            return match self.tiles {
+                Some(_) => format!(
+                    "interpolated over each design's own workspace tiles, {d} designs batched                      per dispatch"
+                ),
+                None => format!("direct at every robot, {d} designs batched per dispatch"),
+            };
         }
         match &self.tiles {
             Some(t) if self.interpolating() => t.describe(),
@@ -652,8 +650,9 @@ impl SwarmRun {
         out
     }
 
-    /// The field (float32, widened) that the next step would use at every robot, in robot
-    /// order: directly evaluated or interpolated, as the run does. Leaves the run's state and
+    /// The field (float32, widened) that the per-step dispatches would use at every robot, in
+    /// robot order: directly evaluated or interpolated as the run of one design does (a
+    /// batched run's direct field, `batch_field_main`). Leaves the run's state and
     /// step count as they were. For checks of the field path against its f64 twin.
     pub fn current_field(
         &self,

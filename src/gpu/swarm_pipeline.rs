@@ -21,9 +21,9 @@ pub struct SwarmPipeline {
     pub(super) step: wgpu::ComputePipeline,
     /// Advances the clock after a fused dispatch.
     pub(super) clock: wgpu::ComputePipeline,
-    /// Kernels specialised to a far order triple, by entry point: the batched runs' field
-    /// (every robot's own design in one dispatch) and the fused many-step kernel; compiled on
-    /// first use.
+    /// Kernels specialised by override constants, by entry point and key: the batched runs'
+    /// field (every robot's own design in one dispatch) and the fused many-step kernels (far
+    /// orders, or the tiles' node layers); compiled on first use.
     specialised: Mutex<HashMap<(&'static str, [u32; 3]), wgpu::ComputePipeline>>,
     pipeline_layout: wgpu::PipelineLayout,
     /// The fused kernel's: the swarm's bindings, then its output frames (group 1).
@@ -138,6 +138,13 @@ impl SwarmPipeline {
             &consts,
             &self.fused_layout,
         )
+    }
+
+    /// The batched runs' tile nodes' field (`batch_nodes_main`): every design's nodes from
+    /// its own magnets.
+    pub(super) fn batch_nodes(&self, ctx: &GpuContext) -> Result<wgpu::ComputePipeline, GpuError> {
+        let entry = "batch_nodes_main";
+        self.specialised_with(ctx, entry, [0; 3], &[], &self.pipeline_layout)
     }
 
     /// The steering kernel (`steer_steps_main`, shaders/swarm_step.wgsl) with far-field orders

@@ -226,10 +226,10 @@ pub enum Dynamics {
 /// always evaluates it directly).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FieldEvaluation {
-    /// Interpolated over workspace tiles where the error bound holds and the nodes cost less
-    /// than half the robots (`swarm::field_tiles`), directly otherwise.
+    /// Interpolated over workspace tiles where the error bound holds (`swarm::field_tiles`),
+    /// directly otherwise.
     Auto,
-    /// Interpolated over workspace tiles wherever the error bound holds.
+    /// Interpolated over workspace tiles; an error where no tiling meets the bound.
     Interpolated,
     /// At every robot, every step.
     Direct,

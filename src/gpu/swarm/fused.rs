@@ -6,7 +6,7 @@
 
 use glam::DVec3;
 
-use super::{buffer, read_staging, RobotState};
+use super::{buffer, dispatch_dims, read_staging, RobotState};
 use super::{GpuContext, GpuError, StepProfile, StepStage, SwarmPipeline, SwarmRun};
 use crate::swarm::field_tiles::TILE_NODES;
 
@@ -118,6 +118,43 @@ impl SwarmRun {
         }
     }
 
+    /// Evaluates the tile nodes' field sums unless they are those of the present magnets: a
+    /// batched run's by `batch_nodes_main` (each design's from its own magnets), a run of one
+    /// design's by the per-step field dispatches (the plan's orders per group of nodes).
+    pub(super) fn evaluate_nodes(
+        &mut self,
+        ctx: &GpuContext,
+        pipe: &SwarmPipeline,
+    ) -> Result<(), GpuError> {
+        if self.nodes_ready {
+            return Ok(());
+        }
+        if self.designs.is_none() {
+            self.evaluate_field_sums(ctx, pipe, false);
+        } else {
+            let kernel = pipe.batch_nodes(ctx)?;
+            let nodes = self.params.n_points - self.params.node_first;
+            let (x, y) = dispatch_dims(nodes.div_ceil(64));
+            let mut enc = ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("swarm batched tile nodes"),
+                });
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("swarm batched tile nodes"),
+                    timestamp_writes: None,
+                });
+                pass.set_pipeline(&kernel);
+                pass.set_bind_group(0, &self.bind, &[]);
+                pass.dispatch_workgroups(x, y, 1);
+            }
+            ctx.queue.submit([enc.finish()]);
+        }
+        self.nodes_ready = true;
+        Ok(())
+    }
+
     /// The fused kernel for the run's field now: with tiles, the nodes' sums are evaluated
     /// first when the magnets moved since (or nothing evaluated them yet).
     fn fused_kernel(
@@ -126,10 +163,7 @@ impl SwarmRun {
         pipe: &SwarmPipeline,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
         if let Some(per_tile) = self.fused_tiles() {
-            if !self.nodes_ready {
-                self.evaluate_field_sums(ctx, pipe, false);
-                self.nodes_ready = true;
-            }
+            self.evaluate_nodes(ctx, pipe)?;
             return pipe.multi_step_tiles(ctx, per_tile / (TILE_NODES * TILE_NODES));
         }
         pipe.multi_step(ctx, self.fused_orders)
@@ -364,9 +398,8 @@ impl SwarmRun {
         let mut profile = StepProfile::new(self.n);
         if self.fused_tiles().is_some() && !self.nodes_ready {
             let t = std::time::Instant::now();
-            self.evaluate_field_sums(ctx, pipe, false);
+            self.evaluate_nodes(ctx, pipe)?;
             ctx.wait()?;
-            self.nodes_ready = true;
             profile.add(StepStage::TileNodes, t.elapsed().as_secs_f64());
         }
         let groups = self.robot_dims.0 as u64 * self.robot_dims.1 as u64;
