@@ -3,7 +3,7 @@
 //! tools/make_far_field_fixtures.py) from 1.2 to 1e7 magnet sizes, against point dipoles far
 //! out, continuity at the f64 switch, and the float32 GPU path on the same points.
 //!
-//! Goal (issue "reliability"): 1e-12 relative at any distance in f64. The plain closed form is
+//! Goal: 1e-12 relative at any distance in f64. The plain closed form is
 //! printed beside it, to show why the switch exists (its error grows like eps (d/size)^3).
 
 use glam::DVec3;

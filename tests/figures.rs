@@ -1,4 +1,4 @@
-//! The figure layer (issue 12): every figure says what it shows (titles, axis labels with
+//! The figure layer: every figure says what it shows (titles, axis labels with
 //! units, legends), renders to the same bytes on every run in PNG and SVG, SVG is XML with its
 //! text as text, nothing is drawn outside the axes, and the physics the paper's figures
 //! show is there: closed |B| contours around the convergence point (Fig. 2, 3) and a

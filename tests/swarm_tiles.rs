@@ -316,6 +316,7 @@ fn profiled_gpu_steps_are_the_pipelined_steps() {
             Some(n) => {
                 assert!(interpolating, "{field:?}");
                 assert_eq!((n.dispatches, p.stages.len()), (1, 2));
+                assert!(n.workgroups_last_step > 0 && n.seconds > 0.0);
                 assert_eq!(p.stages[0].stage, StepStage::TileNodes);
             }
             None => assert!(!interpolating && p.stages.len() == 1, "{field:?}"),

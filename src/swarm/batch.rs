@@ -1,4 +1,4 @@
-//! Many designs' swarms in one GPU run (design sweeps, issue 11; docs/sweeps.md, "Batched
+//! Many designs' swarms in one GPU run (design sweeps; docs/sweeps.md, "Batched
 //! basins"): the magnets of every design in one array and the robots of design `d` in slots
 //! `[d P, (d + 1) P)`, `P` a whole number of groups of 64, so that one dispatch per step
 //! advances every design and small designs stop paying the per-dispatch cost one by one.

@@ -401,6 +401,8 @@ impl SwarmRun {
             self.evaluate_nodes(ctx, pipe)?;
             ctx.wait()?;
             profile.add(StepStage::TileNodes, t.elapsed().as_secs_f64());
+            let nodes = (self.params.n_points - self.params.node_first) as u64;
+            profile.stages[0].workgroups_last_step = nodes.div_ceil(64);
         }
         let groups = self.robot_dims.0 as u64 * self.robot_dims.1 as u64;
         self.advance_fused(ctx, pipe, steps, |count, seconds| {
