@@ -332,6 +332,23 @@ fn direct_field(dr: Design, p: vec3<f32>) -> Sums2 {
 // (velocity), so that a run reads its frames back once per dispatch instead of once per frame.
 @group(1) @binding(0) var<storage, read_write> frame_states: array<vec4<f32>>;
 
+// A fused dispatch's frame: after step k (of the dispatch) when k + 1 is a multiple of `every`
+// (0: none), the state into frame_states.
+fn record_frame(idx: u32, k: u32, every: u32, q: vec4<f32>, vel: vec4<f32>) {
+    if (every > 0u && (k + 1u) % every == 0u) {
+        let at = 2u * (((k + 1u) / every - 1u) * sp.n_robots + idx);
+        frame_states[at] = q;
+        frame_states[at + 1u] = vel;
+    }
+}
+
+// A fused dispatch's end: the robot's state and field point back to memory.
+fn store_robot(idx: u32, robot: u32, q: vec4<f32>, vel: vec4<f32>) {
+    qpos[idx] = q;
+    qvel[idx] = vel;
+    points[idx] = vec4<f32>(plane_point(q.xyz), f32(robot));
+}
+
 // Many steps in one dispatch (docs/gpu.md, "Many steps per dispatch"): each invocation keeps
 // its robot's state in registers for clock[1] steps from step clock[0], its field evaluated
 // directly from its design's magnets each step (direct_field, the batched kernel's field), and
@@ -358,15 +375,9 @@ fn multi_step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocati
         q = s.q;
         vel = s.vel;
         p = plane_point(q.xyz);
-        if (every > 0u && (k + 1u) % every == 0u) {
-            let at = 2u * (((k + 1u) / every - 1u) * sp.n_robots + idx);
-            frame_states[at] = q;
-            frame_states[at + 1u] = vel;
-        }
+        record_frame(idx, k, every, q, vel);
     }
-    qpos[idx] = q;
-    qvel[idx] = vel;
-    points[idx] = vec4<f32>(p, f32(robot));
+    store_robot(idx, robot, q, vel);
 }
 
 // As multi_step_main, the field interpolated from the workspace tiles' node sums (which the
@@ -411,15 +422,9 @@ fn multi_step_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
         let s = advance_robot(idx, robot, first + k, q, vel, f.a, f.c);
         q = s.q;
         vel = s.vel;
-        if (every > 0u && (k + 1u) % every == 0u) {
-            let at = 2u * (((k + 1u) / every - 1u) * sp.n_robots + idx);
-            frame_states[at] = q;
-            frame_states[at + 1u] = vel;
-        }
+        record_frame(idx, k, every, q, vel);
     }
-    qpos[idx] = q;
-    qvel[idx] = vel;
-    points[idx] = vec4<f32>(plane_point(q.xyz), f32(robot));
+    store_robot(idx, robot, q, vel);
 }
 
 // Batched runs with tiles: the field at every design's tile nodes (points after node_first,

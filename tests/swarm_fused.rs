@@ -60,17 +60,10 @@ pub(crate) fn advanced(
     run.read_states(ctx).unwrap()
 }
 
-#[test]
-fn fused_steps_are_the_per_step_kernels_bit_for_bit() {
-    let test = "fused_steps_are_the_per_step_kernels_bit_for_bit";
-    let Some(ctx) = common::gpu(test) else {
-        return;
-    };
-    let pipe = SwarmPipeline::new(&ctx).unwrap();
-    let mut rng = common::Rng::fresh(test);
+/// `n` designs: the default actuator and `n - 1` with system 2 moved by up to 3 mm.
+pub(crate) fn varied_designs(rng: &mut common::Rng, n: usize) -> Vec<Actuator> {
     let base = Scene::default_scene().actuator;
-    // Three designs: the default actuator and two with system 2 moved by up to 3 mm.
-    let designs: Vec<Actuator> = (0..3)
+    (0..n)
         .map(|k| {
             let mut a = base.clone();
             if k > 0 {
@@ -80,7 +73,18 @@ fn fused_steps_are_the_per_step_kernels_bit_for_bit() {
             }
             a
         })
-        .collect();
+        .collect()
+}
+
+#[test]
+fn fused_steps_are_the_per_step_kernels_bit_for_bit() {
+    let test = "fused_steps_are_the_per_step_kernels_bit_for_bit";
+    let Some(ctx) = common::gpu(test) else {
+        return;
+    };
+    let pipe = SwarmPipeline::new(&ctx).unwrap();
+    let mut rng = common::Rng::fresh(test);
+    let designs = varied_designs(&mut rng, 3);
     let setups: Vec<SwarmSetup> = designs
         .iter()
         .map(|a| {

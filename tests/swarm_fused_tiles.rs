@@ -9,7 +9,7 @@
 //! adapter (required in CI).
 
 use crate::common;
-use crate::swarm_fused::{advanced, bits};
+use crate::swarm_fused::{advanced, bits, varied_designs};
 
 use glam::DVec3;
 
@@ -128,19 +128,8 @@ fn batched_designs_with_tiles_follow_their_twins_whatever_their_batch() {
     };
     let pipe = SwarmPipeline::new(&ctx).unwrap();
     let mut rng = common::Rng::fresh(test);
-    let base = Scene::default_scene().actuator;
     // The default actuator and two with system 2 moved by up to 3 mm: different tilings.
-    let designs: Vec<Actuator> = (0..3)
-        .map(|k| {
-            let mut a = base.clone();
-            if k > 0 {
-                let dz = rng.uniform(-0.003, 0.003);
-                a.magnets[2].position.z += dz;
-                a.magnets[3].position.z += dz;
-            }
-            a
-        })
-        .collect();
+    let designs = varied_designs(&mut rng, 3);
     let setups: Vec<SwarmSetup> = designs
         .iter()
         .map(|a| {
