@@ -427,6 +427,56 @@ fn multi_step_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
     store_robot(idx, robot, q, vel);
 }
 
+// As steer_steps_main, the field interpolated over a tiling of the box the worlds' field points
+// take (FieldTiles::in_box: the workspace widened by the arm's and the workspace's shifts,
+// src/steer/gpu.rs): here shifts[k n_robots + slot].xyz is the shift in plane coordinates, and
+// the field point is the plane point q + shift of that tiling. The host gives a segment to this
+// kernel only when all its field points lie in the box. The tile copy and the interpolation
+// are multi_step_tiles_main's.
+@compute @workgroup_size(64)
+fn steer_steps_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
+                          @builtin(local_invocation_index) li: u32) {
+    let idx = (wg.x + wg.y * sp.groups_x) * 64u + li;
+    if (idx >= sp.n_robots) {
+        return;
+    }
+    let first = clock[0];
+    let count = clock[1];
+    let robot = u32(points[idx].w);
+    let dr = design_of(idx);
+    let n = dr.tiles.xyz;
+    let scale = dr.tile_scale.xyz;
+    let base = sp.node_first + dr.tiles.w;
+    let per_tile = TILE_NODES * TILE_NODES * TILE_LAYERS;
+    var q = qpos[idx];
+    var vel = qvel[idx];
+    var na: array<vec4<f32>, 144>;
+    var nc: array<vec4<f32>, 144>;
+    var held = 0xffffffffu;
+    for (var k = 0u; k < count; k = k + 1u) {
+        let at_q = q.xyz + shifts[k * sp.n_robots + idx].xyz;
+        let cell = tile_cell_in(at_q, scale, n);
+        let tile = (cell.z * n.y + cell.y) * n.x + cell.x;
+        if (tile != held) {
+            load_tile(&na, &nc, base + tile * per_tile);
+            held = tile;
+        }
+        var f = interpolate_tile(&na, &nc, at_q, vec3<f32>(cell), scale);
+        if (k == 0u && clock[3] == 1u) {
+            f.a = f.a + field[2u * idx];
+            f.c = f.c + field[2u * idx + 1u];
+        }
+        let s = advance_robot(idx, robot, first + k, q, vel, f.a, f.c);
+        q = s.q;
+        vel = s.vel;
+        let at = 2u * (k * sp.n_robots + idx);
+        frame_states[at] = q;
+        frame_states[at + 1u] = vel;
+    }
+    qpos[idx] = q;
+    qvel[idx] = vel;
+}
+
 // Batched runs with tiles: the field at every design's tile nodes (points after node_first,
 // w = the design), from that design's magnets: the closed form within NEAR_SWITCH sizes, else
 // the dipole sum of the design's own far orders (the orders of its run alone,

@@ -32,6 +32,7 @@ mod physics_invariants;
 mod scene_files;
 mod steering;
 mod steering_segments;
+mod steering_tiles;
 mod swarm_dynamics;
 mod swarm_fused;
 mod swarm_fused_tiles;

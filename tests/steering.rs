@@ -74,7 +74,7 @@ fn dormand_prince(scene: &Scene, sched: &Schedule, q0: DVec2, times: &[f64]) -> 
 }
 
 /// The device and the swarm kernels, or `None` (said loudly) without an adapter.
-fn device(test: &str) -> Option<(GpuContext, SwarmPipeline)> {
+pub(crate) fn device(test: &str) -> Option<(GpuContext, SwarmPipeline)> {
     common::gpu(test).map(|ctx| {
         let pipe = SwarmPipeline::new(&ctx).unwrap();
         (ctx, pipe)
@@ -101,7 +101,7 @@ fn replay(scene: &Scene, sched: &Schedule, q0: DVec2, t_end: f64, dt: Option<f64
 }
 
 /// [`replay`] on the CPU or, with `gpu`, on the device.
-fn replay_on(
+pub(crate) fn replay_on(
     scene: &Scene,
     sched: &Schedule,
     q0: DVec2,
@@ -122,7 +122,7 @@ fn replay_on(
 /// The replay tests' case: the default scene, a schedule that moves the actuator 1.5 mm along
 /// u in 1 s, then 1 mm along v in 1 s, then holds, and the robot's start on the convergence
 /// point (its in-plane coordinates), at rest.
-fn replay_case() -> (Scene, Schedule, DVec2) {
+pub(crate) fn replay_case() -> (Scene, Schedule, DVec2) {
     let s = scene("[steering]\n");
     let sched = Schedule::parse(
         "t,dx,dy,dz\n0,0,0,0\n1,0.0015,0,0\n2,0.0015,0,0.001\n",
@@ -353,11 +353,11 @@ displacement = [0.001, 0.0, 0.0006]
 }
 
 /// How far a GPU world may be from its f64 twin, m (the replay test below says why).
-const TWIN_TOLERANCE: f64 = 5e-6;
+pub(crate) const TWIN_TOLERANCE: f64 = 5e-6;
 
 /// The largest distance between two runs' robots (micro-workspace frame) over every recorded
 /// frame of every world; the runs must have recorded the same frames.
-fn largest_difference(a: &[WorldRecord], b: &[WorldRecord]) -> f64 {
+pub(crate) fn largest_difference(a: &[WorldRecord], b: &[WorldRecord]) -> f64 {
     let mut worst: f64 = 0.0;
     assert_eq!(a.len(), b.len());
     for (ra, rb) in a.iter().zip(b) {

@@ -103,6 +103,7 @@ pub fn run(args: &BenchSteerArgs) -> anyhow::Result<()> {
         "ratio_to_swarm": wsps / rsps,
         "breakdown": profile.map(|p| serde_json::json!({
             "segments": p.segments,
+            "tiled_segments": p.tiled_segments,
             "steps": p.steps,
             "host_controllers_s": p.plan_s,
             "device_round_trips_s": p.device_s,
@@ -172,10 +173,11 @@ fn swarm_rate(
 fn print_breakdown(p: &SteerProfile, total: f64) {
     let per = |s: f64| 1e3 * s / p.segments.max(1) as f64;
     println!(
-        "  {} segments of {:.1} steps on average ({} steps):",
+        "  {} segments of {:.1} steps on average ({} steps; {} with the field from the tiles):",
         p.segments,
         p.steps as f64 / p.segments.max(1) as f64,
-        p.steps
+        p.steps,
+        p.tiled_segments
     );
     for (name, s) in [
         ("host controllers (plan)", p.plan_s),

@@ -106,6 +106,8 @@ pub struct SwarmRun {
     /// steering kernel's planned shifts (made on its first dispatch).
     actuator: Actuator,
     shifts: Option<steer_steps::ShiftStore>,
+    /// Steering segments stepped with the field from the tiles so far.
+    tiled_segments: u64,
     /// Whether the device is a CPU adapter (lavapipe), whose loop budget bounds the steps of
     /// a fused dispatch.
     cpu_device: bool,
@@ -264,7 +266,23 @@ impl SwarmRun {
         setup: &SwarmSetup,
     ) -> Result<Self, GpuError> {
         ctx.checked("the swarm's buffers", || {
-            Self::new_unchecked(ctx, pipe, actuator, setup, None)
+            Self::new_unchecked(ctx, pipe, actuator, setup, None, None)
+        })
+    }
+
+    /// As [`Self::new`] for steering worlds whose field points leave the workspace with their
+    /// arms: `tiles` (a tiling of the box those points take, `FieldTiles::plan_in_box`) serves
+    /// the steering steps of every segment whose field points lie in it; None: the field
+    /// directly at every robot (as with `setup`'s own field setting).
+    pub fn new_steering(
+        ctx: &GpuContext,
+        pipe: &SwarmPipeline,
+        actuator: &Actuator,
+        setup: &SwarmSetup,
+        tiles: Option<FieldTiles>,
+    ) -> Result<Self, GpuError> {
+        ctx.checked("the steering worlds' buffers", || {
+            Self::new_unchecked(ctx, pipe, actuator, setup, None, tiles)
         })
     }
 
@@ -281,7 +299,14 @@ impl SwarmRun {
         layout: &BatchLayout,
     ) -> Result<Self, GpuError> {
         ctx.checked("the batched swarm's buffers", || {
-            Self::new_unchecked(ctx, pipe, &layout.actuator, &layout.setup, Some(layout))
+            Self::new_unchecked(
+                ctx,
+                pipe,
+                &layout.actuator,
+                &layout.setup,
+                Some(layout),
+                None,
+            )
         })
     }
 
@@ -291,10 +316,12 @@ impl SwarmRun {
         actuator: &Actuator,
         setup: &SwarmSetup,
         batch: Option<&BatchLayout>,
+        tiles_given: Option<FieldTiles>,
     ) -> Result<Self, GpuError> {
         let n = setup.initial.len();
         let ws = &setup.ctx.workspace;
-        let run_tiles = tiling(actuator, setup, batch)?;
+        let planned = tiling(actuator, setup, batch)?;
+        let run_tiles = tiles_given.map(RunTiles::one).or(planned);
         // The run's tiling (a batched run's: its first design's, for the parameters; its
         // designs' records hold their own).
         let tiles = run_tiles.as_ref().map(|t| t.tilings[0].clone());
@@ -482,6 +509,7 @@ impl SwarmRun {
             frames: None,
             actuator: actuator.clone(),
             shifts: None,
+            tiled_segments: 0,
             cpu_device: ctx.adapter.get_info().device_type == wgpu::DeviceType::Cpu,
         };
         let nodes = run_tiles.map_or(Vec::new(), |t| t.node_points(ws));

@@ -157,6 +157,24 @@ impl SwarmPipeline {
         self.specialised(ctx, "steer_steps_main", orders, &self.steer_layout)
     }
 
+    /// The steering kernel with the field from tiles (`steer_steps_tiles_main`), for tiles of
+    /// `layers` node layers.
+    pub(super) fn steer_steps_tiles(
+        &self,
+        ctx: &GpuContext,
+        layers: usize,
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
+        let entry = "steer_steps_tiles_main";
+        let consts = [("TILE_LAYERS", layers as f64)];
+        self.specialised_with(
+            ctx,
+            entry,
+            [layers as u32, 0, 0],
+            &consts,
+            &self.steer_layout,
+        )
+    }
+
     fn specialised(
         &self,
         ctx: &GpuContext,

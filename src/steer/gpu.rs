@@ -13,13 +13,16 @@
 //! perturbation magnet is on, its f64 field at the robot (evaluated on the host) is added to
 //! the kernel's, one step per segment. The step, its noise (the robot index is the world
 //! index, the step index the world's) and its contacts are the swarm's, so a world on the GPU
-//! is its CPU twin in float32 (the GPU tests of tests/steering.rs). The field is evaluated
-//! directly at every robot (the swarm's workspace tiles are fixed in the actuator frame, the
-//! robots' points move with the arm), with far orders planned for the workspace's box widened
-//! by the segment's shifts (`far_orders_shifted`). docs/gpu.md, "Steering between exposures",
-//! gives the cost.
+//! is its CPU twin in float32 (the GPU tests of tests/steering.rs). The field is interpolated
+//! over a tiling of the box the worlds' field points take (the workspace widened by the worlds'
+//! shifts at the start and a margin, [`STEER_TILE_MARGIN`]) for every segment whose field
+//! points lie in it, else evaluated directly at every robot with far orders planned for the
+//! workspace's box widened by the segment's shifts (`far_orders_shifted`). docs/gpu.md,
+//! "Steering between exposures", gives the cost.
 
 use std::time::Instant;
+
+use glam::DVec3;
 
 use rayon::prelude::*;
 
@@ -30,6 +33,8 @@ use crate::gpu::swarm::{SwarmPipeline, SwarmRun};
 use crate::gpu::swarm_plan::RunSizes;
 use crate::gpu::{GpuContext, GpuError};
 use crate::physics::FieldSample;
+use crate::swarm::field_tiles::{FieldTiles, MAX_TILE_NODES};
+use crate::swarm::model::Confinement;
 use crate::swarm::model::FieldEvaluation;
 use crate::swarm::run::SwarmSetup;
 
@@ -76,6 +81,9 @@ pub fn run_worlds_on(
 pub struct SteerProfile {
     /// Segments (one dispatch and one readback each).
     pub segments: u64,
+    /// Of them, those whose field came from the tiles of the worlds' field points (the rest
+    /// evaluated it directly: a field point left the tiled box).
+    pub tiled_segments: u64,
     /// Steps of the device's clock.
     pub steps: u64,
     /// The worlds' sensors, controllers and arms, planned ahead (host, all cores).
@@ -163,7 +171,7 @@ fn run_segments(
         .collect();
     let mut run = swarm_of(setup, (ctx, pipe), &all)?;
     let limit = segment_limit(&run, worlds);
-    let mut shifts = vec![glam::DVec3::ZERO; worlds * limit as usize];
+    let mut shifts = vec![DVec3::ZERO; worlds * limit as usize];
     // Progress in worlds: the ended ones, and the live ones by the share of their longest
     // possible run done (the worlds advance together, so none would end for a long time).
     let longest = all
@@ -218,10 +226,56 @@ fn run_segments(
             break;
         }
     }
+    profile.tiled_segments = run.tiled_segments();
     Ok(all.into_iter().map(World::finish).collect())
 }
 
-/// The swarm of the worlds' robots on the device, the field at every robot.
+/// How far beyond the shifts its path asks for the tiled box of field points reaches in the
+/// plane, m (the robot's lag behind the convergence point, an overshoot); a segment that
+/// leaves the box evaluates its field directly.
+pub const STEER_TILE_MARGIN: f64 = 2e-3;
+
+/// The tiling of the box the worlds' field points take: the workspace (robot centres) shifted
+/// by every world's shift at the start ([`World::field_shift`], in plane coordinates) and by
+/// the shifts that follow its path (the arm keeps the convergence point near the robot, so a
+/// shift moves opposite to the robot: the goals' box about the first goal, reversed), widened
+/// by [`STEER_TILE_MARGIN`] in the plane; across it one layer where every shift lies in one
+/// plane parallel to the workspace (a plane workspace, the arm moving within that plane),
+/// else the slab's range widened by 1 mm. None where no tiling meets the bound.
+fn steering_tiles(setup: &SteerSetup, all: &[World<'_>]) -> Option<FieldTiles> {
+    let ws = &setup.ctx.workspace;
+    let (eu, ev, en) = (ws.plane.u, ws.plane.v, ws.plane.normal());
+    let (lo, hi) = all.iter().map(World::field_shift).fold(
+        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+        |(lo, hi), s| {
+            let p = DVec3::new(s.dot(eu), s.dot(ev), s.dot(en));
+            (lo.min(p), hi.max(p))
+        },
+    );
+    let goals = &setup.spec.goals;
+    let g0 = goals.first().copied().unwrap_or(DVec3::ZERO);
+    let (d_lo, d_hi) = goals
+        .iter()
+        .fold((DVec3::ZERO, DVec3::ZERO), |(lo, hi), g| {
+            (lo.min(*g - g0), hi.max(*g - g0))
+        });
+    // Either way along each axis: where the arm starts relative to the first goal varies.
+    let ext = DVec3::new(d_hi.x - d_lo.x, d_hi.y - d_lo.y, 0.0);
+    let (lo, hi) = (lo - ext, hi + ext);
+    let [hu, hv] = ws.boundary.half_extent();
+    let m = STEER_TILE_MARGIN;
+    let (w_lo, w_hi) = match ws.confinement {
+        Confinement::Plane if hi.z - lo.z <= 1e-12 => (lo.z, lo.z),
+        Confinement::Plane => (lo.z - 1e-3, hi.z + 1e-3),
+        Confinement::Slab { gap } => (lo.z - 0.5 * gap - 1e-3, hi.z + 0.5 * gap + 1e-3),
+    };
+    let box_lo = [lo.x - hu - m, lo.y - hv - m, w_lo];
+    let box_hi = [hi.x + hu + m, hi.y + hv + m, w_hi];
+    FieldTiles::plan_in_box(&setup.actuator, ws, (box_lo, box_hi), MAX_TILE_NODES)
+}
+
+/// The swarm of the worlds' robots on the device, the field from the tiles of their field
+/// points ([`steering_tiles`]) or directly at every robot.
 fn swarm_of(
     setup: &SteerSetup,
     (ctx, pipe): (&GpuContext, &SwarmPipeline),
@@ -235,7 +289,23 @@ fn swarm_of(
         pop_of: vec![0; all.len()],
         initial: all.iter().map(World::state).collect(),
     };
-    let mut run = SwarmRun::new(ctx, pipe, &setup.actuator, &swarm)?;
+    let tiles = steering_tiles(setup, all);
+    // The nodes' field in f64 on the host, rounded once to float32: the worlds then stay within
+    // a few nanometres of their f64 twins (tests/steering.rs; 0.02-0.06 um with the float32
+    // field at every robot, 0.2-0.7 um with nodes the device evaluated, where a closed-loop
+    // world reached a goal an exposure earlier than its twin).
+    let ws = &setup.ctx.workspace;
+    let values: Option<Vec<FieldSample>> = tiles.as_ref().map(|t| {
+        let points = t.node_points(ws);
+        points
+            .par_iter()
+            .map(|p| setup.actuator.field(*p))
+            .collect()
+    });
+    let mut run = SwarmRun::new_steering(ctx, pipe, &setup.actuator, &swarm, tiles)?;
+    if let Some(v) = values {
+        run.set_node_field(ctx, &v)?;
+    }
     // The worlds' f64 step leaves the actuator's magnets out of the contacts.
     run.set_magnet_contacts(ctx, false);
     Ok(run)

@@ -368,7 +368,7 @@ impl<'a> World<'a> {
     }
 
     /// [`Self::field_point`] less the robot's plane point: `R_act^T (w(t) - e(t))`.
-    fn field_shift(&self) -> DVec3 {
+    pub fn field_shift(&self) -> DVec3 {
         self.r_act.transpose() * (self.workspace_shift(self.time()) - self.eff.pos)
     }
 

@@ -135,6 +135,35 @@ impl FieldTiles {
         self.worst_bound(actuator, ws) <= INTERP_TARGET
     }
 
+    /// `nu x nv` tiles over the box `lo..=hi` of plane coordinates (every tile reachable), one
+    /// layer of nodes when the box has no depth (`lo[2] == hi[2]`), else [`SLAB_NODES`]: the
+    /// points a steering world's field takes, its robot's plane point shifted with its arm.
+    pub fn in_box(lo: [f64; 3], hi: [f64; 3], nu: usize, nv: usize) -> Self {
+        let depth = hi[2] - lo[2];
+        Self {
+            counts: [nu, nv, 1],
+            lo,
+            size: [
+                (hi[0] - lo[0]) / nu as f64,
+                (hi[1] - lo[1]) / nv as f64,
+                depth,
+            ],
+            nodes: [
+                TILE_NODES,
+                TILE_NODES,
+                if depth > 0.0 { SLAB_NODES } else { 1 },
+            ],
+            boundary: Boundary::Rectangle {
+                size: [hi[0] - lo[0], hi[1] - lo[1]],
+            },
+        }
+    }
+
+    /// The high corner of the tiled box, plane coordinates.
+    pub fn hi(&self) -> [f64; 3] {
+        std::array::from_fn(|k| self.lo[k] + self.counts[k] as f64 * self.size[k])
+    }
+
     /// The coarsest tiling of `ws` (near-square tiles) on which the bound holds for
     /// `actuator`, with at most `max_nodes` node points; None when there is none. Robots are
     /// at least `min_radius` in radius (it sets the range across a slab).
@@ -145,6 +174,32 @@ impl FieldTiles {
         max_nodes: usize,
     ) -> Option<Self> {
         let [hu, hv] = ws.boundary.half_extent();
+        let make = |nu, nv| Self::new(ws, nu, nv, min_radius);
+        Self::plan_with(actuator, ws, [hu, hv], (max_nodes, INTERP_TARGET), make)
+    }
+
+    /// As [`Self::plan`], over the box `lo..=hi` of plane coordinates ([`Self::in_box`]).
+    pub fn plan_in_box(
+        actuator: &Actuator,
+        ws: &Workspace,
+        (lo, hi): ([f64; 3], [f64; 3]),
+        max_nodes: usize,
+    ) -> Option<Self> {
+        let half = [0.5 * (hi[0] - lo[0]), 0.5 * (hi[1] - lo[1])];
+        let make = |nu, nv| Self::in_box(lo, hi, nu, nv);
+        Self::plan_with(actuator, ws, half, (max_nodes, INTERP_TARGET), make)
+    }
+
+    /// The coarsest tiling `make(nu, nv)` of a box of half extents `[hu, hv]` on which the
+    /// bound holds at `target`, within `max_nodes`.
+    fn plan_with(
+        actuator: &Actuator,
+        ws: &Workspace,
+        [hu, hv]: [f64; 2],
+        (max_nodes, target): (usize, f64),
+        make: impl Fn(usize, usize) -> Self,
+    ) -> Option<Self> {
+        let holds = |t: &Self| t.worst_bound(actuator, ws) <= target;
         let tiling = |n: usize| {
             // n tiles along the longer side, as many along the other as keeps them square.
             let (nu, nv) = if hu >= hv {
@@ -152,7 +207,7 @@ impl FieldTiles {
             } else {
                 (((n as f64 * hu / hv).ceil() as usize).max(1), n)
             };
-            Self::new(ws, nu, nv, min_radius)
+            make(nu, nv)
         };
         let fits = |n: usize| tiling(n).n_nodes() <= max_nodes;
         if !fits(1) {
@@ -173,14 +228,14 @@ impl FieldTiles {
             }
         }
         let n_max = a;
-        if !tiling(n_max).holds(actuator, ws) {
+        if !holds(&tiling(n_max)) {
             return None;
         }
         // The bound falls as the tiles shrink: the smallest n that holds.
         let (mut lo, mut hi) = (0usize, n_max);
         while hi - lo > 1 {
             let mid = (lo + hi) / 2;
-            if tiling(mid).holds(actuator, ws) {
+            if holds(&tiling(mid)) {
                 hi = mid;
             } else {
                 lo = mid;

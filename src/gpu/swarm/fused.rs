@@ -96,7 +96,7 @@ pub fn check_steps_per_dispatch(k: u32) -> Result<u32, String> {
 impl SwarmRun {
     /// Whether the fused steps interpolate the field over the workspace tiles (else they
     /// evaluate it directly at every robot).
-    fn fused_tiles(&self) -> Option<usize> {
+    pub(super) fn fused_tiles(&self) -> Option<usize> {
         match &self.tiles {
             Some(t) if self.interpolating() => Some(t.nodes_per_tile()),
             _ => None,

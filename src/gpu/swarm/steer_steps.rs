@@ -24,10 +24,79 @@ impl SwarmRun {
     /// dispatch (on lavapipe its loop budget, for the steering kernel's orders).
     pub fn steer_steps_limit(&self) -> u32 {
         // The orders of the nearest points beyond every magnet's switch: the most any segment
-        // can need.
+        // can need; with tiles, the tiles' limit too (a segment takes either kernel).
         let all = DVec3::splat(f64::INFINITY);
         let worst = far_orders_shifted(&self.actuator, &self.workspace, -all, all);
-        self.steps_per_dispatch_limit_for(worst)
+        let direct = self.steps_per_dispatch_limit_for(worst);
+        match self.fused_tiles() {
+            Some(_) => direct.min(self.steps_per_dispatch_limit()),
+            None => direct,
+        }
+    }
+
+    /// Sets the tile nodes' field sums to `values` (in the order of the tiling's
+    /// `node_points`: the f64 field, rounded once to float32), in place of the device's own
+    /// float32 evaluation: steering worlds interpolate f64 node values, so that they stay as
+    /// close to their f64 twins as with the field evaluated at every robot.
+    pub fn set_node_field(
+        &mut self,
+        ctx: &GpuContext,
+        values: &[FieldSample],
+    ) -> Result<(), GpuError> {
+        let first = self.params.node_first as u64;
+        let nodes = (self.params.n_points - self.params.node_first) as usize;
+        if self.tiles.is_none() || self.designs.is_some() || values.len() != nodes {
+            return Err(GpuError::Mismatch(format!(
+                "{} node values for a run of {nodes} tile nodes",
+                values.len()
+            )));
+        }
+        let sums: Vec<_> = values.iter().map(from_sample).collect();
+        ctx.queue
+            .write_buffer(&self.field, first * 32, bytemuck::cast_slice(&sums));
+        self.nodes_ready = true;
+        Ok(())
+    }
+
+    /// Steering segments stepped with the field from the tiles so far (the rest evaluated it
+    /// directly).
+    pub fn tiled_segments(&self) -> u64 {
+        self.tiled_segments
+    }
+
+    /// The shifts in plane coordinates when every field point of the segment (any robot
+    /// position in the workspace, shifted by any of `shifts`) lies in the run's tiled box;
+    /// None otherwise (or without tiles).
+    fn plane_shifts_in_tiles(&self, shifts: &[DVec3]) -> Option<Vec<DVec3>> {
+        let t = self.tiles.as_ref()?;
+        self.fused_tiles()?;
+        let ws = &self.workspace;
+        let (eu, ev, en) = (ws.plane.u, ws.plane.v, ws.plane.normal());
+        let plane: Vec<DVec3> = shifts
+            .iter()
+            .map(|s| DVec3::new(s.dot(eu), s.dot(ev), s.dot(en)))
+            .collect();
+        let (lo, hi) = plane.iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), s| (lo.min(*s), hi.max(*s)),
+        );
+        let [hu, hv] = ws.boundary.half_extent();
+        let hw = match ws.confinement {
+            crate::swarm::model::Confinement::Plane => 0.0,
+            crate::swarm::model::Confinement::Slab { gap } => 0.5 * gap,
+        };
+        let (box_lo, box_hi) = (t.lo, t.hi());
+        let inside = lo.x - hu >= box_lo[0]
+            && hi.x + hu <= box_hi[0]
+            && lo.y - hv >= box_lo[1]
+            && hi.y + hv <= box_hi[1]
+            && if t.size[2] > 0.0 {
+                lo.z - hw >= box_lo[2] && hi.z + hw <= box_hi[2]
+            } else {
+                // One layer of nodes: the field points must lie in its plane (1 nm).
+                hw == 0.0 && (lo.z - box_lo[2]).abs() <= 1e-9 && (hi.z - box_lo[2]).abs() <= 1e-9
+            };
+        inside.then_some(plane)
     }
 
     /// The far orders for field points shifted by `shifts` from the workspace (`far_orders`
@@ -89,24 +158,41 @@ impl SwarmRun {
                 shifts.len()
             )));
         }
-        if extra.is_some_and(|e| e.len() != n) || self.tiles.is_some() {
+        if extra.is_some_and(|e| e.len() != n) {
             return Err(GpuError::Mismatch(
-                "steering steps need the field evaluated directly at every robot, and one \
-                 extra field per robot"
-                    .into(),
+                "steering steps need one extra field per robot".into(),
             ));
         }
         ctx.checked("the steering steps", || {
-            let kernel = pipe.steer_steps(ctx, self.steer_orders(shifts))?;
-            // The shifted origins, added in f64 (shaders/swarm_step.wgsl says why).
-            let (s, origin) = (steps as usize, self.workspace.plane.origin);
-            let per_step: Vec<[f32; 4]> = (0..s)
-                .flat_map(|k| {
-                    self.order
-                        .iter()
-                        .map(move |&i| f4(origin + shifts[i as usize * s + k], 0.0))
-                })
-                .collect();
+            let s = steps as usize;
+            let (kernel, per_step) = match self.plane_shifts_in_tiles(shifts) {
+                Some(plane) => {
+                    self.evaluate_nodes(ctx, pipe)?;
+                    self.tiled_segments += 1;
+                    let layers = self.tiles.as_ref().map_or(1, |t| t.nodes[2]);
+                    let per_step: Vec<[f32; 4]> = (0..s)
+                        .flat_map(|k| {
+                            let plane = &plane;
+                            self.order
+                                .iter()
+                                .map(move |&i| f4(plane[i as usize * s + k], 0.0))
+                        })
+                        .collect();
+                    (pipe.steer_steps_tiles(ctx, layers)?, per_step)
+                }
+                None => {
+                    // The shifted origins, added in f64 (shaders/swarm_step.wgsl says why).
+                    let origin = self.workspace.plane.origin;
+                    let per_step: Vec<[f32; 4]> = (0..s)
+                        .flat_map(|k| {
+                            self.order
+                                .iter()
+                                .map(move |&i| f4(origin + shifts[i as usize * s + k], 0.0))
+                        })
+                        .collect();
+                    (pipe.steer_steps(ctx, self.steer_orders(shifts))?, per_step)
+                }
+            };
             self.shifts_for(ctx, pipe, per_step.len() as u64);
             let store = self.shifts.as_ref().expect("shifts_for");
             ctx.queue
