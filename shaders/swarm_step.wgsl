@@ -332,6 +332,22 @@ fn direct_field(dr: Design, p: vec3<f32>) -> Sums2 {
 // (velocity), so that a run reads its frames back once per dispatch instead of once per frame.
 @group(1) @binding(0) var<storage, read_write> frame_states: array<vec4<f32>>;
 
+// The field at plane point q of design dr's tiling, from the private copies (na, nc) of the
+// nodes of tile *held, which are first replaced by q's tile's when q has left it.
+fn tile_field(na: ptr<function, array<vec4<f32>, 144>>,
+              nc: ptr<function, array<vec4<f32>, 144>>, held: ptr<function, u32>,
+              q: vec3<f32>, dr: Design) -> Sums {
+    let n = dr.tiles.xyz;
+    let scale = dr.tile_scale.xyz;
+    let cell = tile_cell_in(q, scale, n);
+    let tile = (cell.z * n.y + cell.y) * n.x + cell.x;
+    if (tile != *held) {
+        load_tile(na, nc, sp.node_first + dr.tiles.w + tile * TILE_NODES * TILE_NODES * TILE_LAYERS);
+        *held = tile;
+    }
+    return interpolate_tile(na, nc, q, vec3<f32>(cell), scale);
+}
+
 // A fused dispatch's frame: after step k (of the dispatch) when k + 1 is a multiple of `every`
 // (0: none), the state into frame_states.
 fn record_frame(idx: u32, k: u32, every: u32, q: vec4<f32>, vel: vec4<f32>) {
@@ -402,23 +418,13 @@ fn multi_step_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
     let robot = u32(points[idx].w);
     // The robot's design's tiling (a run of one design: the run's).
     let dr = design_of(idx);
-    let n = dr.tiles.xyz;
-    let scale = dr.tile_scale.xyz;
-    let base = sp.node_first + dr.tiles.w;
-    let per_tile = TILE_NODES * TILE_NODES * TILE_LAYERS;
     var q = qpos[idx];
     var vel = qvel[idx];
     var na: array<vec4<f32>, 144>;
     var nc: array<vec4<f32>, 144>;
     var held = 0xffffffffu;
     for (var k = 0u; k < count; k = k + 1u) {
-        let cell = tile_cell_in(q.xyz, scale, n);
-        let tile = (cell.z * n.y + cell.y) * n.x + cell.x;
-        if (tile != held) {
-            load_tile(&na, &nc, base + tile * per_tile);
-            held = tile;
-        }
-        let f = interpolate_tile(&na, &nc, q.xyz, vec3<f32>(cell), scale);
+        let f = tile_field(&na, &nc, &held, q.xyz, dr);
         let s = advance_robot(idx, robot, first + k, q, vel, f.a, f.c);
         q = s.q;
         vel = s.vel;
@@ -444,10 +450,6 @@ fn steer_steps_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
     let count = clock[1];
     let robot = u32(points[idx].w);
     let dr = design_of(idx);
-    let n = dr.tiles.xyz;
-    let scale = dr.tile_scale.xyz;
-    let base = sp.node_first + dr.tiles.w;
-    let per_tile = TILE_NODES * TILE_NODES * TILE_LAYERS;
     var q = qpos[idx];
     var vel = qvel[idx];
     var na: array<vec4<f32>, 144>;
@@ -455,13 +457,7 @@ fn steer_steps_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
     var held = 0xffffffffu;
     for (var k = 0u; k < count; k = k + 1u) {
         let at_q = q.xyz + shifts[k * sp.n_robots + idx].xyz;
-        let cell = tile_cell_in(at_q, scale, n);
-        let tile = (cell.z * n.y + cell.y) * n.x + cell.x;
-        if (tile != held) {
-            load_tile(&na, &nc, base + tile * per_tile);
-            held = tile;
-        }
-        var f = interpolate_tile(&na, &nc, at_q, vec3<f32>(cell), scale);
+        var f = tile_field(&na, &nc, &held, at_q, dr);
         if (k == 0u && clock[3] == 1u) {
             f.a = f.a + field[2u * idx];
             f.c = f.c + field[2u * idx + 1u];

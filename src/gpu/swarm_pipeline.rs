@@ -129,15 +129,7 @@ impl SwarmPipeline {
         ctx: &GpuContext,
         layers: usize,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
-        let entry = "multi_step_tiles_main";
-        let consts = [("TILE_LAYERS", layers as f64)];
-        self.specialised_with(
-            ctx,
-            entry,
-            [layers as u32, 0, 0],
-            &consts,
-            &self.fused_layout,
-        )
+        self.tiles_kernel(ctx, "multi_step_tiles_main", layers, &self.fused_layout)
     }
 
     /// The batched runs' tile nodes' field (`batch_nodes_main`): every design's nodes from
@@ -164,15 +156,19 @@ impl SwarmPipeline {
         ctx: &GpuContext,
         layers: usize,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
-        let entry = "steer_steps_tiles_main";
+        self.tiles_kernel(ctx, "steer_steps_tiles_main", layers, &self.steer_layout)
+    }
+
+    /// Entry `entry` specialised to tiles of `layers` node layers.
+    fn tiles_kernel(
+        &self,
+        ctx: &GpuContext,
+        entry: &'static str,
+        layers: usize,
+        layout: &wgpu::PipelineLayout,
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
         let consts = [("TILE_LAYERS", layers as f64)];
-        self.specialised_with(
-            ctx,
-            entry,
-            [layers as u32, 0, 0],
-            &consts,
-            &self.steer_layout,
-        )
+        self.specialised_with(ctx, entry, [layers as u32, 0, 0], &consts, layout)
     }
 
     fn specialised(
