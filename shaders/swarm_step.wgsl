@@ -309,6 +309,13 @@ struct Sums2 {
 };
 
 fn direct_field(dr: Design, p: vec3<f32>) -> Sums2 {
+    return design_field(dr, p, vec3<u32>(BATCH_NX, BATCH_NY, BATCH_NZ));
+}
+
+// The field of design dr's magnets at p: the closed form within NEAR_SWITCH sizes of a
+// magnet, else its dipole sum of far orders `orders` (pipeline constants in direct_field, so
+// that the node loops unroll; a design's own in batch_nodes_main).
+fn design_field(dr: Design, p: vec3<f32>, orders: vec3<u32>) -> Sums2 {
     var a = vec4<f32>(0.0);
     var c = vec4<f32>(0.0);
     for (var m = dr.magnets.x; m < dr.magnets.x + dr.magnets.y; m = m + 1u) {
@@ -317,7 +324,7 @@ fn direct_field(dr: Design, p: vec3<f32>) -> Sums2 {
         let d = length(p - mg.center.xyz);
         var mode = vec4<u32>(MODE_NEAR, 1u, 1u, 1u);
         if (d >= NEAR_SWITCH * size) {
-            mode = vec4<u32>(MODE_FAR, BATCH_NX, BATCH_NY, BATCH_NZ);
+            mode = vec4<u32>(MODE_FAR, orders);
         }
         let f = magnet_field(mg, p, mode);
         a = a + vec4<f32>(f.b, f.jd.x);
@@ -488,20 +495,9 @@ fn batch_nodes_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroup
     }
     let p = points[idx];
     let dr = designs[u32(p.w)];
-    var a = vec4<f32>(0.0);
-    var c = vec4<f32>(0.0);
-    for (var m = dr.magnets.x; m < dr.magnets.x + dr.magnets.y; m = m + 1u) {
-        let mg = magnets[m];
-        var mode = vec4<u32>(MODE_NEAR, 1u, 1u, 1u);
-        if (length(p.xyz - mg.center.xyz) >= NEAR_SWITCH * mg.rot_x.w) {
-            mode = vec4<u32>(MODE_FAR, dr.orders.xyz);
-        }
-        let f = magnet_field(mg, p.xyz, mode);
-        a = a + vec4<f32>(f.b, f.jd.x);
-        c = c + vec4<f32>(f.jo.x, f.jo.y, f.jd.y, f.jo.z);
-    }
-    field[2u * idx] = a;
-    field[2u * idx + 1u] = c;
+    let f = design_field(dr, p.xyz, dr.orders.xyz);
+    field[2u * idx] = f.a;
+    field[2u * idx + 1u] = f.c;
 }
 
 // The clock after a fused dispatch: clock[1] more steps done.

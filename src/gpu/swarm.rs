@@ -92,8 +92,8 @@ pub struct SwarmRun {
     robot_dims: (u32, u32),
     plan_dims: (u32, u32),
     list_groups: u32,
-    /// Where every robot's field is evaluated directly: the far orders of the fused
-    /// many-step kernel (`fused.rs`); None: the per-step dispatches (interpolated tiles).
+    /// The far orders of the fused many-step kernel where it evaluates every robot's field
+    /// directly (`fused.rs`).
     fused_orders: [u32; 3],
     /// Whether the tile nodes' field sums in `field` are those of the present magnets (the
     /// fused kernel with tiles reads them; `set_actuator` makes them stale).

@@ -42,11 +42,11 @@ pub struct WorkLists {
 /// triples of distances from the switch out to the farthest corner of the workspace), so
 /// that every far dispatch runs a pipeline specialised to its orders.
 pub fn work_lists(actuator: &Actuator, ws: &crate::swarm::model::Workspace) -> WorkLists {
-    let [hu, hv] = ws.boundary.half_extent();
-    let hw = match ws.confinement {
-        Confinement::Plane => 0.0,
-        Confinement::Slab { gap } => 0.5 * gap,
-    };
+    let DVec3 {
+        x: hu,
+        y: hv,
+        z: hw,
+    } = ws.half_box();
     let mut specs = Vec::new();
     let mut heads = Vec::new();
     let mut classes = Vec::new();

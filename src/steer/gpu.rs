@@ -33,6 +33,7 @@ use crate::gpu::swarm::{SwarmPipeline, SwarmRun};
 use crate::gpu::swarm_plan::RunSizes;
 use crate::gpu::{GpuContext, GpuError};
 use crate::physics::FieldSample;
+use crate::swarm::batch::shift_box;
 use crate::swarm::field_tiles::{FieldTiles, MAX_TILE_NODES};
 use crate::swarm::model::Confinement;
 use crate::swarm::model::FieldEvaluation;
@@ -244,14 +245,7 @@ pub const STEER_TILE_MARGIN: f64 = 2e-3;
 /// else the slab's range widened by 1 mm. None where no tiling meets the bound.
 fn steering_tiles(setup: &SteerSetup, all: &[World<'_>]) -> Option<FieldTiles> {
     let ws = &setup.ctx.workspace;
-    let (eu, ev, en) = (ws.plane.u, ws.plane.v, ws.plane.normal());
-    let (lo, hi) = all.iter().map(World::field_shift).fold(
-        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-        |(lo, hi), s| {
-            let p = DVec3::new(s.dot(eu), s.dot(ev), s.dot(en));
-            (lo.min(p), hi.max(p))
-        },
-    );
+    let (lo, hi) = shift_box(ws, all.iter().map(World::field_shift));
     let goals = &setup.spec.goals;
     let g0 = goals.first().copied().unwrap_or(DVec3::ZERO);
     let (d_lo, d_hi) = goals
@@ -262,15 +256,14 @@ fn steering_tiles(setup: &SteerSetup, all: &[World<'_>]) -> Option<FieldTiles> {
     // Either way along each axis: where the arm starts relative to the first goal varies.
     let ext = DVec3::new(d_hi.x - d_lo.x, d_hi.y - d_lo.y, 0.0);
     let (lo, hi) = (lo - ext, hi + ext);
-    let [hu, hv] = ws.boundary.half_extent();
+    let h = ws.half_box();
     let m = STEER_TILE_MARGIN;
     let (w_lo, w_hi) = match ws.confinement {
         Confinement::Plane if hi.z - lo.z <= 1e-12 => (lo.z, lo.z),
-        Confinement::Plane => (lo.z - 1e-3, hi.z + 1e-3),
-        Confinement::Slab { gap } => (lo.z - 0.5 * gap - 1e-3, hi.z + 0.5 * gap + 1e-3),
+        _ => (lo.z - h.z - 1e-3, hi.z + h.z + 1e-3),
     };
-    let box_lo = [lo.x - hu - m, lo.y - hv - m, w_lo];
-    let box_hi = [hi.x + hu + m, hi.y + hv + m, w_hi];
+    let box_lo = [lo.x - h.x - m, lo.y - h.y - m, w_lo];
+    let box_hi = [hi.x + h.x + m, hi.y + h.y + m, w_hi];
     FieldTiles::plan_in_box(&setup.actuator, ws, (box_lo, box_hi), MAX_TILE_NODES)
 }
 

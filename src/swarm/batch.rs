@@ -163,12 +163,7 @@ pub fn far_orders_shifted(
     lo: DVec3,
     hi: DVec3,
 ) -> [u32; 3] {
-    let [hu, hv] = ws.boundary.half_extent();
-    let hw = match ws.confinement {
-        super::model::Confinement::Plane => 0.0,
-        super::model::Confinement::Slab { gap } => 0.5 * gap,
-    };
-    let h = DVec3::new(hu, hv, hw);
+    let h = ws.half_box();
     let mut out = [1u32; 3];
     for m in &actuator.magnets {
         let q = ws.to_plane(m.position);
@@ -179,6 +174,21 @@ pub fn far_orders_shifted(
         }
     }
     out
+}
+
+/// The bounding box, in plane coordinates, of actuator-frame shifts (`lo..=hi`; empty, lo
+/// above hi, without any): the box [`far_orders_shifted`] widens the workspace by.
+pub fn shift_box(
+    ws: &super::model::Workspace,
+    shifts: impl IntoIterator<Item = DVec3>,
+) -> (DVec3, DVec3) {
+    shifts.into_iter().fold(
+        (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+        |(lo, hi), s| {
+            let q = ws.vector_to_plane(s);
+            (lo.min(q), hi.max(q))
+        },
+    )
 }
 
 /// What keeps two set-ups out of one batch (None: they can share it): everything but the

@@ -175,7 +175,7 @@ impl FieldTiles {
     ) -> Option<Self> {
         let [hu, hv] = ws.boundary.half_extent();
         let make = |nu, nv| Self::new(ws, nu, nv, min_radius);
-        Self::plan_with(actuator, ws, [hu, hv], (max_nodes, INTERP_TARGET), make)
+        Self::plan_with(actuator, ws, [hu, hv], max_nodes, make)
     }
 
     /// As [`Self::plan`], over the box `lo..=hi` of plane coordinates ([`Self::in_box`]).
@@ -187,19 +187,18 @@ impl FieldTiles {
     ) -> Option<Self> {
         let half = [0.5 * (hi[0] - lo[0]), 0.5 * (hi[1] - lo[1])];
         let make = |nu, nv| Self::in_box(lo, hi, nu, nv);
-        Self::plan_with(actuator, ws, half, (max_nodes, INTERP_TARGET), make)
+        Self::plan_with(actuator, ws, half, max_nodes, make)
     }
 
     /// The coarsest tiling `make(nu, nv)` of a box of half extents `[hu, hv]` on which the
-    /// bound holds at `target`, within `max_nodes`.
+    /// bound holds, within `max_nodes`.
     fn plan_with(
         actuator: &Actuator,
         ws: &Workspace,
         [hu, hv]: [f64; 2],
-        (max_nodes, target): (usize, f64),
+        max_nodes: usize,
         make: impl Fn(usize, usize) -> Self,
     ) -> Option<Self> {
-        let holds = |t: &Self| t.worst_bound(actuator, ws) <= target;
         let tiling = |n: usize| {
             // n tiles along the longer side, as many along the other as keeps them square.
             let (nu, nv) = if hu >= hv {
@@ -228,14 +227,14 @@ impl FieldTiles {
             }
         }
         let n_max = a;
-        if !holds(&tiling(n_max)) {
+        if !tiling(n_max).holds(actuator, ws) {
             return None;
         }
         // The bound falls as the tiles shrink: the smallest n that holds.
         let (mut lo, mut hi) = (0usize, n_max);
         while hi - lo > 1 {
             let mid = (lo + hi) / 2;
-            if holds(&tiling(mid)) {
+            if tiling(mid).holds(actuator, ws) {
                 hi = mid;
             } else {
                 lo = mid;

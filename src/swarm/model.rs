@@ -171,12 +171,28 @@ pub struct Workspace {
 impl Workspace {
     /// Plane coordinates (u, v, w) of an actuator-frame point (w along the normal).
     pub fn to_plane(&self, p: DVec3) -> DVec3 {
-        let d = p - self.plane.origin;
+        self.vector_to_plane(p - self.plane.origin)
+    }
+
+    /// An actuator-frame vector (a shift) in plane coordinates: its components along u, v and
+    /// the normal.
+    pub fn vector_to_plane(&self, d: DVec3) -> DVec3 {
         DVec3::new(
             d.dot(self.plane.u),
             d.dot(self.plane.v),
             d.dot(self.plane.normal()),
         )
+    }
+
+    /// Half extents of the box of robot centres in plane coordinates: the boundary's bounding
+    /// rectangle, and half the gap across a slab (0 in a plane).
+    pub fn half_box(&self) -> DVec3 {
+        let [hu, hv] = self.boundary.half_extent();
+        let hw = match self.confinement {
+            Confinement::Plane => 0.0,
+            Confinement::Slab { gap } => 0.5 * gap,
+        };
+        DVec3::new(hu, hv, hw)
     }
 
     /// The actuator-frame point of plane coordinates (u, v, w).

@@ -8,7 +8,7 @@ use glam::DVec3;
 
 use super::{buffer, dispatch_dims, read_staging, RobotState};
 use super::{GpuContext, GpuError, StepProfile, StepStage, SwarmPipeline, SwarmRun};
-use crate::swarm::field_tiles::TILE_NODES;
+use crate::swarm::field_tiles::FieldTiles;
 
 /// Bytes of output frames one fused dispatch may hold on the device (and read back at once).
 const FRAME_BYTES_PER_DISPATCH: u64 = 64 << 20;
@@ -94,13 +94,10 @@ pub fn check_steps_per_dispatch(k: u32) -> Result<u32, String> {
 }
 
 impl SwarmRun {
-    /// Whether the fused steps interpolate the field over the workspace tiles (else they
-    /// evaluate it directly at every robot).
-    pub(super) fn fused_tiles(&self) -> Option<usize> {
-        match &self.tiles {
-            Some(t) if self.interpolating() => Some(t.nodes_per_tile()),
-            _ => None,
-        }
+    /// The tiling the fused steps interpolate the field over, if they do (else they evaluate
+    /// it directly at every robot).
+    pub(super) fn fused_tiles(&self) -> Option<&FieldTiles> {
+        self.tiles.as_ref().filter(|_| self.interpolating())
     }
 
     /// The most steps one fused dispatch may take on this device: on a CPU adapter
@@ -108,8 +105,8 @@ impl SwarmRun {
     /// [`cpu_device_tile_steps_limit`]), else [`MAX_STEPS_PER_DISPATCH`].
     pub fn steps_per_dispatch_limit(&self) -> u32 {
         match self.fused_tiles() {
-            Some(per_tile) if self.cpu_device => cpu_device_tile_steps_limit(
-                per_tile,
+            Some(t) if self.cpu_device => cpu_device_tile_steps_limit(
+                t.nodes_per_tile(),
                 self.n_magnets,
                 self.workspace.obstacles.len(),
             ),
@@ -162,9 +159,9 @@ impl SwarmRun {
         ctx: &GpuContext,
         pipe: &SwarmPipeline,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
-        if let Some(per_tile) = self.fused_tiles() {
+        if let Some(layers) = self.fused_tiles().map(|t| t.nodes[2]) {
             self.evaluate_nodes(ctx, pipe)?;
-            return pipe.multi_step_tiles(ctx, per_tile / (TILE_NODES * TILE_NODES));
+            return pipe.multi_step_tiles(ctx, layers);
         }
         pipe.multi_step(ctx, self.fused_orders)
     }

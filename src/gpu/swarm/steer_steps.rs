@@ -9,7 +9,7 @@ use glam::DVec3;
 use super::{buffer, f4, from_sample, read_staging, RobotState};
 use super::{GpuContext, GpuError, SwarmPipeline, SwarmRun};
 use crate::physics::FieldSample;
-use crate::swarm::batch::far_orders_shifted;
+use crate::swarm::batch::{far_orders_shifted, shift_box};
 
 /// The device's copy of the planned shifts of a segment and its bind group (group 2).
 pub(super) struct ShiftStore {
@@ -64,55 +64,26 @@ impl SwarmRun {
         self.tiled_segments
     }
 
-    /// The shifts in plane coordinates when every field point of the segment (any robot
-    /// position in the workspace, shifted by any of `shifts`) lies in the run's tiled box;
-    /// None otherwise (or without tiles).
-    fn plane_shifts_in_tiles(&self, shifts: &[DVec3]) -> Option<Vec<DVec3>> {
-        let t = self.tiles.as_ref()?;
-        self.fused_tiles()?;
-        let ws = &self.workspace;
-        let (eu, ev, en) = (ws.plane.u, ws.plane.v, ws.plane.normal());
-        let plane: Vec<DVec3> = shifts
-            .iter()
-            .map(|s| DVec3::new(s.dot(eu), s.dot(ev), s.dot(en)))
-            .collect();
-        let (lo, hi) = plane.iter().fold(
-            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-            |(lo, hi), s| (lo.min(*s), hi.max(*s)),
-        );
-        let [hu, hv] = ws.boundary.half_extent();
-        let hw = match ws.confinement {
-            crate::swarm::model::Confinement::Plane => 0.0,
-            crate::swarm::model::Confinement::Slab { gap } => 0.5 * gap,
+    /// Whether every field point of a segment whose shifts span `lo..=hi` (plane
+    /// coordinates; any robot position in the workspace, shifted by any of them) lies in the
+    /// run's tiled box, and the run interpolates.
+    fn shifts_in_tiles(&self, (lo, hi): (DVec3, DVec3)) -> bool {
+        let Some(t) = self.fused_tiles() else {
+            return false;
         };
+        let h = self.workspace.half_box();
         let (box_lo, box_hi) = (t.lo, t.hi());
-        let inside = lo.x - hu >= box_lo[0]
-            && hi.x + hu <= box_hi[0]
-            && lo.y - hv >= box_lo[1]
-            && hi.y + hv <= box_hi[1]
+        let in_plane = lo.x - h.x >= box_lo[0]
+            && hi.x + h.x <= box_hi[0]
+            && lo.y - h.y >= box_lo[1]
+            && hi.y + h.y <= box_hi[1];
+        in_plane
             && if t.size[2] > 0.0 {
-                lo.z - hw >= box_lo[2] && hi.z + hw <= box_hi[2]
+                lo.z - h.z >= box_lo[2] && hi.z + h.z <= box_hi[2]
             } else {
                 // One layer of nodes: the field points must lie in its plane (1 nm).
-                hw == 0.0 && (lo.z - box_lo[2]).abs() <= 1e-9 && (hi.z - box_lo[2]).abs() <= 1e-9
-            };
-        inside.then_some(plane)
-    }
-
-    /// The far orders for field points shifted by `shifts` from the workspace (`far_orders`
-    /// over the workspace's box widened by the shifts' bounding box in plane coordinates),
-    /// as the swarm's own where the arm keeps the robots' field points in the workspace.
-    fn steer_orders(&self, shifts: &[DVec3]) -> [u32; 3] {
-        let ws = &self.workspace;
-        let o = ws.to_plane(DVec3::ZERO);
-        let (lo, hi) = shifts.iter().fold(
-            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-            |(lo, hi), s| {
-                let q = ws.to_plane(*s) - o;
-                (lo.min(q), hi.max(q))
-            },
-        );
-        far_orders_shifted(&self.actuator, ws, lo, hi)
+                h.z == 0.0 && (lo.z - box_lo[2]).abs() <= 1e-9 && (hi.z - box_lo[2]).abs() <= 1e-9
+            }
     }
 
     /// The shift store, grown to hold `count` shifts.
@@ -165,34 +136,42 @@ impl SwarmRun {
         }
         ctx.checked("the steering steps", || {
             let s = steps as usize;
-            let (kernel, per_step) = match self.plane_shifts_in_tiles(shifts) {
-                Some(plane) => {
+            let span = shift_box(&self.workspace, shifts.iter().copied());
+            let layers = self
+                .fused_tiles()
+                .filter(|_| self.shifts_in_tiles(span))
+                .map(|t| t.nodes[2]);
+            let kernel = match layers {
+                Some(layers) => {
                     self.evaluate_nodes(ctx, pipe)?;
                     self.tiled_segments += 1;
-                    let layers = self.tiles.as_ref().map_or(1, |t| t.nodes[2]);
-                    let per_step: Vec<[f32; 4]> = (0..s)
-                        .flat_map(|k| {
-                            let plane = &plane;
-                            self.order
-                                .iter()
-                                .map(move |&i| f4(plane[i as usize * s + k], 0.0))
-                        })
-                        .collect();
-                    (pipe.steer_steps_tiles(ctx, layers)?, per_step)
+                    pipe.steer_steps_tiles(ctx, layers)?
                 }
+                // The far orders of the workspace's box widened by the shifts', as the swarm's
+                // own where the arm keeps the robots' field points in the workspace.
                 None => {
-                    // The shifted origins, added in f64 (shaders/swarm_step.wgsl says why).
-                    let origin = self.workspace.plane.origin;
-                    let per_step: Vec<[f32; 4]> = (0..s)
-                        .flat_map(|k| {
-                            self.order
-                                .iter()
-                                .map(move |&i| f4(origin + shifts[i as usize * s + k], 0.0))
-                        })
-                        .collect();
-                    (pipe.steer_steps(ctx, self.steer_orders(shifts))?, per_step)
+                    let (lo, hi) = span;
+                    pipe.steer_steps(
+                        ctx,
+                        far_orders_shifted(&self.actuator, &self.workspace, lo, hi),
+                    )?
                 }
             };
+            // Per step and slot: the shift in plane coordinates for the tiles, else the
+            // shifted origin, added in f64 (shaders/swarm_step.wgsl says why).
+            let ws = &self.workspace;
+            let point = |s: DVec3| match layers {
+                Some(_) => ws.vector_to_plane(s),
+                None => ws.plane.origin + s,
+            };
+            let per_step: Vec<[f32; 4]> = (0..s)
+                .flat_map(|k| {
+                    let point = &point;
+                    self.order
+                        .iter()
+                        .map(move |&i| f4(point(shifts[i as usize * s + k]), 0.0))
+                })
+                .collect();
             self.shifts_for(ctx, pipe, per_step.len() as u64);
             let store = self.shifts.as_ref().expect("shifts_for");
             ctx.queue
