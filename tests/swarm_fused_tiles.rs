@@ -145,6 +145,10 @@ fn batched_designs_with_tiles_follow_their_twins_whatever_their_batch() {
         let mut run = SwarmRun::new_batch(&ctx, &pipe, &layout).unwrap();
         let how = run.field_evaluation();
         assert!(how.starts_with("interpolated over each design"), "{how}");
+        assert!(
+            how.ends_with("designs batched per dispatch") && !how.contains("  "),
+            "{how}"
+        );
         run.advance(&ctx, &pipe, steps).unwrap();
         layout.split(&run.read_states(&ctx).unwrap())
     };

@@ -622,7 +622,8 @@ impl SwarmRun {
         if let Some((d, _)) = &self.designs {
             return match self.tiles {
                 Some(_) => format!(
-                    "interpolated over each design's own workspace tiles, {d} designs batched                      per dispatch"
+                    "interpolated over each design's own workspace tiles, {d} designs batched \
+                     per dispatch"
                 ),
                 None => format!("direct at every robot, {d} designs batched per dispatch"),
             };
