@@ -142,10 +142,14 @@ fn plan_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
         field[2u * i] = vec4<f32>(0.0);
         field[2u * i + 1u] = vec4<f32>(0.0);
     }
-    // Interpolating: only the tile nodes need the field; otherwise only the robots.
+    // Interpolating: only the tile nodes need the field; otherwise only the robots. For the
+    // fused steps' node evaluation, only the nodes.
     let is_node = first >= sp.node_first;
     let interp = (sp.flags & FLAG_TILES) != 0u;
     if (is_node && !interp) {
+        return;
+    }
+    if (!is_node && (sp.flags & FLAG_NODES_ONLY) != 0u) {
         return;
     }
     if (interp && !is_node) {

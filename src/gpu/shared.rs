@@ -22,6 +22,9 @@ pub mod flags {
     pub const TILES: u32 = 1 << 5;
     /// Magnets cut by the workspace are obstacles.
     pub const MAGNET_CONTACTS: u32 = 1 << 6;
+    /// The plan lists only the tile nodes' groups (the fused steps' node evaluation: the robots
+    /// take their field from the nodes themselves).
+    pub const NODES_ONLY: u32 = 1 << 7;
 }
 
 /// Values of field.wgsl's `MODE` override (see [`super::kernel::Kernel::mode`]), also the
@@ -76,6 +79,7 @@ pub fn constants() -> Vec<(&'static str, &'static str, f64)> {
         ("FLAG_HAS_CP", "u32", flags::HAS_CP as f64),
         ("FLAG_TILES", "u32", flags::TILES as f64),
         ("FLAG_MAGNET_CONTACTS", "u32", flags::MAGNET_CONTACTS as f64),
+        ("FLAG_NODES_ONLY", "u32", flags::NODES_ONLY as f64),
         ("MODE_NEAR", "u32", mode::NEAR as f64),
         ("MODE_FAR", "u32", mode::FAR as f64),
         ("MODE_MIXED", "u32", mode::MIXED as f64),

@@ -117,7 +117,8 @@ impl SwarmRun {
 
     /// Evaluates the tile nodes' field sums unless they are those of the present magnets: a
     /// batched run's by `batch_nodes_main` (each design's from its own magnets), a run of one
-    /// design's by the per-step field dispatches (the plan's orders per group of nodes).
+    /// design's by the per-step field dispatches (the plan's orders per group of nodes),
+    /// planned for the nodes alone.
     pub(super) fn evaluate_nodes(
         &mut self,
         ctx: &GpuContext,
@@ -127,7 +128,10 @@ impl SwarmRun {
             return Ok(());
         }
         if self.designs.is_none() {
+            // The plan then lists no robot's group: the robots' field is the fused kernel's.
+            self.set_flag(ctx, super::flag::NODES_ONLY, true);
             self.evaluate_field_sums(ctx, pipe, false);
+            self.set_flag(ctx, super::flag::NODES_ONLY, false);
         } else {
             let kernel = pipe.batch_nodes(ctx)?;
             let nodes = self.params.n_points - self.params.node_first;
