@@ -11,6 +11,7 @@
 #![warn(missing_docs)]
 
 pub mod analysis;
+pub mod choice;
 pub mod engine;
 pub mod eval;
 pub mod fieldmap;

@@ -14,6 +14,13 @@ struct Cli {
     /// the user's cache folder; docs/gpu.md, "Fixed costs of a run").
     #[arg(long, global = true)]
     no_pipeline_cache: bool,
+    /// Leave out the library's notes (such as a killed run's leftovers removed); warnings and
+    /// errors stay.
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    quiet: bool,
+    /// Also print debug notes and the GPU libraries' (wgpu, naga) warnings.
+    #[arg(short, long, global = true)]
+    verbose: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -80,7 +87,17 @@ fn main() -> std::process::ExitCode {
     if std::env::var_os("NODEVICE_SELECT").is_none() {
         std::env::set_var("NODEVICE_SELECT", "1");
     }
+    // Rust ignores SIGPIPE, so `magswarm cpoint | head -1` would panic on its next print once
+    // `head` has gone; the default action ends the process quietly, as other Unix tools do.
+    // Set before any thread starts. Partial outputs a killed run leaves are removed by the next
+    // run into the same folder (docs/output.md).
+    #[cfg(unix)]
+    // SAFETY: called on the main thread before any other starts; SIG_DFL is a valid action.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
+    cli::logger::install(if cli.quiet { -1 } else { i8::from(cli.verbose) });
     if cli.no_pipeline_cache {
         magswarm::engine::pipeline_cache::disable();
     }

@@ -11,11 +11,11 @@ impl SplitMix64 {
         Self(seed)
     }
 
-    /// A generator for a test's fresh random inputs: seeded from `MAGSWARM_TEST_SEED` when set,
-    /// else from the clock; the seed is printed (as `test: MAGSWARM_TEST_SEED=...`) so that a
-    /// failure can be rerun exactly.
-    pub fn fresh(test: &str) -> Self {
-        let seed = std::env::var("MAGSWARM_TEST_SEED")
+    /// The seed of a test's fresh random inputs: `MAGSWARM_TEST_SEED` when set, else the
+    /// clock. The test prints it (as `test: MAGSWARM_TEST_SEED=...`) so that a failure can be
+    /// rerun exactly; the library itself prints nothing.
+    pub fn fresh_seed() -> u64 {
+        std::env::var("MAGSWARM_TEST_SEED")
             .ok()
             .and_then(|s| s.parse().ok())
             .unwrap_or_else(|| {
@@ -23,8 +23,15 @@ impl SplitMix64 {
                     .duration_since(std::time::UNIX_EPOCH)
                     .map(|d| d.as_nanos() as u64)
                     .unwrap_or(1)
-            });
-        eprintln!("{test}: MAGSWARM_TEST_SEED={seed}");
+            })
+    }
+
+    /// A unit test's generator from [`Self::fresh_seed`], its seed printed to the test's
+    /// captured output (shown when it fails).
+    #[cfg(test)]
+    pub(crate) fn fresh(test: &str) -> Self {
+        let seed = Self::fresh_seed();
+        println!("{test}: MAGSWARM_TEST_SEED={seed}");
         Self(seed)
     }
 

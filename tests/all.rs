@@ -27,6 +27,7 @@ mod fuzz_inputs;
 mod gpu_derive;
 mod gpu_field;
 mod gpu_layout;
+mod library_rules;
 mod magpylib_reference;
 mod physics_invariants;
 mod scene_files;

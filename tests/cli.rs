@@ -266,3 +266,22 @@ fn gpu_backend_eval_and_cpoint() {
         .unwrap();
     assert!((z - 0.05902).abs() < 5e-5, "{z}");
 }
+
+/// A reader that goes away (`magswarm cpoint | head -0`) ends the run quietly: no panic, no
+/// backtrace on stderr. The pipe is closed before `cpoint` prints its first line (its scan
+/// takes a tenth of a second or more), so the print meets a broken pipe.
+#[test]
+fn a_closed_stdout_ends_the_run_without_a_panic() {
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_magswarm"))
+        .args(["cpoint", "--backend", "cpu"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start magswarm");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = common::stderr_of(&out);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!err.contains("backtrace"), "{err}");
+}

@@ -16,8 +16,8 @@ use magswarm::swarm::basin::BasinCells;
 
 use super::args::parse_resolution;
 use super::args::{apply_duration, swarm_spec};
+use super::choices::Backend;
 use super::progress::Progress;
-use magswarm::engine::Backend;
 
 /// Arguments of `magswarm basin`.
 #[derive(Debug, Args)]

@@ -11,7 +11,7 @@ use magswarm::gpu::field::{ChunkProfile, Output};
 use magswarm::gpu::swarm::StepProfile;
 use magswarm::grid::bench_plane;
 
-use magswarm::engine::{Backend, PlanGoal};
+use super::choices::{Backend, PlanGoal};
 
 use super::args::{box_arg, parse_resolution};
 
@@ -228,10 +228,10 @@ fn run_field(args: &BenchFieldArgs) -> anyhow::Result<()> {
         threads,
         args.min_time,
         output,
-        args.plan,
+        args.plan.into(),
     )?;
     let breakdown = if args.breakdown {
-        profile_field(&engine, actuator, &held, output, args.plan)?
+        profile_field(&engine, actuator, &held, output, args.plan.into())?
     } else {
         None
     };
@@ -470,7 +470,7 @@ fn run_swarm(args: &BenchSwarmArgs) -> anyhow::Result<()> {
             all_threads(0),
             args.min_time,
             Output::BAndJacobian,
-            PlanGoal::Throughput,
+            magswarm::engine::PlanGoal::Throughput,
         )?;
         Ok(points.len() as f64 / m)
     };
@@ -585,7 +585,7 @@ fn run_sweep(args: &BenchSweepArgs) -> anyhow::Result<()> {
         .terms
         .retain(|t| !t.metric.starts_with("basin"));
     space.check_against(&base, &scene)?;
-    let (cpu, _) = SwarmEngines::new(Backend::Cpu)?;
+    let (cpu, _) = SwarmEngines::new(magswarm::engine::Backend::Cpu)?;
     let sampling = Sampling::new(&space, Method::Sobol, args.designs, 1)?;
     let eval = Evaluator::new(&space, &base, &cpu);
     let designs: Vec<(usize, Vec<f64>)> = (0..sampling.count())

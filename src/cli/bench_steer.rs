@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::bail;
 use clap::Args;
 
-use magswarm::engine::Backend;
+use super::choices::Backend;
 use magswarm::steer::gpu::SteerProfile;
 
 /// Arguments of `magswarm bench steer`.

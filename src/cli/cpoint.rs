@@ -7,7 +7,8 @@ use clap::Args;
 
 use magswarm::analysis::{refine_scan, scan_points};
 
-use magswarm::engine::{Backend, FieldEngine};
+use super::choices::Backend;
+use magswarm::engine::FieldEngine;
 
 use super::args::{AxisPlane, PlaneRanges};
 

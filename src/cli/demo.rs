@@ -14,7 +14,8 @@ use magswarm::physics::MagnetizationModel;
 use magswarm::plot::{Figure, Scale};
 use magswarm::scene::{Scene, PAPER_SCENE_TOML};
 
-use magswarm::engine::{Backend, FieldEngine};
+use super::choices::Backend;
+use magswarm::engine::FieldEngine;
 
 /// Fig. 2(a): system 1 alone.
 pub const SYSTEM1_TOML: &str = include_str!("../../scenes/fig2a_system1.toml");

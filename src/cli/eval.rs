@@ -12,7 +12,8 @@ use magswarm::output::atomic::replaces_a_file;
 use magswarm::output::field_csv::write_field_csv;
 use magswarm::output::{ensure_not_an_input, write_atomic};
 
-use magswarm::engine::{Backend, FieldEngine};
+use super::choices::Backend;
+use magswarm::engine::FieldEngine;
 
 /// Arguments of `magswarm eval`.
 #[derive(Debug, Args)]

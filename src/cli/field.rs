@@ -9,6 +9,7 @@ use anyhow::{bail, Context};
 use clap::Args;
 use glam::DVec3;
 
+use super::choices::ExrCompression;
 use magswarm::analysis::Plane;
 use magswarm::fieldmap::RowTimings;
 use magswarm::fieldmap::{
@@ -17,14 +18,15 @@ use magswarm::fieldmap::{
 use magswarm::figures::FieldMapFrame;
 use magswarm::grid::{BoxGrid, PlaneGrid};
 use magswarm::output::checkpoint::Checkpoint;
-use magswarm::output::exr_map::{write_exr_with, ExrCompression, ExrLayer, ExrOptions};
+use magswarm::output::exr_map::{write_exr_with, ExrLayer, ExrOptions};
 use magswarm::output::exr_zip::DEFAULT_ZIP_LEVEL;
 use magswarm::physics::MagnetizationModel;
 use magswarm::scene::Scene;
 
 use super::args::parse_resolution;
 use super::args::{AxisPlane, PlaneRanges};
-use magswarm::engine::{Backend, Engine, FieldEngine, PlanGoal};
+use super::choices::{Backend, PlanGoal};
+use magswarm::engine::{Engine, FieldEngine};
 
 /// Arguments of `magswarm field`.
 #[derive(Debug, Clone, Args)]
@@ -304,7 +306,7 @@ pub fn field_engine<'e>(
     engine: &'e Engine,
     quantities: &[Quantity],
 ) -> anyhow::Result<FieldEngine<'e>> {
-    let mut field = FieldEngine::new(engine)?.with_goal(args.plan);
+    let mut field = FieldEngine::new(engine)?.with_goal(args.plan.into());
     if quantities
         .iter()
         .any(|q| matches!(q, Quantity::Grad | Quantity::Force))
@@ -427,7 +429,7 @@ pub fn run_map<'e>(args: &FieldArgs, shared: &mut SharedDevice<'e>) -> anyhow::R
     );
     let (names, units, layers) = (header.names, header.units, header.layers);
     let options = ExrOptions {
-        compression: args.exr_compression,
+        compression: args.exr_compression.into(),
         zip_level: zip_level.unwrap_or(DEFAULT_ZIP_LEVEL),
         threads: 0,
     };

@@ -5,6 +5,7 @@ pub mod basin;
 pub mod bench;
 pub mod bench_steer;
 pub mod calibrate;
+pub mod choices;
 pub mod cpoint;
 pub mod demo;
 pub mod eval;
@@ -12,6 +13,7 @@ pub mod field;
 pub mod field_batch;
 pub mod figure_out;
 pub mod info;
+pub mod logger;
 pub mod optimize;
 pub mod progress;
 pub mod steer;
@@ -23,14 +25,15 @@ use std::path::Path;
 
 use anyhow::Context;
 
-use magswarm::engine::{Backend, Engine, SwarmEngine, SwarmEngines};
+use self::choices::Backend;
+use magswarm::engine::{Engine, SwarmEngine, SwarmEngines};
 use magswarm::physics::Actuator;
 use magswarm::scene::Scene;
 use magswarm::swarm::run::SwarmSetup;
 
 /// Resolves `--backend` (the engine layer's policy) and prints its note, if any.
 pub fn engine(backend: Backend) -> anyhow::Result<Engine> {
-    let (engine, note) = Engine::resolve(backend).context("--backend")?;
+    let (engine, note) = Engine::resolve(backend.into()).context("--backend")?;
     if let Some(n) = note {
         eprintln!("note: {n}");
     }
@@ -39,7 +42,7 @@ pub fn engine(backend: Backend) -> anyhow::Result<Engine> {
 
 /// The swarm engines of `--backend`, their notes printed.
 pub fn swarm_engines(backend: Backend) -> anyhow::Result<SwarmEngines> {
-    let (engines, notes) = SwarmEngines::new(backend).context("--backend")?;
+    let (engines, notes) = SwarmEngines::new(backend.into()).context("--backend")?;
     for n in notes {
         eprintln!("note: {n}");
     }

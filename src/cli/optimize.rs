@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use magswarm::engine::Backend;
+use super::choices::Backend;
 use magswarm::sweep::optimize::{self, OptimizeConfig};
 
 use super::progress::Progress;

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 
-use magswarm::engine::Backend;
+use super::choices::Backend;
 use magswarm::steer::schedule::Schedule;
 
 use super::steer_run::{run_scene, SteerOptions};

@@ -19,7 +19,8 @@ use magswarm::steer::spec::{Control, Law};
 use magswarm::steer::stats::RunSummary;
 use magswarm::steer::SteerSetup;
 
-use magswarm::engine::{Backend, Engine};
+use super::choices::Backend;
+use magswarm::engine::Engine;
 use magswarm::gpu::swarm::SwarmPipeline;
 use magswarm::steer::gpu::run_worlds_on;
 

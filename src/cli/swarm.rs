@@ -9,7 +9,8 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 use clap::Args;
 
-use magswarm::engine::{simulate, Backend};
+use super::choices::Backend;
+use magswarm::engine::simulate;
 use magswarm::figures::swarm_figure;
 use magswarm::output::swarm_files::{frame_record, write_final_csv, write_trajectories_csv};
 use magswarm::output::write_atomic;

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::bail;
 use clap::{Args, Subcommand, ValueEnum};
 
-use magswarm::engine::Backend;
+use super::choices::Backend;
 use magswarm::sweep::{self, DesignSpace, Method, Shard, SweepConfig};
 
 use super::progress::Progress;

@@ -5,7 +5,7 @@ use std::sync::Arc;
 use crate::gpu::{instance_from_env, GpuContext, GpuError};
 
 /// The `--backend` choice.
-#[derive(Debug, Clone, Copy, clap::ValueEnum, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Backend {
     /// A GPU if one exists (lavapipe counts), else the CPU path, said once on stderr.
     #[default]
@@ -14,6 +14,24 @@ pub enum Backend {
     Gpu,
     /// The f64 CPU reference, on all cores.
     Cpu,
+}
+
+impl Backend {
+    /// Every choice with its word, as the command line and the Python package spell it.
+    pub const ALL: [(Self, &'static str); 3] =
+        [(Self::Auto, "auto"), (Self::Gpu, "gpu"), (Self::Cpu, "cpu")];
+
+    /// The word of this choice.
+    pub fn name(self) -> &'static str {
+        crate::choice::word(self, &Self::ALL)
+    }
+}
+
+impl std::str::FromStr for Backend {
+    type Err = crate::choice::UnknownChoice;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        crate::choice::parse("backend", s, &Self::ALL)
+    }
 }
 
 /// The engine a command runs on.

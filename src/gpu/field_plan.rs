@@ -85,7 +85,7 @@ pub fn plan_chunk_paying(actuator: &Actuator, points: &[DVec3]) -> ChunkPlan {
 /// again and again (benches, the Python package, the swarm), where a pipeline is compiled
 /// once; [`Self::SingleRun`] with [`plan_chunk_paying`], for a CLI field map, whose process
 /// compiles every pipeline it runs.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum PlanGoal {
     /// The kernel time, as `bench field` measures it: rows of 16 nodes wherever they evaluate
     /// fewer points.
@@ -97,12 +97,22 @@ pub enum PlanGoal {
 }
 
 impl PlanGoal {
+    /// Every goal with its word, as on the command line.
+    pub const ALL: [(Self, &'static str); 2] = [
+        (Self::Throughput, "throughput"),
+        (Self::SingleRun, "single-run"),
+    ];
+
     /// The name in manifests, as on the command line.
     pub fn name(self) -> &'static str {
-        match self {
-            Self::Throughput => "throughput",
-            Self::SingleRun => "single-run",
-        }
+        crate::choice::word(self, &Self::ALL)
+    }
+}
+
+impl std::str::FromStr for PlanGoal {
+    type Err = crate::choice::UnknownChoice;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        crate::choice::parse("plan", s, &Self::ALL)
     }
 }
 

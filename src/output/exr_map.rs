@@ -35,7 +35,7 @@ pub trait RowSource {
 /// The lossless EXR compressions a float32 map can use (`--exr-compression`). PXR24 (float32
 /// rounded to 24 bits) and B44 (half floats only) are lossy and left out: a map's floats must
 /// read back as evaluated. Measured sizes and times: docs/output.md.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ExrCompression {
     /// Uncompressed: the fastest to write, the largest.
     None,
@@ -51,7 +51,28 @@ pub enum ExrCompression {
     Piz,
 }
 
+impl std::str::FromStr for ExrCompression {
+    type Err = crate::choice::UnknownChoice;
+    fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
+        crate::choice::parse("EXR compression", s, &Self::ALL)
+    }
+}
+
 impl ExrCompression {
+    /// Every compression with its word, as on the command line.
+    pub const ALL: [(Self, &'static str); 5] = [
+        (Self::None, "none"),
+        (Self::Rle, "rle"),
+        (Self::Zips, "zips"),
+        (Self::Zip, "zip"),
+        (Self::Piz, "piz"),
+    ];
+
+    /// The name, as the flag and the manifest spell it.
+    pub fn name(self) -> &'static str {
+        crate::choice::word(self, &Self::ALL)
+    }
+
     /// The exr crate's compression.
     pub fn to_exr(self) -> Compression {
         match self {
@@ -60,17 +81,6 @@ impl ExrCompression {
             Self::Zips => Compression::ZIP1,
             Self::Zip => Compression::ZIP16,
             Self::Piz => Compression::PIZ,
-        }
-    }
-
-    /// The name, as the flag and the manifest spell it.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::None => "none",
-            Self::Rle => "rle",
-            Self::Zips => "zips",
-            Self::Zip => "zip",
-            Self::Piz => "piz",
         }
     }
 }
@@ -467,11 +477,10 @@ mod tests {
     /// compression threads (blocks are written in order).
     #[test]
     fn every_compression_reads_back_exactly_and_threads_do_not_change_the_bytes() {
-        use clap::ValueEnum;
         let (w, h) = (37, 70);
-        let mut cases: Vec<(ExrCompression, u8)> = ExrCompression::value_variants()
+        let mut cases: Vec<(ExrCompression, u8)> = ExrCompression::ALL
             .iter()
-            .map(|&c| (c, DEFAULT_ZIP_LEVEL))
+            .map(|&(c, _)| (c, DEFAULT_ZIP_LEVEL))
             .collect();
         for level in [1, 4, 9] {
             cases.extend([(ExrCompression::Zip, level), (ExrCompression::Zips, level)]);
@@ -653,7 +662,6 @@ mod tests {
     /// rewritten in order).
     #[test]
     fn a_full_disk_or_a_failed_line_is_an_error_not_a_hang() {
-        use clap::ValueEnum;
         let (w, h) = (300, 200);
         let layers: Vec<ExrLayer> = (0..2)
             .map(|k| ExrLayer {
@@ -662,7 +670,7 @@ mod tests {
             })
             .collect();
         let channels = ["B.x".to_string(), "B.y".to_string()];
-        for &compression in ExrCompression::value_variants() {
+        for &(compression, _) in &ExrCompression::ALL {
             for threads in [1, 2, 5] {
                 let options = ExrOptions {
                     compression,

@@ -38,8 +38,8 @@ impl StagedDir {
             super::cleanup::register_created_dir(d);
         }
         for stale in super::cleanup::remove_stale(dir, super::cleanup::STAGING_PREFIX) {
-            eprintln!(
-                "note: removed `{stale}` in {}, left by a run that was killed",
+            log::info!(
+                "removed `{stale}` in {}, left by a run that was killed",
                 dir.display()
             );
         }

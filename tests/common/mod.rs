@@ -105,7 +105,9 @@ impl Rng {
     /// A generator seeded from `MAGSWARM_TEST_SEED`, else from the clock; the seed is printed
     /// so that any failure can be rerun exactly.
     pub fn fresh(test: &str) -> Self {
-        Self(magswarm::rng::SplitMix64::fresh(test))
+        let seed = magswarm::rng::SplitMix64::fresh_seed();
+        eprintln!("{test}: MAGSWARM_TEST_SEED={seed}");
+        Self(magswarm::rng::SplitMix64::new(seed))
     }
 
     pub fn seeded(seed: u64) -> Self {
