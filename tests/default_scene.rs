@@ -103,7 +103,7 @@ fn the_default_actuator_meets_the_design_issues_targets() {
 
 /// The default's basin covers at least 95 % of the workspace within 10 s (the design issue's
 /// target; the paper's claim of whole-workspace convergence), on a 10 x 7 grid of 250 um
-/// robots on the f64 CPU path (the 64 x 64 grid of the README takes minutes).
+/// robots on the f64 CPU path (the 64 x 64 grid of docs/commands.md takes minutes).
 #[test]
 fn the_default_basin_covers_the_workspace_within_10_s() {
     use magswarm::engine::{run_basin, Backend, SwarmEngines};

@@ -1,0 +1,266 @@
+#!/usr/bin/env python3
+"""Runs the benchmarks that README.md and docs/ quote and writes docs/benchmarks.md and
+docs/benchmarks.json (the command behind every number, the machine, the adapter, the date).
+
+Usage: python3 tools/benchmarks.py [--bin target/release/magswarm] [--out docs] [--only ID,...]
+
+Each entry runs the same work on the GPU and on the f64 CPU path one right after the other, so
+that the ratio is measured side by side on a shared, noisy machine (docs/testing.md). Whole runs
+(`swarm`, `basin`, `steer`) are timed by their wall time around the process; benches report
+their own rates (`--json`). tools/check_readme_numbers.py checks that every number in the
+README's status table appears in the generated file.
+"""
+
+import argparse
+import datetime
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+
+# (id, what is measured, arguments after the binary with {backend} and {out}, how to read the
+# result: a JSON key of the bench's output, or "wall" for a whole run's seconds, unit, whether
+# larger is better).
+ENTRIES = [
+    ("field", "B + Jacobian over the default scene's 1024 x 1024 xz-plane",
+     "bench field --backend {backend} --json", "points_per_second", "points/s", True),
+    ("field-b-only", "B alone over the same plane (Python's getB kernel)",
+     "bench field --backend {backend} --b-only --json", "points_per_second", "points/s", True),
+    ("swarm-1000", "1000 robots x 10^4 steps, the default scene",
+     "bench swarm --robots 1000 --steps 10000 --field-resolution none --min-time 0 "
+     "--backend {backend} --json", "robot_steps_per_second", "robot steps/s", True),
+    ("swarm-200", "200 robots x 10^4 steps (the default scene's swarm size)",
+     "bench swarm --robots 200 --steps 10000 --field-resolution none --min-time 0 "
+     "--backend {backend} --json", "robot_steps_per_second", "robot steps/s", True),
+    ("swarm-run", "`swarm` on the default scene (200 robots, 10 s), whole run, median of 3",
+     "swarm --backend {backend} --out {out}", "wall", "s", False),
+    ("basin-32", "`basin --resolution 32x32` (10 s), whole run, median of 3",
+     "basin --resolution 32x32 --backend {backend} --out {out}", "wall", "s", False),
+    ("sweep-batched", "batched basins of 8 designs, 8 x 6 cells, 10 s",
+     "bench sweep --design scenes/designs/paper_neighbourhood.toml --designs 64 "
+     "--basin-designs 8 --basin-resolution 8x6 --batched-only --backend {backend} --json",
+     "basin.batched.designs_per_s", "designs/s", True),
+    ("steer-fig18", "`steer` on the Fig. 18 closed loop with 16 worlds, whole run, median of 3",
+     "steer --scene scenes/steer_fig18_closed_loop.toml --robots 16 --backend {backend} "
+     "--out {out}", "wall", "s", False),
+    ("steer-256", "`bench steer`, 256 closed-loop worlds x 2 s",
+     "bench steer --worlds 256 --backend {backend} --json", "world_steps_per_second",
+     "world steps/s", True),
+    ("steer-10000", "`bench steer`, 10^4 closed-loop worlds x 2 s",
+     "bench steer --worlds 10000 --backend {backend} --json", "world_steps_per_second",
+     "world steps/s", True),
+]
+
+# GPU only: a ratio within one run (the swarm's robot steps against the field bench's points).
+GPU_ONLY = [
+    ("swarm-1e6", "10^6 robots x 20 steps against the field bench in the same process",
+     "bench swarm --robots 1000000 --backend gpu --json", "ratio_to_field", "ratio", True),
+]
+
+
+# Outcomes the README quotes (not speeds), each from one run on the GPU: (id, what, arguments,
+# the file in {out} to read or None for stdout's JSON, [(label, key, scale, unit, format)]).
+RESULTS = [
+    ("cpoint-default", "the default actuator's convergence point", "cpoint --json", None,
+     [("z", "convergence_points.0.position_m.2", 1.0, "m", ".6f"),
+      ("\\|B\\|", "convergence_points.0.b_magnitude_t", 1e3, "mT", ".6f")]),
+    ("cpoint-paper", "the paper's actuator's convergence point",
+     "cpoint --scene scenes/paper_actuator.toml --json", None,
+     [("z", "convergence_points.0.position_m.2", 1.0, "m", ".6f"),
+      ("\\|B\\|", "convergence_points.0.b_magnitude_t", 1e3, "mT", ".6f")]),
+    ("swarm-default", "`swarm` on the default scene: 200 robots, 10 s", "swarm --out {out}",
+     "summary.json",
+     [("converged", "converged", 1.0, "robots", "g"),
+      ("median time to converge", "t_converge_median_s", 1.0, "s", ".3g")]),
+    ("basin-default", "`basin --resolution 64x64` on the default scene",
+     "basin --resolution 64x64 --out {out}", "summary.json",
+     [("cells converged", "cells_converged", 1.0, "", "g"),
+      ("of", "cells_in_workspace", 1.0, "cells", "g")]),
+    ("basin-paper", "`basin --resolution 64x64` on the paper's actuator",
+     "basin --resolution 64x64 --scene scenes/paper_actuator.toml --out {out}", "summary.json",
+     [("cells converged", "cells_converged", 1.0, "", "g"),
+      ("of", "cells_in_workspace", 1.0, "cells", "g"),
+      ("fraction", "fraction_of_workspace_cells", 100.0, "%", ".3g")]),
+]
+
+
+def lookup(report, key):
+    """`a.0.b` in nested objects and lists."""
+    value = report
+    for part in key.split("."):
+        value = value[int(part)] if isinstance(value, list) else value[part]
+    return value
+
+
+def result_rows(binary):
+    rows = []
+    for ident, what, args, file, fields in RESULTS:
+        print(f"{ident} ...", file=sys.stderr, flush=True)
+        with tempfile.TemporaryDirectory() as tmp:
+            out = os.path.join(tmp, "out")
+            cmd = [binary] + args.replace("{out}", out).split()
+            done = subprocess.run(cmd, capture_output=True, text=True)
+            if done.returncode != 0:
+                sys.exit(f"failed: {' '.join(cmd)}\n{done.stderr}")
+            if file is None:
+                report = json.loads(done.stdout[done.stdout.index("{"):])
+            else:
+                with open(os.path.join(out, file)) as f:
+                    report = json.load(f)
+        values = ", ".join(f"{label} {lookup(report, key) * scale:{spec}} {unit}".rstrip()
+                           for label, key, scale, unit, spec in fields)
+        shown = args.replace("{out}", "OUT")
+        rows.append(f"| {ident} | {what} | `magswarm {shown}` | {values} |")
+    return rows
+
+
+def fmt(x):
+    """Three significant digits, as the README quotes them."""
+    if x is None:
+        return "n/a"
+    if x == 0:
+        return "0"
+    if abs(x) >= 1e5:
+        return fmt(x / 1e6) + " M"
+    digits = max(0, 2 - math.floor(math.log10(abs(x))))
+    return f"{x:.{digits}f}"
+
+
+def now():
+    return datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+
+
+def run(binary, args, key):
+    """One run: (value, the JSON or None)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [binary] + args.replace("{out}", os.path.join(tmp, "out")).split()
+        t0 = time.perf_counter()
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+    if done.returncode != 0:
+        sys.exit(f"failed: {' '.join(cmd)}\n{done.stderr}")
+    if key == "wall":
+        return wall, None
+    report = json.loads(done.stdout[done.stdout.index("{"):])
+    return lookup(report, key), report
+
+
+def adapter(binary):
+    done = subprocess.run([binary, "info"], capture_output=True, text=True)
+    for line in done.stdout.splitlines():
+        if line.startswith("chosen:"):
+            return line.split(":", 1)[1].strip()
+    return "none"
+
+
+def machine():
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return f"{os.cpu_count()} cores, {cpu}"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--bin", default="target/release/magswarm")
+    ap.add_argument("--out", default="docs")
+    ap.add_argument("--only", default="", help="comma-separated entry ids")
+    a = ap.parse_args()
+    only = set(filter(None, a.only.split(",")))
+    commit = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True,
+                            text=True).stdout.strip()
+    kept = {}
+    json_path = os.path.join(a.out, "benchmarks.json")
+    if only and os.path.exists(json_path):
+        # Rows not asked for keep their last measurement (and say when it was taken).
+        with open(json_path) as f:
+            old = json.load(f)
+        kept = {r["id"]: r for r in old["entries"]}
+    records = []
+    for ident, what, args, key, unit, higher in ENTRIES + GPU_ONLY:
+        if only and ident not in only:
+            if ident in kept:
+                records.append(kept[ident])
+            continue
+        backends = ["gpu"] if (ident, what, args, key, unit, higher) in GPU_ONLY else ["gpu", "cpu"]
+        # Whole runs are short and their wall time noisy: the median of three, the engines
+        # taking turns, so that a busy minute of the machine falls on both.
+        repeats = 3 if key == "wall" else 1
+        samples = {b: [] for b in backends}
+        for _ in range(repeats):
+            for b in backends:
+                print(f"{ident} ({b}) ...", file=sys.stderr, flush=True)
+                samples[b].append(run(a.bin, args.replace("{backend}", b), key)[0])
+        values = {b: sorted(v)[len(v) // 2] for b, v in samples.items()}
+        ratio = None
+        if "cpu" in values:
+            ratio = values["gpu"] / values["cpu"] if higher else values["cpu"] / values["gpu"]
+        shown = args.replace("{backend}", "gpu|cpu" if len(backends) == 2 else "gpu")
+        shown = shown.replace("{out}", "OUT")
+        records.append({"id": ident, "what": what, "command": f"magswarm {shown}", "unit": unit,
+                        "gpu": values["gpu"], "cpu": values.get("cpu"),
+                        "gpu_over_cpu": ratio, "date": now()})
+    # The command's pipe escaped: it stands in a Markdown table.
+    rows = [f"| {r['id']} | {r['what']} | `{r['command'].replace('|', chr(92) + '|')}` | "
+            f"{fmt(r['gpu'])} | {fmt(r['cpu'])} | "
+            f"{r['unit']} | {fmt(r['gpu_over_cpu']) + 'x' if r['gpu_over_cpu'] else ''} | "
+            f"{r['date']} |" for r in records]
+    date = now()
+    head = {"date": date, "commit": commit, "machine": machine(), "adapter": adapter(a.bin)}
+    lines = [
+        "# Benchmarks",
+        "",
+        "Generated by `tools/benchmarks.sh` (do not edit by hand); the numbers that README.md",
+        "and docs/ quote come from here. Each row ran on the GPU and on the f64 CPU path one",
+        "right after the other; the ratio is the GPU's speed over the CPU's (for whole runs, the",
+        "CPU's seconds over the GPU's). Single runs on a shared machine: expect 10-30 % from run",
+        "to run.",
+        "",
+        f"- date: {head['date']}",
+        f"- commit: {head['commit']}",
+        f"- machine: {head['machine']}",
+        f"- adapter: {head['adapter']}",
+        "",
+        "| id | what | command | GPU | f64 CPU | unit | GPU / CPU | measured |",
+        "|---|---|---|---|---|---|---|---|",
+    ] + rows
+    if not only or "results" in only:
+        lines += [
+            "",
+            "## Results the README quotes",
+            "",
+            "Outcomes, not speeds: one run each on the GPU, the default backend.",
+            "",
+            "| id | what | command | result |",
+            "|---|---|---|---|",
+        ] + result_rows(a.bin)
+    elif os.path.exists(os.path.join(a.out, "benchmarks.md")):
+        # Rows of speeds rerun alone keep the results measured before.
+        with open(os.path.join(a.out, "benchmarks.md")) as f:
+            old_md = f.read()
+        if "## Results the README quotes" in old_md:
+            lines += ["", "## Results the README quotes" +
+                      old_md.split("## Results the README quotes", 1)[1].rstrip("\n")]
+    os.makedirs(a.out, exist_ok=True)
+    for name, text in [("benchmarks.md", "\n".join(lines) + "\n"),
+                       ("benchmarks.json",
+                        json.dumps({**head, "entries": records}, indent=1) + "\n")]:
+        path = os.path.join(a.out, name)
+        with open(path + ".tmp", "w") as f:
+            f.write(text)
+        os.replace(path + ".tmp", path)
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
