@@ -9,7 +9,7 @@ use crate::gpu::field::{to_sample, GpuFieldValue};
 use crate::grid::{BoxGrid, PlaneGrid};
 use crate::output::checkpoint::{Checkpoint, Part};
 use crate::output::exr_map::{ExrLayer, RowSource};
-use crate::physics::{force, FieldSample, MagnetizationModel};
+use crate::physics::{force, FieldSample};
 
 /// A quantity of a field map.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -64,14 +64,9 @@ impl Quantity {
     }
 }
 
-/// The robot whose force is mapped.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RobotModel {
-    /// Volume, m^3.
-    pub volume: f64,
-    /// Magnetisation model.
-    pub model: MagnetizationModel,
-}
+/// The robot whose force is mapped (defined with the force laws, so that the engines need not
+/// import the field maps).
+pub use crate::physics::force::RobotModel;
 
 /// Writes the channels of `qs` for one sample into `out` (exactly as many values as the
 /// quantities have channels, in their order), so that a chunk's points are packed on all
@@ -664,6 +659,7 @@ impl MapHeader {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::physics::MagnetizationModel;
     use crate::rng::SplitMix64;
 
     #[test]

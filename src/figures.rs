@@ -15,7 +15,6 @@ use crate::physics::{force, Actuator, MagnetizationModel};
 use crate::plot::{
     contour_lines, Arrow, Figure, Line, Marker, Panel, Rgb, Scale, Shape, Swatch, MASK,
 };
-use crate::scene::Scene;
 pub use crate::swarm::basin::workspace_grid;
 use crate::swarm::model::{Boundary, Workspace};
 
@@ -780,14 +779,18 @@ pub fn basin_figure(
 /// normalised in-plane direction arrows of B (from the f64 reference), in the style of the
 /// paper's Fig. 2, with the local maxima of |B| in the view (convergence points) marked.
 pub fn field_map_figure(
-    scene: &Scene,
+    actuator: &Actuator,
+    scene_name: Option<&str>,
     grid: &PlaneGrid,
     display: (usize, usize),
     magnitude: &[f32],
     plane_desc: &str,
     (u_label, v_label): (&str, &str),
 ) -> Figure {
-    FieldMapFrame::new(scene, grid, display, plane_desc, u_label, v_label).with_magnitude(magnitude)
+    FieldMapFrame::new(
+        actuator, scene_name, grid, display, plane_desc, u_label, v_label,
+    )
+    .with_magnitude(magnitude)
 }
 
 /// Which of the `du x dv` display samples of `grid` (nearest grid samples, row-major) lie
@@ -849,16 +852,17 @@ pub struct FieldMapFrame {
 }
 
 impl FieldMapFrame {
-    /// The frame of the map of `grid` shown on `du x dv` display samples (nearest grid samples).
+    /// The frame of the map of `grid` shown on `du x dv` display samples (nearest grid
+    /// samples), of `actuator` from the scene named `scene_name` (the title's name).
     pub fn new(
-        scene: &Scene,
+        actuator: &Actuator,
+        scene_name: Option<&str>,
         grid: &PlaneGrid,
         (du, dv): (usize, usize),
         plane_desc: &str,
         u_label: &str,
         v_label: &str,
     ) -> Self {
-        let actuator: &Actuator = &scene.actuator;
         let masked = inside_magnets(actuator, grid, (du, dv));
         let mut arrows = Vec::new();
         let (na, nb) = (
@@ -888,7 +892,7 @@ impl FieldMapFrame {
                 });
             }
         }
-        let name = scene.name.clone().unwrap_or_else(|| "scene".into());
+        let name = scene_name.unwrap_or("scene").to_string();
         let mut panel = Panel {
             nu: du,
             nv: dv,

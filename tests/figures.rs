@@ -349,7 +349,15 @@ fn field_map_maxima_from_the_map_are_the_f64_points() {
             .flat_map(|j| (0..300).map(move |i| (i, j)))
             .map(|(i, j)| scene.actuator.field(grid.point(i, j)).b.length())
             .collect();
-        let frame = FieldMapFrame::new(&scene, &grid, (300, 400), "xz-plane", "x", "z");
+        let frame = FieldMapFrame::new(
+            &scene.actuator,
+            scene.name.as_deref(),
+            &grid,
+            (300, 400),
+            "xz-plane",
+            "x",
+            "z",
+        );
         for noise in [0.0, 1e-5] {
             let values: Vec<f64> = exact
                 .iter()

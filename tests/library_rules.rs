@@ -1,9 +1,11 @@
 //! Rules of the library's layering that a build does not check (docs/architecture.md): the
 //! library (`src/` outside `src/cli/` and `src/main.rs`) names no command-line parser and
 //! prints nothing to stderr, so that a program that embeds it (the Python package, a user's
-//! tool) gets neither clap's types nor text it did not ask for; the library reports notes
-//! through the `log` facade. The scan reads the sources as text, comments left out; a rule
-//! broken on purpose (a `use clap::ValueEnum;` in `src/engine/backend.rs`) fails it.
+//! tool) gets neither clap's types nor text it did not ask for (the library reports notes
+//! through the `log` facade); and its top-level modules import each other in no circle but
+//! the one still known (`scene` and `vision`). The scan reads the sources as text, comments
+//! and test modules left out; a rule broken on purpose (a `use clap::ValueEnum;` in
+//! `src/engine/backend.rs`, a `use crate::steer` in `src/swarm/`) fails it.
 
 use std::path::{Path, PathBuf};
 
@@ -91,4 +93,121 @@ fn the_scan_tells_code_from_comments() {
         "use clap::ValueEnum;\n// clap::Parser in a comment\nlet x = 1; // eprintln!(\"\")\n";
     assert_eq!(code_hits(text, "clap::"), vec![1]);
     assert_eq!(code_hits(text, "eprintln!"), Vec::<usize>::new());
+}
+
+/// The text of `file` that the library builds into itself: its test module (the file's last
+/// item by the house's layout, `#[cfg(test)] mod ...`) and `//` comments left out.
+fn library_text(file: &Path) -> String {
+    let text = std::fs::read_to_string(file).unwrap();
+    let mut out = String::new();
+    let mut test_attribute = false;
+    for line in text.lines() {
+        let t = line.trim_start();
+        if test_attribute && t.starts_with("mod ") {
+            break;
+        }
+        test_attribute = t == "#[cfg(test)]" || (test_attribute && t.starts_with("#["));
+        out.push_str(line.split("//").next().unwrap_or(""));
+        out.push('\n');
+    }
+    out
+}
+
+/// Which top-level module of the library each imports (`crate::X` in its library text).
+fn module_imports() -> std::collections::BTreeMap<String, std::collections::BTreeSet<String>> {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut graph = std::collections::BTreeMap::<String, std::collections::BTreeSet<String>>::new();
+    for p in library_files() {
+        let rel = p.strip_prefix(&src).unwrap();
+        let top = rel
+            .components()
+            .next()
+            .unwrap()
+            .as_os_str()
+            .to_string_lossy();
+        let top = top.trim_end_matches(".rs").to_string();
+        if top == "lib" {
+            continue;
+        }
+        let text = library_text(&p);
+        let uses = graph.entry(top.clone()).or_default();
+        for (i, _) in text.match_indices("crate::") {
+            let name: String = text[i + 7..]
+                .chars()
+                .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+                .collect();
+            if !name.is_empty() && name != top {
+                uses.insert(name);
+            }
+        }
+    }
+    graph
+}
+
+/// The pairs of modules that reach each other through imports, each once, in order.
+fn circles(
+    graph: &std::collections::BTreeMap<String, std::collections::BTreeSet<String>>,
+) -> Vec<(String, String)> {
+    let reach = |from: &str| {
+        let mut seen = std::collections::BTreeSet::new();
+        let mut stack = vec![from.to_string()];
+        while let Some(m) = stack.pop() {
+            for n in graph.get(&m).into_iter().flatten() {
+                if seen.insert(n.clone()) {
+                    stack.push(n.clone());
+                }
+            }
+        }
+        seen
+    };
+    let mut out = Vec::new();
+    for a in graph.keys() {
+        for b in reach(a) {
+            if *a < b && reach(&b).contains(a) {
+                out.push((a.clone(), b));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn the_library_modules_import_each_other_in_no_new_circle() {
+    let graph = module_imports();
+    assert!(graph.len() > 10, "{graph:?}");
+    // The steering and vision sections of a scene read a calibration file with vision's
+    // reader, which reads TOML with the scene's: the one circle left (docs/architecture.md).
+    let known = [("scene".to_string(), "vision".to_string())];
+    let found = circles(&graph);
+    let new: Vec<_> = found.iter().filter(|c| !known.contains(c)).collect();
+    assert!(
+        new.is_empty(),
+        "import circles among the library's modules (move the shared piece down a layer): \
+         {new:?}; imports: {graph:?}"
+    );
+}
+
+/// The circle finder sees a circle through a third module, and none in a chain.
+#[test]
+fn the_circle_finder_sees_circles_and_only_those() {
+    let g = |edges: &[(&str, &str)]| {
+        let mut graph =
+            std::collections::BTreeMap::<String, std::collections::BTreeSet<String>>::new();
+        for (a, b) in edges {
+            graph
+                .entry(a.to_string())
+                .or_default()
+                .insert(b.to_string());
+            graph.entry(b.to_string()).or_default();
+        }
+        graph
+    };
+    assert!(circles(&g(&[("a", "b"), ("b", "c")])).is_empty());
+    let found = circles(&g(&[("a", "b"), ("b", "c"), ("c", "a")]));
+    assert_eq!(found.len(), 3, "{found:?}");
+    let text = "#[cfg(test)]\nmod tests {\n use crate::steer;\n}\n";
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("x.rs");
+    std::fs::write(&file, format!("use crate::physics; // crate::gpu\n{text}")).unwrap();
+    assert_eq!(library_text(&file).matches("crate::").count(), 1);
 }

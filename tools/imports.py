@@ -22,8 +22,9 @@ def graph(src):
             if top in ("cli", "main", "lib"):
                 continue
             text = open(os.path.join(root, name)).read()
-            cut = text.find("#[cfg(test)]\nmod tests")
-            text = text if cut < 0 else text[:cut]
+            # A file's test module (its last item by the house's layout) is not the library.
+            found = re.search(r"#\[cfg\(test\)\]\s*(#\[[^\]]*\]\s*)*mod \w+", text)
+            text = text if found is None else text[:found.start()]
             code = "\n".join(line.split("//")[0] for line in text.splitlines())
             for used in re.findall(r"crate::([a-z_0-9]+)", code):
                 if used != top:

@@ -440,7 +440,8 @@ pub fn run_map<'e>(args: &FieldArgs, shared: &mut SharedDevice<'e>) -> anyhow::R
     let prepare_frame = || {
         let t = Instant::now();
         let frame = FieldMapFrame::new(
-            &scene,
+            &scene.actuator,
+            scene.name.as_deref(),
             &shown_grid,
             display,
             &plane_desc,

@@ -7,13 +7,13 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use super::Engine;
-use crate::fieldmap::RobotModel;
 use crate::gpu::derive::{derive_gpu, DerivePipeline, GpuDerivedValue};
 use crate::gpu::field::{
     b_of, default_chunk, eval_points_gpu, to_sample, FieldPipeline, FieldRecord, FieldRun,
     GpuBValue, GpuFieldValue, PlanGoal,
 };
 use crate::gpu::{GpuContext, GpuError};
+use crate::physics::force::RobotModel;
 use crate::physics::{Actuator, FieldSample};
 
 /// Points per chunk on the CPU path: large enough that the thread pool's overhead vanishes,

@@ -31,6 +31,16 @@ pub enum MagnetizationModel {
     },
 }
 
+/// A robot as the force laws see it: its volume and how it magnetises (the robot whose force
+/// a field map's `F` channels hold).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotModel {
+    /// Volume, m^3.
+    pub volume: f64,
+    /// Magnetisation model.
+    pub model: MagnetizationModel,
+}
+
 /// The effective susceptibility of a sphere, `3 chi / (chi + 3)`.
 pub fn sphere_effective_susceptibility(chi: f64) -> f64 {
     3.0 * chi / (chi + 3.0)
