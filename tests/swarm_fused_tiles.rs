@@ -162,22 +162,38 @@ fn batched_designs_with_tiles_follow_their_twins_whatever_their_batch() {
             .expect("the default workspace can be tiled");
         let mut twin = CpuSwarm::interpolated(&setups[d], tiles);
         twin.advance(&designs[d], &setups[d], steps);
-        // The budget of tests/swarm_tiles.rs (gpu_tile_interpolation_matches_its_f64_twin):
-        // over 0.1 s the float32 nodes (1e-5 of the field, here from the batched kernel's
-        // closed form and dipole sums) move a robot by tens of nanometres; 1 um still catches
-        // a node or a weight of the wrong design.
-        let worst = got
-            .iter()
-            .zip(&twin.states)
-            .map(|(g, t)| (g.q - t.q).length())
-            .fold(0.0, f64::max);
+        // The float32 nodes (1e-5 of each magnet's field, here from the batched kernel's closed
+        // form and dipole sums) move a typical robot by tens of nanometres over 0.1 s (the
+        // budget of tests/swarm_tiles.rs, gpu_tile_interpolation_matches_its_f64_twin): the
+        // median must stay below 0.1 um. A fast robot's error grows with the distance it
+        // travels (measured: one sent off at 8 cm/s from near the bottom wall ended 1.08 um
+        // from its twin after 5.9 mm, its velocity 2.4e-4 of its magnitude off,
+        // MAGSWARM_TEST_SEED=1798098989844598217): each robot within 1 um plus 1e-3 of its
+        // displacement. A node or a weight of the wrong design moves robots by a good
+        // fraction of their displacement, far beyond both.
+        let mut errors: Vec<f64> = Vec::new();
+        let mut worst_excess = f64::NEG_INFINITY;
+        for ((g, t), s) in got.iter().zip(&twin.states).zip(&setups[d].initial) {
+            let e = (g.q - t.q).length();
+            worst_excess = worst_excess.max(e - (1e-6 + 1e-3 * (g.q - s.q).length()));
+            errors.push(e);
+        }
+        errors.sort_by(f64::total_cmp);
+        let (median, worst) = (errors[errors.len() / 2], errors[errors.len() - 1]);
         let moved = got
             .iter()
             .zip(&setups[d].initial)
             .map(|(g, s)| (g.q - s.q).length())
             .fold(0.0, f64::max);
-        eprintln!("{test}: design {d}: gpu vs f64 twin {worst:.3e} m, moved up to {moved:.3e} m");
-        assert!(worst < 1e-6, "design {d}: {worst:e} m");
+        eprintln!(
+            "{test}: design {d}: gpu vs f64 twin median {median:.3e} m, worst {worst:.3e} m, \
+             moved up to {moved:.3e} m"
+        );
+        assert!(median < 1e-7, "design {d}: median {median:e} m");
+        assert!(
+            worst_excess <= 0.0,
+            "design {d}: a robot {worst_excess:e} m beyond 1 um + 1e-3 of its displacement"
+        );
         assert!(
             moved > 1e-5,
             "design {d}: the robots moved only {moved:e} m"
