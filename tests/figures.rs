@@ -332,9 +332,7 @@ fn formats_parse_and_name_the_bad_one() {
 #[test]
 fn field_map_maxima_from_the_map_are_the_f64_points() {
     use magswarm::analysis::find_convergence_points;
-    let seed = magswarm::rng::SplitMix64::fresh_seed();
-    eprintln!("field map maxima: MAGSWARM_TEST_SEED={seed}");
-    let mut rng = magswarm::rng::SplitMix64::new(seed);
+    let mut rng = common::Rng::fresh("field map maxima");
     for scene in [Scene::default_scene(), Scene::paper_scene()] {
         // The default view of `magswarm field`.
         let grid = magswarm::grid::bench_plane(300, 400);

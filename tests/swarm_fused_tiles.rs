@@ -172,19 +172,15 @@ fn batched_designs_with_tiles_follow_their_twins_whatever_their_batch() {
         // displacement. A node or a weight of the wrong design moves robots by a good
         // fraction of their displacement, far beyond both.
         let mut errors: Vec<f64> = Vec::new();
-        let mut worst_excess = f64::NEG_INFINITY;
+        let (mut worst_excess, mut moved) = (f64::NEG_INFINITY, 0.0_f64);
         for ((g, t), s) in got.iter().zip(&twin.states).zip(&setups[d].initial) {
-            let e = (g.q - t.q).length();
-            worst_excess = worst_excess.max(e - (1e-6 + 1e-3 * (g.q - s.q).length()));
+            let (e, displacement) = ((g.q - t.q).length(), (g.q - s.q).length());
+            worst_excess = worst_excess.max(e - (1e-6 + 1e-3 * displacement));
+            moved = moved.max(displacement);
             errors.push(e);
         }
         errors.sort_by(f64::total_cmp);
         let (median, worst) = (errors[errors.len() / 2], errors[errors.len() - 1]);
-        let moved = got
-            .iter()
-            .zip(&setups[d].initial)
-            .map(|(g, s)| (g.q - s.q).length())
-            .fold(0.0, f64::max);
         eprintln!(
             "{test}: design {d}: gpu vs f64 twin median {median:.3e} m, worst {worst:.3e} m, \
              moved up to {moved:.3e} m"

@@ -100,17 +100,7 @@ def result_rows(binary):
     rows = []
     for ident, what, args, file, fields in RESULTS:
         print(f"{ident} ...", file=sys.stderr, flush=True)
-        with tempfile.TemporaryDirectory() as tmp:
-            out = os.path.join(tmp, "out")
-            cmd = [binary] + args.replace("{out}", out).split()
-            done = subprocess.run(cmd, capture_output=True, text=True)
-            if done.returncode != 0:
-                sys.exit(f"failed: {' '.join(cmd)}\n{done.stderr}")
-            if file is None:
-                report = json.loads(done.stdout[done.stdout.index("{"):])
-            else:
-                with open(os.path.join(out, file)) as f:
-                    report = json.load(f)
+        _, report = invoke(binary, args, file or "stdout")
         values = ", ".join(f"{label} {lookup(report, key) * scale:{spec}} {unit}".rstrip()
                            for label, key, scale, unit, spec in fields)
         shown = args.replace("{out}", "OUT")
@@ -134,18 +124,31 @@ def now():
     return datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
 
 
-def run(binary, args, key):
-    """One run: (value, the JSON or None)."""
+def invoke(binary, args, report_from=None):
+    """Runs `magswarm args` ({out}: a fresh folder) and returns its wall time in seconds and
+    its JSON report: stdout's when `report_from` is "stdout", that file of {out} when it names
+    one, else None. A failed run ends the script with the command and its stderr."""
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [binary] + args.replace("{out}", os.path.join(tmp, "out")).split()
+        out = os.path.join(tmp, "out")
+        cmd = [binary] + args.replace("{out}", out).split()
         t0 = time.perf_counter()
         done = subprocess.run(cmd, capture_output=True, text=True)
         wall = time.perf_counter() - t0
-    if done.returncode != 0:
-        sys.exit(f"failed: {' '.join(cmd)}\n{done.stderr}")
+        if done.returncode != 0:
+            sys.exit(f"failed: {' '.join(cmd)}\n{done.stderr}")
+        if report_from == "stdout":
+            return wall, json.loads(done.stdout[done.stdout.index("{"):])
+        if report_from is not None:
+            with open(os.path.join(out, report_from)) as f:
+                return wall, json.load(f)
+    return wall, None
+
+
+def run(binary, args, key):
+    """One run: (value, the JSON or None)."""
     if key == "wall":
-        return wall, None
-    report = json.loads(done.stdout[done.stdout.index("{"):])
+        return invoke(binary, args)
+    _, report = invoke(binary, args, "stdout")
     return lookup(report, key), report
 
 

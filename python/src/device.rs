@@ -163,16 +163,10 @@ pub fn device_error(e: GpuError) -> PyErr {
     DeviceError::new_err(e.to_string())
 }
 
-/// `backend=` parsed, with the CLI's words for a bad value.
+/// `backend=` parsed as the library parses it, with the CLI's words for a bad value.
 pub fn parse_backend(s: &str) -> PyResult<Backend> {
-    match s {
-        "auto" => Ok(Backend::Auto),
-        "gpu" => Ok(Backend::Gpu),
-        "cpu" => Ok(Backend::Cpu),
-        _ => Err(PyValueError::new_err(format!(
-            "invalid value '{s}' for backend [possible values: auto, gpu, cpu]"
-        ))),
-    }
+    s.parse::<Backend>()
+        .map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
 /// What a call runs on.
