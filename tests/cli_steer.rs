@@ -126,7 +126,8 @@ fn steer_writes_its_files_and_repeats_itself_exactly() {
     assert!(summary["goal_error"]["max_um"].as_f64().unwrap() < 260.0);
     let path = std::fs::read_to_string(a.join("path.csv")).unwrap();
     assert!(path.starts_with(
-        "robot,t,x,y,z,goal_x,goal_y,goal_z,act_x,act_y,act_z,cp_x,cp_y,cp_z,obs_x,obs_y,obs_z\n"
+        "robot,t,x,y,z,goal_x,goal_y,goal_z,act_x,act_y,act_z,cp_x,cp_y,cp_z,obs_x,obs_y,obs_z,\
+         ref_x,ref_y,ref_z\n"
     ));
 }
 

@@ -83,7 +83,7 @@ pub(crate) fn device(test: &str) -> Option<(GpuContext, SwarmPipeline)> {
 
 /// `worlds` worlds of `setup` on the f64 CPU path or, with `gpu`, as one swarm on the device;
 /// every world recorded every `every` steps.
-fn worlds_on(
+pub(crate) fn worlds_on(
     setup: &SteerSetup,
     gpu: Option<&(GpuContext, SwarmPipeline)>,
     worlds: usize,
@@ -140,7 +140,12 @@ pub(crate) fn replay_case() -> (Scene, Schedule, DVec2) {
 
 /// The largest distance of a replay's recorded robot from the Dormand-Prince reference at the
 /// same times, m.
-fn from_dormand_prince(s: &Scene, sched: &Schedule, q0: DVec2, rec: &WorldRecord) -> f64 {
+pub(crate) fn from_dormand_prince(
+    s: &Scene,
+    sched: &Schedule,
+    q0: DVec2,
+    rec: &WorldRecord,
+) -> f64 {
     let times: Vec<f64> = rec.frames.iter().map(|f| f.t).collect();
     let reference = dormand_prince(s, sched, q0, &times);
     rec.frames

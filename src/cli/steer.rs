@@ -22,6 +22,10 @@ pub struct SteerArgs {
     /// actuator translated by (dx, dy, dz) from its scene pose, linear between rows.
     #[arg(long)]
     pub schedule: Option<PathBuf>,
+    /// Open loop with `law = "track"`: also write the plan (the effector's trajectory) to this
+    /// CSV, in the `--schedule` format (the output folder gets it as plan.csv too).
+    #[arg(long)]
+    pub plan_out: Option<PathBuf>,
     /// Length of a replay, s (default: the schedule's last time).
     #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
@@ -40,7 +44,8 @@ pub struct SteerArgs {
     #[arg(long)]
     pub no_compensate: bool,
     /// Closed loop: the controller's law instead of `steering.law` (`paper`: the convergence
-    /// point on the goal; `lead`: plus kp times the observed error, kp = 1).
+    /// point on the goal; `lead`: plus kp times the observed error, kp = 1; `track`: the
+    /// scene's tracking law, which needs its `steering.speed`).
     #[arg(long)]
     pub law: Option<String>,
     /// Engine of the worlds' physics: `gpu` (float32, one swarm of every world's robot),
@@ -77,6 +82,7 @@ pub fn run(args: &SteerArgs) -> anyhow::Result<()> {
         calibrate_cp: args.calibrate_cp,
         no_compensate: args.no_compensate,
         law: args.law.clone(),
+        plan_out: args.plan_out.clone(),
         backend: args.backend,
         format: args.format.clone(),
         no_disk_check: args.no_disk_check,

@@ -44,6 +44,8 @@ pub struct SteerOptions {
     pub no_compensate: bool,
     /// Closed-loop law override.
     pub law: Option<String>,
+    /// Where to write an open-loop tracking plan as well (the `--schedule` format).
+    pub plan_out: Option<std::path::PathBuf>,
     /// Engine of the worlds' physics.
     pub backend: Backend,
     /// Figure formats of steer.png / steer.svg.
@@ -99,6 +101,36 @@ impl GoalsNotReached {
             out: out.display().to_string(),
         })
     }
+}
+
+/// The number of worlds: `--robots`, or for a replay of a scene whose first `[[robots]]`
+/// population holds several starts, one world per robot (each from its own start, under the
+/// same actuator motion; `spec.world_starts` set). A steered run of such a scene is refused:
+/// its controller follows one robot.
+fn swarm_worlds(
+    spec: &mut magswarm::steer::spec::SteerSpec,
+    args: &SteerOptions,
+) -> anyhow::Result<usize> {
+    let n = spec.robot_starts.len();
+    if n <= 1 {
+        return Ok(args.robots);
+    }
+    if args.schedule.is_none() {
+        bail!(
+            "robots[0] holds {n} starts (robots.positions or count): a steered run follows one \
+             robot from the path's start (steering.start_offset), so give one start, or replay \
+             an actuator schedule with --schedule to move all {n} robots under it"
+        );
+    }
+    if args.robots != 1 && args.robots != n {
+        bail!(
+            "--robots {} with a replay of robots[0]'s {n} starts: a swarm replay runs one world \
+             per robot; leave --robots out",
+            args.robots
+        );
+    }
+    spec.world_starts = spec.robot_starts.clone();
+    Ok(n)
 }
 
 /// A replay's length and what sets it (`--duration`, else the schedule's last time), or None
@@ -228,20 +260,37 @@ pub fn run_scene(
                 ki: 0.0,
                 max_correction: 1e-3,
             },
-            (other, _) => bail!("--law must be paper or lead, got `{other}`"),
+            ("track", l @ Law::Track(_)) => l,
+            ("track", _) => bail!(
+                "--law track needs the scene's steering.speed (law = \"track\" in [steering]); \
+                 set it in the scene"
+            ),
+            (other, _) => bail!("--law must be paper, lead or track, got `{other}`"),
         };
         spec.control = Control::ClosedLoop { tolerance, law };
     }
     let schedule = &args.schedule;
+    let tracking_plan = matches!(spec.control, Control::OpenLoop { track: Some(_), .. });
+    if args.plan_out.is_some() && (!tracking_plan || schedule.is_some()) {
+        bail!(
+            "--plan-out writes an open-loop tracking plan: the scene needs steering.control = \
+             \"open_loop\" with law = \"track\", and no --schedule"
+        );
+    }
     let replay = replay_length(&mut spec, args)?;
     let duration = replay.map(|r| r.0);
     let dt = swarm.simulation.dt;
     let record_every = (swarm.simulation.output_interval / dt).round().max(1.0) as u64;
-    let recorded = args.record.min(args.robots);
+    let worlds = swarm_worlds(&mut spec, args)?;
+    let recorded = if spec.world_starts.is_empty() {
+        args.record.min(worlds)
+    } else {
+        worlds
+    };
     check_budget(
         &spec,
         dt,
-        (args.robots, recorded, record_every),
+        (worlds, recorded, record_every),
         replay,
         (out, !args.no_disk_check),
     )?;
@@ -289,10 +338,9 @@ pub fn run_scene(
             };
             let plan_s = t_plan.elapsed().as_secs_f64();
             let staged = super::staged_out(out, inputs)?;
-            let (engine, pipe) =
-                steer_engine(args.backend, args.robots, scene.actuator.magnets.len())?;
+            let (engine, pipe) = steer_engine(args.backend, worlds, scene.actuator.magnets.len())?;
             let progress = Mutex::new(Progress::new("steer"));
-            let total = args.robots as u64;
+            let total = worlds as u64;
             let report = |done: usize| {
                 if let Ok(mut p) = progress.lock() {
                     p.update(done as u64, total);
@@ -303,7 +351,7 @@ pub fn run_scene(
             let records = run_worlds_on(
                 &setup,
                 engine.gpu().zip(pipe.as_ref()),
-                args.robots,
+                worlds,
                 recorded,
                 record_every,
                 plan.as_ref(),
@@ -332,7 +380,7 @@ pub fn run_scene(
     };
     let summary = serde_json::json!({
         "control": control,
-        "worlds": args.robots,
+        "worlds": worlds,
         "goals": spec.goals.len(),
         "goals_reached": stats.reached,
         "goal_error": stats.goal.json_um(),
@@ -340,13 +388,24 @@ pub fn run_scene(
         "path_error_max_per_world": stats.path_max.json_um(),
         "path_error_world0": records[0].path_error.json_um(),
         "time_s": { "mean": stats.time.mean, "max": stats.time.max, "min": stats.time_min },
-        "plan": plan.as_ref().map(|p| serde_json::json!({"end_s": p.end, "goal_times_s": p.times})),
+        "plan": plan.as_ref().map(|p| serde_json::json!({
+            "end_s": p.end, "goal_times_s": p.times,
+            "effector_rows": p.schedule.as_ref().map(|s| s.t.len()),
+        })),
         "cp_calibration": cp_calibration,
         "backend": engine.backend_name(),
         "precision": engine.precision(),
         "world_steps_per_second": steps as f64 / run_s,
     });
     super::write_json(&mut staged, "summary.json", &summary)?;
+    if let Some(sched) = plan.as_ref().and_then(|p| p.schedule.as_ref()) {
+        let csv = sched.to_csv();
+        write_atomic(&staged.file("plan.csv"), |w| w.write_all(csv.as_bytes()))?;
+        if let Some(p) = &args.plan_out {
+            write_atomic(p, |w| w.write_all(csv.as_bytes()))
+                .with_context(|| format!("cannot write --plan-out {}", p.display()))?;
+        }
+    }
     write_atomic(&staged.file("path.csv"), |w| {
         w.write_all(&files::path_csv(&records[..recorded]))
     })?;
@@ -392,7 +451,7 @@ pub fn run_scene(
     Ok(format!(
         "{control}, {} world(s), {} goals: goal error mean {:.1} um, p95 {:.1} um, max {:.1} um; \
          {:.2} s simulated in {run_s:.2} s",
-        args.robots,
+        worlds,
         spec.goals.len(),
         stats.goal.mean * 1e6,
         stats.goal.p95 * 1e6,

@@ -7,6 +7,7 @@ pub mod actuator;
 mod error;
 pub(crate) mod reader;
 pub(crate) mod steering;
+mod steering_control;
 pub(crate) mod swarm;
 
 pub use error::SceneError;

@@ -15,7 +15,8 @@
 //!
 //! [steering]
 //! control = "open_loop"          # or "closed_loop"
-//! law = "paper"                  # closed loop: "paper" or "lead" (kp, ki, max_correction)
+//! law = "paper"                  # closed loop: "paper", "lead" (kp, ki, max_correction) or
+//!                                #  "track" (speed, [steering.track]: steering_control.rs)
 //! tolerance = 200e-6             # closed loop, m
 //! arrive = 20e-6                 # open loop: the planner's "reached", m
 //! margin = 0.2                   # open loop: extra time per goal
@@ -51,7 +52,7 @@ use crate::steer::frames::{check_rotation, workspace_frame, FrameChain};
 use crate::steer::motion::MotionLimits;
 use crate::steer::path::{parse_waypoints, PathShape};
 use crate::steer::spec::{
-    default_max_time, Camera, Control, Disturbance, Law, Microscope, PlannerModel, SteerSpec,
+    default_max_time, Camera, Disturbance, Microscope, PlannerModel, SteerSpec,
 };
 use crate::swarm::model::SwarmSpec;
 
@@ -185,7 +186,7 @@ fn parse_chain(
     Ok(c)
 }
 
-fn opt_f64(
+pub(super) fn opt_f64(
     t: &TableNode,
     key: &str,
     default: f64,
@@ -197,11 +198,11 @@ fn opt_f64(
     }
 }
 
-fn positive(n: &Node) -> Result<f64, SceneError> {
+pub(super) fn positive(n: &Node) -> Result<f64, SceneError> {
     n.positive_f64("the value")
 }
 
-fn non_negative(n: &Node) -> Result<f64, SceneError> {
+pub(super) fn non_negative(n: &Node) -> Result<f64, SceneError> {
     n.non_negative_f64("the value")
 }
 
@@ -430,6 +431,8 @@ pub(crate) fn parse_steering(
         "kp",
         "ki",
         "max_correction",
+        "speed",
+        "track",
         "arrive",
         "margin",
         "compensate",
@@ -451,47 +454,6 @@ pub(crate) fn parse_steering(
         Some(p) => parse_path(&p, origin, swarm)?,
         None => vec![DVec3::ZERO],
     };
-    let control_kind = match st.get("control") {
-        Some(n) => n.string()?.to_string(),
-        None => "open_loop".into(),
-    };
-    let control = match control_kind.as_str() {
-        "open_loop" => Control::OpenLoop {
-            arrive: opt_f64(&st, "arrive", 20e-6, positive)?,
-            margin: opt_f64(&st, "margin", 0.2, non_negative)?,
-        },
-        "closed_loop" => {
-            let law = match st
-                .get("law")
-                .map(|n| n.string().map(str::to_string))
-                .transpose()?
-                .as_deref()
-            {
-                None | Some("paper") => Law::Paper,
-                Some("lead") => Law::Lead {
-                    kp: opt_f64(&st, "kp", 1.0, non_negative)?,
-                    ki: opt_f64(&st, "ki", 0.0, non_negative)?,
-                    max_correction: opt_f64(&st, "max_correction", 1e-3, positive)?,
-                },
-                Some(other) => {
-                    return Err(SceneError::invalid(
-                        "steering.law",
-                        format!("is \"{other}\"; expected \"paper\" or \"lead\""),
-                    ))
-                }
-            };
-            Control::ClosedLoop {
-                tolerance: opt_f64(&st, "tolerance", 200e-6, positive)?,
-                law,
-            }
-        }
-        other => {
-            return Err(SceneError::invalid(
-                "steering.control",
-                format!("is \"{other}\"; expected \"open_loop\" or \"closed_loop\""),
-            ))
-        }
-    };
     let d = MotionLimits::default();
     let motion = match st.subtable("motion")? {
         Some(m) => {
@@ -504,6 +466,7 @@ pub(crate) fn parse_steering(
         }
         None => d,
     };
+    let control = super::steering_control::parse_control(&st, &motion)?;
     let dm = Microscope::default();
     let microscope = match st.subtable("microscope")? {
         Some(m) => {
@@ -565,6 +528,22 @@ pub(crate) fn parse_steering(
         Some(n) => positive(&n)?,
         None => default_max_time(&goals, &control, goal_timeout, hold, motion.speed),
     };
+    let robot_starts: Vec<DVec3> = swarm.populations[0]
+        .starts
+        .iter()
+        .map(|p| ws.to_plane(*p))
+        .collect();
+    if robot_starts.len() > 1 && st.get("start_offset").is_some() {
+        return Err(SceneError::invalid(
+            "steering.start_offset",
+            format!(
+                "is given while robots[0] holds {} starts (robots.positions): a replay \
+                 (--schedule) moves every robot from its own start, a steered run one robot \
+                 from the path's start plus the offset; keep one of the two",
+                robot_starts.len()
+            ),
+        ));
+    }
     let start_offset = st
         .get("start_offset")
         .map(|n| vec2(&n))
@@ -585,6 +564,8 @@ pub(crate) fn parse_steering(
         },
         disturbances,
         start_offset: DVec3::new(start_offset.x, start_offset.y, 0.0),
+        robot_starts,
+        world_starts: Vec::new(),
         start_spread: opt_f64(&st, "start_spread", 0.0, non_negative)?,
         eff_x_cp: st.get("eff_x_cp").map(|n| n.vec3()).transpose()?,
         planner,

@@ -275,6 +275,7 @@ mod tests {
                     actuator: DVec3::ZERO,
                     cp: p,
                     observed: None,
+                    reference: None,
                     robot_m: p,
                     cp_m: p,
                 })

@@ -7,19 +7,22 @@ use super::world::WorldRecord;
 
 /// Header of `path.csv`.
 pub const PATH_CSV_HEADER: &str =
-    "robot,t,x,y,z,goal_x,goal_y,goal_z,act_x,act_y,act_z,cp_x,cp_y,cp_z,obs_x,obs_y,obs_z\n";
+    "robot,t,x,y,z,goal_x,goal_y,goal_z,act_x,act_y,act_z,cp_x,cp_y,cp_z,obs_x,obs_y,obs_z,\
+     ref_x,ref_y,ref_z\n";
 
 /// `path.csv`: one row per recorded frame of each world (robot index, time s, the robot, its
-/// goal, the actuator's origin, the convergence point and the controller's last observation
-/// of the robot, all in the base frame, m; `nan` before any observation).
+/// goal, the actuator's origin, the convergence point, the controller's last observation
+/// of the robot and the tracking law's reference point, all in the base frame, m; `nan`
+/// before any observation and for the laws without a reference).
 pub fn path_csv(records: &[WorldRecord]) -> Vec<u8> {
     let mut s = String::from(PATH_CSV_HEADER);
     let v = |p: DVec3| format!("{:e},{:e},{:e}", p.x, p.y, p.z);
     for (i, r) in records.iter().enumerate() {
         for f in &r.frames {
             let obs = f.observed.map_or("nan,nan,nan".to_string(), v);
+            let reference = f.reference.map_or("nan,nan,nan".to_string(), v);
             s += &format!(
-                "{i},{:e},{},{},{},{},{obs}\n",
+                "{i},{:e},{},{},{},{},{obs},{reference}\n",
                 f.t,
                 v(f.robot),
                 v(f.goal),

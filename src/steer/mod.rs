@@ -5,6 +5,7 @@
 //! docs/steering.md.
 
 pub mod budget;
+pub mod drift;
 pub mod figure;
 pub mod files;
 pub mod frames;
@@ -15,6 +16,7 @@ pub mod run;
 pub mod schedule;
 pub mod spec;
 pub mod stats;
+pub mod track;
 pub mod world;
 
 pub use run::{SteerError, SteerSetup};

@@ -5,8 +5,10 @@
 use glam::DVec3;
 use rayon::prelude::*;
 
+use super::drift::DriftModel;
 use super::schedule::Schedule;
-use super::spec::{Control, SteerSpec};
+use super::spec::{Control, Law, SteerSpec};
+use super::track::TrackPlan;
 use super::world::{Driver, World, WorldError, WorldRecord, WorldSetup};
 use crate::physics::{Actuator, MagnetizationModel};
 use crate::swarm::model::SwarmSpec;
@@ -38,19 +40,30 @@ pub enum SteerError {
         /// The robot's radius, m.
         radius: f64,
     },
+    /// The tracking law cannot follow the path (`steer::track`).
+    #[error(transparent)]
+    Track(#[from] super::track::TrackError),
     /// The device refused or failed the ensemble (`steer::gpu`).
     #[error(transparent)]
     Gpu(#[from] crate::gpu::GpuError),
 }
 
-/// The plan of an open-loop run: when each goal is commanded, and the end.
+/// The plan of an open-loop run: when each goal is commanded (or, for a tracking plan,
+/// passed by the planner's reference), the end, and a tracking plan's effector trajectory.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Plan {
     /// Command time of each goal, s.
     pub times: Vec<f64>,
     /// End of the run, s.
     pub end: f64,
+    /// `law = "track"`: the effector's translation from its scene pose, sampled at
+    /// [`PLAN_RATE`] (the `--schedule` format).
+    pub schedule: Option<Schedule>,
 }
+
+/// Samples per second of an open-loop tracking plan's effector trajectory: a robot arm's
+/// command rate (100 Hz); the arm's own limits smooth the trajectory on a far longer scale.
+pub const PLAN_RATE: f64 = 100.0;
 
 /// What drives the worlds of a run: the schedule of a replay, else the open-loop plan, else
 /// the closed loop.
@@ -60,7 +73,10 @@ pub(crate) fn driver_of<'a>(
 ) -> Driver<'a> {
     match (schedule, plan) {
         (Some((s, d)), _) => Driver::Schedule(s, d),
-        (None, Some(p)) => Driver::Timed(&p.times, p.end),
+        (None, Some(p)) => match &p.schedule {
+            Some(s) => Driver::Planned(s, &p.times, p.end),
+            None => Driver::Timed(&p.times, p.end),
+        },
         (None, None) => Driver::Observed,
     }
 }
@@ -96,6 +112,19 @@ fn start_in_magnet(spec: &SteerSpec, actuator: &Actuator, radius: f64) -> Option
         })
 }
 
+/// When the planner's world left each goal: goal 0 at the start, goal `k` when it left goal
+/// `k - 1` (the last goal's leaving is the end).
+fn goal_times(rec: &WorldRecord) -> Vec<f64> {
+    let mut times = vec![0.0];
+    times.extend(
+        rec.goals
+            .iter()
+            .take(rec.goals.len().saturating_sub(1))
+            .map(|g| g.t),
+    );
+    times
+}
+
 /// Everything the worlds share.
 pub struct SteerSetup {
     /// The run.
@@ -110,6 +139,8 @@ pub struct SteerSetup {
     pub planner_pc: PopConstants,
     /// The convergence point of the actuator's field, actuator frame.
     pub act_x_cp: DVec3,
+    /// The tracking law's plan, with the planner's robot as its model (`law = "track"`).
+    pub track: Option<TrackPlan>,
 }
 
 impl SteerSetup {
@@ -142,13 +173,29 @@ impl SteerSetup {
         if let Some(v) = pl.viscosity {
             pmedium.viscosity = v;
         }
+        let planner_pc = PopConstants::new(&ppop, &pmedium, sim);
+        let track = match spec.control {
+            Control::ClosedLoop {
+                law: Law::Track(params),
+                ..
+            }
+            | Control::OpenLoop {
+                track: Some(params),
+                ..
+            } => {
+                let model = DriftModel::new(actuator, &ctx, &planner_pc, cp.position);
+                Some(TrackPlan::new(model, &spec.goals, params, &spec.motion)?)
+            }
+            _ => None,
+        };
         Ok(Self {
             spec: spec.clone(),
             actuator: actuator.clone(),
             ctx,
             pc,
-            planner_pc: PopConstants::new(&ppop, &pmedium, sim),
+            planner_pc,
             act_x_cp: cp.position,
+            track,
         })
     }
 
@@ -160,20 +207,52 @@ impl SteerSetup {
             ctx: &self.ctx,
             pc,
             act_x_cp: self.act_x_cp,
+            // An open loop's tracking plan is the planner's (`plan`); its run replays it.
+            track: self
+                .track
+                .as_ref()
+                .filter(|_| matches!(spec.control, Control::ClosedLoop { .. })),
         }
     }
 
     /// The open-loop plan (section 4.2): the planner's model of the robot (eq. 20 with the
     /// planner's viscosity, Ms and radius) in the estimated frames, noise-free and
     /// undisturbed, commanded goal by goal; each goal is held until that robot is within
-    /// `arrive` of it, plus `margin` of the time it took.
+    /// `arrive` of it, plus `margin` of the time it took. With `law = "track"`, that robot
+    /// follows the tracking law's reference instead, seen exactly every step, and the plan is
+    /// the effector's trajectory ([`Plan::schedule`]).
     pub fn plan(&self) -> Result<Plan, SteerError> {
-        let Control::OpenLoop { arrive, margin } = self.spec.control else {
+        let Control::OpenLoop {
+            arrive,
+            margin,
+            track,
+        } = self.spec.control
+        else {
             return Ok(Plan {
                 times: Vec::new(),
                 end: 0.0,
+                schedule: None,
             });
         };
+        let (mut nominal, ctx) = self.nominal();
+        if let Some(params) = track {
+            return self.plan_track(&mut nominal, &ctx, params, arrive);
+        }
+        let ws = WorldSetup {
+            ctx: &ctx,
+            ..self.world_setup(&nominal, &self.planner_pc)
+        };
+        let rec = World::new(&ws, 0).run(Driver::Exact { arrive, margin }, 0)?;
+        Ok(Plan {
+            times: goal_times(&rec),
+            end: rec.end + self.spec.hold,
+            schedule: None,
+        })
+    }
+
+    /// The planner's world: the estimated frames as the truth, no disturbance, no noise, no
+    /// Brownian motion, one start.
+    fn nominal(&self) -> (SteerSpec, StepContext) {
         let mut nominal = self.spec.clone();
         nominal.truth = nominal.estimate;
         // The planner's actuator makes its convergence point where the controller believes it
@@ -190,21 +269,47 @@ impl SteerSetup {
         nominal.camera.rotation_noise = 0.0;
         let mut ctx = self.ctx.clone();
         ctx.brownian = false;
-        let ws = WorldSetup {
-            ctx: &ctx,
-            ..self.world_setup(&nominal, &self.planner_pc)
+        (nominal, ctx)
+    }
+
+    /// The tracking plan: the planner's robot under the tracking law, seen exactly at every
+    /// step (no latency, no noise), so that the law's model robot is the planner's robot;
+    /// the effector's position every 1 / [`PLAN_RATE`] s is the plan.
+    fn plan_track(
+        &self,
+        nominal: &mut SteerSpec,
+        ctx: &StepContext,
+        params: super::spec::TrackParams,
+        arrive: f64,
+    ) -> Result<Plan, SteerError> {
+        let plan = self
+            .track
+            .as_ref()
+            .expect("SteerSetup::new makes the tracking plan");
+        nominal.control = Control::ClosedLoop {
+            tolerance: arrive,
+            law: Law::Track(params),
         };
-        let rec = World::new(&ws, 0).run(Driver::Exact { arrive, margin }, 0)?;
-        let mut times = vec![0.0];
-        times.extend(
-            rec.goals
-                .iter()
-                .take(rec.goals.len().saturating_sub(1))
-                .map(|g| g.t),
-        );
+        nominal.microscope.rate = 1.0 / ctx.dt;
+        nominal.microscope.latency = 0.0;
+        nominal.microscope.noise_px = 0.0;
+        nominal.microscope.fov_half = f64::INFINITY;
+        let ws = WorldSetup {
+            ctx,
+            track: Some(plan),
+            ..self.world_setup(nominal, &self.planner_pc)
+        };
+        let every = ((1.0 / (PLAN_RATE * ctx.dt)).round() as u64).max(1);
+        let rec = World::new(&ws, 0).run(Driver::Observed, every)?;
+        let a0 = rec.frames[0].actuator;
+        let schedule = Schedule {
+            t: rec.frames.iter().map(|f| f.t).collect(),
+            d: rec.frames.iter().map(|f| f.actuator - a0).collect(),
+        };
         Ok(Plan {
-            times,
+            times: goal_times(&rec),
             end: rec.end + self.spec.hold,
+            schedule: Some(schedule),
         })
     }
 

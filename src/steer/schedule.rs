@@ -122,6 +122,16 @@ impl Schedule {
         self.d[k - 1] + (self.d[k] - self.d[k - 1]) * s
     }
 
+    /// The schedule as CSV in the format [`Self::parse`] reads (`t,dx,dy,dz`, s and m, every
+    /// value with the digits that read back to the same f64).
+    pub fn to_csv(&self) -> String {
+        let mut s = String::from("t,dx,dy,dz\n");
+        for (t, d) in self.t.iter().zip(&self.d) {
+            s += &format!("{t:e},{:e},{:e},{:e}\n", d.x, d.y, d.z);
+        }
+        s
+    }
+
     /// The last row's time, s.
     pub fn end(&self) -> f64 {
         self.t[self.t.len() - 1]

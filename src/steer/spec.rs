@@ -19,6 +19,10 @@ pub enum Control {
         arrive: f64,
         /// Extra time on each goal, as a fraction of the predicted time.
         margin: f64,
+        /// `law = "track"`: instead of goals held until the planner's robot arrives, the
+        /// effector's trajectory that makes the planner's robot follow the tracking law's
+        /// reference (`SteerSetup::plan`), replayed as it is.
+        track: Option<TrackParams>,
     },
     /// Fig. 18: the next goal once the robot, seen by a microscope, is within `tolerance`.
     ClosedLoop {
@@ -33,7 +37,8 @@ impl Control {
     /// A name for summaries: `open_loop`, `closed_loop (paper)`, `closed_loop (lead)`.
     pub fn name(&self) -> &'static str {
         match self {
-            Self::OpenLoop { .. } => "open_loop",
+            Self::OpenLoop { track: None, .. } => "open_loop",
+            Self::OpenLoop { track: Some(_), .. } => "open_loop (track)",
             Self::ClosedLoop {
                 law: Law::Paper, ..
             } => "closed_loop (paper)",
@@ -41,6 +46,9 @@ impl Control {
                 law: Law::Lead { .. },
                 ..
             } => "closed_loop (lead)",
+            Self::ClosedLoop {
+                law: Law::Track(_), ..
+            } => "closed_loop (track)",
         }
     }
 }
@@ -62,6 +70,41 @@ pub enum Law {
         /// Largest correction, m.
         max_correction: f64,
     },
+    /// A reference point moves along the path at a set speed and the convergence point is put
+    /// where the controller's model of the robot says the robot moves with it (a feedforward
+    /// of eq. 20), corrected by feedback on the model's prediction of the robot
+    /// (`steer::track`, docs/steering.md "The tracking law").
+    Track(TrackParams),
+}
+
+/// The tracking law's settings (`[steering]` keys of `law = "track"`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackParams {
+    /// The reference's cruising speed along the path, m/s.
+    pub speed: f64,
+    /// Proportional gain of the velocity correction, 1/s.
+    pub kp: f64,
+    /// Integral gain of the velocity correction, 1/s^2.
+    pub ki: f64,
+    /// Largest velocity correction, m/s (`None`: what the force has beyond `speed`, see
+    /// `steer::track::TrackPlan::max_correction`).
+    pub max_correction: Option<f64>,
+    /// Whether the convergence point is offset by the model's feedforward (off: on the
+    /// reference, so the robot lags behind it; for comparison).
+    pub feedforward: bool,
+}
+
+impl TrackParams {
+    /// The defaults with `speed` (docs/steering.md says how the gains were chosen).
+    pub fn with_speed(speed: f64) -> Self {
+        Self {
+            speed,
+            kp: 3.0,
+            ki: 2.25,
+            max_correction: None,
+            feedforward: true,
+        }
+    }
 }
 
 /// The microscopes as a position sensor of the robot (the calibrated sensor of section 3).
@@ -203,6 +246,12 @@ pub struct SteerSpec {
     /// Ensembles: each world's start drawn uniformly from a disc of this radius about
     /// `start_offset`, m.
     pub start_spread: f64,
+    /// The starts of the scene's first `[[robots]]` population, micro-workspace plane
+    /// coordinates at t = 0, m (a replay of a swarm runs one world from each).
+    pub robot_starts: Vec<DVec3>,
+    /// When not empty, world `k` starts at `world_starts[k]` (micro-workspace frame, m)
+    /// instead of the path's start plus the offset: a swarm under one actuator motion.
+    pub world_starts: Vec<DVec3>,
     /// The convergence point in the effector frame the controller uses (eq. 14); `None`: the
     /// model's, from the estimated `eff_T_act` and the actuator's field.
     pub eff_x_cp: Option<DVec3>,

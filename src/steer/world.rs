@@ -13,17 +13,21 @@ use std::collections::VecDeque;
 
 use glam::{DAffine3, DMat3, DQuat, DVec3};
 
-use super::frames::{effector_translation, rigid_inverse};
+use super::frames::rigid_inverse;
 use super::motion::Effector;
 use super::path::distance_to_polyline;
 use super::schedule::Schedule;
-use super::spec::{Control, Disturbance, Law, SteerSpec};
+use super::spec::{Control, Disturbance, SteerSpec};
 use super::stats::{ErrorStats, RunningStats};
+use super::track::TrackPlan;
 use crate::physics::{Actuator, CuboidMagnet, FieldSample};
 use crate::swarm::noise::{noise_u32, normal_pair, unit_open};
 use crate::swarm::step::{step_robot, PopConstants, RobotState, StepContext};
 
+mod control;
 mod segment;
+mod sensors;
+mod tracker;
 pub use segment::SegmentPlan;
 
 /// What moves the effector.
@@ -35,6 +39,9 @@ pub enum Driver<'a> {
     Timed(&'a [f64], f64),
     /// Closed loop on the microscope's observations (the spec's `Control::ClosedLoop`).
     Observed,
+    /// An open-loop tracking plan: the effector's translation over time, goal `k` counted
+    /// from `times[k]`, the run ending at `end`.
+    Planned(&'a Schedule, &'a [f64], f64),
     /// The planner's own rule: the next goal once the (noise-free) robot is within `arrive`,
     /// held a further `margin` of the time taken; refused past the goal timeout.
     Exact {
@@ -60,6 +67,8 @@ pub struct PathFrame {
     pub cp: DVec3,
     /// The robot as the controller last saw it, base frame (closed loop).
     pub observed: Option<DVec3>,
+    /// The tracking law's reference point, base frame.
+    pub reference: Option<DVec3>,
     /// The robot, micro-workspace frame, m.
     pub robot_m: DVec3,
     /// The convergence point, micro-workspace frame, m.
@@ -131,6 +140,8 @@ pub struct WorldSetup<'a> {
     pub pc: &'a PopConstants,
     /// The convergence point of the actuator's field, actuator frame.
     pub act_x_cp: DVec3,
+    /// The tracking law's plan (`law = "track"`), else `None`.
+    pub track: Option<&'a TrackPlan>,
 }
 
 /// Noise streams of a world (event counters keep them independent of the step count).
@@ -162,6 +173,8 @@ pub struct World<'a> {
     observed: Option<(DVec3, DVec3)>,
     markers: DAffine3,
     events: [u32; 4],
+    /// The tracking law's controller (`law = "track"`).
+    track: Option<tracker::Tracker<'a>>,
     /// The run in progress (set by `start`).
     run: RunState<'a>,
 }
@@ -208,15 +221,6 @@ impl Default for RunState<'_> {
     }
 }
 
-/// A small rotation of `sigma` rad per axis (normals `n`).
-fn small_rotation(n: [f64; 3], sigma: f64) -> DMat3 {
-    let v = DVec3::from_array(n) * sigma;
-    if v.length() == 0.0 {
-        return DMat3::IDENTITY;
-    }
-    DMat3::from_quat(DQuat::from_scaled_axis(v))
-}
-
 impl<'a> World<'a> {
     /// World `index` of the run, at the start.
     pub fn new(s: &'a WorldSetup<'a>, index: u32) -> Self {
@@ -248,10 +252,13 @@ impl<'a> World<'a> {
             observed: None,
             markers: DAffine3::IDENTITY,
             events: [0; 4],
+            track: s.track.map(|p| tracker::Tracker::new(p, spec.goals[0])),
             run: RunState::default(),
         };
         let mut start = spec.goals[0] + spec.start_offset;
-        if spec.start_spread > 0.0 {
+        if let Some(&own) = spec.world_starts.get(index as usize) {
+            start = own;
+        } else if spec.start_spread > 0.0 {
             // Uniform in the disc: a direction from a normal pair, the radius from sqrt(U).
             let [a, b] = w.normals(STREAM_START);
             let u = unit_open(noise_u32(w.seed, index, u32::MAX, 0));
@@ -298,67 +305,6 @@ impl<'a> World<'a> {
     /// A base-frame point of the micro-workspace frame at time `t`.
     fn m_to_rob(&self, t: f64, p: DVec3) -> DVec3 {
         self.workspace_shift(t) + self.rob_t_m0.transform_point3(p)
-    }
-
-    /// A noisy camera measurement of a rigid transform.
-    fn measured(&mut self, truth: DAffine3) -> DAffine3 {
-        let cam = self.s.spec.camera;
-        if cam.translation_noise == 0.0 && cam.rotation_noise == 0.0 {
-            return truth;
-        }
-        let nt = self.normal3(STREAM_CAMERA);
-        let nr = self.normal3(STREAM_CAMERA);
-        DAffine3 {
-            matrix3: small_rotation(nr, cam.rotation_noise) * truth.matrix3,
-            translation: truth.translation + DVec3::from_array(nt) * cam.translation_noise,
-        }
-    }
-
-    /// The camera's view of the markers now.
-    fn measure_markers(&mut self) -> DAffine3 {
-        let t = self.time();
-        let rob_t_m = DAffine3::from_translation(self.workspace_shift(t)) * self.rob_t_m0;
-        let truth = self.s.spec.truth.cam_t_markers(&rob_t_m);
-        self.measured(truth)
-    }
-
-    /// Eq. 12-16: the effector's new target that puts the convergence point on `g` (micro-
-    /// workspace frame), from the camera's measurements and the estimated chain. A new goal
-    /// draws the arm's repeatability error for the move.
-    fn command(&mut self, g: DVec3, new_goal: bool) {
-        let spec = self.s.spec;
-        if spec.compensate {
-            self.markers = self.measure_markers();
-        }
-        let target = self.measured(spec.truth.cam_t_target(&self.rob_t_eff()));
-        let eff_t_m = spec.estimate.eff_t_m(&target, &self.markers);
-        let delta = effector_translation(&self.rob_t_eff(), &eff_t_m, g, self.eff_x_cp);
-        let mut err = self.arm_error;
-        if new_goal && spec.motion.repeatability > 0.0 {
-            err = DVec3::from_array(self.normal3(STREAM_ARM)) * spec.motion.repeatability;
-        }
-        self.eff.target = self.eff.pos + delta + (err - self.arm_error);
-        self.arm_error = err;
-    }
-
-    /// A microscope exposure now: queued for the controller after the latency, if the robot
-    /// is in the field of view.
-    fn expose(&mut self) {
-        let spec = self.s.spec;
-        let mic = spec.microscope;
-        let t = self.time();
-        let x_rob = self.m_to_rob(t, self.state.q);
-        let mut seen = spec.truth.rob_to_mic(x_rob);
-        if seen.x.abs() > mic.fov_half || seen.y.abs() > mic.fov_half {
-            return;
-        }
-        let n = self.normal3(STREAM_MICROSCOPE);
-        seen += DVec3::from_array(n) * (mic.noise_px * mic.pixel_size);
-        // The controller's estimate: mic_T_m from the markers (eq. 16), inverted.
-        let mic_t_m = spec.estimate.mic_t_m(&self.markers);
-        let in_m = rigid_inverse(&mic_t_m).transform_point3(seen);
-        let in_rob = spec.truth.mic_to_rob(seen);
-        self.pending.push_back((t + mic.latency, in_m, in_rob));
     }
 
     /// Where the actuator's field acts on the robot now, actuator frame:
@@ -437,7 +383,7 @@ impl<'a> World<'a> {
         self.goal += 1;
         self.goal_since = t;
         self.integral = DVec3::ZERO;
-        if self.goal < self.s.spec.goals.len() {
+        if self.goal < self.s.spec.goals.len() && self.track.is_none() {
             self.command(self.s.spec.goals[self.goal], true);
         }
     }
@@ -454,6 +400,7 @@ impl<'a> World<'a> {
             actuator: a,
             cp,
             observed: self.observed.map(|o| o.1),
+            reference: self.track_reference().map(|r| self.m_to_rob(t, r)),
             robot_m: self.state.q,
             cp_m: rigid_inverse(&self.rob_t_m0).transform_point3(cp - self.workspace_shift(t)),
         }
@@ -490,7 +437,7 @@ impl<'a> World<'a> {
             },
             ..RunState::default()
         };
-        if !matches!(driver, Driver::Schedule(..)) {
+        if !matches!(driver, Driver::Schedule(..) | Driver::Planned(..)) {
             self.command(spec.goals[0], true);
         }
     }
@@ -501,7 +448,7 @@ impl<'a> World<'a> {
         let max = self.s.spec.max_time;
         match self.run.driver {
             Some(Driver::Schedule(_, d)) => d.min(max),
-            Some(Driver::Timed(_, end)) => end.min(max),
+            Some(Driver::Timed(_, end) | Driver::Planned(_, _, end)) => end.min(max),
             _ => max,
         }
     }
@@ -551,116 +498,23 @@ impl<'a> World<'a> {
 
     /// The end of a step: the arm moves, the clock advances.
     pub fn after_step(&mut self) {
-        if !matches!(self.run.driver, Some(Driver::Schedule(..))) {
+        if !matches!(
+            self.run.driver,
+            Some(Driver::Schedule(..) | Driver::Planned(..))
+        ) {
             self.eff.step(&self.s.spec.motion, self.s.ctx.dt);
         }
         self.step += 1;
-    }
-
-    /// The sensors and the controller now; false when the run ends.
-    fn control(&mut self) -> Result<bool, WorldError> {
-        let spec = self.s.spec;
-        let n_goals = spec.goals.len();
-        let t = self.time();
-        let driver = self.run.driver.expect("World::start comes first");
-        if t >= spec.max_time && !matches!(driver, Driver::Exact { .. }) {
-            self.run.rec.stopped_at_max_time = true;
-            return Ok(false);
-        }
-        let tol = self.run.tol;
-        match driver {
-            Driver::Schedule(s, duration) => {
-                if t >= duration {
-                    return Ok(false);
-                }
-                self.eff.pos = s.at(t);
-            }
-            Driver::Timed(times, end) => {
-                if t >= end {
-                    return Ok(false);
-                }
-                if self.goal + 1 < n_goals && t >= times[self.goal + 1] {
-                    self.advance_goal(true);
-                } else if self.step % self.run.cam_every == 0 && spec.compensate {
-                    self.command(spec.goals[self.goal], false);
-                }
-            }
-            Driver::Exact { arrive, margin } => {
-                let g = spec.goals[self.goal];
-                if let Some(h) = self.run.hold_until {
-                    if t >= h {
-                        self.run.hold_until = None;
-                        self.advance_goal(true);
-                        if self.goal == n_goals {
-                            return Ok(false);
-                        }
-                    }
-                } else if (self.state.q - g).length() < arrive {
-                    self.run.hold_until = Some(t + (t - self.goal_since) * margin);
-                } else if t - self.goal_since > spec.goal_timeout {
-                    return Err(WorldError::Unreachable {
-                        goal: self.goal,
-                        u: g.x,
-                        v: g.y,
-                        timeout: spec.goal_timeout,
-                        left: (self.state.q - g).length(),
-                    });
-                }
-            }
-            Driver::Observed => {
-                if self.run.end_at.is_some_and(|e| t >= e) {
-                    return Ok(false);
-                }
-                if self.step % self.run.mic_every == 0 {
-                    self.expose();
-                }
-                if self.step % self.run.cam_every == 0 && spec.compensate {
-                    self.markers = self.measure_markers();
-                }
-                let mut fresh = false;
-                while self.pending.front().is_some_and(|o| o.0 <= t) {
-                    let o = self.pending.pop_front().expect("checked");
-                    self.observed = Some((o.1, o.2));
-                    fresh = true;
-                }
-                if fresh && self.goal < n_goals {
-                    let g = spec.goals[self.goal];
-                    let obs = self.observed.expect("fresh").0;
-                    if (obs - g).length() < tol {
-                        self.advance_goal(true);
-                    } else if t - self.goal_since > spec.goal_timeout {
-                        self.advance_goal(false);
-                    } else if let Control::ClosedLoop {
-                        law:
-                            Law::Lead {
-                                kp,
-                                ki,
-                                max_correction,
-                            },
-                        ..
-                    } = spec.control
-                    {
-                        let e = g - obs;
-                        self.integral += e / spec.microscope.rate;
-                        let c = (e * kp + self.integral * ki).clamp_length_max(max_correction);
-                        self.command(g + c, false);
-                    } else {
-                        self.command(g, false);
-                    }
-                    if self.goal == n_goals {
-                        self.run.end_at = Some(t + spec.hold);
-                    }
-                }
-            }
-        }
-        Ok(true)
     }
 
     /// The record of the run, at its end.
     pub fn finish(mut self) -> WorldRecord {
         let spec = self.s.spec;
         let n_goals = spec.goals.len();
-        let timed = matches!(self.run.driver, Some(Driver::Timed(..)));
+        let timed = matches!(
+            self.run.driver,
+            Some(Driver::Timed(..) | Driver::Planned(..))
+        );
         if self.goal < n_goals {
             let t = self.time();
             self.run.rec.goals.push(GoalEvent {

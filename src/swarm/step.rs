@@ -363,18 +363,16 @@ pub fn collide_magnets(
 /// within the plane (the face is nearly parallel to it). Same value in shaders/swarm.wgsl.
 pub const MIN_IN_PLANE_NORMAL: f64 = 0.05;
 
-/// Advances `s` (robot `robot`) by one step `step` (0-based) in the field `field` at its
-/// position; the time after the step is `(step + 1) dt`. `magnets` are the magnets the
-/// workspace cuts ([`Workspace::magnets_cut`]): obstacles.
-pub fn step_robot(
+/// The velocity at which the force at the start of a step drives a robot at plane point `q`
+/// (u, v, w; plane coordinates), `F / gamma`, after the walls have taken their normal force
+/// and friction its share (the rules above): the drift of eq. 20 that [`step_robot`] relaxes
+/// towards, and the model a steering controller inverts (docs/steering.md, "The tracking law").
+pub fn terminal_velocity(
     ctx: &StepContext,
     pc: &PopConstants,
     field: &FieldSample,
-    magnets: &[CuboidMagnet],
-    s: &mut RobotState,
-    robot: u32,
-    step: u32,
-) {
+    q: DVec3,
+) -> DVec3 {
     let ws = &ctx.workspace;
     let (eu, ev, en) = (ws.plane.u, ws.plane.v, ws.plane.normal());
     let f = force(&pc.model, pc.volume, field) + pc.weight;
@@ -386,10 +384,10 @@ pub fn step_robot(
     if !slab {
         normal = fq.z.abs();
         fq.z = 0.0;
-    } else if s.q.z <= lo && fq.z < 0.0 {
+    } else if q.z <= lo && fq.z < 0.0 {
         normal = -fq.z;
         fq.z = 0.0;
-    } else if s.q.z >= hi && fq.z > 0.0 {
+    } else if q.z >= hi && fq.z > 0.0 {
         normal = fq.z;
         fq.z = 0.0;
     }
@@ -403,7 +401,25 @@ pub fn step_robot(
         fq.x *= keep;
         fq.y *= keep;
     }
-    let vt = fq * pc.inv_gamma;
+    fq * pc.inv_gamma
+}
+
+/// Advances `s` (robot `robot`) by one step `step` (0-based) in the field `field` at its
+/// position; the time after the step is `(step + 1) dt`. `magnets` are the magnets the
+/// workspace cuts ([`Workspace::magnets_cut`]): obstacles.
+pub fn step_robot(
+    ctx: &StepContext,
+    pc: &PopConstants,
+    field: &FieldSample,
+    magnets: &[CuboidMagnet],
+    s: &mut RobotState,
+    robot: u32,
+    step: u32,
+) {
+    let ws = &ctx.workspace;
+    let [lo, hi] = ws.w_limits(pc.radius);
+    let slab = matches!(ws.confinement, Confinement::Slab { .. });
+    let vt = terminal_velocity(ctx, pc, field, s.q);
     let h = ctx.dt;
     let (mut q, mut vel) = match ctx.dynamics {
         Dynamics::Inertial => (

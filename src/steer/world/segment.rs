@@ -75,7 +75,7 @@ impl World<'_> {
                 k = k.min(every - self.step % every);
             }
             Some(Driver::Exact { .. }) | None => return 1,
-            Some(Driver::Schedule(..) | Driver::Timed(..)) => {}
+            Some(Driver::Schedule(..) | Driver::Timed(..) | Driver::Planned(..)) => {}
         }
         let t = self.time();
         for d in &self.s.spec.disturbances {
