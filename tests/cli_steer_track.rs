@@ -49,7 +49,7 @@ type Case<'a> = (&'a str, Option<(&'a str, &'a str)>, &'a [&'a str]);
 #[test]
 fn bad_tracking_settings_are_refused_naming_the_key() {
     let weak = Some(("ms = 1.0e6", "ms = 2.0e4"));
-    let cases: [Case; 8] = [
+    let cases: [Case; 10] = [
         ("law = \"track\"", None, &["steering.speed", "missing"]),
         (
             "law = \"track\"\nspeed = 0.0",
@@ -85,6 +85,16 @@ fn bad_tracking_settings_are_refused_naming_the_key() {
             "law = \"track\"\nspeed = 4e-4",
             weak,
             &["steering.speed = 0.0004", "at most"],
+        ),
+        (
+            "[steering.uncertainty]\nviscosity = -0.1",
+            None,
+            &["steering.uncertainty.viscosity", "-0.1"],
+        ),
+        (
+            "[steering.uncertainty]\nsuccess_tolerance = 0.0",
+            None,
+            &["steering.uncertainty.success_tolerance", "is 0"],
         ),
     ];
     for (keys, robot, wanted) in cases {

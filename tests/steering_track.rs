@@ -123,8 +123,8 @@ spacing = 5e-4
 }
 
 /// Tracking worlds with the microscope's noise on both engines: the controllers see the same
-/// noise and robots within float32 of each other, so each world passes the same goals at the
-/// same steps, with errors within TWIN_TOLERANCE.
+/// noise and robots within float32 of each other, so each world passes the same goals within
+/// two steps (the reference's governor follows the robot), with errors within TWIN_TOLERANCE.
 #[test]
 fn tracking_worlds_on_the_gpu_decide_as_their_cpu_twins() {
     let Some(gpu) = device("tracking_worlds_on_the_gpu_decide_as_their_cpu_twins") else {
@@ -154,7 +154,15 @@ spacing = 5e-4
     for (a, b) in cpu.iter().zip(&on_gpu) {
         assert_eq!(a.goals.len(), b.goals.len());
         for (ga, gb) in a.goals.iter().zip(&b.goals) {
-            assert_eq!((ga.goal, ga.t, ga.reached), (gb.goal, gb.t, gb.reached));
+            // The governor slows the reference with the robot's error, so the float32 robot
+            // may pass a goal one step from its f64 twin.
+            assert_eq!((ga.goal, ga.reached), (gb.goal, gb.reached));
+            assert!(
+                (ga.t - gb.t).abs() <= 2.0 * setup.ctx.dt,
+                "{} vs {}",
+                ga.t,
+                gb.t
+            );
             worst = worst.max((ga.error - gb.error).abs());
         }
         for (fa, fb) in a.frames.iter().zip(&b.frames) {
@@ -201,4 +209,126 @@ fn a_swarm_replay_moves_every_robot_as_an_independent_integration() {
             assert!((start - q).length() < 1e-12, "robot {k} starts at {start}");
         }
     }
+}
+
+/// A short tracking path with `[steering.uncertainty]` holding `unc` (none when empty).
+fn uncertain(unc: &str) -> SteerSetup {
+    let table = if unc.is_empty() {
+        String::new()
+    } else {
+        format!("[steering.uncertainty]\n{unc}\n")
+    };
+    setup_of(&scene(&format!(
+        "[steering]
+control = \"closed_loop\"
+law = \"track\"
+speed = 5e-4
+{table}[steering.microscope]
+noise_px = 0.5
+[steering.path]
+shape = \"polyline\"
+vertices = [[0.0, 0.0], [0.002, 0.0], [0.002, 0.001]]
+spacing = 5e-4
+"
+    )))
+}
+
+const WIDE: &str = "viscosity = 0.1\nms = 0.05\nradius = 0.02\nmounting_translation = 1e-4
+mounting_rotation_deg = 0.1\ncalibration_translation = 3e-5\ncalibration_rotation_deg = 0.005
+success_tolerance = 6.5e-5";
+
+/// A zero-width `[steering.uncertainty]` is no uncertainty: the same worlds to the bit.
+#[test]
+fn a_zero_width_uncertainty_changes_nothing() {
+    let none = uncertain("")
+        .run_worlds(3, 3, 50, None, None, &|_| {})
+        .unwrap();
+    let zero = uncertain("viscosity = 0.0\nmounting_translation = 0.0")
+        .run_worlds(3, 3, 50, None, None, &|_| {})
+        .unwrap();
+    assert_eq!(none, zero);
+}
+
+/// An ensemble's worlds differ (each draws its own truth) and the same seed gives the same
+/// worlds on either engine (the draws are the host's; the robots within float32).
+#[test]
+fn ensemble_worlds_are_drawn_alike_on_both_engines() {
+    let setup = uncertain(WIDE);
+    let cpu = setup.run_worlds(4, 4, 50, None, None, &|_| {}).unwrap();
+    let means: Vec<f64> = cpu.iter().map(|r| r.path_error.mean).collect();
+    assert!(
+        means.windows(2).all(|w| w[0] != w[1]),
+        "the worlds are alike: {means:?}"
+    );
+    let Some(gpu) = device("ensemble_worlds_are_drawn_alike_on_both_engines") else {
+        return;
+    };
+    let on_gpu = magswarm::steer::gpu::run_worlds_on(
+        &setup,
+        Some((&gpu.0, &gpu.1)),
+        4,
+        4,
+        50,
+        None,
+        None,
+        &|_| {},
+    )
+    .unwrap();
+    let mut worst: f64 = 0.0;
+    for (a, b) in cpu.iter().zip(&on_gpu) {
+        for (ga, gb) in a.goals.iter().zip(&b.goals) {
+            // The governor slows the reference with the robot's error, so the float32 robot
+            // may pass a goal one step from its f64 twin.
+            assert_eq!((ga.goal, ga.reached), (gb.goal, gb.reached));
+            assert!(
+                (ga.t - gb.t).abs() <= 2.0 * setup.ctx.dt,
+                "{} vs {}",
+                ga.t,
+                gb.t
+            );
+            worst = worst.max((ga.error - gb.error).abs());
+        }
+    }
+    eprintln!(
+        "ensemble of 4 on both engines: goal errors within {:.4} um",
+        worst * 1e6
+    );
+    assert!(worst < TWIN_TOLERANCE, "{worst} m");
+}
+
+/// The success count of an ensemble (unrecorded worlds: the 95th percentile from a histogram
+/// within 3 %) against its worlds run one by one and recorded (the exact percentile): the
+/// same decision for every world whose percentile is not within 3 % of the tolerance.
+#[test]
+fn the_success_probability_is_that_of_the_worlds_one_by_one() {
+    use magswarm::steer::ensemble::succeeded;
+    use magswarm::steer::world::{Driver, World};
+    let setup = uncertain(WIDE);
+    let tol = setup.spec.uncertainty.unwrap().success_tolerance;
+    let ensemble = setup.run_worlds(8, 0, 0, None, None, &|_| {}).unwrap();
+    let ws = setup.world_setup(&setup.spec, &setup.pc);
+    let (mut checked, mut ok) = (0, 0);
+    for (i, e) in ensemble.iter().enumerate() {
+        let alone = World::new(&ws, i as u32).run(Driver::Observed, 1).unwrap();
+        let p95 = alone.path_error.p95;
+        assert!(
+            (e.path_error.p95 / p95 - 1.0).abs() < 0.03,
+            "{} vs {p95}",
+            e.path_error.p95
+        );
+        // The same path errors (a running mean against a sorted sum: the last bits).
+        let (a, b) = (e.path_error.mean, alone.path_error.mean);
+        assert!((a - b).abs() <= 1e-12 * b, "world {i}: {a} vs {b}");
+        if (p95 / tol - 1.0).abs() > 0.03 {
+            assert_eq!(succeeded(e, tol), succeeded(&alone, tol), "world {i}");
+            checked += 1;
+        }
+        ok += succeeded(&alone, tol) as usize;
+    }
+    eprintln!("8 worlds: {ok} succeeded one by one; {checked} decisions compared");
+    assert!(checked >= 6);
+    assert!(
+        ok > 0 && ok < 8,
+        "a test ensemble should have both outcomes: {ok}"
+    );
 }

@@ -11,6 +11,7 @@ use glam::DVec3;
 
 use magswarm::output::write_atomic;
 use magswarm::scene::Scene;
+use magswarm::steer::ensemble::ensemble_summary;
 use magswarm::steer::figure::{force_background, goals_view, steer_figure, ForceSource};
 use magswarm::steer::files;
 use magswarm::steer::run::Plan;
@@ -393,6 +394,7 @@ pub fn run_scene(
             "effector_rows": p.schedule.as_ref().map(|s| s.t.len()),
         })),
         "cp_calibration": cp_calibration,
+        "ensemble": spec.uncertainty.map(|u| ensemble_summary(&records, &u)),
         "backend": engine.backend_name(),
         "precision": engine.precision(),
         "world_steps_per_second": steps as f64 / run_s,
@@ -448,9 +450,19 @@ pub fn run_scene(
     if let Some(e) = GoalsNotReached::of(&records, spec.max_time, out) {
         return Err(e.into());
     }
+    let success = spec.uncertainty.map_or(String::new(), |u| {
+        let ok = records
+            .iter()
+            .filter(|r| magswarm::steer::ensemble::succeeded(r, u.success_tolerance))
+            .count();
+        format!(
+            "; {ok} of {worlds} worlds within {:.0} um (p95) and finished",
+            u.success_tolerance * 1e6
+        )
+    });
     Ok(format!(
         "{control}, {} world(s), {} goals: goal error mean {:.1} um, p95 {:.1} um, max {:.1} um; \
-         {:.2} s simulated in {run_s:.2} s",
+         {:.2} s simulated in {run_s:.2} s{success}",
         worlds,
         spec.goals.len(),
         stats.goal.mean * 1e6,

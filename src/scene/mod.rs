@@ -8,6 +8,7 @@ mod error;
 pub(crate) mod reader;
 pub(crate) mod steering;
 mod steering_control;
+mod steering_uncertainty;
 pub(crate) mod swarm;
 
 pub use error::SceneError;

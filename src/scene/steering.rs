@@ -449,6 +449,7 @@ pub(crate) fn parse_steering(
         "camera",
         "planner",
         "disturbance",
+        "uncertainty",
     ])?;
     let goals = match st.subtable("path")? {
         Some(p) => parse_path(&p, origin, swarm)?,
@@ -569,6 +570,7 @@ pub(crate) fn parse_steering(
         start_spread: opt_f64(&st, "start_spread", 0.0, non_negative)?,
         eff_x_cp: st.get("eff_x_cp").map(|n| n.vec3()).transpose()?,
         planner,
+        uncertainty: super::steering_uncertainty::parse_uncertainty(&st)?,
         goal_timeout,
         hold,
         max_time,

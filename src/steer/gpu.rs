@@ -276,10 +276,19 @@ fn swarm_of(
 ) -> Result<SwarmRun, GpuError> {
     let mut ctx_step = setup.ctx.clone();
     ctx_step.field = FieldEvaluation::Direct;
+    // One population per world when an ensemble draws each world's robot, else one for all.
+    let (pops, pop_of) = if setup.spec.uncertainty.is_some() {
+        (
+            all.iter().map(World::constants).collect(),
+            (0..all.len() as u32).collect(),
+        )
+    } else {
+        (vec![setup.pc], vec![0; all.len()])
+    };
     let swarm = SwarmSetup {
         ctx: ctx_step,
-        pops: vec![setup.pc],
-        pop_of: vec![0; all.len()],
+        pops,
+        pop_of,
         initial: all.iter().map(World::state).collect(),
     };
     let tiles = steering_tiles(setup, all);

@@ -6,6 +6,7 @@
 
 pub mod budget;
 pub mod drift;
+pub mod ensemble;
 pub mod figure;
 pub mod files;
 pub mod frames;

@@ -6,6 +6,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use super::drift::DriftModel;
+use super::ensemble::RobotPrior;
 use super::schedule::Schedule;
 use super::spec::{Control, Law, SteerSpec};
 use super::track::TrackPlan;
@@ -141,6 +142,8 @@ pub struct SteerSetup {
     pub act_x_cp: DVec3,
     /// The tracking law's plan, with the planner's robot as its model (`law = "track"`).
     pub track: Option<TrackPlan>,
+    /// The scene's robot, fluid and simulation, which an ensemble's worlds draw theirs about.
+    pub prior: RobotPrior,
 }
 
 impl SteerSetup {
@@ -196,6 +199,11 @@ impl SteerSetup {
             planner_pc,
             act_x_cp: cp.position,
             track,
+            prior: RobotPrior {
+                pop: pop.clone(),
+                medium: swarm.medium,
+                sim: sim.clone(),
+            },
         })
     }
 
@@ -212,6 +220,7 @@ impl SteerSetup {
                 .track
                 .as_ref()
                 .filter(|_| matches!(spec.control, Control::ClosedLoop { .. })),
+            prior: Some(&self.prior),
         }
     }
 
@@ -262,6 +271,7 @@ impl SteerSetup {
             nominal.truth.eff_t_act.translation += x - model;
         }
         nominal.disturbances.clear();
+        nominal.uncertainty = None;
         nominal.start_spread = 0.0;
         nominal.hold = 0.0;
         nominal.motion.repeatability = 0.0;

@@ -217,6 +217,31 @@ pub struct PlannerModel {
     pub radius: Option<f64>,
 }
 
+/// How each world's truth is drawn around the scene's values (`[steering.uncertainty]`): an
+/// ensemble of such worlds says how well a rig must be calibrated and its fluid known for a
+/// controller to work. Standard deviations; zero keeps the scene's value. Each world draws
+/// its own (seeded by the world), the same on either engine.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Uncertainty {
+    /// Viscosity, relative.
+    pub viscosity: f64,
+    /// The robot's saturation magnetisation, relative.
+    pub ms: f64,
+    /// The robot's radius, relative.
+    pub radius: f64,
+    /// The actuator's mounting on the effector (`eff_T_act`), translation per axis, m.
+    pub mounting_translation: f64,
+    /// The mounting's rotation per axis, rad.
+    pub mounting_rotation: f64,
+    /// The camera-microscope calibration (`cam_T_mic`), translation per axis, m.
+    pub calibration_translation: f64,
+    /// The calibration's rotation per axis, rad.
+    pub calibration_rotation: f64,
+    /// A world succeeds when its path error's 95th percentile is within this and it finishes
+    /// its path, m.
+    pub success_tolerance: f64,
+}
+
 /// A steering run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SteerSpec {
@@ -257,6 +282,8 @@ pub struct SteerSpec {
     pub eff_x_cp: Option<DVec3>,
     /// The planner's model (open loop).
     pub planner: PlannerModel,
+    /// Per-world draws of the truth (ensembles), if any.
+    pub uncertainty: Option<Uncertainty>,
     /// The longest time on one goal before it counts as missed (closed loop) or the plan is
     /// refused (open loop), s.
     pub goal_timeout: f64,

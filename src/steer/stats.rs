@@ -83,6 +83,62 @@ impl RunningStats {
     }
 }
 
+/// A stream's 95th percentile without keeping it: counts in bins of 1/40 decade from 1 nm to
+/// 10 cm (values below go in the first bin, above in the last), the percentile the geometric
+/// centre of the bin where the count passes 95 %: within 3 % of the exact one. Kept only by
+/// the worlds of an ensemble that are not recorded (the recorded ones keep every value).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogHistogram {
+    counts: Vec<u32>,
+    n: u64,
+}
+
+/// Bins per decade of [`LogHistogram`].
+const BINS_PER_DECADE: f64 = 40.0;
+/// The lowest bin's lower edge, m.
+const HIST_LOW: f64 = 1e-9;
+/// Decades of [`LogHistogram`].
+const HIST_DECADES: f64 = 8.0;
+
+impl Default for LogHistogram {
+    fn default() -> Self {
+        Self {
+            counts: vec![0; (BINS_PER_DECADE * HIST_DECADES) as usize],
+            n: 0,
+        }
+    }
+}
+
+impl LogHistogram {
+    /// Counts `x`, m.
+    pub fn push(&mut self, x: f64) {
+        let last = self.counts.len() - 1;
+        let k = if x > HIST_LOW {
+            (((x / HIST_LOW).log10() * BINS_PER_DECADE) as usize).min(last)
+        } else {
+            0
+        };
+        self.counts[k] = self.counts[k].saturating_add(1);
+        self.n += 1;
+    }
+
+    /// The `q` quantile (0-1), m; NaN when empty.
+    pub fn quantile(&self, q: f64) -> f64 {
+        if self.n == 0 {
+            return f64::NAN;
+        }
+        let want = (q * self.n as f64).ceil().max(1.0) as u64;
+        let mut seen = 0u64;
+        for (k, c) in self.counts.iter().enumerate() {
+            seen += *c as u64;
+            if seen >= want {
+                return HIST_LOW * 10f64.powf((k as f64 + 0.5) / BINS_PER_DECADE);
+            }
+        }
+        f64::NAN
+    }
+}
+
 /// The statistics of a run over all its worlds.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RunSummary {
@@ -137,6 +193,21 @@ mod tests {
         assert!((s.std - (9999.0f64 / 12.0).sqrt()).abs() < 1e-12);
         assert!((s.p95 - 95.05).abs() < 1e-12);
         assert_eq!(ErrorStats::of(&mut []), ErrorStats::default());
+    }
+
+    /// The histogram's percentile is within 3 % of the sorted one on a spread of values over
+    /// four decades.
+    #[test]
+    fn the_histogram_percentile_is_within_its_bin() {
+        let mut v: Vec<f64> = (0..5000)
+            .map(|i| 1e-7 * 10f64.powf(4.0 * (((i * 7919) % 5000) as f64 / 5000.0)))
+            .collect();
+        let mut h = LogHistogram::default();
+        v.iter().for_each(|x| h.push(*x));
+        let exact = ErrorStats::of(&mut v).p95;
+        let got = h.quantile(0.95);
+        assert!((got / exact - 1.0).abs() < 0.03, "{got} vs {exact}");
+        assert!(LogHistogram::default().quantile(0.95).is_nan());
     }
 
     #[test]

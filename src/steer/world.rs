@@ -13,12 +13,14 @@ use std::collections::VecDeque;
 
 use glam::{DAffine3, DMat3, DQuat, DVec3};
 
+use super::ensemble::RobotPrior;
 use super::frames::rigid_inverse;
+use super::frames::FrameChain;
 use super::motion::Effector;
 use super::path::distance_to_polyline;
 use super::schedule::Schedule;
 use super::spec::{Control, Disturbance, SteerSpec};
-use super::stats::{ErrorStats, RunningStats};
+use super::stats::{ErrorStats, LogHistogram, RunningStats};
 use super::track::TrackPlan;
 use crate::physics::{Actuator, CuboidMagnet, FieldSample};
 use crate::swarm::noise::{noise_u32, normal_pair, unit_open};
@@ -142,6 +144,8 @@ pub struct WorldSetup<'a> {
     pub act_x_cp: DVec3,
     /// The tracking law's plan (`law = "track"`), else `None`.
     pub track: Option<&'a TrackPlan>,
+    /// What an ensemble's worlds draw their robot about (`[steering.uncertainty]`).
+    pub prior: Option<&'a RobotPrior>,
 }
 
 /// Noise streams of a world (event counters keep them independent of the step count).
@@ -155,6 +159,10 @@ pub struct World<'a> {
     s: &'a WorldSetup<'a>,
     index: u32,
     seed: u64,
+    /// The world's true frames (the scene's, or drawn for an ensemble).
+    truth: FrameChain,
+    /// The world's true robot (the scene's, or drawn for an ensemble).
+    pc: PopConstants,
     /// Actuator rotation in the base, and the actuator origin at the start (truth).
     r_act: DMat3,
     a0: DVec3,
@@ -188,6 +196,8 @@ struct RunState<'a> {
     /// Every step's path error, kept only by recorded worlds (for the exact 95th percentile).
     path_errors: Vec<f64>,
     path_stats: RunningStats,
+    /// An ensemble's unrecorded world: its path errors' histogram (for the 95th percentile).
+    path_hist: Option<LogHistogram>,
     cam_every: u64,
     mic_every: u64,
     /// Closed loop: the tolerance; open loop: the planner's arrival distance, m.
@@ -210,6 +220,7 @@ impl Default for RunState<'_> {
             rec: WorldRecord::default(),
             path_errors: Vec::new(),
             path_stats: RunningStats::default(),
+            path_hist: None,
             cam_every: 1,
             mic_every: 1,
             tol: 0.0,
@@ -225,12 +236,21 @@ impl<'a> World<'a> {
     /// World `index` of the run, at the start.
     pub fn new(s: &'a WorldSetup<'a>, index: u32) -> Self {
         let spec = s.spec;
-        let rob_t_act = spec.truth.rob_t_act(&spec.truth.rob_t_eff);
         let seed = spec.seed ^ 0x5354_4545_5200_0000;
+        let (truth, pc) = match (spec.uncertainty, s.prior) {
+            (Some(u), Some(prior)) => {
+                let d = prior.draw(&u, &spec.truth, seed, index);
+                (d.truth, d.pc)
+            }
+            _ => (spec.truth, *s.pc),
+        };
+        let rob_t_act = truth.rob_t_act(&truth.rob_t_eff);
         let mut w = Self {
             s,
             index,
             seed,
+            truth,
+            pc,
             r_act: rob_t_act.matrix3,
             a0: rob_t_act.translation,
             rob_t_m0: rob_t_act * spec.act_t_m,
@@ -299,7 +319,7 @@ impl<'a> World<'a> {
 
     /// The true effector pose now.
     fn rob_t_eff(&self) -> DAffine3 {
-        DAffine3::from_translation(self.eff.pos) * self.s.spec.truth.rob_t_eff
+        DAffine3::from_translation(self.eff.pos) * self.truth.rob_t_eff
     }
 
     /// A base-frame point of the micro-workspace frame at time `t`.
@@ -361,7 +381,7 @@ impl<'a> World<'a> {
         let field = self.field();
         step_robot(
             self.s.ctx,
-            self.s.pc,
+            &self.pc,
             &field,
             &[],
             &mut self.state,
@@ -431,6 +451,8 @@ impl<'a> World<'a> {
             record_every,
             cam_every: every(spec.camera.rate),
             mic_every: every(spec.microscope.rate),
+            path_hist: (spec.uncertainty.is_some() && record_every == 0)
+                .then(LogHistogram::default),
             tol: match spec.control {
                 Control::ClosedLoop { tolerance, .. } => tolerance,
                 Control::OpenLoop { arrive, .. } => arrive,
@@ -486,6 +508,9 @@ impl<'a> World<'a> {
     fn count_path_error(&mut self, q: DVec3) {
         let d = distance_to_polyline(&self.s.spec.goals, q);
         self.run.path_stats.push(d);
+        if let Some(h) = self.run.path_hist.as_mut() {
+            h.push(d);
+        }
         if self.run.record_every > 0 {
             self.run.path_errors.push(d);
         }
@@ -535,9 +560,19 @@ impl<'a> World<'a> {
         rec.path_error = if self.run.record_every > 0 {
             ErrorStats::of(&mut self.run.path_errors)
         } else {
-            self.run.path_stats.stats(f64::NAN)
+            let p95 = self
+                .run
+                .path_hist
+                .as_ref()
+                .map_or(f64::NAN, |h| h.quantile(0.95));
+            self.run.path_stats.stats(p95)
         };
         rec
+    }
+
+    /// The world's true robot (the robot constants its engine steps it with).
+    pub fn constants(&self) -> PopConstants {
+        self.pc
     }
 
     /// The robot's state now (plane coordinates of the micro-workspace).
@@ -564,9 +599,9 @@ impl<'a> World<'a> {
         let spec = self.s.spec;
         let x_rob = self.m_to_rob(self.time(), self.state.q);
         let n = self.normal3(STREAM_MICROSCOPE);
-        let mic = spec.truth.rob_to_mic(x_rob)
+        let mic = self.truth.rob_to_mic(x_rob)
             + DVec3::from_array(n) * (spec.microscope.noise_px * spec.microscope.pixel_size);
-        let target = self.measured(spec.truth.cam_t_target(&self.rob_t_eff()));
+        let target = self.measured(self.truth.cam_t_target(&self.rob_t_eff()));
         spec.estimate.eff_x_cp(&target, mic)
     }
 }

@@ -35,7 +35,7 @@ impl World<'_> {
     pub(super) fn measure_markers(&mut self) -> DAffine3 {
         let t = self.time();
         let rob_t_m = DAffine3::from_translation(self.workspace_shift(t)) * self.rob_t_m0;
-        let truth = self.s.spec.truth.cam_t_markers(&rob_t_m);
+        let truth = self.truth.cam_t_markers(&rob_t_m);
         self.measured(truth)
     }
 
@@ -47,7 +47,7 @@ impl World<'_> {
         if spec.compensate {
             self.markers = self.measure_markers();
         }
-        let target = self.measured(spec.truth.cam_t_target(&self.rob_t_eff()));
+        let target = self.measured(self.truth.cam_t_target(&self.rob_t_eff()));
         let eff_t_m = spec.estimate.eff_t_m(&target, &self.markers);
         let delta = effector_translation(&self.rob_t_eff(), &eff_t_m, g, self.eff_x_cp);
         let mut err = self.arm_error;
@@ -65,7 +65,7 @@ impl World<'_> {
         let mic = spec.microscope;
         let t = self.time();
         let x_rob = self.m_to_rob(t, self.state.q);
-        let mut seen = spec.truth.rob_to_mic(x_rob);
+        let mut seen = self.truth.rob_to_mic(x_rob);
         if seen.x.abs() > mic.fov_half || seen.y.abs() > mic.fov_half {
             return;
         }
@@ -74,7 +74,7 @@ impl World<'_> {
         // The controller's estimate: mic_T_m from the markers (eq. 16), inverted.
         let mic_t_m = spec.estimate.mic_t_m(&self.markers);
         let in_m = rigid_inverse(&mic_t_m).transform_point3(seen);
-        let in_rob = spec.truth.mic_to_rob(seen);
+        let in_rob = self.truth.mic_to_rob(seen);
         self.pending.push_back((t + mic.latency, in_m, in_rob));
     }
 }

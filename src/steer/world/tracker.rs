@@ -23,7 +23,7 @@ use glam::{DAffine3, DMat2, DVec2, DVec3};
 
 use super::World;
 use crate::steer::frames::effector_translation;
-use crate::steer::track::{governor, Reference, TrackPlan};
+use crate::steer::track::{governor, Reference, TrackPlan, GOVERNOR_STOP};
 
 /// A world's tracking controller.
 #[derive(Debug, Clone)]
@@ -190,9 +190,10 @@ impl World<'_> {
             let settled = (self.eff.target - self.eff.pos).length() < tol;
             let at_start = seen(self, 0) && settled;
             if at_start || timed_out {
+                // The integral is kept: it holds what the model gets wrong (a mounting error, a
+                // wrong viscosity), which the reference's motion does not change.
                 if let Some(tr) = self.track.as_mut().filter(|_| n > 1) {
                     tr.moving = true;
-                    tr.integral = DVec2::ZERO;
                 }
                 self.advance_goal(at_start);
             }
@@ -256,7 +257,10 @@ impl World<'_> {
                 let fb = if fb.length() > most {
                     fb * (most / fb.length())
                 } else {
-                    if tr.moving {
+                    // Anti-windup: the integral grows only while the correction is not clamped,
+                    // and before the reference leaves only within the governor's reach (the
+                    // large error of the first approach would wind it up and overshoot).
+                    if tr.moving || e.length() < GOVERNOR_STOP {
                         tr.integral += e * dt;
                     }
                     fb
@@ -286,7 +290,7 @@ impl World<'_> {
         let (eff_t_m, eff_at, err_at) = match cached {
             Some(c) => c,
             None => {
-                let target = self.measured(spec.truth.cam_t_target(&self.rob_t_eff()));
+                let target = self.measured(self.truth.cam_t_target(&self.rob_t_eff()));
                 let c = (
                     spec.estimate.eff_t_m(&target, &self.markers),
                     self.eff.pos,
@@ -298,7 +302,7 @@ impl World<'_> {
                 c
             }
         };
-        let rob_t_eff_at = DAffine3::from_translation(eff_at) * spec.truth.rob_t_eff;
+        let rob_t_eff_at = DAffine3::from_translation(eff_at) * self.truth.rob_t_eff;
         let goal = DVec3::new(cp.x, cp.y, 0.0);
         let delta = effector_translation(&rob_t_eff_at, &eff_t_m, goal, self.eff_x_cp);
         if new_goal && spec.motion.repeatability > 0.0 {
