@@ -202,7 +202,7 @@ impl SteerSetup {
             prior: RobotPrior {
                 pop: pop.clone(),
                 medium: swarm.medium,
-                sim: sim.clone(),
+                sim: *sim,
             },
         })
     }
