@@ -104,6 +104,17 @@ impl GoalsNotReached {
     }
 }
 
+/// The tracking law's speed, m/s, if the run's control uses it.
+fn track_speed(control: &Control) -> Option<f64> {
+    match control {
+        Control::ClosedLoop {
+            law: Law::Track(p), ..
+        }
+        | Control::OpenLoop { track: Some(p), .. } => Some(p.speed),
+        _ => None,
+    }
+}
+
 /// The number of worlds: `--robots`, or for a replay of a scene whose first `[[robots]]`
 /// population holds several starts, one world per robot (each from its own start, under the
 /// same actuator motion; `spec.world_starts` set). A steered run of such a scene is refused:
@@ -422,7 +433,9 @@ pub fn run_scene(
         &spec.goals,
         &records[..recorded],
         &format!(
-            "{control}: {} goal{}",
+            "{control}{}: {} goal{}",
+            track_speed(&spec.control)
+                .map_or(String::new(), |v| format!(" at {:.2} mm/s", v * 1e3)),
             spec.goals.len(),
             if spec.goals.len() == 1 { "" } else { "s" }
         ),

@@ -1,6 +1,7 @@
 //! `steer.png`: the planned path, the robots' paths and the convergence point's path over the
-//! in-plane force of the actuator at its starting pose (as the paper draws Fig. 15-18), and
-//! below it the tracking error at each goal point (Fig. 17(c, d)).
+//! in-plane force of the actuator at its starting pose (as the paper draws Fig. 15-18), with
+//! the tracking law's reference point; below it the tracking error at each goal point
+//! (Fig. 17(c, d)) and the distance to the path against time (`figure_error.rs`).
 
 use glam::DVec3;
 
@@ -16,6 +17,7 @@ const PLANNED: [u8; 3] = [255, 255, 255];
 const ROBOT: [u8; 3] = [230, 40, 40];
 const CP: [u8; 3] = [40, 220, 60];
 const MISSED: [u8; 3] = [120, 120, 120];
+const REFERENCE: [u8; 3] = [40, 200, 255];
 
 /// What the figure's force background is computed from: the force on a robot of `model` and
 /// `volume` with the actuator shifted by `shift` (actuator frame) from where the scene puts it
@@ -157,6 +159,17 @@ pub fn steer_figure(
     for r in records {
         dots.extend(r.frames.iter().map(|f| (f.robot_m.x, f.robot_m.y, ROBOT)));
     }
+    // The reference over the robot: where they part, the robot's red shows beside it.
+    for r in records {
+        dots.extend(
+            r.frames
+                .iter()
+                .filter_map(|f| f.reference_m.map(|q| (q.x, q.y, REFERENCE))),
+        );
+    }
+    let tracked = records
+        .iter()
+        .any(|r| r.frames.iter().any(|f| f.reference_m.is_some()));
     let masked = values.iter().any(|v| v.is_nan());
     // The micro-workspace frame of the goals (the actuator moves, so its frame would not do).
     let (ul, vl) = (
@@ -210,6 +223,9 @@ pub fn steer_figure(
     top.legend(Swatch::Line(PLANNED), "planned path");
     top.legend(Swatch::Dots(ROBOT), "robot");
     top.legend(Swatch::Dots(CP), "convergence point");
+    if tracked {
+        top.legend(Swatch::Dots(REFERENCE), "reference point (tracking law)");
+    }
     top.legend(Swatch::Marker([255, 200, 0], Shape::Disc), "goal 0");
     top.legend(Swatch::Arrow([200, 200, 200]), "force direction");
     top.legend(Swatch::Line([0, 0, 0]), "workspace outline");
@@ -244,6 +260,11 @@ pub fn steer_figure(
     let any_missed = records.iter().any(|r| r.goals.iter().any(|e| !e.reached));
     if scheduled {
         bottom.legend(Swatch::Dots(ROBOT), "goal left on schedule (not observed)");
+    } else if tracked {
+        bottom.legend(
+            Swatch::Dots(ROBOT),
+            "goal passed by the reference (the first and last: seen within the tolerance)",
+        );
     } else {
         bottom.legend(
             Swatch::Dots(ROBOT),
@@ -253,7 +274,8 @@ pub fn steer_figure(
     if !scheduled || any_missed {
         bottom.legend(Swatch::Dots(MISSED), "goal missed (timed out)");
     }
-    (Figure::column(vec![top, bottom]), used)
+    let errors = super::figure_error::path_error_panel(goals, records, 620);
+    (Figure::column(vec![top, bottom, errors]), used)
 }
 
 #[cfg(test)]
@@ -278,6 +300,7 @@ mod tests {
                     reference: None,
                     robot_m: p,
                     cp_m: p,
+                    reference_m: None,
                 })
                 .collect(),
             goals: vec![GoalEvent {

@@ -8,6 +8,7 @@ pub mod budget;
 pub mod drift;
 pub mod ensemble;
 pub mod figure;
+pub mod figure_error;
 pub mod files;
 pub mod frames;
 pub mod gpu;

@@ -75,6 +75,8 @@ pub struct PathFrame {
     pub robot_m: DVec3,
     /// The convergence point, micro-workspace frame, m.
     pub cp_m: DVec3,
+    /// The tracking law's reference point, micro-workspace frame, m.
+    pub reference_m: Option<DVec3>,
 }
 
 /// A goal point's outcome.
@@ -423,6 +425,7 @@ impl<'a> World<'a> {
             reference: self.track_reference().map(|r| self.m_to_rob(t, r)),
             robot_m: self.state.q,
             cp_m: rigid_inverse(&self.rob_t_m0).transform_point3(cp - self.workspace_shift(t)),
+            reference_m: self.track_reference(),
         }
     }
 
