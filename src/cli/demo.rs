@@ -90,6 +90,18 @@ pub const STEERING_SCENES: [(&str, &str, usize, bool); 8] = [
         1,
         false,
     ),
+    (
+        "steer_track_closed",
+        include_str!("../../scenes/steer_track_closed.toml"),
+        1,
+        false,
+    ),
+    (
+        "steer_track_open",
+        include_str!("../../scenes/steer_track_open.toml"),
+        1,
+        false,
+    ),
 ];
 
 /// `demo --steering`: every steering experiment into its own folder under `out`.

@@ -17,6 +17,7 @@ pub mod logger;
 pub mod optimize;
 pub mod progress;
 pub mod steer;
+mod steer_law;
 pub mod steer_run;
 pub mod swarm;
 pub mod sweep;

@@ -22,6 +22,14 @@ pub struct SteerArgs {
     /// actuator translated by (dx, dy, dz) from its scene pose, linear between rows.
     #[arg(long)]
     pub schedule: Option<PathBuf>,
+    /// With `--law track`: the tracking law's speed along the path, m/s (instead of
+    /// `steering.speed`; a scene without one takes the law's default gains).
+    #[arg(long)]
+    pub speed: Option<f64>,
+    /// Leave out the scene's perturbation magnets and workspace motion (the undisturbed twin
+    /// of a run: the same seed, so the same noise).
+    #[arg(long)]
+    pub no_disturbances: bool,
     /// Open loop with `law = "track"`: also write the plan (the effector's trajectory) to this
     /// CSV, in the `--schedule` format (the output folder gets it as plan.csv too).
     #[arg(long)]
@@ -82,6 +90,8 @@ pub fn run(args: &SteerArgs) -> anyhow::Result<()> {
         calibrate_cp: args.calibrate_cp,
         no_compensate: args.no_compensate,
         law: args.law.clone(),
+        speed: args.speed,
+        no_disturbances: args.no_disturbances,
         plan_out: args.plan_out.clone(),
         backend: args.backend,
         format: args.format.clone(),

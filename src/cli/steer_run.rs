@@ -45,6 +45,10 @@ pub struct SteerOptions {
     pub no_compensate: bool,
     /// Closed-loop law override.
     pub law: Option<String>,
+    /// The tracking law's speed instead of `steering.speed` (with `--law track`), m/s.
+    pub speed: Option<f64>,
+    /// Leave out the scene's `[[steering.disturbance]]` (the undisturbed twin of a run).
+    pub no_disturbances: bool,
     /// Where to write an open-loop tracking plan as well (the `--schedule` format).
     pub plan_out: Option<std::path::PathBuf>,
     /// Engine of the worlds' physics.
@@ -260,27 +264,10 @@ pub fn run_scene(
     if args.no_compensate {
         spec.compensate = false;
     }
-    if let Some(l) = &args.law {
-        let Control::ClosedLoop { tolerance, law } = spec.control else {
-            bail!("--law applies to closed-loop scenes (steering.control = \"closed_loop\")");
-        };
-        let law = match (l.as_str(), law) {
-            ("paper", _) => Law::Paper,
-            ("lead", l @ Law::Lead { .. }) => l,
-            ("lead", Law::Paper) => Law::Lead {
-                kp: 1.0,
-                ki: 0.0,
-                max_correction: 1e-3,
-            },
-            ("track", l @ Law::Track(_)) => l,
-            ("track", _) => bail!(
-                "--law track needs the scene's steering.speed (law = \"track\" in [steering]); \
-                 set it in the scene"
-            ),
-            (other, _) => bail!("--law must be paper, lead or track, got `{other}`"),
-        };
-        spec.control = Control::ClosedLoop { tolerance, law };
+    if args.no_disturbances {
+        spec.disturbances.clear();
     }
+    super::steer_law::apply_law(&mut spec, args.law.as_deref(), args.speed)?;
     let schedule = &args.schedule;
     let tracking_plan = matches!(spec.control, Control::OpenLoop { track: Some(_), .. });
     if args.plan_out.is_some() && (!tracking_plan || schedule.is_some()) {

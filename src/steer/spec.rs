@@ -34,6 +34,14 @@ pub enum Control {
 }
 
 impl Control {
+    /// The closed loop's tolerance, or the open loop's arrival distance, m.
+    pub fn tolerance(&self) -> f64 {
+        match self {
+            Self::ClosedLoop { tolerance, .. } => *tolerance,
+            Self::OpenLoop { arrive, .. } => *arrive,
+        }
+    }
+
     /// A name for summaries: `open_loop`, `closed_loop (paper)`, `closed_loop (lead)`.
     pub fn name(&self) -> &'static str {
         match self {

@@ -25,6 +25,15 @@ use super::World;
 use crate::steer::frames::effector_translation;
 use crate::steer::track::{governor, Reference, TrackPlan, GOVERNOR_STOP};
 
+/// How long every observation must see the robot within the tolerance of the start before
+/// the reference leaves, s: a robot passing through the start at the first approach's speed
+/// (millimetres a second) crosses 20 um in a few milliseconds.
+const START_HOLD: f64 = 0.3;
+
+/// The arm's first move counts as over once its target is this close, m: after it the
+/// feedback's corrections move the arm by tens of micrometres each frame, which is no move.
+const ARM_ARRIVED: f64 = 100e-6;
+
 /// A world's tracking controller.
 #[derive(Debug, Clone)]
 pub(super) struct Tracker<'a> {
@@ -51,6 +60,12 @@ pub(super) struct Tracker<'a> {
     believed: DVec2,
     /// The reference has left the first goal.
     moving: bool,
+    /// The model robot has come within [`GOVERNOR_STOP`] of the reference once.
+    approached: bool,
+    /// Since when every observation has seen the robot within the tolerance of the start, s.
+    within_since: Option<f64>,
+    /// The arm's first move is over ([`ARM_ARRIVED`]).
+    arm_arrived: bool,
     /// Eq. 13 from the camera's last frame: `eff_T_m`, with the effector's position and the
     /// arm's error then.
     eff_t_m: Option<(DAffine3, DVec3, DVec3)>,
@@ -72,6 +87,9 @@ impl<'a> Tracker<'a> {
             command: first.truncate(),
             believed: first.truncate(),
             moving: false,
+            approached: false,
+            within_since: None,
+            arm_arrived: false,
             eff_t_m: None,
         }
     }
@@ -123,7 +141,11 @@ impl World<'_> {
         let Some(q) = tr.q_hat else {
             return;
         };
+        // The integral's velocity is what the model gets wrong (the robot moves at the model's
+        // drift less it): carried into the model robot, so that a wrong model does not bias
+        // the prediction over the latency.
         let (q, v) = tr.plan.model.advance(q, tr.v_hat, tr.believed);
+        let q = q - tr.integral * (tr.plan.params.ki * self.s.ctx.dt);
         tr.q_hat = Some(q);
         tr.v_hat = v;
         tr.history.push_back((step, q));
@@ -174,10 +196,12 @@ impl World<'_> {
         let spec = self.s.spec;
         let n = spec.goals.len();
         let tol = self.run.tol;
+        // In the plane: a calibration error puts the observation off the plane (w), which a
+        // robot held in the plane cannot follow.
         let seen = |w: &Self, k: usize| {
             fresh
                 && w.observed
-                    .is_some_and(|o| (o.0 - spec.goals[k]).length() < tol)
+                    .is_some_and(|o| (o.0 - spec.goals[k]).truncate().length() < tol)
         };
         let timed_out = t - self.goal_since > spec.goal_timeout;
         let before = self.goal;
@@ -185,10 +209,27 @@ impl World<'_> {
             return false;
         };
         if !moving {
-            // The reference leaves once the robot is seen on the start and the arm has put the
-            // point where it was sent (the first move crosses the workspace).
-            let settled = (self.eff.target - self.eff.pos).length() < tol;
-            let at_start = seen(self, 0) && settled;
+            // The reference leaves once every observation for START_HOLD has seen the robot on
+            // the start (at rest there, not passing through) and the arm's first move (across
+            // the workspace, to put the point on the start) is over.
+            let remaining = (self.eff.target - self.eff.pos).length();
+            let arm_there = self.track.as_mut().is_some_and(|tr| {
+                tr.arm_arrived |= remaining < ARM_ARRIVED;
+                tr.arm_arrived
+            });
+            let within = fresh.then(|| seen(self, 0));
+            let held = self.track.as_mut().is_some_and(|tr| match within {
+                Some(true) => {
+                    let since = *tr.within_since.get_or_insert(t);
+                    t - since >= START_HOLD
+                }
+                Some(false) => {
+                    tr.within_since = None;
+                    false
+                }
+                None => tr.within_since.is_some_and(|since| t - since >= START_HOLD),
+            });
+            let at_start = fresh && held && arm_there;
             if at_start || timed_out {
                 // The integral is kept: it holds what the model gets wrong (a mounting error, a
                 // wrong viscosity), which the reference's motion does not change.
@@ -257,12 +298,16 @@ impl World<'_> {
                 let fb = if fb.length() > most {
                     fb * (most / fb.length())
                 } else {
-                    // Anti-windup: the integral grows only while the correction is not clamped,
-                    // and before the reference leaves only within the governor's reach (the
-                    // large error of the first approach would wind it up and overshoot).
-                    if tr.moving || e.length() < GOVERNOR_STOP {
-                        tr.integral += e * dt;
+                    // Anti-windup: the integral grows only while the correction is not clamped;
+                    // what the first approach to the start wound up (hundreds of um for a
+                    // second) is dropped once the robot first comes within the governor's
+                    // reach, else it would overshoot. A robot the model's bias holds farther
+                    // keeps it (it is what pulls the robot in).
+                    if !tr.approached && e.length() < GOVERNOR_STOP {
+                        tr.approached = true;
+                        tr.integral = DVec2::ZERO;
                     }
+                    tr.integral += e * dt;
                     fb
                 };
                 let speed = tr.reference.speed();
