@@ -41,7 +41,7 @@ pub struct DemoArgs {
 }
 
 /// The steering experiments: (scene name, TOML, worlds, no compensation).
-pub const STEERING_SCENES: [(&str, &str, usize, bool); 8] = [
+pub const STEERING_SCENES: [(&str, &str, usize, bool); 10] = [
     (
         "steer_fig15_release",
         include_str!("../../scenes/steer_fig15_release.toml"),
