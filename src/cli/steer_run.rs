@@ -242,15 +242,15 @@ pub fn open_steer_engine(
     Ok((engine, pipe))
 }
 
-/// Runs the steering of `scene` into the output folder `out` (which must not replace any of
-/// `inputs`); returns a one-line report.
-pub fn run_scene(
+/// The scene's swarm and steering spec with the run's options applied (`--no-compensate`,
+/// `--no-disturbances`, `--law`, `--speed`), and `--plan-out` checked against them.
+fn steer_spec(
     scene: &Scene,
-    inputs: &[&Path],
     args: &SteerOptions,
-    out: &Path,
-) -> anyhow::Result<String> {
-    let t_start = Instant::now();
+) -> anyhow::Result<(
+    magswarm::swarm::model::SwarmSpec,
+    magswarm::steer::spec::SteerSpec,
+)> {
     if args.robots == 0 || args.robots > 10_000_000 {
         bail!(
             "--robots must be from 1 to 10^7 worlds, got {}",
@@ -268,34 +268,28 @@ pub fn run_scene(
         spec.disturbances.clear();
     }
     super::steer_law::apply_law(&mut spec, args.law.as_deref(), args.speed)?;
-    let schedule = &args.schedule;
     let tracking_plan = matches!(spec.control, Control::OpenLoop { track: Some(_), .. });
-    if args.plan_out.is_some() && (!tracking_plan || schedule.is_some()) {
+    if args.plan_out.is_some() && (!tracking_plan || args.schedule.is_some()) {
         bail!(
             "--plan-out writes an open-loop tracking plan: the scene needs steering.control = \
              \"open_loop\" with law = \"track\", and no --schedule"
         );
     }
-    let replay = replay_length(&mut spec, args)?;
-    let duration = replay.map(|r| r.0);
-    let dt = swarm.simulation.dt;
-    let record_every = (swarm.simulation.output_interval / dt).round().max(1.0) as u64;
-    let worlds = swarm_worlds(&mut spec, args)?;
-    let recorded = if spec.world_starts.is_empty() {
-        args.record.min(worlds)
-    } else {
-        worlds
-    };
-    check_budget(
-        &spec,
-        dt,
-        (worlds, recorded, record_every),
-        replay,
-        (out, !args.no_disk_check),
-    )?;
-    let mut setup = SteerSetup::new(&spec, &scene.actuator, &swarm)?;
+    Ok((swarm, spec))
+}
+
+/// The set-up of `spec`; with `calibrate` (`--calibrate-cp`), first the convergence-point
+/// calibration of section 4.1 (eq. 14), `spec` then steering with the measured `eff_x_cp`
+/// (returned for summary.json).
+fn steer_setup(
+    spec: &mut magswarm::steer::spec::SteerSpec,
+    scene: &Scene,
+    swarm: &magswarm::swarm::model::SwarmSpec,
+    calibrate: bool,
+) -> anyhow::Result<(SteerSetup, Option<serde_json::Value>)> {
+    let mut setup = SteerSetup::new(spec, &scene.actuator, swarm)?;
     let mut cp_calibration = None;
-    if args.calibrate_cp {
+    if calibrate {
         let (measured, truth) =
             setup.calibrate_convergence_point(DVec3::new(1e-3, 5e-4, 0.0), 20.0);
         eprintln!(
@@ -305,12 +299,199 @@ pub fn run_scene(
             (measured - truth).length() * 1e6
         );
         spec.eff_x_cp = Some(measured);
-        setup = SteerSetup::new(&spec, &scene.actuator, &swarm)?;
+        setup = SteerSetup::new(spec, &scene.actuator, swarm)?;
         cp_calibration = Some(serde_json::json!({
             "measured_m": measured.to_array(), "true_m": truth.to_array(),
             "error_m": (measured - truth).length(),
         }));
     }
+    Ok((setup, cp_calibration))
+}
+
+/// An open-loop tracking plan's effector trajectory: plan.csv in the output folder and, with
+/// `--plan-out`, the file it names (both atomically).
+fn write_plan(
+    staged: &mut magswarm::output::staged::StagedDir,
+    plan: Option<&Plan>,
+    plan_out: Option<&Path>,
+) -> anyhow::Result<()> {
+    if let Some(sched) = plan.and_then(|p| p.schedule.as_ref()) {
+        let csv = sched.to_csv();
+        write_atomic(&staged.file("plan.csv"), |w| w.write_all(csv.as_bytes()))?;
+        if let Some(p) = plan_out {
+            write_atomic(p, |w| w.write_all(csv.as_bytes()))
+                .with_context(|| format!("cannot write --plan-out {}", p.display()))?;
+        }
+    }
+    Ok(())
+}
+
+/// The one-line report of a run.
+fn report_line(
+    control: &str,
+    spec: &magswarm::steer::spec::SteerSpec,
+    records: &[magswarm::steer::world::WorldRecord],
+    run_s: f64,
+) -> String {
+    let worlds = records.len();
+    let stats = RunSummary::of(records);
+    let success = spec.uncertainty.map_or(String::new(), |u| {
+        let ok = records
+            .iter()
+            .filter(|r| magswarm::steer::ensemble::succeeded(r, u.success_tolerance))
+            .count();
+        format!(
+            "; {ok} of {worlds} worlds within {:.0} um (p95) and finished",
+            u.success_tolerance * 1e6
+        )
+    });
+    format!(
+        "{control}, {} world(s), {} goals: goal error mean {:.1} um, p95 {:.1} um, max {:.1} um; \
+         {:.2} s simulated in {run_s:.2} s{success}",
+        worlds,
+        spec.goals.len(),
+        stats.goal.mean * 1e6,
+        stats.goal.p95 * 1e6,
+        stats.goal.max * 1e6,
+        stats.time.mean,
+    )
+}
+
+/// Runs the worlds (`sizes`: worlds, recorded, record every) on the engine `backend` picks,
+/// with progress on a terminal; returns the engine, the records and the seconds taken.
+fn run_worlds(
+    setup: &SteerSetup,
+    backend: Backend,
+    (worlds, recorded, record_every): (usize, usize, u64),
+    plan: Option<&Plan>,
+    sched: Option<(&Schedule, f64)>,
+) -> anyhow::Result<(Engine, Vec<magswarm::steer::world::WorldRecord>, f64)> {
+    let (engine, pipe) = steer_engine(backend, worlds, setup.actuator.magnets.len())?;
+    let progress = Mutex::new(Progress::new("steer"));
+    let total = worlds as u64;
+    let report = |done: usize| {
+        if let Ok(mut p) = progress.lock() {
+            p.update(done as u64, total);
+        }
+    };
+    let t_run = Instant::now();
+    let records = run_worlds_on(
+        setup,
+        engine.gpu().zip(pipe.as_ref()),
+        worlds,
+        recorded,
+        record_every,
+        plan,
+        sched,
+        &report,
+    )?;
+    Ok((engine, records, t_run.elapsed().as_secs_f64()))
+}
+
+/// summary.json: the run's goal and path errors over every world, its time, its plan, the
+/// convergence-point calibration (`extra.1`), an ensemble's spread and success, the engine and
+/// the world steps per second.
+fn summary_json(
+    control: &str,
+    spec: &magswarm::steer::spec::SteerSpec,
+    records: &[magswarm::steer::world::WorldRecord],
+    (plan, cp_calibration): (Option<&Plan>, Option<serde_json::Value>),
+    engine: &Engine,
+    world_steps_per_second: f64,
+) -> serde_json::Value {
+    // Statistics over every world: per-goal errors (goal 0 is the initial convergence) and
+    // the distance to the planned path.
+    let stats = RunSummary::of(records);
+    serde_json::json!({
+        "control": control,
+        "worlds": records.len(),
+        "goals": spec.goals.len(),
+        "goals_reached": stats.reached,
+        "goal_error": stats.goal.json_um(),
+        "path_error_mean_per_world": stats.path_mean.json_um(),
+        "path_error_max_per_world": stats.path_max.json_um(),
+        "path_error_world0": records[0].path_error.json_um(),
+        "time_s": { "mean": stats.time.mean, "max": stats.time.max, "min": stats.time_min },
+        "plan": plan.map(|p| serde_json::json!({
+            "end_s": p.end, "goal_times_s": p.times,
+            "effector_rows": p.schedule.as_ref().map(|s| s.t.len()),
+        })),
+        "cp_calibration": cp_calibration,
+        "ensemble": spec.uncertainty.map(|u| ensemble_summary(records, &u)),
+        "backend": engine.backend_name(),
+        "precision": engine.precision(),
+        "world_steps_per_second": world_steps_per_second,
+    })
+}
+
+/// steer.png's title: the control, the tracking law's speed, the goals.
+fn figure_title(control: &str, spec: &magswarm::steer::spec::SteerSpec) -> String {
+    format!(
+        "{control}{}: {} goal{}",
+        track_speed(&spec.control).map_or(String::new(), |v| format!(" at {:.2} mm/s", v * 1e3)),
+        spec.goals.len(),
+        if spec.goals.len() == 1 { "" } else { "s" }
+    )
+}
+
+/// The worlds, the recorded worlds and the steps between recorded frames of a run, checked
+/// against the memory and the disk before anything runs.
+fn run_sizes(
+    spec: &mut magswarm::steer::spec::SteerSpec,
+    swarm: &magswarm::swarm::model::SwarmSpec,
+    args: &SteerOptions,
+    replay: Option<(f64, &'static str)>,
+    out: &Path,
+) -> anyhow::Result<(usize, usize, u64)> {
+    let dt = swarm.simulation.dt;
+    let record_every = (swarm.simulation.output_interval / dt).round().max(1.0) as u64;
+    let worlds = swarm_worlds(spec, args)?;
+    let recorded = if spec.world_starts.is_empty() {
+        args.record.min(worlds)
+    } else {
+        worlds
+    };
+    check_budget(
+        spec,
+        dt,
+        (worlds, recorded, record_every),
+        replay,
+        (out, !args.no_disk_check),
+    )?;
+    Ok((worlds, recorded, record_every))
+}
+
+/// path.csv (the first `recorded` worlds' frames) and errors.csv (every world's goals).
+fn write_tables(
+    staged: &mut magswarm::output::staged::StagedDir,
+    records: &[magswarm::steer::world::WorldRecord],
+    recorded: usize,
+) -> anyhow::Result<()> {
+    write_atomic(&staged.file("path.csv"), |w| {
+        w.write_all(&files::path_csv(&records[..recorded]))
+    })?;
+    write_atomic(&staged.file("errors.csv"), |w| {
+        w.write_all(&files::errors_csv(records))
+    })?;
+    Ok(())
+}
+
+/// Runs the steering of `scene` into the output folder `out` (which must not replace any of
+/// `inputs`); returns a one-line report.
+pub fn run_scene(
+    scene: &Scene,
+    inputs: &[&Path],
+    args: &SteerOptions,
+    out: &Path,
+) -> anyhow::Result<String> {
+    let t_start = Instant::now();
+    let (swarm, mut spec) = steer_spec(scene, args)?;
+    let schedule = &args.schedule;
+    let replay = replay_length(&mut spec, args)?;
+    let duration = replay.map(|r| r.0);
+    let dt = swarm.simulation.dt;
+    let (worlds, recorded, record_every) = run_sizes(&mut spec, &swarm, args, replay, out)?;
+    let (setup, cp_calibration) = steer_setup(&mut spec, scene, &swarm, args.calibrate_cp)?;
     let pop = &swarm.populations[0];
     let force_src = ForceSource {
         actuator: &scene.actuator,
@@ -337,27 +518,10 @@ pub fn run_scene(
             };
             let plan_s = t_plan.elapsed().as_secs_f64();
             let staged = super::staged_out(out, inputs)?;
-            let (engine, pipe) = steer_engine(args.backend, worlds, scene.actuator.magnets.len())?;
-            let progress = Mutex::new(Progress::new("steer"));
-            let total = worlds as u64;
-            let report = |done: usize| {
-                if let Ok(mut p) = progress.lock() {
-                    p.update(done as u64, total);
-                }
-            };
-            let t_run = Instant::now();
             let sched = schedule.as_ref().zip(duration);
-            let records = run_worlds_on(
-                &setup,
-                engine.gpu().zip(pipe.as_ref()),
-                worlds,
-                recorded,
-                record_every,
-                plan.as_ref(),
-                sched,
-                &report,
-            )?;
-            let run_s = t_run.elapsed().as_secs_f64();
+            let sizes = (worlds, recorded, record_every);
+            let (engine, records, run_s) =
+                run_worlds(&setup, args.backend, sizes, plan.as_ref(), sched)?;
             Ok((
                 plan,
                 plan_s,
@@ -370,63 +534,33 @@ pub fn run_scene(
         })?;
     let steps: u64 = records.iter().map(|r| (r.end / dt).round() as u64).sum();
 
-    // Statistics over every world: per-goal errors (goal 0 is the initial convergence) and
-    // the distance to the planned path.
-    let stats = RunSummary::of(&records);
-    let control = match &schedule {
-        Some(_) => "replay",
-        None => spec.control.name(),
+    let control = if schedule.is_some() {
+        "replay"
+    } else {
+        spec.control.name()
     };
-    let summary = serde_json::json!({
-        "control": control,
-        "worlds": worlds,
-        "goals": spec.goals.len(),
-        "goals_reached": stats.reached,
-        "goal_error": stats.goal.json_um(),
-        "path_error_mean_per_world": stats.path_mean.json_um(),
-        "path_error_max_per_world": stats.path_max.json_um(),
-        "path_error_world0": records[0].path_error.json_um(),
-        "time_s": { "mean": stats.time.mean, "max": stats.time.max, "min": stats.time_min },
-        "plan": plan.as_ref().map(|p| serde_json::json!({
-            "end_s": p.end, "goal_times_s": p.times,
-            "effector_rows": p.schedule.as_ref().map(|s| s.t.len()),
-        })),
-        "cp_calibration": cp_calibration,
-        "ensemble": spec.uncertainty.map(|u| ensemble_summary(&records, &u)),
-        "backend": engine.backend_name(),
-        "precision": engine.precision(),
-        "world_steps_per_second": steps as f64 / run_s,
-    });
+    let summary = summary_json(
+        control,
+        &spec,
+        &records,
+        (plan.as_ref(), cp_calibration),
+        &engine,
+        steps as f64 / run_s,
+    );
     super::write_json(&mut staged, "summary.json", &summary)?;
-    if let Some(sched) = plan.as_ref().and_then(|p| p.schedule.as_ref()) {
-        let csv = sched.to_csv();
-        write_atomic(&staged.file("plan.csv"), |w| w.write_all(csv.as_bytes()))?;
-        if let Some(p) = &args.plan_out {
-            write_atomic(p, |w| w.write_all(csv.as_bytes()))
-                .with_context(|| format!("cannot write --plan-out {}", p.display()))?;
-        }
-    }
-    write_atomic(&staged.file("path.csv"), |w| {
-        w.write_all(&files::path_csv(&records[..recorded]))
-    })?;
-    write_atomic(&staged.file("errors.csv"), |w| {
-        w.write_all(&files::errors_csv(&records))
-    })?;
+    write_plan(&mut staged, plan.as_ref(), args.plan_out.as_deref())?;
+    write_tables(&mut staged, &records, recorded)?;
     let t_fig = Instant::now();
     let (background, background_s) = background.unzip();
+    let title = figure_title(control, &spec);
+    let scheduled = schedule.is_some() || matches!(spec.control, Control::OpenLoop { .. });
     let (fig, reused) = steer_figure(
         &force_src,
         background,
         &spec.goals,
         &records[..recorded],
-        &format!(
-            "{control}{}: {} goal{}",
-            track_speed(&spec.control)
-                .map_or(String::new(), |v| format!(" at {:.2} mm/s", v * 1e3)),
-            spec.goals.len(),
-            if spec.goals.len() == 1 { "" } else { "s" }
-        ),
-        schedule.is_some() || matches!(spec.control, Control::OpenLoop { .. }),
+        &title,
+        scheduled,
     );
     super::figure_out::write_figure(&mut staged, "steer", &fig, &args.format)?;
     let fig_s = t_fig.elapsed().as_secs_f64();
@@ -450,24 +584,5 @@ pub fn run_scene(
     if let Some(e) = GoalsNotReached::of(&records, spec.max_time, out) {
         return Err(e.into());
     }
-    let success = spec.uncertainty.map_or(String::new(), |u| {
-        let ok = records
-            .iter()
-            .filter(|r| magswarm::steer::ensemble::succeeded(r, u.success_tolerance))
-            .count();
-        format!(
-            "; {ok} of {worlds} worlds within {:.0} um (p95) and finished",
-            u.success_tolerance * 1e6
-        )
-    });
-    Ok(format!(
-        "{control}, {} world(s), {} goals: goal error mean {:.1} um, p95 {:.1} um, max {:.1} um; \
-         {:.2} s simulated in {run_s:.2} s{success}",
-        worlds,
-        spec.goals.len(),
-        stats.goal.mean * 1e6,
-        stats.goal.p95 * 1e6,
-        stats.goal.max * 1e6,
-        stats.time.mean,
-    ))
+    Ok(report_line(control, &spec, &records, run_s))
 }

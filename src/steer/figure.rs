@@ -232,7 +232,19 @@ pub fn steer_figure(
     if masked {
         top.legend(Swatch::Patch(MASK), "magnet (cut by the plane)");
     }
-    // Error at each goal (red: reached or left on schedule, grey: missed), micrometres.
+    let bottom = goal_error_panel(goals.len(), records, scheduled, tracked);
+    let errors = super::figure_error::path_error_panel(goals, records, 620);
+    (Figure::column(vec![top, bottom, errors]), used)
+}
+
+/// The middle panel: the distance from the robot to each goal when it was left (red: reached,
+/// left on schedule or passed by the tracking law's reference; grey: missed), micrometres.
+fn goal_error_panel(
+    goals: usize,
+    records: &[WorldRecord],
+    scheduled: bool,
+    tracked: bool,
+) -> Panel {
     let mut err_dots = Vec::new();
     let mut emax: f64 = 1e-6;
     for r in records {
@@ -243,11 +255,11 @@ pub fn steer_figure(
         }
     }
     let mut bottom = Panel {
-        u_range: [-0.5, goals.len() as f64 - 0.5],
+        u_range: [-0.5, goals as f64 - 0.5],
         v_range: [0.0, emax * 1e6 * 1.1],
         u_label: "goal point".into(),
         // Goals are counted: whole numbers only (one goal showed ticks at -0.4 .. 0.4).
-        u_ticks: goals.len().clamp(1, 7),
+        u_ticks: goals.clamp(1, 7),
         v_label: "error (µm)".into(),
         title: "Distance from the robot to each goal when it was left".into(),
         dots: err_dots,
@@ -274,8 +286,7 @@ pub fn steer_figure(
     if !scheduled || any_missed {
         bottom.legend(Swatch::Dots(MISSED), "goal missed (timed out)");
     }
-    let errors = super::figure_error::path_error_panel(goals, records, 620);
-    (Figure::column(vec![top, bottom, errors]), used)
+    bottom
 }
 
 #[cfg(test)]

@@ -588,23 +588,4 @@ impl<'a> World<'a> {
         self.state.q = q;
         self
     }
-
-    /// Eq. 14 (section 4.1): the actuator held still, the robot left to converge for
-    /// `settle` seconds, then seen by the microscopes (with their noise) while the camera
-    /// measures the target; the estimated chain gives the convergence point in the
-    /// effector frame.
-    pub fn measure_convergence_point(mut self, settle: f64) -> DVec3 {
-        let steps = (settle / self.s.ctx.dt).ceil() as u64;
-        for _ in 0..steps {
-            self.step_robot();
-            self.step += 1;
-        }
-        let spec = self.s.spec;
-        let x_rob = self.m_to_rob(self.time(), self.state.q);
-        let n = self.normal3(STREAM_MICROSCOPE);
-        let mic = self.truth.rob_to_mic(x_rob)
-            + DVec3::from_array(n) * (spec.microscope.noise_px * spec.microscope.pixel_size);
-        let target = self.measured(self.truth.cam_t_target(&self.rob_t_eff()));
-        spec.estimate.eff_x_cp(&target, mic)
-    }
 }
