@@ -119,8 +119,7 @@ fn a_tracking_run_records_its_reference() {
     let d = tempfile::tempdir().unwrap();
     let scene = track_scene(d.path(), "law = \"track\"\nspeed = 4e-4", None);
     let out = d.path().join("o");
-    let o = magswarm(&["steer", "--scene", &scene, "--out", out.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    steered(&scene, &[], &out);
     let path = std::fs::read_to_string(out.join("path.csv")).unwrap();
     let header: Vec<&str> = path.lines().next().unwrap().split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
@@ -156,18 +155,7 @@ fn a_replay_of_two_robots_moves_both_and_mixed_starts_are_refused() {
     let sched = sched.to_str().unwrap();
     let scene = track_scene(d.path(), "", two);
     let out = d.path().join("o");
-    let o = magswarm(&[
-        "steer",
-        "--scene",
-        &scene,
-        "--schedule",
-        sched,
-        "--duration",
-        "2",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    steered(&scene, &["--schedule", sched, "--duration", "2"], &out);
     let path = std::fs::read_to_string(out.join("path.csv")).unwrap();
     let robots: std::collections::BTreeSet<&str> = path
         .lines()
@@ -208,6 +196,15 @@ fn a_replay_of_two_robots_moves_both_and_mixed_starts_are_refused() {
     assert!(!out2.exists());
 }
 
+/// `magswarm steer --scene scene ARGS --out out`, which must succeed.
+fn steered(scene: &str, args: &[&str], out: &Path) {
+    let mut all = vec!["steer", "--scene", scene];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--out", out.to_str().unwrap()]);
+    let o = magswarm(&all);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
 fn robot_path(out: &Path) -> Vec<[f64; 4]> {
     let path = std::fs::read_to_string(out.join("path.csv")).unwrap();
     path.lines()
@@ -232,30 +229,12 @@ fn an_open_loop_plan_replays_as_its_own_run() {
     std::fs::write(&scene, text).unwrap();
     let (own, replayed) = (d.path().join("own"), d.path().join("replayed"));
     let plan = d.path().join("plan.csv");
-    let o = magswarm(&[
-        "steer",
-        "--scene",
-        &scene,
-        "--plan-out",
-        plan.to_str().unwrap(),
-        "--out",
-        own.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    steered(&scene, &["--plan-out", plan.to_str().unwrap()], &own);
     assert_eq!(
         std::fs::read(&plan).unwrap(),
         std::fs::read(own.join("plan.csv")).unwrap()
     );
-    let o = magswarm(&[
-        "steer",
-        "--scene",
-        &scene,
-        "--schedule",
-        plan.to_str().unwrap(),
-        "--out",
-        replayed.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    steered(&scene, &["--schedule", plan.to_str().unwrap()], &replayed);
     let (a, b) = (robot_path(&own), robot_path(&replayed));
     assert_eq!(a.len(), b.len());
     let worst = a

@@ -122,6 +122,23 @@ spacing = 5e-4
     );
 }
 
+/// The largest difference of goal errors between twin worlds on two engines, m, once each
+/// pair is checked to pass the same goals with the same outcome within two steps of `dt`
+/// (the governor slows the reference with the robot's error, so a float32 robot may pass a
+/// goal one step from its f64 twin).
+fn twins_apart(a: &[WorldRecord], b: &[WorldRecord], dt: f64) -> f64 {
+    let mut worst: f64 = 0.0;
+    for (ra, rb) in a.iter().zip(b) {
+        assert_eq!(ra.goals.len(), rb.goals.len());
+        for (ga, gb) in ra.goals.iter().zip(&rb.goals) {
+            assert_eq!((ga.goal, ga.reached), (gb.goal, gb.reached));
+            assert!((ga.t - gb.t).abs() <= 2.0 * dt, "{} vs {}", ga.t, gb.t);
+            worst = worst.max((ga.error - gb.error).abs());
+        }
+    }
+    worst
+}
+
 /// Tracking worlds with the microscope's noise on both engines: the controllers see the same
 /// noise and robots within float32 of each other, so each world passes the same goals within
 /// two steps (the reference's governor follows the robot), with errors within TWIN_TOLERANCE.
@@ -150,21 +167,8 @@ spacing = 5e-4
     };
     let cpu = runs(None);
     let on_gpu = runs(Some((&gpu.0, &gpu.1)));
-    let mut worst: f64 = 0.0;
+    let mut worst = twins_apart(&cpu, &on_gpu, setup.ctx.dt);
     for (a, b) in cpu.iter().zip(&on_gpu) {
-        assert_eq!(a.goals.len(), b.goals.len());
-        for (ga, gb) in a.goals.iter().zip(&b.goals) {
-            // The governor slows the reference with the robot's error, so the float32 robot
-            // may pass a goal one step from its f64 twin.
-            assert_eq!((ga.goal, ga.reached), (gb.goal, gb.reached));
-            assert!(
-                (ga.t - gb.t).abs() <= 2.0 * setup.ctx.dt,
-                "{} vs {}",
-                ga.t,
-                gb.t
-            );
-            worst = worst.max((ga.error - gb.error).abs());
-        }
         for (fa, fb) in a.frames.iter().zip(&b.frames) {
             worst = worst.max((fa.robot_m - fb.robot_m).length());
         }
@@ -274,21 +278,7 @@ fn ensemble_worlds_are_drawn_alike_on_both_engines() {
         &|_| {},
     )
     .unwrap();
-    let mut worst: f64 = 0.0;
-    for (a, b) in cpu.iter().zip(&on_gpu) {
-        for (ga, gb) in a.goals.iter().zip(&b.goals) {
-            // The governor slows the reference with the robot's error, so the float32 robot
-            // may pass a goal one step from its f64 twin.
-            assert_eq!((ga.goal, ga.reached), (gb.goal, gb.reached));
-            assert!(
-                (ga.t - gb.t).abs() <= 2.0 * setup.ctx.dt,
-                "{} vs {}",
-                ga.t,
-                gb.t
-            );
-            worst = worst.max((ga.error - gb.error).abs());
-        }
-    }
+    let worst = twins_apart(&cpu, &on_gpu, setup.ctx.dt);
     eprintln!(
         "ensemble of 4 on both engines: goal errors within {:.4} um",
         worst * 1e6

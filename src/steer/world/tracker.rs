@@ -3,12 +3,14 @@
 //! Every step, the controller
 //! 1. advances its model of the robot (`q^`, `v^`) by eq. 20 towards the drift `V(q^ - c)`
 //!    (`steer::drift`), with `c` where it believes the convergence point is (its last command,
-//!    less the part of the arm's move still to come);
+//!    less the part of the arm's move still to come), less the integral's velocity (what the
+//!    model gets wrong);
 //! 2. at each microscope observation (taken `latency` ago) replaces `q^` by the observation
 //!    carried to now by the model, `x_obs + q^(now) - q^(exposure)`;
 //! 3. advances the reference `r` along the path (`steer::track::Reference`);
 //! 4. asks for the velocity `w = v_ref + kp e + ki integral(e)`, `e = r - q^`, the correction
-//!    clamped to `max_correction` (the integral frozen while it is: anti-windup);
+//!    clamped to `max_correction` (the integral frozen while it is: anti-windup; what the first
+//!    approach to the start wound up is dropped once the robot is near);
 //! 5. puts the point where the model's robot at `q^` drifts at `w` plus the lead its inertia
 //!    needs (`tau dv_ref/dt`, `tau = m / gamma`): `c = q^ - d`, `V(d) = w + tau dv_ref/dt`.
 //!
