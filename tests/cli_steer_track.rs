@@ -249,6 +249,15 @@ fn an_open_loop_plan_replays_as_its_own_run() {
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(own.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["control"], "open_loop (track)");
+    // The plan's own run records the planner's reference beside the robot.
+    let path = std::fs::read_to_string(own.join("path.csv")).unwrap();
+    let last = path.lines().last().unwrap().split(',').collect::<Vec<_>>();
+    let rx: f64 = last[last.len() - 3].parse().unwrap();
+    assert!(
+        rx.is_finite(),
+        "no reference in {}",
+        path.lines().last().unwrap()
+    );
     let mean = summary["path_error_world0"]["mean_um"].as_f64().unwrap();
     assert!(mean < 5.0, "path error {mean} um");
     // --plan-out on a scene without a tracking plan.

@@ -60,6 +60,9 @@ pub struct Plan {
     /// `law = "track"`: the effector's translation from its scene pose, sampled at
     /// [`PLAN_RATE`] (the `--schedule` format).
     pub schedule: Option<Schedule>,
+    /// `law = "track"`: the planner's reference point (micro-workspace frame) at the same
+    /// times.
+    pub reference: Option<Schedule>,
 }
 
 /// Samples per second of an open-loop tracking plan's effector trajectory: a robot arm's
@@ -74,9 +77,9 @@ pub(crate) fn driver_of<'a>(
 ) -> Driver<'a> {
     match (schedule, plan) {
         (Some((s, d)), _) => Driver::Schedule(s, d),
-        (None, Some(p)) => match &p.schedule {
-            Some(s) => Driver::Planned(s, &p.times, p.end),
-            None => Driver::Timed(&p.times, p.end),
+        (None, Some(p)) => match (&p.schedule, &p.reference) {
+            (Some(s), Some(r)) => Driver::Planned(s, &p.times, p.end, r),
+            _ => Driver::Timed(&p.times, p.end),
         },
         (None, None) => Driver::Observed,
     }
@@ -241,6 +244,7 @@ impl SteerSetup {
                 times: Vec::new(),
                 end: 0.0,
                 schedule: None,
+                reference: None,
             });
         };
         let (mut nominal, ctx) = self.nominal();
@@ -256,6 +260,7 @@ impl SteerSetup {
             times: goal_times(&rec),
             end: rec.end + self.spec.hold,
             schedule: None,
+            reference: None,
         })
     }
 
@@ -312,14 +317,24 @@ impl SteerSetup {
         let every = ((1.0 / (PLAN_RATE * ctx.dt)).round() as u64).max(1);
         let rec = World::new(&ws, 0).run(Driver::Observed, every)?;
         let a0 = rec.frames[0].actuator;
+        let t: Vec<f64> = rec.frames.iter().map(|f| f.t).collect();
         let schedule = Schedule {
-            t: rec.frames.iter().map(|f| f.t).collect(),
+            t: t.clone(),
             d: rec.frames.iter().map(|f| f.actuator - a0).collect(),
+        };
+        let reference = Schedule {
+            t,
+            d: rec
+                .frames
+                .iter()
+                .map(|f| f.reference_m.unwrap_or(DVec3::ZERO))
+                .collect(),
         };
         Ok(Plan {
             times: goal_times(&rec),
             end: rec.end + self.spec.hold,
             schedule: Some(schedule),
+            reference: Some(reference),
         })
     }
 

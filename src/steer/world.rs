@@ -42,8 +42,9 @@ pub enum Driver<'a> {
     /// Closed loop on the microscope's observations (the spec's `Control::ClosedLoop`).
     Observed,
     /// An open-loop tracking plan: the effector's translation over time, goal `k` counted
-    /// from `times[k]`, the run ending at `end`.
-    Planned(&'a Schedule, &'a [f64], f64),
+    /// from `times[k]`, the run ending at `end`, and the planner's reference point over time
+    /// (micro-workspace frame, for the records).
+    Planned(&'a Schedule, &'a [f64], f64, &'a Schedule),
     /// The planner's own rule: the next goal once the (noise-free) robot is within `arrive`,
     /// held a further `margin` of the time taken; refused past the goal timeout.
     Exact {
@@ -422,10 +423,10 @@ impl<'a> World<'a> {
             actuator: a,
             cp,
             observed: self.observed.map(|o| o.1),
-            reference: self.track_reference().map(|r| self.m_to_rob(t, r)),
+            reference: self.reference_now().map(|r| self.m_to_rob(t, r)),
             robot_m: self.state.q,
             cp_m: rigid_inverse(&self.rob_t_m0).transform_point3(cp - self.workspace_shift(t)),
-            reference_m: self.track_reference(),
+            reference_m: self.reference_now(),
         }
     }
 
@@ -473,7 +474,7 @@ impl<'a> World<'a> {
         let max = self.s.spec.max_time;
         match self.run.driver {
             Some(Driver::Schedule(_, d)) => d.min(max),
-            Some(Driver::Timed(_, end) | Driver::Planned(_, _, end)) => end.min(max),
+            Some(Driver::Timed(_, end) | Driver::Planned(_, _, end, _)) => end.min(max),
             _ => max,
         }
     }
@@ -571,6 +572,15 @@ impl<'a> World<'a> {
             self.run.path_stats.stats(p95)
         };
         rec
+    }
+
+    /// The tracking law's reference point now (micro-workspace frame): the world's own, or
+    /// the planner's under an open-loop tracking plan.
+    fn reference_now(&self) -> Option<DVec3> {
+        match self.run.driver {
+            Some(Driver::Planned(_, _, _, r)) => Some(r.at(self.time())),
+            _ => self.track_reference(),
+        }
     }
 
     /// The world's true robot (the robot constants its engine steps it with).

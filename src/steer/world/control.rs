@@ -24,7 +24,7 @@ impl World<'_> {
                 }
                 self.eff.pos = s.at(t);
             }
-            Driver::Planned(s, times, end) => {
+            Driver::Planned(s, times, end, _) => {
                 if t >= end {
                     return Ok(false);
                 }
