@@ -125,6 +125,18 @@ fn an_output_that_is_an_input_is_refused_and_overwriting_says_so() {
         "{}",
         stderr(&o)
     );
+    // -q keeps the note back (notes of the commands go through the same logger as the
+    // library's).
+    let o = magswarm(&[
+        "-q",
+        "eval",
+        "--points",
+        &pts,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    assert!(!stderr(&o).contains("note:"), "{}", stderr(&o));
     // A folder as --out of eval is refused.
     let o = magswarm(&[
         "eval",

@@ -115,7 +115,7 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
     })?;
     let run_s = t_run.elapsed().as_secs_f64();
     if let Some(n) = &run.note {
-        eprintln!("note: {n}");
+        log::info!("{n}");
     }
     let field_evaluation = run.field_evaluation.clone();
     eprintln!("basin: field {field_evaluation}");

@@ -400,7 +400,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     // Every image or view that was dropped is said on the terminal (and, for a run that
     // succeeds, in report.md too).
     for n in &notes {
-        eprintln!("note: {n}");
+        log::info!("{n}");
     }
     let t_cal = Instant::now();
     let cal: Calibration = match calibrate(&pattern, &obs) {

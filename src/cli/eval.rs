@@ -60,15 +60,15 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         );
     }
     if r.inside > 0 {
-        eprintln!(
-            "note: {} point(s) lie inside a magnet; B there includes the polarization J",
+        log::info!(
+            "{} point(s) lie inside a magnet; B there includes the polarization J",
             r.inside
         );
     }
     let replacing = replaces_a_file(&args.out);
     write_atomic(&args.out, |w| write_field_csv(w, &points, &samples)).context("--out")?;
     if replacing {
-        eprintln!("note: replaced the existing file {}", args.out.display());
+        log::info!("replaced the existing file {}", args.out.display());
     }
     eprintln!(
         "evaluated {} point(s) of {} magnet(s) on {} ({}) in {:.3} s -> {}",

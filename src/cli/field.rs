@@ -286,8 +286,8 @@ fn check_disk(args: &FieldArgs, quantities: &[Quantity], map: &MapGrid) -> anyho
     let kept = if args.resume { channels + 1 } else { 0 };
     let bytes = (map.grid.len() * map.layers() * (channels + kept)) as u64 * 4 + (1 << 20);
     if bytes > 1 << 30 {
-        eprintln!(
-            "note: this map writes up to {} (uncompressed estimate)",
+        log::info!(
+            "this map writes up to {} (uncompressed estimate)",
             magswarm::output::budget::human(bytes)
         );
     }
@@ -468,8 +468,8 @@ pub fn run_map<'e>(args: &FieldArgs, shared: &mut SharedDevice<'e>) -> anyhow::R
         Ok(r) => r,
         Err(e) => {
             if let Some(c) = &checkpoint {
-                eprintln!(
-                    "note: {} finished chunk(s) of this map are kept in {}; rerun the same \
+                log::info!(
+                    "{} finished chunk(s) of this map are kept in {}; rerun the same \
                      command with --resume to continue",
                     c.reused() + c.stored(),
                     c.dir().display()
@@ -650,8 +650,8 @@ fn open_checkpoint(
     use magswarm::output::checkpoint::{existing, Found};
     if !args.resume {
         if let Some(d) = existing(&args.out) {
-            eprintln!(
-                "note: {} holds the finished chunks of an interrupted `field --resume` run; \
+            log::info!(
+                "{} holds the finished chunks of an interrupted `field --resume` run; \
                  this run does not use them (add --resume to continue that map, or delete the folder)",
                 d.display()
             );
@@ -685,8 +685,8 @@ fn open_checkpoint(
             "field: resuming from {} ({n} finished chunk(s) on disk)",
             c.dir().display()
         ),
-        Found::Discarded(n) => eprintln!(
-            "note: --resume: {} held {n} chunk(s) of a map with other parameters (scene, grid, \
+        Found::Discarded(n) => log::info!(
+            "--resume: {} held {n} chunk(s) of a map with other parameters (scene, grid, \
              quantities, engine, chunk size or plan); they were discarded and this map starts \
              afresh",
             c.dir().display()

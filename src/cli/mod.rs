@@ -36,7 +36,7 @@ use magswarm::swarm::run::SwarmSetup;
 pub fn engine(backend: Backend) -> anyhow::Result<Engine> {
     let (engine, note) = Engine::resolve(backend.into()).context("--backend")?;
     if let Some(n) = note {
-        eprintln!("note: {n}");
+        log::info!("{n}");
     }
     Ok(engine)
 }
@@ -45,7 +45,7 @@ pub fn engine(backend: Backend) -> anyhow::Result<Engine> {
 pub fn swarm_engines(backend: Backend) -> anyhow::Result<SwarmEngines> {
     let (engines, notes) = SwarmEngines::new(backend.into()).context("--backend")?;
     for n in notes {
-        eprintln!("note: {n}");
+        log::info!("{n}");
     }
     Ok(engines)
 }
@@ -58,7 +58,7 @@ pub fn swarm_engine<'a>(
 ) -> anyhow::Result<SwarmEngine<'a>> {
     let (engine, note) = engines.swarm_engine(actuator, setup)?;
     if let Some(n) = note {
-        eprintln!("note: {n}");
+        log::info!("{n}");
     }
     Ok(engine)
 }
@@ -163,8 +163,8 @@ pub fn commit(
             .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
             .collect();
         let dir = replaced[0].parent().unwrap_or(Path::new("."));
-        eprintln!(
-            "note: replaced {} existing file(s) in {}: {}",
+        log::info!(
+            "replaced {} existing file(s) in {}: {}",
             replaced.len(),
             dir.display(),
             names.join(", ")

@@ -67,7 +67,7 @@ pub fn run(a: &OptimizeArgs) -> anyhow::Result<()> {
     magswarm::output::cleanup::set_interrupt_note(None);
     let r = r?;
     for n in &r.notes {
-        eprintln!("note: {n}");
+        log::info!("{n}");
     }
     eprintln!(
         "optimize: {} evaluations ({} from an earlier run) in {:.1} s -> {}",

@@ -164,7 +164,7 @@ fn run_sweep(a: &SweepRunArgs) -> anyhow::Result<()> {
     magswarm::output::cleanup::set_interrupt_note(None);
     let report = report?;
     for n in &report.notes {
-        eprintln!("note: {n}");
+        log::info!("{n}");
     }
     eprintln!(
         "sweep: {} designs ({} in this task): {} already done, {} computed in {:.1} s on {} -> {}",
