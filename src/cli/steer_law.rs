@@ -4,7 +4,9 @@
 
 use anyhow::bail;
 
-use magswarm::steer::spec::{Control, Law, SteerSpec, TrackParams};
+use magswarm::steer::spec::{
+    Control, Law, SteerSpec, TrackParams, PAPER_TOLERANCE, TRACK_TOLERANCE,
+};
 
 /// Applies `--law` and `--speed` to `spec`. `paper` and `lead` apply to closed loops; `track`
 /// to both (an open loop then plans the tracking law's effector trajectory), with `--speed`
@@ -31,14 +33,7 @@ pub fn apply_law(
     let Some(l) = law else {
         return Ok(());
     };
-    let scene_track = match spec.control {
-        Control::ClosedLoop {
-            law: Law::Track(p), ..
-        }
-        | Control::OpenLoop { track: Some(p), .. } => Some(p),
-        _ => None,
-    };
-    let track = match (speed, scene_track) {
+    let track = match (speed, spec.control.track()) {
         (Some(v), Some(p)) => Some(TrackParams { speed: v, ..p }),
         (Some(v), None) => Some(TrackParams::with_speed(v)),
         (None, p) => p,
@@ -83,11 +78,7 @@ pub fn apply_law(
             tolerance: paper_tolerance(law, tolerance),
             law: match law {
                 l @ Law::Lead { .. } => l,
-                _ => Law::Lead {
-                    kp: 1.0,
-                    ki: 0.0,
-                    max_correction: 1e-3,
-                },
+                _ => Law::LEAD,
             },
         },
         (other, _) => bail!("--law must be paper, lead or track, got `{other}`"),
@@ -95,14 +86,11 @@ pub fn apply_law(
     Ok(())
 }
 
-/// The tracking law's default tolerance (start and end), m.
-const TRACK_TOLERANCE: f64 = 20e-6;
-
 /// The paper's 200 um when a tracking scene is run under the paper's or the lead law (its
 /// 20 um would be a far stricter rule than the paper's), else the scene's.
 fn paper_tolerance(law: Law, tolerance: f64) -> f64 {
     match law {
-        Law::Track(_) => 200e-6,
+        Law::Track(_) => PAPER_TOLERANCE,
         _ => tolerance,
     }
 }

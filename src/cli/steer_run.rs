@@ -16,7 +16,7 @@ use magswarm::steer::figure::{force_background, goals_view, steer_figure, ForceS
 use magswarm::steer::files;
 use magswarm::steer::run::Plan;
 use magswarm::steer::schedule::Schedule;
-use magswarm::steer::spec::{Control, Law};
+use magswarm::steer::spec::Control;
 use magswarm::steer::stats::RunSummary;
 use magswarm::steer::SteerSetup;
 
@@ -105,17 +105,6 @@ impl GoalsNotReached {
             goals: records.iter().map(|r| r.goals.len()).sum(),
             out: out.display().to_string(),
         })
-    }
-}
-
-/// The tracking law's speed, m/s, if the run's control uses it.
-fn track_speed(control: &Control) -> Option<f64> {
-    match control {
-        Control::ClosedLoop {
-            law: Law::Track(p), ..
-        }
-        | Control::OpenLoop { track: Some(p), .. } => Some(p.speed),
-        _ => None,
     }
 }
 
@@ -428,7 +417,10 @@ fn summary_json(
 fn figure_title(control: &str, spec: &magswarm::steer::spec::SteerSpec) -> String {
     format!(
         "{control}{}: {} goal{}",
-        track_speed(&spec.control).map_or(String::new(), |v| format!(" at {:.2} mm/s", v * 1e3)),
+        spec.control
+            .track()
+            .map(|p| p.speed)
+            .map_or(String::new(), |v| format!(" at {:.2} mm/s", v * 1e3)),
         spec.goals.len(),
         if spec.goals.len() == 1 { "" } else { "s" }
     )

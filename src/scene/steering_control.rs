@@ -17,12 +17,10 @@ use super::error::SceneError;
 use super::reader::TableNode;
 use super::steering::{non_negative, opt_f64, positive};
 use crate::steer::motion::MotionLimits;
-use crate::steer::spec::{Control, Law, TrackParams};
-
-/// The closed loop's default tolerance under the paper's and the lead law (the paper's 200 um)
-/// and under the tracking law (the start and the end, where the robot should be on the path).
-const TOLERANCE: f64 = 200e-6;
-const TRACK_TOLERANCE: f64 = 20e-6;
+use crate::steer::spec::{
+    Control, Law, TrackParams, LEAD_KI, LEAD_KP, LEAD_MAX_CORRECTION, PAPER_TOLERANCE,
+    TRACK_TOLERANCE,
+};
 
 /// `control` and its law from `[steering]`, with the arm `motion` (the tracking law's speed
 /// must be within the arm's).
@@ -63,9 +61,9 @@ pub(super) fn parse_control(st: &TableNode, motion: &MotionLimits) -> Result<Con
             let law = match law_name.as_deref() {
                 None | Some("paper") => Law::Paper,
                 Some("lead") => Law::Lead {
-                    kp: opt_f64(st, "kp", 1.0, non_negative)?,
-                    ki: opt_f64(st, "ki", 0.0, non_negative)?,
-                    max_correction: opt_f64(st, "max_correction", 1e-3, positive)?,
+                    kp: opt_f64(st, "kp", LEAD_KP, non_negative)?,
+                    ki: opt_f64(st, "ki", LEAD_KI, non_negative)?,
+                    max_correction: opt_f64(st, "max_correction", LEAD_MAX_CORRECTION, positive)?,
                 },
                 Some("track") => Law::Track(parse_track(st, motion)?),
                 Some(other) => {
@@ -77,7 +75,7 @@ pub(super) fn parse_control(st: &TableNode, motion: &MotionLimits) -> Result<Con
             };
             let default = match law {
                 Law::Track(_) => TRACK_TOLERANCE,
-                _ => TOLERANCE,
+                _ => PAPER_TOLERANCE,
             };
             Ok(Control::ClosedLoop {
                 tolerance: opt_f64(st, "tolerance", default, positive)?,

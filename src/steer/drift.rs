@@ -14,7 +14,7 @@ use glam::{DMat2, DVec2, DVec3};
 
 use crate::physics::Actuator;
 use crate::swarm::model::Dynamics;
-use crate::swarm::step::{terminal_velocity, PopConstants, StepContext};
+use crate::swarm::step::{drag_step, terminal_velocity, PopConstants, StepContext};
 
 /// Step of the finite differences of the map's Jacobian, m: the map varies on the scale of
 /// millimetres, so 1 um gives the derivative to about 1e-6 of itself.
@@ -82,16 +82,9 @@ impl DriftModel {
     /// point at `c`: eq. 20 with the force held over the step, as `swarm::step` integrates it
     /// (exactly for the drag). Returns the new position and velocity.
     pub fn advance(&self, q: DVec2, v: DVec2, c: DVec2) -> (DVec2, DVec2) {
-        let vt = self.velocity(q - c);
-        let dt = self.ctx.dt;
-        if self.tau > 0.0 {
-            (
-                q + vt * dt + (v - vt) * self.pc.relax,
-                vt + (v - vt) * self.pc.decay,
-            )
-        } else {
-            (q + vt * dt, vt)
-        }
+        let vt = self.velocity(q - c).extend(0.0);
+        let (q, v) = drag_step(&self.ctx, &self.pc, q.extend(0.0), v.extend(0.0), vt);
+        (q.truncate(), v.truncate())
     }
 
     /// The drift velocity (u, v), m/s, of a robot at offset `d` (u, v), m, from the point.
@@ -114,8 +107,8 @@ impl DriftModel {
     /// with the Jacobian `jac` (kept between calls, the chord method, and refreshed here when
     /// `None` or when its step fails to shrink the residual), each step at most a quarter of
     /// `reach` and halved until the residual shrinks (a line search: far from the point the
-    /// map is far from linear); the offset stays within `reach` (the force's peak: beyond it
-    /// the pull weakens). Stops below `1e-6 |w|` (plus 1e-12 m/s) or after 60 steps, with the
+    /// map is far from linear); the offset stays within `reach` (the model's domain,
+    /// [`PEAK_REACH`] for the controller). Stops below `1e-6 |w|` (plus 1e-12 m/s) or after 60 steps, with the
     /// best offset found.
     pub fn offset_for(&self, w: DVec2, guess: DVec2, jac: &mut Option<DMat2>, reach: f64) -> DVec2 {
         let tol = 1e-6 * w.length() + 1e-12;

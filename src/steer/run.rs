@@ -180,19 +180,12 @@ impl SteerSetup {
             pmedium.viscosity = v;
         }
         let planner_pc = PopConstants::new(&ppop, &pmedium, sim);
-        let track = match spec.control {
-            Control::ClosedLoop {
-                law: Law::Track(params),
-                ..
-            }
-            | Control::OpenLoop {
-                track: Some(params),
-                ..
-            } => {
+        let track = match spec.control.track() {
+            Some(params) => {
                 let model = DriftModel::new(actuator, &ctx, &planner_pc, cp.position);
                 Some(TrackPlan::new(model, &spec.goals, params, &spec.motion)?)
             }
-            _ => None,
+            None => None,
         };
         Ok(Self {
             spec: spec.clone(),

@@ -33,7 +33,25 @@ pub enum Control {
     },
 }
 
+/// The closed loop's default tolerance under the paper's and the lead law: the paper's 200 um.
+pub const PAPER_TOLERANCE: f64 = 200e-6;
+
+/// The closed loop's default tolerance under the tracking law (the start and the end, where
+/// the robot should be on the path), m.
+pub const TRACK_TOLERANCE: f64 = 20e-6;
+
 impl Control {
+    /// The tracking law's settings, closed or open loop, if the control uses it.
+    pub fn track(&self) -> Option<TrackParams> {
+        match self {
+            Self::ClosedLoop {
+                law: Law::Track(p), ..
+            }
+            | Self::OpenLoop { track: Some(p), .. } => Some(*p),
+            _ => None,
+        }
+    }
+
     /// The closed loop's tolerance, or the open loop's arrival distance, m.
     pub fn tolerance(&self) -> f64 {
         match self {
@@ -83,6 +101,22 @@ pub enum Law {
     /// of eq. 20), corrected by feedback on the model's prediction of the robot
     /// (`steer::track`, docs/steering.md "The tracking law").
     Track(TrackParams),
+}
+
+/// The lead law's default proportional gain.
+pub const LEAD_KP: f64 = 1.0;
+/// The lead law's default integral gain, 1/s.
+pub const LEAD_KI: f64 = 0.0;
+/// The lead law's default largest correction, m.
+pub const LEAD_MAX_CORRECTION: f64 = 1e-3;
+
+impl Law {
+    /// The lead law with its defaults.
+    pub const LEAD: Law = Law::Lead {
+        kp: LEAD_KP,
+        ki: LEAD_KI,
+        max_correction: LEAD_MAX_CORRECTION,
+    };
 }
 
 /// The tracking law's settings (`[steering]` keys of `law = "track"`).

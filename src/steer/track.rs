@@ -14,7 +14,7 @@
 
 use glam::{DVec2, DVec3};
 
-use super::drift::DriftModel;
+use super::drift::{DriftModel, PEAK_REACH};
 use super::motion::{move_time, MotionLimits};
 use super::spec::TrackParams;
 
@@ -43,15 +43,15 @@ pub enum TrackError {
     TooFast {
         /// The scene's speed, m/s.
         speed: f64,
-        /// The peak speed along the slowest direction, m/s.
+        /// The largest speed along the direction, m/s.
         peak: f64,
         /// The largest speed allowed, m/s.
         max: f64,
         /// Headroom, percent.
         headroom: f64,
-        /// The slowest direction, u.
+        /// The direction of the path it fails along, u.
         du: f64,
-        /// The slowest direction, v.
+        /// The same, v.
         dv: f64,
     },
 }
@@ -65,11 +65,6 @@ pub struct TrackPlan {
     pub params: TrackParams,
     /// The reference at the start (each world advances its own copy).
     pub reference: Reference,
-    /// The farthest offset the controller puts the point from the robot, m
-    /// ([`super::drift::PEAK_REACH`]).
-    pub reach: f64,
-    /// The feedforward offset per unit speed at `speed` along the slowest direction, s.
-    pub lag: f64,
     /// The most speed the feedback asks for while the robot is brought onto the start, m/s
     /// ([`FORCE_HEADROOM`] of the slowest direction's peak).
     pub start_speed: f64,
@@ -124,11 +119,12 @@ impl TrackPlan {
             let a = k as f64 * std::f64::consts::FRAC_PI_4;
             DVec2::new(a.cos(), a.sin())
         });
-        let reach = super::drift::PEAK_REACH;
         let mut slowest = f64::INFINITY;
         for dir in compass {
             slowest = slowest.min(model.peak_along(dir).speed);
         }
+        // The feedforward offset per unit speed at `speed`, the largest over the path's
+        // directions, s.
         let mut lag: f64 = 0.0;
         for &dir in &dirs {
             let peak = model.peak_along(dir);
@@ -143,7 +139,7 @@ impl TrackPlan {
                     dv: dir.y,
                 });
             }
-            let d = model.offset_for(dir * params.speed, DVec2::ZERO, &mut None, reach);
+            let d = model.offset_for(dir * params.speed, DVec2::ZERO, &mut None, PEAK_REACH);
             lag = lag.max(d.length() / params.speed);
         }
         let accel = (ARM_SHARE * arm.speed / lag.max(1e-9)).min(0.5 * arm.accel);
@@ -152,8 +148,6 @@ impl TrackPlan {
             reference: Reference::new(goals, params.speed, accel, corner),
             model,
             params,
-            reach,
-            lag,
             start_speed: FORCE_HEADROOM * slowest,
             max_correction: params
                 .max_correction

@@ -404,6 +404,26 @@ pub fn terminal_velocity(
     fq * pc.inv_gamma
 }
 
+/// The drag integrated exactly over one step of `ctx.dt` towards the terminal velocity `vt`
+/// (the rule at the top of this file): the new position and velocity of a robot at `q` moving
+/// at `vel`, before noise and contacts.
+pub fn drag_step(
+    ctx: &StepContext,
+    pc: &PopConstants,
+    q: DVec3,
+    vel: DVec3,
+    vt: DVec3,
+) -> (DVec3, DVec3) {
+    let h = ctx.dt;
+    match ctx.dynamics {
+        Dynamics::Inertial => (
+            q + vt * h + (vel - vt) * pc.relax,
+            vt + (vel - vt) * pc.decay,
+        ),
+        Dynamics::Overdamped => (q + vt * h, vt),
+    }
+}
+
 /// Advances `s` (robot `robot`) by one step `step` (0-based) in the field `field` at its
 /// position; the time after the step is `(step + 1) dt`. `magnets` are the magnets the
 /// workspace cuts ([`Workspace::magnets_cut`]): obstacles.
@@ -421,13 +441,7 @@ pub fn step_robot(
     let slab = matches!(ws.confinement, Confinement::Slab { .. });
     let vt = terminal_velocity(ctx, pc, field, s.q);
     let h = ctx.dt;
-    let (mut q, mut vel) = match ctx.dynamics {
-        Dynamics::Inertial => (
-            s.q + vt * h + (s.vel - vt) * pc.relax,
-            vt + (s.vel - vt) * pc.decay,
-        ),
-        Dynamics::Overdamped => (s.q + vt * h, vt),
-    };
+    let (mut q, mut vel) = drag_step(ctx, pc, s.q, s.vel, vt);
     if ctx.brownian {
         let [n0, n1] = normal_pair(ctx.seed, robot, step, 0);
         let [n2, n3] = normal_pair(ctx.seed, robot, step, 1);

@@ -51,6 +51,20 @@ impl World<'_> {
         Ok(true)
     }
 
+    /// The closed loop's sensors at the start of a step: a microscope exposure on its frames,
+    /// the markers re-measured on the camera's (with compensation, eq. 16). Returns whether
+    /// this is a camera frame.
+    pub(super) fn sense(&mut self) -> bool {
+        if self.step % self.run.mic_every == 0 {
+            self.expose();
+        }
+        let camera = self.step % self.run.cam_every == 0;
+        if camera && self.s.spec.compensate {
+            self.markers = self.measure_markers();
+        }
+        camera
+    }
+
     /// The planner's own rule: the next goal once the noise-free robot is within `arrive`,
     /// held a further `margin` of the time taken; an error past the goal timeout.
     fn control_exact(&mut self, t: f64, arrive: f64, margin: f64) -> Result<bool, WorldError> {
@@ -87,12 +101,7 @@ impl World<'_> {
         if self.run.end_at.is_some_and(|e| t >= e) {
             return false;
         }
-        if self.step % self.run.mic_every == 0 {
-            self.expose();
-        }
-        if self.step % self.run.cam_every == 0 && spec.compensate {
-            self.markers = self.measure_markers();
-        }
+        self.sense();
         let mut fresh = false;
         while self.pending.front().is_some_and(|o| o.0 <= t) {
             let o = self.pending.pop_front().expect("checked");

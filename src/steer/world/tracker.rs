@@ -24,6 +24,7 @@ use std::collections::VecDeque;
 use glam::{DAffine3, DMat2, DVec2, DVec3};
 
 use super::World;
+use crate::steer::drift::PEAK_REACH;
 use crate::steer::frames::effector_translation;
 use crate::steer::track::{governor, Reference, TrackPlan, GOVERNOR_STOP};
 
@@ -112,13 +113,7 @@ impl World<'_> {
             return false;
         }
         self.track_propagate();
-        if self.step % self.run.mic_every == 0 {
-            self.expose();
-        }
-        if self.step % self.run.cam_every == 0 {
-            if spec.compensate {
-                self.markers = self.measure_markers();
-            }
+        if self.sense() {
             if let Some(tr) = self.track.as_mut() {
                 tr.eff_t_m = None;
                 tr.jac = None;
@@ -219,19 +214,17 @@ impl World<'_> {
                 tr.arm_arrived |= remaining < ARM_ARRIVED;
                 tr.arm_arrived
             });
-            let within = fresh.then(|| seen(self, 0));
-            let held = self.track.as_mut().is_some_and(|tr| match within {
-                Some(true) => {
-                    let since = *tr.within_since.get_or_insert(t);
-                    t - since >= START_HOLD
-                }
-                Some(false) => {
-                    tr.within_since = None;
-                    false
-                }
-                None => tr.within_since.is_some_and(|since| t - since >= START_HOLD),
-            });
-            let at_start = fresh && held && arm_there;
+            let within = seen(self, 0);
+            let held = fresh
+                && self.track.as_mut().is_some_and(|tr| {
+                    if within {
+                        t - *tr.within_since.get_or_insert(t) >= START_HOLD
+                    } else {
+                        tr.within_since = None;
+                        false
+                    }
+                });
+            let at_start = held && arm_there;
             if at_start || timed_out {
                 // The integral is kept: it holds what the model gets wrong (a mounting error, a
                 // wrong viscosity), which the reference's motion does not change.
@@ -317,10 +310,7 @@ impl World<'_> {
                 let lead = along * ((speed - tr.v_ref) * tr.plan.model.tau() / dt);
                 tr.v_ref = speed;
                 let w = tr.reference.velocity() + lead + fb;
-                tr.d = tr
-                    .plan
-                    .model
-                    .offset_for(w, tr.d, &mut tr.jac, tr.plan.reach);
+                tr.d = tr.plan.model.offset_for(w, tr.d, &mut tr.jac, PEAK_REACH);
                 q - tr.d
             }
         };
