@@ -574,15 +574,6 @@ impl<'a> World<'a> {
         rec
     }
 
-    /// The tracking law's reference point now (micro-workspace frame): the world's own, or
-    /// the planner's under an open-loop tracking plan.
-    fn reference_now(&self) -> Option<DVec3> {
-        match self.run.driver {
-            Some(Driver::Planned(_, _, _, r)) => Some(r.at(self.time())),
-            _ => self.track_reference(),
-        }
-    }
-
     /// The world's true robot (the robot constants its engine steps it with).
     pub fn constants(&self) -> PopConstants {
         self.pc

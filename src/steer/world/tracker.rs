@@ -23,7 +23,7 @@ use std::collections::VecDeque;
 
 use glam::{DAffine3, DMat2, DVec2, DVec3};
 
-use super::World;
+use super::{Driver, World};
 use crate::steer::drift::PEAK_REACH;
 use crate::steer::frames::effector_translation;
 use crate::steer::track::{governor, Reference, TrackPlan, GOVERNOR_STOP};
@@ -103,6 +103,15 @@ impl World<'_> {
     pub(super) fn track_reference(&self) -> Option<DVec3> {
         let r = self.track.as_ref()?.reference.position();
         Some(DVec3::new(r.x, r.y, 0.0))
+    }
+
+    /// The tracking law's reference point now (micro-workspace frame): the world's own, or
+    /// the planner's under an open-loop tracking plan.
+    pub(super) fn reference_now(&self) -> Option<DVec3> {
+        match self.run.driver {
+            Some(Driver::Planned(_, _, _, r)) => Some(r.at(self.time())),
+            _ => self.track_reference(),
+        }
     }
 
     /// The tracking law's sensors, controller and goal events at the start of a step; false
