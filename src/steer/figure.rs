@@ -233,8 +233,12 @@ pub fn steer_figure(
         top.legend(Swatch::Patch(MASK), "magnet (cut by the plane)");
     }
     let bottom = goal_error_panel(goals.len(), records, scheduled, tracked);
-    let errors = super::figure_error::path_error_panel(goals, records, 620);
-    (Figure::column(vec![top, bottom, errors]), used)
+    let mut panels = vec![top, bottom];
+    // A path needs two goals; a release (one goal) has no distance to a path to draw.
+    if goals.len() >= 2 {
+        panels.push(super::figure_error::path_error_panel(goals, records, 620));
+    }
+    (Figure::column(panels), used)
 }
 
 /// The middle panel: the distance from the robot to each goal when it was left (red: reached,
