@@ -43,4 +43,6 @@ mod swarm_scene;
 mod swarm_tiles;
 mod sweep_batch;
 mod vision_calibration;
+mod vision_corners;
 mod vision_images;
+mod vision_precision;

@@ -369,3 +369,101 @@ fn calibration_inputs_are_checked_and_failures_name_their_cause() {
         assert!(e.contains("--noise-px 100"), "{e}");
     }
 }
+
+/// The corner refiners from the command line: the model's corners.csv (a 1-sigma per corner)
+/// and a weighted adjustment with its precision in the report and calibration.toml; the
+/// gradient refiner unweighted; a JPEG named .png reported as such and its view skipped; a
+/// bad method or render setting an error naming the flag, with no output folder.
+#[test]
+fn corner_methods_precision_and_image_formats() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    let run = |extra: &[&str], out: &std::path::Path| {
+        let mut args = vec![
+            "calibrate",
+            "--synthetic",
+            "--render",
+            "--views",
+            "4",
+            "--out",
+        ];
+        args.push(out.to_str().unwrap());
+        args.extend_from_slice(extra);
+        magswarm(&args)
+    };
+    let o = run(&[], &a);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(a.join("corners.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    assert_eq!(rows.len(), 4 * (54 + 42 + 42));
+    for r in &rows {
+        let sigma: f64 = r.split(',').nth(5).unwrap().parse().unwrap();
+        assert!(sigma > 0.0 && sigma < 0.05, "{r}");
+    }
+    let report = std::fs::read_to_string(a.join("report.md")).unwrap();
+    assert!(
+        report.contains("Each point weighted by its corner's covariance"),
+        "{report}"
+    );
+    let cal = std::fs::read_to_string(a.join("calibration.toml")).unwrap();
+    assert!(cal.contains("[uncertainty.cam_T_mic1]"), "{cal}");
+    let g = dir.path().join("g");
+    let o = run(&["--corners", "gradient"], &g);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        !g.join("corners.csv").exists()
+            || std::fs::read_to_string(g.join("corners.csv"))
+                .unwrap()
+                .contains(",,,,")
+    );
+    assert!(std::fs::read_to_string(g.join("report.md"))
+        .unwrap()
+        .contains("Points unweighted"));
+    for (flag, value, says) in [
+        ("--corners", "subpix", "unknown corner method 'subpix'"),
+        ("--render-blur", "=-1", "--render-blur must be from 0 to 50"),
+        (
+            "--render-noise",
+            "nan",
+            "--render-noise must be from 0 to 50",
+        ),
+    ] {
+        let out = dir.path().join(format!("bad{flag}"));
+        let o = if let Some(v) = value.strip_prefix('=') {
+            run(&[&format!("{flag}={v}")], &out)
+        } else {
+            run(&[flag, value], &out)
+        };
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(says), "{flag} {value}: {err}");
+        assert!(!out.exists(), "{flag}: an output folder on error");
+    }
+    // A JPEG with a .png name: a lost view, said as such.
+    let images = a.join("images");
+    std::fs::copy(a.join("rig.toml"), images.join("rig.toml")).unwrap();
+    let img = image::open(images.join("mic1_001.png")).unwrap();
+    let mut jpeg = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut jpeg, image::ImageFormat::Jpeg).ok();
+    let bytes = jpeg.into_inner();
+    let fake = if bytes.is_empty() {
+        vec![0xFF, 0xD8, 0xFF, 0xE0, 0, 16]
+    } else {
+        bytes
+    };
+    std::fs::write(images.join("mic1_001.png"), fake).unwrap();
+    let b = dir.path().join("b");
+    let o = magswarm(&[
+        "calibrate",
+        "--images",
+        images.to_str().unwrap(),
+        "--out",
+        b.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = std::fs::read_to_string(b.join("report.md")).unwrap();
+    assert!(
+        report.contains("mic1_001.png: cannot be read as an image (a JPEG file named .png"),
+        "{report}"
+    );
+}

@@ -18,7 +18,6 @@ fn check(id: SensorId, view: usize) -> (f64, f64) {
         &t,
         grid,
         &RenderOptions {
-            supersample: 2,
             ..Default::default()
         },
     );
@@ -51,7 +50,6 @@ fn a_cut_off_or_missing_pattern_is_reported() {
     let syn = SyntheticRig::paper(1, 5);
     let rig = &syn.truth;
     let opts = RenderOptions {
-        supersample: 1,
         ..Default::default()
     };
     // Shift the pattern half out of the camera's image.
@@ -78,7 +76,6 @@ fn rolled_boards_are_found_at_every_angle() {
     let syn = SyntheticRig::paper(3, 7);
     let rig = &syn.truth;
     let opts = RenderOptions {
-        supersample: 1,
         ..Default::default()
     };
     let mut tried = 0;

@@ -14,13 +14,15 @@ const MIC1: [u8; 3] = [30, 60, 220];
 const MIC2: [u8; 3] = [210, 30, 30];
 use magswarm::output::write_atomic;
 use magswarm::vision::calibrate::{calibrate, microscope_residuals, Calibration};
-use magswarm::vision::detect::detect_chessboard;
+use magswarm::vision::detect::CornerMethod;
+
+use super::calibrate_detect::{corners_csv, detect_folder, image_name, render_and_detect, Fits};
 use magswarm::vision::files::{
     calibration_toml, observations_csv, parse_observations, parse_rig, parse_synthetic, rig_toml,
     synthetic_toml,
 };
-use magswarm::vision::render::{render_view, RenderOptions};
 use magswarm::vision::report::{report, ReportInput};
+use magswarm::vision::report_precision::uncertainty_toml;
 use magswarm::vision::rig::{Observations, Rig, SensorId, SyntheticRig};
 
 /// Arguments of `magswarm calibrate`.
@@ -38,8 +40,8 @@ pub struct CalibrateArgs {
     /// parameter's error.
     #[arg(long)]
     pub synthetic: bool,
-    /// With --synthetic: render the views as images (blur 0.8 px, noise 2 grey levels) into
-    /// OUT/images and calibrate from the corners detected in them.
+    /// With --synthetic: render the views as images (blur and noise: --render-blur,
+    /// --render-noise) into OUT/images and calibrate from the corners detected in them.
     #[arg(long, requires = "synthetic")]
     pub render: bool,
     /// With --synthetic: the rig's truth and views from this file (as written to
@@ -52,6 +54,17 @@ pub struct CalibrateArgs {
     /// Gaussian pixel noise of the detected points, px (synthetic).
     #[arg(long, default_value_t = 0.3)]
     pub noise_px: f64,
+    /// How corners are refined: `model` (a fit of the blurred junction to the image, with a
+    /// covariance per corner that weights the bundle adjustment) or `gradient` (OpenCV
+    /// cornerSubPix's condition; unweighted).
+    #[arg(long, default_value = "model")]
+    pub corners: CornerMethod,
+    /// With --render: the optics' Gaussian blur, px.
+    #[arg(long, default_value_t = 0.8, requires = "render")]
+    pub render_blur: f64,
+    /// With --render: the image noise, grey levels (of 255).
+    #[arg(long, default_value_t = 2.0, requires = "render")]
+    pub render_noise: f64,
     /// Seed of the synthetic poses and noise.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -91,99 +104,6 @@ fn residual_plot(title: &str, res: &[(glam::DVec2, [u8; 3])]) -> Figure {
     panel.into()
 }
 
-/// `<sensor>_<view>.png` -> (sensor, view).
-fn image_name(name: &str) -> Option<(SensorId, usize)> {
-    let stem = name.strip_suffix(".png")?;
-    let (sensor, view) = stem.rsplit_once('_')?;
-    Some((SensorId::parse(sensor)?, view.parse().ok()?))
-}
-
-/// What became of one image of a folder.
-enum ImageResult {
-    /// No file.
-    Missing,
-    /// A file that is not an image: one lost view.
-    Unreadable(String),
-    /// An image of another size than rig.toml declares: an error (a rescaled or cropped image
-    /// would calibrate "fine" with wrong intrinsics).
-    WrongSize(String),
-    /// The pattern's corners, or why they were not found.
-    Detected(Result<Vec<glam::DVec2>, String>),
-}
-
-/// Reads one image and detects the pattern in it.
-fn detect_image(path: &std::path::Path, rig: &Rig, id: SensorId) -> ImageResult {
-    if !path.exists() {
-        return ImageResult::Missing;
-    }
-    let img = match image::open(path) {
-        Ok(img) => img.to_luma8(),
-        Err(e) => return ImageResult::Unreadable(e.to_string()),
-    };
-    let sensor = rig.sensor(id);
-    if (img.width(), img.height()) != (sensor.width, sensor.height) {
-        return ImageResult::WrongSize(format!(
-            "{}: the image is {} x {} px, but rig.toml declares {} x {} px for {} ([sensors]); \
-             give the original, uncropped images or fix rig.toml",
-            path.display(),
-            img.width(),
-            img.height(),
-            sensor.width,
-            sensor.height,
-            id.name()
-        ));
-    }
-    ImageResult::Detected(detect_chessboard(&img, rig.grid(id)).map_err(|e| e.to_string()))
-}
-
-/// Detects the pattern in every image of a folder, the images on all cores (each is read
-/// and searched on its own; the results are gathered in sensor and view order, so the notes and
-/// the observations do not depend on the number of threads); failures are noted and the view
-/// skipped.
-fn detect_folder(
-    dir: &std::path::Path,
-    rig: &Rig,
-    views: usize,
-    notes: &mut Vec<String>,
-) -> anyhow::Result<Observations> {
-    use rayon::prelude::*;
-    let jobs: Vec<(SensorId, std::path::PathBuf)> = SensorId::ALL
-        .into_iter()
-        .flat_map(|id| (0..views).map(move |v| (id, dir.join(format!("{}_{v:03}.png", id.name())))))
-        .collect();
-    let results: Vec<ImageResult> = jobs
-        .par_iter()
-        .map(|(id, path)| detect_image(path, rig, *id))
-        .collect();
-    let mut obs = Observations {
-        views,
-        ..Default::default()
-    };
-    for ((id, path), result) in jobs.iter().zip(results) {
-        let found = match result {
-            ImageResult::Missing => {
-                notes.push(format!("{}: no such image; view skipped", path.display()));
-                None
-            }
-            ImageResult::Unreadable(e) => {
-                notes.push(format!(
-                    "{}: cannot be read as an image ({e}); view skipped",
-                    path.display()
-                ));
-                None
-            }
-            ImageResult::WrongSize(message) => bail!(message),
-            ImageResult::Detected(Ok(p)) => Some(p),
-            ImageResult::Detected(Err(e)) => {
-                notes.push(format!("{}: {e}; view skipped", path.display()));
-                None
-            }
-        };
-        obs.of_mut(*id).push(found);
-    }
-    Ok(obs)
-}
-
 /// The calibration's inputs, however they were given.
 struct Inputs {
     /// The pattern geometry.
@@ -196,6 +116,8 @@ struct Inputs {
     rendered: Vec<(String, Vec<u8>)>,
     /// Skipped images and views.
     notes: Vec<String>,
+    /// The corner fits of detected views.
+    fits: Fits,
 }
 
 /// Reads `DIR/rig.toml`.
@@ -207,7 +129,7 @@ fn read_rig(dir: &std::path::Path) -> anyhow::Result<Rig> {
 }
 
 /// `--images DIR`: rig.toml and chessboard images, corners detected.
-fn from_images(dir: &std::path::Path) -> anyhow::Result<Inputs> {
+fn from_images(dir: &std::path::Path, method: CornerMethod) -> anyhow::Result<Inputs> {
     let rig = read_rig(dir)?;
     let rp = dir.join("rig.toml");
     for (id, key) in [
@@ -239,13 +161,15 @@ fn from_images(dir: &std::path::Path) -> anyhow::Result<Inputs> {
         );
     }
     let mut notes = Vec::new();
-    let obs = detect_folder(dir, &rig, views, &mut notes)?;
+    let mut fits = Fits::new();
+    let obs = detect_folder(dir, &rig, views, method, &mut notes, &mut fits)?;
     Ok(Inputs {
         pattern: rig,
         obs,
         truth: None,
         rendered: Vec::new(),
         notes,
+        fits,
     })
 }
 
@@ -262,6 +186,7 @@ fn from_points(dir: &std::path::Path) -> anyhow::Result<Inputs> {
         truth: None,
         rendered: Vec::new(),
         notes: Vec::new(),
+        fits: Fits::new(),
     })
 }
 
@@ -286,8 +211,9 @@ fn synthetic(args: &CalibrateArgs) -> anyhow::Result<Inputs> {
     };
     let mut notes = Vec::new();
     let mut rendered = Vec::new();
+    let mut fits = Fits::new();
     let obs = if args.render {
-        render_and_detect(&syn, args.seed, &mut rendered, &mut notes)?
+        render_and_detect(&syn, args, &mut rendered, &mut notes, &mut fits)?
     } else {
         syn.observe(args.noise_px, args.seed)
     };
@@ -297,57 +223,8 @@ fn synthetic(args: &CalibrateArgs) -> anyhow::Result<Inputs> {
         truth: Some(syn),
         rendered,
         notes,
+        fits,
     })
-}
-
-/// Renders every view of a synthetic rig and detects the corners in the images.
-fn render_and_detect(
-    syn: &SyntheticRig,
-    seed: u64,
-    rendered: &mut Vec<(String, Vec<u8>)>,
-    notes: &mut Vec<String>,
-) -> anyhow::Result<Observations> {
-    let opts = RenderOptions {
-        seed,
-        ..Default::default()
-    };
-    let mut obs = Observations {
-        views: syn.views.len(),
-        ..Default::default()
-    };
-    let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
-    let total = 3 * syn.views.len();
-    for id in SensorId::ALL {
-        for (v, view) in syn.views.iter().enumerate() {
-            if terminal {
-                eprint!(
-                    "\rcalibrate: rendering and detecting image {} of {total}",
-                    rendered.len() + 1
-                );
-            }
-            let t = syn.truth.sensor_t_grid(id, view);
-            let view_opts = RenderOptions {
-                seed: opts.seed ^ (v as u64 * 3 + id as u64),
-                ..opts
-            };
-            let img = render_view(syn.truth.sensor(id), &t, syn.truth.grid(id), &view_opts);
-            let found = match detect_chessboard(&img, syn.truth.grid(id)) {
-                Ok(p) => Some(p),
-                Err(e) => {
-                    notes.push(format!("{}_{v:03}.png: {e}; view skipped", id.name()));
-                    None
-                }
-            };
-            obs.of_mut(id).push(found);
-            let mut png = std::io::Cursor::new(Vec::new());
-            img.write_to(&mut png, image::ImageFormat::Png)?;
-            rendered.push((format!("{}_{v:03}.png", id.name()), png.into_inner()));
-        }
-    }
-    if terminal {
-        eprintln!();
-    }
-    Ok(obs)
 }
 
 /// The residual plots before and after bundle adjustment.
@@ -381,11 +258,73 @@ fn residual_plots(
     Ok(files)
 }
 
+/// The data files of a calibration: the result with its 1-sigma, the corners, and for a
+/// synthetic rig its truth, the exact corners and the inputs.
+fn data_files(
+    args: &CalibrateArgs,
+    cal: &Calibration,
+    pattern: &Rig,
+    obs: &Observations,
+    truth: Option<&SyntheticRig>,
+    fits: &Fits,
+) -> Vec<(String, Vec<u8>)> {
+    let mut files: Vec<(String, Vec<u8>)> = vec![(
+        "calibration.toml".into(),
+        (calibration_toml(&cal.adjusted) + "\n" + &uncertainty_toml(cal)).into_bytes(),
+    )];
+    if !fits.is_empty() {
+        files.push(("corners.csv".into(), corners_csv(obs, fits).into_bytes()));
+    }
+    if let Some(syn) = truth {
+        // The exact projections of every grid point, for checking a detector.
+        let exact = syn.observe(0.0, args.seed);
+        files.push((
+            "true_corners.csv".into(),
+            observations_csv(&exact).into_bytes(),
+        ));
+        files.push(("synthetic.toml".into(), synthetic_toml(syn).into_bytes()));
+        files.push(("rig.toml".into(), rig_toml(pattern).into_bytes()));
+        files.push((
+            "observations.csv".into(),
+            observations_csv(obs).into_bytes(),
+        ));
+        files.push(("truth.toml".into(), calibration_toml(pattern).into_bytes()));
+    }
+    files
+}
+
+/// The report's sentence on where the points came from; for rendered images, a note of how
+/// they were drawn and refined first among the notes.
+fn provenance(args: &CalibrateArgs, synthetic: bool, notes: &mut Vec<String>) -> String {
+    let provenance = match (synthetic, args.render) {
+        (true, false) => format!(
+            " Synthetic rig, seed {}, Gaussian pixel noise {} px on the points.",
+            args.seed, args.noise_px
+        ),
+        (true, true) => format!(
+            " Synthetic rig, seed {}, points detected in rendered images.",
+            args.seed
+        ),
+        (false, _) => String::new(),
+    };
+    if args.render {
+        notes.insert(
+            0,
+            format!(
+                "Points detected in rendered images (blur {} px, noise {} grey levels; corners \
+                 refined by the {} method), not drawn with --noise-px.",
+                args.render_blur, args.render_noise, args.corners
+            ),
+        );
+    }
+    provenance
+}
+
 /// Runs `calibrate`.
 pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let inputs = match (&args.points, &args.images, args.synthetic) {
-        (None, Some(dir), false) => from_images(dir)?,
+        (None, Some(dir), false) => from_images(dir, args.corners)?,
         (Some(dir), None, false) => from_points(dir)?,
         (None, None, true) => synthetic(args)?,
         _ => bail!("give one of --points DIR (rig.toml + observations.csv), --images DIR (rig.toml + PNG) or --synthetic"),
@@ -396,6 +335,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         truth,
         rendered,
         mut notes,
+        fits,
     } = inputs;
     // Every image or view that was dropped is said on the terminal (and, for a run that
     // succeeds, in report.md too).
@@ -421,39 +361,8 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     let input_list = input_files(args.points.as_ref().or(args.images.as_ref()));
     let input_list: Vec<&std::path::Path> = input_list.iter().map(PathBuf::as_path).collect();
     let mut staged = super::staged_out(&args.out, &input_list)?;
-    let mut files: Vec<(String, Vec<u8>)> = vec![(
-        "calibration.toml".into(),
-        calibration_toml(&cal.adjusted).into_bytes(),
-    )];
-    if let Some(syn) = &truth {
-        // The exact projections of every grid point, for checking a detector.
-        let exact = syn.observe(0.0, args.seed);
-        files.push((
-            "true_corners.csv".into(),
-            observations_csv(&exact).into_bytes(),
-        ));
-        files.push(("synthetic.toml".into(), synthetic_toml(syn).into_bytes()));
-        files.push(("rig.toml".into(), rig_toml(&pattern).into_bytes()));
-        files.push((
-            "observations.csv".into(),
-            observations_csv(&obs).into_bytes(),
-        ));
-        files.push(("truth.toml".into(), calibration_toml(&pattern).into_bytes()));
-    }
-    let provenance = match (&truth, args.render) {
-        (Some(_), false) => format!(
-            " Synthetic rig, seed {}, Gaussian pixel noise {} px on the points.",
-            args.seed, args.noise_px
-        ),
-        (Some(_), true) => format!(
-            " Synthetic rig, seed {}, points detected in rendered images.",
-            args.seed
-        ),
-        (None, _) => String::new(),
-    };
-    if args.render {
-        notes.insert(0, "Points detected in rendered images (blur 0.8 px, noise 2 grey levels), not drawn with --noise-px.".into());
-    }
+    let mut files = data_files(args, &cal, &pattern, &obs, truth.as_ref(), &fits);
+    let provenance = provenance(args, truth.is_some(), &mut notes);
     let report = report(&ReportInput {
         calibration: &cal,
         observations: &obs,

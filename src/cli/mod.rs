@@ -5,6 +5,7 @@ pub mod basin;
 pub mod bench;
 pub mod bench_steer;
 pub mod calibrate;
+mod calibrate_detect;
 pub mod choices;
 pub mod cpoint;
 pub mod demo;

@@ -6,13 +6,14 @@
 use glam::{DAffine3, DVec2, DVec3};
 use thiserror::Error;
 
+use super::bundle::{adjust, Outlier};
 use super::camera::{Distortion, Intrinsics, Sensor};
 use super::homography::{
     focal_from_homographies, homography, intrinsics_from_homographies, pose_from_homography,
 };
 use super::pose::{average_pose, from_pose6, to_pose6};
 use super::rig::{Observations, PlanarGrid, Rig, SensorId};
-use super::solve::{solve, ResidualFn};
+use super::solve::solve;
 
 /// Why a calibration failed.
 #[derive(Debug, Error)]
@@ -47,9 +48,10 @@ pub enum CalibrationError {
     NoCommonView(&'static str),
 }
 
-const SENSOR_PARAMS: usize = 9;
+/// Parameters of one sensor in the solvers: fx, fy, cx, cy, k1, k2, p1, p2, k3.
+pub(super) const SENSOR_PARAMS: usize = 9;
 
-fn sensor_to_params(s: &Sensor) -> [f64; SENSOR_PARAMS] {
+pub(super) fn sensor_to_params(s: &Sensor) -> [f64; SENSOR_PARAMS] {
     [
         s.k.fx, s.k.fy, s.k.cx, s.k.cy, s.dist.k1, s.dist.k2, s.dist.p1, s.dist.p2, s.dist.k3,
     ]
@@ -59,7 +61,7 @@ fn sensor_to_params(s: &Sensor) -> [f64; SENSOR_PARAMS] {
 /// camera: k1, k2, p1, p2 (k3 only matters near the corners of wide lenses). A microscope sees
 /// normalised coordinates of a few 1e-2, where r^4 terms and decentring are unobservable:
 /// k1 alone.
-fn distortion_mask(id: SensorId) -> [f64; 5] {
+pub(super) fn distortion_mask(id: SensorId) -> [f64; 5] {
     match id {
         SensorId::Camera => [1.0, 1.0, 1.0, 1.0, 0.0],
         SensorId::Mic1 | SensorId::Mic2 => [1.0, 0.0, 0.0, 0.0, 0.0],
@@ -69,11 +71,11 @@ fn distortion_mask(id: SensorId) -> [f64; 5] {
 /// Whether a sensor's principal point is held at the image centre. For a microscope (near
 /// affine: 4 mm field at 60 mm) it is not identifiable: on the synthetic rig with 0.3 px noise
 /// a free principal point wandered 100-300 px, compensated by a 0.5-1 degree rotation.
-fn centred_principal_point(id: SensorId) -> bool {
+pub(super) fn centred_principal_point(id: SensorId) -> bool {
     !matches!(id, SensorId::Camera)
 }
 
-fn sensor_from_params(p: &[f64], like: &Sensor, id: SensorId) -> Sensor {
+pub(super) fn sensor_from_params(p: &[f64], like: &Sensor, id: SensorId) -> Sensor {
     let m = distortion_mask(id);
     let (cx, cy) = if centred_principal_point(id) {
         (0.5 * like.width as f64, 0.5 * like.height as f64)
@@ -350,6 +352,40 @@ pub struct Calibration {
     pub after: (ErrorStats, ErrorStats),
     /// RMS of all residuals after bundle adjustment, px.
     pub rms_px: f64,
+    /// 1-sigma of every adjusted parameter ([`Calibration::sigma_of`]).
+    pub sigma: Vec<Option<f64>>,
+    /// Whether the adjustment weighted the points by measured corner covariances.
+    pub weighted: bool,
+    /// Points the robust loss down-weighted.
+    pub outliers: Vec<Outlier>,
+    /// Weighted residual variance per degree of freedom.
+    pub chi2_dof: f64,
+}
+
+/// The 1-sigma of a sensor's parameters and of a camera-microscope pose.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SensorSigma {
+    /// fx, fy, cx, cy, k1, k2, p1, p2, k3 (`None`: held fixed).
+    pub params: [Option<f64>; SENSOR_PARAMS],
+}
+
+impl Calibration {
+    /// The 1-sigma of sensor `id`'s parameters.
+    pub fn sensor_sigma(&self, id: SensorId) -> SensorSigma {
+        let base = SENSOR_PARAMS * id as usize;
+        SensorSigma {
+            params: std::array::from_fn(|i| self.sigma.get(base + i).copied().flatten()),
+        }
+    }
+
+    /// The 1-sigma of `cam_T_mic` of a microscope: rotation vector (rad) and translation (m)
+    /// components; `None` for the camera.
+    pub fn pose_sigma(&self, id: SensorId) -> Option<[Option<f64>; 6]> {
+        let base = 3 * SENSOR_PARAMS + 6 * (id as usize).checked_sub(1)?;
+        Some(std::array::from_fn(|i| {
+            self.sigma.get(base + i).copied().flatten()
+        }))
+    }
 }
 
 /// A synthetic paper-like rig (8 views, no noise) calibrated back:
@@ -421,65 +457,8 @@ pub fn calibrate(pattern: &Rig, obs: &Observations) -> Result<Calibration, Calib
 
     // Bundle adjustment (eq. 8-11): 3 x 9 sensor parameters, 2 microscope poses relative to
     // the camera, and cam_T_M of every view the camera saw.
-    let view_ids: Vec<usize> = (0..obs.views)
-        .filter(|v| views_initial[*v].is_some())
-        .collect();
-    let mut x0 = Vec::new();
-    for s in [&initial.camera, &initial.mic1, &initial.mic2] {
-        x0.extend_from_slice(&sensor_to_params(s));
-    }
-    x0.extend_from_slice(&to_pose6(&initial.cam_t_mic1));
-    x0.extend_from_slice(&to_pose6(&initial.cam_t_mic2));
-    for v in &view_ids {
-        x0.extend_from_slice(&to_pose6(&views_initial[*v].expect("filtered")));
-    }
-    let base = 3 * SENSOR_PARAMS + 12;
-    let unpack = |x: &[f64]| -> Rig {
-        Rig {
-            camera: sensor_from_params(&x[0..9], &initial.camera, SensorId::Camera),
-            mic1: sensor_from_params(&x[9..18], &initial.mic1, SensorId::Mic1),
-            mic2: sensor_from_params(&x[18..27], &initial.mic2, SensorId::Mic2),
-            cam_t_mic1: from_pose6(&x[27..33]),
-            cam_t_mic2: from_pose6(&x[33..39]),
-            ..pattern.clone()
-        }
-    };
-    let f = |x: &[f64], r: &mut Vec<f64>| {
-        let rig = unpack(x);
-        for (k, &v) in view_ids.iter().enumerate() {
-            let cam_t_big = from_pose6(&x[base + 6 * k..base + 6 * k + 6]);
-            for id in SensorId::ALL {
-                let Some(o) = &obs.of(id)[v] else { continue };
-                if o.len() != rig.grid(id).len() {
-                    continue; // skipped view (reported by the sensor's calibration)
-                }
-                let s = rig.sensor(id);
-                let t = rig.sensor_t_grid(id, &cam_t_big);
-                let grid = rig.grid(id);
-                for (i, px) in o.iter().enumerate() {
-                    let pred = s
-                        .project_from(&t, grid.point(i))
-                        .unwrap_or(DVec2::splat(f64::NAN));
-                    r.push(pred.x - px.x);
-                    r.push(pred.y - px.y);
-                }
-            }
-        }
-    };
-    let mut steps = Vec::new();
-    for _ in 0..3 {
-        steps.extend_from_slice(&sensor_steps());
-    }
-    for _ in 0..2 + view_ids.len() {
-        steps.extend_from_slice(&POSE_STEPS);
-    }
-    let f_dyn: &ResidualFn = &f;
-    let sol = solve(f_dyn, &x0, &steps);
-    let adjusted = unpack(&sol.params);
-    let mut views_adjusted = vec![None; obs.views];
-    for (k, &v) in view_ids.iter().enumerate() {
-        views_adjusted[v] = Some(from_pose6(&sol.params[base + 6 * k..base + 6 * k + 6]));
-    }
+    let adj = adjust(&initial, obs, &views_initial);
+    let (adjusted, views_adjusted) = (adj.rig.clone(), adj.views.clone());
     let after = (
         microscope_errors(&adjusted, SensorId::Mic1, &views_adjusted, obs),
         microscope_errors(&adjusted, SensorId::Mic2, &views_adjusted, obs),
@@ -492,6 +471,10 @@ pub fn calibrate(pattern: &Rig, obs: &Observations) -> Result<Calibration, Calib
         views_adjusted,
         before,
         after,
-        rms_px: sol.rms,
+        rms_px: adj.rms_px,
+        sigma: adj.sigma,
+        weighted: adj.weighted,
+        outliers: adj.outliers,
+        chi2_dof: adj.chi2_dof,
     })
 }

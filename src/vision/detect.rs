@@ -10,6 +10,7 @@
 use glam::{DMat3, DVec2, DVec3};
 use thiserror::Error;
 
+use super::corner_fit::{fit_corner, CornerFit, GreyField};
 use super::homography::homography;
 use super::render::gaussian_blur;
 use super::rig::PlanarGrid;
@@ -45,31 +46,7 @@ pub enum DetectError {
     },
 }
 
-struct Field {
-    w: usize,
-    h: usize,
-    v: Vec<f64>,
-}
-
-impl Field {
-    fn at(&self, x: i64, y: i64) -> f64 {
-        let x = x.clamp(0, self.w as i64 - 1) as usize;
-        let y = y.clamp(0, self.h as i64 - 1) as usize;
-        self.v[y * self.w + x]
-    }
-
-    /// Bilinear sample.
-    fn sample(&self, p: DVec2) -> f64 {
-        let (x0, y0) = (p.x.floor(), p.y.floor());
-        let (fx, fy) = (p.x - x0, p.y - y0);
-        let (x0, y0) = (x0 as i64, y0 as i64);
-        let a = self.at(x0, y0) * (1.0 - fx) + self.at(x0 + 1, y0) * fx;
-        let b = self.at(x0, y0 + 1) * (1.0 - fx) + self.at(x0 + 1, y0 + 1) * fx;
-        a * (1.0 - fy) + b * fy
-    }
-}
-
-fn refine(g: &Field, p: DVec2, radius: i64) -> DVec2 {
+fn refine(g: &GreyField, p: DVec2, radius: i64) -> DVec2 {
     let mut q = p;
     for _ in 0..20 {
         let (mut a, mut b) = ([0.0f64; 3], DVec2::ZERO);
@@ -107,11 +84,125 @@ fn cross(o: DVec2, a: DVec2, b: DVec2) -> f64 {
     (a - o).perp_dot(b - o)
 }
 
-/// The corners of the grid in `img`, ordered like [`PlanarGrid::point`] (row-major).
+/// How detected corners are refined to sub-pixel positions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CornerMethod {
+    /// A model of the blurred junction fitted to the raw image ([`fit_corner`]); each corner
+    /// gets a covariance. The default: the more accurate (docs/vision.md, "Corner accuracy").
+    #[default]
+    Model,
+    /// The gradient-orthogonality condition alone (OpenCV's `cornerSubPix`).
+    Gradient,
+}
+
+impl std::str::FromStr for CornerMethod {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "model" => Ok(Self::Model),
+            "gradient" => Ok(Self::Gradient),
+            _ => Err(format!(
+                "unknown corner method '{s}': use 'model' (fit of the blurred junction) or \
+                 'gradient' (cornerSubPix's condition)"
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for CornerMethod {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Model => "model",
+            Self::Gradient => "gradient",
+        })
+    }
+}
+
+/// The corners of a pattern found in an image.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detection {
+    /// The corners, ordered like [`PlanarGrid::point`] (row-major), px.
+    pub points: Vec<DVec2>,
+    /// Per corner, the model fit ([`CornerMethod::Model`]; `None` where it failed and the
+    /// gradient position was kept); empty for [`CornerMethod::Gradient`].
+    pub fits: Vec<Option<CornerFit>>,
+}
+
+/// The corners of the grid in `img`, ordered like [`PlanarGrid::point`] (row-major), refined
+/// by the default method ([`CornerMethod::Model`]).
 pub fn detect_chessboard(
     img: &image::GrayImage,
     grid: &PlanarGrid,
 ) -> Result<Vec<DVec2>, DetectError> {
+    detect_corners(img, grid, CornerMethod::default()).map(|d| d.points)
+}
+
+/// The corners of the grid in `img`, refined by `method`.
+pub fn detect_corners(
+    img: &image::GrayImage,
+    grid: &PlanarGrid,
+    method: CornerMethod,
+) -> Result<Detection, DetectError> {
+    let ordered = detect_gradient(img, grid)?;
+    match method {
+        CornerMethod::Gradient => Ok(Detection {
+            points: ordered,
+            fits: Vec::new(),
+        }),
+        CornerMethod::Model => Ok(refine_by_model(img, grid, ordered)),
+    }
+}
+
+/// The board's unit row and column directions at corner `k` (from its grid neighbours) and
+/// the distance to its nearest neighbour, px.
+fn local_frame(pts: &[DVec2], grid: &PlanarGrid, k: usize) -> ([DVec2; 2], f64) {
+    let (i, j) = (k % grid.cols, k / grid.cols);
+    let at = |i: usize, j: usize| pts[j * grid.cols + i];
+    let span = |lo: DVec2, hi: DVec2, steps: f64| (hi - lo) / steps;
+    let (il, ih) = (i.saturating_sub(1), (i + 1).min(grid.cols - 1));
+    let (jl, jh) = (j.saturating_sub(1), (j + 1).min(grid.rows - 1));
+    let row = span(at(il, j), at(ih, j), (ih - il) as f64);
+    let col = span(at(i, jl), at(i, jh), (jh - jl) as f64);
+    let nearest = [il, ih]
+        .iter()
+        .filter(|&&n| n != i)
+        .map(|&n| (at(n, j) - at(i, j)).length())
+        .chain(
+            [jl, jh]
+                .iter()
+                .filter(|&&n| n != j)
+                .map(|&n| (at(i, n) - at(i, j)).length()),
+        )
+        .fold(f64::INFINITY, f64::min);
+    ([row.normalize_or_zero(), col.normalize_or_zero()], nearest)
+}
+
+/// The patch radius of the model fit: a third of the distance to the nearest corner (the
+/// patch holds this junction's two edges and no other), at most `MODEL_RADIUS_MAX` px.
+const MODEL_RADIUS_MAX: f64 = 8.0;
+
+fn refine_by_model(img: &image::GrayImage, grid: &PlanarGrid, pts: Vec<DVec2>) -> Detection {
+    let raw = GreyField {
+        w: img.width() as usize,
+        h: img.height() as usize,
+        v: img.as_raw().iter().map(|v| *v as f64).collect(),
+    };
+    let mut points = pts.clone();
+    let mut fits = Vec::with_capacity(pts.len());
+    for (k, p) in points.iter_mut().enumerate() {
+        let (dirs, nearest) = local_frame(&pts, grid, k);
+        let radius = (nearest / 3.0).min(MODEL_RADIUS_MAX);
+        let fit = fit_corner(&raw, *p, dirs, radius);
+        if let Some(f) = &fit {
+            *p = f.position;
+        }
+        fits.push(fit);
+    }
+    Detection { points, fits }
+}
+
+/// Detection with the gradient refinement, ordered.
+fn detect_gradient(img: &image::GrayImage, grid: &PlanarGrid) -> Result<Vec<DVec2>, DetectError> {
     if (grid.cols + grid.rows) % 2 == 0 {
         return Err(DetectError::Symmetric {
             cols: grid.cols,
@@ -120,7 +211,7 @@ pub fn detect_chessboard(
     }
     let (w, h) = (img.width() as usize, img.height() as usize);
     let raw: Vec<f64> = img.as_raw().iter().map(|v| *v as f64).collect();
-    let g = Field {
+    let g = GreyField {
         w,
         h,
         v: gaussian_blur(&raw, w, h, 1.5),
@@ -142,7 +233,7 @@ pub fn detect_chessboard(
             smax = smax.max(r);
         }
     }
-    let sf = Field { w, h, v: s };
+    let sf = GreyField { w, h, v: s };
     // X-junctions of a visible pattern are far stronger than noise: require a saddle of at
     // least (2 % of the image's contrast)^2 per px^4.
     let (lo, hi) =

@@ -388,7 +388,8 @@ pub fn parse_calibration_table(
     root: &TableNode,
     allowed_extra: &[&str],
 ) -> Result<(Sensor, Sensor, Sensor, DAffine3, DAffine3), SceneError> {
-    let mut allowed = vec!["camera", "mic1", "mic2", "frames"];
+    // `[uncertainty]`: the 1-sigma a calibration writes beside its values; information only.
+    let mut allowed = vec!["camera", "mic1", "mic2", "frames", "uncertainty"];
     allowed.extend_from_slice(allowed_extra);
     root.deny_unknown(&allowed)?;
     let frames = root.subtable("frames")?.ok_or_else(|| {

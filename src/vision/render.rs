@@ -1,6 +1,6 @@
 //! Synthetic images of the calibration patterns: chessboards seen through a sensor model
-//! (distortion included), anti-aliased by supersampling, blurred and with noise, as a lab's
-//! images would be. Pixel (i, j) is centred on the sensor coordinates (i, j). The chessboard has (cols + 1) x (rows + 1) squares whose inner corners are
+//! (distortion included), integrated exactly over each pixel's area, blurred and with noise,
+//! as a lab's images would be. Pixel (i, j) is centred on the sensor coordinates (i, j). The chessboard has (cols + 1) x (rows + 1) squares whose inner corners are
 //! the grid's points; the square at the grid origin's outer diagonal is black.
 
 use glam::{DAffine3, DVec2, DVec3};
@@ -14,8 +14,6 @@ use crate::rng::SplitMix64;
 /// How images are rendered.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RenderOptions {
-    /// Supersamples per pixel side.
-    pub supersample: usize,
     /// Gaussian blur, px (0 = none).
     pub blur_px: f64,
     /// Gaussian noise, grey levels (of 255).
@@ -27,7 +25,6 @@ pub struct RenderOptions {
 impl Default for RenderOptions {
     fn default() -> Self {
         Self {
-            supersample: 3,
             blur_px: 0.8,
             noise: 2.0,
             seed: 1,
@@ -58,55 +55,278 @@ pub fn chessboard_level(grid: &PlanarGrid, x: f64, y: f64) -> f64 {
     }
 }
 
+/// Sub-cells per pixel side of the rendering: the scene is integrated exactly over cells of
+/// 1/4 px, blurred on that grid and summed into pixels.
+const FINE: usize = 4;
+
 /// Renders what `sensor` sees of the chessboard of `grid` at pose `sensor_t_grid`.
+///
+/// As optics and a sensor make an image: the scene blurred (the optics' Gaussian), then
+/// integrated over each pixel's area, then noised and quantised. The scene's mean over every
+/// cell of a grid `FINE` times finer than the pixels is exact (each cell's footprint clipped
+/// against the squares), the blur is applied on that grid and the cells summed into pixels.
+/// Why not coarser: point samples, or exact pixel means blurred at the pixel scale, misplace an
+/// edge by a periodic function of its sub-pixel position (an edge 0.3 px from a pixel centre
+/// drawn as if 0.54 px away with one point sample per pixel, 0.16 px with 3 x 3), which moved
+/// rendered corners by 0.05-0.07 px RMS with 3 x 3 samples and 0.012-0.016 px with exact pixel
+/// means, more than the detectors' own errors; the error falls as the square of the cell
+/// (docs/vision.md, "The renderer").
 pub fn render_view(
     sensor: &Sensor,
     sensor_t_grid: &DAffine3,
     grid: &PlanarGrid,
     opts: &RenderOptions,
 ) -> image::GrayImage {
+    let img = render_clean(sensor, sensor_t_grid, grid, opts.blur_px);
+    add_noise(&img, sensor.width, sensor.height, opts)
+}
+
+/// The noise-free image of [`render_view`] before quantisation (grey levels, row major), for
+/// drawing many noisy images of one view ([`add_noise`]).
+pub fn render_clean(
+    sensor: &Sensor,
+    sensor_t_grid: &DAffine3,
+    grid: &PlanarGrid,
+    blur_px: f64,
+) -> Vec<f64> {
     let (w, h) = (sensor.width as usize, sensor.height as usize);
-    let inv = sensor_t_grid.inverse();
-    let origin = inv.transform_point3(DVec3::ZERO);
-    let s = opts.supersample.max(1);
-    let mut img = vec![0.0f64; w * h];
-    img.par_chunks_mut(w).enumerate().for_each(|(py, row)| {
-        for (px, out) in row.iter_mut().enumerate() {
-            let mut acc = 0.0;
-            for sy in 0..s {
-                for sx in 0..s {
-                    // Pixel (px, py) is centred on the integer coordinates (OpenCV's convention).
-                    let p = DVec2::new(
-                        px as f64 - 0.5 + (sx as f64 + 0.5) / s as f64,
-                        py as f64 - 0.5 + (sy as f64 + 0.5) / s as f64,
-                    );
-                    let n = sensor.normalised(p);
-                    let dir = inv.transform_vector3(DVec3::new(n.x, n.y, 1.0));
-                    let t = if dir.z.abs() > 1e-15 {
-                        -origin.z / dir.z
-                    } else {
-                        -1.0
-                    };
-                    acc += if t > 0.0 {
-                        let q = origin + dir * t;
-                        chessboard_level(grid, q.x, q.y)
-                    } else {
-                        BACKGROUND
-                    };
-                }
-            }
-            *out = acc / (s * s) as f64;
-        }
-    });
-    if opts.blur_px > 0.0 {
-        img = gaussian_blur(&img, w, h, opts.blur_px);
-    }
+    let s = FINE;
+    let fine = cell_means(sensor, sensor_t_grid, grid, s);
+    blur_and_bin(&fine, w, h, s, blur_px * s as f64)
+}
+
+/// A noise-free image with Gaussian noise of `opts.noise` grey levels (seeded by `opts.seed`)
+/// added, quantised to 8 bits.
+pub fn add_noise(img: &[f64], width: u32, height: u32, opts: &RenderOptions) -> image::GrayImage {
     let mut rng = SplitMix64::new(opts.seed);
     let bytes: Vec<u8> = img
         .iter()
         .map(|v| (v + opts.noise * rng.normal()).round().clamp(0.0, 255.0) as u8)
         .collect();
-    image::GrayImage::from_raw(w as u32, h as u32, bytes).expect("buffer matches size")
+    image::GrayImage::from_raw(width, height, bytes).expect("buffer matches size")
+}
+
+/// Where the ray through sensor coordinates `p` meets the pattern's plane, in its frame (m);
+/// `None` where it does not (behind the sensor or parallel).
+fn on_plane(sensor: &Sensor, grid_t_sensor: &DAffine3, p: DVec2) -> Option<DVec2> {
+    let origin = grid_t_sensor.translation;
+    let n = sensor.normalised(p);
+    let dir = grid_t_sensor.transform_vector3(DVec3::new(n.x, n.y, 1.0));
+    if dir.z.abs() < 1e-15 {
+        return None;
+    }
+    let t = -origin.z / dir.z;
+    (t > 0.0).then(|| (origin + dir * t).truncate())
+}
+
+/// The exact mean grey level over every cell of a grid `s` times finer than the pixels, row
+/// major ((w s) x (h s)): each cell's footprint on the pattern's plane (a quadrilateral)
+/// clipped against the pattern's squares. The pixels' corners are traced through the lens;
+/// the cells' corners within a pixel are interpolated bilinearly between them (over one pixel
+/// the lens and perspective bend the footprint by ~1e-4 px).
+fn cell_means(sensor: &Sensor, sensor_t_grid: &DAffine3, grid: &PlanarGrid, s: usize) -> Vec<f64> {
+    let (w, h) = (sensor.width as usize, sensor.height as usize);
+    let inv = sensor_t_grid.inverse();
+    // The pixels' corners, (w + 1) x (h + 1), at half-integer sensor coordinates.
+    let corners: Vec<Option<DVec2>> = (0..(w + 1) * (h + 1))
+        .into_par_iter()
+        .map(|i| {
+            let p = DVec2::new((i % (w + 1)) as f64 - 0.5, (i / (w + 1)) as f64 - 0.5);
+            on_plane(sensor, &inv, p)
+        })
+        .collect();
+    let mut fine = vec![BACKGROUND; w * s * h * s];
+    fine.par_chunks_mut(w * s)
+        .enumerate()
+        .for_each(|(fy, row)| {
+            let (y, sy) = (fy / s, fy % s);
+            for x in 0..w {
+                let c = |dx: usize, dy: usize| corners[(y + dy) * (w + 1) + x + dx];
+                let (Some(a), Some(b), Some(c), Some(d)) = (c(0, 0), c(1, 0), c(1, 1), c(0, 1))
+                else {
+                    continue;
+                };
+                // Bilinear position of the fraction (u, v) of the pixel.
+                let at = |u: f64, v: f64| {
+                    (a * (1.0 - u) + b * u) * (1.0 - v) + (d * (1.0 - u) + c * u) * v
+                };
+                let cells = &mut row[x * s..x * s + s];
+                if let Some(level) = uniform_level(grid, [a, b, c, d]) {
+                    cells.fill(level);
+                    continue;
+                }
+                let (v0, v1) = (sy as f64 / s as f64, (sy + 1) as f64 / s as f64);
+                for sx in 0..s {
+                    let (u0, u1) = (sx as f64 / s as f64, (sx + 1) as f64 / s as f64);
+                    row[x * s + sx] =
+                        footprint_mean(grid, [at(u0, v0), at(u1, v0), at(u1, v1), at(u0, v1)]);
+                }
+            }
+        });
+    fine
+}
+
+/// The level of the square holding all of the quadrilateral `q`, if one does.
+fn uniform_level(grid: &PlanarGrid, q: [DVec2; 4]) -> Option<f64> {
+    let cell = |p: DVec2| {
+        (
+            (p.x / grid.pitch + 1.0).floor(),
+            (p.y / grid.pitch + 1.0).floor(),
+        )
+    };
+    let first = cell(q[0]);
+    q[1..].iter().all(|p| cell(*p) == first).then(|| {
+        chessboard_level(
+            grid,
+            (first.0 - 0.5) * grid.pitch,
+            (first.1 - 0.5) * grid.pitch,
+        )
+    })
+}
+
+/// The mean grey level of the pattern over the quadrilateral `q` (pattern-plane metres).
+fn footprint_mean(grid: &PlanarGrid, q: [DVec2; 4]) -> f64 {
+    let cell = |v: f64| (v / grid.pitch + 1.0).floor();
+    let (lo, hi) = q.iter().fold(
+        (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)),
+        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+    );
+    let (i0, i1, j0, j1) = (cell(lo.x), cell(hi.x), cell(lo.y), cell(hi.y));
+    // The level of square (i, j), from its centre.
+    let level =
+        |i: f64, j: f64| chessboard_level(grid, (i - 0.5) * grid.pitch, (j - 0.5) * grid.pitch);
+    if i0 == i1 && j0 == j1 {
+        return level(i0, j0);
+    }
+    let total = polygon_area(&q);
+    if total <= 0.0 {
+        return level(i0, j0);
+    }
+    let mut acc = 0.0;
+    let mut j = j0;
+    while j <= j1 {
+        let mut i = i0;
+        while i <= i1 {
+            let rect = [
+                (i - 1.0) * grid.pitch,
+                i * grid.pitch,
+                (j - 1.0) * grid.pitch,
+                j * grid.pitch,
+            ];
+            acc += polygon_area(&clip_to_rect(&q, rect)) * level(i, j);
+            i += 1.0;
+        }
+        j += 1.0;
+    }
+    acc / total
+}
+
+/// `poly` clipped to the rectangle `[x0, x1, y0, y1]` (Sutherland-Hodgman; `poly` convex).
+fn clip_to_rect(poly: &[DVec2], rect: [f64; 4]) -> Vec<DVec2> {
+    let mut out: Vec<DVec2> = poly.to_vec();
+    // Each edge as (axis, bound, keep the side below the bound?).
+    for (axis, bound, below) in [
+        (0, rect[0], false),
+        (0, rect[1], true),
+        (1, rect[2], false),
+        (1, rect[3], true),
+    ] {
+        let inside = |p: DVec2| {
+            let v = if axis == 0 { p.x } else { p.y };
+            if below {
+                v <= bound
+            } else {
+                v >= bound
+            }
+        };
+        let input = std::mem::take(&mut out);
+        for (k, &cur) in input.iter().enumerate() {
+            let prev = input[(k + input.len() - 1) % input.len()];
+            let (ci, pi) = (inside(cur), inside(prev));
+            if ci != pi {
+                let (a, b) = if axis == 0 {
+                    (prev.x, cur.x)
+                } else {
+                    (prev.y, cur.y)
+                };
+                let t = (bound - a) / (b - a);
+                out.push(prev + (cur - prev) * t);
+            }
+            if ci {
+                out.push(cur);
+            }
+        }
+        if out.is_empty() {
+            break;
+        }
+    }
+    out
+}
+
+/// The unsigned area of a simple polygon (shoelace).
+fn polygon_area(p: &[DVec2]) -> f64 {
+    let n = p.len();
+    if n < 3 {
+        return 0.0;
+    }
+    0.5 * (0..n)
+        .map(|k| p[k].perp_dot(p[(k + 1) % n]))
+        .sum::<f64>()
+        .abs()
+}
+
+/// The fine image (`(w s) x (h s)`) blurred by a Gaussian of `sigma` fine cells and summed
+/// into `w x h` pixels: in each direction one pass with the blur kernel and the pixel's box
+/// combined (`c_m = sum_j k_(m - j)`, evaluated at the pixels only), the same sums as blurring
+/// the fine grid and then binning it, in a fifth of the work. Edges clamped. The kernel spans
+/// 4 sigma: at 3 the Gaussian's missing tails (0.27 % of its mass) left edges 0.5 grey levels
+/// off their closed form 3 sigma away.
+fn blur_and_bin(fine: &[f64], w: usize, h: usize, s: usize, sigma: f64) -> Vec<f64> {
+    let k: Vec<f64> = if sigma > 0.0 {
+        let r = (4.0 * sigma).ceil() as i64;
+        let k: Vec<f64> = (-r..=r)
+            .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp())
+            .collect();
+        let sum: f64 = k.iter().sum();
+        k.iter().map(|v| v / sum).collect()
+    } else {
+        vec![1.0]
+    };
+    let r = (k.len() / 2) as i64;
+    let c: Vec<f64> = (0..k.len() + s - 1)
+        .map(|m| {
+            (0..s)
+                .filter_map(|j| m.checked_sub(j).and_then(|i| k.get(i)))
+                .sum::<f64>()
+                / s as f64
+        })
+        .collect();
+    let (fw, fh) = (w * s, h * s);
+    // Along x: fh rows of w pixels.
+    let mut tmp = vec![0.0; w * fh];
+    tmp.par_chunks_mut(w).enumerate().for_each(|(fy, row)| {
+        let src = &fine[fy * fw..fy * fw + fw];
+        for (px, out) in row.iter_mut().enumerate() {
+            let x0 = (px * s) as i64 - r;
+            *out = c
+                .iter()
+                .enumerate()
+                .map(|(m, cm)| cm * src[(x0 + m as i64).clamp(0, fw as i64 - 1) as usize])
+                .sum();
+        }
+    });
+    // Along y: h rows of pixels, each from the fine rows its kernel spans.
+    let mut img = vec![0.0; w * h];
+    img.par_chunks_mut(w).enumerate().for_each(|(py, row)| {
+        let y0 = (py * s) as i64 - r;
+        for (m, cm) in c.iter().enumerate() {
+            let fy = (y0 + m as i64).clamp(0, fh as i64 - 1) as usize;
+            for (o, v) in row.iter_mut().zip(&tmp[fy * w..fy * w + w]) {
+                *o += cm * v;
+            }
+        }
+    });
+    img
 }
 
 /// Separable Gaussian blur with standard deviation `sigma` px (edges clamped).
@@ -118,26 +338,25 @@ pub fn gaussian_blur(img: &[f64], w: usize, h: usize, sigma: f64) -> Vec<f64> {
     let sum: f64 = k.iter().sum();
     let k: Vec<f64> = k.iter().map(|v| v / sum).collect();
     let mut tmp = vec![0.0; w * h];
-    for y in 0..h {
-        for x in 0..w {
+    tmp.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        for (x, out) in row.iter_mut().enumerate() {
             let mut a = 0.0;
             for (t, kv) in k.iter().enumerate() {
                 let xx = (x as i64 + t as i64 - r).clamp(0, w as i64 - 1) as usize;
                 a += kv * img[y * w + xx];
             }
-            tmp[y * w + x] = a;
+            *out = a;
         }
-    }
+    });
     let mut out = vec![0.0; w * h];
-    for y in 0..h {
-        for x in 0..w {
-            let mut a = 0.0;
-            for (t, kv) in k.iter().enumerate() {
-                let yy = (y as i64 + t as i64 - r).clamp(0, h as i64 - 1) as usize;
-                a += kv * tmp[yy * w + x];
+    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        for (t, kv) in k.iter().enumerate() {
+            let yy = (y as i64 + t as i64 - r).clamp(0, h as i64 - 1) as usize;
+            let src = &tmp[yy * w..yy * w + w];
+            for (o, v) in row.iter_mut().zip(src) {
+                *o += kv * v;
             }
-            out[y * w + x] = a;
         }
-    }
+    });
     out
 }

@@ -119,6 +119,8 @@ pub fn report(input: &ReportInput<'_>) -> Report {
         Some(syn) => against_truth(syn, cal, &mut md),
         None => Value::Null,
     };
+    let (precision_md, precision_json) = super::report_precision::precision_section(cal);
+    md += &precision_md;
     md += &format!(
         "\nCalibration time: {:.2} s (3 planar calibrations and the bundle adjustment).\n",
         input.calibration_seconds
@@ -129,6 +131,7 @@ pub fn report(input: &ReportInput<'_>) -> Report {
         "after_ba": {"mic1": stats_json(&cal.after.0), "mic2": stats_json(&cal.after.1)},
         "rms_px_after_ba": cal.rms_px,
         "errors_vs_truth": truth_json,
+        "precision": precision_json,
         "calibration_seconds": input.calibration_seconds,
     });
     Report { markdown: md, json }

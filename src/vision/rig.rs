@@ -141,6 +141,10 @@ pub struct Observations {
     pub mic1: Vec<Option<Vec<DVec2>>>,
     /// Microscope 2 observations.
     pub mic2: Vec<Option<Vec<DVec2>>>,
+    /// Per sensor (camera, mic1, mic2), per view, the covariance of every point, px^2
+    /// `(xx, xy, yy)`, where the detector measured it (the model-fitting corner refiner); empty
+    /// or `None` where not known: those points weigh as if of 1 px^2 relative to each other.
+    pub covariance: [Vec<Option<Vec<[f64; 3]>>>; 3],
 }
 
 impl Observations {
@@ -151,6 +155,13 @@ impl Observations {
             SensorId::Mic1 => &self.mic1,
             SensorId::Mic2 => &self.mic2,
         }
+    }
+
+    /// The covariances of one sensor's points in one view, if measured.
+    pub fn covariance_of(&self, id: SensorId, view: usize) -> Option<&[[f64; 3]]> {
+        self.covariance[id as usize]
+            .get(view)
+            .and_then(|c| c.as_deref())
     }
 
     /// Mutable access.
