@@ -79,6 +79,7 @@ fn noise_free_model_corners_are_within_the_renderer_bound() {
         1,
         5,
     );
+    println!("noise-free model corners: {m:.5} px RMS");
     assert!(m <= 0.004, "noise-free model corners {m} px RMS");
 }
 
@@ -117,7 +118,7 @@ fn a_rendered_edge_matches_its_closed_form() {
             &RenderOptions {
                 noise: 0.0,
                 blur_px: sigma,
-                seed: 1,
+                ..Default::default()
             },
         );
         let g = |u: f64| u * cdf(u / sigma) + sigma * phi(u / sigma);
@@ -134,4 +135,18 @@ fn a_rendered_edge_matches_its_closed_form() {
             );
         }
     }
+}
+
+/// Uneven light (the brightness falling by half across each image): a ramp is odd under the
+/// point reflection about a corner, so a model without the background's gradient would move
+/// the corner; with it the noise-free corners stay within the renderer bound of 0.004 px.
+#[test]
+fn uneven_illumination_does_not_move_model_corners() {
+    let opts = RenderOptions {
+        noise: 0.0,
+        illumination: 0.5,
+        ..Default::default()
+    };
+    let (_, m, _) = corner_rms(opts, 1, 6);
+    assert!(m <= 0.004, "model corners under uneven light {m} px RMS");
 }

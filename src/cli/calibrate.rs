@@ -65,6 +65,10 @@ pub struct CalibrateArgs {
     /// With --render: the image noise, grey levels (of 255).
     #[arg(long, default_value_t = 2.0, requires = "render")]
     pub render_noise: f64,
+    /// With --render: uneven illumination, the fraction by which the brightness falls across
+    /// each image (0 = even; the direction drawn per image).
+    #[arg(long, default_value_t = 0.0, requires = "render")]
+    pub render_illumination: f64,
     /// Seed of the synthetic poses and noise.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -274,6 +278,13 @@ fn data_files(
     )];
     if !fits.is_empty() {
         files.push(("corners.csv".into(), corners_csv(obs, fits).into_bytes()));
+    }
+    if args.images.is_some() {
+        // The detected points, in the format of `--points`.
+        files.push((
+            "observations.csv".into(),
+            observations_csv(obs).into_bytes(),
+        ));
     }
     if let Some(syn) = truth {
         // The exact projections of every grid point, for checking a detector.

@@ -185,10 +185,17 @@ pub(super) fn render_and_detect(
             bail!("{flag} must be from 0 to 50, got {v}");
         }
     }
+    if !(args.render_illumination.is_finite() && (0.0..=0.9).contains(&args.render_illumination)) {
+        bail!(
+            "--render-illumination must be from 0 (even) to 0.9 (the far side 10 % as bright), got {}",
+            args.render_illumination
+        );
+    }
     let opts = RenderOptions {
         seed: args.seed,
         blur_px: args.render_blur,
         noise: args.render_noise,
+        illumination: args.render_illumination,
     };
     let mut obs = Observations {
         views: syn.views.len(),

@@ -8,14 +8,18 @@
 //!
 //! The model, in a patch around the corner `c`:
 //!
-//! `I(p) = m + a E(u1) E(u2)`, `u_i = n_i . (p - c) + k_i (t_i . (p - c))^2 / 2`,
+//! `I(p) = m + g . (p - c0) + a E(u1) E(u2)`, `u_i = n_i . (p - c) + k_i (t_i . (p - c))^2 / 2`,
 //! `E(u) = erf(u / (sqrt 2 s))`,
 //!
 //! two edges through `c` with unit normals `n_i = (cos t_i, sin t_i)` and tangents `t_i`, each
 //! with a curvature `k_i` (lens distortion bends a board's lines; a straight-line model would
 //! be pulled towards the bend by about `k R^2 / 6` over a patch of radius `R`), the mean grey
-//! level `m`, the half contrast `a` (its sign says which quadrants are dark) and the blur `s`
-//! (the optics' Gaussian; the model is averaged over each pixel's area, as the sensor integrates). The product of two
+//! level `m` with a gradient `g` over the patch (uneven illumination: a ramp is odd under the
+//! point reflection about the corner, so left out of the model it would move the corner), the
+//! half contrast `a` (its sign says which quadrants are dark) and the blur `s`
+//! (the optics' Gaussian and the pixel's area, `s^2 ~ sigma^2 + 1/12`; averaging the model over
+//! each pixel by 3 x 3 Gauss-Legendre points moved noise-free corners by 1e-5 px, at nine times
+//! the cost). The product of two
 //! blurred edges is exact for perpendicular edges and, for oblique ones, differs from the
 //! blurred junction by a residual that is symmetric under the point reflection about `c`, as
 //! the junction is, so it does not move the fitted corner.
@@ -23,8 +27,8 @@
 use glam::DVec2;
 use nalgebra::{SMatrix, SVector};
 
-/// Parameters of the junction model: c.x, c.y, t1, t2, k1, k2, m, a, s.
-const P: usize = 9;
+/// Parameters of the junction model: c.x, c.y, t1, t2, k1, k2, m, a, s, gx, gy.
+const P: usize = 11;
 
 /// A refined corner.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -74,31 +78,9 @@ impl GreyField {
     }
 }
 
-/// Gauss-Legendre nodes and weights of three points on a pixel's side [-1/2, 1/2] (exact for
-/// polynomials of degree 5: the blurred junction is smooth over a pixel).
-const GL3: [(f64, f64); 3] = [
-    (-0.387_298_334_620_741_7, 5.0 / 18.0),
-    (0.0, 8.0 / 18.0),
-    (0.387_298_334_620_741_7, 5.0 / 18.0),
-];
-
-/// The model's mean over the pixel centred at offset `d` (the sensor integrates over its
-/// area; `s` is then the optics' blur alone), and its derivatives.
-fn model(x: &SVector<f64, P>, d: DVec2) -> (f64, SVector<f64, P>) {
-    let (mut v, mut j) = (0.0, SVector::<f64, P>::zeros());
-    for (oy, wy) in GL3 {
-        for (ox, wx) in GL3 {
-            let (pv, pj) = model_at(x, d + DVec2::new(ox, oy));
-            v += wx * wy * pv;
-            j += (wx * wy) * pj;
-        }
-    }
-    (v, j)
-}
-
 /// The model's value and its derivatives with respect to the parameters at offset `d` from
 /// the corner's current estimate `c0` (the parameters' corner is `c0 + (x[0], x[1])`).
-fn model_at(x: &SVector<f64, P>, d: DVec2) -> (f64, SVector<f64, P>) {
+fn model(x: &SVector<f64, P>, d: DVec2) -> (f64, SVector<f64, P>) {
     let q = d - DVec2::new(x[0], x[1]);
     let s = x[8];
     let mut e = [0.0; 2];
@@ -123,7 +105,7 @@ fn model_at(x: &SVector<f64, P>, d: DVec2) -> (f64, SVector<f64, P>) {
         g[i] = std::f64::consts::FRAC_2_SQRT_PI * (-z * z).exp() / (std::f64::consts::SQRT_2 * s);
     }
     let (m, a) = (x[6], x[7]);
-    let value = m + a * e[0] * e[1];
+    let value = m + x[9] * d.x + x[10] * d.y + a * e[0] * e[1];
     let mut j = SVector::<f64, P>::zeros();
     let dc = a * (g[0] * e[1] * du_dc[0] + e[0] * g[1] * du_dc[1]);
     j[0] = dc.x;
@@ -136,6 +118,8 @@ fn model_at(x: &SVector<f64, P>, d: DVec2) -> (f64, SVector<f64, P>) {
     j[7] = e[0] * e[1];
     // dE/ds = g (-u / s).
     j[8] = a * (g[0] * (-u[0] / s) * e[1] + e[0] * g[1] * (-u[1] / s));
+    j[9] = d.x;
+    j[10] = d.y;
     (value, j)
 }
 

@@ -486,15 +486,17 @@ pub fn parse_synthetic(text: &str, origin: &str) -> Result<SyntheticRig, SceneEr
         .get("seed")
         .map(|n| n.finite_f64())
         .unwrap_or(Ok(1.0))?;
-    let angle = |k: &str, default: f64| -> Result<f64, SceneError> {
+    // A tilt beyond 80 degrees shows the board edge-on; a turn about its normal may go all the
+    // way round (the detector tells the board's half turns apart).
+    let angle = |k: &str, default: f64, max: f64| -> Result<f64, SceneError> {
         match views.get(k) {
             None => Ok(default),
             Some(n) => {
                 let v = n.finite_f64()?;
-                if !(0.0..=80.0).contains(&v) {
+                if !(0.0..=max).contains(&v) {
                     return Err(SceneError::invalid(
                         n.path(),
-                        format!("is {v}; expected 0 to 80 degrees"),
+                        format!("is {v}; expected 0 to {max} degrees"),
                     ));
                 }
                 Ok(v)
@@ -523,8 +525,8 @@ pub fn parse_synthetic(text: &str, origin: &str) -> Result<SyntheticRig, SceneEr
     let spec = ViewSpec {
         count: count as usize,
         seed: seed as u64,
-        max_tilt_deg: angle("max_tilt_deg", 30.0)?,
-        max_turn_deg: angle("max_turn_deg", 10.0)?,
+        max_tilt_deg: angle("max_tilt_deg", 30.0, 80.0)?,
+        max_turn_deg: angle("max_turn_deg", 10.0, 180.0)?,
         jitter_m: jitter,
     };
     Ok(SyntheticRig::from_truth(truth, nominal, &spec))

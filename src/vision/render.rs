@@ -18,6 +18,9 @@ pub struct RenderOptions {
     pub blur_px: f64,
     /// Gaussian noise, grey levels (of 255).
     pub noise: f64,
+    /// Uneven illumination: the image's brightness falls linearly by this fraction from one
+    /// side of the image to the other (0 = even), in a direction drawn from the seed.
+    pub illumination: f64,
     /// Seed of the noise.
     pub seed: u64,
 }
@@ -27,6 +30,7 @@ impl Default for RenderOptions {
         Self {
             blur_px: 0.8,
             noise: 2.0,
+            illumination: 0.0,
             seed: 1,
         }
     }
@@ -99,9 +103,31 @@ pub fn render_clean(
 /// added, quantised to 8 bits.
 pub fn add_noise(img: &[f64], width: u32, height: u32, opts: &RenderOptions) -> image::GrayImage {
     let mut rng = SplitMix64::new(opts.seed);
+    // The ramp's direction is drawn only when there is a ramp: an even image's noise is then
+    // the same as without the option.
+    let angle = if opts.illumination != 0.0 {
+        2.0 * std::f64::consts::PI * rng.unit()
+    } else {
+        0.0
+    };
+    let (w, h) = (width as f64, height as f64);
+    let dir = DVec2::new(angle.cos(), angle.sin());
+    // The ramp's extent along `dir` over the image, so that the gain spans 1 to 1 - illumination.
+    let span = (w * dir.x.abs() + h * dir.y.abs()).max(1.0);
+    let lo = [0.0, w]
+        .iter()
+        .flat_map(|x| [0.0, h].map(|y| DVec2::new(*x, y).dot(dir)))
+        .fold(f64::INFINITY, f64::min);
     let bytes: Vec<u8> = img
         .iter()
-        .map(|v| (v + opts.noise * rng.normal()).round().clamp(0.0, 255.0) as u8)
+        .enumerate()
+        .map(|(i, v)| {
+            let p = DVec2::new((i % width as usize) as f64, (i / width as usize) as f64);
+            let gain = 1.0 - opts.illumination * (p.dot(dir) - lo) / span;
+            (v * gain + opts.noise * rng.normal())
+                .round()
+                .clamp(0.0, 255.0) as u8
+        })
         .collect();
     image::GrayImage::from_raw(width, height, bytes).expect("buffer matches size")
 }

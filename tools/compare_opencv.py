@@ -1,0 +1,243 @@
+#!/usr/bin/env python3
+"""magswarm's calibration against OpenCV's on the same rendered images.
+
+For each (blur, noise) condition: magswarm renders a synthetic rig with known truth
+(`calibrate --synthetic --render`), then on the same images
+- corner accuracy: RMS distance to the exact projections (true_corners.csv) of magswarm's model
+  corners, its gradient corners (`calibrate --images --corners gradient`) and OpenCV's
+  `findChessboardCornersSB` (flags EXHAUSTIVE | ACCURACY);
+- calibration: OpenCV's corners given to magswarm's bundle adjustment (`calibrate --points`),
+  beside magswarm's own, every parameter's error against the truth. The same adjustment on both
+  sides, so the difference is the corners (the adjustment itself matched scipy's on OpenCV's
+  corners to every printed digit);
+- time: the detection of all images, magswarm (`calibrate --images`, all cores, calibration
+  included) and OpenCV SB (one image after another, OpenCV's own threads).
+
+OpenCV's corners are put in magswarm's order by matching each to the nearest exact projection
+(an ordering, not an accuracy, question; a view where OpenCV finds no board counts as lost).
+
+Usage: tools/compare_opencv.py [--magswarm target/release/magswarm] [--views 12] [--seeds 3]
+       [--conditions 0.8:2,1.5:2,0.5:2,0.8:5] [--out DIR] [--json FILE]
+Needs numpy and opencv-python-headless (PyPI) in the Python that runs it.
+"""
+
+import argparse
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+
+import numpy as np
+
+try:
+    import cv2
+except ImportError:
+    sys.exit("compare_opencv.py needs opencv-python-headless: pip install opencv-python-headless numpy")
+
+SENSORS = ["camera", "mic1", "mic2"]
+
+
+def run(cmd):
+    t = time.perf_counter()
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    if p.returncode != 0:
+        sys.exit(f"{' '.join(cmd)} failed:\n{p.stderr}")
+    return time.perf_counter() - t
+
+
+def read_points(path):
+    pts = {}
+    with open(path) as f:
+        for r in csv.DictReader(f):
+            pts.setdefault((r["sensor"], int(r["view"])), {})[int(r["point"])] = (
+                float(r["u"]), float(r["v"]))
+    return pts
+
+
+def rms(found, exact):
+    d = [(found[k][p][0] - exact[k][p][0]) ** 2 + (found[k][p][1] - exact[k][p][1]) ** 2
+         for k in found for p in found[k]]
+    return math.sqrt(sum(d) / len(d)) if d else float("nan")
+
+
+def opencv_corners(images, rig, exact, views):
+    """OpenCV SB's corners of every image, in magswarm's order; and the detection time."""
+    found, lost, seconds = {}, 0, 0.0
+    for s in SENSORS:
+        g = rig["pattern"]["big" if s == "camera" else "small"]
+        size = (g["cols"], g["rows"])
+        for v in range(views):
+            img = cv2.imread(os.path.join(images, f"{s}_{v:03d}.png"), cv2.IMREAD_GRAYSCALE)
+            t = time.perf_counter()
+            ok, c = cv2.findChessboardCornersSB(
+                img, size, flags=cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY)
+            seconds += time.perf_counter() - t
+            if not ok:
+                lost += 1
+                continue
+            c = c.reshape(-1, 2)
+            ex = exact[(s, v)]
+            order = {}
+            for p, (u, w) in ex.items():
+                i = int(np.argmin((c[:, 0] - u) ** 2 + (c[:, 1] - w) ** 2))
+                order[p] = (float(c[i, 0]), float(c[i, 1]))
+            found[(s, v)] = order
+    return found, lost, seconds
+
+
+def write_points(path, pts):
+    with open(path, "w") as f:
+        f.write("sensor,view,point,u,v\n")
+        for (s, v) in sorted(pts, key=lambda k: (SENSORS.index(k[0]), k[1])):
+            for p in sorted(pts[(s, v)]):
+                u, w = pts[(s, v)][p]
+                f.write(f"{s},{v},{p},{u!r},{w!r}\n")
+
+
+def quat_angle_deg(a, b):
+    dot = abs(sum(x * y for x, y in zip(a, b)))
+    return math.degrees(2 * math.acos(min(1.0, dot)))
+
+
+def errors(cal_path, truth_path):
+    """Every parameter's error against the truth."""
+    with open(cal_path, "rb") as f:
+        cal = tomllib.load(f)
+    with open(truth_path, "rb") as f:
+        tru = tomllib.load(f)
+    out = {}
+    for s in SENSORS:
+        c, t = cal[s], tru[s]
+        out[f"{s} fx (rel)"] = c["fx"] / t["fx"] - 1
+        out[f"{s} fy (rel)"] = c["fy"] / t["fy"] - 1
+        if s == "camera":
+            out[f"{s} cx (px)"] = c["cx"] - t["cx"]
+            out[f"{s} cy (px)"] = c["cy"] - t["cy"]
+            for k in ["k1", "k2", "p1", "p2"]:
+                out[f"{s} {k}"] = c[k] - t[k]
+        else:
+            out[f"{s} k1"] = c["k1"] - t["k1"]
+    for fr in ["cam_T_mic1", "cam_T_mic2"]:
+        c, t = cal["frames"][fr], tru["frames"][fr]
+        out[f"{fr} rotation (deg)"] = quat_angle_deg(
+            c["orientation"]["quaternion"], t["orientation"]["quaternion"])
+        out[f"{fr} translation (um)"] = 1e6 * math.dist(c["position"], t["position"])
+    return out
+
+
+def condition(args, blur, noise, light, seed, root):
+    d = os.path.join(root, f"blur{blur}_noise{noise}_light{light}_seed{seed}")
+    m = os.path.join(d, "magswarm")
+    spec = ["--spec", args.spec] if args.spec else []
+    run([args.magswarm, "calibrate", "--synthetic", "--render", "--views", str(args.views),
+         "--render-blur", str(blur), "--render-noise", str(noise),
+         "--render-illumination", str(light), "--seed", str(seed), "--out", m, "-q"] + spec)
+    images = os.path.join(m, "images")
+    views = len([f for f in os.listdir(images) if f.startswith("camera_")])
+    with open(os.path.join(m, "rig.toml"), "rb") as f:
+        rig = tomllib.load(f)
+    subprocess.run(["cp", os.path.join(m, "rig.toml"), images], check=True)
+    exact = read_points(os.path.join(m, "true_corners.csv"))
+    model = read_points(os.path.join(m, "observations.csv"))
+    t_model = run([args.magswarm, "calibrate", "--images", images, "--out",
+                   os.path.join(d, "model_images"), "-q"])
+    run([args.magswarm, "calibrate", "--images", images, "--corners", "gradient", "--out",
+         os.path.join(d, "gradient"), "-q"])
+    gradient = read_points(os.path.join(d, "gradient", "observations.csv")) \
+        if os.path.exists(os.path.join(d, "gradient", "observations.csv")) else None
+    cv, lost, t_cv = opencv_corners(images, rig, exact, views)
+    cvdir = os.path.join(d, "opencv_points")
+    os.makedirs(cvdir, exist_ok=True)
+    subprocess.run(["cp", os.path.join(m, "rig.toml"), cvdir], check=True)
+    write_points(os.path.join(cvdir, "observations.csv"), cv)
+    run([args.magswarm, "calibrate", "--points", cvdir, "--out", os.path.join(d, "opencv"), "-q"])
+    truth = os.path.join(m, "truth.toml")
+    rep = lambda p: json.load(open(os.path.join(p, "report.json")))["rms_px_after_ba"]
+    return {
+        "blur_px": blur, "noise": noise, "illumination": light, "views": views, "seed": seed,
+        "corner_rms_px": {"model": rms(model, exact),
+                          "gradient": rms(gradient, exact) if gradient else None,
+                          "opencv_sb": rms(cv, exact)},
+        "views_lost": {"magswarm": 3 * views - len(model), "opencv_sb": lost},
+        "seconds": {"magswarm_images": t_model, "opencv_sb_detection": t_cv},
+        "rms_after_ba_px": {"magswarm": rep(m), "opencv_corners": rep(os.path.join(d, "opencv"))},
+        "errors": {"magswarm": errors(os.path.join(m, "calibration.toml"), truth),
+                   "opencv_corners": errors(os.path.join(d, "opencv", "calibration.toml"), truth)},
+    }
+
+
+def pooled(runs, get):
+    """The root mean square over runs (seeds) of a value."""
+    v = [get(r) for r in runs]
+    v = [x for x in v if x is not None]
+    return math.sqrt(sum(x * x for x in v) / len(v)) if v else None
+
+
+def table(results):
+    """Per condition, over its seeds: corner RMS, lost views and times, then every
+    parameter's RMS error against the truth."""
+    lines = ["| condition | corners: model | gradient | OpenCV SB | views lost (magswarm / OpenCV) "
+             "| time: magswarm --images / OpenCV SB detection |", "|---|---|---|---|---|---|"]
+    for runs in results:
+        r0 = runs[0]
+        f = lambda k: pooled(runs, lambda r: r["corner_rms_px"][k])
+        g = f"{f('gradient'):.4f}" if f("gradient") is not None else "-"
+        lost = [sum(r["views_lost"][k] for r in runs) for k in ("magswarm", "opencv_sb")]
+        secs = [sum(r["seconds"][k] for r in runs) for k in ("magswarm_images", "opencv_sb_detection")]
+        light = f", light -{r0['illumination']:.0%}" if r0["illumination"] else ""
+        lines.append(f"| blur {r0['blur_px']} px, noise {r0['noise']}{light} | {f('model'):.4f} | {g} | "
+                     f"{f('opencv_sb'):.4f} | {lost[0]} / {lost[1]} | {secs[0]:.1f} s / {secs[1]:.1f} s |")
+    lines.append("")
+    for runs in results:
+        r0 = runs[0]
+        light = f", illumination falling {r0['illumination']:.0%} across" if r0["illumination"] else ""
+        lines.append(f"Blur {r0['blur_px']} px, noise {r0['noise']} grey levels{light}, {len(runs)} seed(s): "
+                     f"RMS error against the truth over the seeds, magswarm's corners / OpenCV SB's "
+                     f"corners (the same bundle adjustment)\n")
+        lines.append("| parameter | magswarm | OpenCV SB corners | closer |\n|---|---|---|---|")
+        for k in r0["errors"]["magswarm"]:
+            em = pooled(runs, lambda r: r["errors"]["magswarm"][k])
+            ec = pooled(runs, lambda r: r["errors"]["opencv_corners"][k])
+            lines.append(f"| {k} | {em:.3g} | {ec:.3g} | {'magswarm' if em <= ec else 'OpenCV'} |")
+        bm = pooled(runs, lambda r: r["rms_after_ba_px"]["magswarm"])
+        bc = pooled(runs, lambda r: r["rms_after_ba_px"]["opencv_corners"])
+        lines.append(f"| RMS reprojection after BA (px) | {bm:.4f} | {bc:.4f} | "
+                     f"{'magswarm' if bm <= bc else 'OpenCV'} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--magswarm", default="target/release/magswarm")
+    ap.add_argument("--views", type=int, default=12)
+    ap.add_argument("--seeds", type=int, default=3, help="renders per condition (seeds 1..N)")
+    ap.add_argument("--conditions", default="0.8:2,1.5:2,0.5:2,0.8:5",
+                    help="blur_px:noise[:illumination], comma-separated (illumination: the "
+                         "fraction the brightness falls across an image)")
+    ap.add_argument("--spec", help="a synthetic rig file (calibrate --spec), e.g. "
+                                   "scenes/vision_lab_rig.toml; its [views] count is used")
+    ap.add_argument("--out", help="keep the runs here (default: a temporary folder)")
+    ap.add_argument("--json", help="write the results as JSON here")
+    args = ap.parse_args()
+    conds = [(tuple(float(x) for x in c.split(":")) + (0.0,))[:3] for c in args.conditions.split(",")]
+    with tempfile.TemporaryDirectory() as tmp:
+        root = args.out or tmp
+        os.makedirs(root, exist_ok=True)
+        results = [[condition(args, b, n, li, seed, root) for seed in range(1, args.seeds + 1)]
+                   for b, n, li in conds]
+    print(f"OpenCV {cv2.__version__}, {results[0][0]['views']} views"
+          f"{' of ' + args.spec if args.spec else ''}, seeds 1-{args.seeds}\n")
+    print(table(results))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(results, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
