@@ -258,21 +258,33 @@ fn levenberg_marquardt(x: &mut SVector<f64, P>, patch: &[(DVec2, f64)]) -> Optio
 mod tests {
     use super::*;
 
+    /// Random model parameters: the corner within half a pixel, edges 1-2 rad apart, a blur of
+    /// 0.6-1.6 px, a contrast of 100-200 grey levels either way, a small ramp.
+    fn random_model(rng: &mut crate::rng::SplitMix64) -> SVector<f64, P> {
+        let mut x = SVector::<f64, P>::zeros();
+        x[0] = rng.unit() - 0.5;
+        x[1] = rng.unit() - 0.5;
+        x[2] = 6.0 * rng.unit();
+        x[3] = x[2] + 1.0 + rng.unit();
+        x[4] = 0.02 * (rng.unit() - 0.5);
+        x[5] = 0.02 * (rng.unit() - 0.5);
+        x[6] = 128.0;
+        x[7] = 50.0 + 50.0 * rng.unit();
+        if rng.unit() < 0.5 {
+            x[7] = -x[7];
+        }
+        x[8] = 0.6 + rng.unit();
+        x[9] = 0.5 * (rng.unit() - 0.5);
+        x[10] = 0.5 * (rng.unit() - 0.5);
+        x
+    }
+
     /// The analytic derivatives of the model against central differences at random points.
     #[test]
     fn model_derivatives_match_central_differences() {
         let mut rng = crate::rng::SplitMix64::new(7);
         for _ in 0..200 {
-            let mut x = SVector::<f64, P>::zeros();
-            x[0] = rng.unit() - 0.5;
-            x[1] = rng.unit() - 0.5;
-            x[2] = 6.0 * rng.unit();
-            x[3] = x[2] + 1.0 + rng.unit();
-            x[4] = 0.02 * (rng.unit() - 0.5);
-            x[5] = 0.02 * (rng.unit() - 0.5);
-            x[6] = 128.0;
-            x[7] = 100.0 * (rng.unit() - 0.5);
-            x[8] = 0.6 + rng.unit();
+            let x = random_model(&mut rng);
             let d = DVec2::new(6.0 * rng.unit() - 3.0, 6.0 * rng.unit() - 3.0);
             let (_, j) = model(&x, d);
             for k in 0..P {
@@ -291,26 +303,16 @@ mod tests {
             }
         }
     }
-}
 
-#[cfg(test)]
-mod fit_tests {
-    use super::*;
-
-    /// A patch drawn from the model itself is fitted back to its corner (noise-free: to 1e-6
-    /// px, the solver's tolerance).
+    /// A patch drawn from the model itself (no curvature) is fitted back to its corner from a
+    /// start 0.5 px off and edge directions 0.1 rad off (noise-free: to 1e-6 px, the solver's
+    /// tolerance).
     #[test]
     fn a_model_patch_is_fitted_back_exactly() {
         let mut rng = crate::rng::SplitMix64::new(3);
         for _ in 0..50 {
-            let mut x = SVector::<f64, P>::zeros();
-            x[0] = rng.unit() - 0.5;
-            x[1] = rng.unit() - 0.5;
-            x[2] = 6.0 * rng.unit();
-            x[3] = x[2] + 1.2 + 0.7 * rng.unit();
-            x[6] = 128.0;
-            x[7] = 97.5;
-            x[8] = 0.7 + 0.5 * rng.unit();
+            let mut x = random_model(&mut rng);
+            (x[4], x[5]) = (0.0, 0.0);
             let (w, h) = (21usize, 21usize);
             let c = DVec2::new(10.0, 10.0);
             let v = (0..w * h)
