@@ -35,17 +35,8 @@ fn parameters(cal: &magswarm::vision::calibrate::Calibration) -> (Vec<f64>, Vec<
         (&cal.adjusted.cam_t_mic1, SensorId::Mic1),
         (&cal.adjusted.cam_t_mic2, SensorId::Mic2),
     ] {
-        let q = glam::DQuat::from_mat3(&t.matrix3);
-        let (axis, angle) = q.to_axis_angle();
-        let r = axis * angle;
-        v.extend([
-            r.x,
-            r.y,
-            r.z,
-            t.translation.x,
-            t.translation.y,
-            t.translation.z,
-        ]);
+        // The bundle adjustment's own parametrisation: rotation vector, then position.
+        v.extend(magswarm::vision::pose::to_pose6(t));
         s.extend(cal.pose_sigma(id).unwrap());
     }
     (v, s)
