@@ -224,6 +224,9 @@ def main():
                                    "scenes/vision_lab_rig.toml; its [views] count is used")
     ap.add_argument("--out", help="keep the runs here (default: a temporary folder)")
     ap.add_argument("--json", help="write the results as JSON here")
+    ap.add_argument("--check", action="store_true",
+                    help="fail unless, in every condition, magswarm's model corners are closer to "
+                         "the truth than OpenCV SB's and magswarm loses no view OpenCV keeps (CI)")
     args = ap.parse_args()
     conds = [(tuple(float(x) for x in c.split(":")) + (0.0,))[:3] for c in args.conditions.split(",")]
     with tempfile.TemporaryDirectory() as tmp:
@@ -237,6 +240,19 @@ def main():
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=1)
+    if args.check:
+        bad = []
+        for runs in results:
+            for r in runs:
+                c, lost = r["corner_rms_px"], r["views_lost"]
+                tag = f"blur {r['blur_px']}, noise {r['noise']}, seed {r['seed']}"
+                if not c["model"] < c["opencv_sb"]:
+                    bad.append(f"{tag}: model corners {c['model']:.4f} px, OpenCV SB {c['opencv_sb']:.4f} px")
+                if lost["magswarm"] > lost["opencv_sb"]:
+                    bad.append(f"{tag}: magswarm lost {lost['magswarm']} views, OpenCV {lost['opencv_sb']}")
+        if bad:
+            sys.exit("compare_opencv.py --check failed:\n" + "\n".join(bad))
+        print("check passed: magswarm's corners closer than OpenCV SB's in every run, no view lost that OpenCV kept")
 
 
 if __name__ == "__main__":
