@@ -1,7 +1,8 @@
 //! Synthetic images of the rig's patterns (distortion, blur 0.8 px, noise 2 grey levels of 255)
 //! and sub-pixel corner detection in them, against the true projections of the corners.
-//! Tolerance 0.1 px mean, 0.3 px max: the blur and noise of the rendering and the bias of the
-//! gradient refinement under perspective.
+//! Tolerance 0.1 px mean, 0.3 px max: a detection check (the pattern found and ordered, every
+//! corner near its projection); the refiners' accuracy is bounded far tighter in
+//! `vision_corners.rs`.
 
 use glam::{DAffine3, DVec3};
 use magswarm::vision::detect::{detect_chessboard, DetectError};
