@@ -5,6 +5,19 @@ use std::process::Command;
 
 use crate::common;
 
+/// `calibrate --images IMAGES --out OUT`, which must succeed; its report.md.
+fn calibrate_images(images: &std::path::Path, out: &std::path::Path) -> String {
+    let o = magswarm(&[
+        "calibrate",
+        "--images",
+        images.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::read_to_string(out.join("report.md")).unwrap()
+}
+
 fn magswarm(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_magswarm"))
         .args(args)
@@ -231,16 +244,7 @@ fn rendered_images_calibrate_and_missing_images_are_reported() {
     }
     std::fs::copy(a.join("rig.toml"), images.join("rig.toml")).unwrap();
     std::fs::remove_file(images.join("mic2_003.png")).unwrap();
-    let b = dir.path().join("b");
-    let o = magswarm(&[
-        "calibrate",
-        "--images",
-        images.to_str().unwrap(),
-        "--out",
-        b.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let report = std::fs::read_to_string(b.join("report.md")).unwrap();
+    let report = calibrate_images(&images, &dir.path().join("b"));
     assert!(
         report.contains("mic2_003.png: no such image; view skipped"),
         "{report}"
@@ -442,26 +446,11 @@ fn corner_methods_precision_and_image_formats() {
     // A JPEG with a .png name: a lost view, said as such.
     let images = a.join("images");
     std::fs::copy(a.join("rig.toml"), images.join("rig.toml")).unwrap();
-    let img = image::open(images.join("mic1_001.png")).unwrap();
-    let mut jpeg = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut jpeg, image::ImageFormat::Jpeg).ok();
-    let bytes = jpeg.into_inner();
-    let fake = if bytes.is_empty() {
-        vec![0xFF, 0xD8, 0xFF, 0xE0, 0, 16]
-    } else {
-        bytes
-    };
-    std::fs::write(images.join("mic1_001.png"), fake).unwrap();
-    let b = dir.path().join("b");
-    let o = magswarm(&[
-        "calibrate",
-        "--images",
-        images.to_str().unwrap(),
-        "--out",
-        b.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let report = std::fs::read_to_string(b.join("report.md")).unwrap();
+    // The start of a JFIF file (magswarm's image crate is built without a JPEG encoder).
+    let mut jfif = vec![0xFF, 0xD8, 0xFF, 0xE0, 0x00, 0x10];
+    jfif.extend_from_slice(b"JFIF\0");
+    std::fs::write(images.join("mic1_001.png"), jfif).unwrap();
+    let report = calibrate_images(&images, &dir.path().join("b"));
     assert!(
         report.contains("mic1_001.png: cannot be read as an image (a JPEG file named .png"),
         "{report}"
