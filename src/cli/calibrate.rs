@@ -395,7 +395,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         "magswarm_version": env!("CARGO_PKG_VERSION"),
         "command": std::env::args().collect::<Vec<_>>(),
         "input": args.points.as_ref().or(args.images.as_ref()).map(|p| p.display().to_string()).unwrap_or_else(|| format!("synthetic rig, seed {}", args.seed)),
-        "backend": "cpu", "precision": "f64",
+        "backend": "cpu", "precision": "f64", "corners": args.corners.to_string(),
         "files": files.iter().map(|f| f.0.clone()).chain(["manifest.json".to_string()]).collect::<Vec<_>>(),
         "timings_s": {"calibration": cal_s, "figures": fig_s, "total": t0.elapsed().as_secs_f64()},
     });
