@@ -49,6 +49,8 @@ struct Block {
     /// The grid point in the frame its sensor's chain starts from: the camera's grid, or the
     /// small grid through `M_T_m` (fixed by construction).
     p: DVec3,
+    /// The point in its own grid's frame.
+    grid_point: DVec3,
     /// The inverse of the Cholesky factor of the point's covariance: (1/l11, l21, 1/l22).
     white: [f64; 3],
 }
@@ -144,6 +146,7 @@ fn blocks(rig: &Rig, obs: &Observations, view_ids: &[usize]) -> (Vec<Block>, boo
                     point,
                     observed: *px,
                     p,
+                    grid_point: grid.point(point),
                     white: whitening(c, fallback),
                 });
             }
@@ -220,6 +223,21 @@ fn distort_and_scale(
     [s[0] * xd + cx, s[1] * yd + cy]
 }
 
+/// The parameter vector of a rig and the camera's pose of each adjusted view (the inverse of
+/// [`unpack`] and of the views' slots).
+fn pack(rig: &Rig, cam_t_big: &[DAffine3]) -> Vec<f64> {
+    let mut x: Vec<f64> = Vec::new();
+    for s in [&rig.camera, &rig.mic1, &rig.mic2] {
+        x.extend_from_slice(&sensor_to_params(s));
+    }
+    x.extend_from_slice(&to_pose6(&rig.cam_t_mic1));
+    x.extend_from_slice(&to_pose6(&rig.cam_t_mic2));
+    for t in cam_t_big {
+        x.extend_from_slice(&to_pose6(t));
+    }
+    x
+}
+
 /// The rig and view poses of a parameter vector.
 pub fn unpack(x: &[f64], initial: &Rig) -> Rig {
     let n = SENSOR_PARAMS;
@@ -241,13 +259,9 @@ fn raw_residuals(x: &[f64], initial: &Rig, blocks: &[Block]) -> Vec<DVec2> {
         .map(|b| {
             let cam_t_big = from_pose6(&x[VIEWS + 6 * b.k..VIEWS + 6 * b.k + 6]);
             let t = rig.sensor_t_grid(b.id, &cam_t_big);
-            let p = match b.id {
-                SensorId::Camera => b.p,
-                _ => rig.big_t_small.inverse().transform_point3(b.p),
-            };
             let pred = rig
                 .sensor(b.id)
-                .project_from(&t, p)
+                .project_from(&t, b.grid_point)
                 .unwrap_or(DVec2::splat(f64::NAN));
             pred - b.observed
         })
@@ -357,20 +371,16 @@ fn solve_weighted(x0: &[f64], initial: &Rig, blocks: &[Block], weights: &[f64]) 
 pub fn adjust(initial: &Rig, obs: &Observations, views: &[Option<DAffine3>]) -> Adjustment {
     let view_ids: Vec<usize> = (0..obs.views).filter(|v| views[*v].is_some()).collect();
     let (blocks, weighted) = blocks(initial, obs, &view_ids);
-    let mut x: Vec<f64> = Vec::new();
-    for s in [&initial.camera, &initial.mic1, &initial.mic2] {
-        x.extend_from_slice(&sensor_to_params(s));
-    }
-    x.extend_from_slice(&to_pose6(&initial.cam_t_mic1));
-    x.extend_from_slice(&to_pose6(&initial.cam_t_mic2));
-    for v in &view_ids {
-        x.extend_from_slice(&to_pose6(&views[*v].expect("filtered")));
-    }
+    let cam_t_big: Vec<DAffine3> = view_ids
+        .iter()
+        .map(|v| views[*v].expect("filtered"))
+        .collect();
+    let mut x = pack(initial, &cam_t_big);
     let mut weights = vec![1.0; blocks.len()];
-    let mut scale = 1.0;
+    let (mut scale, mut e) = (1.0, Vec::new());
     for _ in 0..8 {
         x = solve_weighted(&x, initial, &blocks, &weights);
-        let e = whitened_norms(&x, initial, &blocks);
+        e = whitened_norms(&x, initial, &blocks);
         scale = robust_scale(&e);
         let next: Vec<f64> = e.iter().map(|e| huber_weight(*e, scale)).collect();
         let change = next
@@ -383,7 +393,7 @@ pub fn adjust(initial: &Rig, obs: &Observations, views: &[Option<DAffine3>]) -> 
             break;
         }
     }
-    let e = whitened_norms(&x, initial, &blocks);
+    // `e` and `scale` are those of the final `x`: every pass ends with them.
     let outliers = blocks
         .iter()
         .zip(&e)
@@ -486,17 +496,8 @@ mod tests {
     fn jacobian_matches_central_differences() {
         let syn = SyntheticRig::paper(4, 3);
         let obs = syn.observe(0.3, 3);
-        let views: Vec<Option<DAffine3>> = syn.views.iter().copied().map(Some).collect();
         let (blocks, _) = blocks(&syn.truth, &obs, &[0, 1, 2, 3]);
-        let mut x: Vec<f64> = Vec::new();
-        for s in [&syn.truth.camera, &syn.truth.mic1, &syn.truth.mic2] {
-            x.extend_from_slice(&sensor_to_params(s));
-        }
-        x.extend_from_slice(&to_pose6(&syn.truth.cam_t_mic1));
-        x.extend_from_slice(&to_pose6(&syn.truth.cam_t_mic2));
-        for v in &views {
-            x.extend_from_slice(&to_pose6(&v.unwrap()));
-        }
+        let mut x = pack(&syn.truth, &syn.views);
         let mut rng = crate::rng::SplitMix64::new(9);
         for (i, v) in x.iter_mut().enumerate() {
             *v *= 1.0 + 1e-3 * (rng.unit() - 0.5) * if i < MIC_POSES { 1.0 } else { 10.0 };

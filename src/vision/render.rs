@@ -177,50 +177,51 @@ fn cell_means(sensor: &Sensor, sensor_t_grid: &DAffine3, grid: &PlanarGrid, s: u
                     (a * (1.0 - u) + b * u) * (1.0 - v) + (d * (1.0 - u) + c * u) * v
                 };
                 let cells = &mut row[x * s..x * s + s];
-                if let Some(level) = uniform_level(grid, [a, b, c, d]) {
+                if let Some(level) = single_square(grid, [a, b, c, d]) {
                     cells.fill(level);
                     continue;
                 }
                 let (v0, v1) = (sy as f64 / s as f64, (sy + 1) as f64 / s as f64);
-                for sx in 0..s {
+                for (sx, cell) in cells.iter_mut().enumerate() {
                     let (u0, u1) = (sx as f64 / s as f64, (sx + 1) as f64 / s as f64);
-                    row[x * s + sx] =
-                        footprint_mean(grid, [at(u0, v0), at(u1, v0), at(u1, v1), at(u0, v1)]);
+                    *cell = footprint_mean(grid, [at(u0, v0), at(u1, v0), at(u1, v1), at(u0, v1)]);
                 }
             }
         });
     fine
 }
 
-/// The level of the square holding all of the quadrilateral `q`, if one does.
-fn uniform_level(grid: &PlanarGrid, q: [DVec2; 4]) -> Option<f64> {
-    let cell = |p: DVec2| {
-        (
-            (p.x / grid.pitch + 1.0).floor(),
-            (p.y / grid.pitch + 1.0).floor(),
-        )
-    };
-    let first = cell(q[0]);
-    q[1..].iter().all(|p| cell(*p) == first).then(|| {
-        chessboard_level(
-            grid,
-            (first.0 - 0.5) * grid.pitch,
-            (first.1 - 0.5) * grid.pitch,
-        )
-    })
+/// The index of the pattern's square (row or column, from -1 at the margin) holding
+/// pattern-plane coordinate `v` (m).
+fn square_index(grid: &PlanarGrid, v: f64) -> f64 {
+    (v / grid.pitch + 1.0).floor()
 }
 
-/// The mean grey level of the pattern over the quadrilateral `q` (pattern-plane metres).
-fn footprint_mean(grid: &PlanarGrid, q: [DVec2; 4]) -> f64 {
-    let cell = |v: f64| (v / grid.pitch + 1.0).floor();
+/// The grey level of square (i, j), from its centre.
+fn square_level(grid: &PlanarGrid, i: f64, j: f64) -> f64 {
+    chessboard_level(grid, (i - 0.5) * grid.pitch, (j - 0.5) * grid.pitch)
+}
+
+/// The index range of the squares the bounding box of `q` spans: (i0, i1, j0, j1).
+fn squares_spanned(grid: &PlanarGrid, q: &[DVec2; 4]) -> (f64, f64, f64, f64) {
     let (lo, hi) = q.iter().fold(
         (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)),
         |(lo, hi), p| (lo.min(*p), hi.max(*p)),
     );
-    let (i0, i1, j0, j1) = (cell(lo.x), cell(hi.x), cell(lo.y), cell(hi.y));
-    // The level of square (i, j), from its centre.
-    let level =
-        |i: f64, j: f64| chessboard_level(grid, (i - 0.5) * grid.pitch, (j - 0.5) * grid.pitch);
+    let c = |v: f64| square_index(grid, v);
+    (c(lo.x), c(hi.x), c(lo.y), c(hi.y))
+}
+
+/// The level of the square holding all of the quadrilateral `q`, if one does.
+fn single_square(grid: &PlanarGrid, q: [DVec2; 4]) -> Option<f64> {
+    let (i0, i1, j0, j1) = squares_spanned(grid, &q);
+    (i0 == i1 && j0 == j1).then(|| square_level(grid, i0, j0))
+}
+
+/// The mean grey level of the pattern over the quadrilateral `q` (pattern-plane metres).
+fn footprint_mean(grid: &PlanarGrid, q: [DVec2; 4]) -> f64 {
+    let (i0, i1, j0, j1) = squares_spanned(grid, &q);
+    let level = |i: f64, j: f64| square_level(grid, i, j);
     if i0 == i1 && j0 == j1 {
         return level(i0, j0);
     }
@@ -308,16 +309,25 @@ fn polygon_area(p: &[DVec2]) -> f64 {
 /// 4 sigma: at 3 the Gaussian's missing tails (0.27 % of its mass) left edges 0.5 grey levels
 /// off their closed form 3 sigma away.
 fn blur_and_bin(fine: &[f64], w: usize, h: usize, s: usize, sigma: f64) -> Vec<f64> {
-    let k: Vec<f64> = if sigma > 0.0 {
-        let r = (4.0 * sigma).ceil() as i64;
-        let k: Vec<f64> = (-r..=r)
-            .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp())
-            .collect();
-        let sum: f64 = k.iter().sum();
-        k.iter().map(|v| v / sum).collect()
-    } else {
-        vec![1.0]
-    };
+    binned_blur(fine, w, h, s, &gaussian_kernel(sigma, 4.0))
+}
+
+/// The normalised Gaussian of standard deviation `sigma` (samples) over `span` sigma each
+/// side; `[1]` for no blur.
+fn gaussian_kernel(sigma: f64, span: f64) -> Vec<f64> {
+    if sigma <= 0.0 {
+        return vec![1.0];
+    }
+    let r = (span * sigma).ceil() as i64;
+    let k: Vec<f64> = (-r..=r)
+        .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let sum: f64 = k.iter().sum();
+    k.iter().map(|v| v / sum).collect()
+}
+
+/// `fine` convolved with the odd-length kernel `k` and binned by `s` in each direction.
+fn binned_blur(fine: &[f64], w: usize, h: usize, s: usize, k: &[f64]) -> Vec<f64> {
     let r = (k.len() / 2) as i64;
     let c: Vec<f64> = (0..k.len() + s - 1)
         .map(|m| {
@@ -355,34 +365,8 @@ fn blur_and_bin(fine: &[f64], w: usize, h: usize, s: usize, sigma: f64) -> Vec<f
     img
 }
 
-/// Separable Gaussian blur with standard deviation `sigma` px (edges clamped).
+/// Separable Gaussian blur with standard deviation `sigma` px (edges clamped; the kernel
+/// spans 3 sigma, as the detector's smoothing was measured with).
 pub fn gaussian_blur(img: &[f64], w: usize, h: usize, sigma: f64) -> Vec<f64> {
-    let r = (3.0 * sigma).ceil() as i64;
-    let k: Vec<f64> = (-r..=r)
-        .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp())
-        .collect();
-    let sum: f64 = k.iter().sum();
-    let k: Vec<f64> = k.iter().map(|v| v / sum).collect();
-    let mut tmp = vec![0.0; w * h];
-    tmp.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        for (x, out) in row.iter_mut().enumerate() {
-            let mut a = 0.0;
-            for (t, kv) in k.iter().enumerate() {
-                let xx = (x as i64 + t as i64 - r).clamp(0, w as i64 - 1) as usize;
-                a += kv * img[y * w + xx];
-            }
-            *out = a;
-        }
-    });
-    let mut out = vec![0.0; w * h];
-    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        for (t, kv) in k.iter().enumerate() {
-            let yy = (y as i64 + t as i64 - r).clamp(0, h as i64 - 1) as usize;
-            let src = &tmp[yy * w..yy * w + w];
-            for (o, v) in row.iter_mut().zip(src) {
-                *o += kv * v;
-            }
-        }
-    });
-    out
+    binned_blur(img, w, h, 1, &gaussian_kernel(sigma, 3.0))
 }
