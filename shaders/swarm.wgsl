@@ -452,7 +452,8 @@ fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_ind
     field[2u * idx] = vec4<f32>(0.0);
     field[2u * idx + 1u] = vec4<f32>(0.0);
     let robot = u32(points[idx].w); // the robot's own index: its noise does not depend on the slot
-    let s = advance_robot(idx, robot, step, qpos[idx], qvel[idx], fa, fc);
+    let q = qpos[idx];
+    let s = advance_robot(pops[u32(q.w)], design_of(idx), robot, step, q, qvel[idx], fa, fc);
     qpos[idx] = s.q;
     qvel[idx] = s.vel;
     points[idx] = vec4<f32>(plane_point(s.q.xyz), f32(robot));

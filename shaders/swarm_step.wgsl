@@ -87,18 +87,19 @@ fn plane_point(q: vec3<f32>) -> vec3<f32> {
     return sp.origin.xyz + sp.eu.xyz * q.x + sp.ev.xyz * q.y + sp.en.xyz * q.z;
 }
 
-// One step of the robot in slot `idx` (its own index `robot` keys the noise with `step`)
-// from state (q, vel) in the field whose sums are (fa, fc): B in fa.xyz, the Jacobian's
-// independent entries in fa.w and fc (the layout of field.wgsl's sums).
-fn advance_robot(idx: u32, robot: u32, step: u32, q: vec4<f32>, vel: vec4<f32>,
-                 fa: vec4<f32>, fc: vec4<f32>) -> Advanced {
+// One step of a robot of population `pop` (pops[q.w]) and design `dr` (design_of of its slot;
+// its own index `robot` keys the noise with `step`) from state (q, vel) in the field whose sums
+// are (fa, fc): B in fa.xyz, the Jacobian's independent entries in fa.w and fc (the layout of
+// field.wgsl's sums). The callers read pop and dr once per robot, not once per step: a read
+// indexed per lane is a gather on llvmpipe (docs/gpu.md, "Many steps per dispatch").
+fn advance_robot(pop: Population, dr: Design, robot: u32, step: u32, q: vec4<f32>,
+                 vel: vec4<f32>, fa: vec4<f32>, fc: vec4<f32>) -> Advanced {
     let b = fa.xyz;
     let jac = mat3x3<f32>(
         vec3<f32>(fa.w, fc.x, fc.y),
         vec3<f32>(fc.x, fc.z, fc.w),
         vec3<f32>(fc.y, fc.w, -(fa.w + fc.z)),
     );
-    let pop = pops[u32(q.w)];
     let r = pop.weight.w;
     let f = pop.mag.x * (jac * magnetization(pop, b)) + pop.weight.xyz;
     var fq = vec3<f32>(dot(f, sp.eu.xyz), dot(f, sp.ev.xyz), dot(f, sp.en.xyz));
@@ -256,7 +257,6 @@ fn advance_robot(idx: u32, robot: u32, step: u32, q: vec4<f32>, vel: vec4<f32>,
     }
     // Magnets the workspace cuts are obstacles (flag bit 6; collide_magnets in
     // src/swarm/step.rs): pushed out within the plane, or back to the previous position.
-    let dr = design_of(idx);
     let m_end = dr.magnets.x + dr.magnets.y;
     if ((sp.flags & FLAG_MAGNET_CONTACTS) != 0u) {
         var blocked = false;
@@ -391,10 +391,11 @@ fn multi_step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocati
     let robot = u32(points[idx].w);
     var q = qpos[idx];
     var vel = qvel[idx];
+    let pop = pops[u32(q.w)];
     var p = points[idx].xyz;
     for (var k = 0u; k < count; k = k + 1u) {
         let f = direct_field(dr, p);
-        let s = advance_robot(idx, robot, first + k, q, vel, f.a, f.c);
+        let s = advance_robot(pop, dr, robot, first + k, q, vel, f.a, f.c);
         q = s.q;
         vel = s.vel;
         p = plane_point(q.xyz);
@@ -427,12 +428,13 @@ fn multi_step_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
     let dr = design_of(idx);
     var q = qpos[idx];
     var vel = qvel[idx];
+    let pop = pops[u32(q.w)];
     var na: array<vec4<f32>, 144>;
     var nc: array<vec4<f32>, 144>;
     var held = 0xffffffffu;
     for (var k = 0u; k < count; k = k + 1u) {
         let f = tile_field(&na, &nc, &held, q.xyz, dr);
-        let s = advance_robot(idx, robot, first + k, q, vel, f.a, f.c);
+        let s = advance_robot(pop, dr, robot, first + k, q, vel, f.a, f.c);
         q = s.q;
         vel = s.vel;
         record_frame(idx, k, every, q, vel);
@@ -459,6 +461,7 @@ fn steer_steps_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
     let dr = design_of(idx);
     var q = qpos[idx];
     var vel = qvel[idx];
+    let pop = pops[u32(q.w)];
     var na: array<vec4<f32>, 144>;
     var nc: array<vec4<f32>, 144>;
     var held = 0xffffffffu;
@@ -469,7 +472,7 @@ fn steer_steps_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
             f.a = f.a + field[2u * idx];
             f.c = f.c + field[2u * idx + 1u];
         }
-        let s = advance_robot(idx, robot, first + k, q, vel, f.a, f.c);
+        let s = advance_robot(pop, dr, robot, first + k, q, vel, f.a, f.c);
         q = s.q;
         vel = s.vel;
         let at = 2u * (k * sp.n_robots + idx);
@@ -531,6 +534,7 @@ fn steer_steps_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocat
     let robot = u32(points[idx].w);
     var q = qpos[idx];
     var vel = qvel[idx];
+    let pop = pops[u32(q.w)];
     for (var k = 0u; k < count; k = k + 1u) {
         let p = shifts[k * sp.n_robots + idx].xyz + (sp.eu.xyz * q.x + sp.ev.xyz * q.y + sp.en.xyz * q.z);
         var f = direct_field(dr, p);
@@ -538,7 +542,7 @@ fn steer_steps_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocat
             f.a = f.a + field[2u * idx];
             f.c = f.c + field[2u * idx + 1u];
         }
-        let s = advance_robot(idx, robot, first + k, q, vel, f.a, f.c);
+        let s = advance_robot(pop, dr, robot, first + k, q, vel, f.a, f.c);
         q = s.q;
         vel = s.vel;
         let at = 2u * (k * sp.n_robots + idx);
