@@ -447,7 +447,7 @@ fn multi_step_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
 // src/steer/gpu.rs): here shifts[k n_robots + slot].xyz is the shift in plane coordinates, and
 // the field point is the plane point q + shift of that tiling. The host gives a segment to this
 // kernel only when all its field points lie in the box. The tile copy and the interpolation
-// are multi_step_tiles_main's.
+// are multi_step_tiles_main's; the perturbation magnets are evaluated as in steer_steps_main.
 @compute @workgroup_size(64)
 fn steer_steps_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
                           @builtin(local_invocation_index) li: u32) {
@@ -468,9 +468,10 @@ fn steer_steps_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
     for (var k = 0u; k < count; k = k + 1u) {
         let at_q = q.xyz + shifts[k * sp.n_robots + idx].xyz;
         var f = tile_field(&na, &nc, &held, at_q, dr);
-        if (k == 0u && clock[3] == 1u) {
-            f.a = f.a + field[2u * idx];
-            f.c = f.c + field[2u * idx + 1u];
+        if (clock[3] > 0u) {
+            let g = disturbance_sums(k, idx, q.xyz);
+            f.a = f.a + g.a;
+            f.c = f.c + g.c;
         }
         let s = advance_robot(pop, dr, robot, first + k, q, vel, f.a, f.c);
         q = s.q;
@@ -516,11 +517,42 @@ fn clock_main() {
 // the host adds origin and shift in f64, so the point is rounded to float32 once at the
 // workspace's scale and again only when the robot's small in-plane offset is added.
 @group(2) @binding(0) var<storage, read> shifts: array<vec4<f32>>;
+// The perturbation magnets (Fig. 15, 16), clock[3] per robot: offsets[(k n_robots + slot)
+// clock[3] + d] is magnet d's offset at step k (w = 1 while it is near, 0 while away) and
+// disturbers[slot clock[3] + d] the magnet, centred (src/steer/world/disturbance.rs: its field
+// at the robot is its field at the offset plus the robot's plane vector), the Gauss-Legendre
+// orders of its dipole sum in center.w, half.w and pol.w: within NEAR_SWITCH sizes the closed
+// form, beyond it the dipole sum, as for the actuator's magnets. CPU twin: disturbance_sum
+// (the f64 closed form).
+@group(2) @binding(1) var<storage, read> offsets: array<vec4<f32>>;
+@group(2) @binding(2) var<storage, read> disturbers: array<Magnet>;
+
+// The field sums of step k's perturbation magnets at plane point q of the robot in slot idx.
+fn disturbance_sums(k: u32, idx: u32, q: vec3<f32>) -> Sums2 {
+    var a = vec4<f32>(0.0);
+    var c = vec4<f32>(0.0);
+    let nd = clock[3];
+    let pq = sp.eu.xyz * q.x + sp.ev.xyz * q.y + sp.en.xyz * q.z;
+    for (var d = 0u; d < nd; d = d + 1u) {
+        let o = offsets[(k * sp.n_robots + idx) * nd + d];
+        if (o.w != 0.0) {
+            let mg = disturbers[idx * nd + d];
+            let p = o.xyz + pq;
+            var mode = vec4<u32>(MODE_NEAR, 1u, 1u, 1u);
+            if (length(p) >= NEAR_SWITCH * mg.rot_x.w) {
+                mode = vec4<u32>(MODE_FAR, u32(mg.center.w), u32(mg.half.w), u32(mg.pol.w));
+            }
+            let g = magnet_field(mg, p, mode);
+            a = a + vec4<f32>(g.b, g.jd.x);
+            c = c + vec4<f32>(g.jo.x, g.jo.y, g.jd.y, g.jo.z);
+        }
+    }
+    return Sums2(a, c);
+}
 
 // Steps clock[1] steps from step clock[0] as multi_step_main, robot `slot`'s field taken at
-// shifts[k n_robots + slot] + q's in-plane offset (the CPU twin's World::field_point), and, when
-// clock[3] is 1, at the first step plus the field sums the host left in `field` (perturbation
-// magnets, which the host evaluates where the robot is: it then plans one step at a time).
+// shifts[k n_robots + slot] + q's in-plane offset (the CPU twin's World::field_point), plus its
+// clock[3] perturbation magnets' at their offsets (disturbance_sums).
 // Every step's state goes to frame_states (the host's records need the robot at every step).
 @compute @workgroup_size(64)
 fn steer_steps_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
@@ -538,9 +570,10 @@ fn steer_steps_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocat
     for (var k = 0u; k < count; k = k + 1u) {
         let p = shifts[k * sp.n_robots + idx].xyz + (sp.eu.xyz * q.x + sp.ev.xyz * q.y + sp.en.xyz * q.z);
         var f = direct_field(dr, p);
-        if (k == 0u && clock[3] == 1u) {
-            f.a = f.a + field[2u * idx];
-            f.c = f.c + field[2u * idx + 1u];
+        if (clock[3] > 0u) {
+            let g = disturbance_sums(k, idx, q.xyz);
+            f.a = f.a + g.a;
+            f.c = f.c + g.c;
         }
         let s = advance_robot(pop, dr, robot, first + k, q, vel, f.a, f.c);
         q = s.q;

@@ -415,10 +415,11 @@ fn a_replayed_schedule_on_the_gpu_matches_dormand_prince_and_its_cpu_twin() {
 }
 
 /// Four worlds released around the goal (their own start draws) under an open-loop plan, with
-/// a perturbation magnet near for part of the run: on the GPU the magnet's field is evaluated
-/// per world on the host and added to the kernels' sums. The same worlds on both engines stay
-/// within TWIN_TOLERANCE of each other (measured 0.32 um), while the magnet moves them by more
-/// than 100 x that: a GPU run that lost the magnet's field, or mixed up the worlds, fails.
+/// a perturbation magnet near for part of the run: on the GPU each world's magnet is evaluated
+/// in the steering kernel at the offsets the host plans (it arrives and leaves within a
+/// segment). The same worlds on both engines stay within TWIN_TOLERANCE of each other
+/// (measured 0.0006 um), while the magnet moves them by more than 100 x that: a GPU run that
+/// lost the magnet's field, took it at the wrong steps, or mixed up the worlds, fails.
 #[test]
 fn gpu_ensembles_with_a_perturbation_magnet_match_their_cpu_twins() {
     let Some(gpu) = device("gpu_ensembles_with_a_perturbation_magnet_match_their_cpu_twins") else {

@@ -10,7 +10,7 @@
 use glam::DVec3;
 
 use magswarm::steer::schedule::Schedule;
-use magswarm::steer::world::{Driver, World, WorldRecord, WorldSetup};
+use magswarm::steer::world::{disturbance_sum, Driver, World, WorldRecord, WorldSetup};
 use magswarm::swarm::step::step_robot;
 
 use crate::steering::{scene, setup_of};
@@ -26,12 +26,17 @@ fn segmented(
 ) -> (WorldRecord, u64) {
     let mut w = World::new(ws, index);
     w.start(driver, every);
+    let n = w.disturbance_count();
+    let magnets = w.disturbance_magnets();
     let mut shifts = vec![DVec3::ZERO; limit as usize];
+    let mut offsets = vec![None; limit as usize * n];
     let mut segments = 0;
     loop {
         let k = w.segment_bound(limit) as usize;
         assert!((1..=limit as usize).contains(&k), "bound {k}");
-        let plan = w.plan_segment(&mut shifts[..k]).unwrap();
+        let plan = w
+            .plan_segment(&mut shifts[..k], &mut offsets[..k * n])
+            .unwrap();
         if plan.steps == 0 {
             break;
         }
@@ -41,7 +46,8 @@ fn segmented(
         for (j, shift) in shifts[..plan.steps as usize].iter().enumerate() {
             let p = ws.ctx.workspace.from_plane(robot.q) + *shift;
             let mut f = ws.actuator.field(p);
-            if let (0, Some(e)) = (j, plan.extra) {
+            let at = &offsets[j * n..(j + 1) * n];
+            if let Some(e) = disturbance_sum(&ws.ctx.workspace, &magnets, at, robot.q) {
                 f.b += e.b;
                 f.jacobian += e.jacobian;
             }
@@ -115,11 +121,12 @@ fn a_closed_loop_world_planned_between_exposures_is_the_per_step_loop_bit_for_bi
     assert!(whole.goals.len() >= 2, "{} goals", whole.goals.len());
     assert!(whole.frames.len() > 100);
     assert_eq!(whole, parts);
-    // Exposures every 33 steps bound the segments; the magnet's 0.4 s are one step each.
+    // Exposures every 33 steps bound the segments, and only they: the magnet's offsets are
+    // planned ahead with the shifts, so its 0.4 s need no extra segment.
     let steps = (whole.end / 1e-3).round() as u64;
     eprintln!("closed loop: {steps} steps in {segments} segments");
-    assert!(segments > steps / 33 + 300, "{segments} segments");
-    assert!(segments < steps / 20 + 450, "{segments} segments");
+    assert!(segments >= steps / 34, "{segments} segments");
+    assert!(segments <= steps / 33 + 2, "{segments} segments");
 }
 
 #[test]

@@ -106,6 +106,8 @@ pub struct SwarmRun {
     /// steering kernel's planned shifts (made on its first dispatch).
     actuator: Actuator,
     shifts: Option<steer_steps::ShiftStore>,
+    /// The steering worlds' perturbation magnets (none until set).
+    disturbers: steer_steps::Disturbers,
     /// Steering segments stepped with the field from the tiles so far.
     tiled_segments: u64,
     /// Whether the device is a CPU adapter (lavapipe), whose loop budget bounds the steps of
@@ -509,6 +511,7 @@ impl SwarmRun {
             frames: None,
             actuator: actuator.clone(),
             shifts: None,
+            disturbers: steer_steps::Disturbers::default(),
             tiled_segments: 0,
             cpu_device: ctx.adapter.get_info().device_type == wgpu::DeviceType::Cpu,
         };

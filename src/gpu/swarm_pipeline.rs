@@ -53,7 +53,17 @@ impl SwarmPipeline {
             });
         let pl = pipeline_layout(ctx, "swarm", &[&layout]);
         let frames_layout = one_storage_buffer(ctx, "swarm frames", false);
-        let shifts_layout = one_storage_buffer(ctx, "swarm steering shifts", true);
+        // The steering kernels' shifts, perturbation offsets and perturbation magnets.
+        let shifts_layout = ctx
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("swarm steering shifts"),
+                entries: &[
+                    storage_entry(0, true),
+                    storage_entry(1, true),
+                    storage_entry(2, true),
+                ],
+            });
         let fused_layout = pipeline_layout(ctx, "swarm fused", &[&layout, &frames_layout]);
         let steer_layout = pipeline_layout(
             ctx,

@@ -9,9 +9,9 @@
 //! [`World::field_point`], with the arm and the workspace moving as they will), one dispatch
 //! steps every robot through them and one readback returns every step's state: one round trip
 //! per exposure (per 33 steps at 30 frames/s and 1 ms), not per step. Open-loop plans and
-//! replays need no exposure: their segments are as long as the device allows. While a
-//! perturbation magnet is on, its f64 field at the robot (evaluated on the host) is added to
-//! the kernel's, one step per segment. The step, its noise (the robot index is the world
+//! replays need no exposure: their segments are as long as the device allows. Perturbation
+//! magnets are evaluated on the device too, each world's centred magnets at offsets the host
+//! plans with the shifts (src/steer/world/disturbance.rs). The step, its noise (the robot index is the world
 //! index, the step index the world's) and its contacts are the swarm's, so a world on the GPU
 //! is its CPU twin in float32 (the GPU tests of tests/steering.rs). The field is interpolated
 //! over a tiling of the box the worlds' field points take (the workspace widened by the worlds'
@@ -171,8 +171,18 @@ fn run_segments(
         })
         .collect();
     let mut run = swarm_of(setup, (ctx, pipe), &all)?;
+    // Each world's perturbation magnets, centred: their offsets come with every segment.
+    let n_dist = all.first().map_or(0, World::disturbance_count);
+    if n_dist > 0 {
+        let magnets: Vec<_> = all.iter().flat_map(World::disturbance_magnets).collect();
+        let orders: Vec<_> = all.iter().flat_map(World::disturbance_orders).collect();
+        run.set_disturbers(ctx, &magnets, &orders, n_dist)?;
+    }
     let limit = segment_limit(&run, worlds);
     let mut shifts = vec![DVec3::ZERO; worlds * limit as usize];
+    // A world's offsets: its steps' perturbation magnets (chunks of at least one, so that the
+    // worlds keep their places in the zip below when there is no magnet).
+    let mut offsets = vec![None; worlds * (limit as usize * n_dist).max(1)];
     // Progress in worlds: the ended ones, and the live ones by the share of their longest
     // possible run done (the worlds advance together, so none would end for a long time).
     let longest = all
@@ -187,18 +197,20 @@ fn run_segments(
             .map(|w| w.segment_bound(limit))
             .min()
             .unwrap_or(1);
+        let per = k as usize * n_dist;
         let plans: Vec<SegmentPlan> = all
             .par_iter_mut()
             .zip(shifts.par_chunks_mut(k as usize))
-            .map(|(w, s)| w.plan_segment(s))
+            .zip(offsets.par_chunks_mut(per.max(1)))
+            .map(|((w, s), o)| w.plan_segment(s, &mut o[..per]))
             .collect::<Result<_, _>>()?;
         let n_live = plans.iter().filter(|p| p.steps > 0).count();
         profile.plan_s += t.elapsed().as_secs_f64();
         if n_live > 0 {
             let t = Instant::now();
-            let extra = extra_fields(&plans);
             let shifts = &shifts[..worlds * k as usize];
-            let states = run.steer_steps(ctx, pipe, shifts, k as u32, extra.as_deref())?;
+            let offsets = &offsets[..worlds * per];
+            let states = run.steer_steps(ctx, pipe, shifts, k as u32, offsets)?;
             profile.device_s += t.elapsed().as_secs_f64();
             profile.segments += 1;
             profile.steps += k;
@@ -322,18 +334,4 @@ fn segment_limit(run: &SwarmRun, worlds: usize) -> u64 {
         .min(by_memory)
         .min(by_work)
         .max(1)
-}
-
-/// The perturbation magnets' fields of a segment's first step, per world (zero where none is
-/// on), or None when no world has one.
-fn extra_fields(plans: &[SegmentPlan]) -> Option<Vec<FieldSample>> {
-    if plans.iter().all(|p| p.extra.is_none()) {
-        return None;
-    }
-    Some(
-        plans
-            .iter()
-            .map(|p| p.extra.unwrap_or(FieldSample::ZERO))
-            .collect(),
-    )
 }

@@ -7,11 +7,11 @@
 //! so the field at the robot is the actuator's field at
 //! `p_act = act_T_m q + R_act^T (w(t) - e(t))`, with `e` the effector's translation and `w`
 //! the workspace's (docs/steering.md); a perturbation magnet fixed in the base frame is
-//! carried into the actuator frame the same way.
+//! carried into the actuator frame the same way (world/disturbance.rs).
 
 use std::collections::VecDeque;
 
-use glam::{DAffine3, DMat3, DQuat, DVec3};
+use glam::{DAffine3, DMat3, DVec3};
 
 use super::ensemble::RobotPrior;
 use super::frames::rigid_inverse;
@@ -19,17 +19,19 @@ use super::frames::FrameChain;
 use super::motion::Effector;
 use super::path::distance_to_polyline;
 use super::schedule::Schedule;
-use super::spec::{Control, Disturbance, SteerSpec};
+use super::spec::{Control, SteerSpec};
 use super::stats::{ErrorStats, LogHistogram, RunningStats};
 use super::track::TrackPlan;
-use crate::physics::{Actuator, CuboidMagnet, FieldSample};
+use crate::physics::{Actuator, FieldSample};
 use crate::swarm::noise::{noise_u32, normal_pair, unit_open};
 use crate::swarm::step::{step_robot, PopConstants, RobotState, StepContext};
 
 mod control;
+mod disturbance;
 mod segment;
 mod sensors;
 mod tracker;
+pub use disturbance::{disturbance_sum, plane_vector};
 pub use segment::SegmentPlan;
 
 /// What moves the effector.
@@ -341,37 +343,12 @@ impl<'a> World<'a> {
         self.r_act.transpose() * (self.workspace_shift(self.time()) - self.eff.pos)
     }
 
-    /// The field of the perturbation magnets active now at `p`, the robot's
-    /// [`Self::field_point`] (actuator frame; `None` when none is on). A magnet fixed in the
-    /// base frame is carried into the actuator's frame at the effector's current position.
-    pub fn disturbance_field(&self, p: DVec3) -> Option<FieldSample> {
-        let t = self.time();
-        let a = self.a0 + self.eff.pos;
-        let mut sum: Option<FieldSample> = None;
-        for d in &self.s.spec.disturbances {
-            if let Disturbance::Magnet { magnet, on, off } = d {
-                if t >= *on && t < *off {
-                    let m = CuboidMagnet {
-                        position: self.r_act.transpose() * (magnet.position - a),
-                        orientation: DQuat::from_mat3(&self.r_act.transpose()) * magnet.orientation,
-                        ..*magnet
-                    };
-                    let g = m.field(p);
-                    let acc = sum.get_or_insert(FieldSample::ZERO);
-                    acc.b += g.b;
-                    acc.jacobian += g.jacobian;
-                }
-            }
-        }
-        sum
-    }
-
     /// The field at the robot now: the actuator's and every active perturbation magnet's,
     /// in the actuator frame.
     fn field(&self) -> FieldSample {
         let p = self.field_point();
         let mut f = self.s.actuator.field(p);
-        if let Some(g) = self.disturbance_field(p) {
+        if let Some(g) = self.disturbance_field() {
             f.b += g.b;
             f.jacobian += g.jacobian;
         }

@@ -69,9 +69,15 @@ pub fn cpu_device_steps_limit(orders: [u32; 3], magnets: usize, posts: usize) ->
 /// `per_tile` nodes (counted every step, although a robot copies them only on entering a
 /// tile), at least 1.
 pub fn cpu_device_tile_steps_limit(per_tile: usize, magnets: usize, posts: usize) -> u32 {
-    let (m, p) = (magnets as u64, posts as u64);
-    let per_step = 1 + per_tile as u64 + 2 * (m + 1) + 6 * p + 10;
+    let per_step = tile_loop_iterations_per_step(per_tile, magnets, posts);
     (CPU_DEVICE_LOOP_BUDGET / per_step).clamp(1, MAX_STEPS_PER_DISPATCH as u64) as u32
+}
+
+/// Loop iterations of one fused step with tiles: [`loop_iterations_per_step`] with the field's
+/// loops replaced by the copy of a tile's `per_tile` nodes.
+pub fn tile_loop_iterations_per_step(per_tile: usize, magnets: usize, posts: usize) -> u64 {
+    let (m, p) = (magnets as u64, posts as u64);
+    1 + per_tile as u64 + 2 * (m + 1) + 6 * p + 10
 }
 
 /// The steps per fused dispatch for `n` robots: [`ROBOT_STEPS_PER_DISPATCH`] shared among
@@ -255,20 +261,23 @@ impl SwarmRun {
 
     /// Records and submits one fused dispatch of `count` steps, a frame every `every` (0:
     /// none), and the clock's; copies its `frames` frames to the staging buffer. `steer`: the
-    /// steering kernel's group 2 and whether its first step adds the host's field sums.
+    /// steering kernel's group 2 and its perturbation magnets per robot.
     pub(super) fn submit_fused(
         &self,
         ctx: &GpuContext,
         pipe: &SwarmPipeline,
         kernel: &wgpu::ComputePipeline,
         (count, every, frames): (u32, u32, u64),
-        steer: Option<(&wgpu::BindGroup, bool)>,
+        steer: Option<(&wgpu::BindGroup, u32)>,
     ) {
         let store = self.frames.as_ref().expect("frames_for comes first");
         // clock[0] (steps done) is the device's own; clock[1..4] this dispatch's.
-        let extra = u32::from(steer.is_some_and(|s| s.1));
-        ctx.queue
-            .write_buffer(&self.clock, 4, bytemuck::cast_slice(&[count, every, extra]));
+        let magnets = steer.map_or(0, |s| s.1);
+        ctx.queue.write_buffer(
+            &self.clock,
+            4,
+            bytemuck::cast_slice(&[count, every, magnets]),
+        );
         let mut enc = ctx
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {

@@ -6,32 +6,116 @@
 
 use glam::DVec3;
 
+use super::fused::{loop_iterations_per_step, tile_loop_iterations_per_step};
+use super::fused::{CPU_DEVICE_LOOP_BUDGET, MAX_STEPS_PER_DISPATCH};
 use super::{buffer, f4, from_sample, read_staging, RobotState};
-use super::{GpuContext, GpuError, SwarmPipeline, SwarmRun};
-use crate::physics::FieldSample;
+use super::{GpuContext, GpuError, GpuMagnet, SwarmPipeline, SwarmRun};
+use crate::physics::{CuboidMagnet, FieldSample};
 use crate::swarm::batch::{far_orders_shifted, shift_box};
 
-/// The device's copy of the planned shifts of a segment and its bind group (group 2).
+/// The device's copy of a segment's planned shifts and perturbation offsets, and their bind
+/// group (group 2, with the perturbation magnets).
 pub(super) struct ShiftStore {
-    buf: wgpu::Buffer,
+    shifts: wgpu::Buffer,
+    offsets: wgpu::Buffer,
     bind: wgpu::BindGroup,
     /// Shifts it holds (steps x robots).
     capacity: u64,
+}
+
+/// The steering worlds' perturbation magnets, centred (src/steer/world/disturbance.rs):
+/// `per_robot` records per robot, in slot order, on the device.
+#[derive(Default)]
+pub(super) struct Disturbers {
+    per_robot: usize,
+    buf: Option<wgpu::Buffer>,
+    /// The most loop iterations a step's perturbation magnets take (a CPU adapter's loop
+    /// budget, `fused::loop_iterations_per_step`): the magnet loop, and per magnet its closed
+    /// form's four and its dipole sum's nx + nx ny + nx ny nz.
+    iterations: u64,
 }
 
 impl SwarmRun {
     /// The most steps [`Self::steer_steps`] takes in one call: the device's limit of a fused
     /// dispatch (on lavapipe its loop budget, for the steering kernel's orders).
     pub fn steer_steps_limit(&self) -> u32 {
+        if !self.cpu_device {
+            return MAX_STEPS_PER_DISPATCH;
+        }
         // The orders of the nearest points beyond every magnet's switch: the most any segment
-        // can need; with tiles, the tiles' limit too (a segment takes either kernel).
+        // can need; with tiles, the tiles' count too (a segment takes either kernel); and the
+        // perturbation magnets' closed forms.
         let all = DVec3::splat(f64::INFINITY);
         let worst = far_orders_shifted(&self.actuator, &self.workspace, -all, all);
-        let direct = self.steps_per_dispatch_limit_for(worst);
-        match self.fused_tiles() {
-            Some(_) => direct.min(self.steps_per_dispatch_limit()),
-            None => direct,
+        let (m, p) = (self.n_magnets, self.workspace.obstacles.len());
+        let mut per_step = loop_iterations_per_step(worst, m, p);
+        if let Some(t) = self.fused_tiles() {
+            per_step = per_step.max(tile_loop_iterations_per_step(t.nodes_per_tile(), m, p));
         }
+        per_step += self.disturbers.iterations;
+        (CPU_DEVICE_LOOP_BUDGET / per_step).clamp(1, u64::from(MAX_STEPS_PER_DISPATCH)) as u32
+    }
+
+    /// Gives the steering kernels `per_robot` perturbation magnets per robot: `magnets[i
+    /// per_robot + d]` is robot `i`'s magnet `d`, centred (`World::disturbance_magnets`), and
+    /// `orders[i per_robot + d]` the Gauss-Legendre orders of its dipole sum beyond the switch
+    /// (`World::disturbance_orders`). Their offsets come with each segment
+    /// ([`Self::steer_steps`]).
+    pub fn set_disturbers(
+        &mut self,
+        ctx: &GpuContext,
+        magnets: &[CuboidMagnet],
+        orders: &[[u32; 3]],
+        per_robot: usize,
+    ) -> Result<(), GpuError> {
+        if magnets.len() != per_robot * self.n || orders.len() != magnets.len() {
+            return Err(GpuError::Mismatch(format!(
+                "{} perturbation magnets and {} orders for {} robots of {per_robot} each",
+                magnets.len(),
+                orders.len(),
+                self.n
+            )));
+        }
+        // The orders ride in the record's unused w components (shaders/swarm_step.wgsl).
+        let record = |k: usize| {
+            let mut g = GpuMagnet::from_magnet(&magnets[k]);
+            let [nx, ny, nz] = orders[k];
+            (g.center[3], g.half[3], g.pol[3]) = (nx as f32, ny as f32, nz as f32);
+            g
+        };
+        let records: Vec<GpuMagnet> = self
+            .order
+            .iter()
+            .flat_map(|&i| (i as usize * per_robot..(i as usize + 1) * per_robot).map(record))
+            .collect();
+        let buf = (!records.is_empty()).then(|| {
+            let b = buffer(
+                ctx,
+                "swarm steering perturbation magnets",
+                std::mem::size_of_val(records.as_slice()) as u64,
+                wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            );
+            ctx.queue
+                .write_buffer(&b, 0, bytemuck::cast_slice(&records));
+            b
+        });
+        let per_magnet = |[nx, ny, nz]: [u32; 3]| {
+            let [nx, ny, nz] = [nx, ny, nz].map(u64::from);
+            5 + nx + nx * ny + nx * ny * nz
+        };
+        let iterations = orders
+            .chunks(per_robot.max(1))
+            .map(|o| 1 + o.iter().copied().map(per_magnet).sum::<u64>())
+            .max()
+            .unwrap_or(0);
+        self.disturbers = Disturbers {
+            per_robot,
+            buf,
+            iterations,
+        };
+        // The bind group names the magnets' buffer: made again at the next segment.
+        self.shifts = None;
+        Ok(())
     }
 
     /// Sets the tile nodes' field sums to `values` (in the order of the tiling's
@@ -86,40 +170,99 @@ impl SwarmRun {
             }
     }
 
-    /// The shift store, grown to hold `count` shifts.
+    /// The shift store, grown to hold `count` shifts (and as many offsets per perturbation
+    /// magnet).
     fn shifts_for(&mut self, ctx: &GpuContext, pipe: &SwarmPipeline, count: u64) {
         if self.shifts.as_ref().is_some_and(|s| s.capacity >= count) {
             return;
         }
         let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
-        let buf = buffer(ctx, "swarm steering shifts", count * 16, usage);
+        let shifts = buffer(ctx, "swarm steering shifts", count * 16, usage);
+        let per = self.disturbers.per_robot.max(1) as u64;
+        let offsets = buffer(ctx, "swarm steering offsets", count * per * 16, usage);
+        let record = std::mem::size_of::<GpuMagnet>() as u64;
+        let none = buffer(ctx, "swarm steering no magnets", record, usage);
+        let magnets = self.disturbers.buf.as_ref().unwrap_or(&none);
+        fn entry(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+            wgpu::BindGroupEntry {
+                binding,
+                resource: b.as_entire_binding(),
+            }
+        }
         let bind = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("swarm steering shifts"),
             layout: &pipe.shifts_layout,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: buf.as_entire_binding(),
-            }],
+            entries: &[entry(0, &shifts), entry(1, &offsets), entry(2, magnets)],
         });
         self.shifts = Some(ShiftStore {
-            buf,
+            shifts,
+            offsets,
             bind,
             capacity: count,
         });
     }
 
+    /// The segment's shifts and offsets (robot `i`'s step `k`: `[i steps + k]`, and its
+    /// magnet `d`'s offset `[(i steps + k) D + d]`) in the kernels' order: slot-major within
+    /// each step, the shift in plane coordinates for the tiles (`tiled`) and else the shifted
+    /// origin, added in f64 (shaders/swarm_step.wgsl says why); an offset's w is 1 while its
+    /// magnet is near.
+    fn upload_segment(
+        &mut self,
+        ctx: &GpuContext,
+        pipe: &SwarmPipeline,
+        (shifts, offsets): (&[DVec3], &[Option<DVec3>]),
+        steps: usize,
+        tiled: bool,
+    ) {
+        let ws = &self.workspace;
+        let point = |s: DVec3| match tiled {
+            true => ws.vector_to_plane(s),
+            false => ws.plane.origin + s,
+        };
+        let per_step: Vec<[f32; 4]> = (0..steps)
+            .flat_map(|k| {
+                let point = &point;
+                self.order
+                    .iter()
+                    .map(move |&i| f4(point(shifts[i as usize * steps + k]), 0.0))
+            })
+            .collect();
+        let d = self.disturbers.per_robot;
+        let per_offset: Vec<[f32; 4]> = (0..steps * (d > 0) as usize)
+            .flat_map(|k| {
+                self.order.iter().flat_map(move |&i| {
+                    let at = (i as usize * steps + k) * d;
+                    offsets[at..at + d].iter().map(|o| match o {
+                        Some(o) => f4(*o, 1.0),
+                        None => [0.0; 4],
+                    })
+                })
+            })
+            .collect();
+        self.shifts_for(ctx, pipe, per_step.len() as u64);
+        let store = self.shifts.as_ref().expect("shifts_for");
+        ctx.queue
+            .write_buffer(&store.shifts, 0, bytemuck::cast_slice(&per_step));
+        if !per_offset.is_empty() {
+            ctx.queue
+                .write_buffer(&store.offsets, 0, bytemuck::cast_slice(&per_offset));
+        }
+    }
+
     /// Advances every robot by `steps` steps (1 to [`Self::steer_steps_limit`]): robot `i`'s
     /// field at step `k` is the actuator's at its plane point plus `shifts[i steps + k]`
-    /// (actuator frame, m; the CPU twin's `World::field_point` less the plane point),
-    /// with `extra[i]` added at the first step (perturbation magnets). Returns the state after
-    /// every step, `[k n + i]`, robot order. One submission and one readback.
+    /// (actuator frame, m; the CPU twin's `World::field_point` less the plane point), plus
+    /// its perturbation magnets' ([`Self::set_disturbers`]) at their offsets `offsets[(i steps
+    /// + k) D + d]` (`World::disturbance_offsets`; empty without magnets). Returns the state
+    /// after every step, `[k n + i]`, robot order. One submission and one readback.
     pub fn steer_steps(
         &mut self,
         ctx: &GpuContext,
         pipe: &SwarmPipeline,
         shifts: &[DVec3],
         steps: u32,
-        extra: Option<&[FieldSample]>,
+        offsets: &[Option<DVec3>],
     ) -> Result<Vec<RobotState>, GpuError> {
         let n = self.n;
         let limit = self.steer_steps_limit();
@@ -129,13 +272,15 @@ impl SwarmRun {
                 shifts.len()
             )));
         }
-        if extra.is_some_and(|e| e.len() != n) {
-            return Err(GpuError::Mismatch(
-                "steering steps need one extra field per robot".into(),
-            ));
+        let d = self.disturbers.per_robot;
+        if offsets.len() != shifts.len() * d {
+            return Err(GpuError::Mismatch(format!(
+                "{} perturbation offsets for {} steps of {d} magnets",
+                offsets.len(),
+                shifts.len()
+            )));
         }
         ctx.checked("the steering steps", || {
-            let s = steps as usize;
             let span = shift_box(&self.workspace, shifts.iter().copied());
             let layers = self
                 .fused_tiles()
@@ -157,38 +302,12 @@ impl SwarmRun {
                     )?
                 }
             };
-            // Per step and slot: the shift in plane coordinates for the tiles, else the
-            // shifted origin, added in f64 (shaders/swarm_step.wgsl says why).
-            let ws = &self.workspace;
-            let point = |s: DVec3| match layers {
-                Some(_) => ws.vector_to_plane(s),
-                None => ws.plane.origin + s,
-            };
-            let per_step: Vec<[f32; 4]> = (0..s)
-                .flat_map(|k| {
-                    let point = &point;
-                    self.order
-                        .iter()
-                        .map(move |&i| f4(point(shifts[i as usize * s + k]), 0.0))
-                })
-                .collect();
-            self.shifts_for(ctx, pipe, per_step.len() as u64);
-            let store = self.shifts.as_ref().expect("shifts_for");
-            ctx.queue
-                .write_buffer(&store.buf, 0, bytemuck::cast_slice(&per_step));
-            if let Some(extra) = extra {
-                let sums: Vec<_> = self
-                    .order
-                    .iter()
-                    .map(|&i| from_sample(&extra[i as usize]))
-                    .collect();
-                ctx.queue
-                    .write_buffer(&self.field, 0, bytemuck::cast_slice(&sums));
-            }
+            let tiled = layers.is_some();
+            self.upload_segment(ctx, pipe, (shifts, offsets), steps as usize, tiled);
             self.frames_for(ctx, pipe, steps as u64);
-            let bind = &self.shifts.as_ref().expect("shifts_for").bind;
+            let bind = &self.shifts.as_ref().expect("upload_segment").bind;
             let dims = (steps, 1, steps as u64);
-            self.submit_fused(ctx, pipe, &kernel, dims, Some((bind, extra.is_some())));
+            self.submit_fused(ctx, pipe, &kernel, dims, Some((bind, d as u32)));
             let store = self.frames.as_ref().expect("frames_for");
             let staging = store.staging.as_ref().expect("a recording store");
             let mut flat: Vec<[f32; 4]> = Vec::new();

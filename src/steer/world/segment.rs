@@ -11,8 +11,6 @@
 use glam::DVec3;
 
 use super::{Driver, World, WorldError};
-use crate::physics::FieldSample;
-use crate::steer::spec::Disturbance;
 use crate::swarm::step::RobotState;
 
 /// A record made while the robot's state was not at hand: its step and what it fills.
@@ -38,9 +36,6 @@ pub struct SegmentPlan {
     pub first: u64,
     /// Steps the robot moves (fewer than the segment's when the world ends within it).
     pub steps: u64,
-    /// The perturbation magnets' field at the robot's first field point (actuator frame), when
-    /// one is on: the segment is then one step, since that field depends on the robot.
-    pub extra: Option<FieldSample>,
 }
 
 impl World<'_> {
@@ -60,71 +55,54 @@ impl World<'_> {
     }
 
     /// The most steps from now, at most `limit` (at least 1), that the controller can plan
-    /// without the robot: up to the next microscope exposure in closed loop; one while a
-    /// perturbation magnet is on (its field depends on where the robot is) or under the
-    /// planner's own rule (it watches the robot every step); otherwise up to the next time a
-    /// perturbation magnet comes on. An ended world does not bound the others: `limit`.
+    /// without the robot: up to the next microscope exposure in closed loop; one under the
+    /// planner's own rule (it watches the robot every step). Perturbation magnets do not bound
+    /// it: their offsets per step need nothing of the robot (world/disturbance.rs). An ended
+    /// world does not bound the others: `limit`.
     pub fn segment_bound(&self, limit: u64) -> u64 {
-        let mut k = limit.max(1);
+        let k = limit.max(1);
         if self.run.ended {
             return k;
         }
         match self.run.driver {
             Some(Driver::Observed) => {
                 let every = self.run.mic_every;
-                k = k.min(every - self.step % every);
+                k.min(every - self.step % every)
             }
-            Some(Driver::Exact { .. }) | None => return 1,
-            Some(Driver::Schedule(..) | Driver::Timed(..) | Driver::Planned(..)) => {}
+            Some(Driver::Exact { .. }) | None => 1,
+            Some(Driver::Schedule(..) | Driver::Timed(..) | Driver::Planned(..)) => k,
         }
-        let t = self.time();
-        for d in &self.s.spec.disturbances {
-            if let Disturbance::Magnet { on, off, .. } = d {
-                if t >= *on && t < *off {
-                    return 1;
-                }
-                if t < *on {
-                    k = k.min(self.steps_before(*on).max(1));
-                }
-            }
-        }
-        k
-    }
-
-    /// Steps from now whose time (the world's clock, step x dt) is before `t_event`.
-    fn steps_before(&self, t_event: f64) -> u64 {
-        let dt = self.s.ctx.dt;
-        let at = |k: u64| (self.step + k) as f64 * dt;
-        let mut k = ((t_event / dt).ceil().max(0.0) as u64).saturating_sub(self.step);
-        while k > 0 && at(k - 1) >= t_event {
-            k -= 1;
-        }
-        while at(k) < t_event {
-            k += 1;
-        }
-        k
     }
 
     /// Plans the next `shifts.len()` steps (at most [`Self::segment_bound`]): the sensors, the
     /// controller and the arm of each, without the robot beyond the first; `shifts[k]` gets
     /// the actuator-frame shift of step `k`'s field point from the robot's plane point (the
-    /// world's current shift for the steps after it ends). The robot must then be stepped
-    /// through the plan's steps and handed back with [`Self::finish_segment`].
-    pub fn plan_segment(&mut self, shifts: &mut [DVec3]) -> Result<SegmentPlan, WorldError> {
+    /// world's current shift for the steps after it ends), and `offsets[k n .. (k + 1) n]`
+    /// the perturbation magnets' offsets of step `k` ([`Self::disturbance_offsets`], `n` =
+    /// [`Self::disturbance_count`]; `None` after the world ends). The robot must then be
+    /// stepped through the plan's steps and handed back with [`Self::finish_segment`].
+    pub fn plan_segment(
+        &mut self,
+        shifts: &mut [DVec3],
+        offsets: &mut [Option<DVec3>],
+    ) -> Result<SegmentPlan, WorldError> {
+        let n = self.disturbance_count();
+        assert_eq!(
+            offsets.len(),
+            shifts.len() * n,
+            "one perturbation offset per magnet and step"
+        );
         let mut plan = SegmentPlan {
             first: self.step,
             steps: 0,
-            extra: None,
         };
         self.run.deferred = Some(Vec::new());
-        for shift in shifts.iter_mut() {
+        for (k, shift) in shifts.iter_mut().enumerate() {
             if !self.before_step()? {
                 break;
             }
-            if plan.steps == 0 {
-                plan.extra = self.disturbance_field(self.field_point());
-            }
             *shift = self.field_shift();
+            self.disturbance_offsets(&mut offsets[k * n..(k + 1) * n]);
             self.after_step();
             plan.steps += 1;
         }
@@ -132,6 +110,7 @@ impl World<'_> {
         for shift in &mut shifts[plan.steps as usize..] {
             *shift = rest;
         }
+        offsets[plan.steps as usize * n..].fill(None);
         Ok(plan)
     }
 
