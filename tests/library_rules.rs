@@ -2,8 +2,7 @@
 //! library (`src/` outside `src/cli/` and `src/main.rs`) names no command-line parser and
 //! prints nothing to stderr, so that a program that embeds it (the Python package, a user's
 //! tool) gets neither clap's types nor text it did not ask for (the library reports notes
-//! through the `log` facade); and its top-level modules import each other in no circle but
-//! the one still known (`scene` and `vision`). The scan reads the sources as text, comments
+//! through the `log` facade); and its top-level modules import each other in no circle. The scan reads the sources as text, comments
 //! and test modules left out; a rule broken on purpose (a `use clap::ValueEnum;` in
 //! `src/engine/backend.rs`, a `use crate::steer` in `src/swarm/`) fails it.
 
@@ -172,18 +171,20 @@ fn circles(
 }
 
 #[test]
-fn the_library_modules_import_each_other_in_no_new_circle() {
+fn the_library_modules_import_each_other_in_no_circle() {
     let graph = module_imports();
     assert!(graph.len() > 10, "{graph:?}");
-    // The steering and vision sections of a scene read a calibration file with vision's
-    // reader, which reads TOML with the scene's: the one circle left (docs/architecture.md).
-    let known = [("scene".to_string(), "vision".to_string())];
-    let found = circles(&graph);
-    let new: Vec<_> = found.iter().filter(|c| !known.contains(c)).collect();
+    // Scenes and rig files share one TOML reader (`io::toml_input`), below both: a scene's
+    // steering section reads a calibration with vision's reader, and nothing comes back.
     assert!(
-        new.is_empty(),
+        graph["scene"].contains("vision") && graph["vision"].contains("io"),
+        "{graph:?}"
+    );
+    let found = circles(&graph);
+    assert!(
+        found.is_empty(),
         "import circles among the library's modules (move the shared piece down a layer): \
-         {new:?}; imports: {graph:?}"
+         {found:?}; imports: {graph:?}"
     );
 }
 

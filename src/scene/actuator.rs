@@ -11,12 +11,12 @@
 
 use glam::{DQuat, DVec3};
 
-use super::error::SceneError;
-use super::reader::{Node, TableNode};
+use super::reader::TableNode;
+use super::SceneError;
 use crate::physics::{Actuator, CuboidMagnet};
 
-/// Quaternions whose norm differs from 1 by more than this are normalised with a warning.
-const QUATERNION_WARN_TOLERANCE: f64 = 1e-6;
+pub(crate) use crate::io::toml_input::orientation::parse_orientation;
+pub use crate::io::toml_input::orientation::{unit_quaternion, MagnetFinding};
 
 /// Parses `[actuator]`, appending warnings (overlapping magnets, normalised quaternions).
 pub(crate) fn parse_actuator(
@@ -56,26 +56,6 @@ pub const WARN_POLARIZATION_T: f64 = 2.0;
 
 /// The largest edge length or coordinate accepted, m.
 pub const MAX_LENGTH_M: f64 = 1e6;
-
-/// A finding about one value of a magnet: `field` is the value's name within the magnet
-/// (`dimension[1]`, `polarization`, `position`, `quaternion`), `message` says what is wrong and
-/// reads after the value's full name (`is -0.01; a magnet's edge length must be positive ...`).
-#[derive(Debug, Clone, PartialEq)]
-pub struct MagnetFinding {
-    /// The value, relative to the magnet.
-    pub field: String,
-    /// What is wrong, to follow the value's name.
-    pub message: String,
-}
-
-impl MagnetFinding {
-    fn new(field: impl Into<String>, message: String) -> Self {
-        Self {
-            field: field.into(),
-            message,
-        }
-    }
-}
 
 /// The limits every magnet obeys wherever it comes from (a scene file, the Python package):
 /// positive edges of at most [`MAX_LENGTH_M`], |J| at most [`MAX_POLARIZATION_T`] (a warning
@@ -129,28 +109,6 @@ pub fn check_magnet_values(
     Ok(warnings)
 }
 
-/// A rotation quaternion `[x, y, z, w]` made unit, with a warning when its norm was off by
-/// more than 1e-6; an error for a zero or non-finite norm.
-pub fn unit_quaternion(q: [f64; 4]) -> Result<(DQuat, Option<MagnetFinding>), MagnetFinding> {
-    let quat = DQuat::from_xyzw(q[0], q[1], q[2], q[3]);
-    let norm = quat.length();
-    if !norm.is_finite() || norm <= 1e-9 {
-        return Err(MagnetFinding::new(
-            "quaternion",
-            format!(
-                "is {q:?} with norm {norm}; a rotation quaternion [x, y, z, w] must have a non-zero norm"
-            ),
-        ));
-    }
-    let warning = ((norm - 1.0).abs() > QUATERNION_WARN_TOLERANCE).then(|| {
-        MagnetFinding::new(
-            "quaternion",
-            format!("has norm {norm}; it was normalised to a unit quaternion"),
-        )
-    });
-    Ok((quat / norm, warning))
-}
-
 fn parse_magnet(t: &TableNode, warnings: &mut Vec<String>) -> Result<CuboidMagnet, SceneError> {
     parse_magnet_with(t, warnings, &[])
 }
@@ -199,48 +157,6 @@ pub(crate) fn parse_magnet_with(
         position,
         orientation,
     })
-}
-
-/// `{ axis = [..], angle_deg = .. }` or `{ quaternion = [x, y, z, w] }`, local -> parent.
-pub(crate) fn parse_orientation(
-    node: &Node,
-    warnings: &mut Vec<String>,
-) -> Result<DQuat, SceneError> {
-    let t = node.table()?;
-    t.deny_unknown(&["axis", "angle_deg", "quaternion"])?;
-    let has_axis = t.has("axis") || t.has("angle_deg");
-    match (has_axis, t.get("quaternion")) {
-        (true, Some(_)) => Err(SceneError::invalid(
-            t.path(),
-            "give either `axis` with `angle_deg`, or `quaternion`, not both",
-        )),
-        (false, None) => Err(SceneError::invalid(
-            t.path(),
-            "is empty; expected `{ axis = [x, y, z], angle_deg = a }` or `{ quaternion = [x, y, z, w] }`",
-        )),
-        (false, Some(qn)) => {
-            let q = qn.finite_array(4)?;
-            let (quat, warning) = unit_quaternion([q[0], q[1], q[2], q[3]])
-                .map_err(|f| SceneError::invalid(qn.path(), f.message))?;
-            warnings.extend(warning.map(|f| format!("{} {}", qn.path(), f.message)));
-            Ok(quat)
-        }
-        (true, None) => {
-            let axis_node = t.require("axis", "the rotation axis [x, y, z]")?;
-            let axis = axis_node.vec3()?;
-            let angle = t
-                .require("angle_deg", "the rotation angle in degrees")?
-                .finite_f64()?;
-            let len = axis.length();
-            if len <= 0.0 {
-                return Err(SceneError::invalid(
-                    axis_node.path(),
-                    format!("is {:?}; a rotation axis must have non-zero length", axis.to_array()),
-                ));
-            }
-            Ok(DQuat::from_axis_angle(axis / len, angle.to_radians()))
-        }
-    }
 }
 
 #[cfg(test)]

@@ -4,14 +4,13 @@
 //! later features); the `[[actuator.magnet]]` part is fixed so that other tools can write it.
 
 pub mod actuator;
-mod error;
-pub(crate) mod reader;
 pub(crate) mod steering;
 mod steering_control;
 mod steering_uncertainty;
 pub(crate) mod swarm;
 
-pub use error::SceneError;
+pub use crate::io::toml_input::SceneError;
+pub(crate) use crate::io::toml_input::{parse_toml, reader};
 
 use crate::physics::Actuator;
 use crate::steer::spec::SteerSpec;
@@ -33,15 +32,6 @@ pub const PAPER_SCENE_TOML: &str = include_str!("../../scenes/paper_actuator.tom
 
 /// The label of the embedded paper scene.
 pub const PAPER_SCENE_ORIGIN: &str = "<embedded: scenes/paper_actuator.toml>";
-
-/// Parses TOML text into a table; syntax errors carry `origin`, line and column.
-pub(crate) fn parse_toml(text: &str, origin: &str) -> Result<toml::Table, SceneError> {
-    text.parse()
-        .map_err(|e: toml::de::Error| SceneError::Syntax {
-            origin: origin.to_string(),
-            message: e.to_string().trim_end().to_string(),
-        })
-}
 
 /// A loaded, validated scene.
 #[derive(Debug, Clone)]

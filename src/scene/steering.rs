@@ -46,8 +46,8 @@ use std::path::{Path, PathBuf};
 use glam::{DAffine3, DMat3, DVec2, DVec3};
 
 use super::actuator::{parse_magnet_with, parse_orientation};
-use super::error::SceneError;
 use super::reader::{Node, TableNode};
+use super::SceneError;
 use crate::steer::frames::{check_rotation, workspace_frame, FrameChain};
 use crate::steer::motion::MotionLimits;
 use crate::steer::path::{parse_waypoints, PathShape};

@@ -13,9 +13,9 @@
 //! feedforward = true             #  on the reference, the robot lags)
 //! ```
 
-use super::error::SceneError;
 use super::reader::TableNode;
 use super::steering::{non_negative, opt_f64, positive};
+use super::SceneError;
 use crate::steer::motion::MotionLimits;
 use crate::steer::spec::{
     Control, Law, TrackParams, LEAD_KI, LEAD_KP, LEAD_MAX_CORRECTION, PAPER_TOLERANCE,

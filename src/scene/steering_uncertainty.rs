@@ -13,9 +13,9 @@
 //! success_tolerance = 100e-6      # m: path error p95 within it, and the path finished
 //! ```
 
-use super::error::SceneError;
 use super::reader::TableNode;
 use super::steering::{non_negative, opt_f64, positive};
+use super::SceneError;
 use crate::steer::spec::Uncertainty;
 
 /// The default success tolerance, m.

@@ -42,8 +42,8 @@
 
 use glam::DVec3;
 
-use super::error::SceneError;
 use super::reader::TableNode;
+use super::SceneError;
 use crate::analysis::plane::Plane;
 use crate::physics::{Actuator, MagnetizationModel};
 use crate::rng::SplitMix64;

@@ -32,7 +32,7 @@ use toml::Table;
 
 use super::keypath;
 use super::SweepError;
-use crate::scene::reader::{Node, TableNode};
+use crate::io::toml_input::reader::{Node, TableNode};
 use crate::scene::SceneError;
 
 /// The values a parameter takes.

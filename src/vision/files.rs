@@ -9,9 +9,9 @@ use glam::{DAffine3, DQuat, DVec2};
 
 use super::camera::{Distortion, Intrinsics, Sensor};
 use super::rig::{Observations, PlanarGrid, Rig, SensorId, SyntheticRig, ViewSpec};
-use crate::scene::actuator::parse_orientation;
-use crate::scene::reader::TableNode;
-use crate::scene::{parse_toml, SceneError};
+use crate::io::toml_input::orientation::parse_orientation;
+use crate::io::toml_input::reader::TableNode;
+use crate::io::toml_input::{parse_toml, SceneError};
 
 /// Reads `rig.toml`. Sensor parameters other than the image size are not part of it.
 pub fn parse_rig(text: &str, origin: &str) -> Result<Rig, SceneError> {

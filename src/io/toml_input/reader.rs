@@ -4,7 +4,7 @@
 use glam::DVec3;
 use toml::{Table, Value};
 
-use super::error::SceneError;
+use super::SceneError;
 
 /// A value at a known key path.
 #[derive(Debug, Clone)]
