@@ -194,41 +194,35 @@ fn check_budget(
     Ok(())
 }
 
-/// The engine of a run of `worlds` worlds, and the swarm kernels when it is a GPU.
+/// The engine of a run of `worlds` worlds, and the swarm kernels when it is a GPU
+/// (`engine::steer_engine`, the policy's one place).
 pub fn steer_engine(
     backend: Backend,
     worlds: usize,
     magnets: usize,
 ) -> anyhow::Result<(Engine, Option<SwarmPipeline>)> {
-    open_steer_engine(
-        backend,
-        worlds >= magswarm::engine::swarm::STEER_GPU_MIN_WORLDS,
-        worlds,
-        magnets,
-    )
+    let auto_gpu = worlds >= magswarm::engine::steer::STEER_GPU_MIN_WORLDS;
+    open_steer_engine(backend, auto_gpu, worlds, magnets)
 }
 
 /// As [`steer_engine`], `auto_gpu` saying whether `auto` takes a GPU where there is one
-/// (`bench steer` times any size on the GPU).
+/// (`bench steer` times any size on the GPU); the library's errors named by the flag to change.
 pub fn open_steer_engine(
     backend: Backend,
     auto_gpu: bool,
     worlds: usize,
     magnets: usize,
 ) -> anyhow::Result<(Engine, Option<SwarmPipeline>)> {
-    if backend == Backend::Cpu || (backend == Backend::Auto && !auto_gpu) {
-        return Ok((Engine::Cpu, None));
+    use magswarm::engine::steer::{steer_engine_with, SteerEngineError as E};
+    let e = steer_engine_with(backend.into(), auto_gpu, worlds, magnets).map_err(|e| match e {
+        E::TooLarge(g) => anyhow::Error::new(g).context("--robots"),
+        E::Kernels(g) => anyhow::Error::new(g).context("--backend: the swarm kernels"),
+        E::Device(g) => anyhow::Error::new(g).context("--backend"),
+    })?;
+    if let Some(n) = e.note {
+        log::info!("{n}");
     }
-    let engine = super::engine(backend)?;
-    let pipe = match engine.gpu() {
-        Some(ctx) => {
-            // Before the kernels are compiled and any world exists on the host.
-            magswarm::steer::gpu::check_worlds_fit(ctx, worlds, magnets).context("--robots")?;
-            Some(SwarmPipeline::new(ctx).context("--backend: the swarm kernels")?)
-        }
-        None => None,
-    };
-    Ok((engine, pipe))
+    Ok((e.engine, e.swarm))
 }
 
 /// The scene's swarm and steering spec with the run's options applied (`--no-compensate`,

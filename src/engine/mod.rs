@@ -7,6 +7,8 @@
 //! - [`pipeline_cache`]: the devices' pipeline cache on disk, attached when a device opens.
 //! - [`swarm`]: swarm runs on either engine ([`SwarmEngines`], [`SwarmEngine`], [`simulate`]),
 //!   with the small-swarm rule and the fallback to the CPU path when a device refuses a job.
+//! - [`steer`]: the engine of a steering ensemble ([`steer_engine`]), with the worlds from which
+//!   `auto` takes a GPU.
 //!
 //! Functions take an [`Engine`] (or a device inside it); nothing here opens a device behind
 //! the caller's back except [`Engine::resolve`], which is what it is for. Notes for the user
@@ -17,9 +19,11 @@ pub mod bench;
 pub mod field;
 pub mod float32;
 pub mod pipeline_cache;
+pub mod steer;
 pub mod swarm;
 
 pub use crate::gpu::field::PlanGoal;
 pub use backend::{Backend, Engine};
 pub use field::{ChunkField, Evaluator, FieldEngine, Wanted};
+pub use steer::{steer_engine, SteerEngine};
 pub use swarm::{run_basin, run_basins, simulate, BasinJob, BasinRun, SwarmEngine, SwarmEngines};

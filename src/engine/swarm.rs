@@ -201,13 +201,6 @@ pub enum SimulateError {
     Io(#[from] std::io::Error),
 }
 
-/// From this many worlds, `--backend auto` runs a steering ensemble on a GPU; fewer run on the
-/// f64 CPU path, one world per core, where a segment's round trip to the device (one per
-/// microscope exposure, docs/gpu.md "Steering between exposures") costs more than its steps.
-/// Measured on lavapipe with 2 cores (`bench steer`, the Fig. 18 closed loop, 2 s; GPU / CPU
-/// world steps/s): 0.24 / 0.53 M at 64 worlds, 0.48 / 0.45 M at 256, 0.69 / 0.45 M at 1000.
-pub const STEER_GPU_MIN_WORLDS: usize = 256;
-
 /// The engine of `--backend` for a swarm, with the kernels it needs, and the policy that picks
 /// it: with `auto` a GPU when there is one (lavapipe included: with the field interpolated
 /// over the workspace tiles it is ahead of the f64 path from a few robots, docs/gpu.md "Many

@@ -4,6 +4,7 @@
 
 use glam::DVec3;
 
+use super::device::GpuContext;
 use super::error::GpuError;
 use super::field::GROUP;
 use super::kernel::Kernel;
@@ -312,6 +313,15 @@ pub fn swarm_params(
         groups_per_design: 0,
         pad1: 0,
     }
+}
+
+/// Refuses an ensemble of `worlds` worlds (and `magnets` magnets) whose buffers outgrow the
+/// device's binding limit, before any world or buffer exists (the host's worlds of a run too
+/// large for the device would take gigabytes first).
+pub fn check_worlds_fit(ctx: &GpuContext, worlds: usize, magnets: usize) -> Result<(), GpuError> {
+    // One work list of one item per group: a lower bound of the run's own sizes, which
+    // `SwarmRun::new` checks again in full.
+    RunSizes::new(worlds, None, 1, 1, magnets, ctx.max_binding_bytes()).map(|_| ())
 }
 
 #[cfg(test)]

@@ -30,7 +30,6 @@ use super::run::{driver_of, Plan, SteerError, SteerSetup};
 use super::schedule::Schedule;
 use super::world::{Driver, SegmentPlan, World, WorldRecord};
 use crate::gpu::swarm::{SwarmPipeline, SwarmRun};
-use crate::gpu::swarm_plan::RunSizes;
 use crate::gpu::{GpuContext, GpuError};
 use crate::physics::FieldSample;
 use crate::swarm::batch::shift_box;
@@ -38,15 +37,6 @@ use crate::swarm::field_tiles::{FieldTiles, MAX_TILE_NODES};
 use crate::swarm::model::Confinement;
 use crate::swarm::model::FieldEvaluation;
 use crate::swarm::run::SwarmSetup;
-
-/// Refuses an ensemble of `worlds` worlds (and `magnets` magnets) whose buffers outgrow the
-/// device's binding limit, before any world or buffer exists (the host's worlds of a run too
-/// large for the device would take gigabytes first).
-pub fn check_worlds_fit(ctx: &GpuContext, worlds: usize, magnets: usize) -> Result<(), GpuError> {
-    // One work list of one item per group: a lower bound of the run's own sizes, which
-    // `SwarmRun::new` checks again in full.
-    RunSizes::new(worlds, None, 1, 1, magnets, ctx.max_binding_bytes()).map(|_| ())
-}
 
 /// Runs `worlds` worlds of `setup` on `device` (the swarm kernels on it) or, with `None`, on
 /// the f64 CPU path ([`SteerSetup::run_worlds`]); the arguments as there.
@@ -160,7 +150,7 @@ fn run_segments(
     profile: &mut SteerProfile,
 ) -> Result<Vec<WorldRecord>, SteerError> {
     let worlds = e.worlds;
-    check_worlds_fit(ctx, worlds, setup.actuator.magnets.len())?;
+    crate::gpu::swarm_plan::check_worlds_fit(ctx, worlds, setup.actuator.magnets.len())?;
     let ws = setup.world_setup(&setup.spec, &setup.pc);
     let mut all: Vec<World<'_>> = (0..worlds)
         .into_par_iter()
