@@ -22,9 +22,9 @@ struct DeriveParams {
 // Two vec4 per point: (|B|, d|B|/dx, d|B|/dy, d|B|/dz), (Fx, Fy, Fz, 0).
 @group(0) @binding(2) var<storage, read_write> derived: array<vec4<f32>>;
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn derive_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
-    let idx = (wg.x + wg.y * dp.groups_x) * 64u + li;
+    let idx = (wg.x + wg.y * dp.groups_x) * WORKGROUP + li;
     if (idx >= dp.n_points) {
         return;
     }

@@ -88,7 +88,7 @@ override ITEMS_PER_GROUP: u32 = 1u;
 // The node buffer keeps its layout; only the first vec4 of each node is written and read.
 override B_ONLY: bool = false;
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn field_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
     let first = (wg.x + wg.y * params.groups_x) * ITEMS_PER_GROUP;
     for (var k = 0u; k < ITEMS_PER_GROUP; k = k + 1u) {
@@ -97,7 +97,7 @@ fn field_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_in
             return;
         }
         let item = items[item_index];
-        let idx = item.x * 64u + li;
+        let idx = item.x * WORKGROUP + li;
         if (idx < params.n_points) {
             let n = select(item.yzw, vec3<u32>(FAR_NX, FAR_NY, FAR_NZ), FAR_NX > 0u);
             let f = magnet_field(magnet, points[idx].xyz, vec4<u32>(MODE, n));
@@ -113,17 +113,17 @@ fn field_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_in
 
 // Interpolated field, first dispatch: the field (MODE 1: dipole sum of orders FAR_NX..Z; MODE
 // 0: closed form) at every item's ROW_NODES Chebyshev nodes, one invocation per node.
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn interp_nodes_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
-    let t = (wg.x + wg.y * params.groups_x) * 64u + li;
+    let t = (wg.x + wg.y * params.groups_x) * WORKGROUP + li;
     let item_index = t / ROW_NODES;
     let k = t % ROW_NODES;
     if (item_index >= params.n_items) {
         return;
     }
     let item = items[item_index];
-    let p0 = points[item.x * 64u].xyz;
-    let p1 = points[item.x * 64u + 63u].xyz;
+    let p0 = points[item.x * WORKGROUP].xyz;
+    let p1 = points[item.x * WORKGROUP + (WORKGROUP - 1u)].xyz;
     let p = p0 + (p1 - p0) * (0.5 * (row_node_x(k) + 1.0));
     // MODE 1: the dipole sum of orders FAR_NX..Z; MODE 0: the closed form.
     let f = magnet_field(magnet, p, vec4<u32>(MODE, FAR_NX, FAR_NY, FAR_NZ));
@@ -149,9 +149,9 @@ fn add_to_node(at: u32, f: Field) {
 // (each group is in one interpolation list), so it stores without reading: on llvmpipe every
 // lane's access to a storage buffer is a scalar load or store of its own, and the read was
 // half of this kernel's (docs/gpu.md, "The row interpolation writes first").
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn interp_apply_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
-    let item_index = (wg.x + wg.y * params.groups_x) * 64u + li;
+    let item_index = (wg.x + wg.y * params.groups_x) * WORKGROUP + li;
     if (item_index >= params.n_items) {
         return;
     }
@@ -165,10 +165,10 @@ fn interp_apply_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invoca
             nc[k] = nodes[base + 2u * k + 1u];
         }
     }
-    for (var i = 0u; i < 64u; i = i + 1u) {
+    for (var i = 0u; i < WORKGROUP; i = i + 1u) {
         // Lagrange weights as l(x) / (x - x_k) / prod_{j != k} (x_k - x_j), l = prod (x - x_j):
-        // x is never a node (the nodes are irrational, the points i/63 rational).
-        let x = 2.0 * f32(i) / 63.0 - 1.0;
+        // x is never a node (the nodes are irrational, the points i/(WORKGROUP - 1) rational).
+        let x = 2.0 * f32(i) / f32(WORKGROUP - 1u) - 1.0;
         var l = 1.0;
         for (var j = 0u; j < ROW_NODES; j = j + 1u) {
             l = l * (x - row_node_x(j));
@@ -180,7 +180,7 @@ fn interp_apply_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invoca
             a = a + w * na[k];
             c = c + w * nc[k];
         }
-        let idx = item.x * 64u + i;
+        let idx = item.x * WORKGROUP + i;
         if (B_ONLY) {
             out[idx] = a;
         } else {
@@ -212,17 +212,17 @@ const TILE_SLOT: u32 = 128u;
 fn tile_corners(item: vec4<u32>) -> array<vec3<f32>, 3> {
     let last = item.x + (item.z - 1u) * item.y;
     return array<vec3<f32>, 3>(
-        points[item.x * 64u].xyz,
-        points[item.x * 64u + 63u].xyz,
-        points[last * 64u].xyz,
+        points[item.x * WORKGROUP].xyz,
+        points[item.x * WORKGROUP + (WORKGROUP - 1u)].xyz,
+        points[last * WORKGROUP].xyz,
     );
 }
 
 // Tile nodes: one invocation per node, k along the rows (ROW_NODES of them) and j across
 // them (INTERP_NODES).
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn tile_nodes_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
-    let t = (wg.x + wg.y * params.groups_x) * 64u + li;
+    let t = (wg.x + wg.y * params.groups_x) * WORKGROUP + li;
     let per_tile = ROW_NODES * INTERP_NODES;
     let item_index = t / per_tile;
     if (item_index >= params.n_items) {
@@ -266,9 +266,9 @@ fn cheb_weights(y: f32) -> array<f32, INTERP_NODES> {
 // "The row interpolation writes first"). The expansion runs after every tile node dispatch
 // and before the row node dispatches, and is the first to write its rows' nodes (a group
 // is in one tile at most), so it stores without reading.
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn tile_expand_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
-    let t = (wg.x + wg.y * params.groups_x) * 64u + li;
+    let t = (wg.x + wg.y * params.groups_x) * WORKGROUP + li;
     let item_index = t / ROW_NODES;
     if (item_index >= params.n_items) {
         return;

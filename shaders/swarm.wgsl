@@ -92,10 +92,10 @@ fn design_of(idx: u32) -> Design {
     if (sp.groups_per_design == 0u) {
         return designs[0];
     }
-    return designs[idx / (64u * sp.groups_per_design)];
+    return designs[idx / (WORKGROUP * sp.groups_per_design)];
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn reset_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
     if (i <= sp.n_lists) {
@@ -128,16 +128,16 @@ fn gl_order(half: f32, distance: f32) -> u32 {
     return 6u;
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn plan_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nw: vec3<u32>) {
-    let g = gid.x + gid.y * nw.x * 64u;
-    let first = g * 64u;
+    let g = gid.x + gid.y * nw.x * WORKGROUP;
+    let first = g * WORKGROUP;
     if (first >= sp.n_points) {
         return;
     }
     // The sums at points that are not robots (tile nodes, padding) start from zero each step;
     // robots' sums are cleared by step_main once read.
-    let end = min(first + 64u, sp.n_points);
+    let end = min(first + WORKGROUP, sp.n_points);
     for (var i = max(first, sp.n_robots); i < end; i = i + 1u) {
         field[2u * i] = vec4<f32>(0.0);
         field[2u * i + 1u] = vec4<f32>(0.0);
@@ -155,7 +155,7 @@ fn plan_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
     if (interp && !is_node) {
         // The tiles of the group's robots (robots in Morton order: usually one or two). If
         // they fit a 2 x 2 block of tiles, one (group, tile) item per occupied tile.
-        let last_robot = min(first + 64u, sp.n_robots);
+        let last_robot = min(first + WORKGROUP, sp.n_robots);
         var tmin = tile_cell(qpos[first].xyz);
         var tmax = tmin;
         for (var i = first + 1u; i < last_robot; i = i + 1u) {
@@ -182,7 +182,7 @@ fn plan_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
         }
         // Spread over many tiles: the field directly, as without interpolation.
     }
-    let last = select(min(first + 64u, sp.n_robots), end, is_node);
+    let last = select(min(first + WORKGROUP, sp.n_robots), end, is_node);
     var lo = points[first].xyz;
     var hi = lo;
     for (var i = first + 1u; i < last; i = i + 1u) {
@@ -228,7 +228,7 @@ fn plan_main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
 
 // Pads every list to a whole number of workgroups with items of a group beyond the last
 // point (their points are skipped) and turns the item count into the workgroup count.
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn finalize_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let l = gid.x;
     if (l > sp.n_lists) {
@@ -237,8 +237,8 @@ fn finalize_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let count = atomicLoad(&args[3u * l]);
     if (l == sp.n_lists) {
         // The (group, tile) list: one invocation per item.
-        let groups = (count + 63u) / 64u;
-        for (var i = count; i < groups * 64u; i = i + 1u) {
+        let groups = (count + (WORKGROUP - 1u)) / WORKGROUP;
+        for (var i = count; i < groups * WORKGROUP; i = i + 1u) {
             tile_items[i] = vec4<u32>(sp.dummy_group, 0u, 0u, 0u);
         }
         atomicStore(&args[3u * l], groups);
@@ -393,10 +393,10 @@ fn interpolate_tile(na: ptr<function, array<vec4<f32>, 144>>,
 // were cleared by the last step). Per robot this is arithmetic on private values only: on
 // llvmpipe a read of node values per robot is a gather, and 72 of them cost more than the
 // field itself. Twin of FieldTiles::interpolate.
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn tile_apply_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let item = tile_items[gid.x];
-    let first = item.x * 64u;
+    let first = item.x * WORKGROUP;
     if (first >= sp.n_robots) {
         return;
     }
@@ -406,7 +406,7 @@ fn tile_apply_main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var nc: array<vec4<f32>, 144>;
     load_tile(&na, &nc, sp.node_first + tile * TILE_NODES * TILE_NODES * TILE_LAYERS);
     let t = vec3<f32>(vec3<u32>(tile % n.x, (tile / n.x) % n.y, tile / (n.x * n.y)));
-    for (var idx = first; idx < min(first + 64u, sp.n_robots); idx = idx + 1u) {
+    for (var idx = first; idx < min(first + WORKGROUP, sp.n_robots); idx = idx + 1u) {
         let q = qpos[idx].xyz;
         if (tile_of(q) != tile) {
             continue;
@@ -429,9 +429,9 @@ override BATCH_NX: u32 = 1u;
 override BATCH_NY: u32 = 1u;
 override BATCH_NZ: u32 = 1u;
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn batch_field_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
-    let idx = (wg.x + wg.y * sp.groups_x) * 64u + li;
+    let idx = (wg.x + wg.y * sp.groups_x) * WORKGROUP + li;
     if (idx >= sp.n_robots) {
         return;
     }
@@ -440,9 +440,9 @@ fn batch_field_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocat
     field[2u * idx + 1u] = field[2u * idx + 1u] + f.c;
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
-    let idx = (wg.x + wg.y * sp.groups_x) * 64u + li;
+    let idx = (wg.x + wg.y * sp.groups_x) * WORKGROUP + li;
     if (idx >= sp.n_robots) {
         return;
     }

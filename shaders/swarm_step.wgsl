@@ -378,9 +378,9 @@ fn store_robot(idx: u32, robot: u32, q: vec4<f32>, vel: vec4<f32>) {
 // writes the state back once, and every clock[2] steps (0: never) into frame_states. The robots
 // do not interact, so nothing else is needed between steps; clock_main then advances the
 // clock. Bit for bit the steps of batch_field_main and step_main, one dispatch each.
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn multi_step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
-    let idx = (wg.x + wg.y * sp.groups_x) * 64u + li;
+    let idx = (wg.x + wg.y * sp.groups_x) * WORKGROUP + li;
     if (idx >= sp.n_robots) {
         return;
     }
@@ -413,10 +413,10 @@ fn multi_step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocati
 // (interpolate_tile), so where the per-step path interpolates a group's robots the steps are
 // its steps bit for bit; it also interpolates groups spread over many tiles, which the
 // per-step path evaluates directly. CPU twin: CpuSwarm::interpolated (src/swarm/run.rs).
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn multi_step_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
                          @builtin(local_invocation_index) li: u32) {
-    let idx = (wg.x + wg.y * sp.groups_x) * 64u + li;
+    let idx = (wg.x + wg.y * sp.groups_x) * WORKGROUP + li;
     if (idx >= sp.n_robots) {
         return;
     }
@@ -448,10 +448,10 @@ fn multi_step_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
 // the field point is the plane point q + shift of that tiling. The host gives a segment to this
 // kernel only when all its field points lie in the box. The tile copy and the interpolation
 // are multi_step_tiles_main's; the perturbation magnets are evaluated as in steer_steps_main.
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn steer_steps_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
                           @builtin(local_invocation_index) li: u32) {
-    let idx = (wg.x + wg.y * sp.groups_x) * 64u + li;
+    let idx = (wg.x + wg.y * sp.groups_x) * WORKGROUP + li;
     if (idx >= sp.n_robots) {
         return;
     }
@@ -490,10 +490,10 @@ fn steer_steps_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
 // swarm::batch::far_orders), so that a design's nodes, and with them its robots, do not depend
 // on the designs batched with it. Runtime orders cost gathers on llvmpipe, but the nodes are
 // evaluated once per run. CPU twin: the f64 field at the nodes (CpuSwarm::interpolated).
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn batch_nodes_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) nw: vec3<u32>,
                     @builtin(local_invocation_index) li: u32) {
-    let idx = sp.node_first + (wg.x + wg.y * nw.x) * 64u + li;
+    let idx = sp.node_first + (wg.x + wg.y * nw.x) * WORKGROUP + li;
     if (idx >= sp.n_points) {
         return;
     }
@@ -554,9 +554,9 @@ fn disturbance_sums(k: u32, idx: u32, q: vec3<f32>) -> Sums2 {
 // shifts[k n_robots + slot] + q's in-plane offset (the CPU twin's World::field_point), plus its
 // clock[3] perturbation magnets' at their offsets (disturbance_sums).
 // Every step's state goes to frame_states (the host's records need the robot at every step).
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP)
 fn steer_steps_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
-    let idx = (wg.x + wg.y * sp.groups_x) * 64u + li;
+    let idx = (wg.x + wg.y * sp.groups_x) * WORKGROUP + li;
     if (idx >= sp.n_robots) {
         return;
     }

@@ -212,3 +212,37 @@ fn the_circle_finder_sees_circles_and_only_those() {
     std::fs::write(&file, format!("use crate::physics; // crate::gpu\n{text}")).unwrap();
     assert_eq!(library_text(&file).matches("crate::").count(), 1);
 }
+
+/// The workgroup size is written once (`gpu::shared::GROUP`, given to the shaders as
+/// `WORKGROUP`): no shader spells it, or its last index, as a literal.
+#[test]
+fn the_shaders_name_the_workgroup_size_and_never_spell_it() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    let mut found = Vec::new();
+    let mut files = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let p = entry.unwrap().path();
+        if p.extension().is_none_or(|e| e != "wgsl") {
+            continue;
+        }
+        files += 1;
+        let text = std::fs::read_to_string(&p).unwrap();
+        for (i, line) in text.lines().enumerate() {
+            let code = line.split("//").next().unwrap_or("");
+            let mut words = code.split(|c: char| !c.is_ascii_alphanumeric() && c != '_');
+            let sized = code.contains("workgroup_size");
+            if words.any(|w| w == "64u" || w == "63u" || (sized && w == "64")) {
+                found.push(format!(
+                    "{}:{}",
+                    p.file_name().unwrap().to_string_lossy(),
+                    i + 1
+                ));
+            }
+        }
+    }
+    assert!(files >= 4, "{files} shaders");
+    assert!(
+        found.is_empty(),
+        "the workgroup size spelt out at {found:?}"
+    );
+}

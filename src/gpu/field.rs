@@ -22,8 +22,7 @@ use crate::physics::far_field::GL_MAX_ORDER;
 use crate::physics::interp::{INTERP_NODES, LONG_ROW_NODES, ROW_NODE_COUNTS, TILE_MIN_ROWS};
 use crate::physics::{Actuator, FieldSample};
 
-/// Points per workgroup (`@workgroup_size` in shaders/field.wgsl).
-pub const GROUP: usize = 64;
+pub use super::shared::GROUP;
 
 /// Bytes of output per point: two vec4 of f32.
 pub const OUT_BYTES_PER_POINT: u64 = 32;

@@ -6,6 +6,12 @@ use crate::physics::far_field::NEAR_SWITCH_SIZES;
 use crate::physics::MagnetizationModel;
 use crate::swarm::step::{MAGNET_MARGIN, MIN_IN_PLANE_NORMAL, POST_MARGIN};
 
+/// Invocations per workgroup, and points (or robots) per group of every work list: written
+/// once here and given to every shader as `WORKGROUP` (the prelude), which sizes their
+/// `@workgroup_size` and their group arithmetic. A field-map row is one group, so rows are 64
+/// points (docs/gpu.md, "Interpolated rows").
+pub const GROUP: usize = 64;
+
 /// Bits of `SwarmParams.flags`.
 pub mod flags {
     /// The workspace is a slab with walls on both sides (else robots stay in the plane).
@@ -95,6 +101,7 @@ pub fn constants() -> Vec<(&'static str, &'static str, f64)> {
             force_model::FIXED_MOMENT as f64,
         ),
         ("MODEL_LINEAR_SOFT", "u32", force_model::LINEAR_SOFT as f64),
+        ("WORKGROUP", "u32", GROUP as f64),
         ("NEAR_SWITCH", "f32", NEAR_SWITCH_SIZES),
         ("POST_MARGIN", "f32", POST_MARGIN),
         ("MAGNET_MARGIN", "f32", MAGNET_MARGIN),

@@ -8,6 +8,7 @@ use glam::DVec3;
 
 use super::{buffer, dispatch_dims, read_staging, RobotState};
 use super::{GpuContext, GpuError, StepProfile, StepStage, SwarmPipeline, SwarmRun};
+use crate::gpu::shared::GROUP;
 use crate::swarm::field_tiles::FieldTiles;
 
 /// Bytes of output frames one fused dispatch may hold on the device (and read back at once).
@@ -141,7 +142,7 @@ impl SwarmRun {
         } else {
             let kernel = pipe.batch_nodes(ctx)?;
             let nodes = self.params.n_points - self.params.node_first;
-            let (x, y) = dispatch_dims(nodes.div_ceil(64));
+            let (x, y) = dispatch_dims(nodes.div_ceil(GROUP as u32));
             let mut enc = ctx
                 .device
                 .create_command_encoder(&wgpu::CommandEncoderDescriptor {
@@ -412,7 +413,7 @@ impl SwarmRun {
             ctx.wait()?;
             profile.add(StepStage::TileNodes, t.elapsed().as_secs_f64());
             let nodes = (self.params.n_points - self.params.node_first) as u64;
-            profile.stages[0].workgroups_last_step = nodes.div_ceil(64);
+            profile.stages[0].workgroups_last_step = nodes.div_ceil(GROUP as u64);
         }
         let groups = self.robot_dims.0 as u64 * self.robot_dims.1 as u64;
         self.advance_fused(ctx, pipe, steps, |count, seconds| {
