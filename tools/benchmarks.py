@@ -47,6 +47,9 @@ ENTRIES = [
     ("steer-fig18", "`steer` on the Fig. 18 closed loop with 16 worlds, whole run, median of 3",
      "steer --scene scenes/steer_fig18_closed_loop.toml --robots 16 --backend {backend} "
      "--out {out}", "wall", "s", False),
+    ("steer-fig16", "`steer` on the Fig. 16 rectangle (open loop, a perturbation magnet) with 16 worlds, whole run, median of 3",
+     "steer --scene scenes/steer_fig16_rectangle.toml --robots 16 --backend {backend} "
+     "--out {out}", "wall", "s", False),
     ("steer-256", "`bench steer`, 256 closed-loop worlds x 2 s",
      "bench steer --worlds 256 --backend {backend} --json", "world_steps_per_second",
      "world steps/s", True),
