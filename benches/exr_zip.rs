@@ -5,7 +5,7 @@
 //! 16 rows through its middle, f64 CPU field rounded to float32 and laid out as the file lays
 //! out a block (line by line, each line's channels one after another). It prints each level's
 //! compressed size beside the raw size: the size a level buys, and criterion the time
-//! (docs/output.md, "The deflate level", "Repeated channel lines"). Under `CI` or `MAGSWARM_BENCH_QUICK` the block
+//! (docs/output.md, "`zip` and `zips`: magswarm's own coder"). Under `CI` or `MAGSWARM_BENCH_QUICK` the block
 //! narrows so that CI only smoke-runs it.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};

@@ -112,7 +112,7 @@ pub fn write_channels(
 /// [`write_channels`] for one record of the GPU's B and Jacobian kernel, read as float32 as
 /// it is instead of widened to an f64 sample and narrowed back: the same values, bit for bit
 /// (`fieldmap::tests::record_channels_are_the_sample_channels`), at a fraction of the cost
-/// (docs/output.md, "Records packed straight into channels"). |B| and J.zz = -(J.xx + J.yy)
+/// (docs/output.md, "How a map is written"). |B| and J.zz = -(J.xx + J.yy)
 /// are computed in f64 as the sample computes them. Quantities that need f64 (grad |B| and
 /// the force without the GPU's derived values) fall back to the sample.
 pub fn write_record_channels(
@@ -385,8 +385,8 @@ impl<'a> PlaneRows<'a> {
                 self.timings.evaluate += t.elapsed().as_secs_f64();
                 let t = std::time::Instant::now();
                 // Each point into its own place, on all cores: the same values whatever the
-                // number of threads (docs/output.md, "Field maps end to end"), widened from
-                // the records one point at a time ("Records packed straight into channels").
+                // number of threads, widened from the records one point at a time
+                // (docs/output.md, "How a map is written").
                 // Every value of `data` and `mags` is written below, so the kept buffers are
                 // only resized, never cleared.
                 let (qs, robot) = (&self.quantities, &self.robot);
@@ -510,8 +510,8 @@ pub fn slices_per_chunk(rows_per_chunk: usize, nv: usize, n_slices: usize) -> us
 /// Rows of a box: one EXR layer per z slice (an xy-plane at the slice's z, pixel centres),
 /// evaluated through one [`PlaneRows`]: [`slices_per_chunk`] whole slices in one chunk where a
 /// slice is smaller than a chunk (their points one after another, as `bench field --box`
-/// evaluates them; docs/output.md, "Box maps"), else each slice in chunks of rows. Keeps |B|
-/// of the middle slice on the display subgrid.
+/// evaluates them; docs/output.md, "Box maps: whole slices per chunk"), else each slice in
+/// chunks of rows. Keeps |B| of the middle slice on the display subgrid.
 pub struct BoxRows<'a> {
     /// The per-slice source.
     pub rows: PlaneRows<'a>,

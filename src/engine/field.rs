@@ -202,7 +202,7 @@ pub enum Evaluator<'a> {
         /// The magnets.
         actuator: &'a Actuator,
         /// The last chunk's float32 records, kept so that the next chunk reuses the memory
-        /// (fresh pages cost a fault and a clear each: docs/output.md, "Field maps end to end").
+        /// (fresh pages cost a fault and a clear each: docs/output.md, "How a map is written").
         raw: Vec<GpuFieldValue>,
         /// The same for the B-only kernel's records ([`Wanted::B`]).
         raw_b: Vec<GpuBValue>,
@@ -224,7 +224,7 @@ pub enum Wanted<'r> {
 /// One chunk's field as the evaluator left it: the CPU path's f64 samples or the GPU kernel's
 /// float32 records, widened to f64 one point at a time by [`ChunkField::sample`], so that a
 /// field map never holds a chunk's f64 samples beside the records (96 bytes a point, three
-/// times the records: docs/output.md, "Records packed straight into channels").
+/// times the records: docs/output.md, "How a map is written").
 #[derive(Debug, Clone, Copy)]
 pub enum ChunkField<'a> {
     /// The f64 CPU path's samples.

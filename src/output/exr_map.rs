@@ -190,7 +190,7 @@ pub fn write_exr_with<F: Read + Write + Seek + Send>(
     exr::block::write(&mut out, headers, true, |meta, writer| {
         // The line being written, channel-planar in the file's channel order: each source
         // line is transposed once and its channels copied out whole, not sample by sample
-        // (docs/output.md, "Field maps end to end").
+        // (docs/output.md, "How a map is written").
         let mut line_at: Option<(usize, usize)> = None;
         let mut planar: Vec<f32> = vec![0.0; width * nch];
         let blocks = meta.collect_ordered_blocks(|index| {

@@ -9,9 +9,9 @@
 //! earlier ones (the Jacobian's symmetric half) sent as matches, no other search. Levels 1-9
 //! are miniz_oxide's deflate levels: the exr crate's is 4, which on a field map's blocks runs
 //! at 40 MiB/s on one core here, 5x slower than level 1 for files 5-7 % smaller (docs/output.md,
-//! "The deflate level"); at level 4 the blocks are byte for byte the exr crate's own (tested
-//! below). A map's compression is the bulk of its time with `zip` (docs/output.md, "Repeated
-//! channel lines").
+//! "`zip` and `zips`: magswarm's own coder"); at level 4 the blocks are byte for byte the exr
+//! crate's own (tested below). A map's compression is the bulk of its time with `zip` (docs/output.md, "`zip` and `zips`:
+//! magswarm's own coder").
 
 use exr::block::chunk::{Chunk, CompressedBlock, CompressedScanLineBlock};
 use exr::block::UncompressedBlock;
@@ -20,8 +20,8 @@ use exr::meta::header::Header;
 use super::zip_repeats;
 
 /// The level of `zip` and `zips` blocks unless `--exr-zip-level` says otherwise: magswarm's
-/// coder of repeated channel lines, the fastest (measured in docs/output.md, "Repeated channel
-/// lines").
+/// coder of repeated channel lines, the fastest (measured in docs/output.md, "`zip` and
+/// `zips`: magswarm's own coder").
 pub const DEFAULT_ZIP_LEVEL: u8 = 0;
 
 /// The levels offered: 0 (magswarm's coder of repeated lines), then deflate's 1 (fastest) to
@@ -55,7 +55,7 @@ pub fn zip_block_bytes(raw_le: &[u8], level: u8, line_bytes: usize) -> Vec<u8> {
 /// plus 128, modulo 256. Written so that the compiler vectorises both passes: the bytes split
 /// from little-endian u16 pairs, the differences taken from the split copy into a second
 /// buffer (an in-place pass carries a dependency from byte to byte): 98 against 666 us for the
-/// byte loops it replaced on an 852 kB block (docs/output.md, "The predictor, vectorised").
+/// byte loops it replaced on an 852 kB block (docs/output.md, "`zip` and `zips`: magswarm's own coder").
 pub(crate) fn predicted(raw_le: &[u8]) -> Vec<u8> {
     let n = raw_le.len();
     let mut split = vec![0u8; n];

@@ -1,6 +1,6 @@
 //! A deflate coder for EXR ZIP blocks whose only matches are the block's repeated channel
-//! lines: magswarm's `--exr-zip-level 0`, the default (docs/output.md, "Repeated channel
-//! lines").
+//! lines: magswarm's `--exr-zip-level 0`, the default (docs/output.md, "`zip` and `zips`:
+//! magswarm's own coder").
 //!
 //! Why: a field map's float32 samples are, after OpenEXR's predictor, bytes of almost uniform
 //! distribution (Huffman coding alone saves nothing: docs/output.md), and what `zip` saves on
