@@ -258,6 +258,7 @@ fn binding_tables_match_the_shaders() {
     for (name, src, table) in cases {
         let module = validate(name, &src).unwrap();
         let mut bound = Vec::new();
+        let mut steering = 0;
         for (_, var) in module.global_variables.iter() {
             let Some(rb) = &var.binding else { continue };
             // Group 1: the fused kernels' output frames (SwarmPipeline's frames layout: one
@@ -274,13 +275,17 @@ fn binding_tables_match_the_shaders() {
                 ));
                 continue;
             }
-            // Group 2: the steering kernel's shifts (one read-only storage buffer).
+            // Group 2: the steering kernels' shifts, perturbation offsets and perturbation
+            // magnets (SwarmPipeline's shifts layout: three read-only storage buffers).
             if name == "swarm" && rb.group == 2 {
+                let expected = ["shifts", "offsets", "disturbers"];
                 assert_eq!(
-                    (var.name.as_deref(), rb.binding),
-                    (Some("shifts"), 0),
-                    "swarm group 2"
+                    var.name.as_deref(),
+                    expected.get(rb.binding as usize).copied(),
+                    "swarm group 2, binding {}",
+                    rb.binding
                 );
+                steering += 1;
                 assert!(matches!(
                     var.space,
                     naga::AddressSpace::Storage { access } if !access.contains(naga::StorageAccess::STORE)
@@ -308,6 +313,8 @@ fn binding_tables_match_the_shaders() {
             );
         }
         assert_eq!(bound.len(), table.len(), "{name}: {bound:?}");
+        let want = if name == "swarm" { 3 } else { 0 };
+        assert_eq!(steering, want, "{name}: the steering group's bindings");
     }
     for i in swarm::TILE_APPLY {
         assert!(swarm::TABLE.iter().any(|b| b.index == i));
