@@ -3,7 +3,6 @@
 pub mod args;
 pub mod basin;
 pub mod bench;
-pub mod bench_steer;
 pub mod calibrate;
 mod calibrate_detect;
 pub mod choices;

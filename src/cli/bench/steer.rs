@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::bail;
 use clap::Args;
 
-use super::choices::Backend;
+use crate::cli::choices::Backend;
 use magswarm::steer::gpu::SteerProfile;
 
 /// Arguments of `magswarm bench steer`.
@@ -35,7 +35,7 @@ pub struct BenchSteerArgs {
 }
 
 /// The scene of `bench steer` without `--scene`.
-const BENCH_STEER_SCENE: &str = include_str!("../../scenes/steer_fig18_closed_loop.toml");
+const BENCH_STEER_SCENE: &str = include_str!("../../../scenes/steer_fig18_closed_loop.toml");
 
 /// Runs `magswarm bench steer`.
 pub fn run(args: &BenchSteerArgs) -> anyhow::Result<()> {
@@ -47,10 +47,10 @@ pub fn run(args: &BenchSteerArgs) -> anyhow::Result<()> {
         bail!("--worlds must be at least 1 and --duration a positive number of seconds");
     }
     let scene = match &args.scene {
-        Some(p) => super::load_scene(Some(p))?,
+        Some(p) => crate::cli::load_scene(Some(p))?,
         None => Scene::from_toml_str(BENCH_STEER_SCENE, "scenes/steer_fig18_closed_loop.toml")?,
     };
-    let swarm = super::args::swarm_spec(&scene)?;
+    let swarm = crate::cli::args::swarm_spec(&scene)?;
     let mut spec = scene.steering_spec()?;
     spec.max_time = args.duration;
     spec.max_time_is_default = false;
@@ -61,7 +61,7 @@ pub fn run(args: &BenchSteerArgs) -> anyhow::Result<()> {
         _ => None,
     };
     // Any size on the engine asked for (auto: a GPU where there is one).
-    let (engine, pipe) = super::steer_run::open_steer_engine(
+    let (engine, pipe) = crate::cli::steer_run::open_steer_engine(
         args.backend,
         true,
         args.worlds,
