@@ -125,7 +125,9 @@ fn module_imports() -> std::collections::BTreeMap<String, std::collections::BTre
             .as_os_str()
             .to_string_lossy();
         let top = top.trim_end_matches(".rs").to_string();
-        if top == "lib" {
+        // A module's tests in a file of their own (`#[cfg(test)] mod tests;`) are not the
+        // library, as an inline test module is not.
+        if top == "lib" || p.file_name().is_some_and(|n| n == "tests.rs") {
             continue;
         }
         let text = library_text(&p);
@@ -244,5 +246,77 @@ fn the_shaders_name_the_workgroup_size_and_never_spell_it() {
     assert!(
         found.is_empty(),
         "the workgroup size spelt out at {found:?}"
+    );
+}
+
+/// The layer of each top-level library module (docs/architecture.md, "The layers"): a module
+/// may import its own layer and those below.
+const LAYERS: [(&str, u8); 18] = [
+    ("physics", 0),
+    ("rng", 0),
+    ("choice", 0),
+    ("grid", 0),
+    ("analysis", 0),
+    ("io", 1),
+    ("scene", 2),
+    ("gpu", 3),
+    ("engine", 3),
+    ("eval", 4),
+    ("fieldmap", 4),
+    ("swarm", 4),
+    ("steer", 4),
+    ("sweep", 4),
+    ("vision", 4),
+    ("figures", 4),
+    ("plot", 4),
+    ("output", 4),
+];
+
+/// Upward imports still there, each a piece that belongs a layer down (docs/architecture.md):
+/// the GPU layer and the engines use the swarm's types and the evaluator, and a scene parses
+/// into the steering, swarm and vision specifications.
+const KNOWN_UPWARD: [(&str, &str); 6] = [
+    ("engine", "eval"),
+    ("engine", "swarm"),
+    ("gpu", "swarm"),
+    ("scene", "steer"),
+    ("scene", "swarm"),
+    ("scene", "vision"),
+];
+
+#[test]
+fn the_library_modules_import_no_new_module_of_a_layer_above() {
+    let graph = module_imports();
+    let layer = |m: &str| {
+        LAYERS
+            .iter()
+            .find(|(n, _)| *n == m)
+            .map(|(_, l)| *l)
+            .unwrap_or_else(|| panic!("module {m} has no layer in LAYERS (docs/architecture.md)"))
+    };
+    let mut upward = Vec::new();
+    for (from, tos) in &graph {
+        for to in tos {
+            if layer(to) > layer(from) {
+                upward.push((from.as_str(), to.as_str()));
+            }
+        }
+    }
+    let new: Vec<_> = upward
+        .iter()
+        .filter(|e| !KNOWN_UPWARD.contains(e))
+        .collect();
+    assert!(
+        new.is_empty(),
+        "imports of a module a layer above (move the shared piece down): {new:?}"
+    );
+    // An upward import that is gone is taken off the list, so the list only shrinks.
+    let gone: Vec<_> = KNOWN_UPWARD
+        .iter()
+        .filter(|e| !upward.contains(e))
+        .collect();
+    assert!(
+        gone.is_empty(),
+        "no longer imported, take off KNOWN_UPWARD: {gone:?}"
     );
 }

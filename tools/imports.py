@@ -19,7 +19,9 @@ def graph(src):
                 continue
             rel = os.path.relpath(os.path.join(root, name), src)
             top = rel.split(os.sep)[0].removesuffix(".rs")
-            if top in ("cli", "main", "lib"):
+            # A module's tests in a file of their own (`#[cfg(test)] mod tests;`) are not the
+            # library either.
+            if top in ("cli", "main", "lib") or name == "tests.rs":
                 continue
             text = open(os.path.join(root, name)).read()
             # A file's test module (its last item by the house's layout) is not the library.
