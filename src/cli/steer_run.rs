@@ -201,20 +201,35 @@ pub fn steer_engine(
     worlds: usize,
     magnets: usize,
 ) -> anyhow::Result<(Engine, Option<SwarmPipeline>)> {
-    let auto_gpu = worlds >= magswarm::engine::steer::STEER_GPU_MIN_WORLDS;
-    open_steer_engine(backend, auto_gpu, worlds, magnets)
+    flagged(magswarm::engine::steer_engine(
+        backend.into(),
+        worlds,
+        magnets,
+    ))
 }
 
 /// As [`steer_engine`], `auto_gpu` saying whether `auto` takes a GPU where there is one
-/// (`bench steer` times any size on the GPU); the library's errors named by the flag to change.
+/// (`bench steer` times any size on the GPU).
 pub fn open_steer_engine(
     backend: Backend,
     auto_gpu: bool,
     worlds: usize,
     magnets: usize,
 ) -> anyhow::Result<(Engine, Option<SwarmPipeline>)> {
-    use magswarm::engine::steer::{steer_engine_with, SteerEngineError as E};
-    let e = steer_engine_with(backend.into(), auto_gpu, worlds, magnets).map_err(|e| match e {
+    flagged(magswarm::engine::steer::steer_engine_with(
+        backend.into(),
+        auto_gpu,
+        worlds,
+        magnets,
+    ))
+}
+
+/// The library's answer, its errors named by the flag to change and its note printed.
+fn flagged(
+    r: Result<magswarm::engine::SteerEngine, magswarm::engine::steer::SteerEngineError>,
+) -> anyhow::Result<(Engine, Option<SwarmPipeline>)> {
+    use magswarm::engine::steer::SteerEngineError as E;
+    let e = r.map_err(|e| match e {
         E::TooLarge(g) => anyhow::Error::new(g).context("--robots"),
         E::Kernels(g) => anyhow::Error::new(g).context("--backend: the swarm kernels"),
         E::Device(g) => anyhow::Error::new(g).context("--backend"),

@@ -52,9 +52,15 @@ pub const CPU_DEVICE_LOOP_BUDGET: u64 = 65_535;
 /// nx ny nz (a group of lanes may take both), the magnet loops of the field and the contacts,
 /// the posts' loops (the first contact, four push-out sweeps, the overlap check), the step's.
 pub fn loop_iterations_per_step(orders: [u32; 3], magnets: usize, posts: usize) -> u64 {
-    let [nx, ny, nz] = orders.map(u64::from);
     let (m, p) = (magnets as u64, posts as u64);
-    1 + m * (1 + 4 + nx + nx * ny + nx * ny * nz) + 2 * (m + 1) + 6 * p + 10
+    1 + m * magnet_loop_iterations(orders) + 2 * (m + 1) + 6 * p + 10
+}
+
+/// Loop iterations of one magnet's field at a point, at most: its turn of the magnet loop, the
+/// near closed form's 4 and the dipole sum's nx + nx ny + nx ny nz at `orders`.
+pub fn magnet_loop_iterations(orders: [u32; 3]) -> u64 {
+    let [nx, ny, nz] = orders.map(u64::from);
+    1 + 4 + nx + nx * ny + nx * ny * nz
 }
 
 /// The most steps of one fused dispatch on a CPU adapter: the loop budget over the bound of

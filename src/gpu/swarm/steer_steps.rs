@@ -6,7 +6,9 @@
 
 use glam::DVec3;
 
-use super::fused::{loop_iterations_per_step, tile_loop_iterations_per_step};
+use super::fused::{
+    loop_iterations_per_step, magnet_loop_iterations, tile_loop_iterations_per_step,
+};
 use super::fused::{CPU_DEVICE_LOOP_BUDGET, MAX_STEPS_PER_DISPATCH};
 use super::{buffer, f4, from_sample, read_staging, RobotState};
 use super::{GpuContext, GpuError, GpuMagnet, SwarmPipeline, SwarmRun};
@@ -99,13 +101,9 @@ impl SwarmRun {
                 .write_buffer(&b, 0, bytemuck::cast_slice(&records));
             b
         });
-        let per_magnet = |[nx, ny, nz]: [u32; 3]| {
-            let [nx, ny, nz] = [nx, ny, nz].map(u64::from);
-            5 + nx + nx * ny + nx * ny * nz
-        };
         let iterations = orders
             .chunks(per_robot.max(1))
-            .map(|o| 1 + o.iter().copied().map(per_magnet).sum::<u64>())
+            .map(|o| 1 + o.iter().copied().map(magnet_loop_iterations).sum::<u64>())
             .max()
             .unwrap_or(0);
         self.disturbers = Disturbers {
@@ -180,9 +178,16 @@ impl SwarmRun {
         let shifts = buffer(ctx, "swarm steering shifts", count * 16, usage);
         let per = self.disturbers.per_robot.max(1) as u64;
         let offsets = buffer(ctx, "swarm steering offsets", count * per * 16, usage);
-        let record = std::mem::size_of::<GpuMagnet>() as u64;
-        let none = buffer(ctx, "swarm steering no magnets", record, usage);
-        let magnets = self.disturbers.buf.as_ref().unwrap_or(&none);
+        // Without perturbation magnets the binding still needs a buffer: one empty record.
+        let none;
+        let magnets = match &self.disturbers.buf {
+            Some(b) => b,
+            None => {
+                let record = std::mem::size_of::<GpuMagnet>() as u64;
+                none = buffer(ctx, "swarm steering no magnets", record, usage);
+                &none
+            }
+        };
         fn entry(binding: u32, b: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
             wgpu::BindGroupEntry {
                 binding,

@@ -25,24 +25,33 @@ pub fn plane_vector(ws: &Workspace, q: DVec3) -> DVec3 {
     ws.plane.u * q.x + ws.plane.v * q.y + ws.plane.normal() * q.z
 }
 
-/// The field at plane point `q` of the perturbation magnets `centred` ([`World::disturbance_magnets`])
-/// whose offsets at this step are `offsets` (`None`: that magnet is away), summed in order;
-/// `None` when every magnet is away.
+/// The field at plane point `q` of the perturbation magnets `centred`
+/// ([`World::disturbance_magnets`]) whose offsets at this step are `offsets` (`None`: that
+/// magnet is away), summed in order; `None` when every magnet is away.
 pub fn disturbance_sum(
     ws: &Workspace,
     centred: &[CuboidMagnet],
     offsets: &[Option<DVec3>],
     q: DVec3,
 ) -> Option<FieldSample> {
+    let near = centred.iter().zip(offsets).map(|(m, o)| o.map(|o| (*m, o)));
+    sum_of(ws, near, q)
+}
+
+/// [`disturbance_sum`] of the magnets as they come: (centred magnet, offset) of each magnet
+/// near, `None` for each away.
+fn sum_of(
+    ws: &Workspace,
+    near: impl Iterator<Item = Option<(CuboidMagnet, DVec3)>>,
+    q: DVec3,
+) -> Option<FieldSample> {
     let pq = plane_vector(ws, q);
     let mut sum: Option<FieldSample> = None;
-    for (m, o) in centred.iter().zip(offsets) {
-        if let Some(o) = o {
-            let g = m.field(*o + pq);
-            let acc = sum.get_or_insert(FieldSample::ZERO);
-            acc.b += g.b;
-            acc.jacobian += g.jacobian;
-        }
+    for (m, o) in near.flatten() {
+        let g = m.field(o + pq);
+        let acc = sum.get_or_insert(FieldSample::ZERO);
+        acc.b += g.b;
+        acc.jacobian += g.jacobian;
     }
     sum
 }
@@ -65,24 +74,33 @@ impl World<'_> {
     /// The perturbation magnets in this world's actuator frame, centred at its origin (the
     /// module's rule), in the scene's order.
     pub fn disturbance_magnets(&self) -> Vec<CuboidMagnet> {
-        let turn = DQuat::from_mat3(&self.r_act.transpose());
         self.perturbation_magnets()
-            .map(|(m, _, _)| CuboidMagnet {
-                position: DVec3::ZERO,
-                orientation: turn * m.orientation,
-                ..*m
-            })
+            .map(|(m, _, _)| self.centred(m))
             .collect()
+    }
+
+    /// Magnet `m` centred at the origin of this world's actuator frame and turned into it.
+    fn centred(&self, m: &CuboidMagnet) -> CuboidMagnet {
+        CuboidMagnet {
+            position: DVec3::ZERO,
+            orientation: DQuat::from_mat3(&self.r_act.transpose()) * m.orientation,
+            ..*m
+        }
     }
 
     /// Per perturbation magnet (`out[i]`, the scene's order) at this step: the offset
     /// `origin + shift - c` from its centre to the robot's field point less the robot's plane
     /// vector, while it is near (`on <= t < off`); `None` while it is away.
     pub fn disturbance_offsets(&self, out: &mut [Option<DVec3>]) {
-        let t = self.time();
         for (slot, (m, on, off)) in out.iter_mut().zip(self.perturbation_magnets()) {
-            *slot = (t >= on && t < off).then(|| self.offset_of(m));
+            *slot = self.offset_while_near(m, on, off);
         }
+    }
+
+    /// Magnet `m`'s offset now while it is near (`on <= t < off`), else `None`.
+    fn offset_while_near(&self, m: &CuboidMagnet, on: f64, off: f64) -> Option<DVec3> {
+        let t = self.time();
+        (t >= on && t < off).then(|| self.offset_of(m))
     }
 
     /// Magnet `m`'s offset now, near or not (the effector's translation cancels out of it: the
@@ -121,19 +139,14 @@ impl World<'_> {
     }
 
     /// The field of the perturbation magnets near now at the robot (actuator frame; `None`
-    /// when none is), by the module's rule.
+    /// when none is), by the module's rule: [`disturbance_sum`] of the magnets' centred
+    /// records and offsets, made here one magnet at a time (the CPU path calls it every step).
     pub(super) fn disturbance_field(&self) -> Option<FieldSample> {
-        let n = self.disturbance_count();
-        if n == 0 {
-            return None;
-        }
-        let mut offsets = vec![None; n];
-        self.disturbance_offsets(&mut offsets);
-        if offsets.iter().all(Option::is_none) {
-            return None;
-        }
-        let ws = &self.s.ctx.workspace;
-        disturbance_sum(ws, &self.disturbance_magnets(), &offsets, self.state.q)
+        let near = self.perturbation_magnets().map(|(m, on, off)| {
+            self.offset_while_near(m, on, off)
+                .map(|o| (self.centred(m), o))
+        });
+        sum_of(&self.s.ctx.workspace, near, self.state.q)
     }
 }
 
