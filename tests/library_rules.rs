@@ -250,7 +250,10 @@ fn the_shaders_name_the_workgroup_size_and_never_spell_it() {
 }
 
 /// The layer of each top-level library module (docs/architecture.md, "The layers"): a module
-/// may import its own layer and those below.
+/// may import its own layer and those below. The swarm's model and f64 step (`swarm`) and the
+/// f64 point evaluator (`eval`) stand on the reference alone, so the engines build on them; the
+/// scene assembles every application's specification, so it stands above the applications it
+/// feeds and below the sweeps that vary it.
 const LAYERS: [(&str, u8); 18] = [
     ("physics", 0),
     ("rng", 0),
@@ -258,34 +261,22 @@ const LAYERS: [(&str, u8); 18] = [
     ("grid", 0),
     ("analysis", 0),
     ("io", 1),
-    ("scene", 2),
-    ("gpu", 3),
-    ("engine", 3),
-    ("eval", 4),
-    ("fieldmap", 4),
-    ("swarm", 4),
-    ("steer", 4),
-    ("sweep", 4),
-    ("vision", 4),
-    ("figures", 4),
-    ("plot", 4),
-    ("output", 4),
-];
-
-/// Upward imports still there, each a piece that belongs a layer down (docs/architecture.md):
-/// the GPU layer and the engines use the swarm's types and the evaluator, and a scene parses
-/// into the steering, swarm and vision specifications.
-const KNOWN_UPWARD: [(&str, &str); 6] = [
-    ("engine", "eval"),
-    ("engine", "swarm"),
-    ("gpu", "swarm"),
-    ("scene", "steer"),
-    ("scene", "swarm"),
-    ("scene", "vision"),
+    ("eval", 1),
+    ("swarm", 1),
+    ("gpu", 2),
+    ("engine", 2),
+    ("fieldmap", 3),
+    ("steer", 3),
+    ("vision", 3),
+    ("figures", 3),
+    ("plot", 3),
+    ("output", 3),
+    ("scene", 4),
+    ("sweep", 5),
 ];
 
 #[test]
-fn the_library_modules_import_no_new_module_of_a_layer_above() {
+fn the_library_modules_import_no_module_of_a_layer_above() {
     let graph = module_imports();
     let layer = |m: &str| {
         LAYERS
@@ -302,21 +293,8 @@ fn the_library_modules_import_no_new_module_of_a_layer_above() {
             }
         }
     }
-    let new: Vec<_> = upward
-        .iter()
-        .filter(|e| !KNOWN_UPWARD.contains(e))
-        .collect();
     assert!(
-        new.is_empty(),
-        "imports of a module a layer above (move the shared piece down): {new:?}"
-    );
-    // An upward import that is gone is taken off the list, so the list only shrinks.
-    let gone: Vec<_> = KNOWN_UPWARD
-        .iter()
-        .filter(|e| !upward.contains(e))
-        .collect();
-    assert!(
-        gone.is_empty(),
-        "no longer imported, take off KNOWN_UPWARD: {gone:?}"
+        upward.is_empty(),
+        "imports of a module a layer above (move the shared piece down): {upward:?}"
     );
 }
