@@ -337,6 +337,7 @@ impl<'a> PlaneRows<'a> {
 
     /// Evaluates `segments` as one chunk (their points one after another), or reads them from
     /// the checkpoint where every one of them is stored there (each segment is stored alone).
+    #[expect(clippy::too_many_lines, reason = "still to split")]
     fn fill_segments(&mut self, segments: Vec<Segment>) -> std::io::Result<()> {
         let ch = self.channels;
         let stored = self.checkpoint.as_mut().and_then(|c| {

@@ -129,6 +129,7 @@ fn num(row: &BTreeMap<String, String>, c: &str) -> f64 {
 }
 
 #[test]
+#[expect(clippy::too_many_lines, reason = "still to split")]
 fn a_sweeps_rows_equal_basin_and_cpoint_on_each_designs_scene() {
     let d = tempfile::tempdir().unwrap();
     let design = write(d.path(), "four.toml", FOUR);
@@ -426,6 +427,7 @@ fn a_killed_sweep_resumes_without_losing_or_redoing_a_design() {
 }
 
 #[test]
+#[expect(clippy::too_many_lines, reason = "still to split")]
 fn shards_merged_equal_one_process_and_slurm_variables_pick_the_shard() {
     let d = tempfile::tempdir().unwrap();
     let design = write(d.path(), "cheap.toml", CHEAP);
@@ -559,6 +561,7 @@ fn shards_merged_equal_one_process_and_slurm_variables_pick_the_shard() {
 }
 
 #[test]
+#[expect(clippy::too_many_lines, reason = "still to split")]
 fn bad_design_files_and_flags_name_the_key_and_write_nothing() {
     let d = tempfile::tempdir().unwrap();
     let cases: Vec<(String, &str)> = vec![
@@ -679,6 +682,7 @@ fn toy() -> String {
 }
 
 #[test]
+#[expect(clippy::too_many_lines, reason = "still to split")]
 fn optimize_finds_a_known_optimum_resumes_and_extends_its_search() {
     let d = tempfile::tempdir().unwrap();
     let design = write(d.path(), "toy.toml", &toy());

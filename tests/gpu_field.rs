@@ -487,6 +487,7 @@ fn check_grid_rows(label: &str, w0: f64, w1: f64, min_dist: f64) -> (usize, usiz
 /// a row's 16 nodes (with the tile expansion's 16-node weights mirrored it fails) and tiles of
 /// 16 x 8 (with their nodes along the rows mirrored it fails).
 #[test]
+#[expect(clippy::too_many_lines, reason = "still to split")]
 fn gpu_field_on_grid_tiles_with_interpolation() {
     use magswarm::gpu::field::{plan_chunk, to_sample, FieldRun, GpuBValue, GpuFieldValue};
     use magswarm::gpu::kernel::PlanList;

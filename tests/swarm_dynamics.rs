@@ -328,6 +328,7 @@ fn same_seed_same_output() {
 }
 
 #[test]
+#[expect(clippy::too_many_lines, reason = "still to split")]
 fn trajectories_match_an_adaptive_dormand_prince_reference() {
     let gpu = device("trajectories_match_an_adaptive_dormand_prince_reference");
     let scene = Scene::paper_scene();

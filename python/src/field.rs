@@ -271,6 +271,7 @@ fn channel(q: Quantity, s: &FieldSample, derived: Option<&[f32; 8]>, r: &RobotMo
 #[pyo3(signature = (magnets, origin, u_axis, v_axis, u_range, v_range, resolution, quantities,
     robot_radius = 250e-6, robot_ms = 1.0e6, backend = "auto", device = None))]
 #[allow(clippy::too_many_arguments)]
+#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn field_map<'py>(
     py: Python<'py>,
     magnets: PyReadonlyArray2<'py, f64>,

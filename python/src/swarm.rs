@@ -138,6 +138,7 @@ fn put_cp(d: &Bound<'_, PyDict>, cp: Option<&ConvergencePoint>) -> PyResult<()> 
 /// recorded frame (every `simulation.output_interval`) and the final states.
 #[pyfunction]
 #[pyo3(signature = (scene, duration = None, seed = None, backend = "auto", device = None))]
+#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn swarm<'py>(
     py: Python<'py>,
     scene: PyRef<'py, Scene>,

@@ -73,6 +73,7 @@ impl RowSource for Rows<'_> {
 }
 
 /// Runs `magswarm basin`.
+#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
     let t_start = Instant::now();
     let scene = super::load_scene(args.scene.as_deref())?;

@@ -129,6 +129,7 @@ fn run_steering(
 }
 
 /// Runs `demo`.
+#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     if args.steering {
         return run_steering(&args.out, args.backend, &args.format);

@@ -351,6 +351,7 @@ pub struct SharedDevice<'e> {
 
 /// Makes the map of `args.scene` into `args.out`, on the device `shared` holds (opened by the
 /// run's first map).
+#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn run_map<'e>(args: &FieldArgs, shared: &mut SharedDevice<'e>) -> anyhow::Result<()> {
     let t_start = Instant::now();
     let scene = super::load_scene(args.scene.as_deref())?;

@@ -63,6 +63,7 @@ pub fn subsample(n: usize, k: usize) -> Vec<usize> {
 }
 
 /// Runs `magswarm swarm`.
+#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
     let t_start = Instant::now();
     let scene = super::load_scene(args.scene.as_deref())?;

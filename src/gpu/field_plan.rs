@@ -199,6 +199,7 @@ impl ChunkPlan {
     }
 }
 
+#[expect(clippy::too_many_lines, reason = "still to split")]
 fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool, long_rows: bool) -> ChunkPlan {
     let n_mag = actuator.magnets.len();
     let n_groups = points.len().div_ceil(GROUP);

@@ -312,6 +312,7 @@ impl SwarmRun {
         })
     }
 
+    #[expect(clippy::too_many_lines, reason = "still to split")]
     fn new_unchecked(
         ctx: &GpuContext,
         pipe: &SwarmPipeline,

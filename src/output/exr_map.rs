@@ -145,6 +145,7 @@ pub fn write_exr<F: Read + Write + Seek + Send>(
 const WRITE_AHEAD_BYTES: usize = 32 << 20;
 
 /// [`write_exr`] with a chosen compression and number of compression threads.
+#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn write_exr_with<F: Read + Write + Seek + Send>(
     file: &mut F,
     width: usize,

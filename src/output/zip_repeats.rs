@@ -355,6 +355,7 @@ fn run_length_symbols(lens: &[u8]) -> Vec<(u8, u8)> {
 /// [`MAX_DISTANCE`], as [`line_repeats`] makes them), which are
 /// sent as matches; None where the stream would take `at_most` bytes or more (it is then not
 /// coded at all: a ZIP block that does not shrink is stored raw).
+#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn zlib_with_repeats(data: &[u8], repeats: &[Repeat], at_most: usize) -> Option<Vec<u8>> {
     // The symbols' counts: literals four histograms at a time (no store waits on the last).
     let mut lit = [[0u32; 256]; 4];

@@ -418,6 +418,7 @@ fn draw_marker<DB: DrawingBackend>(
     }
 }
 
+#[expect(clippy::too_many_lines, reason = "still to split")]
 fn draw_panel<DB: DrawingBackend>(
     p: &Panel,
     b: &PanelBox,

@@ -110,6 +110,7 @@ fn component_offsets(glyph: &[u8]) -> Result<Vec<usize>, SubsetError> {
 /// The subset of TrueType `font` for `chars` (characters outside the font or outside the Basic
 /// Multilingual Plane are left out; they would be drawn as `.notdef` in the PNG too). `glyph_id`
 /// maps a character to its glyph in `font` (the font's own `cmap`, read by the caller's parser).
+#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn subset(
     font: &[u8],
     chars: &BTreeSet<char>,

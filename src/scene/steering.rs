@@ -212,6 +212,7 @@ fn vec2(n: &Node) -> Result<DVec2, SceneError> {
 }
 
 /// The goal points of `[steering.path]`, each checked to lie in the workspace.
+#[expect(clippy::too_many_lines, reason = "still to split")]
 fn parse_path(t: &TableNode, origin: &str, swarm: &SwarmSpec) -> Result<Vec<DVec3>, SceneError> {
     let shape = t.require(
         "shape",
@@ -381,6 +382,7 @@ fn parse_disturbance(t: &TableNode) -> Result<Disturbance, SceneError> {
 }
 
 /// Reads `[frames]` and `[steering]`. `None` when the scene has neither.
+#[expect(clippy::too_many_lines, reason = "still to split")]
 pub(crate) fn parse_steering(
     root: &TableNode,
     origin: &str,

@@ -182,6 +182,7 @@ fn parse_simulation(t: &TableNode) -> Result<Simulation, SceneError> {
     Ok(s)
 }
 
+#[expect(clippy::too_many_lines, reason = "still to split")]
 fn parse_workspace(t: &TableNode) -> Result<Workspace, SceneError> {
     t.deny_unknown(&[
         "origin",
@@ -389,6 +390,7 @@ fn parse_model(t: &TableNode) -> Result<MagnetizationModel, SceneError> {
     })
 }
 
+#[expect(clippy::too_many_lines, reason = "still to split")]
 fn parse_population(
     t: &TableNode,
     index: usize,

@@ -42,6 +42,7 @@ pub fn reference_trajectory(
 /// time `t` and plane coordinates `q`): a moving actuator (steering's replays) is a force that
 /// depends on time. `inv_gamma` is 1 / (6 pi eta r).
 #[allow(clippy::too_many_arguments)]
+#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn driven_trajectory(
     force: &dyn Fn(f64, DVec2) -> DVec2,
     inv_gamma: f64,

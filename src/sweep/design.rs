@@ -209,6 +209,7 @@ impl DesignSpace {
         Self::parse(&doc, text, origin).map_err(|e| design_err(origin, e))
     }
 
+    #[expect(clippy::too_many_lines, reason = "still to split")]
     fn parse(doc: &Table, text: &str, origin: &str) -> Result<Self, SceneError> {
         let root = TableNode::root(doc);
         root.deny_unknown(&[

@@ -333,6 +333,7 @@ impl<'a> Evaluator<'a> {
 }
 
 /// A design's row up to its basin, and the basin still to run (if it needs one).
+#[expect(clippy::too_many_lines, reason = "still to split")]
 fn begin(
     space: &DesignSpace,
     base: &Table,

@@ -193,6 +193,7 @@ fn identity(cfg: &OptimizeConfig, engine: &str) -> serde_json::Value {
 /// Runs (or resumes) an optimisation; writes `history.csv` (every evaluation, its generation
 /// and the best objective so far), `convergence.png`, `best.toml` (the best design's scene),
 /// `best.json` and `manifest.json`.
+#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn run(
     cfg: &OptimizeConfig,
     engines: &SwarmEngines,

@@ -121,6 +121,7 @@ pub struct SensorCalibration {
 }
 
 /// Zhang's method then Levenberg-Marquardt over intrinsics, distortion and poses.
+#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn calibrate_sensor(
     id: SensorId,
     grid: &PlanarGrid,

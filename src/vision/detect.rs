@@ -202,6 +202,7 @@ fn refine_by_model(img: &image::GrayImage, grid: &PlanarGrid, pts: Vec<DVec2>) -
 }
 
 /// Detection with the gradient refinement, ordered.
+#[expect(clippy::too_many_lines, reason = "still to split")]
 fn detect_gradient(img: &image::GrayImage, grid: &PlanarGrid) -> Result<Vec<DVec2>, DetectError> {
     if (grid.cols + grid.rows) % 2 == 0 {
         return Err(DetectError::Symmetric {

@@ -14,6 +14,7 @@ use crate::io::toml_input::reader::TableNode;
 use crate::io::toml_input::{parse_toml, SceneError};
 
 /// Reads `rig.toml`. Sensor parameters other than the image size are not part of it.
+#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn parse_rig(text: &str, origin: &str) -> Result<Rig, SceneError> {
     let doc = parse_toml(text, origin)?;
     let root = TableNode::root(&doc);

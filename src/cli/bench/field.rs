@@ -55,6 +55,7 @@ pub struct BenchFieldArgs {
     pub json: bool,
 }
 
+#[expect(clippy::too_many_lines, reason = "still to split")]
 pub(super) fn run(args: &BenchFieldArgs) -> anyhow::Result<()> {
     let scene = crate::cli::load_scene(args.scene.as_deref())?;
     check_min_time(args.min_time)?;

@@ -98,6 +98,7 @@ fn print_step_breakdown(p: &StepProfile, pipelined: f64) {
     }
 }
 
+#[expect(clippy::too_many_lines, reason = "still to split")]
 pub(super) fn run(args: &BenchSwarmArgs) -> anyhow::Result<()> {
     use magswarm::swarm::run::SwarmSetup;
 

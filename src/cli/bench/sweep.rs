@@ -44,6 +44,7 @@ pub struct BenchSweepArgs {
 /// The design space of `bench sweep` without `--design`.
 const BENCH_SWEEP_DESIGN: &str = include_str!("../../../scenes/designs/paper_symmetric.toml");
 
+#[expect(clippy::too_many_lines, reason = "still to split")]
 pub(super) fn run(args: &BenchSweepArgs) -> anyhow::Result<()> {
     use magswarm::engine::SwarmEngines;
     use magswarm::sweep::metrics::Evaluator;

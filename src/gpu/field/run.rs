@@ -288,6 +288,7 @@ impl FieldRun {
         })
     }
 
+    #[expect(clippy::too_many_lines, reason = "still to split")]
     fn run_chunk_unchecked<T: FieldRecord>(
         &self,
         ctx: &GpuContext,
