@@ -83,6 +83,7 @@ pub fn to_sample(v: &GpuFieldValue) -> FieldSample {
     }
 }
 
+mod dispatch;
 mod pipeline;
 mod profile;
 mod run;

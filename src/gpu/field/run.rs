@@ -7,16 +7,16 @@ use rayon::prelude::*;
 use crate::gpu::bindings::field as bind;
 use crate::gpu::device::GpuContext;
 use crate::gpu::error::GpuError;
-use crate::gpu::field_plan::ChunkPlan;
-use crate::gpu::kernel::{Kernel, PlanList};
+use crate::gpu::kernel::Kernel;
 use crate::gpu::layout::{DispatchParams, GpuMagnet};
 use crate::gpu::pipeline::{bind_group, slice, ALIGN};
 use crate::gpu::readback::{buffer, dispatch_dims, read_staging};
 use crate::gpu::shared::GROUP;
 use crate::physics::far_field::GL_MAX_ORDER;
-use crate::physics::interp::{INTERP_NODES, LONG_ROW_NODES, ROW_NODE_COUNTS, TILE_MIN_ROWS};
+use crate::physics::interp::{INTERP_NODES, LONG_ROW_NODES, TILE_MIN_ROWS};
 use crate::physics::Actuator;
 
+use super::dispatch::{Dispatch, Dispatches};
 use super::*;
 
 /// Work items per workgroup of the specialised pipelines (override `ITEMS_PER_GROUP`) on
@@ -288,7 +288,6 @@ impl FieldRun {
         })
     }
 
-    #[expect(clippy::too_many_lines, reason = "still to split")]
     fn run_chunk_unchecked<T: FieldRecord>(
         &self,
         ctx: &GpuContext,
@@ -317,128 +316,14 @@ impl FieldRun {
             .write_buffer(&self.points, 0, bytemuck::cast_slice(&pts));
         lap(&mut stages.upload);
         let chunk = pipeline.plan(actuator, points);
-        let ChunkPlan {
-            lists,
-            tiles,
-            row_nodes,
-            tile_nodes,
-            tile_u,
-        } = &chunk;
+        let tiles = &chunk.tiles;
         lap(&mut stages.plan);
         // One dispatch per magnet, mode and orders, each with a pipeline specialised to them;
         // interpolated groups get their nodes from one dispatch per magnet and orders (summed
         // in the group's node slots), then one interpolation of the sums for all magnets.
-        struct Dispatch {
-            magnet: usize,
-            kernel: Kernel,
-            list: usize,
-            workgroups: u32,
-        }
-        let k = pipeline.items_per_group;
-        let mut item_lists: Vec<Vec<[u32; 4]>> = Vec::new();
-        let mut plan: Vec<Dispatch> = Vec::new();
-        // Per group, whether some magnet interpolates its row (from its `row_nodes`).
-        let mut interpolated = vec![false; n.div_ceil(GROUP)];
-        let mut tile_used = vec![false; tiles.len()];
-        for (m, per_mode) in lists.iter().enumerate() {
-            for (list_kind, list) in PlanList::ALL.into_iter().zip(per_mode) {
-                // Rows and tiles split by their nodes along the rows as well (one pipeline
-                // each).
-                let mut by_orders: std::collections::BTreeMap<([u32; 3], u32), Vec<[u32; 4]>> =
-                    Default::default();
-                for &it in list {
-                    let nodes = chunk.item_nodes(list_kind, it);
-                    by_orders
-                        .entry(([it[1], it[2], it[3]], nodes))
-                        .or_default()
-                        .push(it);
-                }
-                for ((orders, nodes), mut items) in by_orders {
-                    let len = items.len() as u32;
-                    if list_kind.interpolated() {
-                        for it in &items {
-                            interpolated[it[0] as usize] = true;
-                        }
-                    }
-                    if list_kind.tiled() {
-                        // The shader's item: the tile itself, its rows and its slot (the
-                        // orders are the pipeline's constants).
-                        for it in &mut items {
-                            tile_used[it[0] as usize] = true;
-                            *it = tiles[it[0] as usize];
-                        }
-                    }
-                    let kernel = list_kind.kernel(orders, nodes);
-                    let workgroups = match kernel {
-                        Kernel::FarNodes(_, k) | Kernel::NearNodes(k) => {
-                            (len * k).div_ceil(GROUP as u32)
-                        }
-                        // One invocation per node: 8 x u a tile.
-                        Kernel::FarTileNodes(_, u) | Kernel::NearTileNodes(u) => {
-                            (len * u * INTERP_NODES as u32).div_ceil(GROUP as u32)
-                        }
-                        _ => len.div_ceil(k),
-                    };
-                    plan.push(Dispatch {
-                        magnet: m,
-                        kernel,
-                        list: item_lists.len(),
-                        workgroups,
-                    });
-                    item_lists.push(items);
-                }
-            }
-        }
-        // The tiles some magnet interpolated over, expanded to their rows' nodes once for all
-        // magnets, after every node dispatch: one expansion per node count of the rows and
-        // of the tiles along them (rows of 8 from tiles of 8, rows of 16 from tiles of 8 or
-        // 16).
-        let (short, long) = (INTERP_NODES as u32, LONG_ROW_NODES as u32);
-        for (nodes, u) in [(short, short), (long, short), (long, long)] {
-            let expand: Vec<[u32; 4]> = tiles
-                .iter()
-                .zip(&tile_used)
-                .zip(tile_nodes.iter().zip(tile_u))
-                .filter_map(|((tile, &used), (&k, &tu))| {
-                    (used && k == nodes && tu == u).then_some(*tile)
-                })
-                .collect();
-            for &[first, stride, rows, _] in &expand {
-                for r in 0..rows {
-                    interpolated[(first + r * stride) as usize] = true;
-                }
-            }
-            if !expand.is_empty() {
-                plan.push(Dispatch {
-                    magnet: 0,
-                    kernel: Kernel::TileExpand(nodes, u),
-                    list: item_lists.len(),
-                    workgroups: (expand.len() as u32 * nodes).div_ceil(GROUP as u32),
-                });
-                item_lists.push(expand);
-            }
-        }
-        // One interpolation of the summed nodes per node count, for all magnets.
-        for nodes in ROW_NODE_COUNTS.map(|k| k as u32) {
-            let apply: Vec<[u32; 4]> = (0..interpolated.len() as u32)
-                .filter(|&g| interpolated[g as usize] && row_nodes[g as usize] == nodes)
-                .map(|g| [g, 0, 0, 0])
-                .collect();
-            if !apply.is_empty() {
-                plan.push(Dispatch {
-                    // Any magnet: the interpolation reads only the nodes.
-                    magnet: 0,
-                    kernel: Kernel::InterpApply(nodes),
-                    list: item_lists.len(),
-                    workgroups: (apply.len() as u32).div_ceil(GROUP as u32),
-                });
-                item_lists.push(apply);
-            }
-        }
-        // The tile expansion and the row interpolation write without reading, so each comes
-        // before every dispatch that adds where it writes (stable: each magnet's dispatches
-        // keep their order; docs/gpu.md, "The row interpolation writes first").
-        plan.sort_by_key(|d| d.kernel.stage());
+        let Dispatches {
+            plan, item_lists, ..
+        } = Dispatches::of(&chunk, n, pipeline.items_per_group);
         if plan.len() > dispatch_slots(actuator.magnets.len()) {
             return Err(GpuError::Limits(format!(
                 "{} field dispatches planned, over the {} slots of {} magnets",
@@ -454,82 +339,15 @@ impl FieldRun {
             .iter()
             .map(|k| pipeline.specialised_for(ctx, *k, output))
             .collect::<Result<Vec<_>, _>>()?;
-        // Lay out the item lists (each padded to the alignment) and per-dispatch uniforms.
-        let mut item_data: Vec<[u32; 4]> = Vec::new();
-        let mut list_offsets = Vec::with_capacity(item_lists.len());
-        for items in &item_lists {
-            list_offsets.push(item_data.len() as u64 * 16);
-            item_data.extend_from_slice(items);
-            while (item_data.len() as u64 * 16) % ALIGN != 0 {
-                item_data.push([0; 4]);
-            }
-        }
-        let mut params = vec![0u8; plan.len() * ALIGN as usize];
-        // The tiles' slots follow every group's slots of a full chunk (in vec4).
-        let tile_base = nodes_bytes(self.capacity) / 16;
-        let mut dispatches = Vec::new(); // (magnet, item offset bytes, n_items, gx, gy)
-        for (slot, d) in plan.iter().enumerate() {
-            let count = item_lists[d.list].len();
-            let (gx, gy) = dispatch_dims(d.workgroups);
-            let p = DispatchParams {
-                n_points: n as u32,
-                n_items: count as u32,
-                groups_x: gx,
-                tile_base: tile_base as u32,
-            };
-            let at = slot * ALIGN as usize;
-            params[at..at + 16].copy_from_slice(bytemuck::bytes_of(&p));
-            dispatches.push((d.magnet, list_offsets[d.list], count, gx, gy));
-        }
-        ctx.queue
-            .write_buffer(&self.items, 0, bytemuck::cast_slice(&item_data));
-        ctx.queue.write_buffer(&self.params, 0, &params);
-        let binds: Vec<wgpu::BindGroup> = dispatches
-            .iter()
-            .enumerate()
-            .map(|(slot, &(m, offset, count, _, _))| {
-                bind_group(
-                    ctx,
-                    "field dispatch",
-                    &pipeline.layout,
-                    &[
-                        (bind::PARAMS, slice(&self.params, slot as u64 * ALIGN, 16)),
-                        (
-                            bind::MAGNET,
-                            slice(
-                                &self.magnets,
-                                m as u64 * ALIGN,
-                                std::mem::size_of::<GpuMagnet>() as u64,
-                            ),
-                        ),
-                        (bind::ITEMS, slice(&self.items, offset, count as u64 * 16)),
-                        (bind::POINTS, self.points.as_entire_binding()),
-                        (bind::OUT, self.out.as_entire_binding()),
-                        (bind::NODES, self.nodes.as_entire_binding()),
-                    ],
-                )
-            })
-            .collect();
+        let dispatches = self.write_dispatches(ctx, &plan, &item_lists, n);
+        let binds = self.bind_dispatches(ctx, pipeline, &dispatches);
         let bytes = n as u64 * output.bytes_per_point();
-        let encoder = || {
-            ctx.device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some("field"),
-                })
+        let rec = Recorder {
+            pipelines: &pipelines,
+            binds: &binds,
+            dispatches: &dispatches,
         };
-        let record = |enc: &mut wgpu::CommandEncoder, range: std::ops::Range<usize>| {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("field"),
-                timestamp_writes: None,
-            });
-            for i in range {
-                let (_, _, _, gx, gy) = dispatches[i];
-                pass.set_pipeline(&pipelines[i]);
-                pass.set_bind_group(0, &binds[i], &[]);
-                pass.dispatch_workgroups(gx, gy, 1);
-            }
-        };
-        let mut enc = encoder();
+        let mut enc = encoder(ctx);
         enc.clear_buffer(&self.out, 0, Some(bytes));
         enc.clear_buffer(&self.nodes, 0, Some(nodes_bytes(n)));
         if !tiles.is_empty() {
@@ -540,37 +358,15 @@ impl FieldRun {
             );
         }
         if !profiled {
-            // A pipeline's first dispatch alone, timed (FirstUse); the order of the
-            // dispatches, and so every sum, is the same.
-            let mut first = self.first_use.lock().unwrap_or_else(|p| p.into_inner());
-            let mut start = 0;
-            for (i, p) in pipelines.iter().enumerate() {
-                if first.seen.insert(p.clone()) {
-                    record(&mut enc, start..i);
-                    ctx.queue.submit([enc.finish()]);
-                    ctx.wait()?;
-                    let t = std::time::Instant::now();
-                    let mut one = encoder();
-                    record(&mut one, i..i + 1);
-                    ctx.queue.submit([one.finish()]);
-                    ctx.wait()?;
-                    first.seconds += t.elapsed().as_secs_f64();
-                    enc = encoder();
-                    start = i + 1;
-                }
-            }
-            drop(first);
-            record(&mut enc, start..plan.len());
-            enc.copy_buffer_to_buffer(&self.out, 0, &self.staging, 0, bytes);
-            ctx.queue.submit([enc.finish()]);
+            self.submit_timing_first_uses(ctx, &rec, enc, bytes)?;
         } else {
             // Each dispatch submitted and waited for alone, timed per kernel.
             ctx.queue.submit([enc.finish()]);
             ctx.wait()?;
             lap(&mut stages.encode);
             for (i, d) in plan.iter().enumerate() {
-                let mut enc = encoder();
-                record(&mut enc, i..i + 1);
+                let mut enc = encoder(ctx);
+                rec.record(&mut enc, i..i + 1);
                 ctx.queue.submit([enc.finish()]);
                 ctx.wait()?;
                 let mut seconds = 0.0;
@@ -578,7 +374,7 @@ impl FieldRun {
                 stages.device += seconds;
                 stages.add_kernel(d.kernel, item_lists[d.list].len(), seconds);
             }
-            let mut enc = encoder();
+            let mut enc = encoder(ctx);
             enc.copy_buffer_to_buffer(&self.out, 0, &self.staging, 0, bytes);
             ctx.queue.submit([enc.finish()]);
         }
@@ -591,5 +387,159 @@ impl FieldRun {
         }
         lap(&mut stages.readback);
         Ok(())
+    }
+
+    /// Records and submits every dispatch, a pipeline's first dispatch alone and timed
+    /// (FirstUse), then the copy of the outputs to the staging buffer; the order of the
+    /// dispatches, and so every sum, is the same as in one submission.
+    fn submit_timing_first_uses(
+        &self,
+        ctx: &GpuContext,
+        rec: &Recorder<'_>,
+        mut enc: wgpu::CommandEncoder,
+        bytes: u64,
+    ) -> Result<(), GpuError> {
+        let mut first = self.first_use.lock().unwrap_or_else(|p| p.into_inner());
+        let mut start = 0;
+        for (i, p) in rec.pipelines.iter().enumerate() {
+            if first.seen.insert(p.clone()) {
+                rec.record(&mut enc, start..i);
+                ctx.queue.submit([enc.finish()]);
+                ctx.wait()?;
+                let t = std::time::Instant::now();
+                let mut one = encoder(ctx);
+                rec.record(&mut one, i..i + 1);
+                ctx.queue.submit([one.finish()]);
+                ctx.wait()?;
+                first.seconds += t.elapsed().as_secs_f64();
+                enc = encoder(ctx);
+                start = i + 1;
+            }
+        }
+        drop(first);
+        rec.record(&mut enc, start..rec.pipelines.len());
+        enc.copy_buffer_to_buffer(&self.out, 0, &self.staging, 0, bytes);
+        ctx.queue.submit([enc.finish()]);
+        Ok(())
+    }
+
+    /// Lays out a chunk's item lists (each padded to the alignment) and per-dispatch uniforms
+    /// and writes them; per dispatch its magnet, item offset in bytes, item count and grid.
+    fn write_dispatches(
+        &self,
+        ctx: &GpuContext,
+        plan: &[Dispatch],
+        item_lists: &[Vec<[u32; 4]>],
+        n: usize,
+    ) -> Vec<DispatchAt> {
+        let mut item_data: Vec<[u32; 4]> = Vec::new();
+        let mut list_offsets = Vec::with_capacity(item_lists.len());
+        for items in item_lists {
+            list_offsets.push(item_data.len() as u64 * 16);
+            item_data.extend_from_slice(items);
+            while (item_data.len() as u64 * 16) % ALIGN != 0 {
+                item_data.push([0; 4]);
+            }
+        }
+        let mut params = vec![0u8; plan.len() * ALIGN as usize];
+        // The tiles' slots follow every group's slots of a full chunk (in vec4).
+        let tile_base = nodes_bytes(self.capacity) / 16;
+        let mut dispatches = Vec::with_capacity(plan.len());
+        for (slot, d) in plan.iter().enumerate() {
+            let count = item_lists[d.list].len();
+            let (gx, gy) = dispatch_dims(d.workgroups);
+            let p = DispatchParams {
+                n_points: n as u32,
+                n_items: count as u32,
+                groups_x: gx,
+                tile_base: tile_base as u32,
+            };
+            let at = slot * ALIGN as usize;
+            params[at..at + 16].copy_from_slice(bytemuck::bytes_of(&p));
+            dispatches.push(DispatchAt {
+                magnet: d.magnet,
+                offset: list_offsets[d.list],
+                count,
+                grid: (gx, gy),
+            });
+        }
+        ctx.queue
+            .write_buffer(&self.items, 0, bytemuck::cast_slice(&item_data));
+        ctx.queue.write_buffer(&self.params, 0, &params);
+        dispatches
+    }
+
+    /// One bind group per dispatch: its uniforms, its magnet and its items.
+    fn bind_dispatches(
+        &self,
+        ctx: &GpuContext,
+        pipeline: &FieldPipeline,
+        dispatches: &[DispatchAt],
+    ) -> Vec<wgpu::BindGroup> {
+        let magnet_bytes = std::mem::size_of::<GpuMagnet>() as u64;
+        dispatches
+            .iter()
+            .enumerate()
+            .map(|(slot, d)| {
+                bind_group(
+                    ctx,
+                    "field dispatch",
+                    &pipeline.layout,
+                    &[
+                        (bind::PARAMS, slice(&self.params, slot as u64 * ALIGN, 16)),
+                        (
+                            bind::MAGNET,
+                            slice(&self.magnets, d.magnet as u64 * ALIGN, magnet_bytes),
+                        ),
+                        (
+                            bind::ITEMS,
+                            slice(&self.items, d.offset, d.count as u64 * 16),
+                        ),
+                        (bind::POINTS, self.points.as_entire_binding()),
+                        (bind::OUT, self.out.as_entire_binding()),
+                        (bind::NODES, self.nodes.as_entire_binding()),
+                    ],
+                )
+            })
+            .collect()
+    }
+}
+
+/// Where a dispatch reads: its magnet's slot, its items (offset in bytes and count) and its
+/// grid of workgroups.
+struct DispatchAt {
+    magnet: usize,
+    offset: u64,
+    count: usize,
+    grid: (u32, u32),
+}
+
+fn encoder(ctx: &GpuContext) -> wgpu::CommandEncoder {
+    ctx.device
+        .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("field"),
+        })
+}
+
+/// A chunk's dispatches ready to record: their pipelines, bind groups and grids.
+struct Recorder<'a> {
+    pipelines: &'a [wgpu::ComputePipeline],
+    binds: &'a [wgpu::BindGroup],
+    dispatches: &'a [DispatchAt],
+}
+
+impl Recorder<'_> {
+    /// Records the dispatches `range` in one compute pass.
+    fn record(&self, enc: &mut wgpu::CommandEncoder, range: std::ops::Range<usize>) {
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some("field"),
+            timestamp_writes: None,
+        });
+        for i in range {
+            let (gx, gy) = self.dispatches[i].grid;
+            pass.set_pipeline(&self.pipelines[i]);
+            pass.set_bind_group(0, &self.binds[i], &[]);
+            pass.dispatch_workgroups(gx, gy, 1);
+        }
     }
 }
