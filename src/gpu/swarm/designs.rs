@@ -9,6 +9,7 @@ use glam::DVec3;
 
 use super::super::error::GpuError;
 use super::super::layout::GpuDesign;
+use super::f4;
 use crate::physics::Actuator;
 use crate::swarm::batch::{far_orders, BatchLayout};
 use crate::swarm::field_tiles::{FieldTiles, MAX_TILE_NODES};
@@ -46,10 +47,6 @@ impl RunTiles {
         }
         out
     }
-}
-
-fn f4(v: DVec3, w: f64) -> [f32; 4] {
-    [v.x as f32, v.y as f32, v.z as f32, w as f32]
 }
 
 /// Design `d`'s own magnets.
