@@ -6,6 +6,7 @@
 pub mod actuator;
 pub(crate) mod steering;
 mod steering_control;
+mod steering_path;
 mod steering_uncertainty;
 pub(crate) mod swarm;
 

@@ -47,10 +47,10 @@ use glam::{DAffine3, DMat3, DVec2, DVec3};
 
 use super::actuator::{parse_magnet_with, parse_orientation};
 use super::reader::{Node, TableNode};
+use super::steering_path::parse_path;
 use super::SceneError;
 use crate::steer::frames::{check_rotation, workspace_frame, FrameChain};
 use crate::steer::motion::MotionLimits;
-use crate::steer::path::{parse_waypoints, PathShape};
 use crate::steer::spec::{
     default_max_time, Camera, Disturbance, Microscope, PlannerModel, SteerSpec,
 };
@@ -113,7 +113,7 @@ fn parse_pose(node: &Node) -> Result<DAffine3, SceneError> {
 }
 
 /// `path` relative to the scene file's folder (the current folder for the embedded scene).
-fn beside(origin: &str, path: &str) -> PathBuf {
+pub(super) fn beside(origin: &str, path: &str) -> PathBuf {
     let p = Path::new(path);
     if p.is_absolute() {
         return p.to_path_buf();
@@ -206,141 +206,9 @@ pub(super) fn non_negative(n: &Node) -> Result<f64, SceneError> {
     n.non_negative_f64("the value")
 }
 
-fn vec2(n: &Node) -> Result<DVec2, SceneError> {
+pub(super) fn vec2(n: &Node) -> Result<DVec2, SceneError> {
     let v = n.finite_array(2)?;
     Ok(DVec2::new(v[0], v[1]))
-}
-
-/// The goal points of `[steering.path]`, each checked to lie in the workspace.
-#[expect(clippy::too_many_lines, reason = "still to split")]
-fn parse_path(t: &TableNode, origin: &str, swarm: &SwarmSpec) -> Result<Vec<DVec3>, SceneError> {
-    let shape = t.require(
-        "shape",
-        "\"rectangle\", \"polyline\", \"spiral\" or \"waypoints\"",
-    )?;
-    let spacing = opt_f64(t, "spacing", 5e-4, positive)?;
-    let kind = shape.string()?;
-    let path = match kind {
-        "rectangle" => {
-            t.deny_unknown(&["shape", "spacing", "centre", "size"])?;
-            let centre = t
-                .get("centre")
-                .map(|n| vec2(&n))
-                .transpose()?
-                .unwrap_or(DVec2::ZERO);
-            let size = vec2(&t.require("size", "[width along u, height along v] in metres")?)?;
-            if size.x <= 0.0 || size.y <= 0.0 {
-                return Err(SceneError::invalid(
-                    format!("{}.size", t.path()),
-                    format!("is {size}; both sides must be positive"),
-                ));
-            }
-            PathShape::rectangle(centre, size)
-        }
-        "polyline" | "waypoints" => {
-            let vertices = if kind == "polyline" {
-                t.deny_unknown(&["shape", "spacing", "vertices", "closed"])?;
-                t.require("vertices", "[[u, v], ...] in metres")?
-                    .vec2_list()?
-                    .into_iter()
-                    .map(DVec2::from_array)
-                    .collect()
-            } else {
-                t.deny_unknown(&["shape", "spacing", "file", "closed"])?;
-                let n = t.require("file", "a CSV of waypoints with header u,v (m)")?;
-                let file = beside(origin, n.string()?);
-                let text = std::fs::read_to_string(&file).map_err(|e| {
-                    SceneError::invalid(n.path(), format!("cannot read {}: {e}", file.display()))
-                })?;
-                parse_waypoints(&text, &file.display().to_string())
-                    .map_err(|e| SceneError::invalid(n.path(), e))?
-            };
-            if vertices.is_empty() {
-                return Err(SceneError::invalid(t.path(), "has no points"));
-            }
-            let closed = match t.get("closed") {
-                Some(n) => n.boolean()?,
-                None => false,
-            };
-            PathShape::Polyline { vertices, closed }
-        }
-        "spiral" => {
-            t.deny_unknown(&["shape", "spacing", "centre", "r0", "pitch", "turns"])?;
-            let centre = t
-                .get("centre")
-                .map(|n| vec2(&n))
-                .transpose()?
-                .unwrap_or(DVec2::ZERO);
-            let r0 = t
-                .require("r0", "the start radius in metres")?
-                .non_negative_f64("r0")?;
-            let pitch = t
-                .require("pitch", "the radius gained per turn in metres")?
-                .finite_f64()?;
-            let turns = t
-                .require("turns", "the number of turns")?
-                .positive_f64("turns")?;
-            if r0 + pitch * turns < 0.0 {
-                return Err(SceneError::invalid(
-                    format!("{}.pitch", t.path()),
-                    "makes the radius negative before the last turn",
-                ));
-            }
-            PathShape::Spiral {
-                centre,
-                r0,
-                pitch,
-                turns,
-            }
-        }
-        other => {
-            return Err(SceneError::invalid(
-                shape.path(),
-                format!(
-                "is \"{other}\"; expected \"rectangle\", \"polyline\", \"spiral\" or \"waypoints\""
-            ),
-            ))
-        }
-    };
-    if let PathShape::Spiral { turns, .. } = path {
-        if turns > PathShape::MAX_SPIRAL_TURNS {
-            return Err(SceneError::invalid(
-                format!("{}.turns", t.path()),
-                format!("is {turns}; at most {} turns", PathShape::MAX_SPIRAL_TURNS),
-            ));
-        }
-    }
-    // Bounded from the geometry before any goal is made (a spacing of 1e-15 m would ask for
-    // terabytes).
-    let bound = path.goal_count_bound(spacing);
-    if bound > 1e6 {
-        return Err(SceneError::invalid(
-            format!("{}.spacing", t.path()),
-            format!(
-                "is {spacing} m, which cuts the path into about {bound:.3e} goal points; at \
-                 most 10^6: a larger spacing or a shorter path"
-            ),
-        ));
-    }
-    let goals = path.goals(spacing);
-    let r = swarm.populations.first().map_or(0.0, |p| p.radius);
-    let b = swarm.workspace.boundary;
-    if let Some((i, g)) = goals
-        .iter()
-        .enumerate()
-        .find(|(_, g)| !b.holds(g.x, g.y, r))
-    {
-        let [hu, hv] = b.half_extent();
-        return Err(SceneError::invalid(
-            t.path(),
-            format!(
-                "goal point {i} at (u, v) = ({:.6}, {:.6}) m is outside the workspace \
-                 (half extents {hu} x {hv} m, robot radius {r} m); move or shrink the path",
-                g.x, g.y
-            ),
-        ));
-    }
-    Ok(goals)
 }
 
 fn parse_disturbance(t: &TableNode) -> Result<Disturbance, SceneError> {
@@ -382,7 +250,6 @@ fn parse_disturbance(t: &TableNode) -> Result<Disturbance, SceneError> {
 }
 
 /// Reads `[frames]` and `[steering]`. `None` when the scene has neither.
-#[expect(clippy::too_many_lines, reason = "still to split")]
 pub(crate) fn parse_steering(
     root: &TableNode,
     origin: &str,
@@ -409,105 +276,21 @@ pub(crate) fn parse_steering(
             "missing; steering needs one `[[robots]]` population (the steered robot)",
         ));
     }
-    let truth = match &frames {
-        Some(f) => parse_chain(f, FrameChain::identity(), origin, &["estimated"])?,
-        None => FrameChain::identity(),
-    };
-    let estimate = match frames
-        .as_ref()
-        .map(|f| f.subtable("estimated"))
-        .transpose()?
-        .flatten()
-    {
-        Some(e) => parse_chain(&e, truth, origin, &[])?,
-        None => truth,
-    };
+    let (truth, estimate) = parse_frames(frames.as_ref(), origin)?;
     let ws = &swarm.workspace;
     let act_t_m = workspace_frame(ws.plane.origin, ws.plane.u, ws.plane.v);
     let empty = toml::Table::new();
     let st = steering.unwrap_or_else(|| TableNode::root(&empty));
-    st.deny_unknown(&[
-        "control",
-        "law",
-        "tolerance",
-        "kp",
-        "ki",
-        "max_correction",
-        "speed",
-        "track",
-        "arrive",
-        "margin",
-        "compensate",
-        "goal_timeout",
-        "hold",
-        "max_time",
-        "start_offset",
-        "start_spread",
-        "eff_x_cp",
-        "seed",
-        "path",
-        "motion",
-        "microscope",
-        "camera",
-        "planner",
-        "disturbance",
-        "uncertainty",
-    ])?;
+    st.deny_unknown(&STEERING_KEYS)?;
     let goals = match st.subtable("path")? {
         Some(p) => parse_path(&p, origin, swarm)?,
         None => vec![DVec3::ZERO],
     };
-    let d = MotionLimits::default();
-    let motion = match st.subtable("motion")? {
-        Some(m) => {
-            m.deny_unknown(&["speed", "accel", "repeatability"])?;
-            MotionLimits {
-                speed: opt_f64(&m, "speed", d.speed, positive)?,
-                accel: opt_f64(&m, "accel", d.accel, positive)?,
-                repeatability: opt_f64(&m, "repeatability", d.repeatability, non_negative)?,
-            }
-        }
-        None => d,
-    };
+    let motion = parse_motion(&st)?;
     let control = super::steering_control::parse_control(&st, &motion)?;
-    let dm = Microscope::default();
-    let microscope = match st.subtable("microscope")? {
-        Some(m) => {
-            m.deny_unknown(&["rate", "latency", "noise_px", "pixel_size", "fov"])?;
-            Microscope {
-                rate: opt_f64(&m, "rate", dm.rate, positive)?,
-                latency: opt_f64(&m, "latency", dm.latency, non_negative)?,
-                noise_px: opt_f64(&m, "noise_px", dm.noise_px, non_negative)?,
-                pixel_size: opt_f64(&m, "pixel_size", dm.pixel_size, positive)?,
-                fov_half: 0.5 * opt_f64(&m, "fov", 2.0 * dm.fov_half, positive)?,
-            }
-        }
-        None => dm,
-    };
-    let dc = Camera::default();
-    let camera = match st.subtable("camera")? {
-        Some(c) => {
-            c.deny_unknown(&["rate", "translation_noise", "rotation_noise_deg"])?;
-            Camera {
-                rate: opt_f64(&c, "rate", dc.rate, positive)?,
-                translation_noise: opt_f64(&c, "translation_noise", 0.0, non_negative)?,
-                rotation_noise: opt_f64(&c, "rotation_noise_deg", 0.0, non_negative)?.to_radians(),
-            }
-        }
-        None => dc,
-    };
-    let planner = match st.subtable("planner")? {
-        Some(p) => {
-            p.deny_unknown(&["viscosity", "ms", "radius"])?;
-            let o = |k: &str| p.get(k).map(|n| n.positive_f64(k)).transpose();
-            PlannerModel {
-                viscosity: o("viscosity")?,
-                ms: o("ms")?,
-                radius: o("radius")?,
-            }
-        }
-        None => PlannerModel::default(),
-    };
+    let microscope = parse_microscope(&st)?;
+    let camera = parse_camera(&st)?;
+    let planner = parse_planner(&st)?;
     let disturbances = match st.get("disturbance") {
         Some(n) => n
             .tables()?
@@ -531,27 +314,7 @@ pub(crate) fn parse_steering(
         Some(n) => positive(&n)?,
         None => default_max_time(&goals, &control, goal_timeout, hold, motion.speed),
     };
-    let robot_starts: Vec<DVec3> = swarm.populations[0]
-        .starts
-        .iter()
-        .map(|p| ws.to_plane(*p))
-        .collect();
-    if robot_starts.len() > 1 && st.get("start_offset").is_some() {
-        return Err(SceneError::invalid(
-            "steering.start_offset",
-            format!(
-                "is given while robots[0] holds {} starts (robots.positions): a replay \
-                 (--schedule) moves every robot from its own start, a steered run one robot \
-                 from the path's start plus the offset; keep one of the two",
-                robot_starts.len()
-            ),
-        ));
-    }
-    let start_offset = st
-        .get("start_offset")
-        .map(|n| vec2(&n))
-        .transpose()?
-        .unwrap_or(DVec2::ZERO);
+    let (robot_starts, start_offset) = parse_starts(&st, swarm)?;
     Ok(Some(SteerSpec {
         truth,
         estimate,
@@ -582,4 +345,148 @@ pub(crate) fn parse_steering(
             None => swarm.simulation.seed,
         },
     }))
+}
+
+/// The keys `[steering]` may hold.
+const STEERING_KEYS: [&str; 25] = [
+    "control",
+    "law",
+    "tolerance",
+    "kp",
+    "ki",
+    "max_correction",
+    "speed",
+    "track",
+    "arrive",
+    "margin",
+    "compensate",
+    "goal_timeout",
+    "hold",
+    "max_time",
+    "start_offset",
+    "start_spread",
+    "eff_x_cp",
+    "seed",
+    "path",
+    "motion",
+    "microscope",
+    "camera",
+    "planner",
+    "disturbance",
+    "uncertainty",
+];
+
+/// The true chain of frames from `[frames]` and the controller's estimate of it from
+/// `[frames.estimated]` (the truth where it is not given; eq. 12-16).
+fn parse_frames(
+    frames: Option<&TableNode>,
+    origin: &str,
+) -> Result<(FrameChain, FrameChain), SceneError> {
+    let truth = match frames {
+        Some(f) => parse_chain(f, FrameChain::identity(), origin, &["estimated"])?,
+        None => FrameChain::identity(),
+    };
+    let estimate = match frames
+        .map(|f| f.subtable("estimated"))
+        .transpose()?
+        .flatten()
+    {
+        Some(e) => parse_chain(&e, truth, origin, &[])?,
+        None => truth,
+    };
+    Ok((truth, estimate))
+}
+
+/// The arm's limits, `[steering.motion]`.
+fn parse_motion(st: &TableNode) -> Result<MotionLimits, SceneError> {
+    let d = MotionLimits::default();
+    Ok(match st.subtable("motion")? {
+        Some(m) => {
+            m.deny_unknown(&["speed", "accel", "repeatability"])?;
+            MotionLimits {
+                speed: opt_f64(&m, "speed", d.speed, positive)?,
+                accel: opt_f64(&m, "accel", d.accel, positive)?,
+                repeatability: opt_f64(&m, "repeatability", d.repeatability, non_negative)?,
+            }
+        }
+        None => d,
+    })
+}
+
+/// The microscope that sees the robot, `[steering.microscope]`.
+fn parse_microscope(st: &TableNode) -> Result<Microscope, SceneError> {
+    let dm = Microscope::default();
+    Ok(match st.subtable("microscope")? {
+        Some(m) => {
+            m.deny_unknown(&["rate", "latency", "noise_px", "pixel_size", "fov"])?;
+            Microscope {
+                rate: opt_f64(&m, "rate", dm.rate, positive)?,
+                latency: opt_f64(&m, "latency", dm.latency, non_negative)?,
+                noise_px: opt_f64(&m, "noise_px", dm.noise_px, non_negative)?,
+                pixel_size: opt_f64(&m, "pixel_size", dm.pixel_size, positive)?,
+                fov_half: 0.5 * opt_f64(&m, "fov", 2.0 * dm.fov_half, positive)?,
+            }
+        }
+        None => dm,
+    })
+}
+
+/// The camera that sees the workspace's pose, `[steering.camera]`.
+fn parse_camera(st: &TableNode) -> Result<Camera, SceneError> {
+    let dc = Camera::default();
+    Ok(match st.subtable("camera")? {
+        Some(c) => {
+            c.deny_unknown(&["rate", "translation_noise", "rotation_noise_deg"])?;
+            Camera {
+                rate: opt_f64(&c, "rate", dc.rate, positive)?,
+                translation_noise: opt_f64(&c, "translation_noise", 0.0, non_negative)?,
+                rotation_noise: opt_f64(&c, "rotation_noise_deg", 0.0, non_negative)?.to_radians(),
+            }
+        }
+        None => dc,
+    })
+}
+
+/// The model the tracking law plans with, `[steering.planner]` (the scene's where not given).
+fn parse_planner(st: &TableNode) -> Result<PlannerModel, SceneError> {
+    Ok(match st.subtable("planner")? {
+        Some(p) => {
+            p.deny_unknown(&["viscosity", "ms", "radius"])?;
+            let o = |k: &str| p.get(k).map(|n| n.positive_f64(k)).transpose();
+            PlannerModel {
+                viscosity: o("viscosity")?,
+                ms: o("ms")?,
+                radius: o("radius")?,
+            }
+        }
+        None => PlannerModel::default(),
+    })
+}
+
+/// The steered robots' starts in the plane (robots[0]'s) and `steering.start_offset`, which a
+/// run of several starts may not have.
+fn parse_starts(st: &TableNode, swarm: &SwarmSpec) -> Result<(Vec<DVec3>, DVec2), SceneError> {
+    let ws = &swarm.workspace;
+    let robot_starts: Vec<DVec3> = swarm.populations[0]
+        .starts
+        .iter()
+        .map(|p| ws.to_plane(*p))
+        .collect();
+    if robot_starts.len() > 1 && st.get("start_offset").is_some() {
+        return Err(SceneError::invalid(
+            "steering.start_offset",
+            format!(
+                "is given while robots[0] holds {} starts (robots.positions): a replay \
+                 (--schedule) moves every robot from its own start, a steered run one robot \
+                 from the path's start plus the offset; keep one of the two",
+                robot_starts.len()
+            ),
+        ));
+    }
+    let start_offset = st
+        .get("start_offset")
+        .map(|n| vec2(&n))
+        .transpose()?
+        .unwrap_or(DVec2::ZERO);
+    Ok((robot_starts, start_offset))
 }

@@ -182,7 +182,6 @@ fn parse_simulation(t: &TableNode) -> Result<Simulation, SceneError> {
     Ok(s)
 }
 
-#[expect(clippy::too_many_lines, reason = "still to split")]
 fn parse_workspace(t: &TableNode) -> Result<Workspace, SceneError> {
     t.deny_unknown(&[
         "origin",
@@ -195,6 +194,26 @@ fn parse_workspace(t: &TableNode) -> Result<Workspace, SceneError> {
         "obstacle",
         "bristles",
     ])?;
+    let plane = parse_plane(t)?;
+    let confinement = parse_confinement(t)?;
+    let boundary = parse_boundary(t)?;
+    let friction = match t.get("friction") {
+        Some(node) => node.non_negative_f64("the friction coefficient")?,
+        None => 0.0,
+    };
+    let obstacles = parse_obstacles(t)?;
+    Ok(Workspace {
+        plane,
+        confinement,
+        boundary,
+        obstacles,
+        friction,
+    })
+}
+
+/// The workspace plane: its origin, its normal and its u axis (the actuator's x, or y when x
+/// is along the normal, where `u_axis` is not given), v completing a right-handed frame.
+fn parse_plane(t: &TableNode) -> Result<Plane, SceneError> {
     let origin = t
         .require("origin", "[x, y, z], a point of the workspace plane (m)")?
         .vec3()?;
@@ -231,7 +250,11 @@ fn parse_workspace(t: &TableNode) -> Result<Workspace, SceneError> {
         ));
     };
     let v = n.cross(u);
-    let plane = Plane { origin, u, v };
+    Ok(Plane { origin, u, v })
+}
+
+/// How robots are held to the plane: on it, or between the walls of a slab.
+fn parse_confinement(t: &TableNode) -> Result<Confinement, SceneError> {
     let confinement = match t.get("confinement") {
         None => Confinement::Plane,
         Some(node) => match node.string()? {
@@ -249,6 +272,11 @@ fn parse_workspace(t: &TableNode) -> Result<Workspace, SceneError> {
             }
         },
     };
+    Ok(confinement)
+}
+
+/// The workspace's edge, a rectangle or a circle.
+fn parse_boundary(t: &TableNode) -> Result<Boundary, SceneError> {
     let b = t
         .require(
             "boundary",
@@ -286,10 +314,11 @@ fn parse_workspace(t: &TableNode) -> Result<Workspace, SceneError> {
             ))
         }
     };
-    let friction = match t.get("friction") {
-        Some(node) => node.non_negative_f64("the friction coefficient")?,
-        None => 0.0,
-    };
+    Ok(boundary)
+}
+
+/// The posts: single obstacles and rows of bristles (Fig. 19), at most 4096 in all.
+fn parse_obstacles(t: &TableNode) -> Result<Vec<Obstacle>, SceneError> {
     let mut obstacles = Vec::new();
     if let Some(node) = t.get("obstacle") {
         for o in node.tables()? {
@@ -346,13 +375,7 @@ fn parse_workspace(t: &TableNode) -> Result<Workspace, SceneError> {
             ),
         ));
     }
-    Ok(Workspace {
-        plane,
-        confinement,
-        boundary,
-        obstacles,
-        friction,
-    })
+    Ok(obstacles)
 }
 
 fn parse_model(t: &TableNode) -> Result<MagnetizationModel, SceneError> {
@@ -390,7 +413,6 @@ fn parse_model(t: &TableNode) -> Result<MagnetizationModel, SceneError> {
     })
 }
 
-#[expect(clippy::too_many_lines, reason = "still to split")]
 fn parse_population(
     t: &TableNode,
     index: usize,
@@ -447,20 +469,6 @@ fn parse_population(
             ),
         ));
     }
-    let [hu, hv] = ws.boundary.half_extent();
-    let default_u = [-(hu - radius), hu - radius];
-    let default_v = [-(hv - radius), hv - radius];
-    let region = |node: &TableNode| -> Result<([f64; 2], [f64; 2]), SceneError> {
-        let u = match node.get("u") {
-            Some(n) => n.range()?,
-            None => default_u,
-        };
-        let v = match node.get("v") {
-            Some(n) => n.range()?,
-            None => default_v,
-        };
-        Ok((u, v))
-    };
     let (starts, key) = match kinds[0] {
         "positions" => {
             let node = t.require("positions", "")?;
@@ -472,59 +480,8 @@ fn parse_population(
             }
             (node.vec3_list()?, node.path().to_string())
         }
-        "grid" => {
-            let node = t.require("grid", "")?.table()?;
-            node.deny_unknown(&["u", "v", "counts"])?;
-            let (u, v) = region(&node)?;
-            let cn = node.require("counts", "[nu, nv], robots along u and v")?;
-            let c = cn.finite_array(2)?;
-            if c.iter().any(|&x| x < 1.0 || x.fract() != 0.0 || x > 1e4) {
-                return Err(SceneError::invalid(
-                    cn.path(),
-                    format!("is {c:?}; expected two whole numbers from 1 to 10000"),
-                ));
-            }
-            let (nu, nv) = (c[0] as usize, c[1] as usize);
-            let at = |r: [f64; 2], i: usize, n: usize| {
-                if n == 1 {
-                    0.5 * (r[0] + r[1])
-                } else {
-                    r[0] + (r[1] - r[0]) * i as f64 / (n - 1) as f64
-                }
-            };
-            let mut starts = Vec::with_capacity(nu * nv);
-            for j in 0..nv {
-                for i in 0..nu {
-                    starts.push(ws.from_plane(DVec3::new(at(u, i, nu), at(v, j, nv), 0.0)));
-                }
-            }
-            (starts, node.path().to_string())
-        }
-        _ => {
-            let node = t.require("random", "")?.table()?;
-            node.deny_unknown(&["u", "v"])?;
-            let (u, v) = region(&node)?;
-            let count_node = t.require("count", "the number of robots placed at random")?;
-            let count = count_node.count()?;
-            if count > 50_000_000 {
-                return Err(SceneError::invalid(
-                    count_node.path(),
-                    format!("is {count}; at most 50,000,000 robots"),
-                ));
-            }
-            let mut rng = SplitMix64::new(sim.seed ^ (0xA5A5_0000 + index as u64));
-            let starts = random_starts(ws, actuator, radius, u, v, count as usize, &mut rng)
-                .map_err(|k| {
-                    SceneError::invalid(
-                        node.path(),
-                        format!(
-                            "found no free place for robot {k} in 1000 draws; the region \
-                             u = {u:?}, v = {v:?} m is blocked (boundary, obstacles or magnets)"
-                        ),
-                    )
-                })?;
-            (starts, node.path().to_string())
-        }
+        "grid" => grid_starts(t, ws, radius)?,
+        _ => random_starts_of(t, index, (ws, actuator), sim, radius)?,
     };
     for (k, p) in starts.iter().enumerate() {
         if let Some(why) = start_problem(*p, radius, ws, actuator) {
@@ -541,4 +498,91 @@ fn parse_population(
         model,
         starts,
     })
+}
+
+/// The region of `u` and `v` (m) a grid or random placement covers: the whole workspace less
+/// the robot's radius where not given.
+fn region(
+    node: &TableNode,
+    ws: &Workspace,
+    radius: f64,
+) -> Result<([f64; 2], [f64; 2]), SceneError> {
+    let [hu, hv] = ws.boundary.half_extent();
+    let u = match node.get("u") {
+        Some(n) => n.range()?,
+        None => [-(hu - radius), hu - radius],
+    };
+    let v = match node.get("v") {
+        Some(n) => n.range()?,
+        None => [-(hv - radius), hv - radius],
+    };
+    Ok((u, v))
+}
+
+/// Starts on a grid, `robots.grid`, and the key they are reported under.
+fn grid_starts(
+    t: &TableNode,
+    ws: &Workspace,
+    radius: f64,
+) -> Result<(Vec<DVec3>, String), SceneError> {
+    let node = t.require("grid", "")?.table()?;
+    node.deny_unknown(&["u", "v", "counts"])?;
+    let (u, v) = region(&node, ws, radius)?;
+    let cn = node.require("counts", "[nu, nv], robots along u and v")?;
+    let c = cn.finite_array(2)?;
+    if c.iter().any(|&x| x < 1.0 || x.fract() != 0.0 || x > 1e4) {
+        return Err(SceneError::invalid(
+            cn.path(),
+            format!("is {c:?}; expected two whole numbers from 1 to 10000"),
+        ));
+    }
+    let (nu, nv) = (c[0] as usize, c[1] as usize);
+    let at = |r: [f64; 2], i: usize, n: usize| {
+        if n == 1 {
+            0.5 * (r[0] + r[1])
+        } else {
+            r[0] + (r[1] - r[0]) * i as f64 / (n - 1) as f64
+        }
+    };
+    let mut starts = Vec::with_capacity(nu * nv);
+    for j in 0..nv {
+        for i in 0..nu {
+            starts.push(ws.from_plane(DVec3::new(at(u, i, nu), at(v, j, nv), 0.0)));
+        }
+    }
+    Ok((starts, node.path().to_string()))
+}
+
+/// Starts at random, `robots.random` (seeded by the simulation's seed and the population's
+/// index), and the key they are reported under.
+fn random_starts_of(
+    t: &TableNode,
+    index: usize,
+    (ws, actuator): (&Workspace, &Actuator),
+    sim: &Simulation,
+    radius: f64,
+) -> Result<(Vec<DVec3>, String), SceneError> {
+    let node = t.require("random", "")?.table()?;
+    node.deny_unknown(&["u", "v"])?;
+    let (u, v) = region(&node, ws, radius)?;
+    let count_node = t.require("count", "the number of robots placed at random")?;
+    let count = count_node.count()?;
+    if count > 50_000_000 {
+        return Err(SceneError::invalid(
+            count_node.path(),
+            format!("is {count}; at most 50,000,000 robots"),
+        ));
+    }
+    let mut rng = SplitMix64::new(sim.seed ^ (0xA5A5_0000 + index as u64));
+    let starts =
+        random_starts(ws, actuator, radius, u, v, count as usize, &mut rng).map_err(|k| {
+            SceneError::invalid(
+                node.path(),
+                format!(
+                    "found no free place for robot {k} in 1000 draws; the region \
+                     u = {u:?}, v = {v:?} m is blocked (boundary, obstacles or magnets)"
+                ),
+            )
+        })?;
+    Ok((starts, node.path().to_string()))
 }
