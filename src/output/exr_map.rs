@@ -145,7 +145,6 @@ pub fn write_exr<F: Read + Write + Seek + Send>(
 const WRITE_AHEAD_BYTES: usize = 32 << 20;
 
 /// [`write_exr`] with a chosen compression and number of compression threads.
-#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn write_exr_with<F: Read + Write + Seek + Send>(
     file: &mut F,
     width: usize,
@@ -156,34 +155,7 @@ pub fn write_exr_with<F: Read + Write + Seek + Send>(
     options: ExrOptions,
 ) -> std::io::Result<()> {
     // EXR stores channels sorted by name.
-    let mut order: Vec<usize> = (0..channels.len()).collect();
-    order.sort_by(|a, b| channels[*a].cmp(&channels[*b]));
-    let descs: SmallVec<[ChannelDescription; 5]> = order
-        .iter()
-        .map(|&i| ChannelDescription::new(channels[i].as_str(), SampleType::F32, true))
-        .collect();
-    let headers: SmallVec<[exr::meta::header::Header; 3]> = layers
-        .iter()
-        .map(|layer| {
-            let mut header = exr::meta::header::Header::new(
-                Text::from(layer.name.as_str()),
-                (width, height),
-                descs.clone(),
-            )
-            .with_encoding(
-                options.compression.to_exr(),
-                exr::meta::BlockDescription::ScanLines,
-                LineOrder::Increasing,
-            );
-            for (k, v) in &layer.attributes {
-                header.own_attributes.other.insert(
-                    Text::from(k.as_str()),
-                    AttributeValue::Text(Text::from(v.as_str())),
-                );
-            }
-            header
-        })
-        .collect();
+    let (order, headers) = exr_headers((width, height), channels, layers, options);
     let nch = channels.len();
     let mut failure: Option<std::io::Error> = None;
     let to_io = |e: exr::error::Error| std::io::Error::other(e.to_string());
@@ -242,100 +214,14 @@ pub fn write_exr_with<F: Read + Write + Seek + Send>(
             }
             return Ok(());
         }
+        let line_bytes = width * nch * 4;
         if options.compression == ExrCompression::None {
-            // Uncompressed: the blocks are written on a thread of their own while the
-            // calling thread evaluates and lays out the next ones, at most
-            // WRITE_AHEAD_BYTES of blocks in flight (the same blocks in the same order).
             // An uncompressed block is one scan line.
-            let block_bytes = (width * nch * 4).max(1);
-            let in_flight = (WRITE_AHEAD_BYTES / block_bytes).max(2);
-            let (tx, rx) = std::sync::mpsc::sync_channel(in_flight);
-            let meta = &meta;
-            return std::thread::scope(|s| {
-                let written = std::thread::Builder::new()
-                    .name("magswarm exr writer".into())
-                    .spawn_scoped(s, move || {
-                        writer.compress_all_blocks_sequential(meta, rx.into_iter())
-                    })
-                    .map_err(exr::error::Error::from)?;
-                for block in blocks {
-                    if tx.send(block).is_err() {
-                        break; // the writer failed: its error is returned below
-                    }
-                }
-                drop(tx);
-                join(written)
-            });
+            return write_behind(writer, &meta, blocks, line_bytes.max(1));
         }
-        // Compressed: blocks are coded on a pool (one thread per core) and written in
-        // order by a writer thread, while the calling thread evaluates and lays out the
-        // next ones. At most WRITE_AHEAD_BYTES of blocks (and at least two per thread) are
-        // in flight, so a chunk's blocks are coded while the next chunk is evaluated.
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(options.threads)
-            .thread_name(|i| format!("magswarm exr {i}"))
-            .build()
-            .map_err(|e| exr::error::Error::from(std::io::Error::other(e.to_string())))?;
         let block_lines = options.compression.to_exr().scan_lines_per_block();
-        let block_bytes = (width * nch * 4 * block_lines).max(1);
-        let in_flight = (WRITE_AHEAD_BYTES / block_bytes).max(2 * pool.current_num_threads());
-        // A slot is taken before a block is handed to the pool and given back once the
-        // writer has written it.
-        let (slot_tx, slot_rx) = std::sync::mpsc::sync_channel::<()>(in_flight);
-        let (done_tx, done_rx) = std::sync::mpsc::channel();
-        let failed = std::sync::atomic::AtomicBool::new(false);
-        std::thread::scope(|s| {
-            let failed = &failed;
-            let written = std::thread::Builder::new()
-                .name("magswarm exr writer".into())
-                .spawn_scoped(s, move || -> exr::error::UnitResult {
-                    let mut pending: std::collections::BTreeMap<
-                        usize,
-                        exr::error::Result<(usize, Chunk)>,
-                    > = std::collections::BTreeMap::new();
-                    let mut next = 0usize;
-                    let mut result = Ok(());
-                    for (seq, coded) in done_rx {
-                        pending.insert(seq, coded);
-                        while let Some(coded) = pending.remove(&next) {
-                            next += 1;
-                            let _ = slot_rx.recv();
-                            if result.is_ok() {
-                                result = coded
-                                    .and_then(|(index, chunk)| writer.write_chunk(index, chunk));
-                                if result.is_err() {
-                                    failed.store(true, std::sync::atomic::Ordering::Relaxed);
-                                }
-                            }
-                        }
-                    }
-                    if result.is_ok() && !pending.is_empty() {
-                        // A block's task ended without its result (it panicked): the file
-                        // would lack the block.
-                        result = Err(exr::error::Error::from(std::io::Error::other(
-                            "an EXR block was not compressed",
-                        )));
-                    }
-                    result
-                })
-                .map_err(exr::error::Error::from)?;
-            pool.in_place_scope(|scope| {
-                for (seq, block) in blocks.enumerate() {
-                    if failed.load(std::sync::atomic::Ordering::Relaxed)
-                        || slot_tx.send(()).is_err()
-                    {
-                        break; // the writer failed: its error is returned below
-                    }
-                    let done = done_tx.clone();
-                    let code = &code;
-                    scope.spawn(move |_| {
-                        let _ = done.send((seq, code(block)));
-                    });
-                }
-            });
-            drop(done_tx);
-            join(written)
-        })
+        let block_bytes = (line_bytes * block_lines).max(1);
+        write_coded_on_pool(writer, blocks, &code, options.threads, block_bytes)
     })
     .map_err(to_io)?;
     out.flush()?;
@@ -344,6 +230,159 @@ pub fn write_exr_with<F: Read + Write + Seek + Send>(
         return Err(e);
     }
     canonical_attribute_order(file)
+}
+
+/// The channels' order in the file (sorted by name, as EXR stores them: indices into
+/// `channels`) and one header per layer, with its attributes.
+fn exr_headers(
+    (width, height): (usize, usize),
+    channels: &[String],
+    layers: &[ExrLayer],
+    options: ExrOptions,
+) -> (Vec<usize>, SmallVec<[exr::meta::header::Header; 3]>) {
+    let mut order: Vec<usize> = (0..channels.len()).collect();
+    order.sort_by(|a, b| channels[*a].cmp(&channels[*b]));
+    let descs: SmallVec<[ChannelDescription; 5]> = order
+        .iter()
+        .map(|&i| ChannelDescription::new(channels[i].as_str(), SampleType::F32, true))
+        .collect();
+    let headers: SmallVec<[exr::meta::header::Header; 3]> = layers
+        .iter()
+        .map(|layer| {
+            let mut header = exr::meta::header::Header::new(
+                Text::from(layer.name.as_str()),
+                (width, height),
+                descs.clone(),
+            )
+            .with_encoding(
+                options.compression.to_exr(),
+                exr::meta::BlockDescription::ScanLines,
+                LineOrder::Increasing,
+            );
+            for (k, v) in &layer.attributes {
+                header.own_attributes.other.insert(
+                    Text::from(k.as_str()),
+                    AttributeValue::Text(Text::from(v.as_str())),
+                );
+            }
+            header
+        })
+        .collect();
+    (order, headers)
+}
+
+/// Uncompressed blocks written on a thread of their own while the calling thread evaluates
+/// and lays out the next ones, at most WRITE_AHEAD_BYTES of blocks of `block_bytes` in flight
+/// (the same blocks in the same order).
+fn write_behind<W: ChunksWriter + Send>(
+    writer: W,
+    meta: &exr::meta::MetaData,
+    blocks: impl Iterator<Item = (usize, UncompressedBlock)>,
+    block_bytes: usize,
+) -> exr::error::UnitResult {
+    let in_flight = (WRITE_AHEAD_BYTES / block_bytes).max(2);
+    let (tx, rx) = std::sync::mpsc::sync_channel(in_flight);
+    std::thread::scope(|s| {
+        let written = std::thread::Builder::new()
+            .name("magswarm exr writer".into())
+            .spawn_scoped(s, move || {
+                writer.compress_all_blocks_sequential(meta, rx.into_iter())
+            })
+            .map_err(exr::error::Error::from)?;
+        for block in blocks {
+            if tx.send(block).is_err() {
+                break; // the writer failed: its error is returned below
+            }
+        }
+        drop(tx);
+        join(written)
+    })
+}
+
+/// A block coded: its index in the file's order and its chunk.
+type Coded = exr::error::Result<(usize, Chunk)>;
+
+/// Compressed blocks coded by `code` on a pool of `threads` (one per core where 0) and written
+/// in order by a writer thread, while the calling thread evaluates and lays out the next ones.
+/// At most WRITE_AHEAD_BYTES of blocks of `block_bytes` (and at least two per thread) are in
+/// flight, so a chunk's blocks are coded while the next chunk is evaluated.
+fn write_coded_on_pool<W, C>(
+    writer: W,
+    blocks: impl Iterator<Item = (usize, UncompressedBlock)>,
+    code: &C,
+    threads: usize,
+    block_bytes: usize,
+) -> exr::error::UnitResult
+where
+    W: ChunksWriter + Send,
+    C: Fn((usize, UncompressedBlock)) -> Coded + Sync,
+{
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|i| format!("magswarm exr {i}"))
+        .build()
+        .map_err(|e| exr::error::Error::from(std::io::Error::other(e.to_string())))?;
+    let in_flight = (WRITE_AHEAD_BYTES / block_bytes).max(2 * pool.current_num_threads());
+    // A slot is taken before a block is handed to the pool and given back once the writer
+    // has written it.
+    let (slot_tx, slot_rx) = std::sync::mpsc::sync_channel::<()>(in_flight);
+    let (done_tx, done_rx) = std::sync::mpsc::channel();
+    let failed = std::sync::atomic::AtomicBool::new(false);
+    std::thread::scope(|s| {
+        let failed = &failed;
+        let written = std::thread::Builder::new()
+            .name("magswarm exr writer".into())
+            .spawn_scoped(s, move || write_in_order(writer, done_rx, slot_rx, failed))
+            .map_err(exr::error::Error::from)?;
+        pool.in_place_scope(|scope| {
+            for (seq, block) in blocks.enumerate() {
+                if failed.load(std::sync::atomic::Ordering::Relaxed) || slot_tx.send(()).is_err() {
+                    break; // the writer failed: its error is returned below
+                }
+                let done = done_tx.clone();
+                scope.spawn(move |_| {
+                    let _ = done.send((seq, code(block)));
+                });
+            }
+        });
+        drop(done_tx);
+        join(written)
+    })
+}
+
+/// The writer thread of [`write_coded_on_pool`]: writes the coded blocks in their order as
+/// they come (`seq`, their place), gives back a slot for each, and marks `failed` at the first
+/// error.
+fn write_in_order<W: ChunksWriter>(
+    mut writer: W,
+    done: std::sync::mpsc::Receiver<(usize, Coded)>,
+    slots: std::sync::mpsc::Receiver<()>,
+    failed: &std::sync::atomic::AtomicBool,
+) -> exr::error::UnitResult {
+    let mut pending: std::collections::BTreeMap<usize, Coded> = std::collections::BTreeMap::new();
+    let mut next = 0usize;
+    let mut result = Ok(());
+    for (seq, coded) in done {
+        pending.insert(seq, coded);
+        while let Some(coded) = pending.remove(&next) {
+            next += 1;
+            let _ = slots.recv();
+            if result.is_ok() {
+                result = coded.and_then(|(index, chunk)| writer.write_chunk(index, chunk));
+                if result.is_err() {
+                    failed.store(true, std::sync::atomic::Ordering::Relaxed);
+                }
+            }
+        }
+    }
+    if result.is_ok() && !pending.is_empty() {
+        // A block's task ended without its result (it panicked): the file would lack the
+        // block.
+        result = Err(exr::error::Error::from(std::io::Error::other(
+            "an EXR block was not compressed",
+        )));
+    }
+    result
 }
 
 /// The result of a writer thread; its panic as an error.

@@ -119,6 +119,8 @@ const CODE_LENGTH_ORDER: [usize; 19] = [
 ];
 const END_OF_BLOCK: usize = 256;
 
+use huffman::{canonical_codes, code_lengths, run_length_symbols, BitWriter};
+
 /// The code (index into a base table) of `value`: the last base not above it.
 fn code_of(base: &[u16], value: usize) -> usize {
     base.partition_point(|&b| usize::from(b) <= value) - 1
@@ -151,319 +153,202 @@ fn match_lengths(mut len: usize) -> impl Iterator<Item = usize> {
     })
 }
 
-/// Huffman code lengths for symbols of counts `freq`, none longer than `limit` bits, the
-/// code complete (Kraft sum exactly 1: every inflater accepts it). Symbols of count zero get
-/// no code, unless fewer than two are used: then one or two symbols get one bit each, since a
-/// code of a single symbol is incomplete. Deterministic: ties are broken by symbol.
-fn code_lengths(freq: &[u32], limit: u8) -> Vec<u8> {
-    let mut lens = vec![0u8; freq.len()];
-    // Used symbols, least frequent first.
-    let mut used: Vec<(u32, usize)> = freq
-        .iter()
-        .enumerate()
-        .filter(|(_, &f)| f > 0)
-        .map(|(s, &f)| (f, s))
-        .collect();
-    if used.len() < 2 {
-        // One bit each for the used symbol and the first one or two others.
-        let mut given = 0;
-        for s in used.iter().map(|&(_, s)| s).chain(0..freq.len()) {
-            if given < 2 && lens[s] == 0 {
-                lens[s] = 1;
-                given += 1;
-            }
-        }
-        return lens;
-    }
-    used.sort_unstable();
-    // Huffman's tree by two queues (leaves in order of count, then the merged nodes, made in
-    // order of weight): depth of every leaf.
-    let n = used.len();
-    let mut weight: Vec<u64> = used.iter().map(|&(f, _)| u64::from(f)).collect();
-    let mut parent = vec![0usize; 2 * n - 1];
-    let (mut leaf, mut node) = (0usize, n);
-    let take = |weight: &Vec<u64>, leaf: &mut usize, node: &mut usize, made: usize| {
-        if *leaf < n && (*node >= made || weight[*leaf] <= weight[*node]) {
-            *leaf += 1;
-            *leaf - 1
-        } else {
-            *node += 1;
-            *node - 1
-        }
-    };
-    for made in n..2 * n - 1 {
-        let a = take(&weight, &mut leaf, &mut node, made);
-        let b = take(&weight, &mut leaf, &mut node, made);
-        weight.push(weight[a] + weight[b]);
-        parent[a] = made;
-        parent[b] = made;
-    }
-    let root = 2 * n - 2;
-    let mut depth = vec![0u32; 2 * n - 1];
-    for i in (0..root).rev() {
-        depth[i] = depth[parent[i]] + 1;
-    }
-    // Count codes per length, the longest folded into `limit`, then restore the Kraft sum by
-    // lengthening codes (miniz's and zlib's way): the code stays optimal where no code was
-    // too long, and near it otherwise.
-    let limit = usize::from(limit);
-    let mut count = vec![0u64; limit + 1];
-    for &d in &depth[..n] {
-        count[(d as usize).min(limit)] += 1;
-    }
-    let kraft =
-        |count: &[u64]| -> u64 { (1..=limit).map(|l| count[l] << (limit - l)).sum::<u64>() };
-    let full = 1u64 << limit;
-    let mut total = kraft(&count);
-    while total > full {
-        count[limit] -= 1;
-        for l in (1..limit).rev() {
-            if count[l] > 0 {
-                count[l] -= 1;
-                count[l + 1] += 2;
-                break;
-            }
-        }
-        total -= 1;
-    }
-    debug_assert_eq!(kraft(&count), full);
-    // The most frequent symbols take the shortest codes.
-    let mut by_frequency = used.iter().rev();
-    for (l, &c) in count.iter().enumerate().skip(1) {
-        for _ in 0..c {
-            let &(_, s) = by_frequency.next().expect("one symbol per code");
-            lens[s] = l as u8;
-        }
-    }
-    lens
-}
-
-/// The canonical codes of `lens` (RFC 1951, 3.2.2), bit-reversed for sending least
-/// significant bit first.
-fn canonical_codes(lens: &[u8]) -> Vec<u16> {
-    let mut count = [0u16; 16];
-    for &l in lens {
-        count[usize::from(l)] += 1;
-    }
-    count[0] = 0;
-    let mut next = [0u16; 16];
-    let mut code = 0u16;
-    for bits in 1..16 {
-        code = (code + count[bits - 1]) << 1;
-        next[bits] = code;
-    }
-    lens.iter()
-        .map(|&l| {
-            if l == 0 {
-                return 0;
-            }
-            let c = next[usize::from(l)];
-            next[usize::from(l)] += 1;
-            c.reverse_bits() >> (16 - l)
-        })
-        .collect()
-}
-
-/// Bits packed least significant first into a buffer sized for them beforehand (the stream's
-/// exact size is known once the codes are: [`zlib_with_repeats`]), with 8 bytes of room past
-/// the end: each flush stores the whole 64-bit accumulator and advances by its whole bytes, so
-/// the inner loop has no branch on the fill level.
-struct BitWriter<'a> {
-    buf: &'a mut [u8],
-    pos: usize,
-    acc: u64,
-    bits: u32,
-}
-
-impl BitWriter<'_> {
-    /// Adds the low `count` bits of `value`; the caller flushes before 64 bits are held.
-    #[inline(always)]
-    fn push(&mut self, value: u32, count: u32) {
-        self.acc |= u64::from(value) << self.bits;
-        self.bits += count;
-    }
-
-    /// Stores the whole bytes held (fewer than 8 bits stay).
-    #[inline(always)]
-    fn flush(&mut self) {
-        self.buf[self.pos..self.pos + 8].copy_from_slice(&self.acc.to_le_bytes());
-        let whole = self.bits >> 3;
-        self.pos += whole as usize;
-        self.acc = if whole == 8 {
-            0
-        } else {
-            self.acc >> (8 * whole)
-        };
-        self.bits &= 7;
-    }
-
-    /// [`Self::push`] then [`Self::flush`] (`count` at most 32).
-    #[inline(always)]
-    fn put(&mut self, value: u32, count: u32) {
-        self.push(value, count);
-        self.flush();
-    }
-
-    /// Bytes written, the last one padded with zero bits.
-    fn finish(mut self) -> usize {
-        self.flush();
-        if self.bits > 0 {
-            self.buf[self.pos] = self.acc as u8;
-            self.pos += 1;
-        }
-        self.pos
-    }
-}
-
-/// The code length code's symbols for the lengths `lens` (RFC 1951, 3.2.7): each a symbol
-/// 0-18 and its extra bits' value (16: repeat the last length 3-6 times; 17, 18: 3-10 and
-/// 11-138 zeros).
-fn run_length_symbols(lens: &[u8]) -> Vec<(u8, u8)> {
-    let mut out = Vec::new();
-    let mut i = 0;
-    while i < lens.len() {
-        let l = lens[i];
-        let run = lens[i..].iter().take_while(|&&x| x == l).count();
-        let mut left = run;
-        if l == 0 {
-            while left >= 11 {
-                let r = left.min(138);
-                out.push((18, (r - 11) as u8));
-                left -= r;
-            }
-            if left >= 3 {
-                out.push((17, (left - 3) as u8));
-                left = 0;
-            }
-        } else {
-            out.push((l, 0));
-            left -= 1;
-            while left >= 3 {
-                let r = left.min(6);
-                out.push((16, (r - 3) as u8));
-                left -= r;
-            }
-        }
-        out.extend(std::iter::repeat_n((l, 0), left));
-        i += run;
-    }
-    out
-}
-
 /// `data` as a zlib stream of one dynamic Huffman block: every byte a literal except the
 /// `repeats` (in increasing order, not overlapping, each of at least 3 bytes and within
 /// [`MAX_DISTANCE`], as [`line_repeats`] makes them), which are
 /// sent as matches; None where the stream would take `at_most` bytes or more (it is then not
 /// coded at all: a ZIP block that does not shrink is stored raw).
-#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn zlib_with_repeats(data: &[u8], repeats: &[Repeat], at_most: usize) -> Option<Vec<u8>> {
-    // The symbols' counts: literals four histograms at a time (no store waits on the last).
-    let mut lit = [[0u32; 256]; 4];
-    let mut literal_runs = Vec::with_capacity(repeats.len() + 1);
-    let mut at = 0;
-    for r in repeats {
-        debug_assert!(r.at >= at && r.len >= MIN_MATCH);
-        debug_assert!(r.distance <= r.at && r.distance <= MAX_DISTANCE);
-        literal_runs.push(at..r.at);
-        at = r.at + r.len;
-    }
-    literal_runs.push(at..data.len());
-    for run in &literal_runs {
-        let bytes = &data[run.clone()];
-        let mut quads = bytes.chunks_exact(4);
-        for q in &mut quads {
-            lit[0][usize::from(q[0])] += 1;
-            lit[1][usize::from(q[1])] += 1;
-            lit[2][usize::from(q[2])] += 1;
-            lit[3][usize::from(q[3])] += 1;
-        }
-        for &b in quads.remainder() {
-            lit[0][usize::from(b)] += 1;
-        }
-    }
-    let mut lit_freq = [0u32; 286];
-    for (s, f) in lit_freq.iter_mut().take(256).enumerate() {
-        *f = lit.iter().map(|h| h[s]).sum();
-    }
-    lit_freq[END_OF_BLOCK] = 1;
-    let mut dist_freq = [0u32; 30];
-    let mut extra_bits = 0u64;
-    for r in repeats {
-        for len in match_lengths(r.len) {
-            let (lc, dc) = match_codes(len, r.distance);
-            lit_freq[257 + lc] += 1;
-            dist_freq[dc] += 1;
-            extra_bits += u64::from(LENGTH_EXTRA[lc]) + u64::from(DISTANCE_EXTRA[dc]);
-        }
-    }
-    let lit_lens = code_lengths(&lit_freq, 15);
-    let dist_lens = code_lengths(&dist_freq, 15);
-    let lit_codes = canonical_codes(&lit_lens);
-    let dist_codes = canonical_codes(&dist_lens);
-    let hlit = 257.max(lit_lens.iter().rposition(|&l| l > 0).map_or(0, |p| p + 1));
-    let hdist = 1.max(dist_lens.iter().rposition(|&l| l > 0).map_or(0, |p| p + 1));
-    let all_lens: Vec<u8> = lit_lens[..hlit]
-        .iter()
-        .chain(&dist_lens[..hdist])
-        .copied()
-        .collect();
-    let rle = run_length_symbols(&all_lens);
-    let mut cl_freq = [0u32; 19];
-    for &(s, _) in &rle {
-        cl_freq[usize::from(s)] += 1;
-    }
-    let cl_lens = code_lengths(&cl_freq, 7);
-    let cl_codes = canonical_codes(&cl_lens);
-    let hclen = 4.max(
-        CODE_LENGTH_ORDER
-            .iter()
-            .rposition(|&s| cl_lens[s] > 0)
-            .map_or(0, |p| p + 1),
-    );
-    let rle_extra = |s: u8| -> u32 {
-        match s {
-            16 => 2,
-            17 => 3,
-            18 => 7,
-            _ => 0,
-        }
-    };
-
-    // The stream's exact size: the block's header and code lengths, then its symbols.
-    let weighted = |freq: &[u32], lens: &[u8]| -> u64 {
-        freq.iter()
-            .zip(lens)
-            .map(|(&f, &l)| u64::from(f) * u64::from(l))
-            .sum()
-    };
-    let header_bits = 3
-        + 5
-        + 5
-        + 4
-        + 3 * hclen as u64
-        + rle
-            .iter()
-            .map(|&(s, _)| u64::from(cl_lens[usize::from(s)]) + u64::from(rle_extra(s)))
-            .sum::<u64>();
-    let bits = header_bits
-        + weighted(&lit_freq, &lit_lens)
-        + weighted(&dist_freq, &dist_lens)
-        + extra_bits;
-    let size = 2 + bits.div_ceil(8) as usize + 4;
+    let counts = SymbolCounts::of(data, repeats);
+    let codes = BlockCodes::of(&counts);
+    let size = codes.stream_size(&counts);
     if size >= at_most {
         return None;
     }
+    Some(write_stream(data, repeats, &counts, &codes, size))
+}
 
+/// How often each symbol of the block occurs, the extra bits its matches take, and the runs of
+/// literals between the repeats.
+struct SymbolCounts {
+    lit_freq: [u32; 286],
+    dist_freq: [u32; 30],
+    extra_bits: u64,
+    literal_runs: Vec<std::ops::Range<usize>>,
+}
+
+impl SymbolCounts {
+    fn of(data: &[u8], repeats: &[Repeat]) -> Self {
+        // The symbols' counts: literals four histograms at a time (no store waits on the last).
+        let mut lit = [[0u32; 256]; 4];
+        let mut literal_runs = Vec::with_capacity(repeats.len() + 1);
+        let mut at = 0;
+        for r in repeats {
+            debug_assert!(r.at >= at && r.len >= MIN_MATCH);
+            debug_assert!(r.distance <= r.at && r.distance <= MAX_DISTANCE);
+            literal_runs.push(at..r.at);
+            at = r.at + r.len;
+        }
+        literal_runs.push(at..data.len());
+        for run in &literal_runs {
+            let bytes = &data[run.clone()];
+            let mut quads = bytes.chunks_exact(4);
+            for q in &mut quads {
+                lit[0][usize::from(q[0])] += 1;
+                lit[1][usize::from(q[1])] += 1;
+                lit[2][usize::from(q[2])] += 1;
+                lit[3][usize::from(q[3])] += 1;
+            }
+            for &b in quads.remainder() {
+                lit[0][usize::from(b)] += 1;
+            }
+        }
+        let mut lit_freq = [0u32; 286];
+        for (s, f) in lit_freq.iter_mut().take(256).enumerate() {
+            *f = lit.iter().map(|h| h[s]).sum();
+        }
+        lit_freq[END_OF_BLOCK] = 1;
+        let mut dist_freq = [0u32; 30];
+        let mut extra_bits = 0u64;
+        for r in repeats {
+            for len in match_lengths(r.len) {
+                let (lc, dc) = match_codes(len, r.distance);
+                lit_freq[257 + lc] += 1;
+                dist_freq[dc] += 1;
+                extra_bits += u64::from(LENGTH_EXTRA[lc]) + u64::from(DISTANCE_EXTRA[dc]);
+            }
+        }
+        Self {
+            lit_freq,
+            dist_freq,
+            extra_bits,
+            literal_runs,
+        }
+    }
+}
+
+/// The block's Huffman codes (literals and lengths, distances) and the run-length coded code
+/// lengths that its header sends, with their own code.
+struct BlockCodes {
+    lit_lens: Vec<u8>,
+    dist_lens: Vec<u8>,
+    lit_codes: Vec<u16>,
+    dist_codes: Vec<u16>,
+    hlit: usize,
+    hdist: usize,
+    rle: Vec<(u8, u8)>,
+    cl_lens: Vec<u8>,
+    cl_codes: Vec<u16>,
+    hclen: usize,
+}
+
+/// Extra bits of a code-length symbol (RFC 1951, 3.2.7).
+fn rle_extra(s: u8) -> u32 {
+    match s {
+        16 => 2,
+        17 => 3,
+        18 => 7,
+        _ => 0,
+    }
+}
+
+impl BlockCodes {
+    fn of(c: &SymbolCounts) -> Self {
+        let (lit_freq, dist_freq) = (&c.lit_freq, &c.dist_freq);
+        let lit_lens = code_lengths(lit_freq, 15);
+        let dist_lens = code_lengths(dist_freq, 15);
+        let lit_codes = canonical_codes(&lit_lens);
+        let dist_codes = canonical_codes(&dist_lens);
+        let hlit = 257.max(lit_lens.iter().rposition(|&l| l > 0).map_or(0, |p| p + 1));
+        let hdist = 1.max(dist_lens.iter().rposition(|&l| l > 0).map_or(0, |p| p + 1));
+        let all_lens: Vec<u8> = lit_lens[..hlit]
+            .iter()
+            .chain(&dist_lens[..hdist])
+            .copied()
+            .collect();
+        let rle = run_length_symbols(&all_lens);
+        let mut cl_freq = [0u32; 19];
+        for &(s, _) in &rle {
+            cl_freq[usize::from(s)] += 1;
+        }
+        let cl_lens = code_lengths(&cl_freq, 7);
+        let cl_codes = canonical_codes(&cl_lens);
+        let hclen = 4.max(
+            CODE_LENGTH_ORDER
+                .iter()
+                .rposition(|&s| cl_lens[s] > 0)
+                .map_or(0, |p| p + 1),
+        );
+        Self {
+            lit_lens,
+            dist_lens,
+            lit_codes,
+            dist_codes,
+            hlit,
+            hdist,
+            rle,
+            cl_lens,
+            cl_codes,
+            hclen,
+        }
+    }
+
+    /// The stream's exact size, bytes: the zlib header, the block's header and code lengths,
+    /// its symbols, the checksum.
+    fn stream_size(&self, c: &SymbolCounts) -> usize {
+        let (cl_lens, hclen) = (&self.cl_lens, self.hclen);
+        let weighted = |freq: &[u32], lens: &[u8]| -> u64 {
+            freq.iter()
+                .zip(lens)
+                .map(|(&f, &l)| u64::from(f) * u64::from(l))
+                .sum()
+        };
+        let header_bits = 3
+            + 5
+            + 5
+            + 4
+            + 3 * hclen as u64
+            + self
+                .rle
+                .iter()
+                .map(|&(s, _)| u64::from(cl_lens[usize::from(s)]) + u64::from(rle_extra(s)))
+                .sum::<u64>();
+        let bits = header_bits
+            + weighted(&c.lit_freq, &self.lit_lens)
+            + weighted(&c.dist_freq, &self.dist_lens)
+            + c.extra_bits;
+        2 + bits.div_ceil(8) as usize + 4
+    }
+}
+
+/// The zlib stream of `data` with `repeats` sent as matches, `size` bytes (as
+/// [`BlockCodes::stream_size`] counts them).
+fn write_stream(
+    data: &[u8],
+    repeats: &[Repeat],
+    counts: &SymbolCounts,
+    codes: &BlockCodes,
+    size: usize,
+) -> Vec<u8> {
+    let BlockCodes {
+        lit_lens,
+        dist_lens,
+        lit_codes,
+        dist_codes,
+        hlit,
+        hdist,
+        rle,
+        cl_lens,
+        cl_codes,
+        hclen,
+    } = codes;
+    let (hlit, hdist, hclen) = (*hlit, *hdist, *hclen);
+    let literal_runs = &counts.literal_runs;
     // 8 bytes of room for the writer's whole-word stores.
     let mut out = vec![0u8; size + 8];
     // zlib header: deflate with a 32 KiB window, no dictionary, check bits (RFC 1950).
     out[..2].copy_from_slice(&[0x78, 0x01]);
-    let mut w = BitWriter {
-        buf: &mut out[2..],
-        pos: 0,
-        acc: 0,
-        bits: 0,
-    };
+    let mut w = BitWriter::new(&mut out[2..]);
     w.put(1, 1); // the final block
     w.put(2, 2); // dynamic Huffman codes
     w.put((hlit - 257) as u32, 5);
@@ -472,7 +357,7 @@ pub fn zlib_with_repeats(data: &[u8], repeats: &[Repeat], at_most: usize) -> Opt
     for &s in &CODE_LENGTH_ORDER[..hclen] {
         w.put(u32::from(cl_lens[s]), 3);
     }
-    for &(s, extra) in &rle {
+    for &(s, extra) in rle {
         let c = usize::from(s);
         w.put(u32::from(cl_codes[c]), u32::from(cl_lens[c]));
         w.put(u32::from(extra), rle_extra(s));
@@ -527,8 +412,9 @@ pub fn zlib_with_repeats(data: &[u8], repeats: &[Repeat], at_most: usize) -> Opt
     let mut adler = simd_adler32::Adler32::new();
     adler.write(data);
     out.extend_from_slice(&adler.finish().to_be_bytes());
-    Some(out)
+    out
 }
 
+mod huffman;
 #[cfg(test)]
 mod tests;
