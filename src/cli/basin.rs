@@ -73,7 +73,6 @@ impl RowSource for Rows<'_> {
 }
 
 /// Runs `magswarm basin`.
-#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
     let t_start = Instant::now();
     let scene = super::load_scene(args.scene.as_deref())?;
@@ -125,8 +124,6 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
     let outcome = run.outcome;
     let (data, tmap) = (&outcome.data, &outcome.t_converge);
     let (n_conv, n_valid) = (outcome.converged, outcome.valid);
-    let cell_area = cells.cell_area();
-    let disc = outcome.disc_radius;
     let whole = outcome.whole();
     let t_fig = Instant::now();
     let fig = basin_figure(
@@ -144,6 +141,38 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
     );
     super::figure_out::write_figure(&mut staged, "basin", &fig, &args.format)?;
     let fig_s = t_fig.elapsed().as_secs_f64();
+    write_basin_exr(&mut staged, &ws, &grid, data)?;
+    let summary = basin_summary(&ws, &cells, &outcome, cp.as_ref(), &sim, proto);
+    super::write_json(&mut staged, "summary.json", &summary)?;
+    let manifest = super::manifest(
+        &scene,
+        engines.effective(),
+        serde_json::json!({
+            "field_evaluation": field_evaluation,
+            "files": staged.names().iter().chain(["manifest.json".to_string()].iter()).collect::<Vec<_>>(),
+            "timings_s": { "simulate": run_s, "figure": fig_s, "total": t_start.elapsed().as_secs_f64() },
+        }),
+    );
+    super::finish_run(staged, &manifest)?;
+    eprintln!(
+        "basin: {n_conv} of {n_valid} cells converged ({:.1} %){} in {run_s:.1} s on {} -> {}",
+        100.0 * n_conv as f64 / n_valid as f64,
+        if whole { ", the whole workspace" } else { "" },
+        engines.effective().backend_name(),
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// `basin.exr`: per cell whether it converged, when, and where its robot ended, with the
+/// plane's pose and the units as attributes.
+fn write_basin_exr(
+    staged: &mut magswarm::output::staged::StagedDir,
+    ws: &magswarm::swarm::model::Workspace,
+    grid: &magswarm::grid::PlaneGrid,
+    data: &[[f32; 5]],
+) -> anyhow::Result<()> {
+    let (nu, nv) = (grid.nu, grid.nv);
     let channels: Vec<String> = ["converged", "t_converge", "x_final", "y_final", "z_final"]
         .iter()
         .map(|s| s.to_string())
@@ -182,7 +211,26 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
         write_exr(&mut buf, nu, nv, &channels, &[layer], &mut rows)?;
         w.write_all(buf.get_ref())
     })?;
-    let summary = serde_json::json!({
+    Ok(())
+}
+
+/// `summary.json`: the cells, how many converged, the basin's area and its largest disc.
+fn basin_summary(
+    ws: &magswarm::swarm::model::Workspace,
+    cells: &BasinCells,
+    outcome: &magswarm::swarm::basin::BasinOutcome,
+    cp: Option<&magswarm::analysis::convergence::ConvergencePoint>,
+    sim: &magswarm::swarm::model::Simulation,
+    proto: &magswarm::swarm::model::Population,
+) -> serde_json::Value {
+    let (nu, nv) = (cells.grid.nu, cells.grid.nv);
+    let (n_conv, n_valid) = (outcome.converged, outcome.valid);
+    let cell_area = cells.cell_area();
+    let disc = outcome.disc_radius;
+    let whole = outcome.whole();
+    let cp_uv = cp.map(|c| c.plane_coords);
+    let steps = sim.steps();
+    serde_json::json!({
         "cells": [nu, nv],
         "cells_in_workspace": n_valid,
         "cells_converged": n_conv,
@@ -199,25 +247,5 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
         "duration_s": steps as f64 * sim.dt,
         "dt_s": sim.dt,
         "robot": { "name": proto.name, "radius_m": proto.radius, "density_kg_m3": proto.density, "model": format!("{:?}", proto.model) },
-    });
-    super::write_json(&mut staged, "summary.json", &summary)?;
-    let manifest = super::manifest(
-        &scene,
-        engines.effective(),
-        serde_json::json!({
-            "field_evaluation": field_evaluation,
-            "files": staged.names().iter().chain(["manifest.json".to_string()].iter()).collect::<Vec<_>>(),
-            "timings_s": { "simulate": run_s, "figure": fig_s, "total": t_start.elapsed().as_secs_f64() },
-        }),
-    );
-    staged.write_manifest(&manifest)?;
-    super::commit(staged)?;
-    eprintln!(
-        "basin: {n_conv} of {n_valid} cells converged ({:.1} %){} in {run_s:.1} s on {} -> {}",
-        100.0 * n_conv as f64 / n_valid as f64,
-        if whole { ", the whole workspace" } else { "" },
-        engines.effective().backend_name(),
-        args.out.display()
-    );
-    Ok(())
+    })
 }

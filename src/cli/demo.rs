@@ -129,7 +129,6 @@ fn run_steering(
 }
 
 /// Runs `demo`.
-#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     if args.steering {
         return run_steering(&args.out, args.backend, &args.format);
@@ -143,8 +142,58 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let mut staged = super::staged_out(&args.out, &[])?;
     let cp =
         convergence_point(&full.actuator).context("the paper actuator has no convergence point")?;
-    let c = cp.position;
     let field = FieldEngine::new(&engine)?;
+    let figures = paper_figures(&field, [&s1, &s2, &full], &cp)?;
+    let (radius, c) = (FIG4_RADIUS, cp.position);
+    let t_eval = t0.elapsed().as_secs_f64();
+    let mut names = Vec::new();
+    let mut render = serde_json::Map::new();
+    for (stem, fig) in &figures {
+        let w = super::figure_out::write_figure(&mut staged, stem, fig, &args.format)?;
+        render.insert(stem.to_string(), w.seconds.into());
+        names.extend(w.files);
+    }
+    let manifest = serde_json::json!({
+        "magswarm_version": env!("CARGO_PKG_VERSION"),
+        "command": std::env::args().collect::<Vec<_>>(),
+        "scenes": ["scenes/fig2a_system1.toml", "scenes/fig2b_system2.toml", "scenes/paper_actuator.toml"],
+        "backend": engine.backend_name(),
+        "adapter": engine.adapter(),
+        "precision": engine.precision(),
+        "convergence_point_m": c.to_array(),
+        "convergence_point_b_t": cp.b_magnitude,
+        "robot_for_fig4": { "radius_m": radius, "ms_a_per_m": 1.0e6, "model": "saturated, aligned" },
+        "files": names,
+        "timings_s": {
+            "total": t0.elapsed().as_secs_f64(),
+            "evaluation": t_eval,
+            "figures": render,
+        },
+    });
+    let files = super::finish_run(staged, &manifest)?;
+    eprintln!(
+        "demo: {} figures on {} ({}) in {:.2} s -> {}",
+        figures.len(),
+        engine.adapter(),
+        engine.precision(),
+        t0.elapsed().as_secs_f64(),
+        args.out.display()
+    );
+    let _ = files;
+    Ok(())
+}
+
+/// The robot of Fig. 4: the paper's 250 um sphere, m.
+const FIG4_RADIUS: f64 = 250e-6;
+
+/// Fig. 2(a)-(d), 3 and 4 of the paper: `[system 1, system 2, the actuator]` and the
+/// actuator's convergence point.
+fn paper_figures(
+    field: &FieldEngine<'_>,
+    [s1, s2, full]: [&Scene; 3],
+    cp: &magswarm::analysis::convergence::ConvergencePoint,
+) -> anyhow::Result<Vec<(&'static str, Figure)>> {
+    let c = cp.position;
     let wide = ([-0.06, 0.06], [-0.02, 0.10]);
     let mark = Some((c, cp.b_magnitude));
     let mut figures: Vec<(&str, Figure)> = Vec::new();
@@ -207,7 +256,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         "fig3_system_vectors",
         system_vectors_figure(&s1.actuator, &s2.actuator, c),
     ));
-    let radius = 250e-6;
+    let radius = FIG4_RADIUS;
     let volume = 4.0 / 3.0 * std::f64::consts::PI * radius * radius * radius;
     let model = MagnetizationModel::SaturatedAligned { ms: 1.0e6 };
     figures.push((
@@ -221,41 +270,5 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
             radius,
         )?,
     ));
-    let t_eval = t0.elapsed().as_secs_f64();
-    let mut names = Vec::new();
-    let mut render = serde_json::Map::new();
-    for (stem, fig) in &figures {
-        let w = super::figure_out::write_figure(&mut staged, stem, fig, &args.format)?;
-        render.insert(stem.to_string(), w.seconds.into());
-        names.extend(w.files);
-    }
-    let manifest = serde_json::json!({
-        "magswarm_version": env!("CARGO_PKG_VERSION"),
-        "command": std::env::args().collect::<Vec<_>>(),
-        "scenes": ["scenes/fig2a_system1.toml", "scenes/fig2b_system2.toml", "scenes/paper_actuator.toml"],
-        "backend": engine.backend_name(),
-        "adapter": engine.adapter(),
-        "precision": engine.precision(),
-        "convergence_point_m": c.to_array(),
-        "convergence_point_b_t": cp.b_magnitude,
-        "robot_for_fig4": { "radius_m": radius, "ms_a_per_m": 1.0e6, "model": "saturated, aligned" },
-        "files": names,
-        "timings_s": {
-            "total": t0.elapsed().as_secs_f64(),
-            "evaluation": t_eval,
-            "figures": render,
-        },
-    });
-    staged.write_manifest(&manifest)?;
-    let files = super::commit(staged)?;
-    eprintln!(
-        "demo: {} figures on {} ({}) in {:.2} s -> {}",
-        figures.len(),
-        engine.adapter(),
-        engine.precision(),
-        t0.elapsed().as_secs_f64(),
-        args.out.display()
-    );
-    let _ = files;
-    Ok(())
+    Ok(figures)
 }

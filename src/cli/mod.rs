@@ -150,6 +150,16 @@ pub fn staged_out(
     Ok(staged)
 }
 
+/// Finishes a run: writes its `manifest.json` and moves the staged files into place; returns
+/// the files written.
+pub fn finish_run(
+    mut staged: magswarm::output::staged::StagedDir,
+    manifest: &serde_json::Value,
+) -> anyhow::Result<Vec<std::path::PathBuf>> {
+    staged.write_manifest(manifest)?;
+    commit(staged)
+}
+
 /// Moves the staged files into place, saying on stderr which existing files were replaced
 /// (magswarm replaces outputs of earlier runs, as compilers and plotting tools do; docs/output.md).
 pub fn commit(

@@ -580,8 +580,7 @@ pub fn run_scene(
             "timings_s": { "plan": plan_s, "simulate": run_s, "figure": fig_s, "figure_background_beside_the_run": background_s, "total": t_start.elapsed().as_secs_f64() },
         }),
     );
-    staged.write_manifest(&manifest)?;
-    super::commit(staged)?;
+    super::finish_run(staged, &manifest)?;
     if let Some(e) = GoalsNotReached::of(&records, spec.max_time, out) {
         return Err(e.into());
     }

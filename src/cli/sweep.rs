@@ -237,8 +237,7 @@ fn merge(m: &MergeArgs) -> anyhow::Result<()> {
         "best": best.map(|(i, v)| serde_json::json!({ "design": i, "objective": v })),
         "files": ["results.csv", "sweep.json", "manifest.json"],
     });
-    staged.write_manifest(&manifest)?;
-    super::commit(staged)?;
+    super::finish_run(staged, &manifest)?;
     eprintln!(
         "sweep merge: {} of {designs} designs from {} folder(s) -> {}",
         merged.rows.len(),

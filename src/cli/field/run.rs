@@ -168,8 +168,8 @@ pub fn run_map<'e>(args: &FieldArgs, shared: &mut SharedDevice<'e>) -> anyhow::R
             "total": t_start.elapsed().as_secs_f64(),
         }),
     };
-    staged.write_manifest(&map_manifest(args, &inputs, engine, field, &record))?;
-    finish_map(args, map, engine, staged, checkpoint, t_start)
+    let manifest = map_manifest(args, &inputs, engine, field, &record);
+    finish_map(args, map, engine, (staged, &manifest), checkpoint, t_start)
 }
 
 /// The run's engine, opened by its first map (`true`, with the seconds it took) and found
@@ -332,16 +332,17 @@ fn map_manifest(
     )
 }
 
-/// Moves the map into place, removes its finished checkpoint and prints the summary line.
+/// Writes the manifest, moves the map into place, removes its finished checkpoint and prints
+/// the summary line.
 fn finish_map(
     args: &FieldArgs,
     map: &MapGrid,
     engine: &Engine,
-    staged: StagedDir,
+    (staged, manifest): (StagedDir, &serde_json::Value),
     checkpoint: Option<Checkpoint>,
     t_start: Instant,
 ) -> anyhow::Result<()> {
-    let files = crate::cli::commit(staged)?;
+    let files = crate::cli::finish_run(staged, manifest)?;
     magswarm::output::cleanup::set_interrupt_note(None);
     if let Some(c) = checkpoint {
         if c.reused() > 0 {
