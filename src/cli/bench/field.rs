@@ -55,7 +55,6 @@ pub struct BenchFieldArgs {
     pub json: bool,
 }
 
-#[expect(clippy::too_many_lines, reason = "still to split")]
 pub(super) fn run(args: &BenchFieldArgs) -> anyhow::Result<()> {
     let scene = crate::cli::load_scene(args.scene.as_deref())?;
     check_min_time(args.min_time)?;
@@ -69,20 +68,7 @@ pub(super) fn run(args: &BenchFieldArgs) -> anyhow::Result<()> {
              --box, or leave out --breakdown"
         );
     }
-    let (held, resolution) = match &boxed {
-        // A box is made a chunk at a time: its points are never all held.
-        Some(b) => (Vec::new(), vec![b.slice0.nu, b.slice0.nv, b.z.len()]),
-        None => {
-            let (nu, nv) = parse_resolution(&args.resolution)?;
-            // The points (24 B) and the f64 results (96 B) are held for the whole benchmark.
-            magswarm::output::budget::check_memory(
-                &format!("bench field --resolution {nu}x{nv}"),
-                (nu * nv) as u64 * 120,
-                "choose a smaller --resolution (the benchmark holds every point and result)",
-            )?;
-            (bench_plane(nu, nv).points(), vec![nu, nv])
-        }
-    };
+    let (held, resolution) = held_points(args, boxed.as_ref())?;
     let points = match &boxed {
         Some(b) => BenchPoints::Box(b),
         None => BenchPoints::Held(&held),
@@ -150,24 +136,15 @@ pub(super) fn run(args: &BenchFieldArgs) -> anyhow::Result<()> {
         println!("{report}");
     } else {
         println!(
-            "{}, {} points{}, {} {}{} on {adapter}: {:.3} Mpoints/s (median of {} run{})",
-            if args.b_only { "B" } else { "field + Jacobian" },
-            points.len(),
-            if boxed.is_some() {
-                format!(" of the box {}", args.resolution)
-            } else {
-                String::new()
-            },
-            engine.backend_name(),
-            engine.precision(),
-            if engine.gpu().is_some() {
-                format!(" ({} plan)", args.plan.name())
-            } else {
-                String::new()
-            },
-            pps / 1e6,
-            runs,
-            if runs == 1 { "" } else { "s" }
+            "{}",
+            field_line(
+                args,
+                boxed.is_some(),
+                points.len(),
+                &engine,
+                &adapter,
+                (pps, runs)
+            )
         );
         if let Some(p) = &breakdown {
             print_breakdown(p);
@@ -229,4 +206,57 @@ fn print_breakdown(p: &ChunkProfile) {
          once per process: a single run's fixed cost)",
         compiled
     );
+}
+
+/// The plane's points, held for the whole benchmark (none for a box, made a chunk at a time),
+/// and the resolution to report.
+fn held_points(
+    args: &BenchFieldArgs,
+    boxed: Option<&magswarm::grid::BoxGrid>,
+) -> anyhow::Result<(Vec<glam::DVec3>, Vec<usize>)> {
+    Ok(match boxed {
+        // A box is made a chunk at a time: its points are never all held.
+        Some(b) => (Vec::new(), vec![b.slice0.nu, b.slice0.nv, b.z.len()]),
+        None => {
+            let (nu, nv) = parse_resolution(&args.resolution)?;
+            // The points (24 B) and the f64 results (96 B) are held for the whole benchmark.
+            magswarm::output::budget::check_memory(
+                &format!("bench field --resolution {nu}x{nv}"),
+                (nu * nv) as u64 * 120,
+                "choose a smaller --resolution (the benchmark holds every point and result)",
+            )?;
+            (bench_plane(nu, nv).points(), vec![nu, nv])
+        }
+    })
+}
+
+/// The bench's line of text.
+fn field_line(
+    args: &BenchFieldArgs,
+    boxed: bool,
+    points: usize,
+    engine: &magswarm::engine::Engine,
+    adapter: &str,
+    (pps, runs): (f64, usize),
+) -> String {
+    format!(
+        "{}, {} points{}, {} {}{} on {adapter}: {:.3} Mpoints/s (median of {} run{})",
+        if args.b_only { "B" } else { "field + Jacobian" },
+        points,
+        if boxed {
+            format!(" of the box {}", args.resolution)
+        } else {
+            String::new()
+        },
+        engine.backend_name(),
+        engine.precision(),
+        if engine.gpu().is_some() {
+            format!(" ({} plan)", args.plan.name())
+        } else {
+            String::new()
+        },
+        pps / 1e6,
+        runs,
+        if runs == 1 { "" } else { "s" }
+    )
 }

@@ -98,10 +98,7 @@ fn print_step_breakdown(p: &StepProfile, pipelined: f64) {
     }
 }
 
-#[expect(clippy::too_many_lines, reason = "still to split")]
 pub(super) fn run(args: &BenchSwarmArgs) -> anyhow::Result<()> {
-    use magswarm::swarm::run::SwarmSetup;
-
     let scene = crate::cli::load_scene(args.scene.as_deref())?;
     check_min_time(args.min_time)?;
     if args.robots == 0 || args.steps == 0 {
@@ -113,32 +110,8 @@ pub(super) fn run(args: &BenchSwarmArgs) -> anyhow::Result<()> {
         args.robots as u64 * 400,
         "choose fewer --robots",
     )?;
-    let mut spec = crate::cli::args::swarm_spec(&scene)?;
-    if let Some(f) = &args.field {
-        spec.simulation.field = crate::cli::args::parse_field_evaluation(f)?;
-    }
-    let Some(proto) = spec.populations.first() else {
-        bail!(
-            "scene `{}` has no `[[robots]]` entry to take the robot from",
-            scene.origin
-        );
-    };
+    let setup = bench_setup(args, &scene)?;
     let actuator = &scene.actuator;
-    let ws = &spec.workspace;
-    let [hu, hv] = ws.boundary.half_extent();
-    let mut rng = magswarm::rng::SplitMix64::new(spec.simulation.seed);
-    let starts = magswarm::swarm::starts::random_starts(
-        ws,
-        actuator,
-        proto.radius,
-        [-hu, hu],
-        [-hv, hv],
-        args.robots,
-        &mut rng,
-    )
-    .map_err(|k| anyhow::anyhow!("cannot place robot {k} of {} in the workspace", args.robots))?;
-    let pop = proto.with_starts(starts);
-    let (setup, _) = SwarmSetup::prepare(actuator, &spec, Some(std::slice::from_ref(&pop)));
     // A benchmark measures the engine asked for: no small-swarm fallback.
     let engines = crate::cli::swarm_engines(args.backend)?.with_steps_per_dispatch(
         crate::cli::args::steps_per_dispatch(args.steps_per_dispatch)?,
@@ -170,35 +143,7 @@ pub(super) fn run(args: &BenchSwarmArgs) -> anyhow::Result<()> {
     times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
     let rsps = args.robots as f64 * args.steps as f64 / median;
-    let field_pps = |points: &[glam::DVec3]| -> anyhow::Result<f64> {
-        let (m, _, _) = measure_field(
-            engines.effective(),
-            actuator,
-            BenchPoints::Held(points),
-            all_threads(0),
-            args.min_time,
-            Output::BAndJacobian,
-            magswarm::engine::PlanGoal::Throughput,
-        )?;
-        Ok(points.len() as f64 / m)
-    };
-    let (field, scattered) = if args.field_resolution == "none" {
-        (None, None)
-    } else {
-        let (nu, nv) = parse_resolution(&args.field_resolution)?;
-        // The field alone at the robots' own positions (scattered, in the swarm's Morton
-        // order): the evaluation a swarm step does, without the interpolation along grid rows
-        // that the field bench's plane allows.
-        let ws = &setup.ctx.workspace;
-        let at_robots: Vec<glam::DVec3> = magswarm::gpu::swarm::morton_order(&setup)
-            .iter()
-            .map(|&i| ws.from_plane(setup.initial[i as usize].q))
-            .collect();
-        (
-            Some(field_pps(&bench_plane(nu, nv).points())?),
-            Some(field_pps(&at_robots)?),
-        )
-    };
+    let (field, scattered) = field_rates(args, &engines, actuator, &setup)?;
     let mut report = serde_json::json!({
         "benchmark": "swarm",
         "scene": scene.origin,
@@ -245,4 +190,79 @@ pub(super) fn run(args: &BenchSwarmArgs) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// The bench's swarm: the scene's first population's robot, `--robots` of them placed at
+/// random over the workspace (seeded by the scene's seed).
+fn bench_setup(
+    args: &BenchSwarmArgs,
+    scene: &magswarm::scene::Scene,
+) -> anyhow::Result<magswarm::swarm::run::SwarmSetup> {
+    use magswarm::swarm::run::SwarmSetup;
+    let mut spec = crate::cli::args::swarm_spec(scene)?;
+    if let Some(f) = &args.field {
+        spec.simulation.field = crate::cli::args::parse_field_evaluation(f)?;
+    }
+    let Some(proto) = spec.populations.first() else {
+        bail!(
+            "scene `{}` has no `[[robots]]` entry to take the robot from",
+            scene.origin
+        );
+    };
+    let actuator = &scene.actuator;
+    let ws = &spec.workspace;
+    let [hu, hv] = ws.boundary.half_extent();
+    let mut rng = magswarm::rng::SplitMix64::new(spec.simulation.seed);
+    let starts = magswarm::swarm::starts::random_starts(
+        ws,
+        actuator,
+        proto.radius,
+        [-hu, hu],
+        [-hv, hv],
+        args.robots,
+        &mut rng,
+    )
+    .map_err(|k| anyhow::anyhow!("cannot place robot {k} of {} in the workspace", args.robots))?;
+    let pop = proto.with_starts(starts);
+    let (setup, _) = SwarmSetup::prepare(actuator, &spec, Some(std::slice::from_ref(&pop)));
+    Ok(setup)
+}
+
+/// The field bench's rate on its plane and the field's rate at the robots' own positions
+/// (points/s), None with `--field-resolution none`.
+fn field_rates(
+    args: &BenchSwarmArgs,
+    engines: &magswarm::engine::SwarmEngines,
+    actuator: &magswarm::physics::Actuator,
+    setup: &magswarm::swarm::run::SwarmSetup,
+) -> anyhow::Result<(Option<f64>, Option<f64>)> {
+    let field_pps = |points: &[glam::DVec3]| -> anyhow::Result<f64> {
+        let (m, _, _) = measure_field(
+            engines.effective(),
+            actuator,
+            BenchPoints::Held(points),
+            all_threads(0),
+            args.min_time,
+            Output::BAndJacobian,
+            magswarm::engine::PlanGoal::Throughput,
+        )?;
+        Ok(points.len() as f64 / m)
+    };
+    Ok(if args.field_resolution == "none" {
+        (None, None)
+    } else {
+        let (nu, nv) = parse_resolution(&args.field_resolution)?;
+        // The field alone at the robots' own positions (scattered, in the swarm's Morton
+        // order): the evaluation a swarm step does, without the interpolation along grid rows
+        // that the field bench's plane allows.
+        let ws = &setup.ctx.workspace;
+        let at_robots: Vec<glam::DVec3> = magswarm::gpu::swarm::morton_order(setup)
+            .iter()
+            .map(|&i| ws.from_plane(setup.initial[i as usize].q))
+            .collect();
+        (
+            Some(field_pps(&bench_plane(nu, nv).points())?),
+            Some(field_pps(&at_robots)?),
+        )
+    })
 }
