@@ -333,7 +333,6 @@ impl<'a> Evaluator<'a> {
 }
 
 /// A design's row up to its basin, and the basin still to run (if it needs one).
-#[expect(clippy::too_many_lines, reason = "still to split")]
 fn begin(
     space: &DesignSpace,
     base: &Table,
@@ -391,58 +390,10 @@ fn begin(
         .collect();
     let min_clearance = clearances.iter().copied().fold(f64::INFINITY, f64::min);
     set(&mut row, "min_clearance_m", min_clearance);
-    let c = &space.constraints;
-    if c.no_overlap {
-        if let Some((i, j)) = actuator.overlapping_pairs().first() {
-            return fail(row, Status::Overlap, format!("magnets {i} and {j} overlap"));
-        }
+    if let Some((status, detail)) = constraint_failure(&space.constraints, actuator, &clearances) {
+        return fail(row, status, detail);
     }
-    if let Some((lo, hi)) = c.envelope {
-        for (k, m) in actuator.magnets.iter().enumerate() {
-            if let Some(p) = geometry::corners(m)
-                .into_iter()
-                .find(|p| p.cmplt(lo).any() || p.cmpgt(hi).any())
-            {
-                return fail(
-                    row,
-                    Status::Envelope,
-                    format!(
-                        "magnet {k} has a corner at {:?} m, outside the envelope",
-                        p.to_array()
-                    ),
-                );
-            }
-        }
-    }
-    if let Some(min) = c.clearance {
-        if let Some((k, d)) = clearances.iter().enumerate().find(|(_, d)| **d < min) {
-            return fail(
-                row,
-                Status::Clearance,
-                format!("magnet {k} is {d:.6} m from the workspace; the clearance is {min} m"),
-            );
-        }
-    }
-    // grad |B| = J^T B / |B| (undefined where B = 0: left empty); the Hessian by central
-    // differences of it with h = 10 um (truncation ~h^2 |d4|B|| ~ 1e-7 of the curvature
-    // at these distances, round-off ~1e-12 T/m^2).
-    let o = ws.plane.origin;
-    let f0 = actuator.field(o);
-    set(&mut row, "origin_b_t", f0.b.length());
-    if f0.b.length() > 0.0 {
-        let g = f0.grad_magnitude();
-        let (u, v) = (ws.plane.u, ws.plane.v);
-        let d2 = |a, b| crate::analysis::convergence::second_derivative(actuator, o, a, b, 1e-5);
-        set(&mut row, "origin_grad_u_t_per_m", g.dot(u));
-        set(&mut row, "origin_grad_v_t_per_m", g.dot(v));
-        set(&mut row, "origin_hess_uu_t_per_m2", d2(u, u));
-        set(&mut row, "origin_hess_vv_t_per_m2", d2(v, v));
-        set(
-            &mut row,
-            "origin_hess_uv_t_per_m2",
-            0.5 * (d2(u, v) + d2(v, u)),
-        );
-    }
+    origin_metrics(actuator, ws, &mut |name, v| set(&mut row, name, v));
     let Some(cp) = workspace_convergence_point(actuator, ws) else {
         if space.metrics.basin.is_some() {
             set(&mut row, "basin_fraction", 0.0);
@@ -468,45 +419,135 @@ fn begin(
     ]) {
         set(&mut row, name, v);
     }
+    force_metrics(space, spec, cp.plane_coords, actuator, &mut |name, v| {
+        set(&mut row, name, v)
+    });
+    let basin = match &space.metrics.basin {
+        Some(b) => pending_basin(b, &scene, spec, &mut |name, v| set(&mut row, name, v)),
+        None => None,
+    };
+    Ok(Pending { row, basin })
+}
+
+/// The design's basin still to run (`metrics.basin` on the scene's spec, with its duration and
+/// tolerance), None where no cell is a valid start; sets `basin_cells`.
+fn pending_basin(
+    b: &super::design::BasinSpec,
+    scene: &Scene,
+    spec: &crate::swarm::model::SwarmSpec,
+    set: &mut dyn FnMut(&str, f64),
+) -> Option<PendingBasin> {
+    let mut spec = spec.clone();
+    if let Some(d) = b.duration {
+        spec.simulation.duration = d;
+    }
+    if let Some(t) = b.tolerance {
+        spec.simulation.tolerance = t;
+    }
+    let proto = &spec.populations[b.population];
+    let cells = BasinCells::new(
+        &spec.workspace,
+        &scene.actuator,
+        proto.radius,
+        b.cells.0,
+        b.cells.1,
+    );
+    set("basin_cells", cells.starts.len() as f64);
+    if !cells.starts.is_empty() {
+        let population = b.population;
+        return Some(PendingBasin {
+            scene: scene.clone(),
+            spec,
+            cells,
+            population,
+        });
+    }
+    None
+}
+
+/// The first constraint the design breaks (overlapping magnets, a corner outside the envelope,
+/// a magnet nearer the workspace than the clearance), with its status and why.
+fn constraint_failure(
+    c: &super::design::Constraints,
+    actuator: &crate::physics::Actuator,
+    clearances: &[f64],
+) -> Option<(Status, String)> {
+    if c.no_overlap {
+        if let Some((i, j)) = actuator.overlapping_pairs().first() {
+            return Some((Status::Overlap, format!("magnets {i} and {j} overlap")));
+        }
+    }
+    if let Some((lo, hi)) = c.envelope {
+        for (k, m) in actuator.magnets.iter().enumerate() {
+            if let Some(p) = geometry::corners(m)
+                .into_iter()
+                .find(|p| p.cmplt(lo).any() || p.cmpgt(hi).any())
+            {
+                return Some((
+                    Status::Envelope,
+                    format!(
+                        "magnet {k} has a corner at {:?} m, outside the envelope",
+                        p.to_array()
+                    ),
+                ));
+            }
+        }
+    }
+    if let Some(min) = c.clearance {
+        if let Some((k, d)) = clearances.iter().enumerate().find(|(_, d)| **d < min) {
+            return Some((
+                Status::Clearance,
+                format!("magnet {k} is {d:.6} m from the workspace; the clearance is {min} m"),
+            ));
+        }
+    }
+    None
+}
+
+/// |B|, grad |B| and the Hessian of |B| in the plane at the workspace's origin.
+fn origin_metrics(
+    actuator: &crate::physics::Actuator,
+    ws: &crate::swarm::model::Workspace,
+    set: &mut dyn FnMut(&str, f64),
+) {
+    // grad |B| = J^T B / |B| (undefined where B = 0: left empty); the Hessian by central
+    // differences of it with h = 10 um (truncation ~h^2 |d4|B|| ~ 1e-7 of the curvature
+    // at these distances, round-off ~1e-12 T/m^2).
+    let o = ws.plane.origin;
+    let f0 = actuator.field(o);
+    set("origin_b_t", f0.b.length());
+    if f0.b.length() > 0.0 {
+        let g = f0.grad_magnitude();
+        let (u, v) = (ws.plane.u, ws.plane.v);
+        let d2 = |a, b| crate::analysis::convergence::second_derivative(actuator, o, a, b, 1e-5);
+        set("origin_grad_u_t_per_m", g.dot(u));
+        set("origin_grad_v_t_per_m", g.dot(v));
+        set("origin_hess_uu_t_per_m2", d2(u, u));
+        set("origin_hess_vv_t_per_m2", d2(v, v));
+        set("origin_hess_uv_t_per_m2", 0.5 * (d2(u, v) + d2(v, u)));
+    }
+}
+
+/// The force on the scene's first robot at each of `metrics.force_offsets` from the
+/// convergence point `cp_uv` (plane coordinates).
+fn force_metrics(
+    space: &DesignSpace,
+    spec: &crate::swarm::model::SwarmSpec,
+    cp_uv: [f64; 2],
+    actuator: &crate::physics::Actuator,
+    set: &mut dyn FnMut(&str, f64),
+) {
+    let ws = &spec.workspace;
     if !space.metrics.force_offsets.is_empty() {
         let robot = &spec.populations[0];
         for (k, off) in space.metrics.force_offsets.iter().enumerate() {
-            let q = glam::DVec3::new(
-                cp.plane_coords[0] + off[0],
-                cp.plane_coords[1] + off[1],
-                0.0,
-            );
+            let q = glam::DVec3::new(cp_uv[0] + off[0], cp_uv[1] + off[1], 0.0);
             let p = ws.from_plane(q);
             let f = crate::physics::force::force(&robot.model, robot.volume(), &actuator.field(p));
-            set(&mut row, &format!("force{k}_u_n"), f.dot(ws.plane.u));
-            set(&mut row, &format!("force{k}_v_n"), f.dot(ws.plane.v));
+            set(&format!("force{k}_u_n"), f.dot(ws.plane.u));
+            set(&format!("force{k}_v_n"), f.dot(ws.plane.v));
         }
     }
-    if let Some(b) = &space.metrics.basin {
-        let mut spec = spec.clone();
-        if let Some(d) = b.duration {
-            spec.simulation.duration = d;
-        }
-        if let Some(t) = b.tolerance {
-            spec.simulation.tolerance = t;
-        }
-        let proto = &spec.populations[b.population];
-        let cells = BasinCells::new(ws, actuator, proto.radius, b.cells.0, b.cells.1);
-        set(&mut row, "basin_cells", cells.starts.len() as f64);
-        if !cells.starts.is_empty() {
-            let population = b.population;
-            return Ok(Pending {
-                row,
-                basin: Some(PendingBasin {
-                    scene: scene.clone(),
-                    spec,
-                    cells,
-                    population,
-                }),
-            });
-        }
-    }
-    Ok(Pending { row, basin: None })
 }
 
 /// The objective of `row` under `space` (see [`Evaluator::objective`]).

@@ -193,53 +193,13 @@ fn identity(cfg: &OptimizeConfig, engine: &str) -> serde_json::Value {
 /// Runs (or resumes) an optimisation; writes `history.csv` (every evaluation, its generation
 /// and the best objective so far), `convergence.png`, `best.toml` (the best design's scene),
 /// `best.json` and `manifest.json`.
-#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn run(
     cfg: &OptimizeConfig,
     engines: &SwarmEngines,
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<OptimizeReport, SweepError> {
     let space = cfg.study.space;
-    if space.objective.terms.is_empty() {
-        return Err(SweepError::Design {
-            origin: space.origin.clone(),
-            error: crate::scene::SceneError::invalid(
-                "objective.terms",
-                "is empty; optimize needs an objective to maximise or minimise",
-            ),
-        });
-    }
-    let mut lower = Vec::new();
-    let mut upper = Vec::new();
-    for (i, p) in space.parameters.iter().enumerate() {
-        match p.domain {
-            Domain::Range { min, max } => {
-                lower.push(min);
-                upper.push(max);
-            }
-            Domain::Values(_) => {
-                return Err(SweepError::Design {
-                    origin: space.origin.clone(),
-                    error: crate::scene::SceneError::invalid(
-                        format!("parameter[{i}].values"),
-                        "optimize searches continuous ranges; give this parameter `range = [min, max]` (or sweep the lists with `magswarm sweep --method grid`)",
-                    ),
-                })
-            }
-        }
-    }
-    if cfg.particles < 2 {
-        return Err(SweepError::flag(
-            "--particles",
-            format!("is {}; expected at least 2", cfg.particles),
-        ));
-    }
-    if cfg.iterations == 0 || cfg.iterations > 100_000 {
-        return Err(SweepError::flag(
-            "--iterations",
-            format!("is {}; expected 1 to 100000", cfg.iterations),
-        ));
-    }
+    let (lower, upper) = search_bounds(cfg)?;
     let base = cfg.study.base()?;
     let engine = super::engine_label(space, engines);
     let (dir, done) = SweepDir::open(
@@ -283,49 +243,10 @@ pub fn run(
     let best = super::best_of(space, rows.values());
     write_history(&dir, space, cfg.particles, &rows)?;
     let t_fig = Instant::now();
-    let fig = convergence_figure(space, cfg.particles, &rows);
-    let mut figure_files = Vec::new();
-    for &f in cfg.formats {
-        let name = format!("convergence.{}", f.extension());
-        let bytes = fig.encode(f).map_err(|e| SweepError::Read {
-            path: name.clone(),
-            message: e.to_string(),
-        })?;
-        crate::output::write_atomic(&dir.root().join(&name), |w| w.write_all(&bytes))?;
-        figure_files.push(name);
-    }
+    let figure_files = write_convergence_figure(cfg, &dir, &rows)?;
     let fig_s = t_fig.elapsed().as_secs_f64();
     if let Some((i, v)) = best {
-        let np = space.parameters.len();
-        let values: Vec<f64> = rows[&i].values[..np]
-            .iter()
-            .map(|v| v.unwrap_or(f64::NAN))
-            .collect();
-        let text = eval.scene_text(&values).map_err(|m| SweepError::Read {
-            path: "best.toml".into(),
-            message: m,
-        })?;
-        let header = format!(
-            "# The best design of `magswarm optimize` (evaluation {i}, objective {v}) over\n# {} and {}.\n",
-            cfg.study.scene.origin, space.origin
-        );
-        crate::output::write_atomic(&dir.root().join("best.toml"), |w| {
-            w.write_all(header.as_bytes())?;
-            w.write_all(text.as_bytes())
-        })?;
-        let cols = metrics::value_columns(space);
-        let named: serde_json::Map<String, serde_json::Value> = cols
-            .iter()
-            .zip(&rows[&i].values)
-            .map(|(c, x)| (c.clone(), x.map_or(serde_json::Value::Null, |x| json!(x))))
-            .collect();
-        let text = serde_json::to_string_pretty(
-            &json!({ "evaluation": i, "objective": v, "values": named }),
-        )
-        .unwrap_or_default();
-        crate::output::write_atomic(&dir.root().join("best.json"), |w| {
-            w.write_all(text.as_bytes())
-        })?;
+        write_best(cfg, &eval, &dir, (i, v), &rows[&i])?;
     }
     let files: Vec<String> = ["sweep.json", "designs/", "history.csv"]
         .into_iter()
@@ -364,6 +285,115 @@ pub fn run(
         seconds,
         notes: dir.takeover_note().into_iter().collect(),
     })
+}
+
+/// The search's box, each parameter's range (a list of values cannot be searched), with the
+/// run's objective, particles and iterations checked.
+fn search_bounds(cfg: &OptimizeConfig) -> Result<(Vec<f64>, Vec<f64>), SweepError> {
+    let space = cfg.study.space;
+    if space.objective.terms.is_empty() {
+        return Err(SweepError::Design {
+            origin: space.origin.clone(),
+            error: crate::scene::SceneError::invalid(
+                "objective.terms",
+                "is empty; optimize needs an objective to maximise or minimise",
+            ),
+        });
+    }
+    let mut lower = Vec::new();
+    let mut upper = Vec::new();
+    for (i, p) in space.parameters.iter().enumerate() {
+        match p.domain {
+            Domain::Range { min, max } => {
+                lower.push(min);
+                upper.push(max);
+            }
+            Domain::Values(_) => {
+                return Err(SweepError::Design {
+                    origin: space.origin.clone(),
+                    error: crate::scene::SceneError::invalid(
+                        format!("parameter[{i}].values"),
+                        "optimize searches continuous ranges; give this parameter `range = [min, max]` (or sweep the lists with `magswarm sweep --method grid`)",
+                    ),
+                })
+            }
+        }
+    }
+    if cfg.particles < 2 {
+        return Err(SweepError::flag(
+            "--particles",
+            format!("is {}; expected at least 2", cfg.particles),
+        ));
+    }
+    if cfg.iterations == 0 || cfg.iterations > 100_000 {
+        return Err(SweepError::flag(
+            "--iterations",
+            format!("is {}; expected 1 to 100000", cfg.iterations),
+        ));
+    }
+    Ok((lower, upper))
+}
+
+/// `convergence.png` (and the other formats asked for); returns their names.
+fn write_convergence_figure(
+    cfg: &OptimizeConfig,
+    dir: &SweepDir,
+    rows: &BTreeMap<usize, Row>,
+) -> Result<Vec<String>, SweepError> {
+    let fig = convergence_figure(cfg.study.space, cfg.particles, rows);
+    let mut figure_files = Vec::new();
+    for &f in cfg.formats {
+        let name = format!("convergence.{}", f.extension());
+        let bytes = fig.encode(f).map_err(|e| SweepError::Read {
+            path: name.clone(),
+            message: e.to_string(),
+        })?;
+        crate::output::write_atomic(&dir.root().join(&name), |w| w.write_all(&bytes))?;
+        figure_files.push(name);
+    }
+    Ok(figure_files)
+}
+
+/// `best.toml` (the best design's scene) and `best.json` (its evaluation, objective and
+/// values), for evaluation `i` of objective `v`.
+fn write_best(
+    cfg: &OptimizeConfig,
+    eval: &Evaluator<'_>,
+    dir: &SweepDir,
+    (i, v): (usize, f64),
+    row: &Row,
+) -> Result<(), SweepError> {
+    let space = cfg.study.space;
+    let np = space.parameters.len();
+    let values: Vec<f64> = row.values[..np]
+        .iter()
+        .map(|v| v.unwrap_or(f64::NAN))
+        .collect();
+    let text = eval.scene_text(&values).map_err(|m| SweepError::Read {
+        path: "best.toml".into(),
+        message: m,
+    })?;
+    let header = format!(
+        "# The best design of `magswarm optimize` (evaluation {i}, objective {v}) over\n# {} and {}.\n",
+        cfg.study.scene.origin, space.origin
+    );
+    crate::output::write_atomic(&dir.root().join("best.toml"), |w| {
+        w.write_all(header.as_bytes())?;
+        w.write_all(text.as_bytes())
+    })?;
+    let cols = metrics::value_columns(space);
+    let named: serde_json::Map<String, serde_json::Value> = cols
+        .iter()
+        .zip(&row.values)
+        .map(|(c, x)| (c.clone(), x.map_or(serde_json::Value::Null, |x| json!(x))))
+        .collect();
+    let text =
+        serde_json::to_string_pretty(&json!({ "evaluation": i, "objective": v, "values": named }))
+            .unwrap_or_default();
+    crate::output::write_atomic(&dir.root().join("best.json"), |w| {
+        w.write_all(text.as_bytes())
+    })?;
+    Ok(())
 }
 
 /// The best objective up to each evaluation (None before the first feasible one).
