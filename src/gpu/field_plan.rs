@@ -199,7 +199,9 @@ impl ChunkPlan {
     }
 }
 
-#[expect(clippy::too_many_lines, reason = "still to split")]
+/// Where a magnet interpolates over a tile: the tile list and the orders.
+type TileMode = Option<(PlanList, [u32; 3])>;
+
 fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool, long_rows: bool) -> ChunkPlan {
     let n_mag = actuator.magnets.len();
     let n_groups = points.len().div_ceil(GROUP);
@@ -219,7 +221,7 @@ fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool, long_rows: bool
     } else {
         Vec::new()
     };
-    let mut tile_modes: Vec<Option<(PlanList, [u32; 3])>> = vec![None; tiles.len() * n_mag];
+    let mut tile_modes: Vec<TileMode> = vec![None; tiles.len() * n_mag];
     let mut tile_u = vec![INTERP_NODES as u32; tiles.len()];
     tile_modes
         .par_chunks_mut(n_mag)
@@ -253,6 +255,47 @@ fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool, long_rows: bool
         });
     // A tile expands to rows of one node count (`tile_expand_main`): its rows take the count
     // cheapest summed over them, and rows of another count are planned again with it.
+    let (tile_nodes, again) = tile_node_counts(
+        (actuator, points),
+        &tiles,
+        (&tile_modes, &tile_u),
+        &in_tile,
+        &mut costs,
+        &plan.row_nodes,
+    );
+    for (g, nodes) in again {
+        let out = &mut modes[g * n_mag..(g + 1) * n_mag];
+        let group = &points[g * GROUP..(g + 1) * GROUP]; // a tile's row: a whole group
+        let tiled = &in_tile[g * n_mag..(g + 1) * n_mag];
+        group_modes(actuator, group, tiled, Some(nodes), true, out);
+        plan.row_nodes[g] = nodes as u32;
+    }
+    plan.tile_nodes = tile_nodes;
+    plan.tile_u = tile_u;
+    for (g, per_magnet) in modes.chunks(n_mag).enumerate() {
+        for (m, mode) in per_magnet.iter().enumerate() {
+            if !in_tile[g * n_mag + m] {
+                let (list, n) = PlanList::of(*mode);
+                plan.lists[m][list as usize].push([g as u32, n[0], n[1], n[2]]);
+            }
+        }
+    }
+    plan.tiles = tiles;
+    plan
+}
+
+/// The node count of each tile's rows (the count cheapest summed over its rows; 16 for a tile
+/// of 16 nodes along its rows), finding the cost of 16 for rows that lack it, and the rows
+/// whose own count differs, to plan again with their tile's.
+fn tile_node_counts(
+    (actuator, points): (&Actuator, &[DVec3]),
+    tiles: &[[u32; 4]],
+    (tile_modes, tile_u): (&[TileMode], &[u32]),
+    in_tile: &[bool],
+    costs: &mut [[usize; 2]],
+    row_nodes: &[u32],
+) -> (Vec<u32>, Vec<(usize, usize)>) {
+    let n_mag = actuator.magnets.len();
     let mut tile_nodes = vec![INTERP_NODES as u32; tiles.len()];
     let mut again: Vec<(usize, usize)> = Vec::new(); // (group, nodes)
     for (t, tile) in tiles.iter().enumerate() {
@@ -295,29 +338,11 @@ fn plan_with(actuator: &Actuator, points: &[DVec3], tiled: bool, long_rows: bool
         tile_nodes[t] = ROW_NODE_COUNTS[k] as u32;
         again.extend(
             rows.iter()
-                .filter(|&&g| plan.row_nodes[g] != tile_nodes[t])
+                .filter(|&&g| row_nodes[g] != tile_nodes[t])
                 .map(|&g| (g, ROW_NODE_COUNTS[k])),
         );
     }
-    for (g, nodes) in again {
-        let out = &mut modes[g * n_mag..(g + 1) * n_mag];
-        let group = &points[g * GROUP..(g + 1) * GROUP]; // a tile's row: a whole group
-        let tiled = &in_tile[g * n_mag..(g + 1) * n_mag];
-        group_modes(actuator, group, tiled, Some(nodes), true, out);
-        plan.row_nodes[g] = nodes as u32;
-    }
-    plan.tile_nodes = tile_nodes;
-    plan.tile_u = tile_u;
-    for (g, per_magnet) in modes.chunks(n_mag).enumerate() {
-        for (m, mode) in per_magnet.iter().enumerate() {
-            if !in_tile[g * n_mag + m] {
-                let (list, n) = PlanList::of(*mode);
-                plan.lists[m][list as usize].push([g as u32, n[0], n[1], n[2]]);
-            }
-        }
-    }
-    plan.tiles = tiles;
-    plan
+    (tile_nodes, again)
 }
 
 /// The tiles of a chunk: where group 0 is a row and the first group whose start is offset

@@ -121,7 +121,6 @@ pub struct SensorCalibration {
 }
 
 /// Zhang's method then Levenberg-Marquardt over intrinsics, distortion and poses.
-#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn calibrate_sensor(
     id: SensorId,
     grid: &PlanarGrid,
@@ -129,53 +128,7 @@ pub fn calibrate_sensor(
     size: (u32, u32),
 ) -> Result<SensorCalibration, CalibrationError> {
     let name = id.name();
-    let pts2: Vec<DVec2> = grid.points().iter().map(|p| p.truncate()).collect();
-    let mut used = Vec::new();
-    let mut hs = Vec::new();
-    let mut skipped = Vec::new();
-    let mut mismatch = None;
-    for (v, obs) in views.iter().enumerate() {
-        let Some(obs) = obs else {
-            skipped.push((
-                v,
-                "no points: the image is missing or unreadable, or the pattern was not found"
-                    .to_string(),
-            ));
-            continue;
-        };
-        if obs.len() != grid.len() {
-            skipped.push((
-                v,
-                format!("{} of {} points (pattern cut off)", obs.len(), grid.len()),
-            ));
-            mismatch.get_or_insert(CalibrationError::PatternMismatch {
-                sensor: name,
-                view: v,
-                found: obs.len(),
-                expected: grid.len(),
-            });
-            continue;
-        }
-        match homography(&pts2, obs) {
-            Some(h) => {
-                used.push(v);
-                hs.push(h);
-            }
-            None => skipped.push((v, "degenerate point set".to_string())),
-        }
-    }
-    // No view matches the pattern description: the description is wrong, not the views.
-    if used.is_empty() {
-        if let Some(e) = mismatch {
-            return Err(e);
-        }
-    }
-    if used.len() < 3 {
-        return Err(CalibrationError::TooFewViews {
-            sensor: name,
-            found: used.len(),
-        });
-    }
+    let UsableViews { used, hs, skipped } = usable_views(id, grid, views)?;
     // Zhang's closed form; where it fails or lands far from the image (near-affine views), the
     // principal point at the image centre and the focal length alone.
     let (cx0, cy0) = (0.5 * size.0 as f64, 0.5 * size.1 as f64);
@@ -234,6 +187,75 @@ pub fn calibrate_sensor(
         rms_px: sol.rms,
         skipped,
     })
+}
+
+/// The views whose points match the pattern, each with its homography from the grid's plane,
+/// and why each other view was left out; an error where fewer than three are usable (or where
+/// no view matches the pattern's description, which is then wrong).
+fn usable_views(
+    id: SensorId,
+    grid: &PlanarGrid,
+    views: &[Option<Vec<DVec2>>],
+) -> Result<UsableViews, CalibrationError> {
+    let name = id.name();
+    let pts2: Vec<DVec2> = grid.points().iter().map(|p| p.truncate()).collect();
+    let mut used = Vec::new();
+    let mut hs = Vec::new();
+    let mut skipped = Vec::new();
+    let mut mismatch = None;
+    for (v, obs) in views.iter().enumerate() {
+        let Some(obs) = obs else {
+            skipped.push((
+                v,
+                "no points: the image is missing or unreadable, or the pattern was not found"
+                    .to_string(),
+            ));
+            continue;
+        };
+        if obs.len() != grid.len() {
+            skipped.push((
+                v,
+                format!("{} of {} points (pattern cut off)", obs.len(), grid.len()),
+            ));
+            mismatch.get_or_insert(CalibrationError::PatternMismatch {
+                sensor: name,
+                view: v,
+                found: obs.len(),
+                expected: grid.len(),
+            });
+            continue;
+        }
+        match homography(&pts2, obs) {
+            Some(h) => {
+                used.push(v);
+                hs.push(h);
+            }
+            None => skipped.push((v, "degenerate point set".to_string())),
+        }
+    }
+    // No view matches the pattern description: the description is wrong, not the views.
+    if used.is_empty() {
+        if let Some(e) = mismatch {
+            return Err(e);
+        }
+    }
+    if used.len() < 3 {
+        return Err(CalibrationError::TooFewViews {
+            sensor: name,
+            found: used.len(),
+        });
+    }
+    Ok(UsableViews { used, hs, skipped })
+}
+
+/// A sensor's usable views ([`usable_views`]).
+struct UsableViews {
+    /// The views used, by index.
+    used: Vec<usize>,
+    /// Their homographies from the grid's plane to the image.
+    hs: Vec<glam::DMat3>,
+    /// The views left out, and why.
+    skipped: Vec<(usize, String)>,
 }
 
 /// Reprojection statistics of one microscope (the Table 1 analogue): pixels, and micrometres

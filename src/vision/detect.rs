@@ -202,7 +202,6 @@ fn refine_by_model(img: &image::GrayImage, grid: &PlanarGrid, pts: Vec<DVec2>) -
 }
 
 /// Detection with the gradient refinement, ordered.
-#[expect(clippy::too_many_lines, reason = "still to split")]
 fn detect_gradient(img: &image::GrayImage, grid: &PlanarGrid) -> Result<Vec<DVec2>, DetectError> {
     if (grid.cols + grid.rows) % 2 == 0 {
         return Err(DetectError::Symmetric {
@@ -218,22 +217,7 @@ fn detect_gradient(img: &image::GrayImage, grid: &PlanarGrid) -> Result<Vec<DVec
         v: gaussian_blur(&raw, w, h, 1.5),
     };
     let n = grid.len();
-    // Saddle response.
-    let mut s = vec![0.0; w * h];
-    let mut smax: f64 = 0.0;
-    for y in 2..h as i64 - 2 {
-        for x in 2..w as i64 - 2 {
-            let c = g.at(x, y);
-            let ixx = g.at(x + 1, y) - 2.0 * c + g.at(x - 1, y);
-            let iyy = g.at(x, y + 1) - 2.0 * c + g.at(x, y - 1);
-            let ixy = 0.25
-                * (g.at(x + 1, y + 1) - g.at(x + 1, y - 1) - g.at(x - 1, y + 1)
-                    + g.at(x - 1, y - 1));
-            let r = ixy * ixy - ixx * iyy;
-            s[y as usize * w + x as usize] = r;
-            smax = smax.max(r);
-        }
-    }
+    let (s, smax) = saddle_response(&g);
     let sf = GreyField { w, h, v: s };
     // X-junctions of a visible pattern are far stronger than noise: require a saddle of at
     // least (2 % of the image's contrast)^2 per px^4.
@@ -250,10 +234,50 @@ fn detect_gradient(img: &image::GrayImage, grid: &PlanarGrid) -> Result<Vec<DVec
             expected: n,
         });
     }
+    let mut cands = saddle_maxima(&sf, smax, floor);
+    cands.sort_by(|a, b| b.0.total_cmp(&a.0));
+    if cands.len() < n {
+        return Err(DetectError::TooFewCorners {
+            found: cands.len(),
+            expected: n,
+        });
+    }
+    let pts: Vec<DVec2> = cands[..n].iter().map(|c| refine(&g, c.1, 4)).collect();
+    let not_grid = DetectError::NotAGrid {
+        cols: grid.cols,
+        rows: grid.rows,
+    };
+    order_corners(&g, &pts, grid).ok_or(not_grid)
+}
+
+/// The saddle response ixy^2 - ixx iyy of the blurred image at every pixel (0 within two
+/// pixels of the border), and its largest value.
+fn saddle_response(g: &GreyField) -> (Vec<f64>, f64) {
+    let mut s = vec![0.0; g.w * g.h];
+    let mut smax: f64 = 0.0;
+    for y in 2..g.h as i64 - 2 {
+        for x in 2..g.w as i64 - 2 {
+            let c = g.at(x, y);
+            let ixx = g.at(x + 1, y) - 2.0 * c + g.at(x - 1, y);
+            let iyy = g.at(x, y + 1) - 2.0 * c + g.at(x, y - 1);
+            let ixy = 0.25
+                * (g.at(x + 1, y + 1) - g.at(x + 1, y - 1) - g.at(x - 1, y + 1)
+                    + g.at(x - 1, y - 1));
+            let r = ixy * ixy - ixx * iyy;
+            s[y as usize * g.w + x as usize] = r;
+            smax = smax.max(r);
+        }
+    }
+    (s, smax)
+}
+
+/// Local maxima of the saddle response over 11 x 11 pixels, above 5 % of the largest and above
+/// `floor`: the candidate X-junctions, with their responses (ties broken by position).
+fn saddle_maxima(sf: &GreyField, smax: f64, floor: f64) -> Vec<(f64, DVec2)> {
     let mut cands: Vec<(f64, DVec2)> = Vec::new();
     let rad = 5i64;
-    for y in rad..h as i64 - rad {
-        for x in rad..w as i64 - rad {
+    for y in rad..sf.h as i64 - rad {
+        for x in rad..sf.w as i64 - rad {
             let v = sf.at(x, y);
             if v < 0.05 * smax || v < floor {
                 continue;
@@ -270,24 +294,16 @@ fn detect_gradient(img: &image::GrayImage, grid: &PlanarGrid) -> Result<Vec<DVec
             }
         }
     }
-    cands.sort_by(|a, b| b.0.total_cmp(&a.0));
-    if cands.len() < n {
-        return Err(DetectError::TooFewCorners {
-            found: cands.len(),
-            expected: n,
-        });
-    }
-    let pts: Vec<DVec2> = cands[..n].iter().map(|c| refine(&g, c.1, 4)).collect();
-    let not_grid = DetectError::NotAGrid {
-        cols: grid.cols,
-        rows: grid.rows,
-    };
+    cands
+}
+
+/// The corners `pts` in the grid's order: the board's outer quadrilateral, each of its four
+/// turns tried, the one whose origin square is black beside a white one kept.
+fn order_corners(g: &GreyField, pts: &[DVec2], grid: &PlanarGrid) -> Option<Vec<DVec2>> {
     // The four outer corners: the largest quadrilateral on the corners' convex hull, at any
     // in-plane rotation of the board (extremes along the image diagonals, used before, picked
     // an edge's corner when a board edge lay near a diagonal).
-    let Some(mut quad) = outer_corners(&pts) else {
-        return Err(not_grid);
-    };
+    let mut quad = outer_corners(pts)?;
     if cross(quad[0], quad[1], quad[2]) < 0.0 {
         quad.swap(1, 3); // clockwise in the image (y down)
     }
@@ -304,7 +320,7 @@ fn detect_gradient(img: &image::GrayImage, grid: &PlanarGrid) -> Result<Vec<DVec
         let Some(hm) = homography(&ideal, &q) else {
             continue;
         };
-        let Some(ordered) = assign(&pts, &hm, grid) else {
+        let Some(ordered) = assign(pts, &hm, grid) else {
             continue;
         };
         // The square beyond the origin's outer diagonal is black, its neighbour along x white
@@ -316,7 +332,7 @@ fn detect_gradient(img: &image::GrayImage, grid: &PlanarGrid) -> Result<Vec<DVec
             best = Some((score, ordered));
         }
     }
-    best.map(|b| b.1).ok_or(not_grid)
+    best.map(|b| b.1)
 }
 
 /// The convex hull of `pts`, counter-clockwise (Andrew's monotone chain), without collinear

@@ -14,7 +14,6 @@ use crate::io::toml_input::reader::TableNode;
 use crate::io::toml_input::{parse_toml, SceneError};
 
 /// Reads `rig.toml`. Sensor parameters other than the image size are not part of it.
-#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn parse_rig(text: &str, origin: &str) -> Result<Rig, SceneError> {
     let doc = parse_toml(text, origin)?;
     let root = TableNode::root(&doc);
@@ -26,41 +25,8 @@ pub fn parse_rig(text: &str, origin: &str) -> Result<Rig, SceneError> {
         )
     })?;
     pattern.deny_unknown(&["big", "small", "link"])?;
-    let grid = |key: &str| -> Result<PlanarGrid, SceneError> {
-        let t = pattern.subtable(key)?.ok_or_else(|| {
-            SceneError::invalid(
-                format!("pattern.{key}"),
-                "missing; expected cols, rows, pitch",
-            )
-        })?;
-        t.deny_unknown(&["cols", "rows", "pitch"])?;
-        let count = |k: &str| -> Result<usize, SceneError> {
-            let n = t.require(k, "a whole number of points, at least 2")?;
-            let v = n.finite_f64()?;
-            if v < 2.0 || v.fract() != 0.0 || v > 1000.0 {
-                return Err(SceneError::invalid(
-                    n.path(),
-                    format!("is {v}; expected a whole number of points from 2 to 1000"),
-                ));
-            }
-            Ok(v as usize)
-        };
-        let pn = t.require("pitch", "the point spacing in metres")?;
-        let pitch = pn.finite_f64()?;
-        if pitch <= 0.0 {
-            return Err(SceneError::invalid(
-                pn.path(),
-                format!("is {pitch}; the pitch must be positive (metres)"),
-            ));
-        }
-        Ok(PlanarGrid {
-            cols: count("cols")?,
-            rows: count("rows")?,
-            pitch,
-        })
-    };
-    let big = grid("big")?;
-    let small = grid("small")?;
+    let big = parse_grid(&pattern, "big")?;
+    let small = parse_grid(&pattern, "small")?;
     let link = pattern.subtable("link")?.ok_or_else(|| {
         SceneError::invalid(
             "pattern.link",
@@ -81,46 +47,83 @@ pub fn parse_rig(text: &str, origin: &str) -> Result<Rig, SceneError> {
         )
     })?;
     sensors.deny_unknown(&["camera", "mic1", "mic2"])?;
-    let sensor = |id: SensorId| -> Result<Sensor, SceneError> {
-        let t = sensors.subtable(id.name())?.ok_or_else(|| {
-            SceneError::invalid(
-                format!("sensors.{}", id.name()),
-                "missing; expected { width, height } in pixels",
-            )
-        })?;
-        t.deny_unknown(&["width", "height"])?;
-        let px = |k: &str| -> Result<u32, SceneError> {
-            let n = t.require(k, "the image size in pixels")?;
-            let v = n.finite_f64()?;
-            if v < 8.0 || v.fract() != 0.0 || v > 65536.0 {
-                return Err(SceneError::invalid(
-                    n.path(),
-                    format!("is {v}; expected a whole number of pixels from 8 to 65536"),
-                ));
-            }
-            Ok(v as u32)
-        };
-        Ok(Sensor {
-            k: Intrinsics {
-                fx: 1.0,
-                fy: 1.0,
-                cx: 0.0,
-                cy: 0.0,
-            },
-            dist: Distortion::default(),
-            width: px("width")?,
-            height: px("height")?,
-        })
-    };
     Ok(Rig {
-        camera: sensor(SensorId::Camera)?,
-        mic1: sensor(SensorId::Mic1)?,
-        mic2: sensor(SensorId::Mic2)?,
+        camera: parse_rig_sensor(&sensors, SensorId::Camera)?,
+        mic1: parse_rig_sensor(&sensors, SensorId::Mic1)?,
+        mic2: parse_rig_sensor(&sensors, SensorId::Mic2)?,
         cam_t_mic1: DAffine3::IDENTITY,
         cam_t_mic2: DAffine3::IDENTITY,
         big,
         small,
         big_t_small: DAffine3::from_rotation_translation(rot, pos),
+    })
+}
+
+/// A grid of the pattern, `pattern.<key>`: its points along and across and their pitch.
+fn parse_grid(pattern: &TableNode, key: &str) -> Result<PlanarGrid, SceneError> {
+    let t = pattern.subtable(key)?.ok_or_else(|| {
+        SceneError::invalid(
+            format!("pattern.{key}"),
+            "missing; expected cols, rows, pitch",
+        )
+    })?;
+    t.deny_unknown(&["cols", "rows", "pitch"])?;
+    let count = |k: &str| -> Result<usize, SceneError> {
+        let n = t.require(k, "a whole number of points, at least 2")?;
+        let v = n.finite_f64()?;
+        if v < 2.0 || v.fract() != 0.0 || v > 1000.0 {
+            return Err(SceneError::invalid(
+                n.path(),
+                format!("is {v}; expected a whole number of points from 2 to 1000"),
+            ));
+        }
+        Ok(v as usize)
+    };
+    let pn = t.require("pitch", "the point spacing in metres")?;
+    let pitch = pn.finite_f64()?;
+    if pitch <= 0.0 {
+        return Err(SceneError::invalid(
+            pn.path(),
+            format!("is {pitch}; the pitch must be positive (metres)"),
+        ));
+    }
+    Ok(PlanarGrid {
+        cols: count("cols")?,
+        rows: count("rows")?,
+        pitch,
+    })
+}
+
+/// A sensor's image size, `sensors.<name>` (its other parameters are the calibration's).
+fn parse_rig_sensor(sensors: &TableNode, id: SensorId) -> Result<Sensor, SceneError> {
+    let t = sensors.subtable(id.name())?.ok_or_else(|| {
+        SceneError::invalid(
+            format!("sensors.{}", id.name()),
+            "missing; expected { width, height } in pixels",
+        )
+    })?;
+    t.deny_unknown(&["width", "height"])?;
+    let px = |k: &str| -> Result<u32, SceneError> {
+        let n = t.require(k, "the image size in pixels")?;
+        let v = n.finite_f64()?;
+        if v < 8.0 || v.fract() != 0.0 || v > 65536.0 {
+            return Err(SceneError::invalid(
+                n.path(),
+                format!("is {v}; expected a whole number of pixels from 8 to 65536"),
+            ));
+        }
+        Ok(v as u32)
+    };
+    Ok(Sensor {
+        k: Intrinsics {
+            fx: 1.0,
+            fy: 1.0,
+            cx: 0.0,
+            cy: 0.0,
+        },
+        dist: Distortion::default(),
+        width: px("width")?,
+        height: px("height")?,
     })
 }
 
