@@ -110,7 +110,6 @@ fn component_offsets(glyph: &[u8]) -> Result<Vec<usize>, SubsetError> {
 /// The subset of TrueType `font` for `chars` (characters outside the font or outside the Basic
 /// Multilingual Plane are left out; they would be drawn as `.notdef` in the PNG too). `glyph_id`
 /// maps a character to its glyph in `font` (the font's own `cmap`, read by the caller's parser).
-#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn subset(
     font: &[u8],
     chars: &BTreeSet<char>,
@@ -171,37 +170,8 @@ pub fn subset(
         .collect();
 
     // glyf and loca (long offsets), components renumbered.
-    let mut new_glyf = Vec::new();
-    let mut new_loca = Vec::with_capacity(4 * (order.len() + 1));
-    for &g in &order {
-        new_loca.extend_from_slice(&(new_glyf.len() as u32).to_be_bytes());
-        let mut data = glyph(g as usize)?.to_vec();
-        for at in component_offsets(&data)? {
-            let c = u16_at(&data, at)?;
-            let to = new_id.get(&c).copied().unwrap_or(0);
-            data[at..at + 2].copy_from_slice(&to.to_be_bytes());
-        }
-        new_glyf.extend_from_slice(&data);
-        while new_glyf.len() % 4 != 0 {
-            new_glyf.push(0);
-        }
-    }
-    new_loca.extend_from_slice(&(new_glyf.len() as u32).to_be_bytes());
-
-    // hmtx: one (advance, left side bearing) per kept glyph.
-    let n_metrics = u16_at(hhea, 34)? as usize;
-    let mut new_hmtx = Vec::with_capacity(4 * order.len());
-    for &g in &order {
-        let g = g as usize;
-        let advance = u16_at(hmtx, 4 * g.min(n_metrics.saturating_sub(1)))?;
-        let lsb = if g < n_metrics {
-            u16_at(hmtx, 4 * g + 2)?
-        } else {
-            u16_at(hmtx, 4 * n_metrics + 2 * (g - n_metrics))?
-        };
-        new_hmtx.extend_from_slice(&advance.to_be_bytes());
-        new_hmtx.extend_from_slice(&lsb.to_be_bytes());
-    }
+    let (new_glyf, new_loca) = glyf_and_loca(&order, &new_id, &glyph)?;
+    let new_hmtx = hmtx_of(&order, hhea, hmtx)?;
 
     let mut out_tables: BTreeMap<[u8; 4], Vec<u8>> = BTreeMap::new();
     let mut new_head = head.to_vec();
@@ -233,6 +203,50 @@ pub fn subset(
         }
     }
     Ok(assemble(out_tables))
+}
+
+/// The kept glyphs' `glyf` table (each padded to 4 bytes, its components renumbered by
+/// `new_id`) and its `loca` table of long offsets.
+fn glyf_and_loca<'f>(
+    order: &[u16],
+    new_id: &BTreeMap<u16, u16>,
+    glyph: &dyn Fn(usize) -> Result<&'f [u8], SubsetError>,
+) -> Result<(Vec<u8>, Vec<u8>), SubsetError> {
+    let mut new_glyf = Vec::new();
+    let mut new_loca = Vec::with_capacity(4 * (order.len() + 1));
+    for &g in order {
+        new_loca.extend_from_slice(&(new_glyf.len() as u32).to_be_bytes());
+        let mut data = glyph(g as usize)?.to_vec();
+        for at in component_offsets(&data)? {
+            let c = u16_at(&data, at)?;
+            let to = new_id.get(&c).copied().unwrap_or(0);
+            data[at..at + 2].copy_from_slice(&to.to_be_bytes());
+        }
+        new_glyf.extend_from_slice(&data);
+        while new_glyf.len() % 4 != 0 {
+            new_glyf.push(0);
+        }
+    }
+    new_loca.extend_from_slice(&(new_glyf.len() as u32).to_be_bytes());
+    Ok((new_glyf, new_loca))
+}
+
+/// `hmtx`: one (advance, left side bearing) per kept glyph.
+fn hmtx_of(order: &[u16], hhea: &[u8], hmtx: &[u8]) -> Result<Vec<u8>, SubsetError> {
+    let n_metrics = u16_at(hhea, 34)? as usize;
+    let mut new_hmtx = Vec::with_capacity(4 * order.len());
+    for &g in order {
+        let g = g as usize;
+        let advance = u16_at(hmtx, 4 * g.min(n_metrics.saturating_sub(1)))?;
+        let lsb = if g < n_metrics {
+            u16_at(hmtx, 4 * g + 2)?
+        } else {
+            u16_at(hmtx, 4 * n_metrics + 2 * (g - n_metrics))?
+        };
+        new_hmtx.extend_from_slice(&advance.to_be_bytes());
+        new_hmtx.extend_from_slice(&lsb.to_be_bytes());
+    }
+    Ok(new_hmtx)
 }
 
 /// A `cmap` with one format 4 subtable (Unicode BMP) for `(code, old glyph)` pairs, sorted by

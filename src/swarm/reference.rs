@@ -42,7 +42,6 @@ pub fn reference_trajectory(
 /// time `t` and plane coordinates `q`): a moving actuator (steering's replays) is a force that
 /// depends on time. `inv_gamma` is 1 / (6 pi eta r).
 #[allow(clippy::too_many_arguments)]
-#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn driven_trajectory(
     force: &dyn Fn(f64, DVec2) -> DVec2,
     inv_gamma: f64,
@@ -67,89 +66,12 @@ pub fn driven_trajectory(
     let mut t = 0.0;
     let mut h = 1e-4 * times.last().copied().unwrap_or(1.0).max(1e-9);
     let mut out = Vec::with_capacity(times.len());
-    // Dormand-Prince tableau.
-    const A: [[f64; 6]; 7] = [
-        [0.0; 6],
-        [0.2, 0.0, 0.0, 0.0, 0.0, 0.0],
-        [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
-        [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
-        [
-            19372.0 / 6561.0,
-            -25360.0 / 2187.0,
-            64448.0 / 6561.0,
-            -212.0 / 729.0,
-            0.0,
-            0.0,
-        ],
-        [
-            9017.0 / 3168.0,
-            -355.0 / 33.0,
-            46732.0 / 5247.0,
-            49.0 / 176.0,
-            -5103.0 / 18656.0,
-            0.0,
-        ],
-        [
-            35.0 / 384.0,
-            0.0,
-            500.0 / 1113.0,
-            125.0 / 192.0,
-            -2187.0 / 6784.0,
-            11.0 / 84.0,
-        ],
-    ];
-    const B5: [f64; 7] = [
-        35.0 / 384.0,
-        0.0,
-        500.0 / 1113.0,
-        125.0 / 192.0,
-        -2187.0 / 6784.0,
-        11.0 / 84.0,
-        0.0,
-    ];
-    const B4: [f64; 7] = [
-        5179.0 / 57600.0,
-        0.0,
-        7571.0 / 16695.0,
-        393.0 / 640.0,
-        -92097.0 / 339200.0,
-        187.0 / 2100.0,
-        1.0 / 40.0,
-    ];
-    const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
     // Absolute scales of the tolerance: 1 mm, 1 mm/s.
     let (scale_q, scale_v) = (1e-3, 1e-3);
     for &t_out in times {
         while t < t_out {
             let step = h.min(t_out - t);
-            let mut k: [State; 7] = [[DVec2::ZERO; 2]; 7];
-            k[0] = rhs(t, &y);
-            for s in 1..7 {
-                let mut ys = y;
-                for (j, kj) in k.iter().enumerate().take(s) {
-                    ys[0] += kj[0] * (step * A[s][j]);
-                    ys[1] += kj[1] * (step * A[s][j]);
-                }
-                k[s] = rhs(t + C[s] * step, &ys);
-            }
-            let mut y5 = y;
-            let mut err: f64 = 0.0;
-            for c in 0..2 {
-                let mut d5 = DVec2::ZERO;
-                let mut d4 = DVec2::ZERO;
-                for s in 0..7 {
-                    d5 += k[s][c] * B5[s];
-                    d4 += k[s][c] * B4[s];
-                }
-                y5[c] += d5 * step;
-                let e = ((d5 - d4) * step).length();
-                let sc = if c == 0 {
-                    rtol * (scale_q + y[0].length())
-                } else {
-                    rtol * (scale_v + y[1].length())
-                };
-                err = err.max(e / sc);
-            }
+            let (y5, err) = dormand_prince_step(&rhs, t, &y, step, rtol, (scale_q, scale_v));
             if err <= 1.0 || step < 1e-12 {
                 t += step;
                 y = y5;
@@ -164,3 +86,96 @@ pub fn driven_trajectory(
     }
     out
 }
+
+/// One Dormand-Prince step of `step` from `y` at `t`: the 5th-order state and its error
+/// estimate relative to the tolerance `rtol` (absolute scales `scale_q`, `scale_v` added to
+/// the state's size), at most 1 where the step is accepted.
+fn dormand_prince_step(
+    rhs: &dyn Fn(f64, &State) -> State,
+    t: f64,
+    y: &State,
+    step: f64,
+    rtol: f64,
+    (scale_q, scale_v): (f64, f64),
+) -> (State, f64) {
+    let mut k: [State; 7] = [[DVec2::ZERO; 2]; 7];
+    k[0] = rhs(t, y);
+    for s in 1..7 {
+        let mut ys = *y;
+        for (j, kj) in k.iter().enumerate().take(s) {
+            ys[0] += kj[0] * (step * DP_A[s][j]);
+            ys[1] += kj[1] * (step * DP_A[s][j]);
+        }
+        k[s] = rhs(t + DP_C[s] * step, &ys);
+    }
+    let mut y5 = *y;
+    let mut err: f64 = 0.0;
+    for c in 0..2 {
+        let mut d5 = DVec2::ZERO;
+        let mut d4 = DVec2::ZERO;
+        for s in 0..7 {
+            d5 += k[s][c] * DP_B5[s];
+            d4 += k[s][c] * DP_B4[s];
+        }
+        y5[c] += d5 * step;
+        let e = ((d5 - d4) * step).length();
+        let sc = if c == 0 {
+            rtol * (scale_q + y[0].length())
+        } else {
+            rtol * (scale_v + y[1].length())
+        };
+        err = err.max(e / sc);
+    }
+    (y5, err)
+}
+
+/// The Dormand-Prince tableau: stage coefficients, 5th- and 4th-order weights, nodes.
+const DP_A: [[f64; 6]; 7] = [
+    [0.0; 6],
+    [0.2, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
+    [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
+    [
+        19372.0 / 6561.0,
+        -25360.0 / 2187.0,
+        64448.0 / 6561.0,
+        -212.0 / 729.0,
+        0.0,
+        0.0,
+    ],
+    [
+        9017.0 / 3168.0,
+        -355.0 / 33.0,
+        46732.0 / 5247.0,
+        49.0 / 176.0,
+        -5103.0 / 18656.0,
+        0.0,
+    ],
+    [
+        35.0 / 384.0,
+        0.0,
+        500.0 / 1113.0,
+        125.0 / 192.0,
+        -2187.0 / 6784.0,
+        11.0 / 84.0,
+    ],
+];
+const DP_B5: [f64; 7] = [
+    35.0 / 384.0,
+    0.0,
+    500.0 / 1113.0,
+    125.0 / 192.0,
+    -2187.0 / 6784.0,
+    11.0 / 84.0,
+    0.0,
+];
+const DP_B4: [f64; 7] = [
+    5179.0 / 57600.0,
+    0.0,
+    7571.0 / 16695.0,
+    393.0 / 640.0,
+    -92097.0 / 339200.0,
+    187.0 / 2100.0,
+    1.0 / 40.0,
+];
+const DP_C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
