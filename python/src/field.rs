@@ -271,7 +271,6 @@ fn channel(q: Quantity, s: &FieldSample, derived: Option<&[f32; 8]>, r: &RobotMo
 #[pyo3(signature = (magnets, origin, u_axis, v_axis, u_range, v_range, resolution, quantities,
     robot_radius = 250e-6, robot_ms = 1.0e6, backend = "auto", device = None))]
 #[allow(clippy::too_many_arguments)]
-#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn field_map<'py>(
     py: Python<'py>,
     magnets: PyReadonlyArray2<'py, f64>,
@@ -288,79 +287,14 @@ pub fn field_map<'py>(
     device: Option<PyRef<'py, Device>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let actuator = crate::sources::actuator(&magnets)?;
-    let (o, u, v) = (
-        vec3(origin, "origin")?,
-        vec3(u_axis, "u_axis")?,
-        vec3(v_axis, "v_axis")?,
-    );
-    let plane = Plane::new(o, u, v).ok_or_else(|| {
-        PyValueError::new_err(format!(
-            "u_axis {u_axis:?} and v_axis {v_axis:?} must be non-zero and not parallel"
-        ))
-    })?;
-    let (nu, nv) = resolution;
-    if nu == 0 || nv == 0 {
-        return Err(PyValueError::new_err(format!(
-            "resolution must be at least (1, 1), got ({nu}, {nv})"
-        )));
-    }
+    let grid = map_grid(origin, (u_axis, v_axis), (u_range, v_range), resolution)?;
+    let (plane, (nu, nv)) = (grid.plane, (grid.nu, grid.nv));
     let qs = quantities_of(&quantities)?;
     let r = robot(robot_radius, robot_ms)?;
-    let grid = PlaneGrid {
-        plane,
-        u_range: range(u_range, "u_range")?,
-        v_range: range(v_range, "v_range")?,
-        nu,
-        nv,
-    };
-    // Points, samples (96 bytes each) and the channels (at most 21 float64s per point).
-    let per_point = 24 + 96 + 8 * 21;
-    magswarm::output::budget::check_memory(
-        &format!("field_map of {nu} x {nv} points"),
-        (nu as u64)
-            .saturating_mul(nv as u64)
-            .saturating_mul(per_point),
-        "lower resolution",
-    )
-    .map_err(|e| PyMemoryError::new_err(e.to_string()))?;
     let mut chosen = choose(py, backend, device.as_deref())?;
     let pts = grid.points();
     keep_representable(&mut chosen, &actuator, &pts)?;
-    let wants_derived = qs
-        .iter()
-        .any(|q| matches!(q, Quantity::Grad | Quantity::Force));
-    let (samples, derived) = match &chosen.device {
-        None => (
-            py.detach(|| magswarm::eval::eval_points_cpu(&actuator, &pts)),
-            None,
-        ),
-        Some(d) if wants_derived => py
-            .detach(|| {
-                let derive = d.derive()?;
-                let capacity = default_chunk(&d.ctx, actuator.magnets.len()).min(pts.len());
-                let run = FieldRun::new(&d.ctx, &d.field, &actuator, capacity)?;
-                let mut ev = Evaluator::Gpu {
-                    ctx: &d.ctx,
-                    pipeline: &d.field,
-                    derive: Some(&derive),
-                    run: Box::new(run),
-                    actuator: &actuator,
-                    raw: Vec::new(),
-                    raw_b: Vec::new(),
-                };
-                ev.eval_with_derived(&pts, &r)
-            })
-            .map_err(device_error)?,
-        // B alone: the B-only kernel, as the CLI's map (the Jacobian, NaN, is never read).
-        Some(d) if Quantity::only_b(&qs) => {
-            let raw = py
-                .detach(|| d.eval_raw::<GpuBValue>(&actuator, &pts))
-                .map_err(device_error)?;
-            let samples = raw.iter().map(|v| FieldSample::b_only(b_of(v))).collect();
-            (samples, None)
-        }
-        Some(_) => (evaluate(py, &chosen, &actuator, &pts)?, None),
-    };
+    let (samples, derived) = map_samples(py, &chosen, &actuator, &pts, (&qs, &r))?;
     let dict = PyDict::new(py);
     let gpu = chosen.device.is_some();
     let put = |name: &str, values: Vec<f64>, shape: &[usize]| -> PyResult<()> {
@@ -398,4 +332,96 @@ pub fn field_map<'py>(
     dict.set_item("origin", plane.origin.to_array().to_vec())?;
     describe(&dict, &chosen)?;
     Ok(dict)
+}
+
+/// The map's plane grid from the Python arguments, its memory checked (points, samples and
+/// channels: at most 21 float64s a point).
+fn map_grid(
+    origin: [f64; 3],
+    (u_axis, v_axis): ([f64; 3], [f64; 3]),
+    (u_range, v_range): ([f64; 2], [f64; 2]),
+    (nu, nv): (usize, usize),
+) -> PyResult<PlaneGrid> {
+    let (o, u, v) = (
+        vec3(origin, "origin")?,
+        vec3(u_axis, "u_axis")?,
+        vec3(v_axis, "v_axis")?,
+    );
+    let plane = Plane::new(o, u, v).ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "u_axis {u_axis:?} and v_axis {v_axis:?} must be non-zero and not parallel"
+        ))
+    })?;
+    if nu == 0 || nv == 0 {
+        return Err(PyValueError::new_err(format!(
+            "resolution must be at least (1, 1), got ({nu}, {nv})"
+        )));
+    }
+    let grid = PlaneGrid {
+        plane,
+        u_range: range(u_range, "u_range")?,
+        v_range: range(v_range, "v_range")?,
+        nu,
+        nv,
+    };
+    // Points, samples (96 bytes each) and the channels (at most 21 float64s per point).
+    let per_point = 24 + 96 + 8 * 21;
+    magswarm::output::budget::check_memory(
+        &format!("field_map of {nu} x {nv} points"),
+        (nu as u64)
+            .saturating_mul(nv as u64)
+            .saturating_mul(per_point),
+        "lower resolution",
+    )
+    .map_err(|e| PyMemoryError::new_err(e.to_string()))?;
+    Ok(grid)
+}
+
+/// The samples of the map's points on the chosen engine, with the derived quantities (grad |B|,
+/// the force on robot `r`) where asked for on the GPU.
+fn map_samples(
+    py: Python<'_>,
+    chosen: &crate::device::Chosen,
+    actuator: &magswarm::physics::Actuator,
+    pts: &[glam::DVec3],
+    (qs, r): (&[Quantity], &RobotModel),
+) -> PyResult<(
+    Vec<FieldSample>,
+    Option<Vec<magswarm::gpu::derive::GpuDerivedValue>>,
+)> {
+    let wants_derived = qs
+        .iter()
+        .any(|q| matches!(q, Quantity::Grad | Quantity::Force));
+    Ok(match &chosen.device {
+        None => (
+            py.detach(|| magswarm::eval::eval_points_cpu(actuator, pts)),
+            None,
+        ),
+        Some(d) if wants_derived => py
+            .detach(|| {
+                let derive = d.derive()?;
+                let capacity = default_chunk(&d.ctx, actuator.magnets.len()).min(pts.len());
+                let run = FieldRun::new(&d.ctx, &d.field, actuator, capacity)?;
+                let mut ev = Evaluator::Gpu {
+                    ctx: &d.ctx,
+                    pipeline: &d.field,
+                    derive: Some(&derive),
+                    run: Box::new(run),
+                    actuator,
+                    raw: Vec::new(),
+                    raw_b: Vec::new(),
+                };
+                ev.eval_with_derived(pts, r)
+            })
+            .map_err(device_error)?,
+        // B alone: the B-only kernel, as the CLI's map (the Jacobian, NaN, is never read).
+        Some(d) if Quantity::only_b(qs) => {
+            let raw = py
+                .detach(|| d.eval_raw::<GpuBValue>(actuator, pts))
+                .map_err(device_error)?;
+            let samples = raw.iter().map(|v| FieldSample::b_only(b_of(v))).collect();
+            (samples, None)
+        }
+        Some(_) => (evaluate(py, chosen, actuator, pts)?, None),
+    })
 }

@@ -138,7 +138,6 @@ fn put_cp(d: &Bound<'_, PyDict>, cp: Option<&ConvergencePoint>) -> PyResult<()> 
 /// recorded frame (every `simulation.output_interval`) and the final states.
 #[pyfunction]
 #[pyo3(signature = (scene, duration = None, seed = None, backend = "auto", device = None))]
-#[expect(clippy::too_many_lines, reason = "still to split")]
 pub fn swarm<'py>(
     py: Python<'py>,
     scene: PyRef<'py, Scene>,
@@ -157,8 +156,6 @@ pub fn swarm<'py>(
     }
     let n = spec.robot_count();
     let sim = spec.simulation;
-    let steps = sim.steps();
-    let every = sim.frame_every().max(1);
     let frames = sim.frames();
     magswarm::output::budget::check_memory(
         &format!("swarm of {n} robots, {frames} frames"),
@@ -168,53 +165,20 @@ pub fn swarm<'py>(
     .map_err(|e| PyMemoryError::new_err(e.to_string()))?;
     let mut chosen = choose(py, backend, device.as_deref())?;
     let actuator = &scene.actuator;
-    let ws = spec.workspace.clone();
     let engine = chosen.engine();
-    let run = py.detach(|| -> Result<_, String> {
-        let (setup, cp) = SwarmSetup::prepare(actuator, &spec, None);
-        let engines = SwarmEngines::on(engine, chosen.backend).map_err(|e| e.to_string())?;
-        let mut notes = Vec::new();
-        let (mut eng, note) = engines
-            .swarm_engine(actuator, &setup)
-            .map_err(|e| e.to_string())?;
-        notes.extend(note);
-        let field_evaluation = eng.field_evaluation();
-        let mut times = Vec::new();
-        let mut pos = Vec::new();
-        let mut vel = Vec::new();
-        let mut frame = |step: u64, states: &[RobotState]| -> std::io::Result<()> {
-            times.push(step as f64 * sim.dt);
-            for s in states {
-                let (p, v) = to_actuator(&ws, s);
-                pos.extend(p.to_array());
-                vel.extend(v.to_array());
-            }
-            Ok(())
-        };
-        let last = simulate(
-            &mut eng,
-            actuator,
-            &setup,
-            steps,
-            every,
-            Some(&mut frame),
-            &mut |_, _| {},
-        )
-        .map_err(|e| e.to_string())?;
-        let effective = engines.effective().backend_name();
-        Ok((
-            cp,
-            notes,
-            field_evaluation,
-            times,
-            pos,
-            vel,
-            last,
-            effective,
-        ))
-    });
-    let (cp, notes, field_evaluation, times, pos, vel, last, effective) =
-        run.map_err(crate::DeviceError::new_err)?;
+    let backend = chosen.backend;
+    let Recorded {
+        cp,
+        notes,
+        field_evaluation,
+        times,
+        pos,
+        vel,
+        last,
+        effective,
+    } = py
+        .detach(|| record_swarm(engine, backend, actuator, &spec))
+        .map_err(crate::DeviceError::new_err)?;
     chosen.notes.extend(notes);
     if effective == "cpu" {
         chosen.device = None;
@@ -249,6 +213,71 @@ pub fn swarm<'py>(
     put_cp(&d, cp.as_ref())?;
     describe(&d, &chosen)?;
     Ok(d)
+}
+
+/// What a swarm run recorded for Python: the convergence point, the engine's notes and field
+/// evaluation, every frame's time, positions and velocities (actuator frame), the final
+/// states and the engine that ran.
+struct Recorded {
+    cp: Option<ConvergencePoint>,
+    notes: Vec<String>,
+    field_evaluation: String,
+    times: Vec<f64>,
+    pos: Vec<f64>,
+    vel: Vec<f64>,
+    last: Vec<RobotState>,
+    effective: &'static str,
+}
+
+/// Runs the swarm of `spec` on `engine` (without the GIL), recording every frame.
+fn record_swarm(
+    engine: magswarm::engine::Engine,
+    backend: magswarm::engine::Backend,
+    actuator: &magswarm::physics::Actuator,
+    spec: &SwarmSpec,
+) -> Result<Recorded, String> {
+    let sim = spec.simulation;
+    let ws = &spec.workspace;
+    let (setup, cp) = SwarmSetup::prepare(actuator, spec, None);
+    let engines = SwarmEngines::on(engine, backend).map_err(|e| e.to_string())?;
+    let mut notes = Vec::new();
+    let (mut eng, note) = engines
+        .swarm_engine(actuator, &setup)
+        .map_err(|e| e.to_string())?;
+    notes.extend(note);
+    let field_evaluation = eng.field_evaluation();
+    let mut times = Vec::new();
+    let mut pos = Vec::new();
+    let mut vel = Vec::new();
+    let mut frame = |step: u64, states: &[RobotState]| -> std::io::Result<()> {
+        times.push(step as f64 * sim.dt);
+        for s in states {
+            let (p, v) = to_actuator(ws, s);
+            pos.extend(p.to_array());
+            vel.extend(v.to_array());
+        }
+        Ok(())
+    };
+    let last = simulate(
+        &mut eng,
+        actuator,
+        &setup,
+        sim.steps(),
+        sim.frame_every().max(1),
+        Some(&mut frame),
+        &mut |_, _| {},
+    )
+    .map_err(|e| e.to_string())?;
+    Ok(Recorded {
+        cp,
+        notes,
+        field_evaluation,
+        times,
+        pos,
+        vel,
+        last,
+        effective: engines.effective().backend_name(),
+    })
 }
 
 /// The convergence basin (Fig. 4, 15): a robot like population `population`'s at the
