@@ -1,19 +1,13 @@
 //! The `magswarm` binary end to end: output format, round-tripping, errors and atomicity.
 
 use crate::common;
+use crate::common::magswarm;
 
 use std::path::Path;
 use std::process::Command;
 
 use glam::DVec3;
 use magswarm::scene::Scene;
-
-fn magswarm(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_magswarm"))
-        .args(args)
-        .output()
-        .expect("run magswarm")
-}
 
 fn write(dir: &Path, name: &str, text: &str) -> String {
     let p = dir.join(name);

@@ -1,7 +1,7 @@
 //! `magswarm calibrate` end to end: the synthetic rig's files calibrate again from the point
 //! lists to the same result, and bad inputs fail with messages naming the key or line.
 
-use std::process::Command;
+use crate::common::magswarm;
 
 use crate::common;
 
@@ -16,13 +16,6 @@ fn calibrate_images(images: &std::path::Path, out: &std::path::Path) -> String {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     std::fs::read_to_string(out.join("report.md")).unwrap()
-}
-
-fn magswarm(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_magswarm"))
-        .args(args)
-        .output()
-        .expect("run magswarm")
 }
 
 #[test]

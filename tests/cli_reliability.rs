@@ -4,23 +4,11 @@
 //! magnets, far points, overflowing scenes and misspelt adapter variables.
 
 use crate::common;
+use crate::common::{magswarm, magswarm_with};
 
 use std::os::unix::fs::{symlink, FileTypeExt};
 use std::path::Path;
 use std::process::{Command, Output};
-
-fn magswarm(args: &[&str]) -> Output {
-    magswarm_env(args, &[])
-}
-
-fn magswarm_env(args: &[&str], env: &[(&str, &str)]) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_magswarm"));
-    c.args(args);
-    for (k, v) in env {
-        c.env(k, v);
-    }
-    c.output().expect("run magswarm")
-}
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
@@ -478,7 +466,7 @@ fn misspelt_adapter_variables_name_themselves() {
     let pts = points_file(d.path());
     let out = d.path().join("o.csv");
     let o = out.to_str().unwrap();
-    let r = magswarm_env(
+    let r = magswarm_with(
         &["eval", "--points", &pts, "--out", o, "--backend", "gpu"],
         &[("WGPU_BACKEND", "bogus")],
     );
@@ -488,7 +476,7 @@ fn misspelt_adapter_variables_name_themselves() {
         "{}",
         stderr(&r)
     );
-    let r = magswarm_env(
+    let r = magswarm_with(
         &["eval", "--points", &pts, "--out", o, "--backend", "auto"],
         &[("WGPU_POWER_PREF", "bogus")],
     );
@@ -496,7 +484,7 @@ fn misspelt_adapter_variables_name_themselves() {
     assert!(stderr(&r).contains("WGPU_POWER_PREF"), "{}", stderr(&r));
     // A filter that excludes every adapter says so, and lists what the machine has.
     if common::gpu("misspelt_adapter_variables_name_themselves").is_some() {
-        let r = magswarm_env(
+        let r = magswarm_with(
             &["eval", "--points", &pts, "--out", o, "--backend", "gpu"],
             &[("WGPU_BACKEND", "metal")],
         );

@@ -4,17 +4,11 @@
 //! uninterrupted runs without --resume (EXR and PNG compared byte for byte).
 
 use crate::common;
+use crate::common::magswarm;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use std::time::Duration;
-
-fn magswarm(args: &[String]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_magswarm"))
-        .args(args)
-        .output()
-        .expect("run magswarm")
-}
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()

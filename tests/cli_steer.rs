@@ -4,16 +4,9 @@
 //! a non-zero exit and no output folder.
 
 use crate::common;
+use crate::common::magswarm;
 
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn magswarm(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_magswarm"))
-        .args(args)
-        .output()
-        .expect("run magswarm")
-}
 
 /// A scene file: the embedded default with one robot and `extra` appended.
 fn scene_file(dir: &Path, name: &str, extra: &str) -> String {

@@ -2,17 +2,10 @@
 //! key and the value, and leave no output folder; a good one writes the reference beside the
 //! robot in path.csv.
 
+use crate::common::magswarm;
 use std::path::Path;
-use std::process::{Command, Output};
 
 use crate::common;
-
-fn magswarm(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_magswarm"))
-        .args(args)
-        .output()
-        .expect("run magswarm")
-}
 
 /// A one-robot scene with `[steering]` holding `keys` and a short polyline; `robot` edits the
 /// robot's lines (the default: none).

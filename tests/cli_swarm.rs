@@ -2,16 +2,9 @@
 //! manifests, and bad requests (clear error, non-zero exit, no output folder).
 
 use crate::common;
+use crate::common::magswarm;
 
 use std::path::Path;
-use std::process::Command;
-
-fn magswarm(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_magswarm"))
-        .args(args)
-        .output()
-        .expect("run magswarm")
-}
 
 /// The default scene with 24 robots and 0.2 s.
 fn small_scene(dir: &Path) -> String {

@@ -56,7 +56,7 @@ fn the_gpu_engine_agrees_with_the_reference_and_the_evaluator_with_both() {
     for ((p, s), t) in points.iter().zip(&got).zip(&streamed) {
         let want = scene.actuator.field(*p);
         // The points lie both within and beyond 2 magnet sizes (4 cm) of the centres; the
-        // looser near-field tolerance of tests/gpu_field.rs bounds both: B within 2e-4 and J
+        // looser near-field tolerance of tests/gpu_field/ bounds both: B within 2e-4 and J
         // within 1e-3 of the sums of the magnets' own magnitudes (justified there; the four
         // magnets' fields cancel near the axis, which is no error of the kernel's).
         let parts: Vec<_> = scene.actuator.magnets.iter().map(|m| m.field(*p)).collect();

@@ -29,7 +29,7 @@ def test_getB_cpu_matches_magpylib_to_1e9(rng):
 
 def test_getB_gpu_matches_magpylib_to_float32_tolerance(rng, device):
     # float32 kernel: B within 2e-4 of the sum of the magnets' magnitudes in the near field
-    # (the bound tests/engine_layer.rs and tests/gpu_field.rs justify for the kernel). Over 300
+    # (the bound tests/engine_layer.rs and tests/gpu_field/ justify for the kernel). Over 300
     # random sets drawn as here (seeds 0-299 of numpy.random.default_rng, 100 points each) the
     # worst was 1.07e-4, the 99th percentile 3.9e-5.
     worst = 0.0

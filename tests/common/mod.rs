@@ -355,6 +355,14 @@ pub fn read_manifest(dir: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
+/// Runs the magswarm binary with `args`, its output captured.
+pub fn magswarm<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_magswarm"))
+        .args(args)
+        .output()
+        .expect("run magswarm")
+}
+
 /// Runs the magswarm binary with `args` (and `env`), its output captured.
 pub fn magswarm_with(args: &[&str], env: &[(&str, &str)]) -> std::process::Output {
     let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_magswarm"));

@@ -1,205 +1,6 @@
-//! The float32 field kernel against the f64 reference on fresh random scenes and points, at
-//! every distance from 0.2 mm off a face out to 1000 magnet sizes.
-//!
-//! Tolerances (the GPU field issue's): B within 2e-4 relative inside 2 magnet sizes and 1e-5
-//! beyond; the Jacobian within 1e-3 of its norm inside 2 sizes and 1e-4 beyond. Justification:
-//! the near closed form in float32 carries rounding of a few 1e-7 per corner term, amplified by
-//! the cancellation of the corner sums, which grows towards the switch at 2 sizes; beyond it the
-//! dipole sum's truncation is held below 1e-5 (B) by the planned orders and its rounding is
-//! ~1e-7 with no cancellation. The B-only kernel (the same arithmetic with the Jacobian's
-//! compiled out) is held to the same B tolerances on the same points, and to the full kernel's
-//! B within 1e-5 of |B| (measured at most 5e-7: the compiler contracts the same sums into fused
-//! multiply-adds differently once the Jacobian is gone; a wrong index would be of order one).
+//! The GPU field on grid rows and tiles with interpolation, and the kernels a plan compiles.
 
-use crate::common::{fro, gpu, Rng};
-use glam::DVec3;
-use magswarm::gpu::field::{eval_b_gpu, eval_points_gpu, FieldPipeline};
-use magswarm::physics::far_field::NEAR_SWITCH_SIZES;
-use magswarm::physics::{Actuator, CuboidMagnet};
-use magswarm::scene::Scene;
-
-const BANDS: [f64; 9] = [0.0, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, 1001.0];
-
-/// A point at ray distance `delta` (m) beyond the surface of `m`, along local direction `u`.
-fn off_surface(m: &CuboidMagnet, u: DVec3, delta: f64) -> DVec3 {
-    let h = 0.5 * m.dimension;
-    let t = (0..3)
-        .map(|k| h[k] / u[k].abs())
-        .fold(f64::INFINITY, f64::min);
-    m.position + m.orientation * (u * (t + delta))
-}
-
-#[derive(Default, Clone, Copy)]
-struct Stat {
-    n: usize,
-    max_b: f64,
-    sum_b2: f64,
-    max_j: f64,
-    sum_j2: f64,
-}
-
-#[test]
-fn gpu_field_matches_f64_reference_by_distance_band() {
-    let Some(ctx) = gpu("gpu_field_by_band") else {
-        return;
-    };
-    let pipeline = FieldPipeline::new(&ctx).unwrap();
-    let mut rng = Rng::fresh("gpu_field_by_band");
-    let mut stats = [Stat::default(); 8];
-    let mut worst_kernels: f64 = 0.0;
-    for _ in 0..40 {
-        let size = rng.uniform(0.003, 0.02);
-        let m = rng.magnet(size, 0.05);
-        let a = Actuator { magnets: vec![m] };
-        let mut pts = Vec::new();
-        for k in 0..4096 {
-            let u = rng.unit_vector();
-            let p = match k % 8 {
-                // Inside the magnet.
-                0 => {
-                    m.position
-                        + m.orientation
-                            * (DVec3::new(
-                                rng.uniform(-0.98, 0.98),
-                                rng.uniform(-0.98, 0.98),
-                                rng.uniform(-0.98, 0.98),
-                            ) * 0.5
-                                * m.dimension)
-                }
-                // Either side of the near/far switch.
-                1 => {
-                    m.position + u * m.size() * NEAR_SWITCH_SIZES * (1.0 + rng.uniform(-1e-3, 1e-3))
-                }
-                // 0.2 mm off the surface out to 1000 sizes, log-uniform.
-                _ => {
-                    let lo: f64 = 2e-4;
-                    let hi = 1000.0 * m.size();
-                    off_surface(
-                        &m,
-                        m.orientation.inverse() * u,
-                        lo * (hi / lo).powf(rng.unit()),
-                    )
-                }
-            };
-            pts.push(p);
-        }
-        let got = eval_points_gpu(&ctx, &pipeline, &a, &pts).unwrap();
-        let b_only = eval_b_gpu(&ctx, &pipeline, &a, &pts).unwrap();
-        for ((p, g), bo) in pts.iter().zip(&got).zip(&b_only) {
-            let exact = a.field(*p);
-            let d = (*p - m.position).length() / m.size();
-            let band = BANDS.iter().rposition(|b| d >= *b).unwrap().min(7);
-            let eb = (g.b - exact.b).length() / exact.b.length();
-            let eo = (*bo - exact.b).length() / exact.b.length();
-            let e_kernels = (*bo - g.b).length() / exact.b.length();
-            let ej = fro(g.jacobian - exact.jacobian) / fro(exact.jacobian);
-            let (tb, tj) = if d < NEAR_SWITCH_SIZES {
-                (2e-4, 1e-3)
-            } else {
-                (1e-5, 1e-4)
-            };
-            assert!(
-                g.is_finite(),
-                "non-finite GPU field at {p:?} ({d:.3} sizes) of {m:?}"
-            );
-            assert!(eb <= tb && ej <= tj, "at {d:.4} sizes from {m:?}, point {p:?}: B error {eb:e} (tol {tb:e}), J error {ej:e} (tol {tj:e})");
-            assert!(
-                eo <= tb && e_kernels <= 1e-5,
-                "B-only kernel at {d:.4} sizes from {m:?}, point {p:?}: error {eo:e} (tol \
-                 {tb:e}), {e_kernels:e} of |B| from the full kernel's B"
-            );
-            worst_kernels = worst_kernels.max(e_kernels);
-            let s = &mut stats[band];
-            s.n += 1;
-            s.max_b = s.max_b.max(eb);
-            s.sum_b2 += eb * eb;
-            s.max_j = s.max_j.max(ej);
-            s.sum_j2 += ej * ej;
-        }
-    }
-    println!("\nB-only kernel against the full kernel's B: max {worst_kernels:.1e} of |B|");
-    println!("\n| distance (sizes) | points | B max | B rms | J max | J rms |\n|---|---|---|---|---|---|");
-    for (i, s) in stats.iter().enumerate() {
-        if s.n > 0 {
-            println!(
-                "| {}-{} | {} | {:.1e} | {:.1e} | {:.1e} | {:.1e} |",
-                BANDS[i],
-                BANDS[i + 1],
-                s.n,
-                s.max_b,
-                (s.sum_b2 / s.n as f64).sqrt(),
-                s.max_j,
-                (s.sum_j2 / s.n as f64).sqrt()
-            );
-        }
-    }
-}
-
-/// Several magnets at once, including the default actuator: superposition on the GPU matches
-/// the reference, with errors measured against the sum of the magnets' |B| (the total may
-/// cancel, as it nearly does at the convergence point).
-#[test]
-fn gpu_field_superposes_many_magnets() {
-    let Some(ctx) = gpu("gpu_field_superposition") else {
-        return;
-    };
-    let pipeline = FieldPipeline::new(&ctx).unwrap();
-    let mut rng = Rng::fresh("gpu_field_superposition");
-    let mut scenes = vec![Scene::default_scene().actuator];
-    for _ in 0..5 {
-        let n = 2 + (rng.next_u64() % 3) as usize;
-        scenes.push(Actuator {
-            magnets: (0..n).map(|_| rng.magnet(0.01, 0.03)).collect(),
-        });
-    }
-    for a in &scenes {
-        let pts: Vec<DVec3> = (0..20000)
-            .map(|_| loop {
-                let p = rng.unit_vector() * rng.uniform(0.0, 0.2);
-                if !a.contains(p) {
-                    break p;
-                }
-            })
-            .collect();
-        let got = eval_points_gpu(&ctx, &pipeline, a, &pts).unwrap();
-        for (p, g) in pts.iter().zip(&got) {
-            let exact = a.field(*p);
-            let parts: Vec<_> = a.magnets.iter().map(|m| m.field(*p)).collect();
-            let sum_b: f64 = parts.iter().map(|f| f.b.length()).sum();
-            let sum_j: f64 = parts.iter().map(|f| fro(f.jacobian)).sum();
-            let near = a
-                .magnets
-                .iter()
-                .any(|m| (*p - m.position).length() < NEAR_SWITCH_SIZES * m.size());
-            let (tb, tj) = if near { (2e-4, 1e-3) } else { (1e-5, 1e-4) };
-            assert!((g.b - exact.b).length() <= tb * sum_b, "B at {p:?}");
-            assert!(fro(g.jacobian - exact.jacobian) <= tj * sum_j, "J at {p:?}");
-        }
-    }
-}
-
-/// Edges and corners are the documented singular points: NaN, as on the CPU.
-#[test]
-fn gpu_field_is_nan_exactly_on_edges() {
-    let Some(ctx) = gpu("gpu_field_edges") else {
-        return;
-    };
-    let pipeline = FieldPipeline::new(&ctx).unwrap();
-    let m = CuboidMagnet::axis_aligned(
-        DVec3::new(0.02, 0.02, 0.01),
-        DVec3::new(0.0, 0.0, 1.3),
-        DVec3::ZERO,
-    );
-    let a = Actuator { magnets: vec![m] };
-    let pts = [
-        DVec3::new(0.01, 0.01, 0.0),
-        DVec3::new(0.01, -0.01, 0.005),
-        DVec3::new(0.0, 0.0, 0.05),
-    ];
-    let got = eval_points_gpu(&ctx, &pipeline, &a, &pts).unwrap();
-    assert!(got[0].b.is_nan() && got[1].b.is_nan());
-    assert!(got[2].is_finite());
-}
+use super::*;
 
 /// The points of an `nu` x `nv` grid of side `width` (m) centred at `origin`, along `u` and
 /// `v`, row by row: each row of 128 points is two groups of 64 evenly spaced points.
@@ -487,12 +288,9 @@ fn check_grid_rows(label: &str, w0: f64, w1: f64, min_dist: f64) -> (usize, usiz
 /// a row's 16 nodes (with the tile expansion's 16-node weights mirrored it fails) and tiles of
 /// 16 x 8 (with their nodes along the rows mirrored it fails).
 #[test]
-#[expect(clippy::too_many_lines, reason = "still to split")]
 fn gpu_field_on_grid_tiles_with_interpolation() {
-    use magswarm::gpu::field::{plan_chunk, to_sample, FieldRun, GpuBValue, GpuFieldValue};
-    use magswarm::gpu::kernel::PlanList;
-    use magswarm::physics::far_field::{field_by_mode, FieldMode};
-    use magswarm::physics::interp::{interp_tile_field, INTERP_TARGET};
+    use magswarm::gpu::field::plan_chunk;
+    use magswarm::physics::interp::INTERP_TARGET;
 
     let mut rng = Rng::fresh("gpu_field_on_grid_tiles");
     let ctx = gpu("gpu_field_on_grid_tiles");
@@ -501,30 +299,8 @@ fn gpu_field_on_grid_tiles_with_interpolation() {
     let (mut worst_twin, mut worst): (f64, f64) = (0.0, 0.0);
     let nu = 128;
     for trial in 0..13 {
-        let (a, pts) = if trial < 12 {
-            let size = rng.uniform(0.003, 0.02);
-            let n_mag = 1 + (rng.unit() * 4.0) as usize;
-            let a = random_actuator(&mut rng, size, n_mag);
-            let dist = size * 5.0 * (12.0f64).powf(rng.unit());
-            let width = size * rng.uniform(0.3, 4.0);
-            let Some(pts) = random_grid(&mut rng, &a, dist, width, nu, 48) else {
-                continue;
-            };
-            (a, pts)
-        } else {
-            // A coarse grid (docs/gpu.md, "Long rows: 16 nodes"): rows of 7.5 mm 2.4 cm
-            // above the default actuator, where the near magnets need rows of 16 nodes: of
-            // its four tiles two have 8 x 8 nodes and expand to rows of 16, two have 16 x 8.
-            let a = Scene::default_scene().actuator;
-            let pts: Vec<DVec3> = (0..48)
-                .flat_map(|j| {
-                    (0..nu).map(move |i| {
-                        let (x, y) = (-0.0075 + 0.015 * i as f64 / 127.0, 0.015 * j as f64 / 127.0);
-                        DVec3::new(x, y, 0.024)
-                    })
-                })
-                .collect();
-            (a, pts)
+        let Some((a, pts)) = tile_trial(&mut rng, trial, nu) else {
+            continue;
         };
         let plan = plan_chunk(&a, &pts);
         assert_eq!(
@@ -532,63 +308,16 @@ fn gpu_field_on_grid_tiles_with_interpolation() {
             4,
             "two tiles of 32 and 16 rows per column of groups"
         );
-        for (m, per_magnet) in a.magnets.iter().zip(&plan.lists) {
-            candidates += plan.tiles.len();
-            for (kind, node_mode_of) in [
-                (PlanList::FarTile, None),
-                (PlanList::NearTile, Some(FieldMode::Near)),
-            ] {
-                for it in &per_magnet[kind as usize] {
-                    tiled += 1;
-                    let [first, stride, rows, _] = plan.tiles[it[0] as usize].map(|x| x as usize);
-                    let corners = [
-                        pts[64 * first],
-                        pts[64 * first + 63],
-                        pts[64 * (first + (rows - 1) * stride)],
-                    ];
-                    let node_mode = node_mode_of.unwrap_or(FieldMode::Far([it[1], it[2], it[3]]));
-                    let row_nodes = plan.tile_nodes[it[0] as usize] as usize;
-                    let u_nodes = plan.tile_u[it[0] as usize] as usize;
-                    long_tiles += usize::from(row_nodes == 16);
-                    wide_tiles += usize::from(u_nodes == 16);
-                    for (r, i) in [(0, 0), (rows / 3, 17), (rows - 1, 40), (rows / 2, 63)] {
-                        let f = interp_tile_field(
-                            m, corners, rows, node_mode, u_nodes, row_nodes, r, i,
-                        )
-                        .expect("8 or 16 nodes");
-                        let direct =
-                            field_by_mode(m, pts[64 * (first + r * stride) + i], node_mode);
-                        let eb = (f.b - direct.b).length() / direct.b.length();
-                        let ej = fro(f.jacobian - direct.jacobian) / fro(direct.jacobian);
-                        worst_twin = worst_twin.max(eb).max(ej);
-                    }
-                }
-            }
-        }
+        let (t, c, l, w, e) = tile_twin_errors(&a, &pts, &plan);
+        (tiled, candidates, long_tiles, wide_tiles) =
+            (tiled + t, candidates + c, long_tiles + l, wide_tiles + w);
+        worst_twin = worst_twin.max(e);
         let (Some(ctx), Some(pipeline)) = (&ctx, &pipeline) else {
             continue;
         };
         // Whole tiles in one chunk, or chunks of 40 rows that cut the second band short.
         let chunk = if trial % 2 == 0 { pts.len() } else { 40 * nu };
-        let run = FieldRun::new(ctx, pipeline, &a, chunk).unwrap();
-        let (mut first, mut again): (Vec<GpuFieldValue>, Vec<GpuFieldValue>) = (vec![], vec![]);
-        run.run_all(ctx, pipeline, &a, &pts, &mut first).unwrap();
-        run.run_all(ctx, pipeline, &a, &pts, &mut again).unwrap();
-        assert!(
-            bytemuck::cast_slice::<_, u32>(&first) == bytemuck::cast_slice::<_, u32>(&again),
-            "a second run on the same buffers differs"
-        );
-        let mut b_only: Vec<GpuBValue> = Vec::new();
-        run.run_all(ctx, pipeline, &a, &pts, &mut b_only).unwrap();
-        let got: Vec<_> = first.iter().map(to_sample).collect();
-        let b_only: Vec<DVec3> = b_only.iter().map(magswarm::gpu::field::b_of).collect();
-        worst = worst.max(assert_within_summed_tolerances(
-            &a,
-            &pts,
-            &got,
-            &b_only,
-            "tiled grid",
-        ));
+        worst = worst.max(gpu_tiles_within_tolerances(ctx, pipeline, &a, &pts, chunk));
     }
     println!(
         "grid tiles: {tiled} of {candidates} (tile, magnet) pairs interpolated over the tile \
@@ -605,6 +334,107 @@ fn gpu_field_on_grid_tiles_with_interpolation() {
         worst_twin <= INTERP_TARGET,
         "tile interpolation error {worst_twin:e} over the bound"
     );
+}
+
+/// Trial `trial`'s actuator and grid of `nu` x 48 points: random magnets and a random grid for
+/// the first twelve (None where it does not fit), then a coarse grid of the default actuator.
+fn tile_trial(rng: &mut Rng, trial: usize, nu: usize) -> Option<(Actuator, Vec<DVec3>)> {
+    Some(if trial < 12 {
+        let size = rng.uniform(0.003, 0.02);
+        let n_mag = 1 + (rng.unit() * 4.0) as usize;
+        let a = random_actuator(rng, size, n_mag);
+        let dist = size * 5.0 * (12.0f64).powf(rng.unit());
+        let width = size * rng.uniform(0.3, 4.0);
+        let pts = random_grid(rng, &a, dist, width, nu, 48)?;
+        (a, pts)
+    } else {
+        // A coarse grid (docs/gpu.md, "Long rows: 16 nodes"): rows of 7.5 mm 2.4 cm
+        // above the default actuator, where the near magnets need rows of 16 nodes: of
+        // its four tiles two have 8 x 8 nodes and expand to rows of 16, two have 16 x 8.
+        let a = Scene::default_scene().actuator;
+        let pts: Vec<DVec3> = (0..48)
+            .flat_map(|j| {
+                (0..nu).map(move |i| {
+                    let (x, y) = (-0.0075 + 0.015 * i as f64 / 127.0, 0.015 * j as f64 / 127.0);
+                    DVec3::new(x, y, 0.024)
+                })
+            })
+            .collect();
+        (a, pts)
+    })
+}
+
+/// The f64 interpolant over each tile a magnet interpolates over against the direct field, at
+/// four points of its rows: the (tile, magnet) pairs interpolated and considered, those of rows
+/// of 16 nodes and of 16 x 8 nodes, and the worst relative error.
+fn tile_twin_errors(
+    a: &Actuator,
+    pts: &[DVec3],
+    plan: &magswarm::gpu::field::ChunkPlan,
+) -> (usize, usize, usize, usize, f64) {
+    use magswarm::gpu::kernel::PlanList;
+    use magswarm::physics::far_field::{field_by_mode, FieldMode};
+    use magswarm::physics::interp::interp_tile_field;
+    let (mut tiled, mut candidates, mut long_tiles, mut wide_tiles) = (0, 0, 0, 0);
+    let mut worst_twin: f64 = 0.0;
+    for (m, per_magnet) in a.magnets.iter().zip(&plan.lists) {
+        candidates += plan.tiles.len();
+        for (kind, node_mode_of) in [
+            (PlanList::FarTile, None),
+            (PlanList::NearTile, Some(FieldMode::Near)),
+        ] {
+            for it in &per_magnet[kind as usize] {
+                tiled += 1;
+                let [first, stride, rows, _] = plan.tiles[it[0] as usize].map(|x| x as usize);
+                let corners = [
+                    pts[64 * first],
+                    pts[64 * first + 63],
+                    pts[64 * (first + (rows - 1) * stride)],
+                ];
+                let node_mode = node_mode_of.unwrap_or(FieldMode::Far([it[1], it[2], it[3]]));
+                let row_nodes = plan.tile_nodes[it[0] as usize] as usize;
+                let u_nodes = plan.tile_u[it[0] as usize] as usize;
+                long_tiles += usize::from(row_nodes == 16);
+                wide_tiles += usize::from(u_nodes == 16);
+                for (r, i) in [(0, 0), (rows / 3, 17), (rows - 1, 40), (rows / 2, 63)] {
+                    let f =
+                        interp_tile_field(m, corners, rows, node_mode, u_nodes, row_nodes, r, i)
+                            .expect("8 or 16 nodes");
+                    let direct = field_by_mode(m, pts[64 * (first + r * stride) + i], node_mode);
+                    let eb = (f.b - direct.b).length() / direct.b.length();
+                    let ej = fro(f.jacobian - direct.jacobian) / fro(direct.jacobian);
+                    worst_twin = worst_twin.max(eb).max(ej);
+                }
+            }
+        }
+    }
+    (tiled, candidates, long_tiles, wide_tiles, worst_twin)
+}
+
+/// The GPU's tiled field of `pts` (in chunks of `chunk` points) within the summed float32
+/// tolerances, the same bits on a second run on the same buffers; returns the worst error as a
+/// fraction of the allowed.
+fn gpu_tiles_within_tolerances(
+    ctx: &magswarm::gpu::device::GpuContext,
+    pipeline: &FieldPipeline,
+    a: &Actuator,
+    pts: &[DVec3],
+    chunk: usize,
+) -> f64 {
+    use magswarm::gpu::field::{to_sample, FieldRun, GpuBValue, GpuFieldValue};
+    let run = FieldRun::new(ctx, pipeline, a, chunk).unwrap();
+    let (mut first, mut again): (Vec<GpuFieldValue>, Vec<GpuFieldValue>) = (vec![], vec![]);
+    run.run_all(ctx, pipeline, a, pts, &mut first).unwrap();
+    run.run_all(ctx, pipeline, a, pts, &mut again).unwrap();
+    assert!(
+        bytemuck::cast_slice::<_, u32>(&first) == bytemuck::cast_slice::<_, u32>(&again),
+        "a second run on the same buffers differs"
+    );
+    let mut b_only: Vec<GpuBValue> = Vec::new();
+    run.run_all(ctx, pipeline, a, pts, &mut b_only).unwrap();
+    let got: Vec<_> = first.iter().map(to_sample).collect();
+    let b_only: Vec<DVec3> = b_only.iter().map(magswarm::gpu::field::b_of).collect();
+    assert_within_summed_tolerances(a, pts, &got, &b_only, "tiled grid")
 }
 
 /// A field pipeline compiles exactly the kernels of its plans ([`ChunkPlan::kernels`], which
