@@ -298,3 +298,56 @@ fn the_library_modules_import_no_module_of_a_layer_above() {
         "imports of a module a layer above (move the shared piece down): {upward:?}"
     );
 }
+
+/// Every Rust source of the repository: the library and the CLI, the tests, the benches and
+/// the Python binding.
+fn repository_sources() -> Vec<PathBuf> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    ["src", "tests", "benches", "python/src"]
+        .iter()
+        .flat_map(|d| rust_files(&root.join(d)))
+        .collect()
+}
+
+/// The lines of the files among `files` longer than `limit` lines.
+fn files_over(files: &[PathBuf], limit: usize) -> Vec<(String, usize)> {
+    files
+        .iter()
+        .filter_map(|p| {
+            let n = std::fs::read_to_string(p).unwrap().lines().count();
+            (n > limit).then(|| (p.display().to_string(), n))
+        })
+        .collect()
+}
+
+/// No source file above 600 lines (docs/architecture.md, "House rules"); functions are
+/// bounded by clippy's `too_many_lines`, which no source may turn off.
+#[test]
+fn no_source_file_is_above_600_lines_and_no_function_is_exempt_from_100() {
+    let files = repository_sources();
+    assert!(files.len() > 100, "{} sources", files.len());
+    let long = files_over(&files, 600);
+    assert!(long.is_empty(), "files above 600 lines: {long:?}");
+    let exempt: Vec<String> = files
+        .iter()
+        .filter(|p| !p.ends_with("library_rules.rs"))
+        .flat_map(|p| {
+            let text = std::fs::read_to_string(p).unwrap();
+            code_hits(&text, "too_many_lines")
+                .into_iter()
+                .map(|l| format!("{}:{l}", p.display()))
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    assert!(exempt.is_empty(), "too_many_lines turned off at {exempt:?}");
+}
+
+#[test]
+fn the_file_size_rule_sees_a_long_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let (short, long) = (dir.path().join("short.rs"), dir.path().join("long.rs"));
+    std::fs::write(&short, "fn a() {}\n".repeat(600)).unwrap();
+    std::fs::write(&long, "fn a() {}\n".repeat(601)).unwrap();
+    let over = files_over(&[short, long.clone()], 600);
+    assert_eq!(over, vec![(long.display().to_string(), 601)]);
+}
