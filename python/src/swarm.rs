@@ -167,20 +167,12 @@ pub fn swarm<'py>(
     let actuator = &scene.actuator;
     let engine = chosen.engine();
     let backend = chosen.backend;
-    let Recorded {
-        cp,
-        notes,
-        field_evaluation,
-        times,
-        pos,
-        vel,
-        last,
-        effective,
-    } = py
+    let rec = py
         .detach(|| record_swarm(engine, backend, actuator, &spec))
         .map_err(crate::DeviceError::new_err)?;
-    chosen.notes.extend(notes);
-    if effective == "cpu" {
+    let (cp, last) = (rec.cp, &rec.last);
+    chosen.notes.extend(rec.notes);
+    if rec.effective == "cpu" {
         chosen.device = None;
     }
     if cp.is_none() {
@@ -189,10 +181,10 @@ pub fn swarm<'py>(
         );
     }
     let d = PyDict::new(py);
-    let nf = times.len();
-    d.set_item("t", array(py, times, &[nf])?)?;
-    d.set_item("positions", array(py, pos, &[nf, n, 3])?)?;
-    d.set_item("velocities", array(py, vel, &[nf, n, 3])?)?;
+    let nf = rec.times.len();
+    d.set_item("t", array(py, rec.times, &[nf])?)?;
+    d.set_item("positions", array(py, rec.pos, &[nf, n, 3])?)?;
+    d.set_item("velocities", array(py, rec.vel, &[nf, n, 3])?)?;
     let conv: Vec<bool> = last.iter().map(|s| s.t_enter >= 0.0).collect();
     let tc: Vec<f64> = last
         .iter()
@@ -206,7 +198,7 @@ pub fn swarm<'py>(
         .collect();
     d.set_item("converged", array(py, conv, &[n])?)?;
     d.set_item("t_converge", array(py, tc, &[n])?)?;
-    d.set_item("field_evaluation", field_evaluation)?;
+    d.set_item("field_evaluation", rec.field_evaluation)?;
     d.set_item("dt", sim.dt)?;
     d.set_item("seed", sim.seed)?;
     d.set_item("tolerance", sim.tolerance)?;
