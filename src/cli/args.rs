@@ -2,6 +2,8 @@
 //! sections of a scene and the flags that override them. Subcommands import from here, never
 //! from each other.
 
+use std::path::PathBuf;
+
 use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 use glam::DVec3;
@@ -67,6 +69,19 @@ pub fn range_arg(name: &str, r: &[f64]) -> anyhow::Result<[f64; 2]> {
 
 /// `--u-range` and `--v-range`: the window of a plane, in its coordinates (m). The defaults
 /// cover the paper's Fig. 2 view of the xz-plane: x in [-3, 3] cm, z in [2, 10] cm.
+/// Where a run writes, shared by every command that writes a folder: the folder and the
+/// formats of its figures.
+#[derive(Debug, Clone, Args)]
+pub struct OutputArgs {
+    /// Figure formats, comma-separated: png, svg (text as text, for papers) or png,svg.
+    #[arg(long, default_value = "png")]
+    pub format: super::figure_out::Formats,
+    /// Output folder (created if missing; the run's files are moved into it once they are all
+    /// written, and `optimize` resumes from what its folder holds).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
 #[derive(Debug, Clone, Args)]
 pub struct PlaneRanges {
     /// Range of the first in-plane coordinate, m: `min,max`.

@@ -46,12 +46,9 @@ pub struct BasinArgs {
     /// depend on it (docs/gpu.md, "Many steps per dispatch").
     #[arg(long)]
     pub steps_per_dispatch: Option<u32>,
-    /// Figure formats, comma-separated: png, svg (text as text, for papers) or png,svg.
-    #[arg(long, default_value = "png")]
-    pub format: super::figure_out::Formats,
-    /// Output folder.
-    #[arg(long)]
-    pub out: PathBuf,
+    /// The output folder and the figures' formats.
+    #[command(flatten)]
+    pub output: super::args::OutputArgs,
 }
 
 struct Rows<'a> {
@@ -105,7 +102,7 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
     let grid = cells.grid;
     let engines = super::swarm_engines(args.backend)?
         .with_steps_per_dispatch(super::args::steps_per_dispatch(args.steps_per_dispatch)?);
-    let mut staged = super::staged_out(&args.out, &super::scene_inputs(&args.scene))?;
+    let mut staged = super::staged_out(&args.output.out, &super::scene_inputs(&args.scene))?;
     let sim = spec.simulation;
     let steps = sim.steps();
     let mut progress = Progress::new("basin");
@@ -139,7 +136,7 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
             steps as f64 * sim.dt
         ),
     );
-    super::figure_out::write_figure(&mut staged, "basin", &fig, &args.format)?;
+    super::figure_out::write_figure(&mut staged, "basin", &fig, &args.output.format)?;
     let fig_s = t_fig.elapsed().as_secs_f64();
     write_basin_exr(&mut staged, &ws, &grid, data)?;
     let summary = basin_summary(&ws, &cells, &outcome, cp.as_ref(), &sim, proto);
@@ -159,7 +156,7 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
         100.0 * n_conv as f64 / n_valid as f64,
         if whole { ", the whole workspace" } else { "" },
         engines.effective().backend_name(),
-        args.out.display()
+        args.output.out.display()
     );
     Ok(())
 }

@@ -72,12 +72,9 @@ pub struct CalibrateArgs {
     /// Seed of the synthetic poses and noise.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Figure formats, comma-separated: png, svg (text as text, for papers) or png,svg.
-    #[arg(long, default_value = "png")]
-    pub format: super::figure_out::Formats,
-    /// Output folder.
-    #[arg(long)]
-    pub out: PathBuf,
+    /// The output folder and the figures' formats.
+    #[command(flatten)]
+    pub output: super::args::OutputArgs,
 }
 
 fn residual_plot(title: &str, res: &[(glam::DVec2, [u8; 3])]) -> Figure {
@@ -371,7 +368,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
     let cal_s = t_cal.elapsed().as_secs_f64();
     let input_list = input_files(args.points.as_ref().or(args.images.as_ref()));
     let input_list: Vec<&std::path::Path> = input_list.iter().map(PathBuf::as_path).collect();
-    let mut staged = super::staged_out(&args.out, &input_list)?;
+    let mut staged = super::staged_out(&args.output.out, &input_list)?;
     let mut files = data_files(args, &cal, &pattern, &obs, truth.as_ref(), &fits);
     let provenance = provenance(args, truth.is_some(), &mut notes);
     let report = report(&ReportInput {
@@ -389,7 +386,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         serde_json::to_string_pretty(&report.json)?.into_bytes(),
     ));
     let t_fig = Instant::now();
-    files.extend(residual_plots(&cal, &obs, &args.format)?);
+    files.extend(residual_plots(&cal, &obs, &args.output.format)?);
     let fig_s = t_fig.elapsed().as_secs_f64();
     let manifest = serde_json::json!({
         "magswarm_version": env!("CARGO_PKG_VERSION"),
@@ -420,7 +417,7 @@ pub fn run(args: &CalibrateArgs) -> anyhow::Result<()> {
         "calibrate: {} views ({}) in {cal_s:.2} s -> {}",
         obs.views,
         magswarm::vision::report::views_used(obs.views, &cal),
-        args.out.display()
+        args.output.out.display()
     );
     Ok(())
 }

@@ -27,7 +27,7 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
             scenes.len()
         );
     }
-    let outs = folders(&args.out, &scenes)?;
+    let outs = folders(&args.output.out, &scenes)?;
     // Every scene read before the first map: a bad one fails the run with no map written.
     for s in &scenes {
         magswarm::scene::Scene::load(Some(s))
@@ -37,14 +37,14 @@ pub fn run(args: &FieldArgs) -> anyhow::Result<()> {
     for (scene, out) in scenes.iter().zip(outs) {
         let mut one = args.clone();
         one.scene = Some(scene.clone());
-        one.out = out;
+        one.output.out = out;
         run_map(&one, &mut shared).with_context(|| format!("--scene {}", scene.display()))?;
     }
     eprintln!(
         "field: {} maps on one device in {:.2} s -> {}",
         scenes.len(),
         t.elapsed().as_secs_f64(),
-        args.out.display()
+        args.output.out.display()
     );
     Ok(())
 }

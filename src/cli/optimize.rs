@@ -31,12 +31,9 @@ pub struct OptimizeArgs {
     /// Engine of the basin metric (everything else is f64 on the CPU).
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     pub backend: Backend,
-    /// Figure formats, comma-separated: png, svg (text as text, for papers) or png,svg.
-    #[arg(long, default_value = "png")]
-    pub format: super::figure_out::Formats,
-    /// Output folder (created; a rerun into it resumes).
-    #[arg(long)]
-    pub out: PathBuf,
+    /// The output folder and the figures' formats.
+    #[command(flatten)]
+    pub output: super::args::OutputArgs,
 }
 
 /// Runs `magswarm optimize`.
@@ -54,13 +51,13 @@ pub fn run(a: &OptimizeArgs) -> anyhow::Result<()> {
         particles: a.particles,
         iterations: a.iterations,
         seed: a.seed,
-        out: &a.out,
-        formats: &a.format.0,
+        out: &a.output.out,
+        formats: &a.output.format.0,
     };
     magswarm::output::cleanup::set_interrupt_note(Some(format!(
         "the finished evaluations are kept in {} (designs/, sweep.json); rerun the same command \
          to continue the search from them",
-        a.out.display()
+        a.output.out.display()
     )));
     let mut progress = Progress::counting("optimize", "evaluations");
     let r = optimize::run(&cfg, &inputs.engines, &mut |d, t| progress.update(d, t));

@@ -60,15 +60,12 @@ pub struct SteerArgs {
     /// `cpu` (f64, one world per core), or `auto` (a GPU from 256 worlds on).
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     pub backend: Backend,
-    /// Figure formats, comma-separated: png, svg (text as text, for papers) or png,svg.
-    #[arg(long, default_value = "png")]
-    pub format: super::figure_out::Formats,
     /// Skip the check of the outputs' estimated size against the free disk space.
     #[arg(long)]
     pub no_disk_check: bool,
-    /// Output folder.
-    #[arg(long)]
-    pub out: PathBuf,
+    /// The output folder and the figures' formats.
+    #[command(flatten)]
+    pub output: super::args::OutputArgs,
 }
 
 /// Runs `steer`.
@@ -94,14 +91,14 @@ pub fn run(args: &SteerArgs) -> anyhow::Result<()> {
         no_disturbances: args.no_disturbances,
         plan_out: args.plan_out.clone(),
         backend: args.backend,
-        format: args.format.clone(),
+        format: args.output.format.clone(),
         no_disk_check: args.no_disk_check,
     };
     let mut inputs = super::scene_inputs(&args.scene);
     if let Some(p) = &args.schedule {
         inputs.push(p.as_path());
     }
-    let report = run_scene(&scene, &inputs, &opts, &args.out)?;
-    eprintln!("steer: {report} -> {}", args.out.display());
+    let report = run_scene(&scene, &inputs, &opts, &args.output.out)?;
+    eprintln!("steer: {report} -> {}", args.output.out.display());
     Ok(())
 }

@@ -44,12 +44,9 @@ pub struct SwarmArgs {
     /// depend on it (docs/gpu.md, "Many steps per dispatch").
     #[arg(long)]
     pub steps_per_dispatch: Option<u32>,
-    /// Figure formats, comma-separated: png, svg (text as text, for papers) or png,svg.
-    #[arg(long, default_value = "png")]
-    pub format: super::figure_out::Formats,
-    /// Output folder.
-    #[arg(long)]
-    pub out: PathBuf,
+    /// The output folder and the figures' formats.
+    #[command(flatten)]
+    pub output: super::args::OutputArgs,
     /// Skip the check that trajectories.bin (24 bytes per robot and frame) fits the free disk
     /// space.
     #[arg(long)]
@@ -89,7 +86,7 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
     check_budgets(args, n, sim.frames(), picks.len())?;
     let engines = super::swarm_engines(args.backend)?
         .with_steps_per_dispatch(super::args::steps_per_dispatch(args.steps_per_dispatch)?);
-    let mut staged = super::staged_out(&args.out, &super::scene_inputs(&args.scene))?;
+    let mut staged = super::staged_out(&args.output.out, &super::scene_inputs(&args.scene))?;
     let rec = simulate_to_files(&sim, &engines, actuator, &setup, &picks, &mut staged)?;
     // Figure.
     let t_fig = Instant::now();
@@ -118,7 +115,7 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
             picks.len()
         ),
     )?;
-    super::figure_out::write_figure(&mut staged, "trajectories", &fig, &args.format)?;
+    super::figure_out::write_figure(&mut staged, "trajectories", &fig, &args.output.format)?;
     let fig_s = t_fig.elapsed().as_secs_f64();
 
     let times = convergence_times(&rec.last);
@@ -148,7 +145,7 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
         engines.effective().backend_name(),
         rec.run_s,
         100.0 * converged as f64 / n as f64,
-        args.out.display()
+        args.output.out.display()
     );
     Ok(())
 }
@@ -160,7 +157,7 @@ fn check_budgets(args: &SwarmArgs, n: usize, frames: u64, picks: usize) -> anyho
     if !args.no_disk_check {
         magswarm::output::budget::check_disk(
             &format!("swarm of {n} robots, {frames} frames (trajectories.bin)"),
-            &args.out,
+            &args.output.out,
             frames.saturating_mul(n as u64 * 24),
             hint,
         )?;

@@ -22,7 +22,7 @@ pub(super) fn open_checkpoint(
 ) -> anyhow::Result<Option<Checkpoint>> {
     use magswarm::output::checkpoint::{existing, Found};
     if !args.resume {
-        if let Some(d) = existing(&args.out) {
+        if let Some(d) = existing(&args.output.out) {
             log::info!(
                 "{} holds the finished chunks of an interrupted `field --resume` run; \
                  this run does not use them (add --resume to continue that map, or delete the folder)",
@@ -50,8 +50,8 @@ pub(super) fn open_checkpoint(
         slices_per_chunk,
         args.plan.name(),
     );
-    let (c, found) =
-        Checkpoint::open(&args.out, &key).context("--resume: cannot use the checkpoint folder")?;
+    let (c, found) = Checkpoint::open(&args.output.out, &key)
+        .context("--resume: cannot use the checkpoint folder")?;
     match found {
         Found::Nothing => {}
         Found::Matching(n) => eprintln!(

@@ -71,12 +71,9 @@ pub struct FieldArgs {
     /// Evaluation engine.
     #[arg(long, value_enum, default_value_t = Backend::Auto)]
     pub backend: Backend,
-    /// Figure formats, comma-separated: png, svg (text as text, for papers) or png,svg.
-    #[arg(long, default_value = "png")]
-    pub format: super::figure_out::Formats,
-    /// Output folder (created if missing).
-    #[arg(long)]
-    pub out: PathBuf,
+    /// The output folder and the figures' formats.
+    #[command(flatten)]
+    pub output: super::args::OutputArgs,
     /// Skip the check that the estimated output (uncompressed float32 channels) fits the
     /// free disk space.
     #[arg(long)]
@@ -289,7 +286,7 @@ fn check_disk(args: &FieldArgs, quantities: &[Quantity], map: &MapGrid) -> anyho
     }
     magswarm::output::budget::check_disk(
         &format!("field --resolution {}", args.resolution),
-        &args.out,
+        &args.output.out,
         bytes,
         "choose a smaller --resolution or fewer --quantities",
     )?;

@@ -60,7 +60,7 @@ struct MapRecord {
     timings: serde_json::Value,
 }
 
-/// Makes the map of `args.scene` into `args.out`, on the device `shared` holds (opened by the
+/// Makes the map of `args.scene` into `args.output.out`, on the device `shared` holds (opened by the
 /// run's first map).
 pub fn run_map<'e>(args: &FieldArgs, shared: &mut SharedDevice<'e>) -> anyhow::Result<()> {
     let t_start = Instant::now();
@@ -69,7 +69,8 @@ pub fn run_map<'e>(args: &FieldArgs, shared: &mut SharedDevice<'e>) -> anyhow::R
     let (grid, (nu, nv)) = (map.grid, (map.grid.nu, map.grid.nv));
     // The first map of a run opens the device and reports it; the others find it open.
     let (engine, first, device_s) = open_engine(args, shared)?;
-    let mut staged = crate::cli::staged_out(&args.out, &crate::cli::scene_inputs(&args.scene))?;
+    let mut staged =
+        crate::cli::staged_out(&args.output.out, &crate::cli::scene_inputs(&args.scene))?;
 
     // Evaluate and stream the EXR (the field engine's compilation a part of it).
     let t_eval = Instant::now();
@@ -130,7 +131,8 @@ pub fn run_map<'e>(args: &FieldArgs, shared: &mut SharedDevice<'e>) -> anyhow::R
     // Heat map of |B|, on the frame built beside the map, with the maxima its |B| shows.
     let t_png = Instant::now();
     let fig = frame.with_magnitude(&magnitude);
-    let written = crate::cli::figure_out::write_figure(&mut staged, "bmag", &fig, &args.format)?;
+    let written =
+        crate::cli::figure_out::write_figure(&mut staged, "bmag", &fig, &args.output.format)?;
     let png_s = t_png.elapsed().as_secs_f64();
 
     let compiled = field.compile_seconds();
