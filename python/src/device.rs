@@ -141,6 +141,12 @@ struct Failure {
     fatal: bool,
 }
 
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
 static DEFAULT: OnceLock<Result<Arc<Opened>, Failure>> = OnceLock::new();
 
 fn default_device(py: Python<'_>) -> Result<Arc<Opened>, Failure> {
@@ -150,7 +156,7 @@ fn default_device(py: Python<'_>) -> Result<Arc<Opened>, Failure> {
                 Opened::open(std::env::var("WGPU_ADAPTER_NAME").ok().as_deref())
                     .map(Arc::new)
                     .map_err(|e| Failure {
-                        fatal: matches!(e, GpuError::BadEnvironment { .. }),
+                        fatal: e.is_bad_environment(),
                         message: e.to_string(),
                     })
             })
@@ -206,24 +212,15 @@ pub fn choose(py: Python<'_>, backend: &str, device: Option<&Device>) -> PyResul
             notes: Vec::new(),
         });
     }
-    let (device, notes) = match backend {
-        Backend::Cpu => (None, Vec::new()),
-        Backend::Gpu => match default_device(py) {
-            Ok(d) => (Some(d), Vec::new()),
-            Err(f) => return Err(DeviceError::new_err(f.message)),
-        },
-        Backend::Auto => match default_device(py) {
-            Ok(d) => (Some(d), Vec::new()),
-            Err(f) if f.fatal => return Err(DeviceError::new_err(f.message)),
-            Err(f) => (
-                None,
-                vec![format!(
-                    "backend='auto' found no GPU ({}); using the f64 CPU path",
-                    f.message
-                )],
-            ),
-        },
-    };
+    // The engine layer's policy of `backend`, on the process's default device.
+    let (device, note) = magswarm::engine::choose_device(
+        backend,
+        "backend='auto'",
+        || default_device(py),
+        |f: &Failure| f.fatal,
+    )
+    .map_err(|f| DeviceError::new_err(f.message))?;
+    let notes = note.into_iter().collect();
     Ok(Chosen {
         backend,
         device,

@@ -34,6 +34,33 @@ impl std::str::FromStr for Backend {
     }
 }
 
+/// The one policy of `backend` for every front end (the CLI's `--backend`, the Python
+/// package's `backend=`): `cpu` opens nothing; `gpu` opens a device with `open` or fails; `auto`
+/// takes a device where `open` finds one, else the CPU path with a note that says why (spelt
+/// with `asked`, the front end's words for the choice), except where the failure is `fatal`
+/// (a misspelt variable: the user's to fix, not a reason to fall back).
+pub fn choose_device<D, E: std::fmt::Display>(
+    b: Backend,
+    asked: &str,
+    open: impl FnOnce() -> Result<D, E>,
+    fatal: impl Fn(&E) -> bool,
+) -> Result<(Option<D>, Option<String>), E> {
+    match b {
+        Backend::Cpu => Ok((None, None)),
+        Backend::Gpu => open().map(|d| (Some(d), None)),
+        Backend::Auto => match open() {
+            Ok(d) => Ok((Some(d), None)),
+            Err(e) if fatal(&e) => Err(e),
+            Err(e) => Ok((
+                None,
+                Some(format!(
+                    "{asked} found no GPU ({e}); using the f64 CPU path"
+                )),
+            )),
+        },
+    }
+}
+
 /// The engine a command runs on.
 pub enum Engine {
     /// The f64 CPU path.
@@ -49,22 +76,12 @@ impl Engine {
     /// the CPU path is chosen and the returned note says why; a misspelt variable is an error
     /// either way (it is the user's to fix, not a reason to fall back).
     pub fn resolve(b: Backend) -> Result<(Self, Option<String>), GpuError> {
-        match b {
-            Backend::Cpu => Ok((Self::Cpu, None)),
-            Backend::Gpu => Ok(Self::with_cache(
-                GpuContext::from_env(&instance_from_env())?,
-            )),
-            Backend::Auto => match GpuContext::from_env(&instance_from_env()) {
-                Err(e @ GpuError::BadEnvironment { .. }) => Err(e),
-                Ok(ctx) => Ok(Self::with_cache(ctx)),
-                Err(e) => Ok((
-                    Self::Cpu,
-                    Some(format!(
-                        "--backend auto found no GPU ({e}); using the f64 CPU path"
-                    )),
-                )),
-            },
-        }
+        let open = || GpuContext::from_env(&instance_from_env());
+        let (ctx, note) = choose_device(b, "--backend auto", open, GpuError::is_bad_environment)?;
+        Ok(match ctx {
+            None => (Self::Cpu, note),
+            Some(ctx) => Self::with_cache(ctx),
+        })
     }
 
     /// The GPU engine of `ctx` with the pipeline cache attached, and its note (a cache file

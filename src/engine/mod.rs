@@ -23,7 +23,7 @@ pub mod steer;
 pub mod swarm;
 
 pub use crate::gpu::field::PlanGoal;
-pub use backend::{Backend, Engine};
+pub use backend::{choose_device, Backend, Engine};
 pub use field::{ChunkField, Evaluator, FieldEngine, Wanted};
 pub use steer::{steer_engine, SteerEngine};
 pub use swarm::{run_basin, run_basins, simulate, BasinJob, BasinRun, SwarmEngine, SwarmEngines};

@@ -90,3 +90,11 @@ pub enum GpuError {
     #[error("{0}")]
     Limits(String),
 }
+
+impl GpuError {
+    /// Whether the error is an adapter-selecting variable the user misspelt: a reason to stop
+    /// and say so, never to fall back to the CPU path.
+    pub fn is_bad_environment(&self) -> bool {
+        matches!(self, Self::BadEnvironment { .. })
+    }
+}
