@@ -73,13 +73,7 @@ fn dormand_prince(scene: &Scene, sched: &Schedule, q0: DVec2, times: &[f64]) -> 
     .collect()
 }
 
-/// The device and the swarm kernels, or `None` (said loudly) without an adapter.
-pub(crate) fn device(test: &str) -> Option<(GpuContext, SwarmPipeline)> {
-    common::gpu(test).map(|ctx| {
-        let pipe = SwarmPipeline::new(&ctx).unwrap();
-        (ctx, pipe)
-    })
-}
+pub(crate) use crate::common::swarm_device as device;
 
 /// `worlds` worlds of `setup` on the f64 CPU path or, with `gpu`, as one swarm on the device;
 /// every world recorded every `every` steps.

@@ -216,6 +216,20 @@ pub fn gpu(test: &str) -> Option<magswarm::gpu::GpuContext> {
     }
 }
 
+/// The device and the swarm kernels compiled on it, or `None` (said loudly, as [`gpu`] says
+/// it) without an adapter.
+pub fn swarm_device(
+    test: &str,
+) -> Option<(
+    magswarm::gpu::GpuContext,
+    magswarm::gpu::swarm::SwarmPipeline,
+)> {
+    gpu(test).map(|ctx| {
+        let pipe = magswarm::gpu::swarm::SwarmPipeline::new(&ctx).unwrap();
+        (ctx, pipe)
+    })
+}
+
 /// What stderr said.
 pub fn stderr_of(o: &std::process::Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()

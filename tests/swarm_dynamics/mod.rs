@@ -77,12 +77,7 @@ fn engines<'a>(
     v
 }
 
-fn device(test: &str) -> Option<(GpuContext, SwarmPipeline)> {
-    common::gpu(test).map(|ctx| {
-        let pipe = SwarmPipeline::new(&ctx).unwrap();
-        (ctx, pipe)
-    })
-}
+pub(crate) use crate::common::swarm_device as device;
 
 #[test]
 fn constant_force_reaches_terminal_velocity_for_any_step() {
