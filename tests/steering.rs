@@ -5,6 +5,7 @@
 //! workspace motion with and without compensation.
 
 use crate::common;
+use magswarm::steer::run::Ensemble;
 
 use glam::{DVec2, DVec3};
 
@@ -86,7 +87,11 @@ pub(crate) fn worlds_on(
     sched: Option<(&Schedule, f64)>,
 ) -> Vec<WorldRecord> {
     let device = gpu.map(|(ctx, pipe)| (ctx, pipe));
-    run_worlds_on(setup, device, worlds, worlds, every, plan, sched, &|_| {}).unwrap()
+    let e = Ensemble::of(worlds)
+        .recording(worlds, every)
+        .with_plan(plan)
+        .with_schedule(sched);
+    run_worlds_on(setup, device, &e, &|_| {}).unwrap()
 }
 
 /// The robot's path (micro-workspace frame) in world 0 of a replay.
@@ -245,7 +250,7 @@ M_T_m = { position = [0.001, 0.002, 0.0] }
     let run = |text: &str| {
         let s = scene(text);
         setup_of(&s)
-            .run_worlds(1, 0, 0, None, None, &|_| {})
+            .run_worlds(&Ensemble::of(1), &|_| {})
             .unwrap()
             .remove(0)
     };
@@ -287,7 +292,7 @@ spacing = 5e-4
     let mean_error = |setup: &SteerSetup| {
         let plan: Plan = setup.plan().unwrap();
         let r = setup
-            .run_worlds(1, 0, 0, Some(&plan), None, &|_| {})
+            .run_worlds(&Ensemble::of(1).with_plan(Some(&plan)), &|_| {})
             .unwrap()
             .remove(0);
         // Goal 0 is the start (left at once: the planner's robot starts on it).
@@ -336,7 +341,7 @@ displacement = [0.001, 0.0, 0.0006]
         let plan = setup.plan().unwrap();
         assert!(plan.end > 8.0);
         let r = setup
-            .run_worlds(1, 0, 0, Some(&plan), None, &|_| {})
+            .run_worlds(&Ensemble::of(1).with_plan(Some(&plan)), &|_| {})
             .unwrap()
             .remove(0);
         r.goals.last().unwrap().error

@@ -25,8 +25,12 @@ fn segments_beyond_the_tiled_box_evaluate_the_field_directly() {
     let t_end = 6.0;
     let mut setup = setup_of(&s);
     setup.spec.goals = vec![DVec3::new(q0.x, q0.y, 0.0)];
-    let (_, profile) =
-        run_worlds_gpu_profiled(&setup, (&gpu.0, &gpu.1), 1, None, Some((&sched, t_end))).unwrap();
+    let (_, profile) = run_worlds_gpu_profiled(
+        &setup,
+        (&gpu.0, &gpu.1),
+        &magswarm::steer::run::Ensemble::of(1).with_schedule(Some((&sched, t_end))),
+    )
+    .unwrap();
     eprintln!(
         "{test}: {} of {} segments from the tiles",
         profile.tiled_segments, profile.segments

@@ -2,6 +2,7 @@
 //! a straight segment against the lag without it, the refusal of a speed the force cannot
 //! hold, and its worlds on the GPU engine against their CPU twins.
 
+use magswarm::steer::run::Ensemble;
 use magswarm::steer::run::SteerError;
 use magswarm::steer::track::TrackError;
 use magswarm::steer::world::WorldRecord;
@@ -34,7 +35,7 @@ spacing = 5e-4
 fn run(setup: &SteerSetup) -> WorldRecord {
     let every = (0.01 / setup.ctx.dt).round() as u64;
     setup
-        .run_worlds(1, 1, every, None, None, &|_| {})
+        .run_worlds(&Ensemble::of(1).recording(1, every), &|_| {})
         .unwrap()
         .remove(0)
 }
@@ -163,7 +164,8 @@ spacing = 5e-4
     );
     let setup = setup_of(&s);
     let runs = |gpu| {
-        magswarm::steer::gpu::run_worlds_on(&setup, gpu, 4, 4, 50, None, None, &|_| {}).unwrap()
+        magswarm::steer::gpu::run_worlds_on(&setup, gpu, &Ensemble::of(4).recording(4, 50), &|_| {})
+            .unwrap()
     };
     let cpu = runs(None);
     let on_gpu = runs(Some((&gpu.0, &gpu.1)));
@@ -245,10 +247,10 @@ success_tolerance = 6.5e-5";
 #[test]
 fn a_zero_width_uncertainty_changes_nothing() {
     let none = uncertain("")
-        .run_worlds(3, 3, 50, None, None, &|_| {})
+        .run_worlds(&Ensemble::of(3).recording(3, 50), &|_| {})
         .unwrap();
     let zero = uncertain("viscosity = 0.0\nmounting_translation = 0.0")
-        .run_worlds(3, 3, 50, None, None, &|_| {})
+        .run_worlds(&Ensemble::of(3).recording(3, 50), &|_| {})
         .unwrap();
     assert_eq!(none, zero);
 }
@@ -258,7 +260,9 @@ fn a_zero_width_uncertainty_changes_nothing() {
 #[test]
 fn ensemble_worlds_are_drawn_alike_on_both_engines() {
     let setup = uncertain(WIDE);
-    let cpu = setup.run_worlds(4, 4, 50, None, None, &|_| {}).unwrap();
+    let cpu = setup
+        .run_worlds(&Ensemble::of(4).recording(4, 50), &|_| {})
+        .unwrap();
     let means: Vec<f64> = cpu.iter().map(|r| r.path_error.mean).collect();
     assert!(
         means.windows(2).all(|w| w[0] != w[1]),
@@ -270,11 +274,7 @@ fn ensemble_worlds_are_drawn_alike_on_both_engines() {
     let on_gpu = magswarm::steer::gpu::run_worlds_on(
         &setup,
         Some((&gpu.0, &gpu.1)),
-        4,
-        4,
-        50,
-        None,
-        None,
+        &Ensemble::of(4).recording(4, 50),
         &|_| {},
     )
     .unwrap();
@@ -295,7 +295,7 @@ fn the_success_probability_is_that_of_the_worlds_one_by_one() {
     use magswarm::steer::world::{Driver, World};
     let setup = uncertain(WIDE);
     let tol = setup.spec.uncertainty.unwrap().success_tolerance;
-    let ensemble = setup.run_worlds(8, 0, 0, None, None, &|_| {}).unwrap();
+    let ensemble = setup.run_worlds(&Ensemble::of(8), &|_| {}).unwrap();
     let ws = setup.world_setup(&setup.spec, &setup.pc);
     let (mut checked, mut ok) = (0, 0);
     for (i, e) in ensemble.iter().enumerate() {

@@ -14,7 +14,7 @@ use magswarm::scene::Scene;
 use magswarm::steer::ensemble::ensemble_summary;
 use magswarm::steer::figure::{force_background, goals_view, steer_figure, ForceSource};
 use magswarm::steer::files;
-use magswarm::steer::run::Plan;
+use magswarm::steer::run::{Ensemble, Plan};
 use magswarm::steer::schedule::Schedule;
 use magswarm::steer::spec::Control;
 use magswarm::steer::stats::RunSummary;
@@ -373,16 +373,11 @@ fn run_worlds(
         }
     };
     let t_run = Instant::now();
-    let records = run_worlds_on(
-        setup,
-        engine.gpu().zip(pipe.as_ref()),
-        worlds,
-        recorded,
-        record_every,
-        plan,
-        sched,
-        &report,
-    )?;
+    let ensemble = Ensemble::of(worlds)
+        .recording(recorded, record_every)
+        .with_plan(plan)
+        .with_schedule(sched);
+    let records = run_worlds_on(setup, engine.gpu().zip(pipe.as_ref()), &ensemble, &report)?;
     Ok((engine, records, t_run.elapsed().as_secs_f64()))
 }
 

@@ -26,9 +26,8 @@ use glam::DVec3;
 
 use rayon::prelude::*;
 
-use super::run::{driver_of, Plan, SteerError, SteerSetup};
-use super::schedule::Schedule;
-use super::world::{Driver, SegmentPlan, World, WorldRecord};
+use super::run::{Ensemble, SteerError, SteerSetup};
+use super::world::{SegmentPlan, World, WorldRecord};
 use crate::gpu::swarm::{SwarmPipeline, SwarmRun};
 use crate::gpu::{GpuContext, GpuError};
 use crate::physics::FieldSample;
@@ -38,32 +37,17 @@ use crate::swarm::model::Confinement;
 use crate::swarm::model::FieldEvaluation;
 use crate::swarm::run::SwarmSetup;
 
-/// Runs `worlds` worlds of `setup` on `device` (the swarm kernels on it) or, with `None`, on
-/// the f64 CPU path ([`SteerSetup::run_worlds`]); the arguments as there.
-#[allow(clippy::too_many_arguments)]
+/// Runs the ensemble's worlds of `setup` on `device` (the swarm kernels on it) or, with `None`,
+/// on the f64 CPU path ([`SteerSetup::run_worlds`]).
 pub fn run_worlds_on(
     setup: &SteerSetup,
     device: Option<(&GpuContext, &SwarmPipeline)>,
-    worlds: usize,
-    recorded: usize,
-    record_every: u64,
-    plan: Option<&Plan>,
-    schedule: Option<(&Schedule, f64)>,
+    e: &Ensemble<'_>,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<WorldRecord>, SteerError> {
     match device {
-        Some((ctx, pipe)) => run_worlds_gpu(
-            setup,
-            ctx,
-            pipe,
-            worlds,
-            recorded,
-            record_every,
-            plan,
-            schedule,
-            progress,
-        ),
-        None => setup.run_worlds(worlds, recorded, record_every, plan, schedule, progress),
+        Some(device) => run_worlds_gpu(setup, device, e, progress),
+        None => setup.run_worlds(e, progress),
     }
 }
 
@@ -85,7 +69,7 @@ pub struct SteerProfile {
     pub records_s: f64,
 }
 
-/// Runs `worlds` worlds of `setup` as one swarm on the device `ctx`; otherwise as
+/// Runs the ensemble's worlds of `setup` as one swarm on the device; otherwise as
 /// [`SteerSetup::run_worlds`] (the same worlds, drivers and records). `progress(done)` counts
 /// in worlds: those ended plus the live ones' share of their longest run.
 ///
@@ -93,53 +77,30 @@ pub struct SteerProfile {
 /// next need of the robot (`World::plan_segment`: up to the next exposure in closed loop), one
 /// dispatch steps every robot through its world's plan, and one readback brings every step's
 /// state back for the records (`World::finish_segment`).
-#[allow(clippy::too_many_arguments)]
 pub fn run_worlds_gpu(
     setup: &SteerSetup,
-    ctx: &GpuContext,
-    pipe: &SwarmPipeline,
-    worlds: usize,
-    recorded: usize,
-    record_every: u64,
-    plan: Option<&Plan>,
-    schedule: Option<(&Schedule, f64)>,
+    device: (&GpuContext, &SwarmPipeline),
+    e: &Ensemble<'_>,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<WorldRecord>, SteerError> {
     let mut profile = SteerProfile::default();
-    let ensemble = Ensemble {
-        worlds,
-        recorded,
-        record_every,
-        driver: driver_of(plan, schedule),
-    };
-    run_segments(setup, (ctx, pipe), &ensemble, progress, &mut profile)
+    run_segments(setup, device, e, progress, &mut profile)
 }
 
 /// As [`run_worlds_gpu`] with no world recorded and no progress, timed.
 pub fn run_worlds_gpu_profiled(
     setup: &SteerSetup,
-    (ctx, pipe): (&GpuContext, &SwarmPipeline),
-    worlds: usize,
-    plan: Option<&Plan>,
-    schedule: Option<(&Schedule, f64)>,
+    device: (&GpuContext, &SwarmPipeline),
+    e: &Ensemble<'_>,
 ) -> Result<(Vec<WorldRecord>, SteerProfile), SteerError> {
     let mut profile = SteerProfile::default();
-    let ensemble = Ensemble {
-        worlds,
+    let e = Ensemble {
         recorded: 0,
         record_every: 0,
-        driver: driver_of(plan, schedule),
+        ..*e
     };
-    let records = run_segments(setup, (ctx, pipe), &ensemble, &|_| {}, &mut profile)?;
+    let records = run_segments(setup, device, &e, &|_| {}, &mut profile)?;
     Ok((records, profile))
-}
-
-/// The worlds of a GPU ensemble and what drives them.
-struct Ensemble<'a> {
-    worlds: usize,
-    recorded: usize,
-    record_every: u64,
-    driver: Driver<'a>,
 }
 
 fn run_segments(
@@ -156,7 +117,7 @@ fn run_segments(
         .into_par_iter()
         .map(|i| {
             let mut w = World::new(&ws, i as u32);
-            w.start(e.driver, if i < e.recorded { e.record_every } else { 0 });
+            w.start(e.driver(), e.every_of(i));
             w
         })
         .collect();

@@ -71,6 +71,69 @@ pub const PLAN_RATE: f64 = 100.0;
 
 /// What drives the worlds of a run: the schedule of a replay, else the open-loop plan, else
 /// the closed loop.
+/// A steering ensemble to run: how many worlds (each its own noise and start), how many of the
+/// first keep a frame and how often, and what drives the arm: a plan (open loop), or a schedule
+/// with its duration in place of the controller; neither, the scene's controller.
+#[derive(Debug, Clone, Copy)]
+pub struct Ensemble<'a> {
+    /// Worlds.
+    pub worlds: usize,
+    /// The first worlds that keep frames.
+    pub recorded: usize,
+    /// Steps between their frames.
+    pub record_every: u64,
+    /// Open loop's plan.
+    pub plan: Option<&'a Plan>,
+    /// A replay's schedule and duration, s.
+    pub schedule: Option<(&'a Schedule, f64)>,
+}
+
+impl<'a> Ensemble<'a> {
+    /// `worlds` worlds under the scene's controller, none keeping frames.
+    pub fn of(worlds: usize) -> Self {
+        Self {
+            worlds,
+            recorded: 0,
+            record_every: 0,
+            plan: None,
+            schedule: None,
+        }
+    }
+
+    /// The first `recorded` worlds keep a frame every `every` steps.
+    pub fn recording(self, recorded: usize, every: u64) -> Self {
+        Self {
+            recorded,
+            record_every: every,
+            ..self
+        }
+    }
+
+    /// Driven by `plan` (open loop) where given.
+    pub fn with_plan(self, plan: Option<&'a Plan>) -> Self {
+        Self { plan, ..self }
+    }
+
+    /// Driven by `schedule` (and its duration) in place of the controller, where given.
+    pub fn with_schedule(self, schedule: Option<(&'a Schedule, f64)>) -> Self {
+        Self { schedule, ..self }
+    }
+
+    /// What drives the arm.
+    pub(crate) fn driver(&self) -> Driver<'a> {
+        driver_of(self.plan, self.schedule)
+    }
+
+    /// How often world `i` keeps a frame (0: never).
+    pub(crate) fn every_of(&self, i: usize) -> u64 {
+        if i < self.recorded {
+            self.record_every
+        } else {
+            0
+        }
+    }
+}
+
 pub(crate) fn driver_of<'a>(
     plan: Option<&'a Plan>,
     schedule: Option<(&'a Schedule, f64)>,
@@ -331,27 +394,20 @@ impl SteerSetup {
         })
     }
 
-    /// Runs `worlds` independent worlds (each its own noise and start), in parallel; the
-    /// first `recorded` keep a frame every `record_every` steps. `plan` drives open loop,
-    /// `schedule` (with its duration) replaces the controller. `progress(done)` is called
+    /// Runs the ensemble's worlds in parallel on the f64 CPU path; `progress(done)` is called
     /// as worlds finish.
     pub fn run_worlds(
         &self,
-        worlds: usize,
-        recorded: usize,
-        record_every: u64,
-        plan: Option<&Plan>,
-        schedule: Option<(&Schedule, f64)>,
+        e: &Ensemble<'_>,
         progress: &(dyn Fn(usize) + Sync),
     ) -> Result<Vec<WorldRecord>, SteerError> {
         let ws = self.world_setup(&self.spec, &self.pc);
         let done = std::sync::atomic::AtomicUsize::new(0);
-        let driver = driver_of(plan, schedule);
-        (0..worlds)
+        let driver = e.driver();
+        (0..e.worlds)
             .into_par_iter()
             .map(|i| {
-                let every = if i < recorded { record_every } else { 0 };
-                let r = World::new(&ws, i as u32).run(driver, every);
+                let r = World::new(&ws, i as u32).run(driver, e.every_of(i));
                 progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
                 r.map_err(SteerError::from)
             })

@@ -75,15 +75,13 @@ pub fn run(args: &BenchSteerArgs) -> anyhow::Result<()> {
         );
     }
     let t = Instant::now();
+    let ensemble = magswarm::steer::run::Ensemble::of(args.worlds).with_plan(plan.as_ref());
     let (records, profile) = match (gpu, args.breakdown) {
         (Some(device), true) => {
-            let (r, p) = run_worlds_gpu_profiled(&setup, device, args.worlds, plan.as_ref(), None)?;
+            let (r, p) = run_worlds_gpu_profiled(&setup, device, &ensemble)?;
             (r, Some(p))
         }
-        _ => (
-            run_worlds_on(&setup, gpu, args.worlds, 0, 0, plan.as_ref(), None, &|_| {})?,
-            None,
-        ),
+        _ => (run_worlds_on(&setup, gpu, &ensemble, &|_| {})?, None),
     };
     let steer_s = t.elapsed().as_secs_f64();
     let dt = swarm.simulation.dt;
