@@ -69,6 +69,27 @@ pub fn range_arg(name: &str, r: &[f64]) -> anyhow::Result<[f64; 2]> {
 
 /// `--u-range` and `--v-range`: the window of a plane, in its coordinates (m). The defaults
 /// cover the paper's Fig. 2 view of the xz-plane: x in [-3, 3] cm, z in [2, 10] cm.
+/// The engine of a swarm run, shared by `swarm` and `basin`.
+#[derive(Debug, Clone, Args)]
+pub struct SwarmEngineArgs {
+    /// Engine.
+    #[arg(long, value_enum, default_value_t = super::choices::Backend::Auto)]
+    pub backend: super::choices::Backend,
+    /// Steps per GPU dispatch where every robot's field is evaluated directly (1 to 65536,
+    /// within the device's limit; default: about 2 M robot steps a dispatch). Results do not
+    /// depend on it (docs/gpu.md, "Many steps per dispatch").
+    #[arg(long)]
+    pub steps_per_dispatch: Option<u32>,
+}
+
+impl SwarmEngineArgs {
+    /// The swarm engines these flags ask for.
+    pub fn engines(&self) -> anyhow::Result<magswarm::engine::SwarmEngines> {
+        Ok(super::swarm_engines(self.backend)?
+            .with_steps_per_dispatch(steps_per_dispatch(self.steps_per_dispatch)?))
+    }
+}
+
 /// Where a run writes, shared by every command that writes a folder: the folder and the
 /// formats of its figures.
 #[derive(Debug, Clone, Args)]

@@ -16,7 +16,6 @@ use magswarm::swarm::basin::BasinCells;
 
 use super::args::parse_resolution;
 use super::args::{apply_duration, swarm_spec};
-use super::choices::Backend;
 use super::progress::Progress;
 
 /// Arguments of `magswarm basin`.
@@ -38,14 +37,9 @@ pub struct BasinArgs {
     /// Which `[[robots]]` entry gives the robot (0-based).
     #[arg(long, default_value_t = 0)]
     pub population: usize,
-    /// Engine.
-    #[arg(long, value_enum, default_value_t = Backend::Auto)]
-    pub backend: Backend,
-    /// Steps per GPU dispatch where every robot's field is evaluated directly (1 to 65536,
-    /// within the device's limit; default: about 2 M robot steps a dispatch). Results do not
-    /// depend on it (docs/gpu.md, "Many steps per dispatch").
-    #[arg(long)]
-    pub steps_per_dispatch: Option<u32>,
+    /// The engine.
+    #[command(flatten)]
+    pub engine: super::args::SwarmEngineArgs,
     /// The output folder and the figures' formats.
     #[command(flatten)]
     pub output: super::args::OutputArgs,
@@ -100,8 +94,7 @@ pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
         bail!("no cell of the {nu}x{nv} grid is a valid start inside the workspace");
     }
     let grid = cells.grid;
-    let engines = super::swarm_engines(args.backend)?
-        .with_steps_per_dispatch(super::args::steps_per_dispatch(args.steps_per_dispatch)?);
+    let engines = args.engine.engines()?;
     let mut staged = super::staged_out(&args.output.out, &super::scene_inputs(&args.scene))?;
     let sim = spec.simulation;
     let steps = sim.steps();

@@ -9,7 +9,6 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 use clap::Args;
 
-use super::choices::Backend;
 use magswarm::engine::simulate;
 use magswarm::figures::swarm_figure;
 use magswarm::output::swarm_files::{frame_record, write_final_csv, write_trajectories_csv};
@@ -36,14 +35,9 @@ pub struct SwarmArgs {
     /// Robots written to trajectories.csv and drawn (evenly spaced indices).
     #[arg(long, default_value_t = 64)]
     pub subsample: usize,
-    /// Engine.
-    #[arg(long, value_enum, default_value_t = Backend::Auto)]
-    pub backend: Backend,
-    /// Steps per GPU dispatch where every robot's field is evaluated directly (1 to 65536,
-    /// within the device's limit; default: about 2 M robot steps a dispatch). Results do not
-    /// depend on it (docs/gpu.md, "Many steps per dispatch").
-    #[arg(long)]
-    pub steps_per_dispatch: Option<u32>,
+    /// The engine.
+    #[command(flatten)]
+    pub engine: super::args::SwarmEngineArgs,
     /// The output folder and the figures' formats.
     #[command(flatten)]
     pub output: super::args::OutputArgs,
@@ -84,8 +78,7 @@ pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
     let n = spec.robot_count();
     let picks = subsample(n, args.subsample);
     check_budgets(args, n, sim.frames(), picks.len())?;
-    let engines = super::swarm_engines(args.backend)?
-        .with_steps_per_dispatch(super::args::steps_per_dispatch(args.steps_per_dispatch)?);
+    let engines = args.engine.engines()?;
     let mut staged = super::staged_out(&args.output.out, &super::scene_inputs(&args.scene))?;
     let rec = simulate_to_files(&sim, &engines, actuator, &setup, &picks, &mut staged)?;
     // Figure.
