@@ -119,9 +119,17 @@ impl<'a> Ensemble<'a> {
         Self { schedule, ..self }
     }
 
-    /// What drives the arm.
+    /// What drives the arm: the schedule where there is one, else the plan (planned steps
+    /// where it has them, else its goal times), else the controller on what it observes.
     pub(crate) fn driver(&self) -> Driver<'a> {
-        driver_of(self.plan, self.schedule)
+        match (self.schedule, self.plan) {
+            (Some((s, d)), _) => Driver::Schedule(s, d),
+            (None, Some(p)) => match (&p.schedule, &p.reference) {
+                (Some(s), Some(r)) => Driver::Planned(s, &p.times, p.end, r),
+                _ => Driver::Timed(&p.times, p.end),
+            },
+            (None, None) => Driver::Observed,
+        }
     }
 
     /// How often world `i` keeps a frame (0: never).
@@ -131,20 +139,6 @@ impl<'a> Ensemble<'a> {
         } else {
             0
         }
-    }
-}
-
-pub(crate) fn driver_of<'a>(
-    plan: Option<&'a Plan>,
-    schedule: Option<(&'a Schedule, f64)>,
-) -> Driver<'a> {
-    match (schedule, plan) {
-        (Some((s, d)), _) => Driver::Schedule(s, d),
-        (None, Some(p)) => match (&p.schedule, &p.reference) {
-            (Some(s), Some(r)) => Driver::Planned(s, &p.times, p.end, r),
-            _ => Driver::Timed(&p.times, p.end),
-        },
-        (None, None) => Driver::Observed,
     }
 }
 

@@ -113,9 +113,11 @@ pub(super) fn run(args: &BenchSwarmArgs) -> anyhow::Result<()> {
     let setup = bench_setup(args, &scene)?;
     let actuator = &scene.actuator;
     // A benchmark measures the engine asked for: no small-swarm fallback.
-    let engines = crate::cli::swarm_engines(args.backend)?.with_steps_per_dispatch(
-        crate::cli::args::steps_per_dispatch(args.steps_per_dispatch)?,
-    );
+    let engines = crate::cli::args::SwarmEngineArgs {
+        backend: args.backend,
+        steps_per_dispatch: args.steps_per_dispatch,
+    }
+    .engines()?;
     if args.breakdown && engines.effective().gpu().is_none() {
         bail!(
             "--breakdown times the GPU path's dispatches, and the cpu backend has none: use \

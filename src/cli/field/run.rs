@@ -111,7 +111,9 @@ pub fn run_map<'e>(args: &FieldArgs, shared: &mut SharedDevice<'e>) -> anyhow::R
         engine.precision(),
     );
     let rows = plane_rows(&inputs, evaluator, chunk, checkpoint.as_mut());
-    let evaluated = evaluate_with_frame(args, &inputs, &mut staged, rows, &header);
+    // The plane the heat map shows (a box's middle slice) and its description.
+    let shown = shown_plane(grid, &map.box_z, &map.desc);
+    let evaluated = evaluate_with_frame(args, &inputs, &mut staged, rows, (&header, &shown));
     let (magnitude, stages, frame, frame_s) = match evaluated {
         Ok(r) => r,
         Err(e) => {
@@ -139,7 +141,7 @@ pub fn run_map<'e>(args: &FieldArgs, shared: &mut SharedDevice<'e>) -> anyhow::R
     let record = MapRecord {
         names: header.names,
         units: header.units,
-        plane_desc: shown_plane(grid, &map.box_z, &map.desc).1,
+        plane_desc: shown.1,
         rows_per_chunk,
         slices,
         files: std::iter::once("field.exr".to_string())
@@ -242,7 +244,7 @@ fn evaluate_with_frame(
     inputs: &MapInputs,
     staged: &mut StagedDir,
     rows: PlaneRows<'_>,
-    header: &MapHeader,
+    (header, (shown_grid, plane_desc)): (&MapHeader, &(PlaneGrid, String)),
 ) -> anyhow::Result<(Vec<f32>, RowTimings, FieldMapFrame, f64)> {
     let map = &inputs.map;
     let grid = map.grid;
@@ -251,15 +253,14 @@ fn evaluate_with_frame(
         zip_level: inputs.zip_level.unwrap_or(DEFAULT_ZIP_LEVEL),
         threads: 0,
     };
-    let (shown_grid, plane_desc) = shown_plane(grid, &map.box_z, &map.desc);
     let prepare_frame = || {
         let t = Instant::now();
         let frame = FieldMapFrame::new(
             &inputs.scene.actuator,
             inputs.scene.name.as_deref(),
-            &shown_grid,
+            shown_grid,
             display_size(&grid),
-            &plane_desc,
+            plane_desc,
             &map.u_label,
             &map.v_label,
         );
