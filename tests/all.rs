@@ -28,6 +28,7 @@ mod fuzz_inputs;
 mod gpu_derive;
 mod gpu_field;
 mod gpu_layout;
+mod gpu_skips;
 mod library_rules;
 mod magpylib_reference;
 mod physics_invariants;

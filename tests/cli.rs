@@ -1,7 +1,7 @@
 //! The `magswarm` binary end to end: output format, round-tripping, errors and atomicity.
 
 use crate::common;
-use crate::common::magswarm;
+use crate::common::{cli, magswarm};
 
 use std::path::Path;
 use std::process::Command;
@@ -31,8 +31,7 @@ fn eval_writes_round_trippable_field_and_jacobian() {
     }
     let pts = write(dir.path(), "p.csv", &text);
     let out = dir.path().join("o.csv");
-    let o = magswarm(&["eval", "--points", &pts, "--out", out.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = cli("eval").flag("--points", &pts).flag("--out", &out).ok();
     assert!(String::from_utf8_lossy(&o.stderr).contains("1 point(s) lie inside a magnet"));
     let csv = std::fs::read_to_string(&out).unwrap();
     let mut lines = csv.lines();
@@ -81,9 +80,10 @@ fn malformed_points_name_the_line_and_write_nothing() {
     let pts = write(dir.path(), "p.csv", "x,y,z\n0,0,0.05\n0,0.01\n");
     let out = dir.path().join("o.csv");
     std::fs::write(&out, "previous contents").unwrap();
-    let o = magswarm(&["eval", "--points", &pts, "--out", out.to_str().unwrap()]);
-    assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = cli("eval")
+        .flag("--points", &pts)
+        .flag("--out", &out)
+        .fails();
     assert!(
         err.contains("p.csv line 3") && err.contains("expected 3 values"),
         "{err}"
@@ -106,17 +106,11 @@ fn bad_scene_names_the_key_and_writes_nothing() {
     let scene = write(dir.path(), "s.toml", "[[actuator.magnet]]\ndimension = [0.01, 0.01, 0.01]\npolarization = [0, 0, 1]\ncolor = 1\n");
     let pts = write(dir.path(), "p.csv", "x,y,z\n0,0,0.05\n");
     let out = dir.path().join("o.csv");
-    let o = magswarm(&[
-        "eval",
-        "--scene",
-        &scene,
-        "--points",
-        &pts,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = cli("eval")
+        .flag("--scene", &scene)
+        .flag("--points", &pts)
+        .flag("--out", &out)
+        .fails();
     assert!(
         err.contains("actuator.magnet[0].color") && err.contains("unknown key"),
         "{err}"
@@ -129,9 +123,10 @@ fn missing_output_folder_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
     let pts = write(dir.path(), "p.csv", "x,y,z\n0,0,0.05\n");
     let out = dir.path().join("no/such/folder/o.csv");
-    let o = magswarm(&["eval", "--points", &pts, "--out", out.to_str().unwrap()]);
-    assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = cli("eval")
+        .flag("--points", &pts)
+        .flag("--out", &out)
+        .fails();
     assert!(
         err.contains("does not exist") && err.contains("no/such/folder"),
         "{err}"
@@ -148,15 +143,11 @@ fn points_on_an_edge_are_nan_and_reported() {
     );
     let pts = write(dir.path(), "p.csv", "x,y,z\n0.01,0.01,0\n0,0,0.05\n");
     let out = dir.path().join("o.csv");
-    let o = magswarm(&[
-        "eval",
-        "--scene",
-        &scene,
-        "--points",
-        &pts,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = cli("eval")
+        .flag("--scene", &scene)
+        .flag("--points", &pts)
+        .flag("--out", &out)
+        .run();
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("1 point(s) lie exactly on a magnet edge"));
     let csv = std::fs::read_to_string(&out).unwrap();
@@ -200,7 +191,7 @@ fn cpoint_finds_the_default_and_the_paper_convergence_points() {
     .z;
     assert!((want - 0.0593).abs() < 1e-3, "{want}");
     assert!(z.iter().any(|z| (z - want).abs() < 1e-9), "{z:?} vs {want}");
-    let bad = magswarm(&["cpoint", "--u-range", "0.02,-0.02"]);
+    let bad = cli("cpoint --u-range 0.02,-0.02").run();
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr)
         .contains("--u-range must be two finite numbers min,max with min < max"));
@@ -227,16 +218,11 @@ fn gpu_backend_eval_and_cpoint() {
     let pts = write(dir.path(), "p.csv", &text);
     let read = |backend: &str| -> Vec<Vec<f64>> {
         let out = dir.path().join(format!("{backend}.csv"));
-        let o = magswarm(&[
-            "eval",
-            "--backend",
-            backend,
-            "--points",
-            &pts,
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        cli("eval")
+            .flag("--backend", backend)
+            .flag("--points", &pts)
+            .flag("--out", &out)
+            .ok();
         std::fs::read_to_string(out)
             .unwrap()
             .lines()
@@ -251,7 +237,10 @@ fn gpu_backend_eval_and_cpoint() {
         assert!(db <= 2e-4 * nb, "gpu {a:?} vs cpu {b:?}");
     }
     let paper = paper_scene();
-    let o = magswarm(&["cpoint", "--backend", "gpu", "--scene", &paper, "--json"]);
+    let o = cli("cpoint --backend gpu")
+        .flag("--scene", &paper)
+        .words("--json")
+        .run();
     assert!(o.status.success());
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["scan_backend"], "gpu");

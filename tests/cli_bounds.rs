@@ -6,7 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::common::{self, magswarm_measured, magswarm_with, stderr_of};
+use crate::common::{self, cli, stderr_of, Cli};
 
 fn scene_path(name: &str) -> String {
     format!("{}/scenes/{name}", env!("CARGO_MANIFEST_DIR"))
@@ -40,8 +40,9 @@ fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
 
 /// A refusal of a run that would not fit: fast, small, with the words of its estimate, and
 /// no output folder.
-fn assert_refused_before_work(args: &[&str], out: &Path, words: &[&str]) {
-    let m = magswarm_measured(args);
+fn assert_refused_before_work(line: Cli, out: &Path, words: &[&str]) {
+    let args = line.args().to_vec();
+    let m = line.measured();
     let e = stderr_of(&m.output);
     assert_eq!(m.output.status.code(), Some(1), "{args:?}: {e}");
     for w in words {
@@ -94,43 +95,43 @@ fn steering_paths_and_runs_are_bounded_before_they_start() {
         schedule.to_str().unwrap(),
     );
     assert_refused_before_work(
-        &["steer", "--scene", spacing, "--out", o],
+        cli("steer").flag("--scene", spacing).flag("--out", o),
         &out,
         &["steering.path.spacing", "goal points", "at most 10^6"],
     );
     assert_refused_before_work(
-        &["steer", "--scene", spiral, "--out", o],
+        cli("steer").flag("--scene", spiral).flag("--out", o),
         &out,
         &["steering.path.turns", "1000000000"],
     );
     assert_refused_before_work(
-        &["steer", "--scene", hold, "--out", o],
+        cli("steer").flag("--scene", hold).flag("--out", o),
         &out,
         &["steering.hold", "steps", "at most 4294967295 steps"],
     );
     assert_refused_before_work(
-        &["steer", "--scene", &fig, "--schedule", schedule, "--out", o],
+        cli("steer")
+            .flag("--scene", &fig)
+            .flag("--schedule", schedule)
+            .flag("--out", o),
         &out,
         &["the --schedule's last time", "1e12 s", "steps"],
     );
     assert_refused_before_work(
-        &[
-            "steer",
-            "--scene",
-            &fig,
-            "--schedule",
-            schedule,
-            "--duration",
-            "1e12",
-            "--out",
-            o,
-        ],
+        cli("steer")
+            .flag("--scene", &fig)
+            .flag("--schedule", schedule)
+            .words("--duration 1e12")
+            .flag("--out", o),
         &out,
         &["--duration sets", "steps"],
     );
     // 10^7 worlds: every world's goal events would not fit in this machine's memory.
     assert_refused_before_work(
-        &["steer", "--scene", &fig, "--robots", "10000000", "--out", o],
+        cli("steer")
+            .flag("--scene", &fig)
+            .words("--robots 10000000")
+            .flag("--out", o),
         &out,
         &["10000000 world(s)", "in memory", "--robots"],
     );
@@ -150,17 +151,11 @@ fn gpu_ensembles_beyond_the_device_s_limits_are_refused_before_any_world_exists(
     let out = d.path().join("out");
     let scene = write(d.path(), "short.toml", &short_path());
     assert_refused_before_work(
-        &[
-            "steer",
-            "--scene",
-            scene.to_str().unwrap(),
-            "--robots",
-            &worlds,
-            "--backend",
-            "gpu",
-            "--out",
-            out.to_str().unwrap(),
-        ],
+        cli("steer")
+            .flag("--scene", &scene)
+            .flag("--robots", &worlds)
+            .words("--backend gpu")
+            .flag("--out", &out),
         &out,
         &["--robots", "binding limit", "robots at most"],
     );
@@ -173,19 +168,11 @@ fn optimiser_populations_are_bounded_by_their_memory() {
     let design = scene_path("designs/actuator_search.toml");
     let paper = scene_path("paper_actuator.toml");
     assert_refused_before_work(
-        &[
-            "optimize",
-            "--scene",
-            &paper,
-            "--design",
-            &design,
-            "--particles",
-            "100000000",
-            "--iterations",
-            "2",
-            "--out",
-            out.to_str().unwrap(),
-        ],
+        cli("optimize")
+            .flag("--scene", &paper)
+            .flag("--design", &design)
+            .words("--particles 100000000 --iterations 2")
+            .flag("--out", &out),
         &out,
         &["300000000 design(s)", "in memory", "--particles"],
     );
@@ -201,16 +188,10 @@ fn a_closed_loop_with_a_lost_robot_ends_at_the_default_max_time() {
         + "\n[[steering.disturbance]]\nkind = \"workspace\"\nat = 0.5\ndisplacement = [1.0, 0.0, 0.0]\n";
     let scene = write(d.path(), "lost.toml", &text);
     let out = d.path().join("out");
-    let o = magswarm_with(
-        &[
-            "steer",
-            "--scene",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &[],
-    );
+    let o = cli("steer")
+        .flag("--scene", &scene)
+        .flag("--out", &out)
+        .run();
     let e = stderr_of(&o);
     assert_eq!(o.status.code(), Some(3), "{e}");
     assert!(e.contains("stopped at steering.max_time"), "{e}");
@@ -242,16 +223,10 @@ fn a_robot_may_not_start_in_a_perturbation_magnet() {
     let out = d.path().join("out");
     let run = |on: &str| {
         let scene = write(d.path(), "p.toml", &(fig18() + &magnet.replace("ON", on)));
-        magswarm_with(
-            &[
-                "steer",
-                "--scene",
-                scene.to_str().unwrap(),
-                "--out",
-                out.to_str().unwrap(),
-            ],
-            &[],
-        )
+        cli("steer")
+            .flag("--scene", &scene)
+            .flag("--out", &out)
+            .run()
     };
     let o = run("0.0");
     let e = stderr_of(&o);
@@ -283,18 +258,11 @@ fn messages_name_design_keys_once_and_empty_populations_rightly() {
         "[[parameter]]\nname = \"x\"\nrange = [1.0]\nbind = [{ key = \"actuator.magnet[0].position[0]\" }]\n[objective]\nterms = [{ metric = \"cp_z_m\" }]\n",
     );
     let out = d.path().join("out");
-    let o = magswarm_with(
-        &[
-            "sweep",
-            "--scene",
-            &scene_path("paper_actuator.toml"),
-            "--design",
-            design.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &[],
-    );
+    let o = cli("sweep")
+        .flag("--scene", scene_path("paper_actuator.toml"))
+        .flag("--design", &design)
+        .flag("--out", &out)
+        .run();
     let e = stderr_of(&o);
     assert!(!o.status.success());
     assert!(e.contains("design key `parameter[0].range"), "{e}");
@@ -310,16 +278,10 @@ fn messages_name_design_keys_once_and_empty_populations_rightly() {
         "empty.toml",
         &magswarm::scene::PAPER_SCENE_TOML.replace("count = 200", "count = 0"),
     );
-    let o = magswarm_with(
-        &[
-            "swarm",
-            "--scene",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        &[],
-    );
+    let o = cli("swarm")
+        .flag("--scene", &scene)
+        .flag("--out", &out)
+        .run();
     let e = stderr_of(&o);
     assert!(!o.status.success());
     assert!(
@@ -337,7 +299,10 @@ fn steps_per_dispatch_settings_beyond_the_limits_are_refused() {
     let o = out.to_str().unwrap();
     for k in ["0", "65537"] {
         for cmd in ["swarm", "basin"] {
-            let r = magswarm_with(&[cmd, "--steps-per-dispatch", k, "--out", o], &[]);
+            let r = cli(cmd)
+                .flag("--steps-per-dispatch", k)
+                .flag("--out", o)
+                .run();
             let e = stderr_of(&r);
             assert!(!r.status.success(), "{cmd} {k}: {e}");
             assert!(
@@ -350,18 +315,9 @@ fn steps_per_dispatch_settings_beyond_the_limits_are_refused() {
     if common::gpu("steps_per_dispatch_settings_beyond_the_limits_are_refused").is_none() {
         return;
     }
-    let r = magswarm_with(
-        &[
-            "swarm",
-            "--backend",
-            "gpu",
-            "--steps-per-dispatch",
-            "65536",
-            "--out",
-            o,
-        ],
-        &[],
-    );
+    let r = cli("swarm --backend gpu --steps-per-dispatch 65536")
+        .flag("--out", o)
+        .run();
     let e = stderr_of(&r);
     if r.status.success() {
         // A discrete GPU takes the largest setting: nothing to refuse.

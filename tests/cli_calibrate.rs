@@ -1,20 +1,16 @@
 //! `magswarm calibrate` end to end: the synthetic rig's files calibrate again from the point
 //! lists to the same result, and bad inputs fail with messages naming the key or line.
 
-use crate::common::magswarm;
+use crate::common::{cli, magswarm};
 
 use crate::common;
 
 /// `calibrate --images IMAGES --out OUT`, which must succeed; its report.md.
 fn calibrate_images(images: &std::path::Path, out: &std::path::Path) -> String {
-    let o = magswarm(&[
-        "calibrate",
-        "--images",
-        images.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    cli("calibrate")
+        .flag("--images", images)
+        .flag("--out", out)
+        .ok();
     std::fs::read_to_string(out.join("report.md")).unwrap()
 }
 
@@ -22,17 +18,9 @@ fn calibrate_images(images: &std::path::Path, out: &std::path::Path) -> String {
 fn synthetic_then_point_lists_give_the_same_calibration() {
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a");
-    let o = magswarm(&[
-        "calibrate",
-        "--synthetic",
-        "--views",
-        "12",
-        "--format",
-        "png,svg",
-        "--out",
-        a.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    cli("calibrate --synthetic --views 12 --format png,svg")
+        .flag("--out", &a)
+        .ok();
     for when in ["before", "after"] {
         common::assert_svg_says(
             &a.join(format!("residuals_{when}.svg")),
@@ -64,14 +52,10 @@ fn synthetic_then_point_lists_give_the_same_calibration() {
     );
     assert!(af < 0.1 * b, "{b} -> {af}");
     let b2 = dir.path().join("b");
-    let o = magswarm(&[
-        "calibrate",
-        "--points",
-        a.to_str().unwrap(),
-        "--out",
-        b2.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    cli("calibrate")
+        .flag("--points", &a)
+        .flag("--out", &b2)
+        .ok();
     // The same numbers, to the solver's tolerance (the rig file's quaternion is normalised on
     // reading, which changes the last bits of M_T_m).
     let read = |p: &std::path::Path| -> toml::Table {
@@ -102,16 +86,11 @@ fn synthetic_then_point_lists_give_the_same_calibration() {
 fn bad_inputs_name_the_key_or_line() {
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a");
-    assert!(magswarm(&[
-        "calibrate",
-        "--synthetic",
-        "--views",
-        "6",
-        "--out",
-        a.to_str().unwrap()
-    ])
-    .status
-    .success());
+    assert!(cli("calibrate --synthetic --views 6")
+        .flag("--out", &a)
+        .run()
+        .status
+        .success());
     let rig = std::fs::read_to_string(a.join("rig.toml")).unwrap();
     let bad = dir.path().join("bad");
     std::fs::create_dir_all(&bad).unwrap();
@@ -119,15 +98,10 @@ fn bad_inputs_name_the_key_or_line() {
     let run = |rig_text: &str, fragment: &str| {
         std::fs::write(bad.join("rig.toml"), rig_text).unwrap();
         let out = dir.path().join("o");
-        let o = magswarm(&[
-            "calibrate",
-            "--points",
-            bad.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(!o.status.success());
-        let err = String::from_utf8_lossy(&o.stderr);
+        let err = cli("calibrate")
+            .flag("--points", &bad)
+            .flag("--out", &out)
+            .fails();
         assert!(err.contains(fragment), "message lacks `{fragment}`: {err}");
         assert!(!out.exists(), "output written despite the error");
     };
@@ -151,21 +125,15 @@ fn bad_inputs_name_the_key_or_line() {
         "sensor,view,point,u,v\ncamera,0,0,1.0,2.0\nmic3,0,0,1,2\n",
     )
     .unwrap();
-    let o = magswarm(&[
-        "calibrate",
-        "--points",
-        bad.to_str().unwrap(),
-        "--out",
-        dir.path().join("o").to_str().unwrap(),
-    ]);
+    let o = cli("calibrate")
+        .flag("--points", &bad)
+        .flag("--out", dir.path().join("o").to_str().unwrap())
+        .run();
     assert!(String::from_utf8_lossy(&o.stderr).contains("line 3: unknown sensor `mic3`"));
-    let o = magswarm(&[
-        "calibrate",
-        "--points",
-        dir.path().join("nowhere").to_str().unwrap(),
-        "--out",
-        dir.path().join("o").to_str().unwrap(),
-    ]);
+    let o = cli("calibrate")
+        .flag("--points", dir.path().join("nowhere").to_str().unwrap())
+        .flag("--out", dir.path().join("o").to_str().unwrap())
+        .run();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("cannot read"));
 }
 
@@ -175,33 +143,22 @@ fn image_folders_without_images_or_rig_are_clear_errors() {
     let empty = dir.path().join("imgs");
     std::fs::create_dir_all(&empty).unwrap();
     let out = dir.path().join("o");
-    let o = magswarm(&[
-        "calibrate",
-        "--images",
-        empty.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = cli("calibrate")
+        .flag("--images", &empty)
+        .flag("--out", &out)
+        .run();
     assert!(String::from_utf8_lossy(&o.stderr).contains("rig.toml"));
     let a = dir.path().join("a");
-    assert!(magswarm(&[
-        "calibrate",
-        "--synthetic",
-        "--views",
-        "4",
-        "--out",
-        a.to_str().unwrap()
-    ])
-    .status
-    .success());
+    assert!(cli("calibrate --synthetic --views 4")
+        .flag("--out", &a)
+        .run()
+        .status
+        .success());
     std::fs::copy(a.join("rig.toml"), empty.join("rig.toml")).unwrap();
-    let o = magswarm(&[
-        "calibrate",
-        "--images",
-        empty.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = cli("calibrate")
+        .flag("--images", &empty)
+        .flag("--out", &out)
+        .run();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("no images named <sensor>_<view>.png"));
     assert!(!out.exists());
@@ -213,16 +170,9 @@ fn image_folders_without_images_or_rig_are_clear_errors() {
 fn rendered_images_calibrate_and_missing_images_are_reported() {
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a");
-    let o = magswarm(&[
-        "calibrate",
-        "--synthetic",
-        "--render",
-        "--views",
-        "4",
-        "--out",
-        a.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    cli("calibrate --synthetic --render --views 4")
+        .flag("--out", &a)
+        .ok();
     let images = a.join("images");
     assert_eq!(std::fs::read_dir(&images).unwrap().count(), 12);
     // From detected corners the bundle adjustment still cuts the microscopes' error by 90 %.
@@ -243,13 +193,10 @@ fn rendered_images_calibrate_and_missing_images_are_reported() {
         "{report}"
     );
     std::fs::remove_file(images.join("mic2_002.png")).unwrap();
-    let o = magswarm(&[
-        "calibrate",
-        "--images",
-        images.to_str().unwrap(),
-        "--out",
-        dir.path().join("c").to_str().unwrap(),
-    ]);
+    let o = cli("calibrate")
+        .flag("--images", &images)
+        .flag("--out", dir.path().join("c").to_str().unwrap())
+        .run();
     assert!(!o.status.success());
     assert!(
         String::from_utf8_lossy(&o.stderr).contains("mic2: only 2 view(s) show the whole pattern")
@@ -265,26 +212,16 @@ fn rendered_images_calibrate_and_missing_images_are_reported() {
 fn calibration_inputs_are_checked_and_failures_name_their_cause() {
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a");
-    let o = magswarm(&[
-        "calibrate",
-        "--synthetic",
-        "--render",
-        "--views",
-        "4",
-        "--out",
-        a.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    cli("calibrate --synthetic --render --views 4")
+        .flag("--out", &a)
+        .ok();
     let images = a.join("images");
     std::fs::copy(a.join("rig.toml"), images.join("rig.toml")).unwrap();
     let run = |out: &str| {
-        magswarm(&[
-            "calibrate",
-            "--images",
-            images.to_str().unwrap(),
-            "--out",
-            dir.path().join(out).to_str().unwrap(),
-        ])
+        cli("calibrate")
+            .flag("--images", &images)
+            .flag("--out", dir.path().join(out).to_str().unwrap())
+            .run()
     };
     // A broken image among the others: skipped and reported.
     let good = std::fs::read(images.join("mic1_001.png")).unwrap();
@@ -353,14 +290,9 @@ fn calibration_inputs_are_checked_and_failures_name_their_cause() {
     let e = String::from_utf8_lossy(&o.stderr).into_owned();
     assert!(!o.status.success() && e.contains("rig.toml"), "{e}");
     // Absurd synthetic noise is named as the cause.
-    let o = magswarm(&[
-        "calibrate",
-        "--synthetic",
-        "--noise-px",
-        "100",
-        "--out",
-        dir.path().join("noisy").to_str().unwrap(),
-    ]);
+    let o = cli("calibrate --synthetic --noise-px 100")
+        .flag("--out", dir.path().join("noisy").to_str().unwrap())
+        .run();
     if !o.status.success() {
         let e = String::from_utf8_lossy(&o.stderr).into_owned();
         assert!(e.contains("--noise-px 100"), "{e}");

@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use crate::common::{magswarm_with, stderr_of};
+use crate::common::{cli, stderr_of};
 
 /// Many cheap designs (no basin): a sweep of 8 takes a fraction of a second.
 const CHEAP: &str = r#"
@@ -161,17 +161,11 @@ fn a_merge_never_writes_into_its_inputs() {
         (s(&shard), "is inside the input folder"),
         (s(d.path()), "contains the input folder"),
     ] {
-        let o = magswarm_with(
-            &[
-                "sweep",
-                "merge",
-                &s(&out),
-                "--allow-missing",
-                "--out",
-                &target,
-            ],
-            &[],
-        );
+        let o = cli("sweep merge")
+            .arg(s(&out))
+            .words("--allow-missing")
+            .flag("--out", &target)
+            .run();
         let e = stderr_of(&o);
         assert!(!o.status.success(), "--out {target}: {e}");
         assert!(
@@ -183,8 +177,10 @@ fn a_merge_never_writes_into_its_inputs() {
     assert_eq!(std::fs::read(shard.join("results.csv")).unwrap(), before);
     // A folder beside the inputs is fine, and sees every design.
     let merged = d.path().join("merged");
-    let o = magswarm_with(&["sweep", "merge", &s(&out), "--out", &s(&merged)], &[]);
-    assert!(o.status.success(), "{}", stderr_of(&o));
+    let o = cli("sweep merge")
+        .arg(s(&out))
+        .flag("--out", s(&merged))
+        .ok();
     assert!(
         stderr_of(&o).contains("6 of 6 designs"),
         "{}",

@@ -4,7 +4,7 @@
 //! magnets, far points, overflowing scenes and misspelt adapter variables.
 
 use crate::common;
-use crate::common::{magswarm, magswarm_with};
+use crate::common::cli;
 
 use std::os::unix::fs::{symlink, FileTypeExt};
 use std::path::Path;
@@ -49,20 +49,23 @@ fn devices_fifos_and_links_are_written_in_place_not_replaced() {
     let d = tempfile::tempdir().unwrap();
     let pts = points_file(d.path());
     // /dev/null (a character device; as root the old rename replaced it for the whole machine).
-    let o = magswarm(&["eval", "--points", &pts, "--out", "/dev/null"]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    cli("eval")
+        .flag("--points", &pts)
+        .words("--out /dev/null")
+        .ok();
     let md = std::fs::symlink_metadata("/dev/null").unwrap();
     assert!(md.file_type().is_char_device(), "/dev/null was replaced");
     // /dev/stdout through a pipe.
-    let o = magswarm(&["eval", "--points", &pts, "--out", "/dev/stdout"]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = cli("eval")
+        .flag("--points", &pts)
+        .words("--out /dev/stdout")
+        .ok();
     assert!(String::from_utf8_lossy(&o.stdout).starts_with("x,y,z,bx"));
     // A symlink: followed, and stays a link.
     let real = d.path().join("real.csv");
     let link = d.path().join("link.csv");
     symlink(&real, &link).unwrap();
-    let o = magswarm(&["eval", "--points", &pts, "--out", link.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    cli("eval").flag("--points", &pts).flag("--out", &link).ok();
     assert!(std::fs::symlink_metadata(&link)
         .unwrap()
         .file_type()
@@ -79,8 +82,7 @@ fn devices_fifos_and_links_are_written_in_place_not_replaced() {
         let f = fifo.clone();
         std::thread::spawn(move || std::fs::read_to_string(f).unwrap())
     };
-    let o = magswarm(&["eval", "--points", &pts, "--out", fifo.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    cli("eval").flag("--points", &pts).flag("--out", &fifo).ok();
     assert!(reader.join().unwrap().starts_with("x,y,z"));
     assert!(std::fs::symlink_metadata(&fifo)
         .unwrap()
@@ -93,20 +95,23 @@ fn an_output_that_is_an_input_is_refused_and_overwriting_says_so() {
     let d = tempfile::tempdir().unwrap();
     let pts = points_file(d.path());
     let before = std::fs::read_to_string(&pts).unwrap();
-    let o = magswarm(&["eval", "--points", &pts, "--out", &pts]);
+    let o = cli("eval").flag("--points", &pts).flag("--out", &pts).run();
     assert!(!o.status.success());
     assert!(stderr(&o).contains("is the input"), "{}", stderr(&o));
     assert_eq!(std::fs::read_to_string(&pts).unwrap(), before);
     // The same file under another name (a hard link) too.
     let alias = d.path().join("alias.csv");
     std::fs::hard_link(&pts, &alias).unwrap();
-    let o = magswarm(&["eval", "--points", &pts, "--out", alias.to_str().unwrap()]);
+    let o = cli("eval")
+        .flag("--points", &pts)
+        .flag("--out", &alias)
+        .run();
     assert!(!o.status.success());
     assert_eq!(std::fs::read_to_string(&pts).unwrap(), before);
     // An existing output is replaced, and the run says so.
     let out = d.path().join("o.csv");
     std::fs::write(&out, "old").unwrap();
-    let o = magswarm(&["eval", "--points", &pts, "--out", out.to_str().unwrap()]);
+    let o = cli("eval").flag("--points", &pts).flag("--out", &out).run();
     assert!(o.status.success());
     assert!(
         stderr(&o).contains("replaced the existing file"),
@@ -115,24 +120,17 @@ fn an_output_that_is_an_input_is_refused_and_overwriting_says_so() {
     );
     // -q keeps the note back (notes of the commands go through the same logger as the
     // library's).
-    let o = magswarm(&[
-        "-q",
-        "eval",
-        "--points",
-        &pts,
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = cli("-q eval")
+        .flag("--points", &pts)
+        .flag("--out", &out)
+        .run();
     assert!(o.status.success());
     assert!(!stderr(&o).contains("note:"), "{}", stderr(&o));
     // A folder as --out of eval is refused.
-    let o = magswarm(&[
-        "eval",
-        "--points",
-        &pts,
-        "--out",
-        d.path().to_str().unwrap(),
-    ]);
+    let o = cli("eval")
+        .flag("--points", &pts)
+        .flag("--out", d.path().to_str().unwrap())
+        .run();
     assert!(!o.status.success());
     assert!(stderr(&o).contains("a folder"), "{}", stderr(&o));
 }
@@ -149,36 +147,22 @@ fn hundreds_of_magnets_run_on_the_gpu_without_panic() {
     std::fs::write(&scene, scene_with_magnets(&grid_magnets(200))).unwrap();
     let s = scene.to_str().unwrap();
     let out = d.path().join("map");
-    let o = magswarm(&[
-        "field",
-        "--scene",
-        s,
-        "--backend",
-        "gpu",
-        "--resolution",
-        "512x512",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    cli("field")
+        .flag("--scene", s)
+        .words("--backend gpu --resolution 512x512")
+        .flag("--out", &out)
+        .ok();
     assert!(out.join("field.exr").exists());
     // The GPU swarm with 1000 magnets (a panic before).
     let scene = d.path().join("thousand.toml");
     let text = scene_with_magnets(&grid_magnets(1000)).replace("count = 200", "count = 20");
     std::fs::write(&scene, text).unwrap();
     let out = d.path().join("swarm");
-    let o = magswarm(&[
-        "swarm",
-        "--scene",
-        scene.to_str().unwrap(),
-        "--backend",
-        "gpu",
-        "--duration",
-        "0.01",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    cli("swarm")
+        .flag("--scene", &scene)
+        .words("--backend gpu --duration 0.01")
+        .flag("--out", &out)
+        .ok();
     assert!(out.join("final.csv").exists());
 }
 
@@ -186,75 +170,24 @@ fn hundreds_of_magnets_run_on_the_gpu_without_panic() {
 fn negative_numbers_are_accepted_in_every_range_flag() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("box");
-    let o = magswarm(&[
-        "field",
-        "--backend",
-        "cpu",
-        "--box",
-        "-0.02,0.02,-0.01,0.01,0.03,0.05",
-        "--resolution",
-        "4x4x2",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    cli("field --backend cpu --box -0.02,0.02,-0.01,0.01,0.03,0.05 --resolution 4x4x2")
+        .flag("--out", &out)
+        .ok();
     let out = d.path().join("plane");
-    let o = magswarm(&[
-        "field",
-        "--backend",
-        "cpu",
-        "--u-range",
-        "-0.03,0.03",
-        "--v-range",
-        "-0.01,0.02",
-        "--origin",
-        "-0.01,0,0",
-        "--u-axis",
-        "1,0,0",
-        "--v-axis",
-        "0,0,-1",
-        "--resolution",
-        "4x4",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let o = magswarm(&[
-        "cpoint",
-        "--backend",
-        "cpu",
-        "--u-range",
-        "-0.03,0.03",
-        "--offset",
-        "-0.0",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    cli("field --backend cpu --u-range -0.03,0.03 --v-range -0.01,0.02 --origin -0.01,0,0 --u-axis 1,0,0 --v-axis 0,0,-1 --resolution 4x4").flag("--out", &out).ok();
+    cli("cpoint --backend cpu --u-range -0.03,0.03 --offset -0.0").ok();
     // Defaults are printed as they must be typed.
-    let help = String::from_utf8_lossy(&magswarm(&["field", "--help"]).stdout).into_owned();
+    let help = String::from_utf8_lossy(&cli("field --help").run().stdout).into_owned();
     assert!(help.contains("[default: -0.03,0.03]"), "{help}");
 }
 
 #[test]
 fn impossible_sizes_are_refused_before_any_work() {
     let d = tempfile::tempdir().unwrap();
-    let o = magswarm(&[
-        "bench",
-        "field",
-        "--resolution",
-        "65536x65536",
-        "--backend",
-        "cpu",
-    ]);
+    let o = cli("bench field --resolution 65536x65536 --backend cpu").run();
     assert!(!o.status.success());
     assert!(stderr(&o).contains("in memory"), "{}", stderr(&o));
-    let o = magswarm(&[
-        "bench",
-        "swarm",
-        "--robots",
-        "1000000000",
-        "--backend",
-        "cpu",
-    ]);
+    let o = cli("bench swarm --robots 1000000000 --backend cpu").run();
     assert!(!o.status.success());
     assert!(
         stderr(&o).contains("choose fewer --robots"),
@@ -263,15 +196,9 @@ fn impossible_sizes_are_refused_before_any_work() {
     );
     // A swarm whose trajectories cannot fit any disk here: 2e7 frames of 200 robots.
     let out = d.path().join("s");
-    let o = magswarm(&[
-        "swarm",
-        "--backend",
-        "cpu",
-        "--duration",
-        "1e6",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = cli("swarm --backend cpu --duration 1e6")
+        .flag("--out", &out)
+        .run();
     assert!(!o.status.success());
     assert!(stderr(&o).contains("free"), "{}", stderr(&o));
     assert!(!out.exists());
@@ -323,16 +250,9 @@ fn sigint_and_sigterm_remove_the_partial_output_and_a_later_run_cleans_stale_fol
     let stale = out.join(".magswarm-partial-4194999");
     std::fs::create_dir_all(&stale).unwrap();
     std::fs::write(stale.join("field.exr"), "partial").unwrap();
-    let o = magswarm(&[
-        "field",
-        "--backend",
-        "cpu",
-        "--resolution",
-        "4x4",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = cli("field --backend cpu --resolution 4x4")
+        .flag("--out", &out)
+        .ok();
     assert!(!stale.exists());
     assert!(
         stderr(&o).contains("left by a run that was killed"),
@@ -354,32 +274,20 @@ fn a_workspace_through_a_magnet_is_a_warning_naming_it() {
         );
     std::fs::write(&scene, text).unwrap();
     let out = d.path().join("s");
-    let o = magswarm(&[
-        "swarm",
-        "--scene",
-        scene.to_str().unwrap(),
-        "--backend",
-        "cpu",
-        "--duration",
-        "0.01",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = cli("swarm")
+        .flag("--scene", &scene)
+        .words("--backend cpu --duration 0.01")
+        .flag("--out", &out)
+        .run();
     let e = stderr(&o);
     assert!(
         e.contains("the workspace intersects actuator.magnet[0]"),
         "{e}"
     );
     // The default scene does not warn.
-    let o = magswarm(&[
-        "swarm",
-        "--backend",
-        "cpu",
-        "--duration",
-        "0.01",
-        "--out",
-        d.path().join("ok").to_str().unwrap(),
-    ]);
+    let o = cli("swarm --backend cpu --duration 0.01")
+        .flag("--out", d.path().join("ok").to_str().unwrap())
+        .run();
     assert!(!stderr(&o).contains("intersects"), "{}", stderr(&o));
 }
 
@@ -389,14 +297,7 @@ fn eval_is_right_far_away_and_counts_overflow_apart_from_edges() {
     let pts = d.path().join("far.csv");
     std::fs::write(&pts, "x,y,z\n0,0,1000\n0,0,10000\n").unwrap();
     let out = d.path().join("o.csv");
-    let o = magswarm(&[
-        "eval",
-        "--points",
-        pts.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    cli("eval").flag("--points", &pts).flag("--out", &out).ok();
     let act = magswarm::scene::Scene::default_scene().actuator;
     let text = std::fs::read_to_string(&out).unwrap();
     for (line, z) in text.lines().skip(1).zip([1e3, 1e4]) {
@@ -423,15 +324,11 @@ fn eval_is_right_far_away_and_counts_overflow_apart_from_edges() {
         "[[actuator.magnet]]\ndimension = [0.01, 0.01, 0.01]\npolarization = [0.0, 0.0, 1e300]\n",
     )
     .unwrap();
-    let o = magswarm(&[
-        "eval",
-        "--scene",
-        scene.to_str().unwrap(),
-        "--points",
-        pts.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = cli("eval")
+        .flag("--scene", &scene)
+        .flag("--points", &pts)
+        .flag("--out", &out)
+        .run();
     assert!(!o.status.success());
     assert!(
         stderr(&o).contains("actuator.magnet[0].polarization"),
@@ -446,15 +343,11 @@ fn eval_is_right_far_away_and_counts_overflow_apart_from_edges() {
         "[[actuator.magnet]]\ndimension = [0.02, 0.02, 0.02]\npolarization = [0.0, 0.0, 1.0]\n",
     )
     .unwrap();
-    let o = magswarm(&[
-        "eval",
-        "--scene",
-        cube.to_str().unwrap(),
-        "--points",
-        pts.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = cli("eval")
+        .flag("--scene", &cube)
+        .flag("--points", &pts)
+        .flag("--out", &out)
+        .run();
     assert!(o.status.success());
     assert!(stderr(&o).contains("1 point(s) lie exactly on a magnet edge"));
     assert!(!stderr(&o).contains("non-finite"));
@@ -466,28 +359,34 @@ fn misspelt_adapter_variables_name_themselves() {
     let pts = points_file(d.path());
     let out = d.path().join("o.csv");
     let o = out.to_str().unwrap();
-    let r = magswarm_with(
-        &["eval", "--points", &pts, "--out", o, "--backend", "gpu"],
-        &[("WGPU_BACKEND", "bogus")],
-    );
+    let r = cli("eval")
+        .flag("--points", &pts)
+        .flag("--out", o)
+        .words("--backend gpu")
+        .env("WGPU_BACKEND", "bogus")
+        .run();
     assert!(!r.status.success());
     assert!(
         stderr(&r).contains("WGPU_BACKEND=`bogus` is not understood"),
         "{}",
         stderr(&r)
     );
-    let r = magswarm_with(
-        &["eval", "--points", &pts, "--out", o, "--backend", "auto"],
-        &[("WGPU_POWER_PREF", "bogus")],
-    );
+    let r = cli("eval")
+        .flag("--points", &pts)
+        .flag("--out", o)
+        .words("--backend auto")
+        .env("WGPU_POWER_PREF", "bogus")
+        .run();
     assert!(!r.status.success());
     assert!(stderr(&r).contains("WGPU_POWER_PREF"), "{}", stderr(&r));
     // A filter that excludes every adapter says so, and lists what the machine has.
     if common::gpu("misspelt_adapter_variables_name_themselves").is_some() {
-        let r = magswarm_with(
-            &["eval", "--points", &pts, "--out", o, "--backend", "gpu"],
-            &[("WGPU_BACKEND", "metal")],
-        );
+        let r = cli("eval")
+            .flag("--points", &pts)
+            .flag("--out", o)
+            .words("--backend gpu")
+            .env("WGPU_BACKEND", "metal")
+            .run();
         assert!(!r.status.success());
         assert!(
             stderr(&r).contains("without that filter this machine has"),
@@ -499,7 +398,7 @@ fn misspelt_adapter_variables_name_themselves() {
 
 #[test]
 fn info_prints_no_error_line_on_a_headless_machine() {
-    let o = magswarm(&["info"]);
+    let o = cli("info").run();
     assert!(o.status.success());
     let e = stderr(&o);
     assert!(

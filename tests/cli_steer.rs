@@ -4,7 +4,7 @@
 //! a non-zero exit and no output folder.
 
 use crate::common;
-use crate::common::magswarm;
+use crate::common::{cli, magswarm};
 
 use std::path::Path;
 
@@ -31,18 +31,11 @@ fn steer_writes_its_files_and_repeats_itself_exactly() {
     let s = scene_file(d.path(), "s.toml", SHORT_PATH);
     let (a, b) = (d.path().join("a"), d.path().join("b"));
     for out in [&a, &b] {
-        let o = magswarm(&[
-            "steer",
-            "--scene",
-            &s,
-            "--robots",
-            "3",
-            "--format",
-            "png,svg",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", common::stderr_of(&o));
+        cli("steer")
+            .flag("--scene", &s)
+            .words("--robots 3 --format png,svg")
+            .flag("--out", out)
+            .ok();
     }
     common::assert_svg_says(
         &a.join("steer.svg"),
@@ -72,16 +65,11 @@ fn steer_writes_its_files_and_repeats_itself_exactly() {
         &SHORT_PATH.replace("closed_loop", "open_loop"),
     );
     let c = d.path().join("c");
-    let o = magswarm(&[
-        "steer",
-        "--scene",
-        &open,
-        "--format",
-        "svg",
-        "--out",
-        c.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", common::stderr_of(&o));
+    cli("steer")
+        .flag("--scene", &open)
+        .words("--format svg")
+        .flag("--out", &c)
+        .ok();
     let texts = common::svg_texts(&c.join("steer.svg"));
     assert!(
         texts
@@ -131,18 +119,12 @@ fn a_replayed_schedule_moves_the_robot_with_the_actuator() {
     let sched = d.path().join("sched.csv");
     std::fs::write(&sched, "t,dx,dy,dz\n0,0,0,0\n1,0.001,0,0\n").unwrap();
     let out = d.path().join("o");
-    let o = magswarm(&[
-        "steer",
-        "--scene",
-        &s,
-        "--schedule",
-        sched.to_str().unwrap(),
-        "--duration",
-        "15",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", common::stderr_of(&o));
+    cli("steer")
+        .flag("--scene", &s)
+        .flag("--schedule", &sched)
+        .words("--duration 15")
+        .flag("--out", &out)
+        .ok();
     let path = std::fs::read_to_string(out.join("path.csv")).unwrap();
     let last: Vec<f64> = path
         .lines()
@@ -269,18 +251,12 @@ fn steer_on_the_gpu_repeats_itself_and_agrees_with_the_cpu() {
     let s = scene_file(d.path(), "s.toml", SHORT_PATH);
     let run = |name: &str, backend: &str| {
         let out = d.path().join(name);
-        let o = magswarm(&[
-            "steer",
-            "--scene",
-            &s,
-            "--robots",
-            "3",
-            "--backend",
-            backend,
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", common::stderr_of(&o));
+        cli("steer")
+            .flag("--scene", &s)
+            .words("--robots 3")
+            .flag("--backend", backend)
+            .flag("--out", &out)
+            .ok();
         out
     };
     let (a, b, c) = (run("a", "gpu"), run("b", "gpu"), run("c", "cpu"));
@@ -315,15 +291,9 @@ fn steer_on_the_gpu_repeats_itself_and_agrees_with_the_cpu() {
 fn a_calibration_written_by_calibrate_is_read_as_the_microscopes_frame() {
     let d = tempfile::tempdir().unwrap();
     let cal = d.path().join("cal");
-    let o = magswarm(&[
-        "calibrate",
-        "--synthetic",
-        "--views",
-        "6",
-        "--out",
-        cal.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", common::stderr_of(&o));
+    cli("calibrate --synthetic --views 6")
+        .flag("--out", &cal)
+        .ok();
     let s = scene_file(
         d.path(),
         "s.toml",
@@ -333,6 +303,5 @@ fn a_calibration_written_by_calibrate_is_read_as_the_microscopes_frame() {
         ),
     );
     let out = d.path().join("o");
-    let o = magswarm(&["steer", "--scene", &s, "--out", out.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", common::stderr_of(&o));
+    cli("steer").flag("--scene", &s).flag("--out", &out).ok();
 }

@@ -2,7 +2,7 @@
 //! key and the value, and leave no output folder; a good one writes the reference beside the
 //! robot in path.csv.
 
-use crate::common::magswarm;
+use crate::common::{cli, magswarm};
 use std::path::Path;
 
 use crate::common;
@@ -94,7 +94,10 @@ fn bad_tracking_settings_are_refused_naming_the_key() {
         let d = tempfile::tempdir().unwrap();
         let scene = track_scene(d.path(), keys, robot);
         let out = d.path().join("o");
-        let o = magswarm(&["steer", "--scene", &scene, "--out", out.to_str().unwrap()]);
+        let o = cli("steer")
+            .flag("--scene", &scene)
+            .flag("--out", &out)
+            .run();
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{keys}: {err}");
         for w in wanted {
@@ -161,15 +164,11 @@ fn a_replay_of_two_robots_moves_both_and_mixed_starts_are_refused() {
     // Both kinds of start at once.
     let scene = track_scene(d.path(), "start_offset = [0.0005, 0.0]", two);
     let out2 = d.path().join("o2");
-    let o = magswarm(&[
-        "steer",
-        "--scene",
-        &scene,
-        "--schedule",
-        sched,
-        "--out",
-        out2.to_str().unwrap(),
-    ]);
+    let o = cli("steer")
+        .flag("--scene", &scene)
+        .flag("--schedule", sched)
+        .flag("--out", &out2)
+        .run();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
@@ -179,7 +178,10 @@ fn a_replay_of_two_robots_moves_both_and_mixed_starts_are_refused() {
     assert!(!out2.exists());
     // Steered, not replayed.
     let scene = track_scene(d.path(), "", two);
-    let o = magswarm(&["steer", "--scene", &scene, "--out", out2.to_str().unwrap()]);
+    let o = cli("steer")
+        .flag("--scene", &scene)
+        .flag("--out", &out2)
+        .run();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
@@ -255,15 +257,10 @@ fn an_open_loop_plan_replays_as_its_own_run() {
     assert!(mean < 5.0, "path error {mean} um");
     // --plan-out on a scene without a tracking plan.
     let closed = track_scene(d.path(), "", None);
-    let o = magswarm(&[
-        "steer",
-        "--scene",
-        &closed,
-        "--plan-out",
-        "x.csv",
-        "--out",
-        "none",
-    ]);
+    let o = cli("steer")
+        .flag("--scene", &closed)
+        .words("--plan-out x.csv --out none")
+        .run();
     assert!(String::from_utf8_lossy(&o.stderr).contains("--plan-out"));
     assert_eq!(o.status.code(), Some(1));
 }

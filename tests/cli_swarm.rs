@@ -2,7 +2,7 @@
 //! manifests, and bad requests (clear error, non-zero exit, no output folder).
 
 use crate::common;
-use crate::common::magswarm;
+use crate::common::{cli, magswarm};
 
 use std::path::Path;
 
@@ -63,18 +63,11 @@ fn swarm_writes_states_trajectories_summary_and_figure() {
     let dir = tempfile::tempdir().unwrap();
     let scene = small_scene(dir.path());
     let out = dir.path().join("cpu");
-    let o = magswarm(&[
-        "swarm",
-        "--scene",
-        &scene,
-        "--backend",
-        "cpu",
-        "--format",
-        "png,svg",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    cli("swarm")
+        .flag("--scene", &scene)
+        .words("--backend cpu --format png,svg")
+        .flag("--out", &out)
+        .ok();
     check_swarm_outputs(&out, 24);
     common::assert_svg_says(
         &out.join("trajectories.svg"),
@@ -91,15 +84,11 @@ fn swarm_writes_states_trajectories_summary_and_figure() {
     );
     // The same run again gives the same bytes (seeded, deterministic).
     let out2 = dir.path().join("cpu2");
-    let o = magswarm(&[
-        "swarm",
-        "--scene",
-        &scene,
-        "--backend",
-        "cpu",
-        "--out",
-        out2.to_str().unwrap(),
-    ]);
+    let o = cli("swarm")
+        .flag("--scene", &scene)
+        .words("--backend cpu")
+        .flag("--out", &out2)
+        .run();
     assert!(o.status.success());
     for f in [
         "final.csv",
@@ -115,16 +104,11 @@ fn swarm_writes_states_trajectories_summary_and_figure() {
     }
     if common::gpu("swarm_writes_states_trajectories_summary_and_figure").is_some() {
         let g = dir.path().join("gpu");
-        let o = magswarm(&[
-            "swarm",
-            "--scene",
-            &scene,
-            "--backend",
-            "gpu",
-            "--out",
-            g.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        cli("swarm")
+            .flag("--scene", &scene)
+            .words("--backend gpu")
+            .flag("--out", &g)
+            .ok();
         check_swarm_outputs(&g, 24);
     }
 }
@@ -134,22 +118,11 @@ fn basin_writes_map_exr_and_summary() {
     let dir = tempfile::tempdir().unwrap();
     let scene = small_scene(dir.path());
     let out = dir.path().join("basin");
-    let o = magswarm(&[
-        "basin",
-        "--scene",
-        &scene,
-        "--resolution",
-        "9x6",
-        "--duration",
-        "0.5",
-        "--tolerance",
-        "2e-3",
-        "--backend",
-        "cpu",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    cli("basin")
+        .flag("--scene", &scene)
+        .words("--resolution 9x6 --duration 0.5 --tolerance 2e-3 --backend cpu")
+        .flag("--out", &out)
+        .ok();
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["cells"], serde_json::json!([9, 6]));
@@ -178,22 +151,7 @@ fn basin_writes_map_exr_and_summary() {
 
 #[test]
 fn bench_swarm_prints_robot_steps_per_second() {
-    let o = magswarm(&[
-        "bench",
-        "swarm",
-        "--robots",
-        "500",
-        "--steps",
-        "2",
-        "--backend",
-        "cpu",
-        "--min-time",
-        "0",
-        "--field-resolution",
-        "64x64",
-        "--json",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = cli("bench swarm --robots 500 --steps 2 --backend cpu --min-time 0 --field-resolution 64x64 --json").ok();
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(v["robot_steps_per_second"].as_f64().unwrap() > 0.0);
     assert!(v["ratio_to_field"].as_f64().unwrap() > 0.0);
@@ -205,25 +163,7 @@ fn bench_swarm_prints_robot_steps_per_second() {
         .starts_with("direct"));
     // On the GPU, `--field interpolated` is used and reported.
     if common::gpu("bench_swarm_prints_robot_steps_per_second").is_some() {
-        let o = magswarm(&[
-            "bench",
-            "swarm",
-            "--robots",
-            "500",
-            "--steps",
-            "2",
-            "--backend",
-            "gpu",
-            "--field",
-            "interpolated",
-            "--min-time",
-            "0",
-            "--field-resolution",
-            "none",
-            "--breakdown",
-            "--json",
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let o = cli("bench swarm --robots 500 --steps 2 --backend gpu --field interpolated --min-time 0 --field-resolution none --breakdown --json").ok();
         let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
         let how = v["field_evaluation"].as_str().unwrap();
         assert!(how.starts_with("interpolated over"), "{how}");
@@ -250,25 +190,13 @@ fn bench_swarm_prints_robot_steps_per_second() {
         );
     }
     // --breakdown times GPU dispatches: refused on the CPU, saying what to change.
-    let o = magswarm(&[
-        "bench",
-        "swarm",
-        "--robots",
-        "10",
-        "--backend",
-        "cpu",
-        "--breakdown",
-    ]);
-    assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = cli("bench swarm --robots 10 --backend cpu --breakdown").fails();
     assert!(
         err.contains("--breakdown") && err.contains("--backend gpu"),
         "{err}"
     );
     // A bad --field value names the flag and the value.
-    let o = magswarm(&["bench", "swarm", "--robots", "10", "--field", "fast"]);
-    assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = cli("bench swarm --robots 10 --field fast").fails();
     assert!(err.contains("--field") && err.contains("fast"), "{err}");
 }
 
@@ -324,8 +252,10 @@ fn auto_backend_runs_small_swarms_on_the_gpu_when_there_is_an_adapter() {
     let dir = tempfile::tempdir().unwrap();
     let scene = small_scene(dir.path());
     let out = dir.path().join("auto");
-    let o = magswarm(&["swarm", "--scene", &scene, "--out", out.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = cli("swarm")
+        .flag("--scene", &scene)
+        .flag("--out", &out)
+        .ok();
     let manifest = common::read_manifest(&out);
     // A CPU adapter (lavapipe) counts: the interpolated field puts it ahead of the f64 path.
     let expected = match common::gpu("auto_backend_small_swarm") {

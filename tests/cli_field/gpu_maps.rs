@@ -274,20 +274,13 @@ fn gpu_b_only_map_matches_cpu_and_full_maps() {
     let dir = tempfile::tempdir().unwrap();
     let read = |backend: &str, quantities: &str, chunk: &str| {
         let out = dir.path().join(format!("{backend}-{quantities}-{chunk}"));
-        let o = magswarm(&[
-            "field",
-            "--backend",
-            backend,
-            "--resolution",
-            "40x30",
-            "--quantities",
-            quantities,
-            "--chunk-points",
-            chunk,
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        cli("field")
+            .flag("--backend", backend)
+            .words("--resolution 40x30")
+            .flag("--quantities", quantities)
+            .flag("--chunk-points", chunk)
+            .flag("--out", &out)
+            .ok();
         read_all_flat_layers_from_file(out.join("field.exr")).unwrap()
     };
     let (b_only, full, cpu) = (
@@ -335,19 +328,7 @@ fn gpu_b_only_map_matches_cpu_and_full_maps() {
             "sample {k}: Bmag differs by {dm:e}, scale {scale:e}"
         );
     }
-    let o = magswarm(&[
-        "bench",
-        "field",
-        "--backend",
-        "gpu",
-        "--b-only",
-        "--resolution",
-        "64x64",
-        "--min-time",
-        "0",
-        "--json",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = cli("bench field --backend gpu --b-only --resolution 64x64 --min-time 0 --json").ok();
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["quantities"], "b");
     assert!(v["points_per_second"].as_f64().unwrap() > 0.0);

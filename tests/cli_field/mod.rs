@@ -2,7 +2,7 @@
 //! exr crate), the PNG is deterministic, and bad requests fail with clear errors and no files.
 
 use crate::common;
-use crate::common::magswarm;
+use crate::common::{cli, magswarm};
 
 use std::path::Path;
 use std::process::Command;
@@ -151,15 +151,9 @@ fn bad_requests_fail_clearly_and_leave_no_files() {
     );
     let blocked = dir.path().join("file");
     std::fs::write(&blocked, "x").unwrap();
-    let o2 = magswarm(&[
-        "field",
-        "--backend",
-        "cpu",
-        "--resolution",
-        "4x4",
-        "--out",
-        blocked.join("sub").to_str().unwrap(),
-    ]);
+    let o2 = cli("field --backend cpu --resolution 4x4")
+        .flag("--out", blocked.join("sub").to_str().unwrap())
+        .run();
     assert!(!o2.status.success());
     assert!(String::from_utf8_lossy(&o2.stderr).contains("cannot create the output folder"));
 }
@@ -191,16 +185,9 @@ fn demo_writes_the_paper_figures_deterministically() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo");
     let run = || {
-        let o = magswarm(&[
-            "demo",
-            "--backend",
-            "cpu",
-            "--format",
-            "png,svg",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        cli("demo --backend cpu --format png,svg")
+            .flag("--out", &out)
+            .ok();
     };
     run();
     let names = [

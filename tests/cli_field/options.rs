@@ -77,21 +77,10 @@ fn bench_field_breakdown_accounts_for_the_plan() {
         return;
     }
     let scene = format!("{}/scenes/paper_actuator.toml", env!("CARGO_MANIFEST_DIR"));
-    let o = magswarm(&[
-        "bench",
-        "field",
-        "--backend",
-        "gpu",
-        "--scene",
-        &scene,
-        "--resolution",
-        "256x64",
-        "--min-time",
-        "0",
-        "--breakdown",
-        "--json",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = cli("bench field --backend gpu")
+        .flag("--scene", &scene)
+        .words("--resolution 256x64 --min-time 0 --breakdown --json")
+        .ok();
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let b = &v["breakdown"];
     let secs = |k: &str| b[k].as_f64().unwrap();
@@ -126,19 +115,7 @@ fn bench_field_breakdown_accounts_for_the_plan() {
         let c = k["compile_seconds"].as_f64();
         assert!(c.is_some_and(|c| c > 0.0), "{k}");
     }
-    let o = magswarm(&[
-        "bench",
-        "field",
-        "--backend",
-        "cpu",
-        "--resolution",
-        "64x64",
-        "--min-time",
-        "0",
-        "--breakdown",
-    ]);
-    assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = cli("bench field --backend cpu --resolution 64x64 --min-time 0 --breakdown").fails();
     assert!(
         err.contains("--breakdown") && err.contains("--backend gpu"),
         "{err}"
@@ -285,17 +262,9 @@ fn a_zip_level_without_zip_or_out_of_range_is_refused() {
 fn a_bad_figure_format_names_the_flag_and_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("f");
-    let o = magswarm(&[
-        "field",
-        "--format",
-        "png,jpg",
-        "--backend",
-        "cpu",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = cli("field --format png,jpg --backend cpu")
+        .flag("--out", &out)
+        .fails();
     assert!(err.contains("--format") && err.contains("\"jpg\""), "{err}");
     assert!(!out.exists());
 }

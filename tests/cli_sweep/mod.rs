@@ -12,6 +12,7 @@ use std::time::{Duration, Instant};
 use serde_json::Value;
 
 use crate::common;
+use crate::common::cli;
 
 /// The paper's starting actuator: every design here (FOUR, CHEAP, ...) sets keys of it, so
 /// every `sweep` and `optimize` below runs on it unless it names its own `--scene` (the
@@ -20,14 +21,25 @@ fn paper_scene() -> String {
     format!("{}/scenes/paper_actuator.toml", env!("CARGO_MANIFEST_DIR"))
 }
 
-fn magswarm(args: &[&str]) -> Output {
-    let mut args: Vec<String> = args.iter().map(|a| a.to_string()).collect();
+/// Runs `c`, naming the paper's actuator as the scene of a `sweep` or `optimize` that names
+/// none (`sweep merge` reads no scene).
+fn run(c: common::Cli) -> Output {
+    let args: Vec<String> = c
+        .args()
+        .iter()
+        .map(|a| a.to_string_lossy().into())
+        .collect();
     let runs_designs = matches!(args.first().map(String::as_str), Some("sweep" | "optimize"))
         && args.get(1).map(String::as_str) != Some("merge");
     if runs_designs && !args.iter().any(|a| a == "--scene") {
-        args.extend(["--scene".to_string(), paper_scene()]);
+        return c.flag("--scene", paper_scene()).run();
     }
-    crate::common::magswarm(&args)
+    c.run()
+}
+
+/// [`run`] of a slice of arguments.
+fn magswarm(args: &[&str]) -> Output {
+    run(args.iter().fold(common::cli(""), |c, a| c.arg(a)))
 }
 
 fn ok(o: &Output) -> String {
@@ -130,18 +142,10 @@ fn a_sweeps_rows_equal_basin_and_cpoint_on_each_designs_scene() {
     let d = tempfile::tempdir().unwrap();
     let design = write(d.path(), "four.toml", FOUR);
     let out = d.path().join("sweep");
-    ok(&magswarm(&[
-        "sweep",
-        "--design",
-        s(&design),
-        "--method",
-        "grid",
-        "--backend",
-        "cpu",
-        "--save-scenes",
-        "--out",
-        s(&out),
-    ]));
+    ok(&run(cli("sweep")
+        .flag("--design", s(&design))
+        .words("--method grid --backend cpu --save-scenes")
+        .flag("--out", s(&out))));
     let rows = table(&out.join("results.csv"));
     assert_eq!(rows.len(), 4);
     let mut checked = 0;
@@ -149,33 +153,17 @@ fn a_sweeps_rows_equal_basin_and_cpoint_on_each_designs_scene() {
         let i: usize = row["design"].parse().unwrap();
         let scene = out.join("scenes").join(format!("{i:06}.toml"));
         let b = d.path().join(format!("basin{i}"));
-        ok(&magswarm(&[
-            "basin",
-            "--scene",
-            s(&scene),
-            "--resolution",
-            "8x6",
-            "--duration",
-            "8",
-            "--tolerance",
-            "1e-4",
-            "--backend",
-            "cpu",
-            "--out",
-            s(&b),
-        ]));
+        ok(&run(cli("basin")
+            .flag("--scene", s(&scene))
+            .words("--resolution 8x6 --duration 8 --tolerance 1e-4 --backend cpu")
+            .flag("--out", s(&b))));
         let sum: Value =
             serde_json::from_str(&std::fs::read_to_string(b.join("summary.json")).unwrap())
                 .unwrap();
         let cp = d.path().join(format!("cp{i}.json"));
-        let o = magswarm(&[
-            "cpoint",
-            "--scene",
-            s(&scene),
-            "--json",
-            "--u-range=-0.015,0.015",
-            "--v-range=0.049,0.069",
-        ]);
+        let o = run(cli("cpoint")
+            .flag("--scene", s(&scene))
+            .words("--json --u-range=-0.015,0.015 --v-range=0.049,0.069"));
         ok(&o);
         std::fs::write(&cp, &o.stdout).unwrap();
         let found: Value = serde_json::from_slice(&o.stdout).unwrap();

@@ -15,21 +15,12 @@ fn optimize_finds_a_known_optimum_resumes_and_extends_its_search() {
     let design = write(d.path(), "toy.toml", &toy());
     let out = d.path().join("opt");
     let run = |iters: &str| {
-        magswarm(&[
-            "optimize",
-            "--design",
-            s(&design),
-            "--particles",
-            "8",
-            "--iterations",
-            iters,
-            "--seed",
-            "3",
-            "--format",
-            "png,svg",
-            "--out",
-            s(&out),
-        ])
+        run(cli("optimize")
+            .flag("--design", s(&design))
+            .words("--particles 8")
+            .flag("--iterations", iters)
+            .words("--seed 3 --format png,svg")
+            .flag("--out", s(&out)))
     };
     let e = ok(&run("10"));
     assert!(e.contains("88 evaluations (0 from an earlier run)"), "{e}");
@@ -74,22 +65,14 @@ fn unsearchable_designs_are_refused_and_no_best_is_no_file(dir: &Path) {
         "lists.toml",
         &toy().replace("range = [0.016, 0.020]", "values = [0.016, 0.020]"),
     );
-    let e = fails(&magswarm(&[
-        "optimize",
-        "--design",
-        s(&lists),
-        "--out",
-        s(&dir.join("x")),
-    ]));
+    let e = fails(&run(cli("optimize")
+        .flag("--design", s(&lists))
+        .flag("--out", s(&dir.join("x")))));
     assert!(e.contains("parameter[0].values"), "{e}");
     let none = write(dir, "none.toml", toy().split("[objective]").next().unwrap());
-    let e = fails(&magswarm(&[
-        "optimize",
-        "--design",
-        s(&none),
-        "--out",
-        s(&dir.join("x")),
-    ]));
+    let e = fails(&run(cli("optimize")
+        .flag("--design", s(&none))
+        .flag("--out", s(&dir.join("x")))));
     assert!(e.contains("objective.terms"), "{e}");
     assert!(!dir.join("x").exists());
     // No design meets the constraints (every magnet lies outside a 1 cm envelope): the run
@@ -103,17 +86,10 @@ fn unsearchable_designs_are_refused_and_no_best_is_no_file(dir: &Path) {
         ),
     );
     let nothing = dir.join("nothing");
-    let e = ok(&magswarm(&[
-        "optimize",
-        "--design",
-        s(&boxed),
-        "--particles",
-        "2",
-        "--iterations",
-        "1",
-        "--out",
-        s(&nothing),
-    ]));
+    let e = ok(&run(cli("optimize")
+        .flag("--design", s(&boxed))
+        .words("--particles 2 --iterations 1")
+        .flag("--out", s(&nothing))));
     assert!(e.contains("no evaluated design met the constraints"), "{e}");
     assert!(!nothing.join("best.toml").exists() && !nothing.join("best.json").exists());
     let m: Value =
@@ -149,19 +125,11 @@ fn gpu_sweeps_write_the_same_rows_whatever_the_batch() {
     let mut tables = Vec::new();
     for batch in ["3", "1"] {
         let out = d.path().join(format!("batch{batch}"));
-        let o = magswarm(&[
-            "sweep",
-            "--design",
-            s(&design),
-            "--method",
-            "grid",
-            "--backend",
-            "gpu",
-            "--batch",
-            batch,
-            "--out",
-            s(&out),
-        ]);
+        let o = run(cli("sweep")
+            .flag("--design", s(&design))
+            .words("--method grid --backend gpu")
+            .flag("--batch", batch)
+            .flag("--out", s(&out)));
         ok(&o);
         let sweep: Value =
             serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap())

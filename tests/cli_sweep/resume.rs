@@ -164,24 +164,16 @@ fn shards_merged_equal_one_process_and_slurm_variables_pick_the_shard() {
     }
     // Merging with one shard left out names the missing designs and writes nothing.
     let partial = d.path().join("partial");
-    let e = fails(&magswarm(&[
-        "sweep",
-        "merge",
-        s(&sharded.join("shard-0-of-3")),
-        s(&sharded.join("shard-1-of-3")),
-        "--out",
-        s(&partial),
-    ]));
+    let e = fails(&run(cli("sweep merge")
+        .arg(s(&sharded.join("shard-0-of-3")))
+        .arg(s(&sharded.join("shard-1-of-3")))
+        .flag("--out", s(&partial))));
     assert!(e.contains("13 of 40 designs are missing: 2, 5, 8"), "{e}");
     assert!(!partial.exists());
     let merged = d.path().join("merged");
-    ok(&magswarm(&[
-        "sweep",
-        "merge",
-        s(&sharded),
-        "--out",
-        s(&merged),
-    ]));
+    ok(&run(cli("sweep merge")
+        .arg(s(&sharded))
+        .flag("--out", s(&merged))));
     assert_eq!(
         std::fs::read(merged.join("results.csv")).unwrap(),
         std::fs::read(one.join("results.csv")).unwrap()
@@ -189,14 +181,10 @@ fn shards_merged_equal_one_process_and_slurm_variables_pick_the_shard() {
     // A sweep of other designs (another seed) is not merged with these.
     let other = d.path().join("other");
     ok(&sweep(&design, ("40", "6"), &["--shard", "0/3"], &other));
-    let e = fails(&magswarm(&[
-        "sweep",
-        "merge",
-        s(&sharded),
-        s(&other),
-        "--out",
-        s(&d.path().join("mixed")),
-    ]));
+    let e = fails(&run(cli("sweep merge")
+        .arg(s(&sharded))
+        .arg(s(&other))
+        .flag("--out", s(&d.path().join("mixed")))));
     assert!(
         e.contains("not a shard of the same sweep") && e.contains("seed"),
         "{e}"

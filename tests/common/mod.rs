@@ -2,6 +2,10 @@
 
 #![allow(dead_code)]
 
+mod cli;
+pub mod skips;
+pub use cli::{cli, Cli};
+
 use glam::{DMat3, DQuat, DVec3};
 use magswarm::physics::{Actuator, CuboidMagnet};
 use serde_json::Value;
@@ -197,7 +201,8 @@ pub fn surface_distance(m: &CuboidMagnet, p: DVec3) -> f64 {
     }
 }
 
-/// The GPU selected by the environment, or `None` with a loud note when there is none.
+/// The GPU selected by the environment, or `None` with a loud note when there is none (and
+/// the test counted in the skips printed after the harness's summary, [`skips`]).
 /// With `MAGSWARM_REQUIRE_GPU=1` (set by .ci/run) a missing adapter fails the test instead.
 pub fn gpu(test: &str) -> Option<magswarm::gpu::GpuContext> {
     let instance = magswarm::gpu::instance_from_env();
@@ -211,6 +216,7 @@ pub fn gpu(test: &str) -> Option<magswarm::gpu::GpuContext> {
                 panic!("{test}: MAGSWARM_REQUIRE_GPU=1 but {e}");
             }
             eprintln!("\n*** {test}: SKIPPED, no GPU adapter: {e} ***\n");
+            skips::record(test);
             None
         }
     }
@@ -399,7 +405,7 @@ pub struct Measured {
 /// (wait4 on that child alone: the test binary's other children do not count).
 // The child is reaped by wait4 (which returns its own rusage), not by Child::wait.
 #[allow(clippy::zombie_processes)]
-pub fn magswarm_measured(args: &[&str]) -> Measured {
+pub fn magswarm_measured<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Measured {
     use std::io::Read;
     use std::os::unix::process::ExitStatusExt;
     use std::process::{Command, Stdio};

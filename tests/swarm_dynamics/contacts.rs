@@ -277,33 +277,17 @@ fn tilted_scene(confinement: &str, friction: f64, theta_deg: f64, dt: f64) -> Sc
     let t = theta_deg.to_radians();
     // The plane's normal is -y, v = z: gravity (0, -g cos, g sin) presses along +normal.
     let g = 9.80665;
-    let text = format!(
-        r#"
-[[actuator.magnet]]
-dimension = [0.001, 0.001, 0.001]
-polarization = [0.0, 0.0, 1.0]
-position = [10.0, 0.0, 0.0]
-
-[[robots]]
-{ROBOT_250}
-positions = [[0.0, 0.0, 0.0]]
-
-[workspace]
-origin = [0.0, 0.0, 0.0]
-normal = [0.0, -1.0, 0.0]
-boundary = {{ shape = "circle", radius = 1.0e4 }}
-friction = {friction}
-{confinement}
-
-[simulation]
-gravity = true
-gravity_vector = [0.0, {gy:e}, {gz:e}]
-dt = {dt:e}
-duration = {:e}
-"#,
-        dt * 400.0,
-        gy = -g * t.cos(),
-        gz = g * t.sin(),
+    let text = far_scene_text(
+        &format!("{ROBOT_250}\npositions = [[0.0, 0.0, 0.0]]"),
+        &format!(
+            "boundary = {{ shape = \"circle\", radius = 1.0e4 }}\nfriction = {friction}\n{confinement}"
+        ),
+        &format!(
+            "gravity = true\ngravity_vector = [0.0, {gy:e}, {gz:e}]\ndt = {dt:e}\nduration = {:e}",
+            dt * 400.0,
+            gy = -g * t.cos(),
+            gz = g * t.sin(),
+        ),
     );
     Scene::from_toml_str(&text, "tilted").unwrap_or_else(|e| panic!("{e}"))
 }
@@ -363,36 +347,22 @@ fn robots_slide_along_a_wall_of_posts() {
     // and drives it along it (+u) hard enough (1:1) to lift it out of every notch (the notch
     // needs 0.48:1). A robot that touches two posts must neither stick nor pass through.
     let g = 9.80665;
-    let text = format!(
-        r#"
-[[actuator.magnet]]
-dimension = [0.001, 0.001, 0.001]
-polarization = [0.0, 0.0, 1.0]
-position = [10.0, 0.0, 0.0]
-
-[[robots]]
-{ROBOT_250}
-positions = [[-0.004, 0.0, 4.0e-4], [-0.003, 0.0, 4.0e-4], [-0.002, 0.0, 4.0e-4]]
-
-[workspace]
-origin = [0.0, 0.0, 0.0]
-normal = [0.0, -1.0, 0.0]
-boundary = {{ shape = "circle", radius = 0.02 }}
+    let text = far_scene_text(
+        &format!(
+            "{ROBOT_250}\npositions = [[-0.004, 0.0, 4.0e-4], [-0.003, 0.0, 4.0e-4], [-0.002, 0.0, 4.0e-4]]"
+        ),
+        r#"boundary = { shape = "circle", radius = 0.02 }
 
 [[workspace.bristles]]
 from = [-0.0064, 0.0]
 to = [0.0064, 0.0]
 count = 41
-radius = 1.2e-4
-
-[simulation]
-gravity = true
-gravity_vector = [{gx:e}, 0.0, {gz:e}]
-dt = 1e-3
-duration = 0.1
-"#,
-        gx = 0.1 * g,
-        gz = -0.1 * g,
+radius = 1.2e-4"#,
+        &format!(
+            "gravity = true\ngravity_vector = [{gx:e}, 0.0, {gz:e}]\ndt = 1e-3\nduration = 0.1",
+            gx = 0.1 * g,
+            gz = -0.1 * g,
+        ),
     );
     let scene = Scene::from_toml_str(&text, "wall").unwrap_or_else(|e| panic!("{e}"));
     let spec = scene.swarm.as_ref().unwrap();

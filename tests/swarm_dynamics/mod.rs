@@ -20,7 +20,19 @@ use magswarm::swarm::step::RobotState;
 /// A scene whose only magnet is a 1 mm cube 10 m away (|B| ~ 1e-13 T at the robots: a
 /// field-free workspace), a 10 km disc in the xz-plane, and `sim` as the [simulation] body.
 fn far_scene(robot: &str, sim: &str) -> Scene {
-    let text = format!(
+    let robots = format!("{robot}\npositions = [[0.0, 0.0, 0.0]]");
+    let text = far_scene_text(
+        &robots,
+        "boundary = { shape = \"circle\", radius = 1.0e4 }",
+        sim,
+    );
+    Scene::from_toml_str(&text, "test").unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The far magnet's scene text with `robots` as the [[robots]] body, `workspace` after the
+/// xz-plane's origin and normal, and `sim` as the [simulation] body.
+fn far_scene_text(robots: &str, workspace: &str, sim: &str) -> String {
+    format!(
         r#"
 [[actuator.magnet]]
 dimension = [0.001, 0.001, 0.001]
@@ -28,19 +40,17 @@ polarization = [0.0, 0.0, 1.0]
 position = [10.0, 0.0, 0.0]
 
 [[robots]]
-{robot}
-positions = [[0.0, 0.0, 0.0]]
+{robots}
 
 [workspace]
 origin = [0.0, 0.0, 0.0]
 normal = [0.0, -1.0, 0.0]
-boundary = {{ shape = "circle", radius = 1.0e4 }}
+{workspace}
 
 [simulation]
 {sim}
 "#
-    );
-    Scene::from_toml_str(&text, "test").unwrap_or_else(|e| panic!("{e}"))
+    )
 }
 
 const ROBOT_250: &str = r#"radius = 250e-6

@@ -237,18 +237,8 @@ impl FieldRun {
         Ok(profile)
     }
 
-    /// The field at up to `capacity` points; results appended to `out` in order.
-    pub fn run_chunk<T: FieldRecord>(
-        &self,
-        ctx: &GpuContext,
-        pipeline: &FieldPipeline,
-        actuator: &Actuator,
-        points: &[DVec3],
-        out: &mut Vec<T>,
-    ) -> Result<(), GpuError> {
-        self.run_chunk_with(ctx, pipeline, actuator, points, out, None)
-    }
-
+    /// Chunk by chunk, each chunk's device errors (validation, out of memory) caught as
+    /// its own.
     fn run_chunks<T: FieldRecord>(
         &self,
         ctx: &GpuContext,
@@ -259,33 +249,12 @@ impl FieldRun {
         mut profile: Option<&mut ChunkProfile>,
     ) -> Result<(), GpuError> {
         for chunk in points.chunks(self.capacity) {
-            self.run_chunk_with(ctx, pipeline, actuator, chunk, out, profile.as_deref_mut())?;
+            let profile = profile.as_deref_mut();
+            ctx.checked("the field evaluation", || {
+                self.run_chunk_unchecked(ctx, pipeline, actuator, chunk, out, profile)
+            })?;
         }
         Ok(())
-    }
-
-    fn run_chunk_with<T: FieldRecord>(
-        &self,
-        ctx: &GpuContext,
-        pipeline: &FieldPipeline,
-        actuator: &Actuator,
-        points: &[DVec3],
-        out: &mut Vec<T>,
-        profile: Option<&mut ChunkProfile>,
-    ) -> Result<(), GpuError> {
-        if points.is_empty() {
-            return Ok(());
-        }
-        if points.len() > self.capacity {
-            return Err(GpuError::Mismatch(format!(
-                "{} points in a chunk of capacity {}",
-                points.len(),
-                self.capacity
-            )));
-        }
-        ctx.checked("the field evaluation", || {
-            self.run_chunk_unchecked(ctx, pipeline, actuator, points, out, profile)
-        })
     }
 
     fn run_chunk_unchecked<T: FieldRecord>(
