@@ -371,7 +371,7 @@ fn corner_methods_precision_and_image_formats() {
     // A JPEG with a .png name: a lost view, said as such.
     let images = a.join("images");
     std::fs::copy(a.join("rig.toml"), images.join("rig.toml")).unwrap();
-    // The start of a JFIF file (magswarm's image crate is built without a JPEG encoder).
+    // The start of a JFIF file.
     let mut jfif = vec![0xFF, 0xD8, 0xFF, 0xE0, 0x00, 0x10];
     jfif.extend_from_slice(b"JFIF\0");
     std::fs::write(images.join("mic1_001.png"), jfif).unwrap();
@@ -380,4 +380,49 @@ fn corner_methods_precision_and_image_formats() {
         report.contains("mic1_001.png: cannot be read as an image (a JPEG file named .png"),
         "{report}"
     );
+}
+
+/// Views rendered as JPEG (`--render-jpeg`) are written as `.jpg`, and a folder of them
+/// calibrates from the same decoded pixels to the same corners; a quality outside 1-100 is
+/// refused naming the flag, with no output folder.
+#[test]
+fn jpeg_views_are_written_read_and_bounded() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    cli("calibrate --synthetic --render --views 4 --render-jpeg 90")
+        .flag("--out", &a)
+        .ok();
+    let images = a.join("images");
+    let names: Vec<String> = std::fs::read_dir(&images)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names.len(), 12, "{names:?}");
+    assert!(names.iter().all(|n| n.ends_with(".jpg")), "{names:?}");
+    let report = std::fs::read_to_string(a.join("report.md")).unwrap();
+    assert!(report.contains("saved as JPEG of quality 90"), "{report}");
+    std::fs::copy(a.join("rig.toml"), images.join("rig.toml")).unwrap();
+    let b = dir.path().join("b");
+    let report = calibrate_images(&images, &b);
+    assert!(
+        report.contains("Views: 4 (used by camera 4, mic1 4, mic2 4"),
+        "{report}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(a.join("observations.csv")).unwrap(),
+        std::fs::read_to_string(b.join("observations.csv")).unwrap(),
+        "the folder's JPEGs gave other corners than the rendered ones"
+    );
+    for q in ["0", "101"] {
+        let out = dir.path().join(format!("q{q}"));
+        let err = cli("calibrate --synthetic --render --views 3 --render-jpeg")
+            .arg(q)
+            .flag("--out", &out)
+            .fails();
+        assert!(
+            err.contains("--render-jpeg is a JPEG quality from 1 to 100"),
+            "{err}"
+        );
+        assert!(!out.exists());
+    }
 }

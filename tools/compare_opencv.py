@@ -16,13 +16,17 @@ For each (blur, noise) condition: magswarm renders a synthetic rig with known tr
 OpenCV's corners are put in magswarm's order by matching each to the nearest exact projection
 (an ordering, not an accuracy, question; a view where OpenCV finds no board counts as lost).
 
+With `--renderer independent` the images are drawn again by tools/render_independent.py (another
+method, other grey levels) from the same truth, so that neither detector is judged on
+magswarm's own renderer.
+
 Usage: tools/compare_opencv.py [--magswarm target/release/magswarm] [--views 12] [--seeds 3]
-       [--conditions 0.8:2,1.5:2,0.5:2,0.8:5] [--out DIR] [--json FILE]
-Needs numpy and opencv-python-headless (PyPI) in the Python that runs it.
+       [--conditions 0.8:2,1.5:2,0.5:2,0.8:5] [--renderer magswarm|independent] [--out DIR]
+       [--json FILE]
+Needs numpy, scipy and opencv-python-headless (PyPI) in the Python that runs it.
 """
 
 import argparse
-import csv
 import json
 import math
 import os
@@ -33,6 +37,9 @@ import time
 import tomllib
 
 import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from render_independent import read_corners as read_points, render_folder  # noqa: E402
 
 try:
     import cv2
@@ -50,15 +57,6 @@ def run(cmd):
     return time.perf_counter() - t
 
 
-def read_points(path):
-    pts = {}
-    with open(path) as f:
-        for r in csv.DictReader(f):
-            pts.setdefault((r["sensor"], int(r["view"])), {})[int(r["point"])] = (
-                float(r["u"]), float(r["v"]))
-    return pts
-
-
 def rms(found, exact):
     d = [(found[k][p][0] - exact[k][p][0]) ** 2 + (found[k][p][1] - exact[k][p][1]) ** 2
          for k in found for p in found[k]]
@@ -72,7 +70,9 @@ def opencv_corners(images, rig, exact, views):
         g = rig["pattern"]["big" if s == "camera" else "small"]
         size = (g["cols"], g["rows"])
         for v in range(views):
-            img = cv2.imread(os.path.join(images, f"{s}_{v:03d}.png"), cv2.IMREAD_GRAYSCALE)
+            name = next(f"{s}_{v:03d}.{e}" for e in ("png", "jpg")
+                        if os.path.exists(os.path.join(images, f"{s}_{v:03d}.{e}")))
+            img = cv2.imread(os.path.join(images, name), cv2.IMREAD_GRAYSCALE)
             t = time.perf_counter()
             ok, c = cv2.findChessboardCornersSB(
                 img, size, flags=cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY)
@@ -130,22 +130,28 @@ def errors(cal_path, truth_path):
     return out
 
 
-def condition(args, blur, noise, light, seed, root):
-    d = os.path.join(root, f"blur{blur}_noise{noise}_light{light}_seed{seed}")
+def condition(args, blur, noise, light, jpeg, seed, root):
+    d = os.path.join(root, f"blur{blur}_noise{noise}_light{light}_jpeg{jpeg}_seed{seed}")
     m = os.path.join(d, "magswarm")
     spec = ["--spec", args.spec] if args.spec else []
     run([args.magswarm, "calibrate", "--synthetic", "--render", "--views", str(args.views),
          "--render-blur", str(blur), "--render-noise", str(noise),
-         "--render-illumination", str(light), "--seed", str(seed), "--out", m, "-q"] + spec)
+         "--render-illumination", str(light), "--seed", str(seed), "--out", m, "-q"] + spec
+        + (["--render-jpeg", str(jpeg)] if jpeg else []))
     images = os.path.join(m, "images")
+    if args.renderer == "independent":
+        render_folder(m, blur, noise, seed, light, jpeg=jpeg, log=lambda s: print(s, file=sys.stderr))
     views = len([f for f in os.listdir(images) if f.startswith("camera_")])
     with open(os.path.join(m, "rig.toml"), "rb") as f:
         rig = tomllib.load(f)
     subprocess.run(["cp", os.path.join(m, "rig.toml"), images], check=True)
     exact = read_points(os.path.join(m, "true_corners.csv"))
-    model = read_points(os.path.join(m, "observations.csv"))
     t_model = run([args.magswarm, "calibrate", "--images", images, "--out",
                    os.path.join(d, "model_images"), "-q"])
+    # magswarm's corners and calibration: those of the synthetic run itself on its own renders
+    # (the same pixels as the images it wrote), those of `calibrate --images` on redrawn ones.
+    mine = m if args.renderer == "magswarm" else os.path.join(d, "model_images")
+    model = read_points(os.path.join(mine, "observations.csv"))
     run([args.magswarm, "calibrate", "--images", images, "--corners", "gradient", "--out",
          os.path.join(d, "gradient"), "-q"])
     gradient = read_points(os.path.join(d, "gradient", "observations.csv")) \
@@ -156,18 +162,33 @@ def condition(args, blur, noise, light, seed, root):
     subprocess.run(["cp", os.path.join(m, "rig.toml"), cvdir], check=True)
     write_points(os.path.join(cvdir, "observations.csv"), cv)
     run([args.magswarm, "calibrate", "--points", cvdir, "--out", os.path.join(d, "opencv"), "-q"])
-    truth = os.path.join(m, "truth.toml")
+    # OpenCV as a careful user would have it: a view with any corner more than 1 px from its
+    # exact projection (a mis-found board) dropped, by an oracle that knows the truth.
+    misfound = [k for k in cv if max(math.dist(cv[k][p], exact[k][p]) for p in cv[k]) > 1.0]
+    clean = {k: cv[k] for k in cv if k not in misfound}
+    cleandir = os.path.join(d, "opencv_clean_points")
+    os.makedirs(cleandir, exist_ok=True)
+    subprocess.run(["cp", os.path.join(m, "rig.toml"), cleandir], check=True)
+    write_points(os.path.join(cleandir, "observations.csv"), clean)
+    run([args.magswarm, "calibrate", "--points", cleandir, "--out", os.path.join(d, "opencv_clean"),
+         "-q"])
+    truth = os.path.join(m, "truth.toml")  # the renders', whichever renderer drew them
     rep = lambda p: json.load(open(os.path.join(p, "report.json")))["rms_px_after_ba"]
     return {
-        "blur_px": blur, "noise": noise, "illumination": light, "views": views, "seed": seed,
+        "blur_px": blur, "noise": noise, "illumination": light, "jpeg_quality": jpeg, "views": views,
+        "seed": seed,
         "corner_rms_px": {"model": rms(model, exact),
                           "gradient": rms(gradient, exact) if gradient else None,
                           "opencv_sb": rms(cv, exact)},
-        "views_lost": {"magswarm": 3 * views - len(model), "opencv_sb": lost},
+        "views_lost": {"magswarm": 3 * views - len(model), "opencv_sb": lost,
+                       "opencv_sb_misfound": len(misfound)},
         "seconds": {"magswarm_images": t_model, "opencv_sb_detection": t_cv},
-        "rms_after_ba_px": {"magswarm": rep(m), "opencv_corners": rep(os.path.join(d, "opencv"))},
-        "errors": {"magswarm": errors(os.path.join(m, "calibration.toml"), truth),
-                   "opencv_corners": errors(os.path.join(d, "opencv", "calibration.toml"), truth)},
+        "renderer": args.renderer,
+        "rms_after_ba_px": {"magswarm": rep(mine), "opencv_corners": rep(os.path.join(d, "opencv")),
+                            "opencv_clean": rep(os.path.join(d, "opencv_clean"))},
+        "errors": {"magswarm": errors(os.path.join(mine, "calibration.toml"), truth),
+                   "opencv_corners": errors(os.path.join(d, "opencv", "calibration.toml"), truth),
+                   "opencv_clean": errors(os.path.join(d, "opencv_clean", "calibration.toml"), truth)},
     }
 
 
@@ -182,7 +203,8 @@ def table(results):
     """Per condition, over its seeds: corner RMS, lost views and times, then every
     parameter's RMS error against the truth."""
     lines = ["| condition | corners: model | gradient | OpenCV SB | views lost (magswarm / OpenCV) "
-             "| time: magswarm --images / OpenCV SB detection |", "|---|---|---|---|---|---|"]
+             "| OpenCV views mis-found | time: magswarm --images / OpenCV SB detection |",
+             "|---|---|---|---|---|---|---|"]
     for runs in results:
         r0 = runs[0]
         f = lambda k: pooled(runs, lambda r: r["corner_rms_px"][k])
@@ -190,24 +212,33 @@ def table(results):
         lost = [sum(r["views_lost"][k] for r in runs) for k in ("magswarm", "opencv_sb")]
         secs = [sum(r["seconds"][k] for r in runs) for k in ("magswarm_images", "opencv_sb_detection")]
         light = f", light -{r0['illumination']:.0%}" if r0["illumination"] else ""
+        light += f", JPEG {r0['jpeg_quality']}" if r0.get("jpeg_quality") else ""
         lines.append(f"| blur {r0['blur_px']} px, noise {r0['noise']}{light} | {f('model'):.4f} | {g} | "
-                     f"{f('opencv_sb'):.4f} | {lost[0]} / {lost[1]} | {secs[0]:.1f} s / {secs[1]:.1f} s |")
+                     f"{f('opencv_sb'):.4f} | {lost[0]} / {lost[1]} | "
+                     f"{sum(r['views_lost']['opencv_sb_misfound'] for r in runs)} | "
+                     f"{secs[0]:.1f} s / {secs[1]:.1f} s |")
     lines.append("")
     for runs in results:
         r0 = runs[0]
         light = f", illumination falling {r0['illumination']:.0%} across" if r0["illumination"] else ""
+        light += f", saved as JPEG of quality {r0['jpeg_quality']}" if r0.get("jpeg_quality") else ""
         lines.append(f"Blur {r0['blur_px']} px, noise {r0['noise']} grey levels{light}, {len(runs)} seed(s): "
                      f"RMS error against the truth over the seeds, magswarm's corners / OpenCV SB's "
-                     f"corners (the same bundle adjustment)\n")
-        lines.append("| parameter | magswarm | OpenCV SB corners | closer |\n|---|---|---|---|")
+                     f"corners, and OpenCV's with its mis-found views dropped (the same bundle "
+                     f"adjustment); closer: magswarm's against the better of OpenCV's two\n")
+        lines.append("| parameter | magswarm | OpenCV SB corners | OpenCV SB, mis-found dropped | closer |\n"
+                     "|---|---|---|---|---|")
         for k in r0["errors"]["magswarm"]:
             em = pooled(runs, lambda r: r["errors"]["magswarm"][k])
             ec = pooled(runs, lambda r: r["errors"]["opencv_corners"][k])
-            lines.append(f"| {k} | {em:.3g} | {ec:.3g} | {'magswarm' if em <= ec else 'OpenCV'} |")
+            ek = pooled(runs, lambda r: r["errors"]["opencv_clean"][k])
+            lines.append(f"| {k} | {em:.3g} | {ec:.3g} | {ek:.3g} | "
+                         f"{'magswarm' if em <= min(ec, ek) else 'OpenCV'} |")
         bm = pooled(runs, lambda r: r["rms_after_ba_px"]["magswarm"])
         bc = pooled(runs, lambda r: r["rms_after_ba_px"]["opencv_corners"])
-        lines.append(f"| RMS reprojection after BA (px) | {bm:.4f} | {bc:.4f} | "
-                     f"{'magswarm' if bm <= bc else 'OpenCV'} |")
+        bk = pooled(runs, lambda r: r["rms_after_ba_px"]["opencv_clean"])
+        lines.append(f"| RMS reprojection after BA (px) | {bm:.4f} | {bc:.4f} | {bk:.4f} | "
+                     f"{'magswarm' if bm <= min(bc, bk) else 'OpenCV'} |")
         lines.append("")
     return "\n".join(lines)
 
@@ -218,23 +249,27 @@ def main():
     ap.add_argument("--views", type=int, default=12)
     ap.add_argument("--seeds", type=int, default=3, help="renders per condition (seeds 1..N)")
     ap.add_argument("--conditions", default="0.8:2,1.5:2,0.5:2,0.8:5",
-                    help="blur_px:noise[:illumination], comma-separated (illumination: the "
-                         "fraction the brightness falls across an image)")
+                    help="blur_px:noise[:illumination[:jpeg]], comma-separated (illumination: the "
+                         "fraction the brightness falls across an image; jpeg: save the images as "
+                         "JPEG of this quality, 0 = PNG)")
     ap.add_argument("--spec", help="a synthetic rig file (calibrate --spec), e.g. "
                                    "scenes/vision_lab_rig.toml; its [views] count is used")
+    ap.add_argument("--renderer", choices=["magswarm", "independent"], default="magswarm",
+                    help="who draws the images: magswarm's renderer, or tools/render_independent.py "
+                         "(the same rigs, truths and exact corners; another method, other grey levels)")
     ap.add_argument("--out", help="keep the runs here (default: a temporary folder)")
     ap.add_argument("--json", help="write the results as JSON here")
     ap.add_argument("--check", action="store_true",
                     help="fail unless, in every condition, magswarm's model corners are closer to "
                          "the truth than OpenCV SB's and magswarm loses no view OpenCV keeps (CI)")
     args = ap.parse_args()
-    conds = [(tuple(float(x) for x in c.split(":")) + (0.0,))[:3] for c in args.conditions.split(",")]
+    conds = [(tuple(float(x) for x in c.split(":")) + (0.0, 0.0))[:4] for c in args.conditions.split(",")]
     with tempfile.TemporaryDirectory() as tmp:
         root = args.out or tmp
         os.makedirs(root, exist_ok=True)
-        results = [[condition(args, b, n, li, seed, root) for seed in range(1, args.seeds + 1)]
-                   for b, n, li in conds]
-    print(f"OpenCV {cv2.__version__}, {results[0][0]['views']} views"
+        results = [[condition(args, b, n, li, int(q), seed, root) for seed in range(1, args.seeds + 1)]
+                   for b, n, li, q in conds]
+    print(f"OpenCV {cv2.__version__}, {results[0][0]['views']} views, {args.renderer} renderer"
           f"{' of ' + args.spec if args.spec else ''}, seeds 1-{args.seeds}\n")
     print(table(results))
     if args.json:

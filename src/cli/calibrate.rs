@@ -32,7 +32,7 @@ pub struct CalibrateArgs {
     /// (`sensor,view,point,u,v`).
     #[arg(long, conflicts_with = "synthetic")]
     pub points: Option<PathBuf>,
-    /// A folder with `rig.toml` and images `<sensor>_<view>.png` (sensor camera, mic1, mic2;
+    /// A folder with `rig.toml` and images `<sensor>_<view>.png` or `.jpg` (sensor camera, mic1, mic2;
     /// view 000, 001, ...) of the chessboards; corners are detected, failed views skipped.
     #[arg(long, conflicts_with_all = ["points", "synthetic"])]
     pub images: Option<PathBuf>,
@@ -69,6 +69,10 @@ pub struct CalibrateArgs {
     /// each image (0 = even; the direction drawn per image).
     #[arg(long, default_value_t = 0.0, requires = "render")]
     pub render_illumination: f64,
+    /// With --render: write the views as JPEG of this quality (1-100) instead of PNG, and
+    /// detect the corners in the decoded JPEG, as a camera that saves JPEG would give them.
+    #[arg(long, requires = "render")]
+    pub render_jpeg: Option<u8>,
     /// Seed of the synthetic poses and noise.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -113,7 +117,7 @@ struct Inputs {
     obs: Observations,
     /// The synthetic truth, if any.
     truth: Option<SyntheticRig>,
-    /// Images rendered for `--synthetic --render`, as (file name, PNG bytes).
+    /// Images rendered for `--synthetic --render`, as (file name, PNG or JPEG bytes).
     rendered: Vec<(String, Vec<u8>)>,
     /// Skipped images and views.
     notes: Vec<String>,
@@ -157,7 +161,7 @@ fn from_images(dir: &std::path::Path, method: CornerMethod) -> anyhow::Result<In
     }
     if views == 0 {
         bail!(
-            "{}: no images named <sensor>_<view>.png (e.g. camera_000.png, mic1_000.png)",
+            "{}: no images named <sensor>_<view>.png or .jpg (e.g. camera_000.png, mic1_000.png)",
             dir.display()
         );
     }
@@ -319,9 +323,14 @@ fn provenance(args: &CalibrateArgs, synthetic: bool, notes: &mut Vec<String>) ->
         notes.insert(
             0,
             format!(
-                "Points detected in rendered images (blur {} px, noise {} grey levels; corners \
-                 refined by the {} method), not drawn with --noise-px.",
-                args.render_blur, args.render_noise, args.corners
+                "Points detected in rendered images (blur {} px, noise {} grey levels{}; \
+                 corners refined by the {} method), not drawn with --noise-px.",
+                args.render_blur,
+                args.render_noise,
+                args.render_jpeg
+                    .map(|q| format!(", saved as JPEG of quality {q}"))
+                    .unwrap_or_default(),
+                args.corners
             ),
         );
     }

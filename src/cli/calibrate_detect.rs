@@ -11,9 +11,16 @@ use magswarm::vision::rig::{Observations, Rig, SensorId, SyntheticRig};
 
 use super::calibrate::CalibrateArgs;
 
-/// `<sensor>_<view>.png` -> (sensor, view).
+/// The extensions of the images a folder may hold, in the order one is chosen when a view has
+/// several: PNG (lossless) first.
+const IMAGE_EXTENSIONS: [&str; 3] = ["png", "jpg", "jpeg"];
+
+/// `<sensor>_<view>.png` (or `.jpg`, `.jpeg`) -> (sensor, view).
 pub(super) fn image_name(name: &str) -> Option<(SensorId, usize)> {
-    let stem = name.strip_suffix(".png")?;
+    let (stem, ext) = name.rsplit_once('.')?;
+    if !IMAGE_EXTENSIONS.contains(&ext) {
+        return None;
+    }
     let (sensor, view) = stem.rsplit_once('_')?;
     Some((SensorId::parse(sensor)?, view.parse().ok()?))
 }
@@ -45,16 +52,21 @@ fn detect_image(
         Ok(b) => b,
         Err(e) => return ImageResult::Unreadable(e.to_string()),
     };
+    let declared = if path.extension().is_some_and(|e| e == "png") {
+        image::ImageFormat::Png
+    } else {
+        image::ImageFormat::Jpeg
+    };
     // A JPEG renamed .png: say so (the decoder's "invalid PNG signature" does not), and that
-    // JPEG's block compression moves corners by tenths of a pixel.
-    if bytes.starts_with(&[0xFF, 0xD8, 0xFF]) {
+    // JPEG's block compression moves corners (docs/vision.md, "JPEG").
+    if declared == image::ImageFormat::Png && bytes.starts_with(&[0xFF, 0xD8, 0xFF]) {
         return ImageResult::Unreadable(
-            "a JPEG file named .png; save the camera's images as PNG (lossless: JPEG's blocks \
-             move corners)"
+            "a JPEG file named .png; name it .jpg, or better save the camera's images as PNG \
+             (lossless: JPEG's blocks move corners)"
                 .into(),
         );
     }
-    let img = match image::load_from_memory_with_format(&bytes, image::ImageFormat::Png) {
+    let img = match image::load_from_memory_with_format(&bytes, declared) {
         Ok(img) => img.to_luma8(),
         Err(e) => return ImageResult::Unreadable(e.to_string()),
     };
@@ -74,6 +86,17 @@ fn detect_image(
     ImageResult::Detected(detect_corners(&img, rig.grid(id), method).map_err(|e| e.to_string()))
 }
 
+/// The image of view `v` of sensor `id` in `dir`: the first of `<sensor>_<v>.png`, `.jpg`
+/// and `.jpeg` that exists (the `.png` name when none does, for the note that it is missing).
+fn view_image(dir: &std::path::Path, id: SensorId, v: usize) -> std::path::PathBuf {
+    let named = |ext: &str| dir.join(format!("{}_{v:03}.{ext}", id.name()));
+    IMAGE_EXTENSIONS
+        .iter()
+        .map(|e| named(e))
+        .find(|p| p.exists())
+        .unwrap_or_else(|| named("png"))
+}
+
 /// Detects the pattern in every image of a folder, the images on all cores (each is read
 /// and searched on its own; the results are gathered in sensor and view order, so the notes and
 /// the observations do not depend on the number of threads); failures are noted and the view
@@ -89,7 +112,7 @@ pub(super) fn detect_folder(
     use rayon::prelude::*;
     let jobs: Vec<(SensorId, std::path::PathBuf)> = SensorId::ALL
         .into_iter()
-        .flat_map(|id| (0..views).map(move |v| (id, dir.join(format!("{}_{v:03}.png", id.name())))))
+        .flat_map(|id| (0..views).map(move |v| (id, view_image(dir, id, v))))
         .collect();
     let results: Vec<ImageResult> = jobs
         .par_iter()
@@ -169,6 +192,25 @@ pub(super) fn corners_csv(obs: &Observations, fits: &Fits) -> String {
     s
 }
 
+/// A rendered view as its file: name, bytes (PNG, or JPEG of quality `jpeg`) and the image
+/// those bytes decode to, which is the one detected.
+fn encoded(
+    img: image::GrayImage,
+    id: SensorId,
+    v: usize,
+    jpeg: Option<u8>,
+) -> anyhow::Result<(String, Vec<u8>, image::GrayImage)> {
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    let Some(quality) = jpeg else {
+        img.write_to(&mut bytes, image::ImageFormat::Png)?;
+        return Ok((format!("{}_{v:03}.png", id.name()), bytes.into_inner(), img));
+    };
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut bytes, quality).encode_image(&img)?;
+    let bytes = bytes.into_inner();
+    let decoded = image::load_from_memory_with_format(&bytes, image::ImageFormat::Jpeg)?.to_luma8();
+    Ok((format!("{}_{v:03}.jpg", id.name()), bytes, decoded))
+}
+
 /// Renders every view of a synthetic rig and detects the corners in the images.
 pub(super) fn render_and_detect(
     syn: &SyntheticRig,
@@ -190,6 +232,9 @@ pub(super) fn render_and_detect(
             "--render-illumination must be from 0 (even) to 0.9 (the far side 10 % as bright), got {}",
             args.render_illumination
         );
+    }
+    if let Some(q) = args.render_jpeg.filter(|q| !(1..=100).contains(q)) {
+        bail!("--render-jpeg is a JPEG quality from 1 to 100, got {q}");
     }
     let opts = RenderOptions {
         seed: args.seed,
@@ -217,17 +262,16 @@ pub(super) fn render_and_detect(
                 ..opts
             };
             let img = render_view(syn.truth.sensor(id), &t, syn.truth.grid(id), &view_opts);
+            let (name, bytes, img) = encoded(img, id, v, args.render_jpeg)?;
             let found = match detect_corners(&img, syn.truth.grid(id), args.corners) {
                 Ok(d) => Some(d),
                 Err(e) => {
-                    notes.push(format!("{}_{v:03}.png: {e}; view skipped", id.name()));
+                    notes.push(format!("{name}: {e}; view skipped"));
                     None
                 }
             };
             push_detection(&mut obs, fits, id, found);
-            let mut png = std::io::Cursor::new(Vec::new());
-            img.write_to(&mut png, image::ImageFormat::Png)?;
-            rendered.push((format!("{}_{v:03}.png", id.name()), png.into_inner()));
+            rendered.push((name, bytes));
         }
     }
     if terminal {
