@@ -356,6 +356,11 @@ fn corner_methods_precision_and_image_formats() {
             "nan",
             "--render-noise must be from 0 to 50",
         ),
+        (
+            "--render-defocus",
+            "=-1",
+            "--render-defocus must be from 0 to 50",
+        ),
     ] {
         let out = dir.path().join(format!("bad{flag}"));
         let o = if let Some(v) = value.strip_prefix('=') {

@@ -150,3 +150,65 @@ fn uneven_illumination_does_not_move_model_corners() {
     let (_, m, _) = corner_rms(opts, 1, 6);
     assert!(m <= 0.004, "model corners under uneven light {m} px RMS");
 }
+
+/// One view of `id` rendered noise-free with `defocus_px`: the model corners' RMS distance to
+/// the exact projections, px, and the blur each corner's fit found, px.
+fn defocused_corners(id: SensorId, defocus_px: f64) -> (f64, Vec<f64>) {
+    let syn = SyntheticRig::paper(1, 8);
+    let rig = &syn.truth;
+    let t = rig.sensor_t_grid(id, &syn.views[0]);
+    let grid = rig.grid(id);
+    let opts = RenderOptions {
+        noise: 0.0,
+        defocus_px,
+        seed: 3,
+        ..Default::default()
+    };
+    let img = render_view(rig.sensor(id), &t, grid, &opts);
+    let m = detect_corners(&img, grid, CornerMethod::Model).unwrap();
+    let mut sq = 0.0;
+    let mut blurs = Vec::new();
+    for k in 0..grid.len() {
+        let exact = rig.sensor(id).project_from(&t, grid.point(k)).unwrap();
+        sq += (m.points[k] - exact).length_squared();
+        blurs.push(
+            m.fits[k]
+                .expect("a clean render's corners are fitted")
+                .blur_px,
+        );
+    }
+    ((sq / grid.len() as f64).sqrt(), blurs)
+}
+
+/// Defocus growing by 1.5 px across each image (a board tilted against a shallow depth of
+/// field): the blur the corners' fits find grows with it (nowhere less than in focus, its
+/// spread over the board's corners wider: measured 0.003 px in focus, 0.63-0.78 px
+/// defocused), and a blur that varies over the image moves the noise-free corners little
+/// (measured 0.0025-0.0034 px RMS against 0.0016-0.0018 in focus; bound 0.006, the
+/// renderer's and the model's own error at the largest blur with room for another view).
+#[test]
+fn defocus_across_an_image_is_what_the_corner_fits_find() {
+    for id in SensorId::ALL {
+        let (e0, b0) = defocused_corners(id, 0.0);
+        let (e1, b1) = defocused_corners(id, 1.5);
+        let spread = |b: &[f64]| {
+            b.iter().cloned().fold(f64::MIN, f64::max) - b.iter().cloned().fold(f64::MAX, f64::min)
+        };
+        println!(
+            "{id:?}: corners {e0:.4} -> {e1:.4} px; fitted blur spread {:.3} -> {:.3} px",
+            spread(&b0),
+            spread(&b1)
+        );
+        for (k, (a, b)) in b0.iter().zip(&b1).enumerate() {
+            assert!(
+                b >= &(a - 0.02),
+                "{id:?} corner {k}: blur {a} in focus, {b} defocused"
+            );
+        }
+        assert!(
+            spread(&b1) > spread(&b0) + 0.3,
+            "{id:?}: the fitted blur does not follow the defocus"
+        );
+        assert!(e1 <= 0.006, "{id:?}: defocused corners {e1} px RMS");
+    }
+}

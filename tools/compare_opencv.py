@@ -130,17 +130,19 @@ def errors(cal_path, truth_path):
     return out
 
 
-def condition(args, blur, noise, light, jpeg, seed, root):
-    d = os.path.join(root, f"blur{blur}_noise{noise}_light{light}_jpeg{jpeg}_seed{seed}")
+def condition(args, blur, noise, light, jpeg, defocus, seed, root):
+    d = os.path.join(root, f"blur{blur}_noise{noise}_light{light}_jpeg{jpeg}_defocus{defocus}_seed{seed}")
     m = os.path.join(d, "magswarm")
     spec = ["--spec", args.spec] if args.spec else []
     run([args.magswarm, "calibrate", "--synthetic", "--render", "--views", str(args.views),
          "--render-blur", str(blur), "--render-noise", str(noise),
          "--render-illumination", str(light), "--seed", str(seed), "--out", m, "-q"] + spec
-        + (["--render-jpeg", str(jpeg)] if jpeg else []))
+        + (["--render-jpeg", str(jpeg)] if jpeg else [])
+        + (["--render-defocus", str(defocus)] if defocus else []))
     images = os.path.join(m, "images")
     if args.renderer == "independent":
-        render_folder(m, blur, noise, seed, light, jpeg=jpeg, log=lambda s: print(s, file=sys.stderr))
+        render_folder(m, blur, noise, seed, light, jpeg=jpeg, defocus=defocus,
+                      log=lambda s: print(s, file=sys.stderr))
     views = len([f for f in os.listdir(images) if f.startswith("camera_")])
     with open(os.path.join(m, "rig.toml"), "rb") as f:
         rig = tomllib.load(f)
@@ -175,7 +177,8 @@ def condition(args, blur, noise, light, jpeg, seed, root):
     truth = os.path.join(m, "truth.toml")  # the renders', whichever renderer drew them
     rep = lambda p: json.load(open(os.path.join(p, "report.json")))["rms_px_after_ba"]
     return {
-        "blur_px": blur, "noise": noise, "illumination": light, "jpeg_quality": jpeg, "views": views,
+        "blur_px": blur, "noise": noise, "illumination": light, "jpeg_quality": jpeg, "defocus_px": defocus,
+        "views": views,
         "seed": seed,
         "corner_rms_px": {"model": rms(model, exact),
                           "gradient": rms(gradient, exact) if gradient else None,
@@ -213,6 +216,7 @@ def table(results):
         secs = [sum(r["seconds"][k] for r in runs) for k in ("magswarm_images", "opencv_sb_detection")]
         light = f", light -{r0['illumination']:.0%}" if r0["illumination"] else ""
         light += f", JPEG {r0['jpeg_quality']}" if r0.get("jpeg_quality") else ""
+        light += f", defocus +{r0['defocus_px']} px" if r0.get("defocus_px") else ""
         lines.append(f"| blur {r0['blur_px']} px, noise {r0['noise']}{light} | {f('model'):.4f} | {g} | "
                      f"{f('opencv_sb'):.4f} | {lost[0]} / {lost[1]} | "
                      f"{sum(r['views_lost']['opencv_sb_misfound'] for r in runs)} | "
@@ -222,6 +226,7 @@ def table(results):
         r0 = runs[0]
         light = f", illumination falling {r0['illumination']:.0%} across" if r0["illumination"] else ""
         light += f", saved as JPEG of quality {r0['jpeg_quality']}" if r0.get("jpeg_quality") else ""
+        light += f", blur growing by {r0['defocus_px']} px across" if r0.get("defocus_px") else ""
         lines.append(f"Blur {r0['blur_px']} px, noise {r0['noise']} grey levels{light}, {len(runs)} seed(s): "
                      f"RMS error against the truth over the seeds, magswarm's corners / OpenCV SB's "
                      f"corners, and OpenCV's with its mis-found views dropped (the same bundle "
@@ -249,9 +254,10 @@ def main():
     ap.add_argument("--views", type=int, default=12)
     ap.add_argument("--seeds", type=int, default=3, help="renders per condition (seeds 1..N)")
     ap.add_argument("--conditions", default="0.8:2,1.5:2,0.5:2,0.8:5",
-                    help="blur_px:noise[:illumination[:jpeg]], comma-separated (illumination: the "
-                         "fraction the brightness falls across an image; jpeg: save the images as "
-                         "JPEG of this quality, 0 = PNG)")
+                    help="blur_px:noise[:illumination[:jpeg[:defocus]]], comma-separated "
+                         "(illumination: the fraction the brightness falls across an image; jpeg: "
+                         "save the images as JPEG of this quality, 0 = PNG; defocus: px by which "
+                         "the blur grows across an image)")
     ap.add_argument("--spec", help="a synthetic rig file (calibrate --spec), e.g. "
                                    "scenes/vision_lab_rig.toml; its [views] count is used")
     ap.add_argument("--renderer", choices=["magswarm", "independent"], default="magswarm",
@@ -263,12 +269,12 @@ def main():
                     help="fail unless, in every condition, magswarm's model corners are closer to "
                          "the truth than OpenCV SB's and magswarm loses no view OpenCV keeps (CI)")
     args = ap.parse_args()
-    conds = [(tuple(float(x) for x in c.split(":")) + (0.0, 0.0))[:4] for c in args.conditions.split(",")]
+    conds = [(tuple(float(x) for x in c.split(":")) + (0.0, 0.0, 0.0))[:5] for c in args.conditions.split(",")]
     with tempfile.TemporaryDirectory() as tmp:
         root = args.out or tmp
         os.makedirs(root, exist_ok=True)
-        results = [[condition(args, b, n, li, int(q), seed, root) for seed in range(1, args.seeds + 1)]
-                   for b, n, li, q in conds]
+        results = [[condition(args, b, n, li, int(q), dz, seed, root) for seed in range(1, args.seeds + 1)]
+                   for b, n, li, q, dz in conds]
     print(f"OpenCV {cv2.__version__}, {results[0][0]['views']} views, {args.renderer} renderer"
           f"{' of ' + args.spec if args.spec else ''}, seeds 1-{args.seeds}\n")
     print(table(results))

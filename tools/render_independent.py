@@ -21,12 +21,13 @@ drawn anew, in place:
   edge and no corner. magswarm's renderer instead clips each cell's footprint polygon exactly
   against the squares, from the grid side.
 - Optics blur: a Gaussian of `--blur` px on the cell grid (scipy.ndimage, truncated at 5
-  sigma), then each pixel is the mean of its cells. Noise: Gaussian, numpy's PCG64 seeded by
+  sigma), then each pixel is the mean of its cells; with `--defocus` the blur grows linearly
+  across the image (images at blurs 0.25 px apart, each pixel between the two around its own). Noise: Gaussian, numpy's PCG64 seeded by
   `--seed`. Illumination falls linearly by `--illumination` across the image, left to right.
   Levels: black 20, white 235, background 100 (magswarm's: 30, 225, 128).
 
 Usage: tools/render_independent.py FOLDER [--blur 1.0] [--noise 3] [--seed 1] [--illumination 0]
-       [--jpeg QUALITY]
+       [--jpeg QUALITY] [--defocus PX]
 Needs numpy and scipy.
 """
 
@@ -141,7 +142,31 @@ def square_level(grid, x, y):
     return np.where(black, BLACK, np.where(margin, WHITE, BACKGROUND))
 
 
-def render(sensor, grid, h_inv, blur, noise, illumination, rng):
+def blurred(fine, blur, defocus, w, hgt, rng):
+    """The cells blurred (px) and averaged into pixels; with `defocus`, the blur grows
+    linearly across the image by that much, in a direction drawn from `rng`: images at blurs
+    0.25 px apart at most, each pixel interpolated between the two around its own."""
+    s = CELLS
+
+    def at(sigma):
+        f = ndimage.gaussian_filter(fine, sigma * s, mode="nearest", truncate=5.0) if sigma > 0 else fine
+        return f.reshape(hgt, s, w, s).mean(axis=(1, 3))
+    if defocus <= 0:
+        return at(blur)
+    steps = max(1, int(np.ceil(defocus / 0.25)))
+    a = rng.uniform(0, 2 * np.pi)
+    u, v = np.meshgrid(np.arange(w), np.arange(hgt))
+    d = u * np.cos(a) + v * np.sin(a)
+    f = (d - d.min()) / (d.max() - d.min()) * steps
+    k = np.minimum(np.floor(f).astype(int), steps - 1)
+    img = np.zeros((hgt, w))
+    for i in range(steps + 1):
+        level = at(blur + defocus * i / steps)
+        img += np.where(k == i, (1 - (f - k)) * level, 0) + np.where(k == i - 1, (f - k) * level, 0)
+    return img
+
+
+def render(sensor, grid, h_inv, blur, noise, illumination, rng, defocus=0.0):
     """One image, grey levels 0-255 (uint8). A cell's board point is the bilinear
     interpolation of the exact map at the four pixel centres around it (the map is smooth:
     perspective and distortion bend it over a pixel by far less than 1e-6 px); its footprint's
@@ -177,9 +202,7 @@ def render(sensor, grid, h_inv, blur, noise, illumination, rng):
     gy = np.abs(fy_ / p - np.rint(fy_ / p)) * p
     near = (gx < hx) | (gy < hy)
     fine[near] = board_level(grid, fx_[near], fy_[near], hx[near], hy[near])
-    if blur > 0:
-        fine = ndimage.gaussian_filter(fine, blur * s, mode="nearest", truncate=5.0)
-    img = fine.reshape(hgt, s, w, s).mean(axis=(1, 3))
+    img = blurred(fine, blur, defocus, w, hgt, rng)
     if illumination:
         img *= 1 - illumination * (np.arange(w)[None, :] / (w - 1))
     if noise > 0:
@@ -197,7 +220,7 @@ def read_corners(path):
     return pts
 
 
-def render_folder(folder, blur, noise, seed, illumination=0.0, jpeg=0, log=print):
+def render_folder(folder, blur, noise, seed, illumination=0.0, jpeg=0, defocus=0.0, log=print):
     """Redraws every image of a `calibrate --synthetic --render` folder in place (a `.jpg`
     as JPEG of quality `jpeg`, by OpenCV's encoder)."""
     import cv2  # only to write PNGs
@@ -233,12 +256,12 @@ def render_folder(folder, blur, noise, seed, illumination=0.0, jpeg=0, log=print
         worst = max(worst, float(resid.max()))
         if resid.max() > 1e-6:
             sys.exit(f"{name}: the plane through the exact corners misses them by {resid.max():.2e} px")
-        img = render(sensor, grid, np.linalg.inv(h), blur, noise, illumination, rng)
+        img = render(sensor, grid, np.linalg.inv(h), blur, noise, illumination, rng, defocus)
         params = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg)] if ext == ".jpg" else []
         if not cv2.imwrite(os.path.join(images, name), img, params):
             sys.exit(f"cannot write {name}")
     log(f"rendered {folder}/images again (independent renderer): blur {blur} px, noise {noise}, "
-        f"illumination {illumination}, JPEG quality {jpeg or '-'}, seed {seed}; planes through the exact corners within {worst:.1e} px")
+        f"illumination {illumination}, defocus {defocus} px, JPEG quality {jpeg or '-'}, seed {seed}; planes through the exact corners within {worst:.1e} px")
 
 
 def main():
@@ -249,8 +272,10 @@ def main():
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--illumination", type=float, default=0.0)
     ap.add_argument("--jpeg", type=int, default=0, help="quality of the .jpg images (0: PNG only)")
+    ap.add_argument("--defocus", type=float, default=0.0,
+                    help="px by which the blur grows across each image (a tilted focal plane)")
     a = ap.parse_args()
-    render_folder(a.folder, a.blur, a.noise, a.seed, a.illumination, a.jpeg)
+    render_folder(a.folder, a.blur, a.noise, a.seed, a.illumination, a.jpeg, a.defocus)
 
 
 if __name__ == "__main__":

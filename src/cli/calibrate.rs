@@ -69,6 +69,11 @@ pub struct CalibrateArgs {
     /// each image (0 = even; the direction drawn per image).
     #[arg(long, default_value_t = 0.0, requires = "render")]
     pub render_illumination: f64,
+    /// With --render: defocus, px: the blur grows linearly across each image from
+    /// --render-blur to --render-blur plus this (a board tilted against a shallow depth of
+    /// field; the direction drawn per image).
+    #[arg(long, default_value_t = 0.0, requires = "render")]
+    pub render_defocus: f64,
     /// With --render: write the views as JPEG of this quality (1-100) instead of PNG, and
     /// detect the corners in the decoded JPEG, as a camera that saves JPEG would give them.
     #[arg(long, requires = "render")]
@@ -323,9 +328,14 @@ fn provenance(args: &CalibrateArgs, synthetic: bool, notes: &mut Vec<String>) ->
         notes.insert(
             0,
             format!(
-                "Points detected in rendered images (blur {} px, noise {} grey levels{}; \
+                "Points detected in rendered images (blur {} px{}, noise {} grey levels{}; \
                  corners refined by the {} method), not drawn with --noise-px.",
                 args.render_blur,
+                if args.render_defocus > 0.0 {
+                    format!(" growing by {} px across each image", args.render_defocus)
+                } else {
+                    String::new()
+                },
                 args.render_noise,
                 args.render_jpeg
                     .map(|q| format!(", saved as JPEG of quality {q}"))

@@ -222,6 +222,7 @@ pub(super) fn render_and_detect(
     for (flag, v) in [
         ("--render-blur", args.render_blur),
         ("--render-noise", args.render_noise),
+        ("--render-defocus", args.render_defocus),
     ] {
         if !(v.is_finite() && (0.0..=50.0).contains(&v)) {
             bail!("{flag} must be from 0 to 50, got {v}");
@@ -241,6 +242,7 @@ pub(super) fn render_and_detect(
         blur_px: args.render_blur,
         noise: args.render_noise,
         illumination: args.render_illumination,
+        defocus_px: args.render_defocus,
     };
     let mut obs = Observations {
         views: syn.views.len(),

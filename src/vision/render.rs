@@ -21,6 +21,11 @@ pub struct RenderOptions {
     /// Uneven illumination: the image's brightness falls linearly by this fraction from one
     /// side of the image to the other (0 = even), in a direction drawn from the seed.
     pub illumination: f64,
+    /// Defocus: the blur grows linearly across the image from `blur_px` to `blur_px +
+    /// defocus_px`, along a direction drawn from the seed (0 = the same blur everywhere). A
+    /// board tilted against the focal plane, as a microscope's shallow depth of field sees it,
+    /// is sharp along one line and blurred in proportion to the distance from it.
+    pub defocus_px: f64,
     /// Seed of the noise.
     pub seed: u64,
 }
@@ -31,6 +36,7 @@ impl Default for RenderOptions {
             blur_px: 0.8,
             noise: 2.0,
             illumination: 0.0,
+            defocus_px: 0.0,
             seed: 1,
         }
     }
@@ -81,8 +87,94 @@ pub fn render_view(
     grid: &PlanarGrid,
     opts: &RenderOptions,
 ) -> image::GrayImage {
-    let img = render_clean(sensor, sensor_t_grid, grid, opts.blur_px);
+    let img = if opts.defocus_px > 0.0 {
+        render_defocused(sensor, sensor_t_grid, grid, opts)
+    } else {
+        render_clean(sensor, sensor_t_grid, grid, opts.blur_px)
+    };
     add_noise(&img, sensor.width, sensor.height, opts)
+}
+
+/// The blur levels of a defocused image are at most this far apart, px: each pixel
+/// interpolates linearly between the two levels around its own blur.
+const DEFOCUS_STEP_PX: f64 = 0.25;
+
+/// Mixed into a view's seed for the direction of its defocus, so that the noise (and the
+/// illumination's direction) drawn from the seed itself stay as without defocus.
+const DEFOCUS_SEED: u64 = 0xDEF0_C05E_D0F0_C05E;
+
+/// The noise-free image of a view whose blur grows across it ([`RenderOptions::defocus_px`]):
+/// the exact cell means blurred at levels from `blur_px` to `blur_px + defocus_px`, and each
+/// pixel between the two levels around its own blur.
+pub fn render_defocused(
+    sensor: &Sensor,
+    sensor_t_grid: &DAffine3,
+    grid: &PlanarGrid,
+    opts: &RenderOptions,
+) -> Vec<f64> {
+    let (w, h) = (sensor.width as usize, sensor.height as usize);
+    let s = FINE;
+    let fine = cell_means(sensor, sensor_t_grid, grid, s);
+    let steps = (opts.defocus_px / DEFOCUS_STEP_PX).ceil().max(1.0) as usize;
+    let levels: Vec<Vec<f64>> = (0..=steps)
+        .map(|k| {
+            let blur = opts.blur_px + opts.defocus_px * k as f64 / steps as f64;
+            blur_and_bin(&fine, w, h, s, blur * s as f64)
+        })
+        .collect();
+    let ramp = Ramp::drawn(
+        sensor.width,
+        sensor.height,
+        &mut SplitMix64::new(opts.seed ^ DEFOCUS_SEED),
+    );
+    (0..w * h)
+        .map(|i| {
+            let f = ramp.fraction(i) * steps as f64;
+            let k = (f.floor() as usize).min(steps - 1);
+            let t = f - k as f64;
+            levels[k][i] * (1.0 - t) + levels[k + 1][i] * t
+        })
+        .collect()
+}
+
+/// A linear ramp across an image in a drawn direction: 0 at the image's first corner along
+/// it, 1 at the last.
+struct Ramp {
+    dir: DVec2,
+    lo: f64,
+    span: f64,
+    width: usize,
+}
+
+impl Ramp {
+    /// A ramp of an image of `width x height` px in a direction drawn from `rng`.
+    fn drawn(width: u32, height: u32, rng: &mut SplitMix64) -> Self {
+        let angle = 2.0 * std::f64::consts::PI * rng.unit();
+        Self::along(width, height, angle)
+    }
+
+    /// A ramp at `angle` (rad from the image's x axis).
+    fn along(width: u32, height: u32, angle: f64) -> Self {
+        let (w, h) = (width as f64, height as f64);
+        let dir = DVec2::new(angle.cos(), angle.sin());
+        let span = (w * dir.x.abs() + h * dir.y.abs()).max(1.0);
+        let lo = [0.0, w]
+            .iter()
+            .flat_map(|x| [0.0, h].map(|y| DVec2::new(*x, y).dot(dir)))
+            .fold(f64::INFINITY, f64::min);
+        Self {
+            dir,
+            lo,
+            span,
+            width: width as usize,
+        }
+    }
+
+    /// The ramp at pixel `i` (row major), from 0 to 1.
+    fn fraction(&self, i: usize) -> f64 {
+        let p = DVec2::new((i % self.width) as f64, (i / self.width) as f64);
+        ((p.dot(self.dir) - self.lo) / self.span).clamp(0.0, 1.0)
+    }
 }
 
 /// The noise-free image of [`render_view`] before quantisation (grey levels, row major), for
@@ -105,25 +197,16 @@ pub fn add_noise(img: &[f64], width: u32, height: u32, opts: &RenderOptions) -> 
     let mut rng = SplitMix64::new(opts.seed);
     // The ramp's direction is drawn only when there is a ramp: an even image's noise is then
     // the same as without the option.
-    let angle = if opts.illumination != 0.0 {
-        2.0 * std::f64::consts::PI * rng.unit()
+    let ramp = if opts.illumination != 0.0 {
+        Ramp::drawn(width, height, &mut rng)
     } else {
-        0.0
+        Ramp::along(width, height, 0.0)
     };
-    let (w, h) = (width as f64, height as f64);
-    let dir = DVec2::new(angle.cos(), angle.sin());
-    // The ramp's extent along `dir` over the image, so that the gain spans 1 to 1 - illumination.
-    let span = (w * dir.x.abs() + h * dir.y.abs()).max(1.0);
-    let lo = [0.0, w]
-        .iter()
-        .flat_map(|x| [0.0, h].map(|y| DVec2::new(*x, y).dot(dir)))
-        .fold(f64::INFINITY, f64::min);
     let bytes: Vec<u8> = img
         .iter()
         .enumerate()
         .map(|(i, v)| {
-            let p = DVec2::new((i % width as usize) as f64, (i / width as usize) as f64);
-            let gain = 1.0 - opts.illumination * (p.dot(dir) - lo) / span;
+            let gain = 1.0 - opts.illumination * ramp.fraction(i);
             (v * gain + opts.noise * rng.normal())
                 .round()
                 .clamp(0.0, 255.0) as u8
