@@ -14,6 +14,18 @@ fn calibrate_images(images: &std::path::Path, out: &std::path::Path) -> String {
     std::fs::read_to_string(out.join("report.md")).unwrap()
 }
 
+/// `calibrate --synthetic --render --views 4` with `extra` flags into `dir/a`, which must
+/// succeed: the folder and its images.
+fn rendered_rig(dir: &std::path::Path, extra: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let a = dir.join("a");
+    cli("calibrate --synthetic --render --views 4")
+        .words(extra)
+        .flag("--out", &a)
+        .ok();
+    let images = a.join("images");
+    (a, images)
+}
+
 #[test]
 fn synthetic_then_point_lists_give_the_same_calibration() {
     let dir = tempfile::tempdir().unwrap();
@@ -40,6 +52,7 @@ fn synthetic_then_point_lists_give_the_same_calibration() {
         "rig.toml",
         "observations.csv",
         "truth.toml",
+        "true_poses.csv",
         "manifest.json",
     ] {
         assert!(a.join(f).exists(), "{f} missing");
@@ -169,11 +182,7 @@ fn image_folders_without_images_or_rig_are_clear_errors() {
 #[test]
 fn rendered_images_calibrate_and_missing_images_are_reported() {
     let dir = tempfile::tempdir().unwrap();
-    let a = dir.path().join("a");
-    cli("calibrate --synthetic --render --views 4")
-        .flag("--out", &a)
-        .ok();
-    let images = a.join("images");
+    let (a, images) = rendered_rig(dir.path(), "");
     assert_eq!(std::fs::read_dir(&images).unwrap().count(), 12);
     // From detected corners the bundle adjustment still cuts the microscopes' error by 90 %.
     let j: serde_json::Value =
@@ -211,11 +220,7 @@ fn rendered_images_calibrate_and_missing_images_are_reported() {
 #[test]
 fn calibration_inputs_are_checked_and_failures_name_their_cause() {
     let dir = tempfile::tempdir().unwrap();
-    let a = dir.path().join("a");
-    cli("calibrate --synthetic --render --views 4")
-        .flag("--out", &a)
-        .ok();
-    let images = a.join("images");
+    let (a, images) = rendered_rig(dir.path(), "");
     std::fs::copy(a.join("rig.toml"), images.join("rig.toml")).unwrap();
     let run = |out: &str| {
         cli("calibrate")
@@ -393,11 +398,7 @@ fn corner_methods_precision_and_image_formats() {
 #[test]
 fn jpeg_views_are_written_read_and_bounded() {
     let dir = tempfile::tempdir().unwrap();
-    let a = dir.path().join("a");
-    cli("calibrate --synthetic --render --views 4 --render-jpeg 90")
-        .flag("--out", &a)
-        .ok();
-    let images = a.join("images");
+    let (a, images) = rendered_rig(dir.path(), "--render-jpeg 90");
     let names: Vec<String> = std::fs::read_dir(&images)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())

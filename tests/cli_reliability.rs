@@ -358,41 +358,23 @@ fn misspelt_adapter_variables_name_themselves() {
     let d = tempfile::tempdir().unwrap();
     let pts = points_file(d.path());
     let out = d.path().join("o.csv");
-    let o = out.to_str().unwrap();
-    let r = cli("eval")
-        .flag("--points", &pts)
-        .flag("--out", o)
-        .words("--backend gpu")
-        .env("WGPU_BACKEND", "bogus")
-        .run();
-    assert!(!r.status.success());
-    assert!(
-        stderr(&r).contains("WGPU_BACKEND=`bogus` is not understood"),
-        "{}",
-        stderr(&r)
-    );
-    let r = cli("eval")
-        .flag("--points", &pts)
-        .flag("--out", o)
-        .words("--backend auto")
-        .env("WGPU_POWER_PREF", "bogus")
-        .run();
-    assert!(!r.status.success());
-    assert!(stderr(&r).contains("WGPU_POWER_PREF"), "{}", stderr(&r));
+    // `eval` on `backend` with one variable set: its stderr, the run having failed.
+    let fails_with = |backend: &str, var: &str, value: &str| {
+        cli("eval")
+            .flag("--points", &pts)
+            .flag("--out", &out)
+            .flag("--backend", backend)
+            .env(var, value)
+            .fails()
+    };
+    let e = fails_with("gpu", "WGPU_BACKEND", "bogus");
+    assert!(e.contains("WGPU_BACKEND=`bogus` is not understood"), "{e}");
+    let e = fails_with("auto", "WGPU_POWER_PREF", "bogus");
+    assert!(e.contains("WGPU_POWER_PREF"), "{e}");
     // A filter that excludes every adapter says so, and lists what the machine has.
     if common::gpu("misspelt_adapter_variables_name_themselves").is_some() {
-        let r = cli("eval")
-            .flag("--points", &pts)
-            .flag("--out", o)
-            .words("--backend gpu")
-            .env("WGPU_BACKEND", "metal")
-            .run();
-        assert!(!r.status.success());
-        assert!(
-            stderr(&r).contains("without that filter this machine has"),
-            "{}",
-            stderr(&r)
-        );
+        let e = fails_with("gpu", "WGPU_BACKEND", "metal");
+        assert!(e.contains("without that filter this machine has"), "{e}");
     }
 }
 

@@ -4,13 +4,15 @@ method with magswarm's, so that the detectors are judged on images magswarm did 
 
 Input: a folder written by `magswarm calibrate --synthetic --render` (truth.toml: the true
 intrinsics and distortion, OpenCV's radial-tangential model; rig.toml: the two grids;
-true_corners.csv: the exact projection of every grid point). Every image in its images/ is
+true_corners.csv: the exact projection of every grid point of the views wholly in an image;
+true_poses.csv: every view's pose). Every image in its images/ is
 drawn anew, in place:
 
-- The board's plane is found from the truth alone: the exact corners are undistorted (Newton on
-  OpenCV's model, to 1e-13 px) and a homography from the grid plane to the normalised image
-  plane is fitted to them (exact data: its residual is printed, and refused above 1e-6 px).
-  A wrong distortion model or point order would show there.
+- The board's plane is found from the truth alone: from the view's true pose (true_poses.csv,
+  where the folder has it: a board partly outside the image is drawn too), else as a homography
+  fitted to the exact corners undistorted by its own Newton solver. Either way the plane must
+  put the exact corners where true_corners.csv has them, through OpenCV's model, within 1e-6 px
+  (the worst is printed): a wrong distortion model, point order or pose would show there.
 - Each pixel is cut into S x S cells (S = 4). Every pixel centre is undistorted and mapped
   back onto the board exactly; a cell's centre is placed on the board by bilinear
   interpolation of that map between the pixel centres around it. The board is a sum of rectangles: the white margin one square wide around
@@ -220,6 +222,50 @@ def read_corners(path):
     return pts
 
 
+def read_poses(path):
+    """true_poses.csv as {(sensor, view): (unit quaternion x y z w, translation m)}."""
+    with open(path) as f:
+        return {(r["sensor"], int(r["view"])): (
+            [float(r[k]) for k in ("qx", "qy", "qz", "qw")],
+            [float(r[k]) for k in ("tx_m", "ty_m", "tz_m")]) for r in csv.DictReader(f)}
+
+
+def board_and_pixels(grid, corners):
+    """The grid points (m, in the grid's plane) and their exact pixels, in point order."""
+    k = np.array(sorted(corners))
+    board = np.stack([(k % grid["cols"]) * grid["pitch"], (k // grid["cols"]) * grid["pitch"]], 1)
+    return board, np.array([corners[p] for p in k])
+
+
+def plane(sensor, grid, corners, pose, name):
+    """The homography from the grid's plane to the normalised image plane: from the view's
+    true pose where the folder gives it (the columns r1, r2, t of sensor_T_grid), else fitted
+    to the undistorted exact corners."""
+    if pose is not None:
+        (x, y, z, w), t = pose
+        r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        return np.stack([r[:, 0], r[:, 1], np.array(t)], 1)
+    if corners is None:
+        sys.exit(f"{name}: neither a true pose nor exact corners for it")
+    board, uv = board_and_pixels(grid, corners)
+    xn, yn = undistort(sensor, uv[:, 0], uv[:, 1])
+    return fit_homography(board, np.stack([xn, yn], 1))
+
+
+def misses(sensor, grid, corners, h, name):
+    """How far, px, the plane `h` puts the exact corners from where they are (refused above
+    1e-6 px: a wrong distortion model, point order or pose would show here)."""
+    board, uv = board_and_pixels(grid, corners)
+    q = h @ np.stack([board[:, 0], board[:, 1], np.ones(len(board))])
+    fu, fv = distort(sensor, q[0] / q[2], q[1] / q[2])
+    resid = np.hypot(fu * sensor["fx"] + sensor["cx"] - uv[:, 0], fv * sensor["fy"] + sensor["cy"] - uv[:, 1])
+    if resid.max() > 1e-6:
+        sys.exit(f"{name}: the board's plane misses its exact corners by {resid.max():.2e} px")
+    return float(resid.max())
+
+
 def render_folder(folder, blur, noise, seed, illumination=0.0, jpeg=0, defocus=0.0, log=print):
     """Redraws every image of a `calibrate --synthetic --render` folder in place (a `.jpg`
     as JPEG of quality `jpeg`, by OpenCV's encoder)."""
@@ -230,6 +276,8 @@ def render_folder(folder, blur, noise, seed, illumination=0.0, jpeg=0, defocus=0
     with open(os.path.join(folder, "rig.toml"), "rb") as f:
         rig = tomllib.load(f)
     exact = read_corners(os.path.join(folder, "true_corners.csv"))
+    poses_path = os.path.join(folder, "true_poses.csv")
+    poses = read_poses(poses_path) if os.path.exists(poses_path) else {}
     images = os.path.join(folder, "images")
     rng = np.random.Generator(np.random.PCG64(seed))
     worst = 0.0
@@ -241,21 +289,11 @@ def render_folder(folder, blur, noise, seed, illumination=0.0, jpeg=0, defocus=0
             sys.exit(f"{name}: a JPEG; give its quality (--jpeg)")
         s, v = stem.rsplit("_", 1)
         key = (s, int(v))
-        if key not in exact:
-            sys.exit(f"{name}: no exact corners for it in true_corners.csv")
         sensor = truth[s]
         grid = rig["pattern"]["big" if s == "camera" else "small"]
-        k = np.array(sorted(exact[key]))
-        board = np.stack([(k % grid["cols"]) * grid["pitch"], (k // grid["cols"]) * grid["pitch"]], 1)
-        uv = np.array([exact[key][p] for p in k])
-        xn, yn = undistort(sensor, uv[:, 0], uv[:, 1])
-        h = fit_homography(board, np.stack([xn, yn], 1))
-        q = h @ np.stack([board[:, 0], board[:, 1], np.ones(len(k))])
-        fu, fv = distort(sensor, q[0] / q[2], q[1] / q[2])
-        resid = np.hypot(fu * sensor["fx"] + sensor["cx"] - uv[:, 0], fv * sensor["fy"] + sensor["cy"] - uv[:, 1])
-        worst = max(worst, float(resid.max()))
-        if resid.max() > 1e-6:
-            sys.exit(f"{name}: the plane through the exact corners misses them by {resid.max():.2e} px")
+        h = plane(sensor, grid, exact.get(key), poses.get(key), name)
+        if key in exact:
+            worst = max(worst, misses(sensor, grid, exact[key], h, name))
         img = render(sensor, grid, np.linalg.inv(h), blur, noise, illumination, rng, defocus)
         params = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg)] if ext == ".jpg" else []
         if not cv2.imwrite(os.path.join(images, name), img, params):

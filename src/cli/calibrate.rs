@@ -299,6 +299,7 @@ fn data_files(
             "true_corners.csv".into(),
             observations_csv(&exact).into_bytes(),
         ));
+        files.push(("true_poses.csv".into(), true_poses_csv(syn).into_bytes()));
         files.push(("synthetic.toml".into(), synthetic_toml(syn).into_bytes()));
         files.push(("rig.toml".into(), rig_toml(pattern).into_bytes()));
         files.push((
@@ -308,6 +309,32 @@ fn data_files(
         files.push(("truth.toml".into(), calibration_toml(pattern).into_bytes()));
     }
     files
+}
+
+/// `true_poses.csv`: every view's true pose of its grid in each sensor's frame
+/// (`sensor_T_grid`: a unit quaternion x, y, z, w and a translation, m), so that another
+/// renderer can draw the views, those whose board leaves the image included.
+fn true_poses_csv(syn: &SyntheticRig) -> String {
+    let mut s = String::from("sensor,view,qx,qy,qz,qw,tx_m,ty_m,tz_m\n");
+    for id in SensorId::ALL {
+        for (v, view) in syn.views.iter().enumerate() {
+            let pose = syn.truth.sensor_t_grid(id, view);
+            let q = glam::DQuat::from_mat3(&pose.matrix3).normalize();
+            let p = pose.translation;
+            s += &format!(
+                "{},{v},{:?},{:?},{:?},{:?},{:?},{:?},{:?}\n",
+                id.name(),
+                q.x,
+                q.y,
+                q.z,
+                q.w,
+                p.x,
+                p.y,
+                p.z
+            );
+        }
+    }
+    s
 }
 
 /// The report's sentence on where the points came from; for rendered images, a note of how

@@ -235,6 +235,9 @@ fn detect_gradient(img: &image::GrayImage, grid: &PlanarGrid) -> Result<Vec<DVec
         });
     }
     let mut cands = saddle_maxima(&sf, smax, floor);
+    // Only X-junctions: a square's outer corner against the margin is a saddle too, and where
+    // the blur grows across the image (defocus) a sharp one outranks the blurred junctions.
+    cands.retain(|c| point_symmetry(&g, c.1, SYMMETRY_RADIUS) > MIN_SYMMETRY);
     cands.sort_by(|a, b| b.0.total_cmp(&a.0));
     if cands.len() < n {
         return Err(DetectError::TooFewCorners {
@@ -248,6 +251,44 @@ fn detect_gradient(img: &image::GrayImage, grid: &PlanarGrid) -> Result<Vec<DVec
         rows: grid.rows,
     };
     order_corners(&g, &pts, grid).ok_or(not_grid)
+}
+
+/// The disc over which a candidate's point symmetry is measured, px.
+const SYMMETRY_RADIUS: i64 = 4;
+
+/// The point symmetry above which a saddle is taken for an X-junction: an ideal junction has
+/// 1, a square's outer corner -1/3, an edge -1. Measured about the nearest pixel on noise-free
+/// renders at 0.5-2.5 px of blur: every junction at least 0.71, every point where the board's
+/// outer squares meet the margin at most -0.56 (the test below).
+const MIN_SYMMETRY: f64 = 0.3;
+
+/// How nearly the image is symmetric under the point reflection about pixel `c`, over a disc
+/// of `r` px: the correlation of each pixel's deviation from the disc's mean with its mirror
+/// pixel's. An X-junction maps each square onto the opposite one of the same colour (1); a
+/// square's outer corner maps its black quadrant onto white (-1/3); a straight edge maps dark
+/// onto bright (-1).
+fn point_symmetry(g: &GreyField, c: DVec2, r: i64) -> f64 {
+    let (cx, cy) = (c.x as i64, c.y as i64);
+    let disc: Vec<(i64, i64)> = (-r..=r)
+        .flat_map(|dy| (-r..=r).map(move |dx| (dx, dy)))
+        .filter(|(dx, dy)| dx * dx + dy * dy <= r * r)
+        .collect();
+    let mean = disc
+        .iter()
+        .map(|(dx, dy)| g.at(cx + dx, cy + dy))
+        .sum::<f64>()
+        / disc.len() as f64;
+    let (mut cross, mut norm) = (0.0, 0.0);
+    for (dx, dy) in &disc {
+        let a = g.at(cx + dx, cy + dy) - mean;
+        cross += a * (g.at(cx - dx, cy - dy) - mean);
+        norm += a * a;
+    }
+    if norm > 0.0 {
+        cross / norm
+    } else {
+        0.0
+    }
 }
 
 /// The saddle response ixy^2 - ixx iyy of the blurred image at every pixel (0 within two
@@ -431,4 +472,67 @@ fn assign(pts: &[DVec2], hm: &DMat3, grid: &PlanarGrid) -> Option<Vec<DVec2>> {
         hm = homography(&ideal, &out)?;
     }
     Some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vision::render::{render_view, RenderOptions};
+    use crate::vision::rig::{SensorId, SyntheticRig};
+
+    /// Every corner of noise-free renders, sharp or blurred, is point-symmetric above
+    /// `MIN_SYMMETRY` about its nearest pixel, and every point where the board's outer squares
+    /// meet the white margin (one black quadrant: a square's outer corner) is below it.
+    #[test]
+    fn junctions_pass_the_point_symmetry_test_and_square_corners_fail_it() {
+        let syn = SyntheticRig::paper(2, 4);
+        let (mut junction_min, mut corner_max) = (f64::INFINITY, f64::NEG_INFINITY);
+        for blur in [0.5, 1.5, 2.5] {
+            for id in SensorId::ALL {
+                for view in &syn.views {
+                    let (sensor, grid) = (syn.truth.sensor(id), syn.truth.grid(id));
+                    let t = syn.truth.sensor_t_grid(id, view);
+                    let opts = RenderOptions {
+                        blur_px: blur,
+                        noise: 0.0,
+                        ..Default::default()
+                    };
+                    let img = render_view(sensor, &t, grid, &opts);
+                    let (w, h) = (img.width() as usize, img.height() as usize);
+                    let raw: Vec<f64> = img.as_raw().iter().map(|v| *v as f64).collect();
+                    let g = GreyField {
+                        w,
+                        h,
+                        v: gaussian_blur(&raw, w, h, 1.5),
+                    };
+                    let symmetry = |x: f64, y: f64| {
+                        let p = sensor.project_from(&t, glam::DVec3::new(x, y, 0.0))?;
+                        let inside = p.x > 8.0 && p.y > 8.0;
+                        let inside = inside && p.x < w as f64 - 8.0 && p.y < h as f64 - 8.0;
+                        inside.then(|| point_symmetry(&g, p.round(), SYMMETRY_RADIUS))
+                    };
+                    for k in 0..grid.len() {
+                        let q = grid.point(k);
+                        junction_min = junction_min.min(symmetry(q.x, q.y).unwrap());
+                    }
+                    let (p, c, r) = (grid.pitch, grid.cols as f64, grid.rows as f64);
+                    let left_right =
+                        (0..grid.rows).flat_map(|j| [(-p, j as f64 * p), (c * p, j as f64 * p)]);
+                    let top_bottom =
+                        (0..grid.cols).flat_map(|i| [(i as f64 * p, -p), (i as f64 * p, r * p)]);
+                    for (x, y) in left_right.chain(top_bottom) {
+                        if let Some(s) = symmetry(x, y) {
+                            corner_max = corner_max.max(s);
+                        }
+                    }
+                }
+            }
+        }
+        println!("junctions at least {junction_min:.3}, square corners at most {corner_max:.3}");
+        assert!(junction_min > MIN_SYMMETRY, "a junction at {junction_min}");
+        assert!(
+            corner_max < MIN_SYMMETRY,
+            "a square's corner at {corner_max}"
+        );
+    }
 }
