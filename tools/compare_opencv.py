@@ -159,21 +159,23 @@ def condition(args, blur, noise, light, jpeg, defocus, seed, root):
     gradient = read_points(os.path.join(d, "gradient", "observations.csv")) \
         if os.path.exists(os.path.join(d, "gradient", "observations.csv")) else None
     cv, lost, t_cv = opencv_corners(images, rig, exact, views)
-    cvdir = os.path.join(d, "opencv_points")
-    os.makedirs(cvdir, exist_ok=True)
-    subprocess.run(["cp", os.path.join(m, "rig.toml"), cvdir], check=True)
-    write_points(os.path.join(cvdir, "observations.csv"), cv)
-    run([args.magswarm, "calibrate", "--points", cvdir, "--out", os.path.join(d, "opencv"), "-q"])
+    def adjust(points, name):
+        """magswarm's bundle adjustment of `points` (calibrate --points) into d/name."""
+        pts = os.path.join(d, name + "_points")
+        os.makedirs(pts, exist_ok=True)
+        subprocess.run(["cp", os.path.join(m, "rig.toml"), pts], check=True)
+        write_points(os.path.join(pts, "observations.csv"), points)
+        run([args.magswarm, "calibrate", "--points", pts, "--out", os.path.join(d, name), "-q"])
+        return os.path.join(d, name)
+
+    adjust(cv, "opencv")
     # OpenCV as a careful user would have it: a view with any corner more than 1 px from its
-    # exact projection (a mis-found board) dropped, by an oracle that knows the truth.
+    # exact projection (a mis-found board) dropped, by an oracle that knows the truth. With none
+    # mis-found that adjustment is the one just run, and it is reused.
     misfound = [k for k in cv if max(math.dist(cv[k][p], exact[k][p]) for p in cv[k]) > 1.0]
-    clean = {k: cv[k] for k in cv if k not in misfound}
-    cleandir = os.path.join(d, "opencv_clean_points")
-    os.makedirs(cleandir, exist_ok=True)
-    subprocess.run(["cp", os.path.join(m, "rig.toml"), cleandir], check=True)
-    write_points(os.path.join(cleandir, "observations.csv"), clean)
-    run([args.magswarm, "calibrate", "--points", cleandir, "--out", os.path.join(d, "opencv_clean"),
-         "-q"])
+    cleaned = os.path.join(d, "opencv")
+    if misfound:
+        cleaned = adjust({k: cv[k] for k in cv if k not in misfound}, "opencv_clean")
     truth = os.path.join(m, "truth.toml")  # the renders', whichever renderer drew them
     rep = lambda p: json.load(open(os.path.join(p, "report.json")))["rms_px_after_ba"]
     return {
@@ -188,10 +190,10 @@ def condition(args, blur, noise, light, jpeg, defocus, seed, root):
         "seconds": {"magswarm_images": t_model, "opencv_sb_detection": t_cv},
         "renderer": args.renderer,
         "rms_after_ba_px": {"magswarm": rep(mine), "opencv_corners": rep(os.path.join(d, "opencv")),
-                            "opencv_clean": rep(os.path.join(d, "opencv_clean"))},
+                            "opencv_clean": rep(cleaned)},
         "errors": {"magswarm": errors(os.path.join(mine, "calibration.toml"), truth),
                    "opencv_corners": errors(os.path.join(d, "opencv", "calibration.toml"), truth),
-                   "opencv_clean": errors(os.path.join(d, "opencv_clean", "calibration.toml"), truth)},
+                   "opencv_clean": errors(os.path.join(cleaned, "calibration.toml"), truth)},
     }
 
 
