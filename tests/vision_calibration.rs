@@ -21,6 +21,7 @@ fn distortion_round_trips() {
         p1: 1e-4,
         p2: -2e-4,
         k3: 0.01,
+        ..Distortion::default()
     };
     for (x, y) in [(0.1, -0.2), (0.3, 0.25), (-0.35, 0.05)] {
         let p = DVec2::new(x, y);

@@ -1,7 +1,7 @@
 //! Corner accuracy of each refinement method on fresh renders of the paper rig against the
 //! exact projections of the corners, and the renderer against a closed form.
 
-use magswarm::vision::camera::{Distortion, Intrinsics, Sensor};
+use magswarm::vision::camera::{Distortion, DistortionTerms, Intrinsics, Sensor};
 use magswarm::vision::detect::{detect_corners, CornerMethod};
 use magswarm::vision::render::{render_view, RenderOptions};
 use magswarm::vision::rig::{PlanarGrid, SensorId, SyntheticRig};
@@ -97,6 +97,7 @@ fn a_rendered_edge_matches_its_closed_form() {
             cy: 32.0,
         },
         dist: Distortion::default(),
+        model: DistortionTerms::CAMERA,
         width: 64,
         height: 64,
     };

@@ -28,6 +28,9 @@ fn parameters(cal: &magswarm::vision::calibrate::Calibration) -> (Vec<f64>, Vec<
             d.p1,
             d.p2,
             d.k3,
+            d.k4,
+            d.k5,
+            d.k6,
         ]);
         s.extend(cal.sensor_sigma(id).params);
     }

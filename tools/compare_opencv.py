@@ -39,7 +39,7 @@ import tomllib
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from render_independent import read_corners as read_points, render_folder  # noqa: E402
+from render_independent import distort, undistort, read_corners as read_points, render_folder  # noqa: E402
 
 try:
     import cv2
@@ -104,12 +104,15 @@ def quat_angle_deg(a, b):
     return math.degrees(2 * math.acos(min(1.0, dot)))
 
 
+def load_pair(cal_path, truth_path):
+    """A calibration.toml and the truth.toml it is judged against."""
+    with open(cal_path, "rb") as f, open(truth_path, "rb") as g:
+        return tomllib.load(f), tomllib.load(g)
+
+
 def errors(cal_path, truth_path):
     """Every parameter's error against the truth."""
-    with open(cal_path, "rb") as f:
-        cal = tomllib.load(f)
-    with open(truth_path, "rb") as f:
-        tru = tomllib.load(f)
+    cal, tru = load_pair(cal_path, truth_path)
     out = {}
     for s in SENSORS:
         c, t = cal[s], tru[s]
@@ -118,15 +121,32 @@ def errors(cal_path, truth_path):
         if s == "camera":
             out[f"{s} cx (px)"] = c["cx"] - t["cx"]
             out[f"{s} cy (px)"] = c["cy"] - t["cy"]
-            for k in ["k1", "k2", "p1", "p2"]:
-                out[f"{s} {k}"] = c[k] - t[k]
-        else:
-            out[f"{s} k1"] = c["k1"] - t["k1"]
+        # The distortion terms the calibration estimated (its `distortion` list; a file
+        # without one has the defaults: the camera's four, a microscope's k1).
+        default = ["k1", "k2", "p1", "p2"] if s == "camera" else ["k1"]
+        for k in c.get("distortion", default):
+            out[f"{s} {k}"] = c[k] - t.get(k, 0.0)
     for fr in ["cam_T_mic1", "cam_T_mic2"]:
         c, t = cal["frames"][fr], tru["frames"][fr]
         out[f"{fr} rotation (deg)"] = quat_angle_deg(
             c["orientation"]["quaternion"], t["orientation"]["quaternion"])
         out[f"{fr} translation (um)"] = 1e6 * math.dist(c["position"], t["position"])
+    return out
+
+
+def map_errors(cal_path, truth_path):
+    """Per sensor, the largest distance over the image (a 33 x 33 lattice, edges included)
+    between where the calibrated and the true sensor put the same ray: intrinsics and
+    distortion together, computed with the second renderer's own model code."""
+    cal, tru = load_pair(cal_path, truth_path)
+    out = {}
+    for s in SENSORS:
+        c, t = cal[s], tru[s]
+        u, v = np.meshgrid(np.linspace(0, t["width"], 33), np.linspace(0, t["height"], 33))
+        u, v = u.ravel(), v.ravel()
+        x, y = undistort(t, u, v)
+        xd, yd = distort(c, x, y)
+        out[s] = float(np.max(np.hypot(c["fx"] * xd + c["cx"] - u, c["fy"] * yd + c["cy"] - v)))
     return out
 
 
@@ -191,6 +211,8 @@ def condition(args, blur, noise, light, jpeg, defocus, seed, root):
         "renderer": args.renderer,
         "rms_after_ba_px": {"magswarm": rep(mine), "opencv_corners": rep(os.path.join(d, "opencv")),
                             "opencv_clean": rep(cleaned)},
+        "map_px": {"magswarm": map_errors(os.path.join(mine, "calibration.toml"), truth),
+                   "opencv_clean": map_errors(os.path.join(cleaned, "calibration.toml"), truth)},
         "errors": {"magswarm": errors(os.path.join(mine, "calibration.toml"), truth),
                    "opencv_corners": errors(os.path.join(d, "opencv", "calibration.toml"), truth),
                    "opencv_clean": errors(os.path.join(cleaned, "calibration.toml"), truth)},
@@ -241,6 +263,11 @@ def table(results):
             ek = pooled(runs, lambda r: r["errors"]["opencv_clean"][k])
             lines.append(f"| {k} | {em:.3g} | {ec:.3g} | {ek:.3g} | "
                          f"{'magswarm' if em <= min(ec, ek) else 'OpenCV'} |")
+        for sn in SENSORS:
+            mm = pooled(runs, lambda r: r["map_px"]["magswarm"][sn])
+            mc = pooled(runs, lambda r: r["map_px"]["opencv_clean"][sn])
+            lines.append(f"| {sn} map, largest error over the image (px; not counted) | {mm:.3g} | - | "
+                         f"{mc:.3g} | {'magswarm' if mm <= mc else 'OpenCV'} |")
         bm = pooled(runs, lambda r: r["rms_after_ba_px"]["magswarm"])
         bc = pooled(runs, lambda r: r["rms_after_ba_px"]["opencv_corners"])
         bk = pooled(runs, lambda r: r["rms_after_ba_px"]["opencv_clean"])

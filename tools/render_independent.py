@@ -3,7 +3,7 @@
 method with magswarm's, so that the detectors are judged on images magswarm did not draw.
 
 Input: a folder written by `magswarm calibrate --synthetic --render` (truth.toml: the true
-intrinsics and distortion, OpenCV's radial-tangential model; rig.toml: the two grids;
+intrinsics and distortion, OpenCV's model (rational where k4-k6 are given); rig.toml: the two grids;
 true_corners.csv: the exact projection of every grid point of the views wholly in an image;
 true_poses.csv: every view's pose). Every image in its images/ is
 drawn anew, in place:
@@ -47,10 +47,21 @@ BLACK, WHITE, BACKGROUND = 20.0, 235.0, 100.0
 CELLS = 4  # cells per pixel side
 
 
+def radial_factor(sensor, r2):
+    """OpenCV's radial factor (1 + k1 r2 + k2 r2^2 + k3 r2^3) / (1 + k4 r2 + k5 r2^2 + k6 r2^3),
+    the rational model (k4 = k5 = k6 = 0: Brown's), and its derivative with respect to r2."""
+    k = [sensor.get(f"k{i}", 0.0) for i in range(1, 7)]
+    num = 1 + r2 * (k[0] + r2 * (k[1] + r2 * k[2]))
+    den = 1 + r2 * (k[3] + r2 * (k[4] + r2 * k[5]))
+    dnum = k[0] + r2 * (2 * k[1] + 3 * k[2] * r2)
+    dden = k[3] + r2 * (2 * k[4] + 3 * k[5] * r2)
+    return num / den, (dnum * den - num * dden) / (den * den)
+
+
 def distort(sensor, x, y):
-    """OpenCV's radial-tangential model on normalised coordinates."""
+    """OpenCV's distortion model on normalised coordinates."""
     r2 = x * x + y * y
-    radial = 1 + r2 * (sensor["k1"] + r2 * (sensor["k2"] + r2 * sensor.get("k3", 0.0)))
+    radial, _ = radial_factor(sensor, r2)
     p1, p2 = sensor["p1"], sensor["p2"]
     xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
     yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
@@ -61,7 +72,6 @@ def undistort(sensor, u, v):
     """Normalised undistorted coordinates of pixels (u, v): Newton on the model with its
     analytic Jacobian, until the model reproduces the pixels to 1e-9 px (a double near
     r = 0.5 holds 1e-16 of it: 1e-10 px at fx = 1500)."""
-    k1, k2, k3 = sensor["k1"], sensor["k2"], sensor.get("k3", 0.0)
     p1, p2 = sensor["p1"], sensor["p2"]
     xd = (u - sensor["cx"]) / sensor["fx"]
     yd = (v - sensor["cy"]) / sensor["fy"]
@@ -71,9 +81,7 @@ def undistort(sensor, u, v):
         ex, ey = fx - xd, fy - yd
         if max(np.max(np.abs(ex)), np.max(np.abs(ey))) * sensor["fx"] < 1e-9:
             break
-        r2 = x * x + y * y
-        radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
-        drad = k1 + r2 * (2 * k2 + 3 * k3 * r2)
+        radial, drad = radial_factor(sensor, x * x + y * y)
         j11 = radial + 2 * x * x * drad + 2 * p1 * y + 6 * p2 * x
         j12 = 2 * x * y * drad + 2 * p1 * x + 2 * p2 * y
         j22 = radial + 2 * y * y * drad + 6 * p1 * y + 2 * p2 * x

@@ -17,14 +17,14 @@ use glam::{DAffine3, DVec2, DVec3};
 use nalgebra::{DMatrix, DVector};
 
 use super::calibrate::{
-    centred_principal_point, distortion_mask, sensor_from_params, sensor_to_params, SENSOR_PARAMS,
+    centred_principal_point, sensor_from_params, sensor_to_params, SENSOR_PARAMS,
 };
 use super::camera::Sensor;
 use super::dual::{rotate, Dual, DualVec3};
 use super::pose::{from_pose6, to_pose6};
 use super::rig::{Observations, Rig, SensorId};
 
-/// Parameters one residual depends on: its sensor's 9, the view's pose, a microscope's pose.
+/// Parameters one residual depends on: its sensor's 12, the view's pose, a microscope's pose.
 const LOCAL: usize = SENSOR_PARAMS + 12;
 type D = Dual<LOCAL>;
 
@@ -197,15 +197,15 @@ fn distort_and_scale(
     like: &Sensor,
     id: SensorId,
 ) -> [D; 2] {
-    let m = distortion_mask(id);
-    let keep = |v: D, on: f64| if on != 0.0 { v } else { D::constant(0.0) };
-    let (k1, k2, p1, p2, k3) = (
-        keep(s[4], m[0]),
-        keep(s[5], m[1]),
-        keep(s[6], m[2]),
-        keep(s[7], m[3]),
-        keep(s[8], m[4]),
-    );
+    // The terms the sensor does not estimate are constant zeros, as in `sensor_from_params`.
+    let t = |i: usize| {
+        if like.model.has(i) {
+            s[4 + i]
+        } else {
+            D::constant(0.0)
+        }
+    };
+    let (k1, k2, p1, p2, k3) = (t(0), t(1), t(2), t(3), t(4));
     let (cx, cy) = if centred_principal_point(id) {
         (
             D::constant(0.5 * like.width as f64),
@@ -216,7 +216,11 @@ fn distort_and_scale(
     };
     let (x, y) = (q[0] / q[2], q[1] / q[2]);
     let r2 = x * x + y * y;
-    let radial = r2 * (k1 + r2 * (k2 + r2 * k3)) + 1.0;
+    let mut radial = r2 * (k1 + r2 * (k2 + r2 * k3)) + 1.0;
+    if (5..8).any(|i| like.model.has(i)) {
+        // OpenCV's rational model (docs/vision.md "Distortion models").
+        radial = radial / (r2 * (t(5) + r2 * (t(6) + r2 * t(7))) + 1.0);
+    }
     let two = D::constant(2.0);
     let xd = x * radial + two * p1 * x * y + p2 * (r2 + two * x * x);
     let yd = y * radial + p1 * (r2 + two * y * y) + two * p2 * x * y;
@@ -281,8 +285,8 @@ fn block_jacobian(x: &[f64], b: &Block, like: &Sensor) -> [[f64; LOCAL]; 2] {
 }
 
 /// The normal equations `J^T W J`, `J^T W r` and the cost `r^T W r` of the weighted,
-/// whitened residuals, assembled block by block (each block touches at most 21 parameters, so
-/// the assembly costs 21^2 per point instead of a dense product).
+/// whitened residuals, assembled block by block (each block touches at most 24 parameters, so
+/// the assembly costs 24^2 per point instead of a dense product).
 fn normal_equations(
     x: &[f64],
     initial: &Rig,
@@ -486,59 +490,5 @@ fn parameter_sigmas(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::vision::rig::SyntheticRig;
-
-    /// The forward-mode Jacobian against central differences of the residuals, at a rig
-    /// perturbed from the truth.
-    #[test]
-    fn jacobian_matches_central_differences() {
-        let syn = SyntheticRig::paper(4, 3);
-        let obs = syn.observe(0.3, 3);
-        let (blocks, _) = blocks(&syn.truth, &obs, &[0, 1, 2, 3]);
-        let mut x = pack(&syn.truth, &syn.views);
-        let mut rng = crate::rng::SplitMix64::new(9);
-        for (i, v) in x.iter_mut().enumerate() {
-            *v *= 1.0 + 1e-3 * (rng.unit() - 0.5) * if i < MIC_POSES { 1.0 } else { 10.0 };
-        }
-        let mut j = DMatrix::zeros(2 * blocks.len(), x.len());
-        for (n, b) in blocks.iter().enumerate() {
-            let bj = block_jacobian(&x, b, syn.truth.sensor(b.id));
-            for (l, g) in b.globals().iter().enumerate() {
-                if *g != usize::MAX {
-                    j[(2 * n, *g)] = bj[0][l];
-                    j[(2 * n + 1, *g)] = bj[1][l];
-                }
-            }
-        }
-        let r = |x: &[f64]| -> Vec<f64> {
-            blocks
-                .iter()
-                .zip(raw_residuals(x, &syn.truth, &blocks))
-                .flat_map(|(b, d)| {
-                    let e = b.whiten(d);
-                    [e.x, e.y]
-                })
-                .collect()
-        };
-        for c in 0..x.len() {
-            let h = 1e-6 * x[c].abs().max(1e-3);
-            let (mut xp, mut xm) = (x.clone(), x.clone());
-            xp[c] += h;
-            xm[c] -= h;
-            let (rp, rm) = (r(&xp), r(&xm));
-            for row in 0..rp.len() {
-                let fd = (rp[row] - rm[row]) / (2.0 * h);
-                // Truncation h^2 f''' and rounding 1e-16 |r| / h: relative 1e-6 of the column's
-                // scale is far above both and far below any wrong derivative.
-                let scale = j.column(c).amax().max(1e-9);
-                assert!(
-                    (fd - j[(row, c)]).abs() <= 1e-5 * scale,
-                    "column {c} row {row}: {fd} vs {}",
-                    j[(row, c)]
-                );
-            }
-        }
-    }
-}
+#[path = "bundle_tests.rs"]
+mod tests;

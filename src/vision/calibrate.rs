@@ -7,7 +7,7 @@ use glam::{DAffine3, DVec2, DVec3};
 use thiserror::Error;
 
 use super::bundle::{adjust, Outlier};
-use super::camera::{Distortion, Intrinsics, Sensor};
+use super::camera::{Distortion, DistortionTerms, Intrinsics, Sensor};
 use super::homography::{
     focal_from_homographies, homography, intrinsics_from_homographies, pose_from_homography,
 };
@@ -48,24 +48,16 @@ pub enum CalibrationError {
     NoCommonView(&'static str),
 }
 
-/// Parameters of one sensor in the solvers: fx, fy, cx, cy, k1, k2, p1, p2, k3.
-pub(super) const SENSOR_PARAMS: usize = 9;
+/// Parameters of one sensor in the solvers: fx, fy, cx, cy, then the distortion terms in
+/// [`DistortionTerms::NAMES`] order (k1, k2, p1, p2, k3, k4, k5, k6).
+pub(super) const SENSOR_PARAMS: usize = 12;
 
 pub(super) fn sensor_to_params(s: &Sensor) -> [f64; SENSOR_PARAMS] {
-    [
-        s.k.fx, s.k.fy, s.k.cx, s.k.cy, s.dist.k1, s.dist.k2, s.dist.p1, s.dist.p2, s.dist.k3,
-    ]
-}
-
-/// Which distortion terms a sensor estimates (the others are held at zero). A wide-angle
-/// camera: k1, k2, p1, p2 (k3 only matters near the corners of wide lenses). A microscope sees
-/// normalised coordinates of a few 1e-2, where r^4 terms and decentring are unobservable:
-/// k1 alone.
-pub(super) fn distortion_mask(id: SensorId) -> [f64; 5] {
-    match id {
-        SensorId::Camera => [1.0, 1.0, 1.0, 1.0, 0.0],
-        SensorId::Mic1 | SensorId::Mic2 => [1.0, 0.0, 0.0, 0.0, 0.0],
-    }
+    let c = DistortionTerms::coefficients(&s.dist);
+    let mut p = [0.0; SENSOR_PARAMS];
+    p[..4].copy_from_slice(&[s.k.fx, s.k.fy, s.k.cx, s.k.cy]);
+    p[4..].copy_from_slice(&c);
+    p
 }
 
 /// Whether a sensor's principal point is held at the image centre. For a microscope (near
@@ -75,8 +67,9 @@ pub(super) fn centred_principal_point(id: SensorId) -> bool {
     !matches!(id, SensorId::Camera)
 }
 
+/// The sensor of a parameter vector: `like`'s image size and distortion terms (those it does
+/// not estimate are zero), a microscope's principal point at the image centre.
 pub(super) fn sensor_from_params(p: &[f64], like: &Sensor, id: SensorId) -> Sensor {
-    let m = distortion_mask(id);
     let (cx, cy) = if centred_principal_point(id) {
         (0.5 * like.width as f64, 0.5 * like.height as f64)
     } else {
@@ -89,20 +82,17 @@ pub(super) fn sensor_from_params(p: &[f64], like: &Sensor, id: SensorId) -> Sens
             cx,
             cy,
         },
-        dist: Distortion {
-            k1: m[0] * p[4],
-            k2: m[1] * p[5],
-            p1: m[2] * p[6],
-            p2: m[3] * p[7],
-            k3: m[4] * p[8],
-        },
+        dist: like.model.distortion(&p[4..SENSOR_PARAMS]),
+        model: like.model,
         width: like.width,
         height: like.height,
     }
 }
 
 fn sensor_steps() -> [f64; SENSOR_PARAMS] {
-    [1e-3, 1e-3, 1e-3, 1e-3, 1e-7, 1e-7, 1e-8, 1e-8, 1e-7]
+    [
+        1e-3, 1e-3, 1e-3, 1e-3, 1e-7, 1e-7, 1e-8, 1e-8, 1e-7, 1e-7, 1e-7, 1e-7,
+    ]
 }
 
 const POSE_STEPS: [f64; 6] = [1e-8, 1e-8, 1e-8, 1e-9, 1e-9, 1e-9];
@@ -120,14 +110,17 @@ pub struct SensorCalibration {
     pub skipped: Vec<(usize, String)>,
 }
 
-/// Zhang's method then Levenberg-Marquardt over intrinsics, distortion and poses.
+/// Zhang's method then Levenberg-Marquardt over intrinsics, distortion and poses; `pattern`
+/// gives the image size and the distortion terms to estimate (its other parameters are not
+/// used).
 pub fn calibrate_sensor(
     id: SensorId,
     grid: &PlanarGrid,
     views: &[Option<Vec<DVec2>>],
-    size: (u32, u32),
+    pattern: &Sensor,
 ) -> Result<SensorCalibration, CalibrationError> {
     let name = id.name();
+    let (size, model) = ((pattern.width, pattern.height), pattern.model);
     let UsableViews { used, hs, skipped } = usable_views(id, grid, views)?;
     // Zhang's closed form; where it fails or lands far from the image (near-affine views), the
     // principal point at the image centre and the focal length alone.
@@ -149,6 +142,7 @@ pub fn calibrate_sensor(
     let like = Sensor {
         k: k0,
         dist: Distortion::default(),
+        model,
         width: size.0,
         height: size.1,
     };
@@ -388,7 +382,7 @@ pub struct Calibration {
 /// The 1-sigma of a sensor's parameters and of a camera-microscope pose.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SensorSigma {
-    /// fx, fy, cx, cy, k1, k2, p1, p2, k3 (`None`: held fixed).
+    /// fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, k5, k6 (`None`: held fixed).
     pub params: [Option<f64>; SENSOR_PARAMS],
 }
 
@@ -425,29 +419,25 @@ impl Calibration {
 /// ```
 ///
 /// Calibrates the rig from observations; `pattern` holds the known grids and their link and
-/// the image sizes (its sensors' parameters are not used).
+/// the image sizes and distortion terms of its sensors (their other parameters are not used).
 pub fn calibrate(pattern: &Rig, obs: &Observations) -> Result<Calibration, CalibrationError> {
-    let sizes = |id: SensorId| {
-        let s = pattern.sensor(id);
-        (s.width, s.height)
-    };
     let cam = calibrate_sensor(
         SensorId::Camera,
         &pattern.big,
         &obs.camera,
-        sizes(SensorId::Camera),
+        pattern.sensor(SensorId::Camera),
     )?;
     let m1 = calibrate_sensor(
         SensorId::Mic1,
         &pattern.small,
         &obs.mic1,
-        sizes(SensorId::Mic1),
+        pattern.sensor(SensorId::Mic1),
     )?;
     let m2 = calibrate_sensor(
         SensorId::Mic2,
         &pattern.small,
         &obs.mic2,
-        sizes(SensorId::Mic2),
+        pattern.sensor(SensorId::Mic2),
     )?;
     // Eq. 6-7: cam_T_mic = cam_T_M M_T_m (mic_T_m)^-1 in every view both see; averaged.
     let chain = |mic: &SensorCalibration,
@@ -478,7 +468,7 @@ pub fn calibrate(pattern: &Rig, obs: &Observations) -> Result<Calibration, Calib
         microscope_errors(&initial, SensorId::Mic2, &views_initial, obs),
     );
 
-    // Bundle adjustment (eq. 8-11): 3 x 9 sensor parameters, 2 microscope poses relative to
+    // Bundle adjustment (eq. 8-11): 3 x 12 sensor parameters, 2 microscope poses relative to
     // the camera, and cam_T_M of every view the camera saw.
     let adj = adjust(&initial, obs, &views_initial);
     let (adjusted, views_adjusted) = (adj.rig.clone(), adj.views.clone());

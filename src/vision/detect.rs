@@ -178,8 +178,15 @@ fn local_frame(pts: &[DVec2], grid: &PlanarGrid, k: usize) -> ([DVec2; 2], f64) 
 }
 
 /// The patch radius of the model fit: a third of the distance to the nearest corner (the
-/// patch holds this junction's two edges and no other), at most `MODEL_RADIUS_MAX` px.
-const MODEL_RADIUS_MAX: f64 = 8.0;
+/// patch holds this junction's two edges and no other), at most `MODEL_RADIUS_MAX` px. The
+/// noise's share of a corner's error falls as the patch grows (more of the two edges), and the
+/// model holds over the whole patch (straight edges under perspective, the bend of distortion
+/// to second order, its third-order part symmetric about the corner). On the paper rig's
+/// renders (10 views, seeds 1-3) a cap of 8, 16, 24 and 32 px gave 0.0281, 0.0184, 0.0147 and
+/// 0.0134 px RMS at noise 5 (0.0183, 0.0106, 0.0083, 0.0075 at blur 1.5), and the detection
+/// took 2.5 times as long at 24 as at 8
+/// (docs/vision.md "Corner accuracy"); 24 keeps it well under OpenCV's time.
+const MODEL_RADIUS_MAX: f64 = 24.0;
 
 fn refine_by_model(img: &image::GrayImage, grid: &PlanarGrid, pts: Vec<DVec2>) -> Detection {
     let raw = GreyField {

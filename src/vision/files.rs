@@ -7,8 +7,11 @@ use std::fmt::Write as _;
 
 use glam::{DAffine3, DQuat, DVec2};
 
-use super::camera::{Distortion, Intrinsics, Sensor};
+use super::camera::Sensor;
 use super::rig::{Observations, PlanarGrid, Rig, SensorId, SyntheticRig, ViewSpec};
+use super::sensor_toml::{
+    parse_rig_sensor, parse_sensor, refuse_fold, rig_sensor_line, sensor_section,
+};
 use crate::io::toml_input::orientation::parse_orientation;
 use crate::io::toml_input::reader::TableNode;
 use crate::io::toml_input::{parse_toml, SceneError};
@@ -94,39 +97,6 @@ fn parse_grid(pattern: &TableNode, key: &str) -> Result<PlanarGrid, SceneError> 
     })
 }
 
-/// A sensor's image size, `sensors.<name>` (its other parameters are the calibration's).
-fn parse_rig_sensor(sensors: &TableNode, id: SensorId) -> Result<Sensor, SceneError> {
-    let t = sensors.subtable(id.name())?.ok_or_else(|| {
-        SceneError::invalid(
-            format!("sensors.{}", id.name()),
-            "missing; expected { width, height } in pixels",
-        )
-    })?;
-    t.deny_unknown(&["width", "height"])?;
-    let px = |k: &str| -> Result<u32, SceneError> {
-        let n = t.require(k, "the image size in pixels")?;
-        let v = n.finite_f64()?;
-        if v < 8.0 || v.fract() != 0.0 || v > 65536.0 {
-            return Err(SceneError::invalid(
-                n.path(),
-                format!("is {v}; expected a whole number of pixels from 8 to 65536"),
-            ));
-        }
-        Ok(v as u32)
-    };
-    Ok(Sensor {
-        k: Intrinsics {
-            fx: 1.0,
-            fy: 1.0,
-            cx: 0.0,
-            cy: 0.0,
-        },
-        dist: Distortion::default(),
-        width: px("width")?,
-        height: px("height")?,
-    })
-}
-
 fn quat_of(t: &DAffine3) -> DQuat {
     DQuat::from_mat3(&t.matrix3).normalize()
 }
@@ -155,14 +125,7 @@ pub fn rig_toml(rig: &Rig) -> String {
     );
     let _ = writeln!(s, "[sensors]");
     for id in SensorId::ALL {
-        let se = rig.sensor(id);
-        let _ = writeln!(
-            s,
-            "{} = {{ width = {}, height = {} }}",
-            id.name(),
-            se.width,
-            se.height
-        );
+        s += &rig_sensor_line(id, rig.sensor(id));
     }
     s
 }
@@ -296,14 +259,9 @@ pub fn observations_csv(obs: &Observations) -> String {
 
 /// The calibration result as TOML (K matrices, distortion, `cam_T_mic1`, `cam_T_mic2`).
 pub fn calibration_toml(rig: &Rig) -> String {
-    let mut s = String::from("# Hybrid vision calibration (magswarm calibrate): intrinsics in pixels, distortion\n# (k1, k2, p1, p2, k3: OpenCV's radial-tangential model), poses a_T_b mapping frame b to a, SI units.\n\n");
+    let mut s = String::from("# Hybrid vision calibration (magswarm calibrate): intrinsics in pixels, distortion\n# (OpenCV's model; `distortion` names the terms estimated), poses a_T_b mapping frame b to a,\n# SI units.\n\n");
     for id in SensorId::ALL {
-        let se = rig.sensor(id);
-        let _ = writeln!(
-            s,
-            "[{}]\nwidth = {}\nheight = {}\nfx = {:?}\nfy = {:?}\ncx = {:?}\ncy = {:?}\nk1 = {:?}\nk2 = {:?}\np1 = {:?}\np2 = {:?}\nk3 = {:?}\n",
-            id.name(), se.width, se.height, se.k.fx, se.k.fy, se.k.cx, se.k.cy, se.dist.k1, se.dist.k2, se.dist.p1, se.dist.p2, se.dist.k3
-        );
+        s += &sensor_section(id, rig.sensor(id));
     }
     for (name, t) in [
         ("cam_T_mic1", &rig.cam_t_mic1),
@@ -329,60 +287,6 @@ fn parse_frame(node: &TableNode) -> Result<DAffine3, SceneError> {
         None => DQuat::IDENTITY,
     };
     Ok(DAffine3::from_rotation_translation(rot, pos))
-}
-
-fn parse_sensor(root: &TableNode, id: SensorId) -> Result<Sensor, SceneError> {
-    let t = root.subtable(id.name())?.ok_or_else(|| {
-        SceneError::invalid(
-            id.name(),
-            "missing; expected width, height, fx, fy, cx, cy, k1, k2, p1, p2, k3",
-        )
-    })?;
-    t.deny_unknown(&[
-        "width", "height", "fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3",
-    ])?;
-    let num = |k: &str| -> Result<f64, SceneError> { t.require(k, "a number")?.finite_f64() };
-    let positive = |k: &str| -> Result<f64, SceneError> {
-        let n = t.require(k, "a positive number")?;
-        let v = n.finite_f64()?;
-        if v <= 0.0 {
-            return Err(SceneError::invalid(
-                n.path(),
-                format!("is {v}; expected a positive number"),
-            ));
-        }
-        Ok(v)
-    };
-    let opt = |k: &str| -> Result<f64, SceneError> {
-        t.get(k).map(|n| n.finite_f64()).unwrap_or(Ok(0.0))
-    };
-    let size = |k: &str| -> Result<u32, SceneError> {
-        let v = positive(k)?;
-        if v.fract() != 0.0 || !(8.0..=65536.0).contains(&v) {
-            return Err(SceneError::invalid(
-                format!("{}.{k}", id.name()),
-                format!("is {v}; expected a whole number of pixels from 8 to 65536"),
-            ));
-        }
-        Ok(v as u32)
-    };
-    Ok(Sensor {
-        k: Intrinsics {
-            fx: positive("fx")?,
-            fy: positive("fy")?,
-            cx: num("cx")?,
-            cy: num("cy")?,
-        },
-        dist: Distortion {
-            k1: opt("k1")?,
-            k2: opt("k2")?,
-            p1: opt("p1")?,
-            p2: opt("p2")?,
-            k3: opt("k3")?,
-        },
-        width: size("width")?,
-        height: size("height")?,
-    })
 }
 
 /// Reads a calibration in the format of [`calibration_toml`]: the three sensors and
@@ -445,6 +349,13 @@ pub fn parse_synthetic(text: &str, origin: &str) -> Result<SyntheticRig, SceneEr
     let root = TableNode::root(&doc);
     let (camera, mic1, mic2, cam_t_mic1, cam_t_mic2) =
         parse_calibration_table(&root, &["pattern", "views"])?;
+    for (id, s) in [
+        (SensorId::Camera, &camera),
+        (SensorId::Mic1, &mic1),
+        (SensorId::Mic2, &mic2),
+    ] {
+        refuse_fold(id, s)?;
+    }
     let patterns = {
         let mut d = toml::Table::new();
         if let Some(p) = doc.get("pattern") {

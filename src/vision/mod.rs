@@ -15,4 +15,5 @@ pub mod render;
 pub mod report;
 pub mod report_precision;
 pub mod rig;
+mod sensor_toml;
 pub mod solve;

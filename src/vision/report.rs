@@ -7,6 +7,7 @@ use glam::{DAffine3, DQuat};
 use serde_json::{json, Map, Value};
 
 use super::calibrate::{Calibration, ErrorStats};
+use super::camera::Sensor;
 use super::laser::laser_check;
 use super::rig::{Observations, Rig, SensorId, SyntheticRig};
 
@@ -137,12 +138,36 @@ pub fn report(input: &ReportInput<'_>) -> Report {
     Report { markdown: md, json }
 }
 
+/// The largest distance, px, between where `est` and `truth` put the rays of `truth`'s pixels
+/// on a 33 x 33 lattice over the image (its edges included).
+pub fn map_error_px(truth: &Sensor, est: &Sensor) -> f64 {
+    let n = 32;
+    let mut worst: f64 = 0.0;
+    for i in 0..=n {
+        for j in 0..=n {
+            let px = glam::DVec2::new(
+                truth.width as f64 * i as f64 / n as f64,
+                truth.height as f64 * j as f64 / n as f64,
+            );
+            let ray = truth.normalised(px);
+            let q = est.project(ray.extend(1.0)).unwrap_or(glam::DVec2::NAN);
+            let d = (q - px).length();
+            worst = if d.is_nan() {
+                f64::INFINITY
+            } else {
+                worst.max(d)
+            };
+        }
+    }
+    worst
+}
+
 /// The errors of every estimated parameter against the synthetic truth, and the laser check
 /// of Table 2 in the first view; appended to `md`, returned as JSON.
 fn against_truth(syn: &SyntheticRig, cal: &Calibration, md: &mut String) -> Value {
     let t = &syn.truth;
     let a = &cal.adjusted;
-    *md += "\n## Errors against the truth (synthetic)\n\n| sensor | fx (rel) | fy (rel) | cx (px) | cy (px) | k1 | k2 |\n|---|---|---|---|---|---|---|\n";
+    *md += "\n## Errors against the truth (synthetic)\n\nmap: the largest distance over the image between where the calibrated and the true sensor put the same ray (intrinsics and distortion together; the coefficients of a rational model are too correlated to judge one by one).\n\n| sensor | fx (rel) | fy (rel) | cx (px) | cy (px) | k1 | k2 | map (px) |\n|---|---|---|---|---|---|---|---|\n";
     let mut sensors = Map::new();
     for id in SensorId::ALL {
         let (st, sa) = (t.sensor(id), a.sensor(id));
@@ -153,20 +178,22 @@ fn against_truth(syn: &SyntheticRig, cal: &Calibration, md: &mut String) -> Valu
             sa.k.cy - st.k.cy,
             sa.dist.k1 - st.dist.k1,
             sa.dist.k2 - st.dist.k2,
+            map_error_px(st, sa),
         ];
         *md += &format!(
-            "| {} | {:.2e} | {:.2e} | {:.3} | {:.3} | {:.2e} | {:.2e} |\n",
+            "| {} | {:.2e} | {:.2e} | {:.3} | {:.3} | {:.2e} | {:.2e} | {:.4} |\n",
             id.name(),
             row[0],
             row[1],
             row[2],
             row[3],
             row[4],
-            row[5]
+            row[5],
+            row[6]
         );
         sensors.insert(
             id.name().into(),
-            json!({"fx_rel": row[0], "fy_rel": row[1], "cx_px": row[2], "cy_px": row[3], "k1": row[4], "k2": row[5]}),
+            json!({"fx_rel": row[0], "fy_rel": row[1], "cx_px": row[2], "cy_px": row[3], "k1": row[4], "k2": row[5], "map_max_px": row[6]}),
         );
     }
     *md += "\n| frame | rotation error (deg) | translation error (um) |\n|---|---|---|\n";

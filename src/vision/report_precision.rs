@@ -9,13 +9,28 @@ use serde_json::{json, Value};
 use super::calibrate::Calibration;
 use super::rig::SensorId;
 
-const NAMES: [&str; 9] = ["fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"];
+const NAMES: [&str; 12] = [
+    "fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6",
+];
 
 /// Outliers listed in the report (all are in the JSON).
 const LISTED: usize = 20;
 
 fn cell(v: Option<f64>, scale: f64, digits: usize) -> String {
     v.map_or("fixed".into(), |v| format!("{:.*e}", digits, v * scale))
+}
+
+/// The table's columns: the intrinsics and the distortion terms some sensor estimates (fx to
+/// k3 always, as before the rational terms; the JSON has all).
+fn shown_columns(cal: &Calibration) -> Vec<usize> {
+    (0..NAMES.len())
+        .filter(|&i| {
+            i < 9
+                || SensorId::ALL
+                    .iter()
+                    .any(|id| cal.sensor_sigma(*id).params[i].is_some())
+        })
+        .collect()
 }
 
 /// The report's precision section as Markdown, and as JSON.
@@ -36,11 +51,24 @@ pub fn precision_section(cal: &Calibration) -> (String, Value) {
             ""
         }
     );
-    md += "| sensor | fx (px) | fy (px) | cx (px) | cy (px) | k1 | k2 | p1 | p2 | k3 |\n|---|---|---|---|---|---|---|---|---|---|\n";
+    let shown = shown_columns(cal);
+    let head: Vec<String> = shown
+        .iter()
+        .map(|&i| match i {
+            0..4 => format!("{} (px)", NAMES[i]),
+            _ => NAMES[i].to_string(),
+        })
+        .collect();
+    let _ = writeln!(
+        md,
+        "| sensor | {} |\n|---|{}",
+        head.join(" | "),
+        "---|".repeat(shown.len())
+    );
     let mut sensors = serde_json::Map::new();
     for id in SensorId::ALL {
         let s = cal.sensor_sigma(id);
-        let cells: Vec<String> = s.params.iter().map(|v| cell(*v, 1.0, 2)).collect();
+        let cells: Vec<String> = shown.iter().map(|&i| cell(s.params[i], 1.0, 2)).collect();
         let _ = writeln!(md, "| {} | {} |", id.name(), cells.join(" | "));
         let obj: serde_json::Map<String, Value> = NAMES
             .iter()

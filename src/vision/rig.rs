@@ -4,7 +4,7 @@
 
 use glam::{DAffine3, DQuat, DVec2, DVec3};
 
-use super::camera::{Distortion, Intrinsics, Sensor};
+use super::camera::{Distortion, DistortionTerms, Intrinsics, Sensor};
 use crate::rng::SplitMix64;
 
 /// A planar grid of `cols x rows` points (chessboard inner corners or circle centres) with
@@ -77,6 +77,14 @@ impl SensorId {
     /// Parses a file name.
     pub fn parse(s: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|id| id.name() == s)
+    }
+
+    /// The distortion terms estimated where a rig file names none.
+    pub fn default_distortion(self) -> DistortionTerms {
+        match self {
+            Self::Camera => DistortionTerms::CAMERA,
+            Self::Mic1 | Self::Mic2 => DistortionTerms::MICROSCOPE,
+        }
     }
 }
 
@@ -222,8 +230,9 @@ impl SyntheticRig {
                 k2: 0.05,
                 p1: 1e-4,
                 p2: -2e-4,
-                k3: 0.0,
+                ..Distortion::default()
             },
+            model: DistortionTerms::CAMERA,
             width: 1280,
             height: 1024,
         };
@@ -237,11 +246,9 @@ impl SyntheticRig {
             },
             dist: Distortion {
                 k1,
-                k2: 0.0,
-                p1: 0.0,
-                p2: 0.0,
-                k3: 0.0,
+                ..Distortion::default()
             },
+            model: DistortionTerms::MICROSCOPE,
             width: 1280,
             height: 1024,
         };

@@ -8,6 +8,9 @@ use nalgebra::{DMatrix, DVector, Dyn, Owned};
 /// A residual function: parameters in, residuals out (fixed length).
 pub type ResidualFn<'a> = dyn Fn(&[f64], &mut Vec<f64>) + 'a;
 
+/// The residual of a point that cannot be projected, px: far beyond any real one.
+const BEHIND: f64 = 1e8;
+
 struct Problem<'a> {
     x: DVector<f64>,
     f: &'a ResidualFn<'a>,
@@ -36,11 +39,16 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_> {
         self.x.clone()
     }
 
+    /// A trial step that sends a point behind its sensor (a NaN residual) would end the
+    /// crate's solve at that step; a large finite residual instead makes the step a failed one,
+    /// and the trust region shrinks (a wide lens started from a poor closed form does this).
     fn residuals(&self) -> Option<DVector<f64>> {
         let r = self.eval(self.x.as_slice());
-        r.iter()
-            .all(|v| v.is_finite())
-            .then(|| DVector::from_vec(r))
+        Some(DVector::from_iterator(
+            r.len(),
+            r.into_iter()
+                .map(|v| if v.is_finite() { v } else { BEHIND }),
+        ))
     }
 
     fn jacobian(&self) -> Option<DMatrix<f64>> {

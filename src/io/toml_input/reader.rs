@@ -238,6 +238,18 @@ impl<'a> Node<'a> {
         }
     }
 
+    /// The value as an array of strings.
+    pub fn string_list(&self) -> Result<Vec<&'a str>, SceneError> {
+        let Value::Array(items) = self.value else {
+            return Err(self.wrong_type("an array of strings"));
+        };
+        items
+            .iter()
+            .enumerate()
+            .map(|(i, v)| Node::new(format!("{}[{i}]", self.path), v).string())
+            .collect()
+    }
+
     /// The value as an array of exactly `n` finite numbers.
     pub fn finite_array(&self, n: usize) -> Result<Vec<f64>, SceneError> {
         let Value::Array(items) = self.value else {

@@ -1,0 +1,154 @@
+//! `magswarm calibrate` with a distortion model chosen in the rig file (`distortion = [...]`
+//! of a sensor, docs/vision.md "Distortion models"): the terms travel from the synthetic
+//! rig's truth into `rig.toml` and `calibration.toml`, a calibration from the point lists
+//! estimates the same terms, and bad lists and folding truths are refused naming the key.
+
+use crate::common::cli;
+
+fn paper_rig() -> String {
+    std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/vision_paper_rig.toml"),
+    )
+    .unwrap()
+}
+
+/// The paper rig with the camera's true k3 set to `k3` and `extra` lines after it.
+fn camera_with(k3: f64, extra: &str) -> String {
+    let rig = paper_rig();
+    let old = "p2 = -0.0002\nk3 = 0.0\n";
+    assert!(rig.contains(old), "the paper rig's camera changed");
+    rig.replacen(old, &format!("p2 = -0.0002\nk3 = {k3:?}\n{extra}"), 1)
+}
+
+fn table(p: &std::path::Path) -> toml::Table {
+    std::fs::read_to_string(p).unwrap().parse().unwrap()
+}
+
+/// `calibrate --synthetic --noise-px 0` of the rig `text`, written to `dir/name.toml`, into
+/// `dir/name`; its calibration.toml.
+fn calibrate_noise_free(dir: &std::path::Path, name: &str, text: &str) -> toml::Table {
+    let spec = dir.join(format!("{name}.toml"));
+    std::fs::write(&spec, text).unwrap();
+    let out = dir.join(name);
+    cli("calibrate --synthetic --noise-px 0")
+        .flag("--spec", &spec)
+        .flag("--out", &out)
+        .ok();
+    table(&out.join("calibration.toml"))
+}
+
+fn camera_map_error(dir: &std::path::Path) -> f64 {
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    j["errors_vs_truth"]["sensors"]["camera"]["map_max_px"]
+        .as_f64()
+        .unwrap()
+}
+
+/// Noise-free points of a camera with k3 = 0.02: with k3 among the terms the truth is
+/// recovered (k3 to 1e-6, the camera's map to 1e-4 px); with the default four terms k3 is held
+/// at zero and the map is off by more than 0.1 px somewhere (measured 0.42 px). The point lists
+/// of the first run calibrate again with the same terms, read from its rig.toml.
+#[test]
+fn the_rig_file_chooses_the_terms_each_sensor_estimates() {
+    let dir = tempfile::tempdir().unwrap();
+    let terms = "distortion = [\"k1\", \"k2\", \"p1\", \"p2\", \"k3\"]\n";
+    let cal = calibrate_noise_free(dir.path(), "a", &camera_with(0.02, terms));
+    let a = dir.path().join("a");
+    let names = |t: &toml::Table, s: &str| -> Vec<String> {
+        t[s]["distortion"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_str().unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(names(&cal, "camera"), ["k1", "k2", "p1", "p2", "k3"]);
+    assert_eq!(names(&cal, "mic1"), ["k1"]);
+    let k3 = cal["camera"]["k3"].as_float().unwrap();
+    assert!((k3 - 0.02).abs() < 1e-6, "k3 = {k3}");
+    let exact = camera_map_error(&a);
+    assert!(exact < 1e-4, "{exact} px");
+    let rig = std::fs::read_to_string(a.join("rig.toml")).unwrap();
+    assert!(
+        rig.contains("camera = { width = 1280, height = 1024, distortion = [\"k1\", \"k2\", \"p1\", \"p2\", \"k3\"] }"),
+        "{rig}"
+    );
+    let b = dir.path().join("b");
+    cli("calibrate").flag("--points", &a).flag("--out", &b).ok();
+    let again = table(&b.join("calibration.toml"));
+    assert_eq!(names(&again, "camera"), names(&cal, "camera"));
+    let k3b = again["camera"]["k3"].as_float().unwrap();
+    assert!((k3b - k3).abs() < 1e-6, "{k3b} against {k3}");
+
+    let held = calibrate_noise_free(dir.path(), "c", &camera_with(0.02, ""));
+    let c = dir.path().join("c");
+    assert_eq!(names(&held, "camera"), ["k1", "k2", "p1", "p2"]);
+    assert_eq!(held["camera"]["k3"].as_float(), Some(0.0));
+    let off = camera_map_error(&c);
+    assert!(off > 0.1, "{off} px");
+}
+
+/// Each a clear error naming the key, and no output folder.
+#[test]
+fn bad_term_lists_and_folding_truths_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("bad.toml");
+    let out = dir.path().join("o");
+    let refused = |text: String, fragments: &[&str]| {
+        std::fs::write(&spec, text).unwrap();
+        let err = cli("calibrate --synthetic --noise-px 0")
+            .flag("--spec", &spec)
+            .flag("--out", &out)
+            .fails();
+        for f in fragments {
+            assert!(err.contains(f), "message lacks `{f}`: {err}");
+        }
+        assert!(!out.exists(), "output written despite the error");
+    };
+    refused(
+        camera_with(0.0, "distortion = [\"k1\", \"k7\"]\n"),
+        &[
+            "camera.distortion",
+            "`k7` is not a distortion term",
+            "k4, k5, k6",
+        ],
+    );
+    refused(
+        camera_with(0.0, "distortion = [\"k1\", \"k1\"]\n"),
+        &["camera.distortion", "`k1` is named twice"],
+    );
+    refused(
+        camera_with(0.0, "distortion = \"k1\"\n"),
+        &["camera.distortion", "an array of strings"],
+    );
+    refused(
+        camera_with(0.0, "distortion = [\"k1\", 2]\n"),
+        &["camera.distortion[1]", "a string"],
+    );
+    // r (1 - 3 r^2) peaks at r = 1/3, inside the image (its corner is at 0.55).
+    refused(
+        paper_rig().replacen("k1 = -0.12", "k1 = -3.0", 1),
+        &["camera.k1", "folds over at 0.33"],
+    );
+    // rig.toml's sensor line is checked as well.
+    let a = dir.path().join("a");
+    cli("calibrate --synthetic --views 4")
+        .flag("--out", &a)
+        .ok();
+    let rig = std::fs::read_to_string(a.join("rig.toml")).unwrap();
+    std::fs::write(
+        a.join("rig.toml"),
+        rig.replace("distortion = [\"k1\"] }", "distortion = [\"p3\"] }"),
+    )
+    .unwrap();
+    let err = cli("calibrate")
+        .flag("--points", &a)
+        .flag("--out", &out)
+        .fails();
+    assert!(
+        err.contains("sensors.mic1.distortion") && err.contains("`p3` is not a distortion term"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}
