@@ -6,11 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::common::{self, cli, stderr_of, Cli};
-
-fn scene_path(name: &str) -> String {
-    format!("{}/scenes/{name}", env!("CARGO_MANIFEST_DIR"))
-}
+use crate::common::{self, cli, repo_scene as scene_path, stderr_of, Cli};
 
 fn fig18() -> String {
     std::fs::read_to_string(scene_path("steer_fig18_closed_loop.toml")).unwrap()

@@ -152,3 +152,33 @@ fn bad_term_lists_and_folding_truths_are_refused() {
     );
     assert!(!out.exists());
 }
+
+/// A rig whose microscope looks 10 cm beside the small grid: no view of it shows the pattern,
+/// which is an error naming the sensor, with or without rendered images, and nothing is
+/// written (never a calibration guessed from the other sensors).
+#[test]
+fn a_sensor_that_cannot_see_its_grid_is_an_error() {
+    let d = tempfile::tempdir().unwrap();
+    let rig = paper_rig();
+    let old = "[frames.cam_T_mic1]\nposition = [0.09";
+    assert!(rig.contains(old), "the paper rig's cam_T_mic1 changed");
+    let spec = d.path().join("away.toml");
+    std::fs::write(
+        &spec,
+        rig.replacen(old, "[frames.cam_T_mic1]\nposition = [0.19", 1),
+    )
+    .unwrap();
+    for render in ["", "--render"] {
+        let out = d.path().join(format!("o{render}"));
+        let e = cli("calibrate --synthetic --views 4")
+            .words(render)
+            .flag("--spec", &spec)
+            .flag("--out", &out)
+            .fails();
+        assert!(
+            e.contains("mic1: only 0 view(s) show the whole pattern"),
+            "{render}: {e}"
+        );
+        assert!(!out.exists(), "{render}: an output folder was written");
+    }
+}

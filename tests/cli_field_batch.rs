@@ -5,16 +5,13 @@
 use std::path::Path;
 
 use crate::common;
+use crate::common::repo_scene as scene;
 
 fn field(args: &[&str]) -> std::process::Output {
     common::magswarm_with(
         &[&["field", "--resolution", "40x24"][..], args].concat(),
         &[],
     )
-}
-
-fn scene(name: &str) -> String {
-    format!("{}/scenes/{name}", env!("CARGO_MANIFEST_DIR"))
 }
 
 /// The map of `scene` made alone on `backend`, its EXR's bytes.

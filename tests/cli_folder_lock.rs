@@ -6,31 +6,13 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use crate::common::{cli, stderr_of};
-
-/// Many cheap designs (no basin): a sweep of 8 takes a fraction of a second.
-const CHEAP: &str = r#"
-[[parameter]]
-name = "s1_x"
-range = [0.016, 0.020]
-bind = [
-  { key = "actuator.magnet[0].position[0]" },
-  { key = "actuator.magnet[1].position[0]", scale = -1 },
-]
-[objective]
-sense = "minimize"
-terms = [{ metric = "cp_z_m", target = 0.0593 }]
-"#;
-
-fn paper() -> String {
-    format!("{}/scenes/paper_actuator.toml", env!("CARGO_MANIFEST_DIR"))
-}
+use crate::common::{cli, repo_scene, stderr_of, CHEAP_DESIGN};
 
 fn sweep_args(design: &Path, seed: u32, samples: u32, out: &Path) -> Vec<String> {
     [
         "sweep",
         "--scene",
-        &paper(),
+        &repo_scene("paper_actuator.toml"),
         "--design",
         design.to_str().unwrap(),
         "--samples",
@@ -46,7 +28,7 @@ fn sweep_args(design: &Path, seed: u32, samples: u32, out: &Path) -> Vec<String>
 
 fn design(dir: &Path) -> PathBuf {
     let p = dir.join("cheap.toml");
-    std::fs::write(&p, CHEAP).unwrap();
+    std::fs::write(&p, CHEAP_DESIGN).unwrap();
     p
 }
 

@@ -126,13 +126,7 @@ fn a_replayed_schedule_moves_the_robot_with_the_actuator() {
         .flag("--out", &out)
         .ok();
     let path = std::fs::read_to_string(out.join("path.csv")).unwrap();
-    let last: Vec<f64> = path
-        .lines()
-        .last()
-        .unwrap()
-        .split(',')
-        .map(|v| v.parse().unwrap())
-        .collect();
+    let last = common::last_csv_row(&path);
     // Robot x (column 2) follows the actuator's x (column 8) plus the convergence point's x.
     assert!((last[1] - 15.0).abs() < 1e-9);
     assert!(

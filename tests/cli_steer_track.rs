@@ -120,13 +120,7 @@ fn a_tracking_run_records_its_reference() {
     let header: Vec<&str> = path.lines().next().unwrap().split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
     let (x, rx) = (col("x"), col("ref_x"));
-    let last: Vec<f64> = path
-        .lines()
-        .last()
-        .unwrap()
-        .split(',')
-        .map(|v| v.parse().unwrap())
-        .collect();
+    let last = common::last_csv_row(&path);
     assert!(
         (last[x] - last[rx]).abs() < 2e-5,
         "{} vs {}",

@@ -162,14 +162,19 @@ fn interpolation_constants_match_the_cpu_twin() {
         ("CHEB16_X", long_row_nodes().to_vec()),
         ("CHEB16_INV_DEN", long_row_inv_denominators().to_vec()),
     ] {
-        let got = values(name);
-        assert_eq!(got.len(), want.len(), "{name}");
-        for (g, w) in got.iter().zip(&want) {
-            assert!(
-                (g - w).abs() <= 1e-12 * w.abs().max(1.0),
-                "{name}: {g} vs {w}"
-            );
-        }
+        assert_same_constants(name, &values(name), &want);
+    }
+}
+
+/// A shader's array constant `name` is the Rust twin's `want`, to the 1e-12 (relative, or
+/// absolute below 1) that its printed digits keep.
+fn assert_same_constants(name: &str, got: &[f64], want: &[f64]) {
+    assert_eq!(got.len(), want.len(), "{name}");
+    for (g, w) in got.iter().zip(want) {
+        assert!(
+            (g - w).abs() <= 1e-12 * w.abs().max(1.0),
+            "{name}: {g} vs {w}"
+        );
     }
 }
 
@@ -192,14 +197,7 @@ fn tile_constants_match_the_cpu_twin() {
             chebyshev_point_denominators::<SLAB_NODES>().to_vec(),
         ),
     ] {
-        let got = private_array(src, name);
-        assert_eq!(got.len(), want.len(), "{name}");
-        for (g, w) in got.iter().zip(&want) {
-            assert!(
-                (g - w).abs() <= 1e-12 * w.abs().max(1.0),
-                "{name}: {g} vs {w}"
-            );
-        }
+        assert_same_constants(name, &private_array(src, name), &want);
     }
 }
 

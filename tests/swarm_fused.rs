@@ -79,11 +79,9 @@ pub(crate) fn varied_designs(rng: &mut common::Rng, n: usize) -> Vec<Actuator> {
 #[test]
 fn fused_steps_are_the_per_step_kernels_bit_for_bit() {
     let test = "fused_steps_are_the_per_step_kernels_bit_for_bit";
-    let Some(ctx) = common::gpu(test) else {
+    let Some((ctx, pipe, mut rng)) = common::gpu_swarm(test) else {
         return;
     };
-    let pipe = SwarmPipeline::new(&ctx).unwrap();
-    let mut rng = common::Rng::fresh(test);
     let designs = varied_designs(&mut rng, 3);
     let setups: Vec<SwarmSetup> = designs
         .iter()
@@ -142,9 +140,7 @@ fn fused_steps_are_the_per_step_kernels_bit_for_bit() {
 /// The device, its swarm kernels, the default actuator and 300 fresh robots of `test` with
 /// the field direct at every robot (no tiles); None without a GPU.
 fn direct_case(test: &str) -> Option<(GpuContext, SwarmPipeline, Actuator, SwarmSetup)> {
-    let ctx = common::gpu(test)?;
-    let pipe = SwarmPipeline::new(&ctx).unwrap();
-    let mut rng = common::Rng::fresh(test);
+    let (ctx, pipe, mut rng) = common::gpu_swarm(test)?;
     let actuator = Scene::default_scene().actuator;
     let mut s = setup(&mut rng, &actuator, 300);
     s.ctx.field = magswarm::swarm::model::FieldEvaluation::Direct;

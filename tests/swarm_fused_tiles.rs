@@ -13,7 +13,7 @@ use crate::swarm_fused::{advanced, bits, varied_designs};
 
 use glam::DVec3;
 
-use magswarm::gpu::swarm::{SwarmPipeline, SwarmRun};
+use magswarm::gpu::swarm::SwarmRun;
 use magswarm::physics::Actuator;
 use magswarm::scene::Scene;
 use magswarm::swarm::batch::BatchLayout;
@@ -56,11 +56,9 @@ fn packed(rng: &mut common::Rng, confinement: Confinement, robots: usize) -> Swa
 #[test]
 fn fused_tile_steps_are_the_per_step_tile_kernels_bit_for_bit() {
     let test = "fused_tile_steps_are_the_per_step_tile_kernels_bit_for_bit";
-    let Some(ctx) = common::gpu(test) else {
+    let Some((ctx, pipe, mut rng)) = common::gpu_swarm(test) else {
         return;
     };
-    let pipe = SwarmPipeline::new(&ctx).unwrap();
-    let mut rng = common::Rng::fresh(test);
     let actuator = Scene::default_scene().actuator;
     for confinement in [Confinement::Plane, Confinement::Slab { gap: 6e-4 }] {
         let setup = packed(&mut rng, confinement, 500);
@@ -123,11 +121,9 @@ fn spread(rng: &mut common::Rng, actuator: &Actuator, robots: usize) -> SwarmSet
 #[test]
 fn batched_designs_with_tiles_follow_their_twins_whatever_their_batch() {
     let test = "batched_designs_with_tiles_follow_their_twins_whatever_their_batch";
-    let Some(ctx) = common::gpu(test) else {
+    let Some((ctx, pipe, mut rng)) = common::gpu_swarm(test) else {
         return;
     };
-    let pipe = SwarmPipeline::new(&ctx).unwrap();
-    let mut rng = common::Rng::fresh(test);
     // The default actuator and two with system 2 moved by up to 3 mm: different tilings.
     let designs = varied_designs(&mut rng, 3);
     let setups: Vec<SwarmSetup> = designs

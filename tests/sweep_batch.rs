@@ -9,7 +9,7 @@ use crate::common;
 use glam::DVec3;
 
 use magswarm::engine::{run_basins, Backend, BasinJob, BasinRun, SwarmEngines};
-use magswarm::gpu::swarm::{SwarmPipeline, SwarmRun};
+use magswarm::gpu::swarm::SwarmRun;
 use magswarm::physics::{Actuator, FieldSample};
 use magswarm::scene::Scene;
 use magswarm::swarm::basin::BasinCells;
@@ -39,11 +39,9 @@ fn random_design(rng: &mut common::Rng, scene: &Scene) -> Actuator {
 #[test]
 fn batched_field_on_the_gpu_matches_its_f64_twin() {
     let test = "batched_field_on_the_gpu_matches_its_f64_twin";
-    let Some(ctx) = common::gpu(test) else {
+    let Some((ctx, pipe, mut rng)) = common::gpu_swarm(test) else {
         return;
     };
-    let pipe = SwarmPipeline::new(&ctx).unwrap();
-    let mut rng = common::Rng::fresh(test);
     let scene = Scene::default_scene();
     let mut spec = scene.swarm.clone().unwrap();
     spec.populations.truncate(1);

@@ -14,27 +14,17 @@ fail() { echo "*** slurm_sweep_check: FAILED: $*" >&2; exit 1; }
 "$HERE/slurm_local.sh" start || fail "cannot start Slurm (slurmctld, slurmd, munge): the check did not run"
 trap '"$HERE/slurm_local.sh" stop >/dev/null 2>&1 || true' EXIT
 
-# 40 designs with a small basin each (about 0.4 s apiece on the CPU path).
-cat > "$W/design.toml" <<'TOML'
-[[parameter]]
-name = "s1_x"
-range = [0.016, 0.020]
-bind = [
-  { key = "actuator.magnet[0].position[0]" },
-  { key = "actuator.magnet[1].position[0]", scale = -1 },
-]
-[[parameter]]
-name = "s2_angle_deg"
-range = [-66.0, -63.0]
-bind = [
-  { key = "actuator.magnet[2].orientation.angle_deg" },
-  { key = "actuator.magnet[3].orientation.angle_deg", scale = -1 },
-]
+# 40 designs with a small basin each (about 0.4 s apiece on the CPU path): the parameters the CLI
+# tests sweep (tests/fixtures/designs/spacing_tilt.toml), its objective replaced by the basin's.
+{
+    sed '/^\[objective\]/,$d' "$HERE/../tests/fixtures/designs/spacing_tilt.toml"
+    cat <<'TOML'
 [metrics]
 basin = { resolution = "6x4", duration = 8.0 }
 [objective]
 terms = [{ metric = "basin_fraction" }]
 TOML
+} > "$W/design.toml"
 # Around the paper's actuator (the design sets its keys; the embedded default is the optimised one).
 SWEEP="$BIN sweep --design $W/design.toml --scene $HERE/../scenes/paper_actuator.toml --samples 40 --backend cpu"
 

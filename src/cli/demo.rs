@@ -197,45 +197,41 @@ fn paper_figures(
     let wide = ([-0.06, 0.06], [-0.02, 0.10]);
     let mark = Some((c, cp.b_magnitude));
     let mut figures: Vec<(&str, Figure)> = Vec::new();
-    figures.push((
-        "fig2a_system1",
-        field_magnitude_figure(
-            &mut field.small_evaluator(&s1.actuator)?,
-            &s1.actuator,
+    let overviews = [
+        (
+            "fig2a_system1",
+            s1,
             "Fig. 2(a): |B| of system 1, xz-plane y = 0",
-            wide.0,
-            wide.1,
-            Scale::Log10,
             None,
-            false,
-        )?,
-    ));
-    figures.push((
-        "fig2b_system2",
-        field_magnitude_figure(
-            &mut field.small_evaluator(&s2.actuator)?,
-            &s2.actuator,
+        ),
+        (
+            "fig2b_system2",
+            s2,
             "Fig. 2(b): |B| of system 2, xz-plane y = 0",
-            wide.0,
-            wide.1,
-            Scale::Log10,
             None,
-            false,
-        )?,
-    ));
-    figures.push((
-        "fig2c_actuator",
-        field_magnitude_figure(
-            &mut field.small_evaluator(&full.actuator)?,
-            &full.actuator,
+        ),
+        (
+            "fig2c_actuator",
+            full,
             "Fig. 2(c): |B| of the four-magnet actuator, y = 0",
+            mark,
+        ),
+    ];
+    for (name, scene, title, marked) in overviews {
+        let a = &scene.actuator;
+        let evaluator = &mut field.small_evaluator(a)?;
+        let figure = field_magnitude_figure(
+            evaluator,
+            a,
+            title,
             wide.0,
             wide.1,
             Scale::Log10,
-            mark,
+            marked,
             false,
-        )?,
-    ));
+        )?;
+        figures.push((name, figure));
+    }
     figures.push((
         "fig2d_convergence_zoom",
         field_magnitude_figure(

@@ -5,7 +5,7 @@ use crate::analysis::{refine_grid_maxima, ConvergencePoint};
 use crate::fieldmap::display_index;
 use crate::grid::PlaneGrid;
 use crate::physics::Actuator;
-use crate::plot::{Arrow, Figure, Marker, Panel, Scale, Shape, Swatch, MASK};
+use crate::plot::{Arrow, Figure, Panel, Scale, Shape, Swatch, MASK};
 
 /// The |B| heat map of `magswarm field`: log colour scale in mT, magnets masked grey,
 /// normalised in-plane direction arrows of B (from the f64 reference), in the style of the
@@ -183,12 +183,9 @@ impl FieldMapFrame {
         let plane = &self.grid.plane;
         for m in &maxima {
             let q = m.position - plane.origin;
-            self.panel.markers.push(Marker {
-                u: q.dot(plane.u),
-                v: q.dot(plane.v),
-                colour: CP_COLOUR,
-                shape: Shape::Plus,
-            });
+            self.panel
+                .markers
+                .push(cp_marker([q.dot(plane.u), q.dot(plane.v)]));
         }
         if let Some(m) = maxima.first() {
             self.panel.legend(

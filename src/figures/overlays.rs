@@ -7,7 +7,7 @@ use super::*;
 use crate::analysis::Plane;
 use crate::grid::PlaneGrid;
 use crate::physics::{force, Actuator, MagnetizationModel};
-use crate::plot::{contour_lines, Arrow, Line, Marker, Panel, Rgb, Shape, Swatch};
+use crate::plot::{contour_lines, Arrow, Line, Panel, Rgb, Shape, Swatch};
 
 /// Draws the convergence point as a maximum of `values` (|B| on grid `g`, T) within the
 /// plane: the point (plane coordinates `cp`, |B| `b`), the last closed contour around it
@@ -23,12 +23,7 @@ pub fn mark_maximum(
     b: f64,
     zoom: bool,
 ) -> Option<f64> {
-    panel.markers.push(Marker {
-        u: cp[0],
-        v: cp[1],
-        colour: CP_COLOUR,
-        shape: Shape::Plus,
-    });
+    panel.markers.push(cp_marker(cp));
     panel.legend(
         Swatch::Marker(CP_COLOUR, Shape::Plus),
         format!("convergence point, |B| = {:.4} mT", b * 1e3),
@@ -74,6 +69,22 @@ pub fn mark_maximum(
         panel.legend(Swatch::Patch([225, 225, 225]), "|B| above the point's");
     }
     Some(saddle)
+}
+
+/// A panel of the xz-plane over `u` x `v` (m), axes in cm, with `g`'s samples where it shows a
+/// map (the paper's figures, Fig. 2-4).
+pub(super) fn xz_panel(u: [f64; 2], v: [f64; 2], g: Option<&PlaneGrid>, title: String) -> Panel {
+    Panel {
+        nu: g.map_or(1, |g| g.nu),
+        nv: g.map_or(1, |g| g.nv),
+        u_range: u,
+        v_range: v,
+        u_label: "x (cm)".into(),
+        v_label: "z (cm)".into(),
+        title,
+        axis_factor: 100.0,
+        ..Panel::default()
+    }
 }
 
 pub(super) fn grid(u: [f64; 2], v: [f64; 2], n: usize) -> PlaneGrid {

@@ -8,7 +8,7 @@ use crate::analysis::{find_convergence_points, ConvergencePoint, Plane};
 use crate::engine::Evaluator;
 use crate::gpu::GpuError;
 use crate::physics::{force, Actuator, MagnetizationModel};
-use crate::plot::{Arrow, Figure, Marker, Panel, Rgb, Scale, Shape, Swatch, MASK};
+use crate::plot::{Arrow, Figure, Panel, Rgb, Scale, Shape, Swatch, MASK};
 
 /// |B| over a region of the xz-plane (y = 0) with normalised in-plane direction arrows of B
 /// (Fig. 2); magnets masked grey. With a convergence point `mark` (position, |B| in T) the
@@ -41,20 +41,12 @@ pub fn field_magnitude_figure(
         })
         .collect();
     let mut panel = Panel {
-        nu: g.nu,
-        nv: g.nv,
-        u_range: u,
-        v_range: v,
-        u_label: "x (cm)".into(),
-        v_label: "z (cm)".into(),
-        title: title.into(),
         bar_label: "|B| (mT)".into(),
         bar_factor: 1e3,
         scale,
         arrows: arrows_of(actuator, &g, 18, [255, 255, 255], |p| actuator.b(p)),
-        axis_factor: 100.0,
         width: 560,
-        ..Panel::default()
+        ..xz_panel(u, v, Some(&g), title.into())
     };
     panel.legend(
         Swatch::Arrow([255, 255, 255]),
@@ -119,23 +111,12 @@ pub fn system_vectors_figure(system1: &Actuator, system2: &Actuator, centre: DVe
         a_arrows.push(arrow(x, z, b2, BLUE, 36.0 / max));
         b_arrows.push(arrow(x, z, b1 + b2, [0, 0, 0], 36.0 / max_sum));
     }
-    let cp = Marker {
-        u: centre.x,
-        v: centre.z,
-        colour: CP_COLOUR,
-        shape: Shape::Plus,
-    };
+    let cp = cp_marker([centre.x, centre.z]);
     let mut left = Panel {
-        u_range: u,
-        v_range: v,
-        u_label: "x (cm)".into(),
-        v_label: "z (cm)".into(),
-        title: "Fig. 3(a): B of the two systems".into(),
         arrows: a_arrows,
         markers: vec![cp],
-        axis_factor: 100.0,
         width: 440,
-        ..Panel::default()
+        ..xz_panel(u, v, None, "Fig. 3(a): B of the two systems".into())
     };
     left.legend(Swatch::Arrow(RED), "system 1");
     left.legend(Swatch::Arrow(BLUE), "system 2");
@@ -153,19 +134,16 @@ pub fn system_vectors_figure(system1: &Actuator, system2: &Actuator, centre: DVe
         .collect();
     let b_cp = (system1.b(centre) + system2.b(centre)).length();
     let mut right = Panel {
-        nu: g.nu,
-        nv: g.nv,
-        u_range: u,
-        v_range: v,
-        u_label: "x (cm)".into(),
-        v_label: "z (cm)".into(),
-        title: "Fig. 3(b): their sum, the actuator's B".into(),
         bar_label: "|B| of the sum (mT)".into(),
         bar_factor: 1e3,
         arrows: b_arrows,
-        axis_factor: 100.0,
         width: 440,
-        ..Panel::default()
+        ..xz_panel(
+            u,
+            v,
+            Some(&g),
+            "Fig. 3(b): their sum, the actuator's B".into(),
+        )
     };
     right.legend(Swatch::Arrow([0, 0, 0]), "system 1 + system 2");
     right.legend(
@@ -198,31 +176,19 @@ pub fn force_figure(
     let values: Vec<f64> = forces.iter().map(|f| f.length()).collect();
     let field_force = |p: DVec3| force(&model, volume, &actuator.field(p));
     let pull = pull_towards(&g, &forces, [centre.x, centre.z]);
+    let title = format!(
+        "Fig. 4: in-plane force on a {:.0} µm robot around the convergence point",
+        radius_m * 1e6
+    );
     let mut panel = Panel {
-        nu: g.nu,
-        nv: g.nv,
-        u_range: u,
-        v_range: v,
-        u_label: "x (cm)".into(),
-        v_label: "z (cm)".into(),
-        title: format!(
-            "Fig. 4: in-plane force on a {:.0} µm robot around the convergence point",
-            radius_m * 1e6
-        ),
         bar_label: "|F| in the plane (µN)".into(),
         bar_factor: 1e6,
         scale: Scale::Log10,
         arrows: arrows_of(actuator, &g, 14, [255, 255, 255], field_force),
         lines: contours(&pull, &g, 0.0, ARC_COLOUR, 2),
-        markers: vec![Marker {
-            u: centre.x,
-            v: centre.z,
-            colour: CP_COLOUR,
-            shape: Shape::Plus,
-        }],
-        axis_factor: 100.0,
+        markers: vec![cp_marker([centre.x, centre.z])],
         width: 480,
-        ..Panel::default()
+        ..xz_panel(u, v, Some(&g), title)
     };
     panel.legend(Swatch::Arrow([255, 255, 255]), "force direction");
     panel.legend(Swatch::Marker(CP_COLOUR, Shape::Plus), "convergence point");

@@ -67,6 +67,35 @@ pub fn workspace_axes(plane: &Plane) -> ([String; 2], [f64; 2]) {
     }
 }
 
+/// A map panel over `g`, plane coordinates of `ws` with the axes [`workspace_axes`] names, and
+/// the offset that [`shift_panel`] applies once the panel is filled.
+fn workspace_panel(g: &PlaneGrid, ws: &Workspace, title: &str) -> (Panel, [f64; 2]) {
+    let ([u_label, v_label], offset) = workspace_axes(&ws.plane);
+    let panel = Panel {
+        nu: g.nu,
+        nv: g.nv,
+        u_range: g.u_range,
+        v_range: g.v_range,
+        u_label,
+        v_label,
+        title: title.to_string(),
+        axis_factor: 100.0,
+        width: 560,
+        ..Panel::default()
+    };
+    (panel, offset)
+}
+
+/// The convergence point's marker at plane coordinates `c`.
+pub fn cp_marker(c: [f64; 2]) -> Marker {
+    Marker {
+        u: c[0],
+        v: c[1],
+        colour: CP_COLOUR,
+        shape: Shape::Plus,
+    }
+}
+
 /// Shifts every coordinate of a panel drawn in plane coordinates by `offset` (data units).
 pub fn shift_panel(p: &mut Panel, offset: [f64; 2]) {
     if offset == [0.0, 0.0] {
@@ -128,23 +157,14 @@ pub fn swarm_figure(
             dots.push((e[0], e[1], [230, 40, 40]));
         }
     }
-    let ([ul, vl], offset) = workspace_axes(&ws.plane);
+    let (base, offset) = workspace_panel(&g, ws, title);
     let mut panel = Panel {
-        nu: g.nu,
-        nv: g.nv,
-        u_range: g.u_range,
-        v_range: g.v_range,
-        u_label: ul,
-        v_label: vl,
-        title: title.to_string(),
         bar_label: "|F| in the plane (µN)".into(),
         bar_factor: 1e6,
         scale: Scale::Log10,
         arrows: arrows_of(actuator, &g, 16, [200, 200, 200], field_force),
         dots,
-        axis_factor: 100.0,
-        width: 560,
-        ..Panel::default()
+        ..base
     };
     panel.legend(Swatch::Dots([255, 255, 255]), "robot paths");
     panel.legend(Swatch::Dots([230, 40, 40]), "final positions");
@@ -157,12 +177,7 @@ pub fn swarm_figure(
             ARC_COLOUR,
             2,
         ));
-        panel.markers.push(Marker {
-            u: c[0],
-            v: c[1],
-            colour: CP_COLOUR,
-            shape: Shape::Plus,
-        });
+        panel.markers.push(cp_marker(c));
         panel.legend(Swatch::Marker(CP_COLOUR, Shape::Plus), "convergence point");
         panel.legend(
             Swatch::Line(ARC_COLOUR),
@@ -194,19 +209,10 @@ pub fn basin_figure(
     cp: Option<[f64; 2]>,
     title: &str,
 ) -> Figure {
-    let ([ul, vl], offset) = workspace_axes(&ws.plane);
+    let (base, offset) = workspace_panel(g, ws, title);
     let mut panel = Panel {
         values: values.to_vec(),
-        nu: g.nu,
-        nv: g.nv,
-        u_range: g.u_range,
-        v_range: g.v_range,
-        u_label: ul,
-        v_label: vl,
-        title: title.to_string(),
         bar_label: "time to converge (s)".into(),
-        axis_factor: 100.0,
-        width: 560,
         lines: workspace_lines(ws)
             .into_iter()
             .map(|points| Line {
@@ -215,16 +221,8 @@ pub fn basin_figure(
                 width: 2,
             })
             .collect(),
-        markers: cp
-            .map(|c| Marker {
-                u: c[0],
-                v: c[1],
-                colour: CP_COLOUR,
-                shape: Shape::Plus,
-            })
-            .into_iter()
-            .collect(),
-        ..Panel::default()
+        markers: cp.map(cp_marker).into_iter().collect(),
+        ..base
     };
     panel.legend(Swatch::Patch(MASK), "never converged, or no robot fits");
     if cp.is_some() {

@@ -18,7 +18,7 @@ use crate::common::cli;
 /// every `sweep` and `optimize` below runs on it unless it names its own `--scene` (the
 /// embedded default is the optimised actuator).
 fn paper_scene() -> String {
-    format!("{}/scenes/paper_actuator.toml", env!("CARGO_MANIFEST_DIR"))
+    common::repo_scene("paper_actuator.toml")
 }
 
 /// Runs `c`, naming the paper's actuator as the scene of a `sweep` or `optimize` that names
@@ -82,25 +82,7 @@ terms = [{ metric = "basin_fraction" }]
 "#;
 
 /// Many cheap designs (no basin): for shards and bad inputs.
-const CHEAP: &str = r#"
-[[parameter]]
-name = "s1_x"
-range = [0.016, 0.020]
-bind = [
-  { key = "actuator.magnet[0].position[0]" },
-  { key = "actuator.magnet[1].position[0]", scale = -1 },
-]
-[[parameter]]
-name = "s2_angle_deg"
-range = [-66.0, -63.0]
-bind = [
-  { key = "actuator.magnet[2].orientation.angle_deg" },
-  { key = "actuator.magnet[3].orientation.angle_deg", scale = -1 },
-]
-[objective]
-sense = "minimize"
-terms = [{ metric = "cp_z_m", target = 0.0593 }]
-"#;
+use crate::common::CHEAP_DESIGN as CHEAP;
 
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);

@@ -10,6 +10,26 @@ use glam::{DMat3, DQuat, DVec3};
 use magswarm::physics::{Actuator, CuboidMagnet};
 use serde_json::Value;
 
+/// Many cheap designs (no basin) for sweeps: `tests/fixtures/designs/spacing_tilt.toml`, which
+/// tools/slurm_sweep_check.sh sweeps too.
+pub const CHEAP_DESIGN: &str = include_str!("../fixtures/designs/spacing_tilt.toml");
+
+/// The numbers of the last line of a CSV table (a run's final state in `path.csv`).
+pub fn last_csv_row(table: &str) -> Vec<f64> {
+    let line = table.lines().last().expect("an empty table");
+    line.split(',')
+        .map(|v| {
+            v.parse()
+                .unwrap_or_else(|_| panic!("not a number: {v} in {line}"))
+        })
+        .collect()
+}
+
+/// The path of a scene file in the repository's `scenes/` folder.
+pub fn repo_scene(name: &str) -> String {
+    format!("{}/scenes/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
 /// One fixture point.
 pub struct FixturePoint {
     pub kind: String,
@@ -220,6 +240,20 @@ pub fn gpu(test: &str) -> Option<magswarm::gpu::GpuContext> {
             None
         }
     }
+}
+
+/// [`gpu`], the swarm's kernels on it and the test's fresh random stream: the set-up of every
+/// swarm kernel test. None (the test skipped) without a GPU.
+pub fn gpu_swarm(
+    test: &str,
+) -> Option<(
+    magswarm::gpu::GpuContext,
+    magswarm::gpu::swarm::SwarmPipeline,
+    Rng,
+)> {
+    let ctx = gpu(test)?;
+    let pipe = magswarm::gpu::swarm::SwarmPipeline::new(&ctx).unwrap();
+    Some((ctx, pipe, Rng::fresh(test)))
 }
 
 /// The device and the swarm kernels compiled on it, or `None` (said loudly, as [`gpu`] says
