@@ -163,22 +163,47 @@ fn a_sensor_that_cannot_see_its_grid_is_an_error() {
     let old = "[frames.cam_T_mic1]\nposition = [0.09";
     assert!(rig.contains(old), "the paper rig's cam_T_mic1 changed");
     let spec = d.path().join("away.toml");
-    std::fs::write(
-        &spec,
-        rig.replacen(old, "[frames.cam_T_mic1]\nposition = [0.19", 1),
-    )
-    .unwrap();
+    let away = rig.replacen(old, "[frames.cam_T_mic1]\nposition = [0.19", 1);
+    std::fs::write(&spec, away).unwrap();
     for render in ["", "--render"] {
         let out = d.path().join(format!("o{render}"));
-        let e = cli("calibrate --synthetic --views 4")
-            .words(render)
-            .flag("--spec", &spec)
-            .flag("--out", &out)
-            .fails();
-        assert!(
-            e.contains("mic1: only 0 view(s) show the whole pattern"),
-            "{render}: {e}"
-        );
+        let line = cli("calibrate --synthetic --views 4").words(render);
+        let e = line.flag("--spec", &spec).flag("--out", &out).fails();
+        let said = e.contains("mic1: only 0 view(s) show the whole pattern");
+        assert!(said, "{render}: {e}");
         assert!(!out.exists(), "{render}: an output folder was written");
     }
+}
+
+/// A 1 x 1 image: beside a rig declaring 1280 x 1024 an error naming the file and both sizes;
+/// a rig declaring 1 x 1 is refused naming the key. No output folder either way.
+#[test]
+fn a_one_pixel_image_is_an_error_naming_its_size() {
+    let d = tempfile::tempdir().unwrap();
+    let a = d.path().join("a");
+    cli("calibrate --synthetic --views 4")
+        .flag("--out", &a)
+        .ok();
+    let images = d.path().join("images");
+    std::fs::create_dir_all(&images).unwrap();
+    let pixel = image::GrayImage::from_pixel(1, 1, image::Luma([128u8]));
+    pixel.save(images.join("camera_000.png")).unwrap();
+    let rig = std::fs::read_to_string(a.join("rig.toml")).unwrap();
+    std::fs::write(images.join("rig.toml"), &rig).unwrap();
+    let out = d.path().join("o");
+    let fails = || {
+        let line = cli("calibrate").flag("--images", &images);
+        line.flag("--out", &out).fails()
+    };
+    let e = fails();
+    let sizes = e.contains("1 x 1 px") && e.contains("1280 x 1024");
+    assert!(e.contains("camera_000.png") && sizes, "{e}");
+    let one = "camera = { width = 1, height = 1";
+    let declared = rig.replacen("camera = { width = 1280, height = 1024", one, 1);
+    assert!(declared.contains(one), "rig.toml's [sensors] line changed");
+    std::fs::write(images.join("rig.toml"), declared).unwrap();
+    let e = fails();
+    let named = e.contains("sensors.camera.width") && e.contains("is 1");
+    assert!(named, "{e}");
+    assert!(!out.exists());
 }

@@ -100,20 +100,11 @@ pub fn derive_gpu(
             (bind::DERIVED, out.as_entire_binding()),
         ],
     );
-    let mut enc = ctx
-        .device
-        .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("derive"),
-        });
-    {
-        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-            label: Some("derive"),
-            timestamp_writes: None,
-        });
+    let mut enc = ctx.encode_pass("derive", |pass| {
         pass.set_pipeline(&pipeline.pipeline);
         pass.set_bind_group(0, &bind, &[]);
         pass.dispatch_workgroups(gx, gy, 1);
-    }
+    });
     enc.copy_buffer_to_buffer(&out, 0, &staging, 0, bytes);
     ctx.queue.submit([enc.finish()]);
     let mut flat: Vec<f32> = Vec::new();

@@ -304,6 +304,23 @@ impl GpuContext {
             .map(|_| ())
             .map_err(|e| GpuError::Readback(e.to_string()))
     }
+
+    /// A command encoder holding one compute pass that `record` fills, both labelled `label`;
+    /// the caller appends its copies and submits it.
+    pub fn encode_pass(
+        &self,
+        label: &str,
+        record: impl FnOnce(&mut wgpu::ComputePass<'_>),
+    ) -> wgpu::CommandEncoder {
+        let mut enc = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) });
+        record(&mut enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some(label),
+            timestamp_writes: None,
+        }));
+        enc
+    }
 }
 
 impl Drop for GpuContext {

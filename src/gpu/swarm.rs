@@ -308,20 +308,11 @@ impl SwarmRun {
     /// and puts the step clock back (reset_main counted a step). The tile nodes keep theirs.
     fn evaluate_field_sums(&self, ctx: &GpuContext, pipe: &SwarmPipeline, copy: bool) {
         let bytes = self.n as u64 * 32;
-        let mut enc = ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("swarm field sums"),
-            });
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("swarm field"),
-                timestamp_writes: None,
-            });
+        let mut enc = ctx.encode_pass("swarm field sums", |pass| {
             for d in self.step_dispatches(pipe, false) {
-                d.record(&mut pass, &self.args);
+                d.record(pass, &self.args);
             }
-        }
+        });
         if copy {
             enc.copy_buffer_to_buffer(&self.field, 0, &self.staging, 0, bytes);
         }
@@ -366,23 +357,14 @@ impl SwarmRun {
         let mut left = steps;
         while left > 0 {
             let batch = left.min(STEPS_PER_SUBMIT as u64) as u32;
-            let mut enc = ctx
-                .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some("swarm"),
-                });
-            {
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("swarm steps"),
-                    timestamp_writes: None,
-                });
+            let enc = ctx.encode_pass("swarm steps", |pass| {
                 let dispatches = self.step_dispatches(pipe, true);
                 for _ in 0..batch {
                     for d in &dispatches {
-                        d.record(&mut pass, &self.args);
+                        d.record(pass, &self.args);
                     }
                 }
-            }
+            });
             ctx.queue.submit([enc.finish()]);
             ctx.wait()?;
             left -= batch as u64;

@@ -149,20 +149,11 @@ impl SwarmRun {
             let kernel = pipe.batch_nodes(ctx)?;
             let nodes = self.params.n_points - self.params.node_first;
             let (x, y) = dispatch_dims(nodes.div_ceil(GROUP as u32));
-            let mut enc = ctx
-                .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                    label: Some("swarm batched tile nodes"),
-                });
-            {
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some("swarm batched tile nodes"),
-                    timestamp_writes: None,
-                });
+            let enc = ctx.encode_pass("swarm batched tile nodes", |pass| {
                 pass.set_pipeline(&kernel);
                 pass.set_bind_group(0, &self.bind, &[]);
                 pass.dispatch_workgroups(x, y, 1);
-            }
+            });
             ctx.queue.submit([enc.finish()]);
         }
         self.nodes_ready = true;
@@ -285,16 +276,7 @@ impl SwarmRun {
             4,
             bytemuck::cast_slice(&[count, every, magnets]),
         );
-        let mut enc = ctx
-            .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
-                label: Some("swarm fused steps"),
-            });
-        {
-            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                label: Some("swarm fused steps"),
-                timestamp_writes: None,
-            });
+        let mut enc = ctx.encode_pass("swarm fused steps", |pass| {
             pass.set_pipeline(kernel);
             pass.set_bind_group(0, &self.bind, &[]);
             pass.set_bind_group(1, &store.bind, &[]);
@@ -304,7 +286,7 @@ impl SwarmRun {
             pass.dispatch_workgroups(self.robot_dims.0, self.robot_dims.1, 1);
             pass.set_pipeline(&pipe.clock);
             pass.dispatch_workgroups(1, 1, 1);
-        }
+        });
         if let (Some(staging), true) = (&store.staging, frames > 0) {
             let bytes = frames * self.n as u64 * 32;
             enc.copy_buffer_to_buffer(&store.buf, 0, staging, 0, bytes);
