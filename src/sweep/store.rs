@@ -266,14 +266,16 @@ pub struct SweepDir {
 
 /// Whether `root` exists with entries but is neither a sweep folder nor a locked magswarm
 /// folder (a folder whose lock file exists is one a magswarm run created: its first run may
-/// still be writing `sweep.json`).
+/// still be writing `sweep.json`). Judged from one listing: a run creates the lock file first
+/// and removes it once `sweep.json` is there, so a listing of its folder names one of them,
+/// whereas testing each name and then for any entry can miss both and then see the lock.
 fn foreign_folder(root: &Path) -> bool {
-    if !root.exists() || root.join("sweep.json").exists() || root.join(LOCK_NAME).exists() {
-        return false;
-    }
-    root.read_dir()
-        .map(|mut d| d.next().is_some())
-        .unwrap_or(true)
+    let listing = match root.read_dir() {
+        Ok(listing) => listing,
+        Err(e) => return e.kind() != std::io::ErrorKind::NotFound,
+    };
+    let names: Vec<_> = listing.filter_map(|e| Some(e.ok()?.file_name())).collect();
+    !names.is_empty() && !names.iter().any(|n| n == "sweep.json" || n == LOCK_NAME)
 }
 
 impl SweepDir {

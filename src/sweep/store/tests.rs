@@ -54,3 +54,53 @@ fn rows_round_trip_through_json_and_csv_quotes_text() {
     assert_eq!(format_number(176.0), "176");
     assert_eq!("3.0000000000000004e-1".parse::<f64>().unwrap(), 0.1 + 0.2);
 }
+
+/// A folder is another program's only where a listing shows entries and neither `sweep.json`
+/// nor the lock file: a sweep starting in it (its lock file alone) or finished (its
+/// `sweep.json`) is a sweep's; a missing or empty folder is free; a file is not a folder.
+#[test]
+fn only_entries_that_no_sweep_made_make_a_folder_foreign() {
+    let d = tempfile::tempdir().unwrap();
+    let root = d.path().join("s");
+    assert!(!foreign_folder(&root), "a missing folder");
+    std::fs::create_dir(&root).unwrap();
+    assert!(!foreign_folder(&root), "an empty folder");
+    std::fs::write(root.join(LOCK_NAME), "").unwrap();
+    assert!(!foreign_folder(&root), "a sweep that has just locked it");
+    std::fs::write(root.join(".sweep.json.tmp"), "").unwrap();
+    assert!(!foreign_folder(&root), "a sweep writing its identity");
+    std::fs::remove_file(root.join(LOCK_NAME)).unwrap();
+    assert!(foreign_folder(&root), "entries of no sweep");
+    std::fs::write(root.join("sweep.json"), "{}").unwrap();
+    assert!(!foreign_folder(&root), "a finished sweep");
+    assert!(foreign_folder(&root.join("sweep.json")), "a file");
+}
+
+/// The same while a sweep's folder comes and goes in another thread (created, locked,
+/// identified, unlocked, emptied, removed, as runs leave it): no check in between may call it
+/// foreign. Looking for each name in turn, then for any entry, did (a second sweep started
+/// beside the first was told its folder "is not a sweep folder").
+#[test]
+fn a_folder_being_filled_by_a_sweep_is_never_foreign() {
+    let d = tempfile::tempdir().unwrap();
+    let root = d.path().join("s");
+    let done = std::sync::atomic::AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        scope.spawn(|| {
+            for _ in 0..3000 {
+                std::fs::create_dir(&root).unwrap();
+                std::fs::write(root.join(LOCK_NAME), "").unwrap();
+                std::fs::write(root.join("sweep.json"), "{}").unwrap();
+                std::fs::remove_file(root.join(LOCK_NAME)).unwrap();
+                std::fs::remove_file(root.join("sweep.json")).unwrap();
+                std::fs::remove_dir(&root).unwrap();
+            }
+            done.store(true, std::sync::atomic::Ordering::SeqCst);
+        });
+        let mut checks = 0u64;
+        while !done.load(std::sync::atomic::Ordering::SeqCst) {
+            assert!(!foreign_folder(&root), "foreign after {checks} checks");
+            checks += 1;
+        }
+    });
+}
