@@ -203,31 +203,34 @@ impl<'a> Node<'a> {
         }
     }
 
-    /// The value as an array of 3-vectors.
-    pub fn vec3_list(&self) -> Result<Vec<DVec3>, SceneError> {
+    /// The value as an array (`what` names it in the error), each element read by `each` as
+    /// the node `path[i]`.
+    fn list<T>(
+        &self,
+        what: &str,
+        each: impl Fn(Node<'a>) -> Result<T, SceneError>,
+    ) -> Result<Vec<T>, SceneError> {
         let Value::Array(items) = self.value else {
-            return Err(self.wrong_type("an array of [x, y, z] positions"));
+            return Err(self.wrong_type(what));
         };
         items
             .iter()
             .enumerate()
-            .map(|(i, v)| Node::new(format!("{}[{i}]", self.path), v).vec3())
+            .map(|(i, v)| each(Node::new(format!("{}[{i}]", self.path), v)))
             .collect()
+    }
+
+    /// The value as an array of 3-vectors.
+    pub fn vec3_list(&self) -> Result<Vec<DVec3>, SceneError> {
+        self.list("an array of [x, y, z] positions", |n| n.vec3())
     }
 
     /// The value as an array of `[u, v]` pairs.
     pub fn vec2_list(&self) -> Result<Vec<[f64; 2]>, SceneError> {
-        let Value::Array(items) = self.value else {
-            return Err(self.wrong_type("an array of [u, v] points"));
-        };
-        items
-            .iter()
-            .enumerate()
-            .map(|(i, v)| {
-                let a = Node::new(format!("{}[{i}]", self.path), v).finite_array(2)?;
-                Ok([a[0], a[1]])
-            })
-            .collect()
+        self.list("an array of [u, v] points", |n| {
+            let a = n.finite_array(2)?;
+            Ok([a[0], a[1]])
+        })
     }
 
     /// The value as a string.
@@ -240,14 +243,7 @@ impl<'a> Node<'a> {
 
     /// The value as an array of strings.
     pub fn string_list(&self) -> Result<Vec<&'a str>, SceneError> {
-        let Value::Array(items) = self.value else {
-            return Err(self.wrong_type("an array of strings"));
-        };
-        items
-            .iter()
-            .enumerate()
-            .map(|(i, v)| Node::new(format!("{}[{i}]", self.path), v).string())
-            .collect()
+        self.list("an array of strings", |n| n.string())
     }
 
     /// The value as an array of exactly `n` finite numbers.
