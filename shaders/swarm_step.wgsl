@@ -355,6 +355,26 @@ fn tile_field(na: ptr<function, array<vec4<f32>, 144>>,
     return interpolate_tile(na, nc, q, vec3<f32>(cell), scale);
 }
 
+// A fused tile kernel's start, called by every lane of the group before any lane leaves (a
+// lane beyond the robots passes a robot's q): the private copies (na, nc) of the nodes of the
+// tile the lane's subgroup copies (copy_tile, generated for the device by src/gpu/tile_copy.rs:
+// with subgroups the subgroup's first lane's tile, read once by the subgroup; else the lane's
+// own), and *held set to that tile where the lane's field point q starts in it; otherwise
+// *held stays unset and tile_field copies the lane's own tile at the first step.
+fn start_tiles(na: ptr<function, array<vec4<f32>, 144>>,
+               nc: ptr<function, array<vec4<f32>, 144>>, held: ptr<function, u32>,
+               lane: Lane, q: vec3<f32>, dr: Design) {
+    let n = dr.tiles.xyz;
+    let cell = tile_cell_in(q, dr.tile_scale.xyz, n);
+    let tile = (cell.z * n.y + cell.y) * n.x + cell.x;
+    let base = sp.node_first + dr.tiles.w + tile * TILE_NODES * TILE_NODES * TILE_LAYERS;
+    let copied = group_tile_base(base, lane);
+    copy_tile(na, nc, copied, lane);
+    if (base == copied) {
+        *held = tile;
+    }
+}
+
 // A fused dispatch's frame: after step k (of the dispatch) when k + 1 is a multiple of `every`
 // (0: none), the state into frame_states.
 fn record_frame(idx: u32, k: u32, every: u32, q: vec4<f32>, vel: vec4<f32>) {
@@ -372,6 +392,21 @@ fn store_robot(idx: u32, robot: u32, q: vec4<f32>, vel: vec4<f32>) {
     points[idx] = vec4<f32>(plane_point(q.xyz), f32(robot));
 }
 
+// A fused kernel's robot at its dispatch's start, read once before the steps: read inside a
+// step, its population's and design's records are two more gathers a step on llvmpipe.
+struct FusedRobot {
+    robot: u32,
+    dr: Design,
+    pop: Population,
+    q: vec4<f32>,
+    vel: vec4<f32>,
+};
+
+fn fused_robot(slot: u32) -> FusedRobot {
+    let q = qpos[slot];
+    return FusedRobot(u32(points[slot].w), design_of(slot), pops[u32(q.w)], q, qvel[slot]);
+}
+
 // Many steps in one dispatch (docs/gpu.md, "Many steps per dispatch"): each invocation keeps
 // its robot's state in registers for clock[1] steps from step clock[0], its field evaluated
 // directly from its design's magnets each step (direct_field, the batched kernel's field), and
@@ -387,21 +422,19 @@ fn multi_step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocati
     let first = clock[0];
     let count = clock[1];
     let every = clock[2];
-    let dr = design_of(idx);
-    let robot = u32(points[idx].w);
-    var q = qpos[idx];
-    var vel = qvel[idx];
-    let pop = pops[u32(q.w)];
+    let r = fused_robot(idx);
+    var q = r.q;
+    var vel = r.vel;
     var p = points[idx].xyz;
     for (var k = 0u; k < count; k = k + 1u) {
-        let f = direct_field(dr, p);
-        let s = advance_robot(pop, dr, robot, first + k, q, vel, f.a, f.c);
+        let f = direct_field(r.dr, p);
+        let s = advance_robot(r.pop, r.dr, r.robot, first + k, q, vel, f.a, f.c);
         q = s.q;
         vel = s.vel;
         p = plane_point(q.xyz);
         record_frame(idx, k, every, q, vel);
     }
-    store_robot(idx, robot, q, vel);
+    store_robot(idx, r.robot, q, vel);
 }
 
 // As multi_step_main, the field interpolated from the workspace tiles' node sums (which the
@@ -409,79 +442,40 @@ fn multi_step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocati
 // `field`). Each invocation keeps a private copy of the nodes of the tile its robot is in and
 // reloads it only when the robot enters another tile: on llvmpipe a node read per robot and
 // step is a gather, a private copy read with constant indices is not (tile_apply_main reads a
-// tile once per group for the same reason). The interpolation is tile_apply_main's
+// tile once per group for the same reason). The first copy is start_tiles'. The interpolation is tile_apply_main's
 // (interpolate_tile), so where the per-step path interpolates a group's robots the steps are
 // its steps bit for bit; it also interpolates groups spread over many tiles, which the
 // per-step path evaluates directly. CPU twin: CpuSwarm::interpolated (src/swarm/run.rs).
 @compute @workgroup_size(WORKGROUP)
 fn multi_step_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
-                         @builtin(local_invocation_index) li: u32) {
-    let idx = (wg.x + wg.y * sp.groups_x) * WORKGROUP + li;
+                         lane: Lane) {
+    let idx = (wg.x + wg.y * sp.groups_x) * WORKGROUP + lane.index;
+    if (lane_leaves(idx, lane)) {
+        return;
+    }
+    // A lane beyond the robots that copy_tile needs takes the last robot's state through
+    // start_tiles, then leaves. The tiling is the robot's design's (of a run of one: the run's).
+    let r = fused_robot(min(idx, sp.n_robots - 1u));
+    var q = r.q;
+    var vel = r.vel;
+    var na: array<vec4<f32>, 144>;
+    var nc: array<vec4<f32>, 144>;
+    var held = 0xffffffffu;
+    start_tiles(&na, &nc, &held, lane, q.xyz, r.dr);
     if (idx >= sp.n_robots) {
         return;
     }
     let first = clock[0];
     let count = clock[1];
     let every = clock[2];
-    let robot = u32(points[idx].w);
-    // The robot's design's tiling (a run of one design: the run's).
-    let dr = design_of(idx);
-    var q = qpos[idx];
-    var vel = qvel[idx];
-    let pop = pops[u32(q.w)];
-    var na: array<vec4<f32>, 144>;
-    var nc: array<vec4<f32>, 144>;
-    var held = 0xffffffffu;
     for (var k = 0u; k < count; k = k + 1u) {
-        let f = tile_field(&na, &nc, &held, q.xyz, dr);
-        let s = advance_robot(pop, dr, robot, first + k, q, vel, f.a, f.c);
+        let f = tile_field(&na, &nc, &held, q.xyz, r.dr);
+        let s = advance_robot(r.pop, r.dr, r.robot, first + k, q, vel, f.a, f.c);
         q = s.q;
         vel = s.vel;
         record_frame(idx, k, every, q, vel);
     }
-    store_robot(idx, robot, q, vel);
-}
-
-// As steer_steps_main, the field interpolated over a tiling of the box the worlds' field points
-// take (FieldTiles::in_box: the workspace widened by the arm's and the workspace's shifts,
-// src/steer/gpu.rs): here shifts[k n_robots + slot].xyz is the shift in plane coordinates, and
-// the field point is the plane point q + shift of that tiling. The host gives a segment to this
-// kernel only when all its field points lie in the box. The tile copy and the interpolation
-// are multi_step_tiles_main's; the perturbation magnets are evaluated as in steer_steps_main.
-@compute @workgroup_size(WORKGROUP)
-fn steer_steps_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
-                          @builtin(local_invocation_index) li: u32) {
-    let idx = (wg.x + wg.y * sp.groups_x) * WORKGROUP + li;
-    if (idx >= sp.n_robots) {
-        return;
-    }
-    let first = clock[0];
-    let count = clock[1];
-    let robot = u32(points[idx].w);
-    let dr = design_of(idx);
-    var q = qpos[idx];
-    var vel = qvel[idx];
-    let pop = pops[u32(q.w)];
-    var na: array<vec4<f32>, 144>;
-    var nc: array<vec4<f32>, 144>;
-    var held = 0xffffffffu;
-    for (var k = 0u; k < count; k = k + 1u) {
-        let at_q = q.xyz + shifts[k * sp.n_robots + idx].xyz;
-        var f = tile_field(&na, &nc, &held, at_q, dr);
-        if (clock[3] > 0u) {
-            let g = disturbance_sums(k, idx, q.xyz);
-            f.a = f.a + g.a;
-            f.c = f.c + g.c;
-        }
-        let s = advance_robot(pop, dr, robot, first + k, q, vel, f.a, f.c);
-        q = s.q;
-        vel = s.vel;
-        let at = 2u * (k * sp.n_robots + idx);
-        frame_states[at] = q;
-        frame_states[at + 1u] = vel;
-    }
-    qpos[idx] = q;
-    qvel[idx] = vel;
+    store_robot(idx, r.robot, q, vel);
 }
 
 // Batched runs with tiles: the field at every design's tile nodes (points after node_first,
@@ -508,80 +502,4 @@ fn batch_nodes_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroup
 @compute @workgroup_size(1)
 fn clock_main() {
     clock[0] = clock[0] + clock[1];
-}
-
-// Steering ensembles (docs/gpu.md, "Steering between exposures"): where each world's field
-// acts moves with its arm and its workspace, by a shift per world and step that the host
-// plans for the steps up to the next exposure (src/steer/world/segment.rs). Group 2 holds
-// them: [k n_robots + slot] = the plane's origin shifted as at step k (xyz, actuator frame):
-// the host adds origin and shift in f64, so the point is rounded to float32 once at the
-// workspace's scale and again only when the robot's small in-plane offset is added.
-@group(2) @binding(0) var<storage, read> shifts: array<vec4<f32>>;
-// The perturbation magnets (Fig. 15, 16), clock[3] per robot: offsets[(k n_robots + slot)
-// clock[3] + d] is magnet d's offset at step k (w = 1 while it is near, 0 while away) and
-// disturbers[slot clock[3] + d] the magnet, centred (src/steer/world/disturbance.rs: its field
-// at the robot is its field at the offset plus the robot's plane vector), the Gauss-Legendre
-// orders of its dipole sum in center.w, half.w and pol.w: within NEAR_SWITCH sizes the closed
-// form, beyond it the dipole sum, as for the actuator's magnets. CPU twin: disturbance_sum
-// (the f64 closed form).
-@group(2) @binding(1) var<storage, read> offsets: array<vec4<f32>>;
-@group(2) @binding(2) var<storage, read> disturbers: array<Magnet>;
-
-// The field sums of step k's perturbation magnets at plane point q of the robot in slot idx.
-fn disturbance_sums(k: u32, idx: u32, q: vec3<f32>) -> Sums2 {
-    var a = vec4<f32>(0.0);
-    var c = vec4<f32>(0.0);
-    let nd = clock[3];
-    let pq = sp.eu.xyz * q.x + sp.ev.xyz * q.y + sp.en.xyz * q.z;
-    for (var d = 0u; d < nd; d = d + 1u) {
-        let o = offsets[(k * sp.n_robots + idx) * nd + d];
-        if (o.w != 0.0) {
-            let mg = disturbers[idx * nd + d];
-            let p = o.xyz + pq;
-            var mode = vec4<u32>(MODE_NEAR, 1u, 1u, 1u);
-            if (length(p) >= NEAR_SWITCH * mg.rot_x.w) {
-                mode = vec4<u32>(MODE_FAR, u32(mg.center.w), u32(mg.half.w), u32(mg.pol.w));
-            }
-            let g = magnet_field(mg, p, mode);
-            a = a + vec4<f32>(g.b, g.jd.x);
-            c = c + vec4<f32>(g.jo.x, g.jo.y, g.jd.y, g.jo.z);
-        }
-    }
-    return Sums2(a, c);
-}
-
-// Steps clock[1] steps from step clock[0] as multi_step_main, robot `slot`'s field taken at
-// shifts[k n_robots + slot] + q's in-plane offset (the CPU twin's World::field_point), plus its
-// clock[3] perturbation magnets' at their offsets (disturbance_sums).
-// Every step's state goes to frame_states (the host's records need the robot at every step).
-@compute @workgroup_size(WORKGROUP)
-fn steer_steps_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocation_index) li: u32) {
-    let idx = (wg.x + wg.y * sp.groups_x) * WORKGROUP + li;
-    if (idx >= sp.n_robots) {
-        return;
-    }
-    let first = clock[0];
-    let count = clock[1];
-    let dr = design_of(idx);
-    let robot = u32(points[idx].w);
-    var q = qpos[idx];
-    var vel = qvel[idx];
-    let pop = pops[u32(q.w)];
-    for (var k = 0u; k < count; k = k + 1u) {
-        let p = shifts[k * sp.n_robots + idx].xyz + (sp.eu.xyz * q.x + sp.ev.xyz * q.y + sp.en.xyz * q.z);
-        var f = direct_field(dr, p);
-        if (clock[3] > 0u) {
-            let g = disturbance_sums(k, idx, q.xyz);
-            f.a = f.a + g.a;
-            f.c = f.c + g.c;
-        }
-        let s = advance_robot(pop, dr, robot, first + k, q, vel, f.a, f.c);
-        q = s.q;
-        vel = s.vel;
-        let at = 2u * (k * sp.n_robots + idx);
-        frame_states[at] = q;
-        frame_states[at + 1u] = vel;
-    }
-    qpos[idx] = q;
-    qvel[idx] = vel;
 }

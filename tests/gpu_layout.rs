@@ -209,7 +209,7 @@ fn tile_constants_match_the_cpu_twin() {
 fn contact_constants_match_the_cpu_twin() {
     use magswarm::physics::far_field::NEAR_SWITCH_SIZES;
     use magswarm::swarm::step::{MAGNET_MARGIN, MIN_IN_PLANE_NORMAL, POST_MARGIN};
-    let src = magswarm::gpu::shaders::swarm_source();
+    let src = magswarm::gpu::shaders::swarm_source(None);
     for (name, want) in [
         ("POST_MARGIN", POST_MARGIN),
         ("MAGNET_MARGIN", MAGNET_MARGIN),
@@ -248,10 +248,11 @@ fn contact_constants_match_the_cpu_twin() {
 fn binding_tables_match_the_shaders() {
     use magswarm::gpu::bindings::{derive, field, swarm, Access, Binding};
     use magswarm::gpu::shaders::{derive_source, field_source, swarm_source};
-    let cases: [(&str, String, &[Binding]); 3] = [
+    let cases: [(&str, String, &[Binding]); 4] = [
         ("field", field_source(), &field::TABLE),
         ("derive", derive_source(), &derive::TABLE),
-        ("swarm", swarm_source(), &swarm::TABLE),
+        ("swarm", swarm_source(None), &swarm::TABLE),
+        ("swarm_subgroups", swarm_source(Some(8)), &swarm::TABLE),
     ];
     for (name, src, table) in cases {
         let module = validate(name, &src).unwrap();
@@ -261,7 +262,7 @@ fn binding_tables_match_the_shaders() {
             let Some(rb) = &var.binding else { continue };
             // Group 1: the fused kernels' output frames (SwarmPipeline's frames layout: one
             // read-write storage buffer at binding 0), nothing else.
-            if name == "swarm" && rb.group == 1 {
+            if name.starts_with("swarm") && rb.group == 1 {
                 assert_eq!(
                     (var.name.as_deref(), rb.binding),
                     (Some("frame_states"), 0),
@@ -275,7 +276,7 @@ fn binding_tables_match_the_shaders() {
             }
             // Group 2: the steering kernels' shifts, perturbation offsets and perturbation
             // magnets (SwarmPipeline's shifts layout: three read-only storage buffers).
-            if name == "swarm" && rb.group == 2 {
+            if name.starts_with("swarm") && rb.group == 2 {
                 let expected = ["shifts", "offsets", "disturbers"];
                 assert_eq!(
                     var.name.as_deref(),
@@ -311,7 +312,7 @@ fn binding_tables_match_the_shaders() {
             );
         }
         assert_eq!(bound.len(), table.len(), "{name}: {bound:?}");
-        let want = if name == "swarm" { 3 } else { 0 };
+        let want = if name.starts_with("swarm") { 3 } else { 0 };
         assert_eq!(steering, want, "{name}: the steering group's bindings");
     }
     for i in swarm::TILE_APPLY {

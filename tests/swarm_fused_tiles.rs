@@ -89,14 +89,65 @@ fn fused_tile_steps_are_the_per_step_tile_kernels_bit_for_bit() {
     }
 }
 
+/// Where the device has subgroups, the fused tile kernels copy a tile's nodes once per
+/// subgroup (src/gpu/tile_copy.rs): the robots end in the same bits as with the lane-by-lane
+/// copy of a device without them, robots packed (most subgroups in one tile) or spread over
+/// the whole workspace (lanes of a subgroup in different tiles, which copy their own), in a
+/// plane and in a slab, over several dispatches.
+#[test]
+fn the_subgroup_copy_of_the_tiles_changes_no_bit() {
+    let test = "the_subgroup_copy_of_the_tiles_changes_no_bit";
+    let Some((ctx, pipe, mut rng)) = common::gpu_swarm(test) else {
+        return;
+    };
+    let Some(lanes) = ctx.subgroup_lanes() else {
+        eprintln!(
+            "\n*** {test}: SKIPPED, {} has no subgroups ***\n",
+            ctx.summary
+        );
+        common::skips::record(test);
+        return;
+    };
+    let mut lane_ctx = common::gpu(test).unwrap();
+    lane_ctx.disable_subgroups();
+    let lane_pipe = magswarm::gpu::swarm::SwarmPipeline::new(&lane_ctx).unwrap();
+    let actuator = Scene::default_scene().actuator;
+    for confinement in [Confinement::Plane, Confinement::Slab { gap: 6e-4 }] {
+        let mut setups = vec![packed(&mut rng, confinement, 300)];
+        setups.push(spread(&mut rng, &actuator, 300, Some(confinement)));
+        for setup in &setups {
+            let run = |ctx, pipe| {
+                let r = SwarmRun::new(ctx, pipe, &actuator, setup).unwrap();
+                assert!(r.interpolating(), "{}", r.field_evaluation());
+                advanced(ctx, pipe, r, 300, Some(100), false)
+            };
+            let by_subgroup = bits(&run(&ctx, &pipe));
+            assert_eq!(
+                by_subgroup,
+                bits(&run(&lane_ctx, &lane_pipe)),
+                "{confinement:?}, subgroups of {lanes}"
+            );
+            assert_ne!(by_subgroup[..3], bits(&setup.initial)[..3]);
+        }
+    }
+}
+
 /// `robots` random starts over the whole default workspace under `actuator`, no Brownian
-/// kicks, the field interpolated.
-fn spread(rng: &mut common::Rng, actuator: &Actuator, robots: usize) -> SwarmSetup {
+/// kicks, the field interpolated, in the scene's workspace or one of `confinement`.
+fn spread(
+    rng: &mut common::Rng,
+    actuator: &Actuator,
+    robots: usize,
+    confinement: Option<Confinement>,
+) -> SwarmSetup {
     let scene = Scene::default_scene();
     let mut spec = scene.swarm.clone().unwrap();
     spec.populations.truncate(1);
     spec.simulation.brownian = false;
     spec.simulation.field = FieldEvaluation::Interpolated;
+    if let Some(c) = confinement {
+        spec.workspace.confinement = c;
+    }
     let ws = spec.workspace.clone();
     let r = spec.populations[0].radius;
     let [hu, hv] = ws.boundary.half_extent();
@@ -130,7 +181,7 @@ fn batched_designs_with_tiles_follow_their_twins_whatever_their_batch() {
         .iter()
         .map(|a| {
             let n = 50 + (rng.next_u64() % 100) as usize;
-            spread(&mut rng, a, n)
+            spread(&mut rng, a, n, None)
         })
         .collect();
     let steps = 100;

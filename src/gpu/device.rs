@@ -122,6 +122,9 @@ pub struct GpuContext {
     pub summary: AdapterSummary,
     /// The pipeline cache every pipeline of the device is compiled with, if one is attached.
     cache: Option<AttachedCache>,
+    /// The smallest subgroup of the device, if it has subgroup operations and the swarm
+    /// kernels use them ([`Self::subgroup_lanes`]).
+    subgroup_lanes: Option<u32>,
 }
 
 /// A pipeline cache attached to a device, and what keeps its data when the device closes.
@@ -192,20 +195,41 @@ impl GpuContext {
         let desc = wgpu::DeviceDescriptor {
             label: Some("magswarm"),
             required_limits: adapter.limits(),
-            // Pipeline caches where the backend has them (Vulkan): attach_pipeline_cache.
-            required_features: adapter.features() & wgpu::Features::PIPELINE_CACHE,
+            // Pipeline caches where the backend has them (Vulkan): attach_pipeline_cache;
+            // subgroups where the device has them: subgroup_lanes.
+            required_features: adapter.features()
+                & (wgpu::Features::PIPELINE_CACHE | wgpu::Features::SUBGROUP),
             ..Default::default()
         };
         let (device, queue) = pollster::block_on(adapter.request_device(&desc))
             .map_err(|e| GpuError::RequestDevice(e.to_string()))?;
         let summary = AdapterSummary::of(&adapter);
+        let min_lanes = adapter.get_info().subgroup_min_size;
+        let subgroup_lanes = (device.features().contains(wgpu::Features::SUBGROUP)
+            && min_lanes > 0)
+            .then_some(min_lanes);
         Ok(Self {
             adapter,
             device,
             queue,
             summary,
             cache: None,
+            subgroup_lanes,
         })
+    }
+
+    /// The smallest subgroup the device runs, where it has subgroup operations: the fused
+    /// swarm kernels then copy a tile's nodes once per subgroup instead of once per lane
+    /// (`gpu::tile_copy`); the steps are the same bit for bit. None: no subgroups, or
+    /// [`Self::disable_subgroups`].
+    pub fn subgroup_lanes(&self) -> Option<u32> {
+        self.subgroup_lanes
+    }
+
+    /// The kernels compiled from now on copy tiles lane by lane, as on a device without
+    /// subgroups (the tests compare the two copies).
+    pub fn disable_subgroups(&mut self) {
+        self.subgroup_lanes = None;
     }
 
     /// Attaches a pipeline cache, seeded with `data` (from an earlier run's

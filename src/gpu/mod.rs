@@ -17,6 +17,7 @@ pub mod swarm;
 pub mod swarm_pipeline;
 pub mod swarm_plan;
 pub mod swarm_profile;
+pub mod tile_copy;
 
 pub use device::{instance_from_env, list_adapters, AdapterSummary, CacheSeed, GpuContext};
 pub use error::GpuError;

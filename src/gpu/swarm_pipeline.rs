@@ -70,7 +70,7 @@ impl SwarmPipeline {
             "swarm steering",
             &[&layout, &frames_layout, &shifts_layout],
         );
-        let src = swarm_source();
+        let src = swarm_source(ctx.subgroup_lanes());
         let make = |entry: &str| compile(ctx, "swarm", &src, entry, Some(&pl), &[]);
         // The tile interpolation leaves `args` out (bind::TILE_APPLY says why).
         let apply_layout = ctx
@@ -149,7 +149,7 @@ impl SwarmPipeline {
         self.specialised_with(ctx, entry, [0; 3], &[], &self.pipeline_layout)
     }
 
-    /// The steering kernel (`steer_steps_main`, shaders/swarm_step.wgsl) with far-field orders
+    /// The steering kernel (`steer_steps_main`, shaders/steer_step.wgsl) with far-field orders
     /// `orders`.
     pub(super) fn steer_steps(
         &self,
@@ -212,7 +212,14 @@ impl SwarmPipeline {
         if let Some(p) = cache.get(&(entry, key)) {
             return Ok(p.clone());
         }
-        let p = compile(ctx, entry, &swarm_source(), entry, Some(layout), consts)?;
+        let p = compile(
+            ctx,
+            entry,
+            &swarm_source(ctx.subgroup_lanes()),
+            entry,
+            Some(layout),
+            consts,
+        )?;
         cache.insert((entry, key), p.clone());
         Ok(p)
     }

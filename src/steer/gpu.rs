@@ -1,5 +1,5 @@
 //! Steering ensembles on the GPU: every world's robot is one robot of a float32 swarm run
-//! (shaders/swarm_step.wgsl, `steer_steps_main`), and each world's sensors and controller
+//! (shaders/steer_step.wgsl, `steer_steps_main`), and each world's sensors and controller
 //! stay the f64 code of [`World`] on the CPU.
 //!
 //! Why this split: the actuator only translates, so every world's robot sits near the

@@ -29,8 +29,9 @@ pub(super) struct FrameStore {
 pub const ROBOT_STEPS_PER_DISPATCH: u64 = 1 << 21;
 
 /// The fewest steps a fused dispatch with tiles takes by default: each invocation copies its
-/// robot's tile's nodes at the dispatch's first step (a gather of 72 values on llvmpipe, some
-/// 1.3-2 us against 0.2 us for a whole step), so a dispatch of a few steps (10^6 robots share
+/// robot's tile's nodes at the dispatch's first step (without subgroups a gather of 72 values
+/// on llvmpipe, some 1.3-2 us against 0.2 us for a whole step; with them a subgroup reads them
+/// once, `gpu::tile_copy`), so a dispatch of a few steps (10^6 robots share
 /// [`ROBOT_STEPS_PER_DISPATCH`] in 2) would spend most of its time copying. Measured here
 /// (`bench swarm --robots 1000000 --steps 64 --field interpolated --steps-per-dispatch K`):
 /// 2.9 M robot-steps/s at K = 8, 4.0 M at 32.

@@ -1,6 +1,6 @@
 //! Steering ensembles between exposures (docs/gpu.md, "Steering between exposures"): every
 //! world's robot advances by the steps up to its controller's next need of the robot in one
-//! dispatch of `steer_steps_main` (shaders/swarm_step.wgsl), each step's field taken where the
+//! dispatch of `steer_steps_main` (shaders/steer_step.wgsl), each step's field taken where the
 //! host planned that world's arm and workspace to be, and every step's state comes back in one
 //! readback, instead of one submission and one readback per step.
 
@@ -78,7 +78,7 @@ impl SwarmRun {
                 self.n
             )));
         }
-        // The orders ride in the record's unused w components (shaders/swarm_step.wgsl).
+        // The orders ride in the record's unused w components (shaders/steer_step.wgsl).
         let record = |k: usize| {
             let mut g = GpuMagnet::from_magnet(&magnets[k]);
             let [nx, ny, nz] = orders[k];
@@ -210,7 +210,7 @@ impl SwarmRun {
     /// The segment's shifts and offsets (robot `i`'s step `k`: `[i steps + k]`, and its
     /// magnet `d`'s offset `[(i steps + k) D + d]`) in the kernels' order: slot-major within
     /// each step, the shift in plane coordinates for the tiles (`tiled`) and else the shifted
-    /// origin, added in f64 (shaders/swarm_step.wgsl says why); an offset's w is 1 while its
+    /// origin, added in f64 (shaders/steer_step.wgsl says why); an offset's w is 1 while its
     /// magnet is near.
     fn upload_segment(
         &mut self,

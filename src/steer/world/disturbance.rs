@@ -8,7 +8,7 @@
 //! the centred magnets once ([`World::disturbance_magnets`]) and the offsets
 //! `origin + shift - c` per step ([`World::disturbance_offsets`]), which the robot's own motion
 //! does not change: the host's per-step loop, the segments' f64 twin and the steering kernels
-//! (in float32, shaders/swarm_step.wgsl) then take the same sum, and a segment may run through a
+//! (in float32, shaders/steer_step.wgsl) then take the same sum, and a segment may run through a
 //! magnet's arrival or removal without the host (docs/gpu.md, "Steering between exposures").
 
 use glam::{DQuat, DVec3};
