@@ -93,7 +93,13 @@ fn gpu_field_matches_f64_reference_by_distance_band() {
             let eo = (*bo - exact.b).length() / exact.b.length();
             let e_kernels = (*bo - g.b).length() / exact.b.length();
             let ej = fro(g.jacobian - exact.jacobian) / fro(exact.jacobian);
-            let (tb, tj) = if d < NEAR_SWITCH_SIZES {
+            // The kernel compares a point's distance with the switch in float32 (a relative
+            // rounding of a few 1e-7 from the float32 coordinates), so a point within 1e-6 of
+            // the switch may take either form, and is held to the near form's tolerance
+            // (measured: at 2.0000000005 sizes the kernel's B was 1.35e-5 off, the closed
+            // form's error there, where the dipole sum of its orders is 6.9e-7 off in f64;
+            // MAGSWARM_TEST_SEED=1798183710104538401).
+            let (tb, tj) = if d < NEAR_SWITCH_SIZES * (1.0 + 1e-6) {
                 (2e-4, 1e-3)
             } else {
                 (1e-5, 1e-4)
