@@ -357,7 +357,7 @@ fn tile_field(na: ptr<function, array<vec4<f32>, 144>>,
 
 // A fused tile kernel's start, called by every lane of the group before any lane leaves (a
 // lane beyond the robots passes a robot's q): the private copies (na, nc) of the nodes of the
-// tile the lane's subgroup copies (copy_tile, generated for the device by src/gpu/tile_copy.rs:
+// tile the lane's subgroup copies (copy_group_tile, generated for the device by src/gpu/tile_copy.rs:
 // with subgroups the subgroup's first lane's tile, read once by the subgroup; else the lane's
 // own), and *held set to that tile where the lane's field point q starts in it; otherwise
 // *held stays unset and tile_field copies the lane's own tile at the first step.
@@ -368,9 +368,7 @@ fn start_tiles(na: ptr<function, array<vec4<f32>, 144>>,
     let cell = tile_cell_in(q, dr.tile_scale.xyz, n);
     let tile = (cell.z * n.y + cell.y) * n.x + cell.x;
     let base = sp.node_first + dr.tiles.w + tile * TILE_NODES * TILE_NODES * TILE_LAYERS;
-    let copied = group_tile_base(base, lane);
-    copy_tile(na, nc, copied, lane);
-    if (base == copied) {
+    if (copy_group_tile(na, nc, base, lane) == base) {
         *held = tile;
     }
 }
@@ -442,8 +440,8 @@ fn multi_step_main(@builtin(workgroup_id) wg: vec3<u32>, @builtin(local_invocati
 // `field`). Each invocation keeps a private copy of the nodes of the tile its robot is in and
 // reloads it only when the robot enters another tile: on llvmpipe a node read per robot and
 // step is a gather, a private copy read with constant indices is not (tile_apply_main reads a
-// tile once per group for the same reason). The first copy is start_tiles'. The interpolation is tile_apply_main's
-// (interpolate_tile), so where the per-step path interpolates a group's robots the steps are
+// tile once per group for the same reason). The first copy is start_tiles'. The
+// interpolation is tile_apply_main's (interpolate_tile), so where the per-step path interpolates a group's robots the steps are
 // its steps bit for bit; it also interpolates groups spread over many tiles, which the
 // per-step path evaluates directly. CPU twin: CpuSwarm::interpolated (src/swarm/run.rs).
 @compute @workgroup_size(WORKGROUP)
@@ -453,7 +451,7 @@ fn multi_step_tiles_main(@builtin(workgroup_id) wg: vec3<u32>,
     if (lane_leaves(idx, lane)) {
         return;
     }
-    // A lane beyond the robots that copy_tile needs takes the last robot's state through
+    // A lane beyond the robots that copy_group_tile needs takes the last robot's state through
     // start_tiles, then leaves. The tiling is the robot's design's (of a run of one: the run's).
     let r = fused_robot(min(idx, sp.n_robots - 1u));
     var q = r.q;

@@ -1,18 +1,19 @@
 //! How a fused tile kernel's invocation gets its robot's tile nodes at a dispatch's start
 //! (`start_tiles` in shaders/swarm_step.wgsl; docs/gpu.md, "The field from the tiles"),
-//! generated as WGSL for the device: `Lane` (the entry points' lane builtins),
-//! `group_tile_base` and `copy_tile`.
+//! generated as WGSL for the device: `Lane` (the entry points' lane builtins), `lane_leaves`
+//! and `copy_group_tile`.
 //!
 //! Every invocation keeps a private copy of the 72 (plane) or 288 (slab) node values of its
-//! tile. Read per lane from the buffer, that copy is a gather on llvmpipe, one lane at a time,
-//! and at 10^6 robots and 20 steps a dispatch it took half the dispatch's time. The slots are
-//! in Morton order of the robots' starts, so the lanes of a subgroup mostly start in one tile:
-//! where the device has subgroups, each lane reads every L-th node of its subgroup's first
-//! lane's tile (L the device's smallest subgroup) and `subgroupBroadcast` hands each node to
-//! all lanes, L times fewer reads. Lanes starting in another tile copy theirs in `tile_field`
-//! as before; where no other lane shares the first lane's tile (steering worlds spread over the
-//! workspace), every lane copies its own at once, as without subgroups. The values copied are the same either way, so the steps are the same bit for bit
-//! (`swarm_fused_tiles::the_subgroup_copy_of_the_tiles_changes_no_bit`).
+//! tile. Read per lane from the buffer, that copy is a gather on llvmpipe, one lane at a time
+//! (at 10^6 robots and 20 steps a dispatch about 1.3 us a robot against 1.0 us for its steps,
+//! docs/gpu.md). The slots are in Morton order of the robots' starts, so the lanes of a
+//! subgroup mostly start in one tile: where the device has subgroups, each lane reads every
+//! L-th node of its subgroup's first lane's tile (L the device's smallest subgroup) and
+//! `subgroupBroadcast` hands each node to all lanes, L times fewer reads. Lanes starting in
+//! another tile copy theirs in `tile_field` as before; where no other lane shares the first
+//! lane's tile (steering worlds spread over the workspace), every lane copies its own at once,
+//! as without subgroups. The values copied are the same either way, so the steps are the same
+//! bit for bit (`swarm_fused_tiles::the_subgroup_copy_of_the_tiles_changes_no_bit`).
 
 use crate::swarm::field_tiles::{SLAB_NODES, TILE_NODES};
 
@@ -38,14 +39,11 @@ fn lane_leaves(idx: u32, lane: Lane) -> bool {
     return idx >= sp.n_robots;
 }
 
-// Without subgroups each lane copies the tile it starts in.
-fn group_tile_base(base: u32, lane: Lane) -> u32 {
-    return base;
-}
-
-fn copy_tile(na: ptr<function, array<vec4<f32>, 144>>,
-             nc: ptr<function, array<vec4<f32>, 144>>, base: u32, lane: Lane) {
+// Without subgroups each lane copies the tile from node `base`, its own, and returns it.
+fn copy_group_tile(na: ptr<function, array<vec4<f32>, 144>>,
+                   nc: ptr<function, array<vec4<f32>, 144>>, base: u32, lane: Lane) -> u32 {
     load_tile(na, nc, base);
+    return base;
 }
 ";
 
@@ -67,47 +65,42 @@ fn lane_leaves(idx: u32, lane: Lane) -> bool {{
     return subgroupAll(idx >= sp.n_robots);
 }}
 
-// The tile the subgroup copies: its first lane's, where another lane starts in it too (a
-// shared copy then reads less than the lanes' own copies); else each lane's own.
-fn group_tile_base(base: u32, lane: Lane) -> u32 {{
+// The first node of the tile the lane copies, the lane's own being from node `base`: its
+// subgroup's first lane's where another lane starts in it too, each node read by one lane of
+// every {lanes} and broadcast (a shared copy then reads less than the lanes' own copies); else
+// its own, read by the lane. The choice is the same in every lane (a ballot).
+fn copy_group_tile(na: ptr<function, array<vec4<f32>, 144>>,
+                   nc: ptr<function, array<vec4<f32>, 144>>, base: u32, lane: Lane) -> u32 {{
     let first = subgroupBroadcast(base, 0u);
     let sharing = countOneBits(subgroupBallot(base == first));
-    if (sharing.x + sharing.y + sharing.z + sharing.w >= 2u) {{
-        return first;
-    }}
-    return base;
-}}
-
-// The nodes of the tile from node `base`: where every lane has the same base, each read by one
-// lane of every {lanes} and broadcast; else each lane's own, read by the lane.
-fn copy_tile(na: ptr<function, array<vec4<f32>, 144>>,
-             nc: ptr<function, array<vec4<f32>, 144>>, base: u32, lane: Lane) {{
-    if (!subgroupAll(base == subgroupBroadcast(base, 0u))) {{
+    if (sharing.x + sharing.y + sharing.z + sharing.w < 2u) {{
         load_tile(na, nc, base);
-        return;
+        return base;
     }}
     if (TILE_LAYERS == 1u) {{
-{}        return;
+{}        return first;
     }}
-{}}}
+{}    return first;
+}}
 ",
         rounds(plane, lanes),
         rounds(plane * SLAB_NODES, lanes)
     )
 }
 
-/// The rounds of the copy of `nodes` nodes by subgroups of `lanes`: in round r lane s reads
-/// node r lanes + s (the last node past the end), then node r lanes + j comes from lane j.
+/// The rounds of the copy of `nodes` nodes from node `first` by subgroups of `lanes`: in
+/// round r lane s reads node r lanes + s (the last node past the end), then node r lanes + j
+/// comes from lane j.
 fn rounds(nodes: usize, lanes: usize) -> String {
     let mut out = String::new();
-    for first in (0..nodes).step_by(lanes) {
+    for start in (0..nodes).step_by(lanes) {
         out.push_str(&format!(
-            "        {{\n            let at = base + min({first}u + lane.sub, {}u);\n            \
+            "        {{\n            let at = first + min({start}u + lane.sub, {}u);\n            \
              let a = field[2u * at];\n            let c = field[2u * at + 1u];\n",
             nodes - 1
         ));
-        for k in first..(first + lanes).min(nodes) {
-            let j = k - first;
+        for k in start..(start + lanes).min(nodes) {
+            let j = k - start;
             out.push_str(&format!(
                 "            (*na)[{k}] = subgroupBroadcast(a, {j}u);\n            \
                  (*nc)[{k}] = subgroupBroadcast(c, {j}u);\n"
