@@ -31,7 +31,7 @@ fn eval_writes_round_trippable_field_and_jacobian() {
     }
     let pts = write(dir.path(), "p.csv", &text);
     let out = dir.path().join("o.csv");
-    let o = cli("eval").flag("--points", &pts).flag("--out", &out).ok();
+    let o = cli("eval").flag("--points", &pts).out(&out).ok();
     assert!(String::from_utf8_lossy(&o.stderr).contains("1 point(s) lie inside a magnet"));
     let csv = std::fs::read_to_string(&out).unwrap();
     let mut lines = csv.lines();
@@ -80,10 +80,7 @@ fn malformed_points_name_the_line_and_write_nothing() {
     let pts = write(dir.path(), "p.csv", "x,y,z\n0,0,0.05\n0,0.01\n");
     let out = dir.path().join("o.csv");
     std::fs::write(&out, "previous contents").unwrap();
-    let err = cli("eval")
-        .flag("--points", &pts)
-        .flag("--out", &out)
-        .fails();
+    let err = cli("eval").flag("--points", &pts).out(&out).fails();
     assert!(
         err.contains("p.csv line 3") && err.contains("expected 3 values"),
         "{err}"
@@ -107,9 +104,9 @@ fn bad_scene_names_the_key_and_writes_nothing() {
     let pts = write(dir.path(), "p.csv", "x,y,z\n0,0,0.05\n");
     let out = dir.path().join("o.csv");
     let err = cli("eval")
-        .flag("--scene", &scene)
+        .scene(&scene)
         .flag("--points", &pts)
-        .flag("--out", &out)
+        .out(&out)
         .fails();
     assert!(
         err.contains("actuator.magnet[0].color") && err.contains("unknown key"),
@@ -123,10 +120,7 @@ fn missing_output_folder_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
     let pts = write(dir.path(), "p.csv", "x,y,z\n0,0,0.05\n");
     let out = dir.path().join("no/such/folder/o.csv");
-    let err = cli("eval")
-        .flag("--points", &pts)
-        .flag("--out", &out)
-        .fails();
+    let err = cli("eval").flag("--points", &pts).out(&out).fails();
     assert!(
         err.contains("does not exist") && err.contains("no/such/folder"),
         "{err}"
@@ -144,9 +138,9 @@ fn points_on_an_edge_are_nan_and_reported() {
     let pts = write(dir.path(), "p.csv", "x,y,z\n0.01,0.01,0\n0,0,0.05\n");
     let out = dir.path().join("o.csv");
     let o = cli("eval")
-        .flag("--scene", &scene)
+        .scene(&scene)
         .flag("--points", &pts)
-        .flag("--out", &out)
+        .out(&out)
         .run();
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("1 point(s) lie exactly on a magnet edge"));
@@ -221,7 +215,7 @@ fn gpu_backend_eval_and_cpoint() {
         cli("eval")
             .flag("--backend", backend)
             .flag("--points", &pts)
-            .flag("--out", &out)
+            .out(&out)
             .ok();
         std::fs::read_to_string(out)
             .unwrap()
@@ -238,7 +232,7 @@ fn gpu_backend_eval_and_cpoint() {
     }
     let paper = paper_scene();
     let o = cli("cpoint --backend gpu")
-        .flag("--scene", &paper)
+        .scene(&paper)
         .words("--json")
         .run();
     assert!(o.status.success());

@@ -91,43 +91,37 @@ fn steering_paths_and_runs_are_bounded_before_they_start() {
         schedule.to_str().unwrap(),
     );
     assert_refused_before_work(
-        cli("steer").flag("--scene", spacing).flag("--out", o),
+        cli("steer").scene(spacing).out(o),
         &out,
         &["steering.path.spacing", "goal points", "at most 10^6"],
     );
     assert_refused_before_work(
-        cli("steer").flag("--scene", spiral).flag("--out", o),
+        cli("steer").scene(spiral).out(o),
         &out,
         &["steering.path.turns", "1000000000"],
     );
     assert_refused_before_work(
-        cli("steer").flag("--scene", hold).flag("--out", o),
+        cli("steer").scene(hold).out(o),
         &out,
         &["steering.hold", "steps", "at most 4294967295 steps"],
     );
     assert_refused_before_work(
-        cli("steer")
-            .flag("--scene", &fig)
-            .flag("--schedule", schedule)
-            .flag("--out", o),
+        cli("steer").scene(&fig).flag("--schedule", schedule).out(o),
         &out,
         &["the --schedule's last time", "1e12 s", "steps"],
     );
     assert_refused_before_work(
         cli("steer")
-            .flag("--scene", &fig)
+            .scene(&fig)
             .flag("--schedule", schedule)
             .words("--duration 1e12")
-            .flag("--out", o),
+            .out(o),
         &out,
         &["--duration sets", "steps"],
     );
     // 10^7 worlds: every world's goal events would not fit in this machine's memory.
     assert_refused_before_work(
-        cli("steer")
-            .flag("--scene", &fig)
-            .words("--robots 10000000")
-            .flag("--out", o),
+        cli("steer").scene(&fig).words("--robots 10000000").out(o),
         &out,
         &["10000000 world(s)", "in memory", "--robots"],
     );
@@ -148,10 +142,10 @@ fn gpu_ensembles_beyond_the_device_s_limits_are_refused_before_any_world_exists(
     let scene = write(d.path(), "short.toml", &short_path());
     assert_refused_before_work(
         cli("steer")
-            .flag("--scene", &scene)
+            .scene(&scene)
             .flag("--robots", &worlds)
             .words("--backend gpu")
-            .flag("--out", &out),
+            .out(&out),
         &out,
         &["--robots", "binding limit", "robots at most"],
     );
@@ -165,10 +159,10 @@ fn optimiser_populations_are_bounded_by_their_memory() {
     let paper = scene_path("paper_actuator.toml");
     assert_refused_before_work(
         cli("optimize")
-            .flag("--scene", &paper)
+            .scene(&paper)
             .flag("--design", &design)
             .words("--particles 100000000 --iterations 2")
-            .flag("--out", &out),
+            .out(&out),
         &out,
         &["300000000 design(s)", "in memory", "--particles"],
     );
@@ -184,10 +178,7 @@ fn a_closed_loop_with_a_lost_robot_ends_at_the_default_max_time() {
         + "\n[[steering.disturbance]]\nkind = \"workspace\"\nat = 0.5\ndisplacement = [1.0, 0.0, 0.0]\n";
     let scene = write(d.path(), "lost.toml", &text);
     let out = d.path().join("out");
-    let o = cli("steer")
-        .flag("--scene", &scene)
-        .flag("--out", &out)
-        .run();
+    let o = cli("steer").scene(&scene).out(&out).run();
     let e = stderr_of(&o);
     assert_eq!(o.status.code(), Some(3), "{e}");
     assert!(e.contains("stopped at steering.max_time"), "{e}");
@@ -219,10 +210,7 @@ fn a_robot_may_not_start_in_a_perturbation_magnet() {
     let out = d.path().join("out");
     let run = |on: &str| {
         let scene = write(d.path(), "p.toml", &(fig18() + &magnet.replace("ON", on)));
-        cli("steer")
-            .flag("--scene", &scene)
-            .flag("--out", &out)
-            .run()
+        cli("steer").scene(&scene).out(&out).run()
     };
     let o = run("0.0");
     let e = stderr_of(&o);
@@ -255,9 +243,9 @@ fn messages_name_design_keys_once_and_empty_populations_rightly() {
     );
     let out = d.path().join("out");
     let o = cli("sweep")
-        .flag("--scene", scene_path("paper_actuator.toml"))
+        .scene(scene_path("paper_actuator.toml"))
         .flag("--design", &design)
-        .flag("--out", &out)
+        .out(&out)
         .run();
     let e = stderr_of(&o);
     assert!(!o.status.success());
@@ -274,10 +262,7 @@ fn messages_name_design_keys_once_and_empty_populations_rightly() {
         "empty.toml",
         &magswarm::scene::PAPER_SCENE_TOML.replace("count = 200", "count = 0"),
     );
-    let o = cli("swarm")
-        .flag("--scene", &scene)
-        .flag("--out", &out)
-        .run();
+    let o = cli("swarm").scene(&scene).out(&out).run();
     let e = stderr_of(&o);
     assert!(!o.status.success());
     assert!(
@@ -295,10 +280,7 @@ fn steps_per_dispatch_settings_beyond_the_limits_are_refused() {
     let o = out.to_str().unwrap();
     for k in ["0", "65537"] {
         for cmd in ["swarm", "basin"] {
-            let r = cli(cmd)
-                .flag("--steps-per-dispatch", k)
-                .flag("--out", o)
-                .run();
+            let r = cli(cmd).flag("--steps-per-dispatch", k).out(o).run();
             let e = stderr_of(&r);
             assert!(!r.status.success(), "{cmd} {k}: {e}");
             assert!(
@@ -312,7 +294,7 @@ fn steps_per_dispatch_settings_beyond_the_limits_are_refused() {
         return;
     }
     let r = cli("swarm --backend gpu --steps-per-dispatch 65536")
-        .flag("--out", o)
+        .out(o)
         .run();
     let e = stderr_of(&r);
     if r.status.success() {

@@ -7,10 +7,7 @@ use crate::common;
 
 /// `calibrate --images IMAGES --out OUT`, which must succeed; its report.md.
 fn calibrate_images(images: &std::path::Path, out: &std::path::Path) -> String {
-    cli("calibrate")
-        .flag("--images", images)
-        .flag("--out", out)
-        .ok();
+    cli("calibrate").flag("--images", images).out(out).ok();
     std::fs::read_to_string(out.join("report.md")).unwrap()
 }
 
@@ -20,7 +17,7 @@ fn rendered_rig(dir: &std::path::Path, extra: &str) -> (std::path::PathBuf, std:
     let a = dir.join("a");
     cli("calibrate --synthetic --render --views 4")
         .words(extra)
-        .flag("--out", &a)
+        .out(&a)
         .ok();
     let images = a.join("images");
     (a, images)
@@ -31,7 +28,7 @@ fn synthetic_then_point_lists_give_the_same_calibration() {
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a");
     cli("calibrate --synthetic --views 12 --format png,svg")
-        .flag("--out", &a)
+        .out(&a)
         .ok();
     for when in ["before", "after"] {
         common::assert_svg_says(
@@ -65,10 +62,7 @@ fn synthetic_then_point_lists_give_the_same_calibration() {
     );
     assert!(af < 0.1 * b, "{b} -> {af}");
     let b2 = dir.path().join("b");
-    cli("calibrate")
-        .flag("--points", &a)
-        .flag("--out", &b2)
-        .ok();
+    cli("calibrate").flag("--points", &a).out(&b2).ok();
     // The same numbers, to the solver's tolerance (the rig file's quaternion is normalised on
     // reading, which changes the last bits of M_T_m).
     let read = |p: &std::path::Path| -> toml::Table {
@@ -100,7 +94,7 @@ fn bad_inputs_name_the_key_or_line() {
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a");
     assert!(cli("calibrate --synthetic --views 6")
-        .flag("--out", &a)
+        .out(&a)
         .run()
         .status
         .success());
@@ -111,10 +105,7 @@ fn bad_inputs_name_the_key_or_line() {
     let run = |rig_text: &str, fragment: &str| {
         std::fs::write(bad.join("rig.toml"), rig_text).unwrap();
         let out = dir.path().join("o");
-        let err = cli("calibrate")
-            .flag("--points", &bad)
-            .flag("--out", &out)
-            .fails();
+        let err = cli("calibrate").flag("--points", &bad).out(&out).fails();
         assert!(err.contains(fragment), "message lacks `{fragment}`: {err}");
         assert!(!out.exists(), "output written despite the error");
     };
@@ -140,12 +131,12 @@ fn bad_inputs_name_the_key_or_line() {
     .unwrap();
     let o = cli("calibrate")
         .flag("--points", &bad)
-        .flag("--out", dir.path().join("o").to_str().unwrap())
+        .out(dir.path().join("o").to_str().unwrap())
         .run();
     assert!(String::from_utf8_lossy(&o.stderr).contains("line 3: unknown sensor `mic3`"));
     let o = cli("calibrate")
         .flag("--points", dir.path().join("nowhere").to_str().unwrap())
-        .flag("--out", dir.path().join("o").to_str().unwrap())
+        .out(dir.path().join("o").to_str().unwrap())
         .run();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("cannot read"));
 }
@@ -156,22 +147,16 @@ fn image_folders_without_images_or_rig_are_clear_errors() {
     let empty = dir.path().join("imgs");
     std::fs::create_dir_all(&empty).unwrap();
     let out = dir.path().join("o");
-    let o = cli("calibrate")
-        .flag("--images", &empty)
-        .flag("--out", &out)
-        .run();
+    let o = cli("calibrate").flag("--images", &empty).out(&out).run();
     assert!(String::from_utf8_lossy(&o.stderr).contains("rig.toml"));
     let a = dir.path().join("a");
     assert!(cli("calibrate --synthetic --views 4")
-        .flag("--out", &a)
+        .out(&a)
         .run()
         .status
         .success());
     std::fs::copy(a.join("rig.toml"), empty.join("rig.toml")).unwrap();
-    let o = cli("calibrate")
-        .flag("--images", &empty)
-        .flag("--out", &out)
-        .run();
+    let o = cli("calibrate").flag("--images", &empty).out(&out).run();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("no images named <sensor>_<view>.png"));
     assert!(!out.exists());
@@ -204,7 +189,7 @@ fn rendered_images_calibrate_and_missing_images_are_reported() {
     std::fs::remove_file(images.join("mic2_002.png")).unwrap();
     let o = cli("calibrate")
         .flag("--images", &images)
-        .flag("--out", dir.path().join("c").to_str().unwrap())
+        .out(dir.path().join("c").to_str().unwrap())
         .run();
     assert!(!o.status.success());
     assert!(
@@ -225,7 +210,7 @@ fn calibration_inputs_are_checked_and_failures_name_their_cause() {
     let run = |out: &str| {
         cli("calibrate")
             .flag("--images", &images)
-            .flag("--out", dir.path().join(out).to_str().unwrap())
+            .out(dir.path().join(out).to_str().unwrap())
             .run()
     };
     // A broken image among the others: skipped and reported.
@@ -296,7 +281,7 @@ fn calibration_inputs_are_checked_and_failures_name_their_cause() {
     assert!(!o.status.success() && e.contains("rig.toml"), "{e}");
     // Absurd synthetic noise is named as the cause.
     let o = cli("calibrate --synthetic --noise-px 100")
-        .flag("--out", dir.path().join("noisy").to_str().unwrap())
+        .out(dir.path().join("noisy").to_str().unwrap())
         .run();
     if !o.status.success() {
         let e = String::from_utf8_lossy(&o.stderr).into_owned();
@@ -423,7 +408,7 @@ fn jpeg_views_are_written_read_and_bounded() {
         let out = dir.path().join(format!("q{q}"));
         let err = cli("calibrate --synthetic --render --views 3 --render-jpeg")
             .arg(q)
-            .flag("--out", &out)
+            .out(&out)
             .fails();
         assert!(
             err.contains("--render-jpeg is a JPEG quality from 1 to 100"),

@@ -32,7 +32,7 @@ fn calibrate_noise_free(dir: &std::path::Path, name: &str, text: &str) -> toml::
     let out = dir.join(name);
     cli("calibrate --synthetic --noise-px 0")
         .flag("--spec", &spec)
-        .flag("--out", &out)
+        .out(&out)
         .ok();
     table(&out.join("calibration.toml"))
 }
@@ -75,7 +75,7 @@ fn the_rig_file_chooses_the_terms_each_sensor_estimates() {
         "{rig}"
     );
     let b = dir.path().join("b");
-    cli("calibrate").flag("--points", &a).flag("--out", &b).ok();
+    cli("calibrate").flag("--points", &a).out(&b).ok();
     let again = table(&b.join("calibration.toml"));
     assert_eq!(names(&again, "camera"), names(&cal, "camera"));
     let k3b = again["camera"]["k3"].as_float().unwrap();
@@ -99,7 +99,7 @@ fn bad_term_lists_and_folding_truths_are_refused() {
         std::fs::write(&spec, text).unwrap();
         let err = cli("calibrate --synthetic --noise-px 0")
             .flag("--spec", &spec)
-            .flag("--out", &out)
+            .out(&out)
             .fails();
         for f in fragments {
             assert!(err.contains(f), "message lacks `{f}`: {err}");
@@ -133,19 +133,14 @@ fn bad_term_lists_and_folding_truths_are_refused() {
     );
     // rig.toml's sensor line is checked as well.
     let a = dir.path().join("a");
-    cli("calibrate --synthetic --views 4")
-        .flag("--out", &a)
-        .ok();
+    cli("calibrate --synthetic --views 4").out(&a).ok();
     let rig = std::fs::read_to_string(a.join("rig.toml")).unwrap();
     std::fs::write(
         a.join("rig.toml"),
         rig.replace("distortion = [\"k1\"] }", "distortion = [\"p3\"] }"),
     )
     .unwrap();
-    let err = cli("calibrate")
-        .flag("--points", &a)
-        .flag("--out", &out)
-        .fails();
+    let err = cli("calibrate").flag("--points", &a).out(&out).fails();
     assert!(
         err.contains("sensors.mic1.distortion") && err.contains("`p3` is not a distortion term"),
         "{err}"
@@ -168,7 +163,7 @@ fn a_sensor_that_cannot_see_its_grid_is_an_error() {
     for render in ["", "--render"] {
         let out = d.path().join(format!("o{render}"));
         let line = cli("calibrate --synthetic --views 4").words(render);
-        let e = line.flag("--spec", &spec).flag("--out", &out).fails();
+        let e = line.flag("--spec", &spec).out(&out).fails();
         let said = e.contains("mic1: only 0 view(s) show the whole pattern");
         assert!(said, "{render}: {e}");
         assert!(!out.exists(), "{render}: an output folder was written");
@@ -181,9 +176,7 @@ fn a_sensor_that_cannot_see_its_grid_is_an_error() {
 fn a_one_pixel_image_is_an_error_naming_its_size() {
     let d = tempfile::tempdir().unwrap();
     let a = d.path().join("a");
-    cli("calibrate --synthetic --views 4")
-        .flag("--out", &a)
-        .ok();
+    cli("calibrate --synthetic --views 4").out(&a).ok();
     let images = d.path().join("images");
     std::fs::create_dir_all(&images).unwrap();
     let pixel = image::GrayImage::from_pixel(1, 1, image::Luma([128u8]));
@@ -193,7 +186,7 @@ fn a_one_pixel_image_is_an_error_naming_its_size() {
     let out = d.path().join("o");
     let fails = || {
         let line = cli("calibrate").flag("--images", &images);
-        line.flag("--out", &out).fails()
+        line.out(&out).fails()
     };
     let e = fails();
     let sizes = e.contains("1 x 1 px") && e.contains("1280 x 1024");

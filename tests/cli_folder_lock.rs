@@ -146,7 +146,7 @@ fn a_merge_never_writes_into_its_inputs() {
         let o = cli("sweep merge")
             .arg(s(&out))
             .words("--allow-missing")
-            .flag("--out", &target)
+            .out(&target)
             .run();
         let e = stderr_of(&o);
         assert!(!o.status.success(), "--out {target}: {e}");
@@ -159,10 +159,7 @@ fn a_merge_never_writes_into_its_inputs() {
     assert_eq!(std::fs::read(shard.join("results.csv")).unwrap(), before);
     // A folder beside the inputs is fine, and sees every design.
     let merged = d.path().join("merged");
-    let o = cli("sweep merge")
-        .arg(s(&out))
-        .flag("--out", s(&merged))
-        .ok();
+    let o = cli("sweep merge").arg(s(&out)).out(s(&merged)).ok();
     assert!(
         stderr_of(&o).contains("6 of 6 designs"),
         "{}",

@@ -65,7 +65,7 @@ fn devices_fifos_and_links_are_written_in_place_not_replaced() {
     let real = d.path().join("real.csv");
     let link = d.path().join("link.csv");
     symlink(&real, &link).unwrap();
-    cli("eval").flag("--points", &pts).flag("--out", &link).ok();
+    cli("eval").flag("--points", &pts).out(&link).ok();
     assert!(std::fs::symlink_metadata(&link)
         .unwrap()
         .file_type()
@@ -82,7 +82,7 @@ fn devices_fifos_and_links_are_written_in_place_not_replaced() {
         let f = fifo.clone();
         std::thread::spawn(move || std::fs::read_to_string(f).unwrap())
     };
-    cli("eval").flag("--points", &pts).flag("--out", &fifo).ok();
+    cli("eval").flag("--points", &pts).out(&fifo).ok();
     assert!(reader.join().unwrap().starts_with("x,y,z"));
     assert!(std::fs::symlink_metadata(&fifo)
         .unwrap()
@@ -95,23 +95,20 @@ fn an_output_that_is_an_input_is_refused_and_overwriting_says_so() {
     let d = tempfile::tempdir().unwrap();
     let pts = points_file(d.path());
     let before = std::fs::read_to_string(&pts).unwrap();
-    let o = cli("eval").flag("--points", &pts).flag("--out", &pts).run();
+    let o = cli("eval").flag("--points", &pts).out(&pts).run();
     assert!(!o.status.success());
     assert!(stderr(&o).contains("is the input"), "{}", stderr(&o));
     assert_eq!(std::fs::read_to_string(&pts).unwrap(), before);
     // The same file under another name (a hard link) too.
     let alias = d.path().join("alias.csv");
     std::fs::hard_link(&pts, &alias).unwrap();
-    let o = cli("eval")
-        .flag("--points", &pts)
-        .flag("--out", &alias)
-        .run();
+    let o = cli("eval").flag("--points", &pts).out(&alias).run();
     assert!(!o.status.success());
     assert_eq!(std::fs::read_to_string(&pts).unwrap(), before);
     // An existing output is replaced, and the run says so.
     let out = d.path().join("o.csv");
     std::fs::write(&out, "old").unwrap();
-    let o = cli("eval").flag("--points", &pts).flag("--out", &out).run();
+    let o = cli("eval").flag("--points", &pts).out(&out).run();
     assert!(o.status.success());
     assert!(
         stderr(&o).contains("replaced the existing file"),
@@ -120,16 +117,13 @@ fn an_output_that_is_an_input_is_refused_and_overwriting_says_so() {
     );
     // -q keeps the note back (notes of the commands go through the same logger as the
     // library's).
-    let o = cli("-q eval")
-        .flag("--points", &pts)
-        .flag("--out", &out)
-        .run();
+    let o = cli("-q eval").flag("--points", &pts).out(&out).run();
     assert!(o.status.success());
     assert!(!stderr(&o).contains("note:"), "{}", stderr(&o));
     // A folder as --out of eval is refused.
     let o = cli("eval")
         .flag("--points", &pts)
-        .flag("--out", d.path().to_str().unwrap())
+        .out(d.path().to_str().unwrap())
         .run();
     assert!(!o.status.success());
     assert!(stderr(&o).contains("a folder"), "{}", stderr(&o));
@@ -148,9 +142,9 @@ fn hundreds_of_magnets_run_on_the_gpu_without_panic() {
     let s = scene.to_str().unwrap();
     let out = d.path().join("map");
     cli("field")
-        .flag("--scene", s)
+        .scene(s)
         .words("--backend gpu --resolution 512x512")
-        .flag("--out", &out)
+        .out(&out)
         .ok();
     assert!(out.join("field.exr").exists());
     // The GPU swarm with 1000 magnets (a panic before).
@@ -159,9 +153,9 @@ fn hundreds_of_magnets_run_on_the_gpu_without_panic() {
     std::fs::write(&scene, text).unwrap();
     let out = d.path().join("swarm");
     cli("swarm")
-        .flag("--scene", &scene)
+        .scene(&scene)
         .words("--backend gpu --duration 0.01")
-        .flag("--out", &out)
+        .out(&out)
         .ok();
     assert!(out.join("final.csv").exists());
 }
@@ -171,10 +165,10 @@ fn negative_numbers_are_accepted_in_every_range_flag() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("box");
     cli("field --backend cpu --box -0.02,0.02,-0.01,0.01,0.03,0.05 --resolution 4x4x2")
-        .flag("--out", &out)
+        .out(&out)
         .ok();
     let out = d.path().join("plane");
-    cli("field --backend cpu --u-range -0.03,0.03 --v-range -0.01,0.02 --origin -0.01,0,0 --u-axis 1,0,0 --v-axis 0,0,-1 --resolution 4x4").flag("--out", &out).ok();
+    cli("field --backend cpu --u-range -0.03,0.03 --v-range -0.01,0.02 --origin -0.01,0,0 --u-axis 1,0,0 --v-axis 0,0,-1 --resolution 4x4").out(&out).ok();
     cli("cpoint --backend cpu --u-range -0.03,0.03 --offset -0.0").ok();
     // Defaults are printed as they must be typed.
     let help = String::from_utf8_lossy(&cli("field --help").run().stdout).into_owned();
@@ -196,9 +190,7 @@ fn impossible_sizes_are_refused_before_any_work() {
     );
     // A swarm whose trajectories cannot fit any disk here: 2e7 frames of 200 robots.
     let out = d.path().join("s");
-    let o = cli("swarm --backend cpu --duration 1e6")
-        .flag("--out", &out)
-        .run();
+    let o = cli("swarm --backend cpu --duration 1e6").out(&out).run();
     assert!(!o.status.success());
     assert!(stderr(&o).contains("free"), "{}", stderr(&o));
     assert!(!out.exists());
@@ -250,9 +242,7 @@ fn sigint_and_sigterm_remove_the_partial_output_and_a_later_run_cleans_stale_fol
     let stale = out.join(".magswarm-partial-4194999");
     std::fs::create_dir_all(&stale).unwrap();
     std::fs::write(stale.join("field.exr"), "partial").unwrap();
-    let o = cli("field --backend cpu --resolution 4x4")
-        .flag("--out", &out)
-        .ok();
+    let o = cli("field --backend cpu --resolution 4x4").out(&out).ok();
     assert!(!stale.exists());
     assert!(
         stderr(&o).contains("left by a run that was killed"),
@@ -275,9 +265,9 @@ fn a_workspace_through_a_magnet_is_a_warning_naming_it() {
     std::fs::write(&scene, text).unwrap();
     let out = d.path().join("s");
     let o = cli("swarm")
-        .flag("--scene", &scene)
+        .scene(&scene)
         .words("--backend cpu --duration 0.01")
-        .flag("--out", &out)
+        .out(&out)
         .run();
     let e = stderr(&o);
     assert!(
@@ -286,7 +276,7 @@ fn a_workspace_through_a_magnet_is_a_warning_naming_it() {
     );
     // The default scene does not warn.
     let o = cli("swarm --backend cpu --duration 0.01")
-        .flag("--out", d.path().join("ok").to_str().unwrap())
+        .out(d.path().join("ok").to_str().unwrap())
         .run();
     assert!(!stderr(&o).contains("intersects"), "{}", stderr(&o));
 }
@@ -297,7 +287,7 @@ fn eval_is_right_far_away_and_counts_overflow_apart_from_edges() {
     let pts = d.path().join("far.csv");
     std::fs::write(&pts, "x,y,z\n0,0,1000\n0,0,10000\n").unwrap();
     let out = d.path().join("o.csv");
-    cli("eval").flag("--points", &pts).flag("--out", &out).ok();
+    cli("eval").flag("--points", &pts).out(&out).ok();
     let act = magswarm::scene::Scene::default_scene().actuator;
     let text = std::fs::read_to_string(&out).unwrap();
     for (line, z) in text.lines().skip(1).zip([1e3, 1e4]) {
@@ -325,9 +315,9 @@ fn eval_is_right_far_away_and_counts_overflow_apart_from_edges() {
     )
     .unwrap();
     let o = cli("eval")
-        .flag("--scene", &scene)
+        .scene(&scene)
         .flag("--points", &pts)
-        .flag("--out", &out)
+        .out(&out)
         .run();
     assert!(!o.status.success());
     assert!(
@@ -344,9 +334,9 @@ fn eval_is_right_far_away_and_counts_overflow_apart_from_edges() {
     )
     .unwrap();
     let o = cli("eval")
-        .flag("--scene", &cube)
+        .scene(&cube)
         .flag("--points", &pts)
-        .flag("--out", &out)
+        .out(&out)
         .run();
     assert!(o.status.success());
     assert!(stderr(&o).contains("1 point(s) lie exactly on a magnet edge"));
@@ -362,7 +352,7 @@ fn misspelt_adapter_variables_name_themselves() {
     let fails_with = |backend: &str, var: &str, value: &str| {
         cli("eval")
             .flag("--points", &pts)
-            .flag("--out", &out)
+            .out(&out)
             .flag("--backend", backend)
             .env(var, value)
             .fails()

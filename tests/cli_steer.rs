@@ -17,12 +17,9 @@ fn scene_file(dir: &Path, name: &str, extra: &str) -> String {
 }
 
 const SHORT_PATH: &str = "[steering]
+path = { shape = \"polyline\", vertices = [[0.0, 0.0], [0.0015, 0.0]], spacing = 5e-4 }
 control = \"closed_loop\"
 start_offset = [0.0005, 0.0]
-[steering.path]
-shape = \"polyline\"
-vertices = [[0.0, 0.0], [0.0015, 0.0]]
-spacing = 5e-4
 ";
 
 #[test]
@@ -32,9 +29,9 @@ fn steer_writes_its_files_and_repeats_itself_exactly() {
     let (a, b) = (d.path().join("a"), d.path().join("b"));
     for out in [&a, &b] {
         cli("steer")
-            .flag("--scene", &s)
+            .scene(&s)
             .words("--robots 3 --format png,svg")
-            .flag("--out", out)
+            .out(out)
             .ok();
     }
     common::assert_svg_says(
@@ -65,11 +62,7 @@ fn steer_writes_its_files_and_repeats_itself_exactly() {
         &SHORT_PATH.replace("closed_loop", "open_loop"),
     );
     let c = d.path().join("c");
-    cli("steer")
-        .flag("--scene", &open)
-        .words("--format svg")
-        .flag("--out", &c)
-        .ok();
+    cli("steer").scene(&open).words("--format svg").out(&c).ok();
     let texts = common::svg_texts(&c.join("steer.svg"));
     assert!(
         texts
@@ -120,10 +113,10 @@ fn a_replayed_schedule_moves_the_robot_with_the_actuator() {
     std::fs::write(&sched, "t,dx,dy,dz\n0,0,0,0\n1,0.001,0,0\n").unwrap();
     let out = d.path().join("o");
     cli("steer")
-        .flag("--scene", &s)
+        .scene(&s)
         .flag("--schedule", &sched)
         .words("--duration 15")
-        .flag("--out", &out)
+        .out(&out)
         .ok();
     let path = std::fs::read_to_string(out.join("path.csv")).unwrap();
     let last = common::last_csv_row(&path);
@@ -246,10 +239,10 @@ fn steer_on_the_gpu_repeats_itself_and_agrees_with_the_cpu() {
     let run = |name: &str, backend: &str| {
         let out = d.path().join(name);
         cli("steer")
-            .flag("--scene", &s)
+            .scene(&s)
             .words("--robots 3")
             .flag("--backend", backend)
-            .flag("--out", &out)
+            .out(&out)
             .ok();
         out
     };
@@ -285,9 +278,7 @@ fn steer_on_the_gpu_repeats_itself_and_agrees_with_the_cpu() {
 fn a_calibration_written_by_calibrate_is_read_as_the_microscopes_frame() {
     let d = tempfile::tempdir().unwrap();
     let cal = d.path().join("cal");
-    cli("calibrate --synthetic --views 6")
-        .flag("--out", &cal)
-        .ok();
+    cli("calibrate --synthetic --views 6").out(&cal).ok();
     let s = scene_file(
         d.path(),
         "s.toml",
@@ -297,5 +288,5 @@ fn a_calibration_written_by_calibrate_is_read_as_the_microscopes_frame() {
         ),
     );
     let out = d.path().join("o");
-    cli("steer").flag("--scene", &s).flag("--out", &out).ok();
+    cli("steer").scene(&s).out(&out).ok();
 }

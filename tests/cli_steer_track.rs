@@ -21,12 +21,9 @@ fn track_scene(dir: &Path, keys: &str, robot: Option<(&str, &str)>) -> String {
         format!(
             "{base}
 [steering]
+path = {{ shape = \"polyline\", vertices = [[0.0, 0.0], [0.0015, 0.0]], spacing = 5e-4 }}
 control = \"closed_loop\"
 {keys}
-[steering.path]
-shape = \"polyline\"
-vertices = [[0.0, 0.0], [0.0015, 0.0]]
-spacing = 5e-4
 "
         ),
     )
@@ -94,10 +91,7 @@ fn bad_tracking_settings_are_refused_naming_the_key() {
         let d = tempfile::tempdir().unwrap();
         let scene = track_scene(d.path(), keys, robot);
         let out = d.path().join("o");
-        let o = cli("steer")
-            .flag("--scene", &scene)
-            .flag("--out", &out)
-            .run();
+        let o = cli("steer").scene(&scene).out(&out).run();
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{keys}: {err}");
         for w in wanted {
@@ -159,9 +153,9 @@ fn a_replay_of_two_robots_moves_both_and_mixed_starts_are_refused() {
     let scene = track_scene(d.path(), "start_offset = [0.0005, 0.0]", two);
     let out2 = d.path().join("o2");
     let o = cli("steer")
-        .flag("--scene", &scene)
+        .scene(&scene)
         .flag("--schedule", sched)
-        .flag("--out", &out2)
+        .out(&out2)
         .run();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
@@ -172,10 +166,7 @@ fn a_replay_of_two_robots_moves_both_and_mixed_starts_are_refused() {
     assert!(!out2.exists());
     // Steered, not replayed.
     let scene = track_scene(d.path(), "", two);
-    let o = cli("steer")
-        .flag("--scene", &scene)
-        .flag("--out", &out2)
-        .run();
+    let o = cli("steer").scene(&scene).out(&out2).run();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
@@ -252,7 +243,7 @@ fn an_open_loop_plan_replays_as_its_own_run() {
     // --plan-out on a scene without a tracking plan.
     let closed = track_scene(d.path(), "", None);
     let o = cli("steer")
-        .flag("--scene", &closed)
+        .scene(&closed)
         .words("--plan-out x.csv --out none")
         .run();
     assert!(String::from_utf8_lossy(&o.stderr).contains("--plan-out"));

@@ -64,9 +64,9 @@ fn swarm_writes_states_trajectories_summary_and_figure() {
     let scene = small_scene(dir.path());
     let out = dir.path().join("cpu");
     cli("swarm")
-        .flag("--scene", &scene)
+        .scene(&scene)
         .words("--backend cpu --format png,svg")
-        .flag("--out", &out)
+        .out(&out)
         .ok();
     check_swarm_outputs(&out, 24);
     common::assert_svg_says(
@@ -85,9 +85,9 @@ fn swarm_writes_states_trajectories_summary_and_figure() {
     // The same run again gives the same bytes (seeded, deterministic).
     let out2 = dir.path().join("cpu2");
     let o = cli("swarm")
-        .flag("--scene", &scene)
+        .scene(&scene)
         .words("--backend cpu")
-        .flag("--out", &out2)
+        .out(&out2)
         .run();
     assert!(o.status.success());
     for f in [
@@ -105,9 +105,9 @@ fn swarm_writes_states_trajectories_summary_and_figure() {
     if common::gpu("swarm_writes_states_trajectories_summary_and_figure").is_some() {
         let g = dir.path().join("gpu");
         cli("swarm")
-            .flag("--scene", &scene)
+            .scene(&scene)
             .words("--backend gpu")
-            .flag("--out", &g)
+            .out(&g)
             .ok();
         check_swarm_outputs(&g, 24);
     }
@@ -119,9 +119,9 @@ fn basin_writes_map_exr_and_summary() {
     let scene = small_scene(dir.path());
     let out = dir.path().join("basin");
     cli("basin")
-        .flag("--scene", &scene)
+        .scene(&scene)
         .words("--resolution 9x6 --duration 0.5 --tolerance 2e-3 --backend cpu")
-        .flag("--out", &out)
+        .out(&out)
         .ok();
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
@@ -252,10 +252,7 @@ fn auto_backend_runs_small_swarms_on_the_gpu_when_there_is_an_adapter() {
     let dir = tempfile::tempdir().unwrap();
     let scene = small_scene(dir.path());
     let out = dir.path().join("auto");
-    let o = cli("swarm")
-        .flag("--scene", &scene)
-        .flag("--out", &out)
-        .ok();
+    let o = cli("swarm").scene(&scene).out(&out).ok();
     let manifest = common::read_manifest(&out);
     // A CPU adapter (lavapipe) counts: the interpolated field puts it ahead of the f64 path.
     let expected = match common::gpu("auto_backend_small_swarm") {

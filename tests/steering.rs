@@ -18,7 +18,7 @@ use magswarm::steer::schedule::Schedule;
 use magswarm::steer::world::WorldRecord;
 use magswarm::steer::SteerSetup;
 use magswarm::swarm::model::Dynamics;
-use magswarm::swarm::reference::driven_trajectory;
+use magswarm::swarm::reference::{driven_trajectory, Motion};
 
 /// The paper's actuator with one robot, the paper's fluid and a 3 x 2 cm workspace, plus
 /// `extra` (frames and steering sections).
@@ -59,19 +59,16 @@ fn dormand_prince(scene: &Scene, sched: &Schedule, q0: DVec2, times: &[f64]) -> 
         let g = |e: DVec3| (bmag(scene, p + e * h, d) - bmag(scene, p - e * h, d)) / (2.0 * h);
         DVec2::new(vm * ms * g(ws.plane.u), vm * ms * g(ws.plane.v))
     };
-    driven_trajectory(
-        &force,
-        1.0 / gamma,
-        pop.mass() / gamma,
-        Dynamics::Inertial,
+    let motion = Motion {
+        tau: pop.mass() / gamma,
+        dynamics: Dynamics::Inertial,
         q0,
-        DVec2::ZERO,
-        times,
-        1e-10,
-    )
-    .into_iter()
-    .map(|(q, _)| q)
-    .collect()
+        v0: DVec2::ZERO,
+    };
+    driven_trajectory(&force, 1.0 / gamma, motion, times, 1e-10)
+        .into_iter()
+        .map(|(q, _)| q)
+        .collect()
 }
 
 pub(crate) use crate::common::swarm_device as device;
@@ -228,17 +225,11 @@ cam_T_mic = { position = [0.05, -0.02, 0.6], orientation = { axis = [0.0, 1.0, 1
 #[test]
 fn the_closed_loop_does_not_depend_on_the_choice_of_frames() {
     let steering = "[steering]
+microscope = { noise_px = 0.0, latency = 0.0, fov = 2.0 }
+path = { shape = \"polyline\", vertices = [[0.0, 0.0], [0.002, 0.001]], spacing = 5e-4 }
 control = \"closed_loop\"
 tolerance = 2e-4
 start_offset = [0.001, 0.0]
-[steering.microscope]
-noise_px = 0.0
-latency = 0.0
-fov = 2.0
-[steering.path]
-shape = \"polyline\"
-vertices = [[0.0, 0.0], [0.002, 0.001]]
-spacing = 5e-4
 ";
     let frames = "[frames]
 eff_T_act = { position = [0.01, 0.02, -0.03], orientation = { axis = [0.0, 1.0, 0.0], angle_deg = 90.0 } }
@@ -280,12 +271,9 @@ fn a_mounting_error_is_tracking_error_until_the_convergence_point_is_calibrated(
     let text = "[frames.estimated]
 eff_T_act = { position = [-0.0003, 0.0, 0.0] }
 [steering]
+path = { shape = \"polyline\", vertices = [[0.0, 0.0], [0.0015, 0.0]], spacing = 5e-4 }
 control = \"open_loop\"
 start_offset = [0.0, 0.0]
-[steering.path]
-shape = \"polyline\"
-vertices = [[0.0, 0.0], [0.0015, 0.0]]
-spacing = 5e-4
 ";
     let s = scene(text);
     let mut setup = setup_of(&s);
@@ -320,18 +308,11 @@ fn workspace_motion_is_compensated_through_the_markers() {
     let text = |compensate: bool| {
         format!(
             "[steering]
+path = {{ shape = \"polyline\", vertices = [[0.0, 0.0], [0.001, 0.0]], spacing = 5e-4 }}
 control = \"open_loop\"
 compensate = {compensate}
 hold = 8.0
-[steering.path]
-shape = \"polyline\"
-vertices = [[0.0, 0.0], [0.001, 0.0]]
-spacing = 5e-4
-[[steering.disturbance]]
-kind = \"workspace\"
-at = 3.0
-ramp = 0.5
-displacement = [0.001, 0.0, 0.0006]
+disturbance = [{{ kind = \"workspace\", at = 3.0, ramp = 0.5, displacement = [0.001, 0.0, 0.0006] }}]
 "
         )
     };
@@ -439,13 +420,10 @@ off = 1.2
         };
         format!(
             "[steering]
+path = {{ shape = \"polyline\", vertices = [[0.0, 0.0], [0.001, 0.0]], spacing = 5e-4 }}
 control = \"open_loop\"
 start_spread = 3e-4
 arrive = 2e-5
-[steering.path]
-shape = \"polyline\"
-vertices = [[0.0, 0.0], [0.001, 0.0]]
-spacing = 5e-4
 {d}"
         )
     };
@@ -484,16 +462,12 @@ fn a_closed_loop_gpu_ensemble_decides_as_its_cpu_twin() {
     };
     let s = scene(
         "[steering]
+microscope = { noise_px = 0.5 }
+path = { shape = \"polyline\", vertices = [[0.0, 0.0], [0.002, 0.001]], spacing = 5e-4 }
 control = \"closed_loop\"
 tolerance = 2e-4
 start_spread = 3e-4
 hold = 0.2
-[steering.microscope]
-noise_px = 0.5
-[steering.path]
-shape = \"polyline\"
-vertices = [[0.0, 0.0], [0.002, 0.001]]
-spacing = 5e-4
 ",
     );
     let setup = setup_of(&s);

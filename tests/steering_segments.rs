@@ -88,31 +88,17 @@ enum DriverInput {
 }
 
 const CLOSED_LOOP: &str = "[steering]
+disturbance = [
+  { kind = \"workspace\", at = 0.8, ramp = 0.3, displacement = [0.0003, 0.0, 0.0002] },
+  { kind = \"magnet\", dimension = [0.001, 0.001, 0.001], polarization = [0.0, 0.0, 1.3], position = [0.0, 0.0, 0.099], on = 0.5, off = 0.9 },
+]
+camera = { translation_noise = 2e-6, rotation_noise_deg = 0.001 }
+microscope = { noise_px = 0.5 }
+path = { shape = \"polyline\", vertices = [[0.0, 0.0], [0.002, 0.001]], spacing = 5e-4 }
 control = \"closed_loop\"
 tolerance = 1e-4
 start_spread = 3e-4
 hold = 0.2
-[steering.microscope]
-noise_px = 0.5
-[steering.camera]
-translation_noise = 2e-6
-rotation_noise_deg = 0.001
-[steering.path]
-shape = \"polyline\"
-vertices = [[0.0, 0.0], [0.002, 0.001]]
-spacing = 5e-4
-[[steering.disturbance]]
-kind = \"workspace\"
-at = 0.8
-ramp = 0.3
-displacement = [0.0003, 0.0, 0.0002]
-[[steering.disturbance]]
-kind = \"magnet\"
-dimension = [0.001, 0.001, 0.001]
-polarization = [0.0, 0.0, 1.3]
-position = [0.0, 0.0, 0.099]
-on = 0.5
-off = 0.9
 ";
 
 #[test]
@@ -132,13 +118,10 @@ fn a_closed_loop_world_planned_between_exposures_is_the_per_step_loop_bit_for_bi
 #[test]
 fn an_open_loop_plan_and_a_replay_planned_ahead_are_the_per_step_loop_bit_for_bit() {
     let open = "[steering]
+path = { shape = \"polyline\", vertices = [[0.0, 0.0], [0.001, 0.0]], spacing = 5e-4 }
 control = \"open_loop\"
 start_spread = 3e-4
 arrive = 2e-5
-[steering.path]
-shape = \"polyline\"
-vertices = [[0.0, 0.0], [0.001, 0.0]]
-spacing = 5e-4
 ";
     let plan = |s: &magswarm::steer::SteerSetup| {
         let p = s.plan().unwrap();

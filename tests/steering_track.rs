@@ -16,17 +16,13 @@ use crate::steering::{device, scene, setup_of, TWIN_TOLERANCE};
 fn straight(track: &str) -> SteerSetup {
     let s = scene(&format!(
         "[steering]
+microscope = {{ noise_px = 0.0 }}
+path = {{ shape = \"polyline\", vertices = [[-0.004, 0.0], [0.004, 0.0]], spacing = 5e-4 }}
 control = \"closed_loop\"
 law = \"track\"
 speed = 4e-4
 [steering.track]
 {track}
-[steering.microscope]
-noise_px = 0.0
-[steering.path]
-shape = \"polyline\"
-vertices = [[-0.004, 0.0], [0.004, 0.0]]
-spacing = 5e-4
 "
     ));
     setup_of(&s)
@@ -92,13 +88,10 @@ fn a_speed_the_force_cannot_hold_is_refused_naming_the_largest() {
     let weak = |speed: f64| {
         let text = format!(
             "[steering]
+path = {{ shape = \"polyline\", vertices = [[-0.002, 0.0], [0.002, 0.0], [0.002, 0.002]], spacing = 5e-4 }}
 control = \"closed_loop\"
 law = \"track\"
 speed = {speed:e}
-[steering.path]
-shape = \"polyline\"
-vertices = [[-0.002, 0.0], [0.002, 0.0], [0.002, 0.002]]
-spacing = 5e-4
 "
         );
         let mut s = scene(&text);
@@ -140,6 +133,15 @@ fn twins_apart(a: &[WorldRecord], b: &[WorldRecord], dt: f64) -> f64 {
     worst
 }
 
+/// Tracking along an L, 2 mm then 1 mm, at 0.5 mm/s with the microscope's noise.
+const NOISY_L_TRACK: &str = "[steering]
+microscope = { noise_px = 0.5 }
+path = { shape = \"polyline\", vertices = [[0.0, 0.0], [0.002, 0.0], [0.002, 0.001]], spacing = 5e-4 }
+control = \"closed_loop\"
+law = \"track\"
+speed = 5e-4
+";
+
 /// Tracking worlds with the microscope's noise on both engines: the controllers see the same
 /// noise and robots within float32 of each other, so each world passes the same goals within
 /// two steps (the reference's governor follows the robot), with errors within TWIN_TOLERANCE.
@@ -148,20 +150,7 @@ fn tracking_worlds_on_the_gpu_decide_as_their_cpu_twins() {
     let Some(gpu) = device("tracking_worlds_on_the_gpu_decide_as_their_cpu_twins") else {
         return;
     };
-    let s = scene(
-        "[steering]
-control = \"closed_loop\"
-law = \"track\"
-speed = 5e-4
-start_spread = 3e-4
-[steering.microscope]
-noise_px = 0.5
-[steering.path]
-shape = \"polyline\"
-vertices = [[0.0, 0.0], [0.002, 0.0], [0.002, 0.001]]
-spacing = 5e-4
-",
-    );
+    let s = scene(&format!("{NOISY_L_TRACK}start_spread = 3e-4\n"));
     let setup = setup_of(&s);
     let runs = |gpu| {
         magswarm::steer::gpu::run_worlds_on(&setup, gpu, &Ensemble::of(4).recording(4, 50), &|_| {})
@@ -224,19 +213,7 @@ fn uncertain(unc: &str) -> SteerSetup {
     } else {
         format!("[steering.uncertainty]\n{unc}\n")
     };
-    setup_of(&scene(&format!(
-        "[steering]
-control = \"closed_loop\"
-law = \"track\"
-speed = 5e-4
-{table}[steering.microscope]
-noise_px = 0.5
-[steering.path]
-shape = \"polyline\"
-vertices = [[0.0, 0.0], [0.002, 0.0], [0.002, 0.001]]
-spacing = 5e-4
-"
-    )))
+    setup_of(&scene(&format!("{NOISY_L_TRACK}{table}")))
 }
 
 const WIDE: &str = "viscosity = 0.1\nms = 0.05\nradius = 0.02\nmounting_translation = 1e-4

@@ -76,6 +76,22 @@ pub(crate) fn varied_designs(rng: &mut common::Rng, n: usize) -> Vec<Actuator> {
         .collect()
 }
 
+/// One setup per design, with `min` to `min + 99` robots each (the count drawn first, then
+/// `place` draws the robots).
+pub(crate) fn setups_per_design(
+    rng: &mut common::Rng,
+    designs: &[Actuator],
+    min: usize,
+    place: impl Fn(&mut common::Rng, &Actuator, usize) -> SwarmSetup,
+) -> Vec<SwarmSetup> {
+    let mut setups = Vec::with_capacity(designs.len());
+    for a in designs {
+        let n = min + (rng.next_u64() % 100) as usize;
+        setups.push(place(rng, a, n));
+    }
+    setups
+}
+
 #[test]
 fn fused_steps_are_the_per_step_kernels_bit_for_bit() {
     let test = "fused_steps_are_the_per_step_kernels_bit_for_bit";
@@ -83,13 +99,7 @@ fn fused_steps_are_the_per_step_kernels_bit_for_bit() {
         return;
     };
     let designs = varied_designs(&mut rng, 3);
-    let setups: Vec<SwarmSetup> = designs
-        .iter()
-        .map(|a| {
-            let n = 1 + (rng.next_u64() % 100) as usize;
-            setup(&mut rng, a, n)
-        })
-        .collect();
+    let setups = setups_per_design(&mut rng, &designs, 1, setup);
     // The per-step path evaluates a batch's field directly (batch_field_main): so does this
     // fused one (the tiles' fused steps are checked in tests/swarm_fused_tiles.rs).
     let setups: Vec<SwarmSetup> = setups

@@ -9,7 +9,7 @@
 //! adapter (required in CI).
 
 use crate::common;
-use crate::swarm_fused::{advanced, bits, varied_designs};
+use crate::swarm_fused::{advanced, bits, setups_per_design, varied_designs};
 
 use glam::DVec3;
 
@@ -177,13 +177,7 @@ fn batched_designs_with_tiles_follow_their_twins_whatever_their_batch() {
     };
     // The default actuator and two with system 2 moved by up to 3 mm: different tilings.
     let designs = varied_designs(&mut rng, 3);
-    let setups: Vec<SwarmSetup> = designs
-        .iter()
-        .map(|a| {
-            let n = 50 + (rng.next_u64() % 100) as usize;
-            spread(&mut rng, a, n, None)
-        })
-        .collect();
+    let setups = setups_per_design(&mut rng, &designs, 50, |rng, a, n| spread(rng, a, n, None));
     let steps = 100;
     let batched = |which: &[usize]| -> Vec<Vec<RobotState>> {
         let pairs: Vec<(&Actuator, &SwarmSetup)> =

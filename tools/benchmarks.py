@@ -50,6 +50,9 @@ ENTRIES = [
     ("steer-fig16", "`steer` on the Fig. 16 rectangle (open loop, a perturbation magnet) with 16 worlds, whole run, median of 3",
      "steer --scene scenes/steer_fig16_rectangle.toml --robots 16 --backend {backend} "
      "--out {out}", "wall", "s", False),
+    ("steer-64", "`bench steer`, 64 closed-loop worlds x 2 s (below `auto`'s 256-world threshold)",
+     "bench steer --worlds 64 --backend {backend} --json", "world_steps_per_second",
+     "world steps/s", True),
     ("steer-256", "`bench steer`, 256 closed-loop worlds x 2 s",
      "bench steer --worlds 256 --backend {backend} --json", "world_steps_per_second",
      "world steps/s", True),
@@ -91,6 +94,39 @@ RESULTS = [
 ]
 
 
+# Comparisons made within one run (one engine, or the same points two ways), read from the
+# run's JSON or its manifest as RESULTS are: the rates and costs docs/ quote beside the rows
+# above.
+MEASURES = [
+    ("sweep-points-256", "a sweep's point metrics, 256 designs of `paper_symmetric` (f64 CPU)",
+     "bench sweep --designs 256 --basin-designs 0 --backend cpu --json", None,
+     [("one at a time", "point_metrics.one_at_a_time.designs_per_s", 1.0, "designs/s", "fmt"),
+      ("batched", "point_metrics.batched.designs_per_s", 1.0, "designs/s", "fmt"),
+      ("batched / one at a time", "point_metrics.batched_over_one_at_a_time", 1.0, "", "fmt")]),
+    ("sweep-basins-gpu", "basins of 8 `paper_neighbourhood` designs, 8 x 6 cells, 10 s, on the GPU "
+     "three ways (rows checked identical)",
+     "bench sweep --design scenes/designs/paper_neighbourhood.toml --designs 64 "
+     "--basin-designs 8 --basin-resolution 8x6 --backend gpu --json", None,
+     [("the basin command's path", "basin.basin_command_path.designs_per_s", 1.0, "designs/s", "fmt"),
+      ("batches of one", "basin.batches_of_one.designs_per_s", 1.0, "designs/s", "fmt"),
+      ("batched", "basin.batched.designs_per_s", 1.0, "designs/s", "fmt")]),
+    ("field-map-1024", "`field` B + Jacobian map of 1024 x 1024 on the GPU: the manifest's timings",
+     "field --resolution 1024x1024 --quantities b,jacobian --backend gpu -q --out {out}",
+     "manifest.json", [(k, "timings_s." + k, 1.0, "s", "fmt") for k in
+                       ("open_device", "compile_pipelines", "first_dispatch", "evaluate_steady",
+                        "total")]),
+    ("field-map-4096", "the same map at 4096 x 4096",
+     "field --resolution 4096x4096 --quantities b,jacobian --backend gpu -q --out {out}",
+     "manifest.json", [(k, "timings_s." + k, 1.0, "s", "fmt") for k in
+                       ("open_device", "compile_pipelines", "first_dispatch", "evaluate_steady",
+                        "total")]),
+    ("field-4096", "`bench field` on the 4096 x 4096 map's points",
+     "bench field --resolution 4096x4096 --backend gpu --json", None,
+     [("", "points_per_second", 1.0, "points/s", "fmt"),
+      ("median", "median_seconds", 1.0, "s", "fmt")]),
+]
+
+
 def lookup(report, key):
     """`a.0.b` in nested objects and lists."""
     value = report
@@ -99,13 +135,18 @@ def lookup(report, key):
     return value
 
 
-def result_rows(binary):
+def shown_value(x, spec):
+    """`x` as `spec` formats it; "fmt": three significant digits, as the speeds' table."""
+    return fmt(x) if spec == "fmt" else f"{x:{spec}}"
+
+
+def result_rows(binary, table):
     rows = []
-    for ident, what, args, file, fields in RESULTS:
+    for ident, what, args, file, fields in table:
         print(f"{ident} ...", file=sys.stderr, flush=True)
         _, report = invoke(binary, args, file or "stdout")
-        values = ", ".join(f"{label} {lookup(report, key) * scale:{spec}} {unit}".rstrip()
-                           for label, key, scale, unit, spec in fields)
+        values = ", ".join(f"{label} {shown_value(lookup(report, key) * scale, spec)} {unit}"
+                           .strip() for label, key, scale, unit, spec in fields)
         shown = args.replace("{out}", "OUT")
         rows.append(f"| {ident} | {what} | `magswarm {shown}` | {values} |")
     return rows
@@ -249,7 +290,16 @@ def main():
             "",
             "| id | what | command | result |",
             "|---|---|---|---|",
-        ] + result_rows(a.bin)
+        ] + result_rows(a.bin, RESULTS)
+        lines += [
+            "",
+            "## Within one run",
+            "",
+            "Rates and costs docs/ quote, each from one run's own report or manifest.",
+            "",
+            "| id | what | command | result |",
+            "|---|---|---|---|",
+        ] + result_rows(a.bin, MEASURES)
     elif os.path.exists(os.path.join(a.out, "benchmarks.md")):
         # Rows of speeds rerun alone keep the results measured before.
         with open(os.path.join(a.out, "benchmarks.md")) as f:

@@ -23,38 +23,27 @@ from pathlib import Path
 import mpmath as mp
 import numpy as np
 
+from box_potential import corners, second_derivatives
+
 SEED = 20261216
 OUT = Path(__file__).resolve().parent.parent / "tests" / "fixtures" / "mpmath_far_field.json"
 
 
 def corner_sums(dim, p):
     """Second (P2[i][j]) and third (P3[i][j][k]) derivatives of the box potential at p."""
-    a, b, c = [mp.mpf(float(v)) / 2 for v in dim]
-    x, y, z = [mp.mpf(float(v)) for v in p]
-    P2 = [[mp.mpf(0)] * 3 for _ in range(3)]
+    P2 = second_derivatives(dim, p)
     mixed = {}  # keys: sorted index triples with a repeated index, and (0, 1, 2)
     for key in [(0, 1, 2), (0, 0, 1), (0, 1, 1), (0, 0, 2), (0, 2, 2), (1, 1, 2), (1, 2, 2)]:
         mixed[key] = mp.mpf(0)
-    for sx, X in ((1, x + a), (-1, x - a)):
-        for sy, Y in ((1, y + b), (-1, y - b)):
-            for sz, Z in ((1, z + c), (-1, z - c)):
-                s = sx * sy * sz
-                R = mp.sqrt(X * X + Y * Y + Z * Z)
-                P2[0][0] -= s * mp.atan(Y * Z / (X * R))
-                P2[1][1] -= s * mp.atan(X * Z / (Y * R))
-                P2[2][2] -= s * mp.atan(X * Y / (Z * R))
-                P2[0][1] += s * mp.log(Z + R)
-                P2[0][2] += s * mp.log(Y + R)
-                P2[1][2] += s * mp.log(X + R)
-                # d/dX ln(Z + R) = X / (R (R + Z)), d/dZ ln(Z + R) = 1 / R, etc.
-                mixed[(0, 1, 2)] += s / R
-                mixed[(0, 0, 1)] += s * X / (R * (R + Z))  # d_x d_x d_y: d_x of ln(Z+R)
-                mixed[(0, 1, 1)] += s * Y / (R * (R + Z))
-                mixed[(0, 0, 2)] += s * X / (R * (R + Y))
-                mixed[(0, 2, 2)] += s * Z / (R * (R + Y))
-                mixed[(1, 1, 2)] += s * Y / (R * (R + X))
-                mixed[(1, 2, 2)] += s * Z / (R * (R + X))
-    P2[1][0], P2[2][0], P2[2][1] = P2[0][1], P2[0][2], P2[1][2]
+    for s, X, Y, Z, R in corners(dim, p):
+        # d/dX ln(Z + R) = X / (R (R + Z)), d/dZ ln(Z + R) = 1 / R, etc.
+        mixed[(0, 1, 2)] += s / R
+        mixed[(0, 0, 1)] += s * X / (R * (R + Z))  # d_x d_x d_y: d_x of ln(Z+R)
+        mixed[(0, 1, 1)] += s * Y / (R * (R + Z))
+        mixed[(0, 0, 2)] += s * X / (R * (R + Y))
+        mixed[(0, 2, 2)] += s * Z / (R * (R + Y))
+        mixed[(1, 1, 2)] += s * Y / (R * (R + X))
+        mixed[(1, 2, 2)] += s * Z / (R * (R + X))
     # Pure third derivatives from d_k (laplacian Phi) = 0 outside the box.
     xxx = -(mixed[(0, 1, 1)] + mixed[(0, 2, 2)])
     yyy = -(mixed[(0, 0, 1)] + mixed[(1, 2, 2)])

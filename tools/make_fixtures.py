@@ -29,6 +29,8 @@ import mpmath as mp
 import numpy as np
 from scipy.spatial.transform import Rotation as R
 
+from box_potential import second_derivatives
+
 SEED = 20261212
 FIXTURES = pathlib.Path(__file__).resolve().parent.parent / "tests" / "fixtures"
 OUT = FIXTURES / "magpylib_cuboids.json"
@@ -197,22 +199,10 @@ def mp_cuboid_b(dim, pol, p):
     """B of an axis-aligned cuboid centred at the origin, 50 digits: the corner sum of
     d_i d_j Phi (-atan(YZ/(XR)) on the diagonal, ln(Z+R) off it) times J / (4 pi), plus J inside."""
     mp.mp.dps = 50
-    a, b, c = [mp.mpf(float(v)) / 2 for v in dim]
-    x, y, z = [mp.mpf(float(v)) for v in p]
+    a, b, c = [float(v) / 2 for v in dim]
+    x, y, z = [float(v) for v in p]
     J = [mp.mpf(float(v)) for v in pol]
-    P = [[mp.mpf(0)] * 3 for _ in range(3)]
-    for sx, X in ((1, x + a), (-1, x - a)):
-        for sy, Y in ((1, y + b), (-1, y - b)):
-            for sz, Z in ((1, z + c), (-1, z - c)):
-                s = sx * sy * sz
-                R = mp.sqrt(X * X + Y * Y + Z * Z)
-                P[0][0] -= s * mp.atan(Y * Z / (X * R))
-                P[1][1] -= s * mp.atan(X * Z / (Y * R))
-                P[2][2] -= s * mp.atan(X * Y / (Z * R))
-                P[0][1] += s * mp.log(Z + R)
-                P[0][2] += s * mp.log(Y + R)
-                P[1][2] += s * mp.log(X + R)
-    P[1][0], P[2][0], P[2][1] = P[0][1], P[0][2], P[1][2]
+    P = second_derivatives(dim, p)
     inside = abs(x) < a and abs(y) < b and abs(z) < c
     return [float(sum(P[i][j] * J[j] for j in range(3)) / (4 * mp.pi) + (J[i] if inside else 0)) for i in range(3)]
 

@@ -330,19 +330,10 @@ fn write_stream(
     codes: &BlockCodes,
     size: usize,
 ) -> Vec<u8> {
-    let BlockCodes {
-        lit_lens,
-        dist_lens,
-        lit_codes,
-        dist_codes,
-        hlit,
-        hdist,
-        rle,
-        cl_lens,
-        cl_codes,
-        hclen,
-    } = codes;
-    let (hlit, hdist, hclen) = (*hlit, *hdist, *hclen);
+    let (lit_lens, lit_codes) = (&codes.lit_lens, &codes.lit_codes);
+    let (dist_lens, dist_codes) = (&codes.dist_lens, &codes.dist_codes);
+    let (cl_lens, cl_codes, rle) = (&codes.cl_lens, &codes.cl_codes, &codes.rle);
+    let (hlit, hdist, hclen) = (codes.hlit, codes.hdist, codes.hclen);
     let literal_runs = &counts.literal_runs;
     // 8 bytes of room for the writer's whole-word stores.
     let mut out = vec![0u8; size + 8];

@@ -20,38 +20,49 @@ fn plane_force(actuator: &Actuator, ws: &Workspace, pc: &PopConstants, q: DVec2)
 /// State: position and velocity in the plane.
 type State = [DVec2; 2];
 
-/// Trajectory of one robot from (q0, v0) at t = 0, sampled at `times` (ascending, s): plane
-/// coordinates (u, v) and velocities. `tau` is m / gamma; `dynamics` picks the equations.
-#[allow(clippy::too_many_arguments)]
+/// How one robot moves: `tau` is m / gamma, `dynamics` picks the equations, (q0, v0) its
+/// plane position and velocity at t = 0.
+#[derive(Debug, Clone, Copy)]
+pub struct Motion {
+    /// m / gamma, s.
+    pub tau: f64,
+    /// Inertial or overdamped equations.
+    pub dynamics: Dynamics,
+    /// Position at t = 0, plane coordinates, m.
+    pub q0: DVec2,
+    /// Velocity at t = 0, m/s.
+    pub v0: DVec2,
+}
+
+/// Trajectory of one robot of the population `pc` moving as `motion` in the field of
+/// `actuator` over the workspace `ws`, sampled at `times` (ascending, s): plane coordinates
+/// (u, v) and velocities.
 pub fn reference_trajectory(
-    actuator: &Actuator,
-    ws: &Workspace,
-    pc: &PopConstants,
-    tau: f64,
-    dynamics: Dynamics,
-    q0: DVec2,
-    v0: DVec2,
+    (actuator, ws, pc): (&Actuator, &Workspace, &PopConstants),
+    motion: Motion,
     times: &[f64],
     rtol: f64,
 ) -> Vec<(DVec2, DVec2)> {
     let force = |_: f64, q: DVec2| plane_force(actuator, ws, pc, q);
-    driven_trajectory(&force, pc.inv_gamma, tau, dynamics, q0, v0, times, rtol)
+    driven_trajectory(&force, pc.inv_gamma, motion, times, rtol)
 }
 
 /// The same integration for any in-plane force `force(t, q)` (N, the u and v components at
 /// time `t` and plane coordinates `q`): a moving actuator (steering's replays) is a force that
 /// depends on time. `inv_gamma` is 1 / (6 pi eta r).
-#[allow(clippy::too_many_arguments)]
 pub fn driven_trajectory(
     force: &dyn Fn(f64, DVec2) -> DVec2,
     inv_gamma: f64,
-    tau: f64,
-    dynamics: Dynamics,
-    q0: DVec2,
-    v0: DVec2,
+    motion: Motion,
     times: &[f64],
     rtol: f64,
 ) -> Vec<(DVec2, DVec2)> {
+    let Motion {
+        tau,
+        dynamics,
+        q0,
+        v0,
+    } = motion;
     let rhs = |t: f64, y: &State| -> State {
         let f = force(t, y[0]);
         match dynamics {
@@ -151,14 +162,8 @@ const DP_A: [[f64; 6]; 7] = [
         -5103.0 / 18656.0,
         0.0,
     ],
-    [
-        35.0 / 384.0,
-        0.0,
-        500.0 / 1113.0,
-        125.0 / 192.0,
-        -2187.0 / 6784.0,
-        11.0 / 84.0,
-    ],
+    // The last stage is the 5th-order solution (first same as last).
+    [DP_B5[0], DP_B5[1], DP_B5[2], DP_B5[3], DP_B5[4], DP_B5[5]],
 ];
 const DP_B5: [f64; 7] = [
     35.0 / 384.0,

@@ -6,7 +6,7 @@ use super::*;
 fn box_maps_have_one_exr_layer_per_z_slice() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("box");
-    cli("field --backend cpu --box=-0.02,0.02,-0.01,0.01,0.03,0.07 --resolution 8x6x4 --quantities b").flag("--out", &out).ok();
+    cli("field --backend cpu --box=-0.02,0.02,-0.01,0.01,0.03,0.07 --resolution 8x6x4 --quantities b").out(&out).ok();
     let image = read_all_flat_layers_from_file(out.join("field.exr")).unwrap();
     assert_eq!(image.layer_data.len(), 4);
     let a = Scene::default_scene().actuator;
@@ -35,7 +35,7 @@ fn box_maps_have_one_exr_layer_per_z_slice() {
             }
         }
     }
-    let bad = cli("field --box=0,1,0,1").flag("--out", &out).run();
+    let bad = cli("field --box=0,1,0,1").out(&out).run();
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--box must be six numbers"));
 }

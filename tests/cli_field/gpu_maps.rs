@@ -279,7 +279,7 @@ fn gpu_b_only_map_matches_cpu_and_full_maps() {
             .words("--resolution 40x30")
             .flag("--quantities", quantities)
             .flag("--chunk-points", chunk)
-            .flag("--out", &out)
+            .out(&out)
             .ok();
         read_all_flat_layers_from_file(out.join("field.exr")).unwrap()
     };

@@ -152,7 +152,7 @@ fn bad_requests_fail_clearly_and_leave_no_files() {
     let blocked = dir.path().join("file");
     std::fs::write(&blocked, "x").unwrap();
     let o2 = cli("field --backend cpu --resolution 4x4")
-        .flag("--out", blocked.join("sub").to_str().unwrap())
+        .out(blocked.join("sub").to_str().unwrap())
         .run();
     assert!(!o2.status.success());
     assert!(String::from_utf8_lossy(&o2.stderr).contains("cannot create the output folder"));
@@ -185,9 +185,7 @@ fn demo_writes_the_paper_figures_deterministically() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("demo");
     let run = || {
-        cli("demo --backend cpu --format png,svg")
-            .flag("--out", &out)
-            .ok();
+        cli("demo --backend cpu --format png,svg").out(&out).ok();
     };
     run();
     let names = [

@@ -78,7 +78,7 @@ fn bench_field_breakdown_accounts_for_the_plan() {
     }
     let scene = format!("{}/scenes/paper_actuator.toml", env!("CARGO_MANIFEST_DIR"));
     let o = cli("bench field --backend gpu")
-        .flag("--scene", &scene)
+        .scene(&scene)
         .words("--resolution 256x64 --min-time 0 --breakdown --json")
         .ok();
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -263,7 +263,7 @@ fn a_bad_figure_format_names_the_flag_and_writes_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("f");
     let err = cli("field --format png,jpg --backend cpu")
-        .flag("--out", &out)
+        .out(&out)
         .fails();
     assert!(err.contains("--format") && err.contains("\"jpg\""), "{err}");
     assert!(!out.exists());

@@ -9,9 +9,7 @@ fn bad_design_files_and_flags_name_the_key_and_write_nothing() {
     for (k, (text, key)) in cases.iter().enumerate() {
         let design = write(d.path(), &format!("bad{k}.toml"), text);
         let out = d.path().join(format!("out{k}"));
-        let e = fails(&run(cli("sweep")
-            .flag("--design", s(&design))
-            .flag("--out", s(&out))));
+        let e = fails(&run(cli("sweep").flag("--design", s(&design)).out(s(&out))));
         assert!(
             e.contains(key),
             "case {k}: the error must name `{key}`: {e}"
@@ -70,9 +68,7 @@ fn bad_designs() -> Vec<(String, &'static str)> {
 /// folder that holds no sweep and a base scene without a workspace are refused.
 fn outputs_and_scenes_that_cannot_be_swept(dir: &Path, design: &Path, out: &Path) {
     let file = write(dir, "a_file", "x");
-    let e = fails(&run(cli("sweep")
-        .flag("--design", s(design))
-        .flag("--out", s(&file))));
+    let e = fails(&run(cli("sweep").flag("--design", s(design)).out(s(&file))));
     assert!(e.contains("not a sweep folder"), "{e}");
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "x");
     let other = dir.join("other");
@@ -80,10 +76,10 @@ fn outputs_and_scenes_that_cannot_be_swept(dir: &Path, design: &Path, out: &Path
     write(&other, "notes.txt", "mine");
     let e = fails(&run(cli("sweep")
         .flag("--design", s(design))
-        .flag("--out", s(&other))));
+        .out(s(&other))));
     assert!(e.contains("not a sweep folder"), "{e}");
     assert_eq!(std::fs::read_dir(&other).unwrap().count(), 1);
-    let e = fails(&run(cli("sweep merge").arg(s(dir)).flag("--out", s(out))));
+    let e = fails(&run(cli("sweep merge").arg(s(dir)).out(s(out))));
     assert!(e.contains("neither a sweep folder"), "{e}");
     // A base scene without a workspace cannot be swept.
     let bare = write(
@@ -95,9 +91,9 @@ fn outputs_and_scenes_that_cannot_be_swept(dir: &Path, design: &Path, out: &Path
             .unwrap(),
     );
     let e = fails(&run(cli("sweep")
-        .flag("--scene", s(&bare))
+        .scene(s(&bare))
         .flag("--design", s(design))
-        .flag("--out", s(out))));
+        .out(s(out))));
     assert!(e.contains("[workspace]"), "{e}");
     assert!(!out.exists());
 }

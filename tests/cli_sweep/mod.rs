@@ -32,7 +32,7 @@ fn run(c: common::Cli) -> Output {
     let runs_designs = matches!(args.first().map(String::as_str), Some("sweep" | "optimize"))
         && args.get(1).map(String::as_str) != Some("merge");
     if runs_designs && !args.iter().any(|a| a == "--scene") {
-        return c.flag("--scene", paper_scene()).run();
+        return c.scene(paper_scene()).run();
     }
     c.run()
 }
@@ -127,7 +127,7 @@ fn a_sweeps_rows_equal_basin_and_cpoint_on_each_designs_scene() {
     ok(&run(cli("sweep")
         .flag("--design", s(&design))
         .words("--method grid --backend cpu --save-scenes")
-        .flag("--out", s(&out))));
+        .out(s(&out))));
     let rows = table(&out.join("results.csv"));
     assert_eq!(rows.len(), 4);
     let mut checked = 0;
@@ -136,15 +136,15 @@ fn a_sweeps_rows_equal_basin_and_cpoint_on_each_designs_scene() {
         let scene = out.join("scenes").join(format!("{i:06}.toml"));
         let b = d.path().join(format!("basin{i}"));
         ok(&run(cli("basin")
-            .flag("--scene", s(&scene))
+            .scene(s(&scene))
             .words("--resolution 8x6 --duration 8 --tolerance 1e-4 --backend cpu")
-            .flag("--out", s(&b))));
+            .out(s(&b))));
         let sum: Value =
             serde_json::from_str(&std::fs::read_to_string(b.join("summary.json")).unwrap())
                 .unwrap();
         let cp = d.path().join(format!("cp{i}.json"));
         let o = run(cli("cpoint")
-            .flag("--scene", s(&scene))
+            .scene(s(&scene))
             .words("--json --u-range=-0.015,0.015 --v-range=0.049,0.069"));
         ok(&o);
         std::fs::write(&cp, &o.stdout).unwrap();

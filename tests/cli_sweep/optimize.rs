@@ -20,7 +20,7 @@ fn optimize_finds_a_known_optimum_resumes_and_extends_its_search() {
             .words("--particles 8")
             .flag("--iterations", iters)
             .words("--seed 3 --format png,svg")
-            .flag("--out", s(&out)))
+            .out(s(&out)))
     };
     let e = ok(&run("10"));
     assert!(e.contains("88 evaluations (0 from an earlier run)"), "{e}");
@@ -67,12 +67,12 @@ fn unsearchable_designs_are_refused_and_no_best_is_no_file(dir: &Path) {
     );
     let e = fails(&run(cli("optimize")
         .flag("--design", s(&lists))
-        .flag("--out", s(&dir.join("x")))));
+        .out(s(&dir.join("x")))));
     assert!(e.contains("parameter[0].values"), "{e}");
     let none = write(dir, "none.toml", toy().split("[objective]").next().unwrap());
     let e = fails(&run(cli("optimize")
         .flag("--design", s(&none))
-        .flag("--out", s(&dir.join("x")))));
+        .out(s(&dir.join("x")))));
     assert!(e.contains("objective.terms"), "{e}");
     assert!(!dir.join("x").exists());
     // No design meets the constraints (every magnet lies outside a 1 cm envelope): the run
@@ -89,7 +89,7 @@ fn unsearchable_designs_are_refused_and_no_best_is_no_file(dir: &Path) {
     let e = ok(&run(cli("optimize")
         .flag("--design", s(&boxed))
         .words("--particles 2 --iterations 1")
-        .flag("--out", s(&nothing))));
+        .out(s(&nothing))));
     assert!(e.contains("no evaluated design met the constraints"), "{e}");
     assert!(!nothing.join("best.toml").exists() && !nothing.join("best.json").exists());
     let m: Value =
@@ -129,7 +129,7 @@ fn gpu_sweeps_write_the_same_rows_whatever_the_batch() {
             .flag("--design", s(&design))
             .words("--method grid --backend gpu")
             .flag("--batch", batch)
-            .flag("--out", s(&out)));
+            .out(s(&out)));
         ok(&o);
         let sweep: Value =
             serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap())

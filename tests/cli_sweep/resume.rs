@@ -167,13 +167,11 @@ fn shards_merged_equal_one_process_and_slurm_variables_pick_the_shard() {
     let e = fails(&run(cli("sweep merge")
         .arg(s(&sharded.join("shard-0-of-3")))
         .arg(s(&sharded.join("shard-1-of-3")))
-        .flag("--out", s(&partial))));
+        .out(s(&partial))));
     assert!(e.contains("13 of 40 designs are missing: 2, 5, 8"), "{e}");
     assert!(!partial.exists());
     let merged = d.path().join("merged");
-    ok(&run(cli("sweep merge")
-        .arg(s(&sharded))
-        .flag("--out", s(&merged))));
+    ok(&run(cli("sweep merge").arg(s(&sharded)).out(s(&merged))));
     assert_eq!(
         std::fs::read(merged.join("results.csv")).unwrap(),
         std::fs::read(one.join("results.csv")).unwrap()
@@ -184,7 +182,7 @@ fn shards_merged_equal_one_process_and_slurm_variables_pick_the_shard() {
     let e = fails(&run(cli("sweep merge")
         .arg(s(&sharded))
         .arg(s(&other))
-        .flag("--out", s(&d.path().join("mixed")))));
+        .out(s(&d.path().join("mixed")))));
     assert!(
         e.contains("not a shard of the same sweep") && e.contains("seed"),
         "{e}"

@@ -5,7 +5,7 @@
 use std::ffi::{OsStr, OsString};
 use std::process::{Command, Output};
 
-/// A command line being built: `cli("field --backend cpu").flag("--out", &out).run()`.
+/// A command line being built: `cli("field --backend cpu").out(&out).run()`.
 pub struct Cli {
     args: Vec<OsString>,
     env: Vec<(OsString, OsString)>,
@@ -35,9 +35,19 @@ impl Cli {
         self
     }
 
-    /// Appends a flag and its value: `.flag("--out", &out)`.
+    /// Appends a flag and its value: `.out(&out)`.
     pub fn flag(self, flag: &str, value: impl AsRef<OsStr>) -> Self {
         self.arg(flag).arg(value)
+    }
+
+    /// Appends the output folder or file: `.out(&dir)` is `.out(&dir)`.
+    pub fn out(self, path: impl AsRef<OsStr>) -> Self {
+        self.flag("--out", path)
+    }
+
+    /// Appends the scene file: `.scene(&file)` is `.scene(&file)`.
+    pub fn scene(self, path: impl AsRef<OsStr>) -> Self {
+        self.flag("--scene", path)
     }
 
     /// Sets an environment variable of the child.

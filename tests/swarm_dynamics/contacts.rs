@@ -40,6 +40,26 @@ fn obstacle_scene(dt: f64) -> Scene {
     Scene::from_toml_str(&text, "obstacles").unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// `steps` steps of `setup` on `engine`, every step's states handed to `check`; the last states.
+fn every_step(
+    engine: &mut SwarmEngine,
+    scene: &Scene,
+    setup: &SwarmSetup,
+    steps: u64,
+    check: &mut FrameFn,
+) -> Vec<RobotState> {
+    simulate(
+        engine,
+        &scene.actuator,
+        setup,
+        steps,
+        1,
+        Some(check),
+        &mut |_, _| {},
+    )
+    .unwrap()
+}
+
 #[test]
 fn contacts_keep_robots_inside_the_boundary_and_outside_posts() {
     let gpu = device("contacts_keep_robots_inside_the_boundary_and_outside_posts");
@@ -76,17 +96,7 @@ fn contacts_keep_robots_inside_the_boundary_and_outside_posts() {
                 }
                 Ok(())
             };
-            let steps = (1.0 / dt) as u64;
-            simulate(
-                &mut engine,
-                &scene.actuator,
-                &setup,
-                steps,
-                1,
-                Some(&mut check),
-                &mut |_, _| {},
-            )
-            .unwrap();
+            every_step(&mut engine, &scene, &setup, (1.0 / dt) as u64, &mut check);
             eprintln!("{name} dt {dt}: closest approach to a post {worst_post:.3e} m");
         }
     }
@@ -151,17 +161,14 @@ fn trajectories_match_an_adaptive_dormand_prince_reference() {
             .initial
             .iter()
             .map(|s| {
-                reference_trajectory(
-                    &scene.actuator,
-                    &ws,
-                    &setup.pops[0],
-                    drag.tau,
-                    Dynamics::Inertial,
-                    DVec2::new(s.q.x, s.q.y),
-                    DVec2::ZERO,
-                    &times,
-                    1e-10,
-                )
+                let motion = Motion {
+                    tau: drag.tau,
+                    dynamics: Dynamics::Inertial,
+                    q0: DVec2::new(s.q.x, s.q.y),
+                    v0: DVec2::ZERO,
+                };
+                let field = (&scene.actuator, &ws, &setup.pops[0]);
+                reference_trajectory(field, motion, &times, 1e-10)
             })
             .collect();
         // Robots whose reference path stays 0.5 mm inside the boundary (no contacts).
@@ -444,17 +451,7 @@ fn robots_cannot_enter_a_magnet() {
             }
             Ok(())
         };
-        let steps = 300;
-        let last = simulate(
-            &mut engine,
-            &scene.actuator,
-            &setup,
-            steps,
-            1,
-            Some(&mut check),
-            &mut |_, _| {},
-        )
-        .unwrap();
+        let last = every_step(&mut engine, &scene, &setup, 300, &mut check);
         let touching = last
             .iter()
             .filter(|s| {

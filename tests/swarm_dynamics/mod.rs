@@ -8,12 +8,13 @@ use crate::common;
 
 use glam::{DVec2, DVec3};
 
+use magswarm::engine::swarm::FrameFn;
 use magswarm::engine::{simulate, SwarmEngine};
 use magswarm::gpu::swarm::SwarmPipeline;
 use magswarm::gpu::GpuContext;
 use magswarm::scene::Scene;
 use magswarm::swarm::model::{Drag, Dynamics};
-use magswarm::swarm::reference::reference_trajectory;
+use magswarm::swarm::reference::{reference_trajectory, Motion};
 use magswarm::swarm::run::{workspace_convergence_point, SwarmSetup};
 use magswarm::swarm::step::RobotState;
 
