@@ -1,7 +1,40 @@
 //! Named choices (`--backend gpu`, `--exr-compression zip`, `--plan single-run`) parsed from
-//! text with `FromStr`, so that the library needs no command-line parser: the CLI mirrors each
-//! choice for clap (`cli::choices`), the Python package and programs that embed the library
-//! parse the same words.
+//! text with `FromStr`, so that the library needs no command-line parser: each choice lists its
+//! values with their words and a line of help ([`Choice`]), from which the CLI builds clap's
+//! parser (`cli::choices`); the Python package and programs that embed the library parse the
+//! same words.
+
+/// A named choice: every value with its word and a line of help for a front end's listing.
+pub trait Choice: Copy + PartialEq + Send + Sync + 'static {
+    /// Every value, its word and what it does, in order.
+    fn all() -> &'static [(Self, &'static str, &'static str)];
+}
+
+/// Implements [`Choice`] (from the type's `ALL` table of value, word and help), `FromStr`
+/// (the error naming the choice as `$what`) and `Display` (the word) for a choice.
+macro_rules! named_choice {
+    ($t:ty, $what:expr) => {
+        impl $crate::choice::Choice for $t {
+            fn all() -> &'static [(Self, &'static str, &'static str)] {
+                &Self::ALL
+            }
+        }
+
+        impl std::str::FromStr for $t {
+            type Err = $crate::choice::UnknownChoice;
+            fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
+                $crate::choice::parse($what, s)
+            }
+        }
+
+        impl std::fmt::Display for $t {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str($crate::choice::word(*self))
+            }
+        }
+    };
+}
+pub(crate) use named_choice;
 
 /// A word that names none of a choice's values.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -15,27 +48,26 @@ pub struct UnknownChoice {
     pub allowed: Vec<&'static str>,
 }
 
-/// The value among `all` (each with its word) that `given` names, exactly.
-pub fn parse<T: Copy>(
-    what: &'static str,
-    given: &str,
-    all: &[(T, &'static str)],
-) -> Result<T, UnknownChoice> {
-    all.iter()
-        .find(|(_, word)| *word == given)
-        .map(|&(value, _)| value)
+/// The value of the choice `T` that `given` names, exactly (`what` names the choice in the
+/// error).
+pub fn parse<T: Choice>(what: &'static str, given: &str) -> Result<T, UnknownChoice> {
+    T::all()
+        .iter()
+        .find(|(_, word, _)| *word == given)
+        .map(|&(value, _, _)| value)
         .ok_or_else(|| UnknownChoice {
             what,
             given: given.to_string(),
-            allowed: all.iter().map(|&(_, word)| word).collect(),
+            allowed: T::all().iter().map(|&(_, word, _)| word).collect(),
         })
 }
 
-/// The word of `value` among `all`.
-pub fn word<T: Copy + PartialEq>(value: T, all: &[(T, &'static str)]) -> &'static str {
-    all.iter()
-        .find(|(v, _)| *v == value)
-        .map(|&(_, word)| word)
+/// The word of `value`.
+pub fn word<T: Choice>(value: T) -> &'static str {
+    T::all()
+        .iter()
+        .find(|(v, _, _)| *v == value)
+        .map(|&(_, word, _)| word)
         .expect("every value of a choice has its word")
 }
 
@@ -43,13 +75,23 @@ pub fn word<T: Copy + PartialEq>(value: T, all: &[(T, &'static str)]) -> &'stati
 mod tests {
     use super::*;
 
-    const ALL: [(u8, &str); 2] = [(1, "one"), (2, "two")];
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    struct Number(u8);
+
+    impl Choice for Number {
+        fn all() -> &'static [(Self, &'static str, &'static str)] {
+            &[
+                (Number(1), "one", "the first"),
+                (Number(2), "two", "the second"),
+            ]
+        }
+    }
 
     #[test]
     fn a_word_names_its_value_and_a_bad_word_lists_the_good_ones() {
-        assert_eq!(parse("number", "two", &ALL), Ok(2));
-        assert_eq!(word(1, &ALL), "one");
-        let e = parse("number", "Two", &ALL).unwrap_err();
+        assert_eq!(parse("number", "two"), Ok(Number(2)));
+        assert_eq!(word(Number(1)), "one");
+        let e = parse::<Number>("number", "Two").unwrap_err();
         assert_eq!(
             e.to_string(),
             "invalid value 'Two' for number [possible values: one, two]"

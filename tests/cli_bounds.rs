@@ -4,9 +4,9 @@
 //! the default `steering.max_time` with an exit status that says so; a robot may not start
 //! in a perturbation magnet; messages say what happened (design keys, empty populations).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use crate::common::{self, cli, repo_scene as scene_path, stderr_of, Cli};
+use crate::common::{self, cli, repo_scene as scene_path, stderr_of, write, Cli};
 
 fn fig18() -> String {
     std::fs::read_to_string(scene_path("steer_fig18_closed_loop.toml")).unwrap()
@@ -26,12 +26,6 @@ fn short_path() -> String {
     fig18_with(VERTICES, "vertices = [[-0.001, 0.0], [0.0, 0.0]]")
         .replace("start_spread = 5e-4", "start_spread = 0.0")
         .replace("spacing = 5e-4", "spacing = 1e-3")
-}
-
-fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
 }
 
 /// A refusal of a run that would not fit: fast, small, with the words of its estimate, and

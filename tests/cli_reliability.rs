@@ -308,12 +308,11 @@ fn eval_is_right_far_away_and_counts_overflow_apart_from_edges() {
         );
     }
     // A polarization that overflows is refused, naming the key.
-    let scene = d.path().join("huge.toml");
-    std::fs::write(
-        &scene,
+    let scene = common::write(
+        d.path(),
+        "huge.toml",
         "[[actuator.magnet]]\ndimension = [0.01, 0.01, 0.01]\npolarization = [0.0, 0.0, 1e300]\n",
-    )
-    .unwrap();
+    );
     let o = cli("eval")
         .scene(&scene)
         .flag("--points", &pts)
@@ -327,12 +326,11 @@ fn eval_is_right_far_away_and_counts_overflow_apart_from_edges() {
     );
     // A point on an edge is counted as such, and not as an overflow.
     std::fs::write(&pts, "x,y,z\n0.01,0.01,0\n").unwrap();
-    let cube = d.path().join("cube.toml");
-    std::fs::write(
-        &cube,
+    let cube = common::write(
+        d.path(),
+        "cube.toml",
         "[[actuator.magnet]]\ndimension = [0.02, 0.02, 0.02]\npolarization = [0.0, 0.0, 1.0]\n",
-    )
-    .unwrap();
+    );
     let o = cli("eval")
         .scene(&cube)
         .flag("--points", &pts)

@@ -59,13 +59,7 @@ fn jacobian_inside_is_symmetric_and_traceless() {
     let mut rng = Rng::fresh("inside");
     for _ in 0..500 {
         let m = rng.magnet(0.01, 0.0);
-        let q = DVec3::new(
-            rng.uniform(-0.95, 0.95),
-            rng.uniform(-0.95, 0.95),
-            rng.uniform(-0.95, 0.95),
-        ) * 0.5
-            * m.dimension;
-        let p = m.position + m.orientation * q;
+        let p = rng.inside(&m, 0.95);
         let f = m.field(p);
         let n = fro(f.jacobian);
         let trace = f.jacobian.x_axis.x + f.jacobian.y_axis.y + f.jacobian.z_axis.z;
@@ -83,15 +77,7 @@ fn jacobian_matches_differences_of_b() {
         let size = 0.01;
         let a = random_actuator(&mut rng, size);
         let p = if k % 5 == 0 {
-            let m = &a.magnets[0];
-            m.position
-                + m.orientation
-                    * (DVec3::new(
-                        rng.uniform(-0.9, 0.9),
-                        rng.uniform(-0.9, 0.9),
-                        rng.uniform(-0.9, 0.9),
-                    ) * 0.5
-                        * m.dimension)
+            rng.inside(&a.magnets[0], 0.9)
         } else {
             outside_point(&mut rng, &a, size, 0.0, 30.0)
         };

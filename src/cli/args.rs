@@ -73,7 +73,7 @@ pub fn range_arg(name: &str, r: &[f64]) -> anyhow::Result<[f64; 2]> {
 #[derive(Debug, Clone, Args)]
 pub struct SwarmEngineArgs {
     /// Engine.
-    #[arg(long, value_enum, default_value_t = super::choices::Backend::Auto)]
+    #[arg(long, value_parser = super::choices::choice::<super::choices::Backend>(), default_value_t = super::choices::Backend::Auto)]
     pub backend: super::choices::Backend,
     /// Steps per GPU dispatch where every robot's field is evaluated directly (1 to 65536,
     /// within the device's limit; default: about 2 M robot steps a dispatch). Results do not

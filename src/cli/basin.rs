@@ -10,7 +10,7 @@ use glam::DVec3;
 
 use magswarm::engine::run_basin;
 use magswarm::figures::basin_figure;
-use magswarm::output::exr_map::{write_exr, ExrLayer, RowSource};
+use magswarm::output::exr_map::{write_exr_with, ExrLayer, ExrOptions, RowSource};
 use magswarm::output::write_atomic;
 use magswarm::swarm::basin::BasinCells;
 
@@ -198,7 +198,8 @@ fn write_basin_exr(
             data,
             row: Vec::new(),
         };
-        write_exr(&mut buf, nu, nv, &channels, &[layer], &mut rows)?;
+        let options = ExrOptions::default();
+        write_exr_with(&mut buf, nu, nv, &channels, &[layer], &mut rows, options)?;
         w.write_all(buf.get_ref())
     })?;
     Ok(())

@@ -1,147 +1,66 @@
-//! The command line's value enums: clap's mirrors of the library's choices
+//! The command line's value choices: clap parses the library's own choices
 //! ([`magswarm::engine::Backend`], [`magswarm::output::exr_map::ExrCompression`],
-//! [`magswarm::engine::PlanGoal`]), which parse with `FromStr` and carry no clap. Each mirror
-//! has the library's variants, words and help, and converts into the library's value; a test
-//! checks that the two spell every variant alike.
+//! [`magswarm::engine::PlanGoal`]), which carry no clap, through [`choice`], which lists each
+//! value's word and help as the library writes them ([`magswarm::choice::Choice`]). No mirror
+//! of a library enum is kept here, so a value added to the library is on the command line at
+//! once.
 
-use magswarm::engine as lib_engine;
-use magswarm::output::exr_map as lib_exr;
+use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+use magswarm::choice::Choice;
 
-/// The `--backend` choice.
-#[derive(Debug, Clone, Copy, clap::ValueEnum, PartialEq, Eq, Default)]
-pub enum Backend {
-    /// A GPU if one exists (lavapipe counts), else the CPU path, said once on stderr.
-    #[default]
-    Auto,
-    /// The GPU (float32); an error if there is no adapter.
-    Gpu,
-    /// The f64 CPU reference, on all cores.
-    Cpu,
-}
+pub use magswarm::engine::{Backend, PlanGoal};
+pub use magswarm::output::exr_map::ExrCompression;
 
-impl Backend {
-    /// The word, as the flag and the manifest spell it (the library's).
-    pub fn name(self) -> &'static str {
-        lib_engine::Backend::from(self).name()
-    }
-}
-
-impl From<Backend> for lib_engine::Backend {
-    fn from(b: Backend) -> Self {
-        match b {
-            Backend::Auto => Self::Auto,
-            Backend::Gpu => Self::Gpu,
-            Backend::Cpu => Self::Cpu,
-        }
-    }
-}
-
-/// The lossless EXR compressions a float32 map can use (`--exr-compression`). PXR24 (float32
-/// rounded to 24 bits) and B44 (half floats only) are lossy and left out: a map's floats must
-/// read back as evaluated. Measured sizes and times: docs/output.md.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
-pub enum ExrCompression {
-    /// Uncompressed: the fastest to write, the largest.
-    None,
-    /// Run-length encoding.
-    Rle,
-    /// zlib, one scan line per block.
-    Zips,
-    /// zlib, 16 scan lines per block (the default: the size of `zips` at its speed or
-    /// better, readable everywhere; deflated at [`ExrOptions::zip_level`]).
-    #[default]
-    Zip,
-    /// Wavelet and Huffman, 32 lines per block.
-    Piz,
-}
-
-impl ExrCompression {
-    /// The word, as the flag and the manifest spell it (the library's).
-    pub fn name(self) -> &'static str {
-        lib_exr::ExrCompression::from(self).name()
-    }
-}
-
-impl From<ExrCompression> for lib_exr::ExrCompression {
-    fn from(c: ExrCompression) -> Self {
-        match c {
-            ExrCompression::None => Self::None,
-            ExrCompression::Rle => Self::Rle,
-            ExrCompression::Zips => Self::Zips,
-            ExrCompression::Zip => Self::Zip,
-            ExrCompression::Piz => Self::Piz,
-        }
-    }
-}
-
-/// What a plan minimises, the `--plan` choice of `field` and `bench field` (docs/gpu.md, "Long
-/// rows only where they pay").
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
-pub enum PlanGoal {
-    /// The kernel time, as `bench field` measures it: rows of 16 nodes wherever they evaluate
-    /// fewer points.
-    #[default]
-    Throughput,
-    /// This run's wall time, compiling included: rows of 16 nodes only where they save more
-    /// evaluations than their pipelines cost to compile.
-    SingleRun,
-}
-
-impl PlanGoal {
-    /// The word, as the flag and the manifest spell it (the library's).
-    pub fn name(self) -> &'static str {
-        lib_engine::PlanGoal::from(self).name()
-    }
-}
-
-impl From<PlanGoal> for lib_engine::PlanGoal {
-    fn from(p: PlanGoal) -> Self {
-        match p {
-            PlanGoal::Throughput => Self::Throughput,
-            PlanGoal::SingleRun => Self::SingleRun,
-        }
-    }
+/// clap's parser of the library choice `T`: its words, each with its help in `--help`, parsed
+/// into the library's value (a word clap rejects names the possible values).
+pub fn choice<T: Choice>() -> impl TypedValueParser<Value = T> {
+    let words = T::all()
+        .iter()
+        .map(|&(_, word, help)| PossibleValue::new(word).help(help));
+    PossibleValuesParser::new(words)
+        .map(|word| magswarm::choice::parse::<T>("value", &word).expect("clap took only its words"))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use clap::ValueEnum;
+    use clap::Parser;
 
-    /// Every mirror's variant is spelt as the library spells the value it converts into, and
-    /// the defaults agree: a word the CLI takes parses the same in the library.
-    fn same_words<M, L>(mirror: &[M], lib_default: L)
-    where
-        M: ValueEnum + Copy + Default + Into<L>,
-        L: std::str::FromStr + PartialEq + std::fmt::Debug + Copy,
-        <L as std::str::FromStr>::Err: std::fmt::Debug,
-    {
-        for &m in mirror {
-            let word = m.to_possible_value().unwrap().get_name().to_string();
-            assert_eq!(word.parse::<L>().unwrap(), m.into(), "{word}");
-        }
-        assert_eq!(M::default().into(), lib_default);
+    #[derive(Parser)]
+    struct Line {
+        #[arg(long, value_parser = choice::<Backend>(), default_value_t = Backend::Auto)]
+        backend: Backend,
+        #[arg(long, value_parser = choice::<ExrCompression>(), default_value_t)]
+        exr_compression: ExrCompression,
+        #[arg(long, value_parser = choice::<PlanGoal>(), default_value_t = PlanGoal::SingleRun)]
+        plan: PlanGoal,
     }
 
+    /// Every word of every choice parses into its value, the defaults are the words clap
+    /// shows, and a wrong word is refused naming the possible values.
     #[test]
-    fn the_mirrors_spell_every_value_as_the_library_does() {
-        same_words(Backend::value_variants(), lib_engine::Backend::default());
-        same_words(
-            ExrCompression::value_variants(),
-            lib_exr::ExrCompression::default(),
-        );
-        same_words(PlanGoal::value_variants(), lib_engine::PlanGoal::default());
+    fn every_word_parses_into_the_library_value() {
+        let line = Line::try_parse_from(["x"]).unwrap();
         assert_eq!(
-            Backend::value_variants().len(),
-            lib_engine::Backend::ALL.len()
+            (line.backend, line.exr_compression, line.plan),
+            (Backend::Auto, ExrCompression::Zip, PlanGoal::SingleRun)
         );
-        assert_eq!(
-            ExrCompression::value_variants().len(),
-            lib_exr::ExrCompression::ALL.len()
-        );
-        assert_eq!(
-            PlanGoal::value_variants().len(),
-            lib_engine::PlanGoal::ALL.len()
-        );
+        for &(value, word, _) in &Backend::ALL {
+            let line = Line::try_parse_from(["x", "--backend", word]).unwrap();
+            assert_eq!(line.backend, value, "{word}");
+        }
+        for &(value, word, _) in &ExrCompression::ALL {
+            let line = Line::try_parse_from(["x", "--exr-compression", word]).unwrap();
+            assert_eq!(line.exr_compression, value, "{word}");
+        }
+        for &(value, word, _) in &PlanGoal::ALL {
+            let line = Line::try_parse_from(["x", "--plan", word]).unwrap();
+            assert_eq!(line.plan, value, "{word}");
+        }
+        let err = Line::try_parse_from(["x", "--backend", "GPU"])
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(err.contains("auto, gpu, cpu"), "{err}");
     }
 }

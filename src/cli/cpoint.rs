@@ -7,7 +7,7 @@ use clap::Args;
 
 use magswarm::analysis::{refine_scan, scan_points};
 
-use super::choices::Backend;
+use super::choices::{choice, Backend};
 use magswarm::engine::FieldEngine;
 
 use super::args::{AxisPlane, PlaneRanges};
@@ -34,7 +34,7 @@ pub struct CpointArgs {
     #[arg(long)]
     pub json: bool,
     /// Engine of the scan (the refinement is always f64 on the CPU).
-    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    #[arg(long, value_parser = choice::<Backend>(), default_value_t = Backend::Auto)]
     pub backend: Backend,
 }
 

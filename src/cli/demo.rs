@@ -14,7 +14,7 @@ use magswarm::physics::MagnetizationModel;
 use magswarm::plot::{Figure, Scale};
 use magswarm::scene::{Scene, PAPER_SCENE_TOML};
 
-use super::choices::Backend;
+use super::choices::{choice, Backend};
 use magswarm::engine::FieldEngine;
 
 /// Fig. 2(a): system 1 alone.
@@ -29,7 +29,7 @@ pub struct DemoArgs {
     #[arg(long, default_value = "demo")]
     pub out: PathBuf,
     /// Evaluation engine for the maps.
-    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    #[arg(long, value_parser = choice::<Backend>(), default_value_t = Backend::Auto)]
     pub backend: Backend,
     /// Instead of the field figures: the steering experiments of Fig. 15-19 (the scenes
     /// scenes/steer_*.toml, embedded), each into OUT/<scene name>/ as `magswarm steer` writes.

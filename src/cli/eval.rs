@@ -12,7 +12,7 @@ use magswarm::output::atomic::replaces_a_file;
 use magswarm::output::field_csv::write_field_csv;
 use magswarm::output::{ensure_not_an_input, write_atomic};
 
-use super::choices::Backend;
+use super::choices::{choice, Backend};
 use magswarm::engine::FieldEngine;
 
 /// Arguments of `magswarm eval`.
@@ -29,7 +29,7 @@ pub struct EvalArgs {
     pub out: PathBuf,
     /// Evaluation engine: the f64 reference by default (eval is the reference tool); `gpu` and
     /// `auto` use the float32 GPU kernel.
-    #[arg(long, value_enum, default_value_t = Backend::Cpu)]
+    #[arg(long, value_parser = choice::<Backend>(), default_value_t = Backend::Cpu)]
     pub backend: Backend,
 }
 

@@ -34,7 +34,7 @@ use magswarm::swarm::run::SwarmSetup;
 
 /// Resolves `--backend` (the engine layer's policy) and prints its note, if any.
 pub fn engine(backend: Backend) -> anyhow::Result<Engine> {
-    let (engine, note) = Engine::resolve(backend.into()).context("--backend")?;
+    let (engine, note) = Engine::resolve(backend).context("--backend")?;
     if let Some(n) = note {
         log::info!("{n}");
     }
@@ -43,7 +43,7 @@ pub fn engine(backend: Backend) -> anyhow::Result<Engine> {
 
 /// The swarm engines of `--backend`, their notes printed.
 pub fn swarm_engines(backend: Backend) -> anyhow::Result<SwarmEngines> {
-    let (engines, notes) = SwarmEngines::new(backend.into()).context("--backend")?;
+    let (engines, notes) = SwarmEngines::new(backend).context("--backend")?;
     for n in notes {
         log::info!("{n}");
     }

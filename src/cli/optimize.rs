@@ -5,10 +5,10 @@ use std::path::PathBuf;
 
 use clap::Args;
 
-use super::choices::Backend;
+use super::choices::{choice, Backend};
 use magswarm::sweep::optimize::{self, OptimizeConfig};
 
-use super::progress::Progress;
+use super::progress::resumable;
 
 /// Arguments of `magswarm optimize`.
 #[derive(Debug, Args)]
@@ -29,7 +29,7 @@ pub struct OptimizeArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Engine of the basin metric (everything else is f64 on the CPU).
-    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    #[arg(long, value_parser = choice::<Backend>(), default_value_t = Backend::Auto)]
     pub backend: Backend,
     /// The output folder and the figures' formats.
     #[command(flatten)]
@@ -54,18 +54,17 @@ pub fn run(a: &OptimizeArgs) -> anyhow::Result<()> {
         out: &a.output.out,
         formats: &a.output.format.0,
     };
-    magswarm::output::cleanup::set_interrupt_note(Some(format!(
+    let kept = format!(
         "the finished evaluations are kept in {} (designs/, sweep.json); rerun the same command \
          to continue the search from them",
         a.output.out.display()
-    )));
-    let mut progress = Progress::counting("optimize", "evaluations");
-    let r = optimize::run(&cfg, &inputs.engines, &mut |d, t| progress.update(d, t));
-    magswarm::output::cleanup::set_interrupt_note(None);
-    let r = r?;
-    for n in &r.notes {
-        log::info!("{n}");
-    }
+    );
+    let r = resumable(
+        ("optimize", "evaluations"),
+        kept,
+        |p| optimize::run(&cfg, &inputs.engines, p),
+        |r| &r.notes,
+    )?;
     eprintln!(
         "optimize: {} evaluations ({} from an earlier run) in {:.1} s -> {}",
         r.evaluations,

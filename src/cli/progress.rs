@@ -59,3 +59,23 @@ impl Progress {
         }
     }
 }
+
+/// Runs `work` with a progress display counting `unit` and, should the user interrupt it, `kept`
+/// said on stderr (what the run keeps and how to go on); the notes of its report, through
+/// `notes`, are logged once it ends.
+pub fn resumable<R, E>(
+    (label, unit): (&str, &str),
+    kept: String,
+    work: impl FnOnce(&mut dyn FnMut(u64, u64)) -> Result<R, E>,
+    notes: impl Fn(&R) -> &[String],
+) -> Result<R, E> {
+    magswarm::output::cleanup::set_interrupt_note(Some(kept));
+    let mut progress = Progress::counting(label, unit);
+    let r = work(&mut |d, t| progress.update(d, t));
+    magswarm::output::cleanup::set_interrupt_note(None);
+    let r = r?;
+    for n in notes(&r) {
+        log::info!("{n}");
+    }
+    Ok(r)
+}

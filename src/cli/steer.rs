@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 
-use super::choices::Backend;
+use super::choices::{choice, Backend};
 use magswarm::steer::schedule::Schedule;
 
 use super::steer_run::{run_scene, SteerOptions};
@@ -58,7 +58,7 @@ pub struct SteerArgs {
     pub law: Option<String>,
     /// Engine of the worlds' physics: `gpu` (float32, one swarm of every world's robot),
     /// `cpu` (f64, one world per core), or `auto` (a GPU from 256 worlds on).
-    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    #[arg(long, value_parser = choice::<Backend>(), default_value_t = Backend::Auto)]
     pub backend: Backend,
     /// Skip the check of the outputs' estimated size against the free disk space.
     #[arg(long)]

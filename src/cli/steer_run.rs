@@ -201,11 +201,7 @@ pub fn steer_engine(
     worlds: usize,
     magnets: usize,
 ) -> anyhow::Result<(Engine, Option<SwarmPipeline>)> {
-    flagged(magswarm::engine::steer_engine(
-        backend.into(),
-        worlds,
-        magnets,
-    ))
+    flagged(magswarm::engine::steer_engine(backend, worlds, magnets))
 }
 
 /// As [`steer_engine`], `auto_gpu` saying whether `auto` takes a GPU where there is one
@@ -217,10 +213,7 @@ pub fn open_steer_engine(
     magnets: usize,
 ) -> anyhow::Result<(Engine, Option<SwarmPipeline>)> {
     flagged(magswarm::engine::steer::steer_engine_with(
-        backend.into(),
-        auto_gpu,
-        worlds,
-        magnets,
+        backend, auto_gpu, worlds, magnets,
     ))
 }
 

@@ -7,10 +7,10 @@ use std::path::PathBuf;
 use anyhow::bail;
 use clap::{Args, Subcommand, ValueEnum};
 
-use super::choices::Backend;
+use super::choices::{choice, Backend};
 use magswarm::sweep::{self, DesignSpace, Method, Shard, SweepConfig};
 
-use super::progress::Progress;
+use super::progress::resumable;
 
 /// Designs per batch on the GPU by default: enough robots (64 x a 16 x 11 basin = 11,264) to
 /// spread the per-step dispatch cost, few enough that a killed sweep loses little.
@@ -71,7 +71,7 @@ pub struct SweepRunArgs {
     #[arg(long)]
     pub save_scenes: bool,
     /// Engine of the basin metric (everything else is f64 on the CPU).
-    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    #[arg(long, value_parser = choice::<Backend>(), default_value_t = Backend::Auto)]
     pub backend: Backend,
     /// Designs evaluated together: on the GPU their basins share one run (one dispatch per
     /// step for all); a killed sweep loses at most one batch. Default: 64 on the GPU, 1 on
@@ -154,18 +154,17 @@ fn run_sweep(a: &SweepRunArgs) -> anyhow::Result<()> {
         Some(s) => out.join(s.folder()),
         None => out.clone(),
     };
-    magswarm::output::cleanup::set_interrupt_note(Some(format!(
+    let kept = format!(
         "the finished designs are kept in {} (designs/, sweep.json, results.csv); rerun the same \
          command to compute only the missing ones",
         folder.display()
-    )));
-    let mut progress = Progress::counting("sweep", "designs");
-    let report = sweep::run(&cfg, engines, &mut |d, t| progress.update(d, t));
-    magswarm::output::cleanup::set_interrupt_note(None);
-    let report = report?;
-    for n in &report.notes {
-        log::info!("{n}");
-    }
+    );
+    let report = resumable(
+        ("sweep", "designs"),
+        kept,
+        |p| sweep::run(&cfg, engines, p),
+        |r| &r.notes,
+    )?;
     eprintln!(
         "sweep: {} designs ({} in this task): {} already done, {} computed in {:.1} s on {} -> {}",
         report.designs,

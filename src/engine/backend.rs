@@ -17,22 +17,29 @@ pub enum Backend {
 }
 
 impl Backend {
-    /// Every choice with its word, as the command line and the Python package spell it.
-    pub const ALL: [(Self, &'static str); 3] =
-        [(Self::Auto, "auto"), (Self::Gpu, "gpu"), (Self::Cpu, "cpu")];
+    /// Every choice with its word, as the command line and the Python package spell it, and
+    /// its help.
+    pub const ALL: [(Self, &'static str, &'static str); 3] = [
+        (
+            Self::Auto,
+            "auto",
+            "a GPU if one exists (lavapipe counts), else the CPU path, said once on stderr",
+        ),
+        (
+            Self::Gpu,
+            "gpu",
+            "the GPU (float32); an error if there is no adapter",
+        ),
+        (Self::Cpu, "cpu", "the f64 CPU reference, on all cores"),
+    ];
 
     /// The word of this choice.
     pub fn name(self) -> &'static str {
-        crate::choice::word(self, &Self::ALL)
+        crate::choice::word(self)
     }
 }
 
-impl std::str::FromStr for Backend {
-    type Err = crate::choice::UnknownChoice;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        crate::choice::parse("backend", s, &Self::ALL)
-    }
-}
+crate::choice::named_choice!(Backend, "backend");
 
 /// The one policy of `backend` for every front end (the CLI's `--backend`, the Python
 /// package's `backend=`): `cpu` opens nothing; `gpu` opens a device with `open` or fails; `auto`

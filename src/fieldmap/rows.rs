@@ -23,7 +23,7 @@ use crate::output::exr_map::RowSource;
 /// use magswarm::engine::{Engine, FieldEngine};
 /// use magswarm::fieldmap::{PlaneRows, Quantity, RobotModel};
 /// use magswarm::grid::PlaneGrid;
-/// use magswarm::output::exr_map::{write_exr, ExrLayer};
+/// use magswarm::output::exr_map::{write_exr_with, ExrLayer, ExrOptions};
 /// use magswarm::physics::MagnetizationModel;
 /// use magswarm::scene::Scene;
 ///
@@ -46,7 +46,7 @@ use crate::output::exr_map::RowSource;
 /// let names: Vec<String> = Quantity::B.channels().into_iter().map(|c| c.0).collect();
 /// let layer = ExrLayer { name: "field".into(), attributes: Vec::new() };
 /// let mut exr = std::io::Cursor::new(Vec::new());
-/// write_exr(&mut exr, 32, 32, &names, &[layer], &mut rows)?;
+/// write_exr_with(&mut exr, 32, 32, &names, &[layer], &mut rows, ExrOptions::default())?;
 /// assert!(rows.magnitude.iter().all(|b| *b > 0.0)); // |B| for the heat map, in T
 /// assert!(exr.get_ref().len() > 1000);
 /// # Ok::<(), Box<dyn std::error::Error>>(())

@@ -97,24 +97,29 @@ pub enum PlanGoal {
 }
 
 impl PlanGoal {
-    /// Every goal with its word, as on the command line.
-    pub const ALL: [(Self, &'static str); 2] = [
-        (Self::Throughput, "throughput"),
-        (Self::SingleRun, "single-run"),
+    /// Every goal with its word, as on the command line, and its help.
+    pub const ALL: [(Self, &'static str, &'static str); 2] = [
+        (
+            Self::Throughput,
+            "throughput",
+            "the kernel time, as `bench field` measures it: rows of 16 nodes wherever they \
+             evaluate fewer points",
+        ),
+        (
+            Self::SingleRun,
+            "single-run",
+            "this run's wall time, compiling included: rows of 16 nodes only where they save \
+             more evaluations than their pipelines cost to compile",
+        ),
     ];
 
     /// The name in manifests, as on the command line.
     pub fn name(self) -> &'static str {
-        crate::choice::word(self, &Self::ALL)
+        crate::choice::word(self)
     }
 }
 
-impl std::str::FromStr for PlanGoal {
-    type Err = crate::choice::UnknownChoice;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        crate::choice::parse("plan", s, &Self::ALL)
-    }
-}
+crate::choice::named_choice!(PlanGoal, "plan");
 
 /// What [`plan_chunk_paying`] charges for each pipeline long rows need, in evaluations of one
 /// magnet's field at one point: about what compiling one pipeline costs. Measured on lavapipe

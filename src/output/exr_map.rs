@@ -51,26 +51,30 @@ pub enum ExrCompression {
     Piz,
 }
 
-impl std::str::FromStr for ExrCompression {
-    type Err = crate::choice::UnknownChoice;
-    fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
-        crate::choice::parse("EXR compression", s, &Self::ALL)
-    }
-}
+crate::choice::named_choice!(ExrCompression, "EXR compression");
 
 impl ExrCompression {
-    /// Every compression with its word, as on the command line.
-    pub const ALL: [(Self, &'static str); 5] = [
-        (Self::None, "none"),
-        (Self::Rle, "rle"),
-        (Self::Zips, "zips"),
-        (Self::Zip, "zip"),
-        (Self::Piz, "piz"),
+    /// Every compression with its word, as on the command line, and its help.
+    pub const ALL: [(Self, &'static str, &'static str); 5] = [
+        (
+            Self::None,
+            "none",
+            "uncompressed: the fastest to write, the largest",
+        ),
+        (Self::Rle, "rle", "run-length encoding"),
+        (Self::Zips, "zips", "zlib, one scan line per block"),
+        (
+            Self::Zip,
+            "zip",
+            "zlib, 16 scan lines per block (the size of `zips` at its speed or better, \
+             readable everywhere)",
+        ),
+        (Self::Piz, "piz", "wavelet and Huffman, 32 lines per block"),
     ];
 
     /// The name, as the flag and the manifest spell it.
     pub fn name(self) -> &'static str {
-        crate::choice::word(self, &Self::ALL)
+        crate::choice::word(self)
     }
 
     /// The exr crate's compression.
@@ -118,33 +122,13 @@ pub struct ExrLayer {
     pub attributes: Vec<(String, String)>,
 }
 
-/// Writes an EXR of one or more layers of `width x height` float32 pixels with the named
-/// channels (a plane map has one layer; a box map one per slice), attributes in a fixed order,
-/// ZIP-compressed on every core ([`write_exr_with`] chooses).
-pub fn write_exr<F: Read + Write + Seek + Send>(
-    file: &mut F,
-    width: usize,
-    height: usize,
-    channels: &[String],
-    layers: &[ExrLayer],
-    source: &mut dyn RowSource,
-) -> std::io::Result<()> {
-    write_exr_with(
-        file,
-        width,
-        height,
-        channels,
-        layers,
-        source,
-        ExrOptions::default(),
-    )
-}
-
 /// Most bytes of uncompressed blocks queued for the writer thread: enough to keep it busy
 /// while the next chunk is evaluated, small beside a chunk's own buffers.
 const WRITE_AHEAD_BYTES: usize = 32 << 20;
 
-/// [`write_exr`] with a chosen compression and number of compression threads.
+/// Writes an EXR of one or more layers of `width x height` float32 pixels with the named
+/// channels (a plane map has one layer; a box map one per slice), attributes in a fixed order,
+/// compressed as `options` say (`ExrOptions::default()`: ZIP on every core).
 pub fn write_exr_with<F: Read + Write + Seek + Send>(
     file: &mut F,
     width: usize,

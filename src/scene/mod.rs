@@ -75,12 +75,10 @@ impl Scene {
             d.string()?;
         }
         let mut warnings = Vec::new();
-        let actuator_node = root.subtable("actuator")?.ok_or_else(|| {
-            SceneError::invalid(
-                "actuator",
-                "missing; expected an `[actuator]` section with `[[actuator.magnet]]` entries",
-            )
-        })?;
+        let actuator_node = root.require_table(
+            "actuator",
+            "an `[actuator]` section with `[[actuator.magnet]]` entries",
+        )?;
         let actuator = actuator::parse_actuator(&actuator_node, &mut warnings)?;
         let swarm = swarm::parse_swarm(&root, &actuator)?;
         let steering = steering::parse_steering(&root, origin, swarm.as_ref())?;

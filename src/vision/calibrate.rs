@@ -421,24 +421,11 @@ impl Calibration {
 /// Calibrates the rig from observations; `pattern` holds the known grids and their link and
 /// the image sizes and distortion terms of its sensors (their other parameters are not used).
 pub fn calibrate(pattern: &Rig, obs: &Observations) -> Result<Calibration, CalibrationError> {
-    let cam = calibrate_sensor(
-        SensorId::Camera,
-        &pattern.big,
-        &obs.camera,
-        pattern.sensor(SensorId::Camera),
-    )?;
-    let m1 = calibrate_sensor(
-        SensorId::Mic1,
-        &pattern.small,
-        &obs.mic1,
-        pattern.sensor(SensorId::Mic1),
-    )?;
-    let m2 = calibrate_sensor(
-        SensorId::Mic2,
-        &pattern.small,
-        &obs.mic2,
-        pattern.sensor(SensorId::Mic2),
-    )?;
+    // The camera sees the big grid, the microscopes the small one.
+    let alone = |id, grid, views| calibrate_sensor(id, grid, views, pattern.sensor(id));
+    let cam = alone(SensorId::Camera, &pattern.big, &obs.camera)?;
+    let m1 = alone(SensorId::Mic1, &pattern.small, &obs.mic1)?;
+    let m2 = alone(SensorId::Mic2, &pattern.small, &obs.mic2)?;
     // Eq. 6-7: cam_T_mic = cam_T_M M_T_m (mic_T_m)^-1 in every view both see; averaged.
     let chain = |mic: &SensorCalibration,
                  name: &'static str|

@@ -21,34 +21,17 @@ pub fn parse_rig(text: &str, origin: &str) -> Result<Rig, SceneError> {
     let doc = parse_toml(text, origin)?;
     let root = TableNode::root(&doc);
     root.deny_unknown(&["pattern", "sensors"])?;
-    let pattern = root.subtable("pattern")?.ok_or_else(|| {
-        SceneError::invalid(
-            "pattern",
-            "missing; expected [pattern.big], [pattern.small], [pattern.link]",
-        )
-    })?;
+    let pattern =
+        root.require_table("pattern", "[pattern.big], [pattern.small], [pattern.link]")?;
     pattern.deny_unknown(&["big", "small", "link"])?;
     let big = parse_grid(&pattern, "big")?;
     let small = parse_grid(&pattern, "small")?;
-    let link = pattern.subtable("link")?.ok_or_else(|| {
-        SceneError::invalid(
-            "pattern.link",
-            "missing; expected position and orientation of the small grid in the big grid's frame",
-        )
-    })?;
-    link.deny_unknown(&["position", "orientation"])?;
-    let pos = link.require("position", "[x, y, z] in metres")?.vec3()?;
-    let mut warnings = Vec::new();
-    let rot = match link.get("orientation") {
-        Some(n) => parse_orientation(&n, &mut warnings)?,
-        None => DQuat::IDENTITY,
-    };
-    let sensors = root.subtable("sensors")?.ok_or_else(|| {
-        SceneError::invalid(
-            "sensors",
-            "missing; expected camera, mic1, mic2 with width and height",
-        )
-    })?;
+    let link = pattern.require_table(
+        "link",
+        "position and orientation of the small grid in the big grid's frame",
+    )?;
+    let big_t_small = parse_frame(&link)?;
+    let sensors = root.require_table("sensors", "camera, mic1, mic2 with width and height")?;
     sensors.deny_unknown(&["camera", "mic1", "mic2"])?;
     Ok(Rig {
         camera: parse_rig_sensor(&sensors, SensorId::Camera)?,
@@ -58,18 +41,13 @@ pub fn parse_rig(text: &str, origin: &str) -> Result<Rig, SceneError> {
         cam_t_mic2: DAffine3::IDENTITY,
         big,
         small,
-        big_t_small: DAffine3::from_rotation_translation(rot, pos),
+        big_t_small,
     })
 }
 
 /// A grid of the pattern, `pattern.<key>`: its points along and across and their pitch.
 fn parse_grid(pattern: &TableNode, key: &str) -> Result<PlanarGrid, SceneError> {
-    let t = pattern.subtable(key)?.ok_or_else(|| {
-        SceneError::invalid(
-            format!("pattern.{key}"),
-            "missing; expected cols, rows, pitch",
-        )
-    })?;
+    let t = pattern.require_table(key, "cols, rows, pitch")?;
     t.deny_unknown(&["cols", "rows", "pitch"])?;
     let count = |k: &str| -> Result<usize, SceneError> {
         let n = t.require(k, "a whole number of points, at least 2")?;
@@ -300,20 +278,10 @@ pub fn parse_calibration_table(
     let mut allowed = vec!["camera", "mic1", "mic2", "frames", "uncertainty"];
     allowed.extend_from_slice(allowed_extra);
     root.deny_unknown(&allowed)?;
-    let frames = root.subtable("frames")?.ok_or_else(|| {
-        SceneError::invalid(
-            "frames",
-            "missing; expected [frames.cam_T_mic1] and [frames.cam_T_mic2]",
-        )
-    })?;
+    let frames = root.require_table("frames", "[frames.cam_T_mic1] and [frames.cam_T_mic2]")?;
     frames.deny_unknown(&["cam_T_mic1", "cam_T_mic2"])?;
     let frame = |k: &str| -> Result<DAffine3, SceneError> {
-        let t = frames.subtable(k)?.ok_or_else(|| {
-            SceneError::invalid(
-                format!("frames.{k}"),
-                "missing; expected position and orientation",
-            )
-        })?;
+        let t = frames.require_table(k, "position and orientation")?;
         parse_frame(&t)
     };
     Ok((
@@ -375,12 +343,10 @@ pub fn parse_synthetic(text: &str, origin: &str) -> Result<SyntheticRig, SceneEr
         d.insert("sensors".into(), toml::Value::Table(sensors));
         parse_rig(&toml::to_string(&d).unwrap_or_default(), origin)?
     };
-    let views = root.subtable("views")?.ok_or_else(|| {
-        SceneError::invalid(
-            "views",
-            "missing; expected count, seed, max_tilt_deg, max_turn_deg, jitter_m, nominal",
-        )
-    })?;
+    let views = root.require_table(
+        "views",
+        "count, seed, max_tilt_deg, max_turn_deg, jitter_m, nominal",
+    )?;
     views.deny_unknown(&[
         "count",
         "seed",
@@ -423,12 +389,9 @@ pub fn parse_synthetic(text: &str, origin: &str) -> Result<SyntheticRig, SceneEr
         .map(|n| n.finite_f64())
         .unwrap_or(Ok(0.0))?
         .abs();
-    let nominal = parse_frame(&views.subtable("nominal")?.ok_or_else(|| {
-        SceneError::invalid(
-            "views.nominal",
-            "missing; expected { position, orientation }, the nominal cam_T_M",
-        )
-    })?)?;
+    let nominal = parse_frame(
+        &views.require_table("nominal", "{ position, orientation }, the nominal cam_T_M")?,
+    )?;
     let truth = Rig {
         camera,
         mic1,

@@ -34,10 +34,7 @@ fn image_side(t: &TableNode, key: &str, path: &str) -> Result<u32, SceneError> {
 /// A sensor's image size and estimated terms, `sensors.<name>` of `rig.toml` (its other
 /// parameters are the calibration's).
 pub(super) fn parse_rig_sensor(sensors: &TableNode, id: SensorId) -> Result<Sensor, SceneError> {
-    let path = format!("sensors.{}", id.name());
-    let t = sensors.subtable(id.name())?.ok_or_else(|| {
-        SceneError::invalid(&path, "missing; expected { width, height } in pixels")
-    })?;
+    let t = sensors.require_table(id.name(), "{ width, height } in pixels")?;
     t.deny_unknown(&["width", "height", "distortion"])?;
     Ok(Sensor {
         k: Intrinsics {
@@ -48,8 +45,8 @@ pub(super) fn parse_rig_sensor(sensors: &TableNode, id: SensorId) -> Result<Sens
         },
         dist: Distortion::default(),
         model: parse_terms(&t, id)?,
-        width: image_side(&t, "width", &path)?,
-        height: image_side(&t, "height", &path)?,
+        width: image_side(&t, "width", t.path())?,
+        height: image_side(&t, "height", t.path())?,
     })
 }
 
@@ -75,12 +72,10 @@ const SENSOR_KEYS: [&str; 15] = [
 /// Distortion coefficients left out are zero.
 pub(super) fn parse_sensor(root: &TableNode, id: SensorId) -> Result<Sensor, SceneError> {
     let name = id.name();
-    let t = root.subtable(name)?.ok_or_else(|| {
-        SceneError::invalid(
-            name,
-            "missing; expected width, height, fx, fy, cx, cy and the distortion coefficients",
-        )
-    })?;
+    let t = root.require_table(
+        name,
+        "width, height, fx, fy, cx, cy and the distortion coefficients",
+    )?;
     t.deny_unknown(&SENSOR_KEYS)?;
     let num = |k: &str| -> Result<f64, SceneError> { t.require(k, "a number")?.finite_f64() };
     let positive = |k: &str| -> Result<f64, SceneError> {

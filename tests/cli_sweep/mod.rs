@@ -5,14 +5,14 @@
 //! (tools/slurm_sweep_check.sh).
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
 use crate::common;
-use crate::common::cli;
+use crate::common::{cli, write};
 
 /// The paper's starting actuator: every design here (FOUR, CHEAP, ...) sets keys of it, so
 /// every `sweep` and `optimize` below runs on it unless it names its own `--scene` (the
@@ -83,12 +83,6 @@ terms = [{ metric = "basin_fraction" }]
 
 /// Many cheap designs (no basin): for shards and bad inputs.
 use crate::common::CHEAP_DESIGN as CHEAP;
-
-fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
-}
 
 /// results.csv as rows of column -> text.
 fn table(path: &Path) -> Vec<BTreeMap<String, String>> {

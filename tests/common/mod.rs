@@ -186,6 +186,17 @@ impl Rng {
             orientation: self.rotation(),
         }
     }
+
+    /// A random point inside `m`, at most `reach` (below 1) of the way from its centre to its
+    /// faces along each of its axes.
+    pub fn inside(&mut self, m: &CuboidMagnet, reach: f64) -> DVec3 {
+        let r = DVec3::new(
+            self.uniform(-reach, reach),
+            self.uniform(-reach, reach),
+            self.uniform(-reach, reach),
+        );
+        m.position + m.orientation * (r * 0.5 * m.dimension)
+    }
 }
 
 /// Richardson-extrapolated central differences of `f` at `p` with step `h`:
@@ -399,6 +410,13 @@ pub fn assert_svg_says(path: &std::path::Path, needles: &[&str]) {
             path.display()
         );
     }
+}
+
+/// Writes `text` to `dir/name` and returns its path.
+pub fn write(dir: &std::path::Path, name: &str, text: &str) -> std::path::PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
 }
 
 /// The `manifest.json` of the output folder `dir`, parsed.

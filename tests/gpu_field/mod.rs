@@ -56,16 +56,7 @@ fn gpu_field_matches_f64_reference_by_distance_band() {
             let u = rng.unit_vector();
             let p = match k % 8 {
                 // Inside the magnet.
-                0 => {
-                    m.position
-                        + m.orientation
-                            * (DVec3::new(
-                                rng.uniform(-0.98, 0.98),
-                                rng.uniform(-0.98, 0.98),
-                                rng.uniform(-0.98, 0.98),
-                            ) * 0.5
-                                * m.dimension)
-                }
+                0 => rng.inside(&m, 0.98),
                 // Either side of the near/far switch.
                 1 => {
                     m.position + u * m.size() * NEAR_SWITCH_SIZES * (1.0 + rng.uniform(-1e-3, 1e-3))

@@ -9,7 +9,7 @@ use magswarm::gpu::field::{ChunkProfile, Output};
 use magswarm::grid::bench_plane;
 
 use crate::cli::args::{box_arg, parse_resolution};
-use crate::cli::choices::{Backend, PlanGoal};
+use crate::cli::choices::{choice, Backend, PlanGoal};
 
 use super::{all_threads, check_min_time};
 
@@ -29,7 +29,7 @@ pub struct BenchFieldArgs {
     #[arg(long = "box", value_delimiter = ',', allow_hyphen_values = true)]
     pub box_extent: Option<Vec<f64>>,
     /// Evaluation engine.
-    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    #[arg(long, value_parser = choice::<Backend>(), default_value_t = Backend::Auto)]
     pub backend: Backend,
     /// CPU threads (cpu backend): 0 = all cores, 1 = the calling thread only.
     #[arg(long, default_value_t = 0)]
@@ -48,7 +48,7 @@ pub struct BenchFieldArgs {
     /// What the GPU kernel's plan minimises: throughput (the kernel time; the default) or
     /// single-run (the plan of a `field` map, which also counts the pipelines it compiles);
     /// docs/gpu.md, "Long rows only where they pay".
-    #[arg(long, value_enum, default_value_t = PlanGoal::Throughput)]
+    #[arg(long, value_parser = choice::<PlanGoal>(), default_value_t = PlanGoal::Throughput)]
     pub plan: PlanGoal,
     /// Print one JSON object.
     #[arg(long)]
@@ -94,10 +94,10 @@ pub(super) fn run(args: &BenchFieldArgs) -> anyhow::Result<()> {
         threads,
         args.min_time,
         output,
-        args.plan.into(),
+        args.plan,
     )?;
     let breakdown = if args.breakdown {
-        profile_field(&engine, actuator, &held, output, args.plan.into())?
+        profile_field(&engine, actuator, &held, output, args.plan)?
     } else {
         None
     };

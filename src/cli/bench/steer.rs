@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::bail;
 use clap::Args;
 
-use crate::cli::choices::Backend;
+use crate::cli::choices::{choice, Backend};
 use magswarm::steer::gpu::SteerProfile;
 
 /// Arguments of `magswarm bench steer`.
@@ -23,7 +23,7 @@ pub struct BenchSteerArgs {
     #[arg(long, default_value_t = 2.0)]
     pub duration: f64,
     /// Engine: `gpu`, `cpu`, or `auto` (a GPU where there is one, at any number of worlds).
-    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    #[arg(long, value_parser = choice::<Backend>(), default_value_t = Backend::Auto)]
     pub backend: Backend,
     /// Print one JSON object.
     #[arg(long)]

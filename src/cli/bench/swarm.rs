@@ -12,7 +12,7 @@ use magswarm::gpu::swarm::StepProfile;
 use magswarm::grid::bench_plane;
 
 use crate::cli::args::parse_resolution;
-use crate::cli::choices::Backend;
+use crate::cli::choices::{choice, Backend};
 
 use super::{all_threads, check_min_time};
 
@@ -30,7 +30,7 @@ pub struct BenchSwarmArgs {
     #[arg(long, default_value_t = 20)]
     pub steps: u64,
     /// Engine.
-    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    #[arg(long, value_parser = choice::<Backend>(), default_value_t = Backend::Auto)]
     pub backend: Backend,
     /// Minimum measured time, seconds (at least 3 runs).
     #[arg(long, default_value_t = 2.0)]

@@ -7,7 +7,7 @@ use anyhow::bail;
 use clap::Args;
 
 use crate::cli::args::parse_resolution;
-use crate::cli::choices::Backend;
+use crate::cli::choices::{choice, Backend};
 
 /// Arguments of `magswarm bench sweep`.
 #[derive(Debug, Args)]
@@ -30,7 +30,7 @@ pub struct BenchSweepArgs {
     #[arg(long)]
     pub basin_resolution: Option<String>,
     /// Engine of the basin metric.
-    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    #[arg(long, value_parser = choice::<Backend>(), default_value_t = Backend::Auto)]
     pub backend: Backend,
     /// Time only the batched basins (skip the basin command's path and batches of one, which
     /// cost a run per design), for how the batched cost grows with designs and cells.

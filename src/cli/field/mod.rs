@@ -16,7 +16,7 @@ use magswarm::physics::MagnetizationModel;
 
 use super::args::parse_resolution;
 use super::args::{AxisPlane, PlaneRanges};
-use super::choices::{Backend, PlanGoal};
+use super::choices::{choice, Backend, PlanGoal};
 use magswarm::engine::{Engine, FieldEngine};
 
 mod checkpoint;
@@ -69,7 +69,7 @@ pub struct FieldArgs {
     #[arg(long, default_value_t = 1.0e6)]
     pub robot_ms: f64,
     /// Evaluation engine.
-    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    #[arg(long, value_parser = choice::<Backend>(), default_value_t = Backend::Auto)]
     pub backend: Backend,
     /// The output folder and the figures' formats.
     #[command(flatten)]
@@ -85,7 +85,7 @@ pub struct FieldArgs {
     pub resume: bool,
     /// EXR block compression (all lossless): none, rle, zips (zlib per line), zip (zlib per
     /// 16 lines), piz (wavelet). Sizes and times: docs/output.md.
-    #[arg(long, value_enum, default_value_t = ExrCompression::Zip)]
+    #[arg(long, value_parser = choice::<ExrCompression>(), default_value_t = ExrCompression::Zip)]
     pub exr_compression: ExrCompression,
     /// Level of zip and zips blocks: 0 (the default, the fastest: the block's channel lines
     /// that repeat others, such as the Jacobian's symmetric half, are matched and nothing else
@@ -101,7 +101,7 @@ pub struct FieldArgs {
     /// What the GPU kernel's plan minimises: single-run (the map's wall time, compiling
     /// included) or throughput (the kernel time alone, `bench field`'s plan). Both are within
     /// the same tolerances of the f64 field; docs/gpu.md, "Long rows only where they pay".
-    #[arg(long, value_enum, default_value_t = PlanGoal::SingleRun)]
+    #[arg(long, value_parser = choice::<PlanGoal>(), default_value_t = PlanGoal::SingleRun)]
     pub plan: PlanGoal,
 }
 
@@ -299,7 +299,7 @@ pub fn field_engine<'e>(
     engine: &'e Engine,
     quantities: &[Quantity],
 ) -> anyhow::Result<FieldEngine<'e>> {
-    let mut field = FieldEngine::new(engine)?.with_goal(args.plan.into());
+    let mut field = FieldEngine::new(engine)?.with_goal(args.plan);
     if quantities
         .iter()
         .any(|q| matches!(q, Quantity::Grad | Quantity::Force))

@@ -249,7 +249,7 @@ fn evaluate_with_frame(
     let map = &inputs.map;
     let grid = map.grid;
     let options = ExrOptions {
-        compression: args.exr_compression.into(),
+        compression: args.exr_compression,
         zip_level: inputs.zip_level.unwrap_or(DEFAULT_ZIP_LEVEL),
         threads: 0,
     };

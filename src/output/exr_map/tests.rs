@@ -55,7 +55,7 @@ fn every_compression_reads_back_exactly_and_threads_do_not_change_the_bytes() {
     let (w, h) = (37, 70);
     let mut cases: Vec<(ExrCompression, u8)> = ExrCompression::ALL
         .iter()
-        .map(|&(c, _)| (c, DEFAULT_ZIP_LEVEL))
+        .map(|&(c, _, _)| (c, DEFAULT_ZIP_LEVEL))
         .collect();
     for level in [1, 4, 9] {
         cases.extend([(ExrCompression::Zip, level), (ExrCompression::Zips, level)]);
@@ -245,7 +245,7 @@ fn a_full_disk_or_a_failed_line_is_an_error_not_a_hang() {
         })
         .collect();
     let channels = ["B.x".to_string(), "B.y".to_string()];
-    for &(compression, _) in &ExrCompression::ALL {
+    for &(compression, _, _) in &ExrCompression::ALL {
         for threads in [1, 2, 5] {
             let options = ExrOptions {
                 compression,
@@ -289,7 +289,17 @@ fn write(layers: usize) -> Vec<u8> {
         .collect();
     let mut buf = std::io::Cursor::new(Vec::new());
     let channels = ["B.x".to_string()];
-    write_exr(&mut buf, 4, 3, &channels, &layers, &mut Ramp(vec![0.0; 4])).unwrap();
+    let options = ExrOptions::default();
+    write_exr_with(
+        &mut buf,
+        4,
+        3,
+        &channels,
+        &layers,
+        &mut Ramp(vec![0.0; 4]),
+        options,
+    )
+    .unwrap();
     buf.into_inner()
 }
 
