@@ -2,14 +2,15 @@
 //! 42 points per microscope view, 0.3 px noise): three planar calibrations and the bundle
 //! adjustment. Under `CI` or `MAGSWARM_BENCH_QUICK`, 6 views.
 
+mod setup;
+
 use criterion::{criterion_group, criterion_main, Criterion};
 
 use magswarm::vision::calibrate::calibrate;
 use magswarm::vision::rig::SyntheticRig;
 
 fn bench(c: &mut Criterion) {
-    let quick =
-        std::env::var_os("CI").is_some() || std::env::var_os("MAGSWARM_BENCH_QUICK").is_some();
+    let quick = setup::quick();
     let views = if quick { 6 } else { 20 };
     let syn = SyntheticRig::paper(views, 1);
     let obs = syn.observe(0.3, 1);

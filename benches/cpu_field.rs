@@ -2,19 +2,16 @@
 //! thread and on all cores. Under `CI` or `MAGSWARM_BENCH_QUICK` the grid shrinks so that CI
 //! only smoke-runs it. The same points through magpylib: `tools/bench_vs_magpylib.py`.
 
+mod setup;
+
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
 use magswarm::eval::{eval_points_cpu, eval_points_cpu_serial};
-use magswarm::grid::bench_plane;
-use magswarm::scene::Scene;
 
 fn bench(c: &mut Criterion) {
-    let quick =
-        std::env::var_os("CI").is_some() || std::env::var_os("MAGSWARM_BENCH_QUICK").is_some();
+    let quick = setup::quick();
     let n = if quick { 16 } else { 256 };
-    let grid = bench_plane(n, n);
-    let points = grid.points();
-    let actuator = Scene::default_scene().actuator;
+    let (points, actuator) = setup::default_plane(n);
     let mut g = c.benchmark_group("cpu_field_b_jacobian");
     g.throughput(Throughput::Elements(points.len() as u64));
     if quick {

@@ -8,6 +8,8 @@
 //! (docs/output.md, "`zip` and `zips`: magswarm's own coder"). Under `CI` or `MAGSWARM_BENCH_QUICK` the block
 //! narrows so that CI only smoke-runs it.
 
+mod setup;
+
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
 use magswarm::eval::eval_points_cpu;
@@ -41,8 +43,7 @@ fn block(width: usize) -> Vec<u8> {
 }
 
 fn bench(c: &mut Criterion) {
-    let quick =
-        std::env::var_os("CI").is_some() || std::env::var_os("MAGSWARM_BENCH_QUICK").is_some();
+    let quick = setup::quick();
     let width = if quick { 64 } else { 1024 };
     let raw = block(width);
     let mut g = c.benchmark_group("exr_zip_block");

@@ -2,14 +2,14 @@
 //! default scene's xz-plane (1024 x 1024; 64 x 64 under `CI` or `MAGSWARM_BENCH_QUICK`), end to end per chunk:
 //! upload, plan, dispatch, readback. Skips, loudly, without an adapter.
 
+mod setup;
+
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
 use magswarm::gpu::field::{
     default_chunk, FieldPipeline, FieldRecord, FieldRun, GpuBValue, GpuFieldValue,
 };
 use magswarm::gpu::{instance_from_env, GpuContext};
-use magswarm::grid::bench_plane;
-use magswarm::scene::Scene;
 
 fn bench(c: &mut Criterion) {
     let ctx = match GpuContext::from_env(&instance_from_env()) {
@@ -19,12 +19,9 @@ fn bench(c: &mut Criterion) {
             return;
         }
     };
-    let quick =
-        std::env::var_os("CI").is_some() || std::env::var_os("MAGSWARM_BENCH_QUICK").is_some();
+    let quick = setup::quick();
     let n = if quick { 64 } else { 1024 };
-    let grid = bench_plane(n, n);
-    let points = grid.points();
-    let actuator = Scene::default_scene().actuator;
+    let (points, actuator) = setup::default_plane(n);
     let pipeline = FieldPipeline::new(&ctx).expect("pipeline");
     let run = FieldRun::new(
         &ctx,

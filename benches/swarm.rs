@@ -5,6 +5,8 @@
 //! The GPU part skips, loudly, without an adapter. `magswarm bench swarm` reports the same
 //! with the field bench beside it.
 
+mod setup;
+
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
 use magswarm::engine::SwarmEngine;
@@ -17,8 +19,7 @@ use magswarm::swarm::run::{workspace_convergence_point, SwarmSetup};
 use magswarm::swarm::starts::random_starts;
 
 fn bench(c: &mut Criterion) {
-    let quick =
-        std::env::var_os("CI").is_some() || std::env::var_os("MAGSWARM_BENCH_QUICK").is_some();
+    let quick = setup::quick();
     let n = if quick { 2_000 } else { 100_000 };
     let scene = Scene::default_scene();
     let spec = scene.swarm.clone().expect("default workspace");

@@ -93,11 +93,7 @@ fn synthetic_then_point_lists_give_the_same_calibration() {
 fn bad_inputs_name_the_key_or_line() {
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a");
-    assert!(cli("calibrate --synthetic --views 6")
-        .out(&a)
-        .run()
-        .status
-        .success());
+    cli("calibrate --synthetic --views 6").out(&a).ok();
     let rig = std::fs::read_to_string(a.join("rig.toml")).unwrap();
     let bad = dir.path().join("bad");
     std::fs::create_dir_all(&bad).unwrap();
@@ -150,11 +146,7 @@ fn image_folders_without_images_or_rig_are_clear_errors() {
     let o = cli("calibrate").flag("--images", &empty).out(&out).run();
     assert!(String::from_utf8_lossy(&o.stderr).contains("rig.toml"));
     let a = dir.path().join("a");
-    assert!(cli("calibrate --synthetic --views 4")
-        .out(&a)
-        .run()
-        .status
-        .success());
+    cli("calibrate --synthetic --views 4").out(&a).ok();
     std::fs::copy(a.join("rig.toml"), empty.join("rig.toml")).unwrap();
     let o = cli("calibrate").flag("--images", &empty).out(&out).run();
     assert!(!o.status.success());

@@ -413,8 +413,8 @@ def getB(
 
     ``sources``: a Cuboid, Actuator, Scene, magpylib Cuboid or Collection, or a list of
     these; their fields add. ``backend``: "auto", "gpu" or "cpu"; float64 from the CPU path,
-    float32 from the GPU path (its B-only kernel, about 1.6x faster than B with the
-    Jacobian). ``device``: a :class:`Device` (default: the process's, opened on first use). On
+    float32 from the GPU path (its B-only kernel, faster than B with the Jacobian:
+    docs/benchmarks.md, ``field-b-only`` against ``field``). ``device``: a :class:`Device` (default: the process's, opened on first use). On
     a magnet's edge or corner B is infinite and returned as NaN; inside a magnet B includes J
     (docs/physics.md). Non-finite observers raise ``ValueError``.
     """

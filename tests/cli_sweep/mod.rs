@@ -190,12 +190,7 @@ fn row_equals_basin(row: &BTreeMap<String, String>, sum: &Value) -> Vec<f64> {
         Some(r) => assert_eq!(num(row, "basin_disc_m"), r),
         None => assert_eq!(row["basin_disc_m"], ""),
     }
-    let cpb: Vec<f64> = sum["convergence_point_m"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_f64().unwrap())
-        .collect();
+    let cpb = common::f64s(&sum["convergence_point_m"]);
     assert_eq!(
         [num(row, "cp_x_m"), num(row, "cp_y_m"), num(row, "cp_z_m")],
         cpb[..]
@@ -207,12 +202,7 @@ fn row_equals_basin(row: &BTreeMap<String, String>, sum: &Value) -> Vec<f64> {
 fn row_matches_cpoint(i: usize, row: &BTreeMap<String, String>, p: &Value, cpb: &[f64]) {
     // cpoint refines from its own scan grid: the same maximum to well under a nanometre
     // (the refinement stops on a gradient residual far below that), and its |B|.
-    let pos: Vec<f64> = p["position_m"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_f64().unwrap())
-        .collect();
+    let pos = common::f64s(&p["position_m"]);
     let dist =
         ((pos[0] - cpb[0]).powi(2) + (pos[1] - cpb[1]).powi(2) + (pos[2] - cpb[2]).powi(2)).sqrt();
     assert!(

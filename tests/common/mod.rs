@@ -49,14 +49,15 @@ pub struct FixtureCase {
     pub points: Vec<FixturePoint>,
 }
 
+/// A JSON array of numbers.
+pub fn f64s(v: &Value) -> Vec<f64> {
+    let a = v.as_array().unwrap_or_else(|| panic!("not an array: {v}"));
+    a.iter().map(|x| x.as_f64().unwrap()).collect()
+}
+
 /// A JSON array of three numbers.
 pub fn v3(v: &Value) -> DVec3 {
-    let a: Vec<f64> = v
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect();
+    let a = f64s(v);
     DVec3::new(a[0], a[1], a[2])
 }
 
@@ -77,12 +78,7 @@ pub fn load_fixtures() -> Vec<FixtureCase> {
                 .unwrap()
                 .iter()
                 .map(|m| {
-                    let q: Vec<f64> = m["quaternion"]
-                        .as_array()
-                        .unwrap()
-                        .iter()
-                        .map(|x| x.as_f64().unwrap())
-                        .collect();
+                    let q = f64s(&m["quaternion"]);
                     CuboidMagnet {
                         dimension: v3(&m["dimension"]),
                         polarization: v3(&m["polarization"]),
@@ -213,13 +209,8 @@ pub fn richardson_jacobian(f: impl Fn(DVec3) -> DVec3, p: DVec3, h: f64) -> DMat
 
 /// Richardson gradient of a scalar function.
 pub fn richardson_gradient(f: impl Fn(DVec3) -> f64, p: DVec3, h: f64) -> DVec3 {
-    let col = |k: usize| {
-        let mut e = DVec3::ZERO;
-        e[k] = 1.0;
-        let d = |s: f64| (f(p + e * s) - f(p - e * s)) / (2.0 * s);
-        (4.0 * d(h / 2.0) - d(h)) / 3.0
-    };
-    DVec3::new(col(0), col(1), col(2))
+    // The first row of the Jacobian of (f, 0, 0): the same differences, term for term.
+    richardson_jacobian(|q| DVec3::new(f(q), 0.0, 0.0), p, h).row(0)
 }
 
 /// Distance from `p` to the surface of `m` (positive outside and inside alike).
