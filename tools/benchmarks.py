@@ -120,6 +120,16 @@ MEASURES = [
      "manifest.json", [(k, "timings_s." + k, 1.0, "s", "fmt") for k in
                        ("open_device", "compile_pipelines", "first_dispatch", "evaluate_steady",
                         "total")]),
+    ("field-map-4096-raw", "the 4096 x 4096 map written without compression",
+     "field --resolution 4096x4096 --quantities b,jacobian --backend gpu --exr-compression none "
+     "-q --out {out}", "manifest.json",
+     [(k, "timings_s." + k, 1.0, "s", "fmt") for k in ("evaluate_steady", "total")]),
+    ("field-one-paper", "one 1024 x 1024 B + Jacobian map of the paper's actuator, whole run",
+     "field --scene scenes/paper_actuator.toml --resolution 1024x1024 --quantities b,jacobian "
+     "--backend gpu -q --out {out}", "wall", [("", "wall", 1.0, "s", "fmt")]),
+    ("field-16-paper", "16 copies of that scene in one `field` run (`--scene FOLDER`), whole run",
+     "field --scene {scenes16} --resolution 1024x1024 --quantities b,jacobian --backend gpu -q "
+     "--out {out}", "wall", [("", "wall", 1.0, "s", "fmt")]),
     ("field-4096", "`bench field` on the 4096 x 4096 map's points",
      "bench field --resolution 4096x4096 --backend gpu --json", None,
      [("", "points_per_second", 1.0, "points/s", "fmt"),
@@ -144,10 +154,14 @@ def result_rows(binary, table):
     rows = []
     for ident, what, args, file, fields in table:
         print(f"{ident} ...", file=sys.stderr, flush=True)
-        _, report = invoke(binary, args, file or "stdout")
+        if file == "wall":  # the whole run's wall time
+            wall, _ = invoke(binary, args)
+            report = {"wall": wall}
+        else:
+            _, report = invoke(binary, args, file or "stdout")
         values = ", ".join(f"{label} {shown_value(lookup(report, key) * scale, spec)} {unit}"
                            .strip() for label, key, scale, unit, spec in fields)
-        shown = args.replace("{out}", "OUT")
+        shown = args.replace("{out}", "OUT").replace("{scenes16}", "FOLDER")
         rows.append(f"| {ident} | {what} | `magswarm {shown}` | {values} |")
     return rows
 
@@ -168,12 +182,27 @@ def now():
     return datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
 
 
+def scenes16(tmp):
+    """A folder of 16 copies of the paper's actuator, for the batch of maps in one run."""
+    folder = os.path.join(tmp, "scenes16")
+    if not os.path.isdir(folder):
+        os.makedirs(folder)
+        with open("scenes/paper_actuator.toml") as f:
+            text = f.read()
+        for k in range(16):
+            with open(os.path.join(folder, f"paper_{k:02}.toml"), "w") as f:
+                f.write(text)
+    return folder
+
+
 def invoke(binary, args, report_from=None):
     """Runs `magswarm args` ({out}: a fresh folder) and returns its wall time in seconds and
     its JSON report: stdout's when `report_from` is "stdout", that file of {out} when it names
     one, else None. A failed run ends the script with the command and its stderr."""
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "out")
+        if "{scenes16}" in args:
+            args = args.replace("{scenes16}", scenes16(tmp))
         cmd = [binary] + args.replace("{out}", out).split()
         t0 = time.perf_counter()
         done = subprocess.run(cmd, capture_output=True, text=True)
