@@ -226,21 +226,12 @@ fn advance_robot(pop: Population, dr: Design, robot: u32, step: u32, q: vec4<f32
             }
         }
     } else {
+        // Each axis as clamp_boundary: the upper wall first, else the lower.
         let m = sp.bound.xy - vec2<f32>(r);
-        if (p1.x > m.x) {
-            p1.x = m.x;
-            v2.x = min(v2.x, 0.0);
-        } else if (p1.x < -m.x) {
-            p1.x = -m.x;
-            v2.x = max(v2.x, 0.0);
-        }
-        if (p1.y > m.y) {
-            p1.y = m.y;
-            v2.y = min(v2.y, 0.0);
-        } else if (p1.y < -m.y) {
-            p1.y = -m.y;
-            v2.y = max(v2.y, 0.0);
-        }
+        let hi = p1 > m;
+        let lo = p1 < -m;
+        p1 = select(select(p1, -m, lo), m, hi);
+        v2 = select(select(v2, max(v2, vec2<f32>(0.0)), lo), min(v2, vec2<f32>(0.0)), hi);
     }
     // Still overlapping a post (an unsettled notch, or a post at the boundary): stay where
     // it was, at rest; the previous position was valid.

@@ -22,6 +22,18 @@ pub struct PlaneGrid {
 }
 
 impl PlaneGrid {
+    /// A grid over the xz-plane y = 0 (u along x, v along z; the workspace plane of the
+    /// paper's Fig. 2-4).
+    pub fn xz(u_range: [f64; 2], v_range: [f64; 2], nu: usize, nv: usize) -> Self {
+        Self {
+            plane: Plane::xz(0.0),
+            u_range,
+            v_range,
+            nu,
+            nv,
+        }
+    }
+
     /// In-plane coordinates of sample (i, j).
     pub fn coords(&self, i: usize, j: usize) -> [f64; 2] {
         self.coords_at(i as f64, j as f64)
@@ -137,13 +149,7 @@ impl BoxGrid {
 /// z in [2, 10] cm, `nu x nv` samples (used by `magswarm bench field` and the criterion benches,
 /// so that their numbers describe the same points).
 pub fn bench_plane(nu: usize, nv: usize) -> PlaneGrid {
-    PlaneGrid {
-        plane: Plane::xz(0.0),
-        u_range: [-0.03, 0.03],
-        v_range: [0.02, 0.10],
-        nu,
-        nv,
-    }
+    PlaneGrid::xz([-0.03, 0.03], [0.02, 0.10], nu, nv)
 }
 
 #[cfg(test)]

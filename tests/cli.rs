@@ -1,7 +1,7 @@
 //! The `magswarm` binary end to end: output format, round-tripping, errors and atomicity.
 
 use crate::common;
-use crate::common::{cli, magswarm};
+use crate::common::{assert_says, cli, magswarm};
 
 use std::path::Path;
 use std::process::Command;
@@ -31,7 +31,7 @@ fn eval_writes_round_trippable_field_and_jacobian() {
     }
     let pts = write(dir.path(), "p.csv", &text);
     let out = dir.path().join("o.csv");
-    let o = cli("eval").flag("--points", &pts).out(&out).ok();
+    let o = cli("eval").points(&pts).out(&out).ok();
     assert!(String::from_utf8_lossy(&o.stderr).contains("1 point(s) lie inside a magnet"));
     let csv = std::fs::read_to_string(&out).unwrap();
     let mut lines = csv.lines();
@@ -80,11 +80,8 @@ fn malformed_points_name_the_line_and_write_nothing() {
     let pts = write(dir.path(), "p.csv", "x,y,z\n0,0,0.05\n0,0.01\n");
     let out = dir.path().join("o.csv");
     std::fs::write(&out, "previous contents").unwrap();
-    let err = cli("eval").flag("--points", &pts).out(&out).fails();
-    assert!(
-        err.contains("p.csv line 3") && err.contains("expected 3 values"),
-        "{err}"
-    );
+    let err = cli("eval").points(&pts).out(&out).fails();
+    assert_says(&err, &["p.csv line 3", "expected 3 values"]);
     assert_eq!(
         std::fs::read_to_string(&out).unwrap(),
         "previous contents",
@@ -103,15 +100,8 @@ fn bad_scene_names_the_key_and_writes_nothing() {
     let scene = write(dir.path(), "s.toml", "[[actuator.magnet]]\ndimension = [0.01, 0.01, 0.01]\npolarization = [0, 0, 1]\ncolor = 1\n");
     let pts = write(dir.path(), "p.csv", "x,y,z\n0,0,0.05\n");
     let out = dir.path().join("o.csv");
-    let err = cli("eval")
-        .scene(&scene)
-        .flag("--points", &pts)
-        .out(&out)
-        .fails();
-    assert!(
-        err.contains("actuator.magnet[0].color") && err.contains("unknown key"),
-        "{err}"
-    );
+    let err = cli("eval").scene(&scene).points(&pts).out(&out).fails();
+    assert_says(&err, &["actuator.magnet[0].color", "unknown key"]);
     assert!(!out.exists());
 }
 
@@ -120,28 +110,17 @@ fn missing_output_folder_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
     let pts = write(dir.path(), "p.csv", "x,y,z\n0,0,0.05\n");
     let out = dir.path().join("no/such/folder/o.csv");
-    let err = cli("eval").flag("--points", &pts).out(&out).fails();
-    assert!(
-        err.contains("does not exist") && err.contains("no/such/folder"),
-        "{err}"
-    );
+    let err = cli("eval").points(&pts).out(&out).fails();
+    assert_says(&err, &["does not exist", "no/such/folder"]);
 }
 
 #[test]
 fn points_on_an_edge_are_nan_and_reported() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = write(
-        dir.path(),
-        "s.toml",
-        "[[actuator.magnet]]\ndimension = [0.02, 0.02, 0.02]\npolarization = [0, 0, 1]\n",
-    );
+    let scene = write(dir.path(), "s.toml", common::CUBE_SCENE);
     let pts = write(dir.path(), "p.csv", "x,y,z\n0.01,0.01,0\n0,0,0.05\n");
     let out = dir.path().join("o.csv");
-    let o = cli("eval")
-        .scene(&scene)
-        .flag("--points", &pts)
-        .out(&out)
-        .run();
+    let o = cli("eval").scene(&scene).points(&pts).out(&out).run();
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("1 point(s) lie exactly on a magnet edge"));
     let csv = std::fs::read_to_string(&out).unwrap();
@@ -214,7 +193,7 @@ fn gpu_backend_eval_and_cpoint() {
         let out = dir.path().join(format!("{backend}.csv"));
         cli("eval")
             .flag("--backend", backend)
-            .flag("--points", &pts)
+            .points(&pts)
             .out(&out)
             .ok();
         std::fs::read_to_string(out)

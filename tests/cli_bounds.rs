@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use crate::common::{self, cli, repo_scene as scene_path, stderr_of, write, Cli};
+use crate::common::{self, assert_says, cli, repo_scene as scene_path, stderr_of, write, Cli};
 
 fn fig18() -> String {
     std::fs::read_to_string(scene_path("steer_fig18_closed_loop.toml")).unwrap()
@@ -175,7 +175,7 @@ fn a_closed_loop_with_a_lost_robot_ends_at_the_default_max_time() {
     let o = cli("steer").scene(&scene).out(&out).run();
     let e = stderr_of(&o);
     assert_eq!(o.status.code(), Some(3), "{e}");
-    assert!(e.contains("stopped at steering.max_time"), "{e}");
+    assert_says(&e, &["stopped at steering.max_time"]);
     let loaded = magswarm::scene::Scene::load(Some(&scene)).unwrap();
     let spec = loaded.steering_spec().unwrap();
     assert!(spec.max_time_is_default && spec.max_time.is_finite());
@@ -209,10 +209,7 @@ fn a_robot_may_not_start_in_a_perturbation_magnet() {
     let o = run("0.0");
     let e = stderr_of(&o);
     assert_eq!(o.status.code(), Some(1), "{e}");
-    assert!(
-        e.contains("start") && e.contains("steering.disturbance[0]") && e.contains("radius"),
-        "{e}"
-    );
+    assert_says(&e, &["start", "steering.disturbance[0]", "radius"]);
     assert!(!out.exists());
     // Brought later, the same magnet is a disturbance the robot meets, not a bad start: the
     // check passes (the run is not waited for: only that it got past the start is asserted).
@@ -243,7 +240,7 @@ fn messages_name_design_keys_once_and_empty_populations_rightly() {
         .run();
     let e = stderr_of(&o);
     assert!(!o.status.success());
-    assert!(e.contains("design key `parameter[0].range"), "{e}");
+    assert_says(&e, &["design key `parameter[0].range"]);
     assert!(!e.contains("scene key"), "{e}");
     assert_eq!(
         e.matches("parameter[0].range").count(),
@@ -277,10 +274,7 @@ fn steps_per_dispatch_settings_beyond_the_limits_are_refused() {
             let r = cli(cmd).flag("--steps-per-dispatch", k).out(o).run();
             let e = stderr_of(&r);
             assert!(!r.status.success(), "{cmd} {k}: {e}");
-            assert!(
-                e.contains("--steps-per-dispatch is") && e.contains("65536"),
-                "{e}"
-            );
+            assert_says(&e, &["--steps-per-dispatch is", "65536"]);
             assert!(!out.exists());
         }
     }
@@ -296,9 +290,9 @@ fn steps_per_dispatch_settings_beyond_the_limits_are_refused() {
         assert!(!e.contains("runs at most"), "{e}");
         return;
     }
-    assert!(
-        e.contains("--steps-per-dispatch is 65536; this device runs at most"),
-        "{e}"
+    assert_says(
+        &e,
+        &["--steps-per-dispatch is 65536; this device runs at most"],
     );
     assert!(!out.exists());
 }

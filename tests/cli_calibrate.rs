@@ -1,7 +1,7 @@
 //! `magswarm calibrate` end to end: the synthetic rig's files calibrate again from the point
 //! lists to the same result, and bad inputs fail with messages naming the key or line.
 
-use crate::common::{cli, magswarm};
+use crate::common::{assert_says, cli, magswarm};
 
 use crate::common;
 
@@ -37,10 +37,7 @@ fn synthetic_then_point_lists_give_the_same_calibration() {
         );
     }
     let report = std::fs::read_to_string(a.join("report.md")).unwrap();
-    assert!(
-        report.contains("| microscope 1 |") && report.contains("cam_T_mic2"),
-        "{report}"
-    );
+    assert_says(&report, &["| microscope 1 |", "cam_T_mic2"]);
     for f in [
         "calibration.toml",
         "report.json",
@@ -62,7 +59,7 @@ fn synthetic_then_point_lists_give_the_same_calibration() {
     );
     assert!(af < 0.1 * b, "{b} -> {af}");
     let b2 = dir.path().join("b");
-    cli("calibrate").flag("--points", &a).out(&b2).ok();
+    cli("calibrate").points(&a).out(&b2).ok();
     // The same numbers, to the solver's tolerance (the rig file's quaternion is normalised on
     // reading, which changes the last bits of M_T_m).
     let read = |p: &std::path::Path| -> toml::Table {
@@ -101,7 +98,7 @@ fn bad_inputs_name_the_key_or_line() {
     let run = |rig_text: &str, fragment: &str| {
         std::fs::write(bad.join("rig.toml"), rig_text).unwrap();
         let out = dir.path().join("o");
-        let err = cli("calibrate").flag("--points", &bad).out(&out).fails();
+        let err = cli("calibrate").points(&bad).out(&out).fails();
         assert!(err.contains(fragment), "message lacks `{fragment}`: {err}");
         assert!(!out.exists(), "output written despite the error");
     };
@@ -126,12 +123,12 @@ fn bad_inputs_name_the_key_or_line() {
     )
     .unwrap();
     let o = cli("calibrate")
-        .flag("--points", &bad)
+        .points(&bad)
         .out(dir.path().join("o").to_str().unwrap())
         .run();
     assert!(String::from_utf8_lossy(&o.stderr).contains("line 3: unknown sensor `mic3`"));
     let o = cli("calibrate")
-        .flag("--points", dir.path().join("nowhere").to_str().unwrap())
+        .points(dir.path().join("nowhere").to_str().unwrap())
         .out(dir.path().join("o").to_str().unwrap())
         .run();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("cannot read"));
@@ -174,10 +171,7 @@ fn rendered_images_calibrate_and_missing_images_are_reported() {
     std::fs::copy(a.join("rig.toml"), images.join("rig.toml")).unwrap();
     std::fs::remove_file(images.join("mic2_003.png")).unwrap();
     let report = calibrate_images(&images, &dir.path().join("b"));
-    assert!(
-        report.contains("mic2_003.png: no such image; view skipped"),
-        "{report}"
-    );
+    assert_says(&report, &["mic2_003.png: no such image; view skipped"]);
     std::fs::remove_file(images.join("mic2_002.png")).unwrap();
     let o = cli("calibrate")
         .flag("--images", &images)
@@ -211,16 +205,10 @@ fn calibration_inputs_are_checked_and_failures_name_their_cause() {
     let o = run("broken");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let report = std::fs::read_to_string(dir.path().join("broken/report.md")).unwrap();
-    assert!(
-        report.contains("mic1_001.png: cannot be read as an image"),
-        "{report}"
-    );
+    assert_says(&report, &["mic1_001.png: cannot be read as an image"]);
     // Said on the terminal too, with the views each sensor used: view 1 is lost for mic1.
     let e = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert!(
-        e.contains("note: ") && e.contains("mic1_001.png: cannot be read as an image"),
-        "{e}"
-    );
+    assert_says(&e, &["note: ", "mic1_001.png: cannot be read as an image"]);
     let counts = "used by camera 4, mic1 3, mic2 4; by every sensor 3";
     assert!(
         e.contains(counts) && report.contains(counts),
@@ -237,10 +225,7 @@ fn calibration_inputs_are_checked_and_failures_name_their_cause() {
     let o = run("resized");
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert!(
-        e.contains("mic1_001.png") && e.contains("rig.toml declares"),
-        "{e}"
-    );
+    assert_says(&e, &["mic1_001.png", "rig.toml declares"]);
     std::fs::write(images.join("mic1_001.png"), &good).unwrap();
     // A failed run prints its detection notes (report.md is not written).
     for v in 1..4 {
@@ -249,10 +234,7 @@ fn calibration_inputs_are_checked_and_failures_name_their_cause() {
     let o = run("failed");
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert!(
-        e.contains("note: ") && e.contains("mic2_001.png: no such image"),
-        "{e}"
-    );
+    assert_says(&e, &["note: ", "mic2_001.png: no such image"]);
     // A board that detection cannot orient.
     let rig = std::fs::read_to_string(images.join("rig.toml")).unwrap();
     let even = rig.replacen("cols = 9", "cols = 8", 1);
@@ -261,7 +243,7 @@ fn calibration_inputs_are_checked_and_failures_name_their_cause() {
     let o = run("even");
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert!(e.contains("rig.toml") && e.contains("cols + rows"), "{e}");
+    assert_says(&e, &["rig.toml", "cols + rows"]);
     // A key error in rig.toml names the file.
     std::fs::write(
         images.join("rig.toml"),
@@ -277,7 +259,7 @@ fn calibration_inputs_are_checked_and_failures_name_their_cause() {
         .run();
     if !o.status.success() {
         let e = String::from_utf8_lossy(&o.stderr).into_owned();
-        assert!(e.contains("--noise-px 100"), "{e}");
+        assert_says(&e, &["--noise-px 100"]);
     }
 }
 
@@ -312,12 +294,9 @@ fn corner_methods_precision_and_image_formats() {
         assert!(sigma > 0.0 && sigma < 0.05, "{r}");
     }
     let report = std::fs::read_to_string(a.join("report.md")).unwrap();
-    assert!(
-        report.contains("Each point weighted by its corner's covariance"),
-        "{report}"
-    );
+    assert_says(&report, &["Each point weighted by its corner's covariance"]);
     let cal = std::fs::read_to_string(a.join("calibration.toml")).unwrap();
-    assert!(cal.contains("[uncertainty.cam_T_mic1]"), "{cal}");
+    assert_says(&cal, &["[uncertainty.cam_T_mic1]"]);
     let g = dir.path().join("g");
     let o = run(&["--corners", "gradient"], &g);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -363,9 +342,9 @@ fn corner_methods_precision_and_image_formats() {
     jfif.extend_from_slice(b"JFIF\0");
     std::fs::write(images.join("mic1_001.png"), jfif).unwrap();
     let report = calibrate_images(&images, &dir.path().join("b"));
-    assert!(
-        report.contains("mic1_001.png: cannot be read as an image (a JPEG file named .png"),
-        "{report}"
+    assert_says(
+        &report,
+        &["mic1_001.png: cannot be read as an image (a JPEG file named .png"],
     );
 }
 
@@ -383,14 +362,11 @@ fn jpeg_views_are_written_read_and_bounded() {
     assert_eq!(names.len(), 12, "{names:?}");
     assert!(names.iter().all(|n| n.ends_with(".jpg")), "{names:?}");
     let report = std::fs::read_to_string(a.join("report.md")).unwrap();
-    assert!(report.contains("saved as JPEG of quality 90"), "{report}");
+    assert_says(&report, &["saved as JPEG of quality 90"]);
     std::fs::copy(a.join("rig.toml"), images.join("rig.toml")).unwrap();
     let b = dir.path().join("b");
     let report = calibrate_images(&images, &b);
-    assert!(
-        report.contains("Views: 4 (used by camera 4, mic1 4, mic2 4"),
-        "{report}"
-    );
+    assert_says(&report, &["Views: 4 (used by camera 4, mic1 4, mic2 4"]);
     assert_eq!(
         std::fs::read_to_string(a.join("observations.csv")).unwrap(),
         std::fs::read_to_string(b.join("observations.csv")).unwrap(),
@@ -402,10 +378,7 @@ fn jpeg_views_are_written_read_and_bounded() {
             .arg(q)
             .out(&out)
             .fails();
-        assert!(
-            err.contains("--render-jpeg is a JPEG quality from 1 to 100"),
-            "{err}"
-        );
+        assert_says(&err, &["--render-jpeg is a JPEG quality from 1 to 100"]);
         assert!(!out.exists());
     }
 }

@@ -3,6 +3,7 @@
 //! rig's truth into `rig.toml` and `calibration.toml`, a calibration from the point lists
 //! estimates the same terms, and bad lists and folding truths are refused naming the key.
 
+use crate::common::assert_says;
 use crate::common::cli;
 
 fn paper_rig() -> String {
@@ -70,12 +71,9 @@ fn the_rig_file_chooses_the_terms_each_sensor_estimates() {
     let exact = camera_map_error(&a);
     assert!(exact < 1e-4, "{exact} px");
     let rig = std::fs::read_to_string(a.join("rig.toml")).unwrap();
-    assert!(
-        rig.contains("camera = { width = 1280, height = 1024, distortion = [\"k1\", \"k2\", \"p1\", \"p2\", \"k3\"] }"),
-        "{rig}"
-    );
+    assert_says(&rig, &["camera = { width = 1280, height = 1024, distortion = [\"k1\", \"k2\", \"p1\", \"p2\", \"k3\"] }"]);
     let b = dir.path().join("b");
-    cli("calibrate").flag("--points", &a).out(&b).ok();
+    cli("calibrate").points(&a).out(&b).ok();
     let again = table(&b.join("calibration.toml"));
     assert_eq!(names(&again, "camera"), names(&cal, "camera"));
     let k3b = again["camera"]["k3"].as_float().unwrap();
@@ -140,10 +138,10 @@ fn bad_term_lists_and_folding_truths_are_refused() {
         rig.replace("distortion = [\"k1\"] }", "distortion = [\"p3\"] }"),
     )
     .unwrap();
-    let err = cli("calibrate").flag("--points", &a).out(&out).fails();
-    assert!(
-        err.contains("sensors.mic1.distortion") && err.contains("`p3` is not a distortion term"),
-        "{err}"
+    let err = cli("calibrate").points(&a).out(&out).fails();
+    assert_says(
+        &err,
+        &["sensors.mic1.distortion", "`p3` is not a distortion term"],
     );
     assert!(!out.exists());
 }

@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use crate::common::{cli, repo_scene, stderr_of, CHEAP_DESIGN};
+use crate::common::{assert_says, cli, repo_scene, stderr_of, CHEAP_DESIGN};
 
 fn sweep_args(design: &Path, seed: u32, samples: u32, out: &Path) -> Vec<String> {
     [
@@ -111,10 +111,7 @@ fn a_row_of_another_sweep_is_refused_on_resume() {
         .unwrap();
     let e = stderr_of(&o);
     assert!(!o.status.success(), "{e}");
-    assert!(
-        e.contains("000002.json") && e.contains("another sweep"),
-        "{e}"
-    );
+    assert_says(&e, &["000002.json", "another sweep"]);
 }
 
 #[test]
@@ -160,11 +157,7 @@ fn a_merge_never_writes_into_its_inputs() {
     // A folder beside the inputs is fine, and sees every design.
     let merged = d.path().join("merged");
     let o = cli("sweep merge").arg(s(&out)).out(s(&merged)).ok();
-    assert!(
-        stderr_of(&o).contains("6 of 6 designs"),
-        "{}",
-        stderr_of(&o)
-    );
+    assert_says(&stderr_of(&o), &["6 of 6 designs"]);
 }
 
 /// SIGINT during a sweep: the finished designs stay for resume, and the message says so
@@ -190,9 +183,6 @@ fn an_interrupted_sweep_says_what_it_kept_for_resume() {
     }
     assert_eq!(o.status.code(), Some(130), "{e}");
     assert!(!e.contains("nothing was written"), "{e}");
-    assert!(
-        e.contains("kept for resume") && e.contains("rerun the same"),
-        "{e}"
-    );
+    assert_says(&e, &["kept for resume", "rerun the same"]);
     assert!(out.join("sweep.json").exists() && first_row.exists());
 }

@@ -4,6 +4,7 @@
 //! magnets, far points, overflowing scenes and misspelt adapter variables.
 
 use crate::common;
+use crate::common::assert_says;
 use crate::common::cli;
 
 use std::os::unix::fs::{symlink, FileTypeExt};
@@ -49,23 +50,17 @@ fn devices_fifos_and_links_are_written_in_place_not_replaced() {
     let d = tempfile::tempdir().unwrap();
     let pts = points_file(d.path());
     // /dev/null (a character device; as root the old rename replaced it for the whole machine).
-    cli("eval")
-        .flag("--points", &pts)
-        .words("--out /dev/null")
-        .ok();
+    cli("eval").points(&pts).words("--out /dev/null").ok();
     let md = std::fs::symlink_metadata("/dev/null").unwrap();
     assert!(md.file_type().is_char_device(), "/dev/null was replaced");
     // /dev/stdout through a pipe.
-    let o = cli("eval")
-        .flag("--points", &pts)
-        .words("--out /dev/stdout")
-        .ok();
+    let o = cli("eval").points(&pts).words("--out /dev/stdout").ok();
     assert!(String::from_utf8_lossy(&o.stdout).starts_with("x,y,z,bx"));
     // A symlink: followed, and stays a link.
     let real = d.path().join("real.csv");
     let link = d.path().join("link.csv");
     symlink(&real, &link).unwrap();
-    cli("eval").flag("--points", &pts).out(&link).ok();
+    cli("eval").points(&pts).out(&link).ok();
     assert!(std::fs::symlink_metadata(&link)
         .unwrap()
         .file_type()
@@ -82,7 +77,7 @@ fn devices_fifos_and_links_are_written_in_place_not_replaced() {
         let f = fifo.clone();
         std::thread::spawn(move || std::fs::read_to_string(f).unwrap())
     };
-    cli("eval").flag("--points", &pts).out(&fifo).ok();
+    cli("eval").points(&pts).out(&fifo).ok();
     assert!(reader.join().unwrap().starts_with("x,y,z"));
     assert!(std::fs::symlink_metadata(&fifo)
         .unwrap()
@@ -95,38 +90,34 @@ fn an_output_that_is_an_input_is_refused_and_overwriting_says_so() {
     let d = tempfile::tempdir().unwrap();
     let pts = points_file(d.path());
     let before = std::fs::read_to_string(&pts).unwrap();
-    let o = cli("eval").flag("--points", &pts).out(&pts).run();
+    let o = cli("eval").points(&pts).out(&pts).run();
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("is the input"), "{}", stderr(&o));
+    assert_says(&stderr(&o), &["is the input"]);
     assert_eq!(std::fs::read_to_string(&pts).unwrap(), before);
     // The same file under another name (a hard link) too.
     let alias = d.path().join("alias.csv");
     std::fs::hard_link(&pts, &alias).unwrap();
-    let o = cli("eval").flag("--points", &pts).out(&alias).run();
+    let o = cli("eval").points(&pts).out(&alias).run();
     assert!(!o.status.success());
     assert_eq!(std::fs::read_to_string(&pts).unwrap(), before);
     // An existing output is replaced, and the run says so.
     let out = d.path().join("o.csv");
     std::fs::write(&out, "old").unwrap();
-    let o = cli("eval").flag("--points", &pts).out(&out).run();
+    let o = cli("eval").points(&pts).out(&out).run();
     assert!(o.status.success());
-    assert!(
-        stderr(&o).contains("replaced the existing file"),
-        "{}",
-        stderr(&o)
-    );
+    assert_says(&stderr(&o), &["replaced the existing file"]);
     // -q keeps the note back (notes of the commands go through the same logger as the
     // library's).
-    let o = cli("-q eval").flag("--points", &pts).out(&out).run();
+    let o = cli("-q eval").points(&pts).out(&out).run();
     assert!(o.status.success());
     assert!(!stderr(&o).contains("note:"), "{}", stderr(&o));
     // A folder as --out of eval is refused.
     let o = cli("eval")
-        .flag("--points", &pts)
+        .points(&pts)
         .out(d.path().to_str().unwrap())
         .run();
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("a folder"), "{}", stderr(&o));
+    assert_says(&stderr(&o), &["a folder"]);
 }
 
 #[test]
@@ -172,7 +163,7 @@ fn negative_numbers_are_accepted_in_every_range_flag() {
     cli("cpoint --backend cpu --u-range -0.03,0.03 --offset -0.0").ok();
     // Defaults are printed as they must be typed.
     let help = String::from_utf8_lossy(&cli("field --help").run().stdout).into_owned();
-    assert!(help.contains("[default: -0.03,0.03]"), "{help}");
+    assert_says(&help, &["[default: -0.03,0.03]"]);
 }
 
 #[test]
@@ -180,19 +171,15 @@ fn impossible_sizes_are_refused_before_any_work() {
     let d = tempfile::tempdir().unwrap();
     let o = cli("bench field --resolution 65536x65536 --backend cpu").run();
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("in memory"), "{}", stderr(&o));
+    assert_says(&stderr(&o), &["in memory"]);
     let o = cli("bench swarm --robots 1000000000 --backend cpu").run();
     assert!(!o.status.success());
-    assert!(
-        stderr(&o).contains("choose fewer --robots"),
-        "{}",
-        stderr(&o)
-    );
+    assert_says(&stderr(&o), &["choose fewer --robots"]);
     // A swarm whose trajectories cannot fit any disk here: 2e7 frames of 200 robots.
     let out = d.path().join("s");
     let o = cli("swarm --backend cpu --duration 1e6").out(&out).run();
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("free"), "{}", stderr(&o));
+    assert_says(&stderr(&o), &["free"]);
     assert!(!out.exists());
 }
 
@@ -231,7 +218,7 @@ fn sigint_and_sigterm_remove_the_partial_output_and_a_later_run_cleans_stale_fol
         );
         assert!(seen, "the run never started: {}", stderr(&o));
         assert_eq!(o.status.code(), Some(code), "{}", stderr(&o));
-        assert!(stderr(&o).contains("interrupted"), "{}", stderr(&o));
+        assert_says(&stderr(&o), &["interrupted"]);
         assert!(
             !out.exists(),
             "the output folder the run made is left: {out:?}"
@@ -244,11 +231,7 @@ fn sigint_and_sigterm_remove_the_partial_output_and_a_later_run_cleans_stale_fol
     std::fs::write(stale.join("field.exr"), "partial").unwrap();
     let o = cli("field --backend cpu --resolution 4x4").out(&out).ok();
     assert!(!stale.exists());
-    assert!(
-        stderr(&o).contains("left by a run that was killed"),
-        "{}",
-        stderr(&o)
-    );
+    assert_says(&stderr(&o), &["left by a run that was killed"]);
 }
 
 #[test]
@@ -270,10 +253,7 @@ fn a_workspace_through_a_magnet_is_a_warning_naming_it() {
         .out(&out)
         .run();
     let e = stderr(&o);
-    assert!(
-        e.contains("the workspace intersects actuator.magnet[0]"),
-        "{e}"
-    );
+    assert_says(&e, &["the workspace intersects actuator.magnet[0]"]);
     // The default scene does not warn.
     let o = cli("swarm --backend cpu --duration 0.01")
         .out(d.path().join("ok").to_str().unwrap())
@@ -287,7 +267,7 @@ fn eval_is_right_far_away_and_counts_overflow_apart_from_edges() {
     let pts = d.path().join("far.csv");
     std::fs::write(&pts, "x,y,z\n0,0,1000\n0,0,10000\n").unwrap();
     let out = d.path().join("o.csv");
-    cli("eval").flag("--points", &pts).out(&out).ok();
+    cli("eval").points(&pts).out(&out).ok();
     let act = magswarm::scene::Scene::default_scene().actuator;
     let text = std::fs::read_to_string(&out).unwrap();
     for (line, z) in text.lines().skip(1).zip([1e3, 1e4]) {
@@ -313,29 +293,13 @@ fn eval_is_right_far_away_and_counts_overflow_apart_from_edges() {
         "huge.toml",
         "[[actuator.magnet]]\ndimension = [0.01, 0.01, 0.01]\npolarization = [0.0, 0.0, 1e300]\n",
     );
-    let o = cli("eval")
-        .scene(&scene)
-        .flag("--points", &pts)
-        .out(&out)
-        .run();
+    let o = cli("eval").scene(&scene).points(&pts).out(&out).run();
     assert!(!o.status.success());
-    assert!(
-        stderr(&o).contains("actuator.magnet[0].polarization"),
-        "{}",
-        stderr(&o)
-    );
+    assert_says(&stderr(&o), &["actuator.magnet[0].polarization"]);
     // A point on an edge is counted as such, and not as an overflow.
     std::fs::write(&pts, "x,y,z\n0.01,0.01,0\n").unwrap();
-    let cube = common::write(
-        d.path(),
-        "cube.toml",
-        "[[actuator.magnet]]\ndimension = [0.02, 0.02, 0.02]\npolarization = [0.0, 0.0, 1.0]\n",
-    );
-    let o = cli("eval")
-        .scene(&cube)
-        .flag("--points", &pts)
-        .out(&out)
-        .run();
+    let cube = common::write(d.path(), "cube.toml", common::CUBE_SCENE);
+    let o = cli("eval").scene(&cube).points(&pts).out(&out).run();
     assert!(o.status.success());
     assert!(stderr(&o).contains("1 point(s) lie exactly on a magnet edge"));
     assert!(!stderr(&o).contains("non-finite"));
@@ -349,20 +313,20 @@ fn misspelt_adapter_variables_name_themselves() {
     // `eval` on `backend` with one variable set: its stderr, the run having failed.
     let fails_with = |backend: &str, var: &str, value: &str| {
         cli("eval")
-            .flag("--points", &pts)
+            .points(&pts)
             .out(&out)
             .flag("--backend", backend)
             .env(var, value)
             .fails()
     };
     let e = fails_with("gpu", "WGPU_BACKEND", "bogus");
-    assert!(e.contains("WGPU_BACKEND=`bogus` is not understood"), "{e}");
+    assert_says(&e, &["WGPU_BACKEND=`bogus` is not understood"]);
     let e = fails_with("auto", "WGPU_POWER_PREF", "bogus");
-    assert!(e.contains("WGPU_POWER_PREF"), "{e}");
+    assert_says(&e, &["WGPU_POWER_PREF"]);
     // A filter that excludes every adapter says so, and lists what the machine has.
     if common::gpu("misspelt_adapter_variables_name_themselves").is_some() {
         let e = fails_with("gpu", "WGPU_BACKEND", "metal");
-        assert!(e.contains("without that filter this machine has"), "{e}");
+        assert_says(&e, &["without that filter this machine has"]);
     }
 }
 

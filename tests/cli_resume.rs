@@ -4,6 +4,7 @@
 //! uninterrupted runs without --resume (EXR and PNG compared byte for byte).
 
 use crate::common;
+use crate::common::assert_says;
 use crate::common::magswarm;
 
 use std::path::{Path, PathBuf};
@@ -139,17 +140,13 @@ fn a_killed_or_interrupted_map_resumes_to_the_same_bytes() {
         .collect();
     assert_eq!(listing.len(), 3, "{listing:?}");
     let manifest = std::fs::read_to_string(killed.join("manifest.json")).unwrap();
-    assert!(manifest.contains("\"chunks_reused\""), "{manifest}");
+    assert_says(&manifest, &["\"chunks_reused\""]);
 
     // SIGINT: the staging folder goes, the checkpoint stays, and the user is told how to go on.
     let stopped = d.path().join("stopped");
     let o = interrupted(&stopped, "-INT", 10);
     assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("rerun the same command with --resume"),
-        "{}",
-        stderr(&o)
-    );
+    assert_says(&stderr(&o), &["rerun the same command with --resume"]);
     let names: Vec<String> = std::fs::read_dir(&stopped)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
@@ -193,7 +190,7 @@ fn a_checkpoint_of_other_parameters_or_a_damaged_chunk_is_not_used() {
         &["--resume", "--scene", scene.to_str().unwrap()],
     ));
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("discarded"), "{}", stderr(&o));
+    assert_says(&stderr(&o), &["discarded"]);
     assert!(!stderr(&o).contains("read back"), "{}", stderr(&o));
     let reference = d.path().join("reference");
     let r = magswarm(&map_args(&reference, &["--scene", scene.to_str().unwrap()]));

@@ -2,7 +2,7 @@
 //! key and the value, and leave no output folder; a good one writes the reference beside the
 //! robot in path.csv.
 
-use crate::common::{cli, magswarm};
+use crate::common::{assert_says, cli, magswarm};
 use std::path::Path;
 
 use crate::common;
@@ -122,7 +122,7 @@ fn a_tracking_run_records_its_reference() {
         last[rx]
     );
     let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
-    assert!(summary.contains("closed_loop (track)"), "{summary}");
+    assert_says(&summary, &["closed_loop (track)"]);
 }
 
 /// A scene of two robots: a replay moves both (one row block each in path.csv); with a
@@ -148,7 +148,7 @@ fn a_replay_of_two_robots_moves_both_and_mixed_starts_are_refused() {
         .collect();
     assert_eq!(robots.into_iter().collect::<Vec<_>>(), ["0", "1"]);
     let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
-    assert!(summary.contains("\"worlds\": 2"), "{summary}");
+    assert_says(&summary, &["\"worlds\": 2"]);
     // Both kinds of start at once.
     let scene = track_scene(d.path(), "start_offset = [0.0005, 0.0]", two);
     let out2 = d.path().join("o2");
@@ -159,20 +159,14 @@ fn a_replay_of_two_robots_moves_both_and_mixed_starts_are_refused() {
         .run();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(
-        err.contains("steering.start_offset") && err.contains("robots.positions"),
-        "{err}"
-    );
+    assert_says(&err, &["steering.start_offset", "robots.positions"]);
     assert!(!out2.exists());
     // Steered, not replayed.
     let scene = track_scene(d.path(), "", two);
     let o = cli("steer").scene(&scene).out(&out2).run();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(
-        err.contains("--schedule") && err.contains("2 starts"),
-        "{err}"
-    );
+    assert_says(&err, &["--schedule", "2 starts"]);
     assert!(!out2.exists());
 }
 

@@ -2,9 +2,9 @@
 //! manifests, and bad requests (clear error, non-zero exit, no output folder).
 
 use crate::common;
-use crate::common::{cli, magswarm};
+use crate::common::{assert_says, cli, magswarm};
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The default scene with 24 robots and 0.2 s.
 fn small_scene(dir: &Path) -> String {
@@ -14,6 +14,28 @@ fn small_scene(dir: &Path) -> String {
     let p = dir.join("small.toml");
     std::fs::write(&p, text).unwrap();
     p.display().to_string()
+}
+
+/// A scratch folder holding the small scene, for runs that must succeed.
+struct Small {
+    dir: tempfile::TempDir,
+    scene: String,
+}
+
+impl Small {
+    fn new() -> Self {
+        let dir = tempfile::tempdir().unwrap();
+        let scene = small_scene(dir.path());
+        Self { dir, scene }
+    }
+
+    /// `magswarm WORDS --scene SMALL --out DIR/NAME`, which must succeed: the output folder
+    /// and what the run printed.
+    fn run(&self, words: &str, name: &str) -> (PathBuf, std::process::Output) {
+        let out = self.dir.path().join(name);
+        let o = cli(words).scene(&self.scene).out(&out).ok();
+        (out, o)
+    }
 }
 
 fn check_swarm_outputs(out: &Path, robots: usize) {
@@ -60,14 +82,8 @@ fn check_swarm_outputs(out: &Path, robots: usize) {
 
 #[test]
 fn swarm_writes_states_trajectories_summary_and_figure() {
-    let dir = tempfile::tempdir().unwrap();
-    let scene = small_scene(dir.path());
-    let out = dir.path().join("cpu");
-    cli("swarm")
-        .scene(&scene)
-        .words("--backend cpu --format png,svg")
-        .out(&out)
-        .ok();
+    let small = Small::new();
+    let (out, _) = small.run("swarm --backend cpu --format png,svg", "cpu");
     check_swarm_outputs(&out, 24);
     common::assert_svg_says(
         &out.join("trajectories.svg"),
@@ -83,13 +99,7 @@ fn swarm_writes_states_trajectories_summary_and_figure() {
         ],
     );
     // The same run again gives the same bytes (seeded, deterministic).
-    let out2 = dir.path().join("cpu2");
-    let o = cli("swarm")
-        .scene(&scene)
-        .words("--backend cpu")
-        .out(&out2)
-        .run();
-    assert!(o.status.success());
+    let (out2, _) = small.run("swarm --backend cpu", "cpu2");
     for f in [
         "final.csv",
         "trajectories.bin",
@@ -103,26 +113,18 @@ fn swarm_writes_states_trajectories_summary_and_figure() {
         );
     }
     if common::gpu("swarm_writes_states_trajectories_summary_and_figure").is_some() {
-        let g = dir.path().join("gpu");
-        cli("swarm")
-            .scene(&scene)
-            .words("--backend gpu")
-            .out(&g)
-            .ok();
+        let (g, _) = small.run("swarm --backend gpu", "gpu");
         check_swarm_outputs(&g, 24);
     }
 }
 
 #[test]
 fn basin_writes_map_exr_and_summary() {
-    let dir = tempfile::tempdir().unwrap();
-    let scene = small_scene(dir.path());
-    let out = dir.path().join("basin");
-    cli("basin")
-        .scene(&scene)
-        .words("--resolution 9x6 --duration 0.5 --tolerance 2e-3 --backend cpu")
-        .out(&out)
-        .ok();
+    let small = Small::new();
+    let (out, _) = small.run(
+        "basin --resolution 9x6 --duration 0.5 --tolerance 2e-3 --backend cpu",
+        "basin",
+    );
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["cells"], serde_json::json!([9, 6]));
@@ -191,13 +193,10 @@ fn bench_swarm_prints_robot_steps_per_second() {
     }
     // --breakdown times GPU dispatches: refused on the CPU, saying what to change.
     let err = cli("bench swarm --robots 10 --backend cpu --breakdown").fails();
-    assert!(
-        err.contains("--breakdown") && err.contains("--backend gpu"),
-        "{err}"
-    );
+    assert_says(&err, &["--breakdown", "--backend gpu"]);
     // A bad --field value names the flag and the value.
     let err = cli("bench swarm --robots 10 --field fast").fails();
-    assert!(err.contains("--field") && err.contains("fast"), "{err}");
+    assert_says(&err, &["--field", "fast"]);
 }
 
 #[test]
@@ -249,10 +248,8 @@ fn bad_swarm_requests_fail_without_output() {
 
 #[test]
 fn auto_backend_runs_small_swarms_on_the_gpu_when_there_is_an_adapter() {
-    let dir = tempfile::tempdir().unwrap();
-    let scene = small_scene(dir.path());
-    let out = dir.path().join("auto");
-    let o = cli("swarm").scene(&scene).out(&out).ok();
+    let small = Small::new();
+    let (out, o) = small.run("swarm", "auto");
     let manifest = common::read_manifest(&out);
     // A CPU adapter (lavapipe) counts: the interpolated field puts it ahead of the f64 path.
     let expected = match common::gpu("auto_backend_small_swarm") {

@@ -5,8 +5,8 @@
 //! zero-force arc where the pull towards the point vanishes (Fig. 4), both checked against
 //! the f64 field directly.
 
+use crate::common::assert_says;
 use glam::DVec3;
-use magswarm::analysis::Plane;
 use magswarm::engine::{Engine, FieldEngine};
 use magswarm::figures::{
     basin_figure, convergence_point, field_magnitude_figure, force_figure, inside_magnets,
@@ -152,13 +152,12 @@ fn the_convergence_point_sits_inside_closed_contours_of_b() {
     let paper = Scene::paper_scene();
     let cp = convergence_point(&paper.actuator).unwrap();
     let c = cp.position;
-    let g = PlaneGrid {
-        plane: Plane::xz(0.0),
-        u_range: [c.x - 0.015, c.x + 0.015],
-        v_range: [c.z - 0.015, c.z + 0.015],
-        nu: 300,
-        nv: 300,
-    };
+    let g = PlaneGrid::xz(
+        [c.x - 0.015, c.x + 0.015],
+        [c.z - 0.015, c.z + 0.015],
+        300,
+        300,
+    );
     let values: Vec<f64> = g
         .points()
         .iter()
@@ -319,7 +318,7 @@ fn formats_parse_and_name_the_bad_one() {
     );
     assert_eq!(Format::parse_list("SVG").unwrap(), vec![Format::Svg]);
     let e = Format::parse_list("png,jpg").unwrap_err();
-    assert!(e.contains("\"jpg\""), "{e}");
+    assert_says(&e, &["\"jpg\""]);
 }
 
 /// `magswarm field` marks the maxima that its map's own |B| shows (display samples above their

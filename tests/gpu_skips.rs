@@ -1,6 +1,7 @@
 //! A GPU test that finds no adapter is skipped loudly and counted in a line printed after the
 //! harness's summary, so that a run on a machine without a GPU says how much it did not test.
 
+use crate::common::assert_says;
 use crate::common::skips;
 
 /// Runs one GPU test of this binary in a child, its adapter made impossible to find.
@@ -19,10 +20,10 @@ fn a_gpu_test_without_an_adapter_is_counted_as_skipped_after_the_summary() {
     let out = String::from_utf8_lossy(&o.stdout);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{out}\n{err}");
-    assert!(out.contains("1 passed"), "{out}");
+    assert_says(&out, &["1 passed"]);
     let line = skips::summary(&["gpu_far_field_on_the_same_points".to_string()]);
     assert!(err.contains(&line), "no `{line}` in:\n{err}");
-    assert!(err.contains("1 GPU test(s) SKIPPED"), "{err}");
+    assert_says(&err, &["1 GPU test(s) SKIPPED"]);
 }
 
 #[test]

@@ -69,20 +69,24 @@ fn library_hits(needles: &[&str]) -> Vec<String> {
 fn the_library_names_no_command_line_parser() {
     let files = library_files();
     assert!(files.len() > 50, "the scan found {} files", files.len());
-    let hits = library_hits(&["clap::", "clap ", "ValueEnum"]);
-    assert!(
-        hits.is_empty(),
-        "the library uses clap (give the type FromStr, mirror it in src/cli/choices.rs): {hits:?}"
+    assert_library_avoids(
+        &["clap::", "clap ", "ValueEnum"],
+        "the library uses clap (give the type FromStr and Choice; src/cli/choices.rs parses it)",
     );
 }
 
 #[test]
 fn the_library_prints_nothing_to_stderr() {
-    let hits = library_hits(&["eprintln!", "eprint!", "std::io::stderr"]);
-    assert!(
-        hits.is_empty(),
-        "the library writes to stderr (report through log::info!/warn!): {hits:?}"
+    assert_library_avoids(
+        &["eprintln!", "eprint!", "std::io::stderr"],
+        "the library writes to stderr (report through log::info!/warn!)",
     );
+}
+
+/// Fails, saying `why` and where, when a line of library code holds one of `patterns`.
+fn assert_library_avoids(patterns: &[&str], why: &str) {
+    let hits = library_hits(patterns);
+    assert!(hits.is_empty(), "{why}: {hits:?}");
 }
 
 /// The scan itself sees what it looks for: a line of code counts, a comment does not.

@@ -7,13 +7,50 @@
 //! 1e-5 within 10, against Richardson-extrapolated central differences of magpylib's B (whose
 //! own error grows with distance, which is why it is not used farther out).
 
-use crate::common::{fro, load_fixtures, v3};
+use crate::common::{fro, load_fixtures, v3, FixtureCase, FixturePoint};
+
+/// The largest relative error seen in each distance band, and how many points were checked.
+struct Bands<const N: usize> {
+    worst: [f64; N],
+    count: usize,
+}
+
+impl<const N: usize> Bands<N> {
+    fn new() -> Self {
+        Self {
+            worst: [0.0; N],
+            count: 0,
+        }
+    }
+
+    /// Records `rel` in `band` and fails when it exceeds `tol`; `detail` says what was compared.
+    fn check(
+        &mut self,
+        case: &FixtureCase,
+        pt: &FixturePoint,
+        band: usize,
+        rel: f64,
+        tol: f64,
+        detail: &dyn Fn() -> String,
+    ) {
+        self.worst[band] = self.worst[band].max(rel);
+        assert!(
+            rel <= tol,
+            "{} {} point {:?} at {:.2} sizes: {}, relative error {rel:e} > {tol:e}",
+            case.name,
+            pt.kind,
+            pt.p,
+            pt.distance_sizes,
+            detail()
+        );
+        self.count += 1;
+    }
+}
 
 #[test]
 fn b_matches_magpylib_by_distance_band() {
     let cases = load_fixtures();
-    let mut worst = [0.0f64; 4]; // inside, <=20, <=200, edge_ext
-    let mut count = 0;
+    let mut bands = Bands::<4>::new(); // inside, <=20, <=200, edge_ext
     for case in &cases {
         for pt in &case.points {
             let b = case.actuator.field(pt.p).b;
@@ -27,20 +64,12 @@ fn b_matches_magpylib_by_distance_band() {
             } else {
                 (2, 1e-7)
             };
-            worst[band] = worst[band].max(rel);
-            assert!(
-                rel <= tol,
-                "{} {} point {:?} at {:.2} sizes: B = {:?}, magpylib {:?}, relative error {rel:e} > {tol:e}",
-                case.name,
-                pt.kind,
-                pt.p,
-                pt.distance_sizes,
-                b,
-                pt.b
-            );
-            count += 1;
+            bands.check(case, pt, band, rel, tol, &|| {
+                format!("B = {b:?}, magpylib {:?}", pt.b)
+            });
         }
     }
+    let Bands { worst, count } = bands;
     assert!(count > 400, "fixture too small: {count} points");
     println!(
         "max relative error of B vs magpylib: inside {:e}, outside <=20 sizes {:e}, 20-200 sizes {:e}, edge extensions {:e} ({count} points)",
@@ -51,8 +80,7 @@ fn b_matches_magpylib_by_distance_band() {
 #[test]
 fn jacobian_matches_richardson_differences_of_magpylib() {
     let cases = load_fixtures();
-    let mut worst = [0.0f64; 2];
-    let mut count = 0;
+    let mut bands = Bands::<2>::new(); // <=3, <=10 sizes
     for case in &cases {
         for pt in &case.points {
             let Some(j_ref) = pt.jacobian_fd else {
@@ -67,18 +95,12 @@ fn jacobian_matches_richardson_differences_of_magpylib() {
             } else {
                 continue;
             };
-            worst[band] = worst[band].max(rel);
-            assert!(
-                rel <= tol,
-                "{} {} point {:?} at {:.2} sizes: Jacobian error {rel:e} > {tol:e} of its norm\nours {j:?}\nref  {j_ref:?}",
-                case.name,
-                pt.kind,
-                pt.p,
-                pt.distance_sizes
-            );
-            count += 1;
+            bands.check(case, pt, band, rel, tol, &|| {
+                format!("Jacobian (error relative to its norm)\nours {j:?}\nref  {j_ref:?}\n")
+            });
         }
     }
+    let Bands { worst, count } = bands;
     assert!(count > 200, "too few Jacobian references: {count}");
     println!(
         "max ||J - J_fd|| / ||J_fd||: <=3 sizes {:e}, 3-10 sizes {:e} ({count} points)",

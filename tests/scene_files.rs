@@ -1,6 +1,7 @@
 //! Scene parsing: the default scene, and one test per kind of bad input, each checking that
 //! the message names the key path (and the value) that the user must change.
 
+use crate::common::assert_says;
 use glam::{DQuat, DVec3};
 use magswarm::scene::{Scene, SceneError, DEFAULT_SCENE_TOML};
 
@@ -240,7 +241,7 @@ fn toml_syntax_errors_give_the_line() {
     let err = parse("[[actuator.magnet]]\ndimension = [0.02, 0.02\n").unwrap_err();
     assert!(matches!(err, SceneError::Syntax { .. }));
     let msg = err.to_string();
-    assert!(msg.contains("test.toml") && msg.contains("line 2"), "{msg}");
+    assert_says(&msg, &["test.toml", "line 2"]);
 }
 
 #[test]

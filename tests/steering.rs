@@ -460,16 +460,10 @@ fn a_closed_loop_gpu_ensemble_decides_as_its_cpu_twin() {
     let Some(gpu) = device("a_closed_loop_gpu_ensemble_decides_as_its_cpu_twin") else {
         return;
     };
-    let s = scene(
-        "[steering]
-microscope = { noise_px = 0.5 }
-path = { shape = \"polyline\", vertices = [[0.0, 0.0], [0.002, 0.001]], spacing = 5e-4 }
-control = \"closed_loop\"
-tolerance = 2e-4
-start_spread = 3e-4
-hold = 0.2
-",
-    );
+    let s = scene(&format!(
+        "[steering]\n{}tolerance = 2e-4\n",
+        common::SHORT_CLOSED_LOOP
+    ));
     let setup = setup_of(&s);
     let cpu = worlds_on(&setup, None, 6, 50, None, None);
     let on_gpu = worlds_on(&setup, Some(&gpu), 6, 50, None, None);

@@ -87,23 +87,22 @@ enum DriverInput {
     Schedule(Schedule, f64),
 }
 
-const CLOSED_LOOP: &str = "[steering]
+/// The short closed loop, disturbed by a workspace motion and a perturbation magnet.
+fn closed_loop() -> String {
+    let disturbed = "[steering]
 disturbance = [
   { kind = \"workspace\", at = 0.8, ramp = 0.3, displacement = [0.0003, 0.0, 0.0002] },
   { kind = \"magnet\", dimension = [0.001, 0.001, 0.001], polarization = [0.0, 0.0, 1.3], position = [0.0, 0.0, 0.099], on = 0.5, off = 0.9 },
 ]
 camera = { translation_noise = 2e-6, rotation_noise_deg = 0.001 }
-microscope = { noise_px = 0.5 }
-path = { shape = \"polyline\", vertices = [[0.0, 0.0], [0.002, 0.001]], spacing = 5e-4 }
-control = \"closed_loop\"
 tolerance = 1e-4
-start_spread = 3e-4
-hold = 0.2
 ";
+    disturbed.to_string() + crate::common::SHORT_CLOSED_LOOP
+}
 
 #[test]
 fn a_closed_loop_world_planned_between_exposures_is_the_per_step_loop_bit_for_bit() {
-    let (whole, parts, segments) = both(CLOSED_LOOP, &|_| None, 500);
+    let (whole, parts, segments) = both(&closed_loop(), &|_| None, 500);
     assert!(whole.goals.len() >= 2, "{} goals", whole.goals.len());
     assert!(whole.frames.len() > 100);
     assert_eq!(whole, parts);

@@ -7,6 +7,7 @@
 //! a step index off by one would show. Skipped loudly without an adapter (required in CI).
 
 use crate::common;
+use crate::common::assert_says;
 
 use glam::DVec3;
 
@@ -136,14 +137,14 @@ fn fused_steps_are_the_per_step_kernels_bit_for_bit() {
             .set_steps_per_dispatch(Some(bad))
             .unwrap_err()
             .to_string();
-        assert!(e.contains(&MAX_STEPS_PER_DISPATCH.to_string()), "{e}");
+        assert_says(&e, &[&MAX_STEPS_PER_DISPATCH.to_string()]);
     }
     if limit < MAX_STEPS_PER_DISPATCH {
         let e = run
             .set_steps_per_dispatch(Some(limit + 1))
             .unwrap_err()
             .to_string();
-        assert!(e.contains(&format!("at most {limit} steps")), "{e}");
+        assert_says(&e, &[&format!("at most {limit} steps")]);
     }
 }
 

@@ -9,6 +9,7 @@
 //! adapter (required in CI).
 
 use crate::common;
+use crate::common::assert_says;
 use crate::swarm_fused::{advanced, bits, setups_per_design, varied_designs};
 
 use glam::DVec3;
@@ -84,7 +85,7 @@ fn fused_tile_steps_are_the_per_step_tile_kernels_bit_for_bit() {
                 .set_steps_per_dispatch(Some(limit + 1))
                 .unwrap_err()
                 .to_string();
-            assert!(e.contains(&format!("at most {limit} steps")), "{e}");
+            assert_says(&e, &[&format!("at most {limit} steps")]);
         }
     }
 }

@@ -5,6 +5,7 @@
 //! an adapter (required in CI).
 
 use crate::common;
+use crate::common::assert_says;
 
 use glam::DVec3;
 
@@ -243,7 +244,7 @@ fn interpolation_that_cannot_meet_its_bound_is_refused() {
         .err()
         .expect("refused");
     let msg = err.to_string();
-    assert!(msg.contains("simulation.field"), "{msg}");
+    assert_says(&msg, &["simulation.field"]);
     spec.simulation.field = FieldEvaluation::Auto;
     let setup = SwarmSetup::with_populations(&spec, std::slice::from_ref(&pop), None);
     let engine = SwarmEngine::gpu(&ctx, &pipe, &scene.actuator, &setup).unwrap();
@@ -255,11 +256,10 @@ fn interpolation_that_cannot_meet_its_bound_is_refused() {
 /// swarm give the same bits.
 #[test]
 fn interpolated_gpu_runs_are_reproducible() {
-    let Some(ctx) = common::gpu("interpolated_gpu_runs_are_reproducible") else {
+    let Some((ctx, pipe, mut rng)) = common::gpu_swarm("interpolated_gpu_runs_are_reproducible")
+    else {
         return;
     };
-    let pipe = SwarmPipeline::new(&ctx).unwrap();
-    let mut rng = common::Rng::fresh("interpolated_gpu_runs_are_reproducible");
     let (scene, spec) = spec(Confinement::Plane);
     let pop = spec.populations[0].with_starts(starts(&mut rng, &spec, spec.populations[0].radius));
     let setup = SwarmSetup::with_populations(&spec, std::slice::from_ref(&pop), None);
@@ -279,11 +279,11 @@ fn interpolated_gpu_runs_are_reproducible() {
 #[test]
 fn profiled_gpu_steps_are_the_pipelined_steps() {
     use magswarm::gpu::swarm::StepStage;
-    let Some(ctx) = common::gpu("profiled_gpu_steps_are_the_pipelined_steps") else {
+    let Some((ctx, pipe, mut rng)) =
+        common::gpu_swarm("profiled_gpu_steps_are_the_pipelined_steps")
+    else {
         return;
     };
-    let pipe = SwarmPipeline::new(&ctx).unwrap();
-    let mut rng = common::Rng::fresh("profiled_gpu_steps_are_the_pipelined_steps");
     for field in [FieldEvaluation::Interpolated, FieldEvaluation::Direct] {
         let (scene, mut spec) = spec(Confinement::Plane);
         spec.simulation.field = field;

@@ -2,6 +2,7 @@
 //! truth: exact recovery without noise, and with 0.3 px Gaussian noise a bundle adjustment
 //! that cuts the microscopes' mean reprojection error by at least 90 % and recovers cam_T_mic.
 
+use crate::common::assert_says;
 use glam::{DAffine3, DQuat, DVec2};
 use magswarm::vision::calibrate::{calibrate, CalibrationError};
 use magswarm::vision::camera::Distortion;
@@ -213,11 +214,8 @@ fn paper_rig_file_matches_the_built_in_rig() {
     // Bad values name their key.
     let bad = text.replace("count = 20", "count = 2");
     let err = parse_synthetic(&bad, "x.toml").unwrap_err().to_string();
-    assert!(
-        err.contains("views.count") && err.contains("from 3 to 1000"),
-        "{err}"
-    );
+    assert_says(&err, &["views.count", "from 3 to 1000"]);
     let bad = text.replace("fx = 1500.0", "fx = -1500.0");
     let err = parse_synthetic(&bad, "x.toml").unwrap_err().to_string();
-    assert!(err.contains("camera.fx"), "{err}");
+    assert_says(&err, &["camera.fx"]);
 }

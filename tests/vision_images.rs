@@ -50,9 +50,7 @@ fn corners_are_found_to_a_tenth_of_a_pixel_in_camera_and_microscope_images() {
 fn a_cut_off_or_missing_pattern_is_reported() {
     let syn = SyntheticRig::paper(1, 5);
     let rig = &syn.truth;
-    let opts = RenderOptions {
-        ..Default::default()
-    };
+    let opts = RenderOptions::default();
     // Shift the pattern half out of the camera's image.
     let t = DAffine3::from_translation(DVec3::new(0.3, 0.0, 0.0))
         * rig.sensor_t_grid(SensorId::Camera, &syn.views[0]);
@@ -76,9 +74,7 @@ fn a_cut_off_or_missing_pattern_is_reported() {
 fn rolled_boards_are_found_at_every_angle() {
     let syn = SyntheticRig::paper(3, 7);
     let rig = &syn.truth;
-    let opts = RenderOptions {
-        ..Default::default()
-    };
+    let opts = RenderOptions::default();
     let mut tried = 0;
     for id in [SensorId::Mic1, SensorId::Mic2] {
         let grid = rig.grid(id);

@@ -25,40 +25,46 @@ import time
 # (id, what is measured, arguments after the binary with {backend} and {out}, how to read the
 # result: a JSON key of the bench's output, or "wall" for a whole run's seconds, unit, whether
 # larger is better).
+def swarm_bench(robots, what):
+    """`bench swarm` of `robots` robots x 10^4 steps."""
+    return (f"swarm-{robots}", what,
+            f"bench swarm --robots {robots} --steps 10000 --field-resolution none --min-time 0 "
+            "--backend {backend} --json", "robot_steps_per_second", "robot steps/s", True)
+
+
+def whole_run(id_, what, args):
+    """A command's whole run, seconds, median of 3."""
+    return (id_, what + ", whole run, median of 3", args + " --backend {backend} --out {out}",
+            "wall", "s", False)
+
+
+def steer_bench(worlds, label, note=""):
+    """`bench steer` of `worlds` (written `label`) closed-loop worlds x 2 s."""
+    return (f"steer-{worlds}", f"`bench steer`, {label} closed-loop worlds x 2 s{note}",
+            f"bench steer --worlds {worlds} --backend {{backend}} --json",
+            "world_steps_per_second", "world steps/s", True)
+
+
 ENTRIES = [
     ("field", "B + Jacobian over the default scene's 1024 x 1024 xz-plane",
      "bench field --backend {backend} --json", "points_per_second", "points/s", True),
     ("field-b-only", "B alone over the same plane (Python's getB kernel)",
      "bench field --backend {backend} --b-only --json", "points_per_second", "points/s", True),
-    ("swarm-1000", "1000 robots x 10^4 steps, the default scene",
-     "bench swarm --robots 1000 --steps 10000 --field-resolution none --min-time 0 "
-     "--backend {backend} --json", "robot_steps_per_second", "robot steps/s", True),
-    ("swarm-200", "200 robots x 10^4 steps (the default scene's swarm size)",
-     "bench swarm --robots 200 --steps 10000 --field-resolution none --min-time 0 "
-     "--backend {backend} --json", "robot_steps_per_second", "robot steps/s", True),
-    ("swarm-run", "`swarm` on the default scene (200 robots, 10 s), whole run, median of 3",
-     "swarm --backend {backend} --out {out}", "wall", "s", False),
-    ("basin-32", "`basin --resolution 32x32` (10 s), whole run, median of 3",
-     "basin --resolution 32x32 --backend {backend} --out {out}", "wall", "s", False),
+    swarm_bench(1000, "1000 robots x 10^4 steps, the default scene"),
+    swarm_bench(200, "200 robots x 10^4 steps (the default scene's swarm size)"),
+    whole_run("swarm-run", "`swarm` on the default scene (200 robots, 10 s)", "swarm"),
+    whole_run("basin-32", "`basin --resolution 32x32` (10 s)", "basin --resolution 32x32"),
     ("sweep-batched", "batched basins of 8 designs, 8 x 6 cells, 10 s",
      "bench sweep --design scenes/designs/paper_neighbourhood.toml --designs 64 "
      "--basin-designs 8 --basin-resolution 8x6 --batched-only --backend {backend} --json",
      "basin.batched.designs_per_s", "designs/s", True),
-    ("steer-fig18", "`steer` on the Fig. 18 closed loop with 16 worlds, whole run, median of 3",
-     "steer --scene scenes/steer_fig18_closed_loop.toml --robots 16 --backend {backend} "
-     "--out {out}", "wall", "s", False),
-    ("steer-fig16", "`steer` on the Fig. 16 rectangle (open loop, a perturbation magnet) with 16 worlds, whole run, median of 3",
-     "steer --scene scenes/steer_fig16_rectangle.toml --robots 16 --backend {backend} "
-     "--out {out}", "wall", "s", False),
-    ("steer-64", "`bench steer`, 64 closed-loop worlds x 2 s (below `auto`'s 256-world threshold)",
-     "bench steer --worlds 64 --backend {backend} --json", "world_steps_per_second",
-     "world steps/s", True),
-    ("steer-256", "`bench steer`, 256 closed-loop worlds x 2 s",
-     "bench steer --worlds 256 --backend {backend} --json", "world_steps_per_second",
-     "world steps/s", True),
-    ("steer-10000", "`bench steer`, 10^4 closed-loop worlds x 2 s",
-     "bench steer --worlds 10000 --backend {backend} --json", "world_steps_per_second",
-     "world steps/s", True),
+    whole_run("steer-fig18", "`steer` on the Fig. 18 closed loop with 16 worlds",
+              "steer --scene scenes/steer_fig18_closed_loop.toml --robots 16"),
+    whole_run("steer-fig16", "`steer` on the Fig. 16 rectangle (open loop, a perturbation "
+              "magnet) with 16 worlds", "steer --scene scenes/steer_fig16_rectangle.toml --robots 16"),
+    steer_bench(64, "64", " (below `auto`'s 256-world threshold)"),
+    steer_bench(256, "256"),
+    steer_bench(10000, "10^4"),
 ]
 
 # GPU only: a ratio within one run (the swarm's robot steps against the field bench's points).

@@ -226,6 +226,18 @@ def pooled(runs, get):
     return math.sqrt(sum(x * x for x in v) / len(v)) if v else None
 
 
+# A run's imaging conditions beyond blur and noise, for the table and for the sections: the
+# format of each (illumination fall-off, JPEG quality, growing defocus), left out when unset.
+CONDITION_KEYS = ("illumination", "jpeg_quality", "defocus_px")
+SHORT_CONDITIONS = (", light -{:.0%}", ", JPEG {}", ", defocus +{} px")
+LONG_CONDITIONS = (", illumination falling {:.0%} across", ", saved as JPEG of quality {}",
+                   ", blur growing by {} px across")
+
+
+def conditions(r0, forms):
+    return "".join(f.format(r0[k]) for f, k in zip(forms, CONDITION_KEYS) if r0.get(k))
+
+
 def table(results):
     """Per condition, over its seeds: corner RMS, lost views and times, then every
     parameter's RMS error against the truth."""
@@ -238,9 +250,7 @@ def table(results):
         g = f"{f('gradient'):.4f}" if f("gradient") is not None else "-"
         lost = [sum(r["views_lost"][k] for r in runs) for k in ("magswarm", "opencv_sb")]
         secs = [sum(r["seconds"][k] for r in runs) for k in ("magswarm_images", "opencv_sb_detection")]
-        light = f", light -{r0['illumination']:.0%}" if r0["illumination"] else ""
-        light += f", JPEG {r0['jpeg_quality']}" if r0.get("jpeg_quality") else ""
-        light += f", defocus +{r0['defocus_px']} px" if r0.get("defocus_px") else ""
+        light = conditions(r0, SHORT_CONDITIONS)
         lines.append(f"| blur {r0['blur_px']} px, noise {r0['noise']}{light} | {f('model'):.4f} | {g} | "
                      f"{f('opencv_sb'):.4f} | {lost[0]} / {lost[1]} | "
                      f"{sum(r['views_lost']['opencv_sb_misfound'] for r in runs)} | "
@@ -248,9 +258,7 @@ def table(results):
     lines.append("")
     for runs in results:
         r0 = runs[0]
-        light = f", illumination falling {r0['illumination']:.0%} across" if r0["illumination"] else ""
-        light += f", saved as JPEG of quality {r0['jpeg_quality']}" if r0.get("jpeg_quality") else ""
-        light += f", blur growing by {r0['defocus_px']} px across" if r0.get("defocus_px") else ""
+        light = conditions(r0, LONG_CONDITIONS)
         lines.append(f"Blur {r0['blur_px']} px, noise {r0['noise']} grey levels{light}, {len(runs)} seed(s): "
                      f"RMS error against the truth over the seeds, magswarm's corners / OpenCV SB's "
                      f"corners, and OpenCV's with its mis-found views dropped (the same bundle "

@@ -186,8 +186,14 @@ pub fn swarm_spec(scene: &Scene) -> anyhow::Result<SwarmSpec> {
     }
 }
 
-/// Applies `--duration` with the same check as the scene key.
-pub fn apply_duration(spec: &mut SwarmSpec, duration: Option<f64>) -> anyhow::Result<()> {
+/// The scene of `--scene` (the embedded default without one) and its swarm, with
+/// `--duration` applied under the same check as the scene key.
+pub fn load_swarm(
+    scene: Option<&std::path::Path>,
+    duration: Option<f64>,
+) -> anyhow::Result<(Scene, SwarmSpec)> {
+    let scene = super::load_scene(scene)?;
+    let mut spec = swarm_spec(&scene)?;
     if let Some(d) = duration {
         if !(d.is_finite() && d > 0.0) {
             bail!("--duration must be a positive number of seconds, got {d}");
@@ -197,7 +203,7 @@ pub fn apply_duration(spec: &mut SwarmSpec, duration: Option<f64>) -> anyhow::Re
             .check_steps("--duration")
             .map_err(anyhow::Error::msg)?;
     }
-    Ok(())
+    Ok((scene, spec))
 }
 
 /// The `--field` value: `auto`, `interpolated` or `direct`.

@@ -14,8 +14,8 @@ use magswarm::output::exr_map::{write_exr_with, ExrLayer, ExrOptions, RowSource}
 use magswarm::output::write_atomic;
 use magswarm::swarm::basin::BasinCells;
 
+use super::args::load_swarm;
 use super::args::parse_resolution;
-use super::args::{apply_duration, swarm_spec};
 use super::progress::Progress;
 
 /// Arguments of `magswarm basin`.
@@ -66,9 +66,7 @@ impl RowSource for Rows<'_> {
 /// Runs `magswarm basin`.
 pub fn run(args: &BasinArgs) -> anyhow::Result<()> {
     let t_start = Instant::now();
-    let scene = super::load_scene(args.scene.as_deref())?;
-    let mut spec = swarm_spec(&scene)?;
-    apply_duration(&mut spec, args.duration)?;
+    let (scene, mut spec) = load_swarm(args.scene.as_deref(), args.duration)?;
     if let Some(t) = args.tolerance {
         if !(t.is_finite() && t > 0.0) {
             bail!("--tolerance must be a positive distance in metres, got {t}");

@@ -17,7 +17,7 @@ use magswarm::output::write_atomic;
 use magswarm::swarm::run::{convergence_times, quantile, SwarmSetup};
 use magswarm::swarm::step::RobotState;
 
-use super::args::{apply_duration, swarm_spec};
+use super::args::load_swarm;
 use super::progress::Progress;
 
 /// Arguments of `magswarm swarm`.
@@ -56,9 +56,7 @@ pub fn subsample(n: usize, k: usize) -> Vec<usize> {
 /// Runs `magswarm swarm`.
 pub fn run(args: &SwarmArgs) -> anyhow::Result<()> {
     let t_start = Instant::now();
-    let scene = super::load_scene(args.scene.as_deref())?;
-    let mut spec = swarm_spec(&scene)?;
-    apply_duration(&mut spec, args.duration)?;
+    let (scene, mut spec) = load_swarm(args.scene.as_deref(), args.duration)?;
     if let Some(s) = args.seed {
         spec.simulation.seed = s;
     }

@@ -19,7 +19,6 @@ use crate::output::exr_map::RowSource;
 /// A 32 x 32 map of B over the paper's xz workspace plane, written as a float32 EXR:
 ///
 /// ```
-/// use magswarm::analysis::Plane;
 /// use magswarm::engine::{Engine, FieldEngine};
 /// use magswarm::fieldmap::{PlaneRows, Quantity, RobotModel};
 /// use magswarm::grid::PlaneGrid;
@@ -28,13 +27,7 @@ use crate::output::exr_map::RowSource;
 /// use magswarm::scene::Scene;
 ///
 /// let scene = Scene::default_scene();
-/// let grid = PlaneGrid {
-///     plane: Plane::xz(0.0),
-///     u_range: [-0.03, 0.03],
-///     v_range: [0.02, 0.10],
-///     nu: 32,
-///     nv: 32,
-/// };
+/// let grid = PlaneGrid::xz([-0.03, 0.03], [0.02, 0.10], 32, 32);
 /// let engine = Engine::Cpu;
 /// let field = FieldEngine::new(&engine)?;
 /// let evaluator = field.evaluator(&scene.actuator, grid.len())?;

@@ -4,7 +4,6 @@
 use glam::DVec3;
 
 use super::*;
-use crate::analysis::Plane;
 use crate::grid::PlaneGrid;
 use crate::physics::{force, Actuator, MagnetizationModel};
 use crate::plot::{contour_lines, Arrow, Line, Panel, Rgb, Shape, Swatch};
@@ -91,13 +90,7 @@ pub(super) fn grid(u: [f64; 2], v: [f64; 2], n: usize) -> PlaneGrid {
     let nv = ((n as f64) * (v[1] - v[0]) / (u[1] - u[0]))
         .round()
         .max(2.0) as usize;
-    PlaneGrid {
-        plane: Plane::xz(0.0),
-        u_range: u,
-        v_range: v,
-        nu: n,
-        nv,
-    }
+    PlaneGrid::xz(u, v, n, nv)
 }
 
 /// The range spanned by the first and last samples of a pixel-centre grid (for contours).
@@ -173,27 +166,27 @@ pub(super) fn pull_towards(g: &PlaneGrid, forces: &[DVec3], cp: [f64; 2]) -> Vec
     out
 }
 
-/// The in-plane part (normal `n` removed) of the force on a robot at each sample; NaN inside
-/// a magnet the plane cuts, so that it is masked grey like the field maps.
+/// The in-plane part (the grid plane's normal removed) of the force on a robot at every
+/// sample of `g`, its field from `evaluator`; NaN inside a magnet the plane cuts, so that it
+/// is masked grey like the field maps.
 pub(super) fn in_plane_forces(
+    evaluator: &mut crate::engine::Evaluator,
     actuator: &Actuator,
-    pts: &[DVec3],
-    samples: &[crate::physics::FieldSample],
+    g: &PlaneGrid,
     model: MagnetizationModel,
     volume: f64,
-    n: DVec3,
-) -> Vec<DVec3> {
-    samples
-        .iter()
-        .zip(pts)
-        .map(|(s, p)| {
-            if actuator.contains(*p) {
-                return DVec3::NAN;
-            }
-            let f = force(&model, volume, s);
-            f - n * f.dot(n)
-        })
-        .collect()
+) -> Result<Vec<DVec3>, crate::gpu::GpuError> {
+    let pts = g.points();
+    let samples = evaluator.eval(&pts)?;
+    let n = g.plane.normal();
+    let forces = samples.iter().zip(&pts).map(|(s, p)| {
+        if actuator.contains(*p) {
+            return DVec3::NAN;
+        }
+        let f = force(&model, volume, s);
+        f - n * f.dot(n)
+    });
+    Ok(forces.collect())
 }
 
 /// Spacing, in grid samples, of the nodes [`smooth_field_on_grid`] evaluates.

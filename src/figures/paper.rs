@@ -169,10 +169,7 @@ pub fn force_figure(
     let u = [centre.x - 0.02, centre.x + 0.02];
     let v = [centre.z - 0.025, centre.z + 0.025];
     let g = grid(u, v, 400);
-    let pts = g.points();
-    let samples = evaluator.eval(&pts)?;
-    let normal = g.plane.normal();
-    let forces = in_plane_forces(actuator, &pts, &samples, model, volume, normal);
+    let forces = in_plane_forces(evaluator, actuator, &g, model, volume)?;
     let values: Vec<f64> = forces.iter().map(|f| f.length()).collect();
     let field_force = |p: DVec3| force(&model, volume, &actuator.field(p));
     let pull = pull_towards(&g, &forces, [centre.x, centre.z]);

@@ -18,13 +18,12 @@ fn smooth_fields_are_interpolated_within_their_check_and_others_evaluated() {
     let actuator = &scene.actuator;
     let cp = convergence_point(actuator).expect("the default actuator's point");
     let c = cp.position;
-    let grid = PlaneGrid {
-        plane: Plane::xz(0.0),
-        u_range: [c.x - 0.006, c.x + 0.006],
-        v_range: [c.z - 0.004, c.z + 0.008],
-        nu: 120,
-        nv: 130,
-    };
+    let grid = PlaneGrid::xz(
+        [c.x - 0.006, c.x + 0.006],
+        [c.z - 0.004, c.z + 0.008],
+        120,
+        130,
+    );
     let model = MagnetizationModel::SaturatedAligned { ms: 4.8e5 };
     let f = |p: DVec3| {
         let f = force(&model, 1e-11, &actuator.field(p));

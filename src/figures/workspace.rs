@@ -141,11 +141,8 @@ pub fn swarm_figure(
     title: &str,
 ) -> Result<Figure, GpuError> {
     let g = workspace_grid(ws, 360);
-    let pts = g.points();
-    let samples = evaluator.eval(&pts)?;
-    let n = ws.plane.normal();
     // Cells inside a magnet the plane cuts are drawn grey (NaN), as in the field maps.
-    let forces = in_plane_forces(actuator, &pts, &samples, model, volume, n);
+    let forces = in_plane_forces(evaluator, actuator, &g, model, volume)?;
     let values: Vec<f64> = forces.iter().map(|f| f.length()).collect();
     let field_force = |p: DVec3| force(&model, volume, &actuator.field(p));
     let mut dots: Vec<(f64, f64, Rgb)> = Vec::new();

@@ -161,18 +161,16 @@ pub fn parse_observations(
                 format!("unknown sensor `{}`; expected camera, mic1 or mic2", f[0]),
             )
         })?;
+        let field =
+            |k: usize, name: &str, what: &str| err(n, format!("{name} `{}` is not {what}", f[k]));
         let view: usize = f[1]
             .parse()
-            .map_err(|_| err(n, format!("view `{}` is not a whole number", f[1])))?;
+            .map_err(|_| field(1, "view", "a whole number"))?;
         let point: usize = f[2]
             .parse()
-            .map_err(|_| err(n, format!("point `{}` is not a whole number", f[2])))?;
-        let u: f64 = f[3]
-            .parse()
-            .map_err(|_| err(n, format!("u `{}` is not a number", f[3])))?;
-        let v: f64 = f[4]
-            .parse()
-            .map_err(|_| err(n, format!("v `{}` is not a number", f[4])))?;
+            .map_err(|_| field(2, "point", "a whole number"))?;
+        let u: f64 = f[3].parse().map_err(|_| field(3, "u", "a number"))?;
+        let v: f64 = f[4].parse().map_err(|_| field(4, "v", "a number"))?;
         if !(u.is_finite() && v.is_finite()) {
             return Err(err(n, "u and v must be finite".into()));
         }

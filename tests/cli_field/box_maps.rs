@@ -57,23 +57,15 @@ fn gpu_box_maps_in_chunks_of_whole_slices() {
     let dir = tempfile::tempdir().unwrap();
     let run = |name: &str, res: &str, backend: &str, chunk: Option<&str>| {
         let out = dir.path().join(name);
-        let mut args = vec![
-            "field",
-            "--backend",
-            backend,
-            "--box=-0.02,0.02,-0.015,0.015,0.03,0.07",
-            "--resolution",
-            res,
-            "--quantities",
-            "b,jacobian",
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        if let Some(c) = chunk {
-            args.extend(["--chunk-points", c]);
+        let mut c = cli(&format!(
+            "field --backend {backend} --box=-0.02,0.02,-0.015,0.015,0.03,0.07 --resolution {res} \
+             --quantities b,jacobian"
+        ))
+        .out(&out);
+        if let Some(n) = chunk {
+            c = c.flag("--chunk-points", n);
         }
-        let o = magswarm(&args);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        c.ok();
         let slices = common::read_manifest(&out)["chunk"]["slices"]
             .as_u64()
             .unwrap();
@@ -94,22 +86,13 @@ fn gpu_box_maps_in_chunks_of_whole_slices() {
     let (_, _, cpu) = run("cpu", "50x30x5", "cpu", None);
     let a = Scene::default_scene().actuator;
     let bx = BoxGrid::new([-0.02, 0.02], [-0.015, 0.015], [0.03, 0.07], [50, 30, 5]);
-    let axes_b = ["x", "y", "z"];
-    let axes_j = ["xx", "xy", "xz", "yx", "yy", "yz", "zx", "zy", "zz"];
     for (name, chunk, slices) in [("gpu5", None, 5), ("gpu1", Some("1500"), 1)] {
         let (_, n, g) = run(name, "50x30x5", "gpu", chunk);
         assert_eq!(n, slices);
         assert_eq!(g.layer_data.len(), 5);
         for (k, (lg, lc)) in g.layer_data.iter().zip(&cpu.layer_data).enumerate() {
-            let diff = |prefix: &str, axes: &[&str], i: usize| {
-                axes.iter()
-                    .map(|ax| {
-                        let n = format!("{prefix}.{ax}");
-                        (channel(lg, &n)[i] as f64 - channel(lc, &n)[i] as f64).powi(2)
-                    })
-                    .sum::<f64>()
-                    .sqrt()
-            };
+            let diff =
+                |prefix: &str, axes: &[&str], i: usize| channel_distance(lg, lc, prefix, axes, i);
             for y in 0..30 {
                 for x in 0..50 {
                     let p = bx.slice(k).point(x, 29 - y);
@@ -120,7 +103,7 @@ fn gpu_box_maps_in_chunks_of_whole_slices() {
                         tol_j += 1e-3 * common::fro(f.jacobian);
                     }
                     let i = y * 50 + x;
-                    let (db, dj) = (diff("B", &axes_b, i), diff("J", &axes_j, i));
+                    let (db, dj) = (diff("B", &AXES_B, i), diff("J", &AXES_J, i));
                     assert!(
                         db <= tol_b && dj <= tol_j,
                         "slice {k} pixel ({x}, {y}), {name}: B off by {db:e} (allowed \

@@ -120,13 +120,7 @@ fn gpu_tiled_field_map_matches_cpu_map() {
         return;
     }
     let (nu, nv) = (128usize, 40usize);
-    let grid = PlaneGrid {
-        plane: Plane::xz(0.0),
-        u_range: [0.015, 0.019],
-        v_range: [0.045, 0.048],
-        nu,
-        nv,
-    };
+    let grid = PlaneGrid::xz([0.015, 0.019], [0.045, 0.048], nu, nv);
     // The points in the order the map evaluates them (row j = 0 first): the plan tiles them.
     let a = Scene::default_scene().actuator;
     let points: Vec<glam::DVec3> = (0..nv)
@@ -223,17 +217,6 @@ fn gpu_map_within_summed_far_tolerances(grid: &PlaneGrid, plane_args: &[&str], c
     };
     let c = read("cpu", None);
     let lc = &c.layer_data[0];
-    let axes_b = ["x", "y", "z"];
-    let axes_j = ["xx", "xy", "xz", "yx", "yy", "yz", "zx", "zy", "zz"];
-    let diff = |lg: &Layer<AnyChannels<FlatSamples>>, prefix: &str, axes: &[&str], k: usize| {
-        axes.iter()
-            .map(|ax| {
-                let n = format!("{prefix}.{ax}");
-                (channel(lg, &n)[k] as f64 - channel(lc, &n)[k] as f64).powi(2)
-            })
-            .sum::<f64>()
-            .sqrt()
-    };
     for chunk in [None, Some(chunk_points)] {
         let g = read("gpu", chunk);
         let lg = &g.layer_data[0];
@@ -248,7 +231,10 @@ fn gpu_map_within_summed_far_tolerances(grid: &PlaneGrid, plane_args: &[&str], c
                     tol_j += 1e-4 * common::fro(f.jacobian);
                 }
                 let k = y * nu + x;
-                let (db, dj) = (diff(lg, "B", &axes_b, k), diff(lg, "J", &axes_j, k));
+                let (db, dj) = (
+                    channel_distance(lg, lc, "B", &AXES_B, k),
+                    channel_distance(lg, lc, "J", &AXES_J, k),
+                );
                 assert!(
                     db <= tol_b && dj <= tol_j,
                     "pixel ({x}, {y}), chunks {chunk:?}: B off by {db:e} (allowed {tol_b:e}), \

@@ -25,6 +25,25 @@ fn channel<'a>(layer: &'a Layer<AnyChannels<FlatSamples>>, name: &str) -> &'a [f
     }
 }
 
+/// B's channel suffixes, and the Jacobian's.
+const AXES_B: [&str; 3] = ["x", "y", "z"];
+const AXES_J: [&str; 9] = ["xx", "xy", "xz", "yx", "yy", "yz", "zx", "zy", "zz"];
+
+/// The Euclidean distance between two maps' vectors `prefix.{axes}` at pixel `i`.
+fn channel_distance(
+    a: &Layer<AnyChannels<FlatSamples>>,
+    b: &Layer<AnyChannels<FlatSamples>>,
+    prefix: &str,
+    axes: &[&str],
+    i: usize,
+) -> f64 {
+    let squares = axes.iter().map(|ax| {
+        let n = format!("{prefix}.{ax}");
+        (channel(a, &n)[i] as f64 - channel(b, &n)[i] as f64).powi(2)
+    });
+    squares.sum::<f64>().sqrt()
+}
+
 #[test]
 fn exr_holds_the_cpu_samples_and_png_is_deterministic() {
     let dir = tempfile::tempdir().unwrap();

@@ -1,6 +1,7 @@
 //! bench field on boxes and its breakdown; EXR compressions, zip levels and figure formats.
 
 use super::*;
+use crate::common::assert_says;
 
 /// `bench field --box`: the points of `field --box` with the same flags (the grid and count in
 /// the JSON; that they are the map's points in its order is
@@ -49,20 +50,17 @@ fn bench_field_box_times_the_box_map_s_points() {
     ]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("NXxNYxNZ") && err.contains("40x30"), "{err}");
+    assert_says(&err, &["NXxNYxNZ", "40x30"]);
     for (res, says) in [("40x30x0", "NZ must be 1 to 65536"), ("40x-3x5", "NY `-3`")] {
         let o = bench(&["--backend", "cpu", "--resolution", res, "--min-time", "0"]);
         assert!(!o.status.success());
         let err = String::from_utf8_lossy(&o.stderr);
-        assert!(err.contains(says) && err.contains(res), "{err}");
+        assert_says(&err, &[says, res]);
     }
     let o = bench(&["--resolution", "40x30x5", "--min-time", "0", "--breakdown"]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("--breakdown") && err.contains("--box"),
-        "{err}"
-    );
+    assert_says(&err, &["--breakdown", "--box"]);
 }
 
 /// `bench field --breakdown`: one more run timed stage by stage and kernel by kernel. The
@@ -116,10 +114,7 @@ fn bench_field_breakdown_accounts_for_the_plan() {
         assert!(c.is_some_and(|c| c > 0.0), "{k}");
     }
     let err = cli("bench field --backend cpu --resolution 64x64 --min-time 0 --breakdown").fails();
-    assert!(
-        err.contains("--breakdown") && err.contains("--backend gpu"),
-        "{err}"
-    );
+    assert_says(&err, &["--breakdown", "--backend gpu"]);
 }
 
 /// `--exr-compression`: every choice (zip at its default level 0, magswarm's coder of repeated
@@ -134,28 +129,13 @@ fn every_exr_compression_reads_back_the_same_map() {
     let dir = tempfile::tempdir().unwrap();
     let run = |c: &str, level: Option<&str>| {
         let out = dir.path().join(format!("{c}{}", level.unwrap_or("")));
-        let mut args = vec![
-            "field",
-            "--backend",
-            "cpu",
-            "--resolution",
-            "64x48",
-            "--quantities",
-            "b,jacobian",
-            "--exr-compression",
-            c,
-            "--out",
-            out.to_str().unwrap(),
-        ];
+        let mut line = cli("field --backend cpu --resolution 64x48 --quantities b,jacobian")
+            .flag("--exr-compression", c)
+            .out(&out);
         if let Some(level) = level {
-            args.extend(["--exr-zip-level", level]);
+            line = line.flag("--exr-zip-level", level);
         }
-        let o = magswarm(&args);
-        assert!(
-            o.status.success(),
-            "{c}: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
+        line.ok();
         let manifest = common::read_manifest(&out);
         assert_eq!(manifest["exr_compression"], c);
         let expect_level = match (c, level) {
@@ -265,6 +245,6 @@ fn a_bad_figure_format_names_the_flag_and_writes_nothing() {
     let err = cli("field --format png,jpg --backend cpu")
         .out(&out)
         .fails();
-    assert!(err.contains("--format") && err.contains("\"jpg\""), "{err}");
+    assert_says(&err, &["--format", "\"jpg\""]);
     assert!(!out.exists());
 }

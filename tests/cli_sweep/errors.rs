@@ -1,6 +1,7 @@
 //! Bad design files and flags name the key and write nothing.
 
 use super::*;
+use crate::common::assert_says;
 
 #[test]
 fn bad_design_files_and_flags_name_the_key_and_write_nothing() {
@@ -31,7 +32,7 @@ fn bad_design_files_and_flags_name_the_key_and_write_nothing() {
         let mut a = vec!["sweep", "--design", s(&design), "--out", s(&out)];
         a.extend(flags);
         let e = fails(&magswarm(&a));
-        assert!(e.contains(want), "{e}");
+        assert_says(&e, &[want]);
         assert!(!out.exists());
     }
     outputs_and_scenes_that_cannot_be_swept(d.path(), &design, &out);
@@ -69,7 +70,7 @@ fn bad_designs() -> Vec<(String, &'static str)> {
 fn outputs_and_scenes_that_cannot_be_swept(dir: &Path, design: &Path, out: &Path) {
     let file = write(dir, "a_file", "x");
     let e = fails(&run(cli("sweep").flag("--design", s(design)).out(s(&file))));
-    assert!(e.contains("not a sweep folder"), "{e}");
+    assert_says(&e, &["not a sweep folder"]);
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "x");
     let other = dir.join("other");
     std::fs::create_dir(&other).unwrap();
@@ -77,10 +78,10 @@ fn outputs_and_scenes_that_cannot_be_swept(dir: &Path, design: &Path, out: &Path
     let e = fails(&run(cli("sweep")
         .flag("--design", s(design))
         .out(s(&other))));
-    assert!(e.contains("not a sweep folder"), "{e}");
+    assert_says(&e, &["not a sweep folder"]);
     assert_eq!(std::fs::read_dir(&other).unwrap().count(), 1);
     let e = fails(&run(cli("sweep merge").arg(s(dir)).out(s(out))));
-    assert!(e.contains("neither a sweep folder"), "{e}");
+    assert_says(&e, &["neither a sweep folder"]);
     // A base scene without a workspace cannot be swept.
     let bare = write(
         dir,
@@ -94,6 +95,6 @@ fn outputs_and_scenes_that_cannot_be_swept(dir: &Path, design: &Path, out: &Path
         .scene(s(&bare))
         .flag("--design", s(design))
         .out(s(out))));
-    assert!(e.contains("[workspace]"), "{e}");
+    assert_says(&e, &["[workspace]"]);
     assert!(!out.exists());
 }

@@ -1,6 +1,7 @@
 //! optimize finds a known optimum, resumes and extends its search; GPU sweeps batch alike.
 
 use super::*;
+use crate::common::assert_says;
 
 /// CHEAP with an objective whose optimum is known in closed form: s1_x = 0.0181 exactly (a
 /// parameter is a column an objective may name), whatever the physics does.
@@ -23,7 +24,7 @@ fn optimize_finds_a_known_optimum_resumes_and_extends_its_search() {
             .out(s(&out)))
     };
     let e = ok(&run("10"));
-    assert!(e.contains("88 evaluations (0 from an earlier run)"), "{e}");
+    assert_says(&e, &["88 evaluations (0 from an earlier run)"]);
     let hist = table(&out.join("history.csv"));
     assert_eq!(hist.len(), 88);
     // The best so far never gets worse, and it ends near the known optimum.
@@ -45,13 +46,10 @@ fn optimize_finds_a_known_optimum_resumes_and_extends_its_search() {
     );
     // A rerun takes every evaluation from disk; a longer search replays them and goes on.
     let e = ok(&run("10"));
-    assert!(e.contains("88 evaluations (88 from an earlier run)"), "{e}");
+    assert_says(&e, &["88 evaluations (88 from an earlier run)"]);
     let before = std::fs::read(out.join("history.csv")).unwrap();
     let e = ok(&run("12"));
-    assert!(
-        e.contains("104 evaluations (88 from an earlier run)"),
-        "{e}"
-    );
+    assert_says(&e, &["104 evaluations (88 from an earlier run)"]);
     let after = std::fs::read_to_string(out.join("history.csv")).unwrap();
     assert!(after.starts_with(std::str::from_utf8(&before).unwrap()));
     unsearchable_designs_are_refused_and_no_best_is_no_file(d.path());
@@ -68,12 +66,12 @@ fn unsearchable_designs_are_refused_and_no_best_is_no_file(dir: &Path) {
     let e = fails(&run(cli("optimize")
         .flag("--design", s(&lists))
         .out(s(&dir.join("x")))));
-    assert!(e.contains("parameter[0].values"), "{e}");
+    assert_says(&e, &["parameter[0].values"]);
     let none = write(dir, "none.toml", toy().split("[objective]").next().unwrap());
     let e = fails(&run(cli("optimize")
         .flag("--design", s(&none))
         .out(s(&dir.join("x")))));
-    assert!(e.contains("objective.terms"), "{e}");
+    assert_says(&e, &["objective.terms"]);
     assert!(!dir.join("x").exists());
     // No design meets the constraints (every magnet lies outside a 1 cm envelope): the run
     // says so, writes no best design, and its manifest lists only the files it wrote.
@@ -90,7 +88,7 @@ fn unsearchable_designs_are_refused_and_no_best_is_no_file(dir: &Path) {
         .flag("--design", s(&boxed))
         .words("--particles 2 --iterations 1")
         .out(s(&nothing))));
-    assert!(e.contains("no evaluated design met the constraints"), "{e}");
+    assert_says(&e, &["no evaluated design met the constraints"]);
     assert!(!nothing.join("best.toml").exists() && !nothing.join("best.json").exists());
     let m: Value =
         serde_json::from_str(&std::fs::read_to_string(nothing.join("manifest.json")).unwrap())

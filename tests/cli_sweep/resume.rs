@@ -1,6 +1,7 @@
 //! A killed sweep resumes; shards merged equal one process.
 
 use super::*;
+use crate::common::assert_says;
 
 fn mtimes(dir: &Path) -> BTreeMap<String, (std::time::SystemTime, Vec<u8>)> {
     std::fs::read_dir(dir)
@@ -31,33 +32,19 @@ fn a_killed_sweep_resumes_without_losing_or_redoing_a_design() {
         ),
     );
     let paper = paper_scene();
-    let args = |out: &Path| -> Vec<String> {
-        [
-            "sweep",
-            "--scene",
-            &paper,
-            "--design",
-            s(&design),
-            "--samples",
-            "12",
-            "--backend",
-            "cpu",
-            "--out",
-            s(out),
-        ]
-        .iter()
-        .map(|a| a.to_string())
-        .collect()
+    let args = |out: &Path| {
+        cli("sweep")
+            .scene(&paper)
+            .flag("--design", &design)
+            .words("--samples 12 --backend cpu")
+            .out(out)
     };
     let reference = d.path().join("reference");
-    ok(&Command::new(env!("CARGO_BIN_EXE_magswarm"))
-        .args(args(&reference))
-        .output()
-        .unwrap());
+    ok(&args(&reference).run());
 
     let out = d.path().join("killed");
     let mut child = Command::new(env!("CARGO_BIN_EXE_magswarm"))
-        .args(args(&out))
+        .args(args(&out).args())
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
@@ -92,11 +79,7 @@ fn a_killed_sweep_resumes_without_losing_or_redoing_a_design() {
     let k = done.len();
     assert!((3..12).contains(&k), "{k} designs finished before the kill");
 
-    let o = Command::new(env!("CARGO_BIN_EXE_magswarm"))
-        .args(args(&out))
-        .output()
-        .unwrap();
-    let err = ok(&o);
+    let err = ok(&args(&out).run());
     assert!(
         err.contains(&format!("{k} already done, {} computed", 12 - k)),
         "the rerun must compute only the {} missing designs: {err}",
@@ -114,11 +97,8 @@ fn a_killed_sweep_resumes_without_losing_or_redoing_a_design() {
         std::fs::read(reference.join("results.csv")).unwrap()
     );
     // A third run has nothing to do.
-    let err = ok(&Command::new(env!("CARGO_BIN_EXE_magswarm"))
-        .args(args(&out))
-        .output()
-        .unwrap());
-    assert!(err.contains("12 already done, 0 computed"), "{err}");
+    let err = ok(&args(&out).run());
+    assert_says(&err, &["12 already done, 0 computed"]);
 }
 
 #[test]
@@ -134,27 +114,17 @@ fn shards_merged_equal_one_process_and_slurm_variables_pick_the_shard() {
     }
     // The third task as a Slurm array task would see it (array 1-3, this is task 3).
     let paper = paper_scene();
-    let o = Command::new(env!("CARGO_BIN_EXE_magswarm"))
-        .args([
-            "sweep",
-            "--scene",
-            &paper,
-            "--design",
-            s(&design),
-            "--samples",
-            "40",
-            "--seed",
-            "5",
-            "--out",
-            s(&sharded),
-        ])
+    let o = cli("sweep")
+        .scene(&paper)
+        .flag("--design", &design)
+        .words("--samples 40 --seed 5")
+        .out(&sharded)
         .env("SLURM_ARRAY_TASK_ID", "3")
         .env("SLURM_ARRAY_TASK_MIN", "1")
         .env("SLURM_ARRAY_TASK_COUNT", "3")
-        .output()
-        .unwrap();
+        .run();
     let err = ok(&o);
-    assert!(err.contains("shard 2/3"), "{err}");
+    assert_says(&err, &["shard 2/3"]);
     for i in 0..3 {
         let rows = table(&sharded.join(format!("shard-{i}-of-3")).join("results.csv"));
         assert!(rows
@@ -168,7 +138,7 @@ fn shards_merged_equal_one_process_and_slurm_variables_pick_the_shard() {
         .arg(s(&sharded.join("shard-0-of-3")))
         .arg(s(&sharded.join("shard-1-of-3")))
         .out(s(&partial))));
-    assert!(e.contains("13 of 40 designs are missing: 2, 5, 8"), "{e}");
+    assert_says(&e, &["13 of 40 designs are missing: 2, 5, 8"]);
     assert!(!partial.exists());
     let merged = d.path().join("merged");
     ok(&run(cli("sweep merge").arg(s(&sharded)).out(s(&merged))));
@@ -183,17 +153,11 @@ fn shards_merged_equal_one_process_and_slurm_variables_pick_the_shard() {
         .arg(s(&sharded))
         .arg(s(&other))
         .out(s(&d.path().join("mixed")))));
-    assert!(
-        e.contains("not a shard of the same sweep") && e.contains("seed"),
-        "{e}"
-    );
+    assert_says(&e, &["not a shard of the same sweep", "seed"]);
     assert!(!d.path().join("mixed").exists());
     // Resuming into a folder of another sweep is refused, naming what differs.
     let e = fails(&sweep(&design, ("41", "5"), &[], &one));
-    assert!(
-        e.contains("holds another sweep") && e.contains("samples"),
-        "{e}"
-    );
+    assert_says(&e, &["holds another sweep", "samples"]);
 }
 
 /// `magswarm sweep` of `design` with `(samples, seed)` and `extra` flags into `out`.

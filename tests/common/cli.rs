@@ -35,19 +35,25 @@ impl Cli {
         self
     }
 
-    /// Appends a flag and its value: `.out(&out)`.
+    /// Appends a flag and its value: `.points(&csv)`.
     pub fn flag(self, flag: &str, value: impl AsRef<OsStr>) -> Self {
         self.arg(flag).arg(value)
     }
 
-    /// Appends the output folder or file: `.out(&dir)` is `.out(&dir)`.
+    /// Appends the output folder or file: `.out(&dir)` is `--out DIR`.
     pub fn out(self, path: impl AsRef<OsStr>) -> Self {
         self.flag("--out", path)
     }
 
-    /// Appends the scene file: `.scene(&file)` is `.scene(&file)`.
+    /// Appends the scene file: `.scene(&file)` is `--scene FILE`.
     pub fn scene(self, path: impl AsRef<OsStr>) -> Self {
         self.flag("--scene", path)
+    }
+
+    /// Appends a points file (`eval`'s points, `calibrate`'s point lists): `.points(&csv)`
+    /// is `--points CSV`.
+    pub fn points(self, path: impl AsRef<OsStr>) -> Self {
+        self.flag("--points", path)
     }
 
     /// Sets an environment variable of the child.

@@ -14,6 +14,19 @@ use serde_json::Value;
 /// tools/slurm_sweep_check.sh sweeps too.
 pub const CHEAP_DESIGN: &str = include_str!("../fixtures/designs/spacing_tilt.toml");
 
+/// A scene of one 2 cm cube polarised 1 T along z at the origin (edges at +-0.01 m).
+pub const CUBE_SCENE: &str =
+    "[[actuator.magnet]]\ndimension = [0.02, 0.02, 0.02]\npolarization = [0, 0, 1]\n";
+
+/// The `[steering]` keys of a short closed loop (two goals 2.2 mm apart, 0.5 px of microscope
+/// noise, starts spread over 0.3 mm), less its tolerance: the steering engines' twin tests.
+pub const SHORT_CLOSED_LOOP: &str = "microscope = { noise_px = 0.5 }
+path = { shape = \"polyline\", vertices = [[0.0, 0.0], [0.002, 0.001]], spacing = 5e-4 }
+control = \"closed_loop\"
+start_spread = 3e-4
+hold = 0.2
+";
+
 /// The numbers of the last line of a CSV table (a run's final state in `path.csv`).
 pub fn last_csv_row(table: &str) -> Vec<f64> {
     let line = table.lines().last().expect("an empty table");
@@ -244,18 +257,28 @@ pub fn gpu(test: &str) -> Option<magswarm::gpu::GpuContext> {
     }
 }
 
-/// [`gpu`], the swarm's kernels on it and the test's fresh random stream: the set-up of every
-/// swarm kernel test. None (the test skipped) without a GPU.
-pub fn gpu_swarm(
+/// A test's device, the kernels it tests compiled on it, and its fresh random stream.
+pub type GpuKit<P> = (magswarm::gpu::GpuContext, P, Rng);
+
+/// [`gpu`], the kernels `make` compiles on it and the test's fresh random stream; None (the
+/// test skipped) without a GPU.
+fn gpu_kit<P, E: std::fmt::Debug>(
     test: &str,
-) -> Option<(
-    magswarm::gpu::GpuContext,
-    magswarm::gpu::swarm::SwarmPipeline,
-    Rng,
-)> {
+    make: impl FnOnce(&magswarm::gpu::GpuContext) -> Result<P, E>,
+) -> Option<GpuKit<P>> {
     let ctx = gpu(test)?;
-    let pipe = magswarm::gpu::swarm::SwarmPipeline::new(&ctx).unwrap();
-    Some((ctx, pipe, Rng::fresh(test)))
+    let kernels = make(&ctx).unwrap();
+    Some((ctx, kernels, Rng::fresh(test)))
+}
+
+/// The set-up of every swarm kernel test: [`gpu_kit`] with the swarm's kernels.
+pub fn gpu_swarm(test: &str) -> Option<GpuKit<magswarm::gpu::swarm::SwarmPipeline>> {
+    gpu_kit(test, magswarm::gpu::swarm::SwarmPipeline::new)
+}
+
+/// The set-up of the field kernel tests: [`gpu_kit`] with the field's kernels.
+pub fn gpu_field(test: &str) -> Option<GpuKit<magswarm::gpu::field::FieldPipeline>> {
+    gpu_kit(test, magswarm::gpu::field::FieldPipeline::new)
 }
 
 /// The device and the swarm kernels compiled on it, or `None` (said loudly, as [`gpu`] says
@@ -401,6 +424,14 @@ pub fn assert_svg_says(path: &std::path::Path, needles: &[&str]) {
             path.display()
         );
     }
+}
+
+/// Asserts that `text` (an error message, a report) contains each of `words`; the failure
+/// prints the words missing and the whole text.
+#[track_caller]
+pub fn assert_says(text: &str, words: &[&str]) {
+    let missing: Vec<&&str> = words.iter().filter(|w| !text.contains(**w)).collect();
+    assert!(missing.is_empty(), "missing {missing:?} in:\n{text}");
 }
 
 /// Writes `text` to `dir/name` and returns its path.

@@ -96,11 +96,10 @@ fn assert_within_summed_tolerances(
 fn gpu_grid_rows_interpolated_for_several_magnets() {
     use magswarm::gpu::field::{plan_groups, to_sample, FieldRun, GpuFieldValue};
 
-    let Some(ctx) = gpu("gpu_grid_rows_several_magnets") else {
+    let Some((ctx, pipeline, mut rng)) = crate::common::gpu_field("gpu_grid_rows_several_magnets")
+    else {
         return;
     };
-    let pipeline = FieldPipeline::new(&ctx).unwrap();
-    let mut rng = Rng::fresh("gpu_grid_rows_several_magnets");
     let (mut shared_rows, mut rows) = (0usize, 0usize);
     let mut worst: f64 = 0.0;
     for _ in 0..16 {

@@ -40,11 +40,9 @@ struct Stat {
 
 #[test]
 fn gpu_field_matches_f64_reference_by_distance_band() {
-    let Some(ctx) = gpu("gpu_field_by_band") else {
+    let Some((ctx, pipeline, mut rng)) = crate::common::gpu_field("gpu_field_by_band") else {
         return;
     };
-    let pipeline = FieldPipeline::new(&ctx).unwrap();
-    let mut rng = Rng::fresh("gpu_field_by_band");
     let mut stats = [Stat::default(); 8];
     let mut worst_kernels: f64 = 0.0;
     for _ in 0..40 {
@@ -137,11 +135,9 @@ fn gpu_field_matches_f64_reference_by_distance_band() {
 /// cancel, as it nearly does at the convergence point).
 #[test]
 fn gpu_field_superposes_many_magnets() {
-    let Some(ctx) = gpu("gpu_field_superposition") else {
+    let Some((ctx, pipeline, mut rng)) = crate::common::gpu_field("gpu_field_superposition") else {
         return;
     };
-    let pipeline = FieldPipeline::new(&ctx).unwrap();
-    let mut rng = Rng::fresh("gpu_field_superposition");
     let mut scenes = vec![Scene::default_scene().actuator];
     for _ in 0..5 {
         let n = 2 + (rng.next_u64() % 3) as usize;

@@ -30,6 +30,13 @@ fn far_scene(robot: &str, sim: &str) -> Scene {
     Scene::from_toml_str(&text, "test").unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// `sim` (the settings of [simulation] that a test is about) and a run of `steps` steps of
+/// `dt` seconds with `dynamics`, as a [simulation] body.
+fn sim_steps(sim: &str, dt: f64, steps: u64, dynamics: &str) -> String {
+    let duration = dt * steps as f64;
+    format!("{sim}\ndt = {dt:e}\nduration = {duration:e}\ndynamics = \"{dynamics}\"")
+}
+
 /// The far magnet's scene text with `robots` as the [[robots]] body, `workspace` after the
 /// xz-plane's origin and normal, and `sim` as the [simulation] body.
 fn far_scene_text(robots: &str, workspace: &str, sim: &str) -> String {
@@ -101,13 +108,7 @@ fn constant_force_reaches_terminal_velocity_for_any_step() {
             let drag = Drag::new(&spec.populations[0], &spec.medium);
             let dt = ratio * drag.tau;
             let steps = 50u64;
-            let scene = far_scene(
-                ROBOT_250,
-                &format!(
-                    "gravity = true\ndt = {dt:e}\nduration = {:e}\ndynamics = \"{dynamics}\"",
-                    dt * steps as f64
-                ),
-            );
+            let scene = far_scene(ROBOT_250, &sim_steps("gravity = true", dt, steps, dynamics));
             let spec = scene.swarm.as_ref().unwrap();
             let pop = &spec.populations[0];
             let weight = (pop.density - spec.medium.density) * pop.volume() * 9.80665;
@@ -171,13 +172,8 @@ fn brownian_mean_square_displacement_matches_4dt() {
             let drag = Drag::new(&spec0.populations[0], &spec0.medium);
             let dt = ratio * drag.tau;
             let steps = (200.0 / ratio).round() as u64 + 20;
-            let scene = far_scene(
-                robot,
-                &format!(
-                    "brownian = true\nseed = 11\ndt = {dt:e}\nduration = {:e}\ndynamics = \"{dynamics}\"",
-                    dt * steps as f64
-                ),
-            );
+            let sim = sim_steps("brownian = true\nseed = 11", dt, steps, dynamics);
+            let scene = far_scene(robot, &sim);
             let spec = scene.swarm.as_ref().unwrap();
             let n = 4000;
             let pop = spec.populations[0].with_starts(vec![DVec3::ZERO; n]);

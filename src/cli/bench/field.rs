@@ -184,22 +184,29 @@ fn print_breakdown(p: &ChunkProfile) {
         p.device,
         p.readback
     );
-    println!(
-        "  {:<38} {:>10} {:>8} {:>9} {:>8} {:>10}",
-        "kernel", "dispatches", "items", "seconds", "us/item", "compile ms"
-    );
-    for k in &p.kernels {
-        println!(
-            "  {:<38} {:>10} {:>8} {:>9.4} {:>8.2} {:>10}",
+    let rows = p.kernels.iter().map(|k| {
+        vec![
             k.kernel.to_string(),
-            k.dispatches,
-            k.items,
-            k.seconds,
-            k.seconds / k.items.max(1) as f64 * 1e6,
+            k.dispatches.to_string(),
+            k.items.to_string(),
+            format!("{:.4}", k.seconds),
+            format!("{:.2}", k.seconds / k.items.max(1) as f64 * 1e6),
             k.compile_seconds
-                .map_or("-".to_string(), |s| format!("{:.1}", s * 1e3))
-        );
-    }
+                .map_or("-".to_string(), |s| format!("{:.1}", s * 1e3)),
+        ]
+    });
+    super::print_table(
+        &[38, 10, 8, 9, 8, 10],
+        &[
+            "kernel",
+            "dispatches",
+            "items",
+            "seconds",
+            "us/item",
+            "compile ms",
+        ],
+        rows,
+    );
     let compiled: f64 = p.kernels.iter().filter_map(|k| k.compile_seconds).sum();
     println!(
         "  compiling these pipelines took {:.3} s of thread time (side by side on the cores, \

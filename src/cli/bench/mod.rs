@@ -56,3 +56,27 @@ pub(super) fn check_min_time(t: f64) -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+/// Prints a table indented by two spaces, its cells already formatted: the first column
+/// left-aligned in its width, the others right-aligned in theirs (the breakdowns).
+pub(super) fn print_table(
+    widths: &[usize],
+    header: &[&str],
+    rows: impl Iterator<Item = Vec<String>>,
+) {
+    let line = |cells: &[String]| {
+        let mut text = String::from(" ");
+        for (k, (cell, w)) in cells.iter().zip(widths).enumerate() {
+            if k == 0 {
+                text += &format!(" {cell:<w$}");
+            } else {
+                text += &format!(" {cell:>w$}");
+            }
+        }
+        println!("{text}");
+    };
+    line(&header.iter().map(|h| h.to_string()).collect::<Vec<_>>());
+    for row in rows {
+        line(&row);
+    }
+}

@@ -82,20 +82,20 @@ fn print_step_breakdown(p: &StepProfile, pipelined: f64) {
         "{} more steps, each dispatch submitted alone: {:.4} s (pipelined {:.4} s)",
         p.steps, total, pipelined
     );
-    println!(
-        "  {:<44} {:>10} {:>11} {:>9} {:>6}",
-        "stage", "dispatches", "groups/step", "seconds", "share"
-    );
-    for s in &p.stages {
-        println!(
-            "  {:<44} {:>10} {:>11} {:>9.4} {:>5.1}%",
+    let rows = p.stages.iter().map(|s| {
+        vec![
             s.stage.to_string(),
-            s.dispatches,
-            s.workgroups_last_step,
-            s.seconds,
-            100.0 * s.seconds / total.max(f64::MIN_POSITIVE)
-        );
-    }
+            s.dispatches.to_string(),
+            s.workgroups_last_step.to_string(),
+            format!("{:.4}", s.seconds),
+            format!("{:.1}%", 100.0 * s.seconds / total.max(f64::MIN_POSITIVE)),
+        ]
+    });
+    super::print_table(
+        &[44, 10, 11, 9, 6],
+        &["stage", "dispatches", "groups/step", "seconds", "share"],
+        rows,
+    );
 }
 
 pub(super) fn run(args: &BenchSwarmArgs) -> anyhow::Result<()> {

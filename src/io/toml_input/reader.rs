@@ -154,26 +154,23 @@ impl<'a> Node<'a> {
 
     /// The value as a number that must be positive.
     pub fn positive_f64(&self, what: &str) -> Result<f64, SceneError> {
-        let v = self.finite_f64()?;
-        if v > 0.0 {
-            Ok(v)
-        } else {
-            Err(SceneError::invalid(
-                &self.path,
-                format!("is {v}; {what} must be positive"),
-            ))
-        }
+        self.finite_where(|v| v > 0.0, what, "must be positive")
     }
 
     /// The value as a number that must be zero or positive.
     pub fn non_negative_f64(&self, what: &str) -> Result<f64, SceneError> {
+        self.finite_where(|v| v >= 0.0, what, "must not be negative")
+    }
+
+    /// The value as a finite number that passes `ok`; else "is {v}; {what} {rule}".
+    fn finite_where(&self, ok: fn(f64) -> bool, what: &str, rule: &str) -> Result<f64, SceneError> {
         let v = self.finite_f64()?;
-        if v >= 0.0 {
+        if ok(v) {
             Ok(v)
         } else {
             Err(SceneError::invalid(
                 &self.path,
-                format!("is {v}; {what} must not be negative"),
+                format!("is {v}; {what} {rule}"),
             ))
         }
     }
