@@ -100,46 +100,70 @@ RESULTS = [
 ]
 
 
+def shown(unit, *pairs):
+    """The fields a row shows: (label, key) pairs of one unit, three significant digits."""
+    return [(label, key, 1.0, unit, "fmt") for label, key in pairs]
+
+
+def timings(*keys):
+    """A field map's manifest timings, seconds."""
+    return shown("s", *[(k, "timings_s." + k) for k in keys])
+
+
+MAP_1024 = "--resolution 1024x1024 --quantities b,jacobian --backend gpu -q --out {out}"
+MAP_4096 = "--resolution 4096x4096 --quantities b,jacobian --backend gpu"
+FIXED = ("open_device", "compile_pipelines", "first_dispatch", "evaluate_steady", "total")
+
 # Comparisons made within one run (one engine, or the same points two ways), read from the
 # run's JSON or its manifest as RESULTS are: the rates and costs docs/ quote beside the rows
 # above.
 MEASURES = [
     ("sweep-points-256", "a sweep's point metrics, 256 designs of `paper_symmetric` (f64 CPU)",
      "bench sweep --designs 256 --basin-designs 0 --backend cpu --json", None,
-     [("one at a time", "point_metrics.one_at_a_time.designs_per_s", 1.0, "designs/s", "fmt"),
-      ("batched", "point_metrics.batched.designs_per_s", 1.0, "designs/s", "fmt"),
-      ("batched / one at a time", "point_metrics.batched_over_one_at_a_time", 1.0, "", "fmt")]),
+     shown("designs/s", ("one at a time", "point_metrics.one_at_a_time.designs_per_s"),
+           ("batched", "point_metrics.batched.designs_per_s"))
+     + shown("", ("batched / one at a time", "point_metrics.batched_over_one_at_a_time"))),
     ("sweep-basins-gpu", "basins of 8 `paper_neighbourhood` designs, 8 x 6 cells, 10 s, on the GPU "
      "three ways (rows checked identical)",
      "bench sweep --design scenes/designs/paper_neighbourhood.toml --designs 64 "
      "--basin-designs 8 --basin-resolution 8x6 --backend gpu --json", None,
-     [("the basin command's path", "basin.basin_command_path.designs_per_s", 1.0, "designs/s", "fmt"),
-      ("batches of one", "basin.batches_of_one.designs_per_s", 1.0, "designs/s", "fmt"),
-      ("batched", "basin.batched.designs_per_s", 1.0, "designs/s", "fmt")]),
+     shown("designs/s", *[(label, f"basin.{key}.designs_per_s") for label, key in
+                          (("the basin command's path", "basin_command_path"),
+                           ("batches of one", "batches_of_one"), ("batched", "batched"))])),
     ("field-map-1024", "`field` B + Jacobian map of 1024 x 1024 on the GPU: the manifest's timings",
-     "field --resolution 1024x1024 --quantities b,jacobian --backend gpu -q --out {out}",
-     "manifest.json", [(k, "timings_s." + k, 1.0, "s", "fmt") for k in
-                       ("open_device", "compile_pipelines", "first_dispatch", "evaluate_steady",
-                        "total")]),
-    ("field-map-4096", "the same map at 4096 x 4096",
-     "field --resolution 4096x4096 --quantities b,jacobian --backend gpu -q --out {out}",
-     "manifest.json", [(k, "timings_s." + k, 1.0, "s", "fmt") for k in
-                       ("open_device", "compile_pipelines", "first_dispatch", "evaluate_steady",
-                        "total")]),
+     "field " + MAP_1024, "manifest.json", timings(*FIXED)),
+    ("field-map-4096", "the same map at 4096 x 4096", "field " + MAP_4096 + " -q --out {out}",
+     "manifest.json", timings(*FIXED)),
     ("field-map-4096-raw", "the 4096 x 4096 map written without compression",
-     "field --resolution 4096x4096 --quantities b,jacobian --backend gpu --exr-compression none "
-     "-q --out {out}", "manifest.json",
-     [(k, "timings_s." + k, 1.0, "s", "fmt") for k in ("evaluate_steady", "total")]),
+     "field " + MAP_4096 + " --exr-compression none -q --out {out}", "manifest.json",
+     timings("evaluate_steady", "total")),
     ("field-one-paper", "one 1024 x 1024 B + Jacobian map of the paper's actuator, whole run",
-     "field --scene scenes/paper_actuator.toml --resolution 1024x1024 --quantities b,jacobian "
-     "--backend gpu -q --out {out}", "wall", [("", "wall", 1.0, "s", "fmt")]),
+     "field --scene scenes/paper_actuator.toml " + MAP_1024, "wall", shown("s", ("", "wall"))),
     ("field-16-paper", "16 copies of that scene in one `field` run (`--scene FOLDER`), whole run",
-     "field --scene {scenes16} --resolution 1024x1024 --quantities b,jacobian --backend gpu -q "
-     "--out {out}", "wall", [("", "wall", 1.0, "s", "fmt")]),
+     "field --scene {scenes16} " + MAP_1024, "wall", shown("s", ("", "wall"))),
+    ("field-breakdown", "`bench field --breakdown` on the default 1024 x 1024 plane: one run, "
+     "each stage submitted and waited for alone", "bench field --backend gpu --breakdown --json",
+     None, shown("s", *[(k, f"breakdown.{k}_seconds") for k in
+                        ("device", "plan", "upload", "readback", "total")])),
+    ("swarm-breakdown", "`bench swarm --breakdown`, 1000 robots x 1000 steps on the GPU: one run, "
+     "each dispatch alone, beside the timed runs' median",
+     "bench swarm --robots 1000 --steps 1000 --field-resolution none --min-time 0 --backend gpu "
+     "--breakdown --json", None,
+     shown("s", ("tile nodes' field", "breakdown.stages.0.seconds"),
+           ("fused steps", "breakdown.stages.1.seconds"),
+           ("pipelined", "breakdown.pipelined_seconds"))),
+] + [
+    (f"steer-breakdown-{n}", f"`bench steer --breakdown`, {label} closed-loop worlds on the GPU: "
+     "per segment between exposures", f"bench steer --worlds {n} --backend gpu --breakdown --json",
+     None, shown("ms", *[(name, "breakdown.per_segment_ms." + key) for name, key in
+                         (("device round trip", "device_round_trips"),
+                          ("host controllers", "host_controllers"),
+                          ("host records", "host_records"))]))
+    for n, label in ((16, "16"), (10000, "10^4"))
+] + [
     ("field-4096", "`bench field` on the 4096 x 4096 map's points",
      "bench field --resolution 4096x4096 --backend gpu --json", None,
-     [("", "points_per_second", 1.0, "points/s", "fmt"),
-      ("median", "median_seconds", 1.0, "s", "fmt")]),
+     shown("points/s", ("", "points_per_second")) + shown("s", ("median", "median_seconds"))),
 ]
 
 

@@ -33,97 +33,82 @@ const fn b(name: &'static str, index: u32, access: Access) -> Binding {
     }
 }
 
+/// The binding constants of a shader, each with its index, WGSL variable and access, and
+/// `TABLE`, their table in that order: each binding written once.
+macro_rules! bindings {
+    ($($(#[$doc:meta])* $name:ident = $index:literal, $var:literal, $access:ident;)*) => {
+        $($(#[$doc])* pub const $name: u32 = $index;)*
+        /// The table.
+        pub const TABLE: [Binding; [$($index),*].len()] = [$(b($var, $name, $access)),*];
+    };
+}
+use bindings;
+
 /// shaders/field.wgsl.
 pub mod field {
     use super::{b, Access::*, Binding};
-    /// `DispatchParams` of the dispatch.
-    pub const PARAMS: u32 = 0;
-    /// The magnet of the dispatch.
-    pub const MAGNET: u32 = 1;
-    /// The dispatch's work items.
-    pub const ITEMS: u32 = 2;
-    /// The points.
-    pub const POINTS: u32 = 3;
-    /// Field sums, accumulated over magnets.
-    pub const OUT: u32 = 4;
-    /// Interpolation node values.
-    pub const NODES: u32 = 5;
-    /// The table.
-    pub const TABLE: [Binding; 6] = [
-        b("params", PARAMS, Uniform),
-        b("magnet", MAGNET, Uniform),
-        b("items", ITEMS, Read),
-        b("points", POINTS, Read),
-        b("out", OUT, ReadWrite),
-        b("nodes", NODES, ReadWrite),
-    ];
+    super::bindings! {
+        /// `DispatchParams` of the dispatch.
+        PARAMS = 0, "params", Uniform;
+        /// The magnet of the dispatch.
+        MAGNET = 1, "magnet", Uniform;
+        /// The dispatch's work items.
+        ITEMS = 2, "items", Read;
+        /// The points.
+        POINTS = 3, "points", Read;
+        /// Field sums, accumulated over magnets.
+        OUT = 4, "out", ReadWrite;
+        /// Interpolation node values.
+        NODES = 5, "nodes", ReadWrite;
+    }
 }
 
 /// shaders/derive.wgsl.
 pub mod derive {
     use super::{b, Access::*, Binding};
-    /// `DeriveParams`.
-    pub const PARAMS: u32 = 0;
-    /// The field kernel's values.
-    pub const FIELD: u32 = 1;
-    /// The derived values.
-    pub const DERIVED: u32 = 2;
-    /// The table.
-    pub const TABLE: [Binding; 3] = [
-        b("dp", PARAMS, Uniform),
-        b("field", FIELD, Read),
-        b("derived", DERIVED, ReadWrite),
-    ];
+    super::bindings! {
+        /// `DeriveParams`.
+        PARAMS = 0, "dp", Uniform;
+        /// The field kernel's values.
+        FIELD = 1, "field", Read;
+        /// The derived values.
+        DERIVED = 2, "derived", ReadWrite;
+    }
 }
 
 /// shaders/swarm.wgsl.
 pub mod swarm {
     use super::{b, Access::*, Binding};
-    /// `SwarmParams`.
-    pub const PARAMS: u32 = 0;
-    /// Every magnet, packed.
-    pub const MAGNETS: u32 = 1;
-    /// The step clock.
-    pub const CLOCK: u32 = 2;
-    /// Indirect dispatch arguments.
-    pub const ARGS: u32 = 3;
-    /// Field work items.
-    pub const ITEMS: u32 = 4;
-    /// Where the field is evaluated (robots or tile nodes).
-    pub const POINTS: u32 = 5;
-    /// Positions (u, v, w, population).
-    pub const QPOS: u32 = 6;
-    /// Velocities (du, dv, dw, t_enter).
-    pub const QVEL: u32 = 7;
-    /// The field kernel's sums.
-    pub const FIELD: u32 = 8;
-    /// Population constants.
-    pub const POPS: u32 = 9;
-    /// Posts (u, v, radius).
-    pub const POSTS: u32 = 10;
-    /// The work-list table of the plan kernel.
-    pub const LISTS: u32 = 11;
-    /// (group, tile) items of the tile interpolation.
-    pub const TILE_ITEMS: u32 = 12;
-    /// Per design: its magnets and convergence point (one record unless batched).
-    pub const DESIGNS: u32 = 13;
-    /// The table.
-    pub const TABLE: [Binding; 14] = [
-        b("sp", PARAMS, Uniform),
-        b("magnets", MAGNETS, Read),
-        b("clock", CLOCK, ReadWrite),
-        b("args", ARGS, ReadWrite),
-        b("items", ITEMS, ReadWrite),
-        b("points", POINTS, ReadWrite),
-        b("qpos", QPOS, ReadWrite),
-        b("qvel", QVEL, ReadWrite),
-        b("field", FIELD, ReadWrite),
-        b("pops", POPS, Read),
-        b("posts", POSTS, Read),
-        b("lists", LISTS, Read),
-        b("tile_items", TILE_ITEMS, ReadWrite),
-        b("designs", DESIGNS, Read),
-    ];
+    super::bindings! {
+        /// `SwarmParams`.
+        PARAMS = 0, "sp", Uniform;
+        /// Every magnet, packed.
+        MAGNETS = 1, "magnets", Read;
+        /// The step clock.
+        CLOCK = 2, "clock", ReadWrite;
+        /// Indirect dispatch arguments.
+        ARGS = 3, "args", ReadWrite;
+        /// Field work items.
+        ITEMS = 4, "items", ReadWrite;
+        /// Where the field is evaluated (robots or tile nodes).
+        POINTS = 5, "points", ReadWrite;
+        /// Positions (u, v, w, population).
+        QPOS = 6, "qpos", ReadWrite;
+        /// Velocities (du, dv, dw, t_enter).
+        QVEL = 7, "qvel", ReadWrite;
+        /// The field kernel's sums.
+        FIELD = 8, "field", ReadWrite;
+        /// Population constants.
+        POPS = 9, "pops", Read;
+        /// Posts (u, v, radius).
+        POSTS = 10, "posts", Read;
+        /// The work-list table of the plan kernel.
+        LISTS = 11, "lists", Read;
+        /// (group, tile) items of the tile interpolation.
+        TILE_ITEMS = 12, "tile_items", ReadWrite;
+        /// Per design: its magnets and convergence point (one record unless batched).
+        DESIGNS = 13, "designs", Read;
+    }
     /// The bindings of the tile interpolation (`tile_apply_main`): it runs between indirect
     /// dispatches that read `args`, so its bind group leaves `args` out (a buffer bound for
     /// writing cannot be an indirect argument in the same dispatch).

@@ -41,6 +41,28 @@ pub struct SwarmPipeline {
     pub(super) field: FieldPipeline,
 }
 
+/// The swarm kernels compiled on first use, each with what it is specialised to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Kernel {
+    /// The batched field kernel (`batch_field_main`) with far-field orders.
+    BatchField([u32; 3]),
+    /// The fused many-step kernel (`multi_step_main`, shaders/swarm_step.wgsl) with far-field
+    /// orders.
+    MultiStep([u32; 3]),
+    /// The fused many-step kernel that interpolates the field over the workspace tiles
+    /// (`multi_step_tiles_main`), for tiles of this many node layers (1: a plane; SLAB_NODES:
+    /// a slab).
+    MultiStepTiles(usize),
+    /// The batched runs' tile nodes' field (`batch_nodes_main`): every design's nodes from its
+    /// own magnets.
+    BatchNodes,
+    /// The steering kernel (`steer_steps_main`, shaders/steer_step.wgsl) with far-field orders.
+    SteerSteps([u32; 3]),
+    /// The steering kernel with the field from tiles (`steer_steps_tiles_main`), for tiles of
+    /// this many node layers.
+    SteerStepsTiles(usize),
+}
+
 impl SwarmPipeline {
     /// Compiles the kernels on `ctx`'s device.
     pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
@@ -113,60 +135,31 @@ impl SwarmPipeline {
         })
     }
 
-    /// The batched field kernel with far-field orders `orders` (compiled on first use).
-    pub(super) fn batch_field(
+    /// The kernel `k`, compiled for its specialisation on first use.
+    pub(super) fn kernel(
         &self,
         ctx: &GpuContext,
-        orders: [u32; 3],
+        k: Kernel,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
-        self.specialised(ctx, "batch_field_main", orders, &self.pipeline_layout)
-    }
-
-    /// The fused many-step kernel (shaders/swarm_step.wgsl) with far-field orders `orders`.
-    pub(super) fn multi_step(
-        &self,
-        ctx: &GpuContext,
-        orders: [u32; 3],
-    ) -> Result<wgpu::ComputePipeline, GpuError> {
-        self.specialised(ctx, "multi_step_main", orders, &self.fused_layout)
-    }
-
-    /// The fused many-step kernel that interpolates the field over the workspace tiles
-    /// (`multi_step_tiles_main`), for tiles of `layers` node layers (1: a plane; SLAB_NODES:
-    /// a slab).
-    pub(super) fn multi_step_tiles(
-        &self,
-        ctx: &GpuContext,
-        layers: usize,
-    ) -> Result<wgpu::ComputePipeline, GpuError> {
-        self.tiles_kernel(ctx, "multi_step_tiles_main", layers, &self.fused_layout)
-    }
-
-    /// The batched runs' tile nodes' field (`batch_nodes_main`): every design's nodes from
-    /// its own magnets.
-    pub(super) fn batch_nodes(&self, ctx: &GpuContext) -> Result<wgpu::ComputePipeline, GpuError> {
-        let entry = "batch_nodes_main";
-        self.specialised_with(ctx, entry, [0; 3], &[], &self.pipeline_layout)
-    }
-
-    /// The steering kernel (`steer_steps_main`, shaders/steer_step.wgsl) with far-field orders
-    /// `orders`.
-    pub(super) fn steer_steps(
-        &self,
-        ctx: &GpuContext,
-        orders: [u32; 3],
-    ) -> Result<wgpu::ComputePipeline, GpuError> {
-        self.specialised(ctx, "steer_steps_main", orders, &self.steer_layout)
-    }
-
-    /// The steering kernel with the field from tiles (`steer_steps_tiles_main`), for tiles of
-    /// `layers` node layers.
-    pub(super) fn steer_steps_tiles(
-        &self,
-        ctx: &GpuContext,
-        layers: usize,
-    ) -> Result<wgpu::ComputePipeline, GpuError> {
-        self.tiles_kernel(ctx, "steer_steps_tiles_main", layers, &self.steer_layout)
+        let (direct, fused, steer) = (
+            &self.pipeline_layout,
+            &self.fused_layout,
+            &self.steer_layout,
+        );
+        match k {
+            Kernel::BatchField(orders) => self.specialised(ctx, "batch_field_main", orders, direct),
+            Kernel::MultiStep(orders) => self.specialised(ctx, "multi_step_main", orders, fused),
+            Kernel::MultiStepTiles(layers) => {
+                self.tiles_kernel(ctx, "multi_step_tiles_main", layers, fused)
+            }
+            Kernel::BatchNodes => {
+                self.specialised_with(ctx, "batch_nodes_main", [0; 3], &[], direct)
+            }
+            Kernel::SteerSteps(orders) => self.specialised(ctx, "steer_steps_main", orders, steer),
+            Kernel::SteerStepsTiles(layers) => {
+                self.tiles_kernel(ctx, "steer_steps_tiles_main", layers, steer)
+            }
+        }
     }
 
     /// Entry `entry` specialised to tiles of `layers` node layers.

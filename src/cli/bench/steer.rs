@@ -106,6 +106,11 @@ pub fn run(args: &BenchSteerArgs) -> anyhow::Result<()> {
             "host_controllers_s": p.plan_s,
             "device_round_trips_s": p.device_s,
             "host_records_s": p.records_s,
+            "per_segment_ms": {
+                "host_controllers": 1e3 * p.plan_s / p.segments.max(1) as f64,
+                "device_round_trips": 1e3 * p.device_s / p.segments.max(1) as f64,
+                "host_records": 1e3 * p.records_s / p.segments.max(1) as f64,
+            },
         })),
         "version": env!("CARGO_PKG_VERSION"),
     });

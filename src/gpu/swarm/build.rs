@@ -4,6 +4,7 @@
 use super::designs::{self, RunTiles};
 use super::*;
 use crate::gpu::layout::GpuDesign;
+use crate::gpu::swarm_pipeline::Kernel;
 
 /// The float32 constants of one population.
 fn gpu_population(pc: &crate::swarm::step::PopConstants) -> GpuPopulation {
@@ -375,7 +376,10 @@ impl SwarmRun {
             n,
             order,
             designs: match batch {
-                Some(b) => Some((b.designs.len(), pipe.batch_field(ctx, b.far_orders())?)),
+                Some(b) => Some((
+                    b.designs.len(),
+                    pipe.kernel(ctx, Kernel::BatchField(b.far_orders()))?,
+                )),
                 None => None,
             },
             per_design,

@@ -9,6 +9,7 @@ use glam::DVec3;
 use super::{buffer, dispatch_dims, read_staging, RobotState};
 use super::{GpuContext, GpuError, StepProfile, StepStage, SwarmPipeline, SwarmRun};
 use crate::gpu::shared::GROUP;
+use crate::gpu::swarm_pipeline::Kernel;
 use crate::swarm::field_tiles::FieldTiles;
 
 /// Bytes of output frames one fused dispatch may hold on the device (and read back at once).
@@ -147,7 +148,7 @@ impl SwarmRun {
             self.evaluate_field_sums(ctx, pipe, false);
             self.set_flag(ctx, super::flag::NODES_ONLY, false);
         } else {
-            let kernel = pipe.batch_nodes(ctx)?;
+            let kernel = pipe.kernel(ctx, Kernel::BatchNodes)?;
             let nodes = self.params.n_points - self.params.node_first;
             let (x, y) = dispatch_dims(nodes.div_ceil(GROUP as u32));
             let enc = ctx.encode_pass("swarm batched tile nodes", |pass| {
@@ -170,9 +171,9 @@ impl SwarmRun {
     ) -> Result<wgpu::ComputePipeline, GpuError> {
         if let Some(layers) = self.fused_tiles().map(|t| t.nodes[2]) {
             self.evaluate_nodes(ctx, pipe)?;
-            return pipe.multi_step_tiles(ctx, layers);
+            return pipe.kernel(ctx, Kernel::MultiStepTiles(layers));
         }
-        pipe.multi_step(ctx, self.fused_orders)
+        pipe.kernel(ctx, Kernel::MultiStep(self.fused_orders))
     }
 
     /// The most steps of one dispatch of a fused kernel of far orders `orders` on this device.

@@ -12,6 +12,7 @@ use super::fused::{
 use super::fused::{CPU_DEVICE_LOOP_BUDGET, MAX_STEPS_PER_DISPATCH};
 use super::{buffer, f4, from_sample, read_staging, RobotState};
 use super::{GpuContext, GpuError, GpuMagnet, SwarmPipeline, SwarmRun};
+use crate::gpu::swarm_pipeline::Kernel;
 use crate::physics::{CuboidMagnet, FieldSample};
 use crate::swarm::batch::{far_orders_shifted, shift_box};
 
@@ -295,16 +296,14 @@ impl SwarmRun {
                 Some(layers) => {
                     self.evaluate_nodes(ctx, pipe)?;
                     self.tiled_segments += 1;
-                    pipe.steer_steps_tiles(ctx, layers)?
+                    pipe.kernel(ctx, Kernel::SteerStepsTiles(layers))?
                 }
                 // The far orders of the workspace's box widened by the shifts', as the swarm's
                 // own where the arm keeps the robots' field points in the workspace.
                 None => {
                     let (lo, hi) = span;
-                    pipe.steer_steps(
-                        ctx,
-                        far_orders_shifted(&self.actuator, &self.workspace, lo, hi),
-                    )?
+                    let orders = far_orders_shifted(&self.actuator, &self.workspace, lo, hi);
+                    pipe.kernel(ctx, Kernel::SteerSteps(orders))?
                 }
             };
             let tiled = layers.is_some();
