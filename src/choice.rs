@@ -11,7 +11,7 @@ pub trait Choice: Copy + PartialEq + Send + Sync + 'static {
 }
 
 /// Implements [`Choice`] (from the type's `ALL` table of value, word and help), `FromStr`
-/// (the error naming the choice as `$what`) and `Display` (the word) for a choice.
+/// (the error naming the choice as `$what`), `Display` and `name()` (the word) for a choice.
 macro_rules! named_choice {
     ($t:ty, $what:expr) => {
         impl $crate::choice::Choice for $t {
@@ -24,6 +24,13 @@ macro_rules! named_choice {
             type Err = $crate::choice::UnknownChoice;
             fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
                 $crate::choice::parse($what, s)
+            }
+        }
+
+        impl $t {
+            /// The word that names this value, as the command line and the manifests spell it.
+            pub fn name(self) -> &'static str {
+                $crate::choice::word(self)
             }
         }
 

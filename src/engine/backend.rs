@@ -32,11 +32,6 @@ impl Backend {
         ),
         (Self::Cpu, "cpu", "the f64 CPU reference, on all cores"),
     ];
-
-    /// The word of this choice.
-    pub fn name(self) -> &'static str {
-        crate::choice::word(self)
-    }
 }
 
 crate::choice::named_choice!(Backend, "backend");

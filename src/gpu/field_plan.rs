@@ -112,11 +112,6 @@ impl PlanGoal {
              more evaluations than their pipelines cost to compile",
         ),
     ];
-
-    /// The name in manifests, as on the command line.
-    pub fn name(self) -> &'static str {
-        crate::choice::word(self)
-    }
 }
 
 crate::choice::named_choice!(PlanGoal, "plan");

@@ -72,11 +72,6 @@ impl ExrCompression {
         (Self::Piz, "piz", "wavelet and Huffman, 32 lines per block"),
     ];
 
-    /// The name, as the flag and the manifest spell it.
-    pub fn name(self) -> &'static str {
-        crate::choice::word(self)
-    }
-
     /// The exr crate's compression.
     pub fn to_exr(self) -> Compression {
         match self {

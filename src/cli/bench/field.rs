@@ -45,9 +45,8 @@ pub struct BenchFieldArgs {
     /// kernel, each dispatch submitted alone (GPU backend only).
     #[arg(long)]
     pub breakdown: bool,
-    /// What the GPU kernel's plan minimises: throughput (the kernel time; the default) or
-    /// single-run (the plan of a `field` map, which also counts the pipelines it compiles);
-    /// docs/gpu.md, "Long rows only where they pay".
+    /// What the GPU kernel's plan minimises (the values below; a `field` map's is
+    /// single-run); docs/gpu.md, "Long rows only where they pay".
     #[arg(long, value_parser = choice::<PlanGoal>(), default_value_t = PlanGoal::Throughput)]
     pub plan: PlanGoal,
     /// Print one JSON object.

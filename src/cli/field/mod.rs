@@ -83,8 +83,8 @@ pub struct FieldArgs {
     /// (and writes the same bytes). Needs disk for the raw float32 chunks; docs/output.md.
     #[arg(long)]
     pub resume: bool,
-    /// EXR block compression (all lossless): none, rle, zips (zlib per line), zip (zlib per
-    /// 16 lines), piz (wavelet). Sizes and times: docs/output.md.
+    /// EXR block compression, all lossless (the values below); sizes and times:
+    /// docs/output.md.
     #[arg(long, value_parser = choice::<ExrCompression>(), default_value_t = ExrCompression::Zip)]
     pub exr_compression: ExrCompression,
     /// Level of zip and zips blocks: 0 (the default, the fastest: the block's channel lines
@@ -98,9 +98,8 @@ pub struct FieldArgs {
     /// (GPU: 1 Mi points or the device's buffer limits; CPU: 262144); docs/output.md.
     #[arg(long)]
     pub chunk_points: Option<usize>,
-    /// What the GPU kernel's plan minimises: single-run (the map's wall time, compiling
-    /// included) or throughput (the kernel time alone, `bench field`'s plan). Both are within
-    /// the same tolerances of the f64 field; docs/gpu.md, "Long rows only where they pay".
+    /// What the GPU kernel's plan minimises (the values below); both are within the same
+    /// tolerances of the f64 field; docs/gpu.md, "Long rows only where they pay".
     #[arg(long, value_parser = choice::<PlanGoal>(), default_value_t = PlanGoal::SingleRun)]
     pub plan: PlanGoal,
 }
