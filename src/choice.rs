@@ -36,7 +36,7 @@ macro_rules! named_choice {
 
         impl std::fmt::Display for $t {
             fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-                f.write_str($crate::choice::word(*self))
+                f.write_str(self.name())
             }
         }
     };

@@ -8,6 +8,8 @@ use anyhow::{bail, Context};
 use clap::{Args, ValueEnum};
 use glam::DVec3;
 
+use super::choices::{choice, Backend};
+
 use magswarm::analysis::Plane;
 use magswarm::grid::BoxGrid;
 use magswarm::scene::Scene;
@@ -73,8 +75,8 @@ pub fn range_arg(name: &str, r: &[f64]) -> anyhow::Result<[f64; 2]> {
 #[derive(Debug, Clone, Args)]
 pub struct SwarmEngineArgs {
     /// Engine.
-    #[arg(long, value_parser = super::choices::choice::<super::choices::Backend>(), default_value_t = super::choices::Backend::Auto)]
-    pub backend: super::choices::Backend,
+    #[arg(long, value_parser = choice::<Backend>(), default_value_t = Backend::Auto)]
+    pub backend: Backend,
     /// Steps per GPU dispatch where every robot's field is evaluated directly (1 to 65536,
     /// within the device's limit; default: about 2 M robot steps a dispatch). Results do not
     /// depend on it (docs/gpu.md, "Many steps per dispatch").

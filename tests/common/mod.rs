@@ -260,15 +260,22 @@ pub fn gpu(test: &str) -> Option<magswarm::gpu::GpuContext> {
 /// A test's device, the kernels it tests compiled on it, and its fresh random stream.
 pub type GpuKit<P> = (magswarm::gpu::GpuContext, P, Rng);
 
-/// [`gpu`], the kernels `make` compiles on it and the test's fresh random stream; None (the
-/// test skipped) without a GPU.
+/// [`gpu`] and the kernels `make` compiles on it; None (the test skipped) without a GPU.
+fn gpu_with<P, E: std::fmt::Debug>(
+    test: &str,
+    make: impl FnOnce(&magswarm::gpu::GpuContext) -> Result<P, E>,
+) -> Option<(magswarm::gpu::GpuContext, P)> {
+    let ctx = gpu(test)?;
+    let kernels = make(&ctx).unwrap();
+    Some((ctx, kernels))
+}
+
+/// [`gpu_with`] and the test's fresh random stream.
 fn gpu_kit<P, E: std::fmt::Debug>(
     test: &str,
     make: impl FnOnce(&magswarm::gpu::GpuContext) -> Result<P, E>,
 ) -> Option<GpuKit<P>> {
-    let ctx = gpu(test)?;
-    let kernels = make(&ctx).unwrap();
-    Some((ctx, kernels, Rng::fresh(test)))
+    gpu_with(test, make).map(|(ctx, kernels)| (ctx, kernels, Rng::fresh(test)))
 }
 
 /// The set-up of every swarm kernel test: [`gpu_kit`] with the swarm's kernels.
@@ -281,18 +288,15 @@ pub fn gpu_field(test: &str) -> Option<GpuKit<magswarm::gpu::field::FieldPipelin
     gpu_kit(test, magswarm::gpu::field::FieldPipeline::new)
 }
 
-/// The device and the swarm kernels compiled on it, or `None` (said loudly, as [`gpu`] says
-/// it) without an adapter.
+/// The device and the swarm kernels compiled on it (no random stream), or `None` (said
+/// loudly, as [`gpu`] says it) without an adapter.
 pub fn swarm_device(
     test: &str,
 ) -> Option<(
     magswarm::gpu::GpuContext,
     magswarm::gpu::swarm::SwarmPipeline,
 )> {
-    gpu(test).map(|ctx| {
-        let pipe = magswarm::gpu::swarm::SwarmPipeline::new(&ctx).unwrap();
-        (ctx, pipe)
-    })
+    gpu_with(test, magswarm::gpu::swarm::SwarmPipeline::new)
 }
 
 /// What stderr said.

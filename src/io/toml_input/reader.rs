@@ -97,9 +97,7 @@ impl<'a> TableNode<'a> {
     /// The sub-table at `key`; when it is missing, an error naming its path and `what` it
     /// should hold ("missing; expected {what}", as [`Self::require`] says of a value).
     pub fn require_table(&self, key: &str, what: &str) -> Result<TableNode<'a>, SceneError> {
-        self.subtable(key)?.ok_or_else(|| {
-            SceneError::invalid(join(&self.path, key), format!("missing; expected {what}"))
-        })
+        self.require(key, what)?.table()
     }
 }
 
