@@ -44,7 +44,7 @@ fn disturbance_sums(k: u32, idx: u32, q: vec3<f32>) -> Sums2 {
 fn steer_advance(r: FusedRobot, idx: u32, first: u32, k: u32, q: vec4<f32>, vel: vec4<f32>,
                  field: Sums2) -> Advanced {
     var f = field;
-    if (clock[3] > 0u) {
+    if (compiled_with(FLAG_DISTURBERS) && clock[3] > 0u) {
         let g = disturbance_sums(k, idx, q.xyz);
         f.a = f.a + g.a;
         f.c = f.c + g.c;

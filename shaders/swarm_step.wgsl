@@ -3,6 +3,26 @@
 // from swarm.wgsl and cuboid.wgsl, which src/gpu/shaders.rs assembles with this file. CPU twins:
 // step_robot (src/swarm/step.rs), batched_field (src/swarm/batch.rs), noise (src/swarm/noise.rs).
 
+// The step's options a pipeline is compiled with (FLAG_* bits, docs/gpu.md, "Steps
+// specialised to the run"): an option outside STEP_FLAGS is compiled out, one inside is still
+// taken only where sp.flags has it. llvmpipe runs the body of every `if` for all lanes, masked,
+// whatever the condition, so a step that carries the Brownian kicks, the posts, the magnet
+// contacts and the perturbation magnets pays for them in a run that has none. The default,
+// all of them, serves the per-step kernel step_main (any run); the fused and steering kernels
+// are compiled for their run's options (SwarmRun::step_flags).
+override STEP_FLAGS: u32 = 0xffffffffu;
+
+// Whether the pipeline was compiled with option `bit` (the posts and the perturbation
+// magnets, whose counts the kernels read at run time, are options of STEP_FLAGS alone).
+fn compiled_with(bit: u32) -> bool {
+    return (STEP_FLAGS & bit) != 0u;
+}
+
+// Whether the step takes option `bit`: compiled in, and the run's.
+fn step_option(bit: u32) -> bool {
+    return compiled_with(bit) && (sp.flags & bit) != 0u;
+}
+
 fn noise_hash(x_in: u32) -> u32 {
     var x = x_in;
     x = x ^ (x >> 16u);
@@ -76,90 +96,13 @@ fn magnet_overlap(mg: Magnet, p: vec3<f32>, r: f32) -> vec4<f32> {
     return vec4<f32>(r + depth[k], rot * n);
 }
 
-// A robot's state after a step: (u, v, w, population) and (du, dv, dw, t_enter).
-struct Advanced {
-    q: vec4<f32>,
-    vel: vec4<f32>,
-};
-
-// The actuator-frame point of plane coordinates q.
-fn plane_point(q: vec3<f32>) -> vec3<f32> {
-    return sp.origin.xyz + sp.eu.xyz * q.x + sp.ev.xyz * q.y + sp.en.xyz * q.z;
-}
-
-// One step of a robot of population `pop` (pops[q.w]) and design `dr` (design_of of its slot;
-// its own index `robot` keys the noise with `step`) from state (q, vel) in the field whose sums
-// are (fa, fc): B in fa.xyz, the Jacobian's independent entries in fa.w and fc (the layout of
-// field.wgsl's sums). The callers read pop and dr once per robot, not once per step: a read
-// indexed per lane is a gather on llvmpipe (docs/gpu.md, "Many steps per dispatch").
-fn advance_robot(pop: Population, dr: Design, robot: u32, step: u32, q: vec4<f32>,
-                 vel: vec4<f32>, fa: vec4<f32>, fc: vec4<f32>) -> Advanced {
-    let b = fa.xyz;
-    let jac = mat3x3<f32>(
-        vec3<f32>(fa.w, fc.x, fc.y),
-        vec3<f32>(fc.x, fc.z, fc.w),
-        vec3<f32>(fc.y, fc.w, -(fa.w + fc.z)),
-    );
-    let r = pop.weight.w;
-    let f = pop.mag.x * (jac * magnetization(pop, b)) + pop.weight.xyz;
-    var fq = vec3<f32>(dot(f, sp.eu.xyz), dot(f, sp.ev.xyz), dot(f, sp.en.xyz));
-    let slab = (sp.flags & FLAG_SLAB) != 0u;
-    let w_hi = select(0.0, sp.bound.w - r, slab);
-    let w_lo = -w_hi;
-    var normal = 0.0;
-    if (!slab) {
-        normal = abs(fq.z);
-        fq.z = 0.0;
-    } else if (q.z <= w_lo && fq.z < 0.0) {
-        normal = -fq.z;
-        fq.z = 0.0;
-    } else if (q.z >= w_hi && fq.z > 0.0) {
-        normal = fq.z;
-        fq.z = 0.0;
-    }
-    let mu = sp.bound.z;
-    if (mu > 0.0 && normal > 0.0) {
-        let ft = length(fq.xy);
-        let keep = select(0.0, max(1.0 - mu * normal / ft, 0.0), ft > 0.0);
-        fq = vec3<f32>(fq.xy * keep, fq.z);
-    }
-    let vt = fq * pop.mag.w;
-    let h = sp.dt;
-    let overdamped = (sp.flags & FLAG_OVERDAMPED) != 0u;
-    var nq: vec3<f32>;
-    var nv: vec3<f32>;
-    if (overdamped) {
-        nq = q.xyz + vt * h;
-        nv = vt;
-    } else {
-        nq = q.xyz + vt * h + (vel.xyz - vt) * pop.motion.y;
-        nv = vt + (vel.xyz - vt) * pop.motion.x;
-    }
-    if ((sp.flags & FLAG_BROWNIAN) != 0u) {
-        let p0 = normal_pair(robot, step, 0u);
-        let p1 = normal_pair(robot, step, 1u);
-        let p2 = normal_pair(robot, step, 2u);
-        let xi1 = vec3<f32>(p0.x, p1.x, p2.x);
-        let xi2 = vec3<f32>(p0.y, p1.y, p2.y);
-        nq = nq + pop.motion.w * xi1 + pop.noise.x * xi2;
-        if (!overdamped) {
-            nv = nv + pop.motion.z * xi1;
-        }
-    }
-    if (!slab) {
-        nq.z = 0.0;
-        nv.z = 0.0;
-    } else if (nq.z < w_lo) {
-        nq.z = w_lo;
-        nv.z = max(nv.z, 0.0);
-    } else if (nq.z > w_hi) {
-        nq.z = w_hi;
-        nv.z = min(nv.z, 0.0);
-    }
-    // Posts: the first contact along the move, sliding along the post; then a push-out pass.
-    var start = q.xy;
-    var p1 = nq.xy;
-    var v2 = nv.xy;
+// Posts (collide_posts in src/swarm/step.rs): moving from q0 towards q1 with in-plane
+// velocity v, the first contact along the move, sliding along the post; then a push-out
+// pass. The position (xy) and velocity (zw) after them.
+fn slide_on_posts(q0: vec2<f32>, q1: vec2<f32>, v: vec2<f32>, r: f32) -> vec4<f32> {
+    var start = q0;
+    var p1 = q1;
+    var v2 = v;
     for (var k = 0u; k < sp.n_obstacles; k = k + 1u) {
         let o = posts[k];
         let rr = o.z + r;
@@ -213,8 +156,112 @@ fn advance_robot(pop: Population, dr: Design, robot: u32, step: u32, q: vec4<f32
             break;
         }
     }
+    return vec4<f32>(p1, v2);
+}
+
+// Whether a robot of radius r at p overlaps a post by more than the margin (inside_any_post
+// in src/swarm/step.rs).
+fn overlaps_post(p: vec2<f32>, r: f32) -> bool {
+    var stuck = false;
+    for (var k = 0u; k < sp.n_obstacles; k = k + 1u) {
+        let o = posts[k];
+        let rr = (o.z + r) * (1.0 - POST_MARGIN);
+        let rel = p - o.xy;
+        stuck = stuck || dot(rel, rel) < rr * rr;
+    }
+    return stuck;
+}
+
+// A robot's state after a step: (u, v, w, population) and (du, dv, dw, t_enter).
+struct Advanced {
+    q: vec4<f32>,
+    vel: vec4<f32>,
+};
+
+// The actuator-frame point of plane coordinates q.
+fn plane_point(q: vec3<f32>) -> vec3<f32> {
+    return sp.origin.xyz + sp.eu.xyz * q.x + sp.ev.xyz * q.y + sp.en.xyz * q.z;
+}
+
+// One step of a robot of population `pop` (pops[q.w]) and design `dr` (design_of of its slot;
+// its own index `robot` keys the noise with `step`) from state (q, vel) in the field whose sums
+// are (fa, fc): B in fa.xyz, the Jacobian's independent entries in fa.w and fc (the layout of
+// field.wgsl's sums). The callers read pop and dr once per robot, not once per step: a read
+// indexed per lane is a gather on llvmpipe (docs/gpu.md, "Many steps per dispatch").
+fn advance_robot(pop: Population, dr: Design, robot: u32, step: u32, q: vec4<f32>,
+                 vel: vec4<f32>, fa: vec4<f32>, fc: vec4<f32>) -> Advanced {
+    let b = fa.xyz;
+    let jac = mat3x3<f32>(
+        vec3<f32>(fa.w, fc.x, fc.y),
+        vec3<f32>(fc.x, fc.z, fc.w),
+        vec3<f32>(fc.y, fc.w, -(fa.w + fc.z)),
+    );
+    let r = pop.weight.w;
+    let f = pop.mag.x * (jac * magnetization(pop, b)) + pop.weight.xyz;
+    var fq = vec3<f32>(dot(f, sp.eu.xyz), dot(f, sp.ev.xyz), dot(f, sp.en.xyz));
+    let slab = step_option(FLAG_SLAB);
+    let w_hi = select(0.0, sp.bound.w - r, slab);
+    let w_lo = -w_hi;
+    var normal = 0.0;
+    if (!slab) {
+        normal = abs(fq.z);
+        fq.z = 0.0;
+    } else if (q.z <= w_lo && fq.z < 0.0) {
+        normal = -fq.z;
+        fq.z = 0.0;
+    } else if (q.z >= w_hi && fq.z > 0.0) {
+        normal = fq.z;
+        fq.z = 0.0;
+    }
+    let mu = sp.bound.z;
+    if (mu > 0.0 && normal > 0.0) {
+        let ft = length(fq.xy);
+        let keep = select(0.0, max(1.0 - mu * normal / ft, 0.0), ft > 0.0);
+        fq = vec3<f32>(fq.xy * keep, fq.z);
+    }
+    let vt = fq * pop.mag.w;
+    let h = sp.dt;
+    let overdamped = step_option(FLAG_OVERDAMPED);
+    var nq: vec3<f32>;
+    var nv: vec3<f32>;
+    if (overdamped) {
+        nq = q.xyz + vt * h;
+        nv = vt;
+    } else {
+        nq = q.xyz + vt * h + (vel.xyz - vt) * pop.motion.y;
+        nv = vt + (vel.xyz - vt) * pop.motion.x;
+    }
+    if (step_option(FLAG_BROWNIAN)) {
+        let p0 = normal_pair(robot, step, 0u);
+        let p1 = normal_pair(robot, step, 1u);
+        let p2 = normal_pair(robot, step, 2u);
+        let xi1 = vec3<f32>(p0.x, p1.x, p2.x);
+        let xi2 = vec3<f32>(p0.y, p1.y, p2.y);
+        nq = nq + pop.motion.w * xi1 + pop.noise.x * xi2;
+        if (!overdamped) {
+            nv = nv + pop.motion.z * xi1;
+        }
+    }
+    if (!slab) {
+        nq.z = 0.0;
+        nv.z = 0.0;
+    } else if (nq.z < w_lo) {
+        nq.z = w_lo;
+        nv.z = max(nv.z, 0.0);
+    } else if (nq.z > w_hi) {
+        nq.z = w_hi;
+        nv.z = min(nv.z, 0.0);
+    }
+    // Posts: the first contact along the move, then push-out passes.
+    var p1 = nq.xy;
+    var v2 = nv.xy;
+    if (compiled_with(FLAG_POSTS)) {
+        let slid = slide_on_posts(q.xy, nq.xy, nv.xy, r);
+        p1 = slid.xy;
+        v2 = slid.zw;
+    }
     // Boundary.
-    if ((sp.flags & FLAG_CIRCLE) != 0u) {
+    if (step_option(FLAG_CIRCLE)) {
         let m = sp.bound.x - r;
         let rho = length(p1);
         if (rho > m) {
@@ -235,21 +282,16 @@ fn advance_robot(pop: Population, dr: Design, robot: u32, step: u32, q: vec4<f32
     }
     // Still overlapping a post (an unsettled notch, or a post at the boundary): stay where
     // it was, at rest; the previous position was valid.
-    var stuck = false;
-    for (var k = 0u; k < sp.n_obstacles; k = k + 1u) {
-        let o = posts[k];
-        let rr = (o.z + r) * (1.0 - POST_MARGIN);
-        let rel = p1 - o.xy;
-        stuck = stuck || dot(rel, rel) < rr * rr;
-    }
-    if (stuck) {
-        p1 = q.xy;
-        v2 = vec2<f32>(0.0);
+    if (compiled_with(FLAG_POSTS)) {
+        if (overlaps_post(p1, r)) {
+            p1 = q.xy;
+            v2 = vec2<f32>(0.0);
+        }
     }
     // Magnets the workspace cuts are obstacles (flag bit 6; collide_magnets in
     // src/swarm/step.rs): pushed out within the plane, or back to the previous position.
     let m_end = dr.magnets.x + dr.magnets.y;
-    if ((sp.flags & FLAG_MAGNET_CONTACTS) != 0u) {
+    if (step_option(FLAG_MAGNET_CONTACTS)) {
         var blocked = false;
         for (var m = dr.magnets.x; m < m_end; m = m + 1u) {
             let mg = magnets[m];

@@ -249,3 +249,128 @@ fn frames_recorded_on_the_device_are_the_states_read_back_frame_by_frame() {
         assert_eq!(bits(&last), expected.last().unwrap().1);
     }
 }
+
+/// A one-design batch of `text` (a scene) with `dynamics` and Brownian kicks on or off, the
+/// field direct at every robot (the per-step path's batched field is then the fused kernel's).
+fn batch_of(text: &str, dynamics: &str, brownian: bool) -> BatchLayout {
+    let text = text
+        .replace(
+            "dynamics = \"inertial\"",
+            &format!("dynamics = \"{dynamics}\""),
+        )
+        .replace("brownian = false", &format!("brownian = {brownian}"));
+    let scene = Scene::from_toml_str(&text, "edited").unwrap_or_else(|e| panic!("{e}"));
+    let mut spec = scene.swarm.clone().unwrap();
+    spec.simulation.field = magswarm::swarm::model::FieldEvaluation::Direct;
+    let setup = SwarmSetup::new(&spec, None);
+    BatchLayout::new(&[(&scene.actuator, &setup)]).unwrap()
+}
+
+/// The default scene with five robots at plane points `starts` (u, v) in a circle of 9 mm,
+/// and `posts` (u, v, radius) with friction 0.2.
+fn posts_scene(starts: &[[f64; 2]], posts: &[[f64; 3]]) -> String {
+    let at: Vec<String> = starts
+        .iter()
+        .map(|[u, v]| format!("[{u:?}, 0.0, {:?}]", 0.059 + v))
+        .collect();
+    let mut friction = "friction = 0.2".to_string();
+    for [u, v, r] in posts {
+        friction += &format!("\n[[workspace.obstacle]]\ncenter = [{u:?}, {v:?}]\nradius = {r:e}");
+    }
+    magswarm::scene::DEFAULT_SCENE_TOML
+        .replace(
+            "boundary = { shape = \"rectangle\", size = [0.03, 0.02] }",
+            "boundary = { shape = \"circle\", radius = 0.009 }",
+        )
+        .replace("count = 200\n", "")
+        .replace(
+            "random = { u = [-0.0145, 0.0145], v = [-0.0095, 0.0095] }",
+            &format!("positions = [{}]", at.join(", ")),
+        )
+        .replace("friction = 0.0", &friction)
+}
+
+/// The paper's actuator with the workspace through its magnets and robots 0.5 mm or more from
+/// them (as robots_cannot_enter_a_magnet in tests/swarm_dynamics/contacts.rs).
+fn magnets_cut_scene() -> String {
+    let base = Scene::paper_scene();
+    let mut at = Vec::new();
+    for i in 0..12 {
+        for j in 0..6 {
+            let p = DVec3::new(-0.0143 + 0.0026 * i as f64, 0.0, 0.0045 + 0.0017 * j as f64);
+            if base.actuator.magnets.iter().all(|m| m.distance(p) > 5e-4) {
+                at.push(format!("[{:?}, 0.0, {:?}]", p.x, p.z));
+            }
+        }
+    }
+    magswarm::scene::PAPER_SCENE_TOML
+        .replace("origin = [0.0, 0.0, 0.059]", "origin = [0.0, 0.0, 0.004]")
+        .replace("count = 200\n", "")
+        .replace(
+            "random = { u = [-0.0145, 0.0145], v = [-0.0095, 0.0095] }",
+            &format!("positions = [{}]", at.join(", ")),
+        )
+}
+
+/// The fused kernel is compiled for its run's step options (docs/gpu.md, "Steps specialised
+/// to the run": the others compiled out), the per-step kernel with all of them, each taken
+/// where the run's flags say. With posts, a circle and friction, or magnets the workspace
+/// cuts, inertial or overdamped, with Brownian kicks or without, the two give the same bits;
+/// and the posts and the contacts were in the fused kernel: without them it ends elsewhere.
+#[test]
+fn fused_kernels_compiled_for_their_run_are_the_all_options_kernel_bit_for_bit() {
+    let test = "fused_kernels_compiled_for_their_run_are_the_all_options_kernel_bit_for_bit";
+    let Some((ctx, pipe, _rng)) = common::gpu_swarm(test) else {
+        return;
+    };
+    // Robots heading for the centre, three with a post in their way.
+    let starts = [
+        [0.006, 0.0],
+        [-0.004, 0.003],
+        [0.0, -0.006],
+        [0.003, 0.004],
+        [-0.007, -0.002],
+    ];
+    let posts = [
+        [0.0052, 0.0, 3e-4],
+        [-0.0034, 0.00255, 3e-4],
+        [0.0, -0.0052, 2e-4],
+    ];
+    let cases = [
+        (
+            "posts",
+            posts_scene(&starts, &posts),
+            Some(posts_scene(&starts, &[])),
+        ),
+        ("magnets cut", magnets_cut_scene(), None),
+    ];
+    for (name, text, without) in &cases {
+        for (dynamics, brownian) in [
+            ("inertial", false),
+            ("overdamped", true),
+            ("inertial", true),
+        ] {
+            let case = format!("{name}, {dynamics}, Brownian {brownian}");
+            let layout = batch_of(text, dynamics, brownian);
+            let run_of = |layout: &BatchLayout, per_step: bool, contacts: bool| {
+                let mut run = SwarmRun::new_batch(&ctx, &pipe, layout).unwrap();
+                if !contacts {
+                    run.set_magnet_contacts(&ctx, false);
+                }
+                bits(&advanced(&ctx, &pipe, run, 400, None, per_step))
+            };
+            // The first value that differs (seven a robot), not two pages of bits.
+            let differ = |a: &[u64], b: &[u64]| a.iter().zip(b).position(|(x, y)| x != y);
+            let fused = run_of(&layout, false, true);
+            assert_eq!(differ(&fused, &run_of(&layout, true, true)), None, "{case}");
+            let elsewhere = match without {
+                Some(t) => run_of(&batch_of(t, dynamics, brownian), false, true),
+                None => run_of(&layout, false, false),
+            };
+            assert!(
+                differ(&fused, &elsewhere).is_some(),
+                "{case}: the same end without them"
+            );
+        }
+    }
+}

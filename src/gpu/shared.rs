@@ -31,6 +31,17 @@ pub mod flags {
     /// The plan lists only the tile nodes' groups (the fused steps' node evaluation: the robots
     /// take their field from the nodes themselves).
     pub const NODES_ONLY: u32 = 1 << 7;
+    /// The workspace has posts. Only in the step kernels' `STEP_FLAGS` (their counts the
+    /// kernels read at run time), never in `SwarmParams::flags`.
+    pub const POSTS: u32 = 1 << 8;
+    /// The steering worlds have perturbation magnets; as [`POSTS`], only in `STEP_FLAGS`.
+    pub const DISTURBERS: u32 = 1 << 9;
+    /// The options a step kernel is compiled with (its `STEP_FLAGS` override,
+    /// shaders/swarm_step.wgsl): on llvmpipe every `if` runs its body for all lanes, so an
+    /// option compiled in costs its time in every step of a run without it (docs/gpu.md,
+    /// "Steps specialised to the run").
+    pub const STEP_OPTIONS: u32 =
+        SLAB | CIRCLE | OVERDAMPED | BROWNIAN | MAGNET_CONTACTS | POSTS | DISTURBERS;
 }
 
 /// Values of field.wgsl's `MODE` override (see [`super::kernel::Kernel::mode`]), also the
@@ -86,6 +97,8 @@ pub fn constants() -> Vec<(&'static str, &'static str, f64)> {
         ("FLAG_TILES", "u32", flags::TILES as f64),
         ("FLAG_MAGNET_CONTACTS", "u32", flags::MAGNET_CONTACTS as f64),
         ("FLAG_NODES_ONLY", "u32", flags::NODES_ONLY as f64),
+        ("FLAG_POSTS", "u32", flags::POSTS as f64),
+        ("FLAG_DISTURBERS", "u32", flags::DISTURBERS as f64),
         ("MODE_NEAR", "u32", mode::NEAR as f64),
         ("MODE_FAR", "u32", mode::FAR as f64),
         ("MODE_MIXED", "u32", mode::MIXED as f64),

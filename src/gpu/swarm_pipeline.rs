@@ -23,8 +23,8 @@ pub struct SwarmPipeline {
     pub(super) clock: wgpu::ComputePipeline,
     /// Kernels specialised by override constants, by entry point and key: the batched runs'
     /// field (every robot's own design in one dispatch) and the fused many-step kernels (far
-    /// orders, or the tiles' node layers); compiled on first use.
-    specialised: Mutex<HashMap<(&'static str, [u32; 3]), wgpu::ComputePipeline>>,
+    /// orders, or the tiles' node layers, and the step's options); compiled on first use.
+    specialised: Mutex<HashMap<(&'static str, [u32; 4]), wgpu::ComputePipeline>>,
     pipeline_layout: wgpu::PipelineLayout,
     /// The fused kernel's: the swarm's bindings, then its output frames (group 1).
     fused_layout: wgpu::PipelineLayout,
@@ -41,26 +41,28 @@ pub struct SwarmPipeline {
     pub(super) field: FieldPipeline,
 }
 
-/// The swarm kernels compiled on first use, each with what it is specialised to.
+/// The swarm kernels compiled on first use, each with what it is specialised to. The step
+/// kernels' `u32` is the step's options they are compiled with (`STEP_FLAGS`, bits of
+/// [`super::shared::flags::STEP_OPTIONS`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum Kernel {
     /// The batched field kernel (`batch_field_main`) with far-field orders.
     BatchField([u32; 3]),
     /// The fused many-step kernel (`multi_step_main`, shaders/swarm_step.wgsl) with far-field
     /// orders.
-    MultiStep([u32; 3]),
+    MultiStep([u32; 3], u32),
     /// The fused many-step kernel that interpolates the field over the workspace tiles
     /// (`multi_step_tiles_main`), for tiles of this many node layers (1: a plane; SLAB_NODES:
     /// a slab).
-    MultiStepTiles(usize),
+    MultiStepTiles(usize, u32),
     /// The batched runs' tile nodes' field (`batch_nodes_main`): every design's nodes from its
     /// own magnets.
     BatchNodes,
     /// The steering kernel (`steer_steps_main`, shaders/steer_step.wgsl) with far-field orders.
-    SteerSteps([u32; 3]),
+    SteerSteps([u32; 3], u32),
     /// The steering kernel with the field from tiles (`steer_steps_tiles_main`), for tiles of
     /// this many node layers.
-    SteerStepsTiles(usize),
+    SteerStepsTiles(usize, u32),
 }
 
 impl SwarmPipeline {
@@ -148,30 +150,61 @@ impl SwarmPipeline {
         );
         match k {
             Kernel::BatchField(orders) => self.specialised(ctx, "batch_field_main", orders, direct),
-            Kernel::MultiStep(orders) => self.specialised(ctx, "multi_step_main", orders, fused),
-            Kernel::MultiStepTiles(layers) => {
-                self.tiles_kernel(ctx, "multi_step_tiles_main", layers, fused)
+            Kernel::MultiStep(orders, step) => {
+                self.step_kernel(ctx, "multi_step_main", orders, step, fused)
+            }
+            Kernel::MultiStepTiles(layers, step) => {
+                self.tiles_kernel(ctx, "multi_step_tiles_main", layers, step, fused)
             }
             Kernel::BatchNodes => {
-                self.specialised_with(ctx, "batch_nodes_main", [0; 3], &[], direct)
+                self.specialised_with(ctx, "batch_nodes_main", [0; 4], &[], direct)
             }
-            Kernel::SteerSteps(orders) => self.specialised(ctx, "steer_steps_main", orders, steer),
-            Kernel::SteerStepsTiles(layers) => {
-                self.tiles_kernel(ctx, "steer_steps_tiles_main", layers, steer)
+            Kernel::SteerSteps(orders, step) => {
+                self.step_kernel(ctx, "steer_steps_main", orders, step, steer)
+            }
+            Kernel::SteerStepsTiles(layers, step) => {
+                self.tiles_kernel(ctx, "steer_steps_tiles_main", layers, step, steer)
             }
         }
     }
 
-    /// Entry `entry` specialised to tiles of `layers` node layers.
+    /// Step kernel `entry` specialised to tiles of `layers` node layers and the step's options
+    /// `step`.
     fn tiles_kernel(
         &self,
         ctx: &GpuContext,
         entry: &'static str,
         layers: usize,
+        step: u32,
         layout: &wgpu::PipelineLayout,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
-        let consts = [("TILE_LAYERS", layers as f64)];
-        self.specialised_with(ctx, entry, [layers as u32, 0, 0], &consts, layout)
+        let consts = [("TILE_LAYERS", layers as f64), ("STEP_FLAGS", step as f64)];
+        self.specialised_with(ctx, entry, [layers as u32, 0, 0, step], &consts, layout)
+    }
+
+    /// Step kernel `entry` specialised to far orders `orders` and the step's options `step`.
+    fn step_kernel(
+        &self,
+        ctx: &GpuContext,
+        entry: &'static str,
+        orders: [u32; 3],
+        step: u32,
+        layout: &wgpu::PipelineLayout,
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
+        let [nx, ny, nz] = orders.map(f64::from);
+        let consts = [
+            ("BATCH_NX", nx),
+            ("BATCH_NY", ny),
+            ("BATCH_NZ", nz),
+            ("STEP_FLAGS", step as f64),
+        ];
+        self.specialised_with(
+            ctx,
+            entry,
+            [orders[0], orders[1], orders[2], step],
+            &consts,
+            layout,
+        )
     }
 
     fn specialised(
@@ -181,12 +214,10 @@ impl SwarmPipeline {
         orders: [u32; 3],
         layout: &wgpu::PipelineLayout,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
-        let consts = [
-            ("BATCH_NX", orders[0] as f64),
-            ("BATCH_NY", orders[1] as f64),
-            ("BATCH_NZ", orders[2] as f64),
-        ];
-        self.specialised_with(ctx, entry, orders, &consts, layout)
+        let [nx, ny, nz] = orders.map(f64::from);
+        let consts = [("BATCH_NX", nx), ("BATCH_NY", ny), ("BATCH_NZ", nz)];
+        let key = [orders[0], orders[1], orders[2], 0];
+        self.specialised_with(ctx, entry, key, &consts, layout)
     }
 
     /// Entry `entry` compiled with the override constants `consts`, cached under `key`.
@@ -194,7 +225,7 @@ impl SwarmPipeline {
         &self,
         ctx: &GpuContext,
         entry: &'static str,
-        key: [u32; 3],
+        key: [u32; 4],
         consts: &[(&str, f64)],
         layout: &wgpu::PipelineLayout,
     ) -> Result<wgpu::ComputePipeline, GpuError> {

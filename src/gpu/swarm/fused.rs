@@ -8,7 +8,7 @@ use glam::DVec3;
 
 use super::{buffer, dispatch_dims, read_staging, RobotState};
 use super::{GpuContext, GpuError, StepProfile, StepStage, SwarmPipeline, SwarmRun};
-use crate::gpu::shared::GROUP;
+use crate::gpu::shared::{flags, GROUP};
 use crate::gpu::swarm_pipeline::Kernel;
 use crate::swarm::field_tiles::FieldTiles;
 
@@ -171,9 +171,25 @@ impl SwarmRun {
     ) -> Result<wgpu::ComputePipeline, GpuError> {
         if let Some(layers) = self.fused_tiles().map(|t| t.nodes[2]) {
             self.evaluate_nodes(ctx, pipe)?;
-            return pipe.kernel(ctx, Kernel::MultiStepTiles(layers));
+            return pipe.kernel(ctx, Kernel::MultiStepTiles(layers, self.step_flags()));
         }
-        pipe.kernel(ctx, Kernel::MultiStep(self.fused_orders))
+        pipe.kernel(ctx, Kernel::MultiStep(self.fused_orders, self.step_flags()))
+    }
+
+    /// The step's options of this run's step kernels (their `STEP_FLAGS`): its flags' options,
+    /// the posts if it has any and the perturbation magnets if its worlds have any.
+    pub(super) fn step_flags(&self) -> u32 {
+        let posts = if self.workspace.obstacles.is_empty() {
+            0
+        } else {
+            flags::POSTS
+        };
+        let disturbers = if self.disturbers.per_robot == 0 {
+            0
+        } else {
+            flags::DISTURBERS
+        };
+        (self.params.flags & flags::STEP_OPTIONS) | posts | disturbers
     }
 
     /// The most steps of one dispatch of a fused kernel of far orders `orders` on this device.

@@ -30,7 +30,7 @@ pub(super) struct ShiftStore {
 /// `per_robot` records per robot, in slot order, on the device.
 #[derive(Default)]
 pub(super) struct Disturbers {
-    per_robot: usize,
+    pub(super) per_robot: usize,
     buf: Option<wgpu::Buffer>,
     /// The most loop iterations a step's perturbation magnets take (a CPU adapter's loop
     /// budget, `fused::loop_iterations_per_step`): the magnet loop, and per magnet its closed
@@ -296,14 +296,14 @@ impl SwarmRun {
                 Some(layers) => {
                     self.evaluate_nodes(ctx, pipe)?;
                     self.tiled_segments += 1;
-                    pipe.kernel(ctx, Kernel::SteerStepsTiles(layers))?
+                    pipe.kernel(ctx, Kernel::SteerStepsTiles(layers, self.step_flags()))?
                 }
                 // The far orders of the workspace's box widened by the shifts', as the swarm's
                 // own where the arm keeps the robots' field points in the workspace.
                 None => {
                     let (lo, hi) = span;
                     let orders = far_orders_shifted(&self.actuator, &self.workspace, lo, hi);
-                    pipe.kernel(ctx, Kernel::SteerSteps(orders))?
+                    pipe.kernel(ctx, Kernel::SteerSteps(orders, self.step_flags()))?
                 }
             };
             let tiled = layers.is_some();
