@@ -25,11 +25,12 @@ import time
 # (id, what is measured, arguments after the binary with {backend} and {out}, how to read the
 # result: a JSON key of the bench's output, or "wall" for a whole run's seconds, unit, whether
 # larger is better).
-def swarm_bench(robots, what):
-    """`bench swarm` of `robots` robots x 10^4 steps."""
-    return (f"swarm-{robots}", what,
-            f"bench swarm --robots {robots} --steps 10000 --field-resolution none --min-time 0 "
-            "--backend {backend} --json", "robot_steps_per_second", "robot steps/s", True)
+def swarm_bench(robots, what, suffix="", scene=""):
+    """`bench swarm` of `robots` robots x 10^4 steps (of `scene`: ` --scene ...`)."""
+    return (f"swarm-{robots}{suffix}", what,
+            f"bench swarm --robots {robots} --steps 10000 --field-resolution none --min-time 0"
+            f"{scene} --backend {{backend}} --json", "robot_steps_per_second", "robot steps/s",
+            True)
 
 
 def whole_run(id_, what, args):
@@ -52,6 +53,8 @@ ENTRIES = [
      "bench field --backend {backend} --b-only --json", "points_per_second", "points/s", True),
     swarm_bench(1000, "1000 robots x 10^4 steps, the default scene"),
     swarm_bench(200, "200 robots x 10^4 steps (the default scene's swarm size)"),
+    swarm_bench(1000, "as `swarm-1000`, with Brownian kicks (the default scene with "
+                "`simulation.brownian = true`)", "-brownian", " --scene {brownian}"),
     whole_run("swarm-run", "`swarm` on the default scene (200 robots, 10 s)", "swarm"),
     whole_run("basin-32", "`basin --resolution 32x32` (10 s)", "basin --resolution 32x32"),
     ("sweep-batched", "batched basins of 8 designs, 8 x 6 cells, 10 s",
@@ -191,7 +194,7 @@ def result_rows(binary, table):
             _, report = invoke(binary, args, file or "stdout")
         values = ", ".join(f"{label} {shown_value(lookup(report, key) * scale, spec)} {unit}"
                            .strip() for label, key, scale, unit, spec in fields)
-        shown = args.replace("{out}", "OUT").replace("{scenes16}", "FOLDER")
+        shown = shown_args(args)
         rows.append(f"| {ident} | {what} | `magswarm {shown}` | {values} |")
     return rows
 
@@ -225,14 +228,40 @@ def scenes16(tmp):
     return folder
 
 
+def brownian_scene(tmp):
+    """The default scene with Brownian kicks on."""
+    path = os.path.join(tmp, "brownian.toml")
+    with open("scenes/optimized_actuator.toml") as f:
+        text = f.read()
+    if "brownian = false" not in text:
+        sys.exit("scenes/optimized_actuator.toml: no `brownian = false` to turn on")
+    with open(path, "w") as f:
+        f.write(text.replace("brownian = false", "brownian = true"))
+    return path
+
+
+# Inputs a command's arguments name, made in its scratch folder: placeholder -> (the word the
+# table shows, the function that makes it).
+MADE = {"{scenes16}": ("FOLDER", scenes16), "{brownian}": ("BROWNIAN_SCENE", brownian_scene)}
+
+
+def shown_args(args):
+    """`args` as the tables show them: placeholders as words."""
+    args = args.replace("{out}", "OUT")
+    for key, (word, _) in MADE.items():
+        args = args.replace(key, word)
+    return args
+
+
 def invoke(binary, args, report_from=None):
     """Runs `magswarm args` ({out}: a fresh folder) and returns its wall time in seconds and
     its JSON report: stdout's when `report_from` is "stdout", that file of {out} when it names
     one, else None. A failed run ends the script with the command and its stderr."""
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "out")
-        if "{scenes16}" in args:
-            args = args.replace("{scenes16}", scenes16(tmp))
+        for key, (_, make) in MADE.items():
+            if key in args:
+                args = args.replace(key, make(tmp))
         cmd = [binary] + args.replace("{out}", out).split()
         t0 = time.perf_counter()
         done = subprocess.run(cmd, capture_output=True, text=True)
@@ -312,7 +341,7 @@ def main():
         if "cpu" in values:
             ratio = values["gpu"] / values["cpu"] if higher else values["cpu"] / values["gpu"]
         shown = args.replace("{backend}", "gpu|cpu" if len(backends) == 2 else "gpu")
-        shown = shown.replace("{out}", "OUT")
+        shown = shown_args(shown)
         records.append({"id": ident, "what": what, "command": f"magswarm {shown}", "unit": unit,
                         "gpu": values["gpu"], "cpu": values.get("cpu"),
                         "gpu_over_cpu": ratio, "date": now()})
