@@ -17,6 +17,7 @@ import json
 import math
 import os
 import platform
+import re
 import subprocess
 import sys
 import tempfile
@@ -113,6 +114,8 @@ def timings(*keys):
     return shown("s", *[(k, "timings_s." + k) for k in keys])
 
 
+# The box maps of docs/output.md's EXR table, m.
+BOX = "-0.02,0.02,-0.02,0.02,0.03,0.07"
 MAP_1024 = "--resolution 1024x1024 --quantities b,jacobian --backend gpu -q --out {out}"
 MAP_4096 = "--resolution 4096x4096 --quantities b,jacobian --backend gpu"
 FIXED = ("open_device", "compile_pipelines", "first_dispatch", "evaluate_steady", "total")
@@ -164,14 +167,38 @@ MEASURES = [
                           ("host records", "host_records"))]))
     for n, label in ((16, "16"), (10000, "10^4"))
 ] + [
-    ("field-4096", "`bench field` on the 4096 x 4096 map's points",
-     "bench field --resolution 4096x4096 --backend gpu --json", None,
-     shown("points/s", ("", "points_per_second")) + shown("s", ("median", "median_seconds"))),
+    (f"exr-{size}-{name}", f"`field` B + Jacobian {what} on the GPU, EXR {how}: the manifest's "
+     "total and the file's size",
+     f"field {grid} --quantities b,jacobian{flag} --backend gpu -q --out {{out}}",
+     "manifest.json", shown("s", ("total", "timings_s.total"))
+     + [("field.exr", "bytes.field.exr", 1e-6, "MB", "fmt")])
+    for size, what, grid in (
+        ("1024", "1024 x 1024 map", "--resolution 1024x1024"),
+        ("4096", "4096 x 4096 map", "--resolution 4096x4096"),
+        ("8192", "8192 x 8192 map", "--resolution 8192x8192"),
+        ("box-256", "256^3 box", "--box " + BOX + " --resolution 256x256x256"),
+        ("box-512", "512^3 box", "--box " + BOX + " --resolution 512x512x512"))
+    for name, how, flag in (
+        ("none", "`none`", " --exr-compression none"),
+        ("zip", "`zip` (level 0, the default)", ""),
+        ("zip1", "`zip --exr-zip-level 1`", " --exr-zip-level 1"))
+    if (size, name) != ("box-512", "zip1")
+] + [
+    (f"field-{size}", f"`bench field` on the {what}'s points", f"bench field {grid} --backend gpu "
+     "--json", None,
+     shown("points/s", ("", "points_per_second")) + shown("s", ("median", "median_seconds")))
+    for size, what, grid in (
+        ("4096", "4096 x 4096 map", "--resolution 4096x4096"),
+        ("8192", "8192 x 8192 map", "--resolution 8192x8192"),
+        ("box-256", "256^3 box", "--box " + BOX + " --resolution 256x256x256"),
+        ("box-512", "512^3 box", "--box " + BOX + " --resolution 512x512x512"))
 ]
 
 
 def lookup(report, key):
-    """`a.0.b` in nested objects and lists."""
+    """`a.0.b` in nested objects and lists; `bytes.NAME` the size of the run's file NAME."""
+    if key.startswith("bytes."):
+        return report["bytes"][key[len("bytes."):]]
     value = report
     for part in key.split("."):
         value = value[int(part)] if isinstance(value, list) else value[part]
@@ -272,7 +299,10 @@ def invoke(binary, args, report_from=None):
             return wall, json.loads(done.stdout[done.stdout.index("{"):])
         if report_from is not None:
             with open(os.path.join(out, report_from)) as f:
-                return wall, json.load(f)
+                report = json.load(f)
+            # The sizes of what the run wrote (read before its folder goes).
+            report["bytes"] = {n: os.path.getsize(os.path.join(out, n)) for n in os.listdir(out)}
+            return wall, report
     return wall, None
 
 
@@ -303,6 +333,50 @@ def machine():
     except OSError:
         pass
     return f"{os.cpu_count()} cores, {cpu}"
+
+
+def result_sections(binary):
+    """The tables of outcomes and of measurements within one run."""
+    head = ["| id | what | command | result |", "|---|---|---|---|"]
+    return (["", "## Results the README quotes", "",
+             "Outcomes, not speeds: one run each on the GPU, the default backend.", ""]
+            + head + result_rows(binary, RESULTS)
+            + ["", "## Within one run", "",
+               "Rates and costs docs/ quote, each from one run's own report or manifest, or "
+               "from one criterion run.", ""]
+            + head + result_rows(binary, MEASURES) + criterion_rows())
+
+
+BENCHER = re.compile(r"^test exr_zip_block/level/(\d+)\s+\.\.\. bench:\s+([\d,]+) ns/iter")
+LEVEL_SIZE = re.compile(r"^level (\d+): (\d+) of (\d+) bytes")
+
+
+def criterion_rows():
+    """The EXR ZIP block coder at each level (benches/exr_zip.rs, one criterion run, one core):
+    its time a block, throughput and stored size over raw, rows `exr-zip-level-N`."""
+    cmd = ["cargo", "bench", "--quiet", "--bench", "exr_zip", "--", "--output-format", "bencher"]
+    print("exr-zip-level-* ...", file=sys.stderr, flush=True)
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode != 0:
+        sys.exit(f"failed: {' '.join(cmd)}\n{done.stderr}")
+    sizes, times = {}, {}
+    for line in done.stdout.splitlines():
+        if m := LEVEL_SIZE.match(line):
+            sizes[m.group(1)] = (int(m.group(2)), int(m.group(3)))
+        if m := BENCHER.match(line):
+            times[m.group(1)] = int(m.group(2).replace(",", "")) * 1e-9
+    if not times or set(times) != set(sizes):
+        sys.exit(f"{' '.join(cmd)}: no level's time and size in its output:\n{done.stdout}")
+    rows = []
+    for level in sorted(times, key=int):
+        size, raw = sizes[level]
+        t = times[level]
+        rows.append(f"| exr-zip-level-{level} | the EXR ZIP coder at level {level}, one 16-line "
+                    f"block of B + Jacobian (13 channels, {raw / 1e3:.0f} kB), one core | "
+                    "`cargo bench --bench exr_zip` | "
+                    f"{fmt(t * 1e3)} ms a block, {fmt(raw / t / 2**20)} MiB/s, stored / raw "
+                    f"{size / raw:.3f} |")
+    return rows
 
 
 def main():
@@ -370,24 +444,7 @@ def main():
         "|---|---|---|---|---|---|---|---|",
     ] + rows
     if not only or "results" in only:
-        lines += [
-            "",
-            "## Results the README quotes",
-            "",
-            "Outcomes, not speeds: one run each on the GPU, the default backend.",
-            "",
-            "| id | what | command | result |",
-            "|---|---|---|---|",
-        ] + result_rows(a.bin, RESULTS)
-        lines += [
-            "",
-            "## Within one run",
-            "",
-            "Rates and costs docs/ quote, each from one run's own report or manifest.",
-            "",
-            "| id | what | command | result |",
-            "|---|---|---|---|",
-        ] + result_rows(a.bin, MEASURES)
+        lines += result_sections(a.bin)
     elif os.path.exists(os.path.join(a.out, "benchmarks.md")):
         # Rows of speeds rerun alone keep the results measured before.
         with open(os.path.join(a.out, "benchmarks.md")) as f:
