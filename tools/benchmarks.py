@@ -184,6 +184,20 @@ MEASURES = [
         ("zip1", "`zip --exr-zip-level 1`", " --exr-zip-level 1"))
     if (size, name) != ("box-512", "zip1")
 ] + [
+    (f"sweep-magnets-{n}", f"batched basins on the GPU of 8 designs of {n} magnets (the `inert` "
+     f"design file of tools/benchmarks.py on `tools/replicated_scene.py {n}`), 8 x 6 cells, 10 s",
+     f"bench sweep --design {{inert}} --scene {{r{n}}} --designs 8 --basin-designs 8 "
+     "--basin-resolution 8x6 --batched-only --backend gpu --json", None,
+     shown("designs/s", ("batched", "basin.batched.designs_per_s")))
+    for n in (4, 16, 64)
+] + [
+    (f"sweep-points-magnets-{n}", f"a sweep's point metrics, one design at a time, 64 `nudge` "
+     f"designs of tools/benchmarks.py on `tools/replicated_scene.py {n}` (f64 CPU)",
+     f"bench sweep --design {{nudge}} --scene {{r{n}}} --designs 64 --basin-designs 0 --backend "
+     "cpu --json", None,
+     shown("designs/s", ("one at a time", "point_metrics.one_at_a_time.designs_per_s")))
+    for n in (4, 16, 64)
+] + [
     (f"field-{size}", f"`bench field` on the {what}'s points", f"bench field {grid} --backend gpu "
      "--json", None,
      shown("points/s", ("", "points_per_second")) + shown("s", ("median", "median_seconds")))
@@ -267,9 +281,69 @@ def brownian_scene(tmp):
     return path
 
 
+# Design files for the magnet-count rows, on tools/replicated_scene.py's scenes (whose copies
+# of the magnets overlap, so overlaps are allowed). `inert`: the designs differ only in the
+# fluid's temperature, so with Brownian motion off every design keeps the base scene's field and
+# point; `nudge`: the first magnet moved by at most 1 um, so every design has a field of its own
+# and still the base scene's point.
+DESIGN_TAIL = """
+[metrics]
+force_offsets = [[0.005, 0.0], [0.0, 0.005]]
+basin = { resolution = "8x6", duration = 10.0, tolerance = 1e-4 }
+
+[objective]
+sense = "maximize"
+terms = [{ metric = "basin_fraction" }]
+
+[constraints]
+no_overlap = false
+"""
+DESIGNS = {
+    "inert": """name = "inert"
+description = "The base scene at fluid temperatures from 290 to 300 K"
+
+[[parameter]]
+name = "temperature"
+range = [290.0, 300.0]
+bind = [{ key = "medium.temperature" }]
+""",
+    "nudge": """name = "nudge"
+description = "The base scene with its first magnet moved by at most 1 um"
+
+[[parameter]]
+name = "dz"
+range = [-1e-6, 1e-6]
+bind = [{ key = "actuator.magnet[0].position[2]" }]
+""",
+}
+
+
+def design_file(name):
+    """The maker of design file `name` of DESIGNS."""
+    def make(tmp):
+        path = os.path.join(tmp, f"{name}.toml")
+        with open(path, "w") as f:
+            f.write(DESIGNS[name] + DESIGN_TAIL)
+        return path
+    return make
+
+
+def replicated(n):
+    """The maker of tools/replicated_scene.py's scene of `n` magnets (the paper's actuator
+    repeated in place, the same field)."""
+    def make(tmp):
+        path = os.path.join(tmp, f"r{n}.toml")
+        subprocess.run([sys.executable, "tools/replicated_scene.py", str(n), path], check=True)
+        return path
+    return make
+
+
 # Inputs a command's arguments name, made in its scratch folder: placeholder -> (the word the
 # table shows, the function that makes it).
-MADE = {"{scenes16}": ("FOLDER", scenes16), "{brownian}": ("BROWNIAN_SCENE", brownian_scene)}
+MADE = {"{scenes16}": ("FOLDER", scenes16), "{brownian}": ("BROWNIAN_SCENE", brownian_scene),
+        "{inert}": ("INERT_DESIGN", design_file("inert")),
+        "{nudge}": ("NUDGE_DESIGN", design_file("nudge"))}
+MADE.update({f"{{r{n}}}": (f"R{n}_SCENE", replicated(n)) for n in (4, 16, 64)})
 
 
 def shown_args(args):

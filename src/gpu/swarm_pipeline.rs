@@ -178,7 +178,10 @@ impl SwarmPipeline {
         step: u32,
         layout: &wgpu::PipelineLayout,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
-        let consts = [("TILE_LAYERS", layers as f64), ("STEP_FLAGS", step as f64)];
+        let consts = [
+            ("TILE_LAYERS", layers as f64),
+            ("STEP_FLAGS", f64::from(step)),
+        ];
         self.specialised_with(ctx, entry, [layers as u32, 0, 0, step], &consts, layout)
     }
 
@@ -191,20 +194,7 @@ impl SwarmPipeline {
         step: u32,
         layout: &wgpu::PipelineLayout,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
-        let [nx, ny, nz] = orders.map(f64::from);
-        let consts = [
-            ("BATCH_NX", nx),
-            ("BATCH_NY", ny),
-            ("BATCH_NZ", nz),
-            ("STEP_FLAGS", step as f64),
-        ];
-        self.specialised_with(
-            ctx,
-            entry,
-            [orders[0], orders[1], orders[2], step],
-            &consts,
-            layout,
-        )
+        self.orders_kernel(ctx, entry, orders, Some(step), layout)
     }
 
     fn specialised(
@@ -214,9 +204,24 @@ impl SwarmPipeline {
         orders: [u32; 3],
         layout: &wgpu::PipelineLayout,
     ) -> Result<wgpu::ComputePipeline, GpuError> {
+        self.orders_kernel(ctx, entry, orders, None, layout)
+    }
+
+    /// Entry `entry` specialised to far orders `orders` and, for a step kernel, the step's
+    /// options.
+    fn orders_kernel(
+        &self,
+        ctx: &GpuContext,
+        entry: &'static str,
+        orders: [u32; 3],
+        step: Option<u32>,
+        layout: &wgpu::PipelineLayout,
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
         let [nx, ny, nz] = orders.map(f64::from);
-        let consts = [("BATCH_NX", nx), ("BATCH_NY", ny), ("BATCH_NZ", nz)];
-        let key = [orders[0], orders[1], orders[2], 0];
+        let mut consts = vec![("BATCH_NX", nx), ("BATCH_NY", ny), ("BATCH_NZ", nz)];
+        consts.extend(step.map(|s| ("STEP_FLAGS", f64::from(s))));
+        let [a, b, c] = orders;
+        let key = [a, b, c, step.unwrap_or(0)];
         self.specialised_with(ctx, entry, key, &consts, layout)
     }
 
