@@ -29,6 +29,15 @@ fn expect_error(text: &str, key: &str, mentions: &[&str]) {
     }
 }
 
+/// `expect_error` for each edit of the one-magnet scene: (old text, new text, the key the
+/// error must name, what it must mention).
+fn expect_edit_errors(edits: &[(&str, &str, &str, &[&str])]) {
+    for (old, new, key, mentions) in edits {
+        assert!(MAGNET.contains(old), "no `{old}` in the scene to edit");
+        expect_error(&MAGNET.replace(old, new), key, mentions);
+    }
+}
+
 #[test]
 fn paper_scene_is_the_design_actuator() {
     let s = Scene::paper_scene();
@@ -129,74 +138,90 @@ fn unknown_keys_are_rejected() {
         "magnet_count",
         &["unknown key"],
     );
-    expect_error(
-        &MAGNET.replace("angle_deg", "angle"),
+    expect_edit_errors(&[(
+        "angle_deg",
+        "angle",
         "actuator.magnet[0].orientation.angle",
         &["unknown key"],
-    );
+    )]);
 }
 
 #[test]
 fn missing_fields_are_named() {
-    expect_error(
-        &MAGNET.replace("dimension = [0.02, 0.02, 0.01]\n", ""),
-        "actuator.magnet[0].dimension",
-        &["missing"],
-    );
-    expect_error(
-        &MAGNET.replace("polarization = [0.0, 0.0, 1.3]\n", ""),
-        "actuator.magnet[0].polarization",
-        &["missing"],
-    );
+    expect_edit_errors(&[
+        (
+            "dimension = [0.02, 0.02, 0.01]\n",
+            "",
+            "actuator.magnet[0].dimension",
+            &["missing"],
+        ),
+        (
+            "polarization = [0.0, 0.0, 1.3]\n",
+            "",
+            "actuator.magnet[0].polarization",
+            &["missing"],
+        ),
+    ]);
     expect_error("name = \"x\"\n", "actuator", &["missing"]);
     expect_error("[actuator]\n", "actuator.magnet", &["missing"]);
-    expect_error(
-        &MAGNET.replace(", angle_deg = -74.8", ""),
+    expect_edit_errors(&[(
+        ", angle_deg = -74.8",
+        "",
         "actuator.magnet[0].orientation.angle_deg",
         &["missing"],
-    );
+    )]);
 }
 
 #[test]
 fn non_finite_numbers_are_rejected() {
-    expect_error(
-        &MAGNET.replace("[0.0, 0.0, 1.3]", "[0.0, nan, 1.3]"),
-        "actuator.magnet[0].polarization[1]",
-        &["NaN", "finite"],
-    );
-    expect_error(
-        &MAGNET.replace("[0.0179, 0.0, 0.0]", "[inf, 0.0, 0.0]"),
-        "actuator.magnet[0].position[0]",
-        &["inf", "finite"],
-    );
-    expect_error(
-        &MAGNET.replace("-74.8", "-inf"),
-        "actuator.magnet[0].orientation.angle_deg",
-        &["finite"],
-    );
+    expect_edit_errors(&[
+        (
+            "[0.0, 0.0, 1.3]",
+            "[0.0, nan, 1.3]",
+            "actuator.magnet[0].polarization[1]",
+            &["NaN", "finite"],
+        ),
+        (
+            "[0.0179, 0.0, 0.0]",
+            "[inf, 0.0, 0.0]",
+            "actuator.magnet[0].position[0]",
+            &["inf", "finite"],
+        ),
+        (
+            "-74.8",
+            "-inf",
+            "actuator.magnet[0].orientation.angle_deg",
+            &["finite"],
+        ),
+    ]);
 }
 
 #[test]
 fn non_positive_dimensions_are_rejected() {
-    expect_error(
-        &MAGNET.replace("[0.02, 0.02, 0.01]", "[0.02, 0.02, -0.01]"),
-        "actuator.magnet[0].dimension[2]",
-        &["-0.01", "positive"],
-    );
-    expect_error(
-        &MAGNET.replace("[0.02, 0.02, 0.01]", "[0.0, 0.02, 0.01]"),
-        "actuator.magnet[0].dimension[0]",
-        &["positive"],
-    );
+    expect_edit_errors(&[
+        (
+            "[0.02, 0.02, 0.01]",
+            "[0.02, 0.02, -0.01]",
+            "actuator.magnet[0].dimension[2]",
+            &["-0.01", "positive"],
+        ),
+        (
+            "[0.02, 0.02, 0.01]",
+            "[0.0, 0.02, 0.01]",
+            "actuator.magnet[0].dimension[0]",
+            &["positive"],
+        ),
+    ]);
 }
 
 #[test]
 fn degenerate_rotations_are_rejected() {
-    expect_error(
-        &MAGNET.replace("axis = [0.0, 1.0, 0.0]", "axis = [0.0, 0.0, 0.0]"),
+    expect_edit_errors(&[(
+        "axis = [0.0, 1.0, 0.0]",
+        "axis = [0.0, 0.0, 0.0]",
         "actuator.magnet[0].orientation.axis",
         &["non-zero"],
-    );
+    )]);
     let zero_q = "[[actuator.magnet]]\ndimension = [1, 1, 1]\npolarization = [0, 0, 1]\norientation = { quaternion = [0, 0, 0, 0] }\n";
     expect_error(
         zero_q,
@@ -209,21 +234,26 @@ fn degenerate_rotations_are_rejected() {
 
 #[test]
 fn wrong_types_and_lengths_are_rejected() {
-    expect_error(
-        &MAGNET.replace("[0.02, 0.02, 0.01]", "[0.02, 0.02]"),
-        "actuator.magnet[0].dimension",
-        &["2 elements", "3"],
-    );
-    expect_error(
-        &MAGNET.replace("[0.0, 0.0, 1.3]", "[0.0, \"0\", 1.3]"),
-        "actuator.magnet[0].polarization[1]",
-        &["a number", "a string"],
-    );
-    expect_error(
-        &MAGNET.replace("[0.0179, 0.0, 0.0]", "\"origin\""),
-        "actuator.magnet[0].position",
-        &["array"],
-    );
+    expect_edit_errors(&[
+        (
+            "[0.02, 0.02, 0.01]",
+            "[0.02, 0.02]",
+            "actuator.magnet[0].dimension",
+            &["2 elements", "3"],
+        ),
+        (
+            "[0.0, 0.0, 1.3]",
+            "[0.0, \"0\", 1.3]",
+            "actuator.magnet[0].polarization[1]",
+            &["a number", "a string"],
+        ),
+        (
+            "[0.0179, 0.0, 0.0]",
+            "\"origin\"",
+            "actuator.magnet[0].position",
+            &["array"],
+        ),
+    ]);
     expect_error("actuator = 3\n", "actuator", &["a table"]);
 }
 

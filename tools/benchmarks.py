@@ -184,18 +184,17 @@ MEASURES = [
         ("zip1", "`zip --exr-zip-level 1`", " --exr-zip-level 1"))
     if (size, name) != ("box-512", "zip1")
 ] + [
-    (f"sweep-magnets-{n}", f"batched basins on the GPU of 8 designs of {n} magnets (the `inert` "
-     f"design file of tools/benchmarks.py on `tools/replicated_scene.py {n}`), 8 x 6 cells, 10 s",
-     f"bench sweep --design {{inert}} --scene {{r{n}}} --designs 8 --basin-designs 8 "
-     "--basin-resolution 8x6 --batched-only --backend gpu --json", None,
-     shown("designs/s", ("batched", "basin.batched.designs_per_s")))
-    for n in (4, 16, 64)
-] + [
-    (f"sweep-points-magnets-{n}", f"a sweep's point metrics, one design at a time, 64 `nudge` "
-     f"designs of tools/benchmarks.py on `tools/replicated_scene.py {n}` (f64 CPU)",
-     f"bench sweep --design {{nudge}} --scene {{r{n}}} --designs 64 --basin-designs 0 --backend "
-     "cpu --json", None,
-     shown("designs/s", ("one at a time", "point_metrics.one_at_a_time.designs_per_s")))
+    (f"{ident}-{n}", f"{what} of {n} magnets (`tools/replicated_scene.py {n}`; the design "
+     "files of tools/benchmarks.py)",
+     f"bench sweep --design {{{design}}} --scene {{r{n}}} {args} --json", None,
+     shown("designs/s", field))
+    for ident, what, design, args, field in (
+        ("sweep-magnets", "batched basins on the GPU of 8 `inert` designs, 8 x 6 cells, 10 s,",
+         "inert", "--designs 8 --basin-designs 8 --basin-resolution 8x6 --batched-only "
+         "--backend gpu", ("batched", "basin.batched.designs_per_s")),
+        ("sweep-points-magnets", "a sweep's point metrics, one at a time, 64 `nudge` designs "
+         "(f64 CPU),", "nudge", "--designs 64 --basin-designs 0 --backend cpu",
+         ("one at a time", "point_metrics.one_at_a_time.designs_per_s")))
     for n in (4, 16, 64)
 ] + [
     (f"field-{size}", f"`bench field` on the {what}'s points", f"bench field {grid} --backend gpu "
