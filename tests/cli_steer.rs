@@ -150,30 +150,40 @@ fn refused(args: &[&str], out: &Path, what: &[&str]) {
 fn bad_steering_input_names_the_key_or_line_and_writes_nothing() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("never");
-    // A path that leaves the workspace.
-    let s = scene_file(
-        d.path(),
-        "outside.toml",
-        "[steering]\n[steering.path]\nshape = \"rectangle\"\nsize = [0.04, 0.01]\n",
-    );
-    refused(
-        &["steer", "--scene", &s],
-        &out,
-        &["steering.path", "outside the workspace"],
-    );
-    // A goal the arm cannot bring the robot to in time.
-    let s = scene_file(
-        d.path(),
-        "slow.toml",
-        &SHORT_PATH
-            .replace("closed_loop", "open_loop")
-            .replace("[steering]\n", "[steering]\ngoal_timeout = 0.5\n"),
-    );
-    refused(
-        &["steer", "--scene", &s],
-        &out,
-        &["goal 0", "steering.goal_timeout"],
-    );
+    std::fs::write(d.path().join("calibration.toml"), "[camera]\nwidth = 100\n").unwrap();
+    let slow = SHORT_PATH
+        .replace("closed_loop", "open_loop")
+        .replace("[steering]\n", "[steering]\ngoal_timeout = 0.5\n");
+    // Scenes refused: (file, text, what the message must say).
+    let scenes: [(&str, &str, &[&str]); 4] = [
+        // A path that leaves the workspace.
+        (
+            "outside.toml",
+            "[steering]\n[steering.path]\nshape = \"rectangle\"\nsize = [0.04, 0.01]\n",
+            &["steering.path", "outside the workspace"],
+        ),
+        // A goal the arm cannot bring the robot to in time.
+        ("slow.toml", &slow, &["goal 0", "steering.goal_timeout"]),
+        // A frame whose rotation is not orthonormal.
+        (
+            "rot.toml",
+            "[frames]\neff_T_act = { position = [0, 0, 0], rotation = [[1.0, 0.1, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] }\n",
+            &["frames.eff_T_act.rotation", "is not a rotation"],
+        ),
+        // A calibration file that is not one.
+        (
+            "cal.toml",
+            "[frames]\ncalibration = \"calibration.toml\"\n",
+            &[
+                "frames.calibration",
+                "not a calibration written by `magswarm calibrate`",
+            ],
+        ),
+    ];
+    for (name, text, words) in scenes {
+        let s = scene_file(d.path(), name, text);
+        refused(&["steer", "--scene", &s], &out, words);
+    }
     // Schedules: times that do not increase, and NaN.
     let s = scene_file(d.path(), "plain.toml", "");
     for (body, what) in [
@@ -191,32 +201,6 @@ fn bad_steering_input_names_the_key_or_line_and_writes_nothing() {
             &[what],
         );
     }
-    // A frame whose rotation is not orthonormal.
-    let s = scene_file(
-        d.path(),
-        "rot.toml",
-        "[frames]\neff_T_act = { position = [0, 0, 0], rotation = [[1.0, 0.1, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]] }\n",
-    );
-    refused(
-        &["steer", "--scene", &s],
-        &out,
-        &["frames.eff_T_act.rotation", "is not a rotation"],
-    );
-    // A calibration file that is not one.
-    std::fs::write(d.path().join("calibration.toml"), "[camera]\nwidth = 100\n").unwrap();
-    let s = scene_file(
-        d.path(),
-        "cal.toml",
-        "[frames]\ncalibration = \"calibration.toml\"\n",
-    );
-    refused(
-        &["steer", "--scene", &s],
-        &out,
-        &[
-            "frames.calibration",
-            "not a calibration written by `magswarm calibrate`",
-        ],
-    );
     // An ensemble of no worlds.
     let s = scene_file(d.path(), "none.toml", SHORT_PATH);
     refused(
