@@ -290,28 +290,6 @@ fn posts_scene(starts: &[[f64; 2]], posts: &[[f64; 3]]) -> String {
         .replace("friction = 0.0", &friction)
 }
 
-/// The paper's actuator with the workspace through its magnets and robots 0.5 mm or more from
-/// them (as robots_cannot_enter_a_magnet in tests/swarm_dynamics/contacts.rs).
-fn magnets_cut_scene() -> String {
-    let base = Scene::paper_scene();
-    let mut at = Vec::new();
-    for i in 0..12 {
-        for j in 0..6 {
-            let p = DVec3::new(-0.0143 + 0.0026 * i as f64, 0.0, 0.0045 + 0.0017 * j as f64);
-            if base.actuator.magnets.iter().all(|m| m.distance(p) > 5e-4) {
-                at.push(format!("[{:?}, 0.0, {:?}]", p.x, p.z));
-            }
-        }
-    }
-    magswarm::scene::PAPER_SCENE_TOML
-        .replace("origin = [0.0, 0.0, 0.059]", "origin = [0.0, 0.0, 0.004]")
-        .replace("count = 200\n", "")
-        .replace(
-            "random = { u = [-0.0145, 0.0145], v = [-0.0095, 0.0095] }",
-            &format!("positions = [{}]", at.join(", ")),
-        )
-}
-
 /// The fused kernel is compiled for its run's step options (docs/gpu.md, "Steps specialised
 /// to the run": the others compiled out), the per-step kernel with all of them, each taken
 /// where the run's flags say. With posts, a circle and friction, or magnets the workspace
@@ -342,7 +320,7 @@ fn fused_kernels_compiled_for_their_run_are_the_all_options_kernel_bit_for_bit()
             posts_scene(&starts, &posts),
             Some(posts_scene(&starts, &[])),
         ),
-        ("magnets cut", magnets_cut_scene(), None),
+        ("magnets cut", common::magnets_cut_scene_toml(), None),
     ];
     for (name, text, without) in &cases {
         for (dynamics, brownian) in [

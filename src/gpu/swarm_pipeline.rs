@@ -149,9 +149,11 @@ impl SwarmPipeline {
             &self.steer_layout,
         );
         match k {
-            Kernel::BatchField(orders) => self.specialised(ctx, "batch_field_main", orders, direct),
+            Kernel::BatchField(orders) => {
+                self.orders_kernel(ctx, "batch_field_main", orders, None, direct)
+            }
             Kernel::MultiStep(orders, step) => {
-                self.step_kernel(ctx, "multi_step_main", orders, step, fused)
+                self.orders_kernel(ctx, "multi_step_main", orders, Some(step), fused)
             }
             Kernel::MultiStepTiles(layers, step) => {
                 self.tiles_kernel(ctx, "multi_step_tiles_main", layers, step, fused)
@@ -160,7 +162,7 @@ impl SwarmPipeline {
                 self.specialised_with(ctx, "batch_nodes_main", [0; 4], &[], direct)
             }
             Kernel::SteerSteps(orders, step) => {
-                self.step_kernel(ctx, "steer_steps_main", orders, step, steer)
+                self.orders_kernel(ctx, "steer_steps_main", orders, Some(step), steer)
             }
             Kernel::SteerStepsTiles(layers, step) => {
                 self.tiles_kernel(ctx, "steer_steps_tiles_main", layers, step, steer)
@@ -183,28 +185,6 @@ impl SwarmPipeline {
             ("STEP_FLAGS", f64::from(step)),
         ];
         self.specialised_with(ctx, entry, [layers as u32, 0, 0, step], &consts, layout)
-    }
-
-    /// Step kernel `entry` specialised to far orders `orders` and the step's options `step`.
-    fn step_kernel(
-        &self,
-        ctx: &GpuContext,
-        entry: &'static str,
-        orders: [u32; 3],
-        step: u32,
-        layout: &wgpu::PipelineLayout,
-    ) -> Result<wgpu::ComputePipeline, GpuError> {
-        self.orders_kernel(ctx, entry, orders, Some(step), layout)
-    }
-
-    fn specialised(
-        &self,
-        ctx: &GpuContext,
-        entry: &'static str,
-        orders: [u32; 3],
-        layout: &wgpu::PipelineLayout,
-    ) -> Result<wgpu::ComputePipeline, GpuError> {
-        self.orders_kernel(ctx, entry, orders, None, layout)
     }
 
     /// Entry `entry` specialised to far orders `orders` and, for a step kernel, the step's

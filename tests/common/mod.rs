@@ -334,6 +334,29 @@ pub fn signal_when_ready<S: AsRef<std::ffi::OsStr>>(
     (seen, child.wait_with_output().expect("wait for magswarm"))
 }
 
+/// The paper's actuator with the workspace 4 mm above the magnets' centres, so that it cuts
+/// them, and robots on a 12 x 6 grid of the plane where each is more than 0.5 mm (twice the
+/// 250 um robot's radius) from every magnet, which the magnets pull in.
+pub fn magnets_cut_scene_toml() -> String {
+    let base = magswarm::scene::Scene::paper_scene();
+    let mut at = Vec::new();
+    for i in 0..12 {
+        for j in 0..6 {
+            let p = DVec3::new(-0.0143 + 0.0026 * i as f64, 0.0, 0.0045 + 0.0017 * j as f64);
+            if base.actuator.magnets.iter().all(|m| m.distance(p) > 5e-4) {
+                at.push(format!("[{:?}, 0.0, {:?}]", p.x, p.z));
+            }
+        }
+    }
+    magswarm::scene::PAPER_SCENE_TOML
+        .replace("origin = [0.0, 0.0, 0.059]", "origin = [0.0, 0.0, 0.004]")
+        .replace("count = 200\n", "")
+        .replace(
+            "random = { u = [-0.0145, 0.0145], v = [-0.0095, 0.0095] }",
+            &format!("positions = [{}]", at.join(", ")),
+        )
+}
+
 /// The paper scene's text (its actuator, fluid and workspace) with its 200 random robots
 /// replaced by one robot (at the workspace origin), as the steering tests start from.
 pub fn one_robot_scene_toml() -> String {

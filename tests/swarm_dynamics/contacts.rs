@@ -402,33 +402,8 @@ radius = 1.2e-4"#,
 fn robots_cannot_enter_a_magnet() {
     use magswarm::swarm::step::MAGNET_MARGIN;
     let gpu = device("robots_cannot_enter_a_magnet");
-    let base = Scene::paper_scene();
     let r = 250e-6;
-    let mut starts = Vec::new();
-    for i in 0..12 {
-        for j in 0..6 {
-            let p = DVec3::new(-0.0143 + 0.0026 * i as f64, 0.0, 0.0045 + 0.0017 * j as f64);
-            if base
-                .actuator
-                .magnets
-                .iter()
-                .all(|m| m.distance(p) > 2.0 * r)
-            {
-                starts.push(p);
-            }
-        }
-    }
-    let positions: Vec<String> = starts
-        .iter()
-        .map(|p| format!("[{:?}, 0.0, {:?}]", p.x, p.z))
-        .collect();
-    let text = include_str!("../../scenes/paper_actuator.toml")
-        .replace("origin = [0.0, 0.0, 0.059]", "origin = [0.0, 0.0, 0.004]")
-        .replace("count = 200\n", "")
-        .replace(
-            "random = { u = [-0.0145, 0.0145], v = [-0.0095, 0.0095] }",
-            &format!("positions = [{}]", positions.join(", ")),
-        );
+    let text = common::magnets_cut_scene_toml();
     let scene = Scene::from_toml_str(&text, "cut").unwrap_or_else(|e| panic!("{e}"));
     let spec = scene.swarm.clone().unwrap();
     let ws = spec.workspace.clone();
