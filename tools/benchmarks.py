@@ -116,8 +116,22 @@ def timings(*keys):
 
 # The box maps of docs/output.md's EXR table, m.
 BOX = "-0.02,0.02,-0.02,0.02,0.03,0.07"
+# The maps docs/output.md measures: (id, what, grid arguments).
+MAPS = (
+    ("1024", "1024 x 1024 map", "--resolution 1024x1024"),
+    ("4096", "4096 x 4096 map", "--resolution 4096x4096"),
+    ("8192", "8192 x 8192 map", "--resolution 8192x8192"),
+    ("box-256", "256^3 box", "--box " + BOX + " --resolution 256x256x256"),
+    ("box-512", "512^3 box", "--box " + BOX + " --resolution 512x512x512"))
 MAP_1024 = "--resolution 1024x1024 --quantities b,jacobian --backend gpu -q --out {out}"
-MAP_4096 = "--resolution 4096x4096 --quantities b,jacobian --backend gpu"
+
+
+def field_map(grid, flag=""):
+    """`field`'s B + Jacobian map of `grid` on the GPU with `flag`: one command for every row
+    that times it, so that result_rows runs it once."""
+    return f"field {grid} --quantities b,jacobian{flag} --backend gpu -q --out {{out}}"
+
+
 FIXED = ("open_device", "compile_pipelines", "first_dispatch", "evaluate_steady", "total")
 
 # Comparisons made within one run (one engine, or the same points two ways), read from the
@@ -137,11 +151,11 @@ MEASURES = [
                           (("the basin command's path", "basin_command_path"),
                            ("batches of one", "batches_of_one"), ("batched", "batched"))])),
     ("field-map-1024", "`field` B + Jacobian map of 1024 x 1024 on the GPU: the manifest's timings",
-     "field " + MAP_1024, "manifest.json", timings(*FIXED)),
-    ("field-map-4096", "the same map at 4096 x 4096", "field " + MAP_4096 + " -q --out {out}",
-     "manifest.json", timings(*FIXED)),
+     field_map(MAPS[0][2]), "manifest.json", timings(*FIXED)),
+    ("field-map-4096", "the same map at 4096 x 4096", field_map(MAPS[1][2]), "manifest.json",
+     timings(*FIXED)),
     ("field-map-4096-raw", "the 4096 x 4096 map written without compression",
-     "field " + MAP_4096 + " --exr-compression none -q --out {out}", "manifest.json",
+     field_map(MAPS[1][2], " --exr-compression none"), "manifest.json",
      timings("evaluate_steady", "total")),
     ("field-one-paper", "one 1024 x 1024 B + Jacobian map of the paper's actuator, whole run",
      "field --scene scenes/paper_actuator.toml " + MAP_1024, "wall", shown("s", ("", "wall"))),
@@ -169,15 +183,9 @@ MEASURES = [
 ] + [
     (f"exr-{size}-{name}", f"`field` B + Jacobian {what} on the GPU, EXR {how}: the manifest's "
      "total and the file's size",
-     f"field {grid} --quantities b,jacobian{flag} --backend gpu -q --out {{out}}",
-     "manifest.json", shown("s", ("total", "timings_s.total"))
+     field_map(grid, flag), "manifest.json", shown("s", ("total", "timings_s.total"))
      + [("field.exr", "bytes.field.exr", 1e-6, "MB", "fmt")])
-    for size, what, grid in (
-        ("1024", "1024 x 1024 map", "--resolution 1024x1024"),
-        ("4096", "4096 x 4096 map", "--resolution 4096x4096"),
-        ("8192", "8192 x 8192 map", "--resolution 8192x8192"),
-        ("box-256", "256^3 box", "--box " + BOX + " --resolution 256x256x256"),
-        ("box-512", "512^3 box", "--box " + BOX + " --resolution 512x512x512"))
+    for size, what, grid in MAPS
     for name, how, flag in (
         ("none", "`none`", " --exr-compression none"),
         ("zip", "`zip` (level 0, the default)", ""),
@@ -200,11 +208,7 @@ MEASURES = [
     (f"field-{size}", f"`bench field` on the {what}'s points", f"bench field {grid} --backend gpu "
      "--json", None,
      shown("points/s", ("", "points_per_second")) + shown("s", ("median", "median_seconds")))
-    for size, what, grid in (
-        ("4096", "4096 x 4096 map", "--resolution 4096x4096"),
-        ("8192", "8192 x 8192 map", "--resolution 8192x8192"),
-        ("box-256", "256^3 box", "--box " + BOX + " --resolution 256x256x256"),
-        ("box-512", "512^3 box", "--box " + BOX + " --resolution 512x512x512"))
+    for size, what, grid in MAPS[1:]  # the 1024 x 1024 plane's is the row `field`
 ]
 
 
@@ -225,13 +229,17 @@ def shown_value(x, spec):
 
 def result_rows(binary, table):
     rows = []
+    # Rows of one command (a map's timings and its size) read one run.
+    reports = {}
     for ident, what, args, file, fields in table:
         print(f"{ident} ...", file=sys.stderr, flush=True)
         if file == "wall":  # the whole run's wall time
             wall, _ = invoke(binary, args)
             report = {"wall": wall}
         else:
-            _, report = invoke(binary, args, file or "stdout")
+            if (args, file) not in reports:
+                reports[args, file] = invoke(binary, args, file or "stdout")[1]
+            report = reports[args, file]
         values = ", ".join(f"{label} {shown_value(lookup(report, key) * scale, spec)} {unit}"
                            .strip() for label, key, scale, unit, spec in fields)
         shown = shown_args(args)
